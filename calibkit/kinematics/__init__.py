@@ -1,0 +1,1 @@
+"""Inverse kinematics: closed form for spherical-wrist 6R arms, numerical for any chain."""

@@ -1,0 +1,19 @@
+"""Joint-angle representatives inside joint limits."""
+
+from __future__ import annotations
+
+import numpy as np
+
+TWO_PI = 2.0 * np.pi
+
+
+def representative_in_limits(angle_rad: float, lower: float, upper: float,
+                             near: float = 0.0, tol: float = 1e-12) -> float | None:
+    """The value angle + 2 pi k inside [lower, upper] nearest ``near``; None if there is none."""
+    k_min = np.ceil((lower - tol - angle_rad) / TWO_PI)
+    k_max = np.floor((upper + tol - angle_rad) / TWO_PI)
+    if k_min > k_max:
+        return None
+    k_near = np.round((near - angle_rad) / TWO_PI)
+    k = min(max(k_near, k_min), k_max)
+    return float(np.clip(angle_rad + k * TWO_PI, lower, upper))

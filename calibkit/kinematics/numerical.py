@@ -1,0 +1,89 @@
+"""Numerical IK for any parametric model: damped least squares (Levenberg-Marquardt style)
+on Pinocchio's frame Jacobian and the SE3 log error, to 1e-9 m and 1e-9 rad."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from calibkit.kinematics.angles import representative_in_limits
+from calibkit.model.chain import JointType
+from calibkit.model.parametric import ParametricModel
+
+
+@dataclass(frozen=True)
+class NumericalIkResult:
+    """Outcome of one solve; errors are those of the returned ``q`` (m, rad)."""
+
+    q: np.ndarray
+    converged: bool
+    within_limits: bool
+    iterations: int
+    position_error_m: float
+    rotation_error_rad: float
+
+
+def solve_numerical_ik(model: ParametricModel, target: pin.SE3, seed: np.ndarray,
+                       tol_position_m: float = 1e-9, tol_rotation_rad: float = 1e-9,
+                       max_iterations: int = 100) -> NumericalIkResult:
+    """Joint values bringing ``model``'s tip to ``target`` (R frame), started at ``seed``.
+
+    Each step solves (J^T J + lambda I) dq = -J^T e with e = log6(T(q)^-1 T_target) in the
+    tip frame and J its Jacobian (Jlog6 times the local frame Jacobian); lambda shrinks after a
+    successful step and grows after a failed one. Revolute angles are brought into the joint
+    limits by multiples of 2 pi at the end.
+    """
+    pin_model, data, tip = model.model, model.data, model.tip_id
+    q = np.array(seed, dtype=float)
+    damping = 1e-6
+
+    def error_of(qv):
+        pin.forwardKinematics(pin_model, data, qv)
+        current = pin.updateFramePlacement(pin_model, data, tip)
+        return current.actInv(target)
+
+    current_T_target = error_of(q)
+    error = pin.log6(current_T_target).vector
+    cost = float(error @ error)
+    iterations = 0
+    for iterations in range(1, max_iterations + 1):
+        if (np.linalg.norm(error[:3]) < tol_position_m
+                and np.linalg.norm(error[3:]) < tol_rotation_rad):
+            iterations -= 1
+            break
+        jacobian_local = pin.computeFrameJacobian(pin_model, data, q, tip, pin.LOCAL)
+        jacobian = -pin.Jlog6(current_T_target.inverse()) @ jacobian_local
+        hessian = jacobian.T @ jacobian
+        gradient = jacobian.T @ error
+        while True:
+            step = -np.linalg.solve(hessian + damping * np.eye(len(q)), gradient)
+            trial_q = q + step
+            trial_T = error_of(trial_q)
+            trial_error = pin.log6(trial_T).vector
+            trial_cost = float(trial_error @ trial_error)
+            if trial_cost < cost or damping > 1e12:
+                break
+            damping *= 10.0
+        if trial_cost >= cost:
+            break
+        q, current_T_target, error, cost = trial_q, trial_T, trial_error, trial_cost
+        damping = max(damping / 10.0, 1e-12)
+    converged = bool(np.linalg.norm(error[:3]) < tol_position_m
+                     and np.linalg.norm(error[3:]) < tol_rotation_rad)
+    chain = model.chain
+    within = True
+    for i, joint_type in enumerate(chain.joint_types):
+        if joint_type is JointType.REVOLUTE:
+            value = representative_in_limits(q[i], chain.lower[i], chain.upper[i], seed[i])
+            if value is None:
+                within = False
+            else:
+                q[i] = value
+        elif not chain.lower[i] - 1e-12 <= q[i] <= chain.upper[i] + 1e-12:
+            within = False
+    return NumericalIkResult(q=q, converged=converged, within_limits=within,
+                             iterations=iterations,
+                             position_error_m=float(np.linalg.norm(error[:3])),
+                             rotation_error_rad=float(np.linalg.norm(error[3:])))

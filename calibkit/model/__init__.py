@@ -1,0 +1,1 @@
+"""Kinematic model: parameter table, parametric chain, MDH/Hayati description, URDF adapter."""

@@ -1,0 +1,123 @@
+"""A serial chain whose fixed geometry is a product of constant transforms and named
+elementary motions, with revolute (about z) or prismatic (along z) joints between them."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from enum import Enum
+from typing import Union
+
+import numpy as np
+import pinocchio as pin
+
+from calibkit.model.parameters import ParameterTable
+
+# An element of a segment: a constant transform, or the index of a parameter in the table.
+Element = Union[pin.SE3, int]
+
+
+class JointType(Enum):
+    """Joint motion along the local z axis of its frame."""
+
+    REVOLUTE = "revolute"
+    PRISMATIC = "prismatic"
+
+
+@dataclass(frozen=True, eq=False)
+class KinematicChain:
+    """Geometry of a serial arm, frame by frame.
+
+    ``segments[k]`` (k < N) is the transform from the frame of joint k (k = 0: the reference
+    frame R) to the frame of joint k+1 before its motion; ``segments[N]`` goes from the frame
+    of joint N to the tip frame. Joint k rotates about (revolute) or translates along
+    (prismatic) the z axis of its frame. Joint values are in rad or m.
+    """
+
+    name: str
+    joint_names: tuple[str, ...]
+    joint_types: tuple[JointType, ...]
+    lower: np.ndarray
+    upper: np.ndarray
+    table: ParameterTable
+    segments: tuple[tuple[Element, ...], ...]
+    base_name: str = "base"
+    tip_name: str = "L"
+
+    def __post_init__(self) -> None:
+        n = len(self.joint_names)
+        if len(self.joint_types) != n or len(self.segments) != n + 1:
+            raise ValueError(
+                f"chain '{self.name}': {n} joints need {n} types and {n + 1} segments, got "
+                f"{len(self.joint_types)} and {len(self.segments)}"
+            )
+        for array in (self.lower, self.upper):
+            if np.shape(array) != (n,):
+                raise ValueError(f"joint limits should have shape ({n},), got {np.shape(array)}")
+            np.asarray(array).setflags(write=False)
+
+    @property
+    def n_joints(self) -> int:
+        return len(self.joint_names)
+
+    def segment_transform(self, k: int, values: np.ndarray) -> pin.SE3:
+        """Product of the elements of segment ``k`` for parameter ``values`` (m, rad)."""
+        placement = pin.SE3.Identity()
+        for element in self.segments[k]:
+            if isinstance(element, int):
+                placement = placement * self.table[element].transform(values[element])
+            else:
+                placement = placement * element
+        return placement
+
+    def placements(self, values: np.ndarray) -> list[pin.SE3]:
+        """All N+1 segment transforms for ``values``."""
+        values = self.check_values(values)
+        return [self.segment_transform(k, values) for k in range(self.n_joints + 1)]
+
+    def check_values(self, values: np.ndarray | None) -> np.ndarray:
+        """``values`` as a float vector of the table's length (nominal when None)."""
+        if values is None:
+            return self.table.nominal()
+        values = np.asarray(values, dtype=float)
+        if values.shape != (len(self.table),):
+            raise ValueError(
+                f"parameter vector should have shape ({len(self.table)},) but got {values.shape}"
+            )
+        return values
+
+    def build_model(self, values: np.ndarray | None = None) -> pin.Model:
+        """A new Pinocchio model of the chain, its joints placed for ``values``."""
+        placements = self.placements(values)
+        model = pin.Model()
+        model.name = self.name
+        parent = 0
+        for k, (joint_name, joint_type) in enumerate(zip(self.joint_names, self.joint_types)):
+            joint_model = (pin.JointModelRZ() if joint_type is JointType.REVOLUTE
+                           else pin.JointModelPZ())
+            parent = model.addJoint(
+                parent, joint_model, placements[k], joint_name,
+                np.full(1, 1e3), np.full(1, 1e3),
+                np.array([self.lower[k]]), np.array([self.upper[k]]),
+            )
+            model.addJointFrame(parent)
+        model.addFrame(pin.Frame(self.tip_name, parent, placements[-1], pin.FrameType.OP_FRAME))
+        return model
+
+    def within_limits(self, q: np.ndarray, tol: float = 1e-12) -> np.ndarray:
+        """Boolean per configuration (rows of ``q``): all joints inside [lower, upper]."""
+        q = np.atleast_2d(q)
+        return np.all((q >= self.lower - tol) & (q <= self.upper + tol), axis=1)
+
+
+def apply_parameters(model: pin.Model, chain: KinematicChain, values: np.ndarray) -> pin.Model:
+    """A *copy* of ``model`` (built by ``chain.build_model``) with joint placements and the
+    tip frame set for ``values``; ``model`` itself is left untouched."""
+    placements = chain.placements(values)
+    copy = pin.Model(model)
+    for k in range(chain.n_joints):
+        copy.jointPlacements[k + 1] = placements[k]
+    tip = copy.getFrameId(chain.tip_name)
+    frame = copy.frames[tip]
+    frame.placement = placements[-1]
+    copy.frames[tip] = frame
+    return copy

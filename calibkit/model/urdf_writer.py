@@ -1,0 +1,84 @@
+"""Write a kinematic chain (for given parameter values) as a URDF: one joint per segment,
+joint origins equal to the segment transforms, joint axes along z, the tip as a fixed frame,
+and simple cylinders along the links so that a viewer shows an arm."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+from calibkit.model.chain import JointType, KinematicChain
+
+
+def _number(value: float) -> str:
+    value = float(value)
+    return "0" if value == 0.0 else repr(value)
+
+
+def _origin(placement: pin.SE3) -> str:
+    xyz = " ".join(_number(v) for v in placement.translation)
+    rpy = " ".join(_number(v) for v in pin.rpy.matrixToRpy(placement.rotation))
+    return f'<origin xyz="{xyz}" rpy="{rpy}"/>'
+
+
+def _cylinder_along(vector: np.ndarray, radius: float) -> str:
+    """A visual cylinder from the frame origin to ``vector`` (m)."""
+    length = float(np.linalg.norm(vector))
+    z = vector / length
+    axis = np.cross([0.0, 0.0, 1.0], z)
+    s = np.linalg.norm(axis)
+    rotation = np.eye(3) if s < 1e-12 else pin.exp3(axis / s * np.arctan2(s, z[2]))
+    if s < 1e-12 and z[2] < 0:
+        rotation = pin.exp3(np.array([np.pi, 0.0, 0.0]))
+    placement = pin.SE3(rotation, vector / 2)
+    return (f'    <visual>{_origin(placement)}<geometry><cylinder radius="{_number(radius)}" '
+            f'length="{_number(length)}"/></geometry><material name="grey"/></visual>\n')
+
+
+def _joint_drum(radius: float) -> str:
+    return (f'    <visual><origin xyz="0 0 0" rpy="0 0 0"/><geometry><cylinder '
+            f'radius="{_number(radius)}" length="{_number(2.2 * radius)}"/></geometry>'
+            '<material name="orange"/></visual>\n')
+
+
+def chain_to_urdf(chain: KinematicChain, values: np.ndarray | None = None,
+                  link_radius_m: float = 0.08, comment: str = "") -> str:
+    """URDF text of ``chain`` with ``values`` (m, rad; nominal when None)."""
+    placements = chain.placements(values)
+    names = [chain.base_name] + [f"link{k}" for k in range(1, chain.n_joints + 1)]
+    out = ['<?xml version="1.0"?>\n']
+    if comment:
+        out.append(f"<!-- {comment} -->\n")
+    out.append(f'<robot name="{chain.name}">\n')
+    out.append('  <material name="grey"><color rgba="0.6 0.6 0.6 1"/></material>\n')
+    out.append('  <material name="orange"><color rgba="0.9 0.5 0.1 1"/></material>\n')
+    for k, name in enumerate(names):
+        out.append(f'  <link name="{name}">\n')
+        if k == 0:
+            size = 3 * link_radius_m
+            out.append(f'    <visual><origin xyz="0 0 {_number(size / 2)}" rpy="0 0 0"/><geometry>'
+                       f'<box size="{_number(2 * size)} {_number(2 * size)} {_number(size)}"/>'
+                       '</geometry><material name="grey"/></visual>\n')
+        else:
+            out.append(_joint_drum(link_radius_m * 1.1))
+        to_next = placements[k].translation
+        if np.linalg.norm(to_next) > 1e-6:
+            out.append(_cylinder_along(to_next, link_radius_m))
+        out.append("  </link>\n")
+    for k in range(chain.n_joints):
+        kind = "revolute" if chain.joint_types[k] is JointType.REVOLUTE else "prismatic"
+        out.append(
+            f'  <joint name="{chain.joint_names[k]}" type="{kind}">\n'
+            f'    <parent link="{names[k]}"/><child link="{names[k + 1]}"/>\n'
+            f'    {_origin(placements[k])}<axis xyz="0 0 1"/>\n'
+            f'    <limit lower="{_number(chain.lower[k])}" upper="{_number(chain.upper[k])}" '
+            'effort="1000" velocity="10"/>\n'
+            "  </joint>\n")
+    out.append(f'  <link name="{chain.tip_name}"/>\n')
+    out.append(
+        f'  <joint name="{chain.tip_name}_joint" type="fixed">\n'
+        f'    <parent link="{names[-1]}"/><child link="{chain.tip_name}"/>\n'
+        f"    {_origin(placements[-1])}\n"
+        "  </joint>\n")
+    out.append("</robot>\n")
+    return "".join(out)

@@ -1,0 +1,1 @@
+"""Built-in robots, registered by name (see :mod:`calibkit.robots.registry`)."""

@@ -1,0 +1,51 @@
+"""Robots by name (``irb6600``, ``ur5``, ``ur10``, ``panda``) or by URDF path."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+from calibkit.errors import InputError, NumericalError
+from calibkit.kinematics.closed_form import SphericalWristIk
+from calibkit.model.adapter import mdh_from_urdf
+from calibkit.model.chain import KinematicChain
+from calibkit.model.mdh import MdhRobot
+from calibkit.model.urdf_chain import UrdfChain
+from calibkit.robots import example_robot_data, irb6600
+
+
+@dataclass(frozen=True, eq=False)
+class Robot:
+    """A robot ready for calibration: its MDH description, parametric chain and URDF."""
+
+    name: str
+    mdh: MdhRobot
+    chain: KinematicChain
+    urdf_path: Path | None
+    closed_form_ik: SphericalWristIk | None
+
+
+def load_robot(spec: str, base: str | None = None, tip: str | None = None) -> Robot:
+    """``spec`` is a built-in name or a URDF path (then ``base`` and ``tip`` are needed)."""
+    if spec == irb6600.NAME:
+        mdh = irb6600.nominal()
+        return Robot(spec, mdh, mdh.to_chain(), irb6600.URDF_PATH, SphericalWristIk(mdh))
+    if spec in example_robot_data.ROBOTS:
+        path, default_base, default_tip = example_robot_data.urdf(spec)
+        return _from_urdf(path, base or default_base, tip or default_tip, spec)
+    path = Path(spec)
+    if path.suffix.lower() != ".urdf":
+        names = ", ".join([irb6600.NAME, *example_robot_data.ROBOTS])
+        raise InputError(f"--robot must be one of {names} or a .urdf file, got '{spec}'")
+    if base is None or tip is None:
+        raise InputError(f"--robot {spec}: a URDF needs --base LINK and --tip FRAME")
+    return _from_urdf(path, base, tip, path.stem)
+
+
+def _from_urdf(path: Path, base: str, tip: str, name: str) -> Robot:
+    mdh = mdh_from_urdf(UrdfChain(path, base, tip), name=name)
+    try:
+        closed_form = SphericalWristIk(mdh)
+    except NumericalError:
+        closed_form = None
+    return Robot(name, mdh, mdh.to_chain(), path, closed_form)

@@ -1,0 +1,26 @@
+"""Units, stated once. Internally metres and radians; files use mm, mrad and um."""
+
+MM_PER_M = 1000.0
+UM_PER_M = 1.0e6
+MRAD_PER_RAD = 1000.0
+
+
+def mm_to_m(value_mm):
+    """Millimetres to metres (scalars or arrays)."""
+    return value_mm / MM_PER_M
+
+
+def m_to_mm(value_m):
+    """Metres to millimetres (scalars or arrays)."""
+    return value_m * MM_PER_M
+
+
+def length_scale_to_m(length_unit: str) -> float:
+    """Factor that converts a file's length unit ("mm" or "m") to metres."""
+    if length_unit == "mm":
+        return 1.0 / MM_PER_M
+    if length_unit == "m":
+        return 1.0
+    from calibkit.errors import InputError
+
+    raise InputError(f"length unit must be 'mm' or 'm', got '{length_unit}'")

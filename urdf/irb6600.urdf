@@ -1,0 +1,1 @@
+../calibkit/robots/data/irb6600.urdf
