@@ -12,7 +12,8 @@ class CalibkitError(Exception):
 class InputError(CalibkitError):
     """A file, column, row, value or option the user gave is not what was expected.
 
-    The message names where (file, row, column or option) and what was expected.
+    The message names where (file, line, column or option) and what was expected;
+    ``row`` is the line number in the file (the header is line 1).
     """
 
     exit_status = 2
@@ -23,7 +24,7 @@ class InputError(CalibkitError):
         if file is not None:
             where.append(str(file))
         if row is not None:
-            where.append(f"row {row}")
+            where.append(f"line {row}")
         if column is not None:
             where.append(f"column '{column}'")
         self.file, self.row, self.column = file, row, column

@@ -2,18 +2,17 @@
 
 from __future__ import annotations
 
-import numpy as np
+import math
 
-TWO_PI = 2.0 * np.pi
+TWO_PI = 2.0 * math.pi
 
 
 def representative_in_limits(angle_rad: float, lower: float, upper: float,
                              near: float = 0.0, tol: float = 1e-12) -> float | None:
     """The value angle + 2 pi k inside [lower, upper] nearest ``near``; None if there is none."""
-    k_min = np.ceil((lower - tol - angle_rad) / TWO_PI)
-    k_max = np.floor((upper + tol - angle_rad) / TWO_PI)
+    k_min = math.ceil((lower - tol - angle_rad) / TWO_PI)
+    k_max = math.floor((upper + tol - angle_rad) / TWO_PI)
     if k_min > k_max:
         return None
-    k_near = np.round((near - angle_rad) / TWO_PI)
-    k = min(max(k_near, k_min), k_max)
-    return float(np.clip(angle_rad + k * TWO_PI, lower, upper))
+    k = min(max(round((near - angle_rad) / TWO_PI), k_min), k_max)
+    return min(max(angle_rad + k * TWO_PI, lower), upper)

@@ -9,6 +9,7 @@ a Z-Y-Z decomposition (Eq. 3.39-3.44, with theta4' = theta4 + pi) with two wrist
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -40,14 +41,16 @@ class SphericalWristIk:
         _check_structure(robot)
         self.robot = robot
         links = robot.links
-        self.offsets = np.array([link.theta for link in links])
+        self.offsets = [float(link.theta) for link in links]
         self.d1, self.a2, self.a3 = links[0].d, links[1].a, links[2].a
         self.a4, self.d4, self.d6 = links[3].a, links[3].d, links[5].d
         self.base = pin.SE3(pin.exp3(np.array([0.0, 0.0, robot.theta0])),
                             np.array([0.0, 0.0, robot.d0]))
-        self.six_T_tool = pin.SE3(pin.exp3(np.array([0.0, 0.0, robot.tool.theta])),
-                                  np.array([0.0, 0.0, robot.tool.d]))
-        self.lower, self.upper = np.asarray(robot.lower), np.asarray(robot.upper)
+        self.six_T_tool_inverse = pin.SE3(pin.exp3(np.array([0.0, 0.0, robot.tool.theta])),
+                                          np.array([0.0, 0.0, robot.tool.d])).inverse()
+        self.r4, self.psi = math.hypot(self.a4, self.d4), math.atan2(self.d4, self.a4)
+        self.lower = [float(v) for v in robot.lower]
+        self.upper = [float(v) for v in robot.upper]
 
     def solve(self, target: pin.SE3, near: np.ndarray | None = None) -> list[IkSolution]:
         """Every branch reaching ``target`` (R_T_L, m) inside the limits, ordered by branch.
@@ -55,23 +58,23 @@ class SphericalWristIk:
         Angles of joints with a range wider than 2 pi are the representative nearest ``near``
         (zero by default). Raises :class:`NumericalError` if the pose is out of reach.
         """
-        near = np.zeros(6) if near is None else np.asarray(near, dtype=float)
-        zero_T_six = self.base.actInv(target) * self.six_T_tool.inverse()
-        wrist = zero_T_six.translation - self.d6 * zero_T_six.rotation[:, 2]
-        radius = float(np.hypot(wrist[0], wrist[1]))
-        height = self.d1 - wrist[2]
+        near = [0.0] * 6 if near is None else [float(v) for v in near]
+        zero_T_six = self.base.actInv(target) * self.six_T_tool_inverse
+        zero_R_six = zero_T_six.rotation
+        wrist = zero_T_six.translation - self.d6 * zero_R_six[:, 2]
+        wx, wy, wz = float(wrist[0]), float(wrist[1]), float(wrist[2])
+        radius = math.hypot(wx, wy)
+        height = self.d1 - wz
         solutions = []
         reachable = False
         for shoulder in (0, 1):
-            phi1 = np.arctan2(wrist[1], wrist[0]) + (np.pi if shoulder else 0.0)
+            phi1 = math.atan2(wy, wx) + (math.pi if shoulder else 0.0)
             rho = (radius if shoulder == 0 else -radius) - self.a2
-            arm = self._arm(rho, height)
-            for elbow, (phi2, phi3) in enumerate(arm):
+            for elbow, (phi2, phi3) in enumerate(self._arm(rho, height)):
                 reachable = True
                 for wrist_branch, (phi4, phi5, phi6, singular) in enumerate(
-                        self._wrist(phi1, phi2, phi3, zero_T_six.rotation, near)):
-                    q = np.array([phi1, phi2, phi3, phi4, phi5, phi6]) - self.offsets
-                    q = self._in_limits(q, near)
+                        self._wrist(phi1, phi2 + phi3, zero_R_six, near)):
+                    q = self._in_limits((phi1, phi2, phi3, phi4, phi5, phi6), near)
                     if q is not None:
                         solutions.append(IkSolution(4 * shoulder + 2 * elbow + wrist_branch,
                                                     q, singular))
@@ -85,53 +88,48 @@ class SphericalWristIk:
         """(phi2, phi3) pairs with Rot2(phi2) v(phi3) = (rho, height) (Eq. 3.28-3.38)."""
         a3, a4, d4 = self.a3, self.a4, self.d4
         k = (rho * rho + height * height - a3 * a3 - a4 * a4 - d4 * d4) / (2.0 * a3)
-        r4, psi = np.hypot(a4, d4), np.arctan2(d4, a4)
-        cosine = k / r4
+        cosine = k / self.r4
         if abs(cosine) > 1.0 + 1e-12:
             return []
-        gamma = float(np.arccos(np.clip(cosine, -1.0, 1.0)))
+        gamma = math.acos(min(1.0, max(-1.0, cosine)))
         pairs = []
-        for phi3 in (-psi + gamma, -psi - gamma):
-            vx = a3 + a4 * np.cos(phi3) - d4 * np.sin(phi3)
-            vy = a4 * np.sin(phi3) + d4 * np.cos(phi3)
-            phi2 = np.arctan2(height, rho) - np.arctan2(vy, vx)
-            pairs.append((float(phi2), float(phi3)))
+        for phi3 in (-self.psi + gamma, -self.psi - gamma):
+            c3, s3 = math.cos(phi3), math.sin(phi3)
+            vx = a3 + a4 * c3 - d4 * s3
+            vy = a4 * s3 + d4 * c3
+            pairs.append((math.atan2(height, rho) - math.atan2(vy, vx), phi3))
         return pairs
 
-    def _wrist(self, phi1, phi2, phi3, zero_R_six, near):
+    def _wrist(self, phi1: float, phi23: float, zero_R_six: np.ndarray, near: list[float]):
         """Two (phi4, phi5, phi6, singular) wrist branches (one when singular)."""
-        zero_R_three = (_rz(phi1) @ _rx(-_HALF_PI) @ _rz(phi2) @ _rz(phi3))
-        m = _rx(_HALF_PI) @ zero_R_three.T @ zero_R_six  # = Rz(phi4) Ry(-phi5) Rz(phi6)
-        sin_b = float(np.hypot(m[0, 2], m[1, 2]))
+        c1, s1, c, s = math.cos(phi1), math.sin(phi1), math.cos(phi23), math.sin(phi23)
+        # rows of Rx(pi/2) 0_R_3^T with 0_R_3 = Rz(phi1) Rx(-pi/2) Rz(phi23)
+        left = np.array([[c1 * c, s1 * c, -s], [s1, -c1, 0.0], [-c1 * s, -s1 * s, -c]])
+        m = left @ zero_R_six  # = Rz(phi4) Ry(-phi5) Rz(phi6)
+        m02, m12, m22 = float(m[0, 2]), float(m[1, 2]), float(m[2, 2])
+        sin_b = math.hypot(m02, m12)
         if sin_b < WRIST_SINGULAR_TOL:
             # theta5 = 0: only theta4 + theta6 is defined; keep theta4 at its seed.
-            total = np.arctan2(m[1, 0], m[0, 0])
+            total = math.atan2(float(m[1, 0]), float(m[0, 0]))
             phi4 = near[3] + self.offsets[3]
             return [(phi4, 0.0, total - phi4, True)]
+        m20, m21 = float(m[2, 0]), float(m[2, 1])
         branches = []
         for sb in (sin_b, -sin_b):
-            b = np.arctan2(sb, m[2, 2])
-            phi4 = np.arctan2(m[1, 2] / sb, m[0, 2] / sb)
-            phi6 = np.arctan2(m[2, 1] / sb, -m[2, 0] / sb)
-            branches.append((float(phi4), float(-b), float(phi6), False))
+            b = math.atan2(sb, m22)
+            branches.append((math.atan2(m12 / sb, m02 / sb), -b,
+                             math.atan2(m21 / sb, -m20 / sb), False))
         return branches
 
-    def _in_limits(self, q: np.ndarray, near: np.ndarray) -> np.ndarray | None:
-        out = np.empty(6)
+    def _in_limits(self, phi: tuple[float, ...], near: list[float]) -> np.ndarray | None:
+        out = []
         for i in range(6):
-            value = representative_in_limits(q[i], self.lower[i], self.upper[i], near[i])
+            value = representative_in_limits(phi[i] - self.offsets[i], self.lower[i],
+                                             self.upper[i], near[i])
             if value is None:
                 return None
-            out[i] = value
-        return out
-
-
-def _rz(angle: float) -> np.ndarray:
-    return pin.exp3(np.array([0.0, 0.0, angle]))
-
-
-def _rx(angle: float) -> np.ndarray:
-    return pin.exp3(np.array([angle, 0.0, 0.0]))
+            out.append(value)
+        return np.array(out)
 
 
 def _check_structure(robot: MdhRobot, tol: float = 1e-12) -> None:

@@ -1,0 +1,45 @@
+"""Command line: ``calibkit COMMAND ...``; bad input exits 2, numerical failure 3, each with
+one ``error:`` line on stderr and no traceback."""
+
+from __future__ import annotations
+
+import sys
+
+import click
+
+from calibkit.cli.demo import demo_command
+from calibkit.cli.kinematics import fk_command, ik_command
+from calibkit.errors import CalibkitError
+
+
+@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+@click.version_option(package_name="calibkit")
+def cli() -> None:
+    """Kinematic calibration of industrial robots (modified DH / Hayati)."""
+
+
+cli.add_command(demo_command)
+cli.add_command(fk_command)
+cli.add_command(ik_command)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the ``calibkit`` console script."""
+    try:
+        cli.main(args=argv, prog_name="calibkit", standalone_mode=False)
+    except click.exceptions.Exit as exc:
+        return int(exc.exit_code)
+    except click.Abort:
+        click.echo("error: aborted", err=True)
+        return 130
+    except click.ClickException as exc:
+        click.echo(f"error: {exc.format_message()}", err=True)
+        return 2
+    except CalibkitError as exc:
+        click.echo(f"error: {exc}", err=True)
+        return exc.exit_status
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

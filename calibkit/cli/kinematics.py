@@ -1,0 +1,80 @@
+"""``calibkit fk`` and ``calibkit ik``."""
+
+from __future__ import annotations
+
+import click
+import numpy as np
+
+from calibkit.errors import InputError, NumericalError
+from calibkit.io.atomic import write_text_atomic
+from calibkit.io.columns import (POSE_COLUMNS, joint_cells, joint_columns, pose_cells,
+                                 read_joints, read_poses)
+from calibkit.io.csv_table import CsvTable, format_csv, format_number
+from calibkit.cli.options import (length_unit_option, load_robot_and_values, parameters_option,
+                                  robot_options)
+from calibkit.kinematics.inverse import inverse_kinematics
+from calibkit.model.parametric import ParametricModel
+
+
+@click.command("fk")
+@robot_options
+@parameters_option
+@length_unit_option
+@click.option("--joints", "joints_path", required=True, type=click.Path(dir_okay=False),
+              help="Joints CSV (q1..qN in rad, prismatic in the length unit).")
+@click.option("--out", "out_path", required=True, type=click.Path(dir_okay=False),
+              help="Pose CSV to write (x, y, z in mm; gx, gy, gz in rad).")
+def fk_command(robot_spec, base, tip, parameters_path, length_unit, joints_path, out_path):
+    """Forward kinematics of every row of a joints CSV (input columns kept)."""
+    robot, values = load_robot_and_values(robot_spec, base, tip, parameters_path)
+    table = CsvTable.read(joints_path)
+    q = read_joints(table, robot.chain, length_unit)
+    model = ParametricModel(robot.chain, values)
+    kept = [c for c in table.header if c not in POSE_COLUMNS]
+    keep_index = [table.header.index(c) for c in kept]
+    rows = []
+    for i, qi in enumerate(q):
+        cells = [format_number(v) for v in pose_cells(model.fk(qi))]
+        rows.append([table.rows[i][k] for k in keep_index] + cells)
+    write_text_atomic(out_path, format_csv(kept + list(POSE_COLUMNS), rows))
+
+
+@click.command("ik")
+@robot_options
+@parameters_option
+@length_unit_option
+@click.option("--poses", "poses_path", required=True, type=click.Path(dir_okay=False),
+              help="Pose CSV (x, y, z in mm; gx, gy, gz in rad, Z-Y-X).")
+@click.option("--seed-joints", "seed_path", default=None, type=click.Path(dir_okay=False),
+              help="Joints CSV, one row per pose: return only the branch nearest each seed.")
+@click.option("--out", "out_path", required=True, type=click.Path(dir_okay=False),
+              help="Joints CSV to write: pose (0-based input row), branch, q1..qN.")
+def ik_command(robot_spec, base, tip, parameters_path, length_unit, poses_path, seed_path,
+               out_path):
+    """Inverse kinematics: all branches inside the joint limits, or the one nearest a seed."""
+    robot, values = load_robot_and_values(robot_spec, base, tip, parameters_path)
+    table = CsvTable.read(poses_path)
+    targets = read_poses(table, length_unit)
+    seeds = None
+    if seed_path is not None:
+        seed_table = CsvTable.read(seed_path)
+        seeds = read_joints(seed_table, robot.chain, length_unit)
+        if len(seeds) != len(targets):
+            raise InputError(f"{len(seeds)} seed rows for {len(targets)} poses in {poses_path}; "
+                             "expected one seed per pose", file=seed_path)
+    model = ParametricModel(robot.chain, values)
+    rows = []
+    for i, target in enumerate(targets):
+        seed = None if seeds is None else seeds[i]
+        try:
+            solutions = inverse_kinematics(robot, model, target, seed)
+        except NumericalError as exc:
+            raise NumericalError(f"{poses_path}, line {table.line_number(i)}: {exc}") from None
+        for branch, q in solutions:
+            rows.append([str(i), str(branch)]
+                        + [format_number(v) for v in joint_cells(q, robot.chain)])
+    header = ["pose", "branch"] + [f"q{k}" for k in range(1, robot.chain.n_joints + 1)]
+    write_text_atomic(out_path, format_csv(header, rows))
+
+
+__all__ = ["fk_command", "ik_command", "joint_columns", "np"]

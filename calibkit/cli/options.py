@@ -1,0 +1,38 @@
+"""Options shared by several commands, and loading what they name."""
+
+from __future__ import annotations
+
+import click
+import numpy as np
+
+from calibkit.io.parameters_csv import read_parameters
+from calibkit.robots.registry import Robot, load_robot
+
+
+def robot_options(function):
+    """--robot, --base, --tip."""
+    function = click.option("--tip", default=None, help="Tip frame of a URDF chain.")(function)
+    function = click.option("--base", default=None, help="Base link of a URDF chain.")(function)
+    return click.option("--robot", "robot_spec", default="irb6600", show_default=True,
+                        help="Built-in robot (irb6600, ur5, ur10, panda) or a .urdf file.")(
+        function)
+
+
+def parameters_option(function):
+    """--parameters FILE (a parameters.csv; nominal when absent)."""
+    return click.option("--parameters", "parameters_path", default=None,
+                        type=click.Path(dir_okay=False),
+                        help="parameters.csv of a calibrated model (default: nominal).")(function)
+
+
+def length_unit_option(function):
+    return click.option("--length-unit", type=click.Choice(["mm", "m"]), default="mm",
+                        show_default=True, help="Length unit of the input files.")(function)
+
+
+def load_robot_and_values(robot_spec: str, base: str | None, tip: str | None,
+                          parameters_path: str | None) -> tuple[Robot, np.ndarray]:
+    robot = load_robot(robot_spec, base, tip)
+    if parameters_path is None:
+        return robot, robot.chain.table.nominal()
+    return robot, read_parameters(parameters_path, robot.chain.table)

@@ -1,0 +1,1 @@
+"""File formats: CSV tables, parameter files, atomic writes."""

@@ -1,0 +1,65 @@
+"""Joint and pose columns of the CSV formats (INTERFACE.md): joints in rad (prismatic mm),
+positions in mm, orientation as Z-Y-X Euler angles in rad."""
+
+from __future__ import annotations
+
+import re
+
+import numpy as np
+import pinocchio as pin
+
+from calibkit.errors import InputError
+from calibkit.geometry import euler_zyx_from_rotation, rotation_from_euler_zyx
+from calibkit.io.csv_table import CsvTable
+from calibkit.model.chain import JointType, KinematicChain
+from calibkit.units import length_scale_to_m
+
+POSE_COLUMNS = ("x", "y", "z", "gx", "gy", "gz")
+_JOINT_COLUMN = re.compile(r"^q(\d+)$")
+
+
+def joint_columns(table: CsvTable, chain: KinematicChain) -> list[str]:
+    """The joint column names used by ``table``: q1..qN, else the URDF joint names."""
+    n = chain.n_joints
+    numbered = [f"q{i}" for i in range(1, n + 1)]
+    extra = sorted((c for c in table.header if (m := _JOINT_COLUMN.match(c)) and int(m[1]) > n),
+                   key=lambda c: int(c[1:]))
+    if extra:
+        raise InputError(f"extra joint column {', '.join(extra)}: robot '{chain.name}' has {n} "
+                         f"joints (q1..q{n})", file=table.source)
+    if all(table.has(c) for c in numbered):
+        return numbered
+    if all(table.has(c) for c in chain.joint_names):
+        return list(chain.joint_names)
+    missing = [c for c in numbered if not table.has(c)]
+    named = "" if chain.joint_names == tuple(numbered) else \
+        f" or the joint names {', '.join(chain.joint_names)}"
+    raise InputError(f"missing joint column{'s' if len(missing) > 1 else ''} "
+                     f"{', '.join(missing)}; expected q1..q{n}{named}", file=table.source)
+
+
+def read_joints(table: CsvTable, chain: KinematicChain, length_unit: str = "mm") -> np.ndarray:
+    """Joint values (rows, N) in rad and m."""
+    q = table.numbers(joint_columns(table, chain), what="a joint value")
+    scale = length_scale_to_m(length_unit)
+    for k, joint_type in enumerate(chain.joint_types):
+        if joint_type is JointType.PRISMATIC:
+            q[:, k] *= scale
+    return q
+
+
+def read_poses(table: CsvTable, length_unit: str = "mm") -> list[pin.SE3]:
+    """Poses from x, y, z and gx, gy, gz (Eq. 4.15) columns, positions in m."""
+    values = table.numbers(list(POSE_COLUMNS), what="a number")
+    scale = length_scale_to_m(length_unit)
+    return [pin.SE3(rotation_from_euler_zyx(*row[3:]), row[:3] * scale) for row in values]
+
+
+def pose_cells(pose: pin.SE3) -> list[float]:
+    """x, y, z in mm and gx, gy, gz in rad of a pose given in m."""
+    return [*(pose.translation * 1000.0), *euler_zyx_from_rotation(pose.rotation)]
+
+
+def joint_cells(q: np.ndarray, chain: KinematicChain) -> list[float]:
+    """Joint values for a file: rad, and mm for prismatic joints."""
+    return [v * 1000.0 if t is JointType.PRISMATIC else v for v, t in zip(q, chain.joint_types)]

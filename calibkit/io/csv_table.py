@@ -1,0 +1,115 @@
+"""A CSV file read as named columns, with numeric columns validated row by row."""
+
+from __future__ import annotations
+
+import csv
+import io
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from calibkit.errors import InputError
+
+
+@dataclass(frozen=True, eq=False)
+class CsvTable:
+    """Header and text cells of a CSV file; ``source`` names it in error messages."""
+
+    source: str
+    header: tuple[str, ...]
+    rows: tuple[tuple[str, ...], ...]
+
+    @classmethod
+    def read(cls, path: str | Path) -> CsvTable:
+        path = Path(path)
+        if not path.is_file():
+            raise InputError("file not found", file=str(path))
+        try:
+            text = path.read_text(encoding="utf-8-sig")
+        except (OSError, UnicodeDecodeError) as exc:
+            raise InputError(f"cannot read as UTF-8 text ({exc})", file=str(path)) from None
+        return cls.parse(text, str(path))
+
+    @classmethod
+    def parse(cls, text: str, source: str) -> CsvTable:
+        reader = csv.reader(io.StringIO(text))
+        lines = [row for row in reader]
+        if not lines or not any(cell.strip() for cell in lines[0]):
+            raise InputError("empty file; expected a header row", file=source)
+        header = tuple(cell.strip() for cell in lines[0])
+        seen = set()
+        for name in header:
+            if not name:
+                raise InputError("empty column name in the header", file=source, row=1)
+            if name in seen:
+                raise InputError(f"column '{name}' appears twice in the header", file=source,
+                                 row=1)
+            seen.add(name)
+        rows = []
+        for number, row in enumerate(lines[1:], start=2):
+            if not any(cell.strip() for cell in row):
+                continue
+            if len(row) != len(header):
+                raise InputError(f"{len(row)} fields, expected {len(header)} as in the header",
+                                 file=source, row=number)
+            rows.append((number, tuple(cell.strip() for cell in row)))
+        if not rows:
+            raise InputError("no data rows after the header", file=source)
+        table = cls(source, header, tuple(r for _, r in rows))
+        object.__setattr__(table, "_line_numbers", tuple(n for n, _ in rows))
+        return table
+
+    def __len__(self) -> int:
+        return len(self.rows)
+
+    def line_number(self, row_index: int) -> int:
+        """Line in the file of data row ``row_index`` (0-based)."""
+        return self._line_numbers[row_index]  # type: ignore[attr-defined]
+
+    def has(self, name: str) -> bool:
+        return name in self.header
+
+    def numbers(self, names: list[str] | tuple[str, ...], what: str = "a number") -> np.ndarray:
+        """Columns ``names`` as a float array (rows, len(names)); every cell must be finite."""
+        missing = [n for n in names if n not in self.header]
+        if missing:
+            raise InputError(
+                f"missing column{'s' if len(missing) > 1 else ''} {', '.join(missing)} "
+                f"(header has {', '.join(self.header)})", file=self.source)
+        indices = [self.header.index(n) for n in names]
+        values = np.empty((len(self.rows), len(names)))
+        for i, row in enumerate(self.rows):
+            for j, k in enumerate(indices):
+                try:
+                    value = float(row[k])
+                except ValueError:
+                    value = np.nan
+                    text = row[k]
+                else:
+                    text = None
+                if not np.isfinite(value):
+                    shown = f"'{text}'" if text is not None else row[k]
+                    raise InputError(f"expected {what}, got {shown}", file=self.source,
+                                     row=self.line_number(i), column=names[j])
+                values[i, j] = value
+        return values
+
+    def column_text(self, name: str) -> list[str]:
+        k = self.header.index(name)
+        return [row[k] for row in self.rows]
+
+
+def format_csv(header: list[str], rows: list[list[str]]) -> str:
+    """CSV text with a header row and '\\n' line endings."""
+    buffer = io.StringIO()
+    writer = csv.writer(buffer, lineterminator="\n")
+    writer.writerow(header)
+    writer.writerows(rows)
+    return buffer.getvalue()
+
+
+def format_number(value: float) -> str:
+    """Shortest text that reads back as the same float."""
+    value = float(value)
+    return "0" if value == 0.0 else repr(value)

@@ -1,0 +1,61 @@
+"""``parameters.csv`` (INTERFACE.md): name, unit, nominal, identified, deviation, std_error,
+identifiable. Lengths in mm, angles in rad; deviation and std_error in um and mrad."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from calibkit.errors import InputError
+from calibkit.io.csv_table import CsvTable, format_csv, format_number
+from calibkit.model.parameters import ParameterTable
+
+HEADER = ["name", "unit", "nominal", "identified", "deviation", "std_error", "identifiable"]
+
+
+def _file_scale(is_length: bool) -> tuple[str, float, float]:
+    """(unit, SI -> file unit, SI -> deviation unit)."""
+    return ("mm", 1e3, 1e6) if is_length else ("rad", 1.0, 1e3)
+
+
+def format_parameters(table: ParameterTable, identified: np.ndarray,
+                      std_error: np.ndarray | None = None,
+                      identifiable: np.ndarray | None = None) -> str:
+    """CSV text for ``identified`` values (m, rad) against the table's nominal values."""
+    rows = []
+    nominal = table.nominal()
+    for i, parameter in enumerate(table):
+        unit, scale, deviation_scale = _file_scale(parameter.is_length)
+        std = "" if std_error is None or not np.isfinite(std_error[i]) else \
+            format_number(std_error[i] * deviation_scale)
+        flag = "" if identifiable is None else ("I" if identifiable[i] else "N")
+        rows.append([parameter.name, unit, format_number(nominal[i] * scale),
+                     format_number(identified[i] * scale),
+                     format_number((identified[i] - nominal[i]) * deviation_scale), std, flag])
+    return format_csv(HEADER, rows)
+
+
+def read_parameters(path: str | Path, table: ParameterTable) -> np.ndarray:
+    """Parameter values (m, rad) from a parameters file: the ``identified`` column by name;
+    parameters the file does not list keep their nominal values."""
+    csv_table = CsvTable.read(path)
+    for column in ("name", "identified"):
+        if not csv_table.has(column):
+            raise InputError(f"missing column '{column}' (a parameters.csv needs name and "
+                             "identified)", file=csv_table.source)
+    values = table.nominal().copy()
+    numbers = csv_table.numbers(["identified"], what="a parameter value")[:, 0]
+    units = csv_table.column_text("unit") if csv_table.has("unit") else None
+    for i, name in enumerate(csv_table.column_text("name")):
+        try:
+            k = table.index(name)
+        except InputError as exc:
+            raise InputError(str(exc), file=csv_table.source, row=csv_table.line_number(i),
+                             column="name") from None
+        unit, scale, _ = _file_scale(table[k].is_length)
+        if units is not None and units[i] != unit:
+            raise InputError(f"unit of {name} should be '{unit}', got '{units[i]}'",
+                             file=csv_table.source, row=csv_table.line_number(i), column="unit")
+        values[k] = numbers[i] / scale
+    return values

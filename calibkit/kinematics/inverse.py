@@ -1,0 +1,46 @@
+"""IK of a target pose on any model: closed-form branches of the nominal robot (when it has
+a closed form) refined by numerical IK on the model in use, or numerical IK from a seed."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+from calibkit.errors import NumericalError
+from calibkit.kinematics.numerical import solve_numerical_ik
+from calibkit.model.parametric import ParametricModel
+from calibkit.robots.registry import Robot
+
+
+def inverse_kinematics(robot: Robot, model: ParametricModel, target: pin.SE3,
+                       seed: np.ndarray | None = None) -> list[tuple[int, np.ndarray]]:
+    """(branch, q) pairs reaching ``target`` on ``model`` within the joint limits; only the
+    one nearest ``seed`` when a seed is given. Branch -1: numerical solution without a
+    closed form. Raises :class:`NumericalError` when nothing reaches the target."""
+    candidates: list[tuple[int, np.ndarray]] = []
+    if robot.closed_form_ik is not None:
+        closed = robot.closed_form_ik.solve(target, near=seed)
+        candidates = [(s.branch, s.q) for s in closed]
+    elif seed is not None:
+        candidates = [(-1, np.asarray(seed, dtype=float))]
+    else:
+        middle = np.where(np.isfinite(robot.chain.lower + robot.chain.upper),
+                          (robot.chain.lower + robot.chain.upper) / 2, 0.0)
+        candidates = [(-1, middle)]
+    nominal_model = np.array_equal(model.values, robot.chain.table.nominal())
+    solutions = []
+    for branch, start in candidates:
+        if nominal_model and branch >= 0:
+            solutions.append((branch, start))
+            continue
+        result = solve_numerical_ik(model, target, start)
+        if result.converged and result.within_limits:
+            solutions.append((branch, result.q))
+    if not solutions:
+        raise NumericalError(
+            "no joint solution inside the joint limits reaches the pose (to 1e-9 m, 1e-9 rad); "
+            "check that it is in the workspace, or give --seed-joints near a solution")
+    if seed is not None:
+        distances = [np.linalg.norm(q - seed) for _, q in solutions]
+        return [solutions[int(np.argmin(distances))]]
+    return solutions

@@ -1,0 +1,115 @@
+"""``calibkit fk`` / ``calibkit ik`` end to end, and their bad-input errors."""
+
+from __future__ import annotations
+
+import csv
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from calibkit.cli import main
+from calibkit.robots import example_robot_data
+
+
+def write(path, text):
+    path.write_text(text)
+    return path
+
+
+def read_rows(path):
+    with open(path) as stream:
+        return list(csv.DictReader(stream))
+
+
+def run(args, capsys):
+    status = main([str(a) for a in args])
+    return status, capsys.readouterr().err
+
+
+@pytest.fixture
+def joints_csv(tmp_path):
+    rng = np.random.default_rng(0)
+    q = rng.uniform(-1.0, 1.0, (5, 6))
+    lines = ["q1,q2,q3,q4,q5,q6,label"] + [",".join(repr(float(v)) for v in row) + f",p{i}"
+                                            for i, row in enumerate(q)]
+    return write(tmp_path / "joints.csv", "\n".join(lines) + "\n"), q
+
+
+def test_fk_then_ik_round_trip(tmp_path, joints_csv, capsys):
+    path, q = joints_csv
+    status, err = run(["fk", "--joints", path, "--out", tmp_path / "poses.csv"], capsys)
+    assert status == 0, err
+    poses = read_rows(tmp_path / "poses.csv")
+    assert [r["label"] for r in poses] == [f"p{i}" for i in range(5)]
+    status, err = run(["ik", "--poses", tmp_path / "poses.csv", "--seed-joints", path,
+                       "--out", tmp_path / "ik.csv"], capsys)
+    assert status == 0, err
+    rows = read_rows(tmp_path / "ik.csv")
+    assert [int(r["pose"]) for r in rows] == list(range(5))
+    got = np.array([[float(r[f"q{k}"]) for k in range(1, 7)] for r in rows])
+    np.testing.assert_allclose(got, q, atol=1e-9)
+    status, err = run(["ik", "--poses", tmp_path / "poses.csv", "--out", tmp_path / "all.csv"],
+                      capsys)
+    assert status == 0, err
+    assert len(read_rows(tmp_path / "all.csv")) > 5
+
+
+def test_home_pose_in_mm(tmp_path, capsys):
+    path = write(tmp_path / "home.csv", "q1,q2,q3,q4,q5,q6\n0,0,0,0,0,0\n")
+    assert run(["fk", "--joints", path, "--out", tmp_path / "p.csv"], capsys)[0] == 0
+    row = read_rows(tmp_path / "p.csv")[0]
+    np.testing.assert_allclose([float(row[c]) for c in "xyz"], [1767.65, 0, 2055], atol=1e-9)
+
+
+@pytest.mark.parametrize("content, message", [
+    ("q1,q2,q3,q4,q5\n0,0,0,0,0\n", "missing joint column q6"),
+    ("q1,q2,q3,q4,q5,q6,q7\n0,0,0,0,0,0,0\n", "extra joint column q7"),
+    ("q1,q2,q3,q4,q5,q6\n0,0,nan,0,0,0\n", "line 2, column 'q3': expected a joint value, got nan"),
+    ("q1,q2,q3,q4,q5,q6\n0,0,0,0,0,0\n0,x,0,0,0,0\n", "line 3, column 'q2'"),
+    ("q1,q2,q3,q4,q5,q6\n0,0,0\n", "line 2: 3 fields, expected 6"),
+    ("", "empty file"),
+])
+def test_bad_joint_files(tmp_path, capsys, content, message):
+    path = write(tmp_path / "bad.csv", content)
+    out = tmp_path / "out.csv"
+    status, err = run(["fk", "--joints", path, "--out", out], capsys)
+    assert status == 2
+    assert err.startswith("error: ") and err.count("\n") == 1
+    assert message in err and "bad.csv" in err
+    assert not out.exists()
+
+
+def test_bad_urdf_chain_and_frame(tmp_path, joints_csv, capsys):
+    path, _ = joints_csv
+    panda, _, _ = example_robot_data.urdf("panda")
+    for base, tip, message in (("panda_link0", "nope", "unknown frame 'nope'"),
+                               ("panda_leftfinger", "panda_rightfinger", "no serial chain")):
+        status, err = run(["fk", "--robot", panda, "--base", base, "--tip", tip,
+                           "--joints", path, "--out", tmp_path / "o.csv"], capsys)
+        assert status == 2 and message in err and err.count("\n") == 1
+
+
+def test_unreachable_pose_exits_3(tmp_path, capsys):
+    path = write(tmp_path / "far.csv", "x,y,z,gx,gy,gz\n1767.65,0,2055,1.5707963267948966,0,1.5707963267948966\n9000,0,0,0,0,0\n")
+    out = tmp_path / "ik.csv"
+    status, err = run(["ik", "--poses", path, "--out", out], capsys)
+    assert status == 3 and "line 3" in err and "out of reach" in err
+    assert not out.exists()
+
+
+def test_unknown_option_is_exit_2(capsys):
+    status, err = run(["fk", "--jointz", "x"], capsys)
+    assert status == 2 and err.startswith("error: ")
+
+
+def test_console_script_runs(tmp_path):
+    path = write(tmp_path / "j.csv", "q1,q2,q3,q4,q5,q6\n0,0,0,0,0,0\n")
+    done = subprocess.run([sys.executable, "-m", "calibkit", "fk", "--joints", str(path),
+                           "--out", str(tmp_path / "p.csv")], capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    done = subprocess.run([sys.executable, "-m", "calibkit", "fk", "--joints",
+                           str(tmp_path / "missing.csv"), "--out", str(tmp_path / "p.csv")],
+                          capture_output=True, text=True)
+    assert done.returncode == 2 and "Traceback" not in done.stderr

@@ -1,0 +1,124 @@
+"""Closed-form IK of the IRB 6600 (Sec. 3.2.4) and numerical IK on a perturbed model."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from calibkit.errors import NumericalError
+from calibkit.kinematics.closed_form import SphericalWristIk
+from calibkit.kinematics.inverse import inverse_kinematics
+from calibkit.kinematics.numerical import solve_numerical_ik
+from calibkit.model.parametric import ParametricModel
+
+
+def pose_error(a: pin.SE3, b: pin.SE3) -> tuple[float, float]:
+    e = pin.log6(a.actInv(b)).vector
+    return float(np.linalg.norm(a.translation - b.translation)), float(np.linalg.norm(e[3:]))
+
+
+@pytest.fixture(scope="module")
+def nominal_model(irb6600):
+    return ParametricModel(irb6600.chain)
+
+
+def test_every_branch_reaches_the_pose(irb6600, nominal_model):
+    rng = np.random.default_rng(7)
+    chain = irb6600.chain
+    worst_m = worst_rad = 0.0
+    for q in rng.uniform(chain.lower, chain.upper, (1000, 6)):
+        target = nominal_model.fk(q)
+        solutions = irb6600.closed_form_ik.solve(target, near=q)
+        assert any(np.allclose(s.q, q, atol=1e-7) for s in solutions)
+        for s in solutions:
+            assert chain.within_limits(s.q)[0]
+            dm, drad = pose_error(nominal_model.fk(s.q), target)
+            worst_m, worst_rad = max(worst_m, dm), max(worst_rad, drad)
+    assert worst_m < 1e-9 and worst_rad < 1e-9
+
+
+def distinct_modulo_two_pi(solutions: list[np.ndarray], tol: float = 1e-5) -> list[np.ndarray]:
+    kept: list[np.ndarray] = []
+    for q in solutions:
+        if not any(np.all(np.abs(np.angle(np.exp(1j * (q - k)))) < tol) for k in kept):
+            kept.append(q)
+    return kept
+
+
+@pytest.mark.parametrize("seed", [11, 12, 13])
+def test_branch_count_matches_brute_force_search(irb6600, nominal_model, seed):
+    rng = np.random.default_rng(seed)
+    chain = irb6600.chain
+    # a pose with a small q1 range use, so that both shoulder branches can exist
+    q_true = rng.uniform(chain.lower / 3, chain.upper / 3)
+    target = nominal_model.fk(q_true)
+    closed = irb6600.closed_form_ik.solve(target)
+    found = []
+    for start in rng.uniform(chain.lower, chain.upper, (400, 6)):
+        result = solve_numerical_ik(nominal_model, target, start, max_iterations=60)
+        if result.converged and result.within_limits:
+            found.append(result.q)
+    brute = distinct_modulo_two_pi(found)
+    assert len(distinct_modulo_two_pi([s.q for s in closed])) == len(closed)
+    assert len(brute) == len(closed)
+    for q in brute:
+        assert any(np.all(np.abs(np.angle(np.exp(1j * (q - s.q)))) < 1e-5) for s in closed)
+
+
+def test_eight_branches_where_they_exist(irb6600, nominal_model):
+    """Arm bent back over the base: the back-shoulder branches are inside the q2 range too;
+    a brute-force search from 400 random seeds finds the same eight."""
+    target = nominal_model.fk(np.array([0.593, -0.25, -1.433, 4.087, -1.143, 1.548]))
+    closed = irb6600.closed_form_ik.solve(target)
+    assert sorted(s.branch for s in closed) == list(range(8))
+    rng = np.random.default_rng(1)
+    found = []
+    for start in rng.uniform(irb6600.chain.lower, irb6600.chain.upper, (400, 6)):
+        result = solve_numerical_ik(nominal_model, target, start, max_iterations=60)
+        if result.converged and result.within_limits:
+            found.append(result.q)
+    assert len(distinct_modulo_two_pi(found)) == 8
+
+
+def test_unreachable_pose_is_a_clear_error(irb6600):
+    far = pin.SE3(np.eye(3), np.array([5.0, 0.0, 1.0]))
+    with pytest.raises(NumericalError, match="out of reach"):
+        irb6600.closed_form_ik.solve(far)
+
+
+def test_wrist_singularity(irb6600, nominal_model):
+    q = np.array([0.3, 0.2, -0.5, 0.7, 0.0, -0.4])
+    target = nominal_model.fk(q)
+    solutions = irb6600.closed_form_ik.solve(target, near=q)
+    assert solutions and any(s.wrist_singular for s in solutions)
+    for s in solutions:
+        dm, drad = pose_error(nominal_model.fk(s.q), target)
+        assert dm < 1e-9 and drad < 1e-9
+    # near the seed: the seed's theta4 is kept and theta4 + theta6 is the seed's
+    nearest = [s for s in solutions if s.wrist_singular and np.allclose(s.q[:3], q[:3])][0]
+    np.testing.assert_allclose(nearest.q, q, atol=1e-9)
+
+
+def test_other_structures_are_refused(ur5):
+    with pytest.raises(NumericalError, match="numerical IK"):
+        SphericalWristIk(ur5.mdh)
+
+
+def test_numerical_ik_on_a_perturbed_model(irb6600, nominal_model):
+    rng = np.random.default_rng(5)
+    chain = irb6600.chain
+    values = chain.table.nominal() + rng.normal(0.0, 2e-3, len(chain.table))
+    calibrated = ParametricModel(chain, values)
+    for q in rng.uniform(chain.lower * 0.8, chain.upper * 0.8, (50, 6)):
+        target = calibrated.fk(q)  # a pose the calibrated robot reaches
+        solutions = inverse_kinematics(irb6600, calibrated, target, seed=q)
+        assert len(solutions) == 1
+        dm, drad = pose_error(calibrated.fk(solutions[0][1]), target)
+        assert dm < 1e-9 and drad < 1e-9
+
+
+def test_numerical_ik_reports_failure(irb6600, nominal_model):
+    far = pin.SE3(np.eye(3), np.array([5.0, 0.0, 1.0]))
+    result = solve_numerical_ik(nominal_model, far, np.zeros(6))
+    assert not result.converged and result.position_error_m > 1.0
