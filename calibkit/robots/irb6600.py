@@ -44,3 +44,16 @@ def nominal() -> MdhRobot:
         base_name="base_link",
         tip_name="L",
     )
+
+
+# Table 5.1: deviations added to the nominal parameters in the thesis's simulations (m, rad).
+_MM, _MRAD = 1e-3, 1e-3
+TABLE_5_1_DEVIATIONS = {
+    "a1": 1.4 * _MM, "d1": 2.1 * _MM, "alpha1": 1.8 * _MRAD, "theta1": 0.9 * _MRAD,
+    "a2": -0.6 * _MM, "d2": 0.4 * _MM, "alpha2": -0.7 * _MRAD, "theta2": -3.8 * _MRAD,
+    "a3": 0.4 * _MM, "alpha3": 1.2 * _MRAD, "theta3": 1.7 * _MRAD, "beta3": -0.8 * _MRAD,
+    "a4": -2.8 * _MM, "d4": 2.5 * _MM, "alpha4": 1.9 * _MRAD, "theta4": 2.9 * _MRAD,
+    "a5": -0.9 * _MM, "d5": -1.8 * _MM, "alpha5": -1.6 * _MRAD, "theta5": -4.8 * _MRAD,
+    "a6": 0.7 * _MM, "d6": 0.9 * _MM, "alpha6": 1.4 * _MRAD, "theta6": 3.9 * _MRAD,
+    "aL": -0.4 * _MM, "alphaL": 0.9 * _MRAD,
+}

@@ -1,0 +1,1 @@
+"""Identification: residuals, analytic Jacobian, identifiability, solvers, uncertainty."""

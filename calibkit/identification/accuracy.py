@@ -1,0 +1,35 @@
+"""Pose and position errors of a model against measurements, and their RMS in the units of
+the reports (mm, mrad): the ``rms_*`` blocks of summary.json and Tables 5.6 / 6.5."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from calibkit.identification.problem import CalibrationProblem, orientation_errors
+from calibkit.measurements import MeasurementKind
+
+
+def pose_errors(problem: CalibrationProblem, values: np.ndarray):
+    """Position errors (n, K, 3) in m and orientation errors (n, 3) in rad (None for
+    position data), measured minus computed."""
+    positions, rotations, _, _ = problem.predict(values)
+    m = problem.measurements
+    position_error = m.positions - positions
+    orientation = None
+    if m.kind is MeasurementKind.POSE:
+        orientation = orientation_errors(m.rotations, rotations)
+    return position_error, orientation
+
+
+def rms_report(problem: CalibrationProblem, values: np.ndarray) -> dict[str, float]:
+    """RMS of each position component and of the position norm (mm, over all markers) and of
+    each component of u*alpha (mrad)."""
+    position_error, orientation = pose_errors(problem, values)
+    flat = position_error.reshape(-1, 3) * 1e3
+    report = {f"p{axis}_mm": float(np.sqrt(np.mean(flat[:, i] ** 2)))
+              for i, axis in enumerate("xyz")}
+    if orientation is not None:
+        report.update({f"o{axis}_mrad": float(np.sqrt(np.mean((orientation[:, i] * 1e3) ** 2)))
+                       for i, axis in enumerate("xyz")})
+    report["position_mm"] = float(np.sqrt(np.mean(np.sum(flat ** 2, axis=1))))
+    return report

@@ -1,0 +1,153 @@
+"""Identification from start to uncertainty: model candidates, identifiability on the model
+and on the design, the solver, covariance, observability and suspected outliers."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from calibkit.errors import InputError, NumericalError
+from calibkit.identification.identifiability import (Identifiability, classify_columns,
+                                                     structural_identifiability)
+from calibkit.identification.models import candidate_parameters
+from calibkit.identification.problem import CalibrationProblem, ParameterSpace
+from calibkit.identification.solvers import SolverSettings, solve, unit_scale
+from calibkit.measurements import MeasurementSet
+from calibkit.model.chain import KinematicChain
+from calibkit.observability import observability_indices
+
+VARIANCE_FACTORS = ("auto", "a-priori", "a-posteriori")
+
+
+@dataclass(frozen=True)
+class IdentifyOptions:
+    """``fixed``: names kept at their start value; ``start``: name -> value (m, rad) replacing
+    the nominal; ``outlier_threshold``: in standard deviations of the weighted residual."""
+
+    model: str = "thesis"
+    solver: SolverSettings = field(default_factory=SolverSettings)
+    fixed: tuple[str, ...] = ()
+    start: tuple[tuple[str, float], ...] = ()
+    variance_factor: str = "auto"
+    outlier_threshold: float = 4.0
+
+    def __post_init__(self) -> None:
+        if self.variance_factor not in VARIANCE_FACTORS:
+            raise InputError(f"--variance-factor must be one of {', '.join(VARIANCE_FACTORS)}")
+
+
+@dataclass(frozen=True, eq=False)
+class IdentificationResult:
+    """Everything an identification produced; values in m and rad, covariance over ``free``."""
+
+    space: ParameterSpace
+    model: str
+    structural: Identifiability
+    free: tuple[int, ...]
+    start: np.ndarray
+    estimate: np.ndarray
+    covariance: np.ndarray
+    variance_factor: float
+    converged: bool
+    iterations: int
+    ssq_history: list[float]
+    message: str
+    condition_number: float
+    observability: dict[str, float]
+    outliers: list[dict]
+    seconds: float
+
+    @property
+    def std_error(self) -> np.ndarray:
+        """Standard error per parameter of the table (NaN for parameters not identified)."""
+        out = np.full(len(self.space.table), np.nan)
+        out[list(self.free)] = np.sqrt(np.diag(self.covariance))
+        return out
+
+    @property
+    def identifiable_mask(self) -> np.ndarray:
+        mask = np.zeros(len(self.space.table), dtype=bool)
+        mask[list(self.free)] = True
+        return mask
+
+    def correlations(self) -> np.ndarray:
+        s = np.sqrt(np.diag(self.covariance))
+        return self.covariance / np.outer(s, s)
+
+
+def start_values(space: ParameterSpace, start: tuple[tuple[str, float], ...]) -> np.ndarray:
+    values = space.table.nominal().copy()
+    for name, value in start:
+        values[space.table.index(name)] = value
+    return values
+
+
+def identify(chain: KinematicChain, measurements: MeasurementSet,
+             options: IdentifyOptions = IdentifyOptions(),
+             initial: np.ndarray | None = None) -> IdentificationResult:
+    """Identify ``options.model``'s parameters from ``measurements``.
+
+    ``initial`` (full parameter vector) replaces the nominal start where given.
+    Raises :class:`NumericalError` for too few poses or a rank-deficient design.
+    """
+    began = time.perf_counter()
+    space = ParameterSpace.build(chain, measurements.marker_ids
+                                 if measurements.kind.value == "position" else ())
+    start = start_values(space, options.start) if initial is None else np.array(initial)
+    for name, value in options.start:
+        start[space.table.index(name)] = value
+    fixed = {space.table.index(name) for name in options.fixed}
+    problem = CalibrationProblem(space, measurements)
+    candidates = [i for i in candidate_parameters(space, options.model, measurements.kind)
+                  if i not in fixed]
+    structural = structural_identifiability(problem, start, candidates)
+    free = list(structural.identifiable)
+    rows = problem.n_rows
+    if rows < len(free):
+        needed = -(-len(free) // measurements.rows_per_pose)
+        raise NumericalError(
+            f"{len(measurements)} poses give {rows} equations for {len(free)} identifiable "
+            f"parameters; at least {needed} poses are needed (or --fix some parameters)")
+    _, jacobian = problem.weighted(start, jacobian=True)
+    design = classify_columns(jacobian * 1e-3, free)
+    if design.not_identifiable or design.no_effect:
+        names = [space.table[i].name for i in (*design.not_identifiable, *design.no_effect)]
+        raise NumericalError(
+            f"rank-deficient design: {', '.join(names)} cannot be identified from these "
+            f"{len(measurements)} poses; add poses that move those joints, or --fix them")
+    outcome = solve(problem, start, free, options.solver)
+    r, jacobian = problem.weighted(outcome.values, jacobian=True)
+    j_free = jacobian[:, free]
+    dof = rows - len(free)
+    ssq = float(r @ r)
+    use_posterior = options.variance_factor == "a-posteriori" or (
+        options.variance_factor == "auto" and not measurements.sigmas_from_file)
+    factor = ssq / dof if (use_posterior and dof > 0) else 1.0
+    scaled = j_free * unit_scale(problem, free)
+    singular = np.linalg.svd(scaled, compute_uv=False)
+    try:
+        covariance = np.linalg.inv(j_free.T @ j_free) * factor
+    except np.linalg.LinAlgError:
+        raise NumericalError("the normal matrix J^T W J is singular at the solution; "
+                             "--fix the parameters with the largest correlations") from None
+    outliers = _outliers(problem, r, factor, options.outlier_threshold)
+    return IdentificationResult(
+        space=space, model=options.model, structural=structural, free=tuple(free),
+        start=start, estimate=outcome.values, covariance=covariance, variance_factor=factor,
+        converged=outcome.converged, iterations=outcome.iterations,
+        ssq_history=outcome.ssq_history, message=outcome.message,
+        condition_number=float(singular[0] / singular[-1]),
+        observability=observability_indices(singular), outliers=outliers,
+        seconds=time.perf_counter() - began)
+
+
+def _outliers(problem: CalibrationProblem, weighted_residual: np.ndarray, factor: float,
+              threshold: float) -> list[dict]:
+    """Poses with a standardized residual component above ``threshold``."""
+    per_pose = np.abs(weighted_residual.reshape(len(problem.measurements), -1)) / np.sqrt(factor)
+    worst = per_pose.max(axis=1)
+    return [{"row": int(i), "line": int(problem.measurements.line_numbers[i]),
+             "max_standardized_residual": float(worst[i])}
+            for i in np.flatnonzero(worst > threshold)]

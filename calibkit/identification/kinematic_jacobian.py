@@ -1,0 +1,94 @@
+"""Tip poses and the analytic identification Jacobian (Eq. 4.19-4.23) for many configurations.
+
+Every parameter is an elementary motion acting in a frame F that is fixed to one joint frame
+(``F = oMi[j] S`` with S constant for given parameter values). A rotation about the local axis
+e moves the tip like a joint about the world axis ``a = R_F e`` through ``p_F``: position column
+``a x (p_L - p_F)``, orientation column ``a``; a translation gives ``[a; 0]``. Theta and d
+columns are thus ``[z_i x d_iL; z_i]`` and ``[z_i; 0]``, alpha and a ``[x_(i-1) x d_(i-1)L;
+x_(i-1)]`` and ``[x_(i-1); 0]``, beta ``[y_(i-1) x d_(i-1)L; y_(i-1)]`` as in the thesis. One
+forward pass per configuration; no finite differences.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from calibkit.model.chain import KinematicChain
+from calibkit.model.parametric import ParametricModel
+
+
+@dataclass(frozen=True, eq=False)
+class TipKinematics:
+    """Tip poses and their Jacobian for n configurations, world (reference) frame, SI units.
+
+    ``jacobian[i, :3, k]`` is d p_L / d parameter k, ``jacobian[i, 3:, k]`` the rotation
+    vector rate (R(p + dp) = exp(omega) R(p)).
+    """
+
+    positions: np.ndarray  # (n, 3) m
+    rotations: np.ndarray  # (n, 3, 3)
+    jacobian: np.ndarray  # (n, 6, P)
+
+
+class KinematicJacobian:
+    """Evaluator of :class:`TipKinematics` for one parameter vector of ``chain``."""
+
+    def __init__(self, chain: KinematicChain, values: np.ndarray | None = None) -> None:
+        self.model = ParametricModel(chain, values)
+        self.chain = chain
+        values = self.model.values
+        n_params = len(chain.table)
+        self.segment_of = np.zeros(n_params, dtype=int)
+        self.local_axis = np.zeros((n_params, 3))  # S_R e, in the joint frame
+        self.local_origin = np.zeros((n_params, 3))  # S_p, in the joint frame
+        self.is_rotation = np.zeros(n_params, dtype=bool)
+        tip_placement = pin.SE3.Identity()
+        for j, segment in enumerate(chain.segments):
+            partial = pin.SE3.Identity()
+            for element in segment:
+                if isinstance(element, int):
+                    parameter = chain.table[element]
+                    self.segment_of[element] = j
+                    self.local_axis[element] = partial.rotation[:, parameter.axis]
+                    self.local_origin[element] = partial.translation
+                    self.is_rotation[element] = not parameter.is_length
+                    partial = partial * parameter.transform(values[element])
+                else:
+                    partial = partial * element
+            if j == chain.n_joints:
+                tip_placement = partial
+        self.tip_rotation = tip_placement.rotation.copy()
+        self.tip_translation = tip_placement.translation.copy()
+
+    def evaluate(self, q: np.ndarray) -> TipKinematics:
+        """Tip poses and Jacobian at configurations ``q`` (n, N)."""
+        q = np.atleast_2d(np.asarray(q, dtype=float))
+        n, n_joints = len(q), self.chain.n_joints
+        joint_rotations = np.empty((n, n_joints + 1, 3, 3))
+        joint_origins = np.empty((n, n_joints + 1, 3))
+        joint_rotations[:, 0] = np.eye(3)
+        joint_origins[:, 0] = 0.0
+        model, data = self.model.model, self.model.data
+        for i, qi in enumerate(q):
+            pin.forwardKinematics(model, data, qi)
+            for j in range(1, n_joints + 1):
+                placement = data.oMi[j]
+                joint_rotations[i, j] = placement.rotation
+                joint_origins[i, j] = placement.translation
+        last_rotation = joint_rotations[:, n_joints]
+        rotations = last_rotation @ self.tip_rotation
+        positions = joint_origins[:, n_joints] + last_rotation @ self.tip_translation
+        rotation_of = joint_rotations[:, self.segment_of]  # (n, P, 3, 3)
+        axes = np.einsum("npij,pj->npi", rotation_of, self.local_axis)
+        origins = joint_origins[:, self.segment_of] + np.einsum(
+            "npij,pj->npi", rotation_of, self.local_origin)
+        lever = positions[:, None, :] - origins
+        jacobian = np.zeros((n, 6, len(self.segment_of)))
+        rot = self.is_rotation
+        jacobian[:, :3, rot] = np.cross(axes[:, rot], lever[:, rot]).transpose(0, 2, 1)
+        jacobian[:, 3:, rot] = axes[:, rot].transpose(0, 2, 1)
+        jacobian[:, :3, ~rot] = axes[:, ~rot].transpose(0, 2, 1)
+        return TipKinematics(positions=positions, rotations=rotations, jacobian=jacobian)

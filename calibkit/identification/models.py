@@ -1,0 +1,59 @@
+"""Parameter models: which parameters are candidates for identification, in the column order
+that decides, among dependent parameters, which one is kept (Sec. 4.2.1: the ones the
+controller can change first; a parameter that depends only on earlier columns is marked N).
+
+- ``thesis``: the modified-DH/Hayati parameters of links 1..N (beta instead of d on Hayati
+  links), then those of L, then theta0, d0 and the marker offsets (Table 4.1 for the IRB 6600).
+- ``complete``: full 6-DoF base and tool (or 3 offsets per marker), then every link parameter:
+  a complete, minimal, parametrically continuous model of 4R + 2P + 6 (or + 3 per marker).
+- ``offsets``: base and tool (or markers), then the joint zero offsets (theta for revolute,
+  d for prismatic joints).
+"""
+
+from __future__ import annotations
+
+from calibkit.errors import InputError
+from calibkit.identification.problem import ParameterSpace
+from calibkit.measurements import MeasurementKind
+from calibkit.model.chain import JointType
+
+MODELS = ("thesis", "complete", "offsets")
+
+
+def _link_parameters(space: ParameterSpace, link: str) -> list[int]:
+    """The MDH parameters of one link in the order a, d, alpha, theta, beta (d omitted when
+    the link has a beta: Hayati replaces it)."""
+    table = space.table
+    names = [p.name for p in table if p.link == link]
+    has_beta = f"beta{link}" in names
+    chosen = [f"a{link}", f"d{link}", f"alpha{link}", f"theta{link}", f"beta{link}"]
+    if has_beta:
+        chosen.remove(f"d{link}")
+    return [table.index(n) for n in chosen if n in names]
+
+
+def _by_link(space: ParameterSpace, link: str) -> list[int]:
+    return [i for i, p in enumerate(space.table) if p.link == link]
+
+
+def candidate_parameters(space: ParameterSpace, model: str,
+                         kind: MeasurementKind) -> list[int]:
+    """Indices (into ``space.table``) of the model's candidates, in identifiability order."""
+    chain = space.chain
+    links = [str(i) for i in range(1, chain.n_joints + 1)]
+    markers = [i for k in space.marker_ids for i in _by_link(space, f"marker{k}")]
+    tool = _by_link(space, "tool") if kind is MeasurementKind.POSE else []
+    if model == "thesis":
+        order = [i for link in links for i in _link_parameters(space, link)]
+        order += _link_parameters(space, "L") + _link_parameters(space, "0") + markers
+    elif model == "complete":
+        order = _by_link(space, "base") + tool + markers
+        order += [i for link in links for i in _link_parameters(space, link)]
+    elif model == "offsets":
+        order = _by_link(space, "base") + tool + markers
+        for link, joint_type in zip(links, chain.joint_types):
+            name = f"theta{link}" if joint_type is JointType.REVOLUTE else f"d{link}"
+            order.append(space.table.index(name))
+    else:
+        raise InputError(f"--model must be one of {', '.join(MODELS)}, got '{model}'")
+    return order

@@ -1,0 +1,167 @@
+"""Measured data sets: joint values with full poses (position + orientation) or positions of
+K markers, with per-row standard deviations; read from the CSV formats of INTERFACE.md."""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass, replace
+from enum import Enum
+
+import numpy as np
+
+from calibkit.errors import InputError
+from calibkit.geometry import rotation_from_euler_zyx
+from calibkit.io.columns import read_joints
+from calibkit.io.csv_table import CsvTable
+from calibkit.model.chain import KinematicChain
+from calibkit.units import MRAD_PER_RAD, length_scale_to_m, mm_to_m
+
+_MARKER_X = re.compile(r"^x(\d+)$")
+SIGMA_POSITION_COLUMNS = ("sx", "sy", "sz")
+SIGMA_ROTATION_COLUMNS = ("sgx", "sgy", "sgz")
+
+
+class MeasurementKind(Enum):
+    """Full pose (6 residual rows per pose) or positions (3 per marker per pose)."""
+
+    POSE = "pose"
+    POSITION = "position"
+
+
+@dataclass(frozen=True, eq=False)
+class MeasurementSet:
+    """n measured configurations, SI units, in the reference frame of the measurements.
+
+    ``positions[i, k]`` is marker ``marker_ids[k]`` (for pose data: the origin of frame L);
+    ``sigma_rotation`` is the standard deviation of each component of the orientation error
+    vector u*alpha (rotation about the reference x, y, z axes). ``sigmas_from_file`` tells
+    whether the sigmas were measured per row (else they are nominal defaults).
+    """
+
+    source: str
+    joints: np.ndarray  # (n, N) rad / m
+    kind: MeasurementKind
+    positions: np.ndarray  # (n, K, 3) m
+    rotations: np.ndarray | None  # (n, 3, 3)
+    sigma_position: np.ndarray  # (n, 3) m
+    sigma_rotation: np.ndarray | None  # (n, 3) rad
+    marker_ids: tuple[int, ...]
+    line_numbers: tuple[int, ...]
+    sigmas_from_file: bool = False
+
+    def __len__(self) -> int:
+        return len(self.joints)
+
+    @property
+    def n_markers(self) -> int:
+        return len(self.marker_ids)
+
+    @property
+    def rows_per_pose(self) -> int:
+        return 6 if self.kind is MeasurementKind.POSE else 3 * self.n_markers
+
+    def subset(self, indices) -> MeasurementSet:
+        """The poses at ``indices`` (0-based), in that order."""
+        idx = np.asarray(indices, dtype=int)
+        return replace(
+            self, joints=self.joints[idx], positions=self.positions[idx],
+            rotations=None if self.rotations is None else self.rotations[idx],
+            sigma_position=self.sigma_position[idx],
+            sigma_rotation=None if self.sigma_rotation is None else self.sigma_rotation[idx],
+            line_numbers=tuple(self.line_numbers[i] for i in idx))
+
+    def sigma_rows(self) -> np.ndarray:
+        """Standard deviation of every residual row, (n, rows_per_pose), m and rad."""
+        if self.kind is MeasurementKind.POSE:
+            return np.hstack([self.sigma_position, self.sigma_rotation])
+        return np.tile(self.sigma_position, (1, self.n_markers))
+
+
+def marker_ids_in(table: CsvTable) -> list[int]:
+    """Marker numbers k with columns xk (sorted)."""
+    return sorted(int(m[1]) for c in table.header if (m := _MARKER_X.match(c)))
+
+
+def read_measurements(path: str, chain: KinematicChain, length_unit: str = "mm",
+                      sigma_position_mm: float = 0.05, sigma_rotation_mrad: float = 0.25,
+                      markers: list[int] | None = None) -> MeasurementSet:
+    """Read a measurement CSV; ``markers`` selects marker columns (default: all)."""
+    table = CsvTable.read(path)
+    return measurements_from_table(table, chain, length_unit, sigma_position_mm,
+                                   sigma_rotation_mrad, markers)
+
+
+def measurements_from_table(table: CsvTable, chain: KinematicChain, length_unit: str = "mm",
+                            sigma_position_mm: float = 0.05, sigma_rotation_mrad: float = 0.25,
+                            markers: list[int] | None = None) -> MeasurementSet:
+    for name, value in (("--sigma-pos", sigma_position_mm), ("--sigma-rot", sigma_rotation_mrad)):
+        if not (np.isfinite(value) and value > 0):
+            raise InputError(f"{name} must be a positive number, got {value}")
+    scale = length_scale_to_m(length_unit)
+    joints = read_joints(table, chain, length_unit)
+    n = len(table)
+    has_orientation = [table.has(c) for c in ("gx", "gy", "gz")]
+    if any(has_orientation) and not all(has_orientation):
+        missing = [c for c, h in zip(("gx", "gy", "gz"), has_orientation) if not h]
+        raise InputError(f"orientation needs gx, gy and gz; missing {', '.join(missing)}",
+                         file=table.source)
+    available = marker_ids_in(table)
+    if all(has_orientation) or (table.has("x") and not available):
+        kind = MeasurementKind.POSE if all(has_orientation) else MeasurementKind.POSITION
+        if markers not in (None, [1]):
+            raise InputError(f"--markers {markers}: the file has one frame (x, y, z), not "
+                             "numbered markers", file=table.source)
+        positions = table.numbers(["x", "y", "z"], what="a position")[:, None, :] * scale
+        marker_ids: tuple[int, ...] = (1,)
+    elif available:
+        kind = MeasurementKind.POSITION
+        for k in available:
+            missing = [f"{a}{k}" for a in "yz" if not table.has(f"{a}{k}")]
+            if missing:
+                raise InputError(f"marker {k} has x{k} but no {', '.join(missing)}",
+                                 file=table.source)
+        chosen = available if markers is None else markers
+        unknown = [k for k in chosen if k not in available]
+        if unknown:
+            raise InputError(f"--markers: no columns x{unknown[0]}, y{unknown[0]}, "
+                             f"z{unknown[0]}; markers in the file: "
+                             f"{', '.join(map(str, available))}", file=table.source)
+        positions = np.stack([table.numbers([f"x{k}", f"y{k}", f"z{k}"], what="a position")
+                              for k in chosen], axis=1) * scale
+        marker_ids = tuple(chosen)
+    else:
+        raise InputError("no measurement columns: expected x, y, z (and gx, gy, gz) or "
+                         "x1, y1, z1, ...", file=table.source)
+    rotations = None
+    if kind is MeasurementKind.POSE:
+        angles = table.numbers(["gx", "gy", "gz"], what="an angle in rad")
+        rotations = np.array([rotation_from_euler_zyx(*a) for a in angles])
+    sigmas_from_file = table.has("sx")
+    sigma_position = _sigmas(table, SIGMA_POSITION_COLUMNS, mm_to_m(sigma_position_mm), scale)
+    sigma_rotation = None
+    if kind is MeasurementKind.POSE:
+        sigma_rotation = _sigmas(table, SIGMA_ROTATION_COLUMNS,
+                                 sigma_rotation_mrad / MRAD_PER_RAD, 1.0)
+        sigmas_from_file = sigmas_from_file and table.has("sgx")
+    return MeasurementSet(
+        source=table.source, joints=joints, kind=kind, positions=positions,
+        rotations=rotations, sigma_position=sigma_position, sigma_rotation=sigma_rotation,
+        marker_ids=marker_ids, line_numbers=tuple(table.line_number(i) for i in range(n)),
+        sigmas_from_file=sigmas_from_file)
+
+
+def _sigmas(table: CsvTable, columns: tuple[str, ...], default: float, scale: float):
+    present = [table.has(c) for c in columns]
+    if not any(present):
+        return np.full((len(table), 3), default)
+    if not all(present):
+        missing = [c for c, p in zip(columns, present) if not p]
+        raise InputError(f"sigma columns need {', '.join(columns)}; missing {', '.join(missing)}",
+                         file=table.source)
+    values = table.numbers(list(columns), what="a standard deviation")
+    bad = np.argwhere(values <= 0)
+    if len(bad):
+        i, j = bad[0]
+        raise InputError(f"standard deviation must be > 0, got {values[i, j]:g}",
+                         file=table.source, row=table.line_number(int(i)), column=columns[j])
+    return values * scale

@@ -1,0 +1,1 @@
+"""Simulated robots and measurements (thesis chapter 5)."""
