@@ -92,7 +92,8 @@ def test_bad_urdf_chain_and_frame(tmp_path, joints_csv, capsys):
 
 
 def test_unreachable_pose_exits_3(tmp_path, capsys):
-    path = write(tmp_path / "far.csv", "x,y,z,gx,gy,gz\n1767.65,0,2055,1.5707963267948966,0,1.5707963267948966\n9000,0,0,0,0,0\n")
+    home = "1767.65,0,2055,1.5707963267948966,0,1.5707963267948966"
+    path = write(tmp_path / "far.csv", f"x,y,z,gx,gy,gz\n{home}\n9000,0,0,0,0,0\n")
     out = tmp_path / "ik.csv"
     status, err = run(["ik", "--poses", path, "--out", out], capsys)
     assert status == 3 and "line 3" in err and "out of reach" in err

@@ -8,6 +8,7 @@ import sys
 import click
 
 from calibkit.cli.demo import demo_command
+from calibkit.cli.identify import identifiability_command, identify_command
 from calibkit.cli.kinematics import fk_command, ik_command
 from calibkit.errors import CalibkitError
 
@@ -21,6 +22,8 @@ def cli() -> None:
 cli.add_command(demo_command)
 cli.add_command(fk_command)
 cli.add_command(ik_command)
+cli.add_command(identify_command)
+cli.add_command(identifiability_command)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -5,13 +5,23 @@ from __future__ import annotations
 import click
 import numpy as np
 
+from calibkit.cli.options import (
+    length_unit_option,
+    load_robot_and_values,
+    parameters_option,
+    robot_options,
+)
 from calibkit.errors import InputError, NumericalError
 from calibkit.io.atomic import write_text_atomic
-from calibkit.io.columns import (POSE_COLUMNS, joint_cells, joint_columns, pose_cells,
-                                 read_joints, read_poses)
+from calibkit.io.columns import (
+    POSE_COLUMNS,
+    joint_cells,
+    joint_columns,
+    pose_cells,
+    read_joints,
+    read_poses,
+)
 from calibkit.io.csv_table import CsvTable, format_csv, format_number
-from calibkit.cli.options import (length_unit_option, load_robot_and_values, parameters_option,
-                                  robot_options)
 from calibkit.kinematics.inverse import inverse_kinematics
 from calibkit.model.parametric import ParametricModel
 

@@ -92,6 +92,20 @@ def structural_identifiability(problem: CalibrationProblem, values: np.ndarray,
                                seed: int = 0) -> Identifiability:
     """Identifiability of the model itself: QR of the Jacobian at ``values`` on ``count``
     random configurations (the thesis's method), unweighted, SI units."""
+    key = (id(problem.space.chain), problem.measurements.kind, problem.space.marker_ids,
+           np.asarray(values, dtype=float).tobytes(), tuple(candidates), count, seed)
+    cached = _STRUCTURAL_CACHE.get(key)
+    if cached is not None and cached[0] is problem.space.chain:
+        return cached[1]
     design = random_design(problem.measurements, problem.space.chain, count, seed)
     _, jacobian = CalibrationProblem(problem.space, design).residuals(values, jacobian=True)
-    return classify_columns(jacobian, candidates)
+    result = classify_columns(jacobian, candidates)
+    if len(_STRUCTURAL_CACHE) > 64:
+        _STRUCTURAL_CACHE.clear()
+    _STRUCTURAL_CACHE[key] = (problem.space.chain, result)
+    return result
+
+
+# (chain, kind, markers, values, candidates, count, seed) -> (chain, result); the chain is kept
+# so that its id cannot be reused by another object while the entry lives.
+_STRUCTURAL_CACHE: dict = {}

@@ -9,8 +9,11 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from calibkit.errors import InputError, NumericalError
-from calibkit.identification.identifiability import (Identifiability, classify_columns,
-                                                     structural_identifiability)
+from calibkit.identification.identifiability import (
+    Identifiability,
+    classify_columns,
+    structural_identifiability,
+)
 from calibkit.identification.models import candidate_parameters
 from calibkit.identification.problem import CalibrationProblem, ParameterSpace
 from calibkit.identification.solvers import SolverSettings, solve, unit_scale
@@ -66,11 +69,11 @@ class IdentificationResult:
         out[list(self.free)] = np.sqrt(np.diag(self.covariance))
         return out
 
-    @property
-    def identifiable_mask(self) -> np.ndarray:
-        mask = np.zeros(len(self.space.table), dtype=bool)
-        mask[list(self.free)] = True
-        return mask
+    def status(self) -> list[str]:
+        """Per parameter: I identified, N not identifiable, - not in the model (or fixed)."""
+        free = set(self.free)
+        return ["I" if i in free else ("N" if i in self.structural.not_identifiable else "-")
+                for i in range(len(self.space.table))]
 
     def correlations(self) -> np.ndarray:
         s = np.sqrt(np.diag(self.covariance))
@@ -132,7 +135,7 @@ def identify(chain: KinematicChain, measurements: MeasurementSet,
     except np.linalg.LinAlgError:
         raise NumericalError("the normal matrix J^T W J is singular at the solution; "
                              "--fix the parameters with the largest correlations") from None
-    outliers = _outliers(problem, r, factor, options.outlier_threshold)
+    outliers = _outliers(problem, r, j_free, factor, options.outlier_threshold)
     return IdentificationResult(
         space=space, model=options.model, structural=structural, free=tuple(free),
         start=start, estimate=outcome.values, covariance=covariance, variance_factor=factor,
@@ -143,11 +146,14 @@ def identify(chain: KinematicChain, measurements: MeasurementSet,
         seconds=time.perf_counter() - began)
 
 
-def _outliers(problem: CalibrationProblem, weighted_residual: np.ndarray, factor: float,
-              threshold: float) -> list[dict]:
-    """Poses with a standardized residual component above ``threshold``."""
-    per_pose = np.abs(weighted_residual.reshape(len(problem.measurements), -1)) / np.sqrt(factor)
-    worst = per_pose.max(axis=1)
+def _outliers(problem: CalibrationProblem, weighted_residual: np.ndarray,
+              weighted_jacobian: np.ndarray, factor: float, threshold: float) -> list[dict]:
+    """Poses with a studentized residual component r_i / (sigma sqrt(1 - h_ii)) above
+    ``threshold`` (h: leverage, the diagonal of the hat matrix), worst first."""
+    q, _ = np.linalg.qr(weighted_jacobian)
+    leverage = np.clip(np.sum(q * q, axis=1), 0.0, 1.0 - 1e-12)
+    studentized = np.abs(weighted_residual) / np.sqrt(factor * (1.0 - leverage))
+    worst = studentized.reshape(len(problem.measurements), -1).max(axis=1)
+    flagged = sorted(np.flatnonzero(worst > threshold), key=lambda i: -worst[i])
     return [{"row": int(i), "line": int(problem.measurements.line_numbers[i]),
-             "max_standardized_residual": float(worst[i])}
-            for i in np.flatnonzero(worst > threshold)]
+             "max_studentized_residual": float(worst[i])} for i in flagged]

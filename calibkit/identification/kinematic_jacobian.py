@@ -17,7 +17,6 @@ import numpy as np
 import pinocchio as pin
 
 from calibkit.model.chain import KinematicChain
-from calibkit.model.parametric import ParametricModel
 
 
 @dataclass(frozen=True, eq=False)
@@ -34,34 +33,48 @@ class TipKinematics:
 
 
 class KinematicJacobian:
-    """Evaluator of :class:`TipKinematics` for one parameter vector of ``chain``."""
+    """Evaluator of :class:`TipKinematics` for ``chain``; it owns a private Pinocchio model
+    whose placements it updates when the parameter values change (nobody else's model is
+    touched)."""
 
     def __init__(self, chain: KinematicChain, values: np.ndarray | None = None) -> None:
-        self.model = ParametricModel(chain, values)
         self.chain = chain
-        values = self.model.values
+        self.model = chain.build_model()
+        self.data = self.model.createData()
         n_params = len(chain.table)
         self.segment_of = np.zeros(n_params, dtype=int)
+        self.is_rotation = np.array([not p.is_length for p in chain.table])
+        for j, segment in enumerate(chain.segments):
+            for element in segment:
+                if isinstance(element, int):
+                    self.segment_of[element] = j
         self.local_axis = np.zeros((n_params, 3))  # S_R e, in the joint frame
         self.local_origin = np.zeros((n_params, 3))  # S_p, in the joint frame
-        self.is_rotation = np.zeros(n_params, dtype=bool)
-        tip_placement = pin.SE3.Identity()
+        self._values: np.ndarray | None = None
+        self.set_values(chain.check_values(values))
+
+    def set_values(self, values: np.ndarray) -> None:
+        """Place the joints and the elementary frames for ``values`` (m, rad)."""
+        values = np.asarray(values, dtype=float)
+        if self._values is not None and np.array_equal(values, self._values):
+            return
+        chain = self.chain
         for j, segment in enumerate(chain.segments):
             partial = pin.SE3.Identity()
             for element in segment:
                 if isinstance(element, int):
                     parameter = chain.table[element]
-                    self.segment_of[element] = j
                     self.local_axis[element] = partial.rotation[:, parameter.axis]
                     self.local_origin[element] = partial.translation
-                    self.is_rotation[element] = not parameter.is_length
                     partial = partial * parameter.transform(values[element])
                 else:
                     partial = partial * element
-            if j == chain.n_joints:
-                tip_placement = partial
-        self.tip_rotation = tip_placement.rotation.copy()
-        self.tip_translation = tip_placement.translation.copy()
+            if j < chain.n_joints:
+                self.model.jointPlacements[j + 1] = partial
+            else:
+                self.tip_rotation = partial.rotation.copy()
+                self.tip_translation = partial.translation.copy()
+        self._values = values.copy()
 
     def evaluate(self, q: np.ndarray) -> TipKinematics:
         """Tip poses and Jacobian at configurations ``q`` (n, N)."""
@@ -71,7 +84,7 @@ class KinematicJacobian:
         joint_origins = np.empty((n, n_joints + 1, 3))
         joint_rotations[:, 0] = np.eye(3)
         joint_origins[:, 0] = 0.0
-        model, data = self.model.model, self.model.data
+        model, data = self.model, self.data
         for i, qi in enumerate(q):
             pin.forwardKinematics(model, data, qi)
             for j in range(1, n_joints + 1):

@@ -60,6 +60,7 @@ class CalibrationProblem:
         self.space = space
         self.measurements = measurements
         self.weights = 1.0 / measurements.sigma_rows().ravel()
+        self._kinematics = KinematicJacobian(space.chain)
 
     @property
     def n_rows(self) -> int:
@@ -69,8 +70,8 @@ class CalibrationProblem:
         """Computed positions (n, K, 3), rotations (n, 3, 3) and, if asked, d positions and
         d orientation w.r.t. all parameters: (n, K, 3, P), (n, 3, P)."""
         space = self.space
-        tip = KinematicJacobian(space.chain, space.chain_values(values)).evaluate(
-            self.measurements.joints)
+        self._kinematics.set_values(space.chain_values(values))
+        tip = self._kinematics.evaluate(self.measurements.joints)
         if self.measurements.kind is MeasurementKind.POSE:
             positions = tip.positions[:, None, :]
             offsets_world = np.zeros((len(positions), 1, 3))

@@ -82,7 +82,8 @@ def _gauss_newton(problem, start, free, settings) -> SolverOutcome:
     history = [ssq]
     converged, message = False, "maximum number of iterations reached"
     iterations = 0
-    for iterations in range(1, settings.max_iterations + 1):
+    for _ in range(settings.max_iterations):
+        iterations += 1
         j_free = jac[:, free] * scale
         step = -np.linalg.lstsq(j_free, r, rcond=None)[0]  # (J^T W J)^-1 J^T W r
         x = x + step
@@ -103,14 +104,22 @@ def _gauss_newton(problem, start, free, settings) -> SolverOutcome:
 def _least_squares(problem, start, free, settings) -> SolverOutcome:
     scale = unit_scale(problem, free)
     history: list[float] = []
+    last: dict = {}
+
+    def evaluate(x):
+        # one forward pass gives both; scipy asks for jac at the x it just evaluated
+        if last.get("x") is None or not np.array_equal(last["x"], x):
+            r, j = problem.weighted(_values(start, free, scale, x), jacobian=True)
+            last.update(x=x.copy(), r=r, j=j[:, free] * scale)
+        return last["r"], last["j"]
 
     def fun(x):
-        return problem.weighted(_values(start, free, scale, x))[0]
+        return evaluate(x)[0]
 
     def jac(x):
-        r, j = problem.weighted(_values(start, free, scale, x), jacobian=True)
+        r, j = evaluate(x)
         history.append(float(r @ r))
-        return j[:, free] * scale
+        return j
 
     method = "lm" if settings.loss == "linear" else "trf"
     result = scipy.optimize.least_squares(

@@ -21,15 +21,16 @@ def _file_scale(is_length: bool) -> tuple[str, float, float]:
 
 def format_parameters(table: ParameterTable, identified: np.ndarray,
                       std_error: np.ndarray | None = None,
-                      identifiable: np.ndarray | None = None) -> str:
-    """CSV text for ``identified`` values (m, rad) against the table's nominal values."""
+                      status: list[str] | None = None) -> str:
+    """CSV text for ``identified`` values (m, rad) against the table's nominal values;
+    ``status`` per parameter: I (identified), N (not identifiable), - (not in the model)."""
     rows = []
     nominal = table.nominal()
     for i, parameter in enumerate(table):
         unit, scale, deviation_scale = _file_scale(parameter.is_length)
         std = "" if std_error is None or not np.isfinite(std_error[i]) else \
             format_number(std_error[i] * deviation_scale)
-        flag = "" if identifiable is None else ("I" if identifiable[i] else "N")
+        flag = "" if status is None else status[i]
         rows.append([parameter.name, unit, format_number(nominal[i] * scale),
                      format_number(identified[i] * scale),
                      format_number((identified[i] - nominal[i]) * deviation_scale), std, flag])

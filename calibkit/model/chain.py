@@ -5,15 +5,13 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from enum import Enum
-from typing import Union
-
 import numpy as np
 import pinocchio as pin
 
 from calibkit.model.parameters import ParameterTable
 
 # An element of a segment: a constant transform, or the index of a parameter in the table.
-Element = Union[pin.SE3, int]
+Element = pin.SE3 | int
 
 
 class JointType(Enum):

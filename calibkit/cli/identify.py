@@ -1,0 +1,185 @@
+"""``calibkit identify`` and ``calibkit identifiability``."""
+
+from __future__ import annotations
+
+import click
+import numpy as np
+
+from calibkit.cli.options import length_unit_option, robot_options
+from calibkit.cli.outputs import write_identification_outputs
+from calibkit.errors import InputError
+from calibkit.identification.identifiability import random_design, structural_identifiability
+from calibkit.identification.identify import VARIANCE_FACTORS, IdentifyOptions, identify
+from calibkit.identification.models import MODELS, candidate_parameters
+from calibkit.identification.problem import CalibrationProblem, ParameterSpace
+from calibkit.identification.solvers import LOSSES, SOLVERS, SolverSettings
+from calibkit.identification.table_layout import format_layout, identifiability_rows
+from calibkit.io.atomic import write_text_atomic
+from calibkit.io.csv_table import format_csv
+from calibkit.measurements import MeasurementKind, MeasurementSet, read_measurements
+from calibkit.robots.registry import load_robot
+
+
+def parse_markers(text: str | None) -> list[int] | None:
+    if text is None:
+        return None
+    try:
+        ids = [int(part) for part in text.split(",") if part.strip()]
+    except ValueError:
+        raise InputError(f"--markers takes marker numbers like 1,2,3, got '{text}'") from None
+    if not ids or any(k < 1 for k in ids) or len(set(ids)) != len(ids):
+        raise InputError(f"--markers takes distinct marker numbers >= 1, got '{text}'")
+    return ids
+
+
+def parse_settings(space: ParameterSpace, assignments: tuple[str, ...]):
+    """--set NAME=VALUE (mm for lengths, rad for angles) as (name, SI value) pairs."""
+    pairs = []
+    for text in assignments:
+        name, sep, value_text = text.partition("=")
+        if not sep:
+            raise InputError(f"--set takes NAME=VALUE, got '{text}'")
+        index = space.table.index(name.strip())
+        try:
+            value = float(value_text)
+        except ValueError:
+            raise InputError(f"--set {name}: expected a number, got '{value_text}'") from None
+        if not np.isfinite(value):
+            raise InputError(f"--set {name}: expected a finite number, got '{value_text}'")
+        pairs.append((name.strip(), value / 1000.0 if space.table[index].is_length else value))
+    return tuple(pairs)
+
+
+def identification_options(function):
+    """Options shared by identify and calibrate."""
+    decorators = [
+        click.option("--model", type=click.Choice(MODELS), default="thesis", show_default=True),
+        click.option("--solver", type=click.Choice(SOLVERS), default="lm", show_default=True),
+        click.option("--max-iter", "max_iter", type=int, default=50, show_default=True),
+        click.option("--ftol", type=float, default=1e-10, show_default=True),
+        click.option("--xtol", type=float, default=1e-10, show_default=True),
+        click.option("--loss", type=click.Choice(LOSSES), default="linear", show_default=True),
+        click.option("--f-scale", "f_scale", type=float, default=1.0, show_default=True,
+                     help="Robust loss scale, in standard deviations."),
+        click.option("--fix", multiple=True, help="Keep parameter NAME at its start value."),
+        click.option("--set", "assignments", multiple=True,
+                     help="NAME=VALUE: start/nominal value (mm or rad)."),
+        click.option("--sigma-pos", "sigma_pos", type=float, default=0.05, show_default=True,
+                     help="Position sigma (mm) where the file has no sx, sy, sz."),
+        click.option("--sigma-rot", "sigma_rot", type=float, default=0.25, show_default=True,
+                     help="Orientation sigma (mrad) where the file has no sgx, sgy, sgz."),
+        click.option("--markers", "markers_text", default=None,
+                     help="Marker columns to use, e.g. 1 or 1,2,3,4 (default: all)."),
+        click.option("--variance-factor", type=click.Choice(VARIANCE_FACTORS), default="auto",
+                     show_default=True,
+                     help="a-posteriori unless the file gives per-row sigmas (auto)."),
+        click.option("--outlier-threshold", type=float, default=4.0, show_default=True,
+                     help="Standardized residual above which a pose is a suspected outlier."),
+        click.option("--no-report", is_flag=True, help="Do not write report.html."),
+    ]
+    for decorator in reversed(decorators):
+        function = decorator(function)
+    return function
+
+
+def build_options(space, model, solver, max_iter, ftol, xtol, loss, f_scale, fix, assignments,
+                  variance_factor, outlier_threshold) -> IdentifyOptions:
+    for name in fix:
+        space.table.index(name)
+    return IdentifyOptions(
+        model=model,
+        solver=SolverSettings(solver=solver, max_iterations=max_iter, ftol=ftol, xtol=xtol,
+                              loss=loss, f_scale=f_scale),
+        fixed=tuple(fix), start=parse_settings(space, assignments),
+        variance_factor=variance_factor, outlier_threshold=outlier_threshold)
+
+
+@click.command("identify")
+@robot_options
+@length_unit_option
+@click.option("--measurements", "measurements_path", required=True,
+              type=click.Path(dir_okay=False), help="Measurement CSV (INTERFACE.md).")
+@click.option("--validate", "validate_path", default=None, type=click.Path(dir_okay=False),
+              help="Held-out measurement CSV for the rms_* blocks.")
+@identification_options
+@click.option("--out", "out_dir", required=True, type=click.Path(file_okay=False))
+def identify_command(robot_spec, base, tip, length_unit, measurements_path, validate_path,
+                     model, solver, max_iter, ftol, xtol, loss, f_scale, fix, assignments,
+                     sigma_pos, sigma_rot, markers_text, variance_factor, outlier_threshold,
+                     no_report, out_dir):
+    """Identify the geometric parameters from measured poses or marker positions."""
+    robot = load_robot(robot_spec, base, tip)
+    markers = parse_markers(markers_text)
+    measured = read_measurements(measurements_path, robot.chain, length_unit, sigma_pos,
+                                 sigma_rot, markers)
+    validation = None
+    if validate_path is not None:
+        validation = read_measurements(validate_path, robot.chain, length_unit, sigma_pos,
+                                       sigma_rot, list(measured.marker_ids)
+                                       if measured.kind is MeasurementKind.POSITION else None)
+        if validation.kind is not measured.kind:
+            raise InputError(f"validation data are {validation.kind.value} measurements, the "
+                             f"identification data {measured.kind.value}", file=validate_path)
+    space = ParameterSpace.build(robot.chain, measured.marker_ids
+                                 if measured.kind is MeasurementKind.POSITION else ())
+    options = build_options(space, model, solver, max_iter, ftol, xtol, loss, f_scale, fix,
+                            assignments, variance_factor, outlier_threshold)
+    result = identify(robot.chain, measured, options)
+    inputs = {"measurements": measurements_path}
+    if validate_path:
+        inputs["validation"] = validate_path
+    write_identification_outputs(out_dir, robot, result, measured, validation, options,
+                                 inputs, report=not no_report)
+    click.echo(f"identified {len(result.free)} parameters of {robot.name} ({model}) from "
+               f"{len(measured)} poses; wrote {out_dir}")
+
+
+@click.command("identifiability")
+@robot_options
+@click.option("--model", type=click.Choice(MODELS), default="thesis", show_default=True)
+@click.option("--measure", type=click.Choice(["pose", "position"]), default="pose",
+              show_default=True)
+@click.option("--marker", "marker_offsets", multiple=True,
+              help="X,Y,Z (mm, in frame L) of a measured point for --measure position; "
+                   "repeat for several markers (default: the origin of L).")
+@click.option("--poses", default=60, show_default=True, type=click.IntRange(2, 100_000),
+              help="Random configurations for the QR analysis.")
+@click.option("--seed", default=0, show_default=True, type=int)
+@click.option("--out", "out_path", default=None, type=click.Path(dir_okay=False),
+              help="CSV with name, status.")
+def identifiability_command(robot_spec, base, tip, model, measure, marker_offsets, poses,
+                            seed, out_path):
+    """Table 4.1 for any robot, model and measurement type."""
+    robot = load_robot(robot_spec, base, tip)
+    kind = MeasurementKind(measure)
+    offsets = [_parse_xyz(text) for text in marker_offsets] or [np.zeros(3)]
+    if kind is MeasurementKind.POSE and marker_offsets:
+        raise InputError("--marker goes with --measure position")
+    marker_ids = tuple(range(1, len(offsets) + 1)) if kind is MeasurementKind.POSITION else ()
+    space = ParameterSpace.build(robot.chain, marker_ids)
+    values = space.table.nominal().copy()
+    for k, offset in enumerate(offsets if marker_ids else []):
+        values[space.n_chain + 3 * k: space.n_chain + 3 * k + 3] = offset / 1000.0
+    like = MeasurementSet("design", np.zeros((1, robot.chain.n_joints)), kind,
+                          np.zeros((1, max(len(marker_ids), 1), 3)), None, np.ones((1, 3)), None,
+                          marker_ids or (1,), (0,))
+    design = random_design(like, robot.chain, poses, seed)
+    problem = CalibrationProblem(space, design)
+    result = structural_identifiability(problem, values,
+                                        candidate_parameters(space, model, kind), poses, seed)
+    click.echo(format_layout(space, result, f"{robot.name}, model {model}, {measure} "
+                                            f"measurements ({poses} random poses, seed {seed})"))
+    if out_path is not None:
+        rows = [[p.name, result.status(i)] for i, p in enumerate(space.table)]
+        write_text_atomic(out_path, format_csv(["name", "status"], rows))
+    return identifiability_rows(space, result)
+
+
+def _parse_xyz(text: str) -> np.ndarray:
+    try:
+        values = np.array([float(v) for v in text.split(",")])
+    except ValueError:
+        values = np.array([])
+    if values.shape != (3,) or not np.all(np.isfinite(values)):
+        raise InputError(f"--marker takes X,Y,Z in mm, got '{text}'")
+    return values

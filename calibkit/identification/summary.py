@@ -1,0 +1,54 @@
+"""The ``summary.json`` content of an identification (INTERFACE.md), plus what a user needs
+to reproduce and judge it."""
+
+from __future__ import annotations
+
+from dataclasses import asdict
+
+from calibkit import __version__
+from calibkit.identification.accuracy import rms_report
+from calibkit.identification.identify import IdentificationResult, IdentifyOptions
+from calibkit.identification.problem import CalibrationProblem
+from calibkit.measurements import MeasurementSet
+
+
+def identification_summary(robot_name: str, result: IdentificationResult,
+                           measured: MeasurementSet, validation: MeasurementSet | None,
+                           options: IdentifyOptions, extra_seconds: dict | None = None) -> dict:
+    evaluated = validation if validation is not None else measured
+    problem = CalibrationProblem(result.space, evaluated)
+    table = result.space.table
+    summary = {
+        "robot": robot_name,
+        "model": result.model,
+        "measurement": measured.kind.value,
+        "n_parameters": len(result.free),
+        "n_poses_identification": len(measured),
+        "n_poses_validation": 0 if validation is None else len(validation),
+        "converged": result.converged,
+        "iterations": result.iterations,
+        "rms_before": rms_report(problem, result.start),
+        "rms_after": rms_report(problem, result.estimate),
+        "rms_on": "validation" if validation is not None else "identification",
+        "rms_identification_after": rms_report(CalibrationProblem(result.space, measured),
+                                               result.estimate),
+        "observability": result.observability,
+        "seconds": {"selection": 0.0, "identification": result.seconds,
+                    **(extra_seconds or {})},
+        "ssq_history": result.ssq_history,
+        "solver_message": result.message,
+        "condition_number": result.condition_number,
+        "variance_factor": result.variance_factor,
+        "identified": [table[i].name for i in result.free],
+        "not_identifiable": [table[i].name for i in result.structural.not_identifiable],
+        "suspected_outliers": result.outliers,
+        "settings": {
+            "model": options.model, "solver": asdict(options.solver),
+            "fixed": list(options.fixed),
+            "set": {name: value for name, value in options.start},
+            "variance_factor": options.variance_factor,
+            "outlier_threshold": options.outlier_threshold,
+        },
+        "calibkit_version": __version__,
+    }
+    return summary

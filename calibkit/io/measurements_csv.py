@@ -1,0 +1,35 @@
+"""Write a measurement set in the CSV format of INTERFACE.md (mm, rad)."""
+
+from __future__ import annotations
+
+from calibkit.geometry import euler_zyx_from_rotation
+from calibkit.io.columns import joint_cells
+from calibkit.io.csv_table import format_csv, format_number
+from calibkit.measurements import MeasurementKind, MeasurementSet
+from calibkit.model.chain import KinematicChain
+
+
+def format_measurements(measurements: MeasurementSet, chain: KinematicChain,
+                        with_sigmas: bool = True) -> str:
+    """CSV text: q1..qN, then x, y, z, gx, gy, gz (pose) or x1, y1, z1, ... (markers),
+    then the sigmas sx, sy, sz (mm) and sgx, sgy, sgz (rad)."""
+    pose = measurements.kind is MeasurementKind.POSE
+    header = [f"q{k}" for k in range(1, chain.n_joints + 1)]
+    if pose:
+        header += ["x", "y", "z", "gx", "gy", "gz"]
+    else:
+        header += [f"{a}{k}" for k in measurements.marker_ids for a in "xyz"]
+    if with_sigmas:
+        header += ["sx", "sy", "sz"] + (["sgx", "sgy", "sgz"] if pose else [])
+    rows = []
+    for i in range(len(measurements)):
+        cells = list(joint_cells(measurements.joints[i], chain))
+        cells += list((measurements.positions[i] * 1000.0).ravel())
+        if pose:
+            cells += list(euler_zyx_from_rotation(measurements.rotations[i]))
+        if with_sigmas:
+            cells += list(measurements.sigma_position[i] * 1000.0)
+            if pose:
+                cells += list(measurements.sigma_rotation[i])
+        rows.append([format_number(v) for v in cells])
+    return format_csv(header, rows)

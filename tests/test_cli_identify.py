@@ -1,0 +1,126 @@
+"""``calibkit identify`` and ``calibkit identifiability`` end to end."""
+
+from __future__ import annotations
+
+import csv
+import json
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from calibkit.cli import main
+from calibkit.identification.problem import ParameterSpace
+from calibkit.io.measurements_csv import format_measurements
+from calibkit.io.parameters_csv import read_parameters
+from calibkit.model.parametric import ParametricModel
+from calibkit.model.urdf_chain import UrdfChain
+from tests.helpers import pose_data, random_joints, table_5_1_robot
+
+# Table 4.1, transcribed: link -> statuses of a, d, alpha, theta, beta
+TABLE_4_1 = {
+    "0": "- N - N -", "1": "I I I I -", "2": "I I I I -", "3": "I - I I I",
+    "4": "I I I I -", "5": "I I I I -", "6": "I I I I -", "L": "I N I N -",
+}
+
+
+def run(args, capsys):
+    status = main([str(a) for a in args])
+    captured = capsys.readouterr()
+    return status, captured.out, captured.err
+
+
+@pytest.fixture(scope="module")
+def data_files(tmp_path_factory, irb6600):
+    folder = tmp_path_factory.mktemp("identify")
+    space = ParameterSpace.build(irb6600.chain)
+    rng = np.random.default_rng(20)
+    true_values = table_5_1_robot(space)
+    train = pose_data(space, true_values, random_joints(irb6600.chain, 30, rng), rng=rng)
+    test = pose_data(space, true_values, random_joints(irb6600.chain, 50, rng), rng=rng)
+    (folder / "train.csv").write_text(format_measurements(train, irb6600.chain))
+    (folder / "test.csv").write_text(format_measurements(test, irb6600.chain))
+    return folder, true_values
+
+
+def test_identifiability_reproduces_table_4_1(capsys):
+    status, out, _ = run(["identifiability", "--robot", "irb6600"], capsys)
+    assert status == 0
+    rows = {line.split()[0]: " ".join(line.split()[1:]) for line in out.splitlines()
+            if line.split() and line.split()[0] in TABLE_4_1}
+    assert rows == TABLE_4_1
+    assert "26 identifiable" in out
+
+
+def test_complete_model_has_rank_30(capsys, tmp_path):
+    out_csv = tmp_path / "status.csv"
+    status, out, _ = run(["identifiability", "--model", "complete", "--out", out_csv], capsys)
+    assert status == 0 and "30 identifiable" in out
+    with open(out_csv) as stream:
+        statuses = [row["status"] for row in csv.DictReader(stream)]
+    assert statuses.count("I") == 30
+
+
+def test_identify_outputs(data_files, irb6600, capsys, tmp_path):
+    folder, true_values = data_files
+    out = tmp_path / "run"
+    status, _, err = run(["identify", "--measurements", folder / "train.csv", "--validate",
+                          folder / "test.csv", "--out", out], capsys)
+    assert status == 0, err
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["n_parameters"] == 26 and summary["converged"]
+    assert summary["n_poses_validation"] == 50
+    assert summary["rms_after"]["position_mm"] < summary["rms_before"]["position_mm"] / 10
+    assert len(summary["ssq_history"]) == summary["iterations"] + 1
+    assert summary["inputs"]["measurements"]["sha256"]
+    values = read_parameters(out / "parameters.csv", irb6600.chain.table)
+    identified = ParametricModel(irb6600.chain, values)
+    urdf = UrdfChain(out / "calibrated.urdf", "base_link", "L")
+    for q in random_joints(irb6600.chain, 50, np.random.default_rng(1)):
+        difference = identified.fk(q).actInv(urdf.fk(q))
+        assert np.linalg.norm(difference.translation) < 1e-9
+        assert np.linalg.norm(pin.log3(difference.rotation)) < 1e-9
+    # the identified deviations are close to Table 5.1 (within 5 standard errors)
+    with open(out / "parameters.csv") as stream:
+        rows = {r["name"]: r for r in csv.DictReader(stream)}
+    for name in ("theta2", "a4", "d1"):
+        k = irb6600.chain.table.index(name)
+        scale = 1e6 if irb6600.chain.table[k].is_length else 1e3
+        deviation_true = (true_values[k] - irb6600.chain.table.nominal()[k]) * scale
+        assert abs(float(rows[name]["deviation"]) - deviation_true) < \
+            5 * float(rows[name]["std_error"])
+    assert rows["dL"]["identifiable"] == "N" and rows["base_x"]["identifiable"] == "-"
+
+
+@pytest.mark.parametrize("edit, status_expected, message", [
+    (lambda t: t.replace(t.splitlines()[3].split(",")[7], "nan", 1), 2, "expected a position"),
+    (lambda t: t.replace(",0.25,0.25,0.25,", ",0.25,-0.25,0.25,", 1), 2, "must be > 0"),
+])
+def test_bad_measurement_files(data_files, capsys, tmp_path, edit, status_expected, message):
+    folder, _ = data_files
+    text = (folder / "train.csv").read_text()
+    bad = tmp_path / "bad.csv"
+    bad.write_text(edit(text))
+    out = tmp_path / "run"
+    status, _, err = run(["identify", "--measurements", bad, "--out", out], capsys)
+    assert status == status_expected and message in err and "bad.csv" in err
+    assert err.count("\n") == 1 and not out.exists()
+
+
+def test_unknown_fixed_parameter_and_too_few_poses(data_files, capsys, tmp_path):
+    folder, _ = data_files
+    status, _, err = run(["identify", "--measurements", folder / "train.csv", "--fix",
+                          "joint1", "--out", tmp_path / "a"], capsys)
+    assert status == 2 and "unknown parameter 'joint1'" in err
+    lines = (folder / "train.csv").read_text().splitlines()
+    few = tmp_path / "few.csv"
+    few.write_text("\n".join(lines[:4]) + "\n")
+    status, _, err = run(["identify", "--measurements", few, "--out", tmp_path / "b"], capsys)
+    assert status == 3 and "at least 5 poses" in err and not (tmp_path / "b").exists()
+
+
+def test_input_is_not_modified(data_files, capsys, tmp_path):
+    folder, _ = data_files
+    before = (folder / "train.csv").read_bytes()
+    run(["identify", "--measurements", folder / "train.csv", "--out", tmp_path / "c"], capsys)
+    assert (folder / "train.csv").read_bytes() == before

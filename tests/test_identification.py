@@ -1,0 +1,138 @@
+"""Identification: exact recovery, model completeness, statistical honesty, robustness."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from calibkit.errors import InputError, NumericalError
+from calibkit.identification.identify import IdentifyOptions, identify
+from calibkit.identification.problem import ParameterSpace
+from calibkit.identification.solvers import SolverSettings
+from calibkit.measurements import MeasurementKind
+from tests.helpers import N2, pose_data, random_joints, table_5_1_robot
+
+
+@pytest.fixture(scope="module")
+def space(irb6600):
+    return ParameterSpace.build(irb6600.chain)
+
+
+@pytest.mark.parametrize("solver", ["lm", "gauss-newton"])
+def test_noise_free_table_5_1_is_recovered(irb6600, space, solver):
+    rng = np.random.default_rng(10)
+    true_values = table_5_1_robot(space)
+    data = pose_data(space, true_values, random_joints(irb6600.chain, 30, rng), rng=None)
+    result = identify(irb6600.chain, data, IdentifyOptions(
+        model="thesis", solver=SolverSettings(solver=solver)))
+    assert len(result.free) == 26 and result.converged
+    error = np.abs(result.estimate - true_values)[list(result.free)]
+    assert error.max() < 1e-9
+
+
+def test_complete_model_absorbs_base_and_tool_errors_the_thesis_model_cannot(irb6600, space):
+    rng = np.random.default_rng(11)
+    true_values = table_5_1_robot(space)
+    for name, value in (("base_y", 2e-3), ("base_ry", 1.5e-3), ("tool_y", 1.0e-3),
+                        ("tool_ry", 2e-3)):
+        true_values[space.table.index(name)] = value
+    data = pose_data(space, true_values, random_joints(irb6600.chain, 40, rng), rng=rng)
+    floor = {}
+    for model in ("complete", "thesis"):
+        result = identify(irb6600.chain, data, IdentifyOptions(model=model))
+        r = result.ssq_history[-1]
+        floor[model] = r / (len(data) * 6 - len(result.free))  # ~1 at the noise floor
+    assert 0.7 < floor["complete"] < 1.3
+    assert floor["thesis"] > 10.0
+
+
+def test_covariance_is_honest_monte_carlo(irb6600, space):
+    """Mean of (w_est - w_true)^T Cov^-1 (w_est - w_true) / p over 200 noisy data sets."""
+    rng = np.random.default_rng(12)
+    true_values = table_5_1_robot(space)
+    joints = random_joints(irb6600.chain, 30, rng)
+    statistics = []
+    for _ in range(200):
+        data = pose_data(space, true_values, joints, noise=N2, rng=rng)
+        result = identify(irb6600.chain, data, IdentifyOptions(model="thesis"))
+        e = (result.estimate - true_values)[list(result.free)]
+        statistics.append(e @ np.linalg.solve(result.covariance, e) / len(e))
+    assert 0.85 <= np.mean(statistics) <= 1.15
+
+
+def test_blunder_is_flagged_and_soft_l1_resists_it(irb6600, space):
+    rng = np.random.default_rng(13)
+    true_values = table_5_1_robot(space)
+    clean = pose_data(space, true_values, random_joints(irb6600.chain, 40, rng), rng=rng)
+    blundered_positions = clean.positions.copy()
+    blundered_positions[17, 0, 1] += 5e-3
+    from dataclasses import replace
+
+    blundered = replace(clean, positions=blundered_positions)
+    reference = identify(irb6600.chain, clean, IdentifyOptions(model="thesis"))
+    plain = identify(irb6600.chain, blundered, IdentifyOptions(model="thesis"))
+    assert plain.outliers[0]["row"] == 17  # the worst suspect is the blunder
+    assert plain.outliers[0]["max_studentized_residual"] > 10.0
+    robust = identify(irb6600.chain, blundered, IdentifyOptions(
+        model="thesis", solver=SolverSettings(loss="soft_l1")))
+    assert [o["row"] for o in robust.outliers] == [17]
+    free = list(reference.free)
+    moved = np.abs(robust.estimate - reference.estimate)[free] / reference.std_error[free]
+    assert moved.max() < 3.0
+    plain_moved = np.abs(plain.estimate - reference.estimate)[free] / reference.std_error[free]
+    assert plain_moved.max() > moved.max()  # the robust loss is what helped
+
+
+def test_too_few_poses(irb6600, space):
+    rng = np.random.default_rng(14)
+    data = pose_data(space, table_5_1_robot(space), random_joints(irb6600.chain, 4, rng), rng=rng)
+    with pytest.raises(NumericalError, match="at least 5 poses"):
+        identify(irb6600.chain, data, IdentifyOptions(model="thesis"))
+
+
+def test_rank_deficient_design_names_the_parameters(irb6600, space):
+    rng = np.random.default_rng(15)
+    joints = random_joints(irb6600.chain, 30, rng)
+    joints[:, 3:] = 0.0  # the wrist never moves: its parameters mix with one another
+    data = pose_data(space, table_5_1_robot(space), joints, rng=rng)
+    with pytest.raises(NumericalError, match="rank-deficient design: .*(theta|alpha|a|d)[456]"):
+        identify(irb6600.chain, data, IdentifyOptions(model="thesis"))
+
+
+def test_unknown_fixed_parameter(irb6600, space):
+    rng = np.random.default_rng(16)
+    data = pose_data(space, table_5_1_robot(space), random_joints(irb6600.chain, 30, rng),
+                     rng=rng)
+    with pytest.raises(InputError, match="unknown parameter 'theta9'"):
+        identify(irb6600.chain, data, IdentifyOptions(fixed=("theta9",)))
+
+
+def test_fixing_and_setting_parameters(irb6600, space):
+    rng = np.random.default_rng(17)
+    true_values = table_5_1_robot(space)
+    data = pose_data(space, true_values, random_joints(irb6600.chain, 30, rng), rng=None)
+    result = identify(irb6600.chain, data, IdentifyOptions(
+        fixed=("a2",), start=(("d4", 1.145),)))
+    a2 = space.table.index("a2")
+    assert a2 not in result.free and result.estimate[a2] == space.table.nominal()[a2]
+    assert result.start[space.table.index("d4")] == 1.145
+    assert len(result.free) == 25
+
+
+def test_position_markers_complete_model(irb6600):
+    """Three markers on the flange, complete model: 4R + 2P + 3 per marker = 33 parameters,
+    recovered exactly from noise-free data."""
+    from calibkit.simulation.measurements import simulate_measurements
+
+    rng = np.random.default_rng(18)
+    space = ParameterSpace.build(irb6600.chain, (1, 2, 3))
+    true_values = table_5_1_robot(space)
+    true_values[space.n_chain:] = [0.05, 0, 0.02, -0.04, 0.06, 0.01, 0.0, -0.07, 0.03]
+    start = true_values.copy()
+    start[space.n_chain:] += rng.normal(0, 2e-3, 9)  # close initial guess of the markers
+    start[: space.n_chain] = space.table.nominal()[: space.n_chain]
+    data = simulate_measurements(space, true_values, random_joints(irb6600.chain, 30, rng),
+                                 MeasurementKind.POSITION, 1e-4, 0.0, None)
+    result = identify(irb6600.chain, data, IdentifyOptions(model="complete"), initial=start)
+    assert len(result.free) == 24 + 9
+    assert result.ssq_history[-1] < 1e-16
