@@ -10,6 +10,7 @@ import click
 from calibkit.cli.demo import demo_command
 from calibkit.cli.identify import identifiability_command, identify_command
 from calibkit.cli.kinematics import fk_command, ik_command
+from calibkit.cli.selection import candidates_command, select_command
 from calibkit.errors import CalibkitError
 
 
@@ -24,6 +25,8 @@ cli.add_command(fk_command)
 cli.add_command(ik_command)
 cli.add_command(identify_command)
 cli.add_command(identifiability_command)
+cli.add_command(candidates_command)
+cli.add_command(select_command)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -1,0 +1,181 @@
+"""``calibkit candidates`` and ``calibkit select``."""
+
+from __future__ import annotations
+
+import json
+
+import click
+import numpy as np
+
+from calibkit.cli.options import robot_options
+from calibkit.errors import InputError
+from calibkit.identification.models import MODELS
+from calibkit.identification.problem import ParameterSpace
+from calibkit.io.atomic import write_text_atomic
+from calibkit.io.columns import joint_cells, read_joints
+from calibkit.io.csv_table import CsvTable, format_csv, format_number
+from calibkit.measurements import MeasurementKind
+from calibkit.model.parametric import ParametricModel
+from calibkit.robots.registry import load_robot
+from calibkit.selection.candidates import (
+    SensorConstraint,
+    joint_bounds,
+    order_as_path,
+    sample_candidates,
+)
+from calibkit.selection.criteria import INDICES
+from calibkit.selection.detmax import INITS, METHODS
+from calibkit.selection.select import SelectionSettings, candidate_set, select_poses
+
+DEFAULT_SENSOR_MM = (3500.0, 0.0, 1500.0)
+
+
+def parse_triple(text: str, option: str) -> np.ndarray:
+    try:
+        values = np.array([float(v) for v in text.split(",")])
+    except ValueError:
+        values = np.array([])
+    if values.shape != (3,) or not np.all(np.isfinite(values)):
+        raise InputError(f"{option} takes X,Y,Z (three numbers), got '{text}'")
+    return values
+
+
+def parse_pair(text: str | None, option: str):
+    if text is None:
+        return None
+    try:
+        values = [float(v) for v in text.split(",")]
+    except ValueError:
+        values = []
+    if len(values) != 2 or not all(np.isfinite(values)) or values[0] > values[1]:
+        raise InputError(f"{option} takes LOW,HIGH in degrees, got '{text}'")
+    return np.deg2rad(values)
+
+
+def parse_bounds(text: str | None, n_joints: int):
+    """--bounds LOW:HIGH,... (deg) as (lower, upper) in rad, or (None, None)."""
+    if text is None:
+        return None, None
+    parts = text.split(",")
+    if len(parts) != n_joints:
+        raise InputError(f"--bounds needs {n_joints} LOW:HIGH pairs, got {len(parts)}")
+    pairs = []
+    for k, part in enumerate(parts, start=1):
+        low, sep, high = part.partition(":")
+        try:
+            pair = (float(low), float(high))
+        except ValueError:
+            pair = None
+        if not sep or pair is None or not np.all(np.isfinite(pair)) or pair[0] > pair[1]:
+            raise InputError(f"--bounds: joint {k} needs LOW:HIGH in degrees, got '{part}'")
+        pairs.append(pair)
+    values = np.deg2rad(np.array(pairs))
+    return values[:, 0], values[:, 1]
+
+
+def sidecar_path(out_path: str) -> str:
+    return (out_path[:-4] if out_path.endswith(".csv") else out_path) + ".json"
+
+
+@click.command("candidates")
+@robot_options
+@click.option("--count", required=True, type=click.IntRange(1, 10_000_000))
+@click.option("--sensor", default=",".join(f"{v:g}" for v in DEFAULT_SENSOR_MM),
+              show_default=True, help="Sensor location X,Y,Z in mm (robot reference frame).")
+@click.option("--max-incline", "max_incline_deg", type=click.FloatRange(0, 180), default=30.0,
+              show_default=True, help="Largest angle (deg) between tool z and the sensor.")
+@click.option("--joint1-range", "joint1_range", default=None,
+              help="LOW,HIGH (deg) work-cell bound on joint 1, e.g. -60,60.")
+@click.option("--bounds", default=None,
+              help="Joint bounds in degrees, LOW:HIGH per joint separated by commas "
+                   "(default: the robot's limits).")
+@click.option("--path", "as_path", is_flag=True,
+              help="Order the poses as a path that keeps the line of sight between them.")
+@click.option("--path-steps", type=click.IntRange(1, 1000), default=20, show_default=True)
+@click.option("--seed", type=int, default=0, show_default=True)
+@click.option("--out", "out_path", required=True, type=click.Path(dir_okay=False))
+def candidates_command(robot_spec, base, tip, count, sensor, max_incline_deg, joint1_range,
+                       bounds, as_path, path_steps, seed, out_path):
+    """Random poses inside the joint limits whose tool z-axis faces the sensor."""
+    robot = load_robot(robot_spec, base, tip)
+    sensor_constraint = SensorConstraint(parse_triple(sensor, "--sensor") / 1000.0,
+                                         np.deg2rad(max_incline_deg))
+    user_lower, user_upper = parse_bounds(bounds, robot.chain.n_joints)
+    lower, upper = joint_bounds(robot.chain, user_lower, user_upper,
+                                parse_pair(joint1_range, "--joint1-range"))
+    model = ParametricModel(robot.chain)
+    oversample = 10 if as_path else 1
+    joints = sample_candidates(model, count * oversample, sensor_constraint, lower, upper, seed)
+    if as_path:
+        order = order_as_path(model, sensor_constraint, joints, path_steps)
+        if len(order) < count:
+            raise InputError(f"only {len(order)} poses could be chained with line of sight "
+                             f"(asked {count}); raise --max-incline or move the sensor")
+        joints = joints[order[:count]]
+    positions, rotations = model.fk_batch(joints)
+    incline = np.rad2deg(sensor_constraint.inclinations(positions, rotations))
+    header = [f"q{k}" for k in range(1, robot.chain.n_joints + 1)] + ["incline_deg"]
+    rows = [[format_number(v) for v in joint_cells(q, robot.chain)] + [format_number(a)]
+            for q, a in zip(joints, incline)]
+    settings = {"robot": robot.name, "count": count, "sensor_mm": sensor,
+                "max_incline_deg": max_incline_deg, "joint1_range_deg": joint1_range,
+                "bounds_deg": bounds,
+                "path": as_path, "path_steps": path_steps, "seed": seed}
+    write_text_atomic(out_path, format_csv(header, rows))
+    write_text_atomic(sidecar_path(out_path), json.dumps(settings, indent=2) + "\n")
+    click.echo(f"wrote {count} candidates to {out_path}")
+
+
+@click.command("select")
+@robot_options
+@click.option("--candidates", "candidates_path", required=True, type=click.Path(dir_okay=False))
+@click.option("--count", required=True, type=click.IntRange(1, 10_000_000))
+@click.option("--index", type=click.Choice(INDICES), default="O1", show_default=True)
+@click.option("--method", type=click.Choice(METHODS), default="modified-detmax",
+              show_default=True)
+@click.option("--init", type=click.Choice(INITS), default=None,
+              help="Initial set (default: decreased for modified-detmax, random for detmax).")
+@click.option("--model", type=click.Choice(MODELS), default="thesis", show_default=True)
+@click.option("--measure", type=click.Choice(["pose", "position"]), default="pose",
+              show_default=True)
+@click.option("--sigma-pos", "sigma_pos", type=float, default=0.05, show_default=True,
+              help="Position sigma of the measurement system (mm), for the weights.")
+@click.option("--sigma-rot", "sigma_rot", type=float, default=0.25, show_default=True,
+              help="Orientation sigma (mrad).")
+@click.option("--removal-fraction", type=float, default=0.1, show_default=True,
+              help="Share of the excess poses removed at once while decreasing (0: one by one).")
+@click.option("--restarts", type=click.IntRange(0, 10_000), default=0, show_default=True,
+              help="Extra runs from random initial sets; the best set is kept.")
+@click.option("--seed", type=int, default=0, show_default=True)
+@click.option("--length-unit", type=click.Choice(["mm", "m"]), default="mm", show_default=True)
+@click.option("--out", "out_path", required=True, type=click.Path(dir_okay=False))
+def select_command(robot_spec, base, tip, candidates_path, count, index, method, init, model,
+                   measure, sigma_pos, sigma_rot, removal_fraction, restarts, seed, length_unit,
+                   out_path):
+    """Optimal pose selection (thesis Sec. 4.3): writes the selected rows and a JSON."""
+    for name, value in (("--sigma-pos", sigma_pos), ("--sigma-rot", sigma_rot)):
+        if not (np.isfinite(value) and value > 0):
+            raise InputError(f"{name} must be a positive number, got {value}")
+    robot = load_robot(robot_spec, base, tip)
+    table = CsvTable.read(candidates_path)
+    joints = read_joints(table, robot.chain, length_unit)
+    kind = MeasurementKind(measure)
+    init = init or ("decreased" if method == "modified-detmax" else "random")
+    settings = SelectionSettings(count=count, index=index, method=method, init=init,
+                                 seed=seed, removal_fraction=removal_fraction, model=model,
+                                 restarts=restarts)
+    space = ParameterSpace.build(robot.chain, (1,) if kind is MeasurementKind.POSITION else ())
+    candidates = candidate_set(joints, kind, sigma_pos / 1000.0, sigma_rot / 1000.0)
+    selection = select_poses(space, candidates, settings)
+    rows = selection.run.rows
+    write_text_atomic(out_path, format_csv(list(table.header), [list(table.rows[i])
+                                                                 for i in rows]))
+    report = {"rows": rows, "index": selection.indices, "history": selection.run.history,
+              "seconds": {"jacobian": selection.seconds_jacobian, **selection.run.seconds},
+              "parameters": list(selection.design.names),
+              "settings": {"robot": robot.name, "candidates": candidates_path, **settings.__dict__,
+                           "measure": measure, "sigma_pos_mm": sigma_pos,
+                           "sigma_rot_mrad": sigma_rot}}
+    write_text_atomic(sidecar_path(out_path), json.dumps(report, indent=2) + "\n")
+    click.echo(f"selected {len(rows)} of {len(joints)} candidates, {index} = "
+               f"{selection.indices[index]:.6g}; wrote {out_path}")

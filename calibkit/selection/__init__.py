@@ -1,0 +1,2 @@
+"""Optimal pose selection (thesis Sec. 4.3): observability criteria, DETMAX, modified DETMAX,
+and candidate poses under measurement constraints."""

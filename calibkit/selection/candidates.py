@@ -1,0 +1,98 @@
+"""Candidate poses under measurement-system constraints: random configurations inside the
+joint limits (or user bounds) whose tool z-axis points towards the sensor within a maximum
+angle, an optional joint-1 work-cell range, and optionally an ordered path along which the
+line of sight also holds between consecutive poses (checked on the joint-space segment)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from calibkit.errors import InputError, NumericalError
+from calibkit.model.chain import KinematicChain
+from calibkit.model.parametric import ParametricModel
+
+
+@dataclass(frozen=True)
+class SensorConstraint:
+    """Sensor at ``location_m`` (reference frame); z of the tip within ``max_incline_rad``."""
+
+    location_m: np.ndarray
+    max_incline_rad: float
+
+    def inclinations(self, positions: np.ndarray, rotations: np.ndarray) -> np.ndarray:
+        """Angle (rad) between each tool z-axis and the direction from the tool to the sensor."""
+        to_sensor = self.location_m[None, :] - positions
+        to_sensor /= np.linalg.norm(to_sensor, axis=1, keepdims=True)
+        cosine = np.einsum("ni,ni->n", rotations[:, :, 2], to_sensor)
+        return np.arccos(np.clip(cosine, -1.0, 1.0))
+
+    def satisfied(self, positions, rotations) -> np.ndarray:
+        return self.inclinations(positions, rotations) <= self.max_incline_rad
+
+
+def joint_bounds(chain: KinematicChain, lower=None, upper=None, joint1_range_rad=None):
+    """Sampling bounds: the chain's limits, narrowed by user bounds and the joint-1 range."""
+    lo = np.array(chain.lower, dtype=float) if lower is None else np.maximum(lower, chain.lower)
+    hi = np.array(chain.upper, dtype=float) if upper is None else np.minimum(upper, chain.upper)
+    if joint1_range_rad is not None:
+        lo[0] = max(lo[0], joint1_range_rad[0])
+        hi[0] = min(hi[0], joint1_range_rad[1])
+    if np.any(~np.isfinite(lo)) or np.any(~np.isfinite(hi)):
+        raise InputError("joint bounds must be finite; give --lower/--upper for unbounded "
+                         "joints")
+    if np.any(lo > hi):
+        k = int(np.argmax(lo > hi))
+        raise InputError(f"empty range for joint q{k + 1}: [{lo[k]:g}, {hi[k]:g}] rad")
+    return lo, hi
+
+
+def sample_candidates(model: ParametricModel, count: int, sensor: SensorConstraint,
+                      lower: np.ndarray, upper: np.ndarray, seed: int,
+                      max_draws: int = 5_000_000) -> np.ndarray:
+    """``count`` random configurations (rad, m) satisfying the sensor constraint."""
+    rng = np.random.default_rng(seed)
+    kept: list[np.ndarray] = []
+    total, drawn = 0, 0
+    batch = max(1000, 4 * count)
+    while total < count:
+        if drawn >= max_draws:
+            raise NumericalError(
+                f"only {total} of {count} random configurations face the sensor after "
+                f"{drawn} draws; move the sensor or raise --max-incline")
+        q = rng.uniform(lower, upper, (batch, len(lower)))
+        drawn += batch
+        positions, rotations = model.fk_batch(q)
+        good = q[sensor.satisfied(positions, rotations)]
+        kept.append(good[: count - total])
+        total += len(kept[-1])
+    return np.vstack(kept)
+
+
+def segment_in_sight(model: ParametricModel, sensor: SensorConstraint, q_from: np.ndarray,
+                     q_to: np.ndarray, steps: int) -> bool:
+    """Line of sight at ``steps`` points of the joint-space segment between two poses."""
+    t = np.linspace(0.0, 1.0, steps + 2)[1:-1, None]
+    positions, rotations = model.fk_batch(q_from[None] + t * (q_to - q_from)[None])
+    return bool(np.all(sensor.satisfied(positions, rotations)))
+
+
+def order_as_path(model: ParametricModel, sensor: SensorConstraint, joints: np.ndarray,
+                  steps: int = 20) -> np.ndarray:
+    """Greedy nearest-neighbour path through ``joints`` in which every segment keeps the line
+    of sight; poses that cannot be joined are left out. Returns the row order."""
+    remaining = list(range(1, len(joints)))
+    path = [0]
+    while remaining:
+        here = joints[path[-1]]
+        distances = [np.max(np.abs(joints[r] - here)) for r in remaining]
+        for k in np.argsort(distances, kind="stable"):
+            candidate = remaining[int(k)]
+            if segment_in_sight(model, sensor, here, joints[candidate], steps):
+                path.append(candidate)
+                remaining.pop(int(k))
+                break
+        else:
+            break
+    return np.array(path)

@@ -1,0 +1,125 @@
+"""Set criteria for selection: the observability index of a set of poses, evaluated from
+scratch (SVD, the definition) or by rank-k updates of the information matrix.
+
+For O1 the evaluator works on log det(M) (O1 = det(M)^(1/2p) / sqrt(p), monotone in it) and
+uses the matrix determinant lemma: det(M + B^T B) = det(M) det(I + B M^-1 B^T), with B a 6x p
+(or 3K x p) pose block, so a trial costs a small determinant instead of an SVD. O2-O4 use the
+eigenvalues of M +- B^T B."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from calibkit.observability import observability_indices
+from calibkit.selection.design import DesignBlocks
+
+INDICES = ("O1", "O2", "O3", "O4")
+
+
+def index_from_svd(design: DesignBlocks, rows, index: str) -> float:
+    """The index of the set ``rows``, straight from the definition (SVD of the stacked J)."""
+    s = np.linalg.svd(design.stacked(rows), compute_uv=False)
+    if len(s) < design.n_parameters:
+        return 0.0
+    return observability_indices(s)[index]
+
+
+def _index_from_eigenvalues(eigenvalues: np.ndarray, index: str) -> np.ndarray:
+    """Index per row of eigenvalues of M (ascending), vectorized."""
+    lam = np.clip(eigenvalues, 0.0, None)
+    s_min, s_max = np.sqrt(lam[..., 0]), np.sqrt(lam[..., -1])
+    if index == "O2":
+        return s_min / s_max
+    if index == "O3":
+        return s_min
+    if index == "O4":
+        return s_min ** 2 / s_max
+    p = lam.shape[-1]
+    with np.errstate(divide="ignore"):
+        return np.exp(0.5 * np.mean(np.log(lam), axis=-1)) / np.sqrt(p)
+
+
+class Criterion:
+    """Trial evaluations for one index on one design. ``score`` is log det(M) for O1 and the
+    index itself otherwise; larger is better."""
+
+    def __init__(self, design: DesignBlocks, index: str) -> None:
+        if index not in INDICES:
+            raise ValueError(f"index must be one of {INDICES}, got {index}")
+        self.design, self.index = design, index
+        self.blocks = design.blocks
+        self.flat_blocks = design.blocks.reshape(-1, design.n_parameters)
+        self.grams = None if index == "O1" else np.einsum("nri,nrj->nij", self.blocks,
+                                                          self.blocks)
+
+    def score(self, information: np.ndarray) -> float:
+        if self.index == "O1":
+            sign, logdet = np.linalg.slogdet(information)
+            return float(logdet) if sign > 0 else -np.inf
+        return float(_index_from_eigenvalues(np.linalg.eigvalsh(information), self.index))
+
+    def to_index(self, score: float, information: np.ndarray) -> float:
+        if self.index == "O1":
+            p = self.design.n_parameters
+            return float(np.exp(score / (2 * p)) / np.sqrt(p)) if np.isfinite(score) else 0.0
+        return score
+
+    def gram(self, row: int) -> np.ndarray:
+        b = self.blocks[row]
+        return b.T @ b
+
+    def trial_scores(self, information: np.ndarray, current: list[int], rows: np.ndarray,
+                     sign: float, base_score: float) -> np.ndarray:
+        """Scores of M + sign * B_i^T B_i for every i in ``rows`` (M: information of the
+        set ``current``)."""
+        rows = np.asarray(rows, dtype=int)
+        if self.index == "O1":
+            try:
+                cholesky = np.linalg.cholesky(np.linalg.inv(information))
+            except np.linalg.LinAlgError:
+                return self._trial_eigen(information, rows, sign)
+            n, r, p = self.blocks.shape
+            if len(rows) > n // 4:  # one GEMM over all blocks beats gathering the rows
+                b = (self.flat_blocks @ cholesky).reshape(n, r, p)[rows]
+            else:
+                b = self.blocks[rows] @ cholesky
+            small = np.matmul(b, b.transpose(0, 2, 1))  # B M^-1 B^T
+            small *= sign
+            small += np.eye(r)
+            det_sign, logdet = np.linalg.slogdet(small)
+            return np.where(det_sign > 0, base_score + logdet, -np.inf)
+        return self._trial_eigen(information, rows, sign)
+
+    def _trial_eigen(self, information, rows, sign):
+        grams = self.grams if self.grams is not None else np.einsum(
+            "nri,nrj->nij", self.blocks[rows], self.blocks[rows])
+        trial = information[None] + sign * (grams[rows] if self.grams is not None else grams)
+        eigenvalues = np.linalg.eigvalsh(trial)
+        if self.index == "O1":
+            with np.errstate(divide="ignore", invalid="ignore"):
+                return np.where(eigenvalues[:, 0] > 0,
+                                np.sum(np.log(np.clip(eigenvalues, 1e-300, None)), axis=1),
+                                -np.inf)
+        return _index_from_eigenvalues(eigenvalues, self.index)
+
+
+class NaiveCriterion(Criterion):
+    """Reference evaluator: every trial recomputes the index with an SVD of the stacked
+    Jacobian of the trial set (what the rank-k updates avoid); same choices, slower."""
+
+    def score(self, information: np.ndarray) -> float:
+        raise NotImplementedError("the naive criterion scores sets, not matrices")
+
+    def score_rows(self, rows) -> float:
+        value = index_from_svd(self.design, rows, self.index)
+        if self.index == "O1":
+            p = self.design.n_parameters
+            return 2 * p * float(np.log(value * np.sqrt(p))) if value > 0 else -np.inf
+        return value
+
+    def trial_scores(self, information, current, rows, sign, base_score):
+        scores = []
+        for row in np.asarray(rows, dtype=int):
+            trial = [*current, int(row)] if sign > 0 else [r for r in current if r != row]
+            scores.append(self.score_rows(trial))
+        return np.array(scores)

@@ -1,0 +1,52 @@
+"""The per-pose blocks of the identification Jacobian that pose selection works on."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from calibkit.identification.identifiability import structural_identifiability
+from calibkit.identification.models import candidate_parameters
+from calibkit.identification.problem import CalibrationProblem, ParameterSpace
+from calibkit.identification.solvers import unit_scale
+from calibkit.measurements import MeasurementSet
+
+
+@dataclass(frozen=True, eq=False)
+class DesignBlocks:
+    """``blocks[i]`` is pose i's rows of the weighted Jacobian (rows_per_pose x p), columns
+    the identifiable parameters ``names`` in mm/mrad; the information matrix of a set S is
+    sum_{i in S} blocks[i]^T blocks[i]."""
+
+    blocks: np.ndarray  # (N, r, p)
+    names: tuple[str, ...]
+
+    @property
+    def n_candidates(self) -> int:
+        return self.blocks.shape[0]
+
+    @property
+    def n_parameters(self) -> int:
+        return self.blocks.shape[2]
+
+    def information(self, rows) -> np.ndarray:
+        b = self.blocks[np.asarray(rows, dtype=int)]
+        return np.einsum("nri,nrj->ij", b, b)
+
+    def stacked(self, rows) -> np.ndarray:
+        return self.blocks[np.asarray(rows, dtype=int)].reshape(-1, self.n_parameters)
+
+
+def design_blocks(space: ParameterSpace, candidates: MeasurementSet, model: str,
+                  values: np.ndarray | None = None) -> DesignBlocks:
+    """Blocks of every candidate at ``values`` (nominal by default): one Jacobian pass."""
+    values = space.table.nominal() if values is None else values
+    problem = CalibrationProblem(space, candidates)
+    structural = structural_identifiability(
+        problem, values, candidate_parameters(space, model, candidates.kind))
+    free = list(structural.identifiable)
+    _, jacobian = problem.weighted(values, jacobian=True)
+    scaled = jacobian[:, free] * unit_scale(problem, free)
+    blocks = scaled.reshape(len(candidates), candidates.rows_per_pose, len(free))
+    return DesignBlocks(np.ascontiguousarray(blocks), tuple(space.table[i].name for i in free))

@@ -1,0 +1,96 @@
+"""``calibkit candidates`` and ``calibkit select``: constraints hold, errors are clean."""
+
+from __future__ import annotations
+
+import csv
+import json
+
+import numpy as np
+import pytest
+
+from calibkit.cli import main
+from calibkit.model.parametric import ParametricModel
+from calibkit.selection.candidates import SensorConstraint, segment_in_sight
+
+
+def run(args, capsys):
+    status = main([str(a) for a in args])
+    return status, capsys.readouterr().err
+
+
+def read_joints(path, n=6):
+    with open(path) as stream:
+        rows = list(csv.DictReader(stream))
+    return np.array([[float(r[f"q{k}"]) for k in range(1, n + 1)] for r in rows]), rows
+
+
+def test_candidates_respect_limits_and_inclination(irb6600, tmp_path, capsys):
+    out = tmp_path / "c.csv"
+    status, err = run(["candidates", "--count", 200, "--sensor", "3000,500,1200",
+                       "--max-incline", 25, "--joint1-range", "-60,60", "--seed", 3,
+                       "--out", out], capsys)
+    assert status == 0, err
+    q, _ = read_joints(out)
+    assert len(q) == 200
+    assert irb6600.chain.within_limits(q).all()
+    assert np.all(np.abs(q[:, 0]) <= np.deg2rad(60) + 1e-12)
+    positions, rotations = ParametricModel(irb6600.chain).fk_batch(q)
+    to_sensor = np.array([3.0, 0.5, 1.2]) - positions
+    cosine = np.einsum("ni,ni->n", rotations[:, :, 2], to_sensor) / np.linalg.norm(
+        to_sensor, axis=1)
+    assert np.all(np.degrees(np.arccos(np.clip(cosine, -1, 1))) <= 25 + 1e-9)
+    settings = json.loads((tmp_path / "c.json").read_text())
+    assert settings["seed"] == 3
+    again = tmp_path / "again.csv"
+    run(["candidates", "--count", 200, "--sensor", "3000,500,1200", "--max-incline", 25,
+         "--joint1-range", "-60,60", "--seed", 3, "--out", again], capsys)
+    assert again.read_bytes() == out.read_bytes()
+
+
+def test_candidate_path_keeps_line_of_sight(irb6600, tmp_path, capsys):
+    out = tmp_path / "path.csv"
+    bounds = "-180:180,-65:85,-180:70,-120:120,-120:120,-180:180"
+    status, err = run(["candidates", "--count", 30, "--path", "--max-incline", 45,
+                       "--joint1-range", "-60,60", f"--bounds={bounds}", "--out", out], capsys)
+    assert status == 0, err
+    q, _ = read_joints(out)
+    model = ParametricModel(irb6600.chain)
+    sensor = SensorConstraint(np.array([3.5, 0.0, 1.5]), np.deg2rad(45))
+    for a, b in zip(q[:-1], q[1:]):  # check on a finer grid than the generator used
+        assert segment_in_sight(model, sensor, a, b, steps=60)
+
+
+def test_select_writes_rows_and_history(tmp_path, capsys):
+    candidates = tmp_path / "c.csv"
+    run(["candidates", "--count", 120, "--out", candidates], capsys)
+    out = tmp_path / "sel.csv"
+    status, err = run(["select", "--candidates", candidates, "--count", 20, "--out", out],
+                      capsys)
+    assert status == 0, err
+    report = json.loads((tmp_path / "sel.json").read_text())
+    assert report["rows"] == sorted(report["rows"]) and len(report["rows"]) == 20
+    assert report["history"][0]["step"] == "initial"
+    assert set(report["index"]) == {"O1", "O2", "O3", "O4"}
+    _, all_rows = read_joints(candidates)
+    _, selected = read_joints(out)
+    assert selected == [all_rows[i] for i in report["rows"]]
+    assert list(selected[0]) == ["q1", "q2", "q3", "q4", "q5", "q6", "incline_deg"]
+
+
+@pytest.mark.parametrize("count, message", [(500, "more than the 120 candidates"),
+                                            (3, "need at least 5 poses")])
+def test_select_bad_counts(tmp_path, capsys, count, message):
+    candidates = tmp_path / "c.csv"
+    run(["candidates", "--count", 120, "--out", candidates], capsys)
+    out = tmp_path / "sel.csv"
+    status, err = run(["select", "--candidates", candidates, "--count", count, "--out", out],
+                      capsys)
+    assert status == 2 and message in err and err.count("\n") == 1 and not out.exists()
+
+
+def test_select_without_joint_columns(tmp_path, capsys):
+    bad = tmp_path / "bad.csv"
+    bad.write_text("a,b\n1,2\n")
+    status, err = run(["select", "--candidates", bad, "--count", 5, "--out",
+                       tmp_path / "s.csv"], capsys)
+    assert status == 2 and "missing joint columns" in err and "bad.csv" in err
