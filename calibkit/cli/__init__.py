@@ -11,6 +11,7 @@ from calibkit.cli.demo import demo_command
 from calibkit.cli.identify import identifiability_command, identify_command
 from calibkit.cli.kinematics import fk_command, ik_command
 from calibkit.cli.selection import candidates_command, select_command
+from calibkit.cli.simulate import simulate_command
 from calibkit.errors import CalibkitError
 
 
@@ -27,6 +28,7 @@ cli.add_command(identify_command)
 cli.add_command(identifiability_command)
 cli.add_command(candidates_command)
 cli.add_command(select_command)
+cli.add_command(simulate_command)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -51,3 +51,37 @@ def identification_report(summary: dict, parameters_csv: str, figures: dict | No
               f"<pre>{html.escape(json.dumps(recorded, indent=2))}</pre>"]
     return ("<!DOCTYPE html><html><head><meta charset='utf-8'><title>calibkit report</title>"
             f"<style>{_STYLE}</style></head><body>{''.join(parts)}</body></html>\n")
+
+
+def _csv_table(text: str) -> str:
+    rows = list(csv.reader(io.StringIO(text)))
+    return _table(rows[0], rows[1:])
+
+
+def simulation_report(summary: dict, errors_csv: str, rms_csv: str,
+                      figures: dict | None = None) -> str:
+    """HTML text of a ``calibkit simulate`` report (Tables 5.3-5.6 layouts)."""
+    noise = summary["noise"]
+    parts = [f"<h1>calibkit simulate: IRB 6600, noise {html.escape(noise['setting'])} "
+             f"({noise['sigma_position_mm']:g} mm, {noise['sigma_orientation_mrad']:g} mrad)"
+             "</h1>",
+             f"<p>{summary['n_parameters']} parameters ({html.escape(summary['model'])} model); "
+             f"{summary['n_poses_identification']} selected poses, "
+             f"{summary['random_sets']['count']} random sets; validation on "
+             f"{summary['n_poses_validation']} poses against the true poses.</p>",
+             "<h2>RMS pose errors on the validation poses (Table 5.6 layout)</h2>",
+             _csv_table(rms_csv)]
+    for title, image in (figures or {}).items():
+        parts.append(f"<h2>{html.escape(title)}</h2><img alt='{html.escape(title)}' "
+                     f"src='data:image/png;base64,{image}'/>")
+    efficiency = summary["efficiency"]
+    if efficiency["mean"] is not None:
+        parts.append(f"<p>Random-set estimation error / Cramer-Rao bound: mean "
+                     f"{efficiency['mean']:.3f}, range {efficiency['min']:.3f} - "
+                     f"{efficiency['max']:.3f}.</p>")
+    recorded = {k: summary[k] for k in ("settings", "noise") if k in summary}
+    parts += ["<h2>Absolute estimation errors (Tables 5.3-5.5 layout) and Cramer-Rao bound</h2>",
+              _csv_table(errors_csv), "<h2>Settings</h2>",
+              f"<pre>{html.escape(json.dumps(recorded, indent=2))}</pre>"]
+    return ("<!DOCTYPE html><html><head><meta charset='utf-8'><title>calibkit simulate</title>"
+            f"<style>{_STYLE}</style></head><body>{''.join(parts)}</body></html>\n")

@@ -1,0 +1,66 @@
+"""``calibkit simulate``: thesis chapter 5 on the built-in IRB 6600."""
+
+from __future__ import annotations
+
+import json
+import sys
+
+import click
+from tqdm import tqdm
+
+from calibkit.cli.selection import parse_triple
+from calibkit.identification.models import MODELS
+from calibkit.identification.solvers import SOLVERS
+from calibkit.io.atomic import staged_directory
+from calibkit.report.html import simulation_report
+from calibkit.selection.criteria import INDICES
+from calibkit.workflows.simulate import DEFAULT_SENSOR_MM, SimulationSettings, run_simulation
+from calibkit.workflows.simulation_tables import (candidates_csv, estimation_errors_csv,
+                                                  rms_csv, simulation_summary)
+
+
+@click.command("simulate")
+@click.option("--noise", default="N1", show_default=True,
+              help="N1, N2, N3 (Table 5.2) or POS_MM,ROT_MRAD.")
+@click.option("--deviations", type=click.Choice(["thesis", "random"]), default="thesis",
+              show_default=True, help="Table 5.1, or random ones of its size (seeded).")
+@click.option("--candidates", "n_candidates", type=click.IntRange(2, 1_000_000), default=300,
+              show_default=True)
+@click.option("--select", "n_select", type=click.IntRange(1, 1_000_000), default=30,
+              show_default=True)
+@click.option("--random-sets", type=click.IntRange(0, 100_000), default=100, show_default=True)
+@click.option("--index", type=click.Choice(INDICES), default="O1", show_default=True)
+@click.option("--model", type=click.Choice(MODELS), default="thesis", show_default=True)
+@click.option("--solver", type=click.Choice(SOLVERS), default="gauss-newton", show_default=True)
+@click.option("--max-iter", "max_iter", type=click.IntRange(1, 1000), default=10,
+              show_default=True)
+@click.option("--sensor", default=",".join(f"{v:g}" for v in DEFAULT_SENSOR_MM),
+              show_default=True, help="Sensor location X,Y,Z (mm).")
+@click.option("--max-incline", "max_incline", type=click.FloatRange(0, 180), default=30.0,
+              show_default=True, help="deg")
+@click.option("--restarts", type=click.IntRange(0, 10_000), default=0, show_default=True)
+@click.option("--seed", type=int, default=0, show_default=True)
+@click.option("--out", "out_dir", required=True, type=click.Path(file_okay=False))
+def simulate_command(noise, deviations, n_candidates, n_select, random_sets, index, model,
+                     solver, max_iter, sensor, max_incline, restarts, seed, out_dir):
+    """Thesis chapter 5: select, identify and validate on a simulated IRB 6600."""
+    settings = SimulationSettings(
+        noise=noise, deviations=deviations, candidates=n_candidates, select=n_select,
+        random_sets=random_sets, index=index, seed=seed,
+        sensor_mm=tuple(float(v) for v in parse_triple(sensor, "--sensor")),
+        max_incline_deg=max_incline, model=model, solver=solver, max_iterations=max_iter,
+        restarts=restarts)
+    with tqdm(total=random_sets + 1, desc=f"simulate {noise}", unit="set", file=sys.stderr,
+              disable=None, leave=False) as bar:
+        result = run_simulation(settings, progress=bar.update)
+    summary = simulation_summary(result)
+    errors, rms = estimation_errors_csv(result), rms_csv(result)
+    with staged_directory(out_dir) as staging:
+        (staging / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+        (staging / "estimation_errors.csv").write_text(errors)
+        (staging / "rms.csv").write_text(rms)
+        (staging / "candidates.csv").write_text(candidates_csv(result))
+        (staging / "report.html").write_text(simulation_report(summary, errors, rms))
+    after = summary["rms_after"]
+    click.echo(f"{noise}: validation RMS after calibration {after['position_mm']:.4f} mm "
+               f"(initial {summary['rms_initial']['position_mm']:.3f} mm); wrote {out_dir}")

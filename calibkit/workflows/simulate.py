@@ -1,0 +1,201 @@
+"""Thesis chapter 5 end to end on the IRB 6600 (Sec. 5.1-5.3).
+
+Actual robot = nominal + deviations (Table 5.1, or random ones of Table 5.1's size); candidate
+poses inside the joint limits whose tool z-axis faces the sensor; measurements with Table 5.2
+noise; the modified DETMAX selects a set (Jacobian at the nominal model); random sets of the
+same size; identification of each; validation against the true poses of the candidates that
+a set did not use. Beside each estimation error stands its Cramer-Rao standard deviation
+sqrt(diag((J^T W J)^-1)) at the true parameters, with the sigmas the noise was drawn with.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from calibkit.errors import InputError
+from calibkit.identification.accuracy import rms_report
+from calibkit.identification.identify import IdentificationResult, IdentifyOptions, identify
+from calibkit.identification.problem import CalibrationProblem, ParameterSpace
+from calibkit.identification.solvers import SolverSettings
+from calibkit.measurements import MeasurementKind, MeasurementSet
+from calibkit.model.parametric import ParametricModel
+from calibkit.robots import irb6600
+from calibkit.selection.candidates import SensorConstraint, joint_bounds, sample_candidates
+from calibkit.selection.select import SelectionSettings, candidate_set, select_poses
+from calibkit.simulation.measurements import simulate_measurements
+
+# Table 5.2: (position mm, orientation mrad)
+NOISE_LEVELS = {"N1": (0.05, 0.25), "N2": (0.25, 1.0), "N3": (1.0, 10.0)}
+DEFAULT_SENSOR_MM = (3500.0, 0.0, 1500.0)
+
+
+def parse_noise(text: str) -> tuple[str, float, float]:
+    """'N1'..'N3' or 'POS_MM,ROT_MRAD' -> (label, sigma position m, sigma rotation rad)."""
+    if text in NOISE_LEVELS:
+        position_mm, rotation_mrad = NOISE_LEVELS[text]
+        return text, position_mm * 1e-3, rotation_mrad * 1e-3
+    try:
+        position_mm, rotation_mrad = (float(v) for v in text.split(","))
+    except ValueError:
+        raise InputError(f"--noise takes N1, N2, N3 or POS_MM,ROT_MRAD, got '{text}'") from None
+    if not (position_mm > 0 and rotation_mrad > 0 and np.isfinite(position_mm + rotation_mrad)):
+        raise InputError(f"--noise: both sigmas must be positive, got '{text}'")
+    return text, position_mm * 1e-3, rotation_mrad * 1e-3
+
+
+@dataclass(frozen=True)
+class SimulationSettings:
+    noise: str = "N1"
+    deviations: str = "thesis"
+    candidates: int = 300
+    select: int = 30
+    random_sets: int = 100
+    index: str = "O1"
+    seed: int = 0
+    sensor_mm: tuple[float, float, float] = DEFAULT_SENSOR_MM
+    max_incline_deg: float = 30.0
+    model: str = "thesis"
+    solver: str = "gauss-newton"
+    max_iterations: int = 10
+    restarts: int = 0
+
+    def __post_init__(self) -> None:
+        parse_noise(self.noise)
+        if self.deviations not in ("thesis", "random"):
+            raise InputError(f"--deviations must be thesis or random, got '{self.deviations}'")
+        if self.select > self.candidates:
+            raise InputError(f"--select {self.select} is more than --candidates "
+                             f"{self.candidates}")
+        if self.random_sets < 0:
+            raise InputError("--random-sets must be >= 0")
+
+
+@dataclass(frozen=True, eq=False)
+class SetOutcome:
+    """One identified set: rows used, estimate, its errors and its Cramer-Rao bound."""
+
+    rows: list[int]
+    result: IdentificationResult
+    absolute_error: np.ndarray  # |estimate - true| per identified parameter (m, rad)
+    cramer_rao_std: np.ndarray  # per identified parameter (m, rad)
+    rms_after: dict[str, float]
+
+
+@dataclass(frozen=True, eq=False)
+class SimulationResult:
+    settings: SimulationSettings
+    space: ParameterSpace
+    true_values: np.ndarray
+    joints: np.ndarray
+    exact: MeasurementSet
+    measured: MeasurementSet
+    selected: SetOutcome
+    random: list[SetOutcome]
+    rms_initial: dict[str, float]
+    free_names: tuple[str, ...]
+    selection_history: list[dict]
+    selection_indices: dict[str, float]
+    seconds: dict[str, float] = field(default_factory=dict)
+
+
+def deviations(space: ParameterSpace, kind: str, rng: np.random.Generator) -> np.ndarray:
+    """Table 5.1 deviations, or random ones: normal, zero mean, with the RMS of Table 5.1's
+    lengths (for lengths) and of its angles (for angles), on the same 26 parameters."""
+    values = np.zeros(len(space.table))
+    table = irb6600.TABLE_5_1_DEVIATIONS
+    if kind == "thesis":
+        for name, deviation in table.items():
+            values[space.table.index(name)] = deviation
+        return values
+    lengths = [v for n, v in table.items() if space.table[space.table.index(n)].is_length]
+    angles = [v for n, v in table.items() if not space.table[space.table.index(n)].is_length]
+    length_rms, angle_rms = np.sqrt(np.mean(np.square(lengths))), np.sqrt(np.mean(np.square(angles)))
+    for name in table:
+        k = space.table.index(name)
+        values[k] = rng.normal(0.0, length_rms if space.table[k].is_length else angle_rms)
+    return values
+
+
+def cramer_rao_std(space: ParameterSpace, measured_like: MeasurementSet, true_values: np.ndarray,
+                   free: tuple[int, ...]) -> np.ndarray:
+    """sqrt(diag((J^T W J)^-1)) at the true parameters, W from the drawn noise's sigmas."""
+    _, jacobian = CalibrationProblem(space, measured_like).weighted(true_values, jacobian=True)
+    j = jacobian[:, list(free)]
+    return np.sqrt(np.diag(np.linalg.inv(j.T @ j)))
+
+
+def run_simulation(settings: SimulationSettings,
+                   progress: Callable[[int], None] | None = None) -> SimulationResult:
+    """Chapter 5 for one noise setting; ``progress(k)`` is called after each identification."""
+    import time
+
+    started = time.perf_counter()
+    _, sigma_position, sigma_rotation = parse_noise(settings.noise)
+    robot_mdh = irb6600.nominal()
+    chain = robot_mdh.to_chain()
+    space = ParameterSpace.build(chain)
+    rng = np.random.default_rng(settings.seed)
+    rng_deviations, rng_candidates, rng_noise, rng_sets = rng.spawn(4)
+    true_values = space.table.nominal() + deviations(space, settings.deviations, rng_deviations)
+    sensor = SensorConstraint(np.array(settings.sensor_mm) / 1000.0,
+                              np.deg2rad(settings.max_incline_deg))
+    lower, upper = joint_bounds(chain)
+    joints = sample_candidates(ParametricModel(chain), settings.candidates, sensor, lower, upper,
+                               int(rng_candidates.integers(2**31)))
+    kind = MeasurementKind.POSE
+    exact = simulate_measurements(space, true_values, joints, kind, sigma_position,
+                                  sigma_rotation, None, source="true poses")
+    measured = simulate_measurements(space, true_values, joints, kind, sigma_position,
+                                     sigma_rotation, rng_noise, source="simulated measurements")
+    seconds = {"candidates_and_measurements": time.perf_counter() - started}
+
+    t0 = time.perf_counter()
+    selection = select_poses(space, candidate_set(joints, kind, sigma_position, sigma_rotation),
+                             SelectionSettings(count=settings.select, index=settings.index,
+                                               model=settings.model, seed=settings.seed,
+                                               restarts=settings.restarts))
+    seconds["selection"] = time.perf_counter() - t0
+
+    options = IdentifyOptions(model=settings.model, solver=SolverSettings(
+        solver=settings.solver, max_iterations=settings.max_iterations, ftol=1e-10,
+        xtol=1e-10), variance_factor="a-priori")
+    all_rows = np.arange(settings.candidates)
+
+    def evaluate(rows: list[int]) -> SetOutcome:
+        result = identify(chain, measured.subset(rows), options)
+        free = result.free
+        validation = np.setdiff1d(all_rows, rows)
+        problem = CalibrationProblem(space, exact.subset(validation))
+        return SetOutcome(
+            rows=list(rows), result=result,
+            absolute_error=np.abs(result.estimate - true_values)[list(free)],
+            cramer_rao_std=cramer_rao_std(space, measured.subset(rows), true_values, free),
+            rms_after=rms_report(problem, result.estimate))
+
+    t0 = time.perf_counter()
+    selected = evaluate(selection.run.rows)
+    if progress:
+        progress(1)
+    random_outcomes = []
+    for _ in range(settings.random_sets):
+        rows = sorted(rng_sets.choice(settings.candidates, settings.select, replace=False))
+        random_outcomes.append(evaluate([int(r) for r in rows]))
+        if progress:
+            progress(1)
+    seconds["identification"] = time.perf_counter() - t0
+    validation = np.setdiff1d(all_rows, selection.run.rows)
+    rms_initial = rms_report(CalibrationProblem(space, exact.subset(validation)),
+                             space.table.nominal())
+    names = tuple(space.table[i].name for i in selected.result.free)
+    for outcome in random_outcomes:
+        if outcome.result.free != selected.result.free:
+            raise AssertionError("random and selected sets identified different parameters")
+    seconds["total"] = time.perf_counter() - started
+    return SimulationResult(
+        settings=settings, space=space, true_values=true_values, joints=joints, exact=exact,
+        measured=measured, selected=selected, random=random_outcomes, rms_initial=rms_initial,
+        free_names=names, selection_history=selection.run.history,
+        selection_indices=selection.indices, seconds=seconds)

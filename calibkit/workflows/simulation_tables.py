@@ -1,0 +1,137 @@
+"""Tables and summary of a simulation: Tables 5.3-5.5 (estimation errors) with the
+Cramer-Rao bound, Table 5.6 (validation RMS), candidates with true and measured poses."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from calibkit import __version__
+from calibkit.geometry import euler_zyx_from_rotation
+from calibkit.io.csv_table import format_csv, format_number
+from calibkit.report.html import RMS_ROWS
+from calibkit.workflows.simulate import NOISE_LEVELS, SimulationResult, parse_noise
+
+ERROR_HEADER = ["parameter", "unit", "true_deviation", "selected", "random_mean", "random_std",
+                "random_max", "random_min", "crb_selected", "crb_random_mean",
+                "random_rms_over_crb_rms"]
+
+
+def _unit_scale(result: SimulationResult, name: str) -> tuple[str, float]:
+    is_length = result.space.table[result.space.table.index(name)].is_length
+    return ("um", 1e6) if is_length else ("mrad", 1e3)
+
+
+def efficiency_ratios(result: SimulationResult) -> np.ndarray:
+    """Per identified parameter: RMS of the estimation error over the random sets divided by
+    the RMS of its Cramer-Rao standard deviations over the same sets."""
+    errors = np.array([o.absolute_error for o in result.random])
+    bounds = np.array([o.cramer_rao_std for o in result.random])
+    return np.sqrt(np.mean(errors ** 2, axis=0)) / np.sqrt(np.mean(bounds ** 2, axis=0))
+
+
+def estimation_errors_csv(result: SimulationResult) -> str:
+    errors = np.array([o.absolute_error for o in result.random]) if result.random else None
+    bounds = np.array([o.cramer_rao_std for o in result.random]) if result.random else None
+    ratios = efficiency_ratios(result) if result.random else None
+    nominal = result.space.table.nominal()
+    rows = []
+    for k, name in enumerate(result.free_names):
+        unit, scale = _unit_scale(result, name)
+        index = result.space.table.index(name)
+        cells = [name, unit, (result.true_values[index] - nominal[index]) * scale,
+                 result.selected.absolute_error[k] * scale]
+        if errors is not None:
+            column = errors[:, k] * scale
+            cells += [column.mean(), column.std(), column.max(), column.min()]
+        else:
+            cells += [np.nan] * 4
+        cells.append(result.selected.cramer_rao_std[k] * scale)
+        cells.append(bounds[:, k].mean() * scale if bounds is not None else np.nan)
+        cells.append(ratios[k] if ratios is not None else np.nan)
+        rows.append(cells[:2] + [_cell(v) for v in cells[2:]])
+    return format_csv(ERROR_HEADER, rows)
+
+
+def _cell(value: float) -> str:
+    return "" if not np.isfinite(value) else format_number(value)
+
+
+def random_rms_mean(result: SimulationResult) -> dict[str, float]:
+    if not result.random:
+        return {}
+    keys = result.random[0].rms_after.keys()
+    return {key: float(np.mean([o.rms_after[key] for o in result.random])) for key in keys}
+
+
+def rms_csv(result: SimulationResult) -> str:
+    random_mean = random_rms_mean(result)
+    rows = []
+    for key, label in RMS_ROWS:
+        rows.append([label, _cell(result.rms_initial[key]), _cell(result.selected.rms_after[key]),
+                     _cell(random_mean.get(key, np.nan))])
+    return format_csv(["component", "initial", "selected", "random_mean"], rows)
+
+
+def candidates_csv(result: SimulationResult) -> str:
+    header = [f"q{k}" for k in range(1, 7)]
+    header += [f"{c}_true" for c in ("x", "y", "z", "gx", "gy", "gz")]
+    header += ["x", "y", "z", "gx", "gy", "gz", "sx", "sy", "sz", "sgx", "sgy", "sgz", "selected"]
+    selected = set(result.selected.rows)
+    rows = []
+    for i, q in enumerate(result.joints):
+        cells = list(q)
+        for data in (result.exact, result.measured):
+            cells += list(data.positions[i, 0] * 1e3) + list(euler_zyx_from_rotation(
+                data.rotations[i]))
+        cells += list(result.measured.sigma_position[i] * 1e3)
+        cells += list(result.measured.sigma_rotation[i])
+        rows.append([format_number(v) for v in cells] + ["1" if i in selected else "0"])
+    return format_csv(header, rows)
+
+
+def simulation_summary(result: SimulationResult) -> dict:
+    settings = result.settings
+    label, sigma_position, sigma_rotation = parse_noise(settings.noise)
+    selected = result.selected
+    ratios = efficiency_ratios(result) if result.random else np.array([])
+    summary = {
+        "robot": "irb6600",
+        "model": settings.model,
+        "n_parameters": len(result.free_names),
+        "n_poses_identification": settings.select,
+        "n_poses_validation": settings.candidates - settings.select,
+        "converged": selected.result.converged,
+        "iterations": selected.result.iterations,
+        "rms_before": result.rms_initial,
+        "rms_after": selected.rms_after,
+        "rms_initial": result.rms_initial,
+        "random_sets": {
+            "count": len(result.random),
+            "rms_after_mean": random_rms_mean(result),
+            "converged": int(sum(o.result.converged for o in result.random)),
+        },
+        "reduction_percent": {k: 100.0 * (1.0 - selected.rms_after[k] / result.rms_initial[k])
+                              for k in result.rms_initial},
+        "observability": result.selection_indices,
+        "efficiency": {
+            "definition": "per parameter: RMS estimation error over the random sets / RMS of "
+                          "its Cramer-Rao standard deviations over the same sets",
+            "mean": float(np.mean(ratios)) if len(ratios) else None,
+            "min": float(np.min(ratios)) if len(ratios) else None,
+            "max": float(np.max(ratios)) if len(ratios) else None,
+        },
+        "identified": list(result.free_names),
+        "selected_rows": selected.rows,
+        "selection_history": [{"step": h["step"], "index": h["index"]}
+                              for h in result.selection_history],
+        "ssq_history": selected.result.ssq_history,
+        "noise": {"setting": label, "sigma_position_mm": sigma_position * 1e3,
+                  "sigma_orientation_mrad": sigma_rotation * 1e3,
+                  "orientation_noise": "rotation vector eps ~ N(0, sigma^2 I) in the reference "
+                                       "frame, R_meas = exp(eps) R_true",
+                  "thesis_levels": NOISE_LEVELS},
+        "settings": {**settings.__dict__, "sensor_mm": list(settings.sensor_mm)},
+        "seconds": {k: float(v) for k, v in result.seconds.items()},
+        "calibkit_version": __version__,
+    }
+    return summary

@@ -1,0 +1,94 @@
+"""``calibkit simulate``: thesis chapter 5 on the built-in IRB 6600 (default sensor, seed 0)."""
+
+from __future__ import annotations
+
+import csv
+import json
+
+import pytest
+
+from calibkit.cli import main
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("simulate")
+    for noise in ("N1", "N2", "N3"):
+        assert main(["simulate", "--noise", noise, "--out", str(folder / noise)]) == 0
+    return folder
+
+
+def summary(runs, noise):
+    return json.loads((runs / noise / "summary.json").read_text())
+
+
+POSITIONS = ("px_mm", "py_mm", "pz_mm")
+ORIENTATIONS = ("ox_mrad", "oy_mrad", "oz_mrad")
+
+
+def test_outputs_and_layouts(runs):
+    for name in ("summary.json", "estimation_errors.csv", "rms.csv", "candidates.csv",
+                 "report.html"):
+        assert (runs / "N1" / name).is_file()
+    s = summary(runs, "N1")
+    assert s["n_parameters"] == 26 and s["n_poses_identification"] == 30
+    assert s["n_poses_validation"] == 270 and s["random_sets"]["count"] == 100
+    with open(runs / "N1" / "estimation_errors.csv") as stream:
+        rows = list(csv.DictReader(stream))
+    assert len(rows) == 26 and {r["unit"] for r in rows} == {"um", "mrad"}
+    with open(runs / "N1" / "candidates.csv") as stream:
+        candidates = list(csv.DictReader(stream))
+    assert len(candidates) == 300 and sum(int(r["selected"]) for r in candidates) == 30
+
+
+def test_n1_meets_the_thesis_claims(runs):
+    s = summary(runs, "N1")
+    for key in POSITIONS:
+        assert s["rms_after"][key] <= 0.03
+    for key in ORIENTATIONS:
+        assert s["rms_after"][key] <= 0.1
+    for key in POSITIONS + ORIENTATIONS:
+        assert s["reduction_percent"][key] >= 98.0
+
+
+def test_n2_orientation_bound(runs):
+    s = summary(runs, "N2")
+    for key in ORIENTATIONS:
+        assert s["rms_after"][key] <= 0.5
+
+
+def test_n3_position_reduction(runs):
+    s = summary(runs, "N3")
+    for key in POSITIONS:
+        assert s["reduction_percent"][key] >= 85.0
+
+
+@pytest.mark.parametrize("noise", ["N1", "N2", "N3"])
+def test_random_sets_attain_the_cramer_rao_bound(runs, noise):
+    with open(runs / noise / "estimation_errors.csv") as stream:
+        ratios = [float(r["random_rms_over_crb_rms"]) for r in csv.DictReader(stream)]
+    assert 0.9 <= sum(ratios) / len(ratios) <= 1.1
+    assert all(0.7 <= r <= 1.3 for r in ratios)
+
+
+def test_same_seed_same_bytes(runs, tmp_path):
+    assert main(["simulate", "--noise", "N1", "--out", str(tmp_path / "again")]) == 0
+    for name in ("estimation_errors.csv", "rms.csv", "candidates.csv"):
+        assert (tmp_path / "again" / name).read_bytes() == (runs / "N1" / name).read_bytes()
+    first, second = summary(runs, "N1"), json.loads((tmp_path / "again" / "summary.json")
+                                                    .read_text())
+    first.pop("seconds"), second.pop("seconds")
+    assert first == second
+
+
+def test_other_seed_other_numbers(runs, tmp_path):
+    assert main(["simulate", "--noise", "N1", "--seed", "7", "--random-sets", "2",
+                 "--out", str(tmp_path / "s7")]) == 0
+    assert (tmp_path / "s7" / "candidates.csv").read_bytes() != \
+        (runs / "N1" / "candidates.csv").read_bytes()
+
+
+def test_bad_noise_is_exit_2(tmp_path, capsys):
+    assert main(["simulate", "--noise", "N9", "--out", str(tmp_path / "x")]) == 2
+    assert "--noise takes N1, N2, N3" in capsys.readouterr().err
+    assert not (tmp_path / "x").exists()
