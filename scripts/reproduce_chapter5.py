@@ -56,7 +56,9 @@ def main() -> None:
               f"{'random std':>22}{'CRB sel':>10}{'eff':>7}")
         for name, row in errors[noise].items():
             t = thesis["estimation_errors"].get(name, {}).get(noise)
-            ref = (lambda k: f"{t[k]:>9.4f}") if t else (lambda k: f"{'-':>9}")
+
+            def ref(key, t=t):
+                return f"{t[key]:>9.4f}" if t else f"{'-':>9}"
             print(f"{name:<10}{row['unit']:<6}{float(row['selected']):>10.4f} |{ref('selected')}"
                   f"{float(row['random_mean']):>12.4f} |{ref('random_mean')}"
                   f"{float(row['random_std']):>12.4f} |{ref('random_std')}"

@@ -64,8 +64,8 @@ def test_complete_model_has_rank_30(capsys, tmp_path):
 def test_identify_outputs(data_files, irb6600, capsys, tmp_path):
     folder, true_values = data_files
     out = tmp_path / "run"
-    status, _, err = run(["identify", "--measurements", folder / "train.csv", "--validate",
-                          folder / "test.csv", "--out", out], capsys)
+    status, _, err = run(["identify", "--base-known", "--measurements", folder / "train.csv",
+                          "--validate", folder / "test.csv", "--out", out], capsys)
     assert status == 0, err
     summary = json.loads((out / "summary.json").read_text())
     assert summary["n_parameters"] == 26 and summary["converged"]

@@ -7,6 +7,7 @@ import sys
 
 import click
 
+from calibkit.cli.calibrate import calibrate_command, correct_command, register_command
 from calibkit.cli.demo import demo_command
 from calibkit.cli.identify import identifiability_command, identify_command
 from calibkit.cli.kinematics import fk_command, ik_command
@@ -29,6 +30,9 @@ cli.add_command(identifiability_command)
 cli.add_command(candidates_command)
 cli.add_command(select_command)
 cli.add_command(simulate_command)
+cli.add_command(calibrate_command)
+cli.add_command(register_command)
+cli.add_command(correct_command)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -9,15 +9,18 @@ from calibkit.cli.options import length_unit_option, robot_options
 from calibkit.cli.outputs import write_identification_outputs
 from calibkit.errors import InputError
 from calibkit.identification.identifiability import random_design, structural_identifiability
-from calibkit.identification.identify import VARIANCE_FACTORS, IdentifyOptions, identify
+from calibkit.identification.identify import VARIANCE_FACTORS, IdentifyOptions
 from calibkit.identification.models import MODELS, candidate_parameters
 from calibkit.identification.problem import CalibrationProblem, ParameterSpace
 from calibkit.identification.solvers import LOSSES, SOLVERS, SolverSettings
 from calibkit.identification.table_layout import format_layout, identifiability_rows
 from calibkit.io.atomic import write_text_atomic
 from calibkit.io.csv_table import format_csv
+from calibkit.io.registration_json import read_registration
 from calibkit.measurements import MeasurementKind, MeasurementSet, read_measurements
 from calibkit.robots.registry import load_robot
+from calibkit.workflows.calibrate import calibrate
+from calibkit.workflows.prepare import in_robot_frame
 
 
 def parse_markers(text: str | None) -> list[int] | None:
@@ -94,21 +97,8 @@ def build_options(space, model, solver, max_iter, ftol, xtol, loss, f_scale, fix
         variance_factor=variance_factor, outlier_threshold=outlier_threshold)
 
 
-@click.command("identify")
-@robot_options
-@length_unit_option
-@click.option("--measurements", "measurements_path", required=True,
-              type=click.Path(dir_okay=False), help="Measurement CSV (INTERFACE.md).")
-@click.option("--validate", "validate_path", default=None, type=click.Path(dir_okay=False),
-              help="Held-out measurement CSV for the rms_* blocks.")
-@identification_options
-@click.option("--out", "out_dir", required=True, type=click.Path(file_okay=False))
-def identify_command(robot_spec, base, tip, length_unit, measurements_path, validate_path,
-                     model, solver, max_iter, ftol, xtol, loss, f_scale, fix, assignments,
-                     sigma_pos, sigma_rot, markers_text, variance_factor, outlier_threshold,
-                     no_report, out_dir):
-    """Identify the geometric parameters from measured poses or marker positions."""
-    robot = load_robot(robot_spec, base, tip)
+def read_inputs(robot, measurements_path, validate_path, length_unit, sigma_pos, sigma_rot,
+                markers_text):
     markers = parse_markers(markers_text)
     measured = read_measurements(measurements_path, robot.chain, length_unit, sigma_pos,
                                  sigma_rot, markers)
@@ -120,18 +110,74 @@ def identify_command(robot_spec, base, tip, length_unit, measurements_path, vali
         if validation.kind is not measured.kind:
             raise InputError(f"validation data are {validation.kind.value} measurements, the "
                              f"identification data {measured.kind.value}", file=validate_path)
+    return measured, validation
+
+
+def frame_options(function):
+    function = click.option("--base-known", is_flag=True,
+                            help="The measurements are already in the robot frame (no "
+                                 "registration needed, base not identified).")(function)
+    return click.option("--registration", "registration_path", default=None,
+                        type=click.Path(dir_okay=False),
+                        help="JSON from 'calibkit register': expresses the measurements in "
+                             "the robot frame. Without it (and without --base-known) the "
+                             "base frame is identified.")(function)
+
+
+def robot_T_measurement(registration_path, base_known):
+    import pinocchio as pin
+
+    if registration_path is not None:
+        return read_registration(registration_path)
+    return pin.SE3.Identity() if base_known else None
+
+
+@click.command("identify")
+@robot_options
+@length_unit_option
+@click.option("--measurements", "measurements_path", required=True,
+              type=click.Path(dir_okay=False), help="Measurement CSV (INTERFACE.md).")
+@click.option("--validate", "validate_path", default=None, type=click.Path(dir_okay=False),
+              help="Held-out measurement CSV for the rms_* blocks.")
+@frame_options
+@identification_options
+@click.option("--out", "out_dir", required=True, type=click.Path(file_okay=False))
+def identify_command(robot_spec, base, tip, length_unit, measurements_path, validate_path,
+                     registration_path, base_known, model, solver, max_iter, ftol, xtol, loss,
+                     f_scale, fix, assignments, sigma_pos, sigma_rot, markers_text,
+                     variance_factor, outlier_threshold, no_report, out_dir):
+    """Identify the geometric parameters from measured poses or marker positions."""
+    robot = load_robot(robot_spec, base, tip)
+    measured, validation = read_inputs(robot, measurements_path, validate_path, length_unit,
+                                       sigma_pos, sigma_rot, markers_text)
     space = ParameterSpace.build(robot.chain, measured.marker_ids
                                  if measured.kind is MeasurementKind.POSITION else ())
     options = build_options(space, model, solver, max_iter, ftol, xtol, loss, f_scale, fix,
                             assignments, variance_factor, outlier_threshold)
-    result = identify(robot.chain, measured, options)
+    frame = robot_T_measurement(registration_path, base_known)
+    run = calibrate(robot, measured, None, options, frame)
+    if validation is not None and frame is not None:
+        validation = in_robot_frame(validation, frame)
     inputs = {"measurements": measurements_path}
-    if validate_path:
-        inputs["validation"] = validate_path
-    write_identification_outputs(out_dir, robot, result, measured, validation, options,
-                                 inputs, report=not no_report)
-    click.echo(f"identified {len(result.free)} parameters of {robot.name} ({model}) from "
+    for role, path in (("validation", validate_path), ("registration", registration_path)):
+        if path:
+            inputs[role] = path
+    write_identification_outputs(out_dir, robot, run.prepared.chain, run.result,
+                                 run.prepared.measurements, validation, options, inputs,
+                                 report=not no_report,
+                                 extra_summary=frame_summary(run.prepared))
+    click.echo(f"identified {len(run.result.free)} parameters of {robot.name} ({model}) from "
                f"{len(measured)} poses; wrote {out_dir}")
+
+
+def frame_summary(prepared) -> dict:
+    import pinocchio as pin
+
+    base = prepared.guess.measurement_T_robot
+    return {"base_frame": "identified" if prepared.identify_base else "given",
+            "base_initial_guess": {"translation_mm": (base.translation * 1e3).tolist(),
+                                   "rpy_rad": pin.rpy.matrixToRpy(base.rotation).tolist()},
+            "marker_initial_guess_mm": (prepared.guess.marker_offsets * 1e3).tolist()}
 
 
 @click.command("identifiability")

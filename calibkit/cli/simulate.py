@@ -15,8 +15,12 @@ from calibkit.io.atomic import staged_directory
 from calibkit.report.html import simulation_report
 from calibkit.selection.criteria import INDICES
 from calibkit.workflows.simulate import DEFAULT_SENSOR_MM, SimulationSettings, run_simulation
-from calibkit.workflows.simulation_tables import (candidates_csv, estimation_errors_csv,
-                                                  rms_csv, simulation_summary)
+from calibkit.workflows.simulation_tables import (
+    candidates_csv,
+    estimation_errors_csv,
+    rms_csv,
+    simulation_summary,
+)
 
 
 @click.command("simulate")

@@ -35,6 +35,7 @@ class IdentifyOptions:
     start: tuple[tuple[str, float], ...] = ()
     variance_factor: str = "auto"
     outlier_threshold: float = 4.0
+    identify_base: bool = False
 
     def __post_init__(self) -> None:
         if self.variance_factor not in VARIANCE_FACTORS:
@@ -103,8 +104,8 @@ def identify(chain: KinematicChain, measurements: MeasurementSet,
         start[space.table.index(name)] = value
     fixed = {space.table.index(name) for name in options.fixed}
     problem = CalibrationProblem(space, measurements)
-    candidates = [i for i in candidate_parameters(space, options.model, measurements.kind)
-                  if i not in fixed]
+    candidates = [i for i in candidate_parameters(space, options.model, measurements.kind,
+                                                  options.identify_base) if i not in fixed]
     structural = structural_identifiability(problem, start, candidates)
     free = list(structural.identifiable)
     rows = problem.n_rows

@@ -36,15 +36,19 @@ def _by_link(space: ParameterSpace, link: str) -> list[int]:
     return [i for i, p in enumerate(space.table) if p.link == link]
 
 
-def candidate_parameters(space: ParameterSpace, model: str,
-                         kind: MeasurementKind) -> list[int]:
-    """Indices (into ``space.table``) of the model's candidates, in identifiability order."""
+def candidate_parameters(space: ParameterSpace, model: str, kind: MeasurementKind,
+                         identify_base: bool = False) -> list[int]:
+    """Indices (into ``space.table``) of the model's candidates, in identifiability order.
+
+    ``identify_base``: the measurement frame is not the robot frame, so the six base
+    parameters join the ``thesis`` model too (first, as in ``complete``)."""
     chain = space.chain
     links = [str(i) for i in range(1, chain.n_joints + 1)]
     markers = [i for k in space.marker_ids for i in _by_link(space, f"marker{k}")]
     tool = _by_link(space, "tool") if kind is MeasurementKind.POSE else []
     if model == "thesis":
-        order = [i for link in links for i in _link_parameters(space, link)]
+        order = _by_link(space, "base") if identify_base else []
+        order += [i for link in links for i in _link_parameters(space, link)]
         order += _link_parameters(space, "L") + _link_parameters(space, "0") + markers
     elif model == "complete":
         order = _by_link(space, "base") + tool + markers

@@ -39,12 +39,12 @@ class DesignBlocks:
 
 
 def design_blocks(space: ParameterSpace, candidates: MeasurementSet, model: str,
-                  values: np.ndarray | None = None) -> DesignBlocks:
+                  values: np.ndarray | None = None, identify_base: bool = False) -> DesignBlocks:
     """Blocks of every candidate at ``values`` (nominal by default): one Jacobian pass."""
     values = space.table.nominal() if values is None else values
     problem = CalibrationProblem(space, candidates)
     structural = structural_identifiability(
-        problem, values, candidate_parameters(space, model, candidates.kind))
+        problem, values, candidate_parameters(space, model, candidates.kind, identify_base))
     free = list(structural.identifiable)
     _, jacobian = problem.weighted(values, jacobian=True)
     scaled = jacobian[:, free] * unit_scale(problem, free)

@@ -64,10 +64,10 @@ class PoseSelection:
 
 
 def select_poses(space: ParameterSpace, candidates: MeasurementSet, settings: SelectionSettings,
-                 values: np.ndarray | None = None) -> PoseSelection:
+                 values: np.ndarray | None = None, identify_base: bool = False) -> PoseSelection:
     """Select ``settings.count`` of ``candidates`` (Jacobian at ``values``, nominal default)."""
     started = time.perf_counter()
-    design = design_blocks(space, candidates, settings.model, values)
+    design = design_blocks(space, candidates, settings.model, values, identify_base)
     seconds_jacobian = time.perf_counter() - started
     n, r, p = design.blocks.shape
     if settings.count > n:

@@ -112,7 +112,8 @@ def deviations(space: ParameterSpace, kind: str, rng: np.random.Generator) -> np
         return values
     lengths = [v for n, v in table.items() if space.table[space.table.index(n)].is_length]
     angles = [v for n, v in table.items() if not space.table[space.table.index(n)].is_length]
-    length_rms, angle_rms = np.sqrt(np.mean(np.square(lengths))), np.sqrt(np.mean(np.square(angles)))
+    length_rms = np.sqrt(np.mean(np.square(lengths)))
+    angle_rms = np.sqrt(np.mean(np.square(angles)))
     for name in table:
         k = space.table.index(name)
         values[k] = rng.normal(0.0, length_rms if space.table[k].is_length else angle_rms)

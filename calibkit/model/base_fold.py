@@ -1,0 +1,45 @@
+"""Fold a chain's constant base transform into its six base parameters, so that a parameter
+file alone describes the model (Trans(x, y, z) Rot(x, rx) Rot(y, ry) Rot(z, rz))."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+from calibkit.errors import NumericalError
+from calibkit.model.chain import KinematicChain
+
+BASE_NAMES = ("base_x", "base_y", "base_z", "base_rx", "base_ry", "base_rz")
+
+
+def fold_base(chain: KinematicChain, values: np.ndarray) -> np.ndarray:
+    """``values`` with base_x..base_rz carrying base_fixed * (base perturbation) exactly, for
+    the same chain with an identity base_fixed."""
+    constants = [e for e in chain.segments[0] if not isinstance(e, int)]
+    if not constants or constants[0].isIdentity(1e-15):
+        return np.array(values, dtype=float)
+    index = [chain.table.index(n) for n in BASE_NAMES]
+    transform = constants[0]
+    for k in index:
+        transform = transform * chain.table[k].transform(values[k])
+    r = transform.rotation
+    cos_ry = np.hypot(r[1, 2], r[2, 2])
+    if cos_ry < 1e-6:
+        raise NumericalError("the measurement frame is turned 90 deg about the robot's y axis: "
+                             "base_rx..base_rz cannot carry it; register the frame first "
+                             "(calibkit register, --registration)")
+    angles = (np.arctan2(-r[1, 2], r[2, 2]), np.arctan2(r[0, 2], cos_ry),
+              np.arctan2(-r[0, 1], r[0, 0]))
+    folded = np.array(values, dtype=float)
+    folded[index] = [*transform.translation, *angles]
+    return folded
+
+
+def unfolded_chain_check(chain: KinematicChain, plain: KinematicChain, values: np.ndarray,
+                         q: np.ndarray) -> float:
+    """Largest tip difference (m) between chain(values) and plain(fold_base(values))."""
+    from calibkit.model.parametric import ParametricModel
+
+    a = ParametricModel(chain, values)
+    b = ParametricModel(plain, fold_base(chain, values))
+    return max(float(np.abs(pin.log6(a.fk(qi).actInv(b.fk(qi))).vector).max()) for qi in q)

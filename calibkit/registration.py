@@ -1,0 +1,72 @@
+"""Rigid registration of the measurement (tracker) frame to the robot frame from reference
+points (thesis Sec. 6.1.1, Table 6.2): least squares, Kabsch/Umeyama without scale."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from calibkit.errors import InputError
+
+# Table 6.2: nominal positions of the four reference guides on the IRB 6600 base (mm).
+TABLE_6_2_GUIDES_MM = {
+    "Pr1": (282.8427, 282.8427, 110.5), "Pr2": (-282.8427, 282.8427, 110.5),
+    "Pr3": (-282.8427, -282.8427, 110.5), "Pr4": (282.8427, -282.8427, 110.5),
+}
+
+
+@dataclass(frozen=True, eq=False)
+class Registration:
+    """``robot_T_tracker`` maps tracker coordinates to robot coordinates (m); residuals are
+    robot-frame nominal minus registered measured points (m), one per point."""
+
+    robot_T_tracker: pin.SE3
+    point_names: tuple[str, ...]
+    residuals: np.ndarray
+
+    @property
+    def rms_m(self) -> float:
+        return float(np.sqrt(np.mean(np.sum(self.residuals ** 2, axis=1))))
+
+
+def rigid_fit(source: np.ndarray, target: np.ndarray) -> pin.SE3:
+    """The rotation and translation T minimising sum |target_i - T source_i|^2 (Kabsch)."""
+    source, target = np.asarray(source, float), np.asarray(target, float)
+    if source.shape != target.shape or source.ndim != 2 or source.shape[1] != 3:
+        raise ValueError(f"point sets should both be (n, 3), got {source.shape}, {target.shape}")
+    mean_s, mean_t = source.mean(axis=0), target.mean(axis=0)
+    covariance = (target - mean_t).T @ (source - mean_s)
+    u, _, vt = np.linalg.svd(covariance)
+    d = np.sign(np.linalg.det(u @ vt))
+    rotation = u @ np.diag([1.0, 1.0, d]) @ vt
+    return pin.SE3(rotation, mean_t - rotation @ mean_s)
+
+
+def check_geometry(points: np.ndarray, source: str, tol_m: float = 1e-6) -> None:
+    """At least three points, not all on one line."""
+    if len(points) < 3:
+        raise InputError(f"{len(points)} reference points; a frame needs at least 3 "
+                         "non-collinear points", file=source)
+    centred = points - points.mean(axis=0)
+    singular = np.linalg.svd(centred, compute_uv=False)
+    if singular[1] < tol_m:
+        raise InputError("the reference points are collinear (or coincide); a frame needs "
+                         "3 non-collinear points", file=source)
+
+
+def register(measured_tracker_m: dict[str, np.ndarray], nominal_robot_m: dict[str, np.ndarray],
+             source: str = "guides") -> Registration:
+    """Registration from points named in both sets (names must match)."""
+    unknown = [n for n in measured_tracker_m if n not in nominal_robot_m]
+    if unknown:
+        raise InputError(f"point {unknown[0]} has no nominal position (known: "
+                         f"{', '.join(nominal_robot_m)})", file=source)
+    names = tuple(measured_tracker_m)
+    measured = np.array([measured_tracker_m[n] for n in names])
+    nominal = np.array([nominal_robot_m[n] for n in names])
+    check_geometry(measured, source)
+    robot_T_tracker = rigid_fit(measured, nominal)
+    residuals = nominal - (measured @ robot_T_tracker.rotation.T + robot_T_tracker.translation)
+    return Registration(robot_T_tracker, names, residuals)

@@ -1,0 +1,64 @@
+"""Thesis chapter 6 on measured data: select M poses with the modified DETMAX (Jacobian at the
+start model), identify on them, validate on the rest."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+import pinocchio as pin
+
+from calibkit.errors import InputError
+from calibkit.identification.identify import IdentificationResult, IdentifyOptions, identify
+from calibkit.identification.problem import ParameterSpace
+from calibkit.measurements import MeasurementKind, MeasurementSet
+from calibkit.robots.registry import Robot
+from calibkit.selection.select import PoseSelection, SelectionSettings, select_poses
+from calibkit.workflows.prepare import PreparedProblem, prepare
+
+
+@dataclass(frozen=True, eq=False)
+class CalibrationRun:
+    prepared: PreparedProblem
+    selection: PoseSelection | None
+    identification_rows: list[int]
+    validation_rows: list[int]
+    result: IdentificationResult
+
+
+def identify_prepared(prepared: PreparedProblem, rows: list[int],
+                      options: IdentifyOptions) -> IdentificationResult:
+    options = replace(options, identify_base=prepared.identify_base)
+    return identify(prepared.chain, prepared.measurements.subset(rows), options,
+                    initial=prepared.start)
+
+
+def calibrate(robot: Robot, measured: MeasurementSet, selection: SelectionSettings | None,
+              options: IdentifyOptions, robot_T_measurement: pin.SE3 | None) -> CalibrationRun:
+    """``selection`` None: identify on all poses (``calibkit identify``)."""
+    prepared = prepare(robot, measured, robot_T_measurement, options.start)
+    n = len(measured)
+    chosen = None
+    if selection is None:
+        rows = list(range(n))
+    else:
+        if selection.count >= n:
+            raise InputError(f"--select {selection.count} leaves no validation pose among the "
+                             f"{n} measured poses", file=measured.source)
+        markers = measured.marker_ids if measured.kind is MeasurementKind.POSITION else ()
+        space = ParameterSpace.build(prepared.chain, markers)
+        chosen = select_poses(space, prepared.measurements, replace(selection, model=options.model),
+                              prepared.start, prepared.identify_base)
+        rows = chosen.run.rows
+    validation = [i for i in range(n) if i not in set(rows)]
+    result = identify_prepared(prepared, rows, options)
+    return CalibrationRun(prepared, chosen, rows, validation, result)
+
+
+def validation_set(run: CalibrationRun) -> MeasurementSet | None:
+    if not run.validation_rows:
+        return None
+    return run.prepared.measurements.subset(run.validation_rows)
+
+
+__all__ = ["CalibrationRun", "calibrate", "identify_prepared", "np", "validation_set"]
