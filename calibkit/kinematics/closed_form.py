@@ -52,11 +52,15 @@ class SphericalWristIk:
         self.lower = [float(v) for v in robot.lower]
         self.upper = [float(v) for v in robot.upper]
 
-    def solve(self, target: pin.SE3, near: np.ndarray | None = None) -> list[IkSolution]:
+    def solve(self, target: pin.SE3, near: np.ndarray | None = None,
+              reach_slack: float = 0.0) -> list[IkSolution]:
         """Every branch reaching ``target`` (R_T_L, m) inside the limits, ordered by branch.
 
         Angles of joints with a range wider than 2 pi are the representative nearest ``near``
         (zero by default). Raises :class:`NumericalError` if the pose is out of reach.
+        ``reach_slack`` > 0 accepts wrist centres slightly out of the nominal arm's reach
+        (the elbow cosine up to 1 + slack, clamped): approximate seeds for a calibrated arm
+        that reaches a little farther.
         """
         near = [0.0] * 6 if near is None else [float(v) for v in near]
         zero_T_six = self.base.actInv(target) * self.six_T_tool_inverse
@@ -70,7 +74,7 @@ class SphericalWristIk:
         for shoulder in (0, 1):
             phi1 = math.atan2(wy, wx) + (math.pi if shoulder else 0.0)
             rho = (radius if shoulder == 0 else -radius) - self.a2
-            for elbow, (phi2, phi3) in enumerate(self._arm(rho, height)):
+            for elbow, (phi2, phi3) in enumerate(self._arm(rho, height, reach_slack)):
                 reachable = True
                 for wrist_branch, (phi4, phi5, phi6, singular) in enumerate(
                         self._wrist(phi1, phi2 + phi3, zero_R_six, near)):
@@ -84,12 +88,12 @@ class SphericalWristIk:
                 "check the target's units (mm) and frame")
         return solutions
 
-    def _arm(self, rho: float, height: float) -> list[tuple[float, float]]:
+    def _arm(self, rho: float, height: float, slack: float) -> list[tuple[float, float]]:
         """(phi2, phi3) pairs with Rot2(phi2) v(phi3) = (rho, height) (Eq. 3.28-3.38)."""
         a3, a4, d4 = self.a3, self.a4, self.d4
         k = (rho * rho + height * height - a3 * a3 - a4 * a4 - d4 * d4) / (2.0 * a3)
         cosine = k / self.r4
-        if abs(cosine) > 1.0 + 1e-12:
+        if abs(cosine) > 1.0 + 1e-12 + slack:
             return []
         gamma = math.acos(min(1.0, max(-1.0, cosine)))
         pairs = []

@@ -19,7 +19,8 @@ def inverse_kinematics(robot: Robot, model: ParametricModel, target: pin.SE3,
     closed form. Raises :class:`NumericalError` when nothing reaches the target."""
     candidates: list[tuple[int, np.ndarray]] = []
     if robot.closed_form_ik is not None:
-        closed = robot.closed_form_ik.solve(target, near=seed)
+        slack = 0.0 if np.array_equal(model.values, robot.chain.table.nominal()) else 0.01
+        closed = robot.closed_form_ik.solve(target, near=seed, reach_slack=slack)
         candidates = [(s.branch, s.q) for s in closed]
     elif seed is not None:
         candidates = [(-1, np.asarray(seed, dtype=float))]

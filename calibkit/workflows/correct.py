@@ -15,6 +15,10 @@ from calibkit.kinematics.numerical import solve_numerical_ik
 from calibkit.model.parametric import ParametricModel
 from calibkit.robots.registry import Robot
 
+# Calibration changes link lengths by millimetres: a target the calibrated arm reaches at full
+# stretch can lie just outside the nominal arm's reach; its clamped closed form still seeds.
+SEED_REACH_SLACK = 0.01
+
 
 @dataclass(frozen=True)
 class Correction:
@@ -64,7 +68,7 @@ def _starts(robot: Robot, target: pin.SE3, seed, branch):
             raise NumericalError(f"{robot.name} has no closed-form IK: give --seed-joints")
         return [(-1, np.asarray(seed, dtype=float))]
     try:
-        solutions = robot.closed_form_ik.solve(target, near=seed)
+        solutions = robot.closed_form_ik.solve(target, near=seed, reach_slack=SEED_REACH_SLACK)
     except NumericalError:
         return []
     if branch is not None:

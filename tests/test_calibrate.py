@@ -1,0 +1,92 @@
+"""``calibkit calibrate`` on a measured file made by an independent code path."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from calibkit.cli import main
+from calibkit.identification.accuracy import pose_errors
+from calibkit.identification.identify import IdentifyOptions
+from calibkit.identification.problem import CalibrationProblem
+from calibkit.measurements import read_measurements
+from calibkit.selection.select import SelectionSettings
+from calibkit.workflows.calibrate import calibrate
+from tests.independent_irb6600 import ActualRobot, measured_file, random_joints
+
+SIGMA_MM, SIGMA_RAD = 0.25, 1e-3  # N2
+
+
+@pytest.fixture(scope="module")
+def measured(tmp_path_factory):
+    rng = np.random.default_rng(60)
+    robot = ActualRobot(rng, base_mm_rad=np.array([2500.0, -800.0, -300.0, 0.02, -0.03, 2.4]),
+                        tool_mm_rad=np.array([1.5, -2.0, 3.0, 0.004, -0.006, 0.003]))
+    joints = random_joints(rng, 200)
+    path = tmp_path_factory.mktemp("measured") / "measured.csv"
+    path.write_text(measured_file(robot, joints, rng, SIGMA_MM, SIGMA_RAD))
+    return path
+
+
+def test_validation_error_is_what_the_cramer_rao_bound_predicts(irb6600, measured):
+    data = read_measurements(str(measured), irb6600.chain)
+    run = calibrate(irb6600, data, SelectionSettings(count=30),
+                    IdentifyOptions(model="complete"), None)
+    result = run.result
+    assert len(result.free) == 30 and result.converged
+    validation = run.prepared.measurements.subset(run.validation_rows)
+    problem = CalibrationProblem(result.space, validation)
+    _, jacobian = problem.residuals(result.estimate, jacobian=True)
+    j = jacobian.reshape(len(validation), 6, -1)[:, :3, list(result.free)]
+    # predicted squared position error: prediction variance + the validation noise
+    prediction = np.einsum("nip,pq,niq->n", j, result.covariance, j)
+    predicted_rms_mm = np.sqrt(np.mean(prediction) + 3 * (SIGMA_MM * 1e-3) ** 2) * 1e3
+    position_error, _ = pose_errors(problem, result.estimate)
+    actual_rms_mm = np.sqrt(np.mean(np.sum(position_error[:, 0] ** 2, axis=1))) * 1e3
+    print(f"validation position RMS {actual_rms_mm:.4f} mm, CRB predicts {predicted_rms_mm:.4f}")
+    assert actual_rms_mm <= 1.3 * predicted_rms_mm
+    assert actual_rms_mm >= 0.7 * predicted_rms_mm  # and not suspiciously better
+
+
+def test_calibrate_command_outputs(measured, tmp_path):
+    out = tmp_path / "run"
+    assert main(["calibrate", "--measurements", str(measured), "--select", "30",
+                 "--model", "complete", "--out", str(out)]) == 0
+    for name in ("parameters.csv", "parameters.json", "parameters.yaml", "summary.json",
+                 "calibrated.urdf", "selected.csv", "validation.csv", "table65.csv",
+                 "report.html"):
+        assert (out / name).is_file(), name
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["n_poses_identification"] == 30 and summary["n_poses_validation"] == 170
+    assert summary["base_frame"] == "identified"
+    assert len((out / "selected.csv").read_text().splitlines()) == 31
+    assert len((out / "validation.csv").read_text().splitlines()) == 171
+    table = (out / "table65.csv").read_text().splitlines()
+    assert table[0] == "component,initial,after" and table[1].startswith("dPx (mm)")
+    after = summary["rms_after"]["position_mm"]
+    assert after < 0.1 * summary["rms_before"]["position_mm"]
+
+
+def test_parameters_file_alone_reproduces_the_calibrated_urdf(irb6600, measured, tmp_path):
+    """The guessed base is folded into base_x..base_rz: parameters.csv + the built-in chain
+    give the same FK as calibrated.urdf."""
+    from calibkit.io.parameters_csv import read_parameters
+    from calibkit.model.parametric import ParametricModel
+    from calibkit.model.urdf_chain import UrdfChain
+
+    out = tmp_path / "run"
+    assert main(["calibrate", "--measurements", str(measured), "--select", "30",
+                 "--model", "complete", "--out", str(out)]) == 0
+    model = ParametricModel(irb6600.chain, read_parameters(out / "parameters.csv",
+                                                           irb6600.chain.table))
+    urdf = UrdfChain(out / "calibrated.urdf", "base_link", "L")
+    for q in random_joints(np.random.default_rng(1), 20):
+        assert np.abs(model.fk(q).translation - urdf.fk(q).translation).max() < 1e-9
+
+
+def test_select_leaving_no_validation_pose(measured, tmp_path, capsys):
+    assert main(["calibrate", "--measurements", str(measured), "--select", "200",
+                 "--out", str(tmp_path / "x")]) == 2
+    assert "leaves no validation pose" in capsys.readouterr().err

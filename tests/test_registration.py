@@ -1,0 +1,75 @@
+"""Registration of the tracker frame from reference guides (Table 6.2)."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pinocchio as pin
+import pytest
+from scipy.spatial.transform import Rotation
+
+from calibkit.cli import main
+from calibkit.errors import InputError
+from calibkit.registration import TABLE_6_2_GUIDES_MM, register
+
+SIGMA_M = 0.02e-3
+
+
+def guides_m():
+    return {k: np.array(v) / 1000 for k, v in TABLE_6_2_GUIDES_MM.items()}
+
+
+def test_recovers_a_known_transform_to_the_noise_limit():
+    """With n = 4 points and 6 unknowns, the registered frame predicts the guide points with a
+    mean squared error of 6/n sigma^2 and leaves residuals of (3n - 6)/n sigma^2 per point."""
+    rng = np.random.default_rng(50)
+    nominal = guides_m()
+    prediction, residual = [], []
+    for _ in range(1000):
+        rotation = Rotation.from_rotvec(rng.normal(0, 1.0, 3)).as_matrix()
+        translation = rng.normal(0, 3.0, 3)
+        # tracker coordinates of the guides: p_t = R^T (p_r - t), plus noise
+        measured = {k: rotation.T @ (p - translation) + rng.normal(0, SIGMA_M, 3)
+                    for k, p in nominal.items()}
+        fit = register(measured, nominal)
+        truth = pin.SE3(rotation, translation)
+        errors = [fit.robot_T_tracker.act(rotation.T @ (p - translation)) - truth.act(
+            rotation.T @ (p - translation)) for p in nominal.values()]
+        prediction.append(np.mean(np.sum(np.square(errors), axis=1)))
+        residual.append(np.mean(np.sum(fit.residuals ** 2, axis=1)))
+    assert np.mean(prediction) / SIGMA_M ** 2 == pytest.approx(6 / 4, rel=0.1)
+    assert np.mean(residual) / SIGMA_M ** 2 == pytest.approx((12 - 6) / 4, rel=0.1)
+
+
+def test_rejects_two_points_and_collinear_points():
+    nominal = guides_m()
+    with pytest.raises(InputError, match="at least 3"):
+        register({k: nominal[k] for k in ("Pr1", "Pr2")}, nominal)
+    line = {"a": np.zeros(3), "b": np.array([1.0, 0, 0]), "c": np.array([2.0, 0, 0])}
+    with pytest.raises(InputError, match="collinear"):
+        register(line, line)
+
+
+def test_register_command(tmp_path, capsys):
+    guides = tmp_path / "guides.csv"
+    rotation = Rotation.from_euler("z", 30, degrees=True).as_matrix()
+    lines = ["point,x,y,z"]
+    for name, p in TABLE_6_2_GUIDES_MM.items():
+        tracker = rotation.T @ (np.array(p) - [1000.0, 2000.0, 0.0])
+        if name == "Pr3":
+            tracker = tracker + [0.5, 0, 0]  # a guide knocked by 0.5 mm
+        lines.append(f"{name}," + ",".join(repr(float(v)) for v in tracker))
+    guides.write_text("\n".join(lines) + "\n")
+    out = tmp_path / "frame.json"
+    assert main(["register", "--guides", str(guides), "--out", str(out)]) == 0
+    err = capsys.readouterr().err
+    assert "warning: point Pr3" in err
+    document = json.loads(out.read_text())
+    np.testing.assert_allclose(document["robot_T_tracker"]["translation_mm"],
+                               [1000, 2000, 0], atol=0.5)
+    guides.write_text("point,x,y,z\nPr1,0,0,0\nPr2,1,0,0\n")
+    assert main(["register", "--guides", str(guides), "--out", str(tmp_path / "x.json")]) == 2
+    err = capsys.readouterr().err
+    assert "at least 3 non-collinear" in err and err.count("\n") == 1
+    assert not (tmp_path / "x.json").exists()
