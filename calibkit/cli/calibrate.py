@@ -49,7 +49,7 @@ def calibrate_command(robot_spec, base, tip, length_unit, measurements_path, sel
                       index, restarts, seed, registration_path, base_known, model, solver,
                       max_iter, ftol, xtol, loss, f_scale, fix, assignments, sigma_pos,
                       sigma_rot, markers_text, variance_factor, outlier_threshold, no_report,
-                      out_dir):
+                      parameter_selection, out_dir):
     """Select M poses, identify on them, validate on the rest (Table 6.5 layout)."""
     robot = load_robot(robot_spec, base, tip)
     table = CsvTable.read(measurements_path)
@@ -62,7 +62,7 @@ def calibrate_command(robot_spec, base, tip, length_unit, measurements_path, sel
     selection = SelectionSettings(count=select_count, index=index, seed=seed,
                                   restarts=restarts, model=model)
     run = calibrate(robot, measured, selection, options,
-                    robot_T_measurement(registration_path, base_known))
+                    robot_T_measurement(registration_path, base_known), parameter_selection)
     validation = validation_set(run)
     problem = CalibrationProblem(run.result.space, validation)
     before, after = rms_report(problem, run.result.start), rms_report(problem, run.result.estimate)
@@ -76,6 +76,7 @@ def calibrate_command(robot_spec, base, tip, length_unit, measurements_path, sel
     if registration_path:
         inputs["registration"] = registration_path
     extra = frame_summary(run.prepared)
+    extra["parameter_selection"] = parameter_selection
     extra["selection"] = {"rows": run.identification_rows, "index": run.selection.indices,
                           "history": run.selection.run.history,
                           "seconds": run.selection.run.seconds}

@@ -79,6 +79,11 @@ def identification_options(function):
         click.option("--outlier-threshold", type=float, default=4.0, show_default=True,
                      help="Standardized residual above which a pose is a suspected outlier."),
         click.option("--no-report", is_flag=True, help="Do not write report.html."),
+        click.option("--parameter-selection", type=click.Choice(["qr", "press"]), default="qr",
+                     show_default=True,
+                     help="qr: every identifiable parameter of --model; press: start from the "
+                          "offsets model and add --model's parameters while the "
+                          "leave-one-pose-out error (PRESS) of the identification data drops."),
     ]
     for decorator in reversed(decorators):
         function = decorator(function)
@@ -145,7 +150,8 @@ def robot_T_measurement(registration_path, base_known):
 def identify_command(robot_spec, base, tip, length_unit, measurements_path, validate_path,
                      registration_path, base_known, model, solver, max_iter, ftol, xtol, loss,
                      f_scale, fix, assignments, sigma_pos, sigma_rot, markers_text,
-                     variance_factor, outlier_threshold, no_report, out_dir):
+                     variance_factor, outlier_threshold, no_report, parameter_selection,
+                     out_dir):
     """Identify the geometric parameters from measured poses or marker positions."""
     robot = load_robot(robot_spec, base, tip)
     measured, validation = read_inputs(robot, measurements_path, validate_path, length_unit,
@@ -155,7 +161,7 @@ def identify_command(robot_spec, base, tip, length_unit, measurements_path, vali
     options = build_options(space, model, solver, max_iter, ftol, xtol, loss, f_scale, fix,
                             assignments, variance_factor, outlier_threshold)
     frame = robot_T_measurement(registration_path, base_known)
-    run = calibrate(robot, measured, None, options, frame)
+    run = calibrate(robot, measured, None, options, frame, parameter_selection)
     if validation is not None and frame is not None:
         validation = in_robot_frame(validation, frame)
     inputs = {"measurements": measurements_path}
@@ -165,7 +171,8 @@ def identify_command(robot_spec, base, tip, length_unit, measurements_path, vali
     write_identification_outputs(out_dir, robot, run.prepared.chain, run.result,
                                  run.prepared.measurements, validation, options, inputs,
                                  report=not no_report,
-                                 extra_summary=frame_summary(run.prepared))
+                                 extra_summary={**frame_summary(run.prepared),
+                                                "parameter_selection": parameter_selection})
     click.echo(f"identified {len(run.result.free)} parameters of {robot.name} ({model}) from "
                f"{len(measured)} poses; wrote {out_dir}")
 

@@ -33,3 +33,14 @@ def rms_report(problem: CalibrationProblem, values: np.ndarray) -> dict[str, flo
                        for i, axis in enumerate("xyz")})
     report["position_mm"] = float(np.sqrt(np.mean(np.sum(flat ** 2, axis=1))))
     return report
+
+
+def rms_per_marker(problem: CalibrationProblem, values: np.ndarray) -> dict[str, float]:
+    """RMS of the position error norm of each marker (mm), keyed ``marker{k}``; for pose data
+    the single key ``frame``."""
+    position_error, orientation = pose_errors(problem, values)
+    norms = np.linalg.norm(position_error, axis=2) * 1e3  # (n, K)
+    if orientation is not None:
+        return {"frame": float(np.sqrt(np.mean(norms[:, 0] ** 2)))}
+    return {f"marker{k}": float(np.sqrt(np.mean(norms[:, i] ** 2)))
+            for i, k in enumerate(problem.measurements.marker_ids)}

@@ -6,7 +6,7 @@ from __future__ import annotations
 from dataclasses import asdict
 
 from calibkit import __version__
-from calibkit.identification.accuracy import rms_report
+from calibkit.identification.accuracy import rms_per_marker, rms_report
 from calibkit.identification.identify import IdentificationResult, IdentifyOptions
 from calibkit.identification.problem import CalibrationProblem
 from calibkit.measurements import MeasurementSet
@@ -32,6 +32,10 @@ def identification_summary(robot_name: str, result: IdentificationResult,
         "rms_on": "validation" if validation is not None else "identification",
         "rms_identification_after": rms_report(CalibrationProblem(result.space, measured),
                                                result.estimate),
+        "rms_per_marker_before": rms_per_marker(problem, result.start),
+        "rms_per_marker_after": rms_per_marker(problem, result.estimate),
+        "rms_per_marker_identification_after": rms_per_marker(
+            CalibrationProblem(result.space, measured), result.estimate),
         "observability": result.observability,
         "seconds": {"selection": 0.0, "identification": result.seconds,
                     **(extra_seconds or {})},

@@ -27,6 +27,11 @@ def joint_columns(table: CsvTable, chain: KinematicChain) -> list[str]:
     if extra:
         raise InputError(f"extra joint column {', '.join(extra)}: robot '{chain.name}' has {n} "
                          f"joints (q1..q{n})", file=table.source)
+    off_chain = [c for c in table.header if c in chain.other_joint_names]
+    if off_chain:
+        raise InputError(f"column '{off_chain[0]}' is a joint of the URDF that is not on the "
+                         f"chain {chain.base_name} -> {chain.tip_name} (its joints: "
+                         f"{', '.join(chain.joint_names)})", file=table.source)
     if all(table.has(c) for c in numbered):
         return numbered
     if all(table.has(c) for c in chain.joint_names):

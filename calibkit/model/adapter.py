@@ -81,6 +81,7 @@ def mdh_from_urdf(chain: UrdfChain, name: str | None = None,
         joint_types=chain.joint_types, lower=chain.lower.copy(), upper=chain.upper.copy(),
         theta0=theta0, d0=d0, links=links, tool=tool, base_name=chain.base_name,
         tip_name=chain.tip_name, base_fixed=base_fixed, tool_fixed=tool_fixed,
+        other_joint_names=chain.other_joint_names,
     )
     _check_equivalent(robot, chain)
     return robot

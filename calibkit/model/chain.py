@@ -41,6 +41,7 @@ class KinematicChain:
     segments: tuple[tuple[Element, ...], ...]
     base_name: str = "base"
     tip_name: str = "L"
+    other_joint_names: tuple[str, ...] = ()  # joints of the source URDF not on this chain
 
     def __post_init__(self) -> None:
         n = len(self.joint_names)

@@ -57,6 +57,7 @@ class MdhRobot:
     tip_name: str = "L"
     base_fixed: pin.SE3 = field(default_factory=pin.SE3.Identity)
     tool_fixed: pin.SE3 = field(default_factory=pin.SE3.Identity)
+    other_joint_names: tuple[str, ...] = ()
 
     def to_chain(self) -> KinematicChain:
         """The parametric chain with thesis parameter names (alpha1, a1, ..., beta3, thetaL)."""
@@ -86,6 +87,7 @@ class MdhRobot:
             lower=np.asarray(self.lower, dtype=float), upper=np.asarray(self.upper, dtype=float),
             table=ParameterTable(tuple(parameters)), segments=tuple(segments),
             base_name=self.base_name, tip_name=self.tip_name,
+            other_joint_names=self.other_joint_names,
         )
 
 

@@ -62,6 +62,8 @@ class UrdfChain:
         self.base_id = self.model.getFrameId(base)
         self.tip_id = self.model.getFrameId(tip)
         self.joint_names = tuple(full.names[j] for j in chain_ids)
+        self.other_joint_names = tuple(full.names[j] for j in range(1, full.njoints)
+                                       if j not in chain_ids)
         self.joint_types = tuple(
             JointType.REVOLUTE if full.joints[j].shortname() in _REVOLUTE
             else JointType.PRISMATIC for j in chain_ids)

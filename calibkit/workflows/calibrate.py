@@ -11,6 +11,7 @@ import pinocchio as pin
 from calibkit.errors import InputError
 from calibkit.identification.identify import IdentificationResult, IdentifyOptions, identify
 from calibkit.identification.problem import ParameterSpace
+from calibkit.identification.stepwise import forward_selection
 from calibkit.measurements import MeasurementKind, MeasurementSet
 from calibkit.robots.registry import Robot
 from calibkit.selection.select import PoseSelection, SelectionSettings, select_poses
@@ -26,15 +27,20 @@ class CalibrationRun:
     result: IdentificationResult
 
 
-def identify_prepared(prepared: PreparedProblem, rows: list[int],
-                      options: IdentifyOptions) -> IdentificationResult:
+def identify_prepared(prepared: PreparedProblem, rows: list[int], options: IdentifyOptions,
+                      parameter_selection: str = "qr") -> IdentificationResult:
+    """``parameter_selection`` "press": forward selection from ``offsets`` within the model."""
     options = replace(options, identify_base=prepared.identify_base)
-    return identify(prepared.chain, prepared.measurements.subset(rows), options,
-                    initial=prepared.start)
+    data = prepared.measurements.subset(rows)
+    if parameter_selection == "press":
+        return forward_selection(prepared.chain, data, options, prepared.start, "offsets",
+                                 options.model).result
+    return identify(prepared.chain, data, options, initial=prepared.start)
 
 
 def calibrate(robot: Robot, measured: MeasurementSet, selection: SelectionSettings | None,
-              options: IdentifyOptions, robot_T_measurement: pin.SE3 | None) -> CalibrationRun:
+              options: IdentifyOptions, robot_T_measurement: pin.SE3 | None,
+              parameter_selection: str = "qr") -> CalibrationRun:
     """``selection`` None: identify on all poses (``calibkit identify``)."""
     prepared = prepare(robot, measured, robot_T_measurement, options.start)
     n = len(measured)
@@ -51,7 +57,7 @@ def calibrate(robot: Robot, measured: MeasurementSet, selection: SelectionSettin
                               prepared.start, prepared.identify_base)
         rows = chosen.run.rows
     validation = [i for i in range(n) if i not in set(rows)]
-    result = identify_prepared(prepared, rows, options)
+    result = identify_prepared(prepared, rows, options, parameter_selection)
     return CalibrationRun(prepared, chosen, rows, validation, result)
 
 

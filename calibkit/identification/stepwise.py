@@ -1,0 +1,77 @@
+"""Model selection on the identification data alone: forward selection of parameters by the
+leave-one-pose-out prediction error (PRESS).
+
+For a weighted least-squares fit with Jacobian J and residuals e, leaving pose i out changes
+its residual block to (I - H_ii)^-1 e_i, with H = J (J^T J)^-1 J^T (the linearised
+leave-one-out identity), so one fit gives every pose's held-out error. Starting from a base
+model (e.g. ``offsets``), the candidate that lowers the PRESS most is added, until none lowers
+it by more than ``min_gain`` (relative)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from calibkit.identification.identify import IdentificationResult, IdentifyOptions, identify
+from calibkit.identification.problem import CalibrationProblem
+from calibkit.measurements import MeasurementSet
+from calibkit.model.chain import KinematicChain
+
+
+def press(result: IdentificationResult, measurements: MeasurementSet) -> float:
+    """Mean squared leave-one-pose-out residual (weighted units) of a fitted result."""
+    problem = CalibrationProblem(result.space, measurements)
+    r, jacobian = problem.weighted(result.estimate, jacobian=True)
+    j = jacobian[:, list(result.free)]
+    q, _ = np.linalg.qr(j)
+    rows = measurements.rows_per_pose
+    total = 0.0
+    for i in range(len(measurements)):
+        block = slice(i * rows, (i + 1) * rows)
+        h = q[block] @ q[block].T
+        try:
+            loo = np.linalg.solve(np.eye(rows) - h, r[block])
+        except np.linalg.LinAlgError:
+            return np.inf
+        total += float(loo @ loo)
+    return total / len(r)
+
+
+@dataclass(frozen=True, eq=False)
+class StepwiseResult:
+    result: IdentificationResult
+    added: list[str]
+    press_history: list[float]
+
+
+def forward_selection(chain: KinematicChain, measurements: MeasurementSet,
+                      options: IdentifyOptions, start: np.ndarray, base_model: str,
+                      candidate_model: str, min_gain: float = 0.01) -> StepwiseResult:
+    """Grow ``base_model`` with parameters of ``candidate_model`` while the PRESS drops."""
+    base = identify(chain, measurements, replace(options, model=base_model), initial=start)
+    full = identify(chain, measurements, replace(options, model=candidate_model), initial=start)
+    pool = [i for i in full.free if i not in base.free]
+    table = base.space.table
+    in_model = [table[i].name for i in base.free]
+    chosen: list[str] = []
+    best, best_press = base, press(base, measurements)
+    history = [best_press]
+    while pool:
+        trials = []
+        for i in pool:
+            fixed = tuple(table[k].name for k in pool if k != i) + tuple(
+                table[k].name for k in range(len(table))
+                if k not in full.free and table[k].name not in in_model)
+            trial = identify(chain, measurements, replace(
+                options, model=candidate_model, fixed=tuple(sorted(set(fixed)))), initial=start)
+            trials.append((press(trial, measurements), i, trial))
+        value, index, trial = min(trials, key=lambda t: t[0])
+        if value > best_press * (1.0 - min_gain):
+            break
+        best, best_press = trial, value
+        history.append(value)
+        chosen.append(table[index].name)
+        in_model.append(table[index].name)
+        pool.remove(index)
+    return StepwiseResult(best, chosen, history)

@@ -1,0 +1,83 @@
+"""Real measurements: TIAGo motion capture (../shared/data/tiago_mocap), train on 2021-11-30,
+validate on 2021-11-26, score = RMS of the BL point error norm (mm).
+
+The registration-only (9 parameters) and joint-offset (14) results are checked against the
+numbers a peer Pinocchio-based toolbox (FIGAROH) published for this split: 3.37 / 4.87 mm and
+2.88 / 4.23 mm."""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+import pytest
+
+from calibkit.cli import main
+
+DATA = Path(__file__).resolve().parents[2] / "shared" / "data" / "tiago_mocap"
+if not DATA.is_dir():
+    if os.environ.get("CI"):
+        raise RuntimeError(f"the shared TIAGo data are missing in CI: {DATA}")
+    pytest.skip("shared TIAGo data not present", allow_module_level=True)
+
+URDF = str(DATA / "tiago_48_schunk.urdf")
+TRAIN = str(DATA / "qualisys_2021-11-30_static_postures.csv")
+VALIDATE = str(DATA / "qualisys_2021-11-26_static_postures.csv")
+COMMON = ["--robot", URDF, "--base", "base_link", "--tip", "wrist_ft_tool_link",
+          "--length-unit", "m", "--sigma-pos", "0.3", "--no-report"]
+
+
+def identify(tmp_path, *options):
+    out = tmp_path / "_".join(o.strip("-") for o in options)
+    assert main(["identify", *COMMON, "--measurements", TRAIN, "--validate", VALIDATE,
+                 *options, "--out", str(out)]) == 0
+    return json.loads((out / "summary.json").read_text())
+
+
+def test_matches_the_peer_toolbox(tmp_path):
+    summary = identify(tmp_path, "--markers", "1", "--model", "offsets")
+    assert summary["n_parameters"] == 14
+    assert summary["rms_per_marker_before"]["marker1"] == pytest.approx(4.87, abs=0.01)
+    assert summary["rms_per_marker_after"]["marker1"] == pytest.approx(4.23, abs=0.01)
+    assert summary["rms_per_marker_identification_after"]["marker1"] == pytest.approx(
+        2.88, abs=0.01)
+
+
+def test_press_selection_generalises_better_than_the_full_model(tmp_path):
+    full = identify(tmp_path, "--markers", "1", "--model", "complete")
+    press = identify(tmp_path, "--markers", "1", "--model", "complete",
+                     "--parameter-selection", "press")
+    assert full["n_parameters"] == 33  # 4R + 2P + 3: 7 x 4 + 2 + 3
+    assert press["n_parameters"] < 31
+    assert press["rms_per_marker_after"]["marker1"] < full["rms_per_marker_after"]["marker1"]
+    assert press["rms_per_marker_after"]["marker1"] < 3.3
+
+
+def test_four_markers(tmp_path):
+    summary = identify(tmp_path, "--markers", "1,2,3,4", "--model", "thesis")
+    assert set(summary["rms_per_marker_after"]) == {f"marker{k}" for k in range(1, 5)}
+    assert summary["rms_per_marker_after"]["marker1"] < 4.0
+
+
+@pytest.mark.parametrize("edit, message", [
+    (lambda h: h.replace("arm_3_joint,", ""), "missing joint columns"),
+    (lambda h: h.replace(",y2,", ",yy2,"), "marker 2 has x2 but no y2"),
+    (lambda h: h.replace("arm_7_joint", "head_1_joint"),
+     "'head_1_joint' is a joint of the URDF that is not on the chain"),
+])
+def test_bad_input(tmp_path, capsys, edit, message):
+    lines = Path(TRAIN).read_text().splitlines()
+    header = edit(lines[0])
+    if header.count(",") != lines[0].count(","):  # a dropped column: drop its cells too
+        dropped = lines[0].split(",").index("arm_3_joint")
+        body = [",".join(c for k, c in enumerate(line.split(",")) if k != dropped)
+                for line in lines[1:]]
+    else:
+        body = lines[1:]
+    bad = tmp_path / "bad.csv"
+    bad.write_text("\n".join([header, *body]) + "\n")
+    status = main(["identify", *COMMON, "--measurements", str(bad), "--out",
+                   str(tmp_path / "x")])
+    err = capsys.readouterr().err
+    assert status == 2 and message in err and err.count("\n") == 1
