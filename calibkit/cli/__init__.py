@@ -13,6 +13,7 @@ from calibkit.cli.identify import identifiability_command, identify_command
 from calibkit.cli.kinematics import fk_command, ik_command
 from calibkit.cli.selection import candidates_command, select_command
 from calibkit.cli.simulate import simulate_command
+from calibkit.cli.view import view_command
 from calibkit.errors import CalibkitError
 
 
@@ -33,6 +34,7 @@ cli.add_command(simulate_command)
 cli.add_command(calibrate_command)
 cli.add_command(register_command)
 cli.add_command(correct_command)
+cli.add_command(view_command)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -7,7 +7,7 @@ import json
 import numpy as np
 
 from calibkit.identification.identify import IdentificationResult, IdentifyOptions
-from calibkit.identification.problem import ParameterSpace
+from calibkit.identification.problem import CalibrationProblem, ParameterSpace
 from calibkit.identification.summary import identification_summary
 from calibkit.io.atomic import staged_directory
 from calibkit.io.files import describe_inputs
@@ -17,6 +17,7 @@ from calibkit.measurements import MeasurementSet
 from calibkit.model.base_fold import BASE_NAMES, fold_base
 from calibkit.model.chain import KinematicChain
 from calibkit.model.urdf_writer import chain_to_urdf
+from calibkit.report.figures import identification_figures, position_error_norms_mm
 from calibkit.report.html import identification_report
 from calibkit.robots.registry import Robot
 
@@ -56,5 +57,11 @@ def write_identification_outputs(out_dir, robot: Robot, chain: KinematicChain,
         for name, text in (extra_files or {}).items():
             (staging / name).write_text(text)
         if report:
-            (staging / "report.html").write_text(identification_report(summary, parameters))
+            evaluated = CalibrationProblem(result.space,
+                                           validation if validation is not None else measured)
+            figures = identification_figures(
+                summary, parameters, position_error_norms_mm(evaluated, result.start),
+                position_error_norms_mm(evaluated, result.estimate))
+            (staging / "report.html").write_text(identification_report(summary, parameters,
+                                                                       figures))
     return summary

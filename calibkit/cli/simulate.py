@@ -10,8 +10,10 @@ from tqdm import tqdm
 
 from calibkit.cli.selection import parse_triple
 from calibkit.identification.models import MODELS
+from calibkit.identification.problem import CalibrationProblem
 from calibkit.identification.solvers import SOLVERS
 from calibkit.io.atomic import staged_directory
+from calibkit.report.figures import position_error_norms_mm, simulation_figures
 from calibkit.report.html import simulation_report
 from calibkit.selection.criteria import INDICES
 from calibkit.workflows.simulate import DEFAULT_SENSOR_MM, SimulationSettings, run_simulation
@@ -59,12 +61,17 @@ def simulate_command(noise, deviations, n_candidates, n_select, random_sets, ind
         result = run_simulation(settings, progress=bar.update)
     summary = simulation_summary(result)
     errors, rms = estimation_errors_csv(result), rms_csv(result)
+    validation = [i for i in range(settings.candidates) if i not in set(result.selected.rows)]
+    problem = CalibrationProblem(result.space, result.exact.subset(validation))
+    figures = simulation_figures(summary, errors,
+                                 position_error_norms_mm(problem, result.space.table.nominal()),
+                                 position_error_norms_mm(problem, result.selected.result.estimate))
     with staged_directory(out_dir) as staging:
         (staging / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
         (staging / "estimation_errors.csv").write_text(errors)
         (staging / "rms.csv").write_text(rms)
         (staging / "candidates.csv").write_text(candidates_csv(result))
-        (staging / "report.html").write_text(simulation_report(summary, errors, rms))
+        (staging / "report.html").write_text(simulation_report(summary, errors, rms, figures))
     after = summary["rms_after"]
     click.echo(f"{noise}: validation RMS after calibration {after['position_mm']:.4f} mm "
                f"(initial {summary['rms_initial']['position_mm']:.3f} mm); wrote {out_dir}")

@@ -60,3 +60,14 @@ def read_parameters(path: str | Path, table: ParameterTable) -> np.ndarray:
                              file=csv_table.source, row=csv_table.line_number(i), column="unit")
         values[k] = numbers[i] / scale
     return values
+
+
+def read_values_by_name(path: str | Path, names: list[str]) -> list[float] | None:
+    """The ``identified`` values (m, rad) of ``names`` in a parameters file, or None when the
+    file does not list them all (e.g. marker offsets)."""
+    csv_table = CsvTable.read(path)
+    listed = dict(zip(csv_table.column_text("name"), csv_table.column_text("identified")))
+    units = dict(zip(csv_table.column_text("name"), csv_table.column_text("unit")))
+    if not all(n in listed for n in names):
+        return None
+    return [float(listed[n]) / (1e3 if units.get(n) == "mm" else 1.0) for n in names]

@@ -18,10 +18,19 @@ RMS_ROWS = (("px_mm", "dPx (mm)"), ("py_mm", "dPy (mm)"), ("pz_mm", "dPz (mm)"),
             ("position_mm", "|dP| (mm)"))
 
 
+def _shown(cell: str) -> str:
+    """Numbers to 6 significant digits for reading (the CSV files keep them all)."""
+    try:
+        value = float(cell)
+    except ValueError:
+        return cell
+    return cell if cell.strip().isdigit() else f"{value:.6g}"
+
+
 def _table(header: list[str], rows: list[list[str]]) -> str:
     head = "".join(f"<th>{html.escape(h)}</th>" for h in header)
-    body = "".join("<tr>" + "".join(f"<td>{html.escape(str(c))}</td>" for c in row) + "</tr>"
-                   for row in rows)
+    body = "".join("<tr>" + "".join(f"<td>{html.escape(_shown(str(c)))}</td>" for c in row)
+                   + "</tr>" for row in rows)
     return f"<table><tr>{head}</tr>{body}</table>"
 
 

@@ -1,0 +1,93 @@
+"""``calibkit view``: the meshcat scene, live or as a static self-contained HTML file."""
+
+from __future__ import annotations
+
+import json
+import time
+
+import click
+import numpy as np
+
+from calibkit.cli.identify import parse_markers
+from calibkit.cli.options import length_unit_option, parameters_option, robot_options
+from calibkit.cli.selection import parse_triple
+from calibkit.errors import InputError
+from calibkit.io.atomic import write_text_atomic
+from calibkit.io.csv_table import CsvTable
+from calibkit.measurements import measurements_from_table
+from calibkit.robots.registry import load_robot
+
+
+@click.command("view")
+@robot_options
+@parameters_option
+@length_unit_option
+@click.option("--measurements", "measurements_path", default=None,
+              type=click.Path(dir_okay=False), help="Measurement CSV (same frame as the model).")
+@click.option("--markers", "markers_text", default=None)
+@click.option("--selection", "selection_path", default=None, type=click.Path(dir_okay=False),
+              help="JSON with 'rows' (from select, or a run's summary.json selection): "
+                   "animate through those poses.")
+@click.option("--sensor", default=None, help="Sensor X,Y,Z (mm) to draw.")
+@click.option("--error-scale", type=click.FloatRange(min=0, min_open=True), default=100.0,
+              show_default=True, help="Error vectors are drawn this many times longer.")
+@click.option("--html", "html_path", default=None, type=click.Path(dir_okay=False),
+              help="Write a static, self-contained HTML file instead of a live viewer.")
+def view_command(robot_spec, base, tip, parameters_path, length_unit, measurements_path,
+                 markers_text, selection_path, sensor, error_scale, html_path):
+    """Meshcat scene: nominal (ghost) and calibrated robot, measured/predicted frames."""
+    from calibkit.io.parameters_csv import read_parameters, read_values_by_name
+    from calibkit.visual.scene import SceneInputs, build_scene
+    from calibkit.visual.static_window import deterministic_ids, recording_visualizer
+
+    robot = load_robot(robot_spec, base, tip)
+    values = robot.chain.table.nominal() if parameters_path is None else \
+        read_parameters(parameters_path, robot.chain.table)
+    measurements, offsets, rows = None, None, ()
+    if measurements_path is not None:
+        table = CsvTable.read(measurements_path)
+        measurements = measurements_from_table(table, robot.chain, length_unit,
+                                               markers=parse_markers(markers_text))
+        if parameters_path is not None and measurements.kind.value == "position":
+            found = read_values_by_name(parameters_path, [
+                f"marker{k}_{a}" for k in measurements.marker_ids for a in "xyz"])
+            offsets = None if found is None else np.array(found).reshape(-1, 3)
+        rows = tuple(range(min(len(measurements), 60)))
+    if selection_path is not None:
+        if measurements is None:
+            raise InputError("--selection needs --measurements")
+        rows = _selection_rows(selection_path, len(measurements))
+    inputs = SceneInputs(robot=robot, calibrated_values=values, measurements=measurements,
+                         marker_offsets_m=offsets, error_scale=error_scale,
+                         sensor_m=None if sensor is None else parse_triple(sensor, "--sensor")
+                         / 1000.0, animation_rows=rows)
+    if html_path is not None:
+        with deterministic_ids():
+            vis, window = recording_visualizer()
+            build_scene(vis, inputs)
+        write_text_atomic(html_path, window.html(f"calibkit: {robot.name}"))
+        click.echo(f"wrote {html_path}")
+        return
+    import meshcat
+
+    vis = meshcat.Visualizer()
+    build_scene(vis, inputs)
+    click.echo(f"meshcat scene at {vis.url()} (Ctrl-C to stop)")
+    try:
+        while True:
+            time.sleep(1.0)
+    except KeyboardInterrupt:
+        pass
+
+
+def _selection_rows(path: str, n: int) -> tuple[int, ...]:
+    try:
+        document = json.loads(open(path).read())
+        rows = document.get("rows") or document.get("selection", {}).get("rows")
+        rows = tuple(int(r) for r in rows)
+    except (OSError, ValueError, TypeError, AttributeError) as exc:
+        raise InputError(f"expected a JSON with 'rows' ({exc})", file=path) from None
+    bad = [r for r in rows if not 0 <= r < n]
+    if bad:
+        raise InputError(f"row {bad[0]} is not a row of the measurements (0..{n - 1})", file=path)
+    return rows

@@ -1,0 +1,52 @@
+"""The figures of each report, from what a run already computed."""
+
+from __future__ import annotations
+
+import csv
+import io
+
+import numpy as np
+
+from calibkit.identification.accuracy import pose_errors
+from calibkit.identification.problem import CalibrationProblem
+from calibkit.visual import plots
+
+
+def position_error_norms_mm(problem: CalibrationProblem, values: np.ndarray) -> np.ndarray:
+    position_error, _ = pose_errors(problem, values)
+    return np.linalg.norm(position_error, axis=2).ravel() * 1e3
+
+
+def identification_figures(summary: dict, parameters_csv: str, before_mm: np.ndarray,
+                           after_mm: np.ndarray) -> dict[str, str]:
+    rows = [r for r in csv.DictReader(io.StringIO(parameters_csv)) if r["identifiable"] == "I"]
+    figures = {"Sum of squares per iteration": plots.ssq_per_iteration(summary["ssq_history"])}
+    if "selection" in summary:
+        figures["Observability index during pose selection (Figure A.10)"] = \
+            plots.observability_history(summary["selection"]["history"])
+    if rows:
+        std = np.array([float(r["std_error"]) if r["std_error"] else np.nan for r in rows])
+        figures["Identified deviations (2-sigma bars)"] = plots.deviations_with_bars(
+            [r["name"] for r in rows], np.array([float(r["deviation"]) for r in rows]), std,
+            ["um" if r["unit"] == "mm" else "mrad" for r in rows])
+    figures[f"Position errors on the {summary['rms_on']} poses"] = plots.errors_before_after(
+        before_mm, after_mm)
+    return figures
+
+
+def simulation_figures(summary: dict, errors_csv: str, before_mm: np.ndarray,
+                       after_mm: np.ndarray) -> dict[str, str]:
+    rows = list(csv.DictReader(io.StringIO(errors_csv)))
+    column = lambda key: np.array([float(r[key]) if r[key] else np.nan for r in rows])  # noqa
+    figures = {
+        "Observability index during pose selection (Figure A.10)":
+            plots.observability_history(summary["selection_history"]),
+        "Sum of squares per iteration (selected set)":
+            plots.ssq_per_iteration(summary["ssq_history"]),
+        "Selected set, random sets and the Cramer-Rao bound": plots.selected_random_bound(
+            [r["parameter"] for r in rows], column("selected"), column("random_mean"),
+            column("crb_selected"), column("crb_random_mean"), [r["unit"] for r in rows]),
+        "Position errors on the validation poses (selected set)":
+            plots.errors_before_after(before_mm, after_mm),
+    }
+    return figures

@@ -1,0 +1,1 @@
+"""Visual checks: meshcat scenes and matplotlib figures."""

@@ -1,0 +1,107 @@
+"""Figures for the reports (matplotlib, Agg), returned as base64 PNG text for inlining."""
+
+from __future__ import annotations
+
+import base64
+import io
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+STEP_COLOURS = {"initial": "tab:blue", "detmax": "tab:red", "modified": "tab:green",
+                "restart": "tab:purple"}
+
+
+def _png(figure) -> str:
+    buffer = io.BytesIO()
+    figure.tight_layout()
+    figure.savefig(buffer, format="png", dpi=90, metadata={"Software": None})
+    plt.close(figure)
+    return base64.b64encode(buffer.getvalue()).decode("ascii")
+
+
+def ssq_per_iteration(ssq: list[float]) -> str:
+    figure, axis = plt.subplots(figsize=(6, 3.2))
+    axis.semilogy(range(len(ssq)), np.maximum(ssq, 1e-300), "o-")
+    axis.set_xlabel("iteration")
+    axis.set_ylabel("weighted sum of squares")
+    axis.set_title("Sum of squares per iteration")
+    axis.grid(True, alpha=0.3)
+    return _png(figure)
+
+
+def observability_history(history: list[dict], index: str = "O1") -> str:
+    """Thesis Figure A.10: the index after each improvement, coloured by the step."""
+    figure, axis = plt.subplots(figsize=(6, 3.2))
+    for k, entry in enumerate(history):
+        axis.plot(k, entry["index"], "o", color=STEP_COLOURS.get(entry["step"], "black"))
+    axis.plot(range(len(history)), [h["index"] for h in history], "-", color="grey", lw=0.8)
+    for step, colour in STEP_COLOURS.items():
+        if any(h["step"] == step for h in history):
+            axis.plot([], [], "o", color=colour, label=step)
+    axis.legend(loc="lower right")
+    axis.set_xlabel("improvement")
+    axis.set_ylabel(index)
+    axis.set_title("Observability index during pose selection")
+    axis.grid(True, alpha=0.3)
+    return _png(figure)
+
+
+def deviations_with_bars(names: list[str], deviations: np.ndarray, std: np.ndarray,
+                         units: list[str]) -> str:
+    """Identified deviations with 2-sigma bars (um for lengths, mrad for angles)."""
+    figure, axes = plt.subplots(2, 1, figsize=(7, 5))
+    for axis, unit in zip(axes, ("um", "mrad")):
+        picked = [i for i, u in enumerate(units) if u == unit]
+        if not picked:
+            axis.set_visible(False)
+            continue
+        x = np.arange(len(picked))
+        axis.errorbar(x, deviations[picked], yerr=2 * np.nan_to_num(std[picked]), fmt="o",
+                      capsize=3)
+        axis.axhline(0, color="grey", lw=0.8)
+        axis.set_xticks(x, [names[i] for i in picked], rotation=60, fontsize=8)
+        axis.set_ylabel(f"deviation ({unit})")
+    axes[0].set_title("Identified deviations from nominal, 2-sigma bars")
+    return _png(figure)
+
+
+def errors_before_after(before_mm: np.ndarray, after_mm: np.ndarray) -> str:
+    """Histogram and per-pose position errors (norms, mm) before and after calibration."""
+    figure, (left, right) = plt.subplots(1, 2, figsize=(9, 3.2))
+    bins = np.linspace(0, max(before_mm.max(), after_mm.max()) * 1.05, 30)
+    left.hist(before_mm, bins=bins, alpha=0.6, label="before")
+    left.hist(after_mm, bins=bins, alpha=0.6, label="after")
+    left.set_xlabel("position error (mm)")
+    left.set_ylabel("poses")
+    left.legend()
+    right.plot(before_mm, ".", label="before")
+    right.plot(after_mm, ".", label="after")
+    right.set_xlabel("pose")
+    right.set_ylabel("position error (mm)")
+    right.set_yscale("log")
+    right.legend()
+    figure.suptitle("Position errors")
+    return _png(figure)
+
+
+def selected_random_bound(names: list[str], selected: np.ndarray, random_mean: np.ndarray,
+                          bound_selected: np.ndarray, bound_random: np.ndarray,
+                          units: list[str]) -> str:
+    """Estimation errors of the selected set and the random sets beside the Cramer-Rao std."""
+    figure, axes = plt.subplots(2, 1, figsize=(8, 5.5))
+    for axis, unit in zip(axes, ("um", "mrad")):
+        picked = [i for i, u in enumerate(units) if u == unit]
+        x = np.arange(len(picked))
+        axis.bar(x - 0.3, selected[picked], 0.2, label="selected set")
+        axis.bar(x - 0.1, random_mean[picked], 0.2, label="random sets (mean)")
+        axis.bar(x + 0.1, bound_selected[picked], 0.2, label="CRB, selected")
+        axis.bar(x + 0.3, bound_random[picked], 0.2, label="CRB, random (mean)")
+        axis.set_xticks(x, [names[i] for i in picked], rotation=60, fontsize=8)
+        axis.set_ylabel(f"|error| ({unit})")
+    axes[0].legend(fontsize=7, ncol=4)
+    axes[0].set_title("Absolute estimation errors and the Cramer-Rao bound")
+    return _png(figure)

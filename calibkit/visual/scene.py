@@ -1,0 +1,175 @@
+"""The meshcat scene of a calibration: nominal robot as a ghost (URDF visuals, meshes where the
+URDF has them), calibrated robot solid (its MDH geometry), measured and predicted frames as
+triads (markers as spheres), error vectors scaled by a factor written in the scene, the sensor
+as a grey cylinder, the z-axes of the measured poses as blue lines (thesis Figures 6.6/6.7),
+and an animation of the calibrated robot through chosen poses. Everything in the reference
+frame of the measurements, metres."""
+
+from __future__ import annotations
+
+import io
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import meshcat.animation  # noqa: E402
+import meshcat.geometry as g  # noqa: E402
+import numpy as np  # noqa: E402
+import pinocchio as pin  # noqa: E402
+from pinocchio.visualize import MeshcatVisualizer  # noqa: E402
+
+from calibkit.identification.problem import CalibrationProblem, ParameterSpace  # noqa: E402
+from calibkit.measurements import MeasurementKind, MeasurementSet  # noqa: E402
+from calibkit.model.parametric import ParametricModel  # noqa: E402
+from calibkit.model.urdf_writer import chain_to_urdf  # noqa: E402
+from calibkit.robots import example_robot_data  # noqa: E402
+from calibkit.robots.registry import Robot  # noqa: E402
+
+GHOST = [0.75, 0.75, 0.8, 0.35]
+CALIBRATED = [0.95, 0.55, 0.15, 1.0]
+
+
+@dataclass(frozen=True, eq=False)
+class SceneInputs:
+    robot: Robot
+    calibrated_values: np.ndarray  # chain parameters, m and rad
+    measurements: MeasurementSet | None = None
+    marker_offsets_m: np.ndarray | None = None  # (K, 3) in frame L
+    sensor_m: np.ndarray | None = None
+    error_scale: float = 100.0
+    animation_rows: tuple[int, ...] = ()
+
+
+def _robot_models(robot: Robot, directory: Path):
+    """(model, visual model) of the nominal URDF reduced to the chain, and of the calibrated
+    chain written as URDF."""
+    package_dirs = []
+    try:
+        package_dirs = example_robot_data.package_directories()
+    except Exception:  # noqa: BLE001 - meshes of other URDFs resolve relative to the file
+        package_dirs = []
+    model, _, visual = pin.buildModelsFromUrdf(str(robot.urdf_path), package_dirs=package_dirs
+                                               + [str(Path(robot.urdf_path).parent)])
+    chain_joints = [model.getJointId(n) for n in robot.chain.joint_names]
+    locked = [j for j in range(1, model.njoints) if j not in chain_joints]
+    if locked:
+        model, visual = pin.buildReducedModel(model, visual, locked, pin.neutral(model))
+    return model, visual
+
+
+def _calibrated_models(robot: Robot, values: np.ndarray, directory: Path):
+    path = directory / "calibrated.urdf"
+    path.write_text(chain_to_urdf(robot.chain, values, link_radius_m=0.06))
+    model, _, visual = pin.buildModelsFromUrdf(str(path))
+    return model, visual
+
+
+def _label_png(text: str) -> bytes:
+    figure = plt.figure(figsize=(4, 0.8), dpi=100)
+    figure.text(0.5, 0.5, text, ha="center", va="center", fontsize=22)
+    buffer = io.BytesIO()
+    figure.savefig(buffer, format="png", metadata={"Software": None})
+    plt.close(figure)
+    return buffer.getvalue()
+
+
+def _segments(vis, name: str, starts: np.ndarray, ends: np.ndarray, color: int) -> None:
+    if not len(starts):
+        return
+    points = np.empty((3, 2 * len(starts)))
+    points[:, 0::2], points[:, 1::2] = starts.T, ends.T
+    vis[name].set_object(g.LineSegments(g.PointsGeometry(points),
+                                        g.LineBasicMaterial(color=color, linewidth=2)))
+
+
+def build_scene(vis, inputs: SceneInputs) -> dict:
+    """Draw into ``vis`` (a meshcat.Visualizer); returns what was drawn (counts, scale)."""
+    robot = inputs.robot
+    chain = robot.chain
+    calibrated = ParametricModel(chain, inputs.calibrated_values)
+    q0 = np.zeros(chain.n_joints) if inputs.measurements is None else \
+        inputs.measurements.joints[inputs.animation_rows[0] if inputs.animation_rows else 0]
+    with tempfile.TemporaryDirectory() as folder:
+        directory = Path(folder)
+        ghost_model, ghost_visual = _robot_models(robot, directory)
+        ghost = MeshcatVisualizer(ghost_model, None, ghost_visual)
+        ghost.initViewer(viewer=vis)
+        ghost.loadViewerModel(rootNodeName="nominal", visual_color=GHOST)
+        ghost.display(q0)
+        # the ghost stands on the calibrated base so that the links can be compared
+        base_values = chain.table.nominal().copy()
+        base_index = [i for i, p in enumerate(chain.table) if p.link in ("base", "0")]
+        base_values[base_index] = np.asarray(inputs.calibrated_values)[base_index]
+        shift = ParametricModel(chain, base_values).fk(np.zeros(chain.n_joints)) * \
+            ParametricModel(chain).fk(np.zeros(chain.n_joints)).inverse()
+        vis["nominal"].set_transform(shift.homogeneous)
+        model, visual = _calibrated_models(robot, inputs.calibrated_values, directory)
+        solid = MeshcatVisualizer(model, None, visual)
+        solid.initViewer(viewer=vis)
+        solid.loadViewerModel(rootNodeName="calibrated", visual_color=CALIBRATED)
+        solid.display(q0)
+    drawn = {"error_scale": inputs.error_scale, "poses": 0}
+    if inputs.measurements is not None:
+        drawn["poses"] = _draw_measurements(vis, inputs, calibrated)
+        if inputs.animation_rows:
+            animation = meshcat.animation.Animation(default_framerate=2)
+            for k, row in enumerate(inputs.animation_rows):
+                with animation.at_frame(vis, k) as frame:
+                    solid.viewer = frame
+                    solid.display(inputs.measurements.joints[row])
+            solid.viewer = vis
+            vis.set_animation(animation, play=False)
+            drawn["animation_frames"] = len(inputs.animation_rows)
+    if inputs.sensor_m is not None:
+        sensor = vis["sensor"]
+        sensor.set_object(g.Cylinder(0.3, 0.12), g.MeshLambertMaterial(color=0x888888))
+        rotation = pin.exp3(np.array([np.pi / 2, 0.0, 0.0]))  # meshcat cylinders lie along y
+        sensor.set_transform(pin.SE3(rotation, np.asarray(inputs.sensor_m)).homogeneous)
+    label = vis["label"]
+    texture = g.ImageTexture(image=g.PngImage(_label_png(
+        f"error vectors x {inputs.error_scale:g}")))
+    label.set_object(g.Box([0.8, 0.16, 0.002]), g.MeshBasicMaterial(map=texture))
+    label.set_transform(pin.SE3(np.eye(3), np.array([0.0, -0.8, 0.05])).homogeneous)
+    reach = float(np.max(np.abs(calibrated.fk(np.zeros(chain.n_joints)).translation))) + 1.0
+    vis["/Cameras/default/rotated/<object>"].set_property("position",
+                                                          [reach * 1.2, reach * 0.9, reach])
+    return drawn
+
+
+def _draw_measurements(vis, inputs: SceneInputs, calibrated: ParametricModel) -> int:
+    m = inputs.measurements
+    markers = m.marker_ids if m.kind is MeasurementKind.POSITION else ()
+    space = ParameterSpace.build(calibrated.chain, markers)
+    values = space.table.nominal().copy()
+    values[: space.n_chain] = calibrated.values
+    if markers and inputs.marker_offsets_m is not None:
+        values[space.n_chain:] = np.asarray(inputs.marker_offsets_m).ravel()
+    predicted, rotations, _, _ = CalibrationProblem(space, m).predict(values)
+    measured = m.positions
+    scale = inputs.error_scale
+    if m.kind is MeasurementKind.POSE:
+        for i in range(len(m)):
+            vis[f"measured/{i}"].set_object(g.triad(0.12))
+            vis[f"measured/{i}"].set_transform(pin.SE3(m.rotations[i],
+                                                       measured[i, 0]).homogeneous)
+            vis[f"predicted/{i}"].set_object(g.triad(0.06))
+            vis[f"predicted/{i}"].set_transform(pin.SE3(rotations[i],
+                                                        predicted[i, 0]).homogeneous)
+        _segments(vis, "z_axes", measured[:, 0], measured[:, 0] + 0.3 * m.rotations[:, :, 2],
+                  0x2050ff)
+    else:
+        flat_measured, flat_predicted = measured.reshape(-1, 3), predicted.reshape(-1, 3)
+        measured_points = g.PointsGeometry(flat_measured.T, color=np.tile([[0.1], [0.7], [0.2]],
+                                                                          len(flat_measured)))
+        vis["measured"].set_object(g.Points(measured_points, g.PointsMaterial(size=0.03)))
+        predicted_points = g.PointsGeometry(flat_predicted.T, color=np.tile(
+            [[0.95], [0.55], [0.15]], len(flat_predicted)))
+        vis["predicted"].set_object(g.Points(predicted_points, g.PointsMaterial(size=0.02)))
+    flat_measured, flat_predicted = measured.reshape(-1, 3), predicted.reshape(-1, 3)
+    _segments(vis, "errors", flat_predicted,
+              flat_predicted + scale * (flat_measured - flat_predicted), 0xdd2222)
+    return len(m)
