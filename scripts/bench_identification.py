@@ -7,9 +7,8 @@ Usage: python scripts/bench_identification.py
 
 from __future__ import annotations
 
-import time
-
 import numpy as np
+from benchmark_timing import best_of
 
 from calibkit.identification.identify import IdentifyOptions, identify
 from calibkit.identification.models import candidate_parameters
@@ -19,15 +18,6 @@ from calibkit.measurements import MeasurementKind
 from calibkit.robots.irb6600 import TABLE_5_1_DEVIATIONS
 from calibkit.robots.registry import load_robot
 from calibkit.simulation.measurements import simulate_measurements
-
-
-def best_of(repeats, function):
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        function()
-        times.append(time.perf_counter() - start)
-    return min(times)
 
 
 def main() -> None:

@@ -6,21 +6,11 @@ branches <= 100 us per pose. Usage: python scripts/bench_kinematics.py
 
 from __future__ import annotations
 
-import time
-
 import numpy as np
+from benchmark_timing import best_of
 
 from calibkit.model.parametric import ParametricModel
 from calibkit.robots.registry import load_robot
-
-
-def best_of(repeats: int, function) -> float:
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        function()
-        times.append(time.perf_counter() - start)
-    return min(times)
 
 
 def main() -> None:

@@ -90,3 +90,35 @@ def test_select_leaving_no_validation_pose(measured, tmp_path, capsys):
     assert main(["calibrate", "--measurements", str(measured), "--select", "200",
                  "--out", str(tmp_path / "x")]) == 2
     assert "leaves no validation pose" in capsys.readouterr().err
+
+
+def test_registration_expresses_the_data_in_the_robot_frame(irb6600, tmp_path):
+    """Guides measured in the tracker frame give the frame; with --registration the base is
+    known and only the model's own parameters are identified."""
+    from scipy.spatial.transform import Rotation
+
+    from calibkit.registration import TABLE_6_2_GUIDES_MM
+    from tests.independent_irb6600 import homogeneous
+
+    rng = np.random.default_rng(61)
+    tracker_T_robot = homogeneous(Rotation.from_rotvec([0.01, -0.02, 1.1]).as_matrix(),
+                                  [3000.0, 1200.0, -400.0])
+    robot = ActualRobot(rng, base_mm_rad=None)
+    robot.base = tracker_T_robot
+    measured = tmp_path / "measured.csv"
+    measured.write_text(measured_file(robot, random_joints(rng, 120), rng, SIGMA_MM, SIGMA_RAD))
+    lines = ["point,x,y,z"]
+    for name, p in TABLE_6_2_GUIDES_MM.items():
+        tracker = tracker_T_robot @ np.array([*p, 1.0])
+        lines.append(f"{name}," + ",".join(repr(float(v + rng.normal(0, 0.02)))
+                                           for v in tracker[:3]))
+    (tmp_path / "guides.csv").write_text("\n".join(lines) + "\n")
+    assert main(["register", "--guides", str(tmp_path / "guides.csv"),
+                 "--out", str(tmp_path / "frame.json")]) == 0
+    out = tmp_path / "run"
+    assert main(["calibrate", "--measurements", str(measured), "--select", "30",
+                 "--registration", str(tmp_path / "frame.json"), "--out", str(out)]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["base_frame"] == "given" and summary["n_parameters"] == 26
+    assert summary["inputs"]["registration"]["sha256"]
+    assert summary["rms_after"]["position_mm"] < 0.1 * summary["rms_before"]["position_mm"]

@@ -15,7 +15,7 @@ from calibkit.cli.identify import (
     parse_markers,
     robot_T_measurement,
 )
-from calibkit.cli.options import length_unit_option, robot_options
+from calibkit.cli.options import length_unit_option, parse_triple, read_seed_joints, robot_options
 from calibkit.cli.outputs import write_identification_outputs
 from calibkit.errors import InputError
 from calibkit.identification.accuracy import rms_report
@@ -162,9 +162,8 @@ def correct_command(robot_spec, base, tip, parameters_path, targets_path, seed_p
                     rapid_path, rapid_module, rapid_proc, rapid_tool, speed, zone,
                     tool_mass, tool_cog, length_unit, out_path):
     """Compensated joint targets (and nominal-controller Cartesian targets) for desired poses."""
-    from calibkit.cli.selection import parse_triple
     from calibkit.export.rapid import RapidSettings, rapid_module_text
-    from calibkit.io.columns import joint_cells, pose_cells, read_joints, read_poses
+    from calibkit.io.columns import joint_cells, pose_cells, read_poses
     from calibkit.io.parameters_csv import read_parameters
     from calibkit.workflows.correct import correct_targets
 
@@ -172,12 +171,7 @@ def correct_command(robot_spec, base, tip, parameters_path, targets_path, seed_p
     values = read_parameters(parameters_path, robot.chain.table)
     table = CsvTable.read(targets_path)
     targets = read_poses(table, length_unit)
-    seeds = None
-    if seed_path is not None:
-        seeds = read_joints(CsvTable.read(seed_path), robot.chain, length_unit)
-        if len(seeds) != len(targets):
-            raise InputError(f"{len(seeds)} seed rows for {len(targets)} targets; expected one "
-                             "seed per target", file=seed_path)
+    seeds = read_seed_joints(seed_path, robot.chain, len(targets), length_unit)
     settings = None
     if rapid_path is not None:
         settings = RapidSettings(module=rapid_module, procedure=rapid_proc,

@@ -5,7 +5,7 @@ from __future__ import annotations
 import click
 import numpy as np
 
-from calibkit.cli.options import length_unit_option, robot_options
+from calibkit.cli.options import length_unit_option, parse_triple, robot_options
 from calibkit.cli.outputs import write_identification_outputs
 from calibkit.errors import InputError
 from calibkit.identification.identifiability import random_design, structural_identifiability
@@ -205,7 +205,7 @@ def identifiability_command(robot_spec, base, tip, model, measure, marker_offset
     """Table 4.1 for any robot, model and measurement type."""
     robot = load_robot(robot_spec, base, tip)
     kind = MeasurementKind(measure)
-    offsets = [_parse_xyz(text) for text in marker_offsets] or [np.zeros(3)]
+    offsets = [parse_triple(text, "--marker") for text in marker_offsets] or [np.zeros(3)]
     if kind is MeasurementKind.POSE and marker_offsets:
         raise InputError("--marker goes with --measure position")
     marker_ids = tuple(range(1, len(offsets) + 1)) if kind is MeasurementKind.POSITION else ()
@@ -228,11 +228,3 @@ def identifiability_command(robot_spec, base, tip, model, measure, marker_offset
     return identifiability_rows(space, result)
 
 
-def _parse_xyz(text: str) -> np.ndarray:
-    try:
-        values = np.array([float(v) for v in text.split(",")])
-    except ValueError:
-        values = np.array([])
-    if values.shape != (3,) or not np.all(np.isfinite(values)):
-        raise InputError(f"--marker takes X,Y,Z in mm, got '{text}'")
-    return values

@@ -3,20 +3,19 @@
 from __future__ import annotations
 
 import click
-import numpy as np
 
 from calibkit.cli.options import (
     length_unit_option,
     load_robot_and_values,
     parameters_option,
+    read_seed_joints,
     robot_options,
 )
-from calibkit.errors import InputError, NumericalError
+from calibkit.errors import NumericalError
 from calibkit.io.atomic import write_text_atomic
 from calibkit.io.columns import (
     POSE_COLUMNS,
     joint_cells,
-    joint_columns,
     pose_cells,
     read_joints,
     read_poses,
@@ -65,13 +64,7 @@ def ik_command(robot_spec, base, tip, parameters_path, length_unit, poses_path, 
     robot, values = load_robot_and_values(robot_spec, base, tip, parameters_path)
     table = CsvTable.read(poses_path)
     targets = read_poses(table, length_unit)
-    seeds = None
-    if seed_path is not None:
-        seed_table = CsvTable.read(seed_path)
-        seeds = read_joints(seed_table, robot.chain, length_unit)
-        if len(seeds) != len(targets):
-            raise InputError(f"{len(seeds)} seed rows for {len(targets)} poses in {poses_path}; "
-                             "expected one seed per pose", file=seed_path)
+    seeds = read_seed_joints(seed_path, robot.chain, len(targets), length_unit)
     model = ParametricModel(robot.chain, values)
     rows = []
     for i, target in enumerate(targets):
@@ -86,5 +79,3 @@ def ik_command(robot_spec, base, tip, parameters_path, length_unit, poses_path, 
     header = ["pose", "branch"] + [f"q{k}" for k in range(1, robot.chain.n_joints + 1)]
     write_text_atomic(out_path, format_csv(header, rows))
 
-
-__all__ = ["fk_command", "ik_command", "joint_columns", "np"]

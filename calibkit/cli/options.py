@@ -5,7 +5,11 @@ from __future__ import annotations
 import click
 import numpy as np
 
+from calibkit.errors import InputError
+from calibkit.io.columns import read_joints
+from calibkit.io.csv_table import CsvTable
 from calibkit.io.parameters_csv import read_parameters
+from calibkit.model.chain import KinematicChain
 from calibkit.robots.registry import Robot, load_robot
 
 
@@ -36,3 +40,26 @@ def load_robot_and_values(robot_spec: str, base: str | None, tip: str | None,
     if parameters_path is None:
         return robot, robot.chain.table.nominal()
     return robot, read_parameters(parameters_path, robot.chain.table)
+
+
+def parse_triple(text: str, option: str) -> np.ndarray:
+    """X,Y,Z of an option as three finite numbers."""
+    try:
+        values = np.array([float(v) for v in text.split(",")])
+    except ValueError:
+        values = np.array([])
+    if values.shape != (3,) or not np.all(np.isfinite(values)):
+        raise InputError(f"{option} takes X,Y,Z (three numbers), got '{text}'")
+    return values
+
+
+def read_seed_joints(path: str | None, chain: KinematicChain, count: int,
+                     length_unit: str) -> np.ndarray | None:
+    """--seed-joints: one row of joint values per pose (or target)."""
+    if path is None:
+        return None
+    seeds = read_joints(CsvTable.read(path), chain, length_unit)
+    if len(seeds) != count:
+        raise InputError(f"{len(seeds)} seed rows for {count} poses; expected one seed per "
+                         "pose", file=path)
+    return seeds

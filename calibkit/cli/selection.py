@@ -7,7 +7,7 @@ import json
 import click
 import numpy as np
 
-from calibkit.cli.options import robot_options
+from calibkit.cli.options import parse_triple, robot_options
 from calibkit.errors import InputError
 from calibkit.identification.models import MODELS
 from calibkit.identification.problem import ParameterSpace
@@ -18,6 +18,7 @@ from calibkit.measurements import MeasurementKind
 from calibkit.model.parametric import ParametricModel
 from calibkit.robots.registry import load_robot
 from calibkit.selection.candidates import (
+    DEFAULT_SENSOR_MM,
     SensorConstraint,
     joint_bounds,
     order_as_path,
@@ -26,18 +27,6 @@ from calibkit.selection.candidates import (
 from calibkit.selection.criteria import INDICES
 from calibkit.selection.detmax import INITS, METHODS
 from calibkit.selection.select import SelectionSettings, candidate_set, select_poses
-
-DEFAULT_SENSOR_MM = (3500.0, 0.0, 1500.0)
-
-
-def parse_triple(text: str, option: str) -> np.ndarray:
-    try:
-        values = np.array([float(v) for v in text.split(",")])
-    except ValueError:
-        values = np.array([])
-    if values.shape != (3,) or not np.all(np.isfinite(values)):
-        raise InputError(f"{option} takes X,Y,Z (three numbers), got '{text}'")
-    return values
 
 
 def parse_pair(text: str | None, option: str):

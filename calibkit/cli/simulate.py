@@ -8,15 +8,16 @@ import sys
 import click
 from tqdm import tqdm
 
-from calibkit.cli.selection import parse_triple
+from calibkit.cli.options import parse_triple
 from calibkit.identification.models import MODELS
 from calibkit.identification.problem import CalibrationProblem
 from calibkit.identification.solvers import SOLVERS
 from calibkit.io.atomic import staged_directory
 from calibkit.report.figures import position_error_norms_mm, simulation_figures
 from calibkit.report.html import simulation_report
+from calibkit.selection.candidates import DEFAULT_SENSOR_MM
 from calibkit.selection.criteria import INDICES
-from calibkit.workflows.simulate import DEFAULT_SENSOR_MM, SimulationSettings, run_simulation
+from calibkit.workflows.simulate import SimulationSettings, run_simulation
 from calibkit.workflows.simulation_tables import (
     candidates_csv,
     estimation_errors_csv,

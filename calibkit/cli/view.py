@@ -9,8 +9,7 @@ import click
 import numpy as np
 
 from calibkit.cli.identify import parse_markers
-from calibkit.cli.options import length_unit_option, parameters_option, robot_options
-from calibkit.cli.selection import parse_triple
+from calibkit.cli.options import length_unit_option, parameters_option, parse_triple, robot_options
 from calibkit.errors import InputError
 from calibkit.io.atomic import write_text_atomic
 from calibkit.io.csv_table import CsvTable

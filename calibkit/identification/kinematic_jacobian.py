@@ -80,17 +80,16 @@ class KinematicJacobian:
         """Tip poses and Jacobian at configurations ``q`` (n, N)."""
         q = np.atleast_2d(np.asarray(q, dtype=float))
         n, n_joints = len(q), self.chain.n_joints
-        joint_rotations = np.empty((n, n_joints + 1, 3, 3))
-        joint_origins = np.empty((n, n_joints + 1, 3))
-        joint_rotations[:, 0] = np.eye(3)
-        joint_origins[:, 0] = 0.0
+        frames = np.empty((n, n_joints + 1, 4, 4))
+        frames[:, 0] = np.eye(4)
         model, data = self.model, self.data
+        joints = range(1, n_joints + 1)
         for i, qi in enumerate(q):
             pin.forwardKinematics(model, data, qi)
-            for j in range(1, n_joints + 1):
-                placement = data.oMi[j]
-                joint_rotations[i, j] = placement.rotation
-                joint_origins[i, j] = placement.translation
+            placements = data.oMi
+            frames[i, 1:] = [placements[j].homogeneous for j in joints]
+        joint_rotations = frames[:, :, :3, :3]
+        joint_origins = frames[:, :, :3, 3]
         last_rotation = joint_rotations[:, n_joints]
         rotations = last_rotation @ self.tip_rotation
         positions = joint_origins[:, n_joints] + last_rotation @ self.tip_translation

@@ -44,6 +44,7 @@ def identification_summary(robot_name: str, result: IdentificationResult,
         "condition_number": result.condition_number,
         "variance_factor": result.variance_factor,
         "identified": [table[i].name for i in result.free],
+        "correlations": [[round(float(v), 6) for v in row] for row in result.correlations()],
         "not_identifiable": [table[i].name for i in result.structural.not_identifiable],
         "suspected_outliers": result.outliers,
         "settings": {

@@ -13,6 +13,10 @@ from calibkit.errors import InputError, NumericalError
 from calibkit.model.chain import KinematicChain
 from calibkit.model.parametric import ParametricModel
 
+# Our choice of sensor location for the IRB 6600 (the thesis does not give its own): 3.5 m in
+# front of the robot, 1.5 m up, in the base frame (mm).
+DEFAULT_SENSOR_MM = (3500.0, 0.0, 1500.0)
+
 
 @dataclass(frozen=True)
 class SensorConstraint:

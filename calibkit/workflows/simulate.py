@@ -23,13 +23,17 @@ from calibkit.identification.solvers import SolverSettings
 from calibkit.measurements import MeasurementKind, MeasurementSet
 from calibkit.model.parametric import ParametricModel
 from calibkit.robots import irb6600
-from calibkit.selection.candidates import SensorConstraint, joint_bounds, sample_candidates
+from calibkit.selection.candidates import (
+    DEFAULT_SENSOR_MM,
+    SensorConstraint,
+    joint_bounds,
+    sample_candidates,
+)
 from calibkit.selection.select import SelectionSettings, candidate_set, select_poses
 from calibkit.simulation.measurements import simulate_measurements
 
 # Table 5.2: (position mm, orientation mrad)
 NOISE_LEVELS = {"N1": (0.05, 0.25), "N2": (0.25, 1.0), "N3": (1.0, 10.0)}
-DEFAULT_SENSOR_MM = (3500.0, 0.0, 1500.0)
 
 
 def parse_noise(text: str) -> tuple[str, float, float]:
