@@ -1,5 +1,7 @@
 """Units, stated once. Internally metres and radians; files use mm, mrad and um."""
 
+from calibkit.errors import InputError
+
 MM_PER_M = 1000.0
 UM_PER_M = 1.0e6
 MRAD_PER_RAD = 1000.0
@@ -21,6 +23,4 @@ def length_scale_to_m(length_unit: str) -> float:
         return 1.0 / MM_PER_M
     if length_unit == "m":
         return 1.0
-    from calibkit.errors import InputError
-
     raise InputError(f"length unit must be 'mm' or 'm', got '{length_unit}'")

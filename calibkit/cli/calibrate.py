@@ -18,10 +18,13 @@ from calibkit.cli.identify import (
 from calibkit.cli.options import length_unit_option, parse_triple, read_seed_joints, robot_options
 from calibkit.cli.outputs import write_identification_outputs
 from calibkit.errors import InputError
+from calibkit.export.rapid import RapidSettings, rapid_module_text
 from calibkit.identification.accuracy import rms_report
 from calibkit.identification.problem import CalibrationProblem, ParameterSpace
 from calibkit.io.atomic import write_text_atomic
+from calibkit.io.columns import joint_cells, pose_cells, read_poses
 from calibkit.io.csv_table import CsvTable, format_csv, format_number
+from calibkit.io.parameters_csv import read_parameters
 from calibkit.io.registration_json import registration_document
 from calibkit.measurements import MeasurementKind, measurements_from_table
 from calibkit.registration import TABLE_6_2_GUIDES_MM, register
@@ -30,6 +33,7 @@ from calibkit.robots.registry import load_robot
 from calibkit.selection.criteria import INDICES
 from calibkit.selection.select import SelectionSettings
 from calibkit.workflows.calibrate import calibrate, validation_set
+from calibkit.workflows.correct import correct_targets
 
 
 @click.command("calibrate")
@@ -162,11 +166,6 @@ def correct_command(robot_spec, base, tip, parameters_path, targets_path, seed_p
                     rapid_path, rapid_module, rapid_proc, rapid_tool, speed, zone,
                     tool_mass, tool_cog, length_unit, out_path):
     """Compensated joint targets (and nominal-controller Cartesian targets) for desired poses."""
-    from calibkit.export.rapid import RapidSettings, rapid_module_text
-    from calibkit.io.columns import joint_cells, pose_cells, read_poses
-    from calibkit.io.parameters_csv import read_parameters
-    from calibkit.workflows.correct import correct_targets
-
     robot = load_robot(robot_spec, base, tip)
     values = read_parameters(parameters_path, robot.chain.table)
     table = CsvTable.read(targets_path)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import click
 import numpy as np
+import pinocchio as pin
 
 from calibkit.cli.options import length_unit_option, parse_triple, robot_options
 from calibkit.cli.outputs import write_identification_outputs
@@ -130,8 +131,6 @@ def frame_options(function):
 
 
 def robot_T_measurement(registration_path, base_known):
-    import pinocchio as pin
-
     if registration_path is not None:
         return read_registration(registration_path)
     return pin.SE3.Identity() if base_known else None
@@ -178,8 +177,6 @@ def identify_command(robot_spec, base, tip, length_unit, measurements_path, vali
 
 
 def frame_summary(prepared) -> dict:
-    import pinocchio as pin
-
     base = prepared.guess.measurement_T_robot
     return {"base_frame": "identified" if prepared.identify_base else "given",
             "base_initial_guess": {"translation_mm": (base.translation * 1e3).tolist(),

@@ -81,13 +81,6 @@ class IdentificationResult:
         return self.covariance / np.outer(s, s)
 
 
-def start_values(space: ParameterSpace, start: tuple[tuple[str, float], ...]) -> np.ndarray:
-    values = space.table.nominal().copy()
-    for name, value in start:
-        values[space.table.index(name)] = value
-    return values
-
-
 def identify(chain: KinematicChain, measurements: MeasurementSet,
              options: IdentifyOptions = IdentifyOptions(),
              initial: np.ndarray | None = None) -> IdentificationResult:
@@ -99,7 +92,7 @@ def identify(chain: KinematicChain, measurements: MeasurementSet,
     began = time.perf_counter()
     space = ParameterSpace.build(chain, measurements.marker_ids
                                  if measurements.kind.value == "position" else ())
-    start = start_values(space, options.start) if initial is None else np.array(initial)
+    start = space.table.nominal().copy() if initial is None else np.array(initial, dtype=float)
     for name, value in options.start:
         start[space.table.index(name)] = value
     fixed = {space.table.index(name) for name in options.fixed}

@@ -51,20 +51,21 @@ def forward_selection(chain: KinematicChain, measurements: MeasurementSet,
     """Grow ``base_model`` with parameters of ``candidate_model`` while the PRESS drops."""
     base = identify(chain, measurements, replace(options, model=base_model), initial=start)
     full = identify(chain, measurements, replace(options, model=candidate_model), initial=start)
-    pool = [i for i in full.free if i not in base.free]
     table = base.space.table
-    in_model = [table[i].name for i in base.free]
+    in_model = set(base.free)
+    pool = [i for i in full.free if i not in in_model]
     chosen: list[str] = []
     best, best_press = base, press(base, measurements)
     history = [best_press]
     while pool:
         trials = []
         for i in pool:
-            fixed = tuple(table[k].name for k in pool if k != i) + tuple(
-                table[k].name for k in range(len(table))
-                if k not in full.free and table[k].name not in in_model)
-            trial = identify(chain, measurements, replace(
-                options, model=candidate_model, fixed=tuple(sorted(set(fixed)))), initial=start)
+            # the candidate model with everything fixed but the current set and candidate i
+            wanted = in_model | {i}
+            fixed = tuple(table[k].name for k in full.structural.candidates if k not in wanted)
+            trial = identify(chain, measurements, replace(options, model=candidate_model,
+                                                          fixed=options.fixed + fixed),
+                             initial=start)
             trials.append((press(trial, measurements), i, trial))
         value, index, trial = min(trials, key=lambda t: t[0])
         if value > best_press * (1.0 - min_gain):
@@ -72,6 +73,6 @@ def forward_selection(chain: KinematicChain, measurements: MeasurementSet,
         best, best_press = trial, value
         history.append(value)
         chosen.append(table[index].name)
-        in_model.append(table[index].name)
+        in_model.add(index)
         pool.remove(index)
     return StepwiseResult(best, chosen, history)

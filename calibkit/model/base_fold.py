@@ -4,7 +4,6 @@ file alone describes the model (Trans(x, y, z) Rot(x, rx) Rot(y, ry) Rot(z, rz))
 from __future__ import annotations
 
 import numpy as np
-import pinocchio as pin
 
 from calibkit.errors import NumericalError
 from calibkit.model.chain import KinematicChain
@@ -33,13 +32,3 @@ def fold_base(chain: KinematicChain, values: np.ndarray) -> np.ndarray:
     folded = np.array(values, dtype=float)
     folded[index] = [*transform.translation, *angles]
     return folded
-
-
-def unfolded_chain_check(chain: KinematicChain, plain: KinematicChain, values: np.ndarray,
-                         q: np.ndarray) -> float:
-    """Largest tip difference (m) between chain(values) and plain(fold_base(values))."""
-    from calibkit.model.parametric import ParametricModel
-
-    a = ParametricModel(chain, values)
-    b = ParametricModel(plain, fold_base(chain, values))
-    return max(float(np.abs(pin.log6(a.fk(qi).actInv(b.fk(qi))).vector).max()) for qi in q)

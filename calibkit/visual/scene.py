@@ -22,6 +22,7 @@ import numpy as np  # noqa: E402
 import pinocchio as pin  # noqa: E402
 from pinocchio.visualize import MeshcatVisualizer  # noqa: E402
 
+from calibkit.errors import InputError  # noqa: E402
 from calibkit.identification.problem import CalibrationProblem, ParameterSpace  # noqa: E402
 from calibkit.measurements import MeasurementKind, MeasurementSet  # noqa: E402
 from calibkit.model.parametric import ParametricModel  # noqa: E402
@@ -44,13 +45,11 @@ class SceneInputs:
     animation_rows: tuple[int, ...] = ()
 
 
-def _robot_models(robot: Robot, directory: Path):
-    """(model, visual model) of the nominal URDF reduced to the chain, and of the calibrated
-    chain written as URDF."""
-    package_dirs = []
+def _robot_models(robot: Robot):
+    """(model, visual model) of the nominal URDF, reduced to the chain's joints."""
     try:
         package_dirs = example_robot_data.package_directories()
-    except Exception:  # noqa: BLE001 - meshes of other URDFs resolve relative to the file
+    except InputError:  # not installed: meshes resolve relative to the URDF only
         package_dirs = []
     model, _, visual = pin.buildModelsFromUrdf(str(robot.urdf_path), package_dirs=package_dirs
                                                + [str(Path(robot.urdf_path).parent)])
@@ -62,6 +61,7 @@ def _robot_models(robot: Robot, directory: Path):
 
 
 def _calibrated_models(robot: Robot, values: np.ndarray, directory: Path):
+    """(model, visual model) of the calibrated chain, written as a URDF with cylinders."""
     path = directory / "calibrated.urdf"
     path.write_text(chain_to_urdf(robot.chain, values, link_radius_m=0.06))
     model, _, visual = pin.buildModelsFromUrdf(str(path))
@@ -95,7 +95,7 @@ def build_scene(vis, inputs: SceneInputs) -> dict:
         inputs.measurements.joints[inputs.animation_rows[0] if inputs.animation_rows else 0]
     with tempfile.TemporaryDirectory() as folder:
         directory = Path(folder)
-        ghost_model, ghost_visual = _robot_models(robot, directory)
+        ghost_model, ghost_visual = _robot_models(robot)
         ghost = MeshcatVisualizer(ghost_model, None, ghost_visual)
         ghost.initViewer(viewer=vis)
         ghost.loadViewerModel(rootNodeName="nominal", visual_color=GHOST)

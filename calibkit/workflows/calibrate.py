@@ -5,7 +5,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass, replace
 
-import numpy as np
 import pinocchio as pin
 
 from calibkit.errors import InputError
@@ -66,5 +65,3 @@ def validation_set(run: CalibrationRun) -> MeasurementSet | None:
         return None
     return run.prepared.measurements.subset(run.validation_rows)
 
-
-__all__ = ["CalibrationRun", "calibrate", "identify_prepared", "np", "validation_set"]

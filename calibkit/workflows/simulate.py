@@ -10,6 +10,7 @@ sqrt(diag((J^T W J)^-1)) at the true parameters, with the sigmas the noise was d
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -135,8 +136,6 @@ def cramer_rao_std(space: ParameterSpace, measured_like: MeasurementSet, true_va
 def run_simulation(settings: SimulationSettings,
                    progress: Callable[[int], None] | None = None) -> SimulationResult:
     """Chapter 5 for one noise setting; ``progress(k)`` is called after each identification."""
-    import time
-
     started = time.perf_counter()
     _, sigma_position, sigma_rotation = parse_noise(settings.noise)
     robot_mdh = irb6600.nominal()
