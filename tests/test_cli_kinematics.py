@@ -114,3 +114,19 @@ def test_console_script_runs(tmp_path):
                            str(tmp_path / "missing.csv"), "--out", str(tmp_path / "p.csv")],
                           capture_output=True, text=True)
     assert done.returncode == 2 and "Traceback" not in done.stderr
+
+
+def test_config_file_sets_option_defaults(tmp_path, capsys):
+    import json
+
+    config = tmp_path / "run.toml"
+    config.write_text('[simulate]\nnoise = "N2"\nrandom-sets = 2\ncandidates = 60\n')
+    out = tmp_path / "sim"
+    assert main(["--config", str(config), "simulate", "--candidates", "70", "--out",
+                 str(out)]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["noise"]["setting"] == "N2" and summary["random_sets"]["count"] == 2
+    assert summary["settings"]["candidates"] == 70  # the command line wins
+    config.write_text("[simulate]\nnoize = 'N2'\n")
+    status, err = run(["--config", config, "simulate", "--out", tmp_path / "x"], capsys)
+    assert status == 2 and "[simulate] has no option 'noize'" in err

@@ -73,3 +73,30 @@ def test_register_command(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "at least 3 non-collinear" in err and err.count("\n") == 1
     assert not (tmp_path / "x.json").exists()
+
+
+def test_base_offset_reproduces_the_frame(tmp_path, irb6600):
+    """The JSON's base_offset, given as --set, places the robot where the tracker sees it."""
+    from calibkit.model.parametric import ParametricModel
+
+    rng = np.random.default_rng(51)
+    rotation = Rotation.from_rotvec([0.05, -0.1, 2.0]).as_matrix()
+    translation = np.array([2.5, -1.0, 0.3])  # robot origin in the tracker frame, m
+    lines = ["point,x,y,z"]
+    for name, p in TABLE_6_2_GUIDES_MM.items():
+        tracker = rotation @ (np.array(p) / 1000) + translation + rng.normal(0, 1e-8, 3)
+        lines.append(f"{name}," + ",".join(repr(float(v * 1000)) for v in tracker))
+    (tmp_path / "guides.csv").write_text("\n".join(lines) + "\n")
+    assert main(["register", "--guides", str(tmp_path / "guides.csv"),
+                 "--out", str(tmp_path / "frame.json")]) == 0
+    offset = json.loads((tmp_path / "frame.json").read_text())["base_offset"]
+    values = irb6600.chain.table.nominal().copy()
+    for text in offset["set"]:
+        name, value = text.split("=")
+        k = irb6600.chain.table.index(name)
+        values[k] = float(value) / (1000 if irb6600.chain.table[k].is_length else 1)
+    q = np.array([0.3, 0.2, -0.4, 0.5, 0.6, 0.7])
+    in_tracker = ParametricModel(irb6600.chain, values).fk(q)
+    in_robot = ParametricModel(irb6600.chain).fk(q)
+    np.testing.assert_allclose(in_tracker.translation, rotation @ in_robot.translation
+                               + translation, atol=1e-7)

@@ -8,6 +8,7 @@ import sys
 import click
 
 from calibkit.cli.calibrate import calibrate_command, correct_command, register_command
+from calibkit.cli.config import load_default_map
 from calibkit.cli.demo import demo_command
 from calibkit.cli.identify import identifiability_command, identify_command
 from calibkit.cli.kinematics import fk_command, ik_command
@@ -19,8 +20,13 @@ from calibkit.errors import CalibkitError
 
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(package_name="calibkit")
-def cli() -> None:
+@click.option("--config", "config_path", default=None, type=click.Path(dir_okay=False),
+              help="TOML file with option defaults per command ([simulate], [identify], ...).")
+@click.pass_context
+def cli(ctx: click.Context, config_path: str | None) -> None:
     """Kinematic calibration of industrial robots (modified DH / Hayati)."""
+    if config_path is not None:
+        ctx.default_map = load_default_map(config_path, cli)
 
 
 cli.add_command(demo_command)

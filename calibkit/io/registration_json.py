@@ -9,6 +9,7 @@ import numpy as np
 import pinocchio as pin
 
 from calibkit.errors import InputError
+from calibkit.model.base_fold import BASE_NAMES, base_parameters
 from calibkit.registration import Registration
 
 
@@ -28,6 +29,7 @@ def registration_document(registration: Registration, warn_mm: float) -> dict:
             "translation_mm": (inverse.translation * 1e3).tolist(),
             "rpy_rad": pin.rpy.matrixToRpy(inverse.rotation).tolist(),
         },
+        "base_offset": _base_offset(inverse),
         "points": [{"point": name, "residual_mm": r.tolist(),
                     "residual_norm_mm": float(np.linalg.norm(r))}
                    for name, r in zip(registration.point_names, residuals_mm)],
@@ -36,6 +38,15 @@ def registration_document(registration: Registration, warn_mm: float) -> dict:
         "warnings": [name for name, r in zip(registration.point_names, residuals_mm)
                      if np.linalg.norm(r) > warn_mm],
     }
+
+
+def _base_offset(tracker_T_robot: pin.SE3) -> dict:
+    """The frame as the robot's base parameters (mm, rad) and as --set options, for data left
+    in the tracker frame."""
+    values = base_parameters(tracker_T_robot)
+    named = {name: float(v * 1e3 if k < 3 else v) for k, (name, v) in
+             enumerate(zip(BASE_NAMES, values))}
+    return {**named, "set": [f"{name}={value!r}" for name, value in named.items()]}
 
 
 def read_registration(path: str | Path) -> pin.SE3:

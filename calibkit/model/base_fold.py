@@ -4,6 +4,7 @@ file alone describes the model (Trans(x, y, z) Rot(x, rx) Rot(y, ry) Rot(z, rz))
 from __future__ import annotations
 
 import numpy as np
+import pinocchio as pin
 
 from calibkit.errors import NumericalError
 from calibkit.model.chain import KinematicChain
@@ -21,6 +22,14 @@ def fold_base(chain: KinematicChain, values: np.ndarray) -> np.ndarray:
     transform = constants[0]
     for k in index:
         transform = transform * chain.table[k].transform(values[k])
+    folded = np.array(values, dtype=float)
+    folded[index] = base_parameters(transform)
+    return folded
+
+
+def base_parameters(transform: pin.SE3) -> np.ndarray:
+    """(x, y, z, rx, ry, rz) with transform = Trans(x, y, z) Rot(x, rx) Rot(y, ry) Rot(z, rz)
+    (m, rad): the base_* parameters that carry ``transform``."""
     r = transform.rotation
     cos_ry = np.hypot(r[1, 2], r[2, 2])
     if cos_ry < 1e-6:
@@ -29,6 +38,4 @@ def fold_base(chain: KinematicChain, values: np.ndarray) -> np.ndarray:
                              "(calibkit register, --registration)")
     angles = (np.arctan2(-r[1, 2], r[2, 2]), np.arctan2(r[0, 2], cos_ry),
               np.arctan2(-r[0, 1], r[0, 0]))
-    folded = np.array(values, dtype=float)
-    folded[index] = [*transform.translation, *angles]
-    return folded
+    return np.array([*transform.translation, *angles])
