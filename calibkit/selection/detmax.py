@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from calibkit.errors import NumericalError
-from calibkit.selection.criteria import Criterion, NaiveCriterion
+from calibkit.selection.criteria import Criterion, NaiveCriterion, index_from_svd
 
 METHODS = ("detmax", "modified-detmax")
 INITS = ("random", "decreased")
@@ -77,8 +77,6 @@ class _State:
 
     def index(self) -> float:
         if self.naive:
-            from calibkit.selection.criteria import index_from_svd
-
             return index_from_svd(self.criterion.design, self.rows, self.criterion.index)
         return self.criterion.to_index(self.score, self.information)
 
