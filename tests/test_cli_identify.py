@@ -124,3 +124,22 @@ def test_input_is_not_modified(data_files, capsys, tmp_path):
     before = (folder / "train.csv").read_bytes()
     run(["identify", "--measurements", folder / "train.csv", "--out", tmp_path / "c"], capsys)
     assert (folder / "train.csv").read_bytes() == before
+
+
+def test_parameters_with_marker_offsets_feed_fk(irb6600, tmp_path, capsys):
+    from calibkit.identification.problem import ParameterSpace
+    from calibkit.io.parameters_csv import format_parameters
+
+    space = ParameterSpace.build(irb6600.chain, (1, 2))
+    values = table_5_1_robot(space)
+    values[space.n_chain:] = [0.01, 0.02, 0.03, -0.01, 0.0, 0.05]
+    (tmp_path / "p.csv").write_text(format_parameters(space.table, values))
+    (tmp_path / "j.csv").write_text("q1,q2,q3,q4,q5,q6\n0,0,0,0,0,0\n")
+    status, _, err = run(["fk", "--parameters", tmp_path / "p.csv", "--joints",
+                          tmp_path / "j.csv", "--out", tmp_path / "o.csv"], capsys)
+    assert status == 0, err
+    expected = ParametricModel(irb6600.chain, values[: space.n_chain]).fk(np.zeros(6))
+    with open(tmp_path / "o.csv") as stream:
+        row = next(csv.DictReader(stream))
+    np.testing.assert_allclose([float(row[c]) for c in "xyz"], expected.translation * 1e3,
+                               atol=1e-9)

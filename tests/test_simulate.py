@@ -92,3 +92,26 @@ def test_bad_noise_is_exit_2(tmp_path, capsys):
     assert main(["simulate", "--noise", "N9", "--out", str(tmp_path / "x")]) == 2
     assert "--noise takes N1, N2, N3" in capsys.readouterr().err
     assert not (tmp_path / "x").exists()
+
+
+def test_random_deviations_are_seeded_and_of_table_5_1_size(tmp_path):
+    import numpy as np
+
+    from calibkit.robots.irb6600 import TABLE_5_1_DEVIATIONS
+
+    def deviations(seed, name):
+        out = tmp_path / name
+        assert main(["simulate", "--noise", "N1", "--deviations", "random", "--seed", str(seed),
+                     "--random-sets", "3", "--candidates", "60", "--out", str(out)]) == 0
+        with open(out / "estimation_errors.csv") as stream:
+            return {r["parameter"]: float(r["true_deviation"]) for r in csv.DictReader(stream)}
+
+    first, again, other = deviations(3, "a"), deviations(3, "b"), deviations(4, "c")
+    assert first == again and first != other
+    table = {k: v * (1e6 if not k.startswith(("alpha", "theta", "beta")) else 1e3)
+             for k, v in TABLE_5_1_DEVIATIONS.items()}
+    assert first != {k: table[k] for k in first}
+    lengths = [first[k] for k in first if not k.startswith(("alpha", "theta", "beta"))]
+    reference = [table[k] for k in first if not k.startswith(("alpha", "theta", "beta"))]
+    ratio = np.sqrt(np.mean(np.square(lengths))) / np.sqrt(np.mean(np.square(reference)))
+    assert 0.5 < ratio < 2.0  # the same size as Table 5.1, not the same values

@@ -81,3 +81,16 @@ def test_bad_input(tmp_path, capsys, edit, message):
                    str(tmp_path / "x")])
     err = capsys.readouterr().err
     assert status == 2 and message in err and err.count("\n") == 1
+
+
+def test_view_without_meshes_falls_back_to_cylinders(tmp_path, capsys):
+    run_dir = tmp_path / "fit"
+    assert main(["identify", *COMMON, "--measurements", TRAIN, "--markers", "1", "--model",
+                 "offsets", "--out", str(run_dir)]) == 0
+    html = tmp_path / "scene.html"
+    assert main(["view", "--robot", URDF, "--base", "base_link", "--tip", "wrist_ft_tool_link",
+                 "--parameters", str(run_dir / "parameters.csv"), "--measurements", VALIDATE,
+                 "--length-unit", "m", "--markers", "1", "--html", str(html)]) == 0
+    err = capsys.readouterr().err
+    assert "warning: nominal robot drawn as cylinders" in err and "could not be found" in err
+    assert html.stat().st_size > 100_000

@@ -63,14 +63,18 @@ def view_command(robot_spec, base, tip, parameters_path, length_unit, measuremen
     if html_path is not None:
         with deterministic_ids():
             vis, window = recording_visualizer()
-            build_scene(vis, inputs)
+            drawn = build_scene(vis, inputs)
+        if drawn["note"]:
+            click.echo(f"warning: {drawn['note']}", err=True)
         write_text_atomic(html_path, window.html(f"calibkit: {robot.name}"))
         click.echo(f"wrote {html_path}")
         return
     import meshcat
 
     vis = meshcat.Visualizer()
-    build_scene(vis, inputs)
+    drawn = build_scene(vis, inputs)
+    if drawn["note"]:
+        click.echo(f"warning: {drawn['note']}", err=True)
     click.echo(f"meshcat scene at {vis.url()} (Ctrl-C to stop)")
     try:
         while True:

@@ -3,6 +3,7 @@ identifiable. Lengths in mm, angles in rad; deviation and std_error in um and mr
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import numpy as np
@@ -11,6 +12,7 @@ from calibkit.errors import InputError
 from calibkit.io.csv_table import CsvTable, format_csv, format_number
 from calibkit.model.parameters import ParameterTable
 
+_MARKER = re.compile(r"^marker\d+_[xyz]$")
 HEADER = ["name", "unit", "nominal", "identified", "deviation", "std_error", "identifiable"]
 
 
@@ -39,7 +41,9 @@ def format_parameters(table: ParameterTable, identified: np.ndarray,
 
 def read_parameters(path: str | Path, table: ParameterTable) -> np.ndarray:
     """Parameter values (m, rad) from a parameters file: the ``identified`` column by name;
-    parameters the file does not list keep their nominal values."""
+    parameters the file does not list keep their nominal values. Marker offsets
+    (``marker{k}_x|y|z``) describe the measurement set-up, not the robot: they are skipped
+    unless ``table`` has them."""
     csv_table = CsvTable.read(path)
     for column in ("name", "identified"):
         if not csv_table.has(column):
@@ -49,6 +53,8 @@ def read_parameters(path: str | Path, table: ParameterTable) -> np.ndarray:
     numbers = csv_table.numbers(["identified"], what="a parameter value")[:, 0]
     units = csv_table.column_text("unit") if csv_table.has("unit") else None
     for i, name in enumerate(csv_table.column_text("name")):
+        if _MARKER.match(name) and name not in table.names:
+            continue
         try:
             k = table.index(name)
         except InputError as exc:

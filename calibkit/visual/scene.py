@@ -45,19 +45,27 @@ class SceneInputs:
     animation_rows: tuple[int, ...] = ()
 
 
-def _robot_models(robot: Robot):
-    """(model, visual model) of the nominal URDF, reduced to the chain's joints."""
+def _robot_models(robot: Robot, directory: Path):
+    """(model, visual model, note) of the nominal URDF reduced to the chain's joints; when its
+    meshes cannot be found, the nominal MDH geometry as cylinders, and a note saying so."""
     try:
         package_dirs = example_robot_data.package_directories()
     except InputError:  # not installed: meshes resolve relative to the URDF only
         package_dirs = []
-    model, _, visual = pin.buildModelsFromUrdf(str(robot.urdf_path), package_dirs=package_dirs
-                                               + [str(Path(robot.urdf_path).parent)])
+    try:
+        model, _, visual = pin.buildModelsFromUrdf(
+            str(robot.urdf_path), package_dirs=package_dirs + [str(Path(robot.urdf_path).parent)],
+            geometry_types=[pin.GeometryType.VISUAL])
+    except ValueError as exc:
+        path = directory / "nominal.urdf"
+        path.write_text(chain_to_urdf(robot.chain, None, link_radius_m=0.06))
+        model, _, visual = pin.buildModelsFromUrdf(str(path))
+        return model, visual, f"nominal robot drawn as cylinders ({str(exc).splitlines()[0]})"
     chain_joints = [model.getJointId(n) for n in robot.chain.joint_names]
     locked = [j for j in range(1, model.njoints) if j not in chain_joints]
     if locked:
         model, visual = pin.buildReducedModel(model, visual, locked, pin.neutral(model))
-    return model, visual
+    return model, visual, None
 
 
 def _calibrated_models(robot: Robot, values: np.ndarray, directory: Path):
@@ -95,7 +103,7 @@ def build_scene(vis, inputs: SceneInputs) -> dict:
         inputs.measurements.joints[inputs.animation_rows[0] if inputs.animation_rows else 0]
     with tempfile.TemporaryDirectory() as folder:
         directory = Path(folder)
-        ghost_model, ghost_visual = _robot_models(robot)
+        ghost_model, ghost_visual, note = _robot_models(robot, directory)
         ghost = MeshcatVisualizer(ghost_model, None, ghost_visual)
         ghost.initViewer(viewer=vis)
         ghost.loadViewerModel(rootNodeName="nominal", visual_color=GHOST)
@@ -112,7 +120,7 @@ def build_scene(vis, inputs: SceneInputs) -> dict:
         solid.initViewer(viewer=vis)
         solid.loadViewerModel(rootNodeName="calibrated", visual_color=CALIBRATED)
         solid.display(q0)
-    drawn = {"error_scale": inputs.error_scale, "poses": 0}
+    drawn = {"error_scale": inputs.error_scale, "poses": 0, "note": note}
     if inputs.measurements is not None:
         drawn["poses"] = _draw_measurements(vis, inputs, calibrated)
         if inputs.animation_rows:
