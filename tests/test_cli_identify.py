@@ -143,3 +143,12 @@ def test_parameters_with_marker_offsets_feed_fk(irb6600, tmp_path, capsys):
         row = next(csv.DictReader(stream))
     np.testing.assert_allclose([float(row[c]) for c in "xyz"], expected.translation * 1e3,
                                atol=1e-9)
+
+
+def test_no_convergence_is_exit_3(data_files, capsys, tmp_path):
+    folder, _ = data_files
+    out = tmp_path / "run"
+    status, _, err = run(["identify", "--base-known", "--measurements", folder / "train.csv",
+                          "--solver", "gauss-newton", "--max-iter", "1", "--out", out], capsys)
+    assert status == 3 and "no convergence after 1 iterations" in err
+    assert err.count("\n") == 1 and not out.exists()
