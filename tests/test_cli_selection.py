@@ -94,3 +94,16 @@ def test_select_without_joint_columns(tmp_path, capsys):
     status, err = run(["select", "--candidates", bad, "--count", 5, "--out",
                        tmp_path / "s.csv"], capsys)
     assert status == 2 and "missing joint columns" in err and "bad.csv" in err
+
+
+def test_select_for_reflectors(tmp_path, capsys):
+    candidates = tmp_path / "c.csv"
+    run(["candidates", "--count", 120, "--out", candidates], capsys)
+    out = tmp_path / "sel.csv"
+    status, err = run(["select", "--candidates", candidates, "--count", 20, "--measure",
+                       "position", "--model", "complete", "--marker", "60,0,30", "--marker",
+                       "-40,50,20", "--marker", "0,-70,50", "--out", out], capsys)
+    assert status == 0, err
+    report = json.loads((tmp_path / "sel.json").read_text())
+    assert len(report["parameters"]) == 24 + 9  # 4R + 2P + 3 per reflector
+    assert sum(name.startswith("marker") for name in report["parameters"]) == 9

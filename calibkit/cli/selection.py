@@ -127,6 +127,9 @@ def candidates_command(robot_spec, base, tip, count, sensor, max_incline_deg, jo
 @click.option("--model", type=click.Choice(MODELS), default="thesis", show_default=True)
 @click.option("--measure", type=click.Choice(["pose", "position"]), default="pose",
               show_default=True)
+@click.option("--marker", "marker_offsets", multiple=True,
+              help="X,Y,Z (mm, in frame L) of a reflector for --measure position; repeat for "
+                   "several (default: the origin of L).")
 @click.option("--sigma-pos", "sigma_pos", type=float, default=0.05, show_default=True,
               help="Position sigma of the measurement system (mm), for the weights.")
 @click.option("--sigma-rot", "sigma_rot", type=float, default=0.25, show_default=True,
@@ -139,8 +142,8 @@ def candidates_command(robot_spec, base, tip, count, sensor, max_incline_deg, jo
 @click.option("--length-unit", type=click.Choice(["mm", "m"]), default="mm", show_default=True)
 @click.option("--out", "out_path", required=True, type=click.Path(dir_okay=False))
 def select_command(robot_spec, base, tip, candidates_path, count, index, method, init, model,
-                   measure, sigma_pos, sigma_rot, removal_fraction, restarts, seed, length_unit,
-                   out_path):
+                   measure, marker_offsets, sigma_pos, sigma_rot, removal_fraction, restarts,
+                   seed, length_unit, out_path):
     """Optimal pose selection (thesis Sec. 4.3): writes the selected rows and a JSON."""
     for name, value in (("--sigma-pos", sigma_pos), ("--sigma-rot", sigma_rot)):
         if not (np.isfinite(value) and value > 0):
@@ -153,9 +156,18 @@ def select_command(robot_spec, base, tip, candidates_path, count, index, method,
     settings = SelectionSettings(count=count, index=index, method=method, init=init,
                                  seed=seed, removal_fraction=removal_fraction, model=model,
                                  restarts=restarts)
-    space = ParameterSpace.build(robot.chain, (1,) if kind is MeasurementKind.POSITION else ())
-    candidates = candidate_set(joints, kind, sigma_pos / 1000.0, sigma_rot / 1000.0)
-    selection = select_poses(space, candidates, settings)
+    if marker_offsets and kind is MeasurementKind.POSE:
+        raise InputError("--marker goes with --measure position")
+    offsets = [parse_triple(text, "--marker") / 1000.0 for text in marker_offsets]
+    markers = tuple(range(1, max(len(offsets), 1) + 1)) \
+        if kind is MeasurementKind.POSITION else ()
+    space = ParameterSpace.build(robot.chain, markers)
+    values = space.table.nominal().copy()
+    if offsets:
+        values[space.n_chain:] = np.ravel(offsets)
+    candidates = candidate_set(joints, kind, sigma_pos / 1000.0, sigma_rot / 1000.0,
+                               markers or (1,))
+    selection = select_poses(space, candidates, settings, values)
     rows = selection.run.rows
     write_text_atomic(out_path, format_csv(list(table.header), [list(table.rows[i])
                                                                  for i in rows]))
@@ -163,7 +175,8 @@ def select_command(robot_spec, base, tip, candidates_path, count, index, method,
               "seconds": {"jacobian": selection.seconds_jacobian, **selection.run.seconds},
               "parameters": list(selection.design.names),
               "settings": {"robot": robot.name, "candidates": candidates_path, **settings.__dict__,
-                           "measure": measure, "sigma_pos_mm": sigma_pos,
+                           "measure": measure, "markers_mm": list(marker_offsets),
+                           "sigma_pos_mm": sigma_pos,
                            "sigma_rot_mrad": sigma_rot}}
     write_text_atomic(sidecar_path(out_path), json.dumps(report, indent=2) + "\n")
     click.echo(f"selected {len(rows)} of {len(joints)} candidates, {index} = "
