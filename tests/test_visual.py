@@ -69,6 +69,14 @@ def scenes(tmp_path_factory):
     return folder
 
 
+def test_scene_shows_the_urdf_meshes(scenes, capsys):
+    """The UR5's nominal ghost is made of its own meshes, not of the fallback cylinders."""
+    assert main(["view", "--robot", "ur5", "--html", str(scenes / "ur5_check.html")]) == 0
+    assert "warning" not in capsys.readouterr().err
+    # the UR5's visual meshes (.dae, several MB) are embedded; cylinders alone take < 1 MB
+    assert (scenes / "ur5_check.html").stat().st_size > 5_000_000
+
+
 def test_scene_is_deterministic(scenes):
     assert (scenes / "scene.html").read_bytes() == (scenes / "scene_again.html").read_bytes()
 

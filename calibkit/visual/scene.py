@@ -53,10 +53,12 @@ def _robot_models(robot: Robot, directory: Path):
     except InputError:  # not installed: meshes resolve relative to the URDF only
         package_dirs = []
     try:
-        model, _, visual = pin.buildModelsFromUrdf(
+        model, visual = pin.buildModelsFromUrdf(
             str(robot.urdf_path), package_dirs=package_dirs + [str(Path(robot.urdf_path).parent)],
             geometry_types=[pin.GeometryType.VISUAL])
     except ValueError as exc:
+        if "could not be found" not in str(exc):
+            raise
         path = directory / "nominal.urdf"
         path.write_text(chain_to_urdf(robot.chain, None, link_radius_m=0.06))
         model, _, visual = pin.buildModelsFromUrdf(str(path))
