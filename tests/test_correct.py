@@ -146,3 +146,18 @@ def test_rapid_rejects_joints_outside_the_controller_limits(irb6600):
 def test_euler_convention_of_the_targets():
     r = rotation_from_euler_zyx(0.1, 0.2, 0.3)
     np.testing.assert_allclose(pin.rpy.matrixToRpy(r), [0.1, 0.2, 0.3])
+
+
+def test_tool0_convention_of_the_irb6600(irb6600):
+    """ABB tool0 at all-zero joints: at (1662, 0, 2055) mm, orientation [0.70711, 0, 0.70711,
+    0] (x down, z forward); the RAPID tooldata is expressed in it."""
+    model = ParametricModel(irb6600.chain)
+    frame6 = model.joint_frames(np.zeros(6))[-1]
+    tool0 = frame6 * irb6600.flange_T_last_frame.inverse()
+    np.testing.assert_allclose(tool0.translation * 1e3, [1662, 0, 2055], atol=1e-9)
+    # quaternion [0.70711, 0, 0.70711, 0] is Rot(y, 90 deg): x -> -z (down), z -> +x
+    np.testing.assert_allclose(tool0.rotation, [[0, 0, 1], [0, 1, 0], [-1, 0, 0]], atol=1e-12)
+    # frame L (T-Mac mount) in tool0 at the nominal geometry: 105.65 mm along z
+    flange_T_tool = irb6600.flange_T_last_frame * irb6600.chain.segment_transform(
+        6, irb6600.chain.table.nominal())
+    np.testing.assert_allclose(flange_T_tool.translation * 1e3, [0, 0, 105.65], atol=1e-9)

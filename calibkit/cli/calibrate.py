@@ -189,7 +189,7 @@ def correct_command(robot_spec, base, tip, parameters_path, targets_path, seed_p
             for c in corrections]
     module = None
     if settings is not None:
-        flange_T_tool = robot.chain.segment_transform(n, values)
+        flange_T_tool = robot.flange_T_last_frame * robot.chain.segment_transform(n, values)
         module = rapid_module_text(np.array([c.q for c in corrections]), flange_T_tool,
                               robot.chain.lower, robot.chain.upper, settings)
     write_text_atomic(out_path, format_csv(header, rows))

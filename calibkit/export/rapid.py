@@ -43,7 +43,8 @@ def _number(value: float, decimals: int) -> str:
 
 def rapid_module_text(joint_targets_rad: np.ndarray, flange_T_tool: pin.SE3, lower_rad: np.ndarray,
                  upper_rad: np.ndarray, settings: RapidSettings = RapidSettings()) -> str:
-    """Module text; refuses joint values outside [lower, upper] (the controller's limits)."""
+    """Module text; ``flange_T_tool`` is the tool frame in the controller's flange frame
+    (tool0). Refuses joint values outside [lower, upper] (the controller's limits)."""
     q = np.atleast_2d(joint_targets_rad)
     if q.shape[1] != 6:
         raise InputError(f"RAPID jointtargets need 6 robot axes, the model has {q.shape[1]}")

@@ -6,6 +6,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+import pinocchio as pin
 
 from calibkit.model.chain import JointType
 from calibkit.model.mdh import MdhLink, MdhRobot
@@ -27,6 +28,13 @@ NOMINAL_LINKS = (
     MdhLink(alpha=-_HALF_PI, a=0.0, theta=0.0, d=0.200),
 )
 NOMINAL_TOOL = MdhLink(alpha=0.0, a=0.0, theta=-_HALF_PI, d=0.10565)
+
+
+# ABB's flange frame tool0 at the calibration position (all joints 0) has z along base +x and
+# x pointing down (orientation [0.70711, 0, 0.70711, 0]); frame 6 of Table 3.2 has the same
+# origin and z but x up: tool0 is frame 6 turned by pi about z. RAPID tooldata is given in
+# tool0.
+TOOL0_T_FRAME6 = pin.SE3(pin.exp3(np.array([0.0, 0.0, np.pi])), np.zeros(3))
 
 
 def nominal() -> MdhRobot:

@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
+
+import pinocchio as pin
 
 from calibkit.errors import InputError, NumericalError
 from calibkit.kinematics.closed_form import SphericalWristIk
@@ -23,13 +25,16 @@ class Robot:
     chain: KinematicChain
     urdf_path: Path | None
     closed_form_ik: SphericalWristIk | None
+    # the controller's flange frame in the chain's last joint frame (RAPID tooldata is in it)
+    flange_T_last_frame: pin.SE3 = field(default_factory=pin.SE3.Identity)
 
 
 def load_robot(spec: str, base: str | None = None, tip: str | None = None) -> Robot:
     """``spec`` is a built-in name or a URDF path (then ``base`` and ``tip`` are needed)."""
     if spec == irb6600.NAME:
         mdh = irb6600.nominal()
-        return Robot(spec, mdh, mdh.to_chain(), irb6600.URDF_PATH, SphericalWristIk(mdh))
+        return Robot(spec, mdh, mdh.to_chain(), irb6600.URDF_PATH, SphericalWristIk(mdh),
+                     irb6600.TOOL0_T_FRAME6)
     if spec in example_robot_data.ROBOTS:
         path, default_base, default_tip = example_robot_data.urdf(spec)
         return _from_urdf(path, base or default_base, tip or default_tip, spec)
