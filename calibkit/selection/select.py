@@ -71,11 +71,12 @@ def select_poses(space: ParameterSpace, candidates: MeasurementSet, settings: Se
     seconds_jacobian = time.perf_counter() - started
     n, r, p = design.blocks.shape
     if settings.count > n:
-        raise InputError(f"--count {settings.count} is more than the {n} candidates")
+        raise InputError(f"cannot select {settings.count} poses: that is more than the {n} "
+                         "candidates")
     if settings.count * r < p:
         needed = -(-p // r)
-        raise InputError(f"--count {settings.count}: {p} identifiable parameters need at least "
-                         f"{needed} poses of {r} equations")
+        raise InputError(f"cannot select {settings.count} poses: {p} identifiable parameters "
+                         f"need at least {needed} poses of {r} equations")
     run = select(Criterion(design, settings.index), settings.count, settings.method,
                  settings.init, settings.seed, settings.removal_fraction,
                  restarts=settings.restarts)
