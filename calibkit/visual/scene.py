@@ -142,11 +142,18 @@ def build_scene(vis, inputs: SceneInputs) -> dict:
     label = vis["label"]
     texture = g.ImageTexture(image=g.PngImage(_label_png(
         f"error vectors x {inputs.error_scale:g}")))
-    label.set_object(g.Box([0.8, 0.16, 0.002]), g.MeshBasicMaterial(map=texture))
-    label.set_transform(pin.SE3(np.eye(3), np.array([0.0, -0.8, 0.05])).homogeneous)
     reach = float(np.max(np.abs(calibrated.fk(np.zeros(chain.n_joints)).translation))) + 1.0
-    vis["/Cameras/default/rotated/<object>"].set_property("position",
-                                                          [reach * 1.2, reach * 0.9, reach])
+    camera_threejs = np.array([reach * 1.2, reach * 0.9, reach])  # meshcat's y-up camera frame
+    camera = np.array([camera_threejs[0], -camera_threejs[2], camera_threejs[1]])  # Rot(x, pi/2)
+    # an upright label whose printed face looks at the camera
+    label_at = np.array([0.0, -0.8, 0.3])
+    facing = (camera - label_at) * [1.0, 1.0, 0.0]
+    facing /= np.linalg.norm(facing)
+    across = np.cross([0.0, 0.0, 1.0], facing)
+    label.set_object(g.Box([1.2, 0.002, 0.24]), g.MeshBasicMaterial(map=texture))
+    label.set_transform(pin.SE3(np.column_stack([across, -facing, [0.0, 0.0, 1.0]]),
+                                label_at).homogeneous)
+    vis["/Cameras/default/rotated/<object>"].set_property("position", camera_threejs.tolist())
     return drawn
 
 
