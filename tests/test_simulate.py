@@ -115,3 +115,14 @@ def test_random_deviations_are_seeded_and_of_table_5_1_size(tmp_path):
     reference = [table[k] for k in first if not k.startswith(("alpha", "theta", "beta"))]
     ratio = np.sqrt(np.mean(np.square(lengths))) / np.sqrt(np.mean(np.square(reference)))
     assert 0.5 < ratio < 2.0  # the same size as Table 5.1, not the same values
+
+
+def test_complete_model_is_measured_in_its_own_parameters(tmp_path):
+    """The complete model moves part of link 1 and of the tool into base_* and tool_*; against
+    its own best fit to the noise-free poses, its random-set errors sit at the bound too."""
+    out = tmp_path / "complete"
+    assert main(["simulate", "--noise", "N2", "--model", "complete", "--random-sets", "40",
+                 "--out", str(out)]) == 0
+    s = json.loads((out / "summary.json").read_text())
+    assert s["n_parameters"] == 30
+    assert 0.85 <= s["efficiency"]["mean"] <= 1.15

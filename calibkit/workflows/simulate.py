@@ -6,13 +6,19 @@ noise; the modified DETMAX selects a set (Jacobian at the nominal model); random
 same size; identification of each; validation against the true poses of the candidates that
 a set did not use. Beside each estimation error stands its Cramer-Rao standard deviation
 sqrt(diag((J^T W J)^-1)) at the true parameters, with the sigmas the noise was drawn with.
+
+Estimation errors are measured against the model's own best fit to the noise-free poses of
+all candidates (the reference): for the ``thesis`` model that is Table 5.1 itself; ``complete``
+re-expresses the same robot in its own parameters (part of link 1 and of the tool moves into
+base_* and tool_*); ``offsets`` cannot represent the robot, so what it estimates depends on
+which poses it sees: its estimation errors and validation RMS both carry that model error.
 """
 
 from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -93,7 +99,8 @@ class SetOutcome:
 class SimulationResult:
     settings: SimulationSettings
     space: ParameterSpace
-    true_values: np.ndarray
+    true_values: np.ndarray  # the actual robot, thesis parametrization
+    reference_values: np.ndarray  # the model's best fit to the noise-free poses
     joints: np.ndarray
     exact: MeasurementSet
     measured: MeasurementSet
@@ -155,6 +162,11 @@ def run_simulation(settings: SimulationSettings,
     measured = simulate_measurements(space, true_values, joints, kind, sigma_position,
                                      sigma_rotation, rng_noise, source="simulated measurements")
     seconds = {"candidates_and_measurements": time.perf_counter() - started}
+    options = IdentifyOptions(model=settings.model, solver=SolverSettings(
+        solver=settings.solver, max_iterations=settings.max_iterations, ftol=1e-10,
+        xtol=1e-10), variance_factor="a-priori")
+    reference = identify(chain, exact, replace(options, solver=SolverSettings(
+        max_iterations=200, ftol=1e-15, xtol=1e-15))).estimate
 
     t0 = time.perf_counter()
     selection = select_poses(space, candidate_set(joints, kind, sigma_position, sigma_rotation),
@@ -163,9 +175,6 @@ def run_simulation(settings: SimulationSettings,
                                                restarts=settings.restarts))
     seconds["selection"] = time.perf_counter() - t0
 
-    options = IdentifyOptions(model=settings.model, solver=SolverSettings(
-        solver=settings.solver, max_iterations=settings.max_iterations, ftol=1e-10,
-        xtol=1e-10), variance_factor="a-priori")
     all_rows = np.arange(settings.candidates)
 
     def evaluate(rows: list[int]) -> SetOutcome:
@@ -175,8 +184,8 @@ def run_simulation(settings: SimulationSettings,
         problem = CalibrationProblem(space, exact.subset(validation))
         return SetOutcome(
             rows=list(rows), result=result,
-            absolute_error=np.abs(result.estimate - true_values)[list(free)],
-            cramer_rao_std=cramer_rao_std(space, measured.subset(rows), true_values, free),
+            absolute_error=np.abs(result.estimate - reference)[list(free)],
+            cramer_rao_std=cramer_rao_std(space, measured.subset(rows), reference, free),
             rms_after=rms_report(problem, result.estimate))
 
     t0 = time.perf_counter()
@@ -199,7 +208,8 @@ def run_simulation(settings: SimulationSettings,
             raise AssertionError("random and selected sets identified different parameters")
     seconds["total"] = time.perf_counter() - started
     return SimulationResult(
-        settings=settings, space=space, true_values=true_values, joints=joints, exact=exact,
+        settings=settings, space=space, true_values=true_values, reference_values=reference,
+        joints=joints, exact=exact,
         measured=measured, selected=selected, random=random_outcomes, rms_initial=rms_initial,
         free_names=names, selection_history=selection.run.history,
         selection_indices=selection.indices, seconds=seconds)

@@ -38,7 +38,7 @@ def estimation_errors_csv(result: SimulationResult) -> str:
     for k, name in enumerate(result.free_names):
         unit, scale = _unit_scale(result, name)
         index = result.space.table.index(name)
-        cells = [name, unit, (result.true_values[index] - nominal[index]) * scale,
+        cells = [name, unit, (result.reference_values[index] - nominal[index]) * scale,
                  result.selected.absolute_error[k] * scale]
         if errors is not None:
             column = errors[:, k] * scale
