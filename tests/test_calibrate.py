@@ -122,3 +122,15 @@ def test_registration_expresses_the_data_in_the_robot_frame(irb6600, tmp_path):
     assert summary["base_frame"] == "given" and summary["n_parameters"] == 26
     assert summary["inputs"]["registration"]["sha256"]
     assert summary["rms_after"]["position_mm"] < 0.1 * summary["rms_before"]["position_mm"]
+
+
+def test_outputs_do_not_replace_inputs_in_the_out_folder(measured, tmp_path, capsys):
+    out = tmp_path / "run"
+    out.mkdir()
+    inside = out / "validation.csv"  # the name calibrate gives its validation split
+    inside.write_bytes(measured.read_bytes())
+    assert main(["calibrate", "--measurements", str(inside), "--select", "30",
+                 "--out", str(out)]) == 2
+    assert "is one of the input files" in capsys.readouterr().err
+    assert inside.read_bytes() == measured.read_bytes()
+    assert sorted(p.name for p in out.iterdir()) == ["validation.csv"]

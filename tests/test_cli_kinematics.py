@@ -130,3 +130,10 @@ def test_config_file_sets_option_defaults(tmp_path, capsys):
     config.write_text("[simulate]\nnoize = 'N2'\n")
     status, err = run(["--config", config, "simulate", "--out", tmp_path / "x"], capsys)
     assert status == 2 and "[simulate] has no option 'noize'" in err
+
+
+def test_an_output_may_not_overwrite_an_input(tmp_path, capsys):
+    path = write(tmp_path / "j.csv", "q1,q2,q3,q4,q5,q6\n0,0,0,0,0,0\n")
+    before = path.read_bytes()
+    status, err = run(["fk", "--joints", path, "--out", path], capsys)
+    assert status == 2 and "is one of the input files" in err and path.read_bytes() == before

@@ -21,7 +21,7 @@ from calibkit.errors import InputError
 from calibkit.export.rapid import RapidSettings, rapid_module_text
 from calibkit.identification.accuracy import rms_report
 from calibkit.identification.problem import CalibrationProblem, ParameterSpace
-from calibkit.io.atomic import write_text_atomic
+from calibkit.io.atomic import refuse_overwriting_inputs, write_text_atomic
 from calibkit.io.columns import joint_cells, pose_cells, read_poses
 from calibkit.io.csv_table import CsvTable, format_csv, format_number
 from calibkit.io.parameters_csv import read_parameters
@@ -125,6 +125,8 @@ def read_points(path: str) -> dict[str, np.ndarray]:
 @click.option("--out", "out_path", required=True, type=click.Path(dir_okay=False))
 def register_command(guides_path, nominal, warn_mm, out_path):
     """Tracker-to-robot frame from measured reference guides (least squares)."""
+    refuse_overwriting_inputs({"--out": out_path},
+                              [guides_path, None if nominal == "irb6600" else nominal])
     measured = read_points(guides_path)
     if nominal == "irb6600":
         nominal_points = {k: np.array(v) / 1000.0 for k, v in TABLE_6_2_GUIDES_MM.items()}
@@ -166,6 +168,8 @@ def correct_command(robot_spec, base, tip, parameters_path, targets_path, seed_p
                     rapid_path, rapid_module, rapid_proc, rapid_tool, speed, zone,
                     tool_mass, tool_cog, length_unit, out_path):
     """Compensated joint targets (and nominal-controller Cartesian targets) for desired poses."""
+    refuse_overwriting_inputs({"--out": out_path, "--rapid": rapid_path},
+                              [parameters_path, targets_path, seed_path])
     robot = load_robot(robot_spec, base, tip)
     values = read_parameters(parameters_path, robot.chain.table)
     table = CsvTable.read(targets_path)

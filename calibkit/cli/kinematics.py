@@ -12,7 +12,7 @@ from calibkit.cli.options import (
     robot_options,
 )
 from calibkit.errors import NumericalError
-from calibkit.io.atomic import write_text_atomic
+from calibkit.io.atomic import refuse_overwriting_inputs, write_text_atomic
 from calibkit.io.columns import (
     POSE_COLUMNS,
     joint_cells,
@@ -35,6 +35,7 @@ from calibkit.model.parametric import ParametricModel
               help="Pose CSV to write (x, y, z in mm; gx, gy, gz in rad).")
 def fk_command(robot_spec, base, tip, parameters_path, length_unit, joints_path, out_path):
     """Forward kinematics of every row of a joints CSV (input columns kept)."""
+    refuse_overwriting_inputs({"--out": out_path}, [joints_path, parameters_path])
     robot, values = load_robot_and_values(robot_spec, base, tip, parameters_path)
     table = CsvTable.read(joints_path)
     q = read_joints(table, robot.chain, length_unit)
@@ -61,6 +62,7 @@ def fk_command(robot_spec, base, tip, parameters_path, length_unit, joints_path,
 def ik_command(robot_spec, base, tip, parameters_path, length_unit, poses_path, seed_path,
                out_path):
     """Inverse kinematics: all branches inside the joint limits, or the one nearest a seed."""
+    refuse_overwriting_inputs({"--out": out_path}, [poses_path, seed_path, parameters_path])
     robot, values = load_robot_and_values(robot_spec, base, tip, parameters_path)
     table = CsvTable.read(poses_path)
     targets = read_poses(table, length_unit)

@@ -3,13 +3,14 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import numpy as np
 
 from calibkit.identification.identify import IdentificationResult, IdentifyOptions
 from calibkit.identification.problem import CalibrationProblem, ParameterSpace
 from calibkit.identification.summary import identification_summary
-from calibkit.io.atomic import staged_directory
+from calibkit.io.atomic import refuse_overwriting_inputs, staged_directory
 from calibkit.io.files import describe_inputs
 from calibkit.io.parameter_export import parameter_document, parameters_json, parameters_yaml
 from calibkit.io.parameters_csv import format_parameters
@@ -29,6 +30,10 @@ def write_identification_outputs(out_dir, robot: Robot, chain: KinematicChain,
                                  extra_files: dict[str, str] | None = None,
                                  extra_summary: dict | None = None) -> dict:
     """parameters.csv/.json/.yaml, summary.json, calibrated.urdf, report.html and extras."""
+    names = ["parameters.csv", "parameters.json", "parameters.yaml", "summary.json",
+             "calibrated.urdf", "report.html", *(extra_files or {})]
+    refuse_overwriting_inputs({f"--out ({name})": Path(out_dir) / name for name in names},
+                              list(inputs.values()))
     summary = identification_summary(robot.name, result, measured, validation, options)
     summary["inputs"] = describe_inputs(inputs)
     if extra_summary:

@@ -11,7 +11,7 @@ from calibkit.cli.options import parse_triple, robot_options
 from calibkit.errors import InputError
 from calibkit.identification.models import MODELS
 from calibkit.identification.problem import ParameterSpace
-from calibkit.io.atomic import write_text_atomic
+from calibkit.io.atomic import refuse_overwriting_inputs, write_text_atomic
 from calibkit.io.columns import joint_cells, read_joints
 from calibkit.io.csv_table import CsvTable, format_csv, format_number
 from calibkit.measurements import MeasurementKind
@@ -148,6 +148,8 @@ def select_command(robot_spec, base, tip, candidates_path, count, index, method,
     for name, value in (("--sigma-pos", sigma_pos), ("--sigma-rot", sigma_rot)):
         if not (np.isfinite(value) and value > 0):
             raise InputError(f"{name} must be a positive number, got {value}")
+    refuse_overwriting_inputs({"--out": out_path, "--out (.json)": sidecar_path(out_path)},
+                              [candidates_path])
     robot = load_robot(robot_spec, base, tip)
     table = CsvTable.read(candidates_path)
     joints = read_joints(table, robot.chain, length_unit)

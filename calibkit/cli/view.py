@@ -11,7 +11,7 @@ import numpy as np
 from calibkit.cli.identify import parse_markers
 from calibkit.cli.options import length_unit_option, parameters_option, parse_triple, robot_options
 from calibkit.errors import InputError
-from calibkit.io.atomic import write_text_atomic
+from calibkit.io.atomic import refuse_overwriting_inputs, write_text_atomic
 from calibkit.io.csv_table import CsvTable
 from calibkit.measurements import measurements_from_table
 from calibkit.robots.registry import load_robot
@@ -39,6 +39,8 @@ def view_command(robot_spec, base, tip, parameters_path, length_unit, measuremen
     from calibkit.visual.scene import SceneInputs, build_scene
     from calibkit.visual.static_window import deterministic_ids, recording_visualizer
 
+    refuse_overwriting_inputs({"--html": html_path},
+                              [parameters_path, measurements_path, selection_path])
     robot = load_robot(robot_spec, base, tip)
     values = robot.chain.table.nominal() if parameters_path is None else \
         read_parameters(parameters_path, robot.chain.table)

@@ -43,3 +43,14 @@ def staged_directory(out: str | Path):
             os.replace(item, target)
     finally:
         shutil.rmtree(staging, ignore_errors=True)
+
+
+def refuse_overwriting_inputs(outputs: dict[str, str | Path | None],
+                              inputs: list[str | Path | None]) -> None:
+    """Inputs are never modified: an output path that is one of the inputs is an error."""
+    from calibkit.errors import InputError
+
+    known = {Path(p).resolve() for p in inputs if p is not None}
+    for option, path in outputs.items():
+        if path is not None and Path(path).resolve() in known:
+            raise InputError(f"{option} {path} is one of the input files; choose another name")
