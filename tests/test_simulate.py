@@ -126,3 +126,14 @@ def test_complete_model_is_measured_in_its_own_parameters(tmp_path):
     s = json.loads((out / "summary.json").read_text())
     assert s["n_parameters"] == 30
     assert 0.85 <= s["efficiency"]["mean"] <= 1.15
+
+
+@pytest.mark.parametrize("noise", ["N1", "N2", "N3"])
+def test_validation_errors_are_what_the_bound_predicts(runs, noise):
+    """Over the 100 random sets, the quadratic mean of the validation RMS equals the RMS that
+    the Cramer-Rao covariance predicts on those poses, component by component."""
+    random_sets = summary(runs, noise)["random_sets"]
+    realised = random_sets["rms_after_quadratic_mean"]
+    predicted = random_sets["rms_after_cramer_rao_quadratic_mean"]
+    for key, value in predicted.items():
+        assert 0.9 <= realised[key] / value <= 1.1, key

@@ -93,6 +93,7 @@ class SetOutcome:
     absolute_error: np.ndarray  # |estimate - true| per identified parameter (m, rad)
     cramer_rao_std: np.ndarray  # per identified parameter (m, rad)
     rms_after: dict[str, float]
+    rms_predicted: dict[str, float]  # what the Cramer-Rao covariance predicts for rms_after
 
 
 @dataclass(frozen=True, eq=False)
@@ -132,12 +133,24 @@ def deviations(space: ParameterSpace, kind: str, rng: np.random.Generator) -> np
     return values
 
 
-def cramer_rao_std(space: ParameterSpace, measured_like: MeasurementSet, true_values: np.ndarray,
-                   free: tuple[int, ...]) -> np.ndarray:
-    """sqrt(diag((J^T W J)^-1)) at the true parameters, W from the drawn noise's sigmas."""
+def cramer_rao_covariance(space: ParameterSpace, measured_like: MeasurementSet,
+                          true_values: np.ndarray, free: tuple[int, ...]) -> np.ndarray:
+    """(J^T W J)^-1 at the true parameters, W from the drawn noise's sigmas."""
     _, jacobian = CalibrationProblem(space, measured_like).weighted(true_values, jacobian=True)
     j = jacobian[:, list(free)]
-    return np.sqrt(np.diag(np.linalg.inv(j.T @ j)))
+    return np.linalg.inv(j.T @ j)
+
+
+def predicted_rms(space: ParameterSpace, validation: MeasurementSet, values: np.ndarray,
+                  free: tuple[int, ...], covariance: np.ndarray) -> dict[str, float]:
+    """RMS per pose component (mm, mrad) that parameter errors of ``covariance`` cause on the
+    noise-free validation poses: sqrt(mean_i diag(J_i C J_i^T))."""
+    _, jacobian = CalibrationProblem(space, validation).residuals(values, jacobian=True)
+    j = jacobian[:, list(free)]
+    variance = np.einsum("ip,pq,iq->i", j, covariance, j).reshape(len(validation), -1)
+    rms = np.sqrt(variance.mean(axis=0))
+    keys = ["px_mm", "py_mm", "pz_mm", "ox_mrad", "oy_mrad", "oz_mrad"]
+    return {key: float(value * 1e3) for key, value in zip(keys, rms)}
 
 
 def run_simulation(settings: SimulationSettings,
@@ -180,13 +193,14 @@ def run_simulation(settings: SimulationSettings,
     def evaluate(rows: list[int]) -> SetOutcome:
         result = identify(chain, measured.subset(rows), options)
         free = result.free
-        validation = np.setdiff1d(all_rows, rows)
-        problem = CalibrationProblem(space, exact.subset(validation))
+        validation = exact.subset(np.setdiff1d(all_rows, rows))
+        covariance = cramer_rao_covariance(space, measured.subset(rows), reference, free)
         return SetOutcome(
             rows=list(rows), result=result,
             absolute_error=np.abs(result.estimate - reference)[list(free)],
-            cramer_rao_std=cramer_rao_std(space, measured.subset(rows), reference, free),
-            rms_after=rms_report(problem, result.estimate))
+            cramer_rao_std=np.sqrt(np.diag(covariance)),
+            rms_after=rms_report(CalibrationProblem(space, validation), result.estimate),
+            rms_predicted=predicted_rms(space, validation, reference, free, covariance))
 
     t0 = time.perf_counter()
     selected = evaluate(selection.run.rows)

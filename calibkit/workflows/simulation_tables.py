@@ -56,11 +56,20 @@ def _cell(value: float) -> str:
     return "" if not np.isfinite(value) else format_number(value)
 
 
-def random_rms_mean(result: SimulationResult) -> dict[str, float]:
+def random_rms_mean(result: SimulationResult, field: str = "rms_after") -> dict[str, float]:
     if not result.random:
         return {}
-    keys = result.random[0].rms_after.keys()
-    return {key: float(np.mean([o.rms_after[key] for o in result.random])) for key in keys}
+    keys = getattr(result.random[0], field).keys()
+    return {key: float(np.mean([getattr(o, field)[key] for o in result.random])) for key in keys}
+
+
+def random_rms_quadratic_mean(result: SimulationResult, field: str) -> dict[str, float]:
+    """sqrt(mean over the random sets of rms^2): comparable to the predicted value."""
+    if not result.random:
+        return {}
+    keys = result.random[0].rms_predicted.keys()
+    return {key: float(np.sqrt(np.mean([getattr(o, field)[key] ** 2 for o in result.random])))
+            for key in keys}
 
 
 def rms_csv(result: SimulationResult) -> str:
@@ -105,9 +114,13 @@ def simulation_summary(result: SimulationResult) -> dict:
         "rms_before": result.rms_initial,
         "rms_after": selected.rms_after,
         "rms_initial": result.rms_initial,
+        "rms_after_cramer_rao": selected.rms_predicted,
         "random_sets": {
             "count": len(result.random),
             "rms_after_mean": random_rms_mean(result),
+            "rms_after_quadratic_mean": random_rms_quadratic_mean(result, "rms_after"),
+            "rms_after_cramer_rao_quadratic_mean": random_rms_quadratic_mean(result,
+                                                                             "rms_predicted"),
             "converged": int(sum(o.result.converged for o in result.random)),
         },
         "reduction_percent": {k: 100.0 * (1.0 - selected.rms_after[k] / result.rms_initial[k])
