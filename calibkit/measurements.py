@@ -77,6 +77,24 @@ class MeasurementSet:
         return np.tile(self.sigma_position, (1, self.n_markers))
 
 
+def geometry_only(joints: np.ndarray, kind: MeasurementKind, marker_ids: tuple[int, ...] = (1,),
+                  sigma_position_m: float = 1.0, sigma_rotation_rad: float = 1.0,
+                  source: str = "design") -> MeasurementSet:
+    """Configurations without measured values (zero positions, identity rotations) and given
+    sigmas: what Jacobians, designs and simulations need before anything is measured."""
+    joints = np.asarray(joints, dtype=float)
+    n = len(joints)
+    pose = kind is MeasurementKind.POSE
+    return MeasurementSet(
+        source=source, joints=joints, kind=kind,
+        positions=np.zeros((n, 1 if pose else len(marker_ids), 3)),
+        rotations=np.tile(np.eye(3), (n, 1, 1)) if pose else None,
+        sigma_position=np.full((n, 3), sigma_position_m),
+        sigma_rotation=np.full((n, 3), sigma_rotation_rad) if pose else None,
+        marker_ids=(1,) if pose else tuple(marker_ids),
+        line_numbers=tuple(range(2, n + 2)), sigmas_from_file=True)
+
+
 def marker_ids_in(table: CsvTable) -> list[int]:
     """Marker numbers k with columns xk (sorted)."""
     return sorted(int(m[1]) for c in table.header if (m := _MARKER_X.match(c)))

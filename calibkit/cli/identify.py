@@ -9,16 +9,16 @@ import pinocchio as pin
 from calibkit.cli.options import length_unit_option, parse_triple, robot_options
 from calibkit.cli.outputs import write_identification_outputs
 from calibkit.errors import InputError
-from calibkit.identification.identifiability import random_design, structural_identifiability
+from calibkit.identification.identifiability import structural_identifiability
 from calibkit.identification.identify import VARIANCE_FACTORS, IdentifyOptions
 from calibkit.identification.models import MODELS, candidate_parameters
-from calibkit.identification.problem import CalibrationProblem, ParameterSpace
+from calibkit.identification.problem import ParameterSpace
 from calibkit.identification.solvers import LOSSES, SOLVERS, SolverSettings
 from calibkit.identification.table_layout import format_layout, identifiability_rows
 from calibkit.io.atomic import write_text_atomic
 from calibkit.io.csv_table import format_csv
 from calibkit.io.registration_json import read_registration
-from calibkit.measurements import MeasurementKind, MeasurementSet, read_measurements
+from calibkit.measurements import MeasurementKind, read_measurements
 from calibkit.robots.registry import load_robot
 from calibkit.workflows.calibrate import calibrate
 from calibkit.workflows.prepare import in_robot_frame
@@ -210,12 +210,7 @@ def identifiability_command(robot_spec, base, tip, model, measure, marker_offset
     values = space.table.nominal().copy()
     for k, offset in enumerate(offsets if marker_ids else []):
         values[space.n_chain + 3 * k: space.n_chain + 3 * k + 3] = offset / 1000.0
-    like = MeasurementSet("design", np.zeros((1, robot.chain.n_joints)), kind,
-                          np.zeros((1, max(len(marker_ids), 1), 3)), None, np.ones((1, 3)), None,
-                          marker_ids or (1,), (0,))
-    design = random_design(like, robot.chain, poses, seed)
-    problem = CalibrationProblem(space, design)
-    result = structural_identifiability(problem, values,
+    result = structural_identifiability(space, kind, values,
                                         candidate_parameters(space, model, kind), poses, seed)
     click.echo(format_layout(space, result, f"{robot.name}, model {model}, {measure} "
                                             f"measurements ({poses} random poses, seed {seed})"))

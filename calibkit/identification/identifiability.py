@@ -10,8 +10,8 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg
 
-from calibkit.identification.problem import CalibrationProblem
-from calibkit.measurements import MeasurementKind, MeasurementSet
+from calibkit.identification.problem import CalibrationProblem, ParameterSpace
+from calibkit.measurements import MeasurementKind, MeasurementSet, geometry_only
 
 
 @dataclass(frozen=True)
@@ -70,39 +70,34 @@ def _greedy(matrix: np.ndarray, kept: list[int], tol: float):
     return tuple(chosen), tuple(dependent)
 
 
-def random_design(problem_like: MeasurementSet, chain, count: int, seed: int) -> MeasurementSet:
-    """A synthetic data set of ``count`` random configurations inside the joint limits, of the
-    same kind and markers as ``problem_like`` (only its geometry matters for the analysis)."""
+def random_design(space: ParameterSpace, kind: MeasurementKind, count: int,
+                  seed: int) -> MeasurementSet:
+    """``count`` random configurations inside the joint limits, with the markers of
+    ``space`` (only the geometry matters for the analysis)."""
+    chain = space.chain
     rng = np.random.default_rng(seed)
     lower = np.where(np.isfinite(chain.lower), chain.lower, -np.pi)
     upper = np.where(np.isfinite(chain.upper), chain.upper, np.pi)
     joints = rng.uniform(lower, upper, (count, chain.n_joints))
-    k = problem_like.n_markers
-    pose = problem_like.kind is MeasurementKind.POSE
-    return MeasurementSet(
-        source="random design", joints=joints, kind=problem_like.kind,
-        positions=np.zeros((count, k, 3)),
-        rotations=np.tile(np.eye(3), (count, 1, 1)) if pose else None,
-        sigma_position=np.ones((count, 3)), sigma_rotation=np.ones((count, 3)) if pose else None,
-        marker_ids=problem_like.marker_ids, line_numbers=tuple(range(count)))
+    return geometry_only(joints, kind, space.marker_ids or (1,), source="random design")
 
 
-def structural_identifiability(problem: CalibrationProblem, values: np.ndarray,
-                               candidates: list[int], count: int = 60,
+def structural_identifiability(space: ParameterSpace, kind: MeasurementKind,
+                               values: np.ndarray, candidates: list[int], count: int = 60,
                                seed: int = 0) -> Identifiability:
     """Identifiability of the model itself: QR of the Jacobian at ``values`` on ``count``
     random configurations (the thesis's method), unweighted, SI units."""
-    key = (id(problem.space.chain), problem.measurements.kind, problem.space.marker_ids,
+    key = (id(space.chain), kind, space.marker_ids,
            np.asarray(values, dtype=float).tobytes(), tuple(candidates), count, seed)
     cached = _STRUCTURAL_CACHE.get(key)
-    if cached is not None and cached[0] is problem.space.chain:
+    if cached is not None and cached[0] is space.chain:
         return cached[1]
-    design = random_design(problem.measurements, problem.space.chain, count, seed)
-    _, jacobian = CalibrationProblem(problem.space, design).residuals(values, jacobian=True)
+    design = random_design(space, kind, count, seed)
+    _, jacobian = CalibrationProblem(space, design).residuals(values, jacobian=True)
     result = classify_columns(jacobian, candidates)
     if len(_STRUCTURAL_CACHE) > 64:
         _STRUCTURAL_CACHE.clear()
-    _STRUCTURAL_CACHE[key] = (problem.space.chain, result)
+    _STRUCTURAL_CACHE[key] = (space.chain, result)
     return result
 
 

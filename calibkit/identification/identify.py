@@ -99,7 +99,7 @@ def identify(chain: KinematicChain, measurements: MeasurementSet,
     problem = CalibrationProblem(space, measurements)
     candidates = [i for i in candidate_parameters(space, options.model, measurements.kind,
                                                   options.identify_base) if i not in fixed]
-    structural = structural_identifiability(problem, start, candidates)
+    structural = structural_identifiability(space, measurements.kind, start, candidates)
     free = list(structural.identifiable)
     rows = problem.n_rows
     if rows < len(free):

@@ -44,7 +44,8 @@ def design_blocks(space: ParameterSpace, candidates: MeasurementSet, model: str,
     values = space.table.nominal() if values is None else values
     problem = CalibrationProblem(space, candidates)
     structural = structural_identifiability(
-        problem, values, candidate_parameters(space, model, candidates.kind, identify_base))
+        space, candidates.kind, values,
+        candidate_parameters(space, model, candidates.kind, identify_base))
     free = list(structural.identifiable)
     _, jacobian = problem.weighted(values, jacobian=True)
     scaled = jacobian[:, free] * unit_scale(problem, free)

@@ -10,7 +10,7 @@ import numpy as np
 
 from calibkit.errors import InputError
 from calibkit.identification.problem import ParameterSpace
-from calibkit.measurements import MeasurementKind, MeasurementSet
+from calibkit.measurements import MeasurementKind, MeasurementSet, geometry_only
 from calibkit.observability import observability_indices
 from calibkit.selection.criteria import INDICES, Criterion
 from calibkit.selection.design import DesignBlocks, design_blocks
@@ -44,15 +44,8 @@ class SelectionSettings:
 def candidate_set(joints: np.ndarray, kind: MeasurementKind, sigma_position_m: float,
                   sigma_rotation_rad: float, marker_ids: tuple[int, ...] = (1,)) -> MeasurementSet:
     """A measurement set carrying only the geometry (joints) and the sigmas of the candidates."""
-    n = len(joints)
-    pose = kind is MeasurementKind.POSE
-    return MeasurementSet(
-        source="candidates", joints=np.asarray(joints, dtype=float), kind=kind,
-        positions=np.zeros((n, len(marker_ids), 3)),
-        rotations=np.tile(np.eye(3), (n, 1, 1)) if pose else None,
-        sigma_position=np.full((n, 3), sigma_position_m),
-        sigma_rotation=np.full((n, 3), sigma_rotation_rad) if pose else None,
-        marker_ids=marker_ids, line_numbers=tuple(range(2, n + 2)), sigmas_from_file=True)
+    return geometry_only(joints, kind, marker_ids, sigma_position_m, sigma_rotation_rad,
+                         source="candidates")
 
 
 @dataclass(frozen=True, eq=False)

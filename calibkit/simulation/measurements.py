@@ -9,7 +9,7 @@ import numpy as np
 import pinocchio as pin
 
 from calibkit.identification.problem import CalibrationProblem, ParameterSpace
-from calibkit.measurements import MeasurementKind, MeasurementSet
+from calibkit.measurements import MeasurementKind, MeasurementSet, geometry_only
 
 
 def simulate_measurements(space: ParameterSpace, true_values: np.ndarray, joints: np.ndarray,
@@ -18,15 +18,9 @@ def simulate_measurements(space: ParameterSpace, true_values: np.ndarray, joints
                           source: str = "simulation") -> MeasurementSet:
     """Measurements of the robot ``true_values`` at ``joints``; ``rng`` None: noise-free."""
     n = len(joints)
-    k = max(len(space.marker_ids), 1)
     pose = kind is MeasurementKind.POSE
-    template = MeasurementSet(
-        source=source, joints=np.asarray(joints, dtype=float), kind=kind,
-        positions=np.zeros((n, k, 3)), rotations=np.tile(np.eye(3), (n, 1, 1)) if pose else None,
-        sigma_position=np.full((n, 3), sigma_position_m),
-        sigma_rotation=np.full((n, 3), sigma_rotation_rad) if pose else None,
-        marker_ids=space.marker_ids if not pose else (1,),
-        line_numbers=tuple(range(2, n + 2)), sigmas_from_file=True)
+    template = geometry_only(joints, kind, space.marker_ids or (1,), sigma_position_m,
+                             sigma_rotation_rad, source)
     positions, rotations, _, _ = CalibrationProblem(space, template).predict(true_values)
     positions = positions.copy()
     if rng is not None:
