@@ -66,6 +66,30 @@ def test_rank_k_trials_equal_recomputation(irb_design, index):
     np.testing.assert_allclose(fast, slow, rtol=1e-8)
 
 
+def test_woodbury_swap_scores_equal_recomputation(irb_design):
+    """Pose k out, candidate i in: the Woodbury scores equal log det recomputed from the
+    definition, and the Hadamard pruning only drops candidates that cannot reach ``needed``."""
+    _, design = irb_design
+    rng = np.random.default_rng(34)
+    rows = sorted(rng.choice(design.n_candidates, 30, replace=False).tolist())
+    criterion, naive = Criterion(design, "O1"), NaiveCriterion(design, "O1")
+    information = design.information(rows)
+    base = criterion.score(information)
+    products = criterion.swap_products(information)
+    outside = np.setdiff1d(np.arange(design.n_candidates), rows)
+    for k in rows[:5]:
+        rest = [r for r in rows if r != k]
+        exact = naive.trial_scores(None, rest, outside, +1.0, None)
+        everything = criterion.swap_scores(products, base, k, outside, -np.inf)
+        np.testing.assert_allclose(everything, exact, rtol=1e-9)
+        needed = np.quantile(exact, 0.9)
+        pruned = criterion.swap_scores(products, base, k, outside, needed)
+        kept = np.isfinite(pruned)
+        np.testing.assert_allclose(pruned[kept], exact[kept], rtol=1e-9)
+        assert np.all(exact[~kept] <= needed + 1e-9)
+        assert kept.sum() < len(outside)  # the bound does prune
+
+
 def swap_optimal(design, rows) -> bool:
     value = index_from_svd(design, rows, "O1")
     for out in rows:

@@ -4,7 +4,12 @@ scratch (SVD, the definition) or by rank-k updates of the information matrix.
 For O1 the evaluator works on log det(M) (O1 = det(M)^(1/2p) / sqrt(p), monotone in it) and
 uses the matrix determinant lemma: det(M + B^T B) = det(M) det(I + B M^-1 B^T), with B a 6x p
 (or 3K x p) pose block, so a trial costs a small determinant instead of an SVD. O2-O4 use the
-eigenvalues of M +- B^T B."""
+eigenvalues of M +- B^T B.
+
+Single swaps (pose k out, candidate i in) reuse one product G = B M^-1 of all candidates per
+set: with S_k = I - B_k M^-1 B_k^T, Woodbury gives
+B_i (M - B_k^T B_k)^-1 B_i^T = D_i + E_ik S_k^-1 E_ik^T, D_i = G_i B_i^T, E_ik = G_i B_k^T,
+so trying every candidate in place of pose k costs N small r x r products, not a GEMM."""
 
 from __future__ import annotations
 
@@ -89,6 +94,53 @@ class Criterion:
             det_sign, logdet = np.linalg.slogdet(small)
             return np.where(det_sign > 0, base_score + logdet, -np.inf)
         return self._trial_eigen(information, rows, sign)
+
+    def swap_products(self, information: np.ndarray):
+        """G = B_i M^-1 for every candidate and D_i = G_i B_i^T (O1 only), or None when M is
+        not positive definite (then swaps fall back to ``trial_scores``)."""
+        if self.index != "O1":
+            return None
+        try:
+            cholesky = np.linalg.cholesky(information)
+        except np.linalg.LinAlgError:
+            return None
+        n, r, p = self.blocks.shape
+        inverse = np.linalg.inv(cholesky)
+        inverse = inverse.T @ inverse
+        g = (self.flat_blocks @ inverse).reshape(n, r, p)
+        d = np.matmul(g, self.blocks.transpose(0, 2, 1))
+        return g, d
+
+    def swap_scores(self, products, base_score: float, row: int, rows: np.ndarray,
+                    needed: float) -> np.ndarray | None:
+        """log det of M - B_k^T B_k + B_i^T B_i (k = ``row`` in the set, i in ``rows``), from
+        ``swap_products(M)`` and base_score = log det M, for the candidates that can reach
+        ``needed``; the others get -inf (Hadamard: det(I + X) <= prod(1 + X_jj) rules them
+        out without a determinant). None if M - B_k^T B_k is too badly conditioned for the
+        update (the caller then recomputes)."""
+        g, d = products
+        n, r, p = self.blocks.shape
+        b_k = self.blocks[row]
+        s_k = np.eye(r) - g[row] @ b_k.T
+        sign, logdet_s = np.linalg.slogdet(s_k)
+        if sign <= 0 or logdet_s < -20.0:
+            return None
+        # E_ik S_k^-1 E_ik^T = F_i F_i^T with F_i = G_i B_k^T L, L L^T = S_k^-1
+        factor = np.linalg.cholesky(np.linalg.inv(s_k))
+        rows = np.asarray(rows, dtype=int)
+        f = (g.reshape(-1, p) @ (b_k.T @ factor)).reshape(n, r, r)[rows]
+        diagonal = np.einsum("nii->ni", d[rows]) + np.einsum("nij,nij->ni", f, f)
+        scores = np.full(len(rows), -np.inf)
+        base = base_score + logdet_s
+        bound = base + np.sum(np.log1p(diagonal), axis=1)
+        hopeful = np.flatnonzero(bound > needed)
+        if not len(hopeful):
+            return scores
+        small = d[rows[hopeful]] + np.matmul(f[hopeful], f[hopeful].transpose(0, 2, 1))
+        small += np.eye(r)
+        det_sign, logdet = np.linalg.slogdet(small)
+        scores[hopeful] = np.where(det_sign > 0, base + logdet, -np.inf)
+        return scores
 
     def _trial_eigen(self, information, rows, sign):
         grams = self.grams if self.grams is not None else np.einsum(

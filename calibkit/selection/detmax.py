@@ -123,6 +123,7 @@ def _exchange(state: _State, run: SelectionRun, started: float, max_steps: int) 
 def _swaps(state: _State, run: SelectionRun, started: float, max_sweeps: int) -> None:
     """Steps 7-8: replace a selected pose by the candidate that increases the index most."""
     n = state.criterion.design.n_candidates
+    products = None  # G = B M^-1 of the current set, for the Woodbury swap scores
     for _ in range(max_sweeps):
         improved = False
         for row in list(state.rows):
@@ -131,21 +132,33 @@ def _swaps(state: _State, run: SelectionRun, started: float, max_sweeps: int) ->
             outside = np.flatnonzero(~inside)
             if not len(outside):
                 return
-            rest = [r for r in state.rows if r != row]
-            if state.naive:
-                base = (None, rest, None)
-            else:
-                information = state.information - state.criterion.gram(row)
-                base = (information, rest, state.criterion.score(information))
-            scores = state.trial(outside, +1.0, base)
+            scores = None
+            if not state.naive:
+                if products is None:
+                    products = state.criterion.swap_products(state.information)
+                if products is not None:
+                    scores = state.criterion.swap_scores(products, state.score, row, outside,
+                                                         state.score + _IMPROVEMENT)
+            if scores is None:
+                scores = state.trial(outside, +1.0, _without(state, row))
             best = int(np.argmax(scores))
             if scores[best] > state.score + _IMPROVEMENT:
                 state.remove(row)
                 state.add(int(outside[best]))
+                products = None
                 _record(run, state, "modified", started)
                 improved = True
         if not improved:
             return
+
+
+def _without(state: _State, row: int) -> tuple:
+    """(information, rows, score) of the current set without ``row``, for ``trial``."""
+    rest = [r for r in state.rows if r != row]
+    if state.naive:
+        return (None, rest, None)
+    information = state.information - state.criterion.gram(row)
+    return (information, rest, state.criterion.score(information))
 
 
 def select(criterion: Criterion, m: int, method: str = "modified-detmax",
