@@ -49,6 +49,15 @@ def main() -> None:
         f"{min(summaries[n]['reduction_percent'][k] for k, _ in COMPONENTS):>9.1f} (min)"
         for n in ("N1", "N2", "N3")))
 
+    print("\nPredicted RMS over all candidates (quadratic mean over the axes): selected set | "
+          "certified lower bound for any 30 of these candidates")
+    for noise in ("N1", "N2", "N3"):
+        bound = summaries[noise]["design_bound"]
+        print(f"{noise}: position {bound['position_mm']['selected']:.4f} | "
+              f"{bound['position_mm']['lower_bound']:.4f} mm, orientation "
+              f"{bound['orientation_mrad']['selected']:.4f} | "
+              f"{bound['orientation_mrad']['lower_bound']:.4f} mrad")
+
     for noise, table in (("N1", "5.3"), ("N2", "5.4"), ("N3", "5.5")):
         print(f"\nTable {table} ({noise}): absolute estimation errors, ours | thesis; "
               "CRB = Cramer-Rao std of our selected set / random-set RMS error over CRB")

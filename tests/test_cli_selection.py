@@ -9,8 +9,12 @@ import numpy as np
 import pytest
 
 from calibkit.cli import main
+from calibkit.identification.problem import ParameterSpace
+from calibkit.measurements import MeasurementKind
 from calibkit.model.parametric import ParametricModel
 from calibkit.selection.candidates import SensorConstraint, segment_in_sight
+from calibkit.selection.design import design_blocks
+from calibkit.selection.select import candidate_set
 
 
 def run(args, capsys):
@@ -70,11 +74,35 @@ def test_select_writes_rows_and_history(tmp_path, capsys):
     report = json.loads((tmp_path / "sel.json").read_text())
     assert report["rows"] == sorted(report["rows"]) and len(report["rows"]) == 20
     assert report["history"][0]["step"] == "initial"
-    assert set(report["index"]) == {"O1", "O2", "O3", "O4"}
+    assert set(report["index"]) == {"O1", "O2", "O3", "O4", "I"}
     _, all_rows = read_joints(candidates)
     _, selected = read_joints(out)
     assert selected == [all_rows[i] for i in report["rows"]]
     assert list(selected[0]) == ["q1", "q2", "q3", "q4", "q5", "q6", "incline_deg"]
+
+
+def test_select_bound_certifies_the_i_criterion(irb6600, tmp_path, capsys):
+    """--bound: I of the I-selected set is above the certified bound; a random set of the
+    same size, scored through the library's definition, is above it too."""
+    from calibkit.selection.bound import set_value
+
+    candidates = tmp_path / "c.csv"
+    run(["candidates", "--count", 120, "--out", candidates], capsys)
+    out = tmp_path / "sel.csv"
+    status, err = run(["select", "--candidates", candidates, "--count", 20, "--index", "I",
+                       "--bound", "--out", out], capsys)
+    assert status == 0, err
+    report = json.loads((tmp_path / "sel.json").read_text())
+    bound = report["design_bound"]
+    assert bound["I_selected"] == report["index"]["I"]
+    assert 0 < bound["I_lower_bound"] <= bound["I_selected"] <= 1.2 * bound["I_lower_bound"]
+    space = ParameterSpace.build(irb6600.chain)
+    q, _ = read_joints(candidates)
+    design = design_blocks(space, candidate_set(q, MeasurementKind.POSE, 0.05e-3, 0.25e-3),
+                           "thesis")
+    assert set_value(design, report["rows"]) == pytest.approx(bound["I_selected"], rel=1e-9)
+    random_rows = np.random.default_rng(3).choice(120, 20, replace=False)
+    assert set_value(design, random_rows) > bound["I_lower_bound"]
 
 
 @pytest.mark.parametrize("count, message", [(500, "more than the 120 candidates"),

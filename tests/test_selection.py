@@ -12,7 +12,7 @@ from calibkit.identification.identify import IdentifyOptions, identify
 from calibkit.identification.problem import CalibrationProblem, ParameterSpace
 from calibkit.measurements import MeasurementKind
 from calibkit.observability import observability_indices
-from calibkit.selection.criteria import Criterion, NaiveCriterion, index_from_svd
+from calibkit.selection.criteria import Criterion, NaiveCriterion, index_of_set
 from calibkit.selection.design import design_blocks
 from calibkit.selection.detmax import select
 from calibkit.selection.select import SelectionSettings, candidate_set, select_poses
@@ -49,7 +49,7 @@ def test_indices_match_their_definitions(irb_design):
                 pytest.approx(expected[name], rel=1e-9)
 
 
-@pytest.mark.parametrize("index", ["O1", "O2", "O3", "O4"])
+@pytest.mark.parametrize("index", ["O1", "O2", "O3", "O4", "I"])
 def test_rank_k_trials_equal_recomputation(irb_design, index):
     _, design = irb_design
     rng = np.random.default_rng(32)
@@ -91,11 +91,11 @@ def test_woodbury_swap_scores_equal_recomputation(irb_design):
 
 
 def swap_optimal(design, rows) -> bool:
-    value = index_from_svd(design, rows, "O1")
+    value = index_of_set(design, rows, "O1")
     for out in rows:
         for new in set(range(design.n_candidates)) - set(rows):
             trial = [r for r in rows if r != out] + [new]
-            if index_from_svd(design, trial, "O1") > value * (1 + 1e-12):
+            if index_of_set(design, trial, "O1") > value * (1 + 1e-12):
                 return False
     return True
 
@@ -112,12 +112,12 @@ def test_modified_detmax_against_exhaustive_search(irb6600):
         joints = random_joints(irb6600.chain, 14, np.random.default_rng(seed))
         design = design_blocks(space, candidate_set(joints, MeasurementKind.POSE, *N2),
                                "offsets")
-        best = max(index_from_svd(design, rows, "O1")
+        best = max(index_of_set(design, rows, "O1")
                    for rows in itertools.combinations(range(14), 5))
         plain = select(Criterion(design, "O1"), 5, removal_fraction=0.0)
         restarted = select(Criterion(design, "O1"), 5, removal_fraction=0.0, restarts=5)
-        plain_value = index_from_svd(design, plain.rows, "O1")
-        restart_value = index_from_svd(design, restarted.rows, "O1")
+        plain_value = index_of_set(design, plain.rows, "O1")
+        restart_value = index_of_set(design, restarted.rows, "O1")
         assert swap_optimal(design, plain.rows)
         assert plain_value <= best * (1 + 1e-12) and restart_value >= plain_value
         plain_hits += plain_value >= best * (1 - 1e-12)
@@ -129,17 +129,56 @@ def test_modified_detmax_beats_random_starts_and_random_subsets(irb_design):
     _, design = irb_design
     criterion = Criterion(design, "O1")
     modified = select(criterion, 30)
-    o1 = index_from_svd(design, modified.rows, "O1")
-    detmax_best = max(index_from_svd(design, select(criterion, 30, "detmax", "random", s).rows,
+    o1 = index_of_set(design, modified.rows, "O1")
+    detmax_best = max(index_of_set(design, select(criterion, 30, "detmax", "random", s).rows,
                                      "O1") for s in range(20))
     rng = np.random.default_rng(33)
-    random_best = max(index_from_svd(design, rng.choice(300, 30, replace=False), "O1")
+    random_best = max(index_of_set(design, rng.choice(300, 30, replace=False), "O1")
                       for _ in range(1000))
     assert o1 >= detmax_best and o1 >= random_best
     assert select(criterion, 30).rows == modified.rows  # deterministic
     assert [h["step"] for h in modified.history][0] == "initial"
     values = [h["index"] for h in modified.history]
     assert all(b > a for a, b in zip(values, values[1:]))
+
+
+def test_i_index_is_the_predicted_variance_over_the_candidates(irb6600, irb_design):
+    """I from the rank-k criterion equals, through the simulation's own path (residual
+    Jacobian in SI units, Cramer-Rao covariance), the mean over all candidates of
+    sum_component (predicted RMS / sigma)^2."""
+    from calibkit.workflows.simulate import cramer_rao_covariance, predicted_rms
+
+    space, design = irb_design
+    joints = random_joints(irb6600.chain, 300, np.random.default_rng(30))
+    candidates = candidate_set(joints, MeasurementKind.POSE, *N2)
+    rows = sorted(np.random.default_rng(36).choice(300, 30, replace=False).tolist())
+    criterion = Criterion(design, "I")
+    information = design.information(rows)
+    value = criterion.to_index(criterion.score(information), information)
+    assert value == pytest.approx(index_of_set(design, rows, "I"), rel=1e-9)
+    nominal = space.table.nominal()
+    free = tuple(space.table.index(name) for name in design.names)
+    covariance = cramer_rao_covariance(space, candidates.subset(rows), nominal, free)
+    rms = predicted_rms(space, candidates, nominal, free, covariance)
+    sigma_mm_mrad = [N2[0] * 1e3] * 3 + [N2[1] * 1e3] * 3
+    expected = sum((r / s) ** 2 for r, s in zip(rms.values(), sigma_mm_mrad))
+    assert value == pytest.approx(expected, rel=1e-9)
+
+
+def test_i_optimal_selection_beats_o1_and_random_sets_on_i(irb_design):
+    _, design = irb_design
+    chosen = select(Criterion(design, "I"), 30)
+    value = index_of_set(design, chosen.rows, "I")
+    o1_rows = select(Criterion(design, "O1"), 30).rows
+    rng = np.random.default_rng(37)
+    random_best = min(index_of_set(design, rng.choice(300, 30, replace=False), "I")
+                      for _ in range(1000))
+    assert value <= index_of_set(design, o1_rows, "I") and value < random_best
+    values = [h["index"] for h in chosen.history]
+    assert all(b < a for a, b in zip(values, values[1:]))  # lower is better for I
+    naive = select(NaiveCriterion(type(design)(design.blocks[:60], design.names), "I"), 12)
+    fast = select(Criterion(type(design)(design.blocks[:60], design.names), "I"), 12)
+    assert fast.rows == naive.rows
 
 
 def test_fast_and_naive_choose_the_same(irb_design):

@@ -137,3 +137,16 @@ def test_validation_errors_are_what_the_bound_predicts(runs, noise):
     predicted = random_sets["rms_after_cramer_rao_quadratic_mean"]
     for key, value in predicted.items():
         assert 0.9 <= realised[key] / value <= 1.1, key
+
+
+@pytest.mark.parametrize("noise", ["N1", "N2", "N3"])
+def test_selected_set_is_near_the_best_any_selection_could_do(runs, noise):
+    """The certified design bound: no 30 of the candidates can predict less. The selected
+    set is above it and within 5 % of it; its prediction over all candidates (nominal model)
+    agrees within 5 % with the Cramer-Rao prediction on the validation poses (true model)."""
+    s = summary(runs, noise)
+    for group, keys in (("position_mm", POSITIONS), ("orientation_mrad", ORIENTATIONS)):
+        bound = s["design_bound"][group]
+        assert bound["lower_bound"] <= bound["selected"] <= 1.05 * bound["lower_bound"]
+        on_validation = (sum(s["rms_after_cramer_rao"][k] ** 2 for k in keys) / 3) ** 0.5
+        assert on_validation == pytest.approx(bound["selected"], rel=0.05)

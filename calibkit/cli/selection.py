@@ -17,6 +17,7 @@ from calibkit.io.csv_table import CsvTable, format_csv, format_number
 from calibkit.measurements import MeasurementKind
 from calibkit.model.parametric import ParametricModel
 from calibkit.robots.registry import load_robot
+from calibkit.selection.bound import i_optimal_bound
 from calibkit.selection.candidates import (
     DEFAULT_SENSOR_MM,
     SensorConstraint,
@@ -139,11 +140,14 @@ def candidates_command(robot_spec, base, tip, count, sensor, max_incline_deg, jo
 @click.option("--restarts", type=click.IntRange(0, 10_000), default=0, show_default=True,
               help="Extra runs from random initial sets; the best set is kept.")
 @click.option("--seed", type=int, default=0, show_default=True)
+@click.option("--bound", is_flag=True,
+              help="Also certify how close the set is to the best any set of --count of these "
+                   "candidates could be on the I index (design_bound in the JSON).")
 @click.option("--length-unit", type=click.Choice(["mm", "m"]), default="mm", show_default=True)
 @click.option("--out", "out_path", required=True, type=click.Path(dir_okay=False))
 def select_command(robot_spec, base, tip, candidates_path, count, index, method, init, model,
                    measure, marker_offsets, sigma_pos, sigma_rot, removal_fraction, restarts,
-                   seed, length_unit, out_path):
+                   seed, bound, length_unit, out_path):
     """Optimal pose selection (thesis Sec. 4.3): writes the selected rows and a JSON."""
     for name, value in (("--sigma-pos", sigma_pos), ("--sigma-rot", sigma_rot)):
         if not (np.isfinite(value) and value > 0):
@@ -180,6 +184,13 @@ def select_command(robot_spec, base, tip, candidates_path, count, index, method,
                            "measure": measure, "markers_mm": list(marker_offsets),
                            "sigma_pos_mm": sigma_pos,
                            "sigma_rot_mrad": sigma_rot}}
+    if bound:
+        certified = i_optimal_bound(selection.design, count)
+        report["design_bound"] = {
+            "definition": "I = mean over the candidates of the predicted variance of every "
+                          "measured component after identification, in units of its sigma^2; "
+                          "no set of --count candidates has I below I_lower_bound",
+            "I_selected": selection.indices["I"], "I_lower_bound": certified.lower_bound}
     write_text_atomic(sidecar_path(out_path), json.dumps(report, indent=2) + "\n")
     click.echo(f"selected {len(rows)} of {len(joints)} candidates, {index} = "
                f"{selection.indices[index]:.6g}; wrote {out_path}")

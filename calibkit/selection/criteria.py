@@ -1,5 +1,12 @@
 """Set criteria for selection: the observability index of a set of poses, evaluated from
-scratch (SVD, the definition) or by rank-k updates of the information matrix.
+scratch (the definition) or by rank-k updates of the information matrix.
+
+Besides the thesis's O1-O4 there is ``I`` (I-optimality, an extension): the mean over all
+candidates of trace(B_i M^-1 B_i^T), i.e. the predicted variance of every pose component
+after identification, in units of its measurement variance, averaged over the candidate
+poses. It is what the validation RMS of chapter 5 measures, before any noise is drawn; lower
+is better. Trials use M'^-1 = M^-1 - s M^-1 B^T (I + s B M^-1 B^T)^-1 B M^-1 (s = +-1):
+trace(M'^-1 A) = trace(M^-1 A) - s trace((I + s K)^-1 Q), K = B C B^T, Q = B C A C B^T.
 
 For O1 the evaluator works on log det(M) (O1 = det(M)^(1/2p) / sqrt(p), monotone in it) and
 uses the matrix determinant lemma: det(M + B^T B) = det(M) det(I + B M^-1 B^T), with B a 6x p
@@ -18,12 +25,24 @@ import numpy as np
 from calibkit.observability import observability_indices
 from calibkit.selection.design import DesignBlocks
 
-INDICES = ("O1", "O2", "O3", "O4")
+INDICES = ("O1", "O2", "O3", "O4", "I")
 
 
-def index_from_svd(design: DesignBlocks, rows, index: str) -> float:
-    """The index of the set ``rows``, straight from the definition (SVD of the stacked J)."""
-    s = np.linalg.svd(design.stacked(rows), compute_uv=False)
+def task_information(design: DesignBlocks) -> np.ndarray:
+    """A = mean_i B_i^T B_i over all candidates, so that I = trace(M^-1 A)."""
+    return design.information(range(design.n_candidates)) / design.n_candidates
+
+
+def index_of_set(design: DesignBlocks, rows, index: str) -> float:
+    """The index of the set ``rows``, straight from the definition: the SVD of the stacked J
+    for O1-O4 (0 if rank deficient), trace((J^T J)^-1 A) for I (inf if rank deficient)."""
+    stacked = design.stacked(rows)
+    s = np.linalg.svd(stacked, compute_uv=False)
+    deficient = len(s) < design.n_parameters or s[-1] <= s[0] * 1e-12
+    if index == "I":
+        if deficient:
+            return np.inf
+        return float(np.trace(np.linalg.solve(stacked.T @ stacked, task_information(design))))
     if len(s) < design.n_parameters:
         return 0.0
     return observability_indices(s)[index]
@@ -45,8 +64,8 @@ def _index_from_eigenvalues(eigenvalues: np.ndarray, index: str) -> np.ndarray:
 
 
 class Criterion:
-    """Trial evaluations for one index on one design. ``score`` is log det(M) for O1 and the
-    index itself otherwise; larger is better."""
+    """Trial evaluations for one index on one design. ``score`` is log det(M) for O1, -I for
+    I and the index itself otherwise; larger is better."""
 
     def __init__(self, design: DesignBlocks, index: str) -> None:
         if index not in INDICES:
@@ -56,18 +75,31 @@ class Criterion:
         self.flat_blocks = design.blocks.reshape(-1, design.n_parameters)
         self.grams = None if index == "O1" else np.einsum("nri,nrj->nij", self.blocks,
                                                           self.blocks)
+        self.task = task_information(design) if index == "I" else None
 
     def score(self, information: np.ndarray) -> float:
         if self.index == "O1":
             sign, logdet = np.linalg.slogdet(information)
             return float(logdet) if sign > 0 else -np.inf
+        if self.index == "I":
+            return float(self._task_scores(information[None])[0])
         return float(_index_from_eigenvalues(np.linalg.eigvalsh(information), self.index))
 
     def to_index(self, score: float, information: np.ndarray) -> float:
         if self.index == "O1":
             p = self.design.n_parameters
             return float(np.exp(score / (2 * p)) / np.sqrt(p)) if np.isfinite(score) else 0.0
+        if self.index == "I":
+            return -score
         return score
+
+    def _task_scores(self, informations: np.ndarray) -> np.ndarray:
+        """-trace(M^-1 A) for a stack of information matrices, -inf where M is singular."""
+        eigenvalues, vectors = np.linalg.eigh(informations)
+        singular = eigenvalues[:, 0] <= eigenvalues[:, -1] * 1e-12
+        inverse = np.einsum("nik,nk,njk->nij", vectors,
+                            1.0 / np.where(singular[:, None], 1.0, eigenvalues), vectors)
+        return np.where(singular, -np.inf, -np.einsum("nij,ji->n", inverse, self.task))
 
     def gram(self, row: int) -> np.ndarray:
         b = self.blocks[row]
@@ -93,7 +125,27 @@ class Criterion:
             small += np.eye(r)
             det_sign, logdet = np.linalg.slogdet(small)
             return np.where(det_sign > 0, base_score + logdet, -np.inf)
+        if self.index == "I":
+            return self._trial_task(information, rows, sign, base_score)
         return self._trial_eigen(information, rows, sign)
+
+    def _trial_task(self, information, rows, sign, base_score):
+        """-I of M + sign B_i^T B_i for every i in ``rows`` (see the module docstring)."""
+        if not np.isfinite(base_score):
+            grams = self.grams[rows]
+            return self._task_scores(information[None] + sign * grams)
+        n, r, p = self.blocks.shape
+        covariance = np.linalg.inv(information)
+        b = self.blocks[rows].reshape(-1, p)
+        g = (b @ covariance).reshape(len(rows), r, p)  # B C
+        h = (b @ (covariance @ self.task @ covariance)).reshape(len(rows), r, p)  # B C A C
+        blocks = self.blocks[rows].transpose(0, 2, 1)
+        small = sign * np.matmul(g, blocks) + np.eye(r)  # I + s B C B^T
+        q = np.matmul(h, blocks)
+        definite = np.linalg.eigvalsh(small)[:, 0] > 1e-12
+        small[~definite] = np.eye(r)
+        change = np.einsum("nii->n", np.linalg.solve(small, q))
+        return np.where(definite, base_score + sign * change, -np.inf)
 
     def swap_products(self, information: np.ndarray):
         """G = B_i M^-1 for every candidate and D_i = G_i B_i^T (O1 only), or None when M is
@@ -163,7 +215,9 @@ class NaiveCriterion(Criterion):
         raise NotImplementedError("the naive criterion scores sets, not matrices")
 
     def score_rows(self, rows) -> float:
-        value = index_from_svd(self.design, rows, self.index)
+        value = index_of_set(self.design, rows, self.index)
+        if self.index == "I":
+            return -value
         if self.index == "O1":
             p = self.design.n_parameters
             return 2 * p * float(np.log(value * np.sqrt(p))) if value > 0 else -np.inf

@@ -1,4 +1,5 @@
-"""DETMAX (Mitchell) and the thesis's modified DETMAX (Sec. 4.3) for any of O1-O4.
+"""DETMAX (Mitchell) and the thesis's modified DETMAX (Sec. 4.3) for any index of
+``criteria.INDICES`` (O1-O4, and I).
 
 Modified DETMAX: 1. start from all candidates; 2-3. remove the pose whose removal decreases
 the index least until m remain; 4-6. DETMAX: add the candidate that increases the index most,
@@ -19,7 +20,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from calibkit.errors import NumericalError
-from calibkit.selection.criteria import Criterion, NaiveCriterion, index_from_svd
+from calibkit.selection.criteria import Criterion, NaiveCriterion, index_of_set
 
 METHODS = ("detmax", "modified-detmax")
 INITS = ("random", "decreased")
@@ -34,6 +35,7 @@ class SelectionRun:
     rows: list[int]
     history: list[dict] = field(default_factory=list)
     seconds: dict = field(default_factory=dict)
+    score: float = -np.inf  # the criterion's score of ``rows`` (larger is better)
 
 
 class _State:
@@ -77,7 +79,7 @@ class _State:
 
     def index(self) -> float:
         if self.naive:
-            return index_from_svd(self.criterion.design, self.rows, self.criterion.index)
+            return index_of_set(self.criterion.design, self.rows, self.criterion.index)
         return self.criterion.to_index(self.score, self.information)
 
 
@@ -174,14 +176,12 @@ def select(criterion: Criterion, m: int, method: str = "modified-detmax",
     if restarts <= 0:
         return best
     rng = np.random.default_rng([seed, 1])
-    best_index = best.history[-1]["index"]
     for _ in range(restarts):
         trial = _select_once(criterion, m, method, "random", int(rng.integers(2**31)),
                              removal_fraction, max_steps)
-        if trial.history[-1]["index"] > best_index * (1 + 1e-12):
-            best_index = trial.history[-1]["index"]
-            best.rows = trial.rows
-            best.history.append({"step": "restart", "index": best_index,
+        if trial.score > best.score + _IMPROVEMENT:
+            best.rows, best.score = trial.rows, trial.score
+            best.history.append({"step": "restart", "index": trial.history[-1]["index"],
                                  "seconds": time.perf_counter() - started})
     best.seconds["total"] = time.perf_counter() - started
     return best
@@ -218,4 +218,5 @@ def _select_once(criterion: Criterion, m: int, method: str, init: str, seed: int
         _swaps(state, run, started, max_steps)
     run.seconds["total"] = time.perf_counter() - started
     run.rows = sorted(state.rows)
+    run.score = state.score
     return run

@@ -1,5 +1,5 @@
 """Pose selection from candidate configurations: the design at the nominal model, the chosen
-algorithm, and the final O1-O4 of the selected set."""
+algorithm, and the final O1-O4 and I of the selected set."""
 
 from __future__ import annotations
 
@@ -12,7 +12,7 @@ from calibkit.errors import InputError
 from calibkit.identification.problem import ParameterSpace
 from calibkit.measurements import MeasurementKind, MeasurementSet, geometry_only
 from calibkit.observability import observability_indices
-from calibkit.selection.criteria import INDICES, Criterion
+from calibkit.selection.criteria import INDICES, Criterion, index_of_set
 from calibkit.selection.design import DesignBlocks, design_blocks
 from calibkit.selection.detmax import INITS, METHODS, SelectionRun, select
 
@@ -74,4 +74,5 @@ def select_poses(space: ParameterSpace, candidates: MeasurementSet, settings: Se
                  settings.init, settings.seed, settings.removal_fraction,
                  restarts=settings.restarts)
     singular = np.linalg.svd(design.stacked(run.rows), compute_uv=False)
-    return PoseSelection(run, design, observability_indices(singular), seconds_jacobian)
+    indices = {**observability_indices(singular), "I": index_of_set(design, run.rows, "I")}
+    return PoseSelection(run, design, indices, seconds_jacobian)

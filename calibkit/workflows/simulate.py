@@ -30,6 +30,7 @@ from calibkit.identification.solvers import SolverSettings
 from calibkit.measurements import MeasurementKind, MeasurementSet
 from calibkit.model.parametric import ParametricModel
 from calibkit.robots import irb6600
+from calibkit.selection.bound import i_optimal_bound, set_value
 from calibkit.selection.candidates import (
     DEFAULT_SENSOR_MM,
     SensorConstraint,
@@ -111,6 +112,7 @@ class SimulationResult:
     free_names: tuple[str, ...]
     selection_history: list[dict]
     selection_indices: dict[str, float]
+    design_bound: dict[str, dict[str, float]]
     seconds: dict[str, float] = field(default_factory=dict)
 
 
@@ -153,6 +155,20 @@ def predicted_rms(space: ParameterSpace, validation: MeasurementSet, values: np.
     return {key: float(value * 1e3) for key, value in zip(keys, rms)}
 
 
+def design_bound(design, rows: list[int], sigma_position_m: float,
+                 sigma_rotation_rad: float) -> dict[str, dict[str, float]]:
+    """Predicted RMS over all candidates (quadratic mean over the axes; mm, mrad) of the
+    selected set, beside the certified lower bound for any set of as many candidates."""
+    groups = (("position_mm", (0, 1, 2), sigma_position_m),
+              ("orientation_mrad", (3, 4, 5), sigma_rotation_rad))
+    out = {}
+    for key, components, sigma in groups:
+        bound = i_optimal_bound(design, len(rows), components)
+        out[key] = {"selected": bound.rms(set_value(design, rows, components)) * sigma * 1e3,
+                    "lower_bound": bound.rms(bound.lower_bound) * sigma * 1e3}
+    return out
+
+
 def run_simulation(settings: SimulationSettings,
                    progress: Callable[[int], None] | None = None) -> SimulationResult:
     """Chapter 5 for one noise setting; ``progress(k)`` is called after each identification."""
@@ -187,6 +203,9 @@ def run_simulation(settings: SimulationSettings,
                                                model=settings.model, seed=settings.seed,
                                                restarts=settings.restarts))
     seconds["selection"] = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    bound = design_bound(selection.design, selection.run.rows, sigma_position, sigma_rotation)
+    seconds["design_bound"] = time.perf_counter() - t0
 
     all_rows = np.arange(settings.candidates)
 
@@ -226,4 +245,4 @@ def run_simulation(settings: SimulationSettings,
         joints=joints, exact=exact,
         measured=measured, selected=selected, random=random_outcomes, rms_initial=rms_initial,
         free_names=names, selection_history=selection.run.history,
-        selection_indices=selection.indices, seconds=seconds)
+        selection_indices=selection.indices, design_bound=bound, seconds=seconds)

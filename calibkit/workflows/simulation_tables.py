@@ -126,6 +126,12 @@ def simulation_summary(result: SimulationResult) -> dict:
         "reduction_percent": {k: 100.0 * (1.0 - selected.rms_after[k] / result.rms_initial[k])
                               for k in result.rms_initial},
         "observability": result.selection_indices,
+        "design_bound": {
+            "definition": "predicted RMS after identification over all candidates (quadratic "
+                          "mean over the axes) for the selected set, and a certified lower "
+                          "bound on it for any set of as many candidates",
+            **result.design_bound,
+        },
         "efficiency": {
             "definition": "per parameter: RMS estimation error over the random sets / RMS of "
                           "its Cramer-Rao standard deviations over the same sets",
