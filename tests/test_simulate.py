@@ -39,6 +39,9 @@ def test_outputs_and_layouts(runs):
     with open(runs / "N1" / "candidates.csv") as stream:
         candidates = list(csv.DictReader(stream))
     assert len(candidates) == 300 and sum(int(r["selected"]) for r in candidates) == 30
+    bound = s["design_bound"]["position_mm"]
+    assert f"position {bound['selected']:.4f} / {bound['lower_bound']:.4f} mm" in \
+        (runs / "N1" / "report.html").read_text()
 
 
 def test_n1_meets_the_thesis_claims(runs):

@@ -88,6 +88,14 @@ def simulation_report(summary: dict, errors_csv: str, rms_csv: str,
         parts.append(f"<p>Random-set estimation error / Cramer-Rao bound: mean "
                      f"{efficiency['mean']:.3f}, range {efficiency['min']:.3f} - "
                      f"{efficiency['max']:.3f}.</p>")
+    bound = summary.get("design_bound")
+    if bound:
+        parts.append("<p>Predicted RMS over all candidates, selected set / lowest possible for "
+                     f"any {summary['n_poses_identification']} of them (certified bound): "
+                     f"position {bound['position_mm']['selected']:.4f} / "
+                     f"{bound['position_mm']['lower_bound']:.4f} mm, orientation "
+                     f"{bound['orientation_mrad']['selected']:.4f} / "
+                     f"{bound['orientation_mrad']['lower_bound']:.4f} mrad.</p>")
     recorded = {k: summary[k] for k in ("settings", "noise") if k in summary}
     parts += ["<h2>Absolute estimation errors (Tables 5.3-5.5 layout) and Cramer-Rao bound</h2>",
               _csv_table(errors_csv), "<h2>Settings</h2>",
