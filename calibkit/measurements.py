@@ -60,6 +60,18 @@ class MeasurementSet:
     def rows_per_pose(self) -> int:
         return 6 if self.kind is MeasurementKind.POSE else 3 * self.n_markers
 
+    def pose_rotations(self) -> np.ndarray:
+        """``rotations`` of pose data; a ValueError for position data, which has none."""
+        if self.rotations is None:
+            raise ValueError(f"{self.source}: position measurements carry no orientation")
+        return self.rotations
+
+    def pose_sigma_rotation(self) -> np.ndarray:
+        """``sigma_rotation`` of pose data (rad); a ValueError for position data."""
+        if self.sigma_rotation is None:
+            raise ValueError(f"{self.source}: position measurements carry no orientation")
+        return self.sigma_rotation
+
     def subset(self, indices) -> MeasurementSet:
         """The poses at ``indices`` (0-based), in that order."""
         idx = np.asarray(indices, dtype=int)
@@ -73,7 +85,7 @@ class MeasurementSet:
     def sigma_rows(self) -> np.ndarray:
         """Standard deviation of every residual row, (n, rows_per_pose), m and rad."""
         if self.kind is MeasurementKind.POSE:
-            return np.hstack([self.sigma_position, self.sigma_rotation])
+            return np.hstack([self.sigma_position, self.pose_sigma_rotation()])
         return np.tile(self.sigma_position, (1, self.n_markers))
 
 

@@ -17,7 +17,7 @@ def pose_errors(problem: CalibrationProblem, values: np.ndarray):
     position_error = m.positions - positions
     orientation = None
     if m.kind is MeasurementKind.POSE:
-        orientation = orientation_errors(m.rotations, rotations)
+        orientation = orientation_errors(m.pose_rotations(), rotations)
     return position_error, orientation
 
 

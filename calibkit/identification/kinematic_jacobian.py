@@ -66,7 +66,7 @@ class KinematicJacobian:
                     parameter = chain.table[element]
                     self.local_axis[element] = partial.rotation[:, parameter.axis]
                     self.local_origin[element] = partial.translation
-                    partial = partial * parameter.transform(values[element])
+                    partial = partial * parameter.transform(float(values[element]))
                 else:
                     partial = partial * element
             if j < chain.n_joints:

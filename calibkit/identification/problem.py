@@ -103,14 +103,15 @@ class CalibrationProblem:
         positions, rotations, d_position, d_orientation = self.predict(values, jacobian)
         position_error = m.positions - positions  # (n, K, 3)
         if m.kind is MeasurementKind.POSE:
-            orientation = orientation_errors(m.rotations, rotations)
+            orientation = orientation_errors(m.pose_rotations(), rotations)
             r = np.hstack([position_error[:, 0, :], orientation]).ravel()
         else:
             r = position_error.reshape(-1)
         if not jacobian:
             return r, None
         if m.kind is MeasurementKind.POSE:
-            errors = [m.rotations[i] @ rotations[i].T for i in range(len(m))]
+            measured_rotations = m.pose_rotations()
+            errors = [measured_rotations[i] @ rotations[i].T for i in range(len(m))]
             jlog = np.array([pin.Jlog3(e) for e in errors])
             d_rotation_error = -np.einsum("nij,njp->nip", jlog, d_orientation)
             jac = np.concatenate([-d_position[:, 0], d_rotation_error], axis=1)

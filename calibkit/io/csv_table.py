@@ -79,6 +79,7 @@ class CsvTable:
                 f"(header has {', '.join(self.header)})", file=self.source)
         indices = [self.header.index(n) for n in names]
         values = np.empty((len(self.rows), len(names)))
+        text: str | None
         for i, row in enumerate(self.rows):
             for j, k in enumerate(indices):
                 try:

@@ -26,10 +26,10 @@ def format_measurements(measurements: MeasurementSet, chain: KinematicChain,
         cells = list(joint_cells(measurements.joints[i], chain))
         cells += list((measurements.positions[i] * 1000.0).ravel())
         if pose:
-            cells += list(euler_zyx_from_rotation(measurements.rotations[i]))
+            cells += list(euler_zyx_from_rotation(measurements.pose_rotations()[i]))
         if with_sigmas:
             cells += list(measurements.sigma_position[i] * 1000.0)
             if pose:
-                cells += list(measurements.sigma_rotation[i])
+                cells += list(measurements.pose_sigma_rotation()[i])
         rows.append([format_number(v) for v in cells])
     return format_csv(header, rows)

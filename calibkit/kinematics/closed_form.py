@@ -62,7 +62,7 @@ class SphericalWristIk:
         (the elbow cosine up to 1 + slack, clamped): approximate seeds for a calibrated arm
         that reaches a little farther.
         """
-        near = [0.0] * 6 if near is None else [float(v) for v in near]
+        nearest = [0.0] * 6 if near is None else [float(v) for v in near]
         zero_T_six = self.base.actInv(target) * self.six_T_tool_inverse
         zero_R_six = zero_T_six.rotation
         wrist = zero_T_six.translation - self.d6 * zero_R_six[:, 2]
@@ -77,8 +77,8 @@ class SphericalWristIk:
             for elbow, (phi2, phi3) in enumerate(self._arm(rho, height, reach_slack)):
                 reachable = True
                 for wrist_branch, (phi4, phi5, phi6, singular) in enumerate(
-                        self._wrist(phi1, phi2 + phi3, zero_R_six, near)):
-                    q = self._in_limits((phi1, phi2, phi3, phi4, phi5, phi6), near)
+                        self._wrist(phi1, phi2 + phi3, zero_R_six, nearest)):
+                    q = self._in_limits((phi1, phi2, phi3, phi4, phi5, phi6), nearest)
                     if q is not None:
                         solutions.append(IkSolution(4 * shoulder + 2 * elbow + wrist_branch,
                                                     q, singular))

@@ -110,7 +110,7 @@ def _perpendicular(vector: np.ndarray, z: np.ndarray, fallback: np.ndarray) -> n
     for candidate in (vector, fallback, np.array([1.0, 0, 0]), np.array([0, 1.0, 0])):
         p = candidate - np.dot(candidate, z) * z
         norm = np.linalg.norm(p)
-        if norm > 1e-9 * max(1.0, np.linalg.norm(candidate)):
+        if norm > 1e-9 * max(1.0, float(np.linalg.norm(candidate))):
             return p / norm
     raise AssertionError("no perpendicular direction")  # unreachable for unit z
 

@@ -15,7 +15,7 @@ BASE_NAMES = ("base_x", "base_y", "base_z", "base_rx", "base_ry", "base_rz")
 def fold_base(chain: KinematicChain, values: np.ndarray) -> np.ndarray:
     """``values`` with base_x..base_rz carrying base_fixed * (base perturbation) exactly, for
     the same chain with an identity base_fixed."""
-    constants = [e for e in chain.segments[0] if not isinstance(e, int)]
+    constants: list[pin.SE3] = [e for e in chain.segments[0] if not isinstance(e, int)]
     if not constants or constants[0].isIdentity(1e-15):
         return np.array(values, dtype=float)
     index = [chain.table.index(n) for n in BASE_NAMES]

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from enum import Enum
+from typing import TypeAlias
 
 import numpy as np
 import pinocchio as pin
@@ -12,7 +13,7 @@ import pinocchio as pin
 from calibkit.model.parameters import ParameterTable
 
 # An element of a segment: a constant transform, or the index of a parameter in the table.
-Element = pin.SE3 | int
+Element: TypeAlias = pin.SE3 | int
 
 
 class JointType(Enum):
@@ -64,12 +65,12 @@ class KinematicChain:
         placement = pin.SE3.Identity()
         for element in self.segments[k]:
             if isinstance(element, int):
-                placement = placement * self.table[element].transform(values[element])
+                placement = placement * self.table[element].transform(float(values[element]))
             else:
                 placement = placement * element
         return placement
 
-    def placements(self, values: np.ndarray) -> list[pin.SE3]:
+    def placements(self, values: np.ndarray | None) -> list[pin.SE3]:
         """All N+1 segment transforms for ``values``."""
         values = self.check_values(values)
         return [self.segment_transform(k, values) for k in range(self.n_joints + 1)]

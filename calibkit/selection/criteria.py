@@ -95,6 +95,8 @@ class Criterion:
 
     def _task_scores(self, informations: np.ndarray) -> np.ndarray:
         """-trace(M^-1 A) for a stack of information matrices, -inf where M is singular."""
+        if self.task is None:
+            raise ValueError(f"the {self.index} criterion has no task information")
         eigenvalues, vectors = np.linalg.eigh(informations)
         singular = eigenvalues[:, 0] <= eigenvalues[:, -1] * 1e-12
         inverse = np.einsum("nik,nk,njk->nij", vectors,

@@ -39,15 +39,18 @@ class SelectionRun:
 
 
 class _State:
+    """The current set, its information matrix and its score. A NaiveCriterion scores the
+    set itself (its trials ignore the information matrix)."""
+
     def __init__(self, criterion: Criterion, rows: list[int]) -> None:
         self.criterion = criterion
         self.rows = list(rows)
         self.naive = isinstance(criterion, NaiveCriterion)
-        self.information = None if self.naive else criterion.design.information(self.rows)
+        self.information = criterion.design.information(self.rows)
         self.score = self._score()
 
     def _score(self) -> float:
-        if self.naive:
+        if isinstance(self.criterion, NaiveCriterion):
             return self.criterion.score_rows(self.rows)
         return self.criterion.score(self.information)
 
@@ -60,21 +63,18 @@ class _State:
 
     def add(self, row: int) -> None:
         self.rows.append(int(row))
-        if not self.naive:
-            self.information = self.information + self.criterion.gram(row)
+        self.information = self.information + self.criterion.gram(row)
         self.score = self._score()
 
     def remove(self, row: int) -> None:
         self.rows.remove(int(row))
-        if not self.naive:
-            self.information = self.information - self.criterion.gram(row)
+        self.information = self.information - self.criterion.gram(row)
         self.score = self._score()
 
     def remove_many(self, rows: list[int]) -> None:
         gone = set(int(r) for r in rows)
         self.rows = [r for r in self.rows if r not in gone]
-        if not self.naive:
-            self.information = self.information - self.criterion.design.information(rows)
+        self.information = self.information - self.criterion.design.information(rows)
         self.score = self._score()
 
     def index(self) -> float:
@@ -157,9 +157,9 @@ def _swaps(state: _State, run: SelectionRun, started: float, max_sweeps: int) ->
 def _without(state: _State, row: int) -> tuple:
     """(information, rows, score) of the current set without ``row``, for ``trial``."""
     rest = [r for r in state.rows if r != row]
-    if state.naive:
-        return (None, rest, None)
     information = state.information - state.criterion.gram(row)
+    if state.naive:
+        return (information, rest, None)
     return (information, rest, state.criterion.score(information))
 
 

@@ -52,6 +52,8 @@ def _robot_models(robot: Robot, directory: Path):
         package_dirs = example_robot_data.package_directories()
     except InputError:  # not installed: meshes resolve relative to the URDF only
         package_dirs = []
+    if robot.urdf_path is None:
+        return _nominal_cylinders(robot, directory, "the robot has no URDF")
     try:
         model, visual = pin.buildModelsFromUrdf(
             str(robot.urdf_path), package_dirs=package_dirs + [str(Path(robot.urdf_path).parent)],
@@ -59,15 +61,20 @@ def _robot_models(robot: Robot, directory: Path):
     except ValueError as exc:
         if "could not be found" not in str(exc):
             raise
-        path = directory / "nominal.urdf"
-        path.write_text(chain_to_urdf(robot.chain, None, link_radius_m=0.06))
-        model, _, visual = pin.buildModelsFromUrdf(str(path))
-        return model, visual, f"nominal robot drawn as cylinders ({str(exc).splitlines()[0]})"
+        return _nominal_cylinders(robot, directory, str(exc).splitlines()[0])
     chain_joints = [model.getJointId(n) for n in robot.chain.joint_names]
     locked = [j for j in range(1, model.njoints) if j not in chain_joints]
     if locked:
         model, visual = pin.buildReducedModel(model, visual, locked, pin.neutral(model))
     return model, visual, None
+
+
+def _nominal_cylinders(robot: Robot, directory: Path, reason: str):
+    """(model, visual model, note) of the nominal MDH geometry drawn as cylinders."""
+    path = directory / "nominal.urdf"
+    path.write_text(chain_to_urdf(robot.chain, None, link_radius_m=0.06))
+    model, _, visual = pin.buildModelsFromUrdf(str(path))
+    return model, visual, f"nominal robot drawn as cylinders ({reason})"
 
 
 def _calibrated_models(robot: Robot, values: np.ndarray, directory: Path):
@@ -159,6 +166,8 @@ def build_scene(vis, inputs: SceneInputs) -> dict:
 
 def _draw_measurements(vis, inputs: SceneInputs, calibrated: ParametricModel) -> int:
     m = inputs.measurements
+    if m is None:
+        return 0
     markers = m.marker_ids if m.kind is MeasurementKind.POSITION else ()
     space = ParameterSpace.build(calibrated.chain, markers)
     values = space.table.nominal().copy()
@@ -169,15 +178,16 @@ def _draw_measurements(vis, inputs: SceneInputs, calibrated: ParametricModel) ->
     measured = m.positions
     scale = inputs.error_scale
     if m.kind is MeasurementKind.POSE:
+        measured_rotations = m.pose_rotations()
         for i in range(len(m)):
             vis[f"measured/{i}"].set_object(g.triad(0.12))
-            vis[f"measured/{i}"].set_transform(pin.SE3(m.rotations[i],
+            vis[f"measured/{i}"].set_transform(pin.SE3(measured_rotations[i],
                                                        measured[i, 0]).homogeneous)
             vis[f"predicted/{i}"].set_object(g.triad(0.06))
             vis[f"predicted/{i}"].set_transform(pin.SE3(rotations[i],
                                                         predicted[i, 0]).homogeneous)
-        _segments(vis, "z_axes", measured[:, 0], measured[:, 0] + 0.3 * m.rotations[:, :, 2],
-                  0x2050ff)
+        _segments(vis, "z_axes", measured[:, 0],
+                  measured[:, 0] + 0.3 * measured_rotations[:, :, 2], 0x2050ff)
     else:
         flat_measured, flat_predicted = measured.reshape(-1, 3), predicted.reshape(-1, 3)
         measured_points = g.PointsGeometry(flat_measured.T, color=np.tile([[0.1], [0.7], [0.2]],

@@ -91,9 +91,9 @@ def candidates_csv(result: SimulationResult) -> str:
         cells = list(q)
         for data in (result.exact, result.measured):
             cells += list(data.positions[i, 0] * 1e3) + list(euler_zyx_from_rotation(
-                data.rotations[i]))
+                data.pose_rotations()[i]))
         cells += list(result.measured.sigma_position[i] * 1e3)
-        cells += list(result.measured.sigma_rotation[i])
+        cells += list(result.measured.pose_sigma_rotation()[i])
         rows.append([format_number(v) for v in cells] + ["1" if i in selected else "0"])
     return format_csv(header, rows)
 
