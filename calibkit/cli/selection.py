@@ -28,6 +28,7 @@ from calibkit.selection.candidates import (
 from calibkit.selection.criteria import INDICES
 from calibkit.selection.detmax import INITS, METHODS
 from calibkit.selection.select import SelectionSettings, candidate_set, select_poses
+from calibkit.selection.workcell import WorkcellConstraint, WorkcellFilter
 
 
 def parse_pair(text: str | None, option: str):
@@ -82,10 +83,19 @@ def sidecar_path(out_path: str) -> str:
 @click.option("--path", "as_path", is_flag=True,
               help="Order the poses as a path that keeps the line of sight between them.")
 @click.option("--path-steps", type=click.IntRange(1, 1000), default=20, show_default=True)
+@click.option("--floor", "floor_mm", type=float, default=None,
+              help="Height (mm, reference frame) that every joint frame origin and the tool "
+                   "must stay above.")
+@click.option("--self-collision", is_flag=True,
+              help="Reject self-colliding poses (the URDF's collision geometry).")
+@click.option("--beam-radius", "beam_radius_mm", type=float, default=None,
+              help="Reject poses where the robot blocks the sensor's beam to the tool, the "
+                   "beam a capsule of this radius (mm).")
 @click.option("--seed", type=int, default=0, show_default=True)
 @click.option("--out", "out_path", required=True, type=click.Path(dir_okay=False))
 def candidates_command(robot_spec, base, tip, count, sensor, max_incline_deg, joint1_range,
-                       bounds, as_path, path_steps, seed, out_path):
+                       bounds, as_path, path_steps, floor_mm, self_collision, beam_radius_mm,
+                       seed, out_path):
     """Random poses inside the joint limits whose tool z-axis faces the sensor."""
     robot = load_robot(robot_spec, base, tip)
     sensor_constraint = SensorConstraint(parse_triple(sensor, "--sensor") / 1000.0,
@@ -94,10 +104,19 @@ def candidates_command(robot_spec, base, tip, count, sensor, max_incline_deg, jo
     lower, upper = joint_bounds(robot.chain, user_lower, user_upper,
                                 parse_pair(joint1_range, "--joint1-range"))
     model = ParametricModel(robot.chain)
+    for name, value in (("--floor", floor_mm), ("--beam-radius", beam_radius_mm)):
+        if value is not None and not np.isfinite(value):
+            raise InputError(f"{name} must be a finite number of mm, got {value}")
+    workcell = WorkcellFilter(robot, WorkcellConstraint(
+        None if floor_mm is None else floor_mm / 1000.0, self_collision,
+        None if beam_radius_mm is None else beam_radius_mm / 1000.0),
+        sensor_constraint.location_m)
+    accept = workcell.accepts if workcell.active else None
     oversample = 10 if as_path else 1
-    joints = sample_candidates(model, count * oversample, sensor_constraint, lower, upper, seed)
+    joints = sample_candidates(model, count * oversample, sensor_constraint, lower, upper, seed,
+                               accept=accept)
     if as_path:
-        order = order_as_path(model, sensor_constraint, joints, path_steps)
+        order = order_as_path(model, sensor_constraint, joints, path_steps, accept)
         if len(order) < count:
             raise InputError(f"only {len(order)} poses could be chained with line of sight "
                              f"(asked {count}); raise --max-incline or move the sensor")
@@ -110,7 +129,9 @@ def candidates_command(robot_spec, base, tip, count, sensor, max_incline_deg, jo
     settings = {"robot": robot.name, "count": count, "sensor_mm": sensor,
                 "max_incline_deg": max_incline_deg, "joint1_range_deg": joint1_range,
                 "bounds_deg": bounds,
-                "path": as_path, "path_steps": path_steps, "seed": seed}
+                "path": as_path, "path_steps": path_steps, "floor_mm": floor_mm,
+                "self_collision": self_collision, "beam_radius_mm": beam_radius_mm,
+                "seed": seed}
     write_text_atomic(out_path, format_csv(header, rows))
     write_text_atomic(sidecar_path(out_path), json.dumps(settings, indent=2) + "\n")
     click.echo(f"wrote {count} candidates to {out_path}")

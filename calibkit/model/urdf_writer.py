@@ -1,6 +1,7 @@
 """Write a kinematic chain (for given parameter values) as a URDF: one joint per segment,
 joint origins equal to the segment transforms, joint axes along z, the tip as a fixed frame,
-and simple cylinders along the links so that a viewer shows an arm."""
+and simple cylinders along the links so that a viewer shows an arm (and, if asked, collision
+geometry of about the same shapes)."""
 
 from __future__ import annotations
 
@@ -21,8 +22,19 @@ def _origin(placement: pin.SE3) -> str:
     return f'<origin xyz="{xyz}" rpy="{rpy}"/>'
 
 
-def _cylinder_along(vector: np.ndarray, radius: float) -> str:
-    """A visual cylinder from the frame origin to ``vector`` (m)."""
+def _shape(origin: str, geometry: str, material: str, collision: bool = False) -> str:
+    """A visual element and, if ``collision``, the same shape as a collision element."""
+    out = (f"    <visual>{origin}<geometry>{geometry}</geometry>"
+           f'<material name="{material}"/></visual>\n')
+    if collision:
+        out += f"    <collision>{origin}<geometry>{geometry}</geometry></collision>\n"
+    return out
+
+
+def _cylinder_along(vector: np.ndarray, radius: float, collision: bool) -> str:
+    """A visual cylinder from the frame origin to ``vector`` (m); with ``collision``, a
+    collision cylinder of the same radius shortened by the radius at both ends, so that
+    neighbouring links do not touch at their joint."""
     length = float(np.linalg.norm(vector))
     z = vector / length
     axis = np.cross([0.0, 0.0, 1.0], z)
@@ -30,20 +42,26 @@ def _cylinder_along(vector: np.ndarray, radius: float) -> str:
     rotation = np.eye(3) if s < 1e-12 else pin.exp3(axis / s * np.arctan2(s, z[2]))
     if s < 1e-12 and z[2] < 0:
         rotation = pin.exp3(np.array([np.pi, 0.0, 0.0]))
-    placement = pin.SE3(rotation, vector / 2)
-    return (f'    <visual>{_origin(placement)}<geometry><cylinder radius="{_number(radius)}" '
-            f'length="{_number(length)}"/></geometry><material name="grey"/></visual>\n')
+    origin = _origin(pin.SE3(rotation, vector / 2))
+    out = _shape(origin, f'<cylinder radius="{_number(radius)}" length="{_number(length)}"/>',
+                 "grey")
+    if collision and length > 2 * radius:
+        out += (f'    <collision>{origin}<geometry><cylinder radius="{_number(radius)}" '
+                f'length="{_number(length - 2 * radius)}"/></geometry></collision>\n')
+    return out
 
 
 def _joint_drum(radius: float) -> str:
-    return (f'    <visual><origin xyz="0 0 0" rpy="0 0 0"/><geometry><cylinder '
-            f'radius="{_number(radius)}" length="{_number(2.2 * radius)}"/></geometry>'
-            '<material name="orange"/></visual>\n')
+    return _shape('<origin xyz="0 0 0" rpy="0 0 0"/>',
+                  f'<cylinder radius="{_number(radius)}" length="{_number(2.2 * radius)}"/>',
+                  "orange")
 
 
 def chain_to_urdf(chain: KinematicChain, values: np.ndarray | None = None,
-                  link_radius_m: float = 0.08, comment: str = "") -> str:
-    """URDF text of ``chain`` with ``values`` (m, rad; nominal when None)."""
+                  link_radius_m: float = 0.08, comment: str = "",
+                  collision: bool = False) -> str:
+    """URDF text of ``chain`` with ``values`` (m, rad; nominal when None); ``collision``
+    also writes collision geometry: the base box and the link cylinders (shortened)."""
     placements = chain.placements(values)
     names = [chain.base_name] + [f"link{k}" for k in range(1, chain.n_joints + 1)]
     out = ['<?xml version="1.0"?>\n']
@@ -56,14 +74,14 @@ def chain_to_urdf(chain: KinematicChain, values: np.ndarray | None = None,
         out.append(f'  <link name="{name}">\n')
         if k == 0:
             size = 3 * link_radius_m
-            out.append(f'    <visual><origin xyz="0 0 {_number(size / 2)}" rpy="0 0 0"/><geometry>'
-                       f'<box size="{_number(2 * size)} {_number(2 * size)} {_number(size)}"/>'
-                       '</geometry><material name="grey"/></visual>\n')
+            out.append(_shape(f'<origin xyz="0 0 {_number(size / 2)}" rpy="0 0 0"/>',
+                              f'<box size="{_number(2 * size)} {_number(2 * size)} '
+                              f'{_number(size)}"/>', "grey", collision))
         else:
             out.append(_joint_drum(link_radius_m * 1.1))
         to_next = placements[k].translation
         if np.linalg.norm(to_next) > 1e-6:
-            out.append(_cylinder_along(to_next, link_radius_m))
+            out.append(_cylinder_along(to_next, link_radius_m, collision))
         out.append("  </link>\n")
     for k in range(chain.n_joints):
         kind = "revolute" if chain.joint_types[k] is JointType.REVOLUTE else "prismatic"

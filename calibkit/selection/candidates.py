@@ -1,10 +1,13 @@
 """Candidate poses under measurement-system constraints: random configurations inside the
 joint limits (or user bounds) whose tool z-axis points towards the sensor within a maximum
 angle, an optional joint-1 work-cell range, and optionally an ordered path along which the
-line of sight also holds between consecutive poses (checked on the joint-space segment)."""
+line of sight also holds between consecutive poses (checked on the joint-space segment).
+``accept`` (one configuration -> bool, e.g. ``WorkcellFilter.accepts``: floor, self-collision,
+beam blocked by the robot) is applied to the poses and to the points of the path segments."""
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -52,10 +55,14 @@ def joint_bounds(chain: KinematicChain, lower=None, upper=None, joint1_range_rad
     return lo, hi
 
 
+Accept = Callable[[np.ndarray], bool]
+
+
 def sample_candidates(model: ParametricModel, count: int, sensor: SensorConstraint,
                       lower: np.ndarray, upper: np.ndarray, seed: int,
-                      max_draws: int = 5_000_000) -> np.ndarray:
-    """``count`` random configurations (rad, m) satisfying the sensor constraint."""
+                      max_draws: int = 5_000_000, accept: Accept | None = None) -> np.ndarray:
+    """``count`` random configurations (rad, m) satisfying the sensor constraint (and
+    ``accept``, in the order drawn)."""
     rng = np.random.default_rng(seed)
     kept: list[np.ndarray] = []
     total, drawn = 0, 0
@@ -69,21 +76,33 @@ def sample_candidates(model: ParametricModel, count: int, sensor: SensorConstrai
         drawn += batch
         positions, rotations = model.fk_batch(q)
         good = q[sensor.satisfied(positions, rotations)]
+        if accept is not None:
+            chosen: list[np.ndarray] = []
+            for row in good:
+                if len(chosen) == count - total:
+                    break
+                if accept(row):
+                    chosen.append(row)
+            good = np.array(chosen).reshape(-1, len(lower))
         kept.append(good[: count - total])
         total += len(kept[-1])
     return np.vstack(kept)
 
 
 def segment_in_sight(model: ParametricModel, sensor: SensorConstraint, q_from: np.ndarray,
-                     q_to: np.ndarray, steps: int) -> bool:
-    """Line of sight at ``steps`` points of the joint-space segment between two poses."""
+                     q_to: np.ndarray, steps: int, accept: Accept | None = None) -> bool:
+    """Line of sight (and ``accept``) at ``steps`` points of the joint-space segment between
+    two poses."""
     t = np.linspace(0.0, 1.0, steps + 2)[1:-1, None]
-    positions, rotations = model.fk_batch(q_from[None] + t * (q_to - q_from)[None])
-    return bool(np.all(sensor.satisfied(positions, rotations)))
+    points = q_from[None] + t * (q_to - q_from)[None]
+    positions, rotations = model.fk_batch(points)
+    if not np.all(sensor.satisfied(positions, rotations)):
+        return False
+    return accept is None or all(accept(q) for q in points)
 
 
 def order_as_path(model: ParametricModel, sensor: SensorConstraint, joints: np.ndarray,
-                  steps: int = 20) -> np.ndarray:
+                  steps: int = 20, accept: Accept | None = None) -> np.ndarray:
     """Greedy nearest-neighbour path through ``joints`` in which every segment keeps the line
     of sight; poses that cannot be joined are left out. Returns the row order."""
     remaining = list(range(1, len(joints)))
@@ -93,7 +112,7 @@ def order_as_path(model: ParametricModel, sensor: SensorConstraint, joints: np.n
         distances = [np.max(np.abs(joints[r] - here)) for r in remaining]
         for k in np.argsort(distances, kind="stable"):
             candidate = remaining[int(k)]
-            if segment_in_sight(model, sensor, here, joints[candidate], steps):
+            if segment_in_sight(model, sensor, here, joints[candidate], steps, accept):
                 path.append(candidate)
                 remaining.pop(int(k))
                 break

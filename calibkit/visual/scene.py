@@ -22,13 +22,12 @@ import numpy as np  # noqa: E402
 import pinocchio as pin  # noqa: E402
 from pinocchio.visualize import MeshcatVisualizer  # noqa: E402
 
-from calibkit.errors import InputError  # noqa: E402
 from calibkit.identification.problem import CalibrationProblem, ParameterSpace  # noqa: E402
 from calibkit.measurements import MeasurementKind, MeasurementSet  # noqa: E402
 from calibkit.model.parametric import ParametricModel  # noqa: E402
 from calibkit.model.urdf_writer import chain_to_urdf  # noqa: E402
-from calibkit.robots import example_robot_data  # noqa: E402
 from calibkit.robots.registry import Robot  # noqa: E402
+from calibkit.robots.urdf_geometry import chain_geometry_models  # noqa: E402
 
 GHOST = [0.75, 0.75, 0.8, 0.35]
 CALIBRATED = [0.95, 0.55, 0.15, 1.0]
@@ -48,24 +47,14 @@ class SceneInputs:
 def _robot_models(robot: Robot, directory: Path):
     """(model, visual model, note) of the nominal URDF reduced to the chain's joints; when its
     meshes cannot be found, the nominal MDH geometry as cylinders, and a note saying so."""
-    try:
-        package_dirs = example_robot_data.package_directories()
-    except InputError:  # not installed: meshes resolve relative to the URDF only
-        package_dirs = []
     if robot.urdf_path is None:
         return _nominal_cylinders(robot, directory, "the robot has no URDF")
     try:
-        model, visual = pin.buildModelsFromUrdf(
-            str(robot.urdf_path), package_dirs=package_dirs + [str(Path(robot.urdf_path).parent)],
-            geometry_types=[pin.GeometryType.VISUAL])
+        model, visual = chain_geometry_models(robot, pin.GeometryType.VISUAL)
     except ValueError as exc:
         if "could not be found" not in str(exc):
             raise
         return _nominal_cylinders(robot, directory, str(exc).splitlines()[0])
-    chain_joints = [model.getJointId(n) for n in robot.chain.joint_names]
-    locked = [j for j in range(1, model.njoints) if j not in chain_joints]
-    if locked:
-        model, visual = pin.buildReducedModel(model, visual, locked, pin.neutral(model))
     return model, visual, None
 
 

@@ -5,19 +5,24 @@
   <material name="orange"><color rgba="0.9 0.5 0.1 1"/></material>
   <link name="base_link">
     <visual><origin xyz="0 0 0.18" rpy="0 0 0"/><geometry><box size="0.72 0.72 0.36"/></geometry><material name="grey"/></visual>
+    <collision><origin xyz="0 0 0.18" rpy="0 0 0"/><geometry><box size="0.72 0.72 0.36"/></geometry></collision>
     <visual><origin xyz="0 0 0.39" rpy="0 0 0"/><geometry><cylinder radius="0.12" length="0.78"/></geometry><material name="grey"/></visual>
+    <collision><origin xyz="0 0 0.39" rpy="0 0 0"/><geometry><cylinder radius="0.12" length="0.54"/></geometry></collision>
   </link>
   <link name="link1">
     <visual><origin xyz="0 0 0" rpy="0 0 0"/><geometry><cylinder radius="0.132" length="0.29040000000000005"/></geometry><material name="orange"/></visual>
     <visual><origin xyz="0.16 0 0" rpy="0 1.5707963267948966 0"/><geometry><cylinder radius="0.12" length="0.32"/></geometry><material name="grey"/></visual>
+    <collision><origin xyz="0.16 0 0" rpy="0 1.5707963267948966 0"/><geometry><cylinder radius="0.12" length="0.08000000000000002"/></geometry></collision>
   </link>
   <link name="link2">
     <visual><origin xyz="0 0 0" rpy="0 0 0"/><geometry><cylinder radius="0.132" length="0.29040000000000005"/></geometry><material name="orange"/></visual>
     <visual><origin xyz="0.5375 0 0" rpy="0 1.5707963267948966 0"/><geometry><cylinder radius="0.12" length="1.075"/></geometry><material name="grey"/></visual>
+    <collision><origin xyz="0.5375 0 0" rpy="0 1.5707963267948966 0"/><geometry><cylinder radius="0.12" length="0.835"/></geometry></collision>
   </link>
   <link name="link3">
     <visual><origin xyz="0 0 0" rpy="0 0 0"/><geometry><cylinder radius="0.132" length="0.29040000000000005"/></geometry><material name="orange"/></visual>
     <visual><origin xyz="0.1 0.571 3.496366611565693e-17" rpy="-1.5707963267948963 0.17337310910248194 -0.17337310910248194"/><geometry><cylinder radius="0.12" length="1.1593808692573806"/></geometry><material name="grey"/></visual>
+    <collision><origin xyz="0.1 0.571 3.496366611565693e-17" rpy="-1.5707963267948963 0.17337310910248194 -0.17337310910248194"/><geometry><cylinder radius="0.12" length="0.9193808692573806"/></geometry></collision>
   </link>
   <link name="link4">
     <visual><origin xyz="0 0 0" rpy="0 0 0"/><geometry><cylinder radius="0.132" length="0.29040000000000005"/></geometry><material name="orange"/></visual>

@@ -1,0 +1,32 @@
+"""A robot's URDF as Pinocchio models (kinematics and visual or collision geometry), reduced
+to the joints of its calibration chain (the other joints locked at zero)."""
+
+from __future__ import annotations
+
+import pinocchio as pin
+
+from calibkit.errors import InputError
+from calibkit.robots import example_robot_data
+from calibkit.robots.registry import Robot
+
+
+def chain_geometry_models(robot: Robot, geometry_type: pin.GeometryType):
+    """(model, geometry model) of ``robot``'s URDF on its chain's joints. Pinocchio's
+    ValueError is left to the caller when a mesh file cannot be found."""
+    if robot.urdf_path is None:
+        raise InputError(f"robot {robot.name} has no URDF, so no geometry")
+    try:
+        package_dirs = example_robot_data.package_directories()
+    except InputError:  # not installed: meshes resolve relative to the URDF only
+        package_dirs = []
+    model, geometry = pin.buildModelsFromUrdf(
+        str(robot.urdf_path), package_dirs=package_dirs + [str(robot.urdf_path.parent)],
+        geometry_types=[geometry_type])
+    missing = [n for n in robot.chain.joint_names if not model.existJointName(n)]
+    if missing:
+        raise InputError(f"{robot.urdf_path}: no joint {missing[0]} of the chain")
+    chain_joints = {model.getJointId(n) for n in robot.chain.joint_names}
+    locked = [j for j in range(1, model.njoints) if j not in chain_joints]
+    if locked:
+        model, geometry = pin.buildReducedModel(model, geometry, locked, pin.neutral(model))
+    return model, geometry

@@ -1,0 +1,183 @@
+"""Physical constraints on candidate poses: a floor, self-collision, and the sensor's line of
+sight blocked by the robot itself.
+
+- Floor: every joint frame origin of the chain and the measured point stay at or above
+  ``floor_z_m`` in the reference frame (the frames are on the joint axes, not on the link
+  surfaces; give the floor a margin for the links' thickness).
+- Self-collision: the URDF's collision geometry on the chain's joints (other joints locked at
+  zero), checked by Pinocchio/coal. Pairs on the same or on neighbouring joints are not
+  checked, nor pairs that touch in at least 95 % of 200 seeded random configurations (they
+  always touch: overlapping shapes at a joint), as a robot setup assistant would do.
+- Line of sight: the beam from the sensor to the measured point (the tip frame's origin), as a
+  capsule of ``beam_radius_m``, must not meet any collision geometry except that carried by
+  the last joint (the tool holding the target).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import coal
+import numpy as np
+import pinocchio as pin
+
+from calibkit.errors import InputError
+from calibkit.model.parametric import ParametricModel
+from calibkit.robots.registry import Robot
+from calibkit.robots.urdf_geometry import chain_geometry_models
+
+ALWAYS_TOUCHING_SHARE = 0.95
+SETUP_SAMPLES = 200
+
+
+@dataclass(frozen=True)
+class WorkcellConstraint:
+    """What a candidate must satisfy besides the joint limits and the sensor's cone."""
+
+    floor_z_m: float | None = None
+    self_collision: bool = False
+    beam_radius_m: float | None = None  # None: the line of sight is not checked
+
+    @property
+    def needs_geometry(self) -> bool:
+        return self.self_collision or self.beam_radius_m is not None
+
+
+def frames_above_floor(model: ParametricModel, q: np.ndarray, floor_z_m: float) -> bool:
+    """All joint frame origins and the tip of one configuration at or above the floor."""
+    heights = [frame.translation[2] for frame in model.joint_frames(q)]
+    heights.append(model.fk(q).translation[2])
+    return bool(min(heights) >= floor_z_m)
+
+
+class RobotGeometry:
+    """The URDF collision geometry of ``robot`` on its calibration chain, placements in the
+    chain's reference frame."""
+
+    def __init__(self, robot: Robot) -> None:
+        model, geometry = chain_geometry_models(robot, pin.GeometryType.COLLISION)
+        if geometry.ngeoms == 0:
+            raise InputError(f"{robot.urdf_path}: no <collision> geometry; self-collision and "
+                             "line-of-sight checks need it")
+        chain = robot.chain
+        self.chain, self.model, self.geometry = chain, model, geometry
+        self.data, self.geometry_data = model.createData(), pin.GeometryData(geometry)
+        self.q_index = [model.idx_qs[model.getJointId(n)] for n in chain.joint_names]
+        self.base_frame = model.getFrameId(chain.base_name)
+        self.tip_frame = model.getFrameId(chain.tip_name)
+        self.last_joint = model.getJointId(chain.joint_names[-1])
+        self._check_frames(ParametricModel(chain))
+        self._set_pairs()
+
+    def configuration(self, q: np.ndarray) -> np.ndarray:
+        full = pin.neutral(self.model)
+        full[self.q_index] = q
+        return full
+
+    def _check_frames(self, nominal: ParametricModel) -> None:
+        """The URDF's tip in its base frame must be the chain's tip (same joints, same zero)."""
+        q = 0.5 * (self.chain.lower + self.chain.upper)
+        _, tip = self._placements(q)
+        expected = nominal.fk(q)
+        if not np.allclose(tip.homogeneous, expected.homogeneous, atol=1e-6):
+            raise InputError(f"the URDF's {self.chain.tip_name} in {self.chain.base_name} does "
+                             "not match the calibration chain; collision checks need the nominal "
+                             "URDF of this chain")
+
+    def _placements(self, q: np.ndarray) -> tuple[pin.SE3, pin.SE3]:
+        """(root_T_base, base_T_tip) after updating every geometry placement for ``q``."""
+        full = self.configuration(q)
+        pin.forwardKinematics(self.model, self.data, full)
+        pin.updateFramePlacements(self.model, self.data)
+        pin.updateGeometryPlacements(self.model, self.data, self.geometry, self.geometry_data)
+        root_T_base = pin.SE3(self.data.oMf[self.base_frame])
+        return root_T_base, root_T_base.actInv(self.data.oMf[self.tip_frame])
+
+    def _set_pairs(self) -> None:
+        objects = self.geometry.geometryObjects
+        parents = self.model.parents
+        self.geometry.addAllCollisionPairs()
+        for pair in list(self.geometry.collisionPairs):
+            a, b = objects[pair.first].parentJoint, objects[pair.second].parentJoint
+            if a == b or parents[a] == b or parents[b] == a:
+                self.geometry.removeCollisionPair(pair)
+        rng = np.random.default_rng(0)
+        pairs = list(self.geometry.collisionPairs)
+        self.geometry_data = pin.GeometryData(self.geometry)
+        touching = np.zeros(len(pairs))
+        for _ in range(SETUP_SAMPLES):
+            q = rng.uniform(self.chain.lower, self.chain.upper)
+            pin.computeCollisions(self.model, self.data, self.geometry, self.geometry_data,
+                                  self.configuration(q), False)
+            touching += [r.isCollision() for r in self.geometry_data.collisionResults]
+        for pair, count in zip(pairs, touching):
+            if count >= ALWAYS_TOUCHING_SHARE * SETUP_SAMPLES:
+                self.geometry.removeCollisionPair(pair)
+        self.geometry_data = pin.GeometryData(self.geometry)
+        self.checked_pairs = [(objects[p.first].name, objects[p.second].name)
+                              for p in self.geometry.collisionPairs]
+        self.beam_obstacles = [k for k, o in enumerate(objects)
+                               if o.parentJoint != self.last_joint]
+
+    def self_colliding(self, q: np.ndarray) -> bool:
+        return bool(pin.computeCollisions(self.model, self.data, self.geometry,
+                                          self.geometry_data, self.configuration(q), True))
+
+    def beam_blocked(self, q: np.ndarray, sensor_m: np.ndarray, radius_m: float) -> bool:
+        """Whether the capsule of ``radius_m`` from the sensor (reference frame, m) to the
+        tip's origin meets a collision shape not carried by the last joint."""
+        root_T_base, base_T_tip = self._placements(q)
+        start = root_T_base.act(np.asarray(sensor_m, dtype=float))
+        end = root_T_base.act(base_T_tip.translation)
+        direction = end - start
+        length = float(np.linalg.norm(direction))
+        beam = coal.Capsule(radius_m, length)
+        placement = coal.Transform3s(_rotation_to(direction / length), 0.5 * (start + end))
+        request, objects = coal.CollisionRequest(), self.geometry.geometryObjects
+        for k in self.beam_obstacles:
+            result = coal.CollisionResult()
+            shape_placement = self.geometry_data.oMg[k]
+            if coal.collide(beam, placement, objects[k].geometry,
+                            coal.Transform3s(shape_placement.rotation,
+                                             shape_placement.translation), request, result):
+                return True
+        return False
+
+
+def _rotation_to(z: np.ndarray) -> np.ndarray:
+    """A rotation whose z axis is the unit vector ``z``."""
+    axis = np.cross([0.0, 0.0, 1.0], z)
+    s = float(np.linalg.norm(axis))
+    if s < 1e-12:
+        return np.eye(3) if z[2] > 0 else np.diag([1.0, -1.0, -1.0])
+    return pin.exp3(axis / s * np.arctan2(s, z[2]))
+
+
+class WorkcellFilter:
+    """``accepts(q)`` for one configuration under a WorkcellConstraint."""
+
+    def __init__(self, robot: Robot, constraint: WorkcellConstraint,
+                 sensor_m: np.ndarray | None) -> None:
+        if constraint.beam_radius_m is not None and sensor_m is None:
+            raise InputError("the line-of-sight check needs a sensor location")
+        if constraint.beam_radius_m is not None and not constraint.beam_radius_m > 0:
+            raise InputError(f"the beam radius must be > 0, got {constraint.beam_radius_m}")
+        self.constraint, self.sensor_m = constraint, sensor_m
+        self.model = ParametricModel(robot.chain)
+        self.geometry = RobotGeometry(robot) if constraint.needs_geometry else None
+
+    @property
+    def active(self) -> bool:
+        return self.constraint.floor_z_m is not None or self.geometry is not None
+
+    def accepts(self, q: np.ndarray) -> bool:
+        c = self.constraint
+        if c.floor_z_m is not None and not frames_above_floor(self.model, q, c.floor_z_m):
+            return False
+        if self.geometry is None:
+            return True
+        if c.self_collision and self.geometry.self_colliding(q):
+            return False
+        if c.beam_radius_m is not None and self.sensor_m is not None:
+            return not self.geometry.beam_blocked(q, self.sensor_m, c.beam_radius_m)
+        return True

@@ -1,0 +1,197 @@
+"""Work-cell constraints on candidates: floor, self-collision, beam blocked by the robot.
+
+The IRB 6600's collision shapes are known (calibkit's URDF writer: the base box, and link
+cylinders of radius 0.12 m between consecutive modified-DH frame origins, shortened by the
+radius at both ends). The tests rebuild those shapes from an independent Table 3.2 product
+(tests/independent_irb6600.py) and decide with segment-to-segment distances (scipy) the
+configurations whose answer is certain either way; calibkit (Pinocchio/coal) must agree."""
+
+from __future__ import annotations
+
+import csv
+import json
+
+import numpy as np
+import pytest
+import scipy.optimize
+
+from calibkit.cli import main
+from calibkit.model.urdf_writer import chain_to_urdf
+from calibkit.selection.workcell import RobotGeometry
+from tests.independent_irb6600 import TABLE_3_2, TOOL, link
+
+RADIUS = 0.12  # m, link cylinders of the built-in IRB 6600 URDF
+BOX_CENTRE, BOX_SPHERE = np.array([0.0, 0.0, 0.18]), np.sqrt(0.36**2 + 0.36**2 + 0.18**2)
+MARGIN = 0.01
+
+
+def frame_origins(q) -> np.ndarray:
+    """Origins (m) of the base, the frames 1..6 and L, by the independent Table 3.2 product."""
+    transform, origins = np.eye(4), [np.zeros(3)]
+    for (a, d, alpha, theta, beta), qk in zip(TABLE_3_2, q):
+        transform = transform @ link(alpha, a / 1000, theta + qk, d / 1000, beta)
+        origins.append(transform[:3, 3].copy())
+    a, d, alpha, theta = TOOL
+    origins.append((transform @ link(alpha, a / 1000, theta, d / 1000))[:3, 3])
+    return np.array(origins)
+
+
+def axes(origins) -> list[tuple[np.ndarray, np.ndarray]]:
+    """The collision cylinders' axis segments: frames k -> k+1, shortened by the radius."""
+    out = []
+    for start, end in zip(origins[:-1], origins[1:]):
+        length = np.linalg.norm(end - start)
+        if length > 2 * RADIUS:
+            unit = (end - start) / length
+            out.append((start + RADIUS * unit, end - RADIUS * unit))
+        else:
+            out.append(None)
+    return out
+
+
+def closest(p0, p1, q0, q1) -> tuple[float, float, float]:
+    """(distance, s, t) between the segments p(s), q(t), s and t in [0, 1]: scipy on the
+    squared distance, a convex quadratic in (s, t), so one start finds the minimum."""
+    u, v, w = p1 - p0, q1 - q0, p0 - q0
+
+    def squared(x):
+        r = w + x[0] * u - x[1] * v
+        return float(r @ r), np.array([2 * r @ u, -2 * r @ v])
+    best = scipy.optimize.minimize(squared, [0.5, 0.5], jac=True, bounds=[(0, 1), (0, 1)],
+                                   method="L-BFGS-B", options={"ftol": 1e-15, "gtol": 1e-12})
+    return float(np.sqrt(max(best.fun, 0.0))), float(best.x[0]), float(best.x[1])
+
+
+def interior(x, segment_length) -> bool:
+    return MARGIN / segment_length < x < 1 - MARGIN / segment_length
+
+
+def point_segment_distance(point, a, b) -> float:
+    t = np.clip(np.dot(point - a, b - a) / np.dot(b - a, b - a), 0.0, 1.0)
+    return float(np.linalg.norm(a + t * (b - a) - point))
+
+
+@pytest.fixture(scope="module")
+def irb_geometry(irb6600):
+    return RobotGeometry(irb6600)
+
+
+def test_checked_pairs_are_the_non_neighbouring_shapes(irb_geometry):
+    """Base box and column against upper arm and forearm, shoulder piece against forearm."""
+    assert sorted(irb_geometry.checked_pairs) == [
+        ("base_link_0", "link2_0"), ("base_link_0", "link3_0"), ("base_link_1", "link2_0"),
+        ("base_link_1", "link3_0"), ("link1_0", "link3_0")]
+
+
+def test_beam_blocked_agrees_with_independent_geometry(irb_geometry):
+    rng = np.random.default_rng(50)
+    beam = 0.01
+    lower, upper = irb_geometry.chain.lower, irb_geometry.chain.upper
+    decided = {True: 0, False: 0}
+    sensors = (np.array([3.5, 0.0, 1.5]), np.array([1.5, 0.0, 0.3]), np.array([-3.5, 0.5, 1.2]))
+    for sensor in sensors:
+        for _ in range(150):
+            q = rng.uniform(lower, upper)
+            origins = frame_origins(q)
+            tip = origins[-1]
+            blocked, free = False, True
+            for segment in axes(origins):
+                if segment is None:
+                    continue
+                d, s, t = closest(sensor, tip, *segment)
+                length = np.linalg.norm(segment[1] - segment[0])
+                if d < RADIUS + beam - MARGIN and interior(t, length) and 0 < s < 1:
+                    blocked = True
+                if d < RADIUS + beam + MARGIN:
+                    free = False
+            if point_segment_distance(BOX_CENTRE, sensor, tip) < BOX_SPHERE + beam + MARGIN:
+                free = False
+            if blocked or free:
+                assert irb_geometry.beam_blocked(q, sensor, beam) == blocked, q
+                decided[blocked] += 1
+    assert decided[True] >= 20 and decided[False] >= 100, decided
+
+
+def test_self_collision_agrees_with_independent_geometry(irb_geometry):
+    """A grid over q2, q3 on the whole circle (the joint limits keep the real arm out of
+    the base; the geometry check itself takes any configuration), q5 straight and bent."""
+    checked = [(0, 2), (0, 3), (1, 3)]  # cylinder pairs by link index (see the first test)
+    decided = {True: 0, False: 0}
+    for q2 in np.deg2rad(np.linspace(-180, 165, 24)):
+        for q3 in np.deg2rad(np.linspace(-180, 165, 24)):
+            for q5 in (0.0, np.deg2rad(100)):
+                q = np.array([0.3, q2, q3, 0.4, q5, 0.0])
+                segments = axes(frame_origins(q))
+                colliding, free = False, True
+                for i, j in checked:
+                    if segments[i] is None or segments[j] is None:
+                        continue
+                    d, s, t = closest(*segments[i], *segments[j])
+                    li = np.linalg.norm(segments[i][1] - segments[i][0])
+                    lj = np.linalg.norm(segments[j][1] - segments[j][0])
+                    if d < 2 * RADIUS - MARGIN and interior(s, li) and interior(t, lj):
+                        colliding = True
+                    if d < 2 * RADIUS + MARGIN:
+                        free = False
+                for j in (2, 3):
+                    if point_segment_distance(BOX_CENTRE, *segments[j]) < \
+                            BOX_SPHERE + RADIUS + MARGIN:
+                        free = False
+                if colliding or free:
+                    assert irb_geometry.self_colliding(q) == colliding, np.rad2deg(q)
+                    decided[colliding] += 1
+    assert decided[True] >= 100 and decided[False] >= 300, decided
+
+
+def read_rows(path):
+    with open(path) as stream:
+        return list(csv.DictReader(stream))
+
+
+def joints_of(rows, n=6):
+    return np.array([[float(r[f"q{k}"]) for k in range(1, n + 1)] for r in rows])
+
+
+def test_candidates_keep_above_the_floor(tmp_path, capsys):
+    free, floored = tmp_path / "free.csv", tmp_path / "floor.csv"
+    assert main(["candidates", "--count", "300", "--out", str(free)]) == 0
+    assert main(["candidates", "--count", "300", "--floor", "300", "--out", str(floored)]) == 0
+    lowest = [frame_origins(q)[1:, 2].min() for q in joints_of(read_rows(floored))]
+    assert min(lowest) >= 0.3
+    assert min(frame_origins(q)[1:, 2].min() for q in joints_of(read_rows(free))) < 0.3
+    assert json.loads((tmp_path / "floor.json").read_text())["floor_mm"] == 300
+
+
+def test_candidates_without_collisions_or_blocked_beams(tmp_path, capsys, irb6600):
+    """UR5 (its own collision meshes) and the IRB 6600: no accepted pose collides or blocks
+    the beam, while the same draws without the checks contain such poses."""
+    for robot, sensor in (("ur5", "1500,0,500"), ("irb6600", "1500,0,300")):
+        plain, checked = tmp_path / f"{robot}_plain.csv", tmp_path / f"{robot}.csv"
+        common = ["candidates", "--robot", robot, "--count", "80", "--sensor", sensor,
+                  "--max-incline", "60"]
+        assert main([*common, "--out", str(plain)]) == 0
+        assert main([*common, "--self-collision", "--beam-radius", "10",
+                     "--out", str(checked)]) == 0
+        from calibkit.robots.registry import load_robot
+        geometry = RobotGeometry(load_robot(robot))
+        location = np.array([float(v) for v in sensor.split(",")]) / 1000
+
+        def bad(q, geometry=geometry, location=location):
+            return geometry.self_colliding(q) or geometry.beam_blocked(q, location, 0.01)
+        n = geometry.chain.n_joints
+        assert not any(bad(q) for q in joints_of(read_rows(checked), n))
+        assert any(bad(q) for q in joints_of(read_rows(plain), n))
+
+
+def test_urdf_without_collision_geometry_is_a_clear_error(tmp_path, capsys, irb6600):
+    urdf = tmp_path / "no_collision.urdf"
+    urdf.write_text(chain_to_urdf(irb6600.chain))
+    out = tmp_path / "c.csv"
+    status = main(["candidates", "--robot", str(urdf), "--base", "base_link", "--tip", "L",
+                   "--count", "10", "--self-collision", "--out", str(out)])
+    err = capsys.readouterr().err
+    assert status == 2 and "no <collision> geometry" in err and err.count("\n") == 1
+    assert not out.exists()
+    status = main(["candidates", "--count", "10", "--beam-radius", "-1", "--out", str(out)])
+    err = capsys.readouterr().err
+    assert status == 2 and "beam radius must be > 0" in err and not out.exists()
