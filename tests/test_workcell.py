@@ -195,3 +195,14 @@ def test_urdf_without_collision_geometry_is_a_clear_error(tmp_path, capsys, irb6
     status = main(["candidates", "--count", "10", "--beam-radius", "-1", "--out", str(out)])
     err = capsys.readouterr().err
     assert status == 2 and "beam radius must be > 0" in err and not out.exists()
+
+
+def test_infeasible_work_cell_is_reported(tmp_path, capsys):
+    """A sensor inside the robot's base: every beam is blocked; the search gives up after a
+    bounded number of checks, says why, and writes nothing."""
+    out = tmp_path / "c.csv"
+    status = main(["candidates", "--count", "1", "--sensor", "0,0,500", "--max-incline", "90",
+                   "--beam-radius", "10", "--out", str(out)])
+    err = capsys.readouterr().err
+    assert status == 3 and "pass the work-cell checks" in err and "out of 10100" in err
+    assert not out.exists()

@@ -65,9 +65,15 @@ def sample_candidates(model: ParametricModel, count: int, sensor: SensorConstrai
     ``accept``, in the order drawn)."""
     rng = np.random.default_rng(seed)
     kept: list[np.ndarray] = []
-    total, drawn = 0, 0
+    total, drawn, checked = 0, 0, 0
+    max_checks = 100 * count + 10_000  # work-cell checks: give up below about 1 % accepted
     batch = max(1000, 4 * count)
     while total < count:
+        if checked >= max_checks:
+            raise NumericalError(
+                f"only {total} of {count} random configurations pass the work-cell checks "
+                f"(floor, self-collision, beam) out of {checked} that face the sensor; relax "
+                "the checks or move the sensor")
         if drawn >= max_draws:
             raise NumericalError(
                 f"only {total} of {count} random configurations face the sensor after "
@@ -79,8 +85,9 @@ def sample_candidates(model: ParametricModel, count: int, sensor: SensorConstrai
         if accept is not None:
             chosen: list[np.ndarray] = []
             for row in good:
-                if len(chosen) == count - total:
+                if len(chosen) == count - total or checked >= max_checks:
                     break
+                checked += 1
                 if accept(row):
                     chosen.append(row)
             good = np.array(chosen).reshape(-1, len(lower))
