@@ -18,10 +18,10 @@ from calibkit.selection.select import candidate_set
 from tests.helpers import N2, random_joints
 
 
-def relaxed_optimum_by_slsqp(design, count, rows) -> float:
+def relaxed_optimum_by_slsqp(design, count, components) -> float:
     """The fractional-design optimum by a second method: scipy's SLSQP, finite differences."""
     grams = np.einsum("nri,nrj->nij", design.blocks, design.blocks)
-    chosen = design.blocks[:, list(rows)]
+    chosen = design.blocks[:, list(components)]
     task = np.einsum("nri,nrj->ij", chosen, chosen) / design.n_candidates
     n = design.n_candidates
 
@@ -36,8 +36,8 @@ def relaxed_optimum_by_slsqp(design, count, rows) -> float:
     return float(solution.fun)
 
 
-@pytest.mark.parametrize("rows", [(0, 1, 2, 3, 4, 5), (0, 1, 2)])
-def test_bound_is_below_every_subset_and_at_the_relaxed_optimum(irb6600, rows):
+@pytest.mark.parametrize("components", [(0, 1, 2, 3, 4, 5), (0, 1, 2)])
+def test_bound_is_below_every_subset_and_at_the_relaxed_optimum(irb6600, components):
     """14 candidates, choose 5, joint-offset model: the bound is below the exhaustive
     minimum over all 2002 subsets and equals the fractional optimum found by SLSQP."""
     space = ParameterSpace.build(irb6600.chain)
@@ -45,14 +45,14 @@ def test_bound_is_below_every_subset_and_at_the_relaxed_optimum(irb6600, rows):
         joints = random_joints(irb6600.chain, 14, np.random.default_rng(seed))
         design = design_blocks(space, candidate_set(joints, MeasurementKind.POSE, *N2),
                                "offsets")
-        bound = i_optimal_bound(design, 5, rows)
+        bound = i_optimal_bound(design, 5, components)
         subsets = []
         for subset in itertools.combinations(range(14), 5):
             if np.linalg.matrix_rank(design.stacked(subset)) == design.n_parameters:
-                subsets.append(set_value(design, subset, rows))
+                subsets.append(set_value(design, subset, components))
         assert bound.lower_bound <= min(subsets)
         assert bound.lower_bound <= bound.fractional <= bound.lower_bound * (1 + 1e-5)
-        slsqp = relaxed_optimum_by_slsqp(design, 5, rows)
+        slsqp = relaxed_optimum_by_slsqp(design, 5, components)
         assert bound.lower_bound <= slsqp * (1 + 1e-9)
         assert slsqp == pytest.approx(bound.fractional, rel=1e-4)
         assert bound.weights.sum() == pytest.approx(5.0)

@@ -1,9 +1,9 @@
 """How good can any selection be? A certified lower bound on the I criterion.
 
 For a set of m candidates with information M = sum_{i in S} B_i^T B_i, the predicted variance
-of the chosen pose components (rows ``rows`` of every block, in units of their measurement
+of the chosen pose components (rows ``components`` of every block, in units of their measurement
 variance), averaged over all N candidates, is f(S) = trace(M^-1 A) with
-A = (1/N) sum_i B_i[rows]^T B_i[rows]. Relaxing "i in S" to weights 0 <= w_i <= 1 with
+A = (1/N) sum_i B_i[components]^T B_i[components]. Relaxing "i in S" to weights 0 <= w_i <= 1 with
 sum w = m (a fractional design) gives a convex problem whose optimum is below f(S) for every
 set S of m candidates. Projected gradient descent solves it, and at any iterate w the
 Frank-Wolfe gap g.(w - s), s the best vertex of the polytope for the gradient g (the m most
@@ -25,28 +25,29 @@ from calibkit.selection.design import DesignBlocks
 class DesignBound:
     """``lower_bound`` <= trace(M_S^-1 A) for every set S of ``count`` candidates;
     ``fractional`` is the value of the best fractional design found (>= lower_bound);
-    ``weights`` are its weights (sum = count); ``n_rows`` the pose components averaged."""
+    ``weights`` are its weights (sum = count); ``n_components`` the pose components
+    averaged."""
 
     count: int
     lower_bound: float
     fractional: float
     weights: np.ndarray
-    n_rows: int
+    n_components: int
     iterations: int
 
     def rms(self, value: float) -> float:
         """Quadratic mean over the averaged components, in units of their sigma."""
-        return float(np.sqrt(value / self.n_rows))
+        return float(np.sqrt(value / self.n_components))
 
 
-def set_value(design: DesignBlocks, rows_of_set, rows=None) -> float:
+def set_value(design: DesignBlocks, candidates, components=None) -> float:
     """trace(M_S^-1 A) of a set S of candidates (the quantity the bound bounds)."""
-    task = _task(design, rows)
-    return float(np.trace(np.linalg.solve(design.information(rows_of_set), task)))
+    task = _task(design, components)
+    return float(np.trace(np.linalg.solve(design.information(candidates), task)))
 
 
-def _task(design: DesignBlocks, rows) -> np.ndarray:
-    chosen = design.blocks if rows is None else design.blocks[:, list(rows)]
+def _task(design: DesignBlocks, components) -> np.ndarray:
+    chosen = design.blocks if components is None else design.blocks[:, list(components)]
     return np.einsum("nri,nrj->ij", chosen, chosen) / design.n_candidates
 
 
@@ -62,15 +63,16 @@ def _project(values: np.ndarray, count: int) -> np.ndarray:
     return np.clip(values - 0.5 * (low + high), 0.0, 1.0)
 
 
-def i_optimal_bound(design: DesignBlocks, count: int, rows=None, tolerance: float = 1e-5,
+def i_optimal_bound(design: DesignBlocks, count: int, components=None, tolerance: float = 1e-5,
                     max_iterations: int = 5000) -> DesignBound:
     """Certified lower bound on trace(M_S^-1 A) over all sets S of ``count`` candidates;
-    ``rows`` picks the pose components (rows of each block) that A averages, all by default.
+    ``components`` picks the pose components (rows of each block) that A averages, all by
+    default.
     Stops when the certified gap is below ``tolerance`` times the value."""
     n, r, _ = design.blocks.shape
     if not 0 < count <= n:
         raise ValueError(f"cannot bound a selection of {count} of {n} candidates")
-    task = _task(design, rows)
+    task = _task(design, components)
     flat = design.blocks.reshape(n * r, -1)
 
     def value_and_gradient(weights: np.ndarray, gradient: bool = True):
@@ -111,5 +113,5 @@ def i_optimal_bound(design: DesignBlocks, count: int, rows=None, tolerance: floa
         weights = trial
         value, gradient = value_and_gradient(weights)
         step *= 1.5
-    n_rows = r if rows is None else len(list(rows))
-    return DesignBound(count, float(lower_bound), value, weights, n_rows, iterations)
+    n_components = r if components is None else len(list(components))
+    return DesignBound(count, float(lower_bound), value, weights, n_components, iterations)
