@@ -192,6 +192,14 @@ def test_urdf_without_collision_geometry_is_a_clear_error(tmp_path, capsys, irb6
     err = capsys.readouterr().err
     assert status == 2 and "no <collision> geometry" in err and err.count("\n") == 1
     assert not out.exists()
+    missing_mesh = tmp_path / "missing_mesh.urdf"
+    missing_mesh.write_text(chain_to_urdf(irb6600.chain).replace(
+        '<link name="link3">', '<link name="link3"><collision><geometry><mesh '
+        'filename="package://nowhere/forearm.stl"/></geometry></collision>'))
+    status = main(["candidates", "--robot", str(missing_mesh), "--base", "base_link", "--tip",
+                   "L", "--count", "10", "--beam-radius", "10", "--out", str(out)])
+    err = capsys.readouterr().err
+    assert status == 2 and "forearm.stl could not be found" in err and err.count("\n") == 1
     status = main(["candidates", "--count", "10", "--beam-radius", "-1", "--out", str(out)])
     err = capsys.readouterr().err
     assert status == 2 and "beam radius must be > 0" in err and not out.exists()

@@ -55,7 +55,11 @@ class RobotGeometry:
     chain's reference frame."""
 
     def __init__(self, robot: Robot) -> None:
-        model, geometry = chain_geometry_models(robot, pin.GeometryType.COLLISION)
+        try:
+            model, geometry = chain_geometry_models(robot, pin.GeometryType.COLLISION)
+        except ValueError as exc:  # Pinocchio: a mesh file it cannot find
+            raise InputError(f"{robot.urdf_path}: {str(exc).splitlines()[0]} (self-collision "
+                             "and line-of-sight checks need the collision meshes)") from None
         if geometry.ngeoms == 0:
             raise InputError(f"{robot.urdf_path}: no <collision> geometry; self-collision and "
                              "line-of-sight checks need it")
@@ -63,6 +67,9 @@ class RobotGeometry:
         self.chain, self.model, self.geometry = chain, model, geometry
         self.data, self.geometry_data = model.createData(), pin.GeometryData(geometry)
         self.q_index = [model.idx_qs[model.getJointId(n)] for n in chain.joint_names]
+        for frame in (chain.base_name, chain.tip_name):
+            if not model.existFrame(frame):
+                raise InputError(f"{robot.urdf_path}: no frame {frame} of the chain")
         self.base_frame = model.getFrameId(chain.base_name)
         self.tip_frame = model.getFrameId(chain.tip_name)
         self.last_joint = model.getJointId(chain.joint_names[-1])
@@ -76,7 +83,7 @@ class RobotGeometry:
 
     def _check_frames(self, nominal: ParametricModel) -> None:
         """The URDF's tip in its base frame must be the chain's tip (same joints, same zero)."""
-        q = 0.5 * (self.chain.lower + self.chain.upper)
+        q = np.clip(np.zeros(self.chain.n_joints), self.chain.lower, self.chain.upper)
         _, tip = self._placements(q)
         expected = nominal.fk(q)
         if not np.allclose(tip.homogeneous, expected.homogeneous, atol=1e-6):
@@ -102,11 +109,13 @@ class RobotGeometry:
             if a == b or parents[a] == b or parents[b] == a:
                 self.geometry.removeCollisionPair(pair)
         rng = np.random.default_rng(0)
+        lower = np.where(np.isfinite(self.chain.lower), self.chain.lower, -np.pi)
+        upper = np.where(np.isfinite(self.chain.upper), self.chain.upper, np.pi)
         pairs = list(self.geometry.collisionPairs)
         self.geometry_data = pin.GeometryData(self.geometry)
         touching = np.zeros(len(pairs))
         for _ in range(SETUP_SAMPLES):
-            q = rng.uniform(self.chain.lower, self.chain.upper)
+            q = rng.uniform(lower, upper)
             pin.computeCollisions(self.model, self.data, self.geometry, self.geometry_data,
                                   self.configuration(q), False)
             touching += [r.isCollision() for r in self.geometry_data.collisionResults]
