@@ -68,3 +68,14 @@ def measured_file(robot: ActualRobot, joints, rng, sigma_mm, sigma_rad) -> str:
 
 def random_joints(rng, count):
     return np.radians(rng.uniform(LIMITS_DEG[:, 0], LIMITS_DEG[:, 1], (count, 6)))
+
+
+def frame_origins(q) -> np.ndarray:
+    """Origins (m) of the base, the frames 1..6 and L of the nominal robot (Table 3.2)."""
+    transform, origins = np.eye(4), [np.zeros(3)]
+    for (a, d, alpha, theta, beta), qk in zip(TABLE_3_2, q):
+        transform = transform @ link(alpha, a / 1000, theta + qk, d / 1000, beta)
+        origins.append(transform[:3, 3].copy())
+    a, d, alpha, theta = TOOL
+    origins.append((transform @ link(alpha, a / 1000, theta, d / 1000))[:3, 3])
+    return np.array(origins)

@@ -153,3 +153,25 @@ def test_selected_set_is_near_the_best_any_selection_could_do(runs, noise):
         assert bound["lower_bound"] <= bound["selected"] <= 1.05 * bound["lower_bound"]
         on_validation = (sum(s["rms_after_cramer_rao"][k] ** 2 for k in keys) / 3) ** 0.5
         assert on_validation == pytest.approx(bound["selected"], rel=0.05)
+
+
+def test_work_cell_checks_apply_to_the_candidates(tmp_path, irb6600):
+    """--floor and --beam-radius: every candidate keeps its frames above the floor
+    (independent Table 3.2 product) and an unblocked beam; the settings are recorded."""
+    import numpy as np
+
+    from calibkit.selection.workcell import RobotGeometry
+    from tests.independent_irb6600 import frame_origins
+
+    out = tmp_path / "cell"
+    assert main(["simulate", "--noise", "N2", "--candidates", "60", "--select", "20",
+                 "--random-sets", "0", "--floor", "400", "--beam-radius", "10",
+                 "--out", str(out)]) == 0
+    with open(out / "candidates.csv") as stream:
+        joints = np.array([[float(r[f"q{k}"]) for k in range(1, 7)]
+                           for r in csv.DictReader(stream)])
+    assert min(frame_origins(q)[1:, 2].min() for q in joints) >= 0.4
+    geometry = RobotGeometry(irb6600)
+    assert not any(geometry.beam_blocked(q, np.array([3.5, 0.0, 1.5]), 0.01) for q in joints)
+    settings = summary(tmp_path, "cell")["settings"]
+    assert settings["floor_mm"] == 400 and settings["beam_radius_mm"] == 10

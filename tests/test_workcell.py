@@ -18,22 +18,11 @@ import scipy.optimize
 from calibkit.cli import main
 from calibkit.model.urdf_writer import chain_to_urdf
 from calibkit.selection.workcell import RobotGeometry
-from tests.independent_irb6600 import TABLE_3_2, TOOL, link
+from tests.independent_irb6600 import frame_origins
 
 RADIUS = 0.12  # m, link cylinders of the built-in IRB 6600 URDF
 BOX_CENTRE, BOX_SPHERE = np.array([0.0, 0.0, 0.18]), np.sqrt(0.36**2 + 0.36**2 + 0.18**2)
 MARGIN = 0.01
-
-
-def frame_origins(q) -> np.ndarray:
-    """Origins (m) of the base, the frames 1..6 and L, by the independent Table 3.2 product."""
-    transform, origins = np.eye(4), [np.zeros(3)]
-    for (a, d, alpha, theta, beta), qk in zip(TABLE_3_2, q):
-        transform = transform @ link(alpha, a / 1000, theta + qk, d / 1000, beta)
-        origins.append(transform[:3, 3].copy())
-    a, d, alpha, theta = TOOL
-    origins.append((transform @ link(alpha, a / 1000, theta, d / 1000))[:3, 3])
-    return np.array(origins)
 
 
 def axes(origins) -> list[tuple[np.ndarray, np.ndarray]]:

@@ -46,17 +46,25 @@ from calibkit.workflows.simulation_tables import (
 @click.option("--max-incline", "max_incline", type=click.FloatRange(0, 180), default=30.0,
               show_default=True, help="deg")
 @click.option("--restarts", type=click.IntRange(0, 10_000), default=0, show_default=True)
+@click.option("--floor", "floor_mm", type=float, default=None,
+              help="Candidates keep every joint frame and the tool above this height (mm).")
+@click.option("--self-collision", is_flag=True, help="Candidates free of self-collision.")
+@click.option("--beam-radius", "beam_radius_mm", type=float, default=None,
+              help="Candidates whose sensor beam (a capsule of this radius, mm) the robot "
+                   "does not block.")
 @click.option("--seed", type=int, default=0, show_default=True)
 @click.option("--out", "out_dir", required=True, type=click.Path(file_okay=False))
 def simulate_command(noise, deviations, n_candidates, n_select, random_sets, index, model,
-                     solver, max_iter, sensor, max_incline, restarts, seed, out_dir):
+                     solver, max_iter, sensor, max_incline, restarts, floor_mm, self_collision,
+                     beam_radius_mm, seed, out_dir):
     """Thesis chapter 5: select, identify and validate on a simulated IRB 6600."""
     settings = SimulationSettings(
         noise=noise, deviations=deviations, candidates=n_candidates, select=n_select,
         random_sets=random_sets, index=index, seed=seed,
         sensor_mm=tuple(float(v) for v in parse_triple(sensor, "--sensor")),
         max_incline_deg=max_incline, model=model, solver=solver, max_iterations=max_iter,
-        restarts=restarts)
+        restarts=restarts, floor_mm=floor_mm, self_collision=self_collision,
+        beam_radius_mm=beam_radius_mm)
     with tqdm(total=random_sets + 1, desc=f"simulate {noise}", unit="set", file=sys.stderr,
               disable=None, leave=False) as bar:
         result = run_simulation(settings, progress=bar.update)

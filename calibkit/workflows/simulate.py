@@ -30,6 +30,7 @@ from calibkit.identification.solvers import SolverSettings
 from calibkit.measurements import MeasurementKind, MeasurementSet
 from calibkit.model.parametric import ParametricModel
 from calibkit.robots import irb6600
+from calibkit.robots.registry import load_robot
 from calibkit.selection.bound import i_optimal_bound, set_value
 from calibkit.selection.candidates import (
     DEFAULT_SENSOR_MM,
@@ -38,6 +39,7 @@ from calibkit.selection.candidates import (
     sample_candidates,
 )
 from calibkit.selection.select import SelectionSettings, candidate_set, select_poses
+from calibkit.selection.workcell import WorkcellConstraint, WorkcellFilter
 from calibkit.simulation.measurements import simulate_measurements
 
 # Table 5.2: (position mm, orientation mrad)
@@ -73,6 +75,9 @@ class SimulationSettings:
     solver: str = "gauss-newton"
     max_iterations: int = 10
     restarts: int = 0
+    floor_mm: float | None = None  # work-cell checks of the candidates (extensions)
+    self_collision: bool = False
+    beam_radius_mm: float | None = None
 
     def __post_init__(self) -> None:
         parse_noise(self.noise)
@@ -183,8 +188,14 @@ def run_simulation(settings: SimulationSettings,
     sensor = SensorConstraint(np.array(settings.sensor_mm) / 1000.0,
                               np.deg2rad(settings.max_incline_deg))
     lower, upper = joint_bounds(chain)
+    workcell = WorkcellFilter(load_robot(irb6600.NAME), WorkcellConstraint(
+        None if settings.floor_mm is None else settings.floor_mm / 1000.0,
+        settings.self_collision,
+        None if settings.beam_radius_mm is None else settings.beam_radius_mm / 1000.0),
+        sensor.location_m)
     joints = sample_candidates(ParametricModel(chain), settings.candidates, sensor, lower, upper,
-                               int(rng_candidates.integers(2**31)))
+                               int(rng_candidates.integers(2**31)),
+                               accept=workcell.accepts if workcell.active else None)
     kind = MeasurementKind.POSE
     exact = simulate_measurements(space, true_values, joints, kind, sigma_position,
                                   sigma_rotation, None, source="true poses")
