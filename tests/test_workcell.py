@@ -192,6 +192,12 @@ def test_urdf_without_collision_geometry_is_a_clear_error(tmp_path, capsys, irb6
     status = main(["candidates", "--count", "10", "--beam-radius", "-1", "--out", str(out)])
     err = capsys.readouterr().err
     assert status == 2 and "beam radius must be > 0" in err and not out.exists()
+    for command in (["candidates", "--count", "10", "--out", str(out)],
+                    ["simulate", "--random-sets", "0", "--out", str(tmp_path / "sim")]):
+        status = main([*command, "--floor", "nan"])
+        err = capsys.readouterr().err
+        assert status == 2 and "--floor must be a finite height" in err
+    assert not out.exists() and not (tmp_path / "sim").exists()
 
 
 def test_infeasible_work_cell_is_reported(tmp_path, capsys):

@@ -104,9 +104,6 @@ def candidates_command(robot_spec, base, tip, count, sensor, max_incline_deg, jo
     lower, upper = joint_bounds(robot.chain, user_lower, user_upper,
                                 parse_pair(joint1_range, "--joint1-range"))
     model = ParametricModel(robot.chain)
-    for name, value in (("--floor", floor_mm), ("--beam-radius", beam_radius_mm)):
-        if value is not None and not np.isfinite(value):
-            raise InputError(f"{name} must be a finite number of mm, got {value}")
     workcell = WorkcellFilter(robot, WorkcellConstraint(
         None if floor_mm is None else floor_mm / 1000.0, self_collision,
         None if beam_radius_mm is None else beam_radius_mm / 1000.0),

@@ -169,8 +169,11 @@ class WorkcellFilter:
                  sensor_m: np.ndarray | None) -> None:
         if constraint.beam_radius_m is not None and sensor_m is None:
             raise InputError("the line-of-sight check needs a sensor location")
-        if constraint.beam_radius_m is not None and not constraint.beam_radius_m > 0:
-            raise InputError(f"the beam radius must be > 0, got {constraint.beam_radius_m}")
+        if constraint.floor_z_m is not None and not np.isfinite(constraint.floor_z_m):
+            raise InputError(f"--floor must be a finite height, got {constraint.floor_z_m}")
+        radius = constraint.beam_radius_m
+        if radius is not None and not (np.isfinite(radius) and radius > 0):
+            raise InputError(f"the beam radius must be > 0 and finite, got {radius}")
         self.constraint, self.sensor_m = constraint, sensor_m
         self.model = ParametricModel(robot.chain)
         self.geometry = RobotGeometry(robot) if constraint.needs_geometry else None
