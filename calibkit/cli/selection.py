@@ -116,7 +116,8 @@ def candidates_command(robot_spec, base, tip, count, sensor, max_incline_deg, jo
         order = order_as_path(model, sensor_constraint, joints, path_steps, accept)
         if len(order) < count:
             raise InputError(f"only {len(order)} poses could be chained with line of sight "
-                             f"(asked {count}); raise --max-incline or move the sensor")
+                             f"{'and the work-cell checks ' if accept else ''}(asked {count}); "
+                             "raise --max-incline or move the sensor")
         joints = joints[order[:count]]
     positions, rotations = model.fk_batch(joints)
     incline = np.rad2deg(sensor_constraint.inclinations(positions, rotations))
