@@ -62,7 +62,8 @@ def scenes(tmp_path_factory):
                  "--select", "30", "--base-known", "--sigma-pos", "0.05",
                  "--out", str(folder / "cal")]) == 0
     common = ["view", "--parameters", str(folder / "cal" / "parameters.csv"), "--measurements",
-              str(folder / "sim" / "candidates.csv"), "--sensor", "3500,0,1500"]
+              str(folder / "sim" / "candidates.csv"), "--sensor", "3500,0,1500",
+              "--beam-radius", "10"]
     assert main([*common, "--html", str(folder / "scene.html")]) == 0
     assert main([*common, "--html", str(folder / "scene_again.html")]) == 0
     assert main(["view", "--robot", "ur5", "--html", str(folder / "ur5.html")]) == 0

@@ -209,3 +209,22 @@ def test_infeasible_work_cell_is_reported(tmp_path, capsys):
     err = capsys.readouterr().err
     assert status == 3 and "pass the work-cell checks" in err and "out of 10100" in err
     assert not out.exists()
+
+
+def test_view_draws_blocked_beams(tmp_path, capsys, irb6600):
+    """view --beam-radius counts the blocked beams as the geometry check does, pose by pose."""
+    candidates, poses = tmp_path / "c.csv", tmp_path / "poses.csv"
+    assert main(["candidates", "--count", "60", "--sensor", "1500,0,300", "--max-incline", "60",
+                 "--out", str(candidates)]) == 0
+    assert main(["fk", "--joints", str(candidates), "--out", str(poses)]) == 0
+    capsys.readouterr()
+    assert main(["view", "--measurements", str(poses), "--sensor", "1500,0,300",
+                 "--beam-radius", "10", "--html", str(tmp_path / "scene.html")]) == 0
+    printed = capsys.readouterr().out
+    geometry = RobotGeometry(irb6600)
+    expected = sum(geometry.beam_blocked(q, np.array([1.5, 0.0, 0.3]), 0.01)
+                   for q in joints_of(read_rows(candidates)))
+    assert 0 < expected < 60 and f"beams: {expected} of 60 blocked" in printed
+    status = main(["view", "--measurements", str(poses), "--beam-radius", "10",
+                   "--html", str(tmp_path / "other.html")])
+    assert status == 2 and "--beam-radius needs --sensor" in capsys.readouterr().err

@@ -28,12 +28,15 @@ from calibkit.robots.registry import load_robot
               help="JSON with 'rows' (from select, or a run's summary.json selection): "
                    "animate through those poses.")
 @click.option("--sensor", default=None, help="Sensor X,Y,Z (mm) to draw.")
+@click.option("--beam-radius", "beam_radius_mm", type=click.FloatRange(min=0, min_open=True),
+              default=None, help="Draw the beams from the sensor to the measured points, red "
+                                 "where the robot blocks a capsule of this radius (mm).")
 @click.option("--error-scale", type=click.FloatRange(min=0, min_open=True), default=100.0,
               show_default=True, help="Error vectors are drawn this many times longer.")
 @click.option("--html", "html_path", default=None, type=click.Path(dir_okay=False),
               help="Write a static, self-contained HTML file instead of a live viewer.")
 def view_command(robot_spec, base, tip, parameters_path, length_unit, measurements_path,
-                 markers_text, selection_path, sensor, error_scale, html_path):
+                 markers_text, selection_path, sensor, beam_radius_mm, error_scale, html_path):
     """Meshcat scene: nominal (ghost) and calibrated robot, measured/predicted frames."""
     from calibkit.io.parameters_csv import read_parameters, read_values_by_name
     from calibkit.visual.scene import SceneInputs, build_scene
@@ -58,10 +61,13 @@ def view_command(robot_spec, base, tip, parameters_path, length_unit, measuremen
         if measurements is None:
             raise InputError("--selection needs --measurements")
         rows = _selection_rows(selection_path, len(measurements))
+    if beam_radius_mm is not None and (sensor is None or measurements is None):
+        raise InputError("--beam-radius needs --sensor and --measurements")
     inputs = SceneInputs(robot=robot, calibrated_values=values, measurements=measurements,
                          marker_offsets_m=offsets, error_scale=error_scale,
                          sensor_m=None if sensor is None else parse_triple(sensor, "--sensor")
-                         / 1000.0, animation_rows=rows)
+                         / 1000.0, animation_rows=rows,
+                         beam_radius_m=None if beam_radius_mm is None else beam_radius_mm / 1e3)
     if html_path is not None:
         with deterministic_ids():
             vis, window = recording_visualizer()
@@ -69,6 +75,8 @@ def view_command(robot_spec, base, tip, parameters_path, length_unit, measuremen
         if drawn["note"]:
             click.echo(f"warning: {drawn['note']}", err=True)
         write_text_atomic(html_path, window.html(f"calibkit: {robot.name}"))
+        if "beams" in drawn:
+            click.echo(f"beams: {drawn['beams_blocked']} of {drawn['beams']} blocked")
         click.echo(f"wrote {html_path}")
         return
     import meshcat

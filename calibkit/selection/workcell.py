@@ -132,12 +132,15 @@ class RobotGeometry:
         return bool(pin.computeCollisions(self.model, self.data, self.geometry,
                                           self.geometry_data, self.configuration(q), True))
 
-    def beam_blocked(self, q: np.ndarray, sensor_m: np.ndarray, radius_m: float) -> bool:
+    def beam_blocked(self, q: np.ndarray, sensor_m: np.ndarray, radius_m: float,
+                     target_in_tip_m: np.ndarray | None = None) -> bool:
         """Whether the capsule of ``radius_m`` from the sensor (reference frame, m) to the
-        tip's origin meets a collision shape not carried by the last joint."""
+        target (a point of the tip frame, its origin by default) meets a collision shape not
+        carried by the last joint."""
         root_T_base, base_T_tip = self._placements(q)
         start = root_T_base.act(np.asarray(sensor_m, dtype=float))
-        end = root_T_base.act(base_T_tip.translation)
+        target = np.zeros(3) if target_in_tip_m is None else np.asarray(target_in_tip_m, float)
+        end = root_T_base.act(base_T_tip.act(target))
         direction = end - start
         length = float(np.linalg.norm(direction))
         beam = coal.Capsule(radius_m, length)

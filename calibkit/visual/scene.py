@@ -22,12 +22,14 @@ import numpy as np  # noqa: E402
 import pinocchio as pin  # noqa: E402
 from pinocchio.visualize import MeshcatVisualizer  # noqa: E402
 
+from calibkit.errors import InputError  # noqa: E402
 from calibkit.identification.problem import CalibrationProblem, ParameterSpace  # noqa: E402
 from calibkit.measurements import MeasurementKind, MeasurementSet  # noqa: E402
 from calibkit.model.parametric import ParametricModel  # noqa: E402
 from calibkit.model.urdf_writer import chain_to_urdf  # noqa: E402
 from calibkit.robots.registry import Robot  # noqa: E402
 from calibkit.robots.urdf_geometry import chain_geometry_models  # noqa: E402
+from calibkit.selection.workcell import RobotGeometry  # noqa: E402
 
 GHOST = [0.75, 0.75, 0.8, 0.35]
 CALIBRATED = [0.95, 0.55, 0.15, 1.0]
@@ -42,6 +44,7 @@ class SceneInputs:
     sensor_m: np.ndarray | None = None
     error_scale: float = 100.0
     animation_rows: tuple[int, ...] = ()
+    beam_radius_m: float | None = None  # draw the sensor's beams, blocked ones in red
 
 
 def _robot_models(robot: Robot, directory: Path):
@@ -130,6 +133,8 @@ def build_scene(vis, inputs: SceneInputs) -> dict:
             solid.viewer = vis
             vis.set_animation(animation, play=False)
             drawn["animation_frames"] = len(inputs.animation_rows)
+    if inputs.beam_radius_m is not None:
+        drawn["beams"], drawn["beams_blocked"] = _draw_beams(vis, inputs)
     if inputs.sensor_m is not None:
         sensor = vis["sensor"]
         sensor.set_object(g.Cylinder(0.3, 0.12), g.MeshLambertMaterial(color=0x888888))
@@ -151,6 +156,30 @@ def build_scene(vis, inputs: SceneInputs) -> dict:
                                 label_at).homogeneous)
     vis["/Cameras/default/rotated/<object>"].set_property("position", camera_threejs.tolist())
     return drawn
+
+
+def _draw_beams(vis, inputs: SceneInputs) -> tuple[int, int]:
+    """Lines from the sensor to every measured point: green when the nominal robot leaves
+    the beam (a capsule of ``beam_radius_m``) clear, red when its collision geometry blocks
+    it. Returns (beams, blocked)."""
+    m, sensor, radius = inputs.measurements, inputs.sensor_m, inputs.beam_radius_m
+    if m is None or sensor is None or radius is None:
+        raise InputError("drawing the beams needs measurements, a sensor and a beam radius")
+    geometry = RobotGeometry(inputs.robot)
+    offsets = inputs.marker_offsets_m
+    ends: dict[bool, list[np.ndarray]] = {True: [], False: []}  # by "blocked"
+    for i in range(len(m)):
+        for k in range(m.positions.shape[1]):
+            target = None if offsets is None or m.kind is MeasurementKind.POSE else offsets[k]
+            blocked = geometry.beam_blocked(m.joints[i], sensor, radius, target)
+            ends[blocked].append(m.positions[i, k])
+    for blocked, name, color in ((False, "beams/clear", 0x30A030),
+                                 (True, "beams/blocked", 0xDD2222)):
+        if ends[blocked]:
+            points = np.array(ends[blocked])
+            _segments(vis, name, np.tile(np.asarray(sensor, float), (len(points), 1)), points,
+                      color)
+    return len(ends[True]) + len(ends[False]), len(ends[True])
 
 
 def _draw_measurements(vis, inputs: SceneInputs, calibrated: ParametricModel) -> int:
