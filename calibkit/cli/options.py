@@ -29,6 +29,20 @@ def parameters_option(function):
                         help="parameters.csv of a calibrated model (default: nominal).")(function)
 
 
+def workcell_options(function):
+    """--floor MM, --self-collision, --beam-radius MM (candidate poses, WorkcellConstraint)."""
+    function = click.option(
+        "--beam-radius", "beam_radius_mm", type=float, default=None,
+        help="Reject poses where the robot blocks the sensor's beam to the tool, the beam a "
+             "capsule of this radius (mm).")(function)
+    function = click.option("--self-collision", is_flag=True,
+                            help="Reject self-colliding poses (the URDF's collision "
+                                 "geometry).")(function)
+    return click.option("--floor", "floor_mm", type=float, default=None,
+                        help="Height (mm, reference frame) that every joint frame origin and "
+                             "the tool must stay above.")(function)
+
+
 def length_unit_option(function):
     return click.option("--length-unit", type=click.Choice(["mm", "m"]), default="mm",
                         show_default=True, help="Length unit of the input files.")(function)

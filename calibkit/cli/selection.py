@@ -7,7 +7,7 @@ import json
 import click
 import numpy as np
 
-from calibkit.cli.options import parse_triple, robot_options
+from calibkit.cli.options import parse_triple, robot_options, workcell_options
 from calibkit.errors import InputError
 from calibkit.identification.models import MODELS
 from calibkit.identification.problem import ParameterSpace
@@ -28,7 +28,7 @@ from calibkit.selection.candidates import (
 from calibkit.selection.criteria import INDICES
 from calibkit.selection.detmax import INITS, METHODS
 from calibkit.selection.select import SelectionSettings, candidate_set, select_poses
-from calibkit.selection.workcell import WorkcellConstraint, WorkcellFilter
+from calibkit.selection.workcell import WorkcellConstraint, workcell_predicate
 
 
 def parse_pair(text: str | None, option: str):
@@ -83,14 +83,7 @@ def sidecar_path(out_path: str) -> str:
 @click.option("--path", "as_path", is_flag=True,
               help="Order the poses as a path that keeps the line of sight between them.")
 @click.option("--path-steps", type=click.IntRange(1, 1000), default=20, show_default=True)
-@click.option("--floor", "floor_mm", type=float, default=None,
-              help="Height (mm, reference frame) that every joint frame origin and the tool "
-                   "must stay above.")
-@click.option("--self-collision", is_flag=True,
-              help="Reject self-colliding poses (the URDF's collision geometry).")
-@click.option("--beam-radius", "beam_radius_mm", type=float, default=None,
-              help="Reject poses where the robot blocks the sensor's beam to the tool, the "
-                   "beam a capsule of this radius (mm).")
+@workcell_options
 @click.option("--seed", type=int, default=0, show_default=True)
 @click.option("--out", "out_path", required=True, type=click.Path(dir_okay=False))
 def candidates_command(robot_spec, base, tip, count, sensor, max_incline_deg, joint1_range,
@@ -104,11 +97,9 @@ def candidates_command(robot_spec, base, tip, count, sensor, max_incline_deg, jo
     lower, upper = joint_bounds(robot.chain, user_lower, user_upper,
                                 parse_pair(joint1_range, "--joint1-range"))
     model = ParametricModel(robot.chain)
-    workcell = WorkcellFilter(robot, WorkcellConstraint(
-        None if floor_mm is None else floor_mm / 1000.0, self_collision,
-        None if beam_radius_mm is None else beam_radius_mm / 1000.0),
+    accept = workcell_predicate(
+        robot, WorkcellConstraint.from_mm(floor_mm, self_collision, beam_radius_mm),
         sensor_constraint.location_m)
-    accept = workcell.accepts if workcell.active else None
     oversample = 10 if as_path else 1
     joints = sample_candidates(model, count * oversample, sensor_constraint, lower, upper, seed,
                                accept=accept)

@@ -8,7 +8,7 @@ import sys
 import click
 from tqdm import tqdm
 
-from calibkit.cli.options import parse_triple
+from calibkit.cli.options import parse_triple, workcell_options
 from calibkit.identification.models import MODELS
 from calibkit.identification.problem import CalibrationProblem
 from calibkit.identification.solvers import SOLVERS
@@ -46,12 +46,7 @@ from calibkit.workflows.simulation_tables import (
 @click.option("--max-incline", "max_incline", type=click.FloatRange(0, 180), default=30.0,
               show_default=True, help="deg")
 @click.option("--restarts", type=click.IntRange(0, 10_000), default=0, show_default=True)
-@click.option("--floor", "floor_mm", type=float, default=None,
-              help="Candidates keep every joint frame and the tool above this height (mm).")
-@click.option("--self-collision", is_flag=True, help="Candidates free of self-collision.")
-@click.option("--beam-radius", "beam_radius_mm", type=float, default=None,
-              help="Candidates whose sensor beam (a capsule of this radius, mm) the robot "
-                   "does not block.")
+@workcell_options
 @click.option("--seed", type=int, default=0, show_default=True)
 @click.option("--out", "out_dir", required=True, type=click.Path(file_okay=False))
 def simulate_command(noise, deviations, n_candidates, n_select, random_sets, index, model,

@@ -15,6 +15,7 @@ sight blocked by the robot itself.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import coal
@@ -38,9 +39,20 @@ class WorkcellConstraint:
     self_collision: bool = False
     beam_radius_m: float | None = None  # None: the line of sight is not checked
 
+    @classmethod
+    def from_mm(cls, floor_mm: float | None, self_collision: bool,
+                beam_radius_mm: float | None) -> WorkcellConstraint:
+        """From the command-line units (mm)."""
+        return cls(None if floor_mm is None else floor_mm / 1000.0, self_collision,
+                   None if beam_radius_mm is None else beam_radius_mm / 1000.0)
+
     @property
     def needs_geometry(self) -> bool:
         return self.self_collision or self.beam_radius_m is not None
+
+    @property
+    def active(self) -> bool:
+        return self.floor_z_m is not None or self.needs_geometry
 
 
 def frames_above_floor(model: ParametricModel, q: np.ndarray, floor_z_m: float) -> bool:
@@ -181,10 +193,6 @@ class WorkcellFilter:
         self.model = ParametricModel(robot.chain)
         self.geometry = RobotGeometry(robot) if constraint.needs_geometry else None
 
-    @property
-    def active(self) -> bool:
-        return self.constraint.floor_z_m is not None or self.geometry is not None
-
     def accepts(self, q: np.ndarray) -> bool:
         c = self.constraint
         if c.floor_z_m is not None and not frames_above_floor(self.model, q, c.floor_z_m):
@@ -196,3 +204,12 @@ class WorkcellFilter:
         if c.beam_radius_m is not None and self.sensor_m is not None:
             return not self.geometry.beam_blocked(q, self.sensor_m, c.beam_radius_m)
         return True
+
+
+def workcell_predicate(robot: Robot, constraint: WorkcellConstraint,
+                       sensor_m: np.ndarray) -> Callable[[np.ndarray], bool] | None:
+    """``accepts`` of the constraint for ``sample_candidates``, or None when it checks
+    nothing (then no geometry is loaded)."""
+    if not constraint.active:
+        return None
+    return WorkcellFilter(robot, constraint, sensor_m).accepts

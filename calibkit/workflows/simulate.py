@@ -39,7 +39,7 @@ from calibkit.selection.candidates import (
     sample_candidates,
 )
 from calibkit.selection.select import SelectionSettings, candidate_set, select_poses
-from calibkit.selection.workcell import WorkcellConstraint, WorkcellFilter
+from calibkit.selection.workcell import WorkcellConstraint, workcell_predicate
 from calibkit.simulation.measurements import simulate_measurements
 
 # Table 5.2: (position mm, orientation mrad)
@@ -188,14 +188,11 @@ def run_simulation(settings: SimulationSettings,
     sensor = SensorConstraint(np.array(settings.sensor_mm) / 1000.0,
                               np.deg2rad(settings.max_incline_deg))
     lower, upper = joint_bounds(chain)
-    workcell = WorkcellFilter(load_robot(irb6600.NAME), WorkcellConstraint(
-        None if settings.floor_mm is None else settings.floor_mm / 1000.0,
-        settings.self_collision,
-        None if settings.beam_radius_mm is None else settings.beam_radius_mm / 1000.0),
-        sensor.location_m)
+    constraint = WorkcellConstraint.from_mm(settings.floor_mm, settings.self_collision,
+                                            settings.beam_radius_mm)
+    accept = workcell_predicate(load_robot(irb6600.NAME), constraint, sensor.location_m)
     joints = sample_candidates(ParametricModel(chain), settings.candidates, sensor, lower, upper,
-                               int(rng_candidates.integers(2**31)),
-                               accept=workcell.accepts if workcell.active else None)
+                               int(rng_candidates.integers(2**31)), accept=accept)
     kind = MeasurementKind.POSE
     exact = simulate_measurements(space, true_values, joints, kind, sigma_position,
                                   sigma_rotation, None, source="true poses")
