@@ -6,7 +6,12 @@ import click
 import numpy as np
 import pinocchio as pin
 
-from calibkit.cli.options import length_unit_option, parse_triple, robot_options
+from calibkit.cli.options import (
+    length_unit_option,
+    marker_space,
+    measure_options,
+    robot_options,
+)
 from calibkit.cli.outputs import write_identification_outputs
 from calibkit.errors import InputError
 from calibkit.identification.identifiability import structural_identifiability
@@ -187,11 +192,7 @@ def frame_summary(prepared) -> dict:
 @click.command("identifiability")
 @robot_options
 @click.option("--model", type=click.Choice(MODELS), default="thesis", show_default=True)
-@click.option("--measure", type=click.Choice(["pose", "position"]), default="pose",
-              show_default=True)
-@click.option("--marker", "marker_offsets", multiple=True,
-              help="X,Y,Z (mm, in frame L) of a measured point for --measure position; "
-                   "repeat for several markers (default: the origin of L).")
+@measure_options
 @click.option("--poses", default=60, show_default=True, type=click.IntRange(2, 100_000),
               help="Random configurations for the QR analysis.")
 @click.option("--seed", default=0, show_default=True, type=int)
@@ -201,15 +202,7 @@ def identifiability_command(robot_spec, base, tip, model, measure, marker_offset
                             seed, out_path):
     """Table 4.1 for any robot, model and measurement type."""
     robot = load_robot(robot_spec, base, tip)
-    kind = MeasurementKind(measure)
-    offsets = [parse_triple(text, "--marker") for text in marker_offsets] or [np.zeros(3)]
-    if kind is MeasurementKind.POSE and marker_offsets:
-        raise InputError("--marker goes with --measure position")
-    marker_ids = tuple(range(1, len(offsets) + 1)) if kind is MeasurementKind.POSITION else ()
-    space = ParameterSpace.build(robot.chain, marker_ids)
-    values = space.table.nominal().copy()
-    for k, offset in enumerate(offsets if marker_ids else []):
-        values[space.n_chain + 3 * k: space.n_chain + 3 * k + 3] = offset / 1000.0
+    kind, space, values = marker_space(robot.chain, measure, marker_offsets)
     result = structural_identifiability(space, kind, values,
                                         candidate_parameters(space, model, kind), poses, seed)
     click.echo(format_layout(space, result, f"{robot.name}, model {model}, {measure} "

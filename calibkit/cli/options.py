@@ -6,9 +6,11 @@ import click
 import numpy as np
 
 from calibkit.errors import InputError
+from calibkit.identification.problem import ParameterSpace
 from calibkit.io.columns import read_joints
 from calibkit.io.csv_table import CsvTable
 from calibkit.io.parameters_csv import read_parameters
+from calibkit.measurements import MeasurementKind
 from calibkit.model.chain import KinematicChain
 from calibkit.robots.registry import Robot, load_robot
 
@@ -41,6 +43,33 @@ def workcell_options(function):
     return click.option("--floor", "floor_mm", type=float, default=None,
                         help="Height (mm, reference frame) that every joint frame origin and "
                              "the tool must stay above.")(function)
+
+
+def measure_options(function):
+    """--measure pose|position and --marker X,Y,Z (repeatable), read by ``marker_space``."""
+    function = click.option(
+        "--marker", "marker_offsets", multiple=True,
+        help="X,Y,Z (mm, in frame L) of a measured point (reflector) for --measure position; "
+             "repeat for several markers (default: the origin of L).")(function)
+    return click.option("--measure", type=click.Choice(["pose", "position"]), default="pose",
+                        show_default=True)(function)
+
+
+def marker_space(chain: KinematicChain, measure: str, marker_offsets: tuple[str, ...]
+                 ) -> tuple[MeasurementKind, ParameterSpace, np.ndarray]:
+    """The measurement kind, the parameter space (one marker per --marker, at least one for
+    position data, none for poses) and its nominal values with the marker offsets (m)."""
+    kind = MeasurementKind(measure)
+    if marker_offsets and kind is MeasurementKind.POSE:
+        raise InputError("--marker goes with --measure position")
+    offsets = [parse_triple(text, "--marker") / 1000.0 for text in marker_offsets]
+    marker_ids = tuple(range(1, max(len(offsets), 1) + 1)) \
+        if kind is MeasurementKind.POSITION else ()
+    space = ParameterSpace.build(chain, marker_ids)
+    values = space.table.nominal().copy()
+    if offsets:
+        values[space.n_chain:] = np.ravel(offsets)
+    return kind, space, values
 
 
 def length_unit_option(function):

@@ -7,14 +7,18 @@ import json
 import click
 import numpy as np
 
-from calibkit.cli.options import parse_triple, robot_options, workcell_options
+from calibkit.cli.options import (
+    marker_space,
+    measure_options,
+    parse_triple,
+    robot_options,
+    workcell_options,
+)
 from calibkit.errors import InputError
 from calibkit.identification.models import MODELS
-from calibkit.identification.problem import ParameterSpace
 from calibkit.io.atomic import refuse_overwriting_inputs, write_text_atomic
 from calibkit.io.columns import joint_cells, read_joints
 from calibkit.io.csv_table import CsvTable, format_csv, format_number
-from calibkit.measurements import MeasurementKind
 from calibkit.model.parametric import ParametricModel
 from calibkit.robots.registry import load_robot
 from calibkit.selection.bound import i_optimal_bound
@@ -136,11 +140,7 @@ def candidates_command(robot_spec, base, tip, count, sensor, max_incline_deg, jo
 @click.option("--init", type=click.Choice(INITS), default=None,
               help="Initial set (default: decreased for modified-detmax, random for detmax).")
 @click.option("--model", type=click.Choice(MODELS), default="thesis", show_default=True)
-@click.option("--measure", type=click.Choice(["pose", "position"]), default="pose",
-              show_default=True)
-@click.option("--marker", "marker_offsets", multiple=True,
-              help="X,Y,Z (mm, in frame L) of a reflector for --measure position; repeat for "
-                   "several (default: the origin of L).")
+@measure_options
 @click.option("--sigma-pos", "sigma_pos", type=float, default=0.05, show_default=True,
               help="Position sigma of the measurement system (mm), for the weights.")
 @click.option("--sigma-rot", "sigma_rot", type=float, default=0.25, show_default=True,
@@ -167,22 +167,13 @@ def select_command(robot_spec, base, tip, candidates_path, count, index, method,
     robot = load_robot(robot_spec, base, tip)
     table = CsvTable.read(candidates_path)
     joints = read_joints(table, robot.chain, length_unit)
-    kind = MeasurementKind(measure)
     init = init or ("decreased" if method == "modified-detmax" else "random")
     settings = SelectionSettings(count=count, index=index, method=method, init=init,
                                  seed=seed, removal_fraction=removal_fraction, model=model,
                                  restarts=restarts)
-    if marker_offsets and kind is MeasurementKind.POSE:
-        raise InputError("--marker goes with --measure position")
-    offsets = [parse_triple(text, "--marker") / 1000.0 for text in marker_offsets]
-    markers = tuple(range(1, max(len(offsets), 1) + 1)) \
-        if kind is MeasurementKind.POSITION else ()
-    space = ParameterSpace.build(robot.chain, markers)
-    values = space.table.nominal().copy()
-    if offsets:
-        values[space.n_chain:] = np.ravel(offsets)
+    kind, space, values = marker_space(robot.chain, measure, marker_offsets)
     candidates = candidate_set(joints, kind, sigma_pos / 1000.0, sigma_rot / 1000.0,
-                               markers or (1,))
+                               space.marker_ids or (1,))
     selection = select_poses(space, candidates, settings, values)
     rows = selection.run.rows
     write_text_atomic(out_path, format_csv(list(table.header), [list(table.rows[i])
