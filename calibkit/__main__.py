@@ -1,7 +1,6 @@
 """``python -m calibkit``: the command line, exiting with its status."""
 
-import sys
+from calibkit.cli import console
 
-from calibkit.cli import main
-
-sys.exit(main())
+if __name__ == "__main__":
+    console()

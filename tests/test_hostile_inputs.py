@@ -272,8 +272,10 @@ def test_urdf_parser_messages_become_our_one_line(tmp_path):
     assert "does not specify limits" in err  # urdfdom's own reason, inside our line
 
 
-@pytest.mark.parametrize("delay_s", [0.15, 0.5, 3.0])
+@pytest.mark.parametrize("delay_s", [0.15, 0.5, 1.5])
 def test_interrupt_is_one_line(delay_s, tmp_path):
+    """Ctrl-C while importing (0.15 s), while simulating and while writing: one line, exit
+    130, nothing written. The run takes about 3 s on a quiet machine, longer under load."""
     process = _console("simulate", "--out", tmp_path / "s")
     time.sleep(delay_s)
     process.send_signal(signal.SIGINT)
@@ -283,9 +285,34 @@ def test_interrupt_is_one_line(delay_s, tmp_path):
     assert not [p for p in os.listdir(tmp_path) if p.startswith(".ck-")]
 
 
+def test_interrupt_after_the_run_has_finished_changes_nothing(tmp_path):
+    """A Ctrl-C that arrives once the command has returned (outputs in place) neither
+    prints a traceback nor changes the exit status."""
+    from calibkit import cli
+
+    previous = signal.getsignal(signal.SIGINT)
+    try:
+        with pytest.raises(SystemExit) as exited:
+            _console_in_process(cli, ["fk"])  # a finished run: here a usage error
+        assert exited.value.code == 2
+        assert signal.getsignal(signal.SIGINT) is signal.SIG_IGN
+        os.kill(os.getpid(), signal.SIGINT)  # ignored: no KeyboardInterrupt here
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
+def _console_in_process(cli, argv):
+    saved = sys.argv
+    sys.argv = ["calibkit", *argv]
+    try:
+        cli.console()
+    finally:
+        sys.argv = saved
+
+
 def test_terminate_is_one_line(tmp_path):
     process = _console("simulate", "--out", tmp_path / "s")
-    time.sleep(2.0)
+    time.sleep(1.0)
     process.terminate()
     _, err = process.communicate(timeout=60)
     assert process.returncode == 143 and err == "error: terminated\n"

@@ -223,6 +223,20 @@ def test_default_is_the_textbook_exchange(irb_design):
         small = type(design)(design.blocks[:n], design.names)
         assert select(Criterion(small, "O1"), m).rows == reference_exchange(small, m)
 
+
+@pytest.mark.parametrize("method", ["exchange", "modified-detmax", "detmax"])
+def test_every_step_of_a_history_has_its_colour_in_the_report(irb_design, method):
+    """The report's Figure A.10 colours each step by its name: every name a selection
+    records is one the figure knows (else it is drawn black, without a legend entry)."""
+    from calibkit.visual.plots import STEP_COLOURS
+
+    _, design = irb_design
+    small = type(design)(design.blocks[:60], design.names)
+    history = select(Criterion(small, "O1"), 8, method, "random", 1).history
+    assert {step.step for step in history} <= set(STEP_COLOURS)
+    assert len({step.step for step in history}) >= 2
+
+
 @pytest.fixture(scope="module")
 def o1_baselines(irb_design):
     """The best O1 of DETMAX from 20 random starts and of 1000 random sets of 30."""

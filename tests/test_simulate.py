@@ -9,6 +9,10 @@ import pytest
 
 from calibkit.cli import main
 
+# pytest-xdist (--dist loadgroup): one worker runs this module, so that its module
+# fixtures are made once
+pytestmark = pytest.mark.xdist_group("simulate-runs")
+
 
 @pytest.fixture(scope="module")
 def runs(tmp_path_factory):

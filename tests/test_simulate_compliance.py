@@ -47,13 +47,24 @@ def compliant_settings(robot: str, **sizes) -> SimulationSettings:
                               payload_com_tip_mm=com, **sizes)
 
 
+class _LazyRuns(dict):
+    """The Monte Carlo run of a robot, made when a test first asks for it (so that test
+    workers that run only one robot's tests simulate only that robot)."""
+
+    def __missing__(self, robot):
+        self[robot] = run_simulation(compliant_settings(robot, **MONTE_CARLO))
+        return self[robot]
+
+
 @pytest.fixture(scope="module")
 def monte_carlo():
-    return {robot: run_simulation(compliant_settings(robot, **MONTE_CARLO))
-            for robot in ROBOTS}
+    return _LazyRuns()
 
 
-@pytest.mark.parametrize("robot", list(ROBOTS))
+# Under pytest-xdist (--dist loadgroup) the tests of one robot's Monte Carlo run share a
+# worker, so that no run is made twice.
+@pytest.mark.parametrize("robot", [pytest.param(r, marks=pytest.mark.xdist_group(f"mc-{r}"))
+                                   for r in ROBOTS])
 def test_compliances_are_recovered_at_the_cramer_rao_bound(monte_carlo, robot):
     """Per compliance: RMS error over the 400 random sets / RMS of their Cramer-Rao standard
     deviations in [0.85, 1.15] (issue #12); the joints without gravity torque (1: floor
@@ -77,6 +88,7 @@ def test_compliances_are_recovered_at_the_cramer_rao_bound(monte_carlo, robot):
                                                                             rel=1e-12)
 
 
+@pytest.mark.xdist_group("mc-irb6600")
 def test_cramer_rao_column_equals_finite_differences(monte_carlo):
     """crb_selected of the IRB 6600's selected set (urad/Nm for c2..c5, um, mrad) is
     sqrt(diag((J^T W J)^-1)) with J the central differences of the weighted residuals of
@@ -102,6 +114,7 @@ def test_cramer_rao_column_equals_finite_differences(monte_carlo):
                                                            rel=1e-4), row["parameter"]
 
 
+@pytest.mark.xdist_group("mc-irb6600")
 def test_geometric_only_fit_shows_the_error_compliance_leaves(monte_carlo):
     """The same selected poses identified without compliance: on the IRB 6600 with 175 kg
     (the deflection moves the tip by millimetres) its validation RMS is far above the

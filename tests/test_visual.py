@@ -18,6 +18,10 @@ import pytest
 
 from calibkit.cli import main
 
+# pytest-xdist (--dist loadgroup): one worker runs this module, so that its module
+# fixtures are made once
+pytestmark = pytest.mark.xdist_group("browser")
+
 CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
 CHROMEDRIVER = shutil.which("chromedriver") or "/usr/bin/chromedriver"
 
@@ -44,9 +48,11 @@ def browser():
     driver.quit()
 
 
-def load(driver, path, settle_s=3.0, stable_s=1.0, poll_s=0.25):
+def load(driver, path, settle_s=3.0, stable_s=0.5, poll_s=0.25):
     """A screenshot of the page once it has stopped changing (the same picture for
-    ``stable_s``; at most ``2 settle_s`` in all) and its SEVERE console entries."""
+    ``stable_s``; at most ``2 settle_s`` in all) and its SEVERE console entries. (The first
+    screenshot already waits until the page's scripts have built the scene: 2.7 s for the
+    UR5's meshes.)"""
     driver.get_log("browser")  # drop what earlier pages logged
     driver.get(path.resolve().as_uri())
     started, previous, same_since = time.monotonic(), None, None
@@ -76,7 +82,6 @@ def scenes(tmp_path_factory):
               "--beam-radius", "10"]
     assert main([*common, "--html", str(folder / "scene.html")]) == 0
     assert main([*common, "--html", str(folder / "scene_again.html")]) == 0
-    assert main(["view", "--robot", "ur5", "--html", str(folder / "ur5.html")]) == 0
     return folder
 
 
@@ -171,18 +176,19 @@ def test_scene_is_deterministic(scenes):
 
 
 def test_scene_renders_the_robot(browser, scenes, tmp_path):
+    """The page ``view`` writes draws something (the UR5's meshes: in
+    test_ur5_fills_a_reasonable_part_of_the_picture)."""
     from calibkit.visual.static_window import deterministic_ids, recording_visualizer
 
     with deterministic_ids():
         _, empty_window = recording_visualizer()
     (tmp_path / "empty.html").write_text(empty_window.html())
     empty, _ = load(browser, tmp_path / "empty.html")
-    for name in ("scene.html", "ur5.html"):
-        shot, errors = load(browser, scenes / name)
-        assert not errors, errors
-        assert shot.reshape(-1, 3).std(axis=0).max() > 0.02  # not a uniform page
-        changed = np.mean(np.abs(shot - empty).max(axis=2) > 0.1)
-        assert changed > 0.01, f"{name}: only {changed:.4f} of the pixels differ from empty"
+    shot, errors = load(browser, scenes / "scene.html")
+    assert not errors, errors
+    assert shot.reshape(-1, 3).std(axis=0).max() > 0.02  # not a uniform page
+    changed = np.mean(np.abs(shot - empty).max(axis=2) > 0.1)
+    assert changed > 0.01, f"only {changed:.4f} of the pixels differ from the empty page"
 
 
 @pytest.mark.parametrize("report", ["sim/report.html", "cal/report.html"])
@@ -206,7 +212,7 @@ def test_reports_are_deterministic(scenes, tmp_path):
 
 def test_progress_bar_on_a_terminal_and_quiet_when_piped(tmp_path):
     command = [sys.executable, "-m", "calibkit", "simulate", "--noise", "N1", "--candidates",
-               "60", "--random-sets", "30"]
+               "60", "--random-sets", "10"]
     piped = subprocess.run([*command, "--out", str(tmp_path / "piped")], capture_output=True,
                            text=True)
     assert piped.returncode == 0 and "set/s" not in piped.stderr and "%|" not in piped.stderr

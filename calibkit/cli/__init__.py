@@ -14,7 +14,19 @@ from calibkit.cli.interrupts import SIGNALS, Interrupted, raise_interrupted
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Entry point of the ``calibkit`` console script."""
+    """Run one command in this process (tests, scripts): the interrupt handlers are
+    installed for the command and the previous ones restored afterwards."""
+    return _run_with_handlers(argv, after=None)
+
+
+def console() -> None:
+    """Entry point of the ``calibkit`` console script: once the command has finished (its
+    outputs written or discarded), a late Ctrl-C or SIGTERM is ignored while the process
+    exits, so it cannot turn a finished run into a traceback."""
+    sys.exit(_run_with_handlers(None, after=signal.SIG_IGN))
+
+
+def _run_with_handlers(argv: list[str] | None, after) -> int:
     previous = {}
     try:
         for signum in SIGNALS:
@@ -30,8 +42,8 @@ def main(argv: list[str] | None = None) -> int:
         return 128 + exc.signum
     finally:
         for signum, handler in previous.items():
-            signal.signal(signum, handler)
+            signal.signal(signum, handler if after is None else after)
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    console()

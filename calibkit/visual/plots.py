@@ -11,13 +11,23 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+# Colour of each step of a selection history (selection.detmax and selection.select name
+# the steps); anything else is drawn black.
 STEP_COLOURS = {"initial": "tab:blue", "detmax": "tab:red", "modified": "tab:green",
-                "restart": "tab:purple"}
+                "exchange": "tab:orange", "restart": "tab:purple", "robust": "tab:brown"}
 
 
-def _png(figure) -> str:
+# Margins of each kind of figure (fractions of the figure), fixed rather than computed by
+# tight_layout: that costs a second drawing of the figure, 40 % of the time of a report's
+# figures. They leave room for the rotated parameter names of the bar charts.
+ONE_AXIS = dict(left=0.13, right=0.97, bottom=0.16, top=0.90)
+SIDE_BY_SIDE = dict(left=0.07, right=0.98, bottom=0.16, top=0.85, wspace=0.22)
+STACKED_NAMES = dict(left=0.13, right=0.98, bottom=0.12, top=0.93, hspace=0.55)
+
+
+def _png(figure, margins: dict[str, float]) -> str:
     buffer = io.BytesIO()
-    figure.tight_layout()
+    figure.subplots_adjust(**margins)
     figure.savefig(buffer, format="png", dpi=90, metadata={"Software": None})
     plt.close(figure)
     return base64.b64encode(buffer.getvalue()).decode("ascii")
@@ -31,7 +41,7 @@ def ssq_per_iteration(ssq: list[float]) -> str:
     axis.set_ylabel("weighted sum of squares")
     axis.set_title("Sum of squares per iteration")
     axis.grid(True, alpha=0.3)
-    return _png(figure)
+    return _png(figure, ONE_AXIS)
 
 
 def observability_history(history: list[dict], index: str = "O1") -> str:
@@ -48,7 +58,7 @@ def observability_history(history: list[dict], index: str = "O1") -> str:
     axis.set_ylabel(index)
     axis.set_title("Observability index during pose selection")
     axis.grid(True, alpha=0.3)
-    return _png(figure)
+    return _png(figure, ONE_AXIS)
 
 
 def deviations_with_bars(names: list[str], deviations: np.ndarray, std: np.ndarray,
@@ -67,7 +77,7 @@ def deviations_with_bars(names: list[str], deviations: np.ndarray, std: np.ndarr
         axis.set_xticks(x, [names[i] for i in picked], rotation=60, fontsize=8)
         axis.set_ylabel(f"deviation ({unit})")
     axes[0].set_title("Identified deviations from nominal, 2-sigma bars")
-    return _png(figure)
+    return _png(figure, STACKED_NAMES)
 
 
 def errors_before_after(before_mm: np.ndarray, after_mm: np.ndarray) -> str:
@@ -86,7 +96,7 @@ def errors_before_after(before_mm: np.ndarray, after_mm: np.ndarray) -> str:
     right.set_yscale("log")
     right.legend()
     figure.suptitle("Position errors")
-    return _png(figure)
+    return _png(figure, SIDE_BY_SIDE)
 
 
 def selected_random_bound(names: list[str], selected: np.ndarray, random_mean: np.ndarray,
@@ -105,4 +115,4 @@ def selected_random_bound(names: list[str], selected: np.ndarray, random_mean: n
         axis.set_ylabel(f"|error| ({unit})")
     axes[0].legend(fontsize=7, ncol=4)
     axes[0].set_title("Absolute estimation errors and the Cramer-Rao bound")
-    return _png(figure)
+    return _png(figure, STACKED_NAMES)
