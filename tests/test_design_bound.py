@@ -12,6 +12,7 @@ import scipy.optimize
 from calibkit.identification.problem import ParameterSpace
 from calibkit.measurements import MeasurementKind
 from calibkit.selection.bound import (
+    _project,
     d_optimal_bound,
     i_optimal_bound,
     set_logdet,
@@ -178,3 +179,31 @@ def test_d_bound_needs_identifying_candidates(irb6600):
     same_pose = type(design)(np.repeat(design.blocks[:1], 40, axis=0), design.names)
     with pytest.raises(NumericalError, match="do not identify"):
         d_optimal_bound(same_pose, 30)
+
+
+@pytest.mark.parametrize("size", [1, 2, 7, 300])
+def test_projection_onto_the_capped_simplex_is_the_closest_point(size):
+    """The exact projection against a second formulation (SLSQP on the distance) and its
+    optimality conditions: w = clip(v - t, 0, 1) for one shift t, sum w = count."""
+    rng = np.random.default_rng(size)
+    for count in sorted({1, max(1, size // 3), size}):
+        for scale in (0.01, 1.0, 50.0):
+            values = rng.normal(size=size) * scale
+            values[: size // 4] = values[0]  # ties
+            projected = _project(values, count)
+            assert projected.sum() == pytest.approx(count, abs=1e-9)
+            assert np.all((projected >= 0.0) & (projected <= 1.0))
+            inside = (projected > 1e-9) & (projected < 1.0 - 1e-9)
+            if inside.any():  # one common shift on the unclipped weights
+                shifts = (values - projected)[inside]
+                assert np.ptp(shifts) < 1e-9
+                shift = shifts[0]
+                assert np.all(values[projected <= 1e-9] <= shift + 1e-9)
+                assert np.all(values[projected >= 1.0 - 1e-9] >= shift + 1.0 - 1e-9)
+            if size <= 7:
+                closest = scipy.optimize.minimize(
+                    lambda w: 0.5 * np.sum((w - values) ** 2), np.full(size, count / size),
+                    jac=lambda w: w - values, bounds=[(0.0, 1.0)] * size, method="SLSQP",
+                    constraints=[{"type": "eq", "fun": lambda w: w.sum() - count}],
+                    options={"ftol": 1e-14, "maxiter": 500})
+                np.testing.assert_allclose(projected, closest.x, atol=1e-6)

@@ -60,15 +60,25 @@ def _task(design: DesignBlocks, components) -> np.ndarray:
 
 
 def _project(values: np.ndarray, count: int) -> np.ndarray:
-    """Euclidean projection onto {0 <= w <= 1, sum w = count} (bisection on the shift)."""
-    low, high = values.min() - 1.0, values.max()
-    for _ in range(100):
-        shift = 0.5 * (low + high)
-        if np.clip(values - shift, 0.0, 1.0).sum() > count:
-            low = shift
-        else:
-            high = shift
-    return np.clip(values - 0.5 * (low + high), 0.0, 1.0)
+    """Euclidean projection onto {0 <= w <= 1, sum w = count}: clip(values - t, 0, 1) with the
+    shift t at which the clipped sum is ``count``. That sum is piecewise linear and
+    non-increasing in t with breakpoints at values and values - 1; it is evaluated at every
+    breakpoint from prefix sums of the sorted values, and t follows by linear interpolation
+    (exact, O(n log n))."""
+    ordered = np.sort(values)
+    prefix = np.concatenate(([0.0], np.cumsum(ordered)))
+    shifts = np.sort(np.concatenate((ordered - 1.0, ordered)))
+    ones_from = np.searchsorted(ordered, shifts + 1.0, side="left")  # values >= t + 1 give 1
+    zeros_to = np.searchsorted(ordered, shifts, side="right")  # values <= t give 0
+    sums = (ordered.size - ones_from) + (prefix[ones_from] - prefix[zeros_to]
+                                         - (ones_from - zeros_to) * shifts)
+    # sums[0] = n >= count > 0 = sums[-1]; the first breakpoint at or below count ends the piece
+    last = int(np.argmax(sums <= count))
+    first = max(last - 1, 0)
+    drop = sums[first] - sums[last]
+    shift = shifts[last] if drop <= 0 else (
+        shifts[first] + (sums[first] - count) / drop * (shifts[last] - shifts[first]))
+    return np.clip(values - shift, 0.0, 1.0)
 
 
 @one_blas_thread
@@ -81,17 +91,16 @@ def i_optimal_bound(design: DesignBlocks, count: int, components=None, tolerance
     n, r, _ = design.blocks.shape
     _check_count(design, count)
     task = _task(design, components)
-    flat = design.blocks.reshape(n * r, -1)
+    weighted = _WeightedDesign(design)
 
     def value_and_gradient(weights: np.ndarray, gradient: bool = True):
-        covariance = _covariance(flat, weights, r)
+        covariance = _covariance(weighted.information(weights))
         if covariance is None:
             return np.inf, None
         value = float(np.trace(covariance @ task))
         if not gradient:
             return value, None
-        middle = covariance @ task @ covariance  # g_i = -trace(B_i C A C B_i^T)
-        return value, -np.sum((flat @ middle) * flat, axis=1).reshape(n, r).sum(axis=1)
+        return value, -weighted.traces(covariance @ task @ covariance)  # -trace(B_i C A C B_i^T)
 
     lower_bound, value, weights, iterations = _minimise_on_polytope(
         value_and_gradient, n, count, lambda v: tolerance * v, max_iterations)
@@ -133,10 +142,11 @@ def d_optimal_bound(design: DesignBlocks, count: int, tolerance: float = 1e-6,
     the gap on log det below 2 p ``tolerance``."""
     n, r, p = design.blocks.shape
     _check_count(design, count)
+    weighted = _WeightedDesign(design)
 
     def value_and_gradient(weights: np.ndarray, gradient: bool = True):
         """-log det(M_w) and its gradient."""
-        logdet, derivative = weighted_logdet(design, weights, gradient)
+        logdet, derivative = _weighted_logdet(weighted, weights, gradient)
         return -logdet, None if derivative is None else -derivative
 
     lower, value, weights, iterations = _minimise_on_polytope(
@@ -147,15 +157,18 @@ def d_optimal_bound(design: DesignBlocks, count: int, tolerance: float = 1e-6,
 def weighted_logdet(design: DesignBlocks, weights: np.ndarray, gradient: bool = True):
     """log det(M_w), M_w = sum_i w_i B_i^T B_i, and its gradient trace(B_i M_w^-1 B_i^T)
     (None if ``gradient`` is False); (-inf, None) if M_w is not positive definite."""
-    n, r, _ = design.blocks.shape
-    flat = design.blocks.reshape(n * r, -1)
-    covariance = _covariance(flat, weights, r)
+    return _weighted_logdet(_WeightedDesign(design), weights, gradient)
+
+
+def _weighted_logdet(weighted: _WeightedDesign, weights: np.ndarray, gradient: bool):
+    information = weighted.information(weights)
+    covariance = _covariance(information)
     if covariance is None:
         return -np.inf, None
-    logdet = float(np.linalg.slogdet(_information(flat, weights, r))[1])
+    logdet = float(np.linalg.slogdet(information)[1])
     if not gradient:
         return logdet, None
-    return logdet, np.sum((flat @ covariance) * flat, axis=1).reshape(n, r).sum(axis=1)
+    return logdet, weighted.traces(covariance)
 
 
 def _check_count(design: DesignBlocks, count: int) -> None:
@@ -164,13 +177,34 @@ def _check_count(design: DesignBlocks, count: int) -> None:
         raise ValueError(f"cannot bound a selection of {count} of {n} candidates")
 
 
-def _information(flat: np.ndarray, weights: np.ndarray, rows_per_pose: int) -> np.ndarray:
-    return (flat * np.repeat(weights, rows_per_pose)[:, None]).T @ flat
+class _WeightedDesign:
+    """M_w = sum_i w_i B_i^T B_i and the per-candidate traces trace(B_i X B_i^T), from the
+    candidates' information matrices B_i^T B_i (one matrix-vector product each) while they
+    fit in memory, from the stacked rows otherwise."""
+
+    _MAX_STORED = 4_000_000  # doubles: 32 MB
+
+    def __init__(self, design: DesignBlocks):
+        n, r, p = design.blocks.shape
+        self.rows_per_pose, self.p = r, p
+        self.flat = design.blocks.reshape(n * r, p)
+        self.outer = (np.einsum("nri,nrj->nij", design.blocks, design.blocks).reshape(n, p * p)
+                      if n * p * p <= self._MAX_STORED else None)
+
+    def information(self, weights: np.ndarray) -> np.ndarray:
+        if self.outer is not None:
+            return (weights @ self.outer).reshape(self.p, self.p)
+        return (self.flat * np.repeat(weights, self.rows_per_pose)[:, None]).T @ self.flat
+
+    def traces(self, matrix: np.ndarray) -> np.ndarray:
+        if self.outer is not None:
+            return self.outer @ matrix.T.ravel()
+        n = self.flat.shape[0] // self.rows_per_pose
+        return np.sum((self.flat @ matrix) * self.flat, axis=1).reshape(n, -1).sum(axis=1)
 
 
-def _covariance(flat: np.ndarray, weights: np.ndarray, rows_per_pose: int):
+def _covariance(information: np.ndarray):
     """M_w^-1, or None if M_w is not positive definite."""
-    information = _information(flat, weights, rows_per_pose)
     try:
         np.linalg.cholesky(information)
     except np.linalg.LinAlgError:
