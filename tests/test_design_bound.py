@@ -181,6 +181,15 @@ def test_d_bound_needs_identifying_candidates(irb6600):
         d_optimal_bound(same_pose, 30)
 
 
+def closest_point_by_slsqp(values: np.ndarray, count: int) -> np.ndarray:
+    size = values.size
+    return scipy.optimize.minimize(
+        lambda w: 0.5 * np.sum((w - values) ** 2), np.full(size, count / size),
+        jac=lambda w: w - values, bounds=[(0.0, 1.0)] * size, method="SLSQP",
+        constraints=[{"type": "eq", "fun": lambda w: w.sum() - count}],
+        options={"ftol": 1e-14, "maxiter": 500}).x
+
+
 @pytest.mark.parametrize("size", [1, 2, 7, 300])
 def test_projection_onto_the_capped_simplex_is_the_closest_point(size):
     """The exact projection against a second formulation (SLSQP on the distance) and its
@@ -201,9 +210,5 @@ def test_projection_onto_the_capped_simplex_is_the_closest_point(size):
                 assert np.all(values[projected <= 1e-9] <= shift + 1e-9)
                 assert np.all(values[projected >= 1.0 - 1e-9] >= shift + 1.0 - 1e-9)
             if size <= 7:
-                closest = scipy.optimize.minimize(
-                    lambda w: 0.5 * np.sum((w - values) ** 2), np.full(size, count / size),
-                    jac=lambda w: w - values, bounds=[(0.0, 1.0)] * size, method="SLSQP",
-                    constraints=[{"type": "eq", "fun": lambda w: w.sum() - count}],
-                    options={"ftol": 1e-14, "maxiter": 500})
-                np.testing.assert_allclose(projected, closest.x, atol=1e-6)
+                closest = closest_point_by_slsqp(values, count)
+                np.testing.assert_allclose(projected, closest, atol=1e-6)

@@ -3,8 +3,12 @@ the top-level namespace is what the document lists."""
 
 from __future__ import annotations
 
+import json
 import os
 import re
+
+import numpy as np
+import pytest
 
 import calibkit
 from calibkit import _EXPORTS
@@ -34,3 +38,23 @@ def test_every_public_name_resolves_and_has_a_docstring():
     for name in _EXPORTS:
         value = getattr(calibkit, name)
         assert (value.__doc__ or "").strip(), name
+
+
+def test_the_readme_example_runs(root, tmp_path):
+    """The README's Python snippet, from a folder that holds the examples: it calibrates the
+    UR5 example (3 reflectors, 0.05 mm noise per axis) down to its noise and writes the run."""
+    (block,) = python_blocks((root / "README.md").read_text())
+    (tmp_path / "examples").symlink_to(root / "examples")
+    namespace: dict = {}
+    previous = os.getcwd()
+    os.chdir(tmp_path)
+    try:
+        exec(compile(block, "README.md", "exec"), namespace)  # noqa: S102
+    finally:
+        os.chdir(previous)
+    summary = json.loads((tmp_path / "runs" / "ur5" / "summary.json").read_text())
+    noise_norm_mm = 0.05 * np.sqrt(3.0)  # the 3-D norm of the per-axis noise
+    after = namespace["calibration"].validation_rms()["position_mm"]
+    assert summary["rms_after"]["position_mm"] == pytest.approx(after, rel=1e-12)
+    assert noise_norm_mm < after < 1.2 * noise_norm_mm < 0.1 * summary["rms_before"]["position_mm"]
+    assert (tmp_path / "runs" / "ur5" / "calibrated.urdf").is_file()
