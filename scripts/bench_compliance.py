@@ -67,13 +67,22 @@ def timings(robot, setup: ComplianceSetup, stiffness) -> None:
     rng = np.random.default_rng(1)
     q = rng.uniform(robot.chain.lower, robot.chain.upper, (1000, robot.chain.n_joints))
     consistent = deflect(gravity, q, compliance)
+
+    def uncached(work):
+        """``work`` with the torque cache emptied first: GravityTorques keeps the torques of
+        the last few pose arrays, so a repeated call would time a dictionary look-up."""
+        def run():
+            gravity.clear_cache()
+            return work()
+        return run
+
     rows = [
-        ("torques", best_of(5, lambda: gravity.torques(q))),
+        ("torques", best_of(5, uncached(lambda: gravity.torques(q)))),
         ("torque derivatives", best_of(5, lambda: gravity.torque_derivatives(q))),
         (f"consistent deflection ({consistent.iterations} it.)",
-         best_of(5, lambda: deflect(gravity, q, compliance))),
-        ("one-step deflection", best_of(5, lambda: deflect(gravity, q, compliance,
-                                                          DeflectionForm.ONE_STEP))),
+         best_of(5, uncached(lambda: deflect(gravity, q, compliance)))),
+        ("one-step deflection", best_of(5, uncached(lambda: deflect(
+            gravity, q, compliance, DeflectionForm.ONE_STEP)))),
         ("derivatives d q_eff/d c, d q_eff/d q",
          best_of(5, lambda: deflection_jacobians(gravity, consistent, compliance))),
     ]

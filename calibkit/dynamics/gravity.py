@@ -92,6 +92,10 @@ class GravityTorques:
             self._cache[key] = cached
         return cached.copy()
 
+    def clear_cache(self) -> None:
+        """Forget the cached torque arrays (for timing the evaluation itself)."""
+        self._cache.clear()
+
     def link_torques(self, q: np.ndarray) -> np.ndarray:
         """The part of :meth:`torques` due to the URDF's links (without the payload)."""
         return self._per_pose(q, self._links, self._links_data, _gravity_torque)
