@@ -49,11 +49,6 @@ def euler_zyx_from_rotation(rotation: np.ndarray) -> np.ndarray:
     return pin.rpy.matrixToRpy(np.asarray(rotation, dtype=float))
 
 
-def orientation_error(rotation_measured: np.ndarray, rotation_computed: np.ndarray) -> np.ndarray:
-    """u*alpha with R_meas = Rot(u, alpha) R_calc (Eq. 4.16-4.17), in the reference frame, rad."""
-    return pin.log3(rotation_measured @ rotation_computed.T)
-
-
 def log3_batch(rotations: np.ndarray) -> np.ndarray:
     """u*alpha (n, 3) of rotations (n, 3, 3), alpha in [0, pi]: Pinocchio's ``log3`` per row.
 
