@@ -55,6 +55,13 @@ def load(driver, path, settle_s=3.0, stable_s=0.5, poll_s=0.25):
     UR5's meshes.)"""
     driver.get_log("browser")  # drop what earlier pages logged
     driver.get(path.resolve().as_uri())
+    screenshot = stable_screenshot(driver, settle_s, stable_s, poll_s)
+    errors = [e for e in driver.get_log("browser") if e["level"] == "SEVERE"]
+    return screenshot, errors
+
+
+def stable_screenshot(driver, settle_s=3.0, stable_s=0.5, poll_s=0.25):
+    """The page's picture once it has not changed for ``stable_s`` (at most ``2 settle_s``)."""
     started, previous, same_since = time.monotonic(), None, None
     while time.monotonic() - started < 2 * settle_s:
         time.sleep(poll_s)
@@ -64,9 +71,7 @@ def load(driver, path, settle_s=3.0, stable_s=0.5, poll_s=0.25):
             previous, same_since = png, now
         elif now - same_since >= stable_s:
             break
-    screenshot = matplotlib.image.imread(io.BytesIO(previous), format="png")[..., :3]
-    errors = [e for e in driver.get_log("browser") if e["level"] == "SEVERE"]
-    return screenshot, errors
+    return matplotlib.image.imread(io.BytesIO(previous), format="png")[..., :3]
 
 
 @pytest.fixture(scope="module")
@@ -85,22 +90,14 @@ def scenes(tmp_path_factory):
     return folder
 
 
-def scene_pages(folder, name, inputs, removed=()):
-    """HTML files of the scene of ``inputs``: as drawn, and without each group of nodes in
-    ``removed`` (cumulatively); returns their paths."""
-    from meshcat.commands import Delete
-
-    from calibkit.visual.scene import record_scene
-
-    window, _ = record_scene(inputs)
-    paths = [folder / f"{name}.html"]
-    paths[0].write_text(window.html())
-    for k, nodes in enumerate(removed):
-        for node in nodes:
-            window.send(Delete(f"/meshcat/{node}"))
-        paths.append(folder / f"{name}_{k}.html")
-        paths[-1].write_text(window.html())
-    return paths
+def hide(driver, nodes):
+    """Hide the scene's ``nodes`` (below /meshcat) with meshcat's own command, as the Python
+    API's ``set_property("visible", False)`` sends it."""
+    driver.execute_script("""
+        for (const name of arguments[0]) {
+            viewer.handle_command({type: "set_property", path: "/meshcat/" + name,
+                                   property: "visible", value: false});
+        }""", list(nodes))
 
 
 def changed(first, second):
@@ -110,11 +107,14 @@ def changed(first, second):
 
 def test_ur5_fills_a_reasonable_part_of_the_picture(browser, ur5, tmp_path):
     """The UR5 (stretched out at q = 0, 1 m long) covers 5-60 % of the picture: its pixels are
-    those that change when the two robots are removed from the same scene."""
+    those that change when the two robots are hidden in the same page (meshcat's own
+    ``set_property visible`` command, as the Python API sends it)."""
     from calibkit.visual.scene import SceneInputs, record_scene
 
-    inputs = SceneInputs(robot=ur5, calibrated_values=ur5.chain.table.nominal())
-    full, bare = scene_pages(tmp_path, "ur5", inputs, [("calibrated", "nominal")])
+    window, drawn = record_scene(SceneInputs(robot=ur5,
+                                             calibrated_values=ur5.chain.table.nominal()))
+    full = tmp_path / "ur5.html"
+    full.write_text(window.html())
     with_robot, errors = load(browser, full)
     assert not errors, errors
     # the camera stands where the framing put it, looking at its centre (three.js is y-up:
@@ -126,11 +126,11 @@ def test_ur5_fills_a_reasonable_part_of_the_picture(browser, ur5, tmp_path):
                 viewer.camera.getWorldDirection(v()).toArray(),
                 find(["Grid"]).getWorldPosition(v()).toArray(),
                 find(["meshcat"]).getWorldPosition(v()).toArray()];""")
-    without, _ = load(browser, bare)
+    hide(browser, ("calibrated", "nominal"))
+    without = stable_screenshot(browser)
     share = float(np.mean(changed(with_robot, without)))
     print(f"UR5 pixel share {share:.3f}")
     assert 0.05 <= share <= 0.60
-    _, drawn = record_scene(inputs)
     view = drawn["framing"]
     offset = view.camera - view.center
     assert np.allclose(position, [offset[0], offset[2], -offset[1]], atol=1e-6)
@@ -146,15 +146,19 @@ def test_label_is_below_the_robot(browser, irb6600, scenes, tmp_path):
     from calibkit.io.csv_table import CsvTable
     from calibkit.io.parameters_csv import read_parameters
     from calibkit.measurements import measurements_from_table
-    from calibkit.visual.scene import SceneInputs
+    from calibkit.visual.scene import SceneInputs, record_scene
 
     measured = measurements_from_table(CsvTable.read(scenes / "sim" / "candidates.csv"),
                                        irb6600.chain, "mm")
     values = read_parameters(scenes / "cal" / "parameters.csv", irb6600.chain.table)
     inputs = SceneInputs(robot=irb6600, calibrated_values=values, measurements=measured)
-    full, no_label, bare = scene_pages(tmp_path, "irb", inputs,
-                                       [("label",), ("calibrated", "nominal")])
-    shots = [load(browser, path)[0] for path in (full, no_label, bare)]
+    window, _ = record_scene(inputs)
+    full = tmp_path / "irb.html"
+    full.write_text(window.html())
+    shots = [load(browser, full)[0]]
+    for nodes in (("label",), ("calibrated", "nominal")):  # hidden cumulatively
+        hide(browser, nodes)
+        shots.append(stable_screenshot(browser))
     label = changed(shots[0], shots[1])
     robot = changed(shots[1], shots[2])
     print(f"label {label.mean():.4f}, robot {robot.mean():.4f}, "
