@@ -6,6 +6,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from pathlib import Path
 
+import coal
 import pinocchio as pin
 
 from calibkit.errors import InputError
@@ -13,6 +14,11 @@ from calibkit.io.native_stderr import captured_native_stderr
 from calibkit.model.urdf_chain import read_urdf_model
 from calibkit.robots import example_robot_data
 from calibkit.robots.registry import Robot
+
+# meshes read once per process (coal's cache: keyed by file and scale, reloaded when the file
+# changes), so the nominal ghost and the calibrated robot of a scene, and the collision
+# models of the work-cell checks, share one parse of each mesh
+_MESH_LOADER = coal.CachedMeshLoader()
 
 
 def chain_model(robot: Robot) -> pin.Model:
@@ -56,7 +62,8 @@ def urdf_text_geometry_models(text: str, urdf_path: Path, joint_names: Sequence[
     with captured_native_stderr():
         model = pin.buildModelFromXML(text)
         geometry = pin.buildGeomFromUrdfString(
-            model, text, geometry_type, package_dirs=package_dirs + [str(urdf_path.parent)])
+            model, text, geometry_type, package_dirs=package_dirs + [str(urdf_path.parent)],
+            mesh_loader=_MESH_LOADER)
     missing = [n for n in joint_names if not model.existJointName(n)]
     if missing:
         raise InputError(f"{urdf_path}: no joint {missing[0]} of the chain")
