@@ -44,3 +44,13 @@ def test_candidates_show_progress_on_a_terminal_only(arguments, label, tmp_path)
     status, text = on_a_terminal([*command, "--out", str(tmp_path / "tty.csv")])
     assert status == 0 and f"{label}:" in text and "%|" in text
     assert (tmp_path / "piped.csv").read_bytes() == (tmp_path / "tty.csv").read_bytes()
+
+
+def test_simulate_shows_progress_on_a_terminal_and_none_when_piped(tmp_path):
+    command = [sys.executable, "-m", "calibkit", "simulate", "--noise", "N1", "--candidates",
+               "60", "--random-sets", "10"]
+    piped = subprocess.run([*command, "--out", str(tmp_path / "piped")], capture_output=True,
+                           text=True)
+    assert piped.returncode == 0 and "set/s" not in piped.stderr and "%|" not in piped.stderr
+    status, text = on_a_terminal([*command, "--out", str(tmp_path / "tty")])
+    assert status == 0 and "simulate N1" in text and "%|" in text

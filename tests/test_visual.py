@@ -8,8 +8,6 @@ from __future__ import annotations
 import io
 import os
 import shutil
-import subprocess
-import sys
 import time
 
 import matplotlib.image
@@ -182,15 +180,12 @@ def test_scene_is_deterministic(scenes):
 def test_scene_renders_the_robot(browser, scenes, tmp_path):
     """The page ``view`` writes draws something (the UR5's meshes: in
     test_ur5_fills_a_reasonable_part_of_the_picture)."""
-    from calibkit.visual.static_window import deterministic_ids, recording_visualizer
-
-    with deterministic_ids():
-        _, empty_window = recording_visualizer()
-    (tmp_path / "empty.html").write_text(empty_window.html())
-    empty, _ = load(browser, tmp_path / "empty.html")
     shot, errors = load(browser, scenes / "scene.html")
     assert not errors, errors
     assert shot.reshape(-1, 3).std(axis=0).max() > 0.02  # not a uniform page
+    browser.execute_script("""viewer.handle_command({type: "set_property", path: "/meshcat",
+                                                     property: "visible", value: false});""")
+    empty = stable_screenshot(browser)  # the viewer's grid and background only
     changed = np.mean(np.abs(shot - empty).max(axis=2) > 0.1)
     assert changed > 0.01, f"only {changed:.4f} of the pixels differ from the empty page"
 
@@ -212,33 +207,3 @@ def test_reports_are_deterministic(scenes, tmp_path):
                  "--out", str(tmp_path / "sim")]) == 0
     assert (tmp_path / "sim" / "report.html").read_bytes() == \
         (scenes / "sim" / "report.html").read_bytes()
-
-
-def test_progress_bar_on_a_terminal_and_quiet_when_piped(tmp_path):
-    command = [sys.executable, "-m", "calibkit", "simulate", "--noise", "N1", "--candidates",
-               "60", "--random-sets", "10"]
-    piped = subprocess.run([*command, "--out", str(tmp_path / "piped")], capture_output=True,
-                           text=True)
-    assert piped.returncode == 0 and "set/s" not in piped.stderr and "%|" not in piped.stderr
-    import fcntl
-    import struct
-    import termios
-
-    master, slave = os.openpty()  # a terminal of 24 x 100 characters
-    fcntl.ioctl(slave, termios.TIOCSWINSZ, struct.pack("HHHH", 24, 100, 0, 0))
-    process = subprocess.Popen([*command, "--out", str(tmp_path / "tty")], stdin=slave,
-                               stdout=slave, stderr=slave, close_fds=True)
-    os.close(slave)
-    output = bytearray()
-    while True:
-        try:
-            data = os.read(master, 4096)
-        except OSError:  # EIO: the terminal closed
-            break
-        if not data:
-            break
-        output.extend(data)
-    os.close(master)
-    assert process.wait() == 0
-    text = output.decode(errors="replace")
-    assert "simulate N1" in text and "%|" in text
