@@ -23,6 +23,7 @@ from calibkit.export.rapid import rapid_module_of
 from calibkit.identification.compliance import ComplianceOptions
 from calibkit.identification.identify import IdentifyOptions, identify
 from calibkit.identification.problem import ParameterSpace
+from calibkit.identification.summary import identification_summary
 from calibkit.io.csv_table import CsvTable
 from calibkit.io.parameter_export import parameter_document, parameters_json, parameters_yaml
 from calibkit.io.parameters_csv import (
@@ -33,6 +34,7 @@ from calibkit.io.parameters_csv import (
 )
 from calibkit.measurements import MeasurementKind
 from calibkit.model.parametric import ParametricModel
+from calibkit.report.html import identification_report
 from calibkit.robots import irb6600
 from calibkit.simulation.measurements import simulate_measurements
 from calibkit.workflows.correct import correct_targets
@@ -42,7 +44,8 @@ STIFFNESS = np.asarray(irb6600.ASSUMED_STIFFNESS_NM_PER_RAD)
 
 
 @pytest.fixture(scope="module")
-def fitted(irb6600):
+def fitted_run(irb6600):
+    """(identification, true values, its data)."""
     gravity = GravityTorques(irb6600, SETUP)
     space = ParameterSpace.build(irb6600.chain, (), gravity)
     rng = np.random.default_rng(0)
@@ -52,7 +55,39 @@ def fitted(irb6600):
     data = simulate_measurements(space, true_values, joints, MeasurementKind.POSE, 5e-5, 2e-4,
                                  rng)
     options = IdentifyOptions(model="thesis", compliance=ComplianceOptions("all", SETUP))
-    return identify(irb6600.chain, data, options, gravity=gravity), true_values
+    return identify(irb6600.chain, data, options, gravity=gravity), true_values, data
+
+
+@pytest.fixture(scope="module")
+def fitted(fitted_run):
+    return fitted_run[:2]
+
+
+def test_the_report_shows_each_compliance_and_what_it_means(fitted_run, irb6600):
+    """report.html: per compliance its value, the stiffness 1/c where it means something and
+    c x mass where the payload carries the torque (share >= 0.8 of the RMS torque over the
+    data, from the payload's and the links' torques computed apart), the deflection range; the
+    note naming those joints, and the model error beside the noise."""
+    result, _, data = fitted_run
+    options = IdentifyOptions(model="thesis", compliance=ComplianceOptions("all", SETUP))
+    summary = identification_summary("irb6600", result, data, None, options)
+    text = identification_report(summary, "name\n")
+    assert "Joint compliance under gravity" in text and "175 kg at 50, 0, 200 mm" in text
+    c = result.estimate[result.space.compliance_indices]
+    share = GravityTorques(irb6600, SETUP).payload_torque_share(data.joints)
+    product_only = [k for k in range(1, 6) if share[k] >= 0.8]
+    assert product_only == [3, 4, 5]  # the wrist joints under 175 kg (c2, c3 below 0.6)
+    for k in range(1, 6):
+        if k in product_only:  # c x mass in urad/Nm kg, no stiffness
+            assert f"c x mass {c[k] * 1e6 * 175.0:.4g} urad/Nm kg" in text
+            assert f"{1e-3 / c[k]:.4g} +- " not in text
+        else:  # the stiffness in kNm/rad
+            assert f"{1e-3 / c[k]:.4g} +- " in text
+        assert f"{result.compliance.estimates[k].deflection_max * 1e3:.3g} mrad" in text
+    names = ", ".join(f"c{k + 1}" for k in product_only)
+    assert f"{names}: the payload carries most of the torque" in text
+    assert text.count("not identified") == 1  # c1: no torque on a floor mount
+    assert f"(ratio {summary['model_error']['ratio']:.3g};" in text
 
 
 def test_parameters_csv_rows_and_units(fitted, tmp_path, irb6600):

@@ -18,6 +18,7 @@ from calibkit.dynamics.gravity import GravityTorques
 from calibkit.errors import InputError, InvalidOption
 from calibkit.identification.problem import CalibrationProblem
 from calibkit.model.parametric import ParametricModel
+from calibkit.report.html import simulation_report
 from calibkit.robots import irb120, irb6600
 from calibkit.robots.registry import load_robot
 from calibkit.simulation.compliance import RULE_DEFLECTION_RMS, rule_stiffness
@@ -131,6 +132,24 @@ def test_geometric_only_fit_shows_the_error_compliance_leaves(monte_carlo):
         # realised <= 3.29 x predicted with probability >= 99.9 % (tests/test_simulate.py)
         assert summary["rms_after"][key] <= 3.29 * summary["rms_after_cramer_rao"][key]
     assert geometric["n_parameters"] == 26 and summary["n_parameters"] == 30
+
+
+@pytest.mark.xdist_group("mc-irb6600")
+def test_the_report_shows_the_true_compliance_and_the_geometric_only_fit(monte_carlo):
+    """report.html of simulate --compliance: the true stiffnesses (kNm/rad), the identified
+    compliances, their efficiencies and the geometric-only validation RMS, as the summary
+    gives them."""
+    summary = simulation_summary(monte_carlo["irb6600"])
+    text = simulation_report(summary, "name\n", "component\n")
+    assert "The simulated robot's joint compliance" in text
+    assert "Joint compliance under gravity" in text  # the selected set's fit
+    for stiffness in irb6600.ASSUMED_STIFFNESS_NM_PER_RAD:
+        assert f"<td>{stiffness * 1e-3:.4g}</td>" in text
+    for name, ratio in summary["efficiency_compliance"].items():
+        if name != "definition":
+            assert f"{name} {ratio:.3f}" in text
+    geometric = summary["geometric_only"]["rms_after"]["position_mm"]
+    assert f"validate at {geometric:.4g} mm position RMS" in text
 
 
 def _deflected_joints(gravity: GravityTorques, q: np.ndarray, c: np.ndarray) -> np.ndarray:

@@ -1,5 +1,7 @@
 """A self-contained HTML report (no network, no scripts): settings, input hashes, the RMS
-table in the layout of Tables 5.6/6.5 and the parameter table."""
+table in the layout of Tables 5.6/6.5, the parameter table and, with joint compliance, the
+compliances with what they imply (deflections, payload shares, c x mass where only that is
+identified, warnings) and the model error."""
 
 from __future__ import annotations
 
@@ -41,6 +43,66 @@ def rms_table(before: dict, after: dict) -> str:
     return _table(["component", "initial", "after"], rows)
 
 
+def _number(value, digits: int = 4) -> str:
+    return "-" if value is None else f"{value:.{digits}g}"
+
+
+def _torque(value) -> str:
+    """A torque or force for reading: round-off (below 1e-9) shown as 0."""
+    return "0" if value is not None and abs(value) < 1e-9 else _number(value)
+
+
+def model_error_paragraph(block: dict | None) -> str:
+    """The training RMS beside the RMS the stated noise predicts (summary ``model_error``)."""
+    if not block:
+        return ""
+    return (f"<p>Model error: training position RMS "
+            f"{_number(block['training_position_rms_mm'])} mm against "
+            f"{_number(block['noise_predicted_position_rms_mm'])} mm that the noise alone "
+            f"predicts (ratio {_number(block['ratio'], 3)}; well above 1: the model does not "
+            "explain the data).</p>")
+
+
+def compliance_section(block: dict | None) -> str:
+    """The identified compliances (summary ``compliance``): value and standard error, the
+    stiffness where it means something and c x mass where only that is identified, the
+    deflections they imply over the data, the torques, notes and warnings."""
+    if not block:
+        return ""
+    payload = block["payload"]
+    rows = []
+    for entry in block["parameters"]:
+        if entry["identifiable_as"] == "c*m":
+            stiffness = (f"c x mass {_number(entry.get('c_times_payload_mass'))} "
+                         f"{entry.get('c_times_payload_mass_unit', '')}")
+        elif entry["stiffness"] is None:
+            stiffness = "-"
+        else:
+            stiffness = (f"{_number(entry['stiffness'])} +- "
+                         f"{_number(entry['stiffness_std_error'], 2)} {entry['stiffness_unit']}")
+        identified = entry["status"] == "I"
+        rows.append([entry["name"], entry["joint"], entry["status"],
+                     f"{_number(entry['value'])} +- {_number(entry['std_error'], 2)} "
+                     f"{entry['unit']}" if identified else "not identified", stiffness,
+                     f"{_number(entry['deflection_min'], 3)} .. "
+                     f"{_number(entry['deflection_max'], 3)} {entry['deflection_unit']}",
+                     f"{_torque(entry['torque_rms'])} {entry['torque_unit']}",
+                     _number(entry["payload_torque_share"], 2)])
+    parts = ["<h2>Joint compliance under gravity</h2>",
+             f"<p>Torques from {html.escape(block['torque_source'])}; payload "
+             f"{payload['mass_kg']:g} kg at {', '.join(f'{v:g}' for v in payload['com_tip_mm'])}"
+             f" mm in the tip frame; gravity along "
+             f"({', '.join(f'{v:g}' for v in block['gravity_direction_base'])}) in the base "
+             f"frame; {html.escape(block['deflection_form'])} deflection.</p>",
+             _table(["parameter", "joint", "status", "compliance", "stiffness",
+                     "deflection over the data", "RMS torque", "payload share"], rows)]
+    parts += [f"<p>{html.escape(note)}</p>" for note in block["notes"]]
+    if block["warnings"]:
+        parts.append("<p><strong>Warnings:</strong></p><ul>" + "".join(
+            f"<li>{html.escape(w)}</li>" for w in block["warnings"]) + "</ul>")
+    return "".join(parts)
+
+
 def identification_report(summary: dict, parameters_csv: str, figures: dict | None = None) -> str:
     """HTML text of an identify/calibrate report."""
     reader = list(csv.reader(io.StringIO(parameters_csv)))
@@ -51,7 +113,9 @@ def identification_report(summary: dict, parameters_csv: str, figures: dict | No
              f"({summary['n_poses_validation'] or summary['n_poses_identification']}). "
              f"Converged: {summary['converged']} after {summary['iterations']} iterations.</p>",
              "<h2>Pose errors (Table 5.6 / 6.5 layout)</h2>",
-             rms_table(summary["rms_before"], summary["rms_after"])]
+             rms_table(summary["rms_before"], summary["rms_after"]),
+             model_error_paragraph(summary.get("model_error")),
+             compliance_section(summary.get("compliance"))]
     for title, image in (figures or {}).items():
         parts.append(f"<h2>{html.escape(title)}</h2><img alt='{html.escape(title)}' "
                      f"src='data:image/png;base64,{image}'/>")
@@ -99,9 +163,45 @@ def simulation_report(summary: dict, errors_csv: str, rms_csv: str,
                      + (f", orientation {bound['orientation_mrad']['selected']:.4f} / "
                         f"{bound['orientation_mrad']['lower_bound']:.4f} mrad"
                         if "orientation_mrad" in bound else "") + ".</p>")
+    if "true_compliance" in summary:
+        parts.append(_simulated_compliance(summary))
     recorded = {k: summary[k] for k in ("settings", "noise") if k in summary}
     parts += ["<h2>Absolute estimation errors (Tables 5.3-5.5 layout) and Cramer-Rao bound</h2>",
               _csv_table(errors_csv), "<h2>Settings</h2>",
               f"<pre>{html.escape(json.dumps(recorded, indent=2))}</pre>"]
     return ("<!DOCTYPE html><html><head><meta charset='utf-8'><title>calibkit simulate</title>"
             f"<style>{_STYLE}</style></head><body>{''.join(parts)}</body></html>\n")
+
+
+def _simulated_compliance(summary: dict) -> str:
+    """``simulate --compliance``: the true robot's stiffnesses and deflections, the selected
+    set's fit, the compliances' efficiency and the geometric-only fit of the same data."""
+    truth = summary["true_compliance"]
+    rows = [[j["name"], j["joint"], _number(j["stiffness"]), j["stiffness_unit"],
+             _torque(j["torque_rms"]), _number(j["deflection_rms"], 3),
+             _number(j["deflection_max"], 3), j["deflection_unit"]] for j in truth["joints"]]
+    efficiency = {k: v for k, v in summary["efficiency_compliance"].items()
+                  if k != "definition"}
+    geometric = summary["geometric_only"]
+    parts = ["<h2>The simulated robot's joint compliance</h2>",
+             f"<p>True stiffnesses: {html.escape(str(truth['stiffness_source']))} "
+             f"({html.escape(str(truth['stiffness_rule']))}). The "
+             f"deflection moves the measured point by {_number(truth['point_motion_rms_mm'])} mm"
+             f" RMS (at most {_number(truth['point_motion_max_mm'])} mm) over "
+             f"{html.escape(truth['statistics_over'])}.</p>",
+             _table(["parameter", "joint", "stiffness", "unit", "RMS torque",
+                     "RMS deflection", "largest deflection", "unit"], rows),
+             model_error_paragraph(summary.get("model_error")),
+             compliance_section(summary.get("compliance"))]
+    if efficiency:
+        parts.append("<p>Compliances' estimation error over the random sets / Cramer-Rao "
+                     "bound: " + ", ".join(f"{html.escape(k)} {v:.3f}"
+                                          for k, v in efficiency.items()) + ".</p>")
+    parts.append(f"<p>The same selected poses identified without compliance "
+                 f"({geometric['n_parameters']} parameters) validate at "
+                 f"{_number(geometric['rms_after']['position_mm'])} mm position RMS, "
+                 f"{_number(geometric['rms_after_over_compliant']['position_mm'], 3)} times "
+                 "the compliant fit: the error that compliance explains.</p>")
+    parts.append(model_error_paragraph(geometric.get("model_error")).replace(
+        "<p>Model error:", "<p>Model error without compliance:"))
+    return "".join(parts)
