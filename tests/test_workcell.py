@@ -189,6 +189,16 @@ def test_urdf_without_collision_geometry_is_a_clear_error(tmp_path, capsys, irb6
                    "L", "--count", "10", "--beam-radius", "10", "--out", str(out)])
     err = capsys.readouterr().err
     assert status == 2 and "forearm.stl could not be found" in err and err.count("\n") == 1
+    corrupt_mesh = tmp_path / "corrupt_mesh.urdf"  # coal's message, without its source lines
+    corrupt_mesh.write_text(chain_to_urdf(irb6600.chain).replace(
+        '<link name="link3">', '<link name="link3"><collision><geometry><mesh '
+        'filename="corrupt.stl"/></geometry></collision>'))
+    (tmp_path / "corrupt.stl").write_bytes(b"not a mesh at all\n")
+    status = main(["candidates", "--robot", str(corrupt_mesh), "--base", "base_link", "--tip",
+                   "L", "--count", "10", "--self-collision", "--out", str(out)])
+    err = capsys.readouterr().err
+    assert status == 2 and err.count("\n") == 1 and "corrupt.stl" in err
+    assert "Failed to determine STL storage representation" in err and "From file" not in err
     status = main(["candidates", "--count", "10", "--beam-radius", "-1", "--out", str(out)])
     err = capsys.readouterr().err
     assert status == 2 and "beam radius must be > 0" in err and not out.exists()

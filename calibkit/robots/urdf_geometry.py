@@ -72,3 +72,12 @@ def urdf_text_geometry_models(text: str, urdf_path: Path, joint_names: Sequence[
     if locked:
         model, geometry = pin.buildReducedModel(model, geometry, locked, pin.neutral(model))
     return model, geometry
+
+
+def mesh_error_text(error: ValueError) -> str:
+    """The message of Pinocchio's or coal's mesh error without its source location lines
+    (``From file:``, ``in function:``, ``at line:``, ``Hint:``), on one line."""
+    lines = [line.strip() for line in str(error).splitlines() if line.strip()]
+    message = [line for line in lines if not line.startswith(("From file:", "in function:",
+                                                               "at line:", "Hint:"))]
+    return " ".join(message).removeprefix("message:").strip() or "no reason given"

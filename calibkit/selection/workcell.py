@@ -27,7 +27,7 @@ from calibkit.errors import InputError, InvalidOption
 from calibkit.geometry import rotation_between
 from calibkit.model.parametric import ParametricModel
 from calibkit.robots.registry import Robot
-from calibkit.robots.urdf_geometry import chain_geometry_models
+from calibkit.robots.urdf_geometry import chain_geometry_models, mesh_error_text
 from calibkit.units import mm_to_m
 
 ALWAYS_TOUCHING_SHARE = 0.95
@@ -76,9 +76,10 @@ class RobotGeometry:
     def __init__(self, robot: Robot) -> None:
         try:
             model, geometry = chain_geometry_models(robot, pin.GeometryType.COLLISION)
-        except ValueError as exc:  # Pinocchio: a mesh file it cannot find
-            raise InputError(f"{robot.urdf_path}: {str(exc).splitlines()[0]} (self-collision "
-                             "and line-of-sight checks need the collision meshes)") from None
+        except ValueError as exc:  # Pinocchio or coal: a mesh file it cannot find or read
+            raise InputError(f"{robot.urdf_path}: a collision mesh cannot be used "
+                             f"({mesh_error_text(exc)}); self-collision and line-of-sight "
+                             "checks need the collision meshes") from None
         if geometry.ngeoms == 0:
             raise InputError(f"{robot.urdf_path}: no <collision> geometry; self-collision and "
                              "line-of-sight checks need it")

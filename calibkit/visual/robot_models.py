@@ -20,7 +20,7 @@ from calibkit.model.base_fold import BASE_NAMES
 from calibkit.model.chain import KinematicChain
 from calibkit.model.urdf_writer import chain_to_urdf
 from calibkit.robots.registry import Robot
-from calibkit.robots.urdf_geometry import urdf_text_geometry_models
+from calibkit.robots.urdf_geometry import mesh_error_text, urdf_text_geometry_models
 
 STICK_RADIUS_SHARE = 0.035  # stick figure link radius, share of the robot's reach
 
@@ -134,10 +134,6 @@ def _stick_figures(chain: KinematicChain, values: np.ndarray, reach_m: float,
 
 
 def _mesh_problem(urdf_path: Path, error: ValueError) -> str:
-    """A one-line note from Pinocchio's or coal's message (file, function, line, message)."""
-    lines = [line.strip() for line in str(error).splitlines() if line.strip()]
-    message = [line for line in lines if not line.startswith(("From file:", "in function:",
-                                                               "at line:", "Hint:"))]
-    text = " ".join(message).removeprefix("message:").strip()
-    return (f"{urdf_path}: a mesh cannot be used ({text or 'no reason given'}); both robots "
+    """A one-line note from Pinocchio's or coal's message."""
+    return (f"{urdf_path}: a mesh cannot be used ({mesh_error_text(error)}); both robots "
             "are drawn as stick figures")
