@@ -41,8 +41,9 @@ def test_every_public_name_resolves_and_has_a_docstring():
 
 
 def test_the_readme_example_runs(root, tmp_path):
-    """The README's Python snippet, from a folder that holds the examples: it calibrates the
-    UR5 example (3 reflectors, 0.05 mm noise per axis) down to its noise and writes the run."""
+    """The README's Python snippet, from a folder that holds the examples: the main job (the
+    chapter-5 simulation with the command line's defaults) and a calibration of the UR5
+    example (3 reflectors, 0.05 mm noise per axis) down to its noise, both written."""
     (block,) = python_blocks((root / "README.md").read_text())
     (tmp_path / "examples").symlink_to(root / "examples")
     namespace: dict = {}
@@ -58,3 +59,8 @@ def test_the_readme_example_runs(root, tmp_path):
     assert summary["rms_after"]["position_mm"] == pytest.approx(after, rel=1e-12)
     assert noise_norm_mm < after < 1.2 * noise_norm_mm < 0.1 * summary["rms_before"]["position_mm"]
     assert (tmp_path / "runs" / "ur5" / "calibrated.urdf").is_file()
+    demo = json.loads((tmp_path / "runs" / "demo" / "summary.json").read_text())
+    assert demo["settings"] == {**demo["settings"], "noise": "N1", "candidates": 300,
+                                "select": 30, "random_sets": 100, "seed": 0}
+    assert demo["rms_after"]["position_mm"] < 0.01 * demo["rms_initial"]["position_mm"]
+    assert (tmp_path / "runs" / "demo" / "report.html").is_file()
