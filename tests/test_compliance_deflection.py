@@ -130,7 +130,7 @@ def test_deflection_lowers_the_potential_energy(name):
 
 def test_too_large_a_compliance_does_not_converge(irb6600):
     gravity = GravityTorques(irb6600, ComplianceSetup(175.0, max_iterations=10))
-    with pytest.raises(NoConvergence, match="`max_iterations` 10") as error:
+    with pytest.raises(NoConvergence, match="in 10 fixed-point steps") as error:
         deflect(gravity, np.zeros(6), np.full(6, 1e-2))
     assert error.value.iterations == 10
 

@@ -265,6 +265,7 @@ def test_compliance_none_is_the_simulation_of_before(tmp_path):
     (dict(stiffness_nm_per_rad=(1e5,) * 6), InputError),
     (dict(compliance="J9"), InvalidOption),
     (dict(compliance="all", stiffness_nm_per_rad=(1e5, -1.0)), InvalidOption),
+    (dict(compliance="all", stiffness_nm_per_rad=(0.5,) * 6), InvalidOption),
 ])
 def test_bad_compliance_settings(changes, error):
     with pytest.raises(error):
@@ -276,6 +277,8 @@ def test_bad_compliance_settings(changes, error):
     (["--payload", "5"], "--payload"),
     (["--compliance", "all", "--stiffness", "1e5,2e5"], "6 values"),
     (["--compliance", "all", "--stiffness", "1e5,x"], "--stiffness takes"),
+    # a compliance beyond 1 rad/Nm is no robot's: an input error, not a failed deflection
+    (["--compliance", "all", "--stiffness", "1e-300,1e5,1e5,1e5,1e5,1e5"], "each >= 1"),
 ])
 def test_cli_errors(tmp_path, capsys, arguments, message):
     assert main(["simulate", *arguments, "--out", str(tmp_path / "x")]) == 2

@@ -26,6 +26,7 @@ from calibkit.io.parameters_csv import read_parameters
 from calibkit.robots.registry import load_robot
 from calibkit.selection.candidates import DEFAULT_SENSOR_MM
 from calibkit.selection.criteria import INDICES
+from calibkit.simulation.compliance import MIN_STIFFNESS
 from calibkit.simulation.deviations import TABLE_5_1_RMS_MM_MRAD, DeviationSource
 from calibkit.workflows.simulate import SimulationSettings
 
@@ -54,14 +55,14 @@ def deviation_choice(text: str | None) -> tuple[str | None, str | None]:
 
 
 def parse_stiffness(text: str | None) -> tuple[float, ...] | None:
-    """--stiffness K1,...,KN: positive numbers or inf."""
+    """--stiffness K1,...,KN: numbers >= MIN_STIFFNESS or inf."""
     if text is None:
         return None
     parsed = [p.strip().lower() for p in text.split(",")]
     numbers = [float("inf") if p == "inf" else parse_number(p) for p in parsed]
-    if not numbers or any(v is None or not v > 0 for v in numbers):
-        raise InputError(f"--stiffness takes K1,...,KN (Nm/rad or N/m, each > 0 or inf), got "
-                         f"'{text}'")
+    if not numbers or any(v is None or not v >= MIN_STIFFNESS for v in numbers):
+        raise InputError(f"--stiffness takes K1,...,KN (Nm/rad or N/m, each >= "
+                         f"{MIN_STIFFNESS:g} or inf), got '{text}'")
     return tuple(float(v) for v in numbers if v is not None)
 
 

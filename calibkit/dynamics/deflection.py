@@ -89,11 +89,13 @@ def deflect(gravity: GravityTorques, q: np.ndarray, compliance: np.ndarray,
             break
         if step <= setup.tolerance:
             return Deflection(q, q_eff, torques, form, iteration, step)
+    # plain words, not option names: the tolerance, iterations and form are set-up fields of
+    # the library (ComplianceSetup) that no command-line option sets
     raise NoConvergence(
-        f"the deflection q + c tau(q_eff) did not settle to `tolerance` "
-        f"{setup.tolerance:g} in `max_iterations` {setup.max_iterations} (last step "
-        f"{step:.3g}); the compliances may be far too large (units rad/Nm, m/N), or use the "
-        f"one-step `form`", iterations=setup.max_iterations)
+        f"the deflection q + c tau(q_eff) did not settle to {setup.tolerance:g} in "
+        f"{setup.max_iterations} fixed-point steps (last step {step:.3g}): the compliances are "
+        "far too large for the torques (units rad/Nm and m/N; a stiffness is 1/c); from "
+        "Python, the one-step form avoids the iteration", iterations=setup.max_iterations)
 
 
 def deflection_jacobians(gravity: GravityTorques, deflection: Deflection,

@@ -30,6 +30,7 @@ from calibkit.errors import InvalidOption
 from calibkit.identification.identifiability import NEGLIGIBLE_TORQUE_FRACTION
 from calibkit.identification.problem import CalibrationProblem, ParameterSpace
 from calibkit.measurements import MeasurementSet
+from calibkit.model.parameters import PLAUSIBLE_ROTARY_COMPLIANCE_RAD_PER_NM
 from calibkit.robots import irb120, irb6600
 from calibkit.robots.registry import Robot
 from calibkit.selection.candidates import joint_bounds
@@ -69,15 +70,20 @@ class TrueCompliance:
         return np.array([0.0 if np.isinf(k) else 1.0 / k for k in self.stiffness])
 
 
+# the softest joint a robot can have: a compliance of 1 rad/Nm (1 m/N), the plausible limit
+# of a compliance parameter (calibkit.model.parameters)
+MIN_STIFFNESS = 1.0 / PLAUSIBLE_ROTARY_COMPLIANCE_RAD_PER_NM
+
+
 def check_stiffness(values: tuple[float, ...]) -> tuple[float, ...]:
-    """``values`` as floats, each positive (``inf``: rigid)."""
+    """``values`` as floats, each at least :data:`MIN_STIFFNESS` (``inf``: rigid)."""
     try:
         out = tuple(float(v) for v in values)
     except (TypeError, ValueError):
         out = ()
-    if not out or not all(v > 0 and not np.isnan(v) for v in out):
-        raise InvalidOption("stiffness_nm_per_rad", values, "one positive number per chain "
-                            "joint (Nm/rad, N/m for a prismatic joint; inf: rigid)")
+    if not out or not all(v >= MIN_STIFFNESS and not np.isnan(v) for v in out):
+        raise InvalidOption("stiffness_nm_per_rad", values, f"one number >= {MIN_STIFFNESS:g} "
+                            "per chain joint (Nm/rad, N/m for a prismatic joint; inf: rigid)")
     return out
 
 
