@@ -32,13 +32,25 @@ FLAGS = {
     "stiffness_nm_per_rad": "--stiffness",
     "lower": "--bounds",
     "upper": "--bounds",
+    "markers_m": "--marker",
+    "kind": "--measure",
+    "deviations_file": "--deviations",
+    "true_values": "--deviations",
 }
+
+# API options that no command-line flag sets (the command line always passes valid values
+# for them): their names stay as they are in a message
+LIBRARY_ONLY = frozenset({"form", "tolerance", "setup", "payload_mass_known", "initial",
+                          "joint_error_prior_rad"})
 
 _OPTION = re.compile(r"`([A-Za-z_][A-Za-z0-9_]*)`")
 
 
 def flag_of(name: str) -> str:
-    """The command-line flag of API option ``name``."""
+    """The command-line flag of API option ``name`` (the quoted name for a library-only
+    option)."""
+    if name in LIBRARY_ONLY:
+        return f"`{name}`"
     return FLAGS.get(name, "--" + name.replace("_", "-"))
 
 
