@@ -103,7 +103,7 @@ def predicted_rms(context: MonteCarloContext, validation: np.ndarray, free: list
     true poses of ``validation``: sqrt(mean_i diag(J_i C J_i^T)); positions pooled over the
     markers, as ``rms_report`` does."""
     j = context.exact_jacobian[context.rows_of(validation)][:, free]
-    variance = np.einsum("ip,pq,iq->i", j, covariance, j)
+    variance = np.einsum("ip,ip->i", j @ covariance, j)  # one GEMM, not einsum's triple loop
     if context.exact.kind is MeasurementKind.POSE:
         per_component = variance.reshape(len(validation), 6).mean(axis=0)
         position, orientation = per_component[:3], per_component[3:]
