@@ -5,6 +5,8 @@ input shows only the chain's joint origins and the added frames."""
 from __future__ import annotations
 
 import json
+import os
+import tempfile
 from dataclasses import replace
 from functools import cache
 from pathlib import Path
@@ -38,10 +40,29 @@ TIAGO = Path(__file__).resolve().parents[2] / "shared" / "data" / "tiago_mocap" 
 TOOL_NAMES = tuple(f"tool_{s}" for s in ("x", "y", "z", "rx", "ry", "rz"))
 
 
+def ur5_with_continuous_joints() -> Path:
+    """The UR5 of example-robot-data with its first and last joints continuous (no limits),
+    as many arms' URDFs declare them; written once per machine (atomically: test workers)."""
+    path = Path(tempfile.gettempdir()) / "calibkit-tests" / "ur5_continuous.urdf"
+    if not path.is_file():
+        root = etree.parse(str(load_robot("ur5").urdf_path)).getroot()
+        for name in ("shoulder_pan_joint", "wrist_3_joint"):
+            joint = root.find(f"joint[@name='{name}']")
+            joint.set("type", "continuous")
+            for bound in ("lower", "upper"):
+                joint.find("limit").attrib.pop(bound)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        partial = path.with_suffix(f".{os.getpid()}.tmp")
+        partial.write_text(etree.tostring(root, encoding="unicode"))
+        os.replace(partial, path)
+    return path
+
+
 def robot_specs():
     yield "irb6600", ("irb6600", None, None)
     for name in ("ur5", "ur10", "panda"):
         yield name, (name, None, None)
+    yield "ur5-continuous", (str(ur5_with_continuous_joints()), "base_link", "tool0")
     if TIAGO.is_file():
         yield "tiago", (str(TIAGO), "base_link", "wrist_ft_tool_link")
     xarm = example_robot_data.robots_directory() / "xarm_description" / "urdf" / "xarm7.urdf"
@@ -77,17 +98,22 @@ def configurations(chain, count: int, rng) -> np.ndarray:
 
 
 def pinocchio_poses(text: str, joint_names, frame_from: str, frame_to: str, qs) -> list:
-    """frame_from_T_frame_to of the URDF ``text`` read by Pinocchio, every other joint at
-    its neutral value."""
+    """frame_from_T_frame_to of the URDF ``text`` read by Pinocchio as it is (a continuous
+    joint is Pinocchio's unbounded revolute joint, configured by cos q and sin q), every other
+    joint at its neutral value."""
     model = pin.buildModelFromXML(text)
     data = model.createData()
-    index_q = [model.joints[model.getJointId(n)].idx_q for n in joint_names]
+    joints = [model.joints[model.getJointId(n)] for n in joint_names]
     source, target = model.getFrameId(frame_from), model.getFrameId(frame_to)
     assert model.frames[source].name == frame_from and model.frames[target].name == frame_to
     poses = []
     for q in qs:
         full = pin.neutral(model)
-        full[index_q] = q
+        for joint, value in zip(joints, q):
+            if joint.nq == 2:  # JointModelRUB*
+                full[joint.idx_q:joint.idx_q + 2] = np.cos(value), np.sin(value)
+            else:
+                full[joint.idx_q] = value
         pin.framesForwardKinematics(model, data, full)
         poses.append(data.oMf[source].actInv(data.oMf[target]))
     return poses

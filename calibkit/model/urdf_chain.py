@@ -52,7 +52,7 @@ class UrdfChain:
             if kind not in _REVOLUTE | _PRISMATIC:
                 raise InputError(
                     f"joint '{full.names[j]}' between '{base}' and '{tip}' is {kind}; only "
-                    "revolute (with limits) and prismatic joints are supported",
+                    "revolute, continuous and prismatic joints are supported",
                     file=str(self.path))
         locked = [j for j in range(1, full.njoints) if j not in chain_ids]
         self.model = (pin.buildReducedModel(full, locked, pin.neutral(full)) if locked
@@ -63,12 +63,15 @@ class UrdfChain:
         self.tip_id = self.model.getFrameId(tip)
         self.other_joint_names = tuple(full.names[j] for j in range(1, full.njoints)
                                        if j not in chain_ids)
+        joint_names = tuple(full.names[j] for j in chain_ids)
+        unbounded = continuous_joint_names(self.path.read_text())
+        continuous = np.array([n in unbounded for n in joint_names], dtype=bool)
         self.joints = Joints(
-            names=tuple(full.names[j] for j in chain_ids),
+            names=joint_names,
             types=tuple(JointType.REVOLUTE if full.joints[j].shortname() in _REVOLUTE
                         else JointType.PRISMATIC for j in chain_ids),
-            lower=np.array(self.model.lowerPositionLimit, dtype=float),
-            upper=np.array(self.model.upperPositionLimit, dtype=float))
+            lower=np.where(continuous, -np.inf, self.model.lowerPositionLimit),
+            upper=np.where(continuous, np.inf, self.model.upperPositionLimit))
 
     @property
     def n_joints(self) -> int:
@@ -124,12 +127,63 @@ class UrdfChain:
         return lines, tip
 
 
+# A continuous joint is read as a revolute joint with these limits (rad), so that Pinocchio
+# models it with one coordinate (q, not cos q and sin q as its unbounded revolute joint has);
+# UrdfChain then gives it infinite limits, and sampling uses +-pi (model.joints).
+CONTINUOUS_LIMIT_RAD = 1e6
+
+
+def continuous_joint_names(text: str) -> frozenset[str]:
+    """The names of the URDF's continuous joints (an empty set for a document without)."""
+    if "continuous" not in text:
+        return frozenset()
+    root = _parsed(text)
+    return frozenset(j.get("name") for j in root.iter("joint") if j.get("type") == "continuous")
+
+
+def pinocchio_urdf_text(text: str) -> str:
+    """``text`` with every continuous joint made revolute with limits of
+    +-CONTINUOUS_LIMIT_RAD (and a zero effort and velocity where the limit gave none), for
+    Pinocchio; ``text`` itself where it has no continuous joint."""
+    if not continuous_joint_names(text):
+        return text
+    root = _parsed(text)
+    for joint in root.iter("joint"):
+        if joint.get("type") != "continuous":
+            continue
+        joint.set("type", "revolute")
+        limit = joint.find("limit")
+        if limit is None:
+            limit = etree.SubElement(joint, "limit")
+        limit.set("lower", repr(-CONTINUOUS_LIMIT_RAD))
+        limit.set("upper", repr(CONTINUOUS_LIMIT_RAD))
+        for name in ("effort", "velocity"):
+            if limit.get(name) is None:
+                limit.set(name, "0")
+    return etree.tostring(root, encoding="unicode")
+
+
+def _parsed(text: str):
+    try:
+        return etree.fromstring(text.encode())
+    except etree.XMLSyntaxError as exc:
+        raise InputError(f"not a readable URDF ({exc})") from None
+
+
 def read_urdf_model(path: Path) -> pin.Model:
-    """Pinocchio's model of a URDF file; what urdfdom prints is captured and its first error
-    line becomes the InputError's message."""
+    """Pinocchio's model of a URDF file (continuous joints as revolute ones,
+    :func:`pinocchio_urdf_text`); what urdfdom prints is captured and its first error line
+    becomes the InputError's message."""
+    try:
+        text = path.read_text()
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputError(f"not a readable URDF ({exc})", file=str(path)) from None
     with captured_native_stderr() as printed:
         try:
-            model = pin.buildModelFromUrdf(str(path))
+            if continuous_joint_names(text):
+                model = pin.buildModelFromXML(pinocchio_urdf_text(text))
+            else:
+                model = pin.buildModelFromUrdf(str(path))
         except (RuntimeError, ValueError) as exc:
             model, reason = None, str(exc).splitlines()[0]
     if model is None:

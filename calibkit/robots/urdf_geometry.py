@@ -11,7 +11,7 @@ import pinocchio as pin
 
 from calibkit.errors import InputError
 from calibkit.io.native_stderr import captured_native_stderr
-from calibkit.model.urdf_chain import read_urdf_model
+from calibkit.model.urdf_chain import pinocchio_urdf_text, read_urdf_model
 from calibkit.robots import example_robot_data
 from calibkit.robots.registry import Robot
 
@@ -59,6 +59,7 @@ def urdf_text_geometry_models(text: str, urdf_path: Path, joint_names: Sequence[
         package_dirs = example_robot_data.package_directories()
     except InputError:  # not installed: meshes resolve relative to the URDF only
         package_dirs = []
+    text = pinocchio_urdf_text(text)
     with captured_native_stderr():
         model = pin.buildModelFromXML(text)
         geometry = pin.buildGeomFromUrdfString(

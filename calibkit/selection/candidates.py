@@ -43,9 +43,14 @@ class SensorConstraint:
 
 
 def joint_bounds(chain: KinematicChain, lower=None, upper=None, joint1_range_rad=None):
-    """Sampling bounds: the chain's limits, narrowed by user bounds and the joint-1 range."""
-    lo = np.array(chain.lower, dtype=float) if lower is None else np.maximum(lower, chain.lower)
-    hi = np.array(chain.upper, dtype=float) if upper is None else np.minimum(upper, chain.upper)
+    """Sampling bounds: the chain's limits (a revolute joint without limits, such as a URDF
+    continuous joint: one turn, -pi..pi), narrowed by user bounds and the joint-1 range."""
+    sampling_lower, sampling_upper = chain.joints.sampling_bounds()
+    revolute = chain.joints.revolute
+    limit_lower = np.where(revolute, sampling_lower, chain.lower)
+    limit_upper = np.where(revolute, sampling_upper, chain.upper)
+    lo = np.array(limit_lower, dtype=float) if lower is None else np.maximum(lower, limit_lower)
+    hi = np.array(limit_upper, dtype=float) if upper is None else np.minimum(upper, limit_upper)
     if joint1_range_rad is not None:
         lo[0] = max(lo[0], joint1_range_rad[0])
         hi[0] = min(hi[0], joint1_range_rad[1])
