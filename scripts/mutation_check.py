@@ -140,6 +140,11 @@ MUTANTS = [
            "return logdet, weighted.traces(covariance)",
            "return logdet, weighted.traces(information)",
            (T + "test_design_bound.py",)),
+    # URDF continuous joints
+    Mutant("continuous joints keep the placeholder limits", "calibkit/model/urdf_chain.py",
+           "lower=np.where(continuous, -np.inf, self.model.lowerPositionLimit),",
+           "lower=np.where(continuous, -CONTINUOUS_LIMIT_RAD, self.model.lowerPositionLimit),",
+           (T + "test_continuous_joints.py",)),
     # correct keeps the configuration (#13)
     Mutant("a configuration change passes", "calibkit/workflows/correct.py",
            "            if changed:\n                problems.append((\"configuration\"",
