@@ -145,6 +145,10 @@ MUTANTS = [
            "lower=np.where(continuous, -np.inf, self.model.lowerPositionLimit),",
            "lower=np.where(continuous, -CONTINUOUS_LIMIT_RAD, self.model.lowerPositionLimit),",
            (T + "test_continuous_joints.py",)),
+    Mutant("a joint named like a link kept for Pinocchio", "calibkit/model/urdf_chain.py",
+           'if j.get("type") != "fixed" and j.get("name") in links}',
+           'if j.get("type") != "fixed" and j.get("name") in ()}',
+           (T + "test_urdf_chain_errors.py",)),
     # correct keeps the configuration (#13)
     Mutant("a configuration change passes", "calibkit/workflows/correct.py",
            "            if changed:\n                problems.append((\"configuration\"",

@@ -65,8 +65,15 @@ def robot_specs():
     yield "ur5-continuous", (str(ur5_with_continuous_joints()), "base_link", "tool0")
     if TIAGO.is_file():
         yield "tiago", (str(TIAGO), "base_link", "wrist_ft_tool_link")
-    xarm = example_robot_data.robots_directory() / "xarm_description" / "urdf" / "xarm7.urdf"
-    yield "xarm7", (str(xarm), "link_base", "link_eef")
+    robots = example_robot_data.robots_directory()
+    yield "xarm7", (str(robots / "xarm_description" / "urdf" / "xarm7.urdf"), "link_base",
+                    "link_eef")
+    # Kinova Jaco 2: continuous joints 1, 4, 6; SO-100: a 5-joint arm whose gripper joint is
+    # named like the tip link (Pinocchio cannot reduce such a model as it is)
+    yield "kinova", (str(robots / "kinova_description" / "robots" / "kinova.urdf"),
+                     "j2s6s200_link_base", "j2s6s200_end_effector")
+    yield "so100", (str(robots / "so_arm_description" / "urdf" / "so100.urdf"), "base",
+                    "gripper")
 
 
 SPECS = dict(robot_specs())
@@ -104,7 +111,12 @@ def pinocchio_poses(text: str, joint_names, frame_from: str, frame_to: str, qs) 
     model = pin.buildModelFromXML(text)
     data = model.createData()
     joints = [model.joints[model.getJointId(n)] for n in joint_names]
-    source, target = model.getFrameId(frame_from), model.getFrameId(frame_to)
+    def link_frame(name):  # the link's frame where a joint has the same name (SO-100)
+        if model.existFrame(name, pin.FrameType.BODY):
+            return model.getFrameId(name, pin.FrameType.BODY)
+        return model.getFrameId(name)
+
+    source, target = link_frame(frame_from), link_frame(frame_to)
     assert model.frames[source].name == frame_from and model.frames[target].name == frame_to
     poses = []
     for q in qs:

@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
+import yourdfpy
 
 from calibkit.errors import InputError
 from calibkit.model.urdf_chain import UrdfChain
@@ -38,3 +40,30 @@ def test_not_a_urdf(tmp_path):
     path.write_text("<robot name='x'><link name='a'/><joint name='j' type='revolute'>")
     with pytest.raises(InputError, match="broken.urdf"):
         UrdfChain(path, "a", "b")
+
+
+SO100 = example_robot_data.robots_directory() / "so_arm_description" / "urdf" / "so100.urdf"
+
+
+def test_a_joint_named_like_a_link_off_the_chain_is_read():
+    """The SO-100's jaw joint is called 'gripper' like the link the chain ends in: Pinocchio
+    cannot reduce that model as it is; off the chain the joint is renamed for Pinocchio and
+    locked, and the chain's FK is the URDF's (yourdfpy's, an independent parser)."""
+    original = SO100.read_bytes()
+    chain = UrdfChain(SO100, "base", "gripper")
+    assert chain.joint_names == ("shoulder_pan", "shoulder_lift", "elbow_flex", "wrist_flex",
+                                 "wrist_roll")
+    urdf = yourdfpy.URDF.load(str(SO100), build_scene_graph=True, load_meshes=False)
+    rng = np.random.default_rng(5)
+    for q in rng.uniform(chain.lower, chain.upper, (20, 5)):
+        urdf.update_cfg(dict(zip(chain.joint_names, q)))
+        np.testing.assert_allclose(chain.fk(q).homogeneous,
+                                   urdf.get_transform("gripper", "base"), atol=1e-12)
+    assert SO100.read_bytes() == original
+
+
+def test_a_chain_joint_named_like_a_link_is_refused():
+    with pytest.raises(InputError, match="joint 'gripper' between 'base' and 'jaw' has the "
+                                         "name of a link") as info:
+        UrdfChain(SO100, "base", "jaw")
+    assert "\n" not in str(info.value)

@@ -13,6 +13,7 @@ import pinocchio as pin
 
 from calibkit.dynamics.setup import ComplianceSetup
 from calibkit.errors import InputError
+from calibkit.model.frames import frame_index
 from calibkit.robots.registry import Robot
 from calibkit.robots.urdf_geometry import chain_model
 
@@ -39,7 +40,7 @@ class GravityTorques:
         joint_ids = [links.getJointId(n) for n in chain.joint_names]
         self._q_index = np.array([links.idx_qs[j] for j in joint_ids])
         self._v_index = np.array([links.idx_vs[j] for j in joint_ids])
-        base = links.frames[links.getFrameId(chain.base_name)]
+        base = links.frames[frame_index(links, chain.base_name)]
         if base.parentJoint != 0:
             raise InputError(f"the chain's base frame {chain.base_name} moves with joint "
                              f"{links.names[base.parentJoint]}", file=path)
@@ -49,7 +50,7 @@ class GravityTorques:
         self.link_mass_kg = float(sum(links.inertias[j].mass for j in range(1, links.njoints)))
 
         total = pin.Model(links)  # a copy: the payload goes on this one only
-        tip = links.frames[links.getFrameId(chain.tip_name)]
+        tip = links.frames[frame_index(links, chain.tip_name)]
         if self.setup.has_payload:
             payload = pin.Inertia(self.setup.payload_mass_kg,
                                   np.asarray(self.setup.payload_com_tip_m), np.zeros((3, 3)))

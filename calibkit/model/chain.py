@@ -9,6 +9,7 @@ from typing import TypeAlias
 import numpy as np
 import pinocchio as pin
 
+from calibkit.model.frames import frame_index
 from calibkit.model.joints import Joints, JointType
 from calibkit.model.parameters import ParameterTable
 
@@ -123,7 +124,7 @@ def apply_parameters(model: pin.Model, chain: KinematicChain, values: np.ndarray
     copy = pin.Model(model)
     for k in range(chain.n_joints):
         copy.jointPlacements[k + 1] = placements[k]
-    tip = copy.getFrameId(chain.tip_name)
+    tip = frame_index(copy, chain.tip_name)
     frame = copy.frames[tip]
     frame.placement = placements[-1]
     copy.frames[tip] = frame

@@ -7,6 +7,7 @@ import numpy as np
 import pinocchio as pin
 
 from calibkit.model.chain import KinematicChain
+from calibkit.model.frames import frame_index
 
 
 class ParametricModel:
@@ -22,7 +23,7 @@ class ParametricModel:
         self.values.setflags(write=False)
         self.model = chain.build_model(self.values)
         self.data = self.model.createData()
-        self.tip_id = self.model.getFrameId(chain.tip_name)
+        self.tip_id = frame_index(self.model, chain.tip_name)
 
     def check_joints(self, q: np.ndarray) -> np.ndarray:
         """``q`` as floats whose last axis holds the N joint values (rad, m); a ValueError if it

@@ -12,6 +12,7 @@ from lxml import etree
 from calibkit.errors import InputError
 from calibkit.io.native_stderr import captured_native_stderr
 from calibkit.io.numbers import parse_number
+from calibkit.model.frames import frame_index
 from calibkit.model.joints import Joints, JointType
 
 _REVOLUTE = {"JointModelRX", "JointModelRY", "JointModelRZ", "JointModelRevoluteUnaligned"}
@@ -46,6 +47,12 @@ class UrdfChain:
                 raise InputError(f"unknown frame '{name}'; the URDF has {', '.join(names)}",
                                  file=str(self.path))
         chain_ids = _chain_joint_ids(full, base, tip, self.path)
+        for j in chain_ids:
+            if full.names[j].endswith(CLASHING_JOINT_SUFFIX):
+                name = full.names[j].removesuffix(CLASHING_JOINT_SUFFIX)
+                raise InputError(f"joint '{name}' between '{base}' and '{tip}' has the name of "
+                                 "a link, which Pinocchio cannot tell apart from it: rename the "
+                                 "joint (or the link) in the URDF", file=str(self.path))
         check_joint_elements(self.path, [full.names[j] for j in chain_ids])
         for j in chain_ids:
             kind = full.joints[j].shortname()
@@ -59,8 +66,8 @@ class UrdfChain:
                       else full)
         self.data = self.model.createData()
         self.base_name, self.tip_name = base, tip
-        self.base_id = self.model.getFrameId(base)
-        self.tip_id = self.model.getFrameId(tip)
+        self.base_id = frame_index(self.model, base)
+        self.tip_id = frame_index(self.model, tip)
         self.other_joint_names = tuple(full.names[j] for j in range(1, full.njoints)
                                        if j not in chain_ids)
         joint_names = tuple(full.names[j] for j in chain_ids)
@@ -141,16 +148,27 @@ def continuous_joint_names(text: str) -> frozenset[str]:
     return frozenset(j.get("name") for j in root.iter("joint") if j.get("type") == "continuous")
 
 
+# A moving joint named like a link gives Pinocchio two frames of one name, and its
+# buildReducedModel then fails ("Several frames match the filter"); such a joint is renamed
+# with this suffix in the text Pinocchio reads (the user's document is never changed). A
+# calibration chain cannot contain one (UrdfChain says so); off the chain it is locked anyway.
+CLASHING_JOINT_SUFFIX = "__calibkit_joint"
+
+
 def pinocchio_urdf_text(text: str) -> str:
-    """``text`` with every continuous joint made revolute with limits of
-    +-CONTINUOUS_LIMIT_RAD (and a zero effort and velocity where the limit gave none), for
-    Pinocchio; ``text`` itself where it has no continuous joint."""
-    if not continuous_joint_names(text):
-        return text
+    """``text`` as calibkit gives it to Pinocchio: every continuous joint made revolute with
+    limits of +-CONTINUOUS_LIMIT_RAD (and a zero effort and velocity where the limit gave
+    none), and every moving joint named like a link renamed with CLASHING_JOINT_SUFFIX;
+    ``text`` itself where neither applies."""
     root = _parsed(text)
-    for joint in root.iter("joint"):
-        if joint.get("type") != "continuous":
-            continue
+    links = {link.get("name") for link in root.iter("link")}
+    joints = list(root.iter("joint"))
+    clashing = {j.get("name") for j in joints
+                if j.get("type") != "fixed" and j.get("name") in links}
+    continuous = [j for j in joints if j.get("type") == "continuous"]
+    if not clashing and not continuous:
+        return text
+    for joint in continuous:
         joint.set("type", "revolute")
         limit = joint.find("limit")
         if limit is None:
@@ -160,6 +178,12 @@ def pinocchio_urdf_text(text: str) -> str:
         for name in ("effort", "velocity"):
             if limit.get(name) is None:
                 limit.set(name, "0")
+    for joint in joints:
+        if joint.get("name") in clashing:
+            joint.set("name", joint.get("name") + CLASHING_JOINT_SUFFIX)
+        mimic = joint.find("mimic")
+        if mimic is not None and mimic.get("joint") in clashing:
+            mimic.set("joint", mimic.get("joint") + CLASHING_JOINT_SUFFIX)
     return etree.tostring(root, encoding="unicode")
 
 
@@ -168,6 +192,15 @@ def _parsed(text: str):
         return etree.fromstring(text.encode())
     except etree.XMLSyntaxError as exc:
         raise InputError(f"not a readable URDF ({exc})") from None
+
+
+def _pinocchio_text_or_none(text: str) -> str | None:
+    """:func:`pinocchio_urdf_text`, or None where lxml cannot parse the text (urdfdom then
+    says what is wrong with it)."""
+    try:
+        return pinocchio_urdf_text(text)
+    except InputError:
+        return None
 
 
 def read_urdf_model(path: Path) -> pin.Model:
@@ -180,10 +213,9 @@ def read_urdf_model(path: Path) -> pin.Model:
         raise InputError(f"not a readable URDF ({exc})", file=str(path)) from None
     with captured_native_stderr() as printed:
         try:
-            if continuous_joint_names(text):
-                model = pin.buildModelFromXML(pinocchio_urdf_text(text))
-            else:
-                model = pin.buildModelFromUrdf(str(path))
+            readable = _pinocchio_text_or_none(text)
+            model = pin.buildModelFromUrdf(str(path)) if readable is None or readable == text \
+                else pin.buildModelFromXML(readable)
         except (RuntimeError, ValueError) as exc:
             model, reason = None, str(exc).splitlines()[0]
     if model is None:
@@ -227,8 +259,8 @@ def check_joint_elements(path: Path, joint_names: list[str]) -> None:
 
 def _chain_joint_ids(model: pin.Model, base: str, tip: str, path: Path) -> list[int]:
     """Joint ids from below ``base`` down to ``tip``; error if tip is not below base."""
-    base_joint = model.frames[model.getFrameId(base)].parentJoint
-    joint = model.frames[model.getFrameId(tip)].parentJoint
+    base_joint = model.frames[frame_index(model, base)].parentJoint
+    joint = model.frames[frame_index(model, tip)].parentJoint
     ids = []
     while joint != base_joint:
         if joint == 0:

@@ -25,6 +25,7 @@ import pinocchio as pin
 from calibkit.blas_threads import one_blas_thread
 from calibkit.errors import InputError, InvalidOption
 from calibkit.geometry import rotation_between
+from calibkit.model.frames import frame_index
 from calibkit.model.parametric import ParametricModel
 from calibkit.robots.registry import Robot
 from calibkit.robots.urdf_geometry import chain_geometry_models, mesh_error_text
@@ -90,8 +91,8 @@ class RobotGeometry:
         for frame in (chain.base_name, chain.tip_name):
             if not model.existFrame(frame):
                 raise InputError(f"{robot.urdf_path}: no frame {frame} of the chain")
-        self.base_frame = model.getFrameId(chain.base_name)
-        self.tip_frame = model.getFrameId(chain.tip_name)
+        self.base_frame = frame_index(model, chain.base_name)
+        self.tip_frame = frame_index(model, chain.tip_name)
         self.last_joint = model.getJointId(chain.joint_names[-1])
         self._check_frames(ParametricModel(chain))
         self._set_pairs()

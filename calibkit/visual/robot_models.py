@@ -18,6 +18,7 @@ from calibkit.export.calibrated_urdf import calibrated_urdf
 from calibkit.io.native_stderr import captured_native_stderr
 from calibkit.model.base_fold import BASE_NAMES
 from calibkit.model.chain import KinematicChain
+from calibkit.model.frames import frame_index
 from calibkit.model.urdf_writer import chain_to_urdf
 from calibkit.robots.registry import Robot
 from calibkit.robots.urdf_geometry import mesh_error_text, urdf_text_geometry_models
@@ -53,7 +54,7 @@ class SceneRobot:
         data = self.model.createData()
         pin.forwardKinematics(self.model, data, self.configuration(q_chain))
         return self.scene_T_root * pin.updateFramePlacement(
-            self.model, data, self.model.getFrameId(frame))
+            self.model, data, frame_index(self.model, frame))
 
 
 @dataclass(frozen=True, eq=False)
@@ -86,7 +87,7 @@ def scene_robots(robot: Robot, values: np.ndarray, reach_m: float,
     # the measurement frame hangs below the base link, which the calibration did not move
     data = calibrated.model.createData()
     pin.framesForwardKinematics(calibrated.model, data, pin.neutral(calibrated.model))
-    root_T_measurement = data.oMf[calibrated.model.getFrameId(urdf.measurement_frame)]
+    root_T_measurement = data.oMf[frame_index(calibrated.model, urdf.measurement_frame)]
     scene_T_root = root_T_measurement.inverse()
     return SceneRobots(_placed(calibrated, scene_T_root), _placed(nominal, scene_T_root), True,
                        None)
