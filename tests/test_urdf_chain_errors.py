@@ -9,13 +9,19 @@ import yourdfpy
 from calibkit.errors import InputError
 from calibkit.model.urdf_chain import UrdfChain
 from calibkit.robots import example_robot_data
+from calibkit.robots.registry import load_robot
 
 PANDA, PANDA_BASE, PANDA_TIP = example_robot_data.urdf("panda")
 
 
-def test_unknown_frame_lists_the_valid_ones():
-    with pytest.raises(InputError, match="unknown frame 'nope'.*panda_link0") as info:
-        UrdfChain(PANDA, PANDA_BASE, "nope")
+def test_unknown_frame_lists_the_valid_ones_or_the_closest():
+    irb6600 = load_robot("irb6600").urdf_path  # few frames: all of them
+    with pytest.raises(InputError, match="unknown frame 'nope'; the URDF has .*base_link"):
+        UrdfChain(irb6600, "base_link", "nope")
+    # the Panda has more than LISTED_FRAMES frames: the closest names
+    with pytest.raises(InputError, match=r"unknown frame 'panda_link9' among the URDF's \d+ "
+                                         r"frames \(closest: panda_link\d") as info:
+        UrdfChain(PANDA, PANDA_BASE, "panda_link9")
     assert "\n" not in str(info.value) and str(PANDA) in str(info.value)
 
 

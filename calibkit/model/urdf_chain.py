@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import difflib
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -43,9 +44,7 @@ class UrdfChain:
         full = read_urdf_model(self.path)
         for name in (base, tip):
             if not full.existFrame(name):
-                names = sorted({f.name for f in full.frames if f.name != "universe"})
-                raise InputError(f"unknown frame '{name}'; the URDF has {', '.join(names)}",
-                                 file=str(self.path))
+                raise InputError(_unknown_frame(name, full), file=str(self.path))
         chain_ids = _chain_joint_ids(full, base, tip, self.path)
         for j in chain_ids:
             if full.names[j].endswith(CLASHING_JOINT_SUFFIX):
@@ -255,6 +254,21 @@ def check_joint_elements(path: Path, joint_names: list[str]) -> None:
                              f"'{element.find('mimic').get('joint')}'; a calibration chain needs "
                              "independent joints (make it fixed, or end the chain before it)",
                              file=str(path))
+
+
+# an unknown frame's message lists every frame up to this many, else the closest names
+LISTED_FRAMES = 20
+
+
+def _unknown_frame(name: str, model: pin.Model) -> str:
+    """What to say of a frame name the URDF does not have: its frames, or for a large URDF
+    the names closest to the one given."""
+    names = sorted({f.name for f in model.frames if f.name != "universe"})
+    if len(names) <= LISTED_FRAMES:
+        return f"unknown frame '{name}'; the URDF has {', '.join(names)}"
+    close = difflib.get_close_matches(name, names, n=5, cutoff=0.5)
+    hint = f"closest: {', '.join(close)}" if close else "no name is close"
+    return f"unknown frame '{name}' among the URDF's {len(names)} frames ({hint})"
 
 
 def _chain_joint_ids(model: pin.Model, base: str, tip: str, path: Path) -> list[int]:
