@@ -133,6 +133,28 @@ def test_config_file_sets_option_defaults(tmp_path, capsys):
     assert status == 2 and "[simulate] has no option 'noize'" in err
 
 
+def test_config_arrays_are_the_comma_separated_texts(tmp_path, capsys):
+    """An array for an option that takes X,Y,Z or J2,J3 is that text; the run records the
+    same settings as with the text on the command line."""
+    import json
+
+    config = tmp_path / "run.toml"
+    config.write_text('[simulate]\nsensor = [3400, 0, 1500.5]\ncompliance = ["J2", "J3"]\n'
+                      'payload = [100, 0, 0, 200]\nrandom-sets = 0\ncandidates = 60\n'
+                      'select = 12\n')
+    assert main(["--config", str(config), "simulate", "--out", str(tmp_path / "a")]) == 0
+    assert main(["simulate", "--sensor", "3400,0,1500.5", "--compliance", "J2,J3",
+                 "--payload", "100,0,0,200", "--random-sets", "0", "--candidates", "60",
+                 "--select", "12", "--out", str(tmp_path / "b")]) == 0
+    settings = [json.loads((tmp_path / x / "summary.json").read_text())["settings"]
+                for x in "ab"]
+    assert settings[0] == settings[1] and settings[0]["sensor_mm"] == [3400.0, 0.0, 1500.5]
+    assert settings[0]["compliance"] == ["J2", "J3"]
+    config.write_text('[simulate]\ncompliance = [["J2"], 3]\n')  # not an array of scalars
+    status, err = run(["--config", config, "simulate", "--out", tmp_path / "c"], capsys)
+    assert status == 2 and "--compliance must be" in err and not (tmp_path / "c").exists()
+
+
 def test_an_output_may_not_overwrite_an_input(tmp_path, capsys):
     path = write(tmp_path / "j.csv", "q1,q2,q3,q4,q5,q6\n0,0,0,0,0,0\n")
     before = path.read_bytes()

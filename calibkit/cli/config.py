@@ -8,8 +8,12 @@
     [identify]
     model = "complete"
     fix = ["a2", "d4"]
+    compliance = ["J2", "J3"]    # the same as "J2,J3"
+    payload = [5.0, 0, 0, 50]    # the same as "5.0,0,0,50"
 
-Options given on the command line win. Unknown commands or options are errors."""
+An array of numbers or strings for an option that takes a comma-separated text (``X,Y,Z``,
+``J2,J3``, ...) is that text; a repeatable option takes an array of them. Options given on
+the command line win. Unknown commands or options are errors."""
 
 from __future__ import annotations
 
@@ -41,15 +45,32 @@ def load_default_map(path: str, group: click.Group) -> dict:
         if command is None or not isinstance(table, dict):
             raise InputError(f"[{command_name}] is not a calibkit command (expected one of "
                              f"{', '.join(names)})", file=path)
-        by_option = {}
+        by_option: dict[str, click.Parameter] = {}
         for parameter in command.params:
             for option in getattr(parameter, "opts", []):
-                by_option[option.lstrip("-")] = parameter.name
+                by_option[option.lstrip("-")] = parameter
         defaults = {}
         for key, value in table.items():
-            name = by_option.get(key) or by_option.get(key.replace("_", "-"))
-            if name is None:
+            found = by_option.get(key) or by_option.get(key.replace("_", "-"))
+            if found is None:
                 raise InputError(f"[{command_name}] has no option '{key}'", file=path)
-            defaults[name] = value
+            defaults[found.name] = _option_value(found, value)
         default_map[command_name] = defaults
     return default_map
+
+
+def _option_value(parameter: click.Parameter, value):
+    """A TOML value as the option takes it: an array of scalars joined by commas for a text
+    option (each element of a repeatable one); anything else as it is, for click to check."""
+    if not isinstance(parameter.type, click.types.StringParamType):
+        return value
+    if getattr(parameter, "multiple", False) and isinstance(value, list):
+        return [_joined(v) for v in value]
+    return _joined(value)
+
+
+def _joined(value):
+    if isinstance(value, list) and value and all(
+            isinstance(v, (int, float, str)) and not isinstance(v, bool) for v in value):
+        return ",".join(str(v) for v in value)
+    return value
