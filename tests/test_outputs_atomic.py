@@ -77,6 +77,21 @@ def test_unwritable_place_is_one_line(workspace, capsys):
     assert status == 2 and one_error_line(err)
 
 
+@pytest.mark.parametrize("command", [
+    ["fk", "--joints", "{j}", "--out", ""],
+    ["simulate", "--random-sets", "0", "--out", ""],
+])
+def test_an_empty_out_is_not_the_current_folder(command, workspace, tmp_path, capsys,
+                                                monkeypatch):
+    """An empty --out (a shell variable left unset) would name the current folder, which a
+    folder output would replace as a whole: it is refused as empty."""
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "keep.txt").write_text("mine\n")
+    status, err = run([a.format(j=workspace / "j.csv") for a in command], capsys)
+    assert status == 2 and one_error_line(err) and "--out is empty" in err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["keep.txt"]
+
+
 def test_a_long_legal_file_name(workspace, tmp_path, capsys):
     name = "x" * 240 + ".csv"  # 244 characters: the longest names leave no room for suffixes
     status, err = run(["fk", "--joints", workspace / "j.csv", "--out", tmp_path / name], capsys)

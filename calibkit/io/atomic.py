@@ -66,6 +66,8 @@ def _input_set(inputs: Iterable[PathLike | None]) -> set[Path]:
 def check_output_file(option: str, path: PathLike, inputs: Iterable[PathLike | None] = ()
                       ) -> Path:
     """The real path an output file will be written to; an InputError if it may not be."""
+    if str(path) == "":
+        raise InputError(f"`{option}` is empty; give the name of the file to write")
     target = _resolved(path)
     if target in _input_set(inputs):
         raise InputError(f"`{option}` {path} is one of the input files; choose another name")
@@ -175,6 +177,8 @@ def check_output_folder(option: str, path: PathLike, names: Iterable[str],
                         inputs: Iterable[PathLike | None] = ()) -> Path:
     """The real path of a folder output; an InputError if it may not be (re)placed there.
     ``names`` are the file names the command can write into it."""
+    if str(path) == "":
+        raise InputError(f"`{option}` is empty; give the name of the folder to write")
     target = _resolved(path)
     allowed = set(names)
     _check_parent(option, path, target / "x")
