@@ -272,11 +272,35 @@ def test_urdf_parser_messages_become_our_one_line(tmp_path):
     assert "does not specify limits" in err  # urdfdom's own reason, inside our line
 
 
-@pytest.mark.parametrize("delay_s", [0.15, 0.5, 1.5])
+def _calibkit_handles_signals(pid: int, timeout_s: float = 30.0) -> None:
+    """Wait until process ``pid`` has calibkit's signal handlers in place. calibkit installs
+    them first thing (SIGINT, then SIGTERM); before that, during the interpreter's own
+    start-up (about 40 ms on a quiet machine, longer when the cores are busy), a Ctrl-C is
+    Python's KeyboardInterrupt, which no program can catch. Python itself catches SIGINT from
+    its start, but not SIGTERM: calibkit's handlers are in place once the SigCgt mask of
+    /proc/PID/status (Linux) has SIGTERM."""
+    signum = signal.SIGTERM
+    status = Path(f"/proc/{pid}/status")
+    started = time.monotonic()
+    while time.monotonic() - started < timeout_s:
+        try:
+            masks = dict(line.split(":", 1) for line in status.read_text().splitlines())
+        except (OSError, ValueError):
+            return  # no /proc (or the process has ended): nothing to wait for
+        if int(masks["SigCgt"].strip(), 16) >> (signum - 1) & 1:
+            return
+        time.sleep(0.005)
+    pytest.fail(f"process {pid} installed no handler for SIGTERM")
+
+
+@pytest.mark.parametrize("delay_s", [0.0, 0.35, 1.0])
 def test_interrupt_is_one_line(delay_s, tmp_path):
-    """Ctrl-C while importing (0.15 s), while simulating and while writing: one line, exit
-    130, nothing written. The run takes about 3 s on a quiet machine, longer under load."""
+    """Ctrl-C while importing (as soon as the handlers are in place: numpy, Pinocchio and the
+    commands are imported after them), while selecting and while simulating: one line, exit
+    130, nothing written. The run takes about 2.3 s on a quiet machine; a Ctrl-C after it
+    has written its outputs is ignored (test_interrupt_after_the_run_has_finished...)."""
     process = _console("simulate", "--out", tmp_path / "s")
+    _calibkit_handles_signals(process.pid)
     time.sleep(delay_s)
     process.send_signal(signal.SIGINT)
     _, err = process.communicate(timeout=60)
@@ -312,7 +336,8 @@ def _console_in_process(cli, argv):
 
 def test_terminate_is_one_line(tmp_path):
     process = _console("simulate", "--out", tmp_path / "s")
-    time.sleep(1.0)
+    _calibkit_handles_signals(process.pid)
+    time.sleep(0.9)
     process.terminate()
     _, err = process.communicate(timeout=60)
     assert process.returncode == 143 and err == "error: terminated\n"

@@ -28,13 +28,16 @@ SCRIPT = Path(sys.executable).with_name("calibkit")
 
 
 def start_viewer(*options):
-    """(process, URL, stderr lines) of a live ``calibkit view`` run with ``options``."""
+    """(process, URL, stderr lines, the thread that reads them) of a live ``calibkit view``
+    run with ``options``; join the thread before reading the lines (they arrive after the
+    process has ended)."""
     if not SCRIPT.exists():
         pytest.fail(f"{SCRIPT} missing: install calibkit into this environment (pip install -e .)")
     process = subprocess.Popen([str(SCRIPT), "view", *options], stdout=subprocess.PIPE,
                                stderr=subprocess.PIPE, text=True)
     stderr: list[str] = []
-    threading.Thread(target=lambda: stderr.extend(process.stderr), daemon=True).start()
+    stderr_reader = threading.Thread(target=lambda: stderr.extend(process.stderr), daemon=True)
+    stderr_reader.start()
     found: list[str] = []
 
     def read_url():
@@ -49,8 +52,9 @@ def start_viewer(*options):
     reader.join(timeout=120)
     if not found:
         process.kill()
+        stderr_reader.join(timeout=10)
         pytest.fail(f"no URL printed; stderr: {''.join(stderr)}")
-    return process, found[0], stderr
+    return process, found[0], stderr, stderr_reader
 
 
 def listening(process: psutil.Process) -> list:
@@ -79,7 +83,7 @@ def test_live_viewer_is_local_serves_the_scene_and_ends_with_sigterm():
     except OSError:  # taken already
         pass
     try:
-        process, url, stderr = start_viewer("--robot", "ur5")
+        process, url, stderr, stderr_reader = start_viewer("--robot", "ur5")
     finally:
         occupied.close()
     try:
@@ -106,6 +110,7 @@ def test_live_viewer_is_local_serves_the_scene_and_ends_with_sigterm():
     finally:
         if process.poll() is None:
             process.kill()
+    stderr_reader.join(timeout=30)  # the last line may still be on its way from the pipe
     assert stderr == ["error: terminated\n"]  # one line, no traceback of the closed socket
     assert not [p for p in descendants if p.is_running()]
     with socket.socket() as probe:  # nothing listens on the port any more
