@@ -37,18 +37,20 @@ COMMANDS = [
 SKIPPED = {"report.html"}  # reports embed the timings; their content is tested elsewhere
 
 
-def _strip_seconds(value):
+def strip_seconds(value):
+    """``value`` (parsed JSON) without its ``seconds`` objects: the timings, the only part
+    of a summary that differs between runs."""
     if isinstance(value, dict):
-        return {k: _strip_seconds(v) for k, v in value.items() if k != "seconds"}
+        return {k: strip_seconds(v) for k, v in value.items() if k != "seconds"}
     if isinstance(value, list):
-        return [_strip_seconds(v) for v in value]
+        return [strip_seconds(v) for v in value]
     return value
 
 
 def normalised(path: Path, folder: Path) -> str:
     text = path.read_text().replace(str(folder), "<tmp>")
     if path.suffix == ".json":
-        text = json.dumps(_strip_seconds(json.loads(text)), indent=2) + "\n"
+        text = json.dumps(strip_seconds(json.loads(text)), indent=2) + "\n"
     return text
 
 

@@ -16,6 +16,7 @@ import pytest
 
 from calibkit.cli import main
 from calibkit.io.parameters_csv import format_parameters
+from tests.golden_run import strip_seconds
 
 SHARED = Path(__file__).resolve().parents[2] / "shared"
 
@@ -344,14 +345,6 @@ def test_terminate_is_one_line(tmp_path):
     assert not (tmp_path / "s").exists()
 
 
-def _strip_seconds(value):
-    if isinstance(value, dict):
-        return {k: _strip_seconds(v) for k, v in value.items() if k != "seconds"}
-    if isinstance(value, list):
-        return [_strip_seconds(v) for v in value]
-    return value
-
-
 def test_summaries_differ_between_runs_only_in_seconds(workspace, tmp_path, capsys):
     for k in (1, 2):
         assert run(["calibrate", "--measurements", workspace / "base" / "candidates.csv",
@@ -363,7 +356,7 @@ def test_summaries_differ_between_runs_only_in_seconds(workspace, tmp_path, caps
         one = json.loads(first.read_text(), parse_constant=_no_constants)
         two = json.loads(second.read_text(), parse_constant=_no_constants)
         assert one != two  # the timings differ
-        one, two = _strip_seconds(one), _strip_seconds(two)
+        one, two = strip_seconds(one), strip_seconds(two)
         if "inputs" in one:  # the paths differ by design; the hashes must not
             for role in one["inputs"]:
                 assert one["inputs"][role]["sha256"] == two["inputs"][role]["sha256"]
