@@ -41,7 +41,8 @@ class UrdfChain:
         self.path = Path(urdf_path)
         if not self.path.is_file():
             raise InputError("URDF file not found", file=str(self.path))
-        full = read_urdf_model(self.path)
+        text = read_urdf_text(self.path)
+        full = read_urdf_model(self.path, text)
         for name in (base, tip):
             if not full.existFrame(name):
                 raise InputError(_unknown_frame(name, full), file=str(self.path))
@@ -70,7 +71,7 @@ class UrdfChain:
         self.other_joint_names = tuple(full.names[j] for j in range(1, full.njoints)
                                        if j not in chain_ids)
         joint_names = tuple(full.names[j] for j in chain_ids)
-        unbounded = continuous_joint_names(self.path.read_text())
+        unbounded = continuous_joint_names(text)
         continuous = np.array([n in unbounded for n in joint_names], dtype=bool)
         self.joints = Joints(
             names=joint_names,
@@ -202,14 +203,19 @@ def _pinocchio_text_or_none(text: str) -> str | None:
         return None
 
 
-def read_urdf_model(path: Path) -> pin.Model:
-    """Pinocchio's model of a URDF file (continuous joints as revolute ones,
-    :func:`pinocchio_urdf_text`); what urdfdom prints is captured and its first error line
-    becomes the InputError's message."""
+def read_urdf_text(path: Path) -> str:
+    """The text of a URDF file; an InputError if it cannot be read as text."""
     try:
-        text = path.read_text()
+        return path.read_text()
     except (OSError, UnicodeDecodeError) as exc:
         raise InputError(f"not a readable URDF ({exc})", file=str(path)) from None
+
+
+def read_urdf_model(path: Path, text: str | None = None) -> pin.Model:
+    """Pinocchio's model of a URDF file (continuous joints as revolute ones,
+    :func:`pinocchio_urdf_text`); ``text``: the file's text if the caller has read it. What
+    urdfdom prints is captured and its first error line becomes the InputError's message."""
+    text = read_urdf_text(path) if text is None else text
     with captured_native_stderr() as printed:
         try:
             readable = _pinocchio_text_or_none(text)

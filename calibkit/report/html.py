@@ -52,11 +52,11 @@ def _torque(value) -> str:
     return "0" if value is not None and abs(value) < 1e-9 else _number(value)
 
 
-def model_error_paragraph(block: dict | None) -> str:
+def model_error_paragraph(block: dict | None, label: str = "Model error") -> str:
     """The training RMS beside the RMS the stated noise predicts (summary ``model_error``)."""
     if not block:
         return ""
-    return (f"<p>Model error: training position RMS "
+    return (f"<p>{html.escape(label)}: training position RMS "
             f"{_number(block['training_position_rms_mm'])} mm against "
             f"{_number(block['noise_predicted_position_rms_mm'])} mm that the noise alone "
             f"predicts (ratio {_number(block['ratio'], 3)}; well above 1: the model does not "
@@ -202,6 +202,6 @@ def _simulated_compliance(summary: dict) -> str:
                  f"{_number(geometric['rms_after']['position_mm'])} mm position RMS, "
                  f"{_number(geometric['rms_after_over_compliant']['position_mm'], 3)} times "
                  "the compliant fit: the error that compliance explains.</p>")
-    parts.append(model_error_paragraph(geometric.get("model_error")).replace(
-        "<p>Model error:", "<p>Model error without compliance:"))
+    parts.append(model_error_paragraph(geometric.get("model_error"),
+                                       "Model error without compliance"))
     return "".join(parts)
