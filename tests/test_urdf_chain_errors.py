@@ -73,3 +73,17 @@ def test_a_chain_joint_named_like_a_link_is_refused():
                                          "name of a link") as info:
         UrdfChain(SO100, "base", "jaw")
     assert "\n" not in str(info.value)
+
+
+def test_a_fixed_joint_named_like_the_tip_link_is_read():
+    """The Z1's tip link 'gripperStator' hangs on a fixed joint of the same name: two frames
+    of one name in Pinocchio, where calibkit takes the link's (model/frames.py); the chain's
+    FK is the URDF's (yourdfpy's)."""
+    z1 = example_robot_data.robots_directory() / "z1_description" / "urdf" / "z1.urdf"
+    chain = UrdfChain(z1, "link00", "gripperStator")
+    assert chain.n_joints == 6
+    urdf = yourdfpy.URDF.load(str(z1), build_scene_graph=True, load_meshes=False)
+    for q in np.random.default_rng(6).uniform(chain.lower, chain.upper, (20, 6)):
+        urdf.update_cfg(dict(zip(chain.joint_names, q)))
+        np.testing.assert_allclose(chain.fk(q).homogeneous,
+                                   urdf.get_transform("gripperStator", "link00"), atol=1e-12)

@@ -1,6 +1,8 @@
 """Frames of a Pinocchio model by name, where a URDF gives a link and a joint the same name
-(the SO-100's ``gripper``, the Z1's ``gripperStator``): Pinocchio then has two frames of that
-name and wants their type. A link's frame is what calibkit means by a frame name."""
+(the Z1's tip link ``gripperStator`` on a fixed joint of that name): Pinocchio then has two
+frames of that name and wants their type. A link's frame is what calibkit means by a frame
+name. (A moving joint named like a link, the SO-100's ``gripper``, is renamed before
+Pinocchio reads the URDF: ``urdf_chain.pinocchio_urdf_text``.)"""
 
 from __future__ import annotations
 
