@@ -27,6 +27,7 @@ from calibkit.io.csv_table import CsvTable
 from calibkit.io.parameters_csv import read_parameters
 from calibkit.model.parametric import ParametricModel
 from calibkit.robots.registry import load_robot
+from tests.numeric_text import first_difference
 
 FENCE = re.compile(r"```bash\n(.*?)```", re.S)
 OUTPUT_OPTIONS = ("--out", "--rapid", "--html")
@@ -158,6 +159,8 @@ def test_the_examples_are_what_the_script_makes(root, tmp_path):
                      if p.is_file() and p.name != "README.md")
     assert made == shipped
     for name in made:
-        assert (tmp_path / name).read_bytes() == (root / "examples" / name).read_bytes(), \
-            f"examples/{name} is stale: run python scripts/make_examples.py"
+        difference = first_difference((root / "examples" / name).read_text(),
+                                      (tmp_path / name).read_text())
+        assert difference is None, \
+            f"examples/{name} is stale ({difference}): run python scripts/make_examples.py"
         assert (root / "examples" / name).stat().st_size < 200_000

@@ -11,6 +11,7 @@ import pytest
 import yourdfpy
 
 from calibkit.robots import irb6600
+from tests.numeric_text import first_difference
 
 # Table 3.2 typed in again: a (mm), d (mm), alpha (rad), theta offset (rad), beta (rad)
 TABLE_3_2 = [
@@ -110,5 +111,6 @@ def test_committed_urdf_is_what_the_script_generates(root, tmp_path):
             f"r.URDF_PATH = pathlib.Path(r'{tmp_path / 'irb.urdf'}'); "
             f"runpy.run_path(r'{script}', run_name='__main__')")
     subprocess.run([sys.executable, "-c", code], check=True, capture_output=True)
-    assert (tmp_path / "irb.urdf").read_text() == committed
+    # the numbers up to the rounding of the library build (tests/numeric_text.py)
+    assert first_difference(committed, (tmp_path / "irb.urdf").read_text()) is None
     assert (root / "urdf" / "irb6600.urdf").read_text() == committed

@@ -25,6 +25,7 @@ from calibkit.simulation.compliance import RULE_DEFLECTION_RMS, rule_stiffness
 from calibkit.workflows.simulate import SimulationSettings, run_simulation
 from calibkit.workflows.simulation_tables import estimation_errors_csv, simulation_summary
 from tests.golden_run import EXPECTED, normalised
+from tests.numeric_text import first_difference
 
 # Monte Carlo sizes for the Cramer-Rao check. The measured candidates are drawn once for all
 # random sets (the thesis's design), so the efficiency over the sets is itself a random
@@ -249,14 +250,15 @@ def test_jobs_give_the_same_bytes_with_compliance(tmp_path):
 
 def test_compliance_none_is_the_simulation_of_before(tmp_path):
     """Explicit --compliance none (and the default --gravity floor) gives the pinned outputs
-    of the golden simulate run, byte for byte."""
+    of the golden simulate run (up to the rounding of the library build, as there)."""
     arguments = ["simulate", "--noise", "N1", "--candidates", "60", "--select", "10",
                  "--random-sets", "2", "--compliance", "none", "--gravity", "floor",
                  "--out", str(tmp_path / "sim")]
     assert main(arguments) == 0
     for name in ("summary.json", "estimation_errors.csv", "rms.csv", "candidates.csv"):
-        assert normalised(tmp_path / "sim" / name, tmp_path) == \
-            (EXPECTED / "sim" / name).read_text(), name
+        difference = first_difference((EXPECTED / "sim" / name).read_text(),
+                                      normalised(tmp_path / "sim" / name, tmp_path))
+        assert difference is None, f"{name}: {difference}"
 
 
 @pytest.mark.parametrize("changes, error", [
