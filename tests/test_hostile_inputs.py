@@ -310,6 +310,40 @@ def test_interrupt_is_one_line(delay_s, tmp_path):
     assert not [p for p in os.listdir(tmp_path) if p.startswith(".ck-")]
 
 
+@pytest.mark.parametrize("delay_s", [0.0, 0.6, 1.4])
+def test_ctrl_c_to_the_process_group_with_jobs_is_one_line(delay_s, tmp_path):
+    """A Ctrl-C at a terminal goes to the whole process group: with --jobs 2 that includes
+    the fork server (from the start: it imports the workers' modules meanwhile) and its
+    workers. Only calibkit's own line is printed (the server and the workers ignore SIGINT;
+    before, a Ctrl-C during the server's imports printed its KeyboardInterrupt traceback),
+    exit 130, nothing written, no process left behind."""
+    process = _console("simulate", "--jobs", "2", "--out", tmp_path / "s",
+                       start_new_session=True)
+    _calibkit_handles_signals(process.pid)
+    time.sleep(delay_s)
+    os.killpg(process.pid, signal.SIGINT)
+    _, err = process.communicate(timeout=60)
+    assert process.returncode == 130 and err == "error: interrupted\n"
+    assert not (tmp_path / "s").exists()
+    deadline = time.monotonic() + 10
+    while _group_members(process.pid) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert not _group_members(process.pid)
+
+
+def _group_members(group: int) -> list[int]:
+    """The live processes of process group ``group`` (Linux /proc; [] elsewhere)."""
+    members = []
+    for entry in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = entry.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if int(fields[2]) == group and fields[0] != "Z":
+            members.append(int(entry.parent.name))
+    return members
+
+
 def test_interrupt_after_the_run_has_finished_changes_nothing(tmp_path):
     """A Ctrl-C that arrives once the command has returned (outputs in place) neither
     prints a traceback nor changes the exit status."""

@@ -7,6 +7,7 @@ from __future__ import annotations
 import csv
 import json
 import os
+import re
 import time
 
 import numpy as np
@@ -47,6 +48,14 @@ def read_csv(path):
         return list(csv.DictReader(stream))
 
 
+def report_images(folder):
+    """The base64 PNGs of report.html, in order (four figures)."""
+    images = re.findall(r"data:image/png;base64,([A-Za-z0-9+/=]+)",
+                        (folder / "report.html").read_text())
+    assert len(images) == 4
+    return images
+
+
 def summary_without_seconds(folder):
     summary = json.loads((folder / "summary.json").read_text())
     summary.pop("seconds")
@@ -69,6 +78,8 @@ def test_jobs_give_the_same_bytes_as_one_process(tmp_path, robot, extra):
         for name in FILES:
             assert (runs[jobs] / name).read_bytes() == (runs["1"] / name).read_bytes(), name
         assert summary_without_seconds(runs[jobs]) == summary_without_seconds(runs["1"])
+        # the report's figures, drawn by the workers too with --jobs: the same PNGs
+        assert report_images(runs[jobs]) == report_images(runs["1"])
 
 
 def test_worker_processes_compute_the_same_sets():

@@ -13,9 +13,11 @@ import numpy as np
 from calibkit.identification.problem import CalibrationProblem
 from calibkit.io.atomic import write_folder
 from calibkit.io.json_files import json_text
-from calibkit.report.figures import position_error_norms_mm, simulation_figures
+from calibkit.report.figures import FigureTask, position_error_norms_mm, simulation_figures
 from calibkit.report.html import simulation_report
 from calibkit.robots.registry import Robot
+from calibkit.simulation.monte_carlo import SetTask
+from calibkit.simulation.parallel import resolve_jobs, start_worker_server
 from calibkit.workflows.simulate import SimulationResult, SimulationSettings, run_simulation
 from calibkit.workflows.simulation_tables import (
     candidates_csv,
@@ -34,6 +36,7 @@ class Simulation:
     the random sets with their estimation errors, Cramer-Rao bounds and validation RMS."""
 
     result: SimulationResult
+    jobs: int = 1  # processes that draw the report's figures, as they ran the sets
 
     def summary(self) -> dict:
         """The content of summary.json."""
@@ -49,7 +52,7 @@ class Simulation:
         problem = CalibrationProblem(result.space, result.exact.subset(validation))
         figures = simulation_figures(
             summary, errors, position_error_norms_mm(problem, result.selected.result.start),
-            position_error_norms_mm(problem, result.selected.result.estimate))
+            position_error_norms_mm(problem, result.selected.result.estimate), self.jobs)
         return {"summary.json": json_text(summary), "estimation_errors.csv": errors,
                 "rms.csv": rms, "candidates.csv": candidates_csv(result),
                 "report.html": simulation_report(summary, errors, rms, figures)}
@@ -68,7 +71,11 @@ def simulate(settings: SimulationSettings | None = None, *, robot: Robot | None 
     """Run the study of ``settings`` (default: the thesis's IRB 6600, N1 noise): true robot,
     candidates, selection, random sets, identification, validation; ``true_values`` (the
     robot's chain parameters, m and rad) instead of the settings' deviations; ``jobs``
-    processes for the sets (the same numbers for every count); ``progress(1)`` per set."""
+    processes for the sets and the report's figures (the same numbers for every count);
+    ``progress(1)`` per set."""
     settings = SimulationSettings() if settings is None else settings
+    if resolve_jobs(jobs) > 1 and settings.random_sets > 0:
+        # the workers' server imports what the sets and the figures need, from now on
+        start_worker_server([SetTask.__module__, FigureTask.__module__])
     return Simulation(run_simulation(settings, progress=progress, jobs=jobs,
-                                     true_values=true_values, robot=robot))
+                                     true_values=true_values, robot=robot), jobs)

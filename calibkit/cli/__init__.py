@@ -34,6 +34,9 @@ def _run_with_handlers(argv: list[str] | None, after) -> int:
     except ValueError:  # not the main thread: leave the handlers alone
         pass
     try:
+        from calibkit.cli.early_workers import start_workers_early
+
+        start_workers_early(sys.argv[1:] if argv is None else argv)
         from calibkit.cli.app import run
 
         return run(argv)

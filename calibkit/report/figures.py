@@ -4,11 +4,13 @@ from __future__ import annotations
 
 import csv
 import io
+from dataclasses import dataclass
 
 import numpy as np
 
 from calibkit.identification.accuracy import pose_errors
 from calibkit.identification.problem import CalibrationProblem
+from calibkit.simulation.parallel import run_tasks
 from calibkit.units import m_to_mm
 from calibkit.visual import plots
 
@@ -45,22 +47,47 @@ def identification_figures(summary: dict, parameters_csv: str, before_mm: np.nda
     return figures
 
 
+@dataclass(frozen=True)
+class FigureTask:
+    """One figure, ``plots.<function>(*arguments)`` as base64 PNG, drawn in whichever process
+    runs it (``simulation.parallel``: the figures of a report are independent)."""
+
+    function: str
+    arguments: tuple
+
+    def __call__(self, _context: object) -> str:
+        """The figure as base64 PNG (``_context``: unused; the task carries its data)."""
+        return getattr(plots, self.function)(*self.arguments)
+
+
 def simulation_figures(summary: dict, errors_csv: str, before_mm: np.ndarray,
-                       after_mm: np.ndarray) -> dict[str, str]:
+                       after_mm: np.ndarray, jobs: int = 1) -> dict[str, str]:
     """{title: base64 PNG} of a ``calibkit simulate`` report: the index during pose selection, sum
     of squares per iteration, the selected and random sets' errors beside the Cramer-Rao bound, and
-    the validation position errors (mm) before and after."""
+    the validation position errors (mm) before and after; ``jobs`` processes draw them (the same
+    bytes for every count)."""
     rows = list(csv.DictReader(io.StringIO(errors_csv)))
     column = lambda key: np.array([float(r[key]) if r[key] else np.nan for r in rows])  # noqa
-    figures = {
+    # the two slow figures at the ends: this process takes tasks from the front, a worker
+    # from the back
+    tasks = {
+        "Selected set, random sets and the Cramer-Rao bound": FigureTask(
+            "selected_random_bound", ([r["parameter"] for r in rows], column("selected"),
+                                      column("random_mean"), column("crb_selected"),
+                                      column("crb_random_mean"), [r["unit"] for r in rows])),
         "Observability index during pose selection (Figure A.10)":
-            plots.observability_history(summary["selection_history"]),
+            FigureTask("observability_history", (summary["selection_history"],)),
         "Sum of squares per iteration (selected set)":
-            plots.ssq_per_iteration(summary["ssq_history"]),
-        "Selected set, random sets and the Cramer-Rao bound": plots.selected_random_bound(
-            [r["parameter"] for r in rows], column("selected"), column("random_mean"),
-            column("crb_selected"), column("crb_random_mean"), [r["unit"] for r in rows]),
+            FigureTask("ssq_per_iteration", (summary["ssq_history"],)),
         "Position errors on the validation poses (selected set)":
-            plots.errors_before_after(before_mm, after_mm),
+            FigureTask("errors_before_after", (before_mm, after_mm)),
     }
-    return figures
+    outcomes = dict(zip(tasks, run_tasks(None, list(tasks.values()), jobs)))
+    return {title: outcomes[title].value for title in FIGURE_ORDER}
+
+
+# the order of the figures in the report
+FIGURE_ORDER = ("Observability index during pose selection (Figure A.10)",
+                "Sum of squares per iteration (selected set)",
+                "Selected set, random sets and the Cramer-Rao bound",
+                "Position errors on the validation poses (selected set)")

@@ -16,10 +16,12 @@ multiprocessing, a script that calls this with ``jobs`` > 1 does its work under
 
 from __future__ import annotations
 
+import contextlib
 import multiprocessing
 import multiprocessing.forkserver
 import os
 import pickle
+import signal
 import threading
 import time
 from collections import deque
@@ -136,8 +138,35 @@ def start_worker_server(modules: Sequence[str] = ()) -> multiprocessing.context.
     context_type = multiprocessing.get_context(_start_method())
     if context_type.get_start_method() == "forkserver":
         context_type.set_forkserver_preload(sorted({__name__, *modules}))
-        multiprocessing.forkserver.ensure_running()
+        with _server_ignoring_sigint():
+            multiprocessing.forkserver.ensure_running()
     return context_type
+
+
+@contextlib.contextmanager
+def _server_ignoring_sigint():
+    """SIGINT ignored by the fork server this starts: the server, and every worker forked
+    from it, inherits the ignored signal, so a Ctrl-C at the terminal (sent to the whole
+    process group) is handled by this process alone, which reports it in one line and ends
+    the workers. Without this, a Ctrl-C while the server imported its modules printed the
+    server's KeyboardInterrupt traceback. (A blocked signal does not survive the server's
+    exec; an ignored one does.) SIGINT is blocked here meanwhile; one already pending is
+    delivered at once and the server starts later; one that arrives during the few
+    milliseconds of the spawn itself is lost."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous_mask = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    try:
+        if signal.SIGINT in signal.sigpending():
+            signal.pthread_sigmask(signal.SIG_SETMASK, previous_mask)  # raises here
+        handler = signal.signal(signal.SIGINT, signal.SIG_IGN)
+        try:
+            yield
+        finally:
+            signal.signal(signal.SIGINT, handler)
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, previous_mask)
 
 
 def _take(queue: deque[int], from_end: bool) -> int | None:

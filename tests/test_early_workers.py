@@ -1,0 +1,33 @@
+"""The head start of ``simulate --jobs N``'s workers (calibkit/cli/early_workers.py): which
+command lines ask for it, and that it preloads the modules of the tasks they run."""
+
+from __future__ import annotations
+
+import pytest
+
+from calibkit.cli.early_workers import SIMULATION_TASK_MODULES, requested_jobs
+from calibkit.report.figures import FigureTask
+from calibkit.simulation.monte_carlo import SetTask
+
+
+@pytest.mark.parametrize("argv, jobs", [
+    (["simulate", "--jobs", "2", "--out", "x"], 2),
+    (["simulate", "--out", "x", "--jobs=3"], 3),
+    (["simulate", "--jobs", "0"], 0),
+    (["--config", "c.toml", "simulate", "--jobs", "2"], 2),
+    (["--config=c.toml", "simulate", "--jobs", "4"], 4),
+    (["simulate", "--out", "x"], None),  # the default, one process
+    (["simulate", "--jobs"], None),  # click reports the missing value
+    (["simulate", "--jobs", "two"], None),  # click reports the bad value
+    (["simulate", "--jobs", "-1"], None),
+    (["simulate", "--", "--jobs", "2"], None),
+    (["identify", "--jobs", "2"], None),  # not simulate
+    (["--config", "simulate", "identify", "--jobs", "2"], None),  # a file named simulate
+    ([], None),
+])
+def test_the_command_lines_that_start_workers_early(argv, jobs):
+    assert requested_jobs(argv) == jobs
+
+
+def test_the_server_preloads_the_modules_of_the_tasks():
+    assert set(SIMULATION_TASK_MODULES) == {SetTask.__module__, FigureTask.__module__}
