@@ -24,6 +24,7 @@ from calibkit.identification.identify import (
 )
 from calibkit.identification.models import candidate_parameters
 from calibkit.identification.problem import CalibrationProblem, ParameterSpace
+from calibkit.identification.solvers import gauss_newton_step
 from calibkit.identification.tall_qr import reduced_least_squares, triangular_factor
 from calibkit.measurements import MeasurementKind
 from calibkit.model.chain import JointType
@@ -194,3 +195,20 @@ def test_reduced_least_squares_has_the_same_solution_and_residual_norm():
     for step in (np.zeros(6), rng.normal(size=6)):  # |J d + r| for any step d
         assert np.linalg.norm(matrix @ step + vector) == pytest.approx(
             np.linalg.norm(jacobian @ step + residual), rel=1e-12)
+
+
+def test_gauss_newton_step_is_the_least_squares_step():
+    """The QR step -R^-1 z equals the normal equations' -(J^T J)^-1 J^T r on a full-rank
+    system (tall, and in reduced form [R; 0], [z; rho]), and a singular system gets the
+    minimum-norm step (numpy's SVD least squares) instead of a division by zero."""
+    rng = np.random.default_rng(61)
+    jacobian, residual = rng.normal(size=(180, 26)), rng.normal(size=180)
+    normal = -np.linalg.solve(jacobian.T @ jacobian, jacobian.T @ residual)
+    np.testing.assert_allclose(gauss_newton_step(jacobian, residual), normal, rtol=1e-10)
+    matrix, vector = reduced_least_squares(jacobian, residual)
+    np.testing.assert_allclose(gauss_newton_step(matrix, vector), normal, rtol=1e-10)
+    singular = jacobian.copy()
+    singular[:, 5] = 2.0 * singular[:, 4]
+    step = gauss_newton_step(singular, residual)
+    np.testing.assert_allclose(step, -np.linalg.pinv(singular) @ residual, rtol=1e-8)
+    assert np.isclose(step[5], 2.0 * step[4])  # minimum norm along the dependent pair

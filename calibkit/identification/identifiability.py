@@ -122,13 +122,17 @@ def structural_identifiability(space: ParameterSpace, kind: MeasurementKind,
     entry and a different robot cannot hit it.
     """
     canonical = _without_leading_constant(space)
-    design = random_design(canonical, kind, count, seed)
-    torques = b"" if canonical.gravity is None else \
-        np.asarray(canonical.gravity.torques(design.joints)).tobytes()
+    design = None
+    torques = b""
+    if canonical.gravity is not None:  # the torques are part of the key
+        design = random_design(canonical, kind, count, seed)
+        torques = np.asarray(canonical.gravity.torques(design.joints)).tobytes()
     key = (_structure_key(canonical, kind, values, candidates, count, seed), torques)
     cached = _STRUCTURAL_CACHE.get(key)
     if cached is not None:
         return cached
+    if design is None:
+        design = random_design(canonical, kind, count, seed)
     with single_blas_thread():
         problem = CalibrationProblem(canonical, design)
         _, jacobian = problem.residuals(values, jacobian=True,

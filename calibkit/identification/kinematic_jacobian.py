@@ -73,6 +73,9 @@ class KinematicJacobian:
         width = max(len(row) for row in layout)
         self._layout = np.array([row + [identity] * (width - len(row)) for row in layout])
         self._constants = np.array(constants + [_AXES4]).reshape(-1, 4, 4)
+        self._elementary = _ElementaryTransforms(self.is_rotation, self._axis)
+        self._transforms = np.concatenate([np.tile(_AXES4, (n_params, 1, 1)), self._constants])
+        self._identities = np.tile(_AXES4, (len(layout), 1, 1))
         # where each parameter sits in the table
         self._position_of = np.zeros(n_params, dtype=int)
         for row in layout:
@@ -90,11 +93,11 @@ class KinematicJacobian:
         values = np.asarray(values, dtype=float)
         if self._values is not None and np.array_equal(values, self._values):
             return
-        transforms = np.concatenate(
-            [_elementary_transforms(values, self.is_rotation, self._axis), self._constants])
+        transforms = self._transforms  # [elementary transforms | constants], the first set now
+        self._elementary.set(transforms, values)
         elements = transforms[self._layout]  # (segments, width, 4, 4)
         before = np.empty_like(elements)  # product of the elements before each position
-        partial = np.broadcast_to(_AXES4, elements.shape[:1] + (4, 4))
+        partial = self._identities
         for k in range(elements.shape[1]):
             before[:, k] = partial
             partial = partial @ elements[:, k]
@@ -218,18 +221,26 @@ BLOCK_POSES = 2048
 _AXES4 = np.eye(4)
 
 
-def _elementary_transforms(values: np.ndarray, is_rotation: np.ndarray,
-                           axis: np.ndarray) -> np.ndarray:
-    """(P, 4, 4): rotation about / translation along each parameter's local axis by its value."""
-    out = np.tile(_AXES4, (len(values), 1, 1))
-    rows = np.arange(len(values))
-    translation = ~is_rotation
-    out[rows[translation], axis[translation], 3] = values[translation]
-    rot = rows[is_rotation]
-    c, s = np.cos(values[rot]), np.sin(values[rot])
-    first, second = (axis[rot] + 1) % 3, (axis[rot] + 2) % 3  # right-handed (i, j, k)
-    out[rot, first, first] = c
-    out[rot, second, second] = c
-    out[rot, first, second] = -s
-    out[rot, second, first] = s
-    return out
+class _ElementaryTransforms:
+    """Rotations about / translations along each parameter's local axis, written in place:
+    where each value goes is worked out once per chain."""
+
+    def __init__(self, is_rotation: np.ndarray, axis: np.ndarray) -> None:
+        rows = np.arange(len(axis))
+        self.translation = rows[~is_rotation]
+        self.translation_axis = axis[~is_rotation]
+        self.rotation = rotation = rows[is_rotation]
+        first, second = (axis[rotation] + 1) % 3, (axis[rotation] + 2) % 3  # right-handed
+        self.cosine_at = (np.concatenate([rotation, rotation]), np.concatenate([first, second]),
+                          np.concatenate([first, second]))
+        self.sine_at = (np.concatenate([rotation, rotation]), np.concatenate([first, second]),
+                        np.concatenate([second, first]))
+
+    def set(self, out: np.ndarray, values: np.ndarray) -> None:
+        """``out[:P]`` (P, 4, 4; identity where no value goes) for the values (m, rad)."""
+        out[self.translation, self.translation_axis, 3] = values[self.translation]
+        angles = values[self.rotation]
+        out[self.cosine_at] = np.tile(np.cos(angles), 2)
+        sines = np.sin(angles)
+        out[self.sine_at] = np.concatenate([-sines, sines])
+

@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 from enum import StrEnum
 
 import numpy as np
+import scipy.linalg
 import scipy.optimize
 
 from calibkit.errors import InvalidOption, choice
@@ -178,6 +179,21 @@ def _values(start, free, scale, x):
     return values
 
 
+def gauss_newton_step(matrix: np.ndarray, vector: np.ndarray) -> np.ndarray:
+    """The step d minimising |matrix d + vector|, i.e. -(J^T W J)^-1 J^T W r (Eq. 4.29),
+    from the QR of [matrix | vector] = Q [[R, z], [0, rho]]: d = -R^-1 z (half the time of an
+    SVD least squares on a pose-sized problem). Where R is numerically singular (a column
+    dependence that appeared during the iterations), the minimum-norm least-squares step."""
+    columns = matrix.shape[1]
+    factor = triangular_factor(matrix, vector)
+    r, z = factor[:columns, :columns], factor[:columns, columns]
+    diagonal = np.abs(np.diag(r))
+    if len(diagonal) < columns or not diagonal.min() > \
+            len(matrix) * np.finfo(float).eps * diagonal.max():
+        return -np.linalg.lstsq(matrix, vector, rcond=None)[0]
+    return -scipy.linalg.solve_triangular(r, z, check_finite=False)
+
+
 def _gauss_newton(problem, start, free, settings, first, reduced) -> SolverOutcome:
     scale = unit_scale(problem, free)
     x = np.zeros(len(free))
@@ -188,7 +204,7 @@ def _gauss_newton(problem, start, free, settings, first, reduced) -> SolverOutco
     iterations = 0
     for _ in range(settings.max_iterations):
         iterations += 1
-        step = -np.linalg.lstsq(at.matrix, at.vector, rcond=None)[0]  # (J^T W J)^-1 J^T W r
+        step = gauss_newton_step(at.matrix, at.vector)
         x = x + step
         at = evaluate(problem, _values(start, free, scale, x), free, reduced)
         new_ssq = float(at.residual @ at.residual)

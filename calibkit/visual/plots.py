@@ -6,6 +6,8 @@ import base64
 import io
 
 import matplotlib
+import matplotlib.collections
+import matplotlib.ticker
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
@@ -33,10 +35,17 @@ def _png(figure, margins: dict[str, float]) -> str:
     return base64.b64encode(buffer.getvalue()).decode("ascii")
 
 
+def _no_minor_ticks(axis) -> None:
+    """No minor ticks on a log axis: they are half of the figure's drawing time (a tick is
+    two lines and two labels), and the grid and the decade labels carry the scale."""
+    axis.yaxis.set_minor_locator(matplotlib.ticker.NullLocator())
+
+
 def ssq_per_iteration(ssq: list[float]) -> str:
     """Weighted sum of squares per iteration, log scale."""
     figure, axis = plt.subplots(figsize=(6, 3.2))
     axis.semilogy(range(len(ssq)), np.maximum(ssq, 1e-300), "o-")
+    _no_minor_ticks(axis)
     axis.set_xlabel("iteration")
     axis.set_ylabel("weighted sum of squares")
     axis.set_title("Sum of squares per iteration")
@@ -84,8 +93,9 @@ def errors_before_after(before_mm: np.ndarray, after_mm: np.ndarray) -> str:
     """Histogram and per-pose position errors (norms, mm) before and after calibration."""
     figure, (left, right) = plt.subplots(1, 2, figsize=(9, 3.2))
     bins = np.linspace(0, max(before_mm.max(), after_mm.max()) * 1.05, 30)
-    left.hist(before_mm, bins=bins, alpha=0.6, label="before")
-    left.hist(after_mm, bins=bins, alpha=0.6, label="after")
+    for values, label in ((before_mm, "before"), (after_mm, "after")):
+        # one filled outline per histogram: what hist draws, without a patch per bin
+        left.stairs(np.histogram(values, bins)[0], bins, fill=True, alpha=0.6, label=label)
     left.set_xlabel("position error (mm)")
     left.set_ylabel("poses")
     left.legend()
@@ -94,9 +104,23 @@ def errors_before_after(before_mm: np.ndarray, after_mm: np.ndarray) -> str:
     right.set_xlabel("pose")
     right.set_ylabel("position error (mm)")
     right.set_yscale("log")
+    _no_minor_ticks(right)
     right.legend()
     figure.suptitle("Position errors")
     return _png(figure, SIDE_BY_SIDE)
+
+
+def _bars(axis, x: np.ndarray, heights: np.ndarray, width: float, label: str,
+          colour: str) -> None:
+    """Bars from 0 to ``heights`` centred on ``x`` as one collection (one artist, not one
+    patch per bar: a third of the figure's drawing time); a missing height draws no bar."""
+    shown = np.isfinite(heights)
+    left, right, top = x[shown] - width / 2, x[shown] + width / 2, heights[shown]
+    corners = np.stack([np.stack([left, np.zeros_like(top)], 1), np.stack([left, top], 1),
+                        np.stack([right, top], 1), np.stack([right, np.zeros_like(top)], 1)],
+                       axis=1)
+    axis.add_collection(matplotlib.collections.PolyCollection(
+        corners, facecolors=colour, edgecolors="none", label=label))
 
 
 def selected_random_bound(names: list[str], selected: np.ndarray, random_mean: np.ndarray,
@@ -107,10 +131,13 @@ def selected_random_bound(names: list[str], selected: np.ndarray, random_mean: n
     for axis, unit in zip(axes, ("um", "mrad")):
         picked = [i for i, u in enumerate(units) if u == unit]
         x = np.arange(len(picked))
-        axis.bar(x - 0.3, selected[picked], 0.2, label="selected set")
-        axis.bar(x - 0.1, random_mean[picked], 0.2, label="random sets (mean)")
-        axis.bar(x + 0.1, bound_selected[picked], 0.2, label="CRB, selected")
-        axis.bar(x + 0.3, bound_random[picked], 0.2, label="CRB, random (mean)")
+        for k, (values, label) in enumerate(((selected, "selected set"),
+                                             (random_mean, "random sets (mean)"),
+                                             (bound_selected, "CRB, selected"),
+                                             (bound_random, "CRB, random (mean)"))):
+            _bars(axis, x + 0.2 * k - 0.3, values[picked], 0.2, label, f"C{k}")
+        axis.autoscale_view()
+        axis.set_ylim(bottom=0.0)
         axis.set_xticks(x, [names[i] for i in picked], rotation=60, fontsize=8)
         axis.set_ylabel(f"|error| ({unit})")
     axes[0].legend(fontsize=7, ncol=4)
