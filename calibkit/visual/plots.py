@@ -120,7 +120,7 @@ def _bars(axis, x: np.ndarray, heights: np.ndarray, width: float, label: str,
                         np.stack([right, top], 1), np.stack([right, np.zeros_like(top)], 1)],
                        axis=1)
     axis.add_collection(matplotlib.collections.PolyCollection(
-        corners, facecolors=colour, edgecolors="none", label=label))
+        list(corners), facecolors=colour, edgecolors="none", label=label))
 
 
 def selected_random_bound(names: list[str], selected: np.ndarray, random_mean: np.ndarray,
