@@ -127,15 +127,22 @@ def least_hits(n: int, rate: float) -> int:
 
 def test_selection_against_exhaustive_search(irb6600):
     """250 instances of 14 candidates, choose 5, joint-offset model (16 parameters), against
-    the best of all 2002 subsets. Every method ends in a set that no single swap improves and
-    never beats the optimum; the number of instances where it reaches the optimum is at least
-    ``least_hits`` (each assertion fails with probability <= 0.1 % for a method as good as
-    measured, so <= 0.4 % in all). A broken version fails them: with the rates of
-    ``BROKEN_RATES`` (plus 2 SE) the chance of passing is < 0.1 % (checked below)."""
-    n = 250
+    the best of all 2002 subsets (the variants with 5 restarts, six times the work, on the
+    first 140). Every method ends in a set that no single swap improves and never beats the
+    optimum; the number of instances where it reaches the optimum is at least ``least_hits``
+    (each assertion fails with probability <= 0.1 % for a method as good as measured, so
+    <= 0.4 % in all). A broken version fails them: with the rates of ``BROKEN_RATES`` (plus
+    2 SE) the chance of passing is < 0.1 %, and so it is for restarts that do nothing (the
+    rate of one run, plus 2 SE), checked below."""
+    n, n_restarts = 250, 140
+    counts = {"modified-detmax": n, "modified-detmax, 5 restarts": n_restarts,
+              "exchange": n, "exchange, 5 restarts": n_restarts}
     for broken in BROKEN_RATES.values():  # the test has the power to see the broken versions
         worst = min(least_hits(n, RATES["modified-detmax"]), least_hits(n, RATES["exchange"]))
         assert scipy.stats.binom.sf(worst - 1, n, broken + 0.02) < 1e-3
+    for single in ("modified-detmax", "exchange"):  # ... and restarts that change nothing
+        needed = least_hits(n_restarts, RATES[f"{single}, 5 restarts"])
+        assert scipy.stats.binom.sf(needed - 1, n_restarts, RATES[single] + 0.02) < 1e-3
     space = ParameterSpace.build(irb6600.chain)
     subsets = np.array(list(itertools.combinations(range(14), 5)))
     settings = {"modified-detmax": {"method": "modified-detmax", "removal_fraction": 0.0},
@@ -150,14 +157,17 @@ def test_selection_against_exhaustive_search(irb6600):
         best = logdet_of(design, subsets).max()
         criterion = Criterion(design, "O1")
         for name, options in settings.items():
+            if seed - 40 >= counts[name]:
+                continue
             rows = select(criterion, 5, **options).rows
             value = logdet_of(design, [rows])[0]
             assert value <= best + 1e-9 and swap_optimal(design, rows), (name, seed)
             hits[name] += value >= best - 1e-9
-    print({name: f"{count} of {n}, needed {least_hits(n, RATES[name])}"
+    needed = {name: least_hits(counts[name], RATES[name]) for name in settings}
+    print({name: f"{count} of {counts[name]}, needed {needed[name]}"
            for name, count in hits.items()})
     for name, count in hits.items():
-        assert count >= least_hits(n, RATES[name]), (name, count, least_hits(n, RATES[name]))
+        assert count >= needed[name], (name, count, needed[name])
 
 
 def reference_exchange(design, m: int) -> list[int]:
