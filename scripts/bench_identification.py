@@ -7,6 +7,10 @@ thesis model <= 3 ms; the complete model with joint compliance (issue #12: IRB 6
 175 kg, data simulated with the assumed stiffnesses, c2..c6 identified) <= 2x the same fit
 without compliance; residuals + Jacobian of all parameters, 10,000 full poses <= 0.15 s, 300
 poses <= 5 ms; 100,000 full poses identified in <= 20 s and well under 1 GB peak memory.
+The millisecond targets were set beside FIGAROH's 130 ms on the machine of #15; they are also
+printed as fractions of FIGAROH's time (3/130 and 5/130), which hold on a faster or slower
+machine when FIGAROH runs here (install it beside calibkit in a separate venv:
+``pip install -e . figaroh``).
 Identification times are ``IdentificationResult.seconds`` (what ``summary.json`` reports), best
 of several runs, with the structural analysis's cache emptied before each run, as in a fresh
 ``calibkit identify`` process. The 100,000-pose run happens in a child process so that its peak
@@ -44,6 +48,7 @@ from calibkit.robots.registry import Robot, load_robot
 from calibkit.simulation.measurements import simulate_measurements
 
 FIGAROH_REFERENCE_S = 0.130  # FIGAROH 1.0.2 full_params, 30 poses, as measured in issue #15
+# (when FIGAROH is installed, it is measured here instead: the ratios then hold on any machine)
 LARGE = 100_000
 
 
@@ -126,11 +131,10 @@ def main() -> None:
              ("thesis, Gauss-Newton", IdentifyOptions(
                  model="thesis", solver=SolverSettings(solver="gauss-newton")), 3e-3),
              ("complete, LM", IdentifyOptions(model="complete"), 5e-3))
-    complete_total = 0.0
+    totals: dict[str, float] = {}
     for label, options, target in cases:
         seconds, iterations = best_seconds(robot, small, options)
-        total = seconds["total"]
-        complete_total = total if label.startswith("complete") else complete_total
+        total = totals[label] = seconds["total"]
         print(f"identify 30 poses, {label:21s} {total * 1e3:6.2f} ms  target "
               f"{target * 1e3:.0f} ms  ratio {total / target:.2f}  ({iterations} iterations; "
               f"ms: {phases_text(seconds)})")
@@ -163,8 +167,12 @@ def main() -> None:
     reference = figaroh_seconds(robot, small)
     source = "FIGAROH here" if reference is not None else "FIGAROH 1.0.2 as measured in #15"
     reference = FIGAROH_REFERENCE_S if reference is None else reference
-    print(f"complete model against {source} ({reference * 1e3:.0f} ms): "
-          f"{complete_total / reference:.3f}x  target 0.05x")
+    # the targets in FIGAROH's time, which carries the machine's speed: #15 measured 130 ms
+    # for FIGAROH beside its 3 ms (thesis) and 5 ms (complete) targets
+    for label, _, target in cases:
+        print(f"{label:21s} against {source} ({reference * 1e3:.0f} ms): "
+              f"{totals[label] / reference:.4f}x  target {target / FIGAROH_REFERENCE_S:.4f}x "
+              f"({target * 1e3:.0f} ms of #15's {FIGAROH_REFERENCE_S * 1e3:.0f} ms)")
 
     if "--skip-large" in sys.argv:
         return
