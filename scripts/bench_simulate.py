@@ -10,7 +10,9 @@ whether the outputs are byte-identical.
 Targets: --jobs 2 at least 1.7x faster than one process on 2 cores (issue 15); <= 30 s per
 setting (issue 5).
 A run of 400 random sets (N1) shows how the speed-up grows once the fixed costs (imports,
-selection, the worker's start, the report) weigh less.
+selection, the worker's start, the report) weigh less. Each line also prints the command's
+speed-up if the Monte Carlo stage took exactly half its serial time and the rest stayed as it
+is (Amdahl's law): --jobs cannot beat that.
 ``--compliance`` adds N1 runs of ``simulate --compliance all --payload 175,0,0,200`` (the
 IRB 6600 deflecting under gravity, c2..c5 identified with the thesis model), printed with
 their time over the geometric N1 run's (no target of its own: the 30 s per setting holds).
@@ -99,6 +101,8 @@ def main() -> None:
                   f"{parallel:5.2f} s --jobs 2, speed-up {serial / parallel:.2f} (target "
                   f"{SPEED_UP_TARGET}); Monte Carlo stage {serial_stage:5.2f} s -> "
                   f"{parallel_stage:5.2f} s, speed-up {serial_stage / parallel_stage:.2f}; "
+                  f"the command's limit with the stage halved and the rest as it is "
+                  f"{serial / (serial - serial_stage / 2):.2f}; "
                   f"serial {serial / SECONDS_TARGET:.2f} of the {SECONDS_TARGET:.0f} s target; "
                   f"outputs {'identical' if identical else 'DIFFERENT'}", flush=True)
     print(f"load average at end: {os.getloadavg()[0]:.2f}")
