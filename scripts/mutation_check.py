@@ -153,6 +153,24 @@ MUTANTS = [
            "            if changed:\n                problems.append((\"configuration\"",
            "            if False:\n                problems.append((\"configuration\"",
            (T + "test_correct.py",)),
+    # this session's (#15): the Gauss-Newton step, the elementary transforms, the workers'
+    # signals and head start
+    Mutant("Gauss-Newton steps uphill", "calibkit/identification/solvers.py",
+           "return -scipy.linalg.solve_triangular(r, z, check_finite=False)",
+           "return scipy.linalg.solve_triangular(r, z, check_finite=False)",
+           (T + "test_identification_design.py", T + "test_identification.py")),
+    Mutant("elementary rotations turned the wrong way",
+           "calibkit/identification/kinematic_jacobian.py",
+           "out[self.sine_at] = np.concatenate([-sines, sines])",
+           "out[self.sine_at] = np.concatenate([sines, -sines])",
+           (T + "test_identification_kinematics.py", T + "test_identification_jacobian.py")),
+    Mutant("fork server keeps SIGINT", "calibkit/simulation/parallel.py",
+           "handler = signal.signal(signal.SIGINT, signal.SIG_IGN)",
+           "handler = signal.getsignal(signal.SIGINT)",
+           (T + "test_hostile_inputs.py",)),
+    Mutant("group options read as one word", "calibkit/cli/early_workers.py",
+           'position += 1 if "=" in args[position] else 2', "position += 1",
+           (T + "test_early_workers.py",)),
 ]
 
 
