@@ -11,6 +11,7 @@ original file is restored after every mutant, also on Ctrl-C.
 from __future__ import annotations
 
 import argparse
+import os
 import subprocess
 import sys
 import time
@@ -174,6 +175,14 @@ MUTANTS = [
 ]
 
 
+def _this_tree_first() -> dict[str, str]:
+    """The environment with this tree first on PYTHONPATH: the tests' own subprocesses (the
+    console script, interrupts, terminals) then import the mutated code too, also where the
+    installed calibkit is another checkout (a clone beside an editable install)."""
+    path = os.environ.get("PYTHONPATH")
+    return {**os.environ, "PYTHONPATH": str(ROOT) + (os.pathsep + path if path else "")}
+
+
 def run_one(mutant: Mutant, timeout_s: float) -> tuple[Mutant, str, float]:
     path = ROOT / mutant.path
     text = path.read_text()
@@ -184,7 +193,8 @@ def run_one(mutant: Mutant, timeout_s: float) -> tuple[Mutant, str, float]:
     try:
         process = subprocess.run(
             [sys.executable, "-m", "pytest", "-q", "-x", "-p", "no:cacheprovider",
-             *mutant.tests], cwd=ROOT, capture_output=True, text=True, timeout=timeout_s)
+             *mutant.tests], cwd=ROOT, capture_output=True, text=True, timeout=timeout_s,
+            env=_this_tree_first())
         verdict = "killed" if process.returncode != 0 else "SURVIVED"
     except subprocess.TimeoutExpired:
         verdict = "killed (timeout)"
