@@ -84,21 +84,25 @@ def _lazy_removals_o1(criterion: Criterion, m: int,
     Removing poses only shrinks M, so every removal score log det(I - B_k M^-1 B_k^T) can
     only decrease: a score computed earlier bounds the current one from above, and only the
     poses whose bound could still be among the chosen are recomputed. The choices are those
-    of recomputing every score (``least_useful``)."""
+    of recomputing every score (``least_useful``). The arrays keep every candidate (a removed
+    one has bound -inf and counts as current), so a single removal costs no copying."""
     blocks = criterion.blocks
     r = blocks.shape[1]
+    identity = np.eye(r)
     design = criterion.design
-    left = np.arange(design.n_candidates)
-    bounds = np.full(len(left), np.inf)  # upper bounds on the removal scores
-    current = np.zeros(len(left), dtype=bool)  # bounds that are the current scores
-    information = design.information(left)
+    n = design.n_candidates
+    alive = np.ones(n, dtype=bool)
+    bounds = np.full(n, np.inf)  # upper bounds on the removal scores (-inf: removed)
+    current = np.zeros(n, dtype=bool)  # bounds that are the current scores
+    information = design.information(np.arange(n))
     covariance = None
     downdates = 0
-    while len(left) > m:
-        count = removal_count(len(left), m, removal_fraction)
+    left_count = n
+    while left_count > m:
+        count = removal_count(left_count, m, removal_fraction)
         if covariance is None or downdates >= _REFRESH:
             if count == 1:  # from here on, by Woodbury downdates
-                information = design.information(left)
+                information = design.information(np.flatnonzero(alive))
             try:
                 cholesky = np.linalg.cholesky(information)
             except np.linalg.LinAlgError:
@@ -106,35 +110,43 @@ def _lazy_removals_o1(criterion: Criterion, m: int,
             inverse = np.linalg.inv(cholesky)
             covariance, downdates = inverse.T @ inverse, 0
         if count == 1 and downdates == 0:  # every score from scratch
-            bounds = _removal_logdets(blocks[left], covariance)
-            current = np.ones(len(left), dtype=bool)
+            left = np.flatnonzero(alive)
+            bounds[left] = _removal_logdets(blocks[left], covariance, identity)
+            current[:] = True
         if count > 1:  # a batch: every score changes
-            chosen = _batch_top(blocks[left], covariance, count)
-            if chosen is None:
+            left = np.flatnonzero(alive)
+            top = _batch_top(blocks[left], covariance, count)
+            if top is None:
                 break
-        else:
-            chosen = np.array([_lazy_best(blocks, left, covariance, bounds, current)])
-            if not np.isfinite(bounds[chosen[0]]):
-                break
-        if count == 1:  # M^-1 of the set without pose j, by Woodbury
-            b_j = blocks[left[chosen[0]]]
-            g_j = b_j @ covariance
-            covariance = covariance + g_j.T @ np.linalg.solve(np.eye(r) - g_j @ b_j.T, g_j)
-            downdates += 1
-        else:
-            information = information - design.information(left[chosen])
+            chosen = left[top]
+            information = information - design.information(chosen)
             covariance = None
-        keep = np.ones(len(left), dtype=bool)
-        keep[chosen] = False
-        left, bounds, current = left[keep], bounds[keep], np.zeros(int(keep.sum()), dtype=bool)
-    return [int(k) for k in left]
+        else:
+            best = _lazy_best(blocks, covariance, bounds, current, identity)
+            if not np.isfinite(bounds[best]):
+                break
+            chosen = np.array([best])
+            # M^-1 of the set without pose j, by Woodbury
+            b_j = blocks[best]
+            g_j = b_j @ covariance
+            covariance = covariance + g_j.T @ np.linalg.solve(identity - g_j @ b_j.T, g_j)
+            downdates += 1
+        alive[chosen] = False
+        bounds[chosen] = -np.inf
+        current[:] = False
+        current[~alive] = True
+        left_count -= len(chosen)
+    return [int(k) for k in np.flatnonzero(alive)]
 
 
-def _removal_logdets(b: np.ndarray, covariance: np.ndarray) -> np.ndarray:
-    """log det(I - B_k M^-1 B_k^T) for the blocks ``b`` (-inf where not positive)."""
+def _removal_logdets(b: np.ndarray, covariance: np.ndarray,
+                     identity: np.ndarray | None = None) -> np.ndarray:
+    """log det(I - B_k M^-1 B_k^T) for the blocks ``b`` (-inf where not positive);
+    ``identity``: I (r x r), if the caller has it."""
     n, r, p = b.shape
     g = (b.reshape(-1, p) @ covariance).reshape(n, r, p)
-    return small_logdets(np.eye(r) - np.matmul(g, b.transpose(0, 2, 1)))
+    return small_logdets((np.eye(r) if identity is None else identity)
+                         - np.matmul(g, b.transpose(0, 2, 1)))
 
 
 def _batch_top(b: np.ndarray, covariance: np.ndarray, count: int) -> np.ndarray | None:
@@ -166,12 +178,13 @@ def _batch_top(b: np.ndarray, covariance: np.ndarray, count: int) -> np.ndarray 
     return np.sort(chosen)
 
 
-def _lazy_best(blocks: np.ndarray, left: np.ndarray, covariance: np.ndarray,
-               bounds: np.ndarray, current: np.ndarray, batch: int = 32) -> int:
-    """Position of the largest removal score (the first on ties), recomputing only the poses
-    whose upper bound could beat it; ``bounds`` and ``current`` are updated in place. The
-    first largest bound is the answer once it is a current score: every other score is at
-    most its bound, and the bounds before it are smaller."""
+def _lazy_best(blocks: np.ndarray, covariance: np.ndarray, bounds: np.ndarray,
+               current: np.ndarray, identity: np.ndarray, batch: int = 32) -> int:
+    """Candidate with the largest removal score (the first on ties), recomputing only the
+    poses whose upper bound could beat it; ``bounds`` and ``current`` (over all candidates,
+    removed ones -inf and current) are updated in place. The first largest bound is the
+    answer once it is a current score: every other score is at most its bound, and the
+    bounds before it are smaller."""
     while True:
         best = int(np.argmax(bounds))
         if current[best]:
@@ -179,5 +192,5 @@ def _lazy_best(blocks: np.ndarray, left: np.ndarray, covariance: np.ndarray,
         stale = np.flatnonzero(~current)
         if len(stale) > batch:
             stale = stale[np.argpartition(-bounds[stale], batch)[:batch]]
-        bounds[stale] = _removal_logdets(blocks[left[stale]], covariance)
+        bounds[stale] = _removal_logdets(blocks[stale], covariance, identity)
         current[stale] = True
