@@ -42,7 +42,3 @@ def first_difference(expected: str, actual: str) -> str | None:
             return f"number {x} became {y}"
     return None
 
-
-def same_up_to_rounding(expected: str, actual: str) -> bool:
-    """``actual`` is ``expected`` with every number within RTOL / ATOL."""
-    return first_difference(expected, actual) is None
