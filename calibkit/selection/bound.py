@@ -5,7 +5,7 @@ of the chosen pose components (rows ``components`` of every block, in units of t
 variance), averaged over all N candidates, is f(S) = trace(M^-1 A) with
 A = (1/N) sum_i B_i[components]^T B_i[components]. Relaxing "i in S" to weights 0 <= w_i <= 1 with
 sum w = m (a fractional design) gives a convex problem whose optimum is below f(S) for every
-set S of m candidates. Projected gradient descent solves it, and at any iterate w the
+set S of m candidates. Spectral projected gradient (SPG) solves it, and at any iterate w the
 Frank-Wolfe gap g.(w - s), s the best vertex of the polytope for the gradient g (the m most
 negative g_i), certifies f* >= f(w) - gap; the largest such value is returned. No selection
 algorithm, with any index, can predict less than this bound from these candidates.
@@ -212,17 +212,24 @@ def _covariance(information: np.ndarray):
     return np.linalg.inv(information)
 
 
+# values the nonmonotone line search compares against (SPG's memory)
+_MEMORY = 10
+
+
 def _minimise_on_polytope(value_and_gradient, n: int, count: int, tolerance, max_iterations):
-    """Projected gradient descent of a convex f on {0 <= w <= 1, sum w = count} from the
-    uniform design, with the Frank-Wolfe certificate f* >= f(w) - gap at every iterate.
-    Returns (largest certified lower bound on f*, f(w), w, iterations); stops when the gap is
-    below ``tolerance(f(w))``."""
+    """Spectral projected gradient (Birgin, Martinez and Raydan's SPG: Barzilai-Borwein step
+    lengths, a nonmonotone Armijo search along the projected direction) of a convex f on
+    {0 <= w <= 1, sum w = count} from the uniform design, with the Frank-Wolfe certificate
+    f* >= f(w) - gap at every iterate (each one is feasible: a point between two points of the
+    polytope). Returns (largest certified lower bound on f*, f(w), w, iterations); stops when
+    the gap is below ``tolerance(f(w))``."""
     weights = np.full(n, count / n)
     value, gradient = value_and_gradient(weights)
     if not np.isfinite(value):
         raise NumericalError("all the candidates together do not identify the parameters; "
                              "no selection can (add candidates or change the model)")
     step = 1.0 / np.abs(gradient).max()
+    recent = [value]
     lower_bound, iterations = -np.inf, 0
     while iterations < max_iterations:
         iterations += 1
@@ -232,14 +239,23 @@ def _minimise_on_polytope(value_and_gradient, n: int, count: int, tolerance, max
         lower_bound = max(lower_bound, value - gap)
         if gap <= tolerance(value):
             break
-        while True:  # backtracking on the quadratic upper model
-            trial = _project(weights - step * gradient, count)
-            trial_value, _ = value_and_gradient(trial, gradient=False)
-            change = trial - weights
-            if trial_value <= value + gradient @ change + change @ change / (2 * step):
+        direction = _project(weights - step * gradient, count) - weights
+        slope = float(gradient @ direction)  # < 0 away from the optimum
+        if not slope < 0:
+            break
+        reference, fraction = max(recent), 1.0
+        while True:
+            trial = weights + fraction * direction
+            trial_value, trial_gradient = value_and_gradient(trial)
+            if trial_value <= reference + 1e-4 * fraction * slope:
                 break
-            step *= 0.5
-        weights = trial
-        value, gradient = value_and_gradient(weights)
-        step *= 1.5
+            fraction *= 0.5
+            if fraction < 1e-12:  # no decrease along the direction: the optimum to rounding
+                return lower_bound, value, weights, iterations
+        moved, turned = trial - weights, trial_gradient - gradient
+        curvature = float(moved @ turned)
+        step = float(np.clip(moved @ moved / curvature, 1e-12, 1e12)) if curvature > 0 \
+            else 1e12
+        weights, value, gradient = trial, trial_value, trial_gradient
+        recent = [*recent[-(_MEMORY - 1):], value]
     return lower_bound, value, weights, iterations
