@@ -26,6 +26,7 @@ from __future__ import annotations
 import numpy as np
 
 from calibkit.selection.criteria import Criterion, NaiveCriterion, small_logdets
+from calibkit.selection.design import DesignBlocks
 
 AUTO_BATCH_FRACTION = 0.1  # the share removed at once above AUTO_SINGLE_BELOW * m poses
 AUTO_SINGLE_BELOW = 10
@@ -81,62 +82,73 @@ def _lazy_removals_o1(criterion: Criterion, m: int,
     left or the set is no longer positive definite (then the poses left; the caller goes on
     with the general trials, which score singular sets by eigenvalues).
 
-    Removing poses only shrinks M, so every removal score log det(I - B_k M^-1 B_k^T) can
-    only decrease: a score computed earlier bounds the current one from above, and only the
-    poses whose bound could still be among the chosen are recomputed. The choices are those
-    of recomputing every score (``least_useful``). The arrays keep every candidate (a removed
-    one has bound -inf and counts as current), so a single removal costs no copying."""
+    First the batches (``_batch_top``), then single removals: removing poses only shrinks M,
+    so every removal score log det(I - B_k M^-1 B_k^T) can only decrease; a score computed
+    earlier bounds the current one from above, and only the poses whose bound could still be
+    the best are recomputed (``_lazy_best``). The choices are those of recomputing every
+    score (``least_useful``)."""
     blocks = criterion.blocks
-    r = blocks.shape[1]
-    identity = np.eye(r)
     design = criterion.design
-    n = design.n_candidates
+    left = np.arange(design.n_candidates)
+    information = design.information(left)
+    while len(left) > m:
+        count = removal_count(len(left), m, removal_fraction)
+        if count == 1:  # from here on one by one (removal_count never grows again)
+            return [int(k) for k in left[_single_removals(blocks[left], design, left, m)]]
+        covariance = _inverse(information)
+        top = None if covariance is None else _batch_top(blocks[left], covariance, count)
+        if top is None:
+            break
+        information = information - design.information(left[top])
+        left = np.delete(left, top)
+    return [int(k) for k in left]
+
+
+def _inverse(information: np.ndarray) -> np.ndarray | None:
+    """M^-1 through the Cholesky factor, None if M is not positive definite."""
+    try:
+        cholesky = np.linalg.cholesky(information)
+    except np.linalg.LinAlgError:
+        return None
+    inverse = np.linalg.inv(cholesky)
+    return inverse.T @ inverse
+
+
+def _single_removals(blocks: np.ndarray, design: DesignBlocks, rows: np.ndarray,
+                     m: int) -> np.ndarray:
+    """Positions (into ``rows``, whose blocks are ``blocks``) of the poses left after removing
+    the least useful one at a time until m are left or the set is singular. The arrays keep
+    every pose (a removed one has bound -inf and counts as current), so a removal costs no
+    copying; M^-1 follows by Woodbury, from scratch every ``_REFRESH`` removals."""
+    n, r, _ = blocks.shape
+    identity = np.eye(r)
     alive = np.ones(n, dtype=bool)
     bounds = np.full(n, np.inf)  # upper bounds on the removal scores (-inf: removed)
     current = np.zeros(n, dtype=bool)  # bounds that are the current scores
-    information = design.information(np.arange(n))
-    covariance = None
-    downdates = 0
-    left_count = n
+    left_count, downdates = n, _REFRESH
+    covariance = np.empty((0, 0))
     while left_count > m:
-        count = removal_count(left_count, m, removal_fraction)
-        if covariance is None or downdates >= _REFRESH:
-            if count == 1:  # from here on, by Woodbury downdates
-                information = design.information(np.flatnonzero(alive))
-            try:
-                cholesky = np.linalg.cholesky(information)
-            except np.linalg.LinAlgError:
+        if downdates >= _REFRESH:
+            inverse = _inverse(design.information(rows[alive]))
+            if inverse is None:
                 break
-            inverse = np.linalg.inv(cholesky)
-            covariance, downdates = inverse.T @ inverse, 0
-        if count == 1 and downdates == 0:  # every score from scratch
-            left = np.flatnonzero(alive)
-            bounds[left] = _removal_logdets(blocks[left], covariance, identity)
+            covariance, downdates = inverse, 0
+            kept = np.flatnonzero(alive)
+            bounds[kept] = _removal_logdets(blocks[kept], covariance, identity)
             current[:] = True
-        if count > 1:  # a batch: every score changes
-            left = np.flatnonzero(alive)
-            top = _batch_top(blocks[left], covariance, count)
-            if top is None:
-                break
-            chosen = left[top]
-            information = information - design.information(chosen)
-            covariance = None
-        else:
-            best = _lazy_best(blocks, covariance, bounds, current, identity)
-            if not np.isfinite(bounds[best]):
-                break
-            chosen = np.array([best])
-            # M^-1 of the set without pose j, by Woodbury
-            b_j = blocks[best]
-            g_j = b_j @ covariance
-            covariance = covariance + g_j.T @ np.linalg.solve(identity - g_j @ b_j.T, g_j)
-            downdates += 1
-        alive[chosen] = False
-        bounds[chosen] = -np.inf
-        current[:] = False
-        current[~alive] = True
-        left_count -= len(chosen)
-    return [int(k) for k in np.flatnonzero(alive)]
+        best = _lazy_best(blocks, covariance, bounds, current, identity)
+        if not np.isfinite(bounds[best]):
+            break
+        # M^-1 of the set without pose j, by Woodbury
+        b_j = blocks[best]
+        g_j = b_j @ covariance
+        covariance += g_j.T @ np.linalg.solve(identity - g_j @ b_j.T, g_j)
+        downdates += 1
+        alive[best] = False
+        bounds[best] = -np.inf
+        np.logical_not(alive, out=current)  # the removed are current, the others stale
+        left_count -= 1
+    return np.flatnonzero(alive)
 
 
 def _removal_logdets(b: np.ndarray, covariance: np.ndarray,
@@ -185,12 +197,13 @@ def _lazy_best(blocks: np.ndarray, covariance: np.ndarray, bounds: np.ndarray,
     removed ones -inf and current) are updated in place. The first largest bound is the
     answer once it is a current score: every other score is at most its bound, and the
     bounds before it are smaller."""
+    batch = min(batch, len(bounds))
     while True:
         best = int(np.argmax(bounds))
         if current[best]:
             return best
-        stale = np.flatnonzero(~current)
-        if len(stale) > batch:
-            stale = stale[np.argpartition(-bounds[stale], batch)[:batch]]
+        # the stale among the largest bounds (the best among them), recomputed together
+        top = np.argpartition(bounds, -batch)[-batch:]
+        stale = top[~current[top]]
         bounds[stale] = _removal_logdets(blocks[stale], covariance, identity)
         current[stale] = True
