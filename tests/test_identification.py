@@ -30,6 +30,22 @@ def test_noise_free_table_5_1_is_recovered(irb6600, space, solver):
     assert error.max() < 1e-9
 
 
+def test_lm_takes_the_gauss_newton_step_where_it_is_good(irb6600, space):
+    """Table 5.1's deviations are small in the solver's units (mm, mrad), so the first
+    Levenberg-Marquardt step from the nominal robot is undamped: the sum of squares after it
+    is Gauss-Newton's, and LM needs no more iterations. (scipy 1.16 made x_scale='jac' the
+    default of least_squares; that bound the first step by the column norms: 50,332 -> 6,706
+    instead of -> 180, and 4-5 iterations instead of 3.)"""
+    rng = np.random.default_rng(12)
+    data = pose_data(space, table_5_1_robot(space), random_joints(irb6600.chain, 30, rng),
+                     N2, rng=rng)
+    lm, gn = (identify(irb6600.chain, data, IdentifyOptions(
+        model="thesis", solver=SolverSettings(solver=solver))) for solver in ("lm", "gauss-newton"))
+    assert lm.ssq_history[0] == pytest.approx(gn.ssq_history[0], rel=1e-12)
+    assert lm.ssq_history[1] == pytest.approx(gn.ssq_history[1], rel=1e-6)
+    assert lm.iterations <= gn.iterations
+
+
 def test_complete_model_absorbs_base_and_tool_errors_the_thesis_model_cannot(irb6600, space):
     rng = np.random.default_rng(11)
     true_values = table_5_1_robot(space)

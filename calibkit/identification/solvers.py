@@ -245,7 +245,7 @@ def _least_squares(problem, start, free, settings, first, reduced) -> SolverOutc
     result = scipy.optimize.least_squares(
         fun, np.zeros(len(free)), jac=jac, method=method, loss=settings.loss,
         f_scale=settings.f_scale, ftol=settings.ftol, xtol=settings.xtol, gtol=1e-15,
-        x_scale=1.0,  # the unknowns are in solver units already (scipy >= 1.16 defaults to "jac")
+        x_scale=1.0,  # the unknowns are in solver units already (scipy >= 1.16 defaults to jac)
         max_nfev=settings.max_iterations * (len(free) + 1) if method == "lm"
         else settings.max_iterations)
     final = at(result.x)
