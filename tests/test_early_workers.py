@@ -31,3 +31,16 @@ def test_the_command_lines_that_start_workers_early(argv, jobs):
 
 def test_the_server_preloads_the_modules_of_the_tasks():
     assert set(SIMULATION_TASK_MODULES) == {SetTask.__module__, FigureTask.__module__}
+
+
+def test_a_server_that_cannot_start_early_is_left_to_the_sets(monkeypatch):
+    """The head start is best effort: a fork server that fails to start here (no sockets,
+    no /dev/shm...) raises nothing before the command's own error handling."""
+    from calibkit.cli import early_workers
+    from calibkit.simulation import parallel
+
+    def refuse(modules):
+        raise OSError("no fork server here")
+
+    monkeypatch.setattr(parallel, "start_worker_server", refuse)
+    early_workers.start_workers_early(["simulate", "--jobs", "2"])  # no exception

@@ -47,5 +47,8 @@ def start_workers_early(argv: Sequence[str]) -> None:
         return
     from calibkit.simulation.parallel import resolve_jobs, start_worker_server  # noqa: PLC0415
 
-    if resolve_jobs(jobs) > 1:
-        start_worker_server(SIMULATION_TASK_MODULES)
+    try:
+        if resolve_jobs(jobs) > 1:
+            start_worker_server(SIMULATION_TASK_MODULES)
+    except Exception:  # noqa: BLE001 - only a head start: the sets start the server again
+        pass  # and report what stops it as one line, with the command's other errors
