@@ -14,7 +14,6 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 import pytest
-import yourdfpy
 from lxml import etree
 
 from calibkit.cli import main
@@ -132,6 +131,8 @@ def pinocchio_poses(text: str, joint_names, frame_from: str, frame_to: str, qs) 
 
 
 def yourdfpy_poses(path: Path, joint_names, frame_from: str, frame_to: str, qs) -> list:
+    import yourdfpy  # noqa: PLC0415 - with trimesh 0.6 s: imported where a test uses it
+
     urdf = yourdfpy.URDF.load(str(path), build_scene_graph=True, load_meshes=False)
     poses = []
     for q in qs:

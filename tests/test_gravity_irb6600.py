@@ -6,7 +6,6 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 import pytest
-import yourdfpy
 
 from calibkit.dynamics.gravity import GravityTorques
 from calibkit.dynamics.setup import ComplianceSetup
@@ -16,6 +15,8 @@ from calibkit.robots.registry import load_robot
 
 
 def read(path):
+    import yourdfpy  # noqa: PLC0415 - with trimesh 0.6 s: imported where a test uses it
+
     return yourdfpy.URDF.load(str(path), build_scene_graph=True, load_meshes=False,
                               build_collision_scene_graph=False)
 

@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-import yourdfpy
 
 from calibkit.dynamics.gravity import GravityTorques
 from calibkit.dynamics.setup import STANDARD_GRAVITY_M_S2, ComplianceSetup
@@ -28,6 +27,8 @@ class PotentialEnergy:
     from yourdfpy (other actuated joints at 0)."""
 
     def __init__(self, robot, setup: ComplianceSetup) -> None:
+        import yourdfpy  # noqa: PLC0415 - with trimesh 0.6 s: imported where a test uses it
+
         self.urdf = yourdfpy.URDF.load(str(robot.urdf_path), build_scene_graph=True,
                                        load_meshes=False, build_collision_scene_graph=False)
         self.base, self.tip = robot.chain.base_name, robot.chain.tip_name

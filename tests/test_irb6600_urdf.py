@@ -8,7 +8,6 @@ import sys
 import numpy as np
 import pinocchio as pin
 import pytest
-import yourdfpy
 
 from calibkit.robots import irb6600
 from tests.numeric_text import first_difference
@@ -95,6 +94,8 @@ def test_joint_limits_and_axes(urdf_model):
 
 
 def test_loads_in_yourdfpy_with_visuals():
+    import yourdfpy  # noqa: PLC0415 - with trimesh 0.6 s: imported where a test uses it
+
     robot = yourdfpy.URDF.load(str(irb6600.URDF_PATH), build_scene_graph=True,
                                load_meshes=False)
     assert len(robot.actuated_joints) == 6

@@ -6,7 +6,6 @@ import itertools
 
 import numpy as np
 import pytest
-import scipy.stats
 
 from calibkit.identification.accuracy import rms_report
 from calibkit.identification.identify import IdentifyOptions, identify
@@ -121,6 +120,8 @@ def least_hits(n: int, rate: float) -> int:
     """The smallest number of hits in ``n`` instances that a method of true rate
     ``rate - 2 SE`` (SE of the calibration estimate) reaches with probability
     1 - FALSE_FAILURE."""
+    import scipy.stats  # noqa: PLC0415 - 0.8 s: imported by the tests that use it
+
     low = rate - 2 * np.sqrt(rate * (1 - rate) / CALIBRATION_INSTANCES)
     return int(scipy.stats.binom.ppf(FALSE_FAILURE, n, low))
 
@@ -134,6 +135,8 @@ def test_selection_against_exhaustive_search(irb6600):
     <= 0.4 % in all). A broken version fails them: with the rates of ``BROKEN_RATES`` (plus
     2 SE) the chance of passing is < 0.1 %, and so it is for restarts that do nothing (the
     rate of one run, plus 2 SE), checked below."""
+    import scipy.stats  # noqa: PLC0415 - 0.8 s: imported by the tests that use it
+
     n, n_restarts = 250, 140
     counts = {"modified-detmax": n, "modified-detmax, 5 restarts": n_restarts,
               "exchange": n, "exchange, 5 restarts": n_restarts}

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-import yourdfpy
 
 from calibkit.errors import InputError
 from calibkit.model.urdf_chain import UrdfChain
@@ -59,6 +58,8 @@ def test_a_joint_named_like_a_link_off_the_chain_is_read():
     chain = UrdfChain(SO100, "base", "gripper")
     assert chain.joint_names == ("shoulder_pan", "shoulder_lift", "elbow_flex", "wrist_flex",
                                  "wrist_roll")
+    import yourdfpy  # noqa: PLC0415 - with trimesh 0.6 s: imported where a test uses it
+
     urdf = yourdfpy.URDF.load(str(SO100), build_scene_graph=True, load_meshes=False)
     rng = np.random.default_rng(5)
     for q in rng.uniform(chain.lower, chain.upper, (20, 5)):
@@ -82,6 +83,8 @@ def test_a_fixed_joint_named_like_the_tip_link_is_read():
     z1 = example_robot_data.robots_directory() / "z1_description" / "urdf" / "z1.urdf"
     chain = UrdfChain(z1, "link00", "gripperStator")
     assert chain.n_joints == 6
+    import yourdfpy  # noqa: PLC0415 - with trimesh 0.6 s: imported where a test uses it
+
     urdf = yourdfpy.URDF.load(str(z1), build_scene_graph=True, load_meshes=False)
     for q in np.random.default_rng(6).uniform(chain.lower, chain.upper, (20, 6)):
         urdf.update_cfg(dict(zip(chain.joint_names, q)))
