@@ -176,6 +176,12 @@ MUTANTS = [
            "covariance += g_j.T @ np.linalg.solve(identity - g_j @ b_j.T, g_j)",
            "covariance -= g_j.T @ np.linalg.solve(identity - g_j @ b_j.T, g_j)",
            (T + "test_selection.py",)),
+    Mutant("a dropped interrupt is not recorded", "calibkit/cli/interrupts.py",
+           "    record(signum)\n", "    pass\n", (T + "test_hostile_inputs.py",)),
+    Mutant("a folder committed with an interrupt pending", "calibkit/io/atomic.py",
+           "            raise_if_pending()  # an interrupt whose exception was dropped: nothing "
+           "is written\n            if target.exists():",
+           "            if target.exists():", (T + "test_hostile_inputs.py",)),
     Mutant("group options read as one word", "calibkit/cli/early_workers.py",
            'position += 1 if "=" in args[position] else 2', "position += 1",
            (T + "test_early_workers.py",)),

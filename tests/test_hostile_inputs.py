@@ -344,6 +344,90 @@ def _group_members(group: int) -> list[int]:
     return members
 
 
+class _DropsItsException:
+    """Raises in ``__del__``, as the signal handler does when Python runs it inside a
+    weakref callback or a finaliser: Python prints "Exception ignored" and drops it."""
+
+    def __init__(self, raise_now):
+        self.raise_now = raise_now
+
+    def __del__(self):
+        self.raise_now()
+
+
+@pytest.mark.parametrize("where", ["selection", "report"])
+def test_an_interrupt_whose_exception_is_dropped_still_stops_the_run(where, tmp_path,
+                                                                      capsys, monkeypatch):
+    """Seen about once in twenty Ctrl-C during the imports on a busy machine: the handler's
+    exception was raised in importlib's module-lock callback and dropped, and the run went on
+    to write its outputs and exit 0. The handler records the signal; the outputs are not
+    committed, the command exits 130 with its one line, and Python's "Exception ignored"
+    report is not printed."""
+    from calibkit.api import simulation as api
+    from calibkit.cli.interrupts import raise_interrupted
+    from calibkit.workflows import simulate as workflow
+
+    target, name = (workflow, "select_poses") if where == "selection" else \
+        (api, "simulation_report")
+    original = getattr(target, name)
+
+    hooks = []
+
+    def interrupted_inside_a_finaliser(*args, **kwargs):
+        hooks.append(sys.unraisablehook)  # Python reports the dropped exception through it
+        _DropsItsException(lambda: raise_interrupted(signal.SIGINT, None))  # dropped at once
+        return original(*args, **kwargs)
+
+    monkeypatch.setattr(target, name, interrupted_inside_a_finaliser)
+    status = main(["simulate", "--candidates", "40", "--select", "10", "--random-sets", "2",
+                   "--out", str(tmp_path / "s")])
+    err = capsys.readouterr().err
+    assert status == 130 and err == "error: interrupted\n"
+    assert not (tmp_path / "s").exists()
+    assert hooks and hooks[0].__qualname__.startswith("_quiet_about_interrupts")
+    assert not [p for p in os.listdir(tmp_path) if p.startswith(".ck-")]
+    monkeypatch.undo()
+    assert main(["simulate", "--candidates", "40", "--select", "10", "--random-sets", "0",
+                 "--out", str(tmp_path / "t")]) == 0  # the next command starts afresh
+
+
+def test_an_interrupt_turned_into_another_exception_is_still_one_line(tmp_path, capsys,
+                                                                       monkeypatch):
+    """Also seen: the handler ran inside a C extension's module initialisation (scipy's
+    HiGHS wrapper), which reported its exception as "ImportError: initialization failed",
+    a traceback and exit 1. With the signal recorded, it is the interrupt's line and 130."""
+    from calibkit.cli.interrupts import raise_interrupted
+    from calibkit.workflows import simulate as workflow
+
+    def initialisation_that_converts(*args, **kwargs):
+        try:
+            raise_interrupted(signal.SIGINT, None)
+        except BaseException:  # noqa: BLE001 - what the extension's initialisation does
+            raise ImportError("initialization failed") from None
+
+    monkeypatch.setattr(workflow, "select_poses", initialisation_that_converts)
+    status = main(["simulate", "--candidates", "40", "--select", "10", "--random-sets", "2",
+                   "--out", str(tmp_path / "s")])
+    assert status == 130 and capsys.readouterr().err == "error: interrupted\n"
+    assert not (tmp_path / "s").exists()
+
+
+def test_the_quiet_hook_drops_only_interrupts():
+    """The command's unraisable-exception hook drops an Interrupted (recorded, raised again
+    later) and hands any other dropped exception to the previous hook."""
+    from types import SimpleNamespace
+
+    from calibkit.cli import _quiet_about_interrupts
+    from calibkit.interruption import Interrupted
+
+    seen = []
+    hook = _quiet_about_interrupts(seen.append)
+    hook(SimpleNamespace(exc_value=Interrupted(signal.SIGINT)))
+    other = SimpleNamespace(exc_value=ValueError("a real bug in a finaliser"))
+    hook(other)
+    assert seen == [other]
+
+
 def test_interrupt_after_the_run_has_finished_changes_nothing(tmp_path):
     """A Ctrl-C that arrives once the command has returned (outputs in place) neither
     prints a traceback nor changes the exit status."""

@@ -1,22 +1,17 @@
 """Interrupts (SIGINT, SIGTERM) as an exception that every ``finally:`` sees: the CLI entry
-installs the handler, and long-running commands (the live viewer) catch the exception."""
+installs the handler, and long-running commands (the live viewer) catch the exception. The
+exception and the record of a signal whose exception was dropped live in
+:mod:`calibkit.interruption`."""
 
 from __future__ import annotations
 
-import signal
+from calibkit.interruption import SIGNALS, Interrupted, record
 
-SIGNALS: dict[int, str] = {signal.SIGINT: "interrupted", signal.SIGTERM: "terminated"}
-
-
-class Interrupted(BaseException):
-    """Raised by the signal handlers; a BaseException so that no ``except Exception``
-    swallows it on the way out."""
-
-    def __init__(self, signum: int) -> None:
-        self.signum = signum
-        super().__init__(SIGNALS.get(signum, f"signal {signum}"))
+__all__ = ["SIGNALS", "Interrupted", "raise_interrupted"]
 
 
 def raise_interrupted(signum, frame):
-    """The signal handler: raise :class:`Interrupted` in the main thread."""
+    """The signal handler: record the signal, then raise :class:`Interrupted` in the main
+    thread."""
+    record(signum)
     raise Interrupted(signum)

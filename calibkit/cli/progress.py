@@ -10,6 +10,8 @@ from contextlib import contextmanager
 
 from tqdm import tqdm
 
+from calibkit.interruption import raise_if_pending
+
 
 @contextmanager
 def progress_bar(description: str, total: int | None = None,
@@ -17,4 +19,8 @@ def progress_bar(description: str, total: int | None = None,
     """A bar on stderr when it is a terminal; yields its ``update``."""
     with tqdm(total=total, desc=description, unit=unit, file=sys.stderr, disable=None,
               leave=False, dynamic_ncols=True) as bar:
-        yield bar.update
+        def update(done: int) -> None:
+            raise_if_pending()  # an interrupt whose exception a callback dropped: stop now
+            bar.update(done)
+
+        yield update

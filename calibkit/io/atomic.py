@@ -26,6 +26,7 @@ from contextlib import contextmanager
 from pathlib import Path
 
 from calibkit.errors import InputError
+from calibkit.interruption import raise_if_pending
 
 _PREFIX = ".ck-"  # short, so that a long output name still leaves room for temporary names
 
@@ -154,6 +155,7 @@ def write_files(outputs: Mapping[str, tuple[PathLike, str]],
                 stream.write(text)
             os.chmod(temporary, mode)
         with _interrupts_held():
+            raise_if_pending()  # an interrupt whose exception was dropped: nothing is written
             for temporary, target in staged:
                 os.replace(temporary, target)
     except BaseException:
@@ -224,6 +226,7 @@ def write_folder(path: PathLike, files: Mapping[str, str], inputs: Iterable[Path
             os.chmod(staging / name, 0o666 & ~umask)
         os.chmod(staging, 0o777 & ~umask)
         with _interrupts_held():
+            raise_if_pending()  # an interrupt whose exception was dropped: nothing is written
             if target.exists():
                 old = Path(tempfile.mkdtemp(dir=target.parent, prefix=_PREFIX))
                 os.replace(target, old)

@@ -1,0 +1,53 @@
+"""Interrupts (SIGINT, SIGTERM) as an exception, and the interrupt that could not be one.
+
+The command line's signal handlers (calibkit/cli/interrupts.py) raise :class:`Interrupted`.
+Python runs a handler between two bytecodes of the main thread, and now and then that is
+inside a weakref callback or a ``__del__`` (importlib's module locks while a module is
+imported, matplotlib's objects as they are collected): there an exception is reported as
+"Exception ignored" and dropped, and the run would go on to its end and write its outputs
+(seen in about one Ctrl-C in twenty sent while calibkit imported, on a busy machine). The
+handlers therefore also record the signal here; the places that commit outputs
+(calibkit.io.atomic) and the progress callbacks raise it again, and the command line reports
+it when the command returns. A library user without these handlers never has one pending.
+"""
+
+from __future__ import annotations
+
+import signal
+
+SIGNALS: dict[int, str] = {signal.SIGINT: "interrupted", signal.SIGTERM: "terminated"}
+
+
+class Interrupted(BaseException):
+    """Raised by the signal handlers; a BaseException so that no ``except Exception``
+    swallows it on the way out."""
+
+    def __init__(self, signum: int) -> None:
+        self.signum = signum
+        super().__init__(SIGNALS.get(signum, f"signal {signum}"))
+
+
+_pending: list[int] = []  # the signals received since clear_pending (in order)
+
+
+def record(signum: int) -> None:
+    """Note that signal ``signum`` arrived (called by the handler before it raises)."""
+    _pending.append(signum)
+
+
+def pending() -> int | None:
+    """The first signal recorded since :func:`clear_pending`, or None."""
+    return _pending[0] if _pending else None
+
+
+def clear_pending() -> None:
+    """Forget the recorded signals (a new command starts)."""
+    _pending.clear()
+
+
+def raise_if_pending() -> None:
+    """Raise :class:`Interrupted` for a recorded signal (one whose exception may have been
+    dropped); nothing if none arrived."""
+    signum = pending()
+    if signum is not None:
+        raise Interrupted(signum)
