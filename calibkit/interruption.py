@@ -27,22 +27,26 @@ class Interrupted(BaseException):
         super().__init__(SIGNALS.get(signum, f"signal {signum}"))
 
 
-_pending: list[int] = []  # the signals received since clear_pending (in order)
+_pending: int | None = None  # the first signal since clear_pending
 
 
 def record(signum: int) -> None:
-    """Note that signal ``signum`` arrived (called by the handler before it raises)."""
-    _pending.append(signum)
+    """Note that signal ``signum`` arrived (called by the handler before it raises); the
+    first one since :func:`clear_pending` is kept."""
+    global _pending
+    if _pending is None:
+        _pending = signum
 
 
 def pending() -> int | None:
     """The first signal recorded since :func:`clear_pending`, or None."""
-    return _pending[0] if _pending else None
+    return _pending
 
 
 def clear_pending() -> None:
-    """Forget the recorded signals (a new command starts)."""
-    _pending.clear()
+    """Forget the recorded signal (a new command starts)."""
+    global _pending
+    _pending = None
 
 
 def raise_if_pending() -> None:

@@ -68,26 +68,22 @@ def simulation_figures(summary: dict, errors_csv: str, before_mm: np.ndarray,
     bytes for every count)."""
     rows = list(csv.DictReader(io.StringIO(errors_csv)))
     column = lambda key: np.array([float(r[key]) if r[key] else np.nan for r in rows])  # noqa
-    # the two slow figures at the ends: this process takes tasks from the front, a worker
-    # from the back
-    tasks = {
-        "Selected set, random sets and the Cramer-Rao bound": FigureTask(
-            "selected_random_bound", ([r["parameter"] for r in rows], column("selected"),
-                                      column("random_mean"), column("crb_selected"),
-                                      column("crb_random_mean"), [r["unit"] for r in rows])),
+    tasks = {  # in the report's order
         "Observability index during pose selection (Figure A.10)":
             FigureTask("observability_history", (summary["selection_history"],)),
         "Sum of squares per iteration (selected set)":
             FigureTask("ssq_per_iteration", (summary["ssq_history"],)),
+        "Selected set, random sets and the Cramer-Rao bound": FigureTask(
+            "selected_random_bound", ([r["parameter"] for r in rows], column("selected"),
+                                      column("random_mean"), column("crb_selected"),
+                                      column("crb_random_mean"), [r["unit"] for r in rows])),
         "Position errors on the validation poses (selected set)":
             FigureTask("errors_before_after", (before_mm, after_mm)),
     }
-    outcomes = dict(zip(tasks, run_tasks(None, list(tasks.values()), jobs)))
-    return {title: outcomes[title].value for title in FIGURE_ORDER}
-
-
-# the order of the figures in the report
-FIGURE_ORDER = ("Observability index during pose selection (Figure A.10)",
-                "Sum of squares per iteration (selected set)",
-                "Selected set, random sets and the Cramer-Rao bound",
-                "Position errors on the validation poses (selected set)")
+    # the two slow figures at the ends: this process takes tasks from the front, a worker
+    # from the back
+    titles = list(tasks)
+    order = [titles[k] for k in (2, 0, 1, 3)]
+    outcomes = run_tasks(None, [tasks[title] for title in order], jobs)
+    drawn = {title: outcome.value for title, outcome in zip(order, outcomes)}
+    return {title: drawn[title] for title in titles}

@@ -152,13 +152,12 @@ def _single_removals(blocks: np.ndarray, design: DesignBlocks, rows: np.ndarray,
 
 
 def _removal_logdets(b: np.ndarray, covariance: np.ndarray,
-                     identity: np.ndarray | None = None) -> np.ndarray:
+                     identity: np.ndarray) -> np.ndarray:
     """log det(I - B_k M^-1 B_k^T) for the blocks ``b`` (-inf where not positive);
-    ``identity``: I (r x r), if the caller has it."""
+    ``identity``: I (r x r), built once by the caller."""
     n, r, p = b.shape
     g = (b.reshape(-1, p) @ covariance).reshape(n, r, p)
-    return small_logdets((np.eye(r) if identity is None else identity)
-                         - np.matmul(g, b.transpose(0, 2, 1)))
+    return small_logdets(identity - np.matmul(g, b.transpose(0, 2, 1)))
 
 
 def _batch_top(b: np.ndarray, covariance: np.ndarray, count: int) -> np.ndarray | None:
