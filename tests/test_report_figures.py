@@ -1,0 +1,34 @@
+"""The figures of a simulate report (calibkit/report/figures.py): in the report's order, each
+the picture of its own plot, the same bytes whether one or two processes draw them."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from calibkit.report.figures import simulation_figures
+from calibkit.visual import plots
+
+ERRORS_CSV = ("parameter,unit,selected,random_mean,crb_selected,crb_random_mean\n"
+              "d2,um,12.0,15.0,10.0,13.0\nt2,mrad,0.2,0.3,0.15,0.25\n")
+SUMMARY = {"selection_history": [{"index": 1.0, "step": "initial"},
+                                 {"index": 1.2, "step": "exchange"}],
+           "ssq_history": [900.0, 31.0, 30.9]}
+
+
+def test_figures_come_in_the_reports_order_each_from_its_plot():
+    before, after = np.linspace(1.0, 5.0, 40), np.linspace(0.01, 0.2, 40)
+    expected = {
+        "Observability index during pose selection (Figure A.10)":
+            plots.observability_history(SUMMARY["selection_history"]),
+        "Sum of squares per iteration (selected set)":
+            plots.ssq_per_iteration(SUMMARY["ssq_history"]),
+        "Selected set, random sets and the Cramer-Rao bound": plots.selected_random_bound(
+            ["d2", "t2"], np.array([12.0, 0.2]), np.array([15.0, 0.3]),
+            np.array([10.0, 0.15]), np.array([13.0, 0.25]), ["um", "mrad"]),
+        "Position errors on the validation poses (selected set)":
+            plots.errors_before_after(before, after),
+    }
+    for jobs in (1, 2):
+        drawn = simulation_figures(SUMMARY, ERRORS_CSV, before, after, jobs)
+        assert list(drawn) == list(expected)
+        assert drawn == expected, jobs
