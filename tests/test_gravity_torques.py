@@ -5,6 +5,8 @@ forward kinematics, plus the payload's, at several robots, payloads and gravity 
 
 from __future__ import annotations
 
+import pickle
+
 import numpy as np
 import pytest
 
@@ -97,6 +99,11 @@ def test_torques_are_minus_the_potential_gradient(name, setup):
     assert scale > 1.0  # Nm: the comparison is not between zeros
     np.testing.assert_allclose(torques, expected, atol=1e-6 * scale, rtol=0)
     np.testing.assert_allclose(gravity.torques(q[0]), torques[0], rtol=0, atol=0)
+    # a pickled copy (what --jobs workers receive), made after use, computes the same
+    gravity.clear_cache()
+    copy = pickle.loads(pickle.dumps(gravity))
+    np.testing.assert_array_equal(copy.torques(q), torques)
+    np.testing.assert_array_equal(copy.link_torques(q), gravity.link_torques(q))
 
 
 def test_base_frame_that_is_not_the_urdf_root(tmp_path):

@@ -57,10 +57,14 @@ class GravityTorques:
             total.appendBodyToJoint(tip.parentJoint, payload, tip.placement)
         for model in (links, total):
             model.gravity = pin.Motion(self.gravity_world_m_s2, np.zeros(3))
-        self._links, self._links_data = links, links.createData()
+        self._links = links
         self._total, self._total_data = total, total.createData()
         self._neutral = pin.neutral(links)
         self._cache: dict[tuple, np.ndarray] = {}
+        self._pools: dict[int, pin.ModelPool] = {}  # made on first use: they do not pickle
+
+    def __getstate__(self) -> dict:
+        return {**self.__dict__, "_pools": {}}
 
     @property
     def n_joints(self) -> int:
@@ -86,8 +90,7 @@ class GravityTorques:
         key = (q.shape, q.tobytes())
         cached = self._cache.get(key)
         if cached is None:
-            cached = self._per_pose(q, self._total, self._total_data,
-                                    pin.computeGeneralizedGravity)
+            cached = self._gravity_torques(q, self._total)
             if len(self._cache) >= _CACHE_SIZE:
                 self._cache.pop(next(iter(self._cache)))
             self._cache[key] = cached
@@ -99,7 +102,7 @@ class GravityTorques:
 
     def link_torques(self, q: np.ndarray) -> np.ndarray:
         """The part of :meth:`torques` due to the URDF's links (without the payload)."""
-        return self._per_pose(q, self._links, self._links_data, pin.computeGeneralizedGravity)
+        return self._gravity_torques(q, self._links)
 
     def payload_torques(self, q: np.ndarray) -> np.ndarray:
         """The part of :meth:`torques` due to the payload: proportional to its mass."""
@@ -125,11 +128,9 @@ class GravityTorques:
         derivatives = -full[:, self._v_index][:, :, self._v_index]
         return derivatives[0] if np.ndim(q) == 1 else derivatives
 
-    def _per_pose(self, q, model, data, evaluate, shape=None) -> np.ndarray:
-        """``evaluate(model, data, q_full)`` of every pose (n, *shape), the other joints at
-        their neutral value; without ``shape`` the chain's entries of minus the vector, (N,)
-        or (n, N) as ``q``. The results are copied into one preallocated array (a quarter
-        faster than indexing and negating each)."""
+    def _full_configurations(self, q) -> np.ndarray:
+        """The model's configurations (n, nq) of chain joint values ``q`` (N,) or (n, N), the
+        other joints at their neutral value."""
         q = np.asarray(q, dtype=float)
         if q.shape[-1:] != (self.n_joints,) or q.ndim > 2:
             raise InputError(f"joint values must have shape ({self.n_joints},) or "
@@ -137,13 +138,30 @@ class GravityTorques:
         poses = q.reshape(-1, self.n_joints)
         full = np.tile(self._neutral, (len(poses), 1))
         full[:, self._q_index] = poses
-        out = np.empty((len(poses), *(shape or (model.nv,))))
+        return full
+
+    def _gravity_torques(self, q, model: pin.Model) -> np.ndarray:
+        """The chain's entries of tau = -g(q) of ``model``, (N,) or (n, N) as ``q``: all poses
+        in one call of Pinocchio's batched RNEA (zero velocity and acceleration: g(q)), on
+        one thread (a third faster than a call per pose)."""
+        full = self._full_configurations(q)
+        pool = self._pools.get(id(model))
+        if pool is None:
+            pool = self._pools[id(model)] = pin.ModelPool(model, 1)
+        still = np.zeros((model.nv, len(full)), order="F")
+        g = pin.rneaInParallel(1, pool, np.asfortranarray(full.T), still, still)
+        torques = -np.reshape(g, (model.nv, len(full)))[self._v_index].T  # one pose: (nv,)
+        return torques[0] if np.ndim(q) == 1 else torques
+
+    def _per_pose(self, q, model, data, evaluate, shape) -> np.ndarray:
+        """``evaluate(model, data, q_full)`` of every pose (n, *shape), the other joints at
+        their neutral value, copied into one preallocated array (a quarter faster than
+        stacking)."""
+        full = self._full_configurations(q)
+        out = np.empty((len(full), *shape))
         for k, row in enumerate(full):
             out[k] = evaluate(model, data, row)
-        if shape is not None:
-            return out
-        torques = -out[:, self._v_index]
-        return torques[0] if q.ndim == 1 else torques
+        return out
 
 
 _CACHE_SIZE = 8  # torque arrays kept by GravityTorques.torques
