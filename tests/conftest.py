@@ -45,12 +45,12 @@ def workspace(tmp_path_factory):
     from calibkit.cli import main
 
     folder = tmp_path_factory.mktemp("workspace")
-    assert main(["simulate", "--noise", "N1", "--random-sets", "0", "--out",
+    assert main(["simulate", "--noise", "N1", "--random-sets", "0", "--no-report", "--out",
                  str(folder / "base")]) == 0
     assert main(["select", "--candidates", str(folder / "base" / "candidates.csv"), "--count",
                  "30", "--out", str(folder / "sel.csv")]) == 0
-    assert main(["identify", "--measurements", str(folder / "sel.csv"), "--out",
-                 str(folder / "id")]) == 0
+    assert main(["identify", "--measurements", str(folder / "sel.csv"), "--no-report",
+                 "--out", str(folder / "id")]) == 0
     (folder / "j.csv").write_text("q1,q2,q3,q4,q5,q6\n0.1,0.2,0.3,0.4,0.5,0.6\n")
     lines = (folder / "base" / "candidates.csv").read_text().splitlines()[:6]
     (folder / "targets.csv").write_text(

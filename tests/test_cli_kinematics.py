@@ -121,13 +121,15 @@ def test_config_file_sets_option_defaults(tmp_path, capsys):
     import json
 
     config = tmp_path / "run.toml"
-    config.write_text('[simulate]\nnoise = "N2"\nrandom-sets = 2\ncandidates = 60\n')
+    config.write_text('[simulate]\nnoise = "N2"\nrandom-sets = 2\ncandidates = 60\n'
+                      'no-report = true\n')
     out = tmp_path / "sim"
     assert main(["--config", str(config), "simulate", "--candidates", "70", "--out",
                  str(out)]) == 0
     summary = json.loads((out / "summary.json").read_text())
     assert summary["noise"]["setting"] == "N2" and summary["random_sets"]["count"] == 2
     assert summary["settings"]["candidates"] == 70  # the command line wins
+    assert not (out / "report.html").exists()  # a flag from the file
     config.write_text("[simulate]\nnoize = 'N2'\n")
     status, err = run(["--config", config, "simulate", "--out", tmp_path / "x"], capsys)
     assert status == 2 and "[simulate] has no option 'noize'" in err
@@ -141,11 +143,11 @@ def test_config_arrays_are_the_comma_separated_texts(tmp_path, capsys):
     config = tmp_path / "run.toml"
     config.write_text('[simulate]\nsensor = [3400, 0, 1500.5]\ncompliance = ["J2", "J3"]\n'
                       'payload = [100, 0, 0, 200]\nrandom-sets = 0\ncandidates = 60\n'
-                      'select = 12\n')
+                      'select = 12\nno-report = true\n')
     assert main(["--config", str(config), "simulate", "--out", str(tmp_path / "a")]) == 0
     assert main(["simulate", "--sensor", "3400,0,1500.5", "--compliance", "J2,J3",
                  "--payload", "100,0,0,200", "--random-sets", "0", "--candidates", "60",
-                 "--select", "12", "--out", str(tmp_path / "b")]) == 0
+                 "--select", "12", "--no-report", "--out", str(tmp_path / "b")]) == 0
     settings = [json.loads((tmp_path / x / "summary.json").read_text())["settings"]
                 for x in "ab"]
     assert settings[0] == settings[1] and settings[0]["sensor_mm"] == [3400.0, 0.0, 1500.5]

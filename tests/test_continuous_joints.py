@@ -69,11 +69,11 @@ def test_simulate_and_the_calibrated_urdf_keep_the_joints_continuous(tmp_path):
     out = tmp_path / "sim"
     assert main(["simulate", "--robot", str(ur5_with_continuous_joints()), "--base",
                  "base_link", "--tip", "tool0", "--noise", "N1", "--candidates", "60",
-                 "--select", "20", "--random-sets", "2", "--out", str(out)]) == 0
+                 "--select", "20", "--random-sets", "2", "--no-report", "--out", str(out)]) == 0
     joints = np.loadtxt(out / "candidates.csv", delimiter=",", skiprows=1, usecols=range(6))
     assert np.all(np.abs(joints[:, [0, 5]]) <= np.pi)
     assert main(["identify", "--robot", str(ur5_with_continuous_joints()), "--base",
                  "base_link", "--tip", "tool0", "--measurements", str(out / "candidates.csv"),
-                 "--out", str(tmp_path / "id")]) == 0
+                 "--no-report", "--out", str(tmp_path / "id")]) == 0
     written = (tmp_path / "id" / "calibrated.urdf").read_text()
     assert continuous_joint_names(written) == set(CONTINUOUS)

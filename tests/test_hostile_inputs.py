@@ -388,7 +388,7 @@ def test_an_interrupt_whose_exception_is_dropped_still_stops_the_run(where, tmp_
     assert not [p for p in os.listdir(tmp_path) if p.startswith(".ck-")]
     monkeypatch.undo()
     assert main(["simulate", "--candidates", "40", "--select", "10", "--random-sets", "0",
-                 "--out", str(tmp_path / "t")]) == 0  # the next command starts afresh
+                 "--no-report", "--out", str(tmp_path / "t")]) == 0  # the next one starts afresh
 
 
 def test_an_interrupt_turned_into_another_exception_is_still_one_line(tmp_path, capsys,

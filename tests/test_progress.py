@@ -48,7 +48,7 @@ def test_candidates_show_progress_on_a_terminal_only(arguments, label, tmp_path)
 
 def test_simulate_shows_progress_on_a_terminal_and_none_when_piped(tmp_path):
     command = [sys.executable, "-m", "calibkit", "simulate", "--noise", "N1", "--candidates",
-               "60", "--random-sets", "10"]
+               "60", "--random-sets", "10", "--no-report"]
     piped = subprocess.run([*command, "--out", str(tmp_path / "piped")], capture_output=True,
                            text=True)
     assert piped.returncode == 0 and "set/s" not in piped.stderr and "%|" not in piped.stderr

@@ -17,8 +17,9 @@ pytestmark = pytest.mark.xdist_group("simulate-runs")
 @pytest.fixture(scope="module")
 def runs(tmp_path_factory):
     folder = tmp_path_factory.mktemp("simulate")
-    for noise in ("N1", "N2", "N3"):
-        assert main(["simulate", "--noise", noise, "--out", str(folder / noise)]) == 0
+    for noise in ("N1", "N2", "N3"):  # the report is looked at for N1
+        report = [] if noise == "N1" else ["--no-report"]
+        assert main(["simulate", "--noise", noise, *report, "--out", str(folder / noise)]) == 0
     return folder
 
 
@@ -93,7 +94,12 @@ def test_random_sets_attain_the_cramer_rao_bound(runs, noise):
 
 
 def test_same_seed_same_bytes(runs, tmp_path):
-    assert main(["simulate", "--noise", "N1", "--out", str(tmp_path / "again")]) == 0
+    """The same files from the same seed, with or without the report (--no-report leaves
+    report.html out, and only it)."""
+    assert main(["simulate", "--noise", "N1", "--no-report", "--out",
+                 str(tmp_path / "again")]) == 0
+    assert sorted(p.name for p in (tmp_path / "again").iterdir()) == sorted(
+        p.name for p in (runs / "N1").iterdir() if p.name != "report.html")
     for name in ("estimation_errors.csv", "rms.csv", "candidates.csv"):
         assert (tmp_path / "again" / name).read_bytes() == (runs / "N1" / name).read_bytes()
     first, second = summary(runs, "N1"), json.loads((tmp_path / "again" / "summary.json")
@@ -104,7 +110,7 @@ def test_same_seed_same_bytes(runs, tmp_path):
 
 def test_other_seed_other_numbers(runs, tmp_path):
     assert main(["simulate", "--noise", "N1", "--seed", "7", "--random-sets", "2",
-                 "--out", str(tmp_path / "s7")]) == 0
+                 "--no-report", "--out", str(tmp_path / "s7")]) == 0
     assert (tmp_path / "s7" / "candidates.csv").read_bytes() != \
         (runs / "N1" / "candidates.csv").read_bytes()
 
@@ -123,7 +129,8 @@ def test_random_deviations_are_seeded_and_of_table_5_1_size(tmp_path):
     def deviations(seed, name):
         out = tmp_path / name
         assert main(["simulate", "--noise", "N1", "--deviations", "random", "--seed", str(seed),
-                     "--random-sets", "3", "--candidates", "60", "--out", str(out)]) == 0
+                     "--random-sets", "3", "--candidates", "60", "--no-report", "--out",
+                     str(out)]) == 0
         with open(out / "estimation_errors.csv") as stream:
             return {r["parameter"]: float(r["true_deviation"]) for r in csv.DictReader(stream)}
 
@@ -143,7 +150,7 @@ def test_complete_model_is_measured_in_its_own_parameters(tmp_path):
     its own best fit to the noise-free poses, its random-set errors sit at the bound too."""
     out = tmp_path / "complete"
     assert main(["simulate", "--noise", "N2", "--model", "complete", "--random-sets", "40",
-                 "--out", str(out)]) == 0
+                 "--no-report", "--out", str(out)]) == 0
     s = json.loads((out / "summary.json").read_text())
     assert s["n_parameters"] == 30
     assert 0.85 <= s["efficiency"]["mean"] <= 1.15
@@ -184,7 +191,7 @@ def test_work_cell_checks_apply_to_the_candidates(tmp_path, irb6600):
     out = tmp_path / "cell"
     assert main(["simulate", "--noise", "N2", "--candidates", "60", "--select", "20",
                  "--random-sets", "0", "--floor", "400", "--beam-radius", "10",
-                 "--out", str(out)]) == 0
+                 "--no-report", "--out", str(out)]) == 0
     with open(out / "candidates.csv") as stream:
         joints = np.array([[float(r[f"q{k}"]) for k in range(1, 7)]
                            for r in csv.DictReader(stream)])

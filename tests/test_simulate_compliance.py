@@ -239,7 +239,7 @@ def _outputs(folder):
 
 def test_jobs_give_the_same_bytes_with_compliance(tmp_path):
     arguments = ["simulate", "--compliance", "all", "--payload", "175,0,0,200",
-                 "--candidates", "60", "--select", "10", "--random-sets", "6"]
+                 "--candidates", "60", "--select", "10", "--random-sets", "6", "--no-report"]
     assert main([*arguments, "--jobs", "1", "--out", str(tmp_path / "one")]) == 0
     assert main([*arguments, "--jobs", "2", "--out", str(tmp_path / "two")]) == 0
     one, two = _outputs(tmp_path / "one"), _outputs(tmp_path / "two")
@@ -253,7 +253,7 @@ def test_compliance_none_is_the_simulation_of_before(tmp_path):
     of the golden simulate run (up to the rounding of the library build, as there)."""
     arguments = ["simulate", "--noise", "N1", "--candidates", "60", "--select", "10",
                  "--random-sets", "2", "--compliance", "none", "--gravity", "floor",
-                 "--out", str(tmp_path / "sim")]
+                 "--no-report", "--out", str(tmp_path / "sim")]
     assert main(arguments) == 0
     for name in ("summary.json", "estimation_errors.csv", "rms.csv", "candidates.csv"):
         difference = first_difference((EXPECTED / "sim" / name).read_text(),

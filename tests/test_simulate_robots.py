@@ -162,7 +162,7 @@ def test_other_robot_names_its_joints_and_its_sensor(tmp_path):
     is within --max-incline of it (FK of the URDF by Pinocchio, independently of our chain)."""
     out = tmp_path / "panda"
     assert main(["simulate", "--robot", "panda", "--noise", "N2", *SMALL, "--random-sets", "2",
-                 "--max-incline", "20", "--out", str(out)]) == 0
+                 "--max-incline", "20", "--no-report", "--out", str(out)]) == 0
     summary = json.loads((out / "summary.json").read_text())
     assert summary["robot"] == "panda" and summary["settings"]["deviations"] == "random"
     rows = read_csv(out / "candidates.csv")
@@ -219,7 +219,7 @@ def test_parameters_file_as_the_true_robot_is_table_5_1(tmp_path, irb6600):
     for name, deviations in (("thesis", "thesis"), ("file", str(path))):
         runs[name] = tmp_path / name
         assert main(["simulate", "--noise", "N2", *SMALL, "--random-sets", "3",
-                     "--deviations", deviations, "--out", str(runs[name])]) == 0
+                     "--deviations", deviations, "--no-report", "--out", str(runs[name])]) == 0
     for name in ("estimation_errors.csv", "candidates.csv"):
         thesis, given = read_csv(runs["thesis"] / name), read_csv(runs["file"] / name)
         assert len(thesis) == len(given)
@@ -237,7 +237,7 @@ def test_marker_positions_attain_the_cramer_rao_bound(tmp_path):
     out = tmp_path / "markers"
     assert main(["simulate", "--robot", "ur5", "--noise", "N2", "--measure", "position",
                  "--marker", "60,0,20", "--marker", "0,60,20", "--marker", "-40,-40,20",
-                 "--random-sets", "60", "--jobs", "2", "--out", str(out)]) == 0
+                 "--random-sets", "60", "--jobs", "2", "--no-report", "--out", str(out)]) == 0
     summary = json.loads((out / "summary.json").read_text())
     assert summary["measure"] == "position"
     assert {"marker1_x", "marker1_y", "marker1_z"} <= set(summary["identified"])

@@ -42,25 +42,30 @@ class Simulation:
         """The content of summary.json."""
         return simulation_summary(self.result)
 
-    def files(self) -> dict[str, str]:
-        """{file name: text} of the output folder of ``calibkit simulate``."""
+    def files(self, report: bool = True) -> dict[str, str]:
+        """{file name: text} of the output folder of ``calibkit simulate``; without
+        ``report``, no report.html (its figures are not drawn)."""
         result = self.result
         summary = self.summary()
         errors, rms = estimation_errors_csv(result), rms_csv(result)
-        selected = set(result.selected.rows)
-        validation = [i for i in range(result.settings.candidates) if i not in selected]
-        problem = CalibrationProblem(result.space, result.exact.subset(validation))
-        figures = simulation_figures(
-            summary, errors, position_error_norms_mm(problem, result.selected.result.start),
-            position_error_norms_mm(problem, result.selected.result.estimate), self.jobs)
-        return {"summary.json": json_text(summary), "estimation_errors.csv": errors,
-                "rms.csv": rms, "candidates.csv": candidates_csv(result),
-                "report.html": simulation_report(summary, errors, rms, figures)}
+        files = {"summary.json": json_text(summary), "estimation_errors.csv": errors,
+                 "rms.csv": rms, "candidates.csv": candidates_csv(result)}
+        if report:
+            selected = set(result.selected.rows)
+            validation = [i for i in range(result.settings.candidates) if i not in selected]
+            problem = CalibrationProblem(result.space, result.exact.subset(validation))
+            figures = simulation_figures(
+                summary, errors, position_error_norms_mm(problem, result.selected.result.start),
+                position_error_norms_mm(problem, result.selected.result.estimate), self.jobs)
+            files["report.html"] = simulation_report(summary, errors, rms, figures)
+        return files
 
-    def save(self, out_dir: str | Path, protected: tuple[str | Path, ...] = ()) -> dict:
-        """Write :meth:`files` as the folder ``out_dir``, whole or not at all; the
-        ``protected`` files (inputs) may not be replaced. Returns the summary."""
-        files = self.files()
+    def save(self, out_dir: str | Path, protected: tuple[str | Path, ...] = (),
+             report: bool = True) -> dict:
+        """Write :meth:`files` as the folder ``out_dir``, whole or not at all (an old
+        report.html goes with the old folder when ``report`` is off); the ``protected`` files
+        (inputs) may not be replaced. Returns the summary."""
+        files = self.files(report)
         write_folder(out_dir, files, protected, names=SIMULATION_FILES)
         return json.loads(files["summary.json"])
 

@@ -118,12 +118,14 @@ def compliance_settings(compliance_text: str | None, payload_text: str | None,
                    "prismatic joint; inf: rigid). Default: the IRB 6600's assumed and the "
                    "IRB 120's stated values, else those that deflect each joint 0.5 mrad RMS "
                    "under gravity.")
+@click.option("--no-report", is_flag=True,
+              help="Do not write report.html (its figures are not drawn).")
 @click.option("--out", "out_dir", required=True, type=click.Path(file_okay=False))
 def simulate_command(robot_spec, base, tip, noise, deviations, scale, n_candidates, n_select,
                      random_sets, index, model, measure, marker_offsets, solver, max_iter,
                      sensor, max_incline, restarts, floor_mm, self_collision, beam_radius_mm,
                      seed, jobs, compliance_text, payload_text, gravity_text, stiffness_text,
-                     out_dir):
+                     no_report, out_dir):
     """Thesis chapter 5: select, identify and validate on a simulated robot (with
     --compliance: a robot whose joints deflect under gravity)."""
     source, deviations_file = deviation_choice(deviations)
@@ -147,7 +149,7 @@ def simulate_command(robot_spec, base, tip, noise, deviations, scale, n_candidat
     with progress_bar(f"simulate {noise}", random_sets + 1, "set") as advance:
         simulation = simulate(settings, robot=robot, true_values=true_values, jobs=jobs,
                               progress=advance)
-    summary = simulation.save(out_dir, protected=tuple(inputs))
+    summary = simulation.save(out_dir, protected=tuple(inputs), report=not no_report)
     after = summary["rms_after"]
     click.echo(f"{noise}: validation RMS after calibration {after['position_mm']:.4f} mm "
                f"(initial {summary['rms_initial']['position_mm']:.3f} mm); wrote {out_dir}")
