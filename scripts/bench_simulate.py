@@ -16,6 +16,9 @@ is (Amdahl's law): --jobs cannot beat that.
 ``--compliance`` adds N1 runs of ``simulate --compliance all --payload 175,0,0,200`` (the
 IRB 6600 deflecting under gravity, c2..c5 identified with the thesis model), printed with
 their time over the geometric N1 run's (no target of its own: the 30 s per setting holds).
+The machine's own limit is printed first and last: how much faster it runs two copies of a
+CPU-bound loop side by side than one after the other (2.0 on two free cores; less when the
+cores are shared with other work, and then no --jobs 2 run can do better).
 Usage: python scripts/bench_simulate.py [--repeats 3] [--noise N1 N2 N3] [--random-sets 100 400]
        [--compliance]
 """
@@ -30,6 +33,8 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+
+from benchmark_timing import parallel_capacity
 
 SPEED_UP_TARGET = 1.7
 SECONDS_TARGET = 30.0
@@ -73,7 +78,8 @@ def main() -> None:
     parser.add_argument("--compliance", action="store_true",
                         help="also N1 with --compliance all --payload 175,0,0,200")
     args = parser.parse_args()
-    print(f"load average at start: {os.getloadavg()[0]:.2f} (2 cores)")
+    print(f"load average at start: {os.getloadavg()[0]:.2f} (2 cores); the machine runs two "
+          f"CPU-bound processes {parallel_capacity():.2f}x faster than one")
     serial_times: dict[tuple[str, int, bool], float] = {}
     with tempfile.TemporaryDirectory() as folder:
         runs = [(noise, args.random_sets[0], False) for noise in args.noise]
@@ -105,7 +111,8 @@ def main() -> None:
                   f"{serial / (serial - serial_stage / 2):.2f}; "
                   f"serial {serial / SECONDS_TARGET:.2f} of the {SECONDS_TARGET:.0f} s target; "
                   f"outputs {'identical' if identical else 'DIFFERENT'}", flush=True)
-    print(f"load average at end: {os.getloadavg()[0]:.2f}")
+    print(f"load average at end: {os.getloadavg()[0]:.2f}; the machine runs two CPU-bound "
+          f"processes {parallel_capacity():.2f}x faster than one")
 
 
 if __name__ == "__main__":
