@@ -41,7 +41,7 @@ def quoted_names_in_raises() -> dict[str, str]:
 
 def every_flag() -> set[str]:
     flags = set()
-    for module, attribute in COMMANDS.values():
+    for module, attribute, _ in COMMANDS.values():
         command = getattr(importlib.import_module(module), attribute)
         for parameter in command.params:
             flags.update(o for o in parameter.opts if o.startswith("--"))

@@ -14,21 +14,34 @@ from calibkit.cli.config import load_default_map
 from calibkit.cli.errors import one_line, render
 from calibkit.errors import CalibkitError
 
-# command name -> (module, attribute): a command's module (and what it imports: Pinocchio,
-# matplotlib, ...) loads only when that command runs or its help is shown.
+# command name -> (module, attribute, one line for `calibkit --help`): a command's module
+# (and what it imports: Pinocchio, matplotlib, ...) loads only when that command runs or its
+# own help is shown; the list of commands imports none of them.
 COMMANDS = {
-    "demo": ("calibkit.cli.demo", "demo_command"),
-    "fk": ("calibkit.cli.kinematics", "fk_command"),
-    "ik": ("calibkit.cli.kinematics", "ik_command"),
-    "identify": ("calibkit.cli.identify", "identify_command"),
-    "identifiability": ("calibkit.cli.identify", "identifiability_command"),
-    "candidates": ("calibkit.cli.selection", "candidates_command"),
-    "select": ("calibkit.cli.selection", "select_command"),
-    "simulate": ("calibkit.cli.simulate", "simulate_command"),
-    "calibrate": ("calibkit.cli.calibrate", "calibrate_command"),
-    "register": ("calibkit.cli.calibrate", "register_command"),
-    "correct": ("calibkit.cli.correct", "correct_command"),
-    "view": ("calibkit.cli.view", "view_command"),
+    "demo": ("calibkit.cli.demo", "demo_command",
+             "FK of random IRB 6600 poses, then all closed-form IK."),
+    "fk": ("calibkit.cli.kinematics", "fk_command",
+           "Forward kinematics of every row of a joints CSV."),
+    "ik": ("calibkit.cli.kinematics", "ik_command",
+           "Inverse kinematics: every branch within the limits, or one."),
+    "identify": ("calibkit.cli.identify", "identify_command",
+                 "Identify the geometric parameters (and joint compliances)."),
+    "identifiability": ("calibkit.cli.identify", "identifiability_command",
+                        "Table 4.1 for any robot, model and measurement type."),
+    "candidates": ("calibkit.cli.selection", "candidates_command",
+                   "Random poses in the joint limits that face the sensor."),
+    "select": ("calibkit.cli.selection", "select_command",
+               "Optimal pose selection (thesis Sec. 4.3)."),
+    "simulate": ("calibkit.cli.simulate", "simulate_command",
+                 "Thesis chapter 5 on a simulated robot."),
+    "calibrate": ("calibkit.cli.calibrate", "calibrate_command",
+                  "Select poses, identify on them, validate on the rest."),
+    "register": ("calibkit.cli.calibrate", "register_command",
+                 "Tracker-to-robot frame from measured reference guides."),
+    "correct": ("calibkit.cli.correct", "correct_command",
+                "Compensated joint targets for desired poses (RAPID too)."),
+    "view": ("calibkit.cli.view", "view_command",
+             "Meshcat scene: nominal ghost and calibrated robot."),
 }
 
 
@@ -43,8 +56,14 @@ class LazyGroup(click.Group):
         """The command ``name``, its module imported now; None for an unknown name."""
         if name not in COMMANDS:
             return None
-        module, attribute = COMMANDS[name]
+        module, attribute, _ = COMMANDS[name]
         return cast(click.Command, getattr(importlib.import_module(module), attribute))
+
+    def format_commands(self, ctx: click.Context, formatter: click.HelpFormatter) -> None:
+        """The "Commands" section of ``calibkit --help`` from :data:`COMMANDS`, as click
+        writes it, without importing a command."""
+        with formatter.section("Commands"):
+            formatter.write_dl([(name, COMMANDS[name][2]) for name in self.list_commands(ctx)])
 
 
 @click.group(cls=LazyGroup, context_settings={"help_option_names": ["-h", "--help"]})

@@ -1,0 +1,41 @@
+"""``calibkit --help`` lists every command with its line without importing any command (a
+command's module imports numpy, Pinocchio and matplotlib: listing them took 2.4 s)."""
+
+from __future__ import annotations
+
+import importlib
+import subprocess
+import sys
+
+from calibkit.cli.app import COMMANDS
+
+LISTING = """
+import sys
+from calibkit.cli import main
+status = main(["--help"])
+loaded = [m for m in sys.modules if m.split(".")[0] in ("pinocchio", "matplotlib", "meshcat")
+          or m in {module for module, _, _ in COMMANDS.values()}]
+print("status", status, "loaded", sorted(loaded))
+"""
+
+
+def test_the_command_list_imports_no_command():
+    process = subprocess.run(
+        [sys.executable, "-c", "from calibkit.cli.app import COMMANDS\n" + LISTING],
+        capture_output=True, text=True, check=True)
+    lines = process.stdout.splitlines()
+    assert lines[-1] == "status 0 loaded []"
+    listed = lines[lines.index("Commands:") + 1:-1]
+    assert [line.split()[0] for line in listed] == sorted(COMMANDS)
+    for line in listed:  # each on one line, with its text
+        name = line.split()[0]
+        assert line.split(None, 1)[1] == COMMANDS[name][2]
+
+
+def test_every_listed_command_is_that_command():
+    """Each entry names the click command of that name, whose own help says more."""
+    for name, (module, attribute, line) in COMMANDS.items():
+        command = getattr(importlib.import_module(module), attribute)
+        assert command.name == name
+        assert line.endswith(".") and len(line) <= 60
+        assert command.help and len(command.help) > len(line) / 2
