@@ -119,16 +119,27 @@ def test_scene_shows_the_calibrated_meshes_where_the_model_puts_them(ur5):
     q0 = np.zeros(6)
     for name, robot in (("calibrated", robots.calibrated), ("nominal", robots.nominal)):
         found = nodes(window, ("meshcat", name, "visuals"))
-        if name == "calibrated":  # with their own materials
+        if name == "calibrated":  # the COLLADA files, with their own materials
             meshes = [n["object"]["object"]["object"] for n in found.values()]
             assert all(m["type"] == "_meshfile_object" for m in meshes)
-        else:  # as geometry, in the ghost's translucent material
-            meshes = [n["object"]["object"]["geometries"][0] for n in found.values()]
+            assert sorted(m["data"] for m in meshes) == expected
+            assert all(m["format"] == "dae" for m in meshes)
+        else:  # the triangles Pinocchio loaded from them, in the ghost's translucent material
             materials = [n["object"]["object"]["materials"][0] for n in found.values()]
-            assert all(m["type"] == "_meshfile_geometry" for m in meshes)
             assert all(m["transparent"] and m["opacity"] < 0.5 for m in materials)
-        assert sorted(m["data"] for m in meshes) == expected
-        assert all(m["format"] == "dae" for m in meshes)
+            for geometry in robot.visual.geometryObjects:
+                sent = found[(geometry.name,)]["object"]["object"]["geometries"][0]
+                assert sent["type"] == "BufferGeometry"
+                attributes = sent["data"]["attributes"]
+                positions = np.frombuffer(attributes["position"]["array"].data, np.float32)
+                normals = np.frombuffer(attributes["normal"]["array"].data, np.float32)
+                index = np.frombuffer(sent["data"]["index"]["array"].data, np.uint32)
+                loaded = geometry.geometry
+                assert len(index) == 3 * loaded.num_tris and index.max() < loaded.num_vertices
+                np.testing.assert_allclose(positions.reshape(-1, 3),
+                                           loaded.vertices() / geometry.meshScale, atol=1e-6)
+                np.testing.assert_allclose(np.linalg.norm(normals.reshape(-1, 3), axis=1), 1.0,
+                                           atol=1e-6)
         root_node = nodes(window, ("meshcat",))[(name,)]["transform"]
         data = robot.model.createData()
         pin.forwardKinematics(robot.model, data, robot.configuration(q0))

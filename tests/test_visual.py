@@ -98,9 +98,9 @@ def hide(driver, nodes):
         }""", list(nodes))
 
 
-def changed(first, second):
-    """Pixels (mask) where two screenshots differ."""
-    return np.abs(first - second).max(axis=2) > 0.1
+def changed(first, second, threshold=0.1):
+    """Pixels (mask) where two screenshots differ by more than ``threshold`` in a channel."""
+    return np.abs(first - second).max(axis=2) > threshold
 
 
 def test_ur5_fills_a_reasonable_part_of_the_picture(browser, ur5, tmp_path):
@@ -124,9 +124,36 @@ def test_ur5_fills_a_reasonable_part_of_the_picture(browser, ur5, tmp_path):
                 viewer.camera.getWorldDirection(v()).toArray(),
                 find(["Grid"]).getWorldPosition(v()).toArray(),
                 find(["meshcat"]).getWorldPosition(v()).toArray()];""")
-    hide(browser, ("calibrated", "nominal"))
+    # the ghost's links are the triangles Pinocchio loaded (not the COLLADA text): at the same
+    # values each covers the same world box as the calibrated robot's link, which three.js's
+    # COLLADA loader read from the file itself
+    boxes = browser.execute_script("""
+        const T = MeshCat.THREE, boxes = {};
+        for (const robot of ["nominal", "calibrated"]) {
+            const links = viewer.scene_tree.find(["meshcat", robot, "visuals"]);
+            for (const [name, node] of Object.entries(links.children)) {
+                const box = new T.Box3().setFromObject(node.object);
+                boxes[robot + "/" + name] = [box.min.toArray(), box.max.toArray()];
+            }
+        }
+        return boxes;""")
+    links = sorted(k.split("/")[1] for k in boxes if k.startswith("nominal/"))
+    assert len(links) == 7 and links == sorted(k.split("/")[1] for k in boxes
+                                              if k.startswith("calibrated/"))
+    for link in links:
+        ghost, solid = np.array(boxes["nominal/" + link]), np.array(boxes["calibrated/" + link])
+        assert np.ptp(solid, axis=0).min() > 0.01  # m: a real box, not a point
+        np.testing.assert_allclose(ghost, solid, atol=1e-5, err_msg=link)
+    hide(browser, ("calibrated",))
+    ghost_only = stable_screenshot(browser)
+    hide(browser, ("nominal",))
     without = stable_screenshot(browser)
     share = float(np.mean(changed(with_robot, without)))
+    # the ghost alone covers the picture the solid robot covers: its triangles are drawn
+    ghost = changed(ghost_only, without, threshold=0.02)
+    solid = changed(with_robot, without)
+    print(f"ghost/solid overlap {np.sum(ghost & solid) / np.sum(ghost | solid):.3f}")
+    assert np.sum(ghost & solid) >= 0.9 * np.sum(ghost | solid)
     print(f"UR5 pixel share {share:.3f}")
     assert 0.05 <= share <= 0.60
     view = drawn["framing"]

@@ -43,6 +43,7 @@ from calibkit.visual.framing import (  # noqa: E402
     frame_scene,
     reach_m,
 )
+from calibkit.visual.mesh_geometry import loaded_mesh_geometry  # noqa: E402
 from calibkit.visual.robot_models import SceneRobot, scene_robots  # noqa: E402
 from calibkit.visual.static_window import deterministic_ids, recording_visualizer  # noqa: E402
 
@@ -185,8 +186,12 @@ def _show(vis, name: str, robot: SceneRobot, q_chain: np.ndarray, color,
         for geometry in visual.geometryObjects:
             if geometry.meshPath.lower().endswith(".dae"):
                 node = vis[viewer.getViewerNodeName(geometry, pin.GeometryType.VISUAL)]
-                with open(geometry.meshPath) as stream:
-                    node.set_object(_ColladaGeometry(stream.read(), "dae"), material)
+                triangles = loaded_mesh_geometry(geometry)
+                if triangles is None:
+                    with open(geometry.meshPath) as stream:
+                        node.set_object(_ColladaGeometry(stream.read(), "dae"), material)
+                else:  # its triangles: a third of the size, no XML for the browser to parse
+                    node.set_object(triangles, material)
     viewer.display(robot.configuration(q_chain))
     vis[name].set_transform(robot.scene_T_root.homogeneous)
     return viewer
