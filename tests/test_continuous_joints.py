@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from calibkit.cli import main
+from calibkit.io.parameters_csv import format_parameters
 from calibkit.model.parametric import ParametricModel
 from calibkit.model.urdf_chain import UrdfChain, continuous_joint_names, pinocchio_urdf_text
 from calibkit.robots.registry import load_robot
@@ -77,3 +78,31 @@ def test_simulate_and_the_calibrated_urdf_keep_the_joints_continuous(tmp_path):
                  "--no-report", "--out", str(tmp_path / "id")]) == 0
     written = (tmp_path / "id" / "calibrated.urdf").read_text()
     assert continuous_joint_names(written) == set(CONTINUOUS)
+
+
+def test_ik_and_correct_keep_a_continuous_joint_near_its_seed(continuous, tmp_path, capsys):
+    """ik and correct on the arm with continuous joints 1 and 6 (an infinite limit made both
+    fail with a traceback): seeded with joint values past one turn, each solution is the
+    seed's own joints, turns included."""
+    q = np.random.default_rng(5).uniform(-1.0, 1.0, (4, 6))
+    q[:, 0] += 4 * np.pi  # two turns of joint 1
+    q[:, 5] -= 2 * np.pi
+    (tmp_path / "j.csv").write_text("q1,q2,q3,q4,q5,q6\n" + "".join(
+        ",".join(repr(float(v)) for v in row) + "\n" for row in q))
+    robot = ["--robot", str(ur5_with_continuous_joints()), "--base", "base_link", "--tip",
+             "tool0"]
+    assert main(["fk", *robot, "--joints", str(tmp_path / "j.csv"), "--out",
+                 str(tmp_path / "poses.csv")]) == 0
+    assert main(["ik", *robot, "--poses", str(tmp_path / "poses.csv"), "--seed-joints",
+                 str(tmp_path / "j.csv"), "--out", str(tmp_path / "seeded.csv")]) == 0
+    seeded = np.loadtxt(tmp_path / "seeded.csv", delimiter=",", skiprows=1)[:, 2:8]
+    np.testing.assert_allclose(seeded, q, atol=1e-8)
+    parameters = tmp_path / "nominal.csv"
+    parameters.write_text(format_parameters(continuous.chain.table,
+                                            continuous.chain.table.nominal()))
+    assert main(["correct", *robot, "--parameters", str(parameters), "--targets",
+                 str(tmp_path / "poses.csv"), "--seed-joints", str(tmp_path / "j.csv"),
+                 "--out", str(tmp_path / "corrected.csv")]) == 0
+    corrected = np.loadtxt(tmp_path / "corrected.csv", delimiter=",", skiprows=1)[:, 2:8]
+    np.testing.assert_allclose(corrected, q, atol=1e-8)
+    capsys.readouterr()

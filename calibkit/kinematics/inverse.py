@@ -58,8 +58,10 @@ def inverse_kinematics(robot: Robot, model: ParametricModel | CompliantModel, ta
     elif seed is not None:
         candidates = [(-1, np.asarray(seed, dtype=float))]
     else:
-        middle = np.where(np.isfinite(robot.chain.lower + robot.chain.upper),
-                          (robot.chain.lower + robot.chain.upper) / 2, 0.0)
+        lower, upper = robot.chain.lower, robot.chain.upper
+        bounded = np.isfinite(lower) & np.isfinite(upper)  # continuous joints start at 0
+        middle = np.where(bounded, (np.where(bounded, lower, 0.0) + np.where(bounded, upper, 0.0))
+                          / 2, 0.0)
         candidates = [(-1, middle)]
     solutions = []
     for branch, start in candidates:
