@@ -18,7 +18,7 @@ from calibkit.identification.identify import IdentifyOptions, identify
 from calibkit.identification.problem import CalibrationProblem, ParameterSpace
 from calibkit.identification.solvers import SolverSettings
 from calibkit.measurements import MeasurementKind
-from calibkit.model.base_fold import BASE_NAMES, fold_base
+from calibkit.model.base_fold import BASE_NAMES, base_fixed_of, fold_base
 from calibkit.model.parametric import ParametricModel
 from calibkit.robots.registry import load_robot
 from calibkit.simulation.measurements import simulate_measurements
@@ -70,15 +70,22 @@ def test_before_is_the_nominal_robot_with_only_its_setup_fitted(ur5):
     assert ours["position_mm"] <= start_rms + 1e-12  # the guess alone is not the before
 
 
-def test_folded_base_standard_errors_match_a_direct_fit(irb6600):
-    data, _ = tracker_data(irb6600, MeasurementKind.POSE, (), np.random.default_rng(5))
+@pytest.mark.parametrize("arm", ["irb6600", "tilted"])
+def test_folded_base_standard_errors_match_a_direct_fit(irb6600, arm, tmp_path):
+    """Also for an arm whose own base_fixed is not the identity (the tilt of its first
+    axis): the fold goes onto it."""
+    robot = irb6600 if arm == "irb6600" else load_robot(
+        str(tilted_first_axis_urdf(tmp_path / "tilted.urdf")), "base_link", "tool")
+    data, _ = tracker_data(robot, MeasurementKind.POSE, (), np.random.default_rng(5))
     options = IdentifyOptions(model="complete", variance_factor="a-priori",
                               solver=SolverSettings(ftol=1e-15, xtol=1e-15, max_iterations=200))
-    run = calibrate(irb6600, data, None, options, None)
-    folded = fold_base(run.prepared.chain, run.result.estimate)
-    ours = folded_base_std_error(run.prepared.chain, run.result)
-    # the same physical solution, parametrised directly: base_fixed = identity, base_* folded
-    direct = identify(irb6600.chain, run.prepared.measurements,
+    run = calibrate(robot, data, None, options, None)
+    own = base_fixed_of(robot.chain)
+    folded = fold_base(run.prepared.chain, run.result.estimate, own)
+    ours = folded_base_std_error(run.prepared.chain, run.result, own)
+    # the same physical solution, parametrised directly: the robot's own base_fixed, base_*
+    # folded
+    direct = identify(robot.chain, run.prepared.measurements,
                       replace(options, identify_base=True), initial=folded)
     index = [direct.space.table.index(n) for n in BASE_NAMES]
     assert np.allclose(direct.estimate, folded, atol=1e-9)
@@ -140,3 +147,31 @@ def test_before_of_pose_data_fits_the_frame_to_positions_and_orientations(irb660
     weighted = [float(np.sum(problem.weighted(v)[0] ** 2)) for v in (run.before, run.result.start)]
     assert weighted[0] < weighted[1]  # the guess fits positions only, the frame fit both
     assert start["position_mm"] != ours["position_mm"]
+
+
+@pytest.mark.parametrize("frame", ["registration", "guessed"])
+def test_parameters_of_a_tilted_first_axis_describe_the_fitted_model(tmp_path, frame):
+    """The values calibkit writes (parameters.csv, read back as fk, ik, correct and view do)
+    are for the robot's own chain, whose base_fixed holds the tilt of its first axis: from the
+    measurement frame they give the fitted model's poses. (The fold ignored that base_fixed,
+    so the tilt came in twice: 0.3 mm RMS off on a UR3 leaning 1 mrad.)"""
+    from calibkit.api.calibration import identify as identify_robot
+    from calibkit.io.parameters_csv import read_parameters
+
+    robot = load_robot(str(tilted_first_axis_urdf(tmp_path / "tilted.urdf")), "base_link",
+                       "tool")
+    assert not robot.mdh.base_fixed.isIdentity(1e-6)
+    data, _ = tracker_data(robot, MeasurementKind.POSE, (), np.random.default_rng(9))
+    registration = TRACKER_T_ROBOT if frame == "registration" else None
+    calibration = identify_robot(robot, data, registration=registration)
+    fitted = ParametricModel(calibration.run.prepared.chain, calibration.result.estimate[
+        : calibration.result.space.n_chain])
+    (tmp_path / "parameters.csv").write_text(calibration.files({}, report=False)[
+        "parameters.csv"])
+    written = read_parameters(tmp_path / "parameters.csv", robot.chain.table)
+    q = np.random.default_rng(10).uniform(-2.0, 2.0, (50, 6))
+    expected_p, expected_r = fitted.fk_batch(q)
+    for values in (calibration.chain_values, written):
+        positions, rotations = ParametricModel(robot.chain, values).fk_batch(q)
+        assert np.abs(positions - expected_p).max() < 1e-9
+        assert np.abs(rotations - expected_r).max() < 1e-9

@@ -31,7 +31,7 @@ from calibkit.identification.identify import IdentificationResult, IdentifyOptio
 from calibkit.identification.problem import COMPLIANCE_LINK, CalibrationProblem, ParameterSpace
 from calibkit.kinematics.compliant import CompliantModel, calibrated_model
 from calibkit.measurements import MeasurementSet
-from calibkit.model.base_fold import BASE_NAMES, fold_base, fold_base_jacobian
+from calibkit.model.base_fold import BASE_NAMES, base_fixed_of, fold_base, fold_base_jacobian
 from calibkit.model.parametric import ParametricModel
 from calibkit.robots.registry import Robot
 from calibkit.selection.select import SelectionSettings
@@ -103,7 +103,8 @@ class Calibration:
     def _folded(self, vector: np.ndarray) -> np.ndarray:
         folded = np.array(vector, dtype=float)
         n_chain = self.result.space.n_chain
-        folded[:n_chain] = fold_base(self.run.prepared.chain, vector[:n_chain])
+        folded[:n_chain] = fold_base(self.run.prepared.chain, vector[:n_chain],
+                                     base_fixed_of(self.robot.chain))
         return folded
 
     @property
@@ -143,7 +144,8 @@ class Calibration:
         std_error = self.result.std_error
         if not np.array_equal(self.values, self.result.estimate):
             index = [self.space.table.index(n) for n in BASE_NAMES]
-            std_error[index] = folded_base_std_error(self.run.prepared.chain, self.result)
+            std_error[index] = folded_base_std_error(self.run.prepared.chain, self.result,
+                                                     base_fixed_of(self.robot.chain))
         return std_error
 
     def model(self, setup: ComplianceSetup | None = None) -> ParametricModel | CompliantModel:
@@ -212,7 +214,8 @@ class Calibration:
         return save_calibration(self, out_dir, inputs or {}, report, protected)
 
 
-def folded_base_std_error(chain, result: IdentificationResult) -> np.ndarray:
+def folded_base_std_error(chain, result: IdentificationResult,
+                          onto: pin.SE3 | None = None) -> np.ndarray:
     """Standard errors of base_x..base_rz after the guessed base is folded into them:
     sqrt(diag(J C J^T)), J the fold's Jacobian, C the covariance of the identified base
     parameters (zero for those that were not free)."""
@@ -223,7 +226,7 @@ def folded_base_std_error(chain, result: IdentificationResult) -> np.ndarray:
         for b, k in enumerate(index):
             if i in free and k in free:
                 covariance[a, b] = result.covariance[free.index(i), free.index(k)]
-    jacobian = fold_base_jacobian(chain, result.estimate[: result.space.n_chain])
+    jacobian = fold_base_jacobian(chain, result.estimate[: result.space.n_chain], onto)
     return np.sqrt(np.diag(jacobian @ covariance @ jacobian.T))
 
 

@@ -12,14 +12,18 @@ from calibkit.model.chain import KinematicChain
 BASE_NAMES = ("base_x", "base_y", "base_z", "base_rx", "base_ry", "base_rz")
 
 
-def fold_base(chain: KinematicChain, values: np.ndarray) -> np.ndarray:
+def fold_base(chain: KinematicChain, values: np.ndarray,
+              onto: pin.SE3 | None = None) -> np.ndarray:
     """``values`` with base_x..base_rz carrying base_fixed * (base perturbation) exactly, for
-    the same chain with an identity base_fixed."""
-    constants: list[pin.SE3] = [e for e in chain.segments[0] if not isinstance(e, int)]
-    if not constants or constants[0].isIdentity(1e-15):
+    the same chain with the base_fixed ``onto`` instead (default identity): the robot's own
+    base_fixed, e.g. the small tilt that puts its first joint axis on the base's z, when
+    ``chain`` has a measurement frame guessed in front of it."""
+    leading = base_fixed_of(chain)
+    relative = leading if onto is None else onto.actInv(leading)
+    if relative.isIdentity(1e-15):
         return np.array(values, dtype=float)
     index = [chain.table.index(n) for n in BASE_NAMES]
-    transform = constants[0]
+    transform = relative
     for k in index:
         transform = transform * chain.table[k].transform(values[k])
     folded = np.array(values, dtype=float)
@@ -27,7 +31,13 @@ def fold_base(chain: KinematicChain, values: np.ndarray) -> np.ndarray:
     return folded
 
 
-def fold_base_jacobian(chain: KinematicChain, values: np.ndarray,
+def base_fixed_of(chain: KinematicChain) -> pin.SE3:
+    """The constant transform in front of ``chain``'s base parameters (identity if none)."""
+    constants = [e for e in chain.segments[0] if not isinstance(e, int)]
+    return constants[0] if constants else pin.SE3.Identity()
+
+
+def fold_base_jacobian(chain: KinematicChain, values: np.ndarray, onto: pin.SE3 | None = None,
                        step: float = 1e-7) -> np.ndarray:
     """d (folded base_x..base_rz) / d (base_x..base_rz of ``chain``) at ``values``, (6, 6),
     by central differences of :func:`fold_base` (smooth away from the ry = +-90 deg
@@ -39,8 +49,8 @@ def fold_base_jacobian(chain: KinematicChain, values: np.ndarray,
         plus, minus = np.array(values, dtype=float), np.array(values, dtype=float)
         plus[k] += step
         minus[k] -= step
-        jacobian[:, column] = (fold_base(chain, plus)[index]
-                               - fold_base(chain, minus)[index]) / (2 * step)
+        jacobian[:, column] = (fold_base(chain, plus, onto)[index]
+                               - fold_base(chain, minus, onto)[index]) / (2 * step)
     return jacobian
 
 
