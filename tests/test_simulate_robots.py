@@ -207,6 +207,19 @@ def test_random_deviations_have_the_scale_asked_for():
         assert 0.5 * unit < rms < 1.6 * unit
 
 
+def test_the_nominal_robot_as_the_true_one(tmp_path):
+    """--scale 0,0: the true robot is the nominal one, so the initial RMS is zero and its
+    reduction undefined (null; a division by zero before), and the report is written."""
+    out = tmp_path / "nominal"
+    assert main(["simulate", "--robot", "ur5", "--noise", "N2", "--scale", "0,0",
+                 "--candidates", "60", "--select", "20", "--random-sets", "2", "--out",
+                 str(out)]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert set(summary["rms_initial"].values()) == {0.0}
+    assert set(summary["reduction_percent"].values()) == {None}
+    assert summary["rms_after"]["position_mm"] > 0.0 and (out / "report.html").is_file()
+
+
 def test_parameters_file_as_the_true_robot_is_table_5_1(tmp_path, irb6600):
     """A parameters.csv holding Table 5.1's robot simulates what --deviations thesis does."""
     table = irb6600.chain.table

@@ -160,8 +160,9 @@ def simulation_summary(result: SimulationResult) -> dict:
                                                                              "rms_predicted"),
             "converged": int(sum(o.result.converged for o in result.random)),
         },
-        "reduction_percent": {k: 100.0 * (1.0 - selected.rms_after[k] / result.rms_initial[k])
-                              for k in result.rms_initial},
+        "reduction_percent": {  # null where the true robot is the nominal one (--scale 0,0)
+            k: 100.0 * (1.0 - selected.rms_after[k] / result.rms_initial[k])
+            if result.rms_initial[k] > 0 else None for k in result.rms_initial},
         "observability": result.selection_indices,
         "design_bound": {
             "definition": "predicted RMS after identification over all candidates (quadratic "
