@@ -154,7 +154,8 @@ def test_config_arrays_are_the_comma_separated_texts(tmp_path, capsys):
     assert settings[0]["compliance"] == ["J2", "J3"]
     config.write_text('[simulate]\ncompliance = [["J2"], 3]\n')  # not an array of scalars
     status, err = run(["--config", config, "simulate", "--out", tmp_path / "c"], capsys)
-    assert status == 2 and "--compliance must be" in err and not (tmp_path / "c").exists()
+    assert status == 2 and "[simulate] compliance: expected a text, got an array" in err
+    assert not (tmp_path / "c").exists()
 
 
 def test_an_output_may_not_overwrite_an_input(tmp_path, capsys):

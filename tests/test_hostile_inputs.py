@@ -106,6 +106,38 @@ def test_config_values_of_the_wrong_type(config, option, workspace, tmp_path, ca
     assert status == 2 and one_error_line(err) and option in err
 
 
+@pytest.mark.parametrize("config, expected", [
+    ("[identify]\nbase-known = 1\n",
+     "[identify] base-known: expected true or false, got a number"),
+    ("[identify]\nmeasurements = 5\n",
+     "[identify] measurements: expected a file name, got a number"),
+    ("[identify]\nmeasurements = [\"a.csv\", \"b.csv\"]\n",
+     "[identify] measurements: expected a file name, got an array"),
+    ("[identify]\nout = {}\n", "[identify] out: expected a file name, got a table"),
+    ("[identify]\nmax-iter = 99999999999999999999\n", "--max-iter"),
+    ("x = " + "[" * 100_000 + "\n", "not valid TOML (arrays or tables nested too deeply)"),
+])
+def test_config_values_that_click_would_not_check(config, expected, workspace, tmp_path, capsys):
+    """A flag, a file name or a table where click expects a text: each was a traceback
+    (AttributeError, TypeError, OverflowError, RecursionError) before."""
+    path = tmp_path / "run.toml"
+    path.write_text(config)
+    arguments = ["--config", path, "identify", "--out", tmp_path / "id"]
+    if "measurements" not in config:
+        arguments[3:3] = ["--measurements", workspace / "sel.csv"]
+    status, err = run(arguments, capsys)
+    assert status == 2 and one_error_line(err) and expected in err, err
+    assert not (tmp_path / "id").exists()
+
+
+def test_a_config_that_is_not_a_regular_file(tmp_path, capsys):
+    """A FIFO would block the read for ever."""
+    fifo = tmp_path / "run.toml"
+    os.mkfifo(fifo)
+    status, err = run(["--config", fifo, "demo", "--out", tmp_path / "d"], capsys)
+    assert status == 2 and one_error_line(err) and "not a regular file" in err
+
+
 def test_a_binary_config_file(tmp_path, capsys):
     path = tmp_path / "run.toml"
     path.write_bytes(bytes(range(256)))

@@ -28,10 +28,15 @@ from calibkit.errors import InputError
 def load_default_map(path: str, group: click.Group) -> dict:
     """click's ``default_map`` from the TOML file at ``path``: {command: {parameter name: value}};
     an InputError for a missing or malformed file, an unknown command or an unknown option."""
+    if Path(path).exists() and not Path(path).is_file():  # a FIFO would block the read
+        raise InputError("not a regular file (expected a TOML file)", file=path)
     try:
         document = tomllib.loads(Path(path).read_bytes().decode("utf-8"))
     except FileNotFoundError:
         raise InputError("config file not found", file=path) from None
+    except RecursionError:
+        raise InputError("not valid TOML (arrays or tables nested too deeply)",
+                         file=path) from None
     except UnicodeDecodeError:
         raise InputError("not a text file (expected TOML in UTF-8)", file=path) from None
     except tomllib.TOMLDecodeError as exc:
@@ -54,19 +59,41 @@ def load_default_map(path: str, group: click.Group) -> dict:
             found = by_option.get(key) or by_option.get(key.replace("_", "-"))
             if found is None:
                 raise InputError(f"[{command_name}] has no option '{key}'", file=path)
-            defaults[found.name] = _option_value(found, value)
+            defaults[found.name] = _option_value(found, value, f"[{command_name}] {key}", path)
         default_map[command_name] = defaults
     return default_map
 
 
-def _option_value(parameter: click.Parameter, value):
-    """A TOML value as the option takes it: an array of scalars joined by commas for a text
-    option (each element of a repeatable one); anything else as it is, for click to check."""
-    if not isinstance(parameter.type, click.types.StringParamType):
+def _option_value(parameter: click.Parameter, value, where: str, path: str):
+    """A TOML value as the option takes it: true or false for a flag; a text for a file
+    option; a text for a text option (an array of scalars joined by commas, for each element
+    of a repeatable one; a number as written); anything else as it is, for click to check."""
+    if getattr(parameter, "is_flag", False):
+        if not isinstance(value, bool):
+            raise InputError(f"{where}: expected true or false, got {_shown(value)}", file=path)
         return value
+    if not isinstance(parameter.type, (click.types.StringParamType, click.Path)):
+        return value
+    join = _joined if isinstance(parameter.type, click.types.StringParamType) else (lambda v: v)
     if getattr(parameter, "multiple", False) and isinstance(value, list):
-        return [_joined(v) for v in value]
-    return _joined(value)
+        return [_text(parameter, join(v), where, path) for v in value]
+    return _text(parameter, join(value), where, path)
+
+
+def _text(parameter: click.Parameter, value, where: str, path: str) -> str:
+    if isinstance(value, (int, float)) and not isinstance(value, bool) and \
+            not isinstance(parameter.type, click.Path):
+        return str(value)
+    if not isinstance(value, str):
+        expected = "a file name" if isinstance(parameter.type, click.Path) else "a text"
+        raise InputError(f"{where}: expected {expected}, got {_shown(value)}", file=path)
+    return value
+
+
+def _shown(value) -> str:
+    kind = {bool: "a boolean", int: "a number", float: "a number", list: "an array",
+            dict: "a table"}.get(type(value), type(value).__name__)
+    return f"{kind} ({str(value)[:40]})"
 
 
 def _joined(value):

@@ -25,7 +25,7 @@ from calibkit.identification.compliance import ComplianceOptions, gravity_model
 from calibkit.identification.identify import VARIANCE_FACTORS, IdentifyOptions
 from calibkit.identification.models import MODELS
 from calibkit.identification.problem import ParameterSpace
-from calibkit.identification.solvers import LOSSES, SOLVERS, SolverSettings
+from calibkit.identification.solvers import LOSSES, MAX_ITERATIONS, SOLVERS, SolverSettings
 from calibkit.identification.table_layout import format_layout, identifiability_rows
 from calibkit.io.atomic import check_output_folder, write_text_atomic
 from calibkit.io.csv_table import format_csv
@@ -76,7 +76,8 @@ def identification_options(function):
     decorators = [
         click.option("--model", type=click.Choice(MODELS), default="thesis", show_default=True),
         click.option("--solver", type=click.Choice(SOLVERS), default="lm", show_default=True),
-        click.option("--max-iter", "max_iter", type=INTEGER, default=50, show_default=True),
+        click.option("--max-iter", "max_iter", type=integer_range(1, MAX_ITERATIONS),
+                     default=50, show_default=True),
         click.option("--ftol", type=POSITIVE, default=1e-10, show_default=True),
         click.option("--xtol", type=POSITIVE, default=1e-10, show_default=True),
         click.option("--loss", type=click.Choice(LOSSES), default="linear", show_default=True),

@@ -45,6 +45,10 @@ SOLVERS = tuple(m.value for m in Solver)
 LOSSES = tuple(m.value for m in Loss)
 
 
+# MINPACK counts LM's evaluations, (parameters + 1) per iteration, in a C int
+MAX_ITERATIONS = 100_000
+
+
 @dataclass(frozen=True)
 class SolverSettings:
     """``ftol``: stop when the sum of squares changes by less than ftol times itself;
@@ -63,8 +67,9 @@ class SolverSettings:
         if self.solver == "gauss-newton" and self.loss != "linear":
             raise InvalidOption("loss", self.loss, "linear with `solver` gauss-newton (plain "
                                 "least squares); huber and soft_l1 need `solver` lm")
-        if self.max_iterations < 1:
-            raise InvalidOption("max_iterations", self.max_iterations, ">= 1")
+        if not 1 <= self.max_iterations <= MAX_ITERATIONS:
+            raise InvalidOption("max_iterations", self.max_iterations,
+                                f"from 1 to {MAX_ITERATIONS} (3 to 10 usually suffice)")
         for name, value in (("ftol", self.ftol), ("xtol", self.xtol), ("f_scale", self.f_scale)):
             if not (np.isfinite(value) and value > 0):
                 raise InvalidOption(name, value, "a positive number")
