@@ -289,6 +289,58 @@ def test_odd_urdfs(variant, expected, tmp_path, capsys):
     assert status == 2 and one_error_line(err) and expected in err
 
 
+def odd_variant(change: str, joints: int = 6) -> str:
+    """The 6R arm of odd_urdf.py, made here with ``change``: tiny_axis, two_parents, or the
+    first ``joints`` joints only."""
+    axes = ["1e-300 0 0" if change == "tiny_axis" else "0 0 1", "0 1 0", "0 1 0", "1 0 0",
+            "0 1 0", "1 0 0"][:joints]
+    parts = ['<robot name="arm"><link name="base_link"/>']
+    for k, axis in enumerate(axes, start=1):
+        parent = "base_link" if k == 1 else f"l{k - 1}"
+        parts.append(f'<link name="l{k}"/><joint name="j{k}" type="revolute"><parent '
+                     f'link="{parent}"/><child link="l{k}"/><origin xyz="0.1 0 0.3"/><axis '
+                     f'xyz="{axis}"/><limit lower="-3" upper="3" effort="1" velocity="1"/>'
+                     '</joint>')
+    if change == "two_parents":
+        parts.append('<joint name="jx" type="fixed"><parent link="l2"/><child link="l4"/>'
+                     '</joint>')
+    parts.append(f'<link name="tool"/><joint name="jt" type="fixed"><parent link="l{joints}"/>'
+                 '<child link="tool"/><origin xyz="0 0 0.1"/></joint></robot>')
+    return "".join(parts)
+
+
+@pytest.mark.parametrize("change, expected", [
+    ("tiny_axis", "joint 'j1' has axis xyz=\"1e-300 0 0\"; a joint axis needs three numbers "
+                  "of length at least 1e-06"),
+    ("two_parents", "link 'l4' is the child of 2 joints (j4, jx); a URDF is a tree"),
+])
+def test_urdfs_pinocchio_reads_but_no_chain_can_use(change, expected, tmp_path, capsys):
+    """A vanishing axis (NaN directions before) and a link with two parents (Pinocchio's
+    "Several frames match the filter" before): one line each."""
+    urdf = tmp_path / f"{change}.urdf"
+    urdf.write_text(odd_variant(change))
+    status, err = run(["identifiability", "--robot", urdf, "--base", "base_link", "--tip",
+                       "tool"], capsys)
+    assert status == 2 and one_error_line(err) and expected in err
+
+
+def test_a_one_joint_chain(tmp_path, capsys):
+    """One revolute joint (Pinocchio's Jacobian of one column came back flat: a traceback):
+    its identifiability table and its forward kinematics."""
+    urdf = tmp_path / "one.urdf"
+    urdf.write_text(odd_variant("", joints=1))
+    robot = ["--robot", urdf, "--base", "base_link", "--tip", "tool"]
+    status, err = run(["identifiability", *robot, "--model", "complete"], capsys)
+    assert status == 0, err
+    (tmp_path / "q.csv").write_text("q1\n0.5\n")
+    assert run(["fk", *robot, "--joints", tmp_path / "q.csv", "--out", tmp_path / "p.csv"],
+               capsys)[0] == 0
+    row = (tmp_path / "p.csv").read_text().splitlines()[1].split(",")
+    # the tool 0.1 m above the joint, which is 0.1 m along x and 0.3 m up: turning about z by
+    # 0.5 rad moves nothing of the tool off the joint's axis
+    assert [float(v) for v in row[1:4]] == pytest.approx([100.0, 0.0, 400.0], abs=1e-9)
+
+
 def _console(*args, **kwargs):
     script = Path(sys.executable).parent / "calibkit"
     return subprocess.Popen([str(script), *map(str, args)], stdout=subprocess.PIPE,

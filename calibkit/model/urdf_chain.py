@@ -118,7 +118,8 @@ class UrdfChain:
         q0 = np.zeros(self.model.nq)
         self._placements(q0)
         base = pin.SE3(self.data.oMf[self.base_id])
-        jacobian_world = pin.computeJointJacobians(self.model, self.data, q0)
+        jacobian_world = np.reshape(pin.computeJointJacobians(self.model, self.data, q0),
+                                    (6, self.model.nv))  # one joint: Pinocchio returns (6,)
         lines = []
         for k in range(self.n_joints):
             frame = base.actInv(self.data.oMi[k + 1])
@@ -229,14 +230,28 @@ def read_urdf_model(path: Path, text: str | None = None) -> pin.Model:
     return model
 
 
+MIN_AXIS_LENGTH = 1e-6  # a shorter axis is a typo, and its direction lost to rounding
+
+
 def check_joint_elements(path: Path, joint_names: list[str]) -> None:
-    """What Pinocchio accepts but a calibration chain cannot use: a zero axis, a lower
-    limit above the upper one, a joint that mimics another (not an independent joint)."""
+    """What Pinocchio accepts but a calibration chain cannot use: a link with two parent
+    joints (not a tree), a zero or vanishing axis, a lower limit above the upper one, a joint
+    that mimics another (not an independent joint)."""
     try:
         document = etree.parse(str(path))
     except (etree.XMLSyntaxError, OSError) as exc:
         raise InputError(f"not a readable URDF ({exc})", file=str(path)) from None
     elements = {e.get("name"): e for e in document.getroot().iter("joint")}
+    parents_of: dict[str, list[str]] = {}
+    for element in elements.values():
+        child = element.find("child")
+        if child is not None and child.get("link") is not None:
+            parents_of.setdefault(child.get("link"), []).append(element.get("name"))
+    for link, joints in parents_of.items():
+        if len(joints) > 1:
+            raise InputError(f"link '{link}' is the child of {len(joints)} joints "
+                             f"({', '.join(joints)}); a URDF is a tree: each link has one "
+                             "parent joint", file=str(path))
     for name in joint_names:
         element = elements.get(name)
         if element is None:
@@ -244,10 +259,11 @@ def check_joint_elements(path: Path, joint_names: list[str]) -> None:
         axis = element.find("axis")
         if axis is not None:
             numbers = [parse_number(v) for v in (axis.get("xyz") or "").split()]
-            if len(numbers) != 3 or None in numbers or not any(numbers):
+            if len(numbers) != 3 or None in numbers or \
+                    not np.hypot.reduce(np.array(numbers, dtype=float)) >= MIN_AXIS_LENGTH:
                 raise InputError(f"joint '{name}' has axis xyz=\"{axis.get('xyz')}\"; a "
-                                 "joint axis needs three numbers, not all zero",
-                                 file=str(path))
+                                 f"joint axis needs three numbers of length at least "
+                                 f"{MIN_AXIS_LENGTH:g} (a direction)", file=str(path))
         limit = element.find("limit")
         if limit is not None and limit.get("lower") is not None \
                 and limit.get("upper") is not None:
