@@ -155,6 +155,11 @@ def _registration(rotation, translation=(0.0, 0.0, 0.0)) -> str:
     (_registration(np.eye(3).tolist(), (1e400, 0, 0)).replace("Infinity", "1e400"),
      "too large"),
     ("[" * 100_000 + "]" * 100_000, "nested too deeply"),
+    (_registration(np.eye(3).tolist(), (0, 0, 0)).replace("[0, 0, 0]", "[1" + "0" * 400 +
+                                                           ", 0, 0]"),  # an integer, 1e400
+     "robot_T_tracker.rotation (3x3) and .translation_mm (3 numbers)"),
+    (_registration(np.eye(3).tolist(), (1e300, 0, 0)),
+     "puts the tracker 1e+297 m from the robot along an axis, more than 1000 m"),
     (_registration(np.diag([1.0, 1.0, -1.0]).tolist()), "reflection"),
     (_registration([[1, 0, 0], [0, 1, 0]]), "robot_T_tracker.rotation (3x3)"),
     (_registration([["1", 0, 0], [0, 1, 0], [0, 0, 1]]), "robot_T_tracker.rotation (3x3)"),
