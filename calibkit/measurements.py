@@ -11,7 +11,7 @@ import numpy as np
 
 from calibkit.errors import InputError, InvalidOption
 from calibkit.geometry import rotation_from_euler_zyx
-from calibkit.io.columns import read_joints
+from calibkit.io.columns import DEGREES_HINT, MAX_EULER_ANGLE_RAD, read_joints
 from calibkit.io.csv_table import CsvTable
 from calibkit.model.chain import KinematicChain
 from calibkit.units import length_scale_to_m
@@ -187,7 +187,8 @@ def measurements_from_table(table: CsvTable, chain: KinematicChain, length_unit:
                          "x1, y1, z1, ...", file=table.source)
     rotations = None
     if kind is MeasurementKind.POSE:
-        angles = table.numbers(["gx", "gy", "gz"], what="an angle in rad")
+        angles = table.numbers(["gx", "gy", "gz"], what="an angle in rad",
+                               limit=MAX_EULER_ANGLE_RAD, hint=DEGREES_HINT)
         rotations = np.array([rotation_from_euler_zyx(*a) for a in angles])
     sigmas_from_file = table.has("sx")
     sigma_position = _sigmas(table, SIGMA_POSITION_COLUMNS, sigma_position_m, scale)

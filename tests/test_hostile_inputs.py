@@ -9,6 +9,7 @@ import signal
 import subprocess
 import sys
 import time
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -263,6 +264,37 @@ def test_degrees_read_as_radians(workspace, tmp_path, capsys):
     assert status == 0
 
 
+def test_orientations_in_degrees(workspace, tmp_path, capsys):
+    """Z-Y-X angles beyond one turn in a measurement or a pose file are not radians (a fit
+    ran to 1,000 mrad RMS, and ik solved the wrong orientations, both exiting 0)."""
+    measured = rewrite_column(workspace / "sel.csv", tmp_path / "deg.csv", "gx",
+                              lambda v: repr(float(v) * 180 / np.pi + 360.0))
+    status, err = run(["identify", "--measurements", measured, "--out", tmp_path / "id"],
+                      capsys)
+    assert status == 2 and one_error_line(err) and "column 'gx'" in err
+    assert "expected an angle in rad within +-6.28319" in err and "are these degrees?" in err
+    targets = rewrite_column(workspace / "targets.csv", tmp_path / "t.csv", "gz",
+                             lambda v: repr(float(v) * 180 / np.pi + 360.0))
+    status, err = run(["ik", "--poses", targets, "--out", tmp_path / "ik.csv"], capsys)
+    assert status == 2 and one_error_line(err) and "column 'gz'" in err
+    assert "are these degrees?" in err and not (tmp_path / "ik.csv").exists()
+
+
+def test_huge_coordinates_are_one_line(workspace, tmp_path, capsys):
+    """1e300 mm: the guides are refused by their magnitude (register wrote a frame 1e299 mm
+    away with exit 0), an ik target by its distance (overflow warnings came first)."""
+    guides = tmp_path / "g.csv"
+    guides.write_text("point,x,y,z\nPr1,1e300,282.8427,110.5\nPr2,-282.8427,282.8427,110.5\n"
+                      "Pr3,-282.8427,-282.8427,110.5\n")
+    status, err = run(["register", "--guides", guides, "--out", tmp_path / "r.json"], capsys)
+    assert status == 2 and one_error_line(err) and "line 2, column 'x'" in err
+    assert "expected a coordinate in mm within +-1e+06, got '1e300'" in err
+    targets = rewrite_column(workspace / "targets.csv", tmp_path / "far.csv", "x",
+                             lambda v: "1e300")
+    status, err = run(["ik", "--poses", targets, "--out", tmp_path / "ik.csv"], capsys)
+    assert status == 2 and one_error_line(err) and "target 1e+297 m" in err
+
+
 @pytest.mark.parametrize("change, option", [
     (lambda v: repr(float(v) / 1000.0), []),  # metres in a mm file
     (lambda v: v, ["--length-unit", "m"]),  # a mm file read as metres
@@ -327,6 +359,20 @@ def test_urdfs_pinocchio_reads_but_no_chain_can_use(change, expected, tmp_path, 
     status, err = run(["identifiability", "--robot", urdf, "--base", "base_link", "--tip",
                        "tool"], capsys)
     assert status == 2 and one_error_line(err) and expected in err
+
+
+def test_numpy_warnings_do_not_reach_the_terminal(tmp_path, capsys):
+    """A joint origin 1e300 m away overflows numpy on the way to its report (exit 3, the MDH
+    model misses the URDF): the report is the only line; numpy's RuntimeWarning, with its
+    line of source, is not printed."""
+    urdf = tmp_path / "far.urdf"
+    urdf.write_text(odd_variant("").replace('xyz="0.1 0 0.3"', 'xyz="1e300 0 0.3"', 1))
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")  # as on a terminal, where each would be printed
+        status, err = run(["identifiability", "--robot", urdf, "--base", "base_link",
+                           "--tip", "tool"], capsys)
+    assert status == 3 and one_error_line(err)
+    assert not [w for w in caught if issubclass(w.category, RuntimeWarning)], caught
 
 
 def test_a_one_joint_chain(tmp_path, capsys):

@@ -8,6 +8,7 @@ import sys
 from typing import cast
 
 import click
+import numpy
 
 from calibkit.blas_threads import single_blas_thread
 from calibkit.cli.config import load_default_map
@@ -87,7 +88,10 @@ def run(argv: list[str] | None = None) -> int:
                    f"({', '.join(sorted(COMMANDS))})", err=True)
         return 2
     try:
-        with single_blas_thread():  # every command's matrices are small (blas_threads.py)
+        # every command's matrices are small (blas_threads.py); numpy's floating-point
+        # warnings are not printed (they are lines of numpy's source): what they warn of
+        # ends as a value calibkit checks and reports in its one line
+        with single_blas_thread(), numpy.errstate(all="ignore"):
             cli.main(args=argv, prog_name="calibkit", standalone_mode=False)
     except click.exceptions.Exit as exc:
         return int(exc.exit_code)

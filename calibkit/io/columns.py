@@ -15,6 +15,12 @@ from calibkit.model.chain import JointType, KinematicChain
 from calibkit.units import MM_PER_M, length_scale_to_m, m_to_mm
 
 POSE_COLUMNS = ("x", "y", "z", "gx", "gy", "gz")
+# what a measured or commanded pose can hold: positions within 1 km of the robot (a laser
+# tracker measures tens of metres), Z-Y-X angles within one turn
+MAX_DISTANCE_M = 1000.0
+MAX_EULER_ANGLE_RAD = 2.0 * np.pi
+UNIT_HINT = "; a unit mistake?"
+DEGREES_HINT = "; are these degrees?"
 _JOINT_COLUMN = re.compile(r"^q(\d+)$")
 
 
@@ -85,9 +91,11 @@ def _check_limits(q: np.ndarray, table: CsvTable, chain: KinematicChain,
 
 def read_poses(table: CsvTable, length_unit: str = "mm") -> list[pin.SE3]:
     """Poses from x, y, z and gx, gy, gz (Eq. 4.15) columns, positions in m."""
-    values = table.numbers(list(POSE_COLUMNS), what="a number")
     scale = length_scale_to_m(length_unit)
-    return [pin.SE3(rotation_from_euler_zyx(*row[3:]), row[:3] * scale) for row in values]
+    positions = table.numbers(list(POSE_COLUMNS[:3]), what=f"a position in {length_unit}")
+    angles = table.numbers(list(POSE_COLUMNS[3:]), what="an angle in rad",
+                           limit=MAX_EULER_ANGLE_RAD, hint=DEGREES_HINT)
+    return [pin.SE3(rotation_from_euler_zyx(*a), p * scale) for p, a in zip(positions, angles)]
 
 
 def pose_cells(pose: pin.SE3) -> list[float]:

@@ -76,8 +76,11 @@ class CsvTable:
         """Whether the header has a column ``name``."""
         return name in self.header
 
-    def numbers(self, names: list[str] | tuple[str, ...], what: str = "a number") -> np.ndarray:
-        """Columns ``names`` as a float array (rows, len(names)); every cell must be finite."""
+    def numbers(self, names: list[str] | tuple[str, ...], what: str = "a number",
+                limit: float | None = None, hint: str = "") -> np.ndarray:
+        """Columns ``names`` as a float array (rows, len(names)); every cell must be finite
+        and, with ``limit``, at most ``limit`` in magnitude (``hint``: what a larger value
+        suggests, e.g. "; are these degrees?")."""
         missing = [n for n in names if n not in self.header]
         if missing:
             raise InputError(
@@ -91,6 +94,10 @@ class CsvTable:
                 if value is None:
                     raise InputError(f"expected {what} (a finite decimal number), got "
                                      f"{_shown(row[k])}", file=self.source,
+                                     row=self.line_number(i), column=names[j])
+                if limit is not None and abs(value) > limit:
+                    raise InputError(f"expected {what} within +-{limit:g}, got "
+                                     f"{_shown(row[k])}{hint}", file=self.source,
                                      row=self.line_number(i), column=names[j])
                 values[i, j] = value
         return values

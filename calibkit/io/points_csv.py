@@ -5,8 +5,9 @@ from __future__ import annotations
 import numpy as np
 
 from calibkit.errors import InputError
+from calibkit.io.columns import MAX_DISTANCE_M, UNIT_HINT
 from calibkit.io.csv_table import CsvTable
-from calibkit.units import mm_to_m
+from calibkit.units import m_to_mm, mm_to_m
 
 
 def read_points(path: str) -> dict[str, np.ndarray]:
@@ -14,7 +15,8 @@ def read_points(path: str) -> dict[str, np.ndarray]:
     table = CsvTable.read(path)
     if not table.has("point"):
         raise InputError("missing column 'point' (expected point, x, y, z in mm)", file=path)
-    values = mm_to_m(table.numbers(["x", "y", "z"], what="a coordinate in mm"))
+    values = mm_to_m(table.numbers(["x", "y", "z"], what="a coordinate in mm",
+                                   limit=m_to_mm(MAX_DISTANCE_M), hint=UNIT_HINT))
     names = table.column_text("point")
     points = {}
     for i, name in enumerate(names):

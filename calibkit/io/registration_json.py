@@ -8,12 +8,11 @@ import numpy as np
 import pinocchio as pin
 
 from calibkit.errors import InputError
+from calibkit.io.columns import MAX_DISTANCE_M
 from calibkit.io.json_files import read_json
 from calibkit.model.base_fold import BASE_NAMES, base_parameters
 from calibkit.registration import Registration
 from calibkit.units import m_to_mm, mm_to_m
-
-MAX_TRACKER_DISTANCE_M = 1000.0  # a laser tracker measures tens of metres at most
 
 
 def registration_document(registration: Registration, warn_mm: float) -> dict:
@@ -68,10 +67,10 @@ def read_registration(path: str | Path) -> pin.SE3:
                          file=str(path)) from None
     if not np.all(np.isfinite(rotation)) or not np.all(np.isfinite(translation)):
         raise InputError("robot_T_tracker holds a number that is not finite", file=str(path))
-    if np.abs(translation).max() > MAX_TRACKER_DISTANCE_M:
+    if np.abs(translation).max() > MAX_DISTANCE_M:
         raise InputError(f"robot_T_tracker.translation_mm puts the tracker "
                          f"{np.abs(translation).max():.3g} m from the robot along an axis, "
-                         f"more than {MAX_TRACKER_DISTANCE_M:g} m: not a measurement set-up "
+                         f"more than {MAX_DISTANCE_M:g} m: not a measurement set-up "
                          "(a unit mistake?)", file=str(path))
     if not np.allclose(rotation @ rotation.T, np.eye(3), atol=1e-9):
         raise InputError("robot_T_tracker.rotation is not orthonormal (R R^T != I)",

@@ -45,7 +45,7 @@ def check_target_units(targets: Sequence[pin.SE3], chain: KinematicChain, length
     if not targets:
         return
     bound = reach_bound_m(chain)
-    distances = np.array([float(np.linalg.norm(t.translation)) for t in targets])
+    distances = np.array([float(np.hypot.reduce(t.translation)) for t in targets])  # 1e300 too
     far = np.flatnonzero(distances > FAR_FACTOR * bound)
     if len(far):
         i = int(far[0])
