@@ -245,6 +245,26 @@ def test_parameters_of_another_robot(workspace, tmp_path, capsys, ur5):
     assert not (tmp_path / "o10.csv").exists()
 
 
+def test_two_names_of_one_compliance(workspace, tmp_path, capsys):
+    """c2 and c02 both parse as joint 2 (the later row silently won)."""
+    path = tmp_path / "p.csv"
+    path.write_text("name,identified\nc2,5\nc02,7\n")
+    status, err = run(["fk", "--parameters", path, "--joints", workspace / "j.csv", "--out",
+                       tmp_path / "o.csv"], capsys)
+    assert status == 2 and one_error_line(err) and "line 3, column 'name'" in err
+    assert "c02 and c2 both name the compliance of joint 2" in err
+
+
+@pytest.mark.parametrize("value", ["-1", "2", "nan"])
+def test_removal_fraction_is_a_share(value, workspace, tmp_path, capsys):
+    """-1 ran as 0 and 2 removed every pose ("the 0 selected poses do not identify")."""
+    status, err = run(["select", "--candidates", workspace / "base" / "candidates.csv",
+                       "--count", "30", "--removal-fraction", value, "--out",
+                       tmp_path / "s.csv"], capsys)
+    assert status == 2 and one_error_line(err) and "'--removal-fraction'" in err
+    assert "in [0, 1]" in err
+
+
 def test_implausible_set_values(workspace, tmp_path, capsys):
     status, err = run(["identify", "--measurements", workspace / "sel.csv", "--set",
                        "a2=1e300", "--out", tmp_path / "id"], capsys)

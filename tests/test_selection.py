@@ -215,7 +215,8 @@ def removals_by_definition(design, m: int, removal_fraction) -> list[int]:
 
 
 @pytest.mark.parametrize("n, m, removal_fraction", [(300, 30, 0.0), (300, 30, 0.1),
-                                                    (300, 30, None), (1000, 12, None)])
+                                                    (300, 30, 1.0), (300, 30, None),
+                                                    (1000, 12, None)])
 def test_removals_choose_what_scoring_every_pose_chooses(irb6600, n, m, removal_fraction):
     """The O1 shortcuts of the decreasing (trace intervals for batches, lazy bounds and
     Woodbury for single removals) remove the poses that the definition removes."""
@@ -226,6 +227,16 @@ def test_removals_choose_what_scoring_every_pose_chooses(irb6600, n, m, removal_
     design = design_blocks(space, candidate_set(joints, MeasurementKind.POSE, *N2), "thesis")
     assert decreased_initial_set(Criterion(design, "O1"), m, removal_fraction) == \
         removals_by_definition(design, m, removal_fraction)
+
+
+@pytest.mark.parametrize("removal_fraction", [-0.1, 1.5, float("nan")])
+def test_removal_fraction_outside_zero_to_one_is_refused(irb_design, removal_fraction):
+    """Above 1 the decreasing removed more than the excess (no pose left)."""
+    from calibkit.errors import InvalidOption
+
+    _, design = irb_design
+    with pytest.raises(InvalidOption, match="removal_fraction"):
+        select(Criterion(design, "O1"), 30, removal_fraction=removal_fraction)
 
 
 def test_default_is_the_textbook_exchange(irb_design):

@@ -19,7 +19,7 @@ from calibkit.cli.options import (
     workcell_options,
 )
 from calibkit.cli.progress import progress_bar
-from calibkit.cli.types import INTEGER, NUMBER, POSITIVE, integer_range, number_range
+from calibkit.cli.types import INTEGER, POSITIVE, integer_range, number_range
 from calibkit.errors import InputError
 from calibkit.identification.models import MODELS
 from calibkit.io.atomic import refuse_overwriting_inputs, write_files
@@ -146,7 +146,7 @@ def candidates_command(robot_spec, base, tip, count, sensor, max_incline_deg, jo
               help="Position sigma of the measurement system (mm), for the weights.")
 @click.option("--sigma-rot", "sigma_rot", type=POSITIVE, default=0.25, show_default=True,
               help="Orientation sigma (mrad).")
-@click.option("--removal-fraction", type=NUMBER, default=None,
+@click.option("--removal-fraction", type=number_range(0, 1), default=None,
               help="Share of the excess poses removed at once while decreasing (0: one by one; "
                    "default: one by one from 10 x --count poses down, 0.1 above).")
 @click.option("--restarts", type=integer_range(0, 10_000), default=0, show_default=True,

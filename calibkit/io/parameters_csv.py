@@ -136,8 +136,13 @@ def read_compliances(path: str | Path, chain: KinematicChain) -> np.ndarray | No
     numbers = csv_table.numbers(["identified"], what="a compliance value")[:, 0]
     units = csv_table.column_text("unit") if csv_table.has("unit") else None
     out = np.zeros(chain.n_joints)
+    named: dict[int, str] = {}
     for i, joint in rows:
         line = csv_table.line_number(i)
+        if joint in named:
+            raise InputError(f"{names[i]} and {named[joint]} both name the compliance of joint "
+                             f"{joint}", file=csv_table.source, row=line, column="name")
+        named[joint] = names[i]
         if not 1 <= joint <= chain.n_joints:
             raise InputError(f"compliance {names[i]} names joint {joint}, but the chain has "
                              f"joints 1..{chain.n_joints}", file=csv_table.source, row=line,

@@ -35,7 +35,7 @@ from enum import StrEnum
 
 import numpy as np
 
-from calibkit.errors import NumericalError
+from calibkit.errors import InvalidOption, NumericalError
 from calibkit.selection.criteria import Criterion, NaiveCriterion, index_of_set
 from calibkit.selection.design import DesignBlocks
 from calibkit.selection.removal import decreased_initial_set, least_useful
@@ -304,6 +304,9 @@ def select(criterion: Criterion, m: int, method: str = DEFAULT_METHOD,
     the improvements of the restarts that beat the best so far ("restart" steps)."""
     if method not in METHODS:
         raise ValueError(f"method must be one of {METHODS}, got {method}")
+    if removal_fraction is not None and not 0.0 <= removal_fraction <= 1.0:
+        raise InvalidOption("removal_fraction", removal_fraction,
+                            "from 0 (one by one) to 1 (every excess pose at once)")
     started = time.perf_counter()
     best = _select_once(criterion, m, method, init, seed, removal_fraction, max_steps,
                         progress)

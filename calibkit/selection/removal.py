@@ -3,7 +3,7 @@ methods: from all candidates, remove the pose whose removal decreases the index 
 m remain.
 
 How many poses go at once (``removal_fraction``):
-- a fraction f in [0, 1): the f (n - m) least useful poses of the n left at once (at least
+- a fraction f in [0, 1]: the f (n - m) least useful poses of the n left at once (at least
   one); 0 is the thesis's one by one;
 - None (the default, "auto"): 10 % of the excess at once while more than 10 m poses are left,
   then one by one, so that the last 9 m removals (all of them from 10 m candidates or fewer)
