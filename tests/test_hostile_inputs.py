@@ -245,6 +245,20 @@ def test_parameters_of_another_robot(workspace, tmp_path, capsys, ur5):
     assert not (tmp_path / "o10.csv").exists()
 
 
+@pytest.mark.parametrize("command", ["identify", "select"])
+@pytest.mark.parametrize("extra", [["--payload", "5"], ["--gravity", "ceiling"],
+                                   ["--compliance", "none", "--payload", "5,0,0,50"]])
+def test_a_payload_without_compliance(command, extra, workspace, tmp_path, capsys):
+    """A payload or a gravity direction changes nothing without --compliance (identify took
+    it silently; simulate refused it already)."""
+    data = ["--measurements", workspace / "sel.csv"] if command == "identify" else \
+        ["--candidates", workspace / "base" / "candidates.csv", "--count", "30"]
+    out = tmp_path / ("id" if command == "identify" else "s.csv")
+    status, err = run([command, *data, *extra, "--out", out], capsys)
+    assert status == 2 and one_error_line(err) and "go with --compliance" in err
+    assert not out.exists()
+
+
 def test_two_names_of_one_compliance(workspace, tmp_path, capsys):
     """c2 and c02 both parse as joint 2 (the later row silently won)."""
     path = tmp_path / "p.csv"
