@@ -259,6 +259,16 @@ def test_a_payload_without_compliance(command, extra, workspace, tmp_path, capsy
     assert not out.exists()
 
 
+@pytest.mark.parametrize("repeated", [["--set", "a2=1", "--set", "a2=2"],
+                                      ["--fix", "d4", "--fix", "d4"]])
+def test_a_parameter_set_or_fixed_twice(repeated, workspace, tmp_path, capsys):
+    """The last --set of a parameter won silently."""
+    status, err = run(["identify", "--measurements", workspace / "sel.csv", *repeated,
+                       "--out", tmp_path / "id"], capsys)
+    assert status == 2 and one_error_line(err) and f"{repeated[0]} must be given once" in err
+    assert repeated[1].split("=")[0] in err and not (tmp_path / "id").exists()
+
+
 def test_two_names_of_one_compliance(workspace, tmp_path, capsys):
     """c2 and c02 both parse as joint 2 (the later row silently won)."""
     path = tmp_path / "p.csv"

@@ -72,6 +72,12 @@ class IdentifyOptions:
                            choice(VarianceFactor, "variance_factor", self.variance_factor))
         if not isinstance(self.compliance, ComplianceOptions):
             raise InvalidOption("compliance", self.compliance, "a ComplianceOptions")
+        for option, names in (("fixed", list(self.fixed)),
+                              ("start", [name for name, _ in self.start])):
+            twice = sorted({n for n in names if names.count(n) > 1})
+            if twice:
+                raise InvalidOption(option, ", ".join(twice),
+                                    "given once per parameter (this one is given twice)")
 
 
 @dataclass(frozen=True)
