@@ -207,6 +207,20 @@ def test_random_deviations_have_the_scale_asked_for():
         assert 0.5 * unit < rms < 1.6 * unit
 
 
+def test_a_selected_set_that_does_not_converge_is_exit_3(tmp_path, capsys):
+    """Deviations far beyond a calibration's (1e6 mm, 1e6 mrad) ran to exit 0 with
+    "converged": false and a validation RMS of 3e9 mm; now as identify: exit 3, nothing
+    written."""
+    out = tmp_path / "far"
+    status = main(["simulate", "--noise", "N1", "--deviations", "random", "--scale",
+                   "1e6,1e6", "--candidates", "60", "--select", "20", "--random-sets", "0",
+                   "--out", str(out)])
+    err = capsys.readouterr().err
+    assert status == 3 and err.count("\n") == 1
+    assert "did not converge in 10 iterations" in err and "--max-iter" in err
+    assert not out.exists()
+
+
 def test_the_nominal_robot_as_the_true_one(tmp_path):
     """--scale 0,0: the true robot is the nominal one, so the initial RMS is zero and its
     reduction undefined (null; a division by zero before), and the report is written."""

@@ -41,7 +41,7 @@ import numpy as np
 from threadpoolctl import threadpool_limits
 
 from calibkit.dynamics.setup import ComplianceSetup, Mount
-from calibkit.errors import InputError, InvalidOption, NumericalError
+from calibkit.errors import InputError, InvalidOption, NoConvergence, NumericalError
 from calibkit.identification.accuracy import rms_report
 from calibkit.identification.compliance import (
     NONE,
@@ -436,6 +436,12 @@ def _run(settings: SimulationSettings, progress: Callable[[int], None] | None, j
     seconds["identification"] = sum(o.seconds for o in outcomes[len(bounds):])
     design_bound = {key: outcome.value for key, outcome in zip(bounds, outcomes)}
     selected, *random_outcomes = (outcome.value for outcome in outcomes[len(bounds):])
+    if not selected.result.converged:  # as identify and calibrate: exit 3, not a table of it
+        raise NoConvergence(
+            f"the selected set's identification did not converge in "
+            f"{selected.result.iterations} iterations ({selected.result.message}); raise "
+            "`max_iterations`, or simulate a true robot nearer the nominal one (`scale`)",
+            iterations=selected.result.iterations, solver_message=selected.result.message)
 
     for k, outcome in enumerate(random_outcomes):
         if outcome.result.free != selected.result.free:
