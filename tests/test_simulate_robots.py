@@ -208,16 +208,16 @@ def test_random_deviations_have_the_scale_asked_for():
 
 
 def test_a_selected_set_that_does_not_converge_is_exit_3(tmp_path, capsys):
-    """Deviations far beyond a calibration's (1e6 mm, 1e6 mrad) ran to exit 0 with
-    "converged": false and a validation RMS of 3e9 mm; now as identify: exit 3, nothing
-    written."""
+    """Deviations far beyond a calibration's (1e6 mm and mrad ran to exit 0 with "converged":
+    false and a validation RMS of 3e9 mm), here 20 mm and mrad with one Gauss-Newton step:
+    as identify, exit 3 and nothing written."""
     out = tmp_path / "far"
     status = main(["simulate", "--noise", "N1", "--deviations", "random", "--scale",
-                   "1e6,1e6", "--candidates", "60", "--select", "20", "--random-sets", "0",
-                   "--out", str(out)])
+                   "20,20", "--max-iter", "1", "--candidates", "60", "--select", "20",
+                   "--random-sets", "0", "--out", str(out)])
     err = capsys.readouterr().err
     assert status == 3 and err.count("\n") == 1
-    assert "did not converge in 10 iterations" in err and "--max-iter" in err
+    assert "did not converge in 1 iterations" in err and "--max-iter" in err
     assert not out.exists()
 
 
