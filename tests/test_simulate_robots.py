@@ -221,6 +221,21 @@ def test_a_selected_set_that_does_not_converge_is_exit_3(tmp_path, capsys):
     assert not out.exists()
 
 
+def test_a_sensor_the_tool_never_faces_gives_up_early(tmp_path, capsys):
+    """A planar 2-DoF arm whose tool never faces the default sensor: the search stops once
+    the rate so far cannot give the candidates within its draws (after 200,000 of them; it
+    ran all 5,000,000, 30 s, before)."""
+    urdf = example_robot_data.robots_directory() / "asr_twodof_description" / "urdf" / \
+        "TwoDofs.urdf"
+    status = main(["simulate", "--robot", str(urdf), "--base", "ground", "--tip", "Tip",
+                   "--candidates", "120", "--select", "30", "--random-sets", "0", "--out",
+                   str(tmp_path / "s")])
+    err = capsys.readouterr().err
+    assert status == 3 and err.count("\n") == 1
+    assert "only 0 of 200000 random configurations face the sensor" in err
+    assert "--max-incline" in err and not (tmp_path / "s").exists()
+
+
 def test_the_nominal_robot_as_the_true_one(tmp_path):
     """--scale 0,0: the true robot is the nominal one, so the initial RMS is zero and its
     reduction undefined (null; a division by zero before), and the report is written."""

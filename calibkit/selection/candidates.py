@@ -64,6 +64,7 @@ def joint_bounds(chain: KinematicChain, lower=None, upper=None, joint1_range_rad
 
 Accept = Callable[[np.ndarray], bool]
 Progress = Callable[[int], None]
+EARLY_DRAWS = 200_000  # draws after which a rate too low for max_draws gives up
 
 
 @one_blas_thread
@@ -75,7 +76,7 @@ def sample_candidates(model: ParametricModel, count: int, sensor: SensorConstrai
     ``accept``, in the order drawn); ``progress(k)`` after k more are kept."""
     rng = np.random.default_rng(seed)
     kept: list[np.ndarray] = []
-    total, drawn, checked = 0, 0, 0
+    total, drawn, checked, faced = 0, 0, 0, 0
     max_checks = 100 * count + 10_000  # work-cell checks: give up below about 1 % accepted
     batch = max(1000, 4 * count)
     while total < count:
@@ -84,14 +85,18 @@ def sample_candidates(model: ParametricModel, count: int, sensor: SensorConstrai
                 f"only {total} of {count} random configurations pass the work-cell checks "
                 f"(floor, self-collision, beam) out of {checked} that face the sensor; relax "
                 "the checks or move the sensor")
-        if drawn >= max_draws:
+        if drawn >= max_draws or (drawn >= EARLY_DRAWS and faced * max_draws < count * drawn):
+            # at the rate so far, max_draws would not give count (a planar arm whose tool
+            # never faces the default sensor: 30 s of draws before)
             raise NumericalError(
-                f"only {total} of {count} random configurations face the sensor after "
-                f"{drawn} draws; move the sensor or raise `max_incline_rad`")
+                f"only {faced} of {drawn} random configurations face the sensor, a rate at "
+                f"which {count} would take more than {max_draws} draws; move the sensor or "
+                "raise `max_incline_rad`")
         q = rng.uniform(lower, upper, (batch, len(lower)))
         drawn += batch
         positions, rotations = model.fk_batch(q)
         good = q[sensor.satisfied(positions, rotations)]
+        faced += len(good)
         if accept is not None:
             chosen: list[np.ndarray] = []
             for row in good:
