@@ -419,6 +419,24 @@ def test_numpy_warnings_do_not_reach_the_terminal(tmp_path, capsys):
     assert not [w for w in caught if issubclass(w.category, RuntimeWarning)], caught
 
 
+def test_compliance_without_any_gravity_torque(tmp_path, capsys):
+    """A URDF without link inertials and no payload: no joint carries a torque, so no
+    compliance can be identified (identify and simulate ran on, all compliances N); with a
+    payload the same arm's compliances are analysed."""
+    urdf = tmp_path / "bare.urdf"
+    urdf.write_text(odd_variant(""))
+    robot = ["--robot", urdf, "--base", "base_link", "--tip", "tool"]
+    status, err = run(["identifiability", *robot, "--compliance", "all"], capsys)
+    assert status == 2 and one_error_line(err) and "bare.urdf" in err
+    assert "no joint of" in err and "carries a gravity torque" in err and "--payload" in err
+    status, err = run(["simulate", *robot, "--compliance", "all", "--candidates", "40",
+                       "--random-sets", "0", "--out", tmp_path / "s"], capsys)
+    assert status == 2 and one_error_line(err) and not (tmp_path / "s").exists()
+    status, err = run(["identifiability", *robot, "--compliance", "all", "--payload",
+                       "5,0,0,50"], capsys)
+    assert status == 0, err
+
+
 def test_a_one_joint_chain(tmp_path, capsys):
     """One revolute joint (Pinocchio's Jacobian of one column came back flat: a traceback):
     its identifiability table and its forward kinematics."""

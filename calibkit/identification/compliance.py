@@ -16,7 +16,7 @@ from typing import cast
 
 from calibkit.dynamics.gravity import GravityTorques
 from calibkit.dynamics.setup import ComplianceSetup
-from calibkit.errors import InvalidOption
+from calibkit.errors import InputError, InvalidOption
 from calibkit.robots.registry import Robot
 
 ALL, NONE = "all", "none"
@@ -94,4 +94,11 @@ def gravity_model(robot: Robot, options: ComplianceOptions) -> GravityTorques | 
     if not options.enabled:
         return None
     options.joint_indices(robot.chain.n_joints)  # validates the joint numbers
-    return GravityTorques(robot, options.setup)
+    gravity = GravityTorques(robot, options.setup)
+    if not gravity.has_link_inertials and not gravity.setup.has_payload:
+        raise InputError(f"no joint of {robot.name} carries a gravity torque: its URDF has no "
+                         "link inertials and no payload (`payload_mass_kg`) is given, so no "
+                         "compliance can deflect it; state the payload, or use a URDF with "
+                         "inertials", file=None if robot.urdf_path is None
+                         else str(robot.urdf_path))
+    return gravity
