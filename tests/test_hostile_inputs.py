@@ -269,6 +269,34 @@ def test_a_parameter_set_or_fixed_twice(repeated, workspace, tmp_path, capsys):
     assert repeated[1].split("=")[0] in err and not (tmp_path / "id").exists()
 
 
+def test_measurements_of_another_robot(workspace, tmp_path, capsys):
+    """IRB 6600 poses identified as a UR5 ended with d2 = 538 m and exit 0, in a
+    parameters.csv that fk then refused to read: now exit 3, nothing written."""
+    status, err = run(["identify", "--robot", "ur5", "--measurements", workspace / "sel.csv",
+                       "--out", tmp_path / "id"], capsys)
+    assert status == 3 and one_error_line(err) and "which no robot has" in err
+    assert "the measurements are not of ur5" in err and not (tmp_path / "id").exists()
+
+
+def test_a_fit_far_beyond_any_model_error_warns(workspace, tmp_path, capsys):
+    """One x cell off by 2.5 m: every pose an outlier and 400 mm RMS, silently; now the
+    outputs are written (to inspect) with one warning line on stderr."""
+    lines = (workspace / "sel.csv").read_text().splitlines()
+    header = lines[0].split(",")
+    cells = lines[5].split(",")
+    cells[header.index("x")] = "0.5"
+    lines[5] = ",".join(cells)
+    (tmp_path / "bad.csv").write_text("\n".join(lines) + "\n")
+    status, err = run(["identify", "--measurements", tmp_path / "bad.csv", "--out",
+                       tmp_path / "id"], capsys)
+    assert status == 0 and err.count("\n") == 1 and err.startswith("warning: the fit leaves")
+    assert "times what the measurement noise predicts" in err
+    assert (tmp_path / "id" / "parameters.csv").is_file()
+    status, err = run(["identify", "--measurements", workspace / "sel.csv", "--out",
+                       tmp_path / "good"], capsys)
+    assert status == 0 and err == ""
+
+
 def test_two_names_of_one_compliance(workspace, tmp_path, capsys):
     """c2 and c02 both parse as joint 2 (the later row silently won)."""
     path = tmp_path / "p.csv"

@@ -24,7 +24,7 @@ from calibkit.api.calibration_files import (
 )
 from calibkit.dynamics.joint_compliance import JointCompliance
 from calibkit.dynamics.setup import ComplianceSetup
-from calibkit.errors import InputError, choice
+from calibkit.errors import InputError, NumericalError, choice
 from calibkit.export.calibrated_urdf import CalibratedUrdf, calibrated_urdf
 from calibkit.identification.accuracy import rms_report
 from calibkit.identification.identify import IdentificationResult, IdentifyOptions
@@ -70,6 +70,18 @@ class Calibration:
     registration: pin.SE3 | None = None
     validation: MeasurementSet | None = None
     selection_settings: SelectionSettings | None = field(default=None)
+
+    def __post_init__(self) -> None:
+        space = self.space
+        for index, value in enumerate(self.values[: space.n_chain]):
+            parameter = space.table[index]
+            if not parameter.plausible(value):
+                shown = parameter.to_file_unit(value)
+                raise NumericalError(
+                    f"the fit ends at {parameter.name} = {shown:.6g} "
+                    f"{parameter.unit.file_unit}, which no robot has (calibkit would not read "
+                    f"it back): the measurements are not of {self.robot.name}, or not in its "
+                    "frame, units or columns")
 
     @property
     def result(self) -> IdentificationResult:

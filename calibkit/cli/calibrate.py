@@ -15,6 +15,7 @@ from calibkit.cli.identify import (
     options_of,
     parse_markers,
     registration_of,
+    warn_of_gross_model_error,
 )
 from calibkit.cli.options import (
     input_files,
@@ -88,6 +89,7 @@ def calibrate_command(robot_spec, base, tip, length_unit, ignore_joint_limits,
                f"{select_count} selected poses; validation position RMS "
                f"{before['position_mm']:.3f} -> {after['position_mm']:.3f} mm on "
                f"{len(calibration.run.validation_rows)} poses; wrote {out_dir}")
+    warn_of_gross_model_error(calibration.result.model_error)
 
 
 @click.command("register")

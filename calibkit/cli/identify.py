@@ -22,7 +22,11 @@ from calibkit.cli.progress import progress_bar
 from calibkit.cli.types import INTEGER, POSITIVE, integer_range
 from calibkit.errors import InputError
 from calibkit.identification.compliance import ComplianceOptions, gravity_model
-from calibkit.identification.identify import VARIANCE_FACTORS, IdentifyOptions
+from calibkit.identification.identify import (
+    VARIANCE_FACTORS,
+    IdentifyOptions,
+    ModelErrorIndicator,
+)
 from calibkit.identification.models import MODELS
 from calibkit.identification.problem import ParameterSpace
 from calibkit.identification.solvers import LOSSES, MAX_ITERATIONS, SOLVERS, SolverSettings
@@ -69,6 +73,14 @@ def parse_settings(space: ParameterSpace, assignments: tuple[str, ...]):
                              f"({parameter.unit.file_unit})")
         pairs.append((name.strip(), value_si))
     return tuple(pairs)
+
+
+def warn_of_gross_model_error(indicator: ModelErrorIndicator | None) -> None:
+    """One ``warning:`` line on stderr when the fit's residual is far beyond any model error
+    (the outputs are written: the report shows the residuals)."""
+    warning = None if indicator is None else indicator.gross_warning
+    if warning is not None:
+        click.echo(f"warning: {warning}", err=True)
 
 
 def identification_options(function):
@@ -208,6 +220,7 @@ def identify_command(robot_spec, base, tip, length_unit, ignore_joint_limits, me
     calibration.save(out_dir, inputs, report=not no_report, protected=tuple(read))
     click.echo(f"identified {len(calibration.result.free)} parameters of {robot.name} "
                f"({model}) from {len(measured)} poses; wrote {out_dir}")
+    warn_of_gross_model_error(calibration.result.model_error)
 
 
 @click.command("identifiability")

@@ -90,6 +90,11 @@ class SuspectedOutlier:
     max_studentized_residual: float
 
 
+# a training RMS this many times the noise's is no model error of a real robot (its
+# geometric residual floor is a few times the noise): a wrong robot, frame, unit or column
+GROSS_MODEL_ERROR_RATIO = 100.0
+
+
 @dataclass(frozen=True)
 class ModelErrorIndicator:
     """The training position RMS of a fit beside the RMS its measurement noise alone
@@ -105,6 +110,18 @@ class ModelErrorIndicator:
     def ratio(self) -> float:
         """Training RMS over the RMS the noise predicts (well above 1: model error)."""
         return self.training_position_rms_mm / max(self.noise_position_rms_mm, 1e-300)
+
+    @property
+    def gross_warning(self) -> str | None:
+        """A warning when the fit leaves more than GROSS_MODEL_ERROR_RATIO times what the
+        noise predicts (none of a real robot's model errors does: the data are not of this
+        robot, or not in its frame, units or columns); None otherwise."""
+        if not self.ratio > GROSS_MODEL_ERROR_RATIO:
+            return None
+        return (f"the fit leaves a position RMS of {self.training_position_rms_mm:.4g} mm, "
+                f"{self.ratio:.3g} times what the measurement noise predicts "
+                f"({self.noise_position_rms_mm:.3g} mm): check the robot, the measurement "
+                "frame, and the file's units and columns")
 
     def summary(self) -> dict:
         """The ``model_error`` block of summary.json."""
