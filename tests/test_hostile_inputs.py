@@ -221,6 +221,37 @@ def test_implausible_parameter_values(workspace, tmp_path, capsys):
     assert status == 2 and one_error_line(err) and "a2 = 1e+308 mm cannot be" in err
 
 
+@pytest.mark.parametrize("name, value, scale, unit", [("alpha2", -90.0, 1.0, "rad"),
+                                                    ("a3", 1.075, 1e3, "mm"),
+                                                    ("d4", 99000.0, 1e3, "mm")])
+def test_a_link_far_from_its_nominal(name, value, scale, unit, irb6600, workspace, tmp_path,
+                                     capsys):
+    """Degrees, metres or a typo in a link's identified value were read as they stood (the
+    check was only below 100 m and 100 rad); a link is calibrated by millimetres."""
+    path = _parameters_with(workspace, tmp_path, name, "identified", repr(value))
+    status, err = run(["fk", "--parameters", path, "--joints", workspace / "j.csv", "--out",
+                       tmp_path / "o.csv"], capsys)
+    table = irb6600.chain.table
+    nominal = table[table.index(name)].nominal * scale
+    assert status == 2 and one_error_line(err)
+    assert f"{name} = {value:g} {unit} is {value - nominal:+g} {unit} from this robot's " \
+        f"nominal {nominal:g} {unit}" in err
+    assert "column 'identified'" in err and "degrees or metres" in err
+
+
+def test_a_link_turned_by_one_turn_is_the_same_link(workspace, tmp_path, capsys):
+    """pi and -pi are one angle: a theta written one turn away is read as it stands."""
+    lines = (workspace / "id" / "parameters.csv").read_text().splitlines()
+    row = next(k for k, line in enumerate(lines) if line.startswith("theta3,"))
+    cells = lines[row].split(",")
+    column = lines[0].split(",").index("identified")
+    cells[column] = repr(float(cells[column]) + 2 * np.pi)
+    lines[row] = ",".join(cells)
+    (tmp_path / "p.csv").write_text("\n".join(lines) + "\n")
+    assert run(["fk", "--parameters", tmp_path / "p.csv", "--joints", workspace / "j.csv",
+                "--out", tmp_path / "o.csv"], capsys)[0] == 0
+
+
 def test_duplicate_parameter_rows(workspace, tmp_path, capsys):
     path = tmp_path / "parameters.csv"
     lines = (workspace / "id" / "parameters.csv").read_text().splitlines()
@@ -274,7 +305,7 @@ def test_measurements_of_another_robot(workspace, tmp_path, capsys):
     parameters.csv that fk then refused to read: now exit 3, nothing written."""
     status, err = run(["identify", "--robot", "ur5", "--measurements", workspace / "sel.csv",
                        "--out", tmp_path / "id"], capsys)
-    assert status == 3 and one_error_line(err) and "which no robot has" in err
+    assert status == 3 and one_error_line(err) and "which no calibration of ur5 gives" in err
     assert "the measurements are not of ur5" in err and not (tmp_path / "id").exists()
 
 

@@ -162,7 +162,7 @@ def test_parameters_of_a_tilted_first_axis_describe_the_fitted_model(tmp_path, f
                        "tool")
     assert not robot.mdh.base_fixed.isIdentity(1e-6)
     data, _ = tracker_data(robot, MeasurementKind.POSE, (), np.random.default_rng(9))
-    registration = TRACKER_T_ROBOT if frame == "registration" else None
+    registration = TRACKER_T_ROBOT.inverse() if frame == "registration" else None
     calibration = identify_robot(robot, data, registration=registration)
     fitted = ParametricModel(calibration.run.prepared.chain, calibration.result.estimate[
         : calibration.result.space.n_chain])
@@ -171,6 +171,8 @@ def test_parameters_of_a_tilted_first_axis_describe_the_fitted_model(tmp_path, f
     written = read_parameters(tmp_path / "parameters.csv", robot.chain.table)
     q = np.random.default_rng(10).uniform(-2.0, 2.0, (50, 6))
     expected_p, expected_r = fitted.fk_batch(q)
+    rms = calibration.summary()["rms_after"]["position_mm"]
+    assert rms < 0.1  # mm: a fit to the data (the frame given is the data's)
     for values in (calibration.chain_values, written):
         positions, rotations = ParametricModel(robot.chain, values).fk_batch(q)
         assert np.abs(positions - expected_p).max() < 1e-9

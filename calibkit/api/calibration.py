@@ -75,13 +75,15 @@ class Calibration:
         space = self.space
         for index, value in enumerate(self.values[: space.n_chain]):
             parameter = space.table[index]
-            if not parameter.plausible(value):
+            if not (parameter.plausible(value) and parameter.plausible_deviation(value)):
                 shown = parameter.to_file_unit(value)
                 raise NumericalError(
                     f"the fit ends at {parameter.name} = {shown:.6g} "
-                    f"{parameter.unit.file_unit}, which no robot has (calibkit would not read "
-                    f"it back): the measurements are not of {self.robot.name}, or not in its "
-                    "frame, units or columns")
+                    f"{parameter.unit.file_unit} (nominal "
+                    f"{parameter.to_file_unit(parameter.nominal):.6g}), which no calibration "
+                    f"of {self.robot.name} gives (calibkit would not read it back): the "
+                    f"measurements are not of {self.robot.name}, or not in its frame, units "
+                    "or columns")
 
     @property
     def result(self) -> IdentificationResult:

@@ -90,6 +90,13 @@ def read_parameters(path: str | Path, table: ParameterTable) -> np.ndarray:
                     f"nominal {name} = {nominal_in_file[i]:g} {unit}, but this robot's is "
                     f"{parameter.nominal * scale:g} {unit}: the file describes another robot",
                     file=csv_table.source, row=line, column="nominal")
+        if not parameter.plausible_deviation(value):
+            raise InputError(
+                f"{name} = {numbers[i]:g} {unit} is {(value - parameter.nominal) * scale:+g} "
+                f"{unit} from this robot's nominal {parameter.nominal * scale:g} {unit}; a "
+                "calibration moves a link by millimetres and milliradians (degrees or metres "
+                "in the file, or another robot?)", file=csv_table.source, row=line,
+                column="identified")
         values[k] = value
     return values
 

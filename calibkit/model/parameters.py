@@ -22,6 +22,10 @@ from calibkit.units import MM_PER_M, MRAD_PER_RAD, UM_PER_M, URAD_PER_RAD
 # Bounds beyond which a parameter value is a mistake (a unit slip, an overflow), not a robot.
 PLAUSIBLE_LENGTH_M = 100.0
 PLAUSIBLE_ANGLE_RAD = 100.0
+# a link's calibrated length or angle off its nominal by more than this is another robot, a
+# unit mistake or a joint-zero convention, not a calibration
+PLAUSIBLE_LINK_DEVIATION_M = 0.5
+PLAUSIBLE_LINK_DEVIATION_RAD = 0.5
 # A joint that turns by 1 rad under 1 Nm (or moves 1 m under 1 N) is no robot joint: real
 # compliances are 1e-7..1e-4 rad/Nm; a value above this bound is a unit slip (rad/Nm written
 # where urad/Nm belongs multiplies by 1e6).
@@ -141,6 +145,21 @@ class Parameter:
         quantity's :attr:`Quantity.plausible_limit` (a length within +-PLAUSIBLE_LENGTH_M, an
         angle within +-PLAUSIBLE_ANGLE_RAD, a compliance below 1 rad/Nm or 1 m/N)."""
         return bool(np.isfinite(value) and abs(value) <= self.unit.plausible_limit)
+
+    def plausible_deviation(self, value: float) -> bool:
+        """Whether ``value`` (SI) can be a calibration of this parameter: for the geometric
+        parameters of links 1..N (not links 0 and L, base_*, tool_* or markers, which carry
+        the set-up and the tool), within PLAUSIBLE_LINK_DEVIATION_M or _RAD of the nominal
+        value (an angle give or take one turn); a real link is off by millimetres and
+        milliradians."""
+        if not self.link.isdigit() or self.link == "0" or self.is_compliance:
+            return True
+        deviation = value - self.nominal
+        if not self.is_length:  # pi and -pi are one angle; 90 (degrees) and pi/2 are not
+            turn = 2 * np.pi
+            return bool(min(abs(deviation), abs(deviation - turn), abs(deviation + turn))
+                        <= PLAUSIBLE_LINK_DEVIATION_RAD)
+        return bool(abs(deviation) <= PLAUSIBLE_LINK_DEVIATION_M)
 
     def to_file_unit(self, value: float) -> float:
         """``value`` (SI) in the parameters file's unit (mm, rad, urad/Nm, um/N)."""
