@@ -154,6 +154,13 @@ def measurements_from_table(table: CsvTable, chain: KinematicChain, length_unit:
     joints = read_joints(table, chain, length_unit, check_joint_limits)
     n = len(table)
     has_orientation = [table.has(c) for c in ("gx", "gy", "gz")]
+    if not any(has_orientation) and any(table.has(c) for c in SIGMA_ROTATION_COLUMNS):
+        raise InputError("orientation sigmas (sgx, sgy, sgz) without orientations (gx, gy, "
+                         "gz): full-pose data needs both, position data neither",
+                         file=table.source)
+    if table.has("x") and marker_ids_in(table):
+        raise InputError("both a frame's x, y, z and numbered markers x1, y1, z1, ...: which "
+                         "are the measurements? (keep one set)", file=table.source)
     if any(has_orientation) and not all(has_orientation):
         missing = [c for c, h in zip(("gx", "gy", "gz"), has_orientation) if not h]
         raise InputError(f"orientation needs gx, gy and gz; missing {', '.join(missing)}",

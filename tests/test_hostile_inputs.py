@@ -328,6 +328,56 @@ def test_a_fit_far_beyond_any_model_error_warns(workspace, tmp_path, capsys):
     assert status == 0 and err == ""
 
 
+def test_ambiguous_columns(workspace, tmp_path, capsys):
+    """Two sets of columns for one quantity were resolved silently (q1..q6 won over the joint
+    names, x, y, z over markers); orientation sigmas without orientations made position
+    data."""
+    (tmp_path / "j.csv").write_text("q1,q2,q3,q4,q5,q6,shoulder_pan_joint\n0,0,0,0,0,0,1\n")
+    status, err = run(["fk", "--robot", "ur5", "--joints", tmp_path / "j.csv", "--out",
+                       tmp_path / "o.csv"], capsys)
+    assert status == 2 and one_error_line(err)
+    assert "both q1..q6 and joint name column(s) shoulder_pan_joint" in err
+    lines = (workspace / "sel.csv").read_text().splitlines()
+    header = lines[0].split(",")
+    assert {"sgx", "sgy", "sgz"} <= set(header)  # simulate writes each pose's sigmas
+    keep = [k for k, name in enumerate(header) if name not in ("gx", "gy", "gz")]
+    rows = [[header[k] for k in keep]] + [[line.split(",")[k] for k in keep]
+                                          for line in lines[1:]]
+    (tmp_path / "sg.csv").write_text("\n".join(",".join(r) for r in rows) + "\n")
+    status, err = run(["identify", "--measurements", tmp_path / "sg.csv", "--out",
+                       tmp_path / "id"], capsys)
+    assert status == 2 and one_error_line(err) and "sgx, sgy, sgz) without orientations" in err
+    both = [lines[0] + ",x1,y1,z1"] + [line + ",1,2,3" for line in lines[1:]]
+    (tmp_path / "both.csv").write_text("\n".join(both) + "\n")
+    status, err = run(["identify", "--measurements", tmp_path / "both.csv", "--out",
+                       tmp_path / "id"], capsys)
+    assert status == 2 and one_error_line(err) and "numbered markers x1, y1, z1" in err
+    assert not (tmp_path / "id").exists()
+
+
+def test_a_key_twice_in_a_json_file(workspace, tmp_path, capsys):
+    """json keeps the last of two equal keys silently."""
+    path = tmp_path / "frame.json"
+    path.write_text('{"robot_T_tracker": {"rotation": [[1,0,0],[0,1,0],[0,0,1]], '
+                    '"translation_mm": [0,0,0], "translation_mm": [5,0,0]}}')
+    status, err = run(["identify", "--measurements", workspace / "sel.csv", "--registration",
+                       path, "--out", tmp_path / "id"], capsys)
+    assert status == 2 and one_error_line(err)
+    assert "key 'translation_mm' appears twice in one object" in err
+
+
+@pytest.mark.parametrize("name", ["A" * 33, "MODULE", "endproc"])
+def test_rapid_names_are_identifiers(name, workspace, tmp_path, capsys):
+    """RAPID allows 32 characters and no reserved word (case-insensitive)."""
+    status, err = run(["correct", "--parameters", workspace / "id" / "parameters.csv",
+                       "--targets", workspace / "targets.csv", "--branch", "0",
+                       "--rapid", tmp_path / "t.mod", "--rapid-module", name, "--out",
+                       tmp_path / "c.csv"], capsys)
+    assert status == 2 and one_error_line(err) and "--rapid-module" in err
+    assert "at most 32 characters; not a reserved word" in err
+    assert not (tmp_path / "t.mod").exists() and not (tmp_path / "c.csv").exists()
+
+
 def test_two_names_of_one_compliance(workspace, tmp_path, capsys):
     """c2 and c02 both parse as joint 2 (the later row silently won)."""
     path = tmp_path / "p.csv"

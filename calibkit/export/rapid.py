@@ -28,6 +28,13 @@ from calibkit.units import compliance_file_unit, compliance_to_file_unit, m_to_m
 from calibkit.workflows.correct import Correction
 
 _NAME_CHARS = set("abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789_")
+MAX_NAME_LENGTH = 32  # RAPID's limit on an identifier
+# RAPID's reserved words (RAPID is case-insensitive): none may name a module, routine or data
+RESERVED_WORDS = frozenset("""ALIAS AND BACKWARD CASE CONNECT CONST DEFAULT DIV DO ELSE ELSEIF
+    ENDFOR ENDFUNC ENDIF ENDMODULE ENDPROC ENDRECORD ENDTEST ENDTRAP ENDWHILE ERROR EXIT FALSE
+    FOR FROM FUNC GOTO IF INOUT LOCAL MOD MODULE NOSTEPIN NOT NOVIEW OR PERS PROC RAISE
+    READONLY RECORD RETRY RETURN STEP SYSMODULE TEST THEN TO TRAP TRUE TRYNEXT UNDO VAR
+    VIEWONLY WHILE WITH XOR""".split())
 
 
 @dataclass(frozen=True)
@@ -46,9 +53,11 @@ class RapidSettings:
         for option, value in (("rapid_module", self.module), ("rapid_proc", self.procedure),
                               ("rapid_tool", self.tool), ("speed", self.speed),
                               ("zone", self.zone)):
-            if not value or not value[0].isalpha() or not set(value) <= _NAME_CHARS:
-                raise InvalidOption(option, value, "a RAPID identifier (a letter, then "
-                                    "letters, digits, _)")
+            if not value or not value[0].isalpha() or not set(value) <= _NAME_CHARS or \
+                    len(value) > MAX_NAME_LENGTH or value.upper() in RESERVED_WORDS:
+                raise InvalidOption(option, value, f"a RAPID identifier (a letter, then "
+                                    f"letters, digits, _; at most {MAX_NAME_LENGTH} "
+                                    "characters; not a reserved word such as MODULE)")
         if not (self.tool_mass_kg > 0 and np.isfinite(self.tool_mass_kg)):
             raise InvalidOption("tool_mass", self.tool_mass_kg, "> 0 kg")
 

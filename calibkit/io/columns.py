@@ -38,6 +38,10 @@ def joint_columns(table: CsvTable, chain: KinematicChain) -> list[str]:
         raise InputError(f"column '{off_chain[0]}' is a joint of the URDF that is not on the "
                          f"chain {chain.base_name} -> {chain.tip_name} (its joints: "
                          f"{', '.join(chain.joint_names)})", file=table.source)
+    named_too = [c for c in chain.joint_names if table.has(c) and c not in numbered]
+    if all(table.has(c) for c in numbered) and named_too:
+        raise InputError(f"both q1..q{n} and joint name column(s) {', '.join(named_too)}: "
+                         "which are the joint values? (keep one set)", file=table.source)
     if all(table.has(c) for c in numbered):
         return numbered
     if all(table.has(c) for c in chain.joint_names):

@@ -45,6 +45,20 @@ def _finite_float(text: str) -> float:
     return value
 
 
+class _RepeatedKey(ValueError):
+    pass
+
+
+def _unique_keys(pairs: list[tuple[str, Any]]) -> dict:
+    """A JSON object as a dict; a key given twice (json keeps the last silently) raises."""
+    document: dict = {}
+    for key, value in pairs:
+        if key in document:
+            raise _RepeatedKey(key)
+        document[key] = value
+    return document
+
+
 def read_json(path: str | Path) -> Any:
     """The document in a JSON file: an InputError naming the file for anything that is not
     strict JSON with finite numbers."""
@@ -58,9 +72,13 @@ def read_json(path: str | Path) -> Any:
     except UnicodeDecodeError:
         raise InputError("not a text file (expected JSON in UTF-8)", file=str(path)) from None
     try:
-        return json.loads(text, parse_constant=_reject_constant, parse_float=_finite_float)
+        return json.loads(text, parse_constant=_reject_constant, parse_float=_finite_float,
+                          object_pairs_hook=_unique_keys)
     except _NotFinite as exc:
         raise InputError(f"not valid JSON: {exc}", file=str(path)) from None
+    except _RepeatedKey as exc:
+        raise InputError(f"key '{exc}' appears twice in one object (which one holds?)",
+                         file=str(path)) from None
     except json.JSONDecodeError as exc:
         raise InputError(f"not valid JSON ({exc.msg} at line {exc.lineno}, column "
                          f"{exc.colno})", file=str(path)) from None
