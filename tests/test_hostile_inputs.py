@@ -355,6 +355,15 @@ def test_ambiguous_columns(workspace, tmp_path, capsys):
     assert not (tmp_path / "id").exists()
 
 
+def test_an_invisible_character_in_a_header_is_shown(tmp_path, capsys):
+    """A NUL in a column name was printed as is: "missing column x (header has  x, ...)"."""
+    (tmp_path / "g.csv").write_text("point,x\x00,y,z\nPr1,1,2,3\n")
+    status, err = run(["register", "--guides", tmp_path / "g.csv", "--out",
+                       tmp_path / "r.json"], capsys)
+    assert status == 2 and one_error_line(err) and "\x00" not in err
+    assert "missing column x (header has point, 'x\\x00', y, z)" in err
+
+
 def test_a_key_twice_in_a_json_file(workspace, tmp_path, capsys):
     """json keeps the last of two equal keys silently."""
     path = tmp_path / "frame.json"

@@ -83,9 +83,10 @@ class CsvTable:
         suggests, e.g. "; are these degrees?")."""
         missing = [n for n in names if n not in self.header]
         if missing:
+            header = ", ".join(n if n.isprintable() else repr(n) for n in self.header)  # NUL
             raise InputError(
                 f"missing column{'s' if len(missing) > 1 else ''} {', '.join(missing)} "
-                f"(header has {', '.join(self.header)})", file=self.source)
+                f"(header has {header})", file=self.source)
         indices = [self.header.index(n) for n in names]
         values = np.empty((len(self.rows), len(names)))
         for i, row in enumerate(self.rows):
