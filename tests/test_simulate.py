@@ -118,6 +118,9 @@ def test_other_seed_other_numbers(runs, tmp_path):
 def test_bad_noise_is_exit_2(tmp_path, capsys):
     assert main(["simulate", "--noise", "N9", "--out", str(tmp_path / "x")]) == 2
     assert "--noise takes N1, N2, N3" in capsys.readouterr().err
+    # sigmas no measurement system has ended as "rank-deficient design" (exit 3)
+    assert main(["simulate", "--noise", "1e300,1", "--out", str(tmp_path / "x")]) == 2
+    assert "--noise: at most 100 mm and 100 mrad" in capsys.readouterr().err
     assert not (tmp_path / "x").exists()
 
 

@@ -107,6 +107,9 @@ __all__ = ["NOISE_LEVELS", "GeometricOnlyFit", "SetOutcome", "SimulationResult",
 NOISE_LEVELS = {"N1": (0.05, 0.25), "N2": (0.25, 1.0), "N3": (1.0, 10.0)}
 
 
+MAX_NOISE_MM, MAX_NOISE_MRAD = 100.0, 100.0  # beyond, no pose is measured (1e300: "rank")
+
+
 def parse_noise(text: str) -> tuple[str, float, float]:
     """'N1'..'N3' or 'POS_MM,ROT_MRAD' -> (label, sigma position m, sigma rotation rad)."""
     if text in NOISE_LEVELS:
@@ -118,6 +121,9 @@ def parse_noise(text: str) -> tuple[str, float, float]:
         raise InputError(f"`noise` takes N1, N2, N3 or POS_MM,ROT_MRAD, got '{text}'") from None
     if not (position_mm > 0 and rotation_mrad > 0 and np.isfinite(position_mm + rotation_mrad)):
         raise InputError(f"`noise`: both sigmas must be positive, got '{text}'")
+    if position_mm > MAX_NOISE_MM or rotation_mrad > MAX_NOISE_MRAD:
+        raise InputError(f"`noise`: at most {MAX_NOISE_MM:g} mm and {MAX_NOISE_MRAD:g} mrad "
+                         f"(a measurement system's sigmas), got '{text}'")
     return text, mm_to_m(position_mm), rotation_mrad / MRAD_PER_RAD
 
 
