@@ -188,8 +188,8 @@ MUTANTS = [
     # 0.2.2: hostile inputs and other arms
     Mutant("the base folded onto the identity, not the robot's base_fixed",
            "calibkit/api/calibration.py",
-           "vector[:n_chain],\n                                     base_fixed_of(self.robot.chain))",
-           "vector[:n_chain],\n                                     None)",
+           "vector[:n_chain],\n" + " " * 37 + "base_fixed_of(self.robot.chain))",
+           "vector[:n_chain],\n" + " " * 37 + "None)",
            (T + "test_setup_fit.py",)),
     Mutant("an infinite limit bounds the turns", "calibkit/kinematics/angles.py",
            "if math.isfinite(upper) else math.inf", "if True else math.inf",
