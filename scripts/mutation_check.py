@@ -2,7 +2,7 @@
 at a time; each must make the tests that guard that place fail. Prints one line per mutant
 and the score; exits 1 if any mutant survives (or no longer applies: the list is then stale).
 
-Usage: python scripts/mutation_check.py [--only SUBSTRING] [--jobs N]
+Usage: python scripts/mutation_check.py [--only SUBSTRING] [--timeout S]
 
 Each mutant: (file, the exact original text, its replacement, the test files to run). The
 original file is restored after every mutant, also on Ctrl-C.
