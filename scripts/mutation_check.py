@@ -118,7 +118,7 @@ MUTANTS = [
            "q_next = q + c * torques", "q_next = q - c * torques",
            (T + "test_compliance_deflection.py", T + "test_compliance_kinematics.py")),
     Mutant("gravity torque with the motors' sign", "calibkit/dynamics/gravity.py",
-           "torques = -out[:, self._v_index]", "torques = out[:, self._v_index]",
+           "torques = -np.reshape(g, ", "torques = np.reshape(g, ",
            (T + "test_gravity_torques.py",)),
     Mutant("compliance Jacobian scaled by the wrong torque axis",
            "calibkit/dynamics/deflection.py",
