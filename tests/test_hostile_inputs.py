@@ -387,6 +387,23 @@ def test_rapid_names_are_identifiers(name, workspace, tmp_path, capsys):
     assert not (tmp_path / "t.mod").exists() and not (tmp_path / "c.csv").exists()
 
 
+def test_a_compliance_that_is_not_physical_warns_on_the_terminal(tmp_path, capsys):
+    """An IRB 120 whose joint 2 holds only 300 Nm/rad (142 mrad of sag): the fit is
+    written, and the warning that summary.json carries is also one line on stderr."""
+    compliant = ["--robot", "irb120", "--compliance", "all", "--payload", "3,0,0,50"]
+    assert main(["simulate", *compliant, "--stiffness", "22000,300,4000,2000,2000,2000",
+                 "--candidates", "60", "--select", "30", "--random-sets", "0", "--no-report",
+                 "--out", str(tmp_path / "sim")]) == 0
+    capsys.readouterr()
+    status, err = run(["identify", *compliant, "--measurements",
+                       tmp_path / "sim" / "candidates.csv", "--no-report", "--out",
+                       tmp_path / "id"], capsys)
+    summary = json.loads((tmp_path / "id" / "summary.json").read_text())
+    assert status == 0 and summary["compliance"]["warnings"]
+    assert err.splitlines() == [f"warning: {w}" for w in summary["compliance"]["warnings"]]
+    assert "c2 deflects joint 2 by up to" in err
+
+
 def test_two_names_of_one_compliance(workspace, tmp_path, capsys):
     """c2 and c02 both parse as joint 2 (the later row silently won)."""
     path = tmp_path / "p.csv"

@@ -75,11 +75,13 @@ def parse_settings(space: ParameterSpace, assignments: tuple[str, ...]):
     return tuple(pairs)
 
 
-def warn_of_gross_model_error(indicator: ModelErrorIndicator | None) -> None:
-    """One ``warning:`` line on stderr when the fit's residual is far beyond any model error
-    (the outputs are written: the report shows the residuals)."""
-    warning = None if indicator is None else indicator.gross_warning
-    if warning is not None:
+def warn_of_the_fit(indicator: ModelErrorIndicator | None, summary: dict) -> None:
+    """One ``warning:`` line on stderr per thing the user must look at in a written fit: a
+    residual far beyond any model error, a compliance that is not physical (both also in
+    summary.json and the report)."""
+    gross = None if indicator is None else indicator.gross_warning
+    compliance = summary.get("compliance") or {}
+    for warning in ([gross] if gross is not None else []) + list(compliance.get("warnings", [])):
         click.echo(f"warning: {warning}", err=True)
 
 
@@ -217,10 +219,10 @@ def identify_command(robot_spec, base, tip, length_unit, ignore_joint_limits, me
     inputs = {role: path for role, path in (("measurements", measurements_path),
                                             ("validation", validate_path),
                                             ("registration", registration_path)) if path}
-    calibration.save(out_dir, inputs, report=not no_report, protected=tuple(read))
+    summary = calibration.save(out_dir, inputs, report=not no_report, protected=tuple(read))
     click.echo(f"identified {len(calibration.result.free)} parameters of {robot.name} "
                f"({model}) from {len(measured)} poses; wrote {out_dir}")
-    warn_of_gross_model_error(calibration.result.model_error)
+    warn_of_the_fit(calibration.result.model_error, summary)
 
 
 @click.command("identifiability")
