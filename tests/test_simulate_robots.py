@@ -236,6 +236,16 @@ def test_a_sensor_the_tool_never_faces_gives_up_early(tmp_path, capsys):
     assert "--max-incline" in err and not (tmp_path / "s").exists()
 
 
+def test_select_must_leave_validation_poses(tmp_path, capsys):
+    """--select equal to --candidates left no pose to validate on: null RMS in the written
+    folder, then a traceback."""
+    status = main(["simulate", "--candidates", "50", "--select", "50", "--random-sets", "0",
+                   "--out", str(tmp_path / "s")])
+    err = capsys.readouterr().err
+    assert status == 2 and err.count("\n") == 1 and "must leave validation poses" in err
+    assert not (tmp_path / "s").exists()
+
+
 def test_the_nominal_robot_as_the_true_one(tmp_path):
     """--scale 0,0: the true robot is the nominal one, so the initial RMS is zero and its
     reduction undefined (null; a division by zero before), and the report is written."""

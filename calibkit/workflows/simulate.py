@@ -206,9 +206,9 @@ class SimulationSettings:
             raise InputError("`marker` offsets go with position measurements (`measure`)")
         if self.seed < 0:
             raise InvalidOption("seed", self.seed, "an integer >= 0")
-        if self.select > self.candidates:
-            raise InputError(f"`select` {self.select} is more than `candidates` "
-                             f"{self.candidates}")
+        if self.select >= self.candidates:
+            raise InputError(f"`select` {self.select} must leave validation poses among the "
+                             f"`candidates` {self.candidates} (fewer than {self.candidates})")
         if self.random_sets < 0:
             raise InvalidOption("random_sets", self.random_sets, "an integer >= 0")
 
