@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
@@ -23,7 +24,7 @@ from calibkit.io.csv_table import CsvTable
 from calibkit.io.measurements_csv import format_measurements
 from calibkit.io.parameters_csv import format_parameters, read_parameters
 from calibkit.io.registration_json import read_registration, registration_document
-from calibkit.measurements import measurements_from_table
+from calibkit.measurements import MeasurementKind, measurements_from_table
 from calibkit.model.parametric import ParametricModel
 from calibkit.registration import Registration
 from calibkit.robots import example_robot_data
@@ -365,3 +366,42 @@ def test_a_robot_without_urdf_is_a_stick_figure_with_a_note(irb6600):
     tip = robots.calibrated.tip_in_scene(q, robot.chain.tip_name)
     assert np.allclose(tip.homogeneous, ParametricModel(robot.chain, values).fk(q).homogeneous,
                        atol=1e-9)
+
+
+def test_marker_data_without_their_offsets_are_drawn_with_the_guess(ur5):
+    """Marker measurements with no parameters file (or one fitted on other markers): the
+    scene guesses the offsets from the data as identification starts (a ValueError "0 marker
+    offsets for 3 marker ids" before); data without noise (1e-9 m) give back the true
+    offsets."""
+    from calibkit.simulation.measurements import simulate_measurements
+    from calibkit.visual.scene import _marker_offsets
+
+    offsets = np.array([[0.06, 0.0, 0.02], [0.0, 0.06, 0.02], [-0.04, -0.04, 0.02]])
+    space = ParameterSpace.build(ur5.chain, (1, 2, 3))
+    true = space.table.nominal().copy()
+    true[: space.n_chain] = deviated(ur5.chain, base=False)
+    true[space.marker_start:] = offsets.ravel()
+    joints = random_joints(ur5.chain, 30, np.random.default_rng(4), fraction=0.7)
+    data = simulate_measurements(space, true, joints, MeasurementKind.POSITION, 1e-9, 1e-9,
+                                 np.random.default_rng(5))
+    inputs = SceneInputs(robot=ur5, calibrated_values=true[: space.n_chain], measurements=data)
+    np.testing.assert_allclose(_marker_offsets(inputs, ur5.chain, true[: space.n_chain]),
+                               offsets, atol=1e-8)
+    for given in (None, offsets[:2]):  # none, or those of a fit on two of the markers
+        window, drawn = record_scene(replace(inputs, marker_offsets_m=given))
+        assert drawn["poses"] == 30 and not drawn["notes"]
+
+
+def test_marker_data_with_compliances_are_drawn(tmp_path, capsys):
+    """A parameters file with compliances and marker data: the offsets go after the
+    compliances (a broadcast ValueError before)."""
+    examples = Path(__file__).resolve().parents[1] / "examples" / "ur5"
+    assert main(["identify", "--robot", "ur5", "--measurements",
+                 str(examples / "measurements.csv"), "--model", "complete", "--compliance",
+                 "all", "--no-report", "--out", str(tmp_path / "id")]) == 0
+    assert main(["view", "--robot", "ur5", "--parameters", str(tmp_path / "id" /
+                                                               "parameters.csv"),
+                 "--measurements", str(examples / "measurements.csv"), "--html",
+                 str(tmp_path / "s.html")]) == 0
+    assert (tmp_path / "s.html").stat().st_size > 10_000
+    capsys.readouterr()

@@ -10,7 +10,7 @@ measurement frame), metres; the camera looks at the robot's reach and the measur
 from __future__ import annotations
 
 import io
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import matplotlib
 
@@ -24,6 +24,7 @@ from pinocchio.visualize import MeshcatVisualizer  # noqa: E402
 
 from calibkit.dynamics.joint_compliance import JointCompliance  # noqa: E402
 from calibkit.errors import InputError  # noqa: E402
+from calibkit.identification.initial_guess import initial_guess  # noqa: E402
 from calibkit.identification.problem import (  # noqa: E402
     COMPLIANCE_LINK,
     CalibrationProblem,
@@ -93,6 +94,7 @@ def build_scene(vis, inputs: SceneInputs) -> dict:
     robot = inputs.robot
     chain = robot.chain
     values = np.asarray(inputs.calibrated_values, dtype=float)
+    inputs = replace(inputs, marker_offsets_m=_marker_offsets(inputs, chain, values))
     reach = reach_m(chain)
     robots = scene_robots(robot, values, reach, inputs.marker_offsets_m,
                           _marker_ids(inputs.measurements))
@@ -151,6 +153,20 @@ def build_scene(vis, inputs: SceneInputs) -> dict:
         _draw_label(vis, label, f"error vectors x {inputs.error_scale:g}")
     _set_camera(vis, view)
     return drawn
+
+
+def _marker_offsets(inputs: SceneInputs, chain: KinematicChain,
+                    values: np.ndarray) -> np.ndarray | None:
+    """The marker offsets (K, 3) in frame L to draw the markers with: those given, else (no
+    parameters file, or one fitted on other markers) the best guess from the measurements at
+    ``values``, as identification starts from."""
+    markers = _marker_ids(inputs.measurements)
+    given = inputs.marker_offsets_m
+    if not markers or inputs.measurements is None:
+        return given
+    if given is not None and np.shape(given) == (len(markers), 3):
+        return np.asarray(given, dtype=float)
+    return initial_guess(chain, values, inputs.measurements, base_known=True).marker_offsets
 
 
 def _marker_ids(measurements: MeasurementSet | None) -> tuple[int, ...]:
@@ -336,8 +352,8 @@ def _draw_measurements(vis, inputs: SceneInputs, calibrated: ParametricModel | C
     if compliance is not None:
         values[[i for i, p in enumerate(space.table) if p.link == COMPLIANCE_LINK]] = \
             compliance.values
-    if markers and inputs.marker_offsets_m is not None:
-        values[space.n_chain:] = np.asarray(inputs.marker_offsets_m).ravel()
+    if markers and inputs.marker_offsets_m is not None:  # after the compliances, if any
+        values[space.marker_start:] = np.asarray(inputs.marker_offsets_m).ravel()
     prediction = CalibrationProblem(space, m).predict(values)
     predicted, rotations = prediction.positions, prediction.rotations
     measured = m.positions
