@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import dataclasses
 import time
-from collections.abc import Iterable
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from enum import StrEnum
 
@@ -177,9 +177,12 @@ class IdentificationResult:
 def identify(chain: KinematicChain, measurements: MeasurementSet,
              options: IdentifyOptions = IdentifyOptions(),
              initial: np.ndarray | None = None,
-             gravity: GravityTorques | None = None) -> IdentificationResult:
+             gravity: GravityTorques | None = None, *,
+             candidates: Sequence[int] | None = None) -> IdentificationResult:
     """Identify ``options.model``'s parameters (and ``options.compliance``'s) from
-    ``measurements``.
+    ``measurements``; ``candidates`` (indices into the parameter space's table, in
+    identifiability order) replaces the model's candidates, e.g. a union of two models for
+    forward selection.
 
     ``gravity``: the torque model of the compliances (`GravityTorques` of the robot under
     ``options.compliance.setup``); with it the parameter space has c1..cN after the chain's
@@ -200,10 +203,11 @@ def identify(chain: KinematicChain, measurements: MeasurementSet,
         raise InputError("`gravity` was built for another payload or gravity direction than "
                          "`compliance` states; build it from options.compliance.setup")
     with single_blas_thread():
-        return _identify(chain, measurements, options, initial, gravity)
+        return _identify(chain, measurements, options, initial, gravity, candidates)
 
 
-def _identify(chain, measurements, options, initial, gravity) -> IdentificationResult:
+def _identify(chain, measurements, options, initial, gravity,
+              given_candidates=None) -> IdentificationResult:
     clock = _PhaseClock()
     space = ParameterSpace.build(chain, measurements.marker_ids
                                  if measurements.kind.value == "position" else (), gravity)
@@ -215,9 +219,10 @@ def _identify(chain, measurements, options, initial, gravity) -> IdentificationR
         start[space.table.index(name)] = value
     fixed = {space.table.index(name) for name in options.fixed}
     compliance = options.compliance.joint_indices(chain.n_joints)
-    candidates = [i for i in candidate_parameters(space, options.model, measurements.kind,
-                                                  options.identify_base, compliance)
-                  if i not in fixed]
+    model_candidates = candidate_parameters(space, options.model, measurements.kind,
+                                            options.identify_base, compliance) \
+        if given_candidates is None else [int(i) for i in given_candidates]
+    candidates = [i for i in model_candidates if i not in fixed]
     structural = structural_identifiability(space, measurements.kind, start, candidates)
     free = list(structural.identifiable)
     clock.lap("structural")

@@ -73,12 +73,14 @@ def forward_selection(chain: KinematicChain, measurements: MeasurementSet,
     while pool:
         trials = []
         for i in pool:
-            # the candidate model with everything fixed but the current set and candidate i
+            # the current set and candidate i free: the base model's parameters (in its
+            # order) and those added from the candidate model (in its), whichever model
+            # they come from (the candidate model alone lacks e.g. the base model's tool)
             wanted = in_model | {i}
-            fixed = tuple(table[k].name for k in full.structural.candidates if k not in wanted)
-            trial = identify(chain, measurements, replace(options, model=Model(candidate_model),
-                                                          fixed=options.fixed + fixed),
-                             initial=start, gravity=gravity)
+            order = [k for k in base.structural.candidates if k in wanted]
+            order += [k for k in full.structural.candidates if k in wanted and k not in order]
+            trial = identify(chain, measurements, replace(options, model=Model(candidate_model)),
+                             initial=start, gravity=gravity, candidates=order)
             trials.append((press(trial, measurements), i, trial))
             if progress is not None:
                 progress(1)
