@@ -404,6 +404,23 @@ def test_a_compliance_that_is_not_physical_warns_on_the_terminal(tmp_path, capsy
     assert "c2 deflects joint 2 by up to" in err
 
 
+def test_a_fit_with_few_redundant_equations_warns(workspace, tmp_path, capsys):
+    """6 poses for 28 parameters: 8 spare equations; the fit nearly interpolates the data
+    (33 parameters from 33 equations ran silently, its residual 3e-13 mm); 12 poses do not
+    warn."""
+    lines = (workspace / "sel.csv").read_text().splitlines()
+    for count, warned in ((6, True), (12, False)):
+        path = tmp_path / f"first{count}.csv"
+        path.write_text("\n".join(lines[: count + 1]) + "\n")
+        status, err = run(["identify", "--measurements", path, "--no-report", "--out",
+                           tmp_path / f"id{count}"], capsys)
+        assert status == 0
+        assert err == ("warning: only 8 redundant equations for 28 parameters (rows 36): the "
+                       "fit nearly passes through the data, so its residual and standard "
+                       "errors say little; measure more poses or identify fewer parameters\n"
+                       if warned else "")
+
+
 def test_two_names_of_one_compliance(workspace, tmp_path, capsys):
     """c2 and c02 both parse as joint 2 (the later row silently won)."""
     path = tmp_path / "p.csv"

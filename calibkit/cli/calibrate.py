@@ -89,7 +89,7 @@ def calibrate_command(robot_spec, base, tip, length_unit, ignore_joint_limits,
                f"{select_count} selected poses; validation position RMS "
                f"{before['position_mm']:.3f} -> {after['position_mm']:.3f} mm on "
                f"{len(calibration.run.validation_rows)} poses; wrote {out_dir}")
-    warn_of_the_fit(calibration.result.model_error, summary)
+    warn_of_the_fit(calibration.result, summary)
 
 
 @click.command("register")

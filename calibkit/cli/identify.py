@@ -24,8 +24,8 @@ from calibkit.errors import InputError
 from calibkit.identification.compliance import ComplianceOptions, gravity_model
 from calibkit.identification.identify import (
     VARIANCE_FACTORS,
+    IdentificationResult,
     IdentifyOptions,
-    ModelErrorIndicator,
 )
 from calibkit.identification.models import MODELS
 from calibkit.identification.problem import ParameterSpace
@@ -75,13 +75,15 @@ def parse_settings(space: ParameterSpace, assignments: tuple[str, ...]):
     return tuple(pairs)
 
 
-def warn_of_the_fit(indicator: ModelErrorIndicator | None, summary: dict) -> None:
+def warn_of_the_fit(result: IdentificationResult, summary: dict) -> None:
     """One ``warning:`` line on stderr per thing the user must look at in a written fit: a
-    residual far beyond any model error, a compliance that is not physical (both also in
-    summary.json and the report)."""
-    gross = None if indicator is None else indicator.gross_warning
+    residual far beyond any model error, too few redundant equations, a compliance that is
+    not physical (the last also in summary.json and the report)."""
+    indicator = result.model_error
+    found = [None if indicator is None else indicator.gross_warning,
+             result.few_equations_warning]
     compliance = summary.get("compliance") or {}
-    for warning in ([gross] if gross is not None else []) + list(compliance.get("warnings", [])):
+    for warning in [w for w in found if w is not None] + list(compliance.get("warnings", [])):
         click.echo(f"warning: {warning}", err=True)
 
 
@@ -222,7 +224,7 @@ def identify_command(robot_spec, base, tip, length_unit, ignore_joint_limits, me
     summary = calibration.save(out_dir, inputs, report=not no_report, protected=tuple(read))
     click.echo(f"identified {len(calibration.result.free)} parameters of {robot.name} "
                f"({model}) from {len(measured)} poses; wrote {out_dir}")
-    warn_of_the_fit(calibration.result.model_error, summary)
+    warn_of_the_fit(calibration.result, summary)
 
 
 @click.command("identifiability")

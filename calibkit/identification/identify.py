@@ -154,6 +154,20 @@ class IdentificationResult:
     seconds: dict[str, float]  # per phase and "total"
     compliance: ComplianceFit | None = None
     model_error: ModelErrorIndicator | None = None
+    equations: int = 0  # residual rows of the fit (0: not recorded)
+
+    @property
+    def few_equations_warning(self) -> str | None:
+        """A warning when the fit has fewer redundant equations (rows - free parameters)
+        than free parameters: it nearly passes through the data, so its residual says little
+        of the model and its standard errors rest on the stated sigmas; None otherwise."""
+        spare = self.equations - len(self.free)
+        if not self.equations or spare >= len(self.free):
+            return None
+        return (f"only {spare} redundant equations for {len(self.free)} parameters (rows "
+                f"{self.equations}): the fit nearly passes through the data, so its residual "
+                "and standard errors say little; measure more poses or identify fewer "
+                "parameters")
 
     @property
     def std_error(self) -> np.ndarray:
@@ -268,7 +282,7 @@ def _identify(chain, measurements, options, initial, gravity,
         ssq_history=outcome.ssq_history, message=outcome.message,
         condition_number=float(singular[0] / singular[-1]),
         observability=observability_indices(singular), outliers=outliers,
-        seconds=clock.phases(), model_error=model_error)
+        seconds=clock.phases(), model_error=model_error, equations=rows)
     if gravity is None:
         return result
     fit = compliance_fit(problem, result.estimate, result.std_error, result.status(),
