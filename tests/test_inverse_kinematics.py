@@ -122,3 +122,31 @@ def test_numerical_ik_reports_failure(irb6600, nominal_model):
     far = pin.SE3(np.eye(3), np.array([5.0, 0.0, 1.0]))
     result = solve_numerical_ik(nominal_model, far, np.zeros(6))
     assert not result.converged and result.position_error_m > 1.0
+
+
+@pytest.mark.parametrize("name", ["irb120", "ur5", "panda"])
+def test_without_a_closed_form_or_seed_every_reachable_pose_is_solved(name):
+    """Robots without calibkit's closed form and no seed: numerical IK from the middle of the
+    joint ranges alone missed 5-9 of 30 reachable poses ("out of the workspace"); from
+    NUMERICAL_STARTS starts every pose is solved, each solution reaches it (Pinocchio's own
+    FK of the URDF) within the limits, and no two are the same configuration."""
+    from calibkit.kinematics.inverse import DISTINCT_RAD
+    from calibkit.model.urdf_chain import UrdfChain
+    from calibkit.robots.registry import load_robot
+
+    robot = load_robot(name)
+    model = ParametricModel(robot.chain)
+    urdf = UrdfChain(robot.urdf_path, robot.chain.base_name, robot.chain.tip_name)
+    lower, upper = robot.chain.joints.sampling_bounds()
+    for q in np.random.default_rng(3).uniform(lower, upper, (20, robot.chain.n_joints)):
+        target = urdf.fk(q)
+        solutions = inverse_kinematics(robot, model, target)
+        assert solutions
+        for branch, solution in solutions:
+            assert branch == -1 and robot.chain.joints.within_limits(solution, 1e-9)[0]
+            reached = urdf.fk(solution)
+            assert np.linalg.norm(reached.translation - target.translation) < 1e-8
+            assert np.linalg.norm(pin.log3(reached.rotation.T @ target.rotation)) < 1e-8
+        for a in range(len(solutions)):
+            for b in range(a):
+                assert np.max(np.abs(solutions[a][1] - solutions[b][1])) >= DISTINCT_RAD

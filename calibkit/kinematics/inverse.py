@@ -43,6 +43,24 @@ def closed_form_seeds(ik: SphericalWristIk, target: pin.SE3, near: np.ndarray | 
                     limit_margin_rad=limit_margin_rad)
 
 
+# Without a closed form, numerical IK from this many starts: the middle of the joint ranges and
+# random ones (seeded, so the same file gives the same solutions), each distinct solution
+# kept; one start alone missed a fifth of reachable poses of a UR5 or a Panda.
+NUMERICAL_STARTS = 24
+DISTINCT_RAD = 1e-6  # solutions closer than this (every joint; rad or m) are one
+
+
+def numerical_starts(robot: Robot, count: int = NUMERICAL_STARTS) -> list[np.ndarray]:
+    """The starts of numerical IK without a seed: the middle of the joint ranges (0 for a
+    continuous joint), then ``count`` - 1 uniform random points inside the sampling bounds
+    (seeded: always the same)."""
+    lower, upper = robot.chain.joints.sampling_bounds()
+    bounded = np.isfinite(robot.chain.lower) & np.isfinite(robot.chain.upper)
+    middle = np.where(bounded, (lower + upper) / 2, 0.0)
+    points = np.random.default_rng(0).uniform(lower, upper, (max(count - 1, 0), len(lower)))
+    return [middle, *points]
+
+
 def inverse_kinematics(robot: Robot, model: ParametricModel | CompliantModel, target: pin.SE3,
                        seed: np.ndarray | None = None) -> list[tuple[int, np.ndarray]]:
     """(branch, q) pairs reaching ``target`` on ``model`` within the joint limits; only the
@@ -58,12 +76,8 @@ def inverse_kinematics(robot: Robot, model: ParametricModel | CompliantModel, ta
     elif seed is not None:
         candidates = [(-1, np.asarray(seed, dtype=float))]
     else:
-        lower, upper = robot.chain.lower, robot.chain.upper
-        bounded = np.isfinite(lower) & np.isfinite(upper)  # continuous joints start at 0
-        middle = np.where(bounded, (np.where(bounded, lower, 0.0) + np.where(bounded, upper, 0.0))
-                          / 2, 0.0)
-        candidates = [(-1, middle)]
-    solutions = []
+        candidates = [(-1, start) for start in numerical_starts(robot)]
+    solutions: list[tuple[int, np.ndarray]] = []
     for branch, start in candidates:
         if nominal_model and branch >= 0:
             solutions.append((branch, start))
@@ -77,7 +91,9 @@ def inverse_kinematics(robot: Robot, model: ParametricModel | CompliantModel, ta
             if ik is not None and changed_flags(flags_of_branch(branch),
                                                 branch_flags(ik, result.q)):
                 continue
-            solutions.append((branch, result.q))
+            if branch >= 0 or not any(np.max(np.abs(result.q - q)) < DISTINCT_RAD
+                                      for _, q in solutions):
+                solutions.append((branch, result.q))
             break
     if not solutions:
         raise NumericalError(
