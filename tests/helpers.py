@@ -26,3 +26,26 @@ def random_joints(chain, count, rng, fraction=1.0):
 def pose_data(space, true_values, joints, noise=N2, rng=None):
     return simulate_measurements(space, true_values, joints, MeasurementKind.POSE, noise[0],
                                  noise[1], rng)
+
+
+# the 6R arm of ../shared/tools/odd_urdf.py (base_link -> l1..l6 -> tool)
+SIX_AXES = ("0 0 1", "0 1 0", "0 1 0", "1 0 0", "0 1 0", "1 0 0")
+
+
+def six_axis_urdf(axes=SIX_AXES, mesh: str | None = None, extra: str = "",
+                  name: str = "arm") -> str:
+    """The URDF text of that arm with one joint per entry of ``axes`` (the tool on the last),
+    ``mesh`` shown by its first link, and ``extra`` elements (e.g. a further joint)."""
+    parts = [f'<robot name="{name}"><link name="base_link"/>']
+    for k, axis in enumerate(axes, start=1):
+        visual = f'<visual><geometry><mesh filename="{mesh}"/></geometry></visual>' \
+            if k == 1 and mesh is not None else ""
+        parent = "base_link" if k == 1 else f"l{k - 1}"
+        parts.append(f'<link name="l{k}">{visual}</link><joint name="j{k}" type="revolute">'
+                     f'<parent link="{parent}"/><child link="l{k}"/><origin xyz="0.1 0 0.3"/>'
+                     f'<axis xyz="{axis}"/><limit lower="-3" upper="3" effort="1" '
+                     'velocity="1"/></joint>')
+    parts.append(f'{extra}<link name="tool"/><joint name="jt" type="fixed"><parent '
+                 f'link="l{len(axes)}"/><child link="tool"/><origin xyz="0 0 0.1"/></joint>'
+                 '</robot>')
+    return "\n".join(parts)

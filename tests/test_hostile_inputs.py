@@ -18,6 +18,7 @@ import pytest
 from calibkit.cli import main
 from calibkit.io.parameters_csv import format_parameters
 from tests.golden_run import strip_seconds
+from tests.helpers import SIX_AXES, six_axis_urdf
 
 SHARED = Path(__file__).resolve().parents[2] / "shared"
 
@@ -525,21 +526,10 @@ def test_odd_urdfs(variant, expected, tmp_path, capsys):
 def odd_variant(change: str, joints: int = 6) -> str:
     """The 6R arm of odd_urdf.py, made here with ``change``: tiny_axis, two_parents, or the
     first ``joints`` joints only."""
-    axes = ["1e-300 0 0" if change == "tiny_axis" else "0 0 1", "0 1 0", "0 1 0", "1 0 0",
-            "0 1 0", "1 0 0"][:joints]
-    parts = ['<robot name="arm"><link name="base_link"/>']
-    for k, axis in enumerate(axes, start=1):
-        parent = "base_link" if k == 1 else f"l{k - 1}"
-        parts.append(f'<link name="l{k}"/><joint name="j{k}" type="revolute"><parent '
-                     f'link="{parent}"/><child link="l{k}"/><origin xyz="0.1 0 0.3"/><axis '
-                     f'xyz="{axis}"/><limit lower="-3" upper="3" effort="1" velocity="1"/>'
-                     '</joint>')
-    if change == "two_parents":
-        parts.append('<joint name="jx" type="fixed"><parent link="l2"/><child link="l4"/>'
-                     '</joint>')
-    parts.append(f'<link name="tool"/><joint name="jt" type="fixed"><parent link="l{joints}"/>'
-                 '<child link="tool"/><origin xyz="0 0 0.1"/></joint></robot>')
-    return "".join(parts)
+    axes = (("1e-300 0 0",) + SIX_AXES[1:] if change == "tiny_axis" else SIX_AXES)[:joints]
+    extra = '<joint name="jx" type="fixed"><parent link="l2"/><child link="l4"/></joint>' \
+        if change == "two_parents" else ""
+    return six_axis_urdf(axes, extra=extra)
 
 
 @pytest.mark.parametrize("change, expected", [

@@ -24,6 +24,7 @@ from calibkit.robots.registry import load_robot
 from calibkit.simulation.measurements import simulate_measurements
 from calibkit.workflows.calibrate import calibrate
 from calibkit.workflows.prepare import in_robot_frame, prepare
+from tests.helpers import SIX_AXES, six_axis_urdf
 
 TRACKER_T_ROBOT = pin.SE3(pin.exp3(np.array([0.1, -0.2, 0.9])), np.array([2.5, -1.0, 0.4]))
 
@@ -96,17 +97,7 @@ def test_folded_base_standard_errors_match_a_direct_fit(irb6600, arm, tmp_path):
 def tilted_first_axis_urdf(path: Path) -> Path:
     """A 6R arm whose first axis leans 5 mrad off the base z axis: its MDH form needs a
     constant base transform (MdhRobot.base_fixed is not the identity)."""
-    axes = ["0.005 0 1", "0 1 0", "0 1 0", "1 0 0", "0 1 0", "1 0 0"]
-    parts = ['<robot name="tilted"><link name="base_link"/>']
-    for k in range(1, 7):
-        parent = "base_link" if k == 1 else f"l{k - 1}"
-        parts.append(f'<link name="l{k}"/><joint name="j{k}" type="revolute">'
-                     f'<parent link="{parent}"/><child link="l{k}"/><origin xyz="0.1 0 0.3"/>'
-                     f'<axis xyz="{axes[k - 1]}"/><limit lower="-3" upper="3" effort="1" '
-                     'velocity="1"/></joint>')
-    parts.append('<link name="tool"/><joint name="jt" type="fixed"><parent link="l6"/>'
-                 '<child link="tool"/><origin xyz="0 0 0.1"/></joint></robot>')
-    path.write_text("".join(parts))
+    path.write_text(six_axis_urdf(("0.005 0 1",) + SIX_AXES[1:], name="tilted"))
     return path
 
 

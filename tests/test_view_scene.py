@@ -14,7 +14,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 import umsgpack
-from helpers import pose_data, random_joints
+from helpers import pose_data, random_joints, six_axis_urdf
 from lxml import etree
 
 from calibkit.cli import main
@@ -302,30 +302,13 @@ def test_measurements_and_joints_are_exclusive(tmp_path, capsys):
     assert "give one of them" in capsys.readouterr().err
 
 
-def six_axis_urdf(mesh: str) -> str:
-    """A 6R arm (as ../shared/tools/odd_urdf.py writes) whose first link shows ``mesh``."""
-    axes = ["0 0 1", "0 1 0", "0 1 0", "1 0 0", "0 1 0", "1 0 0"]
-    parts = ['<robot name="arm"><link name="base_link"/>']
-    for k, axis in enumerate(axes, start=1):
-        visual = f'<visual><geometry><mesh filename="{mesh}"/></geometry></visual>' \
-            if k == 1 else ""
-        parent = "base_link" if k == 1 else f"l{k - 1}"
-        parts.append(f'<link name="l{k}">{visual}</link><joint name="j{k}" type="revolute">'
-                     f'<parent link="{parent}"/><child link="l{k}"/><origin xyz="0.1 0 0.3"/>'
-                     f'<axis xyz="{axis}"/><limit lower="-3" upper="3" effort="1" '
-                     'velocity="1"/></joint>')
-    parts.append('<link name="tool"/><joint name="jt" type="fixed"><parent link="l6"/>'
-                 '<child link="tool"/><origin xyz="0 0 0.1"/></joint></robot>')
-    return "\n".join(parts)
-
-
 @pytest.mark.parametrize("mesh_bytes, reason", [
     (b"not a mesh at all\n", "Failed to determine STL storage representation"),
     (None, "could not be found"),
 ])
 def test_a_mesh_that_cannot_be_used_gives_stick_figures_and_one_warning(
         tmp_path, capsys, mesh_bytes, reason):
-    (tmp_path / "r.urdf").write_text(six_axis_urdf("m.stl"))
+    (tmp_path / "r.urdf").write_text(six_axis_urdf(mesh="m.stl"))
     if mesh_bytes is not None:
         (tmp_path / "m.stl").write_bytes(mesh_bytes)
     assert main(["view", "--robot", str(tmp_path / "r.urdf"), "--base", "base_link", "--tip",
