@@ -178,10 +178,9 @@ MUTANTS = [
            (T + "test_selection.py",)),
     Mutant("a dropped interrupt is not recorded", "calibkit/cli/interrupts.py",
            "    record(signum)\n", "    pass\n", (T + "test_hostile_inputs.py",)),
-    Mutant("a folder committed with an interrupt pending", "calibkit/io/atomic.py",
-           "            raise_if_pending()  # an interrupt whose exception was dropped: nothing "
-           "is written\n            if target.exists():",
-           "            if target.exists():", (T + "test_hostile_inputs.py",)),
+    Mutant("outputs committed with an interrupt pending", "calibkit/io/atomic.py",
+           "    try:\n        raise_if_pending()\n        yield",
+           "    try:\n        yield", (T + "test_hostile_inputs.py",)),
     Mutant("group options read as one word", "calibkit/cli/early_workers.py",
            'position += 1 if "=" in args[position] else 2', "position += 1",
            (T + "test_early_workers.py",)),

@@ -101,14 +101,18 @@ def refuse_overwriting_inputs(outputs: Mapping[str, PathLike | None],
 
 @contextmanager
 def _interrupts_held() -> Iterator[None]:
-    """SIGINT and SIGTERM wait until the block is done (main thread only)."""
+    """The block that commits outputs: SIGINT and SIGTERM wait until it is done (main thread
+    only), and an interrupt whose exception was dropped before it stops it from starting, so
+    nothing is written."""
     signals = {signal.SIGINT, signal.SIGTERM}
     try:
         previous = signal.pthread_sigmask(signal.SIG_BLOCK, signals)
     except (ValueError, OSError):  # not the main thread
+        raise_if_pending()
         yield
         return
     try:
+        raise_if_pending()
         yield
     finally:
         signal.pthread_sigmask(signal.SIG_SETMASK, previous)
@@ -155,7 +159,6 @@ def write_files(outputs: Mapping[str, tuple[PathLike, str]],
                 stream.write(text)
             os.chmod(temporary, mode)
         with _interrupts_held():
-            raise_if_pending()  # an interrupt whose exception was dropped: nothing is written
             for temporary, target in staged:
                 os.replace(temporary, target)
     except BaseException:
@@ -226,7 +229,6 @@ def write_folder(path: PathLike, files: Mapping[str, str], inputs: Iterable[Path
             os.chmod(staging / name, 0o666 & ~umask)
         os.chmod(staging, 0o777 & ~umask)
         with _interrupts_held():
-            raise_if_pending()  # an interrupt whose exception was dropped: nothing is written
             if target.exists():
                 old = Path(tempfile.mkdtemp(dir=target.parent, prefix=_PREFIX))
                 os.replace(target, old)
