@@ -82,14 +82,14 @@ def calibrate_command(robot_spec, base, tip, length_unit, ignore_joint_limits,
                                 progress=advance)
     inputs = {role: path for role, path in (("measurements", measurements_path),
                                             ("registration", registration_path)) if path}
-    summary = calibration.save(out_dir, inputs, report=not no_report, protected=tuple(read))
+    calibration.save(out_dir, inputs, report=not no_report, protected=tuple(read))
     before = calibration.validation_rms(before=True) or {"position_mm": float("nan")}
     after = calibration.validation_rms() or {"position_mm": float("nan")}
     click.echo(f"calibrated {robot.name}: {len(calibration.result.free)} parameters from "
                f"{select_count} selected poses; validation position RMS "
                f"{before['position_mm']:.3f} -> {after['position_mm']:.3f} mm on "
                f"{len(calibration.run.validation_rows)} poses; wrote {out_dir}")
-    warn_of_the_fit(calibration.result, summary)
+    warn_of_the_fit(calibration.result)
 
 
 @click.command("register")

@@ -75,16 +75,17 @@ def parse_settings(space: ParameterSpace, assignments: tuple[str, ...]):
     return tuple(pairs)
 
 
-def warn_of_the_fit(result: IdentificationResult, summary: dict) -> None:
+def warn_of_the_fit(result: IdentificationResult) -> None:
     """One ``warning:`` line on stderr per thing the user must look at in a written fit: a
     residual far beyond any model error, too few redundant equations, a compliance that is
     not physical (the last also in summary.json and the report)."""
     indicator = result.model_error
     found = [None if indicator is None else indicator.gross_warning,
-             result.few_equations_warning]
-    compliance = summary.get("compliance") or {}
-    for warning in [w for w in found if w is not None] + list(compliance.get("warnings", [])):
-        click.echo(f"warning: {warning}", err=True)
+             result.few_equations_warning,
+             *([] if result.compliance is None else result.compliance.warnings)]
+    for warning in found:
+        if warning is not None:
+            click.echo(f"warning: {warning}", err=True)
 
 
 def identification_options(function):
@@ -221,10 +222,10 @@ def identify_command(robot_spec, base, tip, length_unit, ignore_joint_limits, me
     inputs = {role: path for role, path in (("measurements", measurements_path),
                                             ("validation", validate_path),
                                             ("registration", registration_path)) if path}
-    summary = calibration.save(out_dir, inputs, report=not no_report, protected=tuple(read))
+    calibration.save(out_dir, inputs, report=not no_report, protected=tuple(read))
     click.echo(f"identified {len(calibration.result.free)} parameters of {robot.name} "
                f"({model}) from {len(measured)} poses; wrote {out_dir}")
-    warn_of_the_fit(calibration.result, summary)
+    warn_of_the_fit(calibration.result)
 
 
 @click.command("identifiability")
