@@ -65,8 +65,6 @@ def read_registration(path: str | Path) -> pin.SE3:
     except (KeyError, TypeError, ValueError, OverflowError):
         raise InputError(f"not a calibkit registration file; {expected}",
                          file=str(path)) from None
-    if not np.all(np.isfinite(rotation)) or not np.all(np.isfinite(translation)):
-        raise InputError("robot_T_tracker holds a number that is not finite", file=str(path))
     if np.abs(translation).max() > MAX_DISTANCE_M:
         raise InputError(f"robot_T_tracker.translation_mm puts the tracker "
                          f"{np.abs(translation).max():.3g} m from the robot along an axis, "
