@@ -240,13 +240,15 @@ def test_a_link_far_from_its_nominal(name, value, scale, unit, irb6600, workspac
     assert "column 'identified'" in err and "degrees or metres" in err
 
 
-def test_a_link_turned_by_one_turn_is_the_same_link(workspace, tmp_path, capsys):
-    """pi and -pi are one angle: a theta written one turn away is read as it stands."""
+@pytest.mark.parametrize("turns", [1, -1])
+def test_a_link_turned_by_one_turn_is_the_same_link(turns, workspace, tmp_path, capsys):
+    """pi and -pi are one angle: a theta written one turn away, up or down, is read as it
+    stands."""
     lines = (workspace / "id" / "parameters.csv").read_text().splitlines()
     row = next(k for k, line in enumerate(lines) if line.startswith("theta3,"))
     cells = lines[row].split(",")
     column = lines[0].split(",").index("identified")
-    cells[column] = repr(float(cells[column]) + 2 * np.pi)
+    cells[column] = repr(float(cells[column]) + turns * 2 * np.pi)
     lines[row] = ",".join(cells)
     (tmp_path / "p.csv").write_text("\n".join(lines) + "\n")
     assert run(["fk", "--parameters", tmp_path / "p.csv", "--joints", workspace / "j.csv",
