@@ -53,17 +53,17 @@ def estimation_errors_csv(result: SimulationResult) -> str:
     for k, name in enumerate(result.free_names):
         unit, scale = _unit_scale(result, name)
         index = result.space.table.index(name)
-        cells = [name, unit, (result.reference_values[index] - nominal[index]) * scale,
-                 result.selected.absolute_error[k] * scale]
+        values: list[float] = [(result.reference_values[index] - nominal[index]) * scale,
+                               result.selected.absolute_error[k] * scale]
         if errors is not None:
             column = errors[:, k] * scale
-            cells += [column.mean(), column.std(), column.max(), column.min()]
+            values += [column.mean(), column.std(), column.max(), column.min()]
         else:
-            cells += [np.nan] * 4
-        cells.append(result.selected.cramer_rao_std[k] * scale)
-        cells.append(bounds[:, k].mean() * scale if bounds is not None else np.nan)
-        cells.append(ratios[k] if ratios is not None else np.nan)
-        rows.append(cells[:2] + [_cell(v) for v in cells[2:]])
+            values += [np.nan] * 4
+        values.append(result.selected.cramer_rao_std[k] * scale)
+        values.append(bounds[:, k].mean() * scale if bounds is not None else np.nan)
+        values.append(ratios[k] if ratios is not None else np.nan)
+        rows.append([name, unit] + [_cell(v) for v in values])
     return format_csv(ERROR_HEADER, rows)
 
 
