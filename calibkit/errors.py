@@ -44,14 +44,17 @@ class InputError(CalibkitError):
 
 class InvalidOption(InputError):
     """An option's value is not one it accepts: ``option`` (its API name), ``value`` and
-    ``expected`` (a phrase, or the list of accepted values)."""
+    ``expected`` (a phrase, or the list of accepted values); ``shown``: how the message shows
+    the value (default: itself, text quoted, at most 80 characters)."""
 
-    def __init__(self, option: str, value: object, expected: str | Sequence[str]) -> None:
+    def __init__(self, option: str, value: object, expected: str | Sequence[str], *,
+                 shown: str | None = None) -> None:
         self.option, self.value = option, value
         self.expected = expected if isinstance(expected, str) else tuple(expected)
         wanted = expected if isinstance(expected, str) else \
             f"one of {', '.join(str(e) for e in expected)}"
-        super().__init__(f"`{option}` must be {wanted}, got {_shown(value)}")
+        got = shown if shown is not None else shown_value(value)  # shown: e.g. an array's shape
+        super().__init__(f"`{option}` must be {wanted}, got {got}")
 
 
 Choice = TypeVar("Choice", bound=StrEnum)
@@ -129,7 +132,7 @@ class UnsafeTargets(UnreachableTargets):
         super().__init__(message, sorted({row for row, _, _ in self.problems}))
 
 
-def _shown(value: object) -> str:
+def shown_value(value: object) -> str:
     """A value as a message shows it: text quoted, one line, at most 80 characters."""
     text = repr(value) if isinstance(value, str) else str(value)
     text = text.replace("\n", "\\n").replace("\r", "\\r")

@@ -3,7 +3,7 @@
 Joint compliances are rad/Nm (revolute) or m/N (prismatic) inside and urad/Nm or um/N in
 files."""
 
-from calibkit.errors import InputError
+from calibkit.errors import InvalidOption
 
 MM_PER_M = 1000.0
 UM_PER_M = 1.0e6
@@ -41,7 +41,7 @@ def length_scale_to_m(length_unit: str) -> float:
         return 1.0 / MM_PER_M
     if length_unit == "m":
         return 1.0
-    raise InputError(f"length unit must be 'mm' or 'm', got '{length_unit}'")
+    raise InvalidOption("length_unit", length_unit, ("mm", "m"))
 
 
 def compliance_to_file_unit(value_si, revolute: bool):

@@ -228,6 +228,22 @@ MUTANTS = [
            "        if report:\n            selected = set(result.selected.rows)",
            "        if True:\n            selected = set(result.selected.rows)",
            (T + "test_simulate.py", T + "test_cli_kinematics.py")),
+    # the Python API's argument checks
+    Mutant("a bool counts as an integer", "calibkit/arguments.py",
+           "isinstance(value, numbers.Integral) and not isinstance(value, bool | np.bool_)",
+           "isinstance(value, numbers.Integral)", (T + "test_api_arguments.py",)),
+    Mutant("an open lower bound taken as closed", "calibkit/arguments.py",
+           "(real <= low if low_open else real < low)", "real < low",
+           (T + "test_api_arguments.py",)),
+    Mutant("a selection method left unchecked", "calibkit/selection/select.py",
+           '        set_field("method", choice(Method, "method", self.method))\n', "",
+           (T + "test_api_arguments.py",)),
+    Mutant("the path's step count left unchecked", "calibkit/api/poses.py",
+           '    path_steps = integer("path_steps", path_steps, 1)\n', "",
+           (T + "test_api_arguments.py",)),
+    Mutant("a Registration object taken for its transform", "calibkit/api/calibration.py",
+           "        return registration.robot_T_tracker", "        return registration",
+           (T + "test_api_arguments.py",)),
 ]
 
 

@@ -16,16 +16,34 @@ PACKAGE = Path(__file__).resolve().parents[1] / "calibkit"
 QUOTED = re.compile(r"(?<!`)`([A-Za-z_][A-Za-z0-9_]*)`(?!`)")
 # option names of InvalidOption(name, value, expected): rendered as `name` too
 OPTION_ERRORS = {"InvalidOption", "UnknownParameter"}
+# the argument checks (calibkit.arguments, calibkit.api.argument_checks), whose first text
+# argument is the name their InvalidOption quotes
+ARGUMENT_CHECKS = {"integer", "number", "checked_number", "optional_number", "flag", "point",
+                   "points", "vector", "joint_rows", "instance", "optional_instance",
+                   "parameter_names", "file_path"}
+# ... and those taking the robot first: their name is the third argument (or their default)
+ROBOT_ARGUMENT_CHECKS = {"chain_values": "values", "joints_argument": "joints"}
 
 
 def quoted_names_in_raises() -> dict[str, str]:
     """name -> a place (file:line) of every backticked name in the string literals of a
-    ``raise`` outside cli/, and of the first argument of InvalidOption(...)."""
+    ``raise`` outside cli/, of the first argument of InvalidOption(...), and of the name
+    given to an argument check."""
     found: dict[str, str] = {}
     for path in sorted(PACKAGE.rglob("*.py")):
         if "cli" in path.relative_to(PACKAGE).parts:
             continue
         for node in ast.walk(ast.parse(path.read_text())):
+            function = getattr(node, "func", None)
+            check = getattr(function, "id", None)
+            if isinstance(node, ast.Call) and check in ARGUMENT_CHECKS | set(
+                    ROBOT_ARGUMENT_CHECKS):
+                position = 2 if check in ROBOT_ARGUMENT_CHECKS else 0
+                name = node.args[position] if len(node.args) > position else None
+                if isinstance(name, ast.Constant) and isinstance(name.value, str):
+                    found.setdefault(name.value, f"{path.name}:{node.lineno}")
+                elif check in ROBOT_ARGUMENT_CHECKS and name is None:
+                    found.setdefault(ROBOT_ARGUMENT_CHECKS[check], f"{path.name}:{node.lineno}")
             if not isinstance(node, ast.Raise) or node.exc is None:
                 continue
             for inner in ast.walk(node.exc):

@@ -11,7 +11,8 @@ ROOT = Path(__file__).resolve().parents[1] / "calibkit"
 
 # Layer of each module, by the longest matching prefix (docs/architecture.md).
 LAYERS = [
-    ("foundations", ["calibkit.errors", "calibkit.interruption", "calibkit.units",
+    ("foundations", ["calibkit.errors", "calibkit.arguments", "calibkit.interruption",
+                     "calibkit.units",
                      "calibkit.geometry",
                      "calibkit.blas_threads",
                      "calibkit.observability", "calibkit.io.numbers", "calibkit.io.atomic",

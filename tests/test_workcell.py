@@ -201,7 +201,8 @@ def test_urdf_without_collision_geometry_is_a_clear_error(tmp_path, capsys, irb6
     assert "Failed to determine STL storage representation" in err and "From file" not in err
     status = main(["candidates", "--count", "10", "--beam-radius", "-1", "--out", str(out)])
     err = capsys.readouterr().err
-    assert status == 2 and "beam radius must be > 0" in err and not out.exists()
+    assert status == 2 and "'--beam-radius': expected a finite number > 0" in err
+    assert err.count("\n") == 1 and not out.exists()
     for command in (["candidates", "--count", "10", "--out", str(out)],
                     ["simulate", "--random-sets", "0", "--out", str(tmp_path / "sim")]):
         status = main([*command, "--floor", "nan"])

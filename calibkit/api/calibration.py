@@ -17,14 +17,16 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
+from calibkit.api.argument_checks import optional_instance, robot_argument
 from calibkit.api.calibration_files import (
     calibration_files,
     calibration_summary,
     save_calibration,
 )
+from calibkit.arguments import described, flag, instance, integer
 from calibkit.dynamics.joint_compliance import JointCompliance
 from calibkit.dynamics.setup import ComplianceSetup
-from calibkit.errors import InputError, NumericalError, choice
+from calibkit.errors import InputError, InvalidOption, NumericalError, choice
 from calibkit.export.calibrated_urdf import CalibratedUrdf, calibrated_urdf
 from calibkit.identification.accuracy import rms_report
 from calibkit.identification.identify import IdentificationResult, IdentifyOptions
@@ -33,6 +35,7 @@ from calibkit.kinematics.compliant import CompliantModel, calibrated_model
 from calibkit.measurements import MeasurementSet
 from calibkit.model.base_fold import BASE_NAMES, base_fixed_of, fold_base, fold_base_jacobian
 from calibkit.model.parametric import ParametricModel
+from calibkit.registration import Registration
 from calibkit.robots.registry import Robot
 from calibkit.selection.select import SelectionSettings
 from calibkit.workflows.calibrate import CalibrationRun, ParameterSelection, validation_set
@@ -42,9 +45,22 @@ from calibkit.workflows.prepare import in_robot_frame
 Progress = Callable[[int], None]
 
 
+def registration_transform(registration: object) -> pin.SE3 | None:
+    """``registration`` as ``robot_T_measurement``: None, a pinocchio SE3, or a
+    :class:`Registration` (``register``'s result: its ``robot_T_tracker``)."""
+    if registration is None or isinstance(registration, pin.SE3):
+        return registration
+    if isinstance(registration, Registration):
+        return registration.robot_T_tracker
+    raise InvalidOption("registration", registration, "None, a pinocchio SE3 "
+                        "(robot_T_measurement, m) or a Registration (from register)",
+                        shown=described(registration))
+
+
 def measurement_frame(registration: pin.SE3 | None, base_known: bool) -> pin.SE3 | None:
     """``robot_T_measurement`` for the workflows: the registration, the identity when the
     base is known, None when the base is to be identified."""
+    base_known = flag("base_known", base_known)
     if registration is not None and base_known:
         raise InputError("`registration` and `base_known` both say where the base is; give "
                          "one of them")
@@ -246,15 +262,23 @@ def folded_base_std_error(chain, result: IdentificationResult,
 
 def identify(robot: Robot, measurements: MeasurementSet,
              options: IdentifyOptions | None = None, *,
-             registration: pin.SE3 | None = None, base_known: bool = False,
+             registration: pin.SE3 | Registration | None = None, base_known: bool = False,
              validation: MeasurementSet | None = None,
              parameter_selection: ParameterSelection | str = ParameterSelection.QR,
              progress: Progress | None = None) -> Calibration:
     """Identify ``options.model`` from every pose of ``measurements``; ``validation``
     (measured like them) gives the held-out RMS. ``parameter_selection`` "press": forward
-    selection of the model's parameters by the leave-one-pose-out error."""
+    selection of the model's parameters by the leave-one-pose-out error. ``registration``:
+    where the measurement frame is in the robot's (``robot_T_measurement``, or ``register``'s
+    :class:`Registration`); ``base_known``: the measurements are in the robot's frame."""
+    robot = robot_argument(robot)
+    instance("measurements", measurements, MeasurementSet,
+             "a MeasurementSet (from read_measurements)")
     options = IdentifyOptions() if options is None else options
+    instance("options", options, IdentifyOptions)
+    registration = registration_transform(registration)
     frame = measurement_frame(registration, base_known)
+    optional_instance("validation", validation, MeasurementSet)
     if validation is not None:
         if validation.kind is not measurements.kind:
             raise InputError(f"validation data are {validation.kind.value} measurements, the "
@@ -272,15 +296,21 @@ def identify(robot: Robot, measurements: MeasurementSet,
 
 def calibrate(robot: Robot, measurements: MeasurementSet, select: int | SelectionSettings,
               options: IdentifyOptions | None = None, *,
-              registration: pin.SE3 | None = None, base_known: bool = False,
+              registration: pin.SE3 | Registration | None = None, base_known: bool = False,
               parameter_selection: ParameterSelection | str = ParameterSelection.QR,
               progress: Progress | None = None
               ) -> Calibration:
     """Thesis chapter 6: select ``select`` poses (a count, or full settings) on the Jacobian
-    of the start model, identify on them, validate on the rest."""
+    of the start model, identify on them, validate on the rest (``registration`` and
+    ``base_known`` as for :func:`identify`)."""
+    robot = robot_argument(robot)
+    instance("measurements", measurements, MeasurementSet,
+             "a MeasurementSet (from read_measurements)")
     options = IdentifyOptions() if options is None else options
+    instance("options", options, IdentifyOptions)
     settings = select if isinstance(select, SelectionSettings) else \
-        SelectionSettings(count=int(select), model=options.model)
+        SelectionSettings(count=integer("select", select, 1), model=options.model)
+    registration = registration_transform(registration)
     frame = measurement_frame(registration, base_known)
     run = calibrate_workflow(robot, measurements, settings, options, frame,
                              parameter_selection, progress)

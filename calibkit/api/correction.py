@@ -9,7 +9,15 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
+from calibkit.api.argument_checks import (
+    chain_values,
+    joints_argument,
+    optional_instance,
+    robot_argument,
+)
+from calibkit.arguments import described, file_path, instance
 from calibkit.dynamics.joint_compliance import JointCompliance
+from calibkit.errors import InvalidOption
 from calibkit.io.columns import read_poses
 from calibkit.io.csv_table import CsvTable
 from calibkit.io.target_configuration import read_target_configurations
@@ -34,6 +42,8 @@ def read_targets(path: str, robot: Robot, length_unit: str = "mm") -> Targets:
     """A targets CSV: ``x, y, z, gx, gy, gz`` and optionally ``branch`` or ABB ``cf1, cf4,
     cf6, cfx``; positions implausible for the robot's reach are an error naming
     `length_unit`."""
+    robot = robot_argument(robot)
+    path = file_path("path", path)
     table = CsvTable.read(path)
     poses = read_poses(table, length_unit)
     lines = tuple(table.line_number(i) for i in range(len(table)))
@@ -53,12 +63,26 @@ def correct(robot: Robot, values: np.ndarray, targets: Targets | Sequence[pin.SE
     :class:`~calibkit.errors.UnsafeTargets` listing every such target. With ``compliance``
     (the calibrated compliances under the payload at use) the joints are those that reach
     each target with the deflection."""
+    robot = robot_argument(robot)
+    checked_values = chain_values(robot, values)
+    if checked_values is None:
+        raise InvalidOption("values", values, "the calibrated chain parameter values (m, rad; "
+                            "e.g. Calibration.chain_values)")
     lines = None
     max_jump = JumpLimit() if max_jump is None else max_jump
+    instance("max_jump", max_jump, JumpLimit)
+    optional_instance("compliance", compliance, JointCompliance)
     if isinstance(targets, Targets):
         configurations = targets.configurations if configurations is None else configurations
         lines = targets.line_numbers
         targets = targets.poses
-    return correct_targets(robot, values, list(targets), seeds, branch,
+    if isinstance(targets, str) or not isinstance(targets, Sequence) or not targets \
+            or not all(isinstance(t, pin.SE3) for t in targets):
+        raise InvalidOption("targets", targets, "Targets (from read_targets) or a non-empty "
+                            "sequence of pinocchio SE3 poses (m)",
+                            shown=described(targets))
+    if seeds is not None:
+        seeds = joints_argument(robot, seeds, "seeds")
+    return correct_targets(robot, checked_values, list(targets), seeds, branch,
                            configurations=configurations, max_jump=max_jump,
                            line_numbers=lines, compliance=compliance)

@@ -5,6 +5,13 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
+from calibkit.api.argument_checks import (
+    chain_values,
+    joints_argument,
+    optional_instance,
+    robot_argument,
+)
+from calibkit.arguments import instance, vector
 from calibkit.dynamics.joint_compliance import JointCompliance
 from calibkit.kinematics.compliant import calibrated_model
 from calibkit.kinematics.inverse import inverse_kinematics as solve_ik
@@ -16,8 +23,11 @@ def forward_kinematics(robot: Robot, joints: np.ndarray, values: np.ndarray | No
     """Tip poses (in the robot's reference frame, m) at the commanded configurations
     ``joints`` (n, N) or (N,), rad and m, for the robot's chain with ``values`` (nominal
     default), deflected by ``compliance`` (e.g. ``Calibration.joint_compliance()``) if given."""
-    model = calibrated_model(robot.chain, values, compliance)
-    return [model.fk(q) for q in np.atleast_2d(np.asarray(joints, dtype=float))]
+    robot = robot_argument(robot)
+    rows = joints_argument(robot, joints, single=True)
+    optional_instance("compliance", compliance, JointCompliance)
+    model = calibrated_model(robot.chain, chain_values(robot, values), compliance)
+    return [model.fk(q) for q in rows]
 
 
 def inverse_kinematics(robot: Robot, target: pin.SE3, values: np.ndarray | None = None,
@@ -27,4 +37,11 @@ def inverse_kinematics(robot: Robot, target: pin.SE3, values: np.ndarray | None 
     """(branch, q) pairs of commanded joints reaching ``target`` inside the joint limits
     (all closed-form branches refined on the model, deflected by ``compliance`` if given;
     branch -1 for numerical solutions), only the one nearest ``seed`` when given."""
-    return solve_ik(robot, calibrated_model(robot.chain, values, compliance), target, seed)
+    robot = robot_argument(robot)
+    instance("target", target, pin.SE3, "a pinocchio SE3 (the tip pose, m)")
+    if seed is not None:
+        seed = vector("seed", seed, robot.chain.n_joints,
+                      "finite joint values (rad; m for a prismatic joint)")
+    optional_instance("compliance", compliance, JointCompliance)
+    model = calibrated_model(robot.chain, chain_values(robot, values), compliance)
+    return solve_ik(robot, model, target, seed)

@@ -8,7 +8,16 @@ from pathlib import Path
 
 import numpy as np
 
+from calibkit.api.argument_checks import (
+    chain_values,
+    joints_argument,
+    measurement_kind,
+    measurement_sigmas,
+    optional_instance,
+    robot_argument,
+)
 from calibkit.api.poses import space_with_markers
+from calibkit.arguments import file_path, flag, instance, marker_numbers
 from calibkit.io.atomic import write_text_atomic
 from calibkit.io.measurements_csv import format_measurements
 from calibkit.measurements import (
@@ -31,16 +40,23 @@ def read_measurements(path: str | Path, robot: Robot, *, length_unit: str = "mm"
     ``length_unit``); the sigmas (m, rad) apply where the file has no sigma columns;
     ``markers``: which marker columns (default all); joint values far outside the limits are
     an error unless ``check_joint_limits`` is False."""
-    return read_measurements_of_chain(str(path), robot.chain, length_unit, sigma_position_m,
-                                      sigma_rotation_rad,
-                                      None if markers is None else list(markers),
-                                      check_joint_limits)
+    robot = robot_argument(robot)
+    sigma_position_m, sigma_rotation_rad = measurement_sigmas(sigma_position_m, sigma_rotation_rad)
+    if markers is not None:
+        markers = marker_numbers(markers)
+    return read_measurements_of_chain(
+        file_path("path", path), robot.chain, length_unit,
+        sigma_position_m, sigma_rotation_rad, None if markers is None else list(markers),
+        flag("check_joint_limits", check_joint_limits))
 
 
 def write_measurements(path: str | Path, measurements: MeasurementSet, robot: Robot,
                        sigmas: bool = True) -> None:
     """Write ``measurements`` as a measurement CSV (mm, rad), atomically."""
-    write_text_atomic(path, format_measurements(measurements, robot.chain, sigmas))
+    instance("measurements", measurements, MeasurementSet)
+    robot = robot_argument(robot)
+    text = format_measurements(measurements, robot.chain, flag("sigmas", sigmas))
+    write_text_atomic(file_path("path", path), text)
 
 
 def simulate_measurements(robot: Robot, joints: np.ndarray, values: np.ndarray | None = None,
@@ -53,6 +69,12 @@ def simulate_measurements(robot: Robot, joints: np.ndarray, values: np.ndarray |
     at ``joints``: full poses, or the points ``markers_m`` (m, tip frame) for position
     data, with Gaussian noise of the given sigmas drawn from ``rng`` (None: noise-free).
     The data are in the robot's reference frame."""
-    space, vector = space_with_markers(robot, kind, markers_m, values)
-    return simulate_of_space(space, vector, np.asarray(joints, dtype=float), kind,
-                             sigma_position_m, sigma_rotation_rad, rng)
+    robot = robot_argument(robot)
+    joints = joints_argument(robot, joints, single=True)
+    kind = measurement_kind(kind)
+    sigma_position_m, sigma_rotation_rad = measurement_sigmas(sigma_position_m, sigma_rotation_rad)
+    optional_instance("rng", rng, np.random.Generator,
+                      "None (noise-free) or a numpy Generator (np.random.default_rng(seed))")
+    space, vector = space_with_markers(robot, kind, markers_m, chain_values(robot, values))
+    return simulate_of_space(space, vector, joints, kind, sigma_position_m, sigma_rotation_rad,
+                             rng)

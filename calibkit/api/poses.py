@@ -11,10 +11,20 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from calibkit.errors import InputError
+from calibkit.api.argument_checks import (
+    chain_values,
+    joints_argument,
+    marker_offsets,
+    measurement_kind,
+    measurement_sigmas,
+    optional_instance,
+    robot_argument,
+)
+from calibkit.arguments import flag, instance, integer, number, point, vector
+from calibkit.errors import InputError, choice
 from calibkit.identification.compliance import NONE, ComplianceOptions, gravity_model
 from calibkit.identification.identifiability import Identifiability, structural_identifiability
-from calibkit.identification.models import candidate_parameters
+from calibkit.identification.models import Model, candidate_parameters
 from calibkit.identification.problem import ParameterSpace
 from calibkit.measurements import (
     DEFAULT_SIGMA_POSITION_M,
@@ -62,9 +72,21 @@ def candidate_poses(robot: Robot, count: int, *, sensor_m: Sequence[float] | Non
     checks) also hold along the joint-space segments between consecutive poses.
     ``progress(k)``: k more poses drawn (``count``, ten times as many with ``path``), then
     k more joined into the path (``count``)."""
-    location = mm_to_m(np.array(DEFAULT_SENSOR_MM)) if sensor_m is None else sensor_m
-    sensor = SensorConstraint(np.asarray(location, dtype=float), float(max_incline_rad))
-    low, high = joint_bounds(robot.chain, lower, upper, joint1_range_rad)
+    robot = robot_argument(robot)
+    count = integer("count", count, 1)
+    location = mm_to_m(np.array(DEFAULT_SENSOR_MM)) if sensor_m is None \
+        else np.array(point("sensor_m", sensor_m, unit="m, in the reference frame"))
+    sensor = SensorConstraint(location, number("max_incline_rad", max_incline_rad, 0.0, np.pi,
+                                               unit="rad"))
+    n_joints = robot.chain.n_joints
+    low, high = joint_bounds(
+        robot.chain, None if lower is None else vector("lower", lower, n_joints),
+        None if upper is None else vector("upper", upper, n_joints),
+        None if joint1_range_rad is None else point("joint1_range_rad", joint1_range_rad, 2,
+                                                    unit="rad"))
+    optional_instance("workcell", workcell, WorkcellConstraint)
+    seed, path = integer("seed", seed, 0), flag("path", path)
+    path_steps = integer("path_steps", path_steps, 1)
     model = ParametricModel(robot.chain)
     accept = workcell_predicate(robot, workcell or WorkcellConstraint(), sensor.location_m)
     oversample = 10 if path else 1
@@ -96,8 +118,14 @@ def select_poses(robot: Robot, joints: np.ndarray, settings: int | SelectionSett
     ``markers_m``, points in the tip frame, for position data; the tip frame's origin by
     default), at the nominal model or ``values`` of the robot's chain; with ``compliance``
     the design includes the compliance columns (and the model-robust refinement)."""
+    robot = robot_argument(robot)
+    joints = joints_argument(robot, joints)
     if not isinstance(settings, SelectionSettings):
-        settings = SelectionSettings(count=int(settings))
+        settings = SelectionSettings(count=settings)  # type: ignore[arg-type]  # it checks
+    kind = measurement_kind(kind)
+    sigma_position_m, sigma_rotation_rad = measurement_sigmas(sigma_position_m, sigma_rotation_rad)
+    values = chain_values(robot, values)
+    optional_instance("compliance", compliance, ComplianceOptions)
     if compliance is None and settings.compliance != NONE:
         compliance = ComplianceOptions(settings.compliance)
     if compliance is not None and not compliance.enabled:
@@ -105,7 +133,7 @@ def select_poses(robot: Robot, joints: np.ndarray, settings: int | SelectionSett
     if compliance is not None:
         settings = replace(settings, compliance=compliance.joints)
     space, start = space_with_markers(robot, kind, markers_m, values, compliance)
-    candidates = candidate_set(np.asarray(joints, dtype=float), kind, sigma_position_m,
+    candidates = candidate_set(joints, kind, sigma_position_m,
                                sigma_rotation_rad, space.marker_ids or (1,))
     return select_from_space(space, candidates, settings, start, progress=progress)
 
@@ -119,6 +147,7 @@ def space_with_markers(robot: Robot, kind: MeasurementKind,
     one for positions, none for poses; the compliances c1..cN when ``compliance`` is on) and
     its vector: the robot's chain at ``values`` (nominal default), compliances 0, the markers
     at ``markers_m`` (m, in the tip frame)."""
+    kind, markers_m = measurement_kind(kind), marker_offsets(markers_m)
     if len(markers_m) and kind is MeasurementKind.POSE:
         raise InputError("`markers_m` go with position measurements (`kind` position)")
     marker_ids = tuple(range(1, max(len(markers_m), 1) + 1)) \
@@ -141,6 +170,10 @@ def identifiability(robot: Robot, model: str = "thesis",
     """Which parameters of ``model`` (and of ``compliance``) ``kind`` data can identify
     (thesis Table 4.1): the QR analysis of the Jacobian at ``poses`` random configurations
     (``seed``)."""
+    robot = robot_argument(robot)
+    model = choice(Model, "model", model).value
+    poses, seed = integer("poses", poses, 1), integer("seed", seed, 0)
+    optional_instance("compliance", compliance, ComplianceOptions)
     space, values = space_with_markers(robot, kind, markers_m, compliance=compliance)
     joints = () if compliance is None else compliance.joint_indices(robot.chain.n_joints)
     return space, structural_identifiability(
@@ -152,6 +185,7 @@ def design_bounds(selection: PoseSelection) -> dict:
     """How close the selected set is to the best any set of as many candidates could be:
     I against its certified lower bound, O1 (log det) against its certified upper bound
     (the continuous D-optimal design with weights of at most 1, Kiefer-Wolfowitz)."""
+    instance("selection", selection, PoseSelection, "a PoseSelection (from select_poses)")
     design, rows = selection.design, selection.run.rows
     i_bound = i_optimal_bound(design, len(rows))
     d_bound = d_optimal_bound(design, len(rows))

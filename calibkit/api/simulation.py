@@ -10,6 +10,8 @@ from pathlib import Path
 
 import numpy as np
 
+from calibkit.api.argument_checks import optional_instance
+from calibkit.arguments import instance
 from calibkit.identification.problem import CalibrationProblem
 from calibkit.io.atomic import write_folder
 from calibkit.io.json_files import json_text
@@ -79,6 +81,8 @@ def simulate(settings: SimulationSettings | None = None, *, robot: Robot | None 
     processes for the sets and the report's figures (the same numbers for every count);
     ``progress(1)`` per set."""
     settings = SimulationSettings() if settings is None else settings
+    instance("settings", settings, SimulationSettings)
+    optional_instance("robot", robot, Robot, "None (the settings' robot) or a Robot")
     if resolve_jobs(jobs) > 1 and settings.random_sets > 0:
         # the workers' server imports what the sets and the figures need, from now on
         start_worker_server([SetTask.__module__, FigureTask.__module__])

@@ -36,12 +36,24 @@ FLAGS = {
     "kind": "--measure",
     "deviations_file": "--deviations",
     "true_values": "--deviations",
+    "values": "--parameters",
+    "validation": "--validate",
+    "target": "--poses",
+    "check_joint_limits": "--ignore-joint-limits",
+    "sensor_m": "--sensor",
+    "sensor_mm": "--sensor",
+    "joint1_range_rad": "--joint1-range",
+    "max_incline_deg": "--max-incline",
+    "floor_mm": "--floor",
+    "beam_radius_mm": "--beam-radius",
+    "markers_mm": "--marker",
 }
 
 # API options that no command-line flag sets (the command line always passes valid values
 # for them): their names stay as they are in a message
 LIBRARY_ONLY = frozenset({"form", "tolerance", "setup", "payload_mass_known", "initial",
-                          "joint_error_prior_rad"})
+                          "joint_error_prior_rad", "options", "settings", "rng", "sigmas",
+                          "workcell"})
 
 _OPTION = re.compile(r"`([A-Za-z_][A-Za-z0-9_]*)`")
 

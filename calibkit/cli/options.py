@@ -6,7 +6,7 @@ import click
 import numpy as np
 
 from calibkit.cli.compliance_options import compliance_setup_of
-from calibkit.cli.types import NUMBER
+from calibkit.cli.types import NUMBER, POSITIVE
 from calibkit.dynamics.joint_compliance import JointCompliance
 from calibkit.errors import InputError
 from calibkit.io.columns import read_joints
@@ -36,7 +36,7 @@ def parameters_option(function):
 def workcell_options(function):
     """--floor MM, --self-collision, --beam-radius MM (candidate poses, WorkcellConstraint)."""
     function = click.option(
-        "--beam-radius", "beam_radius_mm", type=NUMBER, default=None,
+        "--beam-radius", "beam_radius_mm", type=POSITIVE, default=None,
         help="Reject poses where the robot blocks the sensor's beam to the tool, the beam a "
              "capsule of this radius (mm).")(function)
     function = click.option("--self-collision", is_flag=True,

@@ -10,6 +10,7 @@ from enum import StrEnum
 
 import numpy as np
 
+from calibkit.arguments import integer, number, point
 from calibkit.errors import InvalidOption
 from calibkit.units import mm_to_m
 
@@ -53,10 +54,8 @@ def gravity_direction(value: str | Sequence[float]) -> tuple[float, float, float
             raise InvalidOption("gravity_direction", value,
                                 [*(m.value for m in Mount), "a vector x,y,z"]) from None
         return x, y, z
-    vector = np.asarray(value, dtype=float)
-    if vector.shape != (3,):
-        raise InvalidOption("gravity_direction", tuple(value), "a vector of 3 numbers")
-    return float(vector[0]), float(vector[1]), float(vector[2])
+    x, y, z = point("gravity_direction", value, unit="a vector in the base frame")
+    return x, y, z
 
 
 @dataclass(frozen=True)
@@ -78,26 +77,21 @@ class ComplianceSetup:
     tolerance: float = 1e-13
 
     def __post_init__(self) -> None:
-        mass = self.payload_mass_kg
-        if not isinstance(mass, int | float) or not np.isfinite(mass) or mass < 0:
-            raise InvalidOption("payload_mass_kg", mass, "a finite mass >= 0 (kg)")
-        com = np.asarray(self.payload_com_tip_m, dtype=float)
-        if com.shape != (3,) or not np.all(np.isfinite(com)):
-            raise InvalidOption("payload_com_tip_m", self.payload_com_tip_m,
-                                "3 finite numbers (m, in the tip frame)")
-        direction = np.asarray(self.gravity_direction_base, dtype=float)
-        norm = float(np.linalg.norm(direction)) if direction.shape == (3,) else 0.0
-        if direction.shape != (3,) or not np.isfinite(norm) or norm == 0.0:
+        mass = number("payload_mass_kg", self.payload_mass_kg, 0.0, unit="kg")
+        com = point("payload_com_tip_m", self.payload_com_tip_m, unit="m, in the tip frame")
+        direction = np.array(point("gravity_direction_base", self.gravity_direction_base,
+                                   unit="a vector in the base frame"))
+        norm = float(np.linalg.norm(direction))
+        if not np.isfinite(norm) or norm == 0.0:
             raise InvalidOption("gravity_direction_base", self.gravity_direction_base,
                                 "a finite non-zero vector of 3 numbers")
         form = deflection_form(self.form)
-        if isinstance(self.max_iterations, bool) or not isinstance(self.max_iterations, int) \
-                or self.max_iterations < 1:
-            raise InvalidOption("max_iterations", self.max_iterations, "an integer >= 1")
-        if not np.isfinite(self.tolerance) or self.tolerance <= 0:
-            raise InvalidOption("tolerance", self.tolerance, "a finite number > 0 (rad or m)")
-        object.__setattr__(self, "payload_mass_kg", float(mass))
-        object.__setattr__(self, "payload_com_tip_m", tuple(float(v) for v in com))
+        object.__setattr__(self, "max_iterations",
+                           integer("max_iterations", self.max_iterations, 1))
+        object.__setattr__(self, "tolerance", number("tolerance", self.tolerance, 0.0,
+                                                     low_open=True, unit="rad or m"))
+        object.__setattr__(self, "payload_mass_kg", mass)
+        object.__setattr__(self, "payload_com_tip_m", com)
         object.__setattr__(self, "gravity_direction_base",
                            tuple(float(v) for v in direction / norm))
         object.__setattr__(self, "form", form)
@@ -110,11 +104,8 @@ class ComplianceSetup:
                 **solver: int | float) -> ComplianceSetup:
         """From the file units: payload centre of mass in mm, gravity as a mount name or a
         vector; ``solver`` takes ``max_iterations`` and ``tolerance``."""
-        com = np.asarray(payload_com_tip_mm, dtype=float)
-        if com.shape != (3,):
-            raise InvalidOption("payload_com_tip_mm", tuple(payload_com_tip_mm),
-                                "3 numbers (mm, in the tip frame)")
-        x, y, z = (float(v) for v in mm_to_m(com))
+        com = point("payload_com_tip_mm", payload_com_tip_mm, unit="mm, in the tip frame")
+        x, y, z = (float(v) for v in mm_to_m(np.array(com)))
         return cls(payload_mass_kg, (x, y, z), gravity_direction(gravity),
                    deflection_form(form), **solver)  # type: ignore[arg-type]
 

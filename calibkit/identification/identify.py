@@ -12,6 +12,7 @@ from enum import StrEnum
 import numpy as np
 import scipy.linalg
 
+from calibkit.arguments import flag, instance, number, parameter_names
 from calibkit.blas_threads import single_blas_thread
 from calibkit.dynamics.gravity import GravityTorques
 from calibkit.errors import InputError, InvalidOption, NumericalError, RankDeficient, choice
@@ -72,12 +73,31 @@ class IdentifyOptions:
                            choice(VarianceFactor, "variance_factor", self.variance_factor))
         if not isinstance(self.compliance, ComplianceOptions):
             raise InvalidOption("compliance", self.compliance, "a ComplianceOptions")
+        instance("solver", self.solver, SolverSettings)
+        object.__setattr__(self, "fixed", parameter_names("fixed", self.fixed))
+        object.__setattr__(self, "start", start_values(self.start))
+        object.__setattr__(self, "outlier_threshold", number(
+            "outlier_threshold", self.outlier_threshold, 0.0, low_open=True,
+            unit="standard deviations"))
+        object.__setattr__(self, "identify_base", flag("identify_base", self.identify_base))
         for option, names in (("fixed", list(self.fixed)),
                               ("start", [name for name, _ in self.start])):
             twice = sorted({n for n in names if names.count(n) > 1})
             if twice:
                 raise InvalidOption(option, ", ".join(twice),
                                     "given once per parameter (this one is given twice)")
+
+
+def start_values(pairs: object) -> tuple[tuple[str, float], ...]:
+    """``IdentifyOptions.start`` as (name, value) pairs of a text and a finite number."""
+    if isinstance(pairs, dict):
+        pairs = tuple(pairs.items())
+    if isinstance(pairs, str) or not isinstance(pairs, tuple | list) or not all(
+            isinstance(p, tuple | list) and len(p) == 2 and isinstance(p[0], str) for p in pairs):
+        raise InvalidOption("start", pairs, "(name, value) pairs: a parameter name and its "
+                            "start value (m, rad, rad/Nm, m/N)")
+    return tuple((name, number("start", value, unit=f"the start value of {name}"))
+                 for name, value in pairs)
 
 
 @dataclass(frozen=True)

@@ -15,6 +15,7 @@ import numpy as np
 import scipy.linalg
 import scipy.optimize
 
+from calibkit.arguments import integer, number
 from calibkit.errors import InvalidOption, choice
 from calibkit.identification.problem import CalibrationProblem
 from calibkit.identification.tall_qr import (
@@ -67,12 +68,14 @@ class SolverSettings:
         if self.solver == "gauss-newton" and self.loss != "linear":
             raise InvalidOption("loss", self.loss, "linear with `solver` gauss-newton (plain "
                                 "least squares); huber and soft_l1 need `solver` lm")
-        if not 1 <= self.max_iterations <= MAX_ITERATIONS:
+        iterations = integer("max_iterations", self.max_iterations)
+        if not 1 <= iterations <= MAX_ITERATIONS:
             raise InvalidOption("max_iterations", self.max_iterations,
                                 f"from 1 to {MAX_ITERATIONS} (3 to 10 usually suffice)")
-        for name, value in (("ftol", self.ftol), ("xtol", self.xtol), ("f_scale", self.f_scale)):
-            if not (np.isfinite(value) and value > 0):
-                raise InvalidOption(name, value, "a positive number")
+        object.__setattr__(self, "max_iterations", iterations)
+        for name in ("ftol", "xtol", "f_scale"):
+            object.__setattr__(self, name, number(name, getattr(self, name), 0.0,
+                                                  low_open=True))
 
 
 @dataclass(frozen=True, eq=False)

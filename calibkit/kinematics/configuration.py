@@ -30,7 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from calibkit.errors import InvalidOption
+from calibkit.arguments import integer
 from calibkit.kinematics.abb_confdata import Confdata
 from calibkit.kinematics.closed_form import SphericalWristIk
 
@@ -53,8 +53,7 @@ class TargetConfiguration:
     quadrants: tuple[int, int, int] | None = None
 
     def __post_init__(self) -> None:
-        if not (isinstance(self.branch, int) and 0 <= self.branch <= 7):
-            raise InvalidOption("branch", self.branch, "an integer in 0..7")
+        object.__setattr__(self, "branch", integer("branch", self.branch, 0, 7))
 
     @classmethod
     def from_confdata(cls, confdata: Confdata) -> TargetConfiguration:

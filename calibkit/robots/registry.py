@@ -8,7 +8,8 @@ from pathlib import Path
 
 import pinocchio as pin
 
-from calibkit.errors import InputError, NumericalError
+from calibkit.arguments import file_path
+from calibkit.errors import InputError, InvalidOption, NumericalError
 from calibkit.kinematics.closed_form import SphericalWristIk
 from calibkit.model.adapter import mdh_from_urdf
 from calibkit.model.chain import KinematicChain
@@ -45,6 +46,10 @@ BUILT_IN = (irb6600.NAME, irb120.NAME, *example_robot_data.ROBOTS)
 
 def load_robot(spec: str, base: str | None = None, tip: str | None = None) -> Robot:
     """``spec`` is a built-in name or a URDF path (then ``base`` and ``tip`` are needed)."""
+    spec = file_path("spec", spec, f"one of {', '.join(BUILT_IN)} or a .urdf path")
+    for name, link in (("base", base), ("tip", tip)):
+        if link is not None and (not isinstance(link, str) or not link):
+            raise InvalidOption(name, link, "None or a link or frame name of the URDF")
     if spec == irb6600.NAME:
         mdh = irb6600.nominal()
         return Robot(spec, mdh, mdh.to_chain(), irb6600.URDF_PATH, SphericalWristIk(mdh),

@@ -18,10 +18,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from calibkit.arguments import integer, optional_number
 from calibkit.blas_threads import one_blas_thread
-from calibkit.errors import InputError, InvalidOption, RankDeficient, choice
+from calibkit.errors import InputError, RankDeficient, choice
 from calibkit.identification.compliance import NONE, ComplianceOptions, compliance_joints
 from calibkit.identification.identifiability import classify_columns
+from calibkit.identification.models import Model
 from calibkit.identification.problem import ParameterSpace
 from calibkit.measurements import MeasurementKind, MeasurementSet, geometry_only
 from calibkit.observability import observability_indices
@@ -70,12 +72,19 @@ class SelectionSettings:
     joint_error_prior_rad: float | None = None
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "compliance", compliance_joints(self.compliance))
-        prior = self.joint_error_prior_rad
-        if prior is not None and (isinstance(prior, bool) or not isinstance(prior, int | float)
-                                  or not np.isfinite(prior) or prior < 0):
-            raise InvalidOption("joint_error_prior_rad", prior, "None or a finite number >= 0 "
-                                "(rad)")
+        set_field = lambda name, value: object.__setattr__(self, name, value)  # noqa: E731
+        set_field("count", integer("count", self.count, 1))
+        set_field("index", choice(Index, "index", self.index))
+        set_field("method", choice(Method, "method", self.method))
+        set_field("init", choice(Init, "init", self.init))
+        set_field("seed", integer("seed", self.seed, 0))
+        set_field("removal_fraction", optional_number("removal_fraction",
+                                                      self.removal_fraction, 0.0, 1.0))
+        set_field("model", choice(Model, "model", self.model).value)
+        set_field("restarts", integer("restarts", self.restarts, 0))
+        set_field("compliance", compliance_joints(self.compliance))
+        set_field("joint_error_prior_rad", optional_number(
+            "joint_error_prior_rad", self.joint_error_prior_rad, 0.0, unit="rad"))
 
     @property
     def robust_prior_rad(self) -> float:
@@ -83,13 +92,6 @@ class SelectionSettings:
         if self.joint_error_prior_rad is not None:
             return float(self.joint_error_prior_rad)
         return ROBUST_PRIOR_RAD if self.compliance != NONE else 0.0
-        object.__setattr__(self, "index", choice(Index, "index", self.index))
-        object.__setattr__(self, "method", choice(Method, "method", self.method))
-        object.__setattr__(self, "init", choice(Init, "init", self.init))
-        if self.removal_fraction is not None and not 0.0 <= self.removal_fraction < 1.0:
-            raise InvalidOption("removal_fraction", self.removal_fraction, "in [0, 1)")
-        if self.restarts < 0:
-            raise InvalidOption("restarts", self.restarts, ">= 0")
 
 
 def candidate_set(joints: np.ndarray, kind: MeasurementKind, sigma_position_m: float,

@@ -22,8 +22,9 @@ import coal
 import numpy as np
 import pinocchio as pin
 
+from calibkit.arguments import flag, optional_number
 from calibkit.blas_threads import one_blas_thread
-from calibkit.errors import InputError, InvalidOption
+from calibkit.errors import InputError
 from calibkit.geometry import rotation_between
 from calibkit.model.frames import frame_index
 from calibkit.model.parametric import ParametricModel
@@ -43,6 +44,13 @@ class WorkcellConstraint:
     floor_z_m: float | None = None
     self_collision: bool = False
     beam_radius_m: float | None = None  # None: the line of sight is not checked
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "floor_z_m",
+                           optional_number("floor_z_m", self.floor_z_m, unit="m"))
+        object.__setattr__(self, "self_collision", flag("self_collision", self.self_collision))
+        object.__setattr__(self, "beam_radius_m", optional_number(
+            "beam_radius_m", self.beam_radius_m, 0.0, low_open=True, unit="m"))
 
     @classmethod
     def from_mm(cls, floor_mm: float | None, self_collision: bool,
@@ -186,11 +194,6 @@ class WorkcellFilter:
                  sensor_m: np.ndarray | None) -> None:
         if constraint.beam_radius_m is not None and sensor_m is None:
             raise InputError("the line-of-sight check needs a sensor location")
-        if constraint.floor_z_m is not None and not np.isfinite(constraint.floor_z_m):
-            raise InvalidOption("floor_z_m", constraint.floor_z_m, "a finite height (m)")
-        radius = constraint.beam_radius_m
-        if radius is not None and not (np.isfinite(radius) and radius > 0):
-            raise InputError(f"the beam radius must be > 0 and finite, got {radius}")
         self.constraint, self.sensor_m = constraint, sensor_m
         self.model = ParametricModel(robot.chain)
         self.geometry = RobotGeometry(robot) if constraint.needs_geometry else None

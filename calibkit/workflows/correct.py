@@ -51,8 +51,9 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
+from calibkit.arguments import number as checked_number
 from calibkit.dynamics.joint_compliance import JointCompliance
-from calibkit.errors import InputError, InvalidOption, NumericalError, UnsafeTargets
+from calibkit.errors import InputError, NumericalError, UnsafeTargets
 from calibkit.kinematics.abb_confdata import (
     QUADRANT_JOINTS,
     Confdata,
@@ -93,16 +94,16 @@ class JumpLimit:
     prismatic_m: float = 0.010
 
     def __post_init__(self) -> None:
-        for value in (self.revolute_rad, self.prismatic_m):
-            if not (math.isfinite(value) and value > 0):
-                raise InvalidOption("max_jump", value, "a finite number > 0")
+        for name, unit in (("revolute_rad", "rad"), ("prismatic_m", "m")):
+            limit = checked_number("max_jump", getattr(self, name), 0.0, low_open=True,
+                                   unit=unit)
+            object.__setattr__(self, name, limit)
 
     @classmethod
     def from_degrees_mm(cls, value: float) -> JumpLimit:
         """One number for all joints: degrees for revolute joints, mm for prismatic ones."""
-        if not (math.isfinite(value) and value > 0):
-            raise InvalidOption("max_jump", value, "a finite number > 0")
-        return cls(math.radians(value), mm_to_m(value))
+        degrees_or_mm = checked_number("max_jump", value, 0.0, low_open=True, unit="deg or mm")
+        return cls(math.radians(degrees_or_mm), mm_to_m(degrees_or_mm))
 
     def per_joint(self, joint_types: Sequence[JointType]) -> np.ndarray:
         """The limit per joint: rad for revolute, m for prismatic joints."""

@@ -40,8 +40,9 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 from threadpoolctl import threadpool_limits
 
+from calibkit.arguments import flag, integer, number, optional_number, point, points, vector
 from calibkit.dynamics.setup import ComplianceSetup, Mount
-from calibkit.errors import InputError, InvalidOption, NoConvergence, NumericalError
+from calibkit.errors import InputError, InvalidOption, NoConvergence, NumericalError, choice
 from calibkit.identification.accuracy import rms_report
 from calibkit.identification.compliance import (
     NONE,
@@ -57,7 +58,7 @@ from calibkit.identification.identify import (
 )
 from calibkit.identification.models import MODELS, Model
 from calibkit.identification.problem import CalibrationProblem, ParameterSpace
-from calibkit.identification.solvers import Solver, SolverSettings
+from calibkit.identification.solvers import MAX_ITERATIONS, Solver, SolverSettings
 from calibkit.measurements import MeasurementKind, MeasurementSet
 from calibkit.model.parametric import ParametricModel
 from calibkit.robots import irb6600
@@ -175,6 +176,7 @@ class SimulationSettings:
     stiffness_nm_per_rad: tuple[float, ...] | None = None
 
     def __post_init__(self) -> None:
+        self._check_fields()
         parse_noise(self.noise)
         object.__setattr__(self, "compliance", compliance_joints(self.compliance))
         setup = self.compliance_setup  # validates payload and gravity
@@ -193,8 +195,10 @@ class SimulationSettings:
             if self.deviations not in (None, DeviationSource.RANDOM):
                 raise InputError("`scale` goes with random `deviations`, not with "
                                  f"'{self.deviations}'")
-            if len(self.scale) != 2 or not all(np.isfinite(v) and v >= 0 for v in self.scale):
+            scale = point("scale", self.scale, 2, unit="mm, mrad")
+            if min(scale) < 0:
                 raise InvalidOption("scale", self.scale, "MM,MRAD: two finite numbers >= 0")
+            object.__setattr__(self, "scale", scale)
         if (self.deviations == DeviationSource.FILE) != (self.deviations_file is not None):
             raise InputError("`deviations_file` names the parameters file of file "
                              "`deviations`, and only then")
@@ -204,13 +208,41 @@ class SimulationSettings:
             raise InvalidOption("measure", self.measure, [k.value for k in MeasurementKind])
         if self.markers_mm and self.measure != MeasurementKind.POSITION.value:
             raise InputError("`marker` offsets go with position measurements (`measure`)")
-        if self.seed < 0:
-            raise InvalidOption("seed", self.seed, "an integer >= 0")
         if self.select >= self.candidates:
             raise InputError(f"`select` {self.select} must leave validation poses among the "
                              f"`candidates` {self.candidates} (fewer than {self.candidates})")
-        if self.random_sets < 0:
-            raise InvalidOption("random_sets", self.random_sets, "an integer >= 0")
+
+    def _check_fields(self) -> None:
+        """Each field of a type and range it can have (the relations between fields are
+        checked after)."""
+        set_field = lambda name, value: object.__setattr__(self, name, value)  # noqa: E731
+        texts: dict[str, object] = {"noise": self.noise, "robot": self.robot}
+        optional_texts: dict[str, object] = {"base": self.base, "tip": self.tip,
+                                             "deviations_file": self.deviations_file}
+        for name, text in texts.items():
+            if not isinstance(text, str):
+                raise InvalidOption(name, text, "text")
+        for name, text in optional_texts.items():
+            if text is not None and not isinstance(text, str):
+                raise InvalidOption(name, text, "None or text")
+        set_field("candidates", integer("candidates", self.candidates, 2))
+        set_field("select", integer("select", self.select, 1))
+        set_field("random_sets", integer("random_sets", self.random_sets, 0))
+        set_field("index", choice(Index, "index", self.index).value)
+        set_field("seed", integer("seed", self.seed, 0))
+        if self.sensor_mm is not None:
+            set_field("sensor_mm", point("sensor_mm", self.sensor_mm, unit="mm"))
+        set_field("max_incline_deg", number("max_incline_deg", self.max_incline_deg, 0.0, 180.0,
+                                            unit="deg"))
+        set_field("solver", choice(Solver, "solver", self.solver).value)
+        set_field("max_iterations", integer("max_iterations", self.max_iterations, 1,
+                                            MAX_ITERATIONS))
+        set_field("restarts", integer("restarts", self.restarts, 0))
+        set_field("floor_mm", optional_number("floor_mm", self.floor_mm, unit="mm"))
+        set_field("self_collision", flag("self_collision", self.self_collision))
+        set_field("beam_radius_mm", optional_number("beam_radius_mm", self.beam_radius_mm, 0.0,
+                                                    low_open=True, unit="mm"))
+        set_field("markers_mm", points("markers_mm", self.markers_mm, unit="mm"))
 
     @property
     def kind(self) -> MeasurementKind:
@@ -299,11 +331,8 @@ def true_robot(space: ParameterSpace, start: np.ndarray, settings: SimulationSet
                          "`deviations`, and only then")
     values = start.copy()
     if given is not None:
-        given = np.asarray(given, dtype=float)
-        if given.shape != (space.n_chain,):
-            raise InvalidOption("true_values", f"{given.shape[0]} values",
-                                f"{space.n_chain} chain parameters")
-        values[: space.n_chain] = given
+        values[: space.n_chain] = vector("true_values", given, space.n_chain,
+                                         "finite chain parameter values (m, rad)")
     elif settings.deviations == DeviationSource.THESIS:
         values += thesis_deviations(space)
     else:

@@ -1,0 +1,63 @@
+"""The arguments that the functions of the Python API share, checked once at the door: the
+robot, its chain's parameter values, joint configurations, the measurement kind, marker
+offsets and sigmas (SI units). Each check returns the argument in its plain form or raises
+:class:`calibkit.errors.InvalidOption` naming it (``calibkit.arguments``)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from calibkit.arguments import instance, joint_rows, number, points, vector
+from calibkit.errors import InvalidOption
+from calibkit.measurements import MeasurementKind
+from calibkit.robots.registry import Robot
+
+
+def robot_argument(robot: object) -> Robot:
+    """``robot``, which must be a :class:`Robot` (from ``load_robot``)."""
+    instance("robot", robot, Robot, "a Robot (from load_robot)")
+    return robot  # type: ignore[return-value]  # checked above
+
+
+def chain_values(robot: Robot, values: object, name: str = "values") -> np.ndarray | None:
+    """None (the nominal model), or ``values`` as the robot's chain parameter vector (m,
+    rad), one finite entry per parameter of ``robot.chain.table``."""
+    if values is None:
+        return None
+    return vector(name, values, len(robot.chain.table),
+                  "finite chain parameter values (m, rad; robot.chain.table's order)")
+
+
+def joints_argument(robot: Robot, joints: object, name: str = "joints", *,
+                    single: bool = False) -> np.ndarray:
+    """``joints`` as a float array (n, N) of the robot's N joints (``single``: one
+    configuration (N,) too, as one row)."""
+    return joint_rows(name, joints, robot.chain.n_joints, single=single)
+
+
+def measurement_kind(kind: object) -> MeasurementKind:
+    """``kind`` as a MeasurementKind (a member or its value: pose, position)."""
+    if isinstance(kind, MeasurementKind):
+        return kind
+    values = [k.value for k in MeasurementKind]
+    if isinstance(kind, str) and kind in values:
+        return MeasurementKind(kind)
+    raise InvalidOption("kind", kind, values)
+
+
+def marker_offsets(markers_m: object) -> tuple[tuple[float, float, float], ...]:
+    """Marker offsets (m, in the tip frame) as a tuple of points."""
+    return points("markers_m", markers_m, unit="m, in the tip frame")
+
+
+def measurement_sigmas(sigma_position_m: object, sigma_rotation_rad: object) -> tuple[float, float]:
+    """The two measurement sigmas, each a finite number > 0 (m, rad)."""
+    return (number("sigma_position_m", sigma_position_m, 0.0, low_open=True, unit="m"),
+            number("sigma_rotation_rad", sigma_rotation_rad, 0.0, low_open=True, unit="rad"))
+
+
+def optional_instance(name: str, value: object, kind: type, what: str | None = None) -> None:
+    """Nothing if ``value`` is None or a ``kind``; :class:`InvalidOption` otherwise."""
+    if value is not None:
+        instance(name, value, kind, what or f"None or a {kind.__name__}")
+

@@ -1,0 +1,242 @@
+"""A wrong argument of the Python API fails at the call with one line naming it: an
+InvalidOption (an InputError: exit status 2 on the command line) whose ``option`` is the
+argument's name, never a TypeError, a numpy error or a result computed from nonsense; and
+what the checks accept they hand on in plain form (Python ints and floats, tuples)."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+import calibkit as ck
+from calibkit.errors import InvalidOption
+from calibkit.selection.criteria import Index
+from calibkit.selection.detmax import Method
+
+
+@pytest.fixture(scope="module")
+def joints(irb6600):
+    return ck.candidate_poses(irb6600, 40, seed=3).joints
+
+
+@pytest.fixture(scope="module")
+def measured(irb6600, joints):
+    return ck.simulate_measurements(irb6600, joints, rng=np.random.default_rng(1))
+
+
+NAN = float("nan")
+
+# (argument named in the error, the call): every settings field and API argument that
+# accepted a wrong value, or failed on it with a TypeError, before the checks
+SETTINGS_CASES = {
+    "SelectionSettings count 0": ("count", lambda: ck.SelectionSettings(0)),
+    "SelectionSettings count 2.5": ("count", lambda: ck.SelectionSettings(2.5)),
+    "SelectionSettings count True": ("count", lambda: ck.SelectionSettings(True)),
+    "SelectionSettings count text": ("count", lambda: ck.SelectionSettings("30")),
+    "SelectionSettings index": ("index", lambda: ck.SelectionSettings(30, index="O9")),
+    "SelectionSettings method": ("method", lambda: ck.SelectionSettings(30, method="best")),
+    "SelectionSettings init": ("init", lambda: ck.SelectionSettings(30, init="any")),
+    "SelectionSettings seed": ("seed", lambda: ck.SelectionSettings(30, seed=-1)),
+    "SelectionSettings removal": ("removal_fraction",
+                                  lambda: ck.SelectionSettings(30, removal_fraction=1.5)),
+    "SelectionSettings removal nan": ("removal_fraction",
+                                      lambda: ck.SelectionSettings(30, removal_fraction=NAN)),
+    "SelectionSettings model": ("model", lambda: ck.SelectionSettings(30, model="full")),
+    "SelectionSettings restarts": ("restarts", lambda: ck.SelectionSettings(30, restarts=-1)),
+    "SelectionSettings prior": ("joint_error_prior_rad",
+                                lambda: ck.SelectionSettings(30, joint_error_prior_rad=-1e-4)),
+    "Workcell floor nan": ("floor_z_m", lambda: ck.WorkcellConstraint(floor_z_m=NAN)),
+    "Workcell floor text": ("floor_z_m", lambda: ck.WorkcellConstraint(floor_z_m="0.2")),
+    "Workcell self-collision": ("self_collision",
+                                lambda: ck.WorkcellConstraint(self_collision="yes")),
+    "Workcell beam 0": ("beam_radius_m", lambda: ck.WorkcellConstraint(beam_radius_m=0.0)),
+    "Workcell beam negative": ("beam_radius_m",
+                               lambda: ck.WorkcellConstraint(beam_radius_m=-0.01)),
+    "Simulation candidates": ("candidates", lambda: ck.SimulationSettings(candidates=1.5)),
+    "Simulation select": ("select", lambda: ck.SimulationSettings(select=0)),
+    "Simulation random sets": ("random_sets", lambda: ck.SimulationSettings(random_sets=2.0)),
+    "Simulation seed": ("seed", lambda: ck.SimulationSettings(seed=1.5)),
+    "Simulation index": ("index", lambda: ck.SimulationSettings(index="O7")),
+    "Simulation solver": ("solver", lambda: ck.SimulationSettings(solver="newton")),
+    "Simulation iterations": ("max_iterations",
+                              lambda: ck.SimulationSettings(max_iterations=0)),
+    "Simulation restarts": ("restarts", lambda: ck.SimulationSettings(restarts=-1)),
+    "Simulation incline": ("max_incline_deg",
+                           lambda: ck.SimulationSettings(max_incline_deg=-5)),
+    "Simulation sensor": ("sensor_mm", lambda: ck.SimulationSettings(sensor_mm=(1.0, 2.0))),
+    "Simulation floor": ("floor_mm", lambda: ck.SimulationSettings(floor_mm=NAN)),
+    "Simulation beam": ("beam_radius_mm", lambda: ck.SimulationSettings(beam_radius_mm=-1)),
+    "Simulation self-collision": ("self_collision",
+                                  lambda: ck.SimulationSettings(self_collision=1)),
+    "Simulation markers": ("markers_mm", lambda: ck.SimulationSettings(
+        measure="position", markers_mm=((1.0, 2.0),))),
+    "Simulation scale": ("scale", lambda: ck.SimulationSettings(deviations="random",
+                                                                scale=5.0)),
+    "Simulation noise": ("noise", lambda: ck.SimulationSettings(noise=1)),
+    "Simulation gravity": ("gravity_direction", lambda: ck.SimulationSettings(
+        compliance="all", payload_mass_kg=10.0, gravity=NAN)),
+    "Simulation payload True": ("payload_mass_kg", lambda: ck.SimulationSettings(
+        compliance="all", payload_mass_kg=True)),
+    "Solver iterations 2.5": ("max_iterations", lambda: ck.SolverSettings(max_iterations=2.5)),
+    "Solver ftol text": ("ftol", lambda: ck.SolverSettings(ftol="1e-9")),
+    "Identify solver": ("solver", lambda: ck.IdentifyOptions(solver="lm")),
+    "Identify fixed text": ("fixed", lambda: ck.IdentifyOptions(fixed="d2")),
+    "Identify start nan": ("start", lambda: ck.IdentifyOptions(start=(("d2", NAN),))),
+    "Identify start pairs": ("start", lambda: ck.IdentifyOptions(start=("d2", 0.1))),
+    "Identify outliers": ("outlier_threshold",
+                          lambda: ck.IdentifyOptions(outlier_threshold=0.0)),
+    "Identify base flag": ("identify_base", lambda: ck.IdentifyOptions(identify_base="no")),
+    "JumpLimit text": ("max_jump", lambda: ck.JumpLimit("10")),
+}
+
+
+def api_cases(robot, joints, measured, examples):
+    """The cases on ``robot``; nothing runs until a case is called."""
+    pose = lambda: ck.forward_kinematics(robot, joints[0])[0]  # noqa: E731
+    nominal = lambda: robot.chain.table.nominal()  # noqa: E731
+    csv = f"{examples}/irb6600/measurements.csv"
+    return {
+        "load_robot spec": ("spec", lambda: ck.load_robot(6600)),
+        "load_robot base": ("base", lambda: ck.load_robot("arm.urdf", base=0, tip="tool0")),
+        "candidates count": ("count", lambda: ck.candidate_poses(robot, 0)),
+        "candidates count float": ("count", lambda: ck.candidate_poses(robot, 2.5)),
+        "candidates sensor": ("sensor_m", lambda: ck.candidate_poses(robot, 5,
+                                                                    sensor_m=(3.5, 1.5))),
+        "candidates incline": ("max_incline_rad",
+                               lambda: ck.candidate_poses(robot, 5, max_incline_rad=NAN)),
+        "candidates seed": ("seed", lambda: ck.candidate_poses(robot, 5, seed=-1)),
+        "candidates lower": ("lower", lambda: ck.candidate_poses(robot, 5, lower=[0.0] * 3)),
+        "candidates joint 1": ("joint1_range_rad", lambda: ck.candidate_poses(
+            robot, 5, joint1_range_rad=(0.0, 1.0, 2.0))),
+        "candidates workcell": ("workcell",
+                                lambda: ck.candidate_poses(robot, 5, workcell="floor")),
+        "candidates path steps": ("path_steps", lambda: ck.candidate_poses(
+            robot, 5, path=True, path_steps=0)),
+        "candidates path": ("path", lambda: ck.candidate_poses(robot, 5, path="yes")),
+        "select joints columns": ("joints", lambda: ck.select_poses(robot, joints[:, :4], 10)),
+        "select joints nan": ("joints", lambda: ck.select_poses(
+            robot, np.where(joints > 1.0, np.nan, joints), 10)),
+        "select count": ("count", lambda: ck.select_poses(robot, joints, 10.0)),
+        "select sigma": ("sigma_position_m",
+                         lambda: ck.select_poses(robot, joints, 10, sigma_position_m=0.0)),
+        "select sigma rotation": ("sigma_rotation_rad", lambda: ck.select_poses(
+            robot, joints, 10, sigma_rotation_rad=-1e-4)),
+        "select values": ("values",
+                          lambda: ck.select_poses(robot, joints, 10, values=np.zeros(3))),
+        "select kind": ("kind", lambda: ck.select_poses(robot, joints, 10, kind="points")),
+        "select markers": ("markers_m", lambda: ck.select_poses(
+            robot, joints, 10, kind="position", markers_m=[(0.1, 0.0)])),
+        "design bounds": ("selection", lambda: ck.design_bounds("selection")),
+        "identifiability poses": ("poses", lambda: ck.identifiability(robot, poses=0)),
+        "identifiability model": ("model", lambda: ck.identifiability(robot, model="all")),
+        "fk columns": ("joints", lambda: ck.forward_kinematics(robot, joints[:, :4])),
+        "fk nan": ("joints", lambda: ck.forward_kinematics(robot, np.full((2, 6), np.nan))),
+        "fk values": ("values",
+                      lambda: ck.forward_kinematics(robot, joints, values=nominal()[:-1])),
+        "ik target": ("target", lambda: ck.inverse_kinematics(robot, pose().homogeneous)),
+        "ik seed": ("seed", lambda: ck.inverse_kinematics(robot, pose(), seed=[0.0, 1.0])),
+        "simulate measurements rng": ("rng",
+                                      lambda: ck.simulate_measurements(robot, joints, rng=1)),
+        "simulate measurements sigma": ("sigma_position_m", lambda: ck.simulate_measurements(
+            robot, joints, sigma_position_m=0.0)),
+        "read measurements path": ("path", lambda: ck.read_measurements(None, robot)),
+        "read measurements unit": ("length_unit", lambda: ck.read_measurements(
+            csv, robot, length_unit="cm")),
+        "read measurements markers": ("markers", lambda: ck.read_measurements(
+            csv, robot, markers=[0])),
+        "write measurements": ("measurements",
+                               lambda: ck.write_measurements("x.csv", joints, robot)),
+        "identify robot": ("robot", lambda: ck.identify("irb6600", measured)),
+        "identify measurements": ("measurements", lambda: ck.identify(robot, joints)),
+        "identify options": ("options",
+                             lambda: ck.identify(robot, measured, {"model": "thesis"})),
+        "identify registration": ("registration", lambda: ck.identify(
+            robot, measured, registration=np.eye(4))),
+        "identify base known": ("base_known",
+                                lambda: ck.identify(robot, measured, base_known="yes")),
+        "identify validation": ("validation",
+                                lambda: ck.identify(robot, measured, validation=joints)),
+        "calibrate select": ("select", lambda: ck.calibrate(robot, measured, 20.5)),
+        "calibrate select text": ("select", lambda: ck.calibrate(robot, measured, "20")),
+        "simulate settings": ("settings", lambda: ck.simulate({"noise": "N1"})),
+        "simulate robot": ("robot", lambda: ck.simulate(robot="irb6600")),
+        "simulate true values": ("true_values", lambda: ck.simulate(
+            ck.SimulationSettings(deviations="file", deviations_file="true.csv",
+                                  random_sets=0), true_values=np.zeros(3))),
+        "correct values": ("values", lambda: ck.correct(robot, None, [pose()])),
+        "correct targets": ("targets",
+                            lambda: ck.correct(robot, nominal(), pose().homogeneous)),
+        "correct targets empty": ("targets", lambda: ck.correct(robot, nominal(), [])),
+        "correct seeds": ("seeds", lambda: ck.correct(robot, nominal(), [pose()],
+                                                      seeds=[[0.0, 1.0]])),
+        "correct branch": ("branch",
+                           lambda: ck.correct(robot, nominal(), [pose()], branch=2.0)),
+        "correct max jump": ("max_jump",
+                             lambda: ck.correct(robot, nominal(), [pose()], max_jump=10.0)),
+    }
+
+
+def check_refused(option, call):
+    with pytest.raises(InvalidOption) as caught:
+        call()
+    error = caught.value
+    assert error.option == option, str(error)
+    assert str(error).startswith(f"`{option}` must be ")
+    assert "\n" not in str(error)
+
+
+@pytest.mark.parametrize("case", sorted(SETTINGS_CASES))
+def test_wrong_settings_field_is_refused_naming_it(case):
+    check_refused(*SETTINGS_CASES[case])
+
+
+API_CASE_NAMES = sorted(api_cases(None, None, None, None))
+
+
+@pytest.mark.parametrize("case", API_CASE_NAMES)
+def test_wrong_api_argument_is_refused_naming_it(case, irb6600, joints, measured, root,
+                                                 tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)  # "write measurements" would write x.csv here
+    check_refused(*api_cases(irb6600, joints, measured, root / "examples")[case])
+    assert not (tmp_path / "x.csv").exists()
+
+
+def test_accepted_values_are_handed_on_in_plain_form():
+    """numpy scalars, enum names and lists come out as Python ints, floats, members and
+    tuples (what the results and summary.json record)."""
+    settings = ck.SelectionSettings(np.int64(30), index="O2", method="detmax", init="random",
+                                    removal_fraction=np.float32(0.5))
+    assert type(settings.count) is int and settings.count == 30
+    assert settings.index is Index.O2 and settings.method is Method.DETMAX
+    assert type(settings.removal_fraction) is float and settings.removal_fraction == 0.5
+    simulation = ck.SimulationSettings(sensor_mm=[3500, 0, 1500], candidates=np.int32(60),
+                                       select=np.int64(20), max_incline_deg=np.float64(25))
+    assert simulation.sensor_mm == (3500.0, 0.0, 1500.0)
+    assert all(type(v) is float for v in simulation.sensor_mm)
+    assert type(simulation.candidates) is int and type(simulation.select) is int
+    workcell = ck.WorkcellConstraint(floor_z_m=np.float64(0.2), self_collision=np.bool_(True))
+    assert workcell.self_collision is True and type(workcell.floor_z_m) is float
+
+
+def test_a_registration_object_is_its_transform(irb6600, joints):
+    """``registration=`` takes register()'s Registration as well as its SE3: the same fit."""
+    frame = pin.SE3(pin.rpy.rpyToMatrix(0.01, -0.02, 0.3), np.array([2.0, -0.5, 0.1]))
+    robot_frame = ck.simulate_measurements(irb6600, joints, rng=np.random.default_rng(4))
+    tracker_T_robot = frame.inverse()
+    tracker = replace(robot_frame,
+                      positions=robot_frame.positions @ tracker_T_robot.rotation.T
+                      + tracker_T_robot.translation,
+                      rotations=tracker_T_robot.rotation @ robot_frame.rotations)
+    points = {name: np.array(p) for name, p in
+              (("A", (0.0, 0.0, 0.0)), ("B", (1.0, 0.0, 0.0)), ("C", (0.0, 1.0, 0.0)),
+               ("D", (0.0, 0.0, 1.0)))}
+    registration = ck.register({n: frame.actInv(p) for n, p in points.items()}, points)
+    assert np.allclose(registration.robot_T_tracker.homogeneous, frame.homogeneous)
+    by_object = ck.identify(irb6600, tracker, registration=registration)
+    by_transform = ck.identify(irb6600, tracker, registration=registration.robot_T_tracker)
+    assert np.array_equal(by_object.chain_values, by_transform.chain_values)
+    straight = ck.identify(irb6600, robot_frame, base_known=True)
+    assert np.allclose(by_object.chain_values, straight.chain_values, atol=1e-9)
