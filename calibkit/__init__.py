@@ -65,13 +65,18 @@ _EXPORTS = {
     # errors
     "CalibkitError": "calibkit.errors",
     "InputError": "calibkit.errors",
+    "InvalidOption": "calibkit.errors",
     "NumericalError": "calibkit.errors",
+    "RankDeficient": "calibkit.errors",
+    "NoConvergence": "calibkit.errors",
+    "UnsafeTargets": "calibkit.errors",
 }
 
 __all__ = ["CalibkitError", "Calibration", "Correction", "IdentifyOptions", "InputError",
-           "JumpLimit", "MeasurementKind", "MeasurementSet", "NumericalError", "ParametricModel",
-           "Registration", "Robot", "SelectionSettings", "Simulation", "SimulationSettings",
-           "SolverSettings", "WorkcellConstraint", "calibrate", "candidate_poses", "correct",
+           "InvalidOption", "JumpLimit", "MeasurementKind", "MeasurementSet", "NoConvergence",
+           "NumericalError", "ParametricModel", "RankDeficient", "Registration", "Robot",
+           "SelectionSettings", "Simulation", "SimulationSettings", "SolverSettings",
+           "UnsafeTargets", "WorkcellConstraint", "calibrate", "candidate_poses", "correct",
            "design_bounds", "forward_kinematics", "identifiability", "identify",
            "inverse_kinematics", "load_robot", "read_measurements", "read_parameters",
            "read_points", "read_registration", "read_targets", "register", "select_poses",
@@ -102,7 +107,15 @@ if TYPE_CHECKING:  # for type checkers and editors; at run time the names load o
     )
     from calibkit.api.poses import candidate_poses, design_bounds, identifiability, select_poses
     from calibkit.api.simulation import Simulation, simulate
-    from calibkit.errors import CalibkitError, InputError, NumericalError
+    from calibkit.errors import (
+        CalibkitError,
+        InputError,
+        InvalidOption,
+        NoConvergence,
+        NumericalError,
+        RankDeficient,
+        UnsafeTargets,
+    )
     from calibkit.identification.identify import IdentifyOptions
     from calibkit.identification.solvers import SolverSettings
     from calibkit.io.parameters_csv import read_parameters
