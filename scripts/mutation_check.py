@@ -228,6 +228,10 @@ MUTANTS = [
            "        if report:\n            selected = set(result.selected.rows)",
            "        if True:\n            selected = set(result.selected.rows)",
            (T + "test_simulate.py", T + "test_cli_kinematics.py")),
+    Mutant("a set shown above its own certified O1 bound", "calibkit/selection/bound.py",
+           "            return logdet\n        return self.upper_bound",
+           "            return self.upper_bound\n        return self.upper_bound",
+           (T + "test_design_bound.py",)),
     # the Python API's argument checks
     Mutant("a bool counts as an integer", "calibkit/arguments.py",
            "isinstance(value, numbers.Integral) and not isinstance(value, bool | np.bool_)",

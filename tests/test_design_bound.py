@@ -20,7 +20,7 @@ from calibkit.selection.bound import (
     weighted_logdet,
 )
 from calibkit.selection.criteria import Criterion
-from calibkit.selection.design import design_blocks
+from calibkit.selection.design import DesignBlocks, design_blocks
 from calibkit.selection.detmax import select
 from calibkit.selection.select import candidate_set
 from tests.helpers import N2, random_joints
@@ -168,6 +168,28 @@ def test_selected_sets_are_below_the_d_bound_and_near_it(irb6600):
     random_best = max(set_logdet(design, rng.choice(300, 30, replace=False))
                       for _ in range(1000))
     assert bound.o1(random_best) < 0.99 * upper
+
+
+def test_a_set_that_is_the_relaxed_optimum_is_at_its_bound_not_above():
+    """Eight random blocks and a ninth that carries nothing, choose eight: the eight are the
+    best fractional design too, so the certified bound equals their log det up to rounding
+    (it came out 7e-15 below on some draws, a reported O1 ratio of 1.0000000000000004). The
+    bound beside the set is then the set's own log det, the ratio exactly 1; a bound below a
+    set by more than rounding is left to show."""
+    hit_rounding = 0
+    for seed in range(40):
+        blocks = np.random.default_rng(seed).normal(size=(9, 6, 12))
+        blocks[8] = 0.0
+        design = DesignBlocks(blocks, tuple(f"p{k}" for k in range(12)))
+        bound = d_optimal_bound(design, 8)
+        logdet = set_logdet(design, list(range(8)))
+        assert logdet - bound.upper_bound < 1e-12 * abs(logdet)  # at the bound, as it must be
+        hit_rounding += logdet > bound.upper_bound
+        upper = bound.upper_bound_beside(logdet)
+        assert upper >= logdet and bound.o1(logdet) / bound.o1(upper) <= 1.0
+        assert upper == max(bound.upper_bound, logdet)
+    assert hit_rounding  # the construction reaches the case it guards
+    assert bound.upper_bound_beside(bound.upper_bound + 1e-3) == bound.upper_bound
 
 
 def test_d_bound_needs_identifying_candidates(irb6600):

@@ -190,6 +190,7 @@ def design_bounds(selection: PoseSelection) -> dict:
     i_bound = i_optimal_bound(design, len(rows))
     d_bound = d_optimal_bound(design, len(rows))
     logdet = set_logdet(design, rows)
+    upper = d_bound.upper_bound_beside(logdet)
     return {
         "definition": "I = mean over the candidates of the predicted variance of every "
                       "measured component after identification, in units of its sigma^2; "
@@ -199,6 +200,6 @@ def design_bounds(selection: PoseSelection) -> dict:
                       "with weights of at most 1, Kiefer-Wolfowitz, certified by its "
                       "Frank-Wolfe gap), nor O1 above O1_upper_bound",
         "I_selected": selection.indices["I"], "I_lower_bound": i_bound.lower_bound,
-        "O1_selected": d_bound.o1(logdet), "O1_upper_bound": d_bound.o1(d_bound.upper_bound),
-        "O1_ratio": d_bound.o1(logdet) / d_bound.o1(d_bound.upper_bound),
-        "logdet_selected": logdet, "logdet_upper_bound": d_bound.upper_bound}
+        "O1_selected": d_bound.o1(logdet), "O1_upper_bound": d_bound.o1(upper),
+        "O1_ratio": d_bound.o1(logdet) / d_bound.o1(upper),
+        "logdet_selected": logdet, "logdet_upper_bound": upper}

@@ -108,6 +108,10 @@ def i_optimal_bound(design: DesignBlocks, count: int, components=None, tolerance
     return DesignBound(count, float(lower_bound), value, weights, n_components, iterations)
 
 
+# relative difference between two sums of the same log det in floating point
+BOUND_ROUNDING = 1e-12
+
+
 @dataclass(frozen=True)
 class DOptimalBound:
     """``upper_bound`` >= log det(M_S) for every set S of ``count`` candidates (M_S in the
@@ -120,6 +124,17 @@ class DOptimalBound:
     weights: np.ndarray
     n_parameters: int
     iterations: int
+
+    def upper_bound_beside(self, logdet: float) -> float:
+        """The upper bound to report beside a set whose log det is ``logdet``. The set's log
+        det is itself a lower bound on the optimum; where the certified bound lies below it by
+        no more than rounding (the two are summed differently: a set that is also the best
+        fractional design, 1e-15 below), the bound is the set's log det, so that the set is
+        never shown above its own certificate. A bound further below is left as it is."""
+        if logdet > self.upper_bound and \
+                logdet - self.upper_bound <= BOUND_ROUNDING * max(1.0, abs(logdet)):
+            return logdet
+        return self.upper_bound
 
     def o1(self, logdet: float) -> float:
         """O1 = det(M)^(1/2p) / sqrt(p) of a log det."""

@@ -181,9 +181,10 @@ class DOptimalBoundTask:
         definition as text."""
         bound = d_optimal_bound(self.design, len(self.rows))
         logdet = set_logdet(self.design, list(self.rows))
+        upper = bound.upper_bound_beside(logdet)
         return {"definition": "O1 of the selected set and the certified upper bound on O1 "
                               "for any set of as many candidates (continuous D-optimal "
                               "design, Kiefer-Wolfowitz); ratio = selected / upper_bound",
-                "selected": bound.o1(logdet), "upper_bound": bound.o1(bound.upper_bound),
-                "ratio": bound.o1(logdet) / bound.o1(bound.upper_bound),
-                "logdet_selected": logdet, "logdet_upper_bound": bound.upper_bound}
+                "selected": bound.o1(logdet), "upper_bound": bound.o1(upper),
+                "ratio": bound.o1(logdet) / bound.o1(upper),
+                "logdet_selected": logdet, "logdet_upper_bound": upper}
