@@ -12,7 +12,9 @@ import pinocchio as pin
 import pytest
 
 import calibkit as ck
+from calibkit.dynamics.setup import ComplianceSetup
 from calibkit.errors import InvalidOption
+from calibkit.identification.compliance import ComplianceOptions
 from calibkit.selection.criteria import Index
 from calibkit.selection.detmax import Method
 
@@ -177,6 +179,23 @@ def api_cases(robot, joints, measured, examples):
         "correct max jump": ("max_jump",
                              lambda: ck.correct(robot, nominal(), [pose()], max_jump=10.0)),
     }
+
+
+def test_a_payload_without_compliance_joints_is_refused(irb6600, joints, measured):
+    """A payload or a gravity direction with no compliance to identify would change
+    nothing: identify, calibrate and select_poses refuse it, naming the compliance option
+    (the command line showed this error alone before)."""
+    loaded = ComplianceOptions("none", ComplianceSetup.from_mm(5.0, (0.0, 0.0, 50.0)))
+    ceiling = ComplianceOptions("none", ComplianceSetup.from_mm(gravity="ceiling"))
+    for compliance in (loaded, ceiling):
+        options = ck.IdentifyOptions(compliance=compliance)
+        for call in (lambda: ck.identify(irb6600, measured, options),
+                     lambda: ck.calibrate(irb6600, measured, 20, options),
+                     lambda: ck.select_poses(irb6600, joints, 20, compliance=compliance)):
+            with pytest.raises(ck.InputError, match="go with `compliance`"):
+                call()
+    floor = ComplianceOptions("none", ComplianceSetup.from_mm(gravity="floor"))
+    assert ck.identify(irb6600, measured, ck.IdentifyOptions(compliance=floor)).result
 
 
 def check_refused(option, call):

@@ -8,7 +8,8 @@ from __future__ import annotations
 import numpy as np
 
 from calibkit.arguments import instance, joint_rows, number, points, vector
-from calibkit.errors import InvalidOption
+from calibkit.errors import InputError, InvalidOption
+from calibkit.identification.compliance import ComplianceOptions
 from calibkit.measurements import MeasurementKind
 from calibkit.robots.registry import Robot
 
@@ -54,6 +55,20 @@ def measurement_sigmas(sigma_position_m: object, sigma_rotation_rad: object) -> 
     """The two measurement sigmas, each a finite number > 0 (m, rad)."""
     return (number("sigma_position_m", sigma_position_m, 0.0, low_open=True, unit="m"),
             number("sigma_rotation_rad", sigma_rotation_rad, 0.0, low_open=True, unit="rad"))
+
+
+def compliance_argument(compliance: object) -> ComplianceOptions:
+    """``compliance``, a ComplianceOptions whose payload and gravity direction, if given, go
+    with joints to identify (without them the robot is rigid and they would change
+    nothing)."""
+    instance("compliance", compliance, ComplianceOptions)
+    options: ComplianceOptions = compliance  # type: ignore[assignment]  # checked above
+    if options.set_up_without_joints:
+        raise InputError("a payload (`payload_mass_kg`) and a gravity direction "
+                         "(`gravity_direction`) go with `compliance` (the joints whose "
+                         "compliance to identify): without it the robot is rigid and they "
+                         "would change nothing")
+    return options
 
 
 def optional_instance(name: str, value: object, kind: type, what: str | None = None) -> None:

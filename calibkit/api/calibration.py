@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from calibkit.api.argument_checks import optional_instance, robot_argument
+from calibkit.api.argument_checks import compliance_argument, optional_instance, robot_argument
 from calibkit.api.calibration_files import (
     calibration_files,
     calibration_summary,
@@ -276,6 +276,7 @@ def identify(robot: Robot, measurements: MeasurementSet,
              "a MeasurementSet (from read_measurements)")
     options = IdentifyOptions() if options is None else options
     instance("options", options, IdentifyOptions)
+    compliance_argument(options.compliance)
     registration = registration_transform(registration)
     frame = measurement_frame(registration, base_known)
     optional_instance("validation", validation, MeasurementSet)
@@ -308,6 +309,7 @@ def calibrate(robot: Robot, measurements: MeasurementSet, select: int | Selectio
              "a MeasurementSet (from read_measurements)")
     options = IdentifyOptions() if options is None else options
     instance("options", options, IdentifyOptions)
+    compliance_argument(options.compliance)
     settings = select if isinstance(select, SelectionSettings) else \
         SelectionSettings(count=integer("select", select, 1), model=options.model)
     registration = registration_transform(registration)

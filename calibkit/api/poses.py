@@ -13,6 +13,7 @@ import numpy as np
 
 from calibkit.api.argument_checks import (
     chain_values,
+    compliance_argument,
     joints_argument,
     marker_offsets,
     measurement_kind,
@@ -125,7 +126,8 @@ def select_poses(robot: Robot, joints: np.ndarray, settings: int | SelectionSett
     kind = measurement_kind(kind)
     sigma_position_m, sigma_rotation_rad = measurement_sigmas(sigma_position_m, sigma_rotation_rad)
     values = chain_values(robot, values)
-    optional_instance("compliance", compliance, ComplianceOptions)
+    if compliance is not None:
+        compliance = compliance_argument(compliance)
     if compliance is None and settings.compliance != NONE:
         compliance = ComplianceOptions(settings.compliance)
     if compliance is not None and not compliance.enabled:

@@ -16,8 +16,8 @@ from __future__ import annotations
 import click
 
 from calibkit.dynamics.setup import ComplianceSetup, Mount
-from calibkit.errors import InputError, InvalidOption
-from calibkit.identification.compliance import NONE, ComplianceOptions, compliance_joints
+from calibkit.errors import InvalidOption
+from calibkit.identification.compliance import ComplianceOptions, compliance_joints
 from calibkit.io.numbers import parse_number
 
 PAYLOAD_EXPECTED = "KG or KG,X,Y,Z (mass >= 0 in kg, centre of mass in the tip frame in mm)"
@@ -77,13 +77,8 @@ def compliance_setup_of(payload_text: str | None, gravity_text: str | None) -> C
 
 def compliance_options_of(compliance_text: str | None, payload_text: str | None,
                           gravity_text: str | None) -> ComplianceOptions:
-    """The `ComplianceOptions` of --compliance, --payload and --gravity; a payload or a
-    gravity direction without --compliance is an error (it would change nothing)."""
+    """The `ComplianceOptions` of --compliance, --payload and --gravity (a payload or a
+    gravity direction without --compliance is the library's error: it would change
+    nothing)."""
     joints = compliance_joints(compliance_text if compliance_text is not None else "none")
-    given_gravity = gravity_text is not None and \
-        str(gravity_text).strip().lower() != Mount.FLOOR.value
-    if joints == NONE and (payload_text is not None or given_gravity):
-        raise InputError("--payload and --gravity go with --compliance (the joints whose "
-                         "compliance to identify): without it the robot is rigid and they "
-                         "would change nothing")
     return ComplianceOptions(joints, compliance_setup_of(payload_text, gravity_text))

@@ -70,6 +70,14 @@ class ComplianceOptions:
             raise InvalidOption("payload_mass_known", self.payload_mass_known, "True or False")
 
     @property
+    def set_up_without_joints(self) -> bool:
+        """Whether a payload or a gravity direction other than the floor mount is given with
+        no joint to identify: for a user's fit, a set-up that would change nothing. (The
+        stepwise PRESS search starts from such options: the set-up of the compliances it
+        may add.)"""
+        return self.joints == NONE and self.setup != ComplianceSetup()
+
+    @property
     def enabled(self) -> bool:
         """Whether any compliance is identified (the parameter space then has c1..cN)."""
         return self.joints != NONE
