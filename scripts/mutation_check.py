@@ -232,6 +232,12 @@ MUTANTS = [
            "            return logdet\n        return self.upper_bound",
            "            return self.upper_bound\n        return self.upper_bound",
            (T + "test_design_bound.py",)),
+    Mutant("view takes millimetres read as metres", "calibkit/cli/view.py",
+           "        check_length_scale(robot, measurements)  #", "        pass  #",
+           (T + "test_hostile_inputs.py",)),
+    Mutant("view takes a selection naming a row twice", "calibkit/cli/view.py",
+           "Counter(rows).items() if count > 1)", "Counter(rows).items() if count > 2)",
+           (T + "test_hostile_inputs.py",)),
     # the Python API's argument checks
     Mutant("a bool counts as an integer", "calibkit/arguments.py",
            "isinstance(value, numbers.Integral) and not isinstance(value, bool | np.bool_)",

@@ -189,6 +189,7 @@ def test_registration_and_base_known_together(workspace, tmp_path, capsys):
     ('{"rows": [1, 2.5]}', "whole row numbers"),
     ('{"rows": []}', "'rows' is empty"),
     ('{"rows": [1, 900]}', "row 900 is not a row"),
+    ('{"rows": [4, 1, 4, 2]}', "lists row 4 more than once"),
     ('{"rows": "1,2"}', "a list 'rows'"),
     ('[1, 2]', "a list 'rows'"),
 ])
@@ -198,6 +199,15 @@ def test_bad_selection_files(text, expected, workspace, tmp_path, capsys):
     status, err = run(["view", "--measurements", workspace / "sel.csv", "--selection", path,
                        "--html", tmp_path / "scene.html"], capsys)
     assert status == 2 and one_error_line(err) and expected in err
+    assert not (tmp_path / "scene.html").exists()
+
+
+def test_view_of_measurements_in_the_wrong_length_unit(workspace, tmp_path, capsys):
+    """Millimetres read as metres put the markers kilometres away: view refuses them as
+    identify does (it drew the scene before)."""
+    status, err = run(["view", "--measurements", workspace / "sel.csv", "--length-unit", "m",
+                       "--html", tmp_path / "scene.html"], capsys)
+    assert status == 2 and one_error_line(err) and "check --length-unit" in err
     assert not (tmp_path / "scene.html").exists()
 
 

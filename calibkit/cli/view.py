@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import re
 import signal
+from collections import Counter
 
 import click
 import numpy as np
@@ -73,7 +74,7 @@ def view_command(robot_spec, base, tip, parameters_path, length_unit, ignore_joi
     from calibkit.io.registration_json import read_registration
     from calibkit.visual.live_server import is_loopback
     from calibkit.visual.scene import SceneInputs, record_scene
-    from calibkit.workflows.prepare import in_robot_frame
+    from calibkit.workflows.prepare import check_length_scale, in_robot_frame
 
     input_paths = input_files(robot_spec, parameters_path, measurements_path, selection_path,
                               registration_path, joints_path)
@@ -95,6 +96,7 @@ def view_command(robot_spec, base, tip, parameters_path, length_unit, ignore_joi
         measurements = measurements_from_table(table, robot.chain, length_unit,
                                                markers=parse_markers(markers_text),
                                                check_joint_limits=not ignore_joint_limits)
+        check_length_scale(robot, measurements)  # as identify does: mm read as m, or m as mm
         if registration_path is not None:
             measurements = in_robot_frame(measurements, read_registration(registration_path))
         if parameters_path is not None and measurements.kind.value == "position":
@@ -178,4 +180,8 @@ def _selection_rows(path: str, n: int) -> tuple[int, ...]:
         if not 0 <= value < n:
             raise InputError(f"row {value} is not a row of the measurements (0..{n - 1})",
                              file=path)
+    twice = sorted(r for r, count in Counter(rows).items() if count > 1)
+    if twice:
+        raise InputError(f"'rows' lists row {twice[0]} more than once (a selection names each "
+                         "pose once)", file=path)
     return tuple(rows)
