@@ -82,6 +82,8 @@ SETTINGS_CASES = {
         compliance="all", payload_mass_kg=10.0, gravity=NAN)),
     "Simulation payload True": ("payload_mass_kg", lambda: ck.SimulationSettings(
         compliance="all", payload_mass_kg=True)),
+    "Simulation payload a unit off": ("payload_mass_kg", lambda: ck.SimulationSettings(
+        compliance="all", payload_mass_kg=175e3)),
     "Solver iterations 2.5": ("max_iterations", lambda: ck.SolverSettings(max_iterations=2.5)),
     "Solver ftol text": ("ftol", lambda: ck.SolverSettings(ftol="1e-9")),
     "Identify solver": ("solver", lambda: ck.IdentifyOptions(solver="lm")),

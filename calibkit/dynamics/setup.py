@@ -15,6 +15,8 @@ from calibkit.errors import InvalidOption
 from calibkit.units import mm_to_m
 
 STANDARD_GRAVITY_M_S2 = 9.80665
+# the heaviest payloads of industrial arms are about 2.3 t: a larger mass is a unit mistake
+MAX_PAYLOAD_KG = 10_000.0
 
 
 class DeflectionForm(StrEnum):
@@ -62,7 +64,8 @@ def gravity_direction(value: str | Sequence[float]) -> tuple[float, float, float
 class ComplianceSetup:
     """The set-up of a gravity-deflection model.
 
-    ``payload_mass_kg`` (>= 0) sits at ``payload_com_tip_m`` (m, in the chain's tip frame);
+    ``payload_mass_kg`` (0 to :data:`MAX_PAYLOAD_KG`) sits at ``payload_com_tip_m`` (m, in the
+    chain's tip frame);
     ``gravity_direction_base`` is a non-zero vector in the chain's base frame, stored
     normalised (floor mount: (0, 0, -1)); the deflection is solved in ``form``, the consistent
     one by fixed-point iteration until a step is at most ``tolerance`` (rad or m) within
@@ -77,7 +80,7 @@ class ComplianceSetup:
     tolerance: float = 1e-13
 
     def __post_init__(self) -> None:
-        mass = number("payload_mass_kg", self.payload_mass_kg, 0.0, unit="kg")
+        mass = number("payload_mass_kg", self.payload_mass_kg, 0.0, MAX_PAYLOAD_KG, unit="kg")
         com = point("payload_com_tip_m", self.payload_com_tip_m, unit="m, in the tip frame")
         direction = np.array(point("gravity_direction_base", self.gravity_direction_base,
                                    unit="a vector in the base frame"))
