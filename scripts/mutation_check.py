@@ -238,6 +238,10 @@ MUTANTS = [
     Mutant("view takes a selection naming a row twice", "calibkit/cli/view.py",
            "Counter(rows).items() if count > 1)", "Counter(rows).items() if count > 2)",
            (T + "test_hostile_inputs.py",)),
+    Mutant("matplotlib imported with the reports' module", "calibkit/report/figures.py",
+           'PLOTTING_MODULE = "calibkit.visual.plots"\n',
+           'PLOTTING_MODULE = "calibkit.visual.plots"\nimportlib.import_module(PLOTTING_MODULE)\n',
+           (T + "test_cli_help.py",)),
     # the Python API's argument checks
     Mutant("a bool counts as an integer", "calibkit/arguments.py",
            "isinstance(value, numbers.Integral) and not isinstance(value, bool | np.bool_)",

@@ -191,11 +191,12 @@ def test_a_payload_without_compliance_joints_is_refused(irb6600, joints, measure
     ceiling = ComplianceOptions("none", ComplianceSetup.from_mm(gravity="ceiling"))
     for compliance in (loaded, ceiling):
         options = ck.IdentifyOptions(compliance=compliance)
-        for call in (lambda: ck.identify(irb6600, measured, options),
-                     lambda: ck.calibrate(irb6600, measured, 20, options),
-                     lambda: ck.select_poses(irb6600, joints, 20, compliance=compliance)):
-            with pytest.raises(ck.InputError, match="go with `compliance`"):
-                call()
+        with pytest.raises(ck.InputError, match="go with `compliance`"):
+            ck.identify(irb6600, measured, options)
+        with pytest.raises(ck.InputError, match="go with `compliance`"):
+            ck.calibrate(irb6600, measured, 20, options)
+        with pytest.raises(ck.InputError, match="go with `compliance`"):
+            ck.select_poses(irb6600, joints, 20, compliance=compliance)
     floor = ComplianceOptions("none", ComplianceSetup.from_mm(gravity="floor"))
     assert ck.identify(irb6600, measured, ck.IdentifyOptions(compliance=floor)).result
 

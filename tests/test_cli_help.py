@@ -39,3 +39,19 @@ def test_every_listed_command_is_that_command():
         assert command.name == name
         assert line.endswith(".") and len(line) <= 60
         assert command.help and len(command.help) > len(line) / 2
+
+
+def test_commands_that_draw_no_figure_do_not_import_matplotlib():
+    """matplotlib (most of a second) is imported where a figure is drawn: the commands that
+    draw none, and the API modules of the reports, load without it; drawing one loads it."""
+    script = (
+        "import sys\n"
+        "import calibkit.cli.calibrate, calibkit.cli.identify, calibkit.cli.view\n"
+        "import calibkit.api.simulation, calibkit.api.calibration\n"
+        "print('before', 'matplotlib' in sys.modules)\n"
+        "from calibkit.report.figures import FigureTask\n"
+        "FigureTask('ssq_per_iteration', ([3.0, 2.0, 1.0],))(None)\n"
+        "print('after', 'matplotlib' in sys.modules)\n")
+    process = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                             check=True)
+    assert process.stdout.split() == ["before", "False", "after", "True"]

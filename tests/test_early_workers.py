@@ -6,7 +6,7 @@ from __future__ import annotations
 import pytest
 
 from calibkit.cli.early_workers import SIMULATION_TASK_MODULES, requested_jobs
-from calibkit.report.figures import FigureTask
+from calibkit.report.figures import PLOTTING_MODULE, FigureTask
 from calibkit.simulation.monte_carlo import SetTask
 
 
@@ -30,7 +30,8 @@ def test_the_command_lines_that_start_workers_early(argv, jobs):
 
 
 def test_the_server_preloads_the_modules_of_the_tasks():
-    assert set(SIMULATION_TASK_MODULES) == {SetTask.__module__, FigureTask.__module__}
+    assert set(SIMULATION_TASK_MODULES) == {SetTask.__module__, FigureTask.__module__,
+                                            PLOTTING_MODULE}
 
 
 def test_a_server_that_cannot_start_early_is_left_to_the_sets(monkeypatch):

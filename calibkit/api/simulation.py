@@ -15,7 +15,12 @@ from calibkit.arguments import instance
 from calibkit.identification.problem import CalibrationProblem
 from calibkit.io.atomic import write_folder
 from calibkit.io.json_files import json_text
-from calibkit.report.figures import FigureTask, position_error_norms_mm, simulation_figures
+from calibkit.report.figures import (
+    PLOTTING_MODULE,
+    FigureTask,
+    position_error_norms_mm,
+    simulation_figures,
+)
 from calibkit.report.html import simulation_report
 from calibkit.robots.registry import Robot
 from calibkit.simulation.monte_carlo import SetTask
@@ -85,6 +90,6 @@ def simulate(settings: SimulationSettings | None = None, *, robot: Robot | None 
     optional_instance("robot", robot, Robot, "None (the settings' robot) or a Robot")
     if resolve_jobs(jobs) > 1 and settings.random_sets > 0:
         # the workers' server imports what the sets and the figures need, from now on
-        start_worker_server([SetTask.__module__, FigureTask.__module__])
+        start_worker_server([SetTask.__module__, FigureTask.__module__, PLOTTING_MODULE])
     return Simulation(run_simulation(settings, progress=progress, jobs=jobs,
                                      true_values=true_values, robot=robot), jobs)

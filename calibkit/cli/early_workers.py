@@ -13,9 +13,10 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
-# the modules of the tasks of `simulate` (the random sets, the report's figures), which
-# the fork server preloads
-SIMULATION_TASK_MODULES = ("calibkit.simulation.monte_carlo", "calibkit.report.figures")
+# the modules of the tasks of `simulate` (the random sets, the report's figures and the
+# plots these draw with), which the fork server preloads
+SIMULATION_TASK_MODULES = ("calibkit.simulation.monte_carlo", "calibkit.report.figures",
+                           "calibkit.visual.plots")
 
 
 def requested_jobs(argv: Sequence[str]) -> int | None:

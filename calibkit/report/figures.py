@@ -1,8 +1,14 @@
-"""The figures of each report, from what a run already computed."""
+"""The figures of each report, from what a run already computed.
+
+The plots (:mod:`calibkit.visual.plots`, matplotlib: most of a second to import) are imported
+where a figure is drawn, so that a command that draws none (``register``,
+``identifiability``, ``view``, ``simulate --no-report``) does not wait for them; the fork
+server of ``simulate --jobs N`` preloads them (:data:`PLOTTING_MODULE`)."""
 
 from __future__ import annotations
 
 import csv
+import importlib
 import io
 from dataclasses import dataclass
 
@@ -12,7 +18,6 @@ from calibkit.identification.accuracy import pose_errors
 from calibkit.identification.problem import CalibrationProblem
 from calibkit.simulation.parallel import run_tasks
 from calibkit.units import m_to_mm
-from calibkit.visual import plots
 
 
 def position_error_norms_mm(problem: CalibrationProblem, values: np.ndarray) -> np.ndarray:
@@ -20,6 +25,14 @@ def position_error_norms_mm(problem: CalibrationProblem, values: np.ndarray) -> 
     (m, rad), one per pose and marker, pose after pose."""
     position_error, _ = pose_errors(problem, values)
     return m_to_mm(np.linalg.norm(position_error, axis=2).ravel())
+
+
+PLOTTING_MODULE = "calibkit.visual.plots"
+
+
+def _plots():
+    """:mod:`calibkit.visual.plots`, imported on first use."""
+    return importlib.import_module(PLOTTING_MODULE)
 
 
 # parameters.csv's deviation column: um for lengths (mm), mrad for angles (rad); a
@@ -32,6 +45,7 @@ def identification_figures(summary: dict, parameters_csv: str, before_mm: np.nda
     """{title: base64 PNG} of an identify/calibrate report: sum of squares per iteration, the index
     during pose selection (if there was one), the identified deviations with 2-sigma bars, and the
     position errors (mm) before and after."""
+    plots = _plots()
     rows = [r for r in csv.DictReader(io.StringIO(parameters_csv)) if r["identifiable"] == "I"]
     figures = {"Sum of squares per iteration": plots.ssq_per_iteration(summary["ssq_history"])}
     if "selection" in summary:
@@ -57,7 +71,7 @@ class FigureTask:
 
     def __call__(self, _context: object) -> str:
         """The figure as base64 PNG (``_context``: unused; the task carries its data)."""
-        return getattr(plots, self.function)(*self.arguments)
+        return getattr(_plots(), self.function)(*self.arguments)
 
 
 def simulation_figures(summary: dict, errors_csv: str, before_mm: np.ndarray,
