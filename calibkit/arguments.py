@@ -173,6 +173,8 @@ def described(value: object) -> str:
     """A value as a message shows it: an array by its shape and type, a long sequence by its
     length, anything else as :class:`InvalidOption` shows it."""
     if isinstance(value, np.ndarray):
+        if value.ndim == 1 and value.size <= 6 and value.dtype.kind in "iuf":
+            return "(" + ", ".join(f"{v:g}" for v in value) + ")"
         return f"an array of shape {value.shape} ({value.dtype})"
     if isinstance(value, list | tuple) and len(value) > 4:
         return f"a {type(value).__name__} of {len(value)} items"

@@ -8,7 +8,8 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from calibkit.errors import InputError
+from calibkit.arguments import described, point
+from calibkit.errors import InputError, InvalidOption
 
 # Table 6.2: nominal positions of the four reference guides on the IRB 6600 base (mm).
 TABLE_6_2_GUIDES_MM = {
@@ -60,6 +61,13 @@ def check_geometry(points: np.ndarray, source: str, tol_m: float = 1e-6) -> None
 def register(measured_tracker_m: dict[str, np.ndarray], nominal_robot_m: dict[str, np.ndarray],
              source: str = "guides") -> Registration:
     """Registration from points named in both sets (names must match)."""
+    for option, points in (("measured_tracker_m", measured_tracker_m),
+                           ("nominal_robot_m", nominal_robot_m)):
+        if not isinstance(points, dict):
+            raise InvalidOption(option, points, "a dict of point name -> position (3 numbers, "
+                                "m)", shown=described(points))
+        for name, position in points.items():
+            point(f"{option}[{name!r}]", position, unit="m")
     unknown = [n for n in measured_tracker_m if n not in nominal_robot_m]
     if unknown:
         raise InputError(f"point {unknown[0]} has no nominal position (known: "

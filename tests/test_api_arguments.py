@@ -30,6 +30,8 @@ def measured(irb6600, joints):
 
 
 NAN = float("nan")
+GUIDES = {name: np.array(p, dtype=float) for name, p in
+          (("A", (0.0, 0.0, 0.0)), ("B", (1.0, 0.0, 0.0)), ("C", (0.0, 1.0, 0.0)))}
 
 # (argument named in the error, the call): every settings field and API argument that
 # accepted a wrong value, or failed on it with a TypeError, before the checks
@@ -178,6 +180,23 @@ def api_cases(robot, joints, measured, examples):
                                                       seeds=[[0.0, 1.0]])),
         "correct branch": ("branch",
                            lambda: ck.correct(robot, nominal(), [pose()], branch=2.0)),
+        "register points": ("measured_tracker_m", lambda: ck.register([1, 2], GUIDES)),
+        "register a point": ("measured_tracker_m['B']", lambda: ck.register(
+            {**GUIDES, "B": np.array([1.0, np.nan, 0.0])}, GUIDES)),
+        "register nominal": ("nominal_robot_m['C']", lambda: ck.register(
+            GUIDES, {**GUIDES, "C": (0.0, 1.0)})),
+        "read points path": ("path", lambda: ck.read_points(3)),
+        "read registration path": ("path", lambda: ck.read_registration(None)),
+        "parametric model values": ("values",
+                                    lambda: ck.ParametricModel(robot.chain, np.zeros(3))),
+        "parametric model joints": ("joints",
+                                    lambda: ck.ParametricModel(robot.chain).fk(np.zeros(5))),
+        "calibration rms data": ("data", lambda: ck.identify(robot, measured).rms(joints)),
+        "calibration rms before": ("before", lambda: ck.identify(robot, measured).rms(
+            measured, before="yes")),
+        "calibration save": ("out", lambda: ck.identify(robot, measured).save(5)),
+        "simulation save": ("out", lambda: ck.simulate(ck.SimulationSettings(
+            candidates=30, select=12, random_sets=0)).save(None)),
         "correct max jump": ("max_jump",
                              lambda: ck.correct(robot, nominal(), [pose()], max_jump=10.0)),
     }

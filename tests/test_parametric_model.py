@@ -6,7 +6,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from calibkit.errors import InputError
+from calibkit.errors import InputError, InvalidOption
 from calibkit.model.chain import apply_parameters
 from calibkit.model.parametric import ParametricModel
 
@@ -69,5 +69,7 @@ def test_values_are_read_only(irb6600):
     model = ParametricModel(irb6600.chain)
     with pytest.raises(ValueError):
         model.values[0] = 1.0
-    with pytest.raises(ValueError, match="shape"):
+    with pytest.raises(InvalidOption, match="`values` must be 43 chain parameter values"):
         ParametricModel(irb6600.chain, np.zeros(3))
+    with pytest.raises(InvalidOption, match="`joints` must be joint values"):
+        model.fk(np.zeros(5))

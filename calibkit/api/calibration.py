@@ -193,11 +193,12 @@ class Calibration:
         """RMS errors (mm, mrad; keys as summary.json's ``rms_*``) of the calibrated model
         (``before``: of the nominal robot with its set-up fitted) on ``data``, which is in
         the frame of the calibration data; its markers must be the calibration's."""
-        return self._rms_in_robot_frame(self.in_robot_frame(data), before)
+        instance("data", data, MeasurementSet)
+        return self._rms_in_robot_frame(self.in_robot_frame(data), flag("before", before))
 
     def validation_rms(self, before: bool = False) -> dict[str, float] | None:
         """:meth:`rms` on the held-out poses (None without any)."""
-        data = self.validation_data
+        data, before = self.validation_data, flag("before", before)
         return None if data is None else self._rms_in_robot_frame(data, before)
 
     def _rms_in_robot_frame(self, data: MeasurementSet, before: bool) -> dict[str, float]:

@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
+from calibkit.arguments import file_path
 from calibkit.errors import InputError
 from calibkit.io.numbers import parse_number
 
@@ -25,7 +26,7 @@ class CsvTable:
     def read(cls, path: str | Path) -> CsvTable:
         """The CSV file at ``path`` (UTF-8, a BOM allowed); an InputError if it is missing,
         unreadable or malformed (see :meth:`parse`)."""
-        path = Path(path)
+        path = Path(file_path("path", path))
         if not path.is_file():
             raise InputError("file not found", file=str(path))
         try:

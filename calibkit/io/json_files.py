@@ -11,6 +11,7 @@ import math
 from pathlib import Path
 from typing import Any
 
+from calibkit.arguments import file_path
 from calibkit.errors import InputError
 
 
@@ -62,7 +63,7 @@ def _unique_keys(pairs: list[tuple[str, Any]]) -> dict:
 def read_json(path: str | Path) -> Any:
     """The document in a JSON file: an InputError naming the file for anything that is not
     strict JSON with finite numbers."""
-    path = Path(path)
+    path = Path(file_path("path", path))
     try:
         text = path.read_bytes().decode("utf-8-sig")
     except FileNotFoundError:

@@ -9,6 +9,8 @@ from typing import TypeAlias
 import numpy as np
 import pinocchio as pin
 
+from calibkit.arguments import described
+from calibkit.errors import InvalidOption
 from calibkit.model.frames import frame_index
 from calibkit.model.joints import Joints, JointType
 from calibkit.model.parameters import ParameterTable
@@ -87,12 +89,14 @@ class KinematicChain:
         """``values`` as a float vector of the table's length (nominal when None)."""
         if values is None:
             return self.table.nominal()
-        values = np.asarray(values, dtype=float)
-        if values.shape != (len(self.table),):
-            raise ValueError(
-                f"parameter vector should have shape ({len(self.table)},) but got {values.shape}"
-            )
-        return values
+        try:
+            array = np.asarray(values, dtype=float)
+        except (TypeError, ValueError):  # text, objects, ragged lists
+            array = np.empty(0)
+        if array.shape != (len(self.table),):
+            raise InvalidOption("values", values, f"{len(self.table)} chain parameter values "
+                                "(m, rad; the table's order)", shown=described(values))
+        return array
 
     def build_model(self, values: np.ndarray | None = None) -> pin.Model:
         """A new Pinocchio model of the chain, its joints placed for ``values``."""

@@ -6,6 +6,8 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
+from calibkit.arguments import described
+from calibkit.errors import InvalidOption
 from calibkit.model.chain import KinematicChain
 from calibkit.model.frames import frame_index
 
@@ -26,12 +28,13 @@ class ParametricModel:
         self.tip_id = frame_index(self.model, chain.tip_name)
 
     def check_joints(self, q: np.ndarray) -> np.ndarray:
-        """``q`` as floats whose last axis holds the N joint values (rad, m); a ValueError if it
-        does not."""
+        """``q`` as floats whose last axis holds the N joint values (rad, m); an
+        :class:`InvalidOption` (`joints`) if it does not."""
         q = np.asarray(q, dtype=float)
-        if q.shape[-1] != self.chain.n_joints:
-            raise ValueError(f"joint vector should end in {self.chain.n_joints} values, "
-                             f"got shape {q.shape}")
+        if q.ndim == 0 or q.shape[-1] != self.chain.n_joints:
+            raise InvalidOption("joints", q, f"joint values whose last axis holds the "
+                                f"{self.chain.n_joints} joints (rad; m for a prismatic joint)",
+                                shown=described(q))
         return q
 
     def fk(self, q: np.ndarray) -> pin.SE3:
