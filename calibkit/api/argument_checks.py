@@ -71,6 +71,13 @@ def compliance_argument(compliance: object) -> ComplianceOptions:
     return options
 
 
+def progress_argument(progress: object) -> None:
+    """Nothing if ``progress`` is None or callable (``progress(k)``: k more steps done)."""
+    if progress is not None and not callable(progress):
+        raise InvalidOption("progress", progress, "None or a function called with the number "
+                            "of steps done (e.g. a tqdm bar's update)")
+
+
 def optional_instance(name: str, value: object, kind: type, what: str | None = None) -> None:
     """Nothing if ``value`` is None or a ``kind``; :class:`InvalidOption` otherwise."""
     if value is not None:

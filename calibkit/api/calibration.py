@@ -17,7 +17,12 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from calibkit.api.argument_checks import compliance_argument, optional_instance, robot_argument
+from calibkit.api.argument_checks import (
+    compliance_argument,
+    optional_instance,
+    progress_argument,
+    robot_argument,
+)
 from calibkit.api.calibration_files import (
     calibration_files,
     calibration_summary,
@@ -278,6 +283,7 @@ def identify(robot: Robot, measurements: MeasurementSet,
     options = IdentifyOptions() if options is None else options
     instance("options", options, IdentifyOptions)
     compliance_argument(options.compliance)
+    progress_argument(progress)
     registration = registration_transform(registration)
     frame = measurement_frame(registration, base_known)
     optional_instance("validation", validation, MeasurementSet)
@@ -311,6 +317,7 @@ def calibrate(robot: Robot, measurements: MeasurementSet, select: int | Selectio
     options = IdentifyOptions() if options is None else options
     instance("options", options, IdentifyOptions)
     compliance_argument(options.compliance)
+    progress_argument(progress)
     settings = select if isinstance(select, SelectionSettings) else \
         SelectionSettings(count=integer("select", select, 1), model=options.model)
     registration = registration_transform(registration)

@@ -19,6 +19,7 @@ from calibkit.api.argument_checks import (
     measurement_kind,
     measurement_sigmas,
     optional_instance,
+    progress_argument,
     robot_argument,
 )
 from calibkit.arguments import flag, instance, integer, number, point, vector
@@ -88,6 +89,7 @@ def candidate_poses(robot: Robot, count: int, *, sensor_m: Sequence[float] | Non
     optional_instance("workcell", workcell, WorkcellConstraint)
     seed, path = integer("seed", seed, 0), flag("path", path)
     path_steps = integer("path_steps", path_steps, 1)
+    progress_argument(progress)
     model = ParametricModel(robot.chain)
     accept = workcell_predicate(robot, workcell or WorkcellConstraint(), sensor.location_m)
     oversample = 10 if path else 1
@@ -126,6 +128,7 @@ def select_poses(robot: Robot, joints: np.ndarray, settings: int | SelectionSett
     kind = measurement_kind(kind)
     sigma_position_m, sigma_rotation_rad = measurement_sigmas(sigma_position_m, sigma_rotation_rad)
     values = chain_values(robot, values)
+    progress_argument(progress)
     if compliance is not None:
         compliance = compliance_argument(compliance)
     if compliance is None and settings.compliance != NONE:

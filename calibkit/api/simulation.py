@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-from calibkit.api.argument_checks import optional_instance
+from calibkit.api.argument_checks import optional_instance, progress_argument
 from calibkit.arguments import instance
 from calibkit.identification.problem import CalibrationProblem
 from calibkit.io.atomic import write_folder
@@ -88,6 +88,7 @@ def simulate(settings: SimulationSettings | None = None, *, robot: Robot | None 
     settings = SimulationSettings() if settings is None else settings
     instance("settings", settings, SimulationSettings)
     optional_instance("robot", robot, Robot, "None (the settings' robot) or a Robot")
+    progress_argument(progress)
     if resolve_jobs(jobs) > 1 and settings.random_sets > 0:
         # the workers' server imports what the sets and the figures need, from now on
         start_worker_server([SetTask.__module__, FigureTask.__module__, PLOTTING_MODULE])
