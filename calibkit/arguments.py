@@ -50,7 +50,10 @@ def number(name: str, value: object, low: float | None = None, high: float | Non
            low_open: bool = False, unit: str = "") -> float:
     """``value`` as a finite float within [low, high] (``low_open``: above ``low``); ``unit``
     names its unit in the message."""
-    real = float(cast(numbers.Real, value)) if _is_real(value) else float("nan")
+    try:
+        real = float(cast(numbers.Real, value)) if _is_real(value) else float("nan")
+    except OverflowError:  # an integer beyond any float
+        real = float("inf")
     if not np.isfinite(real) or (low is not None and (real <= low if low_open else real < low)) \
             or (high is not None and real > high):
         limits = _range_phrase(low, high, low_open)
@@ -148,6 +151,8 @@ def file_path(name: str, value: object,
 def marker_numbers(value: object) -> tuple[int, ...]:
     """``value`` as marker numbers (the ``N`` of the columns ``xN, yN, zN``), each an integer
     >= 1, none twice."""
+    if isinstance(value, np.ndarray) and value.ndim == 1:
+        value = value.tolist()
     if isinstance(value, str) or not isinstance(value, Sequence) or not value \
             or not all(_is_integer(v) and int(cast(int, v)) >= 1 for v in value) \
             or len(set(value)) != len(value):

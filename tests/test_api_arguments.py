@@ -12,6 +12,7 @@ import pinocchio as pin
 import pytest
 
 import calibkit as ck
+from calibkit import arguments
 from calibkit.dynamics.setup import ComplianceSetup
 from calibkit.errors import InvalidOption
 from calibkit.identification.compliance import ComplianceOptions
@@ -86,6 +87,7 @@ SETTINGS_CASES = {
         compliance="all", payload_mass_kg=True)),
     "Simulation payload a unit off": ("payload_mass_kg", lambda: ck.SimulationSettings(
         compliance="all", payload_mass_kg=175e3)),
+    "Solver ftol beyond a float": ("ftol", lambda: ck.SolverSettings(ftol=10 ** 400)),
     "Solver iterations 2.5": ("max_iterations", lambda: ck.SolverSettings(max_iterations=2.5)),
     "Solver ftol text": ("ftol", lambda: ck.SolverSettings(ftol="1e-9")),
     "Identify solver": ("solver", lambda: ck.IdentifyOptions(solver="lm")),
@@ -265,6 +267,8 @@ def test_accepted_values_are_handed_on_in_plain_form():
     assert simulation.sensor_mm == (3500.0, 0.0, 1500.0)
     assert all(type(v) is float for v in simulation.sensor_mm)
     assert type(simulation.candidates) is int and type(simulation.select) is int
+    assert ck.SolverSettings(ftol=1).ftol == 1.0 and type(ck.SolverSettings(ftol=1).ftol) is float
+    assert arguments.marker_numbers(np.array([2, 1])) == (2, 1)
     workcell = ck.WorkcellConstraint(floor_z_m=np.float64(0.2), self_collision=np.bool_(True))
     assert workcell.self_collision is True and type(workcell.floor_z_m) is float
 
