@@ -126,7 +126,8 @@ MUTANTS = [
            "d_dc = d_dq * deflection.torques[:, :, None]",
            (T + "test_compliance_jacobian.py",)),
     Mutant("payload centre of mass left in mm", "calibkit/dynamics/setup.py",
-           "x, y, z = (float(v) for v in mm_to_m(com))", "x, y, z = (float(v) for v in com)",
+           "x, y, z = (float(v) for v in mm_to_m(np.array(com)))",
+           "x, y, z = (float(v) for v in com)",
            (T + "test_compliance_setup.py", T + "test_compliance_outputs.py")),
     # selection and its certificate (#15)
     Mutant("exchange accepts no improving pair", "calibkit/selection/detmax.py",
