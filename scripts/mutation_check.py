@@ -243,6 +243,10 @@ MUTANTS = [
            'PLOTTING_MODULE = "calibkit.visual.plots"\n',
            'PLOTTING_MODULE = "calibkit.visual.plots"\nimportlib.import_module(PLOTTING_MODULE)\n',
            (T + "test_cli_help.py",)),
+    Mutant("a full standard output reported without its name", "calibkit/cli/app.py",
+           'numpy.errstate(all="ignore"), _named_stdout():',
+           'numpy.errstate(all="ignore"), contextlib.nullcontext():',
+           (T + "test_hostile_inputs.py",)),
     # the Python API's argument checks
     Mutant("a bool counts as an integer", "calibkit/arguments.py",
            "isinstance(value, numbers.Integral) and not isinstance(value, bool | np.bool_)",

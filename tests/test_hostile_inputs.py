@@ -833,3 +833,15 @@ def test_summaries_differ_between_runs_only_in_seconds(workspace, tmp_path, caps
         assert json.dumps(one) == json.dumps(two)
     for name in ("parameters.csv", "calibrated.urdf", "table65.csv", "selected.csv"):
         assert (tmp_path / "c1" / name).read_bytes() == (tmp_path / "c2" / name).read_bytes()
+
+
+@pytest.mark.skipif(not Path("/dev/full").exists(), reason="needs Linux's /dev/full")
+def test_a_full_standard_output_is_named(tmp_path):
+    """``calibkit demo > /dev/full``: the one error line says that standard output refused
+    the text (a bare "No space left on device" named nothing), exit 2."""
+    with open("/dev/full", "w") as full:
+        process = subprocess.run([sys.executable, "-m", "calibkit", "demo", "--count", "2",
+                                  "--out", str(tmp_path / "demo")], stdout=full,
+                                 stderr=subprocess.PIPE, text=True)
+    assert process.returncode == 2
+    assert process.stderr == "error: standard output: No space left on device\n"

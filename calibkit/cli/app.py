@@ -3,9 +3,10 @@ error into one ``error:`` line and an exit status."""
 
 from __future__ import annotations
 
+import contextlib
 import importlib
 import sys
-from typing import cast
+from typing import TextIO, cast
 
 import click
 import numpy
@@ -91,7 +92,7 @@ def run(argv: list[str] | None = None) -> int:
         # every command's matrices are small (blas_threads.py); numpy's floating-point
         # warnings are not printed (they are lines of numpy's source): what they warn of
         # ends as a value calibkit checks and reports in its one line
-        with single_blas_thread(), numpy.errstate(all="ignore"):
+        with single_blas_thread(), numpy.errstate(all="ignore"), _named_stdout():
             cli.main(args=argv, prog_name="calibkit", standalone_mode=False)
     except click.exceptions.Exit as exc:
         return int(exc.exit_code)
@@ -109,3 +110,40 @@ def run(argv: list[str] | None = None) -> int:
         click.echo(f"error: {one_line(where + (exc.strerror or str(exc)))}", err=True)
         return 2
     return 0
+
+
+class _NamedStdout:
+    """Standard output whose write errors name it: the OSError of a failed write to a stream
+    names no file, so a full disk or a closed pipe behind ``> out.txt`` would be reported as
+    a bare "No space left on device". Everything else is the stream's own."""
+
+    def __init__(self, stream) -> None:
+        self._stream = stream
+
+    def write(self, text: str) -> int:
+        """Write ``text``; an OSError names standard output."""
+        try:
+            return self._stream.write(text)
+        except OSError as exc:
+            raise OSError(exc.errno, exc.strerror, "standard output") from None
+
+    def flush(self) -> None:
+        """Flush; an OSError names standard output."""
+        try:
+            self._stream.flush()
+        except OSError as exc:
+            raise OSError(exc.errno, exc.strerror, "standard output") from None
+
+    def __getattr__(self, name: str):
+        return getattr(self._stream, name)
+
+
+@contextlib.contextmanager
+def _named_stdout():
+    """``sys.stdout`` as a :class:`_NamedStdout` while a command runs."""
+    previous = sys.stdout
+    sys.stdout = cast(TextIO, _NamedStdout(previous))
+    try:
+        yield
+    finally:
+        sys.stdout = previous
