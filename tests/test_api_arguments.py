@@ -213,8 +213,8 @@ def api_cases(robot, joints, measured, examples):
 
 def test_a_payload_without_compliance_joints_is_refused(irb6600, joints, measured):
     """A payload or a gravity direction with no compliance to identify would change
-    nothing: identify, calibrate and select_poses refuse it, naming the compliance option
-    (the command line showed this error alone before)."""
+    nothing: identify, calibrate, select_poses and identifiability refuse it, naming the
+    compliance option (the command line showed this error alone before)."""
     loaded = ComplianceOptions("none", ComplianceSetup.from_mm(5.0, (0.0, 0.0, 50.0)))
     ceiling = ComplianceOptions("none", ComplianceSetup.from_mm(gravity="ceiling"))
     for compliance in (loaded, ceiling):
@@ -225,6 +225,8 @@ def test_a_payload_without_compliance_joints_is_refused(irb6600, joints, measure
             ck.calibrate(irb6600, measured, 20, options)
         with pytest.raises(ck.InputError, match="go with `compliance`"):
             ck.select_poses(irb6600, joints, 20, compliance=compliance)
+        with pytest.raises(ck.InputError, match="go with `compliance`"):
+            ck.identifiability(irb6600, compliance=compliance)
     floor = ComplianceOptions("none", ComplianceSetup.from_mm(gravity="floor"))
     assert ck.identify(irb6600, measured, ck.IdentifyOptions(compliance=floor)).result
 

@@ -289,15 +289,16 @@ def test_parameters_of_another_robot(workspace, tmp_path, capsys, ur5):
     assert not (tmp_path / "o10.csv").exists()
 
 
-@pytest.mark.parametrize("command", ["identify", "select"])
+@pytest.mark.parametrize("command", ["identify", "select", "identifiability"])
 @pytest.mark.parametrize("extra", [["--payload", "5"], ["--gravity", "ceiling"],
                                    ["--compliance", "none", "--payload", "5,0,0,50"]])
 def test_a_payload_without_compliance(command, extra, workspace, tmp_path, capsys):
     """A payload or a gravity direction changes nothing without --compliance (identify took
     it silently; simulate refused it already)."""
-    data = ["--measurements", workspace / "sel.csv"] if command == "identify" else \
-        ["--candidates", workspace / "base" / "candidates.csv", "--count", "30"]
-    out = tmp_path / ("id" if command == "identify" else "s.csv")
+    data = {"identify": ["--measurements", workspace / "sel.csv"],
+            "select": ["--candidates", workspace / "base" / "candidates.csv", "--count", "30"],
+            "identifiability": []}[command]
+    out = tmp_path / {"identify": "id", "select": "s.csv", "identifiability": "t.csv"}[command]
     status, err = run([command, *data, *extra, "--out", out], capsys)
     assert status == 2 and one_error_line(err) and "go with --compliance" in err
     assert not out.exists()

@@ -178,7 +178,8 @@ def identifiability(robot: Robot, model: str = "thesis",
     robot = robot_argument(robot)
     model = choice(Model, "model", model).value
     poses, seed = integer("poses", poses, 1), integer("seed", seed, 0)
-    optional_instance("compliance", compliance, ComplianceOptions)
+    if compliance is not None:
+        compliance = compliance_argument(compliance)
     space, values = space_with_markers(robot, kind, markers_m, compliance=compliance)
     joints = () if compliance is None else compliance.joint_indices(robot.chain.n_joints)
     return space, structural_identifiability(
