@@ -25,8 +25,8 @@ from collections.abc import Iterable, Iterator, Mapping
 from contextlib import contextmanager
 from pathlib import Path
 
-from calibkit.arguments import described
-from calibkit.errors import InputError, InvalidOption
+from calibkit.arguments import file_path
+from calibkit.errors import InputError
 from calibkit.interruption import raise_if_pending
 
 _PREFIX = ".ck-"  # short, so that a long output name still leaves room for temporary names
@@ -50,12 +50,6 @@ def _resolved(path: PathLike) -> Path:
     return Path(os.path.realpath(os.fspath(path)))
 
 
-def _check_path_type(option: str, path: object, what: str) -> None:
-    if not isinstance(path, str | os.PathLike):
-        raise InvalidOption(option, path, f"the {what} to write (text or a pathlib.Path)",
-                            shown=described(path))
-
-
 def _check_parent(option: str, shown: PathLike, target: Path) -> None:
     for parent in (target.parent, *target.parent.parents):
         if parent.exists():
@@ -74,9 +68,9 @@ def _input_set(inputs: Iterable[PathLike | None]) -> set[Path]:
 def check_output_file(option: str, path: PathLike, inputs: Iterable[PathLike | None] = ()
                       ) -> Path:
     """The real path an output file will be written to; an InputError if it may not be."""
-    _check_path_type(option, path, "file")
     if str(path) == "":
         raise InputError(f"`{option}` is empty; give the name of the file to write")
+    file_path(option, path, "the file to write (text or a pathlib.Path)")
     target = _resolved(path)
     if target in _input_set(inputs):
         raise InputError(f"`{option}` {path} is one of the input files; choose another name")
@@ -190,9 +184,9 @@ def check_output_folder(option: str, path: PathLike, names: Iterable[str],
                         inputs: Iterable[PathLike | None] = ()) -> Path:
     """The real path of a folder output; an InputError if it may not be (re)placed there.
     ``names`` are the file names the command can write into it."""
-    _check_path_type(option, path, "folder")
     if str(path) == "":
         raise InputError(f"`{option}` is empty; give the name of the folder to write")
+    file_path(option, path, "the folder to write (text or a pathlib.Path)")
     target = _resolved(path)
     allowed = set(names)
     _check_parent(option, path, target / "x")
