@@ -267,6 +267,9 @@ MUTANTS = [
     Mutant("a Registration object taken for its transform", "calibkit/api/calibration.py",
            "        return registration.robot_T_tracker", "        return registration",
            (T + "test_api_arguments.py",)),
+    Mutant("the scene imports trimesh through Pinocchio's viser viewer",
+           "calibkit/visual/meshcat_visualizer.py", '    blocked = "trimesh" not in',
+           '    blocked = False and "trimesh" not in', (T + "test_cli_help.py",)),
 ]
 
 

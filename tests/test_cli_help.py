@@ -55,3 +55,28 @@ def test_commands_that_draw_no_figure_do_not_import_matplotlib():
     process = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
                              check=True)
     assert process.stdout.split() == ["before", "False", "after", "True"]
+
+
+def test_the_scene_module_loads_neither_matplotlib_nor_trimesh():
+    """``calibkit.visual.scene`` loads without matplotlib (drawn only for the error-scale
+    label) and without trimesh (which Pinocchio's viser viewer imports and throws away when
+    viser is missing: 1.6 s); Pinocchio's viewers end as they would have (viser's unavailable
+    when viser is missing), and trimesh, imported afterwards, works; a label draws."""
+    script = (
+        "import importlib.util, sys\n"
+        "import calibkit.visual.scene as scene\n"
+        "print('loaded', 'matplotlib' in sys.modules, 'trimesh' in sys.modules)\n"
+        "import pinocchio.visualize.viser_visualizer as viser_viewer\n"
+        "print('viser', viser_viewer.import_viser_succeed,\n"
+        "      importlib.util.find_spec('viser') is not None)\n"
+        "import trimesh\n"
+        "print('trimesh', trimesh.creation.box().volume)\n"
+        "print('label', scene._label_png('1 mm')[:4])\n")
+    process = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                             check=True)
+    lines = process.stdout.splitlines()
+    assert lines[0] == "loaded False False"
+    installed = lines[1].split()[2]
+    assert lines[1] == f"viser False {installed}" or installed == "True"
+    assert lines[2] == "trimesh 1.0"
+    assert lines[3] == "label b'\\x89PNG'"

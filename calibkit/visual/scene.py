@@ -11,42 +11,44 @@ from __future__ import annotations
 
 import io
 from dataclasses import dataclass, replace
+from typing import TYPE_CHECKING
 
-import matplotlib
+import meshcat.animation
+import meshcat.geometry as g
+import numpy as np
+import pinocchio as pin
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import meshcat.animation  # noqa: E402
-import meshcat.geometry as g  # noqa: E402
-import numpy as np  # noqa: E402
-import pinocchio as pin  # noqa: E402
-from pinocchio.visualize import MeshcatVisualizer  # noqa: E402
-
-from calibkit.dynamics.joint_compliance import JointCompliance  # noqa: E402
-from calibkit.errors import InputError  # noqa: E402
-from calibkit.identification.initial_guess import initial_guess  # noqa: E402
-from calibkit.identification.problem import (  # noqa: E402
+from calibkit.dynamics.joint_compliance import JointCompliance
+from calibkit.errors import InputError
+from calibkit.identification.initial_guess import initial_guess
+from calibkit.identification.problem import (
     COMPLIANCE_LINK,
     CalibrationProblem,
     ParameterSpace,
 )
-from calibkit.kinematics.compliant import CompliantModel, calibrated_model  # noqa: E402
-from calibkit.measurements import MeasurementKind, MeasurementSet  # noqa: E402
-from calibkit.model.base_fold import BASE_NAMES  # noqa: E402
-from calibkit.model.chain import KinematicChain  # noqa: E402
-from calibkit.model.parametric import ParametricModel  # noqa: E402
-from calibkit.robots.registry import Robot  # noqa: E402
-from calibkit.selection.workcell import RobotGeometry  # noqa: E402
-from calibkit.visual.framing import (  # noqa: E402
+from calibkit.kinematics.compliant import CompliantModel, calibrated_model
+from calibkit.measurements import MeasurementKind, MeasurementSet
+from calibkit.model.base_fold import BASE_NAMES
+from calibkit.model.chain import KinematicChain
+from calibkit.model.parametric import ParametricModel
+from calibkit.robots.registry import Robot
+from calibkit.selection.workcell import RobotGeometry
+from calibkit.visual.framing import (
     LABEL_ASPECT,
     Framing,
     Label,
     frame_scene,
     reach_m,
 )
-from calibkit.visual.mesh_geometry import loaded_mesh_geometry  # noqa: E402
-from calibkit.visual.robot_models import SceneRobot, scene_robots  # noqa: E402
-from calibkit.visual.static_window import deterministic_ids, recording_visualizer  # noqa: E402
+from calibkit.visual.mesh_geometry import loaded_mesh_geometry
+from calibkit.visual.meshcat_visualizer import meshcat_visualizer_class
+from calibkit.visual.robot_models import SceneRobot, scene_robots
+from calibkit.visual.static_window import deterministic_ids, recording_visualizer
+
+if TYPE_CHECKING:
+    from pinocchio.visualize import MeshcatVisualizer
+
+_MeshcatVisualizer = meshcat_visualizer_class()
 
 GHOST = [0.75, 0.75, 0.8, 0.35]
 CALIBRATED = [0.95, 0.55, 0.15, 1.0]
@@ -193,7 +195,7 @@ def _show(vis, name: str, robot: SceneRobot, q_chain: np.ndarray, color,
         for geometry in visual.geometryObjects:
             geometry.overrideMaterial = True
             geometry.meshColor = np.array(color, dtype=float)
-    viewer = MeshcatVisualizer(robot.model, None, visual)
+    viewer = _MeshcatVisualizer(robot.model, None, visual)
     viewer.initViewer(viewer=vis)
     viewer.loadViewerModel(rootNodeName=name, visual_color=color)
     if override_materials:
@@ -269,11 +271,12 @@ def _label_png(text: str) -> bytes:
     height_in, dpi = 0.7, 100
     width_px = LABEL_ASPECT * height_in * dpi
     fontsize_pt = min(24.0, width_px / (0.62 * max(len(text), 1)) * 72 / dpi)
-    figure = plt.figure(figsize=(LABEL_ASPECT * height_in, height_in), dpi=dpi)
+    from matplotlib.figure import Figure  # noqa: PLC0415 - a second: imported to draw one
+
+    figure = Figure(figsize=(LABEL_ASPECT * height_in, height_in), dpi=dpi)
     figure.text(0.5, 0.5, text, ha="center", va="center", fontsize=fontsize_pt)
     buffer = io.BytesIO()
-    figure.savefig(buffer, format="png", metadata={"Software": None})
-    plt.close(figure)
+    figure.savefig(buffer, format="png", metadata={"Software": None})  # Agg, no pyplot
     return buffer.getvalue()
 
 
