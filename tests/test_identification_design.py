@@ -34,7 +34,7 @@ EPS = np.finfo(float).eps
 
 
 @pytest.mark.parametrize("rows", [100, 10_000])  # one QR, and the blocked (TSQR) path
-def test_qr_tolerance_is_rows_times_epsilon_of_the_largest_column(rows):
+def test_qr_tolerance_is_the_square_root_of_epsilon_of_the_largest_column(rows):
     """Column 3 = 0.5 column 1 + delta b (b a unit vector orthogonal to columns 1 and 2), so
     its R(3,3) is delta: identifiable at 10x the tolerance, dependent (N) at 0.1x."""
     rng = np.random.default_rng(50)
@@ -42,7 +42,7 @@ def test_qr_tolerance_is_rows_times_epsilon_of_the_largest_column(rows):
     first = 7.0 * basis[:, 0]
     second = 2.0 * basis[:, 0] + 3.0 * basis[:, 1]
     scale = max(np.linalg.norm(first), np.linalg.norm(second))
-    tolerance = rows * EPS * scale
+    tolerance = np.sqrt(EPS) * scale
     for multiple, expected in ((10.0, "I"), (0.1, "N")):
         third = 0.5 * first + multiple * tolerance * basis[:, 2]
         jacobian = np.column_stack([first, second, third])
@@ -60,7 +60,7 @@ def test_qr_tolerance_is_rows_times_epsilon_of_the_largest_column(rows):
 def test_a_column_below_the_tolerance_has_no_effect():
     rng = np.random.default_rng(51)
     jacobian = rng.normal(size=(60, 3))
-    jacobian[:, 1] *= 60 * EPS * np.linalg.norm(jacobian, axis=0).max() * 0.5 / np.linalg.norm(
+    jacobian[:, 1] *= np.sqrt(EPS) * np.linalg.norm(jacobian, axis=0).max() * 0.5 / np.linalg.norm(
         jacobian[:, 1])
     result = classify_columns(jacobian, [0, 1, 2])
     assert result.no_effect == (1,) and result.identifiable == (0, 2)

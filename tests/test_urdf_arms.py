@@ -65,3 +65,76 @@ def test_position_calibration_reaches_the_noise_floor(name):
     before = rms_report(problem, run.result.start)["position_mm"]
     assert before > 5 * rms  # the errors were real
     assert set(rms_per_marker(problem, run.result.estimate)) == {"marker1", "marker2", "marker3"}
+
+
+def coaxial_wrist_urdf(turn_rad: str) -> str:
+    """A 6R arm whose joint 6 turns about the line of joint 5's axis (y of link 5): its origin
+    sits on that axis, 5 cm along it, turned by ``turn_rad`` (URDF text) about z, so that its
+    own x axis lies along y when the turn is pi/2."""
+    origins = ["0 0 0.3", "0.1 0 0.2", "0 0 0.5", "0.3 0 0.1", "0.2 0 0"]
+    axes = ["0 0 1", "0 1 0", "0 1 0", "1 0 0", "0 1 0"]
+    parts = ['<robot name="wrist"><link name="base_link"/>']
+    for k, (origin, axis) in enumerate(zip(origins, axes), start=1):
+        parent = "base_link" if k == 1 else f"l{k - 1}"
+        parts.append(f'<link name="l{k}"/><joint name="j{k}" type="revolute"><parent '
+                     f'link="{parent}"/><child link="l{k}"/><origin xyz="{origin}"/><axis '
+                     f'xyz="{axis}"/><limit lower="-2.5" upper="2.5" effort="1" velocity="1"/>'
+                     '</joint>')
+    parts.append(f'<link name="l6"/><joint name="j6" type="revolute"><parent link="l5"/><child '
+                 f'link="l6"/><origin xyz="0 0.05 0" rpy="0 0 {turn_rad}"/><axis xyz="1 0 0"/>'
+                 '<limit lower="-2.5" upper="2.5" effort="1" velocity="1"/></joint><link '
+                 'name="tool"/><joint name="jt" type="fixed"><parent link="l6"/><child '
+                 'link="tool"/><origin xyz="0.01 0.02 0.1" rpy="0.3 -0.2 0.1"/></joint></robot>')
+    return "".join(parts)
+
+
+@pytest.mark.parametrize("turn, theta6", [
+    (repr(np.pi / 2), "N"),  # coaxial: joints 5 and 6 turn about one line
+    ("1.5707963", "N"),  # the same, but for a URDF's rounding of pi/2 (3e-8 rad)
+    ("1.58", "I"),  # 9e-3 rad apart: two axes
+])
+def test_a_wrist_coaxial_but_for_rounding_leaves_its_offset_to_the_joint_before(
+        tmp_path, turn, theta6):
+    """theta6 of a joint coaxial with joint 5 only adds to theta5: not identifiable, also when
+    the URDF's rpy rounds pi/2 (its column then differs from theta5's by 1e-9 of the largest,
+    round-off for any identification); a real 9e-3 rad between the axes identifies it. The
+    rounded arm simulates at the Cramer-Rao bound (before: theta5 and theta6 ran off by
+    hundreds of pi in opposite directions, 6e5 times their bound)."""
+    import calibkit as ck
+
+    path = tmp_path / "wrist.urdf"
+    path.write_text(coaxial_wrist_urdf(turn))
+    robot = ck.load_robot(str(path), "base_link", "tool")
+    space, found = ck.identifiability(robot)
+    assert found.status(space.table.index("theta6")) == theta6
+    assert found.status(space.table.index("theta5")) == "I"
+    if turn == "1.5707963":
+        result = ck.simulate(ck.SimulationSettings(robot=str(path), base="base_link",
+                                                   tip="tool", random_sets=5))
+        efficiency = result.summary()["efficiency"]
+        assert efficiency["max"] < 3.0, efficiency
+
+
+def test_baxter_marker_positions_leave_the_round_off_columns_out():
+    """Baxter's left arm with one marker: the Jacobian column of alpha7 is round-off beside
+    the others (1e-12 of the largest), and the analysis calls it not identifiable, so that the
+    information matrix of what it calls identifiable has a Cholesky factor and a condition
+    number far from 1 / eps (rows x eps called alpha7 identifiable; the simulation then
+    failed as rank-deficient)."""
+    import calibkit as ck
+    from calibkit.identification.identifiability import random_design
+    from calibkit.identification.solvers import unit_scale
+
+    robot = ck.load_robot(str(example_robot_data.robots_directory() / "baxter_description"
+                              / "urdf" / "baxter.urdf"), "torso", "left_gripper")
+    space, found = ck.identifiability(robot, kind=ck.MeasurementKind.POSITION,
+                                      markers_m=[(0.0, 0.0, 0.0)])
+    assert found.status(space.table.index("alpha7")) != "I"
+    problem = CalibrationProblem(space, random_design(space, MeasurementKind.POSITION, 60, 0))
+    columns = list(found.identifiable)
+    _, jacobian = problem.residuals(space.table.nominal(), jacobian=True,
+                                    columns=np.asarray(columns))
+    jacobian = jacobian * unit_scale(problem, columns)
+    information = jacobian.T @ jacobian
+    np.linalg.cholesky(information)
+    assert np.linalg.cond(information) < 1e12

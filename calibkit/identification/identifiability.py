@@ -1,7 +1,7 @@
 """Identifiability by QR (Eq. 4.27): a column whose |R(k,k)| is below the tolerance depends
 on the columns before it and is not identifiable (N); a column with no effect at all is '-'.
-The tolerance is rows x machine epsilon (relative to the largest column), and a pivoted QR
-cross-checks the rank."""
+The tolerance is :data:`RANK_TOLERANCE` (relative to the largest column; rows x machine
+epsilon if that is larger), and a pivoted QR cross-checks the rank."""
 
 from __future__ import annotations
 
@@ -15,6 +15,17 @@ from calibkit.identification.problem import CalibrationProblem, ParameterSpace
 from calibkit.identification.solvers import unit_scale
 from calibkit.identification.tall_qr import triangular_factor
 from calibkit.measurements import MeasurementKind, MeasurementSet, geometry_only
+
+# A column whose part independent of the columns before it (|R(k,k)|) is below this share of
+# the largest column is dependent: below sqrt(eps), J^T J (the information matrix of the
+# covariance, the pose selection and the Gauss-Newton step) is numerically singular, and the
+# analytic Jacobian is not that accurate itself (its round-off, 1e-12 of the largest column,
+# made Baxter's joint-7 twist "identifiable" from marker positions at rows x eps = 4e-14,
+# which no selection or identification then could use). Real parameters sit far above it:
+# the smallest share among the identifiable ones is 4e-2 to 5e-1 on the IRB 6600, UR5,
+# Panda, TIAGo and Baxter arms; a wrist joint coaxial with the one before it but for a
+# URDF's rounding of pi/2 (rpy 1.5707963: 3e-8 rad) gives its theta 1e-9.
+RANK_TOLERANCE = float(np.sqrt(np.finfo(float).eps))
 
 
 @dataclass(frozen=True)
@@ -43,14 +54,17 @@ def classify_columns(jacobian: np.ndarray, candidates: list[int],
 
     A tall matrix is reduced to its triangular factor first (J = Q R: the columns of R have
     the dependences and the QR factors of J's, so the ordered, pivoted and greedy QRs all run
-    on a c x c matrix); the default tolerance counts J's rows. ``jacobian`` may be such an R
-    already, with ``rows`` the row count of its J."""
+    on a c x c matrix); the default tolerance is :data:`RANK_TOLERANCE`, or J's rows x machine
+    epsilon if that is larger. ``jacobian`` may be such an R already, with ``rows`` the row
+    count of its J."""
     index = list(candidates)
     columns = jacobian if index == list(range(jacobian.shape[1])) else jacobian[:, index]
     rows = columns.shape[0] if rows is None else rows
     norms = np.sqrt(np.einsum("ij,ij->j", columns, columns))
     scale = max(float(norms.max()), 1e-300) if len(norms) else 1.0
-    tol = rows * np.finfo(float).eps * scale if tolerance is None else tolerance * scale
+    relative = max(rows * np.finfo(float).eps, RANK_TOLERANCE) if tolerance is None \
+        else tolerance
+    tol = relative * scale
     no_effect = [c for c, n in zip(candidates, norms) if n <= tol]
     kept = [c for c, n in zip(candidates, norms) if n > tol]
     if not kept:
