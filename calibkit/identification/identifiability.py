@@ -22,7 +22,7 @@ from calibkit.measurements import MeasurementKind, MeasurementSet, geometry_only
 # analytic Jacobian is not that accurate itself (its round-off, 1e-12 of the largest column,
 # made Baxter's joint-7 twist "identifiable" from marker positions at rows x eps = 4e-14,
 # which no selection or identification then could use). Real parameters sit far above it:
-# the smallest share among the identifiable ones is 4e-2 to 5e-1 on the IRB 6600, UR5,
+# the smallest share among the identifiable ones is 2e-2 to 5e-1 on the IRB 6600, UR5,
 # Panda, TIAGo and Baxter arms; a wrist joint coaxial with the one before it but for a
 # URDF's rounding of pi/2 (rpy 1.5707963: 3e-8 rad) gives its theta 1e-9.
 RANK_TOLERANCE = float(np.sqrt(np.finfo(float).eps))
