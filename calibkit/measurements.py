@@ -9,16 +9,27 @@ from enum import Enum
 
 import numpy as np
 
-from calibkit.errors import InputError, InvalidOption
+from calibkit.arguments import number
+from calibkit.errors import InputError
 from calibkit.geometry import rotation_from_euler_zyx
 from calibkit.io.columns import DEGREES_HINT, MAX_EULER_ANGLE_RAD, read_joints
 from calibkit.io.csv_table import CsvTable
 from calibkit.model.chain import KinematicChain
-from calibkit.units import length_scale_to_m
+from calibkit.units import length_scale_to_m, mm_to_m, mrad_to_rad
 
 _MARKER_X = re.compile(r"^x(\d+)$")
 SIGMA_POSITION_COLUMNS = ("sx", "sy", "sz")
 SIGMA_ROTATION_COLUMNS = ("sgx", "sgy", "sgz")
+# The standard deviations a measurement can have: a nanometre (nanoradian) to a kilometre
+# (a thousand radians). Beyond them the weights 1/sigma (squared in the information matrix)
+# overflow or vanish: a position sigma of 1e-308 m stopped the pose selection with numpy's
+# "Eigenvalues did not converge".
+# The ranges in the command line's units; in SI by the same conversions as its values.
+SIGMA_POSITION_RANGE_MM = (1e-6, 1e6)
+SIGMA_ROTATION_RANGE_MRAD = (1e-6, 1e6)
+SIGMA_POSITION_RANGE_M = (mm_to_m(SIGMA_POSITION_RANGE_MM[0]), mm_to_m(SIGMA_POSITION_RANGE_MM[1]))
+SIGMA_ROTATION_RANGE_RAD = (mrad_to_rad(SIGMA_ROTATION_RANGE_MRAD[0]),
+                            mrad_to_rad(SIGMA_ROTATION_RANGE_MRAD[1]))
 
 
 class MeasurementKind(Enum):
@@ -146,10 +157,10 @@ def measurements_from_table(table: CsvTable, chain: KinematicChain, length_unit:
                             markers: list[int] | None = None,
                             check_joint_limits: bool = True) -> MeasurementSet:
     """:func:`read_measurements` of a table already read."""
-    for name, value in (("sigma_position_m", sigma_position_m),
-                        ("sigma_rotation_rad", sigma_rotation_rad)):
-        if not (np.isfinite(value) and value > 0):
-            raise InvalidOption(name, value, "a positive number")
+    sigma_position_m = number("sigma_position_m", sigma_position_m, *SIGMA_POSITION_RANGE_M,
+                              unit="m")
+    sigma_rotation_rad = number("sigma_rotation_rad", sigma_rotation_rad,
+                                *SIGMA_ROTATION_RANGE_RAD, unit="rad")
     scale = length_scale_to_m(length_unit)
     joints = read_joints(table, chain, length_unit, check_joint_limits)
     n = len(table)
@@ -198,11 +209,12 @@ def measurements_from_table(table: CsvTable, chain: KinematicChain, length_unit:
                                limit=MAX_EULER_ANGLE_RAD, hint=DEGREES_HINT)
         rotations = np.array([rotation_from_euler_zyx(*a) for a in angles])
     sigmas_from_file = table.has("sx")
-    sigma_position = _sigmas(table, SIGMA_POSITION_COLUMNS, sigma_position_m, scale)
+    sigma_position = _sigmas(table, SIGMA_POSITION_COLUMNS, sigma_position_m, scale,
+                             SIGMA_POSITION_RANGE_M, length_unit)
     sigma_rotation = None
     if kind is MeasurementKind.POSE:
-        sigma_rotation = _sigmas(table, SIGMA_ROTATION_COLUMNS,
-                                 sigma_rotation_rad, 1.0)
+        sigma_rotation = _sigmas(table, SIGMA_ROTATION_COLUMNS, sigma_rotation_rad, 1.0,
+                                 SIGMA_ROTATION_RANGE_RAD, "rad")
         sigmas_from_file = sigmas_from_file and table.has("sgx")
     return MeasurementSet(
         source=table.source, joints=joints, kind=kind, positions=positions,
@@ -211,7 +223,10 @@ def measurements_from_table(table: CsvTable, chain: KinematicChain, length_unit:
         sigmas_from_file=sigmas_from_file, source_table=table)
 
 
-def _sigmas(table: CsvTable, columns: tuple[str, ...], default: float, scale: float):
+def _sigmas(table: CsvTable, columns: tuple[str, ...], default: float, scale: float,
+            allowed: tuple[float, float], unit: str) -> np.ndarray:
+    """The sigma ``columns`` of ``table`` (file unit ``unit``, ``scale`` to m or rad), each
+    within ``allowed`` (m or rad), else ``default`` for every row."""
     present = [table.has(c) for c in columns]
     if not any(present):
         return np.full((len(table), 3), default)
@@ -220,9 +235,11 @@ def _sigmas(table: CsvTable, columns: tuple[str, ...], default: float, scale: fl
         raise InputError(f"sigma columns need {', '.join(columns)}; missing {', '.join(missing)}",
                          file=table.source)
     values = table.numbers(list(columns), what="a standard deviation")
-    bad = np.argwhere(values <= 0)
+    low, high = allowed[0] / scale, allowed[1] / scale
+    bad = np.argwhere(~((values >= low) & (values <= high)))
     if len(bad):
         i, j = bad[0]
-        raise InputError(f"standard deviation must be > 0, got {values[i, j]:g}",
-                         file=table.source, row=table.line_number(int(i)), column=columns[j])
+        raise InputError(f"a standard deviation must be between {low:g} and {high:g} {unit}, "
+                         f"got {values[i, j]:g}", file=table.source,
+                         row=table.line_number(int(i)), column=columns[j])
     return values * scale

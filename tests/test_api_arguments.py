@@ -90,6 +90,8 @@ SETTINGS_CASES = {
     "Solver ftol beyond a float": ("ftol", lambda: ck.SolverSettings(ftol=10 ** 400)),
     "Solver iterations 2.5": ("max_iterations", lambda: ck.SolverSettings(max_iterations=2.5)),
     "Solver ftol text": ("ftol", lambda: ck.SolverSettings(ftol="1e-9")),
+    # below machine epsilon: scipy's ValueError from inside the fit before
+    "Solver xtol below epsilon": ("xtol", lambda: ck.SolverSettings(xtol=1e-308)),
     "Identify solver": ("solver", lambda: ck.IdentifyOptions(solver="lm")),
     "Identify fixed text": ("fixed", lambda: ck.IdentifyOptions(fixed="d2")),
     "Identify start nan": ("start", lambda: ck.IdentifyOptions(start=(("d2", NAN),))),
@@ -132,6 +134,9 @@ def api_cases(robot, joints, measured, examples):
                          lambda: ck.select_poses(robot, joints, 10, sigma_position_m=0.0)),
         "select sigma rotation": ("sigma_rotation_rad", lambda: ck.select_poses(
             robot, joints, 10, sigma_rotation_rad=-1e-4)),
+        # weights of 1e308: numpy's "Eigenvalues did not converge" before
+        "select sigma tiny": ("sigma_position_m", lambda: ck.select_poses(
+            robot, joints, 10, sigma_position_m=1e-308)),
         "select values": ("values",
                           lambda: ck.select_poses(robot, joints, 10, values=np.zeros(3))),
         "select kind": ("kind", lambda: ck.select_poses(robot, joints, 10, kind="points")),
@@ -155,6 +160,8 @@ def api_cases(robot, joints, measured, examples):
             csv, robot, length_unit="cm")),
         "read measurements markers": ("markers", lambda: ck.read_measurements(
             csv, robot, markers=[0])),
+        "read measurements sigma": ("sigma_rotation_rad", lambda: ck.read_measurements(
+            csv, robot, sigma_rotation_rad=1e4)),
         "write measurements": ("measurements",
                                lambda: ck.write_measurements("x.csv", joints, robot)),
         "identify robot": ("robot", lambda: ck.identify("irb6600", measured)),

@@ -96,7 +96,11 @@ def test_identify_outputs(data_files, irb6600, capsys, tmp_path):
 
 @pytest.mark.parametrize("edit, status_expected, message", [
     (lambda t: t.replace(t.splitlines()[3].split(",")[7], "nan", 1), 2, "expected a position"),
-    (lambda t: t.replace(",0.25,0.25,0.25,", ",0.25,-0.25,0.25,", 1), 2, "must be > 0"),
+    (lambda t: t.replace(",0.25,0.25,0.25,", ",0.25,-0.25,0.25,", 1), 2,
+     "column 'sy': a standard deviation must be between 1e-06 and 1e+06 mm, got -0.25"),
+    # weights of 1e300 overflowed the information matrix (a traceback from numpy before)
+    (lambda t: t.replace(",0.25,0.25,0.25,", ",0.25,1e-300,0.25,", 1), 2,
+     "column 'sy': a standard deviation must be between 1e-06 and 1e+06 mm, got 1e-300"),
 ])
 def test_bad_measurement_files(data_files, capsys, tmp_path, edit, status_expected, message):
     folder, _ = data_files

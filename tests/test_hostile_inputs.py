@@ -537,9 +537,10 @@ def test_odd_urdfs(variant, expected, tmp_path, capsys):
 
 
 def odd_variant(change: str, joints: int = 6) -> str:
-    """The 6R arm of odd_urdf.py, made here with ``change``: tiny_axis, two_parents, or the
-    first ``joints`` joints only."""
-    axes = (("1e-300 0 0",) + SIX_AXES[1:] if change == "tiny_axis" else SIX_AXES)[:joints]
+    """The 6R arm of odd_urdf.py, made here with ``change``: tiny_axis, huge_axis,
+    two_parents, or the first ``joints`` joints only."""
+    first = {"tiny_axis": "1e-300 0 0", "huge_axis": "1e308 1e308 0"}.get(change)
+    axes = ((first,) + SIX_AXES[1:] if first else SIX_AXES)[:joints]
     extra = '<joint name="jx" type="fixed"><parent link="l2"/><child link="l4"/></joint>' \
         if change == "two_parents" else ""
     return six_axis_urdf(axes, extra=extra)
@@ -547,12 +548,15 @@ def odd_variant(change: str, joints: int = 6) -> str:
 
 @pytest.mark.parametrize("change, expected", [
     ("tiny_axis", "joint 'j1' has axis xyz=\"1e-300 0 0\"; a joint axis needs three numbers "
-                  "of length at least 1e-06"),
+                  "of length at least 1e-06 and at most 1e+06"),
+    ("huge_axis", "joint 'j1' has axis xyz=\"1e308 1e308 0\"; a joint axis needs three "
+                  "numbers of length at least 1e-06 and at most 1e+06"),
     ("two_parents", "link 'l4' is the child of 2 joints (j4, jx); a URDF is a tree"),
 ])
 def test_urdfs_pinocchio_reads_but_no_chain_can_use(change, expected, tmp_path, capsys):
-    """A vanishing axis (NaN directions before) and a link with two parents (Pinocchio's
-    "Several frames match the filter" before): one line each."""
+    """A vanishing or a huge axis (NaN directions before: a traceback for 1e308) and a link
+    with two parents (Pinocchio's "Several frames match the filter" before): one line
+    each."""
     urdf = tmp_path / f"{change}.urdf"
     urdf.write_text(odd_variant(change))
     status, err = run(["identifiability", "--robot", urdf, "--base", "base_link", "--tip",
@@ -846,3 +850,20 @@ def test_a_full_standard_output_is_named(tmp_path):
                                  stderr=subprocess.PIPE, text=True)
     assert process.returncode == 2
     assert process.stderr == "error: standard output: No space left on device\n"
+
+
+@pytest.mark.parametrize("arguments, flag", [
+    (["demo", "--seed", "-1"], "--seed"),  # numpy's ValueError with a traceback before
+    (["select", "--candidates", "{w}/base/candidates.csv", "--count", "30", "--sigma-pos",
+      "1e-308"], "--sigma-pos"),  # numpy's "Eigenvalues did not converge" before
+    (["identify", "--measurements", "{w}/sel.csv", "--ftol", "1e-308"], "--ftol"),
+])
+def test_options_numpy_or_scipy_refused_are_one_line(workspace, tmp_path, capsys, arguments,
+                                                     flag):
+    """Values an option's type let through and numpy or scipy then refused inside (a negative
+    seed, a sigma whose weight overflows, a tolerance below machine epsilon): one line naming
+    the option, exit 2, nothing written."""
+    out = tmp_path / "out"
+    status, err = run([a.format(w=workspace) for a in arguments] + ["--out", out], capsys)
+    assert status == 2 and one_error_line(err) and flag in err, err
+    assert not out.exists()

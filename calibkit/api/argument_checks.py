@@ -10,7 +10,11 @@ import numpy as np
 from calibkit.arguments import instance, joint_rows, number, points, vector
 from calibkit.errors import InputError, InvalidOption
 from calibkit.identification.compliance import ComplianceOptions
-from calibkit.measurements import MeasurementKind
+from calibkit.measurements import (
+    SIGMA_POSITION_RANGE_M,
+    SIGMA_ROTATION_RANGE_RAD,
+    MeasurementKind,
+)
 from calibkit.robots.registry import Robot
 
 
@@ -52,9 +56,10 @@ def marker_offsets(markers_m: object) -> tuple[tuple[float, float, float], ...]:
 
 
 def measurement_sigmas(sigma_position_m: object, sigma_rotation_rad: object) -> tuple[float, float]:
-    """The two measurement sigmas, each a finite number > 0 (m, rad)."""
-    return (number("sigma_position_m", sigma_position_m, 0.0, low_open=True, unit="m"),
-            number("sigma_rotation_rad", sigma_rotation_rad, 0.0, low_open=True, unit="rad"))
+    """The two measurement sigmas (m, rad), each within its range (SIGMA_*_RANGE_*)."""
+    return (number("sigma_position_m", sigma_position_m, *SIGMA_POSITION_RANGE_M, unit="m"),
+            number("sigma_rotation_rad", sigma_rotation_rad, *SIGMA_ROTATION_RANGE_RAD,
+                   unit="rad"))
 
 
 def compliance_argument(compliance: object) -> ComplianceOptions:

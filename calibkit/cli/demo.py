@@ -8,7 +8,7 @@ import numpy as np
 import pinocchio as pin
 
 from calibkit.cli.options import input_files
-from calibkit.cli.types import INTEGER, integer_range
+from calibkit.cli.types import integer_range
 from calibkit.io.atomic import check_output_folder, write_folder
 from calibkit.io.columns import pose_cells
 from calibkit.io.csv_table import format_csv, format_number
@@ -22,7 +22,8 @@ DEMO_FILES = ("joints.csv", "poses.csv", "ik.csv", "summary.json")
 @click.command("demo")
 @click.option("--count", default=20, show_default=True, type=integer_range(1, 100_000),
               help="Random configurations inside the joint limits.")
-@click.option("--seed", default=0, show_default=True, type=INTEGER, help="Random seed.")
+@click.option("--seed", default=0, show_default=True, type=integer_range(0, None),
+              help="Random seed.")
 @click.option("--out", "out_dir", required=True, type=click.Path(file_okay=False),
               help="Folder for joints.csv, poses.csv, ik.csv and summary.json.")
 def demo_command(count, seed, out_dir):

@@ -12,6 +12,8 @@ from calibkit.api.calibration_files import FOLDER_NAMES
 from calibkit.api.poses import identifiability
 from calibkit.cli.compliance_options import compliance_options, compliance_options_of
 from calibkit.cli.options import (
+    SIGMA_POSITION_MM,
+    SIGMA_ROTATION_MRAD,
     input_files,
     length_unit_option,
     marker_offsets_m,
@@ -103,9 +105,11 @@ def identification_options(function):
         click.option("--fix", multiple=True, help="Keep parameter NAME at its start value."),
         click.option("--set", "assignments", multiple=True,
                      help="NAME=VALUE: start/nominal value (mm or rad)."),
-        click.option("--sigma-pos", "sigma_pos", type=POSITIVE, default=0.05, show_default=True,
+        click.option("--sigma-pos", "sigma_pos", type=SIGMA_POSITION_MM, default=0.05,
+                     show_default=True,
                      help="Position sigma (mm) where the file has no sx, sy, sz."),
-        click.option("--sigma-rot", "sigma_rot", type=POSITIVE, default=0.25, show_default=True,
+        click.option("--sigma-rot", "sigma_rot", type=SIGMA_ROTATION_MRAD, default=0.25,
+                     show_default=True,
                      help="Orientation sigma (mrad) where the file has no sgx, sgy, sgz."),
         click.option("--markers", "markers_text", default=None,
                      help="Marker columns to use, e.g. 1 or 1,2,3,4 (default: all)."),

@@ -6,15 +6,20 @@ import click
 import numpy as np
 
 from calibkit.cli.compliance_options import compliance_setup_of
-from calibkit.cli.types import NUMBER, POSITIVE
+from calibkit.cli.types import NUMBER, POSITIVE, number_range
 from calibkit.dynamics.joint_compliance import JointCompliance
 from calibkit.errors import InputError
 from calibkit.io.columns import read_joints
 from calibkit.io.csv_table import CsvTable
 from calibkit.io.parameters_csv import read_compliances, read_parameters
+from calibkit.measurements import SIGMA_POSITION_RANGE_MM, SIGMA_ROTATION_RANGE_MRAD
 from calibkit.model.chain import KinematicChain
 from calibkit.robots.registry import Robot, load_robot
 from calibkit.units import mm_to_m
+
+# --sigma-pos (mm) and --sigma-rot (mrad): the measurement sigmas the library accepts
+SIGMA_POSITION_MM = number_range(*SIGMA_POSITION_RANGE_MM)
+SIGMA_ROTATION_MRAD = number_range(*SIGMA_ROTATION_RANGE_MRAD)
 
 
 def robot_options(function):

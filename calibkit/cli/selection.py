@@ -10,6 +10,8 @@ import numpy as np
 from calibkit.api.poses import candidate_poses, design_bounds, select_poses
 from calibkit.cli.compliance_options import compliance_options, compliance_options_of
 from calibkit.cli.options import (
+    SIGMA_POSITION_MM,
+    SIGMA_ROTATION_MRAD,
     input_files,
     length_unit_option,
     marker_offsets_m,
@@ -19,7 +21,7 @@ from calibkit.cli.options import (
     workcell_options,
 )
 from calibkit.cli.progress import progress_bar
-from calibkit.cli.types import INTEGER, POSITIVE, integer_range, number_range
+from calibkit.cli.types import INTEGER, integer_range, number_range
 from calibkit.errors import InputError
 from calibkit.identification.models import MODELS
 from calibkit.io.atomic import refuse_overwriting_inputs, write_files
@@ -142,9 +144,9 @@ def candidates_command(robot_spec, base, tip, count, sensor, max_incline_deg, jo
               help="Initial set (default: decreased, random for detmax).")
 @click.option("--model", type=click.Choice(MODELS), default="thesis", show_default=True)
 @measure_options
-@click.option("--sigma-pos", "sigma_pos", type=POSITIVE, default=0.05, show_default=True,
+@click.option("--sigma-pos", "sigma_pos", type=SIGMA_POSITION_MM, default=0.05, show_default=True,
               help="Position sigma of the measurement system (mm), for the weights.")
-@click.option("--sigma-rot", "sigma_rot", type=POSITIVE, default=0.25, show_default=True,
+@click.option("--sigma-rot", "sigma_rot", type=SIGMA_ROTATION_MRAD, default=0.25, show_default=True,
               help="Orientation sigma (mrad).")
 @click.option("--removal-fraction", type=number_range(0, 1), default=None,
               help="Share of the excess poses removed at once while decreasing (0: one by one; "

@@ -48,6 +48,7 @@ LOSSES = tuple(m.value for m in Loss)
 
 # MINPACK counts LM's evaluations, (parameters + 1) per iteration, in a C int
 MAX_ITERATIONS = 100_000
+MACHINE_EPSILON = float(np.finfo(float).eps)
 
 
 @dataclass(frozen=True)
@@ -73,8 +74,11 @@ class SolverSettings:
             raise InvalidOption("max_iterations", self.max_iterations,
                                 f"from 1 to {MAX_ITERATIONS} (3 to 10 usually suffice)")
         object.__setattr__(self, "max_iterations", iterations)
-        for name in ("ftol", "xtol", "f_scale"):
-            object.__setattr__(self, name, number(name, getattr(self, name), 0.0,
+        # the tolerances above machine epsilon (scipy's LM refuses smaller ones, and a
+        # relative change below it cannot be seen)
+        for name, low in (("ftol", MACHINE_EPSILON), ("xtol", MACHINE_EPSILON),
+                          ("f_scale", 0.0)):
+            object.__setattr__(self, name, number(name, getattr(self, name), low,
                                                   low_open=True))
 
 

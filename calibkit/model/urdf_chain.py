@@ -231,6 +231,9 @@ def read_urdf_model(path: Path, text: str | None = None) -> pin.Model:
 
 
 MIN_AXIS_LENGTH = 1e-6  # a shorter axis is a typo, and its direction lost to rounding
+# a longer one is a typo too, and from 1e154 its squared length overflows Pinocchio's
+# normalisation (NaN directions)
+MAX_AXIS_LENGTH = 1e6
 
 
 def check_joint_elements(path: Path, joint_names: list[str]) -> None:
@@ -259,11 +262,12 @@ def check_joint_elements(path: Path, joint_names: list[str]) -> None:
         axis = element.find("axis")
         if axis is not None:
             numbers = [parse_number(v) for v in (axis.get("xyz") or "").split()]
-            if len(numbers) != 3 or None in numbers or \
-                    not np.hypot.reduce(np.array(numbers, dtype=float)) >= MIN_AXIS_LENGTH:
+            if len(numbers) != 3 or None in numbers or not MIN_AXIS_LENGTH <= np.hypot.reduce(
+                    np.array(numbers, dtype=float)) <= MAX_AXIS_LENGTH:
                 raise InputError(f"joint '{name}' has axis xyz=\"{axis.get('xyz')}\"; a "
                                  f"joint axis needs three numbers of length at least "
-                                 f"{MIN_AXIS_LENGTH:g} (a direction)", file=str(path))
+                                 f"{MIN_AXIS_LENGTH:g} and at most {MAX_AXIS_LENGTH:g} (a "
+                                 "direction)", file=str(path))
         limit = element.find("limit")
         if limit is not None and limit.get("lower") is not None \
                 and limit.get("upper") is not None:
