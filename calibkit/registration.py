@@ -9,7 +9,8 @@ import numpy as np
 import pinocchio as pin
 
 from calibkit.arguments import described, point
-from calibkit.errors import InputError, InvalidOption
+from calibkit.errors import InputError, InvalidOption, shown_value
+from calibkit.units import m_to_mm
 
 # Table 6.2: nominal positions of the four reference guides on the IRB 6600 base (mm).
 TABLE_6_2_GUIDES_MM = {
@@ -58,9 +59,17 @@ def check_geometry(points: np.ndarray, source: str, tol_m: float = 1e-6) -> None
                          "3 non-collinear points", file=source)
 
 
+# a fit whose residuals (RMS) exceed this share of the nominal points' spread (their RMS
+# distance from their centroid) pairs nothing: other units, or names that do not pair up
+# (a registration leaves 0.01-1 mm on guides a metre apart)
+MAX_RESIDUAL_SHARE = 0.1
+
+
 def register(measured_tracker_m: dict[str, np.ndarray], nominal_robot_m: dict[str, np.ndarray],
-             source: str = "guides") -> Registration:
-    """Registration from points named in both sets (names must match)."""
+             source: str = "guides", nominal_source: str = "nominal") -> Registration:
+    """Registration from points named in both sets (names must match); ``source`` and
+    ``nominal_source`` name the two sets in errors. Both sets need 3 non-collinear points;
+    residuals above :data:`MAX_RESIDUAL_SHARE` of the points' spread are an InputError."""
     for option, points in (("measured_tracker_m", measured_tracker_m),
                            ("nominal_robot_m", nominal_robot_m)):
         if not isinstance(points, dict):
@@ -70,12 +79,21 @@ def register(measured_tracker_m: dict[str, np.ndarray], nominal_robot_m: dict[st
             point(f"{option}[{name!r}]", position, unit="m")
     unknown = [n for n in measured_tracker_m if n not in nominal_robot_m]
     if unknown:
-        raise InputError(f"point {unknown[0]} has no nominal position (known: "
-                         f"{', '.join(nominal_robot_m)})", file=source)
+        raise InputError(f"point {shown_value(unknown[0])} has no nominal position (known: "
+                         f"{', '.join(shown_value(n) for n in nominal_robot_m)})", file=source)
     names = tuple(measured_tracker_m)
     measured = np.array([measured_tracker_m[n] for n in names])
     nominal = np.array([nominal_robot_m[n] for n in names])
     check_geometry(measured, source)
+    check_geometry(nominal, nominal_source)
     robot_T_tracker = rigid_fit(measured, nominal)
     residuals = nominal - (measured @ robot_T_tracker.rotation.T + robot_T_tracker.translation)
-    return Registration(robot_T_tracker, names, residuals)
+    registration = Registration(robot_T_tracker, names, residuals)
+    spread = float(np.sqrt(np.mean(np.sum((nominal - nominal.mean(axis=0)) ** 2, axis=1))))
+    if registration.rms_m > MAX_RESIDUAL_SHARE * spread:
+        raise InputError(
+            f"the best frame leaves the points {m_to_mm(registration.rms_m):.4g} mm (RMS) from "
+            f"their nominal positions, {registration.rms_m / spread:.0%} of their spread "
+            f"({m_to_mm(spread):.4g} mm): are both sets in mm, and do the point names pair up?",
+            file=source)
+    return registration

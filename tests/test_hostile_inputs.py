@@ -867,3 +867,42 @@ def test_options_numpy_or_scipy_refused_are_one_line(workspace, tmp_path, capsys
     status, err = run([a.format(w=workspace) for a in arguments] + ["--out", out], capsys)
     assert status == 2 and one_error_line(err) and flag in err, err
     assert not out.exists()
+
+
+FIFO_INPUTS = """
+import sys
+from calibkit.cli import main
+w, fifo, out = sys.argv[1:]
+for arguments in (["identify", "--measurements", f"{w}/sel.csv", "--registration", fifo],
+                  ["fk", "--joints", fifo], ["identifiability", "--robot", fifo, "--base",
+                                             "base_link", "--tip", "tool"]):
+    print("status", main([*arguments, "--out", out]), flush=True)
+"""
+
+
+def test_a_fifo_as_an_input_is_refused_not_waited_on(workspace, tmp_path):
+    """A FIFO (or a device) given for a JSON, CSV or URDF input is named as such (a JSON
+    input waited for a writer forever; CSV and URDF inputs said "file not found"): each read
+    would block until something writes, and an input is read twice (its hash)."""
+    fifo = tmp_path / "pipe.urdf"  # the suffix --robot asks of a URDF; the others take it
+    os.mkfifo(fifo)
+    process = subprocess.run([sys.executable, "-c", FIFO_INPUTS, str(workspace), str(fifo),
+                              str(tmp_path / "out")], capture_output=True, text=True,
+                             timeout=120)
+    assert process.stdout.split() == ["status", "2"] * 3
+    lines = process.stderr.splitlines()
+    assert lines == [f"error: {fifo}: is a FIFO, expected a {kind} file"
+                     for kind in ("JSON", "CSV", "URDF")]
+    assert not (tmp_path / "out").exists()
+
+
+def test_a_csv_field_beyond_the_csv_modules_limit_is_one_line(tmp_path, capsys):
+    """A field of 200,000 characters (csv.Error from inside the reader before: a traceback
+    in every command reading a CSV)."""
+    joints = tmp_path / "long.csv"
+    joints.write_text("q1,q2,q3,q4,q5,q6\n" + "1" * 200_000 + ",0,0,0,0,0\n")
+    status, err = run(["fk", "--joints", joints, "--out", tmp_path / "o.csv"], capsys)
+    assert status == 2 and one_error_line(err)
+    assert err.startswith(f"error: {joints}, line 2: not a CSV table calibkit reads (field "
+                          "larger than field limit")
+    assert not (tmp_path / "o.csv").exists()

@@ -11,7 +11,7 @@ from scipy.spatial.transform import Rotation
 
 from calibkit.cli import main
 from calibkit.errors import InputError
-from calibkit.registration import TABLE_6_2_GUIDES_MM, register
+from calibkit.registration import TABLE_6_2_GUIDES_MM, register, rigid_fit
 
 SIGMA_M = 0.02e-3
 
@@ -49,6 +49,40 @@ def test_rejects_two_points_and_collinear_points():
     line = {"a": np.zeros(3), "b": np.array([1.0, 0, 0]), "c": np.array([2.0, 0, 0])}
     with pytest.raises(InputError, match="collinear"):
         register(line, line)
+
+
+def test_rejects_degenerate_nominal_points_and_a_fit_that_pairs_nothing():
+    """The nominal set needs 3 non-collinear points too (four coincident ones registered with
+    an identity rotation and 400 mm residuals, exit 0); guides measured in metres, read as
+    mm, leave residuals the size of the points' spread: named as a units or naming mistake.
+    A point name is shown escaped (a NUL reached the terminal)."""
+    measured = guides_m()
+    coincident = {name: np.zeros(3) for name in measured}
+    with pytest.raises(InputError, match="collinear") as caught:
+        register(measured, coincident, nominal_source="nom.csv")
+    assert caught.value.file == "nom.csv"
+    in_metres = {name: point / 1000 for name, point in measured.items()}
+    with pytest.raises(InputError, match=r"are both sets in mm, and do the point names pair"):
+        register(in_metres, guides_m())
+    # the share is where it says: 5 % of the spread passes, 15 % does not
+    nominal = guides_m()
+    names, targets = list(nominal), np.array(list(nominal.values()))
+    spread = np.sqrt(np.mean(np.sum((targets - targets.mean(axis=0)) ** 2, axis=1)))
+    noise = np.random.default_rng(7).normal(size=targets.shape)
+    for share, passes in ((0.05, True), (0.15, False)):
+        for _ in range(30):  # scale the noise until the best fit leaves that share
+            points = targets + noise
+            frame = rigid_fit(points, targets)
+            left = targets - (points @ frame.rotation.T + frame.translation)
+            noise *= share * spread / np.sqrt(np.mean(np.sum(left ** 2, axis=1)))
+        noisy = dict(zip(names, targets + noise))
+        if passes:
+            assert register(noisy, nominal).rms_m == pytest.approx(share * spread, rel=1e-6)
+        else:
+            with pytest.raises(InputError, match="15% of their spread"):
+                register(noisy, nominal)
+    with pytest.raises(InputError, match=r"point '\\x00Pr1' has no nominal position"):
+        register({"\x00Pr1": np.zeros(3), **measured}, guides_m())
 
 
 def test_register_command(tmp_path, capsys):

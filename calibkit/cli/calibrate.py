@@ -110,7 +110,8 @@ def register_command(guides_path, nominal, warn_mm, out_path):
         nominal_points = {k: mm_to_m(np.array(v)) for k, v in TABLE_6_2_GUIDES_MM.items()}
     else:
         nominal_points = read_points(nominal)
-    registration = register(measured, nominal_points, source=guides_path)
+    registration = register(measured, nominal_points, source=guides_path,
+                            nominal_source="Table 6.2" if nominal == "irb6600" else nominal)
     document = registration_document(registration, warn_mm)
     write_text_atomic(out_path, json_text(document), inputs=inputs)
     for name in document["warnings"]:

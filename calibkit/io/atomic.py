@@ -28,22 +28,11 @@ from pathlib import Path
 from calibkit.arguments import file_path
 from calibkit.errors import InputError
 from calibkit.interruption import raise_if_pending
+from calibkit.io.files import file_kind
 
 _PREFIX = ".ck-"  # short, so that a long output name still leaves room for temporary names
 
 PathLike = str | os.PathLike
-
-
-def _kind(mode: int) -> str:
-    if stat.S_ISDIR(mode):
-        return "a folder"
-    if stat.S_ISFIFO(mode):
-        return "a FIFO"
-    if stat.S_ISCHR(mode) or stat.S_ISBLK(mode):
-        return "a device"
-    if stat.S_ISSOCK(mode):
-        return "a socket"
-    return "not a regular file"
 
 
 def _resolved(path: PathLike) -> Path:
@@ -82,7 +71,7 @@ def check_output_file(option: str, path: PathLike, inputs: Iterable[PathLike | N
     except OSError as exc:
         raise InputError(f"`{option}` {path}: {exc.strerror}") from None
     if mode is not None and not stat.S_ISREG(mode):
-        raise InputError(f"`{option}` {path} is {_kind(mode)}; only regular files are "
+        raise InputError(f"`{option}` {path} is {file_kind(mode)}; only regular files are "
                          "written or replaced")
     return target
 
@@ -198,7 +187,7 @@ def check_output_folder(option: str, path: PathLike, names: Iterable[str],
         raise InputError(f"`{option}` {path}: {exc.strerror}") from None
     if mode is not None:
         if not stat.S_ISDIR(mode):
-            kind = "a file" if stat.S_ISREG(mode) else _kind(mode)
+            kind = "a file" if stat.S_ISREG(mode) else file_kind(mode)
             raise InputError(f"`{option}` {path} is {kind}; a folder output needs a new or "
                              "existing folder")
         for entry in sorted(os.scandir(target), key=lambda e: e.name):

@@ -11,6 +11,7 @@ import numpy as np
 
 from calibkit.arguments import file_path
 from calibkit.errors import InputError
+from calibkit.io.files import check_input_file
 from calibkit.io.numbers import parse_number
 
 
@@ -27,8 +28,7 @@ class CsvTable:
         """The CSV file at ``path`` (UTF-8, a BOM allowed); an InputError if it is missing,
         unreadable or malformed (see :meth:`parse`)."""
         path = Path(file_path("path", path))
-        if not path.is_file():
-            raise InputError("file not found", file=str(path))
+        check_input_file(path, "a CSV file")
         try:
             text = path.read_text(encoding="utf-8-sig")
         except (OSError, UnicodeDecodeError) as exc:
@@ -40,7 +40,11 @@ class CsvTable:
         """The CSV ``text`` (named ``source`` in errors); blank rows are skipped. An InputError for
         an empty or repeated column name, a row with the wrong number of fields, or no data rows."""
         reader = csv.reader(io.StringIO(text))
-        lines = [row for row in reader]
+        try:
+            lines = [row for row in reader]
+        except csv.Error as exc:  # a field longer than the csv module's limit (128 KiB)
+            raise InputError(f"not a CSV table calibkit reads ({exc})", file=source,
+                             row=reader.line_num) from None
         if not lines or not any(cell.strip() for cell in lines[0]):
             raise InputError("empty file; expected a header row", file=source)
         header = tuple(cell.strip() for cell in lines[0])

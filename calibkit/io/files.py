@@ -1,9 +1,40 @@
-"""File facts recorded next to outputs (hashes of the inputs)."""
+"""File facts: hashes of the inputs recorded next to outputs, and what an input path is."""
 
 from __future__ import annotations
 
 import hashlib
+import stat
 from pathlib import Path
+
+from calibkit.errors import InputError
+
+
+def file_kind(mode: int) -> str:
+    """What a ``stat`` mode that is not a regular file's is, for a message."""
+    if stat.S_ISDIR(mode):
+        return "a folder"
+    if stat.S_ISFIFO(mode):
+        return "a FIFO"
+    if stat.S_ISCHR(mode) or stat.S_ISBLK(mode):
+        return "a device"
+    if stat.S_ISSOCK(mode):
+        return "a socket"
+    return "not a regular file"
+
+
+def check_input_file(path: Path, expected: str, missing: str = "file not found") -> None:
+    """An InputError naming ``path`` unless it is a regular file (``expected``: e.g. "a CSV
+    file"): ``missing`` if there is none; a folder, FIFO, device or socket by its kind (a
+    FIFO's read blocks until something writes to it, a device's may never end, and calibkit
+    reads an input twice: once for its content, once for the hash of the run record)."""
+    try:
+        mode = path.stat().st_mode
+    except FileNotFoundError:
+        raise InputError(missing, file=str(path)) from None
+    except OSError as exc:  # a symbolic-link loop, a permission on the way
+        raise InputError(f"cannot be read ({exc.strerror or exc})", file=str(path)) from None
+    if not stat.S_ISREG(mode):
+        raise InputError(f"is {file_kind(mode)}, expected {expected}", file=str(path))
 
 
 def sha256_of(path: str | Path) -> str:

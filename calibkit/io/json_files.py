@@ -13,6 +13,7 @@ from typing import Any
 
 from calibkit.arguments import file_path
 from calibkit.errors import InputError
+from calibkit.io.files import check_input_file
 
 
 def finite_or_null(value: Any) -> Any:
@@ -64,12 +65,11 @@ def read_json(path: str | Path) -> Any:
     """The document in a JSON file: an InputError naming the file for anything that is not
     strict JSON with finite numbers."""
     path = Path(file_path("path", path))
+    check_input_file(path, "a JSON file")
     try:
         text = path.read_bytes().decode("utf-8-sig")
-    except FileNotFoundError:
-        raise InputError("file not found", file=str(path)) from None
-    except IsADirectoryError:
-        raise InputError("is a folder, expected a JSON file", file=str(path)) from None
+    except OSError as exc:
+        raise InputError(f"cannot be read ({exc.strerror or exc})", file=str(path)) from None
     except UnicodeDecodeError:
         raise InputError("not a text file (expected JSON in UTF-8)", file=str(path)) from None
     try:

@@ -11,6 +11,7 @@ import pinocchio as pin
 from lxml import etree
 
 from calibkit.errors import InputError
+from calibkit.io.files import check_input_file
 from calibkit.io.native_stderr import captured_native_stderr
 from calibkit.io.numbers import parse_number
 from calibkit.model.frames import frame_index
@@ -39,8 +40,7 @@ class UrdfChain:
 
     def __init__(self, urdf_path: str | Path, base: str, tip: str) -> None:
         self.path = Path(urdf_path)
-        if not self.path.is_file():
-            raise InputError("URDF file not found", file=str(self.path))
+        check_input_file(self.path, "a URDF file", missing="URDF file not found")
         text = read_urdf_text(self.path)
         full = read_urdf_model(self.path, text)
         for name in (base, tip):
