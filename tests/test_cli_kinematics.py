@@ -163,3 +163,25 @@ def test_an_output_may_not_overwrite_an_input(tmp_path, capsys):
     before = path.read_bytes()
     status, err = run(["fk", "--joints", path, "--out", path], capsys)
     assert status == 2 and "is one of the input files" in err and path.read_bytes() == before
+
+
+def test_fk_keeps_an_input_pose_beside_the_computed_one(tmp_path, joints_csv, capsys):
+    """fk of a file that has pose columns (a measurement file: its measured pose) keeps them
+    as input_x, ... beside the computed x, ... (they were dropped for the computed ones);
+    a column already named input_x is refused rather than written twice."""
+    path, _ = joints_csv
+    assert run(["fk", "--joints", path, "--out", tmp_path / "poses.csv"], capsys)[0] == 0
+    computed = read_rows(tmp_path / "poses.csv")
+    assert run(["fk", "--joints", tmp_path / "poses.csv", "--out", tmp_path / "again.csv"],
+               capsys)[0] == 0
+    again = read_rows(tmp_path / "again.csv")
+    pose = ["x", "y", "z", "gx", "gy", "gz"]
+    assert list(again[0]) == ["q1", "q2", "q3", "q4", "q5", "q6", "label",
+                              *(f"input_{c}" for c in pose), *pose]
+    for first, second in zip(computed, again):
+        assert [second[f"input_{c}"] for c in pose] == [first[c] for c in pose]
+        assert [second[c] for c in pose] == [first[c] for c in pose]
+    status, err = run(["fk", "--joints", tmp_path / "again.csv", "--out", tmp_path / "x.csv"],
+                      capsys)
+    assert status == 2 and "column 'input_x' would appear twice in the output" in err
+    assert not (tmp_path / "x.csv").exists()

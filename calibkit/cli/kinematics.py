@@ -14,7 +14,7 @@ from calibkit.cli.options import (
     read_seed_joints,
     robot_options,
 )
-from calibkit.errors import NumericalError
+from calibkit.errors import InputError, NumericalError
 from calibkit.io.atomic import refuse_overwriting_inputs, write_text_atomic
 from calibkit.io.columns import (
     POSE_COLUMNS,
@@ -27,6 +27,9 @@ from calibkit.io.csv_table import CsvTable, format_csv, format_number
 from calibkit.kinematics.compliant import calibrated_model
 from calibkit.kinematics.inverse import inverse_kinematics
 from calibkit.kinematics.reach import check_target_units
+
+# fk's output keeps an input column named as a pose column under this prefix
+INPUT_PREFIX = "input_"
 
 
 @click.command("fk")
@@ -48,12 +51,17 @@ def fk_command(robot_spec, base, tip, parameters_path, length_unit, ignore_joint
     q = read_joints(table, robot.chain, length_unit, not ignore_joint_limits)
     model = calibrated_model(robot.chain, values, joint_compliance_of(
         robot, parameters_path, payload_text, gravity_text))
-    kept = [c for c in table.header if c not in POSE_COLUMNS]
-    keep_index = [table.header.index(c) for c in kept]
+    # every input column is kept; one named as a pose column (a measurement file's measured
+    # pose) under the prefix INPUT_PREFIX, beside the computed one
+    kept = [INPUT_PREFIX + c if c in POSE_COLUMNS else c for c in table.header]
+    if len(set(kept)) < len(kept):
+        twice = next(c for c in kept if kept.count(c) > 1)
+        raise InputError(f"column '{twice}' would appear twice in the output: its pose columns "
+                         f"are kept as {INPUT_PREFIX}x, ... (rename it)", file=joints_path)
     rows = []
     for i, qi in enumerate(q):
         cells = [format_number(v) for v in pose_cells(model.fk(qi))]
-        rows.append([table.rows[i][k] for k in keep_index] + cells)
+        rows.append(list(table.rows[i]) + cells)
     write_text_atomic(out_path, format_csv(kept + list(POSE_COLUMNS), rows), inputs=inputs)
 
 
