@@ -906,3 +906,15 @@ def test_a_csv_field_beyond_the_csv_modules_limit_is_one_line(tmp_path, capsys):
     assert err.startswith(f"error: {joints}, line 2: not a CSV table calibkit reads (field "
                           "larger than field limit")
     assert not (tmp_path / "o.csv").exists()
+
+
+@pytest.mark.parametrize("option, value", [("--gravity", "0,0,0"), ("--payload", "nan")])
+def test_payload_options_are_checked_where_they_change_nothing(workspace, tmp_path, capsys,
+                                                               option, value):
+    """fk of nominal parameters (no compliances: --payload only warns that it changes nothing)
+    still refuses a payload or gravity it could not use (they passed with exit 0)."""
+    out = tmp_path / "o.csv"
+    status, err = run(["fk", "--joints", workspace / "j.csv", option, value, "--out", out],
+                      capsys)
+    assert status == 2 and one_error_line(err) and option in err
+    assert not out.exists()

@@ -67,6 +67,7 @@ def joint_compliance_of(robot: Robot, parameters_path: str | None, payload_text:
                         gravity_text: str | None) -> JointCompliance | None:
     """The compliances of a parameters file (None when it has none) under --payload and
     --gravity (the payload at use); a warning when --payload is given without them."""
+    setup = compliance_setup_of(payload_text, gravity_text)  # checked, also if unused
     values = None if parameters_path is None else read_compliances(parameters_path,
                                                                     robot.chain)
     if values is None:
@@ -74,7 +75,7 @@ def joint_compliance_of(robot: Robot, parameters_path: str | None, payload_text:
             click.echo("warning: --payload has no effect: the parameters carry no joint "
                        "compliances (c1..cN)", err=True)
         return None
-    return JointCompliance.of(robot, values, compliance_setup_of(payload_text, gravity_text))
+    return JointCompliance.of(robot, values, setup)
 
 
 def marker_offsets_m(measure: str, marker_offsets: tuple[str, ...]) -> list[np.ndarray]:
