@@ -918,3 +918,17 @@ def test_payload_options_are_checked_where_they_change_nothing(workspace, tmp_pa
                       capsys)
     assert status == 2 and one_error_line(err) and option in err
     assert not out.exists()
+
+
+@pytest.mark.parametrize("command", [
+    ["fk", "--joints", "{w}/j.csv"],  # wrote the file without the slash, exit 0
+    ["select", "--candidates", "{w}/base/candidates.csv", "--count", "30"],  # named a temp file
+])
+def test_an_output_file_named_as_a_folder_is_refused(workspace, tmp_path, capsys, command):
+    """--out out.csv/ (a trailing separator: a folder's name) is one line naming the option,
+    for every command alike, and nothing is written."""
+    out = f"{tmp_path}/out.csv/"
+    status, err = run([c.format(w=workspace) for c in command] + ["--out", out], capsys)
+    assert status == 2 and one_error_line(err)
+    assert err == f"error: --out {out} names a folder; give the name of the file to write\n"
+    assert list(tmp_path.iterdir()) == []

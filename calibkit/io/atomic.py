@@ -60,6 +60,11 @@ def check_output_file(option: str, path: PathLike, inputs: Iterable[PathLike | N
     if str(path) == "":
         raise InputError(f"`{option}` is empty; give the name of the file to write")
     file_path(option, path, "the file to write (text or a pathlib.Path)")
+    text = os.fspath(path)
+    if text.endswith(("/", os.sep)) or os.path.basename(text) in (".", ".."):
+        # a folder's name (the path resolves without the separator: "f.csv/" wrote f.csv)
+        raise InputError(f"`{option}` {path} names a folder; give the name of the file to "
+                         "write")
     target = _resolved(path)
     if target in _input_set(inputs):
         raise InputError(f"`{option}` {path} is one of the input files; choose another name")
