@@ -137,7 +137,18 @@ def test_a_config_that_is_not_a_regular_file(tmp_path, capsys):
     fifo = tmp_path / "run.toml"
     os.mkfifo(fifo)
     status, err = run(["--config", fifo, "demo", "--out", tmp_path / "d"], capsys)
-    assert status == 2 and one_error_line(err) and "not a regular file" in err
+    assert status == 2 and one_error_line(err) and "is a FIFO, expected a TOML file" in err
+
+
+def test_a_config_with_a_byte_order_mark_is_read(workspace, tmp_path):
+    """As the CSV and JSON inputs: a UTF-8 BOM (an editor's) is not part of the TOML (it was
+    "Invalid statement (at line 1, column 1)")."""
+    path = tmp_path / "run.toml"
+    path.write_bytes(b"\xef\xbb\xbf[select]\ncount = 12\n")
+    out = tmp_path / "s.csv"
+    assert main(["--config", str(path), "select", "--candidates",
+                 str(workspace / "base" / "candidates.csv"), "--out", str(out)]) == 0
+    assert len(out.read_text().splitlines()) == 13  # header and the 12 poses of the config
 
 
 def test_a_binary_config_file(tmp_path, capsys):

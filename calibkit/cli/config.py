@@ -23,17 +23,17 @@ from pathlib import Path
 import click
 
 from calibkit.errors import InputError
+from calibkit.io.files import check_input_file
 
 
 def load_default_map(path: str, group: click.Group) -> dict:
     """click's ``default_map`` from the TOML file at ``path``: {command: {parameter name: value}};
     an InputError for a missing or malformed file, an unknown command or an unknown option."""
-    if Path(path).exists() and not Path(path).is_file():  # a FIFO would block the read
-        raise InputError("not a regular file (expected a TOML file)", file=path)
-    try:
-        document = tomllib.loads(Path(path).read_bytes().decode("utf-8"))
-    except FileNotFoundError:
-        raise InputError("config file not found", file=path) from None
+    check_input_file(Path(path), "a TOML file", missing="config file not found")
+    try:  # a BOM allowed, as in the CSV and JSON inputs
+        document = tomllib.loads(Path(path).read_bytes().decode("utf-8-sig"))
+    except OSError as exc:
+        raise InputError(f"cannot be read ({exc.strerror or exc})", file=path) from None
     except RecursionError:
         raise InputError("not valid TOML (arrays or tables nested too deeply)",
                          file=path) from None
