@@ -943,3 +943,19 @@ def test_an_output_file_named_as_a_folder_is_refused(workspace, tmp_path, capsys
     assert status == 2 and one_error_line(err)
     assert err == f"error: --out {out} names a folder; give the name of the file to write\n"
     assert list(tmp_path.iterdir()) == []
+
+
+def test_a_validation_file_in_other_units_is_refused_as_the_measurements_are(
+        workspace, tmp_path, capsys):
+    """identify --validate with positions in metres, read as mm: named like the same mistake
+    in --measurements (it validated at 1180 mm, exit 0)."""
+    validation = workspace / "base" / "candidates.csv"
+    for column in "xyz":
+        validation = rewrite_column(validation, tmp_path / "in_m.csv", column,
+                                    lambda cell: repr(float(cell) / 1000))
+    out = tmp_path / "id"
+    status, err = run(["identify", "--measurements", workspace / "sel.csv", "--validate",
+                       validation, "--out", out], capsys)
+    assert status == 2 and one_error_line(err) and str(validation) in err
+    assert "check --length-unit" in err
+    assert not out.exists()

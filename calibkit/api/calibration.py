@@ -45,7 +45,7 @@ from calibkit.robots.registry import Robot
 from calibkit.selection.select import SelectionSettings
 from calibkit.workflows.calibrate import CalibrationRun, ParameterSelection, validation_set
 from calibkit.workflows.calibrate import calibrate as calibrate_workflow
-from calibkit.workflows.prepare import in_robot_frame
+from calibkit.workflows.prepare import check_length_scale, in_robot_frame
 
 Progress = Callable[[int], None]
 
@@ -292,6 +292,7 @@ def identify(robot: Robot, measurements: MeasurementSet,
             raise InputError(f"validation data are {validation.kind.value} measurements, the "
                              f"identification data {measurements.kind.value}",
                              file=validation.source)
+        check_length_scale(robot, validation)  # as the identification data: m read as mm
         if frame is not None:
             validation = in_robot_frame(validation, frame)
     run = calibrate_workflow(robot, measurements, None, options, frame, parameter_selection,
