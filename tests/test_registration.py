@@ -109,6 +109,36 @@ def test_register_command(tmp_path, capsys):
     assert not (tmp_path / "x.json").exists()
 
 
+def test_a_registration_file_whose_copies_disagree_is_refused(tmp_path):
+    """calibkit reads robot_T_tracker's rotation and translation; an edited quaternion or an
+    edited inverse (tracker_T_robot) describes another frame and would be ignored (it was):
+    refused, naming the copy; the file as written reads back the frame, and without its
+    copies too."""
+    from calibkit.io.json_files import json_text
+    from calibkit.io.registration_json import read_registration, registration_document
+
+    frame = pin.SE3(Rotation.from_euler("xyz", [0.3, -0.2, 1.1]).as_matrix(),
+                    np.array([1.2, -0.4, 0.3]))
+    measured = {k: frame.actInv(v) for k, v in guides_m().items()}
+    document = registration_document(register(measured, guides_m()), 0.1)
+    path = tmp_path / "frame.json"
+    path.write_text(json_text(document))
+    assert read_registration(path).isApprox(frame, 1e-9)
+    bare = {"robot_T_tracker": {k: document["robot_T_tracker"][k]
+                                for k in ("rotation", "translation_mm")}}
+    path.write_text(json_text(bare))
+    assert read_registration(path).isApprox(frame, 1e-9)
+    turned = json.loads(json_text(document))
+    turned["robot_T_tracker"]["quaternion_wxyz"] = [1.0, 0.0, 0.0, 0.0]
+    moved = json.loads(json_text(document))
+    moved["tracker_T_robot"]["translation_mm"][0] += 1.0  # 1 mm
+    for edited, name in ((turned, "robot_T_tracker.quaternion_wxyz"),
+                         (moved, "tracker_T_robot")):
+        path.write_text(json_text(edited))
+        with pytest.raises(InputError, match=f"frame.json: {name} describes another frame"):
+            read_registration(path)
+
+
 def test_base_offset_reproduces_the_frame(tmp_path, irb6600):
     """The JSON's base_offset, given as --set, places the robot where the tracker sees it."""
     from calibkit.model.parametric import ParametricModel

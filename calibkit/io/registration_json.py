@@ -76,7 +76,50 @@ def read_registration(path: str | Path) -> pin.SE3:
     if np.linalg.det(rotation) < 0:
         raise InputError("robot_T_tracker.rotation is a reflection (det = -1), not a rotation",
                          file=str(path))
-    return pin.SE3(rotation, translation)
+    transform = pin.SE3(rotation, translation)
+    _check_agreeing_copies(document, transform, str(path))
+    return transform
+
+
+# the copies a registration file carries beside robot_T_tracker's rotation and translation
+# (which calibkit reads) agree with them to this (rad, m); an edited copy would be ignored
+COPY_TOLERANCE = 1e-6
+
+
+def _check_agreeing_copies(document: dict, transform: pin.SE3, source: str) -> None:
+    """An InputError when robot_T_tracker.quaternion_wxyz or tracker_T_robot (rotation,
+    translation_mm), where present, describe another frame than ``transform``."""
+    copies = []
+    block = document["robot_T_tracker"]
+    if "quaternion_wxyz" in block:
+        try:
+            w, x, y, z = _numbers(block["quaternion_wxyz"], (4,))
+            quaternion = pin.Quaternion(w, x, y, z)
+            norm = quaternion.norm()
+            if not np.isfinite(norm) or norm == 0.0:
+                raise ValueError
+            quaternion.normalize()
+        except (TypeError, ValueError, OverflowError):
+            raise InputError("robot_T_tracker.quaternion_wxyz is not 4 numbers of a rotation",
+                             file=source) from None
+        copies.append(("robot_T_tracker.quaternion_wxyz",
+                       pin.SE3(quaternion.toRotationMatrix(), transform.translation), transform))
+    if isinstance(document.get("tracker_T_robot"), dict):
+        inverse = document["tracker_T_robot"]
+        try:
+            copies.append(("tracker_T_robot", pin.SE3(
+                _numbers(inverse["rotation"], (3, 3)),
+                mm_to_m(_numbers(inverse["translation_mm"], (3,)))), transform.inverse()))
+        except (KeyError, TypeError, ValueError, OverflowError):
+            raise InputError("tracker_T_robot needs .rotation (3x3) and .translation_mm (3 "
+                             "numbers), the inverse of robot_T_tracker", file=source) from None
+    for name, copy, expected in copies:
+        difference = pin.log6(expected.actInv(copy))
+        if not (np.abs(difference.angular).max() <= COPY_TOLERANCE
+                and np.abs(difference.linear).max() <= COPY_TOLERANCE):
+            raise InputError(f"{name} describes another frame than robot_T_tracker's rotation "
+                             "and translation_mm (which calibkit reads): edit both, or remove "
+                             "the copy", file=source)
 
 
 def _numbers(value, shape: tuple[int, ...]) -> np.ndarray:
