@@ -7,6 +7,8 @@ import importlib
 import subprocess
 import sys
 
+import pytest
+
 from calibkit.cli.app import COMMANDS
 
 LISTING = """
@@ -62,13 +64,16 @@ def test_the_scene_module_loads_neither_matplotlib_nor_trimesh():
     label) and without trimesh (which Pinocchio's viser viewer imports and throws away when
     viser is missing: 1.6 s); Pinocchio's viewers end as they would have (viser's unavailable
     when viser is missing), and trimesh, imported afterwards, works; a label draws."""
+    import importlib.util  # noqa: PLC0415
+
+    if importlib.util.find_spec("viser") is not None:
+        pytest.skip("viser is installed: Pinocchio's viser viewer then uses trimesh")
     script = (
-        "import importlib.util, sys\n"
+        "import sys\n"
         "import calibkit.visual.scene as scene\n"
         "print('loaded', 'matplotlib' in sys.modules, 'trimesh' in sys.modules)\n"
         "import pinocchio.visualize.viser_visualizer as viser_viewer\n"
-        "print('viser', viser_viewer.import_viser_succeed,\n"
-        "      importlib.util.find_spec('viser') is not None)\n"
+        "print('viser', viser_viewer.import_viser_succeed)\n"
         "import trimesh\n"
         "print('trimesh', trimesh.creation.box().volume)\n"
         "print('label', scene._label_png('1 mm')[:4])\n")
@@ -76,7 +81,6 @@ def test_the_scene_module_loads_neither_matplotlib_nor_trimesh():
                              check=True)
     lines = process.stdout.splitlines()
     assert lines[0] == "loaded False False"
-    installed = lines[1].split()[2]
-    assert lines[1] == f"viser False {installed}" or installed == "True"
+    assert lines[1] == "viser False"
     assert lines[2] == "trimesh 1.0"
     assert lines[3] == "label b'\\x89PNG'"

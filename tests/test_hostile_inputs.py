@@ -871,9 +871,9 @@ def test_a_full_standard_output_is_named(tmp_path):
 ])
 def test_options_numpy_or_scipy_refused_are_one_line(workspace, tmp_path, capsys, arguments,
                                                      flag):
-    """Values an option's type let through and numpy or scipy then refused inside (a negative
-    seed, a sigma whose weight overflows, a tolerance below machine epsilon): one line naming
-    the option, exit 2, nothing written."""
+    """Values that numpy or scipy refused inside, with a traceback (a negative seed, a sigma
+    whose weight overflows, a tolerance below machine epsilon): one line naming the option,
+    exit 2, nothing written."""
     out = tmp_path / "out"
     status, err = run([a.format(w=workspace) for a in arguments] + ["--out", out], capsys)
     assert status == 2 and one_error_line(err) and flag in err, err
