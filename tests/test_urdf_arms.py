@@ -138,3 +138,21 @@ def test_baxter_marker_positions_leave_the_round_off_columns_out():
     information = jacobian.T @ jacobian
     np.linalg.cholesky(information)
     assert np.linalg.cond(information) < 1e12
+
+
+def test_a_nearly_coaxial_wrist_simulates_at_the_bound_in_the_nearest_chart(tmp_path):
+    """Joints 5 and 6 1e-4 rad from coaxial: theta6 is identifiable, but weakly, and
+    Gauss-Newton may end at the half-turned chart (theta5 and theta6 pi away, alpha6, a6 and
+    beta6 negated: the same robot). Its errors are taken in the chart nearest the truth: the
+    largest efficiency over 5 random sets is that of sampling noise (2.1), not the 6e2 of the
+    chart it ended in."""
+    import calibkit as ck
+
+    path = tmp_path / "wrist.urdf"
+    path.write_text(coaxial_wrist_urdf("1.5708963"))
+    robot = ck.load_robot(str(path), "base_link", "tool")
+    space, found = ck.identifiability(robot)
+    assert found.status(space.table.index("theta6")) == "I"
+    result = ck.simulate(ck.SimulationSettings(robot=str(path), base="base_link", tip="tool",
+                                               random_sets=5))
+    assert result.summary()["efficiency"]["max"] < 5.0

@@ -20,6 +20,7 @@ from calibkit.identification.identify import IdentificationResult, IdentifyOptio
 from calibkit.identification.problem import CalibrationProblem, ParameterSpace
 from calibkit.measurements import MeasurementKind, MeasurementSet
 from calibkit.model.chain import KinematicChain
+from calibkit.model.equivalent_charts import nearest_equivalent
 from calibkit.selection.bound import d_optimal_bound, i_optimal_bound, set_logdet, set_value
 from calibkit.selection.design import DesignBlocks
 from calibkit.units import MRAD_PER_RAD, m_to_mm
@@ -128,7 +129,11 @@ def evaluate_set(context: MonteCarloContext, rows: list[int]) -> SetOutcome:
     covariance = np.linalg.inv(j.T @ j)
     return SetOutcome(
         rows=list(rows), result=result,
-        absolute_error=np.abs(result.estimate - context.reference)[free],
+        # in the chart nearest the reference: a theta 2 pi, or a coaxial joint's half turn,
+        # away is the same robot (model.equivalent_charts)
+        absolute_error=np.abs(nearest_equivalent(context.space.table, result.estimate,
+                                                  context.reference, free)
+                              - context.reference)[free],
         cramer_rao_std=np.sqrt(np.diag(covariance)),
         rms_after=rms_report(CalibrationProblem(context.space, context.exact.subset(validation)),
                              result.estimate),
