@@ -80,10 +80,7 @@ def flag(name: str, value: object) -> bool:
 
 def point(name: str, value: object, size: int = 3, unit: str = "m") -> tuple[float, ...]:
     """``value`` as ``size`` finite floats (a sequence or an array of that many)."""
-    array = _float_array(value)
-    if array is None or array.shape != (size,) or not np.all(np.isfinite(array)):
-        raise InvalidOption(name, value, f"{size} finite numbers ({unit})", shown=described(value))
-    return tuple(float(v) for v in array)
+    return tuple(float(v) for v in vector(name, value, size, f"finite numbers ({unit})"))
 
 
 def points(name: str, value: object, unit: str = "m") -> tuple[tuple[float, float, float], ...]:

@@ -138,6 +138,15 @@ DEFAULT_SIGMA_POSITION_M = 5e-5
 DEFAULT_SIGMA_ROTATION_RAD = 2.5e-4
 
 
+def measurement_sigmas(sigma_position_m: object, sigma_rotation_rad: object
+                       ) -> tuple[float, float]:
+    """The two measurement sigmas (m, rad), each within its range (SIGMA_*_RANGE_*), else an
+    :class:`InvalidOption` naming it."""
+    return (number("sigma_position_m", sigma_position_m, *SIGMA_POSITION_RANGE_M, unit="m"),
+            number("sigma_rotation_rad", sigma_rotation_rad, *SIGMA_ROTATION_RANGE_RAD,
+                   unit="rad"))
+
+
 def read_measurements(path: str, chain: KinematicChain, length_unit: str = "mm",
                       sigma_position_m: float = DEFAULT_SIGMA_POSITION_M,
                       sigma_rotation_rad: float = DEFAULT_SIGMA_ROTATION_RAD,
@@ -157,10 +166,8 @@ def measurements_from_table(table: CsvTable, chain: KinematicChain, length_unit:
                             markers: list[int] | None = None,
                             check_joint_limits: bool = True) -> MeasurementSet:
     """:func:`read_measurements` of a table already read."""
-    sigma_position_m = number("sigma_position_m", sigma_position_m, *SIGMA_POSITION_RANGE_M,
-                              unit="m")
-    sigma_rotation_rad = number("sigma_rotation_rad", sigma_rotation_rad,
-                                *SIGMA_ROTATION_RANGE_RAD, unit="rad")
+    sigma_position_m, sigma_rotation_rad = measurement_sigmas(sigma_position_m,
+                                                              sigma_rotation_rad)
     scale = length_scale_to_m(length_unit)
     joints = read_joints(table, chain, length_unit, check_joint_limits)
     n = len(table)

@@ -4,6 +4,7 @@ command's module imports numpy, Pinocchio and matplotlib: listing them took 2.4 
 from __future__ import annotations
 
 import importlib
+import importlib.util
 import subprocess
 import sys
 
@@ -21,11 +22,14 @@ print("status", status, "loaded", sorted(loaded))
 """
 
 
+def fresh_interpreter(script: str) -> str:
+    """What ``script`` prints in a new Python process (whose modules none are loaded yet)."""
+    return subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                          check=True).stdout
+
+
 def test_the_command_list_imports_no_command():
-    process = subprocess.run(
-        [sys.executable, "-c", "from calibkit.cli.app import COMMANDS\n" + LISTING],
-        capture_output=True, text=True, check=True)
-    lines = process.stdout.splitlines()
+    lines = fresh_interpreter("from calibkit.cli.app import COMMANDS\n" + LISTING).splitlines()
     assert lines[-1] == "status 0 loaded []"
     listed = lines[lines.index("Commands:") + 1:-1]
     assert [line.split()[0] for line in listed] == sorted(COMMANDS)
@@ -54,9 +58,7 @@ def test_commands_that_draw_no_figure_do_not_import_matplotlib():
         "from calibkit.report.figures import FigureTask\n"
         "FigureTask('ssq_per_iteration', ([3.0, 2.0, 1.0],))(None)\n"
         "print('after', 'matplotlib' in sys.modules)\n")
-    process = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
-                             check=True)
-    assert process.stdout.split() == ["before", "False", "after", "True"]
+    assert fresh_interpreter(script).split() == ["before", "False", "after", "True"]
 
 
 def test_the_scene_module_loads_neither_matplotlib_nor_trimesh():
@@ -64,8 +66,6 @@ def test_the_scene_module_loads_neither_matplotlib_nor_trimesh():
     label) and without trimesh (which Pinocchio's viser viewer imports and throws away when
     viser is missing: 1.6 s); Pinocchio's viewers end as they would have (viser's unavailable
     when viser is missing), and trimesh, imported afterwards, works; a label draws."""
-    import importlib.util  # noqa: PLC0415
-
     if importlib.util.find_spec("viser") is not None:
         pytest.skip("viser is installed: Pinocchio's viser viewer then uses trimesh")
     script = (
@@ -77,9 +77,7 @@ def test_the_scene_module_loads_neither_matplotlib_nor_trimesh():
         "import trimesh\n"
         "print('trimesh', trimesh.creation.box().volume)\n"
         "print('label', scene._label_png('1 mm')[:4])\n")
-    process = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
-                             check=True)
-    lines = process.stdout.splitlines()
+    lines = fresh_interpreter(script).splitlines()
     assert lines[0] == "loaded False False"
     assert lines[1] == "viser False"
     assert lines[2] == "trimesh 1.0"

@@ -1,20 +1,17 @@
 """The arguments that the functions of the Python API share, checked once at the door: the
-robot, its chain's parameter values, joint configurations, the measurement kind, marker
-offsets and sigmas (SI units). Each check returns the argument in its plain form or raises
+robot, its chain's parameter values, joint configurations, the measurement kind and marker
+offsets (SI units; the sigmas' check is ``measurements.measurement_sigmas``, which reading a
+file applies too). Each check returns the argument in its plain form or raises
 :class:`calibkit.errors.InvalidOption` naming it (``calibkit.arguments``)."""
 
 from __future__ import annotations
 
 import numpy as np
 
-from calibkit.arguments import instance, joint_rows, number, points, vector
+from calibkit.arguments import instance, joint_rows, points, vector
 from calibkit.errors import InputError, InvalidOption
 from calibkit.identification.compliance import ComplianceOptions
-from calibkit.measurements import (
-    SIGMA_POSITION_RANGE_M,
-    SIGMA_ROTATION_RANGE_RAD,
-    MeasurementKind,
-)
+from calibkit.measurements import MeasurementKind
 from calibkit.robots.registry import Robot
 
 
@@ -53,13 +50,6 @@ def measurement_kind(kind: object) -> MeasurementKind:
 def marker_offsets(markers_m: object) -> tuple[tuple[float, float, float], ...]:
     """Marker offsets (m, in the tip frame) as a tuple of points."""
     return points("markers_m", markers_m, unit="m, in the tip frame")
-
-
-def measurement_sigmas(sigma_position_m: object, sigma_rotation_rad: object) -> tuple[float, float]:
-    """The two measurement sigmas (m, rad), each within its range (SIGMA_*_RANGE_*)."""
-    return (number("sigma_position_m", sigma_position_m, *SIGMA_POSITION_RANGE_M, unit="m"),
-            number("sigma_rotation_rad", sigma_rotation_rad, *SIGMA_ROTATION_RANGE_RAD,
-                   unit="rad"))
 
 
 def compliance_argument(compliance: object) -> ComplianceOptions:

@@ -266,6 +266,22 @@ def folded_base_std_error(chain, result: IdentificationResult,
     return np.sqrt(np.diag(jacobian @ covariance @ jacobian.T))
 
 
+def _run_arguments(robot: object, measurements: object, options: object,
+                   progress: object) -> tuple[Robot, IdentifyOptions]:
+    """What :func:`identify` and :func:`calibrate` share, checked: the robot, the
+    measurements, the options (None: the defaults) with their compliance set-up, and
+    ``progress``."""
+    robot = robot_argument(robot)
+    instance("measurements", measurements, MeasurementSet,
+             "a MeasurementSet (from read_measurements)")
+    options = IdentifyOptions() if options is None else options
+    instance("options", options, IdentifyOptions)
+    checked: IdentifyOptions = options  # type: ignore[assignment]  # checked above
+    compliance_argument(checked.compliance)
+    progress_argument(progress)
+    return robot, checked
+
+
 def identify(robot: Robot, measurements: MeasurementSet,
              options: IdentifyOptions | None = None, *,
              registration: pin.SE3 | Registration | None = None, base_known: bool = False,
@@ -277,13 +293,7 @@ def identify(robot: Robot, measurements: MeasurementSet,
     selection of the model's parameters by the leave-one-pose-out error. ``registration``:
     where the measurement frame is in the robot's (``robot_T_measurement``, or ``register``'s
     :class:`Registration`); ``base_known``: the measurements are in the robot's frame."""
-    robot = robot_argument(robot)
-    instance("measurements", measurements, MeasurementSet,
-             "a MeasurementSet (from read_measurements)")
-    options = IdentifyOptions() if options is None else options
-    instance("options", options, IdentifyOptions)
-    compliance_argument(options.compliance)
-    progress_argument(progress)
+    robot, options = _run_arguments(robot, measurements, options, progress)
     registration = registration_transform(registration)
     frame = measurement_frame(registration, base_known)
     optional_instance("validation", validation, MeasurementSet)
@@ -312,13 +322,7 @@ def calibrate(robot: Robot, measurements: MeasurementSet, select: int | Selectio
     """Thesis chapter 6: select ``select`` poses (a count, or full settings) on the Jacobian
     of the start model, identify on them, validate on the rest (``registration`` and
     ``base_known`` as for :func:`identify`)."""
-    robot = robot_argument(robot)
-    instance("measurements", measurements, MeasurementSet,
-             "a MeasurementSet (from read_measurements)")
-    options = IdentifyOptions() if options is None else options
-    instance("options", options, IdentifyOptions)
-    compliance_argument(options.compliance)
-    progress_argument(progress)
+    robot, options = _run_arguments(robot, measurements, options, progress)
     settings = select if isinstance(select, SelectionSettings) else \
         SelectionSettings(count=integer("select", select, 1), model=options.model)
     registration = registration_transform(registration)

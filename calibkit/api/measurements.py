@@ -12,7 +12,6 @@ from calibkit.api.argument_checks import (
     chain_values,
     joints_argument,
     measurement_kind,
-    measurement_sigmas,
     optional_instance,
     robot_argument,
 )
@@ -25,6 +24,7 @@ from calibkit.measurements import (
     DEFAULT_SIGMA_ROTATION_RAD,
     MeasurementKind,
     MeasurementSet,
+    measurement_sigmas,
 )
 from calibkit.measurements import read_measurements as read_measurements_of_chain
 from calibkit.robots.registry import Robot
@@ -40,8 +40,7 @@ def read_measurements(path: str | Path, robot: Robot, *, length_unit: str = "mm"
     ``length_unit``); the sigmas (m, rad) apply where the file has no sigma columns;
     ``markers``: which marker columns (default all); joint values far outside the limits are
     an error unless ``check_joint_limits`` is False."""
-    robot = robot_argument(robot)
-    sigma_position_m, sigma_rotation_rad = measurement_sigmas(sigma_position_m, sigma_rotation_rad)
+    robot = robot_argument(robot)  # the sigmas: checked by the reader (measurement_sigmas)
     if markers is not None:
         markers = marker_numbers(markers)
     return read_measurements_of_chain(

@@ -17,7 +17,6 @@ from calibkit.api.argument_checks import (
     joints_argument,
     marker_offsets,
     measurement_kind,
-    measurement_sigmas,
     optional_instance,
     progress_argument,
     robot_argument,
@@ -32,6 +31,7 @@ from calibkit.measurements import (
     DEFAULT_SIGMA_POSITION_M,
     DEFAULT_SIGMA_ROTATION_RAD,
     MeasurementKind,
+    measurement_sigmas,
 )
 from calibkit.model.parametric import ParametricModel
 from calibkit.robots.registry import Robot
