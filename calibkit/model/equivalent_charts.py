@@ -58,12 +58,8 @@ def nearest_equivalent(table: ParameterTable, values: np.ndarray, reference: np.
     return out
 
 
-def _wrapped(angle: float) -> float:
-    """``angle`` (rad) within [-pi, pi)."""
-    return float((angle + np.pi) % (2 * np.pi) - np.pi)
-
-
 def _distance(values: np.ndarray, reference: np.ndarray, thetas: list[int]) -> float:
+    """Squared distance of ``values`` from ``reference``, theta differences within [-pi, pi)."""
     difference = values - reference
-    difference[thetas] = [_wrapped(v) for v in difference[thetas]]
+    difference[thetas] = (difference[thetas] + np.pi) % (2 * np.pi) - np.pi
     return float(np.sum(difference ** 2))
