@@ -280,6 +280,26 @@ MUTANTS = [
     Mutant("the scene imports trimesh through Pinocchio's viser viewer",
            "calibkit/visual/meshcat_visualizer.py", '    blocked = "trimesh" not in',
            '    blocked = False and "trimesh" not in', (T + "test_cli_help.py",)),
+    # 0.2.5
+    Mutant("an identification reported in the chart its solver ended in",
+           "calibkit/identification/identify.py", "estimate=chart.values,",
+           "estimate=outcome.values,", (T + "test_equivalent_charts.py",)),
+    Mutant("a half turn's covariance kept without its signs",
+           "calibkit/model/equivalent_charts.py", "            signs[negated] = -signs[negated]",
+           "            pass", (T + "test_equivalent_charts.py",)),
+    Mutant("a chain joint renamed for Pinocchio looked up by its URDF name only",
+           "calibkit/model/frames.py", "for candidate in (name, name + CLASHING_JOINT_SUFFIX):",
+           "for candidate in (name,):", (T + "test_gravity_torques.py",)),
+    Mutant("chain joints called by the names Pinocchio reads them with",
+           "calibkit/model/urdf_chain.py",
+           "names = [urdf_joint_name(n) for n in full.names]", "names = list(full.names)",
+           (T + "test_urdf_chain_errors.py", T + "test_calibrated_urdf.py")),
+    Mutant("a joint origin kilometres away accepted", "calibkit/model/urdf_chain.py",
+           "MAX_ORIGIN_DISTANCE_M = 1e4", "MAX_ORIGIN_DISTANCE_M = 1e300",
+           (T + "test_hostile_inputs.py",)),
+    Mutant("a rank-deficient simulation set advises identify's options",
+           "calibkit/simulation/monte_carlo.py", "    except RankDeficient as error:",
+           "    except ZeroDivisionError as error:", (T + "test_simulate_robots.py",)),
 ]
 
 

@@ -73,6 +73,12 @@ def robot_specs():
                      "j2s6s200_link_base", "j2s6s200_end_effector")
     yield "so100", (str(robots / "so_arm_description" / "urdf" / "so100.urdf"), "base",
                     "gripper")
+    # through the gripper joint to the jaw: a chain joint named like a link; an ANYmal C leg:
+    # every joint named like a link, the other legs' too (locked)
+    yield "so100-jaw", (str(robots / "so_arm_description" / "urdf" / "so100.urdf"), "base",
+                        "jaw")
+    yield "anymal-leg", (str(robots / "anymal_c_simple_description" / "urdf" / "anymal.urdf"),
+                         "base", "LF_FOOT")
 
 
 SPECS = dict(robot_specs())

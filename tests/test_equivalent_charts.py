@@ -67,3 +67,46 @@ def test_a_turn_that_would_move_a_held_parameter_is_not_used(chain):
     np.testing.assert_array_equal(nearest_equivalent(table, aliased, values, free), aliased)
     all_free = list(range(len(table)))
     np.testing.assert_array_equal(nearest_equivalent(table, values, values, all_free), values)
+
+
+def test_an_identification_that_ends_in_another_chart_is_reported_in_the_start_chart(
+        monkeypatch):
+    """A solver that ends a half turn of frame 4 and a whole turn of theta2 away (the same
+    robot) is reported as the plain fit: the same estimate, and the same covariance, which
+    the half turn's negations of alpha5 and a5 would flip in sign against the others."""
+    from calibkit.identification import identify as identify_module
+    from calibkit.identification.identify import IdentifyOptions, identify
+    from calibkit.identification.problem import ParameterSpace
+    from calibkit.identification.solvers import SolverOutcome, evaluate, solve
+    from calibkit.measurements import MeasurementKind
+    from calibkit.robots.irb6600 import TABLE_5_1_DEVIATIONS
+    from calibkit.simulation.measurements import simulate_measurements
+
+    chain = load_robot("irb6600").chain
+    space = ParameterSpace.build(chain)
+    truth = space.table.nominal().copy()
+    for name, deviation in TABLE_5_1_DEVIATIONS.items():
+        truth[space.table.index(name)] += deviation
+    rng = np.random.default_rng(5)
+    joints = rng.uniform(chain.lower, chain.upper, (30, chain.n_joints))
+    data = simulate_measurements(space, truth, joints, MeasurementKind.POSE, 0.25e-3, 1e-3,
+                                 rng)
+    options = IdentifyOptions(model="complete")
+    plain = identify(chain, data, options)
+
+    def wandering_solve(problem, start, free, settings, at_start=None):
+        outcome = solve(problem, start, free, settings, at_start)
+        table = problem.space.table
+        values = half_turned(table, outcome.values, 4)
+        values[table.index("theta2")] += 2 * np.pi
+        return SolverOutcome(values, outcome.converged, outcome.iterations,
+                             evaluate(problem, values, free, False), outcome.ssq_history,
+                             outcome.message)
+
+    monkeypatch.setattr(identify_module, "solve", wandering_solve)
+    wandered = identify(chain, data, options)
+    negated = [space.table.index(name) for name in ("alpha5", "a5")]
+    assert set(negated) <= set(wandered.free) and plain.free == wandered.free
+    np.testing.assert_allclose(wandered.estimate, plain.estimate, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(wandered.covariance, plain.covariance, rtol=1e-7,
+                               atol=1e-9 * np.abs(plain.covariance).max())

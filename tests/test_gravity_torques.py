@@ -15,7 +15,7 @@ from calibkit.dynamics.setup import STANDARD_GRAVITY_M_S2, ComplianceSetup
 from calibkit.errors import InputError
 from calibkit.model.parametric import ParametricModel
 from calibkit.model.urdf_writer import chain_to_urdf
-from calibkit.robots import irb120
+from calibkit.robots import example_robot_data, irb120
 from calibkit.robots import irb6600 as irb6600_spec
 from calibkit.robots.registry import Robot, load_robot
 from tests.gravity_robots import irb120_robot, tiago
@@ -67,6 +67,10 @@ ROBOTS = {
     "panda": lambda: load_robot("panda"),
     "tiago": tiago,
     "irb120": irb120_robot,
+    # every joint named like a link (Pinocchio reads them renamed), the other legs locked
+    "anymal-leg": lambda: load_robot(str(
+        example_robot_data.robots_directory() / "anymal_c_simple_description" / "urdf"
+        / "anymal.urdf"), "base", "LF_FOOT"),
 }
 CASES = [
     ("irb6600", ComplianceSetup(175.0, (0.05, -0.1, 0.2))),
@@ -79,6 +83,7 @@ CASES = [
     ("tiago", ComplianceSetup(0.0, gravity_direction_base=WALL)),
     ("irb120", ComplianceSetup(0.5, (0.0, 0.01, 0.05))),
     ("irb120", ComplianceSetup(0.5, (0.0, 0.01, 0.05), gravity_direction_base=(0, 0, 1))),
+    ("anymal-leg", ComplianceSetup(2.0, (0.0, 0.0, 0.02), gravity_direction_base=TILTED)),
 ]
 
 

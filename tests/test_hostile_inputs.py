@@ -575,17 +575,37 @@ def test_urdfs_pinocchio_reads_but_no_chain_can_use(change, expected, tmp_path, 
     assert status == 2 and one_error_line(err) and expected in err
 
 
-def test_numpy_warnings_do_not_reach_the_terminal(tmp_path, capsys):
-    """A joint origin 1e300 m away overflows numpy on the way to its report (exit 3, the MDH
-    model misses the URDF): the report is the only line; numpy's RuntimeWarning, with its
-    line of source, is not printed."""
-    urdf = tmp_path / "far.urdf"
-    urdf.write_text(odd_variant("").replace('xyz="0.1 0 0.3"', 'xyz="1e300 0 0.3"', 1))
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")  # as on a terminal, where each would be printed
+def test_a_joint_origin_kilometres_away_is_a_unit_error(tmp_path, capsys):
+    """A joint origin 1e300 m away overflowed numpy on the way to an exit 3 ("the MDH model
+    misses the URDF"), and 1e7 m missed it by round-off alone: both are a typo or a unit
+    error, named as such (exit 2); 1e3 m is a long link, not an error."""
+    for far, expected in (("1e300", 2), ("1e7", 2), ("1e3", 0)):
+        urdf = tmp_path / f"far{far}.urdf"
+        urdf.write_text(odd_variant("").replace('xyz="0.1 0 0.3"', f'xyz="{far} 0 0.3"', 1))
         status, err = run(["identifiability", "--robot", urdf, "--base", "base_link",
                            "--tip", "tool"], capsys)
-    assert status == 3 and one_error_line(err)
+        assert status == expected, err
+        if expected == 2:
+            assert one_error_line(err) and f"joint 'j1' has origin xyz=\"{far} 0 0.3\"" in err
+            assert "more than 10000 m" in err and f"far{far}.urdf" in err
+
+
+def test_numpy_warnings_do_not_reach_the_terminal(monkeypatch, capsys):
+    """A command whose numbers overflow on the way to its report (here a stand-in for the
+    identifiability analysis): the report is the only line; numpy's RuntimeWarning, with its
+    line of source, is not printed."""
+    from calibkit.cli import identify as identify_command
+    from calibkit.errors import NumericalError
+
+    def overflowing(*args, **kwargs):
+        big = np.full(3, 1e300)
+        raise NumericalError(f"the analysis overflowed ({float(np.sum(big * big))})")
+
+    monkeypatch.setattr(identify_command, "identifiability", overflowing)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")  # as on a terminal, where each would be printed
+        status, err = run(["identifiability", "--robot", "irb6600"], capsys)
+    assert status == 3 and one_error_line(err) and "overflowed (inf)" in err
     assert not [w for w in caught if issubclass(w.category, RuntimeWarning)], caught
 
 

@@ -376,3 +376,30 @@ def test_bad_options_are_exit_2(tmp_path, capsys):
         assert main(["simulate", *options, "--out", str(out)]) == 2, options
         assert message in capsys.readouterr().err, options
         assert not out.exists()
+
+
+def test_a_rank_deficient_set_names_what_simulate_can_change():
+    """A set whose poses never move joint 6 cannot tell the tool's parameters from joint
+    6's (aL and alphaL here): the simulation says so with its own options (poses per set,
+    candidates, model), not identify's `fixed`, which simulate does not have."""
+    from calibkit.cli.errors import render
+    from calibkit.identification.problem import ParameterSpace
+    from calibkit.measurements import MeasurementKind
+    from calibkit.robots.registry import load_robot
+    from calibkit.simulation.measurements import simulate_measurements
+
+    chain = load_robot("irb6600").chain
+    space = ParameterSpace.build(chain)
+    rng = np.random.default_rng(2)
+    joints = rng.uniform(chain.lower, chain.upper, (40, chain.n_joints))
+    joints[:, 5] = 0.3
+    exact = simulate_measurements(space, space.table.nominal(), joints,
+                                  MeasurementKind.POSE, 0.25e-3, 1e-3, None)
+    context = monte_carlo.MonteCarloContext(chain, space, exact, exact, IdentifyOptions(),
+                                            space.table.nominal(), space.table.nominal())
+    with pytest.raises(RankDeficient) as caught:
+        monte_carlo.evaluate_set(context, list(range(30)))
+    assert caught.value.parameters and caught.value.joints == (6,)
+    message = render(caught.value)
+    assert all(name in message for name in caught.value.parameters)
+    assert "--select" in message and "--fix" not in message, message

@@ -69,11 +69,19 @@ def test_a_joint_named_like_a_link_off_the_chain_is_read():
     assert SO100.read_bytes() == original
 
 
-def test_a_chain_joint_named_like_a_link_is_refused():
-    with pytest.raises(InputError, match="joint 'gripper' between 'base' and 'jaw' has the "
-                                         "name of a link") as info:
-        UrdfChain(SO100, "base", "jaw")
-    assert "\n" not in str(info.value)
+def test_a_chain_joint_named_like_a_link_keeps_its_name():
+    """The SO-100 to its jaw moves the joint 'gripper' of the link 'gripper' (refused before:
+    Pinocchio reads it renamed): the chain calls it by its URDF name, and its FK is the
+    URDF's (yourdfpy's)."""
+    chain = UrdfChain(SO100, "base", "jaw")
+    assert chain.joint_names[-1] == "gripper" and chain.n_joints == 6
+    import yourdfpy  # noqa: PLC0415 - with trimesh 0.6 s: imported where a test uses it
+
+    urdf = yourdfpy.URDF.load(str(SO100), build_scene_graph=True, load_meshes=False)
+    for q in np.random.default_rng(8).uniform(chain.lower, chain.upper, (20, 6)):
+        urdf.update_cfg(dict(zip(chain.joint_names, q)))
+        np.testing.assert_allclose(chain.fk(q).homogeneous, urdf.get_transform("jaw", "base"),
+                                   atol=1e-12)
 
 
 def test_a_fixed_joint_named_like_the_tip_link_is_read():

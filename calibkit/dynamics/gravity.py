@@ -13,7 +13,7 @@ import pinocchio as pin
 
 from calibkit.dynamics.setup import ComplianceSetup
 from calibkit.errors import InputError
-from calibkit.model.frames import frame_index
+from calibkit.model.frames import frame_index, joint_id, urdf_joint_name
 from calibkit.robots.registry import Robot
 from calibkit.robots.urdf_geometry import chain_model
 
@@ -37,13 +37,13 @@ class GravityTorques:
         path = str(robot.urdf_path)
         links = chain_model(robot)
         self.joints = chain.joints
-        joint_ids = [links.getJointId(n) for n in chain.joint_names]
+        joint_ids = [joint_id(links, n) for n in chain.joint_names]
         self._q_index = np.array([links.idx_qs[j] for j in joint_ids])
         self._v_index = np.array([links.idx_vs[j] for j in joint_ids])
         base = links.frames[frame_index(links, chain.base_name)]
         if base.parentJoint != 0:
             raise InputError(f"the chain's base frame {chain.base_name} moves with joint "
-                             f"{links.names[base.parentJoint]}", file=path)
+                             f"{urdf_joint_name(links.names[base.parentJoint])}", file=path)
         # The base frame is fixed: its placement in the model's world is the frame placement.
         world_R_base = base.placement.rotation
         self.gravity_world_m_s2 = world_R_base @ self.setup.gravity_base_m_s2

@@ -35,6 +35,7 @@ from calibkit.identification.solvers import (
 )
 from calibkit.measurements import MeasurementSet
 from calibkit.model.chain import JointType, KinematicChain
+from calibkit.model.equivalent_charts import nearest_chart
 from calibkit.observability import observability_indices
 from calibkit.units import m_to_mm
 
@@ -154,7 +155,9 @@ class ModelErrorIndicator:
 
 @dataclass(frozen=True, eq=False)
 class IdentificationResult:
-    """Everything an identification produced; values in m and rad, covariance over ``free``."""
+    """Everything an identification produced; values in m and rad, covariance over ``free``.
+    ``estimate`` is in the chart nearest ``start`` (a fit a whole turn of a theta, or a coaxial
+    joint's half turn, away is moved back: ``model.equivalent_charts``)."""
 
     space: ParameterSpace
     model: str
@@ -290,14 +293,17 @@ def _identify(chain, measurements, options, initial, gravity,
         raise NumericalError("the normal matrix J^T W J is singular at the solution; add the "
                              "parameters with the largest correlations to `fixed`") from None
     root = inverse * unit_scale(problem, free)[:, None]
-    covariance = (root @ root.T) * factor
+    # reported in the chart nearest the start: a fit that ended a whole turn, or a coaxial
+    # joint's half turn, away is the same robot (model.equivalent_charts)
+    chart = nearest_chart(space.table, outcome.values, start, free)
+    covariance = chart.covariance((root @ root.T) * factor, free)
     leverage = _leverage(problem, outcome.values, free, at, inverse)
     outliers = _outliers(problem, r, leverage, factor, options.outlier_threshold)
     model_error = _model_error(problem, r, leverage)
     clock.lap("covariance")
     result = IdentificationResult(
         space=space, model=options.model.value, structural=structural, free=tuple(free),
-        start=start, estimate=outcome.values, covariance=covariance, variance_factor=factor,
+        start=start, estimate=chart.values, covariance=covariance, variance_factor=factor,
         converged=outcome.converged, iterations=outcome.iterations,
         ssq_history=outcome.ssq_history, message=outcome.message,
         condition_number=float(singular[0] / singular[-1]),

@@ -10,11 +10,15 @@ it is:
   next link is the tool (alphaL, aL, thetaL), frame 0's is link 1.
 
 A fit can end in another chart when a link's alpha, a and beta are all near zero (a joint
-coaxial with the one before it): the same robot, a theta pi away. The estimation errors of a
-simulation compare the estimate in the chart nearest the true values.
+coaxial with the one before it): the same robot, a theta pi away. An identification reports
+its estimate in the chart nearest its start (:func:`nearest_chart`, its covariance with the
+signs of the move), and a simulation's estimation errors compare the estimate in the chart
+nearest the true values.
 """
 
 from __future__ import annotations
+
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -23,13 +27,37 @@ from calibkit.model.parameters import ParameterTable
 _NEGATED = ("alpha", "a", "beta")
 
 
+@dataclass(frozen=True, eq=False)
+class ChartMove:
+    """An equivalent parameter vector (m, rad) and ``signs``, d values / d original per
+    parameter (+1, or -1 where a half turn negated it): a covariance C of the original
+    moves to diag(signs) C diag(signs)."""
+
+    values: np.ndarray
+    signs: np.ndarray
+
+    def covariance(self, covariance: np.ndarray, free: list[int] | tuple[int, ...]
+                   ) -> np.ndarray:
+        """``covariance`` over the parameters ``free`` of the original, for the moved ones."""
+        signs = self.signs[list(free)]
+        return covariance * np.outer(signs, signs)
+
+
 def nearest_equivalent(table: ParameterTable, values: np.ndarray, reference: np.ndarray,
                        free: list[int] | tuple[int, ...]) -> np.ndarray:
     """``values`` (m, rad) moved by the symmetries above to the equivalent vector nearest
-    ``reference`` (angles in rad and lengths in m alike); a symmetry is used only where every
-    parameter it changes is in ``free`` (the others stay where the model holds them), so the
-    kinematics of the result are those of ``values``."""
+    ``reference`` (:func:`nearest_chart`'s values)."""
+    return nearest_chart(table, values, reference, free).values
+
+
+def nearest_chart(table: ParameterTable, values: np.ndarray, reference: np.ndarray,
+                  free: list[int] | tuple[int, ...]) -> ChartMove:
+    """``values`` (m, rad) moved by the symmetries above to the equivalent vector nearest
+    ``reference`` (angles in rad and lengths in m alike), with the signs of the move; a
+    symmetry is used only where every parameter it changes is in ``free`` (the others stay
+    where the model holds them), so the kinematics of the result are those of ``values``."""
     out = np.array(values, dtype=float)
+    signs = np.ones(len(out))
     reference = np.asarray(reference, dtype=float)
     names, free_set = table.names, set(free)
 
@@ -51,11 +79,12 @@ def nearest_equivalent(table: ParameterTable, values: np.ndarray, reference: np.
         turned[negated] = -turned[negated]
         if _distance(turned, reference, thetas) < _distance(out, reference, thetas):
             out = turned
+            signs[negated] = -signs[negated]
     for i in thetas:  # whole turns off, where there are any (the others stay exact)
         turns = round((out[i] - reference[i]) / (2 * np.pi)) if i in free_set else 0
         if turns:
             out[i] -= turns * 2 * np.pi
-    return out
+    return ChartMove(out, signs)
 
 
 def _distance(values: np.ndarray, reference: np.ndarray, thetas: list[int]) -> float:

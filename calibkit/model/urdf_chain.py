@@ -14,7 +14,7 @@ from calibkit.errors import InputError
 from calibkit.io.files import check_input_file
 from calibkit.io.native_stderr import captured_native_stderr
 from calibkit.io.numbers import parse_number
-from calibkit.model.frames import frame_index
+from calibkit.model.frames import CLASHING_JOINT_SUFFIX, frame_index, urdf_joint_name
 from calibkit.model.joints import Joints, JointType
 
 _REVOLUTE = {"JointModelRX", "JointModelRY", "JointModelRZ", "JointModelRevoluteUnaligned"}
@@ -47,18 +47,13 @@ class UrdfChain:
             if not full.existFrame(name):
                 raise InputError(_unknown_frame(name, full), file=str(self.path))
         chain_ids = _chain_joint_ids(full, base, tip, self.path)
-        for j in chain_ids:
-            if full.names[j].endswith(CLASHING_JOINT_SUFFIX):
-                name = full.names[j].removesuffix(CLASHING_JOINT_SUFFIX)
-                raise InputError(f"joint '{name}' between '{base}' and '{tip}' has the name of "
-                                 "a link, which Pinocchio cannot tell apart from it: rename the "
-                                 "joint (or the link) in the URDF", file=str(self.path))
-        check_joint_elements(self.path, [full.names[j] for j in chain_ids])
+        names = [urdf_joint_name(n) for n in full.names]  # as the URDF calls them
+        check_joint_elements(self.path, [names[j] for j in chain_ids])
         for j in chain_ids:
             kind = full.joints[j].shortname()
             if kind not in _REVOLUTE | _PRISMATIC:
                 raise InputError(
-                    f"joint '{full.names[j]}' between '{base}' and '{tip}' is {kind}; only "
+                    f"joint '{names[j]}' between '{base}' and '{tip}' is {kind}; only "
                     "revolute, continuous and prismatic joints are supported",
                     file=str(self.path))
         locked = [j for j in range(1, full.njoints) if j not in chain_ids]
@@ -68,9 +63,9 @@ class UrdfChain:
         self.base_name, self.tip_name = base, tip
         self.base_id = frame_index(self.model, base)
         self.tip_id = frame_index(self.model, tip)
-        self.other_joint_names = tuple(full.names[j] for j in range(1, full.njoints)
+        self.other_joint_names = tuple(names[j] for j in range(1, full.njoints)
                                        if j not in chain_ids)
-        joint_names = tuple(full.names[j] for j in chain_ids)
+        joint_names = tuple(names[j] for j in chain_ids)
         unbounded = continuous_joint_names(text)
         continuous = np.array([n in unbounded for n in joint_names], dtype=bool)
         self.joints = Joints(
@@ -147,13 +142,6 @@ def continuous_joint_names(text: str) -> frozenset[str]:
         return frozenset()
     root = _parsed(text)
     return frozenset(j.get("name") for j in root.iter("joint") if j.get("type") == "continuous")
-
-
-# A moving joint named like a link gives Pinocchio two frames of one name, and its
-# buildReducedModel then fails ("Several frames match the filter"); such a joint is renamed
-# with this suffix in the text Pinocchio reads (the user's document is never changed). A
-# calibration chain cannot contain one (UrdfChain says so); off the chain it is locked anyway.
-CLASHING_JOINT_SUFFIX = "__calibkit_joint"
 
 
 def pinocchio_urdf_text(text: str) -> str:
@@ -234,12 +222,16 @@ MIN_AXIS_LENGTH = 1e-6  # a shorter axis is a typo, and its direction lost to ro
 # a longer one is a typo too, and from 1e154 its squared length overflows Pinocchio's
 # normalisation (NaN directions)
 MAX_AXIS_LENGTH = 1e6
+# a joint origin farther than this (m) from its parent link is a typo or a unit error: from
+# 1e7 m the MDH model's round-off alone misses the URDF, and 1e300 overflows
+MAX_ORIGIN_DISTANCE_M = 1e4
 
 
 def check_joint_elements(path: Path, joint_names: list[str]) -> None:
     """What Pinocchio accepts but a calibration chain cannot use: a link with two parent
-    joints (not a tree), a zero or vanishing axis, a lower limit above the upper one, a joint
-    that mimics another (not an independent joint)."""
+    joints (not a tree), a joint origin more than MAX_ORIGIN_DISTANCE_M from its parent (any
+    joint of the document), a zero or vanishing axis, a lower limit above the upper one, a
+    joint that mimics another (not an independent joint)."""
     try:
         document = etree.parse(str(path))
     except (etree.XMLSyntaxError, OSError) as exc:
@@ -255,6 +247,15 @@ def check_joint_elements(path: Path, joint_names: list[str]) -> None:
             raise InputError(f"link '{link}' is the child of {len(joints)} joints "
                              f"({', '.join(joints)}); a URDF is a tree: each link has one "
                              "parent joint", file=str(path))
+    for name, element in elements.items():
+        origin = element.find("origin")
+        numbers = [parse_number(v) for v in ((origin.get("xyz") or "") if origin is not None
+                                             else "").split()]
+        if len(numbers) == 3 and None not in numbers and not np.hypot.reduce(
+                np.array(numbers, dtype=float)) <= MAX_ORIGIN_DISTANCE_M:
+            raise InputError(f"joint '{name}' has origin xyz=\"{origin.get('xyz')}\", more "
+                             f"than {MAX_ORIGIN_DISTANCE_M:g} m from its parent link; URDF "
+                             "lengths are in metres", file=str(path))
     for name in joint_names:
         element = elements.get(name)
         if element is None:

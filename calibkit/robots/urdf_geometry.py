@@ -11,6 +11,7 @@ import pinocchio as pin
 
 from calibkit.errors import InputError
 from calibkit.io.native_stderr import captured_native_stderr
+from calibkit.model.frames import joint_id
 from calibkit.model.urdf_chain import pinocchio_urdf_text, read_urdf_model
 from calibkit.robots import example_robot_data
 from calibkit.robots.registry import Robot
@@ -29,13 +30,10 @@ def chain_model(robot: Robot) -> pin.Model:
         raise InputError(f"robot {robot.name} has no URDF")
     full = read_urdf_model(robot.urdf_path)
     chain = robot.chain
-    for name in chain.joint_names:
-        if not full.existJointName(name):
-            raise InputError(f"no joint {name} of the chain", file=str(robot.urdf_path))
+    chain_ids = set(_joint_ids(full, chain.joint_names, robot.urdf_path))
     for name in (chain.base_name, chain.tip_name):
         if not full.existFrame(name):
             raise InputError(f"no frame {name} of the chain", file=str(robot.urdf_path))
-    chain_ids = {full.getJointId(n) for n in chain.joint_names}
     locked = [j for j in range(1, full.njoints) if j not in chain_ids]
     return pin.buildReducedModel(full, locked, pin.neutral(full)) if locked else full
 
@@ -65,14 +63,23 @@ def urdf_text_geometry_models(text: str, urdf_path: Path, joint_names: Sequence[
         geometry = pin.buildGeomFromUrdfString(
             model, text, geometry_type, package_dirs=package_dirs + [str(urdf_path.parent)],
             mesh_loader=_MESH_LOADER)
-    missing = [n for n in joint_names if not model.existJointName(n)]
-    if missing:
-        raise InputError(f"{urdf_path}: no joint {missing[0]} of the chain")
-    chain_joints = {model.getJointId(n) for n in joint_names}
+    chain_joints = set(_joint_ids(model, joint_names, urdf_path))
     locked = [j for j in range(1, model.njoints) if j not in chain_joints]
     if locked:
         model, geometry = pin.buildReducedModel(model, geometry, locked, pin.neutral(model))
     return model, geometry
+
+
+def _joint_ids(model: pin.Model, joint_names: Sequence[str], urdf_path: Path) -> list[int]:
+    """The model's indices of the chain's joints (URDF names); an InputError naming the first
+    joint the model does not have."""
+    ids = []
+    for name in joint_names:
+        try:
+            ids.append(joint_id(model, name))
+        except KeyError:
+            raise InputError(f"no joint {name} of the chain", file=str(urdf_path)) from None
+    return ids
 
 
 def mesh_error_text(error: ValueError) -> str:

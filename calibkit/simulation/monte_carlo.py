@@ -15,6 +15,7 @@ from functools import cached_property
 
 import numpy as np
 
+from calibkit.errors import RankDeficient
 from calibkit.identification.accuracy import rms_report
 from calibkit.identification.identify import IdentificationResult, IdentifyOptions, identify
 from calibkit.identification.problem import CalibrationProblem, ParameterSpace
@@ -121,8 +122,16 @@ def predicted_rms(context: MonteCarloContext, validation: np.ndarray, free: list
 def evaluate_set(context: MonteCarloContext, rows: list[int]) -> SetOutcome:
     """Identify from the measured ``rows``; errors against the reference, validation on the
     true poses of the other candidates, Cramer-Rao bound of the set."""
-    result = identify(context.chain, context.measured.subset(rows), context.options,
-                      initial=context.start, gravity=context.space.gravity)
+    try:
+        result = identify(context.chain, context.measured.subset(rows), context.options,
+                          initial=context.start, gravity=context.space.gravity)
+    except RankDeficient as error:  # its advice (poses to add, `fixed`) is identify's
+        still = f" (joints {', '.join(map(str, error.joints))} barely move in it)" \
+            if error.joints else ""
+        raise RankDeficient(
+            f"rank-deficient design: {', '.join(error.parameters)} cannot be identified from "
+            f"a set of {len(rows)} of the candidates{still}; raise `select` (poses per set) or "
+            "`candidates`, or choose another `model`", error.parameters, error.joints) from None
     free = list(result.free)
     validation = np.setdiff1d(np.arange(len(context.exact)), rows)
     j = context.measured_jacobian[context.rows_of(rows)][:, free]

@@ -18,7 +18,7 @@ from calibkit.export.calibrated_urdf import calibrated_urdf
 from calibkit.io.native_stderr import captured_native_stderr
 from calibkit.model.base_fold import BASE_NAMES
 from calibkit.model.chain import KinematicChain
-from calibkit.model.frames import frame_index
+from calibkit.model.frames import frame_index, joint_id
 from calibkit.model.urdf_writer import chain_to_urdf
 from calibkit.robots.registry import Robot
 from calibkit.robots.urdf_geometry import mesh_error_text, urdf_text_geometry_models
@@ -106,7 +106,7 @@ def _urdf_robot(text: str, urdf_path: Path, joint_names: Sequence[str]) -> Scene
 def _q_index(model: pin.Model, joint_names: Sequence[str]) -> tuple[int, ...]:
     index = []
     for name in joint_names:
-        joint = model.getJointId(name)
+        joint = joint_id(model, name)
         if model.nqs[joint] != 1:
             raise ValueError(f"joint {name} has {model.nqs[joint]} configuration values; the "
                              "scene draws revolute and prismatic joints")
