@@ -18,6 +18,7 @@ nearest the true values.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -59,27 +60,23 @@ def nearest_chart(table: ParameterTable, values: np.ndarray, reference: np.ndarr
     out = np.array(values, dtype=float)
     signs = np.ones(len(out))
     reference = np.asarray(reference, dtype=float)
-    names, free_set = table.names, set(free)
-
-    def index(name: str) -> int | None:
-        return table.index(name) if name in names else None
-
-    thetas = [i for k in range(len(names)) if (i := index(f"theta{k}")) is not None] \
-        + [i for i in (index("thetaL"),) if i is not None]
-    for k in range(len(thetas) - 1):
-        theta, following = thetas[k], thetas[k + 1]
-        suffix = names[following][len("theta"):]
-        negated = [i for prefix in _NEGATED if (i := index(prefix + suffix)) is not None]
-        changed = [theta, following, *negated]
-        if not set(changed) <= free_set:
+    free_set = set(int(i) for i in free)
+    thetas, half_turns = _symmetries(table.names)
+    for theta, following, negated in half_turns:
+        if not free_set.issuperset((theta, following, *negated)):
             continue
-        turned = out.copy()
-        turned[theta] += np.pi
-        turned[following] -= np.pi
-        turned[negated] = -turned[negated]
-        if _distance(turned, reference, thetas) < _distance(out, reference, thetas):
-            out = turned
-            signs[negated] = -signs[negated]
+        # the squared distance changes only in the parameters the half turn changes
+        now = _angle(out[theta] - reference[theta]) ** 2 + \
+            _angle(out[following] - reference[following]) ** 2 + \
+            sum((out[i] - reference[i]) ** 2 for i in negated)
+        turned = _angle(out[theta] + np.pi - reference[theta]) ** 2 + \
+            _angle(out[following] - np.pi - reference[following]) ** 2 + \
+            sum((out[i] + reference[i]) ** 2 for i in negated)
+        if turned < now:
+            out[theta] += np.pi
+            out[following] -= np.pi
+            out[list(negated)] *= -1.0
+            signs[list(negated)] *= -1.0
     for i in thetas:  # whole turns off, where there are any (the others stay exact)
         turns = round((out[i] - reference[i]) / (2 * np.pi)) if i in free_set else 0
         if turns:
@@ -87,8 +84,23 @@ def nearest_chart(table: ParameterTable, values: np.ndarray, reference: np.ndarr
     return ChartMove(out, signs)
 
 
-def _distance(values: np.ndarray, reference: np.ndarray, thetas: list[int]) -> float:
-    """Squared distance of ``values`` from ``reference``, theta differences within [-pi, pi)."""
-    difference = values - reference
-    difference[thetas] = (difference[thetas] + np.pi) % (2 * np.pi) - np.pi
-    return float(np.sum(difference ** 2))
+@functools.lru_cache(maxsize=64)
+def _symmetries(names: tuple[str, ...]
+                ) -> tuple[tuple[int, ...], tuple[tuple[int, int, tuple[int, ...]], ...]]:
+    """The table's theta indices (frames 0..N, then the tool's) and per half turn of a frame
+    (theta, the next theta, the next link's alpha, a and beta that it negates)."""
+    index = {name: i for i, name in enumerate(names)}
+    thetas = tuple(index[f"theta{k}"] for k in range(len(names)) if f"theta{k}" in index) \
+        + tuple(index[name] for name in ("thetaL",) if name in index)
+    half_turns = []
+    for theta, following in zip(thetas, thetas[1:]):
+        suffix = names[following][len("theta"):]
+        negated = tuple(index[prefix + suffix] for prefix in _NEGATED
+                        if prefix + suffix in index)
+        half_turns.append((theta, following, negated))
+    return thetas, tuple(half_turns)
+
+
+def _angle(difference: float) -> float:
+    """``difference`` (rad) wrapped into [-pi, pi)."""
+    return float((difference + np.pi) % (2 * np.pi) - np.pi)
