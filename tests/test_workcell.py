@@ -239,3 +239,35 @@ def test_view_draws_blocked_beams(tmp_path, capsys, irb6600):
     status = main(["view", "--measurements", str(poses), "--beam-radius", "10",
                    "--html", str(tmp_path / "other.html")])
     assert status == 2 and "--beam-radius needs --sensor" in capsys.readouterr().err
+
+
+def test_self_collision_of_a_chain_through_a_joint_named_like_a_link():
+    """The SO-100 to its jaw (its joint 'gripper' has the name of a link, and Pinocchio reads
+    it renamed; an IndexError before): the checked pairs collide where Pinocchio's own
+    collision check of the URDF as it is says they do, at 300 random configurations."""
+    import pinocchio as pin
+
+    from calibkit.robots import example_robot_data
+    from calibkit.robots.registry import load_robot
+
+    path = example_robot_data.robots_directory() / "so_arm_description" / "urdf" / "so100.urdf"
+    robot = load_robot(str(path), "base", "jaw")
+    geometry = RobotGeometry(robot)
+    model = pin.buildModelFromUrdf(str(path))
+    shapes = pin.buildGeomFromUrdf(model, str(path), pin.GeometryType.COLLISION,
+                                   package_dirs=[str(path.parent)]
+                                   + example_robot_data.package_directories())
+    names = [shape.name for shape in shapes.geometryObjects]
+    for first, second in geometry.checked_pairs:
+        shapes.addCollisionPair(pin.CollisionPair(names.index(first), names.index(second)))
+    data, shape_data = model.createData(), pin.GeometryData(shapes)
+    joints = [model.getJointId(name) for name in robot.chain.joint_names]
+    rng = np.random.default_rng(1)
+    decided = {True: 0, False: 0}
+    for q in rng.uniform(robot.chain.lower, robot.chain.upper, (300, robot.chain.n_joints)):
+        full = pin.neutral(model)
+        full[[model.idx_qs[j] for j in joints]] = q
+        colliding = pin.computeCollisions(model, data, shapes, shape_data, full, False)
+        assert geometry.self_colliding(q) == colliding, q
+        decided[colliding] += 1
+    assert decided[True] >= 10 and decided[False] >= 100, decided

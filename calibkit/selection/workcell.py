@@ -26,7 +26,7 @@ from calibkit.arguments import flag, optional_number
 from calibkit.blas_threads import one_blas_thread
 from calibkit.errors import InputError
 from calibkit.geometry import rotation_between
-from calibkit.model.frames import frame_index
+from calibkit.model.frames import frame_index, joint_id
 from calibkit.model.parametric import ParametricModel
 from calibkit.robots.registry import Robot
 from calibkit.robots.urdf_geometry import chain_geometry_models, mesh_error_text
@@ -95,13 +95,13 @@ class RobotGeometry:
         chain = robot.chain
         self.chain, self.model, self.geometry = chain, model, geometry
         self.data, self.geometry_data = model.createData(), pin.GeometryData(geometry)
-        self.q_index = [model.idx_qs[model.getJointId(n)] for n in chain.joint_names]
+        self.q_index = [model.idx_qs[joint_id(model, n)] for n in chain.joint_names]
         for frame in (chain.base_name, chain.tip_name):
             if not model.existFrame(frame):
                 raise InputError(f"{robot.urdf_path}: no frame {frame} of the chain")
         self.base_frame = frame_index(model, chain.base_name)
         self.tip_frame = frame_index(model, chain.tip_name)
-        self.last_joint = model.getJointId(chain.joint_names[-1])
+        self.last_joint = joint_id(model, chain.joint_names[-1])
         self._check_frames(ParametricModel(chain))
         self._set_pairs()
 
