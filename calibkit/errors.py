@@ -133,7 +133,8 @@ class UnsafeTargets(UnreachableTargets):
 
 
 def shown_value(value: object) -> str:
-    """A value as a message shows it: text quoted, one line, at most 80 characters."""
-    text = repr(value) if isinstance(value, str) else str(value)
+    """A value as a message shows it: text quoted (a text choice, a StrEnum member, as its
+    text), one line, at most 80 characters."""
+    text = repr(str(value)) if isinstance(value, str) else str(value)
     text = text.replace("\n", "\\n").replace("\r", "\\r")
     return text if len(text) <= 80 else text[:77] + "..."

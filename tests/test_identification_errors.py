@@ -74,3 +74,11 @@ def test_the_command_line_shows_flags_for_the_options(tmp_path, irb6600, data, c
 def test_rank_deficient_carries_parameters_and_joints():
     error = RankDeficient("message", parameters=["a4", "d4"], joints=[3])
     assert error.parameters == ("a4", "d4") and error.joints == (3,)
+
+
+def test_a_choice_is_shown_as_its_text():
+    """A loss that does not go with Gauss-Newton is shown as the text it was given ('huber'),
+    not as the enum member it was turned into."""
+    with pytest.raises(InvalidOption) as caught:
+        SolverSettings(solver="gauss-newton", loss="huber")
+    assert str(caught.value).endswith("got 'huber'"), str(caught.value)

@@ -98,3 +98,62 @@ def test_a_fixed_joint_named_like_the_tip_link_is_read():
         urdf.update_cfg(dict(zip(chain.joint_names, q)))
         np.testing.assert_allclose(chain.fk(q).homogeneous,
                                    urdf.get_transform("gripperStator", "link00"), atol=1e-12)
+
+
+def named_like_links_urdf() -> str:
+    """A 3R arm whose fixed joints 'l1' and 'base' and moving joint 'l3' have the names of
+    links: l1 -(fixed l1)- l1b -(l3)- l2 -(j3)- l3 -(fixed base)- tool, base -(j1)- l1."""
+    def link(name):
+        return f'<link name="{name}"/>'
+
+    def joint(name, kind, parent, child, xyz, axis="0 0 1"):
+        moving = kind != "fixed"
+        return (f'<joint name="{name}" type="{kind}"><parent link="{parent}"/><child '
+                f'link="{child}"/><origin xyz="{xyz}" rpy="0.1 0.2 0.3"/>'
+                + (f'<axis xyz="{axis}"/><limit lower="-2" upper="2" effort="1" '
+                   'velocity="1"/>' if moving else "") + "</joint>")
+
+    return ('<robot name="names">' + "".join(link(n) for n in
+                                              ("base", "l1", "l1b", "l2", "l3", "tool"))
+            + joint("j1", "revolute", "base", "l1", "0 0 0.3")
+            + joint("l1", "fixed", "l1", "l1b", "0 0 0.05")
+            + joint("l3", "revolute", "l1b", "l2", "0.05 0 0.1", "0 1 0")
+            + joint("j3", "revolute", "l2", "l3", "0 0 0.4", "0 1 0")
+            + joint("base", "fixed", "l3", "tool", "0.1 0 0") + "</robot>")
+
+
+def test_fixed_and_moving_joints_named_like_links_in_a_reduced_chain(tmp_path):
+    """From l1 (joint j1 locked: Pinocchio reduces the model) through the fixed joint 'l1' and
+    the moving joint 'l3' to the tip behind the fixed joint 'base' (a traceback before, for
+    the fixed joints: "Several frames match the filter"): the chain's joints carry the URDF's
+    names and its FK is the URDF's (yourdfpy's); the frames are the links'."""
+    path = tmp_path / "names.urdf"
+    path.write_text(named_like_links_urdf())
+    chain = UrdfChain(path, "l1", "tool")
+    assert chain.joint_names == ("l3", "j3") and chain.other_joint_names == ("j1",)
+    import yourdfpy  # noqa: PLC0415 - with trimesh 0.6 s: imported where a test uses it
+
+    urdf = yourdfpy.URDF.load(str(path), build_scene_graph=True, load_meshes=False)
+    for q in np.random.default_rng(9).uniform(chain.lower, chain.upper, (10, 2)):
+        urdf.update_cfg({"j1": 0.0, **dict(zip(chain.joint_names, q))})
+        np.testing.assert_allclose(chain.fk(q).homogeneous, urdf.get_transform("tool", "l1"),
+                                   atol=1e-12)
+    whole = UrdfChain(path, "base", "l3")  # the links 'base' and 'l3', not the joints
+    assert whole.joint_names == ("j1", "l3", "j3")
+    q = np.array([0.3, -0.4, 0.5])
+    urdf.update_cfg(dict(zip(whole.joint_names, q)))
+    np.testing.assert_allclose(whole.fk(q).homogeneous, urdf.get_transform("l3", "base"),
+                               atol=1e-12)
+
+
+def test_unknown_frames_are_named_by_the_urdf_names_only(tmp_path):
+    """The frame list of an unknown frame has the URDF's names (a joint named like a link
+    once), and the name Pinocchio reads a renamed joint by is no frame of the URDF."""
+    path = tmp_path / "names.urdf"
+    path.write_text(named_like_links_urdf())
+    with pytest.raises(InputError) as info:
+        UrdfChain(path, "base", "toool")
+    assert str(info.value).endswith("unknown frame 'toool'; the URDF has base, j1, j3, l1, "
+                                    "l1b, l2, l3, tool"), str(info.value)
+    with pytest.raises(InputError, match="unknown frame 'l3__calibkit_joint'"):
+        UrdfChain(path, "base", "l3__calibkit_joint")

@@ -271,3 +271,27 @@ def test_self_collision_of_a_chain_through_a_joint_named_like_a_link():
         assert geometry.self_colliding(q) == colliding, q
         decided[colliding] += 1
     assert decided[True] >= 10 and decided[False] >= 100, decided
+
+
+def test_no_checked_pair_is_of_one_body_or_neighbouring_bodies():
+    """The pairs left out of the self-collision check are those of one body or of a parent
+    and its child (and those touching in nearly every configuration): on an ANYmal C leg
+    (315 pairs) every such pair is out, as Pinocchio's own model says, and random leg poses
+    pass the check (removing pairs from Pinocchio's live list of them shifted the list, and
+    parent-child pairs stayed: no pose passed)."""
+    from calibkit.robots import example_robot_data
+    from calibkit.robots.registry import load_robot
+
+    path = example_robot_data.robots_directory() / "anymal_c_simple_description" / "urdf" / \
+        "anymal.urdf"
+    robot = load_robot(str(path), "base", "LF_FOOT")
+    geometry = RobotGeometry(robot)
+    body_of = {shape.name: shape.parentJoint for shape in geometry.geometry.geometryObjects}
+    parents = geometry.model.parents
+    assert len(geometry.checked_pairs) > 100
+    for first, second in geometry.checked_pairs:
+        a, b = body_of[first], body_of[second]
+        assert a != b and parents[a] != b and parents[b] != a, (first, second)
+    rng = np.random.default_rng(4)
+    poses = rng.uniform(robot.chain.lower, robot.chain.upper, (50, robot.chain.n_joints))
+    assert sum(not geometry.self_colliding(q) for q in poses) >= 10

@@ -1,9 +1,11 @@
-"""Frames of a Pinocchio model by name, where a URDF gives a link and a joint the same name
-(the Z1's tip link ``gripperStator`` on a fixed joint of that name): Pinocchio then has two
-frames of that name and wants their type. A link's frame is what calibkit means by a frame
-name. A moving joint named like a link (the SO-100's ``gripper``, every leg joint of ANYmal C)
-is renamed with :data:`CLASHING_JOINT_SUFFIX` before Pinocchio reads the URDF
-(``urdf_chain.pinocchio_urdf_text``): :func:`joint_id` finds it by its URDF name."""
+"""Frames of a Pinocchio model by the URDF's names. A link's frame is what calibkit means by a
+frame name. A joint named like a link (the SO-100's ``gripper``, every leg joint of ANYmal C,
+the Z1's fixed ``gripperStator``) would give Pinocchio two frames of one name; it is renamed
+with :data:`CLASHING_JOINT_SUFFIX` before Pinocchio reads the URDF
+(``urdf_chain.pinocchio_urdf_text``): :func:`joint_id` finds it by its URDF name, and the
+frame of the renamed joint is none of the URDF's frames (:func:`has_frame`,
+:func:`urdf_frame_names`). :func:`frame_index` still prefers the link's frame where a model
+read as it is has two of one name."""
 
 from __future__ import annotations
 
@@ -24,8 +26,8 @@ def frame_index(model: pin.Model, name: str) -> int:
     raise KeyError(f"no frame '{name}'")
 
 
-# A moving joint named like a link gives Pinocchio two frames of one name, and its
-# buildReducedModel then fails ("Several frames match the filter"); such a joint is renamed
+# A joint named like a link gives Pinocchio two frames of one name, and its buildReducedModel
+# then fails ("Several frames match the filter"); such a joint, fixed or moving, is renamed
 # with this suffix in the text Pinocchio reads (the user's document is never changed).
 CLASHING_JOINT_SUFFIX = "__calibkit_joint"
 
@@ -43,3 +45,15 @@ def joint_id(model: pin.Model, name: str) -> int:
 def urdf_joint_name(pinocchio_name: str) -> str:
     """The URDF's name of a joint Pinocchio calls ``pinocchio_name``."""
     return pinocchio_name.removesuffix(CLASHING_JOINT_SUFFIX)
+
+
+def has_frame(model: pin.Model, name: str) -> bool:
+    """Whether the URDF that ``model`` was read from has a link or joint ``name`` (the
+    internal names of renamed joints are not the URDF's)."""
+    return not name.endswith(CLASHING_JOINT_SUFFIX) and bool(model.existFrame(name))
+
+
+def urdf_frame_names(model: pin.Model) -> list[str]:
+    """The URDF's link and joint names among ``model``'s frames, sorted (renamed joints by
+    their URDF names, each name once, without Pinocchio's ``universe``)."""
+    return sorted({urdf_joint_name(frame.name) for frame in model.frames} - {"universe"})

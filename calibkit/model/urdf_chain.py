@@ -14,7 +14,13 @@ from calibkit.errors import InputError
 from calibkit.io.files import check_input_file
 from calibkit.io.native_stderr import captured_native_stderr
 from calibkit.io.numbers import parse_number
-from calibkit.model.frames import CLASHING_JOINT_SUFFIX, frame_index, urdf_joint_name
+from calibkit.model.frames import (
+    CLASHING_JOINT_SUFFIX,
+    frame_index,
+    has_frame,
+    urdf_frame_names,
+    urdf_joint_name,
+)
 from calibkit.model.joints import Joints, JointType
 
 _REVOLUTE = {"JointModelRX", "JointModelRY", "JointModelRZ", "JointModelRevoluteUnaligned"}
@@ -44,7 +50,7 @@ class UrdfChain:
         text = read_urdf_text(self.path)
         full = read_urdf_model(self.path, text)
         for name in (base, tip):
-            if not full.existFrame(name):
+            if not has_frame(full, name):
                 raise InputError(_unknown_frame(name, full), file=str(self.path))
         chain_ids = _chain_joint_ids(full, base, tip, self.path)
         names = [urdf_joint_name(n) for n in full.names]  # as the URDF calls them
@@ -147,13 +153,12 @@ def continuous_joint_names(text: str) -> frozenset[str]:
 def pinocchio_urdf_text(text: str) -> str:
     """``text`` as calibkit gives it to Pinocchio: every continuous joint made revolute with
     limits of +-CONTINUOUS_LIMIT_RAD (and a zero effort and velocity where the limit gave
-    none), and every moving joint named like a link renamed with CLASHING_JOINT_SUFFIX;
-    ``text`` itself where neither applies."""
+    none), and every joint named like a link (fixed or moving) renamed with
+    CLASHING_JOINT_SUFFIX; ``text`` itself where neither applies."""
     root = _parsed(text)
     links = {link.get("name") for link in root.iter("link")}
     joints = list(root.iter("joint"))
-    clashing = {j.get("name") for j in joints
-                if j.get("type") != "fixed" and j.get("name") in links}
+    clashing = {j.get("name") for j in joints if j.get("name") in links}
     continuous = [j for j in joints if j.get("type") == "continuous"]
     if not clashing and not continuous:
         return text
@@ -290,7 +295,7 @@ LISTED_FRAMES = 20
 def _unknown_frame(name: str, model: pin.Model) -> str:
     """What to say of a frame name the URDF does not have: its frames, or for a large URDF
     the names closest to the one given."""
-    names = sorted({f.name for f in model.frames if f.name != "universe"})
+    names = urdf_frame_names(model)
     if len(names) <= LISTED_FRAMES:
         return f"unknown frame '{name}'; the URDF has {', '.join(names)}"
     close = difflib.get_close_matches(name, names, n=5, cutoff=0.5)

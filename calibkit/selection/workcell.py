@@ -77,6 +77,11 @@ def frames_above_floor(model: ParametricModel, q: np.ndarray, floor_z_m: float) 
     return bool(min(heights) >= floor_z_m)
 
 
+def _pair_indices(geometry: pin.GeometryModel) -> list[tuple[int, int]]:
+    """The geometry's collision pairs as (first, second) shape indices, copied."""
+    return [(int(pair.first), int(pair.second)) for pair in geometry.collisionPairs]
+
+
 class RobotGeometry:
     """The URDF collision geometry of ``robot`` on its calibration chain, placements in the
     chain's reference frame."""
@@ -135,13 +140,15 @@ class RobotGeometry:
         objects = self.geometry.geometryObjects
         parents = self.model.parents
         self.geometry.addAllCollisionPairs()
-        for pair in list(self.geometry.collisionPairs):
-            a, b = objects[pair.first].parentJoint, objects[pair.second].parentJoint
+        # the pairs as index tuples: Pinocchio's collisionPairs hands out live views into its
+        # vector, which a removal shifts (the views then name the next pairs)
+        for first, second in _pair_indices(self.geometry):
+            a, b = objects[first].parentJoint, objects[second].parentJoint
             if a == b or parents[a] == b or parents[b] == a:
-                self.geometry.removeCollisionPair(pair)
+                self.geometry.removeCollisionPair(pin.CollisionPair(first, second))
         rng = np.random.default_rng(0)
         lower, upper = self.chain.joints.sampling_bounds()
-        pairs = list(self.geometry.collisionPairs)
+        pairs = _pair_indices(self.geometry)
         self.geometry_data = pin.GeometryData(self.geometry)
         touching = np.zeros(len(pairs))
         for _ in range(SETUP_SAMPLES):
@@ -149,9 +156,9 @@ class RobotGeometry:
             pin.computeCollisions(self.model, self.data, self.geometry, self.geometry_data,
                                   self.configuration(q), False)
             touching += [r.isCollision() for r in self.geometry_data.collisionResults]
-        for pair, count in zip(pairs, touching):
+        for (first, second), count in zip(pairs, touching):
             if count >= ALWAYS_TOUCHING_SHARE * SETUP_SAMPLES:
-                self.geometry.removeCollisionPair(pair)
+                self.geometry.removeCollisionPair(pin.CollisionPair(first, second))
         self.geometry_data = pin.GeometryData(self.geometry)
         self.checked_pairs = [(objects[p.first].name, objects[p.second].name)
                               for p in self.geometry.collisionPairs]
