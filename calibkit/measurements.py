@@ -17,9 +17,12 @@ from calibkit.io.csv_table import CsvTable
 from calibkit.model.chain import KinematicChain
 from calibkit.units import length_scale_to_m, mm_to_m, mrad_to_rad
 
-_MARKER_X = re.compile(r"^x(\d+)$")
+_MARKER_X = re.compile(r"^x([1-9]\d*)$")
 SIGMA_POSITION_COLUMNS = ("sx", "sy", "sz")
 SIGMA_ROTATION_COLUMNS = ("sgx", "sgy", "sgz")
+MEASUREMENT_COLUMNS = ("x", "y", "z", "gx", "gy", "gz", *SIGMA_POSITION_COLUMNS,
+                       *SIGMA_ROTATION_COLUMNS)
+_MARKER_COLUMN = re.compile(r"^[xyz][1-9]\d*$")
 # The standard deviations a measurement can have: a nanometre (nanoradian) to a kilometre
 # (a thousand radians). Beyond them the weights 1/sigma (squared in the information matrix)
 # overflow or vanish: a position sigma of 1e-308 m stopped the pose selection with numpy's
@@ -169,6 +172,7 @@ def measurements_from_table(table: CsvTable, chain: KinematicChain, length_unit:
     sigma_position_m, sigma_rotation_rad = measurement_sigmas(sigma_position_m,
                                                               sigma_rotation_rad)
     scale = length_scale_to_m(length_unit)
+    _check_near_misses(table)
     joints = read_joints(table, chain, length_unit, check_joint_limits)
     n = len(table)
     has_orientation = [table.has(c) for c in ("gx", "gy", "gz")]
@@ -228,6 +232,22 @@ def measurements_from_table(table: CsvTable, chain: KinematicChain, length_unit:
         rotations=rotations, sigma_position=sigma_position, sigma_rotation=sigma_rotation,
         marker_ids=marker_ids, line_numbers=tuple(table.line_number(i) for i in range(n)),
         sigmas_from_file=sigmas_from_file, source_table=table)
+
+
+def _check_near_misses(table: CsvTable) -> None:
+    """An InputError for a column that is a measurement column but for its spelling ('SX',
+    'X1', 'x_1', 'x01', 'Gx '): other columns are ignored, so such a column would silently
+    drop the file's sigmas or a marker."""
+    for column in table.header:
+        if column in MEASUREMENT_COLUMNS or _MARKER_COLUMN.match(column):
+            continue
+        plain = re.sub(r"(?<=[a-z])0+(?=\d)", "", column.strip().lower().replace("_", ""))
+        if plain in MEASUREMENT_COLUMNS or _MARKER_COLUMN.match(plain):
+            raise InputError(f"column '{column}' would be ignored; did you mean "
+                             f"'{plain}'? (measurement columns are x, y, z, gx, gy, gz, "
+                             "sx, sy, sz, sgx, sgy, sgz and x1, y1, z1, ..., in lower case; "
+                             "other columns are ignored)", file=table.source, row=1,
+                             column=column)
 
 
 def _sigmas(table: CsvTable, columns: tuple[str, ...], default: float, scale: float,

@@ -165,3 +165,23 @@ def test_select_for_reflectors(tmp_path, capsys):
     report = json.loads((tmp_path / "sel.json").read_text())
     assert len(report["parameters"]) == 24 + 9  # 4R + 2P + 3 per reflector
     assert sum(name.startswith("marker") for name in report["parameters"]) == 9
+
+
+def test_bounds_of_a_prismatic_joint_are_in_mm(tmp_path, capsys):
+    """TIAGo's torso (joint 1, prismatic, 0..350 mm): --bounds 0:10 and --joint1-range
+    100,200 are millimetres (read as degrees before: q1 up to 174 mm, and "empty range" for
+    100,200 in mixed units); the candidates' torso values lie inside them."""
+    from calibkit.robots import example_robot_data
+
+    urdf = example_robot_data.robots_directory() / "tiago_description" / "robots" / \
+        "tiago_no_hand.urdf"
+    robot = ["--robot", str(urdf), "--base", "base_link", "--tip", "arm_6_link"]
+    for limits, (low, high) in ((["--bounds", "0:10," + ",".join(["-60:60"] * 6)], (0, 10)),
+                                (["--joint1-range", "100,200"], (100, 200))):
+        out = tmp_path / "c.csv"
+        assert main(["candidates", *robot, "--count", "30", *limits, "--out", str(out)]) == 0
+        torso = np.loadtxt(out, delimiter=",", skiprows=1)[:, 0]  # q1 in mm
+        assert low <= torso.min() and torso.max() <= high and np.ptp(torso) > 0.5 * (high - low)
+    assert main(["candidates", *robot, "--count", "30", "--joint1-range", "400,500", "--out",
+                 str(tmp_path / "d.csv")]) == 2
+    assert "empty range for joint q1: [0.4, 0.35] m" in capsys.readouterr().err

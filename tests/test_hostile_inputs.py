@@ -213,6 +213,22 @@ def test_bad_selection_files(text, expected, workspace, tmp_path, capsys):
     assert not (tmp_path / "scene.html").exists()
 
 
+def test_view_animates_the_selection_of_a_simulate_summary(workspace, tmp_path, capsys):
+    """A simulate summary keeps its selection as 'selected_rows' (refused before, though the
+    help offered a run's summary): the scene is the one of a select file with those rows."""
+    summary = workspace / "base" / "summary.json"
+    rows = json.loads(summary.read_text())["selected_rows"]
+    (tmp_path / "sel.json").write_text(json.dumps({"rows": rows}))
+    scenes = []
+    for selection in (summary, tmp_path / "sel.json"):
+        html = tmp_path / f"{len(scenes)}.html"
+        status, err = run(["view", "--measurements", workspace / "base" / "candidates.csv",
+                           "--selection", selection, "--html", html], capsys)
+        assert status == 0, err
+        scenes.append(html.read_bytes())
+    assert scenes[0] == scenes[1] and len(rows) == 30
+
+
 def test_view_of_measurements_in_the_wrong_length_unit(workspace, tmp_path, capsys):
     """Millimetres read as metres put the markers kilometres away: view refuses them as
     identify does (it drew the scene before)."""
@@ -449,11 +465,37 @@ def test_a_fit_with_few_redundant_equations_warns(workspace, tmp_path, capsys):
 def test_two_names_of_one_compliance(workspace, tmp_path, capsys):
     """c2 and c02 both parse as joint 2 (the later row silently won)."""
     path = tmp_path / "p.csv"
-    path.write_text("name,identified\nc2,5\nc02,7\n")
+    complete = (workspace / "id" / "parameters.csv").read_text()
+    path.write_text(complete + "c2,urad/Nm,0,5,5,,\nc02,urad/Nm,0,7,7,,\n")
+    line = len(complete.splitlines()) + 2
     status, err = run(["fk", "--parameters", path, "--joints", workspace / "j.csv", "--out",
                        tmp_path / "o.csv"], capsys)
-    assert status == 2 and one_error_line(err) and "line 3, column 'name'" in err
+    assert status == 2 and one_error_line(err) and f"line {line}, column 'name'" in err, err
     assert "c02 and c2 both name the compliance of joint 2" in err
+
+
+def test_a_parameters_file_that_lost_a_row(workspace, tmp_path, capsys):
+    """A calibration's parameters file without its a2 row (the nominal a2 was silently
+    applied: corrected joints 8 mrad off) names the missing row; a true robot for simulate
+    may list only its deviations."""
+    rows = (workspace / "id" / "parameters.csv").read_text().splitlines(keepends=True)
+    path = tmp_path / "p.csv"
+    path.write_text("".join(r for r in rows if not r.startswith("a2,")))
+    for command in (["fk", "--joints", workspace / "j.csv"],
+                    ["correct", "--targets", workspace / "targets.csv"]):
+        out = tmp_path / f"{command[0]}.csv"
+        status, err = run([*command, "--parameters", path, "--out", out], capsys)
+        assert status == 2 and one_error_line(err) and "p.csv" in err, err
+        assert "no row for a2: a calibration's parameters file lists every parameter of the " \
+               f"robot ({len(rows) - 1};" in err and not out.exists()
+    deviations = tmp_path / "true.csv"
+    deviations.write_text("name,unit,identified\na2,mm,320.5\n")
+    status, err = run(["simulate", "--deviations", deviations, "--random-sets", "0",
+                       "--candidates", "60", "--select", "20", "--no-report", "--out",
+                       tmp_path / "sim"], capsys)
+    assert status == 0, err
+    summary = json.loads((tmp_path / "sim" / "summary.json").read_text())
+    assert summary["settings"]["deviations"] == "file"
 
 
 @pytest.mark.parametrize("value", ["-1", "2", "nan"])
@@ -979,3 +1021,91 @@ def test_a_validation_file_in_other_units_is_refused_as_the_measurements_are(
     assert status == 2 and one_error_line(err) and str(validation) in err
     assert "check --length-unit" in err
     assert not out.exists()
+
+
+@pytest.mark.parametrize("first_line, expected", [
+    ("# measured on 2026-12-01", "the first line starts with '#'; it must be the header"),
+    ("q1;q2;q3;q4;q5;q6;x;y;z", "the header is separated by semicolons; calibkit reads "
+                                "comma-separated files"),
+    ("q1\tq2\tq3\tq4\tq5\tq6\tx\ty\tz", "the header is separated by tabs"),
+])
+def test_a_header_that_is_no_comma_separated_header(first_line, expected, tmp_path, capsys):
+    """A comment line first, or a table separated by ';' or tabs, was reported as a field
+    count of line 2 ("18 fields, expected 1") or as missing joint columns."""
+    path = tmp_path / "m.csv"
+    separator = ";" if ";" in first_line else "\t" if "\t" in first_line else ","
+    path.write_text(first_line + "\n" + separator.join(["0.1"] * 9) + "\n")
+    status, err = run(["identify", "--measurements", path, "--out", tmp_path / "o"], capsys)
+    assert status == 2 and one_error_line(err) and "m.csv, line 1: " + expected in err, err
+
+
+@pytest.mark.parametrize("rename, marker", [
+    ({"sx": "SX", "sy": "SY", "sz": "SZ"}, False), ({"sgx": "Sgx"}, False),
+    ({"x1": "X1", "y1": "Y1", "z1": "Z1"}, True), ({"x1": "x01", "y1": "y01", "z1": "z01"}, True),
+    ({"x1": "x_1"}, True),
+])
+def test_a_measurement_column_spelled_otherwise_is_named(rename, marker, workspace, tmp_path,
+                                                          capsys):
+    """Sigma or marker columns in other capitals or with a leading zero or an underscore
+    were ignored as unknown columns: the file's sigmas silently gave way to the defaults,
+    or a marker was left out of the fit (exit 0 both)."""
+    root = Path(__file__).resolve().parents[1]
+    source = root / "examples" / "ur5" / "measurements.csv" if marker \
+        else workspace / "sel.csv"
+    lines = source.read_text().splitlines()
+    header = [rename.get(c, c) for c in lines[0].split(",")]
+    path = tmp_path / "m.csv"
+    path.write_text("\n".join([",".join(header), *lines[1:]]) + "\n")
+    robot = ["--robot", "ur5"] if marker else []
+    status, err = run(["identify", *robot, "--measurements", path, "--out", tmp_path / "o"],
+                      capsys)
+    first = next(iter(rename.values()))
+    assert status == 2 and one_error_line(err) and f"column '{first}' would be ignored; " \
+        f"did you mean '{next(iter(rename))}'?" in err, err
+    assert not (tmp_path / "o").exists()
+
+
+def test_a_prismatic_joint_in_metres_is_named_in_the_gross_error_warning(tmp_path, capsys):
+    """TIAGo's torso written in metres in a file read in mm (0.1-0.3 'mm' of a 350 mm
+    stroke): the fit warns of a residual far beyond the noise and names the joint."""
+    urdf = Path(__file__).resolve().parents[2] / "shared" / "data" / "tiago_mocap" / \
+        "tiago_48_schunk.urdf"
+    robot = ["--robot", urdf, "--base", "base_link", "--tip", "wrist_ft_tool_link"]
+    assert main([str(a) for a in ["simulate", *robot, "--measure", "position", "--candidates",
+                                  "60", "--random-sets", "0", "--no-report", "--out",
+                                  tmp_path / "sim"]]) == 0
+    capsys.readouterr()
+    metres = rewrite_column(tmp_path / "sim" / "candidates.csv", tmp_path / "m.csv", "q1",
+                            lambda mm: repr(float(mm) / 1000))
+    status, err = run(["identify", *robot, "--model", "offsets", "--measurements", metres,
+                       "--no-report", "--out", tmp_path / "id"], capsys)
+    assert status == 0 and err.startswith("warning: the fit leaves a position RMS of"), err
+    assert "prismatic joint 1 (torso_lift_joint) spans" in err and "(in metres in a file " \
+        "read in mm?)" in err
+
+
+def test_an_option_given_twice_is_a_usage_error(tmp_path, capsys):
+    """click keeps the last of a repeated option: `simulate --noise N1 --noise N2` simulated
+    N2 alone with exit 0. Every command refuses a single-valued option given twice (exit 2,
+    one line, nothing written); options that take several (--fix) and flags may repeat."""
+    import click
+
+    from calibkit.cli.app import COMMANDS, LazyGroup
+    from calibkit.cli.command import CalibkitCommand
+
+    group = LazyGroup()
+    for name in COMMANDS:
+        assert isinstance(group.get_command(click.Context(group), name), CalibkitCommand), name
+    out = tmp_path / "sim"
+    assert main(["simulate", "--noise", "N1", "--noise", "N2", "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err == "error: option '--noise' is given 2 times; it takes one value (the last one " \
+                  "would win)\n" and not out.exists()
+    joints = tmp_path / "j.csv"
+    joints.write_text("q1,q2,q3,q4,q5,q6\n0.1,0.2,0.3,0.4,0.5,0.6\n")
+    assert main(["fk", "--joints", str(joints), "--out", str(tmp_path / "a.csv"), "--out",
+                 str(tmp_path / "b.csv")]) == 2
+    assert "option '--out' is given 2 times" in capsys.readouterr().err
+    assert not (tmp_path / "a.csv").exists() and not (tmp_path / "b.csv").exists()
+    assert main(["identifiability", "--fix", "a2", "--fix", "d4"]) in (0, 2)
+    assert "given 2 times" not in capsys.readouterr().err

@@ -218,6 +218,7 @@ def test_a_selected_set_that_does_not_converge_is_exit_3(tmp_path, capsys):
     err = capsys.readouterr().err
     assert status == 3 and err.count("\n") == 1
     assert "did not converge in 1 iterations" in err and "--max-iter" in err
+    assert "or take --solver lm (Gauss-Newton's undamped steps can cycle" in err
     assert not out.exists()
 
 

@@ -218,8 +218,14 @@ def test_infeasible_work_cell_is_reported(tmp_path, capsys):
     status = main(["candidates", "--count", "1", "--sensor", "0,0,500", "--max-incline", "90",
                    "--beam-radius", "10", "--out", str(out)])
     err = capsys.readouterr().err
-    assert status == 3 and "pass the work-cell checks" in err and "out of 10100" in err
+    assert status == 3 and "pass the work-cell checks (beam) out of 10100" in err, err
+    assert "the beam's capsule reaches the tip frame's origin" in err and "--beam-radius" in err
     assert not out.exists()
+    status = main(["candidates", "--count", "1", "--sensor", "0,0,500", "--max-incline", "90",
+                   "--floor", "5000", "--out", str(out)])
+    err = capsys.readouterr().err
+    assert status == 3 and "pass the work-cell checks (floor) out of" in err, err
+    assert "capsule" not in err and not out.exists()
 
 
 def test_view_draws_blocked_beams(tmp_path, capsys, irb6600):
@@ -295,3 +301,15 @@ def test_no_checked_pair_is_of_one_body_or_neighbouring_bodies():
     rng = np.random.default_rng(4)
     poses = rng.uniform(robot.chain.lower, robot.chain.upper, (50, robot.chain.n_joints))
     assert sum(not geometry.self_colliding(q) for q in poses) >= 10
+
+
+def test_a_path_that_cannot_be_chained_is_a_numerical_outcome(tmp_path, capsys):
+    """Too few poses chained with line of sight is what the search found, as too few pass
+    the checks (exit 3 both; the chaining said exit 2, a user mistake)."""
+    out = tmp_path / "c.csv"
+    status = main(["candidates", "--robot", "ur5", "--count", "60", "--beam-radius", "20",
+                   "--path", "--out", str(out)])
+    err = capsys.readouterr().err
+    assert status == 3 and "poses could be chained with line of sight and the work-cell " \
+        "checks (asked 60)" in err and err.count("\n") == 1, err
+    assert not out.exists()

@@ -22,7 +22,7 @@ from calibkit.api.argument_checks import (
     robot_argument,
 )
 from calibkit.arguments import flag, instance, integer, number, point, vector
-from calibkit.errors import InputError, choice
+from calibkit.errors import InputError, NumericalError, choice
 from calibkit.identification.compliance import NONE, ComplianceOptions, gravity_model
 from calibkit.identification.identifiability import Identifiability, structural_identifiability
 from calibkit.identification.models import Model, candidate_parameters
@@ -94,13 +94,14 @@ def candidate_poses(robot: Robot, count: int, *, sensor_m: Sequence[float] | Non
     accept = workcell_predicate(robot, workcell or WorkcellConstraint(), sensor.location_m)
     oversample = 10 if path else 1
     joints = sample_candidates(model, count * oversample, sensor, low, high, seed,
-                               accept=accept, progress=progress)
+                               accept=accept, progress=progress,
+                               checks=(workcell or WorkcellConstraint()).checks)
     if path:
         order = order_as_path(model, sensor, joints, path_steps, accept,
                               progress=progress, length=count)
         if len(order) < count:
             checks = "and the work-cell checks " if accept else ""
-            raise InputError(f"only {len(order)} poses could be chained with line of sight "
+            raise NumericalError(f"only {len(order)} poses could be chained with line of sight "
                              f"{checks}(asked {count}); raise `max_incline_rad` or move the "
                              "sensor")
         joints = joints[order[:count]]

@@ -9,6 +9,7 @@ import numpy as np
 
 from calibkit.api.calibration import calibrate
 from calibkit.api.calibration_files import FOLDER_NAMES
+from calibkit.cli.command import CalibkitCommand
 from calibkit.cli.identify import (
     frame_options,
     identification_options,
@@ -40,7 +41,7 @@ from calibkit.selection.select import SelectionSettings
 from calibkit.units import mm_to_m, mrad_to_rad
 
 
-@click.command("calibrate")
+@click.command("calibrate", cls=CalibkitCommand)
 @robot_options
 @length_unit_option
 @click.option("--measurements", "measurements_path", required=True,
@@ -92,7 +93,7 @@ def calibrate_command(robot_spec, base, tip, length_unit, ignore_joint_limits,
     warn_of_the_fit(calibration.result)
 
 
-@click.command("register")
+@click.command("register", cls=CalibkitCommand)
 @click.option("--guides", "guides_path", required=True, type=click.Path(dir_okay=False),
               help="Measured reference points: point, x, y, z (mm, tracker frame).")
 @click.option("--nominal", default="irb6600", show_default=True,

@@ -7,6 +7,7 @@ from __future__ import annotations
 import click
 
 from calibkit.api.correction import correct, read_targets
+from calibkit.cli.command import CalibkitCommand
 from calibkit.cli.compliance_options import payload_options
 from calibkit.cli.options import (
     input_files,
@@ -28,7 +29,7 @@ from calibkit.units import m_to_mm
 from calibkit.workflows.correct import Correction, JumpLimit
 
 
-@click.command("correct")
+@click.command("correct", cls=CalibkitCommand)
 @robot_options
 @click.option("--parameters", "parameters_path", required=True, type=click.Path(dir_okay=False),
               help="parameters.csv of the calibrated robot.")

@@ -7,6 +7,7 @@ import click
 import numpy as np
 import pinocchio as pin
 
+from calibkit.cli.command import CalibkitCommand
 from calibkit.cli.options import input_files
 from calibkit.cli.types import integer_range
 from calibkit.io.atomic import check_output_folder, write_folder
@@ -19,7 +20,7 @@ from calibkit.robots.registry import load_robot
 DEMO_FILES = ("joints.csv", "poses.csv", "ik.csv", "summary.json")
 
 
-@click.command("demo")
+@click.command("demo", cls=CalibkitCommand)
 @click.option("--count", default=20, show_default=True, type=integer_range(1, 100_000),
               help="Random configurations inside the joint limits.")
 @click.option("--seed", default=0, show_default=True, type=integer_range(0, None),

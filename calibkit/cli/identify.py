@@ -10,6 +10,7 @@ import pinocchio as pin
 from calibkit.api.calibration import identify
 from calibkit.api.calibration_files import FOLDER_NAMES
 from calibkit.api.poses import identifiability
+from calibkit.cli.command import CalibkitCommand
 from calibkit.cli.compliance_options import compliance_options, compliance_options_of
 from calibkit.cli.options import (
     SIGMA_POSITION_MM,
@@ -190,7 +191,7 @@ def registration_of(registration_path: str | None) -> pin.SE3 | None:
     return None if registration_path is None else read_registration(registration_path)
 
 
-@click.command("identify")
+@click.command("identify", cls=CalibkitCommand)
 @robot_options
 @length_unit_option
 @click.option("--measurements", "measurements_path", required=True,
@@ -232,7 +233,7 @@ def identify_command(robot_spec, base, tip, length_unit, ignore_joint_limits, me
     warn_of_the_fit(calibration.result)
 
 
-@click.command("identifiability")
+@click.command("identifiability", cls=CalibkitCommand)
 @robot_options
 @click.option("--model", type=click.Choice(MODELS), default="thesis", show_default=True)
 @measure_options

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import click
 
+from calibkit.cli.command import CalibkitCommand
 from calibkit.cli.compliance_options import payload_options
 from calibkit.cli.options import (
     input_files,
@@ -32,7 +33,7 @@ from calibkit.kinematics.reach import check_target_units
 INPUT_PREFIX = "input_"
 
 
-@click.command("fk")
+@click.command("fk", cls=CalibkitCommand)
 @robot_options
 @parameters_option
 @length_unit_option
@@ -65,7 +66,7 @@ def fk_command(robot_spec, base, tip, parameters_path, length_unit, ignore_joint
     write_text_atomic(out_path, format_csv(kept + list(POSE_COLUMNS), rows), inputs=inputs)
 
 
-@click.command("ik")
+@click.command("ik", cls=CalibkitCommand)
 @robot_options
 @parameters_option
 @length_unit_option

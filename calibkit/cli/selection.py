@@ -8,6 +8,7 @@ import click
 import numpy as np
 
 from calibkit.api.poses import candidate_poses, design_bounds, select_poses
+from calibkit.cli.command import CalibkitCommand
 from calibkit.cli.compliance_options import compliance_options, compliance_options_of
 from calibkit.cli.options import (
     SIGMA_POSITION_MM,
@@ -29,6 +30,7 @@ from calibkit.io.columns import joint_cells, read_joints
 from calibkit.io.csv_table import CsvTable, format_csv, format_number
 from calibkit.io.json_files import json_text
 from calibkit.measurements import MeasurementKind
+from calibkit.model.chain import KinematicChain
 from calibkit.robots.registry import load_robot
 from calibkit.selection.candidates import (
     DEFAULT_SENSOR_MM,
@@ -40,9 +42,19 @@ from calibkit.selection.workcell import WorkcellConstraint
 from calibkit.units import mm_to_m, mrad_to_rad
 
 
-def parse_pair(text: str | None, option: str):
-    """LOW,HIGH in degrees as two angles (rad), None when not given; an InputError unless both are
-    finite and LOW <= HIGH."""
+def _to_si(values, revolute: bool) -> np.ndarray:
+    """Joint values as the command line takes them (deg, or mm for a prismatic joint) in
+    rad or m."""
+    return np.deg2rad(values) if revolute else mm_to_m(np.asarray(values, dtype=float))
+
+
+def _unit_words(revolute: bool) -> str:
+    return "in degrees" if revolute else "in mm (a prismatic joint)"
+
+
+def parse_pair(text: str | None, option: str, revolute: bool = True):
+    """LOW,HIGH in degrees (mm for a prismatic joint) as two joint values (rad, m), None when
+    not given; an InputError unless both are finite and LOW <= HIGH."""
     if text is None:
         return None
     try:
@@ -50,28 +62,30 @@ def parse_pair(text: str | None, option: str):
     except ValueError:
         values = []
     if len(values) != 2 or not all(np.isfinite(values)) or values[0] > values[1]:
-        raise InputError(f"{option} takes LOW,HIGH in degrees, got '{text}'")
-    return np.deg2rad(values)
+        raise InputError(f"{option} takes LOW,HIGH {_unit_words(revolute)}, got '{text}'")
+    return _to_si(values, revolute)
 
 
-def parse_bounds(text: str | None, n_joints: int):
-    """--bounds LOW:HIGH,... (deg) as (lower, upper) in rad, or (None, None)."""
+def parse_bounds(text: str | None, chain: KinematicChain):
+    """--bounds LOW:HIGH,... (deg; mm for a prismatic joint) as (lower, upper) in rad and m,
+    or (None, None)."""
     if text is None:
         return None, None
     parts = text.split(",")
-    if len(parts) != n_joints:
-        raise InputError(f"--bounds needs {n_joints} LOW:HIGH pairs, got {len(parts)}")
+    if len(parts) != chain.n_joints:
+        raise InputError(f"--bounds needs {chain.n_joints} LOW:HIGH pairs, got {len(parts)}")
     pairs = []
-    for k, part in enumerate(parts, start=1):
+    for k, (part, revolute) in enumerate(zip(parts, chain.joints.revolute), start=1):
         low, sep, high = part.partition(":")
         try:
             pair = (float(low), float(high))
         except ValueError:
             pair = None
         if not sep or pair is None or not np.all(np.isfinite(pair)) or pair[0] > pair[1]:
-            raise InputError(f"--bounds: joint {k} needs LOW:HIGH in degrees, got '{part}'")
-        pairs.append(pair)
-    values = np.deg2rad(np.array(pairs))
+            raise InputError(f"--bounds: joint {k} needs LOW:HIGH {_unit_words(revolute)}, "
+                             f"got '{part}'")
+        pairs.append(_to_si(pair, revolute))
+    values = np.array(pairs)
     return values[:, 0], values[:, 1]
 
 
@@ -81,7 +95,7 @@ def sidecar_path(out_path: str) -> str:
     return (out_path[:-4] if out_path.endswith(".csv") else out_path) + ".json"
 
 
-@click.command("candidates")
+@click.command("candidates", cls=CalibkitCommand)
 @robot_options
 @click.option("--count", required=True, type=integer_range(1, 10_000_000))
 @click.option("--sensor", default=",".join(f"{v:g}" for v in DEFAULT_SENSOR_MM),
@@ -89,10 +103,11 @@ def sidecar_path(out_path: str) -> str:
 @click.option("--max-incline", "max_incline_deg", type=number_range(0, 180), default=30.0,
               show_default=True, help="Largest angle (deg) between tool z and the sensor.")
 @click.option("--joint1-range", "joint1_range", default=None,
-              help="LOW,HIGH (deg) work-cell bound on joint 1, e.g. -60,60.")
+              help="LOW,HIGH (deg; mm for a prismatic joint) work-cell bound on joint 1, "
+                   "e.g. -60,60.")
 @click.option("--bounds", default=None,
-              help="Joint bounds in degrees, LOW:HIGH per joint separated by commas "
-                   "(default: the robot's limits).")
+              help="Joint bounds in degrees (mm for a prismatic joint), LOW:HIGH per joint "
+                   "separated by commas (default: the robot's limits).")
 @click.option("--path", "as_path", is_flag=True,
               help="Order the poses as a path that keeps the line of sight between them.")
 @click.option("--path-steps", type=integer_range(1, 1000), default=20, show_default=True)
@@ -107,13 +122,14 @@ def candidates_command(robot_spec, base, tip, count, sensor, max_incline_deg, jo
     refuse_overwriting_inputs({"out": out_path, "out (settings)": sidecar_path(out_path)},
                               inputs)
     robot = load_robot(robot_spec, base, tip)
-    user_lower, user_upper = parse_bounds(bounds, robot.chain.n_joints)
+    user_lower, user_upper = parse_bounds(bounds, robot.chain)
     total = count * (11 if as_path else 1)  # drawn (ten times as many for a path), joined
     with progress_bar("candidates", total, "pose") as advance:
         poses = candidate_poses(
             robot, count, sensor_m=mm_to_m(parse_triple(sensor, "--sensor")),
             max_incline_rad=np.deg2rad(max_incline_deg), lower=user_lower, upper=user_upper,
-            joint1_range_rad=parse_pair(joint1_range, "--joint1-range"),
+            joint1_range_rad=parse_pair(joint1_range, "--joint1-range",
+                                        bool(robot.chain.joints.revolute[0])),
             workcell=WorkcellConstraint.from_mm(floor_mm, self_collision, beam_radius_mm),
             seed=seed, path=as_path, path_steps=path_steps, progress=advance)
     header = [f"q{k}" for k in range(1, robot.chain.n_joints + 1)] + ["incline_deg"]
@@ -131,7 +147,7 @@ def candidates_command(robot_spec, base, tip, count, sensor, max_incline_deg, jo
     click.echo(f"wrote {count} candidates to {out_path}")
 
 
-@click.command("select")
+@click.command("select", cls=CalibkitCommand)
 @robot_options
 @click.option("--candidates", "candidates_path", required=True, type=click.Path(dir_okay=False))
 @click.option("--count", required=True, type=integer_range(1, 10_000_000))

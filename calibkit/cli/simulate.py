@@ -6,6 +6,7 @@ import click
 import numpy as np
 
 from calibkit.api.simulation import SIMULATION_FILES, simulate
+from calibkit.cli.command import CalibkitCommand
 from calibkit.cli.compliance_options import compliance_options, parse_gravity, parse_payload
 from calibkit.cli.options import (
     input_files,
@@ -77,7 +78,7 @@ def compliance_settings(compliance_text: str | None, payload_text: str | None,
             "stiffness_nm_per_rad": parse_stiffness(stiffness_text)}
 
 
-@click.command("simulate")
+@click.command("simulate", cls=CalibkitCommand)
 @robot_options
 @click.option("--noise", default="N1", show_default=True,
               help="N1, N2, N3 (Table 5.2) or POS_MM,ROT_MRAD.")
@@ -144,8 +145,8 @@ def simulate_command(robot_spec, base, tip, noise, deviations, scale, n_candidat
         markers_mm=tuple(tuple(float(v) for v in parse_triple(text, "--marker"))
                          for text in marker_offsets),
         **compliance_settings(compliance_text, payload_text, gravity_text, stiffness_text))
-    true_values = None if deviations_file is None else read_parameters(deviations_file,
-                                                                       robot.chain.table)
+    true_values = None if deviations_file is None else read_parameters(
+        deviations_file, robot.chain.table, complete=False)  # the rest: no deviation
     with progress_bar(f"simulate {noise}", random_sets + 1, "set") as advance:
         simulation = simulate(settings, robot=robot, true_values=true_values, jobs=jobs,
                               progress=advance)

@@ -9,6 +9,7 @@ from collections import Counter
 import click
 import numpy as np
 
+from calibkit.cli.command import CalibkitCommand
 from calibkit.cli.compliance_options import payload_options
 from calibkit.cli.errors import flag_of, one_line
 from calibkit.cli.identify import parse_markers
@@ -34,7 +35,7 @@ ANIMATION_ROWS = 60  # without --selection, the animation goes through the first
 _OPTION = re.compile(r"`([A-Za-z_][A-Za-z0-9_]*)`")
 
 
-@click.command("view")
+@click.command("view", cls=CalibkitCommand)
 @robot_options
 @parameters_option
 @length_unit_option
@@ -50,8 +51,8 @@ _OPTION = re.compile(r"`([A-Za-z_][A-Za-z0-9_]*)`")
                    "tip at each and animate the robot through them (no measurements).")
 @click.option("--markers", "markers_text", default=None)
 @click.option("--selection", "selection_path", default=None, type=click.Path(dir_okay=False),
-              help="JSON with 'rows' (from select, or a run's summary.json selection): "
-                   "animate through those poses.")
+              help="JSON with 'rows' (from select), or the summary.json of calibrate or "
+                   "simulate: animate through its selected poses.")
 @click.option("--sensor", default=None, help="Sensor X,Y,Z (mm, in the scene's frame) to draw.")
 @click.option("--beam-radius", "beam_radius_mm", type=POSITIVE,
               default=None, help="Draw the beams from the sensor to the measured points, red "
@@ -162,16 +163,17 @@ def _with_flags(text: str) -> str:
 
 
 def _selection_rows(path: str, n: int) -> tuple[int, ...]:
-    """The 0-based rows of a selection JSON (``rows``, or ``selection.rows`` of a summary)."""
+    """The 0-based rows of a selection JSON (``rows``; ``selection.rows`` of a calibrate
+    summary, ``selected_rows`` of a simulate summary)."""
     document = read_json(path)
     rows = None
     if isinstance(document, dict):
-        rows = document.get("rows")
+        rows = document.get("rows", document.get("selected_rows"))
         if rows is None and isinstance(document.get("selection"), dict):
             rows = document["selection"].get("rows")
     if not isinstance(rows, list):
-        raise InputError("expected a JSON object with a list 'rows' (or 'selection.rows')",
-                         file=path)
+        raise InputError("expected a JSON object with a list 'rows' (or a summary's "
+                         "'selection.rows' or 'selected_rows')", file=path)
     if not rows:
         raise InputError("'rows' is empty; a selection needs at least one row", file=path)
     for value in rows:

@@ -126,6 +126,9 @@ class ModelErrorIndicator:
     training_position_rms_mm: float
     noise_position_rms_mm: float
     sigmas_from_file: bool
+    # what may explain a gross error: a prismatic joint that barely moves (in metres in a
+    # file read in mm?)
+    hints: tuple[str, ...] = ()
 
     @property
     def ratio(self) -> float:
@@ -142,7 +145,8 @@ class ModelErrorIndicator:
         return (f"the fit leaves a position RMS of {self.training_position_rms_mm:.4g} mm, "
                 f"{self.ratio:.3g} times what the measurement noise predicts "
                 f"({self.noise_position_rms_mm:.3g} mm): check the robot, the measurement "
-                "frame, and the file's units and columns")
+                "frame, and the file's units and columns"
+                + "".join(f"; {hint}" for hint in self.hints))
 
     def summary(self) -> dict:
         """The ``model_error`` block of summary.json."""
@@ -404,7 +408,15 @@ def _model_error(problem: CalibrationProblem, weighted_residual: np.ndarray,
     training = float(np.sqrt(np.sum(error ** 2) / points))
     predicted = float(np.sqrt(np.sum(sigma[position] ** 2 * (1.0 - leverage[position]))
                               / points))
-    return ModelErrorIndicator(m_to_mm(training), m_to_mm(predicted), m.sigmas_from_file)
+    chain = problem.space.chain
+    hints = tuple(
+        f"prismatic joint {j} ({chain.joint_names[j - 1]}) spans "
+        f"{m_to_mm(np.ptp(m.joints[:, j - 1])):.3g} mm of its "
+        f"{m_to_mm(chain.upper[j - 1] - chain.lower[j - 1]):.3g} mm range (in metres in a "
+        "file read in mm?)" for j in barely_moving_joints(chain, m.joints)
+        if chain.joint_types[j - 1] is JointType.PRISMATIC)
+    return ModelErrorIndicator(m_to_mm(training), m_to_mm(predicted), m.sigmas_from_file,
+                               hints)
 
 
 def _outliers(problem: CalibrationProblem, weighted_residual: np.ndarray,

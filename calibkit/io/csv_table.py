@@ -48,6 +48,7 @@ class CsvTable:
         if not lines or not any(cell.strip() for cell in lines[0]):
             raise InputError("empty file; expected a header row", file=source)
         header = tuple(cell.strip() for cell in lines[0])
+        _check_header_line(header, source)
         seen = set()
         for name in header:
             if not name:
@@ -134,3 +135,18 @@ def _shown(text: str) -> str:
     """A cell as an error message shows it: quoted, one line, at most 40 characters."""
     shown = repr(text if len(text) <= 40 else text[:37] + "...")
     return shown
+
+
+def _check_header_line(header: tuple[str, ...], source: str) -> None:
+    """An InputError for a first line that is a comment or is not split by commas (a table
+    written with ';' or tabs): what the header needs, not a field count of a later row."""
+    if header[0].startswith("#"):
+        raise InputError("the first line starts with '#'; it must be the header, the column "
+                         "names comma-separated, without comment lines (numpy's savetxt "
+                         "writes its header so unless given comments='')", file=source, row=1)
+    if len(header) == 1:
+        for separator, name in ((";", "semicolons"), ("\t", "tabs")):
+            if separator in header[0]:
+                raise InputError(f"the header is separated by {name}; calibkit reads "
+                                 "comma-separated files (with '.' as the decimal point)",
+                                 file=source, row=1)

@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
+from calibkit.arguments import flag
 from calibkit.errors import InputError, UnknownParameter
 from calibkit.io.csv_table import CsvTable, format_csv, format_number
 from calibkit.model.chain import JointType, KinematicChain
@@ -44,12 +45,16 @@ def format_parameters(table: ParameterTable, identified: np.ndarray,
     return format_csv(HEADER, rows)
 
 
-def read_parameters(path: str | Path, table: ParameterTable) -> np.ndarray:
-    """Parameter values (SI) from a parameters file: the ``identified`` column by name;
-    parameters the file does not list keep their nominal values. Marker offsets
-    (``marker{k}_x|y|z``) describe the measurement set-up, not the robot, and compliances
-    (``c1..cN``) are read by :func:`read_compliances`: both are skipped unless ``table`` has
-    them."""
+def read_parameters(path: str | Path, table: ParameterTable, complete: bool = True
+                    ) -> np.ndarray:
+    """Parameter values (SI) from a parameters file: the ``identified`` column by name.
+    ``complete``: the file must list every parameter of ``table`` (a calibration's file does,
+    with the nominal where nothing was identified; a row lost in editing would silently
+    apply the nominal); otherwise (a true robot's deviations) the parameters it does not list
+    keep their nominal values. Marker offsets (``marker{k}_x|y|z``) describe the measurement
+    set-up, not the robot, and compliances (``c1..cN``) are read by :func:`read_compliances`:
+    both are skipped unless ``table`` has them, and never required."""
+    complete = flag("complete", complete)
     csv_table = CsvTable.read(path)
     for column in ("name", "identified"):
         if not csv_table.has(column):
@@ -98,6 +103,14 @@ def read_parameters(path: str | Path, table: ParameterTable) -> np.ndarray:
                 "in the file, or another robot?)", file=csv_table.source, row=line,
                 column="identified")
         values[k] = value
+    required = [n for n in table.names if not (_MARKER.match(n) or _COMPLIANCE.match(n))]
+    missing = [n for n in required if n not in seen]
+    if complete and missing:
+        listed = ", ".join(missing[:5]) + (f" and {len(missing) - 5} more" if len(missing) > 5
+                                            else "")
+        raise InputError(f"no row for {listed}: a calibration's parameters file lists every "
+                         f"parameter of the robot ({len(required)}; the nominal value where "
+                         "nothing was identified)", file=csv_table.source)
     return values
 
 

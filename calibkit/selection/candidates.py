@@ -58,7 +58,10 @@ def joint_bounds(chain: KinematicChain, lower=None, upper=None, joint1_range_rad
         raise InputError("joint bounds must be finite; bound the unbounded joints (`bounds`)")
     if np.any(lo > hi):
         k = int(np.argmax(lo > hi))
-        raise InputError(f"empty range for joint q{k + 1}: [{lo[k]:g}, {hi[k]:g}] rad")
+        unit = "rad" if revolute[k] else "m"
+        raise InputError(f"empty range for joint q{k + 1}: [{lo[k]:g}, {hi[k]:g}] {unit} (the "
+                         f"bounds asked for and the joint's limits [{limit_lower[k]:g}, "
+                         f"{limit_upper[k]:g}] {unit} do not overlap)")
     return lo, hi
 
 
@@ -71,9 +74,10 @@ EARLY_DRAWS = 200_000  # draws after which a rate too low for max_draws gives up
 def sample_candidates(model: ParametricModel, count: int, sensor: SensorConstraint,
                       lower: np.ndarray, upper: np.ndarray, seed: int,
                       max_draws: int = 5_000_000, accept: Accept | None = None,
-                      progress: Progress | None = None) -> np.ndarray:
+                      progress: Progress | None = None, checks: str = "work-cell") -> np.ndarray:
     """``count`` random configurations (rad, m) satisfying the sensor constraint (and
-    ``accept``, in the order drawn); ``progress(k)`` after k more are kept."""
+    ``accept``, in the order drawn; ``checks`` names what it checks in messages);
+    ``progress(k)`` after k more are kept."""
     rng = np.random.default_rng(seed)
     kept: list[np.ndarray] = []
     total, drawn, checked, faced = 0, 0, 0, 0
@@ -83,8 +87,11 @@ def sample_candidates(model: ParametricModel, count: int, sensor: SensorConstrai
         if checked >= max_checks:
             raise NumericalError(
                 f"only {total} of {count} random configurations pass the work-cell checks "
-                f"(floor, self-collision, beam) out of {checked} that face the sensor; relax "
-                "the checks or move the sensor")
+                f"({checks}) out of {checked} that face the sensor; relax the checks or move "
+                "the sensor" + ("; the beam's capsule reaches the tip frame's origin, so a tip "
+                                "frame on or next to the robot's collision geometry blocks it "
+                                "in every pose (a smaller `beam_radius_m`, or a tip farther "
+                                "out)" if "beam" in checks else ""))
         if drawn >= max_draws or (drawn >= EARLY_DRAWS and faced * max_draws < count * drawn):
             # at the rate so far, max_draws would not give count (a planar arm whose tool
             # never faces the default sensor: 30 s of draws before)

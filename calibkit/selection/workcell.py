@@ -60,6 +60,13 @@ class WorkcellConstraint:
                    None if beam_radius_mm is None else mm_to_m(beam_radius_mm))
 
     @property
+    def checks(self) -> str:
+        """The checks in force, for messages ("floor, beam")."""
+        return ", ".join(name for name, on in (
+            ("floor", self.floor_z_m is not None), ("self-collision", self.self_collision),
+            ("beam", self.beam_radius_m is not None)) if on) or "none"
+
+    @property
     def needs_geometry(self) -> bool:
         """Whether a check needs the URDF's collision geometry (self-collision or line of sight)."""
         return self.self_collision or self.beam_radius_m is not None

@@ -431,7 +431,7 @@ def _run(settings: SimulationSettings, progress: Callable[[int], None] | None, j
     accept = workcell_predicate(robot, constraint, sensor.location_m)
     candidate_seed = int(seeded_stream(settings.seed, STREAM_CANDIDATES).integers(2**31))
     joints = sample_candidates(ParametricModel(chain), settings.candidates, sensor, lower, upper,
-                               candidate_seed, accept=accept)
+                               candidate_seed, accept=accept, checks=constraint.checks)
     exact = simulate_measurements(space, true_values, joints, kind, sigma_position,
                                   sigma_rotation, None, source="true poses")
     measured = simulate_measurements(space, true_values, joints, kind, sigma_position,
@@ -475,7 +475,10 @@ def _run(settings: SimulationSettings, progress: Callable[[int], None] | None, j
         raise NoConvergence(
             f"the selected set's identification did not converge in "
             f"{selected.result.iterations} iterations ({selected.result.message}); raise "
-            "`max_iterations`, or simulate a true robot nearer the nominal one (`scale`)",
+            "`max_iterations`"
+            + (", or take `solver` lm (Gauss-Newton's undamped steps can cycle without "
+               "converging)" if settings.solver == "gauss-newton" else "")
+            + ", or simulate a true robot nearer the nominal one (`scale`)",
             iterations=selected.result.iterations, solver_message=selected.result.message)
 
     for k, outcome in enumerate(random_outcomes):
