@@ -17,12 +17,12 @@ from calibkit.io.csv_table import CsvTable
 from calibkit.model.chain import KinematicChain
 from calibkit.units import length_scale_to_m, mm_to_m, mrad_to_rad
 
-_MARKER_X = re.compile(r"^x([1-9]\d*)$")
+_MARKER_X = re.compile(r"^x(\d+)$")
 SIGMA_POSITION_COLUMNS = ("sx", "sy", "sz")
 SIGMA_ROTATION_COLUMNS = ("sgx", "sgy", "sgz")
 MEASUREMENT_COLUMNS = ("x", "y", "z", "gx", "gy", "gz", *SIGMA_POSITION_COLUMNS,
                        *SIGMA_ROTATION_COLUMNS)
-_MARKER_COLUMN = re.compile(r"^[xyz][1-9]\d*$")
+_MARKER_COLUMN = re.compile(r"^[xyz](0|[1-9]\d*)$")  # a number without leading zeros
 # The standard deviations a measurement can have: a nanometre (nanoradian) to a kilometre
 # (a thousand radians). Beyond them the weights 1/sigma (squared in the information matrix)
 # overflow or vanish: a position sigma of 1e-308 m stopped the pose selection with numpy's
