@@ -83,7 +83,14 @@ __all__ = ["CalibkitError", "Calibration", "Correction", "IdentifyOptions", "Inp
            "simulate", "simulate_measurements", "write_measurements", "__version__"]
 
 
+# submodules that scripts reach as attributes (ck.registration.TABLE_6_2_GUIDES_MM), loaded
+# on first use as the exported names are
+_SUBMODULES = frozenset({"errors", "registration", "units"})
+
+
 def __getattr__(name: str) -> Any:
+    if name in _SUBMODULES:
+        return importlib.import_module(f"calibkit.{name}")
     module = _EXPORTS.get(name)
     if module is None:
         raise AttributeError(f"module 'calibkit' has no attribute '{name}'")

@@ -127,6 +127,28 @@ def instance(name: str, value: object, kind: type, what: str | None = None) -> o
     return value
 
 
+# the largest |R^T R - I| of a rotation given as a pose (float round-off of a product of
+# many rotations is ~1e-15; a scaled or sheared matrix is far off)
+ROTATION_TOLERANCE = 1e-6
+
+
+def rigid_pose(name: str, value: object, what: str) -> object:
+    """``value``, which must be a pinocchio SE3 with a finite translation and a proper
+    rotation (orthonormal, det +1)."""
+    import pinocchio as pin  # noqa: PLC0415 - the foundations load without Pinocchio
+
+    instance(name, value, pin.SE3, what)
+    rotation, translation = value.rotation, value.translation  # type: ignore[attr-defined]
+    if not (np.all(np.isfinite(rotation)) and np.all(np.isfinite(translation))):
+        raise InvalidOption(name, value, f"{what} with finite numbers",
+                            shown="a pose with NaN or infinite entries")
+    error = float(np.abs(rotation.T @ rotation - np.eye(3)).max())
+    if error > ROTATION_TOLERANCE or np.linalg.det(rotation) <= 0:
+        raise InvalidOption(name, value, f"{what} whose rotation is orthonormal with "
+                            "determinant +1", shown=f"a rotation {error:.3g} from orthonormal")
+    return value
+
+
 def parameter_names(name: str, value: object) -> tuple[str, ...]:
     """``value`` as a tuple of strings (a single string is refused: it is no list of
     names)."""

@@ -215,6 +215,26 @@ def api_cases(robot, joints, measured, examples):
             candidates=30, select=12, random_sets=0)).save(None)),
         "correct max jump": ("max_jump",
                              lambda: ck.correct(robot, nominal(), [pose()], max_jump=10.0)),
+        # 0.2.5: a ValueError, a result, or a MemoryError before
+        "ik target nan": ("target", lambda: ck.inverse_kinematics(
+            robot, pin.SE3(np.eye(3), np.array([np.nan, 0.0, 1.0])))),
+        "ik target scaled": ("target", lambda: ck.inverse_kinematics(
+            robot, pin.SE3(2.0 * pose().rotation, pose().translation))),
+        "correct target inf": ("targets", lambda: ck.correct(
+            robot, nominal(), [pin.SE3(np.eye(3), np.array([np.inf, 0.0, 1.0]))], branch=0)),
+        "correct target mirrored": ("targets", lambda: ck.correct(
+            robot, nominal(), [pin.SE3(-pose().rotation, pose().translation)], branch=0)),
+        "calibration rms other robot": ("data", lambda: ck.identify(robot, measured).rms(
+            ck.simulate_measurements(ck.load_robot("panda"), np.zeros((3, 7))))),
+        "write measurements other robot": ("measurements", lambda: ck.write_measurements(
+            "x.csv", measured, ck.load_robot("panda"))),
+        "calibration files report": ("report",
+                                     lambda: ck.identify(robot, measured).files(report="no")),
+        "simulation files report": ("report", lambda: ck.simulate(ck.SimulationSettings(
+            candidates=30, select=12, random_sets=0)).files(report="no")),
+        "candidates count huge": ("count", lambda: ck.candidate_poses(robot, 10**12)),
+        "load_robot built-in base": ("base", lambda: ck.load_robot("irb6600",
+                                                                   base="nothere")),
     }
 
 
@@ -301,3 +321,28 @@ def test_a_registration_object_is_its_transform(irb6600, joints):
     assert np.array_equal(by_object.chain_values, by_transform.chain_values)
     straight = ck.identify(irb6600, robot_frame, base_known=True)
     assert np.allclose(by_object.chain_values, straight.chain_values, atol=1e-9)
+
+
+def test_what_a_fresh_script_meets(irb6600, measured):
+    """In a fresh interpreter ck.registration is there (the docs use
+    ck.registration.TABLE_6_2_GUIDES_MM; it worked only once another call had imported it);
+    identifiability takes the kind as text as every other function does (an AttributeError
+    before); fixing every parameter is named (an IndexError before); a URDF that is not there
+    is named so (not "needs base and tip")."""
+    import subprocess
+    import sys
+
+    script = ("import calibkit as ck; "
+              "print(len(ck.registration.TABLE_6_2_GUIDES_MM), ck.errors.InputError.__name__)")
+    run = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True)
+    assert run.returncode == 0 and run.stdout.split() == ["4", "InputError"], run.stderr
+    space, found = ck.identifiability(irb6600, kind="position", markers_m=[(0.0, 0.0, 0.1)])
+    expected = ck.identifiability(irb6600, kind=ck.MeasurementKind.POSITION,
+                                  markers_m=[(0.0, 0.0, 0.1)])[1]
+    assert found == expected and found.identifiable
+    with pytest.raises(ck.InputError, match="no parameter left to identify: every parameter "
+                                            "of the thesis model is in `fixed`"):
+        ck.identify(irb6600, measured, ck.IdentifyOptions(fixed=irb6600.chain.table.names),
+                    base_known=True)
+    with pytest.raises(ck.InputError, match="nothere.urdf: URDF file not found"):
+        ck.load_robot("/tmp/nothere.urdf")

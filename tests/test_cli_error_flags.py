@@ -22,7 +22,8 @@ ARGUMENT_CHECKS = {"integer", "number", "checked_number", "optional_number", "fl
                    "points", "vector", "joint_rows", "instance", "optional_instance",
                    "parameter_names", "file_path"}
 # ... and those taking the robot first: their name is the third argument (or their default)
-ROBOT_ARGUMENT_CHECKS = {"chain_values": "values", "joints_argument": "joints"}
+ROBOT_ARGUMENT_CHECKS = {"chain_values": "values", "joints_argument": "joints",
+                         "measurements_argument": "data"}
 
 
 def quoted_names_in_raises() -> dict[str, str]:

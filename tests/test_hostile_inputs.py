@@ -428,6 +428,23 @@ def test_rapid_names_are_identifiers(name, workspace, tmp_path, capsys):
     assert not (tmp_path / "t.mod").exists() and not (tmp_path / "c.csv").exists()
 
 
+@pytest.mark.parametrize("option, name", [
+    ("--rapid-proc", "JointTarget_1"), ("--rapid-tool", "jointtarget_12"),
+    ("--rapid-tool", "tool0"), ("--rapid-proc", "v80"), ("--rapid-tool", "MoveAbsJ"),
+    ("--rapid-tool", "calibkitpath"),  # the procedure's name (case-insensitive)
+])
+def test_rapid_names_that_clash_are_refused(option, name, workspace, tmp_path, capsys):
+    """Names the module declares twice, or that shadow what it uses (a target, the system's
+    tool0, the speed v80, MoveAbsJ): the controller would not load it (exit 0 before)."""
+    status, err = run(["correct", "--parameters", workspace / "id" / "parameters.csv",
+                       "--targets", workspace / "targets.csv", "--branch", "0",
+                       "--rapid", tmp_path / "t.mod", option, name, "--out",
+                       tmp_path / "c.csv"], capsys)
+    assert status == 2 and one_error_line(err) and f"{option} must be a name the module " \
+        "does not use otherwise" in err, err
+    assert not (tmp_path / "t.mod").exists() and not (tmp_path / "c.csv").exists()
+
+
 def test_a_compliance_that_is_not_physical_warns_on_the_terminal(tmp_path, capsys):
     """An IRB 120 whose joint 2 holds only 300 Nm/rad (142 mrad of sag): the fit is
     written, and the warning that summary.json carries is also one line on stderr."""

@@ -150,3 +150,42 @@ def test_without_a_closed_form_or_seed_every_reachable_pose_is_solved(name):
         for a in range(len(solutions)):
             for b in range(a):
                 assert np.max(np.abs(solutions[a][1] - solutions[b][1])) >= DISTINCT_RAD
+
+
+def test_a_base_identified_as_the_tracker_frame_keeps_ik_and_correct(irb6600):
+    """Parameters of an identification without registration: the base is the tracker's frame,
+    metres from the robot, and poses are in that frame. The nominal closed form saw those
+    poses as out of reach (ik failed even seeded with the answer; correct refused every
+    target given a branch): its seeds now carry the target over the calibrated base and tool.
+    Each answer is the configuration the pose came from (FK of the calibrated model)."""
+    import calibkit as ck
+    from calibkit.kinematics.configuration import TargetConfiguration, branch_of
+    from calibkit.robots.irb6600 import TABLE_5_1_DEVIATIONS
+
+    table = irb6600.chain.table
+    values = table.nominal().copy()
+    for name, deviation in TABLE_5_1_DEVIATIONS.items():
+        values[table.index(name)] += deviation
+    for name, value in (("base_x", -3.2), ("base_y", 1.1), ("base_z", 0.4), ("base_rx", 0.05),
+                        ("base_ry", -0.1), ("base_rz", 2.6)):  # a tracker 3.4 m away, turned
+        values[table.index(name)] = value
+    model = ParametricModel(irb6600.chain, values)
+    rng = np.random.default_rng(11)
+    configurations = rng.uniform(0.7 * irb6600.chain.lower, 0.7 * irb6600.chain.upper, (6, 6))
+    configurations[:, 4] = np.where(np.abs(configurations[:, 4]) < 0.2, 0.5,
+                                    configurations[:, 4])  # away from the wrist singularity
+    targets = [model.fk(q) for q in configurations]
+    for q, target in zip(configurations, targets):
+        (_, seeded), = ck.inverse_kinematics(irb6600, target, values, seed=q)
+        np.testing.assert_allclose(seeded, q, atol=1e-6)
+        branches = ck.inverse_kinematics(irb6600, target, values)  # one turn of q4, q6 each
+        assert any(np.max(np.abs(np.angle(np.exp(1j * (found - q))))) < 1e-6
+                   for _, found in branches)  # the pose to 1e-9 m and rad
+        for _, found in branches:
+            assert max(pose_error(model.fk(found), target)) < 1e-9
+    by_branch = ck.correct(irb6600, values, targets,
+                           configurations=[TargetConfiguration(branch_of(
+                               irb6600.closed_form_ik, q)) for q in configurations])
+    for correction, q, target in zip(by_branch, configurations, targets):
+        assert max(pose_error(model.fk(correction.q), target)) < 1e-9
+        np.testing.assert_allclose(np.angle(np.exp(1j * (correction.q - q))), 0.0, atol=1e-6)

@@ -11,7 +11,7 @@ import numpy as np
 from calibkit.arguments import instance, joint_rows, points, vector
 from calibkit.errors import InputError, InvalidOption
 from calibkit.identification.compliance import ComplianceOptions
-from calibkit.measurements import MeasurementKind
+from calibkit.measurements import MeasurementKind, MeasurementSet
 from calibkit.robots.registry import Robot
 
 
@@ -35,6 +35,17 @@ def joints_argument(robot: Robot, joints: object, name: str = "joints", *,
     """``joints`` as a float array (n, N) of the robot's N joints (``single``: one
     configuration (N,) too, as one row)."""
     return joint_rows(name, joints, robot.chain.n_joints, single=single)
+
+
+def measurements_argument(robot: Robot, data: object, name: str = "data") -> MeasurementSet:
+    """``data``, which must be a MeasurementSet of the robot's N joints."""
+    instance(name, data, MeasurementSet)
+    measured: MeasurementSet = data  # type: ignore[assignment]  # checked above
+    columns = np.shape(measured.joints)[-1]
+    if columns != robot.chain.n_joints:
+        raise InvalidOption(name, data, f"measurements of {robot.name}'s "
+                            f"{robot.chain.n_joints} joints", shown=f"data of {columns} joints")
+    return measured
 
 
 def measurement_kind(kind: object) -> MeasurementKind:

@@ -19,6 +19,7 @@ import pinocchio as pin
 
 from calibkit.api.argument_checks import (
     compliance_argument,
+    measurements_argument,
     optional_instance,
     progress_argument,
     robot_argument,
@@ -198,7 +199,7 @@ class Calibration:
         """RMS errors (mm, mrad; keys as summary.json's ``rms_*``) of the calibrated model
         (``before``: of the nominal robot with its set-up fitted) on ``data``, which is in
         the frame of the calibration data; its markers must be the calibration's."""
-        instance("data", data, MeasurementSet)
+        data = measurements_argument(self.robot, data)
         return self._rms_in_robot_frame(self.in_robot_frame(data), flag("before", before))
 
     def validation_rms(self, before: bool = False) -> dict[str, float] | None:
@@ -241,13 +242,13 @@ class Calibration:
     def files(self, inputs: dict[str, str] | None = None,
               report: bool = True) -> dict[str, str]:
         """{file name: text} of the output folder of ``calibkit identify`` / ``calibrate``."""
-        return calibration_files(self, inputs or {}, report)
+        return calibration_files(self, inputs or {}, flag("report", report))
 
     def save(self, out_dir: str | Path, inputs: dict[str, str] | None = None,
              report: bool = True, protected: tuple[str | Path, ...] = ()) -> dict:
         """Write :meth:`files` as the folder ``out_dir``, whole or not at all; none of the
         ``inputs`` or ``protected`` files may be replaced. Returns the summary."""
-        return save_calibration(self, out_dir, inputs or {}, report, protected)
+        return save_calibration(self, out_dir, inputs or {}, flag("report", report), protected)
 
 
 def folded_base_std_error(chain, result: IdentificationResult,

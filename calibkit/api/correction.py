@@ -15,7 +15,7 @@ from calibkit.api.argument_checks import (
     optional_instance,
     robot_argument,
 )
-from calibkit.arguments import described, file_path, instance
+from calibkit.arguments import described, file_path, instance, rigid_pose
 from calibkit.dynamics.joint_compliance import JointCompliance
 from calibkit.errors import InvalidOption
 from calibkit.io.columns import read_poses
@@ -81,6 +81,8 @@ def correct(robot: Robot, values: np.ndarray, targets: Targets | Sequence[pin.SE
         raise InvalidOption("targets", targets, "Targets (from read_targets) or a non-empty "
                             "sequence of pinocchio SE3 poses (m)",
                             shown=described(targets))
+    for target in targets:
+        rigid_pose("targets", target, "pinocchio SE3 poses (m)")
     if seeds is not None:
         seeds = joints_argument(robot, seeds, "seeds")
     return correct_targets(robot, checked_values, list(targets), seeds, branch,

@@ -11,7 +11,7 @@ from calibkit.api.argument_checks import (
     optional_instance,
     robot_argument,
 )
-from calibkit.arguments import instance, vector
+from calibkit.arguments import rigid_pose, vector
 from calibkit.dynamics.joint_compliance import JointCompliance
 from calibkit.kinematics.compliant import calibrated_model
 from calibkit.kinematics.inverse import inverse_kinematics as solve_ik
@@ -38,7 +38,7 @@ def inverse_kinematics(robot: Robot, target: pin.SE3, values: np.ndarray | None 
     (all closed-form branches refined on the model, deflected by ``compliance`` if given;
     branch -1 for numerical solutions), only the one nearest ``seed`` when given."""
     robot = robot_argument(robot)
-    instance("target", target, pin.SE3, "a pinocchio SE3 (the tip pose, m)")
+    rigid_pose("target", target, "a pinocchio SE3 (the tip pose, m)")
     if seed is not None:
         seed = vector("seed", seed, robot.chain.n_joints,
                       "finite joint values (rad; m for a prismatic joint)")

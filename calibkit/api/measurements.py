@@ -12,11 +12,12 @@ from calibkit.api.argument_checks import (
     chain_values,
     joints_argument,
     measurement_kind,
+    measurements_argument,
     optional_instance,
     robot_argument,
 )
 from calibkit.api.poses import space_with_markers
-from calibkit.arguments import file_path, flag, instance, marker_numbers
+from calibkit.arguments import file_path, flag, marker_numbers
 from calibkit.io.atomic import write_text_atomic
 from calibkit.io.measurements_csv import format_measurements
 from calibkit.measurements import (
@@ -52,8 +53,8 @@ def read_measurements(path: str | Path, robot: Robot, *, length_unit: str = "mm"
 def write_measurements(path: str | Path, measurements: MeasurementSet, robot: Robot,
                        sigmas: bool = True) -> None:
     """Write ``measurements`` as a measurement CSV (mm, rad), atomically."""
-    instance("measurements", measurements, MeasurementSet)
     robot = robot_argument(robot)
+    measurements = measurements_argument(robot, measurements, "measurements")
     text = format_measurements(measurements, robot.chain, flag("sigmas", sigmas))
     write_text_atomic(file_path("path", path), text)
 

@@ -38,6 +38,7 @@ from calibkit.robots.registry import Robot
 from calibkit.selection.bound import d_optimal_bound, i_optimal_bound, set_logdet
 from calibkit.selection.candidates import (
     DEFAULT_SENSOR_MM,
+    MAX_CANDIDATES,
     SensorConstraint,
     joint_bounds,
     order_as_path,
@@ -75,7 +76,7 @@ def candidate_poses(robot: Robot, count: int, *, sensor_m: Sequence[float] | Non
     ``progress(k)``: k more poses drawn (``count``, ten times as many with ``path``), then
     k more joined into the path (``count``)."""
     robot = robot_argument(robot)
-    count = integer("count", count, 1)
+    count = integer("count", count, 1, MAX_CANDIDATES)
     location = mm_to_m(np.array(DEFAULT_SENSOR_MM)) if sensor_m is None \
         else np.array(point("sensor_m", sensor_m, unit="m, in the reference frame"))
     sensor = SensorConstraint(location, number("max_incline_rad", max_incline_rad, 0.0, np.pi,
@@ -178,6 +179,7 @@ def identifiability(robot: Robot, model: str = "thesis",
     (``seed``)."""
     robot = robot_argument(robot)
     model = choice(Model, "model", model).value
+    kind = measurement_kind(kind)
     poses, seed = integer("poses", poses, 1), integer("seed", seed, 0)
     if compliance is not None:
         compliance = compliance_argument(compliance)

@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from calibkit.api.argument_checks import optional_instance, progress_argument
-from calibkit.arguments import instance
+from calibkit.arguments import flag, instance
 from calibkit.identification.problem import CalibrationProblem
 from calibkit.io.atomic import write_folder
 from calibkit.io.json_files import json_text
@@ -52,6 +52,7 @@ class Simulation:
     def files(self, report: bool = True) -> dict[str, str]:
         """{file name: text} of the output folder of ``calibkit simulate``; without
         ``report``, no report.html (its figures are not drawn)."""
+        report = flag("report", report)
         result = self.result
         summary = self.summary()
         errors, rms = estimation_errors_csv(result), rms_csv(result)

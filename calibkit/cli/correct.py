@@ -34,9 +34,11 @@ from calibkit.workflows.correct import Correction, JumpLimit
 @click.option("--parameters", "parameters_path", required=True, type=click.Path(dir_okay=False),
               help="parameters.csv of the calibrated robot.")
 @click.option("--targets", "targets_path", required=True, type=click.Path(dir_okay=False),
-              help="Desired poses x, y, z (mm), gx, gy, gz (rad) in the robot frame; each "
-                   "target's arm configuration in an optional 'branch' (0..7) or ABB "
-                   "'cf1,cf4,cf6,cfx' columns.")
+              help="Desired poses x, y, z (mm), gx, gy, gz (rad) in the parameters' "
+                   "reference frame (the robot frame after --registration or --base-known; "
+                   "the measurement frame when identify found the base); each target's arm "
+                   "configuration in an optional 'branch' (0..7) or ABB 'cf1,cf4,cf6,cfx' "
+                   "columns.")
 @click.option("--seed-joints", "seed_path", default=None, type=click.Path(dir_okay=False),
               help="Joints CSV, one row per target: keep each seed's configuration, stay "
                    "within --max-jump of it.")

@@ -34,6 +34,7 @@ from calibkit.model.chain import KinematicChain
 from calibkit.robots.registry import load_robot
 from calibkit.selection.candidates import (
     DEFAULT_SENSOR_MM,
+    MAX_CANDIDATES,
 )
 from calibkit.selection.criteria import INDICES
 from calibkit.selection.detmax import DEFAULT_METHOD, INITS, METHODS
@@ -97,7 +98,7 @@ def sidecar_path(out_path: str) -> str:
 
 @click.command("candidates", cls=CalibkitCommand)
 @robot_options
-@click.option("--count", required=True, type=integer_range(1, 10_000_000))
+@click.option("--count", required=True, type=integer_range(1, MAX_CANDIDATES))
 @click.option("--sensor", default=",".join(f"{v:g}" for v in DEFAULT_SENSOR_MM),
               show_default=True, help="Sensor location X,Y,Z in mm (robot reference frame).")
 @click.option("--max-incline", "max_incline_deg", type=number_range(0, 180), default=30.0,

@@ -58,6 +58,22 @@ class RapidSettings:
                 raise InvalidOption(option, value, f"a RAPID identifier (a letter, then "
                                     f"letters, digits, _; at most {MAX_NAME_LENGTH} "
                                     "characters; not a reserved word such as MODULE)")
+        # the names the module declares must not clash (RAPID is case-insensitive) with each
+        # other, with a target's name, or with what the module uses: it would not load
+        used = {"TOOL0", "WOBJ0", "LOAD0", "MOVEABSJ", self.speed.upper(), self.zone.upper()}
+        declared: dict[str, str] = {}
+        for option, value in (("rapid_module", self.module), ("rapid_proc", self.procedure),
+                              ("rapid_tool", self.tool)):
+            upper = value.upper()
+            target = upper.startswith(self.target_prefix.upper()) and \
+                upper[len(self.target_prefix):].isdigit()
+            if upper in used or target or upper in declared:
+                raise InvalidOption(option, value, "a name the module does not use otherwise "
+                                    "(RAPID names are case-insensitive): not tool0, wobj0, "
+                                    "load0, MoveAbsJ, the speed or zone, a target's name "
+                                    f"({self.target_prefix}<k>), nor the module's, procedure's "
+                                    "or tool's")
+            declared[upper] = option
         if not (self.tool_mass_kg > 0 and np.isfinite(self.tool_mass_kg)):
             raise InvalidOption("tool_mass", self.tool_mass_kg, "> 0 kg")
 

@@ -266,6 +266,12 @@ def _identify(chain, measurements, options, initial, gravity,
     candidates = [i for i in model_candidates if i not in fixed]
     structural = structural_identifiability(space, measurements.kind, start, candidates)
     free = list(structural.identifiable)
+    if not free:
+        raise InputError(
+            f"no parameter left to identify: every parameter of the {options.model.value} "
+            "model is in `fixed`" if not candidates else
+            f"none of the {options.model.value} model's parameters left free is identifiable "
+            f"from {measurements.kind.value} data; fix fewer parameters")
     clock.lap("structural")
     problem = CalibrationProblem(space, measurements)
     rows = problem.n_rows

@@ -25,12 +25,48 @@ from calibkit.kinematics.configuration import (
     nudged_starts,
 )
 from calibkit.kinematics.numerical import solve_numerical_ik
+from calibkit.model.chain import KinematicChain
 from calibkit.model.parametric import ParametricModel
 from calibkit.robots.registry import Robot
 
 # Calibration changes link lengths by millimetres: a target the calibrated arm reaches at full
 # stretch can lie just outside the nominal arm's reach; its clamped closed form still seeds.
 SEED_REACH_SLACK = 0.01
+# ... and its nominal solution can lie just past a joint limit that the calibrated one keeps
+# (q5 at 119 deg of 120): seeds up to this far past the limits are refined too; what they
+# refine to must lie inside
+SEED_LIMIT_MARGIN_RAD = 0.1
+
+
+# A base or tool segment farther than this from the nominal one is another frame (a tracker's
+# frame identified as the base, a probe's tip as the tool), not a calibration's millimetres
+# and milliradians
+FRAME_CHANGE_M = 0.05
+FRAME_CHANGE_RAD = 0.05
+
+
+def nominal_frame_target(chain: KinematicChain, values: np.ndarray, target: pin.SE3
+                         ) -> pin.SE3:
+    """``target`` (a tip pose of the chain with ``values``, in that model's reference frame)
+    as the nominal closed form should solve it: where the calibrated base segment S0 is
+    another frame than the nominal one (beyond FRAME_CHANGE_M or FRAME_CHANGE_RAD; an
+    identified base may be the tracker's frame, metres away, where the closed form found
+    every pose out of reach) the target is carried over to the nominal base, S0n S0^-1
+    target; likewise for the tool segment SN (target SN^-1 SNn). A calibration's own
+    deviations are left in the target, so that the nominal solution is the one of the pose
+    asked for."""
+    nominal = chain.table.nominal()
+    last = chain.n_joints
+    base = chain.segment_transform(0, nominal) * chain.segment_transform(0, values).inverse()
+    tool = chain.segment_transform(last, values).inverse() * chain.segment_transform(
+        last, nominal)
+    mapped = base * target if _another_frame(base) else target
+    return mapped * tool if _another_frame(tool) else mapped
+
+
+def _another_frame(change: pin.SE3) -> bool:
+    return bool(np.linalg.norm(change.translation) > FRAME_CHANGE_M
+                or np.linalg.norm(pin.log3(change.rotation)) > FRAME_CHANGE_RAD)
 
 
 def closed_form_seeds(ik: SphericalWristIk, target: pin.SE3, near: np.ndarray | None = None,
@@ -70,8 +106,11 @@ def inverse_kinematics(robot: Robot, model: ParametricModel | CompliantModel, ta
     nominal_model = np.array_equal(model.values, robot.chain.table.nominal()) and \
         not isinstance(model, CompliantModel)
     if robot.closed_form_ik is not None:
-        closed = closed_form_seeds(robot.closed_form_ik, target, seed,
-                                   calibrated=not nominal_model)
+        closed = closed_form_seeds(robot.closed_form_ik,
+                                   nominal_frame_target(robot.chain, model.values, target),
+                                   seed, calibrated=not nominal_model,
+                                   limit_margin_rad=0.0 if nominal_model
+                                   else SEED_LIMIT_MARGIN_RAD)
         candidates = [(s.branch, s.q) for s in closed]
     elif seed is not None:
         candidates = [(-1, np.asarray(seed, dtype=float))]

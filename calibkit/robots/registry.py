@@ -10,6 +10,7 @@ import pinocchio as pin
 
 from calibkit.arguments import file_path
 from calibkit.errors import InputError, InvalidOption, NumericalError
+from calibkit.io.files import check_input_file
 from calibkit.kinematics.closed_form import SphericalWristIk
 from calibkit.model.adapter import mdh_from_urdf
 from calibkit.model.chain import KinematicChain
@@ -52,7 +53,13 @@ def load_robot(spec: str, base: str | None = None, tip: str | None = None) -> Ro
             raise InvalidOption(name, link, "None or a link or frame name of the URDF")
     if spec == irb6600.NAME:
         mdh = irb6600.nominal()
-        return Robot(spec, mdh, mdh.to_chain(), irb6600.URDF_PATH, SphericalWristIk(mdh),
+        chain = mdh.to_chain()
+        for name, link, own in (("base", base, chain.base_name), ("tip", tip, chain.tip_name)):
+            if link not in (None, own):
+                raise InvalidOption(name, link, f"'{own}' or not given: the built-in {spec} is the "
+                                    f"chain from '{chain.base_name}' to '{chain.tip_name}' (for "
+                                    f"another, give its URDF {irb6600.URDF_PATH} as the robot)")
+        return Robot(spec, mdh, chain, irb6600.URDF_PATH, SphericalWristIk(mdh),
                      irb6600.TOOL0_T_FRAME6, Controller.ABB)
     if spec == irb120.NAME:
         return _from_urdf(irb120.URDF_PATH, base or irb120.BASE_NAME, tip or irb120.TIP_NAME,
@@ -64,6 +71,7 @@ def load_robot(spec: str, base: str | None = None, tip: str | None = None) -> Ro
     if path.suffix.lower() != ".urdf":
         names = ", ".join(BUILT_IN)
         raise InputError(f"a robot is one of {names} or a .urdf file, got '{spec}'")
+    check_input_file(path, "a URDF file", missing="URDF file not found")
     if base is None or tip is None:
         raise InputError(f"{spec}: a URDF chain needs its `base` link and `tip` frame")
     return _from_urdf(path, base, tip, path.stem)

@@ -68,6 +68,7 @@ def joint_bounds(chain: KinematicChain, lower=None, upper=None, joint1_range_rad
 Accept = Callable[[np.ndarray], bool]
 Progress = Callable[[int], None]
 EARLY_DRAWS = 200_000  # draws after which a rate too low for max_draws gives up
+MAX_CANDIDATES = 10_000_000  # candidate poses asked for at once (0.5 GB of joint values)
 
 
 @one_blas_thread

@@ -71,7 +71,7 @@ from calibkit.kinematics.configuration import (
     flags_of_branch,
     nudged_starts,
 )
-from calibkit.kinematics.inverse import closed_form_seeds
+from calibkit.kinematics.inverse import closed_form_seeds, nominal_frame_target
 from calibkit.kinematics.numerical import solve_numerical_ik
 from calibkit.model.chain import JointType
 from calibkit.model.parametric import ParametricModel
@@ -213,8 +213,11 @@ class _Solver:
             raise InputError("a target needs `seeds`, a `branch` or its own configuration")
         near = seed if seed is not None else (
             quadrant_middles(quadrants) if quadrants is not None else None)
+        # the nominal arm's solutions of the target (carried over the calibrated base or tool
+        # where that is another frame: an identified base may be the tracker's)
+        nominal_target = nominal_frame_target(self.chain, self.calibrated.values, target)
         try:
-            solutions = closed_form_seeds(self.ik, target, near,
+            solutions = closed_form_seeds(self.ik, nominal_target, near,
                                           limit_margin_rad=self.max_jump.revolute_rad)
         except NumericalError:
             solutions = []
@@ -229,7 +232,7 @@ class _Solver:
         reference: np.ndarray | None
         if seed is not None:
             reference, name = seed, "seed"
-        elif self._reaches(on_branch[0], target):
+        elif self._reaches(on_branch[0], nominal_target):
             reference, name = on_branch[0], "nominal solution of the branch"
         else:  # beyond the nominal arm's reach: no nominal solution to compare with
             reference, name = None, ""
