@@ -65,6 +65,11 @@ def check_geometry(points: np.ndarray, source: str, tol_m: float = 1e-6) -> None
 MAX_RESIDUAL_SHARE = 0.1
 
 
+# a point farther than this from its frame's origin (m) is not a reference point of a robot
+# cell: the guide files' own limit (io.columns.MAX_DISTANCE_M), for the API's points too
+MAX_POINT_DISTANCE_M = 1000.0
+
+
 def register(measured_tracker_m: dict[str, np.ndarray], nominal_robot_m: dict[str, np.ndarray],
              source: str = "guides", nominal_source: str = "nominal") -> Registration:
     """Registration from points named in both sets (names must match); ``source`` and
@@ -76,7 +81,14 @@ def register(measured_tracker_m: dict[str, np.ndarray], nominal_robot_m: dict[st
             raise InvalidOption(option, points, "a dict of point name -> position (3 numbers, "
                                 "m)", shown=described(points))
         for name, position in points.items():
-            point(f"{option}[{name!r}]", position, unit="m")
+            if not isinstance(name, str) or not name.strip():
+                raise InvalidOption(option, points, "a dict of point name -> position with a "
+                                    "name (text) for each point", shown=f"a name {name!r}")
+            xyz = point(f"{option}[{name!r}]", position, unit="m")
+            if not float(np.linalg.norm(xyz)) <= MAX_POINT_DISTANCE_M:
+                raise InvalidOption(f"{option}[{name!r}]", position, f"a position within "
+                                    f"{MAX_POINT_DISTANCE_M:g} m of the frame's origin (a "
+                                    "tracker measures tens of metres; are these mm?)")
     unknown = [n for n in measured_tracker_m if n not in nominal_robot_m]
     if unknown:
         raise InputError(f"point {shown_value(unknown[0])} has no nominal position (known: "

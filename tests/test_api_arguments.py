@@ -235,6 +235,15 @@ def api_cases(robot, joints, measured, examples):
         "candidates count huge": ("count", lambda: ck.candidate_poses(robot, 10**12)),
         "load_robot built-in base": ("base", lambda: ck.load_robot("irb6600",
                                                                    base="nothere")),
+        "identify other robot": ("measurements", lambda: ck.identify(
+            robot, ck.simulate_measurements(ck.load_robot("panda"), np.zeros((3, 7))))),
+        "identify validation other robot": ("validation", lambda: ck.identify(
+            robot, measured, validation=ck.simulate_measurements(ck.load_robot("panda"),
+                                                                 np.zeros((3, 7))))),
+        "register a far point": ("measured_tracker_m['B']", lambda: ck.register(
+            {**GUIDES, "B": np.array([1e12, 0.0, 0.0])}, GUIDES)),
+        "register an unnamed point": ("nominal_robot_m", lambda: ck.register(
+            GUIDES, {**GUIDES, "": (0.0, 1.0, 0.0)})),
     }
 
 

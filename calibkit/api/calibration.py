@@ -20,7 +20,6 @@ import pinocchio as pin
 from calibkit.api.argument_checks import (
     compliance_argument,
     measurements_argument,
-    optional_instance,
     progress_argument,
     robot_argument,
 )
@@ -275,6 +274,7 @@ def _run_arguments(robot: object, measurements: object, options: object,
     robot = robot_argument(robot)
     instance("measurements", measurements, MeasurementSet,
              "a MeasurementSet (from read_measurements)")
+    measurements_argument(robot, measurements, "measurements")
     options = IdentifyOptions() if options is None else options
     instance("options", options, IdentifyOptions)
     checked: IdentifyOptions = options  # type: ignore[assignment]  # checked above
@@ -297,8 +297,8 @@ def identify(robot: Robot, measurements: MeasurementSet,
     robot, options = _run_arguments(robot, measurements, options, progress)
     registration = registration_transform(registration)
     frame = measurement_frame(registration, base_known)
-    optional_instance("validation", validation, MeasurementSet)
     if validation is not None:
+        validation = measurements_argument(robot, validation, "validation")
         if validation.kind is not measurements.kind:
             raise InputError(f"validation data are {validation.kind.value} measurements, the "
                              f"identification data {measurements.kind.value}",
