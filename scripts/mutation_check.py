@@ -330,8 +330,8 @@ MUTANTS = [
            'rows = document.get("rows")', (T + "test_hostile_inputs.py",)),
     Mutant("the closed-form seeds of ik ignore an identified base",
            "calibkit/kinematics/inverse.py",
-           "                                   nominal_frame_target(robot.chain, model.values, "
-           "target),", "                                   target,",
+           "                                   NominalFrames.of(robot.chain, model.values)"
+           ".target(target),", "                                   target,",
            (T + "test_inverse_kinematics.py",)),
     Mutant("a target pose with NaN or a scaled rotation accepted", "calibkit/arguments.py",
            "    if error > ROTATION_TOLERANCE or np.linalg.det(rotation) <= 0:",

@@ -39,7 +39,7 @@ def joints_argument(robot: Robot, joints: object, name: str = "joints", *,
 
 def measurements_argument(robot: Robot, data: object, name: str = "data") -> MeasurementSet:
     """``data``, which must be a MeasurementSet of the robot's N joints."""
-    instance(name, data, MeasurementSet)
+    instance(name, data, MeasurementSet, "a MeasurementSet (from read_measurements)")
     measured: MeasurementSet = data  # type: ignore[assignment]  # checked above
     columns = np.shape(measured.joints)[-1]
     if columns != robot.chain.n_joints:

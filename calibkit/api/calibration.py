@@ -272,8 +272,6 @@ def _run_arguments(robot: object, measurements: object, options: object,
     measurements, the options (None: the defaults) with their compliance set-up, and
     ``progress``."""
     robot = robot_argument(robot)
-    instance("measurements", measurements, MeasurementSet,
-             "a MeasurementSet (from read_measurements)")
     measurements_argument(robot, measurements, "measurements")
     options = IdentifyOptions() if options is None else options
     instance("options", options, IdentifyOptions)

@@ -61,7 +61,7 @@ class RapidSettings:
         # the names the module declares must not clash (RAPID is case-insensitive) with each
         # other, with a target's name, or with what the module uses: it would not load
         used = {"TOOL0", "WOBJ0", "LOAD0", "MOVEABSJ", self.speed.upper(), self.zone.upper()}
-        declared: dict[str, str] = {}
+        declared: set[str] = set()
         for option, value in (("rapid_module", self.module), ("rapid_proc", self.procedure),
                               ("rapid_tool", self.tool)):
             upper = value.upper()
@@ -73,7 +73,7 @@ class RapidSettings:
                                     "load0, MoveAbsJ, the speed or zone, a target's name "
                                     f"({self.target_prefix}<k>), nor the module's, procedure's "
                                     "or tool's")
-            declared[upper] = option
+            declared.add(upper)
         if not (self.tool_mass_kg > 0 and np.isfinite(self.tool_mass_kg)):
             raise InvalidOption("tool_mass", self.tool_mass_kg, "> 0 kg")
 

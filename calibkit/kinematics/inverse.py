@@ -12,6 +12,8 @@ slid onto another branch is dropped rather than mislabelled.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 import pinocchio as pin
 
@@ -45,23 +47,35 @@ FRAME_CHANGE_M = 0.05
 FRAME_CHANGE_RAD = 0.05
 
 
-def nominal_frame_target(chain: KinematicChain, values: np.ndarray, target: pin.SE3
-                         ) -> pin.SE3:
-    """``target`` (a tip pose of the chain with ``values``, in that model's reference frame)
-    as the nominal closed form should solve it: where the calibrated base segment S0 is
+@dataclass(frozen=True, eq=False)
+class NominalFrames:
+    """How the nominal closed form should see the targets of the chain with some parameter
+    values (poses in that model's reference frame): where the calibrated base segment S0 is
     another frame than the nominal one (beyond FRAME_CHANGE_M or FRAME_CHANGE_RAD; an
     identified base may be the tracker's frame, metres away, where the closed form found
-    every pose out of reach) the target is carried over to the nominal base, S0n S0^-1
-    target; likewise for the tool segment SN (target SN^-1 SNn). A calibration's own
-    deviations are left in the target, so that the nominal solution is the one of the pose
-    asked for."""
-    nominal = chain.table.nominal()
-    last = chain.n_joints
-    base = chain.segment_transform(0, nominal) * chain.segment_transform(0, values).inverse()
-    tool = chain.segment_transform(last, values).inverse() * chain.segment_transform(
-        last, nominal)
-    mapped = base * target if _another_frame(base) else target
-    return mapped * tool if _another_frame(tool) else mapped
+    every pose out of reach) a target is carried over to the nominal base, S0n S0^-1 target;
+    likewise for the tool segment SN (target SN^-1 SNn). A calibration's own deviations are
+    left in the target, so that the nominal solution is the one of the pose asked for.
+    ``base``, ``tool``: those changes, None where the segment is the nominal frame."""
+
+    base: pin.SE3 | None
+    tool: pin.SE3 | None
+
+    @classmethod
+    def of(cls, chain: KinematicChain, values: np.ndarray) -> NominalFrames:
+        """The frames of ``chain`` with ``values`` (m, rad)."""
+        nominal = chain.table.nominal()
+        last = chain.n_joints
+        base = chain.segment_transform(0, nominal) * chain.segment_transform(0, values).inverse()
+        tool = chain.segment_transform(last, values).inverse() * chain.segment_transform(
+            last, nominal)
+        return cls(base if _another_frame(base) else None,
+                   tool if _another_frame(tool) else None)
+
+    def target(self, target: pin.SE3) -> pin.SE3:
+        """``target`` as the nominal closed form solves it."""
+        mapped = target if self.base is None else self.base * target
+        return mapped if self.tool is None else mapped * self.tool
 
 
 def _another_frame(change: pin.SE3) -> bool:
@@ -107,7 +121,7 @@ def inverse_kinematics(robot: Robot, model: ParametricModel | CompliantModel, ta
         not isinstance(model, CompliantModel)
     if robot.closed_form_ik is not None:
         closed = closed_form_seeds(robot.closed_form_ik,
-                                   nominal_frame_target(robot.chain, model.values, target),
+                                   NominalFrames.of(robot.chain, model.values).target(target),
                                    seed, calibrated=not nominal_model,
                                    limit_margin_rad=0.0 if nominal_model
                                    else SEED_LIMIT_MARGIN_RAD)

@@ -254,10 +254,8 @@ def check_joint_elements(path: Path, joint_names: list[str]) -> None:
                              "parent joint", file=str(path))
     for name, element in elements.items():
         origin = element.find("origin")
-        numbers = [parse_number(v) for v in ((origin.get("xyz") or "") if origin is not None
-                                             else "").split()]
-        if len(numbers) == 3 and None not in numbers and not np.hypot.reduce(
-                np.array(numbers, dtype=float)) <= MAX_ORIGIN_DISTANCE_M:
+        distance = None if origin is None else _xyz_length(origin.get("xyz"))
+        if distance is not None and not distance <= MAX_ORIGIN_DISTANCE_M:
             raise InputError(f"joint '{name}' has origin xyz=\"{origin.get('xyz')}\", more "
                              f"than {MAX_ORIGIN_DISTANCE_M:g} m from its parent link; URDF "
                              "lengths are in metres", file=str(path))
@@ -267,9 +265,8 @@ def check_joint_elements(path: Path, joint_names: list[str]) -> None:
             continue
         axis = element.find("axis")
         if axis is not None:
-            numbers = [parse_number(v) for v in (axis.get("xyz") or "").split()]
-            if len(numbers) != 3 or None in numbers or not MIN_AXIS_LENGTH <= np.hypot.reduce(
-                    np.array(numbers, dtype=float)) <= MAX_AXIS_LENGTH:
+            length = _xyz_length(axis.get("xyz"))
+            if length is None or not MIN_AXIS_LENGTH <= length <= MAX_AXIS_LENGTH:
                 raise InputError(f"joint '{name}' has axis xyz=\"{axis.get('xyz')}\"; a "
                                  f"joint axis needs three numbers of length at least "
                                  f"{MIN_AXIS_LENGTH:g} and at most {MAX_AXIS_LENGTH:g} (a "
@@ -286,6 +283,15 @@ def check_joint_elements(path: Path, joint_names: list[str]) -> None:
                              f"'{element.find('mimic').get('joint')}'; a calibration chain needs "
                              "independent joints (make it fixed, or end the chain before it)",
                              file=str(path))
+
+
+def _xyz_length(text: str | None) -> float | None:
+    """The length of an ``xyz`` attribute's vector (inf where its square overflows), None
+    unless it is three finite numbers."""
+    numbers = [parse_number(v) for v in (text or "").split()]
+    if len(numbers) != 3 or None in numbers:
+        return None
+    return float(np.hypot.reduce(np.array(numbers, dtype=float)))
 
 
 # an unknown frame's message lists every frame up to this many, else the closest names

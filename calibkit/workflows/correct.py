@@ -71,7 +71,7 @@ from calibkit.kinematics.configuration import (
     flags_of_branch,
     nudged_starts,
 )
-from calibkit.kinematics.inverse import closed_form_seeds, nominal_frame_target
+from calibkit.kinematics.inverse import NominalFrames, closed_form_seeds
 from calibkit.kinematics.numerical import solve_numerical_ik
 from calibkit.model.chain import JointType
 from calibkit.model.parametric import ParametricModel
@@ -193,6 +193,7 @@ class _Solver:
         self.robot, self.chain, self.ik = robot, robot.chain, robot.closed_form_ik
         self.calibrated = calibrated_model(robot.chain, calibrated_values, compliance)
         self.nominal = ParametricModel(robot.chain)
+        self.nominal_frames = NominalFrames.of(robot.chain, self.calibrated.values)
         self.max_jump = max_jump
         self.jump = max_jump.per_joint(robot.chain.joint_types)
         self.revolute = [t is JointType.REVOLUTE for t in robot.chain.joint_types]
@@ -215,7 +216,7 @@ class _Solver:
             quadrant_middles(quadrants) if quadrants is not None else None)
         # the nominal arm's solutions of the target (carried over the calibrated base or tool
         # where that is another frame: an identified base may be the tracker's)
-        nominal_target = nominal_frame_target(self.chain, self.calibrated.values, target)
+        nominal_target = self.nominal_frames.target(target)
         try:
             solutions = closed_form_seeds(self.ik, nominal_target, near,
                                           limit_margin_rad=self.max_jump.revolute_rad)
