@@ -333,6 +333,10 @@ MUTANTS = [
            "                                   NominalFrames.of(robot.chain, model.values)"
            ".target(target),", "                                   target,",
            (T + "test_inverse_kinematics.py",)),
+    Mutant("the closed-form seeds ignore a tool frame far from the nominal one",
+           "calibkit/kinematics/inverse.py",
+           "        return mapped if self.tool is None else mapped * self.tool",
+           "        return mapped", (T + "test_inverse_kinematics.py",)),
     Mutant("a target pose with NaN or a scaled rotation accepted", "calibkit/arguments.py",
            "    if error > ROTATION_TOLERANCE or np.linalg.det(rotation) <= 0:",
            "    if False:", (T + "test_api_arguments.py",)),

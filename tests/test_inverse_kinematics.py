@@ -152,11 +152,19 @@ def test_without_a_closed_form_or_seed_every_reachable_pose_is_solved(name):
                 assert np.max(np.abs(solutions[a][1] - solutions[b][1])) >= DISTINCT_RAD
 
 
-def test_a_base_identified_as_the_tracker_frame_keeps_ik_and_correct(irb6600):
+@pytest.mark.parametrize("frame_change", [
+    # a tracker 3.4 m away, turned: the base of an identification without registration
+    (("base_x", -3.2), ("base_y", 1.1), ("base_z", 0.4), ("base_rx", 0.05), ("base_ry", -0.1),
+     ("base_rz", 2.6)),
+    # a probe 390 mm from the nominal tool frame, tilted 0.6 rad
+    (("tool_x", 0.25), ("tool_z", 0.3), ("tool_ry", 0.6)),
+], ids=["tracker base", "probe tool"])
+def test_another_base_or_tool_frame_keeps_ik_and_correct(irb6600, frame_change):
     """Parameters of an identification without registration: the base is the tracker's frame,
     metres from the robot, and poses are in that frame. The nominal closed form saw those
     poses as out of reach (ik failed even seeded with the answer; correct refused every
-    target given a branch): its seeds now carry the target over the calibrated base and tool.
+    target given a branch): its seeds now carry the target over the calibrated base, and
+    over a tool frame far from the nominal one (seeds off by the probe failed, or jumped).
     Each answer is the configuration the pose came from (FK of the calibrated model)."""
     import calibkit as ck
     from calibkit.kinematics.configuration import TargetConfiguration, branch_of
@@ -166,9 +174,8 @@ def test_a_base_identified_as_the_tracker_frame_keeps_ik_and_correct(irb6600):
     values = table.nominal().copy()
     for name, deviation in TABLE_5_1_DEVIATIONS.items():
         values[table.index(name)] += deviation
-    for name, value in (("base_x", -3.2), ("base_y", 1.1), ("base_z", 0.4), ("base_rx", 0.05),
-                        ("base_ry", -0.1), ("base_rz", 2.6)):  # a tracker 3.4 m away, turned
-        values[table.index(name)] = value
+    for name, value in frame_change:
+        values[table.index(name)] += value
     model = ParametricModel(irb6600.chain, values)
     rng = np.random.default_rng(11)
     configurations = rng.uniform(0.7 * irb6600.chain.lower, 0.7 * irb6600.chain.upper, (6, 6))
