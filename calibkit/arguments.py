@@ -144,8 +144,10 @@ def rigid_pose(name: str, value: object, what: str) -> object:
                             shown="a pose with NaN or infinite entries")
     error = float(np.abs(rotation.T @ rotation - np.eye(3)).max())
     if error > ROTATION_TOLERANCE or np.linalg.det(rotation) <= 0:
+        shown = f"a rotation {error:.3g} from orthonormal" if error > ROTATION_TOLERANCE \
+            else "a reflection (an orthonormal matrix of determinant -1)"
         raise InvalidOption(name, value, f"{what} whose rotation is orthonormal with "
-                            "determinant +1", shown=f"a rotation {error:.3g} from orthonormal")
+                            "determinant +1", shown=shown)
     return value
 
 

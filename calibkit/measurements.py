@@ -9,8 +9,8 @@ from enum import Enum
 
 import numpy as np
 
-from calibkit.arguments import number
-from calibkit.errors import InputError
+from calibkit.arguments import ROTATION_TOLERANCE, number
+from calibkit.errors import InputError, InvalidOption
 from calibkit.geometry import rotation_from_euler_zyx
 from calibkit.io.columns import (
     DEGREES_HINT,
@@ -57,6 +57,59 @@ def _read_only_copy(values: object) -> np.ndarray:
     return array
 
 
+def _check_shapes(data: MeasurementSet) -> None:
+    """An :class:`InvalidOption` naming the first field of ``data`` whose shape, values or
+    presence do not fit its kind: finite joints (n, N), positions (n, K, 3) of the K markers,
+    positive finite sigmas (n, 3), proper rotations (n, 3, 3) exactly for pose data, one line
+    number per pose."""
+    if not isinstance(data.kind, MeasurementKind):
+        raise InvalidOption("kind", data.kind, [k.value for k in MeasurementKind])
+    pose = data.kind is MeasurementKind.POSE
+    n = data.joints.shape[0] if data.joints.ndim == 2 else -1
+    markers = data.marker_ids
+    if not (isinstance(markers, tuple) and markers and all(
+            isinstance(k, int) and not isinstance(k, bool) and k >= 1 for k in markers)
+            and len(set(markers)) == len(markers)) or (pose and len(markers) != 1):
+        raise InvalidOption("marker_ids", markers, "distinct marker numbers >= 1 as a tuple "
+                            "(one, (1,), for pose data)")
+    expected = {"joints": (n, data.joints.shape[-1]), "positions": (n, len(markers), 3),
+                "sigma_position": (n, 3)}
+    if pose:
+        expected.update(rotations=(n, 3, 3), sigma_rotation=(n, 3))
+    for name in _ARRAY_FIELDS:
+        value = getattr(data, name)
+        if name not in expected:
+            if value is not None:
+                raise InvalidOption(name, "an array", "None for position data")
+            continue
+        if value is None or n < 0 or value.shape != expected[name]:
+            shown = "None" if value is None else f"an array of shape {value.shape}"
+            raise InvalidOption(name, value, f"an array of shape {expected[name]} for "
+                                f"{n if n >= 0 else 'n'} {data.kind.value} measurements",
+                                shown=shown)
+        if not np.all(np.isfinite(value)):
+            raise InvalidOption(name, value, "finite numbers",
+                                shown="an array with NaN or infinite entries")
+    for name in ("sigma_position", "sigma_rotation"):
+        value = getattr(data, name)
+        if value is not None and not np.all(value > 0):
+            raise InvalidOption(name, value, "standard deviations > 0 (m, rad)",
+                                shown=f"a smallest value of {float(value.min()):g}")
+    if pose:
+        rotations = data.rotations
+        assert rotations is not None
+        error = np.abs(np.einsum("nji,njk->nik", rotations, rotations) - np.eye(3)).max() \
+            if len(rotations) else 0.0
+        if error > ROTATION_TOLERANCE or np.any(np.linalg.det(rotations) <= 0):
+            raise InvalidOption("rotations", rotations, "rotation matrices (orthonormal, "
+                                "determinant +1)", shown=f"one {error:.3g} from orthonormal"
+                                if error > ROTATION_TOLERANCE else "a reflection")
+    if len(data.line_numbers) != n:
+        raise InvalidOption("line_numbers", data.line_numbers,
+                            f"one line number per measurement ({n})",
+                            shown=f"{len(data.line_numbers)} of them")
+
+
 @dataclass(frozen=True, eq=False)
 class MeasurementSet:
     """n measured configurations, SI units, in the reference frame of the measurements.
@@ -82,10 +135,20 @@ class MeasurementSet:
     def __post_init__(self) -> None:
         # Own read-only copies: a set made from a caller's arrays (the API's) does not change
         # when the caller edits them later, nor can a fit or a report edit a set it was given.
+        if isinstance(self.kind, str) and not isinstance(self.kind, MeasurementKind):
+            kind = next((k for k in MeasurementKind if k.value == self.kind), None)
+            if kind is None:
+                raise InvalidOption("kind", self.kind, [k.value for k in MeasurementKind])
+            object.__setattr__(self, "kind", kind)
         for name in _ARRAY_FIELDS:
             value = getattr(self, name)
             if value is not None:
-                object.__setattr__(self, name, _read_only_copy(value))
+                try:
+                    object.__setattr__(self, name, _read_only_copy(value))
+                except (TypeError, ValueError):
+                    raise InvalidOption(name, value, "an array of numbers",
+                                        shown=type(value).__name__) from None
+        _check_shapes(self)
 
     def __len__(self) -> int:
         return len(self.joints)

@@ -40,6 +40,28 @@ SETTINGS_CASES = {
     "SelectionSettings count 0": ("count", lambda: ck.SelectionSettings(0)),
     "RapidSettings tool mass": ("tool_mass", lambda: ck.RapidSettings(tool_mass_kg=0.0)),
     "RapidSettings tool cog": ("tool_cog", lambda: ck.RapidSettings(tool_cog_mm=(0.0, 1.0))),
+    # a mass the module writes as 0 (3 decimals), and masses / cogs beyond any payload
+    "RapidSettings tool mass rounds to 0": ("tool_mass",
+                                            lambda: ck.RapidSettings(tool_mass_kg=0.0004)),
+    "RapidSettings tool mass huge": ("tool_mass", lambda: ck.RapidSettings(tool_mass_kg=1e30)),
+    "RapidSettings tool cog far": ("tool_cog",
+                                   lambda: ck.RapidSettings(tool_cog_mm=(1e9, 0.0, 0.0))),
+    # target names no controller loads: '1', '1abc1', 'a b1', 41 characters, a number
+    "RapidSettings prefix empty": ("target_prefix", lambda: ck.RapidSettings(target_prefix="")),
+    "RapidSettings prefix digit": ("target_prefix",
+                                   lambda: ck.RapidSettings(target_prefix="1abc")),
+    "RapidSettings prefix space": ("target_prefix",
+                                   lambda: ck.RapidSettings(target_prefix="a b")),
+    "RapidSettings prefix long": ("target_prefix",
+                                  lambda: ck.RapidSettings(target_prefix="T" * 32)),
+    "RapidSettings prefix number": ("target_prefix", lambda: ck.RapidSettings(target_prefix=5)),
+    "RapidSettings module number": ("rapid_module", lambda: ck.RapidSettings(module=5)),
+    # the speed and zone swapped; a routine or tool shadowing a data type the module uses
+    "RapidSettings speed fine": ("speed", lambda: ck.RapidSettings(speed="fine")),
+    "RapidSettings zone v80": ("zone", lambda: ck.RapidSettings(zone="v80")),
+    "RapidSettings proc jointtarget": ("rapid_proc",
+                                       lambda: ck.RapidSettings(procedure="jointtarget")),
+    "RapidSettings tool tooldata": ("rapid_tool", lambda: ck.RapidSettings(tool="ToolData")),
     "ComplianceSetup com far": ("payload_com_tip_m",
                                 lambda: ComplianceSetup(1.0, (0.0, 0.0, 1e6))),
     "ComplianceSetup com far mm": ("payload_com_tip_mm",
@@ -250,6 +272,50 @@ def api_cases(robot, joints, measured, examples):
         "simulation files report": ("report", lambda: ck.simulate(ck.SimulationSettings(
             candidates=30, select=12, random_sets=0)).files(report="no")),
         "candidates count huge": ("count", lambda: ck.candidate_poses(robot, 10**12)),
+        # 0.2.6: a scipy ValueError or a misleading NumericalError, or a result
+        "identify registration nan": ("registration", lambda: ck.identify(
+            robot, measured, registration=pin.SE3(np.eye(3), np.array([np.nan, 0.0, 0.0])))),
+        "identify registration scaled": ("registration", lambda: ck.identify(
+            robot, measured, registration=pin.SE3(2.0 * np.eye(3), np.zeros(3)))),
+        "identify start in mm": ("start", lambda: ck.identify(
+            robot, measured, ck.IdentifyOptions(start={"a2": 320.0}))),
+        "fk values in mm": ("values", lambda: ck.forward_kinematics(
+            robot, joints[0], robot.chain.table.nominal() * 1e3)),
+        "simulate measurements values in mm": ("values", lambda: ck.simulate_measurements(
+            robot, joints, robot.chain.table.nominal() * 1e3)),
+        "calibration save inputs number": ("inputs", lambda: ck.identify(
+            robot, measured).save("out", inputs={"x": 3})),
+        "calibration summary inputs missing": ("inputs['registration']", lambda: ck.identify(
+            robot, measured).summary({"registration": "/nonexistent.json"})),
+        "calibration summary inputs text": ("inputs", lambda: ck.identify(
+            robot, measured).summary("abc")),
+        "calibration files inputs list": ("inputs",
+                                          lambda: ck.identify(robot, measured).files([1])),
+        "correct configurations ints": ("configurations", lambda: ck.correct(
+            robot, nominal(), [pose()], configurations=[0])),
+        "correct configurations text": ("configurations", lambda: ck.correct(
+            robot, nominal(), [pose()], configurations="0")),
+        "identifiability one pose": ("poses", lambda: ck.identifiability(robot, poses=1)),
+        "identifiability markers few poses": ("poses", lambda: ck.identifiability(
+            robot, kind="position", markers_m=[(0.0, 0.0, 0.1)], poses=5)),
+        # a MeasurementSet made or edited by hand (dataclasses.replace)
+        "measurements sigma zero": ("sigma_position", lambda: replace(
+            measured, sigma_position=np.zeros_like(measured.sigma_position))),
+        "measurements sigma negative": ("sigma_rotation", lambda: replace(
+            measured, sigma_rotation=-measured.sigma_rotation)),
+        "measurements positions short": ("positions", lambda: replace(
+            measured, positions=measured.positions[:10])),
+        "measurements kind text": ("kind", lambda: replace(measured, kind="poses")),
+        "measurements rotations none": ("rotations",
+                                        lambda: replace(measured, rotations=None)),
+        "measurements rotations scaled": ("rotations", lambda: replace(
+            measured, rotations=2.0 * measured.rotations)),
+        "measurements joints flat": ("joints", lambda: replace(
+            measured, joints=measured.joints.ravel())),
+        "measurements line numbers": ("line_numbers", lambda: replace(
+            measured, line_numbers=(1, 2))),
+        "measurements position nan": ("positions", lambda: replace(
+            measured, positions=np.full_like(measured.positions, np.nan))),
         "load_robot built-in base": ("base", lambda: ck.load_robot("irb6600",
                                                                    base="nothere")),
         "identify other robot": ("measurements", lambda: ck.identify(
@@ -439,3 +505,13 @@ def test_read_parameters_takes_complete_by_position_as_before(irb6600, root):
     path = root / "examples" / "irb6600" / "true_parameters.csv"
     by_table = ck.read_parameters(path, irb6600.chain.table, False)
     assert np.array_equal(by_table, ck.read_parameters(path, irb6600, complete=False))
+
+
+def test_rms_of_data_of_another_kind_names_both_kinds(irb6600, joints, measured):
+    """Position data given to a calibration from full poses: the kinds are named (0.2.6
+    said 'the data have markers (1,), the calibration ()')."""
+    calibration = ck.identify(irb6600, measured)
+    points = ck.simulate_measurements(irb6600, joints, kind="position")
+    with pytest.raises(ck.InputError, match="the data are position data, the calibration "
+                                            "was identified from pose data"):
+        calibration.rms(points)

@@ -14,8 +14,8 @@ from scipy.optimize import minimize_scalar
 from scipy.spatial.transform import Rotation
 
 from calibkit.cli import main
-from calibkit.errors import InputError, NumericalError
-from calibkit.export.rapid import rapid_module_text
+from calibkit.errors import InputError, InvalidOption, NumericalError
+from calibkit.export.rapid import RapidSettings, rapid_module_text
 from calibkit.geometry import rotation_from_euler_zyx
 from calibkit.identification.problem import ParameterSpace
 from calibkit.io.parameters_csv import format_parameters
@@ -443,6 +443,20 @@ def test_rapid_rejects_joints_outside_the_controller_limits(irb6600):
     q[0, 1] = np.radians(100)  # joint 2 beyond +85 deg
     with pytest.raises(InputError, match="joint 2 = 100.000 deg is outside"):
         rapid_module_text(q, pin.SE3.Identity(), irb6600.chain.lower, irb6600.chain.upper)
+
+
+def test_rapid_refuses_joints_that_are_not_numbers_and_names_too_long(irb6600):
+    q = np.zeros((1, 6))
+    q[0, 3] = np.nan  # inside no limit, and no comparison with one says so
+    with pytest.raises(InputError, match="target 0: joint 4 is nan, not a finite angle"):
+        rapid_module_text(q, pin.SE3.Identity(), irb6600.chain.lower, irb6600.chain.upper)
+    # 31 characters and '1' is a name; with 10 targets the last is 33 characters long
+    settings = RapidSettings(target_prefix="T" * 31)
+    rapid_module_text(np.zeros((9, 6)), pin.SE3.Identity(), irb6600.chain.lower,
+                      irb6600.chain.upper, settings)
+    with pytest.raises(InvalidOption, match="at most 30 characters for 10 targets"):
+        rapid_module_text(np.zeros((10, 6)), pin.SE3.Identity(), irb6600.chain.lower,
+                          irb6600.chain.upper, settings)
 
 
 def test_euler_convention_of_the_targets():

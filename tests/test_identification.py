@@ -152,3 +152,43 @@ def test_position_markers_complete_model(irb6600):
     result = identify(irb6600.chain, data, IdentifyOptions(model="complete"), initial=start)
     assert len(result.free) == 24 + 9
     assert result.ssq_history[-1] < 1e-16
+
+
+def test_marker_fit_covariance_is_honest_monte_carlo():
+    """Three markers, the thesis model, base known: each identified parameter's standard
+    error matches its spread over 100 noisy data sets around the fit to the noise-free data
+    (per parameter, the mean of (e / std_error)^2 is chi-square(100) / 100: outside
+    [0.5, 2] with a probability below 1e-6 each). The marker offsets are identified and the
+    link-6 and L parameters they absorb are not: kept instead, those were fixed only by the
+    markers left out, at start values guessed from each data set, and the standard errors
+    of theta6, d6, alphaL, aL and the markers came out 2-4 times their spread."""
+    import calibkit as ck
+
+    robot = ck.load_robot("irb6600")
+    rng = np.random.default_rng(21)
+    joints = rng.uniform(0.8 * robot.chain.lower, 0.8 * robot.chain.upper, (40, 6))
+    space = ParameterSpace.build(robot.chain)
+    true_values = table_5_1_robot(space)
+    markers = [[0.05, 0.0, 0.02], [0.0, 0.06, 0.03], [-0.04, -0.02, 0.05]]
+    options = ck.IdentifyOptions(model="thesis")
+
+    def fit(noise_rng):
+        data = ck.simulate_measurements(robot, joints, true_values, kind="position",
+                                        markers_m=markers, sigma_position_m=5e-5,
+                                        rng=noise_rng)
+        return ck.identify(robot, data, options, base_known=True).result
+
+    reference = fit(None)
+    names = [p.name for p in reference.space.table]
+    status = dict(zip(names, reference.status()))
+    assert all(status[f"marker{k}_{axis}"] == "I" for k in (1, 2, 3) for axis in "xyz")
+    assert {status[n] for n in ("theta6", "d6", "alphaL", "aL")} == {"N"}
+    squares = []
+    for _ in range(100):
+        result = fit(rng)
+        assert result.free == reference.free
+        free = list(result.free)
+        squares.append(((result.estimate - reference.estimate)[free]
+                        / result.std_error[free]) ** 2)
+    mean_square = dict(zip((names[i] for i in reference.free), np.mean(squares, axis=0)))
+    assert all(0.5 < value < 2.0 for value in mean_square.values()), mean_square

@@ -118,6 +118,47 @@ def test_numerical_ik_on_a_perturbed_model(irb6600, nominal_model):
         assert dm < 1e-9 and drad < 1e-9
 
 
+def test_calibrated_ik_next_to_the_wrist_singularity(irb6600):
+    """Within a few mrad of q5 = 0 a calibration moves the wrist boundary: the nominal
+    closed form's q5 = -0.005 refines to +0.002 on the calibrated arm. Such solutions were
+    dropped as another branch, and 8 of these 25 reachable poses had none at all (even with
+    the exact seed). Every pose now has one, each reaching the pose on its own branch, and
+    with the exact seed ik returns that seed."""
+    from calibkit.kinematics.configuration import branch_of
+
+    chain = irb6600.chain
+    values = chain.table.nominal().copy()
+    for name, deviation in (("theta5", 2e-3), ("alpha5", -1.5e-3), ("a5", 8e-4),
+                            ("d5", -9e-4), ("alpha6", 2.5e-3), ("theta4", -1e-3)):
+        values[chain.table.index(name)] += deviation
+    calibrated = ParametricModel(chain, values)
+    for q5 in np.linspace(-0.006, 0.006, 25):
+        q = np.array([1.3792, 1.1408, -0.3785, -1.5065, q5, -0.8461])
+        target = calibrated.fk(q)
+        solutions = inverse_kinematics(irb6600, calibrated, target)
+        assert solutions
+        for branch, solution in solutions:
+            assert branch == branch_of(irb6600.closed_form_ik, solution, (0, 0, branch & 1))
+            dm, drad = pose_error(calibrated.fk(solution), target)
+            assert dm < 1e-9 and drad < 1e-9
+        [(_, nearest)] = inverse_kinematics(irb6600, calibrated, target, seed=q)
+        assert np.max(np.abs(nearest - q)) < 1e-6
+
+
+def test_numerical_ik_finishes_next_to_a_singularity(ur5):
+    """A UR5 at q5 = -1.5e-5 rad, started on the singular family (q4 and q6 0.2 rad off,
+    their sum nearly right): the damped steps creep (400 to converge) and stopped at 1.4e-7 m
+    after 100; MINPACK's Levenberg-Marquardt finishes from there."""
+    model = ParametricModel(ur5.chain)
+    q = np.array([-0.1316, -2.1046, 1.4621, -2.6312, -1.5e-5, 0.2875])
+    target = model.fk(q)
+    start = q + np.array([0.0, -0.03, 0.01, 0.2, 1.5e-5, -0.18])
+    result = solve_numerical_ik(model, target, start)
+    assert result.converged
+    dm, drad = pose_error(model.fk(result.q), target)
+    assert dm < 1e-9 and drad < 1e-9
+
+
 def test_numerical_ik_reports_failure(irb6600, nominal_model):
     far = pin.SE3(np.eye(3), np.array([5.0, 0.0, 1.0]))
     result = solve_numerical_ik(nominal_model, far, np.zeros(6))

@@ -6,6 +6,8 @@ file applies too). Each check returns the argument in its plain form or raises
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 
 from calibkit.arguments import instance, joint_rows, points, vector
@@ -27,8 +29,16 @@ def chain_values(robot: Robot, values: object, name: str = "values") -> np.ndarr
     rad), one finite entry per parameter of ``robot.chain.table``."""
     if values is None:
         return None
-    return vector(name, values, len(robot.chain.table),
-                  "finite chain parameter values (m, rad; robot.chain.table's order)")
+    checked = vector(name, values, len(robot.chain.table),
+                     "finite chain parameter values (m, rad; robot.chain.table's order)")
+    for parameter, value in zip(robot.chain.table, checked):
+        if not (parameter.plausible(value) and parameter.plausible_deviation(value)):
+            raise InvalidOption(name, values, "chain parameter values in m and rad, each "
+                                "within millimetres and milliradians of a calibration "
+                                "(PLAUSIBLE_LINK_DEVIATION_M / _RAD) of the nominal one",
+                                shown=f"{parameter.name} = {value:.6g} {parameter.unit.unit} "
+                                      f"(nominal {parameter.nominal:.6g})")
+    return checked
 
 
 def joints_argument(robot: Robot, joints: object, name: str = "joints", *,
@@ -101,3 +111,19 @@ def optional_instance(name: str, value: object, kind: type, what: str | None = N
     if value is not None:
         instance(name, value, kind, what or f"None or a {kind.__name__}")
 
+
+
+def input_files(inputs: object, name: str = "inputs") -> dict[str, str]:
+    """``inputs`` (None, or {role: path} of files a run read) as {role: path text}; each path
+    must name an existing file (summary.json records its SHA-256)."""
+    if inputs is None:
+        return {}
+    if not isinstance(inputs, dict) or not all(
+            isinstance(role, str) and isinstance(path, str | Path)
+            for role, path in inputs.items()):
+        raise InvalidOption(name, inputs, "None or a dict {role: path} of the files the run "
+                            "read (str or pathlib.Path)")
+    for role, path in inputs.items():
+        if not Path(path).is_file():
+            raise InvalidOption(f"{name}['{role}']", path, "the path of an existing file")
+    return {role: str(path) for role, path in inputs.items()}

@@ -19,6 +19,7 @@ import pinocchio as pin
 
 from calibkit.api.argument_checks import (
     compliance_argument,
+    input_files,
     measurements_argument,
     progress_argument,
     robot_argument,
@@ -28,7 +29,7 @@ from calibkit.api.calibration_files import (
     calibration_summary,
     save_calibration,
 )
-from calibkit.arguments import described, flag, instance, integer
+from calibkit.arguments import described, flag, instance, integer, rigid_pose
 from calibkit.dynamics.joint_compliance import JointCompliance
 from calibkit.dynamics.setup import ComplianceSetup
 from calibkit.errors import InputError, InvalidOption, NumericalError, choice
@@ -53,10 +54,13 @@ Progress = Callable[[int], None]
 def registration_transform(registration: object) -> pin.SE3 | None:
     """``registration`` as ``robot_T_measurement``: None, a pinocchio SE3, or a
     :class:`Registration` (``register``'s result: its ``robot_T_tracker``)."""
-    if registration is None or isinstance(registration, pin.SE3):
+    if registration is None:
         return registration
+    if isinstance(registration, pin.SE3):
+        return rigid_pose("registration", registration, "robot_T_measurement (m)")
     if isinstance(registration, Registration):
-        return registration.robot_T_tracker
+        return rigid_pose("registration", registration.robot_T_tracker,
+                          "a Registration whose robot_T_tracker (m)")
     raise InvalidOption("registration", registration, "None, a pinocchio SE3 "
                         "(robot_T_measurement, m) or a Registration (from register)",
                         shown=described(registration))
@@ -211,6 +215,11 @@ class Calibration:
         return None if data is None else self._rms_in_robot_frame(data, before)
 
     def _rms_in_robot_frame(self, data: MeasurementSet, before: bool) -> dict[str, float]:
+        kind = self.measurements.kind
+        if data.kind is not kind:
+            raise InputError(f"the data are {data.kind.value} data, the calibration was "
+                             f"identified from {kind.value} data: give data of that kind",
+                             file=data.source)
         if data.fitted_marker_ids != self.result.space.marker_ids:
             raise InputError(f"the data have markers {data.fitted_marker_ids}, the "
                              f"calibration {self.result.space.marker_ids}", file=data.source)
@@ -253,7 +262,7 @@ class Calibration:
     def summary(self, inputs: dict[str, str] | None = None) -> dict:
         """The content of summary.json (``inputs``: role -> path of files read that the
         calibration cannot know itself; see :meth:`files`)."""
-        return calibration_summary(self, inputs or {})
+        return calibration_summary(self, input_files(inputs))
 
     def files(self, inputs: dict[str, str] | None = None,
               report: bool = True) -> dict[str, str]:
@@ -261,13 +270,14 @@ class Calibration:
         summary.json's ``inputs`` (path and SHA-256 of each file the run read) has the
         measurement and validation files and a URDF robot's file, and the ``inputs``
         ({role: path}) that the calibration cannot know itself (a registration file)."""
-        return calibration_files(self, inputs or {}, flag("report", report))
+        return calibration_files(self, input_files(inputs), flag("report", report))
 
     def save(self, out_dir: str | Path, inputs: dict[str, str] | None = None,
              report: bool = True, protected: tuple[str | Path, ...] = ()) -> dict:
         """Write :meth:`files` as the folder ``out_dir``, whole or not at all; none of the
         ``inputs`` or ``protected`` files may be replaced. Returns the summary."""
-        return save_calibration(self, out_dir, inputs or {}, flag("report", report), protected)
+        return save_calibration(self, out_dir, input_files(inputs), flag("report", report),
+                                protected)
 
 
 def folded_base_std_error(chain, result: IdentificationResult,

@@ -87,6 +87,13 @@ def correct(robot: Robot, values: np.ndarray, targets: Targets | Sequence[pin.SE
         rigid_pose("targets", target, "pinocchio SE3 poses (m)")
     if seeds is not None:
         seeds = joints_argument(robot, seeds, "seeds")
+    if configurations is not None and (
+            isinstance(configurations, str) or not isinstance(configurations, Sequence)
+            or len(configurations) != len(targets)
+            or not all(isinstance(c, TargetConfiguration) for c in configurations)):
+        raise InvalidOption("configurations", configurations,
+                            f"None or one TargetConfiguration per target ({len(targets)})",
+                            shown=described(configurations))
     return correct_targets(robot, checked_values, list(targets), seeds, branch,
                            configurations=configurations, max_jump=max_jump,
                            line_numbers=lines, compliance=compliance)

@@ -22,7 +22,7 @@ from calibkit.api.argument_checks import (
     robot_argument,
 )
 from calibkit.arguments import flag, instance, integer, number, point, vector
-from calibkit.errors import InputError, NumericalError, choice
+from calibkit.errors import InputError, InvalidOption, NumericalError, choice
 from calibkit.identification.compliance import NONE, ComplianceOptions, gravity_model
 from calibkit.identification.identifiability import Identifiability, structural_identifiability
 from calibkit.identification.models import Model, candidate_parameters
@@ -185,9 +185,15 @@ def identifiability(robot: Robot, model: str = "thesis",
         compliance = compliance_argument(compliance)
     space, values = space_with_markers(robot, kind, markers_m, compliance=compliance)
     joints = () if compliance is None else compliance.joint_indices(robot.chain.n_joints)
-    return space, structural_identifiability(
-        space, kind, values, candidate_parameters(space, model, kind, compliance=joints),
-        poses, seed)
+    candidates = candidate_parameters(space, model, kind, compliance=joints)
+    rows_per_pose = 6 if kind is MeasurementKind.POSE else 3 * max(len(space.marker_ids), 1)
+    needed = -(-len(candidates) // rows_per_pose)
+    if poses < needed:
+        # fewer equations than candidates: the rank is the data's, not the model's
+        raise InvalidOption("poses", poses, f"at least {needed} (the {model} model's "
+                            f"{len(candidates)} candidates need as many equations; "
+                            f"{rows_per_pose} per pose)")
+    return space, structural_identifiability(space, kind, values, candidates, poses, seed)
 
 
 def design_bounds(selection: PoseSelection) -> dict:

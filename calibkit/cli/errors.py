@@ -54,7 +54,8 @@ FLAGS = {
 LIBRARY_ONLY = frozenset({"form", "tolerance", "setup", "payload_mass_known", "initial",
                           "joint_error_prior_rad", "options", "settings", "rng", "sigmas",
                           "workcell", "data", "before", "progress", "complete", "report",
-                          "corrections"})
+                          "corrections", "configurations", "target_prefix", "marker_ids",
+                          "line_numbers", "rotations"})
 
 _OPTION = re.compile(r"`([A-Za-z_][A-Za-z0-9_]*)`")
 

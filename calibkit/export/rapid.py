@@ -16,6 +16,7 @@ targets were compensated for (the jointtargets include the deflection under that
 from __future__ import annotations
 
 from collections.abc import Sequence
+import re
 from dataclasses import dataclass
 
 import numpy as np
@@ -23,10 +24,11 @@ import pinocchio as pin
 
 from calibkit.arguments import number, point
 from calibkit.dynamics.joint_compliance import JointCompliance
-from calibkit.dynamics.setup import ComplianceSetup
+from calibkit.dynamics.setup import (MAX_PAYLOAD_COM_DISTANCE_M, MAX_PAYLOAD_KG,
+                                      ComplianceSetup)
 from calibkit.errors import InputError, InvalidOption
 from calibkit.robots.registry import Controller, Robot
-from calibkit.units import compliance_file_unit, compliance_to_file_unit, m_to_mm
+from calibkit.units import MM_PER_M, compliance_file_unit, compliance_to_file_unit, m_to_mm
 from calibkit.workflows.correct import Correction
 
 # the tooldata's mass where neither the settings nor a payload give one (ABB needs one > 0)
@@ -39,6 +41,16 @@ RESERVED_WORDS = frozenset("""ALIAS AND BACKWARD CASE CONNECT CONST DEFAULT DIV 
     FOR FROM FUNC GOTO IF INOUT LOCAL MOD MODULE NOSTEPIN NOT NOVIEW OR PERS PROC RAISE
     READONLY RECORD RETRY RETURN STEP SYSMODULE TEST THEN TO TRAP TRUE TRYNEXT UNDO VAR
     VIEWONLY WHILE WITH XOR""".split())
+# the data types the module uses: a module, routine or tool named so would shadow them
+USED_TYPES = frozenset({"JOINTTARGET", "TOOLDATA", "SPEEDDATA", "ZONEDATA", "ROBTARGET",
+                        "LOADDATA", "POSE", "POS", "ORIENT", "CONFDATA", "EXTJOINT", "ROBJOINT",
+                        "WOBJDATA", "NUM", "BOOL", "STRING"})
+# ABB's predefined zonedata (fine, z0..z200) and speeddata (v5..v7000, vmax) names: a speed
+# named like a zone, or a zone like a speed, has the two swapped
+_ZONE_NAME = re.compile(r"(?i)fine|z\d+")
+_SPEED_NAME = re.compile(r"(?i)v\d+|vmax")
+# the tooldata's mass is written with 3 decimals; ABB needs it > 0
+MIN_TOOL_MASS_KG = 0.001
 
 
 @dataclass(frozen=True)
@@ -60,11 +72,29 @@ class RapidSettings:
         for option, value in (("rapid_module", self.module), ("rapid_proc", self.procedure),
                               ("rapid_tool", self.tool), ("speed", self.speed),
                               ("zone", self.zone)):
-            if not value or not value[0].isalpha() or not set(value) <= _NAME_CHARS or \
-                    len(value) > MAX_NAME_LENGTH or value.upper() in RESERVED_WORDS:
+            if not _is_identifier(value) or value.upper() in RESERVED_WORDS:
                 raise InvalidOption(option, value, f"a RAPID identifier (a letter, then "
                                     f"letters, digits, _; at most {MAX_NAME_LENGTH} "
                                     "characters; not a reserved word such as MODULE)")
+        for option, value in (("rapid_module", self.module), ("rapid_proc", self.procedure),
+                              ("rapid_tool", self.tool)):
+            if value.upper() in USED_TYPES:
+                raise InvalidOption(option, value, "a name that is not one of the data types "
+                                    "the module uses (jointtarget, tooldata, speeddata, ...)")
+        if _ZONE_NAME.fullmatch(self.speed):
+            raise InvalidOption("speed", self.speed, "a speeddata (such as v80; fine and z<k> "
+                                "are zonedata: the speed and zone swapped?)")
+        if _SPEED_NAME.fullmatch(self.zone):
+            raise InvalidOption("zone", self.zone, "a zonedata (such as fine or z10; v<k> is a "
+                                "speeddata: the speed and zone swapped?)")
+        # the first target's name, <prefix>1, stands for all: the longest adds digits
+        if not isinstance(self.target_prefix, str) or \
+                not _is_identifier(f"{self.target_prefix}1") or \
+                self.target_prefix.upper() in RESERVED_WORDS:
+            raise InvalidOption("target_prefix", self.target_prefix,
+                                "the start of a RAPID identifier (a letter, then letters, "
+                                f"digits, _; with the target's number at most "
+                                f"{MAX_NAME_LENGTH} characters)")
         # the names the module declares must not clash (RAPID is case-insensitive) with each
         # other, with a target's name, or with what the module uses: it would not load
         used = {"TOOL0", "WOBJ0", "LOAD0", "MOVEABSJ", self.speed.upper(), self.zone.upper()}
@@ -83,10 +113,14 @@ class RapidSettings:
             declared.add(upper)
         if self.tool_mass_kg is not None:
             object.__setattr__(self, "tool_mass_kg", number(
-                "tool_mass", self.tool_mass_kg, 0.0, low_open=True, unit="kg"))
+                "tool_mass", self.tool_mass_kg, MIN_TOOL_MASS_KG, MAX_PAYLOAD_KG, unit="kg"))
         if self.tool_cog_mm is not None:
-            object.__setattr__(self, "tool_cog_mm", point("tool_cog", self.tool_cog_mm,
-                                                          unit="mm"))
+            cog = point("tool_cog", self.tool_cog_mm, unit="mm")
+            if not np.linalg.norm(cog) <= MM_PER_M * MAX_PAYLOAD_COM_DISTANCE_M:
+                raise InvalidOption("tool_cog", self.tool_cog_mm,
+                                    f"a centre of gravity within "
+                                    f"{MM_PER_M * MAX_PAYLOAD_COM_DISTANCE_M:g} mm of tool0")
+            object.__setattr__(self, "tool_cog_mm", cog)
 
     def tool_load(self, flange_T_tool: pin.SE3, payload: ComplianceSetup | None
                   ) -> tuple[float, np.ndarray, str]:
@@ -114,13 +148,20 @@ class RapidSettings:
                                   f"of gravity {cog_from} (in tool0, mm)")
 
 
+def _is_identifier(value: object) -> bool:
+    """A RAPID identifier: a letter, then letters, digits and _, at most MAX_NAME_LENGTH."""
+    return isinstance(value, str) and bool(value) and value[0].isascii() and \
+        value[0].isalpha() and set(value) <= _NAME_CHARS and len(value) <= MAX_NAME_LENGTH
+
+
 def check_rapid_robot(robot: Robot) -> None:
     """Raise :class:`InputError` unless ``robot`` is one whose ABB conventions are known."""
     if robot.controller is not Controller.ABB:
         raise InputError(
             f"`rapid` writes ABB RAPID, whose jointtargets are ABB axis angles and whose "
-            f"tooldata is given in ABB's flange frame tool0; robot '{robot.name}' is not an ABB "
-            "robot calibkit knows these for (built-in: irb6600), so no module is written")
+            f"tooldata is given in ABB's flange frame tool0; calibkit knows these conventions "
+            f"only for the built-in irb6600, not for robot '{robot.name}', so no module is "
+            "written")
 
 
 def compliance_comments(robot: Robot, compliance: JointCompliance) -> list[str]:
@@ -196,6 +237,14 @@ def rapid_module_text(joint_targets_rad: np.ndarray, flange_T_tool: pin.SE3,
         raise InputError(f"RAPID jointtargets need 6 robot axes, the model has {q.shape[1]}")
     if comments is not None and len(comments) != len(q):
         raise ValueError(f"{len(comments)} comments for {len(q)} targets")
+    if not np.all(np.isfinite(q)):
+        i, k = np.argwhere(~np.isfinite(q))[0]
+        raise InputError(f"target {i}: joint {k + 1} is {q[i, k]}, not a finite angle")
+    too_many = len(str(len(q))) - 1  # digits beyond the first target's one
+    if len(f"{settings.target_prefix}{len(q)}") > MAX_NAME_LENGTH:
+        raise InvalidOption("target_prefix", settings.target_prefix,
+                            f"at most {MAX_NAME_LENGTH - 1 - too_many} characters for "
+                            f"{len(q)} targets (RAPID names have at most {MAX_NAME_LENGTH})")
     outside = np.argwhere((q < lower_rad - 1e-9) | (q > upper_rad + 1e-9))
     if len(outside):
         i, k = outside[0]

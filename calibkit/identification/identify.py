@@ -257,6 +257,13 @@ def _identify(chain, measurements, options, initial, gravity,
         raise ValueError(f"`initial` has {start.size} values, the parameter space "
                          f"{len(space.table)}")
     for name, value in options.start:
+        parameter = space.table[space.table.index(name)]
+        if not (parameter.plausible(value) and parameter.plausible_deviation(value)):
+            raise InvalidOption("start", dict(options.start),
+                                f"start values in m and rad (rad/Nm, m/N), a link's within "
+                                "millimetres and milliradians of its nominal value",
+                                shown=f"{name} = {value:.6g} {parameter.unit.unit} (nominal "
+                                      f"{parameter.nominal:.6g})")
         start[space.table.index(name)] = value
     fixed = {space.table.index(name) for name in options.fixed}
     compliance = options.compliance.joint_indices(chain.n_joints)

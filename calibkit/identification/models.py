@@ -2,8 +2,9 @@
 that decides, among dependent parameters, which one is kept (Sec. 4.2.1: the ones the
 controller can change first; a parameter that depends only on earlier columns is marked N).
 
-- ``thesis``: the modified-DH/Hayati parameters of links 1..N (beta instead of d on Hayati
-  links), then those of L, then theta0, d0 and the marker offsets (Table 4.1 for the IRB 6600).
+- ``thesis``: the marker offsets, then the modified-DH/Hayati parameters of links 1..N (beta
+  instead of d on Hayati links), then those of L, then theta0, d0 (Table 4.1 for the IRB 6600,
+  whose pose data have no markers).
 - ``complete``: full 6-DoF base and tool (or 3 offsets per marker), then every link parameter:
   a complete, minimal, parametrically continuous model of 4R + 2P + 6 (or + 3 per marker).
 - ``offsets``: base and tool (or markers), then the joint zero offsets (theta for revolute,
@@ -77,9 +78,13 @@ def _geometric_candidates(space: ParameterSpace, model: str, kind: MeasurementKi
     markers = [i for k in space.marker_ids for i in _by_link(space, f"marker{k}")]
     tool = _by_link(space, "tool") if kind is MeasurementKind.POSE else []
     if model == "thesis":
+        # markers before the links: the parameters a marker body absorbs (theta_N, d_N and
+        # L's) are the ones marked N, fixed at their nominal values, as in ``complete``; kept
+        # instead, they would be fixed only by the markers marked N, at start values guessed
+        # from the data, and their standard errors would not be those of any fixed gauge
         order = _by_link(space, "base") if identify_base else []
-        order += [i for link in links for i in _link_parameters(space, link)]
-        order += _link_parameters(space, "L") + _link_parameters(space, "0") + markers
+        order += markers + [i for link in links for i in _link_parameters(space, link)]
+        order += _link_parameters(space, "L") + _link_parameters(space, "0")
     elif model == "complete":
         order = _by_link(space, "base") + tool + markers
         order += [i for link in links for i in _link_parameters(space, link)]

@@ -126,3 +126,30 @@ def nudged_starts(ik: SphericalWristIk, q: np.ndarray, flags: Flags) -> list[np.
         nudged[2] += direction * step
         starts.append(nudged)
     return [*starts, q]
+
+
+def mirrored_starts(ik: SphericalWristIk, q: np.ndarray, flags: Flags,
+                    crossed: list[str]) -> list[np.ndarray]:
+    """Starts toward configuration ``flags`` from a solution ``q`` that landed across the
+    boundaries named in ``crossed`` (:func:`changed_flags`): across the wrist, its twin
+    (q4 + pi, -phi5, q6 + pi; the same pose for a spherical wrist, nearly the same for a
+    calibrated one); across the elbow, q3 turned by each of ELBOW_NUDGES_RAD back toward the
+    asked side. Shoulder crossings get none (the closed form's own start is the best)."""
+    start = np.array(q, dtype=float)
+    if "wrist" in crossed:
+        phi5 = float(start[4]) + ik.offsets[4]
+        start[4] = -phi5 - ik.offsets[4]
+        for k in (3, 5):  # the half turn that stays inside the joint's limits, if one does
+            turned = [start[k] + math.pi, start[k] - math.pi]
+            inside = [v for v in turned if ik.lower[k] <= v <= ik.upper[k]]
+            start[k] = inside[0] if inside else turned[0]
+    if "elbow" not in crossed:
+        return [start]
+    slope = math.cos(float(start[2]) + ik.offsets[2] + ik.psi)  # d sin(phi3 + psi) / d q3
+    direction = math.copysign(1.0, slope) * (1.0 if flags[1] == 0 else -1.0)
+    starts = []
+    for step in ELBOW_NUDGES_RAD:
+        nudged = start.copy()
+        nudged[2] += direction * step
+        starts.append(nudged)
+    return starts

@@ -22,8 +22,11 @@ from calibkit.kinematics.closed_form import IkSolution, SphericalWristIk
 from calibkit.kinematics.compliant import CompliantModel
 from calibkit.kinematics.configuration import (
     branch_flags,
+    branch_number,
+    branch_of,
     changed_flags,
     flags_of_branch,
+    mirrored_starts,
     nudged_starts,
 )
 from calibkit.kinematics.numerical import solve_numerical_ik
@@ -131,23 +134,19 @@ def inverse_kinematics(robot: Robot, model: ParametricModel | CompliantModel, ta
     else:
         candidates = [(-1, start) for start in numerical_starts(robot)]
     solutions: list[tuple[int, np.ndarray]] = []
-    for branch, start in candidates:
-        if nominal_model and branch >= 0:
-            solutions.append((branch, start))
-            continue
-        ik = robot.closed_form_ik if branch >= 0 else None
-        starts = [start] if ik is None else nudged_starts(ik, start, flags_of_branch(branch))
-        for refined_start in starts:
-            result = solve_numerical_ik(model, target, refined_start)
-            if not (result.converged and result.within_limits):
-                continue
-            if ik is not None and changed_flags(flags_of_branch(branch),
-                                                branch_flags(ik, result.q)):
-                continue
-            if branch >= 0 or not any(np.max(np.abs(result.q - q)) < DISTINCT_RAD
-                                      for _, q in solutions):
-                solutions.append((branch, result.q))
-            break
+    ik = robot.closed_form_ik
+    if ik is None:
+        for _, start in candidates:
+            result = solve_numerical_ik(model, target, start)
+            if result.converged and result.within_limits and not any(
+                    np.max(np.abs(result.q - q)) < DISTINCT_RAD for _, q in solutions):
+                solutions.append((-1, result.q))
+    else:
+        if seed is not None and not nominal_model:  # the seed's own refinement is the nearest
+            result = solve_numerical_ik(model, target, np.asarray(seed, dtype=float))
+            if result.converged and result.within_limits:
+                return [(branch_of(ik, result.q), result.q)]
+        solutions = _refined_branches(ik, model, target, candidates, nominal_model)
     if not solutions:
         raise NumericalError(
             "no joint solution inside the joint limits reaches the pose (to 1e-9 m, 1e-9 rad); "
@@ -156,3 +155,43 @@ def inverse_kinematics(robot: Robot, model: ParametricModel | CompliantModel, ta
         distances = [np.linalg.norm(q - seed) for _, q in solutions]
         return [solutions[int(np.argmin(distances))]]
     return solutions
+
+
+def _refined_branches(ik: SphericalWristIk, model: ParametricModel | CompliantModel,
+                      target: pin.SE3, candidates: list[tuple[int, np.ndarray]],
+                      nominal_model: bool) -> list[tuple[int, np.ndarray]]:
+    """One solution per branch from the closed form's ``candidates`` (branch, q), each
+    refined on ``model`` unless it is the nominal one. A refinement that lands on another
+    configuration (near a singularity a calibration moves the boundary: a nominal q5 of
+    -0.005 rad can refine to +0.002) is kept under the branch it lands on, and the asked
+    branch is tried again from that solution mirrored across the boundary it crossed
+    (:func:`mirrored_starts`)."""
+    found: dict[int, np.ndarray] = {}
+    elsewhere: list[tuple[int, np.ndarray]] = []  # (branch landed on, q)
+    for branch, start in candidates:
+        if nominal_model:
+            found.setdefault(branch, start)
+            continue
+        if branch in found:
+            continue
+        asked = flags_of_branch(branch)
+        starts = nudged_starts(ik, start, asked)
+        tried, mirrored = 0, False
+        while tried < len(starts):
+            result = solve_numerical_ik(model, target, starts[tried])
+            tried += 1
+            if not (result.converged and result.within_limits):
+                continue
+            landed = branch_flags(ik, result.q)
+            crossed = changed_flags(asked, landed)
+            if not crossed:
+                found[branch] = result.q
+                break
+            elsewhere.append((branch_number(landed, asked), result.q))
+            if tried == len(starts) and not mirrored:  # once: the mirror of where it landed
+                starts += mirrored_starts(ik, result.q, asked, crossed)
+                mirrored = True
+    for branch, q in elsewhere:
+        if branch not in found:
+            found[branch] = q
+    return [(branch, found[branch]) for branch in sorted(found)]

@@ -1,7 +1,11 @@
 """Numerical IK for any parametric model: damped least squares (Levenberg-Marquardt style)
 on Pinocchio's frame Jacobian and the SE3 log error, to 1e-9 m and 1e-9 rad. The model may be
 compliant (``kinematics.compliant.CompliantModel``): its FK and Jacobian are those of the
-deflected joints, so the solution is the commanded q that reaches the target once deflected."""
+deflected joints, so the solution is the commanded q that reaches the target once deflected.
+
+Next to a singularity the damped steps creep (a UR5 at q5 = 1e-5 rad needed 400 of them); a
+solve that ends near the target without reaching the tolerance is finished by scipy's
+Levenberg-Marquardt (MINPACK; a redundant arm: its trust-region method) from where it stopped."""
 
 from __future__ import annotations
 
@@ -10,6 +14,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 import pinocchio as pin
+from scipy.optimize import least_squares
 
 from calibkit.kinematics.angles import representative_in_limits
 from calibkit.model.chain import JointType
@@ -17,6 +22,12 @@ from calibkit.model.parametric import ParametricModel
 
 if TYPE_CHECKING:
     from calibkit.kinematics.compliant import CompliantModel
+
+# a solve that stops within this of the target (m, rad) is creeping toward it, not caught in
+# another local minimum: MINPACK's Levenberg-Marquardt finishes it
+NEAR_TARGET_M = 1e-3
+NEAR_TARGET_RAD = 1e-2
+POLISH_EVALUATIONS = 2000
 
 
 @dataclass(frozen=True)
@@ -76,6 +87,11 @@ def solve_numerical_ik(model: ParametricModel | CompliantModel, target: pin.SE3,
         damping = max(damping / 10.0, 1e-12)
     converged = bool(np.linalg.norm(error[:3]) < tol_position_m
                      and np.linalg.norm(error[3:]) < tol_rotation_rad)
+    if not converged and np.linalg.norm(error[:3]) < NEAR_TARGET_M \
+            and np.linalg.norm(error[3:]) < NEAR_TARGET_RAD:
+        q, error = _polished(model, target, q)
+        converged = bool(np.linalg.norm(error[:3]) < tol_position_m
+                         and np.linalg.norm(error[3:]) < tol_rotation_rad)
     chain = model.chain
     within = True
     for i, joint_type in enumerate(chain.joint_types):
@@ -91,3 +107,22 @@ def solve_numerical_ik(model: ParametricModel | CompliantModel, target: pin.SE3,
                              iterations=iterations,
                              position_error_m=float(np.linalg.norm(error[:3])),
                              rotation_error_rad=float(np.linalg.norm(error[3:])))
+
+
+def _polished(model: ParametricModel | CompliantModel, target: pin.SE3,
+              q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``q`` refined by scipy's Levenberg-Marquardt on the same log error and Jacobian, with
+    the error of the result."""
+    def error(qv: np.ndarray) -> np.ndarray:
+        return pin.log6(model.fk(qv).actInv(target)).vector
+
+    def jacobian(qv: np.ndarray) -> np.ndarray:
+        current_T_target = model.fk(qv).actInv(target)
+        return -pin.Jlog6(current_T_target.inverse()) @ model.local_jacobian(qv)
+
+    # MINPACK's LM needs as many residuals (6) as joints; a redundant arm takes the
+    # trust-region reflective method, which accepts fewer
+    method = "lm" if len(q) <= 6 else "trf"
+    solution = least_squares(error, q, jac=jacobian, method=method, xtol=1e-15, ftol=1e-15,
+                             gtol=1e-15, max_nfev=POLISH_EVALUATIONS)
+    return solution.x, error(solution.x)

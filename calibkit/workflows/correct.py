@@ -69,6 +69,7 @@ from calibkit.kinematics.configuration import (
     branch_number,
     changed_flags,
     flags_of_branch,
+    mirrored_starts,
     nudged_starts,
 )
 from calibkit.kinematics.inverse import NominalFrames, closed_form_seeds
@@ -239,6 +240,11 @@ class _Solver:
             reference, name = None, ""
         starts = [] if seed is None else [seed]
         starts += [start for q in on_branch for start in nudged_starts(self.ik, q, flags)]
+        # then the other branches' solutions: next to a singularity a calibration moves the
+        # boundary, and the asked branch's start may not converge while another's lands on it
+        starts += sorted((s.q for s in solutions
+                          if changed_flags(flags, branch_flags(self.ik, s.q))),
+                         key=lambda q: float(np.linalg.norm(q - origin)))
         return self._first_safe(row, target, starts, reference, name, flags, quadrants)
 
     def _reaches(self, q: np.ndarray, target: pin.SE3) -> bool:
@@ -248,7 +254,8 @@ class _Solver:
 
     def _first_safe(self, row, target, starts, reference, name, flags, quadrants):
         first_problems = None
-        for start in starts:
+        starts, mirrored = list(starts), False
+        for start in starts:  # grows once, by the mirror of a refinement across a boundary
             result = solve_numerical_ik(self.calibrated, target, start)
             if not result.converged:
                 continue
@@ -257,6 +264,11 @@ class _Solver:
                 return self._correction(row, result, flags), []
             if first_problems is None:
                 first_problems = problems
+            crossed = [] if self.ik is None or flags is None else \
+                changed_flags(flags, branch_flags(self.ik, result.q))
+            if crossed and not mirrored:
+                starts += mirrored_starts(self.ik, result.q, flags, crossed)
+                mirrored = True
         if first_problems is not None:
             return None, first_problems
         return None, [("unreachable", "numerical IK on the calibrated model did not converge "
