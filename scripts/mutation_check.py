@@ -417,6 +417,37 @@ MUTANTS = [
            "    return StepwiseResult(_with_model_statuses(best, full), chosen, history)",
            "    return StepwiseResult(best, chosen, history)",
            (T + "test_compliance_identification.py",)),
+    # 0.2.7
+    Mutant("thesis marker offsets after the link parameters again",
+           "calibkit/identification/models.py",
+           "        order += markers + [i for link in links for i in _link_parameters("
+           "space, link)]",
+           "        order += [i for link in links for i in _link_parameters(space, link)] "
+           "+ markers",
+           (T + "test_identification.py",)),
+    Mutant("complete-model check counts one parameter fewer",
+           "calibkit/identification/adequacy.py",
+           "    extra = rank - len(free)", "    extra = rank - len(free) - 1",
+           (T + "test_model_adequacy.py",)),
+    Mutant("IK drops a refinement that lands on another branch",
+           "calibkit/kinematics/inverse.py",
+           "            elsewhere.append((branch_number(landed, asked), result.q))",
+           "            pass",
+           (T + "test_inverse_kinematics.py",)),
+    Mutant("IK without the wrist mirror", "calibkit/kinematics/configuration.py",
+           '    if "wrist" in crossed:', '    if "wrist" in crossed and False:',
+           (T + "test_inverse_kinematics.py",)),
+    Mutant("numerical IK not finished by MINPACK", "calibkit/kinematics/numerical.py",
+           "        q, error = _polished(model, target, q)", "        pass",
+           (T + "test_inverse_kinematics.py",)),
+    Mutant("RAPID target prefix unchecked", "calibkit/export/rapid.py",
+           "                not _is_identifier(f\"{self.target_prefix}1\") or \\",
+           "                False or \\",
+           (T + "test_api_arguments.py",)),
+    Mutant("a zero sigma accepted", "calibkit/measurements.py",
+           "        if value is not None and not np.all(value > 0):",
+           "        if value is not None and not np.all(value >= 0):",
+           (T + "test_api_arguments.py",)),
 ]
 
 

@@ -779,9 +779,11 @@ def _calibkit_handles_signals(pid: int, timeout_s: float = 30.0,
 def test_interrupt_is_one_line(delay_s, tmp_path):
     """Ctrl-C while importing (as soon as the handlers are in place: numpy, Pinocchio and the
     commands are imported after them), while selecting and while simulating: one line, exit
-    130, nothing written. The run takes about 2.3 s on a quiet machine; a Ctrl-C after it
-    has written its outputs is ignored (test_interrupt_after_the_run_has_finished...)."""
-    process = _console("simulate", "--out", tmp_path / "s")
+    130, nothing written. With 1,000 random sets the run takes over 3 s on the fastest
+    machine seen (the default 100 took 1.3 s there, so the last Ctrl-C could come after
+    the run); a Ctrl-C after it has written its outputs is ignored
+    (test_interrupt_after_the_run_has_finished...)."""
+    process = _console("simulate", "--random-sets", "1000", "--out", tmp_path / "s")
     _calibkit_handles_signals(process.pid)
     time.sleep(delay_s)
     process.send_signal(signal.SIGINT)
@@ -835,8 +837,9 @@ def test_ctrl_c_to_the_process_group_with_jobs_is_one_line(signum, delay_s, tmp_
     its KeyboardInterrupt traceback, and a hang-up killed the resource tracker: its warning
     and KeyError tracebacks), exit 128 + the signal, nothing written, no process left
     behind."""
-    process = _console("simulate", "--jobs", "2", "--out", tmp_path / "s",
-                       start_new_session=True, preexec_fn=_hang_up_default)
+    # 1,000 sets: the run outlasts the last signal on a fast machine (see above)
+    process = _console("simulate", "--jobs", "2", "--random-sets", "1000", "--out",
+                       tmp_path / "s", start_new_session=True, preexec_fn=_hang_up_default)
     _calibkit_handles_signals(process.pid, signum=signal.SIGHUP)
     time.sleep(delay_s)
     os.killpg(process.pid, signum)
@@ -973,7 +976,7 @@ def _console_in_process(cli, argv):
 
 
 def test_terminate_is_one_line(tmp_path):
-    process = _console("simulate", "--out", tmp_path / "s")
+    process = _console("simulate", "--random-sets", "1000", "--out", tmp_path / "s")
     _calibkit_handles_signals(process.pid)
     time.sleep(0.9)
     process.terminate()

@@ -118,31 +118,54 @@ def test_numerical_ik_on_a_perturbed_model(irb6600, nominal_model):
         assert dm < 1e-9 and drad < 1e-9
 
 
-def test_calibrated_ik_next_to_the_wrist_singularity(irb6600):
+def example_robot_values(irb6600, root):
+    """The chain values of the true robot behind examples/irb6600 (a calibrated IRB 6600)."""
+    from calibkit.api.kinematics import read_parameters
+
+    return read_parameters(root / "examples" / "irb6600" / "true_parameters.csv", irb6600)
+
+
+def test_calibrated_ik_next_to_the_wrist_singularity(irb6600, root):
     """Within a few mrad of q5 = 0 a calibration moves the wrist boundary: the nominal
     closed form's q5 = -0.005 refines to +0.002 on the calibrated arm. Such solutions were
-    dropped as another branch, and 8 of these 25 reachable poses had none at all (even with
-    the exact seed). Every pose now has one, each reaching the pose on its own branch, and
-    with the exact seed ik returns that seed."""
+    dropped as another branch, and 8 of these 25 reachable poses of the examples' true robot
+    had none at all (even with the exact seed); past q5 = 0.004 the other wrist branch was
+    missing where a refinement crossed over. Every pose now has one, each reaching the pose
+    on its own branch, and with the exact seed ik returns that seed."""
     from calibkit.kinematics.configuration import branch_of
 
-    chain = irb6600.chain
-    values = chain.table.nominal().copy()
-    for name, deviation in (("theta5", 2e-3), ("alpha5", -1.5e-3), ("a5", 8e-4),
-                            ("d5", -9e-4), ("alpha6", 2.5e-3), ("theta4", -1e-3)):
-        values[chain.table.index(name)] += deviation
-    calibrated = ParametricModel(chain, values)
+    calibrated = ParametricModel(irb6600.chain, example_robot_values(irb6600, root))
     for q5 in np.linspace(-0.006, 0.006, 25):
         q = np.array([1.3792, 1.1408, -0.3785, -1.5065, q5, -0.8461])
         target = calibrated.fk(q)
         solutions = inverse_kinematics(irb6600, calibrated, target)
         assert solutions
+        if q5 > 0.004:  # both wrist branches exist here; the asked one of a refinement that
+            # crossed over comes back from its mirror (q4 + pi, -q5, q6 + pi)
+            assert [branch for branch, _ in solutions] == [0, 1]
         for branch, solution in solutions:
             assert branch == branch_of(irb6600.closed_form_ik, solution, (0, 0, branch & 1))
             dm, drad = pose_error(calibrated.fk(solution), target)
             assert dm < 1e-9 and drad < 1e-9
         [(_, nearest)] = inverse_kinematics(irb6600, calibrated, target, seed=q)
         assert np.max(np.abs(nearest - q)) < 1e-6
+
+
+def test_a_refinement_landing_on_another_branch_is_kept(irb6600, root, monkeypatch):
+    """Where the mirrored start does not bring the asked branch back (here: no mirror at
+    all), a refinement that landed on another branch is still a solution of that branch:
+    next to the singularity every pose keeps one."""
+    import calibkit.kinematics.inverse as inverse
+
+    monkeypatch.setattr(inverse, "mirrored_starts", lambda *arguments: [])
+    calibrated = ParametricModel(irb6600.chain, example_robot_values(irb6600, root))
+    for q5 in np.linspace(-0.006, 0.006, 25):
+        target = calibrated.fk(np.array([1.3792, 1.1408, -0.3785, -1.5065, q5, -0.8461]))
+        solutions = inverse.inverse_kinematics(irb6600, calibrated, target)
+        assert solutions
+        for _, solution in solutions:
+            dm, drad = pose_error(calibrated.fk(solution), target)
+            assert dm < 1e-9 and drad < 1e-9
 
 
 def test_numerical_ik_finishes_next_to_a_singularity(ur5):

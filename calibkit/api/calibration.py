@@ -12,6 +12,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from functools import cached_property
 from pathlib import Path
 
 import numpy as np
@@ -35,6 +36,7 @@ from calibkit.dynamics.setup import ComplianceSetup
 from calibkit.errors import InputError, InvalidOption, NumericalError, choice
 from calibkit.export.calibrated_urdf import CalibratedUrdf, calibrated_urdf, check_urdf_writable
 from calibkit.identification.accuracy import rms_report
+from calibkit.identification.adequacy import CompleteModelCheck, complete_model_check
 from calibkit.identification.identify import IdentificationResult, IdentifyOptions
 from calibkit.identification.problem import COMPLIANCE_LINK, CalibrationProblem, ParameterSpace
 from calibkit.kinematics.compliant import CompliantModel, calibrated_model
@@ -225,6 +227,18 @@ class Calibration:
                              f"calibration {self.result.space.marker_ids}", file=data.source)
         problem = CalibrationProblem(self.space, data)
         return rms_report(problem, self.before_values if before else self.values)
+
+    @cached_property
+    def complete_model_check(self) -> CompleteModelCheck | None:
+        """What the complete model would add at this fit (``identification.adequacy``):
+        None for the complete model, a PRESS selection (chosen on held-out error, not to
+        fit the training data best), or when the complete model adds no parameter."""
+        if self.parameter_selection is not ParameterSelection.QR:
+            return None
+        joints = self.options.compliance.joint_indices(self.run.prepared.chain.n_joints)
+        return complete_model_check(CalibrationProblem(self.result.space,
+                                                       self.identification_data),
+                                    self.result, tuple(int(j) for j in joints))
 
     @property
     def identification_data(self) -> MeasurementSet:

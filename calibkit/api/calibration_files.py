@@ -81,6 +81,9 @@ def calibration_summary(calibration: Calibration, inputs: dict[str, str]) -> dic
     summary = identification_summary(calibration.robot.name, result, identification,
                                      validation, calibration.options, before=run.before)
     summary["rms_before_means"] = RMS_BEFORE_MEANS
+    check = calibration.complete_model_check
+    if summary.get("model_error") is not None:
+        summary["model_error"]["complete_model"] = None if check is None else check.summary()
     summary["inputs"] = describe_inputs(recorded_inputs(calibration, inputs))
     summary.update(frame_summary(calibration))
     summary["parameter_selection"] = calibration.parameter_selection

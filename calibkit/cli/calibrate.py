@@ -90,7 +90,7 @@ def calibrate_command(robot_spec, base, tip, length_unit, ignore_joint_limits,
                f"{select_count} selected poses; validation position RMS "
                f"{before['position_mm']:.3f} -> {after['position_mm']:.3f} mm on "
                f"{len(calibration.run.validation_rows)} poses; wrote {out_dir}")
-    warn_of_the_fit(calibration.result)
+    warn_of_the_fit(calibration)
     repeated = calibration.repeated_validation_rows
     if repeated:
         click.echo(f"warning: {len(repeated)} of the {len(calibration.run.validation_rows)} "

@@ -7,7 +7,7 @@ from contextlib import nullcontext
 import click
 import pinocchio as pin
 
-from calibkit.api.calibration import identify
+from calibkit.api.calibration import Calibration, identify
 from calibkit.api.calibration_files import FOLDER_NAMES
 from calibkit.api.poses import identifiability
 from calibkit.cli.command import CalibkitCommand
@@ -25,11 +25,7 @@ from calibkit.cli.progress import progress_bar
 from calibkit.cli.types import INTEGER, POSITIVE, integer_range
 from calibkit.errors import InputError
 from calibkit.identification.compliance import ComplianceOptions, gravity_model
-from calibkit.identification.identify import (
-    VARIANCE_FACTORS,
-    IdentificationResult,
-    IdentifyOptions,
-)
+from calibkit.identification.identify import VARIANCE_FACTORS, IdentifyOptions
 from calibkit.identification.models import MODELS
 from calibkit.identification.problem import ParameterSpace
 from calibkit.identification.solvers import LOSSES, MAX_ITERATIONS, SOLVERS, SolverSettings
@@ -78,12 +74,16 @@ def parse_settings(space: ParameterSpace, assignments: tuple[str, ...]):
     return tuple(pairs)
 
 
-def warn_of_the_fit(result: IdentificationResult) -> None:
+def warn_of_the_fit(calibration: Calibration) -> None:
     """One ``warning:`` line on stderr per thing the user must look at in a written fit: a
-    residual far beyond any model error, too few redundant equations, a compliance that is
-    not physical (the last also in summary.json and the report)."""
+    residual far beyond any model error, an error the model cannot represent that the
+    complete model would, too few redundant equations, a compliance that is not physical
+    (the last also in summary.json and the report)."""
+    result = calibration.result
     indicator = result.model_error
-    found = [None if indicator is None else indicator.gross_warning,
+    check = calibration.complete_model_check
+    gross = None if indicator is None else indicator.gross_warning
+    found = [gross, None if check is None or gross is not None else check.warning,
              result.few_equations_warning,
              *([] if result.compliance is None else result.compliance.warnings)]
     for warning in found:
@@ -231,7 +231,7 @@ def identify_command(robot_spec, base, tip, length_unit, ignore_joint_limits, me
     calibration.save(out_dir, inputs, report=not no_report, protected=tuple(read))
     click.echo(f"identified {len(calibration.result.free)} parameters of {robot.name} "
                f"({model}) from {len(measured)} poses; wrote {out_dir}")
-    warn_of_the_fit(calibration.result)
+    warn_of_the_fit(calibration)
 
 
 @click.command("identifiability", cls=CalibkitCommand)

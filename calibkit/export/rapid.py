@@ -15,8 +15,8 @@ targets were compensated for (the jointtargets include the deflection under that
 
 from __future__ import annotations
 
-from collections.abc import Sequence
 import re
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -24,8 +24,7 @@ import pinocchio as pin
 
 from calibkit.arguments import number, point
 from calibkit.dynamics.joint_compliance import JointCompliance
-from calibkit.dynamics.setup import (MAX_PAYLOAD_COM_DISTANCE_M, MAX_PAYLOAD_KG,
-                                      ComplianceSetup)
+from calibkit.dynamics.setup import MAX_PAYLOAD_COM_DISTANCE_M, MAX_PAYLOAD_KG, ComplianceSetup
 from calibkit.errors import InputError, InvalidOption
 from calibkit.robots.registry import Controller, Robot
 from calibkit.units import MM_PER_M, compliance_file_unit, compliance_to_file_unit, m_to_mm

@@ -260,7 +260,7 @@ def _identify(chain, measurements, options, initial, gravity,
         parameter = space.table[space.table.index(name)]
         if not (parameter.plausible(value) and parameter.plausible_deviation(value)):
             raise InvalidOption("start", dict(options.start),
-                                f"start values in m and rad (rad/Nm, m/N), a link's within "
+                                "start values in m and rad (rad/Nm, m/N), a link's within "
                                 "millimetres and milliradians of its nominal value",
                                 shown=f"{name} = {value:.6g} {parameter.unit.unit} (nominal "
                                       f"{parameter.nominal:.6g})")

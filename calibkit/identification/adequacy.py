@@ -1,0 +1,136 @@
+"""Is the identified model complete enough for the data? A score test of the complete model
+at the fit.
+
+The thesis model has 26 parameters where a full pose constrains 30 (4R + 2P + 6): it cannot
+represent some base and tool errors (a tool tilted about y6, a shift along y6). A fit with
+it still converges, with a residual that looks like model error of any kind. At the fitted
+values, one Gauss-Newton step in the complete model's columns (``complete`` with the same
+compliances) tells what the complete model would add: the weighted sum of squares it would
+remove, ``ssq_reduction`` = |r|^2 - min_d |J_c d + r|^2 (the fitted model's own columns
+remove nothing at its optimum), over ``extra`` = rank(J_c) - (fitted parameters) more
+parameters. The F statistic (reduction / extra) / (remaining / (rows - rank J_c)) does not
+depend on the stated sigmas; with the sigmas right and the fitted model complete enough it
+follows F(extra, rows - rank J_c). The predicted training position RMS is that of the
+linearised residual after the step (for a problem too large to hold its Jacobian, the RMS
+scaled by the square root of the remaining fraction of the sum of squares).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg
+import scipy.stats
+
+from calibkit.identification.identifiability import structural_identifiability
+from calibkit.identification.identify import IdentificationResult
+from calibkit.identification.models import Model, candidate_parameters
+from calibkit.identification.problem import CalibrationProblem
+from calibkit.identification.solvers import REDUCE_ABOVE_ROWS, evaluate
+from calibkit.measurements import MeasurementKind
+from calibkit.units import m_to_mm
+
+# the check warns when the complete model would remove this much of the training position RMS
+# with a p-value below SIGNIFICANCE (real robots' non-geometric errors make any fit's
+# residual exceed its noise; a complete model that helps only by a few per cent is no news)
+MATERIAL_RMS_FRACTION = 0.10
+SIGNIFICANCE = 1e-6
+
+
+@dataclass(frozen=True)
+class CompleteModelCheck:
+    """What the complete model would add at a fit (module docstring); RMS in mm."""
+
+    model: str
+    extra_parameters: int
+    ssq_reduction: float
+    f_statistic: float
+    p_value: float
+    training_position_rms_mm: float
+    predicted_position_rms_mm: float
+
+    @property
+    def material(self) -> bool:
+        """Whether the complete model would lower the training position RMS by at least
+        MATERIAL_RMS_FRACTION, at a p-value below SIGNIFICANCE."""
+        return self.p_value < SIGNIFICANCE and self.predicted_position_rms_mm <= \
+            (1.0 - MATERIAL_RMS_FRACTION) * self.training_position_rms_mm
+
+    @property
+    def warning(self) -> str | None:
+        """A warning when the check of the thesis model (the default, whose gaps a user
+        did not choose) is :attr:`material`, else None; ``offsets`` is a minimal model
+        chosen as such: its check is recorded, not warned of."""
+        if self.model != Model.THESIS.value or not self.material:
+            return None
+        return (f"the {self.model} model leaves a training position RMS of "
+                f"{self.training_position_rms_mm:.4g} mm; the complete model's "
+                f"{self.extra_parameters} more parameters would lower it to about "
+                f"{self.predicted_position_rms_mm:.4g} mm (one Gauss-Newton step, F test "
+                f"p {_p_text(self.p_value)}): the data show an error the {self.model} model "
+                "cannot represent (e.g. of the tool or base); identify with --model complete")
+
+    def summary(self) -> dict:
+        """The ``complete_model`` entry of summary.json's ``model_error``."""
+        return {"model": self.model, "extra_parameters": self.extra_parameters,
+                "f_statistic": self.f_statistic, "p_value": self.p_value,
+                "training_position_rms_mm": self.training_position_rms_mm,
+                "predicted_position_rms_mm": self.predicted_position_rms_mm,
+                "warning": self.warning,
+                "means": "one Gauss-Newton step of the complete model (same compliances) "
+                         "from the fit: the training position RMS it would leave, and the F "
+                         "test of its extra parameters"}
+
+
+def _p_text(p_value: float) -> str:
+    """'= 3.2e-08', or '< 1e-15' below what double precision resolves."""
+    return f"= {p_value:.2g}" if p_value >= 1e-15 else "< 1e-15"
+
+
+def complete_model_check(problem: CalibrationProblem, result: IdentificationResult,
+                         compliance_joints: Sequence[int] = ()) -> CompleteModelCheck | None:
+    """The check of ``result`` (a fit to ``problem``'s data; ``compliance_joints``: the
+    0-based joints whose compliances it had as candidates); None for the complete model
+    itself, or when the complete model adds no parameter."""
+    if result.model == Model.COMPLETE.value:
+        return None
+    space, kind, free = problem.space, problem.measurements.kind, result.free
+    candidates = candidate_parameters(space, Model.COMPLETE.value, kind,
+                                      compliance=compliance_joints)
+    complete = list(structural_identifiability(space, kind, result.start,
+                                               candidates).identifiable)
+    at = evaluate(problem, result.estimate, complete,
+                  reduced=problem.n_rows > REDUCE_ABOVE_ROWS)
+    matrix, vector = at.matrix, at.residual if at.jacobian is not None else at.vector
+    singular = np.linalg.svd(matrix, compute_uv=False)
+    rank = int(np.sum(singular > singular[0] * 1e-10)) if singular.size else 0
+    extra = rank - len(free)
+    if extra <= 0:
+        return None
+    step = scipy.linalg.lstsq(matrix, -vector, cond=1e-10)[0]
+    after = vector + matrix @ step
+    ssq, remaining = float(vector @ vector), float(after @ after)
+    reduction = max(ssq - remaining, 0.0)
+    dof = problem.n_rows - rank
+    f_statistic = (reduction / extra) / (remaining / dof) if dof > 0 and remaining > 0 \
+        else float("inf")
+    p_value = float(scipy.stats.f.sf(f_statistic, extra, dof)) if dof > 0 else 1.0
+    training = _position_rms_mm(problem, at.residual)
+    if at.jacobian is not None:
+        predicted = _position_rms_mm(problem, after)
+    else:
+        predicted = training * float(np.sqrt(remaining / ssq)) if ssq > 0 else training
+    return CompleteModelCheck(result.model, extra, reduction, float(f_statistic), p_value, training,
+                              predicted)
+
+
+def _position_rms_mm(problem: CalibrationProblem, weighted_residual: np.ndarray) -> float:
+    """RMS over points of the position error norm (mm) of weighted residual rows."""
+    m = problem.measurements
+    sigma = m.sigma_rows()
+    position = np.zeros(sigma.shape, dtype=bool)
+    position[:, :3 if m.kind is MeasurementKind.POSE else sigma.shape[1]] = True
+    error = weighted_residual[position.ravel()] * sigma.ravel()[position.ravel()]
+    return float(m_to_mm(np.sqrt(np.sum(error ** 2) / (int(position.sum()) // 3))))
