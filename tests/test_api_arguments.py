@@ -56,6 +56,10 @@ SETTINGS_CASES = {
                                   lambda: ck.RapidSettings(target_prefix="T" * 32)),
     "RapidSettings prefix number": ("target_prefix", lambda: ck.RapidSettings(target_prefix=5)),
     "RapidSettings module number": ("rapid_module", lambda: ck.RapidSettings(module=5)),
+    # target v80 beside speed v80, z10 beside zone z10: the module would not load
+    "RapidSettings prefix speed": ("target_prefix", lambda: ck.RapidSettings(target_prefix="v")),
+    "RapidSettings prefix zone": ("target_prefix",
+                                  lambda: ck.RapidSettings(target_prefix="Z", zone="z10")),
     # the speed and zone swapped; a routine or tool shadowing a data type the module uses
     "RapidSettings speed fine": ("speed", lambda: ck.RapidSettings(speed="fine")),
     "RapidSettings zone v80": ("zone", lambda: ck.RapidSettings(zone="v80")),

@@ -151,6 +151,27 @@ def test_calibrated_ik_next_to_the_wrist_singularity(irb6600, root):
         assert np.max(np.abs(nearest - q)) < 1e-6
 
 
+def test_a_seed_gets_the_nearest_solution_on_a_calibrated_model(irb6600):
+    """With a seed, ik returns the solution nearest to it among every branch's and the
+    seed's own refinement: never one farther from the seed than a solution the unseeded call
+    finds (returning the seed's refinement whenever it converged gave a farther one in 49
+    of 200 cases)."""
+    chain = irb6600.chain
+    rng = np.random.default_rng(17)
+    calibrated = ParametricModel(chain, chain.table.nominal()
+                                 + rng.normal(0.0, 1e-3, len(chain.table)))
+    for _ in range(60):
+        target = calibrated.fk(rng.uniform(chain.lower * 0.9, chain.upper * 0.9))
+        seed = rng.uniform(chain.lower * 0.9, chain.upper * 0.9)
+        try:
+            every = inverse_kinematics(irb6600, calibrated, target)
+        except NumericalError:
+            continue
+        [(_, nearest)] = inverse_kinematics(irb6600, calibrated, target, seed=seed)
+        assert np.linalg.norm(nearest - seed) <= min(
+            np.linalg.norm(q - seed) for _, q in every) + 1e-9
+
+
 def test_a_refinement_landing_on_another_branch_is_kept(irb6600, root, monkeypatch):
     """Where the mirrored start does not bring the asked branch back (here: no mirror at
     all), a refinement that landed on another branch is still a solution of that branch:

@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 
 import calibkit as ck
-from calibkit.identification.problem import ParameterSpace
+from calibkit.identification.problem import CalibrationProblem, ParameterSpace
 from tests.helpers import table_5_1_robot
 
 
@@ -54,3 +54,70 @@ def test_no_error_outside_the_thesis_model_is_no_warning():
         assert check.p_value > 1e-4 and check.warning is None
         reached = complete.result.model_error.training_position_rms_mm
         assert abs(check.predicted_position_rms_mm - reached) < 0.01 * reached
+
+
+def test_noise_free_data_and_robust_fits_are_no_warning():
+    """Noise-free data of a thesis robot fitted to round-off: the F test is significant
+    (p ~ 1e-79 on a residual of 5e-13 mm) but a drop of 2e-13 mm is not material against the
+    stated noise, so no warning. A robust loss is not at its columns' least-squares optimum:
+    no check (the step would credit their re-fit to the complete model)."""
+    robot = ck.load_robot("irb6600")
+    rng = np.random.default_rng(8)
+    joints = rng.uniform(0.8 * robot.chain.lower, 0.8 * robot.chain.upper, (60, 6))
+    true_values = table_5_1_robot(ParameterSpace.build(robot.chain))
+    exact = ck.simulate_measurements(robot, joints, true_values)
+    check = ck.identify(robot, exact, ck.IdentifyOptions(model="thesis"),
+                        base_known=True).complete_model_check
+    assert check.training_position_rms_mm < 1e-9 and not check.material
+    assert check.warning is None
+    noisy = ck.simulate_measurements(robot, joints, true_values, rng=rng)
+    robust = ck.IdentifyOptions(model="thesis", solver=ck.SolverSettings(loss="soft_l1"))
+    assert ck.identify(robot, noisy, robust, base_known=True).complete_model_check is None
+
+
+def test_a_problem_too_large_for_its_jacobian_gets_the_same_check(monkeypatch):
+    """3,400 poses (20,400 rows) are evaluated block by block; the check's numbers equal
+    those of the whole-Jacobian evaluation of the same fit (the predicted RMS was the
+    training RMS scaled by the whole residual's fraction, 25 % high)."""
+    import dataclasses
+
+    import calibkit.identification.adequacy as adequacy
+
+    robot = ck.load_robot("irb6600")
+    rng = np.random.default_rng(9)
+    joints = rng.uniform(0.8 * robot.chain.lower, 0.8 * robot.chain.upper, (3400, 6))
+    true_values = table_5_1_robot(ParameterSpace.build(robot.chain))
+    true_values[robot.chain.table.index("tool_ry")] += 2e-3
+    data = ck.simulate_measurements(robot, joints, true_values, sigma_position_m=2e-5,
+                                    sigma_rotation_rad=1e-4, rng=rng)
+    calibration = ck.identify(robot, data, ck.IdentifyOptions(model="thesis"),
+                              base_known=True)
+    reduced = calibration.complete_model_check
+    monkeypatch.setattr(adequacy, "REDUCE_ABOVE_ROWS", 10**9)
+    problem = CalibrationProblem(calibration.result.space, calibration.identification_data)
+    whole = adequacy.complete_model_check(problem, calibration.result)
+    for field in dataclasses.fields(whole):
+        a, b = getattr(reduced, field.name), getattr(whole, field.name)
+        assert a == b if isinstance(a, str | int) else abs(a - b) <= 1e-9 * max(abs(b), 1e-12)
+
+
+def test_a_fixed_parameter_stays_fixed_in_the_complete_model():
+    """a2 1.5 mm off and kept at its nominal by `fixed`: the complete model with a2 fixed
+    too cannot do better, and the check says so (it re-fitted a2 and warned of a drop from
+    0.78 to 0.03 mm that no complete fit with a2 fixed reaches)."""
+    robot = ck.load_robot("irb6600")
+    rng = np.random.default_rng(10)
+    joints = rng.uniform(0.8 * robot.chain.lower, 0.8 * robot.chain.upper, (60, 6))
+    true_values = table_5_1_robot(ParameterSpace.build(robot.chain))
+    true_values[robot.chain.table.index("a2")] -= 1.5e-3
+    data = ck.simulate_measurements(robot, joints, true_values, sigma_position_m=2e-5,
+                                    sigma_rotation_rad=1e-4, rng=rng)
+    thesis = ck.identify(robot, data, ck.IdentifyOptions(model="thesis", fixed=["a2"]),
+                         base_known=True)
+    complete = ck.identify(robot, data, ck.IdentifyOptions(model="complete", fixed=["a2"]),
+                           base_known=True)
+    check = thesis.complete_model_check
+    reached = complete.result.model_error.training_position_rms_mm
+    assert check.training_position_rms_mm > 10 * 0.02 * np.sqrt(3)  # the fixed a2 shows
+    assert abs(check.predicted_position_rms_mm - reached) < 0.01 * reached
+    assert check.warning is None

@@ -232,13 +232,16 @@ class Calibration:
     def complete_model_check(self) -> CompleteModelCheck | None:
         """What the complete model would add at this fit (``identification.adequacy``):
         None for the complete model, a PRESS selection (chosen on held-out error, not to
-        fit the training data best), or when the complete model adds no parameter."""
-        if self.parameter_selection is not ParameterSelection.QR:
-            return None
+        fit the training data best), a robust loss, or when the complete model adds no
+        parameter."""
+        if self.parameter_selection is not ParameterSelection.QR or \
+                self.options.solver.loss != "linear":
+            return None  # a robust fit is not the least-squares optimum the test assumes
         joints = self.options.compliance.joint_indices(self.run.prepared.chain.n_joints)
         return complete_model_check(CalibrationProblem(self.result.space,
                                                        self.identification_data),
-                                    self.result, tuple(int(j) for j in joints))
+                                    self.result, tuple(int(j) for j in joints),
+                                    self.options.fixed)
 
     @property
     def identification_data(self) -> MeasurementSet:

@@ -67,9 +67,11 @@ def parse_settings(space: ParameterSpace, assignments: tuple[str, ...]):
             raise InputError(f"--set {name}: expected a finite number, got '{value_text}'")
         parameter = space.table[index]
         value_si = parameter.from_file_unit(value)
-        if not parameter.plausible(value_si):
+        if not (parameter.plausible(value_si) and parameter.plausible_deviation(value_si)):
             raise InputError(f"--set {name}={value_text}: not a plausible value "
-                             f"({parameter.unit.file_unit})")
+                             f"({parameter.unit.file_unit}; a link's within millimetres and "
+                             f"milliradians of its nominal "
+                             f"{parameter.to_file_unit(parameter.nominal):g})")
         pairs.append((name.strip(), value_si))
     return tuple(pairs)
 

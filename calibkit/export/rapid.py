@@ -80,6 +80,14 @@ class RapidSettings:
             if value.upper() in USED_TYPES:
                 raise InvalidOption(option, value, "a name that is not one of the data types "
                                     "the module uses (jointtarget, tooldata, speeddata, ...)")
+        for option, value in (("speed", self.speed), ("zone", self.zone)):
+            rest = value.upper()[len(self.target_prefix):] \
+                if isinstance(self.target_prefix, str) else ""
+            if isinstance(self.target_prefix, str) and \
+                    value.upper().startswith(self.target_prefix.upper()) and rest.isdigit():
+                raise InvalidOption("target_prefix", self.target_prefix,
+                                    f"a prefix whose target names (<prefix><k>) are not the "
+                                    f"{option} {value} (RAPID names are case-insensitive)")
         if _ZONE_NAME.fullmatch(self.speed):
             raise InvalidOption("speed", self.speed, "a speeddata (such as v80; fine and z<k> "
                                 "are zonedata: the speed and zone swapped?)")

@@ -11,8 +11,10 @@ remove nothing at its optimum), over ``extra`` = rank(J_c) - (fitted parameters)
 parameters. The F statistic (reduction / extra) / (remaining / (rows - rank J_c)) does not
 depend on the stated sigmas; with the sigmas right and the fitted model complete enough it
 follows F(extra, rows - rank J_c). The predicted training position RMS is that of the
-linearised residual after the step (for a problem too large to hold its Jacobian, the RMS
-scaled by the square root of the remaining fraction of the sum of squares).
+linearised residual after the step (for a problem too large to hold its Jacobian, applied
+block by block as the Jacobian was built). A fit with a robust loss is not at the least-
+squares optimum of its own columns, so the step would credit their re-fit to the complete
+model: the check is made for the linear loss only (the caller's choice).
 """
 
 from __future__ import annotations
@@ -28,7 +30,7 @@ from calibkit.identification.identifiability import structural_identifiability
 from calibkit.identification.identify import IdentificationResult
 from calibkit.identification.models import Model, candidate_parameters
 from calibkit.identification.problem import CalibrationProblem
-from calibkit.identification.solvers import REDUCE_ABOVE_ROWS, evaluate
+from calibkit.identification.solvers import REDUCE_ABOVE_ROWS, evaluate, unit_scale
 from calibkit.measurements import MeasurementKind
 from calibkit.units import m_to_mm
 
@@ -50,13 +52,18 @@ class CompleteModelCheck:
     p_value: float
     training_position_rms_mm: float
     predicted_position_rms_mm: float
+    noise_position_rms_mm: float  # what the stated sigmas alone leave (model_error)
 
     @property
     def material(self) -> bool:
         """Whether the complete model would lower the training position RMS by at least
-        MATERIAL_RMS_FRACTION, at a p-value below SIGNIFICANCE."""
-        return self.p_value < SIGNIFICANCE and self.predicted_position_rms_mm <= \
-            (1.0 - MATERIAL_RMS_FRACTION) * self.training_position_rms_mm
+        MATERIAL_RMS_FRACTION of it, and by as much of what the stated noise leaves, at a
+        p-value below SIGNIFICANCE (noise-free data fitted to round-off: a drop of 1e-13 mm
+        is no error of the model)."""
+        drop = self.training_position_rms_mm - self.predicted_position_rms_mm
+        return self.p_value < SIGNIFICANCE and \
+            drop >= MATERIAL_RMS_FRACTION * self.training_position_rms_mm and \
+            drop >= MATERIAL_RMS_FRACTION * self.noise_position_rms_mm
 
     @property
     def warning(self) -> str | None:
@@ -90,15 +97,19 @@ def _p_text(p_value: float) -> str:
 
 
 def complete_model_check(problem: CalibrationProblem, result: IdentificationResult,
-                         compliance_joints: Sequence[int] = ()) -> CompleteModelCheck | None:
+                         compliance_joints: Sequence[int] = (),
+                         fixed: Sequence[str] = ()) -> CompleteModelCheck | None:
     """The check of ``result`` (a fit to ``problem``'s data; ``compliance_joints``: the
-    0-based joints whose compliances it had as candidates); None for the complete model
+    0-based joints whose compliances it had as candidates; ``fixed``: the parameters it kept
+    at their start values, which the complete model keeps too); None for the complete model
     itself, or when the complete model adds no parameter."""
-    if result.model == Model.COMPLETE.value:
+    if result.model == Model.COMPLETE.value or result.model_error is None:
         return None
     space, kind, free = problem.space, problem.measurements.kind, result.free
-    candidates = candidate_parameters(space, Model.COMPLETE.value, kind,
-                                      compliance=compliance_joints)
+    kept = {space.table.index(name) for name in fixed}
+    candidates = [i for i in candidate_parameters(space, Model.COMPLETE.value, kind,
+                                                  compliance=compliance_joints)
+                  if i not in kept]
     complete = list(structural_identifiability(space, kind, result.start,
                                                candidates).identifiable)
     at = evaluate(problem, result.estimate, complete,
@@ -107,23 +118,25 @@ def complete_model_check(problem: CalibrationProblem, result: IdentificationResu
     singular = np.linalg.svd(matrix, compute_uv=False)
     rank = int(np.sum(singular > singular[0] * 1e-10)) if singular.size else 0
     extra = rank - len(free)
-    if extra <= 0:
+    dof = problem.n_rows - rank
+    if extra <= 0 or dof <= 0:  # nothing to add, or no redundant equation to test it with
         return None
     step = scipy.linalg.lstsq(matrix, -vector, cond=1e-10)[0]
     after = vector + matrix @ step
     ssq, remaining = float(vector @ vector), float(after @ after)
     reduction = max(ssq - remaining, 0.0)
-    dof = problem.n_rows - rank
-    f_statistic = (reduction / extra) / (remaining / dof) if dof > 0 and remaining > 0 \
-        else float("inf")
-    p_value = float(scipy.stats.f.sf(f_statistic, extra, dof)) if dof > 0 else 1.0
-    training = _position_rms_mm(problem, at.residual)
-    if at.jacobian is not None:
-        predicted = _position_rms_mm(problem, after)
-    else:
-        predicted = training * float(np.sqrt(remaining / ssq)) if ssq > 0 else training
-    return CompleteModelCheck(result.model, extra, reduction, float(f_statistic), p_value, training,
-                              predicted)
+    f_statistic = (reduction / extra) / (remaining / dof) if remaining > 0 else float("inf")
+    p_value = float(scipy.stats.f.sf(f_statistic, extra, dof))
+    if at.jacobian is None:  # the residual after the step, block by block as the Jacobian
+        after = at.residual.copy()
+        scale = unit_scale(problem, complete)
+        for rows, residual, jacobian in problem.weighted_blocks(
+                result.estimate, np.asarray(complete, dtype=int)):
+            after[rows] = residual + (jacobian * scale) @ step
+    return CompleteModelCheck(result.model, extra, reduction, float(f_statistic), p_value,
+                              _position_rms_mm(problem, at.residual),
+                              _position_rms_mm(problem, after),
+                              result.model_error.noise_position_rms_mm)
 
 
 def _position_rms_mm(problem: CalibrationProblem, weighted_residual: np.ndarray) -> float:

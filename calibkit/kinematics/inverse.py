@@ -142,11 +142,13 @@ def inverse_kinematics(robot: Robot, model: ParametricModel | CompliantModel, ta
                     np.max(np.abs(result.q - q)) < DISTINCT_RAD for _, q in solutions):
                 solutions.append((-1, result.q))
     else:
-        if seed is not None and not nominal_model:  # the seed's own refinement is the nearest
+        solutions = _refined_branches(ik, model, target, candidates, nominal_model)
+        if seed is not None and not nominal_model:
+            # the seed's own refinement competes for the nearest (next to a singularity the
+            # branches' refinements can all end far from a seed that is a solution itself)
             result = solve_numerical_ik(model, target, np.asarray(seed, dtype=float))
             if result.converged and result.within_limits:
-                return [(branch_of(ik, result.q), result.q)]
-        solutions = _refined_branches(ik, model, target, candidates, nominal_model)
+                solutions.append((branch_of(ik, result.q), result.q))
     if not solutions:
         raise NumericalError(
             "no joint solution inside the joint limits reaches the pose (to 1e-9 m, 1e-9 rad); "
