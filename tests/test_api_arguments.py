@@ -519,3 +519,20 @@ def test_rms_of_data_of_another_kind_names_both_kinds(irb6600, joints, measured)
     with pytest.raises(ck.InputError, match="the data are position data, the calibration "
                                             "was identified from pose data"):
         calibration.rms(points)
+
+
+def test_simulate_reads_its_deviations_file(root):
+    """SimulationSettings(deviations="file", deviations_file=...) alone simulates the file's
+    robot, as `calibkit simulate --deviations FILE` does; it was an error asking for
+    `true_values` (the command line read the file itself)."""
+    path = root / "examples" / "irb6600" / "true_parameters.csv"
+    settings = ck.SimulationSettings(deviations="file", deviations_file=str(path),
+                                     candidates=40, select=30, random_sets=0)
+    robot = ck.load_robot("irb6600")
+    given = ck.simulate(settings, true_values=ck.read_parameters(path, robot, complete=False))
+    read = ck.simulate(settings).summary()
+    expected = given.summary()
+    for summary in (read, expected):
+        summary.pop("seconds")
+    assert read == expected
+    assert read["rms_initial"]["position_mm"] > 1.0  # the file's robot, not the nominal one

@@ -1273,10 +1273,13 @@ def test_simulate_takes_the_true_compliances_of_a_deviations_file(root, tmp_path
     written = [float("inf") if k is None else k  # JSON has no inf: null, a rigid joint
                for k in summary["settings"]["stiffness_nm_per_rad"]]
     assert written == pytest.approx(expected, rel=1e-12)
-    for extra, message in (([], "add --compliance"),
-                           (["--compliance", "all", "--stiffness", "1e6,1e6,1e6,1e6,1e6,1e6"],
-                            "from --stiffness or from the deviations file's compliance rows")):
-        status, err = run([*args, *extra, "--out", tmp_path / "b"], capsys)
+    rigid = ["simulate", "--deviations", true_file, *small]  # no --payload: no deflection
+    for command, message in ((rigid, "add --compliance"),
+                             ([*args, "--compliance", "all", "--stiffness",
+                               "1e6,1e6,1e6,1e6,1e6,1e6"],
+                              "from --stiffness or from the deviations file's compliance "
+                              "rows")):
+        status, err = run([*command, "--out", tmp_path / "b"], capsys)
         assert status == 2 and one_error_line(err) and message in err
         assert not (tmp_path / "b").exists()
 

@@ -5,16 +5,18 @@ from __future__ import annotations
 
 import json
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
 
 from calibkit.api.argument_checks import optional_instance, progress_argument
 from calibkit.arguments import flag, instance
+from calibkit.errors import InputError
 from calibkit.identification.problem import CalibrationProblem
 from calibkit.io.atomic import write_folder
 from calibkit.io.json_files import json_text
+from calibkit.io.parameters_csv import read_compliances, read_parameters
 from calibkit.report.figures import (
     PLOTTING_MODULE,
     FigureTask,
@@ -22,7 +24,9 @@ from calibkit.report.figures import (
     simulation_figures,
 )
 from calibkit.report.html import simulation_report
-from calibkit.robots.registry import Robot
+from calibkit.robots.registry import Robot, load_robot
+from calibkit.simulation.compliance import stiffness_from_compliances
+from calibkit.simulation.deviations import DeviationSource
 from calibkit.simulation.monte_carlo import SetTask
 from calibkit.simulation.parallel import resolve_jobs, start_worker_server
 from calibkit.workflows.simulate import SimulationResult, SimulationSettings, run_simulation
@@ -82,16 +86,45 @@ def simulate(settings: SimulationSettings | None = None, *, robot: Robot | None 
              true_values: np.ndarray | None = None, jobs: int = 1,
              progress: Callable[[int], None] | None = None) -> Simulation:
     """Run the study of ``settings`` (default: the thesis's IRB 6600, N1 noise): true robot,
-    candidates, selection, random sets, identification, validation; ``true_values`` (the
-    robot's chain parameters, m and rad) instead of the settings' deviations; ``jobs``
+    candidates, selection, random sets, identification, validation; with ``deviations``
+    "file" the true robot is ``settings.deviations_file`` (a parameters.csv: its deviations,
+    the rest nominal; its compliance rows the true compliances), or ``true_values`` (the
+    robot's chain parameters, m and rad) when given instead of the file; ``jobs``
     processes for the sets and the report's figures (the same numbers for every count);
     ``progress(1)`` per set."""
     settings = SimulationSettings() if settings is None else settings
     instance("settings", settings, SimulationSettings)
     optional_instance("robot", robot, Robot, "None (the settings' robot) or a Robot")
     progress_argument(progress)
+    if settings.deviations == DeviationSource.FILE.value and true_values is None \
+            and settings.deviations_file is not None:
+        if robot is None:
+            robot = load_robot(settings.robot, settings.base, settings.tip)
+        settings, true_values = deviations_of_file(settings, robot)
     if resolve_jobs(jobs) > 1 and settings.random_sets > 0:
         # the workers' server imports what the sets and the figures need, from now on
         start_worker_server([SetTask.__module__, FigureTask.__module__, PLOTTING_MODULE])
     return Simulation(run_simulation(settings, progress=progress, jobs=jobs,
                                      true_values=true_values, robot=robot), jobs)
+
+
+def deviations_of_file(settings: SimulationSettings, robot: Robot
+                       ) -> tuple[SimulationSettings, np.ndarray]:
+    """The true robot of ``settings.deviations_file``: its chain values (the deviations the
+    file lists, the rest nominal) and the settings with its compliance rows as the true
+    stiffnesses (1/c; a joint without a row is rigid). An InputError where those cannot be
+    used: no `compliance` to simulate them with, or `stiffness_nm_per_rad` given as well."""
+    path = str(settings.deviations_file)
+    values = read_parameters(path, robot.chain.table, complete=False)
+    compliances = read_compliances(path, robot.chain, complete=False)
+    if compliances is None:
+        return settings, values
+    if not settings.compliance_options.enabled:
+        raise InputError("the deviations file has joint compliances (c1..cN): add "
+                         "`compliance` (the joints to identify) to simulate a robot that "
+                         "deflects, or delete those rows", file=path)
+    if settings.stiffness_nm_per_rad is not None:
+        raise InputError("the true stiffnesses come from `stiffness_nm_per_rad` or from the "
+                         "deviations file's compliance rows, not both", file=path)
+    return replace(settings, stiffness_nm_per_rad=stiffness_from_compliances(
+        compliances, path)), values

@@ -18,16 +18,15 @@ from calibkit.cli.options import (
 from calibkit.cli.progress import progress_bar
 from calibkit.cli.types import integer_range, number_range
 from calibkit.errors import InputError
-from calibkit.identification.compliance import NONE, compliance_joints
+from calibkit.identification.compliance import compliance_joints
 from calibkit.identification.models import MODELS
 from calibkit.identification.solvers import SOLVERS
 from calibkit.io.atomic import check_output_folder
 from calibkit.io.numbers import parse_number
-from calibkit.io.parameters_csv import read_compliances, read_parameters
-from calibkit.robots.registry import Robot, load_robot
+from calibkit.robots.registry import load_robot
 from calibkit.selection.candidates import DEFAULT_SENSOR_MM
 from calibkit.selection.criteria import INDICES
-from calibkit.simulation.compliance import MIN_STIFFNESS, stiffness_from_compliances
+from calibkit.simulation.compliance import MIN_STIFFNESS
 from calibkit.simulation.deviations import TABLE_5_1_RMS_MM_MRAD, DeviationSource
 from calibkit.workflows.simulate import SimulationSettings
 
@@ -65,23 +64,6 @@ def parse_stiffness(text: str | None) -> tuple[float, ...] | None:
         raise InputError(f"--stiffness takes K1,...,KN (Nm/rad or N/m, each >= "
                          f"{MIN_STIFFNESS:g} or inf), got '{text}'")
     return tuple(float(v) for v in numbers if v is not None)
-
-
-def true_stiffness_of(path: str, robot: Robot, compliance: dict) -> tuple[float, ...] | None:
-    """The true stiffnesses (Nm/rad, N/m; 1/c, inf where c is 0 or has no row) of a
-    deviations file's compliance rows, None without any; an InputError where they cannot be
-    used: no --compliance to simulate them with, --stiffness given as well, a negative value."""
-    compliances = read_compliances(path, robot.chain, complete=False)  # the rest rigid
-    if compliances is None:
-        return None
-    if compliance["compliance"] == NONE:
-        raise InputError("the deviations file has joint compliances (c1..cN): add "
-                         "--compliance (the joints to identify) to simulate a robot that "
-                         "deflects, or delete those rows", file=path)
-    if compliance["stiffness_nm_per_rad"] is not None:
-        raise InputError("the true stiffnesses come from --stiffness or from the deviations "
-                         "file's compliance rows, not both", file=path)
-    return stiffness_from_compliances(compliances, path)
 
 
 def compliance_settings(compliance_text: str | None, payload_text: str | None,
@@ -151,10 +133,6 @@ def simulate_command(robot_spec, base, tip, noise, deviations, scale, n_candidat
     check_output_folder("out", out_dir, SIMULATION_FILES, inputs)
     robot = load_robot(robot_spec, base, tip)
     compliance = compliance_settings(compliance_text, payload_text, gravity_text, stiffness_text)
-    if deviations_file is not None:
-        stiffness = true_stiffness_of(deviations_file, robot, compliance)
-        if stiffness is not None:
-            compliance["stiffness_nm_per_rad"] = stiffness
     settings = SimulationSettings(
         noise=noise, robot=robot_spec, base=base, tip=tip, deviations=source,
         scale=parse_scale(scale), deviations_file=deviations_file, candidates=n_candidates,
@@ -167,11 +145,10 @@ def simulate_command(robot_spec, base, tip, noise, deviations, scale, n_candidat
         markers_mm=tuple(tuple(float(v) for v in parse_triple(text, "--marker"))
                          for text in marker_offsets),
         **compliance)
-    true_values = None if deviations_file is None else read_parameters(
-        deviations_file, robot.chain.table, complete=False)  # the rest: no deviation
     with progress_bar(f"simulate {noise}", random_sets + 1, "set") as advance:
-        simulation = simulate(settings, robot=robot, true_values=true_values, jobs=jobs,
-                              progress=advance)
+        # a deviations file (its deviations, the rest nominal; its compliance rows the true
+        # compliances) is read by simulate itself
+        simulation = simulate(settings, robot=robot, jobs=jobs, progress=advance)
     summary = simulation.save(out_dir, protected=tuple(inputs), report=not no_report)
     after = summary["rms_after"]
     click.echo(f"{noise}: validation RMS after calibration {after['position_mm']:.4f} mm "

@@ -133,9 +133,10 @@ class SimulationSettings:
     """What to simulate. ``None`` means the robot's default (see :func:`resolve_settings`):
     ``deviations`` thesis for the IRB 6600 and random otherwise, ``scale`` (RMS of random
     deviations: lengths mm, angles mrad) Table 5.1's, ``sensor_mm`` the robot's default
-    sensor (``calibkit.simulation.sensor``). ``deviations`` = file: the true robot's
-    parameters are given to :func:`run_simulation` (``deviations_file`` records where they
-    came from). ``markers_mm``: marker offsets in frame L (mm) for ``measure`` = position.
+    sensor (``calibkit.simulation.sensor``). ``deviations`` = file: the true robot is
+    ``deviations_file`` (the API's ``simulate`` reads it; :func:`run_simulation` takes its
+    values as ``true_values``). ``markers_mm``: marker offsets in frame L (mm) for
+    ``measure`` = position.
     ``compliance``: "none" (rigid robot, as before), "all" or joint numbers whose compliances
     are identified; then ``payload_mass_kg``, ``payload_com_tip_mm`` (tip frame),
     ``gravity`` ("floor", "ceiling" or a base-frame vector) and the true
