@@ -131,6 +131,9 @@ class MeasurementSet:
     line_numbers: tuple[int, ...]
     sigmas_from_file: bool = False
     source_table: CsvTable | None = None  # the file's rows, when read from one
+    # the rotation from the axes the sigmas are stated along (the measuring system's frame)
+    # into the frame of the data (the robot's, once registered); None: the data's own axes
+    sigma_axes: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         # Own read-only copies: a set made from a caller's arrays (the API's) does not change
@@ -149,6 +152,14 @@ class MeasurementSet:
                     raise InvalidOption(name, value, "an array of numbers",
                                         shown=type(value).__name__) from None
         _check_shapes(self)
+        if self.sigma_axes is not None:
+            axes = _read_only_copy(self.sigma_axes)
+            if axes.shape != (3, 3) or not np.all(np.isfinite(axes)) or \
+                    np.abs(axes.T @ axes - np.eye(3)).max() > ROTATION_TOLERANCE or \
+                    np.linalg.det(axes) <= 0:
+                raise InvalidOption("sigma_axes", self.sigma_axes, "None or a rotation "
+                                    "matrix (3 x 3, orthonormal, determinant +1)")
+            object.__setattr__(self, "sigma_axes", axes)
 
     def __len__(self) -> int:
         return len(self.joints)

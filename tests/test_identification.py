@@ -192,3 +192,79 @@ def test_marker_fit_covariance_is_honest_monte_carlo():
                         / result.std_error[free]) ** 2)
     mean_square = dict(zip((names[i] for i in reference.free), np.mean(squares, axis=0)))
     assert all(0.5 < value < 2.0 for value in mean_square.values()), mean_square
+
+
+def test_sigmas_stated_along_the_tracker_axes_weigh_errors_along_them():
+    """Position noise of 0.002 / 0.1 / 0.002 mm along a tracker's x, y, z, the tracker
+    turned 150 deg about z, the data registered into the robot frame: the sigmas were kept
+    on the robot's axes, and the estimates came out tens of standard errors off (sum of
+    z^2 6254 for 26 parameters). Weighted along the tracker's axes, the sum of z^2 is
+    chi-square(26): above 62 with a probability of 1e-4."""
+    from dataclasses import replace
+
+    import pinocchio as pin
+
+    import calibkit as ck
+
+    robot = ck.load_robot("irb6600")
+    rng = np.random.default_rng(22)
+    joints = rng.uniform(0.8 * robot.chain.lower, 0.8 * robot.chain.upper, (300, 6))
+    true_values = table_5_1_robot(ParameterSpace.build(robot.chain))
+    robot_T_tracker = pin.SE3(pin.rpy.rpyToMatrix(0.002, -0.001, np.radians(150)),
+                              np.array([3.5, -0.04, 1.19]))
+    exact = ck.simulate_measurements(robot, joints, true_values)  # robot frame, no noise
+    sigma_position = np.array([2e-6, 1e-4, 2e-6])  # m, along the tracker's axes
+    sigma_rotation = np.array([5e-5, 2e-4, 5e-5])  # rad
+    tracker_T_robot = robot_T_tracker.inverse()
+    positions = exact.positions[:, 0, :] @ tracker_T_robot.rotation.T \
+        + tracker_T_robot.translation + rng.normal(0.0, sigma_position, (300, 3))
+    rotations = np.array([tracker_T_robot.rotation @ r @ pin.exp3(
+        r.T @ tracker_T_robot.rotation.T @ rng.normal(0.0, sigma_rotation))
+        for r in exact.rotations])  # noise u*alpha along the tracker's axes
+    measured = replace(exact, positions=positions[:, None, :], rotations=rotations,
+                       sigma_position=np.tile(sigma_position, (300, 1)),
+                       sigma_rotation=np.tile(sigma_rotation, (300, 1)),
+                       sigmas_from_file=True)
+    calibration = ck.identify(robot, measured, ck.IdentifyOptions(model="thesis"),
+                              registration=robot_T_tracker)
+    result = calibration.result
+    free = list(result.free)
+    z = (result.estimate - true_values)[free] / result.std_error[free]
+    assert len(free) == 26 and np.sum(z ** 2) < 62
+
+
+def test_understated_sigmas_and_a_barely_moving_joint_are_warned_of(irb6600, space):
+    """Noise 10 times the file's sigmas, taken as they are: the standard errors are 10
+    times too small, and the fit says so (exit 0 and no word before; the gross warning
+    starts at 100). Joint 4 moving by 1e-4 rad: a fit that passes the design check but
+    leaves its link's parameters undetermined (d2 +- 219 mm) names the joint. A 5 mm blunder
+    in one pose is named by its line (38 of 40 rows were "suspected outliers")."""
+    from dataclasses import replace
+
+    rng = np.random.default_rng(23)
+    true_values = table_5_1_robot(space)
+    joints = random_joints(irb6600.chain, 40, rng)
+    stated = (2e-5, 1e-4)
+    noisy = pose_data(space, true_values, joints, noise=(2e-4, 1e-3), rng=rng)
+    noisy = replace(noisy, sigma_position=np.full_like(noisy.sigma_position, stated[0]),
+                    sigma_rotation=np.full_like(noisy.sigma_rotation, stated[1]),
+                    sigmas_from_file=True)
+    result = identify(irb6600.chain, noisy, IdentifyOptions(model="thesis"))
+    assert 7 < result.model_error.ratio < 13
+    assert "are understated" in result.understated_sigmas_warning
+    honest = pose_data(space, true_values, joints, noise=(2e-5, 1e-4), rng=rng)
+    honest = replace(honest, sigmas_from_file=True)
+    fitted = identify(irb6600.chain, honest, IdentifyOptions(model="thesis"))
+    assert fitted.understated_sigmas_warning is None and fitted.barely_moving_warning is None
+    positions = honest.positions.copy()
+    positions[7, 0, 1] += 5e-3  # one 5 mm blunder, at line 9 of its file
+    blundered = identify(irb6600.chain, replace(honest, positions=positions),
+                         IdentifyOptions(model="thesis"))
+    assert f"the pose of line {honest.line_numbers[7]} has by far the largest residual" in \
+        blundered.understated_sigmas_warning
+    still = joints.copy()
+    still[:, 3] = 0.3 + rng.normal(0.0, 1e-4, len(still))
+    barely = identify(irb6600.chain, pose_data(space, true_values, still, rng=rng),
+                      IdentifyOptions(model="thesis"))
+    assert barely.barely_moving_joints == (4,)
+    assert barely.barely_moving_warning.startswith("joint 4 barely moves in the data")

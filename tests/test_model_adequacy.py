@@ -38,7 +38,10 @@ def test_an_error_outside_the_thesis_model_is_found_and_its_size_predicted():
     assert abs(check.predicted_position_rms_mm - reached) < 0.02 * reached
     assert check.extra_parameters == len(complete.result.free) - len(thesis.result.free)
     assert check.p_value < 1e-12 and check.material
-    assert "identify with --model complete" in check.warning
+    assert "identify with `model` complete" in check.warning
+    from calibkit.cli.errors import render_text
+
+    assert "identify with --model complete" in render_text(check.warning)
     summary = thesis.summary()["model_error"]["complete_model"]
     assert summary["warning"] == check.warning
     assert complete.complete_model_check is None

@@ -472,18 +472,27 @@ def test_selection_settings_errors(irb6600, irb_design):
 def test_a_set_that_does_not_identify_is_refused(irb6600, irb_design):
     """50 copies of one pose (#16): the selection cannot identify the parameters, so
     ``select_poses`` raises RankDeficient naming them (as identify refuses such a set), and
-    says that no set of these candidates could. A rank-deficient set of candidates that do
-    identify together gets the other advice."""
+    says that no set of these candidates could, naming the joints that barely move in them.
+    A rank-deficient set of candidates that do identify together gets the other advice."""
     from calibkit.errors import RankDeficient
     from calibkit.selection.select import check_identifies
 
     space, design = irb_design
     joints = np.repeat(random_joints(irb6600.chain, 1, np.random.default_rng(43)), 50, axis=0)
     candidates = candidate_set(joints, MeasurementKind.POSE, *N2)
-    with pytest.raises(RankDeficient, match="no set of these candidates") as caught:
+    with pytest.raises(RankDeficient, match="no set of these poses can") as caught:
         select_poses(space, candidates, SelectionSettings(count=10))
     assert caught.value.parameters and set(caught.value.parameters) <= set(design.names)
     assert all(name in str(caught.value) for name in caught.value.parameters)
+    assert "joints 1, 2, 3, 4, 5, 6 barely move in them" in str(caught.value)
+    # joint 4 held still: a4..theta5 cannot be identified, and joint 4 is named as the cause
+    # (it said "the joints those parameters belong to": joint 5)
+    still = random_joints(irb6600.chain, 100, np.random.default_rng(44))
+    still[:, 3] = 0.3
+    with pytest.raises(RankDeficient, match="joint 4 barely moves in them") as caught:
+        select_poses(space, candidate_set(still, MeasurementKind.POSE, *N2),
+                     SelectionSettings(count=30))
+    assert "add poses that move joint 4" in str(caught.value)
     with pytest.raises(RankDeficient, match="select more poses") as caught:
         check_identifies(design, [7] * 6)  # one pose six times: rank 6 of 26
     assert len(caught.value.parameters) == design.n_parameters - 6

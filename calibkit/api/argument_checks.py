@@ -15,6 +15,7 @@ from calibkit.errors import InputError, InvalidOption
 from calibkit.identification.compliance import ComplianceOptions
 from calibkit.io.columns import outside_limits
 from calibkit.measurements import MeasurementKind, MeasurementSet
+from calibkit.model.parameters import LINK_DEVIATION_TEXT
 from calibkit.robots.registry import Robot
 
 
@@ -33,9 +34,8 @@ def chain_values(robot: Robot, values: object, name: str = "values") -> np.ndarr
                      "finite chain parameter values (m, rad; robot.chain.table's order)")
     for parameter, value in zip(robot.chain.table, checked):
         if not (parameter.plausible(value) and parameter.plausible_deviation(value)):
-            raise InvalidOption(name, values, "chain parameter values in m and rad, each "
-                                "within millimetres and milliradians of a calibration "
-                                "(PLAUSIBLE_LINK_DEVIATION_M / _RAD) of the nominal one",
+            raise InvalidOption(name, values, "chain parameter values in m and rad, a "
+                                f"link's within {LINK_DEVIATION_TEXT} of its nominal one",
                                 shown=f"{parameter.name} = {value:.6g} {parameter.unit.unit} "
                                       f"(nominal {parameter.nominal:.6g})")
     return checked

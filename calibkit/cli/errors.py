@@ -55,7 +55,7 @@ LIBRARY_ONLY = frozenset({"form", "tolerance", "setup", "payload_mass_known", "i
                           "joint_error_prior_rad", "options", "settings", "rng", "sigmas",
                           "workcell", "data", "before", "progress", "complete", "report",
                           "corrections", "configurations", "target_prefix", "marker_ids",
-                          "line_numbers", "rotations"})
+                          "line_numbers", "rotations", "sigma_axes"})
 
 _OPTION = re.compile(r"`([A-Za-z_][A-Za-z0-9_]*)`")
 
@@ -75,4 +75,10 @@ def one_line(text: str) -> str:
 
 def render(error: CalibkitError) -> str:
     """The message of ``error`` for the command line: one line, flags for option names."""
-    return one_line(_OPTION.sub(lambda m: flag_of(m.group(1)), str(error)))
+    return render_text(str(error))
+
+
+def render_text(text: str) -> str:
+    """A library message (an error's, a warning's) for the command line: one line, flags for
+    the quoted option names."""
+    return one_line(_OPTION.sub(lambda m: flag_of(m.group(1)), text))

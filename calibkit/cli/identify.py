@@ -12,6 +12,7 @@ from calibkit.api.calibration_files import FOLDER_NAMES
 from calibkit.api.poses import identifiability
 from calibkit.cli.command import CalibkitCommand
 from calibkit.cli.compliance_options import compliance_options, compliance_options_of
+from calibkit.cli.errors import render_text
 from calibkit.cli.options import (
     SIGMA_POSITION_MM,
     SIGMA_ROTATION_MRAD,
@@ -35,6 +36,7 @@ from calibkit.io.csv_table import format_csv
 from calibkit.io.numbers import parse_number
 from calibkit.io.registration_json import read_registration
 from calibkit.measurements import MeasurementKind, read_measurements
+from calibkit.model.parameters import LINK_DEVIATION_TEXT
 from calibkit.robots.registry import load_robot
 from calibkit.units import mm_to_m, mrad_to_rad
 
@@ -69,8 +71,8 @@ def parse_settings(space: ParameterSpace, assignments: tuple[str, ...]):
         value_si = parameter.from_file_unit(value)
         if not (parameter.plausible(value_si) and parameter.plausible_deviation(value_si)):
             raise InputError(f"--set {name}={value_text}: not a plausible value "
-                             f"({parameter.unit.file_unit}; a link's within millimetres and "
-                             f"milliradians of its nominal "
+                             f"({parameter.unit.file_unit}; a link's within "
+                             f"{LINK_DEVIATION_TEXT} of its nominal "
                              f"{parameter.to_file_unit(parameter.nominal):g})")
         pairs.append((name.strip(), value_si))
     return tuple(pairs)
@@ -86,11 +88,12 @@ def warn_of_the_fit(calibration: Calibration) -> None:
     check = calibration.complete_model_check
     gross = None if indicator is None else indicator.gross_warning
     found = [gross, None if check is None or gross is not None else check.warning,
+             result.understated_sigmas_warning, result.barely_moving_warning,
              result.few_equations_warning,
              *([] if result.compliance is None else result.compliance.warnings)]
     for warning in found:
         if warning is not None:
-            click.echo(f"warning: {warning}", err=True)
+            click.echo(f"warning: {render_text(warning)}", err=True)
 
 
 def identification_options(function):

@@ -77,7 +77,7 @@ class CompleteModelCheck:
                 f"{self.extra_parameters} more parameters would lower it to about "
                 f"{self.predicted_position_rms_mm:.4g} mm (one Gauss-Newton step, F test "
                 f"p {_p_text(self.p_value)}): the data show an error the {self.model} model "
-                "cannot represent (e.g. of the tool or base); identify with --model complete")
+                "cannot represent (e.g. of the tool or base); identify with `model` complete")
 
     def summary(self) -> dict:
         """The ``complete_model`` entry of summary.json's ``model_error``."""

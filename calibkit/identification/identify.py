@@ -36,6 +36,7 @@ from calibkit.identification.solvers import (
 from calibkit.measurements import MeasurementSet
 from calibkit.model.chain import JointType, KinematicChain
 from calibkit.model.equivalent_charts import nearest_chart
+from calibkit.model.parameters import LINK_DEVIATION_TEXT
 from calibkit.observability import observability_indices
 from calibkit.units import m_to_mm
 
@@ -114,6 +115,12 @@ class SuspectedOutlier:
 # a training RMS this many times the noise's is no model error of a real robot (its
 # geometric residual floor is a few times the noise): a wrong robot, frame, unit or column
 GROSS_MODEL_ERROR_RATIO = 100.0
+# with the file's sigmas taken as they are (a-priori variance factor), a training RMS this
+# many times what they predict makes the standard errors that many times too small
+UNDERSTATED_SIGMA_RATIO = 3.0
+# one pose whose weighted residual is this many times the next pose's is named as a likely
+# outlier in those warnings
+DOMINANT_POSE_RATIO = 3.0
 
 
 @dataclass(frozen=True)
@@ -181,7 +188,49 @@ class IdentificationResult:
     seconds: dict[str, float]  # per phase and "total"
     compliance: ComplianceFit | None = None
     model_error: ModelErrorIndicator | None = None
+    # joints (1-based) whose values span less than BARELY_MOVING_FRACTION of their range
+    barely_moving_joints: tuple[int, ...] = ()
     equations: int = 0  # residual rows of the fit (0: not recorded)
+
+    @property
+    def barely_moving_warning(self) -> str | None:
+        """A warning when some joint barely moves in the data (the design check passed, but
+        what that joint alone excites is poorly determined); None otherwise."""
+        joints = self.barely_moving_joints
+        if not joints:
+            return None
+        errors = self.std_error  # the geometric ones compared in mm and mrad
+        geometric = np.array([np.nan if p.is_compliance else 1.0 for p in self.space.table])
+        if not np.any(np.isfinite(errors * geometric)):
+            return None
+        worst = int(np.nanargmax(errors * geometric))
+        parameter = self.space.table[worst]
+        listed = ", ".join(str(j) for j in joints)
+        word = "joint" if len(joints) == 1 else "joints"
+        return (f"{word} {listed} barely {'moves' if len(joints) == 1 else 'move'} in the "
+                f"data (values spanning less than {BARELY_MOVING_FRACTION:.0%} of the joint "
+                f"range): the parameters {'it' if len(joints) == 1 else 'they'} alone "
+                f"{'excites' if len(joints) == 1 else 'excite'} are poorly determined "
+                f"({parameter.name} +- {errors[worst] * parameter.unit.deviation_scale:.3g} "
+                f"{parameter.unit.deviation_unit}); add poses that move {word} {listed}, or "
+                "add those parameters to `fixed`")
+
+    @property
+    def understated_sigmas_warning(self) -> str | None:
+        """A warning when the standard errors rest on the file's sigmas (a-priori variance
+        factor) while the fit leaves more than UNDERSTATED_SIGMA_RATIO times what they
+        predict (and not so much that ``gross_warning`` says more); None otherwise."""
+        indicator = self.model_error
+        if indicator is None or not indicator.sigmas_from_file or self.variance_factor != 1.0 \
+                or not UNDERSTATED_SIGMA_RATIO < indicator.ratio <= GROSS_MODEL_ERROR_RATIO:
+            return None
+        return (f"the fit leaves {indicator.ratio:.3g} times the position RMS the file's "
+                f"sigmas predict ({indicator.training_position_rms_mm:.4g} against "
+                f"{indicator.noise_position_rms_mm:.3g} mm): the sigmas are understated, or "
+                "the model misses an error (an outlier, a non-geometric one); the standard "
+                "errors take the sigmas as they are, so they are too small by about that "
+                "factor (`variance_factor` a-posteriori scales them by the fit)"
+                + "".join(f"; {hint}" for hint in indicator.hints))
 
     @property
     def few_equations_warning(self) -> str | None:
@@ -261,7 +310,7 @@ def _identify(chain, measurements, options, initial, gravity,
         if not (parameter.plausible(value) and parameter.plausible_deviation(value)):
             raise InvalidOption("start", dict(options.start),
                                 "start values in m and rad (rad/Nm, m/N), a link's within "
-                                "millimetres and milliradians of its nominal value",
+                                f"{LINK_DEVIATION_TEXT} of its nominal value",
                                 shown=f"{name} = {value:.6g} {parameter.unit.unit} (nominal "
                                       f"{parameter.nominal:.6g})")
         start[space.table.index(name)] = value
@@ -325,7 +374,8 @@ def _identify(chain, measurements, options, initial, gravity,
         ssq_history=outcome.ssq_history, message=outcome.message,
         condition_number=float(singular[0] / singular[-1]),
         observability=observability_indices(singular), outliers=outliers,
-        seconds=clock.phases(), model_error=model_error, equations=rows)
+        seconds=clock.phases(), model_error=model_error, equations=rows,
+        barely_moving_joints=tuple(barely_moving_joints(chain, measurements.joints)))
     if gravity is None:
         return result
     fit = compliance_fit(problem, result.estimate, result.std_error, result.status(),
@@ -428,6 +478,13 @@ def _model_error(problem: CalibrationProblem, weighted_residual: np.ndarray,
         f"{m_to_mm(chain.upper[j - 1] - chain.lower[j - 1]):.3g} mm range (in metres in a "
         "file read in mm?)" for j in barely_moving_joints(chain, m.joints)
         if chain.joint_types[j - 1] is JointType.PRISMATIC)
+    per_pose = np.linalg.norm(weighted_residual.reshape(len(m), -1), axis=1)
+    if len(per_pose) >= 3:
+        second, first = np.argsort(per_pose)[-2:]
+        if per_pose[first] > DOMINANT_POSE_RATIO * per_pose[second]:
+            hints += (f"the pose of line {m.line_numbers[first]} has by far the largest "
+                      f"residual ({per_pose[first] / per_pose[second]:.3g} times the next): "
+                      "an outlier? (a robust `loss`, e.g. huber, resists it)",)
     return ModelErrorIndicator(m_to_mm(training), m_to_mm(predicted), m.sigmas_from_file,
                                hints)
 

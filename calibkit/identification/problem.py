@@ -140,7 +140,9 @@ class CalibrationProblem:
     """Residuals and Jacobian of ``measurements`` for any parameter vector of ``space``.
 
     Residual rows per pose: [dp (3); u*alpha (3)] for full poses, [dp_k (3)] per marker for
-    positions. ``weights`` are 1/sigma per row (Eq. 4.30).
+    positions. ``weights`` are 1/sigma per row (Eq. 4.30); the weighted residuals are taken
+    along the axes the sigmas are stated for (``MeasurementSet.sigma_axes``: a tracker's,
+    when the data were registered into the robot frame).
     """
 
     def __init__(self, space: ParameterSpace, measurements: MeasurementSet) -> None:
@@ -150,6 +152,11 @@ class CalibrationProblem:
         self.space = space
         self.measurements = measurements
         self.weights = 1.0 / measurements.sigma_rows().ravel()
+        # weighted residuals are taken along the sigmas' axes (MeasurementSet.sigma_axes):
+        # each 3-vector of the error (a position, an orientation error u*alpha) turned by A^T
+        axes = measurements.sigma_axes
+        self._sigma_axes = None if axes is None or np.allclose(axes, np.eye(3), rtol=0.0,
+                                                                atol=1e-15) else axes
         self._kinematics = KinematicJacobian(space.chain)
         self._deflections: dict[tuple, tuple] = {}
         self._torque_rms: np.ndarray | None = None
@@ -294,6 +301,9 @@ class CalibrationProblem:
             r = np.concatenate([position_error[:, 0, :], orientation], axis=1).ravel()
         else:
             r = position_error.reshape(-1)
+        axes = self._sigma_axes if row_weights is not None else None
+        if axes is not None:
+            r = (r.reshape(-1, 3) @ axes).ravel()  # each row vector v -> A^T v
         if row_weights is not None:
             r *= row_weights
         if buffer is None:
@@ -303,6 +313,9 @@ class CalibrationProblem:
             # R_meas R^T exp(-omega): d log = -Jlog3(log) omega
             buffer[:, 3:, :] = jlog3_batch(orientation) @ buffer[:, 3:, :]
         jac = buffer.reshape(len(r), -1)
+        if axes is not None:
+            jac = np.einsum("ji,bjc->bic", axes, jac.reshape(-1, 3, jac.shape[1])).reshape(
+                len(r), -1)
         if row_weights is None:
             np.negative(jac, out=jac)
         else:

@@ -26,6 +26,8 @@ PLAUSIBLE_ANGLE_RAD = 100.0
 # unit mistake or a joint-zero convention, not a calibration
 PLAUSIBLE_LINK_DEVIATION_M = 0.5
 PLAUSIBLE_LINK_DEVIATION_RAD = 0.5
+LINK_DEVIATION_TEXT = (f"{PLAUSIBLE_LINK_DEVIATION_M * 1e3:g} mm or "
+                       f"{PLAUSIBLE_LINK_DEVIATION_RAD:g} rad")
 # A joint that turns by 1 rad under 1 Nm (or moves 1 m under 1 N) is no robot joint: real
 # compliances are 1e-7..1e-4 rad/Nm; a value above this bound is a unit slip (rad/Nm written
 # where urad/Nm belongs multiplies by 1e6).

@@ -23,6 +23,7 @@ from calibkit.blas_threads import one_blas_thread
 from calibkit.errors import InputError, RankDeficient, choice
 from calibkit.identification.compliance import NONE, ComplianceOptions, compliance_joints
 from calibkit.identification.identifiability import classify_columns
+from calibkit.identification.identify import BARELY_MOVING_FRACTION, barely_moving_joints
 from calibkit.identification.models import Model
 from calibkit.identification.problem import ParameterSpace
 from calibkit.measurements import MeasurementKind, MeasurementSet, geometry_only
@@ -161,7 +162,8 @@ def select_poses(space: ParameterSpace, candidates: MeasurementSet, settings: Se
             progress(1)
         seconds["robust"] = time.perf_counter() - clock
         clock = time.perf_counter()
-    check_identifies(design, run.rows)
+    check_identifies(design, run.rows,
+                     tuple(barely_moving_joints(space.chain, candidates.joints)))
     singular = np.linalg.svd(design.stacked(run.rows), compute_uv=False)
     indices = {**observability_indices(singular), "I": index_of_set(design, run.rows, "I")}
     seconds.update({phase: run.seconds[phase] for phase in PHASES})
@@ -170,9 +172,12 @@ def select_poses(space: ParameterSpace, candidates: MeasurementSet, settings: Se
     return PoseSelection(run, design, indices, seconds, robust)
 
 
-def check_identifies(design: DesignBlocks, rows: list[int]) -> None:
+def check_identifies(design: DesignBlocks, rows: list[int],
+                     barely_moving: tuple[int, ...] = ()) -> None:
     """Raise :class:`RankDeficient` naming the parameters that the poses ``rows`` do not
-    identify, by the ordered QR ``identify`` uses on the same (weighted, mm/mrad) Jacobian."""
+    identify, by the ordered QR ``identify`` uses on the same (weighted, mm/mrad) Jacobian;
+    ``barely_moving``: the joints (1-based) that barely move in the candidates, named as the
+    cause where no set of them identifies those parameters."""
     columns = list(range(design.n_parameters))
     found = classify_columns(design.stacked(rows), columns)
     missing = (*found.not_identifiable, *found.no_effect)
@@ -181,8 +186,16 @@ def check_identifies(design: DesignBlocks, rows: list[int]) -> None:
     names = [design.names[c] for c in missing]
     everything = classify_columns(design.blocks.reshape(-1, design.n_parameters), columns)
     if everything.not_identifiable or everything.no_effect:
-        cause = ("no set of these candidates can: together they do not identify them "
-                 "either; add candidates that move the joints those parameters belong to")
+        if barely_moving:
+            listed = ", ".join(str(j) for j in barely_moving)
+            word = "joint" if len(barely_moving) == 1 else "joints"
+            verb = "moves" if len(barely_moving) == 1 else "move"
+            cause = (f"no set of these poses can ({word} {listed} barely {verb} in them: "
+                     f"values spanning less than {BARELY_MOVING_FRACTION:.0%} of the joint "
+                     f"range); add poses that move {word} {listed}")
+        else:
+            cause = ("no set of these poses can, all of them together do not identify them "
+                     "either; add poses that spread the joint values more widely")
     else:
         cause = "select more poses, or try `restarts`"
     raise RankDeficient(f"the {len(rows)} selected poses do not identify "

@@ -43,11 +43,14 @@ class PreparedProblem:
 
 
 def in_robot_frame(measurements: MeasurementSet, robot_T_measurement: pin.SE3) -> MeasurementSet:
-    """The same data expressed in the robot frame (sigmas are kept per axis)."""
+    """The same data expressed in the robot frame. The sigmas stay those of the measurement
+    frame's axes (``sigma_axes`` records that frame's rotation into the robot frame, so a
+    fit weights each error along the axes its sigma is stated for)."""
     rotation, translation = robot_T_measurement.rotation, robot_T_measurement.translation
     positions = measurements.positions @ rotation.T + translation
     rotations = None if measurements.rotations is None else rotation @ measurements.rotations
-    return replace(measurements, positions=positions, rotations=rotations)
+    axes = rotation if measurements.sigma_axes is None else rotation @ measurements.sigma_axes
+    return replace(measurements, positions=positions, rotations=rotations, sigma_axes=axes)
 
 
 # Distances between measured points equal those of the robot's points (a frame change is
