@@ -268,3 +268,23 @@ def test_understated_sigmas_and_a_barely_moving_joint_are_warned_of(irb6600, spa
                       IdentifyOptions(model="thesis"))
     assert barely.barely_moving_joints == (4,)
     assert barely.barely_moving_warning.startswith("joint 4 barely moves in the data")
+
+
+def test_fixing_one_of_a_redundant_pair_is_warned_of(irb6600, space):
+    """theta1 and d1 fixed: theta0 and d0 (N in the thesis model: the same motions at the
+    nominal geometry) are identified in their place, and the fit is nearly the unfixed one
+    (the sum of squares 3e-4 apart: only the small alpha1 deviation between the two tells
+    them apart); said so. With the partners fixed too, nothing stands in."""
+    rng = np.random.default_rng(24)
+    data = pose_data(space, table_5_1_robot(space), random_joints(irb6600.chain, 40, rng),
+                     rng=rng)
+    free = identify(irb6600.chain, data, IdentifyOptions(model="thesis"))
+    pair = identify(irb6600.chain, data, IdentifyOptions(model="thesis",
+                                                         fixed=["theta1", "d1"]))
+    assert set(pair.stand_ins) == {"theta0", "d0"}
+    assert pair.stand_in_warning.startswith("with d1, theta1 fixed, ") or \
+        pair.stand_in_warning.startswith("with theta1, d1 fixed, ")
+    assert np.isclose(pair.ssq_history[-1], free.ssq_history[-1], rtol=1e-3)
+    both = identify(irb6600.chain, data, IdentifyOptions(
+        model="thesis", fixed=["theta1", "d1", "theta0", "d0"]))
+    assert both.stand_ins == () and both.stand_in_warning is None

@@ -34,8 +34,8 @@ def test_lm_does_not_report_convergence_when_its_evaluation_budget_runs_out(irb6
             start[i] += 1.0
     short = identify(irb6600.chain, data, IdentifyOptions(
         solver=SolverSettings(solver="lm", max_iterations=1)), initial=start)
-    assert not short.converged
-    assert "maximum number of function evaluations" in short.message
+    assert not short.converged and short.iterations == 1  # --max-iter counts iterations
+    assert "the maximum number of iterations (1) is reached" in short.message
     dof = 6 * len(data) - len(short.free)
     assert short.ssq_history[-1] > 1e3 * dof  # nowhere near the noise floor: not a solution
 

@@ -33,7 +33,7 @@ from calibkit.api.calibration_files import (
 from calibkit.arguments import described, flag, instance, integer, rigid_pose
 from calibkit.dynamics.joint_compliance import JointCompliance
 from calibkit.dynamics.setup import ComplianceSetup
-from calibkit.errors import InputError, InvalidOption, NumericalError, choice
+from calibkit.errors import InputError, InvalidOption, choice
 from calibkit.export.calibrated_urdf import CalibratedUrdf, calibrated_urdf, check_urdf_writable
 from calibkit.identification.accuracy import rms_report
 from calibkit.identification.adequacy import CompleteModelCheck, complete_model_check
@@ -46,7 +46,12 @@ from calibkit.model.parametric import ParametricModel
 from calibkit.registration import Registration
 from calibkit.robots.registry import Robot
 from calibkit.selection.select import SelectionSettings
-from calibkit.workflows.calibrate import CalibrationRun, ParameterSelection, validation_set
+from calibkit.workflows.calibrate import (
+    CalibrationRun,
+    ParameterSelection,
+    implausible_fit,
+    validation_set,
+)
 from calibkit.workflows.calibrate import calibrate as calibrate_workflow
 from calibkit.workflows.prepare import check_length_scale, in_robot_frame
 
@@ -103,18 +108,9 @@ class Calibration:
     selection_settings: SelectionSettings | None = field(default=None)
 
     def __post_init__(self) -> None:
-        space = self.space
-        for index, value in enumerate(self.values[: space.n_chain]):
-            parameter = space.table[index]
-            if not (parameter.plausible(value) and parameter.plausible_deviation(value)):
-                shown = parameter.to_file_unit(value)
-                raise NumericalError(
-                    f"the fit ends at {parameter.name} = {shown:.6g} "
-                    f"{parameter.unit.file_unit} (nominal "
-                    f"{parameter.to_file_unit(parameter.nominal):.6g}), which no calibration "
-                    f"of {self.robot.name} gives (calibkit would not read it back): the "
-                    f"measurements are not of {self.robot.name}, or not in its frame, units "
-                    "or columns")
+        error = implausible_fit(self.robot.name, self.space, self.values)
+        if error is not None:
+            raise error
 
     @property
     def result(self) -> IdentificationResult:

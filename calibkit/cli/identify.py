@@ -89,6 +89,7 @@ def warn_of_the_fit(calibration: Calibration) -> None:
     gross = None if indicator is None else indicator.gross_warning
     found = [gross, None if check is None or gross is not None else check.warning,
              result.understated_sigmas_warning, result.barely_moving_warning,
+             result.stand_in_warning,
              result.few_equations_warning,
              *([] if result.compliance is None else result.compliance.warnings)]
     for warning in found:

@@ -190,6 +190,9 @@ class IdentificationResult:
     model_error: ModelErrorIndicator | None = None
     # joints (1-based) whose values span less than BARELY_MOVING_FRACTION of their range
     barely_moving_joints: tuple[int, ...] = ()
+    fixed: tuple[str, ...] = ()  # the parameters `fixed` kept at their start values
+    # parameters identified only because a redundant partner was fixed (theta0 for theta1)
+    stand_ins: tuple[str, ...] = ()
     equations: int = 0  # residual rows of the fit (0: not recorded)
 
     @property
@@ -214,6 +217,19 @@ class IdentificationResult:
                 f"({parameter.name} +- {errors[worst] * parameter.unit.deviation_scale:.3g} "
                 f"{parameter.unit.deviation_unit}); add poses that move {word} {listed}, or "
                 "add those parameters to `fixed`")
+
+    @property
+    def stand_in_warning(self) -> str | None:
+        """A warning when fixing parameters let their redundant partners (N in the model)
+        be identified in their place, so that the fit is the unfixed model's; None
+        otherwise."""
+        if not self.stand_ins:
+            return None
+        return (f"with {', '.join(self.fixed)} fixed, {', '.join(self.stand_ins)} "
+                f"{'is' if len(self.stand_ins) == 1 else 'are'} identified in their place "
+                "(the same motions at the nominal geometry, which the model marks N: the "
+                "fit is nearly that of the model without `fixed`); fix those too to keep "
+                "the pair at its start values")
 
     @property
     def understated_sigmas_warning(self) -> str | None:
@@ -322,6 +338,11 @@ def _identify(chain, measurements, options, initial, gravity,
     candidates = [i for i in model_candidates if i not in fixed]
     structural = structural_identifiability(space, measurements.kind, start, candidates)
     free = list(structural.identifiable)
+    stand_ins: tuple[str, ...] = ()
+    if fixed:  # a fixed parameter's redundant partner, N in the model, takes its place
+        own = set(structural_identifiability(space, measurements.kind, start,
+                                             model_candidates).identifiable)
+        stand_ins = tuple(space.table[i].name for i in free if i not in own)
     if not free:
         raise InputError(
             f"no parameter left to identify: every parameter of the {options.model.value} "
@@ -375,7 +396,8 @@ def _identify(chain, measurements, options, initial, gravity,
         condition_number=float(singular[0] / singular[-1]),
         observability=observability_indices(singular), outliers=outliers,
         seconds=clock.phases(), model_error=model_error, equations=rows,
-        barely_moving_joints=tuple(barely_moving_joints(chain, measurements.joints)))
+        barely_moving_joints=tuple(barely_moving_joints(chain, measurements.joints)),
+        fixed=tuple(space.table[i].name for i in sorted(fixed)), stand_ins=stand_ins)
     if gravity is None:
         return result
     fit = compliance_fit(problem, result.estimate, result.std_error, result.status(),

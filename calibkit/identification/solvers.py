@@ -249,20 +249,37 @@ def _least_squares(problem, start, free, settings, first, reduced) -> SolverOutc
         return at(x).vector
 
     def jac(x):
+        if len(history) >= settings.max_iterations:  # the budget: one Jacobian per step
+            raise _BudgetSpent(x)
         evaluation = at(x)
         history.append(float(evaluation.residual @ evaluation.residual))
         return evaluation.matrix
 
     method = "lm" if settings.loss == "linear" else "trf"
-    result = scipy.optimize.least_squares(
-        fun, np.zeros(len(free)), jac=jac, method=method, loss=settings.loss,
-        f_scale=settings.f_scale, ftol=settings.ftol, xtol=settings.xtol, gtol=1e-15,
-        x_scale=1.0,  # the unknowns are in solver units already (scipy >= 1.16 defaults to jac)
-        max_nfev=settings.max_iterations * (len(free) + 1) if method == "lm"
-        else settings.max_iterations)
-    final = at(result.x)
+    try:
+        result = scipy.optimize.least_squares(
+            fun, np.zeros(len(free)), jac=jac, method=method, loss=settings.loss,
+            f_scale=settings.f_scale, ftol=settings.ftol, xtol=settings.xtol, gtol=1e-15,
+            x_scale=1.0,  # unknowns in solver units already (scipy >= 1.16 defaults to jac)
+            # MINPACK counts function evaluations only; the iterations are counted above
+            max_nfev=settings.max_iterations * (len(free) + 1) if method == "lm"
+            else settings.max_iterations)
+        x, converged, message = result.x, bool(result.status > 0), str(result.message)
+    except _BudgetSpent as spent:
+        x, converged = spent.x, False
+        message = f"the maximum number of iterations ({settings.max_iterations}) is reached"
+    final = at(x)
     ssq = float(final.residual @ final.residual)
     if not history or history[-1] != ssq:
         history.append(ssq)
-    return SolverOutcome(_values(start, free, scale, result.x), bool(result.status > 0),
-                         max(len(history) - 1, 0), final, history, str(result.message))
+    return SolverOutcome(_values(start, free, scale, x), converged,
+                         max(len(history) - 1, 0), final, history, message)
+
+
+class _BudgetSpent(Exception):  # noqa: N818 - a signal to stop, not an error
+    """Raised inside scipy's least_squares when the iterations' budget is spent, with the
+    point it had reached."""
+
+    def __init__(self, x: np.ndarray) -> None:
+        super().__init__("iteration budget spent")
+        self.x = np.array(x, dtype=float)

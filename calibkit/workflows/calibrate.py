@@ -13,7 +13,7 @@ from enum import StrEnum
 import numpy as np
 import pinocchio as pin
 
-from calibkit.errors import InputError, NoConvergence, choice
+from calibkit.errors import InputError, NoConvergence, NumericalError, choice
 from calibkit.identification.compliance import gravity_model
 from calibkit.identification.identify import IdentificationResult, IdentifyOptions, identify
 from calibkit.identification.problem import CalibrationProblem, ParameterSpace
@@ -101,6 +101,11 @@ def calibrate(robot: Robot, measured: MeasurementSet, selection: SelectionSettin
     validation = [i for i in range(n) if i not in identification_rows]
     result = identify_prepared(prepared, rows, options, parameter_selection, progress)
     if not result.converged:
+        # a fit that wandered off to values no calibration gives: another robot's data,
+        # frame or units, not too few iterations
+        wandered = implausible_fit(robot.name, result.space, result.estimate, stopped=True)
+        if wandered is not None:
+            raise wandered
         raise NoConvergence(
             f"no convergence after {result.iterations} iterations ({result.message}); raise "
             "`max_iterations`, loosen `ftol`/`xtol`, or check the data's units and frame",
@@ -115,3 +120,23 @@ def validation_set(run: CalibrationRun) -> MeasurementSet | None:
         return None
     return run.prepared.measurements.subset(run.validation_rows)
 
+
+
+def implausible_fit(robot_name: str, space: ParameterSpace, values: np.ndarray,
+                    stopped: bool = False) -> NumericalError | None:
+    """The error for a fit at ``values`` where a link parameter takes a value no calibration
+    of the robot gives (calibkit would not read it back), None if every one is plausible;
+    ``stopped``: the fit stopped there without converging."""
+    for index, value in enumerate(values[: space.n_chain]):
+        parameter = space.table[index]
+        if not (parameter.plausible(value) and parameter.plausible_deviation(value)):
+            shown = parameter.to_file_unit(value)
+            where = "the fit, stopped without converging, is at" if stopped else \
+                "the fit ends at"
+            return NumericalError(
+                f"{where} {parameter.name} = {shown:.6g} {parameter.unit.file_unit} "
+                f"(nominal {parameter.to_file_unit(parameter.nominal):.6g}), which no "
+                f"calibration of {robot_name} gives (calibkit would not read it back): the "
+                f"measurements are not of {robot_name}, or not in its frame, units or "
+                "columns")
+    return None
