@@ -536,3 +536,15 @@ def test_simulate_reads_its_deviations_file(root):
         summary.pop("seconds")
     assert read == expected
     assert read["rms_initial"]["position_mm"] > 1.0  # the file's robot, not the nominal one
+
+
+def test_a_simulation_worse_than_the_nominal_robot_is_warned_of():
+    """100 mm / 100 mrad of noise: the 30 selected poses calibrate the robot to worse than
+    its nominal model (exit 0 and no word before); N1 calibrates it."""
+    small = dict(candidates=40, select=30, random_sets=0)
+    noisy = ck.simulate(ck.SimulationSettings(noise="100,100", **small))
+    summary = noisy.summary()
+    assert summary["rms_after"]["position_mm"] > summary["rms_initial"]["position_mm"]
+    assert "validates worse than the nominal one" in noisy.worse_than_nominal_warning
+    assert ck.simulate(ck.SimulationSettings(noise="N1", **small)).worse_than_nominal_warning \
+        is None

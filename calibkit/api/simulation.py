@@ -49,6 +49,20 @@ class Simulation:
     result: SimulationResult
     jobs: int = 1  # processes that draw the report's figures, as they ran the sets
 
+    @property
+    def worse_than_nominal_warning(self) -> str | None:
+        """A warning when the selected set's calibration validates worse (position RMS)
+        than the nominal robot: the noise is too large for the poses to calibrate
+        anything; None otherwise."""
+        summary = self.summary()
+        after = summary["rms_after"]["position_mm"]
+        before = summary["rms_initial"]["position_mm"]
+        if not after > before:
+            return None
+        return (f"the calibrated robot validates worse than the nominal one ({after:.4g} mm "
+                f"against {before:.4g} mm): the noise is too large for "
+                f"{self.result.settings.select} poses to calibrate this robot")
+
     def summary(self) -> dict:
         """The content of summary.json."""
         return simulation_summary(self.result)

@@ -153,3 +153,5 @@ def simulate_command(robot_spec, base, tip, noise, deviations, scale, n_candidat
     after = summary["rms_after"]
     click.echo(f"{noise}: validation RMS after calibration {after['position_mm']:.4f} mm "
                f"(initial {summary['rms_initial']['position_mm']:.3f} mm); wrote {out_dir}")
+    if simulation.worse_than_nominal_warning is not None:
+        click.echo(f"warning: {simulation.worse_than_nominal_warning}", err=True)

@@ -441,6 +441,10 @@ def _check_design(space: ParameterSpace, measurements: MeasurementSet, at: Evalu
     else:
         advice = ("add poses that spread the joint values more widely, or add those "
                   "parameters to `fixed`")
+    distinct = len(np.unique(np.round(measurements.joints, 9), axis=0))
+    if distinct < len(measurements):  # repeats add no direction to the design
+        advice = (f"only {distinct} of them are distinct configurations (the others repeat "
+                  f"them); {advice}")
     raise RankDeficient(
         f"rank-deficient design: {', '.join(names)} cannot be identified from these "
         f"{len(measurements)} poses; {advice}", parameters=names, joints=joints)

@@ -80,7 +80,8 @@ def check_length_scale(robot: Robot, measurements: MeasurementSet) -> None:
         raise InputError(
             f"the measured positions spread over {size}, the robot's tip over "
             f"{m_to_mm(spread_robot):.4g} mm at the same joints ({ratio:.3g} times): check "
-            "`length_unit` (the unit of the file's positions and prismatic joints)",
+            "`length_unit` (the unit of the file's positions and prismatic joints), and "
+            f"that the measurements are of {robot.name}",
             file=measurements.source)
 
 
