@@ -153,7 +153,10 @@ class MeasurementSet:
                                         shown=type(value).__name__) from None
         _check_shapes(self)
         if self.sigma_axes is not None:
-            axes = _read_only_copy(self.sigma_axes)
+            try:
+                axes = _read_only_copy(self.sigma_axes)
+            except (TypeError, ValueError):
+                axes = np.full(1, np.nan)  # refused below
             if axes.shape != (3, 3) or not np.all(np.isfinite(axes)) or \
                     np.abs(axes.T @ axes - np.eye(3)).max() > ROTATION_TOLERANCE or \
                     np.linalg.det(axes) <= 0:

@@ -268,6 +268,13 @@ def test_understated_sigmas_and_a_barely_moving_joint_are_warned_of(irb6600, spa
                       IdentifyOptions(model="thesis"))
     assert barely.barely_moving_joints == (4,)
     assert barely.barely_moving_warning.startswith("joint 4 barely moves in the data")
+    # joint 6 held still and the parameters only it excites fixed: every standard error is
+    # micrometres, and nothing is poorly determined to warn of
+    wrist = joints.copy()
+    wrist[:, 5] = 0.3
+    held = identify(irb6600.chain, pose_data(space, true_values, wrist, rng=rng),
+                    IdentifyOptions(model="thesis", fixed=["aL", "alphaL"]))
+    assert held.barely_moving_joints == (6,) and held.barely_moving_warning is None
 
 
 def test_fixing_one_of_a_redundant_pair_is_warned_of(irb6600, space):

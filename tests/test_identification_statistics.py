@@ -38,6 +38,15 @@ def test_lm_does_not_report_convergence_when_its_evaluation_budget_runs_out(irb6
     assert "the maximum number of iterations (1) is reached" in short.message
     dof = 6 * len(data) - len(short.free)
     assert short.ssq_history[-1] > 1e3 * dof  # nowhere near the noise floor: not a solution
+    # a fit that converges in k iterations does so with a budget of k (scipy's Jacobian at
+    # the point MINPACK returns is not an iteration)
+    near = identify(irb6600.chain, data, IdentifyOptions())
+    assert near.converged and near.iterations >= 2
+    exact = identify(irb6600.chain, data, IdentifyOptions(
+        solver=SolverSettings(solver="lm", max_iterations=near.iterations)))
+    assert exact.converged and exact.iterations == near.iterations
+    assert not identify(irb6600.chain, data, IdentifyOptions(
+        solver=SolverSettings(solver="lm", max_iterations=near.iterations - 1))).converged
 
 
 def test_a_posteriori_variance_factor_makes_the_stated_sigmas_scale_free(irb6600, space):

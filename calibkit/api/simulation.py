@@ -24,7 +24,7 @@ from calibkit.report.figures import (
     simulation_figures,
 )
 from calibkit.report.html import simulation_report
-from calibkit.robots.registry import Robot, load_robot
+from calibkit.robots.registry import Robot, is_loaded_from, load_robot
 from calibkit.simulation.compliance import stiffness_from_compliances
 from calibkit.simulation.deviations import DeviationSource
 from calibkit.simulation.monte_carlo import SetTask
@@ -111,8 +111,9 @@ def simulate(settings: SimulationSettings | None = None, *, robot: Robot | None 
     optional_instance("robot", robot, Robot, "None (the settings' robot) or a Robot")
     progress_argument(progress)
     if settings.deviations == DeviationSource.FILE.value and true_values is None \
-            and settings.deviations_file is not None:
-        if robot is None:
+            and settings.deviations_file is not None and (robot is None or is_loaded_from(
+                robot, settings.robot, settings.base, settings.tip)):  # else: run_simulation
+        if robot is None:                                              # says robot is not it
             robot = load_robot(settings.robot, settings.base, settings.tip)
         settings, true_values = deviations_of_file(settings, robot)
     if resolve_jobs(jobs) > 1 and settings.random_sets > 0:

@@ -118,6 +118,9 @@ GROSS_MODEL_ERROR_RATIO = 100.0
 # with the file's sigmas taken as they are (a-priori variance factor), a training RMS this
 # many times what they predict makes the standard errors that many times too small
 UNDERSTATED_SIGMA_RATIO = 3.0
+# a barely moving joint is warned of when some geometric standard error exceeds this
+# (1 mm or 1 mrad: no calibration's worth)
+POORLY_DETERMINED_SI = 1e-3
 # one pose whose weighted residual is this many times the next pose's is named as a likely
 # outlier in those warnings
 DOMINANT_POSE_RATIO = 3.0
@@ -197,8 +200,9 @@ class IdentificationResult:
 
     @property
     def barely_moving_warning(self) -> str | None:
-        """A warning when some joint barely moves in the data (the design check passed, but
-        what that joint alone excites is poorly determined); None otherwise."""
+        """A warning when some joint barely moves in the data and some geometric parameter's
+        standard error exceeds POORLY_DETERMINED_SI (the design check passed, but what that
+        joint alone excites is poorly determined); None otherwise."""
         joints = self.barely_moving_joints
         if not joints:
             return None
@@ -207,6 +211,8 @@ class IdentificationResult:
         if not np.any(np.isfinite(errors * geometric)):
             return None
         worst = int(np.nanargmax(errors * geometric))
+        if not errors[worst] > POORLY_DETERMINED_SI:
+            return None  # what the joint excites is determined all the same (or fixed)
         parameter = self.space.table[worst]
         listed = ", ".join(str(j) for j in joints)
         word = "joint" if len(joints) == 1 else "joints"

@@ -236,7 +236,7 @@ def _gauss_newton(problem, start, free, settings, first, reduced) -> SolverOutco
 def _least_squares(problem, start, free, settings, first, reduced) -> SolverOutcome:
     scale = unit_scale(problem, free)
     history: list[float] = []
-    last: dict = {"x": np.zeros(len(free)), "at": first}
+    last: dict = {"x": np.zeros(len(free)), "at": first, "jacobian_x": np.zeros(len(free))}
 
     def at(x) -> Evaluation:
         # one forward pass gives both; scipy asks for jac at the x it just evaluated
@@ -249,9 +249,13 @@ def _least_squares(problem, start, free, settings, first, reduced) -> SolverOutc
         return at(x).vector
 
     def jac(x):
-        if len(history) >= settings.max_iterations:  # the budget: one Jacobian per step
-            raise _BudgetSpent(x)
+        # the budget: one Jacobian per step, from the start's to the last step's (scipy asks
+        # for one more at the point MINPACK returns, for its result); a Jacobian beyond it
+        # means a step past the budget, which is undone (the fit stops where it was)
+        if len(history) > settings.max_iterations:
+            raise _BudgetSpent(last["jacobian_x"])
         evaluation = at(x)
+        last["jacobian_x"] = np.array(x, dtype=float)
         history.append(float(evaluation.residual @ evaluation.residual))
         return evaluation.matrix
 
