@@ -38,6 +38,11 @@ def test_lm_does_not_report_convergence_when_its_evaluation_budget_runs_out(irb6
     assert "the maximum number of iterations (1) is reached" in short.message
     dof = 6 * len(data) - len(short.free)
     assert short.ssq_history[-1] > 1e3 * dof  # nowhere near the noise floor: not a solution
+    # a robust loss (scipy's trust-region method) keeps scipy's budget of evaluations: its
+    # end is no convergence either
+    robust = identify(irb6600.chain, data, IdentifyOptions(solver=SolverSettings(
+        solver="lm", max_iterations=1, loss="soft_l1")), initial=start)
+    assert not robust.converged and "function evaluations" in robust.message
     # a fit that converges in k iterations does so with a budget of k (scipy's Jacobian at
     # the point MINPACK returns is not an iteration)
     near = identify(irb6600.chain, data, IdentifyOptions())

@@ -16,7 +16,7 @@ def fits(tool_error: bool, seed: int):
     rng = np.random.default_rng(seed)
     joints = rng.uniform(0.8 * robot.chain.lower, 0.8 * robot.chain.upper, (60, 6))
     true_values = table_5_1_robot(ParameterSpace.build(robot.chain))
-    if tool_error:  # a tilt about y6 and a shift along y6: no thesis parameter has them
+    if tool_error:  # a tilt about y6 (no thesis parameter has it) and a shift along y6
         table = robot.chain.table
         true_values[table.index("tool_ry")] += 2e-3
         true_values[table.index("tool_y")] += 1e-3

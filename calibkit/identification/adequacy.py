@@ -2,19 +2,20 @@
 at the fit.
 
 The thesis model has 26 parameters where a full pose constrains 30 (4R + 2P + 6): it cannot
-represent some base and tool errors (a tool tilted about y6, a shift along y6). A fit with
-it still converges, with a residual that looks like model error of any kind. At the fitted
-values, one Gauss-Newton step in the complete model's columns (``complete`` with the same
-compliances) tells what the complete model would add: the weighted sum of squares it would
-remove, ``ssq_reduction`` = |r|^2 - min_d |J_c d + r|^2 (the fitted model's own columns
-remove nothing at its optimum), over ``extra`` = rank(J_c) - (fitted parameters) more
-parameters. The F statistic (reduction / extra) / (remaining / (rows - rank J_c)) does not
-depend on the stated sigmas; with the sigmas right and the fitted model complete enough it
-follows F(extra, rows - rank J_c). The predicted training position RMS is that of the
-linearised residual after the step (for a problem too large to hold its Jacobian, applied
-block by block as the Jacobian was built). A fit with a robust loss is not at the least-
-squares optimum of its own columns, so the step would credit their re-fit to the complete
-model: the check is made for the linear loss only (the caller's choice).
+represent some base and tool errors (a tool tilted about y6; a base shifted along y0 when
+the base is known). A fit with it still converges, with a residual that looks like model
+error of any kind. At the fitted values, one Gauss-Newton step in the complete model's
+columns (``complete`` with the same compliances) tells what the complete model would add:
+the weighted sum of squares it would remove, ``ssq_reduction`` = |r|^2 - min_d |J_c d + r|^2
+(the fitted model's own columns remove nothing at its optimum), over ``extra`` = rank(J_c) -
+(fitted parameters) more parameters. The F statistic (reduction / extra) / (remaining /
+(rows - rank J_c)) does not depend on the stated sigmas; with the sigmas right and the
+fitted model complete enough it follows F(extra, rows - rank J_c). The predicted training
+position RMS is that of the linearised residual after the step (for a problem too large to
+hold its Jacobian, applied block by block as the Jacobian was built). A fit with a robust
+loss is not at the least-squares optimum of its own columns, so the step would credit their
+re-fit to the complete model: the check is made for the linear loss only (the caller's
+choice).
 """
 
 from __future__ import annotations

@@ -135,12 +135,23 @@ def start_worker_server(modules: Sequence[str] = ()) -> multiprocessing.context.
     those modules: the server starts sooner, and a worker that re-runs the main script, as
     multiprocessing does, imports the rest itself. Safe to call again (a running server
     keeps its modules)."""
+    global _SERVER_STARTED_BY
     context_type = multiprocessing.get_context(_start_method())
     if context_type.get_start_method() == "forkserver":
         context_type.set_forkserver_preload(sorted({__name__, *modules}))
-        with _server_ignoring_group_signals():
+        if _SERVER_STARTED_BY == os.getpid():
+            # running already: no window in which a Ctrl-C or hang-up would be ignored
+            # (a signal that arrives while its disposition is SIG_IGN is discarded)
             multiprocessing.forkserver.ensure_running()
+        else:
+            with _server_ignoring_group_signals():
+                multiprocessing.forkserver.ensure_running()
+            _SERVER_STARTED_BY = os.getpid()
     return context_type
+
+
+# the process that started the fork server (a forked child has its own, or none)
+_SERVER_STARTED_BY: int | None = None
 
 
 # the signals a terminal sends to its whole process group (Ctrl-C, a hang-up): the fork
