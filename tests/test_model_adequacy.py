@@ -11,17 +11,25 @@ from calibkit.identification.problem import CalibrationProblem, ParameterSpace
 from tests.helpers import table_5_1_robot
 
 
-def fits(tool_error: bool, seed: int):
+def orientation_rms_mrad(calibration) -> float:
+    """The training RMS of the orientation error's norm (mrad) of a pose-data fit."""
+    rms = calibration.summary()["rms_identification_after"]
+    return float(np.sqrt(sum(rms[f"o{axis}_mrad"] ** 2 for axis in "xyz")))
+
+
+def fits(tool_error: bool, seed: int, sigma_rotation_rad: float = 1e-4,
+         tilt_only: bool = False):
     robot = ck.load_robot("irb6600")
     rng = np.random.default_rng(seed)
     joints = rng.uniform(0.8 * robot.chain.lower, 0.8 * robot.chain.upper, (60, 6))
     true_values = table_5_1_robot(ParameterSpace.build(robot.chain))
     if tool_error:  # a tilt about y6 (no thesis parameter has it) and a shift along y6
         table = robot.chain.table
-        true_values[table.index("tool_ry")] += 2e-3
-        true_values[table.index("tool_y")] += 1e-3
+        true_values[table.index("tool_ry")] += 3e-3 if tilt_only else 2e-3
+        if not tilt_only:
+            true_values[table.index("tool_y")] += 1e-3
     data = ck.simulate_measurements(robot, joints, true_values, sigma_position_m=2e-5,
-                                    sigma_rotation_rad=1e-4, rng=rng)
+                                    sigma_rotation_rad=sigma_rotation_rad, rng=rng)
     thesis = ck.identify(robot, data, ck.IdentifyOptions(model="thesis"), base_known=True)
     complete = ck.identify(robot, data, ck.IdentifyOptions(model="complete"), base_known=True)
     return thesis, complete
@@ -37,6 +45,9 @@ def test_an_error_outside_the_thesis_model_is_found_and_its_size_predicted():
     assert check.training_position_rms_mm > 3 * reached  # the thesis fit is far off (5x)
     assert abs(check.predicted_position_rms_mm - reached) < 0.02 * reached
     assert check.extra_parameters == len(complete.result.free) - len(thesis.result.free)
+    reached_orientation = orientation_rms_mrad(complete)
+    assert abs(check.predicted_orientation_rms_mrad - reached_orientation) < \
+        0.02 * reached_orientation
     assert check.p_value < 1e-12 and check.material
     assert "identify with `model` complete" in check.warning
     from calibkit.cli.errors import render_text
@@ -124,3 +135,17 @@ def test_a_fixed_parameter_stays_fixed_in_the_complete_model():
     assert check.training_position_rms_mm > 10 * 0.02 * np.sqrt(3)  # the fixed a2 shows
     assert abs(check.predicted_position_rms_mm - reached) < 0.01 * reached
     assert check.warning is None
+
+
+def test_an_error_seen_in_the_orientations_alone_is_found():
+    """A 3 mrad tool tilt measured with 1 mrad orientation noise: the complete model
+    lowers the position RMS by less than 10 % but the orientation RMS by half (to what it
+    reaches fitted separately), so the thesis fit warns (position alone said nothing)."""
+    thesis, complete = fits(tool_error=True, seed=11, sigma_rotation_rad=1e-3,
+                            tilt_only=True)
+    check = thesis.complete_model_check
+    assert check.predicted_position_rms_mm > 0.9 * check.training_position_rms_mm
+    assert check.predicted_orientation_rms_mrad < 0.7 * check.training_orientation_rms_mrad
+    reached = orientation_rms_mrad(complete)
+    assert abs(check.predicted_orientation_rms_mrad - reached) < 0.02 * reached
+    assert check.material and check.warning is not None

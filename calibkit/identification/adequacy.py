@@ -33,7 +33,7 @@ from calibkit.identification.models import Model, candidate_parameters
 from calibkit.identification.problem import CalibrationProblem
 from calibkit.identification.solvers import REDUCE_ABOVE_ROWS, evaluate, unit_scale
 from calibkit.measurements import MeasurementKind
-from calibkit.units import m_to_mm
+from calibkit.units import MRAD_PER_RAD, m_to_mm
 
 # the check warns when the complete model would remove this much of the training position RMS
 # with a p-value below SIGNIFICANCE (real robots' non-geometric errors make any fit's
@@ -54,17 +54,29 @@ class CompleteModelCheck:
     training_position_rms_mm: float
     predicted_position_rms_mm: float
     noise_position_rms_mm: float  # what the stated sigmas alone leave (model_error)
+    # pose data: the same for the orientation error's norm (mrad); None for positions
+    training_orientation_rms_mrad: float | None = None
+    predicted_orientation_rms_mrad: float | None = None
+    noise_orientation_rms_mrad: float | None = None
 
     @property
     def material(self) -> bool:
-        """Whether the complete model would lower the training position RMS by at least
-        MATERIAL_RMS_FRACTION of it, and by as much of what the stated noise leaves, at a
-        p-value below SIGNIFICANCE (noise-free data fitted to round-off: a drop of 1e-13 mm
-        is no error of the model)."""
-        drop = self.training_position_rms_mm - self.predicted_position_rms_mm
-        return self.p_value < SIGNIFICANCE and \
-            drop >= MATERIAL_RMS_FRACTION * self.training_position_rms_mm and \
-            drop >= MATERIAL_RMS_FRACTION * self.noise_position_rms_mm
+        """Whether the complete model would lower the training position RMS, or the
+        orientation RMS of pose data, by at least MATERIAL_RMS_FRACTION of it and by as
+        much of what the stated noise leaves, at a p-value below SIGNIFICANCE (noise-free
+        data fitted to round-off: a drop of 1e-13 mm is no error of the model; a tool tilt
+        can show in the orientations alone)."""
+        def lowered(training, predicted, noise) -> bool:
+            drop = training - predicted
+            return drop >= MATERIAL_RMS_FRACTION * training and \
+                drop >= MATERIAL_RMS_FRACTION * noise
+
+        orientation = self.training_orientation_rms_mrad is not None and lowered(
+            self.training_orientation_rms_mrad, self.predicted_orientation_rms_mrad,
+            self.noise_orientation_rms_mrad)
+        return self.p_value < SIGNIFICANCE and (orientation or lowered(
+            self.training_position_rms_mm, self.predicted_position_rms_mm,
+            self.noise_position_rms_mm))
 
     @property
     def warning(self) -> str | None:
@@ -73,10 +85,15 @@ class CompleteModelCheck:
         chosen as such: its check is recorded, not warned of."""
         if self.model != Model.THESIS.value or not self.material:
             return None
+        orientation = "" if self.training_orientation_rms_mrad is None else (
+            f" and orientation RMS of {self.training_orientation_rms_mrad:.4g} mrad")
+        lowered = "" if self.predicted_orientation_rms_mrad is None else (
+            f" and {self.predicted_orientation_rms_mrad:.4g} mrad")
         return (f"the {self.model} model leaves a training position RMS of "
-                f"{self.training_position_rms_mm:.4g} mm; the complete model's "
-                f"{self.extra_parameters} more parameters would lower it to about "
-                f"{self.predicted_position_rms_mm:.4g} mm (one Gauss-Newton step, F test "
+                f"{self.training_position_rms_mm:.4g} mm{orientation}; the complete model's "
+                f"{self.extra_parameters} more parameters would lower them to about "
+                f"{self.predicted_position_rms_mm:.4g} mm{lowered} (one Gauss-Newton step, "
+                "F test "
                 f"p {_p_text(self.p_value)}): the data show an error the {self.model} model "
                 "cannot represent (e.g. of the tool or base); identify with `model` complete")
 
@@ -86,10 +103,12 @@ class CompleteModelCheck:
                 "f_statistic": self.f_statistic, "p_value": self.p_value,
                 "training_position_rms_mm": self.training_position_rms_mm,
                 "predicted_position_rms_mm": self.predicted_position_rms_mm,
+                "training_orientation_rms_mrad": self.training_orientation_rms_mrad,
+                "predicted_orientation_rms_mrad": self.predicted_orientation_rms_mrad,
                 "warning": self.warning,
                 "means": "one Gauss-Newton step of the complete model (same compliances) "
-                         "from the fit: the training position RMS it would leave, and the F "
-                         "test of its extra parameters"}
+                         "from the fit: the training position (and orientation) RMS it "
+                         "would leave, and the F test of its extra parameters"}
 
 
 def _p_text(p_value: float) -> str:
@@ -134,10 +153,25 @@ def complete_model_check(problem: CalibrationProblem, result: IdentificationResu
         for rows, residual, jacobian in problem.weighted_blocks(
                 result.estimate, np.asarray(complete, dtype=int)):
             after[rows] = residual + (jacobian * scale) @ step
+    orientation: tuple[float | None, ...] = (None, None, None)
+    if kind is MeasurementKind.POSE:
+        sigma_rotation = problem.measurements.pose_sigma_rotation()
+        orientation = (_orientation_rms_mrad(problem, at.residual),
+                       _orientation_rms_mrad(problem, after),
+                       float(np.sqrt(np.mean(np.sum(sigma_rotation ** 2, axis=1)))
+                             * MRAD_PER_RAD))
     return CompleteModelCheck(result.model, extra, reduction, float(f_statistic), p_value,
                               _position_rms_mm(problem, at.residual),
                               _position_rms_mm(problem, after),
-                              result.model_error.noise_position_rms_mm)
+                              result.model_error.noise_position_rms_mm, *orientation)
+
+
+def _orientation_rms_mrad(problem: CalibrationProblem, weighted_residual: np.ndarray
+                          ) -> float:
+    """RMS over poses of the orientation error norm (mrad) of weighted residual rows."""
+    sigma = problem.measurements.sigma_rows()  # (n, 6): position, then orientation
+    error = weighted_residual.reshape(sigma.shape)[:, 3:] * sigma[:, 3:]
+    return float(np.sqrt(np.mean(np.sum(error ** 2, axis=1))) * MRAD_PER_RAD)
 
 
 def _position_rms_mm(problem: CalibrationProblem, weighted_residual: np.ndarray) -> float:
