@@ -485,6 +485,10 @@ MUTANTS = [
     Mutant("a fit stopped at another robot's values called unconverged",
            "calibkit/workflows/calibrate.py", "        if wandered is not None:",
            "        if False:", (T + "test_hostile_inputs.py",)),
+    Mutant("a fit drifting along a barely moving joint told to raise --max-iter",
+           "calibkit/workflows/calibrate.py",
+           "        if joints:  # what such a joint alone excites drifts: no budget makes the "
+           "fit settle", "        if False:", (T + "test_identification.py",)),
     Mutant("a fixed parameter's stand-in not reported", "calibkit/identification/identify.py",
            "        stand_ins = tuple(space.table[i].name for i in free if i not in own)",
            "        stand_ins = ()", (T + "test_identification.py",)),

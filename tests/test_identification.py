@@ -295,3 +295,20 @@ def test_fixing_one_of_a_redundant_pair_is_warned_of(irb6600, space):
     both = identify(irb6600.chain, data, IdentifyOptions(
         model="thesis", fixed=["theta1", "d1", "theta0", "d0"]))
     assert both.stand_ins == () and both.stand_in_warning is None
+
+
+def test_a_fit_that_drifts_along_a_barely_moving_joint_names_it():
+    """Joint 4 spread by 1e-6 rad: the design check passes, the fit drifts along what only
+    joint 4 excites and never settles. The error named `max_iterations` ("raise --max-iter"),
+    which cannot help; it now names the joint."""
+    import calibkit as ck
+
+    robot = ck.load_robot("irb6600")
+    rng = np.random.default_rng(25)
+    joints = rng.uniform(0.8 * robot.chain.lower, 0.8 * robot.chain.upper, (40, 6))
+    joints[:, 3] = 0.3 + rng.normal(0.0, 1e-6, 40)
+    data = ck.simulate_measurements(robot, joints, table_5_1_robot(ParameterSpace.build(
+        robot.chain)), sigma_position_m=2e-5, sigma_rotation_rad=1e-4, rng=rng)
+    with pytest.raises(ck.NoConvergence, match="joint 4 barely moves in the data") as caught:
+        ck.identify(robot, data, base_known=True)
+    assert "max_iterations" not in str(caught.value)

@@ -15,7 +15,12 @@ import pinocchio as pin
 
 from calibkit.errors import InputError, NoConvergence, NumericalError, choice
 from calibkit.identification.compliance import gravity_model
-from calibkit.identification.identify import IdentificationResult, IdentifyOptions, identify
+from calibkit.identification.identify import (
+    BARELY_MOVING_FRACTION,
+    IdentificationResult,
+    IdentifyOptions,
+    identify,
+)
 from calibkit.identification.problem import CalibrationProblem, ParameterSpace
 from calibkit.identification.solvers import SolverSettings, solve
 from calibkit.identification.stepwise import forward_selection
@@ -106,10 +111,20 @@ def calibrate(robot: Robot, measured: MeasurementSet, selection: SelectionSettin
         wandered = implausible_fit(robot.name, result.space, result.estimate, stopped=True)
         if wandered is not None:
             raise wandered
+        joints = result.barely_moving_joints
+        if joints:  # what such a joint alone excites drifts: no budget makes the fit settle
+            listed = ", ".join(str(j) for j in joints)
+            word = "joint" if len(joints) == 1 else "joints"
+            advice = (f"{word} {listed} barely {'moves' if len(joints) == 1 else 'move'} in "
+                      f"the data (values spanning less than {BARELY_MOVING_FRACTION:.0%} of "
+                      f"the joint range): add poses that move {word} {listed}, or add the "
+                      "parameters of the links next to it to `fixed`")
+        else:
+            advice = ("raise `max_iterations`, loosen `ftol`/`xtol`, or check the data's "
+                      "units and frame")
         raise NoConvergence(
-            f"no convergence after {result.iterations} iterations ({result.message}); raise "
-            "`max_iterations`, loosen `ftol`/`xtol`, or check the data's units and frame",
-            iterations=result.iterations, solver_message=result.message)
+            f"no convergence after {result.iterations} iterations ({result.message}); "
+            f"{advice}", iterations=result.iterations, solver_message=result.message)
     return CalibrationRun(prepared, chosen, rows, validation, result,
                           fit_setup(prepared, rows))
 
