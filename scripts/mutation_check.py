@@ -462,6 +462,11 @@ MUTANTS = [
            "                or not UNDERSTATED_SIGMA_RATIO < indicator.ratio <= "
            "GROSS_MODEL_ERROR_RATIO:",
            "                or True:", (T + "test_identification.py",)),
+    Mutant("training position RMS over the wrong number of points",
+           "calibkit/identification/identify.py",
+           "    return float(np.sqrt(np.sum(error ** 2) / (int(position.sum()) // 3)))",
+           "    return float(np.sqrt(np.sum(error ** 2) / (int(position.sum()) // 2)))",
+           (T + "test_identification.py",)),
     Mutant("a dominant pose not named", "calibkit/identification/identify.py",
            "        if per_pose[first] > DOMINANT_POSE_RATIO * per_pose[second]:",
            "        if False:", (T + "test_identification.py",)),

@@ -312,3 +312,26 @@ def test_a_fit_that_drifts_along_a_barely_moving_joint_names_it():
     with pytest.raises(ck.NoConvergence, match="joint 4 barely moves in the data") as caught:
         ck.identify(robot, data, base_known=True)
     assert "max_iterations" not in str(caught.value)
+
+
+def test_the_training_position_rms_is_that_of_the_fitted_robots_points():
+    """model_error's training RMS (from the weighted residual rows) equals the RMS over the
+    poses of |measured - FK of the fitted robot| computed here from forward kinematics, for
+    pose data and for three markers."""
+    import calibkit as ck
+
+    robot = ck.load_robot("irb6600")
+    rng = np.random.default_rng(26)
+    joints = rng.uniform(0.8 * robot.chain.lower, 0.8 * robot.chain.upper, (40, 6))
+    true_values = table_5_1_robot(ParameterSpace.build(robot.chain))
+    markers = [[0.05, 0.0, 0.02], [0.0, 0.06, 0.03], [-0.04, -0.02, 0.05]]
+    for kind, offsets in (("pose", ()), ("position", markers)):
+        data = ck.simulate_measurements(robot, joints, true_values, kind=kind,
+                                        markers_m=offsets, sigma_position_m=5e-5, rng=rng)
+        calibration = ck.identify(robot, data, base_known=True)
+        tips = ck.forward_kinematics(robot, joints, calibration.chain_values)
+        offsets_m = calibration.marker_offsets_m if kind == "position" else np.zeros((1, 3))
+        points = np.array([[tip.act(np.asarray(m)) for m in offsets_m] for tip in tips])
+        expected = np.sqrt(np.mean(np.sum((data.positions - points) ** 2, axis=2)))
+        training = calibration.result.model_error.training_position_rms_mm
+        assert abs(training - 1e3 * expected) < 1e-9 * training

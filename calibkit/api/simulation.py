@@ -51,17 +51,8 @@ class Simulation:
 
     @property
     def worse_than_nominal_warning(self) -> str | None:
-        """A warning when the selected set's calibration validates worse (position RMS)
-        than the nominal robot: the noise is too large for the poses to calibrate
-        anything; None otherwise."""
-        summary = self.summary()
-        after = summary["rms_after"]["position_mm"]
-        before = summary["rms_initial"]["position_mm"]
-        if not after > before:
-            return None
-        return (f"the calibrated robot validates worse than the nominal one ({after:.4g} mm "
-                f"against {before:.4g} mm): the noise is too large for "
-                f"{self.result.settings.select} poses to calibrate this robot")
+        """:func:`worse_than_nominal` of this simulation's summary."""
+        return worse_than_nominal(self.summary())
 
     def summary(self) -> dict:
         """The content of summary.json."""
@@ -121,6 +112,19 @@ def simulate(settings: SimulationSettings | None = None, *, robot: Robot | None 
         start_worker_server([SetTask.__module__, FigureTask.__module__, PLOTTING_MODULE])
     return Simulation(run_simulation(settings, progress=progress, jobs=jobs,
                                      true_values=true_values, robot=robot), jobs)
+
+
+def worse_than_nominal(summary: dict) -> str | None:
+    """A warning when a simulation's selected set (its ``summary``) validates worse
+    (position RMS) than the nominal robot: the noise is too large for the poses to
+    calibrate anything; None otherwise."""
+    after = summary["rms_after"]["position_mm"]
+    before = summary["rms_initial"]["position_mm"]
+    if not after > before:
+        return None
+    return (f"the calibrated robot validates worse than the nominal one ({after:.4g} mm "
+            f"against {before:.4g} mm): the noise is too large for "
+            f"{summary['settings']['select']} poses to calibrate this robot")
 
 
 def deviations_of_file(settings: SimulationSettings, robot: Robot

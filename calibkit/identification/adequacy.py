@@ -28,7 +28,7 @@ import scipy.linalg
 import scipy.stats
 
 from calibkit.identification.identifiability import structural_identifiability
-from calibkit.identification.identify import IdentificationResult
+from calibkit.identification.identify import IdentificationResult, position_rms_m
 from calibkit.identification.models import Model, candidate_parameters
 from calibkit.identification.problem import CalibrationProblem
 from calibkit.identification.solvers import REDUCE_ABOVE_ROWS, evaluate, unit_scale
@@ -161,8 +161,8 @@ def complete_model_check(problem: CalibrationProblem, result: IdentificationResu
                        float(np.sqrt(np.mean(np.sum(sigma_rotation ** 2, axis=1)))
                              * MRAD_PER_RAD))
     return CompleteModelCheck(result.model, extra, reduction, float(f_statistic), p_value,
-                              _position_rms_mm(problem, at.residual),
-                              _position_rms_mm(problem, after),
+                              result.model_error.training_position_rms_mm,
+                              m_to_mm(position_rms_m(problem.measurements, after)),
                               result.model_error.noise_position_rms_mm, *orientation)
 
 
@@ -172,13 +172,3 @@ def _orientation_rms_mrad(problem: CalibrationProblem, weighted_residual: np.nda
     sigma = problem.measurements.sigma_rows()  # (n, 6): position, then orientation
     error = weighted_residual.reshape(sigma.shape)[:, 3:] * sigma[:, 3:]
     return float(np.sqrt(np.mean(np.sum(error ** 2, axis=1))) * MRAD_PER_RAD)
-
-
-def _position_rms_mm(problem: CalibrationProblem, weighted_residual: np.ndarray) -> float:
-    """RMS over points of the position error norm (mm) of weighted residual rows."""
-    m = problem.measurements
-    sigma = m.sigma_rows()
-    position = np.zeros(sigma.shape, dtype=bool)
-    position[:, :3 if m.kind is MeasurementKind.POSE else sigma.shape[1]] = True
-    error = weighted_residual[position.ravel()] * sigma.ravel()[position.ravel()]
-    return float(m_to_mm(np.sqrt(np.sum(error ** 2) / (int(position.sum()) // 3))))

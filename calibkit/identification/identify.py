@@ -214,15 +214,12 @@ class IdentificationResult:
         if not errors[worst] > POORLY_DETERMINED_SI:
             return None  # what the joint excites is determined all the same (or fixed)
         parameter = self.space.table[worst]
-        listed = ", ".join(str(j) for j in joints)
-        word = "joint" if len(joints) == 1 else "joints"
-        return (f"{word} {listed} barely {'moves' if len(joints) == 1 else 'move'} in the "
-                f"data (values spanning less than {BARELY_MOVING_FRACTION:.0%} of the joint "
-                f"range): the parameters {'it' if len(joints) == 1 else 'they'} alone "
+        phrase, named = barely_moving_phrase(joints, "the data")
+        return (f"{phrase}: the parameters {'it' if len(joints) == 1 else 'they'} alone "
                 f"{'excites' if len(joints) == 1 else 'excite'} are poorly determined "
                 f"({parameter.name} +- {errors[worst] * parameter.unit.deviation_scale:.3g} "
-                f"{parameter.unit.deviation_unit}); add poses that move {word} {listed}, or "
-                "add those parameters to `fixed`")
+                f"{parameter.unit.deviation_unit}); add poses that move {named}, or add those "
+                "parameters to `fixed`")
 
     @property
     def stand_in_warning(self) -> str | None:
@@ -416,6 +413,15 @@ def _identify(chain, measurements, options, initial, gravity,
 BARELY_MOVING_FRACTION = 0.01
 
 
+def barely_moving_phrase(joints: Sequence[int], where: str) -> tuple[str, str]:
+    """'joint 4 barely moves in ``where`` (values spanning less than 1% of the joint range)'
+    for the 1-based ``joints``, and their name for advice ('joint 4', 'joints 2, 3')."""
+    single = len(joints) == 1
+    named = f"{'joint' if single else 'joints'} {', '.join(str(j) for j in joints)}"
+    return (f"{named} barely {'moves' if single else 'move'} in {where} (values spanning less "
+            f"than {BARELY_MOVING_FRACTION:.0%} of the joint range)", named)
+
+
 def barely_moving_joints(chain: KinematicChain, joints: np.ndarray) -> list[int]:
     """The joints (1-based) whose values in ``joints`` (n, N) span less than
     :data:`BARELY_MOVING_FRACTION` of their range."""
@@ -438,12 +444,8 @@ def _check_design(space: ParameterSpace, measurements: MeasurementSet, at: Evalu
     names = [space.table[i].name for i in bad]
     joints = barely_moving_joints(space.chain, measurements.joints)
     if joints:
-        listed = ", ".join(str(j) for j in joints)
-        word = "joint" if len(joints) == 1 else "joints"
-        advice = (f"{word} {listed} barely {'moves' if len(joints) == 1 else 'move'} in them "
-                  f"(values spanning less than {BARELY_MOVING_FRACTION:.0%} of the joint "
-                  f"range): add poses that move {word} {listed}, or add those parameters to "
-                  "`fixed`")
+        phrase, named = barely_moving_phrase(joints, "them")
+        advice = f"{phrase}: add poses that move {named}, or add those parameters to `fixed`"
     else:
         advice = ("add poses that spread the joint values more widely, or add those "
                   "parameters to `fixed`")
@@ -494,13 +496,9 @@ def _model_error(problem: CalibrationProblem, weighted_residual: np.ndarray,
                  leverage: np.ndarray) -> ModelErrorIndicator:
     """Training position RMS against the noise's prediction (:class:`ModelErrorIndicator`)."""
     m = problem.measurements
-    rows = m.sigma_rows()  # (n, rows_per_pose), m and rad
-    mask = np.zeros(rows.shape, dtype=bool)
-    mask[:, :3 if m.kind.value == "pose" else rows.shape[1]] = True
-    position, sigma = mask.ravel(), rows.ravel()
-    error = weighted_residual[position] * sigma[position]
+    position, sigma = _position_rows(m)
     points = int(position.sum()) // 3
-    training = float(np.sqrt(np.sum(error ** 2) / points))
+    training = position_rms_m(m, weighted_residual)
     predicted = float(np.sqrt(np.sum(sigma[position] ** 2 * (1.0 - leverage[position]))
                               / points))
     chain = problem.space.chain
@@ -519,6 +517,23 @@ def _model_error(problem: CalibrationProblem, weighted_residual: np.ndarray,
                       "an outlier? (a robust `loss`, e.g. huber, resists it)",)
     return ModelErrorIndicator(m_to_mm(training), m_to_mm(predicted), m.sigmas_from_file,
                                hints)
+
+
+def _position_rows(m: MeasurementSet) -> tuple[np.ndarray, np.ndarray]:
+    """Which residual rows of ``m`` are position rows (a flat mask), and every row's sigma
+    (m and rad)."""
+    rows = m.sigma_rows()  # (n, rows_per_pose)
+    mask = np.zeros(rows.shape, dtype=bool)
+    mask[:, :3 if m.kind.value == "pose" else rows.shape[1]] = True
+    return mask.ravel(), rows.ravel()
+
+
+def position_rms_m(m: MeasurementSet, weighted_residual: np.ndarray) -> float:
+    """RMS over the measured points of ``m`` of the position error's norm (m), from its
+    weighted residual rows (rows / sigma)."""
+    position, sigma = _position_rows(m)
+    error = weighted_residual[position] * sigma[position]
+    return float(np.sqrt(np.sum(error ** 2) / (int(position.sum()) // 3)))
 
 
 def _outliers(problem: CalibrationProblem, weighted_residual: np.ndarray,

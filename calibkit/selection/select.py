@@ -23,7 +23,7 @@ from calibkit.blas_threads import one_blas_thread
 from calibkit.errors import InputError, RankDeficient, choice
 from calibkit.identification.compliance import NONE, ComplianceOptions, compliance_joints
 from calibkit.identification.identifiability import classify_columns
-from calibkit.identification.identify import BARELY_MOVING_FRACTION, barely_moving_joints
+from calibkit.identification.identify import barely_moving_joints, barely_moving_phrase
 from calibkit.identification.models import Model
 from calibkit.identification.problem import ParameterSpace
 from calibkit.measurements import MeasurementKind, MeasurementSet, geometry_only
@@ -187,12 +187,8 @@ def check_identifies(design: DesignBlocks, rows: list[int],
     everything = classify_columns(design.blocks.reshape(-1, design.n_parameters), columns)
     if everything.not_identifiable or everything.no_effect:
         if barely_moving:
-            listed = ", ".join(str(j) for j in barely_moving)
-            word = "joint" if len(barely_moving) == 1 else "joints"
-            verb = "moves" if len(barely_moving) == 1 else "move"
-            cause = (f"no set of these poses can ({word} {listed} barely {verb} in them: "
-                     f"values spanning less than {BARELY_MOVING_FRACTION:.0%} of the joint "
-                     f"range); add poses that move {word} {listed}")
+            phrase, named = barely_moving_phrase(barely_moving, "them")
+            cause = f"no set of these poses can: {phrase}; add poses that move {named}"
         else:
             cause = ("no set of these poses can, all of them together do not identify them "
                      "either; add poses that spread the joint values more widely")

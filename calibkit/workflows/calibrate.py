@@ -16,9 +16,9 @@ import pinocchio as pin
 from calibkit.errors import InputError, NoConvergence, NumericalError, choice
 from calibkit.identification.compliance import gravity_model
 from calibkit.identification.identify import (
-    BARELY_MOVING_FRACTION,
     IdentificationResult,
     IdentifyOptions,
+    barely_moving_phrase,
     identify,
 )
 from calibkit.identification.problem import CalibrationProblem, ParameterSpace
@@ -113,12 +113,9 @@ def calibrate(robot: Robot, measured: MeasurementSet, selection: SelectionSettin
             raise wandered
         joints = result.barely_moving_joints
         if joints:  # what such a joint alone excites drifts: no budget makes the fit settle
-            listed = ", ".join(str(j) for j in joints)
-            word = "joint" if len(joints) == 1 else "joints"
-            advice = (f"{word} {listed} barely {'moves' if len(joints) == 1 else 'move'} in "
-                      f"the data (values spanning less than {BARELY_MOVING_FRACTION:.0%} of "
-                      f"the joint range): add poses that move {word} {listed}, or add the "
-                      "parameters of the links next to it to `fixed`")
+            phrase, named = barely_moving_phrase(joints, "the data")
+            advice = (f"{phrase}: add poses that move {named}, or add the parameters of the "
+                      "links next to it to `fixed`")
         else:
             advice = ("raise `max_iterations`, loosen `ftol`/`xtol`, or check the data's "
                       "units and frame")
