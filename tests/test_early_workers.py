@@ -29,9 +29,11 @@ def test_the_command_lines_that_start_workers_early(argv, jobs):
     assert requested_jobs(argv) == jobs
 
 
-def test_the_server_preloads_the_modules_of_the_tasks():
-    assert set(SIMULATION_TASK_MODULES) == {SetTask.__module__, FigureTask.__module__,
-                                            PLOTTING_MODULE}
+def test_the_server_preloads_the_modules_of_the_tasks_but_not_matplotlib():
+    """The sets' and the figures' modules; not the plots (matplotlib), which would make the
+    worker join the sets late (scripts/bench_simulate.py)."""
+    assert set(SIMULATION_TASK_MODULES) == {SetTask.__module__, FigureTask.__module__}
+    assert PLOTTING_MODULE not in SIMULATION_TASK_MODULES
 
 
 def test_a_server_that_cannot_start_early_is_left_to_the_sets(monkeypatch):

@@ -9,6 +9,8 @@ import json
 import os
 import re
 import time
+from collections import deque
+from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
@@ -25,7 +27,7 @@ from calibkit.robots.irb6600 import TABLE_5_1_DEVIATIONS
 from calibkit.simulation import monte_carlo
 from calibkit.simulation.deviations import error_parameters
 from calibkit.simulation.monte_carlo import random_set_rows
-from calibkit.simulation.parallel import run_tasks
+from calibkit.simulation.parallel import _take_chunk, run_tasks
 from calibkit.workflows.simulate import (
     SimulationSettings,
     cramer_rao_covariance,
@@ -344,6 +346,15 @@ def test_worker_errors_arrive_as_calibkit_errors():
         run_tasks(None, [Failing(InvalidOption, "jobs", -1, "an integer >= 0")] * 12, jobs=2)
 
 
+@dataclass(frozen=True)
+class Numbered:
+    k: int
+
+    def __call__(self, context):
+        time.sleep(0.002)
+        return self.k * self.k
+
+
 class Dying(Failing):
     def __call__(self, context):
         if os.getpid() == self.caller:
@@ -360,6 +371,26 @@ def test_a_dead_worker_is_a_numerical_error():
 
 def lambda_free(context):
     return 1
+
+
+def test_a_worker_takes_a_shrinking_share_of_the_tasks_from_the_end():
+    """A worker takes about 1/parts of what is left, from the end of the queue (this process
+    takes from the front), at least one task while any is left."""
+    queue = deque(range(40))
+    assert _take_chunk(queue, 8) == [39, 38, 37, 36, 35]
+    assert _take_chunk(queue, 8) == [34, 33, 32, 31]
+    assert list(queue) == list(range(31))
+    small = deque([0, 1, 2])
+    assert _take_chunk(small, 8) == [2]
+    assert _take_chunk(deque(), 8) == []
+
+
+def test_chunks_of_tasks_come_back_in_the_order_of_the_tasks():
+    """With chunks crossing to the worker, every outcome is its own task's, in order."""
+    run_tasks(None, [lambda_free] * 3, jobs=2)  # start the fork server
+    outcomes = run_tasks(None, [Numbered(k) for k in range(60)], jobs=2)
+    assert [o.value for o in outcomes] == [k * k for k in range(60)]
+    assert len({o.process_id for o in outcomes}) == 2
 
 
 def test_bad_options_are_exit_2(tmp_path, capsys):

@@ -18,7 +18,6 @@ from calibkit.io.atomic import write_folder
 from calibkit.io.json_files import json_text
 from calibkit.io.parameters_csv import read_compliances, read_parameters
 from calibkit.report.figures import (
-    PLOTTING_MODULE,
     FigureTask,
     position_error_norms_mm,
     simulation_figures,
@@ -108,8 +107,9 @@ def simulate(settings: SimulationSettings | None = None, *, robot: Robot | None 
             robot = load_robot(settings.robot, settings.base, settings.tip)
         settings, true_values = deviations_of_file(settings, robot)
     if resolve_jobs(jobs) > 1 and settings.random_sets > 0:
-        # the workers' server imports what the sets and the figures need, from now on
-        start_worker_server([SetTask.__module__, FigureTask.__module__, PLOTTING_MODULE])
+        # the workers' server imports what the sets and the figures need (not the plots:
+        # calibkit.cli.early_workers says why), from now on
+        start_worker_server([SetTask.__module__, FigureTask.__module__])
     return Simulation(run_simulation(settings, progress=progress, jobs=jobs,
                                      true_values=true_values, robot=robot), jobs)
 

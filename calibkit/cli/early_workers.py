@@ -13,10 +13,12 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
-# the modules of the tasks of `simulate` (the random sets, the report's figures and the
-# plots these draw with), which the fork server preloads
-SIMULATION_TASK_MODULES = ("calibkit.simulation.monte_carlo", "calibkit.report.figures",
-                           "calibkit.visual.plots")
+# the modules of the tasks of `simulate` (the random sets, the report's figures), which the
+# fork server preloads. Not matplotlib's plots: they would make the server import for 0.73 s
+# instead of 0.47 s, and the worker join the random sets 0.2 s after they start (a third
+# of them at 100 sets); a worker that draws a figure imports them then, while this process
+# imports them for its own figures
+SIMULATION_TASK_MODULES = ("calibkit.simulation.monte_carlo", "calibkit.report.figures")
 
 
 def requested_jobs(argv: Sequence[str]) -> int | None:

@@ -2,8 +2,8 @@
 
 The plots (:mod:`calibkit.visual.plots`, matplotlib: most of a second to import) are imported
 where a figure is drawn, so that a command that draws none (``register``,
-``identifiability``, ``view``, ``simulate --no-report``) does not wait for them; the fork
-server of ``simulate --jobs N`` preloads them (:data:`PLOTTING_MODULE`)."""
+``identifiability``, ``view``, ``simulate --no-report``) does not wait for them, nor the fork
+server of ``simulate --jobs N``: a worker that draws imports them then."""
 
 from __future__ import annotations
 

@@ -3,15 +3,17 @@ the same results either way.
 
 ``run_tasks(context, tasks, jobs)`` runs ``task(context)`` for every task. With ``jobs`` > 1
 the calling process and ``jobs - 1`` worker processes share the work: the workers get the
-context once (when they start) and take tasks from the end of the list while this process
-takes them from the front, so the tasks start at once, before the workers have finished
-importing. Workers come from the ``forkserver`` start method where the platform has it (the
-server imports the task modules once; every later pool forks from it), else ``spawn``: both
-are safe with Pinocchio and with BLAS thread pools, unlike a plain ``fork``. Every process
-runs its BLAS with one thread (threadpoolctl), so ``jobs`` processes do not oversubscribe the
-cores and each task computes exactly the same bits wherever it runs. As with any use of
-multiprocessing, a script that calls this with ``jobs`` > 1 does its work under
-``if __name__ == "__main__":`` (the workers re-run the main script's top level).
+context once (when they start) and take tasks from the end of the list, a shrinking share
+at a time (a share of what is left: few crossings between processes, small last shares),
+while this process takes them one by one from the front, so the tasks start at once, before
+the workers have finished importing. Workers come from the ``forkserver`` start method
+where the platform has it (the server imports the task modules once; every later pool forks
+from it), else ``spawn``: both are safe with Pinocchio and with BLAS thread pools, unlike a
+plain ``fork``. Every process runs its BLAS with one thread (threadpoolctl), so ``jobs``
+processes do not oversubscribe the cores and each task computes exactly the same bits
+wherever it runs. As with any use of multiprocessing, a script that calls this with
+``jobs`` > 1 does its work under ``if __name__ == "__main__":`` (the workers re-run the
+main script's top level).
 """
 
 from __future__ import annotations
@@ -47,6 +49,10 @@ class TaskOutcome:
     process_id: int
 
 _WORKER_CONTEXT: Any = None
+# the share of the queue a worker takes at a time: 1 / (CHUNKS_PER_PROCESS x processes), so
+# that few tasks cross between processes one by one (each crossing costs this process thread
+# switches) and the last chunks are small
+CHUNKS_PER_PROCESS = 4
 
 
 def resolve_jobs(jobs: int) -> int:
@@ -92,9 +98,9 @@ def _portable(error: CalibkitError) -> CalibkitError:
         return kind(str(error))
 
 
-def _run_in_worker(task: Task) -> TaskOutcome:
+def _run_in_worker(chunk: tuple[Task, ...]) -> list[TaskOutcome]:
     try:
-        return _timed(task, _WORKER_CONTEXT)
+        return [_timed(task, _WORKER_CONTEXT) for task in chunk]
     except CalibkitError as error:
         raise _portable(error) from None
 
@@ -189,6 +195,17 @@ def _server_ignoring_group_signals():
         signal.pthread_sigmask(signal.SIG_SETMASK, previous_mask)
 
 
+def _take_chunk(queue: deque[int], parts: int) -> list[int]:
+    """About ``1/parts`` of ``queue`` (at least one task, none if it is empty), from its end."""
+    chunk = []
+    for _ in range(max(1, len(queue) // parts)):
+        k = _take(queue, from_end=True)
+        if k is None:
+            break
+        chunk.append(k)
+    return chunk
+
+
 def _take(queue: deque[int], from_end: bool) -> int | None:
     """The next task of ``queue`` (both threads take from it; deque ends are atomic)."""
     try:
@@ -202,26 +219,27 @@ def _share(context: Any, tasks: Sequence[Task], workers: int, queue: deque[int],
     """This process and ``workers`` worker processes run the tasks of ``queue``.
 
     A feeder thread starts the workers (that blocks until a worker has its context, and for a
-    fork server until the server has imported its modules) and keeps two tasks per worker in
-    flight, taken from the end of the queue; this thread takes tasks from the front, runs
-    them, and collects the workers' outcomes between its own."""
+    fork server until the server has imported its modules) and keeps two chunks per worker in
+    flight, taken from the end of the queue (:func:`_take_chunk`); this thread takes tasks
+    from the front, runs them, and collects the workers' outcomes between its own."""
     context_type = start_worker_server(task_modules(tasks))
     pool = ProcessPoolExecutor(workers, mp_context=context_type, initializer=_init_worker,
                                initargs=(context,))
-    outcomes: SimpleQueue[tuple[int, Future]] = SimpleQueue()
+    outcomes: SimpleQueue[tuple[list[int], Future]] = SimpleQueue()
     stop = threading.Event()
 
     failures: list[BaseException] = []
 
     def feed() -> None:
-        in_flight: dict[Future, int] = {}
+        in_flight: dict[Future, list[int]] = {}
         try:
             while not stop.is_set():
                 while len(in_flight) < 2 * workers:
-                    k = _take(queue, from_end=True)
-                    if k is None:
+                    chunk = _take_chunk(queue, CHUNKS_PER_PROCESS * (workers + 1))
+                    if not chunk:
                         break
-                    in_flight[pool.submit(_run_in_worker, tasks[k])] = k
+                    in_flight[pool.submit(_run_in_worker, tuple(tasks[k] for k in chunk))] = \
+                        chunk
                 if not in_flight:
                     return
                 for future in wait(in_flight, return_when=FIRST_COMPLETED).done:
@@ -231,15 +249,16 @@ def _share(context: Any, tasks: Sequence[Task], workers: int, queue: deque[int],
 
     def collect() -> None:
         while not outcomes.empty():
-            k, future = outcomes.get()
+            chunk, future = outcomes.get()
             try:
-                outcome = future.result()
+                chunk_outcomes = future.result()
             except CalibkitError:
                 raise
             except Exception as error:  # a worker died (BrokenProcessPool) or could not pickle
                 raise NumericalError(f"a worker process failed ({error!r}); run with `jobs` = "
                                      "1") from error
-            finished(k, outcome)
+            for k, outcome in zip(chunk, chunk_outcomes):
+                finished(k, outcome)
         if failures:
             raise NumericalError(f"a worker process failed ({failures[0]!r}); run with "
                                  "`jobs` = 1") from failures[0]
