@@ -233,6 +233,33 @@ def test_sigmas_stated_along_the_tracker_axes_weigh_errors_along_them():
     assert len(free) == 26 and np.sum(z ** 2) < 62
 
 
+def test_registered_data_with_per_axis_sigmas_is_not_written_as_a_csv(tmp_path):
+    """A measurement CSV's sigma columns are along its own axes: per-axis sigmas stated along
+    a tracker's, on data registered into the robot frame, cannot be written as they are
+    (they were, along the wrong axes); isotropic ones, or no sigmas, can."""
+    from dataclasses import replace
+
+    import pinocchio as pin
+
+    import calibkit as ck
+    from calibkit.workflows.prepare import in_robot_frame
+
+    robot = ck.load_robot("irb6600")
+    data = ck.simulate_measurements(robot, ck.candidate_poses(robot, 5, seed=1).joints)
+    robot_T_tracker = pin.SE3(pin.rpy.rpyToMatrix(0.0, 0.0, 1.0), np.array([3.0, 0.0, 1.0]))
+    anisotropic = replace(data, sigma_position=np.tile([2e-6, 1e-4, 2e-6], (5, 1)),
+                          sigmas_from_file=True)
+    out = tmp_path / "registered.csv"
+    with pytest.raises(InputError, match="stated along the measuring system's axes"):
+        ck.write_measurements(out, in_robot_frame(anisotropic, robot_T_tracker), robot)
+    assert not out.exists()
+    ck.write_measurements(out, in_robot_frame(anisotropic, robot_T_tracker), robot,
+                          sigmas=False)
+    ck.write_measurements(out, in_robot_frame(data, robot_T_tracker), robot)  # isotropic
+    ck.write_measurements(out, anisotropic, robot)  # its own axes
+    assert ck.read_measurements(out, robot).sigma_position[0, 1] == pytest.approx(1e-4)
+
+
 def test_understated_sigmas_and_a_barely_moving_joint_are_warned_of(irb6600, space):
     """Noise 10 times the file's sigmas, taken as they are: the standard errors are 10
     times too small, and the fit says so (exit 0 and no word before; the gross warning

@@ -19,6 +19,7 @@ from calibkit.api.argument_checks import (
 )
 from calibkit.api.poses import space_with_markers
 from calibkit.arguments import file_path, flag, marker_numbers
+from calibkit.errors import InputError
 from calibkit.io.atomic import write_text_atomic
 from calibkit.io.measurements_csv import format_measurements
 from calibkit.measurements import (
@@ -53,11 +54,31 @@ def read_measurements(path: str | Path, robot: Robot, *, length_unit: str = "mm"
 
 def write_measurements(path: str | Path, measurements: MeasurementSet, robot: Robot,
                        sigmas: bool = True) -> None:
-    """Write ``measurements`` as a measurement CSV (mm, rad), atomically."""
+    """Write ``measurements`` as a measurement CSV (mm, rad), atomically. A file's sigmas are
+    along its own axes: per-axis sigmas stated along another frame's (registered data,
+    ``sigma_axes``) are refused unless ``sigmas`` is False, as no per-axis column holds them."""
     robot = robot_argument(robot)
     measurements = measurements_argument(robot, measurements, "measurements")
-    text = format_measurements(measurements, robot.chain, flag("sigmas", sigmas))
+    sigmas = flag("sigmas", sigmas)
+    if sigmas and not sigmas_hold_in_own_axes(measurements):
+        raise InputError(
+            f"cannot write {path}: the sigmas differ per axis and are stated along the "
+            "measuring system's axes, not the data's (the data were registered into the robot "
+            "frame); write the data before registration, or with sigmas=False")
+    text = format_measurements(measurements, robot.chain, sigmas)
     write_text_atomic(file_path("path", path), text)
+
+
+def sigmas_hold_in_own_axes(measurements: MeasurementSet) -> bool:
+    """Whether ``measurements``' per-axis sigmas are the same along the data's own axes: no
+    ``sigma_axes`` (or the identity), or sigmas equal on x, y and z in every row (isotropic:
+    the same along any axes)."""
+    axes = measurements.sigma_axes
+    if axes is None or np.allclose(axes, np.eye(3), rtol=0.0, atol=1e-12):
+        return True
+    per_axis = [s for s in (measurements.sigma_position, measurements.sigma_rotation)
+                 if s is not None]
+    return all(np.all(s.max(axis=1) - s.min(axis=1) <= 1e-12 * s.max(axis=1)) for s in per_axis)
 
 
 def simulate_measurements(robot: Robot, joints: np.ndarray, values: np.ndarray | None = None,
