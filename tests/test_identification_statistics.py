@@ -38,11 +38,12 @@ def test_lm_does_not_report_convergence_when_its_evaluation_budget_runs_out(irb6
     assert "the maximum number of iterations (1) is reached" in short.message
     dof = 6 * len(data) - len(short.free)
     assert short.ssq_history[-1] > 1e3 * dof  # nowhere near the noise floor: not a solution
-    # a robust loss (scipy's trust-region method) keeps scipy's budget of evaluations: its
-    # end is no convergence either
+    # a robust loss (scipy's trust-region method): the same budget of iterations (it had
+    # counted function evaluations, rejected steps included)
     robust = identify(irb6600.chain, data, IdentifyOptions(solver=SolverSettings(
         solver="lm", max_iterations=1, loss="soft_l1")), initial=start)
-    assert not robust.converged and "function evaluations" in robust.message
+    assert not robust.converged and robust.iterations == 1
+    assert "the maximum number of iterations (1) is reached" in robust.message
     # a fit that converges in k iterations does so with a budget of k (scipy's Jacobian at
     # the point MINPACK returns is not an iteration)
     near = identify(irb6600.chain, data, IdentifyOptions())
@@ -52,6 +53,14 @@ def test_lm_does_not_report_convergence_when_its_evaluation_budget_runs_out(irb6
     assert exact.converged and exact.iterations == near.iterations
     assert not identify(irb6600.chain, data, IdentifyOptions(
         solver=SolverSettings(solver="lm", max_iterations=near.iterations - 1))).converged
+    robust = SolverSettings(solver="lm", loss="soft_l1", f_scale=3.0)
+    near = identify(irb6600.chain, data, IdentifyOptions(solver=robust))
+    assert near.converged and near.iterations >= 2
+    for budget, converges in ((near.iterations, True), (near.iterations - 1, False)):
+        fit = identify(irb6600.chain, data, IdentifyOptions(
+            solver=replace(robust, max_iterations=budget)))
+        assert fit.converged is converges and fit.iterations == budget
+        np.testing.assert_array_equal(fit.ssq_history, near.ssq_history[: budget + 1])
 
 
 def test_a_posteriori_variance_factor_makes_the_stated_sigmas_scale_free(irb6600, space):

@@ -265,9 +265,9 @@ def _least_squares(problem, start, free, settings, first, reduced) -> SolverOutc
             fun, np.zeros(len(free)), jac=jac, method=method, loss=settings.loss,
             f_scale=settings.f_scale, ftol=settings.ftol, xtol=settings.xtol, gtol=1e-15,
             x_scale=1.0,  # unknowns in solver units already (scipy >= 1.16 defaults to jac)
-            # MINPACK counts function evaluations only; the iterations are counted above
-            max_nfev=settings.max_iterations * (len(free) + 1) if method == "lm"
-            else settings.max_iterations)
+            # scipy counts function evaluations only (MINPACK's finite-difference ones, trf's
+            # rejected steps); the iterations are counted above, as Jacobians
+            max_nfev=settings.max_iterations * (len(free) + 1))
         x, converged, message = result.x, bool(result.status > 0), str(result.message)
     except _BudgetSpent as spent:
         x, converged = spent.x, False
