@@ -195,6 +195,12 @@ MUTANTS = [
            "    if sigmas and not sigmas_hold_in_own_axes(measurements):",
            "    if sigmas and sigmas_hold_in_own_axes(measurements) and False:",
            (T + "test_identification.py",)),
+    Mutant("a robust loss's budget counts function evaluations",
+           "calibkit/identification/solvers.py",
+           "            max_nfev=settings.max_iterations * (len(free) + 1))",
+           "            max_nfev=settings.max_iterations * (len(free) + 1) if method == 'lm'\n"
+           "            else settings.max_iterations)",
+           (T + "test_identification_statistics.py",)),
     Mutant("greedy removal's M^-1 downdated the wrong way", "calibkit/selection/removal.py",
            "covariance += g_j.T @ np.linalg.solve(identity - g_j @ b_j.T, g_j)",
            "covariance -= g_j.T @ np.linalg.solve(identity - g_j @ b_j.T, g_j)",
