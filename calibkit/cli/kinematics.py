@@ -82,8 +82,9 @@ def ik_command(robot_spec, base, tip, parameters_path, length_unit, ignore_joint
     """Inverse kinematics: all branches inside the joint limits, or the one nearest a seed.
 
     Robots with a closed form (irb6600) get every branch; the others get the distinct
-    solutions that numerical IK finds from 24 starts, a search that can miss some: give
-    --seed-joints for a chosen one."""
+    configurations that numerical IK finds (branch -1) from the nominal arm's analytic
+    solutions (UR arms, spherical wrists) and from 24 starts, a search that for other arms
+    can miss some: give --seed-joints for a chosen one."""
     inputs = input_files(robot_spec, poses_path, seed_path, parameters_path)
     refuse_overwriting_inputs({"out": out_path}, inputs)
     robot, values = load_robot_and_values(robot_spec, base, tip, parameters_path)

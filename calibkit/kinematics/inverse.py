@@ -30,7 +30,7 @@ from calibkit.kinematics.configuration import (
     nudged_starts,
 )
 from calibkit.kinematics.numerical import solve_numerical_ik
-from calibkit.model.chain import KinematicChain
+from calibkit.model.chain import JointType, KinematicChain
 from calibkit.model.parametric import ParametricModel
 from calibkit.robots.registry import Robot
 
@@ -96,9 +96,11 @@ def closed_form_seeds(ik: SphericalWristIk, target: pin.SE3, near: np.ndarray | 
                     limit_margin_rad=limit_margin_rad)
 
 
-# Without a closed form, numerical IK from this many starts: the middle of the joint ranges and
-# random ones (seeded, so the same file gives the same solutions), each distinct solution
-# kept; one start alone missed a fifth of reachable poses of a UR5 or a Panda.
+# Without a closed form, numerical IK from the nominal arm's analytic solutions where its
+# joint axes have one (``Robot.screw_ik``: UR arms, spherical wrists), then from this many
+# starts: the middle of the joint ranges and random ones (seeded, so the same file gives the
+# same solutions), each distinct configuration kept; one start alone missed a fifth of
+# reachable poses of a UR5 or a Panda, and the 24 missed 1-2 of a UR5's 8 on a third.
 NUMERICAL_STARTS = 24
 DISTINCT_RAD = 1e-6  # solutions closer than this (every joint; rad or m) are one
 
@@ -132,14 +134,18 @@ def inverse_kinematics(robot: Robot, model: ParametricModel | CompliantModel, ta
     elif seed is not None:
         candidates = [(-1, np.asarray(seed, dtype=float))]
     else:
-        candidates = [(-1, start) for start in numerical_starts(robot)]
+        analytic = [] if robot.screw_ik is None else robot.screw_ik.solve(
+            NominalFrames.of(robot.chain, model.values).target(target),
+            limit_margin_rad=0.0 if nominal_model else SEED_LIMIT_MARGIN_RAD)
+        candidates = [(-1, start) for start in [*analytic, *numerical_starts(robot)]]
     solutions: list[tuple[int, np.ndarray]] = []
     ik = robot.closed_form_ik
     if ik is None:
+        revolute = np.array([t is JointType.REVOLUTE for t in robot.chain.joint_types])
         for _, start in candidates:
             result = solve_numerical_ik(model, target, start)
             if result.converged and result.within_limits and not any(
-                    np.max(np.abs(result.q - q)) < DISTINCT_RAD for _, q in solutions):
+                    _same_configuration(result.q, q, revolute) for _, q in solutions):
                 solutions.append((-1, result.q))
     else:
         solutions = _refined_branches(ik, model, target, candidates, nominal_model)
@@ -157,6 +163,15 @@ def inverse_kinematics(robot: Robot, model: ParametricModel | CompliantModel, ta
         distances = [np.linalg.norm(q - seed) for _, q in solutions]
         return [solutions[int(np.argmin(distances))]]
     return solutions
+
+
+def _same_configuration(q: np.ndarray, other: np.ndarray, revolute: np.ndarray) -> bool:
+    """Whether joint vectors ``q`` and ``other`` are one arm configuration: every joint
+    within DISTINCT_RAD, revolute angles modulo 2 pi (a turn of a joint whose range exceeds
+    2 pi puts the arm where it was)."""
+    delta = np.abs(q - other)
+    delta[revolute] = np.abs((delta[revolute] + np.pi) % (2 * np.pi) - np.pi)
+    return bool(np.max(delta) < DISTINCT_RAD)
 
 
 def _refined_branches(ik: SphericalWristIk, model: ParametricModel | CompliantModel,

@@ -12,6 +12,7 @@ from calibkit.arguments import file_path
 from calibkit.errors import InputError, InvalidOption, NumericalError
 from calibkit.io.files import check_input_file
 from calibkit.kinematics.closed_form import SphericalWristIk
+from calibkit.kinematics.screw_ik import ScrewIk
 from calibkit.model.adapter import mdh_from_urdf
 from calibkit.model.chain import KinematicChain
 from calibkit.model.mdh import MdhRobot
@@ -42,6 +43,9 @@ class Robot:
     # loaded by a built-in name (its URDF comes with calibkit or example-robot-data), not
     # from a file the user named (which may be called panda.urdf: its name is the stem)
     built_in: bool = False
+    # without the closed form: the analytic IK of the nominal arm's joint axes where it is
+    # of a family that has one (UR, spherical wrist), the starts of its numerical IK
+    screw_ik: ScrewIk | None = None
 
 
 # The names --robot knows besides URDF paths.
@@ -110,4 +114,6 @@ def _from_urdf(path: Path, base: str, tip: str, name: str, built_in: bool = Fals
         closed_form = SphericalWristIk(mdh)
     except NumericalError:
         closed_form = None
-    return Robot(name, mdh, mdh.to_chain(), path, closed_form, built_in=built_in)
+    chain = mdh.to_chain()
+    return Robot(name, mdh, chain, path, closed_form, built_in=built_in,
+                 screw_ik=ScrewIk.of(chain) if closed_form is None else None)
