@@ -494,10 +494,11 @@ def test_a_chain_no_calibrated_urdf_can_correct_is_refused_before_the_fit(call, 
 
 
 # --- end to end: an arm calibrated from its own URDF ------------------------------------------
-def actual_robot_data(name: str, kind: MeasurementKind, count: int, rng):
+def actual_robot_data(name: str, kind: MeasurementKind, count: int, rng,
+                      in_base_frame: bool = False):
     """Noise-free measurements of the URDF's own Pinocchio model with every joint placement
-    perturbed, seen from a tracker frame; returns the data and a function giving the actual
-    tracker_T_tip."""
+    perturbed, seen from a tracker frame (or ``in_base_frame``: from the base link); returns
+    the data and a function giving the actual tracker_T_tip."""
     path, base, tip = example_robot_data.urdf(name)
     chain = UrdfChain(path, base, tip)
     model = pin.Model(chain.model)
@@ -505,7 +506,8 @@ def actual_robot_data(name: str, kind: MeasurementKind, count: int, rng):
         twist = np.concatenate([rng.normal(0, 1e-3, 3), rng.normal(0, 2e-3, 3)])
         model.jointPlacements[j] = model.jointPlacements[j] * pin.exp6(twist)
     data = model.createData()
-    tracker_T_base = pin.SE3(pin.exp3(np.array([0.1, -0.2, 1.2])), np.array([1.5, -0.4, 0.3]))
+    tracker_T_base = pin.SE3.Identity() if in_base_frame else pin.SE3(
+        pin.exp3(np.array([0.1, -0.2, 1.2])), np.array([1.5, -0.4, 0.3]))
 
     def actual(q):
         pin.framesForwardKinematics(model, data, q)
@@ -565,6 +567,60 @@ def test_identify_writes_the_users_urdf_corrected(name, kind, tmp_path):
             worst = max(np.abs(p.translation - t.act(offset)).max() for p, t in zip(poses, truth))
             print(f"{name} {marker}: calibrated.urdf vs the actual marker {worst:.2e} m")
             assert worst < 1e-9
+
+
+@pytest.mark.parametrize("model", ["complete", "offsets"])
+def test_with_the_base_known_the_base_link_carries_the_correction(model, tmp_path):
+    """Data in the base link's frame (`--base-known`): the complete and offsets models' base
+    parameters are the robot's own geometry (where joint 1 sits on the base link), so they go
+    into joint 1's origin and calibkit_measurement is the base link. They had gone into
+    calibkit_measurement, which left the chain from the base link as wrong as the nominal
+    robot (1.3 mm on a UR5 with d1 + 1 mm)."""
+    rng = np.random.default_rng(32)
+    measured, actual, urdf_chain = actual_robot_data("ur5", MeasurementKind.POSE, 60, rng,
+                                                     in_base_frame=True)
+    rob = robot("ur5")
+    data = tmp_path / "measured.csv"
+    data.write_text(format_measurements(measured, rob.chain))
+    out = tmp_path / "run"
+    assert main(["identify", "--robot", "ur5", "--model", model, "--base-known",
+                 "--measurements", str(data), "--no-report", "--out", str(out)]) == 0
+    text = (out / "calibrated.urdf").read_text()
+    qs = configurations(urdf_chain, 100, rng)
+    from_base = pinocchio_poses(text, rob.chain.joint_names, "base_link", TOOL_FRAME, qs)
+    fitted = ParametricModel(rob.chain, ck.read_parameters(out / "parameters.csv", rob))
+    assert max(worst_errors([fitted.fk(q) for q in qs], from_base)) < 1e-9
+    truth = [actual(q) for q in qs]
+    position, angle = worst_errors(truth, from_base)
+    nominal = ParametricModel(rob.chain)
+    missed, _ = worst_errors(truth, [nominal.fk(q) for q in qs])
+    print(f"{model}: base link to calibkit_tool vs the actual robot {position:.2e} m "
+          f"(nominal {missed:.2e} m)")
+    assert missed > 1e-3
+    if model == "complete":  # the offsets model cannot represent every perturbation
+        assert position < 1e-6 and angle < 1e-6
+    measurement = pinocchio_poses(text, rob.chain.joint_names, "base_link", MEASUREMENT_FRAME,
+                                  qs[:1])[0]
+    assert measurement.isIdentity(1e-12)
+
+
+def test_tracker_data_called_base_known_is_refused(tmp_path, capsys):
+    """Tracker-frame data with `--base-known`: the complete model's base parameters absorbed
+    the tracker's 1.6 m and 1.2 rad and the fit passed (exit 0; a validation on robot-frame
+    poses of 1.7 m). Now exit 2, nothing written."""
+    rng = np.random.default_rng(33)
+    measured, _, _ = actual_robot_data("ur5", MeasurementKind.POSE, 40, rng)
+    data = tmp_path / "measured.csv"
+    data.write_text(format_measurements(measured, robot("ur5").chain))
+    out = tmp_path / "run"
+    assert main(["identify", "--robot", "ur5", "--model", "complete", "--base-known",
+                 "--measurements", str(data), "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "the measurements are not in the robot's base frame" in err
+    assert "no --base-known" in err and "`" not in err and not out.exists()
+    with pytest.raises(InputError, match="moves joint 1's frame 1[0-9]{3} mm"):
+        ck.identify(robot("ur5"), measured, ck.IdentifyOptions(model="complete"),
+                    registration=pin.SE3.Identity())
 
 
 def test_candidates_accepts_the_written_urdf_with_self_collision(tmp_path):

@@ -270,7 +270,8 @@ class Calibration:
                                result.space.chain_values(result.estimate),
                                result.space.marker_offsets(result.estimate),
                                result.space.marker_ids,
-                               comment=f"{result.model} model" if comment is None else comment)
+                               comment=f"{result.model} model" if comment is None else comment,
+                               base_identified=self.run.prepared.identify_base)
 
     def summary(self, inputs: dict[str, str] | None = None) -> dict:
         """The content of summary.json (``inputs``: role -> path of files read that the

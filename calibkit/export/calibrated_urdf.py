@@ -11,7 +11,8 @@ every mesh, inertial and collision of every link stays where it was on its body.
 Two frames are added, never moving the robot's root:
 
 * ``calibkit_measurement`` below the chain's base link: the frame in which the data were
-  measured (the identified base ``base_fixed * base_*`` relative to the nominal base);
+  measured (the identified base ``base_fixed * base_*`` relative to the nominal base; the
+  base link itself when the data were in the robot frame, whose base_* then place joint 1);
 * ``calibkit_tool`` below the user's tip link: the identified tip frame. The part of the tool
   correction that commutes with the last joint (rotation about and translation along its axis)
   is folded into the last joint's origin, so this frame's origin is the identity whenever the
@@ -60,13 +61,19 @@ class CalibratedUrdf:
 
 def calibrated_urdf(robot: Robot, chain: KinematicChain, values: np.ndarray,
                     marker_offsets_m: np.ndarray | None = None,
-                    marker_ids: Sequence[int] = (), comment: str = "") -> CalibratedUrdf:
+                    marker_ids: Sequence[int] = (), comment: str = "",
+                    base_identified: bool = True) -> CalibratedUrdf:
     """The URDF of ``robot`` corrected for the identified ``chain`` with ``values`` (m, rad).
 
     ``chain`` is the chain that was identified: ``robot.chain``, or the same with the guessed
     measurement frame in its ``base_fixed``. ``marker_offsets_m`` (K, 3) are marker positions
-    in the tip frame for ``marker_ids``. Without a URDF (``robot.urdf_path`` None) the chain is
-    written as a stick figure (:func:`calibkit.model.urdf_writer.chain_to_urdf`).
+    in the tip frame for ``marker_ids``. ``base_identified``: the base parameters (base_x ..
+    base_rz) place the measurement frame, which the fit found (they then go into
+    ``calibkit_measurement``); False when the data were in the robot's frame (a known base, a
+    registration): they are the robot's own geometry, the place of joint 1 on the base link,
+    and go into joint 1's origin (``calibkit_measurement`` is then the base link itself).
+    Without a URDF (``robot.urdf_path`` None) the chain is written as a stick figure
+    (:func:`calibkit.model.urdf_writer.chain_to_urdf`).
     """
     values = chain.check_values(values)
     offsets = np.zeros((0, 3)) if marker_offsets_m is None else \
@@ -86,7 +93,10 @@ def calibrated_urdf(robot: Robot, chain: KinematicChain, values: np.ndarray,
     layout = _ChainLayout(document, base_link, tip_link, chain.joint_names)
     attachments = _attachments(layout, robot.chain)
 
-    measurement_T_base, segment0 = _split_base(chain, values, robot.chain)
+    if base_identified:
+        measurement_T_base, segment0 = _split_base(chain, values, robot.chain)
+    else:
+        measurement_T_base, segment0 = pin.SE3.Identity(), chain.segment_transform(0, values)
     segments = [segment0] + [chain.segment_transform(k, values)
                              for k in range(1, chain.n_joints + 1)]
     nominal_tool = robot.chain.segment_transform(chain.n_joints, robot.chain.table.nominal())

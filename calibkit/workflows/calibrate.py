@@ -27,6 +27,7 @@ from calibkit.identification.stepwise import forward_selection
 from calibkit.measurements import MeasurementSet
 from calibkit.robots.registry import Robot
 from calibkit.selection.select import PoseSelection, SelectionSettings, select_poses
+from calibkit.units import m_to_mm
 from calibkit.workflows.prepare import PreparedProblem, prepare
 
 
@@ -122,8 +123,40 @@ def calibrate(robot: Robot, measured: MeasurementSet, selection: SelectionSettin
         raise NoConvergence(
             f"no convergence after {result.iterations} iterations ({result.message}); "
             f"{advice}", iterations=result.iterations, solver_message=result.message)
+    moved = known_base_moved(prepared, result.space.chain_values(result.estimate))
+    if moved is not None:
+        raise moved
     return CalibrationRun(prepared, chosen, rows, validation, result,
                           fit_setup(prepared, rows))
+
+
+# With the base known, joint 1's frame farther than this from where the URDF puts it on the
+# base link is not a calibration's millimetres and milliradians but another frame (the
+# tracker's): a complete model's base parameters absorb it, and fit the data perfectly
+KNOWN_BASE_MOVE_M = 0.05
+KNOWN_BASE_MOVE_RAD = 0.05
+
+
+def known_base_moved(prepared: PreparedProblem, values: np.ndarray) -> InputError | None:
+    """The error for a fit with the base known (the data in the robot frame) that moves
+    joint 1's frame on the base link by more than KNOWN_BASE_MOVE_M or _RAD (chain
+    ``values``, m and rad): the data are in another frame; None otherwise."""
+    if prepared.identify_base:
+        return None
+    chain = prepared.chain
+    change = chain.segment_transform(0, chain.table.nominal()).actInv(
+        chain.segment_transform(0, values))
+    shift_m = float(np.linalg.norm(change.translation))
+    turn_rad = float(np.linalg.norm(pin.log3(change.rotation)))
+    if shift_m <= KNOWN_BASE_MOVE_M and turn_rad <= KNOWN_BASE_MOVE_RAD:
+        return None
+    return InputError(
+        f"with the base known (`base_known` or `registration`), the fit moves joint 1's frame "
+        f"{m_to_mm(shift_m):.4g} mm and {turn_rad * 1e3:.4g} mrad from where the robot's model "
+        f"puts it on the base link (more than {m_to_mm(KNOWN_BASE_MOVE_M):.0f} mm or "
+        f"{KNOWN_BASE_MOVE_RAD * 1e3:.0f} mrad): the measurements are not in the robot's base "
+        "frame; let calibkit identify the base (no `base_known`), or check the `registration`",
+        file=prepared.measurements.source)
 
 
 def validation_set(run: CalibrationRun) -> MeasurementSet | None:
