@@ -1255,6 +1255,34 @@ def test_fk_warns_of_a_payload_forgotten_or_without_effect(workspace, tmp_path, 
         assert (warned in err) if warned else "warning" not in err, err
 
 
+def test_fk_keeps_the_mount_the_compliances_were_identified_on(workspace, tmp_path, capsys):
+    """Compliances identified on a ceiling-mounted robot (parameters.json records gravity
+    along +z): fk without --gravity took the floor's, 13 mm off under 175 kg, silently. It
+    now takes the recorded direction; a --gravity more than 1 deg from it is warned of."""
+    lines = (workspace / "id" / "parameters.csv").read_text().splitlines()
+    compliant = tmp_path / "run" / "parameters.csv"
+    compliant.parent.mkdir()
+    compliant.write_text("\n".join(
+        [*lines, *(f"c{k},urad/Nm,0,{1.0 if k in (2, 3) else 0.0},0,,I" for k in range(1, 7))])
+        + "\n")
+    compliant.with_name("parameters.json").write_text(json.dumps({"compliance": {
+        "identified_with": {"payload_mass_kg": 175.0, "gravity_direction_base": [0, 0, 2]}}}))
+    outputs = {}
+    for label, extra in (("default", []), ("ceiling", ["--gravity", "ceiling"]),
+                         ("tilted", ["--gravity", "0,0.01,1"]),
+                         ("floor", ["--gravity", "floor"])):
+        out = tmp_path / f"{label}.csv"
+        status, err = run(["fk", "--parameters", compliant, "--joints", workspace / "j.csv",
+                           "--payload", "175,0,0,200", *extra, "--out", out], capsys)
+        assert status == 0
+        outputs[label] = (out.read_text(), err)
+    assert outputs["default"] == outputs["ceiling"]
+    assert "warning" not in outputs["default"][1] and "warning" not in outputs["tilted"][1]
+    assert outputs["floor"][0] != outputs["ceiling"][0]
+    assert "--gravity floor is 180 deg from the direction the compliances were identified " \
+        "with (0,0,1 in the base frame" in outputs["floor"][1]
+
+
 def test_simulate_takes_the_true_compliances_of_a_deviations_file(root, tmp_path, capsys):
     """A deviations file's compliance rows were ignored (the true robot took the default
     stiffnesses); now they are its stiffnesses (1/c, a zero rigid), and refused where they

@@ -24,21 +24,32 @@ PAYLOAD_EXPECTED = "KG or KG,X,Y,Z (mass >= 0 in kg, centre of mass in the tip f
 GRAVITY_EXPECTED = "floor, ceiling or X,Y,Z (a direction in the robot base frame)"
 
 
-def payload_options(function):
-    """--payload KG[,X,Y,Z] and --gravity floor|ceiling|X,Y,Z."""
-    function = click.option(
-        "--gravity", "gravity_text", default=Mount.FLOOR.value, show_default=True,
-        help="Gravity direction in the robot base frame: floor (0,0,-1), ceiling (0,0,1) "
-             "or X,Y,Z (e.g. 1,0,0 for a wall mount whose base x points down).")(function)
+GRAVITY_HELP = ("Gravity direction in the robot base frame: floor (0,0,-1), ceiling (0,0,1) "
+                "or X,Y,Z (e.g. 1,0,0 for a wall mount whose base x points down)")
+
+
+def _payload_options(function, gravity_default: str | None, gravity_help: str):
+    function = click.option("--gravity", "gravity_text", default=gravity_default,
+                            show_default=gravity_default is not None,
+                            help=gravity_help)(function)
     return click.option(
         "--payload", "payload_text", default=None,
         help="Payload for the gravity torques: KG[,X,Y,Z], mass in kg and centre of mass in "
              "the tip frame in mm (default: none).")(function)
 
 
+def payload_options(function):
+    """--payload KG[,X,Y,Z] and --gravity floor|ceiling|X,Y,Z of the commands that use
+    identified compliances (fk, ik, correct, view): the gravity direction defaults to the one
+    they were identified with (a robot stays on its mount)."""
+    return _payload_options(function, None, GRAVITY_HELP + " (default: the direction the "
+                            "compliances were identified with, from the parameters.json "
+                            "beside --parameters; else floor).")
+
+
 def compliance_options(function):
     """--compliance, --payload and --gravity."""
-    function = payload_options(function)
+    function = _payload_options(function, Mount.FLOOR.value, GRAVITY_HELP + ".")
     return click.option(
         "--compliance", "compliance_text", default="none", show_default=True,
         help="Joint compliances under gravity to identify: all, none or joints J1,J2,... "

@@ -10,6 +10,8 @@ from calibkit.api.correction import correct, read_targets
 from calibkit.cli.command import CalibkitCommand
 from calibkit.cli.compliance_options import compliance_setup_of, payload_options
 from calibkit.cli.options import (
+    calibration_gravity,
+    gravity_at_use,
     input_files,
     joint_compliance_of,
     length_unit_option,
@@ -91,7 +93,8 @@ def correct_command(robot_spec, base, tip, parameters_path, targets_path, seed_p
     if settings is not None:
         outputs["rapid"] = (rapid_path, rapid_module_of(
             robot, values, corrections, settings, compliance,
-            compliance_setup_of(payload_text, gravity_text)))
+            compliance_setup_of(payload_text, gravity_at_use(
+                gravity_text, calibration_gravity(parameters_path)))))
     write_files(outputs, inputs)
     click.echo(f"corrected {len(corrections)} targets; wrote {out_path}"
                + (f" and {rapid_path}" if settings is not None else ""))

@@ -69,10 +69,13 @@ def measure_options(function):
 def joint_compliance_of(robot: Robot, parameters_path: str | None, payload_text: str | None,
                         gravity_text: str | None) -> JointCompliance | None:
     """The compliances of a parameters file (None when it has none) under --payload and
-    --gravity (the payload at use); a warning when --payload is given without them, or when
-    they were identified with a payload (parameters.json beside the file says so) and no
-    --payload is given (a payload forgotten deflects nothing)."""
-    setup = compliance_setup_of(payload_text, gravity_text)  # checked, also if unused
+    --gravity (the payload at use; gravity by default along the direction they were
+    identified with, which parameters.json beside the file records); a warning when
+    --payload is given without them, when they were identified with a payload and no
+    --payload is given (a payload forgotten deflects nothing), or when --gravity is given
+    more than GRAVITY_CHANGE_DEG from the identified direction."""
+    recorded = calibration_gravity(parameters_path)
+    setup = compliance_setup_of(payload_text, gravity_at_use(gravity_text, recorded))
     values = None if parameters_path is None else read_compliances(parameters_path,
                                                                     robot.chain)
     if values is None:
@@ -80,6 +83,14 @@ def joint_compliance_of(robot: Robot, parameters_path: str | None, payload_text:
             click.echo("warning: --payload deflects nothing: the parameters carry no joint "
                        "compliances (c1..cN)", err=True)
         return None
+    if gravity_text is not None and recorded is not None:
+        given = np.asarray(setup.gravity_direction_base)
+        angle = float(np.degrees(np.arccos(np.clip(given @ recorded, -1.0, 1.0))))
+        if angle > GRAVITY_CHANGE_DEG:
+            click.echo(f"warning: --gravity {gravity_text} is {angle:.3g} deg from the "
+                       f"direction the compliances were identified with ({_vector(recorded)} "
+                       "in the base frame, parameters.json beside the parameters file): the "
+                       "robot's mount changed, or --gravity is wrong", err=True)
     calibrated_with = calibration_payload_kg(parameters_path)
     if payload_text is None and calibrated_with:
         click.echo(f"warning: the compliances were identified with a payload of "
@@ -89,16 +100,57 @@ def joint_compliance_of(robot: Robot, parameters_path: str | None, payload_text:
     return JointCompliance.of(robot, values, setup)
 
 
-def calibration_payload_kg(parameters_path: str | None) -> float | None:
-    """The payload (kg) the compliances of a parameters file were identified with, as the
-    parameters.json that identify writes beside it records; None where there is none."""
-    if parameters_path is None:
+# --gravity at use farther than this from the direction the compliances were identified with
+# is warned of (a robot stays on its mount)
+GRAVITY_CHANGE_DEG = 1.0
+
+
+def gravity_at_use(gravity_text: str | None, recorded: np.ndarray | None) -> str | None:
+    """The --gravity of a command that uses identified compliances: as given, else the
+    ``recorded`` direction they were identified with (:func:`calibration_gravity`), else
+    None (floor)."""
+    if gravity_text is not None or recorded is None:
+        return gravity_text
+    return _vector(recorded)
+
+
+def _vector(direction: np.ndarray) -> str:
+    return ",".join(f"{float(v):.12g}" for v in direction)
+
+
+def calibration_gravity(parameters_path: str | None) -> np.ndarray | None:
+    """The unit gravity direction (base frame) the compliances of a parameters file were
+    identified with, as the parameters.json beside it records; None where there is none."""
+    document = _parameters_document(parameters_path)
+    try:
+        direction = np.array(document["compliance"]["identified_with"]["gravity_direction_base"],
+                             dtype=float)
+    except (KeyError, TypeError, ValueError):
         return None
+    norm = float(np.linalg.norm(direction)) if direction.shape == (3,) else 0.0
+    return direction / norm if np.isfinite(norm) and norm > 0 else None
+
+
+def _parameters_document(parameters_path: str | None) -> dict:
+    """The parameters.json beside a parameters file ({} where there is none, or it is not
+    calibkit's)."""
+    if parameters_path is None:
+        return {}
     try:
         document = json.loads(Path(parameters_path).with_name("parameters.json").read_text(
             encoding="utf-8"))
-        mass = document["compliance"]["identified_with"]["payload_mass_kg"]
-    except (OSError, ValueError, KeyError, TypeError):
+    except (OSError, ValueError):
+        return {}
+    return document if isinstance(document, dict) else {}
+
+
+def calibration_payload_kg(parameters_path: str | None) -> float | None:
+    """The payload (kg) the compliances of a parameters file were identified with, as the
+    parameters.json that identify writes beside it records; None where there is none."""
+    try:
+        mass = _parameters_document(parameters_path)["compliance"]["identified_with"][
+            "payload_mass_kg"]
+    except (KeyError, TypeError):
         return None  # no record, or not calibkit's: nothing to compare with
     return float(mass) if isinstance(mass, (int, float)) and mass > 0 else None
 
