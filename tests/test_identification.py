@@ -362,3 +362,40 @@ def test_the_training_position_rms_is_that_of_the_fitted_robots_points():
         expected = np.sqrt(np.mean(np.sum((data.positions - points) ** 2, axis=2)))
         training = calibration.result.model_error.training_position_rms_mm
         assert abs(training - 1e3 * expected) < 1e-9 * training
+
+
+@pytest.mark.parametrize("markers_m", [[[0.0, 0.0, 0.0]], [[0.0, 0.0, 0.1], [0.0, 0.0, 0.25]]])
+def test_markers_on_the_last_joints_axis_leave_its_parameters_out(markers_m):
+    """Markers on joint 6's axis (the flange centre; two points along a tool on the axis):
+    guessed 1.4 mm off it (the robot's own errors), a6 and alpha6 passed as identifiable, and
+    the fit did not converge (or ended at d5 = 655 mm). A fit that wanders from markers
+    within 5 mm of the axis is tried again from the axis, where a6 and alpha6 are not
+    identifiable, and predicts held-out points to the noise."""
+    import calibkit as ck
+    from calibkit.identification.initial_guess import on_last_axis
+
+    robot = ck.load_robot("irb6600")
+    rng = np.random.default_rng(24)
+    space = ParameterSpace.build(robot.chain)
+    true_values = table_5_1_robot(space)
+    for i, parameter in enumerate(space.table):  # the tool frame L on joint 6's axis
+        if parameter.link == "L":
+            true_values[i] = parameter.nominal
+    joints = rng.uniform(0.8 * robot.chain.lower, 0.8 * robot.chain.upper, (120, 6))
+    sigma = 2e-5
+    data = ck.simulate_measurements(robot, joints, true_values[: space.n_chain],
+                                    kind=ck.MeasurementKind.POSITION, markers_m=markers_m,
+                                    sigma_position_m=sigma, rng=rng)
+    fit = ck.identify(robot, data.subset(range(80)), ck.IdentifyOptions(model="thesis"),
+                      base_known=True)
+    held_out = data.subset(range(80, 120))
+    rms_mm = fit.rms(held_out)["position_mm"]
+    assert rms_mm < 1.3 * sigma * 1e3 * np.sqrt(3)  # per point, three coordinates
+    assert fit.result.converged and fit.result.iterations < 10
+    names = [fit.space.table.names[i] for i in fit.result.free]
+    if len(markers_m) == 1:  # the first fit wandered; the one from the axis leaves them out
+        assert "a6" not in names and "alpha6" not in names and "a5" in names
+    nominal = robot.chain.table.nominal()
+    assert on_last_axis(robot.chain, nominal, np.array([[0.005, 0.0, 0.1]])) is None
+    near = on_last_axis(robot.chain, nominal, np.array([[0.004, -0.001, 0.1]]))
+    np.testing.assert_allclose(near, [[0.0, 0.0, 0.1]], atol=1e-15)  # L's z is joint 6's axis

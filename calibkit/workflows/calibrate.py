@@ -21,6 +21,7 @@ from calibkit.identification.identify import (
     barely_moving_phrase,
     identify,
 )
+from calibkit.identification.initial_guess import on_last_axis
 from calibkit.identification.problem import CalibrationProblem, ParameterSpace
 from calibkit.identification.solvers import SolverSettings, solve
 from calibkit.identification.stepwise import forward_selection
@@ -106,6 +107,13 @@ def calibrate(robot: Robot, measured: MeasurementSet, selection: SelectionSettin
     identification_rows = set(rows)  # once: rebuilt per pose, 100,000 poses took minutes
     validation = [i for i in range(n) if i not in identification_rows]
     result = identify_prepared(prepared, rows, options, parameter_selection, progress)
+    if not result.converged or implausible_fit(robot.name, result.space, result.estimate):
+        on_axis = markers_on_last_axis(prepared)
+        if on_axis is not None:  # a fit that wandered from markers on the last joint's axis
+            retry = identify_prepared(on_axis, rows, options, parameter_selection, progress)
+            if retry.converged and implausible_fit(robot.name, retry.space,
+                                                   retry.estimate) is None:
+                prepared, result = on_axis, retry
     if not result.converged:
         # a fit that wandered off to values no calibration gives: another robot's data,
         # frame or units, not too few iterations
@@ -128,6 +136,21 @@ def calibrate(robot: Robot, measured: MeasurementSet, selection: SelectionSettin
         raise moved
     return CalibrationRun(prepared, chosen, rows, validation, result,
                           fit_setup(prepared, rows))
+
+
+def markers_on_last_axis(prepared: PreparedProblem) -> PreparedProblem | None:
+    """``prepared`` started with its markers on the last joint's axis, when they all lie
+    near it (:func:`~calibkit.identification.initial_guess.on_last_axis`); None otherwise."""
+    space = prepared.space
+    if not space.marker_ids:
+        return None
+    start = prepared.start.copy()
+    offsets = on_last_axis(prepared.chain, start[: space.n_chain],
+                           start[space.marker_start:].reshape(-1, 3))
+    if offsets is None:
+        return None
+    start[space.marker_start:] = offsets.ravel()
+    return replace(prepared, start=start)
 
 
 # With the base known, joint 1's frame farther than this from where the URDF puts it on the
