@@ -97,6 +97,36 @@ def test_nearly_parallel_axes_get_beta_not_huge_d(tmp_path):
         assert dm < 1e-9 and drad < 1e-9
 
 
+@pytest.mark.parametrize("pitch", ["1.5707963", "1.570796", "1.57079632679"])
+def test_axes_that_nearly_meet_get_an_exact_common_normal(pitch, tmp_path):
+    """A fixed joint's rpy rounded to 1.5707963 leaves two perpendicular axes 1.5e-9 m apart:
+    the common normal's direction, taken from that nanometre gap, was off by 1e-8 rad, the
+    model missed the URDF by 1.85e-8 and the arm was refused (exit 3, "nearly parallel
+    axes"). Its direction is z x w: the model is the URDF to 1e-12."""
+    path = tmp_path / "near.urdf"
+    limit = '<limit lower="-3" upper="3" effort="1" velocity="1"/>'
+    path.write_text(
+        '<robot name="near"><link name="base"/><link name="l1"/><link name="l2"/>'
+        '<link name="flange"/><link name="hand"/><link name="finger"/>'
+        '<joint name="j1" type="revolute"><parent link="base"/><child link="l1"/>'
+        f'<origin xyz="0 0 0.4"/><axis xyz="0 1 0"/>{limit}</joint>'
+        '<joint name="j2" type="revolute"><parent link="l1"/><child link="l2"/>'
+        f'<origin xyz="0.3 0 0.2"/><axis xyz="1 0 0"/>{limit}</joint>'
+        '<joint name="fj" type="fixed"><parent link="l2"/><child link="flange"/>'
+        f'<origin xyz="0.05 0 0" rpy="0 {pitch} 0"/></joint>'
+        '<joint name="hj" type="fixed"><parent link="flange"/><child link="hand"/>'
+        '<origin xyz="0 0 0.02" rpy="0 0 -0.785"/></joint>'
+        '<joint name="j3" type="revolute"><parent link="hand"/><child link="finger"/>'
+        f'<origin xyz="0 0 0.06"/><axis xyz="0 1 0"/>{limit}</joint></robot>')
+    urdf = UrdfChain(path, "base", "finger")
+    from calibkit.model.parametric import ParametricModel
+
+    mdh = ParametricModel(mdh_from_urdf(urdf).to_chain())
+    for q in random_configurations(urdf, 50, seed=6):
+        dm, drad = max_pose_difference(mdh.fk(q), urdf.fk(q))
+        assert dm < 1e-12 and drad < 1e-12
+
+
 def test_prismatic_joint_is_kept(tmp_path):
     if not TIAGO.is_file():
         pytest.skip("shared TIAGo data not present")

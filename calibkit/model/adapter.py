@@ -130,8 +130,12 @@ def _normal_frame(current: _Line, following: _Line) -> pin.SE3:
     origin = current.point + s * z
     foot = following.point + t * w
     normal = foot - origin
+    # x is along z x w (the common normal's direction, exact to round-off for any pair that
+    # is not parallel), toward the next axis; the difference of the closest points alone
+    # gave it to 1e-8 rad when they are nanometres apart (axes that nearly meet, as a
+    # URDF's rpy 1.5707963 makes), and the model missed the URDF by 2e-8
     if np.linalg.norm(normal) > 1e-9:
-        x = normal
+        x = cross if np.dot(cross, normal) >= 0 else -cross
     else:  # intersecting axes: x = +-(z x w), the sign that agrees with the URDF frame
         x = cross if np.dot(cross, current.reference_x) >= 0 else -cross
     return _frame(origin, x, z)
