@@ -44,6 +44,9 @@ _EXPORTS = {
     "read_points": "calibkit.io.points_csv",
     "read_registration": "calibkit.io.registration_json",
     "read_parameters": "calibkit.api.kinematics",
+    "read_compliance": "calibkit.api.kinematics",
+    "ComplianceSetup": "calibkit.dynamics.setup",
+    "JointCompliance": "calibkit.dynamics.joint_compliance",
     # poses
     "candidate_poses": "calibkit.api.poses",
     "select_poses": "calibkit.api.poses",
@@ -74,13 +77,14 @@ _EXPORTS = {
     "UnsafeTargets": "calibkit.errors",
 }
 
-__all__ = ["CalibkitError", "Calibration", "Correction", "IdentifyOptions", "InputError",
-           "InvalidOption", "JumpLimit", "MeasurementKind", "MeasurementSet", "NoConvergence",
-           "NumericalError", "ParametricModel", "RankDeficient", "RapidSettings", "Registration",
-           "Robot", "SelectionSettings", "Simulation", "SimulationSettings", "SolverSettings",
-           "UnsafeTargets", "WorkcellConstraint", "calibrate", "candidate_poses", "correct",
-           "design_bounds", "forward_kinematics", "identifiability", "identify",
-           "inverse_kinematics", "load_robot", "rapid_module", "read_measurements",
+__all__ = ["CalibkitError", "Calibration", "ComplianceSetup", "Correction", "IdentifyOptions",
+           "InputError", "InvalidOption", "JointCompliance", "JumpLimit", "MeasurementKind",
+           "MeasurementSet", "NoConvergence", "NumericalError", "ParametricModel",
+           "RankDeficient", "RapidSettings", "Registration", "Robot", "SelectionSettings",
+           "Simulation", "SimulationSettings", "SolverSettings", "UnsafeTargets",
+           "WorkcellConstraint", "calibrate", "candidate_poses", "correct", "design_bounds",
+           "forward_kinematics", "identifiability", "identify", "inverse_kinematics",
+           "load_robot", "rapid_module", "read_compliance", "read_measurements",
            "read_parameters", "read_points", "read_registration", "read_targets", "register",
            "select_poses", "simulate", "simulate_measurements", "write_measurements", "__version__"]
 
@@ -108,7 +112,12 @@ def __dir__() -> list[str]:
 if TYPE_CHECKING:  # for type checkers and editors; at run time the names load on first use
     from calibkit.api.calibration import Calibration, calibrate, identify
     from calibkit.api.correction import correct, rapid_module, read_targets
-    from calibkit.api.kinematics import forward_kinematics, inverse_kinematics, read_parameters
+    from calibkit.api.kinematics import (
+        forward_kinematics,
+        inverse_kinematics,
+        read_compliance,
+        read_parameters,
+    )
     from calibkit.api.measurements import (
         read_measurements,
         simulate_measurements,
@@ -116,6 +125,8 @@ if TYPE_CHECKING:  # for type checkers and editors; at run time the names load o
     )
     from calibkit.api.poses import candidate_poses, design_bounds, identifiability, select_poses
     from calibkit.api.simulation import Simulation, simulate
+    from calibkit.dynamics.joint_compliance import JointCompliance
+    from calibkit.dynamics.setup import ComplianceSetup
     from calibkit.errors import (
         CalibkitError,
         InputError,

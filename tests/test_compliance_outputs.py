@@ -270,3 +270,47 @@ def test_command_line_option_values():
     for bad in ("wall", "0,0,0", "1,2", "1,a,3"):
         with pytest.raises(InvalidOption, match="`gravity`"):
             parse_gravity(bad)
+
+
+def test_read_compliance_gives_the_calibrations_compliances_under_the_payload_at_use(
+        irb6600, tmp_path):
+    """ck.read_compliance: a saved calibration's c rows under the payload at use deflect the
+    arm as the Calibration object's own joint_compliance does (two routes: the file and
+    memory), with gravity along the direction they were identified with (a ceiling mount)
+    unless told otherwise; a geometric file has none; the payload must be given."""
+    import calibkit as ck
+
+    ceiling = ComplianceSetup.from_mm(175.0, (50.0, 0.0, 200.0), "ceiling")
+    gravity = GravityTorques(irb6600, ceiling)
+    space = ParameterSpace.build(irb6600.chain, (), gravity)
+    rng = np.random.default_rng(7)
+    true_values = space.table.nominal().copy()
+    true_values[space.compliance_indices] = 1.0 / STIFFNESS
+    joints = rng.uniform(0.8 * irb6600.chain.lower, 0.8 * irb6600.chain.upper, (40, 6))
+    data = simulate_measurements(space, true_values, joints, MeasurementKind.POSE, 5e-5, 2e-4,
+                                 rng)
+    calibration = ck.identify(irb6600, data, IdentifyOptions(
+        model="thesis", compliance=ComplianceOptions("all", ceiling)), base_known=True)
+    calibration.save(tmp_path / "cal", report=False)
+    path = tmp_path / "cal" / "parameters.csv"
+    at_use = ComplianceSetup.from_mm(50.0, (0.0, 0.0, 100.0), "ceiling")
+    values = ck.read_parameters(path, irb6600)
+    q = joints[:10]
+    expected = ck.forward_kinematics(irb6600, q, values, calibration.joint_compliance(at_use))
+    read = ck.read_compliance(path, irb6600, payload_mass_kg=50.0,
+                              payload_com_tip_m=(0.0, 0.0, 0.1))
+    assert read.setup.gravity_direction_base == (0.0, 0.0, 1.0)
+    got = ck.forward_kinematics(irb6600, q, values, read)
+    assert max(np.linalg.norm(pin.log6(a.actInv(b)).vector) for a, b in zip(expected, got)) \
+        < 1e-12
+    floor = ck.read_compliance(path, irb6600, payload_mass_kg=50.0,
+                               payload_com_tip_m=(0.0, 0.0, 0.1), gravity="floor")
+    assert floor.setup.gravity_direction_base == (0.0, 0.0, -1.0)
+    rigid = ck.forward_kinematics(irb6600, q, values)
+    assert max(np.linalg.norm(a.translation - b.translation) for a, b in zip(got, rigid)) > 1e-3
+    with pytest.raises(TypeError):
+        ck.read_compliance(path, irb6600)  # the payload at use is asked for
+    geometric = tmp_path / "geometric.csv"
+    geometric.write_text("\n".join(line for line in path.read_text().splitlines()
+                                   if not re.match(r"c\d,", line)) + "\n")
+    assert ck.read_compliance(geometric, irb6600, payload_mass_kg=0.0) is None

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
@@ -13,9 +14,12 @@ from calibkit.api.argument_checks import (
     optional_instance,
     robot_argument,
 )
-from calibkit.arguments import file_path, flag, rigid_pose, vector
+from calibkit.arguments import file_path, flag, number, point, rigid_pose, vector
 from calibkit.dynamics.joint_compliance import JointCompliance
+from calibkit.dynamics.setup import ComplianceSetup, Mount
+from calibkit.io.parameters_csv import read_compliances
 from calibkit.io.parameters_csv import read_parameters as read_parameters_of_table
+from calibkit.io.parameters_record import recorded_gravity
 from calibkit.kinematics.compliant import calibrated_model
 from calibkit.kinematics.inverse import inverse_kinematics as solve_ik
 from calibkit.model.parameters import ParameterTable
@@ -31,6 +35,28 @@ def read_parameters(path: str | Path, robot: Robot | ParameterTable,
     the others keep their nominal values). ``robot`` may also be its ``chain.table``."""
     table = robot if isinstance(robot, ParameterTable) else robot_argument(robot).chain.table
     return read_parameters_of_table(file_path("path", path), table, flag("complete", complete))
+
+
+def read_compliance(path: str | Path, robot: Robot, *, payload_mass_kg: float,
+                    payload_com_tip_m: Sequence[float] = (0.0, 0.0, 0.0),
+                    gravity: str | Sequence[float] | None = None) -> JointCompliance | None:
+    """The joint compliances of a parameters file under the payload at use, for
+    :func:`forward_kinematics`, :func:`inverse_kinematics` and ``correct`` (None for a
+    geometric calibration, whose file has no c rows). The payload is asked for: a payload
+    forgotten deflects nothing. ``gravity`` (a mount name, floor or ceiling, or a direction
+    in the base frame) defaults to the direction the compliances were identified with, which
+    the parameters.json beside the file records (a robot stays on its mount), else floor."""
+    robot = robot_argument(robot)
+    values = read_compliances(file_path("path", path), robot.chain)
+    if values is None:
+        return None
+    if gravity is None:
+        recorded = recorded_gravity(path)
+        gravity = Mount.FLOOR if recorded is None else tuple(float(v) for v in recorded)
+    mass = number("payload_mass_kg", payload_mass_kg)
+    com = point("payload_com_tip_m", payload_com_tip_m, unit="m, in the tip frame")
+    setup = ComplianceSetup.from_mm(mass, tuple(float(v) * 1e3 for v in com), gravity)
+    return JointCompliance.of(robot, values, setup)
 
 
 def forward_kinematics(robot: Robot, joints: np.ndarray, values: np.ndarray | None = None,

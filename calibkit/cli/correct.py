@@ -10,7 +10,6 @@ from calibkit.api.correction import correct, read_targets
 from calibkit.cli.command import CalibkitCommand
 from calibkit.cli.compliance_options import compliance_setup_of, payload_options
 from calibkit.cli.options import (
-    calibration_gravity,
     gravity_at_use,
     input_files,
     joint_compliance_of,
@@ -25,6 +24,7 @@ from calibkit.io.atomic import refuse_overwriting_inputs, write_files
 from calibkit.io.columns import joint_cells, pose_cells
 from calibkit.io.csv_table import format_csv, format_number
 from calibkit.io.parameters_csv import read_parameters
+from calibkit.io.parameters_record import recorded_gravity
 from calibkit.io.target_configuration import CONFDATA_COLUMNS
 from calibkit.robots.registry import Controller, load_robot
 from calibkit.units import m_to_mm
@@ -94,7 +94,7 @@ def correct_command(robot_spec, base, tip, parameters_path, targets_path, seed_p
         outputs["rapid"] = (rapid_path, rapid_module_of(
             robot, values, corrections, settings, compliance,
             compliance_setup_of(payload_text, gravity_at_use(
-                gravity_text, calibration_gravity(parameters_path)))))
+                gravity_text, recorded_gravity(parameters_path)))))
     write_files(outputs, inputs)
     click.echo(f"corrected {len(corrections)} targets; wrote {out_path}"
                + (f" and {rapid_path}" if settings is not None else ""))

@@ -2,9 +2,6 @@
 
 from __future__ import annotations
 
-import json
-from pathlib import Path
-
 import click
 import numpy as np
 
@@ -15,6 +12,7 @@ from calibkit.errors import InputError
 from calibkit.io.columns import read_joints
 from calibkit.io.csv_table import CsvTable
 from calibkit.io.parameters_csv import read_compliances, read_parameters
+from calibkit.io.parameters_record import recorded_gravity, recorded_payload_kg
 from calibkit.measurements import SIGMA_POSITION_RANGE_MM, SIGMA_ROTATION_RANGE_MRAD
 from calibkit.model.chain import KinematicChain
 from calibkit.robots.registry import Robot, load_robot
@@ -74,7 +72,7 @@ def joint_compliance_of(robot: Robot, parameters_path: str | None, payload_text:
     --payload is given without them, when they were identified with a payload and no
     --payload is given (a payload forgotten deflects nothing), or when --gravity is given
     more than GRAVITY_CHANGE_DEG from the identified direction."""
-    recorded = calibration_gravity(parameters_path)
+    recorded = recorded_gravity(parameters_path)
     setup = compliance_setup_of(payload_text, gravity_at_use(gravity_text, recorded))
     values = None if parameters_path is None else read_compliances(parameters_path,
                                                                     robot.chain)
@@ -91,7 +89,7 @@ def joint_compliance_of(robot: Robot, parameters_path: str | None, payload_text:
                        f"direction the compliances were identified with ({_vector(recorded)} "
                        "in the base frame, parameters.json beside the parameters file): the "
                        "robot's mount changed, or --gravity is wrong", err=True)
-    calibrated_with = calibration_payload_kg(parameters_path)
+    calibrated_with = recorded_payload_kg(parameters_path)
     if payload_text is None and calibrated_with:
         click.echo(f"warning: the compliances were identified with a payload of "
                    f"{calibrated_with:g} kg (parameters.json beside the parameters file) and "
@@ -107,8 +105,8 @@ GRAVITY_CHANGE_DEG = 1.0
 
 def gravity_at_use(gravity_text: str | None, recorded: np.ndarray | None) -> str | None:
     """The --gravity of a command that uses identified compliances: as given, else the
-    ``recorded`` direction they were identified with (:func:`calibration_gravity`), else
-    None (floor)."""
+    ``recorded`` direction they were identified with (``recorded_gravity`` of
+    :mod:`calibkit.io.parameters_record`), else None (floor)."""
     if gravity_text is not None or recorded is None:
         return gravity_text
     return _vector(recorded)
@@ -116,43 +114,6 @@ def gravity_at_use(gravity_text: str | None, recorded: np.ndarray | None) -> str
 
 def _vector(direction: np.ndarray) -> str:
     return ",".join(f"{float(v):.12g}" for v in direction)
-
-
-def calibration_gravity(parameters_path: str | None) -> np.ndarray | None:
-    """The unit gravity direction (base frame) the compliances of a parameters file were
-    identified with, as the parameters.json beside it records; None where there is none."""
-    document = _parameters_document(parameters_path)
-    try:
-        direction = np.array(document["compliance"]["identified_with"]["gravity_direction_base"],
-                             dtype=float)
-    except (KeyError, TypeError, ValueError):
-        return None
-    norm = float(np.linalg.norm(direction)) if direction.shape == (3,) else 0.0
-    return direction / norm if np.isfinite(norm) and norm > 0 else None
-
-
-def _parameters_document(parameters_path: str | None) -> dict:
-    """The parameters.json beside a parameters file ({} where there is none, or it is not
-    calibkit's)."""
-    if parameters_path is None:
-        return {}
-    try:
-        document = json.loads(Path(parameters_path).with_name("parameters.json").read_text(
-            encoding="utf-8"))
-    except (OSError, ValueError):
-        return {}
-    return document if isinstance(document, dict) else {}
-
-
-def calibration_payload_kg(parameters_path: str | None) -> float | None:
-    """The payload (kg) the compliances of a parameters file were identified with, as the
-    parameters.json that identify writes beside it records; None where there is none."""
-    try:
-        mass = _parameters_document(parameters_path)["compliance"]["identified_with"][
-            "payload_mass_kg"]
-    except (KeyError, TypeError):
-        return None  # no record, or not calibkit's: nothing to compare with
-    return float(mass) if isinstance(mass, (int, float)) and mass > 0 else None
 
 
 def marker_offsets_m(measure: str, marker_offsets: tuple[str, ...]) -> list[np.ndarray]:
