@@ -1283,6 +1283,24 @@ def test_fk_keeps_the_mount_the_compliances_were_identified_on(workspace, tmp_pa
         "with (0,0,1 in the base frame" in outputs["floor"][1]
 
 
+def test_a_payload_centre_of_mass_in_metres_is_warned_of(workspace, tmp_path, capsys):
+    """--payload 175,0,0,0.2 (metres for 0,0,200 mm) identified the wrist compliances 50 %
+    off, silently: a centre of mass within 1 mm of the tip but not at it is warned of, once,
+    by every command that takes a payload."""
+    lines = (workspace / "id" / "parameters.csv").read_text().splitlines()
+    compliant = tmp_path / "run" / "parameters.csv"
+    compliant.parent.mkdir()
+    compliant.write_text("\n".join(
+        [*lines, *(f"c{k},urad/Nm,0,{1.0 if k in (2, 3) else 0.0},0,,I" for k in range(1, 7))])
+        + "\n")
+    for payload, warned in (("175,0,0,0.2", True), ("175,0,0,200", False), ("175", False),
+                            ("0,0,0,0.2", False)):
+        status, err = run(["fk", "--parameters", compliant, "--joints", workspace / "j.csv",
+                           "--payload", payload, "--out", tmp_path / "o.csv"], capsys)
+        assert status == 0
+        assert err.count("the centre of mass is 0.2 mm from the tip frame") == int(warned), err
+
+
 def test_simulate_takes_the_true_compliances_of_a_deviations_file(root, tmp_path, capsys):
     """A deviations file's compliance rows were ignored (the true robot took the default
     stiffnesses); now they are its stiffnesses (1/c, a zero rigid), and refused where they

@@ -14,6 +14,7 @@ the last two (fk, ik, view, correct: the payload at use). :func:`compliance_opti
 from __future__ import annotations
 
 import click
+import numpy as np
 
 from calibkit.dynamics.setup import ComplianceSetup, Mount
 from calibkit.errors import InvalidOption
@@ -80,9 +81,20 @@ def parse_gravity(text: str | None) -> str | tuple[float, float, float]:
     return numbers[0], numbers[1], numbers[2]
 
 
+# a payload's centre of mass closer than this to the tip frame's origin (mm), but not at it,
+# reads like metres (175,0,0,0.2 for 200 mm put the wrist compliances 50 % off)
+COM_LOOKS_LIKE_METRES_MM = 1.0
+
+
 def compliance_setup_of(payload_text: str | None, gravity_text: str | None) -> ComplianceSetup:
-    """The `ComplianceSetup` of --payload and --gravity."""
+    """The `ComplianceSetup` of --payload and --gravity; a warning for a centre of mass
+    within COM_LOOKS_LIKE_METRES_MM of the tip but not at it (metres given for mm)."""
     mass, com_mm = parse_payload(payload_text)
+    distance = float(np.linalg.norm(com_mm))
+    if mass > 0 and 0 < distance < COM_LOOKS_LIKE_METRES_MM:
+        click.echo(f"warning: --payload {payload_text}: the centre of mass is {distance:.3g} mm "
+                   "from the tip frame; its X,Y,Z are in mm (a centre of mass 0.2 m away is "
+                   "0,0,200)", err=True)
     return ComplianceSetup.from_mm(mass, com_mm, parse_gravity(gravity_text))
 
 

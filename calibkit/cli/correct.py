@@ -8,9 +8,8 @@ import click
 
 from calibkit.api.correction import correct, read_targets
 from calibkit.cli.command import CalibkitCommand
-from calibkit.cli.compliance_options import compliance_setup_of, payload_options
+from calibkit.cli.compliance_options import payload_options
 from calibkit.cli.options import (
-    gravity_at_use,
     input_files,
     joint_compliance_of,
     length_unit_option,
@@ -24,7 +23,6 @@ from calibkit.io.atomic import refuse_overwriting_inputs, write_files
 from calibkit.io.columns import joint_cells, pose_cells
 from calibkit.io.csv_table import format_csv, format_number
 from calibkit.io.parameters_csv import read_parameters
-from calibkit.io.parameters_record import recorded_gravity
 from calibkit.io.target_configuration import CONFDATA_COLUMNS
 from calibkit.robots.registry import Controller, load_robot
 from calibkit.units import m_to_mm
@@ -86,15 +84,13 @@ def correct_command(robot_spec, base, tip, parameters_path, targets_path, seed_p
     targets = read_targets(targets_path, robot, length_unit)
     seeds = read_seed_joints(seed_path, robot.chain, len(targets.poses), length_unit,
                              not ignore_joint_limits)
-    compliance = joint_compliance_of(robot, parameters_path, payload_text, gravity_text)
+    compliance, setup = joint_compliance_of(robot, parameters_path, payload_text, gravity_text)
     corrections = correct(robot, values, targets, seeds=seeds, branch=branch, max_jump=jump,
                           compliance=compliance)
     outputs = {"out": (out_path, corrections_csv(corrections, robot))}
     if settings is not None:
         outputs["rapid"] = (rapid_path, rapid_module_of(
-            robot, values, corrections, settings, compliance,
-            compliance_setup_of(payload_text, gravity_at_use(
-                gravity_text, recorded_gravity(parameters_path)))))
+            robot, values, corrections, settings, compliance, setup))
     write_files(outputs, inputs)
     click.echo(f"corrected {len(corrections)} targets; wrote {out_path}"
                + (f" and {rapid_path}" if settings is not None else ""))

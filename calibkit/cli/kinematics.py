@@ -51,7 +51,7 @@ def fk_command(robot_spec, base, tip, parameters_path, length_unit, ignore_joint
     table = CsvTable.read(joints_path)
     q = read_joints(table, robot.chain, length_unit, not ignore_joint_limits)
     model = calibrated_model(robot.chain, values, joint_compliance_of(
-        robot, parameters_path, payload_text, gravity_text))
+        robot, parameters_path, payload_text, gravity_text)[0])
     # every input column is kept; one named as a pose column (a measurement file's measured
     # pose) under the prefix INPUT_PREFIX, beside the computed one
     kept = [INPUT_PREFIX + c if c in POSE_COLUMNS else c for c in table.header]
@@ -95,7 +95,7 @@ def ik_command(robot_spec, base, tip, parameters_path, length_unit, ignore_joint
     seeds = read_seed_joints(seed_path, robot.chain, len(targets), length_unit,
                              not ignore_joint_limits)
     model = calibrated_model(robot.chain, values, joint_compliance_of(
-        robot, parameters_path, payload_text, gravity_text))
+        robot, parameters_path, payload_text, gravity_text)[0])
     rows = []
     for i, target in enumerate(targets):
         seed = None if seeds is None else seeds[i]

@@ -8,6 +8,7 @@ import numpy as np
 from calibkit.cli.compliance_options import compliance_setup_of
 from calibkit.cli.types import NUMBER, POSITIVE, number_range
 from calibkit.dynamics.joint_compliance import JointCompliance
+from calibkit.dynamics.setup import ComplianceSetup
 from calibkit.errors import InputError
 from calibkit.io.columns import read_joints
 from calibkit.io.csv_table import CsvTable
@@ -65,15 +66,23 @@ def measure_options(function):
 
 
 def joint_compliance_of(robot: Robot, parameters_path: str | None, payload_text: str | None,
-                        gravity_text: str | None) -> JointCompliance | None:
+                        gravity_text: str | None
+                        ) -> tuple[JointCompliance | None, ComplianceSetup]:
     """The compliances of a parameters file (None when it has none) under --payload and
-    --gravity (the payload at use; gravity by default along the direction they were
-    identified with, which parameters.json beside the file records); a warning when
+    --gravity, and that set-up (the payload at use; gravity by default along the direction
+    they were identified with, which parameters.json beside the file records); a warning when
     --payload is given without them, when they were identified with a payload and no
     --payload is given (a payload forgotten deflects nothing), or when --gravity is given
     more than GRAVITY_CHANGE_DEG from the identified direction."""
     recorded = recorded_gravity(parameters_path)
     setup = compliance_setup_of(payload_text, gravity_at_use(gravity_text, recorded))
+    return _compliance_under(robot, parameters_path, payload_text, gravity_text, recorded,
+                             setup), setup
+
+
+def _compliance_under(robot: Robot, parameters_path: str | None, payload_text: str | None,
+                      gravity_text: str | None, recorded: np.ndarray | None,
+                      setup: ComplianceSetup) -> JointCompliance | None:
     values = None if parameters_path is None else read_compliances(parameters_path,
                                                                     robot.chain)
     if values is None:

@@ -117,7 +117,7 @@ def view_command(robot_spec, base, tip, parameters_path, length_unit, ignore_joi
         raise InputError("--beam-radius needs --sensor and --measurements")
     inputs = SceneInputs(robot=robot, calibrated_values=values, measurements=measurements,
                          compliance=joint_compliance_of(robot, parameters_path, payload_text,
-                                                        gravity_text),
+                                                        gravity_text)[0],
                          marker_offsets_m=offsets, error_scale=error_scale,
                          sensor_m=None if sensor is None else mm_to_m(parse_triple(sensor,
                                                                                   "--sensor")),
