@@ -247,6 +247,38 @@ def test_written_urdf_reproduces_the_calibrated_model(name, base_identified, tmp
     check_only_origins_and_frames_changed(rob.urdf_path, written, chain.joint_names)
 
 
+def test_axes_that_are_not_unit_vectors_are_written_as_unit_vectors(tmp_path):
+    """axis="0 0 -2" on a prismatic joint: Pinocchio (and calibkit) normalise it, yourdfpy
+    moves the joint by q times its length; the calibrated URDF kept it and was another robot
+    in yourdfpy (0.23 m off). It writes the chain's axes as unit vectors, and both readers
+    agree with the calibrated model."""
+    from tests.helpers import six_axis_urdf
+
+    text = six_axis_urdf(("0 0 1", "0 2 0", "0 0 -2", "1 0 0", "0 3 0", "1 0 0"))
+    text = text.replace('<joint name="j3" type="revolute">', '<joint name="j3" type="prismatic">')
+    text = text.replace('<limit lower="-3" upper="3"', '<limit lower="-0.3" upper="0.3"', 3)
+    source = tmp_path / "arm.urdf"
+    source.write_text(text)
+    rob = load_robot(str(source), "base_link", "tool")
+    rng = np.random.default_rng(17)
+    values = deviated(rob.chain, rng)
+    written = calibrated_urdf(rob, rob.chain, values)
+    path = tmp_path / "calibrated.urdf"
+    path.write_text(written.text)
+    axes = [e.find("axis").get("xyz") for e in etree.fromstring(written.text.encode())
+            .findall("joint") if e.find("axis") is not None]
+    assert all(abs(np.linalg.norm([float(v) for v in a.split()]) - 1) < 1e-12 for a in axes)
+    qs = configurations(rob.chain, 50, rng)
+    model = ParametricModel(rob.chain, values)
+    expected = [model.fk(q) for q in qs]
+    frames = (written.measurement_frame, written.tool_frame)
+    assert max(worst_errors(expected, pinocchio_poses(written.text, rob.chain.joint_names,
+                                                      *frames, qs))) < 1e-9
+    assert max(worst_errors(expected, yourdfpy_poses(path, rob.chain.joint_names, *frames,
+                                                     qs))) < 1e-9
+    assert "joint axis/axes written as unit vectors" in written.text
+
+
 def test_the_user_names_stay_and_xarm_links_called_link1_to_7_load(tmp_path):
     """The stick figure renamed links (link1..linkN) and so clashed with the xArm's own."""
     rob = robot("xarm7")

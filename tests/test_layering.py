@@ -28,6 +28,7 @@ LAYERS = [
     ("robot kinematics", ["calibkit.kinematics.compliant", "calibkit.kinematics.inverse"]),
     ("measurements", ["calibkit.measurements", "calibkit.io.csv_table", "calibkit.io.columns",
                       "calibkit.io.measurements_csv", "calibkit.io.parameters_csv",
+                      "calibkit.io.parameters_record",
                       "calibkit.io.points_csv", "calibkit.io.registration_json",
                       "calibkit.io.target_configuration"]),
     ("identification", ["calibkit.identification"]),

@@ -157,3 +157,21 @@ def test_unknown_frames_are_named_by_the_urdf_names_only(tmp_path):
                                     "l1b, l2, l3, tool"), str(info.value)
     with pytest.raises(InputError, match="unknown frame 'l3__calibkit_joint'"):
         UrdfChain(path, "base", "l3__calibkit_joint")
+
+
+def test_a_urdf_that_defines_xml_entities_is_refused(tmp_path):
+    """A DTD entity (<!ENTITY tool "<link name='tool0'/>">, used as &tool;): urdfdom does not
+    expand it, lxml did on one path, and calibrated.urdf kept the reference without its
+    definition (not XML, exit 0). Refused when loaded, naming the file and what to do."""
+    from tests.helpers import six_axis_urdf
+
+    text = six_axis_urdf().replace('<link name="tool"/>', "&tool;")
+    path = tmp_path / "entity.urdf"
+    path.write_text('<?xml version="1.0"?>\n<!DOCTYPE robot [\n  <!ENTITY tool '
+                    '"<link name=\'tool\'/>">\n]>\n' + text)
+    with pytest.raises(InputError, match=r"entity\.urdf: the URDF defines XML entities .*"
+                                         r"xmllint --noent"):
+        load_robot(str(path), "base_link", "tool")
+    plain = tmp_path / "plain.urdf"
+    plain.write_text(six_axis_urdf())
+    assert load_robot(str(plain), "base_link", "tool").chain.n_joints == 6

@@ -110,13 +110,15 @@ def calibrated_urdf(robot: Robot, chain: KinematicChain, values: np.ndarray,
     # tool frame in the tip link: (X_N G)^-1 D' S0, with the nominal X_N G = S0
     tip_T_tool = (attachments[-1] * layout.fixed_after).inverse() * remainder * nominal_tool
 
+    normalised = sum(document.normalise_axis(joint) for joint in layout.chain_joints)
     relative_meshes = document.absolute_mesh_paths()
     document.add_comment(
         "added by calibkit: the measurement frame (below the base link), the calibrated tool "
         "frame (below the tip link) and marker frames; the chain's joint origins are "
         "calibrated" + (f" ({comment})" if comment else "")
         + (f"; {relative_meshes} relative mesh path(s) made absolute (from "
-           f"{robot.urdf_path.parent.resolve()})" if relative_meshes else ""))
+           f"{robot.urdf_path.parent.resolve()})" if relative_meshes else "")
+        + (f"; {normalised} joint axis/axes written as unit vectors" if normalised else ""))
     measurement, _ = document.add_fixed_frame(base_link, MEASUREMENT_FRAME,
                                               measurement_T_base.inverse())
     tool, _ = document.add_fixed_frame(tip_link, TOOL_FRAME, tip_T_tool)

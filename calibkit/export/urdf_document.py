@@ -150,6 +150,20 @@ class UrdfDocument:
         element.set("xyz", _triple(placement.translation))
         element.set("rpy", _triple(pin.rpy.matrixToRpy(placement.rotation)))
 
+    def normalise_axis(self, joint: etree._Element) -> bool:
+        """Write the joint's ``<axis>`` as a unit vector if it is not one (URDF readers differ:
+        Pinocchio normalises it, yourdfpy moves a prismatic joint by q times its length);
+        whether it was rewritten."""
+        element = joint.find("axis")
+        if element is None:
+            return False
+        axis = np.array([float(v) for v in element.get("xyz", "1 0 0").split()])
+        length = float(np.linalg.norm(axis))
+        if abs(length - 1.0) <= 1e-12:
+            return False
+        element.set("xyz", _triple(axis / length))
+        return True
+
     # --- additions ------------------------------------------------------------------------
     def unused_name(self, wanted: str) -> str:
         """``wanted``, or ``wanted_2``, ``wanted_3``, ... if a link or joint has that name."""

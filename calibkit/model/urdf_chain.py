@@ -198,11 +198,18 @@ def _pinocchio_text_or_none(text: str) -> str | None:
 
 
 def read_urdf_text(path: Path) -> str:
-    """The text of a URDF file; an InputError if it cannot be read as text."""
+    """The text of a URDF file; an InputError if it cannot be read as text, or if it defines
+    XML entities (``<!ENTITY``): urdfdom does not expand them, lxml only at times, and a
+    calibrated URDF written from it kept the references without their definitions."""
     try:
-        return path.read_text(encoding="utf-8")
+        text = path.read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as exc:
         raise InputError(f"not a readable URDF ({exc})", file=str(path)) from None
+    if "<!ENTITY" in text:
+        raise InputError("the URDF defines XML entities (<!ENTITY ...>), which calibkit does "
+                         "not expand; expand them first (xmllint --noent FILE)",
+                         file=str(path))
+    return text
 
 
 def read_urdf_model(path: Path, text: str | None = None) -> pin.Model:
