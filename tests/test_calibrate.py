@@ -168,3 +168,44 @@ def test_validation_on_repeats_of_selected_poses_is_named(tmp_path, capsys):
     assert "repeat the joints" not in capsys.readouterr().err
     summary = json.loads((tmp_path / "a" / "summary.json").read_text())
     assert "validation_rows_repeating_selected_joints" not in summary["selection"]
+
+
+def test_a_blunder_among_the_held_out_poses_is_named():
+    """A 2 mm blunder in one held-out pose made the validation RMS 5 times the noise, and
+    nothing said why (the training outliers do not look at held-out poses). It is named by
+    its line, with the RMS without it; over 35 clean data sets (5 with sigmas stated 3 times
+    too small) nothing is flagged (the test is set for one false alarm in 10^6 sets)."""
+    from dataclasses import replace
+
+    import calibkit as ck
+
+    robot = ck.load_robot("irb6600")
+    flagged_clean = 0
+    for seed in range(30):
+        rng = np.random.default_rng(100 + seed)
+        data = ck.simulate_measurements(robot, ck.candidate_poses(robot, 80, seed=seed).joints,
+                                        rng=rng)
+        clean = ck.identify(robot, data.subset(range(40)), base_known=True,
+                            validation=data.subset(range(40, 80)))
+        flagged_clean += len(clean.validation_outliers.lines)
+        if seed < 5:  # sigmas stated 3 times too small: the fit's own residuals set the scale
+            stated = replace(data, sigma_position=data.sigma_position / 3,
+                             sigma_rotation=data.pose_sigma_rotation() / 3,
+                             sigmas_from_file=True)
+            understated = ck.identify(robot, stated.subset(range(40)), base_known=True,
+                                      validation=stated.subset(range(40, 80)))
+            flagged_clean += len(understated.validation_outliers.lines)
+        if seed == 0:
+            positions = data.positions.copy()
+            positions[57, 0, 1] += 2e-3
+            blundered = replace(data, positions=positions)
+            fit = ck.identify(robot, blundered.subset(range(40)), base_known=True,
+                              validation=blundered.subset(range(40, 80)))
+            outliers = fit.validation_outliers
+            assert outliers.lines == (blundered.line_numbers[57],)
+            assert outliers.rms_mm == pytest.approx(fit.validation_rms()["position_mm"])
+            assert outliers.rms_without_mm == pytest.approx(
+                clean.validation_outliers.rms_mm, rel=0.05)
+            assert "misses by far more than the fit's residuals" in outliers.warning
+            assert fit.summary()["validation_outliers"]["lines"] == [blundered.line_numbers[57]]
+    assert flagged_clean == 0

@@ -39,6 +39,10 @@ from calibkit.identification.accuracy import rms_report
 from calibkit.identification.adequacy import CompleteModelCheck, complete_model_check
 from calibkit.identification.identify import IdentificationResult, IdentifyOptions
 from calibkit.identification.problem import COMPLIANCE_LINK, CalibrationProblem, ParameterSpace
+from calibkit.identification.validation_outliers import (
+    ValidationOutliers,
+    validation_outliers,
+)
 from calibkit.kinematics.compliant import CompliantModel, calibrated_model
 from calibkit.measurements import MeasurementSet
 from calibkit.model.base_fold import BASE_NAMES, base_fixed_of, fold_base, fold_base_jacobian
@@ -223,6 +227,15 @@ class Calibration:
                              f"calibration {self.result.space.marker_ids}", file=data.source)
         problem = CalibrationProblem(self.space, data)
         return rms_report(problem, self.before_values if before else self.values)
+
+    @cached_property
+    def validation_outliers(self) -> ValidationOutliers | None:
+        """The held-out poses that miss by far more than the fit's residuals
+        (``identification.validation_outliers``); None without at least 3 of them."""
+        data = self.validation_data
+        if data is None:
+            return None
+        return validation_outliers(self.space, self.result, self.values, data)
 
     @cached_property
     def complete_model_check(self) -> CompleteModelCheck | None:

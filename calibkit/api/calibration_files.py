@@ -84,6 +84,8 @@ def calibration_summary(calibration: Calibration, inputs: dict[str, str]) -> dic
     check = calibration.complete_model_check
     if summary.get("model_error") is not None:
         summary["model_error"]["complete_model"] = None if check is None else check.summary()
+    outliers = calibration.validation_outliers
+    summary["validation_outliers"] = None if outliers is None else outliers.summary()
     summary["inputs"] = describe_inputs(recorded_inputs(calibration, inputs))
     summary.update(frame_summary(calibration))
     summary["parameter_selection"] = calibration.parameter_selection

@@ -91,6 +91,8 @@ def warn_of_the_fit(calibration: Calibration) -> None:
              result.understated_sigmas_warning, result.barely_moving_warning,
              result.stand_in_warning,
              result.few_equations_warning,
+             None if calibration.validation_outliers is None
+             else calibration.validation_outliers.warning,
              *([] if result.compliance is None else result.compliance.warnings)]
     for warning in found:
         if warning is not None:
