@@ -68,6 +68,31 @@ def test_joint_one_of_floor_and_ceiling_mounts_is_n_a_wall_mount_identifies_it(r
     assert pose == floor
 
 
+def test_asking_only_for_what_cannot_be_identified_is_warned_of(robot):
+    """--compliance J1 on a floor mount: c1 is N and the fit geometric, and nothing said so;
+    the notes called compliances that were not asked for "only c x mass". Now one warning
+    names them, and a compliance not in the fit is identifiable as nothing."""
+    setup = ComplianceSetup.from_mm(3.0, (30.0, 0.0, 50.0))
+    gravity = GravityTorques(robot, setup)
+    space = ParameterSpace.build(robot.chain, (), gravity)
+    rng = np.random.default_rng(3)
+    joints = rng.uniform(0.8 * robot.chain.lower, 0.8 * robot.chain.upper, (30, 6))
+    data = simulate_measurements(space, space.table.nominal(), joints, MeasurementKind.POSE,
+                                 SIGMA, 1e-4, rng)
+    fits = {}
+    for joints_asked in ("J1", "J1,J3"):
+        options = IdentifyOptions(model="complete", identify_base=False,
+                                  compliance=ComplianceOptions(joints_asked, setup))
+        fits[joints_asked] = identify(robot.chain, data, options, gravity=gravity).compliance
+    only_c1 = fits["J1"]
+    assert [e.status for e in only_c1.estimates][:2] == ["N", "-"]
+    assert len(only_c1.warnings) == 1 and only_c1.warnings[0].startswith(
+        "none of the compliances asked for (c1) can be identified")
+    carried = [e for e in only_c1.estimates if e.status == "-" and e.payload_share >= 0.8]
+    assert carried and not any(e.product_only for e in carried)  # wrist joints under 3 kg
+    assert not any(w.startswith("none of the compliances") for w in fits["J1,J3"].warnings)
+
+
 def test_a_joint_with_negligible_torque_is_n(robot):
     """The payload on joint 6's axis: its torque is the flange's 1e-4 Nm against 16 Nm on
     joint 2 (below NEGLIGIBLE_TORQUE_FRACTION): N; an off-axis payload makes it I."""

@@ -143,8 +143,15 @@ class ComplianceFit:
 
     @property
     def warnings(self) -> list[str]:
-        """Every compliance's warnings (non-physical values or deflections)."""
-        return [w for e in self.estimates for w in e.warnings]
+        """Every compliance's warnings (non-physical values or deflections), after one saying
+        that none of the compliances asked for is identifiable (the fit is then geometric)."""
+        asked = [e.name for e in self.estimates if e.status != "-"]
+        none = [] if not asked or any(e.status == "I" for e in self.estimates) else [
+            f"none of the compliances asked for ({', '.join(asked)}) can be identified: their "
+            "joints carry no gravity torque, or too little, over these poses (joint 1 of a "
+            "floor or ceiling mount; a joint whose payload sits on its axis); the fit is "
+            "geometric"]
+        return [*none, *(w for e in self.estimates for w in e.warnings)]
 
     def summary(self) -> dict:
         """The ``compliance`` block of summary.json."""
@@ -197,8 +204,9 @@ def compliance_fit(problem: CalibrationProblem, estimate: np.ndarray, std_error:
         parameter = space.table[int(index)]
         revolute = bool(gravity.joints.revolute[j])
         value, std = float(estimate[index]), float(std_error[index])
-        product_only = bool(setup.has_payload and not payload_mass_known
-                            and np.isfinite(share[j]) and share[j] >= PAYLOAD_DOMINATES_SHARE)
+        product_only = bool(status[index] == "I" and setup.has_payload
+                            and not payload_mass_known and np.isfinite(share[j])
+                            and share[j] >= PAYLOAD_DOMINATES_SHARE)
         low, high = float(moved[:, j].min()), float(moved[:, j].max())
         estimates.append(ComplianceEstimate(
             parameter.name, gravity.joints.names[j], revolute, status[index], value, std,
