@@ -1301,6 +1301,25 @@ def test_a_payload_centre_of_mass_in_metres_is_warned_of(workspace, tmp_path, ca
         assert err.count("the centre of mass is 0.2 mm from the tip frame") == int(warned), err
 
 
+def test_a_payload_column_that_is_not_read_is_warned_of(workspace, tmp_path, capsys):
+    """Rows measured with 175 kg and with none, marked in a payload_kg column: calibkit takes
+    one payload per run and fitted the compliances 30-50 % off, without a word. A column
+    that looks like a payload per row is named as not read (identify and calibrate)."""
+    lines = (workspace / "sel.csv").read_text().splitlines()
+    marked = tmp_path / "marked.csv"
+    marked.write_text("\n".join([lines[0] + ",payload_kg",
+                                 *(line + (",175" if k % 2 else ",0")
+                                   for k, line in enumerate(lines[1:]))]) + "\n")
+    for command, extra in (("identify", []), ("calibrate", ["--select", "20"])):
+        status, err = run([command, "--measurements", marked, *extra, "--no-report",
+                           "--out", tmp_path / command], capsys)
+        assert status == 0
+        assert "column payload_kg is not read: calibkit takes one payload per run" in err, err
+    status, err = run(["identify", "--measurements", workspace / "sel.csv", "--no-report",
+                       "--out", tmp_path / "plain"], capsys)
+    assert status == 0 and "is not read" not in err
+
+
 def test_simulate_takes_the_true_compliances_of_a_deviations_file(root, tmp_path, capsys):
     """A deviations file's compliance rows were ignored (the true robot took the default
     stiffnesses); now they are its stiffnesses (1/c, a zero rigid), and refused where they

@@ -17,6 +17,7 @@ from calibkit.cli.identify import (
     parse_markers,
     registration_of,
     warn_of_the_fit,
+    warn_of_unread_payload_columns,
 )
 from calibkit.cli.options import (
     input_files,
@@ -69,6 +70,7 @@ def calibrate_command(robot_spec, base, tip, length_unit, ignore_joint_limits,
     measured = read_measurements(measurements_path, robot.chain, length_unit,
                                  mm_to_m(sigma_pos), mrad_to_rad(sigma_rot),
                                  parse_markers(markers_text), not ignore_joint_limits)
+    warn_of_unread_payload_columns(measured)
     options = options_of(robot, measured, model, solver, max_iter, ftol, xtol, loss, f_scale,
                          fix, assignments, variance_factor, outlier_threshold, compliance_text,
                          payload_text, gravity_text)
