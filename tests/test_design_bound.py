@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 import scipy.optimize
 
-from calibkit.identification.problem import ParameterSpace
+from calibkit.identification.problem import CalibrationProblem, ParameterSpace
+from calibkit.identification.solvers import unit_scale
 from calibkit.measurements import MeasurementKind
 from calibkit.selection.bound import (
     _project,
@@ -234,3 +235,42 @@ def test_projection_onto_the_capped_simplex_is_the_closest_point(size):
             if size <= 7:
                 closest = closest_point_by_slsqp(values, count)
                 np.testing.assert_allclose(projected, closest, atol=1e-6)
+
+
+@pytest.mark.parametrize("robot_name", ["ur5", "irb6600"])
+def test_the_design_is_the_jacobian_of_poses_that_equal_the_model(robot_name):
+    """A design's rows are the derivatives of the measured pose (position; rotation vector
+    omega with R(p + dp) = exp(omega) R(p)) over the sigmas, by central finite differences of
+    the chain's FK: the candidates' placeholder rotations (identity) had entered through
+    Jlog3(log R^T) and made the orientation rows up to 1.4 times too large (O1 of a UR5
+    design 8 % high, and another set selected than from the same joints measured)."""
+    import pinocchio as pin
+
+    from calibkit.model.parametric import ParametricModel
+    from calibkit.robots.registry import load_robot
+
+    robot = load_robot(robot_name)
+    space = ParameterSpace.build(robot.chain)
+    rng = np.random.default_rng(4)
+    joints = random_joints(robot.chain, 6, rng)
+    sigmas = (5e-5, 2.5e-4)
+    design = design_blocks(space, candidate_set(joints, MeasurementKind.POSE, *sigmas),
+                           "complete", identify_base=True)
+    names = space.table.names
+    values = space.table.nominal()
+    step = 1e-6
+    free = [names.index(n) for n in design.names]
+    scale = unit_scale(CalibrationProblem(space, candidate_set(joints, MeasurementKind.POSE,
+                                                               *sigmas)), free)
+    for c, index in enumerate(free):
+        plus, minus = values.copy(), values.copy()
+        plus[index] += step
+        minus[index] -= step
+        up, down = ParametricModel(robot.chain, plus), ParametricModel(robot.chain, minus)
+        for i, q in enumerate(joints):
+            a, b = up.fk(q), down.fk(q)
+            d_position = (a.translation - b.translation) / (2 * step)
+            d_rotation = pin.log3(a.rotation @ b.rotation.T) / (2 * step)
+            expected = -np.concatenate([d_position / sigmas[0], d_rotation / sigmas[1]])
+            np.testing.assert_allclose(design.blocks[i, :, c] / scale[c], expected,
+                                       rtol=1e-6, atol=1e-6 * np.abs(expected).max())

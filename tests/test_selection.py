@@ -391,7 +391,14 @@ def test_i_index_is_the_predicted_variance_over_the_candidates(irb6600, irb_desi
 
     space, design = irb_design
     joints = random_joints(irb6600.chain, 300, np.random.default_rng(30))
-    candidates = candidate_set(joints, MeasurementKind.POSE, *N2)
+    from dataclasses import replace
+
+    from calibkit.model.parametric import ParametricModel
+
+    # the simulation's path takes measurements: here those that equal the nominal model
+    positions, rotations = ParametricModel(irb6600.chain).fk_batch(joints)
+    candidates = replace(candidate_set(joints, MeasurementKind.POSE, *N2),
+                         positions=positions[:, None, :], rotations=rotations)
     rows = sorted(np.random.default_rng(36).choice(300, 30, replace=False).tolist())
     criterion = Criterion(design, "I")
     information = design.information(rows)

@@ -290,9 +290,12 @@ class CalibrationProblem:
                     block[:, :, hit[0]] = tip.rotations[:, :, axis]
         return Prediction(positions, tip.rotations, d_position, d_orientation), buffer
 
-    def _residuals(self, values, jacobian, columns, poses: slice, row_weights=None):
+    def _residuals(self, values, jacobian, columns, poses: slice, row_weights=None,
+                   at_model: bool = False):
         """Residuals of the poses ``poses`` and their Jacobian, both multiplied row-wise by
-        ``row_weights`` (those rows' weights) if given."""
+        ``row_weights`` (those rows' weights) if given; ``at_model``: the Jacobian of
+        measurements that equal the model's prediction (orientation rows without the Jlog3
+        of the residual: a design's, whose placeholder rotations are not measurements)."""
         m = self.measurements
         prediction, buffer = self._predict(values, jacobian, columns, poses)
         position_error = m.positions[poses] - prediction.positions  # (n, K, 3)
@@ -309,7 +312,7 @@ class CalibrationProblem:
         if buffer is None:
             return r, None
         # the buffer is ours (a fresh array): the residual Jacobian is built in place
-        if m.kind is MeasurementKind.POSE:
+        if m.kind is MeasurementKind.POSE and not at_model:
             # R_meas R^T exp(-omega): d log = -Jlog3(log) omega
             buffer[:, 3:, :] = jlog3_batch(orientation) @ buffer[:, 3:, :]
         jac = buffer.reshape(len(r), -1)
@@ -333,6 +336,18 @@ class CalibrationProblem:
         """Residuals and Jacobian (columns ``columns``, default all) divided row-wise by
         sigma."""
         return self._residuals(values, jacobian, columns, slice(None), self.weights)
+
+    def design_jacobian(self, values: np.ndarray, columns: np.ndarray | None = None
+                        ) -> np.ndarray:
+        """The weighted Jacobian (columns ``columns``, default all) of measurements that
+        equal the model's prediction at ``values``: what a design (pose selection, its
+        observability indices and bounds) weighs before anything is measured. The
+        measurements' own rotations do not enter it: a design's candidates carry identity
+        rotations as placeholders, and the Jlog3 of log(R^T) they gave made the orientation
+        rows up to 1.4 times too large (O1 of a UR5 design 8 % high)."""
+        _, jac = self._residuals(values, True, columns, slice(None), self.weights,
+                                 at_model=True)
+        return jac
 
     def weighted_blocks(self, values: np.ndarray, columns: np.ndarray | None = None,
                         block_poses: int = BLOCK_POSES):

@@ -58,7 +58,7 @@ def design_blocks(space: ParameterSpace, candidates: MeasurementSet, model: str,
         space, candidates.kind, values,
         candidate_parameters(space, model, candidates.kind, identify_base, compliance))
     free = list(structural.identifiable)
-    _, jacobian = problem.weighted(values, jacobian=True, columns=np.asarray(free, dtype=int))
+    jacobian = problem.design_jacobian(values, np.asarray(free, dtype=int))
     scaled = jacobian * unit_scale(problem, free)
     blocks = scaled.reshape(len(candidates), candidates.rows_per_pose, len(free))
     return DesignBlocks(np.ascontiguousarray(blocks), tuple(space.table[i].name for i in free))

@@ -80,7 +80,7 @@ def robust_design(space: ParameterSpace, candidates: MeasurementSet, values: np.
     chain = space.chain
     problem = CalibrationProblem(space, candidates)
     offsets = np.array([offset_parameter(space, j) for j in range(chain.n_joints)])
-    _, jacobian = problem.weighted(values, jacobian=True, columns=offsets)
+    jacobian = problem.design_jacobian(values, offsets)
     n, r = primary.blocks.shape[:2]
     jacobian = jacobian.reshape(n, r, chain.n_joints)
     lower, upper = chain.joints.sampling_bounds()
