@@ -30,9 +30,11 @@ from calibkit.identification.solvers import (
     SolverSettings,
     evaluate,
     reduces,
+    robust_weights,
     solve,
     unit_scale,
 )
+from calibkit.identification.tall_qr import triangular_factor
 from calibkit.measurements import MeasurementSet
 from calibkit.model.chain import JointType, KinematicChain
 from calibkit.model.equivalent_charts import nearest_chart
@@ -369,12 +371,18 @@ def _identify(chain, measurements, options, initial, gravity,
     clock.lap("solve")
     at = outcome.at_solution
     r = at.residual
+    # a robust loss solves a reweighted problem (rows weighted by rho'): its covariance is
+    # (J^T W J)^-1 with the variance factor of the weighted residuals; plain ones, which
+    # still held the down-weighted outliers, made the standard errors 11 times too large
+    weights = robust_weights(r, options.solver)
+    fitted = r if weights is None else r * np.sqrt(weights)
     dof = rows - len(free)
-    ssq = float(r @ r)
+    ssq = float(fitted @ fitted)
     use_posterior = options.variance_factor == "a-posteriori" or (
         options.variance_factor == "auto" and not measurements.sigmas_from_file)
     factor = ssq / dof if (use_posterior and dof > 0) else 1.0
-    r_factor = at.r_factor()
+    r_factor = at.r_factor() if weights is None else \
+        triangular_factor(at.matrix * np.sqrt(weights)[:, None])
     singular = np.linalg.svd(r_factor, compute_uv=False)
     try:
         # J = J_s S^-1 (S: unit scale), so (J^T J)^-1 = S R^-1 R^-T S with J_s = Q R
@@ -389,7 +397,7 @@ def _identify(chain, measurements, options, initial, gravity,
     covariance = chart.covariance((root @ root.T) * factor, free)
     leverage = _leverage(problem, outcome.values, free, at, inverse)
     outliers = _outliers(problem, r, leverage, factor, options.outlier_threshold)
-    model_error = _model_error(problem, r, leverage)
+    model_error = _model_error(problem, fitted, leverage)
     clock.lap("covariance")
     result = IdentificationResult(
         space=space, model=options.model.value, structural=structural, free=tuple(free),

@@ -150,6 +150,20 @@ def unit_scale(problem: CalibrationProblem, free: list[int]) -> np.ndarray:
     return scale
 
 
+def robust_weights(weighted_residual: np.ndarray, settings: SolverSettings
+                   ) -> np.ndarray | None:
+    """The rows' weights rho'(z), z = (r / f_scale)^2, of the robust loss at the solution
+    (scipy's definitions: huber rho'(z) = min(1, z^-1/2), soft_l1 (1 + z)^-1/2): the
+    iteratively reweighted least-squares problem the robust fit solves, whose covariance is
+    (J^T W J)^-1; None for the linear loss (every weight 1)."""
+    if settings.loss == "linear":
+        return None
+    z = (weighted_residual / settings.f_scale) ** 2
+    if settings.loss == "huber":
+        return np.where(z <= 1.0, 1.0, 1.0 / np.sqrt(np.maximum(z, 1.0)))
+    return 1.0 / np.sqrt(1.0 + z)  # soft_l1
+
+
 def reduces(problem: CalibrationProblem, settings: SolverSettings) -> bool:
     """Whether ``problem`` is evaluated in reduced form (see :data:`REDUCE_ABOVE_ROWS`)."""
     return problem.n_rows > REDUCE_ABOVE_ROWS and settings.loss == "linear"
