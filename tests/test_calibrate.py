@@ -209,3 +209,24 @@ def test_a_blunder_among_the_held_out_poses_is_named():
             assert "misses by far more than the fit's residuals" in outliers.warning
             assert fit.summary()["validation_outliers"]["lines"] == [blundered.line_numbers[57]]
     assert flagged_clean == 0
+    # a fit with few redundant equations (6 poses, 26 parameters: 10) predicts held-out
+    # poses poorly, as its covariance says: none of them is an outlier (all 40 had been,
+    # against the training residual alone)
+    rng = np.random.default_rng(99)
+    data = ck.simulate_measurements(robot, ck.candidate_poses(robot, 46, seed=99).joints,
+                                    rng=rng)
+    few = ck.identify(robot, data.subset(range(6)), base_known=True,
+                      validation=data.subset(range(6, 46)))
+    assert few.result.equations - len(few.result.free) == 10
+    assert few.validation_outliers.lines == ()
+    # identified near one configuration (+-0.35 rad), validated over the workspace: the
+    # estimate's own error grows far from the training poses (0.27 mm there), which the
+    # test weighs (against the noise alone, 10 of the 40 held-out poses were "outliers")
+    rng = np.random.default_rng(5)
+    lower, upper = robot.chain.lower, robot.chain.upper
+    joints = np.vstack([rng.uniform(-0.35, 0.35, (24, 6)),
+                        rng.uniform(0.8 * lower, 0.8 * upper, (40, 6))])
+    data = ck.simulate_measurements(robot, joints, rng=rng)
+    near = ck.identify(robot, data.subset(range(24)), base_known=True,
+                       validation=data.subset(range(24, 64)))
+    assert near.validation_rms()["position_mm"] > 0.2 and near.validation_outliers.lines == ()

@@ -235,7 +235,7 @@ class Calibration:
         data = self.validation_data
         if data is None:
             return None
-        return validation_outliers(self.space, self.result, self.values, data)
+        return validation_outliers(self.result.space, self.result, self.result.estimate, data)
 
     @cached_property
     def complete_model_check(self) -> CompleteModelCheck | None:

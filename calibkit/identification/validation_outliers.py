@@ -1,11 +1,13 @@
-"""Held-out poses that miss by far more than the fit's own residuals: blunders in the
-validation data, which would otherwise pass as a worse calibration.
+"""Held-out poses that miss by far more than the fit predicts: blunders in the validation
+data, which would otherwise pass as a worse calibration.
 
-A held-out pose's weighted residual rows (r / sigma) at the calibrated values, squared and
-summed, divided by the training fit's variance factor s^2 = SSQ / (equations - parameters),
-follow about a chi-square with the pose's row count (a little more: the estimate's own
-error). A pose beyond the chi-square quantile of ``FALSE_ALARM`` / n (n held-out poses: a
-false alarm in one set of 10^6) is flagged."""
+A held-out pose's weighted residual r_i (rows / sigma) at the calibrated values has the
+covariance s^2 (I + J_i C J_i^T): the noise, and the estimate's own error through the
+pose's weighted Jacobian J_i (C: the fit's covariance over its variance factor, s^2 = SSQ /
+(equations - parameters) the training residual's). r_i^T (I + J_i C J_i^T)^-1 r_i / (s^2 k)
+over the pose's k rows then follows an F(k, equations - parameters) distribution; a pose
+beyond its quantile of ``FALSE_ALARM`` / n (n held-out poses: a false alarm in one data set
+of 10^6) is flagged. An over-fitted model (few redundant equations) widens both."""
 
 from __future__ import annotations
 
@@ -31,7 +33,7 @@ class ValidationOutliers:
 
     lines: tuple[int, ...]
     rms_mm: float
-    rms_without_mm: float
+    rms_without_mm: float | None  # None when every held-out pose is flagged
     source: str
 
     @property
@@ -46,7 +48,9 @@ class ValidationOutliers:
                 f"{shown} {'miss' if several else 'misses'} by far more than the fit's "
                 f"residuals (p < {FALSE_ALARM:g}): {'outliers' if several else 'an outlier'}? "
                 f"The validation RMS is {self.rms_mm:.4g} mm with "
-                f"{'them' if several else 'it'} and {self.rms_without_mm:.4g} mm without")
+                f"{'them' if several else 'it'}"
+                + ("" if self.rms_without_mm is None else
+                   f" and {self.rms_without_mm:.4g} mm without"))
 
     def summary(self) -> dict:
         """summary.json's ``validation_outliers``."""
@@ -56,22 +60,29 @@ class ValidationOutliers:
 
 def validation_outliers(space: ParameterSpace, result: IdentificationResult,
                         values: np.ndarray, data: MeasurementSet) -> ValidationOutliers | None:
-    """The held-out poses of ``data`` (robot frame) that the fit ``result`` (at ``values``,
-    the space's full vector) cannot explain; None with fewer than 3 poses or no residual
-    scale."""
-    if len(data) < 3 or result.equations <= len(result.free):
+    """The held-out poses of ``data`` that the fit ``result`` (at ``values``, in the chart
+    and frame of ``space``, the fit's own) cannot explain; None with fewer than 3 poses or
+    no residual scale."""
+    dof = result.equations - len(result.free)
+    if len(data) < 3 or dof <= 0 or not result.variance_factor > 0:
         return None
-    factor = result.ssq_history[-1] / (result.equations - len(result.free))
+    factor = result.ssq_history[-1] / dof
     if not factor > MIN_VARIANCE_FACTOR:
         return None
     problem = CalibrationProblem(space, data)
-    residual, _ = problem.weighted(values)
-    per_pose = np.sum(residual.reshape(len(data), -1) ** 2, axis=1) / factor
-    limit = scipy.stats.chi2.isf(FALSE_ALARM / len(data), data.rows_per_pose)
-    flagged = np.flatnonzero(per_pose > limit)
+    free = np.asarray(result.free, dtype=int)
+    residual, jacobian = problem.weighted(values, jacobian=True, columns=free)
+    k = data.rows_per_pose
+    rows = residual.reshape(len(data), k)
+    blocks = jacobian.reshape(len(data), k, len(free))
+    unscaled = result.covariance / result.variance_factor  # (J^T W J)^-1
+    spread = np.eye(k) + np.einsum("nrc,cd,nsd->nrs", blocks, unscaled, blocks)
+    statistic = np.einsum("nr,nr->n", rows, np.linalg.solve(spread, rows[..., None])[..., 0])
+    statistic /= factor * k
+    limit = scipy.stats.f.isf(FALSE_ALARM / len(data), k, dof)
+    flagged = np.flatnonzero(statistic > limit)
     kept = np.setdiff1d(np.arange(len(data)), flagged)
-    rows = residual.reshape(len(data), -1)
     without = m_to_mm(position_rms_m(data.subset(kept), rows[kept].ravel())) if len(kept) \
-        else float("nan")
+        else None
     return ValidationOutliers(tuple(int(data.line_numbers[i]) for i in flagged),
                               m_to_mm(position_rms_m(data, residual)), without, data.source)
