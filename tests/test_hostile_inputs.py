@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -1318,6 +1319,27 @@ def test_a_payload_column_that_is_not_read_is_warned_of(workspace, tmp_path, cap
     status, err = run(["identify", "--measurements", workspace / "sel.csv", "--no-report",
                        "--out", tmp_path / "plain"], capsys)
     assert status == 0 and "is not read" not in err
+
+
+def test_a_deviations_file_that_moves_the_base_to_another_frame_is_refused(root, tmp_path,
+                                                                          capsys):
+    """A calibration's parameters.csv with the base identified carries the tracker's frame
+    in base_x..base_rz (1.7 m, 2.6 rad on the UR5 example): as deviations it simulated a
+    robot that far away, validated at 20 mm, exit 0. Refused (exit 2, nothing written); a
+    true robot's millimetres pass, in the base as elsewhere."""
+    lines = (root / "examples" / "irb6600" / "true_parameters.csv").read_text().splitlines()
+    for base_x_mm, status in (("1500", 2), ("3", 0)):
+        edited = [line if not line.startswith("base_x,") else
+                  f"base_x,mm,0,{base_x_mm},{float(base_x_mm) * 1e3},," for line in lines]
+        path = tmp_path / f"deviations_{base_x_mm}.csv"
+        path.write_text("\n".join(edited) + "\n")
+        out = tmp_path / f"sim_{base_x_mm}"
+        got, err = run(["simulate", "--deviations", path, "--candidates", "60", "--select",
+                        "12", "--random-sets", "2", "--no-report", "--out", out], capsys)
+        assert got == status, err
+        if status == 2:
+            assert re.search(r"the deviations move the base 150\d mm and [\d.]+ mrad", err)
+            assert not out.exists()
 
 
 def test_simulate_takes_the_true_compliances_of_a_deviations_file(root, tmp_path, capsys):

@@ -9,6 +9,7 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
+import pinocchio as pin
 
 from calibkit.api.argument_checks import optional_instance, progress_argument
 from calibkit.arguments import flag, instance
@@ -114,6 +115,34 @@ def simulate(settings: SimulationSettings | None = None, *, robot: Robot | None 
                                      true_values=true_values, robot=robot), jobs)
 
 
+# A true robot's base or tool segment farther than this from the nominal one is not a
+# robot's error but another frame: the tracker's base that a calibration with the base
+# identified writes into base_x..base_rz (its parameters.csv as deviations simulated a robot
+# 1.7 m away and validated at 20 mm, exit 0)
+SET_UP_DEVIATION_M = 0.05
+SET_UP_DEVIATION_RAD = 0.05
+
+
+def _check_set_up_deviations(robot: Robot, values: np.ndarray, path: str) -> None:
+    """An InputError where the deviations move the base or tool segment (base_*, tool_*,
+    link 0 and L) by more than SET_UP_DEVIATION_M or _RAD."""
+    chain, nominal = robot.chain, robot.chain.table.nominal()
+    for segment, what, names in ((0, "base", "base_x..base_rz, theta0, d0"),
+                                 (chain.n_joints, "tool", "tool_x..tool_rz, the L rows")):
+        change = chain.segment_transform(segment, nominal).actInv(
+            chain.segment_transform(segment, values))
+        shift, turn = float(np.linalg.norm(change.translation)), float(
+            np.linalg.norm(pin.log3(change.rotation)))
+        if shift > SET_UP_DEVIATION_M or turn > SET_UP_DEVIATION_RAD:
+            raise InputError(
+                f"the deviations move the {what} {shift * 1e3:.4g} mm and {turn * 1e3:.4g} mrad "
+                f"from the robot's nominal one ({names}), more than a robot's error "
+                f"({SET_UP_DEVIATION_M * 1e3:.0f} mm or {SET_UP_DEVIATION_RAD * 1e3:.0f} mrad): "
+                "a calibration whose base was identified carries the tracker's frame there; "
+                "give a true robot's deviations (delete those rows, or set them to nominal)",
+                file=path)
+
+
 def worse_than_nominal(summary: dict) -> str | None:
     """A warning when a simulation's selected set (its ``summary``) validates worse
     (position RMS) than the nominal robot: the noise is too large for the poses to
@@ -135,6 +164,7 @@ def deviations_of_file(settings: SimulationSettings, robot: Robot
     used: no `compliance` to simulate them with, or `stiffness_nm_per_rad` given as well."""
     path = str(settings.deviations_file)
     values = read_parameters(path, robot.chain.table, complete=False)
+    _check_set_up_deviations(robot, values, path)
     compliances = read_compliances(path, robot.chain, complete=False)
     if compliances is None:
         return settings, values
