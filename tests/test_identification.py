@@ -278,6 +278,9 @@ def test_understated_sigmas_and_a_barely_moving_joint_are_warned_of(irb6600, spa
                     sigmas_from_file=True)
     result = identify(irb6600.chain, noisy, IdentifyOptions(model="thesis"))
     assert 7 < result.model_error.ratio < 13
+    # every pose 10 times the stated noise: many studentized residuals above 10, no blunder
+    assert result.outliers[3].max_studentized_residual > 10
+    assert result.gross_outliers_warning is None
     assert "are understated" in result.understated_sigmas_warning
     honest = pose_data(space, true_values, joints, noise=(2e-5, 1e-4), rng=rng)
     honest = replace(honest, sigmas_from_file=True)
@@ -289,6 +292,16 @@ def test_understated_sigmas_and_a_barely_moving_joint_are_warned_of(irb6600, spa
                          IdentifyOptions(model="thesis"))
     assert f"the pose of line {honest.line_numbers[7]} has by far the largest residual" in \
         blundered.understated_sigmas_warning
+    # named on its own too, with the sigmas stated or fitted (a-posteriori), unless a robust
+    # loss resists it; the honest fit and a robust one name nothing
+    assert blundered.gross_outliers_warning.startswith(
+        f"the pose on line {honest.line_numbers[7]} has a studentized residual of")
+    posterior = identify(irb6600.chain, replace(honest, positions=positions),
+                         IdentifyOptions(model="thesis", variance_factor="a-posteriori"))
+    assert f"line {honest.line_numbers[7]} has" in posterior.gross_outliers_warning
+    resisted = identify(irb6600.chain, replace(honest, positions=positions), IdentifyOptions(
+        model="thesis", solver=SolverSettings(loss="huber")))
+    assert fitted.gross_outliers_warning is None and resisted.gross_outliers_warning is None
     still = joints.copy()
     still[:, 3] = 0.3 + rng.normal(0.0, 1e-4, len(still))
     barely = identify(irb6600.chain, pose_data(space, true_values, still, rng=rng),

@@ -89,7 +89,11 @@ def warn_of_the_fit(calibration: Calibration) -> None:
     check = calibration.complete_model_check
     gross = None if indicator is None else indicator.gross_warning
     found = [gross, None if check is None or gross is not None else check.warning,
-             result.understated_sigmas_warning, result.barely_moving_warning,
+             result.understated_sigmas_warning,
+             # named within those two already, as their hint
+             result.gross_outliers_warning if gross is None and
+             result.understated_sigmas_warning is None else None,
+             result.barely_moving_warning,
              result.stand_in_warning,
              result.few_equations_warning,
              None if calibration.validation_outliers is None

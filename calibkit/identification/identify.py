@@ -199,6 +199,7 @@ class IdentificationResult:
     # parameters identified only because a redundant partner was fixed (theta0 for theta1)
     stand_ins: tuple[str, ...] = ()
     equations: int = 0  # residual rows of the fit (0: not recorded)
+    loss: str = "linear"  # the solver's loss (SolverSettings.loss)
 
     @property
     def barely_moving_warning(self) -> str | None:
@@ -252,6 +253,34 @@ class IdentificationResult:
                 "errors take the sigmas as they are, so they are too small by about that "
                 "factor (`variance_factor` a-posteriori scales them by the fit)"
                 + "".join(f"; {hint}" for hint in indicator.hints))
+
+    @property
+    def gross_outliers_warning(self) -> str | None:
+        """A warning naming the poses (at most GROSS_OUTLIER_COUNT) whose studentized
+        residual exceeds GROSS_OUTLIER_SIGMAS in a least-squares fit, or the worst of more if
+        it is DOMINANT_POSE_RATIO times the next (one blunder spreads over every pose's
+        residual): a blunder that moves the whole fit (one 5 mm point put held-out poses
+        0.1 mm off, where a robust loss reached 0.008) and that a model error alone does not
+        make; None otherwise, and for a robust loss, which resists them already."""
+        gross = [o for o in self.outliers if o.max_studentized_residual > GROSS_OUTLIER_SIGMAS]
+        if self.loss != "linear" or not gross:
+            return None
+        if len(gross) > GROSS_OUTLIER_COUNT:  # least squares spreads one blunder over all:
+            first, second = gross[0].max_studentized_residual, \
+                gross[1].max_studentized_residual  # the worst, if it dominates
+            if first < DOMINANT_POSE_RATIO * second:
+                return None
+            gross = gross[:1]
+        several = len(gross) > 1
+        lines = ", ".join(str(o.line) for o in gross)
+        return (f"the {'poses on lines' if several else 'pose on line'} {lines} "
+                f"{'have' if several else 'has'} a studentized residual of "
+                f"{gross[0].max_studentized_residual:.3g}"
+                f"{' (the largest)' if several else ''}, more than {GROSS_OUTLIER_SIGMAS:g} "
+                f"standard deviations: {'blunders' if several else 'a blunder'}? "
+                f"{'They move' if several else 'It moves'} the whole fit; check "
+                f"{'them' if several else 'it'}, or resist {'them' if several else 'it'} "
+                "with a robust `loss` (huber)")
 
     @property
     def few_equations_warning(self) -> str | None:
@@ -407,6 +436,7 @@ def _identify(chain, measurements, options, initial, gravity,
         condition_number=float(singular[0] / singular[-1]),
         observability=observability_indices(singular), outliers=outliers,
         seconds=clock.phases(), model_error=model_error, equations=rows,
+        loss=str(options.solver.loss),
         barely_moving_joints=tuple(barely_moving_joints(chain, measurements.joints)),
         fixed=tuple(space.table[i].name for i in sorted(fixed)), stand_ins=stand_ins)
     if gravity is None:
@@ -415,6 +445,11 @@ def _identify(chain, measurements, options, initial, gravity,
                          options.compliance.payload_mass_known)
     return dataclasses.replace(result, compliance=fit)
 
+
+# A studentized residual beyond this is a blunder, not noise (p ~ 1e-23) nor the spread a
+# model error gives every pose: the few poses (at most GROSS_OUTLIER_COUNT) beyond it are named
+GROSS_OUTLIER_SIGMAS = 10.0
+GROSS_OUTLIER_COUNT = 3
 
 # a joint "barely moves" in a data set when its values span less than this fraction of its
 # range (upper - lower limit; 2 pi rad or 1 m where a limit is infinite)
