@@ -281,3 +281,20 @@ def test_another_base_or_tool_frame_keeps_ik_and_correct(irb6600, frame_change):
     for correction, q, target in zip(by_branch, configurations, targets):
         assert max(pose_error(model.fk(correction.q), target)) < 1e-9
         np.testing.assert_allclose(np.angle(np.exp(1j * (correction.q - q))), 0.0, atol=1e-6)
+
+
+def test_a_stretched_arm_has_one_configuration_not_twenty(tmp_path):
+    """A planar arm stretched out (every link in line): the solutions that reach the pose to
+    1e-9 m spread over 1e-4 rad around q = 0 (the error is quadratic there), and a SCARA's
+    one pose came back as 19 rows of 'distinct configurations'. It is one."""
+    from calibkit.robots.registry import load_robot
+    from tests.helpers import six_axis_urdf
+
+    path = tmp_path / "planar.urdf"
+    path.write_text(six_axis_urdf(("0 0 1", "0 0 1", "0 0 1")))
+    robot = load_robot(str(path), "base_link", "tool")
+    model = ParametricModel(robot.chain)
+    solutions = inverse_kinematics(robot, model, model.fk(np.zeros(3)))
+    assert len(solutions) == 1 and np.max(np.abs(solutions[0][1])) < 1e-3
+    bent = np.array([0.4, -0.8, 0.5])  # off the singularity: the two elbows, as before
+    assert len(inverse_kinematics(robot, model, model.fk(bent))) == 2

@@ -102,7 +102,10 @@ def closed_form_seeds(ik: SphericalWristIk, target: pin.SE3, near: np.ndarray | 
 # same solutions), each distinct configuration kept; one start alone missed a fifth of
 # reachable poses of a UR5 or a Panda, and the 24 missed 1-2 of a UR5's 8 on a third.
 NUMERICAL_STARTS = 24
-DISTINCT_RAD = 1e-6  # solutions closer than this (every joint; rad or m) are one
+# solutions closer than this (every joint; rad or m) are one configuration: next to a
+# singularity (a stretched arm) the solutions that reach a pose to 1e-9 m spread over 1e-4
+# rad (the error is quadratic there), and a SCARA's one pose came back as 19 rows
+DISTINCT_RAD = 1e-3
 
 
 def numerical_starts(robot: Robot, count: int = NUMERICAL_STARTS) -> list[np.ndarray]:
