@@ -119,8 +119,15 @@ def test_bad_noise_is_exit_2(tmp_path, capsys):
     assert main(["simulate", "--noise", "N9", "--out", str(tmp_path / "x")]) == 2
     assert "--noise takes N1, N2, N3" in capsys.readouterr().err
     # sigmas no measurement system has ended as "rank-deficient design" (exit 3)
-    assert main(["simulate", "--noise", "1e300,1", "--out", str(tmp_path / "x")]) == 2
-    assert "--noise: at most 100 mm and 100 mrad" in capsys.readouterr().err
+    for noise in ("1e300,1", "1e-12,1", "1,1e-300"):
+        assert main(["simulate", "--noise", noise, "--out", str(tmp_path / "x")]) == 2
+        assert "--noise: from 1e-06 to 100 mm and 1e-06 to 100 mrad" in \
+            capsys.readouterr().err
+    # sigmas 1e8 apart (mm, mrad) left the light rows' parameters to round-off: "rank-
+    # deficient design" of poses that identify everything at N1, and advice to use --fix,
+    # which simulate does not have
+    assert main(["simulate", "--noise", "1e-6,100", "--out", str(tmp_path / "x")]) == 2
+    assert "more than 100000 times apart" in capsys.readouterr().err
     assert not (tmp_path / "x").exists()
 
 

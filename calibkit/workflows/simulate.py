@@ -109,6 +109,12 @@ NOISE_LEVELS = {"N1": (0.05, 0.25), "N2": (0.25, 1.0), "N3": (1.0, 10.0)}
 
 
 MAX_NOISE_MM, MAX_NOISE_MRAD = 100.0, 100.0  # beyond, no pose is measured (1e300: "rank")
+# below, the sigmas a measurement file may state (SIGMA_POSITION_RANGE_MM, ..._MRAD)
+MIN_NOISE_MM, MIN_NOISE_MRAD = 1e-6, 1e-6
+# sigmas in mm and mrad further apart than this weigh one kind of row so far above the other
+# that the design's QR sees the lighter kind's parameters as round-off (1e-6,100 ended as a
+# "rank-deficient design" of poses that identify everything at N1)
+MAX_NOISE_RATIO = 1e5
 
 
 def parse_noise(text: str) -> tuple[str, float, float]:
@@ -122,9 +128,15 @@ def parse_noise(text: str) -> tuple[str, float, float]:
         raise InputError(f"`noise` takes N1, N2, N3 or POS_MM,ROT_MRAD, got '{text}'") from None
     if not (position_mm > 0 and rotation_mrad > 0 and np.isfinite(position_mm + rotation_mrad)):
         raise InputError(f"`noise`: both sigmas must be positive, got '{text}'")
-    if position_mm > MAX_NOISE_MM or rotation_mrad > MAX_NOISE_MRAD:
-        raise InputError(f"`noise`: at most {MAX_NOISE_MM:g} mm and {MAX_NOISE_MRAD:g} mrad "
-                         f"(a measurement system's sigmas), got '{text}'")
+    if position_mm > MAX_NOISE_MM or rotation_mrad > MAX_NOISE_MRAD or \
+            position_mm < MIN_NOISE_MM or rotation_mrad < MIN_NOISE_MRAD:
+        raise InputError(f"`noise`: from {MIN_NOISE_MM:g} to {MAX_NOISE_MM:g} mm and "
+                         f"{MIN_NOISE_MRAD:g} to {MAX_NOISE_MRAD:g} mrad (a measurement "
+                         f"system's sigmas), got '{text}'")
+    if max(position_mm / rotation_mrad, rotation_mrad / position_mm) > MAX_NOISE_RATIO:
+        raise InputError(f"`noise`: the sigmas {position_mm:g} mm and {rotation_mrad:g} mrad "
+                         f"are more than {MAX_NOISE_RATIO:g} times apart, which leaves the "
+                         "lighter-weighted rows' parameters to round-off; bring them closer")
     return text, mm_to_m(position_mm), rotation_mrad / MRAD_PER_RAD
 
 
