@@ -149,3 +149,25 @@ def test_an_error_seen_in_the_orientations_alone_is_found():
     reached = orientation_rms_mrad(complete)
     assert abs(check.predicted_orientation_rms_mrad - reached) < 0.02 * reached
     assert check.material and check.warning is not None
+
+
+def test_an_offsets_fit_that_leaves_tens_of_times_the_noise_says_so():
+    """The offsets model (joint zeros only) on a robot with Table 5.1's link errors left
+    3 mm, 34 times the noise, with exit 0 and no word, though its check had found it; it
+    warns now. On a robot whose errors are joint zeros alone it does not."""
+    robot = ck.load_robot("irb6600")
+    rng = np.random.default_rng(8)
+    joints = rng.uniform(0.8 * robot.chain.lower, 0.8 * robot.chain.upper, (60, 6))
+    space = ParameterSpace.build(robot.chain)
+    linked = table_5_1_robot(space)
+    zeros_only = space.table.nominal().copy()
+    for name in ("theta1", "theta2", "theta3", "theta4", "theta5", "theta6"):
+        zeros_only[space.table.index(name)] += 1e-3
+    warned = {}
+    for label, true_values in (("links", linked), ("zeros", zeros_only)):
+        data = ck.simulate_measurements(robot, joints, true_values, sigma_position_m=2e-5,
+                                        sigma_rotation_rad=1e-4, rng=rng)
+        fit = ck.identify(robot, data, ck.IdentifyOptions(model="offsets"), base_known=True)
+        warned[label] = fit.complete_model_check.warning
+    assert warned["links"].startswith("the offsets model leaves a training position RMS")
+    assert warned["zeros"] is None

@@ -87,6 +87,8 @@ def test_view_without_meshes_falls_back_to_cylinders(tmp_path, capsys):
     run_dir = tmp_path / "fit"
     assert main(["identify", *COMMON, "--measurements", TRAIN, "--markers", "1", "--model",
                  "offsets", "--out", str(run_dir)]) == 0
+    # the real TIAGo has errors beyond its joint zeros, which the offsets fit says
+    assert "the offsets model leaves a training position RMS" in capsys.readouterr().err
     html = tmp_path / "scene.html"
     assert main(["view", "--robot", URDF, "--base", "base_link", "--tip", "wrist_ft_tool_link",
                  "--parameters", str(run_dir / "parameters.csv"), "--measurements", VALIDATE,

@@ -80,10 +80,10 @@ class CompleteModelCheck:
 
     @property
     def warning(self) -> str | None:
-        """A warning when the check of the thesis model (the default, whose gaps a user
-        did not choose) is :attr:`material`, else None; ``offsets`` is a minimal model
-        chosen as such: its check is recorded, not warned of."""
-        if self.model != Model.THESIS.value or not self.material:
+        """A warning when the check is :attr:`material` (the thesis or the offsets model),
+        else None. ``offsets`` is a minimal model chosen as such, but one that leaves tens of
+        times the noise (3 mm off a robot with millimetre link errors, exit 0) says so too."""
+        if self.model not in (Model.THESIS.value, Model.OFFSETS.value) or not self.material:
             return None
         orientation = "" if self.training_orientation_rms_mrad is None else (
             f" and orientation RMS of {self.training_orientation_rms_mrad:.4g} mrad")
