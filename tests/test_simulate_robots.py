@@ -435,3 +435,21 @@ def test_a_rank_deficient_set_names_what_simulate_can_change():
     message = render(caught.value)
     assert all(name in message for name in caught.value.parameters)
     assert "--select" in message and "--fix" not in message, message
+
+
+def test_a_true_robot_the_model_cannot_represent_is_warned_of(tmp_path, capsys):
+    """A deviations file with a tool tilt about y6 (3 mrad), which no thesis parameter has:
+    the selected set validated at 20 times its Cramer-Rao prediction, exit 0 and no word.
+    It warns now; the complete model, which has the tilt, validates at its bound and does
+    not."""
+    deviations = tmp_path / "deviations.csv"
+    deviations.write_text("name,unit,nominal,identified,deviation,std_error,identifiable\n"
+                          "tool_ry,rad,0,0.003,3,0,N\na2,mm,0,1.0,1000,0,I\n")
+    for model, warned in (("thesis", True), ("complete", False)):
+        assert main(["simulate", "--robot", "ur5", "--deviations", str(deviations), "--model",
+                     model, *SMALL, "--random-sets", "3", "--no-report", "--out",
+                     str(tmp_path / model)]) == 0
+        err = capsys.readouterr().err
+        assert ("its Cramer-Rao bound predicts" in err) is warned, err
+        if warned:
+            assert "errors the thesis model cannot represent" in err and "--model" in err

@@ -143,6 +143,32 @@ def _check_set_up_deviations(robot: Robot, values: np.ndarray, path: str) -> Non
                 file=path)
 
 
+# the selected set's validation RMS beyond this many times its Cramer-Rao prediction: the
+# model does not represent the true robot (a deviations file's tool tilt about y6 with the
+# thesis model validated at 2 mrad against 0.08 predicted, exit 0)
+MISFIT_RATIO = 3.0
+
+
+def model_misfit(summary: dict) -> str | None:
+    """A warning when a simulation's selected set validates (on the noise-free held-out
+    poses) more than MISFIT_RATIO times worse than its Cramer-Rao prediction, for the
+    position or the orientation components (quadratic mean over the axes): the true robot
+    has errors the identified model cannot represent; None otherwise."""
+    after, predicted = summary["rms_after"], summary.get("rms_after_cramer_rao") or {}
+    for keys, unit in ((("px_mm", "py_mm", "pz_mm"), "mm"),
+                       (("ox_mrad", "oy_mrad", "oz_mrad"), "mrad")):
+        if not all(k in after and k in predicted for k in keys):
+            continue
+        got = float(np.sqrt(np.mean([after[k] ** 2 for k in keys])))
+        expected = float(np.sqrt(np.mean([predicted[k] ** 2 for k in keys])))
+        if expected > 0 and got > MISFIT_RATIO * expected:
+            return (f"the selected set validates at {got:.4g} {unit} per axis against the "
+                    f"{expected:.3g} {unit} its Cramer-Rao bound predicts ({got / expected:.3g} "
+                    f"times): the true robot has errors the {summary['model']} model cannot "
+                    "represent (simulate with `model` complete, or check the deviations)")
+    return None
+
+
 def worse_than_nominal(summary: dict) -> str | None:
     """A warning when a simulation's selected set (its ``summary``) validates worse
     (position RMS) than the nominal robot: the noise is too large for the poses to
