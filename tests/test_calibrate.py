@@ -208,6 +208,15 @@ def test_a_blunder_among_the_held_out_poses_is_named():
                 clean.validation_outliers.rms_mm, rel=0.05)
             assert "misses by far more than the fit's residuals" in outliers.warning
             assert fit.summary()["validation_outliers"]["lines"] == [blundered.line_numbers[57]]
+            # a robust fit that resisted 3 training blunders (5 mm) still names it: the
+            # scale is the one the loss left, not the plain sum of squares with them in it
+            positions[[3, 11, 20], 0, 0] += 5e-3
+            robust = ck.identify(robot, replace(data, positions=positions).subset(range(40)),
+                                 ck.IdentifyOptions(solver=ck.SolverSettings(loss="huber")),
+                                 base_known=True,
+                                 validation=replace(data, positions=positions).subset(
+                                     range(40, 80)))
+            assert robust.validation_outliers.lines == (blundered.line_numbers[57],)
     assert flagged_clean == 0
     # a fit with few redundant equations (6 poses, 26 parameters: 10) predicts held-out
     # poses poorly, as its covariance says: none of them is an outlier (all 40 had been,

@@ -183,31 +183,34 @@ def test_seconds_are_reported_per_phase_and_in_the_summary(irb6600, space):
 
 
 def test_robust_standard_errors_are_the_spread_of_robust_estimates(irb6600, space):
-    """Huber and soft_l1 fits of data with 3 gross outliers (3 mm): the covariance was
-    (J^T J)^-1 times the plain sum of squares over the degrees of freedom, which still held
-    the outliers the loss down-weighted: standard errors 11 times the spread over noise
-    seeds. With the reweighted problem's covariance they are the spread (per parameter,
-    the ratio of the spread over 24 seeds to the mean reported error lies within 0.6-1.6,
-    the range of a 24-sample standard deviation with margin); with the file's true sigmas no
-    "understated sigmas" warning is raised by the outliers the loss resisted."""
+    """Huber and soft_l1 fits, a-posteriori, of clean data and of data with 3 gross outliers
+    (3 mm): the covariance was (J^T J)^-1 times the plain sum of squares over the degrees of
+    freedom, which still held the outliers the loss resisted (standard errors 1.6 times the
+    spread), and a reweighted variant of it 20 % too small on clean data. Huber's M-estimator
+    covariance, (J^T J)^-1 sum(psi^2) / (n - p) / mean(psi')^2, is the spread of the
+    estimates over 30 noise seeds (median over the parameters within 0.85-1.2 of it, each
+    parameter within 0.55-1.6: a 30-sample standard deviation's range with margin). With the
+    file's true sigmas no "understated sigmas" warning is raised by the resisted outliers."""
     true_values = table_5_1_robot(space)
     joints = random_joints(irb6600.chain, 40, np.random.default_rng(50))
     for loss in ("huber", "soft_l1"):
-        estimates, errors = [], []
-        for seed in range(24):
-            rng = np.random.default_rng(500 + seed)
-            data = pose_data(space, true_values, joints, rng=rng)
-            positions = data.positions.copy()
-            positions[[3, 17, 29], 0, 0] += 3e-3
-            blundered = replace(data, positions=positions)
-            fit = identify(irb6600.chain, blundered, IdentifyOptions(
-                model="thesis", solver=SolverSettings(loss=loss),
-                variance_factor="a-posteriori"))
-            estimates.append(fit.estimate[list(fit.free)])
-            errors.append(fit.std_error[list(fit.free)])
-        ratio = np.std(estimates, axis=0, ddof=1) / np.mean(errors, axis=0)
-        assert 0.6 < np.median(ratio) < 1.6 and ratio.min() > 0.4 and ratio.max() < 2.5, \
-            (loss, np.round(ratio, 2))
-        stated = identify(irb6600.chain, replace(blundered, sigmas_from_file=True),
-                          IdentifyOptions(model="thesis", solver=SolverSettings(loss=loss)))
-        assert stated.understated_sigmas_warning is None, loss
+        for blunders in ((), (3, 17, 29)):
+            estimates, errors = [], []
+            for seed in range(30):
+                data = pose_data(space, true_values, joints,
+                                 rng=np.random.default_rng(500 + seed))
+                positions = data.positions.copy()
+                positions[list(blunders), 0, 0] += 3e-3
+                blundered = replace(data, positions=positions)
+                fit = identify(irb6600.chain, blundered, IdentifyOptions(
+                    model="thesis", solver=SolverSettings(loss=loss),
+                    variance_factor="a-posteriori"))
+                estimates.append(fit.estimate[list(fit.free)])
+                errors.append(fit.std_error[list(fit.free)])
+            ratio = np.std(estimates, axis=0, ddof=1) / np.mean(errors, axis=0)
+            assert 0.85 < np.median(ratio) < 1.2 and 0.55 < ratio.min() and ratio.max() < 1.6, \
+                (loss, blunders, np.round(np.median(ratio), 3), np.round(ratio, 2))
+            stated = identify(irb6600.chain, replace(blundered, sigmas_from_file=True),
+                              IdentifyOptions(model="thesis", solver=SolverSettings(loss=loss)))
+            assert stated.understated_sigmas_warning is None, (loss, blunders)
+            assert 0.8 < stated.robust_scale_ratio < 1.25, stated.robust_scale_ratio

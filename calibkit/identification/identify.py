@@ -30,11 +30,11 @@ from calibkit.identification.solvers import (
     SolverSettings,
     evaluate,
     reduces,
-    robust_weights,
+    robust_psi,
+    robust_variance_ratio,
     solve,
     unit_scale,
 )
-from calibkit.identification.tall_qr import triangular_factor
 from calibkit.measurements import MeasurementSet
 from calibkit.model.chain import JointType, KinematicChain
 from calibkit.model.equivalent_charts import nearest_chart
@@ -200,6 +200,13 @@ class IdentificationResult:
     stand_ins: tuple[str, ...] = ()
     equations: int = 0  # residual rows of the fit (0: not recorded)
     loss: str = "linear"  # the solver's loss (SolverSettings.loss)
+    # the rows' variance the fit leaves, in sigmas^2: SSQ / (n - p), or for a robust loss
+    # Huber's sum(psi^2) / (n - p) / mean(psi')^2 (the outliers it resisted left out)
+    residual_variance: float = float("nan")
+    # for a robust loss: the fit's residual scale over the stated sigmas (1 where they are
+    # the noise), from residual_variance over its Gaussian value; None for least squares
+    robust_scale_ratio: float | None = None
+    variance_from_fit: bool = False  # the covariance scaled by residual_variance (a-posteriori)
 
     @property
     def barely_moving_warning(self) -> str | None:
@@ -243,7 +250,17 @@ class IdentificationResult:
         factor) while the fit leaves more than UNDERSTATED_SIGMA_RATIO times what they
         predict (and not so much that ``gross_warning`` says more); None otherwise."""
         indicator = self.model_error
-        if indicator is None or not indicator.sigmas_from_file or self.variance_factor != 1.0 \
+        if indicator is None or not indicator.sigmas_from_file or self.variance_factor == 0:
+            return None
+        if self.robust_scale_ratio is not None:  # the outliers the loss resisted left out
+            ratio = self.robust_scale_ratio
+            if self.variance_from_fit or not UNDERSTATED_SIGMA_RATIO < ratio:
+                return None
+            return (f"the robust fit's residual scale is {ratio:.3g} times the file's sigmas: "
+                    "they are understated (or the model misses an error); the standard "
+                    "errors take them as they are, so they are too small by about that factor "
+                    "(`variance_factor` a-posteriori scales them by the fit)")
+        if self.variance_factor != 1.0 \
                 or not UNDERSTATED_SIGMA_RATIO < indicator.ratio <= GROSS_MODEL_ERROR_RATIO:
             return None
         return (f"the fit leaves {indicator.ratio:.3g} times the position RMS the file's "
@@ -400,18 +417,25 @@ def _identify(chain, measurements, options, initial, gravity,
     clock.lap("solve")
     at = outcome.at_solution
     r = at.residual
-    # a robust loss solves a reweighted problem (rows weighted by rho'): its covariance is
-    # (J^T W J)^-1 with the variance factor of the weighted residuals; plain ones, which
-    # still held the down-weighted outliers, made the standard errors 11 times too large
-    weights = robust_weights(r, options.solver)
-    fitted = r if weights is None else r * np.sqrt(weights)
     dof = rows - len(free)
-    ssq = float(fitted @ fitted)
+    ssq = float(r @ r)
+    # a robust loss is an M-estimator: covariance (J^T J)^-1 sum(psi^2) / (n - p) /
+    # mean(psi')^2 (Huber's), or E[psi^2] / E[psi']^2 of Gaussian rows with the stated
+    # sigmas; the plain sum of squares, which still held the outliers the loss resisted,
+    # had made the standard errors up to 1.6 times too large
+    terms = robust_psi(r, options.solver)
+    residual_variance = ssq / dof if dof > 0 else float("nan")
+    if terms is not None:
+        psi, slope = terms
+        residual_variance = float(psi @ psi) / dof / max(float(np.mean(slope)), 1e-12) ** 2 \
+            if dof > 0 else float("nan")
     use_posterior = options.variance_factor == "a-posteriori" or (
         options.variance_factor == "auto" and not measurements.sigmas_from_file)
-    factor = ssq / dof if (use_posterior and dof > 0) else 1.0
-    r_factor = at.r_factor() if weights is None else \
-        triangular_factor(at.matrix * np.sqrt(weights)[:, None])
+    if use_posterior and dof > 0:
+        factor = residual_variance
+    else:
+        factor = 1.0 if terms is None else robust_variance_ratio(options.solver)
+    r_factor = at.r_factor()
     singular = np.linalg.svd(r_factor, compute_uv=False)
     try:
         # J = J_s S^-1 (S: unit scale), so (J^T J)^-1 = S R^-1 R^-T S with J_s = Q R
@@ -426,7 +450,7 @@ def _identify(chain, measurements, options, initial, gravity,
     covariance = chart.covariance((root @ root.T) * factor, free)
     leverage = _leverage(problem, outcome.values, free, at, inverse)
     outliers = _outliers(problem, r, leverage, factor, options.outlier_threshold)
-    model_error = _model_error(problem, fitted, leverage)
+    model_error = _model_error(problem, r, leverage)
     clock.lap("covariance")
     result = IdentificationResult(
         space=space, model=options.model.value, structural=structural, free=tuple(free),
@@ -436,7 +460,10 @@ def _identify(chain, measurements, options, initial, gravity,
         condition_number=float(singular[0] / singular[-1]),
         observability=observability_indices(singular), outliers=outliers,
         seconds=clock.phases(), model_error=model_error, equations=rows,
-        loss=str(options.solver.loss),
+        loss=str(options.solver.loss), residual_variance=residual_variance,
+        robust_scale_ratio=None if terms is None else float(np.sqrt(
+            residual_variance / robust_variance_ratio(options.solver))),
+        variance_from_fit=bool(use_posterior and dof > 0),
         barely_moving_joints=tuple(barely_moving_joints(chain, measurements.joints)),
         fixed=tuple(space.table[i].name for i in sorted(fixed)), stand_ins=stand_ins)
     if gravity is None:

@@ -12,8 +12,10 @@ from dataclasses import dataclass, field
 from enum import StrEnum
 
 import numpy as np
+import scipy.integrate
 import scipy.linalg
 import scipy.optimize
+import scipy.stats
 
 from calibkit.arguments import integer, number
 from calibkit.errors import InvalidOption, choice
@@ -150,18 +152,34 @@ def unit_scale(problem: CalibrationProblem, free: list[int]) -> np.ndarray:
     return scale
 
 
-def robust_weights(weighted_residual: np.ndarray, settings: SolverSettings
-                   ) -> np.ndarray | None:
-    """The rows' weights rho'(z), z = (r / f_scale)^2, of the robust loss at the solution
-    (scipy's definitions: huber rho'(z) = min(1, z^-1/2), soft_l1 (1 + z)^-1/2): the
-    iteratively reweighted least-squares problem the robust fit solves, whose covariance is
-    (J^T W J)^-1; None for the linear loss (every weight 1)."""
+def robust_psi(weighted_residual: np.ndarray, settings: SolverSettings
+               ) -> tuple[np.ndarray, np.ndarray] | None:
+    """(psi, psi') per row of the robust loss at the solution, for rows r (in sigmas): the
+    loss is f^2 rho(z) / 2 with z = (r / f)^2 (scipy's huber: rho'(z) = min(1, z^-1/2);
+    soft_l1: (1 + z)^-1/2), so psi = rho'(z) r and psi' = rho'(z) + 2 z rho''(z); None for
+    the linear loss (psi = r)."""
     if settings.loss == "linear":
         return None
-    z = (weighted_residual / settings.f_scale) ** 2
+    r = np.asarray(weighted_residual, dtype=float)
+    z = (r / settings.f_scale) ** 2
     if settings.loss == "huber":
-        return np.where(z <= 1.0, 1.0, 1.0 / np.sqrt(np.maximum(z, 1.0)))
-    return 1.0 / np.sqrt(1.0 + z)  # soft_l1
+        inside = z <= 1.0
+        return np.where(inside, r, np.sign(r) * settings.f_scale), inside.astype(float)
+    return r / np.sqrt(1.0 + z), (1.0 + z) ** -1.5  # soft_l1
+
+
+def robust_variance_ratio(settings: SolverSettings) -> float:
+    """E[psi^2] / E[psi']^2 for unit Gaussian rows: the variance of a robust estimate over
+    the least-squares one's when the stated sigmas are the noise (huber, f = 1: 1.107)."""
+    def terms(r: float) -> tuple[float, float]:
+        found = robust_psi(np.array([r]), settings)
+        return (r, 1.0) if found is None else (float(found[0][0]), float(found[1][0]))
+
+    def expectation(function) -> float:
+        return float(scipy.integrate.quad(lambda r: function(r) * scipy.stats.norm.pdf(r),
+                                          -np.inf, np.inf)[0])
+
+    return expectation(lambda r: terms(r)[0] ** 2) / expectation(lambda r: terms(r)[1]) ** 2
 
 
 def reduces(problem: CalibrationProblem, settings: SolverSettings) -> bool:

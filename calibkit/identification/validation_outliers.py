@@ -66,7 +66,7 @@ def validation_outliers(space: ParameterSpace, result: IdentificationResult,
     dof = result.equations - len(result.free)
     if len(data) < 3 or dof <= 0 or not result.variance_factor > 0:
         return None
-    factor = result.ssq_history[-1] / dof
+    factor = result.residual_variance  # a robust fit's leaves out the outliers it resisted
     if not factor > MIN_VARIANCE_FACTOR:
         return None
     problem = CalibrationProblem(space, data)
@@ -75,7 +75,7 @@ def validation_outliers(space: ParameterSpace, result: IdentificationResult,
     k = data.rows_per_pose
     rows = residual.reshape(len(data), k)
     blocks = jacobian.reshape(len(data), k, len(free))
-    unscaled = result.covariance / result.variance_factor  # (J^T W J)^-1
+    unscaled = result.covariance / result.variance_factor  # (J^T J)^-1, J weighted
     spread = np.eye(k) + np.einsum("nrc,cd,nsd->nrs", blocks, unscaled, blocks)
     statistic = np.einsum("nr,nr->n", rows, np.linalg.solve(spread, rows[..., None])[..., 0])
     statistic /= factor * k
