@@ -27,12 +27,12 @@ from calibkit.export.calibrated_urdf import (
     TOOL_FRAME,
     CalibratedUrdf,
     calibrated_urdf,
-    split_twist,
 )
 from calibkit.io.measurements_csv import format_measurements
 from calibkit.measurements import MeasurementKind, MeasurementSet
 from calibkit.model.base_fold import base_parameters
 from calibkit.model.parametric import ParametricModel
+from calibkit.model.segment_change import split_twist
 from calibkit.model.urdf_chain import UrdfChain
 from calibkit.model.urdf_writer import chain_to_urdf
 from calibkit.robots import example_robot_data
@@ -653,6 +653,16 @@ def test_tracker_data_called_base_known_is_refused(tmp_path, capsys):
     with pytest.raises(InputError, match="moves joint 1's frame 1[0-9]{3} mm"):
         ck.identify(robot("ur5"), measured, ck.IdentifyOptions(model="complete"),
                     registration=pin.SE3.Identity())
+    # a joint 1 zero 70 mrad off (base_rz stands in for it in the complete model) is the
+    # robot's own, about joint 1's axis: not another frame
+    ur5 = robot("ur5")
+    values = ur5.chain.table.nominal().copy()
+    values[ur5.chain.table.index("theta1")] += 0.07
+    joints = configurations(ur5.chain, 40, rng)
+    offset = ck.simulate_measurements(ur5, joints, values)
+    for model in ("complete", "offsets"):
+        fit = ck.identify(ur5, offset, ck.IdentifyOptions(model=model), base_known=True)
+        assert fit.rms(offset)["position_mm"] < 1e-6
 
 
 def test_candidates_accepts_the_written_urdf_with_self_collision(tmp_path):

@@ -9,7 +9,6 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
-import pinocchio as pin
 
 from calibkit.api.argument_checks import optional_instance, progress_argument
 from calibkit.arguments import flag, instance
@@ -18,6 +17,7 @@ from calibkit.identification.problem import CalibrationProblem
 from calibkit.io.atomic import write_folder
 from calibkit.io.json_files import json_text
 from calibkit.io.parameters_csv import read_compliances, read_parameters
+from calibkit.model.segment_change import set_up_change
 from calibkit.report.figures import (
     FigureTask,
     position_error_norms_mm,
@@ -124,15 +124,12 @@ SET_UP_DEVIATION_RAD = 0.05
 
 
 def _check_set_up_deviations(robot: Robot, values: np.ndarray, path: str) -> None:
-    """An InputError where the deviations move the base or tool segment (base_*, tool_*,
-    link 0 and L) by more than SET_UP_DEVIATION_M or _RAD."""
-    chain, nominal = robot.chain, robot.chain.table.nominal()
-    for segment, what, names in ((0, "base", "base_x..base_rz, theta0, d0"),
-                                 (chain.n_joints, "tool", "tool_x..tool_rz, the L rows")):
-        change = chain.segment_transform(segment, nominal).actInv(
-            chain.segment_transform(segment, values))
-        shift, turn = float(np.linalg.norm(change.translation)), float(
-            np.linalg.norm(pin.log3(change.rotation)))
+    """An InputError where the deviations move the base or tool segment by more than
+    SET_UP_DEVIATION_M or _RAD (a joint's zero offset, about its own axis, not counted:
+    ``model.segment_change``)."""
+    for tool, what, names in ((False, "base", "base_x..base_rz, theta0, d0, link 1's"),
+                              (True, "tool", "tool_x..tool_rz, the L rows, link N's")):
+        shift, turn = set_up_change(robot.chain, values, tool)
         if shift > SET_UP_DEVIATION_M or turn > SET_UP_DEVIATION_RAD:
             raise InputError(
                 f"the deviations move the {what} {shift * 1e3:.4g} mm and {turn * 1e3:.4g} mrad "

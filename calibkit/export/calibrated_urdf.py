@@ -37,6 +37,7 @@ from calibkit.errors import InputError
 from calibkit.export.urdf_document import FIXED, UrdfDocument
 from calibkit.model.base_fold import BASE_NAMES
 from calibkit.model.chain import KinematicChain
+from calibkit.model.segment_change import split_twist
 from calibkit.model.urdf_writer import chain_to_urdf
 from calibkit.robots.registry import Robot
 
@@ -150,18 +151,6 @@ def _check_writable(path: str, version: tuple[int, int] | None, base: str, tip: 
     a script identifies many times on one robot)."""
     document = UrdfDocument(path)
     _ChainLayout(document, document.frame_link(base), document.frame_link(tip), joint_names)
-
-
-def split_twist(correction: pin.SE3) -> tuple[pin.SE3, pin.SE3]:
-    """(Rz(phi) Tz(delta), remainder) with ``correction = Rz(phi) Tz(delta) remainder``: the
-    twist about and translation along z (swing-twist split), and what is left, which turns
-    about an axis normal to z and moves normal to z. The remainder is the identity exactly
-    when ``correction`` is a motion along and about z."""
-    quaternion = pin.Quaternion(correction.rotation)
-    phi = 2.0 * np.arctan2(quaternion.z, quaternion.w)
-    twist = pin.SE3(pin.exp3(np.array([0.0, 0.0, phi])),
-                    np.array([0.0, 0.0, correction.translation[2]]))
-    return twist, twist.actInv(correction)
 
 
 class _ChainLayout:

@@ -26,6 +26,7 @@ from calibkit.identification.problem import CalibrationProblem, ParameterSpace
 from calibkit.identification.solvers import SolverSettings, solve
 from calibkit.identification.stepwise import forward_selection
 from calibkit.measurements import MeasurementSet
+from calibkit.model.segment_change import set_up_change
 from calibkit.robots.registry import Robot
 from calibkit.selection.select import PoseSelection, SelectionSettings, select_poses
 from calibkit.units import m_to_mm
@@ -163,14 +164,11 @@ KNOWN_BASE_MOVE_RAD = 0.05
 def known_base_moved(prepared: PreparedProblem, values: np.ndarray) -> InputError | None:
     """The error for a fit with the base known (the data in the robot frame) that moves
     joint 1's frame on the base link by more than KNOWN_BASE_MOVE_M or _RAD (chain
-    ``values``, m and rad): the data are in another frame; None otherwise."""
+    ``values``, m and rad; a turn about and shift along joint 1's axis, its zero offset, not
+    counted: ``model.segment_change``): the data are in another frame; None otherwise."""
     if prepared.identify_base:
         return None
-    chain = prepared.chain
-    change = chain.segment_transform(0, chain.table.nominal()).actInv(
-        chain.segment_transform(0, values))
-    shift_m = float(np.linalg.norm(change.translation))
-    turn_rad = float(np.linalg.norm(pin.log3(change.rotation)))
+    shift_m, turn_rad = set_up_change(prepared.chain, values)
     if shift_m <= KNOWN_BASE_MOVE_M and turn_rad <= KNOWN_BASE_MOVE_RAD:
         return None
     return InputError(

@@ -1,0 +1,39 @@
+"""How far a parameter vector moves a chain's base or tool segment from the nominal one,
+leaving out what its joint makes of it: a turn about, and a shift along, the joint's own axis
+(joint 1's zero offset, or base_rz standing in for it in the complete model; a tool's twist
+about the last joint) is a calibration's business; a base metres away is another frame."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+from calibkit.model.chain import KinematicChain
+
+
+def split_twist(correction: pin.SE3) -> tuple[pin.SE3, pin.SE3]:
+    """(Rz(phi) Tz(delta), remainder) with ``correction = Rz(phi) Tz(delta) remainder``: the
+    twist about and translation along z (swing-twist split), and what is left, which turns
+    about an axis normal to z and moves normal to z. The remainder is the identity exactly
+    when ``correction`` is a motion along and about z."""
+    quaternion = pin.Quaternion(correction.rotation)
+    phi = 2.0 * np.arctan2(quaternion.z, quaternion.w)
+    twist = pin.SE3(pin.exp3(np.array([0.0, 0.0, phi])),
+                    np.array([0.0, 0.0, correction.translation[2]]))
+    return twist, twist.actInv(correction)
+
+
+def set_up_change(chain: KinematicChain, values: np.ndarray, tool: bool = False
+                  ) -> tuple[float, float]:
+    """(m, rad): the translation and rotation angle by which ``values`` move the base segment
+    (reference frame to joint 1's frame; ``tool``: the last joint's frame to the tip) from
+    the nominal one, without their twist about and along that joint's axis."""
+    nominal = chain.table.nominal()
+    k = chain.n_joints if tool else 0
+    before, after = chain.segment_transform(k, nominal), chain.segment_transform(k, values)
+    # in the joint's own frame, whose z is its axis: at the segment's end for the base,
+    # at its start for the tool
+    change = after * before.inverse() if tool else before.actInv(after)
+    _, remainder = split_twist(change)
+    return (float(np.linalg.norm(remainder.translation)),
+            float(np.linalg.norm(pin.log3(remainder.rotation))))
