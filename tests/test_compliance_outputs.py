@@ -314,3 +314,20 @@ def test_read_compliance_gives_the_calibrations_compliances_under_the_payload_at
     geometric.write_text("\n".join(line for line in path.read_text().splitlines()
                                    if not re.match(r"c\d,", line)) + "\n")
     assert ck.read_compliance(geometric, irb6600, payload_mass_kg=0.0) is None
+
+
+def test_read_compliance_names_its_own_arguments(irb6600, tmp_path):
+    """Its errors named ComplianceSetup.from_mm's arguments (`gravity_direction`,
+    `payload_com_tip_mm` in mm for a centre of mass given in m)."""
+    import calibkit as ck
+
+    path = tmp_path / "parameters.csv"
+    rows = [f"c{k},urad/Nm,0,1.0,1000,,I" for k in range(1, 7)]
+    lines = format_parameters(irb6600.chain.table, irb6600.chain.table.nominal()).splitlines()
+    path.write_text("\n".join([*lines, *rows]) + "\n")
+    for arguments, named in ((dict(gravity="wall"), "`gravity` must be"),
+                             (dict(gravity=(0, 0, 0)), "`gravity` must be"),
+                             (dict(payload_com_tip_m=(0, 0, 50)), "`payload_com_tip_m` must be "
+                                                                  "within 10 m")):
+        with pytest.raises(InvalidOption, match=re.escape(named)):
+            ck.read_compliance(path, irb6600, payload_mass_kg=1.0, **arguments)

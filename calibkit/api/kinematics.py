@@ -14,9 +14,10 @@ from calibkit.api.argument_checks import (
     optional_instance,
     robot_argument,
 )
-from calibkit.arguments import file_path, flag, number, point, rigid_pose, vector
+from calibkit.arguments import file_path, flag, rigid_pose, vector
 from calibkit.dynamics.joint_compliance import JointCompliance
-from calibkit.dynamics.setup import ComplianceSetup, Mount
+from calibkit.dynamics.setup import ComplianceSetup, Mount, gravity_direction
+from calibkit.errors import InvalidOption
 from calibkit.io.parameters_csv import read_compliances
 from calibkit.io.parameters_csv import read_parameters as read_parameters_of_table
 from calibkit.io.parameters_record import recorded_gravity
@@ -53,9 +54,15 @@ def read_compliance(path: str | Path, robot: Robot, *, payload_mass_kg: float,
     if gravity is None:
         recorded = recorded_gravity(path)
         gravity = Mount.FLOOR if recorded is None else tuple(float(v) for v in recorded)
-    mass = number("payload_mass_kg", payload_mass_kg)
-    com = point("payload_com_tip_m", payload_com_tip_m, unit="m, in the tip frame")
-    setup = ComplianceSetup.from_mm(mass, tuple(float(v) * 1e3 for v in com), gravity)
+    try:
+        direction = gravity_direction(gravity)
+        if not np.linalg.norm(direction) > 0:
+            raise ValueError
+    except (InvalidOption, ValueError):
+        raise InvalidOption("gravity", gravity, "floor, ceiling or a non-zero direction x, y, "
+                            "z in the base frame (None: the identified one)") from None
+    setup = ComplianceSetup(payload_mass_kg, payload_com_tip_m,  # type: ignore[arg-type]
+                            direction)  # SI, checked there (a point of 3 numbers)
     return JointCompliance.of(robot, values, setup)
 
 
