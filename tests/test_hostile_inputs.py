@@ -356,6 +356,11 @@ def test_measurements_of_another_robot(workspace, tmp_path, capsys):
                        "--out", tmp_path / "id"], capsys)
     assert status == 3 and one_error_line(err) and "which no calibration of ur5 gives" in err
     assert "the measurements are not of ur5" in err and not (tmp_path / "id").exists()
+    # stopped by its iteration budget there: said so, not "raise --max-iter"
+    status, err = run(["identify", "--robot", "ur5", "--measurements", workspace / "sel.csv",
+                       "--max-iter", "10", "--out", tmp_path / "id"], capsys)
+    assert status == 3 and one_error_line(err)
+    assert "the fit, stopped without converging, is at" in err and "--max-iter" not in err
 
 
 def test_a_fit_far_beyond_any_model_error_warns(workspace, tmp_path, capsys):

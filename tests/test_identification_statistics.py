@@ -214,3 +214,27 @@ def test_robust_standard_errors_are_the_spread_of_robust_estimates(irb6600, spac
                               IdentifyOptions(model="thesis", solver=SolverSettings(loss=loss)))
             assert stated.understated_sigmas_warning is None, (loss, blunders)
             assert 0.8 < stated.robust_scale_ratio < 1.25, stated.robust_scale_ratio
+
+
+def test_scipys_evaluation_budget_running_out_is_not_convergence(irb6600, space, monkeypatch):
+    """scipy's status 0 (its evaluation budget spent, which the iteration budget usually
+    ends first) is no convergence, whatever point it returns; statuses 1-4 are."""
+    import scipy.optimize
+
+    rng = np.random.default_rng(41)
+    data = pose_data(space, table_5_1_robot(space), random_joints(irb6600.chain, 30, rng),
+                     rng=rng)
+    real = scipy.optimize.least_squares
+    outcomes = {}
+    for status in (0, 2):
+        def stopped(*args, status=status, **kwargs):
+            result = real(*args, **kwargs)
+            result.status = status
+            result.message = f"status {status}"
+            return result
+
+        monkeypatch.setattr(solvers.scipy.optimize, "least_squares", stopped)
+        outcomes[status] = identify(irb6600.chain, data, IdentifyOptions(
+            solver=SolverSettings(loss="huber")))
+    assert not outcomes[0].converged and outcomes[0].message == "status 0"
+    assert outcomes[2].converged
