@@ -239,3 +239,15 @@ def test_a_blunder_among_the_held_out_poses_is_named():
     near = ck.identify(robot, data.subset(range(24)), base_known=True,
                        validation=data.subset(range(24, 64)))
     assert near.validation_rms()["position_mm"] > 0.2 and near.validation_outliers.lines == ()
+
+
+def test_the_f_quantile_is_scipy_stats(capsys):
+    """The validation test's F quantile through the incomplete beta function is scipy.stats'
+    (imported only here: it costs a command 0.2 s), down to the 1e-8 tails it is used at."""
+    import scipy.stats
+
+    from calibkit.identification.validation_outliers import f_quantile_above
+
+    for probability, dfn, dfd in ((1e-8, 6, 94), (1e-6, 3, 12), (0.3, 2, 10), (1e-7, 9, 500)):
+        assert f_quantile_above(probability, dfn, dfd) == pytest.approx(
+            scipy.stats.f.isf(probability, dfn, dfd), rel=1e-8)

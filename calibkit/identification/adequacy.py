@@ -25,7 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg
-import scipy.stats
+import scipy.special
 
 from calibkit.identification.identifiability import structural_identifiability
 from calibkit.identification.identify import IdentificationResult, position_rms_m
@@ -146,7 +146,7 @@ def complete_model_check(problem: CalibrationProblem, result: IdentificationResu
     ssq, remaining = float(vector @ vector), float(after @ after)
     reduction = max(ssq - remaining, 0.0)
     f_statistic = (reduction / extra) / (remaining / dof) if remaining > 0 else float("inf")
-    p_value = float(scipy.stats.f.sf(f_statistic, extra, dof))
+    p_value = float(scipy.special.fdtrc(extra, dof, f_statistic))  # F's survival function
     if at.jacobian is None:  # the residual after the step, block by block as the Jacobian
         after = at.residual.copy()
         scale = unit_scale(problem, complete)

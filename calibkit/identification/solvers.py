@@ -12,10 +12,8 @@ from dataclasses import dataclass, field
 from enum import StrEnum
 
 import numpy as np
-import scipy.integrate
 import scipy.linalg
 import scipy.optimize
-import scipy.stats
 
 from calibkit.arguments import integer, number
 from calibkit.errors import InvalidOption, choice
@@ -175,9 +173,12 @@ def robust_variance_ratio(settings: SolverSettings) -> float:
         found = robust_psi(np.array([r]), settings)
         return (r, 1.0) if found is None else (float(found[0][0]), float(found[1][0]))
 
+    import scipy.integrate  # noqa: PLC0415 - robust losses only (0.25 s to import)
+
     def expectation(function) -> float:
-        return float(scipy.integrate.quad(lambda r: function(r) * scipy.stats.norm.pdf(r),
-                                          -np.inf, np.inf)[0])
+        return float(scipy.integrate.quad(
+            lambda r: function(r) * np.exp(-r * r / 2) / np.sqrt(2 * np.pi), -np.inf,
+            np.inf)[0])
 
     return expectation(lambda r: terms(r)[0] ** 2) / expectation(lambda r: terms(r)[1]) ** 2
 

@@ -14,7 +14,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.stats
+import scipy.special
 
 from calibkit.identification.identify import IdentificationResult, position_rms_m
 from calibkit.identification.problem import CalibrationProblem, ParameterSpace
@@ -58,6 +58,14 @@ class ValidationOutliers:
                 "rms_position_without_mm": self.rms_without_mm, "false_alarm": FALSE_ALARM}
 
 
+def f_quantile_above(probability: float, dfn: int, dfd: int) -> float:
+    """The x with P(F(dfn, dfd) > x) = ``probability`` (scipy.stats.f.isf, through the
+    incomplete beta function: P(F > x) = I_y(dfd / 2, dfn / 2), y = dfd / (dfd + dfn x);
+    scipy.special, not scipy.stats, whose import costs a command 0.2 s)."""
+    y = float(scipy.special.betaincinv(dfd / 2, dfn / 2, probability))
+    return dfd * (1.0 - y) / (dfn * y)
+
+
 def validation_outliers(space: ParameterSpace, result: IdentificationResult,
                         values: np.ndarray, data: MeasurementSet) -> ValidationOutliers | None:
     """The held-out poses of ``data`` that the fit ``result`` (at ``values``, in the chart
@@ -79,7 +87,7 @@ def validation_outliers(space: ParameterSpace, result: IdentificationResult,
     spread = np.eye(k) + np.einsum("nrc,cd,nsd->nrs", blocks, unscaled, blocks)
     statistic = np.einsum("nr,nr->n", rows, np.linalg.solve(spread, rows[..., None])[..., 0])
     statistic /= factor * k
-    limit = scipy.stats.f.isf(FALSE_ALARM / len(data), k, dof)
+    limit = f_quantile_above(FALSE_ALARM / len(data), k, dof)
     flagged = np.flatnonzero(statistic > limit)
     kept = np.setdiff1d(np.arange(len(data)), flagged)
     without = m_to_mm(position_rms_m(data.subset(kept), rows[kept].ravel())) if len(kept) \
