@@ -17,7 +17,7 @@ from calibkit.identification.problem import CalibrationProblem
 from calibkit.io.atomic import write_folder
 from calibkit.io.json_files import json_text
 from calibkit.io.parameters_csv import read_compliances, read_parameters
-from calibkit.model.segment_change import set_up_change
+from calibkit.model.segment_change import ANOTHER_FRAME_M, ANOTHER_FRAME_RAD, set_up_change
 from calibkit.report.figures import (
     FigureTask,
     position_error_norms_mm,
@@ -119,8 +119,8 @@ def simulate(settings: SimulationSettings | None = None, *, robot: Robot | None 
 # robot's error but another frame: the tracker's base that a calibration with the base
 # identified writes into base_x..base_rz (its parameters.csv as deviations simulated a robot
 # 1.7 m away and validated at 20 mm, exit 0)
-SET_UP_DEVIATION_M = 0.05
-SET_UP_DEVIATION_RAD = 0.05
+SET_UP_DEVIATION_M = ANOTHER_FRAME_M
+SET_UP_DEVIATION_RAD = ANOTHER_FRAME_RAD
 
 
 def _check_set_up_deviations(robot: Robot, values: np.ndarray, path: str) -> None:

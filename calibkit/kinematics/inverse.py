@@ -32,6 +32,7 @@ from calibkit.kinematics.configuration import (
 from calibkit.kinematics.numerical import solve_numerical_ik
 from calibkit.model.chain import JointType, KinematicChain
 from calibkit.model.parametric import ParametricModel
+from calibkit.model.segment_change import ANOTHER_FRAME_M, ANOTHER_FRAME_RAD
 from calibkit.robots.registry import Robot
 
 # Calibration changes link lengths by millimetres: a target the calibrated arm reaches at full
@@ -46,8 +47,8 @@ SEED_LIMIT_MARGIN_RAD = 0.1
 # A base or tool segment farther than this from the nominal one is another frame (a tracker's
 # frame identified as the base, a probe's tip as the tool), not a calibration's millimetres
 # and milliradians
-FRAME_CHANGE_M = 0.05
-FRAME_CHANGE_RAD = 0.05
+FRAME_CHANGE_M = ANOTHER_FRAME_M
+FRAME_CHANGE_RAD = ANOTHER_FRAME_RAD
 
 
 @dataclass(frozen=True, eq=False)

@@ -10,6 +10,13 @@ import pinocchio as pin
 
 from calibkit.model.chain import KinematicChain
 
+# A base or tool segment farther than this from the nominal one (turns about and shifts
+# along its joint's axis left out) is not a robot's error but another frame: the tracker's
+# that a base identified carries, or that a complete model's base_* absorb from tracker data
+# said to be in the robot frame
+ANOTHER_FRAME_M = 0.05
+ANOTHER_FRAME_RAD = 0.05
+
 
 def split_twist(correction: pin.SE3) -> tuple[pin.SE3, pin.SE3]:
     """(Rz(phi) Tz(delta), remainder) with ``correction = Rz(phi) Tz(delta) remainder``: the

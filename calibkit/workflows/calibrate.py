@@ -26,7 +26,7 @@ from calibkit.identification.problem import CalibrationProblem, ParameterSpace
 from calibkit.identification.solvers import SolverSettings, solve
 from calibkit.identification.stepwise import forward_selection
 from calibkit.measurements import MeasurementSet
-from calibkit.model.segment_change import set_up_change
+from calibkit.model.segment_change import ANOTHER_FRAME_M, ANOTHER_FRAME_RAD, set_up_change
 from calibkit.robots.registry import Robot
 from calibkit.selection.select import PoseSelection, SelectionSettings, select_poses
 from calibkit.units import m_to_mm
@@ -157,8 +157,8 @@ def markers_on_last_axis(prepared: PreparedProblem) -> PreparedProblem | None:
 # With the base known, joint 1's frame farther than this from where the URDF puts it on the
 # base link is not a calibration's millimetres and milliradians but another frame (the
 # tracker's): a complete model's base parameters absorb it, and fit the data perfectly
-KNOWN_BASE_MOVE_M = 0.05
-KNOWN_BASE_MOVE_RAD = 0.05
+KNOWN_BASE_MOVE_M = ANOTHER_FRAME_M
+KNOWN_BASE_MOVE_RAD = ANOTHER_FRAME_RAD
 
 
 def known_base_moved(prepared: PreparedProblem, values: np.ndarray) -> InputError | None:
