@@ -8,6 +8,7 @@ torque of the problem's poses (:func:`unit_scale`)."""
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 from enum import StrEnum
 
@@ -169,6 +170,12 @@ def robust_psi(weighted_residual: np.ndarray, settings: SolverSettings
 def robust_variance_ratio(settings: SolverSettings) -> float:
     """E[psi^2] / E[psi']^2 for unit Gaussian rows: the variance of a robust estimate over
     the least-squares one's when the stated sigmas are the noise (huber, f = 1: 1.107)."""
+    return _robust_variance_ratio(str(settings.loss), float(settings.f_scale))
+
+
+@functools.lru_cache(maxsize=16)
+def _robust_variance_ratio(loss: str, f_scale: float) -> float:
+    settings = SolverSettings(loss=Loss(loss), f_scale=f_scale)
     def terms(r: float) -> tuple[float, float]:
         found = robust_psi(np.array([r]), settings)
         return (r, 1.0) if found is None else (float(found[0][0]), float(found[1][0]))
