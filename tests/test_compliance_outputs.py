@@ -327,7 +327,12 @@ def test_read_compliance_names_its_own_arguments(irb6600, tmp_path):
     path.write_text("\n".join([*lines, *rows]) + "\n")
     for arguments, named in ((dict(gravity="wall"), "`gravity` must be"),
                              (dict(gravity=(0, 0, 0)), "`gravity` must be"),
+                             (dict(gravity=(1e308, 1e308, 0)), "`gravity` must be"),
                              (dict(payload_com_tip_m=(0, 0, 50)), "`payload_com_tip_m` must be "
                                                                   "within 10 m")):
         with pytest.raises(InvalidOption, match=re.escape(named)):
             ck.read_compliance(path, irb6600, payload_mass_kg=1.0, **arguments)
+    geometric = tmp_path / "geometric.csv"  # checked there too, though nothing is read
+    geometric.write_text("\n".join(lines) + "\n")
+    with pytest.raises(InvalidOption, match="payload_mass_kg"):
+        ck.read_compliance(geometric, irb6600, payload_mass_kg=-1.0)

@@ -1334,8 +1334,12 @@ def test_a_deviations_file_that_moves_the_base_to_another_frame_is_refused(root,
     true robot's millimetres pass, in the base as elsewhere."""
     lines = (root / "examples" / "irb6600" / "true_parameters.csv").read_text().splitlines()
     theta1 = next(line for line in lines if line.startswith("theta1,")).split(",")
-    for base_x_mm, status in (("1500", 2), ("3", 0), ("theta1 + 60 mrad", 0)):
-        if base_x_mm.startswith("theta1"):  # a joint zero, about joint 1's own axis
+    for base_x_mm, status in (("1500", 2), ("3", 0), ("theta1 + 60 mrad", 0),
+                              ("base_z 1500", 2)):
+        if base_x_mm.startswith("base_z"):  # along joint 1's axis: still another frame
+            edited = [line if not line.startswith("base_z,") else
+                      "base_z,mm,0,1500,1500000,," for line in lines]
+        elif base_x_mm.startswith("theta1"):  # a joint zero, about joint 1's own axis
             value = float(theta1[3]) + 0.06
             edited = [line if not line.startswith("theta1,") else
                       f"theta1,rad,{theta1[2]},{value},{(value - float(theta1[2])) * 1e3},,"
@@ -1343,14 +1347,14 @@ def test_a_deviations_file_that_moves_the_base_to_another_frame_is_refused(root,
         else:
             edited = [line if not line.startswith("base_x,") else
                       f"base_x,mm,0,{base_x_mm},{float(base_x_mm) * 1e3},," for line in lines]
-        path = tmp_path / f"deviations_{base_x_mm.split()[0]}.csv"
+        path = tmp_path / f"deviations_{base_x_mm.replace(' ', '_')}.csv"
         path.write_text("\n".join(edited) + "\n")
-        out = tmp_path / f"sim_{base_x_mm.split()[0]}"
+        out = tmp_path / f"sim_{base_x_mm.replace(' ', '_')}"
         got, err = run(["simulate", "--deviations", path, "--candidates", "60", "--select",
                         "12", "--random-sets", "2", "--no-report", "--out", out], capsys)
         assert got == status, err
         if status == 2:
-            assert re.search(r"the deviations move the base 150\d mm and [\d.]+ mrad", err)
+            assert re.search(r"the deviations move the base 150\d mm and [\d.]+ mrad", err), err
             assert not out.exists()
 
 

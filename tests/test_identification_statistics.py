@@ -189,11 +189,14 @@ def test_robust_standard_errors_are_the_spread_of_robust_estimates(irb6600, spac
     spread), and a reweighted variant of it 20 % too small on clean data. Huber's M-estimator
     covariance, (J^T J)^-1 sum(psi^2) / (n - p) / mean(psi')^2, is the spread of the
     estimates over 30 noise seeds (median over the parameters within 0.85-1.2 of it, each
-    parameter within 0.55-1.6: a 30-sample standard deviation's range with margin). With the
-    file's true sigmas no "understated sigmas" warning is raised by the resisted outliers."""
+    parameter within 0.55-1.6: a 30-sample standard deviation's range with margin), at
+    f_scale 1 and 0.5 (Huber's small-sample K^2: 15 % small without it). With the file's true
+    sigmas no "understated sigmas" warning is raised by the resisted outliers; with sigmas 4
+    times too small the robust scale (from the median absolute residual) says 4 (3.2-4.8:
+    one set of 240 rows, and a fit that passes through p of them)."""
     true_values = table_5_1_robot(space)
     joints = random_joints(irb6600.chain, 40, np.random.default_rng(50))
-    for loss in ("huber", "soft_l1"):
+    for loss, f_scale in (("huber", 1.0), ("soft_l1", 1.0), ("huber", 0.5)):
         for blunders in ((), (3, 17, 29)):
             estimates, errors = [], []
             for seed in range(30):
@@ -203,7 +206,7 @@ def test_robust_standard_errors_are_the_spread_of_robust_estimates(irb6600, spac
                 positions[list(blunders), 0, 0] += 3e-3
                 blundered = replace(data, positions=positions)
                 fit = identify(irb6600.chain, blundered, IdentifyOptions(
-                    model="thesis", solver=SolverSettings(loss=loss),
+                    model="thesis", solver=SolverSettings(loss=loss, f_scale=f_scale),
                     variance_factor="a-posteriori"))
                 estimates.append(fit.estimate[list(fit.free)])
                 errors.append(fit.std_error[list(fit.free)])
@@ -211,9 +214,37 @@ def test_robust_standard_errors_are_the_spread_of_robust_estimates(irb6600, spac
             assert 0.85 < np.median(ratio) < 1.2 and 0.55 < ratio.min() and ratio.max() < 1.6, \
                 (loss, blunders, np.round(np.median(ratio), 3), np.round(ratio, 2))
             stated = identify(irb6600.chain, replace(blundered, sigmas_from_file=True),
-                              IdentifyOptions(model="thesis", solver=SolverSettings(loss=loss)))
+                              IdentifyOptions(model="thesis", solver=SolverSettings(
+                                  loss=loss, f_scale=f_scale)))
             assert stated.understated_sigmas_warning is None, (loss, blunders)
             assert 0.8 < stated.robust_scale_ratio < 1.25, stated.robust_scale_ratio
+            # noise 4 times the stated sigmas: the robust scale says 4 (it had said 3.15)
+            noisy = pose_data(space, true_values, joints, noise=(2e-4, 1e-3),
+                              rng=np.random.default_rng(7))
+            noisy_positions = noisy.positions.copy()
+            noisy_positions[list(blunders), 0, 0] += 1.2e-2
+            understated = replace(noisy, positions=noisy_positions,
+                                  sigma_position=noisy.sigma_position / 4,
+                                  sigma_rotation=noisy.pose_sigma_rotation() / 4,
+                                  sigmas_from_file=True)
+            told = identify(irb6600.chain, understated, IdentifyOptions(
+                model="thesis", solver=SolverSettings(loss=loss, f_scale=f_scale)))
+            assert 3.2 < told.robust_scale_ratio < 4.8, told.robust_scale_ratio
+            assert "residual scale is" in told.understated_sigmas_warning
+    # the loss's scale a quarter of the noise (f_scale 0.5, noise twice the stated sigmas):
+    # Huber's small-sample K^2 matters (the spread 1.4 times the errors without it)
+    estimates, errors = [], []
+    for seed in range(30):
+        data = pose_data(space, true_values, joints, noise=(1e-4, 5e-4),
+                         rng=np.random.default_rng(800 + seed))
+        fit = identify(irb6600.chain, replace(data, sigma_position=data.sigma_position / 2,
+                                              sigma_rotation=data.pose_sigma_rotation() / 2),
+                       IdentifyOptions(model="thesis", solver=SolverSettings(
+                           loss="huber", f_scale=0.5), variance_factor="a-posteriori"))
+        estimates.append(fit.estimate[list(fit.free)])
+        errors.append(fit.std_error[list(fit.free)])
+    ratio = np.std(estimates, axis=0, ddof=1) / np.mean(errors, axis=0)
+    assert 0.9 < np.median(ratio) < 1.27, np.round(np.median(ratio), 3)
 
 
 def test_scipys_evaluation_budget_running_out_is_not_convergence(irb6600, space, monkeypatch):

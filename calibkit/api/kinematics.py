@@ -48,22 +48,24 @@ def read_compliance(path: str | Path, robot: Robot, *, payload_mass_kg: float,
     in the base frame) defaults to the direction the compliances were identified with, which
     the parameters.json beside the file records (a robot stays on its mount), else floor."""
     robot = robot_argument(robot)
-    values = read_compliances(file_path("path", path), robot.chain)
-    if values is None:
-        return None
+    path = file_path("path", path)
+    given = gravity
     if gravity is None:
         recorded = recorded_gravity(path)
         gravity = Mount.FLOOR if recorded is None else tuple(float(v) for v in recorded)
     try:
         direction = gravity_direction(gravity)
-        if not np.linalg.norm(direction) > 0:
+        with np.errstate(over="ignore", invalid="ignore"):
+            length = float(np.linalg.norm(direction))
+        if not (np.isfinite(length) and length > 0):
             raise ValueError
     except (InvalidOption, ValueError):
-        raise InvalidOption("gravity", gravity, "floor, ceiling or a non-zero direction x, y, "
-                            "z in the base frame (None: the identified one)") from None
+        raise InvalidOption("gravity", given, "floor, ceiling or a finite non-zero direction "
+                            "x, y, z in the base frame (None: the identified one)") from None
     setup = ComplianceSetup(payload_mass_kg, payload_com_tip_m,  # type: ignore[arg-type]
                             direction)  # SI, checked there (a point of 3 numbers)
-    return JointCompliance.of(robot, values, setup)
+    values = read_compliances(path, robot.chain)  # the arguments checked first, file or not
+    return None if values is None else JointCompliance.of(robot, values, setup)
 
 
 def forward_kinematics(robot: Robot, joints: np.ndarray, values: np.ndarray | None = None,

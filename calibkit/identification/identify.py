@@ -200,11 +200,11 @@ class IdentificationResult:
     stand_ins: tuple[str, ...] = ()
     equations: int = 0  # residual rows of the fit (0: not recorded)
     loss: str = "linear"  # the solver's loss (SolverSettings.loss)
-    # the rows' variance the fit leaves, in sigmas^2: SSQ / (n - p), or for a robust loss
-    # Huber's sum(psi^2) / (n - p) / mean(psi')^2 (the outliers it resisted left out)
+    # the rows' noise variance the fit leaves, in sigmas^2: SSQ / (n - p), or for a robust
+    # loss from the median absolute residual (the outliers it resisted left out)
     residual_variance: float = float("nan")
-    # for a robust loss: the fit's residual scale over the stated sigmas (1 where they are
-    # the noise), from residual_variance over its Gaussian value; None for least squares
+    # for a robust loss: that noise's scale over the stated sigmas (1 where they are the
+    # noise); None for least squares
     robust_scale_ratio: float | None = None
     variance_from_fit: bool = False  # the covariance scaled by residual_variance (a-posteriori)
 
@@ -254,7 +254,8 @@ class IdentificationResult:
             return None
         if self.robust_scale_ratio is not None:  # the outliers the loss resisted left out
             ratio = self.robust_scale_ratio
-            if self.variance_from_fit or not UNDERSTATED_SIGMA_RATIO < ratio:
+            if self.variance_from_fit or not UNDERSTATED_SIGMA_RATIO < ratio or \
+                    indicator.ratio > GROSS_MODEL_ERROR_RATIO:  # gross_warning says more
                 return None
             return (f"the robust fit's residual scale is {ratio:.3g} times the file's sigmas: "
                     "they are understated (or the model misses an error); the standard "
@@ -424,17 +425,15 @@ def _identify(chain, measurements, options, initial, gravity,
     # sigmas; the plain sum of squares, which still held the outliers the loss resisted,
     # had made the standard errors up to 1.6 times too large
     terms = robust_psi(r, options.solver)
-    residual_variance = ssq / dof if dof > 0 else float("nan")
-    if terms is not None:
-        psi, slope = terms
-        residual_variance = float(psi @ psi) / dof / max(float(np.mean(slope)), 1e-12) ** 2 \
-            if dof > 0 else float("nan")
     use_posterior = options.variance_factor == "a-posteriori" or (
         options.variance_factor == "auto" and not measurements.sigmas_from_file)
-    if use_posterior and dof > 0:
-        factor = residual_variance
+    if terms is None:
+        residual_variance = ssq / dof if dof > 0 else float("nan")
+        factor = residual_variance if (use_posterior and dof > 0) else 1.0
     else:
-        factor = 1.0 if terms is None else robust_variance_ratio(options.solver)
+        residual_variance, posterior = robust_variances(terms, r, dof)
+        factor = posterior if (use_posterior and dof > 0) else \
+            robust_variance_ratio(options.solver)
     r_factor = at.r_factor()
     singular = np.linalg.svd(r_factor, compute_uv=False)
     try:
@@ -449,7 +448,9 @@ def _identify(chain, measurements, options, initial, gravity,
     chart = nearest_chart(space.table, outcome.values, start, free)
     covariance = chart.covariance((root @ root.T) * factor, free)
     leverage = _leverage(problem, outcome.values, free, at, inverse)
-    outliers = _outliers(problem, r, leverage, factor, options.outlier_threshold)
+    # studentized by the noise's variance: the stated one, or the one the fit leaves
+    noise = residual_variance if (use_posterior and dof > 0) else 1.0
+    outliers = _outliers(problem, r, leverage, noise, options.outlier_threshold)
     model_error = _model_error(problem, r, leverage)
     clock.lap("covariance")
     result = IdentificationResult(
@@ -461,8 +462,7 @@ def _identify(chain, measurements, options, initial, gravity,
         observability=observability_indices(singular), outliers=outliers,
         seconds=clock.phases(), model_error=model_error, equations=rows,
         loss=str(options.solver.loss), residual_variance=residual_variance,
-        robust_scale_ratio=None if terms is None else float(np.sqrt(
-            residual_variance / robust_variance_ratio(options.solver))),
+        robust_scale_ratio=None if terms is None else float(np.sqrt(residual_variance)),
         variance_from_fit=bool(use_posterior and dof > 0),
         barely_moving_joints=tuple(barely_moving_joints(chain, measurements.joints)),
         fixed=tuple(space.table[i].name for i in sorted(fixed)), stand_ins=stand_ins)
@@ -471,6 +471,26 @@ def _identify(chain, measurements, options, initial, gravity,
     fit = compliance_fit(problem, result.estimate, result.std_error, result.status(),
                          options.compliance.payload_mass_known)
     return dataclasses.replace(result, compliance=fit)
+
+
+def robust_variances(terms: tuple[np.ndarray, np.ndarray], weighted_residual: np.ndarray,
+                     dof: int) -> tuple[float, float]:
+    """(noise variance, covariance factor), in sigmas^2, of a robust fit with rows' (psi,
+    psi') ``terms`` and ``dof`` redundant equations: the noise from the median absolute
+    residual (1.4826 MAD, over 1 - p/n), which the outliers the loss resisted do not move;
+    the factor of (J^T J)^-1 Huber's sum(psi^2) / (n - p) / mean(psi')^2 times his
+    small-sample K^2, K = 1 + (p / n) var(psi') / mean(psi')^2 (without it the standard
+    errors were 15 % small at f_scale 0.5)."""
+    if dof <= 0:
+        return float("nan"), float("nan")
+    psi, slope = terms
+    n = len(psi)
+    p = n - dof
+    mean_slope = max(float(np.mean(slope)), 1e-12)
+    k = 1.0 + (p / n) * float(np.var(slope)) / mean_slope ** 2
+    posterior = float(psi @ psi) / dof / mean_slope ** 2 * k ** 2
+    noise = (1.4826 * float(np.median(np.abs(weighted_residual)))) ** 2 / (dof / n)
+    return noise, posterior
 
 
 # A studentized residual beyond this is a blunder, not noise (p ~ 1e-23) nor the spread a

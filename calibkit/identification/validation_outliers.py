@@ -74,7 +74,7 @@ def validation_outliers(space: ParameterSpace, result: IdentificationResult,
     dof = result.equations - len(result.free)
     if len(data) < 3 or dof <= 0 or not result.variance_factor > 0:
         return None
-    factor = result.residual_variance  # a robust fit's leaves out the outliers it resisted
+    factor = result.residual_variance  # the noise's (a robust fit's: from its median)
     if not factor > MIN_VARIANCE_FACTOR:
         return None
     problem = CalibrationProblem(space, data)

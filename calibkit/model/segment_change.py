@@ -1,14 +1,16 @@
 """How far a parameter vector moves a chain's base or tool segment from the nominal one,
-leaving out what its joint makes of it: a turn about, and a shift along, the joint's own axis
+leaving out what its joint's own offset makes of it: a revolute joint's turn about its axis
 (joint 1's zero offset, or base_rz standing in for it in the complete model; a tool's twist
-about the last joint) is a calibration's business; a base metres away is another frame."""
+about the last joint), a prismatic joint's shift along it, is a calibration's business; a
+base metres away, along the axis or not, is another frame. Also :func:`split_twist`, the
+swing-twist split of a correction the calibrated URDF folds into its last joint."""
 
 from __future__ import annotations
 
 import numpy as np
 import pinocchio as pin
 
-from calibkit.model.chain import KinematicChain
+from calibkit.model.chain import JointType, KinematicChain
 
 # A base or tool segment farther than this from the nominal one (turns about and shifts
 # along its joint's axis left out) is not a robot's error but another frame: the tracker's
@@ -34,13 +36,19 @@ def set_up_change(chain: KinematicChain, values: np.ndarray, tool: bool = False
                   ) -> tuple[float, float]:
     """(m, rad): the translation and rotation angle by which ``values`` move the base segment
     (reference frame to joint 1's frame; ``tool``: the last joint's frame to the tip) from
-    the nominal one, without their twist about and along that joint's axis."""
+    the nominal one, without what that joint's own offset makes of it: a revolute joint's
+    turn about its axis (the translation, along the axis too, counts), a prismatic joint's
+    shift along it (the rotation counts)."""
     nominal = chain.table.nominal()
     k = chain.n_joints if tool else 0
+    joint = chain.joint_types[-1 if tool else 0]
     before, after = chain.segment_transform(k, nominal), chain.segment_transform(k, values)
     # in the joint's own frame, whose z is its axis: at the segment's end for the base,
     # at its start for the tool
     change = after * before.inverse() if tool else before.actInv(after)
-    _, remainder = split_twist(change)
-    return (float(np.linalg.norm(remainder.translation)),
-            float(np.linalg.norm(pin.log3(remainder.rotation))))
+    translation, rotation = np.array(change.translation), np.array(change.rotation)
+    if joint is JointType.REVOLUTE:  # the turn about z left out: the axis' tilt (swing)
+        angle = float(np.arccos(np.clip(rotation[2, 2], -1.0, 1.0)))
+        return float(np.linalg.norm(translation)), angle
+    translation[2] = 0.0  # prismatic: its shift along z left out
+    return float(np.linalg.norm(translation)), float(np.linalg.norm(pin.log3(rotation)))
