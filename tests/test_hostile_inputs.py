@@ -833,8 +833,11 @@ def test_a_run_started_under_nohup_outlives_the_hang_up(tmp_path):
     assert len((tmp_path / "c.csv").read_text().splitlines()) == 301
 
 
-@pytest.mark.parametrize("signum, delay_s", [(signal.SIGINT, 0.0), (signal.SIGINT, 0.6),
-                                             (signal.SIGINT, 1.4), (signal.SIGHUP, 1.0)])
+# 0.25 s: while the fork server imports its modules (0.47 s since 0.2.8, which no longer
+# preloads matplotlib; before that, 0.6 s fell in that window too)
+@pytest.mark.parametrize("signum, delay_s", [(signal.SIGINT, 0.0), (signal.SIGINT, 0.25),
+                                             (signal.SIGINT, 0.6), (signal.SIGINT, 1.4),
+                                             (signal.SIGHUP, 1.0)])
 def test_ctrl_c_to_the_process_group_with_jobs_is_one_line(signum, delay_s, tmp_path):
     """A Ctrl-C (or a hang-up) at a terminal goes to the whole process group: with --jobs 2
     that includes the fork server (from the start: it imports the workers' modules
