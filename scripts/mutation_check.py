@@ -242,7 +242,7 @@ MUTANTS = [
            "        x = cross if np.dot(cross, normal) >= 0 else -cross\n    else:",
            "        x = normal\n    else:", (T + "test_adapter.py",)),
     Mutant("read_compliance ignores the recorded mount", "calibkit/api/kinematics.py",
-           "        recorded = recorded_gravity(path)", "        recorded = None",
+           "        recorded = read_record(path).gravity", "        recorded = None",
            (T + "test_compliance_outputs.py",)),
     Mutant("a payload centre of mass in metres passes silently",
            "calibkit/cli/compliance_options.py",

@@ -46,17 +46,24 @@ SETUP = ComplianceSetup.from_mm(175.0, (50.0, 0.0, 200.0))
 STIFFNESS = np.asarray(irb6600.ASSUMED_STIFFNESS_NM_PER_RAD)
 
 
-@pytest.fixture(scope="module")
-def fitted_run(irb6600):
-    """(identification, true values, its data)."""
-    gravity = GravityTorques(irb6600, SETUP)
+def compliant_data(irb6600, setup, seed):
+    """(gravity torques, true values, joints, 40 noisy poses) of the IRB 6600 deflecting
+    with STIFFNESS under ``setup``."""
+    gravity = GravityTorques(irb6600, setup)
     space = ParameterSpace.build(irb6600.chain, (), gravity)
-    rng = np.random.default_rng(0)
+    rng = np.random.default_rng(seed)
     true_values = space.table.nominal().copy()
     true_values[space.compliance_indices] = 1.0 / STIFFNESS
     joints = rng.uniform(0.8 * irb6600.chain.lower, 0.8 * irb6600.chain.upper, (40, 6))
     data = simulate_measurements(space, true_values, joints, MeasurementKind.POSE, 5e-5, 2e-4,
                                  rng)
+    return gravity, true_values, joints, data
+
+
+@pytest.fixture(scope="module")
+def fitted_run(irb6600):
+    """(identification, true values, its data)."""
+    gravity, true_values, _, data = compliant_data(irb6600, SETUP, 0)
     options = IdentifyOptions(model="thesis", compliance=ComplianceOptions("all", SETUP))
     return identify(irb6600.chain, data, options, gravity=gravity), true_values, data
 
@@ -281,14 +288,7 @@ def test_read_compliance_gives_the_calibrations_compliances_under_the_payload_at
     import calibkit as ck
 
     ceiling = ComplianceSetup.from_mm(175.0, (50.0, 0.0, 200.0), "ceiling")
-    gravity = GravityTorques(irb6600, ceiling)
-    space = ParameterSpace.build(irb6600.chain, (), gravity)
-    rng = np.random.default_rng(7)
-    true_values = space.table.nominal().copy()
-    true_values[space.compliance_indices] = 1.0 / STIFFNESS
-    joints = rng.uniform(0.8 * irb6600.chain.lower, 0.8 * irb6600.chain.upper, (40, 6))
-    data = simulate_measurements(space, true_values, joints, MeasurementKind.POSE, 5e-5, 2e-4,
-                                 rng)
+    _, _, joints, data = compliant_data(irb6600, ceiling, 7)
     calibration = ck.identify(irb6600, data, IdentifyOptions(
         model="thesis", compliance=ComplianceOptions("all", ceiling)), base_known=True)
     calibration.save(tmp_path / "cal", report=False)

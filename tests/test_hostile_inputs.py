@@ -1232,18 +1232,25 @@ def test_a_utf8_urdf_reads_under_an_ascii_locale(tmp_path):
     assert done.returncode == 0 and done.stdout.split() == ["6"], done.stderr
 
 
+def compliant_parameters(workspace, tmp_path, compliance_urad_per_nm) -> Path:
+    """The workspace's identified parameters.csv with compliance rows c1..c6 (urad/Nm) added,
+    in tmp_path/run (a parameters.json may be put beside it)."""
+    lines = (workspace / "id" / "parameters.csv").read_text().splitlines()
+    compliant = tmp_path / "run" / "parameters.csv"
+    compliant.parent.mkdir()
+    compliant.write_text("\n".join(
+        [*lines, *(f"c{k},urad/Nm,0,{c},0,,I"
+                   for k, c in enumerate(compliance_urad_per_nm, start=1))]) + "\n")
+    return compliant
+
+
 def test_fk_warns_of_a_payload_forgotten_or_without_effect(workspace, tmp_path, capsys):
     """Compliances identified with a payload (parameters.json beside the file records it)
     and no --payload deflect under the links alone (a 175 kg calibration then ran 2.8 mm off
     at use, silently); a --payload without compliances deflects nothing. Each is a warning,
     and the run goes on; compliances identified without a payload (TIAGo's) warn of
     nothing."""
-    lines = (workspace / "id" / "parameters.csv").read_text().splitlines()
-    compliant = tmp_path / "run" / "parameters.csv"
-    compliant.parent.mkdir()
-    compliant.write_text("\n".join(
-        [*lines, *(f"c{k},urad/Nm,0,{0.5 if k == 2 else 0.0},0,,I" for k in range(1, 7))])
-        + "\n")
+    compliant = compliant_parameters(workspace, tmp_path, (0.0, 0.5, 0.0, 0.0, 0.0, 0.0))
     record = compliant.with_name("parameters.json")
     forgotten = "the compliances were identified with a payload of 175 kg"
     geometric = workspace / "id" / "parameters.csv"
@@ -1268,12 +1275,7 @@ def test_fk_keeps_the_mount_the_compliances_were_identified_on(workspace, tmp_pa
     """Compliances identified on a ceiling-mounted robot (parameters.json records gravity
     along +z): fk without --gravity took the floor's, 13 mm off under 175 kg, silently. It
     now takes the recorded direction; a --gravity more than 1 deg from it is warned of."""
-    lines = (workspace / "id" / "parameters.csv").read_text().splitlines()
-    compliant = tmp_path / "run" / "parameters.csv"
-    compliant.parent.mkdir()
-    compliant.write_text("\n".join(
-        [*lines, *(f"c{k},urad/Nm,0,{1.0 if k in (2, 3) else 0.0},0,,I" for k in range(1, 7))])
-        + "\n")
+    compliant = compliant_parameters(workspace, tmp_path, (0.0, 1.0, 1.0, 0.0, 0.0, 0.0))
     compliant.with_name("parameters.json").write_text(json.dumps({"compliance": {
         "identified_with": {"payload_mass_kg": 175.0, "gravity_direction_base": [0, 0, 2]}}}))
     outputs = {}
@@ -1296,12 +1298,7 @@ def test_a_payload_centre_of_mass_in_metres_is_warned_of(workspace, tmp_path, ca
     """--payload 175,0,0,0.2 (metres for 0,0,200 mm) identified the wrist compliances 50 %
     off, silently: a centre of mass within 1 mm of the tip but not at it is warned of, once,
     by every command that takes a payload."""
-    lines = (workspace / "id" / "parameters.csv").read_text().splitlines()
-    compliant = tmp_path / "run" / "parameters.csv"
-    compliant.parent.mkdir()
-    compliant.write_text("\n".join(
-        [*lines, *(f"c{k},urad/Nm,0,{1.0 if k in (2, 3) else 0.0},0,,I" for k in range(1, 7))])
-        + "\n")
+    compliant = compliant_parameters(workspace, tmp_path, (0.0, 1.0, 1.0, 0.0, 0.0, 0.0))
     for payload, warned in (("175,0,0,0.2", True), ("175,0,0,200", False), ("175", False),
                             ("0,0,0,0.2", False)):
         status, err = run(["fk", "--parameters", compliant, "--joints", workspace / "j.csv",

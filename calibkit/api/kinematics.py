@@ -20,7 +20,7 @@ from calibkit.dynamics.setup import ComplianceSetup, Mount, gravity_direction
 from calibkit.errors import InvalidOption
 from calibkit.io.parameters_csv import read_compliances
 from calibkit.io.parameters_csv import read_parameters as read_parameters_of_table
-from calibkit.io.parameters_record import recorded_gravity
+from calibkit.io.parameters_record import read_record
 from calibkit.kinematics.compliant import calibrated_model
 from calibkit.kinematics.inverse import inverse_kinematics as solve_ik
 from calibkit.model.parameters import ParameterTable
@@ -51,7 +51,7 @@ def read_compliance(path: str | Path, robot: Robot, *, payload_mass_kg: float,
     path = file_path("path", path)
     given = gravity
     if gravity is None:
-        recorded = recorded_gravity(path)
+        recorded = read_record(path).gravity
         gravity = Mount.FLOOR if recorded is None else tuple(float(v) for v in recorded)
     try:
         direction = gravity_direction(gravity)

@@ -13,7 +13,7 @@ from calibkit.errors import InputError
 from calibkit.io.columns import read_joints
 from calibkit.io.csv_table import CsvTable
 from calibkit.io.parameters_csv import read_compliances, read_parameters
-from calibkit.io.parameters_record import recorded_gravity, recorded_payload_kg
+from calibkit.io.parameters_record import CalibrationRecord, read_record
 from calibkit.measurements import SIGMA_POSITION_RANGE_MM, SIGMA_ROTATION_RANGE_MRAD
 from calibkit.model.chain import KinematicChain
 from calibkit.robots.registry import Robot, load_robot
@@ -74,15 +74,16 @@ def joint_compliance_of(robot: Robot, parameters_path: str | None, payload_text:
     --payload is given without them, when they were identified with a payload and no
     --payload is given (a payload forgotten deflects nothing), or when --gravity is given
     more than GRAVITY_CHANGE_DEG from the identified direction."""
-    recorded = recorded_gravity(parameters_path)
-    setup = compliance_setup_of(payload_text, gravity_at_use(gravity_text, recorded))
-    return _compliance_under(robot, parameters_path, payload_text, gravity_text, recorded,
+    record = read_record(parameters_path)  # once: the gravity and the payload
+    setup = compliance_setup_of(payload_text, gravity_at_use(gravity_text, record.gravity))
+    return _compliance_under(robot, parameters_path, payload_text, gravity_text, record,
                              setup), setup
 
 
 def _compliance_under(robot: Robot, parameters_path: str | None, payload_text: str | None,
-                      gravity_text: str | None, recorded: np.ndarray | None,
+                      gravity_text: str | None, record: CalibrationRecord,
                       setup: ComplianceSetup) -> JointCompliance | None:
+    recorded = record.gravity
     values = None if parameters_path is None else read_compliances(parameters_path,
                                                                     robot.chain)
     if values is None:
@@ -98,7 +99,7 @@ def _compliance_under(robot: Robot, parameters_path: str | None, payload_text: s
                        f"direction the compliances were identified with ({_vector(recorded)} "
                        "in the base frame, parameters.json beside the parameters file): the "
                        "robot's mount changed, or --gravity is wrong", err=True)
-    calibrated_with = recorded_payload_kg(parameters_path)
+    calibrated_with = record.payload_kg
     if payload_text is None and calibrated_with:
         click.echo(f"warning: the compliances were identified with a payload of "
                    f"{calibrated_with:g} kg (parameters.json beside the parameters file) and "
@@ -114,7 +115,7 @@ GRAVITY_CHANGE_DEG = 1.0
 
 def gravity_at_use(gravity_text: str | None, recorded: np.ndarray | None) -> str | None:
     """The --gravity of a command that uses identified compliances: as given, else the
-    ``recorded`` direction they were identified with (``recorded_gravity`` of
+    ``recorded`` direction they were identified with (``read_record`` of
     :mod:`calibkit.io.parameters_record`), else None (floor)."""
     if gravity_text is not None or recorded is None:
         return gravity_text

@@ -203,10 +203,13 @@ class IdentificationResult:
     # the rows' noise variance the fit leaves, in sigmas^2: SSQ / (n - p), or for a robust
     # loss from the median absolute residual (the outliers it resisted left out)
     residual_variance: float = float("nan")
-    # for a robust loss: that noise's scale over the stated sigmas (1 where they are the
-    # noise); None for least squares
-    robust_scale_ratio: float | None = None
     variance_from_fit: bool = False  # the covariance scaled by residual_variance (a-posteriori)
+
+    @property
+    def robust_scale_ratio(self) -> float | None:
+        """For a robust loss: the noise's scale the fit leaves over the stated sigmas (1
+        where they are the noise); None for least squares."""
+        return None if self.loss == "linear" else float(np.sqrt(self.residual_variance))
 
     @property
     def barely_moving_warning(self) -> str | None:
@@ -462,7 +465,6 @@ def _identify(chain, measurements, options, initial, gravity,
         observability=observability_indices(singular), outliers=outliers,
         seconds=clock.phases(), model_error=model_error, equations=rows,
         loss=str(options.solver.loss), residual_variance=residual_variance,
-        robust_scale_ratio=None if terms is None else float(np.sqrt(residual_variance)),
         variance_from_fit=bool(use_posterior and dof > 0),
         barely_moving_joints=tuple(barely_moving_joints(chain, measurements.joints)),
         fixed=tuple(space.table[i].name for i in sorted(fixed)), stand_ins=stand_ins)

@@ -59,7 +59,12 @@ from calibkit.identification.identify import (
 from calibkit.identification.models import MODELS, Model
 from calibkit.identification.problem import CalibrationProblem, ParameterSpace
 from calibkit.identification.solvers import MAX_ITERATIONS, Solver, SolverSettings
-from calibkit.measurements import MeasurementKind, MeasurementSet
+from calibkit.measurements import (
+    SIGMA_POSITION_RANGE_MM,
+    SIGMA_ROTATION_RANGE_MRAD,
+    MeasurementKind,
+    MeasurementSet,
+)
 from calibkit.model.parametric import ParametricModel
 from calibkit.robots import irb6600
 from calibkit.robots.registry import Robot, is_loaded_from, load_robot, robot_spec
@@ -109,8 +114,8 @@ NOISE_LEVELS = {"N1": (0.05, 0.25), "N2": (0.25, 1.0), "N3": (1.0, 10.0)}
 
 
 MAX_NOISE_MM, MAX_NOISE_MRAD = 100.0, 100.0  # beyond, no pose is measured (1e300: "rank")
-# below, the sigmas a measurement file may state (SIGMA_POSITION_RANGE_MM, ..._MRAD)
-MIN_NOISE_MM, MIN_NOISE_MRAD = 1e-6, 1e-6
+# below, the sigmas a measurement file may state
+MIN_NOISE_MM, MIN_NOISE_MRAD = SIGMA_POSITION_RANGE_MM[0], SIGMA_ROTATION_RANGE_MRAD[0]
 # sigmas in mm and mrad further apart than this weigh one kind of row so far above the other
 # that the design's QR sees the lighter kind's parameters as round-off (1e-6,100 ended as a
 # "rank-deficient design" of poses that identify everything at N1)
