@@ -69,6 +69,7 @@ _EXPORTS = {
     "SimulationSettings": "calibkit.workflows.simulate",
     # errors
     "CalibkitError": "calibkit.errors",
+    "CalibkitWarning": "calibkit.errors",
     "InputError": "calibkit.errors",
     "InvalidOption": "calibkit.errors",
     "NumericalError": "calibkit.errors",
@@ -77,16 +78,17 @@ _EXPORTS = {
     "UnsafeTargets": "calibkit.errors",
 }
 
-__all__ = ["CalibkitError", "Calibration", "ComplianceSetup", "Correction", "IdentifyOptions",
-           "InputError", "InvalidOption", "JointCompliance", "JumpLimit", "MeasurementKind",
-           "MeasurementSet", "NoConvergence", "NumericalError", "ParametricModel",
-           "RankDeficient", "RapidSettings", "Registration", "Robot", "SelectionSettings",
-           "Simulation", "SimulationSettings", "SolverSettings", "UnsafeTargets",
-           "WorkcellConstraint", "calibrate", "candidate_poses", "correct", "design_bounds",
-           "forward_kinematics", "identifiability", "identify", "inverse_kinematics",
-           "load_robot", "rapid_module", "read_compliance", "read_measurements",
-           "read_parameters", "read_points", "read_registration", "read_targets", "register",
-           "select_poses", "simulate", "simulate_measurements", "write_measurements", "__version__"]
+__all__ = ["CalibkitError", "CalibkitWarning", "Calibration", "ComplianceSetup", "Correction",
+           "IdentifyOptions", "InputError", "InvalidOption", "JointCompliance", "JumpLimit",
+           "MeasurementKind", "MeasurementSet", "NoConvergence", "NumericalError",
+           "ParametricModel", "RankDeficient", "RapidSettings", "Registration", "Robot",
+           "SelectionSettings", "Simulation", "SimulationSettings", "SolverSettings",
+           "UnsafeTargets", "WorkcellConstraint", "calibrate", "candidate_poses", "correct",
+           "design_bounds", "forward_kinematics", "identifiability", "identify",
+           "inverse_kinematics", "load_robot", "rapid_module", "read_compliance",
+           "read_measurements", "read_parameters", "read_points", "read_registration",
+           "read_targets", "register", "select_poses", "simulate", "simulate_measurements",
+           "write_measurements", "__version__"]
 
 
 # submodules that scripts reach as attributes (ck.registration.TABLE_6_2_GUIDES_MM), loaded

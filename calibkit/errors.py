@@ -19,6 +19,11 @@ class CalibkitError(Exception):
     exit_status = 1
 
 
+class CalibkitWarning(UserWarning):
+    """A result that stands but may mislead (``warnings.warn``; the command line prints it
+    as one ``warning:`` line)."""
+
+
 class InputError(CalibkitError):
     """A file, column, row, value or option the user gave is not what was expected.
 

@@ -131,3 +131,80 @@ def test_a_urdf_robot_without_closed_form_uses_seeds():
     reached = ParametricModel(robot.chain, values).fk(compliance.effective(correction.q))
     assert np.linalg.norm(pin.log6(reached.actInv(target)).vector) < 1e-8
     assert 2e-4 < np.abs(correction.q - seed).max() < 5e-3  # the sag, compensated
+
+
+def test_a_compliance_not_identified_warns_when_the_payload_at_use_loads_it(irb6600,
+                                                                             tmp_path, capsys):
+    """Calibrated without a payload, a floor IRB 6600 cannot identify c1 (a vertical axis)
+    nor c6 (link 6's mass is on its axis): both are N and used as 0. A payload at use whose
+    centre of mass is off joint 6's axis loads it, and fk, ik and correct then warn, naming
+    c6 with its peak torque (checked against (R c) x m g along the axis), and not c1, which a
+    floor mount never loads; with the payload on the axis nothing warns."""
+    import warnings
+
+    import calibkit as ck
+    from calibkit.cli import main
+    from calibkit.errors import CalibkitWarning
+    from calibkit.identification.compliance import ComplianceOptions
+    from calibkit.identification.identify import IdentifyOptions
+    from calibkit.identification.problem import ParameterSpace
+    from calibkit.measurements import MeasurementKind
+    from calibkit.simulation.measurements import simulate_measurements
+
+    unloaded = ComplianceSetup()
+    gravity = GravityTorques(irb6600, unloaded)
+    rng = np.random.default_rng(0)
+    space = ParameterSpace.build(irb6600.chain, (), gravity)
+    true = space.table.nominal().copy()
+    true[space.compliance_indices] = COMPLIANCE
+    joints = rng.uniform(0.8 * irb6600.chain.lower, 0.8 * irb6600.chain.upper, (40, 6))
+    data = simulate_measurements(space, true, joints, MeasurementKind.POSE, 5e-5, 2e-4, rng)
+    calibration = ck.identify(irb6600, data, IdentifyOptions(
+        model="thesis", compliance=ComplianceOptions("all", unloaded)), base_known=True)
+    assert calibration.result.status()[space.compliance_indices[0]] == "N"
+    assert calibration.result.status()[space.compliance_indices[5]] == "N"
+    calibration.save(tmp_path / "run")
+    parameters = tmp_path / "run" / "parameters.csv"
+    com_mm = (50.0, 30.0, 200.0)
+    q = np.array([[0.3, 0.2, 0.1, 0.4, 0.9, -0.2], [-0.5, 0.3, -0.2, -1.0, 0.5, 1.0]])
+    # joint 6's torque from the payload alone: the flange lies on its axis, z along it
+    mass, g = 175.0, 9.81
+    expected = 0.0
+    model = ParametricModel(irb6600.chain, calibration.chain_values)
+    for qi in q:
+        flange = model.fk(qi)
+        lever = flange.rotation @ (np.array(com_mm) * 1e-3)
+        expected = max(expected, abs(flange.rotation[:, 2] @ np.cross(lever, [0, 0, -mass * g])))
+    assert expected > 50.0
+    for source in ("library", "file"):
+        if source == "library":
+            compliance = calibration.joint_compliance(ComplianceSetup.from_mm(mass, com_mm))
+        else:
+            compliance = ck.read_compliance(parameters, irb6600, payload_mass_kg=mass,
+                                            payload_com_tip_m=np.array(com_mm) * 1e-3)
+        assert compliance.unidentified == (0, 5)
+        with pytest.warns(CalibkitWarning, match=r"^c6 could not be identified") as caught:
+            ck.forward_kinematics(irb6600, q, calibration.chain_values, compliance)
+        text = str(caught[0].message)
+        assert "c1" not in text
+        peak = float(text.split("joint 6 ")[1].split(" Nm")[0])
+        assert peak == pytest.approx(expected, rel=2e-3)  # the links add nothing on axis 6
+        with pytest.warns(CalibkitWarning, match="c6"):
+            ck.correct(irb6600, calibration.chain_values,
+                       ck.forward_kinematics(irb6600, q[:1], calibration.chain_values),
+                       seeds=q[:1], compliance=compliance)
+    on_axis = calibration.joint_compliance(ComplianceSetup.from_mm(mass, (0.0, 0.0, 200.0)))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", CalibkitWarning)
+        ck.forward_kinematics(irb6600, q, calibration.chain_values, on_axis)
+    # the command line prints it as one warning line
+    joints_csv = tmp_path / "q.csv"
+    joints_csv.write_text("q1,q2,q3,q4,q5,q6\n" + "\n".join(
+        ",".join(repr(float(v)) for v in row) for row in q) + "\n")
+    for payload, warned in (("175,50,30,200", True), ("175,0,0,200", False)):
+        capsys.readouterr()
+        assert main(["fk", "--parameters", str(parameters), "--joints", str(joints_csv),
+                     "--payload", payload, "--out", str(tmp_path / "fk.csv")]) == 0
+        lines = capsys.readouterr().err.splitlines()
+        assert [line.startswith("warning: c6 could not be identified") for line in lines] == \
+            ([True] if warned else [])

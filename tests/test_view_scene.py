@@ -391,3 +391,56 @@ def test_marker_data_with_compliances_are_drawn(tmp_path, capsys):
                  str(tmp_path / "s.html")]) == 0
     assert (tmp_path / "s.html").stat().st_size > 10_000
     capsys.readouterr()
+
+
+@pytest.mark.parametrize("urdf", [True, False], ids=["urdf", "stick-figure"])
+def test_a_given_base_leaves_the_ghost_on_the_nominal_base(ur5, urdf):
+    """A calibration with the base given (a known base, a registration): base_* place joint 1
+    on the base link, so both robots stand on the base link, the calibrated one where its
+    chain puts the tip and the ghost where the nominal chain does (the ghost was drawn shifted
+    by base_* before: up to 50 mm)."""
+    robot = ur5 if urdf else replace(ur5, urdf_path=None)
+    values = deviated(ur5.chain, base=False)
+    for name, value in BASE.items():  # a small joint-1 place, as a fit with a given base finds
+        values[ur5.chain.table.index(name)] += 0.1 * value
+    robots = scene_robots(robot, values, 1.0, base_identified=False)
+    calibrated = ParametricModel(ur5.chain, values)
+    nominal = ParametricModel(ur5.chain, ur5.chain.table.nominal())
+    tool = "calibkit_tool" if urdf else ur5.chain.tip_name
+    for q in random_joints(ur5.chain, 4, np.random.default_rng(2)):
+        assert np.allclose(robots.calibrated.tip_in_scene(q, tool).homogeneous,
+                           calibrated.fk(q).homogeneous, atol=1e-9)
+        assert np.allclose(robots.nominal.tip_in_scene(q, "tool0" if urdf else tool).homogeneous,
+                           nominal.fk(q).homogeneous, atol=1e-9)
+
+
+def test_view_reads_a_given_base_from_parameters_json(ur5, tmp_path, monkeypatch):
+    """identify with --base-known records base_frame "given" in parameters.json, and view
+    draws that calibration's scene with the base given; without --base-known it is
+    "identified", and a parameters.csv without its parameters.json keeps the measurement
+    frame's reading (the one before 0.2.9)."""
+    import calibkit.visual.scene as scene
+
+    values = deviated(ur5.chain, base=False)
+    joints = random_joints(ur5.chain, 25, np.random.default_rng(5), fraction=0.7)
+    data = pose_data(ParameterSpace.build(ur5.chain, ()), values, joints, noise=(1e-4, 1e-4),
+                     rng=np.random.default_rng(6))
+    measured = tmp_path / "m.csv"
+    measured.write_text(format_measurements(data, ur5.chain))
+    seen = []
+    original = scene.record_scene
+    monkeypatch.setattr(scene, "record_scene",
+                        lambda inputs: seen.append(inputs) or original(inputs))
+    for flags, recorded in ((["--base-known"], "given"), ([], "identified")):
+        out = tmp_path / recorded
+        assert main(["identify", "--robot", "ur5", "--measurements", str(measured), *flags,
+                     "--model", "complete", "--out", str(out)]) == 0
+        assert json.loads((out / "parameters.json").read_text())["base_frame"] == recorded
+        assert main(["view", "--robot", "ur5", "--parameters", str(out / "parameters.csv"),
+                     "--html", str(tmp_path / "scene.html")]) == 0
+        assert seen[-1].base_identified is (recorded == "identified")
+    (tmp_path / "given" / "parameters.json").unlink()
+    assert main(["view", "--robot", "ur5", "--parameters",
+                 str(tmp_path / "given" / "parameters.csv"),
+                 "--html", str(tmp_path / "scene.html")]) == 0
+    assert seen[-1].base_identified is True

@@ -161,21 +161,29 @@ class Calibration:
     def compliances(self) -> np.ndarray | None:
         """The identified joint compliances c1..cN (rad/Nm, m/N; chain order), or None for
         a geometric calibration."""
+        index = self._compliance_indices()
+        return None if index is None else self.values[index]
+
+    def _compliance_indices(self) -> list[int] | None:
+        """Where c1..cN are in the parameter space's table (None without compliances)."""
         space = self.result.space
         if space.gravity is None:
             return None
-        index = [space.table.index(p.name) for p in space.table if p.link == COMPLIANCE_LINK]
-        return self.values[index]
+        return [space.table.index(p.name) for p in space.table if p.link == COMPLIANCE_LINK]
 
     def joint_compliance(self, setup: ComplianceSetup | None = None) -> JointCompliance | None:
         """The identified compliances under ``setup`` (the payload and gravity at use; the
         calibration's own by default), for :func:`forward_kinematics` and :func:`correct`;
         None for a geometric calibration."""
-        values = self.compliances
-        if values is None:
+        index = self._compliance_indices()
+        if index is None:
             return None
+        status = self.result.status()
+        values = self.values[index]
+        unidentified = tuple(j for j, i in enumerate(index) if status[i] == "N")
         return JointCompliance.of(self.robot, values,
-                                  self.options.compliance.setup if setup is None else setup)
+                                  self.options.compliance.setup if setup is None else setup,
+                                  unidentified)
 
     @property
     def marker_offsets_m(self) -> np.ndarray:

@@ -142,7 +142,8 @@ def calibration_files(calibration: Calibration, inputs: dict[str, str],
                                    calibration.values, calibration.std_error, result.status())
     document = parameter_document(calibration.robot.name, calibration.robot.chain, space.table,
                                   calibration.values, result.model,
-                                  calibration.options.compliance.setup, result.status())
+                                  calibration.options.compliance.setup, result.status(),
+                                  calibration.run.prepared.identify_base)
     files = {"parameters.csv": parameters, "parameters.json": parameters_json(document),
              "parameters.yaml": parameters_yaml(document), "summary.json": json_text(summary),
              "calibrated.urdf": calibration.to_urdf().text}

@@ -16,7 +16,7 @@ from calibkit.api.argument_checks import (
     robot_argument,
 )
 from calibkit.arguments import described, file_path, instance, rigid_pose
-from calibkit.dynamics.joint_compliance import JointCompliance
+from calibkit.dynamics.joint_compliance import JointCompliance, warn_of_unmodelled_load
 from calibkit.dynamics.setup import ComplianceSetup
 from calibkit.errors import InvalidOption
 from calibkit.export.rapid import RapidSettings, rapid_module_of
@@ -94,9 +94,11 @@ def correct(robot: Robot, values: np.ndarray, targets: Targets | Sequence[pin.SE
         raise InvalidOption("configurations", configurations,
                             f"None or one TargetConfiguration per target ({len(targets)})",
                             shown=described(configurations))
-    return correct_targets(robot, checked_values, list(targets), seeds, branch,
-                           configurations=configurations, max_jump=max_jump,
-                           line_numbers=lines, compliance=compliance)
+    corrections = correct_targets(robot, checked_values, list(targets), seeds, branch,
+                                  configurations=configurations, max_jump=max_jump,
+                                  line_numbers=lines, compliance=compliance)
+    warn_of_unmodelled_load(compliance, np.array([c.q for c in corrections]))
+    return corrections
 
 
 def rapid_module(robot: Robot, values: np.ndarray, corrections: Sequence[Correction],

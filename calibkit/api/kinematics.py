@@ -15,10 +15,10 @@ from calibkit.api.argument_checks import (
     robot_argument,
 )
 from calibkit.arguments import file_path, flag, rigid_pose, vector
-from calibkit.dynamics.joint_compliance import JointCompliance
+from calibkit.dynamics.joint_compliance import JointCompliance, warn_of_unmodelled_load
 from calibkit.dynamics.setup import ComplianceSetup, Mount, gravity_direction
 from calibkit.errors import InvalidOption
-from calibkit.io.parameters_csv import read_compliances
+from calibkit.io.parameters_csv import read_compliances, read_unidentified_compliances
 from calibkit.io.parameters_csv import read_parameters as read_parameters_of_table
 from calibkit.io.parameters_record import read_record
 from calibkit.kinematics.compliant import calibrated_model
@@ -65,7 +65,8 @@ def read_compliance(path: str | Path, robot: Robot, *, payload_mass_kg: float,
     setup = ComplianceSetup(payload_mass_kg, payload_com_tip_m,  # type: ignore[arg-type]
                             direction)  # SI, checked there (a point of 3 numbers)
     values = read_compliances(path, robot.chain)  # the arguments checked first, file or not
-    return None if values is None else JointCompliance.of(robot, values, setup)
+    return None if values is None else JointCompliance.of(
+        robot, values, setup, read_unidentified_compliances(path, robot.chain))
 
 
 def forward_kinematics(robot: Robot, joints: np.ndarray, values: np.ndarray | None = None,
@@ -77,6 +78,7 @@ def forward_kinematics(robot: Robot, joints: np.ndarray, values: np.ndarray | No
     rows = joints_argument(robot, joints, single=True)
     optional_instance("compliance", compliance, JointCompliance)
     model = calibrated_model(robot.chain, chain_values(robot, values), compliance)
+    warn_of_unmodelled_load(compliance, rows)
     return [model.fk(q) for q in rows]
 
 
@@ -94,4 +96,6 @@ def inverse_kinematics(robot: Robot, target: pin.SE3, values: np.ndarray | None 
                       "finite joint values (rad; m for a prismatic joint)")
     optional_instance("compliance", compliance, JointCompliance)
     model = calibrated_model(robot.chain, chain_values(robot, values), compliance)
-    return solve_ik(robot, model, target, seed)
+    solutions = solve_ik(robot, model, target, seed)
+    warn_of_unmodelled_load(compliance, np.array([q for _, q in solutions]))
+    return solutions

@@ -6,6 +6,8 @@ from __future__ import annotations
 import contextlib
 import importlib
 import sys
+import warnings
+from collections.abc import Iterator
 from typing import TextIO, cast
 
 import click
@@ -14,7 +16,7 @@ import numpy
 from calibkit.blas_threads import single_blas_thread
 from calibkit.cli.config import load_default_map
 from calibkit.cli.errors import one_line, render
-from calibkit.errors import CalibkitError
+from calibkit.errors import CalibkitError, CalibkitWarning
 
 # command name -> (module, attribute, one line for `calibkit --help`): a command's module
 # (and what it imports: Pinocchio, matplotlib, ...) loads only when that command runs or its
@@ -92,7 +94,8 @@ def run(argv: list[str] | None = None) -> int:
         # every command's matrices are small (blas_threads.py); numpy's floating-point
         # warnings are not printed (they are lines of numpy's source): what they warn of
         # ends as a value calibkit checks and reports in its one line
-        with single_blas_thread(), numpy.errstate(all="ignore"), _named_stdout():
+        with single_blas_thread(), numpy.errstate(all="ignore"), _named_stdout(), \
+                _warnings_as_lines():
             cli.main(args=argv, prog_name="calibkit", standalone_mode=False)
     except click.exceptions.Exit as exc:
         return int(exc.exit_code)
@@ -114,6 +117,24 @@ def run(argv: list[str] | None = None) -> int:
                    "poses or candidates, or a machine with more memory)", err=True)
         return 3
     return 0
+
+
+@contextlib.contextmanager
+def _warnings_as_lines() -> Iterator[None]:
+    """The library's :class:`~calibkit.errors.CalibkitWarning`s printed as one ``warning:``
+    line each on standard error (Python's own format adds the file and line of the call);
+    every other warning is shown as Python shows it."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("always", CalibkitWarning)
+        shown = warnings.showwarning
+
+        def show(message, category, filename, lineno, file=None, line=None) -> None:
+            if issubclass(category, CalibkitWarning):
+                click.echo(f"warning: {one_line(str(message))}", err=True)
+            else:
+                shown(message, category, filename, lineno, file, line)
+        warnings.showwarning = show
+        yield
 
 
 class _NamedStdout:

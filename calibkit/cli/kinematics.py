@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import click
+import numpy as np
 
 from calibkit.cli.command import CalibkitCommand
 from calibkit.cli.compliance_options import payload_options
@@ -15,6 +16,7 @@ from calibkit.cli.options import (
     read_seed_joints,
     robot_options,
 )
+from calibkit.dynamics.joint_compliance import warn_of_unmodelled_load
 from calibkit.errors import InputError, NumericalError
 from calibkit.io.atomic import refuse_overwriting_inputs, write_text_atomic
 from calibkit.io.columns import (
@@ -50,8 +52,9 @@ def fk_command(robot_spec, base, tip, parameters_path, length_unit, ignore_joint
     robot, values = load_robot_and_values(robot_spec, base, tip, parameters_path)
     table = CsvTable.read(joints_path)
     q = read_joints(table, robot.chain, length_unit, not ignore_joint_limits)
-    model = calibrated_model(robot.chain, values, joint_compliance_of(
-        robot, parameters_path, payload_text, gravity_text)[0])
+    compliance = joint_compliance_of(robot, parameters_path, payload_text, gravity_text)[0]
+    model = calibrated_model(robot.chain, values, compliance)
+    warn_of_unmodelled_load(compliance, q)
     # every input column is kept; one named as a pose column (a measurement file's measured
     # pose) under the prefix INPUT_PREFIX, beside the computed one
     kept = [INPUT_PREFIX + c if c in POSE_COLUMNS else c for c in table.header]
@@ -94,18 +97,20 @@ def ik_command(robot_spec, base, tip, parameters_path, length_unit, ignore_joint
                        [table.line_number(i) for i in range(len(table))])
     seeds = read_seed_joints(seed_path, robot.chain, len(targets), length_unit,
                              not ignore_joint_limits)
-    model = calibrated_model(robot.chain, values, joint_compliance_of(
-        robot, parameters_path, payload_text, gravity_text)[0])
-    rows = []
+    compliance = joint_compliance_of(robot, parameters_path, payload_text, gravity_text)[0]
+    model = calibrated_model(robot.chain, values, compliance)
+    rows, solved = [], []
     for i, target in enumerate(targets):
         seed = None if seeds is None else seeds[i]
         try:
             solutions = inverse_kinematics(robot, model, target, seed)
         except NumericalError as exc:
             raise NumericalError(f"{poses_path}, line {table.line_number(i)}: {exc}") from None
+        solved.extend(q for _, q in solutions)
         for branch, q in solutions:
             rows.append([str(i), str(branch)]
                         + [format_number(v) for v in joint_cells(q, robot.chain)])
+    warn_of_unmodelled_load(compliance, np.array(solved))
     header = ["pose", "branch"] + [f"q{k}" for k in range(1, robot.chain.n_joints + 1)]
     write_text_atomic(out_path, format_csv(header, rows), inputs=inputs)
 

@@ -12,7 +12,11 @@ from calibkit.dynamics.setup import ComplianceSetup
 from calibkit.errors import InputError
 from calibkit.io.columns import read_joints
 from calibkit.io.csv_table import CsvTable
-from calibkit.io.parameters_csv import read_compliances, read_parameters
+from calibkit.io.parameters_csv import (
+    read_compliances,
+    read_parameters,
+    read_unidentified_compliances,
+)
 from calibkit.io.parameters_record import CalibrationRecord, read_record
 from calibkit.measurements import SIGMA_POSITION_RANGE_MM, SIGMA_ROTATION_RANGE_MRAD
 from calibkit.model.chain import KinematicChain
@@ -66,15 +70,17 @@ def measure_options(function):
 
 
 def joint_compliance_of(robot: Robot, parameters_path: str | None, payload_text: str | None,
-                        gravity_text: str | None
+                        gravity_text: str | None, record: CalibrationRecord | None = None
                         ) -> tuple[JointCompliance | None, ComplianceSetup]:
     """The compliances of a parameters file (None when it has none) under --payload and
     --gravity, and that set-up (the payload at use; gravity by default along the direction
     they were identified with, which parameters.json beside the file records); a warning when
     --payload is given without them, when they were identified with a payload and no
     --payload is given (a payload forgotten deflects nothing), or when --gravity is given
-    more than GRAVITY_CHANGE_DEG from the identified direction."""
-    record = read_record(parameters_path)  # once: the gravity and the payload
+    more than GRAVITY_CHANGE_DEG from the identified direction. ``record``: parameters.json's
+    (:func:`read_record`), if the caller has read it already."""
+    if record is None:
+        record = read_record(parameters_path)  # once: the gravity and the payload
     setup = compliance_setup_of(payload_text, gravity_at_use(gravity_text, record.gravity))
     return _compliance_under(robot, parameters_path, payload_text, gravity_text, record,
                              setup), setup
@@ -86,7 +92,7 @@ def _compliance_under(robot: Robot, parameters_path: str | None, payload_text: s
     recorded = record.gravity
     values = None if parameters_path is None else read_compliances(parameters_path,
                                                                     robot.chain)
-    if values is None:
+    if values is None or parameters_path is None:
         if payload_text is not None:
             click.echo("warning: --payload deflects nothing: the parameters carry no joint "
                        "compliances (c1..cN)", err=True)
@@ -105,7 +111,8 @@ def _compliance_under(robot: Robot, parameters_path: str | None, payload_text: s
                    f"{calibrated_with:g} kg (parameters.json beside the parameters file) and "
                    "no --payload is given: the deflection is that of the arm's own links "
                    "alone; give the payload at use (--payload KG,X,Y,Z)", err=True)
-    return JointCompliance.of(robot, values, setup)
+    return JointCompliance.of(robot, values, setup,
+                              read_unidentified_compliances(parameters_path, robot.chain))
 
 
 # --gravity at use farther than this from the direction the compliances were identified with

@@ -72,6 +72,7 @@ def view_command(robot_spec, base, tip, parameters_path, length_unit, ignore_joi
     """Meshcat scene: nominal (ghost) and calibrated robot, measured/predicted frames."""
     from calibkit.io.columns import read_joints
     from calibkit.io.parameters_csv import read_parameters, read_values_by_name
+    from calibkit.io.parameters_record import read_record
     from calibkit.io.registration_json import read_registration
     from calibkit.visual.live_server import is_loopback
     from calibkit.visual.scene import SceneInputs, record_scene
@@ -115,9 +116,11 @@ def view_command(robot_spec, base, tip, parameters_path, length_unit, ignore_joi
         rows = _selection_rows(selection_path, len(measurements if joints is None else joints))
     if beam_radius_mm is not None and (sensor is None or measurements is None):
         raise InputError("--beam-radius needs --sensor and --measurements")
+    record = read_record(parameters_path)
     inputs = SceneInputs(robot=robot, calibrated_values=values, measurements=measurements,
                          compliance=joint_compliance_of(robot, parameters_path, payload_text,
-                                                        gravity_text)[0],
+                                                        gravity_text, record)[0],
+                         base_identified=record.base_identified is not False,
                          marker_offsets_m=offsets, error_scale=error_scale,
                          sensor_m=None if sensor is None else mm_to_m(parse_triple(sensor,
                                                                                   "--sensor")),

@@ -4,6 +4,7 @@ kinematics and ``correct`` with a calibrated compliance model)."""
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -11,7 +12,14 @@ import numpy as np
 from calibkit.dynamics.deflection import check_compliance, deflect, deflection_jacobians
 from calibkit.dynamics.gravity import GravityTorques
 from calibkit.dynamics.setup import ComplianceSetup
+from calibkit.errors import CalibkitWarning
 from calibkit.robots.registry import Robot
+
+# gravity loads at use above which a joint whose compliance was not identified deflects
+# materially: 1 Nm at 3e-6..1e-4 rad/Nm (an IRB 6600's wrist .. a small arm's) turns it by
+# 3-100 urad
+UNMODELLED_TORQUE_NM = 1.0
+UNMODELLED_FORCE_N = 10.0
 
 
 @dataclass(frozen=True, eq=False)
@@ -22,18 +30,51 @@ class JointCompliance:
 
     gravity: GravityTorques
     values: np.ndarray
+    # chain joints (0-based) whose compliance was not identifiable at calibration (its poses
+    # did not load them): used as 0, so a load at use deflects them unseen
+    unidentified: tuple[int, ...] = ()
 
     def __post_init__(self) -> None:
         values = check_compliance(self.gravity, self.values).copy()
         values.setflags(write=False)
         object.__setattr__(self, "values", values)
+        unidentified = tuple(sorted({int(j) for j in self.unidentified}))
+        if any(not 0 <= j < len(values) for j in unidentified):
+            raise ValueError(f"unidentified joints {unidentified} outside the chain's "
+                             f"0..{len(values) - 1}")
+        object.__setattr__(self, "unidentified", unidentified)
 
     @classmethod
-    def of(cls, robot: Robot, values: np.ndarray,
-           setup: ComplianceSetup | None = None) -> JointCompliance:
+    def of(cls, robot: Robot, values: np.ndarray, setup: ComplianceSetup | None = None,
+           unidentified: tuple[int, ...] = ()) -> JointCompliance:
         """The compliances ``values`` of ``robot`` under ``setup`` (default: no payload,
-        floor mount)."""
-        return cls(GravityTorques(robot, setup), np.asarray(values, dtype=float))
+        floor mount); ``unidentified`` as the field."""
+        return cls(GravityTorques(robot, setup), np.asarray(values, dtype=float), unidentified)
+
+    def unmodelled_load(self, q: np.ndarray) -> str | None:
+        """A one-line note when the gravity at use loads, at some of the configurations ``q``
+        (N,) or (n, N), a joint whose compliance was not identifiable at calibration (more
+        than UNMODELLED_TORQUE_NM, or UNMODELLED_FORCE_N on a prismatic joint): its deflection
+        is not corrected. None otherwise."""
+        if not self.unidentified:
+            return None
+        q = np.asarray(q, dtype=float).reshape(-1, len(self.values))
+        if not len(q):
+            return None
+        peak = np.abs(self.gravity.torques(q)).max(axis=0)
+        prismatic = self.gravity.prismatic
+        loaded = [j for j in self.unidentified if peak[j] > (
+            UNMODELLED_FORCE_N if prismatic[j] else UNMODELLED_TORQUE_NM)]
+        if not loaded:
+            return None
+        names = ", ".join(f"c{j + 1}" for j in loaded)
+        loads = ", ".join(f"joint {j + 1} {peak[j]:.3g} {'N' if prismatic[j] else 'Nm'}"
+                          for j in loaded)
+        return (f"{names} could not be identified at calibration (its poses did not load "
+                f"{'that joint' if len(loaded) == 1 else 'those joints'}) and "
+                f"{'is' if len(loaded) == 1 else 'are'} used as 0, but the payload and gravity "
+                f"at use load {loads} at most: that deflection is not corrected; calibrate "
+                "with a payload that loads them")
 
     @property
     def setup(self) -> ComplianceSetup:
@@ -51,3 +92,11 @@ class JointCompliance:
         deflection = deflect(self.gravity, np.asarray(q, dtype=float), self.values)
         d_dq = deflection_jacobians(self.gravity, deflection, self.values)[1]
         return deflection.q_effective[0], d_dq[0]
+
+
+def warn_of_unmodelled_load(compliance: JointCompliance | None, q: np.ndarray) -> None:
+    """A :class:`~calibkit.errors.CalibkitWarning` with ``compliance.unmodelled_load(q)``'s
+    note, if it has one (the commanded joints ``q`` of a kinematics or correction call)."""
+    note = None if compliance is None else compliance.unmodelled_load(q)
+    if note is not None:
+        warnings.warn(note, CalibkitWarning, stacklevel=3)

@@ -53,11 +53,13 @@ def _constant(transform: pin.SE3) -> dict:
 def parameter_document(robot_name: str, chain: KinematicChain, table: ParameterTable,
                        values: np.ndarray, model: str,
                        compliance_setup: ComplianceSetup | None = None,
-                       status: list[str] | None = None) -> dict:
+                       status: list[str] | None = None, base_identified: bool = True) -> dict:
     """The document of parameters.json/.yaml; with compliances in ``table``, a
     ``compliance`` block (``compliance_document``) with the payload and gravity of
     ``compliance_setup`` (the set-up they were identified with) and ``status`` per table
-    parameter if given."""
+    parameter if given. ``base_frame`` says what base_* are: ``identified``, the measurement
+    frame the fit found; ``given`` (a known base, a registration), joint 1's place on the
+    robot's base link (:func:`calibkit.export.calibrated_urdf.calibrated_urdf`)."""
     groups: dict[str, dict[str, float]] = {}
     for parameter, value in zip(table, values):
         if parameter.is_compliance:
@@ -82,6 +84,7 @@ def parameter_document(robot_name: str, chain: KinematicChain, table: ParameterT
                       "tool = link L then Trans(x,y,z) Rot(x,rx) Rot(y,ry) Rot(z,rz) tool_fixed",
         "joints": [{"name": n, "type": t.value} for n, t in zip(chain.joint_names,
                                                                chain.joint_types)],
+        "base_frame": "identified" if base_identified else "given",
         "base_fixed": _constant(constants[0]) if constants else None,
         "tool_fixed": _constant(tool_constants[-1]) if tool_constants else None,
         "links": groups,

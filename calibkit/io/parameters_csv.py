@@ -187,3 +187,16 @@ def read_compliances(path: str | Path, chain: KinematicChain, complete: bool = T
                          f"compliances lists every joint's (c1..c{chain.n_joints}; 0 where "
                          "none was identified), as calibkit writes them", file=csv_table.source)
     return out
+
+
+def read_unidentified_compliances(path: str | Path, chain: KinematicChain) -> tuple[int, ...]:
+    """The chain joints (0-based) whose compliance rows the calibration marked not
+    identifiable (``identifiable`` N: their c is 0 for want of data, not a rigid joint);
+    none for a file without that column. Read after :func:`read_compliances`."""
+    csv_table = CsvTable.read(path)
+    if not csv_table.has("identifiable"):
+        return ()
+    names, status = csv_table.column_text("name"), csv_table.column_text("identifiable")
+    return tuple(sorted(int(m[1]) - 1 for n, flag_ in zip(names, status)
+                        if (m := _COMPLIANCE.match(n)) and flag_.strip() == "N"
+                        and 1 <= int(m[1]) <= chain.n_joints))

@@ -1,6 +1,7 @@
-"""What the parameters.json beside a parameters.csv records of the compliances' calibration:
-the payload mass and the gravity direction they were identified with (``identify`` writes it,
-:mod:`calibkit.io.parameter_export`). A file without it, or not calibkit's, records nothing."""
+"""What the parameters.json beside a parameters.csv records of its calibration: the payload
+mass and the gravity direction the compliances were identified with, and whether base_* place
+the measurement frame or joint 1 (``identify`` writes it, :mod:`calibkit.io.parameter_export`).
+A file without it, or not calibkit's, records nothing."""
 
 from __future__ import annotations
 
@@ -14,10 +15,13 @@ import numpy as np
 @dataclass(frozen=True, eq=False)
 class CalibrationRecord:
     """``payload_kg``: the payload mass (kg, > 0) the compliances were identified with;
-    ``gravity``: the unit gravity direction (base frame); each None where none is recorded."""
+    ``gravity``: the unit gravity direction (base frame); ``base_identified``: base_* place the
+    measurement frame the fit found (False: joint 1 on the base link, the base was given);
+    each None where none is recorded."""
 
     payload_kg: float | None = None
     gravity: np.ndarray | None = None
+    base_identified: bool | None = None
 
 
 def read_record(parameters_path: str | Path | None) -> CalibrationRecord:
@@ -27,13 +31,17 @@ def read_record(parameters_path: str | Path | None) -> CalibrationRecord:
     try:
         document = json.loads(Path(parameters_path).with_name("parameters.json").read_text(
             encoding="utf-8"))
-        record = document["compliance"]["identified_with"]
-    except (OSError, ValueError, KeyError, TypeError):
+    except (OSError, ValueError):
         return CalibrationRecord()
+    if not isinstance(document, dict):
+        return CalibrationRecord()
+    base = {"identified": True, "given": False}.get(str(document.get("base_frame")))
+    compliance = document.get("compliance")
+    record = compliance.get("identified_with") if isinstance(compliance, dict) else None
     if not isinstance(record, dict):
-        return CalibrationRecord()
+        return CalibrationRecord(base_identified=base)
     return CalibrationRecord(_payload_kg(record.get("payload_mass_kg")),
-                             _unit_direction(record.get("gravity_direction_base")))
+                             _unit_direction(record.get("gravity_direction_base")), base)
 
 
 def _payload_kg(mass: object) -> float | None:

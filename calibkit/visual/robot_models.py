@@ -71,20 +71,25 @@ class SceneRobots:
 
 def scene_robots(robot: Robot, values: np.ndarray, reach_m: float,
                  marker_offsets_m: np.ndarray | None = None,
-                 marker_ids: Sequence[int] = ()) -> SceneRobots:
+                 marker_ids: Sequence[int] = (), base_identified: bool = True) -> SceneRobots:
     """The calibrated robot (parameter ``values`` of ``robot.chain``, m and rad) and the
-    nominal ghost on its base, placed so that the scene's frame is the measurement frame."""
+    nominal ghost on its base, placed so that the scene's frame is the measurement frame.
+    ``base_identified``: base_* place the measurement frame (the ghost stands there too);
+    False: the base was given, base_* place joint 1 on the base link and the ghost's are
+    nominal (:func:`calibkit.export.calibrated_urdf.calibrated_urdf`)."""
     chain = robot.chain
     if robot.urdf_path is None:
-        return _stick_figures(chain, values, reach_m,
+        return _stick_figures(chain, values, reach_m, base_identified,
                               f"robot {robot.name} has no URDF; both robots are drawn as stick "
                               "figures")
-    urdf = calibrated_urdf(robot, chain, values, marker_offsets_m, marker_ids)
+    urdf = calibrated_urdf(robot, chain, values, marker_offsets_m, marker_ids,
+                           base_identified=base_identified)
     try:
         calibrated = _urdf_robot(urdf.text, robot.urdf_path, chain.joint_names)
         nominal = _urdf_robot(read_urdf_text(robot.urdf_path), robot.urdf_path, chain.joint_names)
     except ValueError as exc:  # Pinocchio/coal: a mesh it cannot find or read
-        return _stick_figures(chain, values, reach_m, _mesh_problem(robot.urdf_path, exc))
+        return _stick_figures(chain, values, reach_m, base_identified,
+                              _mesh_problem(robot.urdf_path, exc))
     # the measurement frame hangs below the base link, which the calibration did not move
     data = calibrated.model.createData()
     pin.framesForwardKinematics(calibrated.model, data, pin.neutral(calibrated.model))
@@ -116,14 +121,17 @@ def _q_index(model: pin.Model, joint_names: Sequence[str]) -> tuple[int, ...]:
 
 
 def _stick_figures(chain: KinematicChain, values: np.ndarray, reach_m: float,
-                   reason: str | None) -> SceneRobots:
-    """The chain as cylinders, calibrated and nominal; the nominal stands on the calibrated
-    base (its base_* are the calibrated ones) so that the links can be compared."""
+                   base_identified: bool, reason: str | None) -> SceneRobots:
+    """The chain as cylinders, calibrated and nominal; with ``base_identified`` the nominal
+    stands on the calibrated base (its base_* are the calibrated ones, the measurement frame)
+    so that the links can be compared, else its base_* are nominal (they are joint 1's
+    place, calibrated geometry)."""
     radius = STICK_RADIUS_SHARE * reach_m
     values = np.asarray(values, dtype=float)
     ghost_values = chain.table.nominal().copy()
-    base = [chain.table.index(n) for n in BASE_NAMES if n in chain.table.names]
-    ghost_values[base] = values[base]
+    if base_identified:
+        base = [chain.table.index(n) for n in BASE_NAMES if n in chain.table.names]
+        ghost_values[base] = values[base]
     robots = []
     for chain_values in (values, ghost_values):
         text = chain_to_urdf(chain, chain_values, link_radius_m=radius)

@@ -75,6 +75,9 @@ class SceneInputs:
     # the calibration's joint compliances under the payload at use: the calibrated robot is
     # drawn at, and predicts from, the deflected joints of the commanded ones
     compliance: JointCompliance | None = None
+    # base_* place the measurement frame the fit found; False: the base was given (a known
+    # base, a registration) and they place joint 1 on the base link, where the ghost is nominal
+    base_identified: bool = True
 
     def __post_init__(self) -> None:
         if self.measurements is not None and self.joints is not None:
@@ -99,7 +102,7 @@ def build_scene(vis, inputs: SceneInputs) -> dict:
     inputs = replace(inputs, marker_offsets_m=_marker_offsets(inputs, chain, values))
     reach = reach_m(chain)
     robots = scene_robots(robot, values, reach, inputs.marker_offsets_m,
-                          _marker_ids(inputs.measurements))
+                          _marker_ids(inputs.measurements), inputs.base_identified)
     configurations = _configurations(inputs, chain)
     q0 = configurations[inputs.animation_rows[0] if inputs.animation_rows else 0] \
         if len(configurations) else np.clip(np.zeros(chain.n_joints), chain.lower, chain.upper)

@@ -20,6 +20,7 @@ joints:
   type: revolute
 - name: q6
   type: revolute
+base_frame: given
 base_fixed:
   xyz_mm:
   - 0.0
