@@ -4,19 +4,29 @@ use; checked against `deflect` and the rigid model (a second formulation)."""
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 import pinocchio as pin
 import pytest
 
+import calibkit as ck
+from calibkit.cli import main
 from calibkit.dynamics.deflection import deflect
 from calibkit.dynamics.gravity import GravityTorques
 from calibkit.dynamics.joint_compliance import JointCompliance
 from calibkit.dynamics.setup import ComplianceSetup
+from calibkit.errors import CalibkitWarning
+from calibkit.identification.compliance import ComplianceOptions
+from calibkit.identification.identify import IdentifyOptions
+from calibkit.identification.problem import ParameterSpace
 from calibkit.kinematics.compliant import CompliantModel, calibrated_model
 from calibkit.kinematics.configuration import TargetConfiguration, branch_flags, branch_number
 from calibkit.kinematics.inverse import inverse_kinematics
+from calibkit.measurements import MeasurementKind
 from calibkit.model.parametric import ParametricModel
 from calibkit.robots import irb6600
+from calibkit.simulation.measurements import simulate_measurements
 from calibkit.workflows.correct import correct_targets
 from tests.gravity_robots import irb120_robot
 
@@ -133,38 +143,35 @@ def test_a_urdf_robot_without_closed_form_uses_seeds():
     assert 2e-4 < np.abs(correction.q - seed).max() < 5e-3  # the sag, compensated
 
 
-def test_a_compliance_not_identified_warns_when_the_payload_at_use_loads_it(irb6600,
-                                                                             tmp_path, capsys):
-    """Calibrated without a payload, a floor IRB 6600 cannot identify c1 (a vertical axis)
-    nor c6 (link 6's mass is on its axis): both are N and used as 0. A payload at use whose
-    centre of mass is off joint 6's axis loads it, and fk, ik and correct then warn, naming
-    c6 with its peak torque (checked against (R c) x m g along the axis), and not c1, which a
-    floor mount never loads; with the payload on the axis nothing warns."""
-    import warnings
-
-    import calibkit as ck
-    from calibkit.cli import main
-    from calibkit.errors import CalibkitWarning
-    from calibkit.identification.compliance import ComplianceOptions
-    from calibkit.identification.identify import IdentifyOptions
-    from calibkit.identification.problem import ParameterSpace
-    from calibkit.measurements import MeasurementKind
-    from calibkit.simulation.measurements import simulate_measurements
-
+@pytest.fixture(scope="module")
+def unloaded_calibration(irb6600, tmp_path_factory):
+    """(calibration, its parameters.csv) of a floor IRB 6600 with compliances, identified
+    from 40 poses without a payload."""
     unloaded = ComplianceSetup()
-    gravity = GravityTorques(irb6600, unloaded)
+    space = ParameterSpace.build(irb6600.chain, (), GravityTorques(irb6600, unloaded))
     rng = np.random.default_rng(0)
-    space = ParameterSpace.build(irb6600.chain, (), gravity)
     true = space.table.nominal().copy()
     true[space.compliance_indices] = COMPLIANCE
     joints = rng.uniform(0.8 * irb6600.chain.lower, 0.8 * irb6600.chain.upper, (40, 6))
     data = simulate_measurements(space, true, joints, MeasurementKind.POSE, 5e-5, 2e-4, rng)
     calibration = ck.identify(irb6600, data, IdentifyOptions(
         model="thesis", compliance=ComplianceOptions("all", unloaded)), base_known=True)
+    out = tmp_path_factory.mktemp("unloaded") / "run"
+    calibration.save(out)
+    return calibration, out / "parameters.csv"
+
+
+def test_a_compliance_not_identified_warns_when_the_payload_at_use_loads_it(
+        irb6600, unloaded_calibration, tmp_path, capsys):
+    """Calibrated without a payload, a floor IRB 6600 cannot identify c1 (a vertical axis)
+    nor c6 (link 6's mass is on its axis): both are N and used as 0. A payload at use whose
+    centre of mass is off joint 6's axis loads it, and fk, ik and correct then warn, naming
+    c6 with its peak torque (checked against (R c) x m g along the axis), and not c1, which a
+    floor mount never loads; with the payload on the axis nothing warns."""
+    calibration, parameters = unloaded_calibration
+    space = calibration.result.space
     assert calibration.result.status()[space.compliance_indices[0]] == "N"
     assert calibration.result.status()[space.compliance_indices[5]] == "N"
-    calibration.save(tmp_path / "run")
-    parameters = tmp_path / "run" / "parameters.csv"
     com_mm = (50.0, 30.0, 200.0)
     q = np.array([[0.3, 0.2, 0.1, 0.4, 0.9, -0.2], [-0.5, 0.3, -0.2, -1.0, 0.5, 1.0]])
     # joint 6's torque from the payload alone: the flange lies on its axis, z along it
@@ -208,3 +215,20 @@ def test_a_compliance_not_identified_warns_when_the_payload_at_use_loads_it(irb6
         lines = capsys.readouterr().err.splitlines()
         assert [line.startswith("warning: c6 could not be identified") for line in lines] == \
             ([True] if warned else [])
+
+
+def test_read_compliance_warns_of_a_gravity_away_from_the_identified_one(
+        irb6600, unloaded_calibration):
+    """The library's counterpart of the command line's --gravity warning: a `gravity` more
+    than 1 deg from the direction parameters.json records warns; the recorded one, a
+    direction within 1 deg of it, or none given does not."""
+    _, parameters = unloaded_calibration
+    with pytest.warns(CalibkitWarning, match=r"`gravity` ceiling is 180 deg from"):
+        ck.read_compliance(parameters, irb6600, payload_mass_kg=0.0, gravity="ceiling")
+    tilted = (np.sin(np.radians(2.0)), 0.0, -np.cos(np.radians(2.0)))
+    with pytest.warns(CalibkitWarning, match=r"is 2 deg from"):
+        ck.read_compliance(parameters, irb6600, payload_mass_kg=0.0, gravity=tilted)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", CalibkitWarning)
+        for gravity in (None, "floor", (0.01, 0.0, -1.0)):
+            ck.read_compliance(parameters, irb6600, payload_mass_kg=0.0, gravity=gravity)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -17,10 +18,10 @@ from calibkit.api.argument_checks import (
 from calibkit.arguments import file_path, flag, rigid_pose, vector
 from calibkit.dynamics.joint_compliance import JointCompliance, warn_of_unmodelled_load
 from calibkit.dynamics.setup import ComplianceSetup, Mount, gravity_direction
-from calibkit.errors import InvalidOption
+from calibkit.errors import CalibkitWarning, InvalidOption
 from calibkit.io.parameters_csv import read_compliances, read_unidentified_compliances
 from calibkit.io.parameters_csv import read_parameters as read_parameters_of_table
-from calibkit.io.parameters_record import read_record
+from calibkit.io.parameters_record import gravity_change_deg, read_record
 from calibkit.kinematics.compliant import calibrated_model
 from calibkit.kinematics.inverse import inverse_kinematics as solve_ik
 from calibkit.model.parameters import ParameterTable
@@ -50,8 +51,9 @@ def read_compliance(path: str | Path, robot: Robot, *, payload_mass_kg: float,
     robot = robot_argument(robot)
     path = file_path("path", path)
     given = gravity
+    record = read_record(path)
     if gravity is None:
-        recorded = read_record(path).gravity
+        recorded = record.gravity
         gravity = Mount.FLOOR if recorded is None else tuple(float(v) for v in recorded)
     try:
         direction = gravity_direction(gravity)
@@ -65,8 +67,16 @@ def read_compliance(path: str | Path, robot: Robot, *, payload_mass_kg: float,
     setup = ComplianceSetup(payload_mass_kg, payload_com_tip_m,  # type: ignore[arg-type]
                             direction)  # SI, checked there (a point of 3 numbers)
     values = read_compliances(path, robot.chain)  # the arguments checked first, file or not
-    return None if values is None else JointCompliance.of(
-        robot, values, setup, read_unidentified_compliances(path, robot.chain))
+    if values is None:
+        return None
+    angle = None if given is None else gravity_change_deg(record, direction)
+    if angle is not None:
+        warnings.warn(f"`gravity` {given} is {angle:.3g} deg from the direction the "
+                      f"compliances were identified with ({record.gravity} in the base frame, "
+                      "parameters.json beside the parameters file): the robot's mount "
+                      "changed, or `gravity` is wrong", CalibkitWarning, stacklevel=2)
+    return JointCompliance.of(robot, values, setup,
+                              read_unidentified_compliances(path, robot.chain))
 
 
 def forward_kinematics(robot: Robot, joints: np.ndarray, values: np.ndarray | None = None,

@@ -17,7 +17,7 @@ from calibkit.io.parameters_csv import (
     read_parameters,
     read_unidentified_compliances,
 )
-from calibkit.io.parameters_record import CalibrationRecord, read_record
+from calibkit.io.parameters_record import CalibrationRecord, gravity_change_deg, read_record
 from calibkit.measurements import SIGMA_POSITION_RANGE_MM, SIGMA_ROTATION_RANGE_MRAD
 from calibkit.model.chain import KinematicChain
 from calibkit.robots.registry import Robot, load_robot
@@ -77,7 +77,8 @@ def joint_compliance_of(robot: Robot, parameters_path: str | None, payload_text:
     they were identified with, which parameters.json beside the file records); a warning when
     --payload is given without them, when they were identified with a payload and no
     --payload is given (a payload forgotten deflects nothing), or when --gravity is given
-    more than GRAVITY_CHANGE_DEG from the identified direction. ``record``: parameters.json's
+    more than GRAVITY_CHANGE_DEG (:mod:`calibkit.io.parameters_record`) from the identified
+    direction. ``record``: parameters.json's
     (:func:`read_record`), if the caller has read it already."""
     if record is None:
         record = read_record(parameters_path)  # once: the gravity and the payload
@@ -98,9 +99,8 @@ def _compliance_under(robot: Robot, parameters_path: str | None, payload_text: s
                        "compliances (c1..cN)", err=True)
         return None
     if gravity_text is not None and recorded is not None:
-        given = np.asarray(setup.gravity_direction_base)
-        angle = float(np.degrees(np.arccos(np.clip(given @ recorded, -1.0, 1.0))))
-        if angle > GRAVITY_CHANGE_DEG:
+        angle = gravity_change_deg(record, np.asarray(setup.gravity_direction_base))
+        if angle is not None:
             click.echo(f"warning: --gravity {gravity_text} is {angle:.3g} deg from the "
                        f"direction the compliances were identified with ({_vector(recorded)} "
                        "in the base frame, parameters.json beside the parameters file): the "
@@ -113,11 +113,6 @@ def _compliance_under(robot: Robot, parameters_path: str | None, payload_text: s
                    "alone; give the payload at use (--payload KG,X,Y,Z)", err=True)
     return JointCompliance.of(robot, values, setup,
                               read_unidentified_compliances(parameters_path, robot.chain))
-
-
-# --gravity at use farther than this from the direction the compliances were identified with
-# is warned of (a robot stays on its mount)
-GRAVITY_CHANGE_DEG = 1.0
 
 
 def gravity_at_use(gravity_text: str | None, recorded: np.ndarray | None) -> str | None:

@@ -6,6 +6,7 @@ A file without it, or not calibkit's, records nothing."""
 from __future__ import annotations
 
 import json
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -55,3 +56,21 @@ def _unit_direction(value: object) -> np.ndarray | None:
         return None
     norm = float(np.linalg.norm(direction)) if direction.shape == (3,) else 0.0
     return direction / norm if np.isfinite(norm) and norm > 0 else None
+
+
+# gravity at use farther than this from the direction the compliances were identified with
+# is warned of (a robot stays on its mount)
+GRAVITY_CHANGE_DEG = 1.0
+
+
+def gravity_change_deg(record: CalibrationRecord, direction: Sequence[float] | np.ndarray
+                       ) -> float | None:
+    """The angle (deg) between a gravity ``direction`` at use (base frame) and the one the
+    compliances were identified with, when it exceeds GRAVITY_CHANGE_DEG; None otherwise or
+    when none is recorded."""
+    if record.gravity is None:
+        return None
+    given = np.asarray(direction, dtype=float)
+    given = given / np.linalg.norm(given)
+    angle = float(np.degrees(np.arccos(np.clip(given @ record.gravity, -1.0, 1.0))))
+    return angle if angle > GRAVITY_CHANGE_DEG else None
