@@ -51,6 +51,30 @@ def test_candidates_respect_limits_and_inclination(irb6600, tmp_path, capsys):
     assert again.read_bytes() == out.read_bytes()
 
 
+def test_candidates_default_sensor_is_simulates_for_the_robot(tmp_path, capsys, ur5):
+    """Without --sensor, candidates face the sensor simulate puts for the robot: for a UR5
+    (reach about 0.93 m) 1.25 R in front and 0.5 R up, not the IRB 6600's 3.5 m, where
+    most poses face away from a small arm's work space; the settings record it."""
+    from calibkit.simulation.sensor import SENSOR_IN_REACHES, horizontal_reach_m
+
+    out = tmp_path / "c.csv"
+    status, err = run(["candidates", "--robot", "ur5", "--count", 50, "--max-incline", 20,
+                       "--out", out], capsys)
+    assert status == 0, err
+    reach = horizontal_reach_m(ur5)
+    assert 0.8 < reach < 1.0
+    sensor = np.array(SENSOR_IN_REACHES) * reach
+    q, _ = read_joints(out)
+    positions, rotations = ParametricModel(ur5.chain).fk_batch(q)
+    to_sensor = sensor - positions
+    cosine = np.einsum("ni,ni->n", rotations[:, :, 2], to_sensor) / np.linalg.norm(
+        to_sensor, axis=1)
+    assert np.all(np.degrees(np.arccos(np.clip(cosine, -1, 1))) <= 20 + 1e-9)
+    recorded = [float(v) for v in json.loads((tmp_path / "c.json").read_text())[
+        "sensor_mm"].split(",")]
+    np.testing.assert_allclose(recorded, sensor * 1e3, atol=0.06)
+
+
 def test_candidate_path_keeps_line_of_sight(irb6600, tmp_path, capsys):
     out = tmp_path / "path.csv"
     bounds = "-180:180,-65:85,-180:70,-120:120,-120:120,-180:180"

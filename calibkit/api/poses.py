@@ -37,7 +37,6 @@ from calibkit.model.parametric import ParametricModel
 from calibkit.robots.registry import Robot
 from calibkit.selection.bound import d_optimal_bound, i_optimal_bound, set_logdet
 from calibkit.selection.candidates import (
-    DEFAULT_SENSOR_MM,
     MAX_CANDIDATES,
     SensorConstraint,
     joint_bounds,
@@ -47,6 +46,7 @@ from calibkit.selection.candidates import (
 from calibkit.selection.select import PoseSelection, SelectionSettings, candidate_set
 from calibkit.selection.select import select_poses as select_from_space
 from calibkit.selection.workcell import WorkcellConstraint, workcell_predicate
+from calibkit.simulation.sensor import default_sensor_mm
 from calibkit.units import mm_to_m
 
 Progress = Callable[[int], None]
@@ -54,11 +54,12 @@ Progress = Callable[[int], None]
 
 @dataclass(frozen=True, eq=False)
 class CandidatePoses:
-    """Configurations (n, N) in rad/m and the angle (rad) between each tool z-axis and the
-    direction to the sensor."""
+    """Configurations (n, N) in rad/m, the angle (rad) between each tool z-axis and the
+    direction to the sensor, and where the sensor is (m, reference frame)."""
 
     joints: np.ndarray
     inclinations_rad: np.ndarray
+    sensor_m: np.ndarray
 
 
 def candidate_poses(robot: Robot, count: int, *, sensor_m: Sequence[float] | None = None,
@@ -70,14 +71,16 @@ def candidate_poses(robot: Robot, count: int, *, sensor_m: Sequence[float] | Non
                     progress: Progress | None = None) -> CandidatePoses:
     """``count`` random configurations inside the joint limits (narrowed by ``lower``/
     ``upper`` and ``joint1_range_rad``) whose tool z-axis points within ``max_incline_rad``
-    of the sensor (default: the thesis's IRB 6600 set-up, 3.5 m in front, 1.5 m up), that
+    of the sensor (default: where ``simulate`` puts it, the thesis's set-up 3.5 m in front and
+    1.5 m up for the IRB 6600, else (1.25 R, 0, 0.5 R) by the robot's horizontal reach R:
+    :mod:`calibkit.simulation.sensor`), that
     pass the ``workcell`` checks; with ``path`` ordered so that the line of sight (and the
     checks) also hold along the joint-space segments between consecutive poses.
     ``progress(k)``: k more poses drawn (``count``, ten times as many with ``path``), then
     k more joined into the path (``count``)."""
     robot = robot_argument(robot)
     count = integer("count", count, 1, MAX_CANDIDATES)
-    location = mm_to_m(np.array(DEFAULT_SENSOR_MM)) if sensor_m is None \
+    location = mm_to_m(np.array(default_sensor_mm(robot))) if sensor_m is None \
         else np.array(point("sensor_m", sensor_m, unit="m, in the reference frame"))
     sensor = SensorConstraint(location, number("max_incline_rad", max_incline_rad, 0.0, np.pi,
                                                unit="rad"))
@@ -107,7 +110,8 @@ def candidate_poses(robot: Robot, count: int, *, sensor_m: Sequence[float] | Non
                              "sensor")
         joints = joints[order[:count]]
     positions, rotations = model.fk_batch(joints)
-    return CandidatePoses(joints, sensor.inclinations(positions, rotations))
+    return CandidatePoses(joints, sensor.inclinations(positions, rotations),
+                          np.array(sensor.location_m, dtype=float))
 
 
 def select_poses(robot: Robot, joints: np.ndarray, settings: int | SelectionSettings, *,

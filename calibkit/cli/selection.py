@@ -40,7 +40,7 @@ from calibkit.selection.criteria import INDICES
 from calibkit.selection.detmax import DEFAULT_METHOD, INITS, METHODS
 from calibkit.selection.select import SelectionSettings
 from calibkit.selection.workcell import WorkcellConstraint
-from calibkit.units import mm_to_m, mrad_to_rad
+from calibkit.units import m_to_mm, mm_to_m, mrad_to_rad
 
 
 def _to_si(values, revolute: bool) -> np.ndarray:
@@ -99,8 +99,10 @@ def sidecar_path(out_path: str) -> str:
 @click.command("candidates", cls=CalibkitCommand)
 @robot_options
 @click.option("--count", required=True, type=integer_range(1, MAX_CANDIDATES))
-@click.option("--sensor", default=",".join(f"{v:g}" for v in DEFAULT_SENSOR_MM),
-              show_default=True, help="Sensor location X,Y,Z in mm (robot reference frame).")
+@click.option("--sensor", default=None,
+              help="Sensor location X,Y,Z in mm (robot reference frame; default: where "
+                   "simulate puts it, " + ",".join(f"{v:g}" for v in DEFAULT_SENSOR_MM)
+                   + " for the irb6600, else 1.25 R, 0, 0.5 R by the robot's reach R).")
 @click.option("--max-incline", "max_incline_deg", type=number_range(0, 180), default=30.0,
               show_default=True, help="Largest angle (deg) between tool z and the sensor.")
 @click.option("--joint1-range", "joint1_range", default=None,
@@ -127,7 +129,8 @@ def candidates_command(robot_spec, base, tip, count, sensor, max_incline_deg, jo
     total = count * (11 if as_path else 1)  # drawn (ten times as many for a path), joined
     with progress_bar("candidates", total, "pose") as advance:
         poses = candidate_poses(
-            robot, count, sensor_m=mm_to_m(parse_triple(sensor, "--sensor")),
+            robot, count, sensor_m=None if sensor is None else mm_to_m(parse_triple(
+                sensor, "--sensor")),
             max_incline_rad=np.deg2rad(max_incline_deg), lower=user_lower, upper=user_upper,
             joint1_range_rad=parse_pair(joint1_range, "--joint1-range",
                                         bool(robot.chain.joints.revolute[0])),
@@ -136,7 +139,8 @@ def candidates_command(robot_spec, base, tip, count, sensor, max_incline_deg, jo
     header = [f"q{k}" for k in range(1, robot.chain.n_joints + 1)] + ["incline_deg"]
     rows = [[format_number(v) for v in joint_cells(q, robot.chain)] + [format_number(a)]
             for q, a in zip(poses.joints, np.rad2deg(poses.inclinations_rad))]
-    settings = {"robot": robot.name, "count": count, "sensor_mm": sensor,
+    settings = {"robot": robot.name, "count": count,
+                "sensor_mm": ",".join(f"{v:g}" for v in m_to_mm(poses.sensor_m)),
                 "max_incline_deg": max_incline_deg, "joint1_range_deg": joint1_range,
                 "bounds_deg": bounds,
                 "path": as_path, "path_steps": path_steps, "floor_mm": floor_mm,
