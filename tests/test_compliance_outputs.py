@@ -303,8 +303,9 @@ def test_read_compliance_gives_the_calibrations_compliances_under_the_payload_at
     got = ck.forward_kinematics(irb6600, q, values, read)
     assert max(np.linalg.norm(pin.log6(a.actInv(b)).vector) for a, b in zip(expected, got)) \
         < 1e-12
-    floor = ck.read_compliance(path, irb6600, payload_mass_kg=50.0,
-                               payload_com_tip_m=(0.0, 0.0, 0.1), gravity="floor")
+    with pytest.warns(ck.CalibkitWarning, match="`gravity` floor is 180 deg from"):
+        floor = ck.read_compliance(path, irb6600, payload_mass_kg=50.0,
+                                   payload_com_tip_m=(0.0, 0.0, 0.1), gravity="floor")
     assert floor.setup.gravity_direction_base == (0.0, 0.0, -1.0)
     rigid = ck.forward_kinematics(irb6600, q, values)
     assert max(np.linalg.norm(a.translation - b.translation) for a, b in zip(got, rigid)) > 1e-3
