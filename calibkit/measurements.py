@@ -4,13 +4,14 @@ K markers, with per-row standard deviations; read from the CSV formats of INTERF
 from __future__ import annotations
 
 import re
+import warnings
 from dataclasses import dataclass, replace
 from enum import Enum
 
 import numpy as np
 
 from calibkit.arguments import ROTATION_TOLERANCE, number
-from calibkit.errors import InputError, InvalidOption
+from calibkit.errors import CalibkitWarning, InputError, InvalidOption
 from calibkit.geometry import rotation_from_euler_zyx
 from calibkit.io.columns import (
     DEGREES_HINT,
@@ -380,3 +381,22 @@ def _sigmas(table: CsvTable, columns: tuple[str, ...], default: float, scale: fl
                          f"got {values[i, j]:g}", file=table.source,
                          row=table.line_number(int(i)), column=columns[j])
     return values * scale
+
+
+# column names that look like a payload per row
+_PAYLOAD_COLUMN = re.compile(r"payload|mass|load_kg", re.IGNORECASE)
+
+
+def warn_of_unread_payload_columns(data: MeasurementSet) -> None:
+    """A :class:`~calibkit.errors.CalibkitWarning` for columns of ``data``'s file that look
+    like a payload per row (payload, payload_kg, mass, ...): calibkit takes one payload per
+    identification, and a file that mixes payloads fitted compliances 30-50 % off without a
+    word."""
+    table = data.source_table
+    named = [] if table is None else [c for c in table.header if _PAYLOAD_COLUMN.search(c)]
+    if named:
+        many = len(named) > 1
+        warnings.warn(f"{data.source}: column{'s' if many else ''} {', '.join(named)} "
+                      f"{'are' if many else 'is'} not read: calibkit takes one payload per "
+                      "run (`payload_mass_kg`); identify data measured with different "
+                      "payloads apart", CalibkitWarning, stacklevel=2)

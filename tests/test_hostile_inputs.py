@@ -1320,10 +1320,17 @@ def test_a_payload_column_that_is_not_read_is_warned_of(workspace, tmp_path, cap
         status, err = run([command, "--measurements", marked, *extra, "--no-report",
                            "--out", tmp_path / command], capsys)
         assert status == 0
-        assert "column payload_kg is not read: calibkit takes one payload per run" in err, err
+        assert "column payload_kg is not read: calibkit takes one payload per run (--payload)" \
+            in err, err
     status, err = run(["identify", "--measurements", workspace / "sel.csv", "--no-report",
                        "--out", tmp_path / "plain"], capsys)
     assert status == 0 and "is not read" not in err
+    # the library's reader says the same, as a CalibkitWarning naming its own argument
+    import calibkit as ck
+    robot = ck.load_robot("irb6600")
+    with pytest.warns(ck.CalibkitWarning, match=r"payload_kg is not read: .*`payload_mass_kg`"):
+        ck.read_measurements(marked, robot)
+    ck.read_measurements(workspace / "sel.csv", robot)  # an unexpected warning fails here
 
 
 def test_a_deviations_file_that_moves_the_base_to_another_frame_is_refused(root, tmp_path,

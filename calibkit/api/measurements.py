@@ -28,6 +28,7 @@ from calibkit.measurements import (
     MeasurementKind,
     MeasurementSet,
     measurement_sigmas,
+    warn_of_unread_payload_columns,
 )
 from calibkit.measurements import read_measurements as read_measurements_of_chain
 from calibkit.robots.registry import Robot
@@ -42,14 +43,17 @@ def read_measurements(path: str | Path, robot: Robot, *, length_unit: str = "mm"
     """A measurement CSV of ``robot`` (columns of docs/interface.md; positions in
     ``length_unit``); the sigmas (m, rad) apply where the file has no sigma columns;
     ``markers``: which marker columns (default all); joint values far outside the limits are
-    an error unless ``check_joint_limits`` is False."""
+    an error unless ``check_joint_limits`` is False. Columns that look like a payload per
+    row are warned of (a CalibkitWarning): calibkit takes one payload per identification."""
     robot = robot_argument(robot)  # the sigmas: checked by the reader (measurement_sigmas)
     if markers is not None:
         markers = marker_numbers(markers)
-    return read_measurements_of_chain(
+    data = read_measurements_of_chain(
         file_path("path", path), robot.chain, length_unit,
         sigma_position_m, sigma_rotation_rad, None if markers is None else list(markers),
         flag("check_joint_limits", check_joint_limits))
+    warn_of_unread_payload_columns(data)
+    return data
 
 
 def write_measurements(path: str | Path, measurements: MeasurementSet, robot: Robot,

@@ -15,7 +15,7 @@ import numpy
 
 from calibkit.blas_threads import single_blas_thread
 from calibkit.cli.config import load_default_map
-from calibkit.cli.errors import one_line, render
+from calibkit.cli.errors import one_line, render, render_text
 from calibkit.errors import CalibkitError, CalibkitWarning
 
 # command name -> (module, attribute, one line for `calibkit --help`): a command's module
@@ -122,7 +122,8 @@ def run(argv: list[str] | None = None) -> int:
 @contextlib.contextmanager
 def _warnings_as_lines() -> Iterator[None]:
     """The library's :class:`~calibkit.errors.CalibkitWarning`s printed as one ``warning:``
-    line each on standard error (Python's own format adds the file and line of the call);
+    line each on standard error, with flags for the option names, as errors are
+    (``calibkit.cli.errors``; Python's own format adds the file and line of the call);
     every other warning is shown as Python shows it."""
     with warnings.catch_warnings():
         warnings.simplefilter("always", CalibkitWarning)
@@ -130,7 +131,7 @@ def _warnings_as_lines() -> Iterator[None]:
 
         def show(message, category, filename, lineno, file=None, line=None) -> None:
             if issubclass(category, CalibkitWarning):
-                click.echo(f"warning: {one_line(str(message))}", err=True)
+                click.echo(f"warning: {render_text(str(message))}", err=True)
             else:
                 shown(message, category, filename, lineno, file, line)
         warnings.showwarning = show

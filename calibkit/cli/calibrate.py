@@ -17,7 +17,6 @@ from calibkit.cli.identify import (
     parse_markers,
     registration_of,
     warn_of_the_fit,
-    warn_of_unread_payload_columns,
 )
 from calibkit.cli.options import (
     input_files,
@@ -34,7 +33,7 @@ from calibkit.io.atomic import (
 from calibkit.io.json_files import json_text
 from calibkit.io.points_csv import read_points
 from calibkit.io.registration_json import registration_document
-from calibkit.measurements import read_measurements
+from calibkit.measurements import read_measurements, warn_of_unread_payload_columns
 from calibkit.registration import TABLE_6_2_GUIDES_MM, register
 from calibkit.robots.registry import load_robot
 from calibkit.selection.criteria import INDICES

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import re
 from contextlib import nullcontext
 
 import click
@@ -36,7 +35,11 @@ from calibkit.io.atomic import check_output_folder, refuse_overwriting_inputs, w
 from calibkit.io.csv_table import format_csv
 from calibkit.io.numbers import parse_number
 from calibkit.io.registration_json import read_registration
-from calibkit.measurements import MeasurementKind, MeasurementSet, read_measurements
+from calibkit.measurements import (
+    MeasurementKind,
+    read_measurements,
+    warn_of_unread_payload_columns,
+)
 from calibkit.model.parameters import LINK_DEVIATION_TEXT
 from calibkit.robots.registry import load_robot
 from calibkit.units import mm_to_m, mrad_to_rad
@@ -188,21 +191,6 @@ def read_inputs(robot, measurements_path, validate_path, length_unit, sigma_pos,
                                        list(measured.fitted_marker_ids) or None, check_limits)
         warn_of_unread_payload_columns(validation)
     return measured, validation
-
-
-def warn_of_unread_payload_columns(data: MeasurementSet) -> None:
-    """A warning for columns that look like a payload per row (payload, payload_kg, mass...):
-    calibkit takes one payload per run (--payload), and a file that mixes payloads fitted
-    compliances 30-50 % off without a word."""
-    table = data.source_table
-    if table is None:
-        return
-    named = [c for c in table.header if re.search(r"payload|mass|load_kg", c, re.IGNORECASE)]
-    if named:
-        click.echo(f"warning: {data.source}: column{'s' if len(named) > 1 else ''} "
-                   f"{', '.join(named)} {'are' if len(named) > 1 else 'is'} not read: calibkit "
-                   "takes one payload per run (--payload KG,X,Y,Z); identify data measured "
-                   "with different payloads apart", err=True)
 
 
 def frame_options(function):
