@@ -152,8 +152,11 @@ def structural_identifiability(space: ParameterSpace, kind: MeasurementKind,
         design = random_design(canonical, kind, count, seed)
     with single_blas_thread():
         problem = CalibrationProblem(canonical, design)
+        # at the model: the design's placeholder rotations are not measurements (their
+        # Jlog3 weighed the orientation rows up to 1.6 times off)
         _, jacobian = problem.residuals(values, jacobian=True,
-                                        columns=np.asarray(candidates, dtype=int))
+                                        columns=np.asarray(candidates, dtype=int),
+                                        at_model=True)
         jacobian *= unit_scale(problem, list(candidates))
         local = classify_columns(jacobian, list(range(len(candidates))))
     result = _compliance_without_torque_is_n(_mapped(local, candidates), space,

@@ -326,10 +326,11 @@ class CalibrationProblem:
         return r, jac
 
     def residuals(self, values: np.ndarray, jacobian: bool = False,
-                  columns: np.ndarray | None = None):
+                  columns: np.ndarray | None = None, at_model: bool = False):
         """Unweighted residual vector (m,) and, if asked, its Jacobian (m, c) with respect to
-        the parameters ``columns`` (default all)."""
-        return self._residuals(values, jacobian, columns, slice(None))
+        the parameters ``columns`` (default all); ``at_model``: the Jacobian of measurements
+        that equal the model's prediction (as :meth:`design_jacobian`, unweighted)."""
+        return self._residuals(values, jacobian, columns, slice(None), at_model=at_model)
 
     def weighted(self, values: np.ndarray, jacobian: bool = False,
                  columns: np.ndarray | None = None):
