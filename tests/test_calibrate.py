@@ -251,3 +251,61 @@ def test_the_f_quantile_is_scipy_stats(capsys):
     for probability, dfn, dfd in ((1e-8, 6, 94), (1e-6, 3, 12), (0.3, 2, 10), (1e-7, 9, 500)):
         assert f_quantile_above(probability, dfn, dfd) == pytest.approx(
             scipy.stats.f.isf(probability, dfn, dfd), rel=1e-8)
+
+
+def test_a_probe_mounted_turned_and_offset_is_guessed_and_the_thesis_model_fits(
+        irb6600, tmp_path, capsys):
+    """A 6-DoF probe 180 mm off the flange and turned 1.3 rad, not in the robot's model:
+    the thesis model has no tool rotation, and the fit turned theta6 by the mounting angle
+    and refused the data (exit 3), while the complete model reported 179 mm before
+    calibration. The measured frame is now guessed on the tip frame in closed form (checked
+    against the probe's true mounting, within the robot's own errors), the tool parameters
+    start there, the nominal robot with its set-up fitted is millimetres off, not 179; the
+    thesis model fits, and since it keeps the guess, its complete-model check says to
+    identify the tool (--model complete), which validates at the noise (0.087 mm)."""
+    from scipy.spatial.transform import Rotation
+
+    from calibkit.identification.initial_guess import initial_guess
+
+    rng = np.random.default_rng(5)
+    mounting = np.array([60.0, -90.0, 140.0, 1.1, -0.6, 0.4])  # mm, rotation vector (rad)
+    robot = ActualRobot(rng, base_mm_rad=np.array([2500.0, -800.0, -300.0, 0.02, -0.03, 2.4]),
+                        tool_mm_rad=mounting)
+    paths = {}
+    for name in ("measured", "validation"):
+        paths[name] = tmp_path / f"{name}.csv"
+        paths[name].write_text(measured_file(robot, random_joints(rng, 60), rng, 0.05,
+                                             2.5e-4))
+    data = read_measurements(str(paths["measured"]), irb6600.chain)
+    guess = initial_guess(irb6600.chain, irb6600.chain.table.nominal(), data, False)
+    assert guess.tip_T_tool is not None
+    np.testing.assert_allclose(guess.tip_T_tool.translation * 1e3, mounting[:3], atol=5.0)
+    true_rotation = Rotation.from_rotvec(mounting[3:]).as_matrix()
+    assert np.linalg.norm(Rotation.from_matrix(true_rotation.T @ guess.tip_T_tool.rotation)
+                          .as_rotvec()) < 0.01
+    rms = {}
+    for model in ("thesis", "complete"):
+        out = tmp_path / model
+        capsys.readouterr()
+        assert main(["identify", "--measurements", str(paths["measured"]), "--validate",
+                     str(paths["validation"]), "--model", model, "--no-report",
+                     "--out", str(out)]) == 0
+        advised = "identify with --model complete" in capsys.readouterr().err
+        assert advised == (model == "thesis")
+        summary = json.loads((out / "summary.json").read_text())
+        assert summary["rms_before"]["position_mm"] < 10.0
+        np.testing.assert_allclose(summary["tool_initial_guess"]["translation_mm"],
+                                   guess.tip_T_tool.translation * 1e3)
+        rms[model] = summary["rms_after"]["position_mm"]
+        assert rms[model] < 0.1 * summary["rms_before"]["position_mm"]
+    assert rms["complete"] < 1.2 * np.sqrt(3) * 0.05  # the noise's 0.087 mm
+
+
+def test_a_tool_on_the_tip_frame_is_left_where_the_model_has_it(irb6600, measured):
+    """The module's data: a tool 4 mm and 8 mrad off the tip frame, the robot's own errors'
+    size: no tool is guessed (the fit starts from the model's, as before 0.2.9)."""
+    from calibkit.identification.initial_guess import initial_guess
+
+    data = read_measurements(str(measured), irb6600.chain)
+    assert initial_guess(irb6600.chain, irb6600.chain.table.nominal(), data,
+                         False).tip_T_tool is None

@@ -44,10 +44,15 @@ def frame_summary(calibration: Calibration) -> dict:
     """How the measurement frame was handled, and the closed-form start of base and markers."""
     prepared = calibration.run.prepared
     base = prepared.guess.measurement_T_robot
+    tool = prepared.guess.tip_T_tool
     return {"base_frame": "identified" if prepared.identify_base else "given",
             "base_initial_guess": {"translation_mm": m_to_mm(base.translation).tolist(),
                                    "rpy_rad": pin.rpy.matrixToRpy(base.rotation).tolist()},
-            "marker_initial_guess_mm": m_to_mm(prepared.guess.marker_offsets).tolist()}
+            "marker_initial_guess_mm": m_to_mm(prepared.guess.marker_offsets).tolist(),
+            # the measured frame on the tip frame, when it is another (the tool's start)
+            "tool_initial_guess": None if tool is None else {
+                "translation_mm": m_to_mm(tool.translation).tolist(),
+                "rpy_rad": pin.rpy.matrixToRpy(tool.rotation).tolist()}}
 
 
 def _evaluated(calibration: Calibration) -> tuple[MeasurementSet, MeasurementSet | None]:

@@ -12,36 +12,56 @@ import pinocchio as pin
 from calibkit.measurements import MeasurementKind, MeasurementSet
 from calibkit.model.chain import JointType, KinematicChain
 from calibkit.model.parametric import ParametricModel
+from calibkit.model.segment_change import ANOTHER_FRAME_M, ANOTHER_FRAME_RAD
 from calibkit.registration import rigid_fit
 
 
 @dataclass(frozen=True, eq=False)
 class InitialGuess:
     """``measurement_T_robot``: pose of the robot reference frame in the measurement frame;
-    ``marker_offsets``: (K, 3) in frame L, m."""
+    ``marker_offsets``: (K, 3) in frame L, m; ``tip_T_tool``: for pose data, where the
+    measured frame is on the chain's tip frame when that is another frame (more than
+    ANOTHER_FRAME_M or ANOTHER_FRAME_RAD away: a probe mounted turned or offset and not in
+    the URDF), else None (the tip frame is the measured one, up to the robot's errors)."""
 
     measurement_T_robot: pin.SE3
     marker_offsets: np.ndarray
     iterations: int
+    tip_T_tool: pin.SE3 | None = None
 
 
 def initial_guess(chain: KinematicChain, values: np.ndarray, measurements: MeasurementSet,
                   base_known: bool, iterations: int = 50) -> InitialGuess:
     """Base (unless ``base_known``) and marker offsets that best explain the measurements
-    with the chain at ``values``."""
+    with the chain at ``values``; for pose data also the measured frame on the tip frame
+    (``tip_T_tool``), when it is another frame."""
     positions, rotations = ParametricModel(chain, values).fk_batch(measurements.joints)
     measured = measurements.positions  # (n, K, 3)
-    k_markers = measured.shape[1]
-    offsets = np.zeros((k_markers, 3))
-    base = pin.SE3.Identity()
     pose = measurements.kind is MeasurementKind.POSE
+    base, offsets, done = _alternated(positions, rotations, measured, base_known, iterations,
+                                      fit_offsets=not pose)
+    if not pose:
+        return InitialGuess(base, offsets, done)
+    tool = _tool_on_tip(positions, rotations, measurements, base_known, iterations)
+    return InitialGuess(base, offsets, done) if tool is None else \
+        InitialGuess(tool[0], offsets, done, tool[1])
+
+
+def _alternated(positions: np.ndarray, rotations: np.ndarray, measured: np.ndarray,
+                base_known: bool, iterations: int, fit_offsets: bool
+                ) -> tuple[pin.SE3, np.ndarray, int]:
+    """(base, offsets (K, 3) in frame L, iterations): the rigid fit of the base (unless
+    ``base_known``) alternated with the offsets' linear least squares (``fit_offsets``;
+    else the offsets are zero and the base fitted once)."""
+    offsets = np.zeros((measured.shape[1], 3))
+    base = pin.SE3.Identity()
     done = 0
     for _ in range(iterations):
         done += 1
         predicted = positions[:, None, :] + np.einsum("nij,kj->nki", rotations, offsets)
         if not base_known:
             base = rigid_fit(predicted.reshape(-1, 3), measured.reshape(-1, 3))
-        if pose:
+        if not fit_offsets:
             break
         in_robot = (measured - base.translation) @ base.rotation  # B^-1 P
         previous = offsets
@@ -49,7 +69,28 @@ def initial_guess(chain: KinematicChain, values: np.ndarray, measurements: Measu
             positions)
         if np.max(np.abs(offsets - previous)) < 1e-12:
             break
-    return InitialGuess(base, offsets, done)
+    return base, offsets, done
+
+
+def _tool_on_tip(positions: np.ndarray, rotations: np.ndarray, measurements: MeasurementSet,
+                 base_known: bool, iterations: int) -> tuple[pin.SE3, pin.SE3] | None:
+    """(base, tip_T_tool) of pose data whose measured frame is another frame than the tip's
+    (ANOTHER_FRAME_M / ANOTHER_FRAME_RAD), else None. The frame's origin is found as a
+    marker's offset is (alternated with the base); its rotation R_t from the measured ones
+    R_i = R_b R_tip,i R_t given the base: the rotation nearest the mean of
+    R_tip,i^T R_b^T R_i (an SVD projection). Without it the fit had to turn a joint zero by
+    the probe's mounting angle (78 deg on a TALOS hand), and refused the data."""
+    base, offsets, _ = _alternated(positions, rotations, measurements.positions, base_known,
+                                   iterations, fit_offsets=True)
+    mean = np.einsum("nji,jk,nkl->il", rotations, base.rotation.T,
+                     measurements.pose_rotations())
+    u, _, vt = np.linalg.svd(mean)
+    rotation = u @ np.diag([1.0, 1.0, np.linalg.det(u @ vt)]) @ vt
+    tool = pin.SE3(rotation, offsets[0])
+    if np.linalg.norm(offsets[0]) <= ANOTHER_FRAME_M and \
+            np.linalg.norm(pin.log3(rotation)) <= ANOTHER_FRAME_RAD:
+        return None
+    return base, tool
 
 
 # Markers all within this of the last joint's axis (m) may be on it (the flange centre, a

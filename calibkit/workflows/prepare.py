@@ -13,10 +13,11 @@ import numpy as np
 import pinocchio as pin
 
 from calibkit.dynamics.gravity import GravityTorques
-from calibkit.errors import InputError
+from calibkit.errors import InputError, NumericalError
 from calibkit.identification.initial_guess import InitialGuess, initial_guess
 from calibkit.identification.problem import ParameterSpace
 from calibkit.measurements import MeasurementSet
+from calibkit.model.base_fold import base_parameters
 from calibkit.model.chain import KinematicChain
 from calibkit.model.parametric import ParametricModel
 from calibkit.robots.registry import Robot
@@ -111,4 +112,31 @@ def prepare(robot: Robot, measurements: MeasurementSet,
             start[index] = value
     if markers:
         start[space.marker_start:] = guess.marker_offsets.ravel()
+    overridden = {name for name, _ in start_overrides}
+    if guess.tip_T_tool is not None and not overridden & set(TOOL_NAMES):
+        start[: space.n_chain] = with_tool(chain, start[: space.n_chain], guess.tip_T_tool)
     return PreparedProblem(chain, measurements, start, not base_known, guess, gravity)
+
+
+TOOL_NAMES = ("tool_x", "tool_y", "tool_z", "tool_rx", "tool_ry", "tool_rz")
+
+
+def with_tool(chain: KinematicChain, values: np.ndarray, tip_T_tool: pin.SE3) -> np.ndarray:
+    """``values`` with tool_x..tool_rz carrying the tip frame moved by ``tip_T_tool`` (the
+    guessed measured frame, :class:`InitialGuess`): tool = Trans Rot(x) Rot(y) Rot(z) then the
+    chain's tool_fixed F, so the new Trans Rot.. is the old one times F tip_T_tool F^-1. The
+    tool parameters start there; a model that does not identify them keeps them there. A
+    frame turned 90 deg about y, which they cannot carry, leaves ``values`` as they are."""
+    index = [chain.table.index(n) for n in TOOL_NAMES]
+    fixed = chain.segments[-1][-1]
+    fixed = fixed if isinstance(fixed, pin.SE3) else pin.SE3.Identity()
+    tool = pin.SE3.Identity()
+    for k in index:
+        tool = tool * chain.table[k].transform(float(values[k]))
+    try:
+        carried = base_parameters(tool * fixed * tip_T_tool * fixed.inverse())
+    except NumericalError:
+        return np.array(values, dtype=float)
+    moved = np.array(values, dtype=float)
+    moved[index] = carried
+    return moved
