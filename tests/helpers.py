@@ -49,3 +49,19 @@ def six_axis_urdf(axes=SIX_AXES, mesh: str | None = None, extra: str = "",
                  f'link="l{len(axes)}"/><child link="tool"/><origin xyz="0 0 0.1"/></joint>'
                  '</robot>')
     return "\n".join(parts)
+
+
+def emitting(function, *args, **kwargs):
+    """``function(*args, **kwargs)`` (``ck.identify`` or ``ck.calibrate``), checking that it
+    emitted exactly its result's ``warnings`` as CalibkitWarnings, in order (the tests turn
+    an unexpected one into an error; here they are expected)."""
+    import warnings
+
+    from calibkit.errors import CalibkitWarning
+
+    with warnings.catch_warnings(record=True) as emitted:
+        warnings.simplefilter("always", CalibkitWarning)
+        calibration = function(*args, **kwargs)
+    assert [str(w.message) for w in emitted
+            if issubclass(w.category, CalibkitWarning)] == list(calibration.warnings)
+    return calibration

@@ -14,6 +14,7 @@ from calibkit.identification.problem import CalibrationProblem
 from calibkit.measurements import read_measurements
 from calibkit.selection.select import SelectionSettings
 from calibkit.workflows.calibrate import calibrate
+from tests.helpers import emitting
 from tests.independent_irb6600 import ActualRobot, measured_file, random_joints
 
 SIGMA_MM, SIGMA_RAD = 0.25, 1e-3  # N2
@@ -192,14 +193,14 @@ def test_a_blunder_among_the_held_out_poses_is_named():
             stated = replace(data, sigma_position=data.sigma_position / 3,
                              sigma_rotation=data.pose_sigma_rotation() / 3,
                              sigmas_from_file=True)
-            understated = ck.identify(robot, stated.subset(range(40)), base_known=True,
+            understated = emitting(ck.identify, robot, stated.subset(range(40)), base_known=True,
                                       validation=stated.subset(range(40, 80)))
             flagged_clean += len(understated.validation_outliers.lines)
         if seed == 0:
             positions = data.positions.copy()
             positions[57, 0, 1] += 2e-3
             blundered = replace(data, positions=positions)
-            fit = ck.identify(robot, blundered.subset(range(40)), base_known=True,
+            fit = emitting(ck.identify, robot, blundered.subset(range(40)), base_known=True,
                               validation=blundered.subset(range(40, 80)))
             outliers = fit.validation_outliers
             assert outliers.lines == (blundered.line_numbers[57],)
@@ -211,11 +212,10 @@ def test_a_blunder_among_the_held_out_poses_is_named():
             # a robust fit that resisted 3 training blunders (5 mm) still names it: the
             # scale is the one the loss left, not the plain sum of squares with them in it
             positions[[3, 11, 20], 0, 0] += 5e-3
-            robust = ck.identify(robot, replace(data, positions=positions).subset(range(40)),
-                                 ck.IdentifyOptions(solver=ck.SolverSettings(loss="huber")),
-                                 base_known=True,
-                                 validation=replace(data, positions=positions).subset(
-                                     range(40, 80)))
+            resisted = replace(data, positions=positions)
+            robust = emitting(ck.identify, robot, resisted.subset(range(40)),
+                              ck.IdentifyOptions(solver=ck.SolverSettings(loss="huber")),
+                              base_known=True, validation=resisted.subset(range(40, 80)))
             assert robust.validation_outliers.lines == (blundered.line_numbers[57],)
     assert flagged_clean == 0
     # a fit with few redundant equations (6 poses, 26 parameters: 10) predicts held-out
@@ -224,7 +224,7 @@ def test_a_blunder_among_the_held_out_poses_is_named():
     rng = np.random.default_rng(99)
     data = ck.simulate_measurements(robot, ck.candidate_poses(robot, 46, seed=99).joints,
                                     rng=rng)
-    few = ck.identify(robot, data.subset(range(6)), base_known=True,
+    few = emitting(ck.identify, robot, data.subset(range(6)), base_known=True,
                       validation=data.subset(range(6, 46)))
     assert few.result.equations - len(few.result.free) == 10
     assert few.validation_outliers.lines == ()
@@ -236,7 +236,7 @@ def test_a_blunder_among_the_held_out_poses_is_named():
     joints = np.vstack([rng.uniform(-0.35, 0.35, (24, 6)),
                         rng.uniform(0.8 * lower, 0.8 * upper, (40, 6))])
     data = ck.simulate_measurements(robot, joints, rng=rng)
-    near = ck.identify(robot, data.subset(range(24)), base_known=True,
+    near = emitting(ck.identify, robot, data.subset(range(24)), base_known=True,
                        validation=data.subset(range(24, 64)))
     assert near.validation_rms()["position_mm"] > 0.2 and near.validation_outliers.lines == ()
 

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from calibkit.errors import InputError, NumericalError
-from calibkit.identification.identify import IdentifyOptions, identify
+from calibkit.identification.identify import GROSS_OUTLIER_SIGMAS, IdentifyOptions, identify
 from calibkit.identification.problem import ParameterSpace
 from calibkit.identification.solvers import SolverSettings
 from calibkit.measurements import MeasurementKind
@@ -278,8 +278,10 @@ def test_understated_sigmas_and_a_barely_moving_joint_are_warned_of(irb6600, spa
                     sigmas_from_file=True)
     result = identify(irb6600.chain, noisy, IdentifyOptions(model="thesis"))
     assert 7 < result.model_error.ratio < 13
-    # every pose 10 times the stated noise: many studentized residuals above 10, no blunder
-    assert result.outliers[3].max_studentized_residual > 10
+    # every pose 10 times the stated noise: the bulk of the residuals, not the stated
+    # sigmas, sets the scale of the studentized residuals (every pose was above 10), and
+    # no pose is a blunder
+    assert all(o.max_studentized_residual < GROSS_OUTLIER_SIGMAS for o in result.outliers)
     assert result.gross_outliers_warning is None
     assert "are understated" in result.understated_sigmas_warning
     honest = pose_data(space, true_values, joints, noise=(2e-5, 1e-4), rng=rng)
@@ -412,3 +414,34 @@ def test_markers_on_the_last_joints_axis_leave_its_parameters_out(markers_m):
     assert on_last_axis(robot.chain, nominal, np.array([[0.005, 0.0, 0.1]])) is None
     near = on_last_axis(robot.chain, nominal, np.array([[0.004, -0.001, 0.1]]))
     np.testing.assert_allclose(near, [[0.0, 0.0, 0.1]], atol=1e-15)  # L's z is joint 6's axis
+
+
+def test_several_blunders_are_named_and_a_model_error_is_not_taken_for_them(irb6600, space):
+    """Five 1-5 mm blunders among 120 poses, sigmas not stated (a-posteriori): they inflated
+    the fit's own sigma so that each was 8 "standard deviations", and nothing warned while
+    held-out poses were 0.3 mm off. Studentized by the median absolute residual's scale,
+    they are named: the three worst, and how many more. A model that cannot represent the
+    robot (offsets, on Table 5.1's deviations: a smooth error over every pose) leaves large
+    residuals everywhere, which are no blunders."""
+    from dataclasses import replace
+
+    rng = np.random.default_rng(8)
+    true_values = table_5_1_robot(space)
+    joints = random_joints(irb6600.chain, 120, rng)
+    data = pose_data(space, true_values, joints, noise=(2e-5, 1e-4), rng=rng)
+    positions = data.positions.copy()
+    rows = [11, 40, 63, 87, 104]
+    for row, size_m in zip(rows, (1e-3, 2e-3, 3e-3, 4e-3, 5.4e-3)):
+        positions[row, 0] += size_m * rng.normal(size=3) / np.sqrt(3)
+    blundered = replace(data, positions=positions)
+    result = identify(irb6600.chain, blundered, IdentifyOptions(model="complete"))
+    warning = result.gross_outliers_warning
+    assert warning is not None and "(and 2 more)" in warning, warning
+    named = [int(v) for v in warning.split("lines ")[1].split(" (and")[0].split(", ")]
+    assert set(named) <= {data.line_numbers[r] for r in rows}
+    assert {o.row for o in result.outliers if o.max_studentized_residual > 10} == set(rows)
+    clean = identify(irb6600.chain, data, IdentifyOptions(model="complete"))
+    assert clean.gross_outliers_warning is None
+    misfit = identify(irb6600.chain, data, IdentifyOptions(model="offsets"))
+    assert misfit.model_error.ratio > 10  # far from the noise, everywhere
+    assert misfit.gross_outliers_warning is None

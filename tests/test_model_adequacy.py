@@ -4,11 +4,13 @@ its F test tells an error the fitted model cannot represent from noise."""
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 
 import calibkit as ck
 from calibkit.identification.problem import CalibrationProblem, ParameterSpace
-from tests.helpers import table_5_1_robot
+from tests.helpers import emitting, table_5_1_robot
 
 
 def orientation_rms_mrad(calibration) -> float:
@@ -30,8 +32,9 @@ def fits(tool_error: bool, seed: int, sigma_rotation_rad: float = 1e-4,
             true_values[table.index("tool_y")] += 1e-3
     data = ck.simulate_measurements(robot, joints, true_values, sigma_position_m=2e-5,
                                     sigma_rotation_rad=sigma_rotation_rad, rng=rng)
-    thesis = ck.identify(robot, data, ck.IdentifyOptions(model="thesis"), base_known=True)
-    complete = ck.identify(robot, data, ck.IdentifyOptions(model="complete"), base_known=True)
+    thesis = emitting(ck.identify, robot, data, ck.IdentifyOptions(model="thesis"), base_known=True)
+    complete = emitting(ck.identify, robot, data, ck.IdentifyOptions(model="complete"),
+                        base_known=True)
     return thesis, complete
 
 
@@ -80,13 +83,13 @@ def test_noise_free_data_and_robust_fits_are_no_warning():
     joints = rng.uniform(0.8 * robot.chain.lower, 0.8 * robot.chain.upper, (60, 6))
     true_values = table_5_1_robot(ParameterSpace.build(robot.chain))
     exact = ck.simulate_measurements(robot, joints, true_values)
-    check = ck.identify(robot, exact, ck.IdentifyOptions(model="thesis"),
+    check = emitting(ck.identify, robot, exact, ck.IdentifyOptions(model="thesis"),
                         base_known=True).complete_model_check
     assert check.training_position_rms_mm < 1e-9 and not check.material
     assert check.warning is None
     noisy = ck.simulate_measurements(robot, joints, true_values, rng=rng)
     robust = ck.IdentifyOptions(model="thesis", solver=ck.SolverSettings(loss="soft_l1"))
-    assert ck.identify(robot, noisy, robust, base_known=True).complete_model_check is None
+    assert emitting(ck.identify, robot, noisy, robust, base_known=True).complete_model_check is None
 
 
 def test_a_problem_too_large_for_its_jacobian_gets_the_same_check(monkeypatch):
@@ -104,7 +107,7 @@ def test_a_problem_too_large_for_its_jacobian_gets_the_same_check(monkeypatch):
     true_values[robot.chain.table.index("tool_ry")] += 2e-3
     data = ck.simulate_measurements(robot, joints, true_values, sigma_position_m=2e-5,
                                     sigma_rotation_rad=1e-4, rng=rng)
-    calibration = ck.identify(robot, data, ck.IdentifyOptions(model="thesis"),
+    calibration = emitting(ck.identify, robot, data, ck.IdentifyOptions(model="thesis"),
                               base_known=True)
     reduced = calibration.complete_model_check
     monkeypatch.setattr(adequacy, "REDUCE_ABOVE_ROWS", 10**9)
@@ -126,10 +129,10 @@ def test_a_fixed_parameter_stays_fixed_in_the_complete_model():
     true_values[robot.chain.table.index("a2")] -= 1.5e-3
     data = ck.simulate_measurements(robot, joints, true_values, sigma_position_m=2e-5,
                                     sigma_rotation_rad=1e-4, rng=rng)
-    thesis = ck.identify(robot, data, ck.IdentifyOptions(model="thesis", fixed=["a2"]),
-                         base_known=True)
-    complete = ck.identify(robot, data, ck.IdentifyOptions(model="complete", fixed=["a2"]),
-                           base_known=True)
+    thesis = emitting(ck.identify, robot, data,
+                      ck.IdentifyOptions(model="thesis", fixed=["a2"]), base_known=True)
+    complete = emitting(ck.identify, robot, data,
+                        ck.IdentifyOptions(model="complete", fixed=["a2"]), base_known=True)
     check = thesis.complete_model_check
     reached = complete.result.model_error.training_position_rms_mm
     assert check.training_position_rms_mm > 10 * 0.02 * np.sqrt(3)  # the fixed a2 shows
@@ -167,7 +170,58 @@ def test_an_offsets_fit_that_leaves_tens_of_times_the_noise_says_so():
     for label, true_values in (("links", linked), ("zeros", zeros_only)):
         data = ck.simulate_measurements(robot, joints, true_values, sigma_position_m=2e-5,
                                         sigma_rotation_rad=1e-4, rng=rng)
-        fit = ck.identify(robot, data, ck.IdentifyOptions(model="offsets"), base_known=True)
+        fit = emitting(ck.identify, robot, data, ck.IdentifyOptions(model="offsets"),
+                       base_known=True)
         warned[label] = fit.complete_model_check.warning
     assert warned["links"].startswith("the offsets model leaves a training position RMS")
     assert warned["zeros"] is None
+
+
+def test_a_fit_far_beyond_its_sigmas_warns_and_keeps_the_complete_models_hint(tmp_path,
+                                                                              capsys):
+    """The offsets model on Table 5.1's link errors (3 mm), measured with 0.02 mm noise.
+    Sigmas stated as one value for every row (not a file's, so the standard errors take the
+    fit's own scale): at 0.05 mm the fit is about 60 times them, which no noise does, and
+    it warns (nothing did between 3 and 100 times without the file's sigmas); at 0.3 mm (10
+    times) it does not. At the true 0.02 mm it is 160 times, the gross warning: the
+    complete model's hint (it reaches the noise) is kept beside it (it was dropped), and the
+    command line prints both and summary.json lists them."""
+    from dataclasses import replace
+
+    from calibkit.cli import main
+
+    robot = ck.load_robot("irb6600")
+    rng = np.random.default_rng(8)
+    joints = rng.uniform(0.8 * robot.chain.lower, 0.8 * robot.chain.upper, (60, 6))
+    linked = table_5_1_robot(ParameterSpace.build(robot.chain))
+    data = ck.simulate_measurements(robot, joints, linked, sigma_position_m=2e-5,
+                                    sigma_rotation_rad=1e-4, rng=rng)
+    offsets = ck.IdentifyOptions(model="offsets")
+    found = {}
+    for sigma in (2e-5, 5e-5, 3e-4):
+        stated = replace(data, sigma_position=np.full_like(data.sigma_position, sigma),
+                         sigmas_from_file=False)
+        fit = emitting(ck.identify, robot, stated, offsets, base_known=True)
+        found[sigma] = (fit.result.model_error.ratio, fit.warnings)
+    ratio, warned = found[5e-5]
+    assert 30 < ratio < 100
+    assert any(w.startswith("the fit leaves a position RMS") and "what the sigmas predict"
+               in w for w in warned)
+    ratio, warned = found[3e-4]
+    assert ratio < 30 and not any("what the sigmas predict" in w for w in warned)
+    ratio, warned = found[2e-5]
+    assert ratio > 100
+    assert warned[0].startswith("the fit leaves") and "measurement noise predicts" in warned[0]
+    assert any(w.startswith("the offsets model leaves") for w in warned)
+    measured = tmp_path / "m.csv"
+    ck.write_measurements(measured, data, robot, sigmas=False)
+    assert main(["identify", "--measurements", str(measured), "--base-known", "--model",
+                 "offsets", "--sigma-pos", "0.02", "--sigma-rot", "0.1", "--no-report",
+                 "--out", str(tmp_path / "run")]) == 0
+    summary = json.loads((tmp_path / "run" / "summary.json").read_text())
+    assert any(w.startswith("the offsets model leaves") for w in summary["warnings"])
+    assert summary["warnings"][0].startswith("the fit leaves")
+    printed = [line for line in capsys.readouterr().err.splitlines()
+               if line.startswith("warning: ")]
+    assert len(printed) == len(summary["warnings"])
+    assert any("identify with --model complete" in line for line in printed)

@@ -10,6 +10,7 @@ frame is identified (the six ``base_*`` parameters, started from a closed-form g
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from functools import cached_property
@@ -33,7 +34,7 @@ from calibkit.api.calibration_files import (
 from calibkit.arguments import described, flag, instance, integer, rigid_pose
 from calibkit.dynamics.joint_compliance import JointCompliance
 from calibkit.dynamics.setup import ComplianceSetup
-from calibkit.errors import InputError, InvalidOption, choice
+from calibkit.errors import CalibkitWarning, InputError, InvalidOption, choice
 from calibkit.export.calibrated_urdf import CalibratedUrdf, calibrated_urdf, check_urdf_writable
 from calibkit.identification.accuracy import rms_report
 from calibkit.identification.adequacy import CompleteModelCheck, complete_model_check
@@ -283,6 +284,41 @@ class Calibration:
         return tuple(int(i) for i in self.run.validation_rows if np.any(
             np.max(np.abs(identified - joints[i]), axis=1) <= REPEATED_JOINTS_TOLERANCE))
 
+    @cached_property
+    def warnings(self) -> tuple[str, ...]:
+        """What to look at in this fit, one line each (:func:`identify` and :func:`calibrate`
+        emit each as a :class:`~calibkit.errors.CalibkitWarning`; the command line prints
+        them; summary.json lists them): a residual far beyond any model error or noise, an
+        error the model cannot represent that the complete model would, understated sigmas,
+        blunders, a barely moving joint, a parameter that stands in for a fixed one, too few
+        redundant equations, held-out poses that miss by far, a compliance that is not
+        physical, validation poses that repeat selected ones."""
+        result = self.result
+        indicator = result.model_error
+        check = self.complete_model_check
+        gross = None if indicator is None else indicator.gross_warning
+        repeated = self.repeated_validation_rows
+        found = [gross, None if indicator is None else indicator.large_warning,
+                 None if check is None else check.warning,
+                 result.understated_sigmas_warning,
+                 # a gross fit names its dominant pose in its own hints
+                 result.gross_outliers_warning if gross is None else None,
+                 result.barely_moving_warning, result.stand_in_warning,
+                 result.few_equations_warning,
+                 None if self.validation_outliers is None else self.validation_outliers.warning,
+                 *([] if result.compliance is None else result.compliance.warnings),
+                 None if not repeated else (
+                     f"{len(repeated)} of the {len(self.run.validation_rows)} validation "
+                     "poses repeat the joints of a selected pose (a pose measured more than "
+                     "once): their errors are not independent of the fit, and the validation "
+                     "RMS is optimistic")]
+        return tuple(w for w in found if w is not None)
+
+    def _emit_warnings(self) -> Calibration:
+        for text in self.warnings:
+            warnings.warn(text, CalibkitWarning, stacklevel=3)
+        return self
+
     def to_urdf(self, comment: str | None = None) -> CalibratedUrdf:
         """The robot's own URDF with the calibrated joint origins and the added measurement,
         tool and marker frames (:mod:`calibkit.export.calibrated_urdf`)."""
@@ -374,8 +410,7 @@ def identify(robot: Robot, measurements: MeasurementSet,
                              progress)
     return Calibration(robot, measurements, run, options,
                        choice(ParameterSelection, "parameter_selection", parameter_selection),
-                       registration,
-                       validation)
+                       registration, validation)._emit_warnings()
 
 
 def calibrate(robot: Robot, measurements: MeasurementSet, select: int | SelectionSettings,
@@ -396,5 +431,4 @@ def calibrate(robot: Robot, measurements: MeasurementSet, select: int | Selectio
                              parameter_selection, progress)
     return Calibration(robot, measurements, run, options,
                        choice(ParameterSelection, "parameter_selection", parameter_selection),
-                       registration,
-                       None, settings)
+                       registration, None, settings)._emit_warnings()

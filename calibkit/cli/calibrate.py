@@ -16,7 +16,6 @@ from calibkit.cli.identify import (
     options_of,
     parse_markers,
     registration_of,
-    warn_of_the_fit,
 )
 from calibkit.cli.options import (
     input_files,
@@ -91,13 +90,6 @@ def calibrate_command(robot_spec, base, tip, length_unit, ignore_joint_limits,
                f"{select_count} selected poses; validation position RMS "
                f"{before['position_mm']:.3f} -> {after['position_mm']:.3f} mm on "
                f"{len(calibration.run.validation_rows)} poses; wrote {out_dir}")
-    warn_of_the_fit(calibration)
-    repeated = calibration.repeated_validation_rows
-    if repeated:
-        click.echo(f"warning: {len(repeated)} of the {len(calibration.run.validation_rows)} "
-                   "validation poses repeat the joints of a selected pose (a pose measured "
-                   "more than once): their errors are not independent of the fit, and the "
-                   "validation RMS is optimistic", err=True)
 
 
 @click.command("register", cls=CalibkitCommand)

@@ -7,12 +7,11 @@ from contextlib import nullcontext
 import click
 import pinocchio as pin
 
-from calibkit.api.calibration import Calibration, identify
+from calibkit.api.calibration import identify
 from calibkit.api.calibration_files import FOLDER_NAMES
 from calibkit.api.poses import identifiability
 from calibkit.cli.command import CalibkitCommand
 from calibkit.cli.compliance_options import compliance_options, compliance_options_of
-from calibkit.cli.errors import render_text
 from calibkit.cli.options import (
     SIGMA_POSITION_MM,
     SIGMA_ROTATION_MRAD,
@@ -80,31 +79,6 @@ def parse_settings(space: ParameterSpace, assignments: tuple[str, ...]):
                              f"{parameter.to_file_unit(parameter.nominal):g})")
         pairs.append((name.strip(), value_si))
     return tuple(pairs)
-
-
-def warn_of_the_fit(calibration: Calibration) -> None:
-    """One ``warning:`` line on stderr per thing the user must look at in a written fit: a
-    residual far beyond any model error, an error the model cannot represent that the
-    complete model would, too few redundant equations, a compliance that is not physical
-    (the last also in summary.json and the report)."""
-    result = calibration.result
-    indicator = result.model_error
-    check = calibration.complete_model_check
-    gross = None if indicator is None else indicator.gross_warning
-    found = [gross, None if check is None or gross is not None else check.warning,
-             result.understated_sigmas_warning,
-             # named within those two already, as their hint
-             result.gross_outliers_warning if gross is None and
-             result.understated_sigmas_warning is None else None,
-             result.barely_moving_warning,
-             result.stand_in_warning,
-             result.few_equations_warning,
-             None if calibration.validation_outliers is None
-             else calibration.validation_outliers.warning,
-             *([] if result.compliance is None else result.compliance.warnings)]
-    for warning in found:
-        if warning is not None:
-            click.echo(f"warning: {render_text(warning)}", err=True)
 
 
 def identification_options(function):
@@ -249,7 +223,6 @@ def identify_command(robot_spec, base, tip, length_unit, ignore_joint_limits, me
     calibration.save(out_dir, inputs, report=not no_report, protected=tuple(read))
     click.echo(f"identified {len(calibration.result.free)} parameters of {robot.name} "
                f"({model}) from {len(measured)} poses; wrote {out_dir}")
-    warn_of_the_fit(calibration)
 
 
 @click.command("identifiability", cls=CalibkitCommand)

@@ -117,6 +117,9 @@ class SuspectedOutlier:
 # a training RMS this many times the noise's is no model error of a real robot (its
 # geometric residual floor is a few times the noise): a wrong robot, frame, unit or column
 GROSS_MODEL_ERROR_RATIO = 100.0
+# with sigmas no file stated, a training RMS this many times theirs is no noise, and more
+# than a real robot's geometric floor at realistic sigmas (3-15 times): it is warned of
+LARGE_MODEL_ERROR_RATIO = 30.0
 # with the file's sigmas taken as they are (a-priori variance factor), a training RMS this
 # many times what they predict makes the standard errors that many times too small
 UNDERSTATED_SIGMA_RATIO = 3.0
@@ -158,6 +161,25 @@ class ModelErrorIndicator:
                 f"{self.ratio:.3g} times what the measurement noise predicts "
                 f"({self.noise_position_rms_mm:.3g} mm): check the robot, the measurement "
                 "frame, and the file's units and columns"
+                + "".join(f"; {hint}" for hint in self.hints))
+
+    @property
+    def large_warning(self) -> str | None:
+        """A warning when sigmas that no file stated (the defaults, or one value for every
+        row) leave a fit more than LARGE_MODEL_ERROR_RATIO (and at most
+        GROSS_MODEL_ERROR_RATIO) times what they predict: no noise, and more than a real
+        robot's model error, unless the sigmas are far from the instrument's (a TALOS hand
+        with 7 of 19 rows flipped fitted 40 mm, 92 times the noise, without a word); None
+        otherwise (with the file's sigmas, ``understated_sigmas_warning`` says more)."""
+        if self.sigmas_from_file or not \
+                LARGE_MODEL_ERROR_RATIO < self.ratio <= GROSS_MODEL_ERROR_RATIO:
+            return None
+        return (f"the fit leaves a position RMS of {self.training_position_rms_mm:.4g} mm, "
+                f"{self.ratio:.3g} times what the sigmas predict "
+                f"({self.noise_position_rms_mm:.3g} mm): no noise does that; blunders (a "
+                "robust `loss`, soft_l1 or huber, resists them and names them), an error the "
+                "model cannot represent, or sigmas (`sigma_position_m`) far from the "
+                "instrument's"
                 + "".join(f"; {hint}" for hint in self.hints))
 
     def summary(self) -> dict:
@@ -277,23 +299,26 @@ class IdentificationResult:
 
     @property
     def gross_outliers_warning(self) -> str | None:
-        """A warning naming the poses (at most GROSS_OUTLIER_COUNT) whose studentized
-        residual exceeds GROSS_OUTLIER_SIGMAS in a least-squares fit, or the worst of more if
-        it is DOMINANT_POSE_RATIO times the next (one blunder spreads over every pose's
-        residual): a blunder that moves the whole fit (one 5 mm point put held-out poses
-        0.1 mm off, where a robust loss reached 0.008) and that a model error alone does not
-        make; None otherwise, and for a robust loss, which resists them already."""
+        """A warning naming the poses whose studentized residual exceeds
+        GROSS_OUTLIER_SIGMAS in a least-squares fit (the GROSS_OUTLIER_COUNT worst and how
+        many more; only the worst if it is DOMINANT_POSE_RATIO times the next: one blunder
+        spreads over its neighbours' residuals): blunders that move the whole fit (one 5 mm
+        point put held-out poses 0.1 mm off, where a robust loss reached 0.008) and that a
+        model error alone does not make; None otherwise, and for a robust loss, which resists
+        them already."""
         gross = [o for o in self.outliers if o.max_studentized_residual > GROSS_OUTLIER_SIGMAS]
         if self.loss != "linear" or not gross:
             return None
-        if len(gross) > GROSS_OUTLIER_COUNT:  # least squares spreads one blunder over all:
+        more = 0
+        if len(gross) > GROSS_OUTLIER_COUNT:
             first, second = gross[0].max_studentized_residual, \
-                gross[1].max_studentized_residual  # the worst, if it dominates
-            if first < DOMINANT_POSE_RATIO * second:
-                return None
-            gross = gross[:1]
+                gross[1].max_studentized_residual
+            if first >= DOMINANT_POSE_RATIO * second:
+                gross = gross[:1]  # one blunder, that least squares spread over its neighbours
+            else:  # several: the worst named
+                gross, more = gross[:GROSS_OUTLIER_COUNT], len(gross) - GROSS_OUTLIER_COUNT
         several = len(gross) > 1
-        lines = ", ".join(str(o.line) for o in gross)
+        lines = ", ".join(str(o.line) for o in gross) + (f" (and {more} more)" if more else "")
         return (f"the {'poses on lines' if several else 'pose on line'} {lines} "
                 f"{'have' if several else 'has'} a studentized residual of "
                 f"{gross[0].max_studentized_residual:.3g}"
@@ -451,8 +476,15 @@ def _identify(chain, measurements, options, initial, gravity,
     chart = nearest_chart(space.table, outcome.values, start, free)
     covariance = chart.covariance((root @ root.T) * factor, free)
     leverage = _leverage(problem, outcome.values, free, at, inverse)
-    # studentized by the noise's variance: the stated one, or the one the fit leaves
-    noise = residual_variance if (use_posterior and dof > 0) else 1.0
+    # studentized by the noise's variance the fit leaves, taken from the median absolute
+    # residual, which blunders do not move (the sum of squares holds them: five 1-5 mm
+    # blunders among 120 poses made themselves 8 "standard deviations" and no warning, while
+    # the clean poses left 0.035 mm); with the sigmas stated, by them unless the bulk of
+    # the residuals is larger (understated sigmas make every pose an "outlier")
+    robust = mad_variance(r, dof)
+    if not (np.isfinite(robust) and robust > 0):
+        robust = residual_variance if dof > 0 else 1.0
+    noise = robust if (use_posterior and dof > 0) else max(1.0, robust)
     outliers = _outliers(problem, r, leverage, noise, options.outlier_threshold)
     model_error = _model_error(problem, r, leverage)
     clock.lap("covariance")
@@ -491,13 +523,23 @@ def robust_variances(terms: tuple[np.ndarray, np.ndarray], weighted_residual: np
     mean_slope = max(float(np.mean(slope)), 1e-12)
     k = 1.0 + (p / n) * float(np.var(slope)) / mean_slope ** 2
     posterior = float(psi @ psi) / dof / mean_slope ** 2 * k ** 2
-    noise = (1.4826 * float(np.median(np.abs(weighted_residual)))) ** 2 / (dof / n)
-    return noise, posterior
+    return mad_variance(weighted_residual, dof), posterior
 
 
-# A studentized residual beyond this is a blunder, not noise (p ~ 1e-23) nor the spread a
-# model error gives every pose: the few poses (at most GROSS_OUTLIER_COUNT) beyond it are named
-GROSS_OUTLIER_SIGMAS = 10.0
+def mad_variance(weighted_residual: np.ndarray, dof: int) -> float:
+    """The noise variance (in sigmas^2) from the median absolute residual: (1.4826 MAD)^2
+    over the share dof / n of redundant equations; a few blunders do not move it."""
+    n = len(weighted_residual)
+    if dof <= 0 or n == 0:
+        return float("nan")
+    return (1.4826 * float(np.median(np.abs(weighted_residual)))) ** 2 / (dof / n)
+
+
+# A studentized residual beyond this is a blunder, not noise (p ~ 1e-50) nor the spread a
+# model error gives every pose (at the median absolute residual's scale, a smooth error the
+# model cannot represent reaches 9-12 on its worst pose: the offsets model on Table 5.1's
+# deviations, over seeds); the poses beyond it are named, at most GROSS_OUTLIER_COUNT
+GROSS_OUTLIER_SIGMAS = 15.0
 GROSS_OUTLIER_COUNT = 3
 
 # a joint "barely moves" in a data set when its values span less than this fraction of its

@@ -204,5 +204,6 @@ def implausible_fit(robot_name: str, space: ParameterSpace, values: np.ndarray,
                 f"(nominal {parameter.to_file_unit(parameter.nominal):.6g}), which no "
                 f"calibration of {robot_name} gives (calibkit would not read it back): the "
                 f"measurements are not of {robot_name}, or not in its frame, units or "
-                "columns")
+                "columns, or some are blunders (a robust `loss`, soft_l1 or huber, resists "
+                "them)")
     return None
