@@ -104,6 +104,13 @@ def test_too_few_poses(irb6600, space):
     data = pose_data(space, table_5_1_robot(space), random_joints(irb6600.chain, 4, rng), rng=rng)
     with pytest.raises(NumericalError, match="at least 5 poses"):
         identify(irb6600.chain, data, IdentifyOptions(model="thesis"))
+    # as many equations as parameters (5 poses, 30 rows, the complete model's 30): a fit
+    # through every point, which converged to 0 residual and wrote its values (exit 0)
+    five = pose_data(space, table_5_1_robot(space), random_joints(irb6600.chain, 5, rng),
+                     rng=rng)
+    with pytest.raises(NumericalError, match=r"30 equations for 30 .* none to spare.* "
+                                             r"at least 6 poses"):
+        identify(irb6600.chain, five, IdentifyOptions(model="complete"))
 
 
 def test_rank_deficient_design_names_the_parameters(irb6600, space):

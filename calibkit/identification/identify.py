@@ -432,12 +432,13 @@ def _identify(chain, measurements, options, initial, gravity,
     clock.lap("structural")
     problem = CalibrationProblem(space, measurements)
     rows = problem.n_rows
-    if rows < len(free):
-        needed = -(-len(free) // measurements.rows_per_pose)
+    if rows <= len(free):  # no redundant equation: the fit passes through the data
+        needed = len(free) // measurements.rows_per_pose + 1
         raise NumericalError(
             f"{len(measurements)} poses give {rows} equations for {len(free)} identifiable "
-            f"parameters; at least {needed} poses are needed (or add some parameters to "
-            "`fixed`)")
+            f"parameters, none to spare (a fit through every point, with no residual to "
+            f"judge it by); at least {needed} poses are needed, and several times as many "
+            "make a calibration (or add some parameters to `fixed`)")
     reduced = reduces(problem, options.solver)
     at_start = evaluate(problem, start, free, reduced)
     _check_design(space, measurements, at_start, free)
