@@ -1249,7 +1249,8 @@ def test_fk_warns_of_a_payload_forgotten_or_without_effect(workspace, tmp_path, 
     and no --payload deflect under the links alone (a 175 kg calibration then ran 2.8 mm off
     at use, silently); a --payload without compliances deflects nothing. Each is a warning,
     and the run goes on; compliances identified without a payload (TIAGo's) warn of
-    nothing."""
+    nothing. Compliances without a parameters.json beside them do not know their gravity
+    direction: floor is assumed, and said (since 0.2.9)."""
     compliant = compliant_parameters(workspace, tmp_path, (0.0, 0.5, 0.0, 0.0, 0.0, 0.0))
     record = compliant.with_name("parameters.json")
     forgotten = "the compliances were identified with a payload of 175 kg"
@@ -1258,13 +1259,14 @@ def test_fk_warns_of_a_payload_forgotten_or_without_effect(workspace, tmp_path, 
             (175.0, compliant, [], forgotten),
             (175.0, compliant, ["--payload", "175,0,0,200"], None),
             (0.0, compliant, [], None),
-            (None, compliant, [], None),
+            (None, compliant, [], "no parameters.json beside it records the gravity"),
+            (None, compliant, ["--gravity", "floor"], None),
             (None, geometric, ["--payload", "175"], "--payload deflects nothing"),
             (None, geometric, [], None)):
         record.unlink(missing_ok=True)
         if payload_kg is not None:
             record.write_text(json.dumps({"compliance": {"identified_with": {
-                "payload_mass_kg": payload_kg}}}))
+                "payload_mass_kg": payload_kg, "gravity_direction_base": [0, 0, -1]}}}))
         status, err = run(["fk", "--parameters", parameters, "--joints", workspace / "j.csv",
                            *extra, "--out", tmp_path / "o.csv"], capsys)
         assert status == 0
@@ -1407,3 +1409,49 @@ def test_running_out_of_memory_is_one_line(workspace, tmp_path, capsys, monkeypa
                       capsys)
     assert status == 3 and one_error_line(err) and err.startswith("error: out of memory")
     assert not (tmp_path / "o.csv").exists()
+
+
+def test_a_broken_or_stale_parameters_json_is_named_not_ignored(workspace, tmp_path, capsys):
+    """The parameters.json beside a parameters file records the gravity and payload its
+    compliances were identified with. Truncated, a folder, another robot's, or with a
+    malformed gravity, it was ignored and floor gravity used (a ceiling calibration 19 mm off
+    in fk, exit 0); each is now exit 2 naming it. An output may not replace it (fk, ik,
+    correct and view wrote over it, exit 0). A negative compliance, which no joint has, is
+    used as it is, with a warning naming it (it was silent)."""
+    compliant = compliant_parameters(workspace, tmp_path, (0.0, 0.5, 0.0, 0.0, 0.0, 0.0))
+    record = compliant.with_name("parameters.json")
+    good = {"robot": "irb6600", "compliance": {"identified_with": {
+        "payload_mass_kg": 175.0, "gravity_direction_base": [0, 0, 1]}}}
+    joints = workspace / "j.csv"
+    for label, write, expected in (
+            ("truncated", lambda: record.write_text('{"robot": "irb6600", "compliance": {'),
+             "not JSON"),
+            ("another robot", lambda: record.write_text(json.dumps({**good, "robot": "ur5"})),
+             "records a calibration of ur5, not of irb6600"),
+            ("gravity not a list", lambda: record.write_text(json.dumps(
+                {"compliance": {"identified_with": {"payload_mass_kg": 175.0,
+                                                    "gravity_direction_base": "up"}}})),
+             "'gravity_direction_base' should be a non-zero direction"),
+            ("a folder", lambda: record.mkdir(), "cannot read it")):
+        write()
+        out = tmp_path / f"{label}.csv"
+        status, err = run(["fk", "--parameters", compliant, "--joints", joints, "--payload",
+                           "175,0,0,200", "--out", out], capsys)
+        assert status == 2 and err.startswith(f"error: {record}") and expected in err, err
+        assert not out.exists()
+        if record.is_dir():
+            record.rmdir()
+        else:
+            record.unlink()
+    record.write_text(json.dumps(good))
+    before = record.read_bytes()
+    status, err = run(["fk", "--parameters", compliant, "--joints", joints, "--payload",
+                       "175,0,0,200", "--out", record], capsys)
+    assert status == 2 and "is one of the input files" in err and record.read_bytes() == before
+    (tmp_path / "neg").mkdir()
+    negative = compliant_parameters(workspace, tmp_path / "neg",
+                                    (0.0, -5.0, 0.0, 0.0, 0.0, 0.0))
+    negative.with_name("parameters.json").write_text(json.dumps(good))
+    status, err = run(["fk", "--parameters", negative, "--joints", joints, "--payload",
+                       "175,0,0,200", "--out", tmp_path / "neg.csv"], capsys)
+    assert status == 0 and "c2 = -5 urad/Nm negative: no physical joint is" in err, err

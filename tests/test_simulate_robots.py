@@ -453,3 +453,14 @@ def test_a_true_robot_the_model_cannot_represent_is_warned_of(tmp_path, capsys):
         assert ("its Cramer-Rao bound predicts" in err) is warned, err
         if warned:
             assert "errors the thesis model cannot represent" in err and "--model" in err
+
+
+def test_candidates_that_do_not_face_the_sensor_name_the_settings_own_field():
+    """A sensor cone too narrow for 300 candidates: the error names SimulationSettings'
+    `max_incline_deg` (it named `max_incline_rad`, the field of candidate_poses, which
+    SimulationSettings does not have)."""
+    import calibkit as ck
+
+    with pytest.raises(ck.NumericalError, match=r"raise `max_incline_deg`$"):
+        ck.simulate(ck.SimulationSettings(noise="N1", candidates=300, select=30,
+                                          random_sets=2, max_incline_deg=0.5))

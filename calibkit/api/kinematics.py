@@ -16,7 +16,11 @@ from calibkit.api.argument_checks import (
     robot_argument,
 )
 from calibkit.arguments import file_path, flag, rigid_pose, vector
-from calibkit.dynamics.joint_compliance import JointCompliance, warn_of_unmodelled_load
+from calibkit.dynamics.joint_compliance import (
+    JointCompliance,
+    warn_of_compliances_at_use,
+    warn_of_unmodelled_load,
+)
 from calibkit.dynamics.setup import ComplianceSetup, Mount, gravity_direction
 from calibkit.errors import CalibkitWarning, InvalidOption
 from calibkit.io.parameters_csv import read_compliances, read_unidentified_compliances
@@ -51,7 +55,7 @@ def read_compliance(path: str | Path, robot: Robot, *, payload_mass_kg: float,
     robot = robot_argument(robot)
     path = file_path("path", path)
     given = gravity
-    record = read_record(path)
+    record = read_record(path, robot.name)
     if gravity is None:
         recorded = record.gravity
         gravity = Mount.FLOOR if recorded is None else tuple(float(v) for v in recorded)
@@ -69,6 +73,8 @@ def read_compliance(path: str | Path, robot: Robot, *, payload_mass_kg: float,
     values = read_compliances(path, robot.chain)  # the arguments checked first, file or not
     if values is None:
         return None
+    warn_of_compliances_at_use(values, robot.chain.joint_types, path, record.found,
+                               given is not None)
     angle = None if given is None else gravity_change_deg(record, direction)
     if angle is not None:
         warnings.warn(f"`gravity` {given} is {angle:.3g} deg from the direction the "

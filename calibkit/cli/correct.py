@@ -68,7 +68,7 @@ def correct_command(robot_spec, base, tip, parameters_path, targets_path, seed_p
                     gravity_text, out_path):
     """Compensated joint targets (and nominal-controller Cartesian targets) for desired poses,
     each in the arm configuration it asks for."""
-    inputs = input_files(robot_spec, parameters_path, targets_path, seed_path)
+    inputs = input_files(robot_spec, targets_path, seed_path, parameters=parameters_path)
     refuse_overwriting_inputs({"out": out_path, "rapid": rapid_path}, inputs)
     robot = load_robot(robot_spec, base, tip)
     settings = None

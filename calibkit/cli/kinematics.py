@@ -47,7 +47,7 @@ INPUT_PREFIX = "input_"
 def fk_command(robot_spec, base, tip, parameters_path, length_unit, ignore_joint_limits,
                joints_path, out_path, payload_text, gravity_text):
     """Forward kinematics of every row of a joints CSV (input columns kept)."""
-    inputs = input_files(robot_spec, joints_path, parameters_path)
+    inputs = input_files(robot_spec, joints_path, parameters=parameters_path)
     refuse_overwriting_inputs({"out": out_path}, inputs)
     robot, values = load_robot_and_values(robot_spec, base, tip, parameters_path)
     table = CsvTable.read(joints_path)
@@ -88,7 +88,7 @@ def ik_command(robot_spec, base, tip, parameters_path, length_unit, ignore_joint
     configurations that numerical IK finds (branch -1) from the nominal arm's analytic
     solutions (UR arms, spherical wrists) and from 24 starts, a search that for other arms
     can miss some: give --seed-joints for a chosen one."""
-    inputs = input_files(robot_spec, poses_path, seed_path, parameters_path)
+    inputs = input_files(robot_spec, poses_path, seed_path, parameters=parameters_path)
     refuse_overwriting_inputs({"out": out_path}, inputs)
     robot, values = load_robot_and_values(robot_spec, base, tip, parameters_path)
     table = CsvTable.read(poses_path)

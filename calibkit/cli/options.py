@@ -7,7 +7,7 @@ import numpy as np
 
 from calibkit.cli.compliance_options import compliance_setup_of
 from calibkit.cli.types import NUMBER, POSITIVE, number_range
-from calibkit.dynamics.joint_compliance import JointCompliance
+from calibkit.dynamics.joint_compliance import JointCompliance, warn_of_compliances_at_use
 from calibkit.dynamics.setup import ComplianceSetup
 from calibkit.errors import InputError
 from calibkit.io.columns import read_joints
@@ -17,7 +17,12 @@ from calibkit.io.parameters_csv import (
     read_parameters,
     read_unidentified_compliances,
 )
-from calibkit.io.parameters_record import CalibrationRecord, gravity_change_deg, read_record
+from calibkit.io.parameters_record import (
+    CalibrationRecord,
+    gravity_change_deg,
+    read_record,
+    record_path,
+)
 from calibkit.measurements import SIGMA_POSITION_RANGE_MM, SIGMA_ROTATION_RANGE_MRAD
 from calibkit.model.chain import KinematicChain
 from calibkit.robots.registry import Robot, load_robot
@@ -81,7 +86,7 @@ def joint_compliance_of(robot: Robot, parameters_path: str | None, payload_text:
     direction. ``record``: parameters.json's
     (:func:`read_record`), if the caller has read it already."""
     if record is None:
-        record = read_record(parameters_path)  # once: the gravity and the payload
+        record = read_record(parameters_path, robot.name)  # once: the gravity and the payload
     setup = compliance_setup_of(payload_text, gravity_at_use(gravity_text, record.gravity))
     return _compliance_under(robot, parameters_path, payload_text, gravity_text, record,
                              setup), setup
@@ -98,6 +103,8 @@ def _compliance_under(robot: Robot, parameters_path: str | None, payload_text: s
             click.echo("warning: --payload deflects nothing: the parameters carry no joint "
                        "compliances (c1..cN)", err=True)
         return None
+    warn_of_compliances_at_use(values, robot.chain.joint_types, parameters_path,
+                               record.found, gravity_text is not None)
     if gravity_text is not None and recorded is not None:
         angle = gravity_change_deg(record, np.asarray(setup.gravity_direction_base))
         if angle is not None:
@@ -135,10 +142,18 @@ def marker_offsets_m(measure: str, marker_offsets: tuple[str, ...]) -> list[np.n
     return [mm_to_m(parse_triple(text, "--marker")) for text in marker_offsets]
 
 
-def input_files(robot_spec: str | None, *paths: str | None) -> list[str]:
-    """The files a command reads: the given paths, the robot's URDF when ``--robot`` is a
-    file, and the ``--config`` file (outputs may never replace any of them)."""
+def input_files(robot_spec: str | None, *paths: str | None,
+                parameters: str | None = None) -> list[str]:
+    """The files a command reads: the given paths, the ``parameters`` file and the
+    parameters.json beside it (the calibration's record, :mod:`calibkit.io.parameters_record`),
+    the robot's URDF when ``--robot`` is a file, and the ``--config`` file (outputs may never
+    replace any of them)."""
     files = [p for p in paths if p is not None]
+    if parameters is not None:
+        files.append(parameters)
+        record = record_path(parameters)
+        if record.exists():
+            files.append(str(record))
     if robot_spec is not None and robot_spec.lower().endswith(".urdf"):
         files.append(robot_spec)
     context = click.get_current_context(silent=True)

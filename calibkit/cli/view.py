@@ -78,8 +78,8 @@ def view_command(robot_spec, base, tip, parameters_path, length_unit, ignore_joi
     from calibkit.visual.scene import SceneInputs, record_scene
     from calibkit.workflows.prepare import check_length_scale, in_robot_frame
 
-    input_paths = input_files(robot_spec, parameters_path, measurements_path, selection_path,
-                              registration_path, joints_path)
+    input_paths = input_files(robot_spec, measurements_path, selection_path,
+                              registration_path, joints_path, parameters=parameters_path)
     refuse_overwriting_inputs({"html": html_path}, input_paths)
     if measurements_path is not None and joints_path is not None:
         raise InputError("--measurements and --joints both give the poses; give one of them")
@@ -116,7 +116,7 @@ def view_command(robot_spec, base, tip, parameters_path, length_unit, ignore_joi
         rows = _selection_rows(selection_path, len(measurements if joints is None else joints))
     if beam_radius_mm is not None and (sensor is None or measurements is None):
         raise InputError("--beam-radius needs --sensor and --measurements")
-    record = read_record(parameters_path)
+    record = read_record(parameters_path, robot.name)
     inputs = SceneInputs(robot=robot, calibrated_values=values, measurements=measurements,
                          compliance=joint_compliance_of(robot, parameters_path, payload_text,
                                                         gravity_text, record)[0],

@@ -5,6 +5,7 @@ kinematics and ``correct`` with a calibrated compliance model)."""
 from __future__ import annotations
 
 import warnings
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -13,6 +14,7 @@ from calibkit.dynamics.deflection import check_compliance, deflect, deflection_j
 from calibkit.dynamics.gravity import GravityTorques
 from calibkit.dynamics.setup import ComplianceSetup
 from calibkit.errors import CalibkitWarning
+from calibkit.model.chain import JointType
 from calibkit.robots.registry import Robot
 
 # gravity loads at use above which a joint whose compliance was not identified deflects
@@ -100,3 +102,27 @@ def warn_of_unmodelled_load(compliance: JointCompliance | None, q: np.ndarray) -
     note = None if compliance is None else compliance.unmodelled_load(q)
     if note is not None:
         warnings.warn(note, CalibkitWarning, stacklevel=3)
+
+
+def warn_of_compliances_at_use(values: np.ndarray, joint_types: Sequence[JointType],
+                               source: str,
+                               gravity_recorded: bool, gravity_given: bool) -> None:
+    """CalibkitWarnings for compliances read from ``source`` to be used: a negative one (no
+    physical joint is; a hand edit, or a fit's stand-in for another error, which its
+    calibration warned of: it deflected fk 142 mm without a word), and, when no gravity is
+    given, a direction the file does not record (no parameters.json beside it: floor is
+    assumed)."""
+    negative = [k for k, c in enumerate(values, start=1) if c < 0]
+    if negative:  # in the file's units, urad/Nm and um/N
+        listed = ", ".join(
+            f"c{k} = {values[k - 1] * 1e6:.4g} "
+            f"{'urad/Nm' if joint_types[k - 1] is JointType.REVOLUTE else 'um/N'}"
+            for k in negative)
+        warnings.warn(f"{source}: {listed} negative: no physical joint is (a hand edit, or a "
+                      "fit's stand-in for another error, which its calibration warned of); "
+                      "it deflects the joints as it is", CalibkitWarning, stacklevel=3)
+    if not gravity_recorded and not gravity_given:
+        warnings.warn(f"{source}: no parameters.json beside it records the gravity direction "
+                      "its compliances were identified with: floor (0, 0, -1) is assumed; "
+                      "give `gravity` if the robot is mounted otherwise", CalibkitWarning,
+                      stacklevel=3)

@@ -1,7 +1,7 @@
 """What the parameters.json beside a parameters.csv records of its calibration: the payload
 mass and the gravity direction the compliances were identified with, and whether base_* place
 the measurement frame or joint 1 (``identify`` writes it, :mod:`calibkit.io.parameter_export`).
-A file without it, or not calibkit's, records nothing."""
+A parameters file without it records nothing."""
 
 from __future__ import annotations
 
@@ -12,44 +12,84 @@ from pathlib import Path
 
 import numpy as np
 
+from calibkit.errors import InputError
+
 
 @dataclass(frozen=True, eq=False)
 class CalibrationRecord:
     """``payload_kg``: the payload mass (kg, > 0) the compliances were identified with;
     ``gravity``: the unit gravity direction (base frame); ``base_identified``: base_* place the
     measurement frame the fit found (False: joint 1 on the base link, the base was given);
-    each None where none is recorded."""
+    each None where none is recorded; ``found``: there is a parameters.json."""
 
     payload_kg: float | None = None
     gravity: np.ndarray | None = None
     base_identified: bool | None = None
+    found: bool = False
 
 
-def read_record(parameters_path: str | Path | None) -> CalibrationRecord:
-    """The record of the parameters.json beside ``parameters_path`` (empty without one)."""
+def record_path(parameters_path: str | Path) -> Path:
+    """Where the parameters.json of ``parameters_path`` is (beside it)."""
+    return Path(parameters_path).with_name("parameters.json")
+
+
+_WHAT = ("the record of the calibration beside the parameters file (the gravity and payload "
+         "its compliances were identified with, its base frame); restore it, or remove it to "
+         "use the defaults")
+
+
+def read_record(parameters_path: str | Path | None,
+                robot_name: str | None = None) -> CalibrationRecord:
+    """The record of the parameters.json beside ``parameters_path`` (empty without one). A
+    file there that cannot be read, is not JSON, records another robot than ``robot_name``,
+    or whose compliance record is malformed is an InputError naming it (it had been ignored,
+    and a ceiling calibration's compliances were then used under floor gravity, 19 mm off)."""
     if parameters_path is None:
         return CalibrationRecord()
+    path = record_path(parameters_path)
+    if not path.exists():
+        return CalibrationRecord()
     try:
-        document = json.loads(Path(parameters_path).with_name("parameters.json").read_text(
-            encoding="utf-8"))
-    except (OSError, ValueError):
-        return CalibrationRecord()
+        document = json.loads(path.read_text(encoding="utf-8"))
+    except OSError as exc:
+        raise InputError(f"cannot read it ({exc.strerror or exc}): {_WHAT}",
+                         file=str(path)) from None
+    except json.JSONDecodeError as exc:
+        raise InputError(f"not JSON ({exc.msg}): {_WHAT}", file=str(path),
+                         row=exc.lineno) from None
+    except ValueError:  # not UTF-8
+        raise InputError(f"not UTF-8 text: {_WHAT}", file=str(path)) from None
     if not isinstance(document, dict):
-        return CalibrationRecord()
+        raise InputError(f"a JSON object expected: {_WHAT}", file=str(path))
+    recorded = document.get("robot")
+    if robot_name is not None and isinstance(recorded, str) and recorded != robot_name:
+        raise InputError(f"records a calibration of {recorded}, not of {robot_name}: a "
+                         "parameters.json of another calibration beside this parameters "
+                         f"file? {_WHAT}", file=str(path))
     base = {"identified": True, "given": False}.get(str(document.get("base_frame")))
     compliance = document.get("compliance")
-    record = compliance.get("identified_with") if isinstance(compliance, dict) else None
-    if not isinstance(record, dict):
-        return CalibrationRecord(base_identified=base)
-    return CalibrationRecord(_payload_kg(record.get("payload_mass_kg")),
-                             _unit_direction(record.get("gravity_direction_base")), base)
-
-
-def _payload_kg(mass: object) -> float | None:
-    return float(mass) if isinstance(mass, (int, float)) and mass > 0 else None
+    if compliance is None:
+        return CalibrationRecord(base_identified=base, found=True)
+    identified_with = compliance.get("identified_with") if isinstance(compliance, dict) \
+        else None
+    if not isinstance(identified_with, dict):
+        raise InputError(f"'compliance' without its 'identified_with' object: {_WHAT}",
+                         file=str(path))
+    mass = identified_with.get("payload_mass_kg")
+    if isinstance(mass, bool) or not isinstance(mass, (int, float)) or not mass >= 0:
+        raise InputError(f"'payload_mass_kg' should be a mass >= 0 (kg), got {mass!r}: "
+                         f"{_WHAT}", file=str(path))
+    direction = _unit_direction(identified_with.get("gravity_direction_base"))
+    if direction is None:
+        raise InputError("'gravity_direction_base' should be a non-zero direction x, y, z, "
+                         f"got {identified_with.get('gravity_direction_base')!r}: {_WHAT}",
+                         file=str(path))
+    return CalibrationRecord(float(mass) if mass > 0 else None, direction, base, True)
 
 
 def _unit_direction(value: object) -> np.ndarray | None:
+    if not isinstance(value, list) or any(isinstance(v, bool) for v in value):
+        return None
     try:
         direction = np.array(value, dtype=float)
     except (TypeError, ValueError):

@@ -456,8 +456,13 @@ def _run(settings: SimulationSettings, progress: Callable[[int], None] | None, j
                                             settings.beam_radius_mm)
     accept = workcell_predicate(robot, constraint, sensor.location_m)
     candidate_seed = int(seeded_stream(settings.seed, STREAM_CANDIDATES).integers(2**31))
-    joints = sample_candidates(ParametricModel(chain), settings.candidates, sensor, lower, upper,
-                               candidate_seed, accept=accept, checks=constraint.checks)
+    try:
+        joints = sample_candidates(ParametricModel(chain), settings.candidates, sensor, lower,
+                                   upper, candidate_seed, accept=accept,
+                                   checks=constraint.checks)
+    except NumericalError as error:  # in the settings' own names (deg, mm)
+        raise NumericalError(str(error).replace("`max_incline_rad`", "`max_incline_deg`")
+                             .replace("`beam_radius_m`", "`beam_radius_mm`")) from None
     exact = simulate_measurements(space, true_values, joints, kind, sigma_position,
                                   sigma_rotation, None, source="true poses")
     measured = simulate_measurements(space, true_values, joints, kind, sigma_position,
