@@ -500,6 +500,14 @@ def test_a_set_that_does_not_identify_is_refused(irb6600, irb_design):
         select_poses(space, candidate_set(still, MeasurementKind.POSE, *N2),
                      SelectionSettings(count=30))
     assert "add poses that move joint 4" in str(caught.value)
+    # joint 2 held still in 300 candidates: the default exchange searched them for more
+    # than 5 minutes before it said so; all the candidates are checked first now
+    still = random_joints(irb6600.chain, 300, np.random.default_rng(45))
+    still[:, 1] = 0.3
+    with pytest.raises(RankDeficient, match="the 300 candidates together do not identify"
+                                            ".*joint 2 barely moves in them"):
+        select_poses(space, candidate_set(still, MeasurementKind.POSE, *N2),
+                     SelectionSettings(count=30))
     with pytest.raises(RankDeficient, match="select more poses") as caught:
         check_identifies(design, [7] * 6)  # one pose six times: rank 6 of 26
     assert len(caught.value.parameters) == design.n_parameters - 6

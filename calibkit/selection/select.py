@@ -141,6 +141,8 @@ def select_poses(space: ParameterSpace, candidates: MeasurementSet, settings: Se
         needed = -(-p // r)
         raise InputError(f"cannot select {settings.count} poses: {p} identifiable parameters "
                          f"need at least {needed} poses of {r} equations")
+    barely_moving = tuple(barely_moving_joints(space.chain, candidates.joints))
+    check_candidates_identify(design, barely_moving)
     run = select(Criterion(design, settings.index), settings.count, settings.method,
                  settings.init, settings.seed, settings.removal_fraction,
                  restarts=settings.restarts, progress=progress)
@@ -162,8 +164,7 @@ def select_poses(space: ParameterSpace, candidates: MeasurementSet, settings: Se
             progress(1)
         seconds["robust"] = time.perf_counter() - clock
         clock = time.perf_counter()
-    check_identifies(design, run.rows,
-                     tuple(barely_moving_joints(space.chain, candidates.joints)))
+    check_identifies(design, run.rows)
     singular = np.linalg.svd(design.stacked(run.rows), compute_uv=False)
     indices = {**observability_indices(singular), "I": index_of_set(design, run.rows, "I")}
     seconds.update({phase: run.seconds[phase] for phase in PHASES})
@@ -172,27 +173,39 @@ def select_poses(space: ParameterSpace, candidates: MeasurementSet, settings: Se
     return PoseSelection(run, design, indices, seconds, robust)
 
 
-def check_identifies(design: DesignBlocks, rows: list[int],
-                     barely_moving: tuple[int, ...] = ()) -> None:
+def check_candidates_identify(design: DesignBlocks,
+                              barely_moving: tuple[int, ...] = ()) -> None:
+    """Raise :class:`RankDeficient` naming the parameters that all the candidates together
+    do not identify, by the ordered QR ``identify`` uses (on their whole Jacobian's
+    triangular factor): no selection of them can, and the exchange searched for minutes
+    before it said so. ``barely_moving``: the joints (1-based) that barely move in them,
+    named as the cause."""
+    columns = list(range(design.n_parameters))
+    found = classify_columns(design.blocks.reshape(-1, design.n_parameters), columns)
+    missing = (*found.not_identifiable, *found.no_effect)
+    if not missing:
+        return
+    names = [design.names[c] for c in missing]
+    if barely_moving:
+        phrase, named = barely_moving_phrase(barely_moving, "them")
+        cause = f"no set of these poses can: {phrase}; add poses that move {named}"
+    else:
+        cause = ("no set of these poses can; add poses that spread the joint values more "
+                 "widely")
+    raise RankDeficient(f"the {len(design.blocks)} candidates together do not identify "
+                        f"{', '.join(names)}; {cause}", parameters=names)
+
+
+def check_identifies(design: DesignBlocks, rows: list[int]) -> None:
     """Raise :class:`RankDeficient` naming the parameters that the poses ``rows`` do not
-    identify, by the ordered QR ``identify`` uses on the same (weighted, mm/mrad) Jacobian;
-    ``barely_moving``: the joints (1-based) that barely move in the candidates, named as the
-    cause where no set of them identifies those parameters."""
+    identify, by the ordered QR ``identify`` uses on the same (weighted, mm/mrad) Jacobian
+    (the candidates together do: :func:`check_candidates_identify`)."""
     columns = list(range(design.n_parameters))
     found = classify_columns(design.stacked(rows), columns)
     missing = (*found.not_identifiable, *found.no_effect)
     if not missing:
         return
     names = [design.names[c] for c in missing]
-    everything = classify_columns(design.blocks.reshape(-1, design.n_parameters), columns)
-    if everything.not_identifiable or everything.no_effect:
-        if barely_moving:
-            phrase, named = barely_moving_phrase(barely_moving, "them")
-            cause = f"no set of these poses can: {phrase}; add poses that move {named}"
-        else:
-            cause = ("no set of these poses can, all of them together do not identify them "
-                     "either; add poses that spread the joint values more widely")
-    else:
-        cause = "select more poses, or try `restarts`"
     raise RankDeficient(f"the {len(rows)} selected poses do not identify "
-                        f"{', '.join(names)}; {cause}", parameters=names)
+                        f"{', '.join(names)}; select more poses, or try `restarts`",
+                        parameters=names)
