@@ -105,6 +105,10 @@ def _check_shapes(data: MeasurementSet) -> None:
             raise InvalidOption("rotations", rotations, "rotation matrices (orthonormal, "
                                 "determinant +1)", shown=f"one {error:.3g} from orthonormal"
                                 if error > ROTATION_TOLERANCE else "a reflection")
+    if data.point_is_frame is not False and (
+            data.point_is_frame is not True or pose or markers != (1,)):
+        raise InvalidOption("point_is_frame", data.point_is_frame, "False, or True for "
+                            "position data of one point (marker_ids (1,))")
     if len(data.line_numbers) != n:
         raise InvalidOption("line_numbers", data.line_numbers,
                             f"one line number per measurement ({n})",
@@ -132,6 +136,10 @@ class MeasurementSet:
     line_numbers: tuple[int, ...]
     sigmas_from_file: bool = False
     source_table: CsvTable | None = None  # the file's rows, when read from one
+    # position data whose one point is the end-effector frame's origin (a file's x, y, z
+    # columns), not a numbered marker: a calibration puts its identified offset into the
+    # tool frame, so that the calibrated robot's tool is the measured point
+    point_is_frame: bool = False
     # the rotation from the axes the sigmas are stated along (the measuring system's frame)
     # into the frame of the data (the robot's, once registered); None: the data's own axes
     sigma_axes: np.ndarray | None = None
@@ -342,7 +350,8 @@ def measurements_from_table(table: CsvTable, chain: KinematicChain, length_unit:
         source=table.source, joints=joints, kind=kind, positions=positions,
         rotations=rotations, sigma_position=sigma_position, sigma_rotation=sigma_rotation,
         marker_ids=marker_ids, line_numbers=tuple(table.line_number(i) for i in range(n)),
-        sigmas_from_file=sigmas_from_file, source_table=table)
+        sigmas_from_file=sigmas_from_file, source_table=table,
+        point_is_frame=kind is MeasurementKind.POSITION and table.has("x"))
 
 
 def _check_near_misses(table: CsvTable) -> None:

@@ -676,3 +676,66 @@ def test_candidates_accepts_the_written_urdf_with_self_collision(tmp_path):
                  "--tip", written.tool_frame, "--self-collision", "--count", "10",
                  "--sensor", "1500,0,500", "--out", str(out)]) == 0
     assert len(out.read_text().splitlines()) == 11
+
+
+def test_a_measured_point_of_the_end_effector_becomes_the_tool(ur5, tmp_path):
+    """Position data in x, y, z columns measure the end-effector frame's point. A UR5 whose
+    point is 40 mm out and 2 mm aside of tool0 (true positions by plain Pinocchio): the fit
+    identified the offset as marker 1's and kept the tool at tool0, so fk, correct and the
+    calibrated tool frame missed the measured point by 40 mm (a UR10's 2 mm by 2 mm). The
+    offset is the tool's now: parameters.csv's tool_x..z carry it (identified, with their
+    standard errors), the calibrated URDF's tool frame and fk predict the point on new
+    joints, also with the tool frame turned; the same data as a numbered marker x1, y1, z1
+    keep it a marker."""
+    import calibkit as ck
+
+    point = np.array([0.002, -0.001, 0.040])  # in tool0's frame, m
+    model = pin.buildModelFromUrdf(str(ur5.urdf_path))
+    data = model.createData()
+    tool0 = model.getFrameId("tool0")
+    rng = np.random.default_rng(3)
+
+    def measured_points(joints):
+        points = []
+        for q in joints:
+            pin.framesForwardKinematics(model, data, q)
+            points.append(data.oMf[tool0].act(point))
+        return np.array(points)
+
+    joints = rng.uniform(-2.5, 2.5, (40, 6))
+    points = measured_points(joints) + rng.normal(0.0, 2e-5, (40, 3))
+    for columns, turned in (("x,y,z", 0.0), ("x,y,z", 0.5), ("x1,y1,z1", 0.0)):
+        path = tmp_path / f"{columns[:2]}.csv"
+        path.write_text("q1,q2,q3,q4,q5,q6," + columns + "\n" + "\n".join(
+            ",".join(repr(float(v)) for v in (*q, *(p * 1e3))) for q, p in
+            zip(joints, points)) + "\n")
+        read = ck.read_measurements(path, ur5, sigma_position_m=2e-5)
+        assert read.point_is_frame == (columns == "x,y,z")
+        # a tool frame turned about x (set by hand): the offset, in the turned frame, is
+        # carried by the translation before the turn
+        calibration = ck.identify(ur5, read, ck.IdentifyOptions(
+            model="complete", start=(("tool_rx", turned),)), base_known=True)
+        out = tmp_path / f"run_{columns[:2]}_{turned}"
+        calibration.save(out, report=False)
+        rows = {r[0]: r for r in (line.split(",") for line in
+                                  (out / "parameters.csv").read_text().splitlines()[1:])}
+        new = rng.uniform(-2.5, 2.5, (10, 6))
+        predicted = np.array([p.translation for p in ck.forward_kinematics(
+            ur5, new, ck.read_parameters(out / "parameters.csv", ur5))])
+        miss = np.linalg.norm(predicted - measured_points(new), axis=1).max()
+        if columns == "x,y,z":
+            np.testing.assert_allclose([float(rows[f"tool_{a}"][3]) for a in "xyz"],
+                                       point * 1e3, atol=0.05)
+            assert all(rows[f"tool_{a}"][6] == "I" and float(rows[f"tool_{a}"][5]) > 0
+                       for a in "xyz")
+            assert all(float(rows[f"marker1_{a}"][3]) == 0 for a in "xyz")
+            assert miss < 1e-4  # the point, to the noise
+            urdf = pin.buildModelFromUrdf(str(out / "calibrated.urdf"))
+            urdf_data = urdf.createData()
+            pin.framesForwardKinematics(urdf, urdf_data, new[0])
+            np.testing.assert_allclose(
+                urdf_data.oMf[urdf.getFrameId("calibkit_tool")].translation,
+                measured_points(new[:1])[0], atol=1e-4)
+        else:  # a marker stays a marker: fk gives the tool frame, 40 mm from it
+            assert np.linalg.norm([float(rows[f"marker1_{a}"][3]) for a in "xyz"]) > 39.0
+            assert 0.039 < miss < 0.041

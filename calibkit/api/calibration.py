@@ -58,7 +58,7 @@ from calibkit.workflows.calibrate import (
     validation_set,
 )
 from calibkit.workflows.calibrate import calibrate as calibrate_workflow
-from calibkit.workflows.prepare import check_length_scale, in_robot_frame
+from calibkit.workflows.prepare import TOOL_NAMES, check_length_scale, in_robot_frame
 
 Progress = Callable[[int], None]
 
@@ -147,11 +147,58 @@ class Calibration:
         return self._folded(self.run.before)
 
     def _folded(self, vector: np.ndarray) -> np.ndarray:
-        folded = np.array(vector, dtype=float)
+        folded = self._point_in_tool(vector)
         n_chain = self.result.space.n_chain
-        folded[:n_chain] = fold_base(self.run.prepared.chain, vector[:n_chain],
+        folded[:n_chain] = fold_base(self.run.prepared.chain, folded[:n_chain],
                                      base_fixed_of(self.robot.chain))
         return folded
+
+    @property
+    def _point_is_tool(self) -> bool:
+        """The data's one point is the end-effector frame's (x, y, z columns): its offset,
+        identified as marker 1's, is the tool frame's correction."""
+        return bool(self.measurements.point_is_frame) and self.result.space.marker_ids == (1,)
+
+    def _point_fold(self, vector: np.ndarray) -> tuple[list[int], list[int], np.ndarray]:
+        """(tool_x..z indices, marker1_x..z indices, A): the tool translation that carries
+        marker 1's offset m (tip frame) is t + A m, A = R(tool rotation) R(tool_fixed)."""
+        table = self.result.space.table
+        tool = [table.index(n) for n in TOOL_NAMES]
+        marker = [table.index(f"marker1_{a}") for a in "xyz"]
+        chain = self.run.prepared.chain
+        placement = pin.SE3.Identity()
+        for k in tool:
+            placement = placement * chain.table[k].transform(float(vector[k]))
+        fixed = chain.segments[-1][-1]
+        rotation = placement.rotation @ (fixed.rotation if isinstance(fixed, pin.SE3)
+                                         else np.eye(3))
+        return tool[:3], marker, rotation
+
+    def _point_in_tool(self, vector: np.ndarray) -> np.ndarray:
+        """``vector`` with marker 1's offset moved into the tool translation when the data's
+        point is the end-effector frame's (the tool is then the measured point, as fk,
+        correct and the calibrated URDF's tool frame use it; it had stayed the flange, 2 mm
+        from the measured point of a UR10); else a copy of ``vector``."""
+        moved = np.array(vector, dtype=float)
+        if not self._point_is_tool:
+            return moved
+        tool, marker, rotation = self._point_fold(moved)
+        moved[tool] += rotation @ moved[marker]
+        moved[marker] = 0.0
+        return moved
+
+    def status(self) -> list[str]:
+        """Per parameter of :attr:`space`: I identified, N not identifiable, - not in the
+        model; the tool translation carries marker 1's status where it carries its offset."""
+        status = self.result.status()
+        if self._point_is_tool:
+            tool, marker, _ = self._point_fold(self.result.estimate)
+            marked = [status[k] for k in marker]
+            for k in tool:
+                status[k] = "I" if all(m == "I" for m in marked) else status[k]
+            for k in marker:
+                status[k] = "-"
+        return status
 
     @property
     def chain_values(self) -> np.ndarray:
@@ -188,15 +235,28 @@ class Calibration:
 
     @property
     def marker_offsets_m(self) -> np.ndarray:
-        """(K, 3) identified marker positions in the tip frame (m); (0, 3) for pose data."""
-        return self.result.space.marker_offsets(self.result.estimate)
+        """(K, 3) identified marker positions in the tip frame (m); (0, 3) for pose data
+        (zero for the end-effector frame's point, which the tip frame carries)."""
+        return self.result.space.marker_offsets(self._point_in_tool(self.result.estimate))
 
     @property
     def std_error(self) -> np.ndarray:
         """Standard error per parameter of :attr:`space` (NaN where not identified); the
         folded base's by J C J^T through the fold."""
         std_error = self.result.std_error
-        if not np.array_equal(self.values, self.result.estimate):
+        if self._point_is_tool:  # the tool translation t + A m: A C A^T over (t, m)
+            tool, marker, rotation = self._point_fold(self.result.estimate)
+            free = list(self.result.free)
+            fold = np.zeros((3, len(free)))
+            for column, k in enumerate(free):
+                if k in tool:
+                    fold[tool.index(k), column] = 1.0
+                if k in marker:
+                    fold[:, column] = rotation[:, marker.index(k)]
+            std_error[tool] = np.sqrt(np.diag(fold @ self.result.covariance @ fold.T))
+            std_error[marker] = np.nan
+        if not np.array_equal(self.values[: self.space.n_chain],
+                              self._point_in_tool(self.result.estimate)[: self.space.n_chain]):
             index = [self.space.table.index(n) for n in BASE_NAMES]
             std_error[index] = folded_base_std_error(self.run.prepared.chain, self.result,
                                                      base_fixed_of(self.robot.chain))
@@ -323,9 +383,10 @@ class Calibration:
         """The robot's own URDF with the calibrated joint origins and the added measurement,
         tool and marker frames (:mod:`calibkit.export.calibrated_urdf`)."""
         result = self.result
+        estimate = self._point_in_tool(result.estimate)
         return calibrated_urdf(self.robot, self.run.prepared.chain,
-                               result.space.chain_values(result.estimate),
-                               result.space.marker_offsets(result.estimate),
+                               result.space.chain_values(estimate),
+                               result.space.marker_offsets(estimate),
                                result.space.marker_ids,
                                comment=f"{result.model} model" if comment is None else comment,
                                base_identified=self.run.prepared.identify_base)

@@ -145,10 +145,10 @@ def calibration_files(calibration: Calibration, inputs: dict[str, str],
     summary = calibration_summary(calibration, inputs)
     space = calibration.space
     parameters = format_parameters(space.table.with_nominal(calibration.start_values),
-                                   calibration.values, calibration.std_error, result.status())
+                                   calibration.values, calibration.std_error, calibration.status())
     document = parameter_document(calibration.robot.name, calibration.robot.chain, space.table,
                                   calibration.values, result.model,
-                                  calibration.options.compliance.setup, result.status(),
+                                  calibration.options.compliance.setup, calibration.status(),
                                   calibration.run.prepared.identify_base)
     files = {"parameters.csv": parameters, "parameters.json": parameters_json(document),
              "parameters.yaml": parameters_yaml(document), "summary.json": json_text(summary),

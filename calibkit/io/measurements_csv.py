@@ -12,12 +12,15 @@ from calibkit.units import m_to_mm
 
 def format_measurements(measurements: MeasurementSet, chain: KinematicChain,
                         with_sigmas: bool = True) -> str:
-    """CSV text: q1..qN, then x, y, z, gx, gy, gz (pose) or x1, y1, z1, ... (markers),
+    """CSV text: q1..qN, then x, y, z, gx, gy, gz (pose), x, y, z (position data of the
+    end-effector frame's point: ``point_is_frame``) or x1, y1, z1, ... (markers),
     then the sigmas sx, sy, sz (mm) and sgx, sgy, sgz (rad)."""
     pose = measurements.kind is MeasurementKind.POSE
     header = [f"q{k}" for k in range(1, chain.n_joints + 1)]
     if pose:
         header += ["x", "y", "z", "gx", "gy", "gz"]
+    elif measurements.point_is_frame:  # the end-effector frame's point, as it was read
+        header += ["x", "y", "z"]
     else:
         header += [f"{a}{k}" for k in measurements.marker_ids for a in "xyz"]
     if with_sigmas:
