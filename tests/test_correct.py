@@ -477,3 +477,23 @@ def test_tool0_convention_of_the_irb6600(irb6600):
     flange_T_tool = irb6600.flange_T_last_frame * irb6600.chain.segment_transform(
         6, irb6600.chain.table.nominal())
     np.testing.assert_allclose(flange_T_tool.translation * 1e3, [0, 0, 105.65], atol=1e-9)
+
+
+def test_a_five_joint_arm_is_told_why_nominal_poses_are_unreachable(ur5):
+    """A 5-joint chain (a UR5 up to wrist 2) reaches a 5-dimensional set of tool poses, and
+    a calibration moves it: the nominal arm's poses are off the calibrated one's, and the
+    refusal says so (it only said IK did not converge); the calibrated arm's own poses are
+    corrected."""
+    import calibkit as ck
+
+    robot = ck.load_robot(str(ur5.urdf_path), base="base_link", tip="wrist_2_link")
+    assert robot.chain.n_joints == 5
+    values = robot.chain.table.nominal().copy()
+    values[robot.chain.table.index("alpha3")] += 3e-3  # joint 3 tilted: off the surface
+    joints = np.array([[0.3, -1.0, 1.2, -0.5, 0.7], [-0.6, -1.4, 0.9, 0.4, -0.3]])
+    nominal_poses = ck.forward_kinematics(robot, joints)
+    with pytest.raises(ck.UnsafeTargets, match="a 5-joint arm reaches only a 5-dimensional"):
+        ck.correct(robot, values, nominal_poses, seeds=joints)
+    reached = ck.correct(robot, values, ck.forward_kinematics(robot, joints, values),
+                         seeds=joints)
+    np.testing.assert_allclose([c.q for c in reached], joints, atol=1e-8)

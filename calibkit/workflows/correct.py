@@ -271,9 +271,14 @@ class _Solver:
                 mirrored = True
         if first_problems is not None:
             return None, first_problems
+        few = self.chain.n_joints < 6
         return None, [("unreachable", "numerical IK on the calibrated model did not converge "
                        "from the nominal solution of its configuration"
-                       + (" nor from the seed" if name == "seed" else ""))]
+                       + (" nor from the seed" if name == "seed" else "")
+                       + (f" (a {self.chain.n_joints}-joint arm reaches only a "
+                          f"{self.chain.n_joints}-dimensional set of tool poses, which the "
+                          "calibration moves: a pose the nominal arm reaches is in general "
+                          "off the calibrated one's)" if few else ""))]
 
     def _correction(self, row, result, flags) -> Correction:
         q = result.q
