@@ -169,6 +169,12 @@ def test_validation_on_repeats_of_selected_poses_is_named(tmp_path, capsys):
     assert "repeat the joints" not in capsys.readouterr().err
     summary = json.loads((tmp_path / "a" / "summary.json").read_text())
     assert "validation_rows_repeating_selected_joints" not in summary["selection"]
+    # identify told to validate on its own file: every validation pose repeats (it said
+    # nothing, and reported the training RMS as the validation RMS)
+    assert main(["identify", "--measurements", str(once), "--validate", str(once),
+                 "--no-report", "--out", str(tmp_path / "c")]) == 0
+    assert "warning: 60 of the 60 validation poses repeat the joints of an identification " \
+        "pose" in capsys.readouterr().err
 
 
 def test_a_blunder_among_the_held_out_poses_is_named():

@@ -334,14 +334,20 @@ class Calibration:
 
     @property
     def repeated_validation_rows(self) -> tuple[int, ...]:
-        """The validation rows (0-based, of the measurements) measured at the joints of an
-        identification pose: their errors are not independent of the fit (a pose measured
-        several times, some of its repeats selected). Empty without a selection."""
-        if self.selection_settings is None:
+        """The validation rows measured at the joints of an identification pose: their
+        errors are not independent of the fit (a pose measured several times, some of its
+        repeats selected; or the identification file given as the validation file too).
+        0-based rows of the measurements after a selection, of the ``validation`` data
+        given to :func:`identify` otherwise; empty without validation poses."""
+        identified = self.run.prepared.measurements.joints[list(self.run.identification_rows)]
+        if self.selection_settings is not None:
+            joints = self.run.prepared.measurements.joints
+            rows: list[int] = list(self.run.validation_rows)
+        elif self.validation is not None:
+            joints, rows = self.validation.joints, list(range(len(self.validation)))
+        else:
             return ()
-        joints = self.run.prepared.measurements.joints
-        identified = joints[list(self.run.identification_rows)]
-        return tuple(int(i) for i in self.run.validation_rows if np.any(
+        return tuple(int(i) for i in rows if np.any(
             np.max(np.abs(identified - joints[i]), axis=1) <= REPEATED_JOINTS_TOLERANCE))
 
     @cached_property
@@ -368,10 +374,11 @@ class Calibration:
                  None if self.validation_outliers is None else self.validation_outliers.warning,
                  *([] if result.compliance is None else result.compliance.warnings),
                  None if not repeated else (
-                     f"{len(repeated)} of the {len(self.run.validation_rows)} validation "
-                     "poses repeat the joints of a selected pose (a pose measured more than "
-                     "once): their errors are not independent of the fit, and the validation "
-                     "RMS is optimistic")]
+                     f"{len(repeated)} of the {len(self.validation_data or ())} validation "
+                     "poses repeat the joints of an identification pose (a pose measured more "
+                     "than once, or the identification file given for validation too): their "
+                     "errors are not independent of the fit, and the validation RMS is "
+                     "optimistic")]
         return tuple(w for w in found if w is not None)
 
     def _emit_warnings(self) -> Calibration:
