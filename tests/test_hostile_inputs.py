@@ -1262,6 +1262,9 @@ def test_fk_warns_of_a_payload_forgotten_or_without_effect(workspace, tmp_path, 
             (None, compliant, [], "no parameters.json beside it records the gravity"),
             (None, compliant, ["--gravity", "floor"], None),
             (None, geometric, ["--payload", "175"], "--payload deflects nothing"),
+            (None, geometric, ["--gravity", "ceiling"], "--gravity deflects nothing"),
+            (None, geometric, ["--payload", "175", "--gravity", "ceiling"],
+             "--payload and --gravity deflect nothing"),
             (None, geometric, [], None)):
         record.unlink(missing_ok=True)
         if payload_kg is not None:

@@ -99,9 +99,12 @@ def _compliance_under(robot: Robot, parameters_path: str | None, payload_text: s
     values = None if parameters_path is None else read_compliances(parameters_path,
                                                                     robot.chain)
     if values is None or parameters_path is None:
-        if payload_text is not None:
-            click.echo("warning: --payload deflects nothing: the parameters carry no joint "
-                       "compliances (c1..cN)", err=True)
+        given = [flag for flag, text in (("--payload", payload_text),
+                                         ("--gravity", gravity_text)) if text is not None]
+        if given:
+            click.echo(f"warning: {' and '.join(given)} deflect{'s' if len(given) == 1 else ''}"
+                       " nothing: the parameters carry no joint compliances (c1..cN)",
+                       err=True)
         return None
     warn_of_compliances_at_use(values, robot.chain.joint_types, parameters_path,
                                record.found, gravity_text is not None)
