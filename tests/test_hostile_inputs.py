@@ -93,11 +93,16 @@ def _no_constants(name):
 
 
 @pytest.mark.parametrize("config, option", [
-    ("[select]\ncount = [1, 2]\n", "--count"),
-    ("[select]\ncount = 2.5\n", "--count"),
-    ("[select]\nsigma-pos = \"0.05mm\"\n", "--sigma-pos"),
+    ("[select]\ncount = [1, 2]\n", "[select] count: expected a number or a text, got an array"),
+    ("[select]\ncount = 2.5\n", "[select] count: "),
+    ("[select]\nsigma-pos = \"0.05mm\"\n", "[select] sigma-pos: "),
+    ("[select]\ncount = true\n", "[select] count: expected a number or a text, got a boolean"),
+    ("[select]\nmodel = 1979-05-27\n", "[select] model: expected a number or a text, got date"),
+    ("[select]\nmodel = \"bogus\"\n", "[select] model: 'bogus' is not one of"),
 ])
 def test_config_values_of_the_wrong_type(config, option, workspace, tmp_path, capsys):
+    """Each names the config file and its key (click named the flag, which the user never
+    typed, and showed Python's repr: datetime.date(1979, 5, 27))."""
     path = tmp_path / "run.toml"
     path.write_text(config)
     status, err = run(["--config", path, "select", "--candidates",
@@ -106,7 +111,7 @@ def test_config_values_of_the_wrong_type(config, option, workspace, tmp_path, ca
                       ["--config", path, "select", "--candidates",
                        workspace / "base" / "candidates.csv", "--out", tmp_path / "s.csv"],
                       capsys)
-    assert status == 2 and one_error_line(err) and option in err
+    assert status == 2 and one_error_line(err) and f"{path}: {option}" in err, err
 
 
 @pytest.mark.parametrize("config, expected", [
@@ -117,7 +122,7 @@ def test_config_values_of_the_wrong_type(config, option, workspace, tmp_path, ca
     ("[identify]\nmeasurements = [\"a.csv\", \"b.csv\"]\n",
      "[identify] measurements: expected a file name, got an array"),
     ("[identify]\nout = {}\n", "[identify] out: expected a file name, got a table"),
-    ("[identify]\nmax-iter = 99999999999999999999\n", "--max-iter"),
+    ("[identify]\nmax-iter = 99999999999999999999\n", "[identify] max-iter: "),
     ("x = " + "[" * 100_000 + "\n", "not valid TOML (arrays or tables nested too deeply)"),
 ])
 def test_config_values_that_click_would_not_check(config, expected, workspace, tmp_path, capsys):

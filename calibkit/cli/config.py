@@ -67,17 +67,33 @@ def load_default_map(path: str, group: click.Group) -> dict:
 def _option_value(parameter: click.Parameter, value, where: str, path: str):
     """A TOML value as the option takes it: true or false for a flag; a text for a file
     option; a text for a text option (an array of scalars joined by commas, for each element
-    of a repeatable one; a number as written); anything else as it is, for click to check."""
+    of a repeatable one; a number as written); a number or text the option's type accepts
+    otherwise, checked here so that the error names the file and key (click named only the
+    flag, which the user never typed, and showed Python's repr of the value). A repeatable
+    option takes an array, or one value as an array of one."""
     if getattr(parameter, "is_flag", False):
         if not isinstance(value, bool):
             raise InputError(f"{where}: expected true or false, got {_shown(value)}", file=path)
         return value
-    if not isinstance(parameter.type, (click.types.StringParamType, click.Path)):
-        return value
-    join = _joined if isinstance(parameter.type, click.types.StringParamType) else (lambda v: v)
-    if getattr(parameter, "multiple", False) and isinstance(value, list):
-        return [_text(parameter, join(v), where, path) for v in value]
-    return _text(parameter, join(value), where, path)
+    if getattr(parameter, "multiple", False):
+        values = value if isinstance(value, list) else [value]
+        return [_one_value(parameter, v, where, path) for v in values]
+    return _one_value(parameter, value, where, path)
+
+
+def _one_value(parameter: click.Parameter, value, where: str, path: str):
+    if isinstance(parameter.type, click.types.StringParamType):
+        return _text(parameter, _joined(value), where, path)
+    if isinstance(parameter.type, click.Path):
+        return _text(parameter, value, where, path)
+    if isinstance(value, bool) or not isinstance(value, (int, float, str)):
+        raise InputError(f"{where}: expected a number or a text, got {_shown(value)}",
+                         file=path)
+    try:
+        parameter.type.convert(value, parameter, None)
+    except click.BadParameter as exc:
+        raise InputError(f"{where}: {exc.message}", file=path) from None
+    return value
 
 
 def _text(parameter: click.Parameter, value, where: str, path: str) -> str:
