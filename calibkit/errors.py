@@ -9,6 +9,7 @@ the translation lives in one place. Each error carries its data as attributes.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from numbers import Real
 from enum import StrEnum
 from typing import TypeVar
 
@@ -140,6 +141,12 @@ class UnsafeTargets(UnreachableTargets):
 def shown_value(value: object) -> str:
     """A value as a message shows it: text quoted (a text choice, a StrEnum member, as its
     text), one line, at most 80 characters."""
-    text = repr(str(value)) if isinstance(value, str) else str(value)
+    if isinstance(value, str):
+        text = repr(str(value))
+    elif isinstance(value, tuple | list) and value and all(
+            isinstance(v, Real) and not isinstance(v, bool) for v in value):
+        text = "(" + ", ".join(f"{float(v):g}" for v in value) + ")"  # not np.float64(...)
+    else:
+        text = str(value)
     text = text.replace("\n", "\\n").replace("\r", "\\r")
     return text if len(text) <= 80 else text[:77] + "..."

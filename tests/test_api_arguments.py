@@ -548,3 +548,12 @@ def test_a_simulation_worse_than_the_nominal_robot_is_warned_of():
     assert "validates worse than the nominal one" in noisy.worse_than_nominal_warning
     assert ck.simulate(ck.SimulationSettings(noise="N1", **small)).worse_than_nominal_warning \
         is None
+
+
+def test_a_tuple_of_numpy_numbers_is_shown_as_numbers():
+    """An option given as a tuple of numpy floats (the command line's parsed X,Y,Z) was
+    shown as (np.float64(1000000000.0), np.float64(0.0), ...)."""
+    from calibkit.errors import InvalidOption
+
+    error = InvalidOption("tool_cog_mm", tuple(np.array([1e9, 0.0, 2.5])), "within 10 m")
+    assert str(error) == "`tool_cog_mm` must be within 10 m, got (1e+09, 0, 2.5)"
