@@ -9,8 +9,8 @@ the translation lives in one place. Each error carries its data as attributes.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from numbers import Real
 from enum import StrEnum
+from numbers import Real
 from typing import TypeVar
 
 

@@ -752,6 +752,9 @@ MUTANTS = [
            "        moved[tool] += rotation @ moved[marker]",
            "        moved[tool] += moved[marker]",
            (T + "test_calibrated_urdf.py",)),
+    Mutant("a blunder that moved a known base not named", "calibkit/workflows/calibrate.py",
+           '        + "".join(f"; or {hint}" for hint in hints if "by far the largest residual" '
+           'in hint),', '        + "",', (T + "test_hostile_inputs.py",)),
     Mutant("correct silent of an unmodelled load", "calibkit/api/correction.py",
            "    warn_of_unmodelled_load(compliance, np.array([c.q for c in corrections]))",
            "    pass", (T + "test_compliance_kinematics.py",)),

@@ -1463,3 +1463,23 @@ def test_a_broken_or_stale_parameters_json_is_named_not_ignored(workspace, tmp_p
     status, err = run(["fk", "--parameters", negative, "--joints", joints, "--payload",
                        "175,0,0,200", "--out", tmp_path / "neg.csv"], capsys)
     assert status == 0 and "c2 = -5 urad/Nm negative: no physical joint is" in err, err
+
+
+def test_a_blunder_that_moves_a_known_base_is_named_beside_the_frame(root, tmp_path, capsys):
+    """One row of the shipped IRB 6600 example with q2 typed as 1.6118 rad, 1.48 rad off and
+    beyond its limit by 4.9 % of the range (the limits check allows 5 %): with its
+    registration the fit moved joint 1's frame 56 mm, and the refusal blamed the registration
+    alone. It names the row as the likely cause too."""
+    example = root / "examples" / "irb6600"
+    lines = (example / "measurements.csv").read_text().splitlines()
+    cells = lines[5].split(",")
+    cells[1] = "1.6118115642167634"
+    lines[5] = ",".join(cells)
+    edited = tmp_path / "m.csv"
+    edited.write_text("\n".join(lines) + "\n")
+    frame = tmp_path / "frame.json"
+    assert run(["register", "--guides", example / "guides.csv", "--out", frame], capsys)[0] == 0
+    status, err = run(["identify", "--measurements", edited, "--registration", frame,
+                       "--no-report", "--out", tmp_path / "run"], capsys)
+    assert status == 2 and one_error_line(err), err
+    assert "check the --registration; or the pose of line 6 has by far the largest" in err

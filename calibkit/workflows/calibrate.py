@@ -132,7 +132,8 @@ def calibrate(robot: Robot, measured: MeasurementSet, selection: SelectionSettin
         raise NoConvergence(
             f"no convergence after {result.iterations} iterations ({result.message}); "
             f"{advice}", iterations=result.iterations, solver_message=result.message)
-    moved = known_base_moved(prepared, result.space.chain_values(result.estimate))
+    moved = known_base_moved(prepared, result.space.chain_values(result.estimate),
+                             () if result.model_error is None else result.model_error.hints)
     if moved is not None:
         raise moved
     return CalibrationRun(prepared, chosen, rows, validation, result,
@@ -161,11 +162,14 @@ KNOWN_BASE_MOVE_M = ANOTHER_FRAME_M
 KNOWN_BASE_MOVE_RAD = ANOTHER_FRAME_RAD
 
 
-def known_base_moved(prepared: PreparedProblem, values: np.ndarray) -> InputError | None:
+def known_base_moved(prepared: PreparedProblem, values: np.ndarray,
+                     hints: tuple[str, ...] = ()) -> InputError | None:
     """The error for a fit with the base known (the data in the robot frame) that moves
     joint 1's frame on the base link by more than KNOWN_BASE_MOVE_M or _RAD (chain
     ``values``, m and rad; a turn about and shift along joint 1's axis, its zero offset, not
-    counted: ``model.segment_change``): the data are in another frame; None otherwise."""
+    counted: ``model.segment_change``): the data are in another frame, or a blunder pulled
+    the fit there (``hints`` of the fit's model error: one pose far above the others is
+    named); None otherwise."""
     if prepared.identify_base:
         return None
     shift_m, turn_rad = set_up_change(prepared.chain, values)
@@ -176,7 +180,8 @@ def known_base_moved(prepared: PreparedProblem, values: np.ndarray) -> InputErro
         f"{m_to_mm(shift_m):.4g} mm and {turn_rad * 1e3:.4g} mrad from where the robot's model "
         f"puts it on the base link (more than {m_to_mm(KNOWN_BASE_MOVE_M):.0f} mm or "
         f"{KNOWN_BASE_MOVE_RAD * 1e3:.0f} mrad): the measurements are not in the robot's base "
-        "frame; let calibkit identify the base (no `base_known`), or check the `registration`",
+        "frame; let calibkit identify the base (no `base_known`), or check the `registration`"
+        + "".join(f"; or {hint}" for hint in hints if "by far the largest residual" in hint),
         file=prepared.measurements.source)
 
 
