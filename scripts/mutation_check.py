@@ -755,6 +755,9 @@ MUTANTS = [
     Mutant("a blunder that moved a known base not named", "calibkit/workflows/calibrate.py",
            '        + "".join(f"; or {hint}" for hint in hints if "by far the largest residual" '
            'in hint),', '        + "",', (T + "test_hostile_inputs.py",)),
+    Mutant("numerical IK gives up after its 24 starts", "calibkit/kinematics/inverse.py",
+           "        if not solutions and seed is None:", "        if False:",
+           (T + "test_inverse_kinematics.py",)),
     Mutant("correct silent of an unmodelled load", "calibkit/api/correction.py",
            "    warn_of_unmodelled_load(compliance, np.array([c.q for c in corrections]))",
            "    pass", (T + "test_compliance_kinematics.py",)),

@@ -298,3 +298,27 @@ def test_a_stretched_arm_has_one_configuration_not_twenty(tmp_path):
     assert len(solutions) == 1 and np.max(np.abs(solutions[0][1])) < 1e-3
     bent = np.array([0.4, -0.8, 0.5])  # off the singularity: the two elbows, as before
     assert len(inverse_kinematics(robot, model, model.fk(bent))) == 2
+
+
+def test_a_redundant_arm_reaches_poses_its_joints_reached():
+    """A Unitree G1's 7-joint arm (example-robot-data), calibrated values 0.3 mm / mrad off
+    nominal: the 24 starts of numerical IK without a seed missed a pose its own joints had
+    reached (pose 2 of 8 here: "no joint solution"); more starts are tried until one
+    does, and every solution reaches the pose."""
+    import calibkit as ck
+    from calibkit.robots.example_robot_data import robots_directory
+
+    urdf = robots_directory() / "g1_description/urdf/g1_29dof_rev_1_0.urdf"
+    robot = ck.load_robot(str(urdf), base="torso_link", tip="left_wrist_yaw_link")
+    assert robot.chain.n_joints == 7
+    rng = np.random.default_rng(2)
+    values = robot.chain.table.nominal() + rng.normal(0, 3e-4, len(robot.chain.table))
+    lower, upper = robot.chain.lower, robot.chain.upper
+    middle, half = (lower + upper) / 2, (upper - lower) / 2 * 0.9
+    for q in rng.uniform(middle - half, middle + half, (8, 7)):
+        target = ck.forward_kinematics(robot, q, values)[0]
+        solutions = ck.inverse_kinematics(robot, target, values)
+        assert solutions
+        for _, found in solutions:
+            reached = ck.forward_kinematics(robot, found, values)[0]
+            assert np.linalg.norm(pin.log6(reached.actInv(target)).vector) < 1e-8

@@ -103,17 +103,24 @@ def closed_form_seeds(ik: SphericalWristIk, target: pin.SE3, near: np.ndarray | 
 # same solutions), each distinct configuration kept; one start alone missed a fifth of
 # reachable poses of a UR5 or a Panda, and the 24 missed 1-2 of a UR5's 8 on a third.
 NUMERICAL_STARTS = 24
+# when none of them reaches the pose, up to this many more (other seeded random points),
+# until one does: a redundant arm (a G1's 7-joint arm, an odd chain) missed 1-2 poses in 8
+# that its own joints had reached
+FALLBACK_STARTS = 200
 # solutions closer than this (every joint; rad or m) are one configuration: next to a
 # singularity (a stretched arm) the solutions that reach a pose to 1e-9 m spread over 1e-4
 # rad (the error is quadratic there), and a SCARA's one pose came back as 19 rows
 DISTINCT_RAD = 1e-3
 
 
-def numerical_starts(robot: Robot, count: int = NUMERICAL_STARTS) -> list[np.ndarray]:
+def numerical_starts(robot: Robot, count: int = NUMERICAL_STARTS,
+                     seed: int = 0) -> list[np.ndarray]:
     """The starts of numerical IK without a seed: the middle of the joint ranges (0 for a
     continuous joint), then ``count`` - 1 uniform random points inside the sampling bounds
-    (seeded: always the same)."""
+    (seeded: always the same); with another ``seed``, ``count`` random points alone."""
     lower, upper = robot.chain.joints.sampling_bounds()
+    if seed != 0:
+        return list(np.random.default_rng(seed).uniform(lower, upper, (count, len(lower))))
     bounded = np.isfinite(robot.chain.lower) & np.isfinite(robot.chain.upper)
     middle = np.where(bounded, (lower + upper) / 2, 0.0)
     points = np.random.default_rng(0).uniform(lower, upper, (max(count - 1, 0), len(lower)))
@@ -151,6 +158,12 @@ def inverse_kinematics(robot: Robot, model: ParametricModel | CompliantModel, ta
             if result.converged and result.within_limits and not any(
                     _same_configuration(result.q, q, revolute) for _, q in solutions):
                 solutions.append((-1, result.q))
+        if not solutions and seed is None:
+            for start in numerical_starts(robot, FALLBACK_STARTS, seed=1):
+                result = solve_numerical_ik(model, target, start)
+                if result.converged and result.within_limits:
+                    solutions.append((-1, result.q))
+                    break
     else:
         solutions = _refined_branches(ik, model, target, candidates, nominal_model)
         if seed is not None and not nominal_model:
