@@ -122,6 +122,8 @@ def test_config_values_of_the_wrong_type(config, option, workspace, tmp_path, ca
     ("[identify]\nmeasurements = [\"a.csv\", \"b.csv\"]\n",
      "[identify] measurements: expected a file name, got an array"),
     ("[identify]\nout = {}\n", "[identify] out: expected a file name, got a table"),
+    ("[identify]\nmax_iter = 1\nmax-iter = 2\n",
+     "[identify] sets one option twice, as 'max_iter' and 'max-iter'"),
     ("[identify]\nmax-iter = 99999999999999999999\n", "[identify] max-iter: "),
     ("x = " + "[" * 100_000 + "\n", "not valid TOML (arrays or tables nested too deeply)"),
 ])

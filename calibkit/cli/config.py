@@ -55,10 +55,15 @@ def load_default_map(path: str, group: click.Group) -> dict:
             for option in getattr(parameter, "opts", []):
                 by_option[option.lstrip("-")] = parameter
         defaults = {}
+        keys: dict[str, str] = {}
         for key, value in table.items():
             found = by_option.get(key) or by_option.get(key.replace("_", "-"))
             if found is None:
                 raise InputError(f"[{command_name}] has no option '{key}'", file=path)
+            if found.name in keys:  # max_iter and max-iter: the last would win silently
+                raise InputError(f"[{command_name}] sets one option twice, as "
+                                 f"'{keys[found.name]}' and '{key}'", file=path)
+            keys[str(found.name)] = key
             defaults[found.name] = _option_value(found, value, f"[{command_name}] {key}", path)
         default_map[command_name] = defaults
     return default_map
