@@ -444,3 +444,23 @@ def test_view_reads_a_given_base_from_parameters_json(ur5, tmp_path, monkeypatch
                  str(tmp_path / "given" / "parameters.csv"),
                  "--html", str(tmp_path / "scene.html")]) == 0
     assert seen[-1].base_identified is True
+
+
+def test_a_scene_of_very_many_poses_says_it_is_large(ur5, monkeypatch):
+    """200,000 measured poses wrote a 780 MB scene in 44 s without a word: past MANY_POSES
+    the scene notes its size (checked here with the limit lowered)."""
+    import calibkit.visual.scene as scene
+
+    values = deviated(ur5.chain)
+    joints = random_joints(ur5.chain, 12, np.random.default_rng(7), fraction=0.7)
+    measured = pose_data(ParameterSpace.build(ur5.chain, ()), values, joints,
+                         noise=(1e-4, 1e-4), rng=np.random.default_rng(8))
+    monkeypatch.setattr(scene, "MANY_POSES", 10)
+    _, drawn = record_scene(SceneInputs(robot=ur5, calibrated_values=values,
+                                        measurements=measured))
+    assert any(note.startswith("12 poses drawn") and "MB of HTML" in note
+               for note in drawn["notes"]), drawn["notes"]
+    monkeypatch.setattr(scene, "MANY_POSES", 12)
+    _, drawn = record_scene(SceneInputs(robot=ur5, calibrated_values=values,
+                                        measurements=measured))
+    assert not any("poses drawn" in note for note in drawn["notes"])

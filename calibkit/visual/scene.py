@@ -84,6 +84,11 @@ class SceneInputs:
             raise InputError("give `measurements` or `joints`, not both")
 
 
+# more poses than this make a scene of tens of megabytes (200,000: 780 MB of HTML, 44 s)
+MANY_POSES = 10_000
+BYTES_PER_POSE = 3_900  # of the static HTML, measured on 200,000 poses
+
+
 def record_scene(inputs: SceneInputs):
     """The scene drawn into a recording window with deterministic object ids: (window, what
     was drawn); ``window.html()`` is the static page, ``window.tree`` the scene tree."""
@@ -121,6 +126,11 @@ def build_scene(vis, inputs: SceneInputs) -> dict:
     if inputs.measurements is not None:
         predicted = _draw_measurements(vis, inputs, calibrated, reach)
         drawn["poses"] = len(inputs.measurements)
+        if drawn["poses"] > MANY_POSES:
+            drawn["notes"].append(
+                f"{drawn['poses']} poses drawn, each with its frames and error vector: the "
+                f"scene is large (about {drawn['poses'] * BYTES_PER_POSE / 1e6:.0f} MB of "
+                "HTML) and slow to open; a file of some of the rows draws fewer")
         points = inputs.measurements.positions.reshape(-1, 3)
         misplaced = _misplaced_points_note(points, predicted, base, reach)
         if misplaced:
