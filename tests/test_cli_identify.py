@@ -158,3 +158,19 @@ def test_no_convergence_is_exit_3(data_files, capsys, tmp_path):
                           "--solver", "gauss-newton", "--max-iter", "1", "--out", out], capsys)
     assert status == 3 and "no convergence after 1 iterations" in err
     assert err.count("\n") == 1 and not out.exists()
+
+
+def test_identifiability_says_when_its_default_marker_is_on_the_last_axis(capsys):
+    """The default marker, the tip frame's origin, is on joint 6's axis for a UR5 (tool0) or
+    a TALOS wrist: the table then drops that link's parameters, which the user's markers,
+    off the axis, identify; a warning says so. A marker off the axis gets none."""
+    assert main(["identifiability", "--robot", "ur5", "--measure", "position",
+                 "--model", "complete"]) == 0
+    default = capsys.readouterr()
+    assert "a6, d6, alpha6" in default.out.splitlines()[-1]
+    assert default.err.startswith("warning: the default marker, the origin of the tip frame, "
+                                  "is on joint 6's axis")
+    assert main(["identifiability", "--robot", "ur5", "--measure", "position",
+                 "--model", "complete", "--marker", "30,0,50"]) == 0
+    off_axis = capsys.readouterr()
+    assert off_axis.err == "" and "a6, alpha6" in off_axis.out

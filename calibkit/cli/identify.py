@@ -5,6 +5,7 @@ from __future__ import annotations
 from contextlib import nullcontext
 
 import click
+import numpy as np
 import pinocchio as pin
 
 from calibkit.api.calibration import identify
@@ -26,6 +27,7 @@ from calibkit.cli.types import INTEGER, POSITIVE, integer_range
 from calibkit.errors import InputError
 from calibkit.identification.compliance import ComplianceOptions, gravity_model
 from calibkit.identification.identify import VARIANCE_FACTORS, IdentifyOptions
+from calibkit.identification.initial_guess import on_last_axis
 from calibkit.identification.models import MODELS
 from calibkit.identification.problem import ParameterSpace
 from calibkit.identification.solvers import LOSSES, MAX_ITERATIONS, SOLVERS, SolverSettings
@@ -246,6 +248,11 @@ def identifiability_command(robot_spec, base, tip, model, measure, marker_offset
         seed, compliance_options_of(compliance_text, payload_text, gravity_text))
     click.echo(format_layout(space, result, f"{robot.name}, model {model}, {measure} "
                                             f"measurements ({poses} random poses, seed {seed})"))
+    if measure == "position" and not marker_offsets and on_last_axis(
+            robot.chain, robot.chain.table.nominal(), np.zeros((1, 3)), 1e-9) is not None:
+        click.echo(f"warning: the default marker, the origin of the tip frame, is on joint "
+                   f"{robot.chain.n_joints}'s axis, so that joint's link is not seen; give "
+                   "--marker X,Y,Z (mm, tip frame) where the markers are", err=True)
     if out_path is not None:
         rows = [[p.name, result.status(i)] for i, p in enumerate(space.table)]
         write_text_atomic(out_path, format_csv(["name", "status"], rows), inputs=inputs)
