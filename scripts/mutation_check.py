@@ -731,8 +731,8 @@ MUTANTS = [
            '        raise InputError(f"not JSON ({exc.msg}): {_WHAT}", file=str(path),',
            (T + "test_hostile_inputs.py",)),
     Mutant("another robot's parameters.json trusted", "calibkit/io/parameters_record.py",
-           "    if robot_name is not None and isinstance(recorded, str) and recorded != "
-           "robot_name:", "    if False:", (T + "test_hostile_inputs.py",)),
+           "    if joint_names is not None and recorded is not None and recorded != "
+           "tuple(joint_names):", "    if False:", (T + "test_hostile_inputs.py",)),
     Mutant("an output may replace parameters.json", "calibkit/cli/options.py",
            "        if record.exists():\n            files.append(str(record))",
            "        if False:\n            files.append(str(record))",

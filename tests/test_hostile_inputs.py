@@ -1436,8 +1436,10 @@ def test_a_broken_or_stale_parameters_json_is_named_not_ignored(workspace, tmp_p
     for label, write, expected in (
             ("truncated", lambda: record.write_text('{"robot": "irb6600", "compliance": {'),
              "not JSON"),
-            ("another robot", lambda: record.write_text(json.dumps({**good, "robot": "ur5"})),
-             "records a calibration of ur5, not of irb6600"),
+            ("another robot", lambda: record.write_text(json.dumps(
+                {**good, "robot": "ur5", "joints": [{"name": f"shoulder_{k}", "type":
+                                                     "revolute"} for k in range(6)]})),
+             "records a calibration of the joints shoulder_0, shoulder_1"),
             ("gravity not a list", lambda: record.write_text(json.dumps(
                 {"compliance": {"identified_with": {"payload_mass_kg": 175.0,
                                                     "gravity_direction_base": "up"}}})),
@@ -1485,3 +1487,25 @@ def test_a_blunder_that_moves_a_known_base_is_named_beside_the_frame(root, tmp_p
                        "--no-report", "--out", tmp_path / "run"], capsys)
     assert status == 2 and one_error_line(err), err
     assert "check the --registration; or the pose of line 6 has by far the largest" in err
+
+
+def test_a_calibration_is_used_with_the_same_arm_loaded_from_its_urdf(tmp_path, capsys):
+    """A UR10 calibrated as the built-in robot and used through its URDF file: the robot's
+    name differs (the file's stem), its joints do not, and fk reads the calibration (the
+    record's check compared the names and refused it, exit 2)."""
+    import calibkit as ck
+
+    robot = ck.load_robot("ur10")
+    rng = np.random.default_rng(4)
+    joints = rng.uniform(-2.0, 2.0, (30, 6))
+    data = ck.simulate_measurements(robot, joints, sigma_position_m=2e-5,
+                                    sigma_rotation_rad=1e-4, rng=rng)
+    ck.identify(robot, data, ck.IdentifyOptions(model="complete"),
+                base_known=True).save(tmp_path / "run", report=False)
+    (tmp_path / "j.csv").write_text("q1,q2,q3,q4,q5,q6\n0.1,-1,1,0.2,0.3,0.4\n")
+    for spec in (["--robot", "ur10"], ["--robot", str(robot.urdf_path), "--base",
+                                       "base_link", "--tip", "tool0"]):
+        status, err = run(["fk", *spec, "--parameters", tmp_path / "run" / "parameters.csv",
+                           "--joints", tmp_path / "j.csv", "--out", tmp_path / "fk.csv"],
+                          capsys)
+        assert status == 0, err

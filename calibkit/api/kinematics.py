@@ -55,7 +55,7 @@ def read_compliance(path: str | Path, robot: Robot, *, payload_mass_kg: float,
     robot = robot_argument(robot)
     path = file_path("path", path)
     given = gravity
-    record = read_record(path, robot.name)
+    record = read_record(path, robot.chain.joint_names)
     if gravity is None:
         recorded = record.gravity
         gravity = Mount.FLOOR if recorded is None else tuple(float(v) for v in recorded)

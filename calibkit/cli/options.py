@@ -86,7 +86,7 @@ def joint_compliance_of(robot: Robot, parameters_path: str | None, payload_text:
     direction. ``record``: parameters.json's
     (:func:`read_record`), if the caller has read it already."""
     if record is None:
-        record = read_record(parameters_path, robot.name)  # once: the gravity and the payload
+        record = read_record(parameters_path, robot.chain.joint_names)  # once
     setup = compliance_setup_of(payload_text, gravity_at_use(gravity_text, record.gravity))
     return _compliance_under(robot, parameters_path, payload_text, gravity_text, record,
                              setup), setup

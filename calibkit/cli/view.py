@@ -116,7 +116,7 @@ def view_command(robot_spec, base, tip, parameters_path, length_unit, ignore_joi
         rows = _selection_rows(selection_path, len(measurements if joints is None else joints))
     if beam_radius_mm is not None and (sensor is None or measurements is None):
         raise InputError("--beam-radius needs --sensor and --measurements")
-    record = read_record(parameters_path, robot.name)
+    record = read_record(parameters_path, robot.chain.joint_names)
     inputs = SceneInputs(robot=robot, calibrated_values=values, measurements=measurements,
                          compliance=joint_compliance_of(robot, parameters_path, payload_text,
                                                         gravity_text, record)[0],

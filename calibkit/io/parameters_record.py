@@ -39,11 +39,13 @@ _WHAT = ("the record of the calibration beside the parameters file (the gravity 
 
 
 def read_record(parameters_path: str | Path | None,
-                robot_name: str | None = None) -> CalibrationRecord:
+                joint_names: Sequence[str] | None = None) -> CalibrationRecord:
     """The record of the parameters.json beside ``parameters_path`` (empty without one). A
-    file there that cannot be read, is not JSON, records another robot than ``robot_name``,
-    or whose compliance record is malformed is an InputError naming it (it had been ignored,
-    and a ceiling calibration's compliances were then used under floor gravity, 19 mm off)."""
+    file there that cannot be read, is not JSON, records a chain of other joints than
+    ``joint_names`` (another robot's calibration: the robot's name is not compared, as the
+    same arm loaded from its URDF file has the file's), or whose compliance record is
+    malformed is an InputError naming it (it had been ignored, and a ceiling calibration's
+    compliances were then used under floor gravity, 19 mm off)."""
     if parameters_path is None:
         return CalibrationRecord()
     path = record_path(parameters_path)
@@ -61,11 +63,11 @@ def read_record(parameters_path: str | Path | None,
         raise InputError(f"not UTF-8 text: {_WHAT}", file=str(path)) from None
     if not isinstance(document, dict):
         raise InputError(f"a JSON object expected: {_WHAT}", file=str(path))
-    recorded = document.get("robot")
-    if robot_name is not None and isinstance(recorded, str) and recorded != robot_name:
-        raise InputError(f"records a calibration of {recorded}, not of {robot_name}: a "
-                         "parameters.json of another calibration beside this parameters "
-                         f"file? {_WHAT}", file=str(path))
+    recorded = _recorded_joints(document.get("joints"))
+    if joint_names is not None and recorded is not None and recorded != tuple(joint_names):
+        raise InputError(f"records a calibration of the joints {', '.join(recorded)}, not "
+                         f"{', '.join(joint_names)}: a parameters.json of another "
+                         f"calibration beside this parameters file? {_WHAT}", file=str(path))
     base = {"identified": True, "given": False}.get(str(document.get("base_frame")))
     compliance = document.get("compliance")
     if compliance is None:
@@ -85,6 +87,14 @@ def read_record(parameters_path: str | Path | None,
                          f"got {identified_with.get('gravity_direction_base')!r}: {_WHAT}",
                          file=str(path))
     return CalibrationRecord(float(mass) if mass > 0 else None, direction, base, True)
+
+
+def _recorded_joints(joints: object) -> tuple[str, ...] | None:
+    """The joint names of parameters.json's ``joints`` list (None if it has none)."""
+    if not isinstance(joints, list):
+        return None
+    names = [j.get("name") for j in joints if isinstance(j, dict)]
+    return tuple(names) if names and all(isinstance(n, str) for n in names) else None
 
 
 def _unit_direction(value: object) -> np.ndarray | None:
