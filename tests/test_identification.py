@@ -10,7 +10,7 @@ from calibkit.identification.identify import GROSS_OUTLIER_SIGMAS, IdentifyOptio
 from calibkit.identification.problem import ParameterSpace
 from calibkit.identification.solvers import SolverSettings
 from calibkit.measurements import MeasurementKind
-from tests.helpers import N2, pose_data, random_joints, table_5_1_robot
+from tests.helpers import N2, emitting, pose_data, random_joints, table_5_1_robot
 
 
 @pytest.fixture(scope="module")
@@ -285,11 +285,10 @@ def test_understated_sigmas_and_a_barely_moving_joint_are_warned_of(irb6600, spa
                     sigmas_from_file=True)
     result = identify(irb6600.chain, noisy, IdentifyOptions(model="thesis"))
     assert 7 < result.model_error.ratio < 13
-    # every pose 10 times the stated noise: the bulk of the residuals, not the stated
-    # sigmas, sets the scale of the studentized residuals (every pose was above 10), and
-    # no pose is a blunder
-    assert all(o.max_studentized_residual < GROSS_OUTLIER_SIGMAS for o in result.outliers)
-    assert result.gross_outliers_warning is None
+    # every pose 10 times the stated noise: many studentized residuals above 10 against
+    # the stated sigmas, but at the bulk of the residuals' scale none is a blunder
+    assert result.outliers[3].max_studentized_residual > 10
+    assert result.blunders == () and result.gross_outliers_warning is None
     assert "are understated" in result.understated_sigmas_warning
     honest = pose_data(space, true_values, joints, noise=(2e-5, 1e-4), rng=rng)
     honest = replace(honest, sigmas_from_file=True)
@@ -446,9 +445,40 @@ def test_several_blunders_are_named_and_a_model_error_is_not_taken_for_them(irb6
     assert warning is not None and "(and 2 more)" in warning, warning
     named = [int(v) for v in warning.split("lines ")[1].split(" (and")[0].split(", ")]
     assert set(named) <= {data.line_numbers[r] for r in rows}
-    assert {o.row for o in result.outliers if o.max_studentized_residual > 10} == set(rows)
+    assert {o.row for o in result.blunders} == set(rows)
+    assert all(o.max_studentized_residual > GROSS_OUTLIER_SIGMAS for o in result.blunders)
     clean = identify(irb6600.chain, data, IdentifyOptions(model="complete"))
     assert clean.gross_outliers_warning is None
     misfit = identify(irb6600.chain, data, IdentifyOptions(model="offsets"))
     assert misfit.model_error.ratio > 10  # far from the noise, everywhere
     assert misfit.gross_outliers_warning is None
+
+
+def test_a_smooth_unmodelled_deflection_is_no_blunder():
+    """An IRB 6600 under 100 kg deflecting by its joint compliances, fitted by geometric
+    models that cannot represent it: its worst poses reach 14-16 at the median residual's
+    scale (one fit in four named a "blunder" at 15 alone), but their tail is continuous;
+    over 8 data sets and two models none stands BLUNDER_GAP times above the rest."""
+    import dataclasses
+
+    import calibkit as ck
+
+    robot = ck.load_robot("irb6600")
+    rng = np.random.default_rng(11)
+    lower, upper = robot.chain.lower, robot.chain.upper
+    compliance = ck.JointCompliance.of(robot, np.array([0, 2e-6, 2e-6, 5e-6, 5e-6, 5e-6]),
+                                       ck.ComplianceSetup(100.0, (0, 0, 0.2)))
+    worst = []
+    for _ in range(8):
+        joints = rng.uniform(0.7 * lower, 0.7 * upper, (120, 6))
+        true = robot.chain.table.nominal() + rng.normal(0.0, 3e-4, len(robot.chain.table))
+        data = ck.simulate_measurements(robot, compliance.effective(joints), true,
+                                        sigma_position_m=2e-5, sigma_rotation_rad=1e-4,
+                                        rng=rng, check_joint_limits=False)
+        data = dataclasses.replace(data, joints=joints, sigmas_from_file=False)
+        for model in ("thesis", "offsets"):
+            calibration = emitting(ck.identify, robot, data, ck.IdentifyOptions(model=model))
+            assert calibration.result.blunders == ()
+            assert not any("blunder" in w for w in calibration.warnings)
+            worst.append(calibration.result.model_error.ratio)
+    assert min(worst) > 3  # the deflection is far above the noise in every fit

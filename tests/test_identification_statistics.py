@@ -120,11 +120,7 @@ def test_studentized_residuals_divide_by_sqrt_of_one_minus_the_leverage(irb6600,
     hat = j @ np.linalg.inv(j.T @ j) @ j.T  # explicitly, the textbook way
     leverage = np.diag(hat)
     assert leverage.max() > 0.3  # the leverage matters in this design
-    # the noise from the median absolute residual, over the share of redundant equations
-    dof = len(r) - len(free)
-    noise = (1.4826 * np.median(np.abs(r))) ** 2 * len(r) / dof
-    assert 0.5 < noise / result.variance_factor < 2  # near the fit's own, on clean data
-    studentized = np.abs(r) / np.sqrt(noise * (1.0 - leverage))
+    studentized = np.abs(r) / np.sqrt(result.variance_factor * (1.0 - leverage))
     worst = studentized.reshape(len(data), 6).max(axis=1)
     expected = sorted(np.flatnonzero(worst > threshold), key=lambda i: -worst[i])
     assert len(expected) >= 3

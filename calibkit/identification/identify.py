@@ -213,6 +213,9 @@ class IdentificationResult:
     observability: dict[str, float]
     outliers: list[SuspectedOutlier]
     seconds: dict[str, float]  # per phase and "total"
+    # poses that stand apart from the rest at the median absolute residual's scale
+    # (:func:`_blunders`), worst first; their values at that scale
+    blunders: tuple[SuspectedOutlier, ...] = ()
     compliance: ComplianceFit | None = None
     model_error: ModelErrorIndicator | None = None
     # joints (1-based) whose values span less than BARELY_MOVING_FRACTION of their range
@@ -299,31 +302,23 @@ class IdentificationResult:
 
     @property
     def gross_outliers_warning(self) -> str | None:
-        """A warning naming the poses whose studentized residual exceeds
-        GROSS_OUTLIER_SIGMAS in a least-squares fit (the GROSS_OUTLIER_COUNT worst and how
-        many more; only the worst if it is DOMINANT_POSE_RATIO times the next: one blunder
-        spreads over its neighbours' residuals): blunders that move the whole fit (one 5 mm
-        point put held-out poses 0.1 mm off, where a robust loss reached 0.008) and that a
-        model error alone does not make; None otherwise, and for a robust loss, which resists
-        them already."""
-        gross = [o for o in self.outliers if o.max_studentized_residual > GROSS_OUTLIER_SIGMAS]
-        if self.loss != "linear" or not gross:
+        """A warning naming the blunders of a least-squares fit (:attr:`blunders`: the
+        GROSS_OUTLIER_COUNT worst, and how many more): poses that move the whole fit (one
+        5 mm point put held-out poses 0.1 mm off, where a robust loss reached 0.008) and that
+        a model error alone does not make; None otherwise, and for a robust loss, which
+        resists them already."""
+        if self.loss != "linear" or not self.blunders:
             return None
-        more = 0
-        if len(gross) > GROSS_OUTLIER_COUNT:
-            first, second = gross[0].max_studentized_residual, \
-                gross[1].max_studentized_residual
-            if first >= DOMINANT_POSE_RATIO * second:
-                gross = gross[:1]  # one blunder, that least squares spread over its neighbours
-            else:  # several: the worst named
-                gross, more = gross[:GROSS_OUTLIER_COUNT], len(gross) - GROSS_OUTLIER_COUNT
+        gross, more = self.blunders[:GROSS_OUTLIER_COUNT], \
+            max(len(self.blunders) - GROSS_OUTLIER_COUNT, 0)
         several = len(gross) > 1
         lines = ", ".join(str(o.line) for o in gross) + (f" (and {more} more)" if more else "")
         return (f"the {'poses on lines' if several else 'pose on line'} {lines} "
                 f"{'have' if several else 'has'} a studentized residual of "
                 f"{gross[0].max_studentized_residual:.3g}"
-                f"{' (the largest)' if several else ''}, more than {GROSS_OUTLIER_SIGMAS:g} "
-                f"standard deviations: {'blunders' if several else 'a blunder'}? "
+                f"{' (the largest)' if several else ''} at the median residual's scale, "
+                f"more than {GROSS_OUTLIER_SIGMAS:g} and {BLUNDER_GAP:g} times the rest: "
+                f"{'blunders' if several else 'a blunder'}? "
                 f"{'They move' if several else 'It moves'} the whole fit; check "
                 f"{'them' if several else 'it'}, or resist {'them' if several else 'it'} "
                 "with a robust `loss` (huber)")
@@ -477,16 +472,18 @@ def _identify(chain, measurements, options, initial, gravity,
     chart = nearest_chart(space.table, outcome.values, start, free)
     covariance = chart.covariance((root @ root.T) * factor, free)
     leverage = _leverage(problem, outcome.values, free, at, inverse)
-    # studentized by the noise's variance the fit leaves, taken from the median absolute
-    # residual, which blunders do not move (the sum of squares holds them: five 1-5 mm
-    # blunders among 120 poses made themselves 8 "standard deviations" and no warning, while
-    # the clean poses left 0.035 mm); with the sigmas stated, by them unless the bulk of
-    # the residuals is larger (understated sigmas make every pose an "outlier")
+    # studentized by the noise's variance: the stated one, or the one the fit leaves
+    noise = residual_variance if (use_posterior and dof > 0) else 1.0
+    outliers = _outliers(problem, r, leverage, noise, options.outlier_threshold)
+    # blunders against the median absolute residual's scale, which they do not move (the
+    # sum of squares holds them: five 1-5 mm blunders among 120 poses made themselves 8
+    # "standard deviations" and no warning, while the clean poses left 0.035 mm); with the
+    # sigmas stated, against them unless the bulk of the residuals is larger
     robust = mad_variance(r, dof)
     if not (np.isfinite(robust) and robust > 0):
         robust = residual_variance if dof > 0 else 1.0
-    noise = robust if (use_posterior and dof > 0) else max(1.0, robust)
-    outliers = _outliers(problem, r, leverage, noise, options.outlier_threshold)
+    blunders = _blunders(problem, r, leverage,
+                         robust if (use_posterior and dof > 0) else max(1.0, robust))
     model_error = _model_error(problem, r, leverage)
     clock.lap("covariance")
     result = IdentificationResult(
@@ -496,6 +493,7 @@ def _identify(chain, measurements, options, initial, gravity,
         ssq_history=outcome.ssq_history, message=outcome.message,
         condition_number=float(singular[0] / singular[-1]),
         observability=observability_indices(singular), outliers=outliers,
+        blunders=tuple(blunders),
         seconds=clock.phases(), model_error=model_error, equations=rows,
         loss=str(options.solver.loss), residual_variance=residual_variance,
         variance_from_fit=bool(use_posterior and dof > 0),
@@ -536,11 +534,13 @@ def mad_variance(weighted_residual: np.ndarray, dof: int) -> float:
     return (1.4826 * float(np.median(np.abs(weighted_residual)))) ** 2 / (dof / n)
 
 
-# A studentized residual beyond this is a blunder, not noise (p ~ 1e-50) nor the spread a
-# model error gives every pose (at the median absolute residual's scale, a smooth error the
-# model cannot represent reaches 9-12 on its worst pose: the offsets model on Table 5.1's
-# deviations, over seeds); the poses beyond it are named, at most GROSS_OUTLIER_COUNT
+# A studentized residual (at the median absolute residual's scale) beyond this is no noise
+# (p ~ 1e-50); it is a blunder when it also stands BLUNDER_GAP times above every pose below
+# it: a smooth error the model cannot represent reaches 9-16 on its worst pose, but its
+# tail is continuous (16.0, 14.5, 14.2: an unmodelled gravity deflection), while blunders
+# stand apart (25.8-104 above 7.9); the GROSS_OUTLIER_COUNT worst are named
 GROSS_OUTLIER_SIGMAS = 15.0
+BLUNDER_GAP = 2.0
 GROSS_OUTLIER_COUNT = 3
 
 # a joint "barely moves" in a data set when its values span less than this fraction of its
@@ -669,6 +669,18 @@ def position_rms_m(m: MeasurementSet, weighted_residual: np.ndarray) -> float:
     position, sigma = _position_rows(m)
     error = weighted_residual[position] * sigma[position]
     return float(np.sqrt(np.sum(error ** 2) / (int(position.sum()) // 3)))
+
+
+def _blunders(problem: CalibrationProblem, weighted_residual: np.ndarray,
+              leverage: np.ndarray, factor: float) -> list[SuspectedOutlier]:
+    """The poses (worst first) that stand apart: the k worst, for the largest k whose k-th
+    studentized residual (at the noise variance ``factor``) exceeds GROSS_OUTLIER_SIGMAS and
+    BLUNDER_GAP times the next pose's; none if no k does."""
+    ranked = _outliers(problem, weighted_residual, leverage, factor, 0.0)
+    values = [o.max_studentized_residual for o in ranked] + [0.0]
+    count = max((k for k in range(1, len(ranked) + 1) if values[k - 1] > GROSS_OUTLIER_SIGMAS
+                 and values[k - 1] >= BLUNDER_GAP * values[k]), default=0)
+    return ranked[:count]
 
 
 def _outliers(problem: CalibrationProblem, weighted_residual: np.ndarray,

@@ -94,7 +94,8 @@ def _recorded_joints(joints: object) -> tuple[str, ...] | None:
     if not isinstance(joints, list):
         return None
     names = [j.get("name") for j in joints if isinstance(j, dict)]
-    return tuple(names) if names and all(isinstance(n, str) for n in names) else None
+    strings = [n for n in names if isinstance(n, str)]
+    return tuple(strings) if strings and len(strings) == len(joints) else None
 
 
 def _unit_direction(value: object) -> np.ndarray | None:
