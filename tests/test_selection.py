@@ -474,6 +474,10 @@ def test_selection_settings_errors(irb6600, irb_design):
         select_poses(space, candidates, SelectionSettings(count=21))
     with pytest.raises(InputError, match="need at least 5 poses"):
         select_poses(space, candidates, SelectionSettings(count=4))
+    # as many equations as parameters (5 poses, the complete model's 30): identify refuses
+    # such a set, so the selection does first (it selected it, then identify stopped)
+    with pytest.raises(InputError, match="30 identifiable parameters need at least 6 poses"):
+        select_poses(space, candidates, SelectionSettings(count=5, model="complete"))
 
 
 def test_a_set_that_does_not_identify_is_refused(irb6600, irb_design):

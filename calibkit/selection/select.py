@@ -137,10 +137,11 @@ def select_poses(space: ParameterSpace, candidates: MeasurementSet, settings: Se
     if settings.count > n:
         raise InputError(f"cannot select {settings.count} poses: that is more than the {n} "
                          "candidates")
-    if settings.count * r < p:
-        needed = -(-p // r)
+    if settings.count * r <= p:  # identification needs an equation to spare
+        needed = p // r + 1
         raise InputError(f"cannot select {settings.count} poses: {p} identifiable parameters "
-                         f"need at least {needed} poses of {r} equations")
+                         f"need at least {needed} poses of {r} equations (one equation to "
+                         "spare)")
     barely_moving = tuple(barely_moving_joints(space.chain, candidates.joints))
     check_candidates_identify(design, barely_moving)
     run = select(Criterion(design, settings.index), settings.count, settings.method,
