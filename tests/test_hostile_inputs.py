@@ -1466,7 +1466,7 @@ def test_a_broken_or_stale_parameters_json_is_named_not_ignored(workspace, tmp_p
     negative.with_name("parameters.json").write_text(json.dumps(good))
     status, err = run(["fk", "--parameters", negative, "--joints", joints, "--payload",
                        "175,0,0,200", "--out", tmp_path / "neg.csv"], capsys)
-    assert status == 0 and "c2 = -5 urad/Nm negative: no physical joint is" in err, err
+    assert status == 0 and "c2 = -5 urad/Nm negative, beyond its standard error" in err, err
 
 
 def test_a_blunder_that_moves_a_known_base_is_named_beside_the_frame(root, tmp_path, capsys):
@@ -1509,3 +1509,28 @@ def test_a_calibration_is_used_with_the_same_arm_loaded_from_its_urdf(tmp_path, 
                            "--joints", tmp_path / "j.csv", "--out", tmp_path / "fk.csv"],
                           capsys)
         assert status == 0, err
+
+
+def test_a_negative_compliance_within_its_error_and_a_stale_record(workspace, tmp_path,
+                                                                  capsys):
+    """A fit's c3 of -0.03 +- 0.08 urad/Nm is noise about 0 and is not warned of at use
+    (every fk warned, and claimed the calibration had); -5 with no standard error is. A
+    parameters.json without a compliance record beside compliance rows (another,
+    geometric calibration's) records no gravity: floor is assumed, and said (it was silent)."""
+    lines = (workspace / "id" / "parameters.csv").read_text().splitlines()
+    for label, rows, warned in (
+            ("noise", ["c3,urad/Nm,0,-0.03,-0.03,0.08,I"], None),
+            ("edited", ["c3,urad/Nm,0,-5,-5,,I"], "c3 = -5 urad/Nm negative")):
+        folder = tmp_path / label
+        folder.mkdir()
+        compliant = folder / "parameters.csv"
+        others = [f"c{k},urad/Nm,0,0.5,0.5,0.1,I" for k in (1, 2, 4, 5, 6)]
+        compliant.write_text("\n".join([*lines, *others, *rows]) + "\n")
+        (folder / "parameters.json").write_text(json.dumps({"robot": "irb6600"}))
+        status, err = run(["fk", "--parameters", compliant, "--joints", workspace / "j.csv",
+                           "--payload", "175,0,0,200", "--out", folder / "fk.csv"], capsys)
+        assert status == 0
+        assert ("negative, beyond" in err) == (warned is not None), err
+        if warned:
+            assert warned in err
+        assert "no parameters.json beside it records the gravity direction" in err

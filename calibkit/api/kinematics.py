@@ -23,7 +23,11 @@ from calibkit.dynamics.joint_compliance import (
 )
 from calibkit.dynamics.setup import ComplianceSetup, Mount, gravity_direction
 from calibkit.errors import CalibkitWarning, InvalidOption
-from calibkit.io.parameters_csv import read_compliances, read_unidentified_compliances
+from calibkit.io.parameters_csv import (
+    read_compliance_std_errors,
+    read_compliances,
+    read_unidentified_compliances,
+)
 from calibkit.io.parameters_csv import read_parameters as read_parameters_of_table
 from calibkit.io.parameters_record import gravity_change_deg, read_record
 from calibkit.kinematics.compliant import calibrated_model
@@ -73,8 +77,9 @@ def read_compliance(path: str | Path, robot: Robot, *, payload_mass_kg: float,
     values = read_compliances(path, robot.chain)  # the arguments checked first, file or not
     if values is None:
         return None
-    warn_of_compliances_at_use(values, robot.chain.joint_types, path, record.found,
-                               given is not None)
+    warn_of_compliances_at_use(values, robot.chain.joint_types, path,
+                               record.gravity is not None, given is not None,
+                               read_compliance_std_errors(path, robot.chain))
     angle = None if given is None else gravity_change_deg(record, direction)
     if angle is not None:
         warnings.warn(f"`gravity` {given} is {angle:.3g} deg from the direction the "

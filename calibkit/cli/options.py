@@ -13,6 +13,7 @@ from calibkit.errors import InputError
 from calibkit.io.columns import read_joints
 from calibkit.io.csv_table import CsvTable
 from calibkit.io.parameters_csv import (
+    read_compliance_std_errors,
     read_compliances,
     read_parameters,
     read_unidentified_compliances,
@@ -107,7 +108,8 @@ def _compliance_under(robot: Robot, parameters_path: str | None, payload_text: s
                        err=True)
         return None
     warn_of_compliances_at_use(values, robot.chain.joint_types, parameters_path,
-                               record.found, gravity_text is not None)
+                               record.gravity is not None, gravity_text is not None,
+                               read_compliance_std_errors(parameters_path, robot.chain))
     if gravity_text is not None and recorded is not None:
         angle = gravity_change_deg(record, np.asarray(setup.gravity_direction_base))
         if angle is not None:

@@ -104,23 +104,29 @@ def warn_of_unmodelled_load(compliance: JointCompliance | None, q: np.ndarray) -
         warnings.warn(note, CalibkitWarning, stacklevel=3)
 
 
+# a negative compliance this many standard errors below 0 is not a fit's noise about 0
+NEGATIVE_SIGMAS = 3.0
+
+
 def warn_of_compliances_at_use(values: np.ndarray, joint_types: Sequence[JointType],
-                               source: str,
-                               gravity_recorded: bool, gravity_given: bool) -> None:
+                               source: str, gravity_recorded: bool, gravity_given: bool,
+                               std_errors: np.ndarray | None = None) -> None:
     """CalibkitWarnings for compliances read from ``source`` to be used: a negative one (no
-    physical joint is; a hand edit, or a fit's stand-in for another error, which its
-    calibration warned of: it deflected fk 142 mm without a word), and, when no gravity is
-    given, a direction the file does not record (no parameters.json beside it: floor is
-    assumed)."""
-    negative = [k for k, c in enumerate(values, start=1) if c < 0]
+    physical joint is; a hand edit, or a fit's stand-in for another error: -5 urad/Nm
+    deflected fk 142 mm without a word), unless it lies within NEGATIVE_SIGMAS of its
+    ``std_errors`` (the file's; NaN: none) of 0; and, when no gravity is given, a direction
+    no parameters.json records (floor is assumed)."""
+    std = np.full(len(values), np.nan) if std_errors is None else np.asarray(std_errors)
+    negative = [k for k, c in enumerate(values, start=1) if c < 0 and not (
+        np.isfinite(std[k - 1]) and c >= -NEGATIVE_SIGMAS * std[k - 1])]
     if negative:  # in the file's units, urad/Nm and um/N
         listed = ", ".join(
             f"c{k} = {values[k - 1] * 1e6:.4g} "
             f"{'urad/Nm' if joint_types[k - 1] is JointType.REVOLUTE else 'um/N'}"
             for k in negative)
-        warnings.warn(f"{source}: {listed} negative: no physical joint is (a hand edit, or a "
-                      "fit's stand-in for another error, which its calibration warned of); "
-                      "it deflects the joints as it is", CalibkitWarning, stacklevel=3)
+        warnings.warn(f"{source}: {listed} negative, beyond its standard error: no "
+                      "physical joint is (a hand edit, or a fit's stand-in for another "
+                      "error); it deflects the joints as it is", CalibkitWarning, stacklevel=3)
     if not gravity_recorded and not gravity_given:
         warnings.warn(f"{source}: no parameters.json beside it records the gravity direction "
                       "its compliances were identified with: floor (0, 0, -1) is assumed; "

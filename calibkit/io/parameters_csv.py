@@ -200,3 +200,23 @@ def read_unidentified_compliances(path: str | Path, chain: KinematicChain) -> tu
     return tuple(sorted(int(m[1]) - 1 for n, flag_ in zip(names, status)
                         if (m := _COMPLIANCE.match(n)) and flag_.strip() == "N"
                         and 1 <= int(m[1]) <= chain.n_joints))
+
+
+def read_compliance_std_errors(path: str | Path, chain: KinematicChain) -> np.ndarray:
+    """The std_error of each joint's compliance row (rad/Nm, m/N; chain order), NaN where a
+    row has none (a hand-made file, a compliance not identified). Read after
+    :func:`read_compliances`, which checks the rows."""
+    csv_table = CsvTable.read(path)
+    out = np.full(chain.n_joints, np.nan)
+    if not csv_table.has("std_error"):
+        return out
+    for name, text in zip(csv_table.column_text("name"), csv_table.column_text("std_error")):
+        match = _COMPLIANCE.match(name)
+        if match is None or not 1 <= int(match[1]) <= chain.n_joints:
+            continue
+        try:
+            value = float(text) * 1e-6  # urad/Nm, um/N
+        except ValueError:
+            continue
+        out[int(match[1]) - 1] = value if np.isfinite(value) and value > 0 else np.nan
+    return out

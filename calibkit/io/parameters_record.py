@@ -20,12 +20,11 @@ class CalibrationRecord:
     """``payload_kg``: the payload mass (kg, > 0) the compliances were identified with;
     ``gravity``: the unit gravity direction (base frame); ``base_identified``: base_* place the
     measurement frame the fit found (False: joint 1 on the base link, the base was given);
-    each None where none is recorded; ``found``: there is a parameters.json."""
+    each None where none is recorded."""
 
     payload_kg: float | None = None
     gravity: np.ndarray | None = None
     base_identified: bool | None = None
-    found: bool = False
 
 
 def record_path(parameters_path: str | Path) -> Path:
@@ -71,7 +70,7 @@ def read_record(parameters_path: str | Path | None,
     base = {"identified": True, "given": False}.get(str(document.get("base_frame")))
     compliance = document.get("compliance")
     if compliance is None:
-        return CalibrationRecord(base_identified=base, found=True)
+        return CalibrationRecord(base_identified=base)
     identified_with = compliance.get("identified_with") if isinstance(compliance, dict) \
         else None
     if not isinstance(identified_with, dict):
@@ -86,7 +85,7 @@ def read_record(parameters_path: str | Path | None,
         raise InputError("'gravity_direction_base' should be a non-zero direction x, y, z, "
                          f"got {identified_with.get('gravity_direction_base')!r}: {_WHAT}",
                          file=str(path))
-    return CalibrationRecord(float(mass) if mass > 0 else None, direction, base, True)
+    return CalibrationRecord(float(mass) if mass > 0 else None, direction, base)
 
 
 def _recorded_joints(joints: object) -> tuple[str, ...] | None:
