@@ -5,6 +5,7 @@ its F test tells an error the fitted model cannot represent from noise."""
 from __future__ import annotations
 
 import json
+import warnings
 
 import numpy as np
 
@@ -203,6 +204,12 @@ def test_a_fit_far_beyond_its_sigmas_warns_and_keeps_the_complete_models_hint(tm
                          sigmas_from_file=False)
         fit = emitting(ck.identify, robot, stated, offsets, base_known=True)
         found[sigma] = (fit.result.model_error.ratio, fit.warnings)
+    stated = replace(data, sigma_position=np.full_like(data.sigma_position, 5e-5),
+                     sigmas_from_file=False)
+    with warnings.catch_warnings():  # warn=False: nothing emitted, the warnings still there
+        warnings.simplefilter("error")
+        quiet = ck.identify(robot, stated, offsets, base_known=True, warn=False)
+    assert quiet.warnings == found[5e-5][1]
     ratio, warned = found[5e-5]
     assert 30 < ratio < 100
     assert any(w.startswith("the fit leaves a position RMS") and "what the sigmas predict"

@@ -456,12 +456,15 @@ def identify(robot: Robot, measurements: MeasurementSet,
              registration: pin.SE3 | Registration | None = None, base_known: bool = False,
              validation: MeasurementSet | None = None,
              parameter_selection: ParameterSelection | str = ParameterSelection.QR,
-             progress: Progress | None = None) -> Calibration:
+             progress: Progress | None = None, warn: bool = True) -> Calibration:
     """Identify ``options.model`` from every pose of ``measurements``; ``validation``
     (measured like them) gives the held-out RMS. ``parameter_selection`` "press": forward
     selection of the model's parameters by the leave-one-pose-out error. ``registration``:
     where the measurement frame is in the robot's (``robot_T_measurement``, or ``register``'s
-    :class:`Registration`); ``base_known``: the measurements are in the robot's frame."""
+    :class:`Registration`); ``base_known``: the measurements are in the robot's frame.
+    ``warn``: emit :attr:`Calibration.warnings` as CalibkitWarnings (False: no checks run
+    until asked for; the complete-model check of a thesis fit takes 0.3 s on 100 poses, a
+    loop of fits may not want it)."""
     robot, options = _run_arguments(robot, measurements, options, progress)
     registration = registration_transform(registration)
     frame = measurement_frame(registration, base_known)
@@ -476,20 +479,20 @@ def identify(robot: Robot, measurements: MeasurementSet,
             validation = in_robot_frame(validation, frame)
     run = calibrate_workflow(robot, measurements, None, options, frame, parameter_selection,
                              progress)
-    return Calibration(robot, measurements, run, options,
-                       choice(ParameterSelection, "parameter_selection", parameter_selection),
-                       registration, validation)._emit_warnings()
+    calibration = Calibration(robot, measurements, run, options,
+                              choice(ParameterSelection, "parameter_selection",
+                                     parameter_selection), registration, validation)
+    return calibration._emit_warnings() if flag("warn", warn) else calibration
 
 
 def calibrate(robot: Robot, measurements: MeasurementSet, select: int | SelectionSettings,
               options: IdentifyOptions | None = None, *,
               registration: pin.SE3 | Registration | None = None, base_known: bool = False,
               parameter_selection: ParameterSelection | str = ParameterSelection.QR,
-              progress: Progress | None = None
-              ) -> Calibration:
+              progress: Progress | None = None, warn: bool = True) -> Calibration:
     """Thesis chapter 6: select ``select`` poses (a count, or full settings) on the Jacobian
-    of the start model, identify on them, validate on the rest (``registration`` and
-    ``base_known`` as for :func:`identify`)."""
+    of the start model, identify on them, validate on the rest (``registration``,
+    ``base_known`` and ``warn`` as for :func:`identify`)."""
     robot, options = _run_arguments(robot, measurements, options, progress)
     settings = select if isinstance(select, SelectionSettings) else \
         SelectionSettings(count=integer("select", select, 1), model=options.model)
@@ -497,6 +500,7 @@ def calibrate(robot: Robot, measurements: MeasurementSet, select: int | Selectio
     frame = measurement_frame(registration, base_known)
     run = calibrate_workflow(robot, measurements, settings, options, frame,
                              parameter_selection, progress)
-    return Calibration(robot, measurements, run, options,
-                       choice(ParameterSelection, "parameter_selection", parameter_selection),
-                       registration, None, settings)._emit_warnings()
+    calibration = Calibration(robot, measurements, run, options,
+                              choice(ParameterSelection, "parameter_selection",
+                                     parameter_selection), registration, None, settings)
+    return calibration._emit_warnings() if flag("warn", warn) else calibration

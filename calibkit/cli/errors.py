@@ -55,7 +55,7 @@ LIBRARY_ONLY = frozenset({"form", "tolerance", "setup", "payload_mass_known", "i
                           "joint_error_prior_rad", "options", "settings", "rng", "sigmas",
                           "workcell", "data", "before", "progress", "complete", "report",
                           "corrections", "configurations", "target_prefix", "marker_ids",
-                          "line_numbers", "rotations", "sigma_axes", "point_is_frame"})
+                          "line_numbers", "rotations", "sigma_axes", "point_is_frame", "warn"})
 
 _OPTION = re.compile(r"`([A-Za-z_][A-Za-z0-9_]*)`")
 
