@@ -739,3 +739,28 @@ def test_a_measured_point_of_the_end_effector_becomes_the_tool(ur5, tmp_path):
         else:  # a marker stays a marker: fk gives the tool frame, 40 mm from it
             assert np.linalg.norm([float(rows[f"marker1_{a}"][3]) for a in "xyz"]) > 39.0
             assert 0.039 < miss < 0.041
+
+
+def test_a_fixed_part_of_the_measured_point_keeps_its_tool_row_unidentified(ur5):
+    """The end-effector's point with marker1_z fixed: tool_x and tool_y carry identified
+    offsets (I, with their standard errors), tool_z does not (it was I with 1e-17, a
+    certainty no fit has); all three fixed: none is I."""
+    import dataclasses
+
+    import calibkit as ck
+
+    rng = np.random.default_rng(1)
+    joints = rng.uniform(-np.pi, np.pi, (60, 6))
+    true = ur5.chain.table.nominal() + rng.normal(0.0, 5e-4, len(ur5.chain.table))
+    data = ck.simulate_measurements(ur5, joints, true, kind=ck.MeasurementKind.POSITION,
+                                    markers_m=[[0, 0, 0.01]], sigma_position_m=2e-5, rng=rng)
+    data = dataclasses.replace(data, point_is_frame=True)
+    for fixed, identified in ((("marker1_z",), ["I", "I", "-"]),
+                              (("marker1_x", "marker1_y", "marker1_z"), ["-", "-", "-"])):
+        calibration = ck.identify(ur5, data, ck.IdentifyOptions(model="complete",
+                                                                fixed=fixed), warn=False)
+        rows = [calibration.space.table.index(f"tool_{a}") for a in "xyz"]
+        status, std = calibration.status(), calibration.std_error
+        assert [status[k] for k in rows] == identified
+        for k, flag in zip(rows, identified):
+            assert (np.isfinite(std[k]) and std[k] > 1e-7) if flag == "I" else np.isnan(std[k])

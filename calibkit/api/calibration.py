@@ -92,6 +92,9 @@ def measurement_frame(registration: pin.SE3 | None, base_known: bool) -> pin.SE3
 
 # joints this close (rad, m) in every joint are one pose measured again
 REPEATED_JOINTS_TOLERANCE = 1e-6
+# a fold coefficient below this feeds nothing measurable into the folded parameter (a
+# tool_fixed's round-off, 1e-12, mixing marker axes)
+FOLD_NEGLIGIBLE = 1e-9
 
 
 @dataclass(frozen=True, eq=False)
@@ -187,15 +190,29 @@ class Calibration:
         moved[marker] = 0.0
         return moved
 
+    def _point_fold_jacobian(self) -> tuple[list[int], list[int], np.ndarray]:
+        """(tool_x..z, marker1_x..z, J): J (3, free) the derivative of the folded tool
+        translation t + A m by the identified parameters (``result.free``)."""
+        tool, marker, rotation = self._point_fold(self.result.estimate)
+        free = list(self.result.free)
+        jacobian = np.zeros((3, len(free)))
+        for column, k in enumerate(free):
+            if k in tool:
+                jacobian[tool.index(k), column] = 1.0
+            if k in marker:
+                jacobian[:, column] = rotation[:, marker.index(k)]
+        return tool, marker, jacobian
+
     def status(self) -> list[str]:
         """Per parameter of :attr:`space`: I identified, N not identifiable, - not in the
-        model; the tool translation carries marker 1's status where it carries its offset."""
+        model; a tool translation that carries an identified part of marker 1's offset is I,
+        and marker 1's rows are - (their values are the tool's)."""
         status = self.result.status()
         if self._point_is_tool:
-            tool, marker, _ = self._point_fold(self.result.estimate)
-            marked = [status[k] for k in marker]
-            for k in tool:
-                status[k] = "I" if all(m == "I" for m in marked) else status[k]
+            tool, marker, jacobian = self._point_fold_jacobian()
+            for row, k in enumerate(tool):
+                if np.any(np.abs(jacobian[row]) > FOLD_NEGLIGIBLE):
+                    status[k] = "I"
             for k in marker:
                 status[k] = "-"
         return status
@@ -242,18 +259,14 @@ class Calibration:
     @property
     def std_error(self) -> np.ndarray:
         """Standard error per parameter of :attr:`space` (NaN where not identified); the
-        folded base's by J C J^T through the fold."""
+        folded base's by J C J^T through the fold, and a tool translation carrying the
+        end-effector's measured point (``_point_in_tool``) by J C J^T through that fold."""
         std_error = self.result.std_error
-        if self._point_is_tool:  # the tool translation t + A m: A C A^T over (t, m)
-            tool, marker, rotation = self._point_fold(self.result.estimate)
-            free = list(self.result.free)
-            fold = np.zeros((3, len(free)))
-            for column, k in enumerate(free):
-                if k in tool:
-                    fold[tool.index(k), column] = 1.0
-                if k in marker:
-                    fold[:, column] = rotation[:, marker.index(k)]
-            std_error[tool] = np.sqrt(np.diag(fold @ self.result.covariance @ fold.T))
+        if self._point_is_tool:  # the tool translation t + A m: J C J^T over (t, m)
+            tool, marker, jacobian = self._point_fold_jacobian()
+            moved = np.any(np.abs(jacobian) > FOLD_NEGLIGIBLE, axis=1)  # fed by a free column
+            folded = np.sqrt(np.diag(jacobian @ self.result.covariance @ jacobian.T))
+            std_error[tool] = np.where(moved, folded, std_error[tool])
             std_error[marker] = np.nan
         if not np.array_equal(self.values[: self.space.n_chain],
                               self._point_in_tool(self.result.estimate)[: self.space.n_chain]):
