@@ -482,3 +482,23 @@ def test_a_smooth_unmodelled_deflection_is_no_blunder():
             assert not any("blunder" in w for w in calibration.warnings)
             worst.append(calibration.result.model_error.ratio)
     assert min(worst) > 3  # the deflection is far above the noise in every fit
+
+
+def test_overstated_file_sigmas_are_warned_of(irb6600, space):
+    """The file's sigmas 10 times the noise, taken as they are (a-priori): the standard
+    errors are 10 times too large, and nothing said so. Sigmas stated right say nothing."""
+    from dataclasses import replace
+
+    rng = np.random.default_rng(24)
+    data = pose_data(space, table_5_1_robot(space), random_joints(irb6600.chain, 40, rng),
+                     noise=(2e-5, 1e-4), rng=rng)
+    honest = identify(irb6600.chain, replace(data, sigmas_from_file=True),
+                      IdentifyOptions(model="thesis"))
+    assert honest.overstated_sigmas_warning is None
+    stated = replace(data, sigma_position=data.sigma_position * 10,
+                     sigma_rotation=data.pose_sigma_rotation() * 10, sigmas_from_file=True)
+    result = identify(irb6600.chain, stated, IdentifyOptions(model="thesis"))
+    assert 0.07 < result.model_error.ratio < 0.13
+    assert "they are overstated" in result.overstated_sigmas_warning
+    factor = float(result.overstated_sigmas_warning.split("so they are about ")[1].split()[0])
+    assert factor == pytest.approx(1 / result.model_error.ratio, rel=1e-2)

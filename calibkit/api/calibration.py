@@ -379,7 +379,7 @@ class Calibration:
         repeated = self.repeated_validation_rows
         found = [gross, None if indicator is None else indicator.large_warning,
                  None if check is None else check.warning,
-                 result.understated_sigmas_warning,
+                 result.understated_sigmas_warning, result.overstated_sigmas_warning,
                  # a gross fit names its dominant pose in its own hints
                  result.gross_outliers_warning if gross is None else None,
                  result.barely_moving_warning, result.stand_in_warning,

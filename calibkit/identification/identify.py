@@ -120,6 +120,9 @@ GROSS_MODEL_ERROR_RATIO = 100.0
 # with sigmas no file stated, a training RMS this many times theirs is no noise, and more
 # than a real robot's geometric floor at realistic sigmas (3-15 times): it is warned of
 LARGE_MODEL_ERROR_RATIO = 30.0
+# a training RMS below this share of the sigmas' prediction is data without noise (exact
+# simulated poses), not an instrument better than stated
+NOISE_FREE_RATIO = 1e-6
 # with the file's sigmas taken as they are (a-priori variance factor), a training RMS this
 # many times what they predict makes the standard errors that many times too small
 UNDERSTATED_SIGMA_RATIO = 3.0
@@ -160,7 +163,8 @@ class ModelErrorIndicator:
         return (f"the fit leaves a position RMS of {self.training_position_rms_mm:.4g} mm, "
                 f"{self.ratio:.3g} times what the measurement noise predicts "
                 f"({self.noise_position_rms_mm:.3g} mm): check the robot, the measurement "
-                "frame, and the file's units and columns"
+                "frame, and the file's units and columns (or the model cannot represent "
+                "this robot, or the sigmas are far too small)"
                 + "".join(f"; {hint}" for hint in self.hints))
 
     @property
@@ -299,6 +303,25 @@ class IdentificationResult:
                 "errors take the sigmas as they are, so they are too small by about that "
                 "factor (`variance_factor` a-posteriori scales them by the fit)"
                 + "".join(f"; {hint}" for hint in indicator.hints))
+
+    @property
+    def overstated_sigmas_warning(self) -> str | None:
+        """A warning when the standard errors rest on the file's sigmas (a-priori, least
+        squares) while the fit leaves less than 1 / UNDERSTATED_SIGMA_RATIO of what they
+        predict: the standard errors are then that many times too large (sigmas 10 times
+        the noise went unsaid); None otherwise, and for data without noise (a simulation's
+        exact poses: below NOISE_FREE_RATIO)."""
+        indicator = self.model_error
+        if indicator is None or not indicator.sigmas_from_file or self.variance_factor != 1.0 \
+                or self.loss != "linear" or self.equations - len(self.free) < len(self.free) \
+                or not NOISE_FREE_RATIO < indicator.ratio < 1.0 / UNDERSTATED_SIGMA_RATIO:
+            return None
+        return (f"the fit leaves {indicator.ratio:.3g} times the position RMS the file's "
+                f"sigmas predict ({indicator.training_position_rms_mm:.4g} against "
+                f"{indicator.noise_position_rms_mm:.3g} mm): they are overstated (the "
+                "instrument is better than they say); the standard errors take them as they "
+                f"are, so they are about {1.0 / max(indicator.ratio, 1e-12):.3g} times too "
+                "large (`variance_factor` a-posteriori scales them by the fit)")
 
     @property
     def gross_outliers_warning(self) -> str | None:
