@@ -502,3 +502,66 @@ def test_overstated_file_sigmas_are_warned_of(irb6600, space):
     assert "they are overstated" in result.overstated_sigmas_warning
     factor = float(result.overstated_sigmas_warning.split("so they are about ")[1].split()[0])
     assert factor == pytest.approx(1 / result.model_error.ratio, rel=1e-2)
+
+
+def test_blunders_that_least_squares_spreads_are_found_by_a_robust_refit():
+    """Three 2.5 mm blunders (50 sigma) in a UR10's x, y, z data, complete model: least
+    squares spreads them over their neighbours, and at its own median residual's scale they
+    scored 4-14 (silent in 4 of 12 data sets; 9 of 12 with the gap rule alone) while the fit
+    moved 0.2-0.3 mm. A soft-L1 re-fit from the least-squares solution leaves them whole:
+    every data set names exactly its blunders, the clean ones nothing."""
+    import dataclasses
+
+    import calibkit as ck
+
+    robot = ck.load_robot("ur10")
+    for seed in range(6):
+        rng = np.random.default_rng(50_000 + seed)
+        true = robot.chain.table.nominal() + rng.normal(0.0, 1e-3, len(robot.chain.table))
+        joints = rng.uniform(-np.pi, np.pi, (60, 6))
+        data = ck.simulate_measurements(robot, joints, true, kind=ck.MeasurementKind.POSITION,
+                                        markers_m=[[0.0, 0.0, 0.0]], sigma_position_m=5e-5,
+                                        rng=rng)
+        data = dataclasses.replace(data, point_is_frame=True, sigmas_from_file=False)
+        rows = rng.choice(60, 3, replace=False)
+        positions = data.positions.copy()
+        for row in rows:
+            step = rng.normal(size=3)
+            positions[row, 0] += 2.5e-3 * step / np.linalg.norm(step)
+        clean = ck.identify(robot, data, ck.IdentifyOptions(model="complete"),
+                            base_known=True)
+        assert clean.result.blunders == ()
+        blundered = emitting(ck.identify, robot, dataclasses.replace(data, positions=positions),
+                             ck.IdentifyOptions(model="complete"), base_known=True)
+        assert {o.row for o in blundered.result.blunders} == set(rows.tolist()), seed
+        assert blundered.warnings[0].startswith("the poses on lines")
+
+
+def test_the_blunder_rule_on_set_residuals(irb6600, space):
+    """The rule itself, on residuals set by hand (6 rows per pose, leverage 0, unit noise):
+    the worst past 15, then every pose down to the last one above 8 that stands twice above
+    the next; a continuous tail (16, 14.5, 14.2, ...) has no such pose."""
+    from calibkit.identification.identify import _blunders
+    from calibkit.identification.problem import CalibrationProblem
+
+    rng = np.random.default_rng(3)
+    data = pose_data(space, table_5_1_robot(space), random_joints(irb6600.chain, 20, rng),
+                     rng=rng)
+    problem = CalibrationProblem(space, data)
+
+    def blunder_rows(worst_per_pose):
+        residual = np.zeros(problem.n_rows)
+        residual[::6] = worst_per_pose  # one row per pose carries its worst value
+        return sorted(o.row for o in _blunders(problem, residual, np.zeros(problem.n_rows),
+                                               1.0))
+
+    bulk = np.linspace(0.5, 4.0, 20)
+    several = bulk.copy()
+    several[[2, 9, 15]] = (20.0, 12.0, 11.0)  # the least two below 15, above 8 and 2 x 4
+    assert blunder_rows(several) == [2, 9, 15]
+    tail = np.concatenate([[16.0, 14.5, 14.2, 13.0, 12.1, 11.0, 10.2, 9.4, 8.8, 8.1],
+                           np.linspace(4.2, 7.9, 10)])
+    assert blunder_rows(tail) == []
+    below = bulk.copy()
+    below[4] = 14.0  # no pose past 15: no blunder, however it stands apart
+    assert blunder_rows(below) == []

@@ -15,7 +15,14 @@ import scipy.linalg
 from calibkit.arguments import flag, instance, number, parameter_names
 from calibkit.blas_threads import single_blas_thread
 from calibkit.dynamics.gravity import GravityTorques
-from calibkit.errors import InputError, InvalidOption, NumericalError, RankDeficient, choice
+from calibkit.errors import (
+    CalibkitError,
+    InputError,
+    InvalidOption,
+    NumericalError,
+    RankDeficient,
+    choice,
+)
 from calibkit.identification.compliance import ComplianceOptions
 from calibkit.identification.compliance_report import ComplianceFit, compliance_fit
 from calibkit.identification.identifiability import (
@@ -27,6 +34,8 @@ from calibkit.identification.models import Model, candidate_parameters
 from calibkit.identification.problem import CalibrationProblem, ParameterSpace
 from calibkit.identification.solvers import (
     Evaluation,
+    Loss,
+    Solver,
     SolverSettings,
     evaluate,
     reduces,
@@ -507,6 +516,9 @@ def _identify(chain, measurements, options, initial, gravity,
         robust = residual_variance if dof > 0 else 1.0
     blunders = _blunders(problem, r, leverage,
                          robust if (use_posterior and dof > 0) else max(1.0, robust))
+    if not blunders and outliers and options.solver.loss == "linear" and dof > 0:
+        blunders = _robust_blunders(problem, outcome.values, free, options.solver, leverage,
+                                    robust, use_posterior)
     model_error = _model_error(problem, r, leverage)
     clock.lap("covariance")
     result = IdentificationResult(
@@ -564,6 +576,7 @@ def mad_variance(weighted_residual: np.ndarray, dof: int) -> float:
 # stand apart (25.8-104 above 7.9); the GROSS_OUTLIER_COUNT worst are named
 GROSS_OUTLIER_SIGMAS = 15.0
 BLUNDER_GAP = 2.0
+BLUNDER_FLOOR = 8.0  # the least of several blunders, when the worst is past 15
 GROSS_OUTLIER_COUNT = 3
 
 # a joint "barely moves" in a data set when its values span less than this fraction of its
@@ -694,14 +707,46 @@ def position_rms_m(m: MeasurementSet, weighted_residual: np.ndarray) -> float:
     return float(np.sqrt(np.sum(error ** 2) / (int(position.sum()) // 3)))
 
 
+def _robust_blunders(problem: CalibrationProblem, values: np.ndarray, free: list[int],
+                     settings: SolverSettings, leverage: np.ndarray, noise: float,
+                     a_posteriori: bool) -> list[SuspectedOutlier]:
+    """:func:`_blunders` of a soft-L1 re-fit from the least-squares ``values`` (its scale
+    ROBUST_REFIT_SCALE times the noise's, ``noise`` in sigmas^2): least squares spreads
+    several blunders over their neighbours, and at its median residual's scale three
+    50-sigma blunders of a UR10's x, y, z data scored 4-14, none past the threshold; the
+    robust fit leaves them whole (37-50). Only the diagnosis: the estimate stays the least
+    squares one. None when the re-fit does not converge."""
+    robust = dataclasses.replace(settings, solver=Solver.LM, loss=Loss.SOFT_L1,
+                                 f_scale=ROBUST_REFIT_SCALE * float(np.sqrt(noise)))
+    try:
+        refit = solve(problem, values, free, robust)
+    except CalibkitError:
+        return []
+    if not refit.converged:
+        return []
+    residual = refit.at_solution.residual
+    scale = mad_variance(residual, problem.n_rows - len(free))
+    if not (np.isfinite(scale) and scale > 0):
+        return []
+    return _blunders(problem, residual, leverage, scale if a_posteriori else max(1.0, scale))
+
+
+# the robust re-fit's soft-L1 scale, in noise standard deviations: residuals within it
+# count as least squares does, those beyond it grow like their square root
+ROBUST_REFIT_SCALE = 2.0
+
+
 def _blunders(problem: CalibrationProblem, weighted_residual: np.ndarray,
               leverage: np.ndarray, factor: float) -> list[SuspectedOutlier]:
-    """The poses (worst first) that stand apart: the k worst, for the largest k whose k-th
-    studentized residual (at the noise variance ``factor``) exceeds GROSS_OUTLIER_SIGMAS and
-    BLUNDER_GAP times the next pose's; none if no k does."""
+    """The poses (worst first) that stand apart, when the worst studentized residual (at the
+    noise variance ``factor``) exceeds GROSS_OUTLIER_SIGMAS: the k worst, for the largest k
+    whose k-th exceeds BLUNDER_FLOOR and BLUNDER_GAP times the next pose's (ten blunders of
+    14-26 sigma above a bulk of 4); none if no k does."""
     ranked = _outliers(problem, weighted_residual, leverage, factor, 0.0)
     values = [o.max_studentized_residual for o in ranked] + [0.0]
-    count = max((k for k in range(1, len(ranked) + 1) if values[k - 1] > GROSS_OUTLIER_SIGMAS
+    if not values[0] > GROSS_OUTLIER_SIGMAS:
+        return []
+    count = max((k for k in range(1, len(ranked) + 1) if values[k - 1] > BLUNDER_FLOOR
                  and values[k - 1] >= BLUNDER_GAP * values[k]), default=0)
     return ranked[:count]
 
