@@ -767,8 +767,10 @@ MUTANTS = [
            "                               True, gravity_text is not None,",
            (T + "test_hostile_inputs.py",)),
     Mutant("overstated file sigmas unsaid", "calibkit/identification/identify.py",
-           "                or not indicator.ratio < 1.0 / UNDERSTATED_SIGMA_RATIO:",
-           "                or not indicator.ratio < 0.01 / UNDERSTATED_SIGMA_RATIO:",
+           "                or not NOISE_FREE_RATIO < indicator.ratio < 1.0 / "
+           "UNDERSTATED_SIGMA_RATIO:",
+           "                or not NOISE_FREE_RATIO < indicator.ratio < 0.01 / "
+           "UNDERSTATED_SIGMA_RATIO:",
            (T + "test_identification.py",)),
     Mutant("blunders spread by least squares not re-fitted robustly",
            "calibkit/identification/identify.py",
@@ -779,6 +781,10 @@ MUTANTS = [
            "    count = max((k for k in range(1, len(ranked) + 1) if values[k - 1] > BLUNDER_FLOOR",
            "    count = max((k for k in range(1, len(ranked) + 1) if values[k - 1] > "
            "GROSS_OUTLIER_SIGMAS", (T + "test_identification.py",)),
+    Mutant("a robust fit from the nominal start", "calibkit/identification/identify.py",
+           "    if settings.loss == Loss.LINEAR:\n        return solve(problem, start, free, "
+           "settings, at_start)", "    if True:\n        return solve(problem, start, free, "
+           "settings, at_start)", (T + "test_identification.py",)),
     Mutant("correct silent of an unmodelled load", "calibkit/api/correction.py",
            "    warn_of_unmodelled_load(compliance, np.array([c.q for c in corrections]))",
            "    pass", (T + "test_compliance_kinematics.py",)),

@@ -470,7 +470,7 @@ def _identify(chain, measurements, options, initial, gravity,
     at_start = evaluate(problem, start, free, reduced)
     _check_design(space, measurements, at_start, free)
     clock.lap("design_check")
-    outcome = solve(problem, start, free, options.solver, at_start)
+    outcome = _solved(problem, start, free, options.solver, at_start)
     clock.lap("solve")
     at = outcome.at_solution
     r = at.residual
@@ -705,6 +705,24 @@ def position_rms_m(m: MeasurementSet, weighted_residual: np.ndarray) -> float:
     position, sigma = _position_rows(m)
     error = weighted_residual[position] * sigma[position]
     return float(np.sqrt(np.sum(error ** 2) / (int(position.sum()) // 3)))
+
+
+def _solved(problem: CalibrationProblem, start: np.ndarray, free: list[int],
+            settings: SolverSettings, at_start: Evaluation):
+    """The fit from ``start``; a robust loss from the least-squares solution when that
+    converges within the iteration budget, the rest of the budget its own (their iterations
+    and sums of squares added up): from a start 50 mrad off, huber needed 107 iterations
+    where least squares needs 5, and stopped at 50."""
+    if settings.loss == Loss.LINEAR:
+        return solve(problem, start, free, settings, at_start)
+    plain = solve(problem, start, free, dataclasses.replace(settings, loss=Loss.LINEAR))
+    left = settings.max_iterations - plain.iterations
+    if not plain.converged or left < 1:
+        return solve(problem, start, free, settings, at_start)
+    robust = solve(problem, plain.values, free,
+                   dataclasses.replace(settings, max_iterations=left))
+    return dataclasses.replace(robust, iterations=plain.iterations + robust.iterations,
+                               ssq_history=[*plain.ssq_history, *robust.ssq_history[1:]])
 
 
 def _robust_blunders(problem: CalibrationProblem, values: np.ndarray, free: list[int],
