@@ -33,6 +33,7 @@ from calibkit.identification.identifiability import (
 from calibkit.identification.models import Model, candidate_parameters
 from calibkit.identification.problem import CalibrationProblem, ParameterSpace
 from calibkit.identification.solvers import (
+    REDUCE_ABOVE_ROWS,
     Evaluation,
     Loss,
     Solver,
@@ -516,7 +517,9 @@ def _identify(chain, measurements, options, initial, gravity,
         robust = residual_variance if dof > 0 else 1.0
     blunders = _blunders(problem, r, leverage,
                          robust if (use_posterior and dof > 0) else max(1.0, robust))
-    if not blunders and outliers and options.solver.loss == "linear" and dof > 0:
+    if not blunders and options.solver.loss == "linear" and dof > 0 \
+            and rows <= REDUCE_ABOVE_ROWS and outliers and \
+            outliers[0].max_studentized_residual > gaussian_maximum(rows) + 1.0:
         blunders = _robust_blunders(problem, outcome.values, free, options.solver, leverage,
                                     robust, use_posterior)
     model_error = _model_error(problem, r, leverage)
@@ -749,6 +752,14 @@ def _robust_blunders(problem: CalibrationProblem, values: np.ndarray, free: list
     return _blunders(problem, residual, leverage, scale if a_posteriori else max(1.0, scale))
 
 
+def gaussian_maximum(rows: int) -> float:
+    """About the largest |z| of ``rows`` standard normal values, sqrt(2 ln(2 rows)): a
+    least-squares fit whose worst studentized residual exceeds it by 1 or more has outliers
+    that a robust re-fit looks at (:func:`_robust_blunders`); below, it is noise (600,000
+    rows reach 5.3)."""
+    return float(np.sqrt(2.0 * np.log(2.0 * max(rows, 1))))
+
+
 # the robust re-fit's soft-L1 scale, in noise standard deviations: residuals within it
 # count as least squares does, those beyond it grow like their square root
 ROBUST_REFIT_SCALE = 2.0
@@ -760,21 +771,31 @@ def _blunders(problem: CalibrationProblem, weighted_residual: np.ndarray,
     noise variance ``factor``) exceeds GROSS_OUTLIER_SIGMAS: the k worst, for the largest k
     whose k-th exceeds BLUNDER_FLOOR and BLUNDER_GAP times the next pose's (ten blunders of
     14-26 sigma above a bulk of 4); none if no k does."""
-    ranked = _outliers(problem, weighted_residual, leverage, factor, 0.0)
-    values = [o.max_studentized_residual for o in ranked] + [0.0]
+    worst = _worst_studentized(problem, weighted_residual, leverage, factor)
+    order = np.argsort(-worst, kind="stable")
+    values = np.append(worst[order], 0.0)
     if not values[0] > GROSS_OUTLIER_SIGMAS:
         return []
-    count = max((k for k in range(1, len(ranked) + 1) if values[k - 1] > BLUNDER_FLOOR
-                 and values[k - 1] >= BLUNDER_GAP * values[k]), default=0)
-    return ranked[:count]
+    candidates = np.flatnonzero((values[:-1] > BLUNDER_FLOOR)
+                                & (values[:-1] >= BLUNDER_GAP * values[1:]))
+    count = int(candidates[-1]) + 1 if len(candidates) else 0
+    lines = problem.measurements.line_numbers
+    return [SuspectedOutlier(int(i), int(lines[i]), float(worst[i])) for i in order[:count]]
+
+
+def _worst_studentized(problem: CalibrationProblem, weighted_residual: np.ndarray,
+                       leverage: np.ndarray, factor: float) -> np.ndarray:
+    """Per pose, its largest studentized residual component |r_i| / sqrt(factor (1 - h_ii))
+    (h: leverage, the diagonal of the hat matrix)."""
+    studentized = np.abs(weighted_residual) / np.sqrt(factor * (1.0 - leverage))
+    return studentized.reshape(len(problem.measurements), -1).max(axis=1)
 
 
 def _outliers(problem: CalibrationProblem, weighted_residual: np.ndarray,
               leverage: np.ndarray, factor: float, threshold: float) -> list[SuspectedOutlier]:
     """Poses with a studentized residual component r_i / (sigma sqrt(1 - h_ii)) above
     ``threshold`` (h: leverage, the diagonal of the hat matrix), worst first."""
-    studentized = np.abs(weighted_residual) / np.sqrt(factor * (1.0 - leverage))
-    worst = studentized.reshape(len(problem.measurements), -1).max(axis=1)
+    worst = _worst_studentized(problem, weighted_residual, leverage, factor)
     flagged = sorted(np.flatnonzero(worst > threshold), key=lambda i: -worst[i])
     return [SuspectedOutlier(int(i), int(problem.measurements.line_numbers[i]), float(worst[i]))
             for i in flagged]
