@@ -535,6 +535,15 @@ def test_blunders_that_least_squares_spreads_are_found_by_a_robust_refit():
                              ck.IdentifyOptions(model="complete"), base_known=True)
         assert {o.row for o in blundered.result.blunders} == set(rows.tolist()), seed
         assert blundered.warnings[0].startswith("the poses on lines")
+        # a 10 mm blunder beside two of 2 mm (200 and 40 sigma): least squares named the
+        # large one alone, and its neighbours hid the others; the re-fit names all three
+        sized = data.positions.copy()
+        for row, size_m in zip(rows, (1e-2, 2e-3, 2e-3)):
+            step = rng.normal(size=3)
+            sized[row, 0] += size_m * step / np.linalg.norm(step)
+        mixed = ck.identify(robot, dataclasses.replace(data, positions=sized),
+                            ck.IdentifyOptions(model="complete"), base_known=True, warn=False)
+        assert {o.row for o in mixed.result.blunders} == set(rows.tolist()), seed
 
 
 def test_the_blunder_rule_on_set_residuals(irb6600, space):
@@ -565,30 +574,3 @@ def test_the_blunder_rule_on_set_residuals(irb6600, space):
     below = bulk.copy()
     below[4] = 14.0  # no pose past 15: no blunder, however it stands apart
     assert blunder_rows(below) == []
-
-
-def test_a_robust_fit_from_a_start_50_mrad_off_converges(ur5):
-    """A UR5 whose joint zeros are 50 mrad off: least squares converges in a few iterations,
-    huber needed about 100 from the nominal start and stopped at the default 50 (exit 3).
-    It starts from the least-squares solution now, within the same budget, and lands where a
-    long huber fit from the nominal start does."""
-    import calibkit as ck
-
-    rng = np.random.default_rng(36)
-    true = ur5.chain.table.nominal() + rng.normal(0.0, 5e-4, len(ur5.chain.table))
-    for k in range(1, 7):
-        true[ur5.chain.table.index(f"theta{k}")] += 0.05 * (-1) ** k
-    joints = rng.uniform(-2.5, 2.5, (60, 6))
-    data = ck.simulate_measurements(ur5, joints, true, sigma_position_m=3e-5,
-                                    sigma_rotation_rad=1.7e-4, rng=rng)
-    huber = ck.SolverSettings(loss="huber", f_scale=3.0)
-    fit = ck.identify(ur5, data, ck.IdentifyOptions(model="complete", solver=huber),
-                      base_known=True, warn=False)
-    assert fit.result.converged and fit.result.iterations <= 50
-    long = ck.identify(ur5, data, ck.IdentifyOptions(
-        model="complete", solver=ck.SolverSettings(loss="huber", f_scale=3.0,
-                                                   max_iterations=1000)),
-        base_known=True, warn=False)
-    free = list(fit.result.free)
-    assert np.max(np.abs(fit.values[free] - long.values[free])
-                  / fit.std_error[free]) < 1e-3

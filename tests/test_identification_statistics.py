@@ -172,7 +172,7 @@ def test_seconds_are_reported_per_phase_and_in_the_summary(irb6600, space):
                      rng=rng)
     options = IdentifyOptions(model="thesis")
     result = identify(irb6600.chain, data, options)
-    phases = ("structural", "design_check", "solve", "covariance")
+    phases = ("structural", "design_check", "solve", "covariance", "blunders")
     assert set(result.seconds) == {*phases, "total"}
     assert all(result.seconds[p] >= 0 for p in phases)
     assert sum(result.seconds[p] for p in phases) <= result.seconds["total"]

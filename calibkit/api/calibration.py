@@ -479,6 +479,7 @@ def identify(robot: Robot, measurements: MeasurementSet,
     until asked for; the complete-model check of a thesis fit takes 0.3 s on 100 poses, a
     loop of fits may not want it)."""
     robot, options = _run_arguments(robot, measurements, options, progress)
+    warn = flag("warn", warn)
     registration = registration_transform(registration)
     frame = measurement_frame(registration, base_known)
     if validation is not None:
@@ -495,7 +496,7 @@ def identify(robot: Robot, measurements: MeasurementSet,
     calibration = Calibration(robot, measurements, run, options,
                               choice(ParameterSelection, "parameter_selection",
                                      parameter_selection), registration, validation)
-    return calibration._emit_warnings() if flag("warn", warn) else calibration
+    return calibration._emit_warnings() if warn else calibration
 
 
 def calibrate(robot: Robot, measurements: MeasurementSet, select: int | SelectionSettings,
@@ -507,6 +508,7 @@ def calibrate(robot: Robot, measurements: MeasurementSet, select: int | Selectio
     of the start model, identify on them, validate on the rest (``registration``,
     ``base_known`` and ``warn`` as for :func:`identify`)."""
     robot, options = _run_arguments(robot, measurements, options, progress)
+    warn = flag("warn", warn)
     settings = select if isinstance(select, SelectionSettings) else \
         SelectionSettings(count=integer("select", select, 1), model=options.model)
     registration = registration_transform(registration)
@@ -516,4 +518,4 @@ def calibrate(robot: Robot, measurements: MeasurementSet, select: int | Selectio
     calibration = Calibration(robot, measurements, run, options,
                               choice(ParameterSelection, "parameter_selection",
                                      parameter_selection), registration, None, settings)
-    return calibration._emit_warnings() if flag("warn", warn) else calibration
+    return calibration._emit_warnings() if warn else calibration

@@ -228,7 +228,8 @@ class IdentificationResult:
     outliers: list[SuspectedOutlier]
     seconds: dict[str, float]  # per phase and "total"
     # poses that stand apart from the rest at the median absolute residual's scale
-    # (:func:`_blunders`), worst first; their values at that scale
+    # (:func:`_blunders`, of the fit or of its robust re-fit), worst first, their values at
+    # that scale
     blunders: tuple[SuspectedOutlier, ...] = ()
     compliance: ComplianceFit | None = None
     model_error: ModelErrorIndicator | None = None
@@ -349,8 +350,9 @@ class IdentificationResult:
         return (f"the {'poses on lines' if several else 'pose on line'} {lines} "
                 f"{'have' if several else 'has'} a studentized residual of "
                 f"{gross[0].max_studentized_residual:.3g}"
-                f"{' (the largest)' if several else ''} at the median residual's scale, "
-                f"more than {GROSS_OUTLIER_SIGMAS:g} and {BLUNDER_GAP:g} times the rest: "
+                f"{' (the largest)' if several else ''} at the median residual's scale "
+                f"(past {GROSS_OUTLIER_SIGMAS:g}, and each {BLUNDER_GAP:g} times the poses "
+                "below it): "
                 f"{'blunders' if several else 'a blunder'}? "
                 f"{'They move' if several else 'It moves'} the whole fit; check "
                 f"{'them' if several else 'it'}, or resist {'them' if several else 'it'} "
@@ -471,7 +473,7 @@ def _identify(chain, measurements, options, initial, gravity,
     at_start = evaluate(problem, start, free, reduced)
     _check_design(space, measurements, at_start, free)
     clock.lap("design_check")
-    outcome = _solved(problem, start, free, options.solver, at_start)
+    outcome = solve(problem, start, free, options.solver, at_start)
     clock.lap("solve")
     at = outcome.at_solution
     r = at.residual
@@ -515,15 +517,21 @@ def _identify(chain, measurements, options, initial, gravity,
     robust = mad_variance(r, dof)
     if not (np.isfinite(robust) and robust > 0):
         robust = residual_variance if dof > 0 else 1.0
-    blunders = _blunders(problem, r, leverage,
-                         robust if (use_posterior and dof > 0) else max(1.0, robust))
-    if not blunders and options.solver.loss == "linear" and dof > 0 \
-            and rows <= REDUCE_ABOVE_ROWS and outliers and \
-            outliers[0].max_studentized_residual > gaussian_maximum(rows) + 1.0:
-        blunders = _robust_blunders(problem, outcome.values, free, options.solver, leverage,
-                                    robust, use_posterior)
+    blunder_scale = _blunder_scale(robust, use_posterior and dof > 0)
+    blunders = _blunders(problem, r, leverage, blunder_scale)
     model_error = _model_error(problem, r, leverage)
     clock.lap("covariance")
+    # least squares spreads blunders over their neighbours (and a large one hides smaller
+    # ones): where its worst residual at that scale is beyond a Gaussian maximum, a robust
+    # re-fit judges them, and names more if it finds more
+    if options.solver.loss == "linear" and dof > 0 and rows <= REDUCE_ABOVE_ROWS and float(
+            _worst_studentized(problem, r, leverage, blunder_scale).max()) > \
+            gaussian_maximum(rows) + 1.0:
+        refitted = _robust_blunders(problem, outcome.values, free, options.solver, leverage,
+                                    robust, use_posterior and dof > 0)
+        if len(refitted) > len(blunders):
+            blunders = refitted
+    clock.lap("blunders")
     result = IdentificationResult(
         space=space, model=options.model.value, structural=structural, free=tuple(free),
         start=start, estimate=chart.values, covariance=covariance, variance_factor=factor,
@@ -710,24 +718,6 @@ def position_rms_m(m: MeasurementSet, weighted_residual: np.ndarray) -> float:
     return float(np.sqrt(np.sum(error ** 2) / (int(position.sum()) // 3)))
 
 
-def _solved(problem: CalibrationProblem, start: np.ndarray, free: list[int],
-            settings: SolverSettings, at_start: Evaluation):
-    """The fit from ``start``; a robust loss from the least-squares solution when that
-    converges within the iteration budget, the rest of the budget its own (their iterations
-    and sums of squares added up): from a start 50 mrad off, huber needed 107 iterations
-    where least squares needs 5, and stopped at 50."""
-    if settings.loss == Loss.LINEAR:
-        return solve(problem, start, free, settings, at_start)
-    plain = solve(problem, start, free, dataclasses.replace(settings, loss=Loss.LINEAR))
-    left = settings.max_iterations - plain.iterations
-    if not plain.converged or left < 1:
-        return solve(problem, start, free, settings, at_start)
-    robust = solve(problem, plain.values, free,
-                   dataclasses.replace(settings, max_iterations=left))
-    return dataclasses.replace(robust, iterations=plain.iterations + robust.iterations,
-                               ssq_history=[*plain.ssq_history, *robust.ssq_history[1:]])
-
-
 def _robust_blunders(problem: CalibrationProblem, values: np.ndarray, free: list[int],
                      settings: SolverSettings, leverage: np.ndarray, noise: float,
                      a_posteriori: bool) -> list[SuspectedOutlier]:
@@ -736,9 +726,10 @@ def _robust_blunders(problem: CalibrationProblem, values: np.ndarray, free: list
     several blunders over their neighbours, and at its median residual's scale three
     50-sigma blunders of a UR10's x, y, z data scored 4-14, none past the threshold; the
     robust fit leaves them whole (37-50). Only the diagnosis: the estimate stays the least
-    squares one. None when the re-fit does not converge."""
+    squares one. Empty when the re-fit does not converge (in at least REFIT_ITERATIONS)."""
     robust = dataclasses.replace(settings, solver=Solver.LM, loss=Loss.SOFT_L1,
-                                 f_scale=ROBUST_REFIT_SCALE * float(np.sqrt(noise)))
+                                 f_scale=ROBUST_REFIT_SCALE * float(np.sqrt(noise)),
+                                 max_iterations=max(REFIT_ITERATIONS, settings.max_iterations))
     try:
         refit = solve(problem, values, free, robust)
     except CalibkitError:
@@ -749,7 +740,13 @@ def _robust_blunders(problem: CalibrationProblem, values: np.ndarray, free: list
     scale = mad_variance(residual, problem.n_rows - len(free))
     if not (np.isfinite(scale) and scale > 0):
         return []
-    return _blunders(problem, residual, leverage, scale if a_posteriori else max(1.0, scale))
+    return _blunders(problem, residual, leverage, _blunder_scale(scale, a_posteriori))
+
+
+def _blunder_scale(noise: float, a_posteriori: bool) -> float:
+    """The noise variance (sigmas^2) blunders are judged against: the median residual's
+    ``noise``; with the sigmas stated (a-priori), they, unless the bulk is larger."""
+    return noise if a_posteriori else max(1.0, noise)
 
 
 def gaussian_maximum(rows: int) -> float:
@@ -763,6 +760,7 @@ def gaussian_maximum(rows: int) -> float:
 # the robust re-fit's soft-L1 scale, in noise standard deviations: residuals within it
 # count as least squares does, those beyond it grow like their square root
 ROBUST_REFIT_SCALE = 2.0
+REFIT_ITERATIONS = 50  # the re-fit's budget, at least (the fit's own if larger)
 
 
 def _blunders(problem: CalibrationProblem, weighted_residual: np.ndarray,

@@ -77,6 +77,8 @@ def identification_summary(robot_name: str, result: IdentificationResult,
         "correlations": [[round(float(v), 6) for v in row] for row in result.correlations()],
         "not_identifiable": [table[i].name for i in result.structural.not_identifiable],
         "suspected_outliers": [asdict(o) for o in result.outliers],
+        # the poses that stand apart at the median residual's scale (IdentificationResult)
+        "blunders": [asdict(o) for o in result.blunders],
         "model_error": None if result.model_error is None else result.model_error.summary(),
         "compliance": None if result.compliance is None else result.compliance.summary(),
         "settings": {
