@@ -210,6 +210,12 @@ def test_a_fit_far_beyond_its_sigmas_warns_and_keeps_the_complete_models_hint(tm
         warnings.simplefilter("error")
         quiet = ck.identify(robot, stated, offsets, base_known=True, warn=False)
     assert quiet.warnings == found[5e-5][1]
+    # the same from a file's sigmas with the variance factor a-posteriori, which the
+    # understated-sigmas warning (a-priori only) does not cover: it went unsaid
+    in_file = replace(stated, sigmas_from_file=True)
+    posterior = emitting(ck.identify, robot, in_file, ck.IdentifyOptions(
+        model="offsets", variance_factor="a-posteriori"), base_known=True)
+    assert any("what the sigmas predict" in w for w in posterior.warnings)
     ratio, warned = found[5e-5]
     assert 30 < ratio < 100
     assert any(w.startswith("the fit leaves a position RMS") and "what the sigmas predict"

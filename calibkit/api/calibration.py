@@ -377,7 +377,7 @@ class Calibration:
         check = self.complete_model_check
         gross = None if indicator is None else indicator.gross_warning
         repeated = self.repeated_validation_rows
-        found = [gross, None if indicator is None else indicator.large_warning,
+        found = [gross, result.large_residual_warning,
                  None if check is None else check.warning,
                  result.understated_sigmas_warning, result.overstated_sigmas_warning,
                  # a gross fit names its dominant pose in its own hints

@@ -179,14 +179,14 @@ class ModelErrorIndicator:
 
     @property
     def large_warning(self) -> str | None:
-        """A warning when sigmas that no file stated (the defaults, or one value for every
-        row) leave a fit more than LARGE_MODEL_ERROR_RATIO (and at most
-        GROSS_MODEL_ERROR_RATIO) times what they predict: no noise, and more than a real
-        robot's model error, unless the sigmas are far from the instrument's (a TALOS hand
-        with 7 of 19 rows flipped fitted 40 mm, 92 times the noise, without a word); None
-        otherwise (with the file's sigmas, ``understated_sigmas_warning`` says more)."""
-        if self.sigmas_from_file or not \
-                LARGE_MODEL_ERROR_RATIO < self.ratio <= GROSS_MODEL_ERROR_RATIO:
+        """A warning when the sigmas leave a fit more than LARGE_MODEL_ERROR_RATIO (and at
+        most GROSS_MODEL_ERROR_RATIO) times what they predict: no noise, and more than a
+        real robot's model error, unless the sigmas are far from the instrument's (a TALOS
+        hand with 7 of 19 rows flipped fitted 40 mm, 92 times the noise, without a word);
+        None otherwise. (With the file's sigmas taken a-priori,
+        ``IdentificationResult.understated_sigmas_warning`` says more, and
+        ``large_residual_warning`` leaves it to that.)"""
+        if not LARGE_MODEL_ERROR_RATIO < self.ratio <= GROSS_MODEL_ERROR_RATIO:
             return None
         return (f"the fit leaves a position RMS of {self.training_position_rms_mm:.4g} mm, "
                 f"{self.ratio:.3g} times what the sigmas predict "
@@ -314,6 +314,16 @@ class IdentificationResult:
                 "errors take the sigmas as they are, so they are too small by about that "
                 "factor (`variance_factor` a-posteriori scales them by the fit)"
                 + "".join(f"; {hint}" for hint in indicator.hints))
+
+    @property
+    def large_residual_warning(self) -> str | None:
+        """The model error's ``large_warning``, except where the file's sigmas are taken
+        a-priori (``understated_sigmas_warning`` covers them; with the variance factor
+        a-posteriori nothing else would: a 63 times fit went unsaid)."""
+        indicator = self.model_error
+        if indicator is None or (indicator.sigmas_from_file and not self.variance_from_fit):
+            return None
+        return indicator.large_warning
 
     @property
     def overstated_sigmas_warning(self) -> str | None:
@@ -751,9 +761,9 @@ def _blunder_scale(noise: float, a_posteriori: bool) -> float:
 
 def gaussian_maximum(rows: int) -> float:
     """About the largest |z| of ``rows`` standard normal values, sqrt(2 ln(2 rows)): a
-    least-squares fit whose worst studentized residual exceeds it by 1 or more has outliers
-    that a robust re-fit looks at (:func:`_robust_blunders`); below, it is noise (600,000
-    rows reach 5.3)."""
+    least-squares fit whose worst studentized residual at the median residual's scale
+    exceeds it by 1 or more has outliers that a robust re-fit looks at
+    (:func:`_robust_blunders`); below, it is noise (600,000 rows reach 5.3)."""
     return float(np.sqrt(2.0 * np.log(2.0 * max(rows, 1))))
 
 
