@@ -781,7 +781,8 @@ MUTANTS = [
     Mutant("a 30-100x fit with a file's sigmas a-posteriori unsaid",
            "calibkit/identification/identify.py",
            "        if indicator is None or (indicator.sigmas_from_file and not "
-           "self.variance_from_fit):", "        if indicator is None or indicator.sigmas_from_file:",
+           "self.variance_from_fit):",
+           "        if indicator is None or indicator.sigmas_from_file:",
            (T + "test_model_adequacy.py",)),
     Mutant("correct silent of an unmodelled load", "calibkit/api/correction.py",
            "    warn_of_unmodelled_load(compliance, np.array([c.q for c in corrections]))",
