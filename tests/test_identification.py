@@ -6,7 +6,12 @@ import numpy as np
 import pytest
 
 from calibkit.errors import InputError, NumericalError
-from calibkit.identification.identify import GROSS_OUTLIER_SIGMAS, IdentifyOptions, identify
+from calibkit.identification.identify import (
+    BLUNDER_FLOOR,
+    GROSS_OUTLIER_SIGMAS,
+    IdentifyOptions,
+    identify,
+)
 from calibkit.identification.problem import ParameterSpace
 from calibkit.identification.solvers import SolverSettings
 from calibkit.measurements import MeasurementKind
@@ -446,7 +451,8 @@ def test_several_blunders_are_named_and_a_model_error_is_not_taken_for_them(irb6
     named = [int(v) for v in warning.split("lines ")[1].split(" (and")[0].split(", ")]
     assert set(named) <= {data.line_numbers[r] for r in rows}
     assert {o.row for o in result.blunders} == set(rows)
-    assert all(o.max_studentized_residual > GROSS_OUTLIER_SIGMAS for o in result.blunders)
+    assert result.blunders[0].max_studentized_residual > GROSS_OUTLIER_SIGMAS
+    assert all(o.max_studentized_residual > BLUNDER_FLOOR for o in result.blunders)
     clean = identify(irb6600.chain, data, IdentifyOptions(model="complete"))
     assert clean.gross_outliers_warning is None
     misfit = identify(irb6600.chain, data, IdentifyOptions(model="offsets"))
@@ -574,3 +580,31 @@ def test_the_blunder_rule_on_set_residuals(irb6600, space):
     below = bulk.copy()
     below[4] = 14.0  # no pose past 15: no blunder, however it stands apart
     assert blunder_rows(below) == []
+
+
+def test_blunders_in_positions_are_named_when_the_orientations_are_noisier_than_stated():
+    """Pose data whose orientation noise is 10 times its stated ratio to the positions'
+    (2.5 mrad against 0.25): one median residual over both kinds of row was the
+    orientations', and a 2.5 mm position blunder (50 sigma) went unnamed in 20 of 20 sets.
+    Each kind of row has its own scale now."""
+    import dataclasses
+
+    import calibkit as ck
+
+    robot = ck.load_robot("ur10")
+    for seed in range(4):
+        rng = np.random.default_rng(700 + seed)
+        true = robot.chain.table.nominal() + rng.normal(0.0, 1e-3, len(robot.chain.table))
+        joints = rng.uniform(-0.9 * np.pi, 0.9 * np.pi, (60, 6))
+        data = ck.simulate_measurements(robot, joints, true, sigma_position_m=5e-5,
+                                        sigma_rotation_rad=2.5e-3, rng=rng)
+        data = dataclasses.replace(
+            data, sigma_rotation=np.full_like(data.pose_sigma_rotation(), 2.5e-4),
+            sigmas_from_file=False)
+        row = int(rng.integers(60))
+        positions = data.positions.copy()
+        step = rng.normal(size=3)
+        positions[row, 0] += 2.5e-3 * step / np.linalg.norm(step)
+        fit = ck.identify(robot, dataclasses.replace(data, positions=positions),
+                          ck.IdentifyOptions(model="complete"), base_known=True, warn=False)
+        assert [o.row for o in fit.result.blunders] == [row], seed

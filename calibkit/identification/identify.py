@@ -527,7 +527,8 @@ def _identify(chain, measurements, options, initial, gravity,
     robust = mad_variance(r, dof)
     if not (np.isfinite(robust) and robust > 0):
         robust = residual_variance if dof > 0 else 1.0
-    blunder_scale = _blunder_scale(robust, use_posterior and dof > 0)
+    blunder_scale = _blunder_scale(_row_variances(problem, r, dof, robust),
+                                   use_posterior and dof > 0)
     blunders = _blunders(problem, r, leverage, blunder_scale)
     model_error = _model_error(problem, r, leverage)
     clock.lap("covariance")
@@ -747,16 +748,39 @@ def _robust_blunders(problem: CalibrationProblem, values: np.ndarray, free: list
     if not refit.converged:
         return []
     residual = refit.at_solution.residual
-    scale = mad_variance(residual, problem.n_rows - len(free))
+    dof = problem.n_rows - len(free)
+    scale = mad_variance(residual, dof)
     if not (np.isfinite(scale) and scale > 0):
         return []
-    return _blunders(problem, residual, leverage, _blunder_scale(scale, a_posteriori))
+    return _blunders(problem, residual, leverage,
+                     _blunder_scale(_row_variances(problem, residual, dof, scale),
+                                    a_posteriori))
 
 
-def _blunder_scale(noise: float, a_posteriori: bool) -> float:
-    """The noise variance (sigmas^2) blunders are judged against: the median residual's
-    ``noise``; with the sigmas stated (a-priori), they, unless the bulk is larger."""
-    return noise if a_posteriori else max(1.0, noise)
+def _row_variances(problem: CalibrationProblem, weighted_residual: np.ndarray, dof: int,
+                   fallback: float) -> np.ndarray:
+    """Per residual row, the noise variance (sigmas^2) of its kind from its median absolute
+    residual: position and orientation rows apart (one shared median let orientation noise
+    10 times its stated ratio to the positions' hide every position blunder); ``fallback``
+    where a kind's is not finite and positive."""
+    position, _ = _position_rows(problem.measurements)
+    variances = np.full(len(weighted_residual), float(fallback))
+    if dof <= 0:
+        return variances
+    share = dof / len(weighted_residual)  # of redundant equations, as mad_variance's
+    for rows in (position, ~position):
+        if rows.any():
+            value = (1.4826 * float(np.median(np.abs(weighted_residual[rows])))) ** 2 / share
+            if np.isfinite(value) and value > 0:
+                variances[rows] = value
+    return variances
+
+
+def _blunder_scale(noise: np.ndarray, a_posteriori: bool) -> np.ndarray:
+    """The noise variance per row (sigmas^2) blunders are judged against: the median
+    residual's ``noise``; with the sigmas stated (a-priori), they, unless the bulk is
+    larger."""
+    return noise if a_posteriori else np.maximum(1.0, noise)
 
 
 def gaussian_maximum(rows: int) -> float:
@@ -774,7 +798,7 @@ REFIT_ITERATIONS = 50  # the re-fit's budget, at least (the fit's own if larger)
 
 
 def _blunders(problem: CalibrationProblem, weighted_residual: np.ndarray,
-              leverage: np.ndarray, factor: float) -> list[SuspectedOutlier]:
+              leverage: np.ndarray, factor: float | np.ndarray) -> list[SuspectedOutlier]:
     """The poses (worst first) that stand apart, when the worst studentized residual (at the
     noise variance ``factor``) exceeds GROSS_OUTLIER_SIGMAS: the k worst, for the largest k
     whose k-th exceeds BLUNDER_FLOOR and BLUNDER_GAP times the next pose's (ten blunders of
@@ -792,9 +816,10 @@ def _blunders(problem: CalibrationProblem, weighted_residual: np.ndarray,
 
 
 def _worst_studentized(problem: CalibrationProblem, weighted_residual: np.ndarray,
-                       leverage: np.ndarray, factor: float) -> np.ndarray:
+                       leverage: np.ndarray, factor: float | np.ndarray) -> np.ndarray:
     """Per pose, its largest studentized residual component |r_i| / sqrt(factor (1 - h_ii))
-    (h: leverage, the diagonal of the hat matrix)."""
+    (h: leverage, the diagonal of the hat matrix; ``factor`` one variance, or one per
+    row)."""
     studentized = np.abs(weighted_residual) / np.sqrt(factor * (1.0 - leverage))
     return studentized.reshape(len(problem.measurements), -1).max(axis=1)
 
