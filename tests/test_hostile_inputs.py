@@ -1520,6 +1520,7 @@ def test_a_negative_compliance_within_its_error_and_a_stale_record(workspace, tm
     lines = (workspace / "id" / "parameters.csv").read_text().splitlines()
     for label, rows, warned in (
             ("noise", ["c3,urad/Nm,0,-0.03,-0.03,0.08,I"], None),
+            ("significant", ["c3,urad/Nm,0,-0.5,-0.5,0.1,I"], "c3 = -0.5 urad/Nm negative"),
             ("edited", ["c3,urad/Nm,0,-5,-5,,I"], "c3 = -5 urad/Nm negative")):
         folder = tmp_path / label
         folder.mkdir()

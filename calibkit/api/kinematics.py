@@ -23,11 +23,7 @@ from calibkit.dynamics.joint_compliance import (
 )
 from calibkit.dynamics.setup import ComplianceSetup, Mount, gravity_direction
 from calibkit.errors import CalibkitWarning, InvalidOption
-from calibkit.io.parameters_csv import (
-    read_compliance_std_errors,
-    read_compliances,
-    read_unidentified_compliances,
-)
+from calibkit.io.parameters_csv import read_compliance_rows
 from calibkit.io.parameters_csv import read_parameters as read_parameters_of_table
 from calibkit.io.parameters_record import gravity_change_deg, read_record
 from calibkit.kinematics.compliant import calibrated_model
@@ -74,20 +70,18 @@ def read_compliance(path: str | Path, robot: Robot, *, payload_mass_kg: float,
                             "x, y, z in the base frame (None: the identified one)") from None
     setup = ComplianceSetup(payload_mass_kg, payload_com_tip_m,  # type: ignore[arg-type]
                             direction)  # SI, checked there (a point of 3 numbers)
-    values = read_compliances(path, robot.chain)  # the arguments checked first, file or not
-    if values is None:
+    rows = read_compliance_rows(path, robot.chain)  # the arguments checked first, file or not
+    if rows is None:
         return None
-    warn_of_compliances_at_use(values, robot.chain.joint_types, path,
-                               record.gravity is not None, given is not None,
-                               read_compliance_std_errors(path, robot.chain))
+    warn_of_compliances_at_use(rows.values, robot.chain.joint_types, path,
+                               record.gravity is not None, given is not None, rows.std_errors)
     angle = None if given is None else gravity_change_deg(record, direction)
     if angle is not None:
         warnings.warn(f"`gravity` {given} is {angle:.3g} deg from the direction the "
                       f"compliances were identified with ({record.gravity} in the base frame, "
                       "parameters.json beside the parameters file): the robot's mount "
                       "changed, or `gravity` is wrong", CalibkitWarning, stacklevel=2)
-    return JointCompliance.of(robot, values, setup,
-                              read_unidentified_compliances(path, robot.chain))
+    return JointCompliance.of(robot, rows.values, setup, rows.unidentified)
 
 
 def forward_kinematics(robot: Robot, joints: np.ndarray, values: np.ndarray | None = None,

@@ -12,12 +12,7 @@ from calibkit.dynamics.setup import ComplianceSetup
 from calibkit.errors import InputError
 from calibkit.io.columns import read_joints
 from calibkit.io.csv_table import CsvTable
-from calibkit.io.parameters_csv import (
-    read_compliance_std_errors,
-    read_compliances,
-    read_parameters,
-    read_unidentified_compliances,
-)
+from calibkit.io.parameters_csv import read_compliance_rows, read_parameters
 from calibkit.io.parameters_record import (
     CalibrationRecord,
     gravity_change_deg,
@@ -97,9 +92,9 @@ def _compliance_under(robot: Robot, parameters_path: str | None, payload_text: s
                       gravity_text: str | None, record: CalibrationRecord,
                       setup: ComplianceSetup) -> JointCompliance | None:
     recorded = record.gravity
-    values = None if parameters_path is None else read_compliances(parameters_path,
-                                                                    robot.chain)
-    if values is None or parameters_path is None:
+    rows = None if parameters_path is None else read_compliance_rows(parameters_path,
+                                                                      robot.chain)
+    if rows is None or parameters_path is None:
         given = [flag for flag, text in (("--payload", payload_text),
                                          ("--gravity", gravity_text)) if text is not None]
         if given:
@@ -107,9 +102,9 @@ def _compliance_under(robot: Robot, parameters_path: str | None, payload_text: s
                        " nothing: the parameters carry no joint compliances (c1..cN)",
                        err=True)
         return None
-    warn_of_compliances_at_use(values, robot.chain.joint_types, parameters_path,
+    warn_of_compliances_at_use(rows.values, robot.chain.joint_types, parameters_path,
                                record.gravity is not None, gravity_text is not None,
-                               read_compliance_std_errors(parameters_path, robot.chain))
+                               rows.std_errors)
     if gravity_text is not None and recorded is not None:
         angle = gravity_change_deg(record, np.asarray(setup.gravity_direction_base))
         if angle is not None:
@@ -123,8 +118,7 @@ def _compliance_under(robot: Robot, parameters_path: str | None, payload_text: s
                    f"{calibrated_with:g} kg (parameters.json beside the parameters file) and "
                    "no --payload is given: the deflection is that of the arm's own links "
                    "alone; give the payload at use (--payload KG,X,Y,Z)", err=True)
-    return JointCompliance.of(robot, values, setup,
-                              read_unidentified_compliances(parameters_path, robot.chain))
+    return JointCompliance.of(robot, rows.values, setup, rows.unidentified)
 
 
 def gravity_at_use(gravity_text: str | None, recorded: np.ndarray | None) -> str | None:

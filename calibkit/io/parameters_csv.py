@@ -6,6 +6,7 @@ in every value column; ``identifiable`` is N where the joint carries no gravity 
 from __future__ import annotations
 
 import re
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -139,14 +140,34 @@ def read_values_by_name(path: str | Path, names: list[str]) -> list[float] | Non
     return [float(listed[n]) / scales.get(units.get(n, "rad"), 1.0) for n in names]
 
 
+@dataclass(frozen=True, eq=False)
+class FileCompliances:
+    """The compliance rows of a parameters file: ``values`` c1..cN (rad/Nm, m/N; chain
+    order), their ``std_errors`` (NaN where a row has none: a hand-made file, a compliance
+    not identified) and the chain joints (0-based) marked not identifiable (``identifiable``
+    N: their c is 0 for want of data, not a rigid joint)."""
+
+    values: np.ndarray
+    std_errors: np.ndarray
+    unidentified: tuple[int, ...]
+
+
 def read_compliances(path: str | Path, chain: KinematicChain, complete: bool = True
                      ) -> np.ndarray | None:
     """The joint compliances c1..cN (rad/Nm, m/N; chain order) of a parameters file, or None
-    when it has no compliance rows (a geometric calibration). A file with any must have one
-    per joint (a row lost in editing would make that joint rigid), unless not ``complete`` (a
-    true robot's deviations: a joint without a row is rigid); a row past the chain's
-    joints, a wrong unit (urad/Nm for a revolute joint, um/N for a prismatic one) or an
-    implausible value is an :class:`InputError` naming the line."""
+    when it has no compliance rows (:func:`read_compliance_rows`)."""
+    rows = read_compliance_rows(path, chain, complete)
+    return None if rows is None else rows.values
+
+
+def read_compliance_rows(path: str | Path, chain: KinematicChain, complete: bool = True
+                         ) -> FileCompliances | None:
+    """The compliance rows of a parameters file (read once), or None when it has none (a
+    geometric calibration). A file with any must have one per joint (a row lost in editing
+    would make that joint rigid), unless not ``complete`` (a true robot's deviations: a
+    joint without a row is rigid); a row past the chain's joints, a wrong unit (urad/Nm for a
+    revolute joint, um/N for a prismatic one) or an implausible value is an
+    :class:`InputError` naming the line."""
     csv_table = CsvTable.read(path)
     for column in ("name", "identified"):
         if not csv_table.has(column):
@@ -158,7 +179,11 @@ def read_compliances(path: str | Path, chain: KinematicChain, complete: bool = T
         return None
     numbers = csv_table.numbers(["identified"], what="a compliance value")[:, 0]
     units = csv_table.column_text("unit") if csv_table.has("unit") else None
+    std_texts = csv_table.column_text("std_error") if csv_table.has("std_error") else None
+    status = csv_table.column_text("identifiable") if csv_table.has("identifiable") else None
     out = np.zeros(chain.n_joints)
+    std_errors = np.full(chain.n_joints, np.nan)
+    unidentified = []
     named: dict[int, str] = {}
     for i, joint in rows:
         line = csv_table.line_number(i)
@@ -181,42 +206,22 @@ def read_compliances(path: str | Path, chain: KinematicChain, complete: bool = T
                              "joint compliance", file=csv_table.source, row=line,
                              column="identified")
         out[joint - 1] = value
+        std_errors[joint - 1] = _std_error(None if std_texts is None else std_texts[i],
+                                           quantity.file_scale)
+        if status is not None and status[i].strip() == "N":
+            unidentified.append(joint - 1)
     missing = [f"c{k}" for k in range(1, chain.n_joints + 1) if k not in named]
     if missing and flag("complete", complete):
         raise InputError(f"no row for {', '.join(missing)}: a parameters file with "
                          f"compliances lists every joint's (c1..c{chain.n_joints}; 0 where "
                          "none was identified), as calibkit writes them", file=csv_table.source)
-    return out
+    return FileCompliances(out, std_errors, tuple(sorted(unidentified)))
 
 
-def read_unidentified_compliances(path: str | Path, chain: KinematicChain) -> tuple[int, ...]:
-    """The chain joints (0-based) whose compliance rows the calibration marked not
-    identifiable (``identifiable`` N: their c is 0 for want of data, not a rigid joint);
-    none for a file without that column. Read after :func:`read_compliances`."""
-    csv_table = CsvTable.read(path)
-    if not csv_table.has("identifiable"):
-        return ()
-    names, status = csv_table.column_text("name"), csv_table.column_text("identifiable")
-    return tuple(sorted(int(m[1]) - 1 for n, flag_ in zip(names, status)
-                        if (m := _COMPLIANCE.match(n)) and flag_.strip() == "N"
-                        and 1 <= int(m[1]) <= chain.n_joints))
-
-
-def read_compliance_std_errors(path: str | Path, chain: KinematicChain) -> np.ndarray:
-    """The std_error of each joint's compliance row (rad/Nm, m/N; chain order), NaN where a
-    row has none (a hand-made file, a compliance not identified). Read after
-    :func:`read_compliances`, which checks the rows."""
-    csv_table = CsvTable.read(path)
-    out = np.full(chain.n_joints, np.nan)
-    if not csv_table.has("std_error"):
-        return out
-    for name, text in zip(csv_table.column_text("name"), csv_table.column_text("std_error")):
-        match = _COMPLIANCE.match(name)
-        if match is None or not 1 <= int(match[1]) <= chain.n_joints:
-            continue
-        try:
-            value = float(text) * 1e-6  # urad/Nm, um/N
-        except ValueError:
-            continue
-        out[int(match[1]) - 1] = value if np.isfinite(value) and value > 0 else np.nan
-    return out
+def _std_error(text: str | None, file_scale: float) -> float:
+    """A std_error cell in the file's unit as SI, NaN where empty, unreadable or not > 0."""
+    try:
+        value = float(text) / file_scale if text is not None else np.nan
+    except ValueError:
+        return float("nan")
+    return value if np.isfinite(value) and value > 0 else float("nan")
