@@ -46,7 +46,15 @@ from calibkit.identification.validation_outliers import (
 )
 from calibkit.kinematics.compliant import CompliantModel, calibrated_model
 from calibkit.measurements import MeasurementSet
-from calibkit.model.base_fold import BASE_NAMES, base_fixed_of, fold_base, fold_base_jacobian
+from calibkit.model.base_fold import (
+    BASE_NAMES,
+    TOOL_NAMES,
+    base_fixed_of,
+    fold_base,
+    fold_base_jacobian,
+    tool_fixed_of,
+    tool_transform,
+)
 from calibkit.model.parametric import ParametricModel
 from calibkit.registration import Registration
 from calibkit.robots.registry import Robot
@@ -58,7 +66,7 @@ from calibkit.workflows.calibrate import (
     validation_set,
 )
 from calibkit.workflows.calibrate import calibrate as calibrate_workflow
-from calibkit.workflows.prepare import TOOL_NAMES, check_length_scale, in_robot_frame
+from calibkit.workflows.prepare import check_length_scale, in_robot_frame
 
 Progress = Callable[[int], None]
 
@@ -169,12 +177,7 @@ class Calibration:
         tool = [table.index(n) for n in TOOL_NAMES]
         marker = [table.index(f"marker1_{a}") for a in "xyz"]
         chain = self.run.prepared.chain
-        placement = pin.SE3.Identity()
-        for k in tool:
-            placement = placement * chain.table[k].transform(float(vector[k]))
-        fixed = chain.segments[-1][-1]
-        rotation = placement.rotation @ (fixed.rotation if isinstance(fixed, pin.SE3)
-                                         else np.eye(3))
+        rotation = tool_transform(chain, vector).rotation @ tool_fixed_of(chain).rotation
         return tool[:3], marker, rotation
 
     def _point_in_tool(self, vector: np.ndarray) -> np.ndarray:

@@ -1,5 +1,6 @@
 """Fold a chain's constant base transform into its six base parameters, so that a parameter
-file alone describes the model (Trans(x, y, z) Rot(x, rx) Rot(y, ry) Rot(z, rz))."""
+file alone describes the model (Trans(x, y, z) Rot(x, rx) Rot(y, ry) Rot(z, rz)); the tool
+parameters' transform and the constant after them, read the same way."""
 
 from __future__ import annotations
 
@@ -10,6 +11,7 @@ from calibkit.errors import NumericalError
 from calibkit.model.chain import KinematicChain
 
 BASE_NAMES = ("base_x", "base_y", "base_z", "base_rx", "base_ry", "base_rz")
+TOOL_NAMES = ("tool_x", "tool_y", "tool_z", "tool_rx", "tool_ry", "tool_rz")
 
 
 def fold_base(chain: KinematicChain, values: np.ndarray,
@@ -35,6 +37,22 @@ def base_fixed_of(chain: KinematicChain) -> pin.SE3:
     """The constant transform in front of ``chain``'s base parameters (identity if none)."""
     constants = [e for e in chain.segments[0] if not isinstance(e, int)]
     return constants[0] if constants else pin.SE3.Identity()
+
+
+def tool_fixed_of(chain: KinematicChain) -> pin.SE3:
+    """The constant transform after ``chain``'s tool parameters (identity if none)."""
+    last = chain.segments[-1][-1]
+    return last if isinstance(last, pin.SE3) else pin.SE3.Identity()
+
+
+def tool_transform(chain: KinematicChain, values: np.ndarray) -> pin.SE3:
+    """Trans(tool_x, tool_y, tool_z) Rot(x, tool_rx) Rot(y, tool_ry) Rot(z, tool_rz) of
+    ``values`` (m, rad): the tool parameters' part of the last segment, before tool_fixed."""
+    transform = pin.SE3.Identity()
+    for name in TOOL_NAMES:
+        k = chain.table.index(name)
+        transform = transform * chain.table[k].transform(float(values[k]))
+    return transform
 
 
 def fold_base_jacobian(chain: KinematicChain, values: np.ndarray, onto: pin.SE3 | None = None,

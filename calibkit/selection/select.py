@@ -181,12 +181,9 @@ def check_candidates_identify(design: DesignBlocks,
     triangular factor): no selection of them can, and the exchange searched for minutes
     before it said so. ``barely_moving``: the joints (1-based) that barely move in them,
     named as the cause."""
-    columns = list(range(design.n_parameters))
-    found = classify_columns(design.blocks.reshape(-1, design.n_parameters), columns)
-    missing = (*found.not_identifiable, *found.no_effect)
-    if not missing:
+    names = _unidentified(design, design.blocks.reshape(-1, design.n_parameters))
+    if not names:
         return
-    names = [design.names[c] for c in missing]
     if barely_moving:
         phrase, named = barely_moving_phrase(barely_moving, "them")
         cause = f"no set of these poses can: {phrase}; add poses that move {named}"
@@ -197,16 +194,20 @@ def check_candidates_identify(design: DesignBlocks,
                         f"{', '.join(names)}; {cause}", parameters=names)
 
 
+def _unidentified(design: DesignBlocks, jacobian: np.ndarray) -> list[str]:
+    """The names of the design's parameters that ``jacobian`` (rows of its weighted,
+    mm/mrad Jacobian) does not identify, by the ordered QR ``identify`` uses."""
+    found = classify_columns(jacobian, list(range(design.n_parameters)))
+    return [design.names[c] for c in (*found.not_identifiable, *found.no_effect)]
+
+
 def check_identifies(design: DesignBlocks, rows: list[int]) -> None:
     """Raise :class:`RankDeficient` naming the parameters that the poses ``rows`` do not
     identify, by the ordered QR ``identify`` uses on the same (weighted, mm/mrad) Jacobian
     (the candidates together do: :func:`check_candidates_identify`)."""
-    columns = list(range(design.n_parameters))
-    found = classify_columns(design.stacked(rows), columns)
-    missing = (*found.not_identifiable, *found.no_effect)
-    if not missing:
+    names = _unidentified(design, design.stacked(rows))
+    if not names:
         return
-    names = [design.names[c] for c in missing]
     raise RankDeficient(f"the {len(rows)} selected poses do not identify "
                         f"{', '.join(names)}; select more poses, or try `restarts`",
                         parameters=names)

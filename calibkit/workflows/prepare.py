@@ -17,7 +17,7 @@ from calibkit.errors import InputError, NumericalError
 from calibkit.identification.initial_guess import InitialGuess, initial_guess
 from calibkit.identification.problem import ParameterSpace
 from calibkit.measurements import MeasurementSet
-from calibkit.model.base_fold import base_parameters
+from calibkit.model.base_fold import TOOL_NAMES, base_parameters, tool_fixed_of, tool_transform
 from calibkit.model.chain import KinematicChain
 from calibkit.model.parametric import ParametricModel
 from calibkit.robots.registry import Robot
@@ -118,8 +118,6 @@ def prepare(robot: Robot, measurements: MeasurementSet,
     return PreparedProblem(chain, measurements, start, not base_known, guess, gravity)
 
 
-TOOL_NAMES = ("tool_x", "tool_y", "tool_z", "tool_rx", "tool_ry", "tool_rz")
-
 
 def with_tool(chain: KinematicChain, values: np.ndarray, tip_T_tool: pin.SE3) -> np.ndarray:
     """``values`` with tool_x..tool_rz carrying the tip frame moved by ``tip_T_tool`` (the
@@ -128,13 +126,10 @@ def with_tool(chain: KinematicChain, values: np.ndarray, tip_T_tool: pin.SE3) ->
     tool parameters start there; a model that does not identify them keeps them there. A
     frame turned 90 deg about y, which they cannot carry, leaves ``values`` as they are."""
     index = [chain.table.index(n) for n in TOOL_NAMES]
-    fixed = chain.segments[-1][-1]
-    fixed = fixed if isinstance(fixed, pin.SE3) else pin.SE3.Identity()
-    tool = pin.SE3.Identity()
-    for k in index:
-        tool = tool * chain.table[k].transform(float(values[k]))
+    fixed = tool_fixed_of(chain)
     try:
-        carried = base_parameters(tool * fixed * tip_T_tool * fixed.inverse())
+        carried = base_parameters(tool_transform(chain, values) * fixed * tip_T_tool
+                                  * fixed.inverse())
     except NumericalError:
         return np.array(values, dtype=float)
     moved = np.array(values, dtype=float)
