@@ -73,3 +73,22 @@ def test_values_are_read_only(irb6600):
         ParametricModel(irb6600.chain, np.zeros(3))
     with pytest.raises(InvalidOption, match="`joints` must be joint values"):
         model.fk(np.zeros(5))
+
+
+def test_tool_transform_is_the_last_segments_tool_part(ur5):
+    """model.base_fold.tool_transform and tool_fixed_of are the tool parameters' part of the
+    chain's last segment: with the tool parameters changed, the segment changes by exactly
+    them (Trans then Rot x, y, z in that order, then tool_fixed)."""
+    from calibkit.model.base_fold import TOOL_NAMES, tool_fixed_of, tool_transform
+
+    chain = ur5.chain
+    rng = np.random.default_rng(9)
+    first = chain.table.nominal() + rng.normal(0.0, 1e-3, len(chain.table))
+    second = first.copy()
+    for name, value in zip(TOOL_NAMES, (0.03, -0.02, 0.05, 0.4, -0.7, 1.1)):
+        second[chain.table.index(name)] = value
+    last = chain.n_joints
+    fixed = tool_fixed_of(chain)
+    link_part = [chain.segment_transform(last, v) * (tool_transform(chain, v) * fixed).inverse()
+                 for v in (first, second)]
+    np.testing.assert_allclose(link_part[0].homogeneous, link_part[1].homogeneous, atol=1e-12)
