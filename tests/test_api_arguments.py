@@ -206,6 +206,11 @@ def api_cases(robot, joints, measured, examples):
             robot, measured, registration=np.eye(4))),
         "identify base known": ("base_known",
                                 lambda: ck.identify(robot, measured, base_known="yes")),
+        "identify base given twice": ("identify_base", lambda: ck.identify(
+            robot, measured, ck.IdentifyOptions(identify_base=True), base_known=True)),
+        "calibrate base given twice": ("identify_base", lambda: ck.calibrate(
+            robot, measured, 20, ck.IdentifyOptions(identify_base=True),
+            registration=pin.SE3.Identity())),
         "identify validation": ("validation",
                                 lambda: ck.identify(robot, measured, validation=joints)),
         "identify progress": ("progress", lambda: ck.identify(robot, measured, progress=1)),

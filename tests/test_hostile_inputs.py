@@ -57,6 +57,14 @@ def test_an_option_value_with_a_line_break_stays_on_one_line(tmp_path, capsys):
     assert status == 2 and one_error_line(err) and "N1\\nN2" in err
 
 
+def test_a_file_name_that_is_not_utf8_is_shown_by_its_bytes(tmp_path, capsys):
+    """A name's undecodable byte (held by Python as a lone surrogate, printed as \\udcff)
+    is shown as \\xff; its UTF-8 characters stay as they are."""
+    name = os.fsdecode(b"bad\xff\xc3\xa9.csv")
+    status, err = run(["fk", "--joints", tmp_path / name, "--out", tmp_path / "o.csv"], capsys)
+    assert status == 2 and one_error_line(err) and "bad\\xff\u00e9.csv: file not found" in err
+
+
 @pytest.mark.parametrize("text, expected", [
     ("1_0", "'1_0'"), ("\u0661\u0660", "expected a joint value"), ("1e400", "'1e400'"),
     ("0x10", "'0x10'"), ("inf", "'inf'"),

@@ -86,13 +86,21 @@ def registration_transform(registration: object) -> pin.SE3 | None:
                         shown=described(registration))
 
 
-def measurement_frame(registration: pin.SE3 | None, base_known: bool) -> pin.SE3 | None:
+def measurement_frame(registration: pin.SE3 | None, base_known: bool,
+                      options: IdentifyOptions | None = None) -> pin.SE3 | None:
     """``robot_T_measurement`` for the workflows: the registration, the identity when the
-    base is known, None when the base is to be identified."""
+    base is known, None when the base is to be identified. ``options.identify_base`` True
+    with a given base is refused: the run would silently not identify it."""
     base_known = flag("base_known", base_known)
     if registration is not None and base_known:
         raise InputError("`registration` and `base_known` both say where the base is; give "
                          "one of them")
+    if options is not None and options.identify_base and (registration is not None
+                                                          or base_known):
+        given = "`registration`" if registration is not None else "`base_known`"
+        raise InvalidOption("identify_base", True,
+                            f"False (the default) here: {given} gives the base, so it is not "
+                            "identified; leave it out to identify the base")
     if registration is not None:
         return registration
     return pin.SE3.Identity() if base_known else None
@@ -484,7 +492,7 @@ def identify(robot: Robot, measurements: MeasurementSet,
     robot, options = _run_arguments(robot, measurements, options, progress)
     warn = flag("warn", warn)
     registration = registration_transform(registration)
-    frame = measurement_frame(registration, base_known)
+    frame = measurement_frame(registration, base_known, options)
     if validation is not None:
         validation = measurements_argument(robot, validation, "validation")
         if validation.kind is not measurements.kind:
@@ -515,7 +523,7 @@ def calibrate(robot: Robot, measurements: MeasurementSet, select: int | Selectio
     settings = select if isinstance(select, SelectionSettings) else \
         SelectionSettings(count=integer("select", select, 1), model=options.model)
     registration = registration_transform(registration)
-    frame = measurement_frame(registration, base_known)
+    frame = measurement_frame(registration, base_known, options)
     run = calibrate_workflow(robot, measurements, settings, options, frame,
                              parameter_selection, progress)
     calibration = Calibration(robot, measurements, run, options,

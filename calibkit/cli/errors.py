@@ -69,8 +69,14 @@ def flag_of(name: str) -> str:
 
 
 def one_line(text: str) -> str:
-    """``text`` on one line: line breaks (e.g. echoed from an option value) escaped."""
-    return text.strip().replace("\r", "\\r").replace("\n", "\\n")
+    """``text`` on one line: line breaks (e.g. echoed from an option value) escaped, and the
+    bytes of a file name that is not UTF-8 (which Python holds as lone surrogates) shown as
+    ``\\xff``, not as ``\\udcff``."""
+    try:
+        shown = text.encode("utf-8", "surrogateescape").decode("utf-8", "backslashreplace")
+    except UnicodeEncodeError:  # a surrogate that is no escaped byte: shown as it is
+        shown = text
+    return shown.strip().replace("\r", "\\r").replace("\n", "\\n")
 
 
 def render(error: CalibkitError) -> str:

@@ -70,7 +70,9 @@ class IdentifyOptions:
     """``fixed``: names kept at their start value; ``start``: name -> value (SI: m, rad,
     rad/Nm, m/N) replacing the nominal; ``outlier_threshold``: in standard deviations of the
     weighted residual; ``compliance``: the joint compliances identified besides ``model``'s
-    geometric parameters (none by default)."""
+    geometric parameters (none by default); ``identify_base``: the six base parameters join
+    the model (``ck.identify`` and ``ck.calibrate`` set it from their ``registration`` and
+    ``base_known``, and refuse True beside a given base)."""
 
     model: Model = Model.THESIS
     solver: SolverSettings = field(default_factory=SolverSettings)
