@@ -151,3 +151,27 @@ def test_robust_exchange_never_takes_a_pose_twice(setting):
     rows, value, _ = robust_exchange(strong, list(range(60)))
     assert len(set(rows)) == 60 and {0, 1, 2} <= set(rows)
     assert value == pytest.approx(brute_force_value(strong, rows), rel=1e-9)
+
+
+def test_position_selection_with_compliance_places_the_markers_after_the_compliances():
+    """ck.select_poses and identifiability with markers and compliance: the markers go to
+    their own rows (after c1..cN), not from the chain's end (a ValueError traceback in
+    `select --measure position --compliance all` and `identifiability` before)."""
+    import calibkit as ck
+    from calibkit.api.poses import space_with_markers
+    from calibkit.identification.compliance import ComplianceOptions
+
+    robot = irb120_robot()
+    markers = [(0.01, 0.02, 0.05), (-0.03, 0.0, 0.04)]
+    options = ComplianceOptions("all", ComplianceSetup.from_mm(0.5, (0.0, 0.0, 0.0)))
+    space, vector = space_with_markers(robot, MeasurementKind.POSITION, markers,
+                                       compliance=options)
+    np.testing.assert_array_equal(space.marker_offsets(vector), markers)
+    np.testing.assert_array_equal(vector[space.n_chain:space.marker_start], 0.0)
+    lower, upper = robot.chain.joints.sampling_bounds()
+    joints = np.random.default_rng(3).uniform(0.9 * lower, 0.9 * upper, (60, 6))
+    chosen = ck.select_poses(robot, joints, ck.SelectionSettings(20, compliance="all"),
+                             kind=ck.MeasurementKind.POSITION, markers_m=markers,
+                             compliance=options)
+    assert len(set(chosen.run.rows)) == 20
+    assert {"c2", "c3", "marker2_x"} <= set(chosen.design.names)

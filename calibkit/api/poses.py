@@ -169,7 +169,7 @@ def space_with_markers(robot: Robot, kind: MeasurementKind,
     if values is not None:
         vector[: space.n_chain] = values
     if len(markers_m):
-        vector[space.n_chain:] = np.ravel(np.asarray(markers_m, dtype=float))
+        vector[space.marker_start:] = np.ravel(np.asarray(markers_m, dtype=float))
     return space, vector
 
 
