@@ -12,23 +12,26 @@ import numpy as np
 
 from calibkit.arguments import ROTATION_TOLERANCE, number
 from calibkit.errors import CalibkitWarning, InputError, InvalidOption
-from calibkit.geometry import rotation_from_euler_zyx
 from calibkit.io.columns import (
-    DEGREES_HINT,
     MAX_DISTANCE_M,
-    MAX_EULER_ANGLE_RAD,
     UNIT_HINT,
+    joint_columns,
     read_joints,
 )
 from calibkit.io.csv_table import CsvTable
+from calibkit.io.orientation_columns import (
+    QUATERNION_COLUMNS,
+    orientation_columns,
+    read_rotations,
+)
 from calibkit.model.chain import KinematicChain
 from calibkit.units import length_scale_to_m, mm_to_m, mrad_to_rad
 
 _MARKER_X = re.compile(r"^x(\d+)$")
 SIGMA_POSITION_COLUMNS = ("sx", "sy", "sz")
 SIGMA_ROTATION_COLUMNS = ("sgx", "sgy", "sgz")
-MEASUREMENT_COLUMNS = ("x", "y", "z", "gx", "gy", "gz", *SIGMA_POSITION_COLUMNS,
-                       *SIGMA_ROTATION_COLUMNS)
+MEASUREMENT_COLUMNS = ("x", "y", "z", "gx", "gy", "gz", *QUATERNION_COLUMNS,
+                       *SIGMA_POSITION_COLUMNS, *SIGMA_ROTATION_COLUMNS)
 _MARKER_COLUMN = re.compile(r"^[xyz](0|[1-9]\d*)$")  # a number without leading zeros
 # The standard deviations a measurement can have: a nanometre (nanoradian) to a kilometre
 # (a thousand radians). Beyond them the weights 1/sigma (squared in the information matrix)
@@ -294,21 +297,17 @@ def measurements_from_table(table: CsvTable, chain: KinematicChain, length_unit:
     _check_near_misses(table)
     joints = read_joints(table, chain, length_unit, check_joint_limits)
     n = len(table)
-    has_orientation = [table.has(c) for c in ("gx", "gy", "gz")]
-    if not any(has_orientation) and any(table.has(c) for c in SIGMA_ROTATION_COLUMNS):
+    orientation = orientation_columns(table, joint_columns(table, chain))
+    if orientation is None and any(table.has(c) for c in SIGMA_ROTATION_COLUMNS):
         raise InputError("orientation sigmas (sgx, sgy, sgz) without orientations (gx, gy, "
-                         "gz): full-pose data needs both, position data neither",
-                         file=table.source)
+                         "gz or qw, qx, qy, qz): full-pose data needs both, position data "
+                         "neither", file=table.source)
     if table.has("x") and marker_ids_in(table):
         raise InputError("both a frame's x, y, z and numbered markers x1, y1, z1, ...: which "
                          "are the measurements? (keep one set)", file=table.source)
-    if any(has_orientation) and not all(has_orientation):
-        missing = [c for c, h in zip(("gx", "gy", "gz"), has_orientation) if not h]
-        raise InputError(f"orientation needs gx, gy and gz; missing {', '.join(missing)}",
-                         file=table.source)
     available = marker_ids_in(table)
-    if all(has_orientation) or (table.has("x") and not available):
-        kind = MeasurementKind.POSE if all(has_orientation) else MeasurementKind.POSITION
+    if orientation is not None or (table.has("x") and not available):
+        kind = MeasurementKind.POSE if orientation is not None else MeasurementKind.POSITION
         if markers not in (None, [1]):
             raise InputError(f"`markers` {markers}: the file has one frame (x, y, z), not "
                              "numbered markers", file=table.source)
@@ -334,10 +333,8 @@ def measurements_from_table(table: CsvTable, chain: KinematicChain, length_unit:
         raise InputError("no measurement columns: expected x, y, z (and gx, gy, gz) or "
                          "x1, y1, z1, ...", file=table.source)
     rotations = None
-    if kind is MeasurementKind.POSE:
-        angles = table.numbers(["gx", "gy", "gz"], what="an angle in rad",
-                               limit=MAX_EULER_ANGLE_RAD, hint=DEGREES_HINT)
-        rotations = np.array([rotation_from_euler_zyx(*a) for a in angles])
+    if orientation is not None:
+        rotations = read_rotations(table, orientation)
     sigmas_from_file = table.has("sx")
     sigma_position = _sigmas(table, SIGMA_POSITION_COLUMNS, sigma_position_m, scale,
                              SIGMA_POSITION_RANGE_M, length_unit)
@@ -364,9 +361,9 @@ def _check_near_misses(table: CsvTable) -> None:
         plain = re.sub(r"(?<=[a-z])0+(?=\d)", "", column.strip().lower().replace("_", ""))
         if plain in MEASUREMENT_COLUMNS or _MARKER_COLUMN.match(plain):
             raise InputError(f"column '{column}' would be ignored; did you mean "
-                             f"'{plain}'? (measurement columns are x, y, z, gx, gy, gz, "
-                             "sx, sy, sz, sgx, sgy, sgz and x1, y1, z1, ..., in lower case; "
-                             "other columns are ignored)", file=table.source, row=1,
+                             f"'{plain}'? (measurement columns are x, y, z, gx, gy, gz or qw, "
+                             "qx, qy, qz, sx, sy, sz, sgx, sgy, sgz and x1, y1, z1, ..., in "
+                             "lower case; other columns are ignored)", file=table.source, row=1,
                              column=column)
 
 

@@ -9,18 +9,21 @@ import numpy as np
 import pinocchio as pin
 
 from calibkit.errors import InputError
-from calibkit.geometry import euler_zyx_from_rotation, rotation_from_euler_zyx
+from calibkit.geometry import euler_zyx_from_rotation
 from calibkit.io.csv_table import CsvTable
+from calibkit.io.orientation_columns import (
+    EULER_COLUMNS,
+    orientation_columns,
+    read_rotations,
+)
 from calibkit.model.chain import JointType, KinematicChain
 from calibkit.units import MM_PER_M, length_scale_to_m, m_to_mm
 
 POSE_COLUMNS = ("x", "y", "z", "gx", "gy", "gz")
 # what a measured or commanded pose can hold: positions within 1 km of the robot (a laser
-# tracker measures tens of metres), Z-Y-X angles within one turn
+# tracker measures tens of metres); Z-Y-X angles within one turn (MAX_EULER_ANGLE_RAD)
 MAX_DISTANCE_M = 1000.0
-MAX_EULER_ANGLE_RAD = 2.0 * np.pi
 UNIT_HINT = "; a unit mistake?"
-DEGREES_HINT = "; are these degrees?"
 _JOINT_COLUMN = re.compile(r"^q(\d+)$")
 
 
@@ -103,12 +106,12 @@ def outside_limits(q: np.ndarray, chain: KinematicChain) -> tuple[int, int, str]
 
 
 def read_poses(table: CsvTable, length_unit: str = "mm") -> list[pin.SE3]:
-    """Poses from x, y, z and gx, gy, gz (Eq. 4.15) columns, positions in m."""
+    """Poses from x, y, z and gx, gy, gz (Eq. 4.15) or qw, qx, qy, qz columns
+    (:mod:`calibkit.io.orientation_columns`), positions in m."""
     scale = length_scale_to_m(length_unit)
     positions = table.numbers(list(POSE_COLUMNS[:3]), what=f"a position in {length_unit}")
-    angles = table.numbers(list(POSE_COLUMNS[3:]), what="an angle in rad",
-                           limit=MAX_EULER_ANGLE_RAD, hint=DEGREES_HINT)
-    return [pin.SE3(rotation_from_euler_zyx(*a), p * scale) for p, a in zip(positions, angles)]
+    rotations = read_rotations(table, orientation_columns(table) or EULER_COLUMNS)
+    return [pin.SE3(r, p * scale) for p, r in zip(positions, rotations)]
 
 
 def pose_cells(pose: pin.SE3) -> list[float]:
