@@ -497,3 +497,44 @@ def test_a_five_joint_arm_is_told_why_nominal_poses_are_unreachable(ur5):
     reached = ck.correct(robot, values, ck.forward_kinematics(robot, joints, values),
                          seeds=joints)
     np.testing.assert_allclose([c.q for c in reached], joints, atol=1e-8)
+
+
+def test_rapid_of_the_irb120_is_in_abbs_tool0():
+    """The built-in IRB 120 (ROS-Industrial: joints = ABB axis angles, tool0 = ABB's tool0)
+    writes RAPID (it was refused as not ABB): the jointtargets are the corrected joints in
+    degrees, and the tooldata is the calibrated tool frame in tool0, checked against plain
+    Pinocchio on the URDF (FK(q)^-1 * calibrated FK(q) at every target). A UR5 is refused."""
+    import calibkit as ck
+
+    irb120 = ck.load_robot("irb120")
+    table = irb120.chain.table
+    values = table.nominal().copy()
+    for name, value in (("tool_x", 0.012), ("tool_y", -0.02), ("tool_z", 0.15),
+                        ("tool_rx", 0.3), ("tool_ry", -0.2), ("tool_rz", 1.1)):
+        values[table.index(name)] = value
+    seeds = np.random.default_rng(4).uniform(0.5 * irb120.chain.lower,
+                                             0.5 * irb120.chain.upper, (3, 6))
+    targets = ck.forward_kinematics(irb120, seeds, values=values)
+    corrections = ck.correct(irb120, values, targets, seeds=seeds)
+    text = ck.rapid_module(irb120, values, corrections)
+    joints_deg = check_rapid(text)
+    np.testing.assert_allclose(np.radians(joints_deg), [c.q for c in corrections], atol=1e-6)
+    model = pin.buildModelFromUrdf(str(irb120.urdf_path))
+    data = model.createData()
+    tool = re.search(r"PERS tooldata \w+:=\[TRUE,\[\[([^\]]*)\],\[([^\]]*)\]\],", text)
+    translation_mm = np.array([float(v) for v in tool.group(1).split(",")])
+    w, x, y, z = (float(v) for v in tool.group(2).split(","))
+    for q, target in zip(seeds, targets):
+        pin.framesForwardKinematics(model, data, q)
+        tool0_T_tool = data.oMf[model.getFrameId("tool0")].inverse() * target
+        np.testing.assert_allclose(translation_mm, 1e3 * tool0_T_tool.translation, atol=1e-3)
+        np.testing.assert_allclose(Rotation.from_quat([x, y, z, w]).as_matrix(),
+                                   tool0_T_tool.rotation, atol=1e-5)
+    ur5 = ck.load_robot("ur5")
+    ur5_values = ur5.chain.table.nominal()
+    ur5_q = np.full((1, 6), 0.3)
+    ur5_corrections = ck.correct(ur5, ur5_values, ck.forward_kinematics(ur5, ur5_q),
+                                 seeds=ur5_q)
+    with pytest.raises(InputError, match="only for the built-in irb6600 and irb120, not for "
+                                         "robot 'ur5'"):
+        ck.rapid_module(ur5, ur5_values, ur5_corrections)

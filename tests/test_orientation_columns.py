@@ -10,9 +10,9 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 import calibkit as ck
+from calibkit.cli import main
 from calibkit.io.columns import read_poses
 from calibkit.io.csv_table import CsvTable
-from calibkit.cli import main
 
 JOINTS = [f"q{i}" for i in range(1, 7)]
 

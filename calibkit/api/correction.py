@@ -109,7 +109,7 @@ def rapid_module(robot: Robot, values: np.ndarray, corrections: Sequence[Correct
     ``values``, m and rad; and ``compliance`` if they were computed with it), as ``calibkit
     correct --rapid`` writes it: jointtargets, a MoveAbsJ procedure and the calibrated tool
     frame as tooldata (its load: ``settings``, else the ``payload`` at use, by default the
-    compliance's). ABB robots only (the built-in irb6600)."""
+    compliance's). ABB robots only (the built-in irb6600 and irb120)."""
     robot = robot_argument(robot)
     checked_values = chain_values(robot, values)
     if checked_values is None:

@@ -48,7 +48,8 @@ from calibkit.workflows.correct import Correction, JumpLimit
               help="Largest change of a joint from its seed (or, without seeds, from the "
                    "nominal solution of its configuration): deg, mm for prismatic joints.")
 @click.option("--rapid", "rapid_path", default=None, type=click.Path(dir_okay=False),
-              help="Also write an ABB RAPID module (.mod); ABB robots only.")
+              help="Also write an ABB RAPID module (.mod); the built-in ABB irb6600 and "
+                   "irb120 only.")
 @click.option("--rapid-module", default="CalibkitTargets", show_default=True)
 @click.option("--rapid-proc", default="CalibkitPath", show_default=True)
 @click.option("--rapid-tool", default="Tool_TMac", show_default=True)

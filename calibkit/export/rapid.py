@@ -4,11 +4,12 @@ them, and the ``PERS tooldata`` of the identified tool frame (mm, unit quaternio
 ABB's order; the scalar first, sign chosen with w >= 0).
 
 Only for robots whose controller calibkit knows to be ABB (``Robot.controller``, set for the
-built-in irb6600): the jointtargets assume that the model's q are ABB's axis angles, and the
-tooldata that ``Robot.flange_T_last_frame`` is ABB's flange frame tool0. Other robots (any
-URDF, the UR and Panda models) are refused rather than given a program for a controller they
-do not have. A jointtarget has no confdata (MoveAbsJ moves the axes themselves); each target's
-configuration (branch, and ABB confdata [cf1,cf4,cf6,cfx]) is written as a comment beside it.
+built-in irb6600 and irb120): the jointtargets assume that the model's q are ABB's axis
+angles, and the tooldata that ``Robot.flange_T_last_frame`` is ABB's flange frame tool0.
+Other robots (any URDF, the UR and Panda models) are refused rather than given a program for
+a controller they do not have. A jointtarget has no confdata (MoveAbsJ moves the axes
+themselves); each target's configuration (branch, and ABB confdata [cf1,cf4,cf6,cfx]) is
+written as a comment beside it.
 With joint compliance the module's header comments give the compliances and the payload the
 targets were compensated for (the jointtargets include the deflection under that payload).
 """
@@ -167,8 +168,8 @@ def check_rapid_robot(robot: Robot) -> None:
         raise InputError(
             f"`rapid` writes ABB RAPID, whose jointtargets are ABB axis angles and whose "
             f"tooldata is given in ABB's flange frame tool0; calibkit knows these conventions "
-            f"only for the built-in irb6600, not for robot '{robot.name}', so no module is "
-            "written")
+            f"only for the built-in irb6600 and irb120, not for robot '{robot.name}', so no "
+            "module is written")
 
 
 def compliance_comments(robot: Robot, compliance: JointCompliance) -> list[str]:

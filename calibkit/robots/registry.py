@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from enum import StrEnum
 from pathlib import Path
 
@@ -38,7 +38,7 @@ class Robot:
     # the controller's flange frame in the chain's last joint frame (RAPID tooldata is in it)
     flange_T_last_frame: pin.SE3 = field(default_factory=pin.SE3.Identity)
     # set only where the joint values are known to equal the controller's axis angles and
-    # flange_T_last_frame its flange frame (the built-in irb6600: ABB, tool0)
+    # flange_T_last_frame its flange frame (the built-in irb6600 and irb120: ABB, tool0)
     controller: Controller | None = None
     # loaded by a built-in name (its URDF comes with calibkit or example-robot-data), not
     # from a file the user named (which may be called panda.urdf: its name is the stem)
@@ -96,8 +96,16 @@ def load_robot(spec: str, base: str | None = None, tip: str | None = None) -> Ro
         return Robot(spec, mdh, chain, irb6600.URDF_PATH, SphericalWristIk(mdh),
                      irb6600.TOOL0_T_FRAME6, Controller.ABB, built_in=True)
     if spec == irb120.NAME:
-        return _from_urdf(irb120.URDF_PATH, base or irb120.BASE_NAME, tip or irb120.TIP_NAME,
-                          spec, built_in=True)
+        robot = _from_urdf(irb120.URDF_PATH, base or irb120.BASE_NAME,
+                           tip or irb120.TIP_NAME, spec, built_in=True)
+        if (robot.chain.base_name, robot.chain.tip_name) != (irb120.BASE_NAME, irb120.TIP_NAME):
+            return robot  # another chain of the URDF: not the controller's axes and tool0
+        # the ROS-Industrial joints are the controller's axis angles (tool0 at home at ABB's
+        # stated 374, 0, 630 mm), and its tool0 ABB's: the tooldata is the tool in it
+        last_frame_T_tool0 = robot.chain.segment_transform(robot.chain.n_joints,
+                                                           robot.chain.table.nominal())
+        return replace(robot, flange_T_last_frame=last_frame_T_tool0.inverse(),
+                       controller=Controller.ABB)
     if spec in example_robot_data.ROBOTS:
         path, default_base, default_tip = example_robot_data.urdf(spec)
         return _from_urdf(path, base or default_base, tip or default_tip, spec, built_in=True)
