@@ -37,6 +37,7 @@ from calibkit.model.urdf_chain import UrdfChain
 from calibkit.model.urdf_writer import chain_to_urdf
 from calibkit.robots import example_robot_data
 from calibkit.robots.registry import Robot, load_robot
+from tests.helpers import emitting
 
 TIAGO = Path(__file__).resolve().parents[2] / "shared" / "data" / "tiago_mocap" / \
     "tiago_48_schunk.urdf"
@@ -713,7 +714,8 @@ def test_a_measured_point_of_the_end_effector_becomes_the_tool(ur5, tmp_path):
         assert read.point_is_frame == (columns == "x,y,z")
         # a tool frame turned about x (set by hand): the offset, in the turned frame, is
         # carried by the translation before the turn
-        calibration = ck.identify(ur5, read, ck.IdentifyOptions(
+        # (one point leaves the tool's orientation loose: warned of, tests/test_tip_orientation)
+        calibration = emitting(ck.identify, ur5, read, ck.IdentifyOptions(
             model="complete", start=(("tool_rx", turned),)), base_known=True)
         out = tmp_path / f"run_{columns[:2]}_{turned}"
         calibration.save(out, report=False)

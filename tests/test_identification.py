@@ -535,7 +535,7 @@ def test_blunders_that_least_squares_spreads_are_found_by_a_robust_refit():
             step = rng.normal(size=3)
             positions[row, 0] += 2.5e-3 * step / np.linalg.norm(step)
         clean = ck.identify(robot, data, ck.IdentifyOptions(model="complete"),
-                            base_known=True)
+                            base_known=True, warn=False)  # (one point: orientation loose)
         assert clean.result.blunders == ()
         blundered = emitting(ck.identify, robot, dataclasses.replace(data, positions=positions),
                              ck.IdentifyOptions(model="complete"), base_known=True)

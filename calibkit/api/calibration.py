@@ -40,12 +40,16 @@ from calibkit.identification.accuracy import rms_report
 from calibkit.identification.adequacy import CompleteModelCheck, complete_model_check
 from calibkit.identification.identify import IdentificationResult, IdentifyOptions
 from calibkit.identification.problem import COMPLIANCE_LINK, CalibrationProblem, ParameterSpace
+from calibkit.identification.tip_orientation import (
+    tip_orientation_std_rad,
+    tip_orientation_warning,
+)
 from calibkit.identification.validation_outliers import (
     ValidationOutliers,
     validation_outliers,
 )
 from calibkit.kinematics.compliant import CompliantModel, calibrated_model
-from calibkit.measurements import MeasurementSet
+from calibkit.measurements import MeasurementKind, MeasurementSet
 from calibkit.model.base_fold import (
     BASE_NAMES,
     TOOL_NAMES,
@@ -394,7 +398,7 @@ class Calibration:
                  # a gross fit names its dominant pose in its own hints
                  result.gross_outliers_warning if gross is None else None,
                  result.barely_moving_warning, result.stand_in_warning,
-                 result.few_equations_warning,
+                 result.few_equations_warning, self._tip_orientation_warning,
                  None if self.validation_outliers is None else self.validation_outliers.warning,
                  *([] if result.compliance is None else result.compliance.warnings),
                  None if not repeated else (
@@ -404,6 +408,20 @@ class Calibration:
                      "errors are not independent of the fit, and the validation RMS is "
                      "optimistic")]
         return tuple(w for w in found if w is not None)
+
+    @property
+    def _tip_orientation_warning(self) -> str | None:
+        """Position data that leave the calibrated tip frame's orientation loose
+        (:mod:`calibkit.identification.tip_orientation`); None for pose data."""
+        result = self.result
+        if self.measurements.kind is not MeasurementKind.POSITION:
+            return None
+        chain = self.run.prepared.chain
+        std = tip_orientation_std_rad(
+            chain, result.space.chain_values(result.estimate), np.asarray(result.free),
+            result.covariance, self.run.prepared.measurements.joints[
+                list(self.run.identification_rows)])
+        return tip_orientation_warning(std, self.robot.chain.tip_name)
 
     def _emit_warnings(self) -> Calibration:
         for text in self.warnings:

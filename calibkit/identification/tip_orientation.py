@@ -1,0 +1,68 @@
+"""How well position data fix the calibrated tip frame's orientation.
+
+Positions of one point per pose (or of markers close together) barely see the parameters that
+only turn the tip frame: the wrist's last twists and offsets are then fitted with standard
+errors of many mrad, and the calibrated tip frame's orientation, which fk and correct use, can
+be worse than the nominal robot's (an IRB 6600 calibrated on x, y, z data: 45 mrad off, from
+7 mrad before). The orientation's standard error per pose is the propagation of the
+identified parameters' covariance through the tip rotation's derivative, by central
+differences of the forward kinematics.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+from calibkit.model.chain import KinematicChain
+from calibkit.model.parametric import ParametricModel
+
+# poses the standard error is evaluated at (evenly spread over the data beyond this)
+MAX_POSES = 200
+# the step of the central differences (m, rad)
+STEP = 1e-6
+# a tip orientation known to worse than this (RMS over the poses, rad) is warned of
+WARN_RAD = 1e-3
+
+
+def tip_orientation_std_rad(chain: KinematicChain, values: np.ndarray, free: np.ndarray,
+                            covariance: np.ndarray, joints: np.ndarray) -> np.ndarray:
+    """Per configuration of ``joints`` (at most MAX_POSES of them, evenly spread), the
+    standard error (rad, the norm over the three axes) of the tip frame's orientation of the
+    chain at ``values``, from the ``covariance`` of the ``free`` parameters (those of the
+    chain; other columns, markers and compliances, are left out)."""
+    free = np.asarray(free)
+    chain_columns = np.flatnonzero(free < len(chain.table))
+    if len(chain_columns) == 0 or len(joints) == 0:
+        return np.zeros(0)
+    rows = np.unique(np.linspace(0, len(joints) - 1, min(len(joints), MAX_POSES)).astype(int))
+    q = np.asarray(joints)[rows]
+    _, rotations = ParametricModel(chain, values).fk_batch(q)
+    derivative = np.empty((len(q), 3, len(chain_columns)))
+    for column, k in enumerate(free[chain_columns]):
+        turned = []
+        for sign in (1.0, -1.0):
+            shifted = np.array(values, dtype=float)
+            shifted[k] += sign * STEP
+            turned.append(ParametricModel(chain, shifted).fk_batch(q)[1])
+        for i in range(len(q)):  # the turn in the base frame, per unit of the parameter
+            derivative[i, :, column] = pin.log3(turned[0][i] @ turned[1][i].T) / (2 * STEP)
+    block = covariance[np.ix_(chain_columns, chain_columns)]
+    variance = np.einsum("nij,jk,nik->n", derivative, block, derivative)
+    return np.sqrt(np.maximum(variance, 0.0))
+
+
+def tip_orientation_warning(std_rad: np.ndarray, tip_name: str) -> str | None:
+    """The warning for position data whose calibrated tip orientation is known to worse
+    than WARN_RAD (RMS over the poses), or None."""
+    if len(std_rad) == 0:
+        return None
+    rms = float(np.sqrt(np.mean(std_rad ** 2)))
+    if rms <= WARN_RAD:
+        return None
+    return (f"position data do not fix the orientation of the calibrated tip frame "
+            f"'{tip_name}': its standard error is {1e3 * rms:.3g} mrad RMS over the "
+            f"identification poses ({1e3 * float(std_rad.max()):.3g} mrad at worst), so the "
+            "orientations of fk and correct, and a tool mounted later, carry it; measure "
+            "three markers spread on the tool, or a 6-DoF probe, to calibrate the "
+            "orientation")

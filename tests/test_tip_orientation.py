@@ -1,0 +1,75 @@
+"""The calibrated tip frame's orientation from position data: the standard error that
+calibkit.identification.tip_orientation propagates from the parameters' covariance against
+the spread of the calibrated orientation over repeated noise draws (a Monte Carlo, an
+independent number), and the warning it gives where that is loose (an IRB 6600 calibrated on
+x, y, z data was 45 mrad off in orientation, from 7 mrad before, with no word)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+import calibkit as ck
+from calibkit.identification.tip_orientation import WARN_RAD, tip_orientation_std_rad
+from tests.helpers import emitting
+
+SIGMA_M = 2e-5
+DRAWS = 40
+
+
+@pytest.fixture(scope="module")
+def ur5_point_fits():
+    """A UR5 measured at one point 40 mm out of tool0 (x, y, z data): the true robot
+    (random deviations), 40 poses, DRAWS noise draws, the complete model fitted to each."""
+    ur5 = ck.load_robot("ur5")
+    table = ur5.chain.table
+    rng = np.random.default_rng(21)
+    truth = table.nominal() + rng.normal(0.0, 1e-3, len(table))
+    joints = rng.uniform(-2.5, 2.5, (40, 6))
+    fits = []
+    for _ in range(DRAWS):
+        data = ck.simulate_measurements(ur5, joints, truth, kind=ck.MeasurementKind.POSITION,
+                                        markers_m=[(0.002, -0.001, 0.040)],
+                                        sigma_position_m=SIGMA_M, rng=rng)
+        fits.append(ck.identify(ur5, data, ck.IdentifyOptions(model="complete"),
+                                base_known=True, warn=False))
+    return ur5, truth, joints, fits
+
+
+def test_the_propagated_standard_error_is_the_spread_over_noise_draws(ur5_point_fits):
+    """Per pose, the RMS over the draws of the calibrated orientation's deviation from the
+    draws' mean is the propagated standard error (within 20 %: 40 draws of a 3-axis error
+    estimate it to about 6 %)."""
+    ur5, _, joints, fits = ur5_point_fits
+    check = joints[::8]
+    rotations = np.array([[pose.rotation for pose in ck.forward_kinematics(
+        ur5, check, fit.chain_values)] for fit in fits])  # (draws, poses, 3, 3)
+    spread = []
+    for k in range(len(check)):
+        mean = pin.exp3(np.mean([pin.log3(rotations[0, k].T @ r) for r in rotations[:, k]],
+                                axis=0))
+        deviations = [pin.log3((rotations[0, k] @ mean).T @ r) for r in rotations[:, k]]
+        spread.append(np.sqrt(np.mean(np.sum(np.square(deviations), axis=1))))
+    fit = fits[0]
+    predicted = tip_orientation_std_rad(
+        fit.run.prepared.chain, fit.result.space.chain_values(fit.result.estimate),
+        np.asarray(fit.result.free), fit.result.covariance, check)
+    assert predicted.min() > WARN_RAD  # a case the warning is for
+    np.testing.assert_allclose(predicted, spread, rtol=0.2)
+
+
+def test_position_data_that_leave_the_orientation_loose_are_warned_of(ur5_point_fits):
+    ur5, _, joints, fits = ur5_point_fits
+    calibration = emitting(ck.identify, ur5, fits[0].measurements,
+                           ck.IdentifyOptions(model="complete"), base_known=True)
+    assert any(w.startswith("position data do not fix the orientation of the calibrated tip "
+                            "frame 'tool0'") for w in calibration.warnings)
+    # three markers spread 0.1 m on the tool fix it: no warning
+    markers = [(0.1, 0.0, 0.05), (-0.05, 0.087, 0.05), (-0.05, -0.087, 0.05)]
+    spread = ck.simulate_measurements(ur5, joints, ur5_point_fits[1],
+                                      kind=ck.MeasurementKind.POSITION, markers_m=markers,
+                                      sigma_position_m=SIGMA_M,
+                                      rng=np.random.default_rng(5))
+    fixed = ck.identify(ur5, spread, ck.IdentifyOptions(model="complete"), base_known=True)
+    assert not any("orientation" in w for w in fixed.warnings)
