@@ -3,13 +3,14 @@ points (thesis Sec. 6.1.1, Table 6.2): least squares, Kabsch/Umeyama without sca
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
 
 from calibkit.arguments import described, point
-from calibkit.errors import InputError, InvalidOption, shown_value
+from calibkit.errors import CalibkitWarning, InputError, InvalidOption, shown_value
 from calibkit.units import m_to_mm
 
 # Table 6.2: nominal positions of the four reference guides on the IRB 6600 base (mm).
@@ -27,11 +28,53 @@ class Registration:
     robot_T_tracker: pin.SE3
     point_names: tuple[str, ...]
     residuals: np.ndarray
+    # the rotation's standard error about its worst axis (rad; fit_rotation_std_rad), None
+    # where not computed
+    rotation_std_rad: float | None = None
 
     @property
     def rms_m(self) -> float:
         """RMS of the residual distances over the points (m)."""
         return float(np.sqrt(np.mean(np.sum(self.residuals ** 2, axis=1))))
+
+    @property
+    def layout_warning(self) -> str | None:
+        """A warning where the points' layout leaves the rotation loose (its standard error
+        above MAX_ROTATION_STD_RAD about the worst axis), else None."""
+        if self.rotation_std_rad is None or self.rotation_std_rad <= MAX_ROTATION_STD_RAD:
+            return None
+        return (f"the reference points fix the frame's rotation to "
+                f"{1e3 * self.rotation_std_rad:.3g} mrad only (standard error about the worst "
+                f"axis, at a point noise of {m_to_mm(point_noise_m(self.residuals)):.3g} mm): "
+                f"{1e3 * self.rotation_std_rad:.3g} mm at 1 m from the points. They lie "
+                "nearly on a line, or close together; measure three or more points far apart "
+                "and not on one line")
+
+
+# the point noise a registration assumes at least (m): a laser tracker's, where the few
+# residual degrees of freedom of three or four points happen to be small
+MIN_POINT_NOISE_M = 5e-6
+# a rotation looser than this (rad, one standard error) is warned of: 0.1 mm at 1 m, the
+# default --warn-mm on a point
+MAX_ROTATION_STD_RAD = 1e-4
+
+
+def point_noise_m(residuals: np.ndarray) -> float:
+    """The points' noise (m, per coordinate) from the residuals of a fit of 6 parameters,
+    at least MIN_POINT_NOISE_M."""
+    redundancy = 3 * len(residuals) - 6
+    estimate = float(np.sqrt(np.sum(residuals ** 2) / redundancy)) if redundancy > 0 else 0.0
+    return max(estimate, MIN_POINT_NOISE_M)
+
+
+def fit_rotation_std_rad(points: np.ndarray, noise_m: float) -> float:
+    """The standard error (rad) about the worst axis of a rigid fit's rotation to ``points``
+    (n, 3) measured with ``noise_m`` per coordinate: noise / sqrt(the smallest eigenvalue of
+    sum_i [d_i]x^T [d_i]x), d_i the points about their centroid."""
+    centred = points - points.mean(axis=0)
+    moments = np.sum(centred ** 2) * np.eye(3) - centred.T @ centred
+    smallest = float(np.linalg.eigvalsh(moments)[0])
+    return float("inf") if smallest <= 0.0 else noise_m / np.sqrt(smallest)
 
 
 def rigid_fit(source: np.ndarray, target: np.ndarray) -> pin.SE3:
@@ -100,7 +143,8 @@ def register(measured_tracker_m: dict[str, np.ndarray], nominal_robot_m: dict[st
     check_geometry(nominal, nominal_source)
     robot_T_tracker = rigid_fit(measured, nominal)
     residuals = nominal - (measured @ robot_T_tracker.rotation.T + robot_T_tracker.translation)
-    registration = Registration(robot_T_tracker, names, residuals)
+    registration = Registration(robot_T_tracker, names, residuals,
+                                fit_rotation_std_rad(nominal, point_noise_m(residuals)))
     spread = float(np.sqrt(np.mean(np.sum((nominal - nominal.mean(axis=0)) ** 2, axis=1))))
     if registration.rms_m > MAX_RESIDUAL_SHARE * spread:
         raise InputError(
@@ -108,4 +152,6 @@ def register(measured_tracker_m: dict[str, np.ndarray], nominal_robot_m: dict[st
             f"their nominal positions, {registration.rms_m / spread:.0%} of their spread "
             f"({m_to_mm(spread):.4g} mm): are both sets in mm, and do the point names pair up?",
             file=source)
+    if registration.layout_warning is not None:
+        warnings.warn(registration.layout_warning, CalibkitWarning, stacklevel=2)
     return registration

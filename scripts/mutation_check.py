@@ -825,6 +825,9 @@ MUTANTS = [
            "    if options is not None and options.identify_base and (registration is not None",
            "    if False and options is not None and options.identify_base and (registration "
            "is not None", (T + "test_api_arguments.py",)),
+    Mutant("a loose registration layout not warned of", "calibkit/registration.py",
+           "        if self.rotation_std_rad is None or self.rotation_std_rad <= "
+           "MAX_ROTATION_STD_RAD:", "        if True:", (T + "test_registration.py",)),
 ]
 
 

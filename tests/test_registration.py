@@ -10,8 +10,9 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from calibkit.cli import main
-from calibkit.errors import InputError
+from calibkit.errors import CalibkitWarning, InputError
 from calibkit.registration import TABLE_6_2_GUIDES_MM, register, rigid_fit
+from calibkit.units import mm_to_m
 
 SIGMA_M = 0.02e-3
 
@@ -76,8 +77,10 @@ def test_rejects_degenerate_nominal_points_and_a_fit_that_pairs_nothing():
             left = targets - (points @ frame.rotation.T + frame.translation)
             noise *= share * spread / np.sqrt(np.mean(np.sum(left ** 2, axis=1)))
         noisy = dict(zip(names, targets + noise))
-        if passes:
-            assert register(noisy, nominal).rms_m == pytest.approx(share * spread, rel=1e-6)
+        if passes:  # (16 mm of noise leaves the rotation loose: warned of)
+            with pytest.warns(CalibkitWarning, match="fix the frame's rotation to"):
+                assert register(noisy, nominal).rms_m == pytest.approx(share * spread,
+                                                                       rel=1e-6)
         else:
             with pytest.raises(InputError, match="15% of their spread"):
                 register(noisy, nominal)
@@ -164,3 +167,59 @@ def test_base_offset_reproduces_the_frame(tmp_path, irb6600):
     in_robot = ParametricModel(irb6600.chain).fk(q)
     np.testing.assert_allclose(in_tracker.translation, rotation @ in_robot.translation
                                + translation, atol=1e-7)
+
+
+def _layout_spread(nominal_m: np.ndarray, noise_m: float, draws: int, seed: int) -> float:
+    """The rotation error's standard deviation about its worst axis over ``draws`` noisy
+    measurements of ``nominal_m`` (Monte Carlo: the covariance of the fitted rotation)."""
+    rng = np.random.default_rng(seed)
+    errors = []
+    for _ in range(draws):
+        measured = nominal_m + rng.normal(0.0, noise_m, nominal_m.shape)
+        fitted = rigid_fit(measured, nominal_m)
+        errors.append(pin.log3(fitted.rotation))
+    return float(np.sqrt(np.linalg.eigvalsh(np.cov(np.array(errors).T))[-1]))
+
+
+def test_a_layout_that_leaves_the_rotation_loose_is_warned_of(tmp_path, capsys):
+    """Three points 2 mm off a 1 m line fixed the frame's rotation to a few mrad (15 mm at the
+    robot's origin) with a residual RMS of 0.002 mm and no word. The rotation's standard
+    error about its worst axis (from the points' layout and the residuals' noise) is the
+    spread of the fitted rotation over noise draws, and above 0.1 mrad it is warned of;
+    the Table 6.2 square is not."""
+    import warnings
+
+    from calibkit.registration import fit_rotation_std_rad
+
+    line = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.002], [0.5, 0.002, 0.0]])
+    square = mm_to_m(np.array(list(TABLE_6_2_GUIDES_MM.values())))
+    for points, seed in ((line, 1), (square, 2)):
+        np.testing.assert_allclose(fit_rotation_std_rad(points, 1e-5),
+                                   _layout_spread(points, 1e-5, 4000, seed), rtol=0.08)
+    rng = np.random.default_rng(7)
+    measured = {f"P{k}": p + rng.normal(0.0, 1e-5, 3) for k, p in enumerate(line)}
+    with pytest.warns(CalibkitWarning, match=r"the reference points fix the frame's rotation "
+                                             r"to [\d.]+ mrad only"):
+        loose = register(measured, {f"P{k}": p for k, p in enumerate(line)})
+    assert loose.rotation_std_rad > 1e-3
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", CalibkitWarning)
+        tight = register({n: p + rng.normal(0.0, 1e-5, 3) for n, p in
+                          zip(TABLE_6_2_GUIDES_MM, square)},
+                         dict(zip(TABLE_6_2_GUIDES_MM, square)))
+    assert tight.rotation_std_rad < 1e-4 and tight.layout_warning is None
+    guides = tmp_path / "line.csv"
+    guides.write_text("point,x,y,z\n" + "".join(
+        f"{k},{','.join(f'{v * 1e3:.6f}' for v in p)}\n" for k, p in measured.items()))
+    nominal = tmp_path / "line_nominal.csv"
+    nominal.write_text("point,x,y,z\n" + "".join(
+        f"P{k},{','.join(f'{v * 1e3:.6f}' for v in p)}\n" for k, p in enumerate(line)))
+    status = main(["register", "--guides", str(guides), "--nominal", str(nominal), "--out",
+                   str(tmp_path / "frame.json")])
+    err = capsys.readouterr().err
+    assert status == 0, err
+    assert err.startswith("warning: the reference points fix the frame's "
+                                          "rotation") and err.count("\n") == 1
+    document = json.loads((tmp_path / "frame.json").read_text())
+    assert document["rotation_std_mrad"] == pytest.approx(1e3 * loose.rotation_std_rad,
+                                                          rel=0.3)

@@ -39,6 +39,9 @@ def registration_document(registration: Registration, warn_mm: float) -> dict:
                     "residual_norm_mm": float(np.linalg.norm(r))}
                    for name, r in zip(registration.point_names, residuals_mm)],
         "rms_mm": m_to_mm(registration.rms_m),
+        # how well the points' layout fixes the rotation (calibkit.registration.layout_warning)
+        "rotation_std_mrad": None if registration.rotation_std_rad is None
+        else 1e3 * registration.rotation_std_rad,
         "warn_mm": warn_mm,
         "warnings": [name for name, r in zip(registration.point_names, residuals_mm)
                      if np.linalg.norm(r) > warn_mm],
