@@ -828,6 +828,11 @@ MUTANTS = [
     Mutant("a loose registration layout not warned of", "calibkit/registration.py",
            "        if self.rotation_std_rad is None or self.rotation_std_rad <= "
            "MAX_ROTATION_STD_RAD:", "        if True:", (T + "test_registration.py",)),
+    Mutant("a loose tip orientation not read from parameters.json",
+           "calibkit/io/parameters_record.py",
+           "    tip_std = float(tip) / 1e3 if isinstance(tip, (int, float)) and not isinstance(",
+           "    tip_std = None if isinstance(tip, (int, float)) and not isinstance(",
+           (T + "test_tip_orientation.py",)),
 ]
 
 

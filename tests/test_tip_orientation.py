@@ -73,3 +73,34 @@ def test_position_data_that_leave_the_orientation_loose_are_warned_of(ur5_point_
                                       rng=np.random.default_rng(5))
     fixed = ck.identify(ur5, spread, ck.IdentifyOptions(model="complete"), base_known=True)
     assert not any("orientation" in w for w in fixed.warnings)
+
+
+def test_the_record_carries_it_to_fk_and_correct(ur5_point_fits, tmp_path, capsys):
+    """parameters.json records the RMS standard error, and the commands that compute
+    orientations with those parameters (fk here; correct, ik and view read the same record)
+    warn of it; a calibration on pose data records null and nothing is said."""
+    import json
+
+    from calibkit.cli import main
+    from calibkit.identification.tip_orientation import tip_orientation_rms
+
+    ur5, truth, joints, fits = ur5_point_fits
+    fits[0].save(tmp_path / "point", report=False)
+    record = json.loads((tmp_path / "point" / "parameters.json").read_text())
+    assert record["tip_orientation_std_mrad"] == pytest.approx(
+        1e3 * tip_orientation_rms(fits[0].tip_orientation_std_rad), rel=1e-12)
+    poses = ck.simulate_measurements(ur5, joints, truth, rng=np.random.default_rng(8))
+    ck.identify(ur5, poses, base_known=True, warn=False).save(tmp_path / "pose",
+                                                              report=False)
+    assert json.loads((tmp_path / "pose" / "parameters.json").read_text())[
+        "tip_orientation_std_mrad"] is None
+    joints_csv = tmp_path / "q.csv"
+    joints_csv.write_text("q1,q2,q3,q4,q5,q6\n0.1,-1.0,1.2,0.3,0.5,0.2\n")
+    for run, warned in (("point", True), ("pose", False)):
+        status = main(["fk", "--robot", "ur5", "--parameters",
+                       str(tmp_path / run / "parameters.csv"), "--joints", str(joints_csv),
+                       "--out", str(tmp_path / f"{run}_fk.csv")])
+        err = capsys.readouterr().err
+        assert status == 0
+        assert ("calibrated on position data that fix the tip frame's orientation to" in err) \
+            == warned, err

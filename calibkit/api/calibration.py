@@ -409,19 +409,23 @@ class Calibration:
                      "optimistic")]
         return tuple(w for w in found if w is not None)
 
-    @property
-    def _tip_orientation_warning(self) -> str | None:
-        """Position data that leave the calibrated tip frame's orientation loose
+    @cached_property
+    def tip_orientation_std_rad(self) -> np.ndarray | None:
+        """Position data: per identification pose (at most 200), the standard error (rad) of
+        the calibrated tip frame's orientation, which positions fix loosely
         (:mod:`calibkit.identification.tip_orientation`); None for pose data."""
         result = self.result
         if self.measurements.kind is not MeasurementKind.POSITION:
             return None
-        chain = self.run.prepared.chain
-        std = tip_orientation_std_rad(
-            chain, result.space.chain_values(result.estimate), np.asarray(result.free),
-            result.covariance, self.run.prepared.measurements.joints[
-                list(self.run.identification_rows)])
-        return tip_orientation_warning(std, self.robot.chain.tip_name)
+        return tip_orientation_std_rad(
+            self.run.prepared.chain, result.space.chain_values(result.estimate),
+            np.asarray(result.free), result.covariance,
+            self.run.prepared.measurements.joints[list(self.run.identification_rows)])
+
+    @property
+    def _tip_orientation_warning(self) -> str | None:
+        std = self.tip_orientation_std_rad
+        return None if std is None else tip_orientation_warning(std, self.robot.chain.tip_name)
 
     def _emit_warnings(self) -> Calibration:
         for text in self.warnings:

@@ -15,6 +15,7 @@ from calibkit.export.compliance_companion import COMPANION_NAME, compliance_comp
 from calibkit.identification.accuracy import RMS_ROWS, rms_report
 from calibkit.identification.problem import CalibrationProblem
 from calibkit.identification.summary import identification_summary, seconds_summary
+from calibkit.identification.tip_orientation import tip_orientation_rms
 from calibkit.io.atomic import write_folder
 from calibkit.io.csv_table import format_csv, format_number
 from calibkit.io.files import describe_inputs
@@ -149,7 +150,8 @@ def calibration_files(calibration: Calibration, inputs: dict[str, str],
     document = parameter_document(calibration.robot.name, calibration.robot.chain, space.table,
                                   calibration.values, result.model,
                                   calibration.options.compliance.setup, calibration.status(),
-                                  calibration.run.prepared.identify_base)
+                                  calibration.run.prepared.identify_base,
+                                  tip_orientation_rms(calibration.tip_orientation_std_rad))
     files = {"parameters.csv": parameters, "parameters.json": parameters_json(document),
              "parameters.yaml": parameters_yaml(document), "summary.json": json_text(summary),
              "calibrated.urdf": calibration.to_urdf().text}

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import warnings
+
 import click
 import numpy as np
 
@@ -9,7 +11,8 @@ from calibkit.cli.compliance_options import compliance_setup_of
 from calibkit.cli.types import NUMBER, POSITIVE, number_range
 from calibkit.dynamics.joint_compliance import JointCompliance, warn_of_compliances_at_use
 from calibkit.dynamics.setup import ComplianceSetup
-from calibkit.errors import InputError
+from calibkit.errors import CalibkitWarning, InputError
+from calibkit.identification.tip_orientation import recorded_tip_orientation_warning
 from calibkit.io.columns import read_joints
 from calibkit.io.csv_table import CsvTable
 from calibkit.io.parameters_csv import read_compliance_rows, read_parameters
@@ -71,7 +74,8 @@ def measure_options(function):
 
 
 def joint_compliance_of(robot: Robot, parameters_path: str | None, payload_text: str | None,
-                        gravity_text: str | None, record: CalibrationRecord | None = None
+                        gravity_text: str | None, record: CalibrationRecord | None = None,
+                        orientations: bool = True
                         ) -> tuple[JointCompliance | None, ComplianceSetup]:
     """The compliances of a parameters file (None when it has none) under --payload and
     --gravity, and that set-up (the payload at use; gravity by default along the direction
@@ -79,10 +83,16 @@ def joint_compliance_of(robot: Robot, parameters_path: str | None, payload_text:
     --payload is given without them, when they were identified with a payload and no
     --payload is given (a payload forgotten deflects nothing), or when --gravity is given
     more than GRAVITY_CHANGE_DEG (:mod:`calibkit.io.parameters_record`) from the identified
-    direction. ``record``: parameters.json's
-    (:func:`read_record`), if the caller has read it already."""
+    direction; and, for a command that computes ``orientations`` (fk, ik, correct; not
+    view), when parameters.json records that position data left the tip frame's orientation
+    loose. ``record``: parameters.json's (:func:`read_record`), if the caller has read it
+    already."""
     if record is None:
         record = read_record(parameters_path, robot.chain.joint_names)  # once
+    loose = recorded_tip_orientation_warning(record.tip_orientation_std_rad,
+                                             str(parameters_path))
+    if loose is not None and orientations:
+        warnings.warn(loose, CalibkitWarning, stacklevel=2)
     setup = compliance_setup_of(payload_text, gravity_at_use(gravity_text, record.gravity))
     return _compliance_under(robot, parameters_path, payload_text, gravity_text, record,
                              setup), setup

@@ -119,7 +119,8 @@ def view_command(robot_spec, base, tip, parameters_path, length_unit, ignore_joi
     record = read_record(parameters_path, robot.chain.joint_names)
     inputs = SceneInputs(robot=robot, calibrated_values=values, measurements=measurements,
                          compliance=joint_compliance_of(robot, parameters_path, payload_text,
-                                                        gravity_text, record)[0],
+                                                        gravity_text, record,
+                                                        orientations=False)[0],
                          base_identified=record.base_identified is not False,
                          marker_offsets_m=offsets, error_scale=error_scale,
                          sensor_m=None if sensor is None else mm_to_m(parse_triple(sensor,

@@ -52,13 +52,18 @@ def tip_orientation_std_rad(chain: KinematicChain, values: np.ndarray, free: np.
     return np.sqrt(np.maximum(variance, 0.0))
 
 
+def tip_orientation_rms(std_rad: np.ndarray | None) -> float | None:
+    """The RMS over the poses of :func:`tip_orientation_std_rad` (rad); None for none."""
+    if std_rad is None or len(std_rad) == 0:
+        return None
+    return float(np.sqrt(np.mean(np.square(std_rad))))
+
+
 def tip_orientation_warning(std_rad: np.ndarray, tip_name: str) -> str | None:
     """The warning for position data whose calibrated tip orientation is known to worse
     than WARN_RAD (RMS over the poses), or None."""
-    if len(std_rad) == 0:
-        return None
-    rms = float(np.sqrt(np.mean(std_rad ** 2)))
-    if rms <= WARN_RAD:
+    rms = tip_orientation_rms(std_rad)
+    if rms is None or rms <= WARN_RAD:
         return None
     return (f"position data do not fix the orientation of the calibrated tip frame "
             f"'{tip_name}': its standard error is {1e3 * rms:.3g} mrad RMS over the "
@@ -66,3 +71,14 @@ def tip_orientation_warning(std_rad: np.ndarray, tip_name: str) -> str | None:
             "orientations of fk and correct, and a tool mounted later, carry it; measure "
             "three markers spread on the tool, or a 6-DoF probe, to calibrate the "
             "orientation")
+
+
+def recorded_tip_orientation_warning(std_rad: float | None, source: str) -> str | None:
+    """The warning for parameters (``source``) whose record (parameters.json) states the tip
+    orientation's standard error ``std_rad`` (rad, RMS) above WARN_RAD, or None: the
+    orientations computed with them (fk, correct's targets) carry it."""
+    if std_rad is None or std_rad <= WARN_RAD:
+        return None
+    return (f"{source}: calibrated on position data that fix the tip frame's orientation to "
+            f"{1e3 * std_rad:.3g} mrad only (standard error, RMS over its poses): the "
+            "orientations computed with it carry that error")

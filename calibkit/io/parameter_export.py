@@ -53,13 +53,17 @@ def _constant(transform: pin.SE3) -> dict:
 def parameter_document(robot_name: str, chain: KinematicChain, table: ParameterTable,
                        values: np.ndarray, model: str,
                        compliance_setup: ComplianceSetup | None = None,
-                       status: list[str] | None = None, base_identified: bool = True) -> dict:
+                       status: list[str] | None = None, base_identified: bool = True,
+                       tip_orientation_std_rad: float | None = None) -> dict:
     """The document of parameters.json/.yaml; with compliances in ``table``, a
     ``compliance`` block (``compliance_document``) with the payload and gravity of
     ``compliance_setup`` (the set-up they were identified with) and ``status`` per table
     parameter if given. ``base_frame`` says what base_* are: ``identified``, the measurement
     frame the fit found; ``given`` (a known base, a registration), joint 1's place on the
-    robot's base link (:func:`calibkit.export.calibrated_urdf.calibrated_urdf`)."""
+    robot's base link (:func:`calibkit.export.calibrated_urdf.calibrated_urdf`).
+    ``tip_orientation_std_rad``: position data's standard error of the calibrated tip
+    frame's orientation (RMS over the poses; None for pose data), as
+    ``tip_orientation_std_mrad``."""
     groups: dict[str, dict[str, float]] = {}
     for parameter, value in zip(table, values):
         if parameter.is_compliance:
@@ -85,6 +89,8 @@ def parameter_document(robot_name: str, chain: KinematicChain, table: ParameterT
         "joints": [{"name": n, "type": t.value} for n, t in zip(chain.joint_names,
                                                                chain.joint_types)],
         "base_frame": "identified" if base_identified else "given",
+        "tip_orientation_std_mrad": None if tip_orientation_std_rad is None
+        else 1e3 * float(tip_orientation_std_rad),
         "base_fixed": _constant(constants[0]) if constants else None,
         "tool_fixed": _constant(tool_constants[-1]) if tool_constants else None,
         "links": groups,

@@ -25,6 +25,8 @@ class CalibrationRecord:
     payload_kg: float | None = None
     gravity: np.ndarray | None = None
     base_identified: bool | None = None
+    # position data: the calibrated tip frame's orientation standard error (rad, RMS)
+    tip_orientation_std_rad: float | None = None
 
 
 def record_path(parameters_path: str | Path) -> Path:
@@ -68,9 +70,12 @@ def read_record(parameters_path: str | Path | None,
                          f"{', '.join(joint_names)}: a parameters.json of another "
                          f"calibration beside this parameters file? {_WHAT}", file=str(path))
     base = {"identified": True, "given": False}.get(str(document.get("base_frame")))
+    tip = document.get("tip_orientation_std_mrad")
+    tip_std = float(tip) / 1e3 if isinstance(tip, (int, float)) and not isinstance(
+        tip, bool) and np.isfinite(tip) and tip >= 0 else None
     compliance = document.get("compliance")
     if compliance is None:
-        return CalibrationRecord(base_identified=base)
+        return CalibrationRecord(base_identified=base, tip_orientation_std_rad=tip_std)
     identified_with = compliance.get("identified_with") if isinstance(compliance, dict) \
         else None
     if not isinstance(identified_with, dict):
@@ -85,7 +90,7 @@ def read_record(parameters_path: str | Path | None,
         raise InputError("'gravity_direction_base' should be a non-zero direction x, y, z, "
                          f"got {identified_with.get('gravity_direction_base')!r}: {_WHAT}",
                          file=str(path))
-    return CalibrationRecord(float(mass) if mass > 0 else None, direction, base)
+    return CalibrationRecord(float(mass) if mass > 0 else None, direction, base, tip_std)
 
 
 def _recorded_joints(joints: object) -> tuple[str, ...] | None:

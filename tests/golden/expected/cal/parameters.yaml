@@ -21,6 +21,7 @@ joints:
 - name: q6
   type: revolute
 base_frame: given
+tip_orientation_std_mrad: null
 base_fixed:
   xyz_mm:
   - 0.0
