@@ -59,18 +59,19 @@ def tip_orientation_rms(std_rad: np.ndarray | None) -> float | None:
     return float(np.sqrt(np.mean(np.square(std_rad))))
 
 
-def tip_orientation_warning(std_rad: np.ndarray, tip_name: str) -> str | None:
-    """The warning for position data whose calibrated tip orientation is known to worse
-    than WARN_RAD (RMS over the poses), or None."""
+def tip_orientation_warning(std_rad: np.ndarray, tip_name: str, markers: int = 1
+                            ) -> str | None:
+    """The warning for position data of ``markers`` points whose calibrated tip orientation
+    is known to worse than WARN_RAD (RMS over the poses), or None."""
     rms = tip_orientation_rms(std_rad)
     if rms is None or rms <= WARN_RAD:
         return None
+    remedy = "three markers spread on the tool" if markers < 3 else "markers farther apart"
     return (f"position data do not fix the orientation of the calibrated tip frame "
             f"'{tip_name}': its standard error is {1e3 * rms:.3g} mrad RMS over the "
             f"identification poses ({1e3 * float(std_rad.max()):.3g} mrad at worst), so the "
             "orientations of fk and correct, and a tool mounted later, carry it; measure "
-            "three markers spread on the tool, or a 6-DoF probe, to calibrate the "
-            "orientation")
+            f"{remedy}, or a 6-DoF probe, to calibrate the orientation")
 
 
 def recorded_tip_orientation_warning(std_rad: float | None, source: str) -> str | None:
