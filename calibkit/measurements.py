@@ -330,8 +330,8 @@ def measurements_from_table(table: CsvTable, chain: KinematicChain, length_unit:
                                          scale) for k in chosen], axis=1)
         marker_ids = tuple(chosen)
     else:
-        raise InputError("no measurement columns: expected x, y, z (and gx, gy, gz) or "
-                         "x1, y1, z1, ...", file=table.source)
+        raise InputError("no measurement columns: expected x, y, z (and gx, gy, gz or qw, "
+                         "qx, qy, qz) or x1, y1, z1, ...", file=table.source)
     rotations = None
     if orientation is not None:
         rotations = read_rotations(table, orientation)

@@ -28,9 +28,11 @@ class Registration:
     robot_T_tracker: pin.SE3
     point_names: tuple[str, ...]
     residuals: np.ndarray
-    # the rotation's standard error about its worst axis (rad; fit_rotation_std_rad), None
-    # where not computed
+    # the rotation's standard error about its worst axis (rad; fit_rotation_std_rad) and the
+    # points' smallest moment arm about an axis through their centroid (m; rotation_lever_m),
+    # None where not computed
     rotation_std_rad: float | None = None
+    lever_m: float | None = None
 
     @property
     def rms_m(self) -> float:
@@ -39,15 +41,20 @@ class Registration:
 
     @property
     def layout_warning(self) -> str | None:
-        """A warning where the points' layout leaves the rotation loose (its standard error
-        above MAX_ROTATION_STD_RAD about the worst axis), else None."""
-        if self.rotation_std_rad is None or self.rotation_std_rad <= MAX_ROTATION_STD_RAD:
+        """A warning where the points' layout leaves the rotation loose: their smallest
+        moment arm below MIN_LEVER_M and the rotation's standard error above
+        MAX_ROTATION_STD_RAD about the worst axis; else None. (A good layout with noisy
+        points is not warned of here: with the 3n - 6 degrees of freedom of a few points the
+        noise estimate scatters, and a point's residual beyond --warn-mm names it.)"""
+        if self.rotation_std_rad is None or self.lever_m is None \
+                or self.lever_m >= MIN_LEVER_M or self.rotation_std_rad <= MAX_ROTATION_STD_RAD:
             return None
         return (f"the reference points fix the frame's rotation to "
                 f"{1e3 * self.rotation_std_rad:.3g} mrad only (standard error about the worst "
                 f"axis, at a point noise of {m_to_mm(point_noise_m(self.residuals)):.3g} mm): "
                 f"{1e3 * self.rotation_std_rad:.3g} mm at 1 m from the points. They lie "
-                "nearly on a line, or close together; measure three or more points far apart "
+                f"nearly on a line, or close together (a moment arm of "
+                f"{m_to_mm(self.lever_m):.3g} mm); measure three or more points far apart "
                 "and not on one line")
 
 
@@ -57,6 +64,9 @@ MIN_POINT_NOISE_M = 5e-6
 # a rotation looser than this (rad, one standard error) is warned of: 0.1 mm at 1 m, the
 # default --warn-mm on a point
 MAX_ROTATION_STD_RAD = 1e-4
+# a layout whose smallest moment arm is below this (m) is a line or a cluster: at a tracker's
+# 5 um it alone leaves 0.05 mrad (the Table 6.2 guides: 570 mm)
+MIN_LEVER_M = 0.1
 
 
 def point_noise_m(residuals: np.ndarray) -> float:
@@ -67,14 +77,20 @@ def point_noise_m(residuals: np.ndarray) -> float:
     return max(estimate, MIN_POINT_NOISE_M)
 
 
-def fit_rotation_std_rad(points: np.ndarray, noise_m: float) -> float:
-    """The standard error (rad) about the worst axis of a rigid fit's rotation to ``points``
-    (n, 3) measured with ``noise_m`` per coordinate: noise / sqrt(the smallest eigenvalue of
-    sum_i [d_i]x^T [d_i]x), d_i the points about their centroid."""
+def rotation_lever_m(points: np.ndarray) -> float:
+    """The smallest moment arm (m) of ``points`` (n, 3) about an axis through their
+    centroid: sqrt of the smallest eigenvalue of sum_i [d_i]x^T [d_i]x, d_i the points about
+    their centroid (0 for points on a line)."""
     centred = points - points.mean(axis=0)
     moments = np.sum(centred ** 2) * np.eye(3) - centred.T @ centred
-    smallest = float(np.linalg.eigvalsh(moments)[0])
-    return float("inf") if smallest <= 0.0 else noise_m / np.sqrt(smallest)
+    return float(np.sqrt(max(float(np.linalg.eigvalsh(moments)[0]), 0.0)))
+
+
+def fit_rotation_std_rad(points: np.ndarray, noise_m: float) -> float:
+    """The standard error (rad) about the worst axis of a rigid fit's rotation to ``points``
+    (n, 3) measured with ``noise_m`` per coordinate: noise / :func:`rotation_lever_m`."""
+    lever = rotation_lever_m(points)
+    return float("inf") if lever <= 0.0 else noise_m / lever
 
 
 def rigid_fit(source: np.ndarray, target: np.ndarray) -> pin.SE3:
@@ -144,7 +160,8 @@ def register(measured_tracker_m: dict[str, np.ndarray], nominal_robot_m: dict[st
     robot_T_tracker = rigid_fit(measured, nominal)
     residuals = nominal - (measured @ robot_T_tracker.rotation.T + robot_T_tracker.translation)
     registration = Registration(robot_T_tracker, names, residuals,
-                                fit_rotation_std_rad(nominal, point_noise_m(residuals)))
+                                fit_rotation_std_rad(nominal, point_noise_m(residuals)),
+                                rotation_lever_m(nominal))
     spread = float(np.sqrt(np.mean(np.sum((nominal - nominal.mean(axis=0)) ** 2, axis=1))))
     if registration.rms_m > MAX_RESIDUAL_SHARE * spread:
         raise InputError(

@@ -826,13 +826,30 @@ MUTANTS = [
            "    if False and options is not None and options.identify_base and (registration "
            "is not None", (T + "test_api_arguments.py",)),
     Mutant("a loose registration layout not warned of", "calibkit/registration.py",
-           "        if self.rotation_std_rad is None or self.rotation_std_rad <= "
-           "MAX_ROTATION_STD_RAD:", "        if True:", (T + "test_registration.py",)),
+           "                or self.lever_m >= MIN_LEVER_M or self.rotation_std_rad <= "
+           "MAX_ROTATION_STD_RAD:", "                or True:", (T + "test_registration.py",)),
+    Mutant("a noisy good layout warned of as loose", "calibkit/registration.py",
+           "                or self.lever_m >= MIN_LEVER_M or self.rotation_std_rad <= ",
+           "                or self.rotation_std_rad <= ", (T + "test_registration.py",)),
+    Mutant("the registration noise without its 6 fitted parameters",
+           "calibkit/registration.py", "    redundancy = 3 * len(residuals) - 6",
+           "    redundancy = 3 * len(residuals)", (T + "test_registration.py",)),
+    Mutant("a measured quaternion kept unprefixed by fk", "calibkit/cli/kinematics.py",
+           "    kept = [INPUT_PREFIX + c if c in (*POSE_COLUMNS, *QUATERNION_COLUMNS) else c",
+           "    kept = [INPUT_PREFIX + c if c in POSE_COLUMNS else c",
+           (T + "test_cli_kinematics.py",)),
     Mutant("a loose tip orientation not read from parameters.json",
            "calibkit/io/parameters_record.py",
            "    tip_std = float(tip) / 1e3 if isinstance(tip, (int, float)) and not isinstance(",
            "    tip_std = None if isinstance(tip, (int, float)) and not isinstance(",
            (T + "test_tip_orientation.py",)),
+    Mutant("view warns of a loose tip orientation", "calibkit/cli/view.py",
+           "                                                        orientations=False)[0],",
+           "                                                        orientations=True)[0],",
+           (T + "test_tip_orientation.py",)),
+    Mutant("a malformed tip orientation record read as none",
+           "calibkit/io/parameters_record.py", "    if tip is not None and tip_std is None:",
+           "    if False:", (T + "test_tip_orientation.py",)),
 ]
 
 

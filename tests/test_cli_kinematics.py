@@ -185,3 +185,18 @@ def test_fk_keeps_an_input_pose_beside_the_computed_one(tmp_path, joints_csv, ca
                       capsys)
     assert status == 2 and "column 'input_x' would appear twice in the output" in err
     assert not (tmp_path / "x.csv").exists()
+
+
+def test_fk_keeps_a_measured_quaternion_as_input_columns(tmp_path, capsys):
+    """A measurement file's orientation as qw, qx, qy, qz is kept as input_qw, ... like its
+    gx, gy, gz (it had stayed unprefixed beside the computed pose: the output then held two
+    orientations, which ik refused)."""
+    path = write(tmp_path / "m.csv", "q1,q2,q3,q4,q5,q6,x,y,z,qw,qx,qy,qz\n"
+                                     "0,0,0,0,0,0,1,2,3,1,0,0,0\n")
+    assert run(["fk", "--joints", path, "--out", tmp_path / "poses.csv"], capsys)[0] == 0
+    assert list(read_rows(tmp_path / "poses.csv")[0]) == [
+        "q1", "q2", "q3", "q4", "q5", "q6", "input_x", "input_y", "input_z", "input_qw",
+        "input_qx", "input_qy", "input_qz", "x", "y", "z", "gx", "gy", "gz"]
+    status, err = run(["ik", "--poses", tmp_path / "poses.csv", "--out", tmp_path / "q.csv"],
+                      capsys)
+    assert status == 0, err

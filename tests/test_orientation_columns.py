@@ -66,6 +66,10 @@ def test_quaternions_are_read_as_the_rotations_they_are(poses, tmp_path):
 @pytest.mark.parametrize("columns, change, message", [
     (["rx", "ry", "rz"], None, "columns rx, ry, rz look like an orientation"),
     (["A", "B", "C"], None, "columns A, B, C look like an orientation"),
+    (["rot_x", "Rot_Y", "rot z"], None, "columns rot_x, Rot_Y, rot z look like an orientation"),
+    (["W", "P", "R"], None, "columns W, P, R look like an orientation"),
+    (["quat_w", "quat_x", "quat_y", "quat_z"], None, "columns quat_w, quat_x, quat_y, quat_z "
+                                                     "look like an orientation"),
     (["qw", "qx", "qy"], None, "orientation needs qw, qx, qy, qz; missing qz"),
     (["gx", "gy", "gz", "qw", "qx", "qy", "qz"], None, "two orientations"),
     (["qw", "qx", "qy", "qz"], 1.01, "line 3, column 'qw': qw, qx, qy, qz must be a unit "
@@ -79,7 +83,8 @@ def test_an_orientation_calibkit_does_not_read_is_refused(columns, change, messa
               "B": angles[:, 1], "C": angles[:, 2], "gx": angles[:, 0], "gy": angles[:, 1],
               "gz": angles[:, 2], "qw": quaternions[:, 3], "Q_W": quaternions[:, 3],
               "qx": quaternions[:, 0], "qy": quaternions[:, 1], "qz": quaternions[:, 2]}
-    cells = np.column_stack([joints, positions, *[values[c] for c in columns]])
+    cells = np.column_stack([joints, positions, *[values.get(c, angles[:, k % 3])
+                                                  for k, c in enumerate(columns)]])
     if change is not None:
         cells[1, 9:] *= change / np.linalg.norm(cells[1, 9:])
     path = tmp_path / "m.csv"
@@ -88,3 +93,15 @@ def test_an_orientation_calibkit_does_not_read_is_refused(columns, change, messa
                           capsys)
     assert status == 2 and message in err and err.count("\n") == 1, err
     assert not (tmp_path / "out").exists()
+
+
+def test_a_joint_named_like_an_orientation_column_is_a_joint(tmp_path):
+    """A URDF joint named qx (its column the joint's) is not a partial quaternion."""
+    from calibkit.io.orientation_columns import orientation_columns
+
+    path = tmp_path / "m.csv"
+    path.write_text("qx,q2,x,y,z\n0.1,0.2,1,2,3\n")
+    table = CsvTable.read(str(path))
+    assert orientation_columns(table, ("qx", "q2")) is None
+    with pytest.raises(ck.InputError, match="orientation needs qw, qx, qy, qz; missing qw"):
+        orientation_columns(table)

@@ -77,10 +77,8 @@ def test_rejects_degenerate_nominal_points_and_a_fit_that_pairs_nothing():
             left = targets - (points @ frame.rotation.T + frame.translation)
             noise *= share * spread / np.sqrt(np.mean(np.sum(left ** 2, axis=1)))
         noisy = dict(zip(names, targets + noise))
-        if passes:  # (16 mm of noise leaves the rotation loose: warned of)
-            with pytest.warns(CalibkitWarning, match="fix the frame's rotation to"):
-                assert register(noisy, nominal).rms_m == pytest.approx(share * spread,
-                                                                       rel=1e-6)
+        if passes:
+            assert register(noisy, nominal).rms_m == pytest.approx(share * spread, rel=1e-6)
         else:
             with pytest.raises(InputError, match="15% of their spread"):
                 register(noisy, nominal)
@@ -208,6 +206,21 @@ def test_a_layout_that_leaves_the_rotation_loose_is_warned_of(tmp_path, capsys):
                           zip(TABLE_6_2_GUIDES_MM, square)},
                          dict(zip(TABLE_6_2_GUIDES_MM, square)))
     assert tight.rotation_std_rad < 1e-4 and tight.layout_warning is None
+    # a good layout with noisy points is no layout to warn of: the guides at 0.05 mm (the
+    # rotation's standard error 0.09 mrad, the noise estimate of 6 degrees of freedom
+    # scattering past 0.1 mrad in a quarter of the draws) never warn; the noise estimate
+    # itself is right on average (its mean square is the noise's)
+    from calibkit.registration import point_noise_m
+
+    estimates = []
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", CalibkitWarning)
+        for _ in range(300):
+            noisy = register({n: p + rng.normal(0.0, 5e-5, 3) for n, p in
+                              zip(TABLE_6_2_GUIDES_MM, square)},
+                             dict(zip(TABLE_6_2_GUIDES_MM, square)))
+            estimates.append(point_noise_m(noisy.residuals))
+    assert np.sqrt(np.mean(np.square(estimates))) == pytest.approx(5e-5, rel=0.05)
     guides = tmp_path / "line.csv"
     guides.write_text("point,x,y,z\n" + "".join(
         f"{k},{','.join(f'{v * 1e3:.6f}' for v in p)}\n" for k, p in measured.items()))

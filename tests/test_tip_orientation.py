@@ -77,7 +77,7 @@ def test_position_data_that_leave_the_orientation_loose_are_warned_of(ur5_point_
 
 def test_the_record_carries_it_to_fk_and_correct(ur5_point_fits, tmp_path, capsys):
     """parameters.json records the RMS standard error, and the commands that compute
-    orientations with those parameters (fk here; correct, ik and view read the same record)
+    orientations with those parameters (fk here, ik below; correct reads the same record)
     warn of it; a calibration on pose data records null and nothing is said."""
     import json
 
@@ -104,3 +104,33 @@ def test_the_record_carries_it_to_fk_and_correct(ur5_point_fits, tmp_path, capsy
         assert status == 0
         assert ("calibrated on position data that fix the tip frame's orientation to" in err) \
             == warned, err
+
+
+def test_ik_warns_of_it_view_does_not_and_a_broken_record_is_refused(ur5_point_fits, tmp_path,
+                                                                      capsys):
+    import json
+
+    from calibkit.cli import main
+
+    ur5, _, joints, fits = ur5_point_fits
+    fits[0].save(tmp_path / "point", report=False)
+    parameters = str(tmp_path / "point" / "parameters.csv")
+    poses = tmp_path / "poses.csv"
+    pose = ck.forward_kinematics(ur5, joints[:1])[0]
+    poses.write_text("x,y,z,qw,qx,qy,qz\n" + ",".join(
+        f"{v:.9f}" for v in (*1e3 * pose.translation,
+                             *pin.Quaternion(pose.rotation).coeffs()[[3, 0, 1, 2]])) + "\n")
+    assert main(["ik", "--robot", "ur5", "--parameters", parameters, "--poses", str(poses),
+                 "--out", str(tmp_path / "q.csv")]) == 0
+    assert "fix the tip frame's orientation to" in capsys.readouterr().err
+    assert main(["view", "--robot", "ur5", "--parameters", parameters, "--joints",
+                 str(tmp_path / "q.csv"), "--html", str(tmp_path / "scene.html")]) == 0
+    assert "orientation" not in capsys.readouterr().err
+    record = tmp_path / "point" / "parameters.json"
+    document = json.loads(record.read_text())
+    document["tip_orientation_std_mrad"] = "loose"
+    record.write_text(json.dumps(document))
+    assert main(["ik", "--robot", "ur5", "--parameters", parameters, "--poses", str(poses),
+                 "--out", str(tmp_path / "q2.csv")]) == 2
+    assert "'tip_orientation_std_mrad' should be a standard error >= 0 (mrad) or null, got " \
+           "'loose'" in capsys.readouterr().err

@@ -425,8 +425,7 @@ class Calibration:
     @property
     def _tip_orientation_warning(self) -> str | None:
         std = self.tip_orientation_std_rad
-        return None if std is None else tip_orientation_warning(
-            std, self.robot.chain.tip_name, len(self.result.space.marker_ids))
+        return None if std is None else tip_orientation_warning(std, self.robot.chain.tip_name)
 
     def _emit_warnings(self) -> Calibration:
         for text in self.warnings:

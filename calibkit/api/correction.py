@@ -41,7 +41,8 @@ class Targets:
 
 
 def read_targets(path: str, robot: Robot, length_unit: str = "mm") -> Targets:
-    """A targets CSV: ``x, y, z, gx, gy, gz`` and optionally ``branch`` or ABB ``cf1, cf4,
+    """A targets CSV: ``x, y, z`` and ``gx, gy, gz`` or ``qw, qx, qy, qz``
+    (:mod:`calibkit.io.orientation_columns`), and optionally ``branch`` or ABB ``cf1, cf4,
     cf6, cfx``; positions implausible for the robot's reach are an error naming
     `length_unit`."""
     robot = robot_argument(robot)

@@ -34,9 +34,10 @@ from calibkit.workflows.correct import Correction, JumpLimit
 @click.option("--parameters", "parameters_path", required=True, type=click.Path(dir_okay=False),
               help="parameters.csv of the calibrated robot.")
 @click.option("--targets", "targets_path", required=True, type=click.Path(dir_okay=False),
-              help="Desired poses x, y, z (mm), gx, gy, gz (rad) in the parameters' "
-                   "reference frame (the robot frame after --registration or --base-known; "
-                   "the measurement frame when identify found the base); each target's arm "
+              help="Desired poses x, y, z (mm), gx, gy, gz (rad; or qw, qx, qy, qz) in the "
+                   "parameters' reference frame (the robot frame after --registration or "
+                   "--base-known; the measurement frame when identify found the base); each "
+                   "target's arm "
                    "configuration in an optional 'branch' (0..7) or ABB 'cf1,cf4,cf6,cfx' "
                    "columns.")
 @click.option("--seed-joints", "seed_path", default=None, type=click.Path(dir_okay=False),

@@ -27,6 +27,7 @@ from calibkit.io.columns import (
     read_poses,
 )
 from calibkit.io.csv_table import CsvTable, format_csv, format_number
+from calibkit.io.orientation_columns import QUATERNION_COLUMNS
 from calibkit.kinematics.compliant import calibrated_model
 from calibkit.kinematics.inverse import inverse_kinematics
 from calibkit.kinematics.reach import check_target_units
@@ -55,9 +56,10 @@ def fk_command(robot_spec, base, tip, parameters_path, length_unit, ignore_joint
     compliance = joint_compliance_of(robot, parameters_path, payload_text, gravity_text)[0]
     model = calibrated_model(robot.chain, values, compliance)
     warn_of_unmodelled_load(compliance, q)
-    # every input column is kept; one named as a pose column (a measurement file's measured
-    # pose) under the prefix INPUT_PREFIX, beside the computed one
-    kept = [INPUT_PREFIX + c if c in POSE_COLUMNS else c for c in table.header]
+    # every input column is kept; one named as a pose column or a quaternion's (a
+    # measurement file's measured pose) under the prefix INPUT_PREFIX, beside the computed one
+    kept = [INPUT_PREFIX + c if c in (*POSE_COLUMNS, *QUATERNION_COLUMNS) else c
+            for c in table.header]
     if len(set(kept)) < len(kept):
         twice = next(c for c in kept if kept.count(c) > 1)
         raise InputError(f"column '{twice}' would appear twice in the output: its pose columns "
@@ -74,7 +76,8 @@ def fk_command(robot_spec, base, tip, parameters_path, length_unit, ignore_joint
 @parameters_option
 @length_unit_option
 @click.option("--poses", "poses_path", required=True, type=click.Path(dir_okay=False),
-              help="Pose CSV (x, y, z in mm; gx, gy, gz in rad, Z-Y-X).")
+              help="Pose CSV (x, y, z in mm; gx, gy, gz in rad, Z-Y-X, or a unit "
+                   "quaternion qw, qx, qy, qz).")
 @click.option("--seed-joints", "seed_path", default=None, type=click.Path(dir_okay=False),
               help="Joints CSV, one row per pose: return only the branch nearest each seed.")
 @click.option("--out", "out_path", required=True, type=click.Path(dir_okay=False),

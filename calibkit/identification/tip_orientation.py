@@ -6,7 +6,9 @@ errors of many mrad, and the calibrated tip frame's orientation, which fk and co
 be worse than the nominal robot's (an IRB 6600 calibrated on x, y, z data: 45 mrad off, from
 7 mrad before). The orientation's standard error per pose is the propagation of the
 identified parameters' covariance through the tip rotation's derivative, by central
-differences of the forward kinematics.
+differences of the forward kinematics. It takes the parameters that are not identified
+(fixed, or not identifiable from positions: the tool's rotation, with markers the tool frame
+itself) as exact: they stay at their nominal values, and their own error comes on top.
 """
 
 from __future__ import annotations
@@ -59,19 +61,19 @@ def tip_orientation_rms(std_rad: np.ndarray | None) -> float | None:
     return float(np.sqrt(np.mean(np.square(std_rad))))
 
 
-def tip_orientation_warning(std_rad: np.ndarray, tip_name: str, markers: int = 1
-                            ) -> str | None:
-    """The warning for position data of ``markers`` points whose calibrated tip orientation
-    is known to worse than WARN_RAD (RMS over the poses), or None."""
+def tip_orientation_warning(std_rad: np.ndarray, tip_name: str) -> str | None:
+    """The warning for position data whose calibrated tip orientation is known to worse
+    than WARN_RAD (RMS over the poses), or None."""
     rms = tip_orientation_rms(std_rad)
     if rms is None or rms <= WARN_RAD:
         return None
-    remedy = "three markers spread on the tool" if markers < 3 else "markers farther apart"
     return (f"position data do not fix the orientation of the calibrated tip frame "
-            f"'{tip_name}': its standard error is {1e3 * rms:.3g} mrad RMS over the "
-            f"identification poses ({1e3 * float(std_rad.max()):.3g} mrad at worst), so the "
-            "orientations of fk and correct, and a tool mounted later, carry it; measure "
-            f"{remedy}, or a 6-DoF probe, to calibrate the orientation")
+            f"'{tip_name}': the identified parameters leave it {1e3 * rms:.3g} mrad RMS "
+            f"(standard error over the identification poses, {1e3 * float(std_rad.max()):.3g} "
+            "mrad at worst; the parameters positions cannot identify, such as the tool's "
+            "rotation, stay nominal and add their own error), so the orientations of fk and "
+            "correct, and a tool mounted later, carry it; a 6-DoF probe calibrates the "
+            "orientation (markers spread on the tool fix the wrist's, not the tool frame's)")
 
 
 def recorded_tip_orientation_warning(std_rad: float | None, source: str) -> str | None:
@@ -81,5 +83,5 @@ def recorded_tip_orientation_warning(std_rad: float | None, source: str) -> str 
     if std_rad is None or std_rad <= WARN_RAD:
         return None
     return (f"{source}: calibrated on position data that fix the tip frame's orientation to "
-            f"{1e3 * std_rad:.3g} mrad only (standard error, RMS over its poses): the "
-            "orientations computed with it carry that error")
+            f"{1e3 * std_rad:.3g} mrad only (standard error of the identified parameters, RMS "
+            "over its poses): the orientations computed with it carry that error")

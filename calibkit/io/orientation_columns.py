@@ -27,10 +27,13 @@ QUATERNION_NORM_TOLERANCE = 1e-3
 # what a Z-Y-X angle can be: within one turn (larger: degrees, or not an angle)
 MAX_EULER_ANGLE_RAD = 2.0 * np.pi
 DEGREES_HINT = "; are these degrees?"
-# orientation triples of other conventions: a file with one of them and neither of the
-# above is refused (its orientation would be ignored)
-OTHER_CONVENTIONS = (("rx", "ry", "rz"), ("roll", "pitch", "yaw"), ("a", "b", "c"),
-                     ("rotx", "roty", "rotz"), ("yaw", "pitch", "roll"))
+# orientation columns of other conventions, by their names in lower case without "_" and
+# spaces: a file with all of one of them and neither of the above is refused (its
+# orientation would be ignored). Controllers' and trackers' exports: rx, ry, rz or rot_x..;
+# roll, pitch, yaw; KUKA's A, B, C; Fanuc's W, P, R; alpha, beta, gamma; quat_w..quat_z.
+OTHER_CONVENTIONS = (("rx", "ry", "rz"), ("rotx", "roty", "rotz"), ("roll", "pitch", "yaw"),
+                     ("a", "b", "c"), ("w", "p", "r"), ("alpha", "beta", "gamma"),
+                     ("quatw", "quatx", "quaty", "quatz"))
 ACCEPTED = ("gx, gy, gz (Z-Y-X Euler angles, rad) or qw, qx, qy, qz (a unit quaternion, "
             "scalar first)")
 
@@ -42,9 +45,9 @@ def orientation_columns(table: CsvTable, joint_columns: Collection[str] = ()
     for a triple of another convention (``joint_columns``, the joints' own names, excepted)."""
     found = []
     for columns in (EULER_COLUMNS, QUATERNION_COLUMNS):
-        present = [c for c in columns if table.has(c)]
+        present = [c for c in columns if table.has(c) and c not in joint_columns]
         if present and len(present) < len(columns):
-            missing = [c for c in columns if not table.has(c)]
+            missing = [c for c in columns if c not in present]
             raise InputError(f"orientation needs {', '.join(columns)}; missing "
                              f"{', '.join(missing)}", file=table.source)
         if present:
@@ -54,14 +57,19 @@ def orientation_columns(table: CsvTable, joint_columns: Collection[str] = ()
                          file=table.source)
     if found:
         return found[0]
-    names = {c.strip().lower(): c for c in table.header if c not in joint_columns}
+    names = {_plain(c): c for c in table.header if c not in joint_columns}
     for convention in OTHER_CONVENTIONS:
         if all(c in names for c in convention):
             shown = ", ".join(names[c] for c in convention)
             raise InputError(f"columns {shown} look like an orientation, which calibkit does "
-                             f"not read (it would take the file as position data): give "
-                             f"{ACCEPTED}, or rename them", file=table.source)
+                             f"not read (the rows would have none): give {ACCEPTED}, or "
+                             "rename them", file=table.source)
     return None
+
+
+def _plain(column: str) -> str:
+    """A column name in lower case without "_", "-" and spaces (rot_x -> rotx)."""
+    return "".join(ch for ch in column.lower() if ch not in "_- ")
 
 
 def read_rotations(table: CsvTable, columns: tuple[str, ...]) -> np.ndarray:

@@ -73,6 +73,9 @@ def read_record(parameters_path: str | Path | None,
     tip = document.get("tip_orientation_std_mrad")
     tip_std = float(tip) / 1e3 if isinstance(tip, (int, float)) and not isinstance(
         tip, bool) and np.isfinite(tip) and tip >= 0 else None
+    if tip is not None and tip_std is None:
+        raise InputError(f"'tip_orientation_std_mrad' should be a standard error >= 0 (mrad) "
+                         f"or null, got {tip!r}: {_WHAT}", file=str(path))
     compliance = document.get("compliance")
     if compliance is None:
         return CalibrationRecord(base_identified=base, tip_orientation_std_rad=tip_std)

@@ -35,7 +35,8 @@ class Robot:
     chain: KinematicChain
     urdf_path: Path | None
     closed_form_ik: SphericalWristIk | None
-    # the controller's flange frame in the chain's last joint frame (RAPID tooldata is in it)
+    # the chain's last frame in the controller's flange frame (flange_T_tool = this times the
+    # last segment's transform: RAPID tooldata is in the flange frame)
     flange_T_last_frame: pin.SE3 = field(default_factory=pin.SE3.Identity)
     # set only where the joint values are known to equal the controller's axis angles and
     # flange_T_last_frame its flange frame (the built-in irb6600 and irb120: ABB, tool0)
