@@ -850,6 +850,14 @@ MUTANTS = [
     Mutant("a malformed tip orientation record read as none",
            "calibkit/io/parameters_record.py", "    if tip is not None and tip_std is None:",
            "    if False:", (T + "test_tip_orientation.py",)),
+    Mutant("an unidentified joint's load at calibration not subtracted",
+           "calibkit/dynamics/joint_compliance.py",
+           "        absorbed = dict(zip(self.unidentified, self.absorbed))",
+           "        absorbed = dict.fromkeys(self.unidentified, 0.0)",
+           (T + "test_tiago_mocap.py",)),
+    Mutant("the recorded absorbed loads not read at use", "calibkit/cli/options.py",
+           "                              record.absorbed(rows.unidentified))",
+           "                              ())", (T + "test_tiago_mocap.py",)),
 ]
 
 

@@ -97,3 +97,32 @@ def test_view_without_meshes_falls_back_to_cylinders(tmp_path, capsys):
     assert err.startswith("warning: ") and "drawn as stick figures" in err
     assert "could not be found" in err and err.count("\n") == 1
     assert html.stat().st_size > 100_000
+
+
+def test_the_torsos_constant_weight_is_not_an_unmodelled_load(tmp_path, capsys):
+    """TIAGo's torso is a vertical prismatic joint: gravity loads it with the arm's weight
+    alike at every pose, so c1 cannot be identified (N) and its deflection is in the torso's
+    offset. fk with those parameters warned that the torso's load (the arm's weight) is not
+    corrected; parameters.json records that load (the links above the torso times g, from the
+    URDF's masses), and only a load beyond it at use is warned of."""
+    import pinocchio as pin
+
+    out = tmp_path / "fit"
+    assert main(["identify", *COMMON, "--measurements", TRAIN, "--markers", "1", "--model",
+                 "offsets", "--compliance", "all", "--out", str(out)]) == 0
+    capsys.readouterr()
+    record = json.loads((out / "parameters.json").read_text())["compliance"]["joints"]
+    assert record[0]["status"] == "N" and record[0]["absorbed_load_unit"] == "N"
+    model = pin.buildModelFromUrdf(URDF)
+    torso = model.getJointId("torso_lift_joint")
+    above = [j for j in range(1, model.njoints) if torso in model.supports[j]]
+    weight = 9.81 * sum(model.inertias[j].mass for j in above)
+    assert abs(record[0]["absorbed_load"]) == pytest.approx(weight, rel=0.01)
+    for payload, warned in ((None, False), ("5", True)):
+        options = [] if payload is None else ["--payload", payload]
+        assert main(["fk", "--robot", URDF, "--base", "base_link", "--tip",
+                     "wrist_ft_tool_link", "--parameters", str(out / "parameters.csv"),
+                     "--joints", VALIDATE, "--length-unit", "m", *options,
+                     "--out", str(tmp_path / "fk.csv")]) == 0
+        err = capsys.readouterr().err
+        assert ("c1 could not be identified" in err) == warned, err

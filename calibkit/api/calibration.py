@@ -263,7 +263,20 @@ class Calibration:
         unidentified = tuple(j for j, i in enumerate(index) if status[i] == "N")
         return JointCompliance.of(self.robot, values,
                                   self.options.compliance.setup if setup is None else setup,
-                                  unidentified)
+                                  unidentified, self.absorbed_loads(unidentified))
+
+    def absorbed_loads(self, joints: tuple[int, ...]) -> tuple[float, ...]:
+        """Per chain joint of ``joints`` (0-based), the mean gravity load (Nm, N on a
+        prismatic joint) over the identification poses under the calibration's payload and
+        gravity: for a joint whose compliance is not identifiable, the load whose deflection
+        its offset took in (constant over the poses, or it would be identifiable)."""
+        if not joints:
+            return ()
+        space = self.result.space
+        assert space.gravity is not None  # a compliance calibration's
+        rows = list(self.run.identification_rows)
+        torques = space.gravity.torques(self.run.prepared.measurements.joints[rows])
+        return tuple(float(np.mean(torques[:, j])) for j in joints)
 
     @property
     def marker_offsets_m(self) -> np.ndarray:

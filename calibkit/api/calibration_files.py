@@ -79,6 +79,15 @@ def recorded_inputs(calibration: Calibration, given: dict[str, str]) -> dict[str
     return {**found, **given}
 
 
+def _absorbed_loads(calibration: Calibration) -> dict[int, float] | None:
+    """The load at the calibration poses of each joint whose compliance is not
+    identifiable (chain joint, 0-based -> Nm or N), None for a geometric calibration."""
+    compliance = calibration.joint_compliance()
+    if compliance is None:
+        return None
+    return dict(zip(compliance.unidentified, compliance.absorbed))
+
+
 def calibration_summary(calibration: Calibration, inputs: dict[str, str]) -> dict:
     """summary.json: the identification's summary, then the set-up, the selection (if any)
     and the calibrated URDF's frame names."""
@@ -151,7 +160,8 @@ def calibration_files(calibration: Calibration, inputs: dict[str, str],
                                   calibration.values, result.model,
                                   calibration.options.compliance.setup, calibration.status(),
                                   calibration.run.prepared.identify_base,
-                                  tip_orientation_rms(calibration.tip_orientation_std_rad))
+                                  tip_orientation_rms(calibration.tip_orientation_std_rad),
+                                  _absorbed_loads(calibration))
     files = {"parameters.csv": parameters, "parameters.json": parameters_json(document),
              "parameters.yaml": parameters_yaml(document), "summary.json": json_text(summary),
              "calibrated.urdf": calibration.to_urdf().text}

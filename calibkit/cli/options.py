@@ -128,7 +128,8 @@ def _compliance_under(robot: Robot, parameters_path: str | None, payload_text: s
                    f"{calibrated_with:g} kg (parameters.json beside the parameters file) and "
                    "no --payload is given: the deflection is that of the arm's own links "
                    "alone; give the payload at use (--payload KG,X,Y,Z)", err=True)
-    return JointCompliance.of(robot, rows.values, setup, rows.unidentified)
+    return JointCompliance.of(robot, rows.values, setup, rows.unidentified,
+                              record.absorbed(rows.unidentified))
 
 
 def gravity_at_use(gravity_text: str | None, recorded: np.ndarray | None) -> str | None:

@@ -33,8 +33,13 @@ class JointCompliance:
     gravity: GravityTorques
     values: np.ndarray
     # chain joints (0-based) whose compliance was not identifiable at calibration (its poses
-    # did not load them): used as 0, so a load at use deflects them unseen
+    # did not load them, or loaded them alike): used as 0, so a load at use beyond the
+    # calibration's deflects them unseen
     unidentified: tuple[int, ...] = ()
+    # per unidentified joint, the load (Nm, N on a prismatic joint) that held at the
+    # calibration poses, whose deflection the joint's offset took in (a vertical axis's
+    # constant weight); 0 where not known (the load then is any at use)
+    absorbed: tuple[float, ...] = ()
 
     def __post_init__(self) -> None:
         values = check_compliance(self.gravity, self.values).copy()
@@ -45,25 +50,36 @@ class JointCompliance:
             raise ValueError(f"unidentified joints {unidentified} outside the chain's "
                              f"0..{len(values) - 1}")
         object.__setattr__(self, "unidentified", unidentified)
+        absorbed = tuple(float(v) for v in self.absorbed) if self.absorbed else \
+            (0.0,) * len(unidentified)
+        if len(absorbed) != len(unidentified) or not all(np.isfinite(absorbed)):
+            raise ValueError(f"absorbed loads {self.absorbed} should be finite, one per "
+                             f"unidentified joint {unidentified}")
+        object.__setattr__(self, "absorbed", absorbed)
 
     @classmethod
     def of(cls, robot: Robot, values: np.ndarray, setup: ComplianceSetup | None = None,
-           unidentified: tuple[int, ...] = ()) -> JointCompliance:
+           unidentified: tuple[int, ...] = (), absorbed: tuple[float, ...] = ()
+           ) -> JointCompliance:
         """The compliances ``values`` of ``robot`` under ``setup`` (default: no payload,
-        floor mount); ``unidentified`` as the field."""
-        return cls(GravityTorques(robot, setup), np.asarray(values, dtype=float), unidentified)
+        floor mount); ``unidentified`` and ``absorbed`` as the fields."""
+        return cls(GravityTorques(robot, setup), np.asarray(values, dtype=float), unidentified,
+                   absorbed)
 
     def unmodelled_load(self, q: np.ndarray) -> str | None:
         """A one-line note when the gravity at use loads, at some of the configurations ``q``
-        (N,) or (n, N), a joint whose compliance was not identifiable at calibration (more
-        than UNMODELLED_TORQUE_NM, or UNMODELLED_FORCE_N on a prismatic joint): its deflection
-        is not corrected. None otherwise."""
+        (N,) or (n, N), a joint whose compliance was not identifiable at calibration beyond
+        the load it had there (``absorbed``; by more than UNMODELLED_TORQUE_NM, or
+        UNMODELLED_FORCE_N on a prismatic joint): that deflection is not corrected. None
+        otherwise."""
         if not self.unidentified:
             return None
         q = np.asarray(q, dtype=float).reshape(-1, len(self.values))
         if not len(q):
             return None
-        peak = np.abs(self.gravity.torques(q)).max(axis=0)
+        torques = self.gravity.torques(q)
+        absorbed = dict(zip(self.unidentified, self.absorbed))
+        peak = {j: float(np.abs(torques[:, j] - absorbed[j]).max()) for j in self.unidentified}
         prismatic = self.gravity.prismatic
         loaded = [j for j in self.unidentified if peak[j] > (
             UNMODELLED_FORCE_N if prismatic[j] else UNMODELLED_TORQUE_NM)]
@@ -71,9 +87,11 @@ class JointCompliance:
             return None
         names = ", ".join(f"c{j + 1}" for j in loaded)
         loads = ", ".join(f"joint {j + 1} {peak[j]:.3g} {'N' if prismatic[j] else 'Nm'}"
-                          for j in loaded)
+                          + (f" beyond the calibration's {absorbed[j]:.3g}" if absorbed[j]
+                             else "") for j in loaded)
         return (f"{names} could not be identified at calibration (its poses did not load "
-                f"{'that joint' if len(loaded) == 1 else 'those joints'}) and "
+                f"{'that joint' if len(loaded) == 1 else 'those joints'}, or loaded "
+                f"{'it' if len(loaded) == 1 else 'them'} alike) and "
                 f"{'is' if len(loaded) == 1 else 'are'} used as 0, but the payload and gravity "
                 f"at use load {loads} at most: that deflection is not corrected; calibrate "
                 "with a payload that loads them")

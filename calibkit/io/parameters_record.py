@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import json
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -27,6 +27,13 @@ class CalibrationRecord:
     base_identified: bool | None = None
     # position data: the calibrated tip frame's orientation standard error (rad, RMS)
     tip_orientation_std_rad: float | None = None
+    # chain joint (0-based) -> the load (Nm, N) at the calibration poses of a joint whose
+    # compliance was not identifiable (its deflection is in the joint's offset)
+    absorbed_loads: dict[int, float] = field(default_factory=dict)
+
+    def absorbed(self, joints: Sequence[int]) -> tuple[float, ...]:
+        """The recorded absorbed load of each of ``joints`` (0 where none is recorded)."""
+        return tuple(self.absorbed_loads.get(j, 0.0) for j in joints)
 
 
 def record_path(parameters_path: str | Path) -> Path:
@@ -93,7 +100,24 @@ def read_record(parameters_path: str | Path | None,
         raise InputError("'gravity_direction_base' should be a non-zero direction x, y, z, "
                          f"got {identified_with.get('gravity_direction_base')!r}: {_WHAT}",
                          file=str(path))
-    return CalibrationRecord(float(mass) if mass > 0 else None, direction, base, tip_std)
+    return CalibrationRecord(float(mass) if mass > 0 else None, direction, base, tip_std,
+                             _absorbed_loads(compliance.get("joints"), path))
+
+
+def _absorbed_loads(joints: object, path: Path) -> dict[int, float]:
+    """joint index -> ``absorbed_load`` of the compliance record's ``joints`` entries that
+    have one; a value that is not a finite number is an InputError."""
+    loads: dict[int, float] = {}
+    for k, entry in enumerate(joints if isinstance(joints, list) else []):
+        if not isinstance(entry, dict) or "absorbed_load" not in entry:
+            continue
+        value = entry["absorbed_load"]
+        if isinstance(value, bool) or not isinstance(value, (int, float)) \
+                or not np.isfinite(value):
+            raise InputError(f"'absorbed_load' of joint {k + 1} should be a load (Nm or N), "
+                             f"got {value!r}: {_WHAT}", file=str(path))
+        loads[k] = float(value)
+    return loads
 
 
 def _recorded_joints(joints: object) -> tuple[str, ...] | None:
