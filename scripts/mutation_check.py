@@ -858,6 +858,11 @@ MUTANTS = [
     Mutant("the recorded absorbed loads not read at use", "calibkit/cli/options.py",
            "                              record.absorbed(rows.unidentified))",
            "                              ())", (T + "test_tiago_mocap.py",)),
+    Mutant("a removal's update judged by its determinant's sign",
+           "calibkit/selection/criteria.py",
+           "    eigenvalues = np.linalg.eigvalsh(0.5 * (s + s.transpose(0, 2, 1)))",
+           "    sign, logdet = np.linalg.slogdet(s)\n"
+           "    return (sign > 0) & (logdet >= -20.0), logdet", (T + "test_selection.py",)),
 ]
 
 

@@ -534,3 +534,28 @@ def test_selection_seconds_add_up(irb6600, irb_design):
     assert set(seconds) == {*parts, "total"} and all(seconds[k] >= 0 for k in parts)
     assert seconds["exchange"] > 0 and seconds["restarts"] > 0 and seconds["swaps"] == 0
     assert sum(seconds[k] for k in parts) <= seconds["total"] <= wall
+
+
+def test_a_removal_with_two_negative_eigenvalues_is_not_updated():
+    """S_k = I - B_k M^-1 B_k^T with two negative eigenvalues has a positive determinant:
+    the rank-r update took it as usable and Cholesky raised a traceback (select and simulate
+    with 5 poses of 2-3 markers, exit 1). Eigenvalues decide now."""
+    from calibkit.selection.criteria import _updatable
+
+    turn = np.linalg.qr(np.random.default_rng(1).normal(size=(3, 3)))[0]
+    two_negative = turn @ np.diag([-1e-3, -2e-3, 0.5]) @ turn.T
+    assert np.linalg.slogdet(two_negative)[0] > 0
+    healthy = turn @ np.diag([0.2, 0.3, 0.5]) @ turn.T
+    usable, logdet = _updatable(np.array([two_negative, healthy]))
+    assert usable.tolist() == [False, True]
+    assert logdet[1] == pytest.approx(np.log(0.2 * 0.3 * 0.5), rel=1e-12)
+
+
+def test_a_nearly_saturated_marker_selection_ends_in_its_message(tmp_path, capsys):
+    from calibkit.cli import main
+
+    status = main(["simulate", "--measure", "position", "--marker", "50,0,20", "--marker",
+                   "0,60,30", "--select", "5", "--candidates", "40", "--random-sets", "2",
+                   "--no-report", "--out", str(tmp_path / "s")])
+    err = capsys.readouterr().err
+    assert status == 3 and err.startswith("error: the 5 selected poses do not identify"), err

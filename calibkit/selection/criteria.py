@@ -35,6 +35,18 @@ from calibkit.observability import observability_indices
 from calibkit.selection.design import DesignBlocks
 
 
+def _updatable(s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """For the matrices S_k = I - B_k M^-1 B_k^T (m, r, r): whether each is positive definite
+    well enough for the rank-r update (its log det at least -20, every eigenvalue positive:
+    two negative ones have a positive determinant too, and Cholesky then fails) and its log
+    det (-inf where not). Symmetrised first: rounding leaves S_k a little asymmetric."""
+    eigenvalues = np.linalg.eigvalsh(0.5 * (s + s.transpose(0, 2, 1)))
+    positive = eigenvalues.min(axis=1) > 0.0
+    logdet = np.full(len(s), -np.inf)
+    logdet[positive] = np.sum(np.log(eigenvalues[positive]), axis=1)
+    return positive & (logdet >= -20.0), logdet
+
+
 class Index(StrEnum):
     """The selection criteria: the thesis's observability indices O1-O4 (larger is better)
     and I-optimality (the mean predicted variance; smaller is better)."""
@@ -224,9 +236,10 @@ class Criterion:
         n, r, p = self.blocks.shape
         b_k = self.blocks[row]
         s_k = np.eye(r) - g[row] @ b_k.T
-        sign, logdet_s = np.linalg.slogdet(s_k)
-        if sign <= 0 or logdet_s < -20.0:
+        usable, logdet = _updatable(s_k[None])
+        if not usable[0]:
             return None
+        logdet_s = float(logdet[0])
         # E_ik S_k^-1 E_ik^T = F_i F_i^T with F_i = G_i B_k^T L, L L^T = S_k^-1
         factor = np.linalg.cholesky(np.linalg.inv(s_k))
         rows = np.asarray(rows, dtype=int)
@@ -263,8 +276,8 @@ class Criterion:
         n, r, p = self.blocks.shape
         set_rows, rows = np.asarray(set_rows, dtype=int), np.asarray(rows, dtype=int)
         s = np.eye(r) - d[set_rows]  # S_k
-        sign, logdet_s = np.linalg.slogdet(s)
-        usable = np.flatnonzero((sign > 0) & (logdet_s >= -20.0))
+        updatable, logdet_s = _updatable(s)
+        usable = np.flatnonzero(updatable)
         best: tuple[float, int, int] | None = None
         for k in np.setdiff1d(np.arange(len(set_rows)), usable):  # ill-conditioned removals
             scores = self._trial_eigen(information - self.gram(set_rows[k]), rows, +1.0)
