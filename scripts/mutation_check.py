@@ -863,6 +863,9 @@ MUTANTS = [
            "    eigenvalues = np.linalg.eigvalsh(0.5 * (s + s.transpose(0, 2, 1)))",
            "    sign, logdet = np.linalg.slogdet(s)\n"
            "    return (sign > 0) & (logdet >= -20.0), logdet", (T + "test_selection.py",)),
+    Mutant("a --set arm parameter written as the file's nominal",
+           "calibkit/api/calibration_files.py", "        if is_arm_link(parameter.link):",
+           "        if False:", (T + "test_cli_identify.py",)),
 ]
 
 

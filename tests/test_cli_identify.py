@@ -174,3 +174,26 @@ def test_identifiability_says_when_its_default_marker_is_on_the_last_axis(capsys
                  "--model", "complete", "--marker", "30,0,50"]) == 0
     off_axis = capsys.readouterr()
     assert off_axis.err == "" and "a6, alpha6" in off_axis.out
+
+
+def test_a_set_arm_parameter_keeps_the_robots_nominal(data_files, irb6600, capsys, tmp_path):
+    """--set a2=300 wrote 300 into parameters.csv's nominal column, and fk, ik, correct and
+    simulate then refused the file as another robot's. The arm's links keep the robot's
+    nominal (the deviation is from it); the set-up's (base_*) keep their start, as set."""
+    folder, _ = data_files
+    out = tmp_path / "set"
+    status, _, err = run(["identify", "--measurements", folder / "train.csv", "--model",
+                          "complete", "--base-known", "--set", "a2=300", "--set", "base_x=60",
+                          "--no-report", "--out", out], capsys)
+    assert status == 0, err
+    rows = {r["name"]: r for r in csv.DictReader((out / "parameters.csv").open())}
+    table = irb6600.chain.table
+    assert float(rows["a2"]["nominal"]) == pytest.approx(1e3 * table[table.index("a2")].nominal)
+    assert float(rows["a2"]["deviation"]) == pytest.approx(
+        1e3 * (float(rows["a2"]["identified"]) - float(rows["a2"]["nominal"])), rel=1e-9)
+    assert float(rows["base_x"]["nominal"]) == 60.0
+    joints = tmp_path / "q.csv"
+    joints.write_text("q1,q2,q3,q4,q5,q6\n0.1,0.2,0.3,0.4,0.5,0.6\n")
+    status, _, err = run(["fk", "--parameters", out / "parameters.csv", "--joints", joints,
+                          "--out", tmp_path / "fk.csv"], capsys)
+    assert status == 0, err

@@ -175,3 +175,21 @@ def test_position_selection_with_compliance_places_the_markers_after_the_complia
                              compliance=options)
     assert len(set(chosen.run.rows)) == 20
     assert {"c2", "c3", "marker2_x"} <= set(chosen.design.names)
+
+
+def test_the_robust_exchange_keeps_a_pose_the_others_cannot_replace(tmp_path, capsys):
+    """Nine UR5 poses measured at one point with compliance (27 equations for 25 unknowns):
+    removing some of them leaves the information singular, and the robust refinement's
+    update raised numpy's "Singular matrix" traceback (exit 1). Such a pose is not swapped
+    out; the selection ends normally."""
+    from calibkit.cli import main
+
+    candidates = tmp_path / "c.csv"
+    assert main(["candidates", "--robot", "ur5", "--count", "40", "--out",
+                 str(candidates)]) == 0
+    status = main(["select", "--robot", "ur5", "--candidates", str(candidates), "--measure",
+                   "position", "--compliance", "all", "--count", "9", "--method",
+                   "modified-detmax", "--out", str(tmp_path / "s.csv")])
+    err = capsys.readouterr().err
+    assert status == 0, err
+    assert len((tmp_path / "s.csv").read_text().splitlines()) == 10

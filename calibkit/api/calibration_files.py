@@ -9,6 +9,7 @@ from dataclasses import asdict
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+import numpy as np
 import pinocchio as pin
 
 from calibkit.export.compliance_companion import COMPANION_NAME, compliance_companion
@@ -22,7 +23,7 @@ from calibkit.io.files import describe_inputs
 from calibkit.io.json_files import json_text
 from calibkit.io.measurements_csv import format_measurements
 from calibkit.io.parameter_export import parameter_document, parameters_json, parameters_yaml
-from calibkit.io.parameters_csv import format_parameters
+from calibkit.io.parameters_csv import format_parameters, is_arm_link
 from calibkit.measurements import MeasurementSet
 from calibkit.report.figures import identification_figures, position_error_norms_mm
 from calibkit.report.html import identification_report
@@ -148,13 +149,24 @@ def split_csv(calibration: Calibration, rows: list[int]) -> str:
     return format_csv(list(table.header), [list(table.rows[i]) for i in rows])
 
 
+def _nominal_column(calibration: Calibration) -> np.ndarray:
+    """parameters.csv's ``nominal``: the robot's own for the arm's links 1..N (a --set value
+    there had become the file's nominal, which every later reader refused as another
+    robot's), the start for the set-up's (base, tool, markers: guessed or set)."""
+    nominal = np.array(calibration.start_values, dtype=float)
+    for k, parameter in enumerate(calibration.space.table):
+        if is_arm_link(parameter.link):
+            nominal[k] = parameter.nominal
+    return nominal
+
+
 def calibration_files(calibration: Calibration, inputs: dict[str, str],
                       report: bool = True) -> dict[str, str]:
     """{file name: text} of the output folder."""
     result = calibration.result
     summary = calibration_summary(calibration, inputs)
     space = calibration.space
-    parameters = format_parameters(space.table.with_nominal(calibration.start_values),
+    parameters = format_parameters(space.table.with_nominal(_nominal_column(calibration)),
                                    calibration.values, calibration.std_error, calibration.status())
     document = parameter_document(calibration.robot.name, calibration.robot.chain, space.table,
                                   calibration.values, result.model,

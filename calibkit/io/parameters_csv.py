@@ -89,7 +89,7 @@ def read_parameters(path: str | Path, table: ParameterTable, complete: bool = Tr
         if not parameter.plausible(value):
             raise InputError(f"{name} = {numbers[i]:g} {unit} cannot be a robot parameter",
                              file=csv_table.source, row=line, column="identified")
-        if nominal_in_file is not None and _is_arm_link(parameter.link):
+        if nominal_in_file is not None and is_arm_link(parameter.link):
             gap = abs(nominal_in_file[i] / scale - parameter.nominal)
             if gap > (NOMINAL_MATCH_M if parameter.is_length else NOMINAL_MATCH_RAD):
                 raise InputError(
@@ -121,9 +121,10 @@ NOMINAL_MATCH_M = 0.010
 NOMINAL_MATCH_RAD = 0.010
 
 
-def _is_arm_link(link: str) -> bool:
-    """Links 1..N carry the robot's own geometry; 0 and L, base, tool and markers depend on
-    the set-up (and on --set)."""
+def is_arm_link(link: str) -> bool:
+    """Links 1..N carry the robot's own geometry (their ``nominal`` column is the robot's);
+    0 and L, base, tool and markers depend on the set-up (their ``nominal`` column is the
+    start: a guessed base, a guessed tool, a --set value)."""
     return link.isdigit() and link != "0"
 
 

@@ -109,6 +109,11 @@ def robust_value(design: RobustDesign, rows) -> float:
         return np.inf
 
 
+# a pose whose removal leaves S_k = I - b_k M^-1 b_k^T with an eigenvalue at most this is
+# one the others cannot stand in for (M - b_k^T b_k singular): it is not swapped out
+_ESSENTIAL = 1e-9
+
+
 def robust_exchange(design: RobustDesign, rows: list[int],
                     max_sweeps: int = MAX_SWEEPS) -> tuple[list[int], float, int]:
     """Coordinate exchange from ``rows`` for the model-robust I criterion; returns the set,
@@ -131,10 +136,9 @@ def robust_exchange(design: RobustDesign, rows: list[int],
             b_k = blocks[k]
             g_k = b_k @ inverse
             s_k = identity - g_k @ b_k.T
-            try:
-                inverse_k = inverse + g_k.T @ np.linalg.solve(s_k, g_k)  # (M - b_k^T b_k)^-1
-            except np.linalg.LinAlgError:
-                continue
+            if np.linalg.eigvalsh(0.5 * (s_k + s_k.T)).min() <= _ESSENTIAL:
+                continue  # the others leave M - b_k^T b_k singular: the pose stays
+            inverse_k = inverse + g_k.T @ np.linalg.solve(s_k, g_k)  # (M - b_k^T b_k)^-1
             base = float(np.sum(inverse_k * task))
             g = (flat @ inverse_k).reshape(n, r, p)
             h = (g.reshape(n * r, p) @ task).reshape(n, r, p)
@@ -151,7 +155,11 @@ def robust_exchange(design: RobustDesign, rows: list[int],
                 chosen[position] = best
                 b = blocks[best]
                 g_b = b @ inverse_k
-                inverse = inverse_k - g_b.T @ np.linalg.solve(identity + g_b @ b.T, g_b)
+                try:
+                    inverse = inverse_k - g_b.T @ np.linalg.solve(identity + g_b @ b.T, g_b)
+                except np.linalg.LinAlgError:  # rounding: from scratch
+                    stacked = blocks[chosen].reshape(-1, p)
+                    inverse = np.linalg.inv(design.prior + stacked.T @ stacked)
                 value = float(np.sum(inverse * task))
                 swaps += 1
                 changed = True
