@@ -866,6 +866,13 @@ MUTANTS = [
     Mutant("a --set arm parameter written as the file's nominal",
            "calibkit/api/calibration_files.py", "        if is_arm_link(parameter.link):",
            "        if False:", (T + "test_cli_identify.py",)),
+    Mutant("validation of other points accepted", "calibkit/api/calibration.py",
+           "        if measured_points(validation) != measured_points(measurements):",
+           "        if False:", (T + "test_api_arguments.py",)),
+    Mutant("a config array of numbers split into values", "calibkit/cli/config.py",
+           "        values = [value] if one else value",
+           "        values = value if isinstance(value, list) else [value]",
+           (T + "test_cli_kinematics.py",)),
 ]
 
 

@@ -562,3 +562,21 @@ def test_a_tuple_of_numpy_numbers_is_shown_as_numbers():
 
     error = InvalidOption("tool_cog_mm", tuple(np.array([1e9, 0.0, 2.5])), "within 10 m")
     assert str(error) == "`tool_cog_mm` must be within 10 m, got (1e+09, 0, 2.5)"
+
+
+def test_validation_of_other_points_is_refused(irb6600, joints):
+    """Identification data of the end-effector frame's point (x, y, z) validated on
+    numbered markers compared the point with marker 1 (a 54 mm 'validation RMS', every pose
+    an outlier, exit 0); the other way round was refused already."""
+    import dataclasses
+
+    data = ck.simulate_measurements(irb6600, joints, kind=ck.MeasurementKind.POSITION,
+                                    markers_m=[(0.05, 0.0, 0.02)],
+                                    rng=np.random.default_rng(3))
+    frame_point = dataclasses.replace(data, point_is_frame=True)
+    with pytest.raises(ck.InputError, match=r"validation data measure marker 1, the "
+                                            r"identification data the end-effector frame's "
+                                            r"point \(x, y, z\)"):
+        ck.identify(irb6600, frame_point, validation=data, base_known=True)
+    calibration = ck.identify(irb6600, data, validation=data, base_known=True, warn=False)
+    assert calibration.validation_rms()["position_mm"] < 0.1

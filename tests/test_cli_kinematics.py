@@ -200,3 +200,26 @@ def test_fk_keeps_a_measured_quaternion_as_input_columns(tmp_path, capsys):
     status, err = run(["ik", "--poses", tmp_path / "poses.csv", "--out", tmp_path / "q.csv"],
                       capsys)
     assert status == 0, err
+
+
+def test_a_config_marker_is_one_array_of_numbers_several_an_array_of_arrays(tmp_path, capsys):
+    """marker = [0, 0, 50] is one marker, as --marker 0,0,50 (it was read as three markers
+    and refused: "--marker takes X,Y,Z, got '0'"); an array of arrays is several."""
+    import json
+
+    for text, markers in (("[50, 0, 20]", ["50,0,20"]),
+                          ("[[50, 0, 20], [0, 60, 30]]", ["50,0,20", "0,60,30"])):
+        config = tmp_path / "run.toml"
+        config.write_text(f"[simulate]\nmeasure = \"position\"\nmarker = {text}\n"
+                          "random-sets = 0\ncandidates = 60\nselect = 20\nno-report = true\n")
+        out = tmp_path / f"c{len(markers)}"
+        assert main(["--config", str(config), "simulate", "--out", str(out)]) == 0, \
+            capsys.readouterr().err
+        by_options = tmp_path / f"o{len(markers)}"
+        assert main(["simulate", "--measure", "position",
+                     *[a for m in markers for a in ("--marker", m)], "--random-sets", "0",
+                     "--candidates", "60", "--select", "20", "--no-report", "--out",
+                     str(by_options)]) == 0
+        settings = [json.loads((folder / "summary.json").read_text())["settings"]
+                    for folder in (out, by_options)]
+        assert settings[0] == settings[1] and len(settings[0]["markers_mm"]) == len(markers)

@@ -510,6 +510,17 @@ def _run_arguments(robot: object, measurements: object, options: object,
     return robot, checked
 
 
+def measured_points(data: MeasurementSet) -> str:
+    """What position data measure, in words ("" for pose data): the end-effector frame's
+    point (x, y, z columns) or numbered markers."""
+    if data.kind is not MeasurementKind.POSITION:
+        return ""
+    if data.point_is_frame:
+        return "the end-effector frame's point (x, y, z)"
+    return "marker" + ("s " if len(data.marker_ids) > 1 else " ") + ", ".join(
+        str(k) for k in data.marker_ids)
+
+
 def identify(robot: Robot, measurements: MeasurementSet,
              options: IdentifyOptions | None = None, *,
              registration: pin.SE3 | Registration | None = None, base_known: bool = False,
@@ -533,6 +544,11 @@ def identify(robot: Robot, measurements: MeasurementSet,
         if validation.kind is not measurements.kind:
             raise InputError(f"validation data are {validation.kind.value} measurements, the "
                              f"identification data {measurements.kind.value}",
+                             file=validation.source)
+        if measured_points(validation) != measured_points(measurements):
+            raise InputError(f"validation data measure {measured_points(validation)}, the "
+                             f"identification data {measured_points(measurements)}: the "
+                             "held-out poses must measure the same points",
                              file=validation.source)
         check_length_scale(robot, validation)  # as the identification data: m read as mm
         if frame is not None:

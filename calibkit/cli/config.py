@@ -75,13 +75,19 @@ def _option_value(parameter: click.Parameter, value, where: str, path: str):
     of a repeatable one; a number as written); a number or text the option's type accepts
     otherwise, checked here so that the error names the file and key (click named only the
     flag, which the user never typed, and showed Python's repr of the value). A repeatable
-    option takes an array, or one value as an array of one."""
+    option takes an array, one element per value, or one value: a scalar, or an array of
+    numbers for a text option (``marker = [0, 0, 50]`` is one marker, as ``--marker
+    0,0,50``; ``marker = [[0, 0, 50], [0, 60, 30]]`` two)."""
     if getattr(parameter, "is_flag", False):
         if not isinstance(value, bool):
             raise InputError(f"{where}: expected true or false, got {_shown(value)}", file=path)
         return value
     if getattr(parameter, "multiple", False):
-        values = value if isinstance(value, list) else [value]
+        numbers = isinstance(value, list) and value and all(
+            isinstance(v, (int, float)) and not isinstance(v, bool) for v in value)
+        one = not isinstance(value, list) or (
+            numbers and isinstance(parameter.type, click.types.StringParamType))
+        values = [value] if one else value
         return [_one_value(parameter, v, where, path) for v in values]
     return _one_value(parameter, value, where, path)
 
