@@ -873,6 +873,10 @@ MUTANTS = [
            "        values = [value] if one else value",
            "        values = value if isinstance(value, list) else [value]",
            (T + "test_cli_kinematics.py",)),
+    Mutant("an unsettled trial deflection stops the fit", "calibkit/identification/solvers.py",
+           "        except NoConvergence:\n            if not np.any(x):",
+           "        except ZeroDivisionError:\n            if not np.any(x):",
+           (T + "test_compliance_identification.py",)),
 ]
 
 

@@ -398,3 +398,27 @@ def test_press_keeps_a_compliance_without_torque_n(robot, gravity):
     report = {e.name: e.status for e in chosen.compliance.estimates}
     assert report["c1"] == "N" and report["c6"] == "N"
     assert all(by_name[n] in ("I", "-") for n in ("c2", "c3", "c4", "c5"))
+
+
+def test_a_trial_step_whose_deflection_does_not_settle_is_a_rejected_step():
+    """A UR5's x, y, z data with compliance and a 2 kg payload 10 mm off joint 6's axis:
+    Levenberg-Marquardt tried c6 = -1.4 rad/Nm on the way, where the deflection does not
+    settle, and the fit stopped with exit 3 ("the compliances are far too large"). Such a
+    trial is a failed step now; the fit converges."""
+    import dataclasses
+
+    robot = load_robot("ur5")
+    rng = np.random.default_rng(1)
+    joints = ck.candidate_poses(robot, 80, seed=3).joints
+    true = robot.chain.table.nominal() + rng.normal(0, 3e-4, len(robot.chain.table))
+    ck.simulate_measurements(robot, joints, true, rng=rng)  # the probe's draw order
+    data = dataclasses.replace(ck.simulate_measurements(
+        robot, joints, true, kind=MeasurementKind.POSITION, sigma_position_m=2e-5, rng=rng),
+        point_is_frame=True)
+    options = IdentifyOptions(compliance=ComplianceOptions(
+        "all", ComplianceSetup.from_mm(2.0, (10.0, 0.0, 50.0))))
+    fit = ck.identify(robot, data, options, base_known=True, warn=False)
+    assert fit.result.converged and np.all(np.isfinite(fit.compliances))
+    geometric = ck.identify(robot, data, base_known=True, warn=False)
+    # the data have no compliance: the fit with it reaches the geometric fit's training RMS
+    assert fit.rms(data)["position_mm"] <= 1.001 * geometric.rms(data)["position_mm"]

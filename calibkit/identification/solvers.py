@@ -17,7 +17,7 @@ import scipy.linalg
 import scipy.optimize
 
 from calibkit.arguments import integer, number
-from calibkit.errors import InvalidOption, choice
+from calibkit.errors import InvalidOption, NoConvergence, choice
 from calibkit.identification.problem import CalibrationProblem
 from calibkit.identification.tall_qr import (
     block_factor,
@@ -286,7 +286,16 @@ def _least_squares(problem, start, free, settings, first, reduced) -> SolverOutc
         return last["at"]
 
     def fun(x):
-        return at(x).vector
+        # a trial step to compliances so large that the deflection does not settle (a weakly
+        # loaded joint's, LM wandering to -1.4 rad/Nm) is a failed step: a residual far
+        # larger than the start's makes the solver shrink it, where the error stopped the fit
+        try:
+            return at(x).vector
+        except NoConvergence:
+            if not np.any(x):
+                raise
+            return np.full(len(first.vector), _REJECTED_SCALE * max(
+                float(np.linalg.norm(first.vector)), 1.0) / np.sqrt(len(first.vector)))
 
     def jac(x):
         # the budget: one Jacobian per step, from the start's to the last step's (scipy asks
@@ -318,6 +327,10 @@ def _least_squares(problem, start, free, settings, first, reduced) -> SolverOutc
         history.append(ssq)
     return SolverOutcome(_values(start, free, scale, x), converged,
                          max(len(history) - 1, 0), final, history, message)
+
+
+# a rejected trial's residual norm, as a multiple of the start's (finite: MINPACK squares it)
+_REJECTED_SCALE = 1e6
 
 
 class _BudgetSpent(Exception):  # noqa: N818 - a signal to stop, not an error
