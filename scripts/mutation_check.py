@@ -877,6 +877,16 @@ MUTANTS = [
            "        except NoConvergence:\n            if not np.any(x):",
            "        except ZeroDivisionError:\n            if not np.any(x):",
            (T + "test_compliance_identification.py",)),
+    Mutant("absorbed loads not sorted with their joints", "calibkit/dynamics/joint_compliance.py",
+           "        object.__setattr__(self, \"absorbed\", tuple(v for _, v in pairs))",
+           "        object.__setattr__(self, \"absorbed\", tuple(loads))",
+           (T + "test_compliance_kinematics.py",)),
+    Mutant("a floor joint's rounding recorded as its absorbed load",
+           "calibkit/api/calibration.py", "        return tuple(0.0 if abs(m) <= (",
+           "        return tuple(m if abs(m) <= (", (T + "test_compliance_kinematics.py",)),
+    Mutant("a small stack's indefinite matrix scored", "calibkit/selection/criteria.py",
+           "        if np.any(positive):  # two negative eigenvalues have a positive "
+           "determinant too", "        if False:", (T + "test_selection.py",)),
 ]
 
 

@@ -565,18 +565,21 @@ def test_a_tuple_of_numpy_numbers_is_shown_as_numbers():
 
 
 def test_validation_of_other_points_is_refused(irb6600, joints):
-    """Identification data of the end-effector frame's point (x, y, z) validated on
-    numbered markers compared the point with marker 1 (a 54 mm 'validation RMS', every pose
-    an outlier, exit 0); the other way round was refused already."""
+    """Identification data of the end-effector frame's point (x, y, z columns: the tool)
+    validated on numbered markers (offsets): the command line compared the frame's point
+    with marker 1 of another file (a 54 mm 'validation RMS', every pose an outlier, exit
+    0). The two conventions are refused together, asking to rename the columns when the
+    points are the same."""
     import dataclasses
 
     data = ck.simulate_measurements(irb6600, joints, kind=ck.MeasurementKind.POSITION,
                                     markers_m=[(0.05, 0.0, 0.02)],
                                     rng=np.random.default_rng(3))
     frame_point = dataclasses.replace(data, point_is_frame=True)
-    with pytest.raises(ck.InputError, match=r"validation data measure marker 1, the "
-                                            r"identification data the end-effector frame's "
-                                            r"point \(x, y, z\)"):
+    with pytest.raises(ck.InputError, match=r"validation data measure marker 1 \(columns x1, "
+                                            r"y1, z1, ...\), the identification data the "
+                                            r"end-effector frame's point \(columns x, y, z\)"):
         ck.identify(irb6600, frame_point, validation=data, base_known=True)
+
     calibration = ck.identify(irb6600, data, validation=data, base_known=True, warn=False)
     assert calibration.validation_rms()["position_mm"] < 0.1

@@ -232,3 +232,22 @@ def test_read_compliance_warns_of_a_gravity_away_from_the_identified_one(
         warnings.simplefilter("error", CalibkitWarning)
         for gravity in (None, "floor", (0.01, 0.0, -1.0)):
             ck.read_compliance(parameters, irb6600, payload_mass_kg=0.0, gravity=gravity)
+
+
+def test_absorbed_loads_stay_with_their_joints_and_a_floor_joints_is_none(irb6600):
+    """JointCompliance sorted the unidentified joints but not their absorbed loads (joint 1
+    got joint 6's); a floor mount's joint 1, N for lack of any load, recorded its rounding
+    (2.3e-13 Nm) as an absorbed load, which the warning then printed."""
+    from tests.test_compliance_outputs import SETUP, compliant_data
+
+    compliance = JointCompliance.of(irb6600, np.zeros(6), None, (5, 0), (-7.0, 100.0))
+    assert compliance.unidentified == (0, 5) and compliance.absorbed == (100.0, -7.0)
+    with pytest.raises(ValueError, match="each once"):
+        JointCompliance.of(irb6600, np.zeros(6), None, (0, 0), (1.0, 2.0))
+    _, _, _, data = compliant_data(irb6600, SETUP, 0)
+    fit = ck.identify(irb6600, data, IdentifyOptions(
+        model="thesis", compliance=ComplianceOptions("all", SETUP)), base_known=True,
+        warn=False)
+    at_use = fit.joint_compliance()
+    assert 0 in at_use.unidentified
+    assert at_use.absorbed[at_use.unidentified.index(0)] == 0.0

@@ -559,3 +559,18 @@ def test_a_nearly_saturated_marker_selection_ends_in_its_message(tmp_path, capsy
                    "--no-report", "--out", str(tmp_path / "s")])
     err = capsys.readouterr().err
     assert status == 3 and err.startswith("error: the 5 selected poses do not identify"), err
+
+
+def test_small_logdets_says_not_positive_definite_alike_for_any_stack_size():
+    """A matrix with two negative eigenvalues (a positive determinant) scored -13.8 in a
+    stack of fewer than 256 and -inf in a larger one: -inf in both now, as documented."""
+    from calibkit.selection.criteria import small_logdets
+
+    turn = np.linalg.qr(np.random.default_rng(2).normal(size=(3, 3)))[0]
+    indefinite = turn @ np.diag([-1e-3, -2e-3, 0.5]) @ turn.T
+    healthy = turn @ np.diag([0.2, 0.3, 0.5]) @ turn.T
+    for size in (2, 300):
+        stack = np.array([indefinite] + [healthy] * (size - 1))
+        logdets = small_logdets(stack)
+        assert logdets[0] == -np.inf
+        np.testing.assert_allclose(logdets[1:], np.log(0.03), rtol=1e-12)

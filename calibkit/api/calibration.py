@@ -32,7 +32,11 @@ from calibkit.api.calibration_files import (
     save_calibration,
 )
 from calibkit.arguments import described, flag, instance, integer, rigid_pose
-from calibkit.dynamics.joint_compliance import JointCompliance
+from calibkit.dynamics.joint_compliance import (
+    UNMODELLED_FORCE_N,
+    UNMODELLED_TORQUE_NM,
+    JointCompliance,
+)
 from calibkit.dynamics.setup import ComplianceSetup
 from calibkit.errors import CalibkitWarning, InputError, InvalidOption, choice
 from calibkit.export.calibrated_urdf import CalibratedUrdf, calibrated_urdf, check_urdf_writable
@@ -276,7 +280,12 @@ class Calibration:
         assert space.gravity is not None  # a compliance calibration's
         rows = list(self.run.identification_rows)
         torques = space.gravity.torques(self.run.prepared.measurements.joints[rows])
-        return tuple(float(np.mean(torques[:, j])) for j in joints)
+        prismatic = space.gravity.prismatic
+        means = [float(np.mean(torques[:, j])) for j in joints]
+        # a load within the unmodelled-load floor is none (a floor joint 1's is rounding)
+        return tuple(0.0 if abs(m) <= (UNMODELLED_FORCE_N if prismatic[j] else
+                                       UNMODELLED_TORQUE_NM) else m
+                     for j, m in zip(joints, means))
 
     @property
     def marker_offsets_m(self) -> np.ndarray:
@@ -516,9 +525,10 @@ def measured_points(data: MeasurementSet) -> str:
     if data.kind is not MeasurementKind.POSITION:
         return ""
     if data.point_is_frame:
-        return "the end-effector frame's point (x, y, z)"
-    return "marker" + ("s " if len(data.marker_ids) > 1 else " ") + ", ".join(
-        str(k) for k in data.marker_ids)
+        return "the end-effector frame's point (columns x, y, z)"
+    ids = sorted(data.marker_ids)
+    return "marker" + ("s " if len(ids) > 1 else " ") + ", ".join(str(k) for k in ids) + \
+        " (columns x1, y1, z1, ...)"
 
 
 def identify(robot: Robot, measurements: MeasurementSet,
@@ -548,7 +558,9 @@ def identify(robot: Robot, measurements: MeasurementSet,
         if measured_points(validation) != measured_points(measurements):
             raise InputError(f"validation data measure {measured_points(validation)}, the "
                              f"identification data {measured_points(measurements)}: the "
-                             "held-out poses must measure the same points",
+                             "held-out poses must measure the same points in the same "
+                             "columns (the frame's point is the tool, a marker an offset; "
+                             "rename the columns if they are the same point)",
                              file=validation.source)
         check_length_scale(robot, validation)  # as the identification data: m read as mm
         if frame is not None:

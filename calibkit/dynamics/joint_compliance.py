@@ -45,17 +45,17 @@ class JointCompliance:
         values = check_compliance(self.gravity, self.values).copy()
         values.setflags(write=False)
         object.__setattr__(self, "values", values)
-        unidentified = tuple(sorted({int(j) for j in self.unidentified}))
-        if any(not 0 <= j < len(values) for j in unidentified):
-            raise ValueError(f"unidentified joints {unidentified} outside the chain's "
-                             f"0..{len(values) - 1}")
-        object.__setattr__(self, "unidentified", unidentified)
-        absorbed = tuple(float(v) for v in self.absorbed) if self.absorbed else \
-            (0.0,) * len(unidentified)
-        if len(absorbed) != len(unidentified) or not all(np.isfinite(absorbed)):
+        given = [int(j) for j in self.unidentified]
+        if any(not 0 <= j < len(values) for j in given) or len(set(given)) != len(given):
+            raise ValueError(f"unidentified joints {tuple(given)}: each once, within the "
+                             f"chain's 0..{len(values) - 1}")
+        loads = [float(v) for v in self.absorbed] if self.absorbed else [0.0] * len(given)
+        if len(loads) != len(given) or not all(np.isfinite(loads)):
             raise ValueError(f"absorbed loads {self.absorbed} should be finite, one per "
-                             f"unidentified joint {unidentified}")
-        object.__setattr__(self, "absorbed", absorbed)
+                             f"unidentified joint {tuple(given)}")
+        pairs = sorted(zip(given, loads))  # each load stays with its joint
+        object.__setattr__(self, "unidentified", tuple(j for j, _ in pairs))
+        object.__setattr__(self, "absorbed", tuple(v for _, v in pairs))
 
     @classmethod
     def of(cls, robot: Robot, values: np.ndarray, setup: ComplianceSetup | None = None,
@@ -89,12 +89,14 @@ class JointCompliance:
         loads = ", ".join(f"joint {j + 1} {peak[j]:.3g} {'N' if prismatic[j] else 'Nm'}"
                           + (f" beyond the calibration's {absorbed[j]:.3g}" if absorbed[j]
                              else "") for j in loaded)
+        alike = any(absorbed[j] for j in loaded)  # a constant load: no payload varies it
         return (f"{names} could not be identified at calibration (its poses did not load "
                 f"{'that joint' if len(loaded) == 1 else 'those joints'}, or loaded "
                 f"{'it' if len(loaded) == 1 else 'them'} alike) and "
                 f"{'is' if len(loaded) == 1 else 'are'} used as 0, but the payload and gravity "
                 f"at use load {loads} at most: that deflection is not corrected; calibrate "
-                "with a payload that loads them")
+                + ("with the payload and mount of use" if alike else
+                   "with a payload that loads them"))
 
     @property
     def setup(self) -> ComplianceSetup:

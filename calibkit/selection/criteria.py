@@ -88,7 +88,10 @@ def small_logdets(matrices: np.ndarray) -> np.ndarray:
     n, r, _ = matrices.shape
     if n < 256:
         sign, logdet = np.linalg.slogdet(matrices)
-        return np.where(sign > 0, logdet, -np.inf)
+        positive = sign > 0
+        if np.any(positive):  # two negative eigenvalues have a positive determinant too
+            positive[positive] = np.linalg.eigvalsh(matrices[positive]).min(axis=1) > 0.0
+        return np.where(positive, logdet, -np.inf)
     a = matrices.transpose(1, 2, 0).copy()  # (r, r, n)
     out = np.zeros(n)
     bad = np.zeros(n, dtype=bool)

@@ -109,8 +109,10 @@ def robust_value(design: RobustDesign, rows) -> float:
         return np.inf
 
 
-# a pose whose removal leaves S_k = I - b_k M^-1 b_k^T with an eigenvalue at most this is
-# one the others cannot stand in for (M - b_k^T b_k singular): it is not swapped out
+# a pose whose removal leaves S_k = I - b_k M^-1 b_k^T with an eigenvalue at most this
+# (scale-free: S_k's eigenvalues lie in [0, 1]) leaves M - b_k^T b_k singular, through which
+# the two-step update cannot go: it is not swapped out (a swap with it might be regular, but
+# the refinement does not score it; it keeps the pose)
 _ESSENTIAL = 1e-9
 
 
@@ -137,7 +139,7 @@ def robust_exchange(design: RobustDesign, rows: list[int],
             g_k = b_k @ inverse
             s_k = identity - g_k @ b_k.T
             if np.linalg.eigvalsh(0.5 * (s_k + s_k.T)).min() <= _ESSENTIAL:
-                continue  # the others leave M - b_k^T b_k singular: the pose stays
+                continue  # M - b_k^T b_k singular: the pose stays
             inverse_k = inverse + g_k.T @ np.linalg.solve(s_k, g_k)  # (M - b_k^T b_k)^-1
             base = float(np.sum(inverse_k * task))
             g = (flat @ inverse_k).reshape(n, r, p)
