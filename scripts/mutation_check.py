@@ -885,8 +885,8 @@ MUTANTS = [
            "calibkit/api/calibration.py", "        return tuple(0.0 if abs(m) <= (",
            "        return tuple(m if abs(m) <= (", (T + "test_compliance_kinematics.py",)),
     Mutant("a small stack's indefinite matrix scored", "calibkit/selection/criteria.py",
-           "        if np.any(positive):  # two negative eigenvalues have a positive "
-           "determinant too", "        if False:", (T + "test_selection.py",)),
+           "                positive[positive] = np.linalg.eigvalsh(matrices[positive]).min("
+           "axis=1) > 0.0", "                pass", (T + "test_selection.py",)),
 ]
 
 

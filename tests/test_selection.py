@@ -567,10 +567,10 @@ def test_small_logdets_says_not_positive_definite_alike_for_any_stack_size():
     from calibkit.selection.criteria import small_logdets
 
     turn = np.linalg.qr(np.random.default_rng(2).normal(size=(3, 3)))[0]
-    indefinite = turn @ np.diag([-1e-3, -2e-3, 0.5]) @ turn.T
+    indefinite = turn @ np.diag([-1e-14, -2e-14, 0.5]) @ turn.T  # rounding-level
     healthy = turn @ np.diag([0.2, 0.3, 0.5]) @ turn.T
     for size in (2, 300):
         stack = np.array([indefinite] + [healthy] * (size - 1))
-        logdets = small_logdets(stack)
+        logdets = small_logdets(stack, removal=True)
         assert logdets[0] == -np.inf
         np.testing.assert_allclose(logdets[1:], np.log(0.03), rtol=1e-12)

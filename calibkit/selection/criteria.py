@@ -81,16 +81,24 @@ def index_of_set(design: DesignBlocks, rows, index: str) -> float:
     return observability_indices(s)[index]
 
 
-def small_logdets(matrices: np.ndarray) -> np.ndarray:
+def small_logdets(matrices: np.ndarray, removal: bool = False) -> np.ndarray:
     """log det of each of a stack (n, r, r) of symmetric matrices, -inf where one is not
     positive definite. Large stacks go through a Cholesky factorisation written over the
-    stack (each entry a contiguous vector of n), which beats n small LAPACK calls."""
+    stack (each entry a contiguous vector of n), which beats n small LAPACK calls.
+    ``removal``: the matrices are I - B M^-1 B^T (a pose removed), whose eigenvalues lie in
+    [0, 1] but for rounding, so one that leaves M singular can come out with two negative
+    eigenvalues and a positive determinant: small stacks are checked by a Cholesky
+    factorisation (and, where it fails, each by its eigenvalues). I + X (a pose added) is
+    positive definite by construction."""
     n, r, _ = matrices.shape
     if n < 256:
         sign, logdet = np.linalg.slogdet(matrices)
         positive = sign > 0
-        if np.any(positive):  # two negative eigenvalues have a positive determinant too
-            positive[positive] = np.linalg.eigvalsh(matrices[positive]).min(axis=1) > 0.0
+        if removal:
+            try:
+                np.linalg.cholesky(matrices[positive])
+            except np.linalg.LinAlgError:  # some are not positive definite: which (rarely)
+                positive[positive] = np.linalg.eigvalsh(matrices[positive]).min(axis=1) > 0.0
         return np.where(positive, logdet, -np.inf)
     a = matrices.transpose(1, 2, 0).copy()  # (r, r, n)
     out = np.zeros(n)
@@ -189,7 +197,7 @@ class Criterion:
             small = np.matmul(b, b.transpose(0, 2, 1))  # B M^-1 B^T
             small *= sign
             small += np.eye(r)
-            return base_score + small_logdets(small)
+            return base_score + small_logdets(small, removal=sign < 0)
         if self.index == "I":
             return self._trial_task(information, rows, sign, base_score)
         return self._trial_eigen(information, rows, sign)

@@ -269,14 +269,25 @@ def _exchange(state: _State, record: _Recorder, max_steps: int) -> None:
         if sub is not None and pool is not None:
             found = best_pair(sub)
             if found is not None:
+                before = state.score
                 sub.swap(found[1], found[2])
                 state.swap(int(pool[found[1]]), int(pool[found[2]]))
+                if not state.score > before:  # see below
+                    state.swap(int(pool[found[2]]), int(pool[found[1]]))
+                    return
                 record(state, "exchange")
                 continue
         found = best_pair(state)
         if found is None:
             return
+        before = state.score
         state.swap(found[1], found[2])
+        if not state.score > before:
+            # the update's gain did not hold when the set is scored afresh (a set that cannot
+            # identify the model, its scores at rounding level): undone, and the exchange
+            # ends (it had cycled through 10,000 such swaps for 35 s)
+            state.swap(found[2], found[1])
+            return
         record(state, "exchange")
         pool = candidate_pool(state)
         sub = None if pool is None else _pool_state(state, pool)

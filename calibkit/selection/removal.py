@@ -157,7 +157,7 @@ def _removal_logdets(b: np.ndarray, covariance: np.ndarray,
     ``identity``: I (r x r), built once by the caller."""
     n, r, p = b.shape
     g = (b.reshape(-1, p) @ covariance).reshape(n, r, p)
-    return small_logdets(identity - np.matmul(g, b.transpose(0, 2, 1)))
+    return small_logdets(identity - np.matmul(g, b.transpose(0, 2, 1)), removal=True)
 
 
 def _batch_top(b: np.ndarray, covariance: np.ndarray, count: int) -> np.ndarray | None:
@@ -181,7 +181,8 @@ def _batch_top(b: np.ndarray, covariance: np.ndarray, count: int) -> np.ndarray 
     next_upper = np.partition(upper, n - count - 1)[n - count - 1]  # (count + 1)-th largest
     sure = np.flatnonzero(lower > next_upper)
     open_ = np.flatnonzero((upper >= lowest_kept) & ~(lower > next_upper))
-    scores = small_logdets(np.eye(r) - np.matmul(y[open_], y[open_].transpose(0, 2, 1)))
+    scores = small_logdets(np.eye(r) - np.matmul(y[open_], y[open_].transpose(0, 2, 1)),
+                           removal=True)
     best = np.argsort(-scores, kind="stable")[:count - len(sure)]
     if len(sure) + len(best) != count or not np.all(np.isfinite(scores[best])):
         return None
