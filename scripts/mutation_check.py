@@ -887,6 +887,9 @@ MUTANTS = [
     Mutant("a small stack's indefinite matrix scored", "calibkit/selection/criteria.py",
            "                positive[positive] = np.linalg.eigvalsh(matrices[positive]).min("
            "axis=1) > 0.0", "                pass", (T + "test_selection.py",)),
+    Mutant("an exchange swap kept though its gain does not hold", "calibkit/selection/detmax.py",
+           "        if not state.score > before:\n            # the update's",
+           "        if False:\n            # the update's", (T + "test_selection.py",)),
 ]
 
 

@@ -574,3 +574,26 @@ def test_small_logdets_says_not_positive_definite_alike_for_any_stack_size():
         logdets = small_logdets(stack, removal=True)
         assert logdets[0] == -np.inf
         np.testing.assert_allclose(logdets[1:], np.log(0.03), rtol=1e-12)
+
+
+def test_the_exchange_stops_when_a_swaps_gain_does_not_hold(irb6600):
+    """Five poses of two markers cannot identify the IRB 6600 (thesis model): the swaps'
+    predicted gains are rounding there, and the exchange made 10,000 swaps that the set
+    scored afresh did not confirm (35 s) before its rank message. Every recorded exchange
+    step now raises the score of the set scored afresh, and the run ends."""
+    from calibkit.selection.design import design_blocks
+    from calibkit.selection.detmax import select
+    from calibkit.selection.select import candidate_set
+
+    space = ParameterSpace.build(irb6600.chain, (1, 2))
+    values = space.table.nominal().copy()
+    values[space.marker_start:] = [0.05, 0.0, 0.02, 0.0, 0.06, 0.03]
+    lower, upper = irb6600.chain.joints.sampling_bounds()
+    joints = np.random.default_rng(8).uniform(0.8 * lower, 0.8 * upper, (40, 6))
+    candidates = candidate_set(joints, MeasurementKind.POSITION, 2e-5, 1.0, (1, 2))
+    design = design_blocks(space, candidates, "thesis", values, True)
+    run = select(Criterion(design, "O1"), 5)
+    steps = [s for s in run.history if s.step == "exchange"]
+    assert len(steps) < 100
+    assert all(later.index > earlier.index for earlier, later in zip(run.history, run.history[1:])
+               if later.step == "exchange")
