@@ -5,24 +5,22 @@ only turn the tip frame: the wrist's last twists and offsets are then fitted wit
 errors of many mrad, and the calibrated tip frame's orientation, which fk and correct use, can
 be worse than the nominal robot's (an IRB 6600 calibrated on x, y, z data: 45 mrad off, from
 7 mrad before). The orientation's standard error per pose is the propagation of the
-identified parameters' covariance through the tip rotation's derivative, by central
-differences of the forward kinematics. It takes the parameters that are not identified
-(fixed, or not identifiable from positions: the tool's rotation, with markers the tool frame
-itself) as exact: they stay at their nominal values, and their own error comes on top.
+identified parameters' covariance through the tip rotation's derivative, the orientation rows
+of the analytic identification Jacobian (:mod:`calibkit.identification.kinematic_jacobian`).
+It takes the parameters that are not identified (fixed, or not identifiable from positions:
+the tool's rotation, with markers the tool frame itself) as exact: they stay at their nominal
+values, and their own error comes on top.
 """
 
 from __future__ import annotations
 
 import numpy as np
-import pinocchio as pin
 
+from calibkit.identification.kinematic_jacobian import KinematicJacobian
 from calibkit.model.chain import KinematicChain
-from calibkit.model.parametric import ParametricModel
 
 # poses the standard error is evaluated at (evenly spread over the data beyond this)
 MAX_POSES = 200
-# the step of the central differences (m, rad)
-STEP = 1e-6
 # a tip orientation known to worse than this (RMS over the poses, rad) is warned of
 WARN_RAD = 1e-3
 
@@ -39,16 +37,9 @@ def tip_orientation_std_rad(chain: KinematicChain, values: np.ndarray, free: np.
         return np.zeros(0)
     rows = np.unique(np.linspace(0, len(joints) - 1, min(len(joints), MAX_POSES)).astype(int))
     q = np.asarray(joints)[rows]
-    _, rotations = ParametricModel(chain, values).fk_batch(q)
-    derivative = np.empty((len(q), 3, len(chain_columns)))
-    for column, k in enumerate(free[chain_columns]):
-        turned = []
-        for sign in (1.0, -1.0):
-            shifted = np.array(values, dtype=float)
-            shifted[k] += sign * STEP
-            turned.append(ParametricModel(chain, shifted).fk_batch(q)[1])
-        for i in range(len(q)):  # the turn in the base frame, per unit of the parameter
-            derivative[i, :, column] = pin.log3(turned[0][i] @ turned[1][i].T) / (2 * STEP)
+    # the tip's rotation-vector rate in the base frame per unit of each parameter
+    derivative = KinematicJacobian(chain, values).evaluate(
+        q, free[chain_columns]).jacobian[:, 3:, :]  # type: ignore[index]
     block = covariance[np.ix_(chain_columns, chain_columns)]
     variance = np.einsum("nij,jk,nik->n", derivative, block, derivative)
     return np.sqrt(np.maximum(variance, 0.0))
