@@ -861,9 +861,9 @@ MUTANTS = [
            "                              ())", (T + "test_tiago_mocap.py",)),
     Mutant("a removal's update judged by its determinant's sign",
            "calibkit/selection/criteria.py",
-           "    eigenvalues = np.linalg.eigvalsh(0.5 * (s + s.transpose(0, 2, 1)))",
-           "    sign, logdet = np.linalg.slogdet(s)\n"
-           "    return (sign > 0) & (logdet >= -20.0), logdet", (T + "test_selection.py",)),
+           "    logdet = small_logdets(0.5 * (s + s.transpose(0, 2, 1)), removal=True)",
+           "    logdet = small_logdets(0.5 * (s + s.transpose(0, 2, 1)))",
+           (T + "test_selection.py",)),
     Mutant("a --set arm parameter written as the file's nominal",
            "calibkit/api/calibration_files.py", "        if is_arm_link(parameter.link):",
            "        if False:", (T + "test_cli_identify.py",)),

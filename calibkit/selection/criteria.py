@@ -37,14 +37,11 @@ from calibkit.selection.design import DesignBlocks
 
 def _updatable(s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """For the matrices S_k = I - B_k M^-1 B_k^T (m, r, r): whether each is positive definite
-    well enough for the rank-r update (its log det at least -20, every eigenvalue positive:
-    two negative ones have a positive determinant too, and Cholesky then fails) and its log
-    det (-inf where not). Symmetrised first: rounding leaves S_k a little asymmetric."""
-    eigenvalues = np.linalg.eigvalsh(0.5 * (s + s.transpose(0, 2, 1)))
-    positive = eigenvalues.min(axis=1) > 0.0
-    logdet = np.full(len(s), -np.inf)
-    logdet[positive] = np.sum(np.log(eigenvalues[positive]), axis=1)
-    return positive & (logdet >= -20.0), logdet
+    well enough for the rank-r update (its log det at least -20; positive definite, not only
+    of positive determinant: :func:`small_logdets` of a removal) and its log det (-inf where
+    not). Symmetrised first: rounding leaves S_k a little asymmetric."""
+    logdet = small_logdets(0.5 * (s + s.transpose(0, 2, 1)), removal=True)
+    return logdet >= -20.0, logdet
 
 
 class Index(StrEnum):
