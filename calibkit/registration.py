@@ -28,10 +28,8 @@ class Registration:
     robot_T_tracker: pin.SE3
     point_names: tuple[str, ...]
     residuals: np.ndarray
-    # the rotation's standard error about its worst axis (rad; fit_rotation_std_rad) and the
-    # points' smallest moment arm about an axis through their centroid (m; rotation_lever_m),
-    # None where not computed
-    rotation_std_rad: float | None = None
+    # the points' smallest moment arm about an axis through their centroid (m;
+    # rotation_lever_m), None where not computed
     lever_m: float | None = None
 
     @property
@@ -40,19 +38,27 @@ class Registration:
         return float(np.sqrt(np.mean(np.sum(self.residuals ** 2, axis=1))))
 
     @property
+    def rotation_std_rad(self) -> float | None:
+        """The rotation's standard error about its worst axis (rad): the residuals' noise
+        (:func:`point_noise_m`) over the points' moment arm; None without the arm."""
+        return None if self.lever_m is None else \
+            _std_over_lever(point_noise_m(self.residuals), self.lever_m)
+
+    @property
     def layout_warning(self) -> str | None:
         """A warning where the points' layout leaves the rotation loose: their smallest
         moment arm below MIN_LEVER_M and the rotation's standard error above
         MAX_ROTATION_STD_RAD about the worst axis; else None. (A good layout with noisy
         points is not warned of here: with the 3n - 6 degrees of freedom of a few points the
         noise estimate scatters, and a point's residual beyond --warn-mm names it.)"""
-        if self.rotation_std_rad is None or self.lever_m is None \
-                or self.lever_m >= MIN_LEVER_M or self.rotation_std_rad <= MAX_ROTATION_STD_RAD:
+        std = self.rotation_std_rad
+        if std is None or self.lever_m is None \
+                or self.lever_m >= MIN_LEVER_M or std <= MAX_ROTATION_STD_RAD:
             return None
         return (f"the reference points fix the frame's rotation to "
-                f"{1e3 * self.rotation_std_rad:.3g} mrad only (standard error about the worst "
+                f"{1e3 * std:.3g} mrad only (standard error about the worst "
                 f"axis, at a point noise of {m_to_mm(point_noise_m(self.residuals)):.3g} mm): "
-                f"{1e3 * self.rotation_std_rad:.3g} mm at 1 m from the points. They lie "
+                f"{1e3 * std:.3g} mm at 1 m from the points. They lie "
                 f"nearly on a line, or close together (a moment arm of "
                 f"{m_to_mm(self.lever_m):.3g} mm); measure three or more points far apart "
                 "and not on one line")
@@ -88,9 +94,13 @@ def rotation_lever_m(points: np.ndarray) -> float:
 
 def fit_rotation_std_rad(points: np.ndarray, noise_m: float) -> float:
     """The standard error (rad) about the worst axis of a rigid fit's rotation to ``points``
-    (n, 3) measured with ``noise_m`` per coordinate: noise / :func:`rotation_lever_m`."""
-    lever = rotation_lever_m(points)
-    return float("inf") if lever <= 0.0 else noise_m / lever
+    (n, 3) measured with ``noise_m`` per coordinate: noise / :func:`rotation_lever_m`, as
+    :attr:`Registration.rotation_std_rad` takes it with the residuals' noise."""
+    return _std_over_lever(noise_m, rotation_lever_m(points))
+
+
+def _std_over_lever(noise_m: float, lever_m: float) -> float:
+    return float("inf") if lever_m <= 0.0 else noise_m / lever_m
 
 
 def rigid_fit(source: np.ndarray, target: np.ndarray) -> pin.SE3:
@@ -159,9 +169,7 @@ def register(measured_tracker_m: dict[str, np.ndarray], nominal_robot_m: dict[st
     check_geometry(nominal, nominal_source)
     robot_T_tracker = rigid_fit(measured, nominal)
     residuals = nominal - (measured @ robot_T_tracker.rotation.T + robot_T_tracker.translation)
-    registration = Registration(robot_T_tracker, names, residuals,
-                                fit_rotation_std_rad(nominal, point_noise_m(residuals)),
-                                rotation_lever_m(nominal))
+    registration = Registration(robot_T_tracker, names, residuals, rotation_lever_m(nominal))
     spread = float(np.sqrt(np.mean(np.sum((nominal - nominal.mean(axis=0)) ** 2, axis=1))))
     if registration.rms_m > MAX_RESIDUAL_SHARE * spread:
         raise InputError(

@@ -827,11 +827,11 @@ MUTANTS = [
            "    if False and options is not None and options.identify_base and (registration "
            "is not None", (T + "test_api_arguments.py",)),
     Mutant("a loose registration layout not warned of", "calibkit/registration.py",
-           "                or self.lever_m >= MIN_LEVER_M or self.rotation_std_rad <= "
-           "MAX_ROTATION_STD_RAD:", "                or True:", (T + "test_registration.py",)),
+           "                or self.lever_m >= MIN_LEVER_M or std <= MAX_ROTATION_STD_RAD:",
+           "                or True:", (T + "test_registration.py",)),
     Mutant("a noisy good layout warned of as loose", "calibkit/registration.py",
-           "                or self.lever_m >= MIN_LEVER_M or self.rotation_std_rad <= ",
-           "                or self.rotation_std_rad <= ", (T + "test_registration.py",)),
+           "                or self.lever_m >= MIN_LEVER_M or std <= MAX_ROTATION_STD_RAD:",
+           "                or std <= MAX_ROTATION_STD_RAD:", (T + "test_registration.py",)),
     Mutant("the registration noise without its 6 fitted parameters",
            "calibkit/registration.py", "    redundancy = 3 * len(residuals) - 6",
            "    redundancy = 3 * len(residuals)", (T + "test_registration.py",)),
