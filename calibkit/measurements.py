@@ -20,6 +20,7 @@ from calibkit.io.columns import (
 )
 from calibkit.io.csv_table import CsvTable
 from calibkit.io.orientation_columns import (
+    EULER_COLUMNS,
     QUATERNION_COLUMNS,
     orientation_columns,
     read_rotations,
@@ -30,7 +31,7 @@ from calibkit.units import length_scale_to_m, mm_to_m, mrad_to_rad
 _MARKER_X = re.compile(r"^x(\d+)$")
 SIGMA_POSITION_COLUMNS = ("sx", "sy", "sz")
 SIGMA_ROTATION_COLUMNS = ("sgx", "sgy", "sgz")
-MEASUREMENT_COLUMNS = ("x", "y", "z", "gx", "gy", "gz", *QUATERNION_COLUMNS,
+MEASUREMENT_COLUMNS = ("x", "y", "z", *EULER_COLUMNS, *QUATERNION_COLUMNS,
                        *SIGMA_POSITION_COLUMNS, *SIGMA_ROTATION_COLUMNS)
 _MARKER_COLUMN = re.compile(r"^[xyz](0|[1-9]\d*)$")  # a number without leading zeros
 # The standard deviations a measurement can have: a nanometre (nanoradian) to a kilometre

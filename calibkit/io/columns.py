@@ -19,7 +19,7 @@ from calibkit.io.orientation_columns import (
 from calibkit.model.chain import JointType, KinematicChain
 from calibkit.units import MM_PER_M, length_scale_to_m, m_to_mm
 
-POSE_COLUMNS = ("x", "y", "z", "gx", "gy", "gz")
+POSE_COLUMNS = ("x", "y", "z", *EULER_COLUMNS)
 # what a measured or commanded pose can hold: positions within 1 km of the robot (a laser
 # tracker measures tens of metres); Z-Y-X angles within one turn (MAX_EULER_ANGLE_RAD)
 MAX_DISTANCE_M = 1000.0
