@@ -211,6 +211,11 @@ def api_cases(robot, joints, measured, examples):
         "calibrate base given twice": ("identify_base", lambda: ck.calibrate(
             robot, measured, 20, ck.IdentifyOptions(identify_base=True),
             registration=pin.SE3.Identity())),
+        # an explicit False without a given base was overridden: the base was identified
+        "identify base not identified": ("identify_base", lambda: ck.identify(
+            robot, measured, ck.IdentifyOptions(identify_base=False))),
+        "calibrate base not identified": ("identify_base", lambda: ck.calibrate(
+            robot, measured, 20, ck.IdentifyOptions(identify_base=False))),
         "identify validation": ("validation",
                                 lambda: ck.identify(robot, measured, validation=joints)),
         "identify progress": ("progress", lambda: ck.identify(robot, measured, progress=1)),

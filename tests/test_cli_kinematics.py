@@ -223,3 +223,26 @@ def test_a_config_marker_is_one_array_of_numbers_several_an_array_of_arrays(tmp_
         settings = [json.loads((folder / "summary.json").read_text())["settings"]
                     for folder in (out, by_options)]
         assert settings[0] == settings[1] and len(settings[0]["markers_mm"]) == len(markers)
+
+
+def test_every_flag_a_config_file_sets_can_be_turned_off_on_the_command_line(tmp_path):
+    """A flag set true in a --config file is undone by its off switch (--report,
+    --no-base-known, ...): there was no way back from `base-known = true` but to edit the
+    file."""
+    import json
+
+    from calibkit.cli.app import COMMANDS, cli
+
+    context = cli.make_context("calibkit", ["fk", "--help"], resilient_parsing=True)
+    for name in COMMANDS:
+        command = cli.get_command(context, name)
+        for parameter in command.params:
+            if getattr(parameter, "is_flag", False) and parameter.name != "help":
+                assert parameter.secondary_opts, f"{name} {parameter.opts[0]} has no off switch"
+    config = tmp_path / "run.toml"
+    config.write_text("[simulate]\nrandom-sets = 0\ncandidates = 60\nselect = 12\n"
+                      "no-report = true\n")
+    out = tmp_path / "sim"
+    assert main(["--config", str(config), "simulate", "--report", "--out", str(out)]) == 0
+    assert (out / "report.html").exists()
+    assert json.loads((out / "summary.json").read_text())["settings"]["candidates"] == 60

@@ -190,7 +190,7 @@ def test_a_compliance_not_identified_warns_when_the_payload_at_use_loads_it(
             compliance = ck.read_compliance(parameters, irb6600, payload_mass_kg=mass,
                                             payload_com_tip_m=np.array(com_mm) * 1e-3)
         assert compliance.unidentified == (0, 5)
-        with pytest.warns(CalibkitWarning, match=r"^c6 could not be identified") as caught:
+        with pytest.warns(CalibkitWarning, match=r"^c6 was not identified") as caught:
             ck.forward_kinematics(irb6600, q, calibration.chain_values, compliance)
         text = str(caught[0].message)
         assert "c1" not in text
@@ -213,7 +213,7 @@ def test_a_compliance_not_identified_warns_when_the_payload_at_use_loads_it(
         assert main(["fk", "--parameters", str(parameters), "--joints", str(joints_csv),
                      "--payload", payload, "--out", str(tmp_path / "fk.csv")]) == 0
         lines = capsys.readouterr().err.splitlines()
-        assert [line.startswith("warning: c6 could not be identified") for line in lines] == \
+        assert [line.startswith("warning: c6 was not identified") for line in lines] == \
             ([True] if warned else [])
 
 
@@ -240,8 +240,9 @@ def test_absorbed_loads_stay_with_their_joints_and_a_floor_joints_is_none(irb660
     (2.3e-13 Nm) as an absorbed load, which the warning then printed."""
     from tests.test_compliance_outputs import SETUP, compliant_data
 
-    compliance = JointCompliance.of(irb6600, np.zeros(6), None, (5, 0), (-7.0, 100.0))
-    assert compliance.unidentified == (0, 5) and compliance.absorbed == (100.0, -7.0)
+    compliance = JointCompliance.of(irb6600, np.zeros(6), None, (5, 0), (-7.0, (90.0, 100.0)))
+    assert compliance.unidentified == (0, 5)
+    assert compliance.calibration_loads == ((90.0, 100.0), (-7.0, -7.0))
     with pytest.raises(ValueError, match="each once"):
         JointCompliance.of(irb6600, np.zeros(6), None, (0, 0), (1.0, 2.0))
     _, _, _, data = compliant_data(irb6600, SETUP, 0)
@@ -250,4 +251,85 @@ def test_absorbed_loads_stay_with_their_joints_and_a_floor_joints_is_none(irb660
         warn=False)
     at_use = fit.joint_compliance()
     assert 0 in at_use.unidentified
-    assert at_use.absorbed[at_use.unidentified.index(0)] == 0.0
+    assert at_use.calibration_loads[at_use.unidentified.index(0)] == (0.0, 0.0)
+
+
+def test_a_compliance_left_out_of_the_fit_warns_of_a_load_beyond_the_calibrations(
+        irb6600, tmp_path):
+    """A compliance asked for but not identified (fixed at 0 here; PRESS's dropped ones alike)
+    is used as 0: fk under a heavier payload than the calibration's deflects that joint
+    unseen. Only N compliances were warned of; now any that is 0 unidentified is, by how far
+    the load at use leaves the range of the calibration poses (computed here from the
+    gravity torques), from the library and from the files. Within that range, or for a
+    compliance the model did not ask for, nothing is said."""
+    from tests.test_compliance_outputs import compliant_data
+
+    light = ComplianceSetup.from_mm(20.0, (0.0, 0.0, 100.0))
+    heavy = ComplianceSetup.from_mm(175.0, (0.0, 0.0, 200.0))
+    _, _, joints, data = compliant_data(irb6600, light, 1)
+    fit = ck.identify(irb6600, data, IdentifyOptions(
+        model="thesis", fixed=("c5",), compliance=ComplianceOptions("all", light)),
+        base_known=True, warn=False)
+    assert fit.status()[fit.space.table.index("c5")] == "-"
+    calibration_load = GravityTorques(irb6600, light).torques(joints)[:, 4]
+    low, high = calibration_load.min(), calibration_load.max()
+    assert high - low > 100.0  # a load that varied: not one an offset takes in
+    at_use = GravityTorques(irb6600, heavy).torques(joints)[:, 4]
+    excess = max(at_use.max() - high, low - at_use.min())
+    assert excess > 100.0
+    fit.save(tmp_path / "fit")
+    parameters = tmp_path / "fit" / "parameters.csv"
+    for source in ("library", "file"):
+        def compliance(setup, source=source):
+            if source == "library":
+                return fit.joint_compliance(setup)
+            return ck.read_compliance(parameters, irb6600,
+                                      payload_mass_kg=setup.payload_mass_kg,
+                                      payload_com_tip_m=setup.payload_com_tip_m)
+        with warnings.catch_warnings():
+            warnings.simplefilter("error", CalibkitWarning)
+            ck.forward_kinematics(irb6600, joints, fit.chain_values, compliance(light))
+        with pytest.warns(CalibkitWarning, match=r"^c5 was not identified") as caught:
+            ck.forward_kinematics(irb6600, joints, fit.chain_values, compliance(heavy))
+        text = str(caught[0].message)
+        assert f"beyond the calibration's {low:.3g}..{high:.3g} Nm" in text, text
+        assert float(text.split("joint 5 ")[1].split(" Nm")[0]) == pytest.approx(excess,
+                                                                                rel=2e-3)
+    asked = ck.identify(irb6600, data, IdentifyOptions(
+        model="thesis", compliance=ComplianceOptions((2, 3), light)), base_known=True,
+        warn=False)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", CalibkitWarning)
+        ck.forward_kinematics(irb6600, joints, asked.chain_values,
+                              asked.joint_compliance(heavy))
+
+
+@pytest.mark.parametrize("entry, expected", [
+    ({"calibration_load_range": [-30.0, 80.5]}, (-30.0, 80.5)),
+    ({"absorbed_load": -185.0}, (-185.0, -185.0)),  # calibkit 0.2.10's constant load
+    ({"calibration_load_range": [80.0, -30.0]}, "should be a range"),
+    ({"calibration_load_range": [1.0]}, "should be a range"),
+    ({"calibration_load_range": [0.0, "9"]}, "should be a range"),
+    ({"calibration_load_range": [0.0, float("inf")]}, "should be a range"),
+    ({"absorbed_load": True}, "should be a load"),
+])
+def test_a_recorded_calibration_load_is_a_range_or_an_error(tmp_path, entry, expected):
+    """parameters.json's load range of a compliance not identified is read back (0.2.10's
+    one `absorbed_load` as a constant range); a malformed one names the file, as the other
+    records do (it would otherwise silence or invent the unmodelled-load warning)."""
+    import json
+
+    from calibkit.errors import InputError
+    from calibkit.io.parameters_record import read_record
+
+    parameters = tmp_path / "parameters.csv"
+    parameters.write_text("name,identified\n")
+    (tmp_path / "parameters.json").write_text(json.dumps({"compliance": {
+        "identified_with": {"payload_mass_kg": 0.0, "gravity_direction_base": [0, 0, -1]},
+        "joints": [{"name": "c1"}, {"name": "c2", **entry}]}}))
+    if isinstance(expected, str):
+        with pytest.raises(InputError, match=f"joint 2 {expected}"):
+            read_record(parameters)
+        return
+    record = read_record(parameters)
+    assert record.unidentified(()) == (1,) and record.loads((0, 1)) == ((0.0, 0.0), expected)

@@ -112,12 +112,13 @@ def test_the_torsos_constant_weight_is_not_an_unmodelled_load(tmp_path, capsys):
                  "offsets", "--compliance", "all", "--out", str(out)]) == 0
     capsys.readouterr()
     record = json.loads((out / "parameters.json").read_text())["compliance"]["joints"]
-    assert record[0]["status"] == "N" and record[0]["absorbed_load_unit"] == "N"
+    assert record[0]["status"] == "N" and record[0]["calibration_load_unit"] == "N"
     model = pin.buildModelFromUrdf(URDF)
     torso = model.getJointId("torso_lift_joint")
     above = [j for j in range(1, model.njoints) if torso in model.supports[j]]
     weight = 9.81 * sum(model.inertias[j].mass for j in above)
-    assert abs(record[0]["absorbed_load"]) == pytest.approx(weight, rel=0.01)
+    low, high = record[0]["calibration_load_range"]
+    assert abs(low) == pytest.approx(weight, rel=0.01) and high - low < 1e-6 * weight
     for payload, warned in ((None, False), ("5", True)):
         options = [] if payload is None else ["--payload", payload]
         assert main(["fk", "--robot", URDF, "--base", "base_link", "--tip",
@@ -125,4 +126,4 @@ def test_the_torsos_constant_weight_is_not_an_unmodelled_load(tmp_path, capsys):
                      "--joints", VALIDATE, "--length-unit", "m", *options,
                      "--out", str(tmp_path / "fk.csv")]) == 0
         err = capsys.readouterr().err
-        assert ("c1 could not be identified" in err) == warned, err
+        assert ("c1 was not identified" in err) == warned, err

@@ -97,8 +97,9 @@ def registration_transform(registration: object) -> pin.SE3 | None:
 def measurement_frame(registration: pin.SE3 | None, base_known: bool,
                       options: IdentifyOptions | None = None) -> pin.SE3 | None:
     """``robot_T_measurement`` for the workflows: the registration, the identity when the
-    base is known, None when the base is to be identified. ``options.identify_base`` True
-    with a given base is refused: the run would silently not identify it."""
+    base is known, None when the base is to be identified. An ``options.identify_base``
+    that contradicts this is refused: True with a given base (the run would silently not
+    identify it), False without one (it would silently be identified)."""
     base_known = flag("base_known", base_known)
     if registration is not None and base_known:
         raise InputError("`registration` and `base_known` both say where the base is; give "
@@ -109,6 +110,12 @@ def measurement_frame(registration: pin.SE3 | None, base_known: bool,
         raise InvalidOption("identify_base", True,
                             f"False (the default) here: {given} gives the base, so it is not "
                             "identified; leave it out to identify the base")
+    if options is not None and options.identify_base is False and registration is None \
+            and not base_known:
+        raise InvalidOption("identify_base", False,
+                            "True or None (the default) here: without `registration` or "
+                            "`base_known` the base is identified; give base_known=True if "
+                            "the measurements are in the robot frame")
     if registration is not None:
         return registration
     return pin.SE3.Identity() if base_known else None
@@ -264,16 +271,22 @@ class Calibration:
             return None
         status = self.result.status()
         values = self.values[index]
-        unidentified = tuple(j for j, i in enumerate(index) if status[i] == "N")
+        # asked for but not identified, and 0 (not identifiable, left out by PRESS, fixed
+        # at 0): its deflection is not modelled (one fixed at another value is the user's;
+        # one not asked for, the user's choice of model)
+        asked = set(self.options.compliance.joint_indices(len(index)))
+        unidentified = tuple(j for j, i in enumerate(index) if status[i] == "N" or (
+            j in asked and status[i] != "I" and values[j] == 0.0))
         return JointCompliance.of(self.robot, values,
                                   self.options.compliance.setup if setup is None else setup,
-                                  unidentified, self.absorbed_loads(unidentified))
+                                  unidentified, self.calibration_loads(unidentified))
 
-    def absorbed_loads(self, joints: tuple[int, ...]) -> tuple[float, ...]:
-        """Per chain joint of ``joints`` (0-based), the mean gravity load (Nm, N on a
-        prismatic joint) over the identification poses under the calibration's payload and
-        gravity: for a joint whose compliance is not identifiable, the load whose deflection
-        its offset took in (constant over the poses, or it would be identifiable)."""
+    def calibration_loads(self, joints: tuple[int, ...]) -> tuple[tuple[float, float], ...]:
+        """Per chain joint of ``joints`` (0-based), the range (low, high) of its gravity load
+        (Nm, N on a prismatic joint) over the identification poses under the calibration's
+        payload and gravity: for a joint whose compliance was not identified, the loads its
+        deflection went unmodelled at (a constant one is in the joint's offset; one that
+        varied deflected it too little to be identified)."""
         if not joints:
             return ()
         space = self.result.space
@@ -281,11 +294,13 @@ class Calibration:
         rows = list(self.run.identification_rows)
         torques = space.gravity.torques(self.run.prepared.measurements.joints[rows])
         prismatic = space.gravity.prismatic
-        means = [float(np.mean(torques[:, j])) for j in joints]
-        # a load within the unmodelled-load floor is none (a floor joint 1's is rounding)
-        return tuple(0.0 if abs(m) <= (UNMODELLED_FORCE_N if prismatic[j] else
-                                       UNMODELLED_TORQUE_NM) else m
-                     for j, m in zip(joints, means))
+        ranges = []
+        for j in joints:
+            low, high = float(np.min(torques[:, j])), float(np.max(torques[:, j]))
+            # a load within the unmodelled-load floor is none (a floor joint 1's is rounding)
+            floor = UNMODELLED_FORCE_N if prismatic[j] else UNMODELLED_TORQUE_NM
+            ranges.append((0.0, 0.0) if max(abs(low), abs(high)) <= floor else (low, high))
+        return tuple(ranges)
 
     @property
     def marker_offsets_m(self) -> np.ndarray:

@@ -80,13 +80,14 @@ def recorded_inputs(calibration: Calibration, given: dict[str, str]) -> dict[str
     return {**found, **given}
 
 
-def _absorbed_loads(calibration: Calibration) -> dict[int, float] | None:
-    """The load at the calibration poses of each joint whose compliance is not
-    identifiable (chain joint, 0-based -> Nm or N), None for a geometric calibration."""
+def _calibration_loads(calibration: Calibration) -> dict[int, tuple[float, float]] | None:
+    """The range of load over the calibration poses of each joint whose compliance was not
+    identified (chain joint, 0-based -> (low, high), Nm or N), None for a geometric
+    calibration."""
     compliance = calibration.joint_compliance()
     if compliance is None:
         return None
-    return dict(zip(compliance.unidentified, compliance.absorbed))
+    return dict(zip(compliance.unidentified, compliance.calibration_loads))
 
 
 def calibration_summary(calibration: Calibration, inputs: dict[str, str]) -> dict:
@@ -173,7 +174,7 @@ def calibration_files(calibration: Calibration, inputs: dict[str, str],
                                   calibration.options.compliance.setup, calibration.status(),
                                   calibration.run.prepared.identify_base,
                                   tip_orientation_rms(calibration.tip_orientation_std_rad),
-                                  _absorbed_loads(calibration))
+                                  _calibration_loads(calibration))
     files = {"parameters.csv": parameters, "parameters.json": parameters_json(document),
              "parameters.yaml": parameters_yaml(document), "summary.json": json_text(summary),
              "calibrated.urdf": calibration.to_urdf().text}

@@ -81,8 +81,9 @@ def read_compliance(path: str | Path, robot: Robot, *, payload_mass_kg: float,
                       f"compliances were identified with ({record.gravity} in the base frame, "
                       "parameters.json beside the parameters file): the robot's mount "
                       "changed, or `gravity` is wrong", CalibkitWarning, stacklevel=2)
-    return JointCompliance.of(robot, rows.values, setup, rows.unidentified,
-                              record.absorbed(rows.unidentified))
+    unidentified = record.unidentified(rows.unidentified)
+    return JointCompliance.of(robot, rows.values, setup, unidentified,
+                              record.loads(unidentified))
 
 
 def forward_kinematics(robot: Robot, joints: np.ndarray, values: np.ndarray | None = None,

@@ -112,7 +112,7 @@ def identification_options(function):
                      help="a-posteriori unless the file gives per-row sigmas (auto)."),
         click.option("--outlier-threshold", type=POSITIVE, default=4.0, show_default=True,
                      help="Standardized residual above which a pose is a suspected outlier."),
-        click.option("--no-report", is_flag=True, help="Do not write report.html."),
+        click.option("--no-report/--report", default=False, help="Do not write report.html."),
         click.option("--parameter-selection", type=click.Choice(["qr", "press"]), default="qr",
                      show_default=True,
                      help="qr: every identifiable parameter of --model; press: start from the "
@@ -171,7 +171,7 @@ def read_inputs(robot, measurements_path, validate_path, length_unit, sigma_pos,
 
 def frame_options(function):
     """Adds --registration and --base-known (which frame the measurements are in) to a command."""
-    function = click.option("--base-known", is_flag=True,
+    function = click.option("--base-known/--no-base-known", default=False,
                             help="The measurements are already in the robot frame (no "
                                  "registration needed, base not identified).")(function)
     return click.option("--registration", "registration_path", default=None,

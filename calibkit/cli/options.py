@@ -54,7 +54,7 @@ def workcell_options(function):
         "--beam-radius", "beam_radius_mm", type=POSITIVE, default=None,
         help="Reject poses where the robot blocks the sensor's beam to the tool, the beam a "
              "capsule of this radius (mm).")(function)
-    function = click.option("--self-collision", is_flag=True,
+    function = click.option("--self-collision/--no-self-collision", default=False,
                             help="Reject self-colliding poses (the URDF's collision "
                                  "geometry).")(function)
     return click.option("--floor", "floor_mm", type=NUMBER, default=None,
@@ -128,8 +128,9 @@ def _compliance_under(robot: Robot, parameters_path: str | None, payload_text: s
                    f"{calibrated_with:g} kg (parameters.json beside the parameters file) and "
                    "no --payload is given: the deflection is that of the arm's own links "
                    "alone; give the payload at use (--payload KG,X,Y,Z)", err=True)
-    return JointCompliance.of(robot, rows.values, setup, rows.unidentified,
-                              record.absorbed(rows.unidentified))
+    unidentified = record.unidentified(rows.unidentified)
+    return JointCompliance.of(robot, rows.values, setup, unidentified,
+                              record.loads(unidentified))
 
 
 def gravity_at_use(gravity_text: str | None, recorded: np.ndarray | None) -> str | None:
@@ -176,7 +177,7 @@ def input_files(robot_spec: str | None, *paths: str | None,
 def length_unit_option(function):
     """--length-unit mm|m and --ignore-joint-limits (how joint and position files are read)."""
     function = click.option(
-        "--ignore-joint-limits", is_flag=True,
+        "--ignore-joint-limits/--check-joint-limits", default=False,
         help="Accept joint values farther than 5 % of a joint's range outside its limits "
              "(otherwise an error: degrees read as radians, or the wrong robot).")(function)
     return click.option("--length-unit", type=click.Choice(["mm", "m"]), default="mm",

@@ -111,7 +111,7 @@ def sidecar_path(out_path: str) -> str:
 @click.option("--bounds", default=None,
               help="Joint bounds in degrees (mm for a prismatic joint), LOW:HIGH per joint "
                    "separated by commas (default: the robot's limits).")
-@click.option("--path", "as_path", is_flag=True,
+@click.option("--path/--no-path", "as_path", default=False,
               help="Order the poses as a path that keeps the line of sight between them.")
 @click.option("--path-steps", type=integer_range(1, 1000), default=20, show_default=True)
 @workcell_options
@@ -175,7 +175,7 @@ def candidates_command(robot_spec, base, tip, count, sensor, max_incline_deg, jo
 @click.option("--restarts", type=integer_range(0, 10_000), default=0, show_default=True,
               help="Extra runs from random initial sets; the best set is kept.")
 @click.option("--seed", type=INTEGER, default=0, show_default=True)
-@click.option("--bound", is_flag=True,
+@click.option("--bound/--no-bound", default=False,
               help="Also certify how close the set is to the best any set of --count of these "
                    "candidates could be, on I and on O1 (design_bound in the JSON).")
 @length_unit_option

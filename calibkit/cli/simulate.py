@@ -124,7 +124,7 @@ def compliance_settings(compliance_text: str | None, payload_text: str | None,
                    "prismatic joint; inf: rigid). Default: the IRB 6600's assumed and the "
                    "IRB 120's stated values, else those that deflect each joint 0.5 mrad RMS "
                    "under gravity.")
-@click.option("--no-report", is_flag=True,
+@click.option("--no-report/--report", default=False,
               help="Do not write report.html (its figures are not drawn).")
 @click.option("--out", "out_dir", required=True, type=click.Path(file_okay=False))
 def simulate_command(robot_spec, base, tip, noise, deviations, scale, n_candidates, n_select,

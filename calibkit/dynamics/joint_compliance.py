@@ -32,14 +32,15 @@ class JointCompliance:
 
     gravity: GravityTorques
     values: np.ndarray
-    # chain joints (0-based) whose compliance was not identifiable at calibration (its poses
-    # did not load them, or loaded them alike): used as 0, so a load at use beyond the
-    # calibration's deflects them unseen
+    # chain joints (0-based) whose compliance was not identified at calibration and is 0
+    # here: not identifiable (its poses did not load it, or loaded it alike), left out by
+    # PRESS, or fixed at 0; a load at use beyond the calibration's deflects it unseen
     unidentified: tuple[int, ...] = ()
-    # per unidentified joint, the load (Nm, N on a prismatic joint) that held at the
-    # calibration poses, whose deflection the joint's offset took in (a vertical axis's
-    # constant weight); 0 where not known (the load then is any at use)
-    absorbed: tuple[float, ...] = ()
+    # per unidentified joint, the range (low, high) of its load (Nm, N on a prismatic joint)
+    # over the calibration poses, or one number for a load that did not vary (a vertical
+    # axis's constant weight, whose deflection the joint's offset took in); (0, 0) where not
+    # known (any load at use is then beyond it)
+    calibration_loads: tuple[tuple[float, float], ...] = ()
 
     def __post_init__(self) -> None:
         values = check_compliance(self.gravity, self.values).copy()
@@ -49,54 +50,59 @@ class JointCompliance:
         if any(not 0 <= j < len(values) for j in given) or len(set(given)) != len(given):
             raise ValueError(f"unidentified joints {tuple(given)}: each once, within the "
                              f"chain's 0..{len(values) - 1}")
-        loads = [float(v) for v in self.absorbed] if self.absorbed else [0.0] * len(given)
-        if len(loads) != len(given) or not all(np.isfinite(loads)):
-            raise ValueError(f"absorbed loads {self.absorbed} should be finite, one per "
-                             f"unidentified joint {tuple(given)}")
+        loads = [_load_range(v) for v in self.calibration_loads] if self.calibration_loads \
+            else [(0.0, 0.0)] * len(given)
+        if len(loads) != len(given) or any(r is None for r in loads):
+            raise ValueError(f"calibration loads {self.calibration_loads} should be one per "
+                             f"unidentified joint {tuple(given)}, each a finite load or a "
+                             "range (low, high)")
         pairs = sorted(zip(given, loads))  # each load stays with its joint
         object.__setattr__(self, "unidentified", tuple(j for j, _ in pairs))
-        object.__setattr__(self, "absorbed", tuple(v for _, v in pairs))
+        object.__setattr__(self, "calibration_loads", tuple(r for _, r in pairs))
 
     @classmethod
     def of(cls, robot: Robot, values: np.ndarray, setup: ComplianceSetup | None = None,
-           unidentified: tuple[int, ...] = (), absorbed: tuple[float, ...] = ()
+           unidentified: tuple[int, ...] = (),
+           calibration_loads: Sequence[float | tuple[float, float]] = ()
            ) -> JointCompliance:
         """The compliances ``values`` of ``robot`` under ``setup`` (default: no payload,
-        floor mount); ``unidentified`` and ``absorbed`` as the fields."""
+        floor mount); ``unidentified`` and ``calibration_loads`` as the fields."""
         return cls(GravityTorques(robot, setup), np.asarray(values, dtype=float), unidentified,
-                   absorbed)
+                   tuple(calibration_loads))  # type: ignore[arg-type] # normalised there
 
     def unmodelled_load(self, q: np.ndarray) -> str | None:
         """A one-line note when the gravity at use loads, at some of the configurations ``q``
-        (N,) or (n, N), a joint whose compliance was not identifiable at calibration beyond
-        the load it had there (``absorbed``; by more than UNMODELLED_TORQUE_NM, or
-        UNMODELLED_FORCE_N on a prismatic joint): that deflection is not corrected. None
-        otherwise."""
+        (N,) or (n, N), a joint whose compliance was not identified at calibration beyond
+        the range of load it had there (``calibration_loads``; by more than
+        UNMODELLED_TORQUE_NM, or UNMODELLED_FORCE_N on a prismatic joint): that deflection
+        is not corrected. None otherwise."""
         if not self.unidentified:
             return None
         q = np.asarray(q, dtype=float).reshape(-1, len(self.values))
         if not len(q):
             return None
         torques = self.gravity.torques(q)
-        absorbed = dict(zip(self.unidentified, self.absorbed))
-        peak = {j: float(np.abs(torques[:, j] - absorbed[j]).max()) for j in self.unidentified}
+        ranges = dict(zip(self.unidentified, self.calibration_loads))
+        beyond = {j: float(np.max(np.maximum(torques[:, j] - ranges[j][1],
+                                             ranges[j][0] - torques[:, j])))
+                  for j in self.unidentified}
         prismatic = self.gravity.prismatic
-        loaded = [j for j in self.unidentified if peak[j] > (
+        loaded = [j for j in self.unidentified if beyond[j] > (
             UNMODELLED_FORCE_N if prismatic[j] else UNMODELLED_TORQUE_NM)]
         if not loaded:
             return None
         names = ", ".join(f"c{j + 1}" for j in loaded)
-        loads = ", ".join(f"joint {j + 1} {peak[j]:.3g} {'N' if prismatic[j] else 'Nm'}"
-                          + (f" beyond the calibration's {absorbed[j]:.3g}" if absorbed[j]
-                             else "") for j in loaded)
-        alike = any(absorbed[j] for j in loaded)  # a constant load: no payload varies it
-        return (f"{names} could not be identified at calibration (its poses did not load "
-                f"{'that joint' if len(loaded) == 1 else 'those joints'}, or loaded "
-                f"{'it' if len(loaded) == 1 else 'them'} alike) and "
-                f"{'is' if len(loaded) == 1 else 'are'} used as 0, but the payload and gravity "
-                f"at use load {loads} at most: that deflection is not corrected; calibrate "
-                + ("with the payload and mount of use" if alike else
-                   "with a payload that loads them"))
+        loads = ", ".join(f"joint {j + 1} {beyond[j]:.3g} {'N' if prismatic[j] else 'Nm'}"
+                          + _beyond_text(ranges[j], 'N' if prismatic[j] else 'Nm')
+                          for j in loaded)
+        alike = any(ranges[j] != (0.0, 0.0) for j in loaded)
+        return (f"{names} {'was' if len(loaded) == 1 else 'were'} not identified at "
+                f"calibration (not identifiable from its poses, left out by PRESS, or fixed "
+                f"at 0) and {'is' if len(loaded) == 1 else 'are'} used as 0, but the payload "
+                f"and gravity at use load {loads} at most: that deflection is not corrected; "
+                + ("calibrate with the payload and mount of use" if alike else
+                   "calibrate with a payload that loads "
+                   + ("it" if len(loaded) == 1 else "them")))
 
     @property
     def setup(self) -> ComplianceSetup:
@@ -114,6 +120,29 @@ class JointCompliance:
         deflection = deflect(self.gravity, np.asarray(q, dtype=float), self.values)
         d_dq = deflection_jacobians(self.gravity, deflection, self.values)[1]
         return deflection.q_effective[0], d_dq[0]
+
+
+def _load_range(value: object) -> tuple[float, float] | None:
+    """A calibration load as its range (low, high): a number v is (v, v); None for anything
+    but a finite number or a finite pair low <= high."""
+    try:
+        pair = np.array(value, dtype=float).reshape(-1)
+    except (TypeError, ValueError):
+        return None
+    if pair.size == 1:
+        pair = np.repeat(pair, 2)
+    if pair.shape != (2,) or not np.all(np.isfinite(pair)) or pair[0] > pair[1]:
+        return None
+    return float(pair[0]), float(pair[1])
+
+
+def _beyond_text(load_range: tuple[float, float], unit: str) -> str:
+    """" beyond the calibration's 120 Nm" for a constant load (the same to 3 digits),
+    " beyond the calibration's -30..80 Nm" for a range, "" for none."""
+    low, high = (f"{v:.3g}" for v in load_range)
+    if load_range == (0.0, 0.0):
+        return ""
+    return f" beyond the calibration's {low}{'' if low == high else '..' + high} {unit}"
 
 
 def warn_of_unmodelled_load(compliance: JointCompliance | None, q: np.ndarray) -> None:

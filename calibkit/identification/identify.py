@@ -71,8 +71,9 @@ class IdentifyOptions:
     rad/Nm, m/N) replacing the nominal; ``outlier_threshold``: in standard deviations of the
     weighted residual; ``compliance``: the joint compliances identified besides ``model``'s
     geometric parameters (none by default); ``identify_base``: the six base parameters join
-    the model (``ck.identify`` and ``ck.calibrate`` set it from their ``registration`` and
-    ``base_known``, and refuse True beside a given base)."""
+    the model; None (the default): as the measurement frame says (``ck.identify`` and
+    ``ck.calibrate`` identify the base unless ``registration`` or ``base_known`` gives it,
+    and refuse a True or False that contradicts that; the low-level ``identify``: not)."""
 
     model: Model = Model.THESIS
     solver: SolverSettings = field(default_factory=SolverSettings)
@@ -80,7 +81,7 @@ class IdentifyOptions:
     start: tuple[tuple[str, float], ...] = ()
     variance_factor: VarianceFactor = VarianceFactor.AUTO
     outlier_threshold: float = 4.0
-    identify_base: bool = False
+    identify_base: bool | None = None
     compliance: ComplianceOptions = field(default_factory=ComplianceOptions)
 
     def __post_init__(self) -> None:
@@ -95,7 +96,9 @@ class IdentifyOptions:
         object.__setattr__(self, "outlier_threshold", number(
             "outlier_threshold", self.outlier_threshold, 0.0, low_open=True,
             unit="standard deviations"))
-        object.__setattr__(self, "identify_base", flag("identify_base", self.identify_base))
+        if self.identify_base is not None:
+            object.__setattr__(self, "identify_base", flag("identify_base",
+                                                           self.identify_base))
         for option, names in (("fixed", list(self.fixed)),
                               ("start", [name for name, _ in self.start])):
             twice = sorted({n for n in names if names.count(n) > 1})
@@ -455,7 +458,7 @@ def _identify(chain, measurements, options, initial, gravity,
     fixed = {space.table.index(name) for name in options.fixed}
     compliance = options.compliance.joint_indices(chain.n_joints)
     model_candidates = candidate_parameters(space, options.model, measurements.kind,
-                                            options.identify_base, compliance) \
+                                            bool(options.identify_base), compliance) \
         if given_candidates is None else [int(i) for i in given_candidates]
     candidates = [i for i in model_candidates if i not in fixed]
     structural = structural_identifiability(space, measurements.kind, start, candidates)

@@ -23,12 +23,14 @@ COMPLIANCE_MODEL = ("the kinematics use the deflected joint q_i + c_i tau_i(q_ef
 def compliance_document(table: ParameterTable, values: np.ndarray,
                         chain: KinematicChain, setup: ComplianceSetup | None,
                         status: list[str] | None = None,
-                        absorbed_loads: dict[int, float] | None = None) -> dict | None:
+                        calibration_loads: dict[int, tuple[float, float]] | None = None
+                        ) -> dict | None:
     """The ``compliance`` block of parameters.json/.yaml (None when ``table`` has no
     compliances): per joint c in file units, and the payload/gravity of the calibration;
-    ``absorbed_loads`` (chain joint, 0-based -> Nm or N): a not identifiable compliance's
-    load at the calibration poses, as ``absorbed_load`` (its deflection is in the joint's
-    offset: see :class:`calibkit.dynamics.joint_compliance.JointCompliance`)."""
+    ``calibration_loads`` (chain joint, 0-based -> (low, high), Nm or N): a compliance not
+    identified (and 0)'s range of load over the calibration poses, as
+    ``calibration_load_range`` (a load at use beyond it deflects the joint unseen: see
+    :class:`calibkit.dynamics.joint_compliance.JointCompliance`)."""
     rows = [(i, p) for i, p in enumerate(table) if p.is_compliance]
     if not rows:
         return None
@@ -39,10 +41,10 @@ def compliance_document(table: ParameterTable, values: np.ndarray,
                  "value": float(parameter.to_file_unit(float(values[i])))}
         if status is not None:
             entry["status"] = status[i]
-        if absorbed_loads is not None and k in absorbed_loads:
-            entry["absorbed_load"] = float(absorbed_loads[k])
-            entry["absorbed_load_unit"] = "N" if chain.joint_types[k] is JointType.PRISMATIC \
-                else "Nm"
+        if calibration_loads is not None and k in calibration_loads:
+            entry["calibration_load_range"] = [float(v) for v in calibration_loads[k]]
+            entry["calibration_load_unit"] = "N" \
+                if chain.joint_types[k] is JointType.PRISMATIC else "Nm"
         joints.append(entry)
     identified_with = None if setup is None else {
         "payload_mass_kg": setup.payload_mass_kg,
@@ -63,7 +65,8 @@ def parameter_document(robot_name: str, chain: KinematicChain, table: ParameterT
                        compliance_setup: ComplianceSetup | None = None,
                        status: list[str] | None = None, base_identified: bool = True,
                        tip_orientation_std_rad: float | None = None,
-                       absorbed_loads: dict[int, float] | None = None) -> dict:
+                       calibration_loads: dict[int, tuple[float, float]] | None = None
+                       ) -> dict:
     """The document of parameters.json/.yaml; with compliances in ``table``, a
     ``compliance`` block (``compliance_document``) with the payload and gravity of
     ``compliance_setup`` (the set-up they were identified with) and ``status`` per table
@@ -72,7 +75,7 @@ def parameter_document(robot_name: str, chain: KinematicChain, table: ParameterT
     robot's base link (:func:`calibkit.export.calibrated_urdf.calibrated_urdf`).
     ``tip_orientation_std_rad``: position data's standard error of the calibrated tip
     frame's orientation (RMS over the poses; None for pose data), as
-    ``tip_orientation_std_mrad``; ``absorbed_loads`` as :func:`compliance_document`'s."""
+    ``tip_orientation_std_mrad``; ``calibration_loads`` as :func:`compliance_document`'s."""
     groups: dict[str, dict[str, float]] = {}
     for parameter, value in zip(table, values):
         if parameter.is_compliance:
@@ -104,7 +107,7 @@ def parameter_document(robot_name: str, chain: KinematicChain, table: ParameterT
         "tool_fixed": _constant(tool_constants[-1]) if tool_constants else None,
         "links": groups,
         "compliance": compliance_document(table, values, chain, compliance_setup, status,
-                                          absorbed_loads),
+                                          calibration_loads),
     }
 
 

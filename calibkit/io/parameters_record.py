@@ -27,13 +27,21 @@ class CalibrationRecord:
     base_identified: bool | None = None
     # position data: the calibrated tip frame's orientation standard error (rad, RMS)
     tip_orientation_std_rad: float | None = None
-    # chain joint (0-based) -> the load (Nm, N) at the calibration poses of a joint whose
-    # compliance was not identifiable (its deflection is in the joint's offset)
-    absorbed_loads: dict[int, float] = field(default_factory=dict)
+    # chain joint (0-based) -> the range (low, high) of load (Nm, N) over the calibration
+    # poses of a joint whose compliance was not identified (a constant load's deflection is
+    # in the joint's offset)
+    calibration_loads: dict[int, tuple[float, float]] = field(default_factory=dict)
 
-    def absorbed(self, joints: Sequence[int]) -> tuple[float, ...]:
-        """The recorded absorbed load of each of ``joints`` (0 where none is recorded)."""
-        return tuple(self.absorbed_loads.get(j, 0.0) for j in joints)
+    def unidentified(self, not_identifiable: Sequence[int]) -> tuple[int, ...]:
+        """The joints whose compliance was not identified at calibration: those of
+        ``not_identifiable`` (N in the parameters file) and those whose load range is
+        recorded (left out by PRESS or fixed at 0 as well)."""
+        return tuple(sorted({*not_identifiable, *self.calibration_loads}))
+
+    def loads(self, joints: Sequence[int]) -> tuple[tuple[float, float], ...]:
+        """The recorded calibration load range of each of ``joints`` ((0, 0) where none is
+        recorded)."""
+        return tuple(self.calibration_loads.get(j, (0.0, 0.0)) for j in joints)
 
 
 def record_path(parameters_path: str | Path) -> Path:
@@ -101,22 +109,34 @@ def read_record(parameters_path: str | Path | None,
                          f"got {identified_with.get('gravity_direction_base')!r}: {_WHAT}",
                          file=str(path))
     return CalibrationRecord(float(mass) if mass > 0 else None, direction, base, tip_std,
-                             _absorbed_loads(compliance.get("joints"), path))
+                             _calibration_loads(compliance.get("joints"), path))
 
 
-def _absorbed_loads(joints: object, path: Path) -> dict[int, float]:
-    """joint index -> ``absorbed_load`` of the compliance record's ``joints`` entries that
-    have one; a value that is not a finite number is an InputError."""
-    loads: dict[int, float] = {}
+def _calibration_loads(joints: object, path: Path) -> dict[int, tuple[float, float]]:
+    """joint index -> (low, high) of the compliance record's ``joints`` entries that have a
+    ``calibration_load_range`` (or calibkit 0.2.10's ``absorbed_load``, a constant load);
+    one that is not a finite pair low <= high (a finite number) is an InputError."""
+    loads: dict[int, tuple[float, float]] = {}
     for k, entry in enumerate(joints if isinstance(joints, list) else []):
-        if not isinstance(entry, dict) or "absorbed_load" not in entry:
+        if not isinstance(entry, dict):
             continue
-        value = entry["absorbed_load"]
-        if isinstance(value, bool) or not isinstance(value, (int, float)) \
-                or not np.isfinite(value):
-            raise InputError(f"'absorbed_load' of joint {k + 1} should be a load (Nm or N), "
-                             f"got {value!r}: {_WHAT}", file=str(path))
-        loads[k] = float(value)
+        if "calibration_load_range" in entry:
+            value = entry["calibration_load_range"]
+            pair = value if isinstance(value, list) and len(value) == 2 else None
+            expected = "a range [low, high] of loads (Nm or N)"
+        elif "absorbed_load" in entry:
+            value = entry["absorbed_load"]
+            pair = [value, value]
+            expected = "a load (Nm or N)"
+        else:
+            continue
+        if pair is None or any(isinstance(v, bool) or not isinstance(v, (int, float))
+                               or not np.isfinite(v) for v in pair) or pair[0] > pair[1]:
+            key = "calibration_load_range" if "calibration_load_range" in entry \
+                else "absorbed_load"
+            raise InputError(f"'{key}' of joint {k + 1} should be {expected}, got "
+                             f"{value!r}: {_WHAT}", file=str(path))
+        loads[k] = (float(pair[0]), float(pair[1]))
     return loads
 
 
