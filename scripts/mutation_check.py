@@ -911,6 +911,13 @@ MUTANTS = [
            "        beyond = {j: float(np.max(np.maximum(torques[:, j] - ranges[j][1],",
            "        beyond = {j: float(np.max(np.maximum(torques[:, j] - 0.0,",
            (T + "test_compliance_kinematics.py",)),
+    Mutant("a revolute joint without a range kept at 0, 0", "calibkit/model/urdf_chain.py",
+           "        unbounded = continuous_joint_names(text) | rangeless",
+           "        unbounded = continuous_joint_names(text)", (T + "test_continuous_joints.py",)),
+    Mutant("a prismatic joint without travel accepted", "calibkit/model/urdf_chain.py",
+           "        if kind is JointType.PRISMATIC:\n            raise InputError(f\"prismatic",
+           "        if False:\n            raise InputError(f\"prismatic",
+           (T + "test_continuous_joints.py",)),
 ]
 
 

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from lxml import etree
 
 from calibkit.cli import main
 from calibkit.io.parameters_csv import format_parameters
@@ -106,3 +107,35 @@ def test_ik_and_correct_keep_a_continuous_joint_near_its_seed(continuous, tmp_pa
     corrected = np.loadtxt(tmp_path / "corrected.csv", delimiter=",", skiprows=1)[:, 2:8]
     np.testing.assert_allclose(corrected, q, atol=1e-8)
     capsys.readouterr()
+
+
+def test_a_revolute_joint_without_a_range_is_unbounded_and_a_prismatic_one_refused(tmp_path):
+    """A revolute <limit> without lower and upper reads as 0, 0 (urdfdom): sampled there,
+    joint 1 stayed at 0, so the complete model lost 4 identifiable parameters and a fit with
+    --ignore-joint-limits stopped at 2.4 mm with exit 0. It is unbounded now, with a warning,
+    and the analysis matches the arm with limits; a prismatic joint without travel is
+    refused, naming it."""
+    import calibkit as ck
+    from calibkit.errors import CalibkitWarning, InputError
+
+    root = etree.parse(str(load_robot("ur5").urdf_path)).getroot()
+    limit = root.find("joint[@name='shoulder_pan_joint']").find("limit")
+    for bound in ("lower", "upper"):
+        limit.attrib.pop(bound)
+    path = tmp_path / "rangeless.urdf"
+    path.write_text(etree.tostring(root, encoding="unicode"))
+    with pytest.warns(CalibkitWarning, match="revolute joint shoulder_pan_joint no range"):
+        rangeless = load_robot(str(path), "base_link", "tool0")
+    assert np.isinf(rangeless.chain.lower[0]) and np.isinf(rangeless.chain.upper[0])
+    lower, upper = joint_bounds(rangeless.chain)
+    assert (lower[0], upper[0]) == (-np.pi, np.pi)
+    counts = [len(ck.identifiability(robot, "complete")[1].identifiable)
+              for robot in (rangeless, load_robot("ur5"))]
+    assert counts[0] == counts[1] == 30
+    slider = etree.fromstring(
+        '<robot name="slider"><link name="a"/><link name="b"/>'
+        '<joint name="slide" type="prismatic"><parent link="a"/><child link="b"/>'
+        '<axis xyz="0 0 1"/><limit effort="1" velocity="1"/></joint></robot>')
+    (tmp_path / "slider.urdf").write_text(etree.tostring(slider, encoding="unicode"))
+    with pytest.raises(InputError, match="prismatic joint 'slide' has no travel"):
+        load_robot(str(tmp_path / "slider.urdf"), "a", "b")

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import difflib
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -10,7 +11,7 @@ import numpy as np
 import pinocchio as pin
 from lxml import etree
 
-from calibkit.errors import InputError
+from calibkit.errors import CalibkitWarning, InputError
 from calibkit.io.files import check_input_file
 from calibkit.io.native_stderr import captured_native_stderr
 from calibkit.io.numbers import parse_number, parse_numbers
@@ -72,12 +73,13 @@ class UrdfChain:
         self.other_joint_names = tuple(names[j] for j in range(1, full.njoints)
                                        if j not in chain_ids)
         joint_names = tuple(names[j] for j in chain_ids)
-        unbounded = continuous_joint_names(text)
+        types = tuple(JointType.REVOLUTE if full.joints[j].shortname() in _REVOLUTE
+                      else JointType.PRISMATIC for j in chain_ids)
+        rangeless = _rangeless_joints(text, joint_names, types, self.path)
+        unbounded = continuous_joint_names(text) | rangeless
         continuous = np.array([n in unbounded for n in joint_names], dtype=bool)
         self.joints = Joints(
-            names=joint_names,
-            types=tuple(JointType.REVOLUTE if full.joints[j].shortname() in _REVOLUTE
-                        else JointType.PRISMATIC for j in chain_ids),
+            names=joint_names, types=types,
             lower=np.where(continuous, -np.inf, self.model.lowerPositionLimit),
             upper=np.where(continuous, np.inf, self.model.upperPositionLimit))
 
@@ -134,6 +136,41 @@ class UrdfChain:
                                   urdf_frame=frame))
         tip = base.actInv(self.data.oMf[self.tip_id])
         return lines, tip
+
+
+def _rangeless_joints(text: str, names: tuple[str, ...], types: tuple[JointType, ...],
+                      path: Path) -> frozenset[str]:
+    """The revolute joints of ``names`` whose URDF ``<limit>`` gives no range (lower = upper,
+    as urdfdom reads a limit without lower and upper: 0, 0), taken as unbounded (sampled over
+    -pi..pi, as a continuous joint) with a warning: judged at poses with such a joint frozen
+    at 0, its neighbours' parameters were "not identifiable" and a fit with
+    --ignore-joint-limits stopped at 2.4 mm. A prismatic joint without a range is an
+    InputError: no travel can be assumed for it."""
+    root = _parsed(text)
+    elements = {j.get("name"): j for j in root.findall("joint")}
+    found = []
+    for name, kind in zip(names, types):
+        element = elements.get(name)
+        limit = None if element is None or element.get("type") == "continuous" \
+            else element.find("limit")
+        if limit is None:
+            continue
+        lower, upper = (parse_number(limit.get(key) or "0") for key in ("lower", "upper"))
+        if lower is None or upper is None or lower != upper:
+            continue
+        if kind is JointType.PRISMATIC:
+            raise InputError(f"prismatic joint '{name}' has no travel in the URDF (its <limit> "
+                             f"gives lower = upper = {lower:g}; without lower and upper URDF "
+                             "reads 0, 0): calibkit needs its range to choose poses and judge "
+                             "what is identifiable; give lower and upper (m)", file=str(path))
+        found.append(name)
+    if found:
+        warnings.warn(f"{path}: the URDF gives revolute joint{'s' if len(found) > 1 else ''} "
+                      f"{', '.join(found)} no range (lower = upper; a <limit> without lower "
+                      "and upper reads as 0, 0): taken as unbounded, as a continuous joint "
+                      "(poses sampled over -pi..pi, no limit checks); give lower and upper "
+                      "for the real range", CalibkitWarning, stacklevel=3)
+    return frozenset(found)
 
 
 # A continuous joint is read as a revolute joint with these limits (rad), so that Pinocchio
