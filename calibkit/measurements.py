@@ -147,6 +147,9 @@ class MeasurementSet:
     # the rotation from the axes the sigmas are stated along (the measuring system's frame)
     # into the frame of the data (the robot's, once registered); None: the data's own axes
     sigma_axes: np.ndarray | None = None
+    # a registration (robot_T_measurement) has been applied: the data are in the robot frame
+    # (a Calibration's identification_data and validation_data), and none is applied again
+    registered: bool = False
 
     def __post_init__(self) -> None:
         # Own read-only copies: a set made from a caller's arrays (the API's) does not change

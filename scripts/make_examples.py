@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import argparse
 import json
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -83,7 +84,8 @@ def candidates(robot: Robot, count: int, sensor_mm, incline_deg: float, floor_mm
 
 
 def in_tracker_frame(data: MeasurementSet, robot_T_tracker: pin.SE3) -> MeasurementSet:
-    return in_robot_frame(data, robot_T_tracker.inverse())
+    # a frame change into the tracker's frame, not a registration of the data
+    return replace(in_robot_frame(data, robot_T_tracker.inverse()), registered=False)
 
 
 def frame_document(robot_T_tracker: pin.SE3) -> dict:

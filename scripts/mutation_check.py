@@ -427,8 +427,8 @@ MUTANTS = [
            "return self.joints == NONE and self.setup != ComplianceSetup()",
            "return False", (T + "test_api_arguments.py", T + "test_hostile_inputs.py")),
     Mutant("a Registration object taken for its transform", "calibkit/api/calibration.py",
-           '        return rigid_pose("registration", registration.robot_T_tracker,',
-           '        return rigid_pose("registration", registration,',
+           '        return pin.SE3(rigid_pose("registration", registration.robot_T_tracker,',
+           '        return pin.SE3(rigid_pose("registration", registration,',
            (T + "test_api_arguments.py",)),
     Mutant("the scene imports trimesh through Pinocchio's viser viewer",
            "calibkit/visual/meshcat_visualizer.py", '    blocked = "trimesh" not in',
@@ -918,6 +918,31 @@ MUTANTS = [
            "        if kind is JointType.PRISMATIC:\n            raise InputError(f\"prismatic",
            "        if False:\n            raise InputError(f\"prismatic",
            (T + "test_continuous_joints.py",)),
+    Mutant("registered data registered again by rms", "calibkit/api/calibration.py",
+           "        if self.registration is None or data.registered:",
+           "        if self.registration is None:", (T + "test_api_arguments.py",)),
+    Mutant("registered data registered again by identify", "calibkit/workflows/prepare.py",
+           "    if measurements.registered:\n        if np.allclose(",
+           "    if False:\n        if np.allclose(", (T + "test_api_arguments.py",)),
+    Mutant("the caller's registration kept, not a copy", "calibkit/api/calibration.py",
+           "        return pin.SE3(rigid_pose(\"registration\", registration, "
+           "\"robot_T_measurement (m)\"))",
+           "        return rigid_pose(\"registration\", registration, \"robot_T_measurement (m)\")",
+           (T + "test_api_arguments.py",)),
+    Mutant("a result's arrays writable", "calibkit/identification/identify.py",
+           "            array.setflags(write=False)\n            object.__setattr__(self, name, "
+           "array)", "            object.__setattr__(self, name, array)",
+           (T + "test_api_arguments.py",)),
+    Mutant("another robot's compliances of the same joint names taken",
+           "calibkit/api/argument_checks.py",
+           "            or not np.allclose(theirs.table.nominal(), ours.table.nominal(), "
+           "rtol=0.0,", "            or not np.allclose(theirs.table.nominal(), "
+           "theirs.table.nominal(), rtol=0.0,",
+           (T + "test_compliance_kinematics.py",)),
+    Mutant("a setup at use with another gravity taken silently", "calibkit/api/calibration.py",
+           "            if angle is not None:\n                warnings.warn(f\"`setup`'s gravity",
+           "            if False:\n                warnings.warn(f\"`setup`'s gravity",
+           (T + "test_compliance_kinematics.py",)),
 ]
 
 

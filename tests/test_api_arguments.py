@@ -429,6 +429,39 @@ def test_a_registration_object_is_its_transform(irb6600, joints):
     assert np.allclose(by_object.chain_values, straight.chain_values, atol=1e-9)
 
 
+def test_a_calibrations_own_robot_frame_data_are_not_registered_again(irb6600, joints):
+    """identification_data and validation_data are in the robot frame; `rms` applied the
+    registration to them again (2474 mm for a 0.03 mm fit) and `identify` would too. Data
+    registered once are taken as they are by `rms` and with a known base, and refused with
+    another registration. The registration and the result's arrays are the calibration's
+    own: editing the caller's SE3, or an array it was handed, had changed the fit's RMS."""
+    frame = pin.SE3(pin.rpy.rpyToMatrix(0.01, -0.02, 0.3), np.array([2.0, -0.5, 0.1]))
+    robot_frame = ck.simulate_measurements(irb6600, joints, rng=np.random.default_rng(4))
+    tracker_T_robot = frame.inverse()
+    tracker = replace(robot_frame,
+                      positions=robot_frame.positions @ tracker_T_robot.rotation.T
+                      + tracker_T_robot.translation,
+                      rotations=tracker_T_robot.rotation @ robot_frame.rotations)
+    given = pin.SE3(frame)
+    fit = ck.identify(irb6600, tracker.subset(range(30)), registration=given,
+                      validation=tracker.subset(range(30, len(tracker))))
+    assert fit.identification_data.registered and not tracker.registered
+    assert fit.rms(fit.validation_data) == fit.validation_rms() == fit.rms(
+        tracker.subset(range(30, len(tracker))))
+    assert fit.rms(fit.identification_data)["position_mm"] < 0.1
+    again = ck.identify(irb6600, fit.identification_data, base_known=True)
+    assert np.allclose(again.chain_values, fit.chain_values, atol=1e-9)
+    with pytest.raises(ck.InputError, match="in the robot frame already"):
+        ck.identify(irb6600, fit.identification_data, registration=frame)
+    rms = fit.validation_rms()
+    given.translation = np.array([0.0, 0.0, 0.0])  # the caller's object, changed after
+    assert fit.rms(tracker.subset(range(30, len(tracker)))) == rms
+    with pytest.raises(ValueError, match="read-only"):
+        fit.result.estimate[0] += 1.0
+    with pytest.raises(ValueError, match="read-only"):
+        fit.result.covariance[0, 0] = 0.0
+
+
 def test_what_a_fresh_script_meets(irb6600, measured):
     """In a fresh interpreter ck.registration is there (the docs use
     ck.registration.TABLE_6_2_GUIDES_MM; it worked only once another call had imported it);

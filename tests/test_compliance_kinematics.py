@@ -333,3 +333,48 @@ def test_a_recorded_calibration_load_is_a_range_or_an_error(tmp_path, entry, exp
         return
     record = read_record(parameters)
     assert record.unidentified(()) == (1,) and record.loads((0, 1)) == ((0.0, 0.0), expected)
+
+
+def test_another_robots_compliances_are_refused(irb6600):
+    """A UR10's JointCompliance (the same joint names) on a UR5 deflected it with the
+    UR10's masses and lengths, 4.2 mm, without a word; an IRB 120's on the IRB 6600 failed
+    with a ValueError deep in the kinematics. Both name `compliance` now; the robot's own
+    (another Robot object of the same arm included) is taken."""
+    from calibkit.errors import InvalidOption
+
+    ur5, ur10 = ck.load_robot("ur5"), ck.load_robot("ur10")
+    q = np.zeros(6)
+    with pytest.raises(InvalidOption, match=r"`compliance`.*ur5.*those of ur10 \(another "
+                                            r"geometry\)"):
+        ck.forward_kinematics(ur5, q, compliance=JointCompliance.of(ur10, np.full(6, 1e-5)))
+    foreign = JointCompliance.of(irb120_robot(), np.full(6, 1e-6))
+    for call in (lambda: ck.forward_kinematics(irb6600, q, compliance=foreign),
+                 lambda: ck.inverse_kinematics(irb6600, ck.forward_kinematics(irb6600, q)[0],
+                                               compliance=foreign),
+                 lambda: ck.correct(irb6600, irb6600.chain.table.nominal(),
+                                    ck.forward_kinematics(irb6600, q), compliance=foreign)):
+        with pytest.raises(InvalidOption, match=r"those of .*\(joints joint_1"):
+            call()
+    own = JointCompliance.of(ck.load_robot("ur5"), np.full(6, 1e-5))
+    ck.forward_kinematics(ur5, q, compliance=own)
+
+
+def test_a_setup_at_use_with_another_gravity_than_the_calibrations_warns(irb6600):
+    """`Calibration.joint_compliance(ComplianceSetup.from_mm(kg, com))`, as api.md shows it,
+    takes the setup's default floor mount: a ceiling calibration was then deflected the
+    wrong way (7.7 mm) without a word. A gravity more than 1 deg from the identified one
+    warns, as read_compliance does; the same mount does not."""
+    from tests.test_compliance_outputs import compliant_data
+
+    ceiling = ComplianceSetup.from_mm(100.0, (0.0, 0.0, 200.0), gravity="ceiling")
+    _, _, _, data = compliant_data(irb6600, ceiling, 2)
+    fit = ck.identify(irb6600, data, IdentifyOptions(
+        model="thesis", compliance=ComplianceOptions("all", ceiling)), base_known=True,
+        warn=False)
+    with pytest.warns(CalibkitWarning, match=r"`setup`'s gravity \(0.0, 0.0, -1.0\) is 180 deg"):
+        fit.joint_compliance(ComplianceSetup.from_mm(50.0, (0.0, 0.0, 100.0)))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", CalibkitWarning)
+        fit.joint_compliance(ComplianceSetup.from_mm(50.0, (0.0, 0.0, 100.0),
+                                                     gravity="ceiling"))
+        fit.joint_compliance()

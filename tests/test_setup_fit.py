@@ -42,7 +42,8 @@ def tracker_data(robot, kind, markers_m, rng, deviation=1e-3, count=40, noise=5e
     upper = np.where(np.isfinite(robot.chain.upper), robot.chain.upper, np.pi)
     joints = rng.uniform(lower, upper, (count, robot.chain.n_joints))
     data = simulate_measurements(space, true, joints, kind, noise, 4 * noise, rng)
-    return in_robot_frame(data, TRACKER_T_ROBOT), true
+    # a frame change into the tracker's frame, not a registration of the data
+    return replace(in_robot_frame(data, TRACKER_T_ROBOT), registered=False), true
 
 
 def test_before_is_the_nominal_robot_with_only_its_setup_fitted(ur5):

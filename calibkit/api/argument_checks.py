@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from calibkit.arguments import instance, joint_rows, points, vector
+from calibkit.dynamics.joint_compliance import JointCompliance
 from calibkit.errors import InputError, InvalidOption
 from calibkit.identification.compliance import ComplianceOptions
 from calibkit.io.columns import outside_limits
@@ -104,6 +105,29 @@ def progress_argument(progress: object) -> None:
     if progress is not None and not callable(progress):
         raise InvalidOption("progress", progress, "None or a function called with the number "
                             "of steps done (e.g. a tqdm bar's update)")
+
+
+def compliance_at_use(robot: Robot, compliance: object, name: str = "compliance"
+                      ) -> JointCompliance | None:
+    """None, or ``compliance``, which must be a :class:`JointCompliance` of ``robot``: the
+    same chain (joint names and nominal geometry). Another robot's deflected the arm with its
+    own masses and lengths (a UR10's on a UR5: 4.2 mm, without a word) or failed deep in the
+    kinematics."""
+    optional_instance(name, compliance, JointCompliance, "None or a JointCompliance (e.g. "
+                      "Calibration.joint_compliance() or read_compliance)")
+    if compliance is None:
+        return None
+    assert isinstance(compliance, JointCompliance)  # checked above
+    theirs, ours = compliance.gravity.chain, robot.chain
+    if theirs.joint_names != ours.joint_names or theirs.table.names != ours.table.names \
+            or not np.allclose(theirs.table.nominal(), ours.table.nominal(), rtol=0.0,
+                               atol=1e-9):
+        other = "another geometry" if theirs.joint_names == ours.joint_names else \
+            f"joints {', '.join(theirs.joint_names)}"
+        raise InvalidOption(name, compliance, f"the compliances of this robot ({robot.name}, "
+                            f"joints {', '.join(ours.joint_names)})",
+                            shown=f"those of {compliance.gravity.robot_name} ({other})")
+    return compliance
 
 
 def optional_instance(name: str, value: object, kind: type, what: str | None = None) -> None:

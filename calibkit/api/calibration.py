@@ -52,6 +52,7 @@ from calibkit.identification.validation_outliers import (
     ValidationOutliers,
     validation_outliers,
 )
+from calibkit.io.parameters_record import CalibrationRecord, gravity_change_deg
 from calibkit.kinematics.compliant import CompliantModel, calibrated_model
 from calibkit.measurements import MeasurementKind, MeasurementSet
 from calibkit.model.base_fold import (
@@ -84,11 +85,12 @@ def registration_transform(registration: object) -> pin.SE3 | None:
     :class:`Registration` (``register``'s result: its ``robot_T_tracker``)."""
     if registration is None:
         return registration
+    # a copy: the caller's own SE3, changed after, had changed the calibration's RMS
     if isinstance(registration, pin.SE3):
-        return rigid_pose("registration", registration, "robot_T_measurement (m)")
+        return pin.SE3(rigid_pose("registration", registration, "robot_T_measurement (m)"))
     if isinstance(registration, Registration):
-        return rigid_pose("registration", registration.robot_T_tracker,
-                          "a Registration whose robot_T_tracker (m)")
+        return pin.SE3(rigid_pose("registration", registration.robot_T_tracker,
+                                  "a Registration whose robot_T_tracker (m)"))
     raise InvalidOption("registration", registration, "None, a pinocchio SE3 "
                         "(robot_T_measurement, m) or a Registration (from register)",
                         shown=described(registration))
@@ -265,10 +267,25 @@ class Calibration:
     def joint_compliance(self, setup: ComplianceSetup | None = None) -> JointCompliance | None:
         """The identified compliances under ``setup`` (the payload and gravity at use; the
         calibration's own by default), for :func:`forward_kinematics` and :func:`correct`;
-        None for a geometric calibration."""
+        None for a geometric calibration. A ``setup`` whose gravity is more than 1 deg from
+        the calibration's warns (``ComplianceSetup``'s default is a floor mount: a ceiling
+        calibration used with it had silently deflected 7.7 mm the wrong way), as
+        :func:`read_compliance` does."""
         index = self._compliance_indices()
         if index is None:
             return None
+        if setup is not None:
+            instance("setup", setup, ComplianceSetup)
+            identified = self.options.compliance.setup.gravity_direction_base
+            angle = gravity_change_deg(CalibrationRecord(gravity=np.asarray(identified)),
+                                       setup.gravity_direction_base)
+            if angle is not None:
+                warnings.warn(f"`setup`'s gravity {tuple(setup.gravity_direction_base)} is "
+                              f"{angle:.3g} deg from the direction the compliances were "
+                              f"identified with ({tuple(identified)} in the base frame): the "
+                              "robot's mount changed, or the setup's gravity is wrong "
+                              "(ComplianceSetup's default is a floor mount; give `gravity`)",
+                              CalibkitWarning, stacklevel=2)
         status = self.result.status()
         values = self.values[index]
         # asked for but not identified, and 0 (not identifiable, left out by PRESS, fixed
@@ -335,13 +352,17 @@ class Calibration:
                                 self.joint_compliance(setup))
 
     def in_robot_frame(self, data: MeasurementSet) -> MeasurementSet:
-        """``data`` measured like the calibration data, with the registration applied."""
-        return data if self.registration is None else in_robot_frame(data, self.registration)
+        """``data`` measured like the calibration data, with the registration applied (data
+        registered already, such as :attr:`validation_data`, as they are)."""
+        if self.registration is None or data.registered:
+            return data
+        return in_robot_frame(data, self.registration)
 
     def rms(self, data: MeasurementSet, before: bool = False) -> dict[str, float]:
         """RMS errors (mm, mrad; keys as summary.json's ``rms_*``) of the calibrated model
         (``before``: of the nominal robot with its set-up fitted) on ``data``, which is in
-        the frame of the calibration data; its markers must be the calibration's."""
+        the frame of the calibration data (or registered already: :attr:`validation_data`,
+        :attr:`identification_data`); its markers must be the calibration's."""
         data = measurements_argument(self.robot, data)
         return self._rms_in_robot_frame(self.in_robot_frame(data), flag("before", before))
 

@@ -11,6 +11,7 @@ import pinocchio as pin
 
 from calibkit.api.argument_checks import (
     chain_values,
+    compliance_at_use,
     joints_argument,
     optional_instance,
     robot_argument,
@@ -74,7 +75,7 @@ def correct(robot: Robot, values: np.ndarray, targets: Targets | Sequence[pin.SE
     lines = None
     max_jump = JumpLimit() if max_jump is None else max_jump
     instance("max_jump", max_jump, JumpLimit)
-    optional_instance("compliance", compliance, JointCompliance)
+    compliance = compliance_at_use(robot, compliance)
     if isinstance(targets, Targets):
         configurations = targets.configurations if configurations is None else configurations
         lines = targets.line_numbers
@@ -121,7 +122,7 @@ def rapid_module(robot: Robot, values: np.ndarray, corrections: Sequence[Correct
         raise InvalidOption("corrections", corrections, "a non-empty sequence of Correction "
                             "(from correct)", shown=described(corrections))
     optional_instance("settings", settings, RapidSettings)
-    optional_instance("compliance", compliance, JointCompliance)
+    compliance = compliance_at_use(robot, compliance)
     optional_instance("payload", payload, ComplianceSetup)
     return rapid_module_of(robot, checked_values, list(corrections),
                            RapidSettings() if settings is None else settings, compliance,

@@ -11,8 +11,8 @@ import pinocchio as pin
 
 from calibkit.api.argument_checks import (
     chain_values,
+    compliance_at_use,
     joints_argument,
-    optional_instance,
     robot_argument,
 )
 from calibkit.arguments import file_path, flag, rigid_pose, vector
@@ -93,7 +93,7 @@ def forward_kinematics(robot: Robot, joints: np.ndarray, values: np.ndarray | No
     default), deflected by ``compliance`` (e.g. ``Calibration.joint_compliance()``) if given."""
     robot = robot_argument(robot)
     rows = joints_argument(robot, joints, single=True)
-    optional_instance("compliance", compliance, JointCompliance)
+    compliance = compliance_at_use(robot, compliance)
     model = calibrated_model(robot.chain, chain_values(robot, values), compliance)
     warn_of_unmodelled_load(compliance, rows)
     return [model.fk(q) for q in rows]
@@ -111,7 +111,7 @@ def inverse_kinematics(robot: Robot, target: pin.SE3, values: np.ndarray | None 
     if seed is not None:
         seed = vector("seed", seed, robot.chain.n_joints,
                       "finite joint values (rad; m for a prismatic joint)")
-    optional_instance("compliance", compliance, JointCompliance)
+    compliance = compliance_at_use(robot, compliance)
     model = calibrated_model(robot.chain, chain_values(robot, values), compliance)
     solutions = solve_ik(robot, model, target, seed)
     warn_of_unmodelled_load(compliance, np.array([q for _, q in solutions]))

@@ -35,6 +35,8 @@ class GravityTorques:
             raise InputError(f"robot {robot.name} has no URDF, so no link inertials or tip "
                              "frame for gravity torques")
         chain = robot.chain
+        # whose torques these are (a compliance used on another robot is refused)
+        self.robot_name, self.chain = robot.name, chain
         path = str(robot.urdf_path)
         check_link_inertials(path)
         links = chain_model(robot)

@@ -250,6 +250,15 @@ class IdentificationResult:
     residual_variance: float = float("nan")
     variance_from_fit: bool = False  # the covariance scaled by residual_variance (a-posteriori)
 
+    def __post_init__(self) -> None:
+        # read-only copies: a script's in-place edit of what it was handed (`dev =
+        # result.estimate; dev -= nominal`) had changed the calibration itself (its values,
+        # standard errors, RMS and every file saved after)
+        for name in ("start", "estimate", "covariance"):
+            array = np.array(getattr(self, name), dtype=float)
+            array.setflags(write=False)
+            object.__setattr__(self, name, array)
+
     @property
     def robust_scale_ratio(self) -> float | None:
         """For a robust loss: the noise's scale the fit leaves over the stated sigmas (1

@@ -46,12 +46,23 @@ class PreparedProblem:
 def in_robot_frame(measurements: MeasurementSet, robot_T_measurement: pin.SE3) -> MeasurementSet:
     """The same data expressed in the robot frame. The sigmas stay those of the measurement
     frame's axes (``sigma_axes`` records that frame's rotation into the robot frame, so a
-    fit weights each error along the axes its sigma is stated for)."""
+    fit weights each error along the axes its sigma is stated for). Data registered already
+    are returned as they are for the identity (a known base) and refused for another
+    registration: applied twice, it had put a calibration's own robot-frame data metres off
+    (an RMS of 2474 mm for 0.03)."""
+    if measurements.registered:
+        if np.allclose(robot_T_measurement.homogeneous, np.eye(4), rtol=0.0, atol=1e-12):
+            return measurements
+        raise InputError("the data are in the robot frame already (registered: a "
+                         "Calibration's identification_data or validation_data); give them "
+                         "without a registration (base_known=True), or give the data as "
+                         "measured", file=measurements.source)
     rotation, translation = robot_T_measurement.rotation, robot_T_measurement.translation
     positions = measurements.positions @ rotation.T + translation
     rotations = None if measurements.rotations is None else rotation @ measurements.rotations
     axes = rotation if measurements.sigma_axes is None else rotation @ measurements.sigma_axes
-    return replace(measurements, positions=positions, rotations=rotations, sigma_axes=axes)
+    return replace(measurements, positions=positions, rotations=rotations, sigma_axes=axes,
+                   registered=True)
 
 
 # Distances between measured points equal those of the robot's points (a frame change is
