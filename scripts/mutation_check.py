@@ -943,6 +943,22 @@ MUTANTS = [
            "            if angle is not None:\n                warnings.warn(f\"`setup`'s gravity",
            "            if False:\n                warnings.warn(f\"`setup`'s gravity",
            (T + "test_compliance_kinematics.py",)),
+    Mutant("fk of joints in degrees computed", "calibkit/api/kinematics.py",
+           "    if flag(\"check_joint_limits\", check_joint_limits):\n        "
+           "joints_within_limits(robot, rows)",
+           "    if flag(\"check_joint_limits\", check_joint_limits):\n        pass",
+           (T + "test_api_arguments.py",)),
+    Mutant("an IK seed in degrees taken", "calibkit/api/kinematics.py",
+           "        joints_within_limits(robot, seed[None, :], \"seed\")", "        pass",
+           (T + "test_api_arguments.py",)),
+    Mutant("candidates in degrees selected from", "calibkit/api/poses.py",
+           "    if flag(\"check_joint_limits\", check_joint_limits):\n        "
+           "joints_within_limits(robot, joints)",
+           "    if flag(\"check_joint_limits\", check_joint_limits):\n        pass",
+           (T + "test_api_arguments.py",)),
+    Mutant("a sampling bound in degrees clipped silently", "calibkit/api/poses.py",
+           "        if not lower[k] - margin <= value <= upper[k] + margin:",
+           "        if False:", (T + "test_api_arguments.py",)),
 ]
 
 

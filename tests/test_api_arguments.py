@@ -621,3 +621,26 @@ def test_validation_of_other_points_is_refused(irb6600, joints):
 
     calibration = ck.identify(irb6600, data, validation=data, base_known=True, warn=False)
     assert calibration.validation_rms()["position_mm"] < 0.1
+
+
+def test_joints_in_degrees_are_refused_as_a_files_are(irb6600, joints):
+    """The command line refuses joints far outside the limits ("are these degrees?"); the
+    library computed them silently: forward kinematics, a selection among candidates in
+    degrees, an IK seed in degrees, a joint-1 sampling range in degrees (clipped to the
+    limits without a word). Each is refused now; check_joint_limits=False takes them."""
+    degrees = np.degrees(joints[:5])
+    with pytest.raises(ck.InputError, match=r"`joints` row 0 .*are these degrees"):
+        ck.forward_kinematics(irb6600, degrees)
+    assert len(ck.forward_kinematics(irb6600, degrees, check_joint_limits=False)) == 5
+    with pytest.raises(ck.InputError, match="are these degrees"):
+        ck.select_poses(irb6600, np.degrees(joints), 20)
+    target = ck.forward_kinematics(irb6600, joints[0])[0]
+    with pytest.raises(ck.InputError, match=r"`seed` row 0 .*are these degrees"):
+        ck.inverse_kinematics(irb6600, target, seed=np.degrees(joints[0]))
+    with pytest.raises(ck.InvalidOption, match=r"`joint1_range_rad`.*q1 -90 rad, past a turn"):
+        ck.candidate_poses(irb6600, 5, joint1_range_rad=(-90.0, 90.0))
+    with pytest.raises(ck.InvalidOption, match=r"`upper`.*q3"):
+        ck.candidate_poses(irb6600, 5, upper=[1.0, 1.0, 90.0, 1.0, 1.0, 1.0])
+    wide = [-4.0] * 6  # wider than the limits: narrows nothing
+    assert len(ck.candidate_poses(irb6600, 5, joint1_range_rad=(-1.0, 1.0), lower=wide).joints) \
+        == 5

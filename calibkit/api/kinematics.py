@@ -13,6 +13,7 @@ from calibkit.api.argument_checks import (
     chain_values,
     compliance_at_use,
     joints_argument,
+    joints_within_limits,
     robot_argument,
 )
 from calibkit.arguments import file_path, flag, rigid_pose, vector
@@ -87,12 +88,17 @@ def read_compliance(path: str | Path, robot: Robot, *, payload_mass_kg: float,
 
 
 def forward_kinematics(robot: Robot, joints: np.ndarray, values: np.ndarray | None = None,
-                       compliance: JointCompliance | None = None) -> list[pin.SE3]:
+                       compliance: JointCompliance | None = None, *,
+                       check_joint_limits: bool = True) -> list[pin.SE3]:
     """Tip poses (in the robot's reference frame, m) at the commanded configurations
     ``joints`` (n, N) or (N,), rad and m, for the robot's chain with ``values`` (nominal
-    default), deflected by ``compliance`` (e.g. ``Calibration.joint_compliance()``) if given."""
+    default), deflected by ``compliance`` (e.g. ``Calibration.joint_compliance()``) if given.
+    Joints far outside the limits (degrees given as radians) are an error, as in a file,
+    unless ``check_joint_limits`` is False."""
     robot = robot_argument(robot)
     rows = joints_argument(robot, joints, single=True)
+    if flag("check_joint_limits", check_joint_limits):
+        joints_within_limits(robot, rows)
     compliance = compliance_at_use(robot, compliance)
     model = calibrated_model(robot.chain, chain_values(robot, values), compliance)
     warn_of_unmodelled_load(compliance, rows)
@@ -105,12 +111,14 @@ def inverse_kinematics(robot: Robot, target: pin.SE3, values: np.ndarray | None 
                        ) -> list[tuple[int, np.ndarray]]:
     """(branch, q) pairs of commanded joints reaching ``target`` inside the joint limits
     (all closed-form branches refined on the model, deflected by ``compliance`` if given;
-    branch -1 for numerical solutions), only the one nearest ``seed`` when given."""
+    branch -1 for numerical solutions), only the one nearest ``seed`` when given (a seed
+    far outside the limits, degrees given as radians, is an error)."""
     robot = robot_argument(robot)
     rigid_pose("target", target, "a pinocchio SE3 (the tip pose, m)")
     if seed is not None:
         seed = vector("seed", seed, robot.chain.n_joints,
                       "finite joint values (rad; m for a prismatic joint)")
+        joints_within_limits(robot, seed[None, :], "seed")
     compliance = compliance_at_use(robot, compliance)
     model = calibrated_model(robot.chain, chain_values(robot, values), compliance)
     solutions = solve_ik(robot, model, target, seed)

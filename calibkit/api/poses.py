@@ -15,6 +15,7 @@ from calibkit.api.argument_checks import (
     chain_values,
     compliance_argument,
     joints_argument,
+    joints_within_limits,
     marker_offsets,
     measurement_kind,
     optional_instance,
@@ -27,12 +28,14 @@ from calibkit.identification.compliance import NONE, ComplianceOptions, gravity_
 from calibkit.identification.identifiability import Identifiability, structural_identifiability
 from calibkit.identification.models import Model, candidate_parameters
 from calibkit.identification.problem import ParameterSpace
+from calibkit.io.columns import LIMIT_MARGIN_SHARE
 from calibkit.measurements import (
     DEFAULT_SIGMA_POSITION_M,
     DEFAULT_SIGMA_ROTATION_RAD,
     MeasurementKind,
     measurement_sigmas,
 )
+from calibkit.model.joints import JointType
 from calibkit.model.parametric import ParametricModel
 from calibkit.robots.registry import Robot
 from calibkit.selection.bound import d_optimal_bound, i_optimal_bound, set_logdet
@@ -62,6 +65,26 @@ class CandidatePoses:
     sensor_m: np.ndarray
 
 
+def _bound_within_limits(robot: Robot, name: str, bound: np.ndarray) -> None:
+    """An InvalidOption for a sampling bound (a vector of N, or joint 1's (low, high)) of a
+    revolute joint past one turn and past its limits (by LIMIT_MARGIN_SHARE of the range):
+    degrees given as radians, which had been clipped to the limits without a word. A box
+    wider than the limits is a bound that narrows nothing, as on the command line."""
+    chain = robot.chain
+    joints = [0, 0] if name == "joint1_range_rad" else list(range(chain.n_joints))
+    lower, upper = np.asarray(chain.lower, float), np.asarray(chain.upper, float)
+    for value, k in zip(bound, joints):
+        if chain.joint_types[k] is not JointType.REVOLUTE or abs(value) <= 2 * np.pi:
+            continue
+        margin = LIMIT_MARGIN_SHARE * (upper[k] - lower[k]) if np.isfinite(
+            upper[k] - lower[k]) else 0.0
+        if not lower[k] - margin <= value <= upper[k] + margin:
+            raise InvalidOption(name, tuple(float(v) for v in bound), "bounds in rad (m for "
+                                "a prismatic joint)", shown=f"q{k + 1} {value:g} rad, past a "
+                                "turn and the joint's limits [{:g}, {:g}] rad: degrees?".format(
+                                    lower[k], upper[k]))
+
+
 def candidate_poses(robot: Robot, count: int, *, sensor_m: Sequence[float] | None = None,
                     max_incline_rad: float = np.deg2rad(30.0),
                     lower: np.ndarray | None = None, upper: np.ndarray | None = None,
@@ -85,11 +108,15 @@ def candidate_poses(robot: Robot, count: int, *, sensor_m: Sequence[float] | Non
     sensor = SensorConstraint(location, number("max_incline_rad", max_incline_rad, 0.0, np.pi,
                                                unit="rad"))
     n_joints = robot.chain.n_joints
-    low, high = joint_bounds(
-        robot.chain, None if lower is None else vector("lower", lower, n_joints),
-        None if upper is None else vector("upper", upper, n_joints),
-        None if joint1_range_rad is None else point("joint1_range_rad", joint1_range_rad, 2,
-                                                    unit="rad"))
+    given = {"lower": None if lower is None else vector("lower", lower, n_joints),
+             "upper": None if upper is None else vector("upper", upper, n_joints),
+             "joint1_range_rad": None if joint1_range_rad is None else np.array(point(
+                 "joint1_range_rad", joint1_range_rad, 2, unit="rad"))}
+    for name, bound in given.items():
+        if bound is not None:
+            _bound_within_limits(robot, name, bound)
+    low, high = joint_bounds(robot.chain, given["lower"], given["upper"],
+                             given["joint1_range_rad"])
     optional_instance("workcell", workcell, WorkcellConstraint)
     seed, path = integer("seed", seed, 0), flag("path", path)
     path_steps = integer("path_steps", path_steps, 1)
@@ -121,14 +148,19 @@ def select_poses(robot: Robot, joints: np.ndarray, settings: int | SelectionSett
                  sigma_rotation_rad: float = DEFAULT_SIGMA_ROTATION_RAD,
                  values: np.ndarray | None = None,
                  compliance: ComplianceOptions | None = None,
-                 progress: Progress | None = None) -> PoseSelection:
+                 progress: Progress | None = None,
+                 check_joint_limits: bool = True) -> PoseSelection:
     """Choose ``settings.count`` (or ``settings`` poses) of the candidate configurations
     ``joints`` (n, N) for identifying ``settings.model`` from ``kind`` measurements (with
     ``markers_m``, points in the tip frame, for position data; the tip frame's origin by
     default), at the nominal model or ``values`` of the robot's chain; with ``compliance``
-    the design includes the compliance columns (and the model-robust refinement)."""
+    the design includes the compliance columns (and the model-robust refinement).
+    Candidates far outside the joint limits (degrees given as radians) are an error, as in
+    a file, unless ``check_joint_limits`` is False."""
     robot = robot_argument(robot)
     joints = joints_argument(robot, joints)
+    if flag("check_joint_limits", check_joint_limits):
+        joints_within_limits(robot, joints)
     if not isinstance(settings, SelectionSettings):
         settings = SelectionSettings(count=settings)  # type: ignore[arg-type]  # it checks
     kind = measurement_kind(kind)
