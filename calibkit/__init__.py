@@ -43,9 +43,11 @@ _EXPORTS = {
     "Registration": "calibkit.registration",
     "read_points": "calibkit.io.points_csv",
     "read_registration": "calibkit.io.registration_json",
+    "write_registration": "calibkit.io.registration_json",
     "read_parameters": "calibkit.api.kinematics",
     "read_compliance": "calibkit.api.kinematics",
     "ComplianceSetup": "calibkit.dynamics.setup",
+    "ComplianceOptions": "calibkit.identification.compliance",
     "JointCompliance": "calibkit.dynamics.joint_compliance",
     # poses
     "candidate_poses": "calibkit.api.poses",
@@ -78,17 +80,18 @@ _EXPORTS = {
     "UnsafeTargets": "calibkit.errors",
 }
 
-__all__ = ["CalibkitError", "CalibkitWarning", "Calibration", "ComplianceSetup", "Correction",
-           "IdentifyOptions", "InputError", "InvalidOption", "JointCompliance", "JumpLimit",
-           "MeasurementKind", "MeasurementSet", "NoConvergence", "NumericalError",
-           "ParametricModel", "RankDeficient", "RapidSettings", "Registration", "Robot",
-           "SelectionSettings", "Simulation", "SimulationSettings", "SolverSettings",
-           "UnsafeTargets", "WorkcellConstraint", "calibrate", "candidate_poses", "correct",
-           "design_bounds", "forward_kinematics", "identifiability", "identify",
-           "inverse_kinematics", "load_robot", "rapid_module", "read_compliance",
-           "read_measurements", "read_parameters", "read_points", "read_registration",
-           "read_targets", "register", "select_poses", "simulate", "simulate_measurements",
-           "write_measurements", "__version__"]
+__all__ = ["CalibkitError", "CalibkitWarning", "Calibration", "ComplianceOptions",
+           "ComplianceSetup", "Correction", "IdentifyOptions", "InputError", "InvalidOption",
+           "JointCompliance", "JumpLimit", "MeasurementKind", "MeasurementSet",
+           "NoConvergence", "NumericalError", "ParametricModel", "RankDeficient",
+           "RapidSettings", "Registration", "Robot", "SelectionSettings", "Simulation",
+           "SimulationSettings", "SolverSettings", "UnsafeTargets", "WorkcellConstraint",
+           "calibrate", "candidate_poses", "correct", "design_bounds", "forward_kinematics",
+           "identifiability", "identify", "inverse_kinematics", "load_robot", "rapid_module",
+           "read_compliance", "read_measurements", "read_parameters", "read_points",
+           "read_registration", "read_targets", "register", "select_poses", "simulate",
+           "simulate_measurements", "write_measurements", "write_registration",
+           "__version__"]
 
 
 # submodules that scripts reach as attributes (ck.registration.TABLE_6_2_GUIDES_MM), loaded
@@ -139,10 +142,11 @@ if TYPE_CHECKING:  # for type checkers and editors; at run time the names load o
         UnsafeTargets,
     )
     from calibkit.export.rapid import RapidSettings
+    from calibkit.identification.compliance import ComplianceOptions
     from calibkit.identification.identify import IdentifyOptions
     from calibkit.identification.solvers import SolverSettings
     from calibkit.io.points_csv import read_points
-    from calibkit.io.registration_json import read_registration
+    from calibkit.io.registration_json import read_registration, write_registration
     from calibkit.measurements import MeasurementKind, MeasurementSet
     from calibkit.model.parametric import ParametricModel
     from calibkit.registration import Registration, register

@@ -10,7 +10,7 @@ from enum import Enum
 
 import numpy as np
 
-from calibkit.arguments import ROTATION_TOLERANCE, number
+from calibkit.arguments import ROTATION_TOLERANCE, described, number
 from calibkit.errors import CalibkitWarning, InputError, InvalidOption
 from calibkit.io.columns import (
     MAX_DISTANCE_M,
@@ -174,7 +174,8 @@ class MeasurementSet:
                     np.abs(axes.T @ axes - np.eye(3)).max() > ROTATION_TOLERANCE or \
                     np.linalg.det(axes) <= 0:
                 raise InvalidOption("sigma_axes", self.sigma_axes, "None or a rotation "
-                                    "matrix (3 x 3, orthonormal, determinant +1)")
+                                    "matrix (3 x 3, orthonormal, determinant +1)",
+                                    shown=described(self.sigma_axes))
             object.__setattr__(self, "sigma_axes", axes)
 
     def __len__(self) -> int:
@@ -209,8 +210,8 @@ class MeasurementSet:
         return self.sigma_rotation
 
     def subset(self, indices) -> MeasurementSet:
-        """The poses at ``indices`` (0-based), in that order."""
-        idx = np.asarray(indices, dtype=int)
+        """The poses at ``indices`` (0-based, each within 0..n-1), in that order."""
+        idx = _pose_indices(indices, len(self))
         return replace(
             self, joints=self.joints[idx], positions=self.positions[idx],
             rotations=None if self.rotations is None else self.rotations[idx],
@@ -223,6 +224,23 @@ class MeasurementSet:
         if self.kind is MeasurementKind.POSE:
             return np.hstack([self.sigma_position, self.pose_sigma_rotation()])
         return np.tile(self.sigma_position, (1, self.n_markers))
+
+
+def _pose_indices(indices: object, count: int) -> np.ndarray:
+    """``indices`` as an int array of pose indices within 0..count-1; an
+    :class:`InvalidOption` (`indices`) for anything else (a negative index, one past the
+    end, a float, a boolean mask)."""
+    try:
+        array = np.asarray(indices) if not isinstance(indices, str | bytes | dict) else None
+    except ValueError:  # ragged
+        array = None
+    if array is not None and array.size == 0:
+        array = array.astype(int).reshape(0)
+    if array is None or array.ndim != 1 or array.dtype.kind not in "iu" \
+            or np.any(array < 0) or np.any(array >= count):
+        raise InvalidOption("indices", indices, f"pose indices (0-based integers within "
+                            f"0..{count - 1})", shown=described(indices))
+    return array.astype(int)
 
 
 def geometry_only(joints: np.ndarray, kind: MeasurementKind, marker_ids: tuple[int, ...] = (1,),

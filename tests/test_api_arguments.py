@@ -38,13 +38,13 @@ GUIDES = {name: np.array(p, dtype=float) for name, p in
 # accepted a wrong value, or failed on it with a TypeError, before the checks
 SETTINGS_CASES = {
     "SelectionSettings count 0": ("count", lambda: ck.SelectionSettings(0)),
-    "RapidSettings tool mass": ("tool_mass", lambda: ck.RapidSettings(tool_mass_kg=0.0)),
-    "RapidSettings tool cog": ("tool_cog", lambda: ck.RapidSettings(tool_cog_mm=(0.0, 1.0))),
+    "RapidSettings tool mass": ("tool_mass_kg", lambda: ck.RapidSettings(tool_mass_kg=0.0)),
+    "RapidSettings tool cog": ("tool_cog_mm", lambda: ck.RapidSettings(tool_cog_mm=(0.0, 1.0))),
     # a mass the module writes as 0 (3 decimals), and masses / cogs beyond any payload
-    "RapidSettings tool mass rounds to 0": ("tool_mass",
+    "RapidSettings tool mass rounds to 0": ("tool_mass_kg",
                                             lambda: ck.RapidSettings(tool_mass_kg=0.0004)),
-    "RapidSettings tool mass huge": ("tool_mass", lambda: ck.RapidSettings(tool_mass_kg=1e30)),
-    "RapidSettings tool cog far": ("tool_cog",
+    "RapidSettings tool mass huge": ("tool_mass_kg", lambda: ck.RapidSettings(tool_mass_kg=1e30)),
+    "RapidSettings tool cog far": ("tool_cog_mm",
                                    lambda: ck.RapidSettings(tool_cog_mm=(1e9, 0.0, 0.0))),
     # target names no controller loads: '1', '1abc1', 'a b1', 41 characters, a number
     "RapidSettings prefix empty": ("target_prefix", lambda: ck.RapidSettings(target_prefix="")),
@@ -55,7 +55,7 @@ SETTINGS_CASES = {
     "RapidSettings prefix long": ("target_prefix",
                                   lambda: ck.RapidSettings(target_prefix="T" * 32)),
     "RapidSettings prefix number": ("target_prefix", lambda: ck.RapidSettings(target_prefix=5)),
-    "RapidSettings module number": ("rapid_module", lambda: ck.RapidSettings(module=5)),
+    "RapidSettings module number": ("module", lambda: ck.RapidSettings(module=5)),
     # target v80 beside speed v80, z10 beside zone z10: the module would not load
     "RapidSettings prefix speed": ("target_prefix", lambda: ck.RapidSettings(target_prefix="v")),
     "RapidSettings prefix zone": ("target_prefix",
@@ -63,9 +63,13 @@ SETTINGS_CASES = {
     # the speed and zone swapped; a routine or tool shadowing a data type the module uses
     "RapidSettings speed fine": ("speed", lambda: ck.RapidSettings(speed="fine")),
     "RapidSettings zone v80": ("zone", lambda: ck.RapidSettings(zone="v80")),
-    "RapidSettings proc jointtarget": ("rapid_proc",
+    "RapidSettings proc jointtarget": ("procedure",
                                        lambda: ck.RapidSettings(procedure="jointtarget")),
-    "RapidSettings tool tooldata": ("rapid_tool", lambda: ck.RapidSettings(tool="ToolData")),
+    "RapidSettings tool tooldata": ("tool", lambda: ck.RapidSettings(tool="ToolData")),
+    # named by the command-line flags (rapid_module, rapid_proc) before
+    "RapidSettings module digit": ("module", lambda: ck.RapidSettings(module="1abc")),
+    "RapidSettings procedure as module": ("procedure", lambda: ck.RapidSettings(
+        module="X", procedure="x")),
     "ComplianceSetup com far": ("payload_com_tip_m",
                                 lambda: ComplianceSetup(1.0, (0.0, 0.0, 1e6))),
     "ComplianceSetup com far mm": ("payload_com_tip_mm",
@@ -341,6 +345,37 @@ def api_cases(robot, joints, measured, examples):
             {**GUIDES, "B": np.array([1e12, 0.0, 0.0])}, GUIDES)),
         "register an unnamed point": ("nominal_robot_m", lambda: ck.register(
             GUIDES, {**GUIDES, "": (0.0, 1.0, 0.0)})),
+        # 0.2.10: an AttributeError, IndexError or ValueError (lxml's) before
+        "parametric model robot": ("chain", lambda: ck.ParametricModel(robot)),
+        "joint compliance robot": ("robot",
+                                   lambda: ck.JointCompliance.of("irb6600", np.zeros(6))),
+        "joint compliance values": ("values",
+                                    lambda: ck.JointCompliance.of(robot, np.zeros(5))),
+        "joint compliance setup a mass": ("setup", lambda: ck.JointCompliance.of(
+            robot, np.zeros(6), 100.0)),
+        "joint compliance unidentified past the chain": ("unidentified", lambda: (
+            ck.JointCompliance.of(robot, np.zeros(6), None, (7,)))),
+        "joint compliance unidentified float": ("unidentified", lambda: (
+            ck.JointCompliance.of(robot, np.zeros(6), None, (1.5,)))),
+        "joint compliance loads a number": ("calibration_loads", lambda: (
+            ck.JointCompliance.of(robot, np.zeros(6), None, (1,), 5.0))),
+        # shown as an array's shape, not its printed rows (the message's '\\n's)
+        "measurements sigma axes per pose": ("sigma_axes", lambda: replace(
+            measured, sigma_axes=np.tile(np.eye(3), (40, 1, 1)))),
+        "measurements subset past the end": ("indices", lambda: measured.subset([100])),
+        "measurements subset negative": ("indices", lambda: measured.subset([-1])),
+        "measurements subset mask": ("indices",
+                                     lambda: measured.subset(np.ones(40, dtype=bool))),
+        "calibration urdf comment nul": ("comment", lambda: ck.identify(
+            robot, measured).to_urdf(comment="a\x00b")),
+        "calibration urdf comment number": ("comment", lambda: ck.identify(
+            robot, measured).to_urdf(comment=5)),
+        "write registration registration": ("registration", lambda: ck.write_registration(
+            "r.json", pin.SE3.Identity())),
+        "write registration warn": ("warn_mm", lambda: ck.write_registration(
+            "r.json", ck.register(GUIDES, GUIDES), warn_mm=-1.0)),
+        "write registration path": ("path", lambda: ck.write_registration(
+            None, ck.register(GUIDES, GUIDES))),
     }
 
 
@@ -370,7 +405,7 @@ def check_refused(option, call):
     error = caught.value
     assert error.option == option, str(error)
     assert str(error).startswith(f"`{option}` must be ")
-    assert "\n" not in str(error)
+    assert "\n" not in str(error) and "\\n" not in str(error)
 
 
 @pytest.mark.parametrize("case", sorted(SETTINGS_CASES))
@@ -588,3 +623,70 @@ def test_validation_of_other_points_is_refused(irb6600, joints):
 
     calibration = ck.identify(irb6600, data, validation=data, base_known=True, warn=False)
     assert calibration.validation_rms()["position_mm"] < 0.1
+
+
+def test_read_parameters_names_parameters_csv_for_the_other_files_of_a_calibration(
+        irb6600, measured, tmp_path):
+    """The parameters.json and parameters.yaml that Calibration.save writes beside
+    parameters.csv failed as a CSV ('line 2: 2 fields, expected 1'); each is named, by its
+    suffix (a YAML file may start with a comment or ---) or by its first line (under another
+    name), and parameters.csv is asked for."""
+    out = tmp_path / "cal"
+    ck.identify(irb6600, measured, base_known=True, warn=False).save(out, report=False)
+    for name, kind in (("parameters.json", "JSON"), ("parameters.yaml", "YAML")):
+        with pytest.raises(ck.InputError, match=f"{name}: a {kind} file, not a parameters "
+                                                "CSV: read parameters.csv"):
+            ck.read_parameters(out / name, irb6600)
+    with pytest.raises(ck.InputError, match="a JSON file, not a parameters CSV"):
+        ck.read_compliance(out / "parameters.json", irb6600, payload_mass_kg=0.0)
+    commented = tmp_path / "edited.yaml"
+    commented.write_text("---\n" + (out / "parameters.yaml").read_text())
+    with pytest.raises(ck.InputError, match="a YAML file, not a parameters CSV"):
+        ck.read_parameters(commented, irb6600)
+    for name, kind in (("parameters.json", "JSON"), ("parameters.yaml", "YAML")):
+        renamed = tmp_path / f"{kind}.csv"
+        renamed.write_text((out / name).read_text())
+        with pytest.raises(ck.InputError, match=f"a {kind} file, not a parameters CSV"):
+            ck.read_parameters(renamed, irb6600)
+    values = ck.read_parameters(out / "parameters.csv", irb6600)
+    assert values.shape == irb6600.chain.table.nominal().shape
+
+
+def test_kinematics_messages_name_the_api_arguments_and_units(irb6600):
+    """A target 100 m away was told to check its units '(mm)', an API target being in
+    metres; a pose reachable only outside the limits was told to 'give `seeds`' where the
+    argument is `seed`."""
+    with pytest.raises(ck.NumericalError, match=r"out of reach: .*check the target's units "
+                                                r"\(m\) and frame$"):
+        ck.inverse_kinematics(irb6600, pin.SE3(np.eye(3), np.array([100.0, 0.0, 0.0])))
+    q = np.zeros(6)
+    q[1] = irb6600.chain.upper[1] + 0.3
+    outside = ck.forward_kinematics(irb6600, q)[0]
+    for seed in (None, q):
+        with pytest.raises(ck.NumericalError, match="or give `seed` near a solution$"):
+            ck.inverse_kinematics(irb6600, outside, seed=seed)
+
+
+def test_the_command_line_shows_the_rapid_fields_as_their_flags():
+    """The API names RapidSettings' fields (module, procedure, tool, tool_mass_kg,
+    tool_cog_mm); the command line shows its flags for them."""
+    from calibkit.cli.errors import render
+
+    for settings, flag in ((dict(module="1abc"), "--rapid-module"),
+                           (dict(module="X", procedure="x"), "--rapid-proc"),
+                           (dict(tool="tooldata"), "--rapid-tool"),
+                           (dict(tool_mass_kg=0.0004), "--tool-mass"),
+                           (dict(tool_cog_mm=(1e9, 0.0, 0.0)), "--tool-cog")):
+        with pytest.raises(InvalidOption) as caught:
+            ck.RapidSettings(**settings)
+        assert render(caught.value).startswith(f"{flag} must be "), render(caught.value)
+
+
+def test_a_joint_compliance_field_error_is_still_a_value_error(irb6600):
+    """JointCompliance's field checks raised ValueError; they are InvalidOptions naming the
+    field now, and still ValueErrors for code that caught those."""
+    for fields in (((0, 0), (1.0, 2.0)), ((1,), (1.0, 2.0)), ((1,), 5.0)):
+        with pytest.raises(ValueError) as caught:
+            ck.JointCompliance.of(irb6600, np.zeros(6), None, *fields)
+        assert isinstance(caught.value, InvalidOption)
+        assert caught.value.option in ("unidentified", "calibration_loads")

@@ -15,7 +15,7 @@ from calibkit.cli.errors import LIBRARY_ONLY, flag_of
 PACKAGE = Path(__file__).resolve().parents[1] / "calibkit"
 QUOTED = re.compile(r"(?<!`)`([A-Za-z_][A-Za-z0-9_]*)`(?!`)")
 # option names of InvalidOption(name, value, expected): rendered as `name` too
-OPTION_ERRORS = {"InvalidOption", "UnknownParameter"}
+OPTION_ERRORS = {"InvalidOption", "UnknownParameter", "InvalidField"}
 # the argument checks (calibkit.arguments, calibkit.api.argument_checks), whose first text
 # argument is the name their InvalidOption quotes
 ARGUMENT_CHECKS = {"integer", "number", "checked_number", "optional_number", "flag", "point",

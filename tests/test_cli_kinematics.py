@@ -7,6 +7,7 @@ import subprocess
 import sys
 
 import numpy as np
+import pinocchio as pin
 import pytest
 
 from calibkit.cli import main
@@ -98,7 +99,24 @@ def test_unreachable_pose_exits_3(tmp_path, capsys):
     out = tmp_path / "ik.csv"
     status, err = run(["ik", "--poses", path, "--out", out], capsys)
     assert status == 3 and "line 3" in err and "out of reach" in err
+    assert "check the target's units (mm) and frame" in err  # the file's, not the API's m
     assert not out.exists()
+
+
+def test_a_pose_outside_the_limits_asks_for_seed_joints(tmp_path, capsys, irb6600):
+    """The command line's seeds are --seed-joints (the library's message names `seeds` for
+    it, the API's `seed` for inverse_kinematics)."""
+    import calibkit as ck
+
+    q = np.zeros(6)
+    q[1] = irb6600.chain.upper[1] + 0.3
+    pose = ck.forward_kinematics(irb6600, q)[0]
+    quaternion = pin.Quaternion(pose.rotation)
+    cells = [*(pose.translation * 1e3), quaternion.w, quaternion.x, quaternion.y, quaternion.z]
+    path = write(tmp_path / "outside.csv",
+                 "x,y,z,qw,qx,qy,qz\n" + ",".join(repr(float(v)) for v in cells) + "\n")
+    status, err = run(["ik", "--poses", path, "--out", tmp_path / "ik.csv"], capsys)
+    assert status == 3 and "give --seed-joints near a solution" in err, err
 
 
 def test_unknown_option_is_exit_2(capsys):

@@ -236,3 +236,32 @@ def test_a_layout_that_leaves_the_rotation_loose_is_warned_of(tmp_path, capsys):
     document = json.loads((tmp_path / "frame.json").read_text())
     assert document["rotation_std_mrad"] == pytest.approx(1e3 * loose.rotation_std_rad,
                                                           rel=0.3)
+
+
+def test_write_registration_is_what_the_command_writes_and_reads_back(tmp_path):
+    """A registration made in Python is written as `calibkit register` writes it (no Python
+    way before): read_registration gives its frame back, and the command writes the same
+    text through it."""
+    import calibkit as ck
+
+    frame = pin.SE3(Rotation.from_euler("zyx", [30, -5, 2], degrees=True).as_matrix(),
+                    np.array([1.2, 2.5, -0.3]))
+    nominal = guides_m()
+    registration = ck.register({n: frame.actInv(p) for n, p in nominal.items()}, nominal)
+    path = tmp_path / "frame.json"
+    document = ck.write_registration(path, registration, warn_mm=0.1)
+    read = ck.read_registration(path)
+    np.testing.assert_allclose(read.homogeneous, registration.robot_T_tracker.homogeneous,
+                               rtol=0, atol=1e-12)
+    assert json.loads(path.read_text()) == json.loads(json.dumps(document))
+    guides = tmp_path / "guides.csv"
+    guides.write_text("point,x,y,z\n" + "".join(
+        f"{n},{','.join(repr(float(v)) for v in frame.actInv(p) * 1e3)}\n"
+        for n, p in nominal.items()))
+    assert main(["register", "--guides", str(guides), "--out", str(tmp_path / "cli.json")]) == 0
+    written = ck.read_points(guides)
+    again = ck.write_registration(tmp_path / "api.json", ck.register(written, nominal))
+    assert (tmp_path / "cli.json").read_text() == (tmp_path / "api.json").read_text()
+    assert again["warn_mm"] == 0.1
+    with pytest.raises(ck.InputError, match="`path` .* is one of the input files"):
+        ck.write_registration(path, registration, protected=[path])

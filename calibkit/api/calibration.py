@@ -10,6 +10,7 @@ frame is identified (the six ``base_*`` parameters, started from a closed-form g
 
 from __future__ import annotations
 
+import re
 import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -471,7 +472,14 @@ class Calibration:
 
     def to_urdf(self, comment: str | None = None) -> CalibratedUrdf:
         """The robot's own URDF with the calibrated joint origins and the added measurement,
-        tool and marker frames (:mod:`calibkit.export.calibrated_urdf`)."""
+        tool and marker frames (:mod:`calibkit.export.calibrated_urdf`); ``comment``: text
+        for the file's comment (default: the model's name)."""
+        if comment is not None and (not isinstance(comment, str)
+                                    or _XML_UNSAFE.search(comment)):
+            raise InvalidOption("comment", comment, "None or text an XML comment can hold (no "
+                                "control characters but tab and line breaks)",
+                                shown=described(comment) if not isinstance(comment, str)
+                                else None)
         result = self.result
         estimate = self._point_in_tool(result.estimate)
         return calibrated_urdf(self.robot, self.run.prepared.chain,
@@ -500,6 +508,11 @@ class Calibration:
         ``inputs`` or ``protected`` files may be replaced. Returns the summary."""
         return save_calibration(self, out_dir, input_files(inputs), flag("report", report),
                                 protected)
+
+
+# what XML 1.0 cannot hold (it allows tab, LF, CR, U+0020..U+D7FF, U+E000..U+FFFD and the
+# planes above): lxml refuses a comment with one
+_XML_UNSAFE = re.compile("[^\t\n\r\u0020-\ud7ff\ue000-\ufffd\U00010000-\U0010ffff]")
 
 
 def folded_base_std_error(chain, result: IdentificationResult,

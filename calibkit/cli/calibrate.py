@@ -27,11 +27,9 @@ from calibkit.cli.types import INTEGER, NON_NEGATIVE, integer_range
 from calibkit.io.atomic import (
     check_output_folder,
     refuse_overwriting_inputs,
-    write_text_atomic,
 )
-from calibkit.io.json_files import json_text
 from calibkit.io.points_csv import read_points
-from calibkit.io.registration_json import registration_document
+from calibkit.io.registration_json import DEFAULT_WARN_MM, write_registration
 from calibkit.measurements import read_measurements, warn_of_unread_payload_columns
 from calibkit.registration import TABLE_6_2_GUIDES_MM, register
 from calibkit.robots.registry import load_robot
@@ -98,7 +96,7 @@ def calibrate_command(robot_spec, base, tip, length_unit, ignore_joint_limits,
 @click.option("--nominal", default="irb6600", show_default=True,
               help="irb6600 (Table 6.2 guides Pr1..Pr4) or a CSV point, x, y, z (mm, robot "
                    "frame).")
-@click.option("--warn-mm", type=NON_NEGATIVE, default=0.1, show_default=True,
+@click.option("--warn-mm", type=NON_NEGATIVE, default=DEFAULT_WARN_MM, show_default=True,
               help="Warn when a point's residual exceeds this (mm).")
 @click.option("--out", "out_path", required=True, type=click.Path(dir_okay=False))
 def register_command(guides_path, nominal, warn_mm, out_path):
@@ -112,8 +110,7 @@ def register_command(guides_path, nominal, warn_mm, out_path):
         nominal_points = read_points(nominal)
     registration = register(measured, nominal_points, source=guides_path,
                             nominal_source="Table 6.2" if nominal == "irb6600" else nominal)
-    document = registration_document(registration, warn_mm)
-    write_text_atomic(out_path, json_text(document), inputs=inputs)
+    document = write_registration(out_path, registration, warn_mm, inputs, option="out")
     for name in document["warnings"]:
         residual = next(p for p in document["points"] if p["point"] == name)
         click.echo(f"warning: point {name} misses its nominal position by "

@@ -47,6 +47,11 @@ FLAGS = {
     "floor_mm": "--floor",
     "beam_radius_mm": "--beam-radius",
     "markers_mm": "--marker",
+    "module": "--rapid-module",
+    "procedure": "--rapid-proc",
+    "tool": "--rapid-tool",
+    "tool_mass_kg": "--tool-mass",
+    "tool_cog_mm": "--tool-cog",
 }
 
 # API options that no command-line flag sets (the command line always passes valid values
@@ -55,7 +60,9 @@ LIBRARY_ONLY = frozenset({"form", "tolerance", "setup", "payload_mass_known", "i
                           "joint_error_prior_rad", "options", "settings", "rng", "sigmas",
                           "workcell", "data", "before", "progress", "complete", "report",
                           "corrections", "configurations", "target_prefix", "marker_ids",
-                          "line_numbers", "rotations", "sigma_axes", "point_is_frame", "warn"})
+                          "line_numbers", "rotations", "sigma_axes", "point_is_frame", "warn",
+                          "chain", "unidentified", "calibration_loads", "indices",
+                          "comment"})
 
 _OPTION = re.compile(r"`([A-Za-z_][A-Za-z0-9_]*)`")
 

@@ -28,6 +28,7 @@ from calibkit.io.columns import (
 )
 from calibkit.io.csv_table import CsvTable, format_csv, format_number
 from calibkit.io.orientation_columns import QUATERNION_COLUMNS
+from calibkit.kinematics.closed_form import TARGET_UNITS
 from calibkit.kinematics.compliant import calibrated_model
 from calibkit.kinematics.inverse import inverse_kinematics
 from calibkit.kinematics.reach import check_target_units
@@ -106,9 +107,11 @@ def ik_command(robot_spec, base, tip, parameters_path, length_unit, ignore_joint
     for i, target in enumerate(targets):
         seed = None if seeds is None else seeds[i]
         try:
-            solutions = inverse_kinematics(robot, model, target, seed)
+            solutions = inverse_kinematics(robot, model, target, seed, seed_option="seeds")
         except NumericalError as exc:
-            raise NumericalError(f"{poses_path}, line {table.line_number(i)}: {exc}") from None
+            message = str(exc).replace(TARGET_UNITS, f"the target's units ({length_unit})")
+            raise NumericalError(f"{poses_path}, line {table.line_number(i)}: {message}") \
+                from None
         solved.extend(q for _, q in solutions)
         for branch, q in solutions:
             rows.append([str(i), str(branch)]

@@ -4,16 +4,18 @@ kinematics and ``correct`` with a calibrated compliance model)."""
 
 from __future__ import annotations
 
+import numbers
 import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
+from calibkit.arguments import described, instance, vector
 from calibkit.dynamics.deflection import check_compliance, deflect, deflection_jacobians
 from calibkit.dynamics.gravity import GravityTorques
 from calibkit.dynamics.setup import ComplianceSetup
-from calibkit.errors import CalibkitWarning
+from calibkit.errors import CalibkitWarning, InvalidOption
 from calibkit.model.chain import JointType
 from calibkit.robots.registry import Robot
 
@@ -22,6 +24,11 @@ from calibkit.robots.registry import Robot
 # 3-100 urad
 UNMODELLED_TORQUE_NM = 1.0
 UNMODELLED_FORCE_N = 10.0
+
+
+class InvalidField(InvalidOption, ValueError):
+    """A JointCompliance field that is not what it takes: an :class:`InvalidOption` that is
+    also the ValueError the fields raised before."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -46,16 +53,18 @@ class JointCompliance:
         values = check_compliance(self.gravity, self.values).copy()
         values.setflags(write=False)
         object.__setattr__(self, "values", values)
-        given = [int(j) for j in self.unidentified]
-        if any(not 0 <= j < len(values) for j in given) or len(set(given)) != len(given):
-            raise ValueError(f"unidentified joints {tuple(given)}: each once, within the "
-                             f"chain's 0..{len(values) - 1}")
+        given = _joint_indices(self.unidentified, len(values))
+        if not isinstance(self.calibration_loads, Sequence) \
+                or isinstance(self.calibration_loads, str):
+            raise InvalidField("calibration_loads", self.calibration_loads,
+                               "a sequence of loads, one per unidentified joint",
+                               shown=described(self.calibration_loads))
         loads = [_load_range(v) for v in self.calibration_loads] if self.calibration_loads \
             else [(0.0, 0.0)] * len(given)
         if len(loads) != len(given) or any(r is None for r in loads):
-            raise ValueError(f"calibration loads {self.calibration_loads} should be one per "
-                             f"unidentified joint {tuple(given)}, each a finite load or a "
-                             "range (low, high)")
+            raise InvalidField("calibration_loads", self.calibration_loads,
+                               f"one per unidentified joint {tuple(given)}, each a finite "
+                               "load or a range (low, high)")
         pairs = sorted(zip(given, loads))  # each load stays with its joint
         object.__setattr__(self, "unidentified", tuple(j for j, _ in pairs))
         object.__setattr__(self, "calibration_loads", tuple(r for _, r in pairs))
@@ -67,8 +76,17 @@ class JointCompliance:
            ) -> JointCompliance:
         """The compliances ``values`` of ``robot`` under ``setup`` (default: no payload,
         floor mount); ``unidentified`` and ``calibration_loads`` as the fields."""
-        return cls(GravityTorques(robot, setup), np.asarray(values, dtype=float), unidentified,
-                   tuple(calibration_loads))  # type: ignore[arg-type] # normalised there
+        instance("robot", robot, Robot, "a Robot (ck.load_robot)")
+        compliances = vector("values", values, robot.chain.n_joints,
+                             "finite compliances (rad/Nm; m/N for a prismatic joint), in "
+                             "chain order")
+        if setup is not None:
+            instance("setup", setup, ComplianceSetup,
+                     "None (no payload, floor mount) or a ComplianceSetup")
+        loads = tuple(calibration_loads) if isinstance(calibration_loads, Sequence) \
+            and not isinstance(calibration_loads, str) else calibration_loads
+        return cls(GravityTorques(robot, setup), compliances, unidentified,
+                   loads)  # type: ignore[arg-type] # normalised there
 
     def unmodelled_load(self, q: np.ndarray) -> str | None:
         """A one-line note when the gravity at use loads, at some of the configurations ``q``
@@ -120,6 +138,20 @@ class JointCompliance:
         deflection = deflect(self.gravity, np.asarray(q, dtype=float), self.values)
         d_dq = deflection_jacobians(self.gravity, deflection, self.values)[1]
         return deflection.q_effective[0], d_dq[0]
+
+
+def _joint_indices(value: object, count: int) -> list[int]:
+    """``value`` as chain joint indices (0-based, each once, below ``count``); an
+    :class:`InvalidField` (`unidentified`) otherwise."""
+    given = list(value) if isinstance(value, Sequence | np.ndarray) \
+        and not isinstance(value, str) else None
+    indices = [int(j) for j in given if isinstance(j, numbers.Integral)
+               and not isinstance(j, bool | np.bool_)] if given is not None else []
+    if given is None or len(indices) != len(given) \
+            or not all(0 <= j < count for j in indices) or len(set(indices)) != len(indices):
+        raise InvalidField("unidentified", value, f"chain joint indices (0-based, within "
+                           f"0..{count - 1}), each once", shown=described(value))
+    return indices
 
 
 def _load_range(value: object) -> tuple[float, float] | None:

@@ -69,15 +69,15 @@ class RapidSettings:
     tool_cog_mm: tuple[float, float, float] | None = None
 
     def __post_init__(self) -> None:
-        for option, value in (("rapid_module", self.module), ("rapid_proc", self.procedure),
-                              ("rapid_tool", self.tool), ("speed", self.speed),
+        for option, value in (("module", self.module), ("procedure", self.procedure),
+                              ("tool", self.tool), ("speed", self.speed),
                               ("zone", self.zone)):
             if not _is_identifier(value) or value.upper() in RESERVED_WORDS:
                 raise InvalidOption(option, value, f"a RAPID identifier (a letter, then "
                                     f"letters, digits, _; at most {MAX_NAME_LENGTH} "
                                     "characters; not a reserved word such as MODULE)")
-        for option, value in (("rapid_module", self.module), ("rapid_proc", self.procedure),
-                              ("rapid_tool", self.tool)):
+        for option, value in (("module", self.module), ("procedure", self.procedure),
+                              ("tool", self.tool)):
             if value.upper() in USED_TYPES:
                 raise InvalidOption(option, value, "a name that is not one of the data types "
                                     "the module uses (jointtarget, tooldata, speeddata, ...)")
@@ -107,8 +107,8 @@ class RapidSettings:
         # other, with a target's name, or with what the module uses: it would not load
         used = {"TOOL0", "WOBJ0", "LOAD0", "MOVEABSJ", self.speed.upper(), self.zone.upper()}
         declared: set[str] = set()
-        for option, value in (("rapid_module", self.module), ("rapid_proc", self.procedure),
-                              ("rapid_tool", self.tool)):
+        for option, value in (("module", self.module), ("procedure", self.procedure),
+                              ("tool", self.tool)):
             upper = value.upper()
             target = upper.startswith(self.target_prefix.upper()) and \
                 upper[len(self.target_prefix):].isdigit()
@@ -121,11 +121,11 @@ class RapidSettings:
             declared.add(upper)
         if self.tool_mass_kg is not None:
             object.__setattr__(self, "tool_mass_kg", number(
-                "tool_mass", self.tool_mass_kg, MIN_TOOL_MASS_KG, MAX_PAYLOAD_KG, unit="kg"))
+                "tool_mass_kg", self.tool_mass_kg, MIN_TOOL_MASS_KG, MAX_PAYLOAD_KG, unit="kg"))
         if self.tool_cog_mm is not None:
-            cog = point("tool_cog", self.tool_cog_mm, unit="mm")
+            cog = point("tool_cog_mm", self.tool_cog_mm, unit="mm")
             if not np.linalg.norm(cog) <= MM_PER_M * MAX_PAYLOAD_COM_DISTANCE_M:
-                raise InvalidOption("tool_cog", self.tool_cog_mm,
+                raise InvalidOption("tool_cog_mm", self.tool_cog_mm,
                                     f"a centre of gravity within "
                                     f"{MM_PER_M * MAX_PAYLOAD_COM_DISTANCE_M:g} mm of tool0")
             object.__setattr__(self, "tool_cog_mm", cog)

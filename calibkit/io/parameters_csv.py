@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from calibkit.arguments import flag
+from calibkit.arguments import file_path, flag
 from calibkit.errors import InputError, UnknownParameter
 from calibkit.io.csv_table import CsvTable, format_csv, format_number
 from calibkit.model.chain import JointType, KinematicChain
@@ -46,6 +46,33 @@ def format_parameters(table: ParameterTable, identified: np.ndarray,
     return format_csv(HEADER, rows)
 
 
+# the other files a calibration writes beside parameters.csv, by their suffix
+_RECORD_SUFFIXES = {".json": "JSON", ".yaml": "YAML", ".yml": "YAML"}
+# the first line of a YAML mapping ("robot: irb6600"), which no CSV header is
+_YAML_KEY = re.compile(r"^[A-Za-z_][\w-]*:(\s|$)")
+
+
+def parameters_table(path: str | Path) -> CsvTable:
+    """The CSV table of a parameters file; an :class:`InputError` saying to read
+    parameters.csv for a JSON or YAML file (the parameters.json / parameters.yaml a
+    calibration writes beside it), known by its suffix or its first line."""
+    csv_path = Path(file_path("path", path))
+    kind = _RECORD_SUFFIXES.get(csv_path.suffix.lower())
+    if kind is None:
+        try:
+            with csv_path.open(encoding="utf-8-sig", errors="replace") as file:
+                first = file.readline(4096).strip()
+        except OSError:
+            first = ""  # CsvTable.read names what is wrong with the file
+        kind = "JSON" if first.startswith(("{", "[")) else \
+            "YAML" if _YAML_KEY.match(first) and "," not in first else None
+    if kind is not None:
+        raise InputError(f"a {kind} file, not a parameters CSV: read parameters.csv (a "
+                         "calibration writes it beside parameters.json and parameters.yaml)",
+                         file=str(path))
+    return CsvTable.read(csv_path)
+
+
 def read_parameters(path: str | Path, table: ParameterTable, complete: bool = True
                     ) -> np.ndarray:
     """Parameter values (SI) from a parameters file: the ``identified`` column by name.
@@ -56,7 +83,7 @@ def read_parameters(path: str | Path, table: ParameterTable, complete: bool = Tr
     set-up, not the robot, and compliances (``c1..cN``) are read by :func:`read_compliances`:
     both are skipped unless ``table`` has them, and never required."""
     complete = flag("complete", complete)
-    csv_table = CsvTable.read(path)
+    csv_table = parameters_table(path)
     for column in ("name", "identified"):
         if not csv_table.has(column):
             raise InputError(f"missing column '{column}' (a parameters.csv needs name and "
@@ -131,7 +158,7 @@ def is_arm_link(link: str) -> bool:
 def read_values_by_name(path: str | Path, names: list[str]) -> list[float] | None:
     """The ``identified`` values (SI) of ``names`` in a parameters file, or None when the
     file does not list them all (e.g. marker offsets)."""
-    csv_table = CsvTable.read(path)
+    csv_table = parameters_table(path)
     listed = dict(zip(csv_table.column_text("name"),
                       csv_table.numbers(["identified"], what="a parameter value")[:, 0]))
     units = dict(zip(csv_table.column_text("name"), csv_table.column_text("unit")))
@@ -169,7 +196,7 @@ def read_compliance_rows(path: str | Path, chain: KinematicChain, complete: bool
     joint without a row is rigid); a row past the chain's joints, a wrong unit (urad/Nm for a
     revolute joint, um/N for a prismatic one) or an implausible value is an
     :class:`InputError` naming the line."""
-    csv_table = CsvTable.read(path)
+    csv_table = parameters_table(path)
     for column in ("name", "identified"):
         if not csv_table.has(column):
             raise InputError(f"missing column '{column}' (a parameters.csv needs name and "

@@ -2,14 +2,17 @@
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
 
+from calibkit.arguments import instance, number
 from calibkit.errors import InputError
+from calibkit.io.atomic import write_text_atomic
 from calibkit.io.columns import MAX_DISTANCE_M
-from calibkit.io.json_files import read_json
+from calibkit.io.json_files import json_text, read_json
 from calibkit.model.base_fold import BASE_NAMES, base_parameters
 from calibkit.registration import Registration
 from calibkit.units import m_to_mm, mm_to_m
@@ -46,6 +49,26 @@ def registration_document(registration: Registration, warn_mm: float) -> dict:
         "warnings": [name for name, r in zip(registration.point_names, residuals_mm)
                      if np.linalg.norm(r) > warn_mm],
     }
+
+
+# a point whose residual is longer than this (mm) is listed in the file's warnings
+DEFAULT_WARN_MM = 0.1
+
+
+def write_registration(path: str | Path, registration: Registration,
+                       warn_mm: float = DEFAULT_WARN_MM,
+                       protected: Iterable[str | Path | None] = (), *,
+                       option: str = "path") -> dict:
+    """Write ``registration`` (:func:`calibkit.registration.register`'s result) as the
+    registration JSON that ``calibkit register`` writes and :func:`read_registration` (and
+    ``--registration``) reads, whole or not at all; returns its content
+    (:func:`registration_document`). Points whose residual is longer than ``warn_mm`` (mm)
+    are listed in its ``warnings``; none of the ``protected`` files may be replaced.
+    ``option``: the name of the path in errors."""
+    instance("registration", registration, Registration, "a Registration (ck.register)")
+    document = registration_document(registration, number("warn_mm", warn_mm, 0.0, unit="mm"))
+    write_text_atomic(path, json_text(document), option, protected)  # the path checked there
+    return document
 
 
 def _base_offset(tracker_T_robot: pin.SE3) -> dict:

@@ -21,6 +21,9 @@ from calibkit.model.chain import JointType
 from calibkit.model.mdh import MdhRobot
 
 WRIST_SINGULAR_TOL = 1e-9
+# the advice of the error of a target beyond the arm's reach on the target's units: an API
+# target is in metres (the command line names the unit of the file it read instead)
+TARGET_UNITS = "the target's units (m)"
 _HALF_PI = np.pi / 2
 
 
@@ -88,7 +91,7 @@ class SphericalWristIk:
         if not reachable:
             raise NumericalError(
                 "pose out of reach: the wrist centre is farther than the arm can stretch; "
-                "check the target's units (mm) and frame")
+                f"check {TARGET_UNITS} and frame")
         return solutions
 
     def _arm(self, rho: float, height: float, slack: float) -> list[tuple[float, float]]:

@@ -128,10 +128,12 @@ def numerical_starts(robot: Robot, count: int = NUMERICAL_STARTS,
 
 
 def inverse_kinematics(robot: Robot, model: ParametricModel | CompliantModel, target: pin.SE3,
-                       seed: np.ndarray | None = None) -> list[tuple[int, np.ndarray]]:
+                       seed: np.ndarray | None = None, seed_option: str = "seed"
+                       ) -> list[tuple[int, np.ndarray]]:
     """(branch, q) pairs reaching ``target`` on ``model`` within the joint limits; only the
     one nearest ``seed`` when a seed is given. Branch -1: numerical solution without a
-    closed form. Raises :class:`NumericalError` when nothing reaches the target."""
+    closed form. Raises :class:`NumericalError` when nothing reaches the target, whose
+    message names the caller's seed option ``seed_option``."""
     candidates: list[tuple[int, np.ndarray]] = []
     nominal_model = np.array_equal(model.values, robot.chain.table.nominal()) and \
         not isinstance(model, CompliantModel)
@@ -175,7 +177,7 @@ def inverse_kinematics(robot: Robot, model: ParametricModel | CompliantModel, ta
     if not solutions:
         raise NumericalError(
             "no joint solution inside the joint limits reaches the pose (to 1e-9 m, 1e-9 rad); "
-            "check that it is in the workspace, or give `seeds` near a solution")
+            f"check that it is in the workspace, or give `{seed_option}` near a solution")
     if seed is not None:
         distances = [np.linalg.norm(q - seed) for _, q in solutions]
         return [solutions[int(np.argmin(distances))]]

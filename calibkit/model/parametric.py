@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from calibkit.arguments import described
+from calibkit.arguments import described, instance
 from calibkit.errors import InvalidOption
 from calibkit.model.chain import KinematicChain
 from calibkit.model.frames import frame_index
@@ -21,6 +21,7 @@ class ParametricModel:
 
     def __init__(self, chain: KinematicChain, values: np.ndarray | None = None) -> None:
         self.chain = chain
+        instance("chain", chain, KinematicChain, "a KinematicChain (a Robot's .chain)")
         self.values = chain.check_values(values).copy()
         self.values.setflags(write=False)
         self.model = chain.build_model(self.values)
