@@ -264,3 +264,35 @@ def test_every_flag_a_config_file_sets_can_be_turned_off_on_the_command_line(tmp
     assert main(["--config", str(config), "simulate", "--report", "--out", str(out)]) == 0
     assert (out / "report.html").exists()
     assert json.loads((out / "summary.json").read_text())["settings"]["candidates"] == 60
+
+
+def test_fk_ik_and_correct_write_lengths_in_the_length_unit(tmp_path, capsys):
+    """`--length-unit m` is the files' unit: fk wrote x, y, z in mm beside a torso in m, and
+    ik a prismatic joint in mm, so fk's output fed back to ik --length-unit m was a target
+    675 m away. Every length they write is in that unit now (TIAGo: a prismatic torso);
+    the numbers are those of the mm run divided by 1000, and the round trip finds the
+    joints again."""
+    from calibkit.robots import example_robot_data
+
+    urdf = example_robot_data.robots_directory() / "tiago_description" / "robots" / \
+        "tiago_no_hand.urdf"
+    robot = ["--robot", str(urdf), "--base", "base_link", "--tip", "arm_7_link"]
+    header = "torso_lift_joint,arm_1_joint,arm_2_joint,arm_3_joint,arm_4_joint,arm_5_joint," \
+             "arm_6_joint,arm_7_joint\n"
+    q = [0.2, 1.0, 0.3, -1.0, 1.2, 0.5, 0.4, -0.3]
+    write(tmp_path / "q_m.csv", header + ",".join(map(str, q)) + "\n")
+    write(tmp_path / "q_mm.csv", header + ",".join(map(str, [200.0, *q[1:]])) + "\n")
+    for unit, joints in (("m", "q_m.csv"), ("mm", "q_mm.csv")):
+        assert run(["fk", *robot, "--length-unit", unit, "--joints", tmp_path / joints,
+                    "--out", tmp_path / f"p_{unit}.csv"], capsys)[0] == 0
+    in_m, in_mm = (read_rows(tmp_path / f"p_{u}.csv")[0] for u in ("m", "mm"))
+    for axis in "xyz":
+        assert float(in_m[axis]) == pytest.approx(float(in_mm[axis]) / 1000.0, rel=1e-12)
+    for axis in ("gx", "gy", "gz"):
+        assert float(in_m[axis]) == pytest.approx(float(in_mm[axis]), rel=1e-12)
+    status, err = run(["ik", *robot, "--length-unit", "m", "--poses", tmp_path / "p_m.csv",
+                       "--seed-joints", tmp_path / "q_m.csv", "--out", tmp_path / "ik.csv"],
+                      capsys)
+    assert status == 0, err
+    found = read_rows(tmp_path / "ik.csv")[0]
+    assert [float(found[f"q{k}"]) for k in range(1, 9)] == pytest.approx(q, abs=1e-7)

@@ -6,6 +6,7 @@ from __future__ import annotations
 import csv
 import math
 import re
+from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
@@ -538,3 +539,45 @@ def test_rapid_of_the_irb120_is_in_abbs_tool0():
     with pytest.raises(InputError, match="only for the built-in irb6600 and irb120, not for "
                                          "robot 'ur5'"):
         ck.rapid_module(ur5, ur5_values, ur5_corrections)
+
+
+def test_the_nominal_targets_are_written_in_the_length_unit(setup, tmp_path, capsys):
+    """correct --length-unit m read targets in metres and wrote x_nominal..z_nominal in mm;
+    they follow the files' unit now (the joints are revolute; position_error_mm says mm)."""
+    folder, _, targets, _, _, _ = setup
+    lines = ["x,y,z,gx,gy,gz,branch"]
+    for pose, branch in zip(targets, setup[4]):
+        cells = [*pose.translation, *pin.rpy.matrixToRpy(pose.rotation)]
+        lines.append(",".join(repr(float(v)) for v in cells) + f",{branch}")
+    (tmp_path / "targets_m.csv").write_text("\n".join(lines) + "\n")
+    for unit, path in (("m", tmp_path / "targets_m.csv"), ("mm", folder / "branch.csv")):
+        assert run(capsys, *correct(folder, path, tmp_path / f"c_{unit}.csv",
+                                    "--length-unit", unit))[0] == 0
+    in_m, in_mm = read(tmp_path / "c_m.csv"), read(tmp_path / "c_mm.csv")
+    for row_m, row_mm in zip(in_m, in_mm):
+        for axis in "xyz":
+            assert float(row_m[f"{axis}_nominal"]) == pytest.approx(
+                float(row_mm[f"{axis}_nominal"]) / 1000.0, rel=1e-9)
+        assert float(row_m["position_error_mm"]) == pytest.approx(
+            float(row_mm["position_error_mm"]), abs=1e-9)
+
+
+def test_correct_says_when_the_targets_are_in_the_trackers_frame(tmp_path, capsys):
+    """Without --registration (chapter 6 allows leaving it out) the calibration is in the
+    tracker's frame and so are the targets correct reads: robot-frame targets came out 1.5 to
+    2.7 m off with exit 0. correct warns when parameters.json says the base was identified,
+    and not after a registration."""
+    examples = Path(__file__).resolve().parents[1] / "examples" / "irb6600"
+    assert main(["register", "--guides", str(examples / "guides.csv"), "--out",
+                 str(tmp_path / "frame.json")]) == 0
+    for frame, warned in (([], True), (["--registration", str(tmp_path / "frame.json")], False)):
+        out = tmp_path / ("identified" if warned else "registered")
+        assert main(["identify", "--measurements", str(examples / "measurements.csv"), *frame,
+                     "--no-report", "--out", str(out)]) == 0
+        capsys.readouterr()
+        main(["correct", "--parameters", str(out / "parameters.csv"), "--targets",
+              str(examples / "targets.csv"), "--out", str(tmp_path / "c.csv")])
+        err = capsys.readouterr().err
+        assert ("the calibration identified its base (parameters.json: base_frame "
+                "identified), so the targets are read in its measurement frame" in err) \
+            == warned, err

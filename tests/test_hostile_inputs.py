@@ -315,6 +315,31 @@ def test_a_link_turned_by_one_turn_is_the_same_link(turns, workspace, tmp_path, 
                 "--out", tmp_path / "o.csv"], capsys)[0] == 0
 
 
+def test_a_deviation_that_is_not_identified_minus_nominal(workspace, tmp_path, capsys):
+    """A deviation column that says another value than identified - nominal (a hand-made
+    deviations file: 5000 um in `deviation`, the nominal copied into `identified`) was
+    ignored, and the nominal robot used with exit 0. It names the row now; a deviation
+    within 1 % of it (rounded by hand), or an empty cell, is read."""
+    lines = (workspace / "id" / "parameters.csv").read_text().splitlines()
+    header = lines[0].split(",")
+    row = next(k for k, line in enumerate(lines) if line.startswith("d4,"))
+    cells = lines[row].split(",")
+    identified = float(cells[header.index("identified")])
+    nominal = float(cells[header.index("nominal")])
+    for deviation, status in (("5000", 2), (repr(1000 * (identified - nominal) * 1.005), 0),
+                              ("", 0)):
+        cells[header.index("deviation")] = deviation
+        lines[row] = ",".join(cells)
+        (tmp_path / "p.csv").write_text("\n".join(lines) + "\n")
+        code, err = run(["fk", "--parameters", tmp_path / "p.csv", "--joints",
+                         workspace / "j.csv", "--out", tmp_path / "o.csv"], capsys)
+        assert code == status, err
+        if status:
+            assert one_error_line(err) and f"line {row + 1}, column 'deviation'" in err
+            assert f"deviation 5000 um of d4 is not identified - nominal = " \
+                   f"{1000 * (identified - nominal):g} um" in err
+
+
 def test_duplicate_parameter_rows(workspace, tmp_path, capsys):
     path = tmp_path / "parameters.csv"
     lines = (workspace / "id" / "parameters.csv").read_text().splitlines()

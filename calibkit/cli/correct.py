@@ -23,6 +23,7 @@ from calibkit.io.atomic import refuse_overwriting_inputs, write_files
 from calibkit.io.columns import joint_cells, pose_cells
 from calibkit.io.csv_table import format_csv, format_number
 from calibkit.io.parameters_csv import read_parameters
+from calibkit.io.parameters_record import read_record
 from calibkit.io.target_configuration import CONFDATA_COLUMNS
 from calibkit.robots.registry import Controller, load_robot
 from calibkit.units import m_to_mm
@@ -86,10 +87,17 @@ def correct_command(robot_spec, base, tip, parameters_path, targets_path, seed_p
     targets = read_targets(targets_path, robot, length_unit)
     seeds = read_seed_joints(seed_path, robot.chain, len(targets.poses), length_unit,
                              not ignore_joint_limits)
-    compliance, setup = joint_compliance_of(robot, parameters_path, payload_text, gravity_text)
+    record = read_record(parameters_path, robot.chain.joint_names)
+    if record.base_identified:
+        click.echo(f"warning: {parameters_path}: the calibration identified its base "
+                   "(parameters.json: base_frame identified), so the targets are read in its "
+                   "measurement frame (the tracker's), not the robot's; for robot-frame "
+                   "targets calibrate with --registration or --base-known", err=True)
+    compliance, setup = joint_compliance_of(robot, parameters_path, payload_text, gravity_text,
+                                            record)
     corrections = correct(robot, values, targets, seeds=seeds, branch=branch, max_jump=jump,
                           compliance=compliance)
-    outputs = {"out": (out_path, corrections_csv(corrections, robot))}
+    outputs = {"out": (out_path, corrections_csv(corrections, robot, length_unit))}
     if settings is not None:
         outputs["rapid"] = (rapid_path, rapid_module_of(
             robot, values, corrections, settings, compliance, setup))
@@ -98,8 +106,9 @@ def correct_command(robot_spec, base, tip, parameters_path, targets_path, seed_p
                + (f" and {rapid_path}" if settings is not None else ""))
 
 
-def corrections_csv(corrections: list[Correction], robot) -> str:
-    """pose, branch, (ABB: cf1, cf4, cf6, cfx), q1..qN, the nominal-controller pose, errors."""
+def corrections_csv(corrections: list[Correction], robot, length_unit: str = "mm") -> str:
+    """pose, branch, (ABB: cf1, cf4, cf6, cfx), q1..qN, the nominal-controller pose (lengths
+    in ``length_unit``, the files' unit), errors (mm, rad: named so)."""
     abb = robot.controller is Controller.ABB and robot.closed_form_ik is not None
     n = robot.chain.n_joints
     header = ["pose", "branch", *(CONFDATA_COLUMNS if abb else ()),
@@ -111,8 +120,8 @@ def corrections_csv(corrections: list[Correction], robot) -> str:
         confdata = [str(v) for v in (*c.confdata.quadrants, c.confdata.cfx)] \
             if abb and c.confdata is not None else []
         rows.append([str(c.pose_row), str(c.branch), *confdata,
-                     *(format_number(v) for v in joint_cells(c.q, robot.chain)),
-                     *(format_number(v) for v in pose_cells(c.nominal_target)),
+                     *(format_number(v) for v in joint_cells(c.q, robot.chain, length_unit)),
+                     *(format_number(v) for v in pose_cells(c.nominal_target, length_unit)),
                      format_number(m_to_mm(c.position_error_m)),
                      format_number(c.rotation_error_rad)])
     return format_csv(header, rows)

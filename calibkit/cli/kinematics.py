@@ -44,7 +44,7 @@ INPUT_PREFIX = "input_"
 @click.option("--joints", "joints_path", required=True, type=click.Path(dir_okay=False),
               help="Joints CSV (q1..qN in rad, prismatic in the length unit).")
 @click.option("--out", "out_path", required=True, type=click.Path(dir_okay=False),
-              help="Pose CSV to write (x, y, z in mm; gx, gy, gz in rad).")
+              help="Pose CSV to write (x, y, z in the length unit; gx, gy, gz in rad).")
 @payload_options
 def fk_command(robot_spec, base, tip, parameters_path, length_unit, ignore_joint_limits,
                joints_path, out_path, payload_text, gravity_text):
@@ -67,7 +67,7 @@ def fk_command(robot_spec, base, tip, parameters_path, length_unit, ignore_joint
                          f"are kept as {INPUT_PREFIX}x, ... (rename it)", file=joints_path)
     rows = []
     for i, qi in enumerate(q):
-        cells = [format_number(v) for v in pose_cells(model.fk(qi))]
+        cells = [format_number(v) for v in pose_cells(model.fk(qi), length_unit)]
         rows.append(list(table.rows[i]) + cells)
     write_text_atomic(out_path, format_csv(kept + list(POSE_COLUMNS), rows), inputs=inputs)
 
@@ -115,7 +115,7 @@ def ik_command(robot_spec, base, tip, parameters_path, length_unit, ignore_joint
         solved.extend(q for _, q in solutions)
         for branch, q in solutions:
             rows.append([str(i), str(branch)]
-                        + [format_number(v) for v in joint_cells(q, robot.chain)])
+                        + [format_number(v) for v in joint_cells(q, robot.chain, length_unit)])
     warn_of_unmodelled_load(compliance, np.array(solved))
     header = ["pose", "branch"] + [f"q{k}" for k in range(1, robot.chain.n_joints + 1)]
     write_text_atomic(out_path, format_csv(header, rows), inputs=inputs)

@@ -210,14 +210,18 @@ def write_text_atomic(path: PathLike, text: str, option: str = "out",
 
 
 def check_output_folder(option: str, path: PathLike, names: Iterable[str],
-                        inputs: Iterable[PathLike | None] = ()) -> Path:
+                        inputs: Iterable[PathLike | None] = (),
+                        other_runs: Iterable[str] = ()) -> Path:
     """The real path of a folder output; an InputError if it may not be (re)placed there.
-    ``names`` are the file names the command can write into it."""
+    ``names`` are the file names the command writes into it; ``other_runs`` those it writes
+    on other runs, which an existing folder may hold only beside one of ``names`` (an old
+    output of the command: a user's own validation.csv alone in the folder had been
+    replaced without a word)."""
     if str(path) == "":
         raise InputError(f"`{option}` is empty; give the name of the folder to write")
     file_path(option, path, "the folder to write (text or a pathlib.Path)")
     target = _resolved(path)
-    allowed = set(names)
+    allowed, others = set(names), set(other_runs) - set(names)
     try:
         here: Path | None = _resolved(os.getcwd())
     except OSError:  # the current folder was deleted: the output cannot hold it
@@ -237,7 +241,10 @@ def check_output_folder(option: str, path: PathLike, names: Iterable[str],
             kind = "a file" if stat.S_ISREG(mode) else file_kind(mode)
             raise InputError(f"`{option}` {path} is {kind}; a folder output needs a new or "
                              "existing folder")
-        for entry in sorted(os.scandir(target), key=lambda e: e.name):
+        entries = sorted(os.scandir(target), key=lambda e: e.name)
+        if any(entry.name in allowed for entry in entries):
+            allowed |= others  # an old output's: its other runs' files go with it
+        for entry in entries:
             if entry.name not in allowed or entry.is_symlink() or not entry.is_file():
                 what = "a folder" if entry.is_dir(follow_symlinks=False) else "a file"
                 raise InputError(f"`{option}` {path} holds {what} '{entry.name}' that this "
@@ -257,7 +264,7 @@ def write_folder(path: PathLike, files: Mapping[str, str], inputs: Iterable[Path
     for name in files:
         if not name or "/" in name or name in (".", ".."):
             raise ValueError(f"not a plain file name: {name!r}")
-    target = check_output_folder(option, path, [*files, *names], inputs)
+    target = check_output_folder(option, path, list(files), inputs, other_runs=names)
     created: list[Path] = []
     try:
         created = _make_parents(target)

@@ -17,7 +17,7 @@ from calibkit.io.orientation_columns import (
     read_rotations,
 )
 from calibkit.model.chain import JointType, KinematicChain
-from calibkit.units import MM_PER_M, length_scale_to_m, m_to_mm
+from calibkit.units import MM_PER_M, length_scale_to_m
 
 POSE_COLUMNS = ("x", "y", "z", *EULER_COLUMNS)
 # what a measured or commanded pose can hold: positions within 1 km of the robot (a laser
@@ -114,11 +114,14 @@ def read_poses(table: CsvTable, length_unit: str = "mm") -> list[pin.SE3]:
     return [pin.SE3(r, p * scale) for p, r in zip(positions, rotations)]
 
 
-def pose_cells(pose: pin.SE3) -> list[float]:
-    """x, y, z in mm and gx, gy, gz in rad of a pose given in m."""
-    return [*m_to_mm(pose.translation), *euler_zyx_from_rotation(pose.rotation)]
+def pose_cells(pose: pin.SE3, length_unit: str = "mm") -> list[float]:
+    """x, y, z in ``length_unit`` (mm or m: the files' unit) and gx, gy, gz in rad of a pose
+    given in m."""
+    scale = 1.0 / length_scale_to_m(length_unit)
+    return [*(pose.translation * scale), *euler_zyx_from_rotation(pose.rotation)]
 
 
-def joint_cells(q: np.ndarray, chain: KinematicChain) -> list[float]:
-    """Joint values for a file: rad, and mm for prismatic joints."""
-    return [m_to_mm(v) if t is JointType.PRISMATIC else v for v, t in zip(q, chain.joint_types)]
+def joint_cells(q: np.ndarray, chain: KinematicChain, length_unit: str = "mm") -> list[float]:
+    """Joint values for a file: rad, and ``length_unit`` (mm or m) for prismatic joints."""
+    scale = 1.0 / length_scale_to_m(length_unit)
+    return [v * scale if t is JointType.PRISMATIC else v for v, t in zip(q, chain.joint_types)]

@@ -93,6 +93,8 @@ def read_parameters(path: str | Path, table: ParameterTable, complete: bool = Tr
     units = csv_table.column_text("unit") if csv_table.has("unit") else None
     nominal_in_file = (csv_table.numbers(["nominal"], what="a parameter value")[:, 0]
                        if csv_table.has("nominal") else None)
+    deviations = csv_table.column_text("deviation") if csv_table.has("deviation") \
+        and nominal_in_file is not None else None
     seen: dict[str, int] = {}
     for i, name in enumerate(csv_table.column_text("name")):
         line = csv_table.line_number(i)
@@ -130,6 +132,10 @@ def read_parameters(path: str | Path, table: ParameterTable, complete: bool = Tr
                 "calibration moves a link by millimetres and milliradians (degrees or metres "
                 "in the file, or another robot?)", file=csv_table.source, row=line,
                 column="identified")
+        if deviations is not None and deviations[i].strip():
+            assert nominal_in_file is not None
+            _check_deviation(csv_table, i, parameter, numbers[i], nominal_in_file[i],
+                             deviations[i])
         values[k] = value
     required = [n for n in table.names if not (_MARKER.match(n) or _COMPLIANCE.match(n))]
     missing = [n for n in required if n not in seen]
@@ -140,6 +146,35 @@ def read_parameters(path: str | Path, table: ParameterTable, complete: bool = Tr
                          f"parameter of the robot ({len(required)}; the nominal value where "
                          "nothing was identified)", file=csv_table.source)
     return values
+
+
+def _check_deviation(csv_table: CsvTable, i: int, parameter: Parameter, identified: float,
+                     nominal: float, text: str) -> None:
+    """An InputError when row ``i``'s ``deviation`` (um, mrad, a compliance's unit) is not
+    its ``identified`` minus its ``nominal`` (file units) within 1 % or a micrometre (a
+    microradian; 1e-3 of a compliance's unit): the file says two things, and only
+    ``identified`` was read (a hand-made deviations file with 5000 um in ``deviation`` and
+    the nominal copied into ``identified`` simulated the nominal robot). Angles a whole turn
+    apart agree."""
+    line = csv_table.line_number(i)
+    try:
+        deviation = float(text)
+    except ValueError:
+        raise InputError(f"deviation {text.strip()!r} is not a number", file=csv_table.source,
+                         row=line, column="deviation") from None
+    _, scale, deviation_scale = _file_scale(parameter)
+    expected = (identified - nominal) / scale * deviation_scale
+    floor = (1e-9 if parameter.is_compliance else 1e-6) * deviation_scale
+    gap = deviation - expected
+    if parameter.unit is Quantity.ANGLE:  # a turn apart is one angle
+        turn = 2 * np.pi * deviation_scale
+        gap -= turn * np.round(gap / turn)
+    if not abs(gap) <= max(0.01 * abs(deviation), floor):
+        deviation_unit = parameter.unit.deviation_unit
+        raise InputError(f"deviation {deviation:g} {deviation_unit} of {parameter.name} is not "
+                         f"identified - nominal = {expected:g} {deviation_unit}; calibkit reads "
+                         "'identified' (correct it, or empty the deviation cell)",
+                         file=csv_table.source, row=line, column="deviation")
 
 
 # A parameters file's nominal arm geometry (links 1..N) must be this robot's within these
