@@ -988,6 +988,19 @@ MUTANTS = [
     Mutant("correct silent about targets in the tracker's frame", "calibkit/cli/correct.py",
            "    if record.base_identified:\n        click.echo(",
            "    if False:\n        click.echo(", (T + "test_correct.py",)),
+    Mutant("a config's file names taken from the current folder", "calibkit/cli/config.py",
+           "    return str(Path(config_path).parent / file_name)", "    return file_name",
+           (T + "test_cli_kinematics.py",)),
+    Mutant("a fixed parameter outside the model not warned of",
+           "calibkit/identification/identify.py",
+           "                         if i not in model_candidates))",
+           "                         if False))", (T + "test_api_arguments.py",)),
+    Mutant("a .json --out written as CSV", "calibkit/cli/selection.py",
+           "    if out_path.lower().endswith(\".json\"):", "    if False:",
+           (T + "test_cli_selection.py",)),
+    Mutant("rms of metres given as mm computed", "calibkit/api/calibration.py",
+           "        check_length_scale(self.robot, data)  # metres given as mm",
+           "        pass  # metres given as mm", (T + "test_api_arguments.py",)),
 ]
 
 

@@ -488,6 +488,9 @@ def test_a_calibrations_own_robot_frame_data_are_not_registered_again(irb6600, j
     assert np.allclose(again.chain_values, fit.chain_values, atol=1e-9)
     with pytest.raises(ck.InputError, match="in the robot frame already"):
         ck.identify(irb6600, fit.identification_data, registration=frame)
+    in_mm = tracker.subset(range(30, len(tracker)))
+    with pytest.raises(ck.InputError, match="length_unit"):  # metres read as mm: 2.6e6 mm
+        fit.rms(replace(in_mm, positions=in_mm.positions * 1000.0))
     rms = fit.validation_rms()
     given.translation = np.array([0.0, 0.0, 0.0])  # the caller's object, changed after
     assert fit.rms(tracker.subset(range(30, len(tracker)))) == rms
@@ -746,3 +749,17 @@ def test_a_joint_compliance_field_error_is_still_a_value_error(irb6600):
             ck.JointCompliance.of(irb6600, np.zeros(6), None, *fields)
         assert isinstance(caught.value, InvalidOption)
         assert caught.value.option in ("unidentified", "calibration_loads")
+
+
+def test_fixing_a_parameter_the_model_does_not_have_is_warned_of(irb6600, measured):
+    """`fixed` d3 with the thesis model (which has no d3 of its own: the Hayati beta takes
+    its place) was taken silently: fixing it changes nothing. It is named; fixing one of the
+    model's parameters is not."""
+    from tests.helpers import emitting
+
+    idle = emitting(ck.identify, irb6600, measured, ck.IdentifyOptions(fixed=("d3", "a2")),
+                    base_known=True)
+    assert idle.result.idle_fixed == ("d3",)
+    assert "`fixed` d3: not a parameter of the thesis model" in " ".join(idle.warnings)
+    kept = ck.identify(irb6600, measured, ck.IdentifyOptions(fixed=("a2",)), base_known=True)
+    assert kept.result.idle_fixed == () and kept.result.idle_fixed_warning is None

@@ -296,3 +296,19 @@ def test_fk_ik_and_correct_write_lengths_in_the_length_unit(tmp_path, capsys):
     assert status == 0, err
     found = read_rows(tmp_path / "ik.csv")[0]
     assert [float(found[f"q{k}"]) for k in range(1, 9)] == pytest.approx(q, abs=1e-7)
+
+
+def test_a_configs_file_names_are_relative_to_its_folder(tmp_path, monkeypatch, capsys):
+    """A config naming `joints = "j.csv"` beside it failed when run from another folder
+    ("j.csv: file not found"); its relative names are the config folder's now, the command
+    line's the current folder's, absolute names as they are."""
+    project = tmp_path / "project"
+    project.mkdir()
+    write(project / "j.csv", "q1,q2,q3,q4,q5,q6\n0,0,0,0,0,0\n")
+    write(project / "run.toml", '[fk]\njoints = "j.csv"\nout = "poses.csv"\n')
+    monkeypatch.chdir(tmp_path)
+    status, err = run(["--config", "project/run.toml", "fk"], capsys)
+    assert status == 0, err
+    assert (project / "poses.csv").exists() and not (tmp_path / "poses.csv").exists()
+    status, err = run(["--config", "project/run.toml", "fk", "--out", "here.csv"], capsys)
+    assert status == 0 and (tmp_path / "here.csv").exists(), err

@@ -209,3 +209,15 @@ def test_bounds_of_a_prismatic_joint_are_in_mm(tmp_path, capsys):
     assert main(["candidates", *robot, "--count", "30", "--joint1-range", "400,500", "--out",
                  str(tmp_path / "d.csv")]) == 2
     assert "empty range for joint q1: [0.4, 0.35] m" in capsys.readouterr().err
+
+
+def test_a_json_out_name_is_refused_before_any_work(tmp_path, capsys):
+    """`select --out cand.json` wrote CSV into cand.json and the record as cand.json.json;
+    candidates and select ask for a .csv name, and nothing is written."""
+    for command in (["candidates", "--count", "5"], ["select", "--candidates",
+                                                     str(tmp_path / "missing.csv"), "--count",
+                                                     "3"]):
+        assert main([*command, "--out", str(tmp_path / "cand.json")]) == 2
+        err = capsys.readouterr().err
+        assert "the joints are written as CSV" in err and "give a .csv name" in err, err
+        assert not list(tmp_path.iterdir())

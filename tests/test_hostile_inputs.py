@@ -1181,6 +1181,29 @@ def test_a_header_that_is_no_comma_separated_header(first_line, expected, tmp_pa
     assert status == 2 and one_error_line(err) and "m.csv, line 1: " + expected in err, err
 
 
+@pytest.mark.parametrize("first_line, expected", [
+    (",q1,q2,q3,q4,q5,q6,x,y,z", "column 1 has no name in the header (the first; an index "
+                                 "column written by pandas?)"),
+    ("q1,q2,q3,q4,q5,q6,x,y,z,", "column 10 has no name in the header (after 'z')"),
+])
+def test_a_header_cell_without_a_name_is_located(first_line, expected, tmp_path, capsys):
+    """An empty header cell (a pandas index column, a trailing comma) was "empty column name
+    in the header", with no column to look at."""
+    path = tmp_path / "m.csv"
+    path.write_text(first_line + "\n" + ",".join(["0.1"] * first_line.count(",")) + ",0.1\n")
+    status, err = run(["identify", "--measurements", path, "--out", tmp_path / "o"], capsys)
+    assert status == 2 and one_error_line(err) and "m.csv, line 1: " + expected in err, err
+
+
+def test_one_pose_is_named_with_its_file(workspace, tmp_path, capsys):
+    """A one-row file ended with "1 poses give 6 equations ..." naming no file."""
+    lines = (workspace / "sel.csv").read_text().splitlines()
+    path = tmp_path / "one.csv"
+    path.write_text("\n".join(lines[:2]) + "\n")
+    status, err = run(["identify", "--measurements", path, "--out", tmp_path / "o"], capsys)
+    assert status == 3 and one_error_line(err) and f"{path}: 1 pose gives 6 equations" in err
+
+
 @pytest.mark.parametrize("rename, marker", [
     ({"sx": "SX", "sy": "SY", "sz": "SZ"}, False), ({"sgx": "Sgx"}, False),
     ({"x1": "X1", "y1": "Y1", "z1": "Z1"}, True), ({"x1": "x01", "y1": "y01", "z1": "z01"}, True),

@@ -365,6 +365,7 @@ class Calibration:
         the frame of the calibration data (or registered already: :attr:`validation_data`,
         :attr:`identification_data`); its markers must be the calibration's."""
         data = measurements_argument(self.robot, data)
+        check_length_scale(self.robot, data)  # metres given as mm: a 2.6e6 mm "RMS"
         return self._rms_in_robot_frame(self.in_robot_frame(data), flag("before", before))
 
     def validation_rms(self, before: bool = False) -> dict[str, float] | None:
@@ -457,6 +458,7 @@ class Calibration:
                  # a gross fit names its dominant pose in its own hints
                  result.gross_outliers_warning if gross is None else None,
                  result.barely_moving_warning, result.stand_in_warning,
+                 result.idle_fixed_warning,
                  result.few_equations_warning, self._tip_orientation_warning,
                  None if self.validation_outliers is None else self.validation_outliers.warning,
                  *([] if result.compliance is None else result.compliance.warnings),

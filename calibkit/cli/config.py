@@ -12,8 +12,9 @@
     payload = [5.0, 0, 0, 50]    # the same as "5.0,0,0,50"
 
 An array of numbers or strings for an option that takes a comma-separated text (``X,Y,Z``,
-``J2,J3``, ...) is that text; a repeatable option takes an array of them. Options given on
-the command line win. Unknown commands or options are errors."""
+``J2,J3``, ...) is that text; a repeatable option takes an array of them. A relative file name
+(a measurements file, ``out``, a URDF for ``robot``) is relative to the config file's folder.
+Options given on the command line win. Unknown commands or options are errors."""
 
 from __future__ import annotations
 
@@ -93,10 +94,13 @@ def _option_value(parameter: click.Parameter, value, where: str, path: str):
 
 
 def _one_value(parameter: click.Parameter, value, where: str, path: str):
+    if parameter.name == "robot_spec" and isinstance(value, str) and \
+            value.lower().endswith(".urdf"):
+        return _beside_config(value, path)  # a URDF file, not a built-in robot's name
     if isinstance(parameter.type, click.types.StringParamType):
         return _text(parameter, _joined(value), where, path)
     if isinstance(parameter.type, click.Path):
-        return _text(parameter, value, where, path)
+        return _beside_config(_text(parameter, value, where, path), path)
     if isinstance(value, bool) or not isinstance(value, (int, float, str)):
         raise InputError(f"{where}: expected a number or a text, got {_shown(value)}",
                          file=path)
@@ -105,6 +109,15 @@ def _one_value(parameter: click.Parameter, value, where: str, path: str):
     except click.BadParameter as exc:
         raise InputError(f"{where}: {exc.message}", file=path) from None
     return value
+
+
+def _beside_config(file_name: str, config_path: str) -> str:
+    """A file named in a config file: a relative name is relative to the config file's
+    folder, as written there (it was taken from the current folder: a config run from
+    elsewhere said "m40.csv: file not found")."""
+    if not file_name or Path(file_name).is_absolute():
+        return file_name
+    return str(Path(config_path).parent / file_name)
 
 
 def _text(parameter: click.Parameter, value, where: str, path: str) -> str:

@@ -102,7 +102,8 @@ def correct_command(robot_spec, base, tip, parameters_path, targets_path, seed_p
         outputs["rapid"] = (rapid_path, rapid_module_of(
             robot, values, corrections, settings, compliance, setup))
     write_files(outputs, inputs)
-    click.echo(f"corrected {len(corrections)} targets; wrote {out_path}"
+    click.echo(f"corrected {len(corrections)} target{'' if len(corrections) == 1 else 's'}; "
+               f"wrote {out_path}"
                + (f" and {rapid_path}" if settings is not None else ""))
 
 

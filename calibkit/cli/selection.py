@@ -92,7 +92,12 @@ def parse_bounds(text: str | None, chain: KinematicChain):
 
 def sidecar_path(out_path: str) -> str:
     """The settings JSON written beside the CSV ``out_path``: its name with .csv replaced by .json
-    (or .json appended)."""
+    (or .json appended). An ``out_path`` ending in .json is an InputError: the CSV would be
+    written under that name and the record beside it as NAME.json.json."""
+    if out_path.lower().endswith(".json"):
+        raise InputError(f"--out {out_path}: the joints are written as CSV, and the record "
+                         "beside them as the same name with .json; give a .csv name",
+                         file=out_path)
     return (out_path[:-4] if out_path.endswith(".csv") else out_path) + ".json"
 
 

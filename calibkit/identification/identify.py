@@ -243,6 +243,8 @@ class IdentificationResult:
     fixed: tuple[str, ...] = ()  # the parameters `fixed` kept at their start values
     # parameters identified only because a redundant partner was fixed (theta0 for theta1)
     stand_ins: tuple[str, ...] = ()
+    # the parameters of `fixed` that are not the model's (kept at their start values anyway)
+    idle_fixed: tuple[str, ...] = ()
     equations: int = 0  # residual rows of the fit (0: not recorded)
     loss: str = "linear"  # the solver's loss (SolverSettings.loss)
     # the rows' noise variance the fit leaves, in sigmas^2: SSQ / (n - p), or for a robust
@@ -300,6 +302,19 @@ class IdentificationResult:
                 "(the same motions at the nominal geometry, which the model marks N: the "
                 "fit is nearly that of the model without `fixed`); fix those too to keep "
                 "the pair at its start values")
+
+    @property
+    def idle_fixed_warning(self) -> str | None:
+        """A warning naming the parameters of ``fixed`` that the model does not identify
+        anyway (``--fix d3`` with the thesis model, theta1 of a prismatic joint): fixing
+        them changes nothing, which may not be what was meant; None otherwise."""
+        if not self.idle_fixed:
+            return None
+        several = len(self.idle_fixed) > 1
+        what = "parameters" if several else "a parameter"
+        return (f"`fixed` {', '.join(self.idle_fixed)}: not {what} of the {self.model} "
+                f"model, so fixing {'them' if several else 'it'} changes nothing (the model "
+                "leaves it at its start value); a typo, or another model meant?")
 
     @property
     def understated_sigmas_warning(self) -> str | None:
@@ -489,10 +504,12 @@ def _identify(chain, measurements, options, initial, gravity,
     if rows <= len(free):  # no redundant equation: the fit passes through the data
         needed = len(free) // measurements.rows_per_pose + 1
         raise NumericalError(
-            f"{len(measurements)} poses give {rows} equations for {len(free)} identifiable "
-            f"parameters, none to spare (a fit through every point, with no residual to "
-            f"judge it by); at least {needed} poses are needed, and several times as many "
-            "make a calibration (or add some parameters to `fixed`)")
+            f"{measurements.source}: {len(measurements)} "
+            f"{'pose gives' if len(measurements) == 1 else 'poses give'} {rows} equations "
+            f"for {len(free)} identifiable parameters, none to spare (a fit through every "
+            f"point, with no residual to judge it by); at least {needed} poses are needed, "
+            "and several times as many make a calibration (or add some parameters to "
+            "`fixed`)")
     reduced = reduces(problem, options.solver)
     at_start = evaluate(problem, start, free, reduced)
     _check_design(space, measurements, at_start, free)
@@ -569,7 +586,9 @@ def _identify(chain, measurements, options, initial, gravity,
         loss=str(options.solver.loss), residual_variance=residual_variance,
         variance_from_fit=bool(use_posterior and dof > 0),
         barely_moving_joints=tuple(barely_moving_joints(chain, measurements.joints)),
-        fixed=tuple(space.table[i].name for i in sorted(fixed)), stand_ins=stand_ins)
+        fixed=tuple(space.table[i].name for i in sorted(fixed)), stand_ins=stand_ins,
+        idle_fixed=tuple(space.table[i].name for i in sorted(fixed)
+                         if i not in model_candidates))
     if gravity is None:
         return result
     fit = compliance_fit(problem, result.estimate, result.std_error, result.status(),

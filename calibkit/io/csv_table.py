@@ -50,9 +50,12 @@ class CsvTable:
         header = tuple(cell.strip() for cell in lines[0])
         _check_header_line(header, source)
         seen = set()
-        for name in header:
+        for k, name in enumerate(header):
             if not name:
-                raise InputError("empty column name in the header", file=source, row=1)
+                beside = f" (after '{header[k - 1]}')" if k else \
+                    " (the first; an index column written by pandas?)"
+                raise InputError(f"column {k + 1} has no name in the header{beside}",
+                                 file=source, row=1)
             if name in seen:
                 raise InputError(f"column '{name}' appears twice in the header", file=source,
                                  row=1)
