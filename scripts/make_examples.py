@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import argparse
 import json
-from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -41,7 +40,7 @@ from calibkit.simulation.deviations import TABLE_5_1_RMS_MM_MRAD, random_deviati
 from calibkit.simulation.measurements import simulate_measurements
 from calibkit.simulation.monte_carlo import seeded_stream
 from calibkit.units import MRAD_PER_RAD, mm_to_m
-from calibkit.workflows.prepare import in_robot_frame
+from calibkit.workflows.prepare import transformed
 
 SEED = 2010
 IRB_NOISE = (mm_to_m(0.015), 0.17 / MRAD_PER_RAD)  # Leica T-Mac, the thesis's set-up (m, rad)
@@ -84,8 +83,7 @@ def candidates(robot: Robot, count: int, sensor_mm, incline_deg: float, floor_mm
 
 
 def in_tracker_frame(data: MeasurementSet, robot_T_tracker: pin.SE3) -> MeasurementSet:
-    # a frame change into the tracker's frame, not a registration of the data
-    return replace(in_robot_frame(data, robot_T_tracker.inverse()), registered=False)
+    return transformed(data, robot_T_tracker.inverse())  # into the tracker's frame
 
 
 def frame_document(robot_T_tracker: pin.SE3) -> dict:

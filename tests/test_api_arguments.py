@@ -763,3 +763,7 @@ def test_fixing_a_parameter_the_model_does_not_have_is_warned_of(irb6600, measur
     assert "`fixed` d3: not a parameter of the thesis model" in " ".join(idle.warnings)
     kept = ck.identify(irb6600, measured, ck.IdentifyOptions(fixed=("a2",)), base_known=True)
     assert kept.result.idle_fixed == () and kept.result.idle_fixed_warning is None
+    # PRESS hands the fit its own candidates, without the fixed ones: still the model's
+    press = ck.identify(irb6600, measured, ck.IdentifyOptions(fixed=("a2",)), base_known=True,
+                        parameter_selection="press", warn=False)
+    assert press.result.idle_fixed == ()

@@ -5,12 +5,14 @@ from __future__ import annotations
 import csv
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
 import pytest
 
 from calibkit.cli import main
+from calibkit.registration import TABLE_6_2_GUIDES_MM
 from calibkit.robots import example_robot_data
 
 
@@ -312,3 +314,33 @@ def test_a_configs_file_names_are_relative_to_its_folder(tmp_path, monkeypatch, 
     assert (project / "poses.csv").exists() and not (tmp_path / "poses.csv").exists()
     status, err = run(["--config", "project/run.toml", "fk", "--out", "here.csv"], capsys)
     assert status == 0 and (tmp_path / "here.csv").exists(), err
+    # a text option that takes a file or a word: register's --nominal guides
+    guides = Path(__file__).resolve().parents[1] / "examples" / "irb6600" / "guides.csv"
+    write(project / "guides.csv", guides.read_text())
+    write(project / "nominal.csv", "point,x,y,z\n" + "\n".join(
+        f"{name},{x},{y},{z}" for name, (x, y, z) in TABLE_6_2_GUIDES_MM.items()) + "\n")
+    write(project / "run.toml", '[register]\nguides = "guides.csv"\nnominal = "nominal.csv"\n'
+                                'out = "frame.json"\n')
+    status, err = run(["--config", "project/run.toml", "register"], capsys)
+    assert status == 0 and (project / "frame.json").exists(), err
+
+
+def test_the_configs_built_in_robot_names_are_the_registrys():
+    from calibkit.cli.config import FILE_OR_WORD_OPTIONS
+    from calibkit.robots.registry import BUILT_IN
+
+    assert FILE_OR_WORD_OPTIONS["robot_spec"] == BUILT_IN
+
+
+def test_a_warning_raised_twice_is_printed_once(capsys):
+    """A model built twice (a URDF's mount under another gravity, at fit and at use) warned
+    twice, line for line; each distinct warning is one line."""
+    import warnings
+
+    from calibkit.cli.app import _warnings_as_lines
+    from calibkit.errors import CalibkitWarning
+
+    with _warnings_as_lines():
+        for text in ("the same", "the same", "another"):
+            warnings.warn(text, CalibkitWarning, stacklevel=1)
+    assert capsys.readouterr().err.splitlines() == ["warning: the same", "warning: another"]

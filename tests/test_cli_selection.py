@@ -221,3 +221,23 @@ def test_a_json_out_name_is_refused_before_any_work(tmp_path, capsys):
         err = capsys.readouterr().err
         assert "the joints are written as CSV" in err and "give a .csv name" in err, err
         assert not list(tmp_path.iterdir())
+
+
+def test_the_commands_own_limit_options_reach_the_library(tmp_path, capsys):
+    """`select --ignore-joint-limits` refused its candidates again in the library ("`joints`
+    row 0 ... outside the joint's limits"), and `candidates --bounds` in degrees (a box wider
+    than the limits, which narrows nothing) was taken for degrees given as radians."""
+    assert main(["candidates", "--count", "40", "--bounds=-400:400,-60:60,-60:60,-300:300,"
+                 "-100:100,-300:300", "--joint1-range=-400,400", "--out",
+                 str(tmp_path / "c.csv")]) == 0, capsys.readouterr().err
+    lines = (tmp_path / "c.csv").read_text().splitlines()
+    cells = lines[1].split(",")
+    cells[0] = "4.0"  # q1 past its limit (+-3.14)
+    lines[1] = ",".join(cells)
+    (tmp_path / "wide.csv").write_text("\n".join(lines) + "\n")
+    assert main(["select", "--candidates", str(tmp_path / "wide.csv"), "--count", "30",
+                 "--out", str(tmp_path / "s.csv")]) == 2
+    assert "--ignore-joint-limits" in capsys.readouterr().err
+    assert main(["select", "--candidates", str(tmp_path / "wide.csv"), "--count", "30",
+                 "--ignore-joint-limits", "--out", str(tmp_path / "s.csv")]) == 0, \
+        capsys.readouterr().err

@@ -245,6 +245,9 @@ def test_absorbed_loads_stay_with_their_joints_and_a_floor_joints_is_none(irb660
     assert compliance.calibration_loads == ((90.0, 100.0), (-7.0, -7.0))
     with pytest.raises(ValueError, match="each once"):
         JointCompliance.of(irb6600, np.zeros(6), None, (0, 0), (1.0, 2.0))
+    # calibkit 0.2.10's keyword, one constant load per joint
+    assert JointCompliance.of(irb6600, np.zeros(6), None, (5,), absorbed=(-7.0,)) \
+        .calibration_loads == ((-7.0, -7.0),)
     _, _, _, data = compliant_data(irb6600, SETUP, 0)
     fit = ck.identify(irb6600, data, IdentifyOptions(
         model="thesis", compliance=ComplianceOptions("all", SETUP)), base_known=True,
@@ -279,6 +282,12 @@ def test_a_compliance_left_out_of_the_fit_warns_of_a_load_beyond_the_calibration
     assert excess > 100.0
     fit.save(tmp_path / "fit")
     parameters = tmp_path / "fit" / "parameters.csv"
+    import json
+
+    record = json.loads((tmp_path / "fit" / "parameters.json").read_text())
+    entry = record["compliance"]["joints"][4]
+    assert entry["calibration_load_range"] == pytest.approx([low, high], rel=1e-12)
+    assert "absorbed_load" not in entry  # a load that varied: none for calibkit 0.2.10
     for source in ("library", "file"):
         def compliance(setup, source=source):
             if source == "library":
@@ -312,6 +321,7 @@ def test_a_compliance_left_out_of_the_fit_warns_of_a_load_beyond_the_calibration
     ({"calibration_load_range": [0.0, "9"]}, "should be a range"),
     ({"calibration_load_range": [0.0, float("inf")]}, "should be a range"),
     ({"absorbed_load": True}, "should be a load"),
+    (None, "should be a list of joint objects"),  # the joints' list itself malformed
 ])
 def test_a_recorded_calibration_load_is_a_range_or_an_error(tmp_path, entry, expected):
     """parameters.json's load range of a compliance not identified is read back (0.2.10's
@@ -324,11 +334,13 @@ def test_a_recorded_calibration_load_is_a_range_or_an_error(tmp_path, entry, exp
 
     parameters = tmp_path / "parameters.csv"
     parameters.write_text("name,identified\n")
+    joints = [{"name": "c1"}, {"name": "c2", **entry}] if entry is not None else [{}, 3]
     (tmp_path / "parameters.json").write_text(json.dumps({"compliance": {
         "identified_with": {"payload_mass_kg": 0.0, "gravity_direction_base": [0, 0, -1]},
-        "joints": [{"name": "c1"}, {"name": "c2", **entry}]}}))
+        "joints": joints}}))
     if isinstance(expected, str):
-        with pytest.raises(InputError, match=f"joint 2 {expected}"):
+        with pytest.raises(InputError, match=expected if entry is None
+                           else f"joint 2 {expected}"):
             read_record(parameters)
         return
     record = read_record(parameters)

@@ -8,11 +8,12 @@ from __future__ import annotations
 import pickle
 
 import numpy as np
+import pinocchio as pin
 import pytest
 
 from calibkit.dynamics.gravity import GravityTorques
 from calibkit.dynamics.setup import STANDARD_GRAVITY_M_S2, ComplianceSetup
-from calibkit.errors import InputError
+from calibkit.errors import CalibkitWarning, InputError
 from calibkit.model.parametric import ParametricModel
 from calibkit.model.urdf_writer import chain_to_urdf
 from calibkit.robots import example_robot_data, irb120
@@ -124,12 +125,45 @@ def test_base_frame_that_is_not_the_urdf_root(tmp_path):
     mounted = load_robot(str(path), "base_link", "tool0")
     setup = ComplianceSetup(0.5, (0.0, 0.01, 0.05), gravity_direction_base=TILTED)
     q = random_joints(mounted, 5, seed=3)
-    np.testing.assert_allclose(GravityTorques(mounted, setup).torques(q),
+    with pytest.warns(CalibkitWarning, match="turns the chain's base"):  # the next test's
+        mounted_torques = GravityTorques(mounted, setup)
+    np.testing.assert_allclose(mounted_torques.torques(q),
                                GravityTorques(irb120_robot(), setup).torques(q),
                                rtol=0, atol=1e-12)
-    np.testing.assert_allclose(GravityTorques(mounted, setup).torques(q),
+    np.testing.assert_allclose(mounted_torques.torques(q),
                                np.array([PotentialEnergy(mounted, setup).torques(qi)
                                          for qi in q]), rtol=0, atol=1e-6)
+
+
+def test_a_mount_the_urdf_states_is_named_when_the_gravity_is_not_its_own(tmp_path):
+    """A URDF that turns the chain's base from its root (a wall mount: 90 deg about y) under
+    the default floor gravity (base -z) was fitted silently with wrong compliances (c2 = -13
+    for 45 urad/Nm, 0.8 mm at use). Such a gravity is named, with the root's -z in the base
+    frame (computed here from the mount's rotation); the root's own gravity is not, nor a
+    base level with the root (turned about z only)."""
+    import warnings
+
+    for rpy, warned in (("0 1.5707963267948966 0", True), ("0 0 0.7", False)):
+        text = irb120.URDF_PATH.read_text().replace(
+            '<robot name="abb_irb120_3_58">',
+            '<robot name="abb_irb120_3_58">\n  <link name="world"/>\n  <joint name="mount" '
+            'type="fixed"><parent link="world"/><child link="base_link"/>'
+            f'<origin xyz="0 0 1" rpy="{rpy}"/></joint>')
+        path = tmp_path / "wall.urdf"
+        path.write_text(text)
+        robot = load_robot(str(path), "base_link", "tool0")
+        world_R_base = pin.rpy.rpyToMatrix(*(float(v) for v in rpy.split()))
+        down = world_R_base.T @ np.array([0.0, 0.0, -1.0])
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always", CalibkitWarning)
+            GravityTorques(robot, ComplianceSetup(3.0, (0.0, 0.0, 0.05)))
+            GravityTorques(robot, ComplianceSetup(3.0, (0.0, 0.0, 0.05),
+                                                  gravity_direction_base=tuple(down)))
+        texts = [str(w.message) for w in caught]
+        assert len(texts) == (1 if warned else 0), texts
+        if warned:
+            assert "turns the chain's base base_link 90 deg from its root frame" in texts[0]
+            assert "is 90 deg from the root's -z (1, 0, 0 in the base frame)" in texts[0]
 
 
 @pytest.mark.parametrize("name", ["irb6600", "ur5", "panda", "irb120"])

@@ -1090,7 +1090,8 @@ from calibkit.cli import main
 w, fifo, out = sys.argv[1:]
 for arguments in (["identify", "--measurements", f"{w}/sel.csv", "--registration", fifo],
                   ["fk", "--joints", fifo], ["identifiability", "--robot", fifo, "--base",
-                                             "base_link", "--tip", "tool"]):
+                                             "base_link", "--tip", "tool"],
+                  ["fk", "--joints", f"{w}/j.csv", "--parameters", fifo]):
     print("status", main([*arguments, "--out", out]), flush=True)
 """
 
@@ -1104,10 +1105,10 @@ def test_a_fifo_as_an_input_is_refused_not_waited_on(workspace, tmp_path):
     process = subprocess.run([sys.executable, "-c", FIFO_INPUTS, str(workspace), str(fifo),
                               str(tmp_path / "out")], capture_output=True, text=True,
                              timeout=120)
-    assert process.stdout.split() == ["status", "2"] * 3
+    assert process.stdout.split() == ["status", "2"] * 4
     lines = process.stderr.splitlines()
     assert lines == [f"error: {fifo}: is a FIFO, expected a {kind} file"
-                     for kind in ("JSON", "CSV", "URDF")]
+                     for kind in ("JSON", "CSV", "URDF", "CSV")]  # a parameters file too
     assert not (tmp_path / "out").exists()
 
 

@@ -245,7 +245,7 @@ def test_folder_output_replaces_a_previous_run_as_a_whole(tmp_path):
     assert stat.S_IMODE(os.stat(out).st_mode) == 0o777 & ~_umask()
 
 
-def test_a_file_of_other_runs_alone_is_the_users(tmp_path):
+def test_a_file_of_other_runs_alone_is_the_users(tmp_path, capsys):
     """A name the command writes only on other runs (identify's validation.csv, a calibrate
     split) is an old output's only beside one of the files written now: a user's own
     validation.csv alone in the folder had been deleted by `identify --out` without a word.
@@ -253,10 +253,16 @@ def test_a_file_of_other_runs_alone_is_the_users(tmp_path):
     out = tmp_path / "run"
     out.mkdir()
     (out / "validation.csv").write_text("my held-out data\n")
-    with pytest.raises(InputError, match="holds a file 'validation.csv' that this command "
-                                         "does not write"):
+    with pytest.raises(InputError, match="holds a file 'validation.csv' beside none of the "
+                                         "files an earlier run of this command wrote"):
         write_folder(out, {"a.csv": "1\n"}, names=["validation.csv"])
     assert (out / "validation.csv").read_text() == "my held-out data\n"
+    # the commands refuse it before any work (their early check takes the same rule)
+    from calibkit.cli import main
+
+    assert main(["identify", "--measurements", str(tmp_path / "missing.csv"), "--out",
+                 str(out)]) == 2
+    assert "holds a file 'validation.csv' beside none" in capsys.readouterr().err
     (out / "a.csv").write_text("0\n")  # now an old output of the command
     write_folder(out, {"a.csv": "1\n"}, names=["validation.csv"])
     assert sorted(p.name for p in out.iterdir()) == ["a.csv"]

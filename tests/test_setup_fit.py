@@ -23,7 +23,7 @@ from calibkit.model.parametric import ParametricModel
 from calibkit.robots.registry import load_robot
 from calibkit.simulation.measurements import simulate_measurements
 from calibkit.workflows.calibrate import calibrate
-from calibkit.workflows.prepare import in_robot_frame, prepare
+from calibkit.workflows.prepare import prepare, transformed
 from tests.helpers import SIX_AXES, six_axis_urdf
 
 TRACKER_T_ROBOT = pin.SE3(pin.exp3(np.array([0.1, -0.2, 0.9])), np.array([2.5, -1.0, 0.4]))
@@ -42,8 +42,7 @@ def tracker_data(robot, kind, markers_m, rng, deviation=1e-3, count=40, noise=5e
     upper = np.where(np.isfinite(robot.chain.upper), robot.chain.upper, np.pi)
     joints = rng.uniform(lower, upper, (count, robot.chain.n_joints))
     data = simulate_measurements(space, true, joints, kind, noise, 4 * noise, rng)
-    # a frame change into the tracker's frame, not a registration of the data
-    return replace(in_robot_frame(data, TRACKER_T_ROBOT), registered=False), true
+    return transformed(data, TRACKER_T_ROBOT), true
 
 
 def test_before_is_the_nominal_robot_with_only_its_setup_fitted(ur5):

@@ -464,3 +464,22 @@ def test_candidates_that_do_not_face_the_sensor_name_the_settings_own_field():
     with pytest.raises(ck.NumericalError, match=r"raise `max_incline_deg`$"):
         ck.simulate(ck.SimulationSettings(noise="N1", candidates=300, select=30,
                                           random_sets=2, max_incline_deg=0.5))
+
+
+def test_the_misfit_warning_asks_for_what_the_run_lacks():
+    """A complete-model run that identifies only some compliances was told to "simulate with
+    --model complete"; the remedy names what the run lacks: the complete model, every joint's
+    compliance, or neither (then only the deviations are left to check)."""
+    from calibkit.api.simulation import model_misfit
+
+    def summary(model, compliance):
+        return {"model": model, "settings": {"compliance": compliance},
+                "rms_after": {"px_mm": 1.0, "py_mm": 1.0, "pz_mm": 1.0},
+                "rms_after_cramer_rao": {"px_mm": 0.1, "py_mm": 0.1, "pz_mm": 0.1}}
+
+    assert model_misfit(summary("thesis", "none")).endswith(
+        "(simulate with `model` complete, or check the deviations)")
+    assert model_misfit(summary("complete", ["J2", "J3"])).endswith(
+        "(simulate with `compliance` all (the true robot deflects every joint; J2, J3 "
+        "identified), or check the deviations)")
+    assert model_misfit(summary("complete", "all")).endswith("(check the deviations)")

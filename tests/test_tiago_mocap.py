@@ -119,6 +119,8 @@ def test_the_torsos_constant_weight_is_not_an_unmodelled_load(tmp_path, capsys):
     weight = 9.81 * sum(model.inertias[j].mass for j in above)
     low, high = record[0]["calibration_load_range"]
     assert abs(low) == pytest.approx(weight, rel=0.01) and high - low < 1e-6 * weight
+    # and as calibkit 0.2.10 reads a constant load
+    assert record[0]["absorbed_load"] == pytest.approx(low, rel=1e-9)
     for payload, warned in ((None, False), ("5", True)):
         options = [] if payload is None else ["--payload", payload]
         assert main(["fk", "--robot", URDF, "--base", "base_link", "--tip",

@@ -33,11 +33,7 @@ from calibkit.api.calibration_files import (
     save_calibration,
 )
 from calibkit.arguments import described, flag, instance, integer, rigid_pose
-from calibkit.dynamics.joint_compliance import (
-    UNMODELLED_FORCE_N,
-    UNMODELLED_TORQUE_NM,
-    JointCompliance,
-)
+from calibkit.dynamics.joint_compliance import ROUNDING_LOAD, JointCompliance
 from calibkit.dynamics.setup import ComplianceSetup
 from calibkit.errors import CalibkitWarning, InputError, InvalidOption, choice
 from calibkit.export.calibrated_urdf import CalibratedUrdf, calibrated_urdf, check_urdf_writable
@@ -111,7 +107,8 @@ def measurement_frame(registration: pin.SE3 | None, base_known: bool,
                                                           or base_known):
         given = "`registration`" if registration is not None else "`base_known`"
         raise InvalidOption("identify_base", True,
-                            f"False (the default) here: {given} gives the base, so it is not "
+                            f"False or None (the default) here: {given} gives the base, so it "
+                            "is not "
                             "identified; leave it out to identify the base")
     if options is not None and options.identify_base is False and registration is None \
             and not base_known:
@@ -311,13 +308,13 @@ class Calibration:
         assert space.gravity is not None  # a compliance calibration's
         rows = list(self.run.identification_rows)
         torques = space.gravity.torques(self.run.prepared.measurements.joints[rows])
-        prismatic = space.gravity.prismatic
         ranges = []
         for j in joints:
             low, high = float(np.min(torques[:, j])), float(np.max(torques[:, j]))
-            # a load within the unmodelled-load floor is none (a floor joint 1's is rounding)
-            floor = UNMODELLED_FORCE_N if prismatic[j] else UNMODELLED_TORQUE_NM
-            ranges.append((0.0, 0.0) if max(abs(low), abs(high)) <= floor else (low, high))
+            # a floor joint 1's load is rounding (2e-13 Nm): none; a small one is kept (the
+            # warning at use measures from it)
+            ranges.append((0.0, 0.0) if max(abs(low), abs(high)) <= ROUNDING_LOAD
+                          else (low, high))
         return tuple(ranges)
 
     @property

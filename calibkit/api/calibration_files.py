@@ -33,7 +33,10 @@ from calibkit.units import m_to_mm
 if TYPE_CHECKING:
     from calibkit.api.calibration import Calibration
 
-# every file an identify or calibrate folder can hold (a previous run's folder may be replaced)
+# the files every identify or calibrate run writes, and every file such a folder can hold
+# (a previous run's folder may be replaced; the others go with it)
+ALWAYS_WRITTEN = ("parameters.csv", "parameters.json", "parameters.yaml", "summary.json",
+                  "calibrated.urdf")
 FOLDER_NAMES = ("parameters.csv", "parameters.json", "parameters.yaml", "summary.json",
                 "calibrated.urdf", COMPANION_NAME, "report.html", "selected.csv",
                 "validation.csv", "table65.csv")

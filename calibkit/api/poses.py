@@ -91,7 +91,8 @@ def candidate_poses(robot: Robot, count: int, *, sensor_m: Sequence[float] | Non
                     joint1_range_rad: tuple[float, float] | None = None,
                     workcell: WorkcellConstraint | None = None, seed: int = 0,
                     path: bool = False, path_steps: int = 20,
-                    progress: Progress | None = None) -> CandidatePoses:
+                    progress: Progress | None = None,
+                    check_joint_limits: bool = True) -> CandidatePoses:
     """``count`` random configurations inside the joint limits (narrowed by ``lower``/
     ``upper`` and ``joint1_range_rad``) whose tool z-axis points within ``max_incline_rad``
     of the sensor (default: where ``simulate`` puts it, the thesis's set-up 3.5 m in front and
@@ -100,7 +101,8 @@ def candidate_poses(robot: Robot, count: int, *, sensor_m: Sequence[float] | Non
     pass the ``workcell`` checks; with ``path`` ordered so that the line of sight (and the
     checks) also hold along the joint-space segments between consecutive poses.
     ``progress(k)``: k more poses drawn (``count``, ten times as many with ``path``), then
-    k more joined into the path (``count``)."""
+    k more joined into the path (``count``). A bound past a turn and the joint's limits
+    (degrees given as radians) is an error unless ``check_joint_limits`` is False."""
     robot = robot_argument(robot)
     count = integer("count", count, 1, MAX_CANDIDATES)
     location = mm_to_m(np.array(default_sensor_mm(robot))) if sensor_m is None \
@@ -113,7 +115,7 @@ def candidate_poses(robot: Robot, count: int, *, sensor_m: Sequence[float] | Non
              "joint1_range_rad": None if joint1_range_rad is None else np.array(point(
                  "joint1_range_rad", joint1_range_rad, 2, unit="rad"))}
     for name, bound in given.items():
-        if bound is not None:
+        if bound is not None and flag("check_joint_limits", check_joint_limits):
             _bound_within_limits(robot, name, bound)
     low, high = joint_bounds(robot.chain, given["lower"], given["upper"],
                              given["joint1_range_rad"])

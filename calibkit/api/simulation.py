@@ -162,8 +162,21 @@ def model_misfit(summary: dict) -> str | None:
             return (f"the selected set validates at {got:.4g} {unit} per axis against the "
                     f"{expected:.3g} {unit} its Cramer-Rao bound predicts ({got / expected:.3g} "
                     f"times): the true robot has errors the {summary['model']} model cannot "
-                    "represent (simulate with `model` complete, or check the deviations)")
+                    f"represent ({_misfit_remedy(summary)})")
     return None
+
+
+def _misfit_remedy(summary: dict) -> str:
+    """What to simulate with instead: the complete model, unless it is the model already;
+    every joint's compliance when only some are identified (the true robot deflects them
+    all); and in any case, the deviations to check."""
+    remedies = [] if summary.get("model") == "complete" else ["`model` complete"]
+    compliance = (summary.get("settings") or {}).get("compliance")
+    if isinstance(compliance, list) and compliance:
+        remedies.append("`compliance` all (the true robot deflects every joint; "
+                        f"{', '.join(map(str, compliance))} identified)")
+    return (f"simulate with {' or '.join(remedies)}, or check the deviations" if remedies
+            else "check the deviations")
 
 
 def worse_than_nominal(summary: dict) -> str | None:

@@ -128,10 +128,14 @@ def _warnings_as_lines() -> Iterator[None]:
     with warnings.catch_warnings():
         warnings.simplefilter("always", CalibkitWarning)
         shown = warnings.showwarning
+        printed: set[str] = set()  # each once (a model built twice warns twice)
 
         def show(message, category, filename, lineno, file=None, line=None) -> None:
             if issubclass(category, CalibkitWarning):
-                click.echo(f"warning: {render_text(str(message))}", err=True)
+                text = f"warning: {render_text(str(message))}"
+                if text not in printed:
+                    printed.add(text)
+                    click.echo(text, err=True)
             else:
                 shown(message, category, filename, lineno, file, line)
         warnings.showwarning = show

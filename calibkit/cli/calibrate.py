@@ -8,7 +8,7 @@ import click
 import numpy as np
 
 from calibkit.api.calibration import calibrate
-from calibkit.api.calibration_files import FOLDER_NAMES
+from calibkit.api.calibration_files import ALWAYS_WRITTEN, FOLDER_NAMES
 from calibkit.cli.command import CalibkitCommand
 from calibkit.cli.identify import (
     frame_options,
@@ -61,7 +61,7 @@ def calibrate_command(robot_spec, base, tip, length_unit, ignore_joint_limits,
                       out_dir):
     """Select M poses, identify on them, validate on the rest (Table 6.5 layout)."""
     read = input_files(robot_spec, measurements_path, registration_path)
-    check_output_folder("out", out_dir, FOLDER_NAMES, read)
+    check_output_folder("out", out_dir, ALWAYS_WRITTEN, read, other_runs=FOLDER_NAMES)
     robot = load_robot(robot_spec, base, tip)
     measured = read_measurements(measurements_path, robot.chain, length_unit,
                                  mm_to_m(sigma_pos), mrad_to_rad(sigma_rot),

@@ -13,7 +13,8 @@
 
 An array of numbers or strings for an option that takes a comma-separated text (``X,Y,Z``,
 ``J2,J3``, ...) is that text; a repeatable option takes an array of them. A relative file name
-(a measurements file, ``out``, a URDF for ``robot``) is relative to the config file's folder.
+(a measurements file, ``out``, a URDF for ``robot``, a file for ``nominal`` or ``deviations``)
+is relative to the config file's folder.
 Options given on the command line win. Unknown commands or options are errors."""
 
 from __future__ import annotations
@@ -93,10 +94,16 @@ def _option_value(parameter: click.Parameter, value, where: str, path: str):
     return _one_value(parameter, value, where, path)
 
 
+# text options that take a file or one of these words (a built-in robot, the thesis's
+# deviations, ...): a value that is none of the words is a file name
+FILE_OR_WORD_OPTIONS = {"robot_spec": ("irb6600", "irb120", "ur5", "ur10", "panda"),
+                        "nominal": ("irb6600",), "deviations": ("thesis", "random")}
+
+
 def _one_value(parameter: click.Parameter, value, where: str, path: str):
-    if parameter.name == "robot_spec" and isinstance(value, str) and \
-            value.lower().endswith(".urdf"):
-        return _beside_config(value, path)  # a URDF file, not a built-in robot's name
+    words = FILE_OR_WORD_OPTIONS.get(str(parameter.name))
+    if words is not None and isinstance(value, str) and value not in words:
+        return _beside_config(value, path)  # a file, not a built-in's name
     if isinstance(parameter.type, click.types.StringParamType):
         return _text(parameter, _joined(value), where, path)
     if isinstance(parameter.type, click.Path):

@@ -9,7 +9,7 @@ import numpy as np
 import pinocchio as pin
 
 from calibkit.api.calibration import identify
-from calibkit.api.calibration_files import FOLDER_NAMES
+from calibkit.api.calibration_files import ALWAYS_WRITTEN, FOLDER_NAMES
 from calibkit.api.poses import identifiability
 from calibkit.cli.command import CalibkitCommand
 from calibkit.cli.compliance_options import compliance_options, compliance_options_of
@@ -205,7 +205,7 @@ def identify_command(robot_spec, base, tip, length_unit, ignore_joint_limits, me
     """Identify the geometric parameters (and joint compliances) from measured poses or
     marker positions."""
     read = input_files(robot_spec, measurements_path, validate_path, registration_path)
-    check_output_folder("out", out_dir, FOLDER_NAMES, read)
+    check_output_folder("out", out_dir, ALWAYS_WRITTEN, read, other_runs=FOLDER_NAMES)
     robot = load_robot(robot_spec, base, tip)
     measured, validation = read_inputs(robot, measurements_path, validate_path, length_unit,
                                        sigma_pos, sigma_rot, markers_text,

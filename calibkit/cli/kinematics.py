@@ -77,7 +77,7 @@ def fk_command(robot_spec, base, tip, parameters_path, length_unit, ignore_joint
 @parameters_option
 @length_unit_option
 @click.option("--poses", "poses_path", required=True, type=click.Path(dir_okay=False),
-              help="Pose CSV (x, y, z in mm; gx, gy, gz in rad, Z-Y-X, or a unit "
+              help="Pose CSV (x, y, z in the length unit; gx, gy, gz in rad, Z-Y-X, or a unit "
                    "quaternion qw, qx, qy, qz).")
 @click.option("--seed-joints", "seed_path", default=None, type=click.Path(dir_okay=False),
               help="Joints CSV, one row per pose: return only the branch nearest each seed.")

@@ -140,7 +140,8 @@ def candidates_command(robot_spec, base, tip, count, sensor, max_incline_deg, jo
             joint1_range_rad=parse_pair(joint1_range, "--joint1-range",
                                         bool(robot.chain.joints.revolute[0])),
             workcell=WorkcellConstraint.from_mm(floor_mm, self_collision, beam_radius_mm),
-            seed=seed, path=as_path, path_steps=path_steps, progress=advance)
+            seed=seed, path=as_path, path_steps=path_steps, progress=advance,
+            check_joint_limits=False)  # degrees here: a box wider than the limits is fine
     header = [f"q{k}" for k in range(1, robot.chain.n_joints + 1)] + ["incline_deg"]
     rows = [[format_number(v) for v in joint_cells(q, robot.chain)] + [format_number(a)]
             for q, a in zip(poses.joints, np.rad2deg(poses.inclinations_rad))]
@@ -205,7 +206,8 @@ def select_command(robot_spec, base, tip, candidates_path, count, index, method,
                              markers_m=marker_offsets_m(measure, marker_offsets),
                              sigma_position_m=mm_to_m(sigma_pos),
                              sigma_rotation_rad=mrad_to_rad(sigma_rot),
-                             compliance=compliance)
+                             compliance=compliance,
+                             check_joint_limits=not ignore_joint_limits)  # read_joints's
     rows = selection.run.rows
     selected_csv = format_csv(list(table.header), [list(table.rows[i]) for i in rows])
     report = {"rows": rows, "index": selection.indices,

@@ -8,15 +8,46 @@ a joint of positive compliance c yields towards lower potential: q + c tau(q) sa
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 import pinocchio as pin
 
 from calibkit.dynamics.setup import ComplianceSetup
 from calibkit.dynamics.urdf_inertials import check_link_inertials
-from calibkit.errors import InputError
+from calibkit.errors import CalibkitWarning, InputError
 from calibkit.model.frames import frame_index, joint_id, urdf_joint_name
 from calibkit.robots.registry import Robot
 from calibkit.robots.urdf_geometry import chain_model
+
+# a URDF whose chain base is tilted from its root frame by more than this, and a gravity
+# this far from the root's -z, places the robot otherwise than the gravity says
+MOUNT_TILT_DEG = 1.0
+
+
+def mount_note(world_R_base: np.ndarray, gravity_direction_base, base_name: str) -> str | None:
+    """A note when the URDF turns the chain's base from its root (world) frame, a mount it
+    states (a wall: the base turned 90 deg about y), and the gravity used is not the root's
+    -z: the compliances are identified or applied under another gravity than the URDF's
+    (a wall-mounted IRB 120 under the default floor gravity fitted c2 = -13 urad/Nm for 45,
+    0.8 mm off at use, without a word). None for a base level with the root (every robot's
+    own URDF: the default floor is its -z) or a gravity along the root's -z."""
+    base_z_world = np.asarray(world_R_base)[:, 2]
+    tilt = float(np.degrees(np.arccos(np.clip(base_z_world[2], -1.0, 1.0))))
+    if tilt <= MOUNT_TILT_DEG:
+        return None
+    down_base = np.asarray(world_R_base).T @ np.array([0.0, 0.0, -1.0])
+    down_base = np.where(np.abs(down_base) < 1e-12, 0.0, down_base)  # no -2.2e-16
+    used = np.asarray(gravity_direction_base, dtype=float)
+    used = used / np.linalg.norm(used)
+    angle = float(np.degrees(np.arccos(np.clip(used @ down_base, -1.0, 1.0))))
+    if angle <= MOUNT_TILT_DEG:
+        return None
+    return (f"the URDF turns the chain's base {base_name} {tilt:.3g} deg from its root frame "
+            f"(a mount), and the gravity used ({', '.join(f'{v:.3g}' for v in used)} in the "
+            f"base frame; floor by default) is {angle:.3g} deg from the root's -z "
+            f"({', '.join(f'{v:.3g}' for v in down_base)} in the base frame): if the "
+            "URDF's root is level, give that gravity (`gravity`)")
 
 
 class GravityTorques:
@@ -51,6 +82,9 @@ class GravityTorques:
         # The base frame is fixed: its placement in the model's world is the frame placement.
         world_R_base = base.placement.rotation
         self.gravity_world_m_s2 = world_R_base @ self.setup.gravity_base_m_s2
+        note = mount_note(world_R_base, self.setup.gravity_direction_base, chain.base_name)
+        if note is not None:
+            warnings.warn(f"{path}: {note}", CalibkitWarning, stacklevel=2)
         self.link_mass_kg = float(sum(links.inertias[j].mass for j in range(1, links.njoints)))
         # the chain joints whose links (up to the next joint, with what is fixed to them)
         # weigh nothing: the URDF gives them no inertial

@@ -24,6 +24,9 @@ from calibkit.robots.registry import Robot
 # 3-100 urad
 UNMODELLED_TORQUE_NM = 1.0
 UNMODELLED_FORCE_N = 10.0
+# a load at the calibration poses below this (Nm, N) is none: a floor-mounted joint 1's
+# rounding (2e-13 Nm)
+ROUNDING_LOAD = 1e-6
 
 
 class InvalidField(InvalidOption, ValueError):
@@ -72,10 +75,16 @@ class JointCompliance:
     @classmethod
     def of(cls, robot: Robot, values: np.ndarray, setup: ComplianceSetup | None = None,
            unidentified: tuple[int, ...] = (),
-           calibration_loads: Sequence[float | tuple[float, float]] = ()
-           ) -> JointCompliance:
+           calibration_loads: Sequence[float | tuple[float, float]] = (), *,
+           absorbed: Sequence[float] | None = None) -> JointCompliance:
         """The compliances ``values`` of ``robot`` under ``setup`` (default: no payload,
-        floor mount); ``unidentified`` and ``calibration_loads`` as the fields."""
+        floor mount); ``unidentified`` and ``calibration_loads`` as the fields (``absorbed``:
+        calibkit 0.2.10's name, one constant load per joint)."""
+        if absorbed is not None:
+            if calibration_loads:
+                raise InvalidOption("absorbed", absorbed, "left out beside "
+                                    "`calibration_loads` (its 0.2.10 name)")
+            calibration_loads = absorbed
         instance("robot", robot, Robot, "a Robot (ck.load_robot)")
         compliances = vector("values", values, robot.chain.n_joints,
                              "finite compliances (rad/Nm; m/N for a prismatic joint), in "
@@ -113,14 +122,11 @@ class JointCompliance:
         loads = ", ".join(f"joint {j + 1} {beyond[j]:.3g} {'N' if prismatic[j] else 'Nm'}"
                           + _beyond_text(ranges[j], 'N' if prismatic[j] else 'Nm')
                           for j in loaded)
-        alike = any(ranges[j] != (0.0, 0.0) for j in loaded)
         return (f"{names} {'was' if len(loaded) == 1 else 'were'} not identified at "
                 f"calibration (not identifiable from its poses, left out by PRESS, or fixed "
                 f"at 0) and {'is' if len(loaded) == 1 else 'are'} used as 0, but the payload "
                 f"and gravity at use load {loads} at most: that deflection is not corrected; "
-                + ("calibrate with the payload and mount of use" if alike else
-                   "calibrate with a payload that loads "
-                   + ("it" if len(loaded) == 1 else "them")))
+                "calibrate with the payload and mount of use")
 
     @property
     def setup(self) -> ComplianceSetup:

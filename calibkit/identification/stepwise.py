@@ -92,7 +92,10 @@ def forward_selection(chain: KinematicChain, measurements: MeasurementSet,
         chosen.append(table[index].name)
         in_model.add(index)
         pool.remove(index)
-    return StepwiseResult(_with_model_statuses(best, full), chosen, history)
+    # fixed parameters outside the model are those the candidate model lacks (the base
+    # model's fit, or one given its own candidates, would call every fixed one idle)
+    return StepwiseResult(_with_model_statuses(replace(best, idle_fixed=full.idle_fixed), full),
+                          chosen, history)
 
 
 def _with_model_statuses(chosen: IdentificationResult, full: IdentificationResult

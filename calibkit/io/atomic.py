@@ -236,6 +236,10 @@ def check_output_folder(option: str, path: PathLike, names: Iterable[str],
         mode = None
     except OSError as exc:
         raise InputError(f"`{option}` {path}: {exc.strerror}") from None
+    for known in _input_set(inputs):
+        if known == target or target in known.parents:
+            raise InputError(f"`{option}` {path} contains the input {known}; the folder is "
+                             "replaced as a whole, so choose another")
     if mode is not None:
         if not stat.S_ISDIR(mode):
             kind = "a file" if stat.S_ISREG(mode) else file_kind(mode)
@@ -247,13 +251,12 @@ def check_output_folder(option: str, path: PathLike, names: Iterable[str],
         for entry in entries:
             if entry.name not in allowed or entry.is_symlink() or not entry.is_file():
                 what = "a folder" if entry.is_dir(follow_symlinks=False) else "a file"
-                raise InputError(f"`{option}` {path} holds {what} '{entry.name}' that this "
-                                 "command does not write; choose a new or empty folder (the "
-                                 "folder is replaced as a whole)")
-    for known in _input_set(inputs):
-        if known == target or target in known.parents:
-            raise InputError(f"`{option}` {path} contains the input {known}; the folder is "
-                             "replaced as a whole, so choose another")
+                how = "that this command does not write" if entry.name not in others else \
+                    "beside none of the files an earlier run of this command wrote (a name " \
+                    "it writes on other runs)"
+                raise InputError(f"`{option}` {path} holds {what} '{entry.name}' {how}; "
+                                 "choose a new or empty folder (the folder is replaced as a "
+                                 "whole)")
     return target
 
 

@@ -42,9 +42,13 @@ def compliance_document(table: ParameterTable, values: np.ndarray,
         if status is not None:
             entry["status"] = status[i]
         if calibration_loads is not None and k in calibration_loads:
-            entry["calibration_load_range"] = [float(v) for v in calibration_loads[k]]
-            entry["calibration_load_unit"] = "N" \
-                if chain.joint_types[k] is JointType.PRISMATIC else "Nm"
+            low, high = (float(v) for v in calibration_loads[k])
+            unit = "N" if chain.joint_types[k] is JointType.PRISMATIC else "Nm"
+            entry["calibration_load_range"] = [low, high]
+            entry["calibration_load_unit"] = unit
+            if (low, high) != (0.0, 0.0) and high - low <= 1e-9 * max(abs(low), abs(high)):
+                # a constant load, as calibkit 0.2.10 reads it
+                entry["absorbed_load"], entry["absorbed_load_unit"] = (low + high) / 2, unit
         joints.append(entry)
     identified_with = None if setup is None else {
         "payload_mass_kg": setup.payload_mass_kg,

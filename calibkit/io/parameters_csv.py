@@ -14,6 +14,7 @@ import numpy as np
 from calibkit.arguments import file_path, flag
 from calibkit.errors import InputError, UnknownParameter
 from calibkit.io.csv_table import CsvTable, format_csv, format_number
+from calibkit.io.files import check_input_file
 from calibkit.model.chain import JointType, KinematicChain
 from calibkit.model.parameters import Parameter, ParameterTable, Quantity
 
@@ -59,6 +60,7 @@ def parameters_table(path: str | Path) -> CsvTable:
     csv_path = Path(file_path("path", path))
     kind = _RECORD_SUFFIXES.get(csv_path.suffix.lower())
     if kind is None:
+        check_input_file(csv_path, "a CSV file")  # a FIFO's first line would be waited on
         try:
             with csv_path.open(encoding="utf-8-sig", errors="replace") as file:
                 first = file.readline(4096).strip()

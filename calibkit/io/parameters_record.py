@@ -109,17 +109,18 @@ def read_record(parameters_path: str | Path | None,
                          f"got {identified_with.get('gravity_direction_base')!r}: {_WHAT}",
                          file=str(path))
     return CalibrationRecord(float(mass) if mass > 0 else None, direction, base, tip_std,
-                             _calibration_loads(compliance.get("joints"), path))
+                             _calibration_loads(compliance.get("joints", []), path))
 
 
 def _calibration_loads(joints: object, path: Path) -> dict[int, tuple[float, float]]:
     """joint index -> (low, high) of the compliance record's ``joints`` entries that have a
     ``calibration_load_range`` (or calibkit 0.2.10's ``absorbed_load``, a constant load);
     one that is not a finite pair low <= high (a finite number) is an InputError."""
+    if not isinstance(joints, list) or not all(isinstance(e, dict) for e in joints):
+        raise InputError(f"'compliance' 'joints' should be a list of joint objects, got "
+                         f"{str(joints)[:60]!r}: {_WHAT}", file=str(path))
     loads: dict[int, tuple[float, float]] = {}
-    for k, entry in enumerate(joints if isinstance(joints, list) else []):
-        if not isinstance(entry, dict):
-            continue
+    for k, entry in enumerate(joints):
         if "calibration_load_range" in entry:
             value = entry["calibration_load_range"]
             pair = value if isinstance(value, list) and len(value) == 2 else None

@@ -57,12 +57,19 @@ def in_robot_frame(measurements: MeasurementSet, robot_T_measurement: pin.SE3) -
                          "Calibration's identification_data or validation_data); give them "
                          "without a registration (base_known=True), or give the data as "
                          "measured", file=measurements.source)
-    rotation, translation = robot_T_measurement.rotation, robot_T_measurement.translation
+    return replace(transformed(measurements, robot_T_measurement), registered=True)
+
+
+def transformed(measurements: MeasurementSet, new_T_old: pin.SE3) -> MeasurementSet:
+    """The same data expressed in another frame (``new_T_old``: the data's frame in it),
+    the sigmas along their own axes as :func:`in_robot_frame` keeps them; a change of frame,
+    not a registration (``registered`` stays as it is: e.g. simulated robot-frame data moved
+    into a tracker's frame)."""
+    rotation, translation = new_T_old.rotation, new_T_old.translation
     positions = measurements.positions @ rotation.T + translation
     rotations = None if measurements.rotations is None else rotation @ measurements.rotations
     axes = rotation if measurements.sigma_axes is None else rotation @ measurements.sigma_axes
-    return replace(measurements, positions=positions, rotations=rotations, sigma_axes=axes,
-                   registered=True)
+    return replace(measurements, positions=positions, rotations=rotations, sigma_axes=axes)
 
 
 # Distances between measured points equal those of the robot's points (a frame change is
