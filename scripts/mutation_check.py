@@ -567,9 +567,8 @@ MUTANTS = [
            "np.max(np.abs(identified - joints[i]), axis=1) < 0.0))",
            (T + "test_calibrate.py",)),
     Mutant("PRESS marks a compliance without torque '-'", "calibkit/identification/stepwise.py",
-           "    return StepwiseResult(_with_model_statuses(replace(best, idle_fixed=full."
-           "idle_fixed), full),",
-           "    return StepwiseResult(replace(best, idle_fixed=full.idle_fixed),",
+           "    return StepwiseResult(_with_model_statuses(replace(best, idle_fixed=idle), full),",
+           "    return StepwiseResult(replace(best, idle_fixed=idle),",
            (T + "test_compliance_identification.py",)),
     # 0.2.7
     Mutant("thesis marker offsets after the link parameters again",
@@ -977,8 +976,8 @@ MUTANTS = [
            "                     *(format_number(v) for v in pose_cells(c.nominal_target)),",
            (T + "test_correct.py",)),
     Mutant("another run's file name alone in the folder replaced", "calibkit/io/atomic.py",
-           "        if any(entry.name in allowed for entry in entries):",
-           "        if True:", (T + "test_outputs_atomic.py",)),
+           "        if old_output:\n            allowed |= others",
+           "        if True:\n            allowed |= others", (T + "test_outputs_atomic.py",)),
     Mutant("a deviation that contradicts identified - nominal ignored",
            "calibkit/io/parameters_csv.py",
            "    if not abs(gap) <= max(0.01 * abs(deviation), floor):", "    if False:",
@@ -1020,7 +1019,7 @@ MUTANTS = [
            "        check_input_file(csv_path, \"a CSV file\")  # a FIFO's first line",
            "        pass  # a FIFO's first line", (T + "test_hostile_inputs.py",)),
     Mutant("PRESS's fixed parameters called idle", "calibkit/identification/stepwise.py",
-           "(replace(best, idle_fixed=full.idle_fixed), full),",
+           "(replace(best, idle_fixed=idle), full),",
            "(best, full),", (T + "test_api_arguments.py",)),
     Mutant("an other-runs name alone found after the fit", "calibkit/cli/identify.py",
            "    check_output_folder(\"out\", out_dir, ALWAYS_WRITTEN, read, "
@@ -1031,7 +1030,7 @@ MUTANTS = [
            "                entry[\"absorbed_load\"], entry[\"absorbed_load_unit\"] = (low + high) "
            "/ 2, unit", "                pass", (T + "test_tiago_mocap.py",)),
     Mutant("0.2.10's absorbed keyword dropped", "calibkit/dynamics/joint_compliance.py",
-           "            calibration_loads = absorbed", "            pass",
+           "            calibration_loads = tuple(absorbed)", "            pass",
            (T + "test_compliance_kinematics.py",)),
     Mutant("a repeated warning printed again", "calibkit/cli/app.py",
            "                if text not in printed:", "                if True:",
@@ -1040,6 +1039,30 @@ MUTANTS = [
            "    remedies = [] if summary.get(\"model\") == \"complete\" else "
            "[\"`model` complete\"]",
            "    remedies = [\"`model` complete\"]", (T + "test_simulate_robots.py",)),
+    Mutant("a tool parameter PRESS fixes called idle", "calibkit/identification/stepwise.py",
+           "    idle = tuple(name for name in full.idle_fixed if name in base.idle_fixed)",
+           "    idle = full.idle_fixed", (T + "test_api_arguments.py",)),
+    Mutant("a FIFO parameters.json waited on", "calibkit/io/parameters_record.py",
+           "    check_input_file(path, \"a JSON file\")  # a FIFO's read",
+           "    pass  # a FIFO's read", (T + "test_hostile_inputs.py",)),
+    Mutant("a config's word taken for a file", "calibkit/cli/config.py",
+           "            Path(value).suffix:  # a file", "            True:  # a file",
+           (T + "test_cli_kinematics.py",)),
+    Mutant("the mount note left out of the run's warnings", "calibkit/api/calibration.py",
+           "                 None if result.space.gravity is None else "
+           "result.space.gravity.mount_note,", "                 None,",
+           (T + "test_gravity_torques.py",)),
+    Mutant("the report without the run's warnings", "calibkit/report/html.py",
+           "    if not listed:\n        return \"\"", "    if True:\n        return \"\"",
+           (T + "test_api_arguments.py",)),
+    Mutant("correct silent about a marker calibration's tip frame", "calibkit/cli/correct.py",
+           "    if marker_rows(parameters_path):", "    if False:", (T + "test_correct.py",)),
+    Mutant("the misfit remedy names joints the truth does not deflect",
+           "calibkit/api/simulation.py",
+           "                     and float(e.get(\"deflection_rms\") or 0.0) > "
+           "DEFLECTION_SEEN_MRAD}",
+           "                     and float(e.get(\"deflection_rms\") or 0.0) >= 0.0}",
+           (T + "test_simulate_robots.py",)),
 ]
 
 

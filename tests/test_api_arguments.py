@@ -5,6 +5,7 @@ what the checks accept they hand on in plain form (Python ints and floats, tuple
 
 from __future__ import annotations
 
+import html
 from dataclasses import replace
 
 import numpy as np
@@ -764,6 +765,28 @@ def test_fixing_a_parameter_the_model_does_not_have_is_warned_of(irb6600, measur
     kept = ck.identify(irb6600, measured, ck.IdentifyOptions(fixed=("a2",)), base_known=True)
     assert kept.result.idle_fixed == () and kept.result.idle_fixed_warning is None
     # PRESS hands the fit its own candidates, without the fixed ones: still the model's
-    press = ck.identify(irb6600, measured, ck.IdentifyOptions(fixed=("a2",)), base_known=True,
-                        parameter_selection="press", warn=False)
-    assert press.result.idle_fixed == ()
+    press = ck.identify(irb6600, measured, ck.IdentifyOptions(fixed=("a2", "tool_x")),
+                        base_known=True, parameter_selection="press", warn=False)
+    assert press.result.idle_fixed == ()  # tool_x: the offsets model's, where PRESS starts
+
+
+def test_the_report_shows_the_runs_warnings(irb6600, joints):
+    """report.html showed only the compliance section's warnings: a blunder that carried the
+    validation RMS was in summary.json alone. The run's warnings are listed at the top; the
+    model-error sentence no longer says "the model does not explain the data" at a ratio of
+    1."""
+    from calibkit.report.html import identification_report
+
+    data = ck.simulate_measurements(irb6600, joints, rng=np.random.default_rng(6))
+    positions = data.positions.copy()
+    positions[7, 0, 0] += 0.005  # a 5 mm blunder on one pose
+    blundered = replace(data, positions=positions)
+    fit = ck.identify(irb6600, blundered, base_known=True, warn=False)
+    assert fit.warnings  # the blunder is named
+    text = identification_report(fit.summary(), "name\n")
+    assert "<h2>Warnings</h2>" in text
+    assert all(html.escape(w) in text for w in fit.warnings)
+    clean = ck.identify(irb6600, data, base_known=True, warn=False)
+    text = identification_report(clean.summary(), "name\n")
+    assert "<h2>Warnings</h2>" not in text and "does not explain the data" not in text
+    assert "about 1 when the noise explains the fit" in text

@@ -323,6 +323,10 @@ def test_a_configs_file_names_are_relative_to_its_folder(tmp_path, monkeypatch, 
                                 'out = "frame.json"\n')
     status, err = run(["--config", "project/run.toml", "register"], capsys)
     assert status == 0 and (project / "frame.json").exists(), err
+    # a word that is no built-in stays a word (a typo), not a file beside the config
+    write(project / "run.toml", '[fk]\nrobot = "UR5"\njoints = "j.csv"\nout = "p.csv"\n')
+    status, err = run(["--config", "project/run.toml", "fk"], capsys)
+    assert status == 2 and "got 'UR5'" in err, err
 
 
 def test_the_configs_built_in_robot_names_are_the_registrys():

@@ -248,6 +248,13 @@ def test_absorbed_loads_stay_with_their_joints_and_a_floor_joints_is_none(irb660
     # calibkit 0.2.10's keyword, one constant load per joint
     assert JointCompliance.of(irb6600, np.zeros(6), None, (5,), absorbed=(-7.0,)) \
         .calibration_loads == ((-7.0, -7.0),)
+    assert JointCompliance.of(irb6600, np.zeros(6), None, (5,),
+                              absorbed=np.array([-7.0])).calibration_loads == ((-7.0, -7.0),)
+    from calibkit.errors import InvalidOption
+
+    for wrong in (dict(absorbed=5.0), dict(absorbed=(1.0,), calibration_loads=np.array([1.0]))):
+        with pytest.raises(InvalidOption, match="`absorbed`"):
+            JointCompliance.of(irb6600, np.zeros(6), None, (5,), **wrong)
     _, _, _, data = compliant_data(irb6600, SETUP, 0)
     fit = ck.identify(irb6600, data, IdentifyOptions(
         model="thesis", compliance=ComplianceOptions("all", SETUP)), base_known=True,

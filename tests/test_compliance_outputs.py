@@ -97,7 +97,7 @@ def test_the_report_shows_each_compliance_and_what_it_means(fitted_run, irb6600)
     names = ", ".join(f"c{k + 1}" for k in product_only)
     assert f"{names}: the payload carries most of the torque" in text
     assert text.count("not identified") == 1  # c1: no torque on a floor mount
-    assert f"(ratio {summary['model_error']['ratio']:.3g};" in text
+    assert f"(ratio {summary['model_error']['ratio']:.3g}:" in text
 
 
 def test_parameters_csv_rows_and_units(fitted, tmp_path, irb6600):

@@ -581,3 +581,25 @@ def test_correct_says_when_the_targets_are_in_the_trackers_frame(tmp_path, capsy
         assert ("the calibration identified its base (parameters.json: base_frame "
                 "identified), so the targets are read in its measurement frame" in err) \
             == warned, err
+
+
+def test_correct_says_that_marker_calibrations_leave_the_tip_frame_nominal(tmp_path, capsys):
+    """With marker positions the tip frame's own placement rests on its nominal place
+    relative to the markers; a simulated UR5 then missed tip targets by 0.2 mm with exit 0
+    and no word. correct warns for a parameters file with marker rows, not for pose data."""
+    examples = Path(__file__).resolve().parents[1] / "examples"
+    (tmp_path / "q.csv").write_text("q1,q2,q3,q4,q5,q6\n0.1,-1.2,1.1,-1.4,-1.5,0.2\n")
+    for robot, data, warned in (("ur5", examples / "ur5" / "measurements.csv", True),
+                                ("irb6600", examples / "irb6600" / "measurements.csv", False)):
+        out = tmp_path / robot
+        assert main(["identify", "--robot", robot, "--measurements", str(data), "--no-report",
+                     "--out", str(out)]) == 0
+        assert main(["fk", "--robot", robot, "--joints", str(tmp_path / "q.csv"), "--out",
+                     str(tmp_path / f"{robot}_t.csv")]) == 0
+        capsys.readouterr()
+        main(["correct", "--robot", robot, "--parameters", str(out / "parameters.csv"),
+              "--targets", str(tmp_path / f"{robot}_t.csv"), "--seed-joints",
+              str(tmp_path / "q.csv"), "--out", str(tmp_path / f"{robot}_c.csv")])
+        err = capsys.readouterr().err
+        assert ("calibrated from marker positions, which leave the tip frame's own "
+                "placement" in err) == warned, err

@@ -320,3 +320,29 @@ def test_a_link_centre_of_mass_origin_it_cannot_read_is_refused(tmp_path):
                                              f"origin xyz must be three finite numbers within "
                                              f"100 m, got {expected}"):
             GravityTorques(robot)
+
+
+def test_a_fit_under_another_gravity_than_the_urdfs_mount_records_it(tmp_path):
+    """The mount note was printed, but a script or a batch reading summary.json never saw
+    that the compliances were fitted under another gravity than the URDF's: it is one of the
+    calibration's warnings (summary.json's `warnings`) too."""
+    import calibkit as ck
+    from calibkit.identification.compliance import ComplianceOptions
+    from calibkit.identification.identify import IdentifyOptions
+
+    text = irb120.URDF_PATH.read_text().replace(
+        '<robot name="abb_irb120_3_58">',
+        '<robot name="abb_irb120_3_58">\n  <link name="world"/>\n  <joint name="mount" '
+        'type="fixed"><parent link="world"/><child link="base_link"/>'
+        '<origin xyz="0 0 1" rpy="0 1.5707963267948966 0"/></joint>')
+    path = tmp_path / "wall.urdf"
+    path.write_text(text)
+    robot = load_robot(str(path), "base_link", "tool0")
+    data = ck.simulate_measurements(robot, random_joints(robot, 40, seed=5),
+                                    rng=np.random.default_rng(5))
+    options = IdentifyOptions(model="thesis", compliance=ComplianceOptions(
+        "all", ComplianceSetup.from_mm(3.0, (0.0, 0.0, 50.0))))
+    with pytest.warns(CalibkitWarning, match="turns the chain's base"):
+        fit = ck.identify(robot, data, options, base_known=True, warn=False)
+    assert any("turns the chain's base base_link 90 deg" in w for w in fit.warnings)
+    assert any("turns the chain's base" in w for w in fit.summary()["warnings"])

@@ -1501,7 +1501,7 @@ def test_a_broken_or_stale_parameters_json_is_named_not_ignored(workspace, tmp_p
                 {"compliance": {"identified_with": {"payload_mass_kg": 175.0,
                                                     "gravity_direction_base": "up"}}})),
              "'gravity_direction_base' should be a non-zero direction"),
-            ("a folder", lambda: record.mkdir(), "cannot read it")):
+            ("a folder", lambda: record.mkdir(), "is a folder, expected a JSON file")):
         write()
         out = tmp_path / f"{label}.csv"
         status, err = run(["fk", "--parameters", compliant, "--joints", joints, "--payload",
@@ -1592,3 +1592,21 @@ def test_a_negative_compliance_within_its_error_and_a_stale_record(workspace, tm
         if warned:
             assert warned in err
         assert "no parameters.json beside it records the gravity direction" in err
+
+
+def test_a_fifo_as_the_parameters_record_is_refused_not_waited_on(workspace, tmp_path):
+    """The parameters.json beside a parameters file was read without looking: a FIFO there
+    made fk wait for a writer forever."""
+    import shutil
+
+    folder = tmp_path / "fit"
+    folder.mkdir()
+    shutil.copy(workspace / "id" / "parameters.csv", folder / "parameters.csv")
+    os.mkfifo(folder / "parameters.json")
+    process = subprocess.run([sys.executable, "-m", "calibkit", "fk", "--parameters",
+                              str(folder / "parameters.csv"), "--joints",
+                              str(workspace / "j.csv"), "--out", str(tmp_path / "o.csv")],
+                             capture_output=True, text=True, timeout=120)
+    assert process.returncode == 2, process.stderr
+    assert process.stderr == f"error: {folder / 'parameters.json'}: is a FIFO, expected a " \
+                             "JSON file\n"

@@ -472,14 +472,18 @@ def test_the_misfit_warning_asks_for_what_the_run_lacks():
     compliance, or neither (then only the deviations are left to check)."""
     from calibkit.api.simulation import model_misfit
 
-    def summary(model, compliance):
+    def summary(model, compliance, deflections_mrad=(0.0, 1.1, 3.0, 1.0, 1.3, 0.005)):
         return {"model": model, "settings": {"compliance": compliance},
+                "true_compliance": {"joints": [{"name": f"c{k}", "deflection_rms": d}
+                                               for k, d in enumerate(deflections_mrad, 1)]},
                 "rms_after": {"px_mm": 1.0, "py_mm": 1.0, "pz_mm": 1.0},
                 "rms_after_cramer_rao": {"px_mm": 0.1, "py_mm": 0.1, "pz_mm": 0.1}}
 
     assert model_misfit(summary("thesis", "none")).endswith(
         "(simulate with `model` complete, or check the deviations)")
     assert model_misfit(summary("complete", ["J2", "J3"])).endswith(
-        "(simulate with `compliance` all (the true robot deflects every joint; J2, J3 "
-        "identified), or check the deviations)")
+        "(simulate with `compliance` J2,J3,J4,J5 (the true robot deflects J4, J5 too), or "
+        "check the deviations)")  # J6's 0.005 mrad is none
+    assert model_misfit(summary("complete", ["J2", "J3"], (0, 1.1, 3.0, 0, 0, 0))).endswith(
+        "(check the deviations)")  # the true robot deflects only the joints identified
     assert model_misfit(summary("complete", "all")).endswith("(check the deviations)")

@@ -459,6 +459,7 @@ class Calibration:
                  result.few_equations_warning, self._tip_orientation_warning,
                  None if self.validation_outliers is None else self.validation_outliers.warning,
                  *([] if result.compliance is None else result.compliance.warnings),
+                 None if result.space.gravity is None else result.space.gravity.mount_note,
                  None if not repeated else (
                      f"{len(repeated)} of the {len(self.validation_data or ())} validation "
                      "poses repeat the joints of an identification pose (a pose measured more "

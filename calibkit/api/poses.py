@@ -114,8 +114,9 @@ def candidate_poses(robot: Robot, count: int, *, sensor_m: Sequence[float] | Non
              "upper": None if upper is None else vector("upper", upper, n_joints),
              "joint1_range_rad": None if joint1_range_rad is None else np.array(point(
                  "joint1_range_rad", joint1_range_rad, 2, unit="rad"))}
+    checked = flag("check_joint_limits", check_joint_limits)
     for name, bound in given.items():
-        if bound is not None and flag("check_joint_limits", check_joint_limits):
+        if bound is not None and checked:
             _bound_within_limits(robot, name, bound)
     low, high = joint_bounds(robot.chain, given["lower"], given["upper"],
                              given["joint1_range_rad"])

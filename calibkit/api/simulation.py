@@ -168,15 +168,28 @@ def model_misfit(summary: dict) -> str | None:
 
 def _misfit_remedy(summary: dict) -> str:
     """What to simulate with instead: the complete model, unless it is the model already;
-    every joint's compliance when only some are identified (the true robot deflects them
-    all); and in any case, the deviations to check."""
+    the compliances of the joints the true robot deflects (summary.json's
+    ``true_compliance``) that the run does not identify; and in any case, the deviations to
+    check."""
     remedies = [] if summary.get("model") == "complete" else ["`model` complete"]
     compliance = (summary.get("settings") or {}).get("compliance")
-    if isinstance(compliance, list) and compliance:
-        remedies.append("`compliance` all (the true robot deflects every joint; "
-                        f"{', '.join(map(str, compliance))} identified)")
+    if isinstance(compliance, list):
+        asked = {int(str(j).lstrip("Jj")) for j in compliance if str(j).lstrip("Jj").isdigit()}
+        entries = ((summary.get("true_compliance") or {}).get("joints")) or []
+        deflected = {int(e["name"][1:]) for e in entries
+                     if str(e.get("name", "")).startswith("c") and e["name"][1:].isdigit()
+                     and float(e.get("deflection_rms") or 0.0) > DEFLECTION_SEEN_MRAD}
+        missing = sorted(deflected - asked)
+        if missing:
+            named = ", ".join(f"J{k}" for k in missing)
+            remedies.append(f"`compliance` {','.join(f'J{k}' for k in sorted(asked | deflected))}"
+                            f" (the true robot deflects {named} too)")
     return (f"simulate with {' or '.join(remedies)}, or check the deviations" if remedies
             else "check the deviations")
+
+
+# a true joint deflection (RMS over the poses, mrad) below this is none worth identifying
+DEFLECTION_SEEN_MRAD = 0.01
 
 
 def worse_than_nominal(summary: dict) -> str | None:

@@ -83,8 +83,10 @@ class GravityTorques:
         world_R_base = base.placement.rotation
         self.gravity_world_m_s2 = world_R_base @ self.setup.gravity_base_m_s2
         note = mount_note(world_R_base, self.setup.gravity_direction_base, chain.base_name)
-        if note is not None:
-            warnings.warn(f"{path}: {note}", CalibkitWarning, stacklevel=2)
+        # kept for the run's warnings (summary.json), and warned of here for every use
+        self.mount_note = None if note is None else f"{path}: {note}"
+        if self.mount_note is not None:
+            warnings.warn(self.mount_note, CalibkitWarning, stacklevel=2)
         self.link_mass_kg = float(sum(links.inertias[j].mass for j in range(1, links.njoints)))
         # the chain joints whose links (up to the next joint, with what is fixed to them)
         # weigh nothing: the URDF gives them no inertial

@@ -81,10 +81,13 @@ class JointCompliance:
         floor mount); ``unidentified`` and ``calibration_loads`` as the fields (``absorbed``:
         calibkit 0.2.10's name, one constant load per joint)."""
         if absorbed is not None:
-            if calibration_loads:
+            if not isinstance(calibration_loads, tuple) or calibration_loads != ():
                 raise InvalidOption("absorbed", absorbed, "left out beside "
                                     "`calibration_loads` (its 0.2.10 name)")
-            calibration_loads = absorbed
+            if not isinstance(absorbed, Sequence | np.ndarray) or isinstance(absorbed, str):
+                raise InvalidOption("absorbed", absorbed, "a sequence of loads (Nm, N), one "
+                                    "per unidentified joint", shown=described(absorbed))
+            calibration_loads = tuple(absorbed)
         instance("robot", robot, Robot, "a Robot (ck.load_robot)")
         compliances = vector("values", values, robot.chain.n_joints,
                              "finite compliances (rad/Nm; m/N for a prismatic joint), in "

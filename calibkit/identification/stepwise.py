@@ -92,9 +92,11 @@ def forward_selection(chain: KinematicChain, measurements: MeasurementSet,
         chosen.append(table[index].name)
         in_model.add(index)
         pool.remove(index)
-    # fixed parameters outside the model are those the candidate model lacks (the base
-    # model's fit, or one given its own candidates, would call every fixed one idle)
-    return StepwiseResult(_with_model_statuses(replace(best, idle_fixed=full.idle_fixed), full),
+    # a fixed parameter is outside the selection's models only if neither the base model
+    # (offsets: the tool's) nor the candidate model has it (a fit given its own candidates
+    # would call every fixed one idle)
+    idle = tuple(name for name in full.idle_fixed if name in base.idle_fixed)
+    return StepwiseResult(_with_model_statuses(replace(best, idle_fixed=idle), full),
                           chosen, history)
 
 

@@ -246,12 +246,14 @@ def check_output_folder(option: str, path: PathLike, names: Iterable[str],
             raise InputError(f"`{option}` {path} is {kind}; a folder output needs a new or "
                              "existing folder")
         entries = sorted(os.scandir(target), key=lambda e: e.name)
-        if any(entry.name in allowed for entry in entries):
+        old_output = any(entry.name in allowed for entry in entries)
+        if old_output:
             allowed |= others  # an old output's: its other runs' files go with it
         for entry in entries:
             if entry.name not in allowed or entry.is_symlink() or not entry.is_file():
                 what = "a folder" if entry.is_dir(follow_symlinks=False) else "a file"
-                how = "that this command does not write" if entry.name not in others else \
+                how = "that this command does not write" if entry.name not in others \
+                    or old_output else \
                     "beside none of the files an earlier run of this command wrote (a name " \
                     "it writes on other runs)"
                 raise InputError(f"`{option}` {path} holds {what} '{entry.name}' {how}; "

@@ -53,6 +53,12 @@ _RECORD_SUFFIXES = {".json": "JSON", ".yaml": "YAML", ".yml": "YAML"}
 _YAML_KEY = re.compile(r"^[A-Za-z_][\w-]*:(\s|$)")
 
 
+def marker_rows(path: str | Path) -> tuple[str, ...]:
+    """The marker offset rows (marker1_x, ...) of a parameters file: a calibration from
+    marker positions, whose tip frame stays at its nominal place relative to the markers."""
+    return tuple(n for n in parameters_table(path).column_text("name") if _MARKER.match(n))
+
+
 def parameters_table(path: str | Path) -> CsvTable:
     """The CSV table of a parameters file; an :class:`InputError` saying to read
     parameters.csv for a JSON or YAML file (the parameters.json / parameters.yaml a

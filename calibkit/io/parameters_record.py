@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from calibkit.errors import InputError
+from calibkit.io.files import check_input_file
 
 
 @dataclass(frozen=True, eq=False)
@@ -67,6 +68,7 @@ def read_record(parameters_path: str | Path | None,
     path = record_path(parameters_path)
     if not path.exists():
         return CalibrationRecord()
+    check_input_file(path, "a JSON file")  # a FIFO's read would wait for a writer
     try:
         document = json.loads(path.read_text(encoding="utf-8"))
     except OSError as exc:

@@ -9,6 +9,7 @@ import csv
 import html
 import io
 import json
+from collections.abc import Sequence
 
 from calibkit.identification.accuracy import RMS_ROWS
 
@@ -59,8 +60,8 @@ def model_error_paragraph(block: dict | None, label: str = "Model error") -> str
     return (f"<p>{html.escape(label)}: training position RMS "
             f"{_number(block['training_position_rms_mm'])} mm against "
             f"{_number(block['noise_predicted_position_rms_mm'])} mm that the noise alone "
-            f"predicts (ratio {_number(block['ratio'], 3)}; well above 1: the model does not "
-            "explain the data).</p>")
+            f"predicts (ratio {_number(block['ratio'], 3)}: about 1 when the noise explains "
+            "the fit; well above 1 when the model does not).</p>")
 
 
 def compliance_section(block: dict | None) -> str:
@@ -103,6 +104,18 @@ def compliance_section(block: dict | None) -> str:
     return "".join(parts)
 
 
+def warnings_section(warnings: list[str], shown_elsewhere: Sequence[str] = ()) -> str:
+    """The run's warnings (summary ``warnings``: blunders, held-out outliers, a model that
+    misses the data, ...), those not shown in another section; "" without any. The report
+    had shown only the compliance section's, so that a reader of the report alone took a
+    validation RMS carried by three blunders for a bad calibration."""
+    listed = [w for w in warnings if w not in set(shown_elsewhere)]
+    if not listed:
+        return ""
+    return ("<h2>Warnings</h2><ul class='warnings'>"
+            + "".join(f"<li>{html.escape(w)}</li>" for w in listed) + "</ul>")
+
+
 def identification_report(summary: dict, parameters_csv: str, figures: dict | None = None) -> str:
     """HTML text of an identify/calibrate report."""
     reader = list(csv.reader(io.StringIO(parameters_csv)))
@@ -112,6 +125,8 @@ def identification_report(summary: dict, parameters_csv: str, figures: dict | No
              f"poses; RMS on the {summary['rms_on']} poses "
              f"({summary['n_poses_validation'] or summary['n_poses_identification']}). "
              f"Converged: {summary['converged']} after {summary['iterations']} iterations.</p>",
+             warnings_section(summary.get("warnings") or [], (summary.get("compliance") or {})
+                              .get("warnings") or []),
              "<h2>Pose errors (Table 5.6 / 6.5 layout)</h2>",
              rms_table(summary["rms_before"], summary["rms_after"]),
              model_error_paragraph(summary.get("model_error")),
