@@ -183,9 +183,16 @@ def test_a_compliance_not_identified_warns_when_the_payload_at_use_loads_it(
         lever = flange.rotation @ (np.array(com_mm) * 1e-3)
         expected = max(expected, abs(flange.rotation[:, 2] @ np.cross(lever, [0, 0, -mass * g])))
     assert expected > 50.0
-    for source in ("library", "file"):
+    alone = tmp_path / "alone" / "parameters.csv"  # without the parameters.json beside it
+    alone.parent.mkdir()
+    alone.write_text(parameters.read_text())
+    for source in ("library", "file", "csv alone"):
         if source == "library":
             compliance = calibration.joint_compliance(ComplianceSetup.from_mm(mass, com_mm))
+        elif source == "csv alone":  # its identifiable column N is all that says so
+            with pytest.warns(CalibkitWarning, match="no parameters.json"):
+                compliance = ck.read_compliance(alone, irb6600, payload_mass_kg=mass,
+                                                payload_com_tip_m=np.array(com_mm) * 1e-3)
         else:
             compliance = ck.read_compliance(parameters, irb6600, payload_mass_kg=mass,
                                             payload_com_tip_m=np.array(com_mm) * 1e-3)
