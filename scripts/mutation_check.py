@@ -1046,7 +1046,8 @@ MUTANTS = [
            "    check_input_file(path, \"a JSON file\")  # a FIFO's read",
            "    pass  # a FIFO's read", (T + "test_hostile_inputs.py",)),
     Mutant("a config's word taken for a file", "calibkit/cli/config.py",
-           "            Path(value).suffix:  # a file", "            True:  # a file",
+           "            (Path(value).suffix or \"/\" in value):  # a file",
+           "            True:  # a file",
            (T + "test_cli_kinematics.py",)),
     Mutant("the mount note left out of the run's warnings", "calibkit/api/calibration.py",
            "                 None if result.space.gravity is None else "
@@ -1063,6 +1064,15 @@ MUTANTS = [
            "DEFLECTION_SEEN_MRAD}",
            "                     and float(e.get(\"deflection_rms\") or 0.0) >= 0.0}",
            (T + "test_simulate_robots.py",)),
+    Mutant("an x, y, z point's unidentified marker rows taken for markers",
+           "calibkit/io/parameters_csv.py",
+           "    return tuple(n for n, s in zip(names, status) if _MARKER.match(n) and s.strip() "
+           "!= \"-\")", "    return tuple(n for n, s in zip(names, status) if _MARKER.match(n))",
+           (T + "test_correct.py",)),
+    Mutant("the fit's mount note warned twice", "calibkit/workflows/calibrate.py",
+           "gravity_model(robot, options.compliance, warn=False))",
+           "gravity_model(robot, options.compliance, warn=True))",
+           (T + "test_gravity_torques.py",)),
 ]
 
 

@@ -259,7 +259,8 @@ def test_absorbed_loads_stay_with_their_joints_and_a_floor_joints_is_none(irb660
                               absorbed=np.array([-7.0])).calibration_loads == ((-7.0, -7.0),)
     from calibkit.errors import InvalidOption
 
-    for wrong in (dict(absorbed=5.0), dict(absorbed=(1.0,), calibration_loads=np.array([1.0]))):
+    for wrong in (dict(absorbed=5.0),
+                  dict(absorbed=(1.0,), calibration_loads=np.array([1.0, 2.0]))):
         with pytest.raises(InvalidOption, match="`absorbed`"):
             JointCompliance.of(irb6600, np.zeros(6), None, (5,), **wrong)
     _, _, _, data = compliant_data(irb6600, SETUP, 0)

@@ -585,21 +585,34 @@ def test_correct_says_when_the_targets_are_in_the_trackers_frame(tmp_path, capsy
 
 def test_correct_says_that_marker_calibrations_leave_the_tip_frame_nominal(tmp_path, capsys):
     """With marker positions the tip frame's own placement rests on its nominal place
-    relative to the markers; a simulated UR5 then missed tip targets by 0.2 mm with exit 0
-    and no word. correct warns for a parameters file with marker rows, not for pose data."""
+    relative to the markers; a simulated UR5 then missed tip targets with exit 0 and no word.
+    correct warns for a parameters file with identified marker rows; not for pose data, nor
+    for one x, y, z point (its offset is in the tool: marker rows marked '-'), whose tip
+    position is exact. The targets are the calibrated robot's own poses (its frame), so
+    every run is corrected."""
     examples = Path(__file__).resolve().parents[1] / "examples"
-    (tmp_path / "q.csv").write_text("q1,q2,q3,q4,q5,q6\n0.1,-1.2,1.1,-1.4,-1.5,0.2\n")
-    for robot, data, warned in (("ur5", examples / "ur5" / "measurements.csv", True),
-                                ("irb6600", examples / "irb6600" / "measurements.csv", False)):
-        out = tmp_path / robot
+    joints = {"ur5": "0.1,-1.2,1.1,-1.4,-1.5,0.2", "irb6600": "0.1,0.3,0.2,0.4,-0.5,0.2"}
+    for robot, q in joints.items():
+        (tmp_path / f"q_{robot}.csv").write_text(f"q1,q2,q3,q4,q5,q6\n{q}\n")
+    irb = examples / "irb6600" / "measurements.csv"
+    point = tmp_path / "point.csv"  # the IRB 6600's poses as one x, y, z point
+    rows = [line.split(",")[:9] for line in irb.read_text().splitlines()]
+    point.write_text("\n".join(",".join(r) for r in rows) + "\n")
+    for name, robot, data, warned in (("ur5", "ur5", examples / "ur5" / "measurements.csv", True),
+                                      ("pose", "irb6600", irb, False),
+                                      ("point", "irb6600", point, False)):
+        out = tmp_path / name
         assert main(["identify", "--robot", robot, "--measurements", str(data), "--no-report",
                      "--out", str(out)]) == 0
-        assert main(["fk", "--robot", robot, "--joints", str(tmp_path / "q.csv"), "--out",
-                     str(tmp_path / f"{robot}_t.csv")]) == 0
+        assert main(["fk", "--robot", robot, "--parameters", str(out / "parameters.csv"),
+                     "--joints", str(tmp_path / f"q_{robot}.csv"), "--out",
+                     str(tmp_path / f"{name}_t.csv")]) == 0
         capsys.readouterr()
-        main(["correct", "--robot", robot, "--parameters", str(out / "parameters.csv"),
-              "--targets", str(tmp_path / f"{robot}_t.csv"), "--seed-joints",
-              str(tmp_path / "q.csv"), "--out", str(tmp_path / f"{robot}_c.csv")])
+        status = main(["correct", "--robot", robot, "--parameters", str(out / "parameters.csv"),
+                       "--targets", str(tmp_path / f"{name}_t.csv"), "--seed-joints",
+                       str(tmp_path / f"q_{robot}.csv"), "--out",
+                       str(tmp_path / f"{name}_c.csv")])
         err = capsys.readouterr().err
+        assert status == 0, err
         assert ("calibrated from marker positions, which leave the tip frame's own "
                 "placement" in err) == warned, err

@@ -342,7 +342,10 @@ def test_a_fit_under_another_gravity_than_the_urdfs_mount_records_it(tmp_path):
                                     rng=np.random.default_rng(5))
     options = IdentifyOptions(model="thesis", compliance=ComplianceOptions(
         "all", ComplianceSetup.from_mm(3.0, (0.0, 0.0, 50.0))))
-    with pytest.warns(CalibkitWarning, match="turns the chain's base"):
-        fit = ck.identify(robot, data, options, base_known=True, warn=False)
-    assert any("turns the chain's base base_link 90 deg" in w for w in fit.warnings)
+    from tests.helpers import emitting
+
+    # emitted once, as one of the fit's warnings (the torque model built for the fit is
+    # silent: the note had come twice)
+    fit = emitting(ck.identify, robot, data, options, base_known=True)
+    assert sum("turns the chain's base base_link 90 deg" in w for w in fit.warnings) == 1
     assert any("turns the chain's base" in w for w in fit.summary()["warnings"])

@@ -443,7 +443,8 @@ class Calibration:
         error the model cannot represent that the complete model would, understated sigmas,
         blunders, a barely moving joint, a parameter that stands in for a fixed one, too few
         redundant equations, held-out poses that miss by far, a compliance that is not
-        physical, validation poses that repeat selected ones."""
+        physical, a URDF mount under another gravity than the fit's, validation poses that
+        repeat selected ones."""
         result = self.result
         indicator = result.model_error
         check = self.complete_model_check

@@ -188,7 +188,8 @@ def _misfit_remedy(summary: dict) -> str:
             else "check the deviations")
 
 
-# a true joint deflection (RMS over the poses, mrad) below this is none worth identifying
+# a true joint deflection (RMS over the poses; mrad, mm for a prismatic joint) below this
+# is none worth identifying
 DEFLECTION_SEEN_MRAD = 0.01
 
 

@@ -103,7 +103,7 @@ FILE_OR_WORD_OPTIONS = {"robot_spec": ("irb6600", "irb120", "ur5", "ur10", "pand
 def _one_value(parameter: click.Parameter, value, where: str, path: str):
     words = FILE_OR_WORD_OPTIONS.get(str(parameter.name))
     if words is not None and isinstance(value, str) and value not in words and \
-            Path(value).suffix:  # a file (robot.urdf, guides.csv); a typo stays a word
+            (Path(value).suffix or "/" in value):  # a file; a typo stays a word
         return _beside_config(value, path)
     if isinstance(parameter.type, click.types.StringParamType):
         return _text(parameter, _joined(value), where, path)

@@ -92,9 +92,9 @@ def correct_command(robot_spec, base, tip, parameters_path, targets_path, seed_p
         click.echo(f"warning: {parameters_path}: calibrated from marker positions, which "
                    "leave the tip frame's own placement (along and about the last joint's "
                    "axis, and the tool) at its nominal place relative to the markers: the "
-                   "targets of the tip frame carry that error (0.2 mm and 0.25 mrad in a "
-                   "simulated UR5 whose last link was 1 mm / 1 mrad off); calibrate from full "
-                   "poses for tip targets", err=True)
+                   "targets of the tip frame carry up to that whole error (1 mm and 1 mrad "
+                   "for a last link 1 mm and 1 mrad off); calibrate from full poses for tip "
+                   "targets", err=True)
     if record.base_identified:
         click.echo(f"warning: {parameters_path}: the calibration identified its base "
                    "(parameters.json: base_frame identified), so the targets are read in its "

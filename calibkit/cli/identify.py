@@ -132,7 +132,7 @@ def options_of(robot, measured, model, solver, max_iter, ftol, xtol, loss, f_sca
     c1..cN when --compliance is on)."""
     compliance = compliance_options_of(compliance_text, payload_text, gravity_text)
     space = ParameterSpace.build(robot.chain, measured.fitted_marker_ids,
-                                 gravity_model(robot, compliance))
+                                 gravity_model(robot, compliance, warn=False))
     return build_options(space, model, solver, max_iter, ftol, xtol, loss, f_scale, fix,
                          assignments, variance_factor, outlier_threshold, compliance)
 

@@ -60,7 +60,10 @@ class GravityTorques:
     appended to the body that carries the tip frame.
     """
 
-    def __init__(self, robot: Robot, setup: ComplianceSetup | None = None) -> None:
+    def __init__(self, robot: Robot, setup: ComplianceSetup | None = None, *,
+                 warn: bool = True) -> None:
+        """``warn``: warn of a URDF mount under another gravity (:func:`mount_note`) here;
+        False where the caller lists :attr:`mount_note` with its own warnings (a fit's)."""
         self.setup = setup if setup is not None else ComplianceSetup()
         if robot.urdf_path is None:
             raise InputError(f"robot {robot.name} has no URDF, so no link inertials or tip "
@@ -85,7 +88,7 @@ class GravityTorques:
         note = mount_note(world_R_base, self.setup.gravity_direction_base, chain.base_name)
         # kept for the run's warnings (summary.json), and warned of here for every use
         self.mount_note = None if note is None else f"{path}: {note}"
-        if self.mount_note is not None:
+        if self.mount_note is not None and warn:
             warnings.warn(self.mount_note, CalibkitWarning, stacklevel=2)
         self.link_mass_kg = float(sum(links.inertias[j].mass for j in range(1, links.njoints)))
         # the chain joints whose links (up to the next joint, with what is fixed to them)

@@ -97,12 +97,14 @@ class ComplianceOptions:
         return tuple(j - 1 for j in joints)
 
 
-def gravity_model(robot: Robot, options: ComplianceOptions) -> GravityTorques | None:
-    """The gravity torques of ``robot`` under ``options.setup`` when compliance is on."""
+def gravity_model(robot: Robot, options: ComplianceOptions, *, warn: bool = True
+                  ) -> GravityTorques | None:
+    """The gravity torques of ``robot`` under ``options.setup`` when compliance is on
+    (``warn``: as :class:`GravityTorques`'s)."""
     if not options.enabled:
         return None
     options.joint_indices(robot.chain.n_joints)  # validates the joint numbers
-    gravity = GravityTorques(robot, options.setup)
+    gravity = GravityTorques(robot, options.setup, warn=warn)
     if not gravity.has_link_inertials and not gravity.setup.has_payload:
         raise InputError(f"no joint of {robot.name} carries a gravity torque: its URDF has no "
                          "link inertials and no payload (`payload_mass_kg`) is given, so no "

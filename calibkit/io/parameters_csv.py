@@ -54,9 +54,15 @@ _YAML_KEY = re.compile(r"^[A-Za-z_][\w-]*:(\s|$)")
 
 
 def marker_rows(path: str | Path) -> tuple[str, ...]:
-    """The marker offset rows (marker1_x, ...) of a parameters file: a calibration from
-    marker positions, whose tip frame stays at its nominal place relative to the markers."""
-    return tuple(n for n in parameters_table(path).column_text("name") if _MARKER.match(n))
+    """The identified marker offset rows (marker1_x, ...) of a parameters file: a
+    calibration from marker positions, whose tip frame stays at its nominal place relative to
+    the markers. A file's x, y, z point (its offset is in the tool) has marker rows marked
+    '-' (not identified), which are not counted."""
+    table = parameters_table(path)
+    names = table.column_text("name")
+    status = table.column_text("identifiable") if table.has("identifiable") else \
+        ["I"] * len(names)
+    return tuple(n for n, s in zip(names, status) if _MARKER.match(n) and s.strip() != "-")
 
 
 def parameters_table(path: str | Path) -> CsvTable:

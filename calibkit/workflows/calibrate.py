@@ -91,7 +91,7 @@ def calibrate(robot: Robot, measured: MeasurementSet, selection: SelectionSettin
     """``selection`` None: identify on all poses (``calibkit identify``); ``progress(1)``
     after each trial fit of the PRESS selection."""
     prepared = prepare(robot, measured, robot_T_measurement, options.start,
-                       gravity_model(robot, options.compliance))
+                       gravity_model(robot, options.compliance, warn=False))  # in its warnings
     n = len(measured)
     chosen = None
     if selection is None:
