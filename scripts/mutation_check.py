@@ -1073,6 +1073,10 @@ MUTANTS = [
            "gravity_model(robot, options.compliance, warn=False))",
            "gravity_model(robot, options.compliance, warn=True))",
            (T + "test_gravity_torques.py",)),
+    Mutant("simulate's warnings printed only", "calibkit/api/simulation.py",
+           "        summary[\"warnings\"] = [w for w in (worse_than_nominal(summary), "
+           "model_misfit(summary))", "        summary[\"warnings\"] = [w for w in ()",
+           (T + "test_simulate_robots.py",)),
 ]
 
 

@@ -22,6 +22,7 @@ from calibkit.identification.identify import IdentifyOptions
 from calibkit.identification.problem import CalibrationProblem
 from calibkit.io.json_files import json_text
 from calibkit.io.parameters_csv import format_parameters
+from calibkit.report.html import simulation_report
 from calibkit.robots import example_robot_data
 from calibkit.robots.irb6600 import TABLE_5_1_DEVIATIONS
 from calibkit.simulation import monte_carlo
@@ -453,6 +454,14 @@ def test_a_true_robot_the_model_cannot_represent_is_warned_of(tmp_path, capsys):
         assert ("its Cramer-Rao bound predicts" in err) is warned, err
         if warned:
             assert "errors the thesis model cannot represent" in err and "--model" in err
+        # summary.json and the report carry it too (it was printed only)
+        folder = tmp_path / model
+        summary = json.loads((folder / "summary.json").read_text())
+        assert len(summary["warnings"]) == (1 if warned else 0)
+        assert all("`model` complete" in w for w in summary["warnings"])
+        report = simulation_report(summary, (folder / "estimation_errors.csv").read_text(),
+                                   (folder / "rms.csv").read_text())
+        assert ("<h2>Warnings</h2>" in report) is warned
 
 
 def test_candidates_that_do_not_face_the_sensor_name_the_settings_own_field():

@@ -55,8 +55,13 @@ class Simulation:
         return worse_than_nominal(self.summary())
 
     def summary(self) -> dict:
-        """The content of summary.json."""
-        return simulation_summary(self.result)
+        """The content of summary.json; its ``warnings`` are what to look at in the run (a
+        selected set worse than the nominal robot, a true robot the model cannot represent),
+        one line each, as the command line prints them and report.html lists them."""
+        summary = simulation_summary(self.result)
+        summary["warnings"] = [w for w in (worse_than_nominal(summary), model_misfit(summary))
+                               if w is not None]
+        return summary
 
     def files(self, report: bool = True) -> dict[str, str]:
         """{file name: text} of the output folder of ``calibkit simulate``; without

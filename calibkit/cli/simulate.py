@@ -7,9 +7,7 @@ import numpy as np
 
 from calibkit.api.simulation import (
     SIMULATION_FILES,
-    model_misfit,
     simulate,
-    worse_than_nominal,
 )
 from calibkit.cli.command import CalibkitCommand
 from calibkit.cli.compliance_options import compliance_options, parse_gravity, parse_payload
@@ -159,7 +157,5 @@ def simulate_command(robot_spec, base, tip, noise, deviations, scale, n_candidat
     after = summary["rms_after"]
     click.echo(f"{noise}: validation RMS after calibration {after['position_mm']:.4f} mm "
                f"(initial {summary['rms_initial']['position_mm']:.3f} mm); wrote {out_dir}")
-    # of the summary just written, not a new one
-    for warning in (worse_than_nominal(summary), model_misfit(summary)):
-        if warning is not None:
-            click.echo(f"warning: {render_text(warning)}", err=True)
+    for warning in summary["warnings"]:  # of the summary just written, not a new one
+        click.echo(f"warning: {render_text(warning)}", err=True)

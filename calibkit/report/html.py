@@ -159,6 +159,7 @@ def simulation_report(summary: dict, errors_csv: str, rms_csv: str,
              f"{summary['n_poses_identification']} selected poses, "
              f"{summary['random_sets']['count']} random sets; validation on "
              f"{summary['n_poses_validation']} poses against the true poses.</p>",
+             warnings_section(summary.get("warnings") or []),
              "<h2>RMS pose errors on the validation poses (Table 5.6 layout)</h2>",
              _csv_table(rms_csv)]
     for title, image in (figures or {}).items():
