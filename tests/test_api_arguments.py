@@ -444,8 +444,9 @@ def test_accepted_values_are_handed_on_in_plain_form():
     assert workcell.self_collision is True and type(workcell.floor_z_m) is float
 
 
-def test_a_registration_object_is_its_transform(irb6600, joints):
-    """``registration=`` takes register()'s Registration as well as its SE3: the same fit."""
+def tracker_and_robot_frame_data(irb6600, joints):
+    """(robot_T_tracker, the IRB 6600's simulated poses in the robot frame, the same in a
+    tracker's frame 2 m away and turned)."""
     frame = pin.SE3(pin.rpy.rpyToMatrix(0.01, -0.02, 0.3), np.array([2.0, -0.5, 0.1]))
     robot_frame = ck.simulate_measurements(irb6600, joints, rng=np.random.default_rng(4))
     tracker_T_robot = frame.inverse()
@@ -453,6 +454,12 @@ def test_a_registration_object_is_its_transform(irb6600, joints):
                       positions=robot_frame.positions @ tracker_T_robot.rotation.T
                       + tracker_T_robot.translation,
                       rotations=tracker_T_robot.rotation @ robot_frame.rotations)
+    return frame, robot_frame, tracker
+
+
+def test_a_registration_object_is_its_transform(irb6600, joints):
+    """``registration=`` takes register()'s Registration as well as its SE3: the same fit."""
+    frame, robot_frame, tracker = tracker_and_robot_frame_data(irb6600, joints)
     points = {name: np.array(p) for name, p in
               (("A", (0.0, 0.0, 0.0)), ("B", (1.0, 0.0, 0.0)), ("C", (0.0, 1.0, 0.0)),
                ("D", (0.0, 0.0, 1.0)))}
@@ -471,13 +478,7 @@ def test_a_calibrations_own_robot_frame_data_are_not_registered_again(irb6600, j
     registered once are taken as they are by `rms` and with a known base, and refused with
     another registration. The registration and the result's arrays are the calibration's
     own: editing the caller's SE3, or an array it was handed, had changed the fit's RMS."""
-    frame = pin.SE3(pin.rpy.rpyToMatrix(0.01, -0.02, 0.3), np.array([2.0, -0.5, 0.1]))
-    robot_frame = ck.simulate_measurements(irb6600, joints, rng=np.random.default_rng(4))
-    tracker_T_robot = frame.inverse()
-    tracker = replace(robot_frame,
-                      positions=robot_frame.positions @ tracker_T_robot.rotation.T
-                      + tracker_T_robot.translation,
-                      rotations=tracker_T_robot.rotation @ robot_frame.rotations)
+    frame, robot_frame, tracker = tracker_and_robot_frame_data(irb6600, joints)
     given = pin.SE3(frame)
     fit = ck.identify(irb6600, tracker.subset(range(30)), registration=given,
                       validation=tracker.subset(range(30, len(tracker))))

@@ -112,17 +112,23 @@ def test_torques_are_minus_the_potential_gradient(name, setup):
     np.testing.assert_array_equal(copy.link_torques(q), gravity.link_torques(q))
 
 
-def test_base_frame_that_is_not_the_urdf_root(tmp_path):
-    """The IRB 120 under a rotated, raised world link: gravity given in the chain's base frame
-    gives the same torques as the original URDF (TIAGo's base is below its root too)."""
+def mounted_irb120(tmp_path, xyz: str, rpy: str) -> Robot:
+    """The IRB 120 under a world link, its base placed at ``xyz`` turned by ``rpy`` (URDF
+    origin texts): a mount the URDF states."""
     text = irb120.URDF_PATH.read_text().replace(
         '<robot name="abb_irb120_3_58">',
         '<robot name="abb_irb120_3_58">\n  <link name="world"/>\n  <joint name="mount" '
         'type="fixed"><parent link="world"/><child link="base_link"/>'
-        '<origin xyz="0.4 -0.2 1.5" rpy="2.5 -0.7 1.1"/></joint>')
+        f'<origin xyz="{xyz}" rpy="{rpy}"/></joint>')
     path = tmp_path / "mounted.urdf"
     path.write_text(text)
-    mounted = load_robot(str(path), "base_link", "tool0")
+    return load_robot(str(path), "base_link", "tool0")
+
+
+def test_base_frame_that_is_not_the_urdf_root(tmp_path):
+    """The IRB 120 under a rotated, raised world link: gravity given in the chain's base frame
+    gives the same torques as the original URDF (TIAGo's base is below its root too)."""
+    mounted = mounted_irb120(tmp_path, "0.4 -0.2 1.5", "2.5 -0.7 1.1")
     setup = ComplianceSetup(0.5, (0.0, 0.01, 0.05), gravity_direction_base=TILTED)
     q = random_joints(mounted, 5, seed=3)
     with pytest.warns(CalibkitWarning, match="turns the chain's base"):  # the next test's
@@ -144,14 +150,7 @@ def test_a_mount_the_urdf_states_is_named_when_the_gravity_is_not_its_own(tmp_pa
     import warnings
 
     for rpy, warned in (("0 1.5707963267948966 0", True), ("0 0 0.7", False)):
-        text = irb120.URDF_PATH.read_text().replace(
-            '<robot name="abb_irb120_3_58">',
-            '<robot name="abb_irb120_3_58">\n  <link name="world"/>\n  <joint name="mount" '
-            'type="fixed"><parent link="world"/><child link="base_link"/>'
-            f'<origin xyz="0 0 1" rpy="{rpy}"/></joint>')
-        path = tmp_path / "wall.urdf"
-        path.write_text(text)
-        robot = load_robot(str(path), "base_link", "tool0")
+        robot = mounted_irb120(tmp_path, "0 0 1", rpy)
         world_R_base = pin.rpy.rpyToMatrix(*(float(v) for v in rpy.split()))
         down = world_R_base.T @ np.array([0.0, 0.0, -1.0])
         with warnings.catch_warnings(record=True) as caught:
@@ -330,14 +329,7 @@ def test_a_fit_under_another_gravity_than_the_urdfs_mount_records_it(tmp_path):
     from calibkit.identification.compliance import ComplianceOptions
     from calibkit.identification.identify import IdentifyOptions
 
-    text = irb120.URDF_PATH.read_text().replace(
-        '<robot name="abb_irb120_3_58">',
-        '<robot name="abb_irb120_3_58">\n  <link name="world"/>\n  <joint name="mount" '
-        'type="fixed"><parent link="world"/><child link="base_link"/>'
-        '<origin xyz="0 0 1" rpy="0 1.5707963267948966 0"/></joint>')
-    path = tmp_path / "wall.urdf"
-    path.write_text(text)
-    robot = load_robot(str(path), "base_link", "tool0")
+    robot = mounted_irb120(tmp_path, "0 0 1", "0 1.5707963267948966 0")
     data = ck.simulate_measurements(robot, random_joints(robot, 40, seed=5),
                                     rng=np.random.default_rng(5))
     options = IdentifyOptions(model="thesis", compliance=ComplianceOptions(
