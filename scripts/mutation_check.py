@@ -1075,8 +1075,12 @@ MUTANTS = [
            (T + "test_gravity_torques.py",)),
     Mutant("simulate's warnings printed only", "calibkit/api/simulation.py",
            "        summary[\"warnings\"] = [w for w in (worse_than_nominal(summary), "
-           "model_misfit(summary))", "        summary[\"warnings\"] = [w for w in ()",
+           "model_misfit(summary),", "        summary[\"warnings\"] = [w for w in (None,",
            (T + "test_simulate_robots.py",)),
+    Mutant("simulate's mount note printed only", "calibkit/api/simulation.py",
+           "                                           None if gravity is None else "
+           "gravity.mount_note)", "                                           None)",
+           (T + "test_gravity_torques.py",)),
 ]
 
 

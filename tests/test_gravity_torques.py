@@ -341,3 +341,22 @@ def test_a_fit_under_another_gravity_than_the_urdfs_mount_records_it(tmp_path):
     fit = emitting(ck.identify, robot, data, options, base_known=True)
     assert sum("turns the chain's base base_link 90 deg" in w for w in fit.warnings) == 1
     assert any("turns the chain's base" in w for w in fit.summary()["warnings"])
+
+
+def test_a_simulation_under_another_gravity_than_the_urdfs_mount_records_it(tmp_path, capsys):
+    """simulate printed the mount note but left it out of summary.json's `warnings` and the
+    report; it is there now, and printed once."""
+    import json
+
+    from calibkit.cli import main
+
+    mounted_irb120(tmp_path, "0 0 1", "0 1.5707963267948966 0")
+    out = tmp_path / "sim"
+    assert main(["simulate", "--robot", str(tmp_path / "mounted.urdf"), "--base", "base_link",
+                 "--tip", "tool0", "--compliance", "all", "--candidates", "60", "--select",
+                 "20", "--random-sets", "2", "--out", str(out)]) == 0
+    err = capsys.readouterr().err
+    assert err.count("turns the chain's base") == 1, err
+    summary = json.loads((out / "summary.json").read_text())
+    assert sum("turns the chain's base" in w for w in summary["warnings"]) == 1
+    assert "turns the chain&#x27;s base" in (out / "report.html").read_text()

@@ -56,10 +56,13 @@ class Simulation:
 
     def summary(self) -> dict:
         """The content of summary.json; its ``warnings`` are what to look at in the run (a
-        selected set worse than the nominal robot, a true robot the model cannot represent),
-        one line each, as the command line prints them and report.html lists them."""
+        selected set worse than the nominal robot, a true robot the model cannot represent,
+        a URDF mount under another gravity), one line each, as the command line prints them
+        and report.html lists them."""
         summary = simulation_summary(self.result)
-        summary["warnings"] = [w for w in (worse_than_nominal(summary), model_misfit(summary))
+        gravity = self.result.space.gravity
+        summary["warnings"] = [w for w in (worse_than_nominal(summary), model_misfit(summary),
+                                           None if gravity is None else gravity.mount_note)
                                if w is not None]
         return summary
 

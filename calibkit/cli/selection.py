@@ -96,8 +96,7 @@ def sidecar_path(out_path: str) -> str:
     written under that name and the record beside it as NAME.json.json."""
     if out_path.lower().endswith(".json"):
         raise InputError(f"--out {out_path}: the joints are written as CSV, and the record "
-                         "beside them as the same name with .json; give a .csv name",
-                         file=out_path)
+                         "beside them as the same name with .json; give a .csv name")
     return (out_path[:-4] if out_path.endswith(".csv") else out_path) + ".json"
 
 

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import warnings
+
 import click
 import numpy as np
 
@@ -11,7 +13,6 @@ from calibkit.api.simulation import (
 )
 from calibkit.cli.command import CalibkitCommand
 from calibkit.cli.compliance_options import compliance_options, parse_gravity, parse_payload
-from calibkit.cli.errors import render_text
 from calibkit.cli.options import (
     input_files,
     measure_options,
@@ -21,7 +22,7 @@ from calibkit.cli.options import (
 )
 from calibkit.cli.progress import progress_bar
 from calibkit.cli.types import integer_range, number_range
-from calibkit.errors import InputError
+from calibkit.errors import CalibkitWarning, InputError
 from calibkit.identification.compliance import compliance_joints
 from calibkit.identification.models import MODELS
 from calibkit.identification.solvers import SOLVERS
@@ -158,4 +159,4 @@ def simulate_command(robot_spec, base, tip, noise, deviations, scale, n_candidat
     click.echo(f"{noise}: validation RMS after calibration {after['position_mm']:.4f} mm "
                f"(initial {summary['rms_initial']['position_mm']:.3f} mm); wrote {out_dir}")
     for warning in summary["warnings"]:  # of the summary just written, not a new one
-        click.echo(f"warning: {render_text(warning)}", err=True)
+        warnings.warn(warning, CalibkitWarning, stacklevel=1)  # each once, as every warning

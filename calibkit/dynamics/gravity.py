@@ -45,7 +45,7 @@ def mount_note(world_R_base: np.ndarray, gravity_direction_base, base_name: str)
         return None
     return (f"the URDF turns the chain's base {base_name} {tilt:.3g} deg from its root frame "
             f"(a mount), and the gravity used ({', '.join(f'{v:.3g}' for v in used)} in the "
-            f"base frame; floor by default) is {angle:.3g} deg from the root's -z "
+            f"base frame) is {angle:.3g} deg from the root's -z "
             f"({', '.join(f'{v:.3g}' for v in down_base)} in the base frame): if the "
             "URDF's root is level, give that gravity (`gravity`)")
 
