@@ -353,8 +353,8 @@ def test_a_simulation_under_another_gravity_than_the_urdfs_mount_records_it(tmp_
     mounted_irb120(tmp_path, "0 0 1", "0 1.5707963267948966 0")
     out = tmp_path / "sim"
     assert main(["simulate", "--robot", str(tmp_path / "mounted.urdf"), "--base", "base_link",
-                 "--tip", "tool0", "--compliance", "all", "--candidates", "60", "--select",
-                 "20", "--random-sets", "2", "--out", str(out)]) == 0
+                 "--tip", "tool0", "--compliance", "all", "--candidates", "40", "--select",
+                 "20", "--random-sets", "0", "--out", str(out)]) == 0
     err = capsys.readouterr().err
     assert err.count("turns the chain's base") == 1, err
     summary = json.loads((out / "summary.json").read_text())

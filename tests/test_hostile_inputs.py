@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 import os
 import re
+import shutil
 import signal
 import subprocess
 import sys
@@ -1091,7 +1092,11 @@ w, fifo, out = sys.argv[1:]
 for arguments in (["identify", "--measurements", f"{w}/sel.csv", "--registration", fifo],
                   ["fk", "--joints", fifo], ["identifiability", "--robot", fifo, "--base",
                                              "base_link", "--tip", "tool"],
-                  ["fk", "--joints", f"{w}/j.csv", "--parameters", fifo]):
+                  ["fk", "--joints", f"{w}/j.csv", "--parameters", fifo],
+                  # a FIFO as the parameters.json beside a parameters file (it was read
+                  # without a look, and fk waited for a writer)
+                  ["fk", "--joints", f"{w}/j.csv", "--parameters", fifo[:-len("pipe.urdf")]
+                   + "fit/parameters.csv"]):
     print("status", main([*arguments, "--out", out]), flush=True)
 """
 
@@ -1102,13 +1107,18 @@ def test_a_fifo_as_an_input_is_refused_not_waited_on(workspace, tmp_path):
     would block until something writes, and an input is read twice (its hash)."""
     fifo = tmp_path / "pipe.urdf"  # the suffix --robot asks of a URDF; the others take it
     os.mkfifo(fifo)
+    (tmp_path / "fit").mkdir()
+    shutil.copy(workspace / "id" / "parameters.csv", tmp_path / "fit" / "parameters.csv")
+    os.mkfifo(tmp_path / "fit" / "parameters.json")
     process = subprocess.run([sys.executable, "-c", FIFO_INPUTS, str(workspace), str(fifo),
                               str(tmp_path / "out")], capture_output=True, text=True,
                              timeout=120)
-    assert process.stdout.split() == ["status", "2"] * 4
+    assert process.stdout.split() == ["status", "2"] * 5
     lines = process.stderr.splitlines()
-    assert lines == [f"error: {fifo}: is a FIFO, expected a {kind} file"
-                     for kind in ("JSON", "CSV", "URDF", "CSV")]  # a parameters file too
+    assert lines == [f"error: {path}: is a FIFO, expected a {kind} file"
+                     for path, kind in ((fifo, "JSON"), (fifo, "CSV"), (fifo, "URDF"),
+                                        (fifo, "CSV"),  # a parameters file too
+                                        (tmp_path / "fit" / "parameters.json", "JSON"))]
     assert not (tmp_path / "out").exists()
 
 
@@ -1593,20 +1603,3 @@ def test_a_negative_compliance_within_its_error_and_a_stale_record(workspace, tm
             assert warned in err
         assert "no parameters.json beside it records the gravity direction" in err
 
-
-def test_a_fifo_as_the_parameters_record_is_refused_not_waited_on(workspace, tmp_path):
-    """The parameters.json beside a parameters file was read without looking: a FIFO there
-    made fk wait for a writer forever."""
-    import shutil
-
-    folder = tmp_path / "fit"
-    folder.mkdir()
-    shutil.copy(workspace / "id" / "parameters.csv", folder / "parameters.csv")
-    os.mkfifo(folder / "parameters.json")
-    process = subprocess.run([sys.executable, "-m", "calibkit", "fk", "--parameters",
-                              str(folder / "parameters.csv"), "--joints",
-                              str(workspace / "j.csv"), "--out", str(tmp_path / "o.csv")],
-                             capture_output=True, text=True, timeout=120)
-    assert process.returncode == 2, process.stderr
-    assert process.stderr == f"error: {folder / 'parameters.json'}: is a FIFO, expected a " \
-                             "JSON file\n"
