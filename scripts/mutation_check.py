@@ -683,7 +683,7 @@ MUTANTS = [
            "                    click.echo(text, err=True)",
            "                    pass", (T + "test_compliance_kinematics.py",)),
     Mutant("read_compliance silent of a gravity against the mount", "calibkit/api/kinematics.py",
-           "    angle = None if given is None else gravity_change_deg(record, direction)",
+           "    angle = None if given is None else gravity_change_deg(record.gravity, direction)",
            "    angle = None", (T + "test_compliance_kinematics.py",)),
     Mutant("candidates face the IRB 6600's sensor for every robot", "calibkit/api/poses.py",
            "    location = mm_to_m(np.array(default_sensor_mm(robot))) if sensor_m is None",

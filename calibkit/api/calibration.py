@@ -49,7 +49,7 @@ from calibkit.identification.validation_outliers import (
     ValidationOutliers,
     validation_outliers,
 )
-from calibkit.io.parameters_record import CalibrationRecord, gravity_change_deg
+from calibkit.io.parameters_record import gravity_change_deg
 from calibkit.kinematics.compliant import CompliantModel, calibrated_model
 from calibkit.measurements import MeasurementKind, MeasurementSet
 from calibkit.model.base_fold import (
@@ -275,8 +275,7 @@ class Calibration:
         if setup is not None:
             instance("setup", setup, ComplianceSetup)
             identified = self.options.compliance.setup.gravity_direction_base
-            angle = gravity_change_deg(CalibrationRecord(gravity=np.asarray(identified)),
-                                       setup.gravity_direction_base)
+            angle = gravity_change_deg(identified, setup.gravity_direction_base)
             if angle is not None:
                 warnings.warn(f"`setup`'s gravity {tuple(setup.gravity_direction_base)} is "
                               f"{angle:.3g} deg from the direction the compliances were "

@@ -76,7 +76,7 @@ def read_compliance(path: str | Path, robot: Robot, *, payload_mass_kg: float,
         return None
     warn_of_compliances_at_use(rows.values, robot.chain.joint_types, path,
                                record.gravity is not None, given is not None, rows.std_errors)
-    angle = None if given is None else gravity_change_deg(record, direction)
+    angle = None if given is None else gravity_change_deg(record.gravity, direction)
     if angle is not None:
         warnings.warn(f"`gravity` {given} is {angle:.3g} deg from the direction the "
                       f"compliances were identified with ({record.gravity} in the base frame, "

@@ -116,7 +116,7 @@ def _compliance_under(robot: Robot, parameters_path: str | None, payload_text: s
                                record.gravity is not None, gravity_text is not None,
                                rows.std_errors)
     if gravity_text is not None and recorded is not None:
-        angle = gravity_change_deg(record, np.asarray(setup.gravity_direction_base))
+        angle = gravity_change_deg(recorded, setup.gravity_direction_base)
         if angle is not None:
             click.echo(f"warning: --gravity {gravity_text} is {angle:.3g} deg from the "
                        f"direction the compliances were identified with ({_vector(recorded)} "

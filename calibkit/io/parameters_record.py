@@ -168,14 +168,15 @@ def _unit_direction(value: object) -> np.ndarray | None:
 GRAVITY_CHANGE_DEG = 1.0
 
 
-def gravity_change_deg(record: CalibrationRecord, direction: Sequence[float] | np.ndarray
-                       ) -> float | None:
-    """The angle (deg) between a gravity ``direction`` at use (base frame) and the one the
-    compliances were identified with, when it exceeds GRAVITY_CHANGE_DEG; None otherwise or
-    when none is recorded."""
-    if record.gravity is None:
+def gravity_change_deg(identified: Sequence[float] | np.ndarray | None,
+                       direction: Sequence[float] | np.ndarray) -> float | None:
+    """The angle (deg) between a gravity ``direction`` at use (base frame) and the
+    ``identified`` one the compliances were identified with (a record's ``gravity``, a
+    calibration's setup), when it exceeds GRAVITY_CHANGE_DEG; None otherwise or when none
+    is known."""
+    if identified is None:
         return None
-    given = np.asarray(direction, dtype=float)
-    given = given / np.linalg.norm(given)
-    angle = float(np.degrees(np.arccos(np.clip(given @ record.gravity, -1.0, 1.0))))
+    given, known = (np.asarray(v, dtype=float) for v in (direction, identified))
+    cosine = (given / np.linalg.norm(given)) @ (known / np.linalg.norm(known))
+    angle = float(np.degrees(np.arccos(np.clip(cosine, -1.0, 1.0))))
     return angle if angle > GRAVITY_CHANGE_DEG else None
