@@ -1081,6 +1081,21 @@ MUTANTS = [
            "                                           None if gravity is None else "
            "gravity.mount_note)", "                                           None)",
            (T + "test_gravity_torques.py",)),
+    Mutant("tasks without here still run here", "calibkit/simulation/parallel.py",
+           "while here and (k := _take(queue, from_end=False))",
+           "while (k := _take(queue, from_end=False))",
+           (T + "test_simulate_robots.py",)),
+    Mutant("without here one worker fewer", "calibkit/simulation/parallel.py",
+           "(1 if here or jobs == 1 else 0)", "1",
+           (T + "test_simulate_robots.py",)),
+    Mutant("chunks taken before a worker has started", "calibkit/simulation/parallel.py",
+           "queue and not wait([started], 0.01).done", "False",
+           (T + "test_simulate_robots.py",)),
+    Mutant("the plots preloaded without a report", "calibkit/cli/early_workers.py",
+           "report = not flags or flags[-1] == \"--report\"", "report = True",
+           (T + "test_early_workers.py",)),
+    Mutant("the figures drawn here with --jobs", "calibkit/report/figures.py",
+           "jobs, here=False)", "jobs)", (T + "test_report_figures.py",)),
 ]
 
 

@@ -4,7 +4,9 @@ the picture of its own plot, the same bytes whether one or two processes draw th
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
+from calibkit.report import figures
 from calibkit.report.figures import simulation_figures
 from calibkit.visual import plots
 
@@ -15,9 +17,8 @@ SUMMARY = {"selection_history": [{"index": 1.0, "step": "initial"},
            "ssq_history": [900.0, 31.0, 30.9]}
 
 
-def test_figures_come_in_the_reports_order_each_from_its_plot():
-    before, after = np.linspace(1.0, 5.0, 40), np.linspace(0.01, 0.2, 40)
-    expected = {
+def expected_figures(before, after):
+    return {
         "Observability index during pose selection (Figure A.10)":
             plots.observability_history(SUMMARY["selection_history"]),
         "Sum of squares per iteration (selected set)":
@@ -28,7 +29,21 @@ def test_figures_come_in_the_reports_order_each_from_its_plot():
         "Position errors on the validation poses (selected set)":
             plots.errors_before_after(before, after),
     }
+
+
+def test_figures_come_in_the_reports_order_each_from_its_plot():
+    before, after = np.linspace(1.0, 5.0, 40), np.linspace(0.01, 0.2, 40)
+    expected = expected_figures(before, after)
     for jobs in (1, 2):
         drawn = simulation_figures(SUMMARY, ERRORS_CSV, before, after, jobs)
         assert list(drawn) == list(expected)
         assert drawn == expected, jobs
+
+
+def test_with_jobs_the_workers_draw_every_figure(monkeypatch):
+    """With --jobs this process draws none (it has not imported matplotlib; the workers'
+    server of `simulate --jobs N` has): the plots fail here, the figures still come."""
+    before, after = np.linspace(1.0, 5.0, 40), np.linspace(0.01, 0.2, 40)
+    expected = expected_figures(before, after)
+    monkeypatch.setattr(figures, "_plots", lambda: pytest.fail("a figure drawn here"))
+    assert simulation_figures(SUMMARY, ERRORS_CSV, before, after, 2) == expected

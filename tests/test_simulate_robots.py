@@ -27,7 +27,7 @@ from calibkit.robots import example_robot_data
 from calibkit.robots.irb6600 import TABLE_5_1_DEVIATIONS
 from calibkit.simulation import monte_carlo
 from calibkit.simulation.deviations import error_parameters
-from calibkit.simulation.monte_carlo import random_set_rows
+from calibkit.simulation.monte_carlo import SetTask, random_set_rows
 from calibkit.simulation.parallel import _take_chunk, run_tasks
 from calibkit.workflows.simulate import (
     SimulationSettings,
@@ -85,12 +85,22 @@ def test_jobs_give_the_same_bytes_as_one_process(tmp_path, robot, extra):
         assert report_images(runs[jobs]) == report_images(runs["1"])
 
 
-def test_worker_processes_compute_the_same_sets():
-    """With --jobs 2 a worker process really computes sets (a fork server already running,
-    so it starts at once), and every table and the summary are those of one process."""
+def test_worker_processes_compute_the_same_sets(monkeypatch):
+    """With --jobs 2 a worker process really computes sets, and every table and the summary
+    are those of one process. (A worker takes tasks only once it has started, and the fork
+    server some other test started may lack the sets' modules, which the worker then imports
+    first: this process is slowed by 50 ms a set, so that the worker joins.)"""
     run_tasks(None, [lambda_free] * 3, jobs=2)  # start the fork server
     settings = SimulationSettings(noise="N2", candidates=100, select=20, random_sets=20)
-    serial, parallel = run_simulation(settings), run_simulation(settings, jobs=2)
+    serial = run_simulation(settings)
+    identify_set = SetTask.__call__
+
+    def slowly(task, context):
+        time.sleep(0.05)
+        return identify_set(task, context)
+
+    monkeypatch.setattr(SetTask, "__call__", slowly)  # here only: a worker imports its own
+    parallel = run_simulation(settings, jobs=2)
     assert serial.processes == 1 and parallel.processes == 2
     for table in (estimation_errors_csv, rms_csv, candidates_csv):
         assert table(parallel) == table(serial)
@@ -356,6 +366,12 @@ class Numbered:
         return self.k * self.k
 
 
+class Slower(Numbered):
+    def __call__(self, context):
+        time.sleep(0.02)
+        return self.k * self.k
+
+
 class Dying(Failing):
     def __call__(self, context):
         if os.getpid() == self.caller:
@@ -392,6 +408,40 @@ def test_chunks_of_tasks_come_back_in_the_order_of_the_tasks():
     outcomes = run_tasks(None, [Numbered(k) for k in range(60)], jobs=2)
     assert [o.value for o in outcomes] == [k * k for k in range(60)]
     assert len({o.process_id for o in outcomes}) == 2
+
+
+def test_without_here_the_workers_run_every_task():
+    """``here=False``: jobs workers run the tasks (the report's figures, whose plots this
+    process has not imported), in order, and this process none."""
+    run_tasks(None, [lambda_free] * 3, jobs=2)  # start the fork server
+    outcomes = run_tasks(None, [Slower(k) for k in range(12)], jobs=2, here=False)
+    assert [o.value for o in outcomes] == [k * k for k in range(12)]
+    processes = {o.process_id for o in outcomes}
+    assert os.getpid() not in processes and len(processes) == 2  # 12 x 20 ms: both work
+    # one process: here regardless
+    assert {o.process_id for o in run_tasks(None, [Numbered(1)] * 3, jobs=1, here=False)} \
+        == {os.getpid()}
+
+
+def _slowly_rebuilt():
+    time.sleep(0.6)
+
+
+class SlowToStart:
+    """A context that takes 0.6 s to arrive in a worker (a worker still importing)."""
+
+    def __reduce__(self):
+        return _slowly_rebuilt, ()
+
+
+def test_no_task_waits_for_a_worker_that_has_not_started():
+    """Tasks this process can run before a worker has started stay here: 20 tasks of 2 ms,
+    a worker that needs 0.6 s to start, every task run here (before the start was awaited,
+    the first chunks went to the worker at once and waited for it)."""
+    run_tasks(None, [lambda_free] * 3, jobs=2)  # start the fork server
+    outcomes = run_tasks(SlowToStart(), [Numbered(k) for k in range(20)], jobs=2)
+    assert [o.value for o in outcomes] == [k * k for k in range(20)]
+    assert {o.process_id for o in outcomes} == {os.getpid()}
 
 
 def test_bad_options_are_exit_2(tmp_path, capsys):

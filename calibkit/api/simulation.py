@@ -116,8 +116,9 @@ def simulate(settings: SimulationSettings | None = None, *, robot: Robot | None 
             robot = load_robot(settings.robot, settings.base, settings.tip)
         settings, true_values = deviations_of_file(settings, robot)
     if resolve_jobs(jobs) > 1 and settings.random_sets > 0:
-        # the workers' server imports what the sets and the figures need (not the plots:
-        # calibkit.cli.early_workers says why), from now on
+        # the workers' server imports what the sets and the figures need, from now on; not
+        # the plots (matplotlib), which would make the worker join the sets 0.25 s later
+        # while a script may draw no report: the workers that draw import them then
         start_worker_server([SetTask.__module__, FigureTask.__module__])
     return Simulation(run_simulation(settings, progress=progress, jobs=jobs,
                                      true_values=true_values, robot=robot), jobs)

@@ -14,11 +14,14 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 # the modules of the tasks of `simulate` (the random sets, the report's figures), which the
-# fork server preloads. Not matplotlib's plots: they would make the server import for 0.73 s
-# instead of 0.47 s, and the worker join the random sets 0.2 s after they start (a third
-# of them at 100 sets); a worker that draws a figure imports them then, while this process
-# imports them for its own figures
+# fork server preloads; with a report, matplotlib's plots too: the workers draw the figures,
+# and this process (which does not import matplotlib) waits for them (report/figures.py).
+# The server then takes 0.75 s to import instead of 0.5 s and the worker joins the random
+# sets later, but nobody imports matplotlib once the sets are done: in
+# scripts/bench_simulate.py, --jobs 2 went from 1.02x to 1.15x at 100 sets, 1.25x to 1.32x
+# at 400
 SIMULATION_TASK_MODULES = ("calibkit.simulation.monte_carlo", "calibkit.report.figures")
+PLOTTING_MODULE = "calibkit.visual.plots"
 
 
 def requested_jobs(argv: Sequence[str]) -> int | None:
@@ -42,6 +45,14 @@ def requested_jobs(argv: Sequence[str]) -> int | None:
     return int(text) if text is not None and text.isascii() and text.isdigit() else None
 
 
+def preloaded_modules(argv: Sequence[str]) -> tuple[str, ...]:
+    """What the fork server of the ``simulate`` command line ``argv`` imports: the tasks'
+    modules, and the plots unless it says ``--no-report`` (``--report`` after it wins)."""
+    flags = [arg for arg in argv if arg in ("--report", "--no-report")]
+    report = not flags or flags[-1] == "--report"
+    return SIMULATION_TASK_MODULES + ((PLOTTING_MODULE,) if report else ())
+
+
 def start_workers_early(argv: Sequence[str]) -> None:
     """Start the fork server of ``simulate --jobs N`` now if ``argv`` asks for more than one
     process (``--jobs 0``: one per core)."""
@@ -52,6 +63,6 @@ def start_workers_early(argv: Sequence[str]) -> None:
 
     try:
         if resolve_jobs(jobs) > 1:
-            start_worker_server(SIMULATION_TASK_MODULES)
+            start_worker_server(preloaded_modules(argv))
     except Exception:  # noqa: BLE001 - only a head start: the sets start the server again
         pass  # and report what stops it as one line, with the command's other errors

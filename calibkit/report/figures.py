@@ -3,7 +3,8 @@
 The plots (:mod:`calibkit.visual.plots`, matplotlib: most of a second to import) are imported
 where a figure is drawn, so that a command that draws none (``register``,
 ``identifiability``, ``view``, ``simulate --no-report``) does not wait for them, nor the fork
-server of ``simulate --jobs N``: a worker that draws imports them then."""
+server of ``simulate --jobs N`` when it runs without a report: a worker that draws imports
+them then."""
 
 from __future__ import annotations
 
@@ -94,10 +95,11 @@ def simulation_figures(summary: dict, errors_csv: str, before_mm: np.ndarray,
         "Position errors on the validation poses (selected set)":
             FigureTask("errors_before_after", (before_mm, after_mm)),
     }
-    # the two slow figures at the ends: this process takes tasks from the front, a worker
-    # from the back
+    # the two slow figures at the ends (the workers take chunks from both). With jobs > 1
+    # this process draws none: it would import matplotlib for its share (0.3 s), while the
+    # workers' fork server of `simulate --jobs N` has imported it (cli/early_workers.py)
     titles = list(tasks)
     order = [titles[k] for k in (2, 0, 1, 3)]
-    outcomes = run_tasks(None, [tasks[title] for title in order], jobs)
+    outcomes = run_tasks(None, [tasks[title] for title in order], jobs, here=False)
     drawn = {title: outcome.value for title, outcome in zip(order, outcomes)}
     return {title: drawn[title] for title in titles}

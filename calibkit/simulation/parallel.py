@@ -6,7 +6,9 @@ the calling process and ``jobs - 1`` worker processes share the work: the worker
 context once (when they start) and take tasks from the end of the list, a shrinking share
 at a time (a share of what is left: few crossings between processes, small last shares),
 while this process takes them one by one from the front, so the tasks start at once, before
-the workers have finished importing. Workers come from the ``forkserver`` start method
+the workers have finished importing (no chunk leaves before a worker has started). Tasks
+whose modules this process has not imported can go to ``jobs`` workers alone (``here``
+False) while it waits. Workers come from the ``forkserver`` start method
 where the platform has it (the server imports the task modules once; every later pool forks
 from it), else ``spawn``: both are safe with Pinocchio and with BLAS thread pools, unlike a
 plain ``fork``. Every process runs its BLAS with one thread (threadpoolctl), so ``jobs``
@@ -98,6 +100,10 @@ def _portable(error: CalibkitError) -> CalibkitError:
         return kind(str(error))
 
 
+def _started() -> None:
+    """Nothing: done once a worker has started."""
+
+
 def _run_in_worker(chunk: tuple[Task, ...]) -> list[TaskOutcome]:
     try:
         return [_timed(task, _WORKER_CONTEXT) for task in chunk]
@@ -106,10 +112,13 @@ def _run_in_worker(chunk: tuple[Task, ...]) -> list[TaskOutcome]:
 
 
 def run_tasks(context: Any, tasks: Sequence[Task], jobs: int = 1,
-              on_done: Callable[[int], None] | None = None) -> list[TaskOutcome]:
+              on_done: Callable[[int], None] | None = None,
+              here: bool = True) -> list[TaskOutcome]:
     """The outcome of each task, in the order of ``tasks``; ``on_done(k)`` is called in this
     process as task k finishes. ``context`` and the tasks must pickle when ``jobs`` > 1. An
-    error of any task is raised here (the remaining tasks are dropped)."""
+    error of any task is raised here (the remaining tasks are dropped). Without ``here``,
+    this process runs none of them when ``jobs`` > 1 (``jobs`` workers do, while it waits:
+    for tasks whose modules it has not imported and the workers' server has)."""
     jobs = resolve_jobs(jobs)
     results: list[TaskOutcome | None] = [None] * len(tasks)
 
@@ -119,14 +128,14 @@ def run_tasks(context: Any, tasks: Sequence[Task], jobs: int = 1,
             on_done(k)
 
     queue = deque(range(len(tasks)))
-    workers = min(jobs, len(tasks)) - 1
+    workers = min(jobs, len(tasks)) - (1 if here or jobs == 1 else 0)
     with threadpool_limits(limits=1):
         if workers < 1:
             while queue:
                 k = queue.popleft()
                 finished(k, _timed(tasks[k], context))
         else:
-            _share(context, tasks, workers, queue, finished)
+            _share(context, tasks, workers, queue, finished, here)
     done = [r for r in results if r is not None]
     if len(done) != len(tasks):
         raise NumericalError(f"only {len(done)} of {len(tasks)} tasks came back from the "
@@ -215,13 +224,14 @@ def _take(queue: deque[int], from_end: bool) -> int | None:
 
 
 def _share(context: Any, tasks: Sequence[Task], workers: int, queue: deque[int],
-           finished: Callable[[int, TaskOutcome], None]) -> None:
-    """This process and ``workers`` worker processes run the tasks of ``queue``.
+           finished: Callable[[int, TaskOutcome], None], here: bool = True) -> None:
+    """This process (if ``here``) and ``workers`` worker processes run the tasks of ``queue``.
 
     A feeder thread starts the workers (that blocks until a worker has its context, and for a
-    fork server until the server has imported its modules) and keeps two chunks per worker in
-    flight, taken from the end of the queue (:func:`_take_chunk`); this thread takes tasks
-    from the front, runs them, and collects the workers' outcomes between its own."""
+    fork server until the server has imported its modules), waits until one has started, and
+    keeps two chunks per worker in flight, taken from the end of the queue
+    (:func:`_take_chunk`); this thread takes tasks from the front, runs them, and collects the
+    workers' outcomes between its own."""
     context_type = start_worker_server(task_modules(tasks))
     pool = ProcessPoolExecutor(workers, mp_context=context_type, initializer=_init_worker,
                                initargs=(context,))
@@ -233,6 +243,11 @@ def _share(context: Any, tasks: Sequence[Task], workers: int, queue: deque[int],
     def feed() -> None:
         in_flight: dict[Future, list[int]] = {}
         try:
+            started = pool.submit(_started)
+            # no chunk leaves the queue before a worker has started: a worker still
+            # importing would hold tasks this process could have run meanwhile
+            while not stop.is_set() and queue and not wait([started], 0.01).done:
+                pass
             while not stop.is_set():
                 while len(in_flight) < 2 * workers:
                     chunk = _take_chunk(queue, CHUNKS_PER_PROCESS * (workers + 1))
@@ -264,14 +279,19 @@ def _share(context: Any, tasks: Sequence[Task], workers: int, queue: deque[int],
                                  "`jobs` = 1") from failures[0]
 
     feeder = threading.Thread(target=feed, daemon=True)
+    all_done = False
     try:
         feeder.start()
-        while (k := _take(queue, from_end=False)) is not None:
+        while here and (k := _take(queue, from_end=False)) is not None:
             finished(k, _timed(tasks[k], context))
             collect()
         feeder.join()
         collect()
+        all_done = True
     finally:
         stop.set()
         feeder.join()
-        pool.shutdown(wait=True, cancel_futures=True)
+        # every outcome is in: no waiting for a worker still starting up (it ends once it
+        # has; the interpreter waits for it at exit); after an error, the workers are
+        # ended before it is reported
+        pool.shutdown(wait=not all_done, cancel_futures=True)
