@@ -1096,6 +1096,13 @@ MUTANTS = [
            (T + "test_early_workers.py",)),
     Mutant("the figures drawn here with --jobs", "calibkit/report/figures.py",
            "jobs, here=False)", "jobs)", (T + "test_report_figures.py",)),
+    Mutant("a config's value named by its flag", "calibkit/cli/errors.py",
+           "return text if named == text else f\"{config.path}: [{config.command}] {named}\"",
+           "return text", (T + "test_hostile_inputs.py",)),
+    Mutant("a command line value named by the config's key", "calibkit/cli/app.py",
+           "                    if ctx.get_parameter_source(str(parameter.name))\n"
+           "                    is click.core.ParameterSource.DEFAULT_MAP\n",
+           "", (T + "test_hostile_inputs.py",)),
 ]
 
 

@@ -149,6 +149,30 @@ def test_config_values_that_click_would_not_check(config, expected, workspace, t
     assert not (tmp_path / "id").exists()
 
 
+@pytest.mark.parametrize("config, arguments, expected", [
+    ('[simulate]\nnoise = "N7"\n', [], "{path}: [simulate] noise takes N1, N2, N3"),
+    ('[simulate]\nmarker = [[1, 2]]\nmeasure = "position"\n', [],
+     "{path}: [simulate] marker takes X,Y,Z (three numbers), got '1,2'"),
+    # the file's scale, the default deviations: the key and the flag
+    ('[simulate]\nscale = "1,2"\n', [],
+     "{path}: [simulate] scale goes with random --deviations, not with 'thesis'"),
+    ('[simulate]\ndeviations = "thesis"\n', ["--scale", "1,2"],
+     "{path}: [simulate] --scale goes with random deviations, not with 'thesis'"),
+    # the command line's value wins, and is named by its flag
+    ('[simulate]\nnoise = "N2"\n', ["--noise", "N8"], "error: --noise takes N1, N2, N3"),
+])
+def test_values_the_command_checks_name_the_configs_key(config, arguments, expected, tmp_path,
+                                                          capsys):
+    """A value the command itself refuses (not click's type check) is named by the config
+    file and the key the user wrote, not by a flag the user never typed."""
+    path = tmp_path / "run.toml"
+    path.write_text(config)
+    status, err = run(["--config", path, "simulate", *arguments, "--out", tmp_path / "o"],
+                      capsys)
+    assert status == 2 and one_error_line(err) and expected.format(path=path) in err, err
+    assert not (tmp_path / "o").exists()
+
+
 def test_a_config_that_is_not_a_regular_file(tmp_path, capsys):
     """A FIFO would block the read for ever."""
     fifo = tmp_path / "run.toml"

@@ -46,7 +46,7 @@ def browser():
     driver.quit()
 
 
-def load(driver, path, settle_s=3.0, stable_s=0.5, poll_s=0.25):
+def load(driver, path, settle_s=3.0, stable_s=0.3, poll_s=0.1):
     """A screenshot of the page once it has stopped changing (the same picture for
     ``stable_s``; at most ``2 settle_s`` in all) and its SEVERE console entries. (The first
     screenshot already waits until the page's scripts have built the scene: 2.7 s for the
@@ -58,7 +58,7 @@ def load(driver, path, settle_s=3.0, stable_s=0.5, poll_s=0.25):
     return screenshot, errors
 
 
-def stable_screenshot(driver, settle_s=3.0, stable_s=0.5, poll_s=0.25):
+def stable_screenshot(driver, settle_s=3.0, stable_s=0.3, poll_s=0.1):
     """The page's picture once it has not changed for ``stable_s`` (at most ``2 settle_s``)."""
     started, previous, same_since = time.monotonic(), None, None
     while time.monotonic() - started < 2 * settle_s:

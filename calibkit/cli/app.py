@@ -4,18 +4,19 @@ error into one ``error:`` line and an exit status."""
 from __future__ import annotations
 
 import contextlib
+import functools
 import importlib
 import sys
 import warnings
-from collections.abc import Iterator
-from typing import TextIO, cast
+from collections.abc import Callable, Iterator
+from typing import Any, TextIO, cast
 
 import click
 import numpy
 
 from calibkit.blas_threads import single_blas_thread
 from calibkit.cli.config import load_default_map
-from calibkit.cli.errors import one_line, render, render_text
+from calibkit.cli.errors import ConfigKeys, ConfiguredOptionError, one_line, render, render_text
 from calibkit.errors import CalibkitError, CalibkitWarning
 
 # command name -> (module, attribute, one line for `calibkit --help`): a command's module
@@ -61,13 +62,39 @@ class LazyGroup(click.Group):
         if name not in COMMANDS:
             return None
         module, attribute, _ = COMMANDS[name]
-        return cast(click.Command, getattr(importlib.import_module(module), attribute))
+        command = cast(click.Command, getattr(importlib.import_module(module), attribute))
+        if "invoke" not in vars(command):  # once per command object
+            command.invoke = _naming_config_keys(command.invoke)  # type: ignore[method-assign,assignment]
+        return command
 
     def format_commands(self, ctx: click.Context, formatter: click.HelpFormatter) -> None:
         """The "Commands" section of ``calibkit --help`` from :data:`COMMANDS`, as click
         writes it, without importing a command."""
         with formatter.section("Commands"):
             formatter.write_dl([(name, COMMANDS[name][2]) for name in self.list_commands(ctx)])
+
+
+def _naming_config_keys(invoke: Callable[[click.Context], Any]) -> Callable[[click.Context], Any]:
+    """A command's ``invoke`` whose library errors name the options that the ``--config``
+    file set by the file and key, not by a flag the user never typed."""
+    @functools.wraps(invoke)
+    def invoke_naming_config_keys(ctx: click.Context) -> Any:
+        try:
+            return invoke(ctx)
+        except CalibkitError as error:
+            root = ctx.find_root()
+            path = root.meta.get("calibkit.config")
+            if path is None:
+                raise
+            written = root.meta.get("calibkit.config_keys", {}).get(ctx.info_name, {})
+            keys = {option: written.get(str(parameter.name), str(parameter.name))
+                    for parameter in ctx.command.params
+                    if ctx.get_parameter_source(str(parameter.name))
+                    is click.core.ParameterSource.DEFAULT_MAP
+                    for option in (*parameter.opts, *parameter.secondary_opts)}
+            raise ConfiguredOptionError(error, ConfigKeys(path, str(ctx.info_name), keys)) \
+                from error
+    return invoke_naming_config_keys
 
 
 @click.group(cls=LazyGroup, context_settings={"help_option_names": ["-h", "--help"]})
@@ -79,7 +106,9 @@ def cli(ctx: click.Context, config_path: str | None) -> None:
     """Kinematic calibration of industrial robots (modified DH / Hayati)."""
     ctx.meta["calibkit.config"] = config_path
     if config_path is not None:
-        ctx.default_map = load_default_map(config_path, cli)
+        keys: dict[str, dict[str, str]] = {}
+        ctx.meta["calibkit.config_keys"] = keys
+        ctx.default_map = load_default_map(config_path, cli, keys)
 
 
 def run(argv: list[str] | None = None) -> int:
@@ -108,6 +137,9 @@ def run(argv: list[str] | None = None) -> int:
     except CalibkitError as exc:
         click.echo(f"error: {render(exc)}", err=True)
         return exc.exit_status
+    except ConfiguredOptionError as exc:
+        click.echo(f"error: {render(exc.error, exc.config)}", err=True)
+        return exc.error.exit_status
     except OSError as exc:  # the file system refused (unwritable place, name too long, ...)
         where = f"{exc.filename}: " if exc.filename else ""
         click.echo(f"error: {one_line(where + (exc.strerror or str(exc)))}", err=True)

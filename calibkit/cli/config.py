@@ -28,9 +28,12 @@ from calibkit.errors import InputError
 from calibkit.io.files import check_input_file
 
 
-def load_default_map(path: str, group: click.Group) -> dict:
+def load_default_map(path: str, group: click.Group,
+                     keys_written: dict[str, dict[str, str]] | None = None) -> dict:
     """click's ``default_map`` from the TOML file at ``path``: {command: {parameter name: value}};
-    an InputError for a missing or malformed file, an unknown command or an unknown option."""
+    an InputError for a missing or malformed file, an unknown command or an unknown option.
+    ``keys_written`` (if given) receives {command: {parameter name: the key as the file
+    writes it}}, for messages about the values."""
     check_input_file(Path(path), "a TOML file", missing="config file not found")
     try:  # a BOM allowed, as in the CSV and JSON inputs
         document = tomllib.loads(Path(path).read_bytes().decode("utf-8-sig"))
@@ -68,6 +71,8 @@ def load_default_map(path: str, group: click.Group) -> dict:
             keys[str(found.name)] = key
             defaults[found.name] = _option_value(found, value, f"[{command_name}] {key}", path)
         default_map[command_name] = defaults
+        if keys_written is not None:
+            keys_written[command_name] = keys
     return default_map
 
 

@@ -5,6 +5,7 @@ its exit status."""
 from __future__ import annotations
 
 import re
+from dataclasses import dataclass
 
 from calibkit.errors import CalibkitError
 
@@ -86,9 +87,35 @@ def one_line(text: str) -> str:
     return shown.strip().replace("\r", "\\r").replace("\n", "\\n")
 
 
-def render(error: CalibkitError) -> str:
-    """The message of ``error`` for the command line: one line, flags for option names."""
-    return render_text(str(error))
+@dataclass(frozen=True)
+class ConfigKeys:
+    """The options of a command that the ``--config`` file set: {flag: key as written}."""
+
+    path: str
+    command: str
+    keys: dict[str, str]
+
+
+class ConfiguredOptionError(Exception):
+    """A library error of a command run with ``--config``, and the options the file set."""
+
+    def __init__(self, error: CalibkitError, config: ConfigKeys) -> None:
+        super().__init__(str(error))
+        self.error, self.config = error, config
+
+
+_FLAG = re.compile(r"(?<![\w-])--[A-Za-z][A-Za-z0-9-]*")
+
+
+def render(error: CalibkitError, config: ConfigKeys | None = None) -> str:
+    """The message of ``error`` for the command line: one line, flags for option names; an
+    option the ``config`` file set is named by its key, after the file and the command's
+    table (``run.toml: [simulate] noise takes ...``), not by a flag the user never typed."""
+    text = render_text(str(error))
+    if config is None:
+        return text
+    named = _FLAG.sub(lambda m: config.keys.get(m.group(0), m.group(0)), text)
+    return text if named == text else f"{config.path}: [{config.command}] {named}"
 
 
 def render_text(text: str) -> str:
