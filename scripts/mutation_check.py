@@ -985,9 +985,9 @@ MUTANTS = [
     Mutant("a deviation a turn apart refused", "calibkit/io/parameters_csv.py",
            "        gap -= turn * np.round(gap / turn)", "        gap -= 0.0",
            (T + "test_hostile_inputs.py",)),
-    Mutant("correct silent about targets in the tracker's frame", "calibkit/cli/correct.py",
-           "    if record.base_identified:\n        click.echo(",
-           "    if False:\n        click.echo(", (T + "test_correct.py",)),
+    Mutant("correct silent about targets in the tracker's frame",
+           "calibkit/cli/frame_warnings.py", "    if record.base_identified:\n",
+           "    if False:\n", (T + "test_correct.py",)),
     Mutant("a config's file names taken from the current folder", "calibkit/cli/config.py",
            "    return str(Path(config_path).parent / file_name)", "    return file_name",
            (T + "test_cli_kinematics.py",)),
@@ -1056,8 +1056,9 @@ MUTANTS = [
     Mutant("the report without the run's warnings", "calibkit/report/html.py",
            "    if not listed:\n        return \"\"", "    if True:\n        return \"\"",
            (T + "test_api_arguments.py",)),
-    Mutant("correct silent about a marker calibration's tip frame", "calibkit/cli/correct.py",
-           "    if marker_rows(parameters_path):", "    if False:", (T + "test_correct.py",)),
+    Mutant("correct silent about a marker calibration's tip frame",
+           "calibkit/cli/frame_warnings.py", "    if marker_rows(parameters_path):",
+           "    if False:", (T + "test_correct.py",)),
     Mutant("the misfit remedy names joints the truth does not deflect",
            "calibkit/api/simulation.py",
            "                     and float(e.get(\"deflection_rms\") or 0.0) > "
@@ -1103,6 +1104,12 @@ MUTANTS = [
            "                    if ctx.get_parameter_source(str(parameter.name))\n"
            "                    is click.core.ParameterSource.DEFAULT_MAP\n",
            "", (T + "test_hostile_inputs.py",)),
+    Mutant("fk says nothing of the calibration's frame", "calibkit/cli/kinematics.py",
+           '    echo_calibration_frame_warnings(parameters_path, record, "poses", "written")\n',
+           "", (T + "test_correct.py",)),
+    Mutant("ik says nothing of the calibration's frame", "calibkit/cli/kinematics.py",
+           '    echo_calibration_frame_warnings(parameters_path, record, "targets", "read")\n',
+           "", (T + "test_correct.py",)),
 ]
 
 

@@ -581,6 +581,15 @@ def test_correct_says_when_the_targets_are_in_the_trackers_frame(tmp_path, capsy
         assert ("the calibration identified its base (parameters.json: base_frame "
                 "identified), so the targets are read in its measurement frame" in err) \
             == warned, err
+        # fk writes poses in that frame, ik reads its targets in it
+        (tmp_path / "q.csv").write_text("q1,q2,q3,q4,q5,q6\n0.1,0.3,0.2,0.4,-0.5,0.2\n")
+        assert main(["fk", "--parameters", str(out / "parameters.csv"), "--joints",
+                     str(tmp_path / "q.csv"), "--out", str(tmp_path / "p.csv")]) == 0
+        assert main(["ik", "--parameters", str(out / "parameters.csv"), "--poses",
+                     str(tmp_path / "p.csv"), "--out", str(tmp_path / "ik.csv")]) == 0
+        err = capsys.readouterr().err
+        for poses in ("the poses are written", "the targets are read"):
+            assert (f"identified), so {poses} in its measurement frame" in err) == warned, err
 
 
 def test_correct_says_that_marker_calibrations_leave_the_tip_frame_nominal(tmp_path, capsys):
@@ -604,10 +613,12 @@ def test_correct_says_that_marker_calibrations_leave_the_tip_frame_nominal(tmp_p
         out = tmp_path / name
         assert main(["identify", "--robot", robot, "--measurements", str(data), "--no-report",
                      "--out", str(out)]) == 0
+        capsys.readouterr()
         assert main(["fk", "--robot", robot, "--parameters", str(out / "parameters.csv"),
                      "--joints", str(tmp_path / f"q_{robot}.csv"), "--out",
                      str(tmp_path / f"{name}_t.csv")]) == 0
-        capsys.readouterr()
+        assert ("the poses of the tip frame carry up to that whole error"
+                in capsys.readouterr().err) == warned
         status = main(["correct", "--robot", robot, "--parameters", str(out / "parameters.csv"),
                        "--targets", str(tmp_path / f"{name}_t.csv"), "--seed-joints",
                        str(tmp_path / f"q_{robot}.csv"), "--out",

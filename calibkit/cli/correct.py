@@ -9,6 +9,7 @@ import click
 from calibkit.api.correction import correct, read_targets
 from calibkit.cli.command import CalibkitCommand
 from calibkit.cli.compliance_options import payload_options
+from calibkit.cli.frame_warnings import echo_calibration_frame_warnings
 from calibkit.cli.options import (
     input_files,
     joint_compliance_of,
@@ -22,7 +23,7 @@ from calibkit.export.rapid import RapidSettings, check_rapid_robot, rapid_module
 from calibkit.io.atomic import refuse_overwriting_inputs, write_files
 from calibkit.io.columns import joint_cells, pose_cells
 from calibkit.io.csv_table import format_csv, format_number
-from calibkit.io.parameters_csv import marker_rows, read_parameters
+from calibkit.io.parameters_csv import read_parameters
 from calibkit.io.parameters_record import read_record
 from calibkit.io.target_configuration import CONFDATA_COLUMNS
 from calibkit.robots.registry import Controller, load_robot
@@ -88,18 +89,7 @@ def correct_command(robot_spec, base, tip, parameters_path, targets_path, seed_p
     seeds = read_seed_joints(seed_path, robot.chain, len(targets.poses), length_unit,
                              not ignore_joint_limits)
     record = read_record(parameters_path, robot.chain.joint_names)
-    if marker_rows(parameters_path):
-        click.echo(f"warning: {parameters_path}: calibrated from marker positions, which "
-                   "leave the tip frame's own placement (along and about the last joint's "
-                   "axis, and the tool) at its nominal place relative to the markers: the "
-                   "targets of the tip frame carry up to that whole error (1 mm and 1 mrad "
-                   "for a last link 1 mm and 1 mrad off); calibrate from full poses for tip "
-                   "targets", err=True)
-    if record.base_identified:
-        click.echo(f"warning: {parameters_path}: the calibration identified its base "
-                   "(parameters.json: base_frame identified), so the targets are read in its "
-                   "measurement frame (the tracker's), not the robot's; for robot-frame "
-                   "targets calibrate with --registration or --base-known", err=True)
+    echo_calibration_frame_warnings(parameters_path, record, "targets", "read")
     compliance, setup = joint_compliance_of(robot, parameters_path, payload_text, gravity_text,
                                             record)
     corrections = correct(robot, values, targets, seeds=seeds, branch=branch, max_jump=jump,

@@ -7,6 +7,7 @@ import numpy as np
 
 from calibkit.cli.command import CalibkitCommand
 from calibkit.cli.compliance_options import payload_options
+from calibkit.cli.frame_warnings import echo_calibration_frame_warnings
 from calibkit.cli.options import (
     input_files,
     joint_compliance_of,
@@ -28,6 +29,7 @@ from calibkit.io.columns import (
 )
 from calibkit.io.csv_table import CsvTable, format_csv, format_number
 from calibkit.io.orientation_columns import QUATERNION_COLUMNS
+from calibkit.io.parameters_record import read_record
 from calibkit.kinematics.closed_form import TARGET_UNITS
 from calibkit.kinematics.compliant import calibrated_model
 from calibkit.kinematics.inverse import inverse_kinematics
@@ -54,7 +56,10 @@ def fk_command(robot_spec, base, tip, parameters_path, length_unit, ignore_joint
     robot, values = load_robot_and_values(robot_spec, base, tip, parameters_path)
     table = CsvTable.read(joints_path)
     q = read_joints(table, robot.chain, length_unit, not ignore_joint_limits)
-    compliance = joint_compliance_of(robot, parameters_path, payload_text, gravity_text)[0]
+    record = read_record(parameters_path, robot.chain.joint_names)
+    echo_calibration_frame_warnings(parameters_path, record, "poses", "written")
+    compliance = joint_compliance_of(robot, parameters_path, payload_text, gravity_text,
+                                     record)[0]
     model = calibrated_model(robot.chain, values, compliance)
     warn_of_unmodelled_load(compliance, q)
     # every input column is kept; one named as a pose column or a quaternion's (a
@@ -101,7 +106,10 @@ def ik_command(robot_spec, base, tip, parameters_path, length_unit, ignore_joint
                        [table.line_number(i) for i in range(len(table))])
     seeds = read_seed_joints(seed_path, robot.chain, len(targets), length_unit,
                              not ignore_joint_limits)
-    compliance = joint_compliance_of(robot, parameters_path, payload_text, gravity_text)[0]
+    record = read_record(parameters_path, robot.chain.joint_names)
+    echo_calibration_frame_warnings(parameters_path, record, "targets", "read")
+    compliance = joint_compliance_of(robot, parameters_path, payload_text, gravity_text,
+                                     record)[0]
     model = calibrated_model(robot.chain, values, compliance)
     rows, solved = [], []
     for i, target in enumerate(targets):

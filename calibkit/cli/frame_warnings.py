@@ -1,0 +1,42 @@
+"""What a calibration file means for the poses that ``fk`` writes and ``ik`` and ``correct``
+read: one ``warning:`` line each where the calibration leaves them in another frame than the
+robot's, or leaves the tip frame's own placement uncalibrated."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+
+from calibkit.io.parameters_csv import marker_rows
+from calibkit.io.parameters_record import CalibrationRecord
+
+
+def calibration_frame_warnings(parameters_path: str | Path, record: CalibrationRecord,
+                               poses: str, verb: str) -> list[str]:
+    """The warnings for the ``poses`` ("targets", "poses") that a command has ``verb``
+    ("read", "written") with the calibration ``parameters_path`` (its ``record``: the
+    parameters.json beside it)."""
+    lines = []
+    if marker_rows(parameters_path):
+        lines.append(f"{parameters_path}: calibrated from marker positions, which leave the "
+                     "tip frame's own placement (along and about the last joint's axis, and "
+                     "the tool) at its nominal place relative to the markers: the "
+                     f"{poses} of the tip frame carry up to that whole error (1 mm and 1 mrad "
+                     f"for a last link 1 mm and 1 mrad off); calibrate from full poses for tip "
+                     f"{poses}")
+    if record.base_identified:
+        lines.append(f"{parameters_path}: the calibration identified its base "
+                     f"(parameters.json: base_frame identified), so the {poses} are {verb} in "
+                     "its measurement frame (the tracker's), not the robot's; for robot-frame "
+                     f"{poses} calibrate with --registration or --base-known")
+    return lines
+
+
+def echo_calibration_frame_warnings(parameters_path: str | Path | None,
+                                    record: CalibrationRecord, poses: str, verb: str) -> None:
+    """:func:`calibration_frame_warnings` on standard error (none without a calibration)."""
+    if parameters_path is None:
+        return
+    for line in calibration_frame_warnings(parameters_path, record, poses, verb):
+        click.echo(f"warning: {line}", err=True)
