@@ -31,19 +31,14 @@ def expected_figures(before, after):
     }
 
 
-def test_figures_come_in_the_reports_order_each_from_its_plot():
+def test_figures_come_in_the_reports_order_each_from_its_plot(monkeypatch):
+    """The same figures from one process and from two, where the workers draw every figure:
+    this process has not imported matplotlib (the workers' server of `simulate --jobs N`
+    has), so with jobs the plots fail here and the figures still come."""
     before, after = np.linspace(1.0, 5.0, 40), np.linspace(0.01, 0.2, 40)
     expected = expected_figures(before, after)
-    for jobs in (1, 2):
-        drawn = simulation_figures(SUMMARY, ERRORS_CSV, before, after, jobs)
-        assert list(drawn) == list(expected)
-        assert drawn == expected, jobs
-
-
-def test_with_jobs_the_workers_draw_every_figure(monkeypatch):
-    """With --jobs this process draws none (it has not imported matplotlib; the workers'
-    server of `simulate --jobs N` has): the plots fail here, the figures still come."""
-    before, after = np.linspace(1.0, 5.0, 40), np.linspace(0.01, 0.2, 40)
-    expected = expected_figures(before, after)
+    assert list(simulation_figures(SUMMARY, ERRORS_CSV, before, after, 1).items()) \
+        == list(expected.items())
     monkeypatch.setattr(figures, "_plots", lambda: pytest.fail("a figure drawn here"))
-    assert simulation_figures(SUMMARY, ERRORS_CSV, before, after, 2) == expected
+    assert list(simulation_figures(SUMMARY, ERRORS_CSV, before, after, 2).items()) \
+        == list(expected.items())
