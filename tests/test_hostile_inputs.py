@@ -1371,6 +1371,10 @@ def test_fk_warns_of_a_payload_forgotten_or_without_effect(workspace, tmp_path, 
         status, err = run(["fk", "--parameters", parameters, "--joints", workspace / "j.csv",
                            *extra, "--out", tmp_path / "o.csv"], capsys)
         assert status == 0
+        # (the workspace's calibration identified its base: fk says its poses are in the
+        # tracker's frame, test_correct.py)
+        err = "\n".join(line for line in err.splitlines()
+                        if "so the poses are written in its measurement frame" not in line)
         assert (warned in err) if warned else "warning" not in err, err
 
 
