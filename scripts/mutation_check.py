@@ -1098,11 +1098,12 @@ MUTANTS = [
     Mutant("the figures drawn here with --jobs", "calibkit/report/figures.py",
            "jobs, here=False)", "jobs)", (T + "test_report_figures.py",)),
     Mutant("a config's value named by its flag", "calibkit/cli/errors.py",
-           "return text if named == text else f\"{config.path}: [{config.command}] {named}\"",
-           "return text", (T + "test_hostile_inputs.py",)),
+           "return match.group(0) if key is None else f\"{key} ({config.path} "
+           "[{config.command}])\"",
+           "return match.group(0)", (T + "test_hostile_inputs.py",)),
     Mutant("a command line value named by the config's key", "calibkit/cli/app.py",
-           "                    if ctx.get_parameter_source(str(parameter.name))\n"
-           "                    is click.core.ParameterSource.DEFAULT_MAP\n",
+           "            if ctx.get_parameter_source(str(parameter.name))\n"
+           "            is click.core.ParameterSource.DEFAULT_MAP\n",
            "", (T + "test_hostile_inputs.py",)),
     Mutant("fk says nothing of the calibration's frame", "calibkit/cli/kinematics.py",
            '    echo_calibration_frame_warnings(parameters_path, record, "poses", "written")\n',
@@ -1110,6 +1111,23 @@ MUTANTS = [
     Mutant("ik says nothing of the calibration's frame", "calibkit/cli/kinematics.py",
            '    echo_calibration_frame_warnings(parameters_path, record, "targets", "read")\n',
            "", (T + "test_correct.py",)),
+    Mutant("a flag inside a path taken for an option", "calibkit/cli/errors.py",
+           "(?<![^\\s(,;])--", "(?<![\\w-])--", (T + "test_hostile_inputs.py",)),
+    Mutant("a quoted value's flag taken for an option", "calibkit/cli/errors.py",
+           "part if _QUOTED.fullmatch(part) else _FLAG.sub(named, part)",
+           "_FLAG.sub(named, part)", (T + "test_hostile_inputs.py",)),
+    Mutant("click's check of a config value named by the flag", "calibkit/cli/app.py",
+           "    return f\"{path}: [{context.info_name}] {key}: {error.message}\"",
+           "    return None", (T + "test_hostile_inputs.py",)),
+    Mutant("the off spelling of an on/off key not inverted", "calibkit/cli/config.py",
+           "not option_value if inverted else option_value", "option_value",
+           (T + "test_hostile_inputs.py",)),
+    Mutant("a warning names the flag of a config's value", "calibkit/cli/errors.py",
+           "return f\"warning: {config_named(render_text(text), CONFIG_KEYS.get())}\"",
+           "return f\"warning: {render_text(text)}\"", (T + "test_hostile_inputs.py",)),
+    Mutant("a mistyped word taken for a file", "calibkit/cli/options.py",
+           "    if text in words or Path(text).suffix or \"/\" in text or Path(text).exists():\n"
+           "        return\n", "    return\n", (T + "test_hostile_inputs.py",)),
 ]
 
 

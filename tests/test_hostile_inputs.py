@@ -150,27 +150,88 @@ def test_config_values_that_click_would_not_check(config, expected, workspace, t
 
 
 @pytest.mark.parametrize("config, arguments, expected", [
-    ('[simulate]\nnoise = "N7"\n', [], "{path}: [simulate] noise takes N1, N2, N3"),
+    ('[simulate]\nnoise = "N7"\n', [], "error: noise ({path} [simulate]) takes N1, N2, N3"),
     ('[simulate]\nmarker = [[1, 2]]\nmeasure = "position"\n', [],
-     "{path}: [simulate] marker takes X,Y,Z (three numbers), got '1,2'"),
+     "error: marker ({path} [simulate]) takes X,Y,Z (three numbers), got '1,2'"),
     # the file's scale, the default deviations: the key and the flag
     ('[simulate]\nscale = "1,2"\n', [],
-     "{path}: [simulate] scale goes with random --deviations, not with 'thesis'"),
+     "error: scale ({path} [simulate]) goes with random --deviations, not with 'thesis'"),
     ('[simulate]\ndeviations = "thesis"\n', ["--scale", "1,2"],
-     "{path}: [simulate] --scale goes with random deviations, not with 'thesis'"),
+     "error: --scale goes with random deviations ({path} [simulate]), not with 'thesis'"),
     # the command line's value wins, and is named by its flag
     ('[simulate]\nnoise = "N2"\n', ["--noise", "N8"], "error: --noise takes N1, N2, N3"),
+    # a value that looks like a flag is a value ('--seed'), not an option the file set
+    ('[simulate]\nseed = 3\n', ["--noise=--seed"],
+     "error: --noise takes N1, N2, N3 or POS_MM,ROT_MRAD, got '--seed'"),
+    ('[simulate]\nseed = 3\n', ["--noise", "N1 --seed"],
+     "error: --noise takes N1, N2, N3 or POS_MM,ROT_MRAD, got 'N1 --seed'"),
+    # a mistyped word, not a file not found
+    ('[simulate]\ndeviations = "thesiss"\n', [],
+     "error: deviations ({path} [simulate]) takes thesis, random or the path of a "
+     "parameters.csv (the true robot), got 'thesiss'"),
 ])
 def test_values_the_command_checks_name_the_configs_key(config, arguments, expected, tmp_path,
                                                           capsys):
-    """A value the command itself refuses (not click's type check) is named by the config
-    file and the key the user wrote, not by a flag the user never typed."""
+    """A value the command itself refuses (not click's type check) is named by the key the
+    user wrote and the config file's table, not by a flag the user never typed; the command
+    line's values by their flags."""
     path = tmp_path / "run.toml"
     path.write_text(config)
     status, err = run(["--config", path, "simulate", *arguments, "--out", tmp_path / "o"],
                       capsys)
     assert status == 2 and one_error_line(err) and expected.format(path=path) in err, err
     assert not (tmp_path / "o").exists()
+
+
+def test_a_flag_in_a_path_or_a_value_is_left_as_it_is(tmp_path, capsys):
+    """A config in a folder named --out and a measurements file named --loss: the paths in
+    the message are the paths (the flags in them were replaced by the keys, and the command
+    line's file was said to be the config's)."""
+    folder = tmp_path / "--out"
+    folder.mkdir()
+    (folder / "run.toml").write_text('[identify]\nloss = "linear"\nout = "o"\n')
+    joints = tmp_path / "--loss"
+    joints.write_text("q1,q2,q3,q4,q5,q6\n0,0,0,0,0,0\n")
+    status, err = run(["--config", folder / "run.toml", "identify", "--measurements", joints],
+                      capsys)
+    assert status == 2 and one_error_line(err) and f"error: {joints}: " in err, err
+    (folder / "run.toml").write_text('[identify]\nmeasurements = "m.csv"\nout = "o"\n')
+    status, err = run(["--config", folder / "run.toml", "identify"], capsys)
+    assert status == 2 and f"error: {folder / 'm.csv'}: file not found" in err, err
+
+
+def test_clicks_checks_of_a_configs_value_name_its_key(workspace, tmp_path, capsys):
+    """A file option given a folder (click's own check) is located as the file's own
+    checks are: run.toml: [fk] out: ..."""
+    path = tmp_path / "run.toml"
+    path.write_text(f'[fk]\njoints = "{workspace / "j.csv"}"\nout = "{tmp_path}"\n')
+    status, err = run(["--config", path, "fk"], capsys)
+    assert status == 2 and one_error_line(err), err
+    assert f"error: {path}: [fk] out: File '{tmp_path}' is a directory" in err, err
+    status, err = run(["--config", path, "fk", "--out", tmp_path], capsys)  # typed: the flag
+    assert status == 2 and "error: Invalid value for '--out'" in err, err
+
+
+def test_the_off_spelling_of_an_on_off_option_is_a_key(tmp_path, capsys):
+    """report = false for --no-report/--report (refused as no option before); both
+    spellings at once are one option set twice."""
+    path = tmp_path / "run.toml"
+    path.write_text("[simulate]\nreport = false\nrandom-sets = 2\ncandidates = 60\n"
+                    "select = 20\n")
+    assert run(["--config", path, "simulate", "--out", tmp_path / "a"], capsys)[0] == 0
+    assert not (tmp_path / "a" / "report.html").exists()
+    path.write_text("[simulate]\nreport = true\nno-report = true\n")
+    status, err = run(["--config", path, "simulate", "--out", tmp_path / "b"], capsys)
+    assert status == 2 and "sets one option twice, as 'report' and 'no-report'" in err, err
+
+
+def test_a_warning_names_the_configs_key(workspace, tmp_path, capsys):
+    """fk's --payload without compliances, set by the file: the key and the file's table."""
+    path = tmp_path / "run.toml"
+    path.write_text('[fk]\npayload = "5"\n')
+    status, err = run(["--config", path, "fk", "--joints", workspace / "j.csv", "--out",
+                       tmp_path / "o.csv"], capsys)
+    assert status == 0 and f"warning: payload ({path} [fk]) deflects nothing" in err, err
 
 
 def test_a_config_that_is_not_a_regular_file(tmp_path, capsys):

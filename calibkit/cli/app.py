@@ -16,7 +16,14 @@ import numpy
 
 from calibkit.blas_threads import single_blas_thread
 from calibkit.cli.config import load_default_map
-from calibkit.cli.errors import ConfigKeys, ConfiguredOptionError, one_line, render, render_text
+from calibkit.cli.errors import (
+    CONFIG_KEYS,
+    ConfigKeys,
+    ConfiguredOptionError,
+    one_line,
+    render,
+    warning_line,
+)
 from calibkit.errors import CalibkitError, CalibkitWarning
 
 # command name -> (module, attribute, one line for `calibkit --help`): a command's module
@@ -75,26 +82,37 @@ class LazyGroup(click.Group):
 
 
 def _naming_config_keys(invoke: Callable[[click.Context], Any]) -> Callable[[click.Context], Any]:
-    """A command's ``invoke`` whose library errors name the options that the ``--config``
-    file set by the file and key, not by a flag the user never typed."""
+    """A command's ``invoke`` whose library errors and warnings name the options that the
+    ``--config`` file set by the file and key, not by a flag the user never typed."""
     @functools.wraps(invoke)
     def invoke_naming_config_keys(ctx: click.Context) -> Any:
+        config = _config_keys(ctx)
+        if config is None:
+            return invoke(ctx)
+        token = CONFIG_KEYS.set(config)
         try:
             return invoke(ctx)
         except CalibkitError as error:
-            root = ctx.find_root()
-            path = root.meta.get("calibkit.config")
-            if path is None:
-                raise
-            written = root.meta.get("calibkit.config_keys", {}).get(ctx.info_name, {})
-            keys = {option: written.get(str(parameter.name), str(parameter.name))
-                    for parameter in ctx.command.params
-                    if ctx.get_parameter_source(str(parameter.name))
-                    is click.core.ParameterSource.DEFAULT_MAP
-                    for option in (*parameter.opts, *parameter.secondary_opts)}
-            raise ConfiguredOptionError(error, ConfigKeys(path, str(ctx.info_name), keys)) \
-                from error
+            raise ConfiguredOptionError(error, config) from error
+        finally:
+            CONFIG_KEYS.reset(token)
     return invoke_naming_config_keys
+
+
+def _config_keys(ctx: click.Context) -> ConfigKeys | None:
+    """The options of the command of ``ctx`` that the ``--config`` file set ({flag: key as
+    the file writes it}), or None without a config file."""
+    root = ctx.find_root()
+    path = root.meta.get("calibkit.config")
+    if path is None:
+        return None
+    written = root.meta.get("calibkit.config_keys", {}).get(ctx.info_name, {})
+    keys = {option: written.get(str(parameter.name), str(parameter.name))
+            for parameter in ctx.command.params
+            if ctx.get_parameter_source(str(parameter.name))
+            is click.core.ParameterSource.DEFAULT_MAP
+            for option in (*parameter.opts, *parameter.secondary_opts)}
+    return ConfigKeys(path, str(ctx.info_name), keys)
 
 
 @click.group(cls=LazyGroup, context_settings={"help_option_names": ["-h", "--help"]})
@@ -132,7 +150,8 @@ def run(argv: list[str] | None = None) -> int:
         click.echo(exc.ctx.get_help() if exc.ctx else str(exc))
         return 2
     except click.ClickException as exc:
-        click.echo(f"error: {one_line(exc.format_message())}", err=True)
+        click.echo(f"error: {one_line(_config_located(exc) or exc.format_message())}",
+                   err=True)
         return 2
     except CalibkitError as exc:
         click.echo(f"error: {render(exc)}", err=True)
@@ -151,6 +170,22 @@ def run(argv: list[str] | None = None) -> int:
     return 0
 
 
+def _config_located(error: click.ClickException) -> str | None:
+    """The message of click's check of a value the ``--config`` file set (a file option
+    naming a folder, ...), located as the file's own checks are (``run.toml: [fk] out:
+    ...``), not by the flag the user never typed; None for any other error."""
+    if not isinstance(error, click.BadParameter) or error.ctx is None or error.param is None:
+        return None
+    context, name = error.ctx, str(error.param.name)
+    path = context.find_root().meta.get("calibkit.config")
+    if path is None or context.get_parameter_source(name) \
+            is not click.core.ParameterSource.DEFAULT_MAP:
+        return None
+    key = context.find_root().meta.get("calibkit.config_keys", {}).get(
+        context.info_name, {}).get(name, name)
+    return f"{path}: [{context.info_name}] {key}: {error.message}"
+
+
 @contextlib.contextmanager
 def _warnings_as_lines() -> Iterator[None]:
     """The library's :class:`~calibkit.errors.CalibkitWarning`s printed as one ``warning:``
@@ -164,7 +199,7 @@ def _warnings_as_lines() -> Iterator[None]:
 
         def show(message, category, filename, lineno, file=None, line=None) -> None:
             if issubclass(category, CalibkitWarning):
-                text = f"warning: {render_text(str(message))}"
+                text = warning_line(str(message))
                 if text not in printed:
                     printed.add(text)
                     click.echo(text, err=True)

@@ -10,6 +10,7 @@ import numpy as np
 from calibkit.api.calibration import calibrate
 from calibkit.api.calibration_files import ALWAYS_WRITTEN, FOLDER_NAMES
 from calibkit.cli.command import CalibkitCommand
+from calibkit.cli.errors import echo_warning
 from calibkit.cli.identify import (
     frame_options,
     identification_options,
@@ -18,6 +19,7 @@ from calibkit.cli.identify import (
     registration_of,
 )
 from calibkit.cli.options import (
+    check_file_or_word,
     input_files,
     length_unit_option,
     robot_options,
@@ -101,6 +103,7 @@ def calibrate_command(robot_spec, base, tip, length_unit, ignore_joint_limits,
 @click.option("--out", "out_path", required=True, type=click.Path(dir_okay=False))
 def register_command(guides_path, nominal, warn_mm, out_path):
     """Tracker-to-robot frame from measured reference guides (least squares)."""
+    check_file_or_word(nominal, "--nominal", ("irb6600",), "a points CSV (point, x, y, z)")
     inputs = input_files(None, guides_path, None if nominal == "irb6600" else nominal)
     refuse_overwriting_inputs({"out": out_path}, inputs)
     measured = read_points(guides_path)
@@ -113,7 +116,7 @@ def register_command(guides_path, nominal, warn_mm, out_path):
     document = write_registration(out_path, registration, warn_mm, inputs, option="out")
     for name in document["warnings"]:
         residual = next(p for p in document["points"] if p["point"] == name)
-        click.echo(f"warning: point {name} misses its nominal position by "
-                   f"{residual['residual_norm_mm']:.3f} mm (> {warn_mm} mm)", err=True)
+        echo_warning(f"point {name} misses its nominal position by "
+                     f"{residual['residual_norm_mm']:.3f} mm (> {warn_mm} mm)")
     click.echo(f"registered {len(measured)} points, RMS residual {document['rms_mm']:.4f} mm; "
                f"wrote {out_path}")

@@ -16,6 +16,7 @@ from __future__ import annotations
 import click
 import numpy as np
 
+from calibkit.cli.errors import echo_warning
 from calibkit.dynamics.setup import ComplianceSetup, Mount
 from calibkit.errors import InvalidOption
 from calibkit.identification.compliance import ComplianceOptions, compliance_joints
@@ -92,9 +93,9 @@ def compliance_setup_of(payload_text: str | None, gravity_text: str | None) -> C
     mass, com_mm = parse_payload(payload_text)
     distance = float(np.linalg.norm(com_mm))
     if mass > 0 and 0 < distance < COM_LOOKS_LIKE_METRES_MM:
-        click.echo(f"warning: --payload {payload_text}: the centre of mass is {distance:.3g} mm "
-                   "from the tip frame; its X,Y,Z are in mm (a centre of mass 0.2 m away is "
-                   "0,0,200)", err=True)
+        echo_warning(f"--payload {payload_text}: the centre of mass is {distance:.3g} mm "
+                     "from the tip frame; its X,Y,Z are in mm (a centre of mass 0.2 m away is "
+                     "0,0,200)")
     return ComplianceSetup.from_mm(mass, com_mm, parse_gravity(gravity_text))
 
 

@@ -55,21 +55,27 @@ def load_default_map(path: str, group: click.Group,
         if command is None or not isinstance(table, dict):
             raise InputError(f"[{command_name}] is not a calibkit command (expected one of "
                              f"{', '.join(names)})", file=path)
-        by_option: dict[str, click.Parameter] = {}
+        # option name -> (its parameter, whether it is the off spelling of an on/off flag:
+        # report = true for --no-report/--report sets no_report to false)
+        by_option: dict[str, tuple[click.Parameter, bool]] = {}
         for parameter in command.params:
             for option in getattr(parameter, "opts", []):
-                by_option[option.lstrip("-")] = parameter
+                by_option[option.lstrip("-")] = (parameter, False)
+            for option in getattr(parameter, "secondary_opts", []):
+                by_option[option.lstrip("-")] = (parameter, True)
         defaults = {}
         keys: dict[str, str] = {}
         for key, value in table.items():
-            found = by_option.get(key) or by_option.get(key.replace("_", "-"))
-            if found is None:
+            entry = by_option.get(key) or by_option.get(key.replace("_", "-"))
+            if entry is None:
                 raise InputError(f"[{command_name}] has no option '{key}'", file=path)
+            found, inverted = entry
             if found.name in keys:  # max_iter and max-iter: the last would win silently
                 raise InputError(f"[{command_name}] sets one option twice, as "
                                  f"'{keys[found.name]}' and '{key}'", file=path)
             keys[str(found.name)] = key
-            defaults[found.name] = _option_value(found, value, f"[{command_name}] {key}", path)
+            option_value = _option_value(found, value, f"[{command_name}] {key}", path)
+            defaults[found.name] = not option_value if inverted else option_value
         default_map[command_name] = defaults
         if keys_written is not None:
             keys_written[command_name] = keys

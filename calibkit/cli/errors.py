@@ -4,8 +4,11 @@ its exit status."""
 
 from __future__ import annotations
 
+import contextvars
 import re
 from dataclasses import dataclass
+
+import click
 
 from calibkit.errors import CalibkitError
 
@@ -104,21 +107,51 @@ class ConfiguredOptionError(Exception):
         self.error, self.config = error, config
 
 
-_FLAG = re.compile(r"(?<![\w-])--[A-Za-z][A-Za-z0-9-]*")
+# a flag as a message names an option: after a space, a bracket or the start, and not part
+# of a path, a value (--set=a2=--x) or a quoted text ('--out' as a value is a value)
+_FLAG = re.compile(r"(?<![^\s(,;])--[A-Za-z][A-Za-z0-9-]*(?![\w/=-]|\.\w)")
+_QUOTED = re.compile(r"('[^']*')")
 
 
 def render(error: CalibkitError, config: ConfigKeys | None = None) -> str:
     """The message of ``error`` for the command line: one line, flags for option names; an
-    option the ``config`` file set is named by its key, after the file and the command's
-    table (``run.toml: [simulate] noise takes ...``), not by a flag the user never typed."""
-    text = render_text(str(error))
+    option the ``config`` file set is named by its key and the file's table (``noise
+    (run.toml [simulate]) takes ...``), not by a flag the user never typed."""
+    return config_named(render_text(str(error)), config)
+
+
+def config_named(text: str, config: ConfigKeys | None) -> str:
+    """``text`` (a command-line message) with each flag of an option that ``config`` set
+    replaced by that option's key and the file's table."""
     if config is None:
         return text
-    named = _FLAG.sub(lambda m: config.keys.get(m.group(0), m.group(0)), text)
-    return text if named == text else f"{config.path}: [{config.command}] {named}"
+
+    def named(match: re.Match) -> str:
+        key = config.keys.get(match.group(0))
+        return match.group(0) if key is None else f"{key} ({config.path} [{config.command}])"
+
+    return "".join(part if _QUOTED.fullmatch(part) else _FLAG.sub(named, part)
+                   for part in _QUOTED.split(text))
 
 
 def render_text(text: str) -> str:
     """A library message (an error's, a warning's) for the command line: one line, flags for
     the quoted option names."""
     return one_line(_OPTION.sub(lambda m: flag_of(m.group(1)), text))
+
+
+# the options the --config file set for the command running now (calibkit.cli.app sets it
+# around each command), for the names in its warnings
+CONFIG_KEYS: contextvars.ContextVar[ConfigKeys | None] = contextvars.ContextVar(
+    "calibkit_config_keys", default=None)
+
+
+def warning_line(text: str) -> str:
+    """The ``warning:`` line of a library or command-line warning: flags for the quoted
+    option names, the config file's keys for the options it set."""
+    return f"warning: {config_named(render_text(text), CONFIG_KEYS.get())}"
+
+
+def echo_warning(text: str) -> None:
+    """Print :func:`warning_line` of ``text`` on standard error."""
+    click.echo(warning_line(text), err=True)

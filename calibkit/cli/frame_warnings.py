@@ -6,8 +6,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import click
-
+from calibkit.cli.errors import echo_warning
 from calibkit.io.parameters_csv import marker_rows
 from calibkit.io.parameters_record import CalibrationRecord
 
@@ -39,4 +38,4 @@ def echo_calibration_frame_warnings(parameters_path: str | Path | None,
     if parameters_path is None:
         return
     for line in calibration_frame_warnings(parameters_path, record, poses, verb):
-        click.echo(f"warning: {line}", err=True)
+        echo_warning(line)

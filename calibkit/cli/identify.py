@@ -13,6 +13,7 @@ from calibkit.api.calibration_files import ALWAYS_WRITTEN, FOLDER_NAMES
 from calibkit.api.poses import identifiability
 from calibkit.cli.command import CalibkitCommand
 from calibkit.cli.compliance_options import compliance_options, compliance_options_of
+from calibkit.cli.errors import echo_warning
 from calibkit.cli.options import (
     SIGMA_POSITION_MM,
     SIGMA_ROTATION_MRAD,
@@ -250,9 +251,9 @@ def identifiability_command(robot_spec, base, tip, model, measure, marker_offset
                                             f"measurements ({poses} random poses, seed {seed})"))
     if measure == "position" and not marker_offsets and on_last_axis(
             robot.chain, robot.chain.table.nominal(), np.zeros((1, 3)), 1e-9) is not None:
-        click.echo(f"warning: the default marker, the origin of the tip frame, is on joint "
-                   f"{robot.chain.n_joints}'s axis, so that joint's link is not seen; give "
-                   "--marker X,Y,Z (mm, tip frame) where the markers are", err=True)
+        echo_warning(f"the default marker, the origin of the tip frame, is on joint "
+                     f"{robot.chain.n_joints}'s axis, so that joint's link is not seen; give "
+                     "--marker X,Y,Z (mm, tip frame) where the markers are")
     if out_path is not None:
         rows = [[p.name, result.status(i)] for i, p in enumerate(space.table)]
         write_text_atomic(out_path, format_csv(["name", "status"], rows), inputs=inputs)

@@ -3,11 +3,13 @@
 from __future__ import annotations
 
 import warnings
+from pathlib import Path
 
 import click
 import numpy as np
 
 from calibkit.cli.compliance_options import compliance_setup_of
+from calibkit.cli.errors import echo_warning
 from calibkit.cli.types import NUMBER, POSITIVE, number_range
 from calibkit.dynamics.joint_compliance import JointCompliance, warn_of_compliances_at_use
 from calibkit.dynamics.setup import ComplianceSetup
@@ -108,9 +110,8 @@ def _compliance_under(robot: Robot, parameters_path: str | None, payload_text: s
         given = [flag for flag, text in (("--payload", payload_text),
                                          ("--gravity", gravity_text)) if text is not None]
         if given:
-            click.echo(f"warning: {' and '.join(given)} deflect{'s' if len(given) == 1 else ''}"
-                       " nothing: the parameters carry no joint compliances (c1..cN)",
-                       err=True)
+            echo_warning(f"{' and '.join(given)} deflect{'s' if len(given) == 1 else ''}"
+                         " nothing: the parameters carry no joint compliances (c1..cN)")
         return None
     warn_of_compliances_at_use(rows.values, robot.chain.joint_types, parameters_path,
                                record.gravity is not None, gravity_text is not None,
@@ -118,16 +119,16 @@ def _compliance_under(robot: Robot, parameters_path: str | None, payload_text: s
     if gravity_text is not None and recorded is not None:
         angle = gravity_change_deg(recorded, setup.gravity_direction_base)
         if angle is not None:
-            click.echo(f"warning: --gravity {gravity_text} is {angle:.3g} deg from the "
-                       f"direction the compliances were identified with ({_vector(recorded)} "
-                       "in the base frame, parameters.json beside the parameters file): the "
-                       "robot's mount changed, or --gravity is wrong", err=True)
+            echo_warning(f"--gravity {gravity_text} is {angle:.3g} deg from the "
+                         f"direction the compliances were identified with ({_vector(recorded)} "
+                         "in the base frame, parameters.json beside the parameters file): the "
+                         "robot's mount changed, or --gravity is wrong")
     calibrated_with = record.payload_kg
     if payload_text is None and calibrated_with:
-        click.echo(f"warning: the compliances were identified with a payload of "
-                   f"{calibrated_with:g} kg (parameters.json beside the parameters file) and "
-                   "no --payload is given: the deflection is that of the arm's own links "
-                   "alone; give the payload at use (--payload KG,X,Y,Z)", err=True)
+        echo_warning(f"the compliances were identified with a payload of "
+                     f"{calibrated_with:g} kg (parameters.json beside the parameters file) and "
+                     "no --payload is given: the deflection is that of the arm's own links "
+                     "alone; give the payload at use (--payload KG,X,Y,Z)")
     unidentified = record.unidentified(rows.unidentified)
     return JointCompliance.of(robot, rows.values, setup, unidentified,
                               record.loads(unidentified))
@@ -151,6 +152,15 @@ def marker_offsets_m(measure: str, marker_offsets: tuple[str, ...]) -> list[np.n
     if marker_offsets and measure != "position":
         raise InputError("--marker goes with --measure position")
     return [mm_to_m(parse_triple(text, "--marker")) for text in marker_offsets]
+
+
+def check_file_or_word(text: str, flag: str, words: tuple[str, ...], file: str) -> None:
+    """An InputError for an option that takes one of ``words`` or the path of a ``file``
+    when ``text`` is neither: no such file, and no suffix or folder that would make it a
+    path (a mistyped word was reported as a file not found)."""
+    if text in words or Path(text).suffix or "/" in text or Path(text).exists():
+        return
+    raise InputError(f"{flag} takes {', '.join(words)} or the path of {file}, got '{text}'")
 
 
 def input_files(robot_spec: str | None, *paths: str | None,

@@ -14,6 +14,7 @@ from calibkit.api.simulation import (
 from calibkit.cli.command import CalibkitCommand
 from calibkit.cli.compliance_options import compliance_options, parse_gravity, parse_payload
 from calibkit.cli.options import (
+    check_file_or_word,
     input_files,
     measure_options,
     parse_triple,
@@ -53,9 +54,9 @@ def deviation_choice(text: str | None) -> tuple[str | None, str | None]:
     """--deviations thesis|random|FILE -> (source, parameters file or None)."""
     if text is None or text in (DeviationSource.THESIS, DeviationSource.RANDOM):
         return text, None
-    if text == DeviationSource.FILE:
-        raise InputError("--deviations takes thesis, random or the path of a parameters.csv "
-                         "(the true robot), got 'file'")
+    check_file_or_word(text, "--deviations", (DeviationSource.THESIS.value,
+                                              DeviationSource.RANDOM.value),
+                       "a parameters.csv (the true robot)")
     return DeviationSource.FILE.value, text
 
 

@@ -11,7 +11,7 @@ import numpy as np
 
 from calibkit.cli.command import CalibkitCommand
 from calibkit.cli.compliance_options import payload_options
-from calibkit.cli.errors import flag_of, one_line
+from calibkit.cli.errors import echo_warning, flag_of, one_line
 from calibkit.cli.identify import parse_markers
 from calibkit.cli.interrupts import SIGNALS, Interrupted
 from calibkit.cli.options import (
@@ -86,9 +86,8 @@ def view_command(robot_spec, base, tip, parameters_path, length_unit, ignore_joi
     if registration_path is not None and measurements_path is None:
         raise InputError("--registration needs --measurements (it says where they are)")
     if html_path is None and not is_loopback(host):
-        click.echo(f"warning: the live viewer listens on {host} without authentication: "
-                   "anyone who can reach this address can open the scene",
-                   err=True)
+        echo_warning(f"the live viewer listens on {host} without authentication: "
+                     "anyone who can reach this address can open the scene")
     robot = load_robot(robot_spec, base, tip)
     values = robot.chain.table.nominal() if parameters_path is None else \
         read_parameters(parameters_path, robot.chain.table)
@@ -130,7 +129,7 @@ def view_command(robot_spec, base, tip, parameters_path, length_unit, ignore_joi
                          joints=joints)
     window, drawn = record_scene(inputs)
     for note in drawn["notes"]:
-        click.echo(f"warning: {_with_flags(note)}", err=True)
+        echo_warning(_with_flags(note))
     if "beams" in drawn:
         click.echo(f"beams: {drawn['beams_blocked']} of {drawn['beams']} blocked")
     if html_path is not None:
