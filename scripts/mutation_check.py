@@ -1102,9 +1102,20 @@ MUTANTS = [
            "[{config.command}])\"",
            "return match.group(0)", (T + "test_hostile_inputs.py",)),
     Mutant("a command line value named by the config's key", "calibkit/cli/app.py",
-           "            if ctx.get_parameter_source(str(parameter.name))\n"
-           "            is click.core.ParameterSource.DEFAULT_MAP\n",
-           "", (T + "test_hostile_inputs.py",)),
+           "        if ctx.get_parameter_source(name) is "
+           "click.core.ParameterSource.DEFAULT_MAP:",
+           "        if True:", (T + "test_hostile_inputs.py",)),
+    Mutant("an on/off option's other spelling named by the config's key",
+           "calibkit/cli/app.py",
+           "                if option.lstrip(\"-\").replace(\"-\", \"_\") == "
+           "key.replace(\"-\", \"_\"):",
+           "                if True:", (T + "test_hostile_inputs.py",)),
+    Mutant("the workers' error raised only once all tasks are done",
+           "calibkit/simulation/parallel.py",
+           "        while feeder.is_alive():  # the workers' outcomes as they come: an error at "
+           "once\n"
+           "            feeder.join(COLLECT_POLL_S)\n            collect()\n",
+           "        feeder.join()\n", (T + "test_simulate_robots.py",)),
     Mutant("fk says nothing of the calibration's frame", "calibkit/cli/kinematics.py",
            '    echo_calibration_frame_warnings(parameters_path, record, "poses", "written")\n',
            "", (T + "test_correct.py",)),

@@ -225,6 +225,24 @@ def test_the_off_spelling_of_an_on_off_option_is_a_key(tmp_path, capsys):
     assert status == 2 and "sets one option twice, as 'report' and 'no-report'" in err, err
 
 
+@pytest.mark.parametrize("config, named", [
+    ("check-joint-limits = true", "(--ignore-joint-limits accepts them)"),  # not its key
+    ("ignore-joint-limits = false", "(ignore-joint-limits ({path} [fk]) accepts them)"),
+])
+def test_an_on_off_option_is_named_by_the_spelling_the_file_wrote(config, named, tmp_path,
+                                                                   capsys):
+    """The joints' limits message names --ignore-joint-limits: a file that wrote
+    check-joint-limits did not set that spelling (naming it by check-joint-limits would say
+    the opposite)."""
+    path = tmp_path / "run.toml"
+    path.write_text(f"[fk]\n{config}\n")
+    joints = tmp_path / "far.csv"
+    joints.write_text("q1,q2,q3,q4,q5,q6\n10,0,0,0,0,0\n")
+    status, err = run(["--config", path, "fk", "--joints", joints, "--out", tmp_path / "o.csv"],
+                      capsys)
+    assert status == 2 and named.format(path=path) in err, err
+
+
 def test_a_warning_names_the_configs_key(workspace, tmp_path, capsys):
     """fk's --payload without compliances, set by the file: the key and the file's table."""
     path = tmp_path / "run.toml"

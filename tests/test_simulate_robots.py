@@ -11,6 +11,7 @@ import re
 import time
 from collections import deque
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
@@ -89,14 +90,15 @@ def test_worker_processes_compute_the_same_sets(monkeypatch):
     """With --jobs 2 a worker process really computes sets, and every table and the summary
     are those of one process. (A worker takes tasks only once it has started, and the fork
     server some other test started may lack the sets' modules, which the worker then imports
-    first: this process is slowed by 50 ms a set, so that the worker joins.)"""
+    first, 1.3 s on a loaded machine: this process is slowed by 0.1 s a set, so that the
+    worker joins.)"""
     run_tasks(None, [lambda_free] * 3, jobs=2)  # start the fork server
     settings = SimulationSettings(noise="N2", candidates=100, select=20, random_sets=20)
     serial = run_simulation(settings)
     identify_set = SetTask.__call__
 
     def slowly(task, context):
-        time.sleep(0.05)
+        time.sleep(0.1)
         return identify_set(task, context)
 
     monkeypatch.setattr(SetTask, "__call__", slowly)  # here only: a worker imports its own
@@ -421,6 +423,34 @@ def test_without_here_the_workers_run_every_task():
     # one process: here regardless
     assert {o.process_id for o in run_tasks(None, [Numbered(1)] * 3, jobs=1, here=False)} \
         == {os.getpid()}
+
+
+@dataclass(frozen=True)
+class Touching:
+    """A task that leaves a file named k in ``folder`` (50 ms), or raises if k is ``failing``."""
+
+    k: int
+    folder: str
+    failing: int
+
+    def __call__(self, context):
+        if self.k == self.failing:
+            raise RankDeficient(f"task {self.k} failed", ["d3"])
+        time.sleep(0.05)
+        (Path(self.folder) / str(self.k)).touch()
+        return self.k
+
+
+@pytest.mark.parametrize("here", [True, False])
+def test_a_workers_error_drops_the_remaining_tasks(here, tmp_path):
+    """The first task a worker takes (the last one) raises: the error comes back while
+    most of the 40 tasks (50 ms each) have not run, also when this process runs none of
+    them (it waited for the workers until the end before, and they ran all the tasks)."""
+    run_tasks(None, [lambda_free] * 3, jobs=2)  # start the fork server
+    with pytest.raises(RankDeficient, match="task 39 failed"):
+        run_tasks(None, [Touching(k, str(tmp_path), 39) for k in range(40)], jobs=2,
+                  here=here)
+    assert len(list(tmp_path.iterdir())) < 20
 
 
 def _slowly_rebuilt():

@@ -107,11 +107,16 @@ def _config_keys(ctx: click.Context) -> ConfigKeys | None:
     if path is None:
         return None
     written = root.meta.get("calibkit.config_keys", {}).get(ctx.info_name, {})
-    keys = {option: written.get(str(parameter.name), str(parameter.name))
-            for parameter in ctx.command.params
-            if ctx.get_parameter_source(str(parameter.name))
-            is click.core.ParameterSource.DEFAULT_MAP
-            for option in (*parameter.opts, *parameter.secondary_opts)}
+    keys = {}
+    for parameter in ctx.command.params:
+        name = str(parameter.name)
+        if ctx.get_parameter_source(name) is click.core.ParameterSource.DEFAULT_MAP:
+            key = written.get(name, name)
+            for option in (*parameter.opts, *parameter.secondary_opts):
+                # the spelling the file wrote (report = false is --report's key, not
+                # --no-report's: that would say the opposite)
+                if option.lstrip("-").replace("-", "_") == key.replace("-", "_"):
+                    keys[option] = key
     return ConfigKeys(path, str(ctx.info_name), keys)
 
 

@@ -95,11 +95,12 @@ def simulation_figures(summary: dict, errors_csv: str, before_mm: np.ndarray,
         "Position errors on the validation poses (selected set)":
             FigureTask("errors_before_after", (before_mm, after_mm)),
     }
-    # the two slow figures at the ends (the workers take chunks from both). With jobs > 1
-    # this process draws none: it would import matplotlib for its share (0.3 s), while the
-    # workers' fork server of `simulate --jobs N` has imported it (cli/early_workers.py)
+    # the two slow figures last: the workers take the tasks from the end, so they start
+    # first. With jobs > 1 this process draws none: it would import matplotlib for its
+    # share (0.3 s), while the workers' fork server of `simulate --jobs N` has imported it
+    # (cli/early_workers.py)
     titles = list(tasks)
-    order = [titles[k] for k in (2, 0, 1, 3)]
+    order = [titles[k] for k in (0, 1, 3, 2)]
     outcomes = run_tasks(None, [tasks[title] for title in order], jobs, here=False)
     drawn = {title: outcome.value for title, outcome in zip(order, outcomes)}
     return {title: drawn[title] for title in titles}

@@ -55,6 +55,8 @@ _WORKER_CONTEXT: Any = None
 # that few tasks cross between processes one by one (each crossing costs this process thread
 # switches) and the last chunks are small
 CHUNKS_PER_PROCESS = 4
+# how often this process looks for the workers' outcomes once it has no task of its own (s)
+COLLECT_POLL_S = 0.01
 
 
 def resolve_jobs(jobs: int) -> int:
@@ -285,13 +287,15 @@ def _share(context: Any, tasks: Sequence[Task], workers: int, queue: deque[int],
         while here and (k := _take(queue, from_end=False)) is not None:
             finished(k, _timed(tasks[k], context))
             collect()
-        feeder.join()
+        while feeder.is_alive():  # the workers' outcomes as they come: an error at once
+            feeder.join(COLLECT_POLL_S)
+            collect()
         collect()
         all_done = True
     finally:
         stop.set()
         feeder.join()
         # every outcome is in: no waiting for a worker still starting up (it ends once it
-        # has; the interpreter waits for it at exit); after an error, the workers are
-        # ended before it is reported
+        # has; the interpreter waits for it at exit); after an error, the chunks not yet
+        # started are cancelled and those running finish before it is reported
         pool.shutdown(wait=not all_done, cancel_futures=True)
