@@ -1093,7 +1093,7 @@ MUTANTS = [
            "queue and not wait([started], 0.01).done", "False",
            (T + "test_simulate_robots.py",)),
     Mutant("the plots preloaded without a report", "calibkit/cli/early_workers.py",
-           "report = not flags or flags[-1] == \"--report\"", "report = True",
+           "        report = flags[-1] == \"--report\"", "        report = True",
            (T + "test_early_workers.py",)),
     Mutant("the figures drawn here with --jobs", "calibkit/report/figures.py",
            "jobs, here=False)", "jobs)", (T + "test_report_figures.py",)),
@@ -1139,6 +1139,15 @@ MUTANTS = [
     Mutant("a mistyped word taken for a file", "calibkit/cli/options.py",
            "    if text in words or Path(text).suffix or \"/\" in text or Path(text).exists():\n"
            "        return\n", "    return\n", (T + "test_hostile_inputs.py",)),
+    Mutant("a config's jobs not read early", "calibkit/cli/early_workers.py",
+           "        value = _config_value(_config_table(config), \"jobs\")",
+           "        value = None", (T + "test_early_workers.py",)),
+    Mutant("a config's no-report not read early", "calibkit/cli/early_workers.py",
+           "        report = not (off is True or on is False)", "        report = True",
+           (T + "test_early_workers.py",)),
+    Mutant("a FIFO config read early", "calibkit/cli/early_workers.py",
+           "        if not stat.S_ISREG(status.st_mode) or status.st_size > "
+           "MAX_EARLY_CONFIG_BYTES:", "        if False:", (T + "test_early_workers.py",)),
 ]
 
 

@@ -3,6 +3,9 @@ command lines ask for it, and that it preloads the modules of the tasks they run
 
 from __future__ import annotations
 
+import os
+import threading
+
 import pytest
 
 from calibkit.cli import early_workers
@@ -56,3 +59,44 @@ def test_a_server_that_cannot_start_early_is_left_to_the_sets(monkeypatch):
 
     monkeypatch.setattr(parallel, "start_worker_server", refuse)
     early_workers.start_workers_early(["simulate", "--jobs", "2"])  # no exception
+
+
+@pytest.mark.parametrize("config, argv, jobs, plots", [
+    ("[simulate]\njobs = 2\n", [], 2, True),
+    ("[simulate]\njobs = 2\nno-report = true\n", [], 2, False),
+    ("[simulate]\njobs = 2\nreport = false\n", [], 2, False),
+    ("[simulate]\njobs = 2\nno_report = true\n", ["--report"], 2, True),  # the command line
+    ("[simulate]\njobs = 2\n", ["--jobs", "1"], 1, True),                  # wins
+    ("[simulate]\njobs = true\n", [], None, True),  # not a count: the command says so
+    ("[simulate]\njobs = -2\n", [], None, True),
+    ("[identify]\nmax-iter = 3\n", [], None, True),
+    ("jobs = [", [], None, True),  # not TOML: the command says so
+])
+def test_a_config_files_jobs_and_report_start_the_workers_early(config, argv, jobs, plots,
+                                                                 tmp_path):
+    """The [simulate] table's jobs and report settings count as the command line's do
+    (the command line wins); a file that is not TOML, or a value that is not a count, is
+    left to the command."""
+    path = tmp_path / "run.toml"
+    path.write_text(config)
+    line = ["--config", str(path), "simulate", *argv, "--out", "x"]
+    assert requested_jobs(line) == jobs
+    assert (PLOTTING_MODULE in preloaded_modules(line)) == plots
+
+
+def test_a_config_that_is_not_a_regular_file_is_not_read_early(tmp_path):
+    """A FIFO as the config would block the read for ever: it is not read here (the
+    command refuses it in one line, test_hostile_inputs.py)."""
+    fifo = tmp_path / "run.toml"
+    os.mkfifo(fifo)
+    found = []
+    reading = threading.Thread(target=lambda: found.append(
+        requested_jobs(["--config", str(fifo), "simulate"])), daemon=True)
+    reading.start()
+    reading.join(5.0)
+    if reading.is_alive():  # blocked in the FIFO: a writer that closes at once ends it
+        os.close(os.open(fifo, os.O_WRONLY | os.O_NONBLOCK))
+        reading.join(5.0)
+        pytest.fail("the early reading waited on the FIFO")
+    assert found == [None]
+    assert requested_jobs([f"--config={fifo}", "simulate", "--jobs", "2"]) == 2

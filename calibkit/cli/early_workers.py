@@ -5,12 +5,15 @@ take a random set; started when the Monte Carlo stage begins, that second is los
 run. The command line is read here, before the click application imports anything heavy:
 for ``simulate`` with a ``--jobs`` other than 1 the fork server starts at once and imports
 what the workers need while this process imports the same for itself. This is only a head
-start: a ``jobs`` set in a ``--config`` file, or anything this reading misses, starts the
-server when the sets begin, as before, with the same results.
+start (a ``jobs`` or ``no-report`` set in a ``--config`` file is read too, from a regular
+file that is valid TOML): anything this reading misses starts the server when the sets
+begin, with the same results.
 """
 
 from __future__ import annotations
 
+import os
+import stat
 from collections.abc import Sequence
 
 # the modules of the tasks of `simulate` (the random sets, the report's figures), which the
@@ -24,32 +27,89 @@ SIMULATION_TASK_MODULES = ("calibkit.simulation.monte_carlo", "calibkit.report.f
 PLOTTING_MODULE = "calibkit.visual.plots"
 
 
-def requested_jobs(argv: Sequence[str]) -> int | None:
-    """The ``--jobs`` value of a ``simulate`` command line (options of the group, such as
-    ``--config FILE``, may come first), or None if it is not one or names none."""
+def _simulate_arguments(argv: Sequence[str]) -> tuple[list[str], str | None] | None:
+    """The arguments after ``simulate`` and the ``--config`` file named before it, or None
+    if ``argv`` is not a ``simulate`` command line."""
     args = list(argv)
-    position = 0
+    position, config = 0, None
     while position < len(args) and args[position].startswith("-"):
+        if args[position].startswith("--config="):
+            config = args[position].split("=", 1)[1]
+        elif args[position] == "--config" and position + 1 < len(args):
+            config = args[position + 1]
         position += 1 if "=" in args[position] else 2  # --config FILE, --config=FILE
     if position >= len(args) or args[position] != "simulate":
         return None
     rest = args[position + 1:]
+    return (rest[:rest.index("--")] if "--" in rest else rest), config
+
+
+# a config file larger than this is not read early (the command reads it, as always)
+MAX_EARLY_CONFIG_BYTES = 1 << 20
+
+
+def _config_table(config: str | None) -> dict:
+    """The [simulate] table of the config file ``config``, or {} when there is none or it
+    cannot be read at once: a regular file of at most MAX_EARLY_CONFIG_BYTES (a FIFO would
+    block), valid TOML. The command checks the file itself and reports what is wrong."""
+    if config is None:
+        return {}
+    try:
+        status = os.stat(config)
+        if not stat.S_ISREG(status.st_mode) or status.st_size > MAX_EARLY_CONFIG_BYTES:
+            return {}
+        import tomllib  # noqa: PLC0415 - only for a config file
+
+        with open(config, "rb") as stream:
+            table = tomllib.loads(stream.read().decode("utf-8-sig")).get("simulate")
+    except Exception:  # noqa: BLE001 - only a head start
+        return {}
+    return table if isinstance(table, dict) else {}
+
+
+def _config_value(table: dict, *keys: str):
+    """The value of the first of ``keys`` (or its spelling with underscores) in ``table``."""
+    for key in keys:
+        for spelling in (key, key.replace("-", "_")):
+            if spelling in table:
+                return table[spelling]
+    return None
+
+
+def requested_jobs(argv: Sequence[str]) -> int | None:
+    """The ``--jobs`` value of a ``simulate`` command line (options of the group, such as
+    ``--config FILE``, may come first), else the ``jobs`` of that config file's [simulate]
+    table, or None if it is not one or names none."""
+    parsed = _simulate_arguments(argv)
+    if parsed is None:
+        return None
+    rest, config = parsed
     text = None
     for k, arg in enumerate(rest):
-        if arg == "--":
-            break
         if arg == "--jobs" and k + 1 < len(rest):
             text = rest[k + 1]
         elif arg.startswith("--jobs="):
             text = arg.split("=", 1)[1]
-    return int(text) if text is not None and text.isascii() and text.isdigit() else None
+    if text is None:
+        value = _config_value(_config_table(config), "jobs")
+        return value if isinstance(value, int) and not isinstance(value, bool) and \
+            value >= 0 else None
+    return int(text) if text.isascii() and text.isdigit() else None
 
 
 def preloaded_modules(argv: Sequence[str]) -> tuple[str, ...]:
     """What the fork server of the ``simulate`` command line ``argv`` imports: the tasks'
-    modules, and the plots unless it says ``--no-report`` (``--report`` after it wins)."""
-    flags = [arg for arg in argv if arg in ("--report", "--no-report")]
-    report = not flags or flags[-1] == "--report"
+    modules, and the plots unless it says ``--no-report`` (``--report`` after it wins), or
+    its config file's [simulate] table does (``no-report = true``, ``report = false``)."""
+    parsed = _simulate_arguments(argv)
+    rest, config = parsed if parsed is not None else (list(argv), None)
+    flags = [arg for arg in rest if arg in ("--report", "--no-report")]
+    if flags:
+        report = flags[-1] == "--report"
+    else:
+        table = _config_table(config)
+        off, on = _config_value(table, "no-report"), _config_value(table, "report")
+        report = not (off is True or on is False)
     return SIMULATION_TASK_MODULES + ((PLOTTING_MODULE,) if report else ())
 
 
