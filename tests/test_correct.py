@@ -6,6 +6,7 @@ from __future__ import annotations
 import csv
 import math
 import re
+import shutil
 from pathlib import Path
 
 import numpy as np
@@ -590,6 +591,22 @@ def test_correct_says_when_the_targets_are_in_the_trackers_frame(tmp_path, capsy
         err = capsys.readouterr().err
         for poses in ("the poses are written", "the targets are read"):
             assert (f"identified), so {poses} in its measurement frame" in err) == warned, err
+        # a parameters.csv alone (no parameters.json): its base_* rows say it (the path as
+        # it is: a backtick in it is no option name)
+        alone = tmp_path / f"alone`{out.name}`"
+        alone.mkdir()
+        shutil.copy(out / "parameters.csv", alone / "parameters.csv")
+        assert main(["fk", "--parameters", str(alone / "parameters.csv"), "--joints",
+                     str(tmp_path / "q.csv"), "--out", str(tmp_path / "p.csv")]) == 0
+        assert (f"warning: {alone / 'parameters.csv'}: the calibration identified its base "
+                "(its base_* rows are identified (I)), so the poses are written"
+                in capsys.readouterr().err) == warned
+        # bad input: the one error line, no warning about poses never written
+        assert main(["fk", "--parameters", str(out / "parameters.csv"), "--joints",
+                     str(tmp_path / "q.csv"), "--payload", "x", "--out",
+                     str(tmp_path / "p2.csv")]) == 2
+        err = capsys.readouterr().err
+        assert err.startswith("error: ") and len(err.splitlines()) == 1, err
 
 
 def test_correct_says_that_marker_calibrations_leave_the_tip_frame_nominal(tmp_path, capsys):

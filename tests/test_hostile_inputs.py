@@ -183,6 +183,38 @@ def test_values_the_command_checks_name_the_configs_key(config, arguments, expec
     assert not (tmp_path / "o").exists()
 
 
+def test_possessives_are_no_quotes(tmp_path, capsys):
+    """"Gauss-Newton's ... the file's": the text between two apostrophes is no quoted value,
+    and the options the file set are named by its keys there too."""
+    path = tmp_path / "run.toml"
+    path.write_text('[simulate]\nsolver = "gauss-newton"\nmax-iter = 1\n')
+    status, err = run(["--config", path, "simulate", "--random-sets", "1", "--out",
+                       tmp_path / "o"], capsys)
+    assert status == 3 and one_error_line(err), err
+    assert f"raise max-iter ({path} [simulate]), or take solver ({path} [simulate]) lm " \
+        "(Gauss-Newton's" in err, err
+
+
+def test_a_word_or_a_file_beside_the_config(tmp_path, monkeypatch, capsys):
+    """A config's file without a suffix is the file beside the config when there is one
+    (a typo stays a word); a dangling link is a file, not found, not a mistyped word."""
+    folder = tmp_path / "cfg"
+    folder.mkdir()
+    guides = Path(__file__).resolve().parents[1] / "examples" / "irb6600" / "guides.csv"
+    (folder / "points").write_text(guides.read_text())
+    (folder / "run.toml").write_text(f'[register]\nnominal = "points"\nguides = "{guides}"\n')
+    assert run(["--config", folder / "run.toml", "register", "--out", tmp_path / "r.json"],
+               capsys)[0] == 0
+    os.symlink(tmp_path / "nowhere.csv", tmp_path / "dangling")
+    monkeypatch.chdir(tmp_path)
+    status, err = run(["register", "--guides", guides, "--nominal", "dangling", "--out",
+                       tmp_path / "s.json"], capsys)
+    assert status == 2 and "takes irb6600" not in err, err
+    status, err = run(["register", "--guides", guides, "--nominal", "irb6601", "--out",
+                       tmp_path / "s.json"], capsys)
+    assert status == 2 and "--nominal takes irb6600 or the path of" in err, err
+
+
 def test_a_flag_in_a_path_or_a_value_is_left_as_it_is(tmp_path, capsys):
     """A config in a folder named --out and a measurements file named --loss: the paths in
     the message are the paths (the flags in them were replaced by the keys, and the command
@@ -1421,6 +1453,13 @@ def compliant_parameters(workspace, tmp_path, compliance_urad_per_nm) -> Path:
     return compliant
 
 
+def without_frame_warning(err: str) -> str:
+    """``err`` without fk's warning that its poses are in the tracker's frame (the
+    workspace's calibration identified its base: test_correct.py checks that warning)."""
+    return "\n".join(line for line in err.splitlines()
+                     if "so the poses are written in its measurement frame" not in line)
+
+
 def test_fk_warns_of_a_payload_forgotten_or_without_effect(workspace, tmp_path, capsys):
     """Compliances identified with a payload (parameters.json beside the file records it)
     and no --payload deflect under the links alone (a 175 kg calibration then ran 2.8 mm off
@@ -1450,10 +1489,7 @@ def test_fk_warns_of_a_payload_forgotten_or_without_effect(workspace, tmp_path, 
         status, err = run(["fk", "--parameters", parameters, "--joints", workspace / "j.csv",
                            *extra, "--out", tmp_path / "o.csv"], capsys)
         assert status == 0
-        # (the workspace's calibration identified its base: fk says its poses are in the
-        # tracker's frame, test_correct.py)
-        err = "\n".join(line for line in err.splitlines()
-                        if "so the poses are written in its measurement frame" not in line)
+        err = without_frame_warning(err)
         assert (warned in err) if warned else "warning" not in err, err
 
 
@@ -1472,7 +1508,7 @@ def test_fk_keeps_the_mount_the_compliances_were_identified_on(workspace, tmp_pa
         status, err = run(["fk", "--parameters", compliant, "--joints", workspace / "j.csv",
                            "--payload", "175,0,0,200", *extra, "--out", out], capsys)
         assert status == 0
-        outputs[label] = (out.read_text(), err)
+        outputs[label] = (out.read_text(), without_frame_warning(err))
     assert outputs["default"] == outputs["ceiling"]
     assert "warning" not in outputs["default"][1] and "warning" not in outputs["tilted"][1]
     assert outputs["floor"][0] != outputs["ceiling"][0]

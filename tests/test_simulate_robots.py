@@ -444,13 +444,15 @@ class Touching:
 @pytest.mark.parametrize("here", [True, False])
 def test_a_workers_error_drops_the_remaining_tasks(here, tmp_path):
     """The first task a worker takes (the last one) raises: the error comes back while
-    most of the 40 tasks (50 ms each) have not run, also when this process runs none of
-    them (it waited for the workers until the end before, and they ran all the tasks)."""
+    most of the 120 tasks (50 ms each) have not run, also when this process runs none of
+    them (it waited for the workers until the end before, and they ran all the tasks). (A
+    worker that imports this module first starts in about 0.8 s, 1.5 s on a loaded machine:
+    this process runs up to 30 tasks meanwhile, and the worker's chunk in flight 10.)"""
     run_tasks(None, [lambda_free] * 3, jobs=2)  # start the fork server
-    with pytest.raises(RankDeficient, match="task 39 failed"):
-        run_tasks(None, [Touching(k, str(tmp_path), 39) for k in range(40)], jobs=2,
+    with pytest.raises(RankDeficient, match="task 119 failed"):
+        run_tasks(None, [Touching(k, str(tmp_path), 119) for k in range(120)], jobs=2,
                   here=here)
-    assert len(list(tmp_path.iterdir())) < 20
+    assert len(list(tmp_path.iterdir())) < 60
 
 
 def _slowly_rebuilt():

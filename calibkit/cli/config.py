@@ -19,6 +19,7 @@ Options given on the command line win. Unknown commands or options are errors.""
 
 from __future__ import annotations
 
+import os
 import tomllib
 from pathlib import Path
 
@@ -114,8 +115,8 @@ FILE_OR_WORD_OPTIONS = {"robot_spec": ("irb6600", "irb120", "ur5", "ur10", "pand
 def _one_value(parameter: click.Parameter, value, where: str, path: str):
     words = FILE_OR_WORD_OPTIONS.get(str(parameter.name))
     if words is not None and isinstance(value, str) and value not in words and \
-            (Path(value).suffix or "/" in value):  # a file; a typo stays a word
-        return _beside_config(value, path)
+            (Path(value).suffix or "/" in value or os.path.lexists(_beside_config(value, path))):
+        return _beside_config(value, path)  # a file (a typo stays a word)
     if isinstance(parameter.type, click.types.StringParamType):
         return _text(parameter, _joined(value), where, path)
     if isinstance(parameter.type, click.Path):

@@ -89,9 +89,9 @@ def correct_command(robot_spec, base, tip, parameters_path, targets_path, seed_p
     seeds = read_seed_joints(seed_path, robot.chain, len(targets.poses), length_unit,
                              not ignore_joint_limits)
     record = read_record(parameters_path, robot.chain.joint_names)
-    echo_calibration_frame_warnings(parameters_path, record, "targets", "read")
     compliance, setup = joint_compliance_of(robot, parameters_path, payload_text, gravity_text,
                                             record)
+    echo_calibration_frame_warnings(parameters_path, record, "targets", "read")
     corrections = correct(robot, values, targets, seeds=seeds, branch=branch, max_jump=jump,
                           compliance=compliance)
     outputs = {"out": (out_path, corrections_csv(corrections, robot, length_unit))}

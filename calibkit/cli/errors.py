@@ -108,9 +108,13 @@ class ConfiguredOptionError(Exception):
 
 
 # a flag as a message names an option: after a space, a bracket or the start, and not part
-# of a path, a value (--set=a2=--x) or a quoted text ('--out' as a value is a value)
-_FLAG = re.compile(r"(?<![^\s(,;])--[A-Za-z][A-Za-z0-9-]*(?![\w/=-]|\.\w)")
-_QUOTED = re.compile(r"('[^']*')")
+# of a path or a value (--set=a2=--x)
+_FLAG = r"(?<![^\s(,;])--[A-Za-z][A-Za-z0-9-]*(?![\w/=-]|\.\w)"
+# a quoted value ('--out' as a value is a value): its quote opens after a space, a bracket,
+# an equals sign or the start and closes before anything but a letter or digit (not the
+# apostrophes of "the robot's tip ... the file's positions")
+_QUOTED = r"(?<![^\s(=,])'[^']*'(?!\w)"
+_QUOTED_OR_FLAG = re.compile(f"({_QUOTED})|({_FLAG})")
 
 
 def render(error: CalibkitError, config: ConfigKeys | None = None) -> str:
@@ -127,11 +131,10 @@ def config_named(text: str, config: ConfigKeys | None) -> str:
         return text
 
     def named(match: re.Match) -> str:
-        key = config.keys.get(match.group(0))
+        key = None if match.group(1) else config.keys.get(match.group(0))
         return match.group(0) if key is None else f"{key} ({config.path} [{config.command}])"
 
-    return "".join(part if _QUOTED.fullmatch(part) else _FLAG.sub(named, part)
-                   for part in _QUOTED.split(text))
+    return _QUOTED_OR_FLAG.sub(named, text)
 
 
 def render_text(text: str) -> str:
@@ -147,11 +150,13 @@ CONFIG_KEYS: contextvars.ContextVar[ConfigKeys | None] = contextvars.ContextVar(
 
 
 def warning_line(text: str) -> str:
-    """The ``warning:`` line of a library or command-line warning: flags for the quoted
-    option names, the config file's keys for the options it set."""
+    """The ``warning:`` line of a library warning: flags for the quoted option names, the
+    config file's keys for the options it set."""
     return f"warning: {config_named(render_text(text), CONFIG_KEYS.get())}"
 
 
 def echo_warning(text: str) -> None:
-    """Print :func:`warning_line` of ``text`` on standard error."""
-    click.echo(warning_line(text), err=True)
+    """Print a command-line warning (its options named by their flags; paths and values as
+    they are, a backtick too) on standard error, one line, with the config file's keys
+    for the options it set."""
+    click.echo(f"warning: {config_named(one_line(text), CONFIG_KEYS.get())}", err=True)

@@ -7,7 +7,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from calibkit.cli.errors import echo_warning
-from calibkit.io.parameters_csv import marker_rows
+from calibkit.io.parameters_csv import identified_base_rows, marker_rows
 from calibkit.io.parameters_record import CalibrationRecord
 
 
@@ -24,9 +24,12 @@ def calibration_frame_warnings(parameters_path: str | Path, record: CalibrationR
                      f"{poses} of the tip frame carry up to that whole error (1 mm and 1 mrad "
                      f"for a last link 1 mm and 1 mrad off); calibrate from full poses for tip "
                      f"{poses}")
-    if record.base_identified:
+    if record.base_identified or (record.base_identified is None
+                                  and identified_base_rows(parameters_path)):
+        source = "parameters.json: base_frame identified" if record.base_identified else \
+            "its base_* rows are identified (I)"
         lines.append(f"{parameters_path}: the calibration identified its base "
-                     f"(parameters.json: base_frame identified), so the {poses} are {verb} in "
+                     f"({source}), so the {poses} are {verb} in "
                      "its measurement frame (the tracker's), not the robot's; for robot-frame "
                      f"{poses} calibrate with --registration or --base-known")
     return lines

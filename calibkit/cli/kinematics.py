@@ -57,9 +57,9 @@ def fk_command(robot_spec, base, tip, parameters_path, length_unit, ignore_joint
     table = CsvTable.read(joints_path)
     q = read_joints(table, robot.chain, length_unit, not ignore_joint_limits)
     record = read_record(parameters_path, robot.chain.joint_names)
-    echo_calibration_frame_warnings(parameters_path, record, "poses", "written")
     compliance = joint_compliance_of(robot, parameters_path, payload_text, gravity_text,
                                      record)[0]
+    echo_calibration_frame_warnings(parameters_path, record, "poses", "written")
     model = calibrated_model(robot.chain, values, compliance)
     warn_of_unmodelled_load(compliance, q)
     # every input column is kept; one named as a pose column or a quaternion's (a
@@ -107,9 +107,9 @@ def ik_command(robot_spec, base, tip, parameters_path, length_unit, ignore_joint
     seeds = read_seed_joints(seed_path, robot.chain, len(targets), length_unit,
                              not ignore_joint_limits)
     record = read_record(parameters_path, robot.chain.joint_names)
-    echo_calibration_frame_warnings(parameters_path, record, "targets", "read")
     compliance = joint_compliance_of(robot, parameters_path, payload_text, gravity_text,
                                      record)[0]
+    echo_calibration_frame_warnings(parameters_path, record, "targets", "read")
     model = calibrated_model(robot.chain, values, compliance)
     rows, solved = [], []
     for i, target in enumerate(targets):

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import warnings
 from pathlib import Path
 
@@ -158,7 +159,7 @@ def check_file_or_word(text: str, flag: str, words: tuple[str, ...], file: str) 
     """An InputError for an option that takes one of ``words`` or the path of a ``file``
     when ``text`` is neither: no such file, and no suffix or folder that would make it a
     path (a mistyped word was reported as a file not found)."""
-    if text in words or Path(text).suffix or "/" in text or Path(text).exists():
+    if text in words or Path(text).suffix or "/" in text or os.path.lexists(text):
         return
     raise InputError(f"{flag} takes {', '.join(words)} or the path of {file}, got '{text}'")
 

@@ -65,6 +65,18 @@ def marker_rows(path: str | Path) -> tuple[str, ...]:
     return tuple(n for n, s in zip(names, status) if _MARKER.match(n) and s.strip() != "-")
 
 
+def identified_base_rows(path: str | Path) -> tuple[str, ...]:
+    """The base rows (base_x, ...) a parameters file marks identified (I): a calibration
+    that fitted its base frame, whose poses are in the measurement frame. A given or
+    registered base has them marked '-'; a file without the identifiable column says
+    nothing."""
+    table = parameters_table(path)
+    if not table.has("identifiable"):
+        return ()
+    return tuple(n for n, s in zip(table.column_text("name"), table.column_text("identifiable"))
+                 if n.startswith("base_") and s.strip() == "I")
+
+
 def parameters_table(path: str | Path) -> CsvTable:
     """The CSV table of a parameters file; an :class:`InputError` saying to read
     parameters.csv for a JSON or YAML file (the parameters.json / parameters.yaml a
