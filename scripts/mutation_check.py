@@ -1050,8 +1050,8 @@ MUTANTS = [
            "    check_input_file(path, \"a JSON file\")  # a FIFO's read",
            "    pass  # a FIFO's read", (T + "test_hostile_inputs.py",)),
     Mutant("a config's word taken for a file", "calibkit/cli/config.py",
-           "            (Path(value).suffix or \"/\" in value or os.path.lexists(",
-           "            (True or os.path.lexists(",
+           "            Path(value).suffix or \"/\" in value or (",
+           "            True or (",
            (T + "test_cli_kinematics.py",)),
     Mutant("the mount note left out of the run's warnings", "calibkit/api/calibration.py",
            "                 None if result.space.gravity is None else "
@@ -1121,8 +1121,8 @@ MUTANTS = [
            "            feeder.join(COLLECT_POLL_S)\n            collect()\n",
            "        feeder.join()\n", (T + "test_simulate_robots.py",)),
     Mutant("fk says nothing of the calibration's frame", "calibkit/cli/kinematics.py",
-           '    echo_calibration_frame_warnings(parameters_path, record, "poses", "written")\n',
-           "", (T + "test_correct.py",)),
+           '    echo_calibration_frame_warnings(parameters_path, record, "poses", "written")  # '
+           'checked\n', "", (T + "test_correct.py",)),
     Mutant("ik says nothing of the calibration's frame", "calibkit/cli/kinematics.py",
            '    echo_calibration_frame_warnings(parameters_path, record, "targets", "read")\n',
            "", (T + "test_correct.py",)),
@@ -1145,8 +1145,15 @@ MUTANTS = [
            "return f\"warning: {config_named(render_text(text), CONFIG_KEYS.get())}\"",
            "return f\"warning: {render_text(text)}\"", (T + "test_hostile_inputs.py",)),
     Mutant("a mistyped word taken for a file", "calibkit/cli/options.py",
-           "    if text in words or Path(text).suffix or \"/\" in text or os.path.lexists(text):\n"
-           "        return\n", "    return\n", (T + "test_hostile_inputs.py",)),
+           "    if text in words or Path(text).suffix or \"/\" in text or (\n"
+           "            not from_config and os.path.lexists(text)):\n        return\n",
+           "    return\n", (T + "test_hostile_inputs.py",)),
+    Mutant("a config's bare name found in the current folder", "calibkit/cli/options.py",
+           "            not from_config and os.path.lexists(text)):",
+           "            os.path.lexists(text)):", (T + "test_hostile_inputs.py",)),
+    Mutant("a hand-made file's nominal base taken for an identified one",
+           "calibkit/io/parameters_csv.py", "                 and _moved(nominal, identified))",
+           "                 )", (T + "test_correct.py",)),
     Mutant("a config's jobs not read early", "calibkit/cli/early_workers.py",
            "        value = _config_value(_config_table(config), \"jobs\")",
            "        value = None", (T + "test_early_workers.py",)),
@@ -1154,8 +1161,8 @@ MUTANTS = [
            "        report = not (off is True or on is False)", "        report = True",
            (T + "test_early_workers.py",)),
     Mutant("a FIFO config read early", "calibkit/cli/early_workers.py",
-           "        if not stat.S_ISREG(status.st_mode) or status.st_size > "
-           "MAX_EARLY_CONFIG_BYTES:", "        if False:", (T + "test_early_workers.py",)),
+           "os.open(config, os.O_RDONLY | os.O_NONBLOCK)", "os.open(config, os.O_RDONLY)",
+           (T + "test_early_workers.py",)),
 ]
 
 

@@ -602,11 +602,22 @@ def test_correct_says_when_the_targets_are_in_the_trackers_frame(tmp_path, capsy
                 "(its base_* rows are identified (I)), so the poses are written"
                 in capsys.readouterr().err) == warned
         # bad input: the one error line, no warning about poses never written
-        assert main(["fk", "--parameters", str(out / "parameters.csv"), "--joints",
-                     str(tmp_path / "q.csv"), "--payload", "x", "--out",
-                     str(tmp_path / "p2.csv")]) == 2
-        err = capsys.readouterr().err
-        assert err.startswith("error: ") and len(err.splitlines()) == 1, err
+        (tmp_path / "twice.csv").write_text("q1,q2,q3,q4,q5,q6,x,input_x\n"
+                                            "0.1,0.3,0.2,0.4,-0.5,0.2,0,0\n")
+        for joints, extra in (("q.csv", ["--payload", "x"]), ("twice.csv", [])):
+            assert main(["fk", "--parameters", str(out / "parameters.csv"), "--joints",
+                         str(tmp_path / joints), *extra, "--out",
+                         str(tmp_path / "p2.csv")]) == 2
+            err = capsys.readouterr().err
+            assert err.startswith("error: ") and len(err.splitlines()) == 1, err
+    # a hand-made file whose base rows are marked I at their nominal values: no base moved
+    examples_true = examples / "true_parameters.csv"
+    lines = examples_true.read_text().splitlines()
+    (tmp_path / "hand.csv").write_text("\n".join([lines[0]] + [line + "I" for line in lines[1:]])
+                                       + "\n")
+    assert main(["fk", "--parameters", str(tmp_path / "hand.csv"), "--joints",
+                 str(tmp_path / "q.csv"), "--out", str(tmp_path / "p3.csv")]) == 0
+    assert "identified its base" not in capsys.readouterr().err
 
 
 def test_correct_says_that_marker_calibrations_leave_the_tip_frame_nominal(tmp_path, capsys):

@@ -207,6 +207,14 @@ def test_a_word_or_a_file_beside_the_config(tmp_path, monkeypatch, capsys):
                capsys)[0] == 0
     os.symlink(tmp_path / "nowhere.csv", tmp_path / "dangling")
     monkeypatch.chdir(tmp_path)
+    # a name the config gives that is beside the current folder only: not that file
+    (tmp_path / "elsewhere").write_text(guides.read_text())
+    (folder / "run.toml").write_text(f'[register]\nnominal = "elsewhere"\n'
+                                     f'guides = "{guides}"\n')
+    status, err = run(["--config", folder / "run.toml", "register", "--out",
+                       tmp_path / "t.json"], capsys)
+    assert status == 2 and f"nominal ({folder / 'run.toml'} [register]) takes irb6600" in err, \
+        err
     status, err = run(["register", "--guides", guides, "--nominal", "dangling", "--out",
                        tmp_path / "s.json"], capsys)
     assert status == 2 and "takes irb6600" not in err, err

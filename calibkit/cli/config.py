@@ -108,14 +108,18 @@ def _option_value(parameter: click.Parameter, value, where: str, path: str):
 
 # text options that take a file or one of these words (a built-in robot, the thesis's
 # deviations, ...): a value that is none of the words is a file name
+# the options of FILE_OR_WORD_OPTIONS whose file may have no suffix (a robot's is a .urdf)
+SUFFIXLESS_FILE_OPTIONS = frozenset({"nominal", "deviations"})
 FILE_OR_WORD_OPTIONS = {"robot_spec": ("irb6600", "irb120", "ur5", "ur10", "panda"),
                         "nominal": ("irb6600",), "deviations": ("thesis", "random")}
 
 
 def _one_value(parameter: click.Parameter, value, where: str, path: str):
     words = FILE_OR_WORD_OPTIONS.get(str(parameter.name))
-    if words is not None and isinstance(value, str) and value not in words and \
-            (Path(value).suffix or "/" in value or os.path.lexists(_beside_config(value, path))):
+    if words is not None and isinstance(value, str) and value not in words and (
+            Path(value).suffix or "/" in value or (
+                parameter.name in SUFFIXLESS_FILE_OPTIONS
+                and os.path.lexists(_beside_config(value, path)))):
         return _beside_config(value, path)  # a file (a typo stays a word)
     if isinstance(parameter.type, click.types.StringParamType):
         return _text(parameter, _joined(value), where, path)

@@ -91,6 +91,8 @@ def correct_command(robot_spec, base, tip, parameters_path, targets_path, seed_p
     record = read_record(parameters_path, robot.chain.joint_names)
     compliance, setup = joint_compliance_of(robot, parameters_path, payload_text, gravity_text,
                                             record)
+    # after the inputs' checks, before the targets are solved: a target out of reach is
+    # often one in the other frame
     echo_calibration_frame_warnings(parameters_path, record, "targets", "read")
     corrections = correct(robot, values, targets, seeds=seeds, branch=branch, max_jump=jump,
                           compliance=compliance)

@@ -54,14 +54,16 @@ def _config_table(config: str | None) -> dict:
     block), valid TOML. The command checks the file itself and reports what is wrong."""
     if config is None:
         return {}
-    try:
-        status = os.stat(config)
-        if not stat.S_ISREG(status.st_mode) or status.st_size > MAX_EARLY_CONFIG_BYTES:
-            return {}
+    try:  # opened without blocking, then looked at: a FIFO never blocks this
+        descriptor = os.open(config, os.O_RDONLY | os.O_NONBLOCK)
+        with os.fdopen(descriptor, "rb") as stream:
+            status = os.fstat(stream.fileno())
+            if not stat.S_ISREG(status.st_mode) or status.st_size > MAX_EARLY_CONFIG_BYTES:
+                return {}
+            text = stream.read().decode("utf-8-sig")
         import tomllib  # noqa: PLC0415 - only for a config file
 
-        with open(config, "rb") as stream:
-            table = tomllib.loads(stream.read().decode("utf-8-sig")).get("simulate")
+        table = tomllib.loads(text).get("simulate")
     except Exception:  # noqa: BLE001 - only a head start
         return {}
     return table if isinstance(table, dict) else {}

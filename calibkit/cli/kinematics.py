@@ -59,7 +59,6 @@ def fk_command(robot_spec, base, tip, parameters_path, length_unit, ignore_joint
     record = read_record(parameters_path, robot.chain.joint_names)
     compliance = joint_compliance_of(robot, parameters_path, payload_text, gravity_text,
                                      record)[0]
-    echo_calibration_frame_warnings(parameters_path, record, "poses", "written")
     model = calibrated_model(robot.chain, values, compliance)
     warn_of_unmodelled_load(compliance, q)
     # every input column is kept; one named as a pose column or a quaternion's (a
@@ -70,6 +69,7 @@ def fk_command(robot_spec, base, tip, parameters_path, length_unit, ignore_joint
         twice = next(c for c in kept if kept.count(c) > 1)
         raise InputError(f"column '{twice}' would appear twice in the output: its pose columns "
                          f"are kept as {INPUT_PREFIX}x, ... (rename it)", file=joints_path)
+    echo_calibration_frame_warnings(parameters_path, record, "poses", "written")  # checked
     rows = []
     for i, qi in enumerate(q):
         cells = [format_number(v) for v in pose_cells(model.fk(qi), length_unit)]
@@ -109,6 +109,8 @@ def ik_command(robot_spec, base, tip, parameters_path, length_unit, ignore_joint
     record = read_record(parameters_path, robot.chain.joint_names)
     compliance = joint_compliance_of(robot, parameters_path, payload_text, gravity_text,
                                      record)[0]
+    # after the inputs' checks, before the targets are solved: a target out of reach is
+    # often one in the other frame
     echo_calibration_frame_warnings(parameters_path, record, "targets", "read")
     model = calibrated_model(robot.chain, values, compliance)
     rows, solved = [], []

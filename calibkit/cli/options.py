@@ -10,7 +10,7 @@ import click
 import numpy as np
 
 from calibkit.cli.compliance_options import compliance_setup_of
-from calibkit.cli.errors import echo_warning
+from calibkit.cli.errors import CONFIG_KEYS, echo_warning
 from calibkit.cli.types import NUMBER, POSITIVE, number_range
 from calibkit.dynamics.joint_compliance import JointCompliance, warn_of_compliances_at_use
 from calibkit.dynamics.setup import ComplianceSetup
@@ -158,8 +158,13 @@ def marker_offsets_m(measure: str, marker_offsets: tuple[str, ...]) -> list[np.n
 def check_file_or_word(text: str, flag: str, words: tuple[str, ...], file: str) -> None:
     """An InputError for an option that takes one of ``words`` or the path of a ``file``
     when ``text`` is neither: no such file, and no suffix or folder that would make it a
-    path (a mistyped word was reported as a file not found)."""
-    if text in words or Path(text).suffix or "/" in text or os.path.lexists(text):
+    path (a mistyped word was reported as a file not found). A value of the ``--config``
+    file names a file beside that file (which the config's reading has made a path), never
+    one in the current folder."""
+    config = CONFIG_KEYS.get()
+    from_config = config is not None and flag in config.keys
+    if text in words or Path(text).suffix or "/" in text or (
+            not from_config and os.path.lexists(text)):
         return
     raise InputError(f"{flag} takes {', '.join(words)} or the path of {file}, got '{text}'")
 

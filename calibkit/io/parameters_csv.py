@@ -15,6 +15,7 @@ from calibkit.arguments import file_path, flag
 from calibkit.errors import InputError, UnknownParameter
 from calibkit.io.csv_table import CsvTable, format_csv, format_number
 from calibkit.io.files import check_input_file
+from calibkit.io.numbers import parse_number
 from calibkit.model.chain import JointType, KinematicChain
 from calibkit.model.parameters import Parameter, ParameterTable, Quantity
 
@@ -66,15 +67,26 @@ def marker_rows(path: str | Path) -> tuple[str, ...]:
 
 
 def identified_base_rows(path: str | Path) -> tuple[str, ...]:
-    """The base rows (base_x, ...) a parameters file marks identified (I): a calibration
-    that fitted its base frame, whose poses are in the measurement frame. A given or
-    registered base has them marked '-'; a file without the identifiable column says
+    """The base rows (base_x, ...) a parameters file marks identified (I) with an identified
+    value other than the nominal one: a calibration that fitted its base frame, whose poses
+    are in the measurement frame. A given or registered base has them marked '-'; a
+    hand-made file's base rows at nominal and a file without the identifiable column say
     nothing."""
     table = parameters_table(path)
-    if not table.has("identifiable"):
+    if not (table.has("identifiable") and table.has("nominal") and table.has("identified")):
         return ()
-    return tuple(n for n, s in zip(table.column_text("name"), table.column_text("identifiable"))
-                 if n.startswith("base_") and s.strip() == "I")
+    rows = zip(table.column_text("name"), table.column_text("identifiable"),
+               table.column_text("nominal"), table.column_text("identified"))
+    return tuple(name for name, status, nominal, identified in rows
+                 if name.startswith("base_") and status.strip() == "I"
+                 and _moved(nominal, identified))
+
+
+def _moved(nominal: str, identified: str) -> bool:
+    """Whether two cells of a parameters file hold different numbers (False if either is
+    not a number: the file's reading reports that)."""
+    a, b = parse_number(nominal.strip()), parse_number(identified.strip())
+    return a is not None and b is not None and a != b
 
 
 def parameters_table(path: str | Path) -> CsvTable:
