@@ -12,7 +12,10 @@ setting (issue 5).
 A run of 400 random sets (N1) shows how the speed-up grows once the fixed costs (imports,
 selection, the worker's start, the report) weigh less. Each line also prints the command's
 speed-up if the Monte Carlo stage took exactly half its serial time and the rest stayed as it
-is (Amdahl's law): --jobs cannot beat that.
+is (Amdahl's law for splitting the stage alone). Since 0.2.12 the workers also draw the
+report's figures, so the command can beat that figure: its gain is in the figures, while
+the fork server's longer start (it imports matplotlib too) makes the worker join the sets
+later (at 100 sets, too late to take many).
 ``--compliance`` adds N1 runs of ``simulate --compliance all --payload 175,0,0,200`` (the
 IRB 6600 deflecting under gravity, c2..c5 identified with the thesis model), printed with
 their time over the geometric N1 run's (no target of its own: the 30 s per setting holds).
@@ -107,7 +110,7 @@ def main() -> None:
                   f"{parallel:5.2f} s --jobs 2, speed-up {serial / parallel:.2f} (target "
                   f"{SPEED_UP_TARGET}); Monte Carlo stage {serial_stage:5.2f} s -> "
                   f"{parallel_stage:5.2f} s, speed-up {serial_stage / parallel_stage:.2f}; "
-                  f"the command's limit with the stage halved and the rest as it is "
+                  f"the command's speed-up with the stage alone halved "
                   f"{serial / (serial - serial_stage / 2):.2f}; "
                   f"serial {serial / SECONDS_TARGET:.2f} of the {SECONDS_TARGET:.0f} s target; "
                   f"outputs {'identical' if identical else 'DIFFERENT'}", flush=True)
