@@ -1121,8 +1121,8 @@ MUTANTS = [
            "            feeder.join(COLLECT_POLL_S)\n            collect()\n",
            "        feeder.join()\n", (T + "test_simulate_robots.py",)),
     Mutant("fk says nothing of the calibration's frame", "calibkit/cli/kinematics.py",
-           '    echo_calibration_frame_warnings(parameters_path, record, "poses", "written")  # '
-           'checked\n', "", (T + "test_correct.py",)),
+           '    echo_calibration_frame_warnings(parameters_path, record, "poses", "written")\n',
+           "", (T + "test_correct.py",)),
     Mutant("ik says nothing of the calibration's frame", "calibkit/cli/kinematics.py",
            '    echo_calibration_frame_warnings(parameters_path, record, "targets", "read")\n',
            "", (T + "test_correct.py",)),

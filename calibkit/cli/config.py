@@ -107,11 +107,13 @@ def _option_value(parameter: click.Parameter, value, where: str, path: str):
 
 
 # text options that take a file or one of these words (a built-in robot, the thesis's
-# deviations, ...): a value that is none of the words is a file name
-# the options of FILE_OR_WORD_OPTIONS whose file may have no suffix (a robot's is a .urdf)
-SUFFIXLESS_FILE_OPTIONS = frozenset({"nominal", "deviations"})
+# deviations, ...): a value that is none of the words is a file name if it has a suffix or
+# a folder, or (SUFFIXLESS_FILE_OPTIONS) names a file beside the config file; else it stays
+# a word, which the command refuses as a mistyped one
 FILE_OR_WORD_OPTIONS = {"robot_spec": ("irb6600", "irb120", "ur5", "ur10", "panda"),
                         "nominal": ("irb6600",), "deviations": ("thesis", "random")}
+# the options of FILE_OR_WORD_OPTIONS whose file may have no suffix (a robot's is a .urdf)
+SUFFIXLESS_FILE_OPTIONS = frozenset({"nominal", "deviations"})
 
 
 def _one_value(parameter: click.Parameter, value, where: str, path: str):

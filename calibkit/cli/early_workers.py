@@ -21,8 +21,8 @@ from collections.abc import Sequence
 # and this process (which does not import matplotlib) waits for them (report/figures.py).
 # The server then takes 0.75 s to import instead of 0.5 s and the worker joins the random
 # sets later, but nobody imports matplotlib once the sets are done: in
-# scripts/bench_simulate.py, --jobs 2 went from 1.02x to 1.15x at 100 sets, 1.25x to 1.32x
-# at 400
+# scripts/bench_simulate.py, --jobs 2 went from 1.02x to 1.08-1.21x at 100 sets, from 1.22x
+# to 1.36x at 400 (0.2.11 to 0.2.12)
 SIMULATION_TASK_MODULES = ("calibkit.simulation.monte_carlo", "calibkit.report.figures")
 PLOTTING_MODULE = "calibkit.visual.plots"
 
@@ -50,8 +50,9 @@ MAX_EARLY_CONFIG_BYTES = 1 << 20
 
 def _config_table(config: str | None) -> dict:
     """The [simulate] table of the config file ``config``, or {} when there is none or it
-    cannot be read at once: a regular file of at most MAX_EARLY_CONFIG_BYTES (a FIFO would
-    block), valid TOML. The command checks the file itself and reports what is wrong."""
+    is not a regular file of at most MAX_EARLY_CONFIG_BYTES holding valid TOML (it is
+    opened without blocking: a FIFO would have blocked the read). The command checks the
+    file itself and reports what is wrong."""
     if config is None:
         return {}
     try:  # opened without blocking, then looked at: a FIFO never blocks this

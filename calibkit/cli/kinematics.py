@@ -69,7 +69,8 @@ def fk_command(robot_spec, base, tip, parameters_path, length_unit, ignore_joint
         twice = next(c for c in kept if kept.count(c) > 1)
         raise InputError(f"column '{twice}' would appear twice in the output: its pose columns "
                          f"are kept as {INPUT_PREFIX}x, ... (rename it)", file=joints_path)
-    echo_calibration_frame_warnings(parameters_path, record, "poses", "written")  # checked
+    # the inputs checked: the poses will be written
+    echo_calibration_frame_warnings(parameters_path, record, "poses", "written")
     rows = []
     for i, qi in enumerate(q):
         cells = [format_number(v) for v in pose_cells(model.fk(qi), length_unit)]
