@@ -990,7 +990,7 @@ MUTANTS = [
            "    if False and (", (T + "test_correct.py",)),
     Mutant("fk silent about the base rows of a parameters.csv alone",
            "calibkit/cli/frame_warnings.py",
-           "                                  and identified_base_rows(parameters_path)):",
+           "                                  and identified_base_rows(table)):",
            "                                  and False):", (T + "test_correct.py",)),
     Mutant("a config's file names taken from the current folder", "calibkit/cli/config.py",
            "    return str(Path(config_path).parent / file_name)", "    return file_name",
@@ -1061,7 +1061,7 @@ MUTANTS = [
            "    if not listed:\n        return \"\"", "    if True:\n        return \"\"",
            (T + "test_api_arguments.py",)),
     Mutant("correct silent about a marker calibration's tip frame",
-           "calibkit/cli/frame_warnings.py", "    if marker_rows(parameters_path):",
+           "calibkit/cli/frame_warnings.py", "    if marker_rows(table):",
            "    if False:", (T + "test_correct.py",)),
     Mutant("the misfit remedy names joints the truth does not deflect",
            "calibkit/api/simulation.py",
@@ -1163,6 +1163,13 @@ MUTANTS = [
     Mutant("a FIFO config read early", "calibkit/cli/early_workers.py",
            "os.open(config, os.O_RDONLY | os.O_NONBLOCK)", "os.open(config, os.O_RDONLY)",
            (T + "test_early_workers.py",)),
+    Mutant("a record's absorbed_load error names the range key",
+           "calibkit/io/parameters_record.py", "            key = \"absorbed_load\"\n",
+           "            key = \"calibration_load_range\"\n",
+           (T + "test_compliance_kinematics.py",)),
+    Mutant("a compliance warning listed twice in the report", "calibkit/report/html.py",
+           "    shown = set(shown_elsewhere)", "    shown = set()",
+           (T + "test_api_arguments.py",)),
 ]
 
 

@@ -791,3 +791,14 @@ def test_the_report_shows_the_runs_warnings(irb6600, joints):
     text = identification_report(clean.summary(), "name\n")
     assert "<h2>Warnings</h2>" not in text and "does not explain the data" not in text
     assert "about 1 when the noise explains the fit" in text
+
+
+def test_the_warnings_section_leaves_out_what_the_compliance_section_shows():
+    """A compliance warning is in summary.json's warnings and in its compliance block: the
+    report lists it under the compliance section, not a second time under Warnings."""
+    from calibkit.report.html import warnings_section
+
+    section = warnings_section(["a blunder at pose 7", "c3 is not physical"],
+                               ["c3 is not physical"])
+    assert "a blunder at pose 7" in section and "c3 is not physical" not in section
+    assert warnings_section(["c3 is not physical"], ["c3 is not physical"]) == ""

@@ -355,7 +355,7 @@ def test_a_recorded_calibration_load_is_a_range_or_an_error(tmp_path, entry, exp
         "joints": joints}}))
     if isinstance(expected, str):
         with pytest.raises(InputError, match=expected if entry is None
-                           else f"joint 2 {expected}"):
+                           else f"'{next(iter(entry))}' of joint 2 {expected}"):
             read_record(parameters)
         return
     record = read_record(parameters)

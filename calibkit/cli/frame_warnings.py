@@ -7,7 +7,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from calibkit.cli.errors import echo_warning
-from calibkit.io.parameters_csv import identified_base_rows, marker_rows
+from calibkit.io.parameters_csv import identified_base_rows, marker_rows, parameters_table
 from calibkit.io.parameters_record import CalibrationRecord
 
 
@@ -17,7 +17,8 @@ def calibration_frame_warnings(parameters_path: str | Path, record: CalibrationR
     ("read", "written") with the calibration ``parameters_path`` (its ``record``: the
     parameters.json beside it)."""
     lines = []
-    if marker_rows(parameters_path):
+    table = parameters_table(parameters_path)  # read once for both
+    if marker_rows(table):
         lines.append(f"{parameters_path}: calibrated from marker positions, which leave the "
                      "tip frame's own placement (along and about the last joint's axis, and "
                      "the tool) at its nominal place relative to the markers: the "
@@ -25,7 +26,7 @@ def calibration_frame_warnings(parameters_path: str | Path, record: CalibrationR
                      f"for a last link 1 mm and 1 mrad off); calibrate from full poses for tip "
                      f"{poses}")
     if record.base_identified or (record.base_identified is None
-                                  and identified_base_rows(parameters_path)):
+                                  and identified_base_rows(table)):
         source = "parameters.json: base_frame identified" if record.base_identified else \
             "its base_* rows are identified (I)"
         lines.append(f"{parameters_path}: the calibration identified its base "

@@ -54,25 +54,23 @@ _RECORD_SUFFIXES = {".json": "JSON", ".yaml": "YAML", ".yml": "YAML"}
 _YAML_KEY = re.compile(r"^[A-Za-z_][\w-]*:(\s|$)")
 
 
-def marker_rows(path: str | Path) -> tuple[str, ...]:
-    """The identified marker offset rows (marker1_x, ...) of a parameters file: a
-    calibration from marker positions, whose tip frame stays at its nominal place relative to
-    the markers. A file's x, y, z point (its offset is in the tool) has marker rows marked
-    '-' (not identified), which are not counted."""
-    table = parameters_table(path)
+def marker_rows(table: CsvTable) -> tuple[str, ...]:
+    """The identified marker offset rows (marker1_x, ...) of a parameters file's ``table``
+    (:func:`parameters_table`): a calibration from marker positions, whose tip frame stays
+    at its nominal place relative to the markers. A file's x, y, z point (its offset is in
+    the tool) has marker rows marked '-' (not identified), which are not counted."""
     names = table.column_text("name")
     status = table.column_text("identifiable") if table.has("identifiable") else \
         ["I"] * len(names)
     return tuple(n for n, s in zip(names, status) if _MARKER.match(n) and s.strip() != "-")
 
 
-def identified_base_rows(path: str | Path) -> tuple[str, ...]:
-    """The base rows (base_x, ...) a parameters file marks identified (I) with an identified
-    value other than the nominal one: a calibration that fitted its base frame, whose poses
-    are in the measurement frame. A given or registered base has them marked '-'; a
-    hand-made file's base rows at nominal and a file without the identifiable column say
-    nothing."""
-    table = parameters_table(path)
+def identified_base_rows(table: CsvTable) -> tuple[str, ...]:
+    """The base rows (base_x, ...) a parameters file's ``table`` (:func:`parameters_table`)
+    marks identified (I) with an identified value other than the nominal one: a calibration
+    that fitted its base frame, whose poses are in the measurement frame. A given or
+    registered base has them marked '-'; a hand-made file's base rows at nominal and a file
+    without the identifiable column say nothing."""
     if not (table.has("identifiable") and table.has("nominal") and table.has("identified")):
         return ()
     rows = zip(table.column_text("name"), table.column_text("identifiable"),

@@ -124,19 +124,19 @@ def _calibration_loads(joints: object, path: Path) -> dict[int, tuple[float, flo
     loads: dict[int, tuple[float, float]] = {}
     for k, entry in enumerate(joints):
         if "calibration_load_range" in entry:
-            value = entry["calibration_load_range"]
+            key = "calibration_load_range"
+            value = entry[key]
             pair = value if isinstance(value, list) and len(value) == 2 else None
             expected = "a range [low, high] of loads (Nm or N)"
         elif "absorbed_load" in entry:
-            value = entry["absorbed_load"]
+            key = "absorbed_load"
+            value = entry[key]
             pair = [value, value]
             expected = "a load (Nm or N)"
         else:
             continue
         if pair is None or any(isinstance(v, bool) or not isinstance(v, (int, float))
                                or not np.isfinite(v) for v in pair) or pair[0] > pair[1]:
-            key = "calibration_load_range" if "calibration_load_range" in entry \
-                else "absorbed_load"
             raise InputError(f"'{key}' of joint {k + 1} should be {expected}, got "
                              f"{value!r}: {_WHAT}", file=str(path))
         loads[k] = (float(pair[0]), float(pair[1]))

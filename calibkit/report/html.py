@@ -109,7 +109,8 @@ def warnings_section(warnings: list[str], shown_elsewhere: Sequence[str] = ()) -
     misses the data, ...), those not shown in another section; "" without any. The report
     had shown only the compliance section's, so that a reader of the report alone took a
     validation RMS carried by three blunders for a bad calibration."""
-    listed = [w for w in warnings if w not in set(shown_elsewhere)]
+    shown = set(shown_elsewhere)
+    listed = [w for w in warnings if w not in shown]
     if not listed:
         return ""
     return ("<h2>Warnings</h2><ul class='warnings'>"
