@@ -32,6 +32,7 @@ class Mutant:
 
 
 T = "tests/"
+EXTRAPOLATION = "calibkit/identification/extrapolation.py"
 MUTANTS = [
     # identification (#16's list)
     Mutant("LM converged when its budget runs out", "calibkit/identification/solvers.py",
@@ -1170,6 +1171,31 @@ MUTANTS = [
     Mutant("a compliance warning listed twice in the report", "calibkit/report/html.py",
            "    shown = set(shown_elsewhere)", "    shown = set()",
            (T + "test_api_arguments.py",)),
+    # 0.2.13: where a calibration extrapolates
+    Mutant("predicted std over the sum, not the mean, of the markers' variances",
+           EXTRAPOLATION, "position, covariance, position) / points",
+           "position, covariance, position)", (T + "test_extrapolation.py",)),
+    Mutant("predicted std of a full pose through its orientation rows too",
+           EXTRAPOLATION,
+           "    position = blocks[:, :3] if measurements.kind is MeasurementKind.POSE "
+           "else blocks",
+           "    position = blocks", (T + "test_extrapolation.py",)),
+    Mutant("extrapolation without the factor", EXTRAPOLATION,
+           "(std > EXTRAPOLATION_FACTOR * largest)", "(std > largest)",
+           (T + "test_extrapolation.py", T + "test_tiago_mocap.py")),
+    Mutant("extrapolation measured from the median identification pose", EXTRAPOLATION,
+           "    largest = float(np.max(at_identification))",
+           "    largest = float(np.median(at_identification))",
+           (T + "test_extrapolation.py",)),
+    Mutant("a joint past its upper limit is not outside the range", EXTRAPOLATION,
+           "(joints < self.lower) | (joints > self.upper)", "(joints < self.lower)",
+           (T + "test_extrapolation.py",)),
+    Mutant("the Calibration names no extrapolation", "calibkit/api/calibration.py",
+           "                 None if self.extrapolation is None else self.extrapolation.warning,\n",
+           "", (T + "test_extrapolation.py",)),
+    Mutant("extrapolation below the noise named too", EXTRAPOLATION,
+           "                             & (std > stated_position_sigma_m(validation)))",
+           "                             )", (T + "test_extrapolation.py",)),
 ]
 
 

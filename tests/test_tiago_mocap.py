@@ -129,3 +129,28 @@ def test_the_torsos_constant_weight_is_not_an_unmodelled_load(tmp_path, capsys):
                      "--out", str(tmp_path / "fk.csv")]) == 0
         err = capsys.readouterr().err
         assert ("c1 was not identified" in err) == warned, err
+
+
+def test_the_postures_beyond_the_training_data_are_named(tmp_path):
+    """The complete model names the two validation postures that its held-out protocol
+    (tiago-mocap-heldout-protocol.md, section 5) calls "beyond anything in training", one
+    with arm_3 at -3.14 and arm_7 at -1.58 rad, the other with arm_6 at -1.18 and arm_7 at
+    +1.77 rad: there its predicted position is 4-6 times less certain than at any training
+    posture, and it misses them by several times the other postures' RMS. The offsets
+    model, 19 parameters fewer, names none."""
+    import csv
+
+    full = identify(tmp_path, "--markers", "1", "--model", "complete")
+    found = full["extrapolation"]
+    assert found["lines"] == [2, 6]
+    with open(VALIDATE, newline="") as handle:
+        rows = list(csv.DictReader(handle))
+    named = [{k: round(float(rows[line - 2][k]), 2) for k in
+              ("arm_3_joint", "arm_6_joint", "arm_7_joint")} for line in found["lines"]]
+    assert named[0]["arm_3_joint"] == -3.14 and named[0]["arm_7_joint"] == -1.58
+    assert named[1]["arm_6_joint"] == -1.18 and named[1]["arm_7_joint"] == 1.77
+    assert min(found["predicted_std_mm"]) > 2 * found["identification_predicted_std_max_mm"]
+    assert min(found["error_mm"]) > 3 * found["rms_position_without_mm"]
+    assert any("extrapolates" in w for w in full["warnings"])
+    offsets = identify(tmp_path, "--markers", "1", "--model", "offsets")
+    assert offsets["extrapolation"]["lines"] == []

@@ -23,6 +23,7 @@ import pinocchio as pin
 from calibkit.api.argument_checks import (
     compliance_argument,
     input_files,
+    joints_argument,
     measurements_argument,
     progress_argument,
     robot_argument,
@@ -39,6 +40,11 @@ from calibkit.errors import CalibkitWarning, InputError, InvalidOption, choice
 from calibkit.export.calibrated_urdf import CalibratedUrdf, calibrated_urdf, check_urdf_writable
 from calibkit.identification.accuracy import rms_report
 from calibkit.identification.adequacy import CompleteModelCheck, complete_model_check
+from calibkit.identification.extrapolation import (
+    Extrapolation,
+    extrapolation,
+    predicted_position_std_m,
+)
 from calibkit.identification.identify import IdentificationResult, IdentifyOptions
 from calibkit.identification.problem import COMPLIANCE_LINK, CalibrationProblem, ParameterSpace
 from calibkit.identification.tip_orientation import (
@@ -51,7 +57,7 @@ from calibkit.identification.validation_outliers import (
 )
 from calibkit.io.parameters_record import gravity_change_deg
 from calibkit.kinematics.compliant import CompliantModel, calibrated_model
-from calibkit.measurements import MeasurementKind, MeasurementSet
+from calibkit.measurements import MeasurementKind, MeasurementSet, geometry_only
 from calibkit.model.base_fold import (
     BASE_NAMES,
     TOOL_NAMES,
@@ -391,6 +397,32 @@ class Calibration:
         return validation_outliers(self.result.space, self.result, self.result.estimate, data)
 
     @cached_property
+    def extrapolation(self) -> Extrapolation | None:
+        """The held-out poses where the calibration extrapolates: its predicted position
+        there is over ``EXTRAPOLATION_FACTOR`` times less certain than at any identification
+        pose (``identification.extrapolation``); None without held-out poses."""
+        data = self.validation_data
+        if data is None:
+            return None
+        chain = self.run.prepared.chain
+        return extrapolation(self.result.space, self.result, self.result.estimate,
+                             self.identification_data, data, chain.joint_types,
+                             chain.joint_names)
+
+    def predicted_position_std(self, joints: object) -> np.ndarray:
+        """Per configuration (rows of ``joints``, rad and m, the chain's joints), the
+        standard error (m) of the calibrated position of the measured point (the RMS over
+        the markers of marker data) through the fit's covariance: the calibration's own
+        uncertainty there, without the noise of a measurement."""
+        q = joints_argument(self.robot, joints, single=True)
+        data = self.identification_data
+        design = geometry_only(q, data.kind, data.marker_ids)
+        return predicted_position_std_m(CalibrationProblem(self.result.space, design),
+                                        self.result.estimate,
+                                        np.asarray(self.result.free, dtype=int),
+                                        np.asarray(self.result.covariance))
+
+    @cached_property
     def complete_model_check(self) -> CompleteModelCheck | None:
         """What the complete model would add at this fit (``identification.adequacy``):
         None for the complete model, a PRESS selection (chosen on held-out error, not to
@@ -458,6 +490,7 @@ class Calibration:
                  result.idle_fixed_warning,
                  result.few_equations_warning, self._tip_orientation_warning,
                  None if self.validation_outliers is None else self.validation_outliers.warning,
+                 None if self.extrapolation is None else self.extrapolation.warning,
                  *([] if result.compliance is None else result.compliance.warnings),
                  None if result.space.gravity is None else result.space.gravity.mount_note,
                  None if not repeated else (

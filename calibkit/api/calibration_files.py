@@ -106,6 +106,8 @@ def calibration_summary(calibration: Calibration, inputs: dict[str, str]) -> dic
         summary["model_error"]["complete_model"] = None if check is None else check.summary()
     outliers = calibration.validation_outliers
     summary["validation_outliers"] = None if outliers is None else outliers.summary()
+    extrapolated = calibration.extrapolation
+    summary["extrapolation"] = None if extrapolated is None else extrapolated.summary()
     summary["warnings"] = list(calibration.warnings)  # as the command line prints them
     summary["inputs"] = describe_inputs(recorded_inputs(calibration, inputs))
     summary.update(frame_summary(calibration))

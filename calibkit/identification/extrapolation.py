@@ -1,0 +1,193 @@
+"""Where a calibration extrapolates: held-out poses at which the calibrated model's predicted
+position is far less certain than at any pose it was identified on.
+
+The predicted position of a measured point at joints q has, through the estimate's error,
+the covariance J(q) C J(q)^T (J: the point's position rows of the identification Jacobian, C:
+the fit's parameter covariance, scaled by its variance factor, so that a model error widens
+it as it widens the residuals). Its standard error here is the square root of that
+covariance's trace (the RMS length of the predicted position's error), averaged over the
+pose's points in the square.
+
+A D-optimal design puts its largest prediction variance at its own poses (Kiefer-Wolfowitz);
+a held-out pose whose standard error exceeds EXTRAPOLATION_FACTOR times the largest over the
+identification poses, and the noise its own sigmas state, lies where the data did not tie
+the model down: past a joint's identified range, or in a combination of joints the poses did
+not cover. There the calibration's error grows without the residuals showing it: on the real
+TIAGo (../shared/data/tiago_mocap, the complete model fitted on 37 postures) the two held-out
+postures flagged had standard errors of 7 and 11 mm, against at most 1.8 mm at the
+identification poses, and missed by 16 and 21 mm; the others' largest error was 5 mm."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from calibkit.identification.identify import IdentificationResult
+from calibkit.identification.problem import BLOCK_POSES, CalibrationProblem, ParameterSpace
+from calibkit.measurements import MeasurementKind, MeasurementSet
+from calibkit.model.joints import JointType
+from calibkit.units import m_to_mm
+
+# a held-out pose's predicted standard error over this many times the identification
+# poses' largest is extrapolation (a factor 4 in variance)
+EXTRAPOLATION_FACTOR = 2.0
+SHOWN_LINES = 10
+SHOWN_RANGES = 2  # flagged poses whose joints past their ranges the warning names
+
+
+def predicted_position_std_m(problem: CalibrationProblem, values: np.ndarray,
+                             free: np.ndarray, covariance: np.ndarray) -> np.ndarray:
+    """Per pose of ``problem``'s measurements, the standard error (m) of the predicted
+    position at ``values`` through ``covariance`` (over the parameters ``free``): the square
+    root of the mean over the pose's points of trace(J C J^T). The measured values do not
+    enter it (the Jacobian of data equal to the prediction: a design's too)."""
+    measurements = problem.measurements
+    if len(measurements) > BLOCK_POSES:  # a large file's whole Jacobian is not held
+        return np.concatenate([predicted_position_std_m(
+            CalibrationProblem(problem.space, measurements.subset(np.arange(
+                first, min(first + BLOCK_POSES, len(measurements))))), values, free,
+            covariance) for first in range(0, len(measurements), BLOCK_POSES)])
+    _, jacobian = problem.residuals(values, jacobian=True, columns=free, at_model=True)
+    blocks = jacobian.reshape(len(measurements), measurements.rows_per_pose, len(free))
+    position = blocks[:, :3] if measurements.kind is MeasurementKind.POSE else blocks
+    points = position.shape[1] // 3
+    # trace(J C J^T) row by row: sum over the rows of (J C) * J
+    variance = np.einsum("nrc,cd,nrd->n", position, covariance, position) / points
+    return np.sqrt(np.maximum(variance, 0.0))
+
+
+def stated_position_sigma_m(data: MeasurementSet) -> np.ndarray:
+    """Per pose, the RMS length of a position error the pose's own sigmas state (m):
+    sqrt(sx^2 + sy^2 + sz^2)."""
+    return np.sqrt(np.sum(np.asarray(data.sigma_position) ** 2, axis=1))
+
+
+@dataclass(frozen=True)
+class JointRange:
+    """The range of each joint (rad; m for a prismatic one) over the poses a calibration was
+    identified on."""
+
+    lower: np.ndarray
+    upper: np.ndarray
+
+    @classmethod
+    def of(cls, joints: np.ndarray) -> JointRange:
+        """The range of the configurations ``joints`` (rows)."""
+        joints = np.asarray(joints, dtype=float)
+        return cls(joints.min(axis=0), joints.max(axis=0))
+
+    def outside(self, joints: np.ndarray) -> list[list[int]]:
+        """Per configuration (rows of ``joints``), the 0-based joints outside the range."""
+        joints = np.asarray(joints, dtype=float)
+        beyond = (joints < self.lower) | (joints > self.upper)
+        return [np.flatnonzero(row).tolist() for row in beyond]
+
+    def describe(self, joint: int, value: float, joint_type: JointType,
+                 name: str) -> str:
+        """'q3 = -3.14 rad, identified over -2.1...1.5' (mm for a prismatic joint)."""
+        scale, unit = (1.0, "rad") if joint_type is JointType.REVOLUTE else (1e3, "mm")
+        return (f"{name} = {value * scale:.3g} {unit}, identified over "
+                f"{self.lower[joint] * scale:.3g}...{self.upper[joint] * scale:.3g}")
+
+
+@dataclass(frozen=True)
+class Extrapolation:
+    """The held-out poses where the calibration extrapolates (their file lines), their
+    predicted standard errors and validation errors (mm), the identification poses' largest
+    standard error (mm), and what lies outside the identified joint ranges."""
+
+    lines: tuple[int, ...]
+    std_mm: tuple[float, ...]          # of each flagged pose
+    error_mm: tuple[float, ...]        # its validation error (RMS over its points)
+    identification_std_max_mm: float
+    validation_std_max_mm: float
+    rms_mm: float
+    rms_without_mm: float | None       # None when every held-out pose is flagged
+    outside_range: tuple[str, ...]     # per flagged pose, its joints past their range
+    source: str
+
+    @property
+    def warning(self) -> str | None:
+        """One line naming the poses, None if there are none."""
+        if not self.lines:
+            return None
+        several = len(self.lines) > 1
+        shown = ", ".join(str(line) for line in self.lines[:SHOWN_LINES]) + \
+            (", ..." if len(self.lines) > SHOWN_LINES else "")
+        past = [f"line {line}: {text}" for line, text in zip(self.lines, self.outside_range)
+                if text]
+        past = past[:SHOWN_RANGES] + (["..."] if len(past) > SHOWN_RANGES else [])
+        return (f"{self.source}: the held-out {'poses on lines' if several else 'pose on line'}"
+                f" {shown} {'lie' if several else 'lies'} where the calibration extrapolates:"
+                f" its predicted position there has a standard error of "
+                f"{_span(self.std_mm)} mm, over {EXTRAPOLATION_FACTOR:g} times the largest "
+                f"at an identification pose ({self.identification_std_max_mm:.3g} mm), and "
+                f"{'they miss' if several else 'it misses'} by {_span(self.error_mm)} mm"
+                + ("" if self.rms_without_mm is None else
+                   f" (validation RMS {self.rms_mm:.4g} mm with "
+                   f"{'them' if several else 'it'}, {self.rms_without_mm:.4g} mm without)")
+                + (f"; past the identified joint ranges: {'; '.join(past)}" if past else "")
+                + ". Identify on poses near them to use the calibration there")
+
+    def summary(self) -> dict:
+        """summary.json's ``extrapolation``."""
+        return {"lines": list(self.lines), "predicted_std_mm": list(self.std_mm),
+                "error_mm": list(self.error_mm),
+                "identification_predicted_std_max_mm": self.identification_std_max_mm,
+                "validation_predicted_std_max_mm": self.validation_std_max_mm,
+                "rms_position_mm": self.rms_mm, "rms_position_without_mm": self.rms_without_mm,
+                "outside_joint_range": list(self.outside_range),
+                "factor": EXTRAPOLATION_FACTOR}
+
+
+def _span(values: tuple[float, ...]) -> str:
+    low, high = min(values), max(values)
+    return f"{low:.3g}" if f"{low:.3g}" == f"{high:.3g}" else f"{low:.3g}-{high:.3g}"
+
+
+def extrapolation(space: ParameterSpace, result: IdentificationResult, values: np.ndarray,
+                  identification: MeasurementSet, validation: MeasurementSet,
+                  joint_types: tuple[JointType, ...], joint_names: tuple[str, ...]
+                  ) -> Extrapolation | None:
+    """The held-out poses of ``validation`` where the fit ``result`` (at ``values``, in the
+    chart and frame of ``space``, the fit's own; identified on ``identification``)
+    extrapolates; None without held-out poses or a covariance (nothing free)."""
+    free = np.asarray(result.free, dtype=int)
+    if not len(validation) or not len(free):
+        return None
+    covariance = np.asarray(result.covariance)
+    at_identification = predicted_position_std_m(CalibrationProblem(space, identification),
+                                                 values, free, covariance)
+    problem = CalibrationProblem(space, validation)
+    std = predicted_position_std_m(problem, values, free, covariance)
+    largest = float(np.max(at_identification))
+    flagged = np.flatnonzero((std > EXTRAPOLATION_FACTOR * largest)
+                             & (std > stated_position_sigma_m(validation)))
+    error = _pose_errors_m(validation, problem.residuals(values)[0])
+    kept = np.setdiff1d(np.arange(len(validation)), flagged)
+    without = m_to_mm(_rms(error[kept])) if len(kept) else None
+    ranges = JointRange.of(identification.joints)
+    past = ranges.outside(validation.joints[flagged])
+    outside = tuple("; ".join(ranges.describe(j, float(validation.joints[i, j]),
+                                              joint_types[j], joint_names[j]) for j in joints)
+                    for i, joints in zip(flagged, past))
+    return Extrapolation(
+        tuple(int(validation.line_numbers[i]) for i in flagged),
+        tuple(m_to_mm(float(std[i])) for i in flagged),
+        tuple(m_to_mm(float(error[i])) for i in flagged),
+        m_to_mm(largest), m_to_mm(float(np.max(std))),
+        m_to_mm(_rms(error)), without, outside, validation.source)
+
+
+def _pose_errors_m(data: MeasurementSet, residual: np.ndarray) -> np.ndarray:
+    """Per pose, the RMS over its points of the position error's length (m), from the
+    unweighted residual rows."""
+    rows = residual.reshape(len(data), data.rows_per_pose)
+    position = rows[:, :3] if data.kind is MeasurementKind.POSE else rows
+    return np.sqrt(np.sum(position ** 2, axis=1) / (position.shape[1] // 3))
+
+
+def _rms(pose_errors_m: np.ndarray) -> float:
+    """RMS over the points of poses with these per-pose errors (each pose's points alike)."""
+    return float(np.sqrt(np.mean(pose_errors_m ** 2)))

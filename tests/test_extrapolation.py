@@ -1,0 +1,167 @@
+"""The calibrated model's predicted position uncertainty (J C J^T) and the held-out poses where
+it extrapolates, against a Monte Carlo of the fit and the joint ranges of the data."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import calibkit as ck
+from calibkit.identification.extrapolation import (
+    EXTRAPOLATION_FACTOR,
+    JointRange,
+    predicted_position_std_m,
+)
+from calibkit.identification.problem import CalibrationProblem, ParameterSpace
+from calibkit.model.joints import JointType
+from tests.helpers import table_5_1_robot
+
+SIGMAS = {"sigma_position_m": 2.5e-4, "sigma_rotation_rad": 1e-3}  # N2 (Table 5.2)
+
+
+@pytest.fixture(scope="module")
+def narrow_design(irb6600):
+    """The IRB 6600 with Table 5.1's deviations, identified on 30 poses in the middle quarter
+    of each joint's range, held out on 20 poses over 90 % of the limits."""
+    rng = np.random.default_rng(5)
+    lower, upper = irb6600.chain.lower, irb6600.chain.upper
+    middle = (lower + upper) / 2
+    identification = rng.uniform(middle + 0.25 * (lower - middle),
+                                 middle + 0.25 * (upper - middle), (30, 6))
+    held_out = rng.uniform(0.9 * lower, 0.9 * upper, (20, 6))
+    true = table_5_1_robot(ParameterSpace.build(irb6600.chain))
+    return identification, held_out, true, rng
+
+
+def prediction_errors_m(calibration, data):
+    """Per pose of the noise-free ``data``, the length of the calibrated model's position
+    error (m): the true robot's position minus the prediction."""
+    result = calibration.result
+    residual, _ = CalibrationProblem(result.space, data).residuals(result.estimate)
+    return np.linalg.norm(residual.reshape(len(data), 6)[:, :3], axis=1)
+
+
+def test_predicted_std_is_the_spread_of_the_calibrated_positions(irb6600, narrow_design):
+    """Over 100 noisy data sets, the RMS length of the calibrated model's position error at
+    each held-out pose (most far outside the poses' ranges, up to 7 times the largest
+    identification pose's) is the predicted standard error's RMS: the ratio of the two per
+    pose is sqrt(chi-square(>= 100) / >= 100) / 1, outside [0.7, 1.4] with a probability
+    below 1e-5 per pose."""
+    identification, held_out, true, rng = narrow_design
+    truth = ck.simulate_measurements(irb6600, held_out, true)
+    options = ck.IdentifyOptions(model="thesis")
+    squares, variances = [], []
+    for _ in range(100):
+        data = ck.simulate_measurements(irb6600, identification, true, rng=rng, **SIGMAS)
+        calibration = ck.identify(irb6600, data, options, warn=False)
+        squares.append(prediction_errors_m(calibration, truth) ** 2)
+        variances.append(calibration.predicted_position_std(held_out) ** 2)
+    ratio = np.sqrt(np.mean(squares, axis=0) / np.mean(variances, axis=0))
+    assert np.all((ratio > 0.7) & (ratio < 1.4)), ratio
+    spread = np.sqrt(np.mean(variances, axis=0))
+    inside = np.sqrt(np.mean(calibration.predicted_position_std(identification) ** 2))
+    assert spread.max() > 5 * inside  # the check covers extrapolation, not only the design
+
+
+def test_predicted_std_of_marker_data_is_the_rms_over_the_markers(irb6600):
+    """For three markers, the square of the pose's standard error is the mean over the
+    markers of trace(J C J^T), each marker's J taken by finite differences of the calibrated
+    model's marker positions (a second formulation of the Jacobian)."""
+    rng = np.random.default_rng(8)
+    joints = rng.uniform(0.8 * irb6600.chain.lower, 0.8 * irb6600.chain.upper, (25, 6))
+    markers = [[0.05, 0.0, 0.02], [0.0, 0.06, 0.03], [-0.04, -0.02, 0.05]]
+    data = ck.simulate_measurements(irb6600, joints, kind="position", markers_m=markers,
+                                    rng=rng, sigma_position_m=1e-4)
+    calibration = ck.identify(irb6600, data, ck.IdentifyOptions(model="thesis"), warn=False)
+    result = calibration.result
+    probe = joints[:4] + 0.3
+    design = ck.simulate_measurements(irb6600, probe, kind="position", markers_m=markers)
+    problem = CalibrationProblem(result.space, design)
+    free = np.asarray(result.free)
+
+    def positions(values):
+        return -problem.residuals(values)[0].reshape(len(probe), 3, 3)
+
+    step = 1e-7
+    columns = []
+    for column in free:
+        shift = np.zeros_like(result.estimate)
+        shift[column] = step
+        columns.append((positions(result.estimate + shift)
+                        - positions(result.estimate - shift)) / (2 * step))
+    jacobian = np.stack(columns, axis=-1)  # (poses, markers, 3, free)
+    covariance = result.covariance
+    expected = np.sqrt(np.einsum("nkrc,cd,nkrd->n", jacobian, covariance, jacobian) / 3)
+    np.testing.assert_allclose(calibration.predicted_position_std(probe), expected, rtol=1e-5)
+    np.testing.assert_allclose(
+        predicted_position_std_m(problem, result.estimate, free, covariance), expected,
+        rtol=1e-5)
+
+
+def test_held_out_poses_far_from_the_data_are_named(irb6600, narrow_design):
+    """Held out in the identification poses' own ranges, no pose is named; over the whole
+    workspace, the named poses are those whose standard error exceeds twice the largest at an
+    identification pose (and their sigma), each past the joint ranges it names, and they are
+    the poses the calibrated model misses most."""
+    identification, held_out, true, rng = narrow_design
+    data = ck.simulate_measurements(irb6600, identification, true, rng=rng, **SIGMAS)
+    lower, upper = identification.min(axis=0), identification.max(axis=0)
+    alike = rng.uniform(lower, upper, (20, 6))
+    same_ranges = ck.identify(irb6600, data, validation=ck.simulate_measurements(
+        irb6600, alike, true, rng=rng, **SIGMAS), warn=False)
+    assert same_ranges.extrapolation is not None and same_ranges.extrapolation.lines == ()
+    held_out = np.vstack([alike[:10], held_out[:10]])  # 10 alike, 10 over the workspace
+    validation = ck.simulate_measurements(irb6600, held_out, true, rng=rng, **SIGMAS)
+    calibration = ck.identify(irb6600, data, validation=validation, warn=False)
+    found = calibration.extrapolation
+    std = calibration.predicted_position_std(held_out)
+    largest = calibration.predicted_position_std(identification).max()
+    expected = np.flatnonzero((std > EXTRAPOLATION_FACTOR * largest)
+                              & (std > np.sqrt(3) * SIGMAS["sigma_position_m"]))
+    assert 5 <= len(expected) and np.all(expected >= 10)
+    assert found.lines == tuple(int(validation.line_numbers[i]) for i in expected)
+    np.testing.assert_allclose(found.std_mm, std[expected] * 1e3)
+    assert found.identification_std_max_mm == pytest.approx(largest * 1e3)
+    errors = prediction_errors_m(calibration, ck.simulate_measurements(irb6600, held_out, true))
+    kept = np.setdiff1d(np.arange(20), expected)
+    assert np.sqrt(np.mean(errors[expected] ** 2)) > 2 * np.sqrt(np.mean(errors[kept] ** 2))
+    assert found.rms_without_mm < found.rms_mm
+    for i, text in zip(expected, found.outside_range):
+        past = np.flatnonzero((held_out[i] < lower) | (held_out[i] > upper))
+        assert [name.split(" = ")[0] for name in text.split("; ")] == \
+            [irb6600.chain.joint_names[j] for j in past]
+    assert found.warning in calibration.warnings
+    assert f"lines {found.lines[0]}, {found.lines[1]}" in found.warning
+
+
+def test_a_prismatic_joint_range_is_described_in_mm():
+    ranges = JointRange.of(np.array([[0.1, -1.0], [0.3, 0.5]]))
+    assert ranges.outside(np.array([[0.2, 0.6], [0.05, -2.0], [0.2, 0.0]])) == \
+        [[1], [0, 1], []]
+    assert ranges.describe(0, 0.35, JointType.PRISMATIC, "torso") == \
+        "torso = 350 mm, identified over 100...300"
+    assert ranges.describe(1, 0.6, JointType.REVOLUTE, "q2") == \
+        "q2 = 0.6 rad, identified over -1...0.5"
+
+
+def test_an_uncertainty_below_the_noise_is_not_named(irb6600):
+    """With 300 identification poses in the middle quarter of the ranges, most poses over the
+    workspace are over twice as uncertain as any identification pose, but below the length
+    of a measurement's noise (sqrt(3) x 0.25 mm): only those past that are named."""
+    rng = np.random.default_rng(5)
+    lower, upper = irb6600.chain.lower, irb6600.chain.upper
+    middle = (lower + upper) / 2
+    identification = rng.uniform(middle + 0.25 * (lower - middle),
+                                 middle + 0.25 * (upper - middle), (300, 6))
+    held_out = rng.uniform(0.9 * lower, 0.9 * upper, (40, 6))
+    true = table_5_1_robot(ParameterSpace.build(irb6600.chain))
+    data, validation = (ck.simulate_measurements(irb6600, q, true, rng=rng, **SIGMAS)
+                        for q in (identification, held_out))
+    calibration = ck.identify(irb6600, data, validation=validation, warn=False)
+    std = calibration.predicted_position_std(held_out)
+    beyond = std > EXTRAPOLATION_FACTOR * calibration.predicted_position_std(
+        identification).max()
+    noisy = std > np.sqrt(3) * SIGMAS["sigma_position_m"]
+    assert np.sum(beyond & ~noisy) >= 10 and np.sum(beyond & noisy) >= 1
+    assert calibration.extrapolation.lines == tuple(
+        int(validation.line_numbers[i]) for i in np.flatnonzero(beyond & noisy))
