@@ -165,3 +165,116 @@ def test_an_uncertainty_below_the_noise_is_not_named(irb6600):
     assert np.sum(beyond & ~noisy) >= 10 and np.sum(beyond & noisy) >= 1
     assert calibration.extrapolation.lines == tuple(
         int(validation.line_numbers[i]) for i in np.flatnonzero(beyond & noisy))
+
+
+@pytest.fixture(scope="module")
+def narrow_calibration(irb6600, narrow_design, tmp_path_factory):
+    """The narrow design's calibration, saved: (its folder, the calibration)."""
+    identification, _, true, rng = narrow_design
+    data = ck.simulate_measurements(irb6600, identification, true,
+                                    rng=np.random.default_rng(2), **SIGMAS)
+    calibration = ck.identify(irb6600, data, warn=False)
+    folder = tmp_path_factory.mktemp("narrow")
+    calibration.save(folder / "cal")
+    return folder / "cal", calibration
+
+
+def joints_file(path, rows):
+    path.write_text("q1,q2,q3,q4,q5,q6\n" + "".join(
+        ",".join(repr(float(v)) for v in row) + "\n" for row in rows))
+    return path
+
+
+def test_the_identified_ranges_are_recorded_and_read_back(narrow_design, narrow_calibration):
+    import json
+
+    from calibkit.io.parameters_record import read_record
+
+    folder, calibration = narrow_calibration
+    identification = narrow_design[0]
+    recorded = json.loads((folder / "parameters.json").read_text())["joints"]
+    np.testing.assert_allclose([j["identified_range"] for j in recorded],
+                               np.column_stack([identification.min(axis=0),
+                                                identification.max(axis=0)]), rtol=1e-12)
+    joint_range = read_record(folder / "parameters.csv").joint_range
+    np.testing.assert_allclose(joint_range.lower, calibration.joint_range.lower, rtol=1e-12)
+    np.testing.assert_allclose(joint_range.upper, calibration.joint_range.upper, rtol=1e-12)
+
+
+def test_fk_ik_and_correct_name_the_rows_past_the_identified_ranges(
+        irb6600, narrow_design, narrow_calibration, tmp_path, capsys):
+    """A row inside the identification poses' ranges is not named; one with q2 past its
+    range by more than RANGE_MARGIN_SHARE of the range's width is, by fk (its joints), ik and
+    correct (the solved joints, seeded with the same rows), on its file line, with q2's value
+    and range."""
+    from calibkit.cli import main
+    from calibkit.model.joint_range import RANGE_MARGIN_SHARE
+
+    folder, calibration = narrow_calibration
+    lower, upper = calibration.joint_range.lower, calibration.joint_range.upper
+    inside = (lower + upper) / 2
+    past = inside.copy()
+    past[1] = upper[1] + 2 * RANGE_MARGIN_SHARE * (upper[1] - lower[1])
+    barely = inside.copy()
+    barely[1] = upper[1] + 0.5 * RANGE_MARGIN_SHARE * (upper[1] - lower[1])
+    joints = joints_file(tmp_path / "j.csv", [inside, past, barely])
+    parameters = str(folder / "parameters.csv")
+    assert main(["fk", "--parameters", parameters, "--joints", str(joints), "--out",
+                 str(tmp_path / "poses.csv")]) == 0
+    expected = (f"1 of the 3 joint rows (on lines 3) need joints past the ranges the "
+                f"calibration was identified over (first: q2 = {past[1]:.3g} rad, "
+                f"identified over {lower[1]:.3g}...{upper[1]:.3g})")
+    assert expected in capsys.readouterr().err
+    poses = (tmp_path / "poses.csv").read_text().splitlines()
+    targets = tmp_path / "targets.csv"
+    targets.write_text("\n".join(",".join(line.split(",")[6:12]) for line in poses) + "\n")
+    assert main(["ik", "--parameters", parameters, "--poses", str(targets), "--seed-joints",
+                 str(joints), "--out", str(tmp_path / "ik.csv")]) == 0
+    assert "1 of the 3 solutions (on lines 3) need joints past" in capsys.readouterr().err
+    assert main(["correct", "--parameters", parameters, "--targets", str(targets),
+                 "--seed-joints", str(joints), "--out", str(tmp_path / "c.csv")]) == 0
+    err = capsys.readouterr().err
+    assert f"{targets}: 1 of the 3 targets (on lines 3) need joints past" in err
+    assert main(["fk", "--parameters", parameters, "--joints",
+                 str(joints_file(tmp_path / "in.csv", [inside, barely])), "--out",
+                 str(tmp_path / "p2.csv")]) == 0
+    assert "past the ranges" not in capsys.readouterr().err
+
+
+def test_correct_in_python_warns_with_the_calibrations_range(irb6600, narrow_calibration):
+    _, calibration = narrow_calibration
+    lower, upper = calibration.joint_range.lower, calibration.joint_range.upper
+    q = (lower + upper) / 2
+    q[4] = lower[4] - 0.3 * (upper[4] - lower[4])
+    target = calibration.model().fk(q)
+    with pytest.warns(ck.CalibkitWarning, match=r"1 of the 1 targets \(in rows \(0-based\) 0\)"
+                      r" need joints past .* \(first: q5 = "):
+        ck.correct(irb6600, calibration.chain_values, [target], seeds=q[None],
+                   joint_range=calibration.joint_range)
+    ck.correct(irb6600, calibration.chain_values, [target], seeds=q[None])  # no range: none
+
+
+@pytest.mark.parametrize("recorded, shown", [("[1.0, 0.5]", "[1.0, 0.5]"),
+                                             ('"wide"', "'wide'"), ("[0.1]", "[0.1]")])
+def test_a_malformed_recorded_range_is_named(narrow_calibration, tmp_path, capsys, recorded,
+                                             shown):
+    import json
+    import shutil
+
+    from calibkit.cli import main
+
+    folder, _ = narrow_calibration
+    copy = tmp_path / "cal"
+    shutil.copytree(folder, copy)
+    document = json.loads((copy / "parameters.json").read_text())
+    text = json.dumps(document).replace(
+        json.dumps(document["joints"][1]["identified_range"]), recorded, 1)
+    (copy / "parameters.json").write_text(text)
+    joints = joints_file(tmp_path / "j.csv", [[0, 0, 0, 0, 0, 0]])
+    assert main(["fk", "--parameters", str(copy / "parameters.csv"), "--joints", str(joints),
+                 "--out", str(tmp_path / "p.csv")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: ") and err.count("\n") == 1
+    assert f"'identified_range' of joint 2 should be the range [low, high] of the " \
+           f"identification poses (rad), got {shown}" in err
+    assert not (tmp_path / "p.csv").exists()

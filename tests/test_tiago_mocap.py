@@ -154,3 +154,26 @@ def test_the_postures_beyond_the_training_data_are_named(tmp_path):
     assert any("extrapolates" in w for w in full["warnings"])
     offsets = identify(tmp_path, "--markers", "1", "--model", "offsets")
     assert offsets["extrapolation"]["lines"] == []
+
+
+def test_the_torsos_identified_range_is_recorded_in_mm(tmp_path):
+    """parameters.json records the prismatic torso's range over the training postures in
+    mm (the file's joint column is in m here, as --length-unit m says), and reads it back in
+    m."""
+    import csv
+
+    import numpy as np
+
+    from calibkit.io.parameters_record import read_record
+
+    identify(tmp_path, "--markers", "1", "--model", "offsets")
+    folder = tmp_path / "markers_1_model_offsets"
+    recorded = json.loads((folder / "parameters.json").read_text())["joints"]
+    with open(TRAIN, newline="") as handle:
+        torso = [float(row["torso_lift_joint"]) for row in csv.DictReader(handle)]
+    assert recorded[0]["name"] == "torso_lift_joint" and recorded[0]["type"] == "prismatic"
+    np.testing.assert_allclose(recorded[0]["identified_range"],
+                               [1e3 * min(torso), 1e3 * max(torso)], rtol=1e-12)
+    joint_range = read_record(folder / "parameters.csv").joint_range
+    np.testing.assert_allclose([joint_range.lower[0], joint_range.upper[0]],
+                               [min(torso), max(torso)], rtol=1e-12)

@@ -67,6 +67,7 @@ from calibkit.model.base_fold import (
     tool_fixed_of,
     tool_transform,
 )
+from calibkit.model.joint_range import JointRange
 from calibkit.model.parametric import ParametricModel
 from calibkit.registration import Registration
 from calibkit.robots.registry import Robot
@@ -395,6 +396,13 @@ class Calibration:
         if data is None:
             return None
         return validation_outliers(self.result.space, self.result, self.result.estimate, data)
+
+    @property
+    def joint_range(self) -> JointRange:
+        """The range of each joint (rad, m) over the identification poses: past it the
+        calibrated model extrapolates (parameters.json records it; pass it to
+        :func:`correct`)."""
+        return JointRange.of(self.identification_data.joints)
 
     @cached_property
     def extrapolation(self) -> Extrapolation | None:

@@ -179,7 +179,7 @@ def calibration_files(calibration: Calibration, inputs: dict[str, str],
                                   calibration.options.compliance.setup, calibration.status(),
                                   calibration.run.prepared.identify_base,
                                   tip_orientation_rms(calibration.tip_orientation_std_rad),
-                                  _calibration_loads(calibration))
+                                  _calibration_loads(calibration), calibration.joint_range)
     files = {"parameters.csv": parameters, "parameters.json": parameters_json(document),
              "parameters.yaml": parameters_yaml(document), "summary.json": json_text(summary),
              "calibrated.urdf": calibration.to_urdf().text}

@@ -26,6 +26,7 @@ from calibkit.io.csv_table import CsvTable
 from calibkit.io.target_configuration import read_target_configurations
 from calibkit.kinematics.configuration import TargetConfiguration
 from calibkit.kinematics.reach import check_target_units
+from calibkit.model.joint_range import JointRange, warn_of_extrapolation
 from calibkit.robots.registry import Robot
 from calibkit.workflows.correct import Correction, JumpLimit, correct_targets
 
@@ -59,26 +60,32 @@ def correct(robot: Robot, values: np.ndarray, targets: Targets | Sequence[pin.SE
             seeds: np.ndarray | None = None, branch: int | None = None,
             configurations: Sequence[TargetConfiguration] | None = None,
             max_jump: JumpLimit | None = None,
-            compliance: JointCompliance | None = None) -> list[Correction]:
+            compliance: JointCompliance | None = None,
+            joint_range: JointRange | None = None) -> list[Correction]:
     """One :class:`Correction` per target for the robot's chain with the calibrated
     ``values`` (m, rad): the configuration from ``seeds`` (one joint row per target), one
     ``branch`` for all, or per target (``configurations``, or those of ``targets``). A joint
     past its limit, a configuration change or a jump beyond ``max_jump`` raises
     :class:`~calibkit.errors.UnsafeTargets` listing every such target. With ``compliance``
     (the calibrated compliances under the payload at use) the joints are those that reach
-    each target with the deflection."""
+    each target with the deflection. With ``joint_range`` (the calibration's
+    :attr:`~calibkit.Calibration.joint_range`, or a parameters.json's), a CalibkitWarning
+    names the targets whose joints lie past it, where the calibrated model extrapolates."""
     robot = robot_argument(robot)
     checked_values = chain_values(robot, values)
     if checked_values is None:
         raise InvalidOption("values", values, "the calibrated chain parameter values (m, rad; "
                             "e.g. Calibration.chain_values)")
-    lines = None
+    lines, source = None, "targets"
+    if joint_range is not None:
+        instance("joint_range", joint_range, JointRange, "None or a JointRange "
+                 "(Calibration.joint_range)")
     max_jump = JumpLimit() if max_jump is None else max_jump
     instance("max_jump", max_jump, JumpLimit)
     compliance = compliance_at_use(robot, compliance)
     if isinstance(targets, Targets):
         configurations = targets.configurations if configurations is None else configurations
-        lines = targets.line_numbers
+        lines, source = targets.line_numbers, targets.source
         targets = targets.poses
     if isinstance(targets, str) or not isinstance(targets, Sequence) or not targets \
             or not all(isinstance(t, pin.SE3) for t in targets):
@@ -99,7 +106,10 @@ def correct(robot: Robot, values: np.ndarray, targets: Targets | Sequence[pin.SE
     corrections = correct_targets(robot, checked_values, list(targets), seeds, branch,
                                   configurations=configurations, max_jump=max_jump,
                                   line_numbers=lines, compliance=compliance)
-    warn_of_unmodelled_load(compliance, np.array([c.q for c in corrections]))
+    commanded = np.array([c.q for c in corrections])
+    warn_of_unmodelled_load(compliance, commanded)
+    warn_of_extrapolation(joint_range, commanded, robot.chain.joint_names,
+                          robot.chain.joint_types, source, "targets", lines)
     return corrections
 
 

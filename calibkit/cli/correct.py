@@ -95,7 +95,7 @@ def correct_command(robot_spec, base, tip, parameters_path, targets_path, seed_p
     # often one in the other frame
     echo_calibration_frame_warnings(parameters_path, record, "targets", "read")
     corrections = correct(robot, values, targets, seeds=seeds, branch=branch, max_jump=jump,
-                          compliance=compliance)
+                          compliance=compliance, joint_range=record.joint_range)
     outputs = {"out": (out_path, corrections_csv(corrections, robot, length_unit))}
     if settings is not None:
         outputs["rapid"] = (rapid_path, rapid_module_of(

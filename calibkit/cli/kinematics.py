@@ -34,6 +34,7 @@ from calibkit.kinematics.closed_form import TARGET_UNITS
 from calibkit.kinematics.compliant import calibrated_model
 from calibkit.kinematics.inverse import inverse_kinematics
 from calibkit.kinematics.reach import check_target_units
+from calibkit.model.joint_range import warn_of_extrapolation
 
 # fk's output keeps an input column named as a pose column under this prefix
 INPUT_PREFIX = "input_"
@@ -71,6 +72,9 @@ def fk_command(robot_spec, base, tip, parameters_path, length_unit, ignore_joint
                          f"are kept as {INPUT_PREFIX}x, ... (rename it)", file=joints_path)
     # the inputs checked: the poses will be written
     echo_calibration_frame_warnings(parameters_path, record, "poses", "written")
+    warn_of_extrapolation(record.joint_range, q, robot.chain.joint_names,
+                          robot.chain.joint_types, joints_path, "joint rows",
+                          tuple(table.line_number(i) for i in range(len(table))))
     rows = []
     for i, qi in enumerate(q):
         cells = [format_number(v) for v in pose_cells(model.fk(qi), length_unit)]
@@ -114,7 +118,7 @@ def ik_command(robot_spec, base, tip, parameters_path, length_unit, ignore_joint
     # often one in the other frame
     echo_calibration_frame_warnings(parameters_path, record, "targets", "read")
     model = calibrated_model(robot.chain, values, compliance)
-    rows, solved = [], []
+    rows, solved, solved_lines = [], [], []
     for i, target in enumerate(targets):
         seed = None if seeds is None else seeds[i]
         try:
@@ -124,10 +128,13 @@ def ik_command(robot_spec, base, tip, parameters_path, length_unit, ignore_joint
             raise NumericalError(f"{poses_path}, line {table.line_number(i)}: {message}") \
                 from None
         solved.extend(q for _, q in solutions)
+        solved_lines.extend(table.line_number(i) for _ in solutions)
         for branch, q in solutions:
             rows.append([str(i), str(branch)]
                         + [format_number(v) for v in joint_cells(q, robot.chain, length_unit)])
     warn_of_unmodelled_load(compliance, np.array(solved))
+    warn_of_extrapolation(record.joint_range, np.array(solved), robot.chain.joint_names,
+                          robot.chain.joint_types, poses_path, "solutions", tuple(solved_lines))
     header = ["pose", "branch"] + [f"q{k}" for k in range(1, robot.chain.n_joints + 1)]
     write_text_atomic(out_path, format_csv(header, rows), inputs=inputs)
 

@@ -26,13 +26,13 @@ import numpy as np
 from calibkit.identification.identify import IdentificationResult
 from calibkit.identification.problem import BLOCK_POSES, CalibrationProblem, ParameterSpace
 from calibkit.measurements import MeasurementKind, MeasurementSet
+from calibkit.model.joint_range import SHOWN_LINES, JointRange
 from calibkit.model.joints import JointType
 from calibkit.units import m_to_mm
 
 # a held-out pose's predicted standard error over this many times the identification
 # poses' largest is extrapolation (a factor 4 in variance)
 EXTRAPOLATION_FACTOR = 2.0
-SHOWN_LINES = 10
 SHOWN_RANGES = 2  # flagged poses whose joints past their ranges the warning names
 
 
@@ -61,34 +61,6 @@ def stated_position_sigma_m(data: MeasurementSet) -> np.ndarray:
     """Per pose, the RMS length of a position error the pose's own sigmas state (m):
     sqrt(sx^2 + sy^2 + sz^2)."""
     return np.sqrt(np.sum(np.asarray(data.sigma_position) ** 2, axis=1))
-
-
-@dataclass(frozen=True)
-class JointRange:
-    """The range of each joint (rad; m for a prismatic one) over the poses a calibration was
-    identified on."""
-
-    lower: np.ndarray
-    upper: np.ndarray
-
-    @classmethod
-    def of(cls, joints: np.ndarray) -> JointRange:
-        """The range of the configurations ``joints`` (rows)."""
-        joints = np.asarray(joints, dtype=float)
-        return cls(joints.min(axis=0), joints.max(axis=0))
-
-    def outside(self, joints: np.ndarray) -> list[list[int]]:
-        """Per configuration (rows of ``joints``), the 0-based joints outside the range."""
-        joints = np.asarray(joints, dtype=float)
-        beyond = (joints < self.lower) | (joints > self.upper)
-        return [np.flatnonzero(row).tolist() for row in beyond]
-
-    def describe(self, joint: int, value: float, joint_type: JointType,
-                 name: str) -> str:
-        """'q3 = -3.14 rad, identified over -2.1...1.5' (mm for a prismatic joint)."""
-        scale, unit = (1.0, "rad") if joint_type is JointType.REVOLUTE else (1e3, "mm")
-        return (f"{name} = {value * scale:.3g} {unit}, identified over "
-                f"{self.lower[joint] * scale:.3g}...{self.upper[joint] * scale:.3g}")
 
 
 @dataclass(frozen=True)

@@ -12,6 +12,7 @@ import yaml
 from calibkit.dynamics.setup import ComplianceSetup
 from calibkit.io.json_files import json_text
 from calibkit.model.chain import JointType, KinematicChain
+from calibkit.model.joint_range import JointRange
 from calibkit.model.parameters import ParameterTable
 from calibkit.units import MM_PER_M, m_to_mm
 
@@ -69,8 +70,8 @@ def parameter_document(robot_name: str, chain: KinematicChain, table: ParameterT
                        compliance_setup: ComplianceSetup | None = None,
                        status: list[str] | None = None, base_identified: bool = True,
                        tip_orientation_std_rad: float | None = None,
-                       calibration_loads: dict[int, tuple[float, float]] | None = None
-                       ) -> dict:
+                       calibration_loads: dict[int, tuple[float, float]] | None = None,
+                       joint_range: JointRange | None = None) -> dict:
     """The document of parameters.json/.yaml; with compliances in ``table``, a
     ``compliance`` block (``compliance_document``) with the payload and gravity of
     ``compliance_setup`` (the set-up they were identified with) and ``status`` per table
@@ -79,7 +80,9 @@ def parameter_document(robot_name: str, chain: KinematicChain, table: ParameterT
     robot's base link (:func:`calibkit.export.calibrated_urdf.calibrated_urdf`).
     ``tip_orientation_std_rad``: position data's standard error of the calibrated tip
     frame's orientation (RMS over the poses; None for pose data), as
-    ``tip_orientation_std_mrad``; ``calibration_loads`` as :func:`compliance_document`'s."""
+    ``tip_orientation_std_mrad``; ``calibration_loads`` as :func:`compliance_document`'s;
+    ``joint_range``: the joints' ranges over the identification poses, as each joint's
+    ``identified_range`` (rad, mm)."""
     groups: dict[str, dict[str, float]] = {}
     for parameter, value in zip(table, values):
         if parameter.is_compliance:
@@ -94,6 +97,7 @@ def parameter_document(robot_name: str, chain: KinematicChain, table: ParameterT
         groups.setdefault(parameter.link, {})[symbol] = float(m_to_mm(value)) \
             if parameter.is_length else float(value)
     constants = [e for e in chain.segments[0] if not isinstance(e, int)]
+    ranges = None if joint_range is None else joint_range.record(chain.joint_types)
     tool_constants = [e for e in chain.segments[-1] if not isinstance(e, int)]
     return {
         "robot": robot_name, "model": model,
@@ -102,8 +106,9 @@ def parameter_document(robot_name: str, chain: KinematicChain, table: ParameterT
                       "Trans(x, a) Rot(z, theta + q) Trans(z, d); base = base_fixed "
                       "Trans(x,y,z) Rot(x,rx) Rot(y,ry) Rot(z,rz) Rot(z,theta0) Trans(z,d0); "
                       "tool = link L then Trans(x,y,z) Rot(x,rx) Rot(y,ry) Rot(z,rz) tool_fixed",
-        "joints": [{"name": n, "type": t.value} for n, t in zip(chain.joint_names,
-                                                               chain.joint_types)],
+        "joints": [{"name": n, "type": t.value} | ({} if ranges is None else {
+            "identified_range": ranges[k]}) for k, (n, t) in enumerate(zip(
+                chain.joint_names, chain.joint_types))],
         "base_frame": "identified" if base_identified else "given",
         "tip_orientation_std_mrad": None if tip_orientation_std_rad is None
         else 1e3 * float(tip_orientation_std_rad),

@@ -14,6 +14,8 @@ import numpy as np
 
 from calibkit.errors import InputError
 from calibkit.io.files import check_input_file
+from calibkit.model.joint_range import JointRange
+from calibkit.model.joints import JointType
 
 
 @dataclass(frozen=True, eq=False)
@@ -32,6 +34,8 @@ class CalibrationRecord:
     # poses of a joint whose compliance was not identified (a constant load's deflection is
     # in the joint's offset)
     calibration_loads: dict[int, tuple[float, float]] = field(default_factory=dict)
+    # the joints' ranges (rad, m) over the identification poses (None: not recorded)
+    joint_range: JointRange | None = None
 
     def unidentified(self, not_identifiable: Sequence[int]) -> tuple[int, ...]:
         """The joints whose compliance was not identified at calibration: those of
@@ -51,8 +55,8 @@ def record_path(parameters_path: str | Path) -> Path:
 
 
 _WHAT = ("the record of the calibration beside the parameters file (the gravity and payload "
-         "its compliances were identified with, its base frame); restore it, or remove it to "
-         "use the defaults")
+         "its compliances were identified with, its base frame, its joints' ranges); restore "
+         "it, or remove it to use the defaults")
 
 
 def read_record(parameters_path: str | Path | None,
@@ -86,6 +90,7 @@ def read_record(parameters_path: str | Path | None,
         raise InputError(f"records a calibration of the joints {', '.join(recorded)}, not "
                          f"{', '.join(joint_names)}: a parameters.json of another "
                          f"calibration beside this parameters file? {_WHAT}", file=str(path))
+    joint_range = _joint_range(document.get("joints"), path)
     base = {"identified": True, "given": False}.get(str(document.get("base_frame")))
     tip = document.get("tip_orientation_std_mrad")
     tip_std = float(tip) / 1e3 if isinstance(tip, (int, float)) and not isinstance(
@@ -95,7 +100,8 @@ def read_record(parameters_path: str | Path | None,
                          f"or null, got {tip!r}: {_WHAT}", file=str(path))
     compliance = document.get("compliance")
     if compliance is None:
-        return CalibrationRecord(base_identified=base, tip_orientation_std_rad=tip_std)
+        return CalibrationRecord(base_identified=base, tip_orientation_std_rad=tip_std,
+                                 joint_range=joint_range)
     identified_with = compliance.get("identified_with") if isinstance(compliance, dict) \
         else None
     if not isinstance(identified_with, dict):
@@ -111,7 +117,8 @@ def read_record(parameters_path: str | Path | None,
                          f"got {identified_with.get('gravity_direction_base')!r}: {_WHAT}",
                          file=str(path))
     return CalibrationRecord(float(mass) if mass > 0 else None, direction, base, tip_std,
-                             _calibration_loads(compliance.get("joints", []), path))
+                             _calibration_loads(compliance.get("joints", []), path),
+                             joint_range)
 
 
 def _calibration_loads(joints: object, path: Path) -> dict[int, tuple[float, float]]:
@@ -141,6 +148,30 @@ def _calibration_loads(joints: object, path: Path) -> dict[int, tuple[float, flo
                              f"{value!r}: {_WHAT}", file=str(path))
         loads[k] = (float(pair[0]), float(pair[1]))
     return loads
+
+
+def _joint_range(joints: object, path: Path) -> JointRange | None:
+    """The ``identified_range`` of every entry of ``joints`` (rad; mm for a prismatic one)
+    as a JointRange in rad and m; None when no entry has one (a file before 0.2.13). A
+    range that is not [low, high] of finite numbers, low <= high, or one on some joints
+    only, is an InputError."""
+    if not isinstance(joints, list) or not all(isinstance(e, dict) for e in joints):
+        return None
+    entries = [e.get("identified_range") for e in joints]
+    if all(e is None for e in entries):
+        return None
+    bounds = []
+    for k, (joint, value) in enumerate(zip(joints, entries), start=1):
+        prismatic = joint.get("type") == JointType.PRISMATIC.value
+        if not (isinstance(value, list) and len(value) == 2 and not any(
+                isinstance(v, bool) or not isinstance(v, (int, float)) or not np.isfinite(v)
+                for v in value) and value[0] <= value[1]):
+            raise InputError(f"'identified_range' of joint {k} should be the range [low, "
+                             f"high] of the identification poses ({'mm' if prismatic else 'rad'}"
+                             f"), got {value!r}: {_WHAT}", file=str(path))
+        bounds.append([v / 1e3 if prismatic else float(v) for v in value])
+    lower, upper = np.array(bounds, dtype=float).T
+    return JointRange(lower, upper)
 
 
 def _recorded_joints(joints: object) -> tuple[str, ...] | None:

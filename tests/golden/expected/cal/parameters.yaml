@@ -10,16 +10,34 @@ convention: 'modified DH (Khalil-Dombre): i-1_T_i = [Rot(y, beta)] Rot(x, alpha)
 joints:
 - name: q1
   type: revolute
+  identified_range:
+  - -2.7358797597719557
+  - 3.1093757481847684
 - name: q2
   type: revolute
+  identified_range:
+  - -1.1330028937439725
+  - 1.4332840386449415
 - name: q3
   type: revolute
+  identified_range:
+  - -2.9689728937324382
+  - 1.2115496565424264
 - name: q4
   type: revolute
+  identified_range:
+  - -4.907550864400861
+  - 4.853053655960456
 - name: q5
   type: revolute
+  identified_range:
+  - -1.9991916358193533
+  - 2.0734771154337834
 - name: q6
   type: revolute
+  identified_range:
+  - -5.977707237140015
+  - 4.82544584776088
 base_frame: given
 tip_orientation_std_mrad: null
 base_fixed:

@@ -10,16 +10,34 @@ convention: 'modified DH (Khalil-Dombre): i-1_T_i = [Rot(y, beta)] Rot(x, alpha)
 joints:
 - name: q1
   type: revolute
+  identified_range:
+  - -3.138039465124587
+  - 3.1093757481847684
 - name: q2
   type: revolute
+  identified_range:
+  - -1.1330028937439725
+  - 1.4332840386449415
 - name: q3
   type: revolute
+  identified_range:
+  - -3.1375849054661247
+  - 1.2115496565424264
 - name: q4
   type: revolute
+  identified_range:
+  - -5.2343010135904855
+  - 5.144511027237081
 - name: q5
   type: revolute
+  identified_range:
+  - -2.0939595662181736
+  - 2.0826642831943922
 - name: q6
   type: revolute
+  identified_range:
+  - -6.264074755544262
+  - 6.282468657246529
 base_frame: identified
 tip_orientation_std_mrad: null
 base_fixed:
