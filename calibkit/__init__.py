@@ -49,6 +49,8 @@ _EXPORTS = {
     "ComplianceSetup": "calibkit.dynamics.setup",
     "ComplianceOptions": "calibkit.identification.compliance",
     "JointCompliance": "calibkit.dynamics.joint_compliance",
+    "read_joint_range": "calibkit.api.kinematics",
+    "JointRange": "calibkit.model.joint_range",
     # poses
     "candidate_poses": "calibkit.api.poses",
     "select_poses": "calibkit.api.poses",
@@ -82,16 +84,15 @@ _EXPORTS = {
 
 __all__ = ["CalibkitError", "CalibkitWarning", "Calibration", "ComplianceOptions",
            "ComplianceSetup", "Correction", "IdentifyOptions", "InputError", "InvalidOption",
-           "JointCompliance", "JumpLimit", "MeasurementKind", "MeasurementSet",
-           "NoConvergence", "NumericalError", "ParametricModel", "RankDeficient",
-           "RapidSettings", "Registration", "Robot", "SelectionSettings", "Simulation",
-           "SimulationSettings", "SolverSettings", "UnsafeTargets", "WorkcellConstraint",
-           "calibrate", "candidate_poses", "correct", "design_bounds", "forward_kinematics",
-           "identifiability", "identify", "inverse_kinematics", "load_robot", "rapid_module",
-           "read_compliance", "read_measurements", "read_parameters", "read_points",
+           "JointCompliance", "JointRange", "JumpLimit", "MeasurementKind", "MeasurementSet",
+           "NoConvergence", "NumericalError", "ParametricModel", "RankDeficient", "RapidSettings",
+           "Registration", "Robot", "SelectionSettings", "Simulation", "SimulationSettings",
+           "SolverSettings", "UnsafeTargets", "WorkcellConstraint", "calibrate", "candidate_poses",
+           "correct", "design_bounds", "forward_kinematics", "identifiability", "identify",
+           "inverse_kinematics", "load_robot", "rapid_module", "read_compliance",
+           "read_joint_range", "read_measurements", "read_parameters", "read_points",
            "read_registration", "read_targets", "register", "select_poses", "simulate",
-           "simulate_measurements", "write_measurements", "write_registration",
-           "__version__"]
+           "simulate_measurements", "write_measurements", "write_registration", "__version__"]
 
 
 # submodules that scripts reach as attributes (ck.registration.TABLE_6_2_GUIDES_MM), loaded

@@ -278,3 +278,16 @@ def test_a_malformed_recorded_range_is_named(narrow_calibration, tmp_path, capsy
     assert f"'identified_range' of joint 2 should be the range [low, high] of the " \
            f"identification poses (rad), got {shown}" in err
     assert not (tmp_path / "p.csv").exists()
+
+
+def test_a_saved_calibrations_range_is_read_from_python(irb6600, narrow_calibration, tmp_path):
+    folder, calibration = narrow_calibration
+    joint_range = ck.read_joint_range(folder / "parameters.csv", irb6600)
+    assert isinstance(joint_range, ck.JointRange)
+    np.testing.assert_allclose(joint_range.upper, calibration.joint_range.upper, rtol=1e-12)
+    lone = tmp_path / "parameters.csv"
+    lone.write_bytes((folder / "parameters.csv").read_bytes())
+    assert ck.read_joint_range(lone, irb6600) is None  # no parameters.json beside it
+    with pytest.raises(ck.InvalidOption, match="joint_range"):
+        ck.correct(irb6600, calibration.chain_values,
+                   [calibration.model().fk(np.zeros(6))], joint_range=[0, 1])

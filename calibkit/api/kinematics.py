@@ -29,6 +29,7 @@ from calibkit.io.parameters_csv import read_parameters as read_parameters_of_tab
 from calibkit.io.parameters_record import gravity_change_deg, read_record
 from calibkit.kinematics.compliant import calibrated_model
 from calibkit.kinematics.inverse import inverse_kinematics as solve_ik
+from calibkit.model.joint_range import JointRange
 from calibkit.model.parameters import ParameterTable
 from calibkit.robots.registry import Robot
 
@@ -85,6 +86,15 @@ def read_compliance(path: str | Path, robot: Robot, *, payload_mass_kg: float,
     unidentified = record.unidentified(rows.unidentified)
     return JointCompliance.of(robot, rows.values, setup, unidentified,
                               record.loads(unidentified))
+
+
+def read_joint_range(path: str | Path, robot: Robot) -> JointRange | None:
+    """The range of each joint (rad, m) over the poses the calibration of a parameters file
+    was identified on, as the parameters.json beside it records it (None: none recorded,
+    a file before calibkit 0.2.13): ``correct(joint_range=...)`` names the targets past
+    it."""
+    robot = robot_argument(robot)
+    return read_record(file_path("path", path), robot.chain.joint_names).joint_range
 
 
 def forward_kinematics(robot: Robot, joints: np.ndarray, values: np.ndarray | None = None,
