@@ -99,10 +99,11 @@ def test_predicted_std_of_marker_data_is_the_rms_over_the_markers(irb6600):
 
 
 def test_held_out_poses_far_from_the_data_are_named(irb6600, narrow_design):
-    """Held out in the identification poses' own ranges, no pose is named; over the whole
-    workspace, the named poses are those whose standard error exceeds twice the largest at an
-    identification pose (and their sigma), each past the joint ranges it names, and they are
-    the poses the calibrated model misses most."""
+    """Held out in the identification poses' own ranges, no pose is named; with 10 more over
+    the whole workspace, the named poses are those whose standard error exceeds twice the
+    largest at an identification pose (and their noise), all among the 10, each past the
+    joint ranges it names (by more than the margin fk uses); the calibrated model misses them
+    by more than twice the others' RMS (2.6-7.2 times over seeds 5-11)."""
     identification, held_out, true, rng = narrow_design
     data = ck.simulate_measurements(irb6600, identification, true, rng=rng, **SIGMAS)
     lower, upper = identification.min(axis=0), identification.max(axis=0)
@@ -117,7 +118,8 @@ def test_held_out_poses_far_from_the_data_are_named(irb6600, narrow_design):
     std = calibration.predicted_position_std(held_out)
     largest = calibration.predicted_position_std(identification).max()
     expected = np.flatnonzero((std > EXTRAPOLATION_FACTOR * largest)
-                              & (std > np.sqrt(3) * SIGMAS["sigma_position_m"]))
+                              & (std > np.sqrt(3 * calibration.result.variance_factor)
+                                 * SIGMAS["sigma_position_m"]))
     assert 5 <= len(expected) and np.all(expected >= 10)
     assert found.lines == tuple(int(validation.line_numbers[i]) for i in expected)
     np.testing.assert_allclose(found.std_mm, std[expected] * 1e3)
@@ -126,8 +128,9 @@ def test_held_out_poses_far_from_the_data_are_named(irb6600, narrow_design):
     kept = np.setdiff1d(np.arange(20), expected)
     assert np.sqrt(np.mean(errors[expected] ** 2)) > 2 * np.sqrt(np.mean(errors[kept] ** 2))
     assert found.rms_without_mm < found.rms_mm
+    widen = np.maximum(0.05 * (upper - lower), 1e-3)  # the margin fk, ik and correct use
     for i, text in zip(expected, found.outside_range):
-        past = np.flatnonzero((held_out[i] < lower) | (held_out[i] > upper))
+        past = np.flatnonzero((held_out[i] < lower - widen) | (held_out[i] > upper + widen))
         assert [name.split(" = ")[0] for name in text.split("; ")] == \
             [irb6600.chain.joint_names[j] for j in past]
     assert found.warning in calibration.warnings
@@ -144,10 +147,11 @@ def test_a_prismatic_joint_range_is_described_in_mm():
         "q2 = 0.6 rad, identified over -1...0.5"
 
 
-def test_an_uncertainty_below_the_noise_is_not_named(irb6600):
+def test_an_uncertainty_below_the_noise_is_not_named(irb6600, tmp_path):
     """With 300 identification poses in the middle quarter of the ranges, most poses over the
     workspace are over twice as uncertain as any identification pose, but below the length
-    of a measurement's noise (sqrt(3) x 0.25 mm): only those past that are named."""
+    of a measurement's noise (sqrt(3) x 0.25 mm): only those past that are named, also when
+    the files state no sigmas and the fit finds the noise."""
     rng = np.random.default_rng(5)
     lower, upper = irb6600.chain.lower, irb6600.chain.upper
     middle = (lower + upper) / 2
@@ -165,6 +169,17 @@ def test_an_uncertainty_below_the_noise_is_not_named(irb6600):
     assert np.sum(beyond & ~noisy) >= 10 and np.sum(beyond & noisy) >= 1
     assert calibration.extrapolation.lines == tuple(
         int(validation.line_numbers[i]) for i in np.flatnonzero(beyond & noisy))
+    # the same data in files without sigmas, read at 0.05 mm and 0.2 mrad (a fifth of each
+    # true sigma): the fit's noise (a-posteriori, 5 times those) is the noise, and the same
+    # poses are named
+    unstated = []
+    for name, measured in (("id.csv", data), ("val.csv", validation)):
+        ck.write_measurements(tmp_path / name, measured, irb6600, sigmas=False)
+        unstated.append(ck.read_measurements(tmp_path / name, irb6600,
+                                             sigma_position_m=5e-5, sigma_rotation_rad=2e-4))
+    refit = ck.identify(irb6600, unstated[0], validation=unstated[1], warn=False)
+    assert refit.result.variance_factor == pytest.approx(25, rel=0.2)
+    assert refit.extrapolation.lines == calibration.extrapolation.lines
 
 
 @pytest.fixture(scope="module")
@@ -222,8 +237,8 @@ def test_fk_ik_and_correct_name_the_rows_past_the_identified_ranges(
     assert main(["fk", "--parameters", parameters, "--joints", str(joints), "--out",
                  str(tmp_path / "poses.csv")]) == 0
     expected = (f"1 of the 3 joint rows (on lines 3) need joints past the ranges the "
-                f"calibration was identified over (first: q2 = {past[1]:.3g} rad, "
-                f"identified over {lower[1]:.3g}...{upper[1]:.3g})")
+                f"calibration was identified over (first: q2 = {past[1]:.4g} rad, "
+                f"identified over {lower[1]:.4g}...{upper[1]:.4g})")
     assert expected in capsys.readouterr().err
     poses = (tmp_path / "poses.csv").read_text().splitlines()
     targets = tmp_path / "targets.csv"
@@ -247,7 +262,7 @@ def test_correct_in_python_warns_with_the_calibrations_range(irb6600, narrow_cal
     q = (lower + upper) / 2
     q[4] = lower[4] - 0.3 * (upper[4] - lower[4])
     target = calibration.model().fk(q)
-    with pytest.warns(ck.CalibkitWarning, match=r"1 of the 1 targets \(in rows \(0-based\) 0\)"
+    with pytest.warns(ck.CalibkitWarning, match=r"^1 of the 1 targets \(rows, 0-based, 0\)"
                       r" need joints past .* \(first: q5 = "):
         ck.correct(irb6600, calibration.chain_values, [target], seeds=q[None],
                    joint_range=calibration.joint_range)
@@ -255,7 +270,9 @@ def test_correct_in_python_warns_with_the_calibrations_range(irb6600, narrow_cal
 
 
 @pytest.mark.parametrize("recorded, shown", [("[1.0, 0.5]", "[1.0, 0.5]"),
-                                             ('"wide"', "'wide'"), ("[0.1]", "[0.1]")])
+                                             ('"wide"', "'wide'"), ("[0.1]", "[0.1]"),
+                                             ("[0, 1" + "0" * 400 + "]",
+                                              "[0, 1" + "0" * 52 + "...")])
 def test_a_malformed_recorded_range_is_named(narrow_calibration, tmp_path, capsys, recorded,
                                              shown):
     import json
@@ -291,3 +308,67 @@ def test_a_saved_calibrations_range_is_read_from_python(irb6600, narrow_calibrat
     with pytest.raises(ck.InvalidOption, match="joint_range"):
         ck.correct(irb6600, calibration.chain_values,
                    [calibration.model().fk(np.zeros(6))], joint_range=[0, 1])
+
+
+def test_a_joint_held_still_is_not_past_its_range_at_its_own_values(tmp_path):
+    """A joint that did not move while measured (a zero-width range; a prismatic one
+    recorded in mm and read back in m, which may move it by a rounding) is past its range
+    only beyond RANGE_MARGIN_FLOOR: the identification rows themselves are inside."""
+    import json
+
+    from calibkit.io.parameters_record import read_record
+    from calibkit.model.joint_range import RANGE_MARGIN_FLOOR
+
+    rows = np.array([[0.200000073, 0.1], [0.200000073, 0.4]])
+    types = (JointType.PRISMATIC, JointType.REVOLUTE)
+    entries = [{"name": n, "type": t.value, "identified_range": r} for n, t, r in
+               zip(("torso", "arm"), types, JointRange.of(rows).record(types))]
+    (tmp_path / "parameters.json").write_text(json.dumps({"joints": entries}))
+    joint_range = read_record(tmp_path / "parameters.csv").joint_range
+    assert joint_range.outside(rows) == [[], []]
+    moved = rows + [[1.5 * RANGE_MARGIN_FLOOR, 0.0], [0.5 * RANGE_MARGIN_FLOOR, 0.0]]
+    assert joint_range.outside(moved) == [[0], []]
+    assert joint_range.outside(moved, margin=False) == [[0], [0]]
+
+
+@pytest.mark.parametrize("lower, upper", [([0.0, 0.0], [1.0]), ([0.0, np.nan], [1.0, 1.0]),
+                                          ([1.0, 0.0], [0.0, 1.0]), ([], []),
+                                          ("low", "high")])
+def test_a_joint_range_that_is_not_one_is_refused(lower, upper):
+    with pytest.raises(ck.InvalidOption, match="`joint_range` must be a JointRange of finite"):
+        JointRange(lower, upper)
+
+
+def test_the_kinematics_in_python_take_a_joint_range(irb6600, narrow_calibration):
+    """forward_kinematics and inverse_kinematics warn as correct does; a range of another
+    arm's joints is refused."""
+    _, calibration = narrow_calibration
+    ranges = calibration.joint_range
+    q = (ranges.lower + ranges.upper) / 2
+    q[2] = ranges.upper[2] + 0.2 * (ranges.upper[2] - ranges.lower[2])
+    with pytest.warns(ck.CalibkitWarning, match=r"^1 of the 1 configurations .* q3 = "):
+        [pose] = ck.forward_kinematics(irb6600, q, calibration.chain_values, joint_range=ranges)
+    with pytest.warns(ck.CalibkitWarning, match=r"^1 of the 1 solutions .* q3 = "):
+        ck.inverse_kinematics(irb6600, pose, calibration.chain_values, seed=q,
+                              joint_range=ranges)
+    with pytest.raises(ck.InvalidOption, match="the ranges of the robot's 6 joints, got 3"):
+        ck.forward_kinematics(irb6600, q, joint_range=JointRange(ranges.lower[:3],
+                                                                ranges.upper[:3]))
+
+
+def test_joints_that_are_not_joint_objects_are_named(narrow_calibration, tmp_path, capsys):
+    import json
+    import shutil
+
+    from calibkit.cli import main
+
+    folder, _ = narrow_calibration
+    copy = tmp_path / "cal"
+    shutil.copytree(folder, copy)
+    document = json.loads((copy / "parameters.json").read_text())
+    document["joints"][0] = "q1"
+    (copy / "parameters.json").write_text(json.dumps(document))
+    joints = joints_file(tmp_path / "j.csv", [[0, 0, 0, 0, 0, 0]])
+    assert main(["fk", "--parameters", str(copy / "parameters.csv"), "--joints", str(joints),
+                 "--out", str(tmp_path / "p.csv")]) == 2
+    assert "'joints' should be a list of joint objects" in capsys.readouterr().err

@@ -16,6 +16,7 @@ from calibkit.errors import InputError, InvalidOption
 from calibkit.identification.compliance import ComplianceOptions
 from calibkit.io.columns import outside_limits
 from calibkit.measurements import MeasurementKind, MeasurementSet
+from calibkit.model.joint_range import JointRange
 from calibkit.model.parameters import LINK_DEVIATION_TEXT
 from calibkit.robots.registry import Robot
 
@@ -151,3 +152,17 @@ def input_files(inputs: object, name: str = "inputs") -> dict[str, str]:
         if not Path(path).is_file():
             raise InvalidOption(f"{name}['{role}']", path, "the path of an existing file")
     return {role: str(path) for role, path in inputs.items()}
+
+
+def joint_range_argument(robot: Robot, joint_range: object) -> JointRange | None:
+    """None, or ``joint_range`` as a :class:`JointRange` of the robot's joints."""
+    if joint_range is None:
+        return None
+    instance("joint_range", joint_range, JointRange,
+             "None or a JointRange (Calibration.joint_range, read_joint_range)")
+    checked: JointRange = joint_range  # type: ignore[assignment]  # checked above
+    if len(checked.lower) != robot.chain.n_joints:
+        raise InvalidOption("joint_range", joint_range, f"the ranges of the robot's "
+                            f"{robot.chain.n_joints} joints",
+                            shown=f"{len(checked.lower)} ranges")
+    return checked

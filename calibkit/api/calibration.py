@@ -24,6 +24,7 @@ from calibkit.api.argument_checks import (
     compliance_argument,
     input_files,
     joints_argument,
+    joints_within_limits,
     measurements_argument,
     progress_argument,
     robot_argument,
@@ -421,8 +422,9 @@ class Calibration:
         """Per configuration (rows of ``joints``, rad and m, the chain's joints), the
         standard error (m) of the calibrated position of the measured point (the RMS over
         the markers of marker data) through the fit's covariance: the calibration's own
-        uncertainty there, without the noise of a measurement."""
-        q = joints_argument(self.robot, joints, single=True)
+        uncertainty there, without the noise of a measurement. Joints far outside the limits
+        (degrees given as radians) are an error."""
+        q = joints_within_limits(self.robot, joints_argument(self.robot, joints, single=True))
         data = self.identification_data
         design = geometry_only(q, data.kind, data.marker_ids)
         return predicted_position_std_m(CalibrationProblem(self.result.space, design),

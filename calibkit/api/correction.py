@@ -12,6 +12,7 @@ import pinocchio as pin
 from calibkit.api.argument_checks import (
     chain_values,
     compliance_at_use,
+    joint_range_argument,
     joints_argument,
     optional_instance,
     robot_argument,
@@ -76,10 +77,8 @@ def correct(robot: Robot, values: np.ndarray, targets: Targets | Sequence[pin.SE
     if checked_values is None:
         raise InvalidOption("values", values, "the calibrated chain parameter values (m, rad; "
                             "e.g. Calibration.chain_values)")
-    lines, source = None, "targets"
-    if joint_range is not None:
-        instance("joint_range", joint_range, JointRange, "None or a JointRange "
-                 "(Calibration.joint_range)")
+    lines, source = None, None
+    joint_range = joint_range_argument(robot, joint_range)
     max_jump = JumpLimit() if max_jump is None else max_jump
     instance("max_jump", max_jump, JumpLimit)
     compliance = compliance_at_use(robot, compliance)

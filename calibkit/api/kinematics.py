@@ -12,6 +12,7 @@ import pinocchio as pin
 from calibkit.api.argument_checks import (
     chain_values,
     compliance_at_use,
+    joint_range_argument,
     joints_argument,
     joints_within_limits,
     robot_argument,
@@ -29,7 +30,7 @@ from calibkit.io.parameters_csv import read_parameters as read_parameters_of_tab
 from calibkit.io.parameters_record import gravity_change_deg, read_record
 from calibkit.kinematics.compliant import calibrated_model
 from calibkit.kinematics.inverse import inverse_kinematics as solve_ik
-from calibkit.model.joint_range import JointRange
+from calibkit.model.joint_range import JointRange, warn_of_extrapolation
 from calibkit.model.parameters import ParameterTable
 from calibkit.robots.registry import Robot
 
@@ -99,30 +100,37 @@ def read_joint_range(path: str | Path, robot: Robot) -> JointRange | None:
 
 def forward_kinematics(robot: Robot, joints: np.ndarray, values: np.ndarray | None = None,
                        compliance: JointCompliance | None = None, *,
-                       check_joint_limits: bool = True) -> list[pin.SE3]:
+                       check_joint_limits: bool = True,
+                       joint_range: JointRange | None = None) -> list[pin.SE3]:
     """Tip poses (in the robot's reference frame, m) at the commanded configurations
     ``joints`` (n, N) or (N,), rad and m, for the robot's chain with ``values`` (nominal
     default), deflected by ``compliance`` (e.g. ``Calibration.joint_compliance()``) if given.
     Joints far outside the limits (degrees given as radians) are an error, as in a file,
-    unless ``check_joint_limits`` is False."""
+    unless ``check_joint_limits`` is False. With ``joint_range`` (a calibration's), a
+    CalibkitWarning names the rows whose joints lie past it."""
     robot = robot_argument(robot)
     rows = joints_argument(robot, joints, single=True)
     if flag("check_joint_limits", check_joint_limits):
         joints_within_limits(robot, rows)
     compliance = compliance_at_use(robot, compliance)
+    joint_range = joint_range_argument(robot, joint_range)
     model = calibrated_model(robot.chain, chain_values(robot, values), compliance)
     warn_of_unmodelled_load(compliance, rows)
+    warn_of_extrapolation(joint_range, rows, robot.chain.joint_names,
+                          robot.chain.joint_types, None, "configurations")
     return [model.fk(q) for q in rows]
 
 
 def inverse_kinematics(robot: Robot, target: pin.SE3, values: np.ndarray | None = None,
                        seed: np.ndarray | None = None,
-                       compliance: JointCompliance | None = None
+                       compliance: JointCompliance | None = None, *,
+                       joint_range: JointRange | None = None
                        ) -> list[tuple[int, np.ndarray]]:
     """(branch, q) pairs of commanded joints reaching ``target`` inside the joint limits
     (all closed-form branches refined on the model, deflected by ``compliance`` if given;
     branch -1 for numerical solutions), only the one nearest ``seed`` when given (a seed
-    far outside the limits, degrees given as radians, is an error)."""
+    far outside the limits, degrees given as radians, is an error). With ``joint_range``
+    (a calibration's), a CalibkitWarning names the solutions past it."""
     robot = robot_argument(robot)
     rigid_pose("target", target, "a pinocchio SE3 (the tip pose, m)")
     if seed is not None:
@@ -130,7 +138,11 @@ def inverse_kinematics(robot: Robot, target: pin.SE3, values: np.ndarray | None 
                       "finite joint values (rad; m for a prismatic joint)")
         joints_within_limits(robot, seed[None, :], "seed")
     compliance = compliance_at_use(robot, compliance)
+    joint_range = joint_range_argument(robot, joint_range)
     model = calibrated_model(robot.chain, chain_values(robot, values), compliance)
     solutions = solve_ik(robot, model, target, seed)
-    warn_of_unmodelled_load(compliance, np.array([q for _, q in solutions]))
+    solved = np.array([q for _, q in solutions])
+    warn_of_unmodelled_load(compliance, solved)
+    warn_of_extrapolation(joint_range, solved, robot.chain.joint_names,
+                          robot.chain.joint_types, None, "solutions")
     return solutions

@@ -74,7 +74,7 @@ def fk_command(robot_spec, base, tip, parameters_path, length_unit, ignore_joint
     echo_calibration_frame_warnings(parameters_path, record, "poses", "written")
     warn_of_extrapolation(record.joint_range, q, robot.chain.joint_names,
                           robot.chain.joint_types, joints_path, "joint rows",
-                          tuple(table.line_number(i) for i in range(len(table))))
+                          tuple(table.line_number(i) for i in range(len(table))), length_unit)
     rows = []
     for i, qi in enumerate(q):
         cells = [format_number(v) for v in pose_cells(model.fk(qi), length_unit)]
@@ -134,7 +134,8 @@ def ik_command(robot_spec, base, tip, parameters_path, length_unit, ignore_joint
                         + [format_number(v) for v in joint_cells(q, robot.chain, length_unit)])
     warn_of_unmodelled_load(compliance, np.array(solved))
     warn_of_extrapolation(record.joint_range, np.array(solved), robot.chain.joint_names,
-                          robot.chain.joint_types, poses_path, "solutions", tuple(solved_lines))
+                          robot.chain.joint_types, poses_path, "solutions", tuple(solved_lines),
+                          length_unit)
     header = ["pose", "branch"] + [f"q{k}" for k in range(1, robot.chain.n_joints + 1)]
     write_text_atomic(out_path, format_csv(header, rows), inputs=inputs)
 

@@ -3,19 +3,22 @@ position is far less certain than at any pose it was identified on.
 
 The predicted position of a measured point at joints q has, through the estimate's error,
 the covariance J(q) C J(q)^T (J: the point's position rows of the identification Jacobian, C:
-the fit's parameter covariance, scaled by its variance factor, so that a model error widens
-it as it widens the residuals). Its standard error here is the square root of that
+the fit's parameter covariance, with its variance factor: a-posteriori, from the residuals,
+when the file states no sigmas, so that a model error then widens it as it widens the
+residuals; 1 for sigmas a file states). Its standard error here is the square root of that
 covariance's trace (the RMS length of the predicted position's error), averaged over the
 pose's points in the square.
 
 A D-optimal design puts its largest prediction variance at its own poses (Kiefer-Wolfowitz);
 a held-out pose whose standard error exceeds EXTRAPOLATION_FACTOR times the largest over the
-identification poses, and the noise its own sigmas state, lies where the data did not tie
+identification poses, and the noise its own sigmas state (times the square root of the
+variance factor: the noise the fit found), lies where the data did not tie
 the model down: past a joint's identified range, or in a combination of joints the poses did
 not cover. There the calibration's error grows without the residuals showing it: on the real
-TIAGo (../shared/data/tiago_mocap, the complete model fitted on 37 postures) the two held-out
-postures flagged had standard errors of 7 and 11 mm, against at most 1.8 mm at the
-identification poses, and missed by 16 and 21 mm; the others' largest error was 5 mm."""
+TIAGo (../shared/data/tiago_mocap, the complete model fitted on 37 postures of marker 1, BL,
+as its protocol scores) the two held-out postures flagged had standard errors of 7 and 11 mm,
+against at most 1.8 mm at the identification poses, and missed by 16 and 21 mm; the others'
+largest error was 5 mm."""
 
 from __future__ import annotations
 
@@ -26,13 +29,14 @@ import numpy as np
 from calibkit.identification.identify import IdentificationResult
 from calibkit.identification.problem import BLOCK_POSES, CalibrationProblem, ParameterSpace
 from calibkit.measurements import MeasurementKind, MeasurementSet
-from calibkit.model.joint_range import SHOWN_LINES, JointRange
+from calibkit.model.joint_range import JointRange
 from calibkit.model.joints import JointType
 from calibkit.units import m_to_mm
 
 # a held-out pose's predicted standard error over this many times the identification
 # poses' largest is extrapolation (a factor 4 in variance)
 EXTRAPOLATION_FACTOR = 2.0
+SHOWN_LINES = 10
 SHOWN_RANGES = 2  # flagged poses whose joints past their ranges the warning names
 
 
@@ -57,10 +61,10 @@ def predicted_position_std_m(problem: CalibrationProblem, values: np.ndarray,
     return np.sqrt(np.maximum(variance, 0.0))
 
 
-def stated_position_sigma_m(data: MeasurementSet) -> np.ndarray:
-    """Per pose, the RMS length of a position error the pose's own sigmas state (m):
-    sqrt(sx^2 + sy^2 + sz^2)."""
-    return np.sqrt(np.sum(np.asarray(data.sigma_position) ** 2, axis=1))
+def position_noise_m(data: MeasurementSet, variance_factor: float) -> np.ndarray:
+    """Per pose, the RMS length of a position error the pose's own sigmas state, times the
+    square root of a fit's ``variance_factor`` (m): sqrt(f (sx^2 + sy^2 + sz^2))."""
+    return np.sqrt(variance_factor * np.sum(np.asarray(data.sigma_position) ** 2, axis=1))
 
 
 @dataclass(frozen=True)
@@ -90,11 +94,13 @@ class Extrapolation:
         past = [f"line {line}: {text}" for line, text in zip(self.lines, self.outside_range)
                 if text]
         past = past[:SHOWN_RANGES] + (["..."] if len(past) > SHOWN_RANGES else [])
+        spread = "their predicted positions there have standard errors" if several else \
+            "its predicted position there has a standard error"
         return (f"{self.source}: the held-out {'poses on lines' if several else 'pose on line'}"
                 f" {shown} {'lie' if several else 'lies'} where the calibration extrapolates:"
-                f" its predicted position there has a standard error of "
-                f"{_span(self.std_mm)} mm, over {EXTRAPOLATION_FACTOR:g} times the largest "
-                f"at an identification pose ({self.identification_std_max_mm:.3g} mm), and "
+                f" {spread} of {_span(self.std_mm)} mm, over {EXTRAPOLATION_FACTOR:g} "
+                f"times the largest at an identification pose "
+                f"({self.identification_std_max_mm:.3g} mm), and "
                 f"{'they miss' if several else 'it misses'} by {_span(self.error_mm)} mm"
                 + ("" if self.rms_without_mm is None else
                    f" (validation RMS {self.rms_mm:.4g} mm with "
@@ -135,7 +141,7 @@ def extrapolation(space: ParameterSpace, result: IdentificationResult, values: n
     std = predicted_position_std_m(problem, values, free, covariance)
     largest = float(np.max(at_identification))
     flagged = np.flatnonzero((std > EXTRAPOLATION_FACTOR * largest)
-                             & (std > stated_position_sigma_m(validation)))
+                             & (std > position_noise_m(validation, result.variance_factor)))
     error = _pose_errors_m(validation, problem.residuals(values)[0])
     kept = np.setdiff1d(np.arange(len(validation)), flagged)
     without = m_to_mm(_rms(error[kept])) if len(kept) else None

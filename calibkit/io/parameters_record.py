@@ -93,8 +93,8 @@ def read_record(parameters_path: str | Path | None,
     joint_range = _joint_range(document.get("joints"), path)
     base = {"identified": True, "given": False}.get(str(document.get("base_frame")))
     tip = document.get("tip_orientation_std_mrad")
-    tip_std = float(tip) / 1e3 if isinstance(tip, (int, float)) and not isinstance(
-        tip, bool) and np.isfinite(tip) and tip >= 0 else None
+    tip_number = _finite(tip)
+    tip_std = tip_number / 1e3 if tip_number is not None and tip_number >= 0 else None
     if tip is not None and tip_std is None:
         raise InputError(f"'tip_orientation_std_mrad' should be a standard error >= 0 (mrad) "
                          f"or null, got {tip!r}: {_WHAT}", file=str(path))
@@ -108,7 +108,8 @@ def read_record(parameters_path: str | Path | None,
         raise InputError(f"'compliance' without its 'identified_with' object: {_WHAT}",
                          file=str(path))
     mass = identified_with.get("payload_mass_kg")
-    if isinstance(mass, bool) or not isinstance(mass, (int, float)) or not mass >= 0:
+    mass_kg = _finite(mass)
+    if mass_kg is None or not mass_kg >= 0:
         raise InputError(f"'payload_mass_kg' should be a mass >= 0 (kg), got {mass!r}: "
                          f"{_WHAT}", file=str(path))
     direction = _unit_direction(identified_with.get("gravity_direction_base"))
@@ -116,7 +117,7 @@ def read_record(parameters_path: str | Path | None,
         raise InputError("'gravity_direction_base' should be a non-zero direction x, y, z, "
                          f"got {identified_with.get('gravity_direction_base')!r}: {_WHAT}",
                          file=str(path))
-    return CalibrationRecord(float(mass) if mass > 0 else None, direction, base, tip_std,
+    return CalibrationRecord(mass_kg if mass_kg > 0 else None, direction, base, tip_std,
                              _calibration_loads(compliance.get("joints", []), path),
                              joint_range)
 
@@ -142,8 +143,7 @@ def _calibration_loads(joints: object, path: Path) -> dict[int, tuple[float, flo
             expected = "a load (Nm or N)"
         else:
             continue
-        if pair is None or any(isinstance(v, bool) or not isinstance(v, (int, float))
-                               or not np.isfinite(v) for v in pair) or pair[0] > pair[1]:
+        if pair is None or any(_finite(v) is None for v in pair) or pair[0] > pair[1]:
             raise InputError(f"'{key}' of joint {k + 1} should be {expected}, got "
                              f"{value!r}: {_WHAT}", file=str(path))
         loads[k] = (float(pair[0]), float(pair[1]))
@@ -155,23 +155,44 @@ def _joint_range(joints: object, path: Path) -> JointRange | None:
     as a JointRange in rad and m; None when no entry has one (a file before 0.2.13). A
     range that is not [low, high] of finite numbers, low <= high, or one on some joints
     only, is an InputError."""
-    if not isinstance(joints, list) or not all(isinstance(e, dict) for e in joints):
+    if joints is None:
         return None
+    if not isinstance(joints, list) or not all(isinstance(e, dict) for e in joints):
+        raise InputError(f"'joints' should be a list of joint objects, got "
+                         f"{str(joints)[:60]!r}: {_WHAT}", file=str(path))
     entries = [e.get("identified_range") for e in joints]
     if all(e is None for e in entries):
         return None
     bounds = []
     for k, (joint, value) in enumerate(zip(joints, entries), start=1):
         prismatic = joint.get("type") == JointType.PRISMATIC.value
-        if not (isinstance(value, list) and len(value) == 2 and not any(
-                isinstance(v, bool) or not isinstance(v, (int, float)) or not np.isfinite(v)
-                for v in value) and value[0] <= value[1]):
+        pair = [_finite(v) for v in value] if isinstance(value, list) else []
+        low, high = pair if len(pair) == 2 else (None, None)
+        if low is None or high is None or low > high:
             raise InputError(f"'identified_range' of joint {k} should be the range [low, "
                              f"high] of the identification poses ({'mm' if prismatic else 'rad'}"
-                             f"), got {value!r}: {_WHAT}", file=str(path))
-        bounds.append([v / 1e3 if prismatic else float(v) for v in value])
+                             f"), got {_shown(value)}: {_WHAT}", file=str(path))
+        bounds.append([low / 1e3, high / 1e3] if prismatic else [low, high])
     lower, upper = np.array(bounds, dtype=float).T
     return JointRange(lower, upper)
+
+
+def _shown(value: object) -> str:
+    """``value`` as a message shows it: its repr, at most 60 characters."""
+    text = repr(value)
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
+def _finite(value: object) -> float | None:
+    """A JSON number as a finite float (None for anything else: a bool, text, an integer
+    too large for a float)."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        return None
+    try:
+        number = float(value)
+    except OverflowError:
+        return None
+    return number if np.isfinite(number) else None
 
 
 def _recorded_joints(joints: object) -> tuple[str, ...] | None:
@@ -188,7 +209,7 @@ def _unit_direction(value: object) -> np.ndarray | None:
         return None
     try:
         direction = np.array(value, dtype=float)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         return None
     norm = float(np.linalg.norm(direction)) if direction.shape == (3,) else 0.0
     return direction / norm if np.isfinite(norm) and norm > 0 else None

@@ -9,19 +9,40 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from calibkit.errors import CalibkitWarning
+from calibkit.errors import CalibkitWarning, InvalidOption
 from calibkit.model.joints import JointType
 
 SHOWN_LINES = 10  # file lines a warning names, then "..."
+# at use (fk, ik, correct), a joint counts as past the identified range beyond this share of
+# the range's width on either side (the prediction's uncertainty grows smoothly), and at
+# least RANGE_MARGIN_FLOOR (rad, m: a joint held still while measured, its encoder's jitter)
+RANGE_MARGIN_SHARE = 0.05
+RANGE_MARGIN_FLOOR = 1e-3
 
 
 @dataclass(frozen=True)
 class JointRange:
     """The range of each joint (rad; m for a prismatic one) over the poses a calibration was
-    identified on."""
+    identified on: ``lower`` <= ``upper``, finite, one entry per joint (else an
+    :class:`~calibkit.errors.InvalidOption` naming ``joint_range``)."""
 
     lower: np.ndarray
     upper: np.ndarray
+
+    def __post_init__(self) -> None:
+        try:
+            lower, upper = (np.array(v, dtype=float) for v in (self.lower, self.upper))
+        except (TypeError, ValueError, OverflowError):
+            lower = upper = np.empty((0, 0))
+        if not (lower.ndim == 1 and lower.shape == upper.shape and lower.size
+                and np.all(np.isfinite(lower)) and np.all(np.isfinite(upper))
+                and np.all(lower <= upper)):
+            raise InvalidOption("joint_range", self, "a JointRange of finite lower <= upper "
+                                "bounds, one per joint (rad, m)",
+                                shown=f"lower {self.lower!r}, upper {self.upper!r}"[:120])
+        lower.flags.writeable = upper.flags.writeable = False
+        object.__setattr__(self, "lower", lower)
+        object.__setattr__(self, "upper", upper)
 
     @classmethod
     def of(cls, joints: np.ndarray) -> JointRange:
@@ -29,51 +50,52 @@ class JointRange:
         joints = np.asarray(joints, dtype=float)
         return cls(joints.min(axis=0), joints.max(axis=0))
 
-    def outside(self, joints: np.ndarray, margin_share: float = 0.0) -> list[list[int]]:
-        """Per configuration (rows of ``joints``), the 0-based joints outside the range
-        widened on each side by ``margin_share`` of its width."""
+    def outside(self, joints: np.ndarray, margin: bool = True) -> list[list[int]]:
+        """Per configuration (rows of ``joints``), the 0-based joints outside the range,
+        widened on each side by RANGE_MARGIN_SHARE of its width (at least
+        RANGE_MARGIN_FLOOR) unless not ``margin``."""
         joints = np.asarray(joints, dtype=float)
-        margin = margin_share * (self.upper - self.lower)
-        beyond = (joints < self.lower - margin) | (joints > self.upper + margin)
+        widen = np.maximum(RANGE_MARGIN_SHARE * (self.upper - self.lower),
+                           RANGE_MARGIN_FLOOR) if margin else 0.0
+        beyond = (joints < self.lower - widen) | (joints > self.upper + widen)
         return [np.flatnonzero(row).tolist() for row in beyond]
 
     def record(self, joint_types: tuple[JointType, ...]) -> list[list[float]]:
         """parameters.json's ``identified_range`` per joint: [low, high] in rad (mm for a
         prismatic joint)."""
-        return [[float(v * _file_scale(t)) for v in (low, high)]
+        return [[float(v * joint_unit(t)[0]) for v in (low, high)]
                 for low, high, t in zip(self.lower, self.upper, joint_types)]
 
-    def describe(self, joint: int, value: float, joint_type: JointType,
-                 name: str) -> str:
-        """'q3 = -3.14 rad, identified over -2.1...1.5' (mm for a prismatic joint)."""
-        scale = _file_scale(joint_type)
-        unit = "rad" if joint_type is JointType.REVOLUTE else "mm"
-        return (f"{name} = {value * scale:.3g} {unit}, identified over "
-                f"{self.lower[joint] * scale:.3g}...{self.upper[joint] * scale:.3g}")
+    def describe(self, joint: int, value: float, joint_type: JointType, name: str,
+                 length_unit: str = "mm") -> str:
+        """'q3 = -3.14 rad, identified over -2.1...1.5' (a prismatic joint in
+        ``length_unit``, mm or m)."""
+        scale, unit = joint_unit(joint_type, length_unit)
+        return (f"{name} = {value * scale:.4g} {unit}, identified over "
+                f"{self.lower[joint] * scale:.4g}...{self.upper[joint] * scale:.4g}")
 
 
-def _file_scale(joint_type: JointType) -> float:
-    """From SI to the files' joint unit: rad, mm for a prismatic joint."""
-    return 1.0 if joint_type is JointType.REVOLUTE else 1e3
-
-
-# at use (fk, ik, correct), a joint counts as past the identified range beyond this share
-# of the range's width on either side (the prediction's uncertainty grows smoothly)
-RANGE_MARGIN_SHARE = 0.05
+def joint_unit(joint_type: JointType, length_unit: str = "mm") -> tuple[float, str]:
+    """(scale from SI, unit) of a joint value in a file: rad, or ``length_unit`` (mm or m)
+    for a prismatic joint."""
+    if joint_type is JointType.REVOLUTE:
+        return 1.0, "rad"
+    return (1.0, "m") if length_unit == "m" else (1e3, "mm")
 
 
 def warn_of_extrapolation(joint_range: JointRange | None, joints: np.ndarray,
                           joint_names: tuple[str, ...], joint_types: tuple[JointType, ...],
-                          source: str, what: str, lines: tuple[int, ...] | None = None
-                          ) -> str | None:
+                          source: str | None, what: str, lines: tuple[int, ...] | None = None,
+                          length_unit: str = "mm") -> str | None:
     """A :class:`~calibkit.errors.CalibkitWarning` (also returned) when configurations of
     ``joints`` (rows: the ``what`` of a command, on file ``lines`` if given, else 0-based
-    rows) need a joint past ``joint_range``, the ranges a calibration (``source``) was
-    identified over, by more than RANGE_MARGIN_SHARE of a range's width; None otherwise or
-    without a recorded range. ``source``: the file of the rows (or what the rows are)."""
+    rows) need a joint past ``joint_range``, the ranges a calibration was identified over,
+    by more than its margin (:meth:`JointRange.outside`); None otherwise or without a
+    recorded range. ``source``: the file of the rows (None: none); ``length_unit``: the
+    file's, for a prismatic joint's value."""
     if joint_range is None or not len(joints):
         return None
-    past = joint_range.outside(joints, RANGE_MARGIN_SHARE)
+    past = joint_range.outside(joints)
     rows = [i for i, joint_list in enumerate(past) if joint_list]
     if not rows:
         return None
@@ -82,13 +104,12 @@ def warn_of_extrapolation(joint_range: JointRange | None, joints: np.ndarray,
     shown = ", ".join(named[:SHOWN_LINES]) + (", ..." if len(named) > SHOWN_LINES else "")
     first = rows[0]
     examples = "; ".join(joint_range.describe(j, float(joints[first, j]), joint_types[j],
-                                              joint_names[j]) for j in past[first])
-    where = "on lines" if lines is not None else "in rows (0-based)"
-    message = (f"{source}: {len(rows)} of the {len(joints)} {what} ({where} {shown}) need "
-               f"joints past the ranges the calibration was identified over (first: "
-               f"{examples}): there the calibrated model extrapolates, and its error can be "
-               "several times what its validation showed; identify on poses that cover them")
+                                              joint_names[j], length_unit) for j in past[first])
+    where = "on lines" if lines is not None else "rows, 0-based,"
+    message = ("" if source is None else f"{source}: ") + (
+        f"{len(rows)} of the {len(joints)} {what} ({where} {shown}) need joints past the "
+        f"ranges the calibration was identified over (first: {examples}): there the "
+        "calibrated model extrapolates, and its error can be several times what its "
+        "validation showed; identify on poses that cover them")
     warnings.warn(message, CalibkitWarning, stacklevel=3)
     return message
-
-
