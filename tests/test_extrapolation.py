@@ -102,8 +102,9 @@ def test_held_out_poses_far_from_the_data_are_named(irb6600, narrow_design):
     """Held out in the identification poses' own ranges, no pose is named; with 10 more over
     the whole workspace, the named poses are those whose standard error exceeds twice the
     largest at an identification pose (and their noise), all among the 10, each past the
-    joint ranges it names (by more than the margin fk uses); the calibrated model misses them
-    by more than twice the others' RMS (2.6-7.2 times over seeds 5-11)."""
+    joint ranges it names (by more than the margin fk uses, and a whole number of turns); the
+    calibrated model misses them by more than twice the others' RMS (2.6-7.2 times over seeds
+    5-11)."""
     identification, held_out, true, rng = narrow_design
     data = ck.simulate_measurements(irb6600, identification, true, rng=rng, **SIGMAS)
     lower, upper = identification.min(axis=0), identification.max(axis=0)
@@ -130,7 +131,9 @@ def test_held_out_poses_far_from_the_data_are_named(irb6600, narrow_design):
     assert found.rms_without_mm < found.rms_mm
     widen = np.maximum(0.05 * (upper - lower), 1e-3)  # the margin fk, ik and correct use
     for i, text in zip(expected, found.outside_range):
-        past = np.flatnonzero((held_out[i] < lower - widen) | (held_out[i] > upper + widen))
+        turns = held_out[i] + 2 * np.pi * np.arange(-3, 4)[:, None]  # revolute: alike
+        past = np.flatnonzero(~np.any((turns >= lower - widen) & (turns <= upper + widen),
+                                      axis=0))
         assert [name.split(" = ")[0] for name in text.split("; ")] == \
             [irb6600.chain.joint_names[j] for j in past]
     assert found.warning in calibration.warnings
@@ -139,8 +142,13 @@ def test_held_out_poses_far_from_the_data_are_named(irb6600, narrow_design):
 
 def test_a_prismatic_joint_range_is_described_in_mm():
     ranges = JointRange.of(np.array([[0.1, -1.0], [0.3, 0.5]]))
-    assert ranges.outside(np.array([[0.2, 0.6], [0.05, -2.0], [0.2, 0.0]])) == \
+    types = (JointType.PRISMATIC, JointType.REVOLUTE)
+    assert ranges.outside(np.array([[0.2, 0.6], [0.05, -2.0], [0.2, 0.0]]), types) == \
         [[1], [0, 1], []]
+    # a revolute joint a whole turn away places the arm alike: inside; a prismatic one is not
+    turned = np.array([[0.2 + 2 * np.pi, 0.4 - 2 * np.pi], [0.2, 0.4 + 4 * np.pi]])
+    assert ranges.outside(turned, types) == [[0], []]
+    assert ranges.outside(turned, (JointType.REVOLUTE,) * 2) == [[], []]
     assert ranges.describe(0, 0.35, JointType.PRISMATIC, "torso") == \
         "torso = 350 mm, identified over 100...300"
     assert ranges.describe(1, 0.6, JointType.REVOLUTE, "q2") == \
@@ -236,7 +244,7 @@ def test_fk_ik_and_correct_name_the_rows_past_the_identified_ranges(
     parameters = str(folder / "parameters.csv")
     assert main(["fk", "--parameters", parameters, "--joints", str(joints), "--out",
                  str(tmp_path / "poses.csv")]) == 0
-    expected = (f"1 of the 3 joint rows (on lines 3) need joints past the ranges the "
+    expected = (f"1 of the 3 joint rows (on line 3) needs joints past the ranges the "
                 f"calibration was identified over (first: q2 = {past[1]:.4g} rad, "
                 f"identified over {lower[1]:.4g}...{upper[1]:.4g})")
     assert expected in capsys.readouterr().err
@@ -245,11 +253,17 @@ def test_fk_ik_and_correct_name_the_rows_past_the_identified_ranges(
     targets.write_text("\n".join(",".join(line.split(",")[6:12]) for line in poses) + "\n")
     assert main(["ik", "--parameters", parameters, "--poses", str(targets), "--seed-joints",
                  str(joints), "--out", str(tmp_path / "ik.csv")]) == 0
-    assert "1 of the 3 solutions (on lines 3) need joints past" in capsys.readouterr().err
+    assert "1 of the 3 targets (on line 3) has a solution that needs joints past" in \
+        capsys.readouterr().err
+    # every branch: the other branches of each target leave the middle quarter of the ranges
+    assert main(["ik", "--parameters", parameters, "--poses", str(targets), "--out",
+                 str(tmp_path / "all.csv")]) == 0
+    assert "3 of the 3 targets (on lines 2, 3, 4) have solutions that need joints past" in \
+        capsys.readouterr().err
     assert main(["correct", "--parameters", parameters, "--targets", str(targets),
                  "--seed-joints", str(joints), "--out", str(tmp_path / "c.csv")]) == 0
     err = capsys.readouterr().err
-    assert f"{targets}: 1 of the 3 targets (on lines 3) need joints past" in err
+    assert f"{targets}: 1 of the 3 targets (on line 3) needs joints past" in err
     assert main(["fk", "--parameters", parameters, "--joints",
                  str(joints_file(tmp_path / "in.csv", [inside, barely])), "--out",
                  str(tmp_path / "p2.csv")]) == 0
@@ -262,8 +276,8 @@ def test_correct_in_python_warns_with_the_calibrations_range(irb6600, narrow_cal
     q = (lower + upper) / 2
     q[4] = lower[4] - 0.3 * (upper[4] - lower[4])
     target = calibration.model().fk(q)
-    with pytest.warns(ck.CalibkitWarning, match=r"^1 of the 1 targets \(rows, 0-based, 0\)"
-                      r" need joints past .* \(first: q5 = "):
+    with pytest.warns(ck.CalibkitWarning, match=r"^1 of the 1 targets \(row, 0-based, 0\)"
+                      r" needs joints past .* \(first: q5 = "):
         ck.correct(irb6600, calibration.chain_values, [target], seeds=q[None],
                    joint_range=calibration.joint_range)
     ck.correct(irb6600, calibration.chain_values, [target], seeds=q[None])  # no range: none
@@ -325,10 +339,9 @@ def test_a_joint_held_still_is_not_past_its_range_at_its_own_values(tmp_path):
                zip(("torso", "arm"), types, JointRange.of(rows).record(types))]
     (tmp_path / "parameters.json").write_text(json.dumps({"joints": entries}))
     joint_range = read_record(tmp_path / "parameters.csv").joint_range
-    assert joint_range.outside(rows) == [[], []]
+    assert joint_range.outside(rows, types) == [[], []]
     moved = rows + [[1.5 * RANGE_MARGIN_FLOOR, 0.0], [0.5 * RANGE_MARGIN_FLOOR, 0.0]]
-    assert joint_range.outside(moved) == [[0], []]
-    assert joint_range.outside(moved, margin=False) == [[0], [0]]
+    assert joint_range.outside(moved, types) == [[0], []]
 
 
 @pytest.mark.parametrize("lower, upper", [([0.0, 0.0], [1.0]), ([0.0, np.nan], [1.0, 1.0]),

@@ -134,8 +134,8 @@ def ik_command(robot_spec, base, tip, parameters_path, length_unit, ignore_joint
                         + [format_number(v) for v in joint_cells(q, robot.chain, length_unit)])
     warn_of_unmodelled_load(compliance, np.array(solved))
     warn_of_extrapolation(record.joint_range, np.array(solved), robot.chain.joint_names,
-                          robot.chain.joint_types, poses_path, "solutions", tuple(solved_lines),
-                          length_unit)
+                          robot.chain.joint_types, poses_path, "targets", tuple(solved_lines),
+                          length_unit, per_line=True)
     header = ["pose", "branch"] + [f"q{k}" for k in range(1, robot.chain.n_joints + 1)]
     write_text_atomic(out_path, format_csv(header, rows), inputs=inputs)
 

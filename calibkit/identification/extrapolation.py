@@ -18,7 +18,7 @@ not cover. There the calibration's error grows without the residuals showing it:
 TIAGo (../shared/data/tiago_mocap, the complete model fitted on 37 postures of marker 1, BL,
 as its protocol scores) the two held-out postures flagged had standard errors of 7 and 11 mm,
 against at most 1.8 mm at the identification poses, and missed by 16 and 21 mm; the others'
-largest error was 5 mm."""
+largest error was 4.7 mm."""
 
 from __future__ import annotations
 
@@ -93,7 +93,7 @@ class Extrapolation:
             (", ..." if len(self.lines) > SHOWN_LINES else "")
         past = [f"line {line}: {text}" for line, text in zip(self.lines, self.outside_range)
                 if text]
-        past = past[:SHOWN_RANGES] + (["..."] if len(past) > SHOWN_RANGES else [])
+        past = past[:SHOWN_RANGES] + (["and more"] if len(past) > SHOWN_RANGES else [])
         spread = "their predicted positions there have standard errors" if several else \
             "its predicted position there has a standard error"
         return (f"{self.source}: the held-out {'poses on lines' if several else 'pose on line'}"
@@ -146,7 +146,7 @@ def extrapolation(space: ParameterSpace, result: IdentificationResult, values: n
     kept = np.setdiff1d(np.arange(len(validation)), flagged)
     without = m_to_mm(_rms(error[kept])) if len(kept) else None
     ranges = JointRange.of(identification.joints)
-    past = ranges.outside(validation.joints[flagged])
+    past = ranges.outside(validation.joints[flagged], joint_types)
     outside = tuple("; ".join(ranges.describe(j, float(validation.joints[i, j]),
                                               joint_types[j], joint_names[j]) for j in joints)
                     for i, joints in zip(flagged, past))

@@ -12,7 +12,7 @@ import numpy as np
 from calibkit.errors import CalibkitWarning, InvalidOption
 from calibkit.model.joints import JointType
 
-SHOWN_LINES = 10  # file lines a warning names, then "..."
+_SHOWN_LINES = 10  # file lines a warning names, then "..."
 # at use (fk, ik, correct), a joint counts as past the identified range beyond this share of
 # the range's width on either side (the prediction's uncertainty grows smoothly), and at
 # least RANGE_MARGIN_FLOOR (rad, m: a joint held still while measured, its encoder's jitter)
@@ -50,14 +50,19 @@ class JointRange:
         joints = np.asarray(joints, dtype=float)
         return cls(joints.min(axis=0), joints.max(axis=0))
 
-    def outside(self, joints: np.ndarray, margin: bool = True) -> list[list[int]]:
+    def outside(self, joints: np.ndarray, joint_types: tuple[JointType, ...]
+                ) -> list[list[int]]:
         """Per configuration (rows of ``joints``), the 0-based joints outside the range,
         widened on each side by RANGE_MARGIN_SHARE of its width (at least
-        RANGE_MARGIN_FLOOR) unless not ``margin``."""
+        RANGE_MARGIN_FLOOR); a revolute joint is inside when its value a whole number of
+        turns away is (the same placement of the arm)."""
         joints = np.asarray(joints, dtype=float)
-        widen = np.maximum(RANGE_MARGIN_SHARE * (self.upper - self.lower),
-                           RANGE_MARGIN_FLOOR) if margin else 0.0
-        beyond = (joints < self.lower - widen) | (joints > self.upper + widen)
+        widen = np.maximum(RANGE_MARGIN_SHARE * (self.upper - self.lower), RANGE_MARGIN_FLOOR)
+        low, high = self.lower - widen, self.upper + widen
+        revolute = np.array([t is JointType.REVOLUTE for t in joint_types])
+        # a revolute value's turns moved to the first at or above the widened range's low end
+        turned = np.where(revolute, low + np.mod(joints - low, 2 * np.pi), joints)
+        beyond = (turned < low) | (turned > high)
         return [np.flatnonzero(row).tolist() for row in beyond]
 
     def record(self, joint_types: tuple[JointType, ...]) -> list[list[float]]:
@@ -86,30 +91,35 @@ def joint_unit(joint_type: JointType, length_unit: str = "mm") -> tuple[float, s
 def warn_of_extrapolation(joint_range: JointRange | None, joints: np.ndarray,
                           joint_names: tuple[str, ...], joint_types: tuple[JointType, ...],
                           source: str | None, what: str, lines: tuple[int, ...] | None = None,
-                          length_unit: str = "mm") -> str | None:
+                          length_unit: str = "mm", per_line: bool = False) -> str | None:
     """A :class:`~calibkit.errors.CalibkitWarning` (also returned) when configurations of
     ``joints`` (rows: the ``what`` of a command, on file ``lines`` if given, else 0-based
     rows) need a joint past ``joint_range``, the ranges a calibration was identified over,
     by more than its margin (:meth:`JointRange.outside`); None otherwise or without a
     recorded range. ``source``: the file of the rows (None: none); ``length_unit``: the
-    file's, for a prismatic joint's value."""
+    file's, for a prismatic joint's value; ``per_line``: the rows are several per line
+    (ik's solutions of each target), counted and named by line as the ``what``."""
     if joint_range is None or not len(joints):
         return None
-    past = joint_range.outside(joints)
+    past = joint_range.outside(joints, joint_types)
     rows = [i for i, joint_list in enumerate(past) if joint_list]
     if not rows:
         return None
-    # several rows of one line (ik's branches of a target) name it once
     named = list(dict.fromkeys(str(lines[i]) if lines is not None else str(i) for i in rows))
-    shown = ", ".join(named[:SHOWN_LINES]) + (", ..." if len(named) > SHOWN_LINES else "")
+    total = len(set(lines)) if per_line and lines is not None else len(joints)
+    count = len(named) if per_line else len(rows)
+    shown = ", ".join(named[:_SHOWN_LINES]) + (", ..." if len(named) > _SHOWN_LINES else "")
     first = rows[0]
     examples = "; ".join(joint_range.describe(j, float(joints[first, j]), joint_types[j],
                                               joint_names[j], length_unit) for j in past[first])
-    where = "on lines" if lines is not None else "rows, 0-based,"
+    where = ("on line" if len(named) == 1 else "on lines") if lines is not None else \
+        ("row, 0-based," if len(named) == 1 else "rows, 0-based,")
+    need = ("has a solution that needs" if count == 1 else "have solutions that need") \
+        if per_line else ("needs" if count == 1 else "need")
     message = ("" if source is None else f"{source}: ") + (
-        f"{len(rows)} of the {len(joints)} {what} ({where} {shown}) need joints past the "
-        f"ranges the calibration was identified over (first: {examples}): there the "
-        "calibrated model extrapolates, and its error can be several times what its "
-        "validation showed; identify on poses that cover them")
+        f"{count} of the {total} {what} ({where} {shown}) {need} joints past the ranges the "
+        f"calibration was identified over (first: {examples}): there the calibrated model "
+        "extrapolates, and its error can be several times what its validation showed; "
+        "identify on poses that cover them")
     warnings.warn(message, CalibkitWarning, stacklevel=3)
     return message
