@@ -1247,6 +1247,14 @@ MUTANTS = [
            "calibkit/model/joint_range.py",
            "    count = len(named) if per_line else len(rows)",
            "    count = len(rows)", (T + "test_extrapolation.py",)),
+    Mutant("the report plots no held-out pose as extrapolated", EXTRAPOLATION,
+           "        m_to_mm(error), np.isin(np.arange(len(validation)), flagged))",
+           "        m_to_mm(error), np.zeros(len(validation), dtype=bool))",
+           (T + "test_extrapolation.py",)),
+    Mutant("the report's threshold at the largest identification std", "calibkit/report/figures.py",
+           "                EXTRAPOLATION_FACTOR * extrapolation.identification_std_max_mm,",
+           "                extrapolation.identification_std_max_mm,",
+           (T + "test_extrapolation.py",)),
 ]
 
 

@@ -385,3 +385,29 @@ def test_joints_that_are_not_joint_objects_are_named(narrow_calibration, tmp_pat
     assert main(["fk", "--parameters", str(copy / "parameters.csv"), "--joints", str(joints),
                  "--out", str(tmp_path / "p.csv")]) == 2
     assert "'joints' should be a list of joint objects" in capsys.readouterr().err
+
+
+def test_the_report_plots_each_held_out_error_against_its_standard_error(
+        irb6600, narrow_design, tmp_path):
+    """The report's figure is the plot of every held-out pose's error against its predicted
+    standard error (each computed here on its own), the named poses marked, the threshold at
+    twice the identification poses' largest."""
+    from calibkit.visual import plots
+
+    identification, held_out, true, rng = narrow_design
+    data, validation = (ck.simulate_measurements(irb6600, q, true, rng=np.random.default_rng(4),
+                                                 **SIGMAS) for q in (identification, held_out))
+    calibration = ck.identify(irb6600, data, validation=validation, warn=False)
+    std = calibration.predicted_position_std(held_out)
+    errors = np.linalg.norm(CalibrationProblem(calibration.result.space, validation).residuals(
+        calibration.result.estimate)[0].reshape(-1, 6)[:, :3], axis=1)
+    largest = calibration.predicted_position_std(identification).max()
+    named = np.isin(validation.line_numbers, calibration.extrapolation.lines)
+    assert 0 < named.sum() < len(named)
+    expected = plots.error_against_predicted_std(std * 1e3, errors * 1e3, 2 * largest * 1e3,
+                                                 named)
+    report = calibration.files({})["report.html"]
+    title = "Held-out errors against the predicted standard errors"
+    assert title in report and expected in report
+    alone = ck.identify(irb6600, data, warn=False).files({})["report.html"]
+    assert title not in alone  # no held-out poses, no figure

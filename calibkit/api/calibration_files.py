@@ -199,7 +199,7 @@ def calibration_files(calibration: Calibration, inputs: dict[str, str],
                                        validation if validation is not None else identification)
         figures = identification_figures(
             summary, parameters, position_error_norms_mm(evaluated, run.before),
-            position_error_norms_mm(evaluated, result.estimate))
+            position_error_norms_mm(evaluated, result.estimate), calibration.extrapolation)
         files["report.html"] = identification_report(summary, parameters, figures)
     return files
 

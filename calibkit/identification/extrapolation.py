@@ -22,7 +22,7 @@ largest error was 4.7 mm."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -67,7 +67,7 @@ def position_noise_m(data: MeasurementSet, variance_factor: float) -> np.ndarray
     return np.sqrt(variance_factor * np.sum(np.asarray(data.sigma_position) ** 2, axis=1))
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Extrapolation:
     """The held-out poses where the calibration extrapolates (their file lines), their
     predicted standard errors and validation errors (mm), the identification poses' largest
@@ -82,6 +82,11 @@ class Extrapolation:
     rms_without_mm: float | None       # None when every held-out pose is flagged
     outside_range: tuple[str, ...]     # per flagged pose, its joints past their range
     source: str
+    # every held-out pose's standard error and error (mm), and which are flagged: the
+    # report's figure (not in summary.json)
+    pose_std_mm: np.ndarray = field(default_factory=lambda: np.empty(0), repr=False)
+    pose_error_mm: np.ndarray = field(default_factory=lambda: np.empty(0), repr=False)
+    flagged: np.ndarray = field(default_factory=lambda: np.empty(0, dtype=bool), repr=False)
 
     @property
     def warning(self) -> str | None:
@@ -155,7 +160,8 @@ def extrapolation(space: ParameterSpace, result: IdentificationResult, values: n
         tuple(m_to_mm(float(std[i])) for i in flagged),
         tuple(m_to_mm(float(error[i])) for i in flagged),
         m_to_mm(largest), m_to_mm(float(np.max(std))),
-        m_to_mm(_rms(error)), without, outside, validation.source)
+        m_to_mm(_rms(error)), without, outside, validation.source, m_to_mm(std),
+        m_to_mm(error), np.isin(np.arange(len(validation)), flagged))
 
 
 def _pose_errors_m(data: MeasurementSet, residual: np.ndarray) -> np.ndarray:

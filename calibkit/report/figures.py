@@ -16,6 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from calibkit.identification.accuracy import pose_errors
+from calibkit.identification.extrapolation import EXTRAPOLATION_FACTOR, Extrapolation
 from calibkit.identification.problem import CalibrationProblem
 from calibkit.simulation.parallel import run_tasks
 from calibkit.units import m_to_mm
@@ -42,10 +43,12 @@ DEVIATION_UNITS = {"mm": "um", "rad": "mrad"}
 
 
 def identification_figures(summary: dict, parameters_csv: str, before_mm: np.ndarray,
-                           after_mm: np.ndarray) -> dict[str, str]:
+                           after_mm: np.ndarray,
+                           extrapolation: Extrapolation | None = None) -> dict[str, str]:
     """{title: base64 PNG} of an identify/calibrate report: sum of squares per iteration, the index
-    during pose selection (if there was one), the identified deviations with 2-sigma bars, and the
-    position errors (mm) before and after."""
+    during pose selection (if there was one), the identified deviations with 2-sigma bars, the
+    position errors (mm) before and after, and with held-out poses (``extrapolation``) their
+    errors against the calibration's predicted standard errors."""
     plots = _plots()
     rows = [r for r in csv.DictReader(io.StringIO(parameters_csv)) if r["identifiable"] == "I"]
     figures = {"Sum of squares per iteration": plots.ssq_per_iteration(summary["ssq_history"])}
@@ -59,6 +62,12 @@ def identification_figures(summary: dict, parameters_csv: str, before_mm: np.nda
             [DEVIATION_UNITS.get(r["unit"], r["unit"]) for r in rows])
     figures[f"Position errors on the {summary['rms_on']} poses"] = plots.errors_before_after(
         before_mm, after_mm)
+    if extrapolation is not None and len(extrapolation.pose_std_mm):
+        figures["Held-out errors against the predicted standard errors"] = \
+            plots.error_against_predicted_std(
+                extrapolation.pose_std_mm, extrapolation.pose_error_mm,
+                EXTRAPOLATION_FACTOR * extrapolation.identification_std_max_mm,
+                extrapolation.flagged)
     return figures
 
 

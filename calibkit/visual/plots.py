@@ -110,6 +110,28 @@ def errors_before_after(before_mm: np.ndarray, after_mm: np.ndarray) -> str:
     return _png(figure, SIDE_BY_SIDE)
 
 
+def error_against_predicted_std(std_mm: np.ndarray, error_mm: np.ndarray,
+                                threshold_mm: float, named: np.ndarray) -> str:
+    """Each held-out pose's position error (mm) against the calibrated position's standard
+    error there (mm), log-log; the poses past ``threshold_mm`` (twice the largest at an
+    identification pose) and their noise, ``named`` (a mask), where the calibration
+    extrapolates, in red."""
+    figure, axis = plt.subplots(figsize=(6, 3.6))
+    floor = 1e-6  # a noise-free fit's zeros on a log axis
+    std, error = np.maximum(std_mm, floor), np.maximum(error_mm, floor)
+    axis.loglog(std[~named], error[~named], ".", color="tab:blue", label="held-out pose")
+    if np.any(named):
+        axis.loglog(std[named], error[named], "o", color="tab:red",
+                    label="the calibration extrapolates")
+    axis.axvline(threshold_mm, color="grey", ls="--", lw=0.8,
+                 label="twice the largest at an identification pose")
+    axis.set_xlabel("predicted standard error of the position (mm)")
+    axis.set_ylabel("position error (mm)")
+    axis.set_title("Held-out errors against the calibration's own uncertainty")
+    axis.legend(fontsize=8)
+    return _png(figure, ONE_AXIS)
+
+
 def _bars(axis, x: np.ndarray, heights: np.ndarray, width: float, label: str,
           colour: str) -> None:
     """Bars from 0 to ``heights`` centred on ``x`` as one collection (one artist, not one
