@@ -19,18 +19,24 @@ from tests.helpers import table_5_1_robot
 SIGMAS = {"sigma_position_m": 2.5e-4, "sigma_rotation_rad": 1e-3}  # N2 (Table 5.2)
 
 
-@pytest.fixture(scope="module")
-def narrow_design(irb6600):
-    """The IRB 6600 with Table 5.1's deviations, identified on 30 poses in the middle quarter
-    of each joint's range, held out on 20 poses over 90 % of the limits."""
+def middle_quarter_design(robot, identified: int, held_out: int):
+    """``identified`` poses in the middle quarter of each joint's range, ``held_out`` poses
+    over 90 % of the limits, the robot with Table 5.1's deviations, and the generator
+    (seed 5) that drew them."""
     rng = np.random.default_rng(5)
-    lower, upper = irb6600.chain.lower, irb6600.chain.upper
+    lower, upper = robot.chain.lower, robot.chain.upper
     middle = (lower + upper) / 2
     identification = rng.uniform(middle + 0.25 * (lower - middle),
-                                 middle + 0.25 * (upper - middle), (30, 6))
-    held_out = rng.uniform(0.9 * lower, 0.9 * upper, (20, 6))
-    true = table_5_1_robot(ParameterSpace.build(irb6600.chain))
-    return identification, held_out, true, rng
+                                 middle + 0.25 * (upper - middle), (identified, 6))
+    far = rng.uniform(0.9 * lower, 0.9 * upper, (held_out, 6))
+    return identification, far, table_5_1_robot(ParameterSpace.build(robot.chain)), rng
+
+
+@pytest.fixture(scope="module")
+def narrow_design(irb6600):
+    """The IRB 6600 identified on 30 poses in the middle quarter of each joint's range, held
+    out on 20 poses over 90 % of the limits."""
+    return middle_quarter_design(irb6600, 30, 20)
 
 
 def prediction_errors_m(calibration, data):
@@ -160,13 +166,7 @@ def test_an_uncertainty_below_the_noise_is_not_named(irb6600, tmp_path):
     workspace are over twice as uncertain as any identification pose, but below the length
     of a measurement's noise (sqrt(3) x 0.25 mm): only those past that are named, also when
     the files state no sigmas and the fit finds the noise."""
-    rng = np.random.default_rng(5)
-    lower, upper = irb6600.chain.lower, irb6600.chain.upper
-    middle = (lower + upper) / 2
-    identification = rng.uniform(middle + 0.25 * (lower - middle),
-                                 middle + 0.25 * (upper - middle), (300, 6))
-    held_out = rng.uniform(0.9 * lower, 0.9 * upper, (40, 6))
-    true = table_5_1_robot(ParameterSpace.build(irb6600.chain))
+    identification, held_out, true, rng = middle_quarter_design(irb6600, 300, 40)
     data, validation = (ck.simulate_measurements(irb6600, q, true, rng=rng, **SIGMAS)
                         for q in (identification, held_out))
     calibration = ck.identify(irb6600, data, validation=validation, warn=False)
