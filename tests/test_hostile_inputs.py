@@ -292,6 +292,16 @@ def test_a_warning_names_the_configs_key(workspace, tmp_path, capsys):
     assert status == 0 and f"warning: payload ({path} [fk]) deflects nothing" in err, err
 
 
+def test_a_library_warning_names_the_configs_key(workspace, tmp_path, capsys):
+    """The fit's own warning (the library's, its option quoted) names the option the file
+    set by the file's key: the offsets model that the complete model would improve."""
+    path = tmp_path / "run.toml"
+    path.write_text('[identify]\nmodel = "offsets"\n')
+    status, err = run(["--config", path, "identify", "--measurements", workspace / "sel.csv",
+                       "--no-report", "--out", tmp_path / "id"], capsys)
+    assert status == 0 and f"identify with model ({path} [identify]) complete" in err, err
+
+
 def test_a_config_that_is_not_a_regular_file(tmp_path, capsys):
     """A FIFO would block the read for ever."""
     fifo = tmp_path / "run.toml"
