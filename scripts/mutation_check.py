@@ -1255,6 +1255,17 @@ MUTANTS = [
            "                EXTRAPOLATION_FACTOR * extrapolation.identification_std_max_mm,",
            "                extrapolation.identification_std_max_mm,",
            (T + "test_extrapolation.py",)),
+    Mutant("a noise-free fit's rounding named as extrapolation", EXTRAPOLATION,
+           "(std > EXTRAPOLATION_FACTOR * largest) & (std > MIN_STD_M)",
+           "(std > EXTRAPOLATION_FACTOR * largest)", (T + "test_extrapolation.py",)),
+    Mutant("correct names a prismatic joint in mm whatever the targets' unit",
+           "calibkit/api/correction.py",
+           "lines, source, length_unit = targets.line_numbers, targets.source, targets.length_unit",
+           "lines, source = targets.line_numbers, targets.source",
+           (T + "test_extrapolation.py",)),
+    Mutant("a mistyped parameters path reads no range, silently", "calibkit/api/kinematics.py",
+           "    check_input_file(Path(path), \"a parameters.csv\")",
+           "    pass", (T + "test_extrapolation.py",)),
 ]
 
 

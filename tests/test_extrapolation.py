@@ -411,3 +411,73 @@ def test_the_report_plots_each_held_out_error_against_its_standard_error(
     assert title in report and expected in report
     alone = ck.identify(irb6600, data, warn=False).files({})["report.html"]
     assert title not in alone  # no held-out poses, no figure
+
+
+def test_a_noise_free_fit_names_no_pose(irb6600, narrow_design, tmp_path):
+    """Noise-free files without sigmas: the fit's noise, and with it every standard error, is
+    rounding (1e-13 mm); far held-out poses are over twice the identification poses' largest
+    but no pose is named (MIN_STD_M, 1 um)."""
+    from calibkit.identification.extrapolation import MIN_STD_M
+
+    identification, held_out, true, _ = narrow_design
+    read = []
+    for name, q in (("id.csv", identification), ("val.csv", held_out)):
+        ck.write_measurements(tmp_path / name, ck.simulate_measurements(irb6600, q, true),
+                              irb6600, sigmas=False)
+        read.append(ck.read_measurements(tmp_path / name, irb6600))
+    calibration = ck.identify(irb6600, read[0], validation=read[1], warn=False)
+    std = calibration.predicted_position_std(held_out)
+    assert std.max() < MIN_STD_M
+    assert np.any(std > 2 * calibration.predicted_position_std(identification).max())
+    assert calibration.extrapolation.lines == ()
+
+
+def test_one_named_pose_is_named_in_the_singular(irb6600, narrow_design):
+    identification, held_out, true, rng = narrow_design
+    data = ck.simulate_measurements(irb6600, identification, true, rng=np.random.default_rng(3),
+                                    **SIGMAS)
+    probe = ck.identify(irb6600, data, validation=ck.simulate_measurements(
+        irb6600, held_out, true, rng=np.random.default_rng(3), **SIGMAS), warn=False)
+    first = probe.extrapolation.lines[0] - 2  # the first named pose, alone
+    calibration = ck.identify(irb6600, data, validation=ck.simulate_measurements(
+        irb6600, held_out[first:first + 1], true, rng=np.random.default_rng(3), **SIGMAS),
+        warn=False)
+    warning = calibration.extrapolation.warning
+    assert "the held-out pose on line 2 lies where" in warning
+    assert warning.endswith("Identify on poses near it to use the calibration there")
+
+
+def test_joint_range_edges(tmp_path, irb6600):
+    with pytest.raises(ck.InvalidOption, match="`joints` must be configurations as rows"):
+        JointRange.of(np.empty((0, 6)))
+    ranges = JointRange.of(np.zeros((1, 6)))
+    assert ranges == ranges and ranges != JointRange.of(np.zeros((1, 6)))  # by identity
+    with pytest.raises(ck.InputError, match="file not found"):
+        ck.read_joint_range(tmp_path / "parameterz.csv", irb6600)  # a typo: not None
+
+
+def test_correct_names_a_prismatic_joint_in_the_targets_unit(tmp_path):
+    """TIAGo's torso (prismatic) past a range in a targets file in metres: correct names
+    it in m, as fk and ik do (the file's unit)."""
+    from pathlib import Path
+
+    data = Path(__file__).resolve().parents[2] / "shared" / "data" / "tiago_mocap"
+    if not data.is_dir():
+        pytest.skip("shared TIAGo data not present")
+    robot = ck.load_robot(str(data / "tiago_48_schunk.urdf"), base="base_link",
+                          tip="wrist_ft_tool_link")
+    q = (robot.chain.lower + robot.chain.upper) / 2
+    q[0] = 0.2  # m
+    pose = ck.forward_kinematics(robot, q)[0]
+    import pinocchio as pin
+
+    cells = [*pose.translation, *pin.rpy.matrixToRpy(pose.rotation)]  # m; gx, gy, gz (Z-Y-X)
+    (tmp_path / "t.csv").write_text("x,y,z,gx,gy,gz\n" + ",".join(repr(float(v))
+                                                                 for v in cells) + "\n")
+    targets = ck.read_targets(str(tmp_path / "t.csv"), robot, length_unit="m")
+    lower, upper = q - 0.3, q + 0.3
+    lower[0], upper[0] = 0.1, 0.101
+    with pytest.warns(ck.CalibkitWarning, match=r"torso_lift_joint = 0\.2 m, identified over "
+                                                 r"0\.1\.\.\.0\.101"):
+        ck.correct(robot, robot.chain.table.nominal(), targets, seeds=q[None],
+                   joint_range=JointRange(lower, upper))

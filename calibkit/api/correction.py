@@ -41,6 +41,7 @@ class Targets:
     configurations: list[TargetConfiguration] | None
     line_numbers: tuple[int, ...]
     source: str
+    length_unit: str = "mm"  # the file's, for the messages about its prismatic joints
 
 
 def read_targets(path: str, robot: Robot, length_unit: str = "mm") -> Targets:
@@ -54,7 +55,7 @@ def read_targets(path: str, robot: Robot, length_unit: str = "mm") -> Targets:
     poses = read_poses(table, length_unit)
     lines = tuple(table.line_number(i) for i in range(len(table)))
     check_target_units(poses, robot.chain, length_unit, path, lines)
-    return Targets(poses, read_target_configurations(table, robot), lines, path)
+    return Targets(poses, read_target_configurations(table, robot), lines, path, length_unit)
 
 
 def correct(robot: Robot, values: np.ndarray, targets: Targets | Sequence[pin.SE3], *,
@@ -77,14 +78,14 @@ def correct(robot: Robot, values: np.ndarray, targets: Targets | Sequence[pin.SE
     if checked_values is None:
         raise InvalidOption("values", values, "the calibrated chain parameter values (m, rad; "
                             "e.g. Calibration.chain_values)")
-    lines, source = None, None
+    lines, source, length_unit = None, None, "mm"
     joint_range = joint_range_argument(robot, joint_range)
     max_jump = JumpLimit() if max_jump is None else max_jump
     instance("max_jump", max_jump, JumpLimit)
     compliance = compliance_at_use(robot, compliance)
     if isinstance(targets, Targets):
         configurations = targets.configurations if configurations is None else configurations
-        lines, source = targets.line_numbers, targets.source
+        lines, source, length_unit = targets.line_numbers, targets.source, targets.length_unit
         targets = targets.poses
     if isinstance(targets, str) or not isinstance(targets, Sequence) or not targets \
             or not all(isinstance(t, pin.SE3) for t in targets):
@@ -108,7 +109,7 @@ def correct(robot: Robot, values: np.ndarray, targets: Targets | Sequence[pin.SE
     commanded = np.array([c.q for c in corrections])
     warn_of_unmodelled_load(compliance, commanded)
     warn_of_extrapolation(joint_range, commanded, robot.chain.joint_names,
-                          robot.chain.joint_types, source, "targets", lines)
+                          robot.chain.joint_types, source, "targets", lines, length_unit)
     return corrections
 
 

@@ -25,6 +25,7 @@ from calibkit.dynamics.joint_compliance import (
 )
 from calibkit.dynamics.setup import ComplianceSetup, Mount, gravity_direction
 from calibkit.errors import CalibkitWarning, InvalidOption
+from calibkit.io.files import check_input_file
 from calibkit.io.parameters_csv import read_compliance_rows
 from calibkit.io.parameters_csv import read_parameters as read_parameters_of_table
 from calibkit.io.parameters_record import gravity_change_deg, read_record
@@ -95,7 +96,9 @@ def read_joint_range(path: str | Path, robot: Robot) -> JointRange | None:
     a file before calibkit 0.2.13): ``correct(joint_range=...)`` names the targets past
     it."""
     robot = robot_argument(robot)
-    return read_record(file_path("path", path), robot.chain.joint_names).joint_range
+    path = file_path("path", path)
+    check_input_file(Path(path), "a parameters.csv")  # a mistyped path: no silent None
+    return read_record(path, robot.chain.joint_names).joint_range
 
 
 def forward_kinematics(robot: Robot, joints: np.ndarray, values: np.ndarray | None = None,

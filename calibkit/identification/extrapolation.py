@@ -37,6 +37,8 @@ from calibkit.units import m_to_mm
 # poses' largest is extrapolation (a factor 4 in variance)
 EXTRAPOLATION_FACTOR = 2.0
 SHOWN_LINES = 10
+# a standard error below this (m) is a noise-free fit's rounding, not an uncertainty
+MIN_STD_M = 1e-6
 SHOWN_RANGES = 2  # flagged poses whose joints past their ranges the warning names
 
 
@@ -111,7 +113,8 @@ class Extrapolation:
                    f" (validation RMS {self.rms_mm:.4g} mm with "
                    f"{'them' if several else 'it'}, {self.rms_without_mm:.4g} mm without)")
                 + (f"; past the identified joint ranges: {'; '.join(past)}" if past else "")
-                + ". Identify on poses near them to use the calibration there")
+                + f". Identify on poses near {'them' if several else 'it'} to use the "
+                "calibration there")
 
     def summary(self) -> dict:
         """summary.json's ``extrapolation``."""
@@ -145,7 +148,7 @@ def extrapolation(space: ParameterSpace, result: IdentificationResult, values: n
     problem = CalibrationProblem(space, validation)
     std = predicted_position_std_m(problem, values, free, covariance)
     largest = float(np.max(at_identification))
-    flagged = np.flatnonzero((std > EXTRAPOLATION_FACTOR * largest)
+    flagged = np.flatnonzero((std > EXTRAPOLATION_FACTOR * largest) & (std > MIN_STD_M)
                              & (std > position_noise_m(validation, result.variance_factor)))
     error = _pose_errors_m(validation, problem.residuals(values)[0])
     kept = np.setdiff1d(np.arange(len(validation)), flagged)

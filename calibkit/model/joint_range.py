@@ -20,7 +20,7 @@ RANGE_MARGIN_SHARE = 0.05
 RANGE_MARGIN_FLOOR = 1e-3
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class JointRange:
     """The range of each joint (rad; m for a prismatic one) over the poses a calibration was
     identified on: ``lower`` <= ``upper``, finite, one entry per joint (else an
@@ -46,8 +46,11 @@ class JointRange:
 
     @classmethod
     def of(cls, joints: np.ndarray) -> JointRange:
-        """The range of the configurations ``joints`` (rows)."""
+        """The range of the configurations ``joints`` (rows, at least one)."""
         joints = np.asarray(joints, dtype=float)
+        if joints.ndim != 2 or not joints.size:
+            raise InvalidOption("joints", joints, "configurations as rows (n >= 1, N)",
+                                shown=f"an array of shape {joints.shape}")
         return cls(joints.min(axis=0), joints.max(axis=0))
 
     def outside(self, joints: np.ndarray, joint_types: tuple[JointType, ...]
@@ -73,7 +76,7 @@ class JointRange:
 
     def describe(self, joint: int, value: float, joint_type: JointType, name: str,
                  length_unit: str = "mm") -> str:
-        """'q3 = -3.14 rad, identified over -2.1...1.5' (a prismatic joint in
+        """'q3 = -3.14 rad, identified over -2.854...-0.06086' (a prismatic joint in
         ``length_unit``, mm or m)."""
         scale, unit = joint_unit(joint_type, length_unit)
         return (f"{name} = {value * scale:.4g} {unit}, identified over "

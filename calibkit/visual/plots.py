@@ -117,14 +117,25 @@ def error_against_predicted_std(std_mm: np.ndarray, error_mm: np.ndarray,
     identification pose) and their noise, ``named`` (a mask), where the calibration
     extrapolates, in red."""
     figure, axis = plt.subplots(figsize=(6, 3.6))
-    floor = 1e-6  # a noise-free fit's zeros on a log axis
+    values = np.concatenate([std_mm, error_mm, [threshold_mm]])
+    positive = values[values > 0]
+    # exact zeros (a noise-free fit's) a decade below the smallest other value, on the log axes
+    floor = positive.min() / 10 if positive.size else 1.0
     std, error = np.maximum(std_mm, floor), np.maximum(error_mm, floor)
-    axis.loglog(std[~named], error[~named], ".", color="tab:blue", label="held-out pose")
+    if np.any(~named):
+        axis.loglog(std[~named], error[~named], ".", color="tab:blue", label="held-out pose")
     if np.any(named):
         axis.loglog(std[named], error[named], "o", color="tab:red",
                     label="the calibration extrapolates")
-    axis.axvline(threshold_mm, color="grey", ls="--", lw=0.8,
+    axis.axvline(max(threshold_mm, floor), color="grey", ls="--", lw=0.8,
                  label="twice the largest at an identification pose")
+    axis.set_xscale("log")
+    axis.set_yscale("log")
+    for scale in (axis.xaxis, axis.yaxis):  # 1, 2, 5 per decade, plainly labelled: the
+        # minor labels of a span narrower than a decade (1.025x10^1 ...) crowded the label out
+        scale.set_major_locator(matplotlib.ticker.LogLocator(subs=(1.0, 2.0, 5.0)))
+        scale.set_major_formatter(matplotlib.ticker.FormatStrFormatter("%g"))
+        scale.set_minor_locator(matplotlib.ticker.NullLocator())
     axis.set_xlabel("predicted standard error of the position (mm)")
     axis.set_ylabel("position error (mm)")
     axis.set_title("Held-out errors against the calibration's own uncertainty")
