@@ -122,7 +122,6 @@ def warn_of_extrapolation(joint_range: JointRange | None, joints: np.ndarray,
     message = ("" if source is None else f"{source}: ") + (
         f"{count} of the {total} {what} ({where} {shown}) {need} joints past the ranges the "
         f"calibration was identified over (first: {examples}): there the calibrated model "
-        "extrapolates, and its error can be several times what its validation showed; "
-        "identify on poses that cover them")
+        "extrapolates, neither fitted nor validated; identify on poses that cover them")
     warnings.warn(message, CalibkitWarning, stacklevel=3)
     return message
