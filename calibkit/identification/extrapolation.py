@@ -22,10 +22,11 @@ largest error was 4.7 mm."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
+from calibkit.identification.accuracy import pose_errors
 from calibkit.identification.identify import IdentificationResult
 from calibkit.identification.problem import BLOCK_POSES, CalibrationProblem, ParameterSpace
 from calibkit.measurements import MeasurementKind, MeasurementSet
@@ -71,24 +72,65 @@ def position_noise_m(data: MeasurementSet, variance_factor: float) -> np.ndarray
 
 @dataclass(frozen=True, eq=False)
 class Extrapolation:
-    """The held-out poses where the calibration extrapolates (their file lines), their
-    predicted standard errors and validation errors (mm), the identification poses' largest
-    standard error (mm), and what lies outside the identified joint ranges."""
+    """Every held-out pose's file line, predicted standard error and validation error (m;
+    the RMS over its points), which of them lie where the calibration extrapolates
+    (``flagged``), the identification poses' largest standard error (m), and per flagged pose
+    its joints past the identified ranges; the rest is derived from these."""
 
-    lines: tuple[int, ...]
-    std_mm: tuple[float, ...]          # of each flagged pose
-    error_mm: tuple[float, ...]        # its validation error (RMS over its points)
-    identification_std_max_mm: float
-    validation_std_max_mm: float
-    rms_mm: float
-    rms_without_mm: float | None       # None when every held-out pose is flagged
+    line_numbers: tuple[int, ...]
+    pose_std_m: np.ndarray
+    pose_error_m: np.ndarray
+    flagged: np.ndarray                # bool, per held-out pose
+    identification_std_max_m: float
     outside_range: tuple[str, ...]     # per flagged pose, its joints past their range
     source: str
-    # every held-out pose's standard error and error (mm), and which are flagged: the
-    # report's figure (not in summary.json)
-    pose_std_mm: np.ndarray = field(default_factory=lambda: np.empty(0), repr=False)
-    pose_error_mm: np.ndarray = field(default_factory=lambda: np.empty(0), repr=False)
-    flagged: np.ndarray = field(default_factory=lambda: np.empty(0, dtype=bool), repr=False)
+
+    @property
+    def lines(self) -> tuple[int, ...]:
+        """The flagged poses' file lines."""
+        return tuple(int(line) for line, f in zip(self.line_numbers, self.flagged) if f)
+
+    @property
+    def std_mm(self) -> tuple[float, ...]:
+        """The flagged poses' predicted standard errors (mm)."""
+        return tuple(m_to_mm(float(v)) for v in self.pose_std_m[self.flagged])
+
+    @property
+    def error_mm(self) -> tuple[float, ...]:
+        """The flagged poses' validation errors (mm)."""
+        return tuple(m_to_mm(float(v)) for v in self.pose_error_m[self.flagged])
+
+    @property
+    def identification_std_max_mm(self) -> float:
+        """The identification poses' largest predicted standard error (mm)."""
+        return m_to_mm(self.identification_std_max_m)
+
+    @property
+    def validation_std_max_mm(self) -> float:
+        """The held-out poses' largest predicted standard error (mm)."""
+        return m_to_mm(float(np.max(self.pose_std_m)))
+
+    @property
+    def rms_mm(self) -> float:
+        """The validation position RMS (mm)."""
+        return m_to_mm(_rms(self.pose_error_m))
+
+    @property
+    def rms_without_mm(self) -> float | None:
+        """The validation position RMS without the flagged poses (mm); None when every
+        held-out pose is flagged."""
+        kept = self.pose_error_m[~self.flagged]
+        return m_to_mm(_rms(kept)) if len(kept) else None
+
+    @property
+    def pose_std_mm(self) -> np.ndarray:
+        """Every held-out pose's predicted standard error (mm): the report's figure."""
+        return m_to_mm(self.pose_std_m)
+
+    @property
+    def pose_error_mm(self) -> np.ndarray:
+        """Every held-out pose's validation error (mm): the report's figure."""
+        return m_to_mm(self.pose_error_m)
 
     @property
     def warning(self) -> str | None:
@@ -148,31 +190,16 @@ def extrapolation(space: ParameterSpace, result: IdentificationResult, values: n
     problem = CalibrationProblem(space, validation)
     std = predicted_position_std_m(problem, values, free, covariance)
     largest = float(np.max(at_identification))
-    flagged = np.flatnonzero((std > EXTRAPOLATION_FACTOR * largest) & (std > MIN_STD_M)
-                             & (std > position_noise_m(validation, result.variance_factor)))
-    error = _pose_errors_m(validation, problem.residuals(values)[0])
-    kept = np.setdiff1d(np.arange(len(validation)), flagged)
-    without = m_to_mm(_rms(error[kept])) if len(kept) else None
+    flagged = (std > EXTRAPOLATION_FACTOR * largest) & (std > MIN_STD_M) \
+        & (std > position_noise_m(validation, result.variance_factor))
+    position_error, _ = pose_errors(problem, values)  # (n, K, 3)
+    error = np.sqrt(np.mean(np.sum(position_error ** 2, axis=2), axis=1))
     ranges = JointRange.of(identification.joints)
-    past = ranges.outside(validation.joints[flagged], joint_types)
-    outside = tuple("; ".join(ranges.describe(j, float(validation.joints[i, j]),
-                                              joint_types[j], joint_names[j]) for j in joints)
-                    for i, joints in zip(flagged, past))
-    return Extrapolation(
-        tuple(int(validation.line_numbers[i]) for i in flagged),
-        tuple(m_to_mm(float(std[i])) for i in flagged),
-        tuple(m_to_mm(float(error[i])) for i in flagged),
-        m_to_mm(largest), m_to_mm(float(np.max(std))),
-        m_to_mm(_rms(error)), without, outside, validation.source, m_to_mm(std),
-        m_to_mm(error), np.isin(np.arange(len(validation)), flagged))
-
-
-def _pose_errors_m(data: MeasurementSet, residual: np.ndarray) -> np.ndarray:
-    """Per pose, the RMS over its points of the position error's length (m), from the
-    unweighted residual rows."""
-    rows = residual.reshape(len(data), data.rows_per_pose)
-    position = rows[:, :3] if data.kind is MeasurementKind.POSE else rows
-    return np.sqrt(np.sum(position ** 2, axis=1) / (position.shape[1] // 3))
+    joints = validation.joints[flagged]
+    outside = tuple(ranges.describe_past(q, past, joint_types, joint_names)
+                    for q, past in zip(joints, ranges.outside(joints, joint_types)))
+    return Extrapolation(tuple(validation.line_numbers), std, error, flagged, largest, outside,
+                         validation.source)
 
 
 def _rms(pose_errors_m: np.ndarray) -> float:

@@ -14,7 +14,7 @@ import numpy as np
 
 from calibkit.errors import InputError
 from calibkit.io.files import check_input_file
-from calibkit.model.joint_range import JointRange
+from calibkit.model.joint_range import JointRange, joint_unit
 from calibkit.model.joints import JointType
 
 
@@ -165,14 +165,15 @@ def _joint_range(joints: object, path: Path) -> JointRange | None:
         return None
     bounds = []
     for k, (joint, value) in enumerate(zip(joints, entries), start=1):
-        prismatic = joint.get("type") == JointType.PRISMATIC.value
+        scale, unit = joint_unit(JointType.PRISMATIC if joint.get("type") ==
+                                 JointType.PRISMATIC.value else JointType.REVOLUTE)
         pair = [_finite(v) for v in value] if isinstance(value, list) else []
         low, high = pair if len(pair) == 2 else (None, None)
         if low is None or high is None or low > high:
             raise InputError(f"'identified_range' of joint {k} should be the range [low, "
-                             f"high] of the identification poses ({'mm' if prismatic else 'rad'}"
-                             f"), got {_shown(value)}: {_WHAT}", file=str(path))
-        bounds.append([low / 1e3, high / 1e3] if prismatic else [low, high])
+                             f"high] of the identification poses ({unit}), got "
+                             f"{_shown(value)}: {_WHAT}", file=str(path))
+        bounds.append([low / scale, high / scale])  # the file's rad and mm: SI
     lower, upper = np.array(bounds, dtype=float).T
     return JointRange(lower, upper)
 

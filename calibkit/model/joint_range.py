@@ -83,6 +83,15 @@ class JointRange:
                 f"{self.lower[joint] * scale:.4g}...{self.upper[joint] * scale:.4g}")
 
 
+    def describe_past(self, q: np.ndarray, joints: list[int],
+                      joint_types: tuple[JointType, ...], joint_names: tuple[str, ...],
+                      length_unit: str = "mm") -> str:
+        """:meth:`describe` of each of ``joints`` (past the range, from :meth:`outside`) of
+        the configuration ``q``, joined by '; '."""
+        return "; ".join(self.describe(j, float(q[j]), joint_types[j], joint_names[j],
+                                       length_unit) for j in joints)
+
+
 def joint_unit(joint_type: JointType, length_unit: str = "mm") -> tuple[float, str]:
     """(scale from SI, unit) of a joint value in a file: rad, or ``length_unit`` (mm or m)
     for a prismatic joint."""
@@ -113,8 +122,8 @@ def warn_of_extrapolation(joint_range: JointRange | None, joints: np.ndarray,
     count = len(named) if per_line else len(rows)
     shown = ", ".join(named[:_SHOWN_LINES]) + (", ..." if len(named) > _SHOWN_LINES else "")
     first = rows[0]
-    examples = "; ".join(joint_range.describe(j, float(joints[first, j]), joint_types[j],
-                                              joint_names[j], length_unit) for j in past[first])
+    examples = joint_range.describe_past(joints[first], past[first], joint_types, joint_names,
+                                         length_unit)
     where = ("on line" if len(named) == 1 else "on lines") if lines is not None else \
         ("row, 0-based," if len(named) == 1 else "rows, 0-based,")
     need = ("has a solution that needs" if count == 1 else "have solutions that need") \
