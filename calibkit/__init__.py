@@ -19,7 +19,7 @@ from __future__ import annotations
 import importlib
 from typing import TYPE_CHECKING, Any
 
-__version__ = "0.2.13"
+__version__ = "0.2.14"
 
 # public name -> the module that defines it
 _EXPORTS = {
@@ -51,6 +51,9 @@ _EXPORTS = {
     "JointCompliance": "calibkit.dynamics.joint_compliance",
     "read_joint_range": "calibkit.api.kinematics",
     "JointRange": "calibkit.model.joint_range",
+    "read_covariance": "calibkit.api.prediction",
+    "predicted_position_std": "calibkit.api.prediction",
+    "ParameterCovariance": "calibkit.model.parameter_covariance",
     # poses
     "candidate_poses": "calibkit.api.poses",
     "select_poses": "calibkit.api.poses",
@@ -85,12 +88,14 @@ _EXPORTS = {
 __all__ = ["CalibkitError", "CalibkitWarning", "Calibration", "ComplianceOptions",
            "ComplianceSetup", "Correction", "IdentifyOptions", "InputError", "InvalidOption",
            "JointCompliance", "JointRange", "JumpLimit", "MeasurementKind", "MeasurementSet",
-           "NoConvergence", "NumericalError", "ParametricModel", "RankDeficient", "RapidSettings",
+           "NoConvergence", "NumericalError", "ParameterCovariance", "ParametricModel",
+           "RankDeficient", "RapidSettings",
            "Registration", "Robot", "SelectionSettings", "Simulation", "SimulationSettings",
            "SolverSettings", "UnsafeTargets", "WorkcellConstraint", "calibrate", "candidate_poses",
            "correct", "design_bounds", "forward_kinematics", "identifiability", "identify",
-           "inverse_kinematics", "load_robot", "rapid_module", "read_compliance",
-           "read_joint_range", "read_measurements", "read_parameters", "read_points",
+           "inverse_kinematics", "load_robot", "predicted_position_std", "rapid_module",
+           "read_compliance", "read_covariance", "read_joint_range", "read_measurements",
+           "read_parameters", "read_points",
            "read_registration", "read_targets", "register", "select_poses", "simulate",
            "simulate_measurements", "write_measurements", "write_registration", "__version__"]
 
@@ -122,6 +127,7 @@ if TYPE_CHECKING:  # for type checkers and editors; at run time the names load o
         forward_kinematics,
         inverse_kinematics,
         read_compliance,
+        read_joint_range,
         read_parameters,
     )
     from calibkit.api.measurements import (
@@ -130,6 +136,7 @@ if TYPE_CHECKING:  # for type checkers and editors; at run time the names load o
         write_measurements,
     )
     from calibkit.api.poses import candidate_poses, design_bounds, identifiability, select_poses
+    from calibkit.api.prediction import predicted_position_std, read_covariance
     from calibkit.api.simulation import Simulation, simulate
     from calibkit.dynamics.joint_compliance import JointCompliance
     from calibkit.dynamics.setup import ComplianceSetup
@@ -149,6 +156,8 @@ if TYPE_CHECKING:  # for type checkers and editors; at run time the names load o
     from calibkit.io.points_csv import read_points
     from calibkit.io.registration_json import read_registration, write_registration
     from calibkit.measurements import MeasurementKind, MeasurementSet
+    from calibkit.model.joint_range import JointRange
+    from calibkit.model.parameter_covariance import ParameterCovariance
     from calibkit.model.parametric import ParametricModel
     from calibkit.registration import Registration, register
     from calibkit.robots.registry import Robot, load_robot

@@ -33,6 +33,7 @@ class Mutant:
 
 T = "tests/"
 EXTRAPOLATION = "calibkit/identification/extrapolation.py"
+COVARIANCE = T + "test_parameter_covariance.py"
 MUTANTS = [
     # identification (#16's list)
     Mutant("LM converged when its budget runs out", "calibkit/identification/solvers.py",
@@ -837,8 +838,8 @@ MUTANTS = [
            "calibkit/registration.py", "    redundancy = 3 * len(residuals) - 6",
            "    redundancy = 3 * len(residuals)", (T + "test_registration.py",)),
     Mutant("a measured quaternion kept unprefixed by fk", "calibkit/cli/kinematics.py",
-           "    kept = [INPUT_PREFIX + c if c in (*POSE_COLUMNS, *QUATERNION_COLUMNS) else c",
-           "    kept = [INPUT_PREFIX + c if c in POSE_COLUMNS else c",
+           "if c in (*POSE_COLUMNS, *QUATERNION_COLUMNS,",
+           "if c in (*POSE_COLUMNS,",
            (T + "test_cli_kinematics.py",)),
     Mutant("a loose tip orientation not read from parameters.json",
            "calibkit/io/parameters_record.py",
@@ -1265,6 +1266,47 @@ MUTANTS = [
     Mutant("a mistyped parameters path reads no range, silently", "calibkit/api/kinematics.py",
            "    check_input_file(Path(path), \"a parameters.csv\")",
            "    pass", (T + "test_extrapolation.py",)),
+    # 0.2.14: the parameter covariance in the robot's own parameters, at fk and correct
+    Mutant("the covariance without the base fold", "calibkit/api/calibration.py",
+           "            fold[index] = fold_base_jacobian(",
+           "            fold[index] = 0 * fold_base_jacobian(", (COVARIANCE,)),
+    Mutant("the covariance without the point's fold into the tool",
+           "calibkit/api/calibration.py", "            fold[tool] = jacobian\n",
+           "            fold[tool] = 0 * jacobian\n", (COVARIANCE,)),
+    Mutant("the covariance's largest at the identification poses from one pose",
+           "calibkit/api/calibration.py",
+           "            self.identification_data.joints)",
+           "            self.identification_data.joints[:1])", (COVARIANCE,)),
+    Mutant("the recorded standard errors in SI instead of parameters.csv's units",
+           "calibkit/io/parameter_export.py",
+           '"std_error": [float(v * p.unit.deviation_scale)',
+           '"std_error": [float(v * 1.0)', (COVARIANCE,)),
+    Mutant("a recorded standard error read back without its unit",
+           "calibkit/io/parameters_record.py",
+           "self.names, self.std_error / np.array(scales), self.correlation,",
+           "self.names, self.std_error, self.correlation,", (COVARIANCE,)),
+    Mutant("a recorded parameter's unit not compared", "calibkit/io/parameters_record.py",
+           "            if unit != parameter.unit.deviation_unit:",
+           "            if False:", (COVARIANCE,)),
+    Mutant("a non-PSD recorded correlation accepted", "calibkit/io/parameters_record.py",
+           "np.linalg.eigvalsh((correlation + correlation.T) / 2)) < -CORRELATION_TOLERANCE:",
+           "np.linalg.eigvalsh((correlation + correlation.T) / 2)) < -10:", (COVARIANCE,)),
+    Mutant("the prediction at use without the compliances", "calibkit/api/prediction.py",
+           "    gravity = None if compliance is None else compliance.gravity",
+           "    gravity = None", (COVARIANCE,)),
+    Mutant("the uncertain rows without the factor", EXTRAPOLATION,
+           "rows = np.flatnonzero((std_m > EXTRAPOLATION_FACTOR * largest) & (std_m > MIN_STD_M))",
+           "rows = np.flatnonzero((std_m > largest) & (std_m > MIN_STD_M))", (COVARIANCE,)),
+    Mutant("fk writes the prediction of another row", "calibkit/cli/kinematics.py",
+           "predicted = [] if std is None else [format_number(m_to_mm(std[i]))]",
+           "predicted = [] if std is None else [format_number(m_to_mm(std[0]))]",
+           (COVARIANCE,)),
+    Mutant("correct's corrections keep no prediction", "calibkit/api/correction.py",
+           "    return [replace(c, predicted_std_m=float(s)) for c, s in zip(corrections, std)]",
+           "    return corrections", (COVARIANCE,)),
+    Mutant("a ParameterCovariance's symmetry not checked", "calibkit/model/parameter_covariance.py",
+           "valid = bool(np.all(np.abs(matrix - matrix.T) <= CORRELATION_TOLERANCE * scale)",
+           "valid = bool(np.all(np.abs(matrix - matrix.T) <= 1e9 * scale)", (COVARIANCE,)),
 ]
 
 

@@ -219,9 +219,10 @@ def test_a_compliance_not_identified_warns_when_the_payload_at_use_loads_it(
         capsys.readouterr()
         assert main(["fk", "--parameters", str(parameters), "--joints", str(joints_csv),
                      "--payload", payload, "--out", str(tmp_path / "fk.csv")]) == 0
+        # (the other warning: c2..c5's uncertainty under 175 kg, unloaded at calibration)
         lines = capsys.readouterr().err.splitlines()
-        assert [line.startswith("warning: c6 was not identified") for line in lines] == \
-            ([True] if warned else [])
+        assert sum(line.startswith("warning: c6 was not identified") for line in lines) == \
+            (1 if warned else 0)
 
 
 def test_read_compliance_warns_of_a_gravity_away_from_the_identified_one(

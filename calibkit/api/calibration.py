@@ -45,6 +45,7 @@ from calibkit.identification.extrapolation import (
     Extrapolation,
     extrapolation,
     predicted_position_std_m,
+    tool_position_std_m,
 )
 from calibkit.identification.identify import IdentificationResult, IdentifyOptions
 from calibkit.identification.problem import COMPLIANCE_LINK, CalibrationProblem, ParameterSpace
@@ -69,6 +70,7 @@ from calibkit.model.base_fold import (
     tool_transform,
 )
 from calibkit.model.joint_range import JointRange
+from calibkit.model.parameter_covariance import ParameterCovariance
 from calibkit.model.parametric import ParametricModel
 from calibkit.registration import Registration
 from calibkit.robots.registry import Robot
@@ -342,8 +344,7 @@ class Calibration:
             folded = np.sqrt(np.diag(jacobian @ self.result.covariance @ jacobian.T))
             std_error[tool] = np.where(moved, folded, std_error[tool])
             std_error[marker] = np.nan
-        if not np.array_equal(self.values[: self.space.n_chain],
-                              self._point_in_tool(self.result.estimate)[: self.space.n_chain]):
+        if self._base_folded:
             index = [self.space.table.index(n) for n in BASE_NAMES]
             std_error[index] = folded_base_std_error(self.run.prepared.chain, self.result,
                                                      base_fixed_of(self.robot.chain))
@@ -404,6 +405,48 @@ class Calibration:
         calibrated model extrapolates (parameters.json records it; pass it to
         :func:`correct`)."""
         return JointRange.of(self.identification_data.joints)
+
+    @cached_property
+    def parameter_covariance(self) -> ParameterCovariance | None:
+        """The covariance of the calibrated robot's identified parameters (chain and
+        compliances, SI), carried through the base and tool folds from the fit's own chart
+        (F C F^T, F the folds' derivative by the free parameters), with the largest standard
+        error of the tool point over the identification poses: what parameters.json records
+        for fk and correct to tell how certain the calibration is at their joints
+        (:func:`~calibkit.identification.extrapolation.tool_position_std_m`). None when
+        nothing was identified."""
+        free = list(self.result.free)
+        if not free:
+            return None
+        space = self.space
+        fold = np.zeros((len(space.table), len(free)))
+        fold[free, np.arange(len(free))] = 1.0
+        if self._point_is_tool:
+            tool, marker, jacobian = self._point_fold_jacobian()
+            fold[tool] = jacobian
+            fold[marker] = 0.0
+        if self._base_folded:
+            index = [space.table.index(n) for n in BASE_NAMES]
+            fold[index] = fold_base_jacobian(
+                self.run.prepared.chain, self.result.estimate[: space.n_chain],
+                base_fixed_of(self.robot.chain)) @ fold[index]
+        robot_parameters = space.n_chain + space.n_compliance  # not the markers
+        kept = [k for k in range(robot_parameters) if np.any(fold[k] != 0.0)]
+        matrix = fold[kept] @ np.asarray(self.result.covariance) @ fold[kept].T
+        names = tuple(space.table[k].name for k in kept)
+        robot_space = ParameterSpace.build(self.robot.chain, (), space.gravity)
+        unscaled = ParameterCovariance(names, matrix)
+        at_identification = tool_position_std_m(
+            robot_space, self.values[:robot_parameters], unscaled,
+            self.identification_data.joints)
+        return ParameterCovariance(names, matrix, float(np.max(at_identification)))
+
+    @property
+    def _base_folded(self) -> bool:
+        """Whether a guessed base was folded into base_* (the fit's chain carried it)."""
+        n_chain = self.space.n_chain
+        return not np.array_equal(self.values[:n_chain],
+                                  self._point_in_tool(self.result.estimate)[:n_chain])
 
     @cached_property
     def extrapolation(self) -> Extrapolation | None:

@@ -4,7 +4,7 @@ poses in the configuration each asks for (``calibkit correct``)."""
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 import pinocchio as pin
@@ -17,17 +17,20 @@ from calibkit.api.argument_checks import (
     optional_instance,
     robot_argument,
 )
+from calibkit.api.prediction import covariance_argument, tool_std_at_use
 from calibkit.arguments import described, file_path, instance, rigid_pose
 from calibkit.dynamics.joint_compliance import JointCompliance, warn_of_unmodelled_load
 from calibkit.dynamics.setup import ComplianceSetup
 from calibkit.errors import InvalidOption
 from calibkit.export.rapid import RapidSettings, rapid_module_of
+from calibkit.identification.extrapolation import warn_of_uncertain_prediction
 from calibkit.io.columns import read_poses
 from calibkit.io.csv_table import CsvTable
 from calibkit.io.target_configuration import read_target_configurations
 from calibkit.kinematics.configuration import TargetConfiguration
 from calibkit.kinematics.reach import check_target_units
 from calibkit.model.joint_range import JointRange, warn_of_extrapolation
+from calibkit.model.parameter_covariance import ParameterCovariance
 from calibkit.robots.registry import Robot
 from calibkit.workflows.correct import Correction, JumpLimit, correct_targets
 
@@ -63,7 +66,8 @@ def correct(robot: Robot, values: np.ndarray, targets: Targets | Sequence[pin.SE
             configurations: Sequence[TargetConfiguration] | None = None,
             max_jump: JumpLimit | None = None,
             compliance: JointCompliance | None = None,
-            joint_range: JointRange | None = None) -> list[Correction]:
+            joint_range: JointRange | None = None,
+            covariance: ParameterCovariance | None = None) -> list[Correction]:
     """One :class:`Correction` per target for the robot's chain with the calibrated
     ``values`` (m, rad): the configuration from ``seeds`` (one joint row per target), one
     ``branch`` for all, or per target (``configurations``, or those of ``targets``). A joint
@@ -72,7 +76,12 @@ def correct(robot: Robot, values: np.ndarray, targets: Targets | Sequence[pin.SE
     (the calibrated compliances under the payload at use) the joints are those that reach
     each target with the deflection. With ``joint_range`` (the calibration's
     :attr:`~calibkit.Calibration.joint_range`, or a parameters.json's), a CalibkitWarning
-    names the targets whose joints lie past it, where the calibrated model extrapolates."""
+    names the targets whose joints lie past it, where the calibrated model extrapolates.
+    With ``covariance`` (:attr:`~calibkit.Calibration.parameter_covariance`, or
+    :func:`~calibkit.read_covariance`), each correction's ``predicted_std_m`` is the
+    calibrated tool position's standard error at its joints
+    (:func:`~calibkit.predicted_position_std`), and a CalibkitWarning names the targets where
+    it exceeds twice the largest at an identification pose."""
     robot = robot_argument(robot)
     checked_values = chain_values(robot, values)
     if checked_values is None:
@@ -80,6 +89,7 @@ def correct(robot: Robot, values: np.ndarray, targets: Targets | Sequence[pin.SE
                             "e.g. Calibration.chain_values)")
     lines, source, length_unit = None, None, "mm"
     joint_range = joint_range_argument(robot, joint_range)
+    covariance = covariance_argument(covariance)
     max_jump = JumpLimit() if max_jump is None else max_jump
     instance("max_jump", max_jump, JumpLimit)
     compliance = compliance_at_use(robot, compliance)
@@ -110,7 +120,12 @@ def correct(robot: Robot, values: np.ndarray, targets: Targets | Sequence[pin.SE
     warn_of_unmodelled_load(compliance, commanded)
     warn_of_extrapolation(joint_range, commanded, robot.chain.joint_names,
                           robot.chain.joint_types, source, "targets", lines, length_unit)
-    return corrections
+    if covariance is None:
+        return corrections
+    std = tool_std_at_use(robot, checked_values, covariance, commanded, compliance)
+    warn_of_uncertain_prediction(std, covariance, source, "targets", lines,
+                                 compliance is not None)
+    return [replace(c, predicted_std_m=float(s)) for c, s in zip(corrections, std)]
 
 
 def rapid_module(robot: Robot, values: np.ndarray, corrections: Sequence[Correction],

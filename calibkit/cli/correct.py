@@ -7,10 +7,12 @@ from __future__ import annotations
 import click
 
 from calibkit.api.correction import correct, read_targets
+from calibkit.api.prediction import recorded_covariance
 from calibkit.cli.command import CalibkitCommand
 from calibkit.cli.compliance_options import payload_options
 from calibkit.cli.frame_warnings import echo_calibration_frame_warnings
 from calibkit.cli.options import (
+    PREDICTED_STD_COLUMN,
     input_files,
     joint_compliance_of,
     length_unit_option,
@@ -89,13 +91,15 @@ def correct_command(robot_spec, base, tip, parameters_path, targets_path, seed_p
     seeds = read_seed_joints(seed_path, robot.chain, len(targets.poses), length_unit,
                              not ignore_joint_limits)
     record = read_record(parameters_path, robot.chain.joint_names)
+    covariance = recorded_covariance(record.covariance, robot)
     compliance, setup = joint_compliance_of(robot, parameters_path, payload_text, gravity_text,
                                             record)
     # after the inputs' checks, before the targets are solved: a target out of reach is
     # often one in the other frame
     echo_calibration_frame_warnings(parameters_path, record, "targets", "read")
     corrections = correct(robot, values, targets, seeds=seeds, branch=branch, max_jump=jump,
-                          compliance=compliance, joint_range=record.joint_range)
+                          compliance=compliance, joint_range=record.joint_range,
+                          covariance=covariance)
     outputs = {"out": (out_path, corrections_csv(corrections, robot, length_unit))}
     if settings is not None:
         outputs["rapid"] = (rapid_path, rapid_module_of(
@@ -108,13 +112,17 @@ def correct_command(robot_spec, base, tip, parameters_path, targets_path, seed_p
 
 def corrections_csv(corrections: list[Correction], robot, length_unit: str = "mm") -> str:
     """pose, branch, (ABB: cf1, cf4, cf6, cfx), q1..qN, the nominal-controller pose (lengths
-    in ``length_unit``, the files' unit), errors (mm, rad: named so)."""
+    in ``length_unit``, the files' unit), errors (mm, rad: named so), and the predicted
+    standard error (mm) when every correction has one."""
     abb = robot.controller is Controller.ABB and robot.closed_form_ik is not None
     n = robot.chain.n_joints
     header = ["pose", "branch", *(CONFDATA_COLUMNS if abb else ()),
               *(f"q{k}" for k in range(1, n + 1)),
               "x_nominal", "y_nominal", "z_nominal", "gx_nominal", "gy_nominal", "gz_nominal",
               "position_error_mm", "rotation_error_rad"]
+    predicted = all(c.predicted_std_m is not None for c in corrections)
+    if predicted:  # a calibration whose parameters.json records the covariance
+        header.append(PREDICTED_STD_COLUMN)
     rows = []
     for c in corrections:
         confdata = [str(v) for v in (*c.confdata.quadrants, c.confdata.cfx)] \
@@ -123,5 +131,6 @@ def corrections_csv(corrections: list[Correction], robot, length_unit: str = "mm
                      *(format_number(v) for v in joint_cells(c.q, robot.chain, length_unit)),
                      *(format_number(v) for v in pose_cells(c.nominal_target, length_unit)),
                      format_number(m_to_mm(c.position_error_m)),
-                     format_number(c.rotation_error_rad)])
+                     format_number(c.rotation_error_rad)]
+                    + ([format_number(m_to_mm(c.predicted_std_m))] if predicted else []))
     return format_csv(header, rows)

@@ -5,10 +5,12 @@ from __future__ import annotations
 import click
 import numpy as np
 
+from calibkit.api.prediction import recorded_covariance, tool_std_at_use
 from calibkit.cli.command import CalibkitCommand
 from calibkit.cli.compliance_options import payload_options
 from calibkit.cli.frame_warnings import echo_calibration_frame_warnings
 from calibkit.cli.options import (
+    PREDICTED_STD_COLUMN,
     input_files,
     joint_compliance_of,
     length_unit_option,
@@ -19,6 +21,7 @@ from calibkit.cli.options import (
 )
 from calibkit.dynamics.joint_compliance import warn_of_unmodelled_load
 from calibkit.errors import InputError, NumericalError
+from calibkit.identification.extrapolation import warn_of_uncertain_prediction
 from calibkit.io.atomic import refuse_overwriting_inputs, write_text_atomic
 from calibkit.io.columns import (
     POSE_COLUMNS,
@@ -35,6 +38,7 @@ from calibkit.kinematics.compliant import calibrated_model
 from calibkit.kinematics.inverse import inverse_kinematics
 from calibkit.kinematics.reach import check_target_units
 from calibkit.model.joint_range import warn_of_extrapolation
+from calibkit.units import m_to_mm
 
 # fk's output keeps an input column named as a pose column under this prefix
 INPUT_PREFIX = "input_"
@@ -58,28 +62,36 @@ def fk_command(robot_spec, base, tip, parameters_path, length_unit, ignore_joint
     table = CsvTable.read(joints_path)
     q = read_joints(table, robot.chain, length_unit, not ignore_joint_limits)
     record = read_record(parameters_path, robot.chain.joint_names)
+    covariance = recorded_covariance(record.covariance, robot)
     compliance = joint_compliance_of(robot, parameters_path, payload_text, gravity_text,
                                      record)[0]
     model = calibrated_model(robot.chain, values, compliance)
     warn_of_unmodelled_load(compliance, q)
     # every input column is kept; one named as a pose column or a quaternion's (a
     # measurement file's measured pose) under the prefix INPUT_PREFIX, beside the computed one
-    kept = [INPUT_PREFIX + c if c in (*POSE_COLUMNS, *QUATERNION_COLUMNS) else c
-            for c in table.header]
+    kept = [INPUT_PREFIX + c if c in (*POSE_COLUMNS, *QUATERNION_COLUMNS,
+                                      PREDICTED_STD_COLUMN) else c for c in table.header]
     if len(set(kept)) < len(kept):
         twice = next(c for c in kept if kept.count(c) > 1)
         raise InputError(f"column '{twice}' would appear twice in the output: its pose columns "
                          f"are kept as {INPUT_PREFIX}x, ... (rename it)", file=joints_path)
     # the inputs checked: the poses will be written
     echo_calibration_frame_warnings(parameters_path, record, "poses", "written")
+    lines = tuple(table.line_number(i) for i in range(len(table)))
     warn_of_extrapolation(record.joint_range, q, robot.chain.joint_names,
-                          robot.chain.joint_types, joints_path, "joint rows",
-                          tuple(table.line_number(i) for i in range(len(table))), length_unit)
+                          robot.chain.joint_types, joints_path, "joint rows", lines, length_unit)
+    std = None if covariance is None else tool_std_at_use(robot, values, covariance, q,
+                                                          compliance)
+    if std is not None:
+        warn_of_uncertain_prediction(std, covariance, joints_path, "joint rows", lines,
+                                     compliance is not None)
     rows = []
     for i, qi in enumerate(q):
         cells = [format_number(v) for v in pose_cells(model.fk(qi), length_unit)]
-        rows.append(list(table.rows[i]) + cells)
-    write_text_atomic(out_path, format_csv(kept + list(POSE_COLUMNS), rows), inputs=inputs)
+        predicted = [] if std is None else [format_number(m_to_mm(std[i]))]
+        rows.append(list(table.rows[i]) + cells + predicted)
+    header = kept + list(POSE_COLUMNS) + ([] if std is None else [PREDICTED_STD_COLUMN])
+    write_text_atomic(out_path, format_csv(header, rows), inputs=inputs)
 
 
 @click.command("ik", cls=CalibkitCommand)

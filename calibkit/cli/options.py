@@ -35,6 +35,11 @@ SIGMA_POSITION_MM = number_range(*SIGMA_POSITION_RANGE_MM)
 SIGMA_ROTATION_MRAD = number_range(*SIGMA_ROTATION_RANGE_MRAD)
 
 
+# the calibrated tool position's standard error at each row's joints (mm): fk and correct
+# write it when the parameters.json beside the parameters file records the covariance
+PREDICTED_STD_COLUMN = "predicted_std_mm"
+
+
 def robot_options(function):
     """--robot, --base, --tip."""
     function = click.option("--tip", default=None, help="Tip frame of a URDF chain.")(function)

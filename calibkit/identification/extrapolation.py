@@ -22,16 +22,19 @@ largest error was 4.7 mm."""
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
 
+from calibkit.errors import CalibkitWarning
 from calibkit.identification.accuracy import pose_errors
 from calibkit.identification.identify import IdentificationResult
 from calibkit.identification.problem import BLOCK_POSES, CalibrationProblem, ParameterSpace
-from calibkit.measurements import MeasurementKind, MeasurementSet
+from calibkit.measurements import MeasurementKind, MeasurementSet, geometry_only
 from calibkit.model.joint_range import JointRange
 from calibkit.model.joints import JointType
+from calibkit.model.parameter_covariance import ParameterCovariance
 from calibkit.units import m_to_mm
 
 # a held-out pose's predicted standard error over this many times the identification
@@ -62,6 +65,57 @@ def predicted_position_std_m(problem: CalibrationProblem, values: np.ndarray,
     # trace(J C J^T) row by row: sum over the rows of (J C) * J
     variance = np.einsum("nrc,cd,nrd->n", position, covariance, position) / points
     return np.sqrt(np.maximum(variance, 0.0))
+
+
+def tool_position_std_m(space: ParameterSpace, values: np.ndarray,
+                        covariance: ParameterCovariance, joints: np.ndarray) -> np.ndarray:
+    """Per configuration (rows of ``joints``, rad and m), the standard error (m) of the tool
+    point's position of ``space`` (the calibrated robot's chain, and its compliances under the
+    gravity at use if it has them) at ``values`` through ``covariance`` (of the calibrated
+    parameters, by name; a recorded parameter the space lacks, a compliance not used, drops
+    out: its marginal). Zero where none of the recorded parameters is in the space."""
+    joints = np.atleast_2d(np.asarray(joints, dtype=float))
+    names = space.table.names
+    kept = [k for k, name in enumerate(covariance.names) if name in names]
+    if not kept or not len(joints):
+        return np.zeros(len(joints))
+    columns = np.array([space.table.index(covariance.names[k]) for k in kept])
+    problem = CalibrationProblem(space, geometry_only(joints, MeasurementKind.POSE))
+    return predicted_position_std_m(problem, values, columns,
+                                    covariance.matrix[np.ix_(kept, kept)])
+
+
+def warn_of_uncertain_prediction(std_m: np.ndarray, covariance: ParameterCovariance,
+                                 source: str | None, what: str,
+                                 lines: tuple[int, ...] | None = None,
+                                 compliance: bool = False) -> str | None:
+    """A :class:`~calibkit.errors.CalibkitWarning` (also returned) naming the rows (the
+    ``what`` of a command, on file ``lines`` if given, else 0-based rows) whose tool position
+    standard error ``std_m`` (:func:`tool_position_std_m`) exceeds EXTRAPOLATION_FACTOR times
+    the largest over the identification poses that ``covariance`` records (and MIN_STD_M);
+    None otherwise or when it records none. ``source``: the rows' file (None: none);
+    ``compliance``: compliances are used (their uncertainty grows with the load at use)."""
+    largest = covariance.identification_std_max_m
+    std_m = np.asarray(std_m, dtype=float)
+    if largest is None or not len(std_m):
+        return None
+    rows = np.flatnonzero((std_m > EXTRAPOLATION_FACTOR * largest) & (std_m > MIN_STD_M))
+    if not len(rows):
+        return None
+    named = [str(lines[i]) if lines is not None else str(i) for i in rows]
+    shown = ", ".join(named[:SHOWN_LINES]) + (", ..." if len(named) > SHOWN_LINES else "")
+    where = ("on line" if len(rows) == 1 else "on lines") if lines is not None else \
+        ("row, 0-based," if len(rows) == 1 else "rows, 0-based,")
+    spread = _span(tuple(m_to_mm(float(v)) for v in std_m[rows]))
+    message = ("" if source is None else f"{source}: ") + (
+        f"{len(rows)} of the {len(std_m)} {what} ({where} {shown}) "
+        f"{'has' if len(rows) == 1 else 'have'} a predicted tool position standard error of "
+        f"{spread} mm, over {EXTRAPOLATION_FACTOR:g} times the largest at an identification "
+        f"pose ({m_to_mm(largest):.3g} mm): there the calibration extrapolates; identify on "
+        f"poses near {'it' if len(rows) == 1 else 'them'}"
+        + (", under the payload of use," if compliance else "") + " to use it there")
+    warnings.warn(message, CalibkitWarning, stacklevel=3)
+    return message
 
 
 def position_noise_m(data: MeasurementSet, variance_factor: float) -> np.ndarray:

@@ -13,6 +13,7 @@ from calibkit.dynamics.setup import ComplianceSetup
 from calibkit.io.json_files import json_text
 from calibkit.model.chain import JointType, KinematicChain
 from calibkit.model.joint_range import JointRange
+from calibkit.model.parameter_covariance import ParameterCovariance
 from calibkit.model.parameters import ParameterTable
 from calibkit.units import MM_PER_M, m_to_mm
 
@@ -71,7 +72,8 @@ def parameter_document(robot_name: str, chain: KinematicChain, table: ParameterT
                        status: list[str] | None = None, base_identified: bool = True,
                        tip_orientation_std_rad: float | None = None,
                        calibration_loads: dict[int, tuple[float, float]] | None = None,
-                       joint_range: JointRange | None = None) -> dict:
+                       joint_range: JointRange | None = None,
+                       covariance: ParameterCovariance | None = None) -> dict:
     """The document of parameters.json/.yaml; with compliances in ``table``, a
     ``compliance`` block (``compliance_document``) with the payload and gravity of
     ``compliance_setup`` (the set-up they were identified with) and ``status`` per table
@@ -82,7 +84,8 @@ def parameter_document(robot_name: str, chain: KinematicChain, table: ParameterT
     frame's orientation (RMS over the poses; None for pose data), as
     ``tip_orientation_std_mrad``; ``calibration_loads`` as :func:`compliance_document`'s;
     ``joint_range``: the joints' ranges over the identification poses, as each joint's
-    ``identified_range`` (rad, mm)."""
+    ``identified_range`` (rad, mm); ``covariance``: the identified parameters' covariance
+    (:func:`covariance_document`), null if None."""
     groups: dict[str, dict[str, float]] = {}
     for parameter, value in zip(table, values):
         if parameter.is_compliance:
@@ -117,7 +120,23 @@ def parameter_document(robot_name: str, chain: KinematicChain, table: ParameterT
         "links": groups,
         "compliance": compliance_document(table, values, chain, compliance_setup, status,
                                           calibration_loads),
+        "covariance": None if covariance is None else covariance_document(table, covariance),
     }
+
+
+def covariance_document(table: ParameterTable, covariance: ParameterCovariance) -> dict:
+    """parameters.json's ``covariance``: the identified parameters (names of ``table``),
+    their standard errors in parameters.csv's ``std_error`` units (um, mrad, urad/Nm, um/N;
+    named per parameter), their correlation matrix, and the largest standard error of the
+    calibrated tool point's position over the identification poses (mm)."""
+    parameters = [table[table.index(name)] for name in covariance.names]
+    largest = covariance.identification_std_max_m
+    return {"parameters": list(covariance.names),
+            "std_error_unit": [p.unit.deviation_unit for p in parameters],
+            "std_error": [float(v * p.unit.deviation_scale)
+                          for v, p in zip(covariance.std_error, parameters)],
+            "correlation": [[float(v) for v in row] for row in covariance.correlation],
+            "identification_tool_std_max_mm": None if largest is None else m_to_mm(largest)}
 
 
 def parameters_json(document: dict) -> str:

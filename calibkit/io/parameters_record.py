@@ -16,6 +16,45 @@ from calibkit.errors import InputError
 from calibkit.io.files import check_input_file
 from calibkit.model.joint_range import JointRange, joint_unit
 from calibkit.model.joints import JointType
+from calibkit.model.parameter_covariance import CORRELATION_TOLERANCE, ParameterCovariance
+from calibkit.model.parameters import Parameter
+from calibkit.units import mm_to_m
+
+
+@dataclass(frozen=True, eq=False)
+class RecordedCovariance:
+    """parameters.json's ``covariance`` as the file states it: the parameters' names, their
+    standard errors in the units ``units`` names (parameters.csv's ``std_error`` units), their
+    correlation matrix, and the largest standard error of the calibrated tool point over the
+    identification poses (mm; None if not recorded); ``source`` the file."""
+
+    names: tuple[str, ...]
+    units: tuple[str, ...]
+    std_error: np.ndarray
+    correlation: np.ndarray
+    identification_tool_std_max_mm: float | None
+    source: str
+
+    def in_si(self, parameters: Sequence[Parameter]) -> ParameterCovariance:
+        """The covariance in SI for a robot whose parameters (chain and compliances) are
+        ``parameters``: an InputError naming the file for a parameter it does not have or
+        a unit that is not that parameter's ``std_error`` unit."""
+        by_name = {p.name: p for p in parameters}
+        scales = []
+        for name, unit in zip(self.names, self.units):
+            parameter = by_name.get(name)
+            if parameter is None:
+                raise InputError(f"'covariance' names the parameter '{name}', which this robot "
+                                 f"does not have: {_WHAT}", file=self.source)
+            if unit != parameter.unit.deviation_unit:
+                raise InputError(f"'covariance' gives {name}'s standard error in '{unit}', not "
+                                 f"in '{parameter.unit.deviation_unit}': {_WHAT}",
+                                 file=self.source)
+            scales.append(parameter.unit.deviation_scale)
+        largest = self.identification_tool_std_max_mm
+        return ParameterCovariance.from_std_and_correlation(
+            self.names, self.std_error / np.array(scales), self.correlation,
+            None if largest is None else mm_to_m(largest))
 
 
 @dataclass(frozen=True, eq=False)
@@ -36,6 +75,8 @@ class CalibrationRecord:
     calibration_loads: dict[int, tuple[float, float]] = field(default_factory=dict)
     # the joints' ranges (rad, m) over the identification poses (None: not recorded)
     joint_range: JointRange | None = None
+    # the identified parameters' covariance (None: not recorded, before 0.2.14)
+    covariance: RecordedCovariance | None = None
 
     def unidentified(self, not_identifiable: Sequence[int]) -> tuple[int, ...]:
         """The joints whose compliance was not identified at calibration: those of
@@ -55,8 +96,8 @@ def record_path(parameters_path: str | Path) -> Path:
 
 
 _WHAT = ("the record of the calibration beside the parameters file (the gravity and payload "
-         "its compliances were identified with, its base frame, its joints' ranges); restore "
-         "it, or remove it to use the defaults")
+         "its compliances were identified with, its base frame, its joints' ranges, its "
+         "parameters' covariance); restore it, or remove it to use the defaults")
 
 
 def read_record(parameters_path: str | Path | None,
@@ -98,10 +139,11 @@ def read_record(parameters_path: str | Path | None,
     if tip is not None and tip_std is None:
         raise InputError(f"'tip_orientation_std_mrad' should be a standard error >= 0 (mrad) "
                          f"or null, got {tip!r}: {_WHAT}", file=str(path))
+    covariance = _covariance(document.get("covariance"), path)
     compliance = document.get("compliance")
     if compliance is None:
         return CalibrationRecord(base_identified=base, tip_orientation_std_rad=tip_std,
-                                 joint_range=joint_range)
+                                 joint_range=joint_range, covariance=covariance)
     identified_with = compliance.get("identified_with") if isinstance(compliance, dict) \
         else None
     if not isinstance(identified_with, dict):
@@ -119,7 +161,7 @@ def read_record(parameters_path: str | Path | None,
                          file=str(path))
     return CalibrationRecord(mass_kg if mass_kg > 0 else None, direction, base, tip_std,
                              _calibration_loads(compliance.get("joints", []), path),
-                             joint_range)
+                             joint_range, covariance)
 
 
 def _calibration_loads(joints: object, path: Path) -> dict[int, tuple[float, float]]:
@@ -176,6 +218,55 @@ def _joint_range(joints: object, path: Path) -> JointRange | None:
         bounds.append([low / scale, high / scale])  # the file's rad and mm: SI
     lower, upper = np.array(bounds, dtype=float).T
     return JointRange(lower, upper)
+
+
+def _covariance(block: object, path: Path) -> RecordedCovariance | None:
+    """parameters.json's ``covariance`` (None when absent or null); an InputError naming the
+    key for a malformed one: names not distinct texts, standard errors not finite numbers
+    >= 0, units not texts, a correlation matrix not of the names' size, with entries
+    outside [-1, 1], a diagonal other than 1, or not positive semi-definite."""
+    if block is None:
+        return None
+
+    def refuse(what: str) -> InputError:
+        return InputError(f"'covariance' {what}: {_WHAT}", file=str(path))
+
+    if not isinstance(block, dict):
+        raise refuse(f"should be an object, got {_shown(block)}")
+    names, units = block.get("parameters"), block.get("std_error_unit")
+    if not isinstance(names, list) or not names or not all(
+            isinstance(n, str) and n for n in names) or len(set(names)) != len(names):
+        raise refuse(f"'parameters' should be the distinct names of the identified "
+                     f"parameters, got {_shown(names)}")
+    n = len(names)
+    if not isinstance(units, list) or len(units) != n or not all(
+            isinstance(u, str) for u in units):
+        raise refuse(f"'std_error_unit' should be {n} units, one per parameter, got "
+                     f"{_shown(units)}")
+    std = block.get("std_error")
+    numbers = [_finite(v) for v in std] if isinstance(std, list) else []
+    if len(numbers) != n or any(v is None or v < 0 for v in numbers):
+        raise refuse(f"'std_error' should be {n} standard errors >= 0, got {_shown(std)}")
+    rows = block.get("correlation")
+    matrix = [[_finite(v) for v in row] if isinstance(row, list) else [] for row in rows] \
+        if isinstance(rows, list) else []
+    if len(matrix) != n or any(len(row) != n or None in row for row in matrix):
+        raise refuse(f"'correlation' should be an {n} x {n} matrix of numbers, got "
+                     f"{_shown(rows)}")
+    correlation = np.array(matrix, dtype=float)
+    if np.any(np.abs(correlation) > 1 + CORRELATION_TOLERANCE) or np.any(
+            np.abs(np.diag(correlation) - 1) > CORRELATION_TOLERANCE) or np.any(
+            np.abs(correlation - correlation.T) > CORRELATION_TOLERANCE) or np.min(
+            np.linalg.eigvalsh((correlation + correlation.T) / 2)) < -CORRELATION_TOLERANCE:
+        raise refuse("'correlation' should be a correlation matrix (symmetric, entries in "
+                     "[-1, 1], 1 on its diagonal, positive semi-definite)")
+    largest = block.get("identification_tool_std_max_mm")
+    largest_mm = _finite(largest)
+    if largest is not None and (largest_mm is None or largest_mm < 0):
+        raise refuse(f"'identification_tool_std_max_mm' should be a standard error >= 0 "
+                     f"(mm) or null, got {_shown(largest)}")
+    return RecordedCovariance(tuple(names), tuple(units), np.array(numbers, dtype=float),
+                              correlation, largest_mm, str(path))
 
 
 def _shown(value: object) -> str:

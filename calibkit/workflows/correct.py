@@ -123,6 +123,9 @@ class Correction:
     position_error_m: float
     rotation_error_rad: float
     confdata: Confdata | None = None  # ABB robots
+    # the standard error (m) of the calibrated tool position at q through the calibration's
+    # parameter covariance (None: no covariance given)
+    predicted_std_m: float | None = None
 
 
 def correct_targets(robot: Robot, calibrated_values: np.ndarray, targets: Sequence[pin.SE3],

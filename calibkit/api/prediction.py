@@ -1,0 +1,88 @@
+"""How certain a calibrated robot's tool position is at given joints: the calibration's
+parameter covariance (``Calibration.parameter_covariance``, or the parameters.json beside a
+parameters file) carried to the tool point (SI)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from calibkit.api.argument_checks import (
+    chain_values,
+    compliance_at_use,
+    joints_argument,
+    joints_within_limits,
+    robot_argument,
+)
+from calibkit.arguments import file_path, instance
+from calibkit.dynamics.joint_compliance import JointCompliance
+from calibkit.errors import InvalidOption
+from calibkit.identification.extrapolation import tool_position_std_m
+from calibkit.identification.problem import ParameterSpace, compliance_table
+from calibkit.io.files import check_input_file
+from calibkit.io.parameters_record import RecordedCovariance, read_record
+from calibkit.model.parameter_covariance import ParameterCovariance
+from calibkit.robots.registry import Robot
+
+
+def read_covariance(path: str | Path, robot: Robot) -> ParameterCovariance | None:
+    """The covariance (SI) of the parameters the calibration of a parameters file
+    identified, as the parameters.json beside it records it (None: none recorded, a file
+    before calibkit 0.2.14): what :func:`predicted_position_std` and ``correct`` take."""
+    robot = robot_argument(robot)
+    path = file_path("path", path)
+    check_input_file(Path(path), "a parameters.csv")  # a mistyped path: no silent None
+    return recorded_covariance(read_record(path, robot.chain.joint_names).covariance, robot)
+
+
+def recorded_covariance(recorded: RecordedCovariance | None,
+                        robot: Robot) -> ParameterCovariance | None:
+    """A record's :class:`~calibkit.io.parameters_record.RecordedCovariance` in SI for
+    ``robot`` (an InputError naming the file for a parameter it does not have); None for
+    None."""
+    if recorded is None:
+        return None
+    return recorded.in_si(robot.chain.table.parameters + compliance_table(robot.chain))
+
+
+def covariance_argument(covariance: object) -> ParameterCovariance | None:
+    """None, or ``covariance`` checked to be a :class:`ParameterCovariance`."""
+    if covariance is not None:
+        instance("covariance", covariance, ParameterCovariance,
+                 "None or a ParameterCovariance (Calibration.parameter_covariance, "
+                 "read_covariance)")
+    return covariance  # type: ignore[return-value]  # checked above
+
+
+def tool_std_at_use(robot: Robot, values: np.ndarray, covariance: ParameterCovariance,
+                    joints: np.ndarray, compliance: JointCompliance | None) -> np.ndarray:
+    """:func:`predicted_position_std` of checked arguments (values: the chain's)."""
+    gravity = None if compliance is None else compliance.gravity
+    space = ParameterSpace.build(robot.chain, (), gravity)
+    full = values if compliance is None else np.concatenate([values, compliance.values])
+    return tool_position_std_m(space, full, covariance, joints)
+
+
+def predicted_position_std(robot: Robot, joints: np.ndarray, values: np.ndarray,
+                           covariance: ParameterCovariance,
+                           compliance: JointCompliance | None = None) -> np.ndarray:
+    """Per configuration (rows of ``joints``, rad and m; far outside the limits is an
+    error), the standard error (m) of the calibrated tool point's position: the robot's
+    chain with the calibrated ``values``, deflected by ``compliance`` if given, through the
+    calibration's ``covariance`` (the uncertainty of the identified parameters alone, no
+    measurement noise; a parameter the calibration did not identify adds nothing). Compare
+    it with ``covariance.identification_std_max_m``, the largest at the poses it was
+    identified on: far above it, the calibration extrapolates."""
+    robot = robot_argument(robot)
+    rows = joints_within_limits(robot, joints_argument(robot, joints, single=True))
+    checked = chain_values(robot, values)
+    if checked is None:
+        raise InvalidOption("values", values, "the calibrated chain parameter values (m, rad; "
+                            "e.g. Calibration.chain_values)")
+    checked_covariance = covariance_argument(covariance)
+    if checked_covariance is None:
+        raise InvalidOption("covariance", covariance, "a ParameterCovariance "
+                            "(Calibration.parameter_covariance, read_covariance)")
+    return tool_std_at_use(robot, checked, checked_covariance, rows,
+                           compliance_at_use(robot, compliance))

@@ -1,0 +1,101 @@
+"""The covariance of a calibration's identified parameters, named, in the calibrated robot's
+own parameters (the base and tool folds of the fit carried through): what a command that uses
+the calibration (correct, fk) needs to tell how certain the calibrated model is at joints it
+was not identified on (:func:`calibkit.identification.extrapolation.tool_position_std_m`).
+
+parameters.json records it as ``covariance``: the parameters' names, their standard errors in
+parameters.csv's ``std_error`` units (um, mrad, a compliance's unit) and their correlation
+matrix (:meth:`ParameterCovariance.record`)."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from calibkit.errors import InvalidOption
+
+# a correlation matrix's entries may exceed 1 in magnitude, or miss symmetry, by this much
+# (the rounding of a product of standard errors and their quotient back)
+CORRELATION_TOLERANCE = 1e-9
+
+
+@dataclass(frozen=True, eq=False)
+class ParameterCovariance:
+    """``matrix`` (SI: m, rad, rad/Nm, m/N) the covariance of the estimates of the parameters
+    ``names`` (symmetric, positive semi-definite, finite); ``identification_std_max_m`` the
+    largest standard error (m) of the calibrated tool point's position over the poses the
+    calibration was identified on (None: not known). Anything else is an
+    :class:`~calibkit.errors.InvalidOption` naming ``covariance``."""
+
+    names: tuple[str, ...]
+    matrix: np.ndarray
+    identification_std_max_m: float | None = None
+
+    def __post_init__(self) -> None:
+        names = tuple(self.names) if isinstance(self.names, Sequence) and not isinstance(
+            self.names, str) else ()
+        try:
+            matrix = np.array(self.matrix, dtype=float)
+        except (TypeError, ValueError, OverflowError):
+            matrix = np.empty((0, 0))
+        largest = self.identification_std_max_m
+        valid = (names and all(isinstance(n, str) and n for n in names)
+                 and len(set(names)) == len(names)
+                 and matrix.shape == (len(names), len(names)) and np.all(np.isfinite(matrix))
+                 and (largest is None or (isinstance(largest, (int, float)) and
+                                          np.isfinite(largest) and largest >= 0)))
+        if valid:
+            scale = max(float(np.max(np.abs(matrix))), np.finfo(float).tiny)
+            valid = bool(np.all(np.abs(matrix - matrix.T) <= CORRELATION_TOLERANCE * scale)
+                         and np.min(np.linalg.eigvalsh((matrix + matrix.T) / 2))
+                         >= -CORRELATION_TOLERANCE * scale)
+        if not valid:
+            raise InvalidOption("covariance", self, "a ParameterCovariance: distinct parameter "
+                                "names, a finite symmetric positive semi-definite matrix of "
+                                "their size (SI units), the largest standard error at the "
+                                "identification poses >= 0 (m) or None",
+                                shown=f"names {self.names!r}, a matrix of shape "
+                                      f"{matrix.shape}"[:160])
+        matrix = (matrix + matrix.T) / 2
+        matrix.flags.writeable = False
+        object.__setattr__(self, "names", names)
+        object.__setattr__(self, "matrix", matrix)
+        if largest is not None:
+            object.__setattr__(self, "identification_std_max_m", float(largest))
+
+    @property
+    def std_error(self) -> np.ndarray:
+        """Each parameter's standard error (SI)."""
+        return np.sqrt(np.diag(self.matrix))
+
+    @property
+    def correlation(self) -> np.ndarray:
+        """The correlation matrix (1 on the diagonal; 0 beside a parameter of zero
+        variance)."""
+        std = self.std_error
+        scale = np.where(std > 0, std, 1.0)
+        correlation = self.matrix / np.outer(scale, scale)
+        np.fill_diagonal(correlation, 1.0)
+        return correlation
+
+    @classmethod
+    def from_std_and_correlation(cls, names: Sequence[str], std_error: np.ndarray,
+                                 correlation: np.ndarray,
+                                 identification_std_max_m: float | None = None
+                                 ) -> ParameterCovariance:
+        """The covariance of standard errors ``std_error`` (SI, >= 0) and a
+        ``correlation`` matrix (entries within [-1, 1], 1 on the diagonal)."""
+        std = np.array(std_error, dtype=float)
+        correlation = np.array(correlation, dtype=float)
+        n = len(names)
+        if std.shape != (n,) or not np.all(std >= 0) or correlation.shape != (n, n) \
+                or not np.all(np.isfinite(correlation)) \
+                or np.any(np.abs(correlation) > 1 + CORRELATION_TOLERANCE) \
+                or np.any(np.abs(np.diag(correlation) - 1) > CORRELATION_TOLERANCE):
+            raise InvalidOption("covariance", correlation, f"{n} standard errors >= 0 and an "
+                                f"{n} x {n} correlation matrix (entries in [-1, 1], 1 on its "
+                                "diagonal)", shown=f"{std.shape} standard errors, a "
+                                f"{correlation.shape} matrix")
+        return cls(tuple(names), correlation * np.outer(std, std), identification_std_max_m)

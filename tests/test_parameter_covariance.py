@@ -1,0 +1,269 @@
+"""The calibration's parameter covariance, carried into the calibrated robot's own parameters
+(base and tool folds), recorded in parameters.json and used at fk and correct: the tool
+position's standard error there against the fit's own chart, and the rows where it
+extrapolates."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import shutil
+
+import numpy as np
+import pytest
+
+import calibkit as ck
+from calibkit.cli import main
+from calibkit.identification.extrapolation import EXTRAPOLATION_FACTOR
+from calibkit.identification.problem import ParameterSpace
+from tests.helpers import table_5_1_robot
+
+SIGMAS = {"sigma_position_m": 2.5e-4, "sigma_rotation_rad": 1e-3}  # N2 (Table 5.2)
+
+
+@pytest.fixture(scope="module")
+def poses(irb6600):
+    """30 identification poses in the middle quarter of each joint's range, 10 far ones
+    within 90 % of the limits, and the robot with Table 5.1's deviations."""
+    rng = np.random.default_rng(3)
+    lower, upper = irb6600.chain.lower, irb6600.chain.upper
+    middle = (lower + upper) / 2
+    return (rng.uniform(middle + 0.25 * (lower - middle), middle + 0.25 * (upper - middle),
+                        (30, 6)),
+            rng.uniform(0.9 * lower, 0.9 * upper, (10, 6)),
+            table_5_1_robot(ParameterSpace.build(irb6600.chain)))
+
+
+def at_use_std(robot, calibration, joints, compliance=None):
+    return ck.predicted_position_std(robot, joints, calibration.chain_values,
+                                     calibration.parameter_covariance, compliance)
+
+
+@pytest.mark.parametrize("case", ["pose, base identified", "pose, base known",
+                                  "frame point", "frame point, base known"])
+def test_the_robots_parameters_predict_as_the_fits_chart(irb6600, poses, case):
+    """The tool position's standard error through the covariance in the robot's own
+    parameters (the guessed base folded into base_*, the measured point into the tool)
+    equals the one through the fit's covariance in its own chart (the base guess in the
+    chain's fixed base, the point in marker 1): a reparametrisation carries the covariance
+    exactly. Its square roots of the diagonal are parameters.csv's standard errors."""
+    identification, far, true = poses
+    rng = np.random.default_rng(4)
+    if case.startswith("pose"):
+        data = ck.simulate_measurements(irb6600, identification, true, rng=rng, **SIGMAS)
+    else:  # the x, y, z columns of a 6-DoF probe's frame: the point is the tool's
+        data = dataclasses.replace(ck.simulate_measurements(
+            irb6600, identification, true, kind="position", markers_m=[[0.0, 0.0, 0.0]],
+            rng=rng, sigma_position_m=2.5e-4), point_is_frame=True)
+    known = case.endswith("base known")
+    calibration = ck.identify(irb6600, data, ck.IdentifyOptions(model="complete"),
+                              base_known=known, warn=False)
+    assert calibration._base_folded is not known
+    assert calibration._point_is_tool is case.startswith("frame")
+    expected = calibration.predicted_position_std(far)
+    np.testing.assert_allclose(at_use_std(irb6600, calibration, far), expected, rtol=1e-8)
+    covariance = calibration.parameter_covariance
+    rows = [calibration.space.table.index(name) for name in covariance.names]
+    np.testing.assert_allclose(covariance.std_error, calibration.std_error[rows], rtol=1e-8)
+    assert set(covariance.names) == {name for name, status in zip(
+        calibration.space.table.names, calibration.status()) if status == "I"}
+    inside = calibration.predicted_position_std(identification)
+    assert covariance.identification_std_max_m == pytest.approx(inside.max(), rel=1e-8)
+
+
+def test_compliances_predict_under_the_payload_of_use(irb6600):
+    """With identified compliances, the prediction at use deflects the joints under the
+    payload given: under the calibration's own it equals the fit's, and a heavier payload
+    widens it (the compliances' uncertainty times a larger torque)."""
+    rng = np.random.default_rng(5)
+    setup = ck.ComplianceSetup.from_mm(150.0, (0.0, 0.0, 200.0))
+    compliance = 1.0 / np.array([5e6, 3e6, 3e6, 5e5, 5e5, 5e5])
+    joints = rng.uniform(0.8 * irb6600.chain.lower, 0.8 * irb6600.chain.upper, (40, 6))
+    deflected = ck.JointCompliance.of(irb6600, compliance, setup).effective(joints)
+    data = dataclasses.replace(ck.simulate_measurements(
+        irb6600, deflected, sigma_position_m=2e-5, sigma_rotation_rad=1e-4, rng=rng),
+        joints=joints)
+    calibration = ck.identify(irb6600, data, ck.IdentifyOptions(
+        compliance=ck.ComplianceOptions("all", setup)), warn=False)
+    assert {"c2", "c3"} <= set(calibration.parameter_covariance.names)
+    q = rng.uniform(0.8 * irb6600.chain.lower, 0.8 * irb6600.chain.upper, (10, 6))
+    same = at_use_std(irb6600, calibration, q, calibration.joint_compliance())
+    np.testing.assert_allclose(same, calibration.predicted_position_std(q), rtol=1e-8)
+    heavier = at_use_std(irb6600, calibration, q, calibration.joint_compliance(
+        ck.ComplianceSetup.from_mm(600.0, (0.0, 0.0, 200.0))))
+    assert np.all(heavier > same)
+
+
+@pytest.fixture(scope="module")
+def saved(irb6600, poses, tmp_path_factory):
+    """The complete model identified on the 30 poses (base identified), saved."""
+    identification, _, true = poses
+    data = ck.simulate_measurements(irb6600, identification, true,
+                                    rng=np.random.default_rng(6), **SIGMAS)
+    calibration = ck.identify(irb6600, data, ck.IdentifyOptions(model="complete"), warn=False)
+    folder = tmp_path_factory.mktemp("covariance") / "cal"
+    calibration.save(folder)
+    return folder, calibration
+
+
+def test_parameters_json_records_the_covariance(irb6600, saved):
+    """parameters.json's standard errors are parameters.csv's, in its units; read back, the
+    covariance is the calibration's."""
+    folder, calibration = saved
+    block = json.loads((folder / "parameters.json").read_text())["covariance"]
+    lines = (folder / "parameters.csv").read_text().splitlines()
+    header = lines[0].split(",")
+    csv = {row.split(",")[0]: row.split(",") for row in lines[1:]}
+    for name, unit, std in zip(block["parameters"], block["std_error_unit"],
+                               block["std_error"]):
+        assert float(csv[name][header.index("std_error")]) == pytest.approx(std, rel=1e-6)
+        assert unit == {"rad": "mrad", "mm": "um"}[csv[name][header.index("unit")]]
+    read = ck.read_covariance(folder / "parameters.csv", irb6600)
+    covariance = calibration.parameter_covariance
+    assert read.names == covariance.names
+    np.testing.assert_allclose(read.matrix, covariance.matrix, rtol=1e-12, atol=0)
+    assert read.identification_std_max_m == pytest.approx(
+        covariance.identification_std_max_m, rel=1e-12)
+    lone = folder.parent / "lone" / "parameters.csv"
+    lone.parent.mkdir()
+    lone.write_bytes((folder / "parameters.csv").read_bytes())
+    assert ck.read_covariance(lone, irb6600) is None  # no parameters.json beside it
+    with pytest.raises(ck.InputError, match="not found"):
+        ck.read_covariance(folder / "missing.csv", irb6600)
+
+
+def joints_file(path, rows):
+    path.write_text("q1,q2,q3,q4,q5,q6\n" + "".join(
+        ",".join(repr(float(v)) for v in row) + "\n" for row in rows))
+    return path
+
+
+def predicted_column(path):
+    lines = path.read_text().splitlines()
+    column = lines[0].split(",").index("predicted_std_mm")
+    return np.array([float(line.split(",")[column]) for line in lines[1:]])
+
+
+def test_fk_and_correct_write_the_predicted_std_and_name_the_uncertain_rows(
+        irb6600, poses, saved, tmp_path, capsys):
+    """fk and correct write each row's predicted standard error (mm), the calibration's own
+    at those joints; a row where it is over EXTRAPOLATION_FACTOR times the largest at the
+    identification poses is named on its file line, and only such rows."""
+    identification, far, _ = poses
+    folder, calibration = saved
+    rows = np.vstack([identification[:3], far])
+    expected = calibration.predicted_position_std(rows) * 1e3
+    largest = calibration.parameter_covariance.identification_std_max_m * 1e3
+    uncertain = np.flatnonzero(expected > EXTRAPOLATION_FACTOR * largest)
+    assert 0 < len(uncertain) < len(far)  # the check sees both kinds of far row
+    assert set(uncertain) <= set(range(3, len(rows)))
+    joints = joints_file(tmp_path / "j.csv", rows)
+    parameters = str(folder / "parameters.csv")
+    assert main(["fk", "--parameters", parameters, "--joints", str(joints),
+                 "--out", str(tmp_path / "fk.csv")]) == 0
+    err = capsys.readouterr().err
+    np.testing.assert_allclose(predicted_column(tmp_path / "fk.csv"), expected, rtol=1e-9)
+    named = ", ".join(str(i + 2) for i in uncertain)
+    assert f"{joints}: {len(uncertain)} of the {len(rows)} joint rows (on lines {named}) " \
+           "have a predicted tool position standard error of " in err
+    assert f"largest at an identification pose ({largest:.3g} mm)" in err
+    # correct, seeded with the same joints, reaches the fk poses at the same joints
+    poses_csv = (tmp_path / "fk.csv").read_text().splitlines()
+    targets = tmp_path / "targets.csv"
+    targets.write_text("\n".join(",".join(line.split(",")[6:12]) for line in poses_csv) + "\n")
+    # the targets are in the calibration's frame (the base was identified): no other check
+    assert main(["correct", "--parameters", parameters, "--targets", str(targets),
+                 "--seed-joints", str(joints), "--out", str(tmp_path / "c.csv")]) == 0
+    err = capsys.readouterr().err
+    np.testing.assert_allclose(predicted_column(tmp_path / "c.csv"), expected, rtol=1e-6)
+    assert f"{targets}: {len(uncertain)} of the {len(rows)} targets (on lines {named})" in err
+    inside = joints_file(tmp_path / "in.csv", identification)
+    assert main(["fk", "--parameters", parameters, "--joints", str(inside),
+                 "--out", str(tmp_path / "in_fk.csv")]) == 0
+    assert "standard error" not in capsys.readouterr().err
+
+
+def test_correct_in_python_gives_each_targets_predicted_std(irb6600, poses, saved):
+    """Each correction carries its predicted standard error; a target past twice the
+    identification poses' largest warns, on its 0-based row."""
+    identification, far, _ = poses
+    _, calibration = saved
+    covariance = calibration.parameter_covariance
+    uncertain = far[calibration.predicted_position_std(far)
+                    > EXTRAPOLATION_FACTOR * covariance.identification_std_max_m]
+    q = np.vstack([identification[:2], uncertain[:1]])
+    targets = ck.forward_kinematics(irb6600, q, calibration.chain_values)
+    with pytest.warns(ck.CalibkitWarning, match=r"^1 of the 3 targets \(row, 0-based, 2\) has "
+                      "a predicted tool position standard error"):
+        corrections = ck.correct(irb6600, calibration.chain_values, targets, seeds=q,
+                                 covariance=covariance)
+    np.testing.assert_allclose([c.predicted_std_m for c in corrections],
+                               calibration.predicted_position_std(q), rtol=1e-6)
+    assert all(c.predicted_std_m is None for c in ck.correct(
+        irb6600, calibration.chain_values, targets[:2], seeds=q[:2]))
+    with pytest.raises(ck.InvalidOption, match="covariance"):
+        ck.correct(irb6600, calibration.chain_values, targets, seeds=q, covariance=[1.0])
+
+
+@pytest.mark.parametrize("edit, message", [
+    (lambda b: b.update(parameters=["zz"] + b["parameters"][1:]),
+     "'covariance' names the parameter 'zz', which this robot does not have"),
+    (lambda b: b["std_error_unit"].__setitem__(b["parameters"].index("a2"), "mm"),
+     "'covariance' gives a2's standard error in 'mm', not in 'um'"),
+    (lambda b: b["std_error"].__setitem__(0, -1.0),
+     "'std_error' should be 30 standard errors >= 0"),
+    (lambda b: b["correlation"].pop(), "'correlation' should be an 30 x 30 matrix"),
+    (lambda b: [b["correlation"][0].__setitem__(1, 0.99), b["correlation"][1].__setitem__(
+        0, 0.99), b["correlation"][0].__setitem__(2, 0.99), b["correlation"][2].__setitem__(
+        0, 0.99), b["correlation"][1].__setitem__(2, -0.99), b["correlation"][2].__setitem__(
+        1, -0.99)], "'correlation' should be a correlation matrix"),
+    (lambda b: b["correlation"][0].__setitem__(1, 1.5),
+     "'correlation' should be a correlation matrix"),
+    (lambda b: b.update(parameters="a1"), "'parameters' should be the distinct names"),
+    (lambda b: b.update(identification_tool_std_max_mm=-1),
+     "'identification_tool_std_max_mm' should be a standard error >= 0"),
+])
+def test_a_malformed_recorded_covariance_is_named(saved, tmp_path, capsys, edit, message):
+    folder, _ = saved
+    copy = tmp_path / "cal"
+    shutil.copytree(folder, copy)
+    document = json.loads((copy / "parameters.json").read_text())
+    edit(document["covariance"])
+    (copy / "parameters.json").write_text(json.dumps(document))
+    joints = joints_file(tmp_path / "j.csv", [[0, 0, 0, 0, 0, 0]])
+    targets = tmp_path / "t.csv"
+    targets.write_text("x,y,z,gx,gy,gz\n1500,0,1500,0,0,0\n")
+    for command in (["fk", "--joints", str(joints)],
+                    ["correct", "--targets", str(targets), "--branch", "0"]):
+        assert main([*command, "--parameters", str(copy / "parameters.csv"),
+                     "--out", str(tmp_path / "out.csv")]) == 2
+        err = capsys.readouterr().err
+        assert err.startswith(f"error: {copy / 'parameters.json'}: ") and err.count("\n") == 1
+        assert message in err
+        assert not (tmp_path / "out.csv").exists()
+
+
+def test_a_record_without_covariance_writes_no_column(saved, tmp_path, capsys):
+    """A parameters.json of calibkit 0.2.13 (no covariance) is read as before."""
+    folder, _ = saved
+    copy = tmp_path / "cal"
+    shutil.copytree(folder, copy)
+    document = json.loads((copy / "parameters.json").read_text())
+    del document["covariance"]
+    (copy / "parameters.json").write_text(json.dumps(document))
+    joints = joints_file(tmp_path / "j.csv", [[0, 0, 0, 0, 0, 0]])
+    assert main(["fk", "--parameters", str(copy / "parameters.csv"), "--joints", str(joints),
+                 "--out", str(tmp_path / "fk.csv")]) == 0
+    assert "predicted_std_mm" not in (tmp_path / "fk.csv").read_text()
+
+
+@pytest.mark.parametrize("names, matrix", [
+    (("a", "b"), [[1.0, 0.5], [0.4, 1.0]]),   # not symmetric
+    (("a", "b"), [[1.0, 2.0], [2.0, 1.0]]),   # not positive semi-definite
+    (("a", "a"), np.eye(2)),                   # a name twice
+    (("a",), np.eye(2)),                       # not of the names' size
+    (("a", "b"), [[1.0, np.nan], [np.nan, 1.0]]),
+])
+def test_a_covariance_that_is_not_one_is_refused(names, matrix):
+    with pytest.raises(ck.InvalidOption, match="covariance"):
+        ck.ParameterCovariance(names, matrix)
