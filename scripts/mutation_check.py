@@ -1307,6 +1307,14 @@ MUTANTS = [
     Mutant("a ParameterCovariance's symmetry not checked", "calibkit/model/parameter_covariance.py",
            "valid = bool(np.all(np.abs(matrix - matrix.T) <= CORRELATION_TOLERANCE * scale)",
            "valid = bool(np.all(np.abs(matrix - matrix.T) <= 1e9 * scale)", (COVARIANCE,)),
+    Mutant("ik writes the first solution's prediction on every row",
+           "calibkit/cli/kinematics.py",
+           "rows = [row + [format_number(m_to_mm(s))] for row, s in zip(rows, std)]",
+           "rows = [row + [format_number(m_to_mm(std[0]))] for row in rows]", (COVARIANCE,)),
+    Mutant("fk writes an input predicted_std_mm column beside its own",
+           "calibkit/cli/kinematics.py",
+           "PREDICTED_STD_COLUMN) else c for c in table.header]",
+           ") else c for c in table.header]", (COVARIANCE,)),
 ]
 
 

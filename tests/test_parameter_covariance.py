@@ -144,10 +144,10 @@ def predicted_column(path):
     return np.array([float(line.split(",")[column]) for line in lines[1:]])
 
 
-def test_fk_and_correct_write_the_predicted_std_and_name_the_uncertain_rows(
+def test_fk_ik_and_correct_write_the_predicted_std_and_name_the_uncertain_rows(
         irb6600, poses, saved, tmp_path, capsys):
-    """fk and correct write each row's predicted standard error (mm), the calibration's own
-    at those joints; a row where it is over EXTRAPOLATION_FACTOR times the largest at the
+    """fk, ik and correct write each row's predicted standard error (mm), the calibration's
+    own at those joints; a row where it is over EXTRAPOLATION_FACTOR times the largest at the
     identification poses is named on its file line, and only such rows."""
     identification, far, _ = poses
     folder, calibration = saved
@@ -177,6 +177,21 @@ def test_fk_and_correct_write_the_predicted_std_and_name_the_uncertain_rows(
     err = capsys.readouterr().err
     np.testing.assert_allclose(predicted_column(tmp_path / "c.csv"), expected, rtol=1e-6)
     assert f"{targets}: {len(uncertain)} of the {len(rows)} targets (on lines {named})" in err
+    # correct's output read by fk: its column kept under the input prefix, the same again
+    assert main(["fk", "--parameters", parameters, "--joints", str(tmp_path / "c.csv"),
+                 "--out", str(tmp_path / "again.csv")]) == 0
+    capsys.readouterr()
+    again = (tmp_path / "again.csv").read_text().splitlines()
+    header = again[0].split(",")
+    assert header.count("predicted_std_mm") == 1 and header[-1] == "predicted_std_mm"
+    kept = header.index("input_predicted_std_mm")
+    np.testing.assert_allclose([float(line.split(",")[kept]) for line in again[1:]],
+                               predicted_column(tmp_path / "again.csv"), rtol=1e-12)
+    # ik writes each solution's (seeded: the same joints), and names none (branches differ)
+    assert main(["ik", "--parameters", parameters, "--poses", str(targets), "--seed-joints",
+                 str(joints), "--out", str(tmp_path / "ik.csv")]) == 0
+    assert "standard error" not in capsys.readouterr().err
+    np.testing.assert_allclose(predicted_column(tmp_path / "ik.csv"), expected, rtol=1e-6)
     inside = joints_file(tmp_path / "in.csv", identification)
     assert main(["fk", "--parameters", parameters, "--joints", str(inside),
                  "--out", str(tmp_path / "in_fk.csv")]) == 0

@@ -51,7 +51,8 @@ INPUT_PREFIX = "input_"
 @click.option("--joints", "joints_path", required=True, type=click.Path(dir_okay=False),
               help="Joints CSV (q1..qN in rad, prismatic in the length unit).")
 @click.option("--out", "out_path", required=True, type=click.Path(dir_okay=False),
-              help="Pose CSV to write (x, y, z in the length unit; gx, gy, gz in rad).")
+              help="Pose CSV to write (x, y, z in the length unit; gx, gy, gz in rad; and "
+                   "predicted_std_mm with a calibration that records its covariance).")
 @payload_options
 def fk_command(robot_spec, base, tip, parameters_path, length_unit, ignore_joint_limits,
                joints_path, out_path, payload_text, gravity_text):
@@ -104,7 +105,8 @@ def fk_command(robot_spec, base, tip, parameters_path, length_unit, ignore_joint
 @click.option("--seed-joints", "seed_path", default=None, type=click.Path(dir_okay=False),
               help="Joints CSV, one row per pose: return only the branch nearest each seed.")
 @click.option("--out", "out_path", required=True, type=click.Path(dir_okay=False),
-              help="Joints CSV to write: pose (0-based input row), branch, q1..qN.")
+              help="Joints CSV to write: pose (0-based input row), branch, q1..qN (and "
+                   "predicted_std_mm with a calibration that records its covariance).")
 @payload_options
 def ik_command(robot_spec, base, tip, parameters_path, length_unit, ignore_joint_limits,
                poses_path, seed_path, out_path, payload_text, gravity_text):
@@ -124,6 +126,7 @@ def ik_command(robot_spec, base, tip, parameters_path, length_unit, ignore_joint
     seeds = read_seed_joints(seed_path, robot.chain, len(targets), length_unit,
                              not ignore_joint_limits)
     record = read_record(parameters_path, robot.chain.joint_names)
+    covariance = recorded_covariance(record.covariance, robot)
     compliance = joint_compliance_of(robot, parameters_path, payload_text, gravity_text,
                                      record)[0]
     # after the inputs' checks, before the targets are solved: a target out of reach is
@@ -149,5 +152,9 @@ def ik_command(robot_spec, base, tip, parameters_path, length_unit, ignore_joint
                           robot.chain.joint_types, poses_path, "targets", tuple(solved_lines),
                           length_unit, per_line=True)
     header = ["pose", "branch"] + [f"q{k}" for k in range(1, robot.chain.n_joints + 1)]
+    if covariance is not None and solved:  # each solution's, no warning: the branches differ
+        std = tool_std_at_use(robot, values, covariance, np.array(solved), compliance)
+        header.append(PREDICTED_STD_COLUMN)
+        rows = [row + [format_number(m_to_mm(s))] for row, s in zip(rows, std)]
     write_text_atomic(out_path, format_csv(header, rows), inputs=inputs)
 
