@@ -80,13 +80,17 @@ def choice(options: type[Choice], option: str, value: object) -> Choice:
 
 
 class UnknownParameter(InputError):
-    """A parameter name that the model does not have; ``valid`` lists the names it has."""
+    """A parameter name that the model does not have; ``valid`` lists the names it has;
+    ``option``: the option that named it (None: a file's row)."""
 
     def __init__(self, name: str, valid: Sequence[str], *, file: str | None = None,
-                 row: int | None = None, column: str | None = None) -> None:
-        self.name, self.valid = name, tuple(valid)
-        super().__init__(f"unknown parameter '{name}'; expected one of {', '.join(valid)}",
-                         file=file, row=row, column=column)
+                 row: int | None = None, column: str | None = None,
+                 option: str | None = None) -> None:
+        self.name, self.valid, self.option = name, tuple(valid), option
+        what = f"unknown parameter '{name}'" if option is None else \
+            f"`{option}` names an unknown parameter '{name}'"
+        super().__init__(f"{what}; expected one of {', '.join(valid)}", file=file, row=row,
+                         column=column)
 
 
 class NumericalError(CalibkitError):

@@ -1315,6 +1315,21 @@ MUTANTS = [
            "calibkit/cli/kinematics.py",
            "PREDICTED_STD_COLUMN) else c for c in table.header]",
            ") else c for c in table.header]", (COVARIANCE,)),
+    # 0.2.14: options without effect, a second --config, the option of an unknown name
+    Mutant("an option a config file sets named as without effect", "calibkit/cli/options.py",
+           "    typed = {click.core.ParameterSource.COMMANDLINE,",
+           "    typed = {click.core.ParameterSource.DEFAULT_MAP, "
+           "click.core.ParameterSource.COMMANDLINE,", (T + "test_options_without_effect.py",)),
+    Mutant("a robust loss's scale named as without effect", "calibkit/cli/identify.py",
+           '    if loss == "linear":\n        warn_of_options_without_effect(("f_scale",)',
+           '    if True:\n        warn_of_options_without_effect(("f_scale",)',
+           (T + "test_options_without_effect.py",)),
+    Mutant("a second --config wins in silence", "calibkit/cli/app.py",
+           "    if len(config_paths) > 1:", "    if len(config_paths) > 2:",
+           (T + "test_cli_kinematics.py",)),
+    Mutant("an unknown --fix name names no option", "calibkit/cli/identify.py",
+           'space.table.index(name, "fixed")', "space.table.index(name)",
+           (T + "test_cli_identify.py",)),
 ]
 
 

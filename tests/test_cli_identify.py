@@ -117,7 +117,10 @@ def test_unknown_fixed_parameter_and_too_few_poses(data_files, capsys, tmp_path)
     folder, _ = data_files
     status, _, err = run(["identify", "--measurements", folder / "train.csv", "--fix",
                           "joint1", "--out", tmp_path / "a"], capsys)
-    assert status == 2 and "unknown parameter 'joint1'" in err
+    assert status == 2 and "error: --fix names an unknown parameter 'joint1'; " in err
+    status, _, err = run(["identify", "--measurements", folder / "train.csv", "--set",
+                          "joint1=2", "--out", tmp_path / "a"], capsys)
+    assert status == 2 and "error: --set names an unknown parameter 'joint1'; " in err
     lines = (folder / "train.csv").read_text().splitlines()
     few = tmp_path / "few.csv"
     few.write_text("\n".join(lines[:4]) + "\n")

@@ -153,6 +153,14 @@ def test_config_file_sets_option_defaults(tmp_path, capsys):
     config.write_text("[simulate]\nnoize = 'N2'\n")
     status, err = run(["--config", config, "simulate", "--out", tmp_path / "x"], capsys)
     assert status == 2 and "[simulate] has no option 'noize'" in err
+    # two files: one is refused (the last had won in silence), before anything runs
+    other = tmp_path / "other.toml"
+    other.write_text('[simulate]\nnoise = "N3"\n')
+    status, err = run(["--config", config, "--config", other, "simulate", "--out",
+                       tmp_path / "y"], capsys)
+    assert status == 2 and err == f"error: --config is given 2 times ({config}, {other}); " \
+        "give one file\n"
+    assert not (tmp_path / "y").exists()
 
 
 def test_config_arrays_are_the_comma_separated_texts(tmp_path, capsys):

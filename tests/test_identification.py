@@ -131,8 +131,10 @@ def test_unknown_fixed_parameter(irb6600, space):
     rng = np.random.default_rng(16)
     data = pose_data(space, table_5_1_robot(space), random_joints(irb6600.chain, 30, rng),
                      rng=rng)
-    with pytest.raises(InputError, match="unknown parameter 'theta9'"):
+    with pytest.raises(InputError, match="^`fixed` names an unknown parameter 'theta9'"):
         identify(irb6600.chain, data, IdentifyOptions(fixed=("theta9",)))
+    with pytest.raises(InputError, match="^`start` names an unknown parameter 'theta9'"):
+        identify(irb6600.chain, data, IdentifyOptions(start=(("theta9", 0.1),)))
 
 
 def test_fixing_and_setting_parameters(irb6600, space):

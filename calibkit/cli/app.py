@@ -122,11 +122,15 @@ def _config_keys(ctx: click.Context) -> ConfigKeys | None:
 
 @click.group(cls=LazyGroup, context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(package_name="calibkit")
-@click.option("--config", "config_path", default=None, type=click.Path(dir_okay=False),
+@click.option("--config", "config_paths", multiple=True, type=click.Path(dir_okay=False),
               help="TOML file with option defaults per command ([simulate], [identify], ...).")
 @click.pass_context
-def cli(ctx: click.Context, config_path: str | None) -> None:
+def cli(ctx: click.Context, config_paths: tuple[str, ...]) -> None:
     """Kinematic calibration of industrial robots (modified DH / Hayati)."""
+    if len(config_paths) > 1:  # the last had won in silence
+        raise click.UsageError(f"--config is given {len(config_paths)} times "
+                               f"({', '.join(config_paths)}); give one file")
+    config_path = config_paths[0] if config_paths else None
     ctx.meta["calibkit.config"] = config_path
     if config_path is not None:
         keys: dict[str, dict[str, str]] = {}

@@ -19,6 +19,7 @@ from calibkit.cli.options import (
     parse_triple,
     read_seed_joints,
     robot_options,
+    warn_of_options_without_effect,
 )
 from calibkit.cli.types import POSITIVE, integer_range
 from calibkit.export.rapid import RapidSettings, check_rapid_robot, rapid_module_of
@@ -31,6 +32,10 @@ from calibkit.io.target_configuration import CONFDATA_COLUMNS
 from calibkit.robots.registry import Controller, load_robot
 from calibkit.units import m_to_mm
 from calibkit.workflows.correct import Correction, JumpLimit
+
+# the options that only shape the RAPID module (--rapid)
+RAPID_OPTIONS = ("rapid_module", "rapid_proc", "rapid_tool", "speed", "zone", "tool_mass",
+                 "tool_cog")
 
 
 @click.command("correct", cls=CalibkitCommand)
@@ -78,7 +83,10 @@ def correct_command(robot_spec, base, tip, parameters_path, targets_path, seed_p
     refuse_overwriting_inputs({"out": out_path, "rapid": rapid_path}, inputs)
     robot = load_robot(robot_spec, base, tip)
     settings = None
-    if rapid_path is not None:
+    if rapid_path is None:
+        warn_of_options_without_effect(RAPID_OPTIONS, "without --rapid (the RAPID module's "
+                                       "file)")
+    else:
         check_rapid_robot(robot)
         settings = RapidSettings(module=rapid_module, procedure=rapid_proc,
                                  tool=rapid_tool, speed=speed, zone=zone,

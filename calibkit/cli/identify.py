@@ -22,6 +22,7 @@ from calibkit.cli.options import (
     marker_offsets_m,
     measure_options,
     robot_options,
+    warn_of_options_without_effect,
 )
 from calibkit.cli.progress import progress_bar
 from calibkit.cli.types import INTEGER, POSITIVE, integer_range
@@ -69,7 +70,7 @@ def parse_settings(space: ParameterSpace, assignments: tuple[str, ...]):
         name, sep, value_text = text.partition("=")
         if not sep:
             raise InputError(f"--set takes NAME=VALUE, got '{text}'")
-        index = space.table.index(name.strip())
+        index = space.table.index(name.strip(), "start")
         value = parse_number(value_text)
         if value is None:
             raise InputError(f"--set {name}: expected a finite number, got '{value_text}'")
@@ -145,7 +146,10 @@ def build_options(space, model, solver, max_iter, ftol, xtol, loss, f_scale, fix
     NAME=VALUE in the file units); a name in ``fix`` that ``space`` lacks raises
     UnknownParameter."""
     for name in fix:
-        space.table.index(name)
+        space.table.index(name, "fixed")
+    if loss == "linear":
+        warn_of_options_without_effect(("f_scale",), "with --loss linear (plain least "
+                                       "squares; a robust --loss takes it)")
     return IdentifyOptions(
         compliance=ComplianceOptions() if compliance is None else compliance,
         model=model,

@@ -236,3 +236,20 @@ def read_seed_joints(path: str | None, chain: KinematicChain, count: int,
         raise InputError(f"{len(seeds)} seed rows for {count} poses; expected one seed per "
                          "pose", file=path)
     return seeds
+
+
+def warn_of_options_without_effect(names: tuple[str, ...], reason: str) -> None:
+    """A warning naming the options of ``names`` (parameter names of the running command)
+    typed on the command line, which have no effect ``reason`` ("without --rapid"): a
+    value that changes nothing had passed in silence. One a config file sets is not named
+    (the file may serve several runs)."""
+    context = click.get_current_context(silent=True)
+    if context is None:
+        return
+    typed = {click.core.ParameterSource.COMMANDLINE, click.core.ParameterSource.ENVIRONMENT}
+    flags = [parameter.opts[0] for parameter in context.command.params
+             if parameter.name in names and context.get_parameter_source(str(parameter.name))
+             in typed]
+    if flags:
+        echo_warning(f"{', '.join(flags)} {'has' if len(flags) == 1 else 'have'} no effect "
+                     f"{reason}")

@@ -19,6 +19,7 @@ from calibkit.cli.options import (
     measure_options,
     parse_triple,
     robot_options,
+    warn_of_options_without_effect,
     workcell_options,
 )
 from calibkit.cli.progress import progress_bar
@@ -197,6 +198,9 @@ def select_command(robot_spec, base, tip, candidates_path, count, index, method,
     table = CsvTable.read(candidates_path)
     joints = read_joints(table, robot.chain, length_unit, not ignore_joint_limits)
     init = init or ("random" if method == "detmax" else "decreased")
+    if init == "random":
+        warn_of_options_without_effect(("removal_fraction",), "with a random initial set "
+                                       "(it shapes the decreasing one: --init decreased)")
     compliance = compliance_options_of(compliance_text, payload_text, gravity_text)
     settings = SelectionSettings(count=count, index=index, method=method, init=init,
                                  seed=seed, removal_fraction=removal_fraction, model=model,

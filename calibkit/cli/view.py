@@ -21,6 +21,7 @@ from calibkit.cli.options import (
     parameters_option,
     parse_triple,
     robot_options,
+    warn_of_options_without_effect,
 )
 from calibkit.cli.types import POSITIVE
 from calibkit.errors import InputError
@@ -85,7 +86,9 @@ def view_command(robot_spec, base, tip, parameters_path, length_unit, ignore_joi
         raise InputError("--measurements and --joints both give the poses; give one of them")
     if registration_path is not None and measurements_path is None:
         raise InputError("--registration needs --measurements (it says where they are)")
-    if html_path is None and not is_loopback(host):
+    if html_path is not None:
+        warn_of_options_without_effect(("host",), "with --html (a file, no live viewer)")
+    elif not is_loopback(host):
         echo_warning(f"the live viewer listens on {host} without authentication: "
                      "anyone who can reach this address can open the scene")
     robot = load_robot(robot_spec, base, tip)

@@ -471,7 +471,7 @@ def _identify(chain, measurements, options, initial, gravity,
         raise ValueError(f"`initial` has {start.size} values, the parameter space "
                          f"{len(space.table)}")
     for name, value in options.start:
-        parameter = space.table[space.table.index(name)]
+        parameter = space.table[space.table.index(name, "start")]
         if not (parameter.plausible(value) and parameter.plausible_deviation(value)):
             raise InvalidOption("start", dict(options.start),
                                 "start values in m and rad (rad/Nm, m/N), a link's within "
@@ -479,7 +479,7 @@ def _identify(chain, measurements, options, initial, gravity,
                                 shown=f"{name} = {value:.6g} {parameter.unit.unit} (nominal "
                                       f"{parameter.nominal:.6g})")
         start[space.table.index(name)] = value
-    fixed = {space.table.index(name) for name in options.fixed}
+    fixed = {space.table.index(name, "fixed") for name in options.fixed}
     compliance = options.compliance.joint_indices(chain.n_joints)
     model_candidates = candidate_parameters(space, options.model, measurements.kind,
                                             bool(options.identify_base), compliance) \

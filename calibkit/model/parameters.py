@@ -203,12 +203,13 @@ class ParameterTable:
         """The parameters' names, in table order."""
         return tuple(p.name for p in self.parameters)
 
-    def index(self, name: str) -> int:
-        """Index of the parameter called exactly ``name``."""
+    def index(self, name: str, option: str | None = None) -> int:
+        """Index of the parameter called exactly ``name``; an UnknownParameter otherwise,
+        naming ``option`` (the API option that gave the name) if given."""
         try:
             return self._index[name]  # type: ignore[attr-defined]
         except KeyError:
-            raise UnknownParameter(name, self.names) from None
+            raise UnknownParameter(name, self.names, option=option) from None
 
     def nominal(self) -> np.ndarray:
         """Nominal values (SI) as a read-only vector."""
