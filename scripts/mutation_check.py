@@ -1330,6 +1330,16 @@ MUTANTS = [
     Mutant("an unknown --fix name names no option", "calibkit/cli/identify.py",
            'space.table.index(name, "fixed")', "space.table.index(name)",
            (T + "test_cli_identify.py",)),
+    Mutant("fk loads scipy.optimize for numerical IK", "calibkit/kinematics/numerical.py",
+           "import numpy as np\n", "import numpy as np\nfrom scipy.optimize import least_squares\n",
+           (T + "test_cli_help.py",)),
+    Mutant("view loads identify's solvers for parse_markers", "calibkit/cli/view.py",
+           "from calibkit.cli.options import (",
+           "from calibkit.cli.identify import parse_markers  # noqa\n"
+           "from calibkit.cli.options import (", (T + "test_cli_help.py",)),
+    Mutant("fk and correct load identify's solvers for a type", EXTRAPOLATION,
+           "if TYPE_CHECKING:  # fk and correct", "if True:  # fk and correct",
+           (T + "test_cli_help.py",)),
 ]
 
 

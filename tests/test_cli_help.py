@@ -61,6 +61,29 @@ def test_commands_that_draw_no_figure_do_not_import_matplotlib():
     assert fresh_interpreter(script).split() == ["before", "False", "after", "True"]
 
 
+def test_the_commands_that_fit_nothing_do_not_import_scipy_optimize():
+    """scipy.optimize (half a second: it imports all of SciPy's optimisers) is imported where
+    a least-squares problem is solved: fk, correct and view load without it; numerical IK's
+    polishing step loads it, and reaches the target."""
+    script = (
+        "import sys\n"
+        "import numpy as np\n"
+        "import calibkit.cli.kinematics, calibkit.cli.correct, calibkit.cli.view\n"
+        "print('before', 'scipy.optimize' in sys.modules)\n"
+        "import calibkit as ck\n"
+        "robot = ck.load_robot('ur5')\n"
+        "q = np.array([0.1, -1.0, 1.2, -0.5, 1.1, 0.3])\n"
+        "target = ck.forward_kinematics(robot, q)[0]\n"
+        "print('fk', 'scipy.optimize' in sys.modules)\n"
+        "from calibkit.kinematics.numerical import _polished\n"  # numerical IK's last step
+        "from calibkit.model.parametric import ParametricModel\n"
+        "q_polished, error = _polished(ParametricModel(robot.chain), target, q + 1e-4)\n"
+        "print('ik', 'scipy.optimize' in sys.modules)\n"
+        "print('reached', bool(np.linalg.norm(error) < 1e-9))\n")
+    assert fresh_interpreter(script).split() == ["before", "False", "fk", "False", "ik",
+                                                 "True", "reached", "True"]
+
+
 def test_the_scene_module_loads_neither_matplotlib_nor_trimesh():
     """``calibkit.visual.scene`` loads without matplotlib (drawn only for the error-scale
     label) and without trimesh (which Pinocchio's viser viewer imports and throws away when

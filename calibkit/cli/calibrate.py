@@ -15,13 +15,13 @@ from calibkit.cli.identify import (
     frame_options,
     identification_options,
     options_of,
-    parse_markers,
     registration_of,
 )
 from calibkit.cli.options import (
     check_file_or_word,
     input_files,
     length_unit_option,
+    parse_markers,
     robot_options,
 )
 from calibkit.cli.progress import progress_bar

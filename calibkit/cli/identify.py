@@ -21,6 +21,7 @@ from calibkit.cli.options import (
     length_unit_option,
     marker_offsets_m,
     measure_options,
+    parse_markers,
     robot_options,
     warn_of_options_without_effect,
 )
@@ -46,20 +47,6 @@ from calibkit.measurements import (
 from calibkit.model.parameters import LINK_DEVIATION_TEXT
 from calibkit.robots.registry import load_robot
 from calibkit.units import mm_to_m, mrad_to_rad
-
-
-def parse_markers(text: str | None) -> list[int] | None:
-    """--markers text such as ``1,2,3`` as marker numbers (None when not given); an InputError
-    unless they are distinct integers >= 1."""
-    if text is None:
-        return None
-    try:
-        ids = [int(part) for part in text.split(",") if part.strip()]
-    except ValueError:
-        raise InputError(f"--markers takes marker numbers like 1,2,3, got '{text}'") from None
-    if not ids or any(k < 1 for k in ids) or len(set(ids)) != len(ids):
-        raise InputError(f"--markers takes distinct marker numbers >= 1, got '{text}'")
-    return ids
 
 
 def parse_settings(space: ParameterSpace, assignments: tuple[str, ...]):

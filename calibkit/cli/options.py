@@ -253,3 +253,17 @@ def warn_of_options_without_effect(names: tuple[str, ...], reason: str) -> None:
     if flags:
         echo_warning(f"{', '.join(flags)} {'has' if len(flags) == 1 else 'have'} no effect "
                      f"{reason}")
+
+
+def parse_markers(text: str | None) -> list[int] | None:
+    """--markers text such as ``1,2,3`` as marker numbers (None when not given); an InputError
+    unless they are distinct integers >= 1."""
+    if text is None:
+        return None
+    try:
+        ids = [int(part) for part in text.split(",") if part.strip()]
+    except ValueError:
+        raise InputError(f"--markers takes marker numbers like 1,2,3, got '{text}'") from None
+    if not ids or any(k < 1 for k in ids) or len(set(ids)) != len(ids):
+        raise InputError(f"--markers takes distinct marker numbers >= 1, got '{text}'")
+    return ids

@@ -12,13 +12,13 @@ import numpy as np
 from calibkit.cli.command import CalibkitCommand
 from calibkit.cli.compliance_options import payload_options
 from calibkit.cli.errors import echo_warning, flag_of, one_line
-from calibkit.cli.identify import parse_markers
 from calibkit.cli.interrupts import SIGNALS, Interrupted
 from calibkit.cli.options import (
     input_files,
     joint_compliance_of,
     length_unit_option,
     parameters_option,
+    parse_markers,
     parse_triple,
     robot_options,
     warn_of_options_without_effect,

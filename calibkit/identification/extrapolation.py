@@ -24,18 +24,21 @@ from __future__ import annotations
 
 import warnings
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from calibkit.errors import CalibkitWarning
 from calibkit.identification.accuracy import pose_errors
-from calibkit.identification.identify import IdentificationResult
 from calibkit.identification.problem import BLOCK_POSES, CalibrationProblem, ParameterSpace
 from calibkit.measurements import MeasurementKind, MeasurementSet, geometry_only
 from calibkit.model.joint_range import JointRange
 from calibkit.model.joints import JointType
 from calibkit.model.parameter_covariance import ParameterCovariance
 from calibkit.units import m_to_mm
+
+if TYPE_CHECKING:  # fk and correct use this module without identify's solvers (scipy.optimize)
+    from calibkit.identification.identify import IdentificationResult
 
 # a held-out pose's predicted standard error over this many times the identification
 # poses' largest is extrapolation (a factor 4 in variance)

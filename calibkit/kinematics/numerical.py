@@ -14,7 +14,6 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 import pinocchio as pin
-from scipy.optimize import least_squares
 
 from calibkit.kinematics.angles import representative_in_limits
 from calibkit.model.chain import JointType
@@ -123,6 +122,8 @@ def _polished(model: ParametricModel | CompliantModel, target: pin.SE3,
     # MINPACK's LM needs as many residuals (6) as joints; a redundant arm takes the
     # trust-region reflective method, which accepts fewer
     method = "lm" if len(q) <= 6 else "trf"
+    from scipy.optimize import least_squares  # on first use: fk never needs it (0.5 s)
+
     solution = least_squares(error, q, jac=jacobian, method=method, xtol=1e-15, ftol=1e-15,
                              gtol=1e-15, max_nfev=POLISH_EVALUATIONS)
     return solution.x, error(solution.x)
