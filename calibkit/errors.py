@@ -19,6 +19,19 @@ class CalibkitError(Exception):
 
     exit_status = 1
 
+    def __reduce__(self) -> tuple:
+        """Pickled as its message and attributes, without calling ``__init__`` again (whose
+        arguments differ per class): an error raised in a ``simulate --jobs`` worker reaches
+        the command's process as it was raised."""
+        return (_rebuilt_error, (type(self), self.args, self.__dict__))
+
+
+def _rebuilt_error(cls: type, args: tuple, state: dict) -> CalibkitError:
+    error = cls.__new__(cls, *args)
+    error.args = args
+    error.__dict__.update(state)
+    return error
+
 
 class CalibkitWarning(UserWarning):
     """A result that stands but may mislead (``warnings.warn``; the command line prints it

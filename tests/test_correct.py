@@ -336,7 +336,8 @@ def test_bad_configuration_columns(setup, tmp_path, capsys):
         (",cf1,cf4,cf6", [",0,0,0"] * 12, "missing cfx"),
         (",cf1,cf4,cf6,cfx", [",0,0,0,0"] * 11 + [",0,0.5,0,0"],
          "line 13, column 'cf4': expected an integer"),
-        (",branch,cfx", [",0,1"] * 12, "either a 'branch' column or the confdata"),
+        (",branch,cfx", [",0,1"] * 12, "confdata needs the four columns cf1, cf4, cf6, cfx; "
+         "missing cf1, cf4, cf6"),
     ]
     for header, cells, message in cases:
         path = write_targets(tmp_path / "t.csv", targets, header, cells)
@@ -345,6 +346,36 @@ def test_bad_configuration_columns(setup, tmp_path, capsys):
     status, err = run(capsys, *correct(folder, folder / "branch.csv", out, "--branch", 1))
     assert status == 2 and "--branch" in err
     assert not out.exists()
+
+
+def test_corrects_own_output_read_back_through_fk_is_a_targets_file(setup, tmp_path, capsys):
+    """correct writes branch and confdata; fk keeps them beside the poses it adds. Read as
+    targets, that file gives the same joints again (both columns agree); a row whose branch
+    is not its confdata's is refused, on its line."""
+    folder, _, _, joints, branches, _ = setup
+    first, reached = tmp_path / "c.csv", tmp_path / "reached.csv"
+    assert run(capsys, *correct(folder, folder / "confdata.csv", first))[0] == 0
+    status, err = run(capsys, "fk", "--parameters", folder / "parameters.csv", "--joints",
+                      first, "--out", reached)
+    assert status == 0, err
+    again = tmp_path / "again.csv"
+    status, err = run(capsys, *correct(folder, reached, again))
+    assert status == 0, err
+    rows = read(again)
+    np.testing.assert_allclose(joints_of(rows), joints, atol=1e-7)
+    assert [int(r["branch"]) for r in rows] == branches
+    lines = reached.read_text().splitlines()
+    header = lines[0].split(",")
+    cells = lines[3].split(",")
+    other = (int(cells[header.index("branch")]) + 1) % 8
+    cells[header.index("branch")] = str(other)
+    lines[3] = ",".join(cells)
+    edited = tmp_path / "edited.csv"
+    edited.write_text("\n".join(lines) + "\n")
+    status, err = run(capsys, *correct(folder, edited, tmp_path / "x.csv"))
+    assert status == 2 and f"line 4, column 'branch': branch {other} is not the branch of " \
+        "the row's confdata" in err
+    assert not (tmp_path / "x.csv").exists()
 
 
 def test_implausible_target_positions_name_the_length_unit(setup, tmp_path, capsys):

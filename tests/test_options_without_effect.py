@@ -4,6 +4,8 @@ file, is not."""
 
 from __future__ import annotations
 
+import json
+
 import pytest
 
 from calibkit.cli import main
@@ -37,14 +39,40 @@ def commands(workspace, tmp_path):
         "host": (["view", "--parameters", parameters, "--html", tmp_path / "v.html"],
                  ["--host", "127.0.0.2"], None,
                  "warning: --host has no effect with --html"),
+        "error-scale": (["view", "--parameters", parameters, "--html", tmp_path / "v.html"],
+                        ["--error-scale", "5"], ["--measurements", workspace / "sel.csv"],
+                        "warning: --error-scale has no effect without --measurements"),
+        # the selected rows carry the simulation's sigma columns
+        "sigma-pos": (["identify", "--measurements", workspace / "sel.csv", "--no-report",
+                       "--out", tmp_path / "id"], ["--sigma-pos", "0.2"], None,
+                      "warning: --sigma-pos has no effect where the file gives each row's "
+                      "sigmas (sx, sy, sz)"),
+        "sigma-rot": (["select", "--candidates", candidates, "--count", "30", "--measure",
+                       "position", "--marker", "100,0,0", "--out", tmp_path / "s.csv"],
+                      ["--sigma-rot", "5"], None,
+                      "warning: --sigma-rot has no effect with --measure position"),
+        "seed": (["select", "--candidates", candidates, "--count", "30", "--out",
+                  tmp_path / "s.csv"], ["--seed", "7"], ["--restarts", "1"],
+                 "warning: --seed has no effect with the decreased initial set and "
+                 "--restarts 0"),
+        "calibrate seed": (["calibrate", "--measurements", workspace / "sel.csv", "--select",
+                            "20", "--no-report", "--out", tmp_path / "cal"], ["--seed", "7"],
+                           ["--restarts", "1"],
+                           "warning: --seed has no effect with --restarts 0"),
+        "path-steps": (["candidates", "--count", "5", "--seed", "1", "--out",
+                        tmp_path / "p.csv"],  # seed 0's five poses do not chain
+                       ["--path-steps", "30"], ["--path"],
+                       "warning: --path-steps has no effect without --path"),
     }
 
 
-@pytest.mark.parametrize("option", ["rapid-module", "f-scale", "removal-fraction", "host"])
+@pytest.mark.parametrize("option", ["rapid-module", "f-scale", "removal-fraction", "host",
+                                    "error-scale", "sigma-pos", "sigma-rot", "seed",
+                                    "calibrate seed", "path-steps"])
 def test_an_option_without_effect_is_named(workspace, tmp_path, capsys, option):
     arguments, given, needs, warning = commands(workspace, tmp_path)[option]
     status, err = run(arguments + given, capsys)
-    assert status == 0 and f"{warning} " in err, err
+    assert status == 0 and any(line.startswith(warning) for line in err.splitlines()), err
     assert err.count(warning) == 1
     status, err = run(arguments, capsys)  # not typed: nothing to say
     assert status == 0 and "no effect" not in err
@@ -52,7 +80,33 @@ def test_an_option_without_effect_is_named(workspace, tmp_path, capsys, option):
         status, err = run(arguments + given + needs, capsys)
         assert status == 0 and "no effect" not in err
     config = tmp_path / "run.toml"
-    config.write_text(f"[{arguments[0]}]\n{given[0][2:]} = {given[1]!r}\n".replace(
-        "'2'", "2").replace("'0.2'", "0.2"))
+    try:  # a number as a number (2, 0.2), else a text
+        value = str(json.loads(given[1]))
+    except ValueError:
+        value = repr(given[1])
+    config.write_text(f"[{arguments[0]}]\n{given[0][2:]} = {value}\n")
     status, err = run(["--config", config] + arguments, capsys)  # a file for several runs
     assert status == 0 and "no effect" not in err
+
+
+def test_the_sigmas_are_named_only_where_no_file_takes_them(workspace, tmp_path, capsys):
+    """--sigma-pos and --sigma-rot have their effect on a file without sigma columns, and on
+    a validation file without them beside one with them."""
+    import csv
+
+    with (workspace / "sel.csv").open() as stream:
+        rows = list(csv.DictReader(stream))
+    kept = [c for c in rows[0] if c not in ("sx", "sy", "sz", "sgx", "sgy", "sgz")]
+    plain = tmp_path / "plain.csv"
+    plain.write_text(",".join(kept) + "\n" + "".join(
+        ",".join(row[c] for c in kept) + "\n" for row in rows))
+    sigmas = ["--sigma-pos", "0.2", "--sigma-rot", "1"]
+    for files in (["--measurements", plain], ["--measurements", workspace / "sel.csv",
+                                               "--validate", plain]):
+        status, err = run(["identify", *files, *sigmas, "--no-report", "--out",
+                           tmp_path / f"id{len(files)}"], capsys)
+        assert status == 0 and "no effect" not in err, err
+    status, err = run(["identify", "--measurements", workspace / "sel.csv", *sigmas,
+                       "--no-report", "--out", tmp_path / "both"], capsys)
+    assert "--sigma-pos has no effect" in err and "--sigma-rot has no effect where the " \
+        "file gives each row's sigmas (sgx, sgy, sgz)" in err

@@ -237,6 +237,9 @@ def test_correct_in_python_gives_each_targets_predicted_std(irb6600, poses, save
     (lambda b: b.update(parameters="a1"), "'parameters' should be the distinct names"),
     (lambda b: b.update(identification_tool_std_max_mm=-1),
      "'identification_tool_std_max_mm' should be a standard error >= 0"),
+    # finite, but its square (1e314 rad^2) is not
+    (lambda b: b["std_error"].__setitem__(b["parameters"].index("base_rx"), 1e160),
+     "'covariance' 'std_error' of base_rx is too large for a variance"),
 ])
 def test_a_malformed_recorded_covariance_is_named(saved, tmp_path, capsys, edit, message):
     folder, _ = saved
@@ -270,6 +273,43 @@ def test_a_record_without_covariance_writes_no_column(saved, tmp_path, capsys):
     assert main(["fk", "--parameters", str(copy / "parameters.csv"), "--joints", str(joints),
                  "--out", str(tmp_path / "fk.csv")]) == 0
     assert "predicted_std_mm" not in (tmp_path / "fk.csv").read_text()
+
+
+def test_another_robots_covariance_is_refused(irb6600, saved):
+    """A covariance of parameters the robot does not have is refused, not answered for the
+    names the two share (an empty intersection had given a standard error of 0)."""
+    _, calibration = saved
+    q = np.zeros((1, 6))
+    with pytest.raises(ck.InvalidOption, match=r"robot irb6600 .* got one naming zz, yy"):
+        ck.predicted_position_std(irb6600, q, calibration.chain_values,
+                                  ck.ParameterCovariance(("zz", "yy"), np.eye(2)))
+    # a 7-joint arm's (Panda's) has a seventh link; two 6R arms' share their names
+    with pytest.raises(ck.InvalidOption, match="got one naming alpha7, d7"):
+        ck.predicted_position_std(irb6600, q, calibration.chain_values,
+                                  ck.ParameterCovariance(("a2", "alpha7", "d7"), np.eye(3)))
+    targets = ck.forward_kinematics(irb6600, q, calibration.chain_values)
+    with pytest.raises(ck.InvalidOption, match="covariance"):
+        ck.correct(irb6600, calibration.chain_values, targets, seeds=q,
+                   covariance=ck.ParameterCovariance(("zz",), np.eye(1)))
+
+
+@pytest.mark.parametrize("arguments", [
+    ("ab", [1.0, 1.0], np.eye(2)),           # a text is not the names
+    (("a", "b"), "xy", np.eye(2)),           # nor the standard errors
+    (("a", "b"), [1.0, -1.0], np.eye(2)),
+    (("a", "b"), [1.0, 1.0], [[1.0, 2.0], [2.0, 1.0]]),
+])
+def test_standard_errors_and_a_correlation_that_are_not_ones_are_refused(arguments):
+    with pytest.raises(ck.InvalidOption, match="covariance"):
+        ck.ParameterCovariance.from_std_and_correlation(*arguments)
+
+
+def test_huge_variances_are_compared_without_overflow():
+    """Entries near the largest float are checked at unit scale (their sum overflowed)."""
+    matrix = np.full((2, 2), 1e308)
+    assert ck.ParameterCovariance(("a", "b"), matrix).matrix[0, 1] == 1e308
+    with pytest.raises(ck.InvalidOption, match="covariance"):
+        ck.ParameterCovariance(("a",), np.eye(1), identification_std_max_m=True)
 
 
 @pytest.mark.parametrize("names, matrix", [

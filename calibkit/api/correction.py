@@ -89,7 +89,7 @@ def correct(robot: Robot, values: np.ndarray, targets: Targets | Sequence[pin.SE
                             "e.g. Calibration.chain_values)")
     lines, source, length_unit = None, None, "mm"
     joint_range = joint_range_argument(robot, joint_range)
-    covariance = covariance_argument(covariance)
+    covariance = covariance_argument(robot, covariance)
     max_jump = JumpLimit() if max_jump is None else max_jump
     instance("max_jump", max_jump, JumpLimit)
     compliance = compliance_at_use(robot, compliance)

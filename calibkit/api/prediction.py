@@ -46,13 +46,24 @@ def recorded_covariance(recorded: RecordedCovariance | None,
     return recorded.in_si(robot.chain.table.parameters + compliance_table(robot.chain))
 
 
-def covariance_argument(covariance: object) -> ParameterCovariance | None:
-    """None, or ``covariance`` checked to be a :class:`ParameterCovariance`."""
-    if covariance is not None:
-        instance("covariance", covariance, ParameterCovariance,
-                 "None or a ParameterCovariance (Calibration.parameter_covariance, "
-                 "read_covariance)")
-    return covariance  # type: ignore[return-value]  # checked above
+def covariance_argument(robot: Robot, covariance: object) -> ParameterCovariance | None:
+    """None, or ``covariance`` checked to be a :class:`ParameterCovariance` of ``robot``'s
+    parameters (its chain's and compliances'): another robot's would answer for the names
+    they share and leave out the rest in silence."""
+    if covariance is None:
+        return None
+    instance("covariance", covariance, ParameterCovariance,
+             "None or a ParameterCovariance (Calibration.parameter_covariance, "
+             "read_covariance)")
+    checked: ParameterCovariance = covariance  # type: ignore[assignment]  # checked above
+    known = {p.name for p in robot.chain.table.parameters + compliance_table(robot.chain)}
+    unknown = [name for name in checked.names if name not in known]
+    if unknown:
+        raise InvalidOption("covariance", covariance, f"the covariance of parameters of the "
+                            f"robot {robot.name} (chain and compliances)",
+                            shown=f"one naming {', '.join(unknown[:5])}"
+                                  + (", ..." if len(unknown) > 5 else ""))
+    return checked
 
 
 def tool_std_at_use(robot: Robot, values: np.ndarray, covariance: ParameterCovariance,
@@ -80,7 +91,7 @@ def predicted_position_std(robot: Robot, joints: np.ndarray, values: np.ndarray,
     if checked is None:
         raise InvalidOption("values", values, "the calibrated chain parameter values (m, rad; "
                             "e.g. Calibration.chain_values)")
-    checked_covariance = covariance_argument(covariance)
+    checked_covariance = covariance_argument(robot, covariance)
     if checked_covariance is None:
         raise InvalidOption("covariance", covariance, "a ParameterCovariance "
                             "(Calibration.parameter_covariance, read_covariance)")

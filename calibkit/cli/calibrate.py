@@ -16,6 +16,7 @@ from calibkit.cli.identify import (
     identification_options,
     options_of,
     registration_of,
+    warn_of_unused_sigmas,
 )
 from calibkit.cli.options import (
     check_file_or_word,
@@ -23,6 +24,7 @@ from calibkit.cli.options import (
     length_unit_option,
     parse_markers,
     robot_options,
+    warn_of_options_without_effect,
 )
 from calibkit.cli.progress import progress_bar
 from calibkit.cli.types import INTEGER, NON_NEGATIVE, integer_range
@@ -69,9 +71,13 @@ def calibrate_command(robot_spec, base, tip, length_unit, ignore_joint_limits,
                                  mm_to_m(sigma_pos), mrad_to_rad(sigma_rot),
                                  parse_markers(markers_text), not ignore_joint_limits)
     warn_of_unread_payload_columns(measured)
+    warn_of_unused_sigmas(measured)
     options = options_of(robot, measured, model, solver, max_iter, ftol, xtol, loss, f_scale,
                          fix, assignments, variance_factor, outlier_threshold, compliance_text,
                          payload_text, gravity_text)
+    if restarts == 0:
+        warn_of_options_without_effect(("seed",), "with --restarts 0 (the selection draws "
+                                       "nothing at random)")
     selection = SelectionSettings(count=select_count, index=index, seed=seed,
                                   restarts=restarts, model=model,
                                   compliance=options.compliance.joints)

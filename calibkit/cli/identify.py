@@ -41,6 +41,7 @@ from calibkit.io.numbers import parse_number
 from calibkit.io.registration_json import read_registration
 from calibkit.measurements import (
     MeasurementKind,
+    MeasurementSet,
     read_measurements,
     warn_of_unread_payload_columns,
 )
@@ -158,7 +159,24 @@ def read_inputs(robot, measurements_path, validate_path, length_unit, sigma_pos,
         validation = read_measurements(validate_path, robot.chain, length_unit, *sigmas,
                                        list(measured.fitted_marker_ids) or None, check_limits)
         warn_of_unread_payload_columns(validation)
+    warn_of_unused_sigmas(measured, validation)
     return measured, validation
+
+
+def warn_of_unused_sigmas(*datasets: MeasurementSet | None) -> None:
+    """A warning when --sigma-pos or --sigma-rot, typed, applies to none of ``datasets``: each
+    file gives per-row sigmas (sx, sy, sz; sgx, sgy, sgz), or (--sigma-rot) holds positions
+    only."""
+    read = [d for d in datasets if d is not None]
+    if all(d.source_table is not None and d.source_table.has("sx") for d in read):
+        warn_of_options_without_effect(("sigma_pos",), "where the file gives each row's "
+                                       "sigmas (sx, sy, sz)")
+    if all(d.kind is MeasurementKind.POSITION for d in read):
+        warn_of_options_without_effect(("sigma_rot",), "on position data (no orientations)")
+    elif all(d.kind is MeasurementKind.POSITION or (
+            d.source_table is not None and d.source_table.has("sgx")) for d in read):
+        warn_of_options_without_effect(("sigma_rot",), "where the file gives each row's "
+                                       "sigmas (sgx, sgy, sgz)")
 
 
 def frame_options(function):

@@ -131,6 +131,8 @@ def candidates_command(robot_spec, base, tip, count, sensor, max_incline_deg, jo
                               inputs)
     robot = load_robot(robot_spec, base, tip)
     user_lower, user_upper = parse_bounds(bounds, robot.chain)
+    if not as_path:
+        warn_of_options_without_effect(("path_steps",), "without --path")
     total = count * (11 if as_path else 1)  # drawn (ten times as many for a path), joined
     with progress_bar("candidates", total, "pose") as advance:
         poses = candidate_poses(
@@ -197,10 +199,16 @@ def select_command(robot_spec, base, tip, candidates_path, count, index, method,
     robot = load_robot(robot_spec, base, tip)
     table = CsvTable.read(candidates_path)
     joints = read_joints(table, robot.chain, length_unit, not ignore_joint_limits)
+    if measure == "position":
+        warn_of_options_without_effect(("sigma_rot",), "with --measure position (no "
+                                       "orientations)")
     init = init or ("random" if method == "detmax" else "decreased")
     if init == "random":
         warn_of_options_without_effect(("removal_fraction",), "with a random initial set "
                                        "(it shapes the decreasing one: --init decreased)")
+    elif restarts == 0:
+        warn_of_options_without_effect(("seed",), "with the decreased initial set and "
+                                       "--restarts 0 (nothing is drawn at random)")
     compliance = compliance_options_of(compliance_text, payload_text, gravity_text)
     settings = SelectionSettings(count=count, index=index, method=method, init=init,
                                  seed=seed, removal_fraction=removal_fraction, model=model,

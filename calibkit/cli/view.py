@@ -86,6 +86,9 @@ def view_command(robot_spec, base, tip, parameters_path, length_unit, ignore_joi
         raise InputError("--measurements and --joints both give the poses; give one of them")
     if registration_path is not None and measurements_path is None:
         raise InputError("--registration needs --measurements (it says where they are)")
+    if measurements_path is None:
+        warn_of_options_without_effect(("markers_text", "error_scale"), "without "
+                                       "--measurements (the measured points they are for)")
     if html_path is not None:
         warn_of_options_without_effect(("host",), "with --html (a file, no live viewer)")
     elif not is_loopback(host):

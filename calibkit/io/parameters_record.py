@@ -52,9 +52,14 @@ class RecordedCovariance:
                                  file=self.source)
             scales.append(parameter.unit.deviation_scale)
         largest = self.identification_tool_std_max_mm
+        std = self.std_error / np.array(scales)
+        with np.errstate(over="ignore"):
+            huge = [name for name, v in zip(self.names, std) if not np.isfinite(v * v)]
+        if huge:  # a hand edit: its variance is no number
+            raise InputError(f"'covariance' 'std_error' of {huge[0]} is too large for a "
+                             f"variance: {_WHAT}", file=self.source)
         return ParameterCovariance.from_std_and_correlation(
-            self.names, self.std_error / np.array(scales), self.correlation,
-            None if largest is None else mm_to_m(largest))
+            self.names, std, self.correlation, None if largest is None else mm_to_m(largest))
 
 
 @dataclass(frozen=True, eq=False)

@@ -16,20 +16,19 @@ CONFDATA_COLUMNS = ("cf1", "cf4", "cf6", "cfx")
 
 def read_target_configurations(table: CsvTable, robot: Robot
                                ) -> list[TargetConfiguration] | None:
-    """The configuration of every row, or None when the file has no configuration column."""
+    """The configuration of every row, or None when the file has no configuration column; a
+    file with both a ``branch`` and the confdata columns (correct's output) must give each
+    row the same branch in both."""
     has_branch = table.has("branch")
     confdata_columns = [c for c in CONFDATA_COLUMNS if table.has(c)]
     if not has_branch and not confdata_columns:
         return None
-    if has_branch and confdata_columns:
-        raise InputError("give either a 'branch' column or the confdata columns "
-                         "cf1, cf4, cf6, cfx, not both", file=table.source)
     if robot.closed_form_ik is None:
         raise InputError(f"robot '{robot.name}' has no closed-form IK and so no branch "
                          f"numbers: drop column '{'branch' if has_branch else 'cfx'}' and give "
                          "`seeds` (joint values in the configuration to keep)",
                          file=table.source)
-    if has_branch:
+    if has_branch and not confdata_columns:
         return [TargetConfiguration(value) for value in _integers(table, "branch", 0, 7)]
     missing = [c for c in CONFDATA_COLUMNS if c not in confdata_columns]
     if missing:
@@ -41,7 +40,17 @@ def read_target_configurations(table: CsvTable, robot: Robot
                          file=table.source)
     columns = [_integers(table, "cf1"), _integers(table, "cf4"), _integers(table, "cf6"),
                _integers(table, "cfx", 0, 7)]
-    return [TargetConfiguration.from_confdata(Confdata(*row)) for row in zip(*columns)]
+    configurations = [TargetConfiguration.from_confdata(Confdata(*row))
+                      for row in zip(*columns)]
+    if has_branch:  # both (correct's own output, or fk's of it): they must agree
+        for i, (branch, asked) in enumerate(zip(_integers(table, "branch", 0, 7),
+                                                configurations)):
+            if branch != asked.branch:
+                raise InputError(f"branch {branch} is not the branch of the row's confdata "
+                                 f"(cfx {columns[3][i]}: branch {asked.branch}); give one of "
+                                 "them, or both alike", file=table.source,
+                                 row=table.line_number(i), column="branch")
+    return configurations
 
 
 def _integers(table: CsvTable, column: str, low: int | None = None,

@@ -44,13 +44,15 @@ class ParameterCovariance:
         valid = (names and all(isinstance(n, str) and n for n in names)
                  and len(set(names)) == len(names)
                  and matrix.shape == (len(names), len(names)) and np.all(np.isfinite(matrix))
-                 and (largest is None or (isinstance(largest, (int, float)) and
-                                          np.isfinite(largest) and largest >= 0)))
-        if valid:
+                 and (largest is None or (isinstance(largest, (int, float, np.floating))
+                                          and not isinstance(largest, bool)
+                                          and np.isfinite(largest) and largest >= 0)))
+        if valid:  # compared at unit scale: a sum of two huge entries may overflow
             scale = max(float(np.max(np.abs(matrix))), np.finfo(float).tiny)
-            valid = bool(np.all(np.abs(matrix - matrix.T) <= CORRELATION_TOLERANCE * scale)
-                         and np.min(np.linalg.eigvalsh((matrix + matrix.T) / 2))
-                         >= -CORRELATION_TOLERANCE * scale)
+            unit = matrix / scale
+            valid = bool(np.all(np.abs(unit - unit.T) <= CORRELATION_TOLERANCE)
+                         and np.min(np.linalg.eigvalsh((unit + unit.T) / 2))
+                         >= -CORRELATION_TOLERANCE)
         if not valid:
             raise InvalidOption("covariance", self, "a ParameterCovariance: distinct parameter "
                                 "names, a finite symmetric positive semi-definite matrix of "
@@ -58,7 +60,7 @@ class ParameterCovariance:
                                 "identification poses >= 0 (m) or None",
                                 shown=f"names {self.names!r}, a matrix of shape "
                                       f"{matrix.shape}"[:160])
-        matrix = (matrix + matrix.T) / 2
+        matrix = matrix / 2 + matrix.T / 2
         matrix.flags.writeable = False
         object.__setattr__(self, "names", names)
         object.__setattr__(self, "matrix", matrix)
@@ -87,15 +89,20 @@ class ParameterCovariance:
                                  ) -> ParameterCovariance:
         """The covariance of standard errors ``std_error`` (SI, >= 0) and a
         ``correlation`` matrix (entries within [-1, 1], 1 on the diagonal)."""
-        std = np.array(std_error, dtype=float)
-        correlation = np.array(correlation, dtype=float)
-        n = len(names)
-        if std.shape != (n,) or not np.all(std >= 0) or correlation.shape != (n, n) \
+        try:
+            std = np.array(std_error, dtype=float)
+            correlation = np.array(correlation, dtype=float)
+        except (TypeError, ValueError, OverflowError):
+            std = correlation = np.empty(0)
+        n = len(names) if isinstance(names, Sequence) and not isinstance(names, str) else -1
+        if n < 0 or std.shape != (n,) or not np.all(std >= 0) or correlation.shape != (n, n) \
                 or not np.all(np.isfinite(correlation)) \
                 or np.any(np.abs(correlation) > 1 + CORRELATION_TOLERANCE) \
                 or np.any(np.abs(np.diag(correlation) - 1) > CORRELATION_TOLERANCE):
-            raise InvalidOption("covariance", correlation, f"{n} standard errors >= 0 and an "
-                                f"{n} x {n} correlation matrix (entries in [-1, 1], 1 on its "
-                                "diagonal)", shown=f"{std.shape} standard errors, a "
-                                f"{correlation.shape} matrix")
-        return cls(tuple(names), correlation * np.outer(std, std), identification_std_max_m)
+            raise InvalidOption("covariance", correlation, "parameter names, one standard "
+                                "error >= 0 per name and their correlation matrix (entries in "
+                                "[-1, 1], 1 on its diagonal)", shown=f"names {names!r}, "
+                                f"{std.shape} standard errors, a {correlation.shape} matrix")
+        with np.errstate(over="ignore"):  # a product too large is not finite: refused there
+            matrix = correlation * np.outer(std, std)
+        return cls(tuple(names), matrix, identification_std_max_m)
