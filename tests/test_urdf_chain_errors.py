@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pytest
 
@@ -22,6 +24,26 @@ def test_unknown_frame_lists_the_valid_ones_or_the_closest():
                                          r"frames \(closest: panda_link\d") as info:
         UrdfChain(PANDA, PANDA_BASE, "panda_link9")
     assert "\n" not in str(info.value) and str(PANDA) in str(info.value)
+
+
+def test_a_urdf_without_base_or_tip_names_its_root_and_chain_ends(tmp_path):
+    """The Panda's root is panda_link0 and its chains end at the TCP and the two fingers;
+    a URDF with more ends than SHOWN_LEAVES shows the first of them and the count."""
+    from calibkit.robots.registry import SHOWN_LEAVES
+    from tests.helpers import six_axis_urdf
+
+    with pytest.raises(InputError, match=r"needs its `base` link and `tip` frame \(the "
+                       r"URDF's root link is 'panda_link0'; its chains end at 'panda_hand_tcp'"
+                       r", 'panda_leftfinger', 'panda_rightfinger';"):
+        load_robot(str(PANDA), base=PANDA_BASE)
+    extra = "".join(f'<link name="s{k}"/><joint name="js{k}" type="fixed"><parent '
+                    f'link="base_link"/><child link="s{k}"/></joint>' for k in range(10))
+    arm = tmp_path / "arm.urdf"
+    arm.write_text(six_axis_urdf(extra=extra))
+    with pytest.raises(InputError, match=r"root link is 'base_link'; its chains end at 's0', "
+                       r".*'s7', \.\.\. \(11 in all\)") as info:
+        load_robot(str(arm))
+    assert len(re.findall(r"'s\d'", str(info.value))) == SHOWN_LEAVES
 
 
 def test_not_serial_between_links():

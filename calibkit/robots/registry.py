@@ -17,6 +17,7 @@ from calibkit.model.adapter import mdh_from_urdf
 from calibkit.model.chain import KinematicChain
 from calibkit.model.mdh import MdhRobot
 from calibkit.model.urdf_chain import UrdfChain
+from calibkit.model.urdf_ends import urdf_chain_ends
 from calibkit.robots import example_robot_data, irb120, irb6600
 
 
@@ -80,6 +81,9 @@ def is_loaded_from(robot: Robot, spec: str, base: str | None, tip: str | None) -
         and (base, tip) == (robot.chain.base_name, robot.chain.tip_name)
 
 
+SHOWN_LEAVES = 8  # a URDF's chain ends that the message for a missing `tip` names
+
+
 def load_robot(spec: str, base: str | None = None, tip: str | None = None) -> Robot:
     """``spec`` is a built-in name or a URDF path (then ``base`` and ``tip`` are needed)."""
     spec = robot_spec(spec)
@@ -113,7 +117,13 @@ def load_robot(spec: str, base: str | None = None, tip: str | None = None) -> Ro
     path = Path(spec)
     check_input_file(path, "a URDF file", missing="URDF file not found")
     if base is None or tip is None:
-        raise InputError(f"{spec}: a URDF chain needs its `base` link and `tip` frame")
+        roots, leaves = urdf_chain_ends(path)
+        shown = ", ".join(f"'{n}'" for n in leaves[:SHOWN_LEAVES]) + (
+            f", ... ({len(leaves)} in all)" if len(leaves) > SHOWN_LEAVES else "")
+        raise InputError(f"{spec}: a URDF chain needs its `base` link and `tip` frame (the "
+                         f"URDF's root link is {', '.join(repr(n) for n in roots) or 'none'}; "
+                         f"its chains end at {shown or 'no link'}; a tool frame such as "
+                         "'tool0' or 'flange' may lie before a gripper's links)")
     return _from_urdf(path, base, tip, path.stem)
 
 
