@@ -431,13 +431,13 @@ class Calibration:
                 self.run.prepared.chain, self.result.estimate[: space.n_chain],
                 base_fixed_of(self.robot.chain)) @ fold[index]
         robot_parameters = space.n_chain + space.n_compliance  # not the markers
-        kept = [k for k in range(robot_parameters) if np.any(fold[k] != 0.0)]
+        # the parameters a free one feeds (a round-off's coefficient feeds nothing)
+        kept = [k for k in range(robot_parameters) if np.any(np.abs(fold[k]) > FOLD_NEGLIGIBLE)]
         matrix = fold[kept] @ np.asarray(self.result.covariance) @ fold[kept].T
         names = tuple(space.table[k].name for k in kept)
         robot_space = ParameterSpace.build(self.robot.chain, (), space.gravity)
-        unscaled = ParameterCovariance(names, matrix)
         at_identification = tool_position_std_m(
-            robot_space, self.values[:robot_parameters], unscaled,
+            robot_space, self.values[:robot_parameters], ParameterCovariance(names, matrix),
             self.identification_data.joints)
         return ParameterCovariance(names, matrix, float(np.max(at_identification)))
 

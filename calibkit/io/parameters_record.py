@@ -1,7 +1,8 @@
 """What the parameters.json beside a parameters.csv records of its calibration: the payload
-mass and the gravity direction the compliances were identified with, and whether base_* place
-the measurement frame or joint 1 (``identify`` writes it, :mod:`calibkit.io.parameter_export`).
-A parameters file without it records nothing."""
+mass and the gravity direction the compliances were identified with, whether base_* place
+the measurement frame or joint 1, the joints' identified ranges and the identified
+parameters' covariance (``identify`` writes it, :mod:`calibkit.io.parameter_export`). A
+parameters file without it records nothing."""
 
 from __future__ import annotations
 
@@ -110,8 +111,8 @@ def read_record(parameters_path: str | Path | None,
     """The record of the parameters.json beside ``parameters_path`` (empty without one). A
     file there that cannot be read, is not JSON, records a chain of other joints than
     ``joint_names`` (another robot's calibration: the robot's name is not compared, as the
-    same arm loaded from its URDF file has the file's), or whose compliance record is
-    malformed is an InputError naming it (it had been ignored, and a ceiling calibration's
+    same arm loaded from its URDF file has the file's), or whose compliance, range or
+    covariance record is malformed is an InputError naming it (it had been ignored, and a ceiling calibration's
     compliances were then used under floor gravity, 19 mm off)."""
     if parameters_path is None:
         return CalibrationRecord()
