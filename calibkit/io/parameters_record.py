@@ -112,8 +112,8 @@ def read_record(parameters_path: str | Path | None,
     file there that cannot be read, is not JSON, records a chain of other joints than
     ``joint_names`` (another robot's calibration: the robot's name is not compared, as the
     same arm loaded from its URDF file has the file's), or whose compliance, range or
-    covariance record is malformed is an InputError naming it (it had been ignored, and a ceiling calibration's
-    compliances were then used under floor gravity, 19 mm off)."""
+    covariance record is malformed is an InputError naming it (it had been ignored, and a
+    ceiling calibration's compliances were then used under floor gravity, 19 mm off)."""
     if parameters_path is None:
         return CalibrationRecord()
     path = record_path(parameters_path)
