@@ -1359,6 +1359,9 @@ MUTANTS = [
     Mutant("a recorded standard error whose square overflows accepted",
            "calibkit/io/parameters_record.py", "        if huge:  # a hand edit",
            "        if False:  # a hand edit", (COVARIANCE,)),
+    Mutant("the RAPID module without each target's predicted standard error",
+           "calibkit/export/rapid.py", "        if c.predicted_std_m is not None:  # the",
+           "        if False:  # the", (COVARIANCE,)),
 ]
 
 

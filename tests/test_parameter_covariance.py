@@ -173,9 +173,14 @@ def test_fk_ik_and_correct_write_the_predicted_std_and_name_the_uncertain_rows(
     targets.write_text("\n".join(",".join(line.split(",")[6:12]) for line in poses_csv) + "\n")
     # the targets are in the calibration's frame (the base was identified): no other check
     assert main(["correct", "--parameters", parameters, "--targets", str(targets),
-                 "--seed-joints", str(joints), "--out", str(tmp_path / "c.csv")]) == 0
+                 "--seed-joints", str(joints), "--out", str(tmp_path / "c.csv"), "--rapid",
+                 str(tmp_path / "c.mod")]) == 0
     err = capsys.readouterr().err
     np.testing.assert_allclose(predicted_column(tmp_path / "c.csv"), expected, rtol=1e-6)
+    comments = [line for line in (tmp_path / "c.mod").read_text().splitlines()
+                if "predicted standard error" in line]  # one per jointtarget, in order
+    assert [line.split("predicted standard error ")[1] for line in comments] == \
+        [f"{v:.3g} mm" for v in expected]
     assert f"{targets}: {len(uncertain)} of the {len(rows)} targets (on lines {named})" in err
     # correct's output read by fk: its column kept under the input prefix, the same again
     assert main(["fk", "--parameters", parameters, "--joints", str(tmp_path / "c.csv"),

@@ -196,7 +196,8 @@ def rapid_module_of(robot: Robot, calibrated_values: np.ndarray,
                     compliance: JointCompliance | None = None,
                     payload: ComplianceSetup | None = None) -> str:
     """The module of ``corrections`` on ``robot`` (ABB only), the tool frame of the
-    calibrated model in tool0, and each target's configuration as a comment; with
+    calibrated model in tool0, and each target's configuration (and predicted standard
+    error, when the corrections have one) as a comment; with
     ``compliance`` (the one the corrections were computed with) its values and payload as
     header comments. The tool load (unless ``settings`` give it) is the ``payload`` at use,
     by default the compliance's."""
@@ -209,6 +210,8 @@ def rapid_module_of(robot: Robot, calibrated_values: np.ndarray,
         text = f"target row {c.pose_row}, branch {c.branch}"
         if c.confdata is not None:
             text += f", confdata {c.confdata.rapid()}"
+        if c.predicted_std_m is not None:  # the calibration's own uncertainty there
+            text += f", predicted standard error {m_to_mm(c.predicted_std_m):.3g} mm"
         comments.append(text)
     header = [] if compliance is None else compliance_comments(robot, compliance)
     if payload is None and compliance is not None:

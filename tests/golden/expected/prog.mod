@@ -3,21 +3,21 @@ MODULE CalibkitTargets
   ! assumes the model's joint values are the ABB axis angles (deg here) and gives the tool in tool0
   ! tool load: 1 kg at tool0's origin, the defaults (no payload given): set it to the tool's
   PERS tooldata Tool_TMac:=[TRUE,[[0.389,0.106,105.65],[0.70710669,-0.00035506,0.00035506,0.70710669]],[1,[0,0,0],[1,0,0,0],0,0,0]];
-  ! JointTarget_1: target row 0, branch 0, confdata [1,0,-2,1]
+  ! JointTarget_1: target row 0, branch 0, confdata [1,0,-2,1], predicted standard error 0.105 mm
   CONST jointtarget JointTarget_1:=[[128.2817,-17.9673,8.5251,82.3346,-115.3058,-118.5333],[9E9,9E9,9E9,9E9,9E9,9E9]];
-  ! JointTarget_2: target row 1, branch 6, confdata [-2,-2,1,7]
+  ! JointTarget_2: target row 1, branch 6, confdata [-2,-2,1,7], predicted standard error 0.0908 mm
   CONST jointtarget JointTarget_2:=[[-102.0588,-10.8995,-166.9027,-97.9257,-119.864,111.1482],[9E9,9E9,9E9,9E9,9E9,9E9]];
-  ! JointTarget_3: target row 2, branch 2, confdata [1,0,1,3]
+  ! JointTarget_3: target row 2, branch 2, confdata [1,0,1,3], predicted standard error 0.101 mm
   CONST jointtarget JointTarget_3:=[[117.9472,26.3006,-126.5171,61.029,-107.1145,115.2286],[9E9,9E9,9E9,9E9,9E9,9E9]];
-  ! JointTarget_4: target row 3, branch 0, confdata [-1,-2,1,1]
+  ! JointTarget_4: target row 3, branch 0, confdata [-1,-2,1,1], predicted standard error 0.0851 mm
   CONST jointtarget JointTarget_4:=[[-86.1578,7.0269,-8.1529,-114.1931,-115.6437,99.9186],[9E9,9E9,9E9,9E9,9E9,9E9]];
-  ! JointTarget_5: target row 4, branch 2, confdata [-2,0,-1,3]
+  ! JointTarget_5: target row 4, branch 2, confdata [-2,0,-1,3], predicted standard error 0.117 mm
   CONST jointtarget JointTarget_5:=[[-176.8276,68.1199,-119.585,8.3052,-115.7951,-16.5961],[9E9,9E9,9E9,9E9,9E9,9E9]];
-  ! JointTarget_6: target row 5, branch 0, confdata [1,1,1,1]
+  ! JointTarget_6: target row 5, branch 0, confdata [1,1,1,1], predicted standard error 0.105 mm
   CONST jointtarget JointTarget_6:=[[145.2768,65.27,48.2492,169.943,-102.0897,128.9699],[9E9,9E9,9E9,9E9,9E9,9E9]];
-  ! JointTarget_7: target row 6, branch 0, confdata [-1,-2,-2,1]
+  ! JointTarget_7: target row 6, branch 0, confdata [-1,-2,-2,1], predicted standard error 0.0889 mm
   CONST jointtarget JointTarget_7:=[[-20.273,22.1834,-16.4695,-97.4074,-53.2488,-148.9964],[9E9,9E9,9E9,9E9,9E9,9E9]];
-  ! JointTarget_8: target row 7, branch 0, confdata [0,0,-1,1]
+  ! JointTarget_8: target row 7, branch 0, confdata [0,0,-1,1], predicted standard error 0.106 mm
   CONST jointtarget JointTarget_8:=[[18.1422,-36.6617,45.3046,43.2039,-17.6688,-65.4102],[9E9,9E9,9E9,9E9,9E9,9E9]];
   PROC CalibkitPath()
     MoveAbsJ JointTarget_1,v80,fine,Tool_TMac;
