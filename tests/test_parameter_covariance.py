@@ -165,8 +165,9 @@ def test_fk_ik_and_correct_write_the_predicted_std_and_name_the_uncertain_rows(
     np.testing.assert_allclose(predicted_column(tmp_path / "fk.csv"), expected, rtol=1e-9)
     named = ", ".join(str(i + 2) for i in uncertain)
     assert f"{joints}: {len(uncertain)} of the {len(rows)} joint rows (on lines {named}) " \
-           "have a predicted tool position standard error of " in err
-    assert f"largest at an identification pose ({largest:.3g} mm)" in err
+           "have a predicted standard error of " in err
+    assert f"mm at the tool point, over 2 times the largest at an identification pose " \
+           f"({largest:.3g} mm)" in err
     # correct, seeded with the same joints, reaches the fk poses at the same joints
     poses_csv = (tmp_path / "fk.csv").read_text().splitlines()
     targets = tmp_path / "targets.csv"
@@ -203,6 +204,37 @@ def test_fk_ik_and_correct_write_the_predicted_std_and_name_the_uncertain_rows(
     assert "standard error" not in capsys.readouterr().err
 
 
+def test_a_standard_error_below_the_noise_is_not_named(irb6600, poses, saved):
+    """As identify judges held-out poses: a row twice as uncertain as any identification
+    pose, but below the noise of a measurement there, is not named (no measurement could
+    show it); the noise is the identification data's (their sigmas times the square root of
+    the fit's variance factor)."""
+    identification, far, true = poses
+    _, calibration = saved
+    covariance = calibration.parameter_covariance
+    noise = np.sqrt(calibration.result.variance_factor * 3) * SIGMAS["sigma_position_m"]
+    assert covariance.noise_m == pytest.approx(noise, rel=1e-9)
+    # data whose file states no sigmas, read at a fifth of the true ones: the fit finds
+    # the noise (variance factor about 25), and so does the record
+    data = ck.simulate_measurements(irb6600, identification, true,
+                                    rng=np.random.default_rng(6), **SIGMAS)
+    unstated = dataclasses.replace(
+        data, sigmas_from_file=False, sigma_position=data.sigma_position / 5,
+        sigma_rotation=data.sigma_rotation / 5)
+    refit = ck.identify(irb6600, unstated, ck.IdentifyOptions(model="complete"), warn=False)
+    assert refit.result.variance_factor == pytest.approx(25, rel=0.4)
+    assert refit.parameter_covariance.noise_m == pytest.approx(
+        np.sqrt(refit.result.variance_factor * 3) * SIGMAS["sigma_position_m"] / 5, rel=1e-9)
+    std = calibration.predicted_position_std(far)
+    uncertain = std > 2 * covariance.identification_std_max_m
+    assert np.any(uncertain)
+    raised = dataclasses.replace(covariance, noise_m=float(std[uncertain].min()) * 1.001)
+    q = far[uncertain]
+    targets = ck.forward_kinematics(irb6600, q, calibration.chain_values)
+    with pytest.warns(ck.CalibkitWarning, match=rf"^{np.sum(uncertain) - 1} of the "):
+        ck.correct(irb6600, calibration.chain_values, targets, seeds=q, covariance=raised)
+
+
 def test_correct_in_python_gives_each_targets_predicted_std(irb6600, poses, saved):
     """Each correction carries its predicted standard error; a target past twice the
     identification poses' largest warns, on its 0-based row."""
@@ -214,7 +246,7 @@ def test_correct_in_python_gives_each_targets_predicted_std(irb6600, poses, save
     q = np.vstack([identification[:2], uncertain[:1]])
     targets = ck.forward_kinematics(irb6600, q, calibration.chain_values)
     with pytest.warns(ck.CalibkitWarning, match=r"^1 of the 3 targets \(row, 0-based, 2\) has "
-                      "a predicted tool position standard error"):
+                      r"a predicted standard error of [\d.]+ mm at the tool point"):
         corrections = ck.correct(irb6600, calibration.chain_values, targets, seeds=q,
                                  covariance=covariance)
     np.testing.assert_allclose([c.predicted_std_m for c in corrections],
@@ -242,6 +274,8 @@ def test_correct_in_python_gives_each_targets_predicted_std(irb6600, poses, save
     (lambda b: b.update(parameters="a1"), "'parameters' should be the distinct names"),
     (lambda b: b.update(identification_tool_std_max_mm=-1),
      "'identification_tool_std_max_mm' should be a standard error >= 0"),
+    (lambda b: b.update(identification_noise_mm=-0.1),
+     "'identification_noise_mm' should be a noise >= 0 (mm) or null"),
     # finite, but its square (1e314 rad^2) is not
     (lambda b: b["std_error"].__setitem__(b["parameters"].index("base_rx"), 1e160),
      "'covariance' 'std_error' of base_rx is too large for a variance"),
@@ -327,3 +361,84 @@ def test_huge_variances_are_compared_without_overflow():
 def test_a_covariance_that_is_not_one_is_refused(names, matrix):
     with pytest.raises(ck.InvalidOption, match="covariance"):
         ck.ParameterCovariance(names, matrix)
+
+
+MARKERS_M = [[0.05, 0.0, 0.02], [0.0, 0.06, 0.03], [-0.04, -0.02, 0.05]]
+
+
+@pytest.fixture(scope="module")
+def marker_files(irb6600, tmp_path_factory):
+    """Three markers measured at the middle quarter of each joint's range (30 poses) and at
+    20 poses within 55 % of it (5 of which extrapolate), written as measurement files; the
+    calibration of the first, validated on the second, saved by the command line."""
+    rng = np.random.default_rng(11)
+    lower, upper = irb6600.chain.lower, irb6600.chain.upper
+    middle = (lower + upper) / 2
+    inside = rng.uniform(middle + 0.25 * (lower - middle), middle + 0.25 * (upper - middle),
+                         (30, 6))
+    far = rng.uniform(middle + 0.55 * (lower - middle), middle + 0.55 * (upper - middle),
+                      (20, 6))
+    true = table_5_1_robot(ParameterSpace.build(irb6600.chain))
+    folder = tmp_path_factory.mktemp("markers")
+    for name, joints in (("id.csv", inside), ("val.csv", far)):
+        data = ck.simulate_measurements(irb6600, joints, true, kind="position",
+                                        markers_m=MARKERS_M, rng=rng, sigma_position_m=5e-5)
+        ck.write_measurements(folder / name, data, irb6600)
+    assert main(["identify", "--measurements", str(folder / "id.csv"), "--validate",
+                 str(folder / "val.csv"), "--no-report", "--out", str(folder / "cal")]) == 0
+    return folder
+
+
+def test_marker_data_are_judged_at_the_markers_at_use_as_identify_judges_them(
+        irb6600, marker_files, capsys):
+    """For marker data the record keeps the markers' offsets and their largest standard
+    error at the identification poses, the fit's own (summary.json's extrapolation block);
+    fk on the held-out poses then names exactly the lines identify named, with the same
+    standard errors."""
+    folder = marker_files
+    capsys.readouterr()
+    summary = json.loads((folder / "cal" / "summary.json").read_text())["extrapolation"]
+    assert 0 < len(summary["lines"]) < 20  # the far poses: some extrapolate
+    covariance = ck.read_covariance(folder / "cal" / "parameters.csv", irb6600)
+    assert covariance.markers.marker_ids == (1, 2, 3)
+    assert covariance.markers.identification_std_max_m * 1e3 == pytest.approx(
+        summary["identification_predicted_std_max_mm"], rel=1e-9)
+    assert {f"marker{k}_{a}" for k in (2, 3) for a in "xyz"} <= set(covariance.names)
+    assert main(["fk", "--parameters", str(folder / "cal" / "parameters.csv"), "--joints",
+                 str(folder / "val.csv"), "--out", str(folder / "fk.csv")]) == 0
+    err = capsys.readouterr().err
+    lines = summary["lines"]
+    named = ", ".join(str(line) for line in lines)
+    low, high = min(summary["predicted_std_mm"]), max(summary["predicted_std_mm"])
+    spread = f"{low:.3g}" if f"{low:.3g}" == f"{high:.3g}" else f"{low:.3g}-{high:.3g}"
+    assert f"{len(lines)} of the 20 joint rows (on line{'s' if len(lines) > 1 else ''} " \
+           f"{named}) " in err
+    assert f"standard error of {spread} mm at the markers (RMS over them), over 2 times " \
+           f"the largest at an identification pose " \
+           f"({summary['identification_predicted_std_max_mm']:.3g} mm)" in err
+
+
+@pytest.mark.parametrize("edit, message", [
+    (lambda m: m.update(ids=[1, 1, 2]), "'markers' 'ids' should be distinct marker numbers"),
+    (lambda m: m["offsets_mm"].pop(), "'markers' 'offsets_mm' should be 3 offsets x, y, z"),
+    (lambda m: m.update(identification_std_max_mm="big"),
+     "'markers' 'identification_std_max_mm' should be a standard error >= 0"),
+    (lambda m: m.update(ids=[1, 2]), "'covariance' names the parameter 'marker3_x', which "
+                                     "this robot does not have"),
+    (lambda m: m.update(ids="1,2,3"), "'markers' 'ids' should be distinct marker numbers"),
+])
+def test_a_malformed_markers_record_is_named(marker_files, tmp_path, capsys, edit, message):
+    copy = tmp_path / "cal"
+    shutil.copytree(marker_files / "cal", copy)
+    document = json.loads((copy / "parameters.json").read_text())
+    markers = document["covariance"]["markers"]
+    edit(markers)
+    if len(markers["ids"]) == 2 and len(markers["offsets_mm"]) == 3:
+        markers["offsets_mm"].pop()  # consistent offsets: only the names disagree
+    (copy / "parameters.json").write_text(json.dumps(document))
+    joints = joints_file(tmp_path / "j.csv", [[0, 0, 0, 0, 0, 0]])
+    assert main(["fk", "--parameters", str(copy / "parameters.csv"), "--joints", str(joints),
+                 "--out", str(tmp_path / "out.csv")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"error: {copy / 'parameters.json'}: ") and err.count("\n") == 1
+    assert message in err

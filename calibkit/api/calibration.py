@@ -44,6 +44,8 @@ from calibkit.identification.adequacy import CompleteModelCheck, complete_model_
 from calibkit.identification.extrapolation import (
     Extrapolation,
     extrapolation,
+    marker_position_std_m,
+    position_noise_m,
     predicted_position_std_m,
     tool_position_std_m,
 )
@@ -70,7 +72,7 @@ from calibkit.model.base_fold import (
     tool_transform,
 )
 from calibkit.model.joint_range import JointRange
-from calibkit.model.parameter_covariance import ParameterCovariance
+from calibkit.model.parameter_covariance import MarkerPoints, ParameterCovariance
 from calibkit.model.parametric import ParametricModel
 from calibkit.registration import Registration
 from calibkit.robots.registry import Robot
@@ -430,16 +432,23 @@ class Calibration:
             fold[index] = fold_base_jacobian(
                 self.run.prepared.chain, self.result.estimate[: space.n_chain],
                 base_fixed_of(self.robot.chain)) @ fold[index]
-        robot_parameters = space.n_chain + space.n_compliance  # not the markers
         # the parameters a free one feeds (a round-off's coefficient feeds nothing)
-        kept = [k for k in range(robot_parameters) if np.any(np.abs(fold[k]) > FOLD_NEGLIGIBLE)]
+        kept = [k for k in range(len(space.table))
+                if np.any(np.abs(fold[k]) > FOLD_NEGLIGIBLE)]
         matrix = fold[kept] @ np.asarray(self.result.covariance) @ fold[kept].T
-        names = tuple(space.table[k].name for k in kept)
-        robot_space = ParameterSpace.build(self.robot.chain, (), space.gravity)
-        at_identification = tool_position_std_m(
-            robot_space, self.values[:robot_parameters], ParameterCovariance(names, matrix),
-            self.identification_data.joints)
-        return ParameterCovariance(names, matrix, float(np.max(at_identification)))
+        covariance = ParameterCovariance(tuple(space.table[k].name for k in kept), matrix)
+        robot_parameters = space.n_chain + space.n_compliance  # the markers after them
+        joints = self.identification_data.joints
+        at_tool = tool_position_std_m(ParameterSpace.build(self.robot.chain, (), space.gravity),
+                                      self.values[:robot_parameters], covariance, joints)
+        markers = None
+        if space.marker_ids and not self._point_is_tool:  # judged at the markers, as identify
+            at_markers = marker_position_std_m(space, self.values, covariance, joints)
+            markers = MarkerPoints(space.marker_ids, self.marker_offsets_m,
+                                   float(np.max(at_markers)))
+        noise = position_noise_m(self.identification_data, self.result.variance_factor)
+        return ParameterCovariance(covariance.names, matrix, float(np.max(at_tool)), markers,
+                                   float(np.sqrt(np.mean(noise ** 2))))
 
     @property
     def _base_folded(self) -> bool:

@@ -17,13 +17,16 @@ from calibkit.api.argument_checks import (
     optional_instance,
     robot_argument,
 )
-from calibkit.api.prediction import covariance_argument, tool_std_at_use
+from calibkit.api.prediction import (
+    covariance_argument,
+    tool_std_at_use,
+    warn_of_uncertain_rows,
+)
 from calibkit.arguments import described, file_path, instance, rigid_pose
 from calibkit.dynamics.joint_compliance import JointCompliance, warn_of_unmodelled_load
 from calibkit.dynamics.setup import ComplianceSetup
 from calibkit.errors import InvalidOption
 from calibkit.export.rapid import RapidSettings, rapid_module_of
-from calibkit.identification.extrapolation import warn_of_uncertain_prediction
 from calibkit.io.columns import read_poses
 from calibkit.io.csv_table import CsvTable
 from calibkit.io.target_configuration import read_target_configurations
@@ -123,8 +126,8 @@ def correct(robot: Robot, values: np.ndarray, targets: Targets | Sequence[pin.SE
     if covariance is None:
         return corrections
     std = tool_std_at_use(robot, checked_values, covariance, commanded, compliance)
-    warn_of_uncertain_prediction(std, covariance, source, "targets", lines,
-                                 compliance is not None)
+    warn_of_uncertain_rows(robot, checked_values, covariance, commanded, compliance, std,
+                           source, "targets", lines)
     return [replace(c, predicted_std_m=float(s)) for c, s in zip(corrections, std)]
 
 

@@ -18,7 +18,11 @@ from calibkit.api.argument_checks import (
 from calibkit.arguments import file_path, instance
 from calibkit.dynamics.joint_compliance import JointCompliance
 from calibkit.errors import InvalidOption
-from calibkit.identification.extrapolation import tool_position_std_m
+from calibkit.identification.extrapolation import (
+    marker_position_std_m,
+    tool_position_std_m,
+    warn_of_uncertain_prediction,
+)
 from calibkit.identification.problem import ParameterSpace, compliance_table
 from calibkit.io.files import check_input_file
 from calibkit.io.parameters_record import RecordedCovariance, read_record
@@ -43,20 +47,24 @@ def recorded_covariance(recorded: RecordedCovariance | None,
     None."""
     if recorded is None:
         return None
-    return recorded.in_si(robot.chain.table.parameters + compliance_table(robot.chain))
+    marker_ids = () if recorded.markers is None else recorded.markers.marker_ids
+    return recorded.in_si(ParameterSpace.build(robot.chain, marker_ids).table.parameters
+                          + compliance_table(robot.chain))
 
 
 def covariance_argument(robot: Robot, covariance: object) -> ParameterCovariance | None:
     """None, or ``covariance`` checked to be a :class:`ParameterCovariance` of ``robot``'s
-    parameters (its chain's and compliances'): another robot's would answer for the names
-    they share and leave out the rest in silence."""
+    parameters (its chain's and compliances', and its markers' offsets): another robot's
+    would answer for the names they share and leave out the rest in silence."""
     if covariance is None:
         return None
     instance("covariance", covariance, ParameterCovariance,
              "None or a ParameterCovariance (Calibration.parameter_covariance, "
              "read_covariance)")
     checked: ParameterCovariance = covariance  # type: ignore[assignment]  # checked above
-    known = {p.name for p in robot.chain.table.parameters + compliance_table(robot.chain)}
+    marker_ids = () if checked.markers is None else checked.markers.marker_ids
+    known = {p.name for p in ParameterSpace.build(robot.chain, marker_ids).table.parameters
+             + compliance_table(robot.chain)}
     unknown = [name for name in checked.names if name not in known]
     if unknown:
         raise InvalidOption("covariance", covariance, f"the covariance of parameters of the "
@@ -73,6 +81,30 @@ def tool_std_at_use(robot: Robot, values: np.ndarray, covariance: ParameterCovar
     space = ParameterSpace.build(robot.chain, (), gravity)
     full = values if compliance is None else np.concatenate([values, compliance.values])
     return tool_position_std_m(space, full, covariance, joints)
+
+
+def warn_of_uncertain_rows(robot: Robot, values: np.ndarray, covariance: ParameterCovariance,
+                           joints: np.ndarray, compliance: JointCompliance | None,
+                           tool_std_m: np.ndarray, source: str | None, what: str,
+                           lines: tuple[int, ...] | None = None) -> str | None:
+    """The warning of the rows (``what`` on file ``lines``) where the calibration
+    extrapolates: the markers' standard error (marker data, as ``identify`` judges its
+    held-out poses) or else the tool point's (``tool_std_m``) over twice its largest at the
+    identification poses (:func:`warn_of_uncertain_prediction`)."""
+    markers = covariance.markers
+    if markers is None:
+        return warn_of_uncertain_prediction(tool_std_m, covariance.identification_std_max_m,
+                                            "tool point", source, what, lines,
+                                            compliance is not None, covariance.noise_m)
+    gravity = None if compliance is None else compliance.gravity
+    space = ParameterSpace.build(robot.chain, markers.marker_ids, gravity)
+    full = np.concatenate([values, [] if compliance is None else compliance.values,
+                           markers.offsets_m.ravel()])
+    std = marker_position_std_m(space, full, covariance, joints)
+    point = "marker" if len(markers.marker_ids) == 1 else "markers (RMS over them)"
+    return warn_of_uncertain_prediction(std, markers.identification_std_max_m, point, source,
+                                        what, lines, compliance is not None,
+                                        covariance.noise_m)
 
 
 def predicted_position_std(robot: Robot, joints: np.ndarray, values: np.ndarray,

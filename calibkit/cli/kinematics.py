@@ -5,7 +5,11 @@ from __future__ import annotations
 import click
 import numpy as np
 
-from calibkit.api.prediction import recorded_covariance, tool_std_at_use
+from calibkit.api.prediction import (
+    recorded_covariance,
+    tool_std_at_use,
+    warn_of_uncertain_rows,
+)
 from calibkit.cli.command import CalibkitCommand
 from calibkit.cli.compliance_options import payload_options
 from calibkit.cli.frame_warnings import echo_calibration_frame_warnings
@@ -21,7 +25,6 @@ from calibkit.cli.options import (
 )
 from calibkit.dynamics.joint_compliance import warn_of_unmodelled_load
 from calibkit.errors import InputError, NumericalError
-from calibkit.identification.extrapolation import warn_of_uncertain_prediction
 from calibkit.io.atomic import refuse_overwriting_inputs, write_text_atomic
 from calibkit.io.columns import (
     POSE_COLUMNS,
@@ -84,8 +87,8 @@ def fk_command(robot_spec, base, tip, parameters_path, length_unit, ignore_joint
     std = None if covariance is None else tool_std_at_use(robot, values, covariance, q,
                                                           compliance)
     if std is not None:
-        warn_of_uncertain_prediction(std, covariance, joints_path, "joint rows", lines,
-                                     compliance is not None)
+        warn_of_uncertain_rows(robot, values, covariance, q, compliance, std, joints_path,
+                               "joint rows", lines)
     rows = []
     for i, qi in enumerate(q):
         cells = [format_number(v) for v in pose_cells(model.fk(qi), length_unit)]

@@ -77,32 +77,49 @@ def tool_position_std_m(space: ParameterSpace, values: np.ndarray,
     gravity at use if it has them) at ``values`` through ``covariance`` (of the calibrated
     parameters, by name; a recorded parameter the space lacks, a compliance not used, drops
     out: its marginal). Zero where none of the recorded parameters is in the space."""
+    return _position_std_m(space, values, covariance, joints, ())
+
+
+def marker_position_std_m(space: ParameterSpace, values: np.ndarray,
+                          covariance: ParameterCovariance, joints: np.ndarray) -> np.ndarray:
+    """:func:`tool_position_std_m` at the markers of ``space`` (its values the offsets):
+    the RMS over the markers, as :func:`predicted_position_std_m` of marker data."""
+    return _position_std_m(space, values, covariance, joints, space.marker_ids)
+
+
+def _position_std_m(space: ParameterSpace, values: np.ndarray,
+                    covariance: ParameterCovariance, joints: np.ndarray,
+                    marker_ids: tuple[int, ...]) -> np.ndarray:
     joints = np.atleast_2d(np.asarray(joints, dtype=float))
     names = space.table.names
     kept = [k for k, name in enumerate(covariance.names) if name in names]
     if not kept or not len(joints):
         return np.zeros(len(joints))
     columns = np.array([space.table.index(covariance.names[k]) for k in kept])
-    problem = CalibrationProblem(space, geometry_only(joints, MeasurementKind.POSE))
-    return predicted_position_std_m(problem, values, columns,
+    design = geometry_only(joints, MeasurementKind.POSITION, marker_ids) if marker_ids else \
+        geometry_only(joints, MeasurementKind.POSE)
+    return predicted_position_std_m(CalibrationProblem(space, design), values, columns,
                                     covariance.matrix[np.ix_(kept, kept)])
 
 
-def warn_of_uncertain_prediction(std_m: np.ndarray, covariance: ParameterCovariance,
+def warn_of_uncertain_prediction(std_m: np.ndarray, largest: float | None, point: str,
                                  source: str | None, what: str,
                                  lines: tuple[int, ...] | None = None,
-                                 compliance: bool = False) -> str | None:
+                                 compliance: bool = False,
+                                 noise_m: float | None = None) -> str | None:
     """A :class:`~calibkit.errors.CalibkitWarning` (also returned) naming the rows (the
-    ``what`` of a command, on file ``lines`` if given, else 0-based rows) whose tool position
-    standard error ``std_m`` (:func:`tool_position_std_m`) exceeds EXTRAPOLATION_FACTOR times
-    the largest over the identification poses that ``covariance`` records (and MIN_STD_M);
-    None otherwise or when it records none. ``source``: the rows' file (None: none);
-    ``compliance``: compliances are used (their uncertainty grows with the load at use)."""
-    largest = covariance.identification_std_max_m
+    ``what`` of a command, on file ``lines`` if given, else 0-based rows) whose standard
+    error ``std_m`` at the ``point`` ("tool point", "marker", ...) exceeds
+    EXTRAPOLATION_FACTOR times ``largest``, its largest over the identification poses, and
+    MIN_STD_M and the measurement noise ``noise_m`` (if known), as :func:`extrapolation`
+    judges held-out poses; None otherwise or without ``largest``. ``source``: the rows' file (None:
+    none); ``compliance``: compliances are used (their uncertainty grows with the load at
+    use)."""
     std_m = np.asarray(std_m, dtype=float)
     if largest is None or not len(std_m):
         return None
-    rows = np.flatnonzero((std_m > EXTRAPOLATION_FACTOR * largest) & (std_m > MIN_STD_M))
+    rows = np.flatnonzero((std_m > EXTRAPOLATION_FACTOR * largest) & (std_m > MIN_STD_M)
+                          & (std_m > (0.0 if noise_m is None else noise_m)))
     if not len(rows):
         return None
     named = [str(lines[i]) if lines is not None else str(i) for i in rows]
@@ -112,8 +129,8 @@ def warn_of_uncertain_prediction(std_m: np.ndarray, covariance: ParameterCovaria
     spread = _span(tuple(m_to_mm(float(v)) for v in std_m[rows]))
     message = ("" if source is None else f"{source}: ") + (
         f"{len(rows)} of the {len(std_m)} {what} ({where} {shown}) "
-        f"{'has' if len(rows) == 1 else 'have'} a predicted tool position standard error of "
-        f"{spread} mm, over {EXTRAPOLATION_FACTOR:g} times the largest at an identification "
+        f"{'has' if len(rows) == 1 else 'have'} a predicted standard error of {spread} mm "
+        f"at the {point}, over {EXTRAPOLATION_FACTOR:g} times the largest at an identification "
         f"pose ({m_to_mm(largest):.3g} mm): there the calibration extrapolates; identify on "
         f"poses near {'it' if len(rows) == 1 else 'them'}"
         + (", under the payload of use," if compliance else "") + " to use it there")

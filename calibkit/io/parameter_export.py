@@ -128,15 +128,25 @@ def covariance_document(table: ParameterTable, covariance: ParameterCovariance) 
     """parameters.json's ``covariance``: the identified parameters (names of ``table``),
     their standard errors in parameters.csv's ``std_error`` units (um, mrad, urad/Nm, um/N;
     named per parameter), their correlation matrix, and the largest standard error of the
-    calibrated tool point's position over the identification poses (mm)."""
+    calibrated tool point's position over the identification poses (mm); for marker data,
+    ``markers``: their numbers, identified offsets in the tip frame (mm) and the largest RMS
+    standard error of their positions over the identification poses (mm); the measurement
+    noise there (mm, ``noise_m``)."""
     parameters = [table[table.index(name)] for name in covariance.names]
     largest = covariance.identification_std_max_m
+    markers = covariance.markers
     return {"parameters": list(covariance.names),
             "std_error_unit": [p.unit.deviation_unit for p in parameters],
             "std_error": [float(v * p.unit.deviation_scale)
                           for v, p in zip(covariance.std_error, parameters)],
             "correlation": [[float(v) for v in row] for row in covariance.correlation],
-            "identification_tool_std_max_mm": None if largest is None else m_to_mm(largest)}
+            "identification_tool_std_max_mm": None if largest is None else m_to_mm(largest),
+            "identification_noise_mm": None if covariance.noise_m is None
+            else m_to_mm(covariance.noise_m),
+            "markers": None if markers is None else {
+                "ids": list(markers.marker_ids),
+                "offsets_mm": [[m_to_mm(float(v)) for v in row] for row in markers.offsets_m],
+                "identification_std_max_mm": m_to_mm(markers.identification_std_max_m)}}
 
 
 def parameters_json(document: dict) -> str:

@@ -17,7 +17,11 @@ from calibkit.errors import InputError
 from calibkit.io.files import check_input_file
 from calibkit.model.joint_range import JointRange, joint_unit
 from calibkit.model.joints import JointType
-from calibkit.model.parameter_covariance import CORRELATION_TOLERANCE, ParameterCovariance
+from calibkit.model.parameter_covariance import (
+    CORRELATION_TOLERANCE,
+    MarkerPoints,
+    ParameterCovariance,
+)
 from calibkit.model.parameters import Parameter
 from calibkit.units import mm_to_m
 
@@ -35,6 +39,8 @@ class RecordedCovariance:
     correlation: np.ndarray
     identification_tool_std_max_mm: float | None
     source: str
+    markers: MarkerPoints | None = None  # marker data's (SI)
+    noise_mm: float | None = None  # the identification poses' measurement noise
 
     def in_si(self, parameters: Sequence[Parameter]) -> ParameterCovariance:
         """The covariance in SI for a robot whose parameters (chain and compliances) are
@@ -60,7 +66,8 @@ class RecordedCovariance:
             raise InputError(f"'covariance' 'std_error' of {huge[0]} is too large for a "
                              f"variance: {_WHAT}", file=self.source)
         return ParameterCovariance.from_std_and_correlation(
-            self.names, std, self.correlation, None if largest is None else mm_to_m(largest))
+            self.names, std, self.correlation, None if largest is None else mm_to_m(largest),
+            self.markers, None if self.noise_mm is None else mm_to_m(self.noise_mm))
 
 
 @dataclass(frozen=True, eq=False)
@@ -271,8 +278,38 @@ def _covariance(block: object, path: Path) -> RecordedCovariance | None:
     if largest is not None and (largest_mm is None or largest_mm < 0):
         raise refuse(f"'identification_tool_std_max_mm' should be a standard error >= 0 "
                      f"(mm) or null, got {_shown(largest)}")
+    noise = block.get("identification_noise_mm")
+    noise_mm = _finite(noise)
+    if noise is not None and (noise_mm is None or noise_mm < 0):
+        raise refuse(f"'identification_noise_mm' should be a noise >= 0 (mm) or null, got "
+                     f"{_shown(noise)}")
     return RecordedCovariance(tuple(names), tuple(units), np.array(numbers, dtype=float),
-                              correlation, largest_mm, str(path))
+                              correlation, largest_mm, str(path),
+                              _markers(block.get("markers"), refuse), noise_mm)
+
+
+def _markers(block: object, refuse) -> MarkerPoints | None:
+    """The ``covariance``'s ``markers`` (None when absent or null) in SI."""
+    if block is None:
+        return None
+    if not isinstance(block, dict):
+        raise refuse(f"'markers' should be an object, got {_shown(block)}")
+    ids, offsets = block.get("ids"), block.get("offsets_mm")
+    if not isinstance(ids, list) or not ids or not all(
+            isinstance(k, int) and not isinstance(k, bool) and k >= 1 for k in ids) \
+            or len(set(ids)) != len(ids):
+        raise refuse(f"'markers' 'ids' should be distinct marker numbers >= 1, got "
+                     f"{_shown(ids)}")
+    rows = [[_finite(v) for v in row] if isinstance(row, list) else [] for row in offsets] \
+        if isinstance(offsets, list) else []
+    if len(rows) != len(ids) or any(len(row) != 3 or None in row for row in rows):
+        raise refuse(f"'markers' 'offsets_mm' should be {len(ids)} offsets x, y, z (mm), got "
+                     f"{_shown(offsets)}")
+    largest = _finite(block.get("identification_std_max_mm"))
+    if largest is None or largest < 0:
+        raise refuse(f"'markers' 'identification_std_max_mm' should be a standard error >= 0 "
+                     f"(mm), got {_shown(block.get('identification_std_max_mm'))}")
+    return MarkerPoints(tuple(ids), mm_to_m(np.array(rows, dtype=float)), mm_to_m(largest))
 
 
 def _shown(value: object) -> str:

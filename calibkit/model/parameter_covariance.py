@@ -22,16 +22,64 @@ CORRELATION_TOLERANCE = 1e-9
 
 
 @dataclass(frozen=True, eq=False)
+class MarkerPoints:
+    """The markers a calibration measured (``marker_ids``, their identified ``offsets_m``
+    (K, 3) in the tip frame, m) and the largest standard error (m, the RMS over the markers)
+    of their calibrated positions over the identification poses: where marker data were
+    taken, the calibration is judged at the markers, as ``identify`` judges its held-out
+    poses. Anything else is an :class:`~calibkit.errors.InvalidOption` naming ``markers``."""
+
+    marker_ids: tuple[int, ...]
+    offsets_m: np.ndarray
+    identification_std_max_m: float
+
+    def __post_init__(self) -> None:
+        ids = tuple(self.marker_ids) if isinstance(self.marker_ids, Sequence) else ()
+        try:
+            offsets = np.array(self.offsets_m, dtype=float)
+        except (TypeError, ValueError, OverflowError):
+            offsets = np.empty((0, 0))
+        largest = self.identification_std_max_m
+        if not (ids and all(isinstance(k, int) and not isinstance(k, bool) and k >= 1
+                            for k in ids) and len(set(ids)) == len(ids)
+                and offsets.shape == (len(ids), 3) and np.all(np.isfinite(offsets))
+                and _standard_error(largest)):
+            raise InvalidOption("markers", self, "MarkerPoints: distinct marker numbers >= 1, "
+                                "their offsets (K, 3) in m, the largest standard error at the "
+                                "identification poses >= 0 (m)",
+                                shown=f"ids {self.marker_ids!r}, offsets of shape "
+                                      f"{offsets.shape}"[:160])
+        offsets.flags.writeable = False
+        object.__setattr__(self, "marker_ids", ids)
+        object.__setattr__(self, "offsets_m", offsets)
+        object.__setattr__(self, "identification_std_max_m", float(largest))
+
+
+def _standard_error(value: object) -> bool:
+    """Whether ``value`` is a finite number >= 0 (not a bool)."""
+    return bool(isinstance(value, (int, float, np.floating)) and not isinstance(value, bool)
+                and np.isfinite(value) and value >= 0)
+
+
+@dataclass(frozen=True, eq=False)
 class ParameterCovariance:
     """``matrix`` (SI: m, rad, rad/Nm, m/N) the covariance of the estimates of the parameters
     ``names`` (symmetric, positive semi-definite, finite); ``identification_std_max_m`` the
     largest standard error (m) of the calibrated tool point's position over the poses the
-    calibration was identified on (None: not known). Anything else is an
+    calibration was identified on (None: not known); ``markers`` the measured markers of
+    marker data (None otherwise). Anything else is an
     :class:`~calibkit.errors.InvalidOption` naming ``covariance``."""
 
     names: tuple[str, ...]
     matrix: np.ndarray
     identification_std_max_m: float | None = None
+    # marker data: the markers, their offsets and their largest standard error at the
+    # identification poses (the names then include their offsets' marker<k>_x..z)
+    markers: MarkerPoints | None = None
+    # the noise of a measured position at the identification poses (m: the RMS length of
+    # the error their sigmas state, times the square root of the fit's variance factor): a
+    # standard error below it is no extrapolation a measurement could show (None: not known)
+    noise_m: float | None = None
 
     def __post_init__(self) -> None:
         names = tuple(self.names) if isinstance(self.names, Sequence) and not isinstance(
@@ -44,9 +92,9 @@ class ParameterCovariance:
         valid = (names and all(isinstance(n, str) and n for n in names)
                  and len(set(names)) == len(names)
                  and matrix.shape == (len(names), len(names)) and np.all(np.isfinite(matrix))
-                 and (largest is None or (isinstance(largest, (int, float, np.floating))
-                                          and not isinstance(largest, bool)
-                                          and np.isfinite(largest) and largest >= 0)))
+                 and (largest is None or _standard_error(largest))
+                 and (self.noise_m is None or _standard_error(self.noise_m))
+                 and (self.markers is None or isinstance(self.markers, MarkerPoints)))
         if valid:  # compared at unit scale: a sum of two huge entries may overflow
             scale = max(float(np.max(np.abs(matrix))), np.finfo(float).tiny)
             unit = matrix / scale
@@ -66,6 +114,8 @@ class ParameterCovariance:
         object.__setattr__(self, "matrix", matrix)
         if largest is not None:
             object.__setattr__(self, "identification_std_max_m", float(largest))
+        if self.noise_m is not None:
+            object.__setattr__(self, "noise_m", float(self.noise_m))
 
     @property
     def std_error(self) -> np.ndarray:
@@ -85,8 +135,9 @@ class ParameterCovariance:
     @classmethod
     def from_std_and_correlation(cls, names: Sequence[str], std_error: np.ndarray,
                                  correlation: np.ndarray,
-                                 identification_std_max_m: float | None = None
-                                 ) -> ParameterCovariance:
+                                 identification_std_max_m: float | None = None,
+                                 markers: MarkerPoints | None = None,
+                                 noise_m: float | None = None) -> ParameterCovariance:
         """The covariance of standard errors ``std_error`` (SI, >= 0) and a
         ``correlation`` matrix (entries within [-1, 1], 1 on the diagonal)."""
         try:
@@ -105,4 +156,4 @@ class ParameterCovariance:
                                 f"{std.shape} standard errors, a {correlation.shape} matrix")
         with np.errstate(over="ignore"):  # a product too large is not finite: refused there
             matrix = correlation * np.outer(std, std)
-        return cls(tuple(names), matrix, identification_std_max_m)
+        return cls(tuple(names), matrix, identification_std_max_m, markers, noise_m)

@@ -873,3 +873,5 @@ covariance:
     - 0.0018909913447742641
     - 1.0
   identification_tool_std_max_mm: 0.11492735002190894
+  identification_noise_mm: 0.43301270189221935
+  markers: null

@@ -1109,3 +1109,5 @@ covariance:
     - 0.006887294649902139
     - 1.0
   identification_tool_std_max_mm: 0.12823670295088452
+  identification_noise_mm: 0.43301270189221935
+  markers: null
