@@ -54,6 +54,7 @@ _EXPORTS = {
     "read_covariance": "calibkit.api.prediction",
     "predicted_position_std": "calibkit.api.prediction",
     "ParameterCovariance": "calibkit.model.parameter_covariance",
+    "MarkerPoints": "calibkit.model.parameter_covariance",
     # poses
     "candidate_poses": "calibkit.api.poses",
     "select_poses": "calibkit.api.poses",
@@ -87,17 +88,17 @@ _EXPORTS = {
 
 __all__ = ["CalibkitError", "CalibkitWarning", "Calibration", "ComplianceOptions",
            "ComplianceSetup", "Correction", "IdentifyOptions", "InputError", "InvalidOption",
-           "JointCompliance", "JointRange", "JumpLimit", "MeasurementKind", "MeasurementSet",
-           "NoConvergence", "NumericalError", "ParameterCovariance", "ParametricModel",
-           "RankDeficient", "RapidSettings",
-           "Registration", "Robot", "SelectionSettings", "Simulation", "SimulationSettings",
-           "SolverSettings", "UnsafeTargets", "WorkcellConstraint", "calibrate", "candidate_poses",
-           "correct", "design_bounds", "forward_kinematics", "identifiability", "identify",
+           "JointCompliance", "JointRange", "JumpLimit", "MarkerPoints", "MeasurementKind",
+           "MeasurementSet", "NoConvergence", "NumericalError", "ParameterCovariance",
+           "ParametricModel", "RankDeficient", "RapidSettings", "Registration", "Robot",
+           "SelectionSettings", "Simulation", "SimulationSettings", "SolverSettings",
+           "UnsafeTargets", "WorkcellConstraint", "calibrate", "candidate_poses", "correct",
+           "design_bounds", "forward_kinematics", "identifiability", "identify",
            "inverse_kinematics", "load_robot", "predicted_position_std", "rapid_module",
            "read_compliance", "read_covariance", "read_joint_range", "read_measurements",
-           "read_parameters", "read_points",
-           "read_registration", "read_targets", "register", "select_poses", "simulate",
-           "simulate_measurements", "write_measurements", "write_registration", "__version__"]
+           "read_parameters", "read_points", "read_registration", "read_targets", "register",
+           "select_poses", "simulate", "simulate_measurements", "write_measurements",
+           "write_registration", "__version__"]
 
 
 # submodules that scripts reach as attributes (ck.registration.TABLE_6_2_GUIDES_MM), loaded
@@ -157,7 +158,7 @@ if TYPE_CHECKING:  # for type checkers and editors; at run time the names load o
     from calibkit.io.registration_json import read_registration, write_registration
     from calibkit.measurements import MeasurementKind, MeasurementSet
     from calibkit.model.joint_range import JointRange
-    from calibkit.model.parameter_covariance import ParameterCovariance
+    from calibkit.model.parameter_covariance import MarkerPoints, ParameterCovariance
     from calibkit.model.parametric import ParametricModel
     from calibkit.registration import Registration, register
     from calibkit.robots.registry import Robot, load_robot
