@@ -1377,6 +1377,15 @@ MUTANTS = [
     Mutant("the markers' largest standard error not recorded", "calibkit/io/parameter_export.py",
            '"identification_std_max_mm": m_to_mm(markers.identification_std_max_m)}}',
            '"identification_std_max_mm": 1e3}}', (COVARIANCE,)),
+    Mutant("the recorded noise the RMS of a few badly measured poses",
+           "calibkit/api/calibration.py", "float(np.median(noise)))",
+           "float(np.sqrt(np.mean(noise ** 2))))", (COVARIANCE,)),
+    Mutant("recorded marker offsets not matched with their markers",
+           "calibkit/io/parameters_record.py", "        if named != recorded:  # the offsets'",
+           "        if False:  # the offsets'", (COVARIANCE,)),
+    Mutant("implausible marker offsets accepted", "calibkit/model/parameter_covariance.py",
+           "and np.all(np.abs(offsets) <= PLAUSIBLE_LENGTH_M) and",
+           "and", (COVARIANCE,)),
 ]
 
 

@@ -235,6 +235,30 @@ def test_a_standard_error_below_the_noise_is_not_named(irb6600, poses, saved):
         ck.correct(irb6600, calibration.chain_values, targets, seeds=q, covariance=raised)
 
 
+def test_a_few_badly_measured_poses_are_not_the_noise(irb6600, poses):
+    """The recorded noise is the typical identification pose's (the median): 5 of 30 poses
+    stated 40 times as noisy (the fit weights them down) had made the RMS, and so the
+    threshold, 15 times the others', and named no row at use."""
+    identification, far, true = poses
+    data = ck.simulate_measurements(irb6600, identification, true,
+                                    rng=np.random.default_rng(6), **SIGMAS)
+    sigma = np.array(data.sigma_position)
+    sigma[::6] *= 40
+    noisy = dataclasses.replace(data, sigma_position=sigma)
+    calibration = ck.identify(irb6600, noisy, ck.IdentifyOptions(model="complete"),
+                              warn=False)
+    covariance = calibration.parameter_covariance
+    good = np.sqrt(calibration.result.variance_factor * 3) * SIGMAS["sigma_position_m"]
+    assert covariance.noise_m == pytest.approx(good, rel=1e-9)
+    std = calibration.predicted_position_std(far)
+    named = (std > 2 * covariance.identification_std_max_m) & (std > good)
+    assert np.any(named)
+    targets = ck.forward_kinematics(irb6600, far[named], calibration.chain_values)
+    with pytest.warns(ck.CalibkitWarning, match=rf"^{np.sum(named)} of the {np.sum(named)} "):
+        ck.correct(irb6600, calibration.chain_values, targets, seeds=far[named],
+                   covariance=covariance)
+
+
 def test_correct_in_python_gives_each_targets_predicted_std(irb6600, poses, saved):
     """Each correction carries its predicted standard error; a target past twice the
     identification poses' largest warns, on its 0-based row."""
@@ -343,6 +367,20 @@ def test_standard_errors_and_a_correlation_that_are_not_ones_are_refused(argumen
         ck.ParameterCovariance.from_std_and_correlation(*arguments)
 
 
+def test_markers_and_noise_that_are_not_ones_are_named():
+    """MarkerPoints takes numpy integers; offsets past PLAUSIBLE_LENGTH_M or not finite are
+    refused, and a ParameterCovariance names its markers or noise when they are wrong."""
+    markers = ck.MarkerPoints(np.array([1, 2]), np.zeros((2, 3)), np.float64(1e-5))
+    assert markers.marker_ids == (1, 2) and type(markers.marker_ids[0]) is int
+    for offsets in ([[1e3, 0, 0], [0, 0, 0]], [[np.nan, 0, 0], [0, 0, 0]]):
+        with pytest.raises(ck.InvalidOption, match="^`markers` must be MarkerPoints"):
+            ck.MarkerPoints((1, 2), offsets, 1e-5)
+    with pytest.raises(ck.InvalidOption, match="^`markers` must be None or MarkerPoints"):
+        ck.ParameterCovariance(("a",), np.eye(1), markers="x")
+    with pytest.raises(ck.InvalidOption, match="^`noise_m` must be None or"):
+        ck.ParameterCovariance(("a",), np.eye(1), noise_m=-1.0)
+
+
 def test_huge_variances_are_compared_without_overflow():
     """Entries near the largest float are checked at unit scale (their sum overflowed)."""
     matrix = np.full((2, 2), 1e308)
@@ -423,8 +461,10 @@ def test_marker_data_are_judged_at_the_markers_at_use_as_identify_judges_them(
     (lambda m: m["offsets_mm"].pop(), "'markers' 'offsets_mm' should be 3 offsets x, y, z"),
     (lambda m: m.update(identification_std_max_mm="big"),
      "'markers' 'identification_std_max_mm' should be a standard error >= 0"),
-    (lambda m: m.update(ids=[1, 2]), "'covariance' names the parameter 'marker3_x', which "
-                                     "this robot does not have"),
+    (lambda m: m.update(ids=[1, 2]), "'covariance' 'parameters' name the offsets of the "
+                                     "markers [1, 2, 3], but its 'markers' are [1, 2]"),
+    (lambda m: m["offsets_mm"][0].__setitem__(0, 1e300), "'markers' 'offsets_mm' should be 3 "
+                                                          "offsets x, y, z (mm, within 100000 mm)"),
     (lambda m: m.update(ids="1,2,3"), "'markers' 'ids' should be distinct marker numbers"),
 ])
 def test_a_malformed_markers_record_is_named(marker_files, tmp_path, capsys, edit, message):
@@ -442,3 +482,16 @@ def test_a_malformed_markers_record_is_named(marker_files, tmp_path, capsys, edi
     err = capsys.readouterr().err
     assert err.startswith(f"error: {copy / 'parameters.json'}: ") and err.count("\n") == 1
     assert message in err
+
+
+def test_marker_offsets_without_their_markers_block_are_named(marker_files, tmp_path, capsys):
+    copy = tmp_path / "cal"
+    shutil.copytree(marker_files / "cal", copy)
+    document = json.loads((copy / "parameters.json").read_text())
+    document["covariance"]["markers"] = None
+    (copy / "parameters.json").write_text(json.dumps(document))
+    joints = joints_file(tmp_path / "j.csv", [[0, 0, 0, 0, 0, 0]])
+    assert main(["fk", "--parameters", str(copy / "parameters.csv"), "--joints", str(joints),
+                 "--out", str(tmp_path / "out.csv")]) == 2
+    assert "'covariance' 'parameters' name the offsets of the markers [1, 2, 3], but its " \
+           "'markers' are none" in capsys.readouterr().err

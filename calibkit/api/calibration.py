@@ -446,9 +446,11 @@ class Calibration:
             at_markers = marker_position_std_m(space, self.values, covariance, joints)
             markers = MarkerPoints(space.marker_ids, self.marker_offsets_m,
                                    float(np.max(at_markers)))
+        # the typical pose's noise: a few poses measured badly (weighted down in the fit) are
+        # not the noise of the data (their RMS had switched every warning at use off)
         noise = position_noise_m(self.identification_data, self.result.variance_factor)
         return ParameterCovariance(covariance.names, matrix, float(np.max(at_tool)), markers,
-                                   float(np.sqrt(np.mean(noise ** 2))))
+                                   float(np.median(noise)))
 
     @property
     def _base_folded(self) -> bool:

@@ -66,7 +66,8 @@ LIBRARY_ONLY = frozenset({"form", "tolerance", "setup", "payload_mass_known", "i
                           "corrections", "configurations", "target_prefix", "marker_ids",
                           "line_numbers", "rotations", "sigma_axes", "point_is_frame", "warn",
                           "chain", "unidentified", "calibration_loads", "indices",
-                          "comment", "absorbed", "joint_range", "covariance"})
+                          "comment", "absorbed", "joint_range", "covariance",
+                          "noise_m"})
 
 _OPTION = re.compile(r"`([A-Za-z_][A-Za-z0-9_]*)`")
 

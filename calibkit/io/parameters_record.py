@@ -7,6 +7,7 @@ parameters file without it records nothing."""
 from __future__ import annotations
 
 import json
+import re
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -22,8 +23,10 @@ from calibkit.model.parameter_covariance import (
     MarkerPoints,
     ParameterCovariance,
 )
-from calibkit.model.parameters import Parameter
-from calibkit.units import mm_to_m
+from calibkit.model.parameters import PLAUSIBLE_LENGTH_M, Parameter
+from calibkit.units import m_to_mm, mm_to_m
+
+_MARKER_NAME = re.compile(r"marker\d+_[xyz]")
 
 
 @dataclass(frozen=True, eq=False)
@@ -46,6 +49,13 @@ class RecordedCovariance:
         """The covariance in SI for a robot whose parameters (chain and compliances) are
         ``parameters``: an InputError naming the file for a parameter it does not have or
         a unit that is not that parameter's ``std_error`` unit."""
+        named = sorted({int(name[len("marker"):].split("_")[0]) for name in self.names
+                        if _MARKER_NAME.fullmatch(name)})
+        recorded = [] if self.markers is None else sorted(self.markers.marker_ids)
+        if named != recorded:  # the offsets' rows and the markers they are for
+            raise InputError(f"'covariance' 'parameters' name the offsets of the markers "
+                             f"{named or 'none'}, but its 'markers' are {recorded or 'none'}: "
+                             f"{_WHAT}", file=self.source)
         by_name = {p.name: p for p in parameters}
         scales = []
         for name, unit in zip(self.names, self.units):
@@ -302,9 +312,10 @@ def _markers(block: object, refuse) -> MarkerPoints | None:
                      f"{_shown(ids)}")
     rows = [[_finite(v) for v in row] if isinstance(row, list) else [] for row in offsets] \
         if isinstance(offsets, list) else []
-    if len(rows) != len(ids) or any(len(row) != 3 or None in row for row in rows):
-        raise refuse(f"'markers' 'offsets_mm' should be {len(ids)} offsets x, y, z (mm), got "
-                     f"{_shown(offsets)}")
+    if len(rows) != len(ids) or any(len(row) != 3 or None in row for row in rows) or any(
+            v is None or abs(v) > m_to_mm(PLAUSIBLE_LENGTH_M) for row in rows for v in row):
+        raise refuse(f"'markers' 'offsets_mm' should be {len(ids)} offsets x, y, z (mm, within "
+                     f"{m_to_mm(PLAUSIBLE_LENGTH_M):g} mm), got {_shown(offsets)}")
     largest = _finite(block.get("identification_std_max_mm"))
     if largest is None or largest < 0:
         raise refuse(f"'markers' 'identification_std_max_mm' should be a standard error >= 0 "

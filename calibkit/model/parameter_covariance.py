@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from calibkit.errors import InvalidOption
+from calibkit.model.parameters import PLAUSIBLE_LENGTH_M
 
 # a correlation matrix's entries may exceed 1 in magnitude, or miss symmetry, by this much
 # (the rounding of a product of standard errors and their quotient back)
@@ -34,31 +35,32 @@ class MarkerPoints:
     identification_std_max_m: float
 
     def __post_init__(self) -> None:
-        ids = tuple(self.marker_ids) if isinstance(self.marker_ids, Sequence) else ()
+        ids = tuple(self.marker_ids) if isinstance(self.marker_ids, Sequence | np.ndarray) \
+            and not isinstance(self.marker_ids, str) else ()
         try:
             offsets = np.array(self.offsets_m, dtype=float)
         except (TypeError, ValueError, OverflowError):
             offsets = np.empty((0, 0))
         largest = self.identification_std_max_m
-        if not (ids and all(isinstance(k, int) and not isinstance(k, bool) and k >= 1
-                            for k in ids) and len(set(ids)) == len(ids)
+        if not (ids and all(isinstance(k, int | np.integer) and not isinstance(k, bool)
+                            and k >= 1 for k in ids) and len(set(ids)) == len(ids)
                 and offsets.shape == (len(ids), 3) and np.all(np.isfinite(offsets))
-                and _standard_error(largest)):
+                and np.all(np.abs(offsets) <= PLAUSIBLE_LENGTH_M) and _standard_error(largest)):
             raise InvalidOption("markers", self, "MarkerPoints: distinct marker numbers >= 1, "
-                                "their offsets (K, 3) in m, the largest standard error at the "
-                                "identification poses >= 0 (m)",
-                                shown=f"ids {self.marker_ids!r}, offsets of shape "
-                                      f"{offsets.shape}"[:160])
+                                f"their offsets (K, 3) in m (within {PLAUSIBLE_LENGTH_M:g} m), "
+                                "the largest standard error at the identification poses >= 0 "
+                                "(m)", shown=f"ids {self.marker_ids!r}, offsets "
+                                f"{np.array2string(offsets, threshold=9)}"[:160])
         offsets.flags.writeable = False
-        object.__setattr__(self, "marker_ids", ids)
+        object.__setattr__(self, "marker_ids", tuple(int(k) for k in ids))
         object.__setattr__(self, "offsets_m", offsets)
         object.__setattr__(self, "identification_std_max_m", float(largest))
 
 
 def _standard_error(value: object) -> bool:
     """Whether ``value`` is a finite number >= 0 (not a bool)."""
-    return bool(isinstance(value, (int, float, np.floating)) and not isinstance(value, bool)
-                and np.isfinite(value) and value >= 0)
+    return bool(isinstance(value, int | float | np.integer | np.floating)
+                and not isinstance(value, bool) and np.isfinite(value) and value >= 0)
 
 
 @dataclass(frozen=True, eq=False)
@@ -92,9 +94,7 @@ class ParameterCovariance:
         valid = (names and all(isinstance(n, str) and n for n in names)
                  and len(set(names)) == len(names)
                  and matrix.shape == (len(names), len(names)) and np.all(np.isfinite(matrix))
-                 and (largest is None or _standard_error(largest))
-                 and (self.noise_m is None or _standard_error(self.noise_m))
-                 and (self.markers is None or isinstance(self.markers, MarkerPoints)))
+                 and (largest is None or _standard_error(largest)))
         if valid:  # compared at unit scale: a sum of two huge entries may overflow
             scale = max(float(np.max(np.abs(matrix))), np.finfo(float).tiny)
             unit = matrix / scale
@@ -108,6 +108,12 @@ class ParameterCovariance:
                                 "identification poses >= 0 (m) or None",
                                 shown=f"names {self.names!r}, a matrix of shape "
                                       f"{matrix.shape}"[:160])
+        if self.markers is not None and not isinstance(self.markers, MarkerPoints):
+            raise InvalidOption("markers", self.markers, "None or MarkerPoints (the markers "
+                                "of marker data)")
+        if self.noise_m is not None and not _standard_error(self.noise_m):
+            raise InvalidOption("noise_m", self.noise_m, "None or the identification poses' "
+                                "position noise >= 0 (m)")
         matrix = matrix / 2 + matrix.T / 2
         matrix.flags.writeable = False
         object.__setattr__(self, "names", names)

@@ -873,5 +873,5 @@ covariance:
     - 0.007161541419238818
     - 1.0
   identification_tool_std_max_mm: 0.22822762969128815
-  identification_noise_mm: 0.4330127018922194
+  identification_noise_mm: 0.43301270189221935
   markers: null
