@@ -771,6 +771,23 @@ def test_fixing_a_parameter_the_model_does_not_have_is_warned_of(irb6600, measur
     assert press.result.idle_fixed == ()  # tool_x: the offsets model's, where PRESS starts
 
 
+
+def test_fixing_a_compliance_says_what_the_model_lacks(irb6600, measured):
+    """A compliance not among those identified is named as such (it had been "not a
+    parameter of the thesis model"), and one of a model without compliances says that only
+    `compliance` adds it (it had been an unknown parameter)."""
+    from tests.helpers import emitting
+
+    setup = ck.ComplianceSetup.from_mm(150.0, (0.0, 0.0, 200.0))
+    some = emitting(ck.identify, irb6600, measured, ck.IdentifyOptions(
+        fixed=("c1",), compliance=ck.ComplianceOptions("J2,J3", setup)), base_known=True)
+    assert "`fixed` c1: not among the compliances identified (`compliance`)" in \
+        " ".join(some.warnings)
+    with pytest.raises(ck.InputError, match="^`fixed` names the compliance c1, which the "
+                       "model has only when `compliance` asks"):
+        ck.identify(irb6600, measured, ck.IdentifyOptions(fixed=("c1",)), base_known=True)
+
+
 def test_the_report_shows_the_runs_warnings(irb6600, joints):
     """report.html showed only the compliance section's warnings: a blunder that carried the
     validation RMS was in summary.json alone. The run's warnings are listed at the top; the

@@ -59,6 +59,9 @@ def commands(workspace, tmp_path):
                             "20", "--no-report", "--out", tmp_path / "cal"], ["--seed", "7"],
                            ["--restarts", "1"],
                            "warning: --seed has no effect with --restarts 0"),
+        "jobs": (["simulate", "--noise", "N1", "--random-sets", "0", "--no-report",
+                  "--candidates", "60", "--out", tmp_path / "sim"], ["--jobs", "2"], None,
+                 "warning: --jobs has no effect with --random-sets 0 and --no-report"),
         "path-steps": (["candidates", "--count", "5", "--seed", "1", "--out",
                         tmp_path / "p.csv"],  # seed 0's five poses do not chain
                        ["--path-steps", "30"], ["--path"],
@@ -68,7 +71,7 @@ def commands(workspace, tmp_path):
 
 @pytest.mark.parametrize("option", ["rapid-module", "f-scale", "removal-fraction", "host",
                                     "error-scale", "sigma-pos", "sigma-rot", "seed",
-                                    "calibrate seed", "path-steps"])
+                                    "calibrate seed", "path-steps", "jobs"])
 def test_an_option_without_effect_is_named(workspace, tmp_path, capsys, option):
     arguments, given, needs, warning = commands(workspace, tmp_path)[option]
     status, err = run(arguments + given, capsys)

@@ -29,7 +29,7 @@ from calibkit.cli.progress import progress_bar
 from calibkit.cli.types import INTEGER, POSITIVE, integer_range
 from calibkit.errors import InputError
 from calibkit.identification.compliance import ComplianceOptions, gravity_model
-from calibkit.identification.identify import VARIANCE_FACTORS, IdentifyOptions
+from calibkit.identification.identify import VARIANCE_FACTORS, IdentifyOptions, fixed_indices
 from calibkit.identification.initial_guess import on_last_axis
 from calibkit.identification.models import MODELS
 from calibkit.identification.problem import ParameterSpace
@@ -133,8 +133,7 @@ def build_options(space, model, solver, max_iter, ftol, xtol, loss, f_scale, fix
     """IdentifyOptions from the command line's identification options (``assignments``:
     NAME=VALUE in the file units); a name in ``fix`` that ``space`` lacks raises
     UnknownParameter."""
-    for name in fix:
-        space.table.index(name, "fixed")
+    fixed_indices(space, fix)
     if loss == "linear":
         warn_of_options_without_effect(("f_scale",), "with --loss linear (plain least "
                                        "squares; a robust --loss takes it)")

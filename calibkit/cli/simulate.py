@@ -19,6 +19,7 @@ from calibkit.cli.options import (
     measure_options,
     parse_triple,
     robot_options,
+    warn_of_options_without_effect,
     workcell_options,
 )
 from calibkit.cli.progress import progress_bar
@@ -138,6 +139,9 @@ def simulate_command(robot_spec, base, tip, noise, deviations, scale, n_candidat
     inputs = input_files(robot_spec, deviations_file)
     check_output_folder("out", out_dir, SIMULATION_FILES, inputs)
     robot = load_robot(robot_spec, base, tip)
+    if random_sets == 0 and no_report:  # the workers take random sets and figures only
+        warn_of_options_without_effect(("jobs",), "with --random-sets 0 and --no-report "
+                                       "(the workers take the random sets and the figures)")
     compliance = compliance_settings(compliance_text, payload_text, gravity_text, stiffness_text)
     settings = SimulationSettings(
         noise=noise, robot=robot_spec, base=base, tip=tip, deviations=source,

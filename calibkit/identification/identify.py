@@ -4,6 +4,7 @@ and on the design, the solver, covariance, observability and suspected outliers.
 from __future__ import annotations
 
 import dataclasses
+import re
 import time
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
@@ -63,6 +64,7 @@ class VarianceFactor(StrEnum):
 
 
 VARIANCE_FACTORS = tuple(m.value for m in VarianceFactor)
+_COMPLIANCE_NAME = re.compile(r"c\d+")  # c1..cN, the compliance parameters
 
 
 @dataclass(frozen=True)
@@ -311,6 +313,10 @@ class IdentificationResult:
         if not self.idle_fixed:
             return None
         several = len(self.idle_fixed) > 1
+        if all(_COMPLIANCE_NAME.fullmatch(name) for name in self.idle_fixed):
+            return (f"`fixed` {', '.join(self.idle_fixed)}: not among the compliances "
+                    f"identified (`compliance`), so fixing {'them' if several else 'it'} "
+                    "changes nothing (a compliance not identified is 0)")
         what = "parameters" if several else "a parameter"
         return (f"`fixed` {', '.join(self.idle_fixed)}: not {what} of the {self.model} "
                 f"model, so fixing {'them' if several else 'it'} changes nothing (the model "
@@ -461,6 +467,20 @@ def identify(chain: KinematicChain, measurements: MeasurementSet,
         return _identify(chain, measurements, options, initial, gravity, candidates)
 
 
+def fixed_indices(space: ParameterSpace, names: Iterable[str]) -> list[int]:
+    """The indices in ``space`` of the parameters ``names`` (``fixed``); an UnknownParameter
+    naming ``fixed`` for one it lacks, and an InputError saying so for a compliance c<k> of a
+    space without compliances."""
+    indices = []
+    for name in names:
+        if _COMPLIANCE_NAME.fullmatch(name) and name not in space.table.names \
+                and not space.has_compliance:
+            raise InputError(f"`fixed` names the compliance {name}, which the model has only "
+                             "when `compliance` asks for the joints' compliances")
+        indices.append(space.table.index(name, "fixed"))
+    return indices
+
+
 def _identify(chain, measurements, options, initial, gravity,
               given_candidates=None) -> IdentificationResult:
     clock = _PhaseClock()
@@ -479,7 +499,7 @@ def _identify(chain, measurements, options, initial, gravity,
                                 shown=f"{name} = {value:.6g} {parameter.unit.unit} (nominal "
                                       f"{parameter.nominal:.6g})")
         start[space.table.index(name)] = value
-    fixed = {space.table.index(name, "fixed") for name in options.fixed}
+    fixed = set(fixed_indices(space, options.fixed))
     compliance = options.compliance.joint_indices(chain.n_joints)
     model_candidates = candidate_parameters(space, options.model, measurements.kind,
                                             bool(options.identify_base), compliance) \
