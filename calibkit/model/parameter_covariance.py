@@ -1,11 +1,14 @@
 """The covariance of a calibration's identified parameters, named, in the calibrated robot's
-own parameters (the base and tool folds of the fit carried through): what a command that uses
-the calibration (correct, fk) needs to tell how certain the calibrated model is at joints it
-was not identified on (:func:`calibkit.identification.extrapolation.tool_position_std_m`).
+own parameters (the base and tool folds of the fit carried through; for marker data the
+markers' offsets too): what a command that uses the calibration (fk, ik, correct) needs to
+tell how certain the calibrated model is at joints it was not identified on
+(:func:`calibkit.identification.extrapolation.tool_position_std_m`), and whether it
+extrapolates there as ``identify`` judges held-out poses.
 
 parameters.json records it as ``covariance``: the parameters' names, their standard errors in
-parameters.csv's ``std_error`` units (um, mrad, a compliance's unit) and their correlation
-matrix (:meth:`ParameterCovariance.record`)."""
+parameters.csv's ``std_error`` units (um, mrad, a compliance's unit), their correlation
+matrix, the largest standard errors at the identification poses and their noise
+(:func:`calibkit.io.parameter_export.covariance_document`)."""
 
 from __future__ import annotations
 
