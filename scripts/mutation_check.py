@@ -1397,6 +1397,15 @@ MUTANTS = [
     Mutant("--jobs named though the random sets take it", "calibkit/cli/simulate.py",
            "    if random_sets == 0 and no_report:", "    if no_report:",
            (T + "test_options_without_effect.py",)),
+    # the layout of JSON and YAML outputs
+    Mutant("JSON writes a row of plain values a value per line", "calibkit/io/json_files.py",
+           "    if isinstance(value, list | tuple) and any(", "    if isinstance(value, list "
+           "| tuple) and value and not any(", (T + "test_document_layout.py",)),
+    Mutant("JSON inline rows without a space after the comma", "calibkit/io/json_files.py",
+           '"[" + ", ".join(', '"[" + ",".join(', (T + "test_document_layout.py",)),
+    Mutant("YAML writes a row of plain values in block style", "calibkit/io/yaml_text.py",
+           "node.flow_style = not any(", "node.flow_style = any(",
+           (T + "test_document_layout.py",)),
 ]
 
 

@@ -4,11 +4,10 @@ compliance, so the values, their uncertainty and the payload and gravity they ho
 
 from __future__ import annotations
 
-import yaml
-
 from calibkit import __version__
 from calibkit.identification.identify import IdentificationResult
 from calibkit.io.parameter_export import COMPLIANCE_MODEL
+from calibkit.io.yaml_text import yaml_text
 from calibkit.units import m_to_mm
 
 COMPANION_NAME = "calibrated.compliance.yaml"
@@ -60,4 +59,4 @@ def compliance_companion(result: IdentificationResult,
     }
     header = (f"# Joint compliances of {urdf_name} (URDF has no joint compliance); "
               "written by calibkit\n")
-    return header + yaml.safe_dump(document, sort_keys=False)
+    return header + yaml_text(document)

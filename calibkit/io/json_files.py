@@ -28,8 +28,25 @@ def finite_or_null(value: Any) -> Any:
 
 
 def json_text(document: Any) -> str:
-    """Indented strict JSON text with a final newline."""
-    return json.dumps(finite_or_null(document), indent=2, allow_nan=False) + "\n"
+    """Indented strict JSON text with a final newline: objects and lists of lists or objects
+    one entry per line (``json.dumps(indent=2)``'s layout), a list of plain values (numbers,
+    texts, null) on one line, so that a matrix is a row per line."""
+    return _indented(finite_or_null(document), "") + "\n"
+
+
+def _indented(value: Any, margin: str) -> str:
+    """``value`` as JSON, its nested lines indented by ``margin`` plus two spaces."""
+    inner = margin + "  "
+    if isinstance(value, dict) and value:
+        entries = (f"{inner}{json.dumps(str(k))}: {_indented(v, inner)}"
+                   for k, v in value.items())
+        return "{\n" + ",\n".join(entries) + f"\n{margin}}}"
+    if isinstance(value, list | tuple) and any(isinstance(v, dict | list | tuple) and v
+                                               for v in value):
+        return "[\n" + ",\n".join(inner + _indented(v, inner) for v in value) + f"\n{margin}]"
+    if isinstance(value, list | tuple):  # plain values (an empty list or object is plain)
+        return "[" + ", ".join(_indented(v, inner) for v in value) + "]"
+    return json.dumps(value, allow_nan=False)
 
 
 class _NotFinite(ValueError):

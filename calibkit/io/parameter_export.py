@@ -7,10 +7,10 @@ from __future__ import annotations
 
 import numpy as np
 import pinocchio as pin
-import yaml
 
 from calibkit.dynamics.setup import ComplianceSetup
 from calibkit.io.json_files import json_text
+from calibkit.io.yaml_text import yaml_text
 from calibkit.model.chain import JointType, KinematicChain
 from calibkit.model.joint_range import JointRange
 from calibkit.model.parameter_covariance import ParameterCovariance
@@ -155,5 +155,6 @@ def parameters_json(document: dict) -> str:
 
 
 def parameters_yaml(document: dict) -> str:
-    """parameters.yaml: the document as YAML, keys in their order."""
-    return yaml.safe_dump(document, sort_keys=False)
+    """parameters.yaml: the document as YAML, keys in their order, a list of plain values
+    (a matrix's row, a joint's range) on a line (wrapped), as parameters.json has it."""
+    return yaml_text(document)
