@@ -356,3 +356,26 @@ def test_a_warning_raised_twice_is_printed_once(capsys):
         for text in ("the same", "the same", "another"):
             warnings.warn(text, CalibkitWarning, stacklevel=1)
     assert capsys.readouterr().err.splitlines() == ["warning: the same", "warning: another"]
+
+
+def test_ik_of_a_redundant_arm_says_its_rows_are_a_few_of_a_continuum(tmp_path, capsys):
+    """The Panda (7 joints) reaches a pose in a continuum of configurations: without seeds,
+    ik's distinct rows are a few of them, and a warning says so (it had read as every
+    configuration); with seeds, and for a 6-joint arm, no such warning."""
+    for robot, q in (("panda", [0.1, -0.3, 0.2, -1.8, 0.1, 1.6, 0.5]),
+                     ("ur5", [0.1, -1.2, 1.0, -1.4, -1.5, 0.3])):
+        header = ",".join(f"q{k}" for k in range(1, len(q) + 1))
+        joints = write(tmp_path / f"{robot}_q.csv", f"{header}\n{','.join(map(str, q))}\n")
+        assert run(["fk", "--robot", robot, "--joints", joints, "--out",
+                    tmp_path / f"{robot}_p.csv"], capsys)[0] == 0
+        status, err = run(["ik", "--robot", robot, "--poses", tmp_path / f"{robot}_p.csv",
+                           "--out", tmp_path / f"{robot}_ik.csv"], capsys)
+        assert status == 0
+        warned = "in a continuum of configurations, of which the rows are the distinct ones " \
+                 "numerical IK found from its starts, not all" in err
+        assert warned is (robot == "panda"), err
+        assert len(read_rows(tmp_path / f"{robot}_ik.csv")) >= 1
+        status, err = run(["ik", "--robot", robot, "--poses", tmp_path / f"{robot}_p.csv",
+                           "--seed-joints", joints, "--out", tmp_path / f"{robot}_s.csv"],
+                          capsys)
+        assert status == 0 and "continuum" not in err

@@ -335,7 +335,6 @@ def test_a_compliance_left_out_of_the_fit_warns_of_a_load_beyond_the_calibration
     ({"calibration_load_range": [80.0, -30.0]}, "should be a range"),
     ({"calibration_load_range": [1.0]}, "should be a range"),
     ({"calibration_load_range": [0.0, "9"]}, "should be a range"),
-    ({"calibration_load_range": [0.0, float("inf")]}, "should be a range"),
     ({"absorbed_load": True}, "should be a load"),
     (None, "should be a list of joint objects"),  # the joints' list itself malformed
 ])

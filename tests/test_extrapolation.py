@@ -285,8 +285,7 @@ def test_correct_in_python_warns_with_the_calibrations_range(irb6600, narrow_cal
 
 @pytest.mark.parametrize("recorded, shown", [("[1.0, 0.5]", "[1.0, 0.5]"),
                                              ('"wide"', "'wide'"), ("[0.1]", "[0.1]"),
-                                             ("[0, 1" + "0" * 400 + "]",
-                                              "[0, 1" + "0" * 52 + "...")])
+                                             ("[true, 1.0]", "[True, 1.0]")])
 def test_a_malformed_recorded_range_is_named(narrow_calibration, tmp_path, capsys, recorded,
                                              shown):
     import json

@@ -4,6 +4,7 @@ a silent wrong result (issue #16); interrupts are one line too."""
 from __future__ import annotations
 
 import json
+import math
 import os
 import re
 import shutil
@@ -340,7 +341,10 @@ def _registration(rotation, translation=(0.0, 0.0, 0.0)) -> str:
     ("[" * 100_000 + "]" * 100_000, "nested too deeply"),
     (_registration(np.eye(3).tolist(), (0, 0, 0)).replace("[0, 0, 0]", "[1" + "0" * 400 +
                                                            ", 0, 0]"),  # an integer, 1e400
-     "robot_T_tracker.rotation (3x3) and .translation_mm (3 numbers)"),
+     "an integer of 401 digits is too large for a number"),
+    (_registration(np.eye(3).tolist(), (0, 0, 0)).replace("[0, 0, 0]", "[" + "9" * 5000 +
+                                                           ", 0, 0]"),  # Python's limit: 4300
+     "an integer of 5000 digits is too large for a number"),  # a ValueError's traceback
     (_registration(np.eye(3).tolist(), (1e300, 0, 0)),
      "puts the tracker 1e+297 m from the robot along an axis, more than 1000 m"),
     (_registration(np.diag([1.0, 1.0, -1.0]).tolist()), "reflection"),
@@ -380,6 +384,18 @@ def test_bad_selection_files(text, expected, workspace, tmp_path, capsys):
     status, err = run(["view", "--measurements", workspace / "sel.csv", "--selection", path,
                        "--html", tmp_path / "scene.html"], capsys)
     assert status == 2 and one_error_line(err) and expected in err
+    assert not (tmp_path / "scene.html").exists()
+
+
+def test_a_selected_csv_given_as_the_selection_says_which_file_to_give(workspace, tmp_path,
+                                                                       capsys):
+    """calibrate's selected.csv or select's sel.csv had been called "not valid JSON
+    (Expecting value at line 1, column 1)"."""
+    status, err = run(["view", "--measurements", workspace / "sel.csv", "--selection",
+                       workspace / "sel.csv", "--html", tmp_path / "scene.html"], capsys)
+    assert status == 2 and one_error_line(err)
+    assert f"{workspace / 'sel.csv'}: a CSV file, not a selection: give the .json beside " \
+           "select's CSV (sel.csv -> sel.json)" in err
     assert not (tmp_path / "scene.html").exists()
 
 
@@ -1653,7 +1669,9 @@ def test_a_broken_or_stale_parameters_json_is_named_not_ignored(workspace, tmp_p
     """The parameters.json beside a parameters file records the gravity and payload its
     compliances were identified with. Truncated, a folder, another robot's, or with a
     malformed gravity, it was ignored and floor gravity used (a ceiling calibration 19 mm off
-    in fk, exit 0); each is now exit 2 naming it. An output may not replace it (fk, ik,
+    in fk, exit 0); each is now exit 2 naming it, as are a key given twice (the last had
+    won), JSON nested too deeply (a traceback) and an integer too long for Python (called
+    "not UTF-8 text"). An output may not replace it (fk, ik,
     correct and view wrote over it, exit 0). A negative compliance, which no joint has, is
     used as it is, with a warning naming it (it was silent)."""
     compliant = compliant_parameters(workspace, tmp_path, (0.0, 0.5, 0.0, 0.0, 0.0, 0.0))
@@ -1663,7 +1681,18 @@ def test_a_broken_or_stale_parameters_json_is_named_not_ignored(workspace, tmp_p
     joints = workspace / "j.csv"
     for label, write, expected in (
             ("truncated", lambda: record.write_text('{"robot": "irb6600", "compliance": {'),
-             "not JSON"),
+             "not valid JSON (Expecting"),
+            ("nested too deeply", lambda: record.write_text(
+                '{"covariance": ' + "[" * 100_000 + "]" * 100_000 + "}"),
+             "nested too deeply"),  # a RecursionError's traceback
+            ("a key twice", lambda: record.write_text(json.dumps(good)[:-1]
+                                                      + ', "compliance": null}'),
+             "key 'compliance' appears twice"),  # the second had won in silence
+            ("5000 digits", lambda: record.write_text('{"compliance": ' + "9" * 5000 + "}"),
+             "an integer of 5000 digits is too large"),  # had been "not UTF-8 text"
+            ("infinity", lambda: record.write_text(json.dumps(  # json.dumps writes Infinity
+                {**good, "joints": [{"name": "c2", "calibration_load_range": [0.0, math.inf]}]})),
+             "not valid JSON: Infinity is not a JSON number"),
             ("another robot", lambda: record.write_text(json.dumps(
                 {**good, "robot": "ur5", "joints": [{"name": f"shoulder_{k}", "type":
                                                      "revolute"} for k in range(6)]})),

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import re
 import shutil
 
 import numpy as np
@@ -231,8 +232,16 @@ def test_a_standard_error_below_the_noise_is_not_named(irb6600, poses, saved):
     raised = dataclasses.replace(covariance, noise_m=float(std[uncertain].min()) * 1.001)
     q = far[uncertain]
     targets = ck.forward_kinematics(irb6600, q, calibration.chain_values)
-    with pytest.warns(ck.CalibkitWarning, match=rf"^{np.sum(uncertain) - 1} of the "):
+    with pytest.warns(ck.CalibkitWarning, match=rf"^{np.sum(uncertain) - 1} of the ") as got:
         ck.correct(irb6600, calibration.chain_values, targets, seeds=q, covariance=raised)
+    # the noise, above twice the largest, is named as the bar it is
+    message = str(got[0].message)
+    assert f"pose ({covariance.identification_std_max_m * 1e3:.3g} mm) and over the " \
+           f"identification noise ({raised.noise_m * 1e3:.3g} mm): there" in message
+    with pytest.warns(ck.CalibkitWarning) as below:  # the noise below twice: not named
+        ck.correct(irb6600, calibration.chain_values, targets, seeds=q, covariance=covariance)
+    assert "noise" not in str(below[0].message) and covariance.noise_m < 2 * \
+        covariance.identification_std_max_m
 
 
 def test_a_few_badly_measured_poses_are_not_the_noise(irb6600, poses):
@@ -288,7 +297,7 @@ def test_correct_in_python_gives_each_targets_predicted_std(irb6600, poses, save
      "'covariance' gives a2's standard error in 'mm', not in 'um'"),
     (lambda b: b["std_error"].__setitem__(0, -1.0),
      "'std_error' should be 30 standard errors >= 0"),
-    (lambda b: b["correlation"].pop(), "'correlation' should be an 30 x 30 matrix"),
+    (lambda b: b["correlation"].pop(), "'correlation' should be a matrix of 30 x 30 numbers"),
     (lambda b: [b["correlation"][0].__setitem__(1, 0.99), b["correlation"][1].__setitem__(
         0, 0.99), b["correlation"][0].__setitem__(2, 0.99), b["correlation"][2].__setitem__(
         0, 0.99), b["correlation"][1].__setitem__(2, -0.99), b["correlation"][2].__setitem__(
@@ -297,12 +306,16 @@ def test_correct_in_python_gives_each_targets_predicted_std(irb6600, poses, save
      "'correlation' should be a correlation matrix"),
     (lambda b: b.update(parameters="a1"), "'parameters' should be the distinct names"),
     (lambda b: b.update(identification_tool_std_max_mm=-1),
-     "'identification_tool_std_max_mm' should be a standard error >= 0"),
+     "'identification_tool_std_max_mm' should be a standard error (mm, within [0, 100000]) "
+     "or null, got -1"),
     (lambda b: b.update(identification_noise_mm=-0.1),
-     "'identification_noise_mm' should be a noise >= 0 (mm) or null"),
-    # finite, but its square (1e314 rad^2) is not
-    (lambda b: b["std_error"].__setitem__(b["parameters"].index("base_rx"), 1e160),
-     "'covariance' 'std_error' of base_rx is too large for a variance"),
+     "'identification_noise_mm' should be a noise (mm, within [0, 100000]) or null, got -0.1"),
+    (lambda b: b.update(identification_noise_mm=1e308),  # had switched every warning off
+     "'identification_noise_mm' should be a noise (mm, within [0, 100000]) or null"),
+    (lambda b: b.update(identification_tool_std_max_mm=2e5),
+     "'identification_tool_std_max_mm' should be a standard error (mm, within [0, 100000])"),
+    (lambda b: b.pop("correlation"), "'correlation' should be a matrix of 30 x 30 numbers, got "
+                                     "no such key"),  # it had said "got None"
 ])
 def test_a_malformed_recorded_covariance_is_named(saved, tmp_path, capsys, edit, message):
     folder, _ = saved
@@ -322,6 +335,68 @@ def test_a_malformed_recorded_covariance_is_named(saved, tmp_path, capsys, edit,
         assert err.startswith(f"error: {copy / 'parameters.json'}: ") and err.count("\n") == 1
         assert message in err
         assert not (tmp_path / "out.csv").exists()
+
+
+def _drop(block, name):
+    """The covariance block without the parameter ``name``."""
+    k = block["parameters"].index(name)
+    for key in ("parameters", "std_error_unit", "std_error", "correlation"):
+        block[key].pop(k)
+    for row in block["correlation"]:
+        row.pop(k)
+
+
+def _set_csv_std_error(path, name, value):
+    lines = path.read_text().splitlines()
+    header = lines[0].split(",")
+    for i, line in enumerate(lines):
+        cells = line.split(",")
+        if cells[0] == name:
+            cells[header.index("std_error")] = value
+            lines[i] = ",".join(cells)
+    path.write_text("\n".join(lines) + "\n")
+
+
+@pytest.mark.parametrize("edit_record, edit_csv, message", [
+    (lambda b: b["std_error"].__setitem__(0, b["std_error"][0] * 100), None,
+     r"'covariance' gives base_x's standard error as [\d.]+ um, the parameters file as "
+     r"[\d.]+ um: the record of another calibration than parameters.csv beside it, or one "
+     r"edited\?"),
+    (lambda b: b["parameters"].__setitem__(0, "theta0") if "theta0" not in b["parameters"]
+     else pytest.fail("theta0 identified"), None,
+     "'covariance' gives theta0 a standard error, the parameters file none"),
+    (lambda b: _drop(b, "d4"), None,
+     r"'covariance' leaves out d4, which the parameters file flags identified \(I\)"),
+    (None, lambda path: _set_csv_std_error(path, "a2", "17"),
+     "'covariance' gives a2's standard error as"),
+    # the csv edited alike: a standard error larger than any angle (its square, 1e314 rad^2,
+    # had been no number)
+    (lambda b: b["std_error"].__setitem__(b["parameters"].index("base_rx"), 1e160),
+     lambda path: _set_csv_std_error(path, "base_rx", "1e160"),
+     r"'covariance' 'std_error' of base_rx, 1e\+160 mrad, is more than any such parameter "
+     r"can be \(100000 mrad\)"),
+])
+def test_a_record_of_another_calibration_than_the_parameters_beside_it_is_named(
+        saved, tmp_path, capsys, edit_record, edit_csv, message):
+    """The covariance must be that of the parameters.csv beside it: the same identified
+    parameters and standard errors (a record of another calibration, or edited, had
+    predicted in silence: 0.0062 mm for 0.0128)."""
+    folder, _ = saved
+    copy = tmp_path / "cal"
+    shutil.copytree(folder, copy)
+    document = json.loads((copy / "parameters.json").read_text())
+    if edit_record is not None:
+        edit_record(document["covariance"])
+    (copy / "parameters.json").write_text(json.dumps(document))
+    if edit_csv is not None:
+        edit_csv(copy / "parameters.csv")
+    joints = joints_file(tmp_path / "j.csv", [[0, 0, 0, 0, 0, 0]])
+    assert main(["fk", "--parameters", str(copy / "parameters.csv"), "--joints", str(joints),
+                 "--out", str(tmp_path / "out.csv")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"error: {copy / 'parameters.json'}: ") and err.count("\n") == 1
+    assert re.search(message, err), err
+    assert not (tmp_path / "out.csv").exists()
 
 
 def test_a_record_without_covariance_writes_no_column(saved, tmp_path, capsys):
@@ -356,6 +431,43 @@ def test_another_robots_covariance_is_refused(irb6600, saved):
                    covariance=ck.ParameterCovariance(("zz",), np.eye(1)))
 
 
+def test_a_covariance_no_parameter_can_have_is_refused_at_use(irb6600, saved):
+    """In Python, a covariance of standard errors larger than the parameters can be (1e150
+    m had predicted 1e145 m) is refused at use, as is none where one is required; one of
+    compliances used without a compliance warns that their deflection is left out (it had
+    given a standard error of 0 in silence)."""
+    _, calibration = saved
+    q = np.zeros((1, 6))
+    values = calibration.chain_values
+    huge = ck.ParameterCovariance(("a2", "d4"), np.diag([1e300, 1e-10]))
+    with pytest.raises(ck.InvalidOption, match=r"no larger than the parameters can be .* got "
+                                               r"a2's 1e\+150 m"):
+        ck.predicted_position_std(irb6600, q, values, huge)
+    angle = ck.ParameterCovariance(("alpha2",), np.diag([101.0 ** 2]))  # 101 rad
+    with pytest.raises(ck.InvalidOption, match="alpha2's 101 rad"):
+        ck.correct(irb6600, values, ck.forward_kinematics(irb6600, q, values), seeds=q,
+                   covariance=angle)
+    assert ck.predicted_position_std(irb6600, q, values, ck.ParameterCovariance(
+        ("alpha2",), np.diag([99.0 ** 2])))[0] > 0  # within the bound
+    with pytest.raises(ck.InvalidOption, match=r"^`covariance` must be a ParameterCovariance"):
+        ck.predicted_position_std(irb6600, q, values, {})
+    with pytest.raises(ck.InvalidOption, match=r"^`covariance` must be a ParameterCovariance"):
+        ck.predicted_position_std(irb6600, q, values, None)
+    compliances = ck.ParameterCovariance(("a2", "c2"), np.diag([1e-8, 1e-12]))
+    with pytest.warns(ck.CalibkitWarning, match=r"holds the compliances c2, but no "
+                                                r"`compliance` is given"):
+        ck.predicted_position_std(irb6600, q, values, compliances)
+
+
+def test_complex_numbers_are_refused_not_cut_to_their_real_parts():
+    with pytest.raises(ck.InvalidOption, match="a matrix of complex numbers"):
+        ck.ParameterCovariance(("alpha1",), np.array([[1e-6 + 1e-6j]]))
+    with pytest.raises(ck.InvalidOption, match="offsets of complex numbers"):
+        ck.MarkerPoints((1,), [[0.01j, 0.0, 0.0]], 1e-5)
+    with pytest.raises(ck.InvalidOption, match="covariance"):
+        ck.ParameterCovariance.from_std_and_correlation(("a1",), [1e-6j], [[1.0]])
+
+
 @pytest.mark.parametrize("arguments", [
     ("ab", [1.0, 1.0], np.eye(2)),           # a text is not the names
     (("a", "b"), "xy", np.eye(2)),           # nor the standard errors
@@ -379,6 +491,14 @@ def test_markers_and_noise_that_are_not_ones_are_named():
         ck.ParameterCovariance(("a",), np.eye(1), markers="x")
     with pytest.raises(ck.InvalidOption, match="^`noise_m` must be None or"):
         ck.ParameterCovariance(("a",), np.eye(1), noise_m=-1.0)
+    # a length no robot's position has: it turned every warning at use off
+    with pytest.raises(ck.InvalidOption, match=r"^`noise_m` .*within \[0, 100\]"):
+        ck.ParameterCovariance(("a",), np.eye(1), noise_m=101.0)
+    with pytest.raises(ck.InvalidOption, match=r"^`covariance` .*within \[0, 100\]"):
+        ck.ParameterCovariance(("a",), np.eye(1), identification_std_max_m=101.0)
+    with pytest.raises(ck.InvalidOption, match=r"^`markers` .*within \[0, 100\]"):
+        ck.MarkerPoints((1,), np.zeros((1, 3)), 101.0)
+    assert ck.ParameterCovariance(("a",), np.eye(1), 100.0, noise_m=100.0).noise_m == 100.0
 
 
 def test_huge_variances_are_compared_without_overflow():
@@ -460,9 +580,14 @@ def test_marker_data_are_judged_at_the_markers_at_use_as_identify_judges_them(
     (lambda m: m.update(ids=[1, 1, 2]), "'markers' 'ids' should be distinct marker numbers"),
     (lambda m: m["offsets_mm"].pop(), "'markers' 'offsets_mm' should be 3 offsets x, y, z"),
     (lambda m: m.update(identification_std_max_mm="big"),
-     "'markers' 'identification_std_max_mm' should be a standard error >= 0"),
+     "'markers' 'identification_std_max_mm' should be a standard error (mm, within [0, "
+     "100000]), got 'big'"),
+    (lambda m: m.pop("identification_std_max_mm"),
+     "'markers' 'identification_std_max_mm' should be a standard error (mm, within [0, "
+     "100000]), got no such key"),
     (lambda m: m.update(ids=[1, 2]), "'covariance' 'parameters' name the offsets of the "
-                                     "markers [1, 2, 3], but its 'markers' are [1, 2]"),
+                                     "markers 1, 2, 3, but its 'markers' block holds the "
+                                     "markers 1, 2"),
     (lambda m: m["offsets_mm"][0].__setitem__(0, 1e300), "'markers' 'offsets_mm' should be 3 "
                                                           "offsets x, y, z (mm, within 100000 mm)"),
     (lambda m: m.update(ids="1,2,3"), "'markers' 'ids' should be distinct marker numbers"),
@@ -484,6 +609,29 @@ def test_a_malformed_markers_record_is_named(marker_files, tmp_path, capsys, edi
     assert message in err
 
 
+@pytest.mark.parametrize("edit, message", [
+    (lambda m: m["offsets_mm"][0].__setitem__(0, m["offsets_mm"][0][0] + 2000.0),
+     r"'markers' put marker 1 at \([-\d.e+]+, [-\d.e+]+, [-\d.e+]+\) mm, the parameters "
+     r"file at \("),
+    (lambda m: m.update(ids=m["ids"][::-1]), r"'markers' put marker 3 at"),  # reordered
+])
+def test_marker_offsets_other_than_the_parameters_beside_them_are_named(
+        marker_files, tmp_path, capsys, edit, message):
+    """The recorded markers' offsets are those of parameters.csv (shifted 2 m, or their
+    numbers reordered, they had been used in silence)."""
+    copy = tmp_path / "cal"
+    shutil.copytree(marker_files / "cal", copy)
+    document = json.loads((copy / "parameters.json").read_text())
+    edit(document["covariance"]["markers"])
+    (copy / "parameters.json").write_text(json.dumps(document))
+    joints = joints_file(tmp_path / "j.csv", [[0, 0, 0, 0, 0, 0]])
+    assert main(["fk", "--parameters", str(copy / "parameters.csv"), "--joints", str(joints),
+                 "--out", str(tmp_path / "out.csv")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"error: {copy / 'parameters.json'}: ") and err.count("\n") == 1
+    assert re.search(message, err), err
+
+
 def test_marker_offsets_without_their_markers_block_are_named(marker_files, tmp_path, capsys):
     copy = tmp_path / "cal"
     shutil.copytree(marker_files / "cal", copy)
@@ -493,5 +641,5 @@ def test_marker_offsets_without_their_markers_block_are_named(marker_files, tmp_
     joints = joints_file(tmp_path / "j.csv", [[0, 0, 0, 0, 0, 0]])
     assert main(["fk", "--parameters", str(copy / "parameters.csv"), "--joints", str(joints),
                  "--out", str(tmp_path / "out.csv")]) == 2
-    assert "'covariance' 'parameters' name the offsets of the markers [1, 2, 3], but its " \
-           "'markers' are none" in capsys.readouterr().err
+    assert "'covariance' 'parameters' name the offsets of the markers 1, 2, 3, but its " \
+           "'markers' block holds no markers" in capsys.readouterr().err

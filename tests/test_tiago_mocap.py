@@ -65,6 +65,9 @@ def test_four_markers(tmp_path):
     (lambda h: h.replace(",y2,", ",yy2,"), "marker 2 has x2 but no y2"),
     (lambda h: h.replace("arm_7_joint", "head_1_joint"),
      "'head_1_joint' is a joint of the URDF that is not on the chain"),
+    (lambda h: h.replace("arm_7_joint", "head_1_joint"),
+     "a --tip short of the tool? If it moves no link of the chain (a gripper's), rename the "
+     "column (as 'head_1_joint_value') to keep it as data"),
 ])
 def test_bad_input(tmp_path, capsys, edit, message):
     lines = Path(TRAIN).read_text().splitlines()

@@ -4,6 +4,8 @@ parameters file) carried to the tool point (SI)."""
 
 from __future__ import annotations
 
+import re
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -17,7 +19,7 @@ from calibkit.api.argument_checks import (
 )
 from calibkit.arguments import file_path, instance
 from calibkit.dynamics.joint_compliance import JointCompliance
-from calibkit.errors import InvalidOption
+from calibkit.errors import CalibkitWarning, InvalidOption
 from calibkit.identification.extrapolation import (
     marker_position_std_m,
     tool_position_std_m,
@@ -28,6 +30,8 @@ from calibkit.io.files import check_input_file
 from calibkit.io.parameters_record import RecordedCovariance, read_record
 from calibkit.model.parameter_covariance import ParameterCovariance
 from calibkit.robots.registry import Robot
+
+_COMPLIANCE_NAME = re.compile(r"c\d+")  # c1..cN
 
 
 def read_covariance(path: str | Path, robot: Robot) -> ParameterCovariance | None:
@@ -52,18 +56,20 @@ def recorded_covariance(recorded: RecordedCovariance | None,
                           + compliance_table(robot.chain))
 
 
-def covariance_argument(robot: Robot, covariance: object) -> ParameterCovariance | None:
-    """None, or ``covariance`` checked to be a :class:`ParameterCovariance` of ``robot``'s
-    parameters (its chain's and compliances', and its markers' offsets): another robot's
-    would answer for the names they share and leave out the rest in silence."""
-    if covariance is None:
+def covariance_argument(robot: Robot, covariance: object,
+                        required: bool = False) -> ParameterCovariance | None:
+    """None (unless ``required``), or ``covariance`` checked to be a
+    :class:`ParameterCovariance` of ``robot``'s parameters (its chain's and compliances', and
+    its markers' offsets), each standard error within what the parameter can be: another
+    robot's would answer for the names they share and leave out the rest in silence."""
+    if covariance is None and not required:
         return None
     instance("covariance", covariance, ParameterCovariance,
-             "None or a ParameterCovariance (Calibration.parameter_covariance, "
-             "read_covariance)")
+             ("a" if required else "None or a") + " ParameterCovariance "
+             "(Calibration.parameter_covariance, read_covariance)")
     checked: ParameterCovariance = covariance  # type: ignore[assignment]  # checked above
     marker_ids = () if checked.markers is None else checked.markers.marker_ids
-    known = {p.name for p in ParameterSpace.build(robot.chain, marker_ids).table.parameters
+    known = {p.name: p for p in ParameterSpace.build(robot.chain, marker_ids).table.parameters
              + compliance_table(robot.chain)}
     unknown = [name for name in checked.names if name not in known]
     if unknown:
@@ -71,12 +77,34 @@ def covariance_argument(robot: Robot, covariance: object) -> ParameterCovariance
                             f"robot {robot.name} (chain and compliances)",
                             shown=f"one naming {', '.join(unknown[:5])}"
                                   + (", ..." if len(unknown) > 5 else ""))
+    for name, std in zip(checked.names, checked.std_error):
+        parameter = known[name]
+        if not parameter.plausible(float(std)):
+            raise InvalidOption("covariance", covariance, "standard errors no larger than "
+                                "the parameters can be (SI)", shown=f"{name}'s {std:.3g} "
+                                f"{parameter.unit.unit}")
     return checked
+
+
+def _warn_of_unused_compliances(covariance: ParameterCovariance,
+                                compliance: JointCompliance | None) -> None:
+    """A warning when ``covariance`` holds compliances but none is used at the joints (no
+    ``compliance``): the deflection the calibration identified, and its uncertainty, are
+    then left out."""
+    if compliance is not None:
+        return
+    compliances = [n for n in covariance.names if _COMPLIANCE_NAME.fullmatch(n)]
+    if compliances:
+        warnings.warn(f"the covariance holds the compliances {', '.join(compliances)}, but no "
+                      "`compliance` is given: the predicted standard error leaves their "
+                      "deflection out (give the calibration's joint_compliance())",
+                      CalibkitWarning, stacklevel=4)
 
 
 def tool_std_at_use(robot: Robot, values: np.ndarray, covariance: ParameterCovariance,
                     joints: np.ndarray, compliance: JointCompliance | None) -> np.ndarray:
     """:func:`predicted_position_std` of checked arguments (values: the chain's)."""
+    _warn_of_unused_compliances(covariance, compliance)
     gravity = None if compliance is None else compliance.gravity
     space = ParameterSpace.build(robot.chain, (), gravity)
     full = values if compliance is None else np.concatenate([values, compliance.values])
@@ -123,9 +151,7 @@ def predicted_position_std(robot: Robot, joints: np.ndarray, values: np.ndarray,
     if checked is None:
         raise InvalidOption("values", values, "the calibrated chain parameter values (m, rad; "
                             "e.g. Calibration.chain_values)")
-    checked_covariance = covariance_argument(robot, covariance)
-    if checked_covariance is None:
-        raise InvalidOption("covariance", covariance, "a ParameterCovariance "
-                            "(Calibration.parameter_covariance, read_covariance)")
+    checked_covariance = covariance_argument(robot, covariance, required=True)
+    assert checked_covariance is not None  # required
     return tool_std_at_use(robot, checked, checked_covariance, rows,
                            compliance_at_use(robot, compliance))

@@ -12,6 +12,7 @@ from calibkit.api.prediction import (
 )
 from calibkit.cli.command import CalibkitCommand
 from calibkit.cli.compliance_options import payload_options
+from calibkit.cli.errors import echo_warning
 from calibkit.cli.frame_warnings import echo_calibration_frame_warnings
 from calibkit.cli.options import (
     PREDICTED_STD_COLUMN,
@@ -45,6 +46,8 @@ from calibkit.units import m_to_mm
 
 # fk's output keeps an input column named as a pose column under this prefix
 INPUT_PREFIX = "input_"
+# an arm of more joints than a pose has degrees of freedom is redundant
+REDUNDANT_AFTER_JOINTS = 6
 
 
 @click.command("fk", cls=CalibkitCommand)
@@ -118,7 +121,9 @@ def ik_command(robot_spec, base, tip, parameters_path, length_unit, ignore_joint
     Robots with a closed form (irb6600) get every branch; the others get the distinct
     configurations that numerical IK finds (branch -1) from the nominal arm's analytic
     solutions (UR arms, spherical wrists) and from 24 starts, a search that for other arms
-    can miss some: give --seed-joints for a chosen one."""
+    can miss some: give --seed-joints for a chosen one. A redundant arm (7 joints, such as
+    the Panda) reaches a pose in a continuum of configurations: a warning says the rows are
+    a few of them."""
     inputs = input_files(robot_spec, poses_path, seed_path, parameters=parameters_path)
     refuse_overwriting_inputs({"out": out_path}, inputs)
     robot, values = load_robot_and_values(robot_spec, base, tip, parameters_path)
@@ -150,6 +155,11 @@ def ik_command(robot_spec, base, tip, parameters_path, length_unit, ignore_joint
         for branch, q in solutions:
             rows.append([str(i), str(branch)]
                         + [format_number(v) for v in joint_cells(q, robot.chain, length_unit)])
+    if seeds is None and robot.chain.n_joints > REDUNDANT_AFTER_JOINTS:
+        echo_warning(f"robot '{robot.name}' has {robot.chain.n_joints} joints: it reaches a pose "
+                     "in a continuum of configurations, of which the rows are the distinct "
+                     "ones numerical IK found from its starts, not all; give --seed-joints for "
+                     "the one nearest a configuration you choose")
     warn_of_unmodelled_load(compliance, np.array(solved))
     warn_of_extrapolation(record.joint_range, np.array(solved), robot.chain.joint_names,
                           robot.chain.joint_types, poses_path, "targets", tuple(solved_lines),

@@ -5,6 +5,7 @@ from __future__ import annotations
 import re
 import signal
 from collections import Counter
+from pathlib import Path
 
 import click
 import numpy as np
@@ -175,6 +176,10 @@ def _with_flags(text: str) -> str:
 def _selection_rows(path: str, n: int) -> tuple[int, ...]:
     """The 0-based rows of a selection JSON (``rows``; ``selection.rows`` of a calibrate
     summary, ``selected_rows`` of a simulate summary)."""
+    if Path(path).suffix.lower() == ".csv":  # calibrate's selected.csv, select's sel.csv
+        raise InputError("a CSV file, not a selection: give the .json beside select's CSV "
+                         "(sel.csv -> sel.json) or the summary.json of calibrate or simulate",
+                         file=path)
     document = read_json(path)
     rows = None
     if isinstance(document, dict):

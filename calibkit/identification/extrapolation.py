@@ -131,7 +131,11 @@ def warn_of_uncertain_prediction(std_m: np.ndarray, largest: float | None, point
         f"{len(rows)} of the {len(std_m)} {what} ({where} {shown}) "
         f"{'has' if len(rows) == 1 else 'have'} a predicted standard error of {spread} mm "
         f"at the {point}, over {EXTRAPOLATION_FACTOR:g} times the largest at an identification "
-        f"pose ({m_to_mm(largest):.3g} mm): there the calibration extrapolates; identify on "
+        f"pose ({m_to_mm(largest):.3g} mm)"
+        # the noise, where it is the higher bar, also decides which rows are named
+        + (f" and over the identification noise ({m_to_mm(noise_m):.3g} mm)"
+           if noise_m is not None and noise_m > EXTRAPOLATION_FACTOR * largest else "")
+        + ": there the calibration extrapolates; identify on "
         f"poses near {'it' if len(rows) == 1 else 'them'}"
         + (", under the payload of use," if compliance else "") + " to use it there")
     warnings.warn(message, CalibkitWarning, stacklevel=3)

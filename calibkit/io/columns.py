@@ -40,7 +40,9 @@ def joint_columns(table: CsvTable, chain: KinematicChain) -> list[str]:
     if off_chain:
         raise InputError(f"column '{off_chain[0]}' is a joint of the URDF that is not on the "
                          f"chain {chain.base_name} -> {chain.tip_name} (its joints: "
-                         f"{', '.join(chain.joint_names)})", file=table.source)
+                         f"{', '.join(chain.joint_names)}): a --tip short of the tool? If it "
+                         f"moves no link of the chain (a gripper's), rename the column (as "
+                         f"'{off_chain[0]}_value') to keep it as data", file=table.source)
     named_too = [c for c in chain.joint_names if table.has(c) and c not in numbered]
     if all(table.has(c) for c in numbered) and named_too:
         raise InputError(f"both q1..q{n} and joint name column(s) {', '.join(named_too)}: "

@@ -64,6 +64,18 @@ def _finite_float(text: str) -> float:
     return value
 
 
+# an integer of more digits lies beyond a float's range (1.8e308), as 1e400 does (and
+# Python's own limit, 4300 digits, raised a ValueError json does not name)
+MAX_INTEGER_DIGITS = 308
+
+
+def _bounded_int(text: str) -> int:
+    digits = len(text.lstrip("-"))
+    if digits > MAX_INTEGER_DIGITS:
+        raise _NotFinite(f"an integer of {digits} digits is too large for a number")
+    return int(text)
+
+
 class _RepeatedKey(ValueError):
     pass
 
@@ -89,17 +101,23 @@ def read_json(path: str | Path) -> Any:
         raise InputError(f"cannot be read ({exc.strerror or exc})", file=str(path)) from None
     except UnicodeDecodeError:
         raise InputError("not a text file (expected JSON in UTF-8)", file=str(path)) from None
+    return parse_json(text, str(path))
+
+
+def parse_json(text: str, source: str) -> Any:
+    """The document of a strict JSON ``text`` (read from the file ``source``): an InputError
+    naming it for anything that is not strict JSON with finite numbers and distinct keys."""
     try:
         return json.loads(text, parse_constant=_reject_constant, parse_float=_finite_float,
-                          object_pairs_hook=_unique_keys)
+                          parse_int=_bounded_int, object_pairs_hook=_unique_keys)
     except _NotFinite as exc:
-        raise InputError(f"not valid JSON: {exc}", file=str(path)) from None
+        raise InputError(f"not valid JSON: {exc}", file=source) from None
     except _RepeatedKey as exc:
         raise InputError(f"key '{exc}' appears twice in one object (which one holds?)",
-                         file=str(path)) from None
+                         file=source) from None
     except json.JSONDecodeError as exc:
         raise InputError(f"not valid JSON ({exc.msg} at line {exc.lineno}, column "
-                         f"{exc.colno})", file=str(path)) from None
+                         f"{exc.colno})", file=source) from None
     except RecursionError:
         raise InputError("not a JSON document calibkit reads (nested too deeply)",
-                         file=str(path)) from None
+                         file=source) from None

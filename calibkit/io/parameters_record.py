@@ -6,7 +6,6 @@ parameters file without it records nothing."""
 
 from __future__ import annotations
 
-import json
 import re
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -16,6 +15,9 @@ import numpy as np
 
 from calibkit.errors import InputError
 from calibkit.io.files import check_input_file
+from calibkit.io.json_files import parse_json
+from calibkit.io.numbers import parse_number
+from calibkit.io.parameters_csv import parameters_table
 from calibkit.model.joint_range import JointRange, joint_unit
 from calibkit.model.joints import JointType
 from calibkit.model.parameter_covariance import (
@@ -53,12 +55,12 @@ class RecordedCovariance:
                         if _MARKER_NAME.fullmatch(name)})
         recorded = [] if self.markers is None else sorted(self.markers.marker_ids)
         if named != recorded:  # the offsets' rows and the markers they are for
-            raise InputError(f"'covariance' 'parameters' name the offsets of the markers "
-                             f"{named or 'none'}, but its 'markers' are {recorded or 'none'}: "
-                             f"{_WHAT}", file=self.source)
+            raise InputError(f"'covariance' 'parameters' name the offsets of "
+                             f"{_marker_list(named)}, but its 'markers' block holds "
+                             f"{_marker_list(recorded)}: {_WHAT}", file=self.source)
         by_name = {p.name: p for p in parameters}
         scales = []
-        for name, unit in zip(self.names, self.units):
+        for name, unit, recorded_std in zip(self.names, self.units, self.std_error):
             parameter = by_name.get(name)
             if parameter is None:
                 raise InputError(f"'covariance' names the parameter '{name}', which this robot "
@@ -67,14 +69,14 @@ class RecordedCovariance:
                 raise InputError(f"'covariance' gives {name}'s standard error in '{unit}', not "
                                  f"in '{parameter.unit.deviation_unit}': {_WHAT}",
                                  file=self.source)
+            if not parameter.plausible(recorded_std / parameter.unit.deviation_scale):
+                limit = parameter.unit.plausible_limit * parameter.unit.deviation_scale
+                raise InputError(f"'covariance' 'std_error' of {name}, {recorded_std:g} {unit}, "
+                                 f"is more than any such parameter can be ({limit:g} {unit}): "
+                                 f"{_WHAT}", file=self.source)  # a hand edit
             scales.append(parameter.unit.deviation_scale)
         largest = self.identification_tool_std_max_mm
         std = self.std_error / np.array(scales)
-        with np.errstate(over="ignore"):
-            huge = [name for name, v in zip(self.names, std) if not np.isfinite(v * v)]
-        if huge:  # a hand edit: its variance is no number
-            raise InputError(f"'covariance' 'std_error' of {huge[0]} is too large for a "
-                             f"variance: {_WHAT}", file=self.source)
         return ParameterCovariance.from_std_and_correlation(
             self.names, std, self.correlation, None if largest is None else mm_to_m(largest),
             self.markers, None if self.noise_mm is None else mm_to_m(self.noise_mm))
@@ -138,15 +140,16 @@ def read_record(parameters_path: str | Path | None,
         return CalibrationRecord()
     check_input_file(path, "a JSON file")  # a FIFO's read would wait for a writer
     try:
-        document = json.loads(path.read_text(encoding="utf-8"))
+        text = path.read_bytes().decode("utf-8")
     except OSError as exc:
         raise InputError(f"cannot read it ({exc.strerror or exc}): {_WHAT}",
                          file=str(path)) from None
-    except json.JSONDecodeError as exc:
-        raise InputError(f"not JSON ({exc.msg}): {_WHAT}", file=str(path),
-                         row=exc.lineno) from None
-    except ValueError:  # not UTF-8
+    except UnicodeDecodeError:
         raise InputError(f"not UTF-8 text: {_WHAT}", file=str(path)) from None
+    try:  # strict: finite numbers, distinct keys (a second "covariance" had won in silence)
+        document = parse_json(text, str(path))
+    except InputError as exc:
+        raise InputError(f"{exc.detail}: {_WHAT}", file=str(path)) from None
     if not isinstance(document, dict):
         raise InputError(f"a JSON object expected: {_WHAT}", file=str(path))
     recorded = _recorded_joints(document.get("joints"))
@@ -163,6 +166,8 @@ def read_record(parameters_path: str | Path | None,
         raise InputError(f"'tip_orientation_std_mrad' should be a standard error >= 0 (mrad) "
                          f"or null, got {tip!r}: {_WHAT}", file=str(path))
     covariance = _covariance(document.get("covariance"), path)
+    if covariance is not None:
+        _check_against_parameters(covariance, parameters_path)
     compliance = document.get("compliance")
     if compliance is None:
         return CalibrationRecord(base_identified=base, tip_orientation_std_rad=tip_std,
@@ -260,22 +265,23 @@ def _covariance(block: object, path: Path) -> RecordedCovariance | None:
     if not isinstance(names, list) or not names or not all(
             isinstance(n, str) and n for n in names) or len(set(names)) != len(names):
         raise refuse(f"'parameters' should be the distinct names of the identified "
-                     f"parameters, got {_shown(names)}")
+                     f"parameters, got {_given(block, 'parameters')}")
     n = len(names)
     if not isinstance(units, list) or len(units) != n or not all(
             isinstance(u, str) for u in units):
         raise refuse(f"'std_error_unit' should be {n} units, one per parameter, got "
-                     f"{_shown(units)}")
+                     f"{_given(block, 'std_error_unit')}")
     std = block.get("std_error")
     numbers = [_finite(v) for v in std] if isinstance(std, list) else []
     if len(numbers) != n or any(v is None or v < 0 for v in numbers):
-        raise refuse(f"'std_error' should be {n} standard errors >= 0, got {_shown(std)}")
+        raise refuse(f"'std_error' should be {n} standard errors >= 0, got "
+                     f"{_given(block, 'std_error')}")
     rows = block.get("correlation")
     matrix = [[_finite(v) for v in row] if isinstance(row, list) else [] for row in rows] \
         if isinstance(rows, list) else []
     if len(matrix) != n or any(len(row) != n or None in row for row in matrix):
-        raise refuse(f"'correlation' should be an {n} x {n} matrix of numbers, got "
-                     f"{_shown(rows)}")
+        raise refuse(f"'correlation' should be a matrix of {n} x {n} numbers, got "
+                     f"{_given(block, 'correlation')}")
     correlation = np.array(matrix, dtype=float)
     if np.any(np.abs(correlation) > 1 + CORRELATION_TOLERANCE) or np.any(
             np.abs(np.diag(correlation) - 1) > CORRELATION_TOLERANCE) or np.any(
@@ -285,17 +291,78 @@ def _covariance(block: object, path: Path) -> RecordedCovariance | None:
                      "[-1, 1], 1 on its diagonal, positive semi-definite)")
     largest = block.get("identification_tool_std_max_mm")
     largest_mm = _finite(largest)
-    if largest is not None and (largest_mm is None or largest_mm < 0):
-        raise refuse(f"'identification_tool_std_max_mm' should be a standard error >= 0 "
-                     f"(mm) or null, got {_shown(largest)}")
+    if largest is not None and not _length_std(largest_mm):
+        raise refuse(f"'identification_tool_std_max_mm' should be a standard error (mm, "
+                     f"within [0, {_LARGEST_MM:g}]) or null, got {_shown(largest)}")
     noise = block.get("identification_noise_mm")
     noise_mm = _finite(noise)
-    if noise is not None and (noise_mm is None or noise_mm < 0):
-        raise refuse(f"'identification_noise_mm' should be a noise >= 0 (mm) or null, got "
-                     f"{_shown(noise)}")
+    if noise is not None and not _length_std(noise_mm):
+        raise refuse(f"'identification_noise_mm' should be a noise (mm, within [0, "
+                     f"{_LARGEST_MM:g}]) or null, got {_shown(noise)}")
     return RecordedCovariance(tuple(names), tuple(units), np.array(numbers, dtype=float),
                               correlation, largest_mm, str(path),
                               _markers(block.get("markers"), refuse), noise_mm)
+
+
+# a recorded standard error or marker offset and parameters.csv's may differ by this
+# fraction (a re-saved file's 15 significant digits), beyond which they are of two fits
+BESIDE_RELATIVE_TOLERANCE = 1e-6
+
+
+def _check_against_parameters(recorded: RecordedCovariance, parameters_path: str | Path) -> None:
+    """An InputError naming the record unless its covariance is of the calibration of the
+    parameters.csv beside it: the same identified parameters (flagged I there), their
+    standard errors (its diagonal) and, for marker data, the markers' offsets (a stale or
+    edited pair had predicted in silence, 0.0062 mm for 0.0128)."""
+    table = parameters_table(parameters_path)
+    source = recorded.source
+
+    def refuse(what: str) -> InputError:
+        return InputError(f"'covariance' {what}: the record of another calibration than "
+                          f"{Path(parameters_path).name} beside it, or one edited? {_WHAT}",
+                          file=source)
+
+    if not (table.has("name") and table.has("std_error")):
+        raise refuse("holds standard errors, but the parameters file has no std_error column")
+    names = table.column_text("name")
+    std_texts = table.column_text("std_error")
+    rows = {name: i for i, name in enumerate(names)}
+    for name, unit, std in zip(recorded.names, recorded.units, recorded.std_error):
+        i = rows.get(name)
+        if i is None:  # no parameter of the robot's: in_si names it
+            continue
+        beside = parse_number(std_texts[i].strip())
+        if beside is None:
+            raise refuse(f"gives {name} a standard error, the parameters file none")
+        if not _close(float(std), beside):
+            raise refuse(f"gives {name}'s standard error as {std:.6g} {unit}, the parameters "
+                         f"file as {beside:.6g} {unit}")
+    if table.has("identifiable") and all(name in rows for name in recorded.names):
+        flagged = [n for n, s in zip(names, table.column_text("identifiable"))
+                   if s.strip() == "I" and n not in recorded.names]
+        if flagged:
+            raise refuse(f"leaves out {', '.join(flagged[:5])}, which the parameters file "
+                         "flags identified (I)")
+    if recorded.markers is None or not table.has("identified"):
+        return
+    identified = table.column_text("identified")
+    for k, offset in zip(recorded.markers.marker_ids, m_to_mm(recorded.markers.offsets_m)):
+        cells = [rows.get(f"marker{k}_{axis}") for axis in "xyz"]
+        read = [None if i is None else parse_number(identified[i].strip()) for i in cells]
+        beside_mm = [v for v in read if v is not None]
+        if len(beside_mm) < 3:
+            raise refuse(f"'markers' give marker {k}'s offset, the parameters file no "
+                         f"marker{k}_x, _y, _z")
+        if not all(_close(float(a), b) for a, b in zip(offset, beside_mm)):
+            shown = ", ".join(f"{v:.6g}" for v in offset)
+            there = ", ".join(f"{v:.6g}" for v in beside_mm)
+            raise refuse(f"'markers' put marker {k} at ({shown}) mm, the parameters file at "
+                         f"({there}) mm")
+
+
+def _close(a: float, b: float) -> bool:
+    """Whether two numbers of a file agree to BESIDE_RELATIVE_TOLERANCE (or 1e-9 absolute)."""
+    return abs(a - b) <= BESIDE_RELATIVE_TOLERANCE * max(abs(a), abs(b)) + 1e-9
 
 
 def _markers(block: object, refuse) -> MarkerPoints | None:
@@ -309,18 +376,41 @@ def _markers(block: object, refuse) -> MarkerPoints | None:
             isinstance(k, int) and not isinstance(k, bool) and k >= 1 for k in ids) \
             or len(set(ids)) != len(ids):
         raise refuse(f"'markers' 'ids' should be distinct marker numbers >= 1, got "
-                     f"{_shown(ids)}")
+                     f"{_given(block, 'ids')}")
     rows = [[_finite(v) for v in row] if isinstance(row, list) else [] for row in offsets] \
         if isinstance(offsets, list) else []
     if len(rows) != len(ids) or any(len(row) != 3 or None in row for row in rows) or any(
             v is None or abs(v) > m_to_mm(PLAUSIBLE_LENGTH_M) for row in rows for v in row):
         raise refuse(f"'markers' 'offsets_mm' should be {len(ids)} offsets x, y, z (mm, within "
-                     f"{m_to_mm(PLAUSIBLE_LENGTH_M):g} mm), got {_shown(offsets)}")
+                     f"{m_to_mm(PLAUSIBLE_LENGTH_M):g} mm), got {_given(block, 'offsets_mm')}")
     largest = _finite(block.get("identification_std_max_mm"))
-    if largest is None or largest < 0:
-        raise refuse(f"'markers' 'identification_std_max_mm' should be a standard error >= 0 "
-                     f"(mm), got {_shown(block.get('identification_std_max_mm'))}")
+    if largest is None or not _length_std(largest):
+        raise refuse(f"'markers' 'identification_std_max_mm' should be a standard error (mm, "
+                     f"within [0, {_LARGEST_MM:g}]), got "
+                     f"{_given(block, 'identification_std_max_mm')}")
     return MarkerPoints(tuple(ids), mm_to_m(np.array(rows, dtype=float)), mm_to_m(largest))
+
+
+# the largest standard error of a position, or noise, a record may state (mm)
+_LARGEST_MM = m_to_mm(PLAUSIBLE_LENGTH_M)
+
+
+def _length_std(value_mm: float | None) -> bool:
+    """Whether a recorded standard error or noise (mm) is one a position can have."""
+    return value_mm is not None and 0 <= value_mm <= _LARGEST_MM
+
+
+def _given(block: dict, key: str) -> str:
+    """How a message shows ``block[key]``: its value, or that the key is missing."""
+    return _shown(block[key]) if key in block else "no such key"
+
+
+def _marker_list(ids: list[int]) -> str:
+    """"no markers", "marker 2", "the markers 1, 2, 3"."""
+    if not ids:
+        return "no markers"
+    return f"marker {ids[0]}" if len(ids) == 1 else \
+        f"the markers {', '.join(str(k) for k in ids)}"
 
 
 def _shown(value: object) -> str:

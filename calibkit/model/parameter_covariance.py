@@ -40,10 +40,7 @@ class MarkerPoints:
     def __post_init__(self) -> None:
         ids = tuple(self.marker_ids) if isinstance(self.marker_ids, Sequence | np.ndarray) \
             and not isinstance(self.marker_ids, str) else ()
-        try:
-            offsets = np.array(self.offsets_m, dtype=float)
-        except (TypeError, ValueError, OverflowError):
-            offsets = np.empty((0, 0))
+        offsets = _real_array(self.offsets_m)
         largest = self.identification_std_max_m
         if not (ids and all(isinstance(k, int | np.integer) and not isinstance(k, bool)
                             and k >= 1 for k in ids) and len(set(ids)) == len(ids)
@@ -51,9 +48,11 @@ class MarkerPoints:
                 and np.all(np.abs(offsets) <= PLAUSIBLE_LENGTH_M) and _standard_error(largest)):
             raise InvalidOption("markers", self, "MarkerPoints: distinct marker numbers >= 1, "
                                 f"their offsets (K, 3) in m (within {PLAUSIBLE_LENGTH_M:g} m), "
-                                "the largest standard error at the identification poses >= 0 "
-                                "(m)", shown=f"ids {self.marker_ids!r}, offsets "
-                                f"{np.array2string(offsets, threshold=9)}"[:160])
+                                "the largest standard error at the identification poses "
+                                f"(m, within [0, {PLAUSIBLE_LENGTH_M:g}])",
+                                shown=f"ids {self.marker_ids!r}, offsets " + (
+                                    "of complex numbers" if _complex(self.offsets_m) else
+                                    np.array2string(offsets, threshold=9))[:160])
         offsets.flags.writeable = False
         object.__setattr__(self, "marker_ids", tuple(int(k) for k in ids))
         object.__setattr__(self, "offsets_m", offsets)
@@ -61,9 +60,30 @@ class MarkerPoints:
 
 
 def _standard_error(value: object) -> bool:
-    """Whether ``value`` is a finite number >= 0 (not a bool)."""
+    """Whether ``value`` is a number (not a bool) within [0, PLAUSIBLE_LENGTH_M]: a length's
+    standard error (m) a robot's position can have."""
     return bool(isinstance(value, int | float | np.integer | np.floating)
-                and not isinstance(value, bool) and np.isfinite(value) and value >= 0)
+                and not isinstance(value, bool) and 0 <= value <= PLAUSIBLE_LENGTH_M)
+
+
+def _complex(given: object) -> bool:
+    """Whether an array argument holds complex numbers."""
+    try:
+        return bool(np.iscomplexobj(np.asarray(given)))
+    except (TypeError, ValueError):
+        return False
+
+
+def _real_array(value: object) -> np.ndarray:
+    """``value`` as a float array; an empty (0, 0) one for anything that is not real numbers
+    (complex ones included: numpy would drop their imaginary parts with a warning)."""
+    try:
+        array = np.asarray(value)
+        if np.iscomplexobj(array):
+            return np.empty((0, 0))
+        return np.array(array, dtype=float)
+    except (TypeError, ValueError, OverflowError):
+        return np.empty((0, 0))
 
 
 @dataclass(frozen=True, eq=False)
@@ -89,10 +109,7 @@ class ParameterCovariance:
     def __post_init__(self) -> None:
         names = tuple(self.names) if isinstance(self.names, Sequence) and not isinstance(
             self.names, str) else ()
-        try:
-            matrix = np.array(self.matrix, dtype=float)
-        except (TypeError, ValueError, OverflowError):
-            matrix = np.empty((0, 0))
+        matrix = _real_array(self.matrix)
         largest = self.identification_std_max_m
         valid = (names and all(isinstance(n, str) and n for n in names)
                  and len(set(names)) == len(names)
@@ -108,15 +125,17 @@ class ParameterCovariance:
             raise InvalidOption("covariance", self, "a ParameterCovariance: distinct parameter "
                                 "names, a finite symmetric positive semi-definite matrix of "
                                 "their size (SI units), the largest standard error at the "
-                                "identification poses >= 0 (m) or None",
-                                shown=f"names {self.names!r}, a matrix of shape "
-                                      f"{matrix.shape}"[:160])
+                                f"identification poses (m, within [0, {PLAUSIBLE_LENGTH_M:g}]) "
+                                "or None",
+                                shown=f"names {self.names!r}, a matrix " + (
+                                    "of complex numbers" if _complex(self.matrix) else
+                                    f"of shape {matrix.shape}")[:160])
         if self.markers is not None and not isinstance(self.markers, MarkerPoints):
             raise InvalidOption("markers", self.markers, "None or MarkerPoints (the markers "
                                 "of marker data)")
         if self.noise_m is not None and not _standard_error(self.noise_m):
             raise InvalidOption("noise_m", self.noise_m, "None or the identification poses' "
-                                "position noise >= 0 (m)")
+                                f"position noise (m, within [0, {PLAUSIBLE_LENGTH_M:g}])")
         matrix = matrix / 2 + matrix.T / 2
         matrix.flags.writeable = False
         object.__setattr__(self, "names", names)
@@ -149,11 +168,7 @@ class ParameterCovariance:
                                  noise_m: float | None = None) -> ParameterCovariance:
         """The covariance of standard errors ``std_error`` (SI, >= 0) and a
         ``correlation`` matrix (entries within [-1, 1], 1 on the diagonal)."""
-        try:
-            std = np.array(std_error, dtype=float)
-            correlation = np.array(correlation, dtype=float)
-        except (TypeError, ValueError, OverflowError):
-            std = correlation = np.empty(0)
+        std, correlation = _real_array(std_error), _real_array(correlation)
         n = len(names) if isinstance(names, Sequence) and not isinstance(names, str) else -1
         if n < 0 or std.shape != (n,) or not np.all(std >= 0) or correlation.shape != (n, n) \
                 or not np.all(np.isfinite(correlation)) \
