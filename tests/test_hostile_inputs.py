@@ -345,6 +345,12 @@ def _registration(rotation, translation=(0.0, 0.0, 0.0)) -> str:
     (_registration(np.eye(3).tolist(), (0, 0, 0)).replace("[0, 0, 0]", "[" + "9" * 5000 +
                                                            ", 0, 0]"),  # Python's limit: 4300
      "an integer of 5000 digits is too large for a number"),  # a ValueError's traceback
+    (_registration(np.eye(3).tolist(), (0, 0, 0)).replace("[0, 0, 0]", "[2" + "0" * 308 +
+                                                           ", 0, 0]"),  # 2e308: past a float
+     "an integer of 309 digits is too large for a number"),
+    (_registration(np.eye(3).tolist(), (0, 0, 0)).replace("[0, 0, 0]", "[1" + "0" * 308 +
+                                                           ", 0, 0]"),  # 1e308: a float's
+     "puts the tracker 1e+305 m from the robot"),
     (_registration(np.eye(3).tolist(), (1e300, 0, 0)),
      "puts the tracker 1e+297 m from the robot along an axis, more than 1000 m"),
     (_registration(np.diag([1.0, 1.0, -1.0]).tolist()), "reflection"),

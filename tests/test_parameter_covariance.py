@@ -306,14 +306,9 @@ def test_correct_in_python_gives_each_targets_predicted_std(irb6600, poses, save
      "'correlation' should be a correlation matrix"),
     (lambda b: b.update(parameters="a1"), "'parameters' should be the distinct names"),
     (lambda b: b.update(identification_tool_std_max_mm=-1),
-     "'identification_tool_std_max_mm' should be a standard error (mm, within [0, 100000]) "
-     "or null, got -1"),
+     "'identification_tool_std_max_mm' should be a standard error >= 0 (mm) or null, got -1"),
     (lambda b: b.update(identification_noise_mm=-0.1),
-     "'identification_noise_mm' should be a noise (mm, within [0, 100000]) or null, got -0.1"),
-    (lambda b: b.update(identification_noise_mm=1e308),  # had switched every warning off
-     "'identification_noise_mm' should be a noise (mm, within [0, 100000]) or null"),
-    (lambda b: b.update(identification_tool_std_max_mm=2e5),
-     "'identification_tool_std_max_mm' should be a standard error (mm, within [0, 100000])"),
+     "'identification_noise_mm' should be a noise >= 0 (mm) or null, got -0.1"),
     (lambda b: b.pop("correlation"), "'correlation' should be a matrix of 30 x 30 numbers, got "
                                      "no such key"),  # it had said "got None"
 ])
@@ -369,12 +364,10 @@ def _set_csv_std_error(path, name, value):
      r"'covariance' leaves out d4, which the parameters file flags identified \(I\)"),
     (None, lambda path: _set_csv_std_error(path, "a2", "17"),
      "'covariance' gives a2's standard error as"),
-    # the csv edited alike: a standard error larger than any angle (its square, 1e314 rad^2,
-    # had been no number)
+    # the csv edited alike: finite, but its square (1e314 rad^2) is not
     (lambda b: b["std_error"].__setitem__(b["parameters"].index("base_rx"), 1e160),
      lambda path: _set_csv_std_error(path, "base_rx", "1e160"),
-     r"'covariance' 'std_error' of base_rx, 1e\+160 mrad, is more than any such parameter "
-     r"can be \(100000 mrad\)"),
+     "'covariance' 'std_error' of base_rx is too large for a variance"),
 ])
 def test_a_record_of_another_calibration_than_the_parameters_beside_it_is_named(
         saved, tmp_path, capsys, edit_record, edit_csv, message):
@@ -431,24 +424,18 @@ def test_another_robots_covariance_is_refused(irb6600, saved):
                    covariance=ck.ParameterCovariance(("zz",), np.eye(1)))
 
 
-def test_a_covariance_no_parameter_can_have_is_refused_at_use(irb6600, saved):
-    """In Python, a covariance of standard errors larger than the parameters can be (1e150
-    m had predicted 1e145 m) is refused at use, as is none where one is required; one of
-    compliances used without a compliance warns that their deflection is left out (it had
-    given a standard error of 0 in silence)."""
+def test_a_covariance_is_required_and_its_compliances_need_a_compliance(irb6600, saved):
+    """In Python, predicted_position_std requires a covariance (the message had offered
+    None); one of compliances used without a compliance warns that their deflection is left
+    out (it had given a standard error of 0 in silence)."""
     _, calibration = saved
     q = np.zeros((1, 6))
     values = calibration.chain_values
-    huge = ck.ParameterCovariance(("a2", "d4"), np.diag([1e300, 1e-10]))
-    with pytest.raises(ck.InvalidOption, match=r"no larger than the parameters can be .* got "
-                                               r"a2's 1e\+150 m"):
-        ck.predicted_position_std(irb6600, q, values, huge)
-    angle = ck.ParameterCovariance(("alpha2",), np.diag([101.0 ** 2]))  # 101 rad
-    with pytest.raises(ck.InvalidOption, match="alpha2's 101 rad"):
-        ck.correct(irb6600, values, ck.forward_kinematics(irb6600, q, values), seeds=q,
-                   covariance=angle)
-    assert ck.predicted_position_std(irb6600, q, values, ck.ParameterCovariance(
-        ("alpha2",), np.diag([99.0 ** 2])))[0] > 0  # within the bound
+    # a standard error past any value of its parameter (a compliance identify finds
+    # undetermined: 1.06e6 urad/Nm on the TIAGo) is what identify wrote: it is used
+    vague = ck.predicted_position_std(irb6600, q, values, ck.ParameterCovariance(
+        ("a2",), np.diag([150.0 ** 2])))
+    assert vague[0] == pytest.approx(150.0, rel=0.5)
     with pytest.raises(ck.InvalidOption, match=r"^`covariance` must be a ParameterCovariance"):
         ck.predicted_position_std(irb6600, q, values, {})
     with pytest.raises(ck.InvalidOption, match=r"^`covariance` must be a ParameterCovariance"):
@@ -491,14 +478,7 @@ def test_markers_and_noise_that_are_not_ones_are_named():
         ck.ParameterCovariance(("a",), np.eye(1), markers="x")
     with pytest.raises(ck.InvalidOption, match="^`noise_m` must be None or"):
         ck.ParameterCovariance(("a",), np.eye(1), noise_m=-1.0)
-    # a length no robot's position has: it turned every warning at use off
-    with pytest.raises(ck.InvalidOption, match=r"^`noise_m` .*within \[0, 100\]"):
-        ck.ParameterCovariance(("a",), np.eye(1), noise_m=101.0)
-    with pytest.raises(ck.InvalidOption, match=r"^`covariance` .*within \[0, 100\]"):
-        ck.ParameterCovariance(("a",), np.eye(1), identification_std_max_m=101.0)
-    with pytest.raises(ck.InvalidOption, match=r"^`markers` .*within \[0, 100\]"):
-        ck.MarkerPoints((1,), np.zeros((1, 3)), 101.0)
-    assert ck.ParameterCovariance(("a",), np.eye(1), 100.0, noise_m=100.0).noise_m == 100.0
+
 
 
 def test_huge_variances_are_compared_without_overflow():
@@ -580,11 +560,11 @@ def test_marker_data_are_judged_at_the_markers_at_use_as_identify_judges_them(
     (lambda m: m.update(ids=[1, 1, 2]), "'markers' 'ids' should be distinct marker numbers"),
     (lambda m: m["offsets_mm"].pop(), "'markers' 'offsets_mm' should be 3 offsets x, y, z"),
     (lambda m: m.update(identification_std_max_mm="big"),
-     "'markers' 'identification_std_max_mm' should be a standard error (mm, within [0, "
-     "100000]), got 'big'"),
+     "'markers' 'identification_std_max_mm' should be a standard error >= 0 (mm), got "
+     "'big'"),
     (lambda m: m.pop("identification_std_max_mm"),
-     "'markers' 'identification_std_max_mm' should be a standard error (mm, within [0, "
-     "100000]), got no such key"),
+     "'markers' 'identification_std_max_mm' should be a standard error >= 0 (mm), got no "
+     "such key"),
     (lambda m: m.update(ids=[1, 2]), "'covariance' 'parameters' name the offsets of the "
                                      "markers 1, 2, 3, but its 'markers' block holds the "
                                      "markers 1, 2"),

@@ -60,6 +60,23 @@ def test_four_markers(tmp_path):
     assert summary["rms_per_marker_after"]["marker1"] < 4.0
 
 
+def test_a_calibration_with_an_undetermined_compliance_is_used_as_written(tmp_path, capsys):
+    """identify writes c8 = -3.8e5 +- 1.06e6 urad/Nm (undetermined, and said so): fk reads
+    the record it wrote, predicted standard errors included (a bound on the standard
+    errors by the bound on a compliance's value, 1e6 urad/Nm, had refused it)."""
+    out = tmp_path / "cq"
+    assert main(["identify", *COMMON[:-3], "--measurements", TRAIN, "--markers", "1",
+                 "--model", "complete", "--compliance", "all", "--sigma-pos", "3",
+                 "--variance-factor", "a-priori", "--no-report", "--out", str(out)]) == 0
+    c8 = next(line.split(",") for line in (out / "parameters.csv").read_text().splitlines()
+              if line.startswith("c8,"))
+    assert float(c8[5]) > 1e6 and c8[6] == "I"  # its standard error past 1 rad/Nm
+    capsys.readouterr()
+    assert main(["fk", *COMMON[:-3], "--parameters", str(out / "parameters.csv"), "--joints",
+                 VALIDATE, "--out", str(tmp_path / "fk.csv")]) == 0
+    assert (tmp_path / "fk.csv").read_text().splitlines()[0].endswith(",predicted_std_mm")
+
+
 @pytest.mark.parametrize("edit, message", [
     (lambda h: h.replace("arm_3_joint,", ""), "missing joint columns"),
     (lambda h: h.replace(",y2,", ",yy2,"), "marker 2 has x2 but no y2"),

@@ -60,8 +60,8 @@ def covariance_argument(robot: Robot, covariance: object,
                         required: bool = False) -> ParameterCovariance | None:
     """None (unless ``required``), or ``covariance`` checked to be a
     :class:`ParameterCovariance` of ``robot``'s parameters (its chain's and compliances', and
-    its markers' offsets), each standard error within what the parameter can be: another
-    robot's would answer for the names they share and leave out the rest in silence."""
+    its markers' offsets): another robot's would answer for the names they share and leave
+    out the rest in silence."""
     if covariance is None and not required:
         return None
     instance("covariance", covariance, ParameterCovariance,
@@ -69,7 +69,7 @@ def covariance_argument(robot: Robot, covariance: object,
              "(Calibration.parameter_covariance, read_covariance)")
     checked: ParameterCovariance = covariance  # type: ignore[assignment]  # checked above
     marker_ids = () if checked.markers is None else checked.markers.marker_ids
-    known = {p.name: p for p in ParameterSpace.build(robot.chain, marker_ids).table.parameters
+    known = {p.name for p in ParameterSpace.build(robot.chain, marker_ids).table.parameters
              + compliance_table(robot.chain)}
     unknown = [name for name in checked.names if name not in known]
     if unknown:
@@ -77,12 +77,6 @@ def covariance_argument(robot: Robot, covariance: object,
                             f"robot {robot.name} (chain and compliances)",
                             shown=f"one naming {', '.join(unknown[:5])}"
                                   + (", ..." if len(unknown) > 5 else ""))
-    for name, std in zip(checked.names, checked.std_error):
-        parameter = known[name]
-        if not parameter.plausible(float(std)):
-            raise InvalidOption("covariance", covariance, "standard errors no larger than "
-                                "the parameters can be (SI)", shown=f"{name}'s {std:.3g} "
-                                f"{parameter.unit.unit}")
     return checked
 
 

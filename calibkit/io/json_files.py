@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import math
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -64,16 +65,18 @@ def _finite_float(text: str) -> float:
     return value
 
 
-# an integer of more digits lies beyond a float's range (1.8e308), as 1e400 does (and
-# Python's own limit, 4300 digits, raised a ValueError json does not name)
-MAX_INTEGER_DIGITS = 308
+# an integer of more digits lies beyond a float's range (1.8e308) at any rate (and past
+# Python's own limit, 4300 digits, its conversion raised a ValueError json does not name)
+MAX_INTEGER_DIGITS = 400
 
 
 def _bounded_int(text: str) -> int:
+    """An integer within a float's range, as a number of a calibkit document is."""
     digits = len(text.lstrip("-"))
-    if digits > MAX_INTEGER_DIGITS:
+    value = int(text) if digits <= MAX_INTEGER_DIGITS else None
+    if value is None or abs(value) > sys.float_info.max:
         raise _NotFinite(f"an integer of {digits} digits is too large for a number")
-    return int(text)
+    return value
 
 
 class _RepeatedKey(ValueError):

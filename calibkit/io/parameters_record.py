@@ -60,7 +60,7 @@ class RecordedCovariance:
                              f"{_marker_list(recorded)}: {_WHAT}", file=self.source)
         by_name = {p.name: p for p in parameters}
         scales = []
-        for name, unit, recorded_std in zip(self.names, self.units, self.std_error):
+        for name, unit in zip(self.names, self.units):
             parameter = by_name.get(name)
             if parameter is None:
                 raise InputError(f"'covariance' names the parameter '{name}', which this robot "
@@ -69,14 +69,14 @@ class RecordedCovariance:
                 raise InputError(f"'covariance' gives {name}'s standard error in '{unit}', not "
                                  f"in '{parameter.unit.deviation_unit}': {_WHAT}",
                                  file=self.source)
-            if not parameter.plausible(recorded_std / parameter.unit.deviation_scale):
-                limit = parameter.unit.plausible_limit * parameter.unit.deviation_scale
-                raise InputError(f"'covariance' 'std_error' of {name}, {recorded_std:g} {unit}, "
-                                 f"is more than any such parameter can be ({limit:g} {unit}): "
-                                 f"{_WHAT}", file=self.source)  # a hand edit
             scales.append(parameter.unit.deviation_scale)
         largest = self.identification_tool_std_max_mm
         std = self.std_error / np.array(scales)
+        with np.errstate(over="ignore"):
+            huge = [name for name, v in zip(self.names, std) if not np.isfinite(v * v)]
+        if huge:  # a hand edit: its variance is no number
+            raise InputError(f"'covariance' 'std_error' of {huge[0]} is too large for a "
+                             f"variance: {_WHAT}", file=self.source)
         return ParameterCovariance.from_std_and_correlation(
             self.names, std, self.correlation, None if largest is None else mm_to_m(largest),
             self.markers, None if self.noise_mm is None else mm_to_m(self.noise_mm))
@@ -292,13 +292,13 @@ def _covariance(block: object, path: Path) -> RecordedCovariance | None:
     largest = block.get("identification_tool_std_max_mm")
     largest_mm = _finite(largest)
     if largest is not None and not _length_std(largest_mm):
-        raise refuse(f"'identification_tool_std_max_mm' should be a standard error (mm, "
-                     f"within [0, {_LARGEST_MM:g}]) or null, got {_shown(largest)}")
+        raise refuse(f"'identification_tool_std_max_mm' should be a standard error >= 0 "
+                     f"(mm) or null, got {_shown(largest)}")
     noise = block.get("identification_noise_mm")
     noise_mm = _finite(noise)
     if noise is not None and not _length_std(noise_mm):
-        raise refuse(f"'identification_noise_mm' should be a noise (mm, within [0, "
-                     f"{_LARGEST_MM:g}]) or null, got {_shown(noise)}")
+        raise refuse(f"'identification_noise_mm' should be a noise >= 0 (mm) or null, got "
+                     f"{_shown(noise)}")
     return RecordedCovariance(tuple(names), tuple(units), np.array(numbers, dtype=float),
                               correlation, largest_mm, str(path),
                               _markers(block.get("markers"), refuse), noise_mm)
@@ -385,19 +385,15 @@ def _markers(block: object, refuse) -> MarkerPoints | None:
                      f"{m_to_mm(PLAUSIBLE_LENGTH_M):g} mm), got {_given(block, 'offsets_mm')}")
     largest = _finite(block.get("identification_std_max_mm"))
     if largest is None or not _length_std(largest):
-        raise refuse(f"'markers' 'identification_std_max_mm' should be a standard error (mm, "
-                     f"within [0, {_LARGEST_MM:g}]), got "
-                     f"{_given(block, 'identification_std_max_mm')}")
+        raise refuse(f"'markers' 'identification_std_max_mm' should be a standard error >= 0 "
+                     f"(mm), got {_given(block, 'identification_std_max_mm')}")
     return MarkerPoints(tuple(ids), mm_to_m(np.array(rows, dtype=float)), mm_to_m(largest))
 
 
-# the largest standard error of a position, or noise, a record may state (mm)
-_LARGEST_MM = m_to_mm(PLAUSIBLE_LENGTH_M)
-
-
 def _length_std(value_mm: float | None) -> bool:
-    """Whether a recorded standard error or noise (mm) is one a position can have."""
-    return value_mm is not None and 0 <= value_mm <= _LARGEST_MM
+    """Whether a recorded standard error or noise (mm) is a finite number >= 0 (no upper
+    bound: a fit of poor data states what it found, and calibkit reads what it wrote)."""
+    return value_mm is not None and value_mm >= 0
 
 
 def _given(block: dict, key: str) -> str:

@@ -48,8 +48,8 @@ class MarkerPoints:
                 and np.all(np.abs(offsets) <= PLAUSIBLE_LENGTH_M) and _standard_error(largest)):
             raise InvalidOption("markers", self, "MarkerPoints: distinct marker numbers >= 1, "
                                 f"their offsets (K, 3) in m (within {PLAUSIBLE_LENGTH_M:g} m), "
-                                "the largest standard error at the identification poses "
-                                f"(m, within [0, {PLAUSIBLE_LENGTH_M:g}])",
+                                "the largest standard error at the identification poses >= 0 "
+                                "(m)",
                                 shown=f"ids {self.marker_ids!r}, offsets " + (
                                     "of complex numbers" if _complex(self.offsets_m) else
                                     np.array2string(offsets, threshold=9))[:160])
@@ -60,10 +60,9 @@ class MarkerPoints:
 
 
 def _standard_error(value: object) -> bool:
-    """Whether ``value`` is a number (not a bool) within [0, PLAUSIBLE_LENGTH_M]: a length's
-    standard error (m) a robot's position can have."""
+    """Whether ``value`` is a finite number >= 0 (not a bool)."""
     return bool(isinstance(value, int | float | np.integer | np.floating)
-                and not isinstance(value, bool) and 0 <= value <= PLAUSIBLE_LENGTH_M)
+                and not isinstance(value, bool) and np.isfinite(value) and value >= 0)
 
 
 def _complex(given: object) -> bool:
@@ -125,8 +124,7 @@ class ParameterCovariance:
             raise InvalidOption("covariance", self, "a ParameterCovariance: distinct parameter "
                                 "names, a finite symmetric positive semi-definite matrix of "
                                 "their size (SI units), the largest standard error at the "
-                                f"identification poses (m, within [0, {PLAUSIBLE_LENGTH_M:g}]) "
-                                "or None",
+                                "identification poses >= 0 (m) or None",
                                 shown=f"names {self.names!r}, a matrix " + (
                                     "of complex numbers" if _complex(self.matrix) else
                                     f"of shape {matrix.shape}")[:160])
@@ -135,7 +133,7 @@ class ParameterCovariance:
                                 "of marker data)")
         if self.noise_m is not None and not _standard_error(self.noise_m):
             raise InvalidOption("noise_m", self.noise_m, "None or the identification poses' "
-                                f"position noise (m, within [0, {PLAUSIBLE_LENGTH_M:g}])")
+                                "position noise >= 0 (m)")
         matrix = matrix / 2 + matrix.T / 2
         matrix.flags.writeable = False
         object.__setattr__(self, "names", names)
