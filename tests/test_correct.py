@@ -7,12 +7,13 @@ import csv
 import math
 import re
 import shutil
+import warnings
 from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
 import pytest
-from scipy.optimize import minimize_scalar
+from scipy.optimize import minimize, minimize_scalar
 from scipy.spatial.transform import Rotation
 
 from calibkit.cli import main
@@ -512,24 +513,89 @@ def test_tool0_convention_of_the_irb6600(irb6600):
     np.testing.assert_allclose(flange_T_tool.translation * 1e3, [0, 0, 105.65], atol=1e-9)
 
 
-def test_a_five_joint_arm_is_told_why_nominal_poses_are_unreachable(ur5):
-    """A 5-joint chain (a UR5 up to wrist 2) reaches a 5-dimensional set of tool poses, and
-    a calibration moves it: the nominal arm's poses are off the calibrated one's, and the
-    refusal says so (it only said IK did not converge); the calibrated arm's own poses are
-    corrected."""
+def _five_joint_ur5(ur5):
+    """A 5-joint chain (a UR5 up to wrist 2), its calibrated values (joint 3 tilted by 3
+    mrad: its tool poses moved off the nominal arm's) and two joint rows."""
     import calibkit as ck
 
     robot = ck.load_robot(str(ur5.urdf_path), base="base_link", tip="wrist_2_link")
     assert robot.chain.n_joints == 5
     values = robot.chain.table.nominal().copy()
-    values[robot.chain.table.index("alpha3")] += 3e-3  # joint 3 tilted: off the surface
+    values[robot.chain.table.index("alpha3")] += 3e-3
     joints = np.array([[0.3, -1.0, 1.2, -0.5, 0.7], [-0.6, -1.4, 0.9, 0.4, -0.3]])
+    return robot, values, joints
+
+
+def test_a_five_joint_arm_gets_best_fits_of_nominal_poses(ur5):
+    """A 5-joint arm reaches a 5-dimensional set of tool poses, which the calibration moves:
+    a nominal pose is off the calibrated arm's (full-pose IK had refused it). Its correction
+    is the best fit: the calibrated tool point on the target's position, the orientation the
+    nearest the target's among the joints that keep it there, as scipy's SLSQP (constrained
+    minimisation, another method) finds it; a warning names the rows. The calibrated arm's
+    own poses are reached exactly, without a warning."""
+    import calibkit as ck
+
+    robot, values, joints = _five_joint_ur5(ur5)
     nominal_poses = ck.forward_kinematics(robot, joints)
-    with pytest.raises(ck.UnsafeTargets, match="a 5-joint arm reaches only a 5-dimensional"):
-        ck.correct(robot, values, nominal_poses, seeds=joints)
-    reached = ck.correct(robot, values, ck.forward_kinematics(robot, joints, values),
-                         seeds=joints)
+    with pytest.warns(ck.CalibkitWarning, match=r"2 of the 2 targets \(rows, 0-based, 0, 1\) "
+                      r"are best fits: the 5-joint calibrated arm reaches their tool point"):
+        fits = ck.correct(robot, values, nominal_poses, seeds=joints)
+    calibrated = ParametricModel(robot.chain, values)
+    for fit, target, seed in zip(fits, nominal_poses, joints):
+        reached = calibrated.fk(fit.q)
+        assert np.linalg.norm(reached.translation - target.translation) < 1e-9
+        miss = np.linalg.norm(pin.log3(reached.rotation.T @ target.rotation))
+        assert fit.rotation_error_rad == pytest.approx(miss, rel=1e-9)
+        assert 1e-4 < miss < 5e-3  # the 3 mrad tilt shows, as a miss of milliradians
+
+        def squared_miss_mrad2(q, target=target):
+            miss_mrad = pin.log3(calibrated.fk(q).rotation.T @ target.rotation) * 1e3
+            return float(np.sum(miss_mrad ** 2))
+
+        def position_error_mm(q, target=target):
+            return (calibrated.fk(q).translation - target.translation) * 1e3
+
+        best = minimize(squared_miss_mrad2, seed, method="SLSQP", options={"ftol": 1e-12},
+                        constraints=[{"type": "eq", "fun": position_error_mm}])
+        assert best.success and np.max(np.abs(position_error_mm(best.x))) < 1e-6
+        assert fit.rotation_error_rad * 1e3 == pytest.approx(math.sqrt(best.fun), rel=1e-6)
+        np.testing.assert_allclose(fit.q, best.x, atol=1e-6)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", ck.CalibkitWarning)
+        reached = ck.correct(robot, values, ck.forward_kinematics(robot, joints, values),
+                             seeds=joints)
     np.testing.assert_allclose([c.q for c in reached], joints, atol=1e-8)
+    assert max(c.rotation_error_rad for c in reached) < 1e-9
+
+
+def test_a_five_joint_arms_target_of_an_orientation_it_does_not_reach_is_refused(ur5):
+    """A nominal pose turned by 50 mrad about the one axis the 5-joint arm cannot turn its
+    tool about there (the left null space of the orientation Jacobian in the null space of
+    the position Jacobian): the best fit misses it by about as much and is refused, naming
+    the miss; turned by 2 mrad, it is a best fit missing by about 2 mrad more or less."""
+    import calibkit as ck
+
+    robot, values, joints = _five_joint_ur5(ur5)
+    nominal = ParametricModel(robot.chain)
+    q = joints[0]
+    pose = nominal.fk(q)
+    local = nominal.local_jacobian(q)
+    position_jacobian = pose.rotation @ local[:3]
+    null_space = np.linalg.svd(position_jacobian)[2][3:].T  # the 2 joint directions keeping it
+    turns = np.linalg.svd(local[3:] @ null_space)[0]
+    axis = turns[:, 2]  # in the tool frame: no joint motion keeping the tool point turns it
+    turned = pose * pin.SE3(pin.exp3(0.05 * axis), np.zeros(3))
+    with pytest.raises(ck.UnsafeTargets, match=r"its orientation misses the target's by "
+                       r"(4[5-9]|5[0-5])\.?\d* mrad at best, over 10 mrad"):
+        ck.correct(robot, values, [turned], seeds=joints[:1])
+    beyond = pin.SE3(pose.rotation, pose.translation * 3.0)  # the tool point out of reach
+    with pytest.raises(ck.UnsafeTargets, match="the tool point-first solve on the calibrated "
+                       "model did not converge"):
+        ck.correct(robot, values, [beyond], seeds=joints[:1])
+    slightly = pose * pin.SE3(pin.exp3(2e-3 * axis), np.zeros(3))
+    with pytest.warns(ck.CalibkitWarning, match="best fits"):
+        fit, = ck.correct(robot, values, [slightly], seeds=joints[:1])
+    assert 1e-4 < fit.rotation_error_rad < 5e-3
 
 
 def test_rapid_of_the_irb120_is_in_abbs_tool0():

@@ -455,6 +455,17 @@ def test_complex_numbers_are_refused_not_cut_to_their_real_parts():
         ck.ParameterCovariance.from_std_and_correlation(("a1",), [1e-6j], [[1.0]])
 
 
+def test_a_refused_argument_of_many_names_is_shown_cut_to_a_line():
+    names = tuple(f"parameter_{i}" for i in range(1000))
+    with pytest.raises(ck.InvalidOption) as refused:
+        ck.ParameterCovariance(names, np.eye(3))
+    assert "names ('parameter_0', " in str(refused.value)
+    assert len(str(refused.value)) < 600
+    with pytest.raises(ck.InvalidOption) as refused:
+        ck.MarkerPoints(tuple(range(1, 1001)), np.zeros((3, 3)), 1e-5)
+    assert "ids (1, 2, " in str(refused.value) and len(str(refused.value)) < 600
+
+
 @pytest.mark.parametrize("arguments", [
     ("ab", [1.0, 1.0], np.eye(2)),           # a text is not the names
     (("a", "b"), "xy", np.eye(2)),           # nor the standard errors

@@ -35,7 +35,12 @@ from calibkit.kinematics.reach import check_target_units
 from calibkit.model.joint_range import JointRange, warn_of_extrapolation
 from calibkit.model.parameter_covariance import ParameterCovariance
 from calibkit.robots.registry import Robot
-from calibkit.workflows.correct import Correction, JumpLimit, correct_targets
+from calibkit.workflows.correct import (
+    Correction,
+    JumpLimit,
+    correct_targets,
+    warn_of_best_fits,
+)
 
 
 @dataclass(frozen=True, eq=False)
@@ -120,6 +125,7 @@ def correct(robot: Robot, values: np.ndarray, targets: Targets | Sequence[pin.SE
                                   configurations=configurations, max_jump=max_jump,
                                   line_numbers=lines, compliance=compliance)
     commanded = np.array([c.q for c in corrections])
+    warn_of_best_fits(corrections, robot.chain.n_joints, source, lines)
     warn_of_unmodelled_load(compliance, commanded)
     warn_of_extrapolation(joint_range, commanded, robot.chain.joint_names,
                           robot.chain.joint_types, source, "targets", lines, length_unit)

@@ -91,7 +91,16 @@ def solve_numerical_ik(model: ParametricModel | CompliantModel, target: pin.SE3,
         q, error = _polished(model, target, q)
         converged = bool(np.linalg.norm(error[:3]) < tol_position_m
                          and np.linalg.norm(error[3:]) < tol_rotation_rad)
-    chain = model.chain
+    within = _into_limits(q, model.chain, seed)
+    return NumericalIkResult(q=q, converged=converged, within_limits=within,
+                             iterations=iterations,
+                             position_error_m=float(np.linalg.norm(error[:3])),
+                             rotation_error_rad=float(np.linalg.norm(error[3:])))
+
+
+def _into_limits(q: np.ndarray, chain, seed: np.ndarray) -> bool:
+    """Whether ``q`` lies within the joint limits once its revolute angles are moved (in
+    place) by multiples of 2 pi into them, nearest ``seed``."""
     within = True
     for i, joint_type in enumerate(chain.joint_types):
         if joint_type is JointType.REVOLUTE:
@@ -102,10 +111,59 @@ def solve_numerical_ik(model: ParametricModel | CompliantModel, target: pin.SE3,
                 q[i] = value
         elif not chain.lower[i] - 1e-12 <= q[i] <= chain.upper[i] + 1e-12:
             within = False
+    return within
+
+
+# the position-first solve's step (rad or m) below which the orientation is at its nearest
+STATIONARY_STEP = 1e-12
+# singular values of a Jacobian block below this fraction of its largest are dropped
+PSEUDO_INVERSE_RCOND = 1e-10
+
+
+def solve_position_first_ik(model: ParametricModel | CompliantModel, target: pin.SE3,
+                            seed: np.ndarray, tol_position_m: float = 1e-9,
+                            max_iterations: int = 200) -> NumericalIkResult:
+    """Joint values bringing ``model``'s tool point to ``target``'s position (to
+    ``tol_position_m``) with the tool orientation nearest ``target``'s, started at ``seed``:
+    the best fit of an arm of fewer than 6 joints, whose tool poses form a set of fewer
+    dimensions that a calibration moves off the nominal arm's poses.
+
+    Task-priority Gauss-Newton: each step solves the position error e_p (R frame) with the
+    pseudo-inverse of the position Jacobian J_p, and in its null space N the orientation
+    error e_R = log3(R(q)^T R_target) (tool frame) in least squares:
+    dq = J_p^+ e_p + N (J_R N)^+ (-e_R - J_R J_p^+ e_p). ``converged``: the position within
+    the tolerance and the step stationary (the orientation at its nearest, a local optimum);
+    ``rotation_error_rad`` is then the angle the tool orientation misses by."""
+    q = np.array(seed, dtype=float)
+    n = len(q)
+    converged = False
+    iterations = 0
+    while iterations < max_iterations:
+        iterations += 1
+        pose = model.fk(q)
+        rotation_error = pose.rotation.T @ target.rotation
+        position_error = target.translation - pose.translation
+        jacobian_local = model.local_jacobian(q)
+        position_jacobian = pose.rotation @ jacobian_local[:3]
+        rotation_jacobian = -pin.Jlog3(rotation_error.T) @ jacobian_local[3:]
+        position_inverse = np.linalg.pinv(position_jacobian, rcond=PSEUDO_INVERSE_RCOND)
+        position_step = position_inverse @ position_error
+        null_space = np.eye(n) - position_inverse @ position_jacobian
+        rotation_residual = -pin.log3(rotation_error) - rotation_jacobian @ position_step
+        step = position_step + null_space @ (np.linalg.pinv(
+            rotation_jacobian @ null_space, rcond=PSEUDO_INVERSE_RCOND) @ rotation_residual)
+        q = q + step
+        if np.linalg.norm(position_error) < tol_position_m \
+                and np.linalg.norm(step) < STATIONARY_STEP:
+            converged = True
+            break
+    pose = model.fk(q)
+    position_miss = float(np.linalg.norm(target.translation - pose.translation))
+    rotation_miss = float(np.linalg.norm(pin.log3(pose.rotation.T @ target.rotation)))
+    within = _into_limits(q, model.chain, seed)
     return NumericalIkResult(q=q, converged=converged, within_limits=within,
-                             iterations=iterations,
-                             position_error_m=float(np.linalg.norm(error[:3])),
-                             rotation_error_rad=float(np.linalg.norm(error[3:])))
+                             iterations=iterations, position_error_m=position_miss,
+                             rotation_error_rad=rotation_miss)
 
 
 def _polished(model: ParametricModel | CompliantModel, target: pin.SE3,

@@ -50,9 +50,9 @@ class MarkerPoints:
                                 f"their offsets (K, 3) in m (within {PLAUSIBLE_LENGTH_M:g} m), "
                                 "the largest standard error at the identification poses >= 0 "
                                 "(m)",
-                                shown=f"ids {self.marker_ids!r}, offsets " + (
+                                shown=(f"ids {self.marker_ids!r}, offsets " + (
                                     "of complex numbers" if _complex(self.offsets_m) else
-                                    np.array2string(offsets, threshold=9))[:160])
+                                    np.array2string(offsets, threshold=9)))[:160])
         offsets.flags.writeable = False
         object.__setattr__(self, "marker_ids", tuple(int(k) for k in ids))
         object.__setattr__(self, "offsets_m", offsets)
@@ -125,9 +125,9 @@ class ParameterCovariance:
                                 "names, a finite symmetric positive semi-definite matrix of "
                                 "their size (SI units), the largest standard error at the "
                                 "identification poses >= 0 (m) or None",
-                                shown=f"names {self.names!r}, a matrix " + (
+                                shown=(f"names {self.names!r}, a matrix " + (
                                     "of complex numbers" if _complex(self.matrix) else
-                                    f"of shape {matrix.shape}")[:160])
+                                    f"of shape {matrix.shape}"))[:160])
         if self.markers is not None and not isinstance(self.markers, MarkerPoints):
             raise InvalidOption("markers", self.markers, "None or MarkerPoints (the markers "
                                 "of marker data)")

@@ -20,6 +20,13 @@ the calibrated model. With a seed, the seed itself is the first start (at a sing
 the calibrated arm, where the solutions form a continuum, it keeps the seed's q4 exactly).
 The first converged solution that passes every check is kept.
 
+**Arms of fewer than 6 joints** reach a set of tool poses of fewer dimensions (5 for a
+5-joint arm), which the calibration moves: a pose the nominal arm reaches is in general off
+the calibrated arm's. Their targets are best fits: the tool point on the target's position
+(to 1e-9 m), the orientation nearest the target's (``solve_position_first_ik``); the angle it
+misses by is the correction's ``rotation_error_rad``, refused as unreachable beyond
+``BEST_FIT_ROTATION_LIMIT_RAD`` (10 mrad).
+
 **Compliance.** With ``compliance`` (the calibrated joint compliances under the payload at
 use, which may differ from the calibration's: a change of payload is an input here, not a new
 calibration) the calibrated model is FK(q_eff(q)), q_eff = q + C tau(q_eff): each target's
@@ -45,6 +52,7 @@ values):
 from __future__ import annotations
 
 import math
+import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -53,7 +61,7 @@ import pinocchio as pin
 
 from calibkit.arguments import number as checked_number
 from calibkit.dynamics.joint_compliance import JointCompliance
-from calibkit.errors import InputError, NumericalError, UnsafeTargets
+from calibkit.errors import CalibkitWarning, InputError, NumericalError, UnsafeTargets
 from calibkit.kinematics.abb_confdata import (
     QUADRANT_JOINTS,
     Confdata,
@@ -73,7 +81,7 @@ from calibkit.kinematics.configuration import (
     nudged_starts,
 )
 from calibkit.kinematics.inverse import NominalFrames, closed_form_seeds
-from calibkit.kinematics.numerical import solve_numerical_ik
+from calibkit.kinematics.numerical import solve_numerical_ik, solve_position_first_ik
 from calibkit.model.chain import JointType
 from calibkit.model.parametric import ParametricModel
 from calibkit.robots.registry import Controller, Robot
@@ -84,6 +92,12 @@ MAX_LISTED = 8  # targets named in the error message; the rest are counted
 # a nominal closed-form solution farther than this from the target was clamped (pose beyond
 # the nominal reach): not a reference for the jump check
 NOMINAL_REACH_TOL_M, NOMINAL_REACH_TOL_RAD = 1e-6, 1e-6
+# an arm of fewer joints reaches a set of tool poses of fewer dimensions, which a
+# calibration moves off the nominal arm's: its targets are best fits (module docstring)
+FULL_POSE_JOINTS = 6
+# a best fit whose orientation misses the target by more is refused: calibration moves a
+# tool by milliradians, a larger miss is a target the arm does not reach
+BEST_FIT_ROTATION_LIMIT_RAD = 0.01
 
 
 @dataclass(frozen=True)
@@ -258,8 +272,17 @@ class _Solver:
     def _first_safe(self, row, target, starts, reference, name, flags, quadrants):
         first_problems = None
         starts, mirrored = list(starts), False
+        few = self.chain.n_joints < FULL_POSE_JOINTS
+        missed = None  # the smallest orientation miss past the limit of a best fit
         for start in starts:  # grows once, by the mirror of a refinement across a boundary
-            result = solve_numerical_ik(self.calibrated, target, start)
+            if few:
+                result = solve_position_first_ik(self.calibrated, target, start)
+                if result.converged and result.rotation_error_rad > BEST_FIT_ROTATION_LIMIT_RAD:
+                    missed = result.rotation_error_rad if missed is None else min(
+                        missed, result.rotation_error_rad)
+                    continue
+            else:
+                result = solve_numerical_ik(self.calibrated, target, start)
             if not result.converged:
                 continue
             problems = self._problems(result.q, reference, name, flags, quadrants)
@@ -274,14 +297,18 @@ class _Solver:
                 mirrored = True
         if first_problems is not None:
             return None, first_problems
-        few = self.chain.n_joints < 6
-        return None, [("unreachable", "numerical IK on the calibrated model did not converge "
-                       "from the nominal solution of its configuration"
-                       + (" nor from the seed" if name == "seed" else "")
-                       + (f" (a {self.chain.n_joints}-joint arm reaches only a "
-                          f"{self.chain.n_joints}-dimensional set of tool poses, which the "
-                          "calibration moves: a pose the nominal arm reaches is in general "
-                          "off the calibrated one's)" if few else ""))]
+        if missed is not None:
+            n = self.chain.n_joints
+            return None, [("unreachable", f"the calibrated arm reaches the tool point, but "
+                           f"its orientation misses the target's by {missed * 1e3:.3g} mrad "
+                           f"at best, over {BEST_FIT_ROTATION_LIMIT_RAD * 1e3:g} mrad (a "
+                           f"{n}-joint arm reaches a {n}-dimensional set of tool poses: give "
+                           "an orientation the arm reaches, as the nominal FK at the joints "
+                           "of the job)")]
+        return None, [("unreachable", ("the tool point-first solve" if few else
+                                       "numerical IK") + " on the calibrated model did not "
+                       "converge from the nominal solution of its configuration"
+                       + (" nor from the seed" if name == "seed" else ""))]
 
     def _correction(self, row, result, flags) -> Correction:
         q = result.q
@@ -341,6 +368,36 @@ class _Solver:
         if self.revolute[k]:
             return f"{math.degrees(value):.3g} deg"
         return f"{m_to_mm(value):.3g} mm"
+
+
+# a best fit's orientation miss (rad) past which a warning names it: the solve's round-off
+BEST_FIT_WARNING_RAD = 1e-9
+SHOWN_ROWS = 8
+
+
+def warn_of_best_fits(corrections: Sequence[Correction], n_joints: int, source: str | None,
+                      line_numbers: Sequence[int] | None) -> str | None:
+    """A :class:`CalibkitWarning` (also returned) naming the targets of an arm of fewer than
+    6 joints whose corrections are best fits missing the target's orientation (None if
+    none): the tool point is on the target, the orientation as near as the arm reaches."""
+    if n_joints >= FULL_POSE_JOINTS:
+        return None
+    missed = [c for c in corrections if c.rotation_error_rad > BEST_FIT_WARNING_RAD]
+    if not missed:
+        return None
+    named = [str(c.pose_row) if line_numbers is None else str(line_numbers[c.pose_row])
+             for c in missed]
+    where = ("row, 0-based," if len(named) == 1 else "rows, 0-based,") \
+        if line_numbers is None else ("line" if len(named) == 1 else "lines")
+    largest = max(c.rotation_error_rad for c in missed)
+    message = ("" if source is None else f"{source}: ") + (
+        f"{len(missed)} of the {len(corrections)} targets ({where} "
+        f"{', '.join(named[:SHOWN_ROWS])}{', ...' if len(named) > SHOWN_ROWS else ''}) are "
+        f"best fits: the {n_joints}-joint calibrated arm reaches their tool point, not their "
+        f"orientation, missed by up to {largest * 1e3:.3g} mrad (rotation_error_rad): its "
+        "tool poses form a set the calibration moved off the nominal arm's")
+    warnings.warn(message, CalibkitWarning, stacklevel=3)
+    return message
 
 
 def _message(problems: list[tuple[int, str, str]], count: int,
