@@ -383,6 +383,12 @@ def test_a_record_of_another_calibration_than_the_parameters_beside_it_is_named(
     (copy / "parameters.json").write_text(json.dumps(document))
     if edit_csv is not None:
         edit_csv(copy / "parameters.csv")
+    _assert_fk_refuses_the_record(copy, tmp_path, capsys, message)
+
+
+def _assert_fk_refuses_the_record(copy, tmp_path, capsys, message):
+    """fk with the calibration in ``copy`` exits 2 with one line naming its parameters.json
+    and matching ``message``, and writes nothing."""
     joints = joints_file(tmp_path / "j.csv", [[0, 0, 0, 0, 0, 0]])
     assert main(["fk", "--parameters", str(copy / "parameters.csv"), "--joints", str(joints),
                  "--out", str(tmp_path / "out.csv")]) == 2
@@ -615,12 +621,7 @@ def test_marker_offsets_other_than_the_parameters_beside_them_are_named(
     document = json.loads((copy / "parameters.json").read_text())
     edit(document["covariance"]["markers"])
     (copy / "parameters.json").write_text(json.dumps(document))
-    joints = joints_file(tmp_path / "j.csv", [[0, 0, 0, 0, 0, 0]])
-    assert main(["fk", "--parameters", str(copy / "parameters.csv"), "--joints", str(joints),
-                 "--out", str(tmp_path / "out.csv")]) == 2
-    err = capsys.readouterr().err
-    assert err.startswith(f"error: {copy / 'parameters.json'}: ") and err.count("\n") == 1
-    assert re.search(message, err), err
+    _assert_fk_refuses_the_record(copy, tmp_path, capsys, message)
 
 
 def test_marker_offsets_without_their_markers_block_are_named(marker_files, tmp_path, capsys):
