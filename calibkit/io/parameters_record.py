@@ -416,14 +416,11 @@ def _shown(value: object) -> str:
 
 
 def _finite(value: object) -> float | None:
-    """A JSON number as a finite float (None for anything else: a bool, text, an integer
-    too large for a float)."""
+    """A JSON number as a finite float (None for anything else: a bool, text; parse_json
+    has refused integers too large for a float)."""
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         return None
-    try:
-        number = float(value)
-    except OverflowError:
-        return None
+    number = float(value)
     return number if np.isfinite(number) else None
 
 
