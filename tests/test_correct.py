@@ -526,6 +526,17 @@ def _five_joint_ur5(ur5):
     return robot, values, joints
 
 
+def _pose_and_unreachable_turn(robot, q):
+    """The nominal tool pose at ``q`` and the axis (tool frame) about which no joint motion
+    keeping the tool point turns the tool there: the left null space of the orientation
+    Jacobian in the null space of the position Jacobian."""
+    nominal = ParametricModel(robot.chain)
+    pose = nominal.fk(q)
+    local = nominal.local_jacobian(q)
+    null_space = np.linalg.svd(pose.rotation @ local[:3])[2][3:].T  # keeping the tool point
+    return pose, np.linalg.svd(local[3:] @ null_space)[0][:, 2]
+
+
 def test_a_five_joint_arm_gets_best_fits_of_nominal_poses(ur5):
     """A 5-joint arm reaches a 5-dimensional set of tool poses, which the calibration moves:
     a nominal pose is off the calibrated arm's (full-pose IK had refused it). Its correction
@@ -576,14 +587,7 @@ def test_a_five_joint_arms_target_of_an_orientation_it_does_not_reach_is_refused
     import calibkit as ck
 
     robot, values, joints = _five_joint_ur5(ur5)
-    nominal = ParametricModel(robot.chain)
-    q = joints[0]
-    pose = nominal.fk(q)
-    local = nominal.local_jacobian(q)
-    position_jacobian = pose.rotation @ local[:3]
-    null_space = np.linalg.svd(position_jacobian)[2][3:].T  # the 2 joint directions keeping it
-    turns = np.linalg.svd(local[3:] @ null_space)[0]
-    axis = turns[:, 2]  # in the tool frame: no joint motion keeping the tool point turns it
+    pose, axis = _pose_and_unreachable_turn(robot, joints[0])
     turned = pose * pin.SE3(pin.exp3(0.05 * axis), np.zeros(3))
     with pytest.raises(ck.UnsafeTargets, match=r"its orientation misses the target's by "
                        r"(4[5-9]|5[0-5])\.?\d* mrad at best, over 10 mrad"):
@@ -596,6 +600,43 @@ def test_a_five_joint_arms_target_of_an_orientation_it_does_not_reach_is_refused
     with pytest.warns(ck.CalibkitWarning, match="best fits"):
         fit, = ck.correct(robot, values, [slightly], seeds=joints[:1])
     assert 1e-4 < fit.rotation_error_rad < 5e-3
+
+
+def test_ik_of_a_five_joint_arm_gives_the_best_fits_correct_gives(ur5, tmp_path, capsys):
+    """ik of a 5-joint arm, in Python and on the command line, finds the best fits of nominal
+    poses (it had found no solution): the joints correct finds, and a warning naming them;
+    a pose of an orientation the arm does not reach (50 mrad about the axis it cannot turn
+    about) has no solution, and the message says what is reached."""
+    import calibkit as ck
+
+    robot, values, joints = _five_joint_ur5(ur5)
+    poses = ck.forward_kinematics(robot, joints)
+    with pytest.warns(ck.CalibkitWarning):
+        corrected = [c.q for c in ck.correct(robot, values, poses, seeds=joints)]
+    with pytest.warns(ck.CalibkitWarning, match=r"1 of the 1 solutions \(solution 0\) are "
+                      "best fits: the 5-joint calibrated arm reaches their tool point"):
+        (branch, q), = ck.inverse_kinematics(robot, poses[0], values, seed=joints[0])
+    assert branch == -1
+    np.testing.assert_allclose(q, corrected[0], atol=1e-9)
+    pose, axis = _pose_and_unreachable_turn(robot, joints[0])
+    with pytest.raises(ck.NumericalError, match="the tool point to 1e-9 m, the orientation "
+                       "within 10 mrad: a 5-joint arm reaches a 5-dimensional set"):
+        ck.inverse_kinematics(robot, pose * pin.SE3(pin.exp3(0.05 * axis), np.zeros(3)),
+                              values, seed=joints[0])
+    parameters = tmp_path / "parameters.csv"
+    parameters.write_text(format_parameters(robot.chain.table, values))
+    arm = ["--robot", ur5.urdf_path, "--base", "base_link", "--tip", "wrist_2_link"]
+    seeds = tmp_path / "seeds.csv"
+    seeds.write_text("q1,q2,q3,q4,q5\n" + "".join(",".join(repr(float(v)) for v in q) + "\n"
+                                                  for q in joints))
+    status, err = run(capsys, "ik", *arm, "--parameters", parameters, "--poses",
+                      write_targets(tmp_path / "poses.csv", poses), "--seed-joints", seeds,
+                      "--out", tmp_path / "ik.csv")
+    assert status == 0, err
+    assert "2 of the 2 solutions (on lines 2, 3) are best fits" in err
+    solved = np.array([[float(r[f"q{k}"]) for k in range(1, 6)]
+                       for r in read(tmp_path / "ik.csv")])
+    np.testing.assert_allclose(solved, corrected, atol=1e-9)
 
 
 def test_rapid_of_the_irb120_is_in_abbs_tool0():

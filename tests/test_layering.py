@@ -23,7 +23,7 @@ LAYERS = [
     ("kinematics", ["calibkit.kinematics.angles", "calibkit.kinematics.closed_form",
                     "calibkit.kinematics.numerical", "calibkit.kinematics.abb_confdata",
                     "calibkit.kinematics.configuration", "calibkit.kinematics.reach",
-                    "calibkit.kinematics.screw_ik"]),
+                    "calibkit.kinematics.screw_ik", "calibkit.kinematics.best_fit"]),
     ("robots", ["calibkit.robots"]),
     ("dynamics", ["calibkit.dynamics"]),
     ("robot kinematics", ["calibkit.kinematics.compliant", "calibkit.kinematics.inverse"]),

@@ -39,7 +39,7 @@ from calibkit.workflows.correct import (
     Correction,
     JumpLimit,
     correct_targets,
-    warn_of_best_fits,
+    warn_of_best_fits_of,
 )
 
 
@@ -125,7 +125,7 @@ def correct(robot: Robot, values: np.ndarray, targets: Targets | Sequence[pin.SE
                                   configurations=configurations, max_jump=max_jump,
                                   line_numbers=lines, compliance=compliance)
     commanded = np.array([c.q for c in corrections])
-    warn_of_best_fits(corrections, robot.chain.n_joints, source, lines)
+    warn_of_best_fits_of(corrections, robot.chain.n_joints, source, lines)
     warn_of_unmodelled_load(compliance, commanded)
     warn_of_extrapolation(joint_range, commanded, robot.chain.joint_names,
                           robot.chain.joint_types, source, "targets", lines, length_unit)

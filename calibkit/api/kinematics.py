@@ -29,6 +29,7 @@ from calibkit.io.files import check_input_file
 from calibkit.io.parameters_csv import read_compliance_rows
 from calibkit.io.parameters_csv import read_parameters as read_parameters_of_table
 from calibkit.io.parameters_record import gravity_change_deg, read_record
+from calibkit.kinematics.best_fit import orientation_miss_rad, warn_of_best_fits
 from calibkit.kinematics.compliant import calibrated_model
 from calibkit.kinematics.inverse import inverse_kinematics as solve_ik
 from calibkit.model.joint_range import JointRange, warn_of_extrapolation
@@ -132,7 +133,9 @@ def inverse_kinematics(robot: Robot, target: pin.SE3, values: np.ndarray | None 
     """(branch, q) pairs of commanded joints reaching ``target`` inside the joint limits
     (all closed-form branches refined on the model, deflected by ``compliance`` if given;
     branch -1 for numerical solutions), only the one nearest ``seed`` when given (a seed
-    far outside the limits, degrees given as radians, is an error). With ``joint_range``
+    far outside the limits, degrees given as radians, is an error). An arm of fewer than 6
+    joints gets best fits (the tool point on the target, the orientation the nearest it
+    reaches, within 10 mrad), and a CalibkitWarning when they miss it. With ``joint_range``
     (a calibration's), a CalibkitWarning names the solutions past it."""
     robot = robot_argument(robot)
     rigid_pose("target", target, "a pinocchio SE3 (the tip pose, m)")
@@ -145,6 +148,9 @@ def inverse_kinematics(robot: Robot, target: pin.SE3, values: np.ndarray | None 
     model = calibrated_model(robot.chain, chain_values(robot, values), compliance)
     solutions = solve_ik(robot, model, target, seed)
     solved = np.array([q for _, q in solutions])
+    warn_of_best_fits([orientation_miss_rad(model, target, q) for q in solved],
+                      [str(k) for k in range(len(solved))], robot.chain.n_joints, None,
+                      "solutions", ("solution", "solutions"))
     warn_of_unmodelled_load(compliance, solved)
     warn_of_extrapolation(joint_range, solved, robot.chain.joint_names,
                           robot.chain.joint_types, None, "solutions")

@@ -37,6 +37,7 @@ from calibkit.io.columns import (
 from calibkit.io.csv_table import CsvTable, format_csv, format_number
 from calibkit.io.orientation_columns import QUATERNION_COLUMNS
 from calibkit.io.parameters_record import read_record
+from calibkit.kinematics.best_fit import orientation_miss_rad, warn_of_best_fits
 from calibkit.kinematics.closed_form import TARGET_UNITS
 from calibkit.kinematics.compliant import calibrated_model
 from calibkit.kinematics.inverse import inverse_kinematics
@@ -123,7 +124,8 @@ def ik_command(robot_spec, base, tip, parameters_path, length_unit, ignore_joint
     solutions (UR arms, spherical wrists) and from 24 starts, a search that for other arms
     can miss some: give --seed-joints for a chosen one. A redundant arm (7 joints, such as
     the Panda) reaches a pose in a continuum of configurations: a warning says the rows are
-    a few of them."""
+    a few of them. An arm of fewer than 6 joints gets best fits: the tool point on the pose,
+    the orientation the nearest it reaches (within 10 mrad), named in a warning."""
     inputs = input_files(robot_spec, poses_path, seed_path, parameters=parameters_path)
     refuse_overwriting_inputs({"out": out_path}, inputs)
     robot, values = load_robot_and_values(robot_spec, base, tip, parameters_path)
@@ -141,7 +143,7 @@ def ik_command(robot_spec, base, tip, parameters_path, length_unit, ignore_joint
     # often one in the other frame
     echo_calibration_frame_warnings(parameters_path, record, "targets", "read")
     model = calibrated_model(robot.chain, values, compliance)
-    rows, solved, solved_lines = [], [], []
+    rows, solved, solved_lines, misses = [], [], [], []
     for i, target in enumerate(targets):
         seed = None if seeds is None else seeds[i]
         try:
@@ -152,6 +154,7 @@ def ik_command(robot_spec, base, tip, parameters_path, length_unit, ignore_joint
                 from None
         solved.extend(q for _, q in solutions)
         solved_lines.extend(table.line_number(i) for _ in solutions)
+        misses.extend(orientation_miss_rad(model, target, q) for _, q in solutions)
         for branch, q in solutions:
             rows.append([str(i), str(branch)]
                         + [format_number(v) for v in joint_cells(q, robot.chain, length_unit)])
@@ -160,6 +163,8 @@ def ik_command(robot_spec, base, tip, parameters_path, length_unit, ignore_joint
                      "in a continuum of configurations, of which the rows are the distinct "
                      "ones numerical IK found from its starts, not all; give --seed-joints for "
                      "the one nearest a configuration you choose")
+    warn_of_best_fits(misses, [str(line) for line in solved_lines], robot.chain.n_joints,
+                      poses_path, "solutions", ("on line", "on lines"))
     warn_of_unmodelled_load(compliance, np.array(solved))
     warn_of_extrapolation(record.joint_range, np.array(solved), robot.chain.joint_names,
                           robot.chain.joint_types, poses_path, "targets", tuple(solved_lines),

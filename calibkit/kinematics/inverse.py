@@ -18,6 +18,7 @@ import numpy as np
 import pinocchio as pin
 
 from calibkit.errors import NumericalError
+from calibkit.kinematics.best_fit import BEST_FIT_ROTATION_LIMIT_RAD, best_fits, solve_tool_pose
 from calibkit.kinematics.closed_form import IkSolution, SphericalWristIk
 from calibkit.kinematics.compliant import CompliantModel
 from calibkit.kinematics.configuration import (
@@ -132,8 +133,10 @@ def inverse_kinematics(robot: Robot, model: ParametricModel | CompliantModel, ta
                        ) -> list[tuple[int, np.ndarray]]:
     """(branch, q) pairs reaching ``target`` on ``model`` within the joint limits; only the
     one nearest ``seed`` when a seed is given. Branch -1: numerical solution without a
-    closed form. Raises :class:`NumericalError` when nothing reaches the target, whose
-    message names the caller's seed option ``seed_option``."""
+    closed form; for an arm of fewer than 6 joints, best fits (the tool point on the target,
+    the orientation the nearest the arm reaches, within 10 mrad: ``kinematics.best_fit``).
+    Raises :class:`NumericalError` when nothing reaches the target, whose message names the
+    caller's seed option ``seed_option``."""
     candidates: list[tuple[int, np.ndarray]] = []
     nominal_model = np.array_equal(model.values, robot.chain.table.nominal()) and \
         not isinstance(model, CompliantModel)
@@ -156,13 +159,13 @@ def inverse_kinematics(robot: Robot, model: ParametricModel | CompliantModel, ta
     if ik is None:
         revolute = np.array([t is JointType.REVOLUTE for t in robot.chain.joint_types])
         for _, start in candidates:
-            result = solve_numerical_ik(model, target, start)
+            result = solve_tool_pose(model, target, start)
             if result.converged and result.within_limits and not any(
                     _same_configuration(result.q, q, revolute) for _, q in solutions):
                 solutions.append((-1, result.q))
         if not solutions and seed is None:
             for start in numerical_starts(robot, FALLBACK_STARTS, seed=1):
-                result = solve_numerical_ik(model, target, start)
+                result = solve_tool_pose(model, target, start)
                 if result.converged and result.within_limits:
                     solutions.append((-1, result.q))
                     break
@@ -175,8 +178,12 @@ def inverse_kinematics(robot: Robot, model: ParametricModel | CompliantModel, ta
             if result.converged and result.within_limits:
                 solutions.append((branch_of(ik, result.q), result.q))
     if not solutions:
+        n = robot.chain.n_joints
+        reach = (f"the tool point to 1e-9 m, the orientation within "
+                 f"{BEST_FIT_ROTATION_LIMIT_RAD * 1e3:g} mrad: a {n}-joint arm reaches a "
+                 f"{n}-dimensional set of tool poses") if best_fits(n) else "to 1e-9 m, 1e-9 rad"
         raise NumericalError(
-            "no joint solution inside the joint limits reaches the pose (to 1e-9 m, 1e-9 rad); "
+            f"no joint solution inside the joint limits reaches the pose ({reach}); "
             f"check that it is in the workspace, or give `{seed_option}` near a solution")
     if seed is not None:
         distances = [np.linalg.norm(q - seed) for _, q in solutions]

@@ -23,8 +23,8 @@ The first converged solution that passes every check is kept.
 **Arms of fewer than 6 joints** reach a set of tool poses of fewer dimensions (5 for a
 5-joint arm), which the calibration moves: a pose the nominal arm reaches is in general off
 the calibrated arm's. Their targets are best fits: the tool point on the target's position
-(to 1e-9 m), the orientation nearest the target's (``solve_position_first_ik``); the angle it
-misses by is the correction's ``rotation_error_rad``, refused as unreachable beyond
+(to 1e-9 m), the orientation nearest the target's (``calibkit.kinematics.best_fit``); the
+angle it misses by is the correction's ``rotation_error_rad``, refused as unreachable beyond
 ``BEST_FIT_ROTATION_LIMIT_RAD`` (10 mrad).
 
 **Compliance.** With ``compliance`` (the calibrated joint compliances under the payload at
@@ -52,7 +52,6 @@ values):
 from __future__ import annotations
 
 import math
-import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -61,13 +60,19 @@ import pinocchio as pin
 
 from calibkit.arguments import number as checked_number
 from calibkit.dynamics.joint_compliance import JointCompliance
-from calibkit.errors import CalibkitWarning, InputError, NumericalError, UnsafeTargets
+from calibkit.errors import InputError, NumericalError, UnsafeTargets
 from calibkit.kinematics.abb_confdata import (
     QUADRANT_JOINTS,
     Confdata,
     confdata_of,
     quadrant_bounds,
     quadrant_middles,
+)
+from calibkit.kinematics.best_fit import (
+    best_fits,
+    solve_tool_pose,
+    unreachable_orientation,
+    warn_of_best_fits,
 )
 from calibkit.kinematics.compliant import calibrated_model
 from calibkit.kinematics.configuration import (
@@ -81,7 +86,6 @@ from calibkit.kinematics.configuration import (
     nudged_starts,
 )
 from calibkit.kinematics.inverse import NominalFrames, closed_form_seeds
-from calibkit.kinematics.numerical import solve_numerical_ik, solve_position_first_ik
 from calibkit.model.chain import JointType
 from calibkit.model.parametric import ParametricModel
 from calibkit.robots.registry import Controller, Robot
@@ -92,12 +96,6 @@ MAX_LISTED = 8  # targets named in the error message; the rest are counted
 # a nominal closed-form solution farther than this from the target was clamped (pose beyond
 # the nominal reach): not a reference for the jump check
 NOMINAL_REACH_TOL_M, NOMINAL_REACH_TOL_RAD = 1e-6, 1e-6
-# an arm of fewer joints reaches a set of tool poses of fewer dimensions, which a
-# calibration moves off the nominal arm's: its targets are best fits (module docstring)
-FULL_POSE_JOINTS = 6
-# a best fit whose orientation misses the target by more is refused: calibration moves a
-# tool by milliradians, a larger miss is a target the arm does not reach
-BEST_FIT_ROTATION_LIMIT_RAD = 0.01
 
 
 @dataclass(frozen=True)
@@ -272,17 +270,13 @@ class _Solver:
     def _first_safe(self, row, target, starts, reference, name, flags, quadrants):
         first_problems = None
         starts, mirrored = list(starts), False
-        few = self.chain.n_joints < FULL_POSE_JOINTS
+        few = best_fits(self.chain.n_joints)
         missed = None  # the smallest orientation miss past the limit of a best fit
         for start in starts:  # grows once, by the mirror of a refinement across a boundary
-            if few:
-                result = solve_position_first_ik(self.calibrated, target, start)
-                if result.converged and result.rotation_error_rad > BEST_FIT_ROTATION_LIMIT_RAD:
-                    missed = result.rotation_error_rad if missed is None else min(
-                        missed, result.rotation_error_rad)
-                    continue
-            else:
-                result = solve_numerical_ik(self.calibrated, target, start)
+            result = solve_tool_pose(self.calibrated, target, start)
+            if few and not result.converged and result.position_error_m < 1e-9:
+                missed = result.rotation_error_rad if missed is None else min(
+                    missed, result.rotation_error_rad)
             if not result.converged:
                 continue
             problems = self._problems(result.q, reference, name, flags, quadrants)
@@ -298,13 +292,7 @@ class _Solver:
         if first_problems is not None:
             return None, first_problems
         if missed is not None:
-            n = self.chain.n_joints
-            return None, [("unreachable", f"the calibrated arm reaches the tool point, but "
-                           f"its orientation misses the target's by {missed * 1e3:.3g} mrad "
-                           f"at best, over {BEST_FIT_ROTATION_LIMIT_RAD * 1e3:g} mrad (a "
-                           f"{n}-joint arm reaches a {n}-dimensional set of tool poses: give "
-                           "an orientation the arm reaches, as the nominal FK at the joints "
-                           "of the job)")]
+            return None, [("unreachable", unreachable_orientation(self.chain.n_joints, missed))]
         return None, [("unreachable", ("the tool point-first solve" if few else
                                        "numerical IK") + " on the calibrated model did not "
                        "converge from the nominal solution of its configuration"
@@ -370,34 +358,16 @@ class _Solver:
         return f"{m_to_mm(value):.3g} mm"
 
 
-# a best fit's orientation miss (rad) past which a warning names it: the solve's round-off
-BEST_FIT_WARNING_RAD = 1e-9
-SHOWN_ROWS = 8
-
-
-def warn_of_best_fits(corrections: Sequence[Correction], n_joints: int, source: str | None,
-                      line_numbers: Sequence[int] | None) -> str | None:
-    """A :class:`CalibkitWarning` (also returned) naming the targets of an arm of fewer than
-    6 joints whose corrections are best fits missing the target's orientation (None if
-    none): the tool point is on the target, the orientation as near as the arm reaches."""
-    if n_joints >= FULL_POSE_JOINTS:
-        return None
-    missed = [c for c in corrections if c.rotation_error_rad > BEST_FIT_WARNING_RAD]
-    if not missed:
-        return None
-    named = [str(c.pose_row) if line_numbers is None else str(line_numbers[c.pose_row])
-             for c in missed]
-    where = ("row, 0-based," if len(named) == 1 else "rows, 0-based,") \
-        if line_numbers is None else ("line" if len(named) == 1 else "lines")
-    largest = max(c.rotation_error_rad for c in missed)
-    message = ("" if source is None else f"{source}: ") + (
-        f"{len(missed)} of the {len(corrections)} targets ({where} "
-        f"{', '.join(named[:SHOWN_ROWS])}{', ...' if len(named) > SHOWN_ROWS else ''}) are "
-        f"best fits: the {n_joints}-joint calibrated arm reaches their tool point, not their "
-        f"orientation, missed by up to {largest * 1e3:.3g} mrad (rotation_error_rad): its "
-        "tool poses form a set the calibration moved off the nominal arm's")
-    warnings.warn(message, CalibkitWarning, stacklevel=3)
-    return message
+def warn_of_best_fits_of(corrections: Sequence[Correction], n_joints: int,
+                         source: str | None,
+                         line_numbers: Sequence[int] | None) -> str | None:
+    """:func:`~calibkit.kinematics.best_fit.warn_of_best_fits` of ``corrections``: the
+    targets of an arm of fewer than 6 joints that are best fits, by file line if given."""
+    labels = [str(c.pose_row) if line_numbers is None else str(line_numbers[c.pose_row])
+              for c in corrections]
+    where = ("row, 0-based,", "rows, 0-based,") if line_numbers is None else ("line", "lines")
+    return warn_of_best_fits([c.rotation_error_rad for c in corrections], labels, n_joints,
+                             source, "targets", where, stacklevel=4)
 
 
 def _message(problems: list[tuple[int, str, str]], count: int,

@@ -1,0 +1,89 @@
+"""Best fits for arms of fewer than 6 joints: their tool poses form a set of fewer dimensions
+(5 for a 5-joint arm), which a calibration moves off the nominal arm's, so a pose the nominal
+arm reaches is in general off the calibrated arm's. Their IK solutions are best fits: the tool
+point on the target's position, the orientation the nearest the arm reaches there
+(:func:`~calibkit.kinematics.numerical.solve_position_first_ik`), refused past
+BEST_FIT_ROTATION_LIMIT_RAD and named in a warning otherwise."""
+
+from __future__ import annotations
+
+import warnings
+from collections.abc import Sequence
+from dataclasses import replace
+
+import numpy as np
+import pinocchio as pin
+
+from calibkit.errors import CalibkitWarning
+from calibkit.kinematics.numerical import (
+    NumericalIkResult,
+    solve_numerical_ik,
+    solve_position_first_ik,
+)
+
+# an arm of fewer joints gets best fits
+FULL_POSE_JOINTS = 6
+# a best fit whose orientation misses the target by more is refused: calibration moves a
+# tool by milliradians, a larger miss is a target the arm does not reach
+BEST_FIT_ROTATION_LIMIT_RAD = 0.01
+# a best fit's orientation miss (rad) past which a warning names it: the solve's round-off
+BEST_FIT_WARNING_RAD = 1e-9
+SHOWN_ROWS = 8
+
+
+def best_fits(n_joints: int) -> bool:
+    """Whether an arm of ``n_joints`` joints gets best fits rather than full-pose IK."""
+    return n_joints < FULL_POSE_JOINTS
+
+
+def solve_tool_pose(model, target: pin.SE3, start) -> NumericalIkResult:
+    """Full-pose numerical IK, or for an arm of fewer than 6 joints the best fit, not
+    converged when its orientation misses the target's by more than
+    BEST_FIT_ROTATION_LIMIT_RAD."""
+    if not best_fits(model.chain.n_joints):
+        return solve_numerical_ik(model, target, start)
+    result = solve_position_first_ik(model, target, start)
+    if result.rotation_error_rad > BEST_FIT_ROTATION_LIMIT_RAD:
+        return replace(result, converged=False)
+    return result
+
+
+def unreachable_orientation(n_joints: int, miss_rad: float) -> str:
+    """Why a best fit missing the orientation by ``miss_rad`` is refused."""
+    return (f"the calibrated arm reaches the tool point, but its orientation misses the "
+            f"target's by {miss_rad * 1e3:.3g} mrad at best, over "
+            f"{BEST_FIT_ROTATION_LIMIT_RAD * 1e3:g} mrad (a {n_joints}-joint arm reaches a "
+            f"{n_joints}-dimensional set of tool poses: give an orientation the arm reaches, "
+            "as the nominal FK at the joints of the job)")
+
+
+def warn_of_best_fits(misses_rad: Sequence[float], labels: Sequence[str], n_joints: int,
+                      source: str | None, what: str, where: tuple[str, str],
+                      stacklevel: int = 3) -> str | None:
+    """A :class:`CalibkitWarning` (also returned) naming the ``what`` (``labels``: their
+    rows or lines, ``where``: how one and several are introduced) whose best fits miss the
+    target's orientation by ``misses_rad``; None for an arm of 6 joints or more, or when
+    none misses. ``stacklevel``: that of the warning, as for :func:`warnings.warn` (3: the
+    caller's caller)."""
+    if not best_fits(n_joints):
+        return None
+    missed = [(label, miss) for label, miss in zip(labels, misses_rad)
+              if miss > BEST_FIT_WARNING_RAD]
+    if not missed:
+        return None
+    named = [label for label, _ in missed]
+    largest = max(miss for _, miss in missed)
+    message = ("" if source is None else f"{source}: ") + (
+        f"{len(missed)} of the {len(misses_rad)} {what} "
+        f"({where[0] if len(named) == 1 else where[1]} {', '.join(named[:SHOWN_ROWS])}"
+        f"{', ...' if len(named) > SHOWN_ROWS else ''}) are best fits: the {n_joints}-joint "
+        f"calibrated arm reaches their tool point, not their orientation, missed by up to "
+        f"{largest * 1e3:.3g} mrad: its tool poses form a set the calibration moved off the "
+        "nominal arm's")
+    warnings.warn(message, CalibkitWarning, stacklevel=stacklevel)
+    return message
+
+
+def orientation_miss_rad(model, target: pin.SE3, q) -> float:
+    """The angle (rad) by which ``model``'s tool orientation at ``q`` misses ``target``'s."""
+    return float(np.linalg.norm(pin.log3(model.fk(q).rotation.T @ target.rotation)))
