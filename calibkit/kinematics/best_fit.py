@@ -26,6 +26,8 @@ FULL_POSE_JOINTS = 6
 # a best fit whose orientation misses the target by more is refused: calibration moves a
 # tool by milliradians, a larger miss is a target the arm does not reach
 BEST_FIT_ROTATION_LIMIT_RAD = 0.01
+# a best fit's tool point is on the target's position to this (m)
+BEST_FIT_POSITION_TOL_M = 1e-9
 # a best fit's orientation miss (rad) past which a warning names it: the solve's round-off
 BEST_FIT_WARNING_RAD = 1e-9
 SHOWN_ROWS = 8
@@ -42,7 +44,7 @@ def solve_tool_pose(model, target: pin.SE3, start) -> NumericalIkResult:
     BEST_FIT_ROTATION_LIMIT_RAD."""
     if not best_fits(model.chain.n_joints):
         return solve_numerical_ik(model, target, start)
-    result = solve_position_first_ik(model, target, start)
+    result = solve_position_first_ik(model, target, start, BEST_FIT_POSITION_TOL_M)
     if result.rotation_error_rad > BEST_FIT_ROTATION_LIMIT_RAD:
         return replace(result, converged=False)
     return result

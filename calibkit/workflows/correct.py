@@ -69,6 +69,7 @@ from calibkit.kinematics.abb_confdata import (
     quadrant_middles,
 )
 from calibkit.kinematics.best_fit import (
+    BEST_FIT_POSITION_TOL_M,
     best_fits,
     solve_tool_pose,
     unreachable_orientation,
@@ -274,7 +275,8 @@ class _Solver:
         missed = None  # the smallest orientation miss past the limit of a best fit
         for start in starts:  # grows once, by the mirror of a refinement across a boundary
             result = solve_tool_pose(self.calibrated, target, start)
-            if few and not result.converged and result.position_error_m < 1e-9:
+            if few and not result.converged \
+                    and result.position_error_m < BEST_FIT_POSITION_TOL_M:
                 missed = result.rotation_error_rad if missed is None else min(
                     missed, result.rotation_error_rad)
             if not result.converged:
