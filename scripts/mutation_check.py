@@ -1449,8 +1449,11 @@ MUTANTS = [
            "BEST_FIT_ROTATION_LIMIT_RAD = 0.01", "BEST_FIT_ROTATION_LIMIT_RAD = 0.1",
            (T + "test_correct.py",)),
     Mutant("a best fit accepted at any miss", "calibkit/kinematics/best_fit.py",
-           "    if result.rotation_error_rad > BEST_FIT_ROTATION_LIMIT_RAD:",
-           "    if False:", (T + "test_correct.py",)),
+           "    if result.converged and result.rotation_error_rad > "
+           "BEST_FIT_ROTATION_LIMIT_RAD:", "    if False:", (T + "test_correct.py",)),
+    Mutant("a best fit refused past 10 mrad where the nominal arm reaches the target",
+           "calibkit/kinematics/best_fit.py", "        if not of_nominal.converged \\\n",
+           "        if True or not of_nominal.converged \\\n", (T + "test_correct.py",)),
     Mutant("a 5-joint arm's target solved for the full pose", "calibkit/kinematics/best_fit.py",
            "FULL_POSE_JOINTS = 6", "FULL_POSE_JOINTS = 5", (T + "test_correct.py",)),
     Mutant("best fits of a miss under 10 mrad not warned of", "calibkit/kinematics/best_fit.py",

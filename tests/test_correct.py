@@ -590,7 +590,8 @@ def test_a_five_joint_arms_target_of_an_orientation_it_does_not_reach_is_refused
     pose, axis = _pose_and_unreachable_turn(robot, joints[0])
     turned = pose * pin.SE3(pin.exp3(0.05 * axis), np.zeros(3))
     with pytest.raises(ck.UnsafeTargets, match=r"its orientation misses the target's by "
-                       r"(4[5-9]|5[0-5])\.?\d* mrad at best, over 10 mrad"):
+                       r"(4[5-9]|5[0-5])\.?\d* mrad at best, and the nominal arm's by over "
+                       "10 mrad too"):
         ck.correct(robot, values, [turned], seeds=joints[:1])
     beyond = pin.SE3(pose.rotation, pose.translation * 3.0)  # the tool point out of reach
     with pytest.raises(ck.UnsafeTargets, match="the tool point-first solve on the calibrated "
@@ -600,6 +601,30 @@ def test_a_five_joint_arms_target_of_an_orientation_it_does_not_reach_is_refused
     with pytest.warns(ck.CalibkitWarning, match="best fits"):
         fit, = ck.correct(robot, values, [slightly], seeds=joints[:1])
     assert 1e-4 < fit.rotation_error_rad < 5e-3
+
+
+def test_a_three_joint_arms_nominal_pose_is_a_best_fit_past_10_mrad(ur5):
+    """A 3-joint arm (a UR5 up to its forearm) cannot choose its tool orientation: keeping
+    the tool point, the calibration (joint 2 tilted by 3 mrad) turns the tool by 17.6 mrad at
+    one nominal pose. That miss is the calibration's, not the target's (the nominal arm
+    reaches the pose): a best fit, warned of, not refused."""
+    import calibkit as ck
+
+    robot = ck.load_robot(str(ur5.urdf_path), base="base_link", tip="forearm_link")
+    values = robot.chain.table.nominal().copy()
+    values[robot.chain.table.index("alpha2")] += 3e-3
+    joints = np.array([[0.3, -1.0, 1.2], [-0.6, -1.4, 0.9]])
+    poses = ck.forward_kinematics(robot, joints)
+    with pytest.warns(ck.CalibkitWarning, match="the 3-joint calibrated arm reaches their "
+                      "tool point, not their orientation, missed by up to 17.6 mrad"):
+        fits = ck.correct(robot, values, poses, seeds=joints)
+    calibrated = ParametricModel(robot.chain, values)
+    for fit, target in zip(fits, poses):
+        reached = calibrated.fk(fit.q)
+        assert np.linalg.norm(reached.translation - target.translation) < 1e-9
+        assert fit.rotation_error_rad == pytest.approx(
+            np.linalg.norm(pin.log3(reached.rotation.T @ target.rotation)), rel=1e-9)
+    assert fits[1].rotation_error_rad > 0.01
 
 
 def test_ik_of_a_five_joint_arm_gives_the_best_fits_correct_gives(ur5, tmp_path, capsys):
@@ -620,7 +645,8 @@ def test_ik_of_a_five_joint_arm_gives_the_best_fits_correct_gives(ur5, tmp_path,
     np.testing.assert_allclose(q, corrected[0], atol=1e-9)
     pose, axis = _pose_and_unreachable_turn(robot, joints[0])
     with pytest.raises(ck.NumericalError, match="the tool point to 1e-9 m, the orientation "
-                       "within 10 mrad: a 5-joint arm reaches a 5-dimensional set"):
+                       "within 10 mrad, or as near as the nominal arm gets: a 5-joint arm "
+                       "reaches a 5-dimensional set"):
         ck.inverse_kinematics(robot, pose * pin.SE3(pin.exp3(0.05 * axis), np.zeros(3)),
                               values, seed=joints[0])
     parameters = tmp_path / "parameters.csv"

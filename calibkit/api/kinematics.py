@@ -135,7 +135,8 @@ def inverse_kinematics(robot: Robot, target: pin.SE3, values: np.ndarray | None 
     branch -1 for numerical solutions), only the one nearest ``seed`` when given (a seed
     far outside the limits, degrees given as radians, is an error). An arm of fewer than 6
     joints gets best fits (the tool point on the target, the orientation the nearest it
-    reaches, within 10 mrad), and a CalibkitWarning when they miss it. With ``joint_range``
+    reaches; refused past 10 mrad where the nominal arm misses it too), and a
+    CalibkitWarning when they miss it. With ``joint_range``
     (a calibration's), a CalibkitWarning names the solutions past it."""
     robot = robot_argument(robot)
     rigid_pose("target", target, "a pinocchio SE3 (the tip pose, m)")

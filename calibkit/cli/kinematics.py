@@ -125,7 +125,8 @@ def ik_command(robot_spec, base, tip, parameters_path, length_unit, ignore_joint
     can miss some: give --seed-joints for a chosen one. A redundant arm (7 joints, such as
     the Panda) reaches a pose in a continuum of configurations: a warning says the rows are
     a few of them. An arm of fewer than 6 joints gets best fits: the tool point on the pose,
-    the orientation the nearest it reaches (within 10 mrad), named in a warning."""
+    the orientation the nearest it reaches, named in a warning (refused past 10 mrad where
+    the nominal arm misses it too)."""
     inputs = input_files(robot_spec, poses_path, seed_path, parameters=parameters_path)
     refuse_overwriting_inputs({"out": out_path}, inputs)
     robot, values = load_robot_and_values(robot_spec, base, tip, parameters_path)

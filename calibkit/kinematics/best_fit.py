@@ -2,8 +2,11 @@
 (5 for a 5-joint arm), which a calibration moves off the nominal arm's, so a pose the nominal
 arm reaches is in general off the calibrated arm's. Their IK solutions are best fits: the tool
 point on the target's position, the orientation the nearest the arm reaches there
-(:func:`~calibkit.kinematics.numerical.solve_position_first_ik`), refused past
-BEST_FIT_ROTATION_LIMIT_RAD and named in a warning otherwise."""
+(:func:`~calibkit.kinematics.numerical.solve_position_first_ik`), named in a warning. A miss
+past BEST_FIT_ROTATION_LIMIT_RAD is refused when the nominal arm misses the target by as
+much (an orientation the arm does not reach: a typo, another tool), not when it is the
+calibration's (a 3-joint arm, or one near a singularity, turns its tool by more than the
+calibration's milliradians to keep the tool point; correct's jump check guards the joints)."""
 
 from __future__ import annotations
 
@@ -23,8 +26,9 @@ from calibkit.kinematics.numerical import (
 
 # an arm of fewer joints gets best fits
 FULL_POSE_JOINTS = 6
-# a best fit whose orientation misses the target by more is refused: calibration moves a
-# tool by milliradians, a larger miss is a target the arm does not reach
+# a best fit whose orientation misses the target by more, as the nominal arm's does, is
+# refused: a calibration moves a tool by milliradians, a larger miss of the nominal arm is a
+# target the arm does not reach
 BEST_FIT_ROTATION_LIMIT_RAD = 0.01
 # a best fit's tool point is on the target's position to this (m)
 BEST_FIT_POSITION_TOL_M = 1e-9
@@ -38,25 +42,29 @@ def best_fits(n_joints: int) -> bool:
     return n_joints < FULL_POSE_JOINTS
 
 
-def solve_tool_pose(model, target: pin.SE3, start) -> NumericalIkResult:
+def solve_tool_pose(model, target: pin.SE3, start, nominal) -> NumericalIkResult:
     """Full-pose numerical IK, or for an arm of fewer than 6 joints the best fit, not
     converged when its orientation misses the target's by more than
-    BEST_FIT_ROTATION_LIMIT_RAD."""
+    BEST_FIT_ROTATION_LIMIT_RAD and so does the ``nominal`` model's (the arm's nominal
+    :class:`~calibkit.model.parametric.ParametricModel`) from the same start."""
     if not best_fits(model.chain.n_joints):
         return solve_numerical_ik(model, target, start)
     result = solve_position_first_ik(model, target, start, BEST_FIT_POSITION_TOL_M)
-    if result.rotation_error_rad > BEST_FIT_ROTATION_LIMIT_RAD:
-        return replace(result, converged=False)
+    if result.converged and result.rotation_error_rad > BEST_FIT_ROTATION_LIMIT_RAD:
+        of_nominal = solve_position_first_ik(nominal, target, start, BEST_FIT_POSITION_TOL_M)
+        if not of_nominal.converged \
+                or of_nominal.rotation_error_rad > BEST_FIT_ROTATION_LIMIT_RAD:
+            return replace(result, converged=False)
     return result
 
 
 def unreachable_orientation(n_joints: int, miss_rad: float) -> str:
     """Why a best fit missing the orientation by ``miss_rad`` is refused."""
     return (f"the calibrated arm reaches the tool point, but its orientation misses the "
-            f"target's by {miss_rad * 1e3:.3g} mrad at best, over "
-            f"{BEST_FIT_ROTATION_LIMIT_RAD * 1e3:g} mrad (a {n_joints}-joint arm reaches a "
-            f"{n_joints}-dimensional set of tool poses: give an orientation the arm reaches, "
-            "as the nominal FK at the joints of the job)")
+            f"target's by {miss_rad * 1e3:.3g} mrad at best, and the nominal arm's by over "
+            f"{BEST_FIT_ROTATION_LIMIT_RAD * 1e3:g} mrad too (a {n_joints}-joint arm reaches "
+            f"a {n_joints}-dimensional set of tool poses: give an orientation the arm "
+            "reaches, as the nominal FK at the joints of the job)")
 
 
 def warn_of_best_fits(misses_rad: Sequence[float], labels: Sequence[str], n_joints: int,

@@ -134,7 +134,8 @@ def inverse_kinematics(robot: Robot, model: ParametricModel | CompliantModel, ta
     """(branch, q) pairs reaching ``target`` on ``model`` within the joint limits; only the
     one nearest ``seed`` when a seed is given. Branch -1: numerical solution without a
     closed form; for an arm of fewer than 6 joints, best fits (the tool point on the target,
-    the orientation the nearest the arm reaches, within 10 mrad: ``kinematics.best_fit``).
+    the orientation the nearest the arm reaches; refused past 10 mrad where the nominal arm
+    misses it too: ``kinematics.best_fit``).
     Raises :class:`NumericalError` when nothing reaches the target, whose message names the
     caller's seed option ``seed_option``."""
     candidates: list[tuple[int, np.ndarray]] = []
@@ -158,14 +159,15 @@ def inverse_kinematics(robot: Robot, model: ParametricModel | CompliantModel, ta
     ik = robot.closed_form_ik
     if ik is None:
         revolute = np.array([t is JointType.REVOLUTE for t in robot.chain.joint_types])
+        nominal = ParametricModel(robot.chain)  # whether a best fit's miss is the arm's
         for _, start in candidates:
-            result = solve_tool_pose(model, target, start)
+            result = solve_tool_pose(model, target, start, nominal)
             if result.converged and result.within_limits and not any(
                     _same_configuration(result.q, q, revolute) for _, q in solutions):
                 solutions.append((-1, result.q))
         if not solutions and seed is None:
             for start in numerical_starts(robot, FALLBACK_STARTS, seed=1):
-                result = solve_tool_pose(model, target, start)
+                result = solve_tool_pose(model, target, start, nominal)
                 if result.converged and result.within_limits:
                     solutions.append((-1, result.q))
                     break
@@ -180,8 +182,9 @@ def inverse_kinematics(robot: Robot, model: ParametricModel | CompliantModel, ta
     if not solutions:
         n = robot.chain.n_joints
         reach = (f"the tool point to 1e-9 m, the orientation within "
-                 f"{BEST_FIT_ROTATION_LIMIT_RAD * 1e3:g} mrad: a {n}-joint arm reaches a "
-                 f"{n}-dimensional set of tool poses") if best_fits(n) else "to 1e-9 m, 1e-9 rad"
+                 f"{BEST_FIT_ROTATION_LIMIT_RAD * 1e3:g} mrad, or as near as the nominal arm "
+                 f"gets: a {n}-joint arm reaches a {n}-dimensional set of tool poses"
+                 ) if best_fits(n) else "to 1e-9 m, 1e-9 rad"
         raise NumericalError(
             f"no joint solution inside the joint limits reaches the pose ({reach}); "
             f"check that it is in the workspace, or give `{seed_option}` near a solution")

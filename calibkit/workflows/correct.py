@@ -25,7 +25,7 @@ The first converged solution that passes every check is kept.
 the calibrated arm's. Their targets are best fits: the tool point on the target's position
 (to 1e-9 m), the orientation nearest the target's (``calibkit.kinematics.best_fit``); the
 angle it misses by is the correction's ``rotation_error_rad``, refused as unreachable beyond
-``BEST_FIT_ROTATION_LIMIT_RAD`` (10 mrad).
+``BEST_FIT_ROTATION_LIMIT_RAD`` (10 mrad) when the nominal arm misses it by as much.
 
 **Compliance.** With ``compliance`` (the calibrated joint compliances under the payload at
 use, which may differ from the calibration's: a change of payload is an input here, not a new
@@ -274,7 +274,7 @@ class _Solver:
         few = best_fits(self.chain.n_joints)
         missed = None  # the smallest orientation miss past the limit of a best fit
         for start in starts:  # grows once, by the mirror of a refinement across a boundary
-            result = solve_tool_pose(self.calibrated, target, start)
+            result = solve_tool_pose(self.calibrated, target, start, self.nominal)
             if few and not result.converged \
                     and result.position_error_m < BEST_FIT_POSITION_TOL_M:
                 missed = result.rotation_error_rad if missed is None else min(
