@@ -627,6 +627,38 @@ def test_a_three_joint_arms_nominal_pose_is_a_best_fit_past_10_mrad(ur5):
     assert fits[1].rotation_error_rad > 0.01
 
 
+def test_ik_of_a_five_joint_arm_finds_a_best_fit_per_nominal_configuration(ur5):
+    """Without seeds, ik of the calibrated 5-joint arm finds, at poses away from singularities
+    (the position Jacobian's smallest singular value over 0.01 m), one best fit near each of
+    the nominal arm's solutions and no other: the position-first solve from some of the 24
+    starts ends in local optima missing the orientation by 35-490 mrad, where the nominal
+    arm's own fit misses by as much (they had been kept as further solutions, the nominal
+    arm's fit from the start being another configuration's)."""
+    import calibkit as ck
+    from calibkit.kinematics.best_fit import orientation_miss_rad
+
+    robot, values, _ = _five_joint_ur5(ur5)
+    nominal = ParametricModel(robot.chain)
+    calibrated = ParametricModel(robot.chain, values)
+    lower, upper = robot.chain.joints.sampling_bounds()
+    joints = np.random.default_rng(1).uniform(lower, upper, (10, 5))
+    checked = 0
+    for q, pose in zip(joints, ck.forward_kinematics(robot, joints)):
+        position_jacobian = nominal.fk(q).rotation @ nominal.local_jacobian(q)[:3]
+        if np.linalg.svd(position_jacobian)[1][-1] < 0.01:
+            continue
+        checked += 1
+        exact = [s for _, s in ck.inverse_kinematics(robot, pose)]
+        with pytest.warns(ck.CalibkitWarning, match="best fits"):
+            fits = [s for _, s in ck.inverse_kinematics(robot, pose, values)]
+        assert len(fits) == len(exact) >= 2
+        for fit in fits:
+            nearest = min(np.max(np.abs(np.angle(np.exp(1j * (fit - e))))) for e in exact)
+            assert nearest < 0.05
+            assert orientation_miss_rad(calibrated, pose, fit) < 0.01
+    assert checked >= 8
+
+
 def test_ik_of_a_five_joint_arm_gives_the_best_fits_correct_gives(ur5, tmp_path, capsys):
     """ik of a 5-joint arm, in Python and on the command line, finds the best fits of nominal
     poses (it had found no solution): the joints correct finds, and a warning naming them;

@@ -46,12 +46,16 @@ def solve_tool_pose(model, target: pin.SE3, start, nominal) -> NumericalIkResult
     """Full-pose numerical IK, or for an arm of fewer than 6 joints the best fit, not
     converged when its orientation misses the target's by more than
     BEST_FIT_ROTATION_LIMIT_RAD and so does the ``nominal`` model's (the arm's nominal
-    :class:`~calibkit.model.parametric.ParametricModel`) from the same start."""
+    :class:`~calibkit.model.parametric.ParametricModel`) started at the fit (a fit of
+    another local optimum than the nominal arm's solution misses by as much as the nominal
+    arm's fit there)."""
     if not best_fits(model.chain.n_joints):
         return solve_numerical_ik(model, target, start)
     result = solve_position_first_ik(model, target, start, BEST_FIT_POSITION_TOL_M)
     if result.converged and result.rotation_error_rad > BEST_FIT_ROTATION_LIMIT_RAD:
-        of_nominal = solve_position_first_ik(nominal, target, start, BEST_FIT_POSITION_TOL_M)
+        # from the fit found: the nominal arm's fit there, not another configuration's
+        of_nominal = solve_position_first_ik(nominal, target, result.q,
+                                             BEST_FIT_POSITION_TOL_M)
         if not of_nominal.converged \
                 or of_nominal.rotation_error_rad > BEST_FIT_ROTATION_LIMIT_RAD:
             return replace(result, converged=False)
