@@ -78,13 +78,19 @@ def test_a_calibration_with_an_undetermined_compliance_is_used_as_written(tmp_pa
 
 
 @pytest.mark.parametrize("edit, message", [
-    (lambda h: h.replace("arm_3_joint,", ""), "missing joint columns"),
+    (lambda h: h.replace("arm_3_joint,", ""), "missing joint column arm_3_joint; expected"),
     (lambda h: h.replace(",y2,", ",yy2,"), "marker 2 has x2 but no y2"),
     (lambda h: h.replace("arm_7_joint", "head_1_joint"),
-     "'head_1_joint' is a joint of the URDF that is not on the chain"),
-    (lambda h: h.replace("arm_7_joint", "head_1_joint"),
-     "a --tip short of the tool? If it moves no link of the chain (a gripper's), rename the "
-     "column (as 'head_1_joint_value') to keep it as data"),
+     "missing joint column arm_7_joint; expected q1..q8 or the joint names torso_lift_joint, "
+     "arm_1_joint, arm_2_joint, arm_3_joint, arm_4_joint, arm_5_joint, arm_6_joint, "
+     "arm_7_joint (the file's head_1_joint: joint of the URDF on a side branch off the chain "
+     "base_link -> wrist_ft_tool_link, read as data)"),
+    (lambda h: h.replace("shipped_row", "gripper_finger_joint"),
+     "'gripper_finger_joint' is a joint of the URDF that is not on the chain"),
+    (lambda h: h.replace("shipped_row", "gripper_finger_joint"),
+     "but above its base or past its tip: a --base or --tip short of the tool? If it moves no "
+     "link of the chain (a gripper's), rename the column (as 'gripper_finger_joint_value') "
+     "to keep it as data"),
 ])
 def test_bad_input(tmp_path, capsys, edit, message):
     lines = Path(TRAIN).read_text().splitlines()
@@ -101,6 +107,32 @@ def test_bad_input(tmp_path, capsys, edit, message):
                    str(tmp_path / "x")])
     err = capsys.readouterr().err
     assert status == 2 and message in err and err.count("\n") == 1
+
+
+def test_side_branch_joint_columns_are_data_the_torso_above_a_base_is_not(tmp_path, capsys):
+    """A joint-state dump holds every joint: the head's and the wheels' (side branches off the
+    chain, which move neither the arm nor past its tip) are read as data, and the fit is the
+    one without them, to the bit; the torso's, above a base at the torso's link, moves the
+    chain, and is refused."""
+    lines = Path(TRAIN).read_text().splitlines()
+    dump = tmp_path / "dump.csv"
+    dump.write_text("\n".join([lines[0] + ",head_1_joint,head_2_joint,wheel_left_joint"]
+                              + [line + f",0.{k},-0.{k},{k}" for k, line in
+                                 enumerate(lines[1:], start=1)]) + "\n")
+    summaries = []
+    for name, measurements in (("plain", TRAIN), ("dump", str(dump))):
+        out = tmp_path / name
+        assert main(["identify", *COMMON, "--measurements", measurements, "--markers", "1",
+                     "--model", "offsets", "--out", str(out)]) == 0
+        summaries.append((out / "parameters.csv").read_text())
+    assert summaries[0] == summaries[1]
+    capsys.readouterr()
+    torso_base = [("torso_lift_link" if c == "base_link" else c) for c in COMMON]
+    status = main(["identify", *torso_base, "--measurements", TRAIN, "--markers", "1",
+                   "--model", "offsets", "--out", str(tmp_path / "torso")])
+    err = capsys.readouterr().err
+    assert status == 2 and "'torso_lift_joint' is a joint of the URDF that is not on the " \
+        "chain torso_lift_link -> wrist_ft_tool_link" in err and err.count("\n") == 1
 
 
 def test_view_without_meshes_falls_back_to_cylinders(tmp_path, capsys):

@@ -197,3 +197,25 @@ def test_a_urdf_that_defines_xml_entities_is_refused(tmp_path):
     plain = tmp_path / "plain.urdf"
     plain.write_text(six_axis_urdf())
     assert load_robot(str(plain), "base_link", "tool").chain.n_joints == 6
+
+
+def test_off_chain_joints_are_side_branches_unless_above_the_base_or_past_the_tip(tmp_path):
+    """Of the joints off a chain l1 -> l3, those on side branches (a head on the base link,
+    a camera on a middle link, a wheel below the root) move neither the chain nor past its
+    tip; j1 (above the base) moves the chain, j4 (past the tip) what lies beyond it."""
+    def joint(name, parent, child):
+        return (f'<joint name="{name}" type="revolute"><parent link="{parent}"/><child '
+                f'link="{child}"/><origin xyz="0 0 0.1"/><axis xyz="0 0 1"/><limit '
+                'lower="-2" upper="2" effort="1" velocity="1"/></joint>')
+
+    links = ("root", "l1", "l2", "l3", "l4", "head", "camera", "wheel")
+    path = tmp_path / "tree.urdf"
+    path.write_text('<robot name="tree">' + "".join(f'<link name="{n}"/>' for n in links)
+                    + joint("j1", "root", "l1") + joint("j2", "l1", "l2")
+                    + joint("j3", "l2", "l3") + joint("j4", "l3", "l4")
+                    + joint("h1", "l1", "head") + joint("cam", "l2", "camera")
+                    + joint("w", "root", "wheel") + "</robot>")
+    chain = UrdfChain(path, "l1", "l3")
+    assert chain.joint_names == ("j2", "j3")
+    assert set(chain.other_joint_names) == {"j1", "j4", "h1", "cam", "w"}
+    assert set(chain.side_joint_names) == {"h1", "cam", "w"}

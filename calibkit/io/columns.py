@@ -36,12 +36,16 @@ def joint_columns(table: CsvTable, chain: KinematicChain) -> list[str]:
     if extra:
         raise InputError(f"extra joint column {', '.join(extra)}: robot '{chain.name}' has {n} "
                          f"joints (q1..q{n})", file=table.source)
-    off_chain = [c for c in table.header if c in chain.other_joint_names]
+    # a side branch's joint (a head's, a wheel's) is data; one above the base or past the tip
+    # moves the chain or the tool
+    off_chain = [c for c in table.header if c in chain.other_joint_names
+                 and c not in chain.side_joint_names]
     if off_chain:
         raise InputError(f"column '{off_chain[0]}' is a joint of the URDF that is not on the "
                          f"chain {chain.base_name} -> {chain.tip_name} (its joints: "
-                         f"{', '.join(chain.joint_names)}): a --tip short of the tool? If it "
-                         f"moves no link of the chain (a gripper's), rename the column (as "
+                         f"{', '.join(chain.joint_names)}) but above its base or past its "
+                         f"tip: a --base or --tip short of the tool? If it moves no link of "
+                         f"the chain (a gripper's), rename the column (as "
                          f"'{off_chain[0]}_value') to keep it as data", file=table.source)
     named_too = [c for c in chain.joint_names if table.has(c) and c not in numbered]
     if all(table.has(c) for c in numbered) and named_too:
@@ -54,8 +58,16 @@ def joint_columns(table: CsvTable, chain: KinematicChain) -> list[str]:
     missing = [c for c in numbered if not table.has(c)]
     named = "" if chain.joint_names == tuple(numbered) else \
         f" or the joint names {', '.join(chain.joint_names)}"
+    if named and any(table.has(c) for c in chain.joint_names):  # by name, some missing
+        missing = [c for c in chain.joint_names if not table.has(c)]
+    side = [c for c in table.header if c in chain.side_joint_names]
+    read_as_data = "" if not side else (
+        f" (the file's {', '.join(side[:3])}{', ...' if len(side) > 3 else ''}: joint"
+        f"{'s' if len(side) > 1 else ''} of the URDF on a side branch off the chain "
+        f"{chain.base_name} -> {chain.tip_name}, read as data)")
     raise InputError(f"missing joint column{'s' if len(missing) > 1 else ''} "
-                     f"{', '.join(missing)}; expected q1..q{n}{named}", file=table.source)
+                     f"{', '.join(missing)}; expected q1..q{n}{named}{read_as_data}",
+                     file=table.source)
 
 
 # Joint values may lie this share of a joint's range outside its limits (URDF limits can be

@@ -38,6 +38,8 @@ class KinematicChain:
     base_name: str = "base"
     tip_name: str = "L"
     other_joint_names: tuple[str, ...] = ()  # joints of the source URDF not on this chain
+    # those of them on side branches, which move neither the chain nor past its tip (data)
+    side_joint_names: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         n = len(self.joints)

@@ -72,6 +72,8 @@ class UrdfChain:
         self.tip_id = frame_index(self.model, tip)
         self.other_joint_names = tuple(names[j] for j in range(1, full.njoints)
                                        if j not in chain_ids)
+        self.side_joint_names = tuple(names[j] for j in _side_branch_joint_ids(
+            full, base, tip, chain_ids))
         joint_names = tuple(names[j] for j in chain_ids)
         types = tuple(JointType.REVOLUTE if full.joints[j].shortname() in _REVOLUTE
                       else JointType.PRISMATIC for j in chain_ids)
@@ -350,6 +352,30 @@ def _unknown_frame(name: str, model: pin.Model) -> str:
     close = difflib.get_close_matches(name, names, n=5, cutoff=0.5)
     hint = f"closest: {', '.join(close)}" if close else "no name is close"
     return f"unknown frame '{name}' among the URDF's {len(names)} frames ({hint})"
+
+
+def _side_branch_joint_ids(model: pin.Model, base: str, tip: str,
+                           chain_ids: list[int]) -> list[int]:
+    """The joints off the chain that move neither the chain against its base (a joint above
+    the base, as a torso's under an arm's base) nor what lies past the tip (a gripper's
+    fingers, a tool beyond a --tip short of it): those on side branches (a head, the wheels,
+    another arm), whose values are data."""
+    above_base = set()
+    joint = model.frames[frame_index(model, base)].parentJoint
+    while joint != 0:
+        above_base.add(joint)
+        joint = model.parents[joint]
+    tip_joint = model.frames[frame_index(model, tip)].parentJoint
+
+    def past_the_tip(joint: int) -> bool:
+        while joint != 0:
+            if joint == tip_joint:
+                return True
+            joint = model.parents[joint]
+        return False
+
+    return [j for j in range(1, model.njoints) if j not in chain_ids
+            and j not in above_base and not past_the_tip(j)]
 
 
 def _chain_joint_ids(model: pin.Model, base: str, tip: str, path: Path) -> list[int]:
