@@ -13,6 +13,7 @@ from __future__ import annotations
 import warnings
 from collections.abc import Sequence
 from dataclasses import replace
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pinocchio as pin
@@ -23,6 +24,10 @@ from calibkit.kinematics.numerical import (
     solve_numerical_ik,
     solve_position_first_ik,
 )
+from calibkit.model.parametric import ParametricModel
+
+if TYPE_CHECKING:
+    from calibkit.kinematics.compliant import CompliantModel
 
 # an arm of fewer joints gets best fits
 FULL_POSE_JOINTS = 6
@@ -42,7 +47,8 @@ def best_fits(n_joints: int) -> bool:
     return n_joints < FULL_POSE_JOINTS
 
 
-def solve_tool_pose(model, target: pin.SE3, start, nominal) -> NumericalIkResult:
+def solve_tool_pose(model: ParametricModel | CompliantModel, target: pin.SE3,
+                    start: np.ndarray, nominal: ParametricModel) -> NumericalIkResult:
     """Full-pose numerical IK, or for an arm of fewer than 6 joints the best fit, not
     converged when its orientation misses the target's by more than
     BEST_FIT_ROTATION_LIMIT_RAD and so does the ``nominal`` model's (the arm's nominal
@@ -98,6 +104,7 @@ def warn_of_best_fits(misses_rad: Sequence[float], labels: Sequence[str], n_join
     return message
 
 
-def orientation_miss_rad(model, target: pin.SE3, q) -> float:
+def orientation_miss_rad(model: ParametricModel | CompliantModel, target: pin.SE3,
+                         q: np.ndarray) -> float:
     """The angle (rad) by which ``model``'s tool orientation at ``q`` misses ``target``'s."""
     return float(np.linalg.norm(pin.log3(model.fk(q).rotation.T @ target.rotation)))

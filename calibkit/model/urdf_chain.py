@@ -356,10 +356,10 @@ def _unknown_frame(name: str, model: pin.Model) -> str:
 
 def _side_branch_joint_ids(model: pin.Model, base: str, tip: str,
                            chain_ids: list[int]) -> list[int]:
-    """The joints off the chain that move neither the chain against its base (a joint above
-    the base, as a torso's under an arm's base) nor what lies past the tip (a gripper's
-    fingers, a tool beyond a --tip short of it): those on side branches (a head, the wheels,
-    another arm), whose values are data."""
+    """The joints off the chain that move neither the chain's base (a joint above it, as a
+    torso's under an arm's base, moves it against the sensor) nor what lies past the tip (a
+    gripper's fingers, a tool beyond a --tip short of it): those on side branches (a head,
+    the wheels, another arm), whose values are data."""
     above_base = set()
     joint = model.frames[frame_index(model, base)].parentJoint
     while joint != 0:
