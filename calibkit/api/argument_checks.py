@@ -10,11 +10,13 @@ from pathlib import Path
 
 import numpy as np
 
-from calibkit.arguments import instance, joint_rows, points, vector
+from calibkit.arguments import file_path, instance, joint_rows, points, vector
 from calibkit.dynamics.joint_compliance import JointCompliance
 from calibkit.errors import InputError, InvalidOption
 from calibkit.identification.compliance import ComplianceOptions
 from calibkit.io.columns import outside_limits
+from calibkit.io.files import check_input_file
+from calibkit.io.parameters_record import CalibrationRecord, read_record
 from calibkit.measurements import MeasurementKind, MeasurementSet
 from calibkit.model.joint_range import JointRange
 from calibkit.model.parameters import LINK_DEVIATION_TEXT
@@ -166,3 +168,11 @@ def joint_range_argument(robot: Robot, joint_range: object) -> JointRange | None
                             f"{robot.chain.n_joints} joints",
                             shown=f"{len(checked.lower)} ranges")
     return checked
+
+
+def record_beside(path: object, robot: Robot) -> CalibrationRecord:
+    """The record of the parameters.json beside the parameters file ``path`` (an argument)
+    of ``robot``'s calibration; a mistyped path is an error, not a silent empty record."""
+    checked = file_path("path", path)
+    check_input_file(Path(checked), "a parameters.csv")
+    return read_record(checked, robot.chain.joint_names)

@@ -15,6 +15,7 @@ from calibkit.api.argument_checks import (
     joint_range_argument,
     joints_argument,
     joints_within_limits,
+    record_beside,
     robot_argument,
 )
 from calibkit.arguments import file_path, flag, rigid_pose, vector
@@ -25,7 +26,6 @@ from calibkit.dynamics.joint_compliance import (
 )
 from calibkit.dynamics.setup import ComplianceSetup, Mount, gravity_direction
 from calibkit.errors import CalibkitWarning, InvalidOption
-from calibkit.io.files import check_input_file
 from calibkit.io.parameters_csv import read_compliance_rows
 from calibkit.io.parameters_csv import read_parameters as read_parameters_of_table
 from calibkit.io.parameters_record import gravity_change_deg, read_record
@@ -96,10 +96,7 @@ def read_joint_range(path: str | Path, robot: Robot) -> JointRange | None:
     was identified on, as the parameters.json beside it records it (None: none recorded,
     a file before calibkit 0.2.13): ``correct(joint_range=...)`` names the targets past
     it."""
-    robot = robot_argument(robot)
-    path = file_path("path", path)
-    check_input_file(Path(path), "a parameters.csv")  # a mistyped path: no silent None
-    return read_record(path, robot.chain.joint_names).joint_range
+    return record_beside(path, robot_argument(robot)).joint_range
 
 
 def forward_kinematics(robot: Robot, joints: np.ndarray, values: np.ndarray | None = None,

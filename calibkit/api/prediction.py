@@ -4,7 +4,6 @@ parameters file) carried to the tool point (SI)."""
 
 from __future__ import annotations
 
-import re
 import warnings
 from pathlib import Path
 
@@ -15,9 +14,11 @@ from calibkit.api.argument_checks import (
     compliance_at_use,
     joints_argument,
     joints_within_limits,
+    record_beside,
     robot_argument,
 )
-from calibkit.arguments import file_path, instance
+from calibkit.arguments import instance
+from calibkit.dynamics.compliance_parameters import is_compliance_name
 from calibkit.dynamics.joint_compliance import JointCompliance
 from calibkit.errors import CalibkitWarning, InvalidOption
 from calibkit.identification.extrapolation import (
@@ -26,12 +27,10 @@ from calibkit.identification.extrapolation import (
     warn_of_uncertain_prediction,
 )
 from calibkit.identification.problem import ParameterSpace, compliance_table
-from calibkit.io.files import check_input_file
-from calibkit.io.parameters_record import RecordedCovariance, read_record
-from calibkit.model.parameter_covariance import ParameterCovariance
+from calibkit.io.parameters_record import RecordedCovariance
+from calibkit.model.parameter_covariance import MarkerPoints, ParameterCovariance
+from calibkit.model.parameters import Parameter
 from calibkit.robots.registry import Robot
-
-_COMPLIANCE_NAME = re.compile(r"c\d+")  # c1..cN
 
 
 def read_covariance(path: str | Path, robot: Robot) -> ParameterCovariance | None:
@@ -39,9 +38,7 @@ def read_covariance(path: str | Path, robot: Robot) -> ParameterCovariance | Non
     identified, as the parameters.json beside it records it (None: none recorded, a file
     before calibkit 0.2.14): what :func:`predicted_position_std` and ``correct`` take."""
     robot = robot_argument(robot)
-    path = file_path("path", path)
-    check_input_file(Path(path), "a parameters.csv")  # a mistyped path: no silent None
-    return recorded_covariance(read_record(path, robot.chain.joint_names).covariance, robot)
+    return recorded_covariance(record_beside(path, robot).covariance, robot)
 
 
 def recorded_covariance(recorded: RecordedCovariance | None,
@@ -51,9 +48,15 @@ def recorded_covariance(recorded: RecordedCovariance | None,
     None."""
     if recorded is None:
         return None
-    marker_ids = () if recorded.markers is None else recorded.markers.marker_ids
-    return recorded.in_si(ParameterSpace.build(robot.chain, marker_ids).table.parameters
-                          + compliance_table(robot.chain))
+    return recorded.in_si(_robot_parameters(robot, recorded.markers))
+
+
+def _robot_parameters(robot: Robot, markers: MarkerPoints | None) -> tuple[Parameter, ...]:
+    """The parameters a covariance of ``robot`` may hold: its chain's, its compliances' and
+    the offsets of ``markers``."""
+    marker_ids = () if markers is None else markers.marker_ids
+    return ParameterSpace.build(robot.chain, marker_ids).table.parameters \
+        + compliance_table(robot.chain)
 
 
 def covariance_argument(robot: Robot, covariance: object,
@@ -68,9 +71,7 @@ def covariance_argument(robot: Robot, covariance: object,
              ("a" if required else "None or a") + " ParameterCovariance "
              "(Calibration.parameter_covariance, read_covariance)")
     checked: ParameterCovariance = covariance  # type: ignore[assignment]  # checked above
-    marker_ids = () if checked.markers is None else checked.markers.marker_ids
-    known = {p.name for p in ParameterSpace.build(robot.chain, marker_ids).table.parameters
-             + compliance_table(robot.chain)}
+    known = {p.name for p in _robot_parameters(robot, checked.markers)}
     unknown = [name for name in checked.names if name not in known]
     if unknown:
         raise InvalidOption("covariance", covariance, f"the covariance of parameters of the "
@@ -87,7 +88,7 @@ def _warn_of_unused_compliances(covariance: ParameterCovariance,
     then left out."""
     if compliance is not None:
         return
-    compliances = [n for n in covariance.names if _COMPLIANCE_NAME.fullmatch(n)]
+    compliances = [n for n in covariance.names if is_compliance_name(n)]
     if compliances:
         warnings.warn(f"the covariance holds the compliances {', '.join(compliances)}, but no "
                       "`compliance` is given: the predicted standard error leaves their "
@@ -99,10 +100,21 @@ def tool_std_at_use(robot: Robot, values: np.ndarray, covariance: ParameterCovar
                     joints: np.ndarray, compliance: JointCompliance | None) -> np.ndarray:
     """:func:`predicted_position_std` of checked arguments (values: the chain's)."""
     _warn_of_unused_compliances(covariance, compliance)
+    return tool_position_std_m(*_space_at_use(robot, values, compliance, None), covariance,
+                               joints)
+
+
+def _space_at_use(robot: Robot, values: np.ndarray, compliance: JointCompliance | None,
+                  markers: MarkerPoints | None) -> tuple[ParameterSpace, np.ndarray]:
+    """The parameter space of ``robot`` at use (its compliances under their gravity if
+    ``compliance`` is given, the offsets of ``markers`` if given) and its values: the chain's
+    ``values``, the compliances', the offsets."""
     gravity = None if compliance is None else compliance.gravity
-    space = ParameterSpace.build(robot.chain, (), gravity)
-    full = values if compliance is None else np.concatenate([values, compliance.values])
-    return tool_position_std_m(space, full, covariance, joints)
+    space = ParameterSpace.build(robot.chain, () if markers is None else markers.marker_ids,
+                                 gravity)
+    full = np.concatenate([values, [] if compliance is None else compliance.values,
+                           [] if markers is None else markers.offsets_m.ravel()])
+    return space, full
 
 
 def warn_of_uncertain_rows(robot: Robot, values: np.ndarray, covariance: ParameterCovariance,
@@ -118,11 +130,8 @@ def warn_of_uncertain_rows(robot: Robot, values: np.ndarray, covariance: Paramet
         return warn_of_uncertain_prediction(tool_std_m, covariance.identification_std_max_m,
                                             "tool point", source, what, lines,
                                             compliance is not None, covariance.noise_m)
-    gravity = None if compliance is None else compliance.gravity
-    space = ParameterSpace.build(robot.chain, markers.marker_ids, gravity)
-    full = np.concatenate([values, [] if compliance is None else compliance.values,
-                           markers.offsets_m.ravel()])
-    std = marker_position_std_m(space, full, covariance, joints)
+    std = marker_position_std_m(*_space_at_use(robot, values, compliance, markers), covariance,
+                                joints)
     point = "marker" if len(markers.marker_ids) == 1 else "markers (RMS over them)"
     return warn_of_uncertain_prediction(std, markers.identification_std_max_m, point, source,
                                         what, lines, compliance is not None,

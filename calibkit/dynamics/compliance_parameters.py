@@ -3,6 +3,7 @@ inside, urad/Nm or um/N in files)."""
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass
 
 import numpy as np
@@ -33,6 +34,14 @@ class ComplianceParameter:
     def file_unit(self) -> str:
         """The unit in files and reports: urad/Nm or um/N."""
         return compliance_file_unit(self.revolute)
+
+
+_COMPLIANCE_NAME = re.compile(r"c\d+")
+
+
+def is_compliance_name(name: str) -> bool:
+    """Whether ``name`` is a compliance's, as :func:`compliance_parameters` names them."""
+    return _COMPLIANCE_NAME.fullmatch(name) is not None
 
 
 def compliance_parameters(chain: KinematicChain) -> tuple[ComplianceParameter, ...]:

@@ -4,7 +4,6 @@ and on the design, the solver, covariance, observability and suspected outliers.
 from __future__ import annotations
 
 import dataclasses
-import re
 import time
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
@@ -15,6 +14,7 @@ import scipy.linalg
 
 from calibkit.arguments import flag, instance, number, parameter_names
 from calibkit.blas_threads import single_blas_thread
+from calibkit.dynamics.compliance_parameters import is_compliance_name
 from calibkit.dynamics.gravity import GravityTorques
 from calibkit.errors import (
     CalibkitError,
@@ -64,7 +64,6 @@ class VarianceFactor(StrEnum):
 
 
 VARIANCE_FACTORS = tuple(m.value for m in VarianceFactor)
-_COMPLIANCE_NAME = re.compile(r"c\d+")  # c1..cN, the compliance parameters
 
 
 @dataclass(frozen=True)
@@ -313,7 +312,7 @@ class IdentificationResult:
         if not self.idle_fixed:
             return None
         several = len(self.idle_fixed) > 1
-        if all(_COMPLIANCE_NAME.fullmatch(name) for name in self.idle_fixed):
+        if all(is_compliance_name(name) for name in self.idle_fixed):
             return (f"`fixed` {', '.join(self.idle_fixed)}: not among the compliances "
                     f"identified (`compliance`), so fixing {'them' if several else 'it'} "
                     "changes nothing (a compliance not identified is 0)")
@@ -473,7 +472,7 @@ def fixed_indices(space: ParameterSpace, names: Iterable[str]) -> list[int]:
     space without compliances."""
     indices = []
     for name in names:
-        if _COMPLIANCE_NAME.fullmatch(name) and name not in space.table.names \
+        if is_compliance_name(name) and name not in space.table.names \
                 and not space.has_compliance:
             raise InputError(f"`fixed` names the compliance {name}, which the model has only "
                              "when `compliance` asks for the joints' compliances")

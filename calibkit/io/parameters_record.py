@@ -21,9 +21,9 @@ from calibkit.io.parameters_csv import parameters_table
 from calibkit.model.joint_range import JointRange, joint_unit
 from calibkit.model.joints import JointType
 from calibkit.model.parameter_covariance import (
-    CORRELATION_TOLERANCE,
     MarkerPoints,
     ParameterCovariance,
+    is_correlation_matrix,
 )
 from calibkit.model.parameters import PLAUSIBLE_LENGTH_M, Parameter
 from calibkit.units import m_to_mm, mm_to_m
@@ -283,10 +283,7 @@ def _covariance(block: object, path: Path) -> RecordedCovariance | None:
         raise refuse(f"'correlation' should be a matrix of {n} x {n} numbers, got "
                      f"{_given(block, 'correlation')}")
     correlation = np.array(matrix, dtype=float)
-    if np.any(np.abs(correlation) > 1 + CORRELATION_TOLERANCE) or np.any(
-            np.abs(np.diag(correlation) - 1) > CORRELATION_TOLERANCE) or np.any(
-            np.abs(correlation - correlation.T) > CORRELATION_TOLERANCE) or np.min(
-            np.linalg.eigvalsh((correlation + correlation.T) / 2)) < -CORRELATION_TOLERANCE:
+    if not is_correlation_matrix(correlation):
         raise refuse("'correlation' should be a correlation matrix (symmetric, entries in "
                      "[-1, 1], 1 on its diagonal, positive semi-definite)")
     largest = block.get("identification_tool_std_max_mm")

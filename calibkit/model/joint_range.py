@@ -82,7 +82,6 @@ class JointRange:
         return (f"{name} = {value * scale:.4g} {unit}, identified over "
                 f"{self.lower[joint] * scale:.4g}...{self.upper[joint] * scale:.4g}")
 
-
     def describe_past(self, q: np.ndarray, joints: list[int],
                       joint_types: tuple[JointType, ...], joint_names: tuple[str, ...],
                       length_unit: str = "mm") -> str:

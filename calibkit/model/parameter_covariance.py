@@ -25,6 +25,22 @@ from calibkit.model.parameters import PLAUSIBLE_LENGTH_M
 CORRELATION_TOLERANCE = 1e-9
 
 
+def _correlation_entries(correlation: np.ndarray) -> bool:
+    """Whether a finite square matrix has its entries in [-1, 1] and 1 on its diagonal (to
+    CORRELATION_TOLERANCE)."""
+    return not (np.any(np.abs(correlation) > 1 + CORRELATION_TOLERANCE)
+                or np.any(np.abs(np.diag(correlation) - 1) > CORRELATION_TOLERANCE))
+
+
+def is_correlation_matrix(correlation: np.ndarray) -> bool:
+    """Whether a finite square matrix is a correlation matrix (to CORRELATION_TOLERANCE):
+    entries in [-1, 1], 1 on its diagonal, symmetric, positive semi-definite."""
+    return _correlation_entries(correlation) and not (
+        np.any(np.abs(correlation - correlation.T) > CORRELATION_TOLERANCE)
+        or np.min(np.linalg.eigvalsh((correlation + correlation.T) / 2))
+        < -CORRELATION_TOLERANCE)
+
+
 @dataclass(frozen=True, eq=False)
 class MarkerPoints:
     """The markers a calibration measured (``marker_ids``, their identified ``offsets_m``
@@ -169,9 +185,7 @@ class ParameterCovariance:
         std, correlation = _real_array(std_error), _real_array(correlation)
         n = len(names) if isinstance(names, Sequence) and not isinstance(names, str) else -1
         if n < 0 or std.shape != (n,) or not np.all(std >= 0) or correlation.shape != (n, n) \
-                or not np.all(np.isfinite(correlation)) \
-                or np.any(np.abs(correlation) > 1 + CORRELATION_TOLERANCE) \
-                or np.any(np.abs(np.diag(correlation) - 1) > CORRELATION_TOLERANCE):
+                or not np.all(np.isfinite(correlation)) or not _correlation_entries(correlation):
             raise InvalidOption("covariance", correlation, "parameter names, one standard "
                                 "error >= 0 per name and their correlation matrix (entries in "
                                 "[-1, 1], 1 on its diagonal)", shown=f"names {names!r}, "
