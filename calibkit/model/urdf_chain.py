@@ -148,7 +148,7 @@ def _rangeless_joints(text: str, names: tuple[str, ...], types: tuple[JointType,
     at 0, its neighbours' parameters were "not identifiable" and a fit with
     --ignore-joint-limits stopped at 2.4 mm. A prismatic joint without a range is an
     InputError: no travel can be assumed for it."""
-    root = _parsed(text)
+    root = parsed_urdf(text)
     elements = {j.get("name"): j for j in root.findall("joint")}
     found = []
     for name, kind in zip(names, types):
@@ -185,7 +185,7 @@ def continuous_joint_names(text: str) -> frozenset[str]:
     """The names of the URDF's continuous joints (an empty set for a document without)."""
     if "continuous" not in text:
         return frozenset()
-    root = _parsed(text)
+    root = parsed_urdf(text)
     return frozenset(j.get("name") for j in root.findall("joint") if j.get("type") == "continuous")
 
 
@@ -194,7 +194,7 @@ def pinocchio_urdf_text(text: str) -> str:
     limits of +-CONTINUOUS_LIMIT_RAD (and a zero effort and velocity where the limit gave
     none), and every joint named like a link (fixed or moving) renamed with
     CLASHING_JOINT_SUFFIX; ``text`` itself where neither applies."""
-    root = _parsed(text)
+    root = parsed_urdf(text)
     links = {link.get("name") for link in root.findall("link")}
     joints = root.findall("joint")  # the robot's (a <transmission> has <joint> elements too)
     clashing = {j.get("name") for j in joints if j.get("name") in links}
@@ -220,7 +220,8 @@ def pinocchio_urdf_text(text: str) -> str:
     return etree.tostring(root, encoding="unicode")
 
 
-def _parsed(text: str):
+def parsed_urdf(text: str) -> etree._Element:
+    """The root element of a URDF's text; an InputError if the text is not XML."""
     try:
         return etree.fromstring(text.encode())
     except etree.XMLSyntaxError as exc:

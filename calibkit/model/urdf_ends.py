@@ -5,13 +5,13 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from calibkit.model.urdf_chain import _parsed, read_urdf_text
+from calibkit.model.urdf_chain import parsed_urdf, read_urdf_text
 
 
 def urdf_chain_ends(path: Path) -> tuple[tuple[str, ...], tuple[str, ...]]:
     """(root links, leaf links) of the URDF at ``path``, each in the file's order (one root
     in a valid URDF)."""
-    document = _parsed(read_urdf_text(path))
+    document = parsed_urdf(read_urdf_text(path))
     links = [link.get("name") for link in document.findall("link")]
     joints = document.findall("joint")  # the robot's (a <transmission> holds <joint> too)
     parents = {j.find("parent").get("link") for j in joints if j.find("parent") is not None}
