@@ -131,6 +131,16 @@ def test_parameters_json_records_the_covariance(irb6600, saved):
     assert ck.read_covariance(lone, irb6600) is None  # no parameters.json beside it
     with pytest.raises(ck.InputError, match="not found"):
         ck.read_covariance(folder / "missing.csv", irb6600)
+    # a file beside the record that is not a parameters.csv (measurements): an error, not
+    # None, which would drop the predicted standard errors without a word
+    beside = folder.parent / "beside"
+    beside.mkdir()
+    (beside / "parameters.json").write_bytes((folder / "parameters.json").read_bytes())
+    measured = beside / "measured.csv"
+    measured.write_text("q1,q2,q3,q4,q5,q6,x,y,z\n0,0,0,0,0,0,1,2,3\n")
+    for read_beside in (ck.read_covariance, ck.read_joint_range):
+        with pytest.raises(ck.InputError, match="measured.csv: missing column 'name'"):
+            read_beside(measured, irb6600)
 
 
 def joints_file(path, rows):

@@ -16,6 +16,7 @@ from calibkit.errors import InputError, InvalidOption
 from calibkit.identification.compliance import ComplianceOptions
 from calibkit.io.columns import outside_limits
 from calibkit.io.files import check_input_file
+from calibkit.io.parameters_csv import read_parameters
 from calibkit.io.parameters_record import CalibrationRecord, read_record
 from calibkit.measurements import MeasurementKind, MeasurementSet
 from calibkit.model.joint_range import JointRange
@@ -172,7 +173,10 @@ def joint_range_argument(robot: Robot, joint_range: object) -> JointRange | None
 
 def record_beside(path: object, robot: Robot) -> CalibrationRecord:
     """The record of the parameters.json beside the parameters file ``path`` (an argument)
-    of ``robot``'s calibration; a mistyped path is an error, not a silent empty record."""
+    of ``robot``'s calibration; a mistyped path is an error, not a silent empty record, and so
+    is a file that is not a parameters.csv of ``robot`` (a measurements file beside a
+    record would silently drop the record's checks)."""
     checked = file_path("path", path)
     check_input_file(Path(checked), "a parameters.csv")
+    read_parameters(Path(checked), robot.chain.table)
     return read_record(checked, robot.chain.joint_names)
