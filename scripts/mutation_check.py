@@ -1499,6 +1499,11 @@ MUTANTS = [
     Mutant("YAML writes a row of plain values in block style", "calibkit/io/yaml_text.py",
            "node.flow_style = not any(", "node.flow_style = any(",
            (T + "test_document_layout.py",)),
+    Mutant("a robust fit from the start, not from least squares",
+           "calibkit/identification/solvers.py",
+           '    if settings.loss != "linear":\n        return _robust_from_least_squares',
+           '    if settings.loss == "none":\n        return _robust_from_least_squares',
+           (T + "test_identification_statistics.py",)),
 ]
 
 

@@ -269,3 +269,27 @@ def test_scipys_evaluation_budget_running_out_is_not_convergence(irb6600, space,
             solver=SolverSettings(loss="huber")))
     assert not outcomes[0].converged and outcomes[0].message == "status 0"
     assert outcomes[2].converged
+
+
+@pytest.mark.parametrize("loss", ["huber", "soft_l1"])
+def test_a_robust_fit_starts_from_least_squares(irb6600, space, loss):
+    """From the nominal start (millimetres off, every row past the loss's scale) a robust fit
+    creeps: it starts at the least-squares fit, which it then only re-weights, and reaches
+    the minimum a robust fit from the start reaches with a budget 20 times larger (scipy's
+    trust-region method run directly: an independent path)."""
+    rng = np.random.default_rng(44)
+    data = pose_data(space, table_5_1_robot(space), random_joints(irb6600.chain, 12, rng),
+                     rng=rng)
+    linear = identify(irb6600.chain, data, IdentifyOptions())
+    settings = SolverSettings(loss=loss)
+    robust = identify(irb6600.chain, data, IdentifyOptions(solver=settings))
+    assert robust.converged and robust.iterations <= linear.iterations + 8
+    np.testing.assert_array_equal(robust.ssq_history[: linear.iterations + 1],
+                                  linear.ssq_history)  # the first stage is least squares
+    problem = CalibrationProblem(space, data)
+    free = list(robust.free)
+    direct = solvers._least_squares(
+        problem, robust.start, free, replace(settings, max_iterations=1000),
+        solvers.evaluate(problem, robust.start, free, False), reduced=False)
+    assert direct.converged and direct.iterations > robust.iterations
+    np.testing.assert_allclose(robust.estimate[free], direct.values[free], rtol=0, atol=1e-9)

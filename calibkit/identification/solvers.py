@@ -9,7 +9,7 @@ torque of the problem's poses (:func:`unit_scale`)."""
 from __future__ import annotations
 
 import functools
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from enum import StrEnum
 
 import numpy as np
@@ -222,7 +222,33 @@ def solve(problem: CalibrationProblem, start: np.ndarray, free: list[int],
     first = at_start if at_start is not None else evaluate(problem, start, free, reduced)
     if settings.solver == "gauss-newton":
         return _gauss_newton(problem, start, free, settings, first, reduced)
+    if settings.loss != "linear":
+        return _robust_from_least_squares(problem, start, free, settings, first)
     return _least_squares(problem, start, free, settings, first, reduced)
+
+
+def _robust_from_least_squares(problem, start, free, settings, first) -> SolverOutcome:
+    """A robust loss from the least-squares solution: from a start millimetres off, every
+    row is past the loss's scale and the robust fit creeps (25-50 iterations for 10-60 poses
+    where least squares takes 3-4); started at the least-squares fit it only re-weights the
+    rows it finds outlying. The two stages share the iteration budget and the history."""
+    linear = _least_squares(problem, start, free, replace(settings, loss=Loss.LINEAR), first,
+                            reduced=False)
+    budget = settings.max_iterations
+    spent = f"the maximum number of iterations ({budget}) is reached"
+    done = linear.iterations
+    if done >= budget:
+        return replace(linear, converged=False, message=spent)
+    # a least-squares fit that stopped short of its budget (MINPACK gave up): the robust
+    # fit from the start, as before, with what the budget has left
+    origin, at = (linear.values, linear.at_solution) if linear.converged else (start, first)
+    robust = _least_squares(problem, origin, free, replace(settings, max_iterations=budget - done),
+                            at, reduced=False)
+    history = linear.ssq_history + robust.ssq_history[1:] if linear.converged \
+        else robust.ssq_history
+    out_of_budget = not robust.converged and done + robust.iterations >= budget
+    return SolverOutcome(robust.values, robust.converged, done + robust.iterations,
+                         robust.at_solution, history, spent if out_of_budget else robust.message)
 
 
 def _values(start, free, scale, x):
