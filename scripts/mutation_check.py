@@ -1504,6 +1504,9 @@ MUTANTS = [
            '    if settings.loss != "linear":\n        return _robust_from_least_squares',
            '    if settings.loss == "none":\n        return _robust_from_least_squares',
            (T + "test_identification_statistics.py",)),
+    Mutant("PRESS's left-out compliances not reported", "calibkit/identification/stepwise.py",
+           "report = replace(report, left_out=left_out,", "report = replace(report, left_out=(),",
+           (T + "test_compliance_identification.py",)),
 ]
 
 

@@ -422,3 +422,29 @@ def test_a_trial_step_whose_deflection_does_not_settle_is_a_rejected_step():
     geometric = ck.identify(robot, data, base_known=True, warn=False)
     # the data have no compliance: the fit with it reaches the geometric fit's training RMS
     assert fit.rms(data)["position_mm"] <= 1.001 * geometric.rms(data)["position_mm"]
+
+
+def test_press_that_leaves_every_compliance_out_says_so(robot, gravity):
+    """A rigid robot (true compliances 0) with --compliance all and PRESS: c1 and c6 carry
+    no torque (N), and the selection leaves the identifiable c2..c5 out. The warning had said
+    that none of the compliances asked for (naming c1 and c6 only) could be identified."""
+    from calibkit.identification.stepwise import forward_selection  # noqa: PLC0415
+
+    space = ParameterSpace.build(robot.chain, (1, 2, 3), gravity)
+    rigid = truth(space, np.random.default_rng(9))
+    rigid[space.compliance_indices] = 0.0
+    plain, _, data = simulated_fit(robot, gravity, 40, seed=9, true_values=rigid)
+    assert [plain.status()[int(i)] for i in space.compliance_indices] == \
+        ["N", "I", "I", "I", "I", "N"]
+    start = space.table.nominal().copy()
+    start[space.marker_start:] = rigid[space.marker_start:] + 1e-3
+    options = IdentifyOptions(model="complete", identify_base=True,
+                              compliance=ComplianceOptions("all", gravity.setup))
+    found = forward_selection(robot.chain, data, options, start, "offsets", "complete",
+                              gravity=gravity)
+    assert not any(name.startswith("c") for name in found.added)
+    assert found.result.compliance.warnings[0] == (
+        "c1, c6 cannot be identified: their joints carry no gravity torque, or too little, "
+        "over these poses (joint 1 of a floor or ceiling mount; a joint whose payload sits "
+        "on its axis); the parameter selection (PRESS) left out c2, c3, c4, c5, which did "
+        "not lower the predicted error; the fit is geometric")

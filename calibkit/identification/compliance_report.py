@@ -140,18 +140,33 @@ class ComplianceFit:
     form: str
     payload_mass_known: bool
     massless_joints: tuple[str, ...] = ()  # whose links the URDF gives no mass
+    # identifiable compliances asked for that a parameter selection (PRESS) left out
+    left_out: tuple[str, ...] = ()
 
     @property
     def warnings(self) -> list[str]:
         """Every compliance's warnings (non-physical values or deflections), after one saying
-        that none of the compliances asked for is identifiable (the fit is then geometric)."""
-        asked = [e.name for e in self.estimates if e.status != "-"]
-        none = [] if not asked or any(e.status == "I" for e in self.estimates) else [
-            f"none of the compliances asked for ({', '.join(asked)}) can be identified: their "
-            "joints carry no gravity torque, or too little, over these poses (joint 1 of a "
-            "floor or ceiling mount; a joint whose payload sits on its axis); the fit is "
-            "geometric"]
-        return [*none, *(w for e in self.estimates for w in e.warnings)]
+        that none of the compliances asked for is in the fit (the fit is then geometric):
+        those the data cannot identify, and those a parameter selection left out."""
+        return [*self._geometric_fit_warning(), *(w for e in self.estimates
+                                                 for w in e.warnings)]
+
+    def _geometric_fit_warning(self) -> list[str]:
+        if any(e.status == "I" for e in self.estimates):
+            return []
+        unseen = [e.name for e in self.estimates if e.status == "N"]
+        parts = []
+        if unseen:
+            named = ", ".join(unseen)
+            parts.append(
+                (f"{named} cannot be identified" if self.left_out else
+                 f"none of the compliances asked for ({named}) can be identified") +
+                ": their joints carry no gravity torque, or too little, over these poses "
+                "(joint 1 of a floor or ceiling mount; a joint whose payload sits on its axis)")
+        if self.left_out:
+            parts.append(f"the parameter selection (PRESS) left out {', '.join(self.left_out)}"
+                         ", which did not lower the predicted error")
+        return [f"{'; '.join(parts)}; the fit is geometric"] if parts else []
 
     def summary(self) -> dict:
         """The ``compliance`` block of summary.json."""

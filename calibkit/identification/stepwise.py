@@ -105,18 +105,20 @@ def _with_model_statuses(chosen: IdentificationResult, full: IdentificationResul
     """``chosen`` with the compliances that the full model finds not identifiable (a joint
     that carries no gravity torque) marked N, as an identification without the selection
     marks them: they are in the model, the data cannot determine them (not '-', "not a
-    candidate")."""
+    candidate"); its compliance report names those the selection left out."""
     compliance = set(int(i) for i in full.space.compliance_indices)
     unseen = tuple(i for i in full.structural.not_identifiable
                    if i in compliance and i not in chosen.free
                    and i not in chosen.structural.not_identifiable)
-    if not unseen:
-        return chosen
-    structural = replace(chosen.structural, not_identifiable=tuple(
-        sorted(chosen.structural.not_identifiable + unseen)))
+    left_out = tuple(chosen.space.table[i].name for i in full.free
+                     if i in compliance and i not in chosen.free)
     report = chosen.compliance
     if report is not None:
         names = {chosen.space.table[i].name for i in unseen}
-        report = replace(report, estimates=tuple(
+        report = replace(report, left_out=left_out, estimates=tuple(
             replace(e, status="N") if e.name in names else e for e in report.estimates))
+    if not unseen:
+        return replace(chosen, compliance=report)
+    structural = replace(chosen.structural, not_identifiable=tuple(
+        sorted(chosen.structural.not_identifiable + unseen)))
     return replace(chosen, structural=structural, compliance=report)
