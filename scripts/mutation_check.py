@@ -1507,6 +1507,12 @@ MUTANTS = [
     Mutant("PRESS's left-out compliances not reported", "calibkit/identification/stepwise.py",
            "report = replace(report, left_out=left_out,", "report = replace(report, left_out=(),",
            (T + "test_compliance_identification.py",)),
+    Mutant("identification rows pasted twice not named", "calibkit/api/calibration.py",
+           "        kept = set(first.tolist())", "        kept = set(range(len(rows)))",
+           (T + "test_calibrate.py",)),
+    Mutant("repeated measurements named as copies", "calibkit/api/calibration.py",
+           "np.column_stack(parts), axis=0,", "np.column_stack(parts[:1]), axis=0,",
+           (T + "test_calibrate.py",)),
 ]
 
 

@@ -177,6 +177,31 @@ def test_validation_on_repeats_of_selected_poses_is_named(tmp_path, capsys):
         "pose" in capsys.readouterr().err
 
 
+def test_rows_pasted_twice_are_named_and_repeated_measurements_are_not(tmp_path, capsys):
+    """Three rows of a file pasted again at its end count twice in the fit (standard errors
+    optimistic): a warning names the copies' lines. A pose measured again (new noise) is a
+    real measurement and is not named."""
+    rng = np.random.default_rng(62)
+    robot = ActualRobot(rng)
+    joints = random_joints(rng, 40)
+    lines = measured_file(robot, joints, rng, SIGMA_MM, SIGMA_RAD).splitlines()
+    pasted = tmp_path / "pasted.csv"
+    pasted.write_text("\n".join(lines + [lines[5], lines[1], lines[5]]) + "\n")
+    again = tmp_path / "again.csv"
+    again.write_text("\n".join(lines + measured_file(robot, joints[[5, 1]], rng, SIGMA_MM,
+                                                    SIGMA_RAD).splitlines()[1:]) + "\n")
+    capsys.readouterr()
+    assert main(["identify", "--measurements", str(pasted), "--no-report",
+                 "--out", str(tmp_path / "p")]) == 0
+    assert "warning: 3 identification rows repeat an earlier row exactly, joints and " \
+        "measured values (lines 42, 43, 44)" in capsys.readouterr().err
+    summary = json.loads((tmp_path / "p" / "summary.json").read_text())
+    assert any("repeat an earlier row exactly" in w for w in summary["warnings"])
+    assert main(["identify", "--measurements", str(again), "--no-report",
+                 "--out", str(tmp_path / "a")]) == 0
+    assert "exactly" not in capsys.readouterr().err
+
+
 def test_a_blunder_among_the_held_out_poses_is_named():
     """A 2 mm blunder in one held-out pose made the validation RMS 5 times the noise, and
     nothing said why (the training outliers do not look at held-out poses). It is named by

@@ -138,6 +138,8 @@ REPEATED_JOINTS_TOLERANCE = 1e-6
 # a fold coefficient below this feeds nothing measurable into the folded parameter (a
 # tool_fixed's round-off, 1e-12, mixing marker axes)
 FOLD_NEGLIGIBLE = 1e-9
+# lines a warning names before '(and k more)'
+MAX_NAMED_ROWS = 10
 
 
 @dataclass(frozen=True, eq=False)
@@ -530,6 +532,35 @@ class Calibration:
         return tuple(int(i) for i in rows if np.any(
             np.max(np.abs(identified - joints[i]), axis=1) <= REPEATED_JOINTS_TOLERANCE))
 
+    @property
+    def copied_identification_rows(self) -> tuple[int, ...]:
+        """Identification rows (0-based, of the measurements) equal in every joint and
+        measured value to an earlier identification row: a row pasted twice, counted twice
+        (a pose measured again gives other values, within its noise)."""
+        data = self.run.prepared.measurements
+        rows = list(self.run.identification_rows)
+        parts = [data.joints[rows], data.positions[rows].reshape(len(rows), -1)]
+        if data.rotations is not None:
+            parts.append(data.rotations[rows].reshape(len(rows), -1))
+        _, first = np.unique(np.column_stack(parts), axis=0, return_index=True)
+        kept = set(first.tolist())
+        return tuple(rows[k] for k in range(len(rows)) if k not in kept)
+
+    def _copied_rows_warning(self) -> str | None:
+        copied = self.copied_identification_rows
+        if not copied:
+            return None
+        lines = self.run.prepared.measurements.line_numbers
+        named = ", ".join(str(lines[i]) for i in copied[:MAX_NAMED_ROWS]) + (
+            f" (and {len(copied) - MAX_NAMED_ROWS} more)" if len(copied) > MAX_NAMED_ROWS
+            else "")
+        several = len(copied) > 1
+        return (f"{len(copied)} identification {'rows repeat' if several else 'row repeats'} "
+                f"an earlier row exactly, joints and measured values (line"
+                f"{'s' if several else ''} {named}): a copy counts twice in the fit "
+                "and makes its standard errors optimistic; remove the copies (a pose measured "
+                "again gives other values)")
+
     @cached_property
     def warnings(self) -> tuple[str, ...]:
         """What to look at in this fit, one line each (:func:`identify` and :func:`calibrate`
@@ -539,13 +570,13 @@ class Calibration:
         blunders, a barely moving joint, a parameter that stands in for a fixed one, too few
         redundant equations, held-out poses that miss by far, a compliance that is not
         physical, a URDF mount under another gravity than the fit's, validation poses that
-        repeat selected ones."""
+        repeat selected ones, identification rows pasted twice."""
         result = self.result
         indicator = result.model_error
         check = self.complete_model_check
         gross = None if indicator is None else indicator.gross_warning
         repeated = self.repeated_validation_rows
-        found = [gross, result.large_residual_warning,
+        found = [gross, result.large_residual_warning, self._copied_rows_warning(),
                  None if check is None else check.warning,
                  result.understated_sigmas_warning, result.overstated_sigmas_warning,
                  # a gross fit names its dominant pose in its own hints
