@@ -1513,6 +1513,14 @@ MUTANTS = [
     Mutant("repeated measurements named as copies", "calibkit/api/calibration.py",
            "np.column_stack(parts), axis=0,", "np.column_stack(parts[:1]), axis=0,",
            (T + "test_calibrate.py",)),
+    Mutant("a robust fit's model error counts the poses it resisted",
+           "calibkit/identification/identify.py",
+           "                               else tuple(o.row for o in blunders))",
+           "                               else ())", (T + "test_identification.py",)),
+    Mutant("a robust fit does not name the poses it resisted",
+           "calibkit/identification/identify.py",
+           '        if self.loss != "linear":\n            poses =',
+           '        if False:\n            poses =', (T + "test_identification.py",)),
 ]
 
 

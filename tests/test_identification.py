@@ -6,13 +6,14 @@ import numpy as np
 import pytest
 
 from calibkit.errors import InputError, NumericalError
+from calibkit.identification.accuracy import pose_errors
 from calibkit.identification.identify import (
     BLUNDER_FLOOR,
     GROSS_OUTLIER_SIGMAS,
     IdentifyOptions,
     identify,
 )
-from calibkit.identification.problem import ParameterSpace
+from calibkit.identification.problem import CalibrationProblem, ParameterSpace
 from calibkit.identification.solvers import SolverSettings
 from calibkit.measurements import MeasurementKind
 from tests.helpers import N2, emitting, pose_data, random_joints, table_5_1_robot
@@ -316,7 +317,26 @@ def test_understated_sigmas_and_a_barely_moving_joint_are_warned_of(irb6600, spa
     assert f"line {honest.line_numbers[7]} has" in posterior.gross_outliers_warning
     resisted = identify(irb6600.chain, replace(honest, positions=positions), IdentifyOptions(
         model="thesis", solver=SolverSettings(loss="huber")))
-    assert fitted.gross_outliers_warning is None and resisted.gross_outliers_warning is None
+    assert fitted.gross_outliers_warning is None
+    # a robust fit names what it resisted, and its model-error ratio leaves it out (it had
+    # read the blunder it did not fit as model error): the training RMS of the other poses,
+    # from their forward kinematics
+    line = honest.line_numbers[7]
+    assert resisted.gross_outliers_warning.startswith(
+        f"the robust loss resisted the pose on line {line} (studentized residual")
+    indicator = resisted.model_error
+    assert indicator.left_out_lines == (line,)
+    errors, _ = pose_errors(CalibrationProblem(space, replace(honest, positions=positions)),
+                            resisted.estimate)
+    others = np.delete(np.linalg.norm(errors[:, 0], axis=1), 7)
+    assert indicator.training_position_rms_mm == pytest.approx(
+        1e3 * np.sqrt(np.mean(others ** 2)), rel=1e-9)
+    assert indicator.ratio < 1.5 and fitted.model_error.ratio < 1.5
+    assert indicator.summary()["without_lines"] == [line]
+    from calibkit.report.html import model_error_paragraph  # noqa: PLC0415
+
+    assert f"predicts, both without the pose on line {line}, which the robust loss resisted " \
+        "(ratio" in model_error_paragraph(indicator.summary())
     still = joints.copy()
     still[:, 3] = 0.3 + rng.normal(0.0, 1e-4, len(still))
     barely = identify(irb6600.chain, pose_data(space, true_values, still, rng=rng),

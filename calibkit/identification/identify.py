@@ -163,6 +163,9 @@ class ModelErrorIndicator:
     # what may explain a gross error: a prismatic joint that barely moves (in metres in a
     # file read in mm?)
     hints: tuple[str, ...] = ()
+    # the lines of the poses both RMS leave out: those a robust loss resisted (blunders,
+    # which it does not fit and which are no model error)
+    left_out_lines: tuple[int, ...] = ()
 
     @property
     def ratio(self) -> float:
@@ -204,11 +207,17 @@ class ModelErrorIndicator:
 
     def summary(self) -> dict:
         """The ``model_error`` block of summary.json."""
-        return {"training_position_rms_mm": self.training_position_rms_mm,
-                "noise_predicted_position_rms_mm": self.noise_position_rms_mm,
-                "ratio": self.ratio, "sigmas_from_file": self.sigmas_from_file,
-                "means": "training RMS over the RMS that the stated position sigmas alone "
-                         "would leave after the fit; well above 1: model error"}
+        means = ("training RMS over the RMS that the stated position sigmas alone would "
+                 "leave after the fit; well above 1: model error")
+        block: dict = {"training_position_rms_mm": self.training_position_rms_mm,
+                       "noise_predicted_position_rms_mm": self.noise_position_rms_mm,
+                       "ratio": self.ratio, "sigmas_from_file": self.sigmas_from_file,
+                       "means": means}
+        if self.left_out_lines:
+            block["without_lines"] = list(self.left_out_lines)
+            block["means"] = (f"{means}; both without the poses of `without_lines`, which "
+                              "the robust loss resisted")
+        return block
 
 
 @dataclass(frozen=True, eq=False)
@@ -383,14 +392,22 @@ class IdentificationResult:
         """A warning naming the blunders of a least-squares fit (:attr:`blunders`: the
         GROSS_OUTLIER_COUNT worst, and how many more): poses that move the whole fit (one
         5 mm point put held-out poses 0.1 mm off, where a robust loss reached 0.008) and that
-        a model error alone does not make; None otherwise, and for a robust loss, which
-        resists them already."""
-        if self.loss != "linear" or not self.blunders:
+        a model error alone does not make; for a robust loss, which resists them, those it
+        resisted (its estimate and model-error ratio leave them out); None otherwise."""
+        if not self.blunders:
             return None
         gross, more = self.blunders[:GROSS_OUTLIER_COUNT], \
             max(len(self.blunders) - GROSS_OUTLIER_COUNT, 0)
         several = len(gross) > 1
         lines = ", ".join(str(o.line) for o in gross) + (f" (and {more} more)" if more else "")
+        if self.loss != "linear":
+            poses = "poses on lines" if several else "pose on line"
+            return (f"the robust loss resisted the {poses} {lines} (studentized residual "
+                    f"{gross[0].max_studentized_residual:.3g}"
+                    f"{', the largest,' if several else ''} at the median residual's scale): "
+                    f"{'blunders' if several else 'a blunder'}? The fit discounts "
+                    f"{'them' if several else 'it'} and the model-error ratio leaves "
+                    f"{'them' if several else 'it'} out; check {'them' if several else 'it'}")
         return (f"the {'poses on lines' if several else 'pose on line'} {lines} "
                 f"{'have' if several else 'has'} a studentized residual of "
                 f"{gross[0].max_studentized_residual:.3g}"
@@ -580,7 +597,9 @@ def _identify(chain, measurements, options, initial, gravity,
     blunder_scale = _blunder_scale(_row_variances(problem, r, dof, robust),
                                    use_posterior and dof > 0)
     blunders = _blunders(problem, r, leverage, blunder_scale)
-    model_error = _model_error(problem, r, leverage)
+    # a robust loss does not fit the blunders it resisted: they are no model error
+    model_error = _model_error(problem, r, leverage, () if options.solver.loss == "linear"
+                               else tuple(o.row for o in blunders))
     clock.lap("covariance")
     # least squares spreads blunders over their neighbours (and a large one hides smaller
     # ones): where its worst residual at that scale is beyond a Gaussian maximum, a robust
@@ -738,12 +757,19 @@ def _leverage(problem: CalibrationProblem, values: np.ndarray, free: list[int],
 
 
 def _model_error(problem: CalibrationProblem, weighted_residual: np.ndarray,
-                 leverage: np.ndarray) -> ModelErrorIndicator:
-    """Training position RMS against the noise's prediction (:class:`ModelErrorIndicator`)."""
+                 leverage: np.ndarray, left_out: tuple[int, ...] = ()) -> ModelErrorIndicator:
+    """Training position RMS against the noise's prediction (:class:`ModelErrorIndicator`),
+    both over the poses not in ``left_out`` (0-based rows)."""
     m = problem.measurements
     position, sigma = _position_rows(m)
+    kept = np.ones(len(m), dtype=bool)
+    kept[list(left_out)] = False
+    if not kept.any():  # nothing left to judge by: every pose
+        kept[:], left_out = True, ()
+    position = position & np.repeat(kept, len(position) // len(m))
     points = int(position.sum()) // 3
-    training = position_rms_m(m, weighted_residual)
+    error = weighted_residual[position] * sigma[position]
+    training = float(np.sqrt(np.sum(error ** 2) / points))
     predicted = float(np.sqrt(np.sum(sigma[position] ** 2 * (1.0 - leverage[position]))
                               / points))
     chain = problem.space.chain
@@ -753,7 +779,7 @@ def _model_error(problem: CalibrationProblem, weighted_residual: np.ndarray,
         f"{m_to_mm(chain.upper[j - 1] - chain.lower[j - 1]):.3g} mm range (in metres in a "
         "file read in mm?)" for j in barely_moving_joints(chain, m.joints)
         if chain.joint_types[j - 1] is JointType.PRISMATIC)
-    per_pose = np.linalg.norm(weighted_residual.reshape(len(m), -1), axis=1)
+    per_pose = np.linalg.norm(weighted_residual.reshape(len(m), -1), axis=1) * kept
     if len(per_pose) >= 3:
         second, first = np.argsort(per_pose)[-2:]
         if per_pose[first] > DOMINANT_POSE_RATIO * per_pose[second]:
@@ -761,7 +787,7 @@ def _model_error(problem: CalibrationProblem, weighted_residual: np.ndarray,
                       f"residual ({per_pose[first] / per_pose[second]:.3g} times the next): "
                       "an outlier? (a robust `loss`, e.g. huber, resists it)",)
     return ModelErrorIndicator(m_to_mm(training), m_to_mm(predicted), m.sigmas_from_file,
-                               hints)
+                               hints, tuple(m.line_numbers[i] for i in sorted(left_out)))
 
 
 def _position_rows(m: MeasurementSet) -> tuple[np.ndarray, np.ndarray]:

@@ -57,11 +57,15 @@ def model_error_paragraph(block: dict | None, label: str = "Model error") -> str
     """The training RMS beside the RMS the stated noise predicts (summary ``model_error``)."""
     if not block:
         return ""
+    without = block.get("without_lines")
+    left_out = "" if not without else (
+        f", both without the {'poses on lines' if len(without) > 1 else 'pose on line'} "
+        f"{', '.join(str(line) for line in without)}, which the robust loss resisted")
     return (f"<p>{html.escape(label)}: training position RMS "
             f"{_number(block['training_position_rms_mm'])} mm against "
             f"{_number(block['noise_predicted_position_rms_mm'])} mm that the noise alone "
-            f"predicts (ratio {_number(block['ratio'], 3)}: about 1 when the noise explains "
-            "the fit; well above 1 when the model does not).</p>")
+            f"predicts{left_out} (ratio {_number(block['ratio'], 3)}: about 1 when the noise "
+            "explains the fit; well above 1 when the model does not).</p>")
 
 
 def compliance_section(block: dict | None) -> str:
