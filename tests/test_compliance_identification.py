@@ -448,3 +448,44 @@ def test_press_that_leaves_every_compliance_out_says_so(robot, gravity):
         "over these poses (joint 1 of a floor or ceiling mount; a joint whose payload sits "
         "on its axis); the parameter selection (PRESS) left out c2, c3, c4, c5, which did "
         "not lower the predicted error; the fit is geometric")
+
+
+def test_a_torque_error_goes_into_c_as_it_is(tmp_path, robot):
+    """What ``std_error_covers`` says: the torques are the URDF's, so a robot whose links are
+    all 10 % heavier than its URDF says (no payload) is identified with every c 10 % high,
+    the product c tau (its deflection) right; the standard errors do not cover that."""
+    text = irb120.URDF_PATH.read_text()
+    heavier = re.sub(r'<mass value="([^"]+)"',
+                     lambda m: f'<mass value="{1.1 * float(m.group(1))!r}"', text)
+    assert heavier != text
+    path = tmp_path / "irb120_heavier.urdf"
+    path.write_text(heavier)
+    heavy = load_robot(str(path), irb120.BASE_NAME, irb120.TIP_NAME)
+    setup = ComplianceSetup.from_mm(0.0, (0.0, 0.0, 0.0))
+    truth_space = ParameterSpace.build(heavy.chain, (1, 2, 3), GravityTorques(heavy, setup))
+    rng = np.random.default_rng(12)
+    true_values = truth(truth_space, rng)
+    lower, upper = heavy.chain.joints.sampling_bounds()
+    joints = rng.uniform(0.8 * lower, 0.8 * upper, (60, 6))
+    data = simulate_measurements(truth_space, true_values, joints, MeasurementKind.POSITION,
+                                 SIGMA, 1.0, rng)
+    start = truth_space.table.nominal().copy()
+    start[truth_space.marker_start:] = true_values[truth_space.marker_start:] + 1e-3
+    options = IdentifyOptions(model="complete", identify_base=True,
+                              compliance=ComplianceOptions("all", setup))
+    result = identify(robot.chain, data, options, start, GravityTorques(robot, setup))
+    fit = result.compliance.summary()
+    assert fit["std_error_covers"].startswith("the measurement noise only")
+    from calibkit.report.html import compliance_section  # noqa: PLC0415
+
+    assert "The standard errors cover the measurement noise only" in compliance_section(fit)
+    # the compliances these poses determine to within 1.5 % (c2, c3 of the IRB 120; the
+    # wrist's carry little torque)
+    determined = [int(i) for i in truth_space.compliance_indices
+                  if result.status()[int(i)] == "I"
+                  and result.std_error[int(i)] < 0.015 * true_values[int(i)]]
+    assert len(determined) >= 2
+    ratio = result.estimate[determined] / true_values[determined]
+    bound = 3 * result.std_error[determined] / true_values[determined]
+    assert np.all(np.abs(ratio - 1.1) < bound + 1e-3), (ratio, bound)
+    assert np.all(np.abs(ratio - 1.0) > bound)  # beyond what the standard errors cover

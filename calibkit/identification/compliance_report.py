@@ -128,6 +128,17 @@ class ComplianceEstimate:
         return entry
 
 
+# what a compliance's standard error holds, and what it does not: the torque model's error
+# (a reviewer's IRB 6600: c3 6 standard errors off its truth, the torques of the nominal
+# geometry 0.27 % off the true robot's)
+STD_ERROR_COVERS = (
+    "the measurement noise only: the torques are the nominal URDF's (its inertials and "
+    "geometry) and the stated payload's, and a relative error in a joint's torque goes into "
+    "its c as it is (a link 10 % heavier than the URDF says: c 10 % high, and the stiffness "
+    "10 % low); the deflections the calibration predicts stay right where that error is the "
+    "same over the poses")
+
+
 @dataclass(frozen=True)
 class ComplianceFit:
     """Every compliance of an identification and where its torques came from."""
@@ -187,6 +198,7 @@ class ComplianceFit:
             "torque_source": self.torque_source,
             "torques_from": "the nominal URDF's inertials and the stated payload (not the "
                             "calibrated geometry)",
+            "std_error_covers": STD_ERROR_COVERS,
             "payload": {"mass_kg": self.payload_mass_kg,
                         "com_tip_mm": [v * MM_PER_M for v in self.payload_com_tip_m],
                         "mass_known_precisely": self.payload_mass_known},

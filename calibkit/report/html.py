@@ -102,6 +102,9 @@ def compliance_section(block: dict | None) -> str:
              _table(["parameter", "joint", "status", "compliance", "stiffness",
                      "deflection over the data", "RMS torque", "payload share"], rows)]
     parts += [f"<p>{html.escape(note)}</p>" for note in block["notes"]]
+    if block.get("std_error_covers"):
+        parts.append(f"<p>The standard errors cover {html.escape(block['std_error_covers'])}"
+                     ".</p>")
     if block["warnings"]:
         parts.append("<p><strong>Warnings:</strong></p><ul>" + "".join(
             f"<li>{html.escape(w)}</li>" for w in block["warnings"]) + "</ul>")
