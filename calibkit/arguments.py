@@ -197,7 +197,17 @@ def _float_array(value: object) -> np.ndarray | None:
 
 def described(value: object) -> str:
     """A value as a message shows it: an array by its shape and type, a long sequence by its
-    length, anything else as :class:`InvalidOption` shows it."""
+    length, anything else as :class:`InvalidOption` shows it; numbers with NaN or infinite
+    entries say how many (the shape alone looks right)."""
+    shown = _described(value)
+    array = None if isinstance(value, numbers.Number) else _float_array(value)
+    if array is not None and array.size and not np.all(np.isfinite(array)):
+        bad = int(np.count_nonzero(~np.isfinite(array)))
+        return f"{shown}, with {bad} NaN or infinite {'entries' if bad > 1 else 'entry'}"
+    return shown
+
+
+def _described(value: object) -> str:
     if isinstance(value, np.ndarray):
         if value.ndim == 1 and value.size <= 6 and value.dtype.kind in "iuf":
             return "(" + ", ".join(f"{v:g}" for v in value) + ")"

@@ -1521,6 +1521,9 @@ MUTANTS = [
            "calibkit/identification/identify.py",
            '        if self.loss != "linear":\n            poses =',
            '        if False:\n            poses =', (T + "test_identification.py",)),
+    Mutant("a NaN among numbers of the right shape not named", "calibkit/arguments.py",
+           "    if array is not None and array.size and not np.all(np.isfinite(array)):",
+           "    if False:", (T + "test_api_arguments.py",)),
 ]
 
 

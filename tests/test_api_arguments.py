@@ -642,6 +642,21 @@ def test_a_tuple_of_numpy_numbers_is_shown_as_numbers():
     assert str(error) == "`tool_cog_mm` must be within 10 m, got (1e+09, 0, 2.5)"
 
 
+def test_nan_among_numbers_of_the_right_shape_is_named(irb6600):
+    """A NaN in joints or values of the right shape was shown by the shape alone ("got a
+    list of 6 items"), which looks right."""
+    with pytest.raises(ck.InvalidOption, match=r"got a list of 6 items, with 1 NaN or "
+                                               r"infinite entry$"):
+        ck.forward_kinematics(irb6600, [np.nan, 0, 0, 0, 0, 0])
+    with pytest.raises(ck.InvalidOption, match=r"got an array of shape \(43,\) \(float64\), "
+                                               r"with 2 NaN or infinite entries$"):
+        values = irb6600.chain.table.nominal().copy()
+        values[[3, 7]] = [np.inf, np.nan]
+        ck.forward_kinematics(irb6600, np.zeros(6), values)
+    with pytest.raises(ck.InvalidOption, match=r"got \(0, 1, 2\)$"):  # finite: as before
+        ck.forward_kinematics(irb6600, np.arange(3.0))
+
+
 def test_validation_of_other_points_is_refused(irb6600, joints):
     """Identification data of the end-effector frame's point (x, y, z columns: the tool)
     validated on numbered markers (offsets): the command line compared the frame's point
