@@ -657,6 +657,37 @@ def test_nan_among_numbers_of_the_right_shape_is_named(irb6600):
         ck.forward_kinematics(irb6600, np.arange(3.0))
 
 
+def test_unit_slips_in_the_set_up_are_refused(irb6600, tmp_path, capsys):
+    """A sensor 3.8 km away (mm given as m), one inside the base (m given as mm), a floor
+    200 m down and a marker 100 m from the tip were accepted (the simulation ran to its end
+    with the sensor at the base); each is refused naming its argument, on the command line
+    as typed (mm). A sensor at a real set-up's distance still is not."""
+    from calibkit.cli import main  # noqa: PLC0415
+
+    with pytest.raises(ck.InvalidOption, match=r"`sensor_m` must be within 200 m of the "
+                                               r"robot's base \(it is 3.81 km away"):
+        ck.candidate_poses(irb6600, 5, sensor_m=(3500, 0, 1500))
+    with pytest.raises(ck.InvalidOption, match=r"`sensor_m` must be at least 182 mm from the "
+                                               r"base origin .* it is 50 mm away, inside"):
+        ck.candidate_poses(irb6600, 5, sensor_m=(0, 0, 0.05))
+    assert len(ck.candidate_poses(irb6600, 5, sensor_m=(0.3, 0, 0.1)).joints) == 5
+    with pytest.raises(ck.InvalidOption, match="`sensor_mm` must be at least 182 mm"):
+        ck.simulate(ck.SimulationSettings(sensor_mm=(3.5, 0, 1.5), random_sets=2))
+    with pytest.raises(ck.InvalidOption, match=r"`floor_z_m` must be a finite number >= -100 "
+                                               r"and <= 100"):
+        ck.WorkcellConstraint(floor_z_m=200.0)
+    with pytest.raises(ck.InvalidOption, match=r"`markers_m` must be points within 10 m of "
+                                               r"the tip \(marker 2 is 100 m away"):
+        ck.simulate_measurements(irb6600, np.zeros((3, 6)), kind=ck.MeasurementKind.POSITION,
+                                 markers_m=[[0, 0, 0.1], [0, 0, 100]])
+    out = tmp_path / "c.csv"
+    assert main(["candidates", "--count", "3", "--sensor", "3.5,0,1.5", "--out",
+                 str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: --sensor must be at least 182 mm") and \
+        err.endswith("got '3.5,0,1.5'\n") and not out.exists()
+
+
 def test_validation_of_other_points_is_refused(irb6600, joints):
     """Identification data of the end-effector frame's point (x, y, z columns: the tool)
     validated on numbered markers (offsets): the command line compared the frame's point

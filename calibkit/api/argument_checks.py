@@ -85,9 +85,21 @@ def measurement_kind(kind: object) -> MeasurementKind:
     raise InvalidOption("kind", kind, values)
 
 
+# a marker farther than this from the tip frame is on no tool (millimetres given as metres)
+MAX_MARKER_OFFSET_M = 10.0
+
+
 def marker_offsets(markers_m: object) -> tuple[tuple[float, float, float], ...]:
-    """Marker offsets (m, in the tip frame) as a tuple of points."""
-    return points("markers_m", markers_m, unit="m, in the tip frame")
+    """Marker offsets (m, in the tip frame) as a tuple of points, each within
+    MAX_MARKER_OFFSET_M of the tip."""
+    offsets = points("markers_m", markers_m, unit="m, in the tip frame")
+    far = [k for k, p in enumerate(offsets, 1) if np.linalg.norm(p) > MAX_MARKER_OFFSET_M]
+    if far:
+        raise InvalidOption("markers_m", markers_m, f"points within {MAX_MARKER_OFFSET_M:g} m "
+                            f"of the tip (marker {far[0]} is "
+                            f"{np.linalg.norm(offsets[far[0] - 1]):.4g} m away: millimetres "
+                            "given as metres?)")
+    return offsets
 
 
 def compliance_argument(compliance: object) -> ComplianceOptions:

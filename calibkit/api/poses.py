@@ -49,7 +49,7 @@ from calibkit.selection.candidates import (
 from calibkit.selection.select import PoseSelection, SelectionSettings, candidate_set
 from calibkit.selection.select import select_poses as select_from_space
 from calibkit.selection.workcell import WorkcellConstraint, workcell_predicate
-from calibkit.simulation.sensor import default_sensor_mm
+from calibkit.simulation.sensor import check_sensor_location, default_sensor_mm
 from calibkit.units import mm_to_m
 
 Progress = Callable[[int], None]
@@ -107,6 +107,8 @@ def candidate_poses(robot: Robot, count: int, *, sensor_m: Sequence[float] | Non
     count = integer("count", count, 1, MAX_CANDIDATES)
     location = mm_to_m(np.array(default_sensor_mm(robot))) if sensor_m is None \
         else np.array(point("sensor_m", sensor_m, unit="m, in the reference frame"))
+    if sensor_m is not None:
+        check_sensor_location(robot, location, "sensor_m", sensor_m)
     sensor = SensorConstraint(location, number("max_incline_rad", max_incline_rad, 0.0, np.pi,
                                                unit="rad"))
     n_joints = robot.chain.n_joints

@@ -11,7 +11,7 @@ import numpy as np
 
 from calibkit.cli.compliance_options import compliance_setup_of
 from calibkit.cli.errors import CONFIG_KEYS, echo_warning
-from calibkit.cli.types import NUMBER, POSITIVE, number_range
+from calibkit.cli.types import POSITIVE, number_range
 from calibkit.dynamics.joint_compliance import JointCompliance, warn_of_compliances_at_use
 from calibkit.dynamics.setup import ComplianceSetup
 from calibkit.errors import CalibkitWarning, InputError
@@ -28,6 +28,7 @@ from calibkit.io.parameters_record import (
 from calibkit.measurements import SIGMA_POSITION_RANGE_MM, SIGMA_ROTATION_RANGE_MRAD
 from calibkit.model.chain import KinematicChain
 from calibkit.robots.registry import Robot, load_robot
+from calibkit.selection.workcell import FLOOR_FARTHEST_M
 from calibkit.units import mm_to_m
 
 # --sigma-pos (mm) and --sigma-rot (mrad): the measurement sigmas the library accepts
@@ -65,7 +66,9 @@ def workcell_options(function):
     function = click.option("--self-collision/--no-self-collision", default=False,
                             help="Reject self-colliding poses (the URDF's collision "
                                  "geometry).")(function)
-    return click.option("--floor", "floor_mm", type=NUMBER, default=None,
+    return click.option("--floor", "floor_mm", type=number_range(-1000 * FLOOR_FARTHEST_M,
+                                                                 1000 * FLOOR_FARTHEST_M),
+                        default=None,
                         help="Height (mm, reference frame) that every joint frame origin and "
                              "the tool must stay above.")(function)
 

@@ -41,6 +41,7 @@ from calibkit.selection.criteria import INDICES
 from calibkit.selection.detmax import DEFAULT_METHOD, INITS, METHODS
 from calibkit.selection.select import SelectionSettings
 from calibkit.selection.workcell import WorkcellConstraint
+from calibkit.simulation.sensor import check_sensor_location
 from calibkit.units import m_to_mm, mm_to_m, mrad_to_rad
 
 
@@ -133,11 +134,13 @@ def candidates_command(robot_spec, base, tip, count, sensor, max_incline_deg, jo
     user_lower, user_upper = parse_bounds(bounds, robot.chain)
     if not as_path:
         warn_of_options_without_effect(("path_steps",), "without --path")
+    sensor_m = None if sensor is None else mm_to_m(parse_triple(sensor, "--sensor"))
+    if sensor_m is not None:  # named as typed (in mm), not as the API's metres
+        check_sensor_location(robot, sensor_m, "sensor_mm", sensor)
     total = count * (11 if as_path else 1)  # drawn (ten times as many for a path), joined
     with progress_bar("candidates", total, "pose") as advance:
         poses = candidate_poses(
-            robot, count, sensor_m=None if sensor is None else mm_to_m(parse_triple(
-                sensor, "--sensor")),
+            robot, count, sensor_m=sensor_m,
             max_incline_rad=np.deg2rad(max_incline_deg), lower=user_lower, upper=user_upper,
             joint1_range_rad=parse_pair(joint1_range, "--joint1-range",
                                         bool(robot.chain.joints.revolute[0])),

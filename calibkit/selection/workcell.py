@@ -35,6 +35,8 @@ from calibkit.units import mm_to_m
 ALWAYS_TOUCHING_SHARE = 0.95
 _Z = np.array([0.0, 0.0, 1.0])  # a coal capsule lies along its z axis
 SETUP_SAMPLES = 200
+# a floor farther than this below or above the base is no work cell's
+FLOOR_FARTHEST_M = 100.0
 
 
 @dataclass(frozen=True)
@@ -46,8 +48,9 @@ class WorkcellConstraint:
     beam_radius_m: float | None = None  # None: the line of sight is not checked
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "floor_z_m",
-                           optional_number("floor_z_m", self.floor_z_m, unit="m"))
+        object.__setattr__(self, "floor_z_m", optional_number(
+            "floor_z_m", self.floor_z_m, -FLOOR_FARTHEST_M, FLOOR_FARTHEST_M,
+            unit="m; farther is millimetres given as metres"))
         object.__setattr__(self, "self_collision", flag("self_collision", self.self_collision))
         object.__setattr__(self, "beam_radius_m", optional_number(
             "beam_radius_m", self.beam_radius_m, 0.0, low_open=True, unit="m"))

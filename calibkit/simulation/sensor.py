@@ -12,12 +12,20 @@ from __future__ import annotations
 
 import numpy as np
 
+from calibkit.errors import InvalidOption
+from calibkit.kinematics.reach import reach_bound_m
 from calibkit.model.parametric import ParametricModel
 from calibkit.robots import irb6600
 from calibkit.robots.registry import Robot
 from calibkit.selection.candidates import DEFAULT_SENSOR_MM, joint_bounds
 from calibkit.units import m_to_mm
 
+# a sensor farther than this from the base is no laser tracker's or camera's (their range
+# is tens of metres): millimetres given as metres
+SENSOR_FARTHEST_M = 200.0
+# a sensor nearer the base origin than this share of the robot's reach bound sits inside
+# the robot's base: metres given as millimetres
+SENSOR_NEAREST_REACH_SHARE = 0.05
 REACH_SAMPLES = 2000
 REACH_SEED = 0
 SENSOR_IN_REACHES = (1.25, 0.0, 0.5)
@@ -40,3 +48,22 @@ def default_sensor_mm(robot: Robot) -> tuple[float, float, float]:
     reach_mm = m_to_mm(horizontal_reach_m(robot))
     x, y, z = (round(factor * reach_mm, 1) for factor in SENSOR_IN_REACHES)
     return (x, y, z)
+
+
+def check_sensor_location(robot: Robot, location_m: np.ndarray, name: str,
+                          given: object) -> None:
+    """An InvalidOption naming ``name`` (``given`` as the caller wrote it) where the sensor
+    at ``location_m`` (base frame) is no set-up's: farther than SENSOR_FARTHEST_M from the
+    base (millimetres given as metres), or within SENSOR_NEAREST_REACH_SHARE of the robot's
+    reach bound of its origin, inside the base (metres given as millimetres)."""
+    distance = float(np.linalg.norm(location_m))
+    if distance > SENSOR_FARTHEST_M:
+        raise InvalidOption(name, given, f"within {SENSOR_FARTHEST_M:g} m of the robot's base "
+                            f"(it is {distance / 1000:.3g} km away: millimetres given as "
+                            "metres?)")
+    nearest = SENSOR_NEAREST_REACH_SHARE * reach_bound_m(robot.chain)
+    if distance < nearest:
+        raise InvalidOption(name, given, f"at least {m_to_mm(nearest):.4g} mm from the base "
+                            f"origin ({SENSOR_NEAREST_REACH_SHARE:.0%} of the robot's reach; "
+                            f"it is {m_to_mm(distance):.3g} mm away, inside the base: metres "
+                            "given as millimetres?)")

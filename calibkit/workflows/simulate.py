@@ -102,7 +102,7 @@ from calibkit.simulation.monte_carlo import (
     seeded_stream,
 )
 from calibkit.simulation.parallel import Task, resolve_jobs, run_tasks, start_worker_server
-from calibkit.simulation.sensor import default_sensor_mm
+from calibkit.simulation.sensor import check_sensor_location, default_sensor_mm
 from calibkit.units import MM_PER_M, MRAD_PER_RAD, mm_to_m
 
 __all__ = ["NOISE_LEVELS", "GeometricOnlyFit", "SetOutcome", "SimulationResult",
@@ -337,6 +337,9 @@ def resolve_settings(settings: SimulationSettings, robot: Robot) -> SimulationSe
     scale = settings.scale
     if deviations == DeviationSource.RANDOM and scale is None:
         scale = TABLE_5_1_RMS_MM_MRAD
+    if settings.sensor_mm is not None:
+        check_sensor_location(robot, mm_to_m(np.array(settings.sensor_mm)), "sensor_mm",
+                              settings.sensor_mm)
     x, y, z = settings.sensor_mm or default_sensor_mm(robot)
     return replace(settings, deviations=deviations, scale=scale,
                    sensor_mm=(float(x), float(y), float(z)))
