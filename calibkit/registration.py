@@ -23,7 +23,9 @@ TABLE_6_2_GUIDES_MM = {
 @dataclass(frozen=True, eq=False)
 class Registration:
     """``robot_T_tracker`` maps tracker coordinates to robot coordinates (m); residuals are
-    robot-frame nominal minus registered measured points (m), one per point."""
+    robot-frame nominal minus registered measured points (m), one per point; ``covariance``
+    the frame's 6x6 covariance (m, rad; :func:`fit_covariance`), which a calibration on the
+    registered data adds to its predicted standard errors."""
 
     robot_T_tracker: pin.SE3
     point_names: tuple[str, ...]
@@ -31,6 +33,10 @@ class Registration:
     # the points' smallest moment arm about an axis through their centroid (m;
     # rotation_lever_m), None where not computed
     lever_m: float | None = None
+    # the frame's 6x6 covariance (SI: m, rad; :func:`fit_covariance` with the residuals'
+    # noise): robot_T_tracker perturbed as exp(delta) robot_T_tracker, delta = (dt, dtheta)
+    # in the robot frame; None where not known (a plain frame, an older file)
+    covariance: np.ndarray | None = None
 
     @property
     def rms_m(self) -> float:
@@ -97,6 +103,36 @@ def fit_rotation_std_rad(points: np.ndarray, noise_m: float) -> float:
     (n, 3) measured with ``noise_m`` per coordinate: noise / :func:`rotation_lever_m`, as
     :attr:`Registration.rotation_std_rad` takes it with the residuals' noise."""
     return _std_over_lever(noise_m, rotation_lever_m(points))
+
+
+def fit_covariance(points: np.ndarray, noise_m: float) -> np.ndarray:
+    """The 6x6 Gauss-Newton covariance (m, rad) of a rigid fit to ``points`` (n, 3, the robot
+    frame's, m) measured with ``noise_m`` per coordinate: the fitted robot_T_tracker is
+    exp(delta) times the true one, delta = (dt, dtheta) in the robot frame (translation
+    first; a point y moves by dt + dtheta x y), and cov(delta) = noise^2 (sum_i J_i^T J_i)^-1,
+    J_i = [I, -[y_i]x]. Its rotation block's largest eigenvalue is
+    :func:`fit_rotation_std_rad` squared."""
+    points = np.asarray(points, dtype=float)
+    information = np.zeros((6, 6))
+    for y in points:
+        jacobian = point_jacobian(y)
+        information += jacobian.T @ jacobian
+    return noise_m ** 2 * np.linalg.pinv(information)
+
+
+def point_jacobian(point: np.ndarray) -> np.ndarray:
+    """d p / d delta (3 x 6) of a robot-frame point ``point`` under the left perturbation
+    exp(delta), delta = (dt, dtheta): [I, -[p]x]."""
+    return np.hstack([np.eye(3), -pin.skew(np.asarray(point, dtype=float))])
+
+
+def point_variance_m2(covariance: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """Per robot-frame point (rows of ``points``, m), trace(J Sigma J^T) (m^2): the mean
+    squared length of its error through a registration whose 6x6 ``covariance`` is Sigma
+    (:func:`fit_covariance`'s parametrisation), J = :func:`point_jacobian`."""
+    points = np.atleast_2d(np.asarray(points, dtype=float))
+    return np.array([float(np.trace(point_jacobian(p) @ covariance @ point_jacobian(p).T))
+                     for p in points])
 
 
 def _std_over_lever(noise_m: float, lever_m: float) -> float:
@@ -169,7 +205,8 @@ def register(measured_tracker_m: dict[str, np.ndarray], nominal_robot_m: dict[st
     check_geometry(nominal, nominal_source)
     robot_T_tracker = rigid_fit(measured, nominal)
     residuals = nominal - (measured @ robot_T_tracker.rotation.T + robot_T_tracker.translation)
-    registration = Registration(robot_T_tracker, names, residuals, rotation_lever_m(nominal))
+    registration = Registration(robot_T_tracker, names, residuals, rotation_lever_m(nominal),
+                                fit_covariance(nominal, point_noise_m(residuals)))
     spread = float(np.sqrt(np.mean(np.sum((nominal - nominal.mean(axis=0)) ** 2, axis=1))))
     if registration.rms_m > MAX_RESIDUAL_SHARE * spread:
         raise InputError(
