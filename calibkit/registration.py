@@ -38,6 +38,11 @@ class Registration:
     # in the robot frame; None where not known (a plain frame, an older file)
     covariance: np.ndarray | None = None
 
+    def __post_init__(self) -> None:
+        if self.covariance is not None:
+            object.__setattr__(self, "covariance", registration_covariance_argument(
+                self.covariance, "covariance"))
+
     @property
     def rms_m(self) -> float:
         """RMS of the residual distances over the points (m)."""
@@ -79,6 +84,35 @@ MAX_ROTATION_STD_RAD = 1e-4
 # a layout whose smallest moment arm is below this (m) is a line or a cluster: at a tracker's
 # 5 um it alone leaves 0.05 mrad (the Table 6.2 guides: 570 mm)
 MIN_LEVER_M = 0.1
+
+
+# a registration covariance may miss symmetry or positive semi-definiteness by this much (at
+# the scale of its largest entry: rounding)
+COVARIANCE_TOLERANCE = 1e-9
+
+
+def registration_covariance_argument(value: object, option: str = "registration"
+                                     ) -> np.ndarray:
+    """``value`` as a registration's 6x6 covariance (m, rad: finite, symmetric, positive
+    semi-definite; a read-only copy); an InvalidOption naming ``option`` otherwise."""
+    try:
+        given = np.asarray(value)
+        matrix = np.empty(0) if np.iscomplexobj(given) else np.array(given, dtype=float)
+    except (TypeError, ValueError, OverflowError):
+        matrix = np.empty(0)
+    valid = matrix.shape == (6, 6) and bool(np.all(np.isfinite(matrix)))
+    if valid:
+        unit = matrix / max(float(np.max(np.abs(matrix))), np.finfo(float).tiny)
+        valid = bool(np.all(np.abs(unit - unit.T) <= COVARIANCE_TOLERANCE)
+                     and np.min(np.linalg.eigvalsh((unit + unit.T) / 2))
+                     >= -COVARIANCE_TOLERANCE)
+    if not valid:
+        raise InvalidOption(option, value, "None or a registration's 6x6 covariance (m, rad; "
+                            "finite, symmetric, positive semi-definite)",
+                            shown=f"an array of shape {matrix.shape}")
+    matrix = matrix / 2 + matrix.T / 2
+    matrix.flags.writeable = False
+    return matrix
 
 
 def point_noise_m(residuals: np.ndarray) -> float:

@@ -74,7 +74,7 @@ from calibkit.model.base_fold import (
 from calibkit.model.joint_range import JointRange
 from calibkit.model.parameter_covariance import MarkerPoints, ParameterCovariance
 from calibkit.model.parametric import ParametricModel
-from calibkit.registration import Registration
+from calibkit.registration import Registration, point_variance_m2
 from calibkit.robots.registry import Robot
 from calibkit.selection.select import SelectionSettings
 from calibkit.workflows.calibrate import (
@@ -103,6 +103,12 @@ def registration_transform(registration: object) -> pin.SE3 | None:
     raise InvalidOption("registration", registration, "None, a pinocchio SE3 "
                         "(robot_T_measurement, m) or a Registration (from register)",
                         shown=described(registration))
+
+
+def registration_covariance_of(registration: object) -> np.ndarray | None:
+    """The 6x6 covariance (m, rad) of a :class:`Registration` (its ``covariance``); None
+    for None, a plain SE3 (no covariance) or a Registration without one."""
+    return registration.covariance if isinstance(registration, Registration) else None
 
 
 def measurement_frame(registration: pin.SE3 | None, base_known: bool,
@@ -146,7 +152,9 @@ class Calibration:
 
     ``run`` holds the workflow's pieces (prepared problem, selection, row split, the
     "before" parameter vector); ``validation`` is held-out data given to :func:`identify`
-    (in the robot frame once prepared); ``registration`` the robot_T_measurement used, if any.
+    (in the robot frame once prepared); ``registration`` the robot_T_measurement used, if any;
+    ``registration_covariance`` its 6x6 covariance (m, rad; :attr:`Registration.covariance`),
+    which the predicted standard errors include (None: not known, left out).
     """
 
     robot: Robot
@@ -157,6 +165,7 @@ class Calibration:
     registration: pin.SE3 | None = None
     validation: MeasurementSet | None = None
     selection_settings: SelectionSettings | None = field(default=None)
+    registration_covariance: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         error = implausible_fit(self.robot.name, self.space, self.values)
@@ -450,7 +459,7 @@ class Calibration:
         # not the noise of the data (their RMS had switched every warning at use off)
         noise = position_noise_m(self.identification_data, self.result.variance_factor)
         return ParameterCovariance(covariance.names, matrix, float(np.max(at_tool)), markers,
-                                   float(np.median(noise)))
+                                   float(np.median(noise)), self.registration_covariance)
 
     @property
     def _base_folded(self) -> bool:
@@ -475,16 +484,26 @@ class Calibration:
     def predicted_position_std(self, joints: object) -> np.ndarray:
         """Per configuration (rows of ``joints``, rad and m, the chain's joints), the
         standard error (m) of the calibrated position of the measured point (the RMS over
-        the markers of marker data) through the fit's covariance: the calibration's own
-        uncertainty there, without the noise of a measurement. Joints far outside the limits
-        (degrees given as radians) are an error."""
+        the markers of marker data) through the fit's covariance, and through the
+        registration's (:attr:`registration_covariance`, J Sigma J^T at the point in the robot
+        frame) when the data were registered with one: the calibration's uncertainty there,
+        without the noise of a measurement. Joints far outside the limits (degrees given as
+        radians) are an error."""
         q = joints_within_limits(self.robot, joints_argument(self.robot, joints, single=True))
         data = self.identification_data
         design = geometry_only(q, data.kind, data.marker_ids)
-        return predicted_position_std_m(CalibrationProblem(self.result.space, design),
-                                        self.result.estimate,
-                                        np.asarray(self.result.free, dtype=int),
-                                        np.asarray(self.result.covariance))
+        own = predicted_position_std_m(CalibrationProblem(self.result.space, design),
+                                       self.result.estimate,
+                                       np.asarray(self.result.free, dtype=int),
+                                       np.asarray(self.result.covariance))
+        if self.registration_covariance is None:
+            return own
+        model = self.model()
+        offsets = self.marker_offsets_m if len(self.marker_offsets_m) else np.zeros((1, 3))
+        variance = np.array([np.mean(point_variance_m2(
+            self.registration_covariance, np.array([model.fk(qi).act(m) for m in offsets])))
+            for qi in q])
+        return np.sqrt(own ** 2 + variance)
 
     @cached_property
     def complete_model_check(self) -> CompleteModelCheck | None:
@@ -693,6 +712,7 @@ def identify(robot: Robot, measurements: MeasurementSet,
     loop of fits may not want it)."""
     robot, options = _run_arguments(robot, measurements, options, progress)
     warn = flag("warn", warn)
+    registration_covariance = registration_covariance_of(registration)
     registration = registration_transform(registration)
     frame = measurement_frame(registration, base_known, options)
     if validation is not None:
@@ -715,7 +735,8 @@ def identify(robot: Robot, measurements: MeasurementSet,
                              progress)
     calibration = Calibration(robot, measurements, run, options,
                               choice(ParameterSelection, "parameter_selection",
-                                     parameter_selection), registration, validation)
+                                     parameter_selection), registration, validation,
+                              registration_covariance=registration_covariance)
     return calibration._emit_warnings() if warn else calibration
 
 
@@ -731,11 +752,13 @@ def calibrate(robot: Robot, measurements: MeasurementSet, select: int | Selectio
     warn = flag("warn", warn)
     settings = select if isinstance(select, SelectionSettings) else \
         SelectionSettings(count=integer("select", select, 1), model=options.model)
+    registration_covariance = registration_covariance_of(registration)
     registration = registration_transform(registration)
     frame = measurement_frame(registration, base_known, options)
     run = calibrate_workflow(robot, measurements, settings, options, frame,
                              parameter_selection, progress)
     calibration = Calibration(robot, measurements, run, options,
                               choice(ParameterSelection, "parameter_selection",
-                                     parameter_selection), registration, None, settings)
+                                     parameter_selection), registration, None, settings,
+                              registration_covariance)
     return calibration._emit_warnings() if warn else calibration

@@ -180,7 +180,8 @@ def calibration_files(calibration: Calibration, inputs: dict[str, str],
                                   calibration.run.prepared.identify_base,
                                   tip_orientation_rms(calibration.tip_orientation_std_rad),
                                   _calibration_loads(calibration), calibration.joint_range,
-                                  calibration.parameter_covariance)
+                                  calibration.parameter_covariance,
+                                  calibration.registration is not None)
     files = {"parameters.csv": parameters, "parameters.json": parameters_json(document),
              "parameters.yaml": parameters_yaml(document), "summary.json": json_text(summary),
              "calibrated.urdf": calibration.to_urdf().text}

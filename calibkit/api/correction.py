@@ -19,8 +19,9 @@ from calibkit.api.argument_checks import (
 )
 from calibkit.api.prediction import (
     covariance_argument,
-    tool_std_at_use,
+    own_tool_std_at_use,
     warn_of_uncertain_rows,
+    with_registration_std,
 )
 from calibkit.arguments import described, file_path, instance, rigid_pose
 from calibkit.dynamics.joint_compliance import JointCompliance, warn_of_unmodelled_load
@@ -131,9 +132,10 @@ def correct(robot: Robot, values: np.ndarray, targets: Targets | Sequence[pin.SE
                           robot.chain.joint_types, source, "targets", lines, length_unit)
     if covariance is None:
         return corrections
-    std = tool_std_at_use(robot, checked_values, covariance, commanded, compliance)
-    warn_of_uncertain_rows(robot, checked_values, covariance, commanded, compliance, std,
+    own = own_tool_std_at_use(robot, checked_values, covariance, commanded, compliance)
+    warn_of_uncertain_rows(robot, checked_values, covariance, commanded, compliance, own,
                            source, "targets", lines)
+    std = with_registration_std(robot, checked_values, covariance, commanded, compliance, own)
     return [replace(c, predicted_std_m=float(s)) for c, s in zip(corrections, std)]
 
 

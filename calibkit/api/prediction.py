@@ -5,6 +5,7 @@ parameters file) carried to the tool point (SI)."""
 from __future__ import annotations
 
 import warnings
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -27,28 +28,40 @@ from calibkit.identification.extrapolation import (
     warn_of_uncertain_prediction,
 )
 from calibkit.identification.problem import ParameterSpace, compliance_table
-from calibkit.io.parameters_record import RecordedCovariance
+from calibkit.io.parameters_record import CalibrationRecord
+from calibkit.kinematics.compliant import calibrated_model
 from calibkit.model.parameter_covariance import MarkerPoints, ParameterCovariance
 from calibkit.model.parameters import Parameter
+from calibkit.registration import point_variance_m2
 from calibkit.robots.registry import Robot
 
 
 def read_covariance(path: str | Path, robot: Robot) -> ParameterCovariance | None:
     """The covariance (SI) of the parameters the calibration of a parameters file
     identified, as the parameters.json beside it records it (None: none recorded, a file
-    before calibkit 0.2.14): what :func:`predicted_position_std` and ``correct`` take."""
+    before calibkit 0.2.14), with the covariance of the registration its data were
+    registered with where recorded (``registration``; a CalibkitWarning where the record
+    says a registration's is not known): what :func:`predicted_position_std` and
+    ``correct`` take."""
     robot = robot_argument(robot)
-    return recorded_covariance(record_beside(path, robot).covariance, robot)
+    return recorded_covariance(record_beside(path, robot), robot)
 
 
-def recorded_covariance(recorded: RecordedCovariance | None,
-                        robot: Robot) -> ParameterCovariance | None:
+def recorded_covariance(record: CalibrationRecord, robot: Robot) -> ParameterCovariance | None:
     """A record's :class:`~calibkit.io.parameters_record.RecordedCovariance` in SI for
-    ``robot`` (an InputError naming the file for a parameter it does not have); None for
-    None."""
+    ``robot`` (an InputError naming the file for a parameter it does not have), with the
+    record's registration covariance; None without a recorded covariance. Where the
+    predicted standard errors will leave a registration's uncertainty out (the record's
+    ``registration_note``), a CalibkitWarning says so, once."""
+    recorded = record.covariance
     if recorded is None:
         return None
-    return recorded.in_si(_robot_parameters(robot, recorded.markers))
+    covariance = recorded.in_si(_robot_parameters(robot, recorded.markers))
+    if record.registration_note is not None:
+        warnings.warn(record.registration_note, CalibkitWarning, stacklevel=3)
+    if record.registration_covariance is None:
+        return covariance
+    return replace(covariance, registration=record.registration_covariance)
 
 
 def _robot_parameters(robot: Robot, markers: MarkerPoints | None) -> tuple[Parameter, ...]:
@@ -98,10 +111,38 @@ def _warn_of_unused_compliances(covariance: ParameterCovariance,
 
 def tool_std_at_use(robot: Robot, values: np.ndarray, covariance: ParameterCovariance,
                     joints: np.ndarray, compliance: JointCompliance | None) -> np.ndarray:
-    """:func:`predicted_position_std` of checked arguments (values: the chain's)."""
+    """:func:`predicted_position_std` of checked arguments (values: the chain's): the
+    calibration's own standard error (:func:`own_tool_std_at_use`) and the registration's
+    (:func:`with_registration_std`)."""
+    return with_registration_std(robot, values, covariance, joints, compliance,
+                                 own_tool_std_at_use(robot, values, covariance, joints,
+                                                     compliance))
+
+
+def own_tool_std_at_use(robot: Robot, values: np.ndarray, covariance: ParameterCovariance,
+                        joints: np.ndarray, compliance: JointCompliance | None) -> np.ndarray:
+    """The standard error (m) of the tool point through the calibrated parameters'
+    covariance alone: what :func:`warn_of_uncertain_rows` compares with the identification
+    poses' (the registration's share is common to them and to every target)."""
     _warn_of_unused_compliances(covariance, compliance)
     return tool_position_std_m(*_space_at_use(robot, values, compliance, None), covariance,
                                joints)
+
+
+def with_registration_std(robot: Robot, values: np.ndarray, covariance: ParameterCovariance,
+                          joints: np.ndarray, compliance: JointCompliance | None,
+                          own_std_m: np.ndarray) -> np.ndarray:
+    """``own_std_m`` (the tool point's through the parameters) with the registration's share
+    added in quadrature: trace(J Sigma J^T) at the calibrated tool point p in the robot
+    frame, Sigma ``covariance.registration`` (the frame the calibration's data were
+    registered with; independent of the parameters' errors), J = [I, -[p]x]. ``own_std_m``
+    itself without a registration covariance."""
+    if covariance.registration is None or not len(joints):
+        return own_std_m
+    model = calibrated_model(robot.chain, values, compliance)
+    points = np.array([model.fk(q).translation for q in np.atleast_2d(joints)])
+    return np.sqrt(np.asarray(own_std_m) ** 2
+                   + point_variance_m2(covariance.registration, points))
 
 
 def _space_at_use(robot: Robot, values: np.ndarray, compliance: JointCompliance | None,
@@ -123,7 +164,8 @@ def warn_of_uncertain_rows(robot: Robot, values: np.ndarray, covariance: Paramet
                            lines: tuple[int, ...] | None = None) -> str | None:
     """The warning of the rows (``what`` on file ``lines``) where the calibration
     extrapolates: the markers' standard error (marker data, as ``identify`` judges its
-    held-out poses) or else the tool point's (``tool_std_m``) over twice its largest at the
+    held-out poses) or else the tool point's (``tool_std_m``, the parameters' share:
+    :func:`own_tool_std_at_use`) over twice its largest at the
     identification poses (:func:`warn_of_uncertain_prediction`)."""
     markers = covariance.markers
     if markers is None:
@@ -144,10 +186,12 @@ def predicted_position_std(robot: Robot, joints: np.ndarray, values: np.ndarray,
     """Per configuration (rows of ``joints``, rad and m; far outside the limits is an
     error), the standard error (m) of the calibrated tool point's position: the robot's
     chain with the calibrated ``values``, deflected by ``compliance`` if given, through the
-    calibration's ``covariance`` (the uncertainty of the identified parameters alone, no
-    measurement noise; a parameter the calibration did not identify adds nothing). Compare
-    it with ``covariance.identification_std_max_m``, the largest at the poses it was
-    identified on: far above it, the calibration extrapolates."""
+    calibration's ``covariance`` (the uncertainty of the identified parameters, and of the
+    registration the data were expressed in the robot frame with where
+    ``covariance.registration`` records it: J Sigma J^T at the tool point; no measurement
+    noise; a parameter the calibration did not identify adds nothing). Compare it with
+    ``covariance.identification_std_max_m``, the largest at the poses it was identified on
+    (the parameters' share alone): far above it, the calibration extrapolates."""
     robot = robot_argument(robot)
     rows = joints_within_limits(robot, joints_argument(robot, joints, single=True))
     checked = chain_values(robot, values)

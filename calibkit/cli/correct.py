@@ -99,7 +99,7 @@ def correct_command(robot_spec, base, tip, parameters_path, targets_path, seed_p
     seeds = read_seed_joints(seed_path, robot.chain, len(targets.poses), length_unit,
                              not ignore_joint_limits)
     record = read_record(parameters_path, robot.chain.joint_names)
-    covariance = recorded_covariance(record.covariance, robot)
+    covariance = recorded_covariance(record, robot)
     compliance, setup = joint_compliance_of(robot, parameters_path, payload_text, gravity_text,
                                             record)
     # after the inputs' checks, before the targets are solved: a target out of reach is

@@ -38,7 +38,7 @@ from calibkit.identification.table_layout import format_layout, identifiability_
 from calibkit.io.atomic import check_output_folder, refuse_overwriting_inputs, write_text_atomic
 from calibkit.io.csv_table import format_csv
 from calibkit.io.numbers import parse_number
-from calibkit.io.registration_json import read_registration
+from calibkit.io.registration_json import read_registration, read_registration_covariance
 from calibkit.measurements import (
     MeasurementKind,
     MeasurementSet,
@@ -46,6 +46,7 @@ from calibkit.measurements import (
     warn_of_unread_payload_columns,
 )
 from calibkit.model.parameters import LINK_DEVIATION_TEXT
+from calibkit.registration import Registration
 from calibkit.robots.registry import load_robot
 from calibkit.units import mm_to_m, mrad_to_rad
 
@@ -190,9 +191,16 @@ def frame_options(function):
                              "base frame is identified.")(function)
 
 
-def registration_of(registration_path: str | None) -> pin.SE3 | None:
-    """robot_T_measurement from --registration, if given."""
-    return None if registration_path is None else read_registration(registration_path)
+def registration_of(registration_path: str | None) -> pin.SE3 | Registration | None:
+    """robot_T_measurement from --registration, if given: a :class:`Registration` with the
+    file's covariance (no points: the frame and its covariance are what a calibration
+    uses) where it records one, else the frame alone."""
+    if registration_path is None:
+        return None
+    frame = read_registration(registration_path)
+    covariance = read_registration_covariance(registration_path)
+    return frame if covariance is None else \
+        Registration(frame, (), np.zeros((0, 3)), covariance=covariance)
 
 
 @click.command("identify", cls=CalibkitCommand)

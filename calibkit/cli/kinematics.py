@@ -6,9 +6,11 @@ import click
 import numpy as np
 
 from calibkit.api.prediction import (
+    own_tool_std_at_use,
     recorded_covariance,
     tool_std_at_use,
     warn_of_uncertain_rows,
+    with_registration_std,
 )
 from calibkit.cli.command import CalibkitCommand
 from calibkit.cli.compliance_options import payload_options
@@ -70,7 +72,7 @@ def fk_command(robot_spec, base, tip, parameters_path, length_unit, ignore_joint
     table = CsvTable.read(joints_path)
     q = read_joints(table, robot.chain, length_unit, not ignore_joint_limits)
     record = read_record(parameters_path, robot.chain.joint_names)
-    covariance = recorded_covariance(record.covariance, robot)
+    covariance = recorded_covariance(record, robot)
     compliance = joint_compliance_of(robot, parameters_path, payload_text, gravity_text,
                                      record)[0]
     model = calibrated_model(robot.chain, values, compliance)
@@ -88,11 +90,12 @@ def fk_command(robot_spec, base, tip, parameters_path, length_unit, ignore_joint
     lines = tuple(table.line_number(i) for i in range(len(table)))
     warn_of_extrapolation(record.joint_range, q, robot.chain.joint_names,
                           robot.chain.joint_types, joints_path, "joint rows", lines, length_unit)
-    std = None if covariance is None else tool_std_at_use(robot, values, covariance, q,
-                                                          compliance)
-    if std is not None:
-        warn_of_uncertain_rows(robot, values, covariance, q, compliance, std, joints_path,
+    std = None
+    if covariance is not None:
+        own = own_tool_std_at_use(robot, values, covariance, q, compliance)
+        warn_of_uncertain_rows(robot, values, covariance, q, compliance, own, joints_path,
                                "joint rows", lines)
+        std = with_registration_std(robot, values, covariance, q, compliance, own)
     rows = []
     for i, qi in enumerate(q):
         cells = [format_number(v) for v in pose_cells(model.fk(qi), length_unit)]
@@ -137,7 +140,7 @@ def ik_command(robot_spec, base, tip, parameters_path, length_unit, ignore_joint
     seeds = read_seed_joints(seed_path, robot.chain, len(targets), length_unit,
                              not ignore_joint_limits)
     record = read_record(parameters_path, robot.chain.joint_names)
-    covariance = recorded_covariance(record.covariance, robot)
+    covariance = recorded_covariance(record, robot)
     compliance = joint_compliance_of(robot, parameters_path, payload_text, gravity_text,
                                      record)[0]
     # after the inputs' checks, before the targets are solved: a target out of reach is

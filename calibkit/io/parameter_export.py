@@ -10,6 +10,7 @@ import pinocchio as pin
 
 from calibkit.dynamics.setup import ComplianceSetup
 from calibkit.io.json_files import json_text
+from calibkit.io.registration_json import COVARIANCE_KEY, covariance_block
 from calibkit.io.yaml_text import yaml_text
 from calibkit.model.chain import JointType, KinematicChain
 from calibkit.model.joint_range import JointRange
@@ -73,7 +74,8 @@ def parameter_document(robot_name: str, chain: KinematicChain, table: ParameterT
                        tip_orientation_std_rad: float | None = None,
                        calibration_loads: dict[int, tuple[float, float]] | None = None,
                        joint_range: JointRange | None = None,
-                       covariance: ParameterCovariance | None = None) -> dict:
+                       covariance: ParameterCovariance | None = None,
+                       registered: bool = False) -> dict:
     """The document of parameters.json/.yaml; with compliances in ``table``, a
     ``compliance`` block (``compliance_document``) with the payload and gravity of
     ``compliance_setup`` (the set-up they were identified with) and ``status`` per table
@@ -85,7 +87,9 @@ def parameter_document(robot_name: str, chain: KinematicChain, table: ParameterT
     ``tip_orientation_std_mrad``; ``calibration_loads`` as :func:`compliance_document`'s;
     ``joint_range``: the joints' ranges over the identification poses, as each joint's
     ``identified_range`` (rad, mm); ``covariance``: the identified parameters' covariance
-    (:func:`covariance_document`), null if None."""
+    (:func:`covariance_document`), null if None; ``registered``: the data were registered
+    (``registration``): a ``registration`` block with the frame's covariance (mm, mrad;
+    ``covariance.registration``, null where not known), else ``registration`` null."""
     groups: dict[str, dict[str, float]] = {}
     for parameter, value in zip(table, values):
         if parameter.is_compliance:
@@ -121,6 +125,9 @@ def parameter_document(robot_name: str, chain: KinematicChain, table: ParameterT
         "compliance": compliance_document(table, values, chain, compliance_setup, status,
                                           calibration_loads),
         "covariance": None if covariance is None else covariance_document(table, covariance),
+        "registration": {COVARIANCE_KEY: None if covariance is None
+                         or covariance.registration is None
+                         else covariance_block(covariance.registration)} if registered else None,
     }
 
 

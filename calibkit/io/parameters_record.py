@@ -18,6 +18,7 @@ from calibkit.io.files import check_input_file
 from calibkit.io.json_files import parse_json
 from calibkit.io.numbers import parse_number
 from calibkit.io.parameters_csv import parameters_table
+from calibkit.io.registration_json import COVARIANCE_KEY, covariance_of_block
 from calibkit.model.joint_range import JointRange, joint_unit
 from calibkit.model.joints import JointType
 from calibkit.model.parameter_covariance import (
@@ -102,6 +103,11 @@ class CalibrationRecord:
     joint_range: JointRange | None = None
     # the identified parameters' covariance (None: not recorded, before 0.2.14)
     covariance: RecordedCovariance | None = None
+    # the 6x6 covariance (m, rad) of the registration the data were registered with (None:
+    # none, or not known), and why a predicted standard error leaves it out where one may
+    # have been used (None: nothing to say)
+    registration_covariance: np.ndarray | None = None
+    registration_note: str | None = None
 
     def unidentified(self, not_identifiable: Sequence[int]) -> tuple[int, ...]:
         """The joints whose compliance was not identified at calibration: those of
@@ -168,10 +174,13 @@ def read_record(parameters_path: str | Path | None,
     covariance = _covariance(document.get("covariance"), path)
     if covariance is not None:
         _check_against_parameters(covariance, parameters_path)
+    registration = _registration(document, base, path)
     compliance = document.get("compliance")
     if compliance is None:
         return CalibrationRecord(base_identified=base, tip_orientation_std_rad=tip_std,
-                                 joint_range=joint_range, covariance=covariance)
+                                 joint_range=joint_range, covariance=covariance,
+                                 registration_covariance=registration[0],
+                                 registration_note=registration[1])
     identified_with = compliance.get("identified_with") if isinstance(compliance, dict) \
         else None
     if not isinstance(identified_with, dict):
@@ -189,7 +198,32 @@ def read_record(parameters_path: str | Path | None,
                          file=str(path))
     return CalibrationRecord(mass_kg if mass_kg > 0 else None, direction, base, tip_std,
                              _calibration_loads(compliance.get("joints", []), path),
-                             joint_range, covariance)
+                             joint_range, covariance, *registration)
+
+
+def _registration(document: dict, base_identified: bool | None,
+                  path: Path) -> tuple[np.ndarray | None, str | None]:
+    """parameters.json's ``registration``: (the frame's covariance in SI, None) when it
+    records one; (None, why the predicted standard errors leave it out) for a registration
+    of unknown covariance, or a file before calibkit 0.2.15 with the base given (a
+    registration, or base_known); (None, None) for none. A malformed one is an InputError."""
+    if "registration" not in document:
+        return None, None if base_identified is not False else (
+            f"{path.name} predates calibkit 0.2.15 and records no registration covariance: "
+            "if its data were registered (--registration), predicted_std_mm leaves out the "
+            "registration's uncertainty (identify again to include it)")
+    block = document["registration"]
+    if block is None:
+        return None, None
+    if not isinstance(block, dict) or COVARIANCE_KEY not in block:
+        raise InputError(f"'registration' should be null or an object with "
+                         f"'{COVARIANCE_KEY}': {_WHAT}", file=str(path))
+    if block[COVARIANCE_KEY] is None:
+        return None, (f"{path.name} records a registration of unknown covariance (a "
+                      "registration file before calibkit 0.2.15, or a plain frame): "
+                      "predicted_std_mm leaves out the registration's uncertainty")
+    return covariance_of_block(block[COVARIANCE_KEY], f"'registration' '{COVARIANCE_KEY}'",
+                               str(path)), None
 
 
 def _calibration_loads(joints: object, path: Path) -> dict[int, tuple[float, float]]:

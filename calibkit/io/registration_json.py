@@ -21,7 +21,8 @@ from calibkit.units import m_to_mm, mm_to_m
 def registration_document(registration: Registration, warn_mm: float) -> dict:
     """The content of a registration JSON: robot_T_tracker (rotation, translation in mm, quaternion
     wxyz), tracker_T_robot (with roll-pitch-yaw in rad), the base offset, each point's residual
-    (mm), the RMS (mm) and the points whose residual is longer than ``warn_mm``."""
+    (mm), the RMS (mm), the frame's covariance (:func:`covariance_block`, null if not known)
+    and the points whose residual is longer than ``warn_mm``."""
     transform = registration.robot_T_tracker
     inverse = transform.inverse()
     quaternion = pin.Quaternion(transform.rotation)
@@ -45,6 +46,8 @@ def registration_document(registration: Registration, warn_mm: float) -> dict:
         # how well the points' layout fixes the rotation (calibkit.registration.layout_warning)
         "rotation_std_mrad": None if registration.rotation_std_rad is None
         else 1e3 * registration.rotation_std_rad,
+        "robot_T_tracker_covariance": None if registration.covariance is None
+        else covariance_block(registration.covariance),
         "warn_mm": warn_mm,
         "warnings": [name for name, r in zip(registration.point_names, residuals_mm)
                      if np.linalg.norm(r) > warn_mm],
@@ -78,6 +81,51 @@ def _base_offset(tracker_T_robot: pin.SE3) -> dict:
     named = {name: float(m_to_mm(v) if k < 3 else v) for k, (name, v) in
              enumerate(zip(BASE_NAMES, values))}
     return {**named, "set": [f"{name}={value!r}" for name, value in named.items()]}
+
+
+# the key of the frame's 6x6 covariance in a registration JSON (and parameters.json's
+# registration block), and how its delta is defined
+COVARIANCE_KEY = "robot_T_tracker_covariance"
+DELTA = ("robot_T_tracker perturbed on the left, exp(delta) robot_T_tracker, delta = (dx, dy, "
+         "dz, rx, ry, rz) in the robot frame")
+_UNITS = ("mm", "mm", "mm", "mrad", "mrad", "mrad")
+_SCALE = np.array([1e3, 1e3, 1e3, 1e3, 1e3, 1e3])  # SI (m, rad) to the file's (mm, mrad)
+
+
+def covariance_block(covariance: np.ndarray) -> dict:
+    """A 6x6 registration covariance (m, rad) as a file records it: ``delta`` (what it is
+    the covariance of), ``units`` of delta's entries, ``matrix`` (entry i, j in units i
+    times units j: mm^2, mm mrad, mrad^2)."""
+    matrix = np.asarray(covariance, dtype=float) * np.outer(_SCALE, _SCALE)
+    return {"delta": DELTA, "units": list(_UNITS), "matrix": matrix.tolist()}
+
+
+def covariance_of_block(block: object, key: str, source: str) -> np.ndarray:
+    """:func:`covariance_block`'s inverse (SI); an InputError naming ``key`` of ``source``
+    unless a 6x6 finite symmetric positive semi-definite matrix in mm and mrad."""
+    expected = (f"{key} should be an object with 'units' {list(_UNITS)} and 'matrix' (6 x 6 "
+                "numbers, symmetric, positive semi-definite)")
+    try:
+        if not isinstance(block, dict) or block.get("units") != list(_UNITS):
+            raise ValueError
+        matrix = _numbers(block["matrix"], (6, 6))
+    except (KeyError, TypeError, ValueError, OverflowError):
+        raise InputError(expected, file=source) from None
+    scale = max(float(np.max(np.abs(matrix))), np.finfo(float).tiny)
+    unit = matrix / scale
+    if not (np.all(np.isfinite(matrix)) and np.allclose(unit, unit.T, atol=1e-9)
+            and np.min(np.linalg.eigvalsh((unit + unit.T) / 2)) >= -1e-9):
+        raise InputError(expected, file=source)
+    return (matrix + matrix.T) / 2 / np.outer(_SCALE, _SCALE)
+
+
+def read_registration_covariance(path: str | Path) -> np.ndarray | None:
+    """The frame's 6x6 covariance (m, rad; :func:`calibkit.registration.fit_covariance`'s
+    delta) from a registration JSON's ``robot_T_tracker_covariance``; None for a file
+    without it (written before calibkit 0.2.15, or by hand)."""
+    document = read_json(path)
+    block = document.get(COVARIANCE_KEY) if isinstance(document, dict) else None
+    return None if block is None else covariance_of_block(block, COVARIANCE_KEY, str(path))
 
 
 def read_registration(path: str | Path) -> pin.SE3:

@@ -19,6 +19,7 @@ import numpy as np
 
 from calibkit.errors import InvalidOption
 from calibkit.model.parameters import PLAUSIBLE_LENGTH_M
+from calibkit.registration import registration_covariance_argument
 
 # a correlation matrix's entries may exceed 1 in magnitude, or miss symmetry, by this much
 # (the rounding of a product of standard errors and their quotient back)
@@ -120,6 +121,11 @@ class ParameterCovariance:
     # the error their sigmas state, times the square root of the fit's variance factor): a
     # standard error below it is no extrapolation a measurement could show (None: not known)
     noise_m: float | None = None
+    # the 6x6 covariance (m, rad) of the registration the calibration's data were expressed
+    # in the robot frame with (calibkit.registration.fit_covariance's delta); its share
+    # J Sigma J^T at the tool point adds to the predicted standard error (None: no
+    # registration, or one of unknown covariance)
+    registration: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         names = tuple(self.names) if isinstance(self.names, Sequence) and not isinstance(
@@ -158,6 +164,9 @@ class ParameterCovariance:
             object.__setattr__(self, "identification_std_max_m", float(largest))
         if self.noise_m is not None:
             object.__setattr__(self, "noise_m", float(self.noise_m))
+        if self.registration is not None:
+            object.__setattr__(self, "registration", registration_covariance_argument(
+                self.registration))
 
     @property
     def std_error(self) -> np.ndarray:
