@@ -43,6 +43,7 @@ _EXPORTS = {
     "Registration": "calibkit.registration",
     "read_points": "calibkit.io.points_csv",
     "read_registration": "calibkit.io.registration_json",
+    "read_registration_covariance": "calibkit.io.registration_json",
     "write_registration": "calibkit.io.registration_json",
     "read_parameters": "calibkit.api.kinematics",
     "read_compliance": "calibkit.api.kinematics",
@@ -96,7 +97,8 @@ __all__ = ["CalibkitError", "CalibkitWarning", "Calibration", "ComplianceOptions
            "design_bounds", "forward_kinematics", "identifiability", "identify",
            "inverse_kinematics", "load_robot", "predicted_position_std", "rapid_module",
            "read_compliance", "read_covariance", "read_joint_range", "read_measurements",
-           "read_parameters", "read_points", "read_registration", "read_targets", "register",
+           "read_parameters", "read_points", "read_registration",
+           "read_registration_covariance", "read_targets", "register",
            "select_poses", "simulate", "simulate_measurements", "write_measurements",
            "write_registration", "__version__"]
 
@@ -155,7 +157,11 @@ if TYPE_CHECKING:  # for type checkers and editors; at run time the names load o
     from calibkit.identification.identify import IdentifyOptions
     from calibkit.identification.solvers import SolverSettings
     from calibkit.io.points_csv import read_points
-    from calibkit.io.registration_json import read_registration, write_registration
+    from calibkit.io.registration_json import (
+        read_registration,
+        read_registration_covariance,
+        write_registration,
+    )
     from calibkit.measurements import MeasurementKind, MeasurementSet
     from calibkit.model.joint_range import JointRange
     from calibkit.model.parameter_covariance import MarkerPoints, ParameterCovariance

@@ -288,3 +288,4 @@ covariance:
   identification_tool_std_max_mm: 0.11492735002190894
   identification_noise_mm: 0.43301270189221935
   markers: null
+registration: null

@@ -348,3 +348,4 @@ covariance:
   identification_tool_std_max_mm: 0.12823670295088452
   identification_noise_mm: 0.43301270189221935
   markers: null
+registration: null
