@@ -1535,6 +1535,13 @@ MUTANTS = [
     Mutant("a marker 100 m from the tip accepted", "calibkit/api/argument_checks.py",
            "np.linalg.norm(p) > MAX_MARKER_OFFSET_M]", "np.linalg.norm(p) > 1e9]",
            (T + "test_api_arguments.py",)),
+    Mutant("no hint when only the orientations disagree", "calibkit/workflows/calibrate.py",
+           "    if hint is not None and result.model_error is not None:",
+           "    if False:", (T + "test_calibrate.py",)),
+    Mutant("the orientations blamed when the positions do not fit either",
+           "calibkit/workflows/calibrate.py",
+           "not alone.model_error.ratio < POSITIONS_FIT_RATIO:",
+           "not alone.model_error.ratio < 1e9:", (T + "test_calibrate.py",)),
     # the registration's share of the predicted standard error (test_registration_std.py)
     Mutant("registration covariance without the noise", "calibkit/registration.py",
            "return noise_m ** 2 * np.linalg.pinv(information)",

@@ -202,6 +202,59 @@ def test_rows_pasted_twice_are_named_and_repeated_measurements_are_not(tmp_path,
     assert "exactly" not in capsys.readouterr().err
 
 
+def test_orientations_of_another_euler_convention_are_named(tmp_path, capsys):
+    """gx, gy, gz written as intrinsic X-Y-Z angles of the same rotations (not Z-Y-X): the
+    fit leaves hundreds of times the noise, and its warning said only "check the robot,
+    frame, units and columns". The positions alone fit to the noise, so the warning now says
+    the orientations disagree with them and names the convention; the right file has no
+    such hint."""
+    from scipy.spatial.transform import Rotation  # noqa: PLC0415
+
+    rng = np.random.default_rng(63)
+    robot = ActualRobot(rng)
+    text = measured_file(robot, random_joints(rng, 40), rng, 0.05, 2e-4)
+    right = tmp_path / "right.csv"
+    right.write_text(text)
+    lines = text.splitlines()
+    header = lines[0].split(",")
+    g = [header.index(c) for c in ("gx", "gy", "gz")]
+    rows = []
+    for line in lines[1:]:
+        cells = line.split(",")
+        gx, gy, gz = (float(cells[k]) for k in g)
+        matrix = Rotation.from_euler("ZYX", [gz, gy, gx]).as_matrix()
+        for k, angle in zip(g, Rotation.from_matrix(matrix).as_euler("XYZ")):
+            cells[k] = repr(float(angle))
+        rows.append(",".join(cells))
+    wrong = tmp_path / "xyz.csv"
+    wrong.write_text("\n".join([lines[0], *rows]) + "\n")
+    capsys.readouterr()
+    assert main(["identify", "--measurements", str(wrong), "--model", "complete",
+                 "--no-report", "--out", str(tmp_path / "w")]) == 0
+    err = capsys.readouterr().err
+    assert "; the positions alone fit to " in err and "the orientations disagree with " \
+        "them; check that gx, gy, gz are Z-Y-X Euler angles, R = Rz(gz) Ry(gy) Rx(gx)" in err
+    alone = float(err.split("the positions alone fit to ")[1].split(" mm")[0])
+    assert alone < 0.05 * np.sqrt(3) * 1.5  # the noise (0.05 mm a component)
+    assert main(["identify", "--measurements", str(right), "--model", "complete",
+                 "--no-report", "--out", str(tmp_path / "r")]) == 0
+    assert "positions alone" not in capsys.readouterr().err
+    # right angles, positions 2 mm off at random (40 times the noise): the positions alone
+    # do not fit either, and there is no such hint
+    x = [header.index(c) for c in ("x", "y", "z")]
+    cells = [line.split(",") for line in lines[1:]]
+    for row in cells:
+        for k in x:
+            row[k] = repr(float(row[k]) + rng.normal(0.0, 2.0))
+    shifted = tmp_path / "shifted.csv"
+    shifted.write_text("\n".join([lines[0], *(",".join(c) for c in cells)]) + "\n")
+    main(["identify", "--measurements", str(shifted), "--model", "complete", "--no-report",
+          "--out", str(tmp_path / "s")])
+    err = capsys.readouterr().err
+    assert "times the position RMS the file's sigmas predict" in err
+    assert "positions alone" not in err
+
+
 def test_a_blunder_among_the_held_out_poses_is_named():
     """A 2 mm blunder in one held-out pose made the validation RMS 5 times the noise, and
     nothing said why (the training outliers do not look at held-out poses). It is named by

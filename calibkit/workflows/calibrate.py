@@ -13,7 +13,7 @@ from enum import StrEnum
 import numpy as np
 import pinocchio as pin
 
-from calibkit.errors import InputError, NoConvergence, NumericalError, choice
+from calibkit.errors import CalibkitError, InputError, NoConvergence, NumericalError, choice
 from calibkit.identification.compliance import gravity_model
 from calibkit.identification.identify import (
     IdentificationResult,
@@ -25,7 +25,7 @@ from calibkit.identification.initial_guess import on_last_axis
 from calibkit.identification.problem import CalibrationProblem, ParameterSpace
 from calibkit.identification.solvers import SolverSettings, solve
 from calibkit.identification.stepwise import forward_selection
-from calibkit.measurements import MeasurementSet
+from calibkit.measurements import MeasurementKind, MeasurementSet
 from calibkit.model.segment_change import ANOTHER_FRAME_M, ANOTHER_FRAME_RAD, set_up_change
 from calibkit.robots.registry import Robot
 from calibkit.selection.select import PoseSelection, SelectionSettings, select_poses
@@ -136,8 +136,51 @@ def calibrate(robot: Robot, measured: MeasurementSet, selection: SelectionSettin
                              () if result.model_error is None else result.model_error.hints)
     if moved is not None:
         raise moved
+    hint = orientation_columns_hint(robot, measured, robot_T_measurement, rows, options,
+                                    result)
+    if hint is not None and result.model_error is not None:
+        result = replace(result, model_error=replace(
+            result.model_error, hints=(*result.model_error.hints, hint)))
     return CalibrationRun(prepared, chosen, rows, validation, result,
                           fit_setup(prepared, rows))
+
+
+# a pose fit leaving this many times the noise is looked at once more, by its positions alone
+ORIENTATION_CHECK_RATIO = 30.0
+# ... and the positions fitting within this many times the noise put the error in the
+# orientation columns
+POSITIONS_FIT_RATIO = 3.0
+
+
+def orientation_columns_hint(robot: Robot, measured: MeasurementSet,
+                             robot_T_measurement: pin.SE3 | None, rows: list[int],
+                             options: IdentifyOptions,
+                             result: IdentificationResult) -> str | None:
+    """For pose data whose fit leaves more than ORIENTATION_CHECK_RATIO times the noise: the
+    same fit of the positions alone; if they fit (within POSITIONS_FIT_RATIO), the
+    orientations are what disagrees, the most common mistake with real data being another
+    Euler convention (a reviewer's intrinsic X-Y-Z angles: 41 mm, 1,260 times the noise, and
+    a generic hint; the positions alone fit to 0.031 mm). None otherwise."""
+    indicator = result.model_error
+    if indicator is None or measured.rotations is None or \
+            not indicator.ratio > ORIENTATION_CHECK_RATIO:
+        return None
+    positions = replace(measured, kind=MeasurementKind.POSITION, rotations=None,
+                        sigma_rotation=None, point_is_frame=True)
+    try:
+        prepared = prepare(robot, positions, robot_T_measurement, options.start,
+                           gravity_model(robot, options.compliance, warn=False))
+        alone = identify_prepared(prepared, rows, options)
+    except CalibkitError:
+        return None
+    if alone.model_error is None or not alone.model_error.ratio < POSITIONS_FIT_RATIO:
+        return None
+    return (f"the positions alone fit to {alone.model_error.training_position_rms_mm:.3g} mm "
+            f"({alone.model_error.ratio:.3g} times the noise): the orientations disagree "
+            "with them; check that gx, gy, gz are Z-Y-X Euler angles, R = Rz(gz) Ry(gy) "
+            "Rx(gx), in rad (not X-Y-Z or roll-pitch-yaw of another order; qw, qx, qy, qz "
+            "a unit quaternion), of the frame whose origin x, y, z are, or identify the "
+            "positions alone (without the orientation columns)")
 
 
 def markers_on_last_axis(prepared: PreparedProblem) -> PreparedProblem | None:
