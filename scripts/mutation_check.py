@@ -1542,6 +1542,11 @@ MUTANTS = [
            "calibkit/workflows/calibrate.py",
            "not alone.model_error.ratio < POSITIONS_FIT_RATIO:",
            "not alone.model_error.ratio < 1e9:", (T + "test_calibrate.py",)),
+    Mutant("a worker re-running an unguarded script starts a pool again",
+           "calibkit/api/simulation.py",
+           '    if resolve_jobs(jobs) > 1 and getattr(multiprocessing.current_process(),',
+           '    if False and getattr(multiprocessing.current_process(),',
+           (T + "test_simulate_robots.py",)),
     # the registration's share of the predicted standard error (test_registration_std.py)
     Mutant("registration covariance without the noise", "calibkit/registration.py",
            "return noise_m ** 2 * np.linalg.pinv(information)",

@@ -578,3 +578,28 @@ def test_the_misfit_warning_asks_for_what_the_run_lacks():
     assert model_misfit(summary("complete", ["J2", "J3"], (0, 1.1, 3.0, 0, 0, 0))).endswith(
         "(check the deviations)")  # the true robot deflects only the joints identified
     assert model_misfit(summary("complete", "all")).endswith("(check the deviations)")
+
+
+def test_a_script_without_a_main_guard_is_told_so_by_its_workers(tmp_path):
+    """simulate(jobs=2) at a script's top level: each worker imports the script again (as
+    multiprocessing does) and ran the simulation there too, which Python refused with a
+    RuntimeError about "the bootstrapping phase". The worker's call is refused with a
+    calibkit message naming the guard; the script's own run finishes with the numbers of
+    jobs=1."""
+    import subprocess  # noqa: PLC0415
+    import sys  # noqa: PLC0415
+
+    script = tmp_path / "unguarded.py"
+    script.write_text(
+        "import calibkit as ck\n"
+        "settings = ck.SimulationSettings(random_sets=2, candidates=40, select=8)\n"
+        "print(ck.simulate(settings, jobs=2).summary()['rms_after'] =="
+        " ck.simulate(settings).summary()['rms_after'])\n")
+    done = subprocess.run([sys.executable, str(script)], capture_output=True, text=True,
+                          timeout=300, cwd=tmp_path)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.strip().splitlines()[-1] == "True"
+    assert "calibkit.errors.InvalidOption: `jobs` must be 1 in a worker process: this call " \
+        "ran again in a worker of `jobs`, which imports the calling script; put the " \
+        "script's work under `if __name__ == \"__main__\":`" in done.stderr
+    assert "bootstrapping phase" not in done.stderr

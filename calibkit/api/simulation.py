@@ -4,6 +4,7 @@ and returns a :class:`Simulation`, whose files are those of ``calibkit simulate`
 from __future__ import annotations
 
 import json
+import multiprocessing
 from collections.abc import Callable
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -12,7 +13,7 @@ import numpy as np
 
 from calibkit.api.argument_checks import optional_instance, progress_argument
 from calibkit.arguments import flag, instance
-from calibkit.errors import InputError
+from calibkit.errors import InputError, InvalidOption
 from calibkit.identification.problem import CalibrationProblem
 from calibkit.io.atomic import write_folder
 from calibkit.io.json_files import json_text
@@ -103,8 +104,13 @@ def simulate(settings: SimulationSettings | None = None, *, robot: Robot | None 
     "file" the true robot is ``settings.deviations_file`` (a parameters.csv: its deviations,
     the rest nominal; its compliance rows the true compliances), or ``true_values`` (the
     robot's chain parameters, m and rad) when given instead of the file; ``jobs``
-    processes for the sets and the report's figures (the same numbers for every count);
-    ``progress(1)`` per set."""
+    processes for the sets and the report's figures (the same numbers for every count; 0:
+    one per core); ``progress(1)`` per set.
+
+    With ``jobs`` other than 1 the worker processes import the calling script again, as
+    Python's multiprocessing does: a script calls this under
+    ``if __name__ == "__main__":`` (a call at its top level would run again in each worker,
+    and is refused there with a message saying so)."""
     settings = SimulationSettings() if settings is None else settings
     instance("settings", settings, SimulationSettings)
     optional_instance("robot", robot, Robot, "None (the settings' robot) or a Robot")
@@ -115,6 +121,14 @@ def simulate(settings: SimulationSettings | None = None, *, robot: Robot | None 
         if robot is None:                                              # says robot is not it
             robot = load_robot(settings.robot, settings.base, settings.tip)
         settings, true_values = deviations_of_file(settings, robot)
+    if resolve_jobs(jobs) > 1 and getattr(multiprocessing.current_process(), "_inheriting",
+                                          False):
+        # a worker re-running the script that started it (multiprocessing imports it in
+        # each worker while it starts, the flag its own check reads): the script calls
+        # this outside its main guard
+        raise InvalidOption("jobs", jobs, "1 in a worker process: this call ran again in a "
+                            "worker of `jobs`, which imports the calling script; put the "
+                            "script's work under `if __name__ == \"__main__\":`")
     if resolve_jobs(jobs) > 1 and settings.random_sets > 0:
         # the workers' server imports what the sets and the figures need, from now on; not
         # the plots (matplotlib), which would make the worker join the sets 0.25 s later
