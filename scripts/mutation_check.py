@@ -1075,8 +1075,8 @@ MUTANTS = [
            "!= \"-\")", "    return tuple(n for n, s in zip(names, status) if _MARKER.match(n))",
            (T + "test_correct.py",)),
     Mutant("the fit's mount note warned twice", "calibkit/workflows/calibrate.py",
-           "gravity_model(robot, options.compliance, warn=False))",
-           "gravity_model(robot, options.compliance, warn=True))",
+           "gravity_model(robot, options.compliance, warn=False))  # in its",
+           "gravity_model(robot, options.compliance, warn=True))  # in its",
            (T + "test_gravity_torques.py",)),
     Mutant("simulate's warnings printed only", "calibkit/api/simulation.py",
            "        summary[\"warnings\"] = [w for w in (worse_than_nominal(summary), "
