@@ -120,7 +120,9 @@ def __getattr__(name: str) -> Any:
 
 
 def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(__all__))
+    """The public names and the submodules reachable as attributes (not this module's
+    imports and tables, which ``globals()`` also holds)."""
+    return sorted(set(__all__) | _SUBMODULES)
 
 
 if TYPE_CHECKING:  # for type checkers and editors; at run time the names load on first use

@@ -40,6 +40,15 @@ def test_every_public_name_resolves_and_has_a_docstring():
         assert (value.__doc__ or "").strip(), name
 
 
+def test_dir_lists_the_public_names_and_submodules_only():
+    """dir(ck) showed the package's own imports and tables (Any, TYPE_CHECKING, importlib,
+    _EXPORTS) and not the submodules the docs reach as attributes (ck.registration)."""
+    names = dir(calibkit)
+    assert names == sorted(set(calibkit.__all__) | {"errors", "registration", "units"})
+    assert all(hasattr(calibkit, name) for name in names)
+    assert calibkit.registration.TABLE_6_2_GUIDES_MM
+
+
 def test_the_readme_example_runs(root, tmp_path):
     """The README's Python snippet, from a folder that holds the examples: the main job (the
     chapter-5 simulation with the command line's defaults) and a calibration of the UR5

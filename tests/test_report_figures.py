@@ -42,3 +42,15 @@ def test_figures_come_in_the_reports_order_each_from_its_plot(monkeypatch):
     monkeypatch.setattr(figures, "_plots", lambda: pytest.fail("a figure drawn here"))
     assert list(simulation_figures(SUMMARY, ERRORS_CSV, before, after, 2).items()) \
         == list(expected.items())
+
+
+def test_exact_data_draw_the_errors_without_a_log_scale_warning():
+    """A calibration of noise-free data of the nominal robot (errors 0 before and after)
+    leaked matplotlib's "Data has no positive values, and therefore cannot be log-scaled";
+    its errors are drawn on a linear axis. Errors with positive values keep the log axis."""
+    import warnings  # noqa: PLC0415
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert plots.errors_before_after(np.zeros(5), np.zeros(5))
+        assert plots.errors_before_after(np.array([2.0, 3.0]), np.array([0.0, 0.01]))

@@ -103,8 +103,9 @@ def errors_before_after(before_mm: np.ndarray, after_mm: np.ndarray) -> str:
     right.plot(after_mm, ".", label="after")
     right.set_xlabel("pose")
     right.set_ylabel("position error (mm)")
-    right.set_yscale("log")
-    _no_minor_ticks(right)
+    if np.any(np.concatenate([before_mm, after_mm]) > 0):  # exact data: zeros, linear
+        right.set_yscale("log")
+        _no_minor_ticks(right)
     right.legend()
     figure.suptitle("Position errors")
     return _png(figure, SIDE_BY_SIDE)
