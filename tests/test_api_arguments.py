@@ -542,6 +542,14 @@ def test_a_measurement_set_keeps_its_own_read_only_arrays(irb6600, joints):
         data.joints[0, 0] = 1.0
     with pytest.raises(ValueError, match="read-only"):
         data.subset([0, 1]).positions[0] += 1.0
+    # a calibration's values too: each access was a fresh writeable copy, so an edit in
+    # place changed nothing, silently
+    for name in ("values", "chain_values", "start_values", "std_error", "marker_offsets_m"):
+        with pytest.raises(ValueError, match="read-only"):
+            getattr(fit, name)[...] = 0.0
+    edited = fit.chain_values.copy()  # what to do instead
+    edited[0] += 1.0
+    assert edited[0] == fit.chain_values[0] + 1.0
 
 
 def test_simulate_runs_the_settings_robot_or_refuses_another(irb6600):

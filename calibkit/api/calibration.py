@@ -189,13 +189,13 @@ class Calibration:
     @property
     def values(self) -> np.ndarray:
         """Every parameter of :attr:`space` (m, rad): the robot's chain with a guessed base
-        folded into ``base_*``, then the marker offsets."""
-        return self._folded(self.result.estimate)
+        folded into ``base_*``, then the marker offsets (a read-only array: edit a copy)."""
+        return _read_only(self._folded(self.result.estimate))
 
     @property
     def start_values(self) -> np.ndarray:
-        """The start of the identification, folded like :attr:`values`."""
-        return self._folded(self.result.start)
+        """The start of the identification, folded like :attr:`values` (read-only)."""
+        return _read_only(self._folded(self.result.start))
 
     @property
     def before_values(self) -> np.ndarray:
@@ -342,8 +342,9 @@ class Calibration:
     @property
     def marker_offsets_m(self) -> np.ndarray:
         """(K, 3) identified marker positions in the tip frame (m); (0, 3) for pose data
-        (zero for the end-effector frame's point, which the tip frame carries)."""
-        return self.result.space.marker_offsets(self._point_in_tool(self.result.estimate))
+        (zero for the end-effector frame's point, which the tip frame carries); read-only."""
+        return _read_only(self.result.space.marker_offsets(
+            self._point_in_tool(self.result.estimate)))
 
     @property
     def std_error(self) -> np.ndarray:
@@ -361,7 +362,7 @@ class Calibration:
             index = [self.space.table.index(n) for n in BASE_NAMES]
             std_error[index] = folded_base_std_error(self.run.prepared.chain, self.result,
                                                      base_fixed_of(self.robot.chain))
-        return std_error
+        return _read_only(std_error)
 
     def model(self, setup: ComplianceSetup | None = None) -> ParametricModel | CompliantModel:
         """Forward kinematics of the calibrated robot (from the measurement frame); with
@@ -681,6 +682,13 @@ class Calibration:
 # what XML 1.0 cannot hold (it allows tab, LF, CR, U+0020..U+D7FF, U+E000..U+FFFD and the
 # planes above): lxml refuses a comment with one
 _XML_UNSAFE = re.compile("[^\t\n\r\u0020-\ud7ff\ue000-\ufffd\U00010000-\U0010ffff]")
+
+
+def _read_only(array: np.ndarray) -> np.ndarray:
+    """``array`` (a fresh one) made read-only: a result edited in place (``cal.values[i] +=
+    ...``) would change nothing, silently; it is an error instead."""
+    array.setflags(write=False)
+    return array
 
 
 def folded_base_std_error(chain, result: IdentificationResult,

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
+from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
@@ -56,7 +57,7 @@ class Targets:
     length_unit: str = "mm"  # the file's, for the messages about its prismatic joints
 
 
-def read_targets(path: str, robot: Robot, length_unit: str = "mm") -> Targets:
+def read_targets(path: str | Path, robot: Robot, length_unit: str = "mm") -> Targets:
     """A targets CSV: ``x, y, z`` and ``gx, gy, gz`` or ``qw, qx, qy, qz``
     (:mod:`calibkit.io.orientation_columns`), and optionally ``branch`` or ABB ``cf1, cf4,
     cf6, cfx``; positions implausible for the robot's reach are an error naming

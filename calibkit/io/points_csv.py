@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 
 from calibkit.errors import InputError
@@ -10,8 +12,9 @@ from calibkit.io.csv_table import CsvTable
 from calibkit.units import m_to_mm, mm_to_m
 
 
-def read_points(path: str) -> dict[str, np.ndarray]:
+def read_points(path: str | Path) -> dict[str, np.ndarray]:
     """Named points (m) from a CSV with columns point, x, y, z (mm)."""
+    path = str(path)
     table = CsvTable.read(path)
     if not table.has("point"):
         raise InputError("missing column 'point' (expected point, x, y, z in mm)", file=path)

@@ -84,8 +84,13 @@ def is_loaded_from(robot: Robot, spec: str, base: str | None, tip: str | None) -
 SHOWN_LEAVES = 8  # a URDF's chain ends that the message for a missing `tip` names
 
 
-def load_robot(spec: str, base: str | None = None, tip: str | None = None) -> Robot:
-    """``spec`` is a built-in name or a URDF path (then ``base`` and ``tip`` are needed)."""
+def load_robot(spec: str | Path, base: str | None = None, tip: str | None = None) -> Robot:
+    """The robot of ``spec``: a built-in name (irb6600, irb120, ur5, ur10, panda) or a URDF
+    path, whose serial chain runs from the link ``base`` to the link or frame ``tip`` (both
+    needed for a URDF of several chains). A :class:`Robot` holds its chain
+    (``robot.chain``: ``table`` of parameters, ``table.nominal()`` their values in m and rad,
+    ``table.names``, ``n_joints``, ``joint_names``, joint limits ``lower``/``upper``), its
+    URDF and, for the built-in arms, its closed-form inverse kinematics."""
     spec = robot_spec(spec)
     for name, link in (("base", base), ("tip", tip)):
         if link is not None and (not isinstance(link, str) or not link):
