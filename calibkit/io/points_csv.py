@@ -6,6 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
+from calibkit.arguments import file_path
 from calibkit.errors import InputError
 from calibkit.io.columns import MAX_DISTANCE_M, UNIT_HINT
 from calibkit.io.csv_table import CsvTable
@@ -14,7 +15,7 @@ from calibkit.units import m_to_mm, mm_to_m
 
 def read_points(path: str | Path) -> dict[str, np.ndarray]:
     """Named points (m) from a CSV with columns point, x, y, z (mm)."""
-    path = str(path)
+    path = file_path("path", path)
     table = CsvTable.read(path)
     if not table.has("point"):
         raise InputError("missing column 'point' (expected point, x, y, z in mm)", file=path)
