@@ -251,7 +251,7 @@ def test_orientations_of_another_euler_convention_are_named(tmp_path, capsys):
     main(["identify", "--measurements", str(shifted), "--model", "complete", "--no-report",
           "--out", str(tmp_path / "s")])
     err = capsys.readouterr().err
-    assert "times the position RMS the file's sigmas predict" in err
+    assert "times the position RMS the stated sigmas predict" in err
     assert "positions alone" not in err
 
 

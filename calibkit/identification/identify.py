@@ -343,14 +343,14 @@ class IdentificationResult:
             if self.variance_from_fit or not UNDERSTATED_SIGMA_RATIO < ratio or \
                     indicator.ratio > GROSS_MODEL_ERROR_RATIO:  # gross_warning says more
                 return None
-            return (f"the robust fit's residual scale is {ratio:.3g} times the file's sigmas: "
+            return (f"the robust fit's residual scale is {ratio:.3g} times the stated sigmas: "
                     "they are understated (or the model misses an error); the standard "
                     "errors take them as they are, so they are too small by about that factor "
                     "(`variance_factor` a-posteriori scales them by the fit)")
         if self.variance_factor != 1.0 \
                 or not UNDERSTATED_SIGMA_RATIO < indicator.ratio <= GROSS_MODEL_ERROR_RATIO:
             return None
-        return (f"the fit leaves {indicator.ratio:.3g} times the position RMS the file's "
+        return (f"the fit leaves {indicator.ratio:.3g} times the position RMS the stated "
                 f"sigmas predict ({indicator.training_position_rms_mm:.4g} against "
                 f"{indicator.noise_position_rms_mm:.3g} mm): the sigmas are understated, or "
                 "the model misses an error (an outlier, a non-geometric one); the standard "
@@ -380,7 +380,7 @@ class IdentificationResult:
                 or self.loss != "linear" or self.equations - len(self.free) < len(self.free) \
                 or not NOISE_FREE_RATIO < indicator.ratio < 1.0 / UNDERSTATED_SIGMA_RATIO:
             return None
-        return (f"the fit leaves {indicator.ratio:.3g} times the position RMS the file's "
+        return (f"the fit leaves {indicator.ratio:.3g} times the position RMS the stated "
                 f"sigmas predict ({indicator.training_position_rms_mm:.4g} against "
                 f"{indicator.noise_position_rms_mm:.3g} mm): they are overstated (the "
                 "instrument is better than they say); the standard errors take them as they "
