@@ -4,12 +4,12 @@ points (thesis Sec. 6.1.1, Table 6.2): least squares, Kabsch/Umeyama without sca
 from __future__ import annotations
 
 import warnings
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 import pinocchio as pin
 
-from calibkit.arguments import described, point
+from calibkit.arguments import described, optional_number, point
 from calibkit.errors import CalibkitWarning, InputError, InvalidOption, shown_value
 from calibkit.units import m_to_mm
 
@@ -37,6 +37,8 @@ class Registration:
     # noise): robot_T_tracker perturbed as exp(delta) robot_T_tracker, delta = (dt, dtheta)
     # in the robot frame; None where not known (a plain frame, an older file)
     covariance: np.ndarray | None = None
+    # the instrument's point noise as stated (m, per coordinate); None: the residuals' alone
+    stated_noise_m: float | None = None
 
     def __post_init__(self) -> None:
         if self.covariance is not None:
@@ -49,11 +51,19 @@ class Registration:
         return float(np.sqrt(np.mean(np.sum(self.residuals ** 2, axis=1))))
 
     @property
+    def noise_m(self) -> float:
+        """The point noise the frame's uncertainty rests on (m, per coordinate): the
+        residuals' (:func:`point_noise_m`), or the stated noise where it is larger (three
+        or four points leave 3-6 degrees of freedom, whose estimate scatters: a reviewer's
+        four guides at 0.01 mm left residuals of 0.0066 mm)."""
+        noise = point_noise_m(self.residuals)
+        return noise if self.stated_noise_m is None else max(noise, self.stated_noise_m)
+
+    @property
     def rotation_std_rad(self) -> float | None:
-        """The rotation's standard error about its worst axis (rad): the residuals' noise
-        (:func:`point_noise_m`) over the points' moment arm; None without the arm."""
-        return None if self.lever_m is None else \
-            _std_over_lever(point_noise_m(self.residuals), self.lever_m)
+        """The rotation's standard error about its worst axis (rad): :attr:`noise_m` over
+        the points' moment arm; None without the arm."""
+        return None if self.lever_m is None else _std_over_lever(self.noise_m, self.lever_m)
 
     @property
     def layout_warning(self) -> str | None:
@@ -68,7 +78,7 @@ class Registration:
             return None
         return (f"the reference points fix the frame's rotation to "
                 f"{1e3 * std:.3g} mrad only (standard error about the worst "
-                f"axis, at a point noise of {m_to_mm(point_noise_m(self.residuals)):.3g} mm): "
+                f"axis, at a point noise of {m_to_mm(self.noise_m):.3g} mm): "
                 f"{1e3 * std:.3g} mm at 1 m from the points. They lie "
                 f"nearly on a line, or close together (a moment arm of "
                 f"{m_to_mm(self.lever_m):.3g} mm); measure three or more points far apart "
@@ -210,10 +220,14 @@ MAX_POINT_DISTANCE_M = 1000.0
 
 
 def register(measured_tracker_m: dict[str, np.ndarray], nominal_robot_m: dict[str, np.ndarray],
-             source: str = "guides", nominal_source: str = "nominal") -> Registration:
+             source: str = "guides", nominal_source: str = "nominal", *,
+             sigma_m: float | None = None) -> Registration:
     """Registration from points named in both sets (names must match); ``source`` and
     ``nominal_source`` name the two sets in errors. Both sets need 3 non-collinear points;
-    residuals above :data:`MAX_RESIDUAL_SHARE` of the points' spread are an InputError."""
+    residuals above :data:`MAX_RESIDUAL_SHARE` of the points' spread are an InputError.
+    ``sigma_m``: the instrument's point noise (m, per coordinate), which the frame's
+    covariance takes where the residuals' noise is smaller (None: the residuals' alone)."""
+    sigma_m = optional_number("sigma_m", sigma_m, 1e-9, 1.0, low_open=False, unit="m")
     for option, points in (("measured_tracker_m", measured_tracker_m),
                            ("nominal_robot_m", nominal_robot_m)):
         if not isinstance(points, dict):
@@ -240,7 +254,9 @@ def register(measured_tracker_m: dict[str, np.ndarray], nominal_robot_m: dict[st
     robot_T_tracker = rigid_fit(measured, nominal)
     residuals = nominal - (measured @ robot_T_tracker.rotation.T + robot_T_tracker.translation)
     registration = Registration(robot_T_tracker, names, residuals, rotation_lever_m(nominal),
-                                fit_covariance(nominal, point_noise_m(residuals)))
+                                stated_noise_m=sigma_m)
+    registration = replace(registration, covariance=fit_covariance(nominal,
+                                                                   registration.noise_m))
     spread = float(np.sqrt(np.mean(np.sum((nominal - nominal.mean(axis=0)) ** 2, axis=1))))
     if registration.rms_m > MAX_RESIDUAL_SHARE * spread:
         raise InputError(

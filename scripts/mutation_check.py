@@ -1547,6 +1547,13 @@ MUTANTS = [
            '    if resolve_jobs(jobs) > 1 and getattr(multiprocessing.current_process(),',
            '    if False and getattr(multiprocessing.current_process(),',
            (T + "test_simulate_robots.py",)),
+    Mutant("a registration's stated point noise ignored", "calibkit/registration.py",
+           "        return noise if self.stated_noise_m is None else max(",
+           "        return noise if True else max(", (T + "test_registration_std.py",)),
+    Mutant("the residuals' noise ignored where larger than the stated one",
+           "calibkit/registration.py",
+           "else max(noise, self.stated_noise_m)", "else self.stated_noise_m",
+           (T + "test_registration_std.py",)),
     # the registration's share of the predicted standard error (test_registration_std.py)
     Mutant("registration covariance without the noise", "calibkit/registration.py",
            "return noise_m ** 2 * np.linalg.pinv(information)",

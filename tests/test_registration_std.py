@@ -227,3 +227,37 @@ def test_an_old_registration_file_reads_and_the_record_says_the_share_is_left_ou
         record["registration"] = None  # no registration (base_known): nothing to say
         record_path.write_text(json.dumps(record))
         assert ck.read_covariance(tmp_path / "cal" / "parameters.csv", robot) is not None
+
+
+def test_a_stated_point_noise_holds_where_the_residuals_are_smaller(tmp_path, capsys):
+    """Four guides leave 6 degrees of freedom, whose noise estimate scatters: a reviewer's
+    draw at 0.01 mm left residuals of 0.0066 mm, and the frame's standard errors were that
+    much too small. ``sigma_m`` (``register --sigma-pos``) states the instrument's noise:
+    the covariance takes it where the residuals' noise is smaller, and the residuals' where
+    they are larger; the JSON records both."""
+    measured = {k: FRAME.actInv(p) for k, p in GUIDES_M.items()}  # exact: residuals ~ 0
+    plain = register(measured, GUIDES_M)
+    assert plain.noise_m == pytest.approx(5e-6)  # the floor
+    stated = register(measured, GUIDES_M, sigma_m=1e-5)
+    assert stated.noise_m == 1e-5
+    np.testing.assert_allclose(stated.covariance, fit_covariance(NOMINAL, 1e-5), rtol=1e-12)
+    assert stated.rotation_std_rad == pytest.approx(2 * plain.rotation_std_rad, rel=1e-12)
+    rng = np.random.default_rng(5)
+    noisy = {k: p + rng.normal(0.0, 1e-4, 3) for k, p in measured.items()}  # 0.1 mm points
+    loud = register(noisy, GUIDES_M, sigma_m=1e-5)
+    assert loud.noise_m == point_noise_m(loud.residuals) > 1e-5  # the residuals rule
+    with pytest.raises(ck.InvalidOption, match="`sigma_m`"):
+        register(measured, GUIDES_M, sigma_m=-1.0)
+    guides = tmp_path / "guides.csv"
+    guides.write_text("point,x,y,z\n" + "".join(
+        f"{k},{','.join(repr(float(1000 * v)) for v in p)}\n" for k, p in measured.items()))
+    for sigma, expected in ((None, 0.005), ("0.01", 0.01)):
+        out = tmp_path / f"frame_{sigma}.json"
+        assert main(["register", "--guides", str(guides), *(["--sigma-pos", sigma] if sigma
+                                                              else []), "--out", str(out)]) == 0
+        document = json.loads(out.read_text())
+        assert document["point_noise_mm"] == pytest.approx(expected, rel=1e-9)
+        assert document["stated_sigma_mm"] == (None if sigma is None else 0.01)
+        matrix = np.array(document["robot_T_tracker_covariance"]["matrix"])
+        assert matrix[0, 0] == pytest.approx(
+            1e6 * fit_covariance(NOMINAL, expected / 1000)[0, 0], rel=1e-9)

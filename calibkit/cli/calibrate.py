@@ -27,7 +27,7 @@ from calibkit.cli.options import (
     warn_of_options_without_effect,
 )
 from calibkit.cli.progress import progress_bar
-from calibkit.cli.types import INTEGER, NON_NEGATIVE, integer_range
+from calibkit.cli.types import INTEGER, NON_NEGATIVE, integer_range, number_range
 from calibkit.io.atomic import (
     check_output_folder,
     refuse_overwriting_inputs,
@@ -106,8 +106,12 @@ def calibrate_command(robot_spec, base, tip, length_unit, ignore_joint_limits,
                    "frame).")
 @click.option("--warn-mm", type=NON_NEGATIVE, default=DEFAULT_WARN_MM, show_default=True,
               help="Warn when a point's residual exceeds this (mm).")
+@click.option("--sigma-pos", "sigma_pos_mm", type=number_range(1e-6, 1000.0), default=None,
+              help="The instrument's point noise (mm, per coordinate): the frame's "
+                   "uncertainty takes it where the residuals' noise is smaller (default: "
+                   "the residuals' alone, at least 0.005 mm).")
 @click.option("--out", "out_path", required=True, type=click.Path(dir_okay=False))
-def register_command(guides_path, nominal, warn_mm, out_path):
+def register_command(guides_path, nominal, warn_mm, sigma_pos_mm, out_path):
     """Tracker-to-robot frame from measured reference guides (least squares)."""
     check_file_or_word(nominal, "--nominal", ("irb6600",), "a points CSV (point, x, y, z)")
     inputs = input_files(None, guides_path, None if nominal == "irb6600" else nominal)
@@ -118,7 +122,8 @@ def register_command(guides_path, nominal, warn_mm, out_path):
     else:
         nominal_points = read_points(nominal)
     registration = register(measured, nominal_points, source=guides_path,
-                            nominal_source="Table 6.2" if nominal == "irb6600" else nominal)
+                            nominal_source="Table 6.2" if nominal == "irb6600" else nominal,
+                            sigma_m=None if sigma_pos_mm is None else mm_to_m(sigma_pos_mm))
     document = write_registration(out_path, registration, warn_mm, inputs, option="out")
     for name in document["warnings"]:
         residual = next(p for p in document["points"] if p["point"] == name)

@@ -46,6 +46,11 @@ def registration_document(registration: Registration, warn_mm: float) -> dict:
         # how well the points' layout fixes the rotation (calibkit.registration.layout_warning)
         "rotation_std_mrad": None if registration.rotation_std_rad is None
         else 1e3 * registration.rotation_std_rad,
+        # the point noise the uncertainty rests on: the residuals', or the stated one where
+        # larger (register --sigma-pos)
+        "point_noise_mm": m_to_mm(registration.noise_m),
+        "stated_sigma_mm": None if registration.stated_noise_m is None
+        else m_to_mm(registration.stated_noise_m),
         "robot_T_tracker_covariance": None if registration.covariance is None
         else covariance_block(registration.covariance),
         "warn_mm": warn_mm,
