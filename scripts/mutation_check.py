@@ -1566,6 +1566,17 @@ MUTANTS = [
            "    if record.registration_note is not None:",
            "    if False:",
            (T + "test_registration_std.py",)),
+    # unusual arms (review "arms")
+    Mutant("a point at the wrist centre is moved onto joint 6's axis alone",
+           "calibkit/identification/initial_guess.py",
+           "    for k in range(chain.n_joints, 0, -1):",
+           "    for k in range(chain.n_joints, chain.n_joints - 1, -1):",
+           (T + "test_arm_messages.py",)),
+    Mutant("a retry from the wrist centre that fails blames the data",
+           "calibkit/workflows/calibrate.py",
+           "            elif len(on_axes[1]) > 1:",
+           "            elif False:",
+           (T + "test_arm_messages.py",)),
 ]
 
 

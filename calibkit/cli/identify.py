@@ -30,7 +30,7 @@ from calibkit.cli.types import INTEGER, POSITIVE, integer_range
 from calibkit.errors import InputError
 from calibkit.identification.compliance import ComplianceOptions, gravity_model
 from calibkit.identification.identify import VARIANCE_FACTORS, IdentifyOptions, fixed_indices
-from calibkit.identification.initial_guess import on_last_axis
+from calibkit.identification.initial_guess import joints_phrase, trailing_axes
 from calibkit.identification.models import MODELS
 from calibkit.identification.problem import ParameterSpace
 from calibkit.identification.solvers import LOSSES, MAX_ITERATIONS, SOLVERS, SolverSettings
@@ -265,10 +265,16 @@ def identifiability_command(robot_spec, base, tip, model, measure, marker_offset
         seed, compliance_options_of(compliance_text, payload_text, gravity_text))
     click.echo(format_layout(space, result, f"{robot.name}, model {model}, {measure} "
                                             f"measurements ({poses} random poses, seed {seed})"))
-    if measure == "position" and not marker_offsets and on_last_axis(
-            robot.chain, robot.chain.table.nominal(), np.zeros((1, 3)), 1e-9) is not None:
+    on_axes = trailing_axes(robot.chain, robot.chain.table.nominal(), np.zeros((1, 3)), 1e-9) \
+        if measure == "position" and not marker_offsets else ()
+    if len(on_axes) == 1:
         echo_warning(f"the default marker, the origin of the tip frame, is on joint "
-                     f"{robot.chain.n_joints}'s axis, so that joint's link is not seen; give "
+                     f"{on_axes[0]}'s axis, so that joint's link is not seen; give "
+                     "--marker X,Y,Z (mm, tip frame) where the markers are")
+    elif on_axes:
+        echo_warning(f"the default marker, the origin of the tip frame, is on the axes of "
+                     f"{joints_phrase(on_axes)}, so "
+                     "those joints do not move it and their offsets are not seen; give "
                      "--marker X,Y,Z (mm, tip frame) where the markers are")
     if out_path is not None:
         rows = [[p.name, result.status(i)] for i, p in enumerate(space.table)]

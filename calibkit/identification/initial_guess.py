@@ -116,3 +116,70 @@ def on_last_axis(chain: KinematicChain, values: np.ndarray, offsets: np.ndarray,
     if np.max(np.linalg.norm(offsets - on_axis, axis=1)) >= within_m:
         return None
     return on_axis
+
+
+def trailing_axes(chain: KinematicChain, values: np.ndarray, offsets: np.ndarray,
+                  within_m: float = MARKER_NEAR_AXIS_M) -> tuple[int, ...]:
+    """The last joints (1-based, base to tip) whose axes pass within ``within_m`` of every
+    marker of ``offsets`` (K, 3, frame L, m): joint N if they are near its axis, N-1 too if
+    they are also near that one's, and so on down to the first revolute joint that does not
+    pass through them. A point on the axes of joints k..N does not move with any of them
+    (the wrist centre of a spherical wrist is on those of joints 4, 5 and 6), so their
+    offsets (theta) and what only they carry are not seen from it; the axes are taken with
+    the joints after them at zero (a point on them is where they are at any value)."""
+    offsets = np.atleast_2d(np.asarray(offsets, dtype=float))
+    joints: list[int] = []
+    if not offsets.size:
+        return ()
+    k_T_tip = pin.SE3.Identity()
+    for k in range(chain.n_joints, 0, -1):
+        k_T_tip = chain.segment_transform(k, values) * k_T_tip
+        if chain.joint_types[k - 1] is not JointType.REVOLUTE:
+            break
+        point = k_T_tip.actInv(np.zeros(3))  # joint k's axis (z of its frame) in L
+        direction = k_T_tip.rotation.T @ np.array([0.0, 0.0, 1.0])
+        relative = offsets - point
+        off_axis = relative - np.outer(relative @ direction, direction)
+        if np.max(np.linalg.norm(off_axis, axis=1)) >= within_m:
+            break
+        joints.append(k)
+    return tuple(reversed(joints))
+
+
+def on_trailing_axes(chain: KinematicChain, values: np.ndarray, offsets: np.ndarray,
+                     within_m: float = MARKER_NEAR_AXIS_M
+                     ) -> tuple[np.ndarray, tuple[int, ...]] | None:
+    """(``offsets`` moved onto the axes of :func:`trailing_axes`, those joints) when the
+    markers are all near the last joint's axis; None if not. On one axis, as
+    :func:`on_last_axis`; on several (the wrist centre of a spherical wrist), onto the point
+    nearest to all of them (where they cross): from there every parameter that only those
+    joints' motions carry has no effect, as it has none on such data, where a start a few
+    microns off it had made theta4 and theta5 "identifiable" and sent the fit to values no
+    calibration gives."""
+    joints = trailing_axes(chain, values, offsets, within_m)
+    if not joints:
+        return None
+    offsets = np.atleast_2d(np.asarray(offsets, dtype=float))
+    if len(joints) == 1:
+        moved = on_last_axis(chain, values, offsets, within_m)
+        return None if moved is None else (moved, joints)
+    projectors, points = [], []
+    k_T_tip = pin.SE3.Identity()
+    for k in range(chain.n_joints, joints[0] - 1, -1):
+        k_T_tip = chain.segment_transform(k, values) * k_T_tip
+        direction = k_T_tip.rotation.T @ np.array([0.0, 0.0, 1.0])
+        projectors.append(np.eye(3) - np.outer(direction, direction))
+        points.append(k_T_tip.actInv(np.zeros(3)))
+    normal = np.sum(projectors, axis=0)
+    moved = np.array([offset + np.linalg.pinv(normal) @ np.sum(
+        [p @ (c - offset) for p, c in zip(projectors, points)], axis=0) for offset in offsets])
+    return moved, joints
+
+
+def joints_phrase(joints: tuple[int, ...]) -> str:
+    """'joint 6', or 'joints 5 and 6 (where they cross)', 'joints 4, 5 and 6 (where they
+    cross: the wrist centre)'."""
+    if len(joints) == 1:
+        return f"joint {joints[0]}"
+    where = "where they cross: the wrist centre" if len(joints) >= 3 else "where they cross"
+    return f"joints {', '.join(str(j) for j in joints[:-1])} and {joints[-1]} ({where})"

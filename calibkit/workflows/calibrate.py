@@ -21,7 +21,7 @@ from calibkit.identification.identify import (
     barely_moving_phrase,
     identify,
 )
-from calibkit.identification.initial_guess import on_last_axis
+from calibkit.identification.initial_guess import joints_phrase, on_trailing_axes
 from calibkit.identification.problem import CalibrationProblem, ParameterSpace
 from calibkit.identification.solvers import SolverSettings, solve
 from calibkit.identification.stepwise import forward_selection
@@ -109,12 +109,14 @@ def calibrate(robot: Robot, measured: MeasurementSet, selection: SelectionSettin
     validation = [i for i in range(n) if i not in identification_rows]
     result = identify_prepared(prepared, rows, options, parameter_selection, progress)
     if not result.converged or implausible_fit(robot.name, result.space, result.estimate):
-        on_axis = markers_on_last_axis(prepared)
-        if on_axis is not None:  # a fit that wandered from markers on the last joint's axis
-            retry = identify_prepared(on_axis, rows, options, parameter_selection, progress)
+        on_axes = markers_on_axes(prepared)
+        if on_axes is not None:  # a fit that wandered from markers on the last joints' axes
+            retry = identify_prepared(on_axes[0], rows, options, parameter_selection, progress)
             if retry.converged and implausible_fit(robot.name, retry.space,
                                                    retry.estimate) is None:
-                prepared, result = on_axis, retry
+                prepared, result = on_axes[0], retry
+            elif len(on_axes[1]) > 1:
+                raise point_on_axes_error(measured, on_axes[1], result)
     if not result.converged:
         # a fit that wandered off to values no calibration gives: another robot's data,
         # frame or units, not too few iterations
@@ -140,19 +142,42 @@ def calibrate(robot: Robot, measured: MeasurementSet, selection: SelectionSettin
                           fit_setup(prepared, rows))
 
 
-def markers_on_last_axis(prepared: PreparedProblem) -> PreparedProblem | None:
-    """``prepared`` started with its markers on the last joint's axis, when they all lie
-    near it (:func:`~calibkit.identification.initial_guess.on_last_axis`); None otherwise."""
+def markers_on_axes(prepared: PreparedProblem
+                    ) -> tuple[PreparedProblem, tuple[int, ...]] | None:
+    """(``prepared`` started with its markers on the axes of the last joints, those joints
+    (1-based)), when they all lie near the last joint's axis
+    (:func:`~calibkit.identification.initial_guess.on_trailing_axes`: the wrist centre when
+    they are near those of joints 4, 5 and 6 too); None otherwise."""
     space = prepared.space
     if not space.marker_ids:
         return None
     start = prepared.start.copy()
-    offsets = on_last_axis(prepared.chain, start[: space.n_chain],
-                           start[space.marker_start:].reshape(-1, 3))
-    if offsets is None:
+    moved = on_trailing_axes(prepared.chain, start[: space.n_chain],
+                             start[space.marker_start:].reshape(-1, 3))
+    if moved is None:
         return None
+    offsets, joints = moved
     start[space.marker_start:] = offsets.ravel()
-    return replace(prepared, start=start)
+    return replace(prepared, start=start), joints
+
+
+def point_on_axes_error(measured: MeasurementSet, joints: tuple[int, ...],
+                        first: IdentificationResult) -> NumericalError:
+    """The error for data whose measured points lie on the axes of several last ``joints``
+    (where they cross: the wrist centre), when neither the fit from the start guess
+    (``first``) nor the one from the point on those axes ends at a calibration: such a
+    point does not move with those joints, so their offsets cannot be seen from it."""
+    wandered = implausible_value(first.space, first.estimate)
+    how = f" (it ends at {wandered})" if wandered is not None else \
+        f" (no convergence after {first.iterations} iterations)" if not first.converged else ""
+    points = "point lies" if len(first.space.marker_ids) == 1 else "points lie"
+    return NumericalError(
+        f"{measured.source}: the measured {points} on the axes of {joints_phrase(joints)}, "
+        "so they do not move with those joints and "
+        f"their offsets cannot be seen: the fit from the start guess wanders{how}, and the "
+        "one from the point on those axes does not settle either; measure a point off "
+        "those axes (a tool point or marker away from the wrist centre), or add those "
+        "joints' parameters to `fixed`")
 
 
 # With the base known, joint 1's frame farther than this from where the URDF puts it on the
@@ -198,17 +223,25 @@ def implausible_fit(robot_name: str, space: ParameterSpace, values: np.ndarray,
     """The error for a fit at ``values`` where a link parameter takes a value no calibration
     of the robot gives (calibkit would not read it back), None if every one is plausible;
     ``stopped``: the fit stopped there without converging."""
+    found = implausible_value(space, values)
+    if found is None:
+        return None
+    where = "the fit, stopped without converging, is at" if stopped else "the fit ends at"
+    return NumericalError(
+        f"{where} {found}, which no "
+        f"calibration of {robot_name} gives (calibkit would not read it back): the "
+        f"measurements are not of {robot_name}, or not in its frame, units or "
+        "columns, or some are blunders (a robust `loss`, soft_l1 or huber, resists "
+        "them)")
+
+
+def implausible_value(space: ParameterSpace, values: np.ndarray) -> str | None:
+    """'theta4 = 0.880905 rad (nominal -0)' for the first link parameter of ``values`` that
+    no calibration gives; None if every one is plausible."""
     for index, value in enumerate(values[: space.n_chain]):
         parameter = space.table[index]
         if not (parameter.plausible(value) and parameter.plausible_deviation(value)):
-            shown = parameter.to_file_unit(value)
-            where = "the fit, stopped without converging, is at" if stopped else \
-                "the fit ends at"
-            return NumericalError(
-                f"{where} {parameter.name} = {shown:.6g} {parameter.unit.file_unit} "
-                f"(nominal {parameter.to_file_unit(parameter.nominal):.6g}), which no "
-                f"calibration of {robot_name} gives (calibkit would not read it back): the "
-                f"measurements are not of {robot_name}, or not in its frame, units or "
-                "columns, or some are blunders (a robust `loss`, soft_l1 or huber, resists "
-                "them)")
+            return (f"{parameter.name} = {parameter.to_file_unit(value):.6g} "
+                    f"{parameter.unit.file_unit} (nominal "
+                    f"{parameter.to_file_unit(parameter.nominal):.6g})")
     return None

@@ -1,0 +1,102 @@
+"""Unusual arms (review "arms"): a measured point at the wrist centre, a SCARA's marker z and
+base z, a fixed joint named as a column, and a tool axis whose direction never changes."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import calibkit as ck
+from calibkit.cli import main
+
+# a 6R arm with a spherical wrist: axes 4 (x), 5 (y) and 6 (x) cross at the origin of l6
+WRIST_JOINTS = (("0 0 0.4", "0 0 1"), ("0.1 0 0.1", "0 1 0"), ("0 0 0.5", "0 1 0"),
+                ("0.3 0 0.1", "1 0 0"), ("0.2 0 0", "0 1 0"), ("0 0 0", "1 0 0"))
+
+
+def wrist_centre_urdf(tool_xyz: str = "0 0 0") -> str:
+    """The URDF of that arm, its tip frame `tool` at ``tool_xyz`` of l6 (the wrist centre by
+    default)."""
+    parts = ['<robot name="wc"><link name="base_link"/>']
+    for k, (origin, axis) in enumerate(WRIST_JOINTS, start=1):
+        parent = "base_link" if k == 1 else f"l{k - 1}"
+        parts.append(f'<link name="l{k}"/><joint name="j{k}" type="revolute"><parent '
+                     f'link="{parent}"/><child link="l{k}"/><origin xyz="{origin}"/><axis '
+                     f'xyz="{axis}"/><limit lower="-2.9" upper="2.9" effort="1" '
+                     'velocity="1"/></joint>')
+    parts.append('<link name="tool"/><joint name="jt" type="fixed"><parent link="l6"/>'
+                 f'<child link="tool"/><origin xyz="{tool_xyz}"/></joint></robot>')
+    return "\n".join(parts)
+
+
+def run(args, capsys):
+    status = main([str(a) for a in args])
+    captured = capsys.readouterr()
+    return status, captured.out, captured.err
+
+
+@pytest.fixture(scope="module")
+def wrist_centre(tmp_path_factory):
+    """(robot, nominal robot's points at the wrist centre + 0.02 mm noise, urdf path)."""
+    folder = tmp_path_factory.mktemp("wrist")
+    path = folder / "wrist_center.urdf"
+    path.write_text(wrist_centre_urdf())
+    robot = ck.load_robot(str(path), base="base_link", tip="tool")
+    rng = np.random.default_rng(5)
+    joints = rng.uniform(robot.chain.lower, robot.chain.upper, (80, 6))
+    data = ck.simulate_measurements(robot, joints, robot.chain.table.nominal(),
+                                    kind=ck.MeasurementKind.POSITION, markers_m=[[0, 0, 0]],
+                                    sigma_position_m=2e-5, rng=rng)
+    return robot, data, path
+
+
+@pytest.mark.parametrize("model", ["offsets", "thesis", "complete"])
+def test_a_point_at_the_wrist_centre_is_fitted_without_the_wrist_offsets(wrist_centre, model):
+    """Every model had failed (exit 3: "the fit ends at theta4 = 0.88 rad ... the
+    measurements are not of wrist_center", or no convergence): the marker's start guess,
+    microns off the wrist centre, made theta4 and theta5 "identifiable", and the retry from
+    joint 6's axis alone was still microns off axes 4 and 5. From the point where the
+    three axes cross, theta4..6 have no effect, and the fit reaches the noise."""
+    robot, data, _ = wrist_centre
+    calibration = ck.identify(robot, data, ck.IdentifyOptions(model=model), base_known=True)
+    result = calibration.result
+    assert result.converged
+    names = [result.space.table.names[i] for i in result.free]
+    assert not {"theta4", "theta5", "theta6"} & set(names)
+    noise_mm = 0.02 * np.sqrt(3)
+    assert result.model_error.training_position_rms_mm < 1.2 * noise_mm
+
+
+def test_a_point_on_the_wrist_axes_that_cannot_be_fitted_says_so(wrist_centre, monkeypatch):
+    """When the fit from the wrist centre does not settle either, the error says that the
+    point lies on the axes of joints 4, 5 and 6 and what to do, not that the data are of
+    another robot or need more iterations."""
+    import calibkit.workflows.calibrate as workflow
+
+    robot, data, _ = wrist_centre
+    monkeypatch.setattr(workflow, "on_trailing_axes",
+                        lambda chain, values, offsets: (offsets, (4, 5, 6)))  # no move
+    with pytest.raises(ck.NumericalError) as error:
+        ck.identify(robot, data, ck.IdentifyOptions(model="offsets"), base_known=True)
+    message = str(error.value)
+    assert "on the axes of joints 4, 5 and 6 (where they cross: the wrist centre)" in message
+    assert "measure a point off those axes" in message
+    assert "not of" not in message and "\n" not in message
+
+
+def test_the_identifiability_warning_names_every_axis_through_the_point(wrist_centre,
+                                                                         capsys, tmp_path):
+    """The default marker at the wrist centre is on the axes of joints 4, 5 and 6 (the
+    warning had named joint 6's alone); 50 mm along axis 6 it is on that one only."""
+    _, _, path = wrist_centre
+    status, out, err = run(["identifiability", "--robot", path, "--base", "base_link", "--tip",
+                            "tool", "--measure", "position", "--model", "offsets"], capsys)
+    assert status == 0
+    assert "on the axes of joints 4, 5 and 6 (where they cross: the wrist centre)" in err
+    rows = {line.split()[0]: line.split()[1:] for line in out.splitlines() if line.split()}
+    assert [rows[link][3] for link in "456"] == ["-", "-", "-"]  # theta
+    along = tmp_path / "axis6.urdf"
+    along.write_text(wrist_centre_urdf("0.05 0 0"))
+    status, _, err = run(["identifiability", "--robot", along, "--base", "base_link", "--tip",
+                          "tool", "--measure", "position"], capsys)
+    assert status == 0 and "on joint 6's axis" in err and "joints 4" not in err
