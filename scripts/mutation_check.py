@@ -1577,6 +1577,12 @@ MUTANTS = [
            "            elif len(on_axes[1]) > 1:",
            "            elif False:",
            (T + "test_arm_messages.py",)),
+    Mutant("a held marker coordinate goes unsaid", "calibkit/identification/held_markers.py",
+           '.link.startswith("marker")]', '.link == "markers"]',
+           (T + "test_arm_messages.py",)),
+    Mutant("a held marker's absorbers not named", "calibkit/identification/held_markers.py",
+           "if largest > 0 and abs(shares[j]) >= ABSORBING_SHARE * largest]",
+           "if largest < 0]", (T + "test_arm_messages.py",)),
 ]
 
 

@@ -100,3 +100,64 @@ def test_the_identifiability_warning_names_every_axis_through_the_point(wrist_ce
     status, _, err = run(["identifiability", "--robot", along, "--base", "base_link", "--tip",
                           "tool", "--measure", "position"], capsys)
     assert status == 0 and "on joint 6's axis" in err and "joints 4" not in err
+
+
+SCARA_URDF = """<robot name="scara"><link name="base_link"/>
+<link name="l1"/><joint name="j1" type="revolute"><parent link="base_link"/><child link="l1"/>
+<origin xyz="0 0 0.4"/><axis xyz="0 0 1"/>
+<limit lower="-2.9" upper="2.9" effort="1" velocity="1"/></joint>
+<link name="l2"/><joint name="j2" type="revolute"><parent link="l1"/><child link="l2"/>
+<origin xyz="0.35 0 0"/><axis xyz="0 0 1"/>
+<limit lower="-2.9" upper="2.9" effort="1" velocity="1"/></joint>
+<link name="l3"/><joint name="j3" type="revolute"><parent link="l2"/><child link="l3"/>
+<origin xyz="0.3 0 0"/><axis xyz="0 0 1"/>
+<limit lower="-2.9" upper="2.9" effort="1" velocity="1"/></joint>
+<link name="l4"/><joint name="j4" type="prismatic"><parent link="l3"/><child link="l4"/>
+<origin xyz="0 0 -0.05"/><axis xyz="0 0 -1"/>
+<limit lower="-0.2" upper="0.0" effort="1" velocity="1"/></joint>
+<link name="tool"/><joint name="jt" type="fixed"><parent link="l4"/><child link="tool"/>
+<origin xyz="0 0 0.1"/></joint></robot>"""
+
+
+@pytest.fixture(scope="module")
+def scara(tmp_path_factory):
+    """(robot, its path, marker data at the tip origin of a robot whose link lengths are
+    off nominal by a few tenths of a millimetre, its base exactly nominal)."""
+    path = tmp_path_factory.mktemp("scara") / "scara4.urdf"
+    path.write_text(SCARA_URDF)
+    robot = ck.load_robot(str(path), base="base_link", tip="tool")
+    true = robot.chain.table.nominal().copy()
+    for name, deviation in (("a2", 4e-4), ("a3", 2e-4), ("theta2", 2e-4)):
+        true[robot.chain.table.index(name)] += deviation
+    rng = np.random.default_rng(3)
+    joints = rng.uniform(robot.chain.lower, robot.chain.upper, (100, 4))
+    data = ck.simulate_measurements(robot, joints, true, kind=ck.MeasurementKind.POSITION,
+                                    sigma_position_m=2e-5, rng=rng)
+    return robot, path, data
+
+
+def test_a_scara_marker_height_held_at_its_guess_is_named_with_what_absorbs_it(scara):
+    """Marker data of a SCARA with the base known: marker1_z and base_z are one quantity;
+    marker1_z was held at its data-derived start (0.32 mm here too), shown as "nominal",
+    and base_z reported 21 standard errors from its true 0 without a word. The warning and
+    summary.json's `held_markers` say where marker1_z is held, why, and that base_z
+    absorbs it; with its true value given (`start`) base_z is the robot's."""
+    robot, _, data = scara
+    with pytest.warns(ck.CalibkitWarning) as caught:
+        fit = ck.identify(robot, data, ck.IdentifyOptions(model="complete"), base_known=True)
+    warning = next(str(w.message) for w in caught if "marker1_z" in str(w.message))
+    (held,) = fit.held_markers
+    assert held.name == "marker1_z" and held.source == "data" and held.absorbed_by == ("base_z",)
+    assert f"held at {held.value_m * 1e3:.4g} mm (its start value guessed from the data, " \
+           "not a nominal value), and base_z absorbs it" in warning
+    entry = fit.summary()["held_markers"]
+    assert entry == [held.summary()] and entry[0]["absorbed_by"] == ["base_z"]
+    index = fit.space.table.index("base_z")
+    given = ck.identify(robot, data, ck.IdentifyOptions(model="complete",
+                                                        start={"marker1_z": 0.0}),
+                        base_known=True, warn=False)
+    assert abs(given.values[index] / given.std_error[index]) < 4
+    assert given.held_markers[0].source == "start"
+    assert any("marker1_z = 0 mm as given" in w for w in given.warnings)
+    moved = abs(fit.values[index] - given.values[index])  # the guess, in base_z
+    assert abs(moved - abs(held.value_m)) < 1e-9

@@ -49,6 +49,7 @@ from calibkit.identification.extrapolation import (
     predicted_position_std_m,
     tool_position_std_m,
 )
+from calibkit.identification.held_markers import HeldMarker, held_markers, held_markers_warning
 from calibkit.identification.identify import IdentificationResult, IdentifyOptions
 from calibkit.identification.problem import COMPLIANCE_LINK, CalibrationProblem, ParameterSpace
 from calibkit.identification.tip_orientation import (
@@ -581,6 +582,19 @@ class Calibration:
                 "again gives other values)")
 
     @cached_property
+    def held_markers(self) -> tuple[HeldMarker, ...]:
+        """The marker coordinates the data cannot identify (N), each held at its start value
+        (guessed from the data unless `start` gives it) with the identified parameters that
+        absorb it (a SCARA's marker z and base_z: :mod:`calibkit.identification.held_markers`);
+        empty for pose data and when every marker coordinate is identified."""
+        result = self.result
+        if not result.space.marker_ids:
+            return ()
+        return held_markers(result.space, self.identification_data, result.estimate,
+                            result.free, result.structural.not_identifiable,
+                            [name for name, _ in self.options.start])
+
+    @cached_property
     def warnings(self) -> tuple[str, ...]:
         """What to look at in this fit, one line each (:func:`identify` and :func:`calibrate`
         emit each as a :class:`~calibkit.errors.CalibkitWarning`; the command line prints
@@ -602,7 +616,9 @@ class Calibration:
                  result.gross_outliers_warning if gross is None else None,
                  result.barely_moving_warning, result.stand_in_warning,
                  result.idle_fixed_warning,
-                 result.few_equations_warning, self._tip_orientation_warning,
+                 result.few_equations_warning,
+                 held_markers_warning(self.held_markers, self._point_is_tool),
+                 self._tip_orientation_warning,
                  None if self.validation_outliers is None else self.validation_outliers.warning,
                  None if self.extrapolation is None else self.extrapolation.warning,
                  *([] if result.compliance is None else result.compliance.warnings),

@@ -111,6 +111,8 @@ def calibration_summary(calibration: Calibration, inputs: dict[str, str]) -> dic
     summary["warnings"] = list(calibration.warnings)  # as the command line prints them
     summary["inputs"] = describe_inputs(recorded_inputs(calibration, inputs))
     summary.update(frame_summary(calibration))
+    if result.space.marker_ids:  # marker data: the coordinates held at their start
+        summary["held_markers"] = [held.summary() for held in calibration.held_markers]
     summary["parameter_selection"] = calibration.parameter_selection
     if run.selection is not None and calibration.selection_settings is not None:
         summary["selection"] = {"rows": run.identification_rows,
