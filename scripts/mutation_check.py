@@ -1583,6 +1583,12 @@ MUTANTS = [
     Mutant("a held marker's absorbers not named", "calibkit/identification/held_markers.py",
            "if largest > 0 and abs(shares[j]) >= ABSORBING_SHARE * largest]",
            "if largest < 0]", (T + "test_arm_messages.py",)),
+    Mutant("a column named as a fixed joint goes unsaid", "calibkit/io/columns.py",
+           "    fixed = [c for c in table.header if c in chain.joints.fixed_names]",
+           "    fixed = [c for c in table.header if c in ()]", (T + "test_arm_messages.py",)),
+    Mutant("a URDF chain lists no fixed joints", "calibkit/model/urdf_chain.py",
+           "        if frame.type == pin.FrameType.FIXED_JOINT:", "        if False:",
+           (T + "test_arm_messages.py",)),
 ]
 
 

@@ -161,3 +161,31 @@ def test_a_scara_marker_height_held_at_its_guess_is_named_with_what_absorbs_it(s
     assert any("marker1_z = 0 mm as given" in w for w in given.warnings)
     moved = abs(fit.values[index] - given.values[index])  # the guess, in base_z
     assert abs(moved - abs(held.value_m)) < 1e-9
+
+
+def test_a_column_named_as_a_fixed_joint_of_the_chain_is_said_to_be_one(tmp_path):
+    """j2 is fixed: a file with columns j1, j2, j3 (the q-numbering skips fixed joints)
+    was told only "missing joint column j4; expected q1..q3 or the joint names j1, j3, j4"."""
+    kinds = ("revolute", "fixed", "revolute", "revolute")
+    parts = ['<robot name="odd"><link name="base_link"/>']
+    for k, kind in enumerate(kinds, start=1):
+        parent = "base_link" if k == 1 else f"l{k - 1}"
+        limit = "" if kind == "fixed" else \
+            '<axis xyz="0 1 0"/><limit lower="-3" upper="3" effort="1" velocity="1"/>'
+        parts.append(f'<link name="l{k}"/><joint name="j{k}" type="{kind}"><parent '
+                     f'link="{parent}"/><child link="l{k}"/><origin xyz="0.1 0 0.3"/>'
+                     f'{limit}</joint>')
+    parts.append('<link name="tool"/><joint name="jt" type="fixed"><parent link="l4"/>'
+                 '<child link="tool"/><origin xyz="0 0 0.1"/></joint></robot>')
+    urdf = tmp_path / "odd.urdf"
+    urdf.write_text("\n".join(parts))
+    robot = ck.load_robot(str(urdf), base="base_link", tip="tool")
+    assert robot.chain.joint_names == ("j1", "j3", "j4")
+    measurements = tmp_path / "names_fixed.csv"
+    measurements.write_text("j1,j2,j3,x,y,z\n0.1,0.2,0.3,100,200,300\n")
+    with pytest.raises(ck.InputError) as error:
+        ck.read_measurements(measurements, robot)
+    message = str(error.value)
+    assert "missing joint column j4; expected q1..q3 or the joint names j1, j3, j4" in message
+    assert "(j2 is a fixed joint of the chain, not read as a joint value: q1..q3 number the " \
+           "moving joints only)" in message and "\n" not in message

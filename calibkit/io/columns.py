@@ -65,8 +65,13 @@ def joint_columns(table: CsvTable, chain: KinematicChain) -> list[str]:
         f" (the file's {', '.join(side[:3])}{', ...' if len(side) > 3 else ''}: joint"
         f"{'s' if len(side) > 1 else ''} of the URDF on a side branch off the chain "
         f"{chain.base_name} -> {chain.tip_name}, read as data)")
+    fixed = [c for c in table.header if c in chain.joints.fixed_names]
+    not_read = "" if not fixed else (
+        f" ({', '.join(fixed)} {'is a fixed joint' if len(fixed) == 1 else 'are fixed joints'} "
+        f"of the chain, not read as {'a joint value' if len(fixed) == 1 else 'joint values'}: "
+        f"q1..q{n} number the moving joints only)")
     raise InputError(f"missing joint column{'s' if len(missing) > 1 else ''} "
-                     f"{', '.join(missing)}; expected q1..q{n}{named}{read_as_data}",
+                     f"{', '.join(missing)}; expected q1..q{n}{named}{read_as_data}{not_read}",
                      file=table.source)
 
 

@@ -22,12 +22,15 @@ class JointType(Enum):
 @dataclass(frozen=True, eq=False)
 class Joints:
     """Joints 1..N from base to tip: ``lower``/``upper`` limits in rad (revolute) or m
-    (prismatic), infinite where the joint has none; the arrays are read-only."""
+    (prismatic), infinite where the joint has none; the arrays are read-only.
+    ``fixed_names``: the URDF's fixed joints between base and tip, base to tip (not joints
+    1..N: no joint value, and q1..qN skip them)."""
 
     names: tuple[str, ...]
     types: tuple[JointType, ...]
     lower: np.ndarray
     upper: np.ndarray
+    fixed_names: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         n = len(self.names)

@@ -83,7 +83,8 @@ class UrdfChain:
         self.joints = Joints(
             names=joint_names, types=types,
             lower=np.where(continuous, -np.inf, self.model.lowerPositionLimit),
-            upper=np.where(continuous, np.inf, self.model.upperPositionLimit))
+            upper=np.where(continuous, np.inf, self.model.upperPositionLimit),
+            fixed_names=_fixed_joints_between(full, base, tip))
 
     @property
     def n_joints(self) -> int:
@@ -394,3 +395,18 @@ def _chain_joint_ids(model: pin.Model, base: str, tip: str, path: Path) -> list[
     if not ids:
         raise InputError(f"no actuated joint between '{base}' and '{tip}'", file=str(path))
     return ids[::-1]
+
+
+def _fixed_joints_between(model: pin.Model, base: str, tip: str) -> tuple[str, ...]:
+    """The URDF names of the fixed joints on the way from frame ``base`` to frame ``tip`` of
+    ``model``, base to tip (empty when ``base`` is not on the tip's way to the root)."""
+    start, found = frame_index(model, base), []
+    index = frame_index(model, tip)
+    while index != start:
+        frame = model.frames[index]
+        if frame.type == pin.FrameType.FIXED_JOINT:
+            found.append(urdf_joint_name(frame.name))
+        if index == frame.parentFrame:  # the root: base is not on the way
+            return ()
+        index = frame.parentFrame
+    return tuple(reversed(found))
