@@ -1589,6 +1589,9 @@ MUTANTS = [
     Mutant("a URDF chain lists no fixed joints", "calibkit/model/urdf_chain.py",
            "        if frame.type == pin.FrameType.FIXED_JOINT:", "        if False:",
            (T + "test_arm_messages.py",)),
+    Mutant("a tool axis that never turns is not noticed", "calibkit/selection/candidates.py",
+           "    return mean if float(spread.max()) <= FIXED_DIRECTION_RAD else None",
+           "    return None", (T + "test_arm_messages.py",)),
 ]
 
 

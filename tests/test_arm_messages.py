@@ -189,3 +189,20 @@ def test_a_column_named_as_a_fixed_joint_of_the_chain_is_said_to_be_one(tmp_path
     assert "missing joint column j4; expected q1..q3 or the joint names j1, j3, j4" in message
     assert "(j2 is a fixed joint of the chain, not read as a joint value: q1..q3 number the " \
            "moving joints only)" in message and "\n" not in message
+
+
+def test_a_scara_whose_tool_axis_never_turns_is_told_to_move_the_sensor(scara, capsys,
+                                                                        tmp_path):
+    """The default sensor (beside the robot) never sees a SCARA's vertical tool axis: the
+    error had said "move the sensor or raise --max-incline", and no --max-incline helps."""
+    _, path, _ = scara
+    args = ["candidates", "--robot", path, "--base", "base_link", "--tip", "tool",
+            "--count", "50", "--max-incline", "80", "--out", tmp_path / "c.csv"]
+    status, _, err = run(args, capsys)
+    assert status == 3 and "raise --max-incline" not in err
+    assert "the tool z-axis points the same way in every configuration, (0, 0, 1) in the " \
+           "reference frame (the joints do not turn it), so no --max-incline helps: move the " \
+           "sensor to where that axis points (above the robot)" in err
+    status, _, _ = run(args[:-2] + ["--sensor", "0,0,3000", "--out", tmp_path / "c.csv"],
+                       capsys)
+    assert status == 0

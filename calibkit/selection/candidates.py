@@ -82,6 +82,7 @@ def sample_candidates(model: ParametricModel, count: int, sensor: SensorConstrai
     rng = np.random.default_rng(seed)
     kept: list[np.ndarray] = []
     total, drawn, checked, faced = 0, 0, 0, 0
+    tool_axes: np.ndarray | None = None  # the first batch's tool z-axes
     max_checks = 100 * count + 10_000  # work-cell checks: give up below about 1 % accepted
     batch = max(1000, 4 * count)
     while total < count:
@@ -96,13 +97,21 @@ def sample_candidates(model: ParametricModel, count: int, sensor: SensorConstrai
         if drawn >= max_draws or (drawn >= EARLY_DRAWS and faced * max_draws < count * drawn):
             # at the rate so far, max_draws would not give count (a planar arm whose tool
             # never faces the default sensor: 30 s of draws before)
+            fixed = fixed_direction(tool_axes)
             raise NumericalError(
                 f"only {faced} of {drawn} random configurations face the sensor, a rate at "
-                f"which {count} would take more than {max_draws} draws; move the sensor or "
-                "raise `max_incline_rad`")
+                f"which {count} would take more than {max_draws} draws; " + (
+                    "move the sensor or raise `max_incline_rad`" if fixed is None else
+                    "the tool z-axis points the same way in every configuration, "
+                    f"({', '.join(f'{v:g}' for v in np.round(fixed, 3) + 0.0)}) in the "
+                    "reference frame "
+                    "(the joints do not turn it), so no `max_incline_rad` helps: move the "
+                    f"sensor to where that axis points{facing_place(fixed)}"))
         q = rng.uniform(lower, upper, (batch, len(lower)))
         drawn += batch
         positions, rotations = model.fk_batch(q)
+        if tool_axes is None:
+            tool_axes = rotations[:, :, 2]
         good = q[sensor.satisfied(positions, rotations)]
         faced += len(good)
         if accept is not None:
@@ -121,6 +130,34 @@ def sample_candidates(model: ParametricModel, count: int, sensor: SensorConstrai
         if progress is not None and accept is None:
             progress(len(kept[-1]))
     return np.vstack(kept)
+
+
+# tool z-axes of the sampled configurations all within this of their mean direction (rad)
+# point one way: a SCARA's, whose every joint turns about or moves along the vertical
+FIXED_DIRECTION_RAD = 1e-3
+
+
+def fixed_direction(axes: np.ndarray | None) -> np.ndarray | None:
+    """The common direction of the unit vectors ``axes`` (n, 3) when they all lie within
+    FIXED_DIRECTION_RAD of it; None otherwise."""
+    if axes is None or not len(axes):
+        return None
+    mean = np.mean(axes, axis=0)
+    norm = float(np.linalg.norm(mean))
+    if norm < 0.5:
+        return None
+    mean /= norm
+    spread = np.arccos(np.clip(axes @ mean, -1.0, 1.0))
+    return mean if float(spread.max()) <= FIXED_DIRECTION_RAD else None
+
+
+def facing_place(direction: np.ndarray) -> str:
+    """' (above the robot)', ' (below the robot)' or '' for a fixed tool direction."""
+    if direction[2] > 0.9:
+        return " (above the robot)"
+    if direction[2] < -0.9:
+        return " (below the robot)"
+    return ""
 
 
 def segment_in_sight(model: ParametricModel, sensor: SensorConstraint, q_from: np.ndarray,
