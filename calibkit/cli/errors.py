@@ -46,6 +46,7 @@ FLAGS = {
     "check_joint_limits": "--ignore-joint-limits",
     "sensor_m": "--sensor",
     "sensor_mm": "--sensor",
+    "sigma_m": "--sigma-pos",
     "joint1_range_rad": "--joint1-range",
     "max_incline_deg": "--max-incline",
     "floor_mm": "--floor",
