@@ -3,10 +3,13 @@ that decides, among dependent parameters, which one is kept (Sec. 4.2.1: the one
 controller can change first; a parameter that depends only on earlier columns is marked N).
 
 - ``thesis``: the marker offsets, then the modified-DH/Hayati parameters of links 1..N (beta
-  instead of d on Hayati links), then those of L, then theta0, d0 (Table 4.1 for the IRB 6600,
+  instead of d on Hayati links, and b on a link coaxial with the one before), then those of
+  L, then theta0, d0 (Table 4.1 for the IRB 6600,
   whose pose data have no markers).
 - ``complete``: full 6-DoF base and tool (or 3 offsets per marker), then every link parameter:
-  a complete, minimal, parametrically continuous model of 4R + 2P + 6 (or + 3 per marker).
+  a complete, minimal, parametrically continuous model of 4R + 2P + 6 (or + 3 per marker);
+  on a link coaxial with the one before, its four are alpha, beta, a and b (the two tilts and
+  shifts of its axis line; its theta only adds to the theta before it, marked N).
 - ``offsets``: base and tool (or markers), then the joint zero offsets (theta for revolute,
   d for prismatic joints).
 
@@ -38,12 +41,14 @@ MODELS = tuple(m.value for m in Model)
 
 
 def _link_parameters(space: ParameterSpace, link: str) -> list[int]:
-    """The MDH parameters of one link in the order a, d, alpha, theta, beta (d omitted when
-    the link has a beta: Hayati replaces it)."""
+    """The MDH parameters of one link in the order a, b, d, alpha, theta, beta (d omitted when
+    the link has a beta: Hayati replaces it; b only on a link coaxial with the one before,
+    where it goes before theta: theta's column is then that of the joint before, and b is the
+    sideways shift the model would miss without it)."""
     table = space.table
     names = [p.name for p in table if p.link == link]
     has_beta = f"beta{link}" in names
-    chosen = [f"a{link}", f"d{link}", f"alpha{link}", f"theta{link}", f"beta{link}"]
+    chosen = [f"a{link}", f"b{link}", f"d{link}", f"alpha{link}", f"theta{link}", f"beta{link}"]
     if has_beta:
         chosen.remove(f"d{link}")
     return [table.index(n) for n in chosen if n in names]

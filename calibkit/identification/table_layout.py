@@ -1,7 +1,7 @@
 """Table 4.1 layout: one row per link (0, 1..N, L) with the status of a, d, alpha, theta,
-beta (I identifiable, N not identifiable, - not in the model / no effect), then the base,
-tool and marker parameters of the model, and the joint compliances c1..cN when they are
-candidates."""
+beta, and b on a chain with a link coaxial with the one before it (I identifiable, N not
+identifiable, - not in the model / no effect), then the base, tool and marker parameters of
+the model, and the joint compliances c1..cN when they are candidates."""
 
 from __future__ import annotations
 
@@ -9,7 +9,16 @@ from calibkit.identification.identifiability import Identifiability
 from calibkit.identification.problem import ParameterSpace
 
 LINK_COLUMNS = ("a", "d", "alpha", "theta", "beta")
+COAXIAL_COLUMN = "b"  # a column only where some link has one
 EXTRA_COLUMNS = ("x", "y", "z", "rx", "ry", "rz")
+
+
+def link_columns(space: ParameterSpace) -> tuple[str, ...]:
+    """The link columns of ``space``'s layout: LINK_COLUMNS, then b if any link has one."""
+    names = set(space.table.names)
+    links = range(1, space.chain.n_joints + 1)
+    coaxial = any(f"{COAXIAL_COLUMN}{i}" in names for i in links)
+    return LINK_COLUMNS + ((COAXIAL_COLUMN,) if coaxial else ())
 
 
 def identifiability_rows(space: ParameterSpace, result: Identifiability) -> list[list[str]]:
@@ -19,7 +28,7 @@ def identifiability_rows(space: ParameterSpace, result: Identifiability) -> list
     rows = []
     for link in links:
         cells = []
-        for column in LINK_COLUMNS:
+        for column in link_columns(space):
             name = f"{column}{link}"
             cells.append(result.status(table.index(name)) if name in table.names else "-")
         rows.append([link, *cells])
@@ -40,7 +49,7 @@ def identifiability_rows(space: ParameterSpace, result: Identifiability) -> list
 def format_layout(space: ParameterSpace, result: Identifiability, title: str) -> str:
     """Plain-text table for the terminal."""
     rows = identifiability_rows(space, result)
-    lines = [title, f"{'link':<8}" + "".join(f"{c:>7}" for c in LINK_COLUMNS)]
+    lines = [title, f"{'link':<8}" + "".join(f"{c:>7}" for c in link_columns(space))]
     for row in rows:
         if row[0] in ("base", "tool", "compliance") or row[0].startswith("marker"):
             lines.append(f"{row[0]:<8} " + " ".join(row[1:]))

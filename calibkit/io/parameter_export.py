@@ -110,8 +110,9 @@ def parameter_document(robot_name: str, chain: KinematicChain, table: ParameterT
         "robot": robot_name, "model": model,
         "units": {"length": "mm", "angle": "rad"},
         "convention": "modified DH (Khalil-Dombre): i-1_T_i = [Rot(y, beta)] Rot(x, alpha) "
-                      "Trans(x, a) Rot(z, theta + q) Trans(z, d); base = base_fixed "
-                      "Trans(x,y,z) Rot(x,rx) Rot(y,ry) Rot(z,rz) Rot(z,theta0) Trans(z,d0); "
+                      f"Trans(x, a) {_shift_text(table)}Rot(z, theta + q) Trans(z, d); "
+                      "base = base_fixed Trans(x,y,z) Rot(x,rx) Rot(y,ry) Rot(z,rz) "
+                      "Rot(z,theta0) Trans(z,d0); "
                       "tool = link L then Trans(x,y,z) Rot(x,rx) Rot(y,ry) Rot(z,rz) tool_fixed",
         "joints": [{"name": n, "type": t.value} | ({} if ranges is None else {
             "identified_range": ranges[k]}) for k, (n, t) in enumerate(zip(
@@ -129,6 +130,13 @@ def parameter_document(robot_name: str, chain: KinematicChain, table: ParameterT
                          or covariance.registration is None
                          else covariance_block(covariance.registration)} if registered else None,
     }
+
+
+def _shift_text(table: ParameterTable) -> str:
+    """The convention's y shift, written only for a chain that has one (a link coaxial with
+    the one before it: b, the shift along y_(i-1))."""
+    has_shift = any(p.name == f"b{p.link}" for p in table)
+    return "[Trans(y, b), links coaxial with the previous] " if has_shift else ""
 
 
 def covariance_document(table: ParameterTable, covariance: ParameterCovariance) -> dict:

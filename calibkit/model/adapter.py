@@ -5,9 +5,12 @@ the URDF's zero becomes the constant theta/d offset) and x along the common norm
 next axis. Where the convention leaves a choice (intersecting axes: the sign of x; parallel
 axes: the height of the normal), the URDF joint frame decides, so a URDF already in MDH form
 gives back its own table. Consecutive axes closer than ``parallel_tol_rad`` to parallel get a
-Hayati beta instead of a far-away common normal. The base (link 0) and the tip (link L) follow
-Eq. 3.14 and 3.17; a residual that these cannot carry goes into the chain's constant
-``base_fixed`` / ``tool_fixed`` transforms, so the MDH forward kinematics equals the URDF's.
+Hayati beta instead of a far-away common normal; consecutive axes that are one line (to a
+URDF's rounding: within ``COAXIAL_TOL_RAD`` and ``COAXIAL_TOL_M``) also get the shift ``b``
+along y (0 here), without which the model could not move the second axis sideways. The
+base (link 0) and the tip (link L) follow Eq. 3.14 and 3.17; a residual that these cannot
+carry goes into the chain's constant ``base_fixed`` / ``tool_fixed`` transforms, so the MDH
+forward kinematics equals the URDF's.
 """
 
 from __future__ import annotations
@@ -23,6 +26,11 @@ from calibkit.model.mdh import MdhLink, MdhRobot
 from calibkit.model.urdf_chain import UrdfChain
 
 DEFAULT_PARALLEL_TOL_RAD = 1e-2
+# Consecutive axes this close to one line are coaxial: the link gets a y-shift b (a URDF that
+# writes one line twice gives 0; its rounding of pi/2, rpy 1.5707963, 3e-8 rad). Axes farther
+# apart keep the shift through theta of the joint before (lever a), weakly when a is small.
+COAXIAL_TOL_RAD = 1e-6
+COAXIAL_TOL_M = 1e-6
 _EPS_M = 1e-12
 
 
@@ -63,6 +71,7 @@ def mdh_from_urdf(chain: UrdfChain, name: str | None = None,
     preferred = [np.zeros(3), *[a.point for a in axis_lines]]
     frames: list[pin.SE3] = []
     hayati = [False] * (n + 1)  # hayati[k]: link k (1..N) carries a beta
+    coaxial = [False] * (n + 1)  # coaxial[k]: link k (1..N) also carries a b
     for k in range(n + 1):
         current, following = all_lines[k], all_lines[k + 1]
         interior = 1 <= k <= n - 1
@@ -72,11 +81,13 @@ def mdh_from_urdf(chain: UrdfChain, name: str | None = None,
         elif interior:
             frames.append(_hayati_frame(current, following, preferred[k]))
             hayati[k + 1] = True
+            coaxial[k + 1] = _coaxial(current, following, preferred[k])
         else:
             frames.append(_parallel_frame(current, following, preferred[k]))
 
     theta0, d0 = _rz_tz(base_fixed.actInv(frames[0]))
-    links = tuple(_decompose(frames[k].actInv(frames[k + 1]), hayati[k + 1]) for k in range(n))
+    links = tuple(_decompose(frames[k].actInv(frames[k + 1]), hayati[k + 1], coaxial[k + 1])
+                  for k in range(n))
     tool = _decompose(frames[n].actInv(tip_mdh), beta=False)
     robot = MdhRobot(
         name=name or chain.path.stem, joints=chain.joints,
@@ -91,6 +102,14 @@ def mdh_from_urdf(chain: UrdfChain, name: str | None = None,
 
 def _angle(u: np.ndarray, v: np.ndarray) -> float:
     return float(np.arctan2(np.linalg.norm(np.cross(u, v)), np.dot(u, v)))
+
+
+def _coaxial(current: _Line, following: _Line, preferred: np.ndarray) -> bool:
+    """Whether two (parallel) axis lines are one line, to COAXIAL_TOL_RAD and COAXIAL_TOL_M."""
+    direction = _same_sense(following.direction, current.direction)
+    origin = _project(preferred, current)
+    return _angle(current.direction, direction) < COAXIAL_TOL_RAD and \
+        float(np.linalg.norm(_project(origin, following) - origin)) < COAXIAL_TOL_M
 
 
 def _same_sense(v: np.ndarray, reference: np.ndarray) -> np.ndarray:
@@ -189,8 +208,9 @@ def _rz_tz(transform: pin.SE3) -> tuple[float, float]:
     return float(np.arctan2(r[1, 0], r[0, 0])), float(transform.translation[2])
 
 
-def _decompose(transform: pin.SE3, beta: bool) -> MdhLink:
-    """[Ry(beta)] Rx(alpha) Tx(a) Rz(theta) Tz(d) of a transform built to have that form."""
+def _decompose(transform: pin.SE3, beta: bool, shift: bool = False) -> MdhLink:
+    """[Ry(beta)] Rx(alpha) Tx(a) [Ty(b)] Rz(theta) Tz(d) of a transform built to have that
+    form (``shift``: with b, the translation's part along Rx(alpha) y)."""
     beta_value = None
     if beta:
         beta_value, _ = _beta_alpha(transform.rotation[:, 2])
@@ -199,7 +219,8 @@ def _decompose(transform: pin.SE3, beta: bool) -> MdhLink:
     alpha = float(np.arctan2(-r[1, 2], r[2, 2]))
     theta = float(np.arctan2(-r[0, 1], r[0, 0]))
     d = float(np.dot(p, r[:, 2]))
-    return MdhLink(alpha=alpha, a=float(p[0]), theta=theta, d=d, beta=beta_value)
+    b = float(np.dot(p, np.cross(r[:, 2], np.array([1.0, 0.0, 0.0])))) if shift else None
+    return MdhLink(alpha=alpha, a=float(p[0]), theta=theta, d=d, beta=beta_value, b=b)
 
 
 def _check_equivalent(robot: MdhRobot, chain: UrdfChain, tol_m: float = 1e-9) -> None:

@@ -4,10 +4,10 @@ Two symmetries of the modified DH / Hayati form leave every frame from link 0 to
 it is:
 
 - a theta offset plus or minus 2 pi;
-- the half turn of frame k: theta_k + pi, then the next link's alpha, a and beta negated and
-  its theta - pi, since Rz(pi) Ry(beta) Rx(alpha) Tx(a) = Ry(-beta) Rx(-alpha) Tx(-a) Rz(pi)
-  and Rz(pi) commutes with Tz(d) (for a prismatic joint k as for a revolute one). Frame N's
-  next link is the tool (alphaL, aL, thetaL), frame 0's is link 1.
+- the half turn of frame k: theta_k + pi, then the next link's alpha, a, b and beta negated
+  and its theta - pi, since Rz(pi) Ry(beta) Rx(alpha) Tx(a) Ty(b) = Ry(-beta) Rx(-alpha)
+  Tx(-a) Ty(-b) Rz(pi) and Rz(pi) commutes with Tz(d) (for a prismatic joint k as for a
+  revolute one). Frame N's next link is the tool (alphaL, aL, thetaL), frame 0's is link 1.
 
 A fit can end in another chart when a link's alpha, a and beta are all near zero (a joint
 coaxial with the one before it): the same robot, a theta pi away. An identification reports
@@ -25,7 +25,7 @@ import numpy as np
 
 from calibkit.model.parameters import ParameterTable
 
-_NEGATED = ("alpha", "a", "beta")
+_NEGATED = ("alpha", "a", "b", "beta")
 
 
 @dataclass(frozen=True, eq=False)
@@ -88,7 +88,7 @@ def nearest_chart(table: ParameterTable, values: np.ndarray, reference: np.ndarr
 def _symmetries(names: tuple[str, ...]
                 ) -> tuple[tuple[int, ...], tuple[tuple[int, int, tuple[int, ...]], ...]]:
     """The table's theta indices (frames 0..N, then the tool's) and per half turn of a frame
-    (theta, the next theta, the next link's alpha, a and beta that it negates)."""
+    (theta, the next theta, the next link's alpha, a, b and beta that it negates)."""
     index = {name: i for i, name in enumerate(names)}
     thetas = tuple(index[f"theta{k}"] for k in range(len(names)) if f"theta{k}" in index) \
         + tuple(index[name] for name in ("thetaL",) if name in index)

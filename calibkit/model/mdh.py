@@ -2,7 +2,11 @@
 beta on links whose axis is parallel to the previous one, and its parametric chain.
 
 Link i (Eq. 3.9/3.10): ``i-1_T_i = [Rot(y, beta_i)] Rot(x, alpha_i) Trans(x, a_i)
-Rot(z, theta_i) Trans(z, d_i)``; a revolute joint adds q_i to theta_i, a prismatic one to d_i.
+[Trans(y, b_i)] Rot(z, theta_i) Trans(z, d_i)``; a revolute joint adds q_i to theta_i, a
+prismatic one to d_i. ``b_i`` (nominally 0) is there only on a link whose joint axis is
+coaxial with the one before it (parallel and a_i = 0): there theta_(i-1) cannot shift axis i
+sideways, so a shift along y_(i-1) needs its own parameter (as in Hayati-Mirmirani's and
+the S-model's four parameters of a line: alpha, beta, a, b).
 Base (Eq. 3.14): ``R_T_0 = Rot(z, theta0) Trans(z, d0)``; tool (Eq. 3.17): ``N_T_L =
 Rot(x, alphaL) Trans(x, aL) Rot(z, thetaL) Trans(z, dL)``. The chain also carries six
 base perturbations ``base_x..base_rz`` (in front of link 0) and six tool perturbations
@@ -27,13 +31,15 @@ BASE_PERTURBATION = (("x", TRANS, X), ("y", TRANS, Y), ("z", TRANS, Z),
 
 @dataclass(frozen=True)
 class MdhLink:
-    """One link's modified-DH parameters (m, rad); ``beta`` is None unless Hayati."""
+    """One link's modified-DH parameters (m, rad); ``beta`` is None unless Hayati, ``b`` None
+    unless the link's axis is coaxial with the previous one."""
 
     alpha: float
     a: float
     theta: float
     d: float
     beta: float | None = None
+    b: float | None = None  # the shift along y_(i-1); None unless coaxial with axis i-1
 
 
 @dataclass(frozen=True, eq=False)
@@ -95,6 +101,8 @@ def _link_elements(add, label: str, link: MdhLink) -> list[Element]:
         elements.append(add(f"beta{label}", ROT, Y, link.beta, label))
     elements.append(add(f"alpha{label}", ROT, X, link.alpha, label))
     elements.append(add(f"a{label}", TRANS, X, link.a, label))
+    if link.b is not None:
+        elements.append(add(f"b{label}", TRANS, Y, link.b, label))
     elements.append(add(f"theta{label}", ROT, Z, link.theta, label))
     elements.append(add(f"d{label}", TRANS, Z, link.d, label))
     return elements
