@@ -65,3 +65,27 @@ def emitting(function, *args, **kwargs):
     assert [str(w.message) for w in emitted
             if issubclass(w.category, CalibkitWarning)] == list(calibration.warnings)
     return calibration
+
+
+# a 6R arm whose joints 1 and 2 are coaxial (both about z, joint 2 0.2 m above joint 1); the
+# other consecutive axes are not (the reviewer's arm6_coaxial.urdf): (origin, axis) per joint
+COAXIAL_JOINTS = (("0 0 0.3", "0 0 1"), ("0 0 0.2", "0 0 1"), ("0.1 0 0.1", "0 1 0"),
+                  ("0 0 0.3", "0 1 0"), ("0 0 0.2", "0 0 1"), ("0 0 0.1", "0 1 0"))
+
+
+def coaxial_urdf(origin2: str = "0 0 0.2", rpy2: str = "0 0 0",
+                 type2: str = "revolute") -> str:
+    """The URDF text of that arm, joint 2's origin (m) and rpy (rad) and type as given: the
+    default is the nominal arm, "0 0.001 0.2" the true robot whose axis 2 is 1 mm off along
+    y."""
+    parts = ['<robot name="coax"><link name="base_link"/>']
+    for k, (origin, axis) in enumerate(COAXIAL_JOINTS, start=1):
+        parent = "base_link" if k == 1 else f"l{k - 1}"
+        rpy, kind = (rpy2, type2) if k == 2 else ("0 0 0", "revolute")
+        parts.append(f'<link name="l{k}"/><joint name="j{k}" type="{kind}"><parent '
+                     f'link="{parent}"/><child link="l{k}"/><origin xyz="'
+                     f'{origin2 if k == 2 else origin}" rpy="{rpy}"/><axis xyz="{axis}"/>'
+                     '<limit lower="-2.9" upper="2.9" effort="100" velocity="1"/></joint>')
+    parts.append('<link name="tool"/><joint name="fx_tool" type="fixed"><parent link="l6"/>'
+                 '<child link="tool"/><origin xyz="0 0 0.1"/></joint></robot>')
+    return "\n".join(parts)

@@ -11,7 +11,7 @@ from calibkit.identification.problem import CalibrationProblem, ParameterSpace
 from calibkit.measurements import MeasurementKind
 from calibkit.model.parametric import ParametricModel
 from calibkit.simulation.measurements import simulate_measurements
-from tests.helpers import random_joints
+from tests.helpers import coaxial_urdf, random_joints
 
 STEP = 1e-6
 
@@ -29,7 +29,19 @@ def problem_for(robot, kind, rng):
     return CalibrationProblem(space, measured), values
 
 
-ROBOTS = ("irb6600", "ur5")
+@pytest.fixture(scope="module")
+def coaxial(tmp_path_factory):
+    """A 6R arm whose joints 1 and 2 are coaxial: link 2 has the y shift b2."""
+    import calibkit as ck
+
+    path = tmp_path_factory.mktemp("coaxial") / "coax.urdf"
+    path.write_text(coaxial_urdf())
+    robot = ck.load_robot(str(path), "base_link", "tool")
+    assert "b2" in robot.chain.table.names
+    return robot
+
+
+ROBOTS = ("irb6600", "ur5", "coaxial")
 KINDS = (MeasurementKind.POSE, MeasurementKind.POSITION)
 
 
@@ -53,11 +65,12 @@ def test_residual_jacobian_matches_central_differences(request, robot_name, kind
             problem.space.table[k].name
 
 
-def test_tip_jacobian_is_the_pose_derivative(irb6600):
+@pytest.mark.parametrize("robot_name", ROBOTS)
+def test_tip_jacobian_is_the_pose_derivative(request, robot_name):
     """The identification Jacobian (Eq. 4.19-4.23) against FD of the tip pose."""
     import pinocchio as pin
 
-    chain = irb6600.chain
+    chain = request.getfixturevalue(robot_name).chain
     rng = np.random.default_rng(3)
     values = chain.table.nominal() + rng.normal(0, 1e-2, len(chain.table))
     q = random_joints(chain, 4, rng)

@@ -7,7 +7,8 @@ axes: the height of the normal), the URDF joint frame decides, so a URDF already
 gives back its own table. Consecutive axes closer than ``parallel_tol_rad`` to parallel get a
 Hayati beta instead of a far-away common normal; consecutive axes that are one line (to a
 URDF's rounding: within ``COAXIAL_TOL_RAD`` and ``COAXIAL_TOL_M``) also get the shift ``b``
-along y (0 here), without which the model could not move the second axis sideways. The
+along y (0 here) where the second joint is revolute, without which the model could not move
+its axis sideways. The
 base (link 0) and the tip (link L) follow Eq. 3.14 and 3.17; a residual that these cannot
 carry goes into the chain's constant ``base_fixed`` / ``tool_fixed`` transforms, so the MDH
 forward kinematics equals the URDF's.
@@ -22,6 +23,7 @@ import pinocchio as pin
 
 from calibkit.errors import NumericalError
 from calibkit.geometry import rotation_between
+from calibkit.model.joints import JointType
 from calibkit.model.mdh import MdhLink, MdhRobot
 from calibkit.model.urdf_chain import UrdfChain
 
@@ -81,7 +83,9 @@ def mdh_from_urdf(chain: UrdfChain, name: str | None = None,
         elif interior:
             frames.append(_hayati_frame(current, following, preferred[k]))
             hayati[k + 1] = True
-            coaxial[k + 1] = _coaxial(current, following, preferred[k])
+            # a prismatic joint's line has no place, only a direction: no b to give it
+            revolute = chain.joints.types[k] is JointType.REVOLUTE
+            coaxial[k + 1] = revolute and _coaxial(current, following, preferred[k])
         else:
             frames.append(_parallel_frame(current, following, preferred[k]))
 
