@@ -79,14 +79,14 @@ def fitted(request, coax):
 def test_only_a_revolute_joint_coaxial_with_the_one_before_gets_a_shift(coax, irb6600, ur5,
                                                                         tmp_path):
     """b2 (0 nominally) on the coaxial link alone; none on arms without coaxial joints (the
-    IRB 6600's and UR5's parallel axes are far apart), on axes 1 mm apart or 1 mrad tilted
-    (parallel, not one line: their model is unchanged), or on a prismatic joint 2 (its line
+    IRB 6600's and UR5's parallel axes are far apart), on axes 1 mm apart or crossing at
+    1 mrad (parallel, not one line: their model is unchanged), or on a prismatic joint 2 (its line
     has no place to shift)."""
     assert _b_names(coax) == ["b2"]
     assert coax.chain.table[coax.chain.table.index("b2")].nominal == 0.0
     assert coax.mdh.links[1].beta is not None and coax.mdh.links[1].a == 0.0
     for robot in (irb6600, ur5, _robot(tmp_path, "apart.urdf", origin2="0.001 0 0.2"),
-                  _robot(tmp_path, "tilted.urdf", rpy2="0.001 0 0"),
+                  _robot(tmp_path, "tilted.urdf", origin2="0 0 0", rpy2="0.001 0 0"),
                   _robot(tmp_path, "prismatic.urdf", type2="prismatic")):
         assert _b_names(robot) == [], robot.name
 

@@ -108,7 +108,18 @@ def test_a_wrist_coaxial_but_for_rounding_leaves_its_offset_to_the_joint_before(
     space, found = ck.identifiability(robot)
     assert found.status(space.table.index("theta6")) == theta6
     assert found.status(space.table.index("theta5")) == "I"
+    # one line, to the rounding: link 6 has the y shift b6 (coaxial joints), which the
+    # 9e-3 rad axes do not need
+    assert ("b6" in space.table.names) == (theta6 == "N")
     if turn == "1.5707963":
+        # without b6, theta6's column is 1e-9 of the largest beside theta5's: round-off
+        from dataclasses import replace
+
+        links = list(robot.mdh.links)
+        links[5] = replace(links[5], b=None)
+        mdh = replace(robot.mdh, links=tuple(links))
+        bare, without = ck.identifiability(replace(robot, mdh=mdh, chain=mdh.to_chain()))
+        assert without.status(bare.table.index("theta6")) == "N"
         result = ck.simulate(ck.SimulationSettings(robot=str(path), base="base_link",
                                                    tip="tool", random_sets=5))
         efficiency = result.summary()["efficiency"]
