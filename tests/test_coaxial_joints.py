@@ -78,17 +78,38 @@ def fitted(request, coax):
 
 def test_only_a_revolute_joint_coaxial_with_the_one_before_gets_a_shift(coax, irb6600, ur5,
                                                                         tmp_path):
-    """b2 (0 nominally) on the coaxial link alone; none on arms without coaxial joints (the
-    IRB 6600's and UR5's parallel axes are far apart), on axes 1 mm apart or crossing at
-    1 mrad (parallel, not one line: their model is unchanged), or on a prismatic joint 2 (its line
-    has no place to shift)."""
+    """b2 (0 nominally) on the coaxial link alone, and on parallel axes closer than 20 mm to
+    one line (1 mm apart, crossing at 1 mrad: a CAD URDF's near-coaxial joints); none on arms
+    without such joints (the IRB 6600's and UR5's parallel axes are far apart), on axes
+    30 mm apart (theta of joint 1 moves axis 2 sideways over that lever), or on a prismatic
+    joint 2 (its line has no place to shift)."""
     assert _b_names(coax) == ["b2"]
     assert coax.chain.table[coax.chain.table.index("b2")].nominal == 0.0
     assert coax.mdh.links[1].beta is not None and coax.mdh.links[1].a == 0.0
-    for robot in (irb6600, ur5, _robot(tmp_path, "apart.urdf", origin2="0.001 0 0.2"),
-                  _robot(tmp_path, "tilted.urdf", origin2="0 0 0", rpy2="0.001 0 0"),
+    for robot in (_robot(tmp_path, "near.urdf", origin2="0.001 0 0.2"),
+                  _robot(tmp_path, "tilted.urdf", origin2="0 0 0", rpy2="0.001 0 0")):
+        assert _b_names(robot) == ["b2"], robot.name
+    for robot in (irb6600, ur5, _robot(tmp_path, "apart.urdf", origin2="0.03 0 0.2"),
                   _robot(tmp_path, "prismatic.urdf", type2="prismatic")):
         assert _b_names(robot) == [], robot.name
+
+
+@pytest.mark.parametrize("offset", ["0.00001", "0.001", "0.03"])
+def test_near_coaxial_axes_fit_a_sideways_error(tmp_path, offset):
+    """Axes 10 um and 1 mm apart (a CAD URDF's near-coaxial joints), true axis 2 a further
+    1 mm off along y: without b the fit turned joint 1's zero by 1.57 and 0.79 rad to move
+    axis 2 over so short a lever, and was refused as data of another robot; with b2 it
+    reaches the noise. At 30 mm (no b) theta1 does it, by 0.033 rad."""
+    nominal = _robot(tmp_path, "nominal.urdf", origin2=f"{offset} 0 0.2")
+    truth = coaxial_urdf(origin2=f"{offset} 0.001 0.2")
+    chain = nominal.chain
+    rng = np.random.default_rng(3)
+    joints = rng.uniform(0.8 * chain.lower, 0.8 * chain.upper, (80, 6))
+    data = pose_measurements(true_poses(truth, chain.joint_names, joints), joints, rng)
+    calibration = ck.identify(nominal, data, ck.IdentifyOptions(model="complete"),
+                              base_known=True)
+    floor_mm = np.sqrt(3) * NOISE_M * 1e3
+    assert calibration.rms(data)["position_mm"] < 1.15 * floor_mm
 
 
 def test_the_model_reproduces_the_urdf_and_b_shifts_axis_2_along_y(coax):

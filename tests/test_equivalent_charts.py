@@ -15,13 +15,14 @@ from tests.test_urdf_arms import coaxial_wrist_urdf
 
 def half_turned(table, values, k):
     """The half turn of frame k written out by hand: theta_k + pi; the next link's alpha,
-    a, beta negated and its theta - pi."""
+    a, b (a y-shift of nearly coaxial axes) and beta negated and its theta - pi
+    (Rz(pi) Ty(b) = Ty(-b) Rz(pi), as for Tx(a))."""
     names = table.names
     following = f"{k + 1}" if f"theta{k + 1}" in names else "L"
     turned = values.copy()
     turned[table.index(f"theta{k}")] += np.pi
     turned[table.index(f"theta{following}")] -= np.pi
-    for prefix in ("alpha", "a", "beta"):
+    for prefix in ("alpha", "a", "b", "beta"):
         if f"{prefix}{following}" in names:
             turned[table.index(f"{prefix}{following}")] *= -1
     return turned
@@ -31,7 +32,7 @@ def half_turned(table, values, k):
 def chain(request, tmp_path):
     if request.param == "irb6600":  # beta3 on the parallel joints 2-3
         return load_robot("irb6600").chain
-    path = tmp_path / "wrist.urdf"  # beta6 on the coaxial joints 5-6
+    path = tmp_path / "wrist.urdf"  # beta6 and b6 on the nearly coaxial joints 5-6
     path.write_text(coaxial_wrist_urdf("1.5708963"))
     return load_robot(str(path), "base_link", "tool").chain
 

@@ -91,13 +91,16 @@ def coaxial_wrist_urdf(turn_rad: str) -> str:
 @pytest.mark.parametrize("turn, theta6", [
     (repr(np.pi / 2), "N"),  # coaxial: joints 5 and 6 turn about one line
     ("1.5707963", "N"),  # the same, but for a URDF's rounding of pi/2 (3e-8 rad)
-    ("1.58", "I"),  # 9e-3 rad apart: two axes
+    ("1.58", "N"),  # 9e-3 rad apart, through one point: parallel (Hayati), b6 takes theta6's
+    #                 place as on one line (the tilts carry the rest)
+    ("1.6", "I"),  # 29 mrad apart: two axes, theta6 identified
 ])
 def test_a_wrist_coaxial_but_for_rounding_leaves_its_offset_to_the_joint_before(
         tmp_path, turn, theta6):
     """theta6 of a joint coaxial with joint 5 only adds to theta5: not identifiable, also when
     the URDF's rpy rounds pi/2 (its column then differs from theta5's by 1e-9 of the largest,
-    round-off for any identification); a real 9e-3 rad between the axes identifies it. The
+    round-off for any identification), and with axes 9e-3 rad apart through one point, where
+    b6 (their sideways shift) takes its place; 29 mrad between the axes identifies it. The
     rounded arm simulates at the Cramer-Rao bound (before: theta5 and theta6 ran off by
     hundreds of pi in opposite directions, 6e5 times their bound)."""
     import calibkit as ck
@@ -108,8 +111,8 @@ def test_a_wrist_coaxial_but_for_rounding_leaves_its_offset_to_the_joint_before(
     space, found = ck.identifiability(robot)
     assert found.status(space.table.index("theta6")) == theta6
     assert found.status(space.table.index("theta5")) == "I"
-    # one line, to the rounding: link 6 has the y shift b6 (coaxial joints), which the
-    # 9e-3 rad axes do not need
+    # parallel and through one point: link 6 has the y shift b6, which axes 29 mrad apart
+    # (not parallel: a common normal) do not need
     assert ("b6" in space.table.names) == (theta6 == "N")
     if turn == "1.5707963":
         # without b6, theta6's column is 1e-9 of the largest beside theta5's: round-off
@@ -152,18 +155,20 @@ def test_baxter_marker_positions_leave_the_round_off_columns_out():
 
 
 def test_a_nearly_coaxial_wrist_simulates_at_the_bound_in_the_nearest_chart(tmp_path):
-    """Joints 5 and 6 1e-4 rad from coaxial: theta6 is identifiable, but weakly, and
-    Gauss-Newton may end at the half-turned chart (theta5 and theta6 pi away, alpha6, a6 and
-    beta6 negated: the same robot). Its errors are taken in the chart nearest the truth: the
-    largest efficiency over 5 random sets is that of sampling noise (2.1), not the 6e2 of the
-    chart it ended in."""
+    """Joints 5 and 6 1e-4 rad from coaxial: b6, their sideways shift, takes the place of
+    theta6 (identifiable before, but weakly: its lever to move axis 6 sideways was 1e-4 of
+    the link), and Gauss-Newton may end at the half-turned chart (theta5 and theta6 pi
+    away, alpha6, a6, b6 and beta6 negated: the same robot). Its errors are taken in the
+    chart nearest the truth: the largest efficiency over 5 random sets is that of sampling
+    noise (2.1), not the 6e2 of the chart it ended in."""
     import calibkit as ck
 
     path = tmp_path / "wrist.urdf"
     path.write_text(coaxial_wrist_urdf("1.5708963"))
     robot = ck.load_robot(str(path), "base_link", "tool")
     space, found = ck.identifiability(robot)
-    assert found.status(space.table.index("theta6")) == "I"
+    assert found.status(space.table.index("b6")) == "I"
+    assert found.status(space.table.index("theta6")) == "N"
     result = ck.simulate(ck.SimulationSettings(robot=str(path), base="base_link", tip="tool",
                                                random_sets=5))
     assert result.summary()["efficiency"]["max"] < 5.0

@@ -5,10 +5,10 @@ the URDF's zero becomes the constant theta/d offset) and x along the common norm
 next axis. Where the convention leaves a choice (intersecting axes: the sign of x; parallel
 axes: the height of the normal), the URDF joint frame decides, so a URDF already in MDH form
 gives back its own table. Consecutive axes closer than ``parallel_tol_rad`` to parallel get a
-Hayati beta instead of a far-away common normal; consecutive axes that are one line (to a
-URDF's rounding: within ``COAXIAL_TOL_RAD`` and ``COAXIAL_TOL_M``) also get the shift ``b``
-along y (0 here) where the second joint is revolute, without which the model could not move
-its axis sideways. The
+Hayati beta instead of a far-away common normal; parallel axes that are nearly one line
+(within ``COAXIAL_TOL_M``) also get the shift ``b`` along y (0 here) where the second joint
+is revolute, without which the model could move its axis sideways only by turning the joint
+before through a lever of less than that. The
 base (link 0) and the tip (link L) follow Eq. 3.14 and 3.17; a residual that these cannot
 carry goes into the chain's constant ``base_fixed`` / ``tool_fixed`` transforms, so the MDH
 forward kinematics equals the URDF's.
@@ -28,11 +28,13 @@ from calibkit.model.mdh import MdhLink, MdhRobot
 from calibkit.model.urdf_chain import UrdfChain
 
 DEFAULT_PARALLEL_TOL_RAD = 1e-2
-# Consecutive axes this close to one line are coaxial: the link gets a y-shift b (a URDF that
-# writes one line twice gives 0; its rounding of pi/2, rpy 1.5707963, 3e-8 rad). Axes farther
-# apart keep the shift through theta of the joint before (lever a), weakly when a is small.
-COAXIAL_TOL_RAD = 1e-6
-COAXIAL_TOL_M = 1e-6
+# Parallel consecutive axes (within parallel_tol_rad) closer than this to one line get a
+# y-shift b: the model's other way to move the second axis sideways, theta of the joint
+# before, has the lever a between them, and a 1 mm shift over a lever of 1 mm takes a turn
+# of 0.8 rad, which the fit took for data of another robot (a CAD URDF's axes 10 um apart
+# did the same at 1.57 rad); from 20 mm a millimetre is 0.05 rad. b and theta of the joint
+# itself then move the tool alike to first order (theta becomes N), as they do for one line.
+COAXIAL_TOL_M = 0.02
 _EPS_M = 1e-12
 
 
@@ -85,7 +87,8 @@ def mdh_from_urdf(chain: UrdfChain, name: str | None = None,
             hayati[k + 1] = True
             # a prismatic joint's line has no place, only a direction: no b to give it
             revolute = chain.joints.types[k] is JointType.REVOLUTE
-            coaxial[k + 1] = revolute and _coaxial(current, following, preferred[k])
+            coaxial[k + 1] = revolute and _coaxial(current, following, preferred[k],
+                                                   parallel_tol_rad)
         else:
             frames.append(_parallel_frame(current, following, preferred[k]))
 
@@ -108,11 +111,13 @@ def _angle(u: np.ndarray, v: np.ndarray) -> float:
     return float(np.arctan2(np.linalg.norm(np.cross(u, v)), np.dot(u, v)))
 
 
-def _coaxial(current: _Line, following: _Line, preferred: np.ndarray) -> bool:
-    """Whether two (parallel) axis lines are one line, to COAXIAL_TOL_RAD and COAXIAL_TOL_M."""
+def _coaxial(current: _Line, following: _Line, preferred: np.ndarray,
+             parallel_tol_rad: float) -> bool:
+    """Whether two axis lines are parallel (to ``parallel_tol_rad``) and nearly one line
+    (COAXIAL_TOL_M apart at the preferred point)."""
     direction = _same_sense(following.direction, current.direction)
     origin = _project(preferred, current)
-    return _angle(current.direction, direction) < COAXIAL_TOL_RAD and \
+    return _angle(current.direction, direction) < parallel_tol_rad and \
         float(np.linalg.norm(_project(origin, following) - origin)) < COAXIAL_TOL_M
 
 
