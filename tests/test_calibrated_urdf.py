@@ -342,26 +342,40 @@ def tool_values_for(chain, correction: pin.SE3) -> np.ndarray:
     return values
 
 
+def axial_values_for(chain, turn_rad: float, shift_m: float) -> np.ndarray:
+    """Nominal values with the last joint's theta and d (where the model has d) changed by
+    ``turn_rad`` and ``shift_m``: its frame turned about and moved along its axis."""
+    values = chain.table.nominal().copy()
+    n = chain.n_joints
+    values[chain.table.index(f"theta{n}")] += turn_rad
+    if f"d{n}" in chain.table.names:
+        values[chain.table.index(f"d{n}")] += shift_m
+    return values
+
+
 @pytest.mark.parametrize("name", list(SPECS))
-def test_a_tool_correction_along_the_last_axis_moves_the_users_tip_link(name):
-    """Rotation about and translation along the last joint's axis go into its origin: the
-    added tool frame is the tip link itself, and the user's own tip link is the measured frame.
-    """
+def test_a_correction_along_the_last_axis_leaves_the_users_links_where_they_are(name):
+    """A turn about and a shift along the last joint's axis, in the tool's parameters or in
+    the last joint's theta and d, which the data cannot tell apart: the calibrated tool frame
+    carries it, and every joint origin is the URDF's, so the last link's body and the frames
+    on it (a flange, tool0) stay where the URDF has them. (It had been folded into the last
+    joint's origin: a probe 111 mm out along an IRB 120's last axis and turned 0.3 rad
+    about it moved link 6, its flange and tool0 by as much.) The tool frame's FK equals the
+    calibrated model's, read by Pinocchio."""
     rob = robot(name)
     twist = pin.SE3(pin.exp3(np.array([0.0, 0.0, 0.013])), np.array([0.0, 0.0, 0.004]))
-    values = tool_values_for(rob.chain, twist)
-    written = calibrated_urdf(rob, rob.chain, values)
-    assert se3_distance(added_origin(written, written.tool_frame), pin.SE3.Identity()) < 1e-12
-    qs = configurations(rob.chain, 50, np.random.default_rng(4))
-    expected = [ParametricModel(rob.chain, values).fk(q) for q in qs]
-    tip = pinocchio_poses(written.text, rob.chain.joint_names, written.base_link,
-                          written.tip_link, qs)
-    assert max(worst_errors(expected, tip)) < 1e-9
-    # only the last joint's origin changed
-    after = joint_origins(document(written.text), rob.chain.joint_names)
-    before = joint_origins(document(rob.urdf_path), rob.chain.joint_names)
-    assert max(se3_distance(a, b) for a, b in zip(after[:-1], before[:-1])) < 1e-12
-    assert se3_distance(after[-1], before[-1]) > 1e-3
+    for values in (tool_values_for(rob.chain, twist), axial_values_for(rob.chain, 0.3, 0.111)):
+        written = calibrated_urdf(rob, rob.chain, values)
+        assert se3_distance(added_origin(written, written.tool_frame),
+                            pin.SE3.Identity()) > 1e-3
+        qs = configurations(rob.chain, 50, np.random.default_rng(4))
+        expected = [ParametricModel(rob.chain, values).fk(q) for q in qs]
+        tool = pinocchio_poses(written.text, rob.chain.joint_names, written.base_link,
+                               written.tool_frame, qs)
+        assert max(worst_errors(expected, tool)) < 1e-9
+        after = joint_origins(document(written.text), rob.chain.joint_names)
+        before = joint_origins(document(rob.urdf_path), rob.chain.joint_names)
+        assert max(se3_distance(a, b) for a, b in zip(after, before)) < 1e-12
 
 
 @pytest.mark.parametrize("name", ["irb6600", "ur5", "panda"])

@@ -225,8 +225,9 @@ def tooldata_of(module: str) -> tuple[pin.SE3, float, np.ndarray]:
 def test_rapid_tool_load_is_the_compensated_payload_in_tool0(fitted, irb6600):
     """The tooldata's load was 1 kg at tool0's origin while the targets compensated a 175 kg
     payload: it is now that payload, its centre of mass (given in the tip frame L) carried
-    into tool0 through the module's own tool frame; given values win; without a payload
-    the 1 kg default says so."""
+    into tool0 through the nominal L, where the gravity model puts it (through the
+    calibrated tool frame it had moved by the identified tool's offset: an IRB 120's probe,
+    111 mm); given values win; without a payload the 1 kg default says so."""
     result, _ = fitted
     compliance = JointCompliance(result.space.gravity,
                                  result.space.compliance_values(result.estimate))
@@ -236,11 +237,9 @@ def test_rapid_tool_load_is_the_compensated_payload_in_tool0(fitted, irb6600):
     module = rapid_module_of(irb6600, values, corrections, compliance=compliance)
     flange_T_tool, mass, cog = tooldata_of(module)
     assert mass == 175.0
-    np.testing.assert_allclose(cog, 1e3 * flange_T_tool.act(np.array([0.05, 0.0, 0.2])),
-                               atol=2e-3)
-    # by hand, nominally: L is tool0 turned +90 deg about z and 105.65 mm along its z, so
-    # (50, 0, 200) mm in L is (0, 50, 305.65) mm in tool0 (the calibration moves it by mm)
-    np.testing.assert_allclose(cog, [0.0, 50.0, 305.65], atol=5.0)
+    # by hand: the nominal L is tool0 turned +90 deg about z and 105.65 mm along its z, so
+    # (50, 0, 200) mm in L is (0, 50, 305.65) mm in tool0 (the written value has 3 decimals)
+    np.testing.assert_allclose(cog, [0.0, 50.0, 305.65], atol=2e-3)
     assert "tool load: mass 175 kg the payload's, centre of gravity the payload's" in module
     given = rapid_module_of(irb6600, values, corrections,
                             RapidSettings(tool_mass_kg=20.0, tool_cog_mm=(1.0, 2.0, 3.0)),
@@ -255,7 +254,17 @@ def test_rapid_tool_load_is_the_compensated_payload_in_tool0(fitted, irb6600):
     geometric = rapid_module_of(irb6600, values, corrections,
                                 payload=ComplianceSetup.from_mm(60.0, (0.0, 0.0, 100.0)))
     assert tooldata_of(geometric)[1] == 60.0
-    np.testing.assert_allclose(tooldata_of(geometric)[2], [0.0, 0.0, 205.65], atol=5.0)
+    np.testing.assert_allclose(tooldata_of(geometric)[2], [0.0, 0.0, 205.65], atol=2e-3)
+    # a tool identified 111 mm farther out along L's z (a probe): the tooldata's frame moves,
+    # the payload's centre of gravity stays where the gravity model has it
+    probe = values.copy()
+    probe[irb6600.chain.table.index("dL")] += 0.111
+    probed = rapid_module_of(irb6600, probe, corrections,
+                             payload=ComplianceSetup.from_mm(60.0, (0.0, 0.0, 100.0)))
+    probe_frame, _, probe_cog = tooldata_of(probed)
+    assert probe_frame.translation[2] == pytest.approx(flange_T_tool.translation[2] + 0.111,
+                                                       abs=1e-5)
+    np.testing.assert_allclose(probe_cog, [0.0, 0.0, 205.65], atol=2e-3)
     only_mass = rapid_module_of(irb6600, values, corrections, RapidSettings(tool_mass_kg=20.0))
     assert "mass 20 kg as given, centre of gravity tool0's origin" in only_mass
 

@@ -13,10 +13,12 @@ Two frames are added, never moving the robot's root:
 * ``calibkit_measurement`` below the chain's base link: the frame in which the data were
   measured (the identified base ``base_fixed * base_*`` relative to the nominal base; the
   base link itself when the data were in the robot frame, whose base_* then place joint 1);
-* ``calibkit_tool`` below the user's tip link: the identified tip frame. The part of the tool
-  correction that commutes with the last joint (rotation about and translation along its axis)
-  is folded into the last joint's origin, so this frame's origin is the identity whenever the
-  correction is of that kind (the user's tip link is then the measured frame).
+* ``calibkit_tool`` below the user's tip link: the identified tip frame, with the last
+  joint's calibrated turn about and shift along its own axis (its theta and d), which the
+  data cannot tell from the tool's: the last link's body, and frames on it such as a flange
+  or tool0, stay where the URDF has them (a probe 111 mm out along the last axis and turned
+  0.3 rad about it had moved link 6, its flange and tool0 by as much, when that part was
+  folded into the last joint's origin).
 
 and, for position data, ``calibkit_marker<k>`` below the tool frame at each marker offset.
 A name already in the URDF gets a suffix (``_2``, ``_3``, ...).
@@ -100,16 +102,19 @@ def calibrated_urdf(robot: Robot, chain: KinematicChain, values: np.ndarray,
         measurement_T_base, segment0 = pin.SE3.Identity(), chain.segment_transform(0, values)
     segments = [segment0] + [chain.segment_transform(k, values)
                              for k in range(1, chain.n_joints + 1)]
-    nominal_tool = robot.chain.segment_transform(chain.n_joints, robot.chain.table.nominal())
-    twist, remainder = split_twist(segments[-1] * nominal_tool.inverse())
-    last_attachment = twist * attachments[-1]
-    joint_frames = [pin.SE3.Identity(), *attachments[:-1], last_attachment]
+    # the last joint's turn about and shift along its own axis (its theta and d changed):
+    # the data cannot tell it from the tool's, so it goes with the tool, and the last link's
+    # body (a flange, tool0) stays where the URDF has it
+    axial = _last_joint_axial_change(chain, values, robot.chain.table.nominal())
+    segments[-2] = segments[-2] * axial.inverse()
+    joint_frames = [pin.SE3.Identity(), *attachments]
     for k, joint in enumerate(layout.chain_joints):
         origin = layout.fixed_before[k].inverse() * joint_frames[k].inverse() * \
             segments[k] * joint_frames[k + 1]
         document.set_origin(joint, origin)
-    # tool frame in the tip link: (X_N G)^-1 D' S0, with the nominal X_N G = S0
-    tip_T_tool = (attachments[-1] * layout.fixed_after).inverse() * remainder * nominal_tool
+    # tool frame in the tip link: (X_N G)^-1 Delta S_tool, Delta the axial change above
+    # (with the nominal X_N G = S_tool: the identity when nothing changed)
+    tip_T_tool = (attachments[-1] * layout.fixed_after).inverse() * axial * segments[-1]
 
     normalised = sum(document.normalise_axis(joint) for joint in layout.chain_joints)
     relative_meshes = document.absolute_mesh_paths()
@@ -127,6 +132,24 @@ def calibrated_urdf(robot: Robot, chain: KinematicChain, values: np.ndarray,
         document.add_fixed_frame(tool, f"{MARKER_FRAME}{k}", pin.SE3(np.eye(3), offset))[0]
         for k, offset in zip(marker_ids, offsets))
     return CalibratedUrdf(document.to_string(), base_link, tip_link, measurement, tool, markers)
+
+
+def _last_joint_axial_change(chain: KinematicChain, values: np.ndarray,
+                             nominal: np.ndarray) -> pin.SE3:
+    """Rz(dtheta) Tz(dd): how the calibrated ``values`` turn the last joint's frame about
+    and move it along the joint's axis, beyond the nominal (its theta and d changed); it
+    commutes with the joint's motion (for a revolute as for a prismatic joint), so it may
+    sit on either side of it."""
+    n = chain.n_joints
+    kept = np.array(values, dtype=float)
+    for name in (f"theta{n}", f"d{n}"):
+        if name in chain.table.names:
+            kept[chain.table.index(name)] = nominal[chain.table.index(name)]
+    change = chain.segment_transform(n - 1, kept).actInv(chain.segment_transform(n - 1, values))
+    twist, remainder = split_twist(change)
+    if not np.allclose(remainder.homogeneous, np.eye(4), atol=1e-12):
+        raise ValueError("the last joint's theta and d moved its frame off its axis")
+    return twist
 
 
 def check_urdf_writable(robot: Robot) -> None:
