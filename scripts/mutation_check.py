@@ -1563,6 +1563,9 @@ MUTANTS = [
            "calibkit/export/calibrated_urdf.py",
            "    segments[-2] = segments[-2] * axial.inverse()",
            "    axial = pin.SE3.Identity()", (T + "test_calibrated_urdf.py",)),
+    Mutant("a prismatic joint in metres read as mm passes", "calibkit/model/joint_range.py",
+           "np.all(np.abs(values) < UNIT_SLIP_SHARE * extent)", "np.all(np.abs(values) < 0)",
+           (T + "test_tiago_mocap.py",)),
     # the registration's share of the predicted standard error (test_registration_std.py)
     Mutant("registration covariance without the noise", "calibkit/registration.py",
            "return noise_m ** 2 * np.linalg.pinv(information)",

@@ -229,3 +229,24 @@ def test_the_torsos_identified_range_is_recorded_in_mm(tmp_path):
     joint_range = read_record(folder / "parameters.csv").joint_range
     np.testing.assert_allclose([joint_range.lower[0], joint_range.upper[0]],
                                [min(torso), max(torso)], rtol=1e-12)
+
+
+def test_fk_of_a_file_in_metres_read_as_mm_is_refused(tmp_path, capsys):
+    """fk of the postures file (metres) without --length-unit m read the torso's 0.296 m as
+    0.296 mm, inside its limits (from 0) and, with its margin, inside the identified
+    range 14.9...350 mm: z came out 296 mm off, without a word. A prismatic joint a
+    thousandth of its identified range in every row is an input error naming the option;
+    with --length-unit m the same file goes through."""
+    out = tmp_path / "cal"
+    assert main(["identify", *COMMON, "--measurements", TRAIN, "--markers", "1", "--model",
+                 "offsets", "--out", str(out)]) == 0
+    capsys.readouterr()
+    poses = tmp_path / "poses.csv"
+    fk = ["fk", "--robot", URDF, "--base", "base_link", "--tip", "wrist_ft_tool_link",
+          "--parameters", str(out / "parameters.csv"), "--joints", VALIDATE]
+    assert main([*fk, "--out", str(poses)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"error: {VALIDATE}: torso_lift_joint (prismatic) is ") and \
+        "a thousandth of the" in err and "(check --length-unit)?" in err \
+        and err.count("\n") == 1 and not poses.exists()
+    assert main([*fk, "--length-unit", "m", "--out", str(poses)]) == 0 and poses.exists()

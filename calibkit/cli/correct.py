@@ -29,6 +29,7 @@ from calibkit.io.csv_table import format_csv, format_number
 from calibkit.io.parameters_csv import read_parameters
 from calibkit.io.parameters_record import read_record
 from calibkit.io.target_configuration import CONFDATA_COLUMNS
+from calibkit.model.joint_range import check_prismatic_units
 from calibkit.robots.registry import Controller, load_robot
 from calibkit.units import m_to_mm
 from calibkit.workflows.correct import Correction, JumpLimit
@@ -99,6 +100,9 @@ def correct_command(robot_spec, base, tip, parameters_path, targets_path, seed_p
     seeds = read_seed_joints(seed_path, robot.chain, len(targets.poses), length_unit,
                              not ignore_joint_limits)
     record = read_record(parameters_path, robot.chain.joint_names)
+    if seeds is not None:
+        check_prismatic_units(record.joint_range, seeds, robot.chain.joint_names,
+                              robot.chain.joint_types, seed_path, length_unit)
     covariance = recorded_covariance(record, robot)
     compliance, setup = joint_compliance_of(robot, parameters_path, payload_text, gravity_text,
                                             record)

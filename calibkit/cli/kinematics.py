@@ -44,7 +44,7 @@ from calibkit.kinematics.closed_form import TARGET_UNITS
 from calibkit.kinematics.compliant import calibrated_model
 from calibkit.kinematics.inverse import inverse_kinematics
 from calibkit.kinematics.reach import check_target_units
-from calibkit.model.joint_range import warn_of_extrapolation
+from calibkit.model.joint_range import check_prismatic_units, warn_of_extrapolation
 from calibkit.units import m_to_mm
 
 # fk's output keeps an input column named as a pose column under this prefix
@@ -72,6 +72,8 @@ def fk_command(robot_spec, base, tip, parameters_path, length_unit, ignore_joint
     table = CsvTable.read(joints_path)
     q = read_joints(table, robot.chain, length_unit, not ignore_joint_limits)
     record = read_record(parameters_path, robot.chain.joint_names)
+    check_prismatic_units(record.joint_range, q, robot.chain.joint_names,
+                          robot.chain.joint_types, joints_path, length_unit)
     covariance = recorded_covariance(record, robot)
     compliance = joint_compliance_of(robot, parameters_path, payload_text, gravity_text,
                                      record)[0]

@@ -9,7 +9,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from calibkit.errors import CalibkitWarning, InvalidOption
+from calibkit.errors import CalibkitWarning, InputError, InvalidOption
 from calibkit.model.joints import JointType
 
 _SHOWN_LINES = 10  # file lines a warning names, then "..."
@@ -89,6 +89,40 @@ class JointRange:
         the configuration ``q``, joined by '; '."""
         return "; ".join(self.describe(j, float(q[j]), joint_types[j], joint_names[j],
                                        length_unit) for j in joints)
+
+
+# a prismatic joint whose values all lie below this share of its identified range's extent,
+# and inside that range once multiplied by 1000, was read in the wrong length unit
+UNIT_SLIP_SHARE = 0.01
+
+
+def check_prismatic_units(joint_range: JointRange | None, joints: np.ndarray,
+                          joint_names: tuple[str, ...], joint_types: tuple[JointType, ...],
+                          source: str | None, length_unit: str = "mm") -> None:
+    """An InputError naming ``length_unit`` where a prismatic joint's values (rows of
+    ``joints``, SI) are a thousandth of what the calibration was identified over: all
+    within UNIT_SLIP_SHARE of its range's extent, and inside the range times 1000 (a file in
+    metres read as mm: a TIAGo's torso at 0.296 mm, which its range's margin and its
+    limits, from 0, let pass). Nothing without a recorded range."""
+    if joint_range is None or not len(joints):
+        return
+    joints = np.asarray(joints, dtype=float)
+    for j, joint_type in enumerate(joint_types):
+        if joint_type is not JointType.PRISMATIC:
+            continue
+        low, high = float(joint_range.lower[j]), float(joint_range.upper[j])
+        extent = max(abs(low), abs(high))
+        values = joints[:, j]
+        widen = max(RANGE_MARGIN_SHARE * (high - low), RANGE_MARGIN_FLOOR)
+        if high - low > 10 * RANGE_MARGIN_FLOOR and \
+                np.all(np.abs(values) < UNIT_SLIP_SHARE * extent) and \
+                np.all((1000 * values >= low - widen) & (1000 * values <= high + widen)):
+            scale, unit = joint_unit(joint_type, length_unit)
+            raise InputError(
+                f"{joint_names[j]} (prismatic) is {values.min() * scale:.4g}..."
+                f"{values.max() * scale:.4g} {unit} in every row, a thousandth of the "
+                f"{low * scale:.4g}...{high * scale:.4g} {unit} the calibration was identified "
+                "over: is the file in another length unit (check --length-unit)?", file=source)
 
 
 def joint_unit(joint_type: JointType, length_unit: str = "mm") -> tuple[float, str]:
