@@ -106,7 +106,9 @@ class RobotGeometry:
                              "checks need the collision meshes") from None
         if geometry.ngeoms == 0:
             raise InputError(f"{robot.urdf_path}: no <collision> geometry; self-collision and "
-                             "line-of-sight checks need it")
+                             "line-of-sight checks need it (give a URDF with collision "
+                             "elements as --robot, or leave out --self-collision and "
+                             "--beam-radius: --floor needs none)")
         chain = robot.chain
         self.chain, self.model, self.geometry = chain, model, geometry
         self.data, self.geometry_data = model.createData(), pin.GeometryData(geometry)
