@@ -55,6 +55,9 @@ class MeasurementKind(Enum):
 
 _ARRAY_FIELDS = ("joints", "positions", "rotations", "sigma_position", "sigma_rotation")
 
+# a marker farther than this from the tip frame is on no tool (millimetres given as metres)
+MAX_MARKER_OFFSET_M = 10.0
+
 
 def _read_only_copy(values: object) -> np.ndarray:
     array = np.array(values, dtype=float)  # a copy, whatever was given

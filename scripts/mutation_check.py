@@ -1566,6 +1566,9 @@ MUTANTS = [
     Mutant("a prismatic joint in metres read as mm passes", "calibkit/model/joint_range.py",
            "np.all(np.abs(values) < UNIT_SLIP_SHARE * extent)", "np.all(np.abs(values) < 0)",
            (T + "test_tiago_mocap.py",)),
+    Mutant("a robust loss gets the least-squares budget", "calibkit/identification/solvers.py",
+           "ROBUST_ITERATIONS = 200", "ROBUST_ITERATIONS = 50",
+           (T + "test_identification_statistics.py",)),
     # the registration's share of the predicted standard error (test_registration_std.py)
     Mutant("registration covariance without the noise", "calibkit/registration.py",
            "return noise_m ** 2 * np.linalg.pinv(information)",

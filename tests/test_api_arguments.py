@@ -688,6 +688,9 @@ def test_unit_slips_in_the_set_up_are_refused(irb6600, tmp_path, capsys):
                                                r"the tip \(marker 2 is 100 m away"):
         ck.simulate_measurements(irb6600, np.zeros((3, 6)), kind=ck.MeasurementKind.POSITION,
                                  markers_m=[[0, 0, 0.1], [0, 0, 100]])
+    with pytest.raises(ck.InvalidOption, match=r"`markers_mm` must be points within 10000 mm "
+                                               r"of the tip \(marker 1 is 1e\+06 mm away"):
+        ck.SimulationSettings(measure="position", markers_mm=((0, 0, 1e6),))
     out = tmp_path / "c.csv"
     assert main(["candidates", "--count", "3", "--sensor", "3.5,0,1.5", "--out",
                  str(out)]) == 2

@@ -38,7 +38,7 @@ def test_no_convergence_is_its_own_error_naming_the_api_options(irb6600, data):
     (lambda: SolverSettings(solver="newton"), "solver"),
     (lambda: SolverSettings(loss="cauchy"), "loss"),
     (lambda: SolverSettings(solver="gauss-newton", loss="huber"), "loss"),
-    (lambda: SolverSettings(max_iterations=0), "max_iterations"),
+    (lambda: SolverSettings(max_iterations=-1), "max_iterations"),
     (lambda: SolverSettings(ftol=-1.0), "ftol"),
     (lambda: IdentifyOptions(variance_factor="posterior"), "variance_factor"),
 ])

@@ -3,7 +3,9 @@ covariance, the default sigmas' units, the studentized residuals, the timing pha
 
 from __future__ import annotations
 
+import json
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -293,3 +295,31 @@ def test_a_robust_fit_starts_from_least_squares(irb6600, space, loss):
         solvers.evaluate(problem, robust.start, free, False), reduced=False)
     assert direct.converged and direct.iterations > robust.iterations
     np.testing.assert_allclose(robust.estimate[free], direct.values[free], rtol=0, atol=1e-9)
+
+
+def test_the_default_budget_is_larger_for_a_robust_loss(tmp_path, capsys):
+    """A robust loss starts at least squares and then re-weights the blunders: a reviewer's
+    10 poses of the shipped IRB 6600 example with 2 of them 3 mm off took 53-59 huber
+    iterations, past the least-squares default of 50 (exit 3, advising units and frame).
+    Its default budget is 200; an explicit budget is kept as given."""
+    from calibkit.cli import main  # noqa: PLC0415
+
+    assert SolverSettings().max_iterations == solvers.DEFAULT_ITERATIONS == 50
+    assert SolverSettings(loss="huber").max_iterations == solvers.ROBUST_ITERATIONS
+    assert SolverSettings(loss="soft_l1", max_iterations=7).max_iterations == 7
+    root = Path(__file__).resolve().parents[1] / "examples" / "irb6600"
+    frame = tmp_path / "frame.json"
+    assert main(["register", "--guides", str(root / "guides.csv"), "--out", str(frame)]) == 0
+    lines = (root / "measurements.csv").read_text().splitlines()[:11]
+    header = lines[0].split(",")
+    rows = [line.split(",") for line in lines[1:]]
+    for k in (1, 2):  # 3 mm blunders in y
+        rows[k][header.index("y")] = repr(float(rows[k][header.index("y")]) + 3.0)
+    measured = tmp_path / "m10.csv"
+    measured.write_text("\n".join([lines[0], *(",".join(r) for r in rows)]) + "\n")
+    out = tmp_path / "fit"
+    assert main(["identify", "--measurements", str(measured), "--registration", str(frame),
+                 "--loss", "huber", "--no-report", "--out", str(out)]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["converged"] and summary["iterations"] > solvers.DEFAULT_ITERATIONS
+    capsys.readouterr()

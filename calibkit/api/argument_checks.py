@@ -18,7 +18,7 @@ from calibkit.io.columns import outside_limits
 from calibkit.io.files import check_input_file
 from calibkit.io.parameters_csv import read_parameters
 from calibkit.io.parameters_record import CalibrationRecord, read_record
-from calibkit.measurements import MeasurementKind, MeasurementSet
+from calibkit.measurements import MAX_MARKER_OFFSET_M, MeasurementKind, MeasurementSet
 from calibkit.model.joint_range import JointRange
 from calibkit.model.parameters import LINK_DEVIATION_TEXT
 from calibkit.robots.registry import Robot
@@ -83,10 +83,6 @@ def measurement_kind(kind: object) -> MeasurementKind:
     if isinstance(kind, str) and kind in values:
         return MeasurementKind(kind)
     raise InvalidOption("kind", kind, values)
-
-
-# a marker farther than this from the tip frame is on no tool (millimetres given as metres)
-MAX_MARKER_OFFSET_M = 10.0
 
 
 def marker_offsets(markers_m: object) -> tuple[tuple[float, float, float], ...]:

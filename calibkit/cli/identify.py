@@ -80,7 +80,8 @@ def identification_options(function):
         click.option("--model", type=click.Choice(MODELS), default="thesis", show_default=True),
         click.option("--solver", type=click.Choice(SOLVERS), default="lm", show_default=True),
         click.option("--max-iter", "max_iter", type=integer_range(1, MAX_ITERATIONS),
-                     default=50, show_default=True),
+                     default=None, help="Iteration budget (default: 50; 200 with a robust "
+                     "--loss)."),
         click.option("--ftol", type=POSITIVE, default=1e-10, show_default=True),
         click.option("--xtol", type=POSITIVE, default=1e-10, show_default=True),
         click.option("--loss", type=click.Choice(LOSSES), default="linear", show_default=True),
@@ -141,7 +142,7 @@ def build_options(space, model, solver, max_iter, ftol, xtol, loss, f_scale, fix
     return IdentifyOptions(
         compliance=ComplianceOptions() if compliance is None else compliance,
         model=model,
-        solver=SolverSettings(solver=solver, max_iterations=max_iter, ftol=ftol, xtol=xtol,
+        solver=SolverSettings(solver=solver, max_iterations=max_iter or 0, ftol=ftol, xtol=xtol,
                               loss=loss, f_scale=f_scale),
         fixed=tuple(fix), start=parse_settings(space, assignments),
         variance_factor=variance_factor, outlier_threshold=outlier_threshold)

@@ -49,16 +49,22 @@ LOSSES = tuple(m.value for m in Loss)
 
 # MINPACK counts LM's evaluations, (parameters + 1) per iteration, in a C int
 MAX_ITERATIONS = 100_000
+# the default iteration budgets: least squares, and a robust loss
+DEFAULT_ITERATIONS = 50
+ROBUST_ITERATIONS = 200
 MACHINE_EPSILON = float(np.finfo(float).eps)
 
 
 @dataclass(frozen=True)
 class SolverSettings:
     """``ftol``: stop when the sum of squares changes by less than ftol times itself;
-    ``xtol``: when the step is below xtol * (xtol + |x|) (x in mm/mrad); Appendix A.1.4."""
+    ``xtol``: when the step is below xtol * (xtol + |x|) (x in mm/mrad); Appendix A.1.4.
+    ``max_iterations`` 0 (the default): DEFAULT_ITERATIONS, ROBUST_ITERATIONS for a robust
+    loss (its least-squares start and re-weighting: 53-63 iterations on data with 20-30 %
+    blunders)."""
 
     solver: Solver = Solver.LM
-    max_iterations: int = 50
+    max_iterations: int = 0
     ftol: float = 1e-10
     xtol: float = 1e-10
     loss: Loss = Loss.LINEAR
@@ -71,9 +77,12 @@ class SolverSettings:
             raise InvalidOption("loss", self.loss, "linear with `solver` gauss-newton (plain "
                                 "least squares); huber and soft_l1 need `solver` lm")
         iterations = integer("max_iterations", self.max_iterations)
+        if iterations == 0:
+            iterations = DEFAULT_ITERATIONS if self.loss == "linear" else ROBUST_ITERATIONS
         if not 1 <= iterations <= MAX_ITERATIONS:
             raise InvalidOption("max_iterations", self.max_iterations,
-                                f"from 1 to {MAX_ITERATIONS} (3 to 10 usually suffice)")
+                                f"from 1 to {MAX_ITERATIONS}, or 0 for the default (3 to 10 "
+                                "usually suffice)")
         object.__setattr__(self, "max_iterations", iterations)
         # the tolerances above machine epsilon (scipy's LM refuses smaller ones, and a
         # relative change below it cannot be seen)

@@ -60,6 +60,7 @@ from calibkit.identification.models import MODELS, Model
 from calibkit.identification.problem import CalibrationProblem, ParameterSpace
 from calibkit.identification.solvers import MAX_ITERATIONS, Solver, SolverSettings
 from calibkit.measurements import (
+    MAX_MARKER_OFFSET_M,
     SIGMA_POSITION_RANGE_MM,
     SIGMA_ROTATION_RANGE_MRAD,
     MeasurementKind,
@@ -261,7 +262,15 @@ class SimulationSettings:
         set_field("self_collision", flag("self_collision", self.self_collision))
         set_field("beam_radius_mm", optional_number("beam_radius_mm", self.beam_radius_mm, 0.0,
                                                     low_open=True, unit="mm"))
-        set_field("markers_mm", points("markers_mm", self.markers_mm, unit="mm"))
+        markers = points("markers_mm", self.markers_mm, unit="mm")
+        far = [k for k, p in enumerate(markers, 1)
+               if np.linalg.norm(p) > MM_PER_M * MAX_MARKER_OFFSET_M]
+        if far:
+            raise InvalidOption("markers_mm", self.markers_mm, f"points within "
+                                f"{MM_PER_M * MAX_MARKER_OFFSET_M:g} mm of the tip (marker "
+                                f"{far[0]} is {np.linalg.norm(markers[far[0] - 1]):.4g} mm "
+                                "away: metres given as millimetres, or a typo?)")
+        set_field("markers_mm", markers)
 
     @property
     def kind(self) -> MeasurementKind:
