@@ -583,9 +583,8 @@ def test_the_misfit_warning_asks_for_what_the_run_lacks():
 def test_a_script_without_a_main_guard_is_told_so_by_its_workers(tmp_path):
     """simulate(jobs=2) at a script's top level: each worker imports the script again (as
     multiprocessing does) and ran the simulation there too, which Python refused with a
-    RuntimeError about "the bootstrapping phase". The worker's call is refused with a
-    calibkit message naming the guard; the script's own run finishes with the numbers of
-    jobs=1."""
+    RuntimeError about "the bootstrapping phase". The worker stops with one line naming the
+    guard (no traceback); the script's own run finishes with the numbers of jobs=1."""
     import subprocess  # noqa: PLC0415
     import sys  # noqa: PLC0415
 
@@ -599,7 +598,7 @@ def test_a_script_without_a_main_guard_is_told_so_by_its_workers(tmp_path):
                           timeout=300, cwd=tmp_path)
     assert done.returncode == 0, done.stderr
     assert done.stdout.strip().splitlines()[-1] == "True"
-    assert "calibkit.errors.InvalidOption: `jobs` must be 1 in a worker process: this call " \
-        "ran again in a worker of `jobs`, which imports the calling script; put the " \
-        "script's work under `if __name__ == \"__main__\":`" in done.stderr
-    assert "bootstrapping phase" not in done.stderr
+    from calibkit.api.simulation import JOBS_IN_A_WORKER  # noqa: PLC0415
+
+    assert f"error: {JOBS_IN_A_WORKER}\n" in done.stderr
+    assert "bootstrapping phase" not in done.stderr and "Traceback" not in done.stderr

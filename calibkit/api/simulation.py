@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import multiprocessing
+import sys
 from collections.abc import Callable
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -13,7 +14,7 @@ import numpy as np
 
 from calibkit.api.argument_checks import optional_instance, progress_argument
 from calibkit.arguments import flag, instance
-from calibkit.errors import InputError, InvalidOption
+from calibkit.errors import InputError
 from calibkit.identification.problem import CalibrationProblem
 from calibkit.io.atomic import write_folder
 from calibkit.io.json_files import json_text
@@ -96,6 +97,13 @@ class Simulation:
         return json.loads(files["summary.json"])
 
 
+# what a worker that re-ran an unguarded script says (the run itself goes on without it)
+JOBS_IN_A_WORKER = (
+    "simulate(jobs=N) ran again in a worker process, which imports the calling script (as "
+    "Python's multiprocessing does): put the script's work under `if __name__ == "
+    "\"__main__\":`; this worker stops, the run goes on with the others")
+
+
 def simulate(settings: SimulationSettings | None = None, *, robot: Robot | None = None,
              true_values: np.ndarray | None = None, jobs: int = 1,
              progress: Callable[[int], None] | None = None) -> Simulation:
@@ -110,7 +118,7 @@ def simulate(settings: SimulationSettings | None = None, *, robot: Robot | None 
     With ``jobs`` other than 1 the worker processes import the calling script again, as
     Python's multiprocessing does: a script calls this under
     ``if __name__ == "__main__":`` (a call at its top level would run again in each worker,
-    and is refused there with a message saying so)."""
+    which stops there with one line saying so)."""
     settings = SimulationSettings() if settings is None else settings
     instance("settings", settings, SimulationSettings)
     optional_instance("robot", robot, Robot, "None (the settings' robot) or a Robot")
@@ -125,10 +133,10 @@ def simulate(settings: SimulationSettings | None = None, *, robot: Robot | None 
                                           False):
         # a worker re-running the script that started it (multiprocessing imports it in
         # each worker while it starts, the flag its own check reads): the script calls
-        # this outside its main guard
-        raise InvalidOption("jobs", jobs, "1 in a worker process: this call ran again in a "
-                            "worker of `jobs`, which imports the calling script; put the "
-                            "script's work under `if __name__ == \"__main__\":`")
+        # this outside its main guard. The worker ends with one line (an exception here
+        # would print its traceback, from the worker's start); the run goes on without it
+        sys.stderr.write(f"error: {JOBS_IN_A_WORKER}\n")
+        raise SystemExit(1)
     if resolve_jobs(jobs) > 1 and settings.random_sets > 0:
         # the workers' server imports what the sets and the figures need, from now on; not
         # the plots (matplotlib), which would make the worker join the sets 0.25 s later
