@@ -1569,6 +1569,13 @@ MUTANTS = [
     Mutant("a robust loss gets the least-squares budget", "calibkit/identification/solvers.py",
            "ROBUST_ITERATIONS = 200", "ROBUST_ITERATIONS = 50",
            (T + "test_identification_statistics.py",)),
+    Mutant("any JSON read as a registration without a covariance",
+           "calibkit/io/registration_json.py",
+           '    if not isinstance(document, dict) or "robot_T_tracker" not in document:',
+           '    if not isinstance(document, dict):', (T + "test_registration_std.py",)),
+    Mutant("a registration covariance of any size", "calibkit/io/registration_json.py",
+           "    if largest > MAX_REGISTRATION_STD:", "    if False:",
+           (T + "test_registration_std.py",)),
     # the registration's share of the predicted standard error (test_registration_std.py)
     Mutant("registration covariance without the noise", "calibkit/registration.py",
            "return noise_m ** 2 * np.linalg.pinv(information)",

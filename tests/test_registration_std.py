@@ -261,3 +261,32 @@ def test_a_stated_point_noise_holds_where_the_residuals_are_smaller(tmp_path, ca
         matrix = np.array(document["robot_T_tracker_covariance"]["matrix"])
         assert matrix[0, 0] == pytest.approx(
             1e6 * fit_covariance(NOMINAL, expected / 1000)[0, 0], rel=1e-9)
+
+
+def test_a_registration_covariance_says_what_is_wrong_with_it(tmp_path):
+    """A file that is not a registration JSON (a parameters.json, {}) was read as one without
+    a covariance (None, the registration's share silently left out); a malformed block said
+    one generic line whatever was wrong, and a variance of 1e300 mm^2 was taken (fk wrote
+    predicted standard errors of 1e150 mm)."""
+    from calibkit.io.registration_json import write_registration  # noqa: PLC0415
+
+    measured = {k: FRAME.actInv(p) for k, p in GUIDES_M.items()}
+    frame = tmp_path / "frame.json"
+    write_registration(frame, register(measured, GUIDES_M, sigma_m=1e-5))
+    assert ck.read_registration_covariance(frame).shape == (6, 6)
+    other = tmp_path / "other.json"
+    other.write_text("{}")
+    with pytest.raises(ck.InputError, match="other.json: not a calibkit registration file"):
+        ck.read_registration_covariance(other)
+    document = json.loads(frame.read_text())
+    matrix = np.array(document["robot_T_tracker_covariance"]["matrix"])
+    for edit, fault in ((lambda m: m.__setitem__((0, 1), m[0, 1] + 1.0), "not symmetric"),
+                        (lambda m: m.__setitem__((2, 2), -1.0), "a negative eigenvalue"),
+                        (lambda m: m.__setitem__((1, 1), 1e300), r"a standard error of 1e\+150")):
+        edited = matrix.copy()
+        edit(edited)
+        document["robot_T_tracker_covariance"]["matrix"] = edited.tolist()
+        broken = tmp_path / "broken.json"
+        broken.write_text(json.dumps(document))
+        with pytest.raises(ck.InputError, match=fault):
+            ck.read_registration_covariance(broken)

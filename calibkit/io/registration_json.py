@@ -116,12 +116,26 @@ def covariance_of_block(block: object, key: str, source: str) -> np.ndarray:
         matrix = _numbers(block["matrix"], (6, 6))
     except (KeyError, TypeError, ValueError, OverflowError):
         raise InputError(expected, file=source) from None
+    if not np.all(np.isfinite(matrix)):
+        raise InputError(f"{expected}: it has NaN or infinite entries", file=source)
     scale = max(float(np.max(np.abs(matrix))), np.finfo(float).tiny)
     unit = matrix / scale
-    if not (np.all(np.isfinite(matrix)) and np.allclose(unit, unit.T, atol=1e-9)
-            and np.min(np.linalg.eigvalsh((unit + unit.T) / 2)) >= -1e-9):
-        raise InputError(expected, file=source)
+    if not np.allclose(unit, unit.T, atol=1e-9):
+        raise InputError(f"{expected}: it is not symmetric", file=source)
+    if np.min(np.linalg.eigvalsh((unit + unit.T) / 2)) < -1e-9:
+        raise InputError(f"{expected}: it has a negative eigenvalue (no covariance)",
+                         file=source)
+    largest = float(np.sqrt(np.max(np.diag(matrix))))
+    if largest > MAX_REGISTRATION_STD:
+        raise InputError(f"{key} states a standard error of {largest:.3g} (mm or mrad), more "
+                         f"than {MAX_REGISTRATION_STD:g}: no registration is that loose (an "
+                         "edited file, or variances in other units?)", file=source)
     return (matrix + matrix.T) / 2 / np.outer(_SCALE, _SCALE)
+
+
+# the largest standard error (mm, mrad) a registration's covariance may state: a frame a
+# metre or a radian uncertain registers nothing
+MAX_REGISTRATION_STD = 1000.0
 
 
 def read_registration_covariance(path: str | Path) -> np.ndarray | None:
@@ -129,7 +143,10 @@ def read_registration_covariance(path: str | Path) -> np.ndarray | None:
     delta) from a registration JSON's ``robot_T_tracker_covariance``; None for a file
     without it (written before calibkit 0.2.15, or by hand)."""
     document = read_json(path)
-    block = document.get(COVARIANCE_KEY) if isinstance(document, dict) else None
+    if not isinstance(document, dict) or "robot_T_tracker" not in document:
+        raise InputError("not a calibkit registration file (no robot_T_tracker): the "
+                         "registration JSON that `register` writes", file=str(path))
+    block = document.get(COVARIANCE_KEY)
     return None if block is None else covariance_of_block(block, COVARIANCE_KEY, str(path))
 
 
