@@ -1576,6 +1576,9 @@ MUTANTS = [
     Mutant("a registration covariance of any size", "calibkit/io/registration_json.py",
            "    if largest > MAX_REGISTRATION_STD:", "    if False:",
            (T + "test_registration_std.py",)),
+    Mutant("a registered fit pulled by orientations of another convention not named",
+           "calibkit/workflows/calibrate.py", "        raise moved if hint is None else",
+           "        raise moved if True else", (T + "test_calibrate.py",)),
     # the registration's share of the predicted standard error (test_registration_std.py)
     Mutant("registration covariance without the noise", "calibkit/registration.py",
            "return noise_m ** 2 * np.linalg.pinv(information)",

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -253,6 +254,38 @@ def test_orientations_of_another_euler_convention_are_named(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "times the position RMS the stated sigmas predict" in err
     assert "positions alone" not in err
+
+
+def test_a_registered_file_of_another_euler_convention_is_named(tmp_path, capsys):
+    """The shipped IRB 6600 example (registered by its guides) with gx, gy, gz rewritten as
+    X-Y-Z angles: the fit pulls the known base 56 mm away, refused as data in another frame
+    (exit 2), which the orientation hint did not reach. The error now starts with it."""
+    from scipy.spatial.transform import Rotation  # noqa: PLC0415
+
+    root = Path(__file__).resolve().parents[1] / "examples" / "irb6600"
+    frame = tmp_path / "frame.json"
+    assert main(["register", "--guides", str(root / "guides.csv"), "--out", str(frame)]) == 0
+    lines = (root / "measurements.csv").read_text().splitlines()[:41]
+    header = lines[0].split(",")
+    g = [header.index(c) for c in ("gx", "gy", "gz")]
+    rows = []
+    for line in lines[1:]:
+        cells = line.split(",")
+        gx, gy, gz = (float(cells[k]) for k in g)
+        matrix = Rotation.from_euler("ZYX", [gz, gy, gx]).as_matrix()
+        for k, angle in zip(g, Rotation.from_matrix(matrix).as_euler("XYZ")):
+            cells[k] = repr(float(angle))
+        rows.append(",".join(cells))
+    wrong = tmp_path / "xyz.csv"
+    wrong.write_text("\n".join([lines[0], *rows]) + "\n")
+    capsys.readouterr()
+    assert main(["identify", "--measurements", str(wrong), "--registration", str(frame),
+                 "--no-report", "--out", str(tmp_path / "w")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"error: {wrong}: the positions alone fit to ") and \
+        "check that gx, gy, gz are Z-Y-X Euler angles" in err and \
+        "the fit moves joint 1's frame" in err and err.count("\n") == 1
+    assert not (tmp_path / "w").exists()
 
 
 def test_a_blunder_among_the_held_out_poses_is_named():

@@ -122,7 +122,9 @@ def calibrate(robot: Robot, measured: MeasurementSet, selection: SelectionSettin
         # frame or units, not too few iterations
         wandered = implausible_fit(robot.name, result.space, result.estimate, stopped=True)
         if wandered is not None:
-            raise wandered
+            hint = orientation_columns_hint(robot, measured, robot_T_measurement, rows,
+                                            options, result)
+            raise wandered if hint is None else NumericalError(f"{hint}; {wandered}")
         joints = result.barely_moving_joints
         if joints:  # what such a joint alone excites drifts: no budget makes the fit settle
             phrase, named = barely_moving_phrase(joints, "the data")
@@ -134,12 +136,14 @@ def calibrate(robot: Robot, measured: MeasurementSet, selection: SelectionSettin
         raise NoConvergence(
             f"no convergence after {result.iterations} iterations ({result.message}); "
             f"{advice}", iterations=result.iterations, solver_message=result.message)
+    hint = orientation_columns_hint(robot, measured, robot_T_measurement, rows, options,
+                                    result)
     moved = known_base_moved(prepared, result.space.chain_values(result.estimate),
                              () if result.model_error is None else result.model_error.hints)
     if moved is not None:
-        raise moved
-    hint = orientation_columns_hint(robot, measured, robot_T_measurement, rows, options,
-                                    result)
+        # orientations of another convention pull the base too: say so first
+        raise moved if hint is None else InputError(
+            f"{hint}; {str(moved).removeprefix(f'{moved.file}: ')}", file=moved.file)
     if hint is not None and result.model_error is not None:
         result = replace(result, model_error=replace(
             result.model_error, hints=(*result.model_error.hints, hint)))
