@@ -145,7 +145,7 @@ def read_registration_covariance(path: str | Path) -> np.ndarray | None:
     document = read_json(path)
     if not isinstance(document, dict) or "robot_T_tracker" not in document:
         raise InputError("not a calibkit registration file (no robot_T_tracker): the "
-                         "registration JSON that `register` writes", file=str(path))
+                         "registration JSON that calibkit register writes", file=str(path))
     block = document.get(COVARIANCE_KEY)
     return None if block is None else covariance_of_block(block, COVARIANCE_KEY, str(path))
 
