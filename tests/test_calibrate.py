@@ -203,20 +203,11 @@ def test_rows_pasted_twice_are_named_and_repeated_measurements_are_not(tmp_path,
     assert "exactly" not in capsys.readouterr().err
 
 
-def test_orientations_of_another_euler_convention_are_named(tmp_path, capsys):
-    """gx, gy, gz written as intrinsic X-Y-Z angles of the same rotations (not Z-Y-X): the
-    fit leaves hundreds of times the noise, and its warning said only "check the robot,
-    frame, units and columns". The positions alone fit to the noise, so the warning now says
-    the orientations disagree with them and names the convention; the right file has no
-    such hint."""
+def in_xyz_angles(lines: list[str]) -> str:
+    """A measurement file's lines with gx, gy, gz rewritten as intrinsic X-Y-Z angles of the
+    same rotations (not the Z-Y-X calibkit reads)."""
     from scipy.spatial.transform import Rotation  # noqa: PLC0415
 
-    rng = np.random.default_rng(63)
-    robot = ActualRobot(rng)
-    text = measured_file(robot, random_joints(rng, 40), rng, 0.05, 2e-4)
-    right = tmp_path / "right.csv"
-    right.write_text(text)
-    lines = text.splitlines()
     header = lines[0].split(",")
     g = [header.index(c) for c in ("gx", "gy", "gz")]
     rows = []
@@ -227,8 +218,23 @@ def test_orientations_of_another_euler_convention_are_named(tmp_path, capsys):
         for k, angle in zip(g, Rotation.from_matrix(matrix).as_euler("XYZ")):
             cells[k] = repr(float(angle))
         rows.append(",".join(cells))
+    return "\n".join([lines[0], *rows]) + "\n"
+
+
+def test_orientations_of_another_euler_convention_are_named(tmp_path, capsys):
+    """gx, gy, gz written as intrinsic X-Y-Z angles of the same rotations (not Z-Y-X): the
+    fit leaves hundreds of times the noise, and its warning said only "check the robot,
+    frame, units and columns". The positions alone fit to the noise, so the warning now says
+    the orientations disagree with them and names the convention; the right file has no
+    such hint."""
+    rng = np.random.default_rng(63)
+    robot = ActualRobot(rng)
+    text = measured_file(robot, random_joints(rng, 40), rng, 0.05, 2e-4)
+    right = tmp_path / "right.csv"
+    right.write_text(text)
+    lines = text.splitlines()
     wrong = tmp_path / "xyz.csv"
-    wrong.write_text("\n".join([lines[0], *rows]) + "\n")
+    wrong.write_text(in_xyz_angles(lines))
     capsys.readouterr()
     assert main(["identify", "--measurements", str(wrong), "--model", "complete",
                  "--no-report", "--out", str(tmp_path / "w")]) == 0
@@ -242,6 +248,7 @@ def test_orientations_of_another_euler_convention_are_named(tmp_path, capsys):
     assert "positions alone" not in capsys.readouterr().err
     # right angles, positions 2 mm off at random (40 times the noise): the positions alone
     # do not fit either, and there is no such hint
+    header = lines[0].split(",")
     x = [header.index(c) for c in ("x", "y", "z")]
     cells = [line.split(",") for line in lines[1:]]
     for row in cells:
@@ -260,24 +267,12 @@ def test_a_registered_file_of_another_euler_convention_is_named(tmp_path, capsys
     """The shipped IRB 6600 example (registered by its guides) with gx, gy, gz rewritten as
     X-Y-Z angles: the fit pulls the known base 56 mm away, refused as data in another frame
     (exit 2), which the orientation hint did not reach. The error now starts with it."""
-    from scipy.spatial.transform import Rotation  # noqa: PLC0415
-
     root = Path(__file__).resolve().parents[1] / "examples" / "irb6600"
     frame = tmp_path / "frame.json"
     assert main(["register", "--guides", str(root / "guides.csv"), "--out", str(frame)]) == 0
     lines = (root / "measurements.csv").read_text().splitlines()[:41]
-    header = lines[0].split(",")
-    g = [header.index(c) for c in ("gx", "gy", "gz")]
-    rows = []
-    for line in lines[1:]:
-        cells = line.split(",")
-        gx, gy, gz = (float(cells[k]) for k in g)
-        matrix = Rotation.from_euler("ZYX", [gz, gy, gx]).as_matrix()
-        for k, angle in zip(g, Rotation.from_matrix(matrix).as_euler("XYZ")):
-            cells[k] = repr(float(angle))
-        rows.append(",".join(cells))
     wrong = tmp_path / "xyz.csv"
-    wrong.write_text("\n".join([lines[0], *rows]) + "\n")
+    wrong.write_text(in_xyz_angles(lines))
     capsys.readouterr()
     assert main(["identify", "--measurements", str(wrong), "--registration", str(frame),
                  "--no-report", "--out", str(tmp_path / "w")]) == 2
