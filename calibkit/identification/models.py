@@ -3,13 +3,13 @@ that decides, among dependent parameters, which one is kept (Sec. 4.2.1: the one
 controller can change first; a parameter that depends only on earlier columns is marked N).
 
 - ``thesis``: the marker offsets, then the modified-DH/Hayati parameters of links 1..N (beta
-  instead of d on Hayati links, and b on a link coaxial with the one before), then those of
+  instead of d on Hayati links, and b on a link (nearly) coaxial with the one before), then those of
   L, then theta0, d0 (Table 4.1 for the IRB 6600,
   whose pose data have no markers).
 - ``complete``: full 6-DoF base and tool (or 3 offsets per marker), then every link parameter:
   a complete, minimal, parametrically continuous model of 4R + 2P + 6 (or + 3 per marker);
-  on a link coaxial with the one before, its four are alpha, beta, a and b (the two tilts and
-  shifts of its axis line; its theta only adds to the theta before it, marked N).
+  on a link (nearly) coaxial with the one before, its four are alpha, beta, a and b (the two
+  tilts and shifts of its axis line; its theta only adds to the theta before it, marked N).
 - ``offsets``: base and tool (or markers), then the joint zero offsets (theta for revolute,
   d for prismatic joints).
 

@@ -3,10 +3,11 @@ beta on links whose axis is parallel to the previous one, and its parametric cha
 
 Link i (Eq. 3.9/3.10): ``i-1_T_i = [Rot(y, beta_i)] Rot(x, alpha_i) Trans(x, a_i)
 [Trans(y, b_i)] Rot(z, theta_i) Trans(z, d_i)``; a revolute joint adds q_i to theta_i, a
-prismatic one to d_i. ``b_i`` (nominally 0) is there only on a link whose joint axis is
-coaxial with the one before it (parallel and a_i = 0): there theta_(i-1) cannot shift axis i
-sideways, so a shift along y_(i-1) needs its own parameter (as in Hayati-Mirmirani's and
-the S-model's four parameters of a line: alpha, beta, a, b).
+prismatic one to d_i. ``b_i`` (nominally 0) is there only on a revolute link whose joint
+axis is parallel to the one before it and within 20 mm of its line (coaxial, a_i = 0, or
+nearly: ``adapter.COAXIAL_TOL_M``): there theta_(i-1) cannot shift axis i sideways, or only
+over that short a lever, so a shift along y_(i-1) needs its own parameter (as in
+Hayati-Mirmirani's and the S-model's four parameters of a line: alpha, beta, a, b).
 Base (Eq. 3.14): ``R_T_0 = Rot(z, theta0) Trans(z, d0)``; tool (Eq. 3.17): ``N_T_L =
 Rot(x, alphaL) Trans(x, aL) Rot(z, thetaL) Trans(z, dL)``. The chain also carries six
 base perturbations ``base_x..base_rz`` (in front of link 0) and six tool perturbations
@@ -32,14 +33,14 @@ BASE_PERTURBATION = (("x", TRANS, X), ("y", TRANS, Y), ("z", TRANS, Z),
 @dataclass(frozen=True)
 class MdhLink:
     """One link's modified-DH parameters (m, rad); ``beta`` is None unless Hayati, ``b`` None
-    unless the link's axis is coaxial with the previous one."""
+    unless the link's axis is (nearly) coaxial with the previous one."""
 
     alpha: float
     a: float
     theta: float
     d: float
     beta: float | None = None
-    b: float | None = None  # the shift along y_(i-1); None unless coaxial with axis i-1
+    b: float | None = None  # the shift along y_(i-1); None unless (nearly) coaxial with i-1
 
 
 @dataclass(frozen=True, eq=False)
