@@ -1579,6 +1579,9 @@ MUTANTS = [
     Mutant("a registered fit pulled by orientations of another convention not named",
            "calibkit/workflows/calibrate.py", "        raise moved if hint is None else",
            "        raise moved if True else", (T + "test_calibrate.py",)),
+    Mutant("an unreached target's closest miss not said", "calibkit/workflows/correct.py",
+           '+ ("" if closest is None else _closest_phrase(closest)))]', '+ "")]',
+           (T + "test_correct.py",)),
     # the registration's share of the predicted standard error (test_registration_std.py)
     Mutant("registration covariance without the noise", "calibkit/registration.py",
            "return noise_m ** 2 * np.linalg.pinv(information)",

@@ -851,3 +851,23 @@ def test_correct_says_that_marker_calibrations_leave_the_tip_frame_nominal(tmp_p
         assert status == 0, err
         assert ("calibrated from marker positions, which leave the tip frame's own "
                 "placement" in err) == warned, err
+
+
+def test_a_target_just_past_the_calibrated_reach_says_how_near_it_came(irb6600):
+    """The nominal arm reaches the target at its stretched elbow (q3 = -1.3975 rad, where
+    joints 2 to 5 are farthest apart); the calibrated forearm is 2 mm shorter. The refusal
+    said only that numerical IK did not converge; it now gives the closest miss, under the
+    2 mm the arm lacks (the orientation gives a little)."""
+    import calibkit as ck  # noqa: PLC0415
+
+    q = np.array([0.3, 0.2, -1.3974633, 0.4, 0.6, 0.1])
+    target = ck.forward_kinematics(irb6600, q)[0]
+    values = irb6600.chain.table.nominal().copy()
+    values[irb6600.chain.table.index("d4")] -= 0.002
+    with pytest.raises(ck.UnsafeTargets) as caught:
+        ck.correct(irb6600, values, [target], seeds=[q])
+    found = re.search(r"\(the closest it came: ([0-9.]+) mm and ([0-9.]+) mrad from the "
+                      r"target: past the calibrated arm's reach, or at a singularity\?\)",
+                      str(caught.value))
+    assert found is not None, str(caught.value)
+    assert 1.0 < float(found.group(1)) <= 2.0

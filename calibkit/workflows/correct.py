@@ -273,6 +273,7 @@ class _Solver:
         starts, mirrored = list(starts), False
         few = best_fits(self.chain.n_joints)
         missed = None  # the smallest orientation miss past the limit of a best fit
+        closest = None  # the unconverged solve that came nearest the target
         for start in starts:  # grows once, by the mirror of a refinement across a boundary
             result = solve_tool_pose(self.calibrated, target, start, self.nominal)
             if few and not result.converged \
@@ -280,6 +281,8 @@ class _Solver:
                 missed = result.rotation_error_rad if missed is None else min(
                     missed, result.rotation_error_rad)
             if not result.converged:
+                if closest is None or result.position_error_m < closest.position_error_m:
+                    closest = result
                 continue
             problems = self._problems(result.q, reference, name, flags, quadrants)
             if not problems:
@@ -298,7 +301,8 @@ class _Solver:
         return None, [("unreachable", ("the tool point-first solve" if few else
                                        "numerical IK") + " on the calibrated model did not "
                        "converge from the nominal solution of its configuration"
-                       + (" nor from the seed" if name == "seed" else ""))]
+                       + (" nor from the seed" if name == "seed" else "")
+                       + ("" if closest is None else _closest_phrase(closest)))]
 
     def _correction(self, row, result, flags) -> Correction:
         q = result.q
@@ -398,3 +402,12 @@ def _message(problems: list[tuple[int, str, str]], count: int,
     return (f"{len(entries)} of {count} target(s) have no safe compensated solution: "
             + "; ".join(shown) + (f"; and {more} more" if more else "")
             + f" ({'; '.join(advice)})")
+
+
+def _closest_phrase(result) -> str:
+    """How near the calibrated arm came to a target it did not reach: its closest solve's
+    position and orientation misses (a target just past the calibrated arm's reach, at a
+    stretched elbow, misses by a fraction of a millimetre)."""
+    return (f" (the closest it came: {m_to_mm(result.position_error_m):.3g} mm and "
+            f"{1e3 * result.rotation_error_rad:.3g} mrad from the target: past the calibrated "
+            "arm's reach, or at a singularity?)")
