@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import re
 import warnings
+from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from enum import Enum
 
@@ -57,6 +58,16 @@ _ARRAY_FIELDS = ("joints", "positions", "rotations", "sigma_position", "sigma_ro
 
 # a marker farther than this from the tip frame is on no tool (millimetres given as metres)
 MAX_MARKER_OFFSET_M = 10.0
+
+
+def far_marker(offsets: Sequence[Sequence[float]], limit: float) -> tuple[int, float] | None:
+    """(its number, 1-based, and its distance) of the first marker offset farther than
+    ``limit`` from the tip (``offsets`` and ``limit`` in one unit); None if none is."""
+    for k, offset in enumerate(offsets, 1):
+        distance = float(np.linalg.norm(offset))
+        if distance > limit:
+            return k, distance
+    return None
 
 
 def _read_only_copy(values: object) -> np.ndarray:

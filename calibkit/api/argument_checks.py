@@ -18,7 +18,12 @@ from calibkit.io.columns import outside_limits
 from calibkit.io.files import check_input_file
 from calibkit.io.parameters_csv import read_parameters
 from calibkit.io.parameters_record import CalibrationRecord, read_record
-from calibkit.measurements import MAX_MARKER_OFFSET_M, MeasurementKind, MeasurementSet
+from calibkit.measurements import (
+    MAX_MARKER_OFFSET_M,
+    MeasurementKind,
+    MeasurementSet,
+    far_marker,
+)
 from calibkit.model.joint_range import JointRange
 from calibkit.model.parameters import LINK_DEVIATION_TEXT
 from calibkit.robots.registry import Robot
@@ -89,11 +94,10 @@ def marker_offsets(markers_m: object) -> tuple[tuple[float, float, float], ...]:
     """Marker offsets (m, in the tip frame) as a tuple of points, each within
     MAX_MARKER_OFFSET_M of the tip."""
     offsets = points("markers_m", markers_m, unit="m, in the tip frame")
-    far = [k for k, p in enumerate(offsets, 1) if np.linalg.norm(p) > MAX_MARKER_OFFSET_M]
-    if far:
+    far = far_marker(offsets, MAX_MARKER_OFFSET_M)
+    if far is not None:
         raise InvalidOption("markers_m", markers_m, f"points within {MAX_MARKER_OFFSET_M:g} m "
-                            f"of the tip (marker {far[0]} is "
-                            f"{np.linalg.norm(offsets[far[0] - 1]):.4g} m away: millimetres "
+                            f"of the tip (marker {far[0]} is {far[1]:.4g} m away: millimetres "
                             "given as metres?)")
     return offsets
 

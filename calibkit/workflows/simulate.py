@@ -65,6 +65,7 @@ from calibkit.measurements import (
     SIGMA_ROTATION_RANGE_MRAD,
     MeasurementKind,
     MeasurementSet,
+    far_marker,
 )
 from calibkit.model.parametric import ParametricModel
 from calibkit.robots import irb6600
@@ -263,13 +264,11 @@ class SimulationSettings:
         set_field("beam_radius_mm", optional_number("beam_radius_mm", self.beam_radius_mm, 0.0,
                                                     low_open=True, unit="mm"))
         markers = points("markers_mm", self.markers_mm, unit="mm")
-        far = [k for k, p in enumerate(markers, 1)
-               if np.linalg.norm(p) > MM_PER_M * MAX_MARKER_OFFSET_M]
-        if far:
+        far = far_marker(markers, MM_PER_M * MAX_MARKER_OFFSET_M)
+        if far is not None:
             raise InvalidOption("markers_mm", self.markers_mm, f"points within "
                                 f"{MM_PER_M * MAX_MARKER_OFFSET_M:g} mm of the tip (marker "
-                                f"{far[0]} is {np.linalg.norm(markers[far[0] - 1]):.4g} mm "
-                                "away: metres given as millimetres, or a typo?)")
+                                f"{far[0]} is {far[1]:.4g} mm away: a typo?)")
         set_field("markers_mm", markers)
 
     @property
