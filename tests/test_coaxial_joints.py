@@ -55,6 +55,18 @@ def pose_measurements(poses, joints, rng) -> MeasurementSet:
         marker_ids=(1,), line_numbers=tuple(range(2, n + 2)))
 
 
+def complete_fit(robot, truth: str, rng):
+    """(calibration, data): the complete model of ``robot`` fitted, base known, to 80 noisy
+    poses of the URDF text ``truth`` (read by Pinocchio) at random joints within 80 % of
+    the limits."""
+    chain = robot.chain
+    joints = rng.uniform(0.8 * chain.lower, 0.8 * chain.upper, (80, 6))
+    data = pose_measurements(true_poses(truth, chain.joint_names, joints), joints, rng)
+    calibration = ck.identify(robot, data, ck.IdentifyOptions(model="complete"),
+                              base_known=True)
+    return calibration, data
+
+
 @pytest.fixture(scope="module")
 def coax(tmp_path_factory):
     return _robot(tmp_path_factory.mktemp("coax"))
@@ -67,10 +79,7 @@ def fitted(request, coax):
     truth = coaxial_urdf(origin2=SHIFTS[request.param])
     chain = coax.chain
     rng = np.random.default_rng(0)
-    joints = rng.uniform(0.8 * chain.lower, 0.8 * chain.upper, (80, 6))
-    data = pose_measurements(true_poses(truth, chain.joint_names, joints), joints, rng)
-    calibration = ck.identify(coax, data, ck.IdentifyOptions(model="complete"),
-                              base_known=True)
+    calibration, data = complete_fit(coax, truth, rng)
     held_out = rng.uniform(0.8 * chain.lower, 0.8 * chain.upper, (200, 6))
     return request.param, calibration, data, held_out, true_poses(truth, chain.joint_names,
                                                                   held_out)
@@ -102,12 +111,7 @@ def test_near_coaxial_axes_fit_a_sideways_error(tmp_path, offset):
     reaches the noise. At 30 mm (no b) theta1 does it, by 0.033 rad."""
     nominal = _robot(tmp_path, "nominal.urdf", origin2=f"{offset} 0 0.2")
     truth = coaxial_urdf(origin2=f"{offset} 0.001 0.2")
-    chain = nominal.chain
-    rng = np.random.default_rng(3)
-    joints = rng.uniform(0.8 * chain.lower, 0.8 * chain.upper, (80, 6))
-    data = pose_measurements(true_poses(truth, chain.joint_names, joints), joints, rng)
-    calibration = ck.identify(nominal, data, ck.IdentifyOptions(model="complete"),
-                              base_known=True)
+    calibration, data = complete_fit(nominal, truth, np.random.default_rng(3))
     floor_mm = np.sqrt(3) * NOISE_M * 1e3
     assert calibration.rms(data)["position_mm"] < 1.15 * floor_mm
 

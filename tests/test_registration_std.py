@@ -124,20 +124,28 @@ def _fk_rows(path):
         return list(csv.DictReader(handle))
 
 
-def test_cli_register_identify_fk_adds_the_registration_share(tmp_path, capsys):
-    """register, identify --registration, fk --parameters: predicted_std_mm squared is the
-    calibration's own share squared plus trace(J Sigma J^T) at the row's tool point, Sigma
-    the registration file's covariance; parameters.json records it under registration."""
+def _registered_campaign(tmp_path, seed: int):
+    """(robot, rng): 30 IRB 6600 poses of the Table 5.1 robot measured in the tracker frame
+    (meas.csv) and the guides (guides.csv) in ``tmp_path``, registered by the command line
+    (frame.json); ``rng`` as the draws left it."""
     robot = ck.load_robot("irb6600")
     true = table_5_1_robot(ParameterSpace.build(robot.chain, ()))
-    rng = np.random.default_rng(3)
-    low, high = robot.chain.lower * 0.7, robot.chain.upper * 0.7
-    joints = rng.uniform(low, high, (30, 6))
+    rng = np.random.default_rng(seed)
+    joints = rng.uniform(robot.chain.lower * 0.7, robot.chain.upper * 0.7, (30, 6))
     ck.write_measurements(tmp_path / "meas.csv", _tracker_data(robot, joints, true, rng),
                           robot)
     _write_guides(tmp_path / "guides.csv", rng)
     assert main(["register", "--guides", str(tmp_path / "guides.csv"),
                  "--out", str(tmp_path / "frame.json")]) == 0
+    return robot, rng
+
+
+def test_cli_register_identify_fk_adds_the_registration_share(tmp_path, capsys):
+    """register, identify --registration, fk --parameters: predicted_std_mm squared is the
+    calibration's own share squared plus trace(J Sigma J^T) at the row's tool point, Sigma
+    the registration file's covariance; parameters.json records it under registration."""
+    robot, rng = _registered_campaign(tmp_path, 3)
+    low, high = robot.chain.lower * 0.7, robot.chain.upper * 0.7
     frame = json.loads((tmp_path / "frame.json").read_text())
     block = frame["robot_T_tracker_covariance"]
     assert block["units"] == ["mm", "mm", "mm", "mrad", "mrad", "mrad"]
@@ -180,15 +188,7 @@ def test_an_old_registration_file_reads_and_the_record_says_the_share_is_left_ou
     fk warns once that predicted_std_mm leaves it out; a parameters.json before 0.2.15
     (no registration key) with the base given says so too. A malformed covariance is an
     InputError naming the key."""
-    robot = ck.load_robot("irb6600")
-    true = table_5_1_robot(ParameterSpace.build(robot.chain, ()))
-    rng = np.random.default_rng(4)
-    joints = rng.uniform(robot.chain.lower * 0.7, robot.chain.upper * 0.7, (30, 6))
-    ck.write_measurements(tmp_path / "meas.csv", _tracker_data(robot, joints, true, rng),
-                          robot)
-    _write_guides(tmp_path / "guides.csv", rng)
-    assert main(["register", "--guides", str(tmp_path / "guides.csv"),
-                 "--out", str(tmp_path / "frame.json")]) == 0
+    robot, _ = _registered_campaign(tmp_path, 4)
     document = json.loads((tmp_path / "frame.json").read_text())
     bad = dict(document, robot_T_tracker_covariance={"units": ["mm"] * 6, "matrix": [[0]]})
     (tmp_path / "bad.json").write_text(json.dumps(bad))
