@@ -278,13 +278,20 @@ def geometry_only(joints: np.ndarray, kind: MeasurementKind, marker_ids: tuple[i
         line_numbers=tuple(range(2, n + 2)), sigmas_from_file=True)
 
 
+# an empty marker cell is most often a marker the instrument did not see in that pose
+UNSEEN_MARKER_HINT = ("; an empty (or NaN) cell is a marker not seen in that pose, and each "
+                      "pose needs every marker used: leave that line out, or that marker "
+                      "(`markers`)")
+
+
 def _positions(table: CsvTable, columns: tuple[str, str, str], length_unit: str,
-               scale: float) -> np.ndarray:
+               scale: float, blank_hint: str = "") -> np.ndarray:
     """The columns' positions (rows, 3) in m; each within MAX_DISTANCE_M of the origin (a
-    farther one is a typo or a unit mistake, named by its row and column)."""
+    farther one is a typo or a unit mistake, named by its row and column). ``blank_hint``:
+    what an empty cell may mean."""
     values = table.numbers(list(columns), what=f"a position in {length_unit}",
                            limit=MAX_DISTANCE_M / scale,
-                           hint=f"{UNIT_HINT} (check `length_unit`)")
+                           hint=f"{UNIT_HINT} (check `length_unit`)", blank_hint=blank_hint)
     return values * scale
 
 
@@ -363,7 +370,7 @@ def measurements_from_table(table: CsvTable, chain: KinematicChain, length_unit:
                              f"z{unknown[0]}; markers in the file: "
                              f"{', '.join(map(str, available))}", file=table.source)
         positions = np.stack([_positions(table, (f"x{k}", f"y{k}", f"z{k}"), length_unit,
-                                         scale) for k in chosen], axis=1)
+                                         scale, UNSEEN_MARKER_HINT) for k in chosen], axis=1)
         marker_ids = tuple(chosen)
     else:
         raise InputError("no measurement columns: expected x, y, z (and gx, gy, gz or qw, "

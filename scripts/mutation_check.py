@@ -34,7 +34,29 @@ class Mutant:
 T = "tests/"
 EXTRAPOLATION = "calibkit/identification/extrapolation.py"
 COVARIANCE = T + "test_parameter_covariance.py"
+UNSEEN_MARKER_TEST = (T + "test_hostile_inputs.py::"
+                      "test_a_marker_not_seen_in_a_pose_is_named_with_what_to_do")
 MUTANTS = [
+    # measurement files: a marker the instrument did not see
+    Mutant("every unreadable cell is called a marker not seen", "calibkit/io/csv_table.py",
+           'blank = blank_hint if is_blank(row[k]) else ""', 'blank = blank_hint',
+           (UNSEEN_MARKER_TEST,)),
+    Mutant("an empty marker cell gets no hint", "calibkit/measurements.py",
+           "scale, UNSEEN_MARKER_HINT) for k in chosen], axis=1)",
+           "scale) for k in chosen], axis=1)",
+           (UNSEEN_MARKER_TEST,)),
+    # correct: a jump at a singularity
+    Mutant("parallel axes far apart are a singularity", "calibkit/workflows/correct.py",
+           "if angle <= SINGULAR_AXIS_ANGLE_RAD and distance <= SINGULAR_AXIS_DISTANCE_M:",
+           "if angle <= SINGULAR_AXIS_ANGLE_RAD:",
+           (T + "test_correct.py::test_aligned_axes_are_those_of_a_wrist_at_its_singularity",)),
+    Mutant("axes pointing apart are not aligned", "calibkit/workflows/correct.py",
+           "angle = math.atan2(sine, abs(float(u @ v)))", "angle = math.atan2(sine, float(u @ v))",
+           (T + "test_correct.py::test_aligned_axes_are_those_of_a_wrist_at_its_singularity",)),
+    Mutant("a jump at the wrist singularity is not named as one", "calibkit/workflows/correct.py",
+           "        if aligned is not None:\n            i, j, angle = aligned",
+           "        if False:\n            i, j, angle = aligned",
+           (T + "test_correct.py::test_a_jump_at_the_wrist_singularity_is_named_as_one",)),
     # identification (#16's list)
     Mutant("LM converged when its budget runs out", "calibkit/identification/solvers.py",
            "bool(result.status > 0)", "bool(result.status >= 0)",

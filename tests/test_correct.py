@@ -168,7 +168,7 @@ def test_seeds_keep_the_seeds_configuration_within_the_jump(setup, tmp_path, cap
                                        "--seed-joints", seeds))
     assert status == 3 and not out.exists()
     assert "1 of 12 target(s)" in err and "row 5 (line 7) jump: q1 moved -17.2 deg" in err
-    assert "--max-jump" in err
+    assert "--max-jump" in err and "singularity" not in err
     status, err = run(capsys, *correct(folder, folder / "targets.csv", out,
                                        "--seed-joints", seeds, "--max-jump", 20))
     assert status == 0, err
@@ -230,6 +230,62 @@ def test_wrist_singularity_keeps_the_seeds_q4(setup, actual, irb6600, tmp_path, 
     assert flipped[4] < 0 and abs(wrapped(flipped[3] - q[1, 3])) > np.pi / 2
     reached = actual.fk(flipped)
     assert np.linalg.norm(reached.translation - actual.fk(q[1]).translation) < 1e-9
+
+
+@pytest.mark.parametrize("q5_deg", [0.0, 0.06, 0.6])
+def test_a_jump_at_the_wrist_singularity_is_named_as_one(setup, actual, irb6600, q5_deg,
+                                                         tmp_path, capsys):
+    """Near q5 = 0 the nominal closed form and the calibrated arm split q4 + q6 differently:
+    the refusal names the singularity (axes 4 and 6 of the nominal solution as many degrees
+    apart as its q5, the closed form's) beside the jumps, and seeds, as it advises, give
+    the solution."""
+    q = np.array([[0.3, 0.2, -0.5, 1.0, math.radians(q5_deg), -0.4]])
+    ik = irb6600.closed_form_ik
+    targets = write_targets(tmp_path / "t.csv", [actual.fk(q[0])], ",branch",
+                            [f",{branch_of(ik, q[0])}"])
+    out = tmp_path / "corrected.csv"
+    status, err = run(capsys, *correct(setup[0], targets, out))
+    assert status == 3 and not out.exists()
+    assert "jump: q4 moved" in err and "jump: q6 moved" in err
+    reference = re.search(r"q4 moved \S+ deg from the nominal solution of the branch "
+                          r"\((\S+) deg", err)
+    q4_reference = math.radians(float(reference.group(1)))
+    solutions = [s.q for s in ik.solve(actual.fk(q[0]))
+                 if abs(wrapped(s.q[3] - q4_reference)) < 1e-5]
+    assert len(solutions) == 1, err
+    stated = re.search(r"singularity: q4 and q6 turn about lines (\S+) deg apart", err)
+    assert stated is not None, err
+    assert float(stated.group(1)) == pytest.approx(abs(math.degrees(solutions[0][4])), rel=0.05)
+    assert "at a singularity, give --seed-joints" in err
+    seeds = write_joints(tmp_path / "seeds.csv", q)
+    status, err = run(capsys, *correct(setup[0], targets, out, "--seed-joints", seeds))
+    assert status == 0, err
+    np.testing.assert_allclose(joints_of(read(out)), q, atol=1e-7)
+
+
+def test_aligned_axes_are_those_of_a_wrist_at_its_singularity(irb6600):
+    """Axes 4 and 6 of the nominal IRB 6600 meet at the wrist centre, as many degrees apart
+    as q5: aligned up to the 5 deg limit, not beyond; a jump of other joints is no
+    singularity."""
+    from calibkit.workflows.correct import aligned_axes
+
+    nominal = ParametricModel(irb6600.chain)
+    for q5_deg, expected in ((0.0, True), (2.0, True), (4.9, True), (5.1, False), (30, False)):
+        frames = nominal.joint_frames(np.array([0.3, 0.2, -0.5, 1.0, math.radians(q5_deg),
+                                                -0.4]))
+        found = aligned_axes(frames, [3, 5])
+        assert (found is not None) == expected, q5_deg
+        if found is not None:
+            assert found[:2] == (3, 5)
+            assert math.degrees(found[2]) == pytest.approx(q5_deg, abs=1e-9)
+        # the same line with its axis pointing the other way (a URDF's -z joint)
+        flipped = list(frames)
+        flipped[5] = frames[5] * pin.SE3(pin.exp3(np.array([math.pi, 0.0, 0.0])), np.zeros(3))
+        if found is None:
+            assert aligned_axes(flipped, [3, 5]) is None
+        else:
+            assert aligned_axes(flipped, [3, 5]) == pytest.approx(found)
+        assert aligned_axes(frames, [0, 1, 2]) is None  # parallel 2 and 3, 1.2 m apart
 
 
 def test_joints_past_their_limits_are_listed(setup, actual, irb6600, tmp_path, capsys):

@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+import calibkit as ck
 from calibkit.cli import main
 from calibkit.io.parameters_csv import format_parameters
 from tests.golden_run import strip_seconds
@@ -1799,3 +1800,31 @@ def test_a_negative_compliance_within_its_error_and_a_stale_record(workspace, tm
             assert warned in err
         assert "no parameters.json beside it records the gravity direction" in err
 
+
+
+@pytest.mark.parametrize("cell, hinted", [("", True), ("NaN", True), ("x", False)])
+def test_a_marker_not_seen_in_a_pose_is_named_with_what_to_do(cell, hinted, ur5, tmp_path,
+                                                              capsys):
+    """An empty (or NaN) marker cell, as a camera leaves for a marker it did not see, is
+    named by its line and column with the two ways out; leaving that marker out, as the
+    message says, then calibrates (a typo's cell gets no such hint)."""
+    joints = ck.candidate_poses(ur5, 12, seed=4).joints
+    data = ck.simulate_measurements(ur5, joints, kind=ck.MeasurementKind.POSITION,
+                                    markers_m=[(0.05, 0, 0), (0, 0.05, 0), (0, 0, 0.05)],
+                                    rng=np.random.default_rng(1))
+    path = tmp_path / "m.csv"
+    ck.write_measurements(path, data, ur5)
+    lines = path.read_text().splitlines()
+    header = lines[0].split(",")
+    row = lines[5].split(",")
+    row[header.index("y2")] = cell
+    lines[5] = ",".join(row)
+    path.write_text("\n".join(lines) + "\n")
+    status, err = run(["identify", "--robot", "ur5", "--measurements", path, "--no-report",
+                       "--out", tmp_path / "id"], capsys)
+    assert status == 2 and one_error_line(err) and "line 6, column 'y2'" in err
+    assert ("marker not seen in that pose" in err and "--markers" in err) == hinted
+    assert not (tmp_path / "id").exists()
+    if hinted:
+        assert main(["identify", "--robot", "ur5", "--measurements", str(path), "--markers",
+                     "1,3", "--no-report", "--out", str(tmp_path / "id13")]) == 0

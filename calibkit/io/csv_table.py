@@ -86,10 +86,12 @@ class CsvTable:
         return name in self.header
 
     def numbers(self, names: list[str] | tuple[str, ...], what: str = "a number",
-                limit: float | None = None, hint: str = "") -> np.ndarray:
+                limit: float | None = None, hint: str = "",
+                blank_hint: str = "") -> np.ndarray:
         """Columns ``names`` as a float array (rows, len(names)); every cell must be finite
         and, with ``limit``, at most ``limit`` in magnitude (``hint``: what a larger value
-        suggests, e.g. "; are these degrees?")."""
+        suggests, e.g. "; are these degrees?"; ``blank_hint``: what an empty or NaN cell
+        may mean, e.g. a marker the camera did not see)."""
         missing = [n for n in names if n not in self.header]
         if missing:
             header = ", ".join(n if n.isprintable() else repr(n) for n in self.header)  # NUL
@@ -102,8 +104,9 @@ class CsvTable:
             for j, k in enumerate(indices):
                 value = parse_number(row[k])
                 if value is None:
+                    blank = blank_hint if is_blank(row[k]) else ""
                     raise InputError(f"expected {what} (a finite decimal number), got "
-                                     f"{_shown(row[k])}", file=self.source,
+                                     f"{_shown(row[k])}{blank}", file=self.source,
                                      row=self.line_number(i), column=names[j])
                 if limit is not None and abs(value) > limit:
                     raise InputError(f"expected {what} within +-{limit:g}, got "
@@ -132,6 +135,12 @@ def format_number(value: float) -> str:
     """Shortest text that reads back as the same float."""
     value = float(value)
     return "0" if value == 0.0 else repr(value)
+
+
+def is_blank(text: str) -> bool:
+    """Whether a cell holds no value: empty, or a NaN or NA as spreadsheets and numpy
+    write a value that is missing."""
+    return text.strip().lower() in ("", "nan", "-nan", "+nan", "na", "n/a", "null", "none")
 
 
 def _shown(text: str) -> str:

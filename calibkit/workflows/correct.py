@@ -345,12 +345,19 @@ class _Solver:
                                      "by more than `max_jump`"))
         if reference is None:
             return problems
-        for j in np.flatnonzero(np.abs(q - reference) > self.jump):
-            k = int(j)
+        jumped = [int(j) for j in np.flatnonzero(np.abs(q - reference) > self.jump)]
+        for k in jumped:
             problems.append(("jump", f"q{k + 1} moved {self._size(k, q[k] - reference[k])} "
                              f"from the {name} ({self._value(k, reference[k])} -> "
                              f"{self._value(k, q[k])}; `max_jump` "
                              f"{self._size(k, self.jump[k])})"))
+        revolute = [k for k in jumped if self.revolute[k]]
+        aligned = aligned_axes(self.nominal.joint_frames(reference), revolute)
+        if aligned is not None:
+            i, j, angle = aligned
+            problems.append(("singularity", f"q{i + 1} and q{j + 1} turn about lines "
+                             f"{math.degrees(angle):.2g} deg apart at the {name} (only "
+                             "their combined turn is defined there)"))
         return problems
 
     def _value(self, k: int, value: float) -> str:
@@ -399,9 +406,40 @@ def _message(problems: list[tuple[int, str, str]], count: int,
                       "branch or confdata columns)")
     if "jump" in checks:
         advice.append("give `seeds` nearer the targets or raise `max_jump`")
+    if "singularity" in checks:
+        advice.append("at a singularity, give `seeds` (the aligned joints then stay near "
+                      "them) or move the target off it")
     return (f"{len(entries)} of {count} target(s) have no safe compensated solution: "
             + "; ".join(shown) + (f"; and {more} more" if more else "")
             + f" ({'; '.join(advice)})")
+
+
+# two revolute joints whose axes lie within this angle of one line (their closest distance
+# within SINGULAR_AXIS_DISTANCE_M) turn the tool about nearly the same line: a singularity
+# (a spherical wrist's q4 and q6 at q5 = 0), where only a combination of the two is defined
+# and a small change of the target moves each of them by tens of degrees
+SINGULAR_AXIS_ANGLE_RAD = math.radians(5.0)
+SINGULAR_AXIS_DISTANCE_M = 1e-3
+
+
+def aligned_axes(frames: Sequence[pin.SE3], joints: Sequence[int]
+                 ) -> tuple[int, int, float] | None:
+    """The first pair (i, j, angle in rad) of ``joints`` (0-based, revolute) whose axes, the
+    z axes of their joint ``frames`` (world placements, one per joint: MDH), lie within
+    SINGULAR_AXIS_ANGLE_RAD and SINGULAR_AXIS_DISTANCE_M of each other; None if none do."""
+    for position, i in enumerate(joints):
+        for j in joints[position + 1:]:
+            u, v = frames[i].rotation[:, 2], frames[j].rotation[:, 2]
+            offset = frames[j].translation - frames[i].translation
+            normal = np.cross(u, v)
+            sine = float(np.linalg.norm(normal))
+            angle = math.atan2(sine, abs(float(u @ v)))
+            # skew lines: along their common normal; (nearly) parallel ones: point to line
+            distance = abs(float(offset @ normal)) / sine if sine > 1e-9 else \
+                float(np.linalg.norm(np.cross(offset, u)))
+            if angle <= SINGULAR_AXIS_ANGLE_RAD and distance <= SINGULAR_AXIS_DISTANCE_M:
+                return i, j, angle
+    return None
 
 
 def _closest_phrase(result) -> str:
