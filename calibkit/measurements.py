@@ -140,7 +140,10 @@ class MeasurementSet:
     ``positions[i, k]`` is marker ``marker_ids[k]`` (for pose data: the origin of frame L);
     ``sigma_rotation`` is the standard deviation of each component of the orientation error
     vector u*alpha (rotation about the reference x, y, z axes). ``sigmas_from_file`` tells
-    whether the sigmas were measured per row (else they are nominal defaults).
+    whether the sigmas were measured per row (else they are nominal defaults);
+    ``sigmas_stated`` whether the position sigmas were stated: the file's sx, sy, sz, or a
+    sigma given explicitly (an option typed, an argument passed), not the default
+    DEFAULT_SIGMA_POSITION_M (True whenever ``sigmas_from_file`` is).
     """
 
     source: str
@@ -153,6 +156,7 @@ class MeasurementSet:
     marker_ids: tuple[int, ...]
     line_numbers: tuple[int, ...]
     sigmas_from_file: bool = False
+    sigmas_stated: bool = False
     source_table: CsvTable | None = None  # the file's rows, when read from one
     # position data whose one point is the end-effector frame's origin (a file's x, y, z
     # columns), not a numbered marker: a calibration puts its identified offset into the
@@ -166,6 +170,8 @@ class MeasurementSet:
     registered: bool = False
 
     def __post_init__(self) -> None:
+        if self.sigmas_from_file:  # the file's (or a simulation's) sigmas are stated ones
+            object.__setattr__(self, "sigmas_stated", True)
         # Own read-only copies: a set made from a caller's arrays (the API's) does not change
         # when the caller edits them later, nor can a fit or a report edit a set it was given.
         if isinstance(self.kind, str) and not isinstance(self.kind, MeasurementKind):
@@ -309,26 +315,30 @@ def measurement_sigmas(sigma_position_m: object, sigma_rotation_rad: object
 
 
 def read_measurements(path: str, chain: KinematicChain, length_unit: str = "mm",
-                      sigma_position_m: float = DEFAULT_SIGMA_POSITION_M,
+                      sigma_position_m: float | None = None,
                       sigma_rotation_rad: float = DEFAULT_SIGMA_ROTATION_RAD,
                       markers: list[int] | None = None,
                       check_joint_limits: bool = True) -> MeasurementSet:
     """Read a measurement CSV (positions in ``length_unit``); the sigmas (m, rad) apply
-    where the file has no sigma columns; ``markers`` selects marker columns (default: all);
-    ``check_joint_limits``: joint values far outside the limits are an error."""
+    where the file has no sigma columns (``sigma_position_m`` None: DEFAULT_SIGMA_POSITION_M,
+    not stated: ``MeasurementSet.sigmas_stated``); ``markers`` selects marker columns
+    (default: all); ``check_joint_limits``: joint values far outside the limits are an
+    error."""
     table = CsvTable.read(path)
     return measurements_from_table(table, chain, length_unit, sigma_position_m,
                                    sigma_rotation_rad, markers, check_joint_limits)
 
 
 def measurements_from_table(table: CsvTable, chain: KinematicChain, length_unit: str = "mm",
-                            sigma_position_m: float = DEFAULT_SIGMA_POSITION_M,
+                            sigma_position_m: float | None = None,
                             sigma_rotation_rad: float = DEFAULT_SIGMA_ROTATION_RAD,
                             markers: list[int] | None = None,
                             check_joint_limits: bool = True) -> MeasurementSet:
     """:func:`read_measurements` of a table already read."""
-    sigma_position_m, sigma_rotation_rad = measurement_sigmas(sigma_position_m,
-                                                              sigma_rotation_rad)
+    stated = sigma_position_m is not None
+    sigma_position_m, sigma_rotation_rad = measurement_sigmas(
+        DEFAULT_SIGMA_POSITION_M if sigma_position_m is None else sigma_position_m,
+        sigma_rotation_rad)
     scale = length_scale_to_m(length_unit)
     _check_near_misses(table)
     joints = read_joints(table, chain, length_unit, check_joint_limits)
@@ -383,7 +393,8 @@ def measurements_from_table(table: CsvTable, chain: KinematicChain, length_unit:
         source=table.source, joints=joints, kind=kind, positions=positions,
         rotations=rotations, sigma_position=sigma_position, sigma_rotation=sigma_rotation,
         marker_ids=marker_ids, line_numbers=tuple(table.line_number(i) for i in range(n)),
-        sigmas_from_file=sigmas_from_file, source_table=table,
+        sigmas_from_file=sigmas_from_file, sigmas_stated=stated or table.has("sx"),
+        source_table=table,
         point_is_frame=kind is MeasurementKind.POSITION and table.has("x"))
 
 

@@ -36,15 +36,18 @@ from calibkit.simulation.measurements import simulate_measurements as simulate_o
 
 
 def read_measurements(path: str | Path, robot: Robot, *, length_unit: str = "mm",
-                      sigma_position_m: float = DEFAULT_SIGMA_POSITION_M,
+                      sigma_position_m: float | None = None,
                       sigma_rotation_rad: float = DEFAULT_SIGMA_ROTATION_RAD,
                       markers: Sequence[int] | None = None,
                       check_joint_limits: bool = True) -> MeasurementSet:
     """A measurement CSV of ``robot`` (columns of docs/interface.md; positions in
-    ``length_unit``); the sigmas (m, rad) apply where the file has no sigma columns;
-    ``markers``: which marker columns (default all); joint values far outside the limits are
-    an error unless ``check_joint_limits`` is False. Columns that look like a payload per
-    row are warned of (a CalibkitWarning): calibkit takes one payload per identification."""
+    ``length_unit``); the sigmas (m, rad) apply where the file has no sigma columns
+    (``sigma_position_m`` None: DEFAULT_SIGMA_POSITION_M, 0.05 mm, not stated; one given is
+    stated, ``MeasurementSet.sigmas_stated``, and a fit leaving several times what it
+    predicts is warned of); ``markers``: which marker columns (default all); joint values
+    far outside the limits are an error unless ``check_joint_limits`` is False. Columns that
+    look like a payload per row are warned of (a CalibkitWarning): calibkit takes one
+    payload per identification."""
     robot = robot_argument(robot)  # the sigmas: checked by the reader (measurement_sigmas)
     if markers is not None:
         markers = marker_numbers(markers)

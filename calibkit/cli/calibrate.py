@@ -16,6 +16,7 @@ from calibkit.cli.identify import (
     identification_options,
     options_of,
     registration_of,
+    stated_sigma_position_m,
     warn_of_unused_sigmas,
 )
 from calibkit.cli.options import (
@@ -68,7 +69,7 @@ def calibrate_command(robot_spec, base, tip, length_unit, ignore_joint_limits,
     check_output_folder("out", out_dir, ALWAYS_WRITTEN, read, other_runs=FOLDER_NAMES)
     robot = load_robot(robot_spec, base, tip)
     measured = read_measurements(measurements_path, robot.chain, length_unit,
-                                 mm_to_m(sigma_pos), mrad_to_rad(sigma_rot),
+                                 stated_sigma_position_m(sigma_pos), mrad_to_rad(sigma_rot),
                                  parse_markers(markers_text), not ignore_joint_limits)
     warn_of_unread_payload_columns(measured)
     warn_of_unused_sigmas(measured)

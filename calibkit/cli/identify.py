@@ -21,6 +21,7 @@ from calibkit.cli.options import (
     length_unit_option,
     marker_offsets_m,
     measure_options,
+    option_stated,
     parse_markers,
     robot_options,
     warn_of_options_without_effect,
@@ -151,7 +152,7 @@ def build_options(space, model, solver, max_iter, ftol, xtol, loss, f_scale, fix
 def read_inputs(robot, measurements_path, validate_path, length_unit, sigma_pos, sigma_rot,
                 markers_text, check_limits=True):
     """The measurements and the optional validation data (sigmas given in mm, mrad)."""
-    sigmas = (mm_to_m(sigma_pos), mrad_to_rad(sigma_rot))
+    sigmas = (stated_sigma_position_m(sigma_pos), mrad_to_rad(sigma_rot))
     measured = read_measurements(measurements_path, robot.chain, length_unit, *sigmas,
                                  parse_markers(markers_text), check_limits)
     warn_of_unread_payload_columns(measured)
@@ -162,6 +163,12 @@ def read_inputs(robot, measurements_path, validate_path, length_unit, sigma_pos,
         warn_of_unread_payload_columns(validation)
     warn_of_unused_sigmas(measured, validation)
     return measured, validation
+
+
+def stated_sigma_position_m(sigma_pos: float) -> float | None:
+    """--sigma-pos (mm) in m where it was given (typed, or set by the config file); None at
+    its default, which the data then take as not stated (``MeasurementSet.sigmas_stated``)."""
+    return mm_to_m(sigma_pos) if option_stated("sigma_pos") else None
 
 
 def warn_of_unused_sigmas(*datasets: MeasurementSet | None) -> None:

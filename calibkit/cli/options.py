@@ -258,6 +258,17 @@ def warn_of_options_without_effect(names: tuple[str, ...], reason: str) -> None:
                      f"{reason}")
 
 
+def option_stated(name: str) -> bool:
+    """Whether the option of parameter ``name`` of the running command was given (typed,
+    from the environment or set by the ``--config`` file), not left at its default: a value
+    the user stated (False outside a command)."""
+    context = click.get_current_context(silent=True)
+    if context is None:
+        return False
+    source = context.get_parameter_source(name)
+    return source is not None and source is not click.core.ParameterSource.DEFAULT
+
+
 def parse_markers(text: str | None) -> list[int] | None:
     """--markers text such as ``1,2,3`` as marker numbers (None when not given); an InputError
     unless they are distinct integers >= 1."""
