@@ -601,10 +601,11 @@ class Calibration:
         emit each as a :class:`~calibkit.errors.CalibkitWarning`; the command line prints
         them; summary.json lists them): a residual far beyond any model error or noise, an
         error the model cannot represent that the complete model would, understated sigmas,
-        blunders, a barely moving joint, a parameter that stands in for a fixed one, too few
-        redundant equations, held-out poses that miss by far, a compliance that is not
-        physical, a URDF mount under another gravity than the fit's, validation poses that
-        repeat selected ones, identification rows pasted twice."""
+        a fit several times what stated sigmas predict, blunders, a barely moving joint, a
+        parameter that stands in for a fixed one, too few redundant equations, held-out
+        poses that miss by far, a compliance that is not physical, a URDF mount under
+        another gravity than the fit's, validation poses that repeat selected ones,
+        identification rows pasted twice."""
         result = self.result
         indicator = result.model_error
         check = self.complete_model_check
@@ -615,6 +616,8 @@ class Calibration:
                  result.understated_sigmas_warning, result.overstated_sigmas_warning,
                  # a gross fit names its dominant pose in its own hints
                  result.gross_outliers_warning if gross is None else None,
+                 # after the blunders it names: they may be what the fit leaves
+                 result.stated_sigma_warning,
                  result.barely_moving_warning, result.stand_in_warning,
                  result.idle_fixed_warning,
                  result.few_equations_warning,

@@ -142,6 +142,10 @@ NOISE_FREE_RATIO = 1e-6
 # with the file's sigmas taken as they are (a-priori variance factor), a training RMS this
 # many times what they predict makes the standard errors that many times too small
 UNDERSTATED_SIGMA_RATIO = 3.0
+# what stated a fit's position sigmas (ModelErrorIndicator.stated_by), as its warnings name it
+STATED_BY = {"file": "the file's sigmas (sx, sy, sz) predict",
+             "data": "the data's sigmas predict",
+             "argument": "`sigma_position_m` predicts"}
 # a barely moving joint is warned of when some geometric standard error exceeds this
 # (1 mm or 1 mrad: no calibration's worth)
 POORLY_DETERMINED_SI = 1e-3
@@ -166,6 +170,15 @@ class ModelErrorIndicator:
     # the lines of the poses both RMS leave out: those a robust loss resisted (blunders,
     # which it does not fit and which are no model error)
     left_out_lines: tuple[int, ...] = ()
+    # what stated the position sigmas (STATED_BY): the file's sx, sy, sz, the data's own (a
+    # simulation's), an argument (an option typed, `sigma_position_m` given); "" for the
+    # default, which nobody stated
+    stated_by: str = ""
+
+    @property
+    def sigmas_stated(self) -> bool:
+        """Whether the position sigmas were stated (not the default)."""
+        return bool(self.stated_by)
 
     @property
     def ratio(self) -> float:
@@ -212,7 +225,7 @@ class ModelErrorIndicator:
         block: dict = {"training_position_rms_mm": self.training_position_rms_mm,
                        "noise_predicted_position_rms_mm": self.noise_position_rms_mm,
                        "ratio": self.ratio, "sigmas_from_file": self.sigmas_from_file,
-                       "means": means}
+                       "sigmas_stated": self.sigmas_stated, "means": means}
         if self.left_out_lines:
             block["without_lines"] = list(self.left_out_lines)
             block["means"] = (f"{means}; both without the poses of `without_lines`, which "
@@ -356,6 +369,36 @@ class IdentificationResult:
                 "the model misses an error (an outlier, a non-geometric one); the standard "
                 "errors take the sigmas as they are, so they are too small by about that "
                 "factor (`variance_factor` a-posteriori scales them by the fit)"
+                + "".join(f"; {hint}" for hint in indicator.hints))
+
+    @property
+    def stated_sigma_warning(self) -> str | None:
+        """A warning when the position sigmas were stated (an option typed, an argument
+        given, the file's columns; not the default) and the fit leaves more than
+        UNDERSTATED_SIGMA_RATIO times the position RMS they predict, and at most
+        LARGE_MODEL_ERROR_RATIO (above, ``large_warning`` speaks): a model error (a robot
+        deflecting under gravity fitted without compliance left 10 to 30 times) or
+        understated sigmas, which an a-posteriori variance factor takes into the standard
+        errors without a word. None otherwise, and where ``understated_sigmas_warning``
+        judges the fit (the file's sigmas taken a-priori); a robust loss's ratio leaves out
+        the poses it resisted."""
+        indicator = self.model_error
+        if indicator is None or not indicator.sigmas_stated \
+                or (indicator.sigmas_from_file and not self.variance_from_fit) \
+                or not UNDERSTATED_SIGMA_RATIO < indicator.ratio <= LARGE_MODEL_ERROR_RATIO:
+            return None
+        without = ", without the poses the robust loss resisted" \
+            if indicator.left_out_lines else ""
+        causes = "backlash; an outlier" if self.compliance is not None else (
+            "joint compliance under gravity or a payload: `compliance`/`payload_mass_kg`; "
+            "backlash; an outlier")
+        errors = "the standard errors are scaled by the fit" if self.variance_from_fit else (
+            "the standard errors take the sigmas as they are, so they are too small by about "
+            "that factor")
+        return (f"the fit leaves {indicator.ratio:.3g} times the position RMS that "
+                f"{STATED_BY[indicator.stated_by]} ({indicator.training_position_rms_mm:.4g} "
+                f"against {indicator.noise_position_rms_mm:.3g} mm{without}): the model "
+                f"misses an error ({causes}) or the stated sigma is understated; {errors}"
                 + "".join(f"; {hint}" for hint in indicator.hints))
 
     @property
@@ -787,7 +830,17 @@ def _model_error(problem: CalibrationProblem, weighted_residual: np.ndarray,
                       f"residual ({per_pose[first] / per_pose[second]:.3g} times the next): "
                       "an outlier? (a robust `loss`, e.g. huber, resists it)",)
     return ModelErrorIndicator(m_to_mm(training), m_to_mm(predicted), m.sigmas_from_file,
-                               hints, tuple(m.line_numbers[i] for i in sorted(left_out)))
+                               hints, tuple(m.line_numbers[i] for i in sorted(left_out)),
+                               sigmas_stated_by(m))
+
+
+def sigmas_stated_by(m: MeasurementSet) -> str:
+    """What stated the position sigmas of ``m`` (a key of STATED_BY), "" for the default."""
+    if m.source_table is not None and m.source_table.has("sx"):
+        return "file"
+    if m.sigmas_from_file:
+        return "data"
+    return "argument" if m.sigmas_stated else ""
 
 
 def _position_rows(m: MeasurementSet) -> tuple[np.ndarray, np.ndarray]:
