@@ -34,6 +34,7 @@ class Mutant:
 T = "tests/"
 EXTRAPOLATION = "calibkit/identification/extrapolation.py"
 COVARIANCE = T + "test_parameter_covariance.py"
+STATED_SIGMA = T + "test_stated_sigma_warning.py"
 MUTANTS = [
     # identification (#16's list)
     Mutant("LM converged when its budget runs out", "calibkit/identification/solvers.py",
@@ -1671,6 +1672,39 @@ MUTANTS = [
            "calibkit/io/parameter_export.py",
            'return "[Trans(y, b), links coaxial with the previous] " if has_shift else ""',
            'return ""', (T + "test_coaxial_joints.py",)),
+    # a fit several times what a stated sigma predicts (0.2.16)
+    Mutant("the default sigma warned of as if stated", "calibkit/identification/identify.py",
+           "        if indicator is None or not indicator.sigmas_stated \\",
+           "        if indicator is None \\", (STATED_SIGMA,)),
+    Mutant("a fit within 3 times a stated sigma warned of, one past it not",
+           "calibkit/identification/identify.py",
+           "                or not UNDERSTATED_SIGMA_RATIO < indicator.ratio <= "
+           "LARGE_MODEL_ERROR_RATIO:",
+           "                or UNDERSTATED_SIGMA_RATIO < indicator.ratio <= "
+           "LARGE_MODEL_ERROR_RATIO:", (STATED_SIGMA,)),
+    Mutant("a stated-sigma warning beside the file's understated-sigmas one",
+           "calibkit/identification/identify.py",
+           "                or (indicator.sigmas_from_file and not self.variance_from_fit) \\",
+           "                or False \\", (STATED_SIGMA,)),
+    Mutant("the stated-sigma warning not among a calibration's warnings",
+           "calibkit/api/calibration.py",
+           "                 result.stated_sigma_warning,", "", (STATED_SIGMA,)),
+    Mutant("a sigma passed to read_measurements not stated", "calibkit/measurements.py",
+           'sigmas_stated=stated or table.has("sx"),', 'sigmas_stated=table.has("sx"),',
+           (STATED_SIGMA,)),
+    Mutant("--sigma-pos stated when not typed", "calibkit/cli/identify.py",
+           'return mm_to_m(sigma_pos) if option_stated("sigma_pos") else None',
+           "return mm_to_m(sigma_pos)", (STATED_SIGMA,)),
+    Mutant("an option at its default taken as given", "calibkit/cli/options.py",
+           "return source is not None and source is not click.core.ParameterSource.DEFAULT",
+           "return source is not None", (STATED_SIGMA,)),
+    Mutant("a robust loss's resisted poses in the stated-sigma ratio",
+           "calibkit/identification/identify.py",
+           'model_error = _model_error(problem, r, leverage, () if options.solver.loss == "linear"',
+           "model_error = _model_error(problem, r, leverage, () if True", (STATED_SIGMA,)),
+    Mutant("calibrate reads --sigma-pos as not stated", "calibkit/cli/calibrate.py",
+           "stated_sigma_position_m(sigma_pos), mrad_to_rad(sigma_rot),",
+           "None, mrad_to_rad(sigma_rot),", (STATED_SIGMA,)),
 ]
 
 
