@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 from pathlib import Path
 
 import numpy as np
@@ -69,6 +70,18 @@ def test_calibrate_command_outputs(measured, tmp_path):
     assert table[0] == "component,initial,after" and table[1].startswith("dPx (mm)")
     after = summary["rms_after"]["position_mm"]
     assert after < 0.1 * summary["rms_before"]["position_mm"]
+    # the report's parameter table says what its columns are in, and they are: deviation in
+    # um (mm rows) and mrad (rad rows), nominal and identified in the row's unit
+    report = (out / "report.html").read_text()
+    assert "<code>deviation</code> and <code>std_error</code> in um for lengths and mrad" \
+        in report
+    rows = {line.split(",")[0]: line.split(",")
+            for line in (out / "parameters.csv").read_text().splitlines()}
+    for name, unit in (("a3", "mm"), ("alpha3", "rad")):
+        assert re.search(f"<tr><td>{name}</td><td>{unit}</td>", report)
+        nominal, identified, deviation = (float(v) for v in rows[name][2:5])
+        assert rows[name][1] == unit
+        assert deviation == pytest.approx((identified - nominal) * 1e3, rel=1e-9)
 
 
 def test_parameters_file_alone_reproduces_the_calibrated_urdf(irb6600, measured, tmp_path):

@@ -143,11 +143,19 @@ def identification_report(summary: dict, parameters_csv: str, figures: dict | No
         parts.append(f"<h2>{html.escape(title)}</h2><img alt='{html.escape(title)}' "
                      f"src='data:image/png;base64,{image}'/>")
     recorded = {k: summary[k] for k in ("settings", "inputs") if k in summary}
-    parts += ["<h2>Parameters</h2>", _table(reader[0], reader[1:]),
+    parts += ["<h2>Parameters</h2>", PARAMETER_UNITS, _table(reader[0], reader[1:]),
               "<h2>Settings and inputs</h2>",
               f"<pre>{html.escape(json.dumps(recorded, indent=2))}</pre>"]
     return ("<!DOCTYPE html><html><head><meta charset='utf-8'><title>calibkit report</title>"
             f"<style>{_STYLE}</style></head><body>{''.join(parts)}</body></html>\n")
+
+
+# what the parameters.csv columns are in (docs/interface.md): `unit` is that of nominal and
+# identified, while deviation and std_error are in the thesis tables' units
+PARAMETER_UNITS = ("<p><code>nominal</code> and <code>identified</code> are in the row's "
+                   "<code>unit</code> (mm, rad); <code>deviation</code> and "
+                   "<code>std_error</code> in um for lengths and mrad for angles, as the "
+                   "thesis tables (a compliance's in its own unit).</p>")
 
 
 def _csv_table(text: str) -> str:
