@@ -37,7 +37,26 @@ COVARIANCE = T + "test_parameter_covariance.py"
 UNSEEN_MARKER_TEST = (T + "test_hostile_inputs.py::"
                       "test_a_marker_not_seen_in_a_pose_is_named_with_what_to_do")
 STATED_SIGMA = T + "test_stated_sigma_warning.py"
+WEAK_DIRECTION_TEST = (T + "test_tiago_mocap.py::"
+                       "test_a_fit_off_along_a_weak_direction_is_not_called_wrong_data")
+WEAK_BLUNDERS_TEST = (T + "test_tiago_mocap.py::"
+                      "test_blunders_that_send_a_weak_direction_off_are_still_called_blunders")
 MUTANTS = [
+    # a fit off along a weak direction of the poses (reviews/tiago2.md finding 1)
+    Mutant("the weak-direction diagnosis is never made", "calibkit/api/calibration.py",
+           "self.values, result=self.result)", "self.values, result=None)",
+           (WEAK_DIRECTION_TEST,)),
+    Mutant("a fit 2.2 standard errors off is wrong data", "calibkit/workflows/calibrate.py",
+           "WEAK_DIRECTION_SIGMAS = 3.0", "WEAK_DIRECTION_SIGMAS = 2.0",
+           (WEAK_DIRECTION_TEST,)),
+    Mutant("the printed standard error is not the fit's", "calibkit/workflows/calibrate.py",
+           "first.to_file_unit(result.std_error[indices[0]])",
+           "first.to_file_unit(1.5 * result.std_error[indices[0]])",
+           (WEAK_DIRECTION_TEST,)),
+    Mutant("blunders pulling a weak direction are a weak direction",
+           "calibkit/workflows/calibrate.py",
+           "if not result.converged or result.blunders or", "if not result.converged or",
+           (WEAK_BLUNDERS_TEST,)),
     # measurement files: a marker the instrument did not see
     Mutant("every unreadable cell is called a marker not seen", "calibkit/io/csv_table.py",
            'blank = blank_hint if is_blank(row[k]) else ""', 'blank = blank_hint',

@@ -250,3 +250,110 @@ def test_fk_of_a_file_in_metres_read_as_mm_is_refused(tmp_path, capsys):
         "a thousandth of the" in err and "(check --length-unit)?" in err \
         and err.count("\n") == 1 and not poses.exists()
     assert main([*fk, "--length-unit", "m", "--out", str(poses)]) == 0 and poses.exists()
+
+
+def pooled_split(folder: Path, count: int = 37, seed: int = 0) -> tuple[str, str]:
+    """The review's pooled random split n{count}_s{seed} (/work/reviews/tiago_splits/
+    make_splits.py, reviews/tiago2.md): both days' postures pooled, ``count`` drawn for
+    training by numpy's default_rng(1000 count + seed), the rest held out; (train, test)."""
+    import csv
+
+    import numpy as np
+
+    def rows(path: str) -> list[dict[str, str]]:
+        with open(path, newline="") as handle:
+            return list(csv.DictReader(handle))
+
+    pool = rows(TRAIN) + rows(VALIDATE)
+    columns = [c for c in pool[0] if c != "shipped_row"]
+    order = np.random.default_rng(1000 * count + seed).permutation(len(pool))
+    paths = []
+    for name, part in (("train", sorted(order[:count])), ("test", sorted(order[count:]))):
+        path = folder / f"n{count}_s{seed}_{name}.csv"
+        with open(path, "w", newline="") as handle:
+            writer = csv.DictWriter(handle, columns, extrasaction="ignore")
+            writer.writeheader()
+            writer.writerows(pool[i] for i in part)
+        paths.append(str(path))
+    return paths[0], paths[1]
+
+
+ONE_MARKER = [*COMMON, "--markers", "1", "--model", "complete"]
+
+
+def alpha8_standard_error(train: str) -> float:
+    """alpha8's standard error (rad) at the fit of ``train``, computed here: the fit's
+    estimate from the workflow (which does not judge it), a central-difference Jacobian of
+    the weighted residuals over the identified parameters there, and the a-posteriori
+    covariance (J^T J)^-1 SSQ / (n - p)."""
+    import numpy as np
+
+    import calibkit as ck
+    from calibkit.identification.problem import CalibrationProblem
+    from calibkit.workflows.calibrate import calibrate
+
+    robot = ck.load_robot(URDF, base="base_link", tip="wrist_ft_tool_link")
+    data = ck.read_measurements(train, robot, length_unit="m", sigma_position_m=3e-4,
+                                markers=[1])
+    run = calibrate(robot, data, None, ck.IdentifyOptions(model="complete"), None)
+    result, free = run.result, list(run.result.free)
+    problem = CalibrationProblem(result.space, run.prepared.measurements)
+    x = result.estimate
+    jacobian = np.empty((problem.n_rows, len(free)))
+    for k, index in enumerate(free):
+        step = np.zeros_like(x)
+        step[index] = 1e-6
+        jacobian[:, k] = (problem.weighted(x + step)[0] - problem.weighted(x - step)[0]) / 2e-6
+    residual = problem.weighted(x)[0]
+    variance = residual @ residual / (problem.n_rows - len(free))
+    covariance = np.linalg.inv(jacobian.T @ jacobian) * variance
+    column = free.index(result.space.table.index("alpha8"))
+    return float(np.sqrt(covariance[column, column]))
+
+
+def test_a_fit_off_along_a_weak_direction_is_not_called_wrong_data(tmp_path, capsys):
+    """reviews/tiago2.md finding 1: one marker on 37 real postures (split n37_s0), complete
+    model: the fit ends at alpha8 = 2.096 rad (30 degrees off) at 2.2 of its standard
+    errors, leaving 1.45 mm and no blunder. The error said the data were not of the robot
+    and advised a robust loss (which made it worse: 6.47 mm held out); it says now that the
+    poses barely determine alpha8, with its standard error, and the way out, which works."""
+    train, test = pooled_split(tmp_path)
+    out = str(tmp_path / "weak")
+    assert main(["identify", *ONE_MARKER, "--measurements", train, "--validate", test,
+                 "--out", out]) == 3
+    err = capsys.readouterr().err.strip()
+    assert "\n" not in err and "the fit ends at alpha8 = 2.09" in err
+    assert "along a direction these poses barely determine" in err
+    assert "correlation with d7" in err and "no blunder" in err
+    assert "--parameter-selection press" in err and "add alpha8 to --fix" in err
+    assert "not of tiago" not in err and "--loss" not in err and "robust" not in err
+    printed = float(err.split("alpha8's standard error there is ")[1].split(" rad")[0])
+    assert printed == pytest.approx(alpha8_standard_error(train), rel=5e-3)
+    assert main(["identify", *ONE_MARKER, "--measurements", train, "--validate", test,
+                 "--fix", "alpha8", "--out", out + "_fixed"]) == 0
+    summary = json.loads((Path(out + "_fixed") / "summary.json").read_text())
+    assert summary["n_parameters"] == 32  # the 33 of the complete model but alpha8
+
+
+def test_blunders_that_send_a_weak_direction_off_are_still_called_blunders(tmp_path, capsys):
+    """The same postures with four 30 mm blunders in x: alpha8 ends off at 1.1 standard
+    errors, but the fit names the blunders, so the error keeps saying what it said (data
+    not of the robot, or blunders, which a robust loss resists)."""
+    import csv
+
+    train, _ = pooled_split(tmp_path)
+    with open(train, newline="") as handle:
+        rows = list(csv.DictReader(handle))
+    for row in (3, 10, 17, 25):
+        rows[row]["x1"] = repr(float(rows[row]["x1"]) + 0.03)
+    blundered = tmp_path / "blundered.csv"
+    with open(blundered, "w", newline="") as handle:
+        writer = csv.DictWriter(handle, list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+    assert main(["identify", *ONE_MARKER, "--measurements", str(blundered),
+                 "--out", str(tmp_path / "b")]) == 3
+    err = capsys.readouterr().err.strip()
+    assert "\n" not in err and "the fit ends at alpha8" in err
+    assert "the measurements are not of tiago_48_schunk" in err
+    assert "a robust --loss, soft_l1 or huber" in err and "barely determine" not in err

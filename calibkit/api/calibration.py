@@ -171,7 +171,7 @@ class Calibration:
     registration_covariance: np.ndarray | None = None
 
     def __post_init__(self) -> None:
-        error = implausible_fit(self.robot.name, self.space, self.values)
+        error = implausible_fit(self.robot.name, self.space, self.values, result=self.result)
         if error is not None:
             raise error
 

@@ -16,6 +16,7 @@ import pinocchio as pin
 from calibkit.errors import CalibkitError, InputError, NoConvergence, NumericalError, choice
 from calibkit.identification.compliance import gravity_model
 from calibkit.identification.identify import (
+    LARGE_MODEL_ERROR_RATIO,
     IdentificationResult,
     IdentifyOptions,
     barely_moving_phrase,
@@ -265,15 +266,30 @@ def validation_set(run: CalibrationRun) -> MeasurementSet | None:
 
 
 
+# a link parameter that ends implausible fewer than this many of its standard errors from
+# its nominal value ran off along a direction the poses barely determine, not after wrong
+# data: one marker on 37 real TIAGo postures left alpha8 0.52 rad off at 2.2 standard errors
+# (1.45 mm RMS, no blunder); another robot's, sign-flipped or blundered data ended 15 to
+# 150,000 standard errors away, or left blunders or a gross residual
+WEAK_DIRECTION_SIGMAS = 3.0
+
+
 def implausible_fit(robot_name: str, space: ParameterSpace, values: np.ndarray,
-                    stopped: bool = False) -> NumericalError | None:
+                    stopped: bool = False,
+                    result: IdentificationResult | None = None) -> NumericalError | None:
     """The error for a fit at ``values`` where a link parameter takes a value no calibration
     of the robot gives (calibkit would not read it back), None if every one is plausible;
-    ``stopped``: the fit stopped there without converging."""
+    ``stopped``: the fit stopped there without converging; ``result``: the converged fit
+    (its table that of ``space``), whose standard errors tell a weak direction of the poses
+    (:func:`weak_direction`) from data that are not of the robot."""
     found = implausible_value(space, values)
     if found is None:
         return None
     where = "the fit, stopped without converging, is at" if stopped else "the fit ends at"
+    weak = None if stopped or result is None else weak_direction(result, values)
+    if weak is not None:
+        return NumericalError(f"{where} {found}, which no calibration of {robot_name} gives "
+                              f"(calibkit would not read it back), {weak}")
     return NumericalError(
         f"{where} {found}, which no "
         f"calibration of {robot_name} gives (calibkit would not read it back): the "
@@ -282,13 +298,62 @@ def implausible_fit(robot_name: str, space: ParameterSpace, values: np.ndarray,
         "them)")
 
 
+def implausible_indices(space: ParameterSpace, values: np.ndarray) -> list[int]:
+    """The indices of the link parameters of ``values`` that no calibration gives."""
+    return [index for index, value in enumerate(values[: space.n_chain])
+            if not (space.table[index].plausible(value)
+                    and space.table[index].plausible_deviation(value))]
+
+
 def implausible_value(space: ParameterSpace, values: np.ndarray) -> str | None:
     """'theta4 = 0.880905 rad (nominal -0)' for the first link parameter of ``values`` that
     no calibration gives; None if every one is plausible."""
-    for index, value in enumerate(values[: space.n_chain]):
+    for index in implausible_indices(space, values)[:1]:
         parameter = space.table[index]
-        if not (parameter.plausible(value) and parameter.plausible_deviation(value)):
-            return (f"{parameter.name} = {parameter.to_file_unit(value):.6g} "
-                    f"{parameter.unit.file_unit} (nominal "
-                    f"{parameter.to_file_unit(parameter.nominal):.6g})")
+        value = values[index]
+        return (f"{parameter.name} = {parameter.to_file_unit(value):.6g} "
+                f"{parameter.unit.file_unit} (nominal "
+                f"{parameter.to_file_unit(parameter.nominal):.6g})")
     return None
+
+
+def weak_direction(result: IdentificationResult, values: np.ndarray) -> str | None:
+    """What to say of a converged fit at ``values`` that ran off along a direction the poses
+    barely determine (:func:`weakly_determined`): the first implausible parameter's standard
+    error (file unit) and the parameter it is most correlated with, the fit's position RMS
+    (mm) and the way out; None for a fit that wrong data explain."""
+    indices = weakly_determined(result, values)
+    if not indices:
+        return None
+    table, free = result.space.table, list(result.free)
+    first, column = table[indices[0]], free.index(indices[0])
+    correlations = result.correlations()[column]
+    partner = max((k for k in range(len(free)) if k != column),
+                  key=lambda k: abs(correlations[k]), default=column)
+    indicator = result.model_error
+    leaves = "" if indicator is None else \
+        f"; the fit leaves {indicator.training_position_rms_mm:.3g} mm RMS and no blunder"
+    return (f"along a direction these poses barely determine ({first.name}'s standard error "
+            f"there is {first.to_file_unit(result.std_error[indices[0]]):.3g} "
+            f"{first.unit.file_unit}, its correlation with {table[free[partner]].name} "
+            f"{correlations[partner]:.2f}{leaves}): the data need not be wrong; let "
+            "`parameter_selection` press choose the parameters, add "
+            f"{', '.join(table[i].name for i in indices)} to `fixed`, or add poses (or "
+            f"markers) that determine {'it' if len(indices) == 1 else 'them'}")
+
+
+def weakly_determined(result: IdentificationResult, values: np.ndarray) -> list[int]:
+    """The implausible link parameters of a converged fit at ``values`` when every one of
+    them is identified and ended fewer than WEAK_DIRECTION_SIGMAS standard errors from its
+    nominal value, and the fit has no blunder and no large model error (at most
+    LARGE_MODEL_ERROR_RATIO times the noise); [] otherwise (the data are not the robot's,
+    or hold blunders)."""
+    indicator = result.model_error
+    if not result.converged or result.blunders or \
+            (indicator is not None and not indicator.ratio <= LARGE_MODEL_ERROR_RATIO):
+        return []
+    indices = implausible_indices(result.space, values)
+    table, errors, free = result.space.table, result.std_error, set(result.free)
+    weak = all(index in free and abs(values[index] - table[index].nominal)
+               < WEAK_DIRECTION_SIGMAS * errors[index] for index in indices)
+    return indices if weak else []
