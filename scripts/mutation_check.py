@@ -65,6 +65,12 @@ MUTANTS = [
            "scale, UNSEEN_MARKER_HINT) for k in chosen], axis=1)",
            "scale) for k in chosen], axis=1)",
            (UNSEEN_MARKER_TEST,)),
+    Mutant("the report's RMS table has no per-marker rows", "calibkit/report/html.py",
+           "if per_marker_before and per_marker_after and len(per_marker_after) > 1:",
+           "if False:", (T + "test_report_figures.py",)),
+    Mutant("the report's RMS table has a marker row for one marker", "calibkit/report/html.py",
+           "if per_marker_before and per_marker_after and len(per_marker_after) > 1:",
+           "if per_marker_before and per_marker_after:", (T + "test_report_figures.py",)),
     # correct: a jump at a singularity
     Mutant("parallel axes far apart are a singularity", "calibkit/workflows/correct.py",
            "if angle <= SINGULAR_AXIS_ANGLE_RAD and distance <= SINGULAR_AXIS_DISTANCE_M:",

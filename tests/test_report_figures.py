@@ -54,3 +54,20 @@ def test_exact_data_draw_the_errors_without_a_log_scale_warning():
         warnings.simplefilter("error")
         assert plots.errors_before_after(np.zeros(5), np.zeros(5))
         assert plots.errors_before_after(np.array([2.0, 3.0]), np.array([0.0, 0.01]))
+
+
+def test_the_rms_table_has_a_row_per_marker_of_several():
+    """With several markers the table adds each marker's |dP| (a one-marker score, which the
+    all-marker |dP| is not: TIAGo's BL at 3.59 mm beside 4.10 over four points); with one
+    marker, or pose data, it has none."""
+    from calibkit.report.html import rms_table
+
+    before = {"px_mm": 3.0, "py_mm": 4.0, "pz_mm": 1.0, "position_mm": 5.0990195}
+    after = {"px_mm": 1.0, "py_mm": 2.0, "pz_mm": 2.0, "position_mm": 3.0}
+    markers_before, markers_after = {"marker1": 4.5, "marker2": 5.6}, {"marker1": 2.5,
+                                                                        "marker2": 3.4}
+    table = rms_table(before, after, markers_before, markers_after)
+    assert "<tr><td>|dP| marker 1 (mm)</td><td>4.5</td><td>2.5</td></tr>" in table
+    assert "<tr><td>|dP| marker 2 (mm)</td><td>5.6</td><td>3.4</td></tr>" in table
+    one = rms_table(before, after, {"marker1": 5.099}, {"marker1": 3.0})
+    assert "marker" not in one and one == rms_table(before, after)

@@ -36,11 +36,18 @@ def _table(header: list[str], rows: list[list[str]]) -> str:
     return f"<table><tr>{head}</tr>{body}</table>"
 
 
-def rms_table(before: dict, after: dict) -> str:
+def rms_table(before: dict, after: dict, per_marker_before: dict | None = None,
+              per_marker_after: dict | None = None) -> str:
     """HTML table of the RMS errors (mm, mrad) before and after calibration, in the row order of
-    Tables 5.6/6.5; components absent from ``before`` are left out."""
+    Tables 5.6/6.5; components absent from ``before`` are left out. With several markers, a
+    row per marker follows (``|dP|`` is over all of them: a score of one marker is its own
+    row)."""
     rows = [[label, f"{before[key]:.4f}", f"{after[key]:.4f}"]
             for key, label in RMS_ROWS if key in before]
+    if per_marker_before and per_marker_after and len(per_marker_after) > 1:
+        rows += [[f"|dP| {name.replace('marker', 'marker ')} (mm)",
+                  f"{per_marker_before[name]:.4f}", f"{value:.4f}"]
+                 for name, value in per_marker_after.items()]
     return _table(["component", "initial", "after"], rows)
 
 
@@ -136,7 +143,9 @@ def identification_report(summary: dict, parameters_csv: str, figures: dict | No
              warnings_section(summary.get("warnings") or [], (summary.get("compliance") or {})
                               .get("warnings") or []),
              "<h2>Pose errors (Table 5.6 / 6.5 layout)</h2>",
-             rms_table(summary["rms_before"], summary["rms_after"]),
+             rms_table(summary["rms_before"], summary["rms_after"],
+                       summary.get("rms_per_marker_before"),
+                       summary.get("rms_per_marker_after")),
              model_error_paragraph(summary.get("model_error")),
              compliance_section(summary.get("compliance"))]
     for title, image in (figures or {}).items():
