@@ -37,6 +37,7 @@ COVARIANCE = T + "test_parameter_covariance.py"
 UNSEEN_MARKER_TEST = (T + "test_hostile_inputs.py::"
                       "test_a_marker_not_seen_in_a_pose_is_named_with_what_to_do")
 STATED_SIGMA = T + "test_stated_sigma_warning.py"
+VALIDATION_RANGE = T + "test_validation_range.py"
 MUTANTS = [
     # measurement files: a marker the instrument did not see
     Mutant("every unreadable cell is called a marker not seen", "calibkit/io/csv_table.py",
@@ -58,6 +59,32 @@ MUTANTS = [
            "        if aligned is not None:\n            i, j, angle = aligned",
            "        if False:\n            i, j, angle = aligned",
            (T + "test_correct.py::test_a_jump_at_the_wrist_singularity_is_named_as_one",)),
+    # identify: held-out rows past the identified joint ranges, a validation worse than the start
+    Mutant("identify does not name held-out rows past the identified ranges",
+           "calibkit/api/calibration.py", "                 self._past_range_warning,\n", "",
+           (VALIDATION_RANGE,)),
+    Mutant("the past-range rows are the in-range ones", "calibkit/api/calibration.py",
+           "return tuple(i for i, joints in enumerate(past) if joints)",
+           "return tuple(i for i, joints in enumerate(past) if not joints)",
+           (VALIDATION_RANGE,)),
+    Mutant("the past-range RMS is taken over the in-range rows", "calibkit/api/calibration.py",
+           '"count": len(past), **rms(past)}', '"count": len(past), **rms(inside)}',
+           (VALIDATION_RANGE,)),
+    Mutant("the per-row validation errors are the predicted std", EXTRAPOLATION,
+           '"validation_error_mm": [float(v) for v in self.pose_error_mm]}',
+           '"validation_error_mm": [float(v) for v in self.pose_std_mm]}',
+           (VALIDATION_RANGE,)),
+    Mutant("a validation worse than the start is never said", "calibkit/api/calibration.py",
+           "if not after > allowed:", "if not after > allowed + after:",
+           (VALIDATION_RANGE,)),
+    Mutant("a validation better than the start is called worse", "calibkit/api/calibration.py",
+           "margin = max(VALIDATION_WORSE_SHARE, 2.0 / math.sqrt(2 * data.positions.size))",
+           "margin = -1.0", (VALIDATION_RANGE,)),
+    Mutant("the worse-than-start warning gives the start's RMS twice",
+           "calibkit/api/calibration.py",
+           'validates worse than its start: {after:.4g} mm position RMS "',
+           'validates worse than its start: {before:.4g} mm position RMS "',
+           (VALIDATION_RANGE,)),
     # identification (#16's list)
     Mutant("LM converged when its budget runs out", "calibkit/identification/solvers.py",
            "bool(result.status > 0)", "bool(result.status >= 0)",

@@ -298,8 +298,9 @@ def test_a_blunder_among_the_held_out_poses_is_named():
         rng = np.random.default_rng(100 + seed)
         data = ck.simulate_measurements(robot, ck.candidate_poses(robot, 80, seed=seed).joints,
                                         rng=rng)
+        # warn=False: a random split holds rows past the training ranges (identify names them)
         clean = ck.identify(robot, data.subset(range(40)), base_known=True,
-                            validation=data.subset(range(40, 80)))
+                            validation=data.subset(range(40, 80)), warn=False)
         flagged_clean += len(clean.validation_outliers.lines)
         if seed < 5:  # sigmas stated 3 times too small: the fit's own residuals set the scale
             stated = replace(data, sigma_position=data.sigma_position / 3,

@@ -10,6 +10,7 @@ frame is identified (the six ``base_*`` parameters, started from a closed-form g
 
 from __future__ import annotations
 
+import math
 import re
 import warnings
 from collections.abc import Callable
@@ -72,7 +73,7 @@ from calibkit.model.base_fold import (
     tool_fixed_of,
     tool_transform,
 )
-from calibkit.model.joint_range import JointRange
+from calibkit.model.joint_range import JointRange, extrapolation_message
 from calibkit.model.parameter_covariance import MarkerPoints, ParameterCovariance
 from calibkit.model.parametric import ParametricModel
 from calibkit.registration import Registration, point_variance_m2
@@ -147,6 +148,17 @@ REPEATED_JOINTS_TOLERANCE = 1e-6
 FOLD_NEGLIGIBLE = 1e-9
 # lines a warning names before '(and k more)'
 MAX_NAMED_ROWS = 10
+# the validation RMS after a fit counts as worse than its start's (the nominal robot, or the
+# registration only) where it exceeds what a start that was the truth gives: the start's
+# RMS with, in the square, the fit's own estimate error at the held-out poses (the mean of
+# their predicted variances: a fit of pure noise adds that much), times 1 + the larger of
+# this share and two relative standard errors of an RMS over m coordinate errors,
+# 2 / sqrt(2 m) (each RMS over the held-out poses scatters by 1 / sqrt(2 m); less in their
+# difference, as the poses and their noise are shared). A nominal IRB 6600 fitted with 26
+# parameters on 20 noisy poses validates 25 % above the nominal robot, its truth: noise,
+# not a worse robot. The share (5 %: a calibration not worth a word worse) takes over past
+# about 270 points (the TIAGo's 62 allow 10 %)
+VALIDATION_WORSE_SHARE = 0.05
 
 
 @dataclass(frozen=True, eq=False)
@@ -485,6 +497,96 @@ class Calibration:
                              self.identification_data, data, chain.joint_types,
                              chain.joint_names)
 
+    @property
+    def _held_out(self) -> MeasurementSet | None:
+        """The held-out poses summary.json's ``rms_before`` and ``rms_after`` are taken on
+        (calibration_files' evaluated validation data), None without any."""
+        return self.validation if self.selection_settings is None else self.validation_data
+
+    @cached_property
+    def past_range_rows(self) -> tuple[int, ...]:
+        """The held-out poses (0-based rows of :attr:`validation_data`, the summary's) that
+        need a joint past :attr:`joint_range` by more than its margin
+        (:meth:`JointRange.outside`: the rule by which fk, ik and correct warn at use); empty
+        without held-out poses."""
+        data = self._held_out
+        if data is None:
+            return ()
+        past = self.joint_range.outside(data.joints, self.run.prepared.chain.joint_types)
+        return tuple(i for i, joints in enumerate(past) if joints)
+
+    @cached_property
+    def validation_by_range(self) -> dict | None:
+        """summary.json's ``extrapolation`` ``past_range`` (the held-out poses of
+        :attr:`past_range_rows`: file ``lines``, ``count``) and ``in_range`` (``count``), each
+        with its ``rms_before`` and ``rms_after`` (keys as summary.json's, null without such
+        poses); None without held-out poses."""
+        data = self._held_out
+        if data is None:
+            return None
+        past = list(self.past_range_rows)
+        inside = [i for i in range(len(data)) if i not in set(past)]
+
+        def rms(rows: list[int]) -> dict:
+            if not rows:
+                return {"rms_before": None, "rms_after": None}
+            problem = CalibrationProblem(self.result.space, data.subset(rows))
+            return {"rms_before": rms_report(problem, self.run.before),
+                    "rms_after": rms_report(problem, self.result.estimate)}
+
+        return {"past_range": {"lines": [int(data.line_numbers[i]) for i in past],
+                               "count": len(past), **rms(past)},
+                "in_range": {"count": len(inside), **rms(inside)}}
+
+    @property
+    def _past_range_warning(self) -> str | None:
+        """fk's warning of joints past the identified ranges, for the held-out rows, with
+        their validation RMS beside the others'."""
+        data, split = self._held_out, self.validation_by_range
+        if data is None or split is None or not self.past_range_rows:
+            return None
+        past, inside = split["past_range"], split["in_range"]
+        validated = (f"validated at {past['rms_after']['position_mm']:.4g} mm position RMS "
+                     "there" + (" (no held-out row inside them)" if not inside["count"] else
+                                f" against {inside['rms_after']['position_mm']:.4g} mm on the "
+                                f"{inside['count']} inside"))
+        chain = self.run.prepared.chain
+        return extrapolation_message(self.joint_range, data.joints, chain.joint_names,
+                                     chain.joint_types, data.source, "validation rows",
+                                     data.line_numbers, validated=validated)
+
+    @property
+    def _worse_than_start_warning(self) -> str | None:
+        """A warning when the held-out position RMS after the fit exceeds its start's (the
+        summary's ``rms_before``) by more than the validation's noise allows
+        (VALIDATION_WORSE_SHARE)."""
+        data = self._held_out
+        if data is None or not len(data) or not len(self.result.free):
+            return None
+        problem = CalibrationProblem(self.result.space, data)
+        before = rms_report(problem, self.run.before)["position_mm"]
+        after = rms_report(problem, self.result.estimate)["position_mm"]
+        margin = max(VALIDATION_WORSE_SHARE, 2.0 / math.sqrt(2 * data.positions.size))
+        extrapolated = self.extrapolation
+        own = 0.0 if extrapolated is None else float(np.mean(extrapolated.pose_std_mm ** 2))
+        allowed = (1.0 + margin) * math.sqrt(before ** 2 + own)
+        if not after > allowed:
+            return None
+        markers = " and marker offsets" if self.result.space.marker_ids else ""
+        start = (f"registration only (the nominal robot with its base frame{markers} fitted "
+                 "to the identification poses)") if self.run.prepared.identify_base else \
+            "the nominal robot" + (" with its marker offsets fitted" if markers else "")
+        identification = self.identification_data
+        equations = len(identification) * identification.rows_per_pose
+        return (f"the calibration validates worse than its start: {after:.4g} mm position RMS "
+                f"on the {len(data)} held-out poses, against {before:.4g} mm for {start}, "
+                f"above the {allowed:.4g} mm its noise and the fit's own uncertainty allow"
+                f" ({math.sqrt(own):.3g} mm RMS at them): the "
+                f"{len(self.result.free)} parameters identified from {equations} equations "
+                f"({len(identification)} poses) fit their noise and model error, not the "
+                "robot; identify fewer parameters (`model` offsets, `parameter_selection` "
+                "press) or on more poses")
+
     def predicted_position_std(self, joints: object) -> np.ndarray:
         """Per configuration (rows of ``joints``, rad and m, the chain's joints), the
         standard error (m) of the calibrated position of the measured point (the RMS over
@@ -621,10 +723,12 @@ class Calibration:
                  result.barely_moving_warning, result.stand_in_warning,
                  result.idle_fixed_warning,
                  result.few_equations_warning,
+                 self._worse_than_start_warning,
                  held_markers_warning(self.held_markers, self._point_is_tool),
                  self._tip_orientation_warning,
                  None if self.validation_outliers is None else self.validation_outliers.warning,
                  None if self.extrapolation is None else self.extrapolation.warning,
+                 self._past_range_warning,
                  *([] if result.compliance is None else result.compliance.warnings),
                  None if result.space.gravity is None else result.space.gravity.mount_note,
                  None if not repeated else (

@@ -108,6 +108,9 @@ def calibration_summary(calibration: Calibration, inputs: dict[str, str]) -> dic
     summary["validation_outliers"] = None if outliers is None else outliers.summary()
     extrapolated = calibration.extrapolation
     summary["extrapolation"] = None if extrapolated is None else extrapolated.summary()
+    split = calibration.validation_by_range
+    if summary["extrapolation"] is not None and split is not None:
+        summary["extrapolation"].update(split)
     summary["warnings"] = list(calibration.warnings)  # as the command line prints them
     summary["inputs"] = describe_inputs(recorded_inputs(calibration, inputs))
     summary.update(frame_summary(calibration))

@@ -244,7 +244,10 @@ class Extrapolation:
                 "validation_predicted_std_max_mm": self.validation_std_max_mm,
                 "rms_position_mm": self.rms_mm, "rms_position_without_mm": self.rms_without_mm,
                 "outside_joint_range": list(self.outside_range),
-                "factor": EXTRAPOLATION_FACTOR}
+                "factor": EXTRAPOLATION_FACTOR,
+                # every held-out pose's file line and position error (mm, RMS over its points)
+                "validation_lines": [int(line) for line in self.line_numbers],
+                "validation_error_mm": [float(v) for v in self.pose_error_mm]}
 
 
 def _span(values: tuple[float, ...]) -> str:

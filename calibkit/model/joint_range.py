@@ -144,6 +144,21 @@ def warn_of_extrapolation(joint_range: JointRange | None, joints: np.ndarray,
     recorded range. ``source``: the file of the rows (None: none); ``length_unit``: the
     file's, for a prismatic joint's value; ``per_line``: the rows are several per line
     (ik's solutions of each target), counted and named by line as the ``what``."""
+    message = extrapolation_message(joint_range, joints, joint_names, joint_types, source,
+                                    what, lines, length_unit, per_line)
+    if message is not None:
+        warnings.warn(message, CalibkitWarning, stacklevel=3)
+    return message
+
+
+def extrapolation_message(joint_range: JointRange | None, joints: np.ndarray,
+                          joint_names: tuple[str, ...], joint_types: tuple[JointType, ...],
+                          source: str | None, what: str, lines: tuple[int, ...] | None = None,
+                          length_unit: str = "mm", per_line: bool = False,
+                          validated: str | None = None) -> str | None:
+    """:func:`warn_of_extrapolation`'s message, not emitted (identify lists it among its
+    warnings, for its held-out rows); ``validated``: what the rows' validation found there
+    (identify's), said instead of "neither fitted nor validated"."""
     if joint_range is None or not len(joints):
         return None
     past = joint_range.outside(joints, joint_types)
@@ -164,6 +179,6 @@ def warn_of_extrapolation(joint_range: JointRange | None, joints: np.ndarray,
     message = ("" if source is None else f"{source}: ") + (
         f"{count} of the {total} {what} ({where} {shown}) {need} joints past the ranges the "
         f"calibration was identified over (first: {examples}): there the calibrated model "
-        "extrapolates, neither fitted nor validated; identify on poses that cover them")
-    warnings.warn(message, CalibkitWarning, stacklevel=3)
+        f"extrapolates, {'neither fitted nor validated' if validated is None else validated}; "
+        "identify on poses that cover them")
     return message
