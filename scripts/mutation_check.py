@@ -41,6 +41,7 @@ WEAK_DIRECTION_TEST = (T + "test_tiago_mocap.py::"
                        "test_a_fit_off_along_a_weak_direction_is_not_called_wrong_data")
 WEAK_BLUNDERS_TEST = (T + "test_tiago_mocap.py::"
                       "test_blunders_that_send_a_weak_direction_off_are_still_called_blunders")
+VALIDATION_RANGE = T + "test_validation_range.py"
 MUTANTS = [
     # a fit off along a weak direction of the poses (reviews/tiago2.md finding 1)
     Mutant("the weak-direction diagnosis is never made", "calibkit/api/calibration.py",
@@ -83,6 +84,32 @@ MUTANTS = [
            "        if aligned is not None:\n            i, j, angle = aligned",
            "        if False:\n            i, j, angle = aligned",
            (T + "test_correct.py::test_a_jump_at_the_wrist_singularity_is_named_as_one",)),
+    # identify: held-out rows past the identified joint ranges, a validation worse than the start
+    Mutant("identify does not name held-out rows past the identified ranges",
+           "calibkit/api/calibration.py", "                 self._past_range_warning,\n", "",
+           (VALIDATION_RANGE,)),
+    Mutant("the past-range rows are the in-range ones", "calibkit/api/calibration.py",
+           "return tuple(i for i, joints in enumerate(past) if joints)",
+           "return tuple(i for i, joints in enumerate(past) if not joints)",
+           (VALIDATION_RANGE,)),
+    Mutant("the past-range RMS is taken over the in-range rows", "calibkit/api/calibration.py",
+           '"count": len(past), **rms(past)}', '"count": len(past), **rms(inside)}',
+           (VALIDATION_RANGE,)),
+    Mutant("the per-row validation errors are the predicted std", EXTRAPOLATION,
+           '"validation_error_mm": [float(v) for v in self.pose_error_mm]}',
+           '"validation_error_mm": [float(v) for v in self.pose_std_mm]}',
+           (VALIDATION_RANGE,)),
+    Mutant("a validation worse than the start is never said", "calibkit/api/calibration.py",
+           "if not after > allowed:", "if not after > allowed + after:",
+           (VALIDATION_RANGE,)),
+    Mutant("a validation better than the start is called worse", "calibkit/api/calibration.py",
+           "margin = max(VALIDATION_WORSE_SHARE, 2.0 / math.sqrt(2 * data.positions.size))",
+           "margin = -1.0", (VALIDATION_RANGE,)),
+    Mutant("the worse-than-start warning gives the start's RMS twice",
+           "calibkit/api/calibration.py",
+           'validates worse than its start: {after:.4g} mm position RMS "',
+           'validates worse than its start: {before:.4g} mm position RMS "',
+           (VALIDATION_RANGE,)),
     # identification (#16's list)
     Mutant("LM converged when its budget runs out", "calibkit/identification/solvers.py",
            "bool(result.status > 0)", "bool(result.status >= 0)",
