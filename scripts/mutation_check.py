@@ -1311,8 +1311,8 @@ MUTANTS = [
            "        < -CORRELATION_TOLERANCE)", "        < -10)", (COVARIANCE,)),
     Mutant("the prediction at use without the compliances", "calibkit/api/prediction.py",
            "    gravity = None if compliance is None else compliance.gravity\n    space = "
-           "ParameterSpace.build(robot.chain, () if markers",
-           "    gravity = None\n    space = ParameterSpace.build(robot.chain, () if markers",
+           "ParameterSpace.build(robot.chain, marker_ids, gravity)",
+           "    gravity = None\n    space = ParameterSpace.build(robot.chain, marker_ids, gravity)",
            (COVARIANCE,)),
     Mutant("the uncertain rows without the factor", EXTRAPOLATION,
            "rows = np.flatnonzero((std_m > EXTRAPOLATION_FACTOR * largest) & (std_m > MIN_STD_M)",
@@ -1333,8 +1333,8 @@ MUTANTS = [
            "rows = [row + [format_number(m_to_mm(std[0]))] for row in rows]", (COVARIANCE,)),
     Mutant("fk writes an input predicted_std_mm column beside its own",
            "calibkit/cli/kinematics.py",
-           "PREDICTED_STD_COLUMN) else c for c in table.header]",
-           ") else c for c in table.header]", (COVARIANCE,)),
+           "(*POSE_COLUMNS, *QUATERNION_COLUMNS, PREDICTED_STD_COLUMN,",
+           "(*POSE_COLUMNS, *QUATERNION_COLUMNS,", (COVARIANCE,)),
     # 0.2.14: options without effect, a second --config, the option of an unknown name
     Mutant("an option a config file sets named as without effect", "calibkit/cli/options.py",
            "    typed = {click.core.ParameterSource.COMMANDLINE,",
@@ -1727,6 +1727,24 @@ MUTANTS = [
     Mutant("calibrate reads --sigma-pos as not stated", "calibkit/cli/calibrate.py",
            "stated_sigma_position_m(sigma_pos), mrad_to_rad(sigma_rot),",
            "None, mrad_to_rad(sigma_rot),", (STATED_SIGMA,)),
+    # fk of a marker calibration: each marker's predicted position and standard error
+    Mutant("a marker's offset not turned with the tool frame", "calibkit/api/prediction.py",
+           "positions = np.array([[frame.act(offset) for offset in offsets] for frame in frames]",
+           "positions = np.array([[frame.translation + offset for offset in offsets] "
+           "for frame in frames]",
+           (T + "test_fk_markers.py::test_fk_writes_each_markers_predicted_position_and_std",)),
+    Mutant("a marker's standard error taken at the tool frame", "calibkit/api/prediction.py",
+           "offsets[k:k + 1]), covariance, joints)", "0 * offsets[k:k + 1]), covariance, joints)",
+           (T + "test_fk_markers.py::"
+                "test_the_markers_std_is_the_spread_over_the_calibrations_covariance",)),
+    Mutant("the markers' offsets read in the wrong order", "calibkit/api/kinematics.py",
+           "return ids, space.marker_offsets(values)",
+           "return ids, space.marker_offsets(values)[::-1]",
+           (T + "test_fk_markers.py::test_tiago_fk_scores_marker_1_as_identify_validates_it",)),
+    Mutant("fk writes the markers in m whatever the length unit", "calibkit/cli/kinematics.py",
+           "predicted += [format_number(v * scale) for v in markers.positions_m[i].ravel()]",
+           "predicted += [format_number(v) for v in markers.positions_m[i].ravel()]",
+           (T + "test_fk_markers.py::test_fk_writes_each_markers_predicted_position_and_std",)),
 ]
 
 

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import warnings
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 import numpy as np
@@ -18,6 +18,11 @@ from calibkit.api.argument_checks import (
     record_beside,
     robot_argument,
 )
+from calibkit.api.prediction import (
+    MarkerPrediction,
+    covariance_argument,
+    marker_prediction_at_use,
+)
 from calibkit.arguments import file_path, flag, rigid_pose, vector
 from calibkit.dynamics.joint_compliance import (
     JointCompliance,
@@ -26,7 +31,8 @@ from calibkit.dynamics.joint_compliance import (
 )
 from calibkit.dynamics.setup import ComplianceSetup, Mount, gravity_direction
 from calibkit.errors import CalibkitWarning, InvalidOption
-from calibkit.io.parameters_csv import read_compliance_rows
+from calibkit.identification.problem import ParameterSpace
+from calibkit.io.parameters_csv import marker_rows, parameters_table, read_compliance_rows
 from calibkit.io.parameters_csv import read_parameters as read_parameters_of_table
 from calibkit.io.parameters_record import gravity_change_deg, read_record
 from calibkit.kinematics.best_fit import orientation_miss_rad, warn_of_best_fits
@@ -46,6 +52,63 @@ def read_parameters(path: str | Path, robot: Robot | ParameterTable,
     the others keep their nominal values). ``robot`` may also be its ``chain.table``."""
     table = robot if isinstance(robot, ParameterTable) else robot_argument(robot).chain.table
     return read_parameters_of_table(file_path("path", path), table, flag("complete", complete))
+
+
+def marker_offsets_of(path: str | Path, robot: Robot) -> tuple[tuple[int, ...], np.ndarray]:
+    """(marker ids, ascending; their identified offsets (K, 3) in the tip frame, m) of a
+    parameters file's marker rows (``marker<k>_x|y|z``, not marked '-'); ((), (0, 3))
+    without any (pose data, or a frame's x, y, z point folded into the tool)."""
+    names = marker_rows(parameters_table(path))
+    ids = tuple(sorted({int(name[len("marker"):].split("_")[0]) for name in names}))
+    if not ids:
+        return (), np.zeros((0, 3))
+    space = ParameterSpace.build(robot.chain, ids)
+    values = read_parameters_of_table(path, space.table)
+    return ids, space.marker_offsets(values)
+
+
+def read_marker_offsets(path: str | Path, robot: Robot) -> dict[int, np.ndarray]:
+    """{marker number: identified offset (3,) in the tip frame, m} of a calibration from
+    marker positions, as its parameters file's ``marker<k>_x|y|z`` rows give them (empty
+    for pose data and a frame's x, y, z point, whose offset is in the tool): what
+    :func:`predicted_marker_positions` takes (a ``Calibration``'s own:
+    ``dict(zip(calibration.space.marker_ids, calibration.marker_offsets_m))``)."""
+    ids, offsets = marker_offsets_of(file_path("path", path), robot_argument(robot))
+    return {k: offset.copy() for k, offset in zip(ids, offsets)}
+
+
+def predicted_marker_positions(robot: Robot, joints: np.ndarray, values: np.ndarray | None,
+                               markers: Mapping[int, Sequence[float]],
+                               covariance: object = None,
+                               compliance: JointCompliance | None = None, *,
+                               check_joint_limits: bool = True) -> MarkerPrediction:
+    """Where the calibrated robot (its chain with ``values``, deflected by ``compliance``
+    if given) puts each marker of ``markers`` ({number: offset (3,) in the tip frame, m}:
+    :func:`read_marker_offsets`) at the configurations ``joints`` (n, N) or (N,), rad and m:
+    a :class:`~calibkit.api.prediction.MarkerPrediction` of their positions (n, K, 3; m, in
+    the frame of :func:`forward_kinematics`'s poses, the measurement frame for a calibration
+    that identified its base) and, with ``covariance`` (the calibration's:
+    ``read_covariance``), their standard errors (n, K; m) as :func:`predicted_position_std`
+    gives the tool point's. What ``calibkit fk`` writes as ``x<k>_predicted``, ...,
+    ``predicted_std_mm_<k>``."""
+    robot = robot_argument(robot)
+    rows = joints_argument(robot, joints, single=True)
+    if flag("check_joint_limits", check_joint_limits):
+        rows = joints_within_limits(robot, rows)
+    checked = chain_values(robot, values)
+    checked = robot.chain.table.nominal() if checked is None else checked
+    expected = "{marker number >= 1: its offset (x, y, z) in the tip frame, m}"
+    if not isinstance(markers, Mapping) or not markers or not all(
+            isinstance(k, int | np.integer) and not isinstance(k, bool) and k >= 1
+            for k in markers):
+        raise InvalidOption("markers", markers, expected)
+    ids = tuple(sorted(int(k) for k in markers))
+    offsets = np.array([vector("markers", markers[k], 3, "finite numbers: a marker's offset "
+                               "(x, y, z) in the tip frame, m") for k in ids])
+    checked_covariance = covariance_argument(robot, covariance)
+    return marker_prediction_at_use(robot, checked, checked_covariance, rows,
+                                    compliance_at_use(robot, compliance), ids, offsets,
+                                    warn=True)
 
 
 def read_compliance(path: str | Path, robot: Robot, *, payload_mass_kg: float,

@@ -5,7 +5,7 @@ parameters file) carried to the tool point (SI)."""
 from __future__ import annotations
 
 import warnings
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -125,36 +125,83 @@ def own_tool_std_at_use(robot: Robot, values: np.ndarray, covariance: ParameterC
     covariance alone: what :func:`warn_of_uncertain_rows` compares with the identification
     poses' (the registration's share is common to them and to every target)."""
     _warn_of_unused_compliances(covariance, compliance)
-    return tool_position_std_m(*_space_at_use(robot, values, compliance, None), covariance,
-                               joints)
+    return tool_position_std_m(*_space_at_use(robot, values, compliance), covariance, joints)
 
 
 def with_registration_std(robot: Robot, values: np.ndarray, covariance: ParameterCovariance,
                           joints: np.ndarray, compliance: JointCompliance | None,
-                          own_std_m: np.ndarray) -> np.ndarray:
-    """``own_std_m`` (the tool point's through the parameters) with the registration's share
-    added in quadrature: trace(J Sigma J^T) at the calibrated tool point p in the robot
-    frame, Sigma ``covariance.registration`` (the frame the calibration's data were
-    registered with; independent of the parameters' errors), J = [I, -[p]x]. ``own_std_m``
-    itself without a registration covariance."""
+                          own_std_m: np.ndarray, points_m: np.ndarray | None = None
+                          ) -> np.ndarray:
+    """``own_std_m`` (the tool point's through the parameters, or that of the points
+    ``points_m`` (n, 3) when given, e.g. a marker's) with the registration's share added in
+    quadrature: trace(J Sigma J^T) at the calibrated point p in the robot frame (the tool
+    point by default), Sigma ``covariance.registration`` (the frame the calibration's data
+    were registered with; independent of the parameters' errors), J = [I, -[p]x].
+    ``own_std_m`` itself without a registration covariance."""
     if covariance.registration is None or not len(joints):
         return own_std_m
-    model = calibrated_model(robot.chain, values, compliance)
-    points = np.array([model.fk(q).translation for q in np.atleast_2d(joints)])
+    if points_m is None:
+        model = calibrated_model(robot.chain, values, compliance)
+        points_m = np.array([model.fk(q).translation for q in np.atleast_2d(joints)])
     return np.sqrt(np.asarray(own_std_m) ** 2
-                   + point_variance_m2(covariance.registration, points))
+                   + point_variance_m2(covariance.registration, points_m))
+
+
+@dataclass(frozen=True, eq=False)
+class MarkerPrediction:
+    """The calibrated positions of a marker calibration's markers at given joints (SI): per
+    configuration and marker (``marker_ids``, in that order) its position ``positions_m``
+    (n, K, 3) in the frame of the calibrated poses (the measurement frame the markers were
+    measured in when the calibration identified its base), the tool frame's pose composed
+    with the marker's identified offset, and its standard error ``std_m`` (n, K; None
+    without a covariance) through the calibration's covariance (and the registration's),
+    as the tool point's ``predicted_position_std``."""
+
+    marker_ids: tuple[int, ...]
+    positions_m: np.ndarray
+    std_m: np.ndarray | None
+
+
+def marker_prediction_at_use(robot: Robot, values: np.ndarray,
+                             covariance: ParameterCovariance | None, joints: np.ndarray,
+                             compliance: JointCompliance | None, marker_ids: tuple[int, ...],
+                             offsets_m: np.ndarray, warn: bool = False) -> MarkerPrediction:
+    """:class:`MarkerPrediction` of checked arguments (values: the chain's; ``offsets_m``
+    (K, 3) the markers' in the tip frame): each marker's standard error is the tool point's
+    machinery (:func:`marker_position_std_m` of the space of that marker alone, then
+    :func:`with_registration_std` at the marker). ``warn``: a CalibkitWarning when the
+    covariance holds compliances but no ``compliance`` is given (fk has warned already)."""
+    joints = np.atleast_2d(np.asarray(joints, dtype=float))
+    offsets = np.asarray(offsets_m, dtype=float).reshape(len(marker_ids), 3)
+    model = calibrated_model(robot.chain, values, compliance)
+    frames = [model.fk(q) for q in joints]
+    positions = np.array([[frame.act(offset) for offset in offsets] for frame in frames]
+                         ).reshape(len(joints), len(marker_ids), 3)
+    positions.flags.writeable = False
+    if covariance is None:
+        return MarkerPrediction(tuple(marker_ids), positions, None)
+    if warn:
+        _warn_of_unused_compliances(covariance, compliance)
+    std = np.zeros((len(joints), len(marker_ids)))
+    for k, marker in enumerate(marker_ids):
+        own = marker_position_std_m(*_space_at_use(robot, values, compliance, (marker,),
+                                                   offsets[k:k + 1]), covariance, joints)
+        std[:, k] = with_registration_std(robot, values, covariance, joints, compliance, own,
+                                          positions[:, k])
+    std.flags.writeable = False
+    return MarkerPrediction(tuple(marker_ids), positions, std)
 
 
 def _space_at_use(robot: Robot, values: np.ndarray, compliance: JointCompliance | None,
-                  markers: MarkerPoints | None) -> tuple[ParameterSpace, np.ndarray]:
+                  marker_ids: tuple[int, ...] = (), offsets_m: np.ndarray | None = None
+                  ) -> tuple[ParameterSpace, np.ndarray]:
     """The parameter space of ``robot`` at use (its compliances under their gravity if
-    ``compliance`` is given, the offsets of ``markers`` if given) and its values: the chain's
-    ``values``, the compliances', the offsets."""
+    ``compliance`` is given, the offsets ``offsets_m`` (K, 3) of the markers ``marker_ids``)
+    and its values: the chain's ``values``, the compliances', the offsets."""
     gravity = None if compliance is None else compliance.gravity
-    space = ParameterSpace.build(robot.chain, () if markers is None else markers.marker_ids,
-                                 gravity)
+    space = ParameterSpace.build(robot.chain, marker_ids, gravity)
     full = np.concatenate([values, [] if compliance is None else compliance.values,
-                           [] if markers is None else markers.offsets_m.ravel()])
+                           [] if offsets_m is None else np.ravel(offsets_m)])
     return space, full
 
 
@@ -172,8 +219,8 @@ def warn_of_uncertain_rows(robot: Robot, values: np.ndarray, covariance: Paramet
         return warn_of_uncertain_prediction(tool_std_m, covariance.identification_std_max_m,
                                             "tool point", source, what, lines,
                                             compliance is not None, covariance.noise_m)
-    std = marker_position_std_m(*_space_at_use(robot, values, compliance, markers), covariance,
-                                joints)
+    std = marker_position_std_m(*_space_at_use(robot, values, compliance, markers.marker_ids,
+                                               markers.offsets_m), covariance, joints)
     point = "marker" if len(markers.marker_ids) == 1 else "markers (RMS over them)"
     return warn_of_uncertain_prediction(std, markers.identification_std_max_m, point, source,
                                         what, lines, compliance is not None,

@@ -5,7 +5,9 @@ from __future__ import annotations
 import click
 import numpy as np
 
+from calibkit.api.kinematics import marker_offsets_of
 from calibkit.api.prediction import (
+    marker_prediction_at_use,
     own_tool_std_at_use,
     recorded_covariance,
     tool_std_at_use,
@@ -45,10 +47,14 @@ from calibkit.kinematics.compliant import calibrated_model
 from calibkit.kinematics.inverse import inverse_kinematics
 from calibkit.kinematics.reach import check_target_units
 from calibkit.model.joint_range import check_prismatic_units, warn_of_extrapolation
-from calibkit.units import m_to_mm
+from calibkit.units import length_scale_to_m, m_to_mm
 
 # fk's output keeps an input column named as a pose column under this prefix
 INPUT_PREFIX = "input_"
+# fk's predicted position of marker k, and its standard error (mm): a measurement file's
+# x<k>, y<k>, z<k> (a validation file's, which fk keeps as they are) are the measured ones
+MARKER_PREDICTED = "{axis}{k}_predicted"
+MARKER_STD = PREDICTED_STD_COLUMN + "_{k}"
 # an arm of more joints than a pose has degrees of freedom is redundant
 REDUNDANT_AFTER_JOINTS = 6
 
@@ -60,8 +66,10 @@ REDUNDANT_AFTER_JOINTS = 6
 @click.option("--joints", "joints_path", required=True, type=click.Path(dir_okay=False),
               help="Joints CSV (q1..qN in rad, prismatic in the length unit).")
 @click.option("--out", "out_path", required=True, type=click.Path(dir_okay=False),
-              help="Pose CSV to write (x, y, z in the length unit; gx, gy, gz in rad; and "
-                   "predicted_std_mm with a calibration that records its covariance).")
+              help="Pose CSV to write: the tool frame's x, y, z in the length unit and gx, gy, "
+                   "gz in rad (and predicted_std_mm with a calibration that records its "
+                   "covariance); for a marker calibration each marker's predicted "
+                   "x<k>_predicted, y<k>_predicted, z<k>_predicted (and predicted_std_mm_<k>).")
 @payload_options
 def fk_command(robot_spec, base, tip, parameters_path, length_unit, ignore_joint_limits,
                joints_path, out_path, payload_text, gravity_text):
@@ -79,10 +87,18 @@ def fk_command(robot_spec, base, tip, parameters_path, length_unit, ignore_joint
                                      record)[0]
     model = calibrated_model(robot.chain, values, compliance)
     warn_of_unmodelled_load(compliance, q)
+    marker_ids, offsets = marker_offsets_of(parameters_path, robot) if parameters_path \
+        else ((), np.zeros((0, 3)))
+    marker_columns = [MARKER_PREDICTED.format(axis=axis, k=k) for k in marker_ids
+                      for axis in "xyz"]
+    marker_std_columns = [] if covariance is None else \
+        [MARKER_STD.format(k=k) for k in marker_ids]
     # every input column is kept; one named as a pose column or a quaternion's (a
-    # measurement file's measured pose) under the prefix INPUT_PREFIX, beside the computed one
-    kept = [INPUT_PREFIX + c if c in (*POSE_COLUMNS, *QUATERNION_COLUMNS,
-                                      PREDICTED_STD_COLUMN) else c for c in table.header]
+    # measurement file's measured pose), or as a computed column, under the prefix
+    # INPUT_PREFIX, beside the computed one
+    kept = [INPUT_PREFIX + c if c in (*POSE_COLUMNS, *QUATERNION_COLUMNS, PREDICTED_STD_COLUMN,
+                                      *marker_columns, *marker_std_columns) else c
+            for c in table.header]
     if len(set(kept)) < len(kept):
         twice = next(c for c in kept if kept.count(c) > 1)
         raise InputError(f"column '{twice}' would appear twice in the output: its pose columns "
@@ -98,12 +114,20 @@ def fk_command(robot_spec, base, tip, parameters_path, length_unit, ignore_joint
         warn_of_uncertain_rows(robot, values, covariance, q, compliance, own, joints_path,
                                "joint rows", lines)
         std = with_registration_std(robot, values, covariance, q, compliance, own)
+    markers = marker_prediction_at_use(robot, values, covariance, q, compliance, marker_ids,
+                                       offsets) if marker_ids else None
+    scale = 1.0 / length_scale_to_m(length_unit)
     rows = []
     for i, qi in enumerate(q):
         cells = [format_number(v) for v in pose_cells(model.fk(qi), length_unit)]
         predicted = [] if std is None else [format_number(m_to_mm(std[i]))]
+        if markers is not None:
+            predicted += [format_number(v * scale) for v in markers.positions_m[i].ravel()]
+            if markers.std_m is not None:
+                predicted += [format_number(m_to_mm(v)) for v in markers.std_m[i]]
         rows.append(list(table.rows[i]) + cells + predicted)
-    header = kept + list(POSE_COLUMNS) + ([] if std is None else [PREDICTED_STD_COLUMN])
+    header = kept + list(POSE_COLUMNS) + ([] if std is None else [PREDICTED_STD_COLUMN]) \
+        + marker_columns + marker_std_columns
     write_text_atomic(out_path, format_csv(header, rows), inputs=inputs)
 
 
