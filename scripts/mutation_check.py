@@ -37,6 +37,8 @@ COVARIANCE = T + "test_parameter_covariance.py"
 UNSEEN_MARKER_TEST = (T + "test_hostile_inputs.py::"
                       "test_a_marker_not_seen_in_a_pose_is_named_with_what_to_do")
 STATED_SIGMA = T + "test_stated_sigma_warning.py"
+PRESS_FEW_TEST = (T + "test_tiago_mocap.py::"
+                  "test_press_grows_the_offsets_on_postures_too_few_for_the_complete_model")
 WEAK_DIRECTION_TEST = (T + "test_tiago_mocap.py::"
                        "test_a_fit_off_along_a_weak_direction_is_not_called_wrong_data")
 WEAK_BLUNDERS_TEST = (T + "test_tiago_mocap.py::"
@@ -72,6 +74,16 @@ MUTANTS = [
     Mutant("the report's RMS table has a marker row for one marker", "calibkit/report/html.py",
            "if per_marker_before and per_marker_after and len(per_marker_after) > 1:",
            "if per_marker_before and per_marker_after:", (T + "test_report_figures.py",)),
+    # PRESS on postures too few for the candidate model
+    Mutant("PRESS fits the whole candidate model first", "calibkit/identification/stepwise.py",
+           "    full = model_structure(chain, measurements, replace(options, "
+           "model=Model(candidate_model)),",
+           "    full = identify(chain, measurements, replace(options, "
+           "model=Model(candidate_model)),",
+           (PRESS_FEW_TEST,)),
+    Mutant("PRESS adds a parameter without an equation to spare",
+           "calibkit/identification/stepwise.py",
+           "while pool and len(in_model) + 1 < equations:", "while pool:", (PRESS_FEW_TEST,)),
     # correct: a jump at a singularity
     Mutant("parallel axes far apart are a singularity", "calibkit/workflows/correct.py",
            "if angle <= SINGULAR_AXIS_ANGLE_RAD and distance <= SINGULAR_AXIS_DISTANCE_M:",
@@ -1073,8 +1085,8 @@ MUTANTS = [
            (T + "test_cli_kinematics.py",)),
     Mutant("a fixed parameter outside the model not warned of",
            "calibkit/identification/identify.py",
-           "                         if i not in model_candidates))",
-           "                         if False))", (T + "test_api_arguments.py",)),
+           "                     if i not in self.model_candidates)",
+           "                     if False)", (T + "test_api_arguments.py",)),
     Mutant("a .json --out written as CSV", "calibkit/cli/selection.py",
            "    if out_path.lower().endswith(\".json\"):", "    if False:",
            (T + "test_cli_selection.py",)),

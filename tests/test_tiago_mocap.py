@@ -359,3 +359,38 @@ def test_blunders_that_send_a_weak_direction_off_are_still_called_blunders(tmp_p
     assert "\n" not in err and "the fit ends at alpha8" in err
     assert "the measurements are not of tiago_48_schunk" in err
     assert "a robust --loss, soft_l1 or huber" in err and "barely determine" not in err
+
+
+def test_press_grows_the_offsets_on_postures_too_few_for_the_complete_model(tmp_path):
+    """10 postures give 30 equations: too few for the complete model's 33 parameters, which
+    identify refuses, but PRESS grows the offsets model (14) from them; before, it fitted
+    the complete model first and refused too. Each parameter it kept lowered the
+    leave-one-posture-out error: the chosen model's PRESS is below the offsets model's on
+    the same data, and it leaves equations to spare."""
+    import calibkit as ck
+    from calibkit.errors import NumericalError
+    from calibkit.identification.identify import IdentifyOptions
+    from calibkit.identification.stepwise import press
+
+    lines = Path(TRAIN).read_text().splitlines()[:11]
+    first = tmp_path / "first_10.csv"
+    first.write_text("\n".join(lines) + "\n")
+    robot = ck.load_robot(URDF, base="base_link", tip="wrist_ft_tool_link")
+    data = ck.read_measurements(first, robot, length_unit="m", sigma_position_m=3e-4,
+                                markers=[1])
+    with pytest.raises(NumericalError, match="10 poses give 30 equations for 33"):
+        ck.identify(robot, data, IdentifyOptions(model="complete"), warn=False)
+    chosen = ck.identify(robot, data, IdentifyOptions(model="complete"),
+                         parameter_selection="press", warn=False)
+    offsets = ck.identify(robot, data, IdentifyOptions(model="offsets"), warn=False)
+    assert len(offsets.result.free) == 14 < len(chosen.result.free) < 30
+    assert press(chosen.result, chosen.identification_data) < \
+        0.99 * press(offsets.result, offsets.identification_data)
+    # 5 postures, 15 equations: the offsets model's 14 leave one, a 15th would leave none
+    five = tmp_path / "first_5.csv"
+    five.write_text("\n".join(lines[:6]) + "\n")
+    data = ck.read_measurements(five, robot, length_unit="m", sigma_position_m=3e-4,
+                                markers=[1])
+    chosen = ck.identify(robot, data, IdentifyOptions(model="complete"),
+                         parameter_selection="press", warn=False)
+    assert len(chosen.result.free) == 14

@@ -540,9 +540,35 @@ def fixed_indices(space: ParameterSpace, names: Iterable[str]) -> list[int]:
     return indices
 
 
-def _identify(chain, measurements, options, initial, gravity,
-              given_candidates=None) -> IdentificationResult:
-    clock = _PhaseClock()
+@dataclass(frozen=True, eq=False)
+class ModelStructure:
+    """What an identification of a model identifies before any fit: its parameter
+    ``space``, the ``start`` values (m, rad), the model's candidates (``model_candidates``;
+    ``fixed`` among them or not), the structural analysis of the candidates left free and
+    the parameters it identifies (``free``), and the stand-ins of fixed parameters."""
+
+    space: ParameterSpace
+    start: np.ndarray
+    fixed: tuple[int, ...]
+    model_candidates: tuple[int, ...]
+    structural: Identifiability
+    free: tuple[int, ...]
+    stand_ins: tuple[str, ...]
+
+    @property
+    def idle_fixed(self) -> tuple[str, ...]:
+        """The fixed parameters that are not the model's (kept at their start anyway)."""
+        return tuple(self.space.table[i].name for i in self.fixed
+                     if i not in self.model_candidates)
+
+
+def model_structure(chain: KinematicChain, measurements: MeasurementSet,
+                    options: IdentifyOptions, initial: np.ndarray | None = None,
+                    gravity: GravityTorques | None = None,
+                    candidates: Sequence[int] | None = None) -> ModelStructure:
+    """The :class:`ModelStructure` of :func:`identify` with the same arguments, without the
+    fit (the data's kind and markers only): InputErrors for start values no calibration
+    gives and for a model with nothing left to identify."""
     space = ParameterSpace.build(chain, measurements.marker_ids
                                  if measurements.kind.value == "position" else (), gravity)
     start = space.table.nominal().copy() if initial is None else np.array(initial, dtype=float)
@@ -562,9 +588,9 @@ def _identify(chain, measurements, options, initial, gravity,
     compliance = options.compliance.joint_indices(chain.n_joints)
     model_candidates = candidate_parameters(space, options.model, measurements.kind,
                                             bool(options.identify_base), compliance) \
-        if given_candidates is None else [int(i) for i in given_candidates]
-    candidates = [i for i in model_candidates if i not in fixed]
-    structural = structural_identifiability(space, measurements.kind, start, candidates)
+        if candidates is None else [int(i) for i in candidates]
+    left_free = [i for i in model_candidates if i not in fixed]
+    structural = structural_identifiability(space, measurements.kind, start, left_free)
     free = list(structural.identifiable)
     stand_ins: tuple[str, ...] = ()
     if fixed:  # a fixed parameter's redundant partner, N in the model, takes its place
@@ -574,9 +600,20 @@ def _identify(chain, measurements, options, initial, gravity,
     if not free:
         raise InputError(
             f"no parameter left to identify: every parameter of the {options.model.value} "
-            "model is in `fixed`" if not candidates else
+            "model is in `fixed`" if not left_free else
             f"none of the {options.model.value} model's parameters left free is identifiable "
             f"from {measurements.kind.value} data; fix fewer parameters")
+    return ModelStructure(space, start, tuple(sorted(fixed)), tuple(model_candidates),
+                          structural, tuple(free), stand_ins)
+
+
+def _identify(chain, measurements, options, initial, gravity,
+              given_candidates=None) -> IdentificationResult:
+    clock = _PhaseClock()
+    structure = model_structure(chain, measurements, options, initial, gravity,
+                                given_candidates)
+    space, start, structural = structure.space, structure.start, structure.structural
+    free, stand_ins, fixed = list(structure.free), structure.stand_ins, set(structure.fixed)
     clock.lap("structural")
     problem = CalibrationProblem(space, measurements)
     rows = problem.n_rows
@@ -668,8 +705,7 @@ def _identify(chain, measurements, options, initial, gravity,
         variance_from_fit=bool(use_posterior and dof > 0),
         barely_moving_joints=tuple(barely_moving_joints(chain, measurements.joints)),
         fixed=tuple(space.table[i].name for i in sorted(fixed)), stand_ins=stand_ins,
-        idle_fixed=tuple(space.table[i].name for i in sorted(fixed)
-                         if i not in model_candidates))
+        idle_fixed=structure.idle_fixed)
     if gravity is None:
         return result
     fit = compliance_fit(problem, result.estimate, result.std_error, result.status(),

@@ -16,8 +16,15 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from calibkit.dynamics.gravity import GravityTorques
+from calibkit.errors import RankDeficient
 from calibkit.identification.compliance import NONE
-from calibkit.identification.identify import IdentificationResult, IdentifyOptions, identify
+from calibkit.identification.identify import (
+    IdentificationResult,
+    IdentifyOptions,
+    ModelStructure,
+    identify,
+    model_structure,
+)
 from calibkit.identification.models import Model
 from calibkit.identification.problem import CalibrationProblem
 from calibkit.measurements import MeasurementSet
@@ -62,15 +69,18 @@ def forward_selection(chain: KinematicChain, measurements: MeasurementSet,
     geometric = replace(options, model=Model(base_model),
                         compliance=replace(options.compliance, joints=NONE))
     base = identify(chain, measurements, geometric, initial=start, gravity=gravity)
-    full = identify(chain, measurements, replace(options, model=Model(candidate_model)),
-                    initial=start, gravity=gravity)
+    # the candidate model's structure, not its fit: poses too few for the whole model (10
+    # TIAGo postures, 30 equations for its 33 parameters) still grow the base model
+    full = model_structure(chain, measurements, replace(options, model=Model(candidate_model)),
+                           start, gravity)
     table = base.space.table
     in_model = set(base.free)
     pool = [i for i in full.free if i not in in_model]
     chosen: list[str] = []
     best, best_press = base, press(base, measurements)
     history = [best_press]
-    while pool:
+    equations = len(measurements) * measurements.rows_per_pose
+    while pool and len(in_model) + 1 < equations:  # a fit needs an equation to spare
         trials = []
         for i in pool:
             # the current set and candidate i free: the base model's parameters (in its
@@ -79,11 +89,18 @@ def forward_selection(chain: KinematicChain, measurements: MeasurementSet,
             wanted = in_model | {i}
             order = [k for k in base.structural.candidates if k in wanted]
             order += [k for k in full.structural.candidates if k in wanted and k not in order]
-            trial = identify(chain, measurements, replace(options, model=Model(candidate_model)),
-                             initial=start, gravity=gravity, candidates=order)
+            try:
+                trial = identify(chain, measurements,
+                                 replace(options, model=Model(candidate_model)),
+                                 initial=start, gravity=gravity, candidates=order)
+            except RankDeficient:  # these poses do not determine it beside the others
+                continue
+            finally:
+                if progress is not None:
+                    progress(1)
             trials.append((press(trial, measurements), i, trial))
-            if progress is not None:
-                progress(1)
+        if not trials:
+            break
         value, index, trial = min(trials, key=lambda t: t[0])
         if value > best_press * (1.0 - min_gain):
             break
@@ -100,7 +117,7 @@ def forward_selection(chain: KinematicChain, measurements: MeasurementSet,
                           chosen, history)
 
 
-def _with_model_statuses(chosen: IdentificationResult, full: IdentificationResult
+def _with_model_statuses(chosen: IdentificationResult, full: ModelStructure
                          ) -> IdentificationResult:
     """``chosen`` with the compliances that the full model finds not identifiable (a joint
     that carries no gravity torque) marked N, as an identification without the selection
