@@ -25,6 +25,7 @@ from calibkit.io.parameters_csv import format_parameters
 from calibkit.kinematics.abb_confdata import confdata_of
 from calibkit.kinematics.configuration import branch_of
 from calibkit.model.parametric import ParametricModel
+from calibkit.robots.registry import load_robot
 from tests.helpers import random_joints, table_5_1_robot
 
 LIMITS_DEG = [(-180, 180), (-65, 85), (-180, 70), (-300, 300), (-120, 120), (-360, 360)]
@@ -286,6 +287,23 @@ def test_aligned_axes_are_those_of_a_wrist_at_its_singularity(irb6600):
         else:
             assert aligned_axes(flipped, [3, 5]) == pytest.approx(found)
         assert aligned_axes(frames, [0, 1, 2]) is None  # parallel 2 and 3, 1.2 m apart
+    # two parallel axes 425 mm apart, one tilted by 1 urad in their plane (the lines meet,
+    # far out); and joints 1 and 4 of an IRB 120 3.7 deg apart, 319 mm from one line
+    apart = [pin.SE3.Identity(), pin.SE3(pin.exp3(np.array([0.0, 1e-6, 0.0])),
+                                         np.array([0.425, 0.0, 0.0]))]
+    assert aligned_axes(apart, [0, 1]) is None
+    # axes 2 deg apart passing 10 mm from each other where the joints are: no singularity;
+    # crossing there: one
+    for gap, expected in ((0.01, None), (0.0, (0, 1, math.radians(2.0)))):
+        skew = [pin.SE3.Identity(), pin.SE3(pin.exp3(np.array([math.radians(2.0), 0.0, 0.0])),
+                                            np.array([gap, 0.0, 0.2]))]
+        assert aligned_axes(skew, [0, 1]) == (None if expected is None
+                                              else pytest.approx(expected)), gap
+    irb120 = ParametricModel(load_robot("irb120").chain)
+    frames = irb120.joint_frames(np.array([1.882, 1.48, 0.155, -1.421, 1.125, -1.73]))
+    assert np.linalg.norm(np.cross(frames[3].translation - frames[0].translation,
+                                   frames[0].rotation[:, 2])) > 0.3
+    assert aligned_axes(frames, [0, 3]) is None
 
 
 def test_joints_past_their_limits_are_listed(setup, actual, irb6600, tmp_path, capsys):

@@ -414,10 +414,12 @@ def _message(problems: list[tuple[int, str, str]], count: int,
             + f" ({'; '.join(advice)})")
 
 
-# two revolute joints whose axes lie within this angle of one line (their closest distance
-# within SINGULAR_AXIS_DISTANCE_M) turn the tool about nearly the same line: a singularity
-# (a spherical wrist's q4 and q6 at q5 = 0), where only a combination of the two is defined
-# and a small change of the target moves each of them by tens of degrees
+# two revolute joints whose axes lie within this angle of one line (their closest approach
+# within SINGULAR_AXIS_DISTANCE_M, where the joints are: not farther along either axis than
+# the joints are apart) turn the tool about nearly the same line: a singularity (a spherical
+# wrist's q4 and q6 at q5 = 0: axis 6 crosses axis 4 at the wrist centre at the angle q5),
+# where only a combination of the two is defined and a small change of the target moves
+# each of them by tens of degrees
 SINGULAR_AXIS_ANGLE_RAD = math.radians(5.0)
 SINGULAR_AXIS_DISTANCE_M = 1e-3
 
@@ -426,20 +428,39 @@ def aligned_axes(frames: Sequence[pin.SE3], joints: Sequence[int]
                  ) -> tuple[int, int, float] | None:
     """The first pair (i, j, angle in rad) of ``joints`` (0-based, revolute) whose axes, the
     z axes of their joint ``frames`` (world placements, one per joint: MDH), lie within
-    SINGULAR_AXIS_ANGLE_RAD and SINGULAR_AXIS_DISTANCE_M of each other; None if none do."""
+    SINGULAR_AXIS_ANGLE_RAD of each other and come within SINGULAR_AXIS_DISTANCE_M of each
+    other where the joints are (their closest points no farther along either axis from its
+    frame's origin than the two origins are apart; parallel axes: the distance between the
+    lines); None if none do. (Not the closest approach alone: two lines in one plane meet
+    unless exactly parallel, however far from the joints: parallel axes 425 mm apart tilted
+    by 1 urad meet 425 km away.)"""
     for position, i in enumerate(joints):
         for j in joints[position + 1:]:
-            u, v = frames[i].rotation[:, 2], frames[j].rotation[:, 2]
-            offset = frames[j].translation - frames[i].translation
-            normal = np.cross(u, v)
-            sine = float(np.linalg.norm(normal))
-            angle = math.atan2(sine, abs(float(u @ v)))
-            # skew lines: along their common normal; (nearly) parallel ones: point to line
-            distance = abs(float(offset @ normal)) / sine if sine > 1e-9 else \
-                float(np.linalg.norm(np.cross(offset, u)))
-            if angle <= SINGULAR_AXIS_ANGLE_RAD and distance <= SINGULAR_AXIS_DISTANCE_M:
-                return i, j, angle
+            approach = _closest_approach(frames[i], frames[j])
+            if approach is not None and approach[0] <= SINGULAR_AXIS_ANGLE_RAD \
+                    and approach[1] <= SINGULAR_AXIS_DISTANCE_M:
+                return i, j, approach[0]
     return None
+
+
+def _closest_approach(first: pin.SE3, second: pin.SE3) -> tuple[float, float] | None:
+    """(angle in rad, distance in m) between the z axes of two frames, the distance at their
+    closest approach; None where that lies farther along either axis from its frame's
+    origin than the origins are apart."""
+    u, v = first.rotation[:, 2], second.rotation[:, 2]
+    offset = second.translation - first.translation
+    normal = np.cross(u, v)
+    sine = float(np.linalg.norm(normal))
+    angle = math.atan2(sine, abs(float(u @ v)))
+    if sine < 1e-9:  # parallel: the distance between the lines, anywhere
+        return angle, float(np.linalg.norm(np.cross(offset, u)))
+    # first.translation + s u and second.translation + t v are the closest points
+    s = float(np.cross(offset, v) @ normal) / sine ** 2
+    t = float(np.cross(offset, u) @ normal) / sine ** 2
+    reach = float(np.linalg.norm(offset)) + SINGULAR_AXIS_DISTANCE_M
+    if abs(s) > reach or abs(t) > reach:
+        return None
+    return angle, abs(float(offset @ normal)) / sine
 
 
 def _closest_phrase(result) -> str:
