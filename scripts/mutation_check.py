@@ -46,6 +46,10 @@ WEAK_BLUNDERS_TEST = (T + "test_tiago_mocap.py::"
 VALIDATION_RANGE = T + "test_validation_range.py"
 MUTANTS = [
     # a fit off along a weak direction of the poses (reviews/tiago2.md finding 1)
+    Mutant("the weak direction judged by the ratio to a typed sigma a-posteriori",
+           "calibkit/workflows/calibrate.py",
+           "            not result.variance_from_fit and indicator is not None",
+           "            indicator is not None", (WEAK_DIRECTION_TEST,)),
     Mutant("the weak-direction diagnosis is never made", "calibkit/api/calibration.py",
            "self.values, result=self.result)", "self.values, result=None)",
            (WEAK_DIRECTION_TEST,)),

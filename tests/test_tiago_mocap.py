@@ -335,6 +335,15 @@ def test_a_fit_off_along_a_weak_direction_is_not_called_wrong_data(tmp_path, cap
                  "--fix", "alpha8", "--out", out + "_fixed"]) == 0
     summary = json.loads((Path(out + "_fixed") / "summary.json").read_text())
     assert summary["n_parameters"] == 32  # the 33 of the complete model but alpha8
+    # a tracker's 0.02 mm typed instead (the fit leaves 50 times it): the same fit, whose
+    # standard errors scale with it (a-posteriori), and the same diagnosis (review r216)
+    tracker_options = [a if a != "0.3" else "0.02" for a in ONE_MARKER]
+    assert "0.02" in tracker_options
+    assert main(["identify", *tracker_options, "--measurements", train,
+                 "--validate", test, "--out", out + "_tracker"]) == 3
+    tracker = capsys.readouterr().err.strip()
+    assert "along a direction these poses barely determine" in tracker, tracker
+    assert f"alpha8's standard error there is {printed:.3g} rad" in tracker
 
 
 def test_blunders_that_send_a_weak_direction_off_are_still_called_blunders(tmp_path, capsys):

@@ -345,12 +345,16 @@ def weak_direction(result: IdentificationResult, values: np.ndarray) -> str | No
 def weakly_determined(result: IdentificationResult, values: np.ndarray) -> list[int]:
     """The implausible link parameters of a converged fit at ``values`` when every one of
     them is identified and ended fewer than WEAK_DIRECTION_SIGMAS standard errors from its
-    nominal value, and the fit has no blunder and no large model error (at most
-    LARGE_MODEL_ERROR_RATIO times the noise); [] otherwise (the data are not the robot's,
-    or hold blunders)."""
+    nominal value, and the fit has no blunder and, where the standard errors take the
+    stated sigmas as they are (a-priori), no large model error (at most
+    LARGE_MODEL_ERROR_RATIO times the noise they predict); [] otherwise (the data are not
+    the robot's, or hold blunders). With the variance factor a-posteriori the standard
+    errors scale with the fit, and the ratio to a typed sigma that changes nothing else
+    would decide alone (TIAGo: 0.3 mm typed, 3.3 times; 0.02 mm, 50 times; the same fit)."""
     indicator = result.model_error
-    if not result.converged or result.blunders or \
-            (indicator is not None and not indicator.ratio <= LARGE_MODEL_ERROR_RATIO):
+    if not result.converged or result.blunders or (
+            not result.variance_from_fit and indicator is not None
+            and not indicator.ratio <= LARGE_MODEL_ERROR_RATIO):
         return []
     indices = implausible_indices(result.space, values)
     table, errors, free = result.space.table, result.std_error, set(result.free)
