@@ -945,3 +945,26 @@ def test_a_target_just_past_the_calibrated_reach_says_how_near_it_came(irb6600):
                       str(caught.value))
     assert found is not None, str(caught.value)
     assert 1.0 < float(found.group(1)) <= 2.0
+
+
+@pytest.mark.parametrize("short_m, accepted", [(5e-7, True), (2e-6, False)])
+def test_a_target_within_a_micrometre_of_the_reach_is_reached(irb6600, short_m, accepted):
+    """The same stretched elbow with the calibrated forearm 0.5 um short: the solve stalls
+    0.47 um from the target, under a thousandth of the robot's repeatability, and was
+    refused as unreachable; it is a correction now, its miss the calibrated arm's own at the
+    joints found (computed here from the FK). 2 um short is still refused."""
+    import calibkit as ck  # noqa: PLC0415
+
+    q = np.array([0.3, 0.2, -1.3974633, 0.4, 0.6, 0.1])
+    target = ck.forward_kinematics(irb6600, q)[0]
+    values = irb6600.chain.table.nominal().copy()
+    values[irb6600.chain.table.index("d4")] -= short_m
+    if not accepted:
+        with pytest.raises(ck.UnsafeTargets, match="the closest it came: 0.00189 mm"):
+            ck.correct(irb6600, values, [target], seeds=[q])
+        return
+    found = ck.correct(irb6600, values, [target], seeds=[q])[0]
+    reached = ParametricModel(irb6600.chain, values).fk(found.q)
+    miss = pin.log6(reached.actInv(target)).vector
+    assert np.linalg.norm(miss[:3]) == pytest.approx(found.position_error_m, rel=1e-6)
+    assert found.position_error_m < 1e-6 and found.rotation_error_rad < 1e-6

@@ -280,7 +280,7 @@ class _Solver:
                     and result.position_error_m < BEST_FIT_POSITION_TOL_M:
                 missed = result.rotation_error_rad if missed is None else min(
                     missed, result.rotation_error_rad)
-            if not result.converged:
+            if not (result.converged or (not few and reached(result))):
                 if closest is None or result.position_error_m < closest.position_error_m:
                     closest = result
                 continue
@@ -412,6 +412,21 @@ def _message(problems: list[tuple[int, str, str]], count: int,
     return (f"{len(entries)} of {count} target(s) have no safe compensated solution: "
             + "; ".join(shown) + (f"; and {more} more" if more else "")
             + f" ({'; '.join(advice)})")
+
+
+# a solve that stalls this near its target reaches it (its miss is in the output): next to
+# a singularity or at the edge of the reach the last nanometres come slowly (a target
+# 0.5 um past a calibrated IRB 6600's stretched elbow, a UR10 target at its wrist
+# singularity 0.8 um off were refused), while a robot repeats to tens of micrometres
+REACHED_POSITION_M = 1e-6
+REACHED_ROTATION_RAD = 1e-6
+
+
+def reached(result) -> bool:
+    """Whether an IK solve that did not converge to its tolerance still ended within
+    REACHED_POSITION_M and REACHED_ROTATION_RAD of the target."""
+    return result.position_error_m <= REACHED_POSITION_M \
+        and result.rotation_error_rad <= REACHED_ROTATION_RAD
 
 
 # two revolute joints whose axes lie within this angle of one line (their closest approach
