@@ -37,6 +37,8 @@ COVARIANCE = T + "test_parameter_covariance.py"
 UNSEEN_MARKER_TEST = (T + "test_hostile_inputs.py::"
                       "test_a_marker_not_seen_in_a_pose_is_named_with_what_to_do")
 STATED_SIGMA = T + "test_stated_sigma_warning.py"
+GRAVITY_CAUSE_TEST = (STATED_SIGMA + "::"
+                      "test_every_model_error_warning_names_the_gravity_deflection_it_may_miss")
 PRESS_FEW_TEST = (T + "test_tiago_mocap.py::"
                   "test_press_grows_the_offsets_on_postures_too_few_for_the_complete_model")
 WEAK_DIRECTION_TEST = (T + "test_tiago_mocap.py::"
@@ -97,6 +99,25 @@ MUTANTS = [
            "    return result.position_error_m <= REACHED_POSITION_M \\",
            "    return True or result.position_error_m <= REACHED_POSITION_M \\",
            (T + "test_correct.py::test_a_target_within_a_micrometre_of_the_reach_is_reached",)),
+    Mutant("a fit without compliances does not name them", "calibkit/identification/identify.py",
+           "    if not space.has_compliance:\n        return (", "    if False:\n        return (",
+           (GRAVITY_CAUSE_TEST,)),
+    Mutant("compliances without a payload are not told of it",
+           "calibkit/identification/identify.py",
+           "    if space.gravity is None or space.gravity.setup.payload_mass_kg == 0.0:",
+           "    if space.gravity is None:", (GRAVITY_CAUSE_TEST,)),
+    Mutant("the gross warning leaves the gravity deflection out",
+           "calibkit/identification/identify.py",
+           '"noise on a heavy robot at its payload" if self.gravity_cause else "")',
+           '"noise on a heavy robot at its payload" if False else "")', (GRAVITY_CAUSE_TEST,)),
+    Mutant("the large warning leaves the gravity deflection out",
+           "calibkit/identification/identify.py",
+           '+ (f" ({self.gravity_cause})" if self.gravity_cause else "")', '+ ""',
+           (GRAVITY_CAUSE_TEST,)),
+    Mutant("the understated-sigma warning leaves the gravity deflection out",
+           "calibkit/identification/identify.py",
+           '+ (f": {indicator.gravity_cause}" if indicator.gravity_cause else "")', '+ ""',
+           (GRAVITY_CAUSE_TEST,)),
     # correct: a jump at a singularity
     Mutant("axes meeting far from both joints are a singularity",
            "calibkit/workflows/correct.py",

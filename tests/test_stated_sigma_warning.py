@@ -94,8 +94,9 @@ def test_a_stated_sigma_warns_of_the_compliance_the_fit_lacks(robot, files):
     assert found == [result.stated_sigma_warning]
     assert found[0].startswith(f"the fit leaves {ratio:.3g} {STATED} ({training_mm:.4g} "
                                f"against {predicted_mm:.3g} mm): the model misses an error "
-                               "(joint compliance under gravity or a payload: "
-                               "`compliance`/`payload_mass_kg`; backlash; an outlier) or the "
+                               "(joint compliance under gravity or a payload, which the "
+                               "model leaves out: `compliance`, `payload_mass_kg`; backlash; "
+                               "an outlier) or the "
                                "stated sigma is understated; the standard errors are scaled "
                                "by the fit")
     # no other warning of the same residual
@@ -174,8 +175,8 @@ def test_typing_sigma_pos_gives_the_warning_on_stderr(files, tmp_path, capsys):
         f"warning: the fit leaves {block['ratio']:.3g} times the position RMS that "
         f"--sigma-pos predicts ({block['training_position_rms_mm']:.4g} against "
         f"{block['noise_predicted_position_rms_mm']:.3g} mm): the model misses an error "
-        "(joint compliance under gravity or a payload: --compliance/--payload; backlash; an "
-        "outlier)")
+        "(joint compliance under gravity or a payload, which the model leaves out: "
+        "--compliance, --payload; backlash; an outlier)")
     assert block["sigmas_stated"] is True
 
 
@@ -193,3 +194,33 @@ def test_calibrate_passes_the_typed_sigma_on(files, tmp_path, capsys):
     err = capsys.readouterr().err
     assert status == 0, err
     assert sum("--sigma-pos predicts" in line for line in err.splitlines()) == 1
+
+
+def test_every_model_error_warning_names_the_gravity_deflection_it_may_miss(robot, files):
+    """The deflection the fit may get wrong goes into whichever warning speaks (compliance
+    review): without compliances, the deflection itself, also past 30 and 100 times the
+    noise (an IRB 6600 at its payload left 300 times, and the warnings named blunders, units
+    and frames only); with compliances but no payload stated, that payload; with one, its
+    mass and the link masses."""
+    from calibkit.identification.identify import gravity_cause
+
+    missing = "joint compliance under gravity or a payload, which the model leaves out"
+    unstated = "a payload on the robot that `payload_mass_kg` does not state"
+    data = ck.read_measurements(files / "plain.csv", robot, sigma_position_m=SIGMA / 2.5)
+    large = fit(robot, data).result
+    assert 30.0 < large.model_error.ratio <= 100.0 and missing in large.large_residual_warning
+    data = ck.read_measurements(files / "plain.csv", robot, sigma_position_m=SIGMA / 10)
+    gross = fit(robot, data).result
+    assert gross.model_error.ratio > 100.0 and missing in gross.model_error.gross_warning
+    sigmas = fit(robot, ck.read_measurements(files / "sigmas.csv", robot)).result
+    assert missing in sigmas.understated_sigmas_warning
+    # compliances identified with the links' weight alone, the payload on the robot unstated
+    data = ck.read_measurements(files / "plain.csv", robot, sigma_position_m=SIGMA / 4)
+    unpaid = ck.identify(robot, data, IdentifyOptions(model="thesis", compliance=(
+        ComplianceOptions("all", ComplianceSetup()))), base_known=True, warn=False).result
+    assert unpaid.model_error.ratio > 3.0 and unstated in unpaid.stated_sigma_warning
+    assert missing not in unpaid.stated_sigma_warning
+    stated = ParameterSpace.build(robot.chain, (), GravityTorques(
+        robot, ComplianceSetup.from_mm(*PAYLOAD)))
+    assert gravity_cause(stated).startswith("a payload mass or centre of mass other than")
+    assert gravity_cause(ParameterSpace.build(robot.chain)) .startswith(missing)

@@ -174,6 +174,8 @@ class ModelErrorIndicator:
     # simulation's), an argument (an option typed, `sigma_position_m` given); "" for the
     # default, which nobody stated
     stated_by: str = ""
+    # the gravity deflection the model may get wrong (:func:`gravity_causes`)
+    gravity_cause: str = ""
 
     @property
     def sigmas_stated(self) -> bool:
@@ -196,7 +198,10 @@ class ModelErrorIndicator:
                 f"{self.ratio:.3g} times what the measurement noise predicts "
                 f"({self.noise_position_rms_mm:.3g} mm): check the robot, the measurement "
                 "frame, and the file's units and columns (or the model cannot represent "
-                "this robot, or the sigmas are far too small)"
+                "this robot"
+                + (f": {self.gravity_cause}, which leaves hundreds of times a tracker's "
+                   "noise on a heavy robot at its payload" if self.gravity_cause else "")
+                + ", or the sigmas are far too small)"
                 + "".join(f"; {hint}" for hint in self.hints))
 
     @property
@@ -214,8 +219,9 @@ class ModelErrorIndicator:
                 f"{self.ratio:.3g} times what the sigmas predict "
                 f"({self.noise_position_rms_mm:.3g} mm): no noise does that; blunders (a "
                 "robust `loss`, soft_l1 or huber, resists them and names them), an error the "
-                "model cannot represent, or sigmas (`sigma_position_m`) far from the "
-                "instrument's"
+                "model cannot represent"
+                + (f" ({self.gravity_cause})" if self.gravity_cause else "")
+                + ", or sigmas (`sigma_position_m`) far from the instrument's"
                 + "".join(f"; {hint}" for hint in self.hints))
 
     def summary(self) -> dict:
@@ -366,9 +372,10 @@ class IdentificationResult:
         return (f"the fit leaves {indicator.ratio:.3g} times the position RMS the stated "
                 f"sigmas predict ({indicator.training_position_rms_mm:.4g} against "
                 f"{indicator.noise_position_rms_mm:.3g} mm): the sigmas are understated, or "
-                "the model misses an error (an outlier, a non-geometric one); the standard "
-                "errors take the sigmas as they are, so they are too small by about that "
-                "factor (`variance_factor` a-posteriori scales them by the fit)"
+                "the model misses an error (an outlier, a non-geometric one"
+                + (f": {indicator.gravity_cause}" if indicator.gravity_cause else "")
+                + "); the standard errors take the sigmas as they are, so they are too small "
+                "by about that factor (`variance_factor` a-posteriori scales them by the fit)"
                 + "".join(f"; {hint}" for hint in indicator.hints))
 
     @property
@@ -389,9 +396,7 @@ class IdentificationResult:
             return None
         without = ", without the poses the robust loss resisted" \
             if indicator.left_out_lines else ""
-        causes = "backlash; an outlier" if self.compliance is not None else (
-            "joint compliance under gravity or a payload: `compliance`/`payload_mass_kg`; "
-            "backlash; an outlier")
+        causes = "; ".join(c for c in (indicator.gravity_cause, "backlash", "an outlier") if c)
         errors = "the standard errors are scaled by the fit" if self.variance_from_fit else (
             "the standard errors take the sigmas as they are, so they are too small by about "
             "that factor")
@@ -867,7 +872,23 @@ def _model_error(problem: CalibrationProblem, weighted_residual: np.ndarray,
                       "an outlier? (a robust `loss`, e.g. huber, resists it)",)
     return ModelErrorIndicator(m_to_mm(training), m_to_mm(predicted), m.sigmas_from_file,
                                hints, tuple(m.line_numbers[i] for i in sorted(left_out)),
-                               sigmas_stated_by(m))
+                               sigmas_stated_by(m), gravity_cause(problem.space))
+
+
+def gravity_cause(space: ParameterSpace) -> str:
+    """What of the gravity deflection a fit in ``space`` may get wrong, as its warnings name
+    it: without compliances, the deflection itself (an IRB 6600 under 150 kg, fitted
+    without, left 300 times a tracker's 0.03 mm); with them and no payload stated, a
+    payload on the robot (its stiffnesses came out 17 to 73 times their errors off); with
+    one, its mass or centre of mass, or link masses other than the URDF's (a payload 20 %
+    off biased c2 and c3 by 5-15 %)."""
+    if not space.has_compliance:
+        return ("joint compliance under gravity or a payload, which the model leaves out: "
+                "`compliance`, `payload_mass_kg`")
+    if space.gravity is None or space.gravity.setup.payload_mass_kg == 0.0:
+        return "a payload on the robot that `payload_mass_kg` does not state"
+    return ("a payload mass or centre of mass other than `payload_mass_kg` states, or link "
+            "masses other than the URDF's")
 
 
 def sigmas_stated_by(m: MeasurementSet) -> str:
