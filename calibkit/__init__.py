@@ -54,6 +54,7 @@ _EXPORTS = {
     "JointRange": "calibkit.model.joint_range",
     "read_covariance": "calibkit.api.prediction",
     "predicted_position_std": "calibkit.api.prediction",
+    "new_measurement_position_std": "calibkit.api.prediction",
     "MarkerPrediction": "calibkit.api.prediction",
     "read_marker_offsets": "calibkit.api.kinematics",
     "predicted_marker_positions": "calibkit.api.kinematics",
@@ -99,7 +100,8 @@ __all__ = ["CalibkitError", "CalibkitWarning", "Calibration", "ComplianceOptions
            "SelectionSettings", "Simulation", "SimulationSettings", "SolverSettings",
            "UnsafeTargets", "WorkcellConstraint", "calibrate", "candidate_poses", "correct",
            "design_bounds", "forward_kinematics", "identifiability", "identify",
-           "inverse_kinematics", "load_robot", "predicted_marker_positions",
+           "inverse_kinematics", "load_robot", "new_measurement_position_std",
+           "predicted_marker_positions",
            "predicted_position_std", "rapid_module", "read_compliance", "read_covariance",
            "read_joint_range", "read_marker_offsets", "read_measurements",
            "read_parameters", "read_points", "read_registration",
@@ -146,7 +148,11 @@ if TYPE_CHECKING:  # for type checkers and editors; at run time the names load o
         write_measurements,
     )
     from calibkit.api.poses import candidate_poses, design_bounds, identifiability, select_poses
-    from calibkit.api.prediction import predicted_position_std, read_covariance
+    from calibkit.api.prediction import (
+        new_measurement_position_std,
+        predicted_position_std,
+        read_covariance,
+    )
     from calibkit.api.simulation import Simulation, simulate
     from calibkit.dynamics.joint_compliance import JointCompliance
     from calibkit.dynamics.setup import ComplianceSetup

@@ -1809,6 +1809,38 @@ MUTANTS = [
            "predicted += [format_number(v * scale) for v in markers.positions_m[i].ravel()]",
            "predicted += [format_number(v) for v in markers.positions_m[i].ravel()]",
            (T + "test_fk_markers.py::test_fk_writes_each_markers_predicted_position_and_std",)),
+    # fk's new_measurement_std_mm: the spread of a new measurement's error (tiago2.md, 5)
+    Mutant("the unexplained RMS without the leverage's correction",
+           "calibkit/identification/identify.py",
+           "np.sum(error ** 2 / (1.0 - leverage[position]))", "np.sum(error ** 2)",
+           (T + "test_new_measurement_std.py::"
+                "test_it_is_the_fits_residuals_over_their_leverage_and_fk_adds_it",)),
+    Mutant("the unexplained RMS per coordinate, not per point",
+           "calibkit/identification/identify.py",
+           "/ (1.0 - leverage[position])) / points))",
+           "/ (1.0 - leverage[position])) / (3 * points)))",
+           (T + "test_new_measurement_std.py::"
+                "test_the_unexplained_rms_is_the_noise_and_the_new_std_its_error_bar",)),
+    Mutant("a new measurement's spread without the calibrated position's std",
+           "calibkit/api/prediction.py",
+           "spread = np.sqrt(np.asarray(std_m, dtype=float) ** 2 + unexplained ** 2)",
+           "spread = np.sqrt(0 * np.asarray(std_m, dtype=float) ** 2 + unexplained ** 2)",
+           (T + "test_new_measurement_std.py::"
+                "test_it_is_the_fits_residuals_over_their_leverage_and_fk_adds_it",)),
+    Mutant("the recorded unexplained RMS read a tenth of its size",
+           "calibkit/io/parameters_record.py",
+           "mm_to_m(unexplained_number) if", "mm_to_m(unexplained_number) / 10 if",
+           (T + "test_new_measurement_std.py::"
+                "test_on_the_real_tiago_the_new_std_covers_the_held_out_errors",)),
+    Mutant("a negative recorded unexplained RMS accepted", "calibkit/io/parameters_record.py",
+           "and unexplained_number >= 0 else None", "else None",
+           (T + "test_new_measurement_std.py::"
+                "test_a_malformed_record_is_an_input_error_naming_the_key",)),
+    Mutant("an input new_measurement_std_mm column not kept apart", "calibkit/cli/kinematics.py",
+           "NEW_STD_COLUMN, *marker_columns, *marker_std_columns)",
+           "*marker_columns, *marker_std_columns)",
+           (T + "test_new_measurement_std.py::"
+                "test_an_input_column_of_that_name_is_kept_and_an_older_record_adds_none",)),
 ]
 
 

@@ -61,7 +61,9 @@ def test_fk_writes_each_markers_predicted_position_and_std(irb6600, marker_fk):
     header, rows = read_rows(folder / "fk.csv")
     predicted = [f"{a}{k}_predicted" for k in IDS for a in "xyz"]
     stds = [f"predicted_std_mm_{k}" for k in IDS]
-    assert header[-13:] == ["predicted_std_mm", *predicted, *stds]
+    # each marker's standard error, then the spread of a new measurement's error there
+    spreads = [c for k in IDS for c in (f"predicted_std_mm_{k}", f"new_measurement_std_mm_{k}")]
+    assert header[-17:] == ["predicted_std_mm", "new_measurement_std_mm", *predicted, *spreads]
     assert len(set(header)) == len(header)
     with (folder / "cal" / "parameters.csv").open(newline="") as file:
         identified = {row["name"]: float(row["identified"]) for row in csv.DictReader(file)}

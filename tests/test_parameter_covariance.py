@@ -200,7 +200,8 @@ def test_fk_ik_and_correct_write_the_predicted_std_and_name_the_uncertain_rows(
     capsys.readouterr()
     again = (tmp_path / "again.csv").read_text().splitlines()
     header = again[0].split(",")
-    assert header.count("predicted_std_mm") == 1 and header[-1] == "predicted_std_mm"
+    assert header.count("predicted_std_mm") == 1 and \
+        header[-2:] == ["predicted_std_mm", "new_measurement_std_mm"]
     kept = header.index("input_predicted_std_mm")
     np.testing.assert_allclose([float(line.split(",")[kept]) for line in again[1:]],
                                predicted_column(tmp_path / "again.csv"), rtol=1e-12)

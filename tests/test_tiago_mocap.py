@@ -75,8 +75,9 @@ def test_a_calibration_with_an_undetermined_compliance_is_used_as_written(tmp_pa
     assert main(["fk", *COMMON[:-3], "--parameters", str(out / "parameters.csv"), "--joints",
                  VALIDATE, "--out", str(tmp_path / "fk.csv")]) == 0
     header = (tmp_path / "fk.csv").read_text().splitlines()[0]
-    assert header.endswith(",predicted_std_mm,x1_predicted,y1_predicted,z1_predicted,"
-                           "predicted_std_mm_1")  # the tool frame's, then marker 1's
+    assert header.endswith(",predicted_std_mm,new_measurement_std_mm,x1_predicted,y1_predicted,"
+                           "z1_predicted,predicted_std_mm_1,new_measurement_std_mm_1")
+    # the tool frame's, then marker 1's
 
 
 @pytest.mark.parametrize("edit, message", [

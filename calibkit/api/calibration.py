@@ -79,6 +79,7 @@ from calibkit.model.parametric import ParametricModel
 from calibkit.registration import Registration, point_variance_m2
 from calibkit.robots.registry import Robot
 from calibkit.selection.select import SelectionSettings
+from calibkit.units import mm_to_m
 from calibkit.workflows.calibrate import (
     CalibrationRun,
     ParameterSelection,
@@ -474,8 +475,12 @@ class Calibration:
         # the typical pose's noise: a few poses measured badly (weighted down in the fit) are
         # not the noise of the data (their RMS had switched every warning at use off)
         noise = position_noise_m(self.identification_data, self.result.variance_factor)
+        indicator = self.result.model_error
         return ParameterCovariance(covariance.names, matrix, float(np.max(at_tool)), markers,
-                                   float(np.median(noise)), self.registration_covariance)
+                                   float(np.median(noise)), self.registration_covariance,
+                                   None if indicator is None or
+                                   indicator.unexplained_position_rms_mm is None
+                                   else mm_to_m(indicator.unexplained_position_rms_mm))
 
     @property
     def _base_folded(self) -> bool:

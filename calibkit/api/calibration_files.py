@@ -28,7 +28,7 @@ from calibkit.measurements import MeasurementSet
 from calibkit.report.figures import identification_figures, position_error_norms_mm
 from calibkit.report.html import identification_report
 from calibkit.robots.registry import user_urdf
-from calibkit.units import m_to_mm
+from calibkit.units import m_to_mm, mm_to_m
 
 if TYPE_CHECKING:
     from calibkit.api.calibration import Calibration
@@ -171,6 +171,15 @@ def _nominal_column(calibration: Calibration) -> np.ndarray:
     return nominal
 
 
+def _unexplained_position_rms_m(calibration: Calibration) -> float | None:
+    """The position error the fit leaves per point (m; ``model_error``'s
+    ``unexplained_position_rms_mm``), None where not known."""
+    indicator = calibration.result.model_error
+    if indicator is None or indicator.unexplained_position_rms_mm is None:
+        return None
+    return mm_to_m(indicator.unexplained_position_rms_mm)
+
+
 def calibration_files(calibration: Calibration, inputs: dict[str, str],
                       report: bool = True) -> dict[str, str]:
     """{file name: text} of the output folder."""
@@ -186,7 +195,8 @@ def calibration_files(calibration: Calibration, inputs: dict[str, str],
                                   tip_orientation_rms(calibration.tip_orientation_std_rad),
                                   _calibration_loads(calibration), calibration.joint_range,
                                   calibration.parameter_covariance,
-                                  calibration.registration is not None)
+                                  calibration.registration is not None,
+                                  _unexplained_position_rms_m(calibration))
     files = {"parameters.csv": parameters, "parameters.json": parameters_json(document),
              "parameters.yaml": parameters_yaml(document), "summary.json": json_text(summary),
              "calibrated.urdf": calibration.to_urdf().text}

@@ -50,7 +50,8 @@ def read_covariance(path: str | Path, robot: Robot) -> ParameterCovariance | Non
 def recorded_covariance(record: CalibrationRecord, robot: Robot) -> ParameterCovariance | None:
     """A record's :class:`~calibkit.io.parameters_record.RecordedCovariance` in SI for
     ``robot`` (an InputError naming the file for a parameter it does not have), with the
-    record's registration covariance; None without a recorded covariance. Where the
+    record's registration covariance and the position error its fit left
+    (``unexplained_position_rms_m``); None without a recorded covariance. Where the
     predicted standard errors will leave a registration's uncertainty out (the record's
     ``registration_note``), a CalibkitWarning says so, once."""
     recorded = record.covariance
@@ -59,9 +60,8 @@ def recorded_covariance(record: CalibrationRecord, robot: Robot) -> ParameterCov
     covariance = recorded.in_si(_robot_parameters(robot, recorded.markers))
     if record.registration_note is not None:
         warnings.warn(record.registration_note, CalibkitWarning, stacklevel=3)
-    if record.registration_covariance is None:
-        return covariance
-    return replace(covariance, registration=record.registration_covariance)
+    return replace(covariance, registration=record.registration_covariance,
+                   unexplained_position_rms_m=record.unexplained_position_rms_m)
 
 
 def _robot_parameters(robot: Robot, markers: MarkerPoints | None) -> tuple[Parameter, ...]:
@@ -147,6 +147,22 @@ def with_registration_std(robot: Robot, values: np.ndarray, covariance: Paramete
                    + point_variance_m2(covariance.registration, points_m))
 
 
+def with_unexplained_std(covariance: ParameterCovariance, std_m: np.ndarray
+                         ) -> np.ndarray | None:
+    """The spread (m) of a new measurement's error about the calibrated position whose
+    standard error is ``std_m`` (the parameters' and registration's share), the position
+    error the fit left per point (``covariance.unexplained_position_rms_m``: noise and
+    unmodelled error) added in quadrature: sqrt(std^2 + unexplained^2), a prediction
+    interval's, for a measurement of the same instrument under the same conditions; None
+    where the covariance does not record it (a parameters.json before 0.2.16)."""
+    unexplained = covariance.unexplained_position_rms_m
+    if unexplained is None:
+        return None
+    spread = np.sqrt(np.asarray(std_m, dtype=float) ** 2 + unexplained ** 2)
+    spread.flags.writeable = False
+    return spread
+
+
 @dataclass(frozen=True, eq=False)
 class MarkerPrediction:
     """The calibrated positions of a marker calibration's markers at given joints (SI): per
@@ -155,11 +171,15 @@ class MarkerPrediction:
     measured in when the calibration identified its base), the tool frame's pose composed
     with the marker's identified offset, and its standard error ``std_m`` (n, K; None
     without a covariance) through the calibration's covariance (and the registration's),
-    as the tool point's ``predicted_position_std``."""
+    as the tool point's ``predicted_position_std``; ``new_measurement_std_m`` (n, K; None
+    without a covariance or where it does not record the fit's unexplained position RMS)
+    the spread of a new measurement's error there, sqrt(std^2 + unexplained^2)
+    (:func:`with_unexplained_std`)."""
 
     marker_ids: tuple[int, ...]
     positions_m: np.ndarray
     std_m: np.ndarray | None
+    new_measurement_std_m: np.ndarray | None = None
 
 
 def marker_prediction_at_use(robot: Robot, values: np.ndarray,
@@ -189,7 +209,8 @@ def marker_prediction_at_use(robot: Robot, values: np.ndarray,
         std[:, k] = with_registration_std(robot, values, covariance, joints, compliance, own,
                                           positions[:, k])
     std.flags.writeable = False
-    return MarkerPrediction(tuple(marker_ids), positions, std)
+    return MarkerPrediction(tuple(marker_ids), positions, std,
+                            with_unexplained_std(covariance, std))
 
 
 def _space_at_use(robot: Robot, values: np.ndarray, compliance: JointCompliance | None,
@@ -249,3 +270,27 @@ def predicted_position_std(robot: Robot, joints: np.ndarray, values: np.ndarray,
     assert checked_covariance is not None  # required
     return tool_std_at_use(robot, checked, checked_covariance, rows,
                            compliance_at_use(robot, compliance))
+
+
+def new_measurement_position_std(robot: Robot, joints: np.ndarray, values: np.ndarray,
+                                 covariance: ParameterCovariance,
+                                 compliance: JointCompliance | None = None) -> np.ndarray:
+    """Per configuration, the spread (m) of a new measurement's tool point error about the
+    calibrated position: :func:`predicted_position_std` (the calibrated position's standard
+    error, a confidence interval's) with the position error the calibration's fit left per
+    point (``covariance.unexplained_position_rms_m``: the measurement noise and what the
+    model does not represent) added in quadrature, sqrt(std^2 + unexplained^2), a
+    prediction interval's: the error bar of predicted minus measured at a new pose, for a
+    measurement of the same instrument under the same conditions. A covariance that does
+    not record it (a parameters.json before 0.2.16) is an InvalidOption."""
+    if isinstance(covariance, ParameterCovariance) and \
+            covariance.unexplained_position_rms_m is None:
+        raise InvalidOption("covariance", covariance, "a ParameterCovariance that records "
+                            "the fit's unexplained position RMS (Calibration."
+                            "parameter_covariance, or read_covariance of a parameters.json "
+                            "of calibkit 0.2.16 or later)",
+                            shown="one without unexplained_position_rms_m")
+    std = predicted_position_std(robot, joints, values, covariance, compliance)
+    spread = with_unexplained_std(covariance, std)
+    assert spread is not None  # recorded: checked above
+    return spread

@@ -13,6 +13,7 @@ from calibkit.api.prediction import (
     tool_std_at_use,
     warn_of_uncertain_rows,
     with_registration_std,
+    with_unexplained_std,
 )
 from calibkit.cli.command import CalibkitCommand
 from calibkit.cli.compliance_options import payload_options
@@ -55,6 +56,11 @@ INPUT_PREFIX = "input_"
 # x<k>, y<k>, z<k> (a validation file's, which fk keeps as they are) are the measured ones
 MARKER_PREDICTED = "{axis}{k}_predicted"
 MARKER_STD = PREDICTED_STD_COLUMN + "_{k}"
+# the spread (mm) of a new measurement's error about the predicted position (the standard
+# error with the position error the fit left per point added in quadrature), after each
+# standard error where parameters.json records that error
+NEW_STD_COLUMN = "new_measurement_std_mm"
+MARKER_NEW_STD = NEW_STD_COLUMN + "_{k}"
 # an arm of more joints than a pose has degrees of freedom is redundant
 REDUNDANT_AFTER_JOINTS = 6
 
@@ -68,8 +74,10 @@ REDUNDANT_AFTER_JOINTS = 6
 @click.option("--out", "out_path", required=True, type=click.Path(dir_okay=False),
               help="Pose CSV to write: the tool frame's x, y, z in the length unit and gx, gy, "
                    "gz in rad (and predicted_std_mm with a calibration that records its "
-                   "covariance); for a marker calibration each marker's predicted "
-                   "x<k>_predicted, y<k>_predicted, z<k>_predicted (and predicted_std_mm_<k>).")
+                   "covariance, then new_measurement_std_mm where it records the error its "
+                   "fit left); for a marker calibration each marker's predicted "
+                   "x<k>_predicted, y<k>_predicted, z<k>_predicted (and predicted_std_mm_<k>, "
+                   "new_measurement_std_mm_<k>).")
 @payload_options
 def fk_command(robot_spec, base, tip, parameters_path, length_unit, ignore_joint_limits,
                joints_path, out_path, payload_text, gravity_text):
@@ -91,13 +99,18 @@ def fk_command(robot_spec, base, tip, parameters_path, length_unit, ignore_joint
         else ((), np.zeros((0, 3)))
     marker_columns = [MARKER_PREDICTED.format(axis=axis, k=k) for k in marker_ids
                       for axis in "xyz"]
+    adds_new_std = covariance is not None and covariance.unexplained_position_rms_m is not None
     marker_std_columns = [] if covariance is None else \
-        [MARKER_STD.format(k=k) for k in marker_ids]
+        [column.format(k=k) for k in marker_ids
+         for column in (MARKER_STD, MARKER_NEW_STD)[:1 + adds_new_std]]
+    std_columns = [] if covariance is None else \
+        [PREDICTED_STD_COLUMN, NEW_STD_COLUMN][:1 + adds_new_std]
     # every input column is kept; one named as a pose column or a quaternion's (a
     # measurement file's measured pose), or as a computed column, under the prefix
     # INPUT_PREFIX, beside the computed one
     kept = [INPUT_PREFIX + c if c in (*POSE_COLUMNS, *QUATERNION_COLUMNS, PREDICTED_STD_COLUMN,
-                                      *marker_columns, *marker_std_columns) else c
+                                      NEW_STD_COLUMN, *marker_columns, *marker_std_columns)
+            else c
             for c in table.header]
     if len(set(kept)) < len(kept):
         twice = next(c for c in kept if kept.count(c) > 1)
@@ -108,12 +121,13 @@ def fk_command(robot_spec, base, tip, parameters_path, length_unit, ignore_joint
     lines = tuple(table.line_number(i) for i in range(len(table)))
     warn_of_extrapolation(record.joint_range, q, robot.chain.joint_names,
                           robot.chain.joint_types, joints_path, "joint rows", lines, length_unit)
-    std = None
+    std, new_std = None, None
     if covariance is not None:
         own = own_tool_std_at_use(robot, values, covariance, q, compliance)
         warn_of_uncertain_rows(robot, values, covariance, q, compliance, own, joints_path,
                                "joint rows", lines)
         std = with_registration_std(robot, values, covariance, q, compliance, own)
+        new_std = with_unexplained_std(covariance, std)
     markers = marker_prediction_at_use(robot, values, covariance, q, compliance, marker_ids,
                                        offsets) if marker_ids else None
     scale = 1.0 / length_scale_to_m(length_unit)
@@ -121,13 +135,16 @@ def fk_command(robot_spec, base, tip, parameters_path, length_unit, ignore_joint
     for i, qi in enumerate(q):
         cells = [format_number(v) for v in pose_cells(model.fk(qi), length_unit)]
         predicted = [] if std is None else [format_number(m_to_mm(std[i]))]
+        if new_std is not None:
+            predicted.append(format_number(m_to_mm(new_std[i])))
         if markers is not None:
             predicted += [format_number(v * scale) for v in markers.positions_m[i].ravel()]
             if markers.std_m is not None:
-                predicted += [format_number(m_to_mm(v)) for v in markers.std_m[i]]
+                spreads = markers.std_m[i] if markers.new_measurement_std_m is None else \
+                    np.column_stack([markers.std_m[i], markers.new_measurement_std_m[i]])
+                predicted += [format_number(m_to_mm(v)) for v in np.ravel(spreads)]
         rows.append(list(table.rows[i]) + cells + predicted)
-    header = kept + list(POSE_COLUMNS) + ([] if std is None else [PREDICTED_STD_COLUMN]) \
-        + marker_columns + marker_std_columns
+    header = kept + list(POSE_COLUMNS) + std_columns + marker_columns + marker_std_columns
     write_text_atomic(out_path, format_csv(header, rows), inputs=inputs)
 
 

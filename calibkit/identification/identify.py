@@ -159,7 +159,12 @@ class ModelErrorIndicator:
     """The training position RMS of a fit beside the RMS its measurement noise alone
     predicts, sqrt(sum sigma_i^2 (1 - h_ii) / points) over the position rows (h: leverage),
     both in mm: a ratio well above 1 is error the model does not explain (when the sigmas
-    are the real noise: ``sigmas_from_file``)."""
+    are the real noise: ``sigmas_from_file``). ``unexplained_position_rms_mm``: what the fit
+    leaves per point, noise and unmodelled error together, without the fit's optimism,
+    sqrt(sum e_i^2 / (1 - h_ii) / points) over the same rows (e_i the row's position
+    residual; e_i^2 / (1 - h_ii) is unbiased for the row's variance): the spread a new
+    measurement's error adds to the calibrated position's standard error (None: not
+    computed)."""
 
     training_position_rms_mm: float
     noise_position_rms_mm: float
@@ -174,6 +179,7 @@ class ModelErrorIndicator:
     # simulation's), an argument (an option typed, `sigma_position_m` given); "" for the
     # default, which nobody stated
     stated_by: str = ""
+    unexplained_position_rms_mm: float | None = None
 
     @property
     def sigmas_stated(self) -> bool:
@@ -221,9 +227,15 @@ class ModelErrorIndicator:
     def summary(self) -> dict:
         """The ``model_error`` block of summary.json."""
         means = ("training RMS over the RMS that the stated position sigmas alone would "
-                 "leave after the fit; well above 1: model error")
+                 "leave after the fit; well above 1: model error; "
+                 "unexplained_position_rms_mm: the RMS per point of the position error the "
+                 "fit leaves, noise and unmodelled error together, corrected for the fit's "
+                 "optimism (sqrt(sum e_i^2 / (1 - h_ii) / points), h: leverage), what a new "
+                 "measurement's error adds to the calibrated position's standard error "
+                 "(fk's new_measurement_std_mm)")
         block: dict = {"training_position_rms_mm": self.training_position_rms_mm,
                        "noise_predicted_position_rms_mm": self.noise_position_rms_mm,
+                       "unexplained_position_rms_mm": self.unexplained_position_rms_mm,
                        "ratio": self.ratio, "sigmas_from_file": self.sigmas_from_file,
                        "sigmas_stated": self.sigmas_stated, "means": means}
         if self.left_out_lines:
@@ -851,6 +863,8 @@ def _model_error(problem: CalibrationProblem, weighted_residual: np.ndarray,
     training = float(np.sqrt(np.sum(error ** 2) / points))
     predicted = float(np.sqrt(np.sum(sigma[position] ** 2 * (1.0 - leverage[position]))
                               / points))
+    # each row's e^2 / (1 - h) is unbiased for its variance, whatever part is noise
+    unexplained = float(np.sqrt(np.sum(error ** 2 / (1.0 - leverage[position])) / points))
     chain = problem.space.chain
     hints = tuple(
         f"prismatic joint {j} ({chain.joint_names[j - 1]}) spans "
@@ -867,7 +881,7 @@ def _model_error(problem: CalibrationProblem, weighted_residual: np.ndarray,
                       "an outlier? (a robust `loss`, e.g. huber, resists it)",)
     return ModelErrorIndicator(m_to_mm(training), m_to_mm(predicted), m.sigmas_from_file,
                                hints, tuple(m.line_numbers[i] for i in sorted(left_out)),
-                               sigmas_stated_by(m))
+                               sigmas_stated_by(m), m_to_mm(unexplained))
 
 
 def sigmas_stated_by(m: MeasurementSet) -> str:

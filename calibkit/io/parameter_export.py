@@ -75,7 +75,8 @@ def parameter_document(robot_name: str, chain: KinematicChain, table: ParameterT
                        calibration_loads: dict[int, tuple[float, float]] | None = None,
                        joint_range: JointRange | None = None,
                        covariance: ParameterCovariance | None = None,
-                       registered: bool = False) -> dict:
+                       registered: bool = False,
+                       unexplained_position_rms_m: float | None = None) -> dict:
     """The document of parameters.json/.yaml; with compliances in ``table``, a
     ``compliance`` block (``compliance_document``) with the payload and gravity of
     ``compliance_setup`` (the set-up they were identified with) and ``status`` per table
@@ -120,6 +121,8 @@ def parameter_document(robot_name: str, chain: KinematicChain, table: ParameterT
         "base_frame": "identified" if base_identified else "given",
         "tip_orientation_std_mrad": None if tip_orientation_std_rad is None
         else 1e3 * float(tip_orientation_std_rad),
+        "unexplained_position_rms_mm": None if unexplained_position_rms_m is None
+        else m_to_mm(float(unexplained_position_rms_m)),
         "base_fixed": _constant(constants[0]) if constants else None,
         "tool_fixed": _constant(tool_constants[-1]) if tool_constants else None,
         "links": groups,

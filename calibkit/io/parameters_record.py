@@ -108,6 +108,10 @@ class CalibrationRecord:
     # have been used (None: nothing to say)
     registration_covariance: np.ndarray | None = None
     registration_note: str | None = None
+    # the position error the fit left per point (m; noise and unmodelled error, without the
+    # fit's optimism): what a new measurement's error adds to a predicted standard error
+    # (None: not recorded, before 0.2.16)
+    unexplained_position_rms_m: float | None = None
 
     def unidentified(self, not_identifiable: Sequence[int]) -> tuple[int, ...]:
         """The joints whose compliance was not identified at calibration: those of
@@ -171,6 +175,13 @@ def read_record(parameters_path: str | Path | None,
     if tip is not None and tip_std is None:
         raise InputError(f"'tip_orientation_std_mrad' should be a standard error >= 0 (mrad) "
                          f"or null, got {tip!r}: {_WHAT}", file=str(path))
+    unexplained = document.get("unexplained_position_rms_mm")
+    unexplained_number = _finite(unexplained)
+    unexplained_m = mm_to_m(unexplained_number) if unexplained_number is not None \
+        and unexplained_number >= 0 else None
+    if unexplained is not None and unexplained_m is None:
+        raise InputError(f"'unexplained_position_rms_mm' should be a position RMS >= 0 (mm) "
+                         f"or null, got {unexplained!r}: {_WHAT}", file=str(path))
     covariance = _covariance(document.get("covariance"), path)
     if covariance is not None:
         _check_against_parameters(covariance, parameters_path)
@@ -180,7 +191,8 @@ def read_record(parameters_path: str | Path | None,
         return CalibrationRecord(base_identified=base, tip_orientation_std_rad=tip_std,
                                  joint_range=joint_range, covariance=covariance,
                                  registration_covariance=registration[0],
-                                 registration_note=registration[1])
+                                 registration_note=registration[1],
+                                 unexplained_position_rms_m=unexplained_m)
     identified_with = compliance.get("identified_with") if isinstance(compliance, dict) \
         else None
     if not isinstance(identified_with, dict):
@@ -198,7 +210,7 @@ def read_record(parameters_path: str | Path | None,
                          file=str(path))
     return CalibrationRecord(mass_kg if mass_kg > 0 else None, direction, base, tip_std,
                              _calibration_loads(compliance.get("joints", []), path),
-                             joint_range, covariance, *registration)
+                             joint_range, covariance, *registration, unexplained_m)
 
 
 def _registration(document: dict, base_identified: bool | None,

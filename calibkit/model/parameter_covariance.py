@@ -126,6 +126,11 @@ class ParameterCovariance:
     # J Sigma J^T at the tool point adds to the predicted standard error (None: no
     # registration, or one of unknown covariance)
     registration: np.ndarray | None = None
+    # the position error the fit leaves per point (m: noise and unmodelled error together,
+    # without the fit's optimism; ModelErrorIndicator.unexplained_position_rms_mm): a new
+    # measurement's error at a pose spreads by sqrt(std^2 + it^2) about the calibrated
+    # position (None: not known, a parameters.json before 0.2.16)
+    unexplained_position_rms_m: float | None = None
 
     def __post_init__(self) -> None:
         names = tuple(self.names) if isinstance(self.names, Sequence) and not isinstance(
@@ -156,6 +161,10 @@ class ParameterCovariance:
         if self.noise_m is not None and not _standard_error(self.noise_m):
             raise InvalidOption("noise_m", self.noise_m, "None or the identification poses' "
                                 "position noise >= 0 (m)")
+        unexplained = self.unexplained_position_rms_m
+        if unexplained is not None and not _standard_error(unexplained):
+            raise InvalidOption("unexplained_position_rms_m", unexplained, "None or the "
+                                "position RMS the fit leaves per point >= 0 (m)")
         matrix = matrix / 2 + matrix.T / 2
         matrix.flags.writeable = False
         object.__setattr__(self, "names", names)
@@ -164,6 +173,8 @@ class ParameterCovariance:
             object.__setattr__(self, "identification_std_max_m", float(largest))
         if self.noise_m is not None:
             object.__setattr__(self, "noise_m", float(self.noise_m))
+        if unexplained is not None:
+            object.__setattr__(self, "unexplained_position_rms_m", float(unexplained))
         if self.registration is not None:
             object.__setattr__(self, "registration", registration_covariance_argument(
                 self.registration))
