@@ -118,6 +118,12 @@ MUTANTS = [
            "calibkit/identification/identify.py",
            '+ (f": {indicator.gravity_cause}" if indicator.gravity_cause else "")', '+ ""',
            (GRAVITY_CAUSE_TEST,)),
+    Mutant("the worse-than-start advice names PRESS while it is on",
+           "calibkit/api/calibration.py",
+           "        if self.parameter_selection is ParameterSelection.QR:\n"
+           "            return (\"identify fewer",
+           "        if True:\n            return (\"identify fewer",
+           (VALIDATION_RANGE,)),
     # correct: a jump at a singularity
     Mutant("axes meeting far from both joints are a singularity",
            "calibkit/workflows/correct.py",

@@ -130,7 +130,10 @@ def test_tiago_few_postures_validating_worse_than_the_registration_warn(tiago_ru
     assert before == pytest.approx(summary["rms_before"]["position_mm"], abs=5e-4 * before)
     assert after > 1.1 * before  # 6.95 against 5.82 mm: 19 %, over the 10 % 62 poses allow
     text = next(w for w, m in zip(summary["warnings"], found) if m is not None)
-    assert "`model` offsets" in text and "`parameter_selection` press" in text
+    # PRESS chose these: the advice is not PRESS again (review r216 finding 3)
+    assert summary["parameter_selection"] == "press"
+    assert "PRESS kept these on too few poses" in text and "`model` offsets" in text
+    assert "`parameter_selection` press" not in text
 
 
 @needs_data

@@ -589,8 +589,17 @@ class Calibration:
                 f" ({math.sqrt(own):.3g} mm RMS at them): the "
                 f"{len(self.result.free)} parameters identified from {equations} equations "
                 f"({len(identification)} poses) fit their noise and model error, not the "
-                "robot; identify fewer parameters (`model` offsets, `parameter_selection` "
-                "press) or on more poses")
+                f"robot; {self._fewer_parameters_advice}")
+
+    @property
+    def _fewer_parameters_advice(self) -> str:
+        """How to fit fewer parameters, past what this fit already did: PRESS kept these
+        from the offsets model up (review r216: the advice named it while it was on)."""
+        if self.parameter_selection is ParameterSelection.QR:
+            return ("identify fewer parameters (`model` offsets, `parameter_selection` press) "
+                    "or on more poses")
+        return ("PRESS kept these on too few poses to judge them by: identify on more poses, "
+                "or the offsets model alone (`model` offsets, no `parameter_selection`)")
 
     def predicted_position_std(self, joints: object) -> np.ndarray:
         """Per configuration (rows of ``joints``, rad and m, the chain's joints), the
