@@ -124,6 +124,10 @@ MUTANTS = [
            "            return (\"identify fewer",
            "        if True:\n            return (\"identify fewer",
            (VALIDATION_RANGE,)),
+    Mutant("summary.json keeps the API's names for a command-line run",
+           "calibkit/api/calibration_files.py",
+           '        summary["warnings"] = [wording(text) for text in summary["warnings"]]',
+           "        pass", (STATED_SIGMA,)),
     # correct: a jump at a singularity
     Mutant("axes meeting far from both joints are a singularity",
            "calibkit/workflows/correct.py",

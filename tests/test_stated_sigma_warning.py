@@ -178,6 +178,16 @@ def test_typing_sigma_pos_gives_the_warning_on_stderr(files, tmp_path, capsys):
         "(joint compliance under gravity or a payload, which the model leaves out: "
         "--compliance, --payload; backlash; an outlier)")
     assert block["sigmas_stated"] is True
+    # summary.json and report.html say it as the terminal does: the options' flags, not
+    # the API's argument names (review r216 finding 4)
+    written = [w for w in summary["warnings"] if "times the position RMS that" in w]
+    assert written == [lines[0].removeprefix("warning: ")]
+    assert main(["identify", "--robot", "irb120", "--base-known", "--measurements",
+                 str(files / "plain.csv"), "--sigma-pos", "0.02", "--out",
+                 str(tmp_path / "reported")]) == 0
+    report = (tmp_path / "reported" / "report.html").read_text()
+    assert "--sigma-pos predicts" in report and "sigma_position_m" not in report
+    assert not any("`" in w for w in summary["warnings"])
 
 
 def test_not_typing_sigma_pos_gives_none(files, tmp_path, capsys):

@@ -801,19 +801,22 @@ class Calibration:
         return calibration_summary(self, input_files(inputs))
 
     def files(self, inputs: dict[str, str] | None = None,
-              report: bool = True) -> dict[str, str]:
+              report: bool = True,
+              wording: Callable[[str], str] | None = None) -> dict[str, str]:
         """{file name: text} of the output folder of ``calibkit identify`` / ``calibrate``;
         summary.json's ``inputs`` (path and SHA-256 of each file the run read) has the
         measurement and validation files and a URDF robot's file, and the ``inputs``
-        ({role: path}) that the calibration cannot know itself (a registration file)."""
-        return calibration_files(self, input_files(inputs), flag("report", report))
+        ({role: path}) that the calibration cannot know itself (a registration file).
+        ``wording`` rewrites the warnings written (the command line's option names)."""
+        return calibration_files(self, input_files(inputs), flag("report", report), wording)
 
     def save(self, out_dir: str | Path, inputs: dict[str, str] | None = None,
-             report: bool = True, protected: tuple[str | Path, ...] = ()) -> dict:
+             report: bool = True, protected: tuple[str | Path, ...] = (),
+             wording: Callable[[str], str] | None = None) -> dict:
         """Write :meth:`files` as the folder ``out_dir``, whole or not at all; none of the
         ``inputs`` or ``protected`` files may be replaced. Returns the summary."""
         return save_calibration(self, out_dir, input_files(inputs), flag("report", report),
-                                protected)
+                                protected, wording)
 
 
 # what XML 1.0 cannot hold (it allows tab, LF, CR, U+0020..U+D7FF, U+E000..U+FFFD and the

@@ -5,6 +5,7 @@ calibrated.urdf, report.html, and for a selection selected.csv, validation.csv, 
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import asdict
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -181,10 +182,18 @@ def _unexplained_position_rms_m(calibration: Calibration) -> float | None:
 
 
 def calibration_files(calibration: Calibration, inputs: dict[str, str],
-                      report: bool = True) -> dict[str, str]:
-    """{file name: text} of the output folder."""
+                      report: bool = True,
+                      wording: Callable[[str], str] | None = None) -> dict[str, str]:
+    """{file name: text} of the output folder; ``wording`` rewrites each warning of
+    summary.json and the report (the command line's: its options' flags for the API's
+    argument names)."""
     result = calibration.result
     summary = calibration_summary(calibration, inputs)
+    if wording is not None:
+        summary["warnings"] = [wording(text) for text in summary["warnings"]]
+        if summary.get("compliance"):
+            summary["compliance"]["warnings"] = [
+                wording(text) for text in summary["compliance"].get("warnings") or []]
     space = calibration.space
     parameters = format_parameters(space.table.with_nominal(_nominal_column(calibration)),
                                    calibration.values, calibration.std_error, calibration.status())
@@ -222,9 +231,11 @@ def calibration_files(calibration: Calibration, inputs: dict[str, str],
 
 
 def save_calibration(calibration: Calibration, out_dir: str | Path, inputs: dict[str, str],
-                     report: bool = True, protected=()) -> dict:
-    """Write the folder whole or not at all; returns the summary written."""
-    files = calibration.files(inputs, report)
+                     report: bool = True, protected=(),
+                     wording: Callable[[str], str] | None = None) -> dict:
+    """Write the folder whole or not at all (warnings in ``wording``: calibration_files);
+    returns the summary written."""
+    files = calibration.files(inputs, report, wording)
     write_folder(out_dir, files, [*inputs.values(), *protected, calibration.robot.urdf_path],
                  names=FOLDER_NAMES)
     import json

@@ -10,7 +10,7 @@ import numpy as np
 from calibkit.api.calibration import calibrate
 from calibkit.api.calibration_files import ALWAYS_WRITTEN, FOLDER_NAMES
 from calibkit.cli.command import CalibkitCommand
-from calibkit.cli.errors import echo_warning
+from calibkit.cli.errors import command_line_wording, echo_warning
 from calibkit.cli.identify import (
     frame_options,
     identification_options,
@@ -90,7 +90,8 @@ def calibrate_command(robot_spec, base, tip, length_unit, ignore_joint_limits,
                                 progress=advance)
     inputs = {role: path for role, path in (("measurements", measurements_path),
                                             ("registration", registration_path)) if path}
-    calibration.save(out_dir, inputs, report=not no_report, protected=tuple(read))
+    calibration.save(out_dir, inputs, report=not no_report, protected=tuple(read),
+                     wording=command_line_wording)
     before = calibration.validation_rms(before=True) or {"position_mm": float("nan")}
     after = calibration.validation_rms() or {"position_mm": float("nan")}
     click.echo(f"calibrated {robot.name}: {len(calibration.result.free)} parameters from "

@@ -154,7 +154,14 @@ CONFIG_KEYS: contextvars.ContextVar[ConfigKeys | None] = contextvars.ContextVar(
 def warning_line(text: str) -> str:
     """The ``warning:`` line of a library warning: flags for the quoted option names, the
     config file's keys for the options it set."""
-    return f"warning: {config_named(render_text(text), CONFIG_KEYS.get())}"
+    return f"warning: {command_line_wording(text)}"
+
+
+def command_line_wording(text: str) -> str:
+    """A library warning as the command line prints it (without ``warning:``), for the
+    files a command writes too: summary.json and report.html named `sigma_position_m`
+    where the terminal said --sigma-pos."""
+    return config_named(render_text(text), CONFIG_KEYS.get())
 
 
 def echo_warning(text: str) -> None:

@@ -13,7 +13,7 @@ from calibkit.api.calibration_files import ALWAYS_WRITTEN, FOLDER_NAMES
 from calibkit.api.poses import identifiability
 from calibkit.cli.command import CalibkitCommand
 from calibkit.cli.compliance_options import compliance_options, compliance_options_of
-from calibkit.cli.errors import echo_warning
+from calibkit.cli.errors import command_line_wording, echo_warning
 from calibkit.cli.options import (
     SIGMA_POSITION_MM,
     SIGMA_ROTATION_MRAD,
@@ -247,7 +247,8 @@ def identify_command(robot_spec, base, tip, length_unit, ignore_joint_limits, me
     inputs = {role: path for role, path in (("measurements", measurements_path),
                                             ("validation", validate_path),
                                             ("registration", registration_path)) if path}
-    calibration.save(out_dir, inputs, report=not no_report, protected=tuple(read))
+    calibration.save(out_dir, inputs, report=not no_report, protected=tuple(read),
+                     wording=command_line_wording)
     click.echo(f"identified {len(calibration.result.free)} parameters of {robot.name} "
                f"({model}) from {len(measured)} poses; wrote {out_dir}")
 
