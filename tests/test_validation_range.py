@@ -132,8 +132,8 @@ def test_tiago_few_postures_validating_worse_than_the_registration_warn(tiago_ru
     text = next(w for w, m in zip(summary["warnings"], found) if m is not None)
     # PRESS chose these: the advice is not PRESS again (review r216 finding 3)
     assert summary["parameter_selection"] == "press"
-    assert "PRESS kept these on too few poses" in text and "`model` offsets" in text
-    assert "`parameter_selection` press" not in text
+    assert "PRESS kept these on too few poses" in text and "--model offsets" in text
+    assert "--parameter-selection press" not in text
 
 
 @needs_data
