@@ -861,16 +861,23 @@ def test_correct_says_when_the_targets_are_in_the_trackers_frame(tmp_path, capsy
         err = capsys.readouterr().err
         for poses in ("the poses are written", "the targets are read"):
             assert (f"identified), so {poses} in its measurement frame" in err) == warned, err
-        # a parameters.csv alone (no parameters.json): its base_* rows say it (the path as
-        # it is: a backtick in it is no option name)
+        # a parameters.csv alone (no parameters.json): its identified base_* rows do not
+        # tell a base identified in the tracker's frame from one corrected in the robot's
+        # (review pipe216: a registered complete calibration was called the tracker's), so
+        # it says it does not know, and what it leaves out (the path as it is: a backtick
+        # in it is no option name)
         alone = tmp_path / f"alone`{out.name}`"
         alone.mkdir()
         shutil.copy(out / "parameters.csv", alone / "parameters.csv")
         assert main(["fk", "--parameters", str(alone / "parameters.csv"), "--joints",
                      str(tmp_path / "q.csv"), "--out", str(tmp_path / "p.csv")]) == 0
-        assert (f"warning: {alone / 'parameters.csv'}: the calibration identified its base "
-                "(its base_* rows are identified (I)), so the poses are written"
-                in capsys.readouterr().err) == warned
+        err = capsys.readouterr().err
+        assert (f"warning: {alone / 'parameters.csv'}: no parameters.json beside it, so "
+                "calibkit does not know whether its base_* rows (identified, I) place the "
+                "base in the tracker's frame" in err) == warned
+        assert ("no predicted_std_mm" in err) == warned
+        assert "the calibration identified its base" not in err
+        assert "predicted_std_mm" not in (tmp_path / "p.csv").read_text()
         # bad input: the one error line, no warning about poses never written
         (tmp_path / "twice.csv").write_text("q1,q2,q3,q4,q5,q6,x,input_x\n"
                                             "0.1,0.3,0.2,0.4,-0.5,0.2,0,0\n")
@@ -888,6 +895,23 @@ def test_correct_says_when_the_targets_are_in_the_trackers_frame(tmp_path, capsy
     assert main(["fk", "--parameters", str(tmp_path / "hand.csv"), "--joints",
                  str(tmp_path / "q.csv"), "--out", str(tmp_path / "p3.csv")]) == 0
     assert "identified its base" not in capsys.readouterr().err
+    # the complete model with the base known (registered): its base_* rows are I, and the
+    # frame is the robot's; alone, the parameters file is not called the tracker's
+    registered = tmp_path / "registered_complete"
+    assert main(["identify", "--measurements", str(examples / "measurements.csv"),
+                 "--registration", str(tmp_path / "frame.json"), "--model", "complete",
+                 "--no-report", "--out", str(registered)]) == 0
+    alone = tmp_path / "alone_complete"
+    alone.mkdir()
+    shutil.copy(registered / "parameters.csv", alone / "parameters.csv")
+    assert "\nbase_x,mm," in (alone / "parameters.csv").read_text()
+    assert (alone / "parameters.csv").read_text().split("\nbase_x,")[1].split("\n")[0] \
+        .endswith(",I")
+    capsys.readouterr()
+    assert main(["fk", "--parameters", str(alone / "parameters.csv"), "--joints",
+                 str(tmp_path / "q.csv"), "--out", str(tmp_path / "p4.csv")]) == 0
+    err = capsys.readouterr().err
+    assert "the calibration identified its base" not in err and "does not know whether" in err
 
 
 def test_correct_says_that_marker_calibrations_leave_the_tip_frame_nominal(tmp_path, capsys):

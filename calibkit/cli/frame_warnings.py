@@ -8,7 +8,7 @@ from pathlib import Path
 
 from calibkit.cli.errors import echo_warning
 from calibkit.io.parameters_csv import identified_base_rows, marker_rows, parameters_table
-from calibkit.io.parameters_record import CalibrationRecord
+from calibkit.io.parameters_record import CalibrationRecord, record_path
 
 
 def calibration_frame_warnings(parameters_path: str | Path, record: CalibrationRecord,
@@ -25,15 +25,30 @@ def calibration_frame_warnings(parameters_path: str | Path, record: CalibrationR
                      f"{poses} of the tip frame carry up to that whole error (1 mm and 1 mrad "
                      f"for a last link 1 mm and 1 mrad off); calibrate from full poses for tip "
                      f"{poses}")
-    if record.base_identified or (record.base_identified is None
-                                  and identified_base_rows(table)):
-        source = "parameters.json: base_frame identified" if record.base_identified else \
-            "its base_* rows are identified (I)"
+    if not record_path(parameters_path).exists():
+        if identified_base_rows(table):  # a fit's, not a hand-made file's
+            lines.append(without_record_warning(parameters_path, poses, verb))
+    elif record.base_identified:
         lines.append(f"{parameters_path}: the calibration identified its base "
-                     f"({source}), so the {poses} are {verb} in "
+                     f"(parameters.json: base_frame identified), so the {poses} are {verb} in "
                      "its measurement frame (the tracker's), not the robot's; for robot-frame "
                      f"{poses} calibrate with --registration or --base-known")
     return lines
+
+
+def without_record_warning(parameters_path: str | Path, poses: str, verb: str) -> str:
+    """The warning for a fit's parameters file (base rows identified and moved) without the
+    parameters.json beside it: what is not known (the frame: a fit in the tracker's frame
+    and the complete model with the base known alike identify those rows; a registered
+    calibration was called the tracker's, and targets moved there would send the robot
+    metres off) and what is left out (the standard errors, the identified ranges' checks)."""
+    return (f"{parameters_path}: no parameters.json beside it, so calibkit does not know "
+            f"whether its base_* rows (identified, I) place the base in the tracker's frame (a "
+            f"calibration that identified its base: the {poses} are then {verb} in that frame) "
+            "or only correct it in the robot's (the complete model with --registration or "
+            "--base-known), nor the calibration's covariance and identified joint ranges: no "
+            "predicted_std_mm and no extrapolation checks; keep parameters.json beside "
+            "parameters.csv")
 
 
 def echo_calibration_frame_warnings(parameters_path: str | Path | None,
