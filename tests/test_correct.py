@@ -238,8 +238,9 @@ def test_a_jump_at_the_wrist_singularity_is_named_as_one(setup, actual, irb6600,
                                                          tmp_path, capsys):
     """Near q5 = 0 the nominal closed form and the calibrated arm split q4 + q6 differently:
     the refusal names the singularity (axes 4 and 6 of the nominal solution as many degrees
-    apart as its q5, the closed form's) beside the jumps, and seeds, as it advises, give
-    the solution."""
+    apart as its q5, the closed form's) beside the jumps; a larger --max-jump, as it
+    advises, takes the calibrated arm's turns (which reach the target), and seeds that hold
+    the target's own joints give those."""
     q = np.array([[0.3, 0.2, -0.5, 1.0, math.radians(q5_deg), -0.4]])
     ik = irb6600.closed_form_ik
     targets = write_targets(tmp_path / "t.csv", [actual.fk(q[0])], ",branch",
@@ -257,7 +258,11 @@ def test_a_jump_at_the_wrist_singularity_is_named_as_one(setup, actual, irb6600,
     stated = re.search(r"singularity: q4 and q6 turn about lines (\S+) deg apart", err)
     assert stated is not None, err
     assert float(stated.group(1)) == pytest.approx(abs(math.degrees(solutions[0][4])), rel=0.05)
-    assert "at a singularity, give --seed-joints" in err
+    assert "move the target off it, or raise --max-jump where those turns are safe" in err
+    status, err = run(capsys, *correct(setup[0], targets, out, "--max-jump", 180))
+    assert status == 0, err
+    reached = actual.fk(joints_of(read(out))[0])
+    assert np.linalg.norm(pin.log6(reached.actInv(actual.fk(q[0]))).vector) < 1e-6
     seeds = write_joints(tmp_path / "seeds.csv", q)
     status, err = run(capsys, *correct(setup[0], targets, out, "--seed-joints", seeds))
     assert status == 0, err

@@ -407,8 +407,10 @@ def _message(problems: list[tuple[int, str, str]], count: int,
     if "jump" in checks:
         advice.append("give `seeds` nearer the targets or raise `max_jump`")
     if "singularity" in checks:
-        advice.append("at a singularity, give `seeds` (the aligned joints then stay near "
-                      "them) or move the target off it")
+        advice.append("near a singularity the calibrated arm may need large turns of the "
+                      "aligned joints for a small change of the target: move the target off "
+                      "it, or raise `max_jump` where those turns are safe (`seeds` choose the "
+                      "split only at the singularity itself)")
     return (f"{len(entries)} of {count} target(s) have no safe compensated solution: "
             + "; ".join(shown) + (f"; and {more} more" if more else "")
             + f" ({'; '.join(advice)})")
