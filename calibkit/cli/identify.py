@@ -215,7 +215,7 @@ def registration_of(registration_path: str | None) -> pin.SE3 | Registration | N
 @robot_options
 @length_unit_option
 @click.option("--measurements", "measurements_path", required=True,
-              type=click.Path(dir_okay=False), help="Measurement CSV (INTERFACE.md).")
+              type=click.Path(dir_okay=False), help="Measurement CSV (docs/interface.md).")
 @click.option("--validate", "validate_path", default=None, type=click.Path(dir_okay=False),
               help="Held-out measurement CSV for the rms_* blocks.")
 @frame_options
