@@ -133,6 +133,10 @@ MUTANTS = [
            "    if not record_path(parameters_path).exists():",
            "    if False:", (T + "test_correct.py::"
                              "test_correct_says_when_the_targets_are_in_the_trackers_frame",)),
+    Mutant("fk's output as targets gets no seed hint", "calibkit/cli/correct.py",
+           "    if seed_path is None and branch is None and targets.configurations is None:",
+           "    if False:",
+           (T + "test_correct.py::test_fks_output_as_targets_is_told_to_be_its_own_seeds",)),
     # correct: a jump at a singularity
     Mutant("axes meeting far from both joints are a singularity",
            "calibkit/workflows/correct.py",

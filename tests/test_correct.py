@@ -997,3 +997,28 @@ def test_a_target_within_a_micrometre_of_the_reach_is_reached(irb6600, short_m, 
     miss = pin.log6(reached.actInv(target)).vector
     assert np.linalg.norm(miss[:3]) == pytest.approx(found.position_error_m, rel=1e-6)
     assert found.position_error_m < 1e-6 and found.rotation_error_rad < 1e-6
+
+
+def test_fks_output_as_targets_is_told_to_be_its_own_seeds(setup, tmp_path, capsys):
+    """fk's output holds the joints it computed each pose from: as correct's targets it was
+    refused (exit 2) asking for a configuration, those joints unread; the refusal now says
+    to give the file as --seed-joints too, and that corrects every target to the joints the
+    actual robot reaches them at."""
+    folder, _, _, joints, _, _ = setup
+    q = write_joints(tmp_path / "q.csv", joints)
+    poses = tmp_path / "poses.csv"
+    assert main(["fk", "--parameters", str(folder / "parameters.csv"), "--joints", str(q),
+                 "--out", str(poses)]) == 0
+    capsys.readouterr()
+    out = tmp_path / "corrected.csv"
+    status, err = run(capsys, *correct(folder, poses, out))
+    assert status == 2 and not out.exists() and err.count("\n") == 1
+    assert f"{poses}: each target needs its arm configuration, and the targets file has " \
+        "joint columns (q1, q2, ...: fk's output?): give it as --seed-joints too" in err
+    status, err = run(capsys, *correct(folder, poses, out, "--seed-joints", poses))
+    assert status == 0, err
+    np.testing.assert_allclose(joints_of(read(out)), joints, atol=1e-7)
+    # a targets file without joint columns keeps the library's message
+    status, err = run(capsys, *correct(folder, folder / "targets.csv", out))
+    assert status == 2 and "each target needs its arm configuration: give --seed-joints" \
+        in err

@@ -1495,10 +1495,12 @@ def compliant_parameters(workspace, tmp_path, compliance_urad_per_nm) -> Path:
 
 
 def without_frame_warning(err: str) -> str:
-    """``err`` without fk's warning that its poses are in the tracker's frame (the
-    workspace's calibration identified its base: test_correct.py checks that warning)."""
+    """``err`` without fk's warning that its poses are in the tracker's frame, or may be
+    (the workspace's calibration identified its base; without its parameters.json that is
+    not known: test_correct.py checks those warnings)."""
     return "\n".join(line for line in err.splitlines()
-                     if "so the poses are written in its measurement frame" not in line)
+                     if "so the poses are written in its measurement frame" not in line
+                     and "so calibkit does not know whether its base_* rows" not in line)
 
 
 def test_fk_warns_of_a_payload_forgotten_or_without_effect(workspace, tmp_path, capsys):

@@ -22,15 +22,16 @@ from calibkit.cli.options import (
     warn_of_options_without_effect,
 )
 from calibkit.cli.types import POSITIVE, integer_range
+from calibkit.errors import InputError
 from calibkit.export.rapid import RapidSettings, check_rapid_robot, rapid_module_of
 from calibkit.io.atomic import refuse_overwriting_inputs, write_files
-from calibkit.io.columns import joint_cells, pose_cells
-from calibkit.io.csv_table import format_csv, format_number
+from calibkit.io.columns import joint_cells, joint_columns, pose_cells
+from calibkit.io.csv_table import CsvTable, format_csv, format_number
 from calibkit.io.parameters_csv import read_parameters
 from calibkit.io.parameters_record import read_record
 from calibkit.io.target_configuration import CONFDATA_COLUMNS
 from calibkit.model.joint_range import check_prismatic_units
-from calibkit.robots.registry import Controller, load_robot
+from calibkit.robots.registry import Controller, Robot, load_robot
 from calibkit.units import m_to_mm
 from calibkit.workflows.correct import Correction, JumpLimit
 
@@ -97,6 +98,8 @@ def correct_command(robot_spec, base, tip, parameters_path, targets_path, seed_p
     jump = JumpLimit.from_degrees_mm(max_jump)
     values = read_parameters(parameters_path, robot.chain.table)
     targets = read_targets(targets_path, robot, length_unit)
+    if seed_path is None and branch is None and targets.configurations is None:
+        refuse_targets_without_configuration(targets_path, robot)
     seeds = read_seed_joints(seed_path, robot.chain, len(targets.poses), length_unit,
                              not ignore_joint_limits)
     record = read_record(parameters_path, robot.chain.joint_names)
@@ -146,3 +149,21 @@ def corrections_csv(corrections: list[Correction], robot, length_unit: str = "mm
                      format_number(c.rotation_error_rad)]
                     + ([format_number(m_to_mm(c.predicted_std_m))] if predicted else []))
     return format_csv(header, rows)
+
+
+def refuse_targets_without_configuration(targets_path: str, robot: Robot) -> None:
+    """An InputError for targets that give no arm configuration where their file holds joint
+    columns (an fk output, whose joints fk computed the poses from): those are the seeds, if
+    the file is also given as --seed-joints (it exited 2 asking for a configuration, the
+    joints beside each target unread); nothing where it has none (the library's error then
+    lists every way)."""
+    try:
+        columns = joint_columns(CsvTable.read(targets_path), robot.chain)
+    except InputError:
+        return
+    raise InputError(f"each target needs its arm configuration, and the targets file has "
+                     f"joint columns ({', '.join(columns[:2])}, ...: fk's output?): give it "
+                     "as --seed-joints too to keep those joints' configuration, or a 'branch' "
+                     "column, ABB 'cf1,cf4,cf6,cfx' columns or one --branch",
+                     file=targets_path)
+

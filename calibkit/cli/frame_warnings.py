@@ -23,8 +23,9 @@ def calibration_frame_warnings(parameters_path: str | Path, record: CalibrationR
                      "tip frame's own placement (along and about the last joint's axis, and "
                      "the tool) at its nominal place relative to the markers: the "
                      f"{poses} of the tip frame carry up to that whole error (1 mm and 1 mrad "
-                     f"for a last link 1 mm and 1 mrad off); calibrate from full poses for tip "
-                     f"{poses}")
+                     f"for a last link 1 mm and 1 mrad off), which predicted_std_mm leaves out "
+                     f"(the identified parameters' share alone; the markers' own predictions "
+                     f"carry no such error); calibrate from full poses for tip {poses}")
     if not record_path(parameters_path).exists():
         if identified_base_rows(table):  # a fit's, not a hand-made file's
             lines.append(without_record_warning(parameters_path, poses, verb))
