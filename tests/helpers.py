@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import csv
+from pathlib import Path
+
 import numpy as np
 
 from calibkit.identification.problem import ParameterSpace
@@ -89,3 +92,16 @@ def coaxial_urdf(origin2: str = "0 0 0.2", rpy2: str = "0 0 0",
     parts.append('<link name="tool"/><joint name="fx_tool" type="fixed"><parent link="l6"/>'
                  '<child link="tool"/><origin xyz="0 0 0.1"/></joint></robot>')
     return "\n".join(parts)
+
+
+def read_rows(path: Path) -> tuple[list[str], list[dict[str, str]]]:
+    """A CSV file's header and its rows as dicts."""
+    with path.open(newline="") as file:
+        reader = csv.DictReader(file)
+        return list(reader.fieldnames or []), list(reader)
+
+
+def columns(rows: list[dict[str, str]], names: list[str]) -> np.ndarray:
+    """The float values of columns ``names`` of ``rows`` (n, len(names))."""
+    return np.array([[float(row[name]) for name in names] for row in rows])
+

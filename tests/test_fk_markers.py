@@ -14,20 +14,11 @@ import pytest
 
 import calibkit as ck
 from calibkit.cli import main
+from tests.helpers import columns, read_rows
 from tests.test_extrapolation import middle_quarter_design
 
 MARKERS_M = [[0.3, 0.0, 0.1], [0.0, 0.35, 0.15], [-0.25, -0.1, 0.3]]  # a marker tree
 IDS = (1, 2, 3)
-
-
-def read_rows(path: Path) -> tuple[list[str], list[dict[str, str]]]:
-    with path.open(newline="") as file:
-        reader = csv.DictReader(file)
-        return list(reader.fieldnames or []), list(reader)
-
-
-def columns(rows: list[dict[str, str]], names: list[str]) -> np.ndarray:
-    return np.array([[float(row[name]) for name in names] for row in rows])
 
 
 @pytest.fixture(scope="module")

@@ -7,7 +7,6 @@ interval's (review tiago2.md, finding 5: on real TIAGo data the held-out errors 
 
 from __future__ import annotations
 
-import csv
 import json
 from pathlib import Path
 
@@ -18,22 +17,12 @@ import calibkit as ck
 from calibkit.cli import main
 from calibkit.errors import InputError
 from calibkit.identification.problem import CalibrationProblem, ParameterSpace
-from tests.helpers import table_5_1_robot
+from tests.helpers import columns, read_rows, table_5_1_robot
 
 SIGMA_M = 1e-4  # per axis: a point's noise is sqrt(3) * 0.1 mm
 TRAINING, HELD_OUT = 300, 500
 MARKER_M = [[0.15, 0.05, 0.1]]
 DATA = Path(__file__).resolve().parents[2] / "shared" / "data" / "tiago_mocap"
-
-
-def read_rows(path: Path) -> tuple[list[str], list[dict[str, str]]]:
-    with path.open(newline="") as file:
-        reader = csv.DictReader(file)
-        return list(reader.fieldnames or []), list(reader)
-
-
-def columns(rows: list[dict[str, str]], names: list[str]) -> np.ndarray:
-    return np.array([[float(row[name]) for name in names] for row in rows])
 
 
 @pytest.fixture(scope="module")
