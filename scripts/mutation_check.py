@@ -137,6 +137,15 @@ MUTANTS = [
            "    if seed_path is None and branch is None and targets.configurations is None:",
            "    if False:",
            (T + "test_correct.py::test_fks_output_as_targets_is_told_to_be_its_own_seeds",)),
+    Mutant("a gripper's joint past the tip is refused", "calibkit/io/columns.py",
+           "and c not in chain.side_joint_names and c not in chain.past_tip_joint_names]",
+           "and c not in chain.side_joint_names]",
+           (T + "test_tiago_mocap.py::"
+            "test_side_branch_joint_columns_are_data_the_torso_above_a_base_is_not",)),
+    Mutant("a joint past the tip read as data without a word", "calibkit/io/columns.py",
+           "    if past_tip:\n        warnings.warn(", "    if False:\n        warnings.warn(",
+           (T + "test_tiago_mocap.py::"
+            "test_side_branch_joint_columns_are_data_the_torso_above_a_base_is_not",)),
     # correct: a jump at a singularity
     Mutant("axes meeting far from both joints are a singularity",
            "calibkit/workflows/correct.py",
@@ -1632,7 +1641,8 @@ MUTANTS = [
            "            if joint == tip_joint:\n                return False",
            (T + "test_urdf_chain_errors.py", T + "test_tiago_mocap.py")),
     Mutant("a side branch's joint column refused", "calibkit/io/columns.py",
-           "                 and c not in chain.side_joint_names]", "                 ]",
+           "and c not in chain.side_joint_names and c not in chain.past_tip_joint_names]",
+           "and c not in chain.past_tip_joint_names]",
            (T + "test_tiago_mocap.py",)),
     Mutant("side-branch joints lost in the MDH chain", "calibkit/model/mdh.py",
            "            side_joint_names=self.side_joint_names,\n", "",

@@ -88,12 +88,6 @@ def test_a_calibration_with_an_undetermined_compliance_is_used_as_written(tmp_pa
      "arm_1_joint, arm_2_joint, arm_3_joint, arm_4_joint, arm_5_joint, arm_6_joint, "
      "arm_7_joint (the file's head_1_joint: joint of the URDF on a side branch off the chain "
      "base_link -> wrist_ft_tool_link, read as data)"),
-    (lambda h: h.replace("shipped_row", "gripper_finger_joint"),
-     "'gripper_finger_joint' is a joint of the URDF that is not on the chain"),
-    (lambda h: h.replace("shipped_row", "gripper_finger_joint"),
-     "but above its base or past its tip: a --base or --tip short of the tool? If it moves no "
-     "link of the chain (a gripper's), rename the column (as 'gripper_finger_joint_value') "
-     "to keep it as data"),
 ])
 def test_bad_input(tmp_path, capsys, edit, message):
     lines = Path(TRAIN).read_text().splitlines()
@@ -115,12 +109,15 @@ def test_bad_input(tmp_path, capsys, edit, message):
 def test_side_branch_joint_columns_are_data_the_torso_above_a_base_is_not(tmp_path, capsys):
     """A joint-state dump holds every joint: the head's and the wheels' (side branches off the
     chain, which move neither the arm nor past its tip) are read as data, and the fit is the
-    one without them, to the bit; the torso's, above a base at the torso's link, moves the
-    chain, and is refused."""
+    one without them, to the bit; so is the gripper's finger, past the tip (it was refused,
+    and the documented command with it: review heldout.md), with a warning that a point
+    measured on a link it moves needs that link as --tip; the torso's, above a base at the
+    torso's link, moves the chain, and is refused."""
     lines = Path(TRAIN).read_text().splitlines()
     dump = tmp_path / "dump.csv"
-    dump.write_text("\n".join([lines[0] + ",head_1_joint,head_2_joint,wheel_left_joint"]
-                              + [line + f",0.{k},-0.{k},{k}" for k, line in
+    dump.write_text("\n".join([lines[0] + ",head_1_joint,head_2_joint,wheel_left_joint,"
+                               "gripper_finger_joint"]
+                              + [line + f",0.{k},-0.{k},{k},0.0{k % 5}" for k, line in
                                  enumerate(lines[1:], start=1)]) + "\n")
     summaries = []
     for name, measurements in (("plain", TRAIN), ("dump", str(dump))):
@@ -128,14 +125,21 @@ def test_side_branch_joint_columns_are_data_the_torso_above_a_base_is_not(tmp_pa
         assert main(["identify", *COMMON, "--measurements", measurements, "--markers", "1",
                      "--model", "offsets", "--out", str(out)]) == 0
         summaries.append((out / "parameters.csv").read_text())
+        err = capsys.readouterr().err
+        past_tip = [line for line in err.splitlines() if "past the tip" in line]
+        assert past_tip == ([] if name == "plain" else [
+            f"warning: {dump}: gripper_finger_joint: joint of the URDF past the tip "
+            "wrist_ft_tool_link (a gripper's?), read as data: it moves links beyond the "
+            "chain, not its tip frame; if the measured points sit on such a link, give that "
+            "link as --tip"]), err
     assert summaries[0] == summaries[1]
-    capsys.readouterr()
     torso_base = [("torso_lift_link" if c == "base_link" else c) for c in COMMON]
     status = main(["identify", *torso_base, "--measurements", TRAIN, "--markers", "1",
                    "--model", "offsets", "--out", str(tmp_path / "torso")])
     err = capsys.readouterr().err
     assert status == 2 and "'torso_lift_joint' is a joint of the URDF that is not on the " \
         "chain torso_lift_link -> wrist_ft_tool_link" in err and err.count("\n") == 1
+    assert "above its base, where it moves the whole chain" in err
 
 
 def test_view_without_meshes_falls_back_to_cylinders(tmp_path, capsys):

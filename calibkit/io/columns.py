@@ -4,11 +4,12 @@ positions in mm, orientation as Z-Y-X Euler angles in rad."""
 from __future__ import annotations
 
 import re
+import warnings
 
 import numpy as np
 import pinocchio as pin
 
-from calibkit.errors import InputError
+from calibkit.errors import CalibkitWarning, InputError
 from calibkit.geometry import euler_zyx_from_rotation
 from calibkit.io.csv_table import CsvTable
 from calibkit.io.orientation_columns import (
@@ -36,17 +37,27 @@ def joint_columns(table: CsvTable, chain: KinematicChain) -> list[str]:
     if extra:
         raise InputError(f"extra joint column {', '.join(extra)}: robot '{chain.name}' has {n} "
                          f"joints (q1..q{n})", file=table.source)
-    # a side branch's joint (a head's, a wheel's) is data; one above the base or past the tip
-    # moves the chain or the tool
+    # a side branch's joint (a head's, a wheel's) is data; one above the base moves the
+    # chain; one past the tip (a gripper's) is data that would matter if the measured point
+    # moved with it (a --tip short of the tool), which the warning asks about
     off_chain = [c for c in table.header if c in chain.other_joint_names
-                 and c not in chain.side_joint_names]
+                 and c not in chain.side_joint_names and c not in chain.past_tip_joint_names]
     if off_chain:
         raise InputError(f"column '{off_chain[0]}' is a joint of the URDF that is not on the "
                          f"chain {chain.base_name} -> {chain.tip_name} (its joints: "
-                         f"{', '.join(chain.joint_names)}) but above its base or past its "
-                         f"tip: a --base or --tip short of the tool? If it moves no link of "
-                         f"the chain (a gripper's), rename the column (as "
-                         f"'{off_chain[0]}_value') to keep it as data", file=table.source)
+                         f"{', '.join(chain.joint_names)}) but above its base, where it moves "
+                         f"the whole chain: a --base short of the robot's? If it does not move "
+                         f"the chain, rename the column (as '{off_chain[0]}_value') to keep "
+                         f"it as data", file=table.source)
+    past_tip = [c for c in table.header if c in chain.past_tip_joint_names]
+    if past_tip:
+        warnings.warn(f"{table.source}: {', '.join(past_tip[:3])}"
+                      f"{', ...' if len(past_tip) > 3 else ''}: "
+                      f"joint{'s' if len(past_tip) > 1 else ''} of the URDF past the tip "
+                      f"{chain.tip_name} (a gripper's?), read as data: "
+                      f"{'they move' if len(past_tip) > 1 else 'it moves'} links beyond the "
+                      "chain, not its tip frame; if the measured points sit on such a link, "
+                      "give that link as --tip", CalibkitWarning, stacklevel=2)
     named_too = [c for c in chain.joint_names if table.has(c) and c not in numbered]
     if all(table.has(c) for c in numbered) and named_too:
         raise InputError(f"both q1..q{n} and joint name column(s) {', '.join(named_too)}: "

@@ -102,6 +102,7 @@ def mdh_from_urdf(chain: UrdfChain, name: str | None = None,
         tip_name=chain.tip_name, base_fixed=base_fixed, tool_fixed=tool_fixed,
         other_joint_names=chain.other_joint_names,
         side_joint_names=chain.side_joint_names,
+        past_tip_joint_names=chain.past_tip_joint_names,
     )
     _check_equivalent(robot, chain)
     return robot

@@ -40,6 +40,9 @@ class KinematicChain:
     other_joint_names: tuple[str, ...] = ()  # joints of the source URDF not on this chain
     # those of them on side branches, which move neither the chain nor past its tip (data)
     side_joint_names: tuple[str, ...] = ()
+    # those past the tip (a gripper's fingers): data, unless the measured point is on a link
+    # they move (a --tip short of it)
+    past_tip_joint_names: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         n = len(self.joints)

@@ -63,6 +63,7 @@ class MdhRobot:
     tool_fixed: pin.SE3 = field(default_factory=pin.SE3.Identity)
     other_joint_names: tuple[str, ...] = ()
     side_joint_names: tuple[str, ...] = ()
+    past_tip_joint_names: tuple[str, ...] = ()
 
     def to_chain(self) -> KinematicChain:
         """The parametric chain with thesis parameter names (alpha1, a1, ..., beta3, thetaL)."""
@@ -93,6 +94,7 @@ class MdhRobot:
             base_name=self.base_name, tip_name=self.tip_name,
             other_joint_names=self.other_joint_names,
             side_joint_names=self.side_joint_names,
+            past_tip_joint_names=self.past_tip_joint_names,
         )
 
 

@@ -74,6 +74,7 @@ class UrdfChain:
                                        if j not in chain_ids)
         self.side_joint_names = tuple(names[j] for j in _side_branch_joint_ids(
             full, base, tip, chain_ids))
+        self.past_tip_joint_names = tuple(names[j] for j in _past_tip_joint_ids(full, tip))
         joint_names = tuple(names[j] for j in chain_ids)
         types = tuple(JointType.REVOLUTE if full.joints[j].shortname() in _REVOLUTE
                       else JointType.PRISMATIC for j in chain_ids)
@@ -367,6 +368,14 @@ def _side_branch_joint_ids(model: pin.Model, base: str, tip: str,
     while joint != 0:
         above_base.add(joint)
         joint = model.parents[joint]
+    past = set(_past_tip_joint_ids(model, tip))
+    return [j for j in range(1, model.njoints) if j not in chain_ids
+            and j not in above_base and j not in past]
+
+
+def _past_tip_joint_ids(model: pin.Model, tip: str) -> list[int]:
+    """The joints below the tip frame's joint (a gripper's fingers on the hand): they move
+    links past the chain, not the tip frame."""
     tip_joint = model.frames[frame_index(model, tip)].parentJoint
 
     def past_the_tip(joint: int) -> bool:
@@ -376,8 +385,7 @@ def _side_branch_joint_ids(model: pin.Model, base: str, tip: str,
             joint = model.parents[joint]
         return False
 
-    return [j for j in range(1, model.njoints) if j not in chain_ids
-            and j not in above_base and not past_the_tip(j)]
+    return [j for j in range(1, model.njoints) if j != tip_joint and past_the_tip(j)]
 
 
 def _chain_joint_ids(model: pin.Model, base: str, tip: str, path: Path) -> list[int]:
