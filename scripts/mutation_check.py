@@ -146,6 +146,14 @@ MUTANTS = [
            "    if past_tip:\n        warnings.warn(", "    if False:\n        warnings.warn(",
            (T + "test_tiago_mocap.py::"
             "test_side_branch_joint_columns_are_data_the_torso_above_a_base_is_not",)),
+    Mutant("fk silent about measured markers in another unit", "calibkit/cli/kinematics.py",
+           "        if 1.0 / UNIT_MISMATCH_FACTOR <= ratio <= UNIT_MISMATCH_FACTOR:",
+           "        if True:",
+           (T + "test_fk_markers.py::test_measured_markers_in_another_unit_are_warned_of",)),
+    Mutant("fk warns of measured markers in their own unit", "calibkit/cli/kinematics.py",
+           "        if 1.0 / UNIT_MISMATCH_FACTOR <= ratio <= UNIT_MISMATCH_FACTOR:",
+           "        if False:",
+           (T + "test_fk_markers.py::test_measured_markers_in_another_unit_are_warned_of",)),
     # correct: a jump at a singularity
     Mutant("axes meeting far from both joints are a singularity",
            "calibkit/workflows/correct.py",

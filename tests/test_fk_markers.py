@@ -152,3 +152,32 @@ def test_tiago_fk_scores_marker_1_as_identify_validates_it(tmp_path):
                                    - columns(rows, ["x1_predicted", "y1_predicted",
                                                     "z1_predicted"]), axis=1)
     assert np.all(tool_mm > 50)
+
+
+def test_measured_markers_in_another_unit_are_warned_of(marker_fk, tmp_path, capsys):
+    """The held-out file's measured x1..z3 in metres, fk run in mm: x1_predicted in mm sat
+    beside the file's metres with no word (identify refuses such a file); fk now says the
+    spreads differ a thousandfold. In the file's own unit, nothing."""
+    folder, _, _ = marker_fk
+    lines = (folder / "truth.csv").read_text().splitlines()
+    header = lines[0].split(",")
+    marker_cells = [header.index(f"{a}{k}") for k in IDS for a in "xyz"]
+    rows = []
+    for line in lines[1:]:
+        cells = line.split(",")
+        for i in marker_cells:
+            cells[i] = repr(float(cells[i]) / 1000.0)
+        rows.append(",".join(cells))
+    metres = tmp_path / "metres.csv"
+    metres.write_text("\n".join([lines[0], *rows]) + "\n")
+    for joints, warned in ((folder / "truth.csv", False), (metres, True)):
+        capsys.readouterr()
+        assert main(["fk", "--parameters", str(folder / "cal" / "parameters.csv"), "--joints",
+                     str(joints), "--out", str(tmp_path / "fk.csv")]) == 0
+        err = capsys.readouterr().err
+        found = [line for line in err.splitlines() if "in another length unit" in line]
+        assert len(found) == int(warned), err
+        if warned:
+            spread = float(found[0].split("x1_predicted over ")[1].split(" mm")[0])
+            measured = float(found[0].split("spread over ")[1].split(" and")[0])
+            assert spread / measured == pytest.approx(1000.0, rel=1e-3)

@@ -7,6 +7,7 @@ import numpy as np
 
 from calibkit.api.kinematics import marker_offsets_of
 from calibkit.api.prediction import (
+    MarkerPrediction,
     marker_prediction_at_use,
     own_tool_std_at_use,
     recorded_covariance,
@@ -131,6 +132,9 @@ def fk_command(robot_spec, base, tip, parameters_path, length_unit, ignore_joint
     markers = marker_prediction_at_use(robot, values, covariance, q, compliance, marker_ids,
                                        offsets) if marker_ids else None
     scale = 1.0 / length_scale_to_m(length_unit)
+    if markers is not None:
+        warn_of_measured_markers_in_another_unit(table, markers, scale, length_unit,
+                                                 joints_path)
     rows = []
     for i, qi in enumerate(q):
         cells = [format_number(v) for v in pose_cells(model.fk(qi), length_unit)]
@@ -146,6 +150,41 @@ def fk_command(robot_spec, base, tip, parameters_path, length_unit, ignore_joint
         rows.append(list(table.rows[i]) + cells + predicted)
     header = kept + list(POSE_COLUMNS) + std_columns + marker_columns + marker_std_columns
     write_text_atomic(out_path, format_csv(header, rows), inputs=inputs)
+
+
+# a file's measured marker columns spread over this factor more or less than fk's predicted
+# ones (the same markers at the same joints): another length unit, not a calibration's error
+UNIT_MISMATCH_FACTOR = 30.0
+
+
+def warn_of_measured_markers_in_another_unit(table: CsvTable, markers: MarkerPrediction,
+                                             scale: float, length_unit: str,
+                                             source: str) -> None:
+    """A warning when the joints file holds a calibrated marker's measured x<k>, y<k>, z<k>
+    (a validation file) whose spread over the rows is UNIT_MISMATCH_FACTOR times more or
+    less than fk's predictions of them in ``length_unit`` (``scale``: that unit per m): a
+    metres file read in mm wrote x1_predicted in mm beside the file's metres, silently."""
+    for k, marker in enumerate(markers.marker_ids):
+        names = [f"{axis}{marker}" for axis in "xyz"]
+        if len(table) < 2 or not all(table.has(n) for n in names):
+            continue
+        try:
+            measured = table.numbers(names)
+        except InputError:
+            return
+        predicted = markers.positions_m[:, k] * scale
+        spread_measured = float(np.linalg.norm(np.std(measured, axis=0)))
+        spread_predicted = float(np.linalg.norm(np.std(predicted, axis=0)))
+        if spread_measured <= 0.0 or spread_predicted <= 0.0:
+            continue
+        ratio = spread_predicted / spread_measured
+        if 1.0 / UNIT_MISMATCH_FACTOR <= ratio <= UNIT_MISMATCH_FACTOR:
+            continue
+        echo_warning(f"{source}: its measured {', '.join(names)} spread over "
+                     f"{spread_measured:.4g} and fk's {names[0]}_predicted over "
+                     f"{spread_predicted:.4g} {length_unit}, {ratio:.3g} times as much: is the "
+                     f"file in another length unit than --length-unit {length_unit}?")
+        return
 
 
 @click.command("ik", cls=CalibkitCommand)
