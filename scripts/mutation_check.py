@@ -154,6 +154,12 @@ MUTANTS = [
            "        if 1.0 / UNIT_MISMATCH_FACTOR <= ratio <= UNIT_MISMATCH_FACTOR:",
            "        if False:",
            (T + "test_fk_markers.py::test_measured_markers_in_another_unit_are_warned_of",)),
+    Mutant("one empty marker cell turns fk's unit check off", "calibkit/cli/kinematics.py",
+           "        except InputError:  # an empty or NaN cell: this marker's columns judge "
+           "nothing\n            continue",
+           "        except InputError:  # an empty or NaN cell: this marker's columns judge "
+           "nothing\n            return",
+           (T + "test_fk_markers.py::test_a_marker_with_an_empty_cell_leaves_the_others_judged",)),
     # correct: a jump at a singularity
     Mutant("axes meeting far from both joints are a singularity",
            "calibkit/workflows/correct.py",

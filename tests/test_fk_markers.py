@@ -181,3 +181,28 @@ def test_measured_markers_in_another_unit_are_warned_of(marker_fk, tmp_path, cap
             spread = float(found[0].split("x1_predicted over ")[1].split(" mm")[0])
             measured = float(found[0].split("spread over ")[1].split(" and")[0])
             assert spread / measured == pytest.approx(1000.0, rel=1e-3)
+
+
+def test_a_marker_with_an_empty_cell_leaves_the_others_judged(marker_fk, tmp_path, capsys):
+    """One NaN in x1 of a metres file: marker 1's columns judge nothing, markers 2 and 3
+    still give the unit warning (it was switched off for all)."""
+    folder, _, _ = marker_fk
+    lines = (folder / "truth.csv").read_text().splitlines()
+    header = lines[0].split(",")
+    marker_cells = [header.index(f"{a}{k}") for k in IDS for a in "xyz"]
+    rows = []
+    for n, line in enumerate(lines[1:]):
+        cells = line.split(",")
+        for i in marker_cells:
+            cells[i] = repr(float(cells[i]) / 1000.0)
+        if n == 3:
+            cells[header.index("x1")] = "nan"
+        rows.append(",".join(cells))
+    metres = tmp_path / "metres.csv"
+    metres.write_text("\n".join([lines[0], *rows]) + "\n")
+    capsys.readouterr()
+    assert main(["fk", "--parameters", str(folder / "cal" / "parameters.csv"), "--joints",
+                 str(metres), "--out", str(tmp_path / "fk.csv")]) == 0
+    found = [line for line in capsys.readouterr().err.splitlines()
+             if "in another length unit" in line]
+    assert len(found) == 1 and "its measured x2, y2, z2 spread over" in found[0]

@@ -126,12 +126,12 @@ def test_side_branch_joint_columns_are_data_the_torso_above_a_base_is_not(tmp_pa
                      "--model", "offsets", "--out", str(out)]) == 0
         summaries.append((out / "parameters.csv").read_text())
         err = capsys.readouterr().err
-        past_tip = [line for line in err.splitlines() if "past the tip" in line]
+        past_tip = [line for line in err.splitlines() if "past the chain's last" in line]
         assert past_tip == ([] if name == "plain" else [
-            f"warning: {dump}: gripper_finger_joint: joint of the URDF past the tip "
-            "wrist_ft_tool_link (a gripper's?), read as data: it moves links beyond the "
-            "chain, not its tip frame; if the measured points sit on such a link, give that "
-            "link as --tip"]), err
+            f"warning: {dump}: gripper_finger_joint: joint of the URDF past the chain's last "
+            "joint, beside or beyond the tip wrist_ft_tool_link (a gripper's?), read as data: "
+            "it moves links beyond the chain, not its tip frame; if the measured points sit "
+            "on such a link, give that link as --tip"]), err
     assert summaries[0] == summaries[1]
     torso_base = [("torso_lift_link" if c == "base_link" else c) for c in COMMON]
     status = main(["identify", *torso_base, "--measurements", TRAIN, "--markers", "1",

@@ -155,6 +155,7 @@ def fk_command(robot_spec, base, tip, parameters_path, length_unit, ignore_joint
 # a file's measured marker columns spread over this factor more or less than fk's predicted
 # ones (the same markers at the same joints): another length unit, not a calibration's error
 UNIT_MISMATCH_FACTOR = 30.0
+MIN_SPREAD_M = 1e-6  # predictions spread less than this (m): the same configuration repeated
 
 
 def warn_of_measured_markers_in_another_unit(table: CsvTable, markers: MarkerPrediction,
@@ -170,12 +171,13 @@ def warn_of_measured_markers_in_another_unit(table: CsvTable, markers: MarkerPre
             continue
         try:
             measured = table.numbers(names)
-        except InputError:
-            return
+        except InputError:  # an empty or NaN cell: this marker's columns judge nothing
+            continue
         predicted = markers.positions_m[:, k] * scale
         spread_measured = float(np.linalg.norm(np.std(measured, axis=0)))
         spread_predicted = float(np.linalg.norm(np.std(predicted, axis=0)))
-        if spread_measured <= 0.0 or spread_predicted <= 0.0:
+        # rows at one configuration: both spreads are round-off
+        if spread_measured <= 0.0 or spread_predicted <= MIN_SPREAD_M * scale:
             continue
         ratio = spread_predicted / spread_measured
         if 1.0 / UNIT_MISMATCH_FACTOR <= ratio <= UNIT_MISMATCH_FACTOR:

@@ -53,8 +53,9 @@ def joint_columns(table: CsvTable, chain: KinematicChain) -> list[str]:
     if past_tip:
         warnings.warn(f"{table.source}: {', '.join(past_tip[:3])}"
                       f"{', ...' if len(past_tip) > 3 else ''}: "
-                      f"joint{'s' if len(past_tip) > 1 else ''} of the URDF past the tip "
-                      f"{chain.tip_name} (a gripper's?), read as data: "
+                      f"joint{'s' if len(past_tip) > 1 else ''} of the URDF past the chain's "
+                      f"last joint, beside or beyond the tip {chain.tip_name} (a gripper's?), "
+                      "read as data: "
                       f"{'they move' if len(past_tip) > 1 else 'it moves'} links beyond the "
                       "chain, not its tip frame; if the measured points sit on such a link, "
                       "give that link as --tip", CalibkitWarning, stacklevel=2)
