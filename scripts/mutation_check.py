@@ -160,6 +160,12 @@ MUTANTS = [
            "        except InputError:  # an empty or NaN cell: this marker's columns judge "
            "nothing\n            return",
            (T + "test_fk_markers.py::test_a_marker_with_an_empty_cell_leaves_the_others_judged",)),
+    Mutant("PRESS on few poses says nothing", "calibkit/api/calibration.py",
+           "        if kept * PRESS_EQUATIONS_PER_PARAMETER <= equations:",
+           "        if True:", (VALIDATION_RANGE,)),
+    Mutant("PRESS warned of on enough poses", "calibkit/api/calibration.py",
+           "        if kept * PRESS_EQUATIONS_PER_PARAMETER <= equations:",
+           "        if False:", (VALIDATION_RANGE,)),
     # correct: a jump at a singularity
     Mutant("axes meeting far from both joints are a singularity",
            "calibkit/workflows/correct.py",

@@ -181,3 +181,22 @@ def test_simulated_rows_past_the_training_range_are_named_with_their_own_rms(irb
     assert block["in_range"]["rms_after"]["position_mm"] == pytest.approx(inside_rms, rel=1e-9)
     assert past > 2 * inside_rms  # the calibration extrapolates there
     assert any(f"{len(expected)} of the 20 validation rows" in w for w in calibration.warnings)
+
+
+@needs_data
+@pytest.mark.parametrize("name, warned", [("first15", True), ("doc", False)])
+def test_press_on_few_postures_says_its_choice_is_a_poor_guide(tiago_runs, name, warned):
+    """15 postures (45 equations): PRESS kept 22 parameters, more than one per 3 equations,
+    and validated worse than the registration alone; the warning says its leave-one-out
+    over so few poses is a poor guide. The documented 37 postures (111 equations, 20
+    parameters) get none."""
+    summary, _, _ = tiago_runs[name]
+    equations = 3 * summary["n_poses_identification"]
+    found = [w for w in summary["warnings"] if w.startswith("PRESS kept ")]
+    assert (summary["n_parameters"] * 3 > equations) == warned
+    assert found == ([f"PRESS kept {summary['n_parameters']} parameters from {equations} "
+                      f"equations ({summary['n_poses_identification']} poses), more than one "
+                      "per 3: leaving one pose out of so few is a poor guide to which "
+                      "parameters generalise; compare with the complete model (no "
+                      "--parameter-selection) on held-out poses, or measure more poses"]
+                     if warned else [])

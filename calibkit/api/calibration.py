@@ -160,6 +160,11 @@ MAX_NAMED_ROWS = 10
 # not a worse robot. The share (5 %: a calibration not worth a word worse) takes over past
 # about 270 points (the TIAGo's 62 allow 10 %)
 VALIDATION_WORSE_SHARE = 0.05
+# PRESS keeping more than one parameter per this many equations judged them by a
+# leave-one-pose-out over too few poses: on 10 and 15 TIAGo postures (17 of 30, 22 of 45) it
+# validated worse than the registration alone, on 6 UR5 poses with 3 markers (21 of 54) 13
+# times worse than the complete model; on 37 and 50 postures it kept 18-26 of 111-150
+PRESS_EQUATIONS_PER_PARAMETER = 3
 
 
 @dataclass(frozen=True, eq=False)
@@ -592,6 +597,24 @@ class Calibration:
                 f"robot; {self._fewer_parameters_advice}")
 
     @property
+    def _press_on_few_poses_warning(self) -> str | None:
+        """A warning when PRESS chose more than one parameter per
+        PRESS_EQUATIONS_PER_PARAMETER equations: its leave-one-pose-out over so few poses
+        is a poor guide; None otherwise."""
+        if self.parameter_selection is ParameterSelection.QR:
+            return None
+        identification = self.identification_data
+        equations = len(identification) * identification.rows_per_pose
+        kept = len(self.result.free)
+        if kept * PRESS_EQUATIONS_PER_PARAMETER <= equations:
+            return None
+        return (f"PRESS kept {kept} parameters from {equations} equations "
+                f"({len(identification)} poses), more than one per "
+                f"{PRESS_EQUATIONS_PER_PARAMETER}: leaving one pose out of so few is a poor "
+                "guide to which parameters generalise; compare with the complete model (no "
+                "`parameter_selection`) on held-out poses, or measure more poses")
+
+    @property
     def _fewer_parameters_advice(self) -> str:
         """How to fit fewer parameters, past what this fit already did: PRESS kept these
         from the offsets model up (review r216: the advice named it while it was on)."""
@@ -738,6 +761,7 @@ class Calibration:
                  result.idle_fixed_warning,
                  result.few_equations_warning,
                  self._worse_than_start_warning,
+                 self._press_on_few_poses_warning,
                  held_markers_warning(self.held_markers, self._point_is_tool),
                  self._tip_orientation_warning,
                  None if self.validation_outliers is None else self.validation_outliers.warning,
