@@ -586,14 +586,13 @@ class Calibration:
         start = (f"registration only (the nominal robot with its base frame{markers} fitted "
                  "to the identification poses)") if self.run.prepared.identify_base else \
             "the nominal robot" + (" with its marker offsets fitted" if markers else "")
-        identification = self.identification_data
-        equations = len(identification) * identification.rows_per_pose
         return (f"the calibration validates worse than its start: {after:.4g} mm position RMS "
                 f"on the {len(data)} held-out poses, against {before:.4g} mm for {start}, "
                 f"above the {allowed:.4g} mm its noise and the fit's own uncertainty allow"
                 f" ({math.sqrt(own):.3g} mm RMS at them): the "
-                f"{len(self.result.free)} parameters identified from {equations} equations "
-                f"({len(identification)} poses) fit their noise and model error, not the "
+                f"{len(self.result.free)} parameters identified from {self.result.equations} "
+                f"equations ({len(self.run.identification_rows)} poses) fit their noise and "
+                "model error, not the "
                 f"robot; {self._fewer_parameters_advice}")
 
     @property
@@ -603,13 +602,11 @@ class Calibration:
         is a poor guide; None otherwise."""
         if self.parameter_selection is ParameterSelection.QR:
             return None
-        identification = self.identification_data
-        equations = len(identification) * identification.rows_per_pose
-        kept = len(self.result.free)
+        equations, kept = self.result.equations, len(self.result.free)
         if kept * PRESS_EQUATIONS_PER_PARAMETER <= equations:
             return None
         return (f"PRESS kept {kept} parameters from {equations} equations "
-                f"({len(identification)} poses), more than one per "
+                f"({len(self.run.identification_rows)} poses), more than one per "
                 f"{PRESS_EQUATIONS_PER_PARAMETER}: leaving one pose out of so few is a poor "
                 "guide to which parameters generalise; compare with the complete model (no "
                 "`parameter_selection`) on held-out poses, or measure more poses")

@@ -79,8 +79,7 @@ def forward_selection(chain: KinematicChain, measurements: MeasurementSet,
     chosen: list[str] = []
     best, best_press = base, press(base, measurements)
     history = [best_press]
-    equations = len(measurements) * measurements.rows_per_pose
-    while pool and len(in_model) + 1 < equations:  # a fit needs an equation to spare
+    while pool and len(in_model) + 1 < base.equations:  # a fit needs an equation to spare
         trials = []
         for i in pool:
             # the current set and candidate i free: the base model's parameters (in its
