@@ -106,9 +106,13 @@ def _check_shapes(data: MeasurementSet) -> None:
             raise InvalidOption(name, value, f"an array of shape {expected[name]} for "
                                 f"{n if n >= 0 else 'n'} {data.kind.value} measurements",
                                 shown=shown)
-        if not np.all(np.isfinite(value)):
-            raise InvalidOption(name, value, "finite numbers",
-                                shown="an array with NaN or infinite entries")
+        finite = np.isfinite(value)
+        if name == "positions" and data.seen is not None:
+            finite |= ~data.seen[:, :, None]  # a marker not seen has no position
+        if not np.all(finite):
+            raise InvalidOption(name, value, "finite numbers" + (
+                " (NaN for all of x, y, z of a marker not seen)" if name == "positions"
+                and not pose else ""), shown="an array with NaN or infinite entries")
     for name in ("sigma_position", "sigma_rotation"):
         value = getattr(data, name)
         if value is not None and not np.all(value > 0):
@@ -127,6 +131,15 @@ def _check_shapes(data: MeasurementSet) -> None:
             data.point_is_frame is not True or pose or markers != (1,)):
         raise InvalidOption("point_is_frame", data.point_is_frame, "False, or True for "
                             "position data of one point (marker_ids (1,))")
+    if data.seen is not None:
+        if pose or data.seen.shape != (n, len(markers)):
+            raise InvalidOption("seen", data.seen, f"None, or for position data a boolean "
+                                f"array of shape {(n, len(markers))}: which marker each pose "
+                                "saw", shown=f"an array of shape {data.seen.shape}")
+        blind = np.flatnonzero(~data.seen.any(axis=1))
+        if len(blind):
+            raise InvalidOption("seen", data.seen, "every pose seeing at least one marker",
+                                shown=f"pose {int(blind[0])} with none seen")
     if len(data.line_numbers) != n:
         raise InvalidOption("line_numbers", data.line_numbers,
                             f"one line number per measurement ({n})",
@@ -168,6 +181,9 @@ class MeasurementSet:
     # a registration (robot_T_measurement) has been applied: the data are in the robot frame
     # (a Calibration's identification_data and validation_data), and none is applied again
     registered: bool = False
+    # (n, K): which markers each pose saw (position data); None: every marker in every pose.
+    # A marker not seen has NaN positions and no residual rows (its rows weigh nothing).
+    seen: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         if self.sigmas_from_file:  # the file's (or a simulation's) sigmas are stated ones
@@ -187,6 +203,7 @@ class MeasurementSet:
                 except (TypeError, ValueError):
                     raise InvalidOption(name, value, "an array of numbers",
                                         shown=type(value).__name__) from None
+        self._normalise_seen()
         _check_shapes(self)
         if self.sigma_axes is not None:
             try:
@@ -201,8 +218,60 @@ class MeasurementSet:
                                     shown=described(self.sigma_axes))
             object.__setattr__(self, "sigma_axes", axes)
 
+    def _normalise_seen(self) -> None:
+        """``seen`` as a read-only boolean copy, or None when every marker was seen; for
+        position data without one, the markers whose x, y and z are all NaN are not seen
+        (the API's way to say so); unseen markers' positions NaN."""
+        positions = self.positions
+        seen = self.seen
+        if seen is None and self.kind is MeasurementKind.POSITION and positions.ndim == 3 \
+                and positions.shape[-1] == 3:
+            blank = np.isnan(positions).all(axis=2)
+            if blank.any():
+                seen = ~blank
+        if seen is None:
+            return
+        try:
+            array = np.array(seen)
+        except (TypeError, ValueError):
+            array = None
+        if array is None or array.dtype != bool:
+            raise InvalidOption("seen", seen, "None or a boolean array (n poses, K markers)",
+                                shown=described(seen))
+        if array.shape == positions.shape[:2] and not array.all():
+            filled = np.array(positions)
+            filled[~array] = np.nan
+            filled.flags.writeable = False
+            object.__setattr__(self, "positions", filled)
+        array.flags.writeable = False
+        object.__setattr__(self, "seen", None if array.all() else array)
+
     def __len__(self) -> int:
         return len(self.joints)
+
+    def seen_mask(self) -> np.ndarray:
+        """(n, K) booleans: which markers each pose saw (all True for pose data and for
+        data that saw every marker)."""
+        if self.seen is None:
+            return np.ones(self.positions.shape[:2], dtype=bool)
+        return self.seen
+
+    def seen_rows(self) -> np.ndarray:
+        """(n, rows_per_pose) booleans: which residual rows hold a measurement (the rows of
+        a marker not seen hold none)."""
+        if self.kind is MeasurementKind.POSE:
+            return np.ones((len(self), 6), dtype=bool)
+        return np.repeat(self.seen_mask(), 3, axis=1)
+
+    @property
+    def n_points(self) -> int:
+        """The measured points: poses times markers, less the markers not seen."""
+        return int(self.seen_mask().sum())
+
+    @property
+    def n_equations(self) -> int:
+        """The residual rows that hold a measurement: 6 per pose, or 3 per point seen."""
+        return int(self.seen_rows().sum())
 
     @property
     def n_markers(self) -> int:
@@ -240,7 +309,8 @@ class MeasurementSet:
             rotations=None if self.rotations is None else self.rotations[idx],
             sigma_position=self.sigma_position[idx],
             sigma_rotation=None if self.sigma_rotation is None else self.sigma_rotation[idx],
-            line_numbers=tuple(self.line_numbers[i] for i in idx))
+            line_numbers=tuple(self.line_numbers[i] for i in idx),
+            seen=None if self.seen is None else self.seen[idx])
 
     def sigma_rows(self) -> np.ndarray:
         """Standard deviation of every residual row, (n, rows_per_pose), m and rad."""
@@ -284,21 +354,47 @@ def geometry_only(joints: np.ndarray, kind: MeasurementKind, marker_ids: tuple[i
         line_numbers=tuple(range(2, n + 2)), sigmas_from_file=True)
 
 
-# an empty marker cell is most often a marker the instrument did not see in that pose
-UNSEEN_MARKER_HINT = ("; an empty (or NaN) cell is a marker not seen in that pose, and each "
-                      "pose needs every marker used: leave that line out, or that marker "
-                      "(`markers`)")
-
-
 def _positions(table: CsvTable, columns: tuple[str, str, str], length_unit: str,
-               scale: float, blank_hint: str = "") -> np.ndarray:
+               scale: float, allow_unseen: bool = False) -> np.ndarray:
     """The columns' positions (rows, 3) in m; each within MAX_DISTANCE_M of the origin (a
-    farther one is a typo or a unit mistake, named by its row and column). ``blank_hint``:
-    what an empty cell may mean."""
+    farther one is a typo or a unit mistake, named by its row and column).
+    ``allow_unseen``: a row whose three cells are all empty (or NaN) is a marker not seen
+    in that pose (NaN); one empty among given ones is an error."""
     values = table.numbers(list(columns), what=f"a position in {length_unit}",
                            limit=MAX_DISTANCE_M / scale,
-                           hint=f"{UNIT_HINT} (check `length_unit`)", blank_hint=blank_hint)
+                           hint=f"{UNIT_HINT} (check `length_unit`)", allow_blank=allow_unseen)
+    blank = np.isnan(values)
+    partial = np.flatnonzero(blank.any(axis=1) & ~blank.all(axis=1))
+    if len(partial):
+        i = int(partial[0])
+        empty = columns[int(np.flatnonzero(blank[i])[0])]
+        given = ", ".join(c for c, b in zip(columns, blank[i]) if not b)
+        raise InputError(f"expected a position in {length_unit} (a finite decimal number), "
+                         f"got an empty cell beside {given}: "
+                         f"a marker not seen in a pose has all of {', '.join(columns)} empty",
+                         file=table.source, row=table.line_number(i), column=empty)
     return values * scale
+
+
+def _unseen_poses_left_out(table: CsvTable, positions: np.ndarray,
+                           marker_ids: tuple[int, ...]) -> np.ndarray:
+    """The rows (indices) of ``positions`` (n, K, 3; NaN: a marker not seen) that saw at
+    least one marker; a warning names the lines that saw none (left out), an InputError a
+    marker seen in no line."""
+    seen = ~np.isnan(positions).all(axis=2)
+    never = [k for k, column in zip(marker_ids, seen.T) if not column.any()]
+    if never:
+        raise InputError(f"marker {never[0]} is seen in no line (x{never[0]}, y{never[0]}, "
+                         f"z{never[0]} empty in every one): leave it out (`markers`)",
+                         file=table.source, column=f"x{never[0]}")
+    blind = np.flatnonzero(~seen.any(axis=1))
+    if len(blind):
+        lines = [table.line_number(int(i)) for i in blind]
+        shown = ", ".join(map(str, lines[:10])) + (", ..." if len(lines) > 10 else "")
+        warnings.warn(f"{table.source}: line{'s' if len(lines) > 1 else ''} {shown} "
+                      f"{'see' if len(lines) > 1 else 'sees'} none of the markers; left out",
+                      CalibkitWarning, stacklevel=3)
+    return np.flatnonzero(seen.any(axis=1))
 
 
 def marker_ids_in(table: CsvTable) -> list[int]:
@@ -359,6 +455,7 @@ def measurements_from_table(table: CsvTable, chain: KinematicChain, length_unit:
         raise InputError("both a frame's x, y, z and numbered markers x1, y1, z1, ...: which "
                          "are the measurements? (keep one set)", file=table.source)
     available = marker_ids_in(table)
+    kept: np.ndarray | None = None  # the lines that saw a marker, when some saw none
     if orientation is not None or (table.has("x") and not available):
         kind = MeasurementKind.POSE if orientation is not None else MeasurementKind.POSITION
         if markers not in (None, [1]):
@@ -380,8 +477,9 @@ def measurements_from_table(table: CsvTable, chain: KinematicChain, length_unit:
                              f"z{unknown[0]}; markers in the file: "
                              f"{', '.join(map(str, available))}", file=table.source)
         positions = np.stack([_positions(table, (f"x{k}", f"y{k}", f"z{k}"), length_unit,
-                                         scale, UNSEEN_MARKER_HINT) for k in chosen], axis=1)
+                                         scale, allow_unseen=True) for k in chosen], axis=1)
         marker_ids = tuple(chosen)
+        kept = _unseen_poses_left_out(table, positions, marker_ids)
     else:
         raise InputError("no measurement columns: expected x, y, z (and gx, gy, gz or qw, "
                          "qx, qy, qz) or x1, y1, z1, ...", file=table.source)
@@ -396,10 +494,12 @@ def measurements_from_table(table: CsvTable, chain: KinematicChain, length_unit:
         sigma_rotation = _sigmas(table, SIGMA_ROTATION_COLUMNS, sigma_rotation_rad, 1.0,
                                  SIGMA_ROTATION_RANGE_RAD, "rad")
         sigmas_from_file = sigmas_from_file and table.has("sgx")
+    rows = np.arange(n) if kept is None else kept
     return MeasurementSet(
-        source=table.source, joints=joints, kind=kind, positions=positions,
-        rotations=rotations, sigma_position=sigma_position, sigma_rotation=sigma_rotation,
-        marker_ids=marker_ids, line_numbers=tuple(table.line_number(i) for i in range(n)),
+        source=table.source, joints=joints[rows], kind=kind, positions=positions[rows],
+        rotations=rotations, sigma_position=sigma_position[rows],
+        sigma_rotation=sigma_rotation, marker_ids=marker_ids,
+        line_numbers=tuple(table.line_number(int(i)) for i in rows),
         sigmas_from_file=sigmas_from_file, sigmas_stated=stated or table.has("sx"),
         source_table=table,
         point_is_frame=kind is MeasurementKind.POSITION and table.has("x"))

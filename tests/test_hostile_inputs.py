@@ -1807,9 +1807,9 @@ def test_a_negative_compliance_within_its_error_and_a_stale_record(workspace, tm
 @pytest.mark.parametrize("cell, hinted", [("", True), ("NaN", True), ("x", False)])
 def test_a_marker_not_seen_in_a_pose_is_named_with_what_to_do(cell, hinted, ur5, tmp_path,
                                                               capsys):
-    """An empty (or NaN) marker cell, as a camera leaves for a marker it did not see, is
-    named by its line and column with the two ways out; leaving that marker out, as the
-    message says, then calibrates (a typo's cell gets no such hint)."""
+    """One empty (or NaN) cell of a marker whose other two are given is named by its line
+    and column with what a marker not seen looks like (all three empty); emptied so, the
+    file calibrates (a typo's cell gets no such hint)."""
     joints = ck.candidate_poses(ur5, 12, seed=4).joints
     data = ck.simulate_measurements(ur5, joints, kind=ck.MeasurementKind.POSITION,
                                     markers_m=[(0.05, 0, 0), (0, 0.05, 0), (0, 0, 0.05)],
@@ -1825,8 +1825,16 @@ def test_a_marker_not_seen_in_a_pose_is_named_with_what_to_do(cell, hinted, ur5,
     status, err = run(["identify", "--robot", "ur5", "--measurements", path, "--no-report",
                        "--out", tmp_path / "id"], capsys)
     assert status == 2 and one_error_line(err) and "line 6, column 'y2'" in err
-    assert ("marker not seen in that pose" in err and "--markers" in err) == hinted
+    assert ("empty cell beside x2, z2: a marker not seen in a pose has all of x2, y2, z2 "
+            "empty" in err) == hinted
     assert not (tmp_path / "id").exists()
     if hinted:
-        assert main(["identify", "--robot", "ur5", "--measurements", str(path), "--markers",
-                     "1,3", "--no-report", "--out", str(tmp_path / "id13")]) == 0
+        for column in ("x2", "z2"):
+            row[header.index(column)] = cell
+        lines[5] = ",".join(row)
+        path.write_text("\n".join(lines) + "\n")
+        assert main(["identify", "--robot", "ur5", "--measurements", str(path),
+                     "--no-report", "--out", str(tmp_path / "id2")]) == 0
+        summary = json.loads((tmp_path / "id2" / "summary.json").read_text())
+        assert summary["points_not_seen_identification"] == {"marker1": 0, "marker2": 1,
+                                                             "marker3": 0}

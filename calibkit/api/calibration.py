@@ -576,7 +576,7 @@ class Calibration:
         problem = CalibrationProblem(self.result.space, data)
         before = rms_report(problem, self.run.before)["position_mm"]
         after = rms_report(problem, self.result.estimate)["position_mm"]
-        margin = max(VALIDATION_WORSE_SHARE, 2.0 / math.sqrt(2 * data.positions.size))
+        margin = max(VALIDATION_WORSE_SHARE, 2.0 / math.sqrt(6 * data.n_points))
         extrapolated = self.extrapolation
         own = 0.0 if extrapolated is None else float(np.mean(extrapolated.pose_std_mm ** 2))
         allowed = (1.0 + margin) * math.sqrt(before ** 2 + own)
@@ -696,7 +696,9 @@ class Calibration:
         (a pose measured again gives other values, within its noise)."""
         data = self.run.prepared.measurements
         rows = list(self.run.identification_rows)
-        parts = [data.joints[rows], data.positions[rows].reshape(len(rows), -1)]
+        # a marker not seen (NaN) compares equal to another not seen
+        parts = [data.joints[rows],
+                 np.nan_to_num(data.positions[rows].reshape(len(rows), -1), nan=np.inf)]
         if data.rotations is not None:
             parts.append(data.rotations[rows].reshape(len(rows), -1))
         _, first = np.unique(np.column_stack(parts), axis=0, return_index=True)

@@ -158,7 +158,10 @@ def split_csv(calibration: Calibration, rows: list[int]) -> str:
     table = data.source_table
     if table is None:
         return format_measurements(data.subset(rows), calibration.robot.chain)
-    return format_csv(list(table.header), [list(table.rows[i]) for i in rows])
+    # the file's row of each pose by its line (a line that saw no marker is no pose)
+    row_of_line = {table.line_number(i): i for i in range(len(table))}
+    return format_csv(list(table.header),
+                      [list(table.rows[row_of_line[data.line_numbers[i]]]) for i in rows])
 
 
 def _nominal_column(calibration: Calibration) -> np.ndarray:

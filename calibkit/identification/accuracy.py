@@ -17,7 +17,7 @@ RMS_ROWS = (("px_mm", "dPx (mm)"), ("py_mm", "dPy (mm)"), ("pz_mm", "dPz (mm)"),
 
 def pose_errors(problem: CalibrationProblem, values: np.ndarray):
     """Position errors (n, K, 3) in m and orientation errors (n, 3) in rad (None for
-    position data), measured minus computed."""
+    position data), measured minus computed; NaN for a marker not seen."""
     prediction = problem.predict(values)
     m = problem.measurements
     position_error = m.positions - prediction.positions
@@ -31,7 +31,7 @@ def rms_report(problem: CalibrationProblem, values: np.ndarray) -> dict[str, flo
     """RMS of each position component and of the position norm (mm, over all markers) and of
     each component of u*alpha (mrad)."""
     position_error, orientation = pose_errors(problem, values)
-    flat = m_to_mm(position_error.reshape(-1, 3))
+    flat = m_to_mm(position_error[problem.measurements.seen_mask()])  # the points seen
     report = {f"p{axis}_mm": float(np.sqrt(np.mean(flat[:, i] ** 2)))
               for i, axis in enumerate("xyz")}
     if orientation is not None:
@@ -45,8 +45,9 @@ def rms_per_marker(problem: CalibrationProblem, values: np.ndarray) -> dict[str,
     """RMS of the position error norm of each marker (mm), keyed ``marker{k}``; for pose data
     the single key ``frame``."""
     position_error, orientation = pose_errors(problem, values)
-    norms = np.linalg.norm(position_error, axis=2) * 1e3  # (n, K)
+    norms = m_to_mm(np.linalg.norm(position_error, axis=2))  # (n, K), NaN: not seen
     if orientation is not None:
         return {"frame": float(np.sqrt(np.mean(norms[:, 0] ** 2)))}
-    return {f"marker{k}": float(np.sqrt(np.mean(norms[:, i] ** 2)))
+    seen = problem.measurements.seen_mask()
+    return {f"marker{k}": float(np.sqrt(np.mean(norms[seen[:, i], i] ** 2)))
             for i, k in enumerate(problem.measurements.marker_ids)}

@@ -138,7 +138,7 @@ def complete_model_check(problem: CalibrationProblem, result: IdentificationResu
     singular = np.linalg.svd(matrix, compute_uv=False)
     rank = int(np.sum(singular > singular[0] * 1e-10)) if singular.size else 0
     extra = rank - len(free)
-    dof = problem.n_rows - rank
+    dof = problem.n_equations - rank
     if extra <= 0 or dof <= 0:  # nothing to add, or no redundant equation to test it with
         return None
     step = scipy.linalg.lstsq(matrix, -vector, cond=1e-10)[0]

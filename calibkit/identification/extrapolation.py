@@ -64,7 +64,7 @@ def predicted_position_std_m(problem: CalibrationProblem, values: np.ndarray,
     _, jacobian = problem.residuals(values, jacobian=True, columns=free, at_model=True)
     blocks = jacobian.reshape(len(measurements), measurements.rows_per_pose, len(free))
     position = blocks[:, :3] if measurements.kind is MeasurementKind.POSE else blocks
-    points = position.shape[1] // 3
+    points = measurements.seen_mask().sum(axis=1)  # a marker not seen: zero rows
     # trace(J C J^T) row by row: sum over the rows of (J C) * J
     variance = np.einsum("nrc,cd,nrd->n", position, covariance, position) / points
     return np.sqrt(np.maximum(variance, 0.0))
@@ -274,7 +274,7 @@ def extrapolation(space: ParameterSpace, result: IdentificationResult, values: n
     flagged = (std > EXTRAPOLATION_FACTOR * largest) & (std > MIN_STD_M) \
         & (std > position_noise_m(validation, result.variance_factor))
     position_error, _ = pose_errors(problem, values)  # (n, K, 3)
-    error = np.sqrt(np.mean(np.sum(position_error ** 2, axis=2), axis=1))
+    error = np.sqrt(np.nanmean(np.sum(position_error ** 2, axis=2), axis=1))  # points seen
     ranges = JointRange.of(identification.joints)
     joints = validation.joints[flagged]
     outside = tuple(ranges.describe_past(q, past, joint_types, joint_names)

@@ -635,7 +635,7 @@ def _identify(chain, measurements, options, initial, gravity,
     free, stand_ins, fixed = list(structure.free), structure.stand_ins, set(structure.fixed)
     clock.lap("structural")
     problem = CalibrationProblem(space, measurements)
-    rows = problem.n_rows
+    rows = problem.n_equations  # a marker not seen gives none
     if rows <= len(free):  # no redundant equation: the fit passes through the data
         needed = len(free) // measurements.rows_per_pose + 1
         raise NumericalError(
@@ -653,20 +653,21 @@ def _identify(chain, measurements, options, initial, gravity,
     clock.lap("solve")
     at = outcome.at_solution
     r = at.residual
+    seen = problem.seen_rows()  # the rows that hold a measurement (statistics over them)
     dof = rows - len(free)
     ssq = float(r @ r)
     # a robust loss is an M-estimator: covariance (J^T J)^-1 sum(psi^2) / (n - p) /
     # mean(psi')^2 (Huber's), or E[psi^2] / E[psi']^2 of Gaussian rows with the stated
     # sigmas; the plain sum of squares, which still held the outliers the loss resisted,
     # had made the standard errors up to 1.6 times too large
-    terms = robust_psi(r, options.solver)
+    terms = robust_psi(r[seen], options.solver)
     use_posterior = options.variance_factor == "a-posteriori" or (
         options.variance_factor == "auto" and not measurements.sigmas_from_file)
     if terms is None:
         residual_variance = ssq / dof if dof > 0 else float("nan")
         factor = residual_variance if (use_posterior and dof > 0) else 1.0
     else:
-        residual_variance, posterior = robust_variances(terms, r, dof)
+        residual_variance, posterior = robust_variances(terms, r[seen], dof)
         factor = posterior if (use_posterior and dof > 0) else \
             robust_variance_ratio(options.solver)
     r_factor = at.r_factor()
@@ -690,7 +691,7 @@ def _identify(chain, measurements, options, initial, gravity,
     # sum of squares holds them: five 1-5 mm blunders among 120 poses made themselves 8
     # "standard deviations" and no warning, while the clean poses left 0.035 mm); with the
     # sigmas stated, against them unless the bulk of the residuals is larger
-    robust = mad_variance(r, dof)
+    robust = mad_variance(r[seen], dof)
     if not (np.isfinite(robust) and robust > 0):
         robust = residual_variance if dof > 0 else 1.0
     blunder_scale = _blunder_scale(_row_variances(problem, r, dof, robust),
@@ -703,7 +704,8 @@ def _identify(chain, measurements, options, initial, gravity,
     # least squares spreads blunders over their neighbours (and a large one hides smaller
     # ones): where its worst residual at that scale is beyond a Gaussian maximum, a robust
     # re-fit judges them, and names more if it finds more
-    if options.solver.loss == "linear" and dof > 0 and rows <= REDUCE_ABOVE_ROWS and float(
+    if options.solver.loss == "linear" and dof > 0 and \
+            problem.n_rows <= REDUCE_ABOVE_ROWS and float(
             _worst_studentized(problem, r, leverage, blunder_scale).max()) > \
             gaussian_maximum(rows) + 1.0:
         refitted = _robust_blunders(problem, outcome.values, free, options.solver, leverage,
@@ -918,12 +920,12 @@ def sigmas_stated_by(m: MeasurementSet) -> str:
 
 
 def _position_rows(m: MeasurementSet) -> tuple[np.ndarray, np.ndarray]:
-    """Which residual rows of ``m`` are position rows (a flat mask), and every row's sigma
-    (m and rad)."""
+    """Which residual rows of ``m`` are position rows that hold a measurement (a flat mask:
+    a marker not seen has none), and every row's sigma (m and rad)."""
     rows = m.sigma_rows()  # (n, rows_per_pose)
     mask = np.zeros(rows.shape, dtype=bool)
     mask[:, :3 if m.kind.value == "pose" else rows.shape[1]] = True
-    return mask.ravel(), rows.ravel()
+    return (mask & m.seen_rows()).ravel(), rows.ravel()
 
 
 def position_rms_m(m: MeasurementSet, weighted_residual: np.ndarray) -> float:
@@ -953,8 +955,8 @@ def _robust_blunders(problem: CalibrationProblem, values: np.ndarray, free: list
     if not refit.converged:
         return []
     residual = refit.at_solution.residual
-    dof = problem.n_rows - len(free)
-    scale = mad_variance(residual, dof)
+    dof = problem.n_equations - len(free)
+    scale = mad_variance(residual[problem.seen_rows()], dof)
     if not (np.isfinite(scale) and scale > 0):
         return []
     return _blunders(problem, residual, leverage,
@@ -969,11 +971,12 @@ def _row_variances(problem: CalibrationProblem, weighted_residual: np.ndarray, d
     10 times its stated ratio to the positions' hide every position blunder); ``fallback``
     where a kind's is not finite and positive."""
     position, _ = _position_rows(problem.measurements)
+    seen = problem.seen_rows()
     variances = np.full(len(weighted_residual), float(fallback))
     if dof <= 0:
         return variances
-    share = dof / len(weighted_residual)  # of redundant equations, as mad_variance's
-    for rows in (position, ~position):
+    share = dof / int(seen.sum())  # of redundant equations, as mad_variance's
+    for rows in (position, ~position & seen):
         if rows.any():
             value = (1.4826 * float(np.median(np.abs(weighted_residual[rows])))) ** 2 / share
             if np.isfinite(value) and value > 0:

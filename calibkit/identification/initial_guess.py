@@ -36,10 +36,10 @@ def initial_guess(chain: KinematicChain, values: np.ndarray, measurements: Measu
     with the chain at ``values``; for pose data also the measured frame on the tip frame
     (``tip_T_tool``), when it is another frame."""
     positions, rotations = ParametricModel(chain, values).fk_batch(measurements.joints)
-    measured = measurements.positions  # (n, K, 3)
+    measured = measurements.positions  # (n, K, 3), NaN: a marker not seen
     pose = measurements.kind is MeasurementKind.POSE
     base, offsets, done = _alternated(positions, rotations, measured, base_known, iterations,
-                                      fit_offsets=not pose)
+                                      fit_offsets=not pose, seen=measurements.seen_mask())
     if not pose:
         return InitialGuess(base, offsets, done)
     tool = _tool_on_tip(positions, rotations, measurements, base_known, iterations)
@@ -48,11 +48,13 @@ def initial_guess(chain: KinematicChain, values: np.ndarray, measurements: Measu
 
 
 def _alternated(positions: np.ndarray, rotations: np.ndarray, measured: np.ndarray,
-                base_known: bool, iterations: int, fit_offsets: bool
-                ) -> tuple[pin.SE3, np.ndarray, int]:
+                base_known: bool, iterations: int, fit_offsets: bool,
+                seen: np.ndarray | None = None) -> tuple[pin.SE3, np.ndarray, int]:
     """(base, offsets (K, 3) in frame L, iterations): the rigid fit of the base (unless
     ``base_known``) alternated with the offsets' linear least squares (``fit_offsets``;
-    else the offsets are zero and the base fitted once)."""
+    else the offsets are zero and the base fitted once), over the points ``seen`` (n, K;
+    default all)."""
+    seen = np.ones(measured.shape[:2], dtype=bool) if seen is None else seen
     offsets = np.zeros((measured.shape[1], 3))
     base = pin.SE3.Identity()
     done = 0
@@ -60,13 +62,13 @@ def _alternated(positions: np.ndarray, rotations: np.ndarray, measured: np.ndarr
         done += 1
         predicted = positions[:, None, :] + np.einsum("nij,kj->nki", rotations, offsets)
         if not base_known:
-            base = rigid_fit(predicted.reshape(-1, 3), measured.reshape(-1, 3))
+            base = rigid_fit(predicted[seen], measured[seen])
         if not fit_offsets:
             break
         in_robot = (measured - base.translation) @ base.rotation  # B^-1 P
         previous = offsets
-        offsets = np.einsum("nji,nkj->ki", rotations, in_robot - positions[:, None, :]) / len(
-            positions)
+        in_tip = np.einsum("nji,nkj->nki", rotations, in_robot - positions[:, None, :])
+        offsets = np.where(seen[..., None], in_tip, 0.0).sum(axis=0) / seen.sum(axis=0)[:, None]
         if np.max(np.abs(offsets - previous)) < 1e-12:
             break
     return base, offsets, done

@@ -151,7 +151,12 @@ class CalibrationProblem:
             raise ValueError(f"markers {measurements.marker_ids} vs space {space.marker_ids}")
         self.space = space
         self.measurements = measurements
+        # the rows of a marker not seen hold no measurement: their residual and Jacobian
+        # rows are zero, as if left out (None: every row holds one)
+        self._seen_rows = None if measurements.seen is None else measurements.seen_rows()
         self.weights = 1.0 / measurements.sigma_rows().ravel()
+        if self._seen_rows is not None:
+            self.weights = self.weights * self._seen_rows.ravel()
         # weighted residuals are taken along the sigmas' axes (MeasurementSet.sigma_axes):
         # each 3-vector of the error (a position, an orientation error u*alpha) turned by A^T
         axes = measurements.sigma_axes
@@ -209,8 +214,19 @@ class CalibrationProblem:
 
     @property
     def n_rows(self) -> int:
-        """Residual rows: 6 per pose, or 3 per marker and pose."""
+        """Residual rows: 6 per pose, or 3 per marker and pose (a marker not seen keeps its
+        rows, at zero)."""
         return len(self.measurements) * self.measurements.rows_per_pose
+
+    @property
+    def n_equations(self) -> int:
+        """The residual rows that hold a measurement (:attr:`n_rows` less those of the
+        markers not seen): what degrees of freedom count."""
+        return self.measurements.n_equations
+
+    def seen_rows(self) -> np.ndarray:
+        """(n_rows,) booleans: which residual rows hold a measurement."""
+        return self.measurements.seen_rows().ravel()
 
     def predict(self, values: np.ndarray, jacobian: bool = False,
                 columns: np.ndarray | None = None) -> Prediction:
@@ -304,6 +320,9 @@ class CalibrationProblem:
             r = np.concatenate([position_error[:, 0, :], orientation], axis=1).ravel()
         else:
             r = position_error.reshape(-1)
+        unseen = None if self._seen_rows is None else ~self._seen_rows[poses].ravel()
+        if unseen is not None:
+            r[unseen] = 0.0  # no measurement (NaN): no residual
         axes = self._sigma_axes if row_weights is not None else None
         if axes is not None:
             r = (r.reshape(-1, 3) @ axes).ravel()  # each row vector v -> A^T v
@@ -316,6 +335,8 @@ class CalibrationProblem:
             # R_meas R^T exp(-omega): d log = -Jlog3(log) omega
             buffer[:, 3:, :] = jlog3_batch(orientation) @ buffer[:, 3:, :]
         jac = buffer.reshape(len(r), -1)
+        if unseen is not None:
+            jac[unseen] = 0.0
         if axes is not None:
             jac = np.einsum("ji,bjc->bic", axes, jac.reshape(-1, 3, jac.shape[1])).reshape(
                 len(r), -1)

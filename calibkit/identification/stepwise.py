@@ -47,7 +47,7 @@ def press(result: IdentificationResult, measurements: MeasurementSet) -> float:
         except np.linalg.LinAlgError:
             return np.inf
         total += float(loo @ loo)
-    return total / len(r)
+    return total / problem.n_equations
 
 
 @dataclass(frozen=True, eq=False)

@@ -11,7 +11,7 @@ from calibkit import __version__
 from calibkit.identification.accuracy import rms_per_marker, rms_report
 from calibkit.identification.identify import IdentificationResult, IdentifyOptions
 from calibkit.identification.problem import CalibrationProblem
-from calibkit.measurements import MeasurementSet
+from calibkit.measurements import MeasurementKind, MeasurementSet
 from calibkit.units import m_to_mm
 
 
@@ -32,6 +32,15 @@ def compliance_settings(options: IdentifyOptions) -> dict:
             "payload_com_tip_mm": [m_to_mm(v) for v in setup.payload_com_tip_m],
             "gravity_direction_base": list(setup.gravity_direction_base),
             "form": setup.form.value, "payload_mass_known": compliance.payload_mass_known}
+
+
+def points_not_seen(data: MeasurementSet) -> dict[str, int]:
+    """Per marker (``marker{k}``) of position data, the poses of ``data`` that did not see
+    it; empty for full poses."""
+    if data.kind is not MeasurementKind.POSITION:
+        return {}
+    unseen = (~data.seen_mask()).sum(axis=0)
+    return {f"marker{k}": int(c) for k, c in zip(data.marker_ids, unseen)}
 
 
 def identification_summary(robot_name: str, result: IdentificationResult,
@@ -56,6 +65,10 @@ def identification_summary(robot_name: str, result: IdentificationResult,
         "n_parameters": len(result.free),
         "n_poses_identification": len(measured),
         "n_poses_validation": 0 if validation is None else len(validation),
+        # per marker, the poses that did not see it (empty cells: no equations)
+        "points_not_seen_identification": points_not_seen(measured),
+        "points_not_seen_validation": {} if validation is None else
+        points_not_seen(validation),
         "converged": result.converged,
         "iterations": result.iterations,
         "rms_before": rms_report(problem, before),

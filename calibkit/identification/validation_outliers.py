@@ -86,9 +86,11 @@ def validation_outliers(space: ParameterSpace, result: IdentificationResult,
     unscaled = result.covariance / result.variance_factor  # (J^T J)^-1, J weighted
     spread = np.eye(k) + np.einsum("nrc,cd,nsd->nrs", blocks, unscaled, blocks)
     statistic = np.einsum("nr,nr->n", rows, np.linalg.solve(spread, rows[..., None])[..., 0])
-    statistic /= factor * k
-    limit = f_quantile_above(FALSE_ALARM / len(data), k, dof)
-    flagged = np.flatnonzero(statistic > limit)
+    seen = data.seen_rows().sum(axis=1)  # a pose's rows that hold a measurement
+    statistic /= factor * seen
+    limits = {int(count): f_quantile_above(FALSE_ALARM / len(data), int(count), dof)
+              for count in np.unique(seen)}
+    flagged = np.flatnonzero(statistic > np.array([limits[int(c)] for c in seen]))
     kept = np.setdiff1d(np.arange(len(data)), flagged)
     without = m_to_mm(position_rms_m(data.subset(kept), rows[kept].ravel())) if len(kept) \
         else None

@@ -87,11 +87,11 @@ class CsvTable:
 
     def numbers(self, names: list[str] | tuple[str, ...], what: str = "a number",
                 limit: float | None = None, hint: str = "",
-                blank_hint: str = "") -> np.ndarray:
+                allow_blank: bool = False) -> np.ndarray:
         """Columns ``names`` as a float array (rows, len(names)); every cell must be finite
         and, with ``limit``, at most ``limit`` in magnitude (``hint``: what a larger value
-        suggests, e.g. "; are these degrees?"; ``blank_hint``: what an empty or NaN cell
-        may mean, e.g. a marker the camera did not see)."""
+        suggests, e.g. "; are these degrees?"; ``allow_blank``: an empty or NaN cell, as a
+        camera leaves for a marker it did not see, is NaN instead of an error)."""
         missing = [n for n in names if n not in self.header]
         if missing:
             header = ", ".join(n if n.isprintable() else repr(n) for n in self.header)  # NUL
@@ -103,10 +103,12 @@ class CsvTable:
         for i, row in enumerate(self.rows):
             for j, k in enumerate(indices):
                 value = parse_number(row[k])
+                if value is None and allow_blank and is_blank(row[k]):
+                    values[i, j] = np.nan
+                    continue
                 if value is None:
-                    blank = blank_hint if is_blank(row[k]) else ""
                     raise InputError(f"expected {what} (a finite decimal number), got "
-                                     f"{_shown(row[k])}{blank}", file=self.source,
+                                     f"{_shown(row[k])}", file=self.source,
                                      row=self.line_number(i), column=names[j])
                 if limit is not None and abs(value) > limit:
                     raise InputError(f"expected {what} within +-{limit:g}, got "

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 from calibkit.geometry import euler_zyx_from_rotation
 from calibkit.io.columns import joint_cells
 from calibkit.io.csv_table import format_csv, format_number
@@ -14,7 +16,8 @@ def format_measurements(measurements: MeasurementSet, chain: KinematicChain,
                         with_sigmas: bool = True) -> str:
     """CSV text: q1..qN, then x, y, z, gx, gy, gz (pose), x, y, z (position data of the
     end-effector frame's point: ``point_is_frame``) or x1, y1, z1, ... (markers),
-    then the sigmas sx, sy, sz (mm) and sgx, sgy, sgz (rad)."""
+    then the sigmas sx, sy, sz (mm) and sgx, sgy, sgz (rad); a marker not seen has empty
+    cells."""
     pose = measurements.kind is MeasurementKind.POSE
     header = [f"q{k}" for k in range(1, chain.n_joints + 1)]
     if pose:
@@ -35,5 +38,5 @@ def format_measurements(measurements: MeasurementSet, chain: KinematicChain,
             cells += list(m_to_mm(measurements.sigma_position[i]))
             if pose:
                 cells += list(measurements.pose_sigma_rotation()[i])
-        rows.append([format_number(v) for v in cells])
+        rows.append(["" if math.isnan(v) else format_number(v) for v in cells])
     return format_csv(header, rows)

@@ -24,9 +24,9 @@ from calibkit.units import m_to_mm
 
 def position_error_norms_mm(problem: CalibrationProblem, values: np.ndarray) -> np.ndarray:
     """Distances (mm) between the measured and the computed positions for parameter ``values``
-    (m, rad), one per pose and marker, pose after pose."""
+    (m, rad), one per pose and marker seen, pose after pose."""
     position_error, _ = pose_errors(problem, values)
-    return m_to_mm(np.linalg.norm(position_error, axis=2).ravel())
+    return m_to_mm(np.linalg.norm(position_error[problem.measurements.seen_mask()], axis=1))
 
 
 PLOTTING_MODULE = "calibkit.visual.plots"

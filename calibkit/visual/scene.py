@@ -131,7 +131,7 @@ def build_scene(vis, inputs: SceneInputs) -> dict:
                 f"{drawn['poses']} poses drawn, each with its frames and error vector: the "
                 f"scene is large (about {drawn['poses'] * BYTES_PER_POSE / 1e6:.0f} MB of "
                 "HTML) and slow to open; a file of some of the rows draws fewer")
-        points = inputs.measurements.positions.reshape(-1, 3)
+        points = inputs.measurements.positions[inputs.measurements.seen_mask()]
         misplaced = _misplaced_points_note(points, predicted, base, reach)
         if misplaced:
             drawn["notes"].append(misplaced)
@@ -340,6 +340,8 @@ def _draw_beams(vis, inputs: SceneInputs) -> tuple[int, int]:
     ends: dict[bool, list[np.ndarray]] = {True: [], False: []}  # by "blocked"
     for i in range(len(m)):
         for k in range(m.positions.shape[1]):
+            if not m.seen_mask()[i, k]:  # a marker not seen has no beam
+                continue
             target = None if offsets is None or m.kind is MeasurementKind.POSE else offsets[k]
             blocked = geometry.beam_blocked(m.joints[i], sensor, radius, target)
             ends[blocked].append(m.positions[i, k])
@@ -386,10 +388,11 @@ def _draw_measurements(vis, inputs: SceneInputs, calibrated: ParametricModel | C
         _segments(vis, "z_axes", measured[:, 0],
                   measured[:, 0] + 0.1 * reach * measured_rotations[:, :, 2], 0x2050ff)
     else:
-        _draw_points(vis, "measured", measured.reshape(-1, 3), [0.1, 0.7, 0.2], 0.01 * reach)
-        _draw_points(vis, "predicted", predicted.reshape(-1, 3), [0.95, 0.55, 0.15],
+        _draw_points(vis, "measured", measured[m.seen_mask()], [0.1, 0.7, 0.2], 0.01 * reach)
+        _draw_points(vis, "predicted", predicted[m.seen_mask()], [0.95, 0.55, 0.15],
                      0.007 * reach)
-    flat_measured, flat_predicted = measured.reshape(-1, 3), predicted.reshape(-1, 3)
+    seen = m.seen_mask()  # the points measured (a marker not seen: none)
+    flat_measured, flat_predicted = measured[seen], predicted[seen]
     _segments(vis, "errors", flat_predicted,
               flat_predicted + scale * (flat_measured - flat_predicted), 0xdd2222)
     return flat_predicted

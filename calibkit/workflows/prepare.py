@@ -85,7 +85,7 @@ def check_length_scale(robot: Robot, measurements: MeasurementSet) -> None:
         return
     predicted, _ = ParametricModel(robot.chain).fk_batch(measurements.joints)
     with np.errstate(over="ignore", invalid="ignore"):
-        measured = measurements.positions.mean(axis=1)  # per pose, over the markers
+        measured = np.nanmean(measurements.positions, axis=1)  # per pose, markers seen
         spread_measured = float(np.sqrt(np.mean(np.sum(
             (measured - measured.mean(axis=0)) ** 2, axis=1))))
     spread_robot = float(np.sqrt(np.mean(np.sum((predicted - predicted.mean(axis=0)) ** 2,

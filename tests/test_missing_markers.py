@@ -1,0 +1,310 @@
+"""Markers not seen in some poses (an empty or NaN cell: a camera's dropout) give no
+equations, and the rest of the pose is used.
+
+The truth is a second formulation of the same equations with no marker missing: a pose
+whose markers are split over two lines of the same joints (markers 1, 2 on one, 3, 4 on the
+other, the rest of each line empty) gives exactly the equations of the pose on one line. So
+every estimate, standard error, degree of freedom and RMS of the split file must equal the
+whole file's; the split file's fit sees only masked rows."""
+
+from __future__ import annotations
+
+import csv
+import json
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import calibkit as ck
+from calibkit.cli import main
+from calibkit.errors import CalibkitWarning, InputError
+from calibkit.measurements import MeasurementKind, MeasurementSet
+
+DATA = Path(__file__).resolve().parents[2] / "shared" / "data" / "tiago_mocap"
+URDF = str(DATA / "tiago_48_schunk.urdf")
+TRAIN = DATA / "qualisys_2021-11-30_static_postures.csv"
+VALIDATE = DATA / "qualisys_2021-11-26_static_postures.csv"
+COMMON = ["--robot", URDF, "--base", "base_link", "--tip", "wrist_ft_tool_link",
+          "--length-unit", "m", "--sigma-pos", "0.3", "--no-report"]
+MARKER_COLUMNS = {k: [f"{a}{k}" for a in "xyz"] for k in range(1, 5)}
+
+pytestmark = pytest.mark.skipif(not DATA.is_dir(), reason="shared TIAGo data not present")
+
+
+def read_rows(path: Path) -> tuple[list[str], list[list[str]]]:
+    rows = list(csv.reader(path.open(newline="")))
+    return rows[0], rows[1:]
+
+
+def write_rows(path: Path, header: list[str], rows: list[list[str]]) -> Path:
+    with path.open("w", newline="") as f:
+        csv.writer(f).writerows([header, *rows])
+    return path
+
+
+def blanked(header: list[str], row: list[str], markers) -> list[str]:
+    """``row`` with the cells of ``markers`` empty."""
+    out = list(row)
+    for k in markers:
+        for column in MARKER_COLUMNS[k]:
+            out[header.index(column)] = ""
+    return out
+
+
+def split_file(source: Path, target: Path, every: int = 3, nan: bool = False) -> Path:
+    """Every ``every``-th pose on two lines: markers 1, 2 on the first, 3, 4 on the second
+    (the other cells empty, or "nan")."""
+    header, rows = read_rows(source)
+    out = []
+    for i, row in enumerate(rows):
+        if i % every:
+            out.append(row)
+            continue
+        first, second = blanked(header, row, (3, 4)), blanked(header, row, (1, 2))
+        if nan:
+            first = [c if c else "nan" for c in first]
+            second = [c if c else "NaN" for c in second]
+        out += [first, second]
+    return write_rows(target, header, out)
+
+
+def identify(tmp_path: Path, name: str, measurements: Path, *options: str) -> Path:
+    out = tmp_path / name
+    assert main(["identify", *COMMON, "--measurements", str(measurements), "--validate",
+                 str(VALIDATE), *options, "--out", str(out)]) == 0
+    return out
+
+
+def parameters(out: Path) -> dict[str, tuple[float, float]]:
+    rows = list(csv.DictReader((out / "parameters.csv").open()))
+    return {r["name"]: (float(r["identified"]), float(r["std_error"])) for r in rows
+            if r["identifiable"] == "I"}
+
+
+@pytest.mark.parametrize("options", [("--model", "thesis"),
+                                     ("--model", "complete", "--variance-factor", "a-priori"),
+                                     ("--model", "offsets"),
+                                     ("--model", "offsets", "--loss", "huber")],
+                         ids=["thesis", "complete-a-priori", "offsets", "huber"])
+def test_a_pose_split_over_two_lines_is_the_same_fit(tmp_path, options):
+    whole = identify(tmp_path, "whole", TRAIN, "--markers", "1,2,3,4", *options)
+    split = identify(tmp_path, "split", split_file(TRAIN, tmp_path / "split.csv"),
+                     "--markers", "1,2,3,4", *options)
+    a, b = parameters(whole), parameters(split)
+    assert a.keys() == b.keys() and len(a) > 20
+    for name in a:
+        assert b[name][0] == pytest.approx(a[name][0], rel=1e-7, abs=1e-9), name
+        assert b[name][1] == pytest.approx(a[name][1], rel=1e-6), name  # std: same dof
+    sa, sb = (json.loads((o / "summary.json").read_text()) for o in (whole, split))
+    assert sb["n_poses_identification"] == sa["n_poses_identification"] + 13
+    assert sb["variance_factor"] == pytest.approx(sa["variance_factor"], rel=1e-7)
+    for key in ("rms_identification_after", "rms_per_marker_identification_after",
+                "rms_after"):
+        for entry, value in sa[key].items():
+            assert sb[key][entry] == pytest.approx(value, rel=1e-7), (key, entry)
+    for entry in ("training_position_rms_mm", "noise_predicted_position_rms_mm",
+                  "unexplained_position_rms_mm", "ratio"):
+        assert sb["model_error"][entry] == pytest.approx(sa["model_error"][entry], rel=1e-7)
+    # the complete model's F test (offsets only: not of a robust fit, nor the complete one)
+    check = sa["model_error"]["complete_model"]
+    assert (check is not None) == (options == ("--model", "offsets"))
+    if check is not None:
+        for entry in ("extra_parameters", "f_statistic", "p_value",
+                      "predicted_position_rms_mm"):
+            assert sb["model_error"]["complete_model"][entry] == pytest.approx(
+                check[entry], rel=1e-6), entry
+    assert sb["points_not_seen_identification"] == {"marker1": 13, "marker2": 13,
+                                                    "marker3": 13, "marker4": 13}
+    assert sa["points_not_seen_identification"] == {f"marker{k}": 0 for k in range(1, 5)}
+
+
+def test_nan_cells_are_markers_not_seen_too(tmp_path):
+    whole = identify(tmp_path, "whole", TRAIN, "--markers", "1,2,3,4", "--model", "offsets")
+    split = identify(tmp_path, "split", split_file(TRAIN, tmp_path / "nan.csv", every=5,
+                                                   nan=True),
+                     "--markers", "1,2,3,4", "--model", "offsets")
+    a, b = parameters(whole), parameters(split)
+    for name in a:
+        assert b[name][0] == pytest.approx(a[name][0], rel=1e-7, abs=1e-9), name
+
+
+def test_a_held_out_pose_split_over_two_lines_validates_the_same(tmp_path):
+    """The validation RMS, per marker too, is over the points seen."""
+    split_validation = split_file(VALIDATE, tmp_path / "val.csv", every=2)
+    out = tmp_path / "v"
+    assert main(["identify", *COMMON, "--measurements", str(TRAIN), "--markers", "1,2,3,4",
+                 "--model", "thesis", "--validate", str(split_validation),
+                 "--out", str(out)]) == 0
+    whole = identify(tmp_path, "whole", TRAIN, "--markers", "1,2,3,4", "--model", "thesis")
+    sa, sb = (json.loads((o / "summary.json").read_text()) for o in (whole, out))
+    for key in ("rms_after", "rms_before", "rms_per_marker_after"):
+        for entry, value in sa[key].items():
+            assert sb[key][entry] == pytest.approx(value, rel=1e-9), (key, entry)
+    assert sb["points_not_seen_validation"]["marker1"] == 31
+    # the per-pose prediction of the split lines is their pose's (the same joints)
+    lines = sb["extrapolation"]["validation_lines"]
+    errors = dict(zip(lines, sb["extrapolation"]["validation_error_mm"]))
+    assert len(lines) == 62 + 31 and all(np.isfinite(list(errors.values())))
+
+
+def test_markers_not_seen_cost_accuracy_only_as_their_equations_do(tmp_path):
+    """A fifth of the marker cells dropped at random: the fit uses the rest, and validates
+    within 10 % of the whole file (4.20 mm; one draw of the dropouts, 3.98 mm), where
+    leaving out every line with a dropout (9 of 37 poses remain) could not identify the
+    thesis model at all."""
+    header, rows = read_rows(TRAIN)
+    rng = np.random.default_rng(3)
+    dropped = [blanked(header, row, [k for k in range(1, 5) if rng.random() < 0.2] or ())
+               for row in rows]
+    out = identify(tmp_path, "drop", write_rows(tmp_path / "drop.csv", header, dropped),
+                   "--markers", "1,2,3,4", "--model", "thesis")
+    whole = identify(tmp_path, "whole", TRAIN, "--markers", "1,2,3,4", "--model", "thesis")
+    sa, sb = (json.loads((o / "summary.json").read_text()) for o in (whole, out))
+    unseen = sum(sb["points_not_seen_identification"].values())
+    assert 20 <= unseen <= 40
+    assert sb["rms_after"]["position_mm"] == pytest.approx(sa["rms_after"]["position_mm"],
+                                                           rel=0.1)
+
+
+def test_a_line_that_sees_no_marker_is_left_out_with_a_warning(tmp_path, capsys):
+    header, rows = read_rows(TRAIN)
+    rows[4] = blanked(header, rows[4], (1, 2, 3, 4))
+    path = write_rows(tmp_path / "blind.csv", header, rows)
+    robot = ck.load_robot(URDF, base="base_link", tip="wrist_ft_tool_link")
+    with pytest.warns(CalibkitWarning, match=r"blind\.csv: line 6 sees none of the markers; "
+                                             "left out"):
+        data = ck.read_measurements(path, robot, length_unit="m")
+    assert len(data) == len(rows) - 1 and 6 not in data.line_numbers
+    assert data.line_numbers[:5] == (2, 3, 4, 5, 7)
+    np.testing.assert_array_equal(data.joints[4], [float(c) for c in rows[5][12:20]])
+    # the held-out split names the file's own lines (the left-out line is no pose)
+    out = tmp_path / "out"
+    assert main(["identify", *COMMON, "--measurements", str(path), "--markers", "1,2,3,4",
+                 "--model", "offsets", "--out", str(out)]) == 0
+    assert "line 6 sees none of the markers" in capsys.readouterr().err
+
+
+def test_a_marker_seen_in_no_line_is_an_error(tmp_path, capsys):
+    header, rows = read_rows(TRAIN)
+    path = write_rows(tmp_path / "never.csv", header,
+                      [blanked(header, row, (3,)) for row in rows])
+    assert main(["identify", *COMMON, "--measurements", str(path), "--model", "offsets",
+                 "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert "never.csv" in err and "marker 3 is seen in no line" in err and "--markers" in err
+    assert not (tmp_path / "o").exists()
+    # without it, the file is used
+    assert main(["identify", *COMMON, "--measurements", str(path), "--markers", "1,2,4",
+                 "--model", "offsets", "--out", str(tmp_path / "o")]) == 0
+
+
+def test_one_empty_cell_of_a_seen_marker_is_an_error(tmp_path, capsys):
+    header, rows = read_rows(TRAIN)
+    rows[2][header.index("y2")] = ""
+    path = write_rows(tmp_path / "partial.csv", header, rows)
+    assert main(["identify", *COMMON, "--measurements", str(path), "--model", "offsets",
+                 "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert "partial.csv" in err and "line 4" in err and "y2" in err
+    assert "empty cell beside x2, z2" in err and "all of x2, y2, z2 empty" in err
+    assert "Traceback" not in err
+
+
+def test_written_measurements_read_back_with_the_same_markers_not_seen(tmp_path):
+    robot = ck.load_robot(URDF, base="base_link", tip="wrist_ft_tool_link")
+    data = ck.read_measurements(split_file(TRAIN, tmp_path / "s.csv"), robot,
+                                length_unit="m")
+    assert data.seen is not None and int((~data.seen).sum()) == 52  # 13 poses, 2 lines
+    ck.write_measurements(tmp_path / "back.csv", data, robot)
+    back = ck.read_measurements(tmp_path / "back.csv", robot)
+    np.testing.assert_array_equal(back.seen, data.seen)
+    np.testing.assert_allclose(back.positions[back.seen], data.positions[data.seen],
+                               rtol=1e-12)
+
+
+def test_the_api_takes_nan_positions_as_markers_not_seen():
+    joints = np.zeros((2, 3))
+    positions = np.array([[[0.1, 0.2, 0.3], [np.nan] * 3], [[0.1, 0.2, 0.3], [0.4, 0.5, 0.6]]])
+    data = MeasurementSet("api", joints, MeasurementKind.POSITION, positions, None,
+                          np.full((2, 3), 1e-4), None, (1, 2), (2, 3))
+    np.testing.assert_array_equal(data.seen, [[True, False], [True, True]])
+    assert data.n_points == 3 and data.n_equations == 9
+    assert data.subset([0]).n_points == 1 and data.subset([1]).seen is None
+    with pytest.raises(ck.InvalidOption, match="positions"):  # one coordinate missing
+        MeasurementSet("api", joints, MeasurementKind.POSITION,
+                       np.where(np.arange(3) == 1, np.nan, positions), None,
+                       np.full((2, 3), 1e-4), None, (1, 2), (2, 3))
+    with pytest.raises(ck.InvalidOption, match="seen"):  # a pose that saw nothing
+        MeasurementSet("api", joints, MeasurementKind.POSITION, positions, None,
+                       np.full((2, 3), 1e-4), None, (1, 2), (2, 3),
+                       seen=np.array([[False, False], [True, True]]))
+
+
+def test_the_residual_rows_of_a_marker_not_seen_are_zero_in_value_and_jacobian(tmp_path):
+    """Against the problem with the marker present: the seen rows are the same numbers,
+    the unseen ones zero (weighted and not)."""
+    from calibkit.identification.problem import CalibrationProblem, ParameterSpace
+
+    robot = ck.load_robot(URDF, base="base_link", tip="wrist_ft_tool_link")
+    whole = ck.read_measurements(TRAIN, robot, length_unit="m")
+    seen = np.ones((len(whole), 4), dtype=bool)
+    seen[::4, 2] = False
+    masked = MeasurementSet(**{**vars(whole), "seen": seen})
+    space = ParameterSpace.build(robot.chain, whole.marker_ids)
+    values = space.table.nominal_vector() if hasattr(space.table, "nominal_vector") else \
+        np.array([p.nominal for p in space.table])
+    values[space.marker_start:] = 0.05
+    rows = np.repeat(seen, 3, axis=1).ravel()
+    for weighted in (False, True):
+        a = CalibrationProblem(space, whole)
+        b = CalibrationProblem(space, masked)
+        ra, ja = a.weighted(values, True) if weighted else a.residuals(values, True)
+        rb, jb = b.weighted(values, True) if weighted else b.residuals(values, True)
+        np.testing.assert_array_equal(rb[rows], ra[rows])
+        np.testing.assert_array_equal(jb[rows], ja[rows])
+        assert not rb[~rows].any() and not jb[~rows].any()
+    assert b.n_equations == a.n_rows - 3 * int((~seen).sum())
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        ck.read_measurements(TRAIN, robot, length_unit="m")  # no dropout: no warning
+
+
+def test_a_pose_file_with_an_empty_cell_is_still_an_error(tmp_path, irb6600):
+    """Full poses need every value: an empty x is refused, naming its line and column."""
+    joints = np.tile(np.linspace(-0.3, 0.3, 6), (4, 1)) * np.arange(1, 5)[:, None]
+    data = ck.simulate_measurements(irb6600, joints, kind="pose")
+    ck.write_measurements(tmp_path / "pose.csv", data, irb6600)
+    header, rows = read_rows(tmp_path / "pose.csv")
+    rows[1][header.index("x")] = ""
+    write_rows(tmp_path / "pose.csv", header, rows)
+    with pytest.raises(InputError, match=r"pose\.csv, line 3, column 'x': expected a position"):
+        ck.read_measurements(tmp_path / "pose.csv", irb6600)
+
+
+def test_a_held_out_pose_with_a_marker_not_seen_is_judged_on_its_rows(ur5):
+    """A held-out pose that saw one of three markers has 3 rows: its statistic is F(3, dof)
+    over those. A 6.3-sigma blunder there (r^T r about 45 sigma^2) is past F(3)'s limit
+    (37 sigma^2 at 327 degrees of freedom) but not past the 9 rows' (54) that counting the
+    unseen markers' zero rows would take; the same blunder on a pose that saw all three
+    stays below its 9 rows' limit."""
+    markers = [(0.05, 0, 0), (0, 0.05, 0), (0, 0, 0.05)]
+    sigma = 5e-5
+    joints = ck.candidate_poses(ur5, 50, seed=11).joints
+    data = ck.simulate_measurements(ur5, joints, kind=ck.MeasurementKind.POSITION,
+                                    markers_m=markers, sigma_position_m=sigma,
+                                    rng=np.random.default_rng(5))
+    train, held = data.subset(np.arange(40)), data.subset(np.arange(40, 50))
+    positions = np.array(held.positions)
+    positions[3, 0, 0] += 6.3 * sigma  # pose 3's marker 1, along x
+    positions[6, 0, 0] += 6.3 * sigma  # pose 6's too: it sees all three
+    seen = np.zeros((10, 3), dtype=bool)
+    seen[:, 0] = True
+    seen[6] = True
+    held = MeasurementSet(**{**vars(held), "positions": positions, "seen": seen})
+    calibration = ck.identify(ur5, train, ck.IdentifyOptions(model="complete"),
+                              base_known=True, validation=held, warn=False)
+    outliers = calibration.validation_outliers
+    assert outliers is not None
+    assert outliers.lines == (held.line_numbers[3],)
