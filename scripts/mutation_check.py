@@ -46,6 +46,8 @@ WEAK_DIRECTION_TEST = (T + "test_tiago_mocap.py::"
 WEAK_BLUNDERS_TEST = (T + "test_tiago_mocap.py::"
                       "test_blunders_that_send_a_weak_direction_off_are_still_called_blunders")
 VALIDATION_RANGE = T + "test_validation_range.py"
+URDF_JOINT_NAMED_Q_TEST = (T + "test_cli_kinematics.py::"
+                           "test_a_joint_of_the_urdf_named_like_a_joint_column_is_read_by_its_name")
 MUTANTS = [
     # a fit off along a weak direction of the poses (reviews/tiago2.md finding 1)
     Mutant("the weak direction judged by the ratio to a typed sigma a-posteriori",
@@ -1930,6 +1932,13 @@ MUTANTS = [
            "*marker_columns, *marker_std_columns)",
            (T + "test_new_measurement_std.py::"
                 "test_an_input_column_of_that_name_is_kept_and_an_older_record_adds_none",)),
+    # a past-tip joint of the URDF named like a joint column (a gripper's q8 on a 7-joint arm)
+    Mutant("a URDF joint named q8 past a 7-joint chain is an extra joint column",
+           "calibkit/io/columns.py", "int(m[1]) > n\n                    and c not in urdf_joints)",
+           "int(m[1]) > n)", (URDF_JOINT_NAMED_Q_TEST,)),
+    Mutant("a chain joint named past q1..qN is an extra joint column", "calibkit/io/columns.py",
+           "urdf_joints = {*chain.joint_names, *chain.other_joint_names}",
+           "urdf_joints = {*chain.other_joint_names}", (URDF_JOINT_NAMED_Q_TEST,)),
 ]
 
 

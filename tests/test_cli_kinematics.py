@@ -85,6 +85,52 @@ def test_bad_joint_files(tmp_path, capsys, content, message):
     assert not out.exists()
 
 
+def test_a_joint_of_the_urdf_named_like_a_joint_column_is_read_by_its_name(tmp_path, capsys):
+    """A 7-joint arm q1..q7 whose gripper finger past the tip is the URDF's joint q8: its
+    column had been refused as an extra joint column (8 > 7), though a finger's column is
+    data under any other name. Now it is read as data, with the past-tip warning, and fk is
+    yourdfpy's with the finger anywhere; a q9, no joint of the URDF, is still extra. With the
+    base above q1, the chain's q2..q7 are read by name (q7 past the 6 joints' q1..q6)."""
+    import yourdfpy
+
+    from tests.helpers import six_axis_urdf
+
+    finger = ('<link name="finger"/><joint name="q8" type="prismatic"><parent link="l7"/>'
+              '<child link="finger"/><origin xyz="0 0.02 0.05"/><axis xyz="0 1 0"/>'
+              '<limit lower="0" upper="0.04" effort="1" velocity="1"/></joint>')
+    axes = ("0 0 1", "0 1 0", "0 1 0", "1 0 0", "0 1 0", "1 0 0", "0 0 1")
+    urdf = write(tmp_path / "arm7.urdf",
+                 six_axis_urdf(axes, extra=finger).replace('joint name="j', 'joint name="q'))
+    q = np.random.default_rng(3).uniform(-1.0, 1.0, (4, 7))
+    model = yourdfpy.URDF.load(str(urdf), build_scene_graph=True, load_meshes=False)
+    for base, first in (("base_link", 1), ("l1", 2)):
+        names = [f"q{k}" for k in range(first, 8)]
+        joints = write(tmp_path / f"{base}.csv", ",".join([*names, "q8"]) + "\n" + "".join(
+            ",".join(repr(float(v)) for v in row[first - 1:]) + f",0.0{i}\n"
+            for i, row in enumerate(q)))
+        out = tmp_path / f"{base}_poses.csv"
+        status, err = run(["fk", "--robot", urdf, "--base", base, "--tip", "tool", "--joints",
+                           joints, "--out", out], capsys)
+        assert status == 0, err
+        assert err == (f"warning: {joints}: q8: joint of the URDF past the chain's last joint, "
+                       "beside or beyond the tip tool (a gripper's?), read as data: it moves "
+                       "links beyond the chain, not its tip frame; if the measured points sit "
+                       "on such a link, give that link as --tip\n")
+        rows = read_rows(out)
+        assert [r["q8"] for r in rows] == [f"0.0{i}" for i in range(4)]
+        expected = []
+        for row in q:  # the finger at 0.02 m: it moves no tool frame
+            model.update_cfg({f"q{k}": v for k, v in enumerate(row, start=1)} | {"q8": 0.02})
+            expected.append(model.get_transform("tool", base)[:3, 3] * 1e3)
+        got = np.array([[float(r[c]) for c in "xyz"] for r in rows])
+        np.testing.assert_allclose(got, np.array(expected), atol=1e-9)
+    extra = write(tmp_path / "extra.csv", "q1,q2,q3,q4,q5,q6,q7,q9\n0,0,0,0,0,0,0,0\n")
+    status, err = run(["fk", "--robot", urdf, "--base", "base_link", "--tip", "tool",
+                       "--joints", extra, "--out", tmp_path / "x.csv"], capsys)
+    assert status == 2 and err == (f"error: {extra}: extra joint column q9: robot 'arm7' has "
+                                   "7 joints (q1..q7)\n")
+
+
 def test_bad_urdf_chain_and_frame(tmp_path, joints_csv, capsys):
     path, _ = joints_csv
     panda, _, _ = example_robot_data.urdf("panda")

@@ -32,8 +32,11 @@ def joint_columns(table: CsvTable, chain: KinematicChain) -> list[str]:
     """The joint column names used by ``table``: q1..qN, else the URDF joint names."""
     n = chain.n_joints
     numbered = [f"q{i}" for i in range(1, n + 1)]
-    extra = sorted((c for c in table.header if (m := _JOINT_COLUMN.match(c)) and int(m[1]) > n),
-                   key=lambda c: int(c[1:]))
+    # a joint of the URDF named q<k> (a gripper's q8 past a 7-joint chain's tip) is read by
+    # its name below, as any joint name is
+    urdf_joints = {*chain.joint_names, *chain.other_joint_names}
+    extra = sorted((c for c in table.header if (m := _JOINT_COLUMN.match(c)) and int(m[1]) > n
+                    and c not in urdf_joints), key=lambda c: int(c[1:]))
     if extra:
         raise InputError(f"extra joint column {', '.join(extra)}: robot '{chain.name}' has {n} "
                          f"joints (q1..q{n})", file=table.source)
