@@ -48,6 +48,8 @@ WEAK_BLUNDERS_TEST = (T + "test_tiago_mocap.py::"
 VALIDATION_RANGE = T + "test_validation_range.py"
 URDF_JOINT_NAMED_Q_TEST = (T + "test_cli_kinematics.py::"
                            "test_a_joint_of_the_urdf_named_like_a_joint_column_is_read_by_its_name")
+ROBUST_WARNINGS_FILE_TEST = (T + "test_identification_statistics.py::"
+                             "test_a_robust_fits_warnings_name_the_measurement_file")
 MUTANTS = [
     # a fit off along a weak direction of the poses (reviews/tiago2.md finding 1)
     Mutant("the weak direction judged by the ratio to a typed sigma a-posteriori",
@@ -1939,6 +1941,13 @@ MUTANTS = [
     Mutant("a chain joint named past q1..qN is an extra joint column", "calibkit/io/columns.py",
            "urdf_joints = {*chain.joint_names, *chain.other_joint_names}",
            "urdf_joints = {*chain.other_joint_names}", (URDF_JOINT_NAMED_Q_TEST,)),
+    # a robust fit's own warnings name the measurement file
+    Mutant("the poses a robust loss resisted are named without their file",
+           "calibkit/api/calibration.py", "robust(result.gross_outliers_warning) if gross",
+           "result.gross_outliers_warning if gross", (ROBUST_WARNINGS_FILE_TEST,)),
+    Mutant("a robust fit's residual scale against the file's sigmas names no file",
+           "calibkit/api/calibration.py", "robust(result.understated_sigmas_warning),",
+           "result.understated_sigmas_warning,", (ROBUST_WARNINGS_FILE_TEST,)),
 ]
 
 

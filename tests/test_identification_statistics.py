@@ -323,3 +323,40 @@ def test_the_default_budget_is_larger_for_a_robust_loss(tmp_path, capsys):
     summary = json.loads((out / "summary.json").read_text())
     assert summary["converged"] and summary["iterations"] > solvers.DEFAULT_ITERATIONS
     capsys.readouterr()
+
+
+def test_a_robust_fits_warnings_name_the_measurement_file(tmp_path, capsys):
+    """A robust fit's own warnings are of the measurement file (the poses it resisted, on
+    that file's lines; its residual scale against that file's sigmas) and name it, as the
+    held-out ones name theirs: they had said "the robust loss resisted the poses on lines
+    3, 4" of no file. 30 poses of the shipped IRB 6600 example, lines 3 and 4 moved 3 mm
+    in y, sx..sgz a fifth of the example's noise (0.015 mm, 0.17 mrad)."""
+    from calibkit.cli import main  # noqa: PLC0415
+
+    root = Path(__file__).resolve().parents[1] / "examples" / "irb6600"
+    frame = tmp_path / "frame.json"
+    assert main(["register", "--guides", str(root / "guides.csv"), "--out", str(frame)]) == 0
+    lines = (root / "measurements.csv").read_text().splitlines()[:31]
+    header = lines[0].split(",")
+    rows = [line.split(",") for line in lines[1:]]
+    for k in (1, 2):  # file lines 3 and 4
+        rows[k][header.index("y")] = repr(float(rows[k][header.index("y")]) + 3.0)
+    for row in rows:
+        for column in ("sx", "sy", "sz", "sgx", "sgy", "sgz"):
+            row[header.index(column)] = repr(float(row[header.index(column)]) / 5)
+    measured = tmp_path / "understated.csv"
+    measured.write_text("\n".join([lines[0], *(",".join(r) for r in rows)]) + "\n")
+    capsys.readouterr()
+    out = tmp_path / "fit"
+    assert main(["identify", "--measurements", str(measured), "--registration", str(frame),
+                 "--loss", "huber", "--no-report", "--out", str(out)]) == 0
+    err = capsys.readouterr().err.splitlines()
+    warned = [line for line in err if "robust" in line]
+    assert len(warned) == 2 == len(err), err
+    scale, resisted = sorted(warned, key=lambda line: "resisted" in line)
+    assert scale.startswith(f"warning: {measured}: the robust fit's residual scale is ")
+    assert 3.0 < float(scale.split(" is ")[1].split(" times")[0]) < 6.0  # about 5
+    assert resisted.startswith(f"warning: {measured}: the robust loss resisted the poses on "
+                               "lines 3, 4 (studentized residual ")
+    summary = json.loads((out / "summary.json").read_text())
+    assert sorted(summary["warnings"]) == sorted(line[len("warning: "):] for line in warned)

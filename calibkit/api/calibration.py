@@ -747,11 +747,18 @@ class Calibration:
         check = self.complete_model_check
         gross = None if indicator is None else indicator.gross_warning
         repeated = self.repeated_validation_rows
+
+        def robust(text: str | None) -> str | None:
+            # a robust fit's own warnings (the poses it resisted, its residual scale against
+            # the file's sigmas) are of the measurement file, and name it
+            return text if text is None or result.loss == "linear" \
+                else f"{self.measurements.source}: {text}"
+
         found = [gross, result.large_residual_warning, self._copied_rows_warning(),
                  None if check is None else check.warning,
-                 result.understated_sigmas_warning, result.overstated_sigmas_warning,
+                 robust(result.understated_sigmas_warning), result.overstated_sigmas_warning,
                  # a gross fit names its dominant pose in its own hints
-                 result.gross_outliers_warning if gross is None else None,
+                 robust(result.gross_outliers_warning) if gross is None else None,
                  # after the blunders it names: they may be what the fit leaves
                  result.stated_sigma_warning,
                  result.barely_moving_warning, result.stand_in_warning,
