@@ -1948,6 +1948,11 @@ MUTANTS = [
     Mutant("a robust fit's residual scale against the file's sigmas names no file",
            "calibkit/api/calibration.py", "robust(result.understated_sigmas_warning),",
            "result.understated_sigmas_warning,", (ROBUST_WARNINGS_FILE_TEST,)),
+    # simulate's --sensor (mm) answered in mm, not in metres and kilometres
+    Mutant("a sensor given in mm too far is answered in metres", "calibkit/simulation/sensor.py",
+           'mm away)") if name.endswith("_mm") else (', 'mm away)") if False else (',
+           (T + "test_api_arguments.py::"
+                "test_a_sensor_too_far_is_answered_in_the_unit_it_was_given_in",)),
 ]
 
 

@@ -699,6 +699,31 @@ def test_unit_slips_in_the_set_up_are_refused(irb6600, tmp_path, capsys):
         err.endswith("got '3.5,0,1.5'\n") and not out.exists()
 
 
+def test_a_sensor_too_far_is_answered_in_the_unit_it_was_given_in(tmp_path, capsys):
+    """--sensor is in mm (simulate's `sensor_mm` too): a sensor 350 m out had been answered
+    in metres and kilometres ("within 200 m of the robot's base (it is 0.35 km away:
+    millimetres given as metres?)"), and the guess was the API's sensor_m slip, not one of a
+    value typed in mm. It is answered in mm now, the distance |(350000, 0, 1500)| mm; the
+    API's `sensor_m` keeps its metres."""
+    from calibkit.cli import main  # noqa: PLC0415
+
+    far = f"{np.hypot(350000.0, 1500.0):.0f}"
+    assert far == "350003"
+    for command in (["simulate", "--noise", "N1"], ["candidates", "--count", "3"]):
+        out = tmp_path / command[0]
+        assert main([*command, "--sensor", "350000,0,1500", "--out", str(out)]) == 2
+        got = "(350000, 0, 1500)" if command[0] == "simulate" else "'350000,0,1500'"
+        assert capsys.readouterr().err == ("error: --sensor must be within 200000 mm of the "
+                                           f"robot's base (it is {far} mm away), got {got}\n")
+        assert not out.exists()
+    with pytest.raises(ck.InvalidOption, match=r"`sensor_mm` must be within 200000 mm of the "
+                                               rf"robot's base \(it is {far} mm away\)"):
+        ck.simulate(ck.SimulationSettings(sensor_mm=(350000, 0, 1500), random_sets=2))
+    with pytest.raises(ck.InvalidOption, match=r"`sensor_m` must be within 200 m of the "
+                                               r"robot's base \(it is 0.35 km away"):
+        ck.candidate_poses(ck.load_robot("irb6600"), 5, sensor_m=(350, 0, 1.5))
+
+
 def test_validation_of_other_points_is_refused(irb6600, joints):
     """Identification data of the end-effector frame's point (x, y, z columns: the tool)
     validated on numbered markers (offsets): the command line compared the frame's point

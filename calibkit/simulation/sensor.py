@@ -55,12 +55,15 @@ def check_sensor_location(robot: Robot, location_m: np.ndarray, name: str,
     """An InvalidOption naming ``name`` (``given`` as the caller wrote it) where the sensor
     at ``location_m`` (base frame) is no set-up's: farther than SENSOR_FARTHEST_M from the
     base (millimetres given as metres), or within SENSOR_NEAREST_REACH_SHARE of the robot's
-    reach bound of its origin, inside the base (metres given as millimetres)."""
+    reach bound of its origin, inside the base (metres given as millimetres). A ``name``
+    in mm (``sensor_mm``: simulate's, the command line's --sensor) is answered in mm."""
     distance = float(np.linalg.norm(location_m))
     if distance > SENSOR_FARTHEST_M:
-        raise InvalidOption(name, given, f"within {SENSOR_FARTHEST_M:g} m of the robot's base "
-                            f"(it is {distance / 1000:.3g} km away: millimetres given as "
-                            "metres?)")
+        raise InvalidOption(name, given, (
+            f"within {m_to_mm(SENSOR_FARTHEST_M):.0f} mm of the robot's base (it is "
+            f"{m_to_mm(distance):.0f} mm away)") if name.endswith("_mm") else (
+            f"within {SENSOR_FARTHEST_M:g} m of the robot's base (it is "
+            f"{distance / 1000:.3g} km away: millimetres given as metres?)"))
     nearest = SENSOR_NEAREST_REACH_SHARE * reach_bound_m(robot.chain)
     if distance < nearest:
         raise InvalidOption(name, given, f"at least {m_to_mm(nearest):.4g} mm from the base "
