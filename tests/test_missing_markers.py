@@ -218,6 +218,8 @@ def test_written_measurements_read_back_with_the_same_markers_not_seen(tmp_path)
                                 length_unit="m")
     assert data.seen is not None and int((~data.seen).sum()) == 52  # 13 poses, 2 lines
     ck.write_measurements(tmp_path / "back.csv", data, robot)
+    text = (tmp_path / "back.csv").read_text()
+    assert "nan" not in text.lower() and ",,," in text  # empty cells, as read
     back = ck.read_measurements(tmp_path / "back.csv", robot)
     np.testing.assert_array_equal(back.seen, data.seen)
     np.testing.assert_allclose(back.positions[back.seen], data.positions[data.seen],
@@ -308,3 +310,76 @@ def test_a_held_out_pose_with_a_marker_not_seen_is_judged_on_its_rows(ur5):
     outliers = calibration.validation_outliers
     assert outliers is not None
     assert outliers.lines == (held.line_numbers[3],)
+
+
+def test_a_held_out_pose_split_over_two_lines_keeps_its_error_and_standard_error():
+    """Per held-out line, the position error and the predicted standard error are RMS over
+    the points it saw: for a pose split into lines A (markers 1, 2) and B (3, 4),
+    e_A^2 + e_B^2 = 2 e^2 and s_A^2 + s_B^2 = 2 s^2 of the pose on one line."""
+    import tempfile
+
+    robot = ck.load_robot(URDF, base="base_link", tip="wrist_ft_tool_link")
+    train = ck.read_measurements(TRAIN, robot, length_unit="m", sigma_position_m=3e-4)
+    with tempfile.TemporaryDirectory() as folder:
+        split_path = split_file(VALIDATE, Path(folder) / "val.csv", every=2)
+        held = {"whole": ck.read_measurements(VALIDATE, robot, length_unit="m",
+                                              sigma_position_m=3e-4),
+                "split": ck.read_measurements(split_path, robot, length_unit="m",
+                                              sigma_position_m=3e-4)}
+    found = {}
+    for name, validation in held.items():
+        calibration = ck.identify(robot, train, ck.IdentifyOptions(model="thesis"),
+                                  validation=validation, warn=False)
+        found[name] = calibration.extrapolation
+    whole, split = found["whole"], found["split"]
+    k = 0
+    for i in range(len(whole.pose_error_mm)):
+        if i % 2:
+            assert split.pose_error_mm[k] == pytest.approx(whole.pose_error_mm[i], rel=1e-9)
+            k += 1
+            continue
+        for values in ("pose_error_mm", "pose_std_mm"):
+            a, b = getattr(split, values)[k:k + 2]
+            assert a ** 2 + b ** 2 == pytest.approx(2 * getattr(whole, values)[i] ** 2,
+                                                    rel=1e-9), (values, i)
+        k += 2
+    assert k == len(split.pose_error_mm) == 93
+
+
+def test_the_scene_draws_the_points_seen_and_their_errors_only(ur5):
+    """view of marker data with markers not seen: the measured points drawn are the seen
+    ones (no NaN point, which the browser would not draw, nor a zero one), each with its
+    error segment."""
+    import sys
+
+    sys.path.insert(0, str(Path(__file__).parent))
+    from test_view_scene import deviated, nodes, random_joints
+
+    from calibkit.identification.problem import ParameterSpace
+    from calibkit.simulation.measurements import simulate_measurements
+    from calibkit.visual.scene import SceneInputs, record_scene
+
+    offsets = np.array([[0.06, 0.0, 0.02], [0.0, 0.06, 0.02], [-0.04, -0.04, 0.02]])
+    space = ParameterSpace.build(ur5.chain, (1, 2, 3))
+    true = space.table.nominal().copy()
+    true[: space.n_chain] = deviated(ur5.chain, base=False)
+    true[space.marker_start:] = offsets.ravel()
+    joints = random_joints(ur5.chain, 10, np.random.default_rng(4), fraction=0.7)
+    data = simulate_measurements(space, true, joints, MeasurementKind.POSITION, 1e-4, 1e-4,
+                                 np.random.default_rng(5))
+    seen = np.ones((10, 3), dtype=bool)
+    seen[::3, 1] = False
+    data = MeasurementSet(**{**vars(data), "seen": seen})
+    window, _ = record_scene(SceneInputs(robot=ur5, calibrated_values=true[: space.n_chain],
+                                         measurements=data, marker_offsets_m=offsets))
+    found = nodes(window, ("meshcat",))
+
+    def points(name):
+        array = found[(name,)]["object"]["object"]["geometries"][0]["data"]["attributes"][
+            "position"]["array"]
+        return np.frombuffer(array.data, dtype=np.float32).reshape(-1, 3)
+
+    np.testing.assert_allclose(points("measured"), data.positions[seen], rtol=1e-6)
+    assert len(points("predicted")) == 26
+    errors = points("errors")
+    assert len(errors) == 2 * 26 and np.all(np.isfinite(errors))

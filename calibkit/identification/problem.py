@@ -152,11 +152,9 @@ class CalibrationProblem:
         self.space = space
         self.measurements = measurements
         # the rows of a marker not seen hold no measurement: their residual and Jacobian
-        # rows are zero, as if left out (None: every row holds one)
+        # rows are zero (:meth:`_residuals`), as if left out (None: every row holds one)
         self._seen_rows = None if measurements.seen is None else measurements.seen_rows()
         self.weights = 1.0 / measurements.sigma_rows().ravel()
-        if self._seen_rows is not None:
-            self.weights = self.weights * self._seen_rows.ravel()
         # weighted residuals are taken along the sigmas' axes (MeasurementSet.sigma_axes):
         # each 3-vector of the error (a position, an orientation error u*alpha) turned by A^T
         axes = measurements.sigma_axes
