@@ -580,8 +580,8 @@ MUTANTS = [
            (T + "test_simulate.py",)),
     Mutant("an offsets fit's material error recorded in silence",
            "calibkit/identification/adequacy.py",
-           "        if self.model not in (Model.THESIS.value, Model.OFFSETS.value) or",
-           "        if self.model not in (Model.THESIS.value,) or",
+           "if self.selected or self.model not in (Model.THESIS.value, Model.OFFSETS.value)",
+           "if self.selected or self.model not in (Model.THESIS.value,)",
            (T + "test_model_adequacy.py",)),
     Mutant("a simulation the model cannot represent passes in silence",
            "calibkit/api/simulation.py",
@@ -2026,6 +2026,16 @@ MUTANTS = [
            'mm away)") if name.endswith("_mm") else (', 'mm away)") if False else (',
            (T + "test_api_arguments.py::"
                 "test_a_sensor_too_far_is_answered_in_the_unit_it_was_given_in",)),
+    # a PRESS selection that left out the robot's own errors (review hostile216 finding 1)
+    Mutant("PRESS is told it left out errors the complete model fits to 4 times the noise",
+           "calibkit/identification/adequacy.py", "PRESS_AT_NOISE_RATIO = 2.0",
+           "PRESS_AT_NOISE_RATIO = 5.0", (T + "test_stepwise.py",)),
+    Mutant("PRESS leaving 15 times the noise is not warned", "calibkit/identification/adequacy.py",
+           "PRESS_MISSED_RATIO = 3.0", "PRESS_MISSED_RATIO = 20.0", (T + "test_stepwise.py",)),
+    Mutant("a PRESS selection of the complete model is not checked", "calibkit/api/calibration.py",
+           "self.options.fixed, selected=self.parameter_selection",
+           "self.options.fixed, selected=False and self.parameter_selection",
+           (T + "test_stepwise.py",)),
 ]
 
 

@@ -648,17 +648,17 @@ class Calibration:
     @cached_property
     def complete_model_check(self) -> CompleteModelCheck | None:
         """What the complete model would add at this fit (``identification.adequacy``):
-        None for the complete model, a PRESS selection (chosen on held-out error, not to
-        fit the training data best), a robust loss, or when the complete model adds no
-        parameter."""
-        if self.parameter_selection is not ParameterSelection.QR or \
-                self.options.solver.loss != "linear":
+        None for the complete model, a robust loss, or when the complete model adds no
+        parameter. A PRESS selection (chosen on held-out error, not to fit the training
+        data best) is checked for what it left out (``CompleteModelCheck.press_warning``)."""
+        if self.options.solver.loss != "linear":
             return None  # a robust fit is not the least-squares optimum the test assumes
         joints = self.options.compliance.joint_indices(self.run.prepared.chain.n_joints)
         return complete_model_check(CalibrationProblem(self.result.space,
                                                        self.identification_data),
                                     self.result, tuple(int(j) for j in joints),
-                                    self.options.fixed)
+                                    self.options.fixed, selected=self.parameter_selection
+                                    is not ParameterSelection.QR)
 
     @property
     def identification_data(self) -> MeasurementSet:
@@ -758,6 +758,7 @@ class Calibration:
 
         found = [gross, result.large_residual_warning, self._copied_rows_warning(),
                  None if check is None else check.warning,
+                 None if check is None else check.press_warning,
                  robust(result.understated_sigmas_warning), result.overstated_sigmas_warning,
                  # a gross fit names its dominant pose in its own hints
                  robust(result.gross_outliers_warning) if gross is None else None,

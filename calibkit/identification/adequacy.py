@@ -40,6 +40,14 @@ from calibkit.units import MRAD_PER_RAD, m_to_mm
 # residual exceed its noise; a complete model that helps only by a few per cent is no news)
 MATERIAL_RMS_FRACTION = 0.10
 SIGNIFICANCE = 1e-6
+# A PRESS selection leaves out parameters that fit the training poses but do not generalise,
+# so a training drop is no news there; but a fit that leaves over PRESS_MISSED_RATIO times
+# what the stated sigmas predict, where the complete model's step would leave at most
+# PRESS_AT_NOISE_RATIO times it, left out the robot's own errors: 6 UR5 poses, 1.05 mm down
+# to 0.06 (noise 0.068), validated at 5.26 mm against the complete model's 0.41. The real
+# TIAGo's PRESS fits (2.4-4.4 times the noise after the step) do not qualify.
+PRESS_MISSED_RATIO = 3.0
+PRESS_AT_NOISE_RATIO = 2.0
 
 
 @dataclass(frozen=True)
@@ -58,6 +66,9 @@ class CompleteModelCheck:
     training_orientation_rms_mrad: float | None = None
     predicted_orientation_rms_mrad: float | None = None
     noise_orientation_rms_mrad: float | None = None
+    # the fit's parameters were chosen by PRESS (its own warning: :attr:`press_warning`)
+    selected: bool = False
+    poses: int = 0  # the fit's identification poses
 
     @property
     def material(self) -> bool:
@@ -83,7 +94,8 @@ class CompleteModelCheck:
         """A warning when the check is :attr:`material` (the thesis or the offsets model),
         else None. ``offsets`` is a minimal model chosen as such, but one that leaves tens of
         times the noise (3 mm off a robot with millimetre link errors, exit 0) says so too."""
-        if self.model not in (Model.THESIS.value, Model.OFFSETS.value) or not self.material:
+        if self.selected or self.model not in (Model.THESIS.value, Model.OFFSETS.value) \
+                or not self.material:
             return None
         orientation = "" if self.training_orientation_rms_mrad is None else (
             f" and orientation RMS of {self.training_orientation_rms_mrad:.4g} mrad")
@@ -97,6 +109,25 @@ class CompleteModelCheck:
                 f"p {_p_text(self.p_value)}): the data show an error the {self.model} model "
                 "cannot represent (e.g. of the tool or base); identify with `model` complete")
 
+    @property
+    def press_warning(self) -> str | None:
+        """A PRESS selection's warning when it left out what the data show: the fit leaves
+        over PRESS_MISSED_RATIO times the stated noise and the complete model's step at most
+        PRESS_AT_NOISE_RATIO times it (F test below SIGNIFICANCE); else None."""
+        noise = self.noise_position_rms_mm
+        if not self.selected or not self.p_value < SIGNIFICANCE or not noise > 0 or \
+                not self.training_position_rms_mm > PRESS_MISSED_RATIO * noise or \
+                not self.predicted_position_rms_mm <= PRESS_AT_NOISE_RATIO * noise:
+            return None
+        return (f"PRESS left out {self.extra_parameters} parameters of the complete model "
+                f"that would bring the training position RMS from "
+                f"{self.training_position_rms_mm:.4g} mm to about "
+                f"{self.predicted_position_rms_mm:.3g} mm, near the {noise:.3g} mm the stated "
+                f"sigmas leave (one Gauss-Newton step, F test p {_p_text(self.p_value)}): the "
+                "error this fit leaves is most likely theirs, which leaving one pose out of "
+                f"{self.poses} misjudged; identify the complete model (no "
+                "`parameter_selection`), or on more poses")
+
     def summary(self) -> dict:
         """The ``complete_model`` entry of summary.json's ``model_error``."""
         return {"model": self.model, "extra_parameters": self.extra_parameters,
@@ -105,7 +136,8 @@ class CompleteModelCheck:
                 "predicted_position_rms_mm": self.predicted_position_rms_mm,
                 "training_orientation_rms_mrad": self.training_orientation_rms_mrad,
                 "predicted_orientation_rms_mrad": self.predicted_orientation_rms_mrad,
-                "warning": self.warning,
+                "warning": self.warning if not self.selected else self.press_warning,
+                "parameter_selection": "press" if self.selected else "qr",
                 "means": "one Gauss-Newton step of the complete model (same compliances) "
                          "from the fit: the training position (and orientation) RMS it "
                          "would leave, and the F test of its extra parameters"}
@@ -118,12 +150,14 @@ def _p_text(p_value: float) -> str:
 
 def complete_model_check(problem: CalibrationProblem, result: IdentificationResult,
                          compliance_joints: Sequence[int] = (),
-                         fixed: Sequence[str] = ()) -> CompleteModelCheck | None:
+                         fixed: Sequence[str] = (),
+                         selected: bool = False) -> CompleteModelCheck | None:
     """The check of ``result`` (a fit to ``problem``'s data; ``compliance_joints``: the
     0-based joints whose compliances it had as candidates; ``fixed``: the parameters it kept
-    at their start values, which the complete model keeps too); None for the complete model
-    itself, or when the complete model adds no parameter."""
-    if result.model == Model.COMPLETE.value or result.model_error is None:
+    at their start values, which the complete model keeps too; ``selected``: its parameters
+    were chosen by PRESS, from whichever model); None for the complete model itself (unless
+    ``selected``), or when the complete model adds no parameter."""
+    if (result.model == Model.COMPLETE.value and not selected) or result.model_error is None:
         return None
     space, kind, free = problem.space, problem.measurements.kind, result.free
     kept = {space.table.index(name) for name in fixed}
@@ -163,7 +197,8 @@ def complete_model_check(problem: CalibrationProblem, result: IdentificationResu
     return CompleteModelCheck(result.model, extra, reduction, float(f_statistic), p_value,
                               result.model_error.training_position_rms_mm,
                               m_to_mm(position_rms_m(problem.measurements, after)),
-                              result.model_error.noise_position_rms_mm, *orientation)
+                              result.model_error.noise_position_rms_mm, *orientation,
+                              selected=selected, poses=len(problem.measurements))
 
 
 def _orientation_rms_mrad(problem: CalibrationProblem, weighted_residual: np.ndarray
