@@ -184,6 +184,8 @@ class MeasurementSet:
     # (n, K): which markers each pose saw (position data); None: every marker in every pose.
     # A marker not seen has NaN positions and no residual rows (its rows weigh nothing).
     seen: np.ndarray | None = None
+    # the file's lines left out for seeing none of the markers (no pose of the set)
+    lines_seeing_no_marker: tuple[int, ...] = ()
 
     def __post_init__(self) -> None:
         if self.sigmas_from_file:  # the file's (or a simulation's) sigmas are stated ones
@@ -310,7 +312,8 @@ class MeasurementSet:
             sigma_position=self.sigma_position[idx],
             sigma_rotation=None if self.sigma_rotation is None else self.sigma_rotation[idx],
             line_numbers=tuple(self.line_numbers[i] for i in idx),
-            seen=None if self.seen is None else self.seen[idx])
+            seen=None if self.seen is None else self.seen[idx],
+            lines_seeing_no_marker=())  # some poses, not the file's
 
     def sigma_rows(self) -> np.ndarray:
         """Standard deviation of every residual row, (n, rows_per_pose), m and rad."""
@@ -376,25 +379,39 @@ def _positions(table: CsvTable, columns: tuple[str, str, str], length_unit: str,
     return values * scale
 
 
-def _unseen_poses_left_out(table: CsvTable, positions: np.ndarray,
-                           marker_ids: tuple[int, ...]) -> np.ndarray:
+def refuse_markers_never_seen(data: MeasurementSet, poses: str = "line") -> None:
+    """An InputError naming the first marker of ``data`` that none of its poses saw (its
+    offset is then undetermined): what an identification cannot use. ``poses``: what the
+    message calls a pose ("line" for a file's, "identification pose" for a selection)."""
+    never = [k for k, column in zip(data.marker_ids, data.seen_mask().T) if not column.any()]
+    if never and len(data):
+        k = never[0]
+        raise InputError(f"marker {k} is seen in no {poses} (x{k}, y{k}, z{k} empty in every "
+                         "one): leave it out (`markers`)", file=data.source, column=f"x{k}")
+
+
+def _lines_seeing_a_marker(table: CsvTable, positions: np.ndarray) -> np.ndarray:
     """The rows (indices) of ``positions`` (n, K, 3; NaN: a marker not seen) that saw at
-    least one marker; a warning names the lines that saw none (left out), an InputError a
-    marker seen in no line."""
-    seen = ~np.isnan(positions).all(axis=2)
-    never = [k for k, column in zip(marker_ids, seen.T) if not column.any()]
-    if never:
-        raise InputError(f"marker {never[0]} is seen in no line (x{never[0]}, y{never[0]}, "
-                         f"z{never[0]} empty in every one): leave it out (`markers`)",
-                         file=table.source, column=f"x{never[0]}")
-    blind = np.flatnonzero(~seen.any(axis=1))
-    if len(blind):
-        lines = [table.line_number(int(i)) for i in blind]
-        shown = ", ".join(map(str, lines[:10])) + (", ..." if len(lines) > 10 else "")
-        warnings.warn(f"{table.source}: line{'s' if len(lines) > 1 else ''} {shown} "
-                      f"{'see' if len(lines) > 1 else 'sees'} none of the markers; left out",
-                      CalibkitWarning, stacklevel=3)
-    return np.flatnonzero(seen.any(axis=1))
+    least one marker (the others are left out: ``MeasurementSet.lines_seeing_no_marker``)."""
+    return np.flatnonzero(~np.isnan(positions).all(axis=2).all(axis=1))
+
+
+def lines_left_out_warning(data: MeasurementSet) -> str | None:
+    """One line naming the file's lines left out of ``data`` for seeing none of its markers
+    (the first SHOWN_LEFT_OUT_LINES, and how many); None if there are none."""
+    lines = data.lines_seeing_no_marker
+    if not lines:
+        return None
+    shown = ", ".join(map(str, lines[:SHOWN_LEFT_OUT_LINES]))
+    if len(lines) > SHOWN_LEFT_OUT_LINES:
+        shown += f", ... ({len(lines)} lines)"
+    markers = ", ".join(map(str, data.marker_ids))
+    return (f"{data.source}: line{'s' if len(lines) > 1 else ''} {shown} "
+            f"{'see' if len(lines) > 1 else 'sees'} none of the markers "
+            f"{markers}; left out")
+
+
+SHOWN_LEFT_OUT_LINES = 10
 
 
 def marker_ids_in(table: CsvTable) -> list[int]:
@@ -421,22 +438,26 @@ def read_measurements(path: str, chain: KinematicChain, length_unit: str = "mm",
                       sigma_position_m: float | None = None,
                       sigma_rotation_rad: float = DEFAULT_SIGMA_ROTATION_RAD,
                       markers: list[int] | None = None,
-                      check_joint_limits: bool = True) -> MeasurementSet:
+                      check_joint_limits: bool = True,
+                      markers_named: str = "`markers`") -> MeasurementSet:
     """Read a measurement CSV (positions in ``length_unit``); the sigmas (m, rad) apply
     where the file has no sigma columns (``sigma_position_m`` None: DEFAULT_SIGMA_POSITION_M,
     not stated: ``MeasurementSet.sigmas_stated``); ``markers`` selects marker columns
     (default: all); ``check_joint_limits``: joint values far outside the limits are an
-    error."""
+    error; ``markers_named``: what chose ``markers``, as a missing column's error names it
+    (e.g. "the identification's markers" for held-out data)."""
     table = CsvTable.read(path)
     return measurements_from_table(table, chain, length_unit, sigma_position_m,
-                                   sigma_rotation_rad, markers, check_joint_limits)
+                                   sigma_rotation_rad, markers, check_joint_limits,
+                                   markers_named)
 
 
 def measurements_from_table(table: CsvTable, chain: KinematicChain, length_unit: str = "mm",
                             sigma_position_m: float | None = None,
                             sigma_rotation_rad: float = DEFAULT_SIGMA_ROTATION_RAD,
                             markers: list[int] | None = None,
-                            check_joint_limits: bool = True) -> MeasurementSet:
+                            check_joint_limits: bool = True,
+                            markers_named: str = "`markers`") -> MeasurementSet:
     """:func:`read_measurements` of a table already read."""
     stated = sigma_position_m is not None
     sigma_position_m, sigma_rotation_rad = measurement_sigmas(
@@ -473,13 +494,19 @@ def measurements_from_table(table: CsvTable, chain: KinematicChain, length_unit:
         chosen = available if markers is None else markers
         unknown = [k for k in chosen if k not in available]
         if unknown:
-            raise InputError(f"`markers`: no columns x{unknown[0]}, y{unknown[0]}, "
+            raise InputError(f"{markers_named}: no columns x{unknown[0]}, y{unknown[0]}, "
                              f"z{unknown[0]}; markers in the file: "
-                             f"{', '.join(map(str, available))}", file=table.source)
+                             f"{', '.join(map(str, available))}"
+                             + ("" if markers_named == "`markers`" else
+                                " (a marker not seen in a pose has empty cells)"),
+                             file=table.source)
         positions = np.stack([_positions(table, (f"x{k}", f"y{k}", f"z{k}"), length_unit,
                                          scale, allow_unseen=True) for k in chosen], axis=1)
         marker_ids = tuple(chosen)
-        kept = _unseen_poses_left_out(table, positions, marker_ids)
+        kept = _lines_seeing_a_marker(table, positions)
+        if not len(kept) and n:
+            raise InputError(f"no line sees any of the markers {', '.join(map(str, chosen))} "
+                             "(their cells are empty in every one)", file=table.source)
     else:
         raise InputError("no measurement columns: expected x, y, z (and gx, gy, gz or qw, "
                          "qx, qy, qz) or x1, y1, z1, ...", file=table.source)
@@ -502,7 +529,9 @@ def measurements_from_table(table: CsvTable, chain: KinematicChain, length_unit:
         line_numbers=tuple(table.line_number(int(i)) for i in rows),
         sigmas_from_file=sigmas_from_file, sigmas_stated=stated or table.has("sx"),
         source_table=table,
-        point_is_frame=kind is MeasurementKind.POSITION and table.has("x"))
+        point_is_frame=kind is MeasurementKind.POSITION and table.has("x"),
+        lines_seeing_no_marker=() if kept is None else tuple(
+            table.line_number(int(i)) for i in np.setdiff1d(np.arange(n), kept)))
 
 
 def _check_near_misses(table: CsvTable) -> None:

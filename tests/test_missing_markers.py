@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import csv
 import json
+import re
 import warnings
 from pathlib import Path
 
@@ -19,7 +20,7 @@ import pytest
 
 import calibkit as ck
 from calibkit.cli import main
-from calibkit.errors import CalibkitWarning, InputError
+from calibkit.errors import InputError
 from calibkit.measurements import MeasurementKind, MeasurementSet
 
 DATA = Path(__file__).resolve().parents[2] / "shared" / "data" / "tiago_mocap"
@@ -150,10 +151,10 @@ def test_a_held_out_pose_split_over_two_lines_validates_the_same(tmp_path):
 
 
 def test_markers_not_seen_cost_accuracy_only_as_their_equations_do(tmp_path):
-    """A fifth of the marker cells dropped at random: the fit uses the rest, and validates
-    within 10 % of the whole file (4.20 mm; one draw of the dropouts, 3.98 mm), where
-    leaving out every line with a dropout (9 of 37 poses remain) could not identify the
-    thesis model at all."""
+    """A fifth of the marker cells dropped at random (this draw: 26 of 148 points, in 21 of
+    the 37 lines): the fit uses the rest, and validates within 10 % of the whole file
+    (4.20 mm; this draw 3.98 mm). Leaving out every line with a dropout instead keeps 16
+    poses, which validate at 5.97 mm."""
     header, rows = read_rows(TRAIN)
     rng = np.random.default_rng(3)
     dropped = [blanked(header, row, [k for k in range(1, 5) if rng.random() < 0.2] or ())
@@ -173,17 +174,81 @@ def test_a_line_that_sees_no_marker_is_left_out_with_a_warning(tmp_path, capsys)
     rows[4] = blanked(header, rows[4], (1, 2, 3, 4))
     path = write_rows(tmp_path / "blind.csv", header, rows)
     robot = ck.load_robot(URDF, base="base_link", tip="wrist_ft_tool_link")
-    with pytest.warns(CalibkitWarning, match=r"blind\.csv: line 6 sees none of the markers; "
-                                             "left out"):
-        data = ck.read_measurements(path, robot, length_unit="m")
+    data = ck.read_measurements(path, robot, length_unit="m")
     assert len(data) == len(rows) - 1 and 6 not in data.line_numbers
-    assert data.line_numbers[:5] == (2, 3, 4, 5, 7)
+    assert data.line_numbers[:5] == (2, 3, 4, 5, 7) and data.lines_seeing_no_marker == (6,)
     np.testing.assert_array_equal(data.joints[4], [float(c) for c in rows[5][12:20]])
-    # the held-out split names the file's own lines (the left-out line is no pose)
+    # named on stderr, in summary.json (its warnings and the whole list) and the API's
     out = tmp_path / "out"
     assert main(["identify", *COMMON, "--measurements", str(path), "--markers", "1,2,3,4",
                  "--model", "offsets", "--out", str(out)]) == 0
-    assert "line 6 sees none of the markers" in capsys.readouterr().err
+    expected = f"{path}: line 6 sees none of the markers 1, 2, 3, 4; left out"
+    assert expected in capsys.readouterr().err
+    summary = json.loads((out / "summary.json").read_text())
+    assert expected in summary["warnings"]
+    assert summary["lines_seeing_no_marker_identification"] == [6]
+    calibration = ck.identify(robot, data, ck.IdentifyOptions(model="offsets"), warn=False)
+    assert expected in calibration.warnings
+    # calibrate's held-out split: the file's own lines, the blind one in neither file
+    assert main(["calibrate", *COMMON, "--measurements", str(path), "--select", "25",
+                 "--model", "offsets", "--out", str(tmp_path / "cal")]) == 0
+    written = [read_rows(tmp_path / "cal" / name)[1] for name in ("selected.csv",
+                                                                 "validation.csv")]
+    assert sorted(map(tuple, written[0] + written[1])) == sorted(
+        tuple(r) for i, r in enumerate(rows) if i != 4)
+    summary = json.loads((tmp_path / "cal" / "summary.json").read_text())
+    assert summary["lines_seeing_no_marker_identification"] == [6]
+    assert summary["lines_seeing_no_marker_validation"] == []
+    # the selection's file lines are selected.csv's rows; view finds them among its rows
+    from calibkit.cli.view import _selection_rows
+
+    lines = summary["selection"]["lines"]
+    assert sorted(tuple(rows[line - 2]) for line in lines) == sorted(map(tuple, written[0]))
+    assert any(line > 6 for line in lines) and 6 not in lines
+    picked = _selection_rows(str(tmp_path / "cal" / "summary.json"), len(data),
+                             data.line_numbers)
+    joints = [header.index(c) for c in header if c.endswith("_joint")]
+    np.testing.assert_allclose(data.joints[list(picked)],
+                               [[float(rows[line - 2][j]) for j in joints] for line in lines])
+
+
+def test_every_line_blind_is_an_error(tmp_path, capsys):
+    header, rows = read_rows(TRAIN)
+    path = write_rows(tmp_path / "blind.csv", header,
+                      [blanked(header, row, (1, 2)) for row in rows])
+    assert main(["identify", *COMMON, "--measurements", str(path), "--markers", "1,2",
+                 "--out", str(tmp_path / "o")]) == 2
+    assert "no line sees any of the markers 1, 2" in capsys.readouterr().err
+
+
+def test_a_held_out_file_that_never_sees_a_marker_validates_the_others(tmp_path):
+    """Its offset comes from the identification: the held-out RMS is over the markers it
+    saw, and the per-marker table has no row for the other (no NaN)."""
+    header, rows = read_rows(VALIDATE)
+    path = write_rows(tmp_path / "val.csv", header,
+                      [blanked(header, row, (4,)) for row in rows])
+    out = tmp_path / "o"
+    assert main(["identify", *COMMON[:-1], "--measurements", str(TRAIN), "--validate",
+                 str(path), "--model", "thesis", "--out", str(out)]) == 0  # with its report
+    summary = json.loads((out / "summary.json").read_text())
+    whole = identify(tmp_path, "whole", TRAIN, "--model", "thesis")
+    reference = json.loads((whole / "summary.json").read_text())
+    assert set(summary["rms_per_marker_after"]) == {"marker1", "marker2", "marker3"}
+    for k in (1, 2, 3):
+        assert summary["rms_per_marker_after"][f"marker{k}"] == pytest.approx(
+            reference["rms_per_marker_after"][f"marker{k}"], rel=1e-9)
+    report = (out / "report.html").read_text()
+    assert "marker 3 (mm)" in report and "marker 4 (mm)" not in report
+    assert not re.search(r">\s*nan\s*<", report, re.IGNORECASE)  # no table cell
+
+
+def test_the_api_refuses_identification_data_that_never_see_a_marker():
+    robot = ck.load_robot(URDF, base="base_link", tip="wrist_ft_tool_link")
+    data = ck.read_measurements(TRAIN, robot, length_unit="m")
+    seen = np.ones((len(data), 4), dtype=bool)
+    seen[:, 3] = False
+    with pytest.raises(InputError, match="marker 4 is seen in no line"):
+        ck.identify(robot, MeasurementSet(**{**vars(data), "seen": seen}), warn=False)
 
 
 def test_a_marker_seen_in_no_line_is_an_error(tmp_path, capsys):
@@ -383,3 +448,84 @@ def test_the_scene_draws_the_points_seen_and_their_errors_only(ur5):
     assert len(points("predicted")) == 26
     errors = points("errors")
     assert len(errors) == 2 * 26 and np.all(np.isfinite(errors))
+
+
+def test_the_extrapolation_rms_is_over_the_points_seen_as_the_summarys():
+    """Held-out poses that saw different numbers of markers: the extrapolation block's
+    validation RMS is the summary's (over points), not a mean over poses."""
+    robot = ck.load_robot(URDF, base="base_link", tip="wrist_ft_tool_link")
+    train = ck.read_measurements(TRAIN, robot, length_unit="m", sigma_position_m=3e-4)
+    whole = ck.read_measurements(VALIDATE, robot, length_unit="m", sigma_position_m=3e-4)
+    rng = np.random.default_rng(7)
+    seen = rng.random((len(whole), 4)) > 0.4
+    seen[~seen.any(axis=1), 0] = True
+    held = MeasurementSet(**{**vars(whole), "seen": seen})
+    calibration = ck.identify(robot, train, validation=held, warn=False)
+    extrapolated = calibration.extrapolation
+    assert extrapolated.rms_mm == pytest.approx(calibration.validation_rms()["position_mm"],
+                                                rel=1e-12)
+    kept = ~extrapolated.flagged
+    assert kept.sum() < len(held)
+    without = ck.identify(robot, train, validation=held.subset(np.flatnonzero(kept)),
+                          warn=False).validation_rms()["position_mm"]
+    assert extrapolated.rms_without_mm == pytest.approx(without, rel=1e-12)
+
+
+def test_a_marker_seen_in_one_or_two_poses_is_named(tmp_path):
+    """Its offset is fitted through its one pose's point exactly (a training RMS of 1e-13
+    mm), while it validates like the others' millimetres; two poses: named too; three:
+    not."""
+    header, rows = read_rows(TRAIN)
+    robot = ck.load_robot(URDF, base="base_link", tip="wrist_ft_tool_link")
+    validation = ck.read_measurements(VALIDATE, robot, length_unit="m",
+                                      sigma_position_m=3e-4)
+    found = {}
+    for count in (1, 2, 3):
+        path = write_rows(tmp_path / f"m{count}.csv", header,
+                          [row if i < count else blanked(header, row, (4,))
+                           for i, row in enumerate(rows)])
+        data = ck.read_measurements(path, robot, length_unit="m", sigma_position_m=3e-4)
+        calibration = ck.identify(robot, data, validation=validation, warn=False)
+        found[count] = calibration
+        warned = [w for w in calibration.warnings if "only: its offset" in w]
+        if count == 3:
+            assert not warned
+            continue
+        lines = ", ".join(str(line) for line in range(2, 2 + count))
+        assert warned == [f"{path}: of the 37 identification poses, marker 4 in {count} "
+                          f"(line{'s' if count > 1 else ''} {lines}) only: its offset is "
+                          "fitted through so few points that its training RMS says little "
+                          "of it (through one pose's, exactly); measure it in more poses, "
+                          "or leave it out (`markers`)"]
+    one = found[1]
+    training = one.summary()["rms_per_marker_identification_after"]["marker4"]
+    assert training < 1e-6 < 1.0 < one.summary()["rms_per_marker_after"]["marker4"]
+
+
+def test_too_few_equations_count_the_poses_needed_at_the_markers_seen(tmp_path, capsys):
+    """12 poses that each saw one of four markers: 36 equations for 42 parameters; at 3
+    equations a pose, 15 poses are needed (not the 4 that four markers a pose would
+    need)."""
+    header, rows = read_rows(TRAIN)
+    path = write_rows(tmp_path / "few.csv", header,
+                      [blanked(header, row, [k for k in range(1, 5) if k != 1 + i % 4])
+                       for i, row in enumerate(rows[:12])])
+    assert main(["identify", *COMMON, "--measurements", str(path), "--model", "thesis",
+                 "--out", str(tmp_path / "o")]) == 3
+    err = capsys.readouterr().err
+    assert "12 poses give 36 equations for 42 identifiable parameters" in err
+    assert "at least 15 poses are needed" in err
+
+
+def test_a_held_out_file_without_a_markers_columns_names_the_identifications(tmp_path,
+                                                                             capsys):
+    header, rows = read_rows(VALIDATE)
+    keep = [i for i, c in enumerate(header) if c not in MARKER_COLUMNS[4]]
+    path = write_rows(tmp_path / "val3.csv", [header[i] for i in keep],
+                      [[row[i] for i in keep] for row in rows])
+    assert main(["identify", *COMMON, "--measurements", str(TRAIN), "--validate", str(path),
+                 "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert (f"{path}: the identification's markers 1, 2, 3, 4: no columns x4, y4, z4; markers "
+            "in the file: 1, 2, 3 (a marker not seen in a pose has empty cells)") in err
+    assert "--markers" not in err

@@ -63,7 +63,12 @@ from calibkit.identification.validation_outliers import (
 )
 from calibkit.io.parameters_record import gravity_change_deg
 from calibkit.kinematics.compliant import CompliantModel, calibrated_model
-from calibkit.measurements import MeasurementKind, MeasurementSet, geometry_only
+from calibkit.measurements import (
+    MeasurementKind,
+    MeasurementSet,
+    geometry_only,
+    lines_left_out_warning,
+)
 from calibkit.model.base_fold import (
     BASE_NAMES,
     TOOL_NAMES,
@@ -165,6 +170,10 @@ VALIDATION_WORSE_SHARE = 0.05
 # validated worse than the registration alone, on 6 UR5 poses with 3 markers (21 of 54) 13
 # times worse than the complete model; on 37 and 50 postures it kept 18-26 of 111-150
 PRESS_EQUATIONS_PER_PARAMETER = 3
+# a marker seen in fewer identification poses has its three offsets fitted through so few
+# points (one pose: exactly, 3.7e-13 mm on the TIAGo, 4.7 mm held out) that its training RMS
+# says little
+MIN_POSES_PER_MARKER = 3
 
 
 @dataclass(frozen=True, eq=False)
@@ -612,6 +621,28 @@ class Calibration:
                 "`parameter_selection`) on held-out poses, or measure more poses")
 
     @property
+    def _markers_in_few_poses_warning(self) -> str | None:
+        """A warning naming the markers seen in fewer than MIN_POSES_PER_MARKER
+        identification poses, with those poses' lines; None if there are none."""
+        data = self.identification_data
+        if data.kind is not MeasurementKind.POSITION or data.seen is None:
+            return None
+        counts = data.seen.sum(axis=0)
+        few = [(k, int(c)) for k, c in zip(data.marker_ids, counts) if c < MIN_POSES_PER_MARKER]
+        if not few:
+            return None
+        parts = []
+        for k, count in few:
+            lines = [data.line_numbers[i] for i in np.flatnonzero(data.seen[:, data.marker_ids
+                                                                              .index(k)])]
+            parts.append(f"marker {k} in {count} (line{'s' if count > 1 else ''} "
+                         f"{', '.join(map(str, lines))})")
+        return (f"{self.measurements.source}: of the {len(data)} identification poses, "
+                f"{'; '.join(parts)} only: its offset is fitted through so few points that "
+                "its training RMS says little of it (through one pose's, exactly); measure it "
+                "in more poses, or leave it out (`markers`)")
+
+    @property
     def _fewer_parameters_advice(self) -> str:
         """How to fit fewer parameters, past what this fit already did: PRESS kept these
         from the offsets model up (review r216: the advice named it while it was on)."""
@@ -756,7 +787,9 @@ class Calibration:
             return text if text is None or result.loss == "linear" \
                 else f"{self.measurements.source}: {text}"
 
-        found = [gross, result.large_residual_warning, self._copied_rows_warning(),
+        found = [lines_left_out_warning(self.measurements),
+                 None if self.validation is None else lines_left_out_warning(self.validation),
+                 gross, result.large_residual_warning, self._copied_rows_warning(),
                  None if check is None else check.warning,
                  None if check is None else check.press_warning,
                  robust(result.understated_sigmas_warning), result.overstated_sigmas_warning,
@@ -769,6 +802,7 @@ class Calibration:
                  result.few_equations_warning,
                  self._worse_than_start_warning,
                  self._press_on_few_poses_warning,
+                 self._markers_in_few_poses_warning,
                  held_markers_warning(self.held_markers, self._point_is_tool),
                  self._tip_orientation_warning,
                  None if self.validation_outliers is None else self.validation_outliers.warning,

@@ -102,6 +102,9 @@ def calibration_summary(calibration: Calibration, inputs: dict[str, str]) -> dic
     summary = identification_summary(calibration.robot.name, result, identification,
                                      validation, calibration.options, before=run.before)
     summary["rms_before_means"] = RMS_BEFORE_MEANS
+    if calibration.selection_settings is not None:  # both roles are lines of one file
+        summary["lines_seeing_no_marker_identification"] = list(
+            calibration.measurements.lines_seeing_no_marker)
     check = calibration.complete_model_check
     if summary.get("model_error") is not None:
         summary["model_error"]["complete_model"] = None if check is None else check.summary()
@@ -119,7 +122,11 @@ def calibration_summary(calibration: Calibration, inputs: dict[str, str]) -> dic
         summary["held_markers"] = [held.summary() for held in calibration.held_markers]
     summary["parameter_selection"] = calibration.parameter_selection
     if run.selection is not None and calibration.selection_settings is not None:
+        lines = calibration.measurements.line_numbers
         summary["selection"] = {"rows": run.identification_rows,
+                                # the selected poses' file lines (rows skip the lines that
+                                # saw no marker)
+                                "lines": [int(lines[i]) for i in run.identification_rows],
                                 "index": run.selection.indices,
                                 "history": [asdict(step) for step in run.selection.run.history],
                                 "seconds": run.selection.seconds,

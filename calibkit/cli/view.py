@@ -29,7 +29,7 @@ from calibkit.errors import InputError
 from calibkit.io.atomic import refuse_overwriting_inputs, write_text_atomic
 from calibkit.io.csv_table import CsvTable
 from calibkit.io.json_files import read_json
-from calibkit.measurements import measurements_from_table
+from calibkit.measurements import lines_left_out_warning, measurements_from_table
 from calibkit.robots.registry import load_robot
 from calibkit.units import mm_to_m
 
@@ -105,6 +105,9 @@ def view_command(robot_spec, base, tip, parameters_path, length_unit, ignore_joi
                                                markers=parse_markers(markers_text),
                                                check_joint_limits=not ignore_joint_limits)
         check_length_scale(robot, measurements)  # as identify does: mm read as m, or m as mm
+        left_out = lines_left_out_warning(measurements)
+        if left_out is not None:
+            echo_warning(left_out)
         if registration_path is not None:
             measurements = in_robot_frame(measurements, read_registration(registration_path))
         if parameters_path is not None and measurements.kind.value == "position":
@@ -112,14 +115,17 @@ def view_command(robot_spec, base, tip, parameters_path, length_unit, ignore_joi
                 f"marker{k}_{a}" for k in measurements.marker_ids for a in "xyz"])
             offsets = None if found is None else np.array(found).reshape(-1, 3)
         rows = tuple(range(min(len(measurements), ANIMATION_ROWS)))
+    joints_lines = ()  # the joints file's lines, for a selection's
     if joints_path is not None:
-        joints = read_joints(CsvTable.read(joints_path), robot.chain, length_unit,
-                             not ignore_joint_limits)
+        joints_table = CsvTable.read(joints_path)
+        joints = read_joints(joints_table, robot.chain, length_unit, not ignore_joint_limits)
+        joints_lines = tuple(joints_table.line_number(i) for i in range(len(joints_table)))
         rows = tuple(range(min(len(joints), ANIMATION_ROWS)))
     if selection_path is not None:
         if measurements is None and joints is None:
             raise InputError("--selection needs --measurements or --joints")
-        rows = _selection_rows(selection_path, len(measurements if joints is None else joints))
+        rows = _selection_rows(selection_path, len(measurements if joints is None else joints),
+                               measurements.line_numbers if joints is None else joints_lines)
     if beam_radius_mm is not None and (sensor is None or measurements is None):
         raise InputError("--beam-radius needs --sensor and --measurements")
     record = read_record(parameters_path, robot.chain.joint_names)
@@ -173,9 +179,11 @@ def _with_flags(text: str) -> str:
     return one_line(_OPTION.sub(lambda m: flag_of(m.group(1)), text))
 
 
-def _selection_rows(path: str, n: int) -> tuple[int, ...]:
+def _selection_rows(path: str, n: int, line_numbers: tuple[int, ...] = ()) -> tuple[int, ...]:
     """The 0-based rows of a selection JSON (``rows``; ``selection.rows`` of a calibrate
-    summary, ``selected_rows`` of a simulate summary)."""
+    summary, ``selected_rows`` of a simulate summary); a calibrate summary's
+    ``selection.lines`` (file lines) where given, found among ``line_numbers`` (those of the
+    rows): its rows skip the lines that saw no marker."""
     if Path(path).suffix.lower() == ".csv":  # calibrate's selected.csv, select's sel.csv
         raise InputError("a CSV file, not a selection: give the .json beside select's CSV "
                          "(sel.csv -> sel.json) or the summary.json of calibrate or simulate",
@@ -186,6 +194,15 @@ def _selection_rows(path: str, n: int) -> tuple[int, ...]:
         rows = document.get("rows", document.get("selected_rows"))
         if rows is None and isinstance(document.get("selection"), dict):
             rows = document["selection"].get("rows")
+            lines = document["selection"].get("lines")
+            if isinstance(lines, list) and line_numbers and all(
+                    isinstance(v, int) and not isinstance(v, bool) for v in lines):
+                row_of = {line: k for k, line in enumerate(line_numbers)}
+                missing = [line for line in lines if line not in row_of]
+                if missing:
+                    raise InputError(f"selection line {missing[0]} is no row of the file "
+                                     "viewed (another file's selection?)", file=path)
+                rows = [row_of[line] for line in lines]
     if not isinstance(rows, list):
         raise InputError("expected a JSON object with a list 'rows' (or a summary's "
                          "'selection.rows' or 'selected_rows')", file=path)

@@ -48,6 +48,6 @@ def rms_per_marker(problem: CalibrationProblem, values: np.ndarray) -> dict[str,
     norms = m_to_mm(np.linalg.norm(position_error, axis=2))  # (n, K), NaN: not seen
     if orientation is not None:
         return {"frame": float(np.sqrt(np.mean(norms[:, 0] ** 2)))}
-    seen = problem.measurements.seen_mask()
+    seen = problem.measurements.seen_mask()  # a marker no pose saw has no entry
     return {f"marker{k}": float(np.sqrt(np.mean(norms[seen[:, i], i] ** 2)))
-            for i, k in enumerate(problem.measurements.marker_ids)}
+            for i, k in enumerate(problem.measurements.marker_ids) if seen[:, i].any()}

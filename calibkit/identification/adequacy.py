@@ -197,7 +197,10 @@ def complete_model_check(problem: CalibrationProblem, result: IdentificationResu
     return CompleteModelCheck(result.model, extra, reduction, float(f_statistic), p_value,
                               result.model_error.training_position_rms_mm,
                               m_to_mm(position_rms_m(problem.measurements, after)),
-                              result.model_error.noise_position_rms_mm, *orientation,
+                              result.model_error.noise_position_rms_mm,
+                              training_orientation_rms_mrad=orientation[0],
+                              predicted_orientation_rms_mrad=orientation[1],
+                              noise_orientation_rms_mrad=orientation[2],
                               selected=selected, poses=len(problem.measurements))
 
 

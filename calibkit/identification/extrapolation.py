@@ -162,6 +162,8 @@ class Extrapolation:
     identification_std_max_m: float
     outside_range: tuple[str, ...]     # per flagged pose, its joints past their range
     source: str
+    # per held-out pose, the points it measured (a marker not seen: one fewer); None: alike
+    pose_points: np.ndarray | None = None
 
     @property
     def lines(self) -> tuple[int, ...]:
@@ -191,14 +193,15 @@ class Extrapolation:
     @property
     def rms_mm(self) -> float:
         """The validation position RMS (mm)."""
-        return m_to_mm(_rms(self.pose_error_m))
+        return m_to_mm(_rms(self.pose_error_m, self.pose_points))
 
     @property
     def rms_without_mm(self) -> float | None:
         """The validation position RMS without the flagged poses (mm); None when every
         held-out pose is flagged."""
-        kept = self.pose_error_m[~self.flagged]
-        return m_to_mm(_rms(kept)) if len(kept) else None
+        kept = ~self.flagged
+        points = None if self.pose_points is None else self.pose_points[kept]
+        return m_to_mm(_rms(self.pose_error_m[kept], points)) if kept.any() else None
 
     @property
     def pose_std_mm(self) -> np.ndarray:
@@ -280,9 +283,12 @@ def extrapolation(space: ParameterSpace, result: IdentificationResult, values: n
     outside = tuple(ranges.describe_past(q, past, joint_types, joint_names)
                     for q, past in zip(joints, ranges.outside(joints, joint_types)))
     return Extrapolation(tuple(validation.line_numbers), std, error, flagged, largest, outside,
-                         validation.source)
+                         validation.source, validation.seen_mask().sum(axis=1))
 
 
-def _rms(pose_errors_m: np.ndarray) -> float:
-    """RMS over the points of poses with these per-pose errors (each pose's points alike)."""
-    return float(np.sqrt(np.mean(pose_errors_m ** 2)))
+def _rms(pose_errors_m: np.ndarray, points: np.ndarray | None = None) -> float:
+    """RMS over the points of poses with these per-pose errors (each the RMS over its
+    ``points`` points; None: every pose's alike)."""
+    if points is None:
+        return float(np.sqrt(np.mean(pose_errors_m ** 2)))
+    return float(np.sqrt(np.sum(points * pose_errors_m ** 2) / np.sum(points)))

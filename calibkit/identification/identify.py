@@ -46,7 +46,7 @@ from calibkit.identification.solvers import (
     solve,
     unit_scale,
 )
-from calibkit.measurements import MeasurementSet
+from calibkit.measurements import MeasurementSet, refuse_markers_never_seen
 from calibkit.model.chain import JointType, KinematicChain
 from calibkit.model.equivalent_charts import nearest_chart
 from calibkit.model.parameters import LINK_DEVIATION_TEXT
@@ -541,6 +541,7 @@ def identify(chain: KinematicChain, measurements: MeasurementSet,
             gravity.setup != options.compliance.setup:
         raise InputError("`gravity` was built for another payload or gravity direction than "
                          "`compliance` states; build it from options.compliance.setup")
+    refuse_markers_never_seen(measurements, "pose")
     with single_blas_thread():
         return _identify(chain, measurements, options, initial, gravity, candidates)
 
@@ -637,7 +638,9 @@ def _identify(chain, measurements, options, initial, gravity,
     problem = CalibrationProblem(space, measurements)
     rows = problem.n_equations  # a marker not seen gives none
     if rows <= len(free):  # no redundant equation: the fit passes through the data
-        needed = len(free) // measurements.rows_per_pose + 1
+        # at the equations these poses give each (fewer with markers not seen)
+        needed = int(len(free) * len(measurements) // rows) + 1 if rows else \
+            len(free) // measurements.rows_per_pose + 1
         raise NumericalError(
             f"{measurements.source}: {len(measurements)} "
             f"{'pose gives' if len(measurements) == 1 else 'poses give'} {rows} equations "

@@ -69,6 +69,10 @@ def identification_summary(robot_name: str, result: IdentificationResult,
         "points_not_seen_identification": points_not_seen(measured),
         "points_not_seen_validation": {} if validation is None else
         points_not_seen(validation),
+        # the file lines left out for seeing none of the markers
+        "lines_seeing_no_marker_identification": list(measured.lines_seeing_no_marker),
+        "lines_seeing_no_marker_validation": [] if validation is None else
+        list(validation.lines_seeing_no_marker),
         "converged": result.converged,
         "iterations": result.iterations,
         "rms_before": rms_report(problem, before),

@@ -26,7 +26,7 @@ from calibkit.identification.initial_guess import joints_phrase, on_trailing_axe
 from calibkit.identification.problem import CalibrationProblem, ParameterSpace
 from calibkit.identification.solvers import SolverSettings, solve
 from calibkit.identification.stepwise import forward_selection
-from calibkit.measurements import MeasurementKind, MeasurementSet
+from calibkit.measurements import MeasurementKind, MeasurementSet, refuse_markers_never_seen
 from calibkit.model.segment_change import ANOTHER_FRAME_M, ANOTHER_FRAME_RAD, set_up_change
 from calibkit.robots.registry import Robot
 from calibkit.selection.select import PoseSelection, SelectionSettings, select_poses
@@ -52,6 +52,7 @@ def fit_setup(prepared: PreparedProblem, rows: list[int]) -> np.ndarray:
     """The start vector with the base (when it is identified) and the marker offsets fitted
     to the poses ``rows`` by least squares, the robot's geometry kept nominal."""
     data = prepared.measurements.subset(rows)
+    refuse_markers_never_seen(data, "identification pose")
     space = ParameterSpace.build(prepared.chain, data.fitted_marker_ids, prepared.gravity)
     free = [i for i, p in enumerate(space.table)
             if (p.link == "base" and prepared.identify_base) or p.link.startswith("marker")]

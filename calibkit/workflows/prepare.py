@@ -16,7 +16,7 @@ from calibkit.dynamics.gravity import GravityTorques
 from calibkit.errors import InputError, NumericalError
 from calibkit.identification.initial_guess import InitialGuess, initial_guess
 from calibkit.identification.problem import ParameterSpace
-from calibkit.measurements import MeasurementSet
+from calibkit.measurements import MeasurementSet, refuse_markers_never_seen
 from calibkit.model.base_fold import TOOL_NAMES, base_parameters, tool_fixed_of, tool_transform
 from calibkit.model.chain import KinematicChain
 from calibkit.model.parametric import ParametricModel
@@ -110,6 +110,7 @@ def prepare(robot: Robot, measurements: MeasurementSet,
     """Registration or base guess, then marker guesses; ``start_overrides``: (name, value);
     ``gravity``: the torques of the compliance model (the space then has c1..cN)."""
     check_length_scale(robot, measurements)
+    refuse_markers_never_seen(measurements)
     base_known = robot_T_measurement is not None
     if base_known:
         measurements = in_robot_frame(measurements, robot_T_measurement)
