@@ -210,6 +210,10 @@ def test_a_line_that_sees_no_marker_is_left_out_with_a_warning(tmp_path, capsys)
     joints = [header.index(c) for c in header if c.endswith("_joint")]
     np.testing.assert_allclose(data.joints[list(picked)],
                                [[float(rows[line - 2][j]) for j in joints] for line in lines])
+    # ... and among a joints file's rows, which keep the blind line (view --joints)
+    every_line = tuple(range(2, 2 + len(rows)))
+    assert _selection_rows(str(tmp_path / "cal" / "summary.json"), len(rows),
+                           every_line) == tuple(line - 2 for line in lines)
 
 
 def test_every_line_blind_is_an_error(tmp_path, capsys):
@@ -247,8 +251,14 @@ def test_the_api_refuses_identification_data_that_never_see_a_marker():
     data = ck.read_measurements(TRAIN, robot, length_unit="m")
     seen = np.ones((len(data), 4), dtype=bool)
     seen[:, 3] = False
+    never = MeasurementSet(**{**vars(data), "seen": seen})
     with pytest.raises(InputError, match="marker 4 is seen in no line"):
-        ck.identify(robot, MeasurementSet(**{**vars(data), "seen": seen}), warn=False)
+        ck.identify(robot, never, warn=False)
+    # the identification itself, as calibrate's selections and PRESS's trials call it
+    from calibkit.identification.identify import identify as identify_chain
+
+    with pytest.raises(InputError, match="marker 4 is seen in no pose"):
+        identify_chain(robot.chain, never)
 
 
 def test_a_marker_seen_in_no_line_is_an_error(tmp_path, capsys):
