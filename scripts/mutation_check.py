@@ -2070,6 +2070,17 @@ MUTANTS = [
            "self.options.fixed, selected=self.parameter_selection",
            "self.options.fixed, selected=False and self.parameter_selection",
            (T + "test_stepwise.py",)),
+    # another robot's data moving the arm's links far (review hostile216 finding 4)
+    Mutant("a link 189 mm off the URDF is a calibration", "calibkit/api/calibration.py",
+           "FAR_FROM_URDF_M = 0.05", "FAR_FROM_URDF_M = 0.2",
+           (T + "test_identification_errors.py",)),
+    Mutant("a far link is named whatever its standard error", "calibkit/api/calibration.py",
+           "FAR_FROM_URDF_SIGMAS = 10.0", "FAR_FROM_URDF_SIGMAS = 0.0",
+           (T + "test_identification_errors.py",)),
+    Mutant("the set-up's lengths are named as the arm's", "calibkit/api/calibration.py",
+           "            if parameter.is_length and is_arm_link(parameter.link) and \\",
+           "            if parameter.is_length and \\",
+           (T + "test_identification_errors.py",)),
 ]
 
 

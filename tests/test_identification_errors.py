@@ -3,6 +3,9 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -82,3 +85,43 @@ def test_a_choice_is_shown_as_its_text():
     with pytest.raises(InvalidOption) as caught:
         SolverSettings(solver="gauss-newton", loss="huber")
     assert str(caught.value).endswith("got 'huber'"), str(caught.value)
+
+
+def test_another_robots_data_moving_the_arms_links_far_is_named(tmp_path):
+    """The UR5 example's measurements identified as a UR10: a3 and a4 come out at the
+    UR5's own 425 and 392 mm, at tens of thousands of standard errors, 189 and 180 mm from
+    the UR10's: named, with the likely cause. The UR5's own calibration and the real
+    TIAGo's (lengths 15 mm off, undetermined) are not."""
+    import calibkit as ck
+
+    example = Path(__file__).resolve().parents[1] / "examples" / "ur5" / "measurements.csv"
+    options = ck.IdentifyOptions(model="complete")
+    for name, warned in (("ur10", True), ("ur5", False)):
+        robot = ck.load_robot(name)
+        calibration = ck.identify(robot, ck.read_measurements(example, robot), options,
+                                  warn=False)
+        found = [w for w in calibration.warnings if "from the URDF's" in w]
+        assert bool(found) == warned, found
+        if warned:
+            assert found[0].startswith("a3 = 423.2 mm, -188.8 mm from the URDF's 612 (")
+            assert "a4 = 392.41 mm, -179.9 mm" in found[0] and "d2 = " in found[0]
+            assert "of another robot than ur10's URDF" in found[0]
+            a3 = calibration.result.space.table.index("a3")
+            assert abs(calibration.values[a3] - 0.425) < 0.005  # the UR5's upper arm
+            # the same data stated 10^4 times noisier (a-priori): 6.5 standard errors, which
+            # such data cannot tell from noise
+            data = ck.read_measurements(example, robot)
+            noisy = ck.MeasurementSet(**{**vars(data),
+                                         "sigma_position": data.sigma_position * 1e4})
+            again = ck.identify(robot, noisy, replace(options, variance_factor="a-priori"),
+                                warn=False)
+            assert again.values[a3] == pytest.approx(calibration.values[a3], abs=1e-6)
+            assert not [w for w in again.warnings if "from the URDF's" in w]
+    tiago = Path(__file__).resolve().parents[2] / "shared" / "data" / "tiago_mocap"
+    if tiago.is_dir():
+        robot = ck.load_robot(str(tiago / "tiago_48_schunk.urdf"), base="base_link",
+                              tip="wrist_ft_tool_link")
+        data = ck.read_measurements(tiago / "qualisys_2021-11-30_static_postures.csv", robot,
+                                    length_unit="m", sigma_position_m=3e-4)
+        calibration = ck.identify(robot, data, options, warn=False)
+        assert not [w for w in calibration.warnings if "from the URDF's" in w]

@@ -61,6 +61,7 @@ from calibkit.identification.validation_outliers import (
     ValidationOutliers,
     validation_outliers,
 )
+from calibkit.io.parameters_csv import is_arm_link
 from calibkit.io.parameters_record import gravity_change_deg
 from calibkit.kinematics.compliant import CompliantModel, calibrated_model
 from calibkit.measurements import (
@@ -84,7 +85,7 @@ from calibkit.model.parametric import ParametricModel
 from calibkit.registration import Registration, point_variance_m2
 from calibkit.robots.registry import Robot
 from calibkit.selection.select import SelectionSettings
-from calibkit.units import mm_to_m
+from calibkit.units import m_to_mm, mm_to_m
 from calibkit.workflows.calibrate import (
     CalibrationRun,
     ParameterSelection,
@@ -174,6 +175,13 @@ PRESS_EQUATIONS_PER_PARAMETER = 3
 # points (one pose: exactly, 3.7e-13 mm on the TIAGo, 4.7 mm held out) that its training RMS
 # says little
 MIN_POSES_PER_MARKER = 3
+# A link length of the arm (links 1..N) identified farther than this from the URDF's, and
+# by more than FAR_FROM_URDF_SIGMAS standard errors, is no calibration of that robot's
+# millimetres: a UR5's data fitted as a UR10 moved a3 by 189 mm at 65 standard errors
+# (exit 0). The real TIAGo's fits move a length 15 mm at most, and that one
+# undetermined (4.7 m standard error).
+FAR_FROM_URDF_M = 0.05
+FAR_FROM_URDF_SIGMAS = 10.0
 
 
 @dataclass(frozen=True, eq=False)
@@ -621,6 +629,32 @@ class Calibration:
                 "`parameter_selection`) on held-out poses, or measure more poses")
 
     @property
+    def _far_from_urdf_warning(self) -> str | None:
+        """A warning naming the arm's link lengths identified more than FAR_FROM_URDF_M and
+        FAR_FROM_URDF_SIGMAS standard errors from the URDF's (the worst three); None if
+        there are none."""
+        table, values, std = self.result.space.table, self.values, self.result.std_error
+        far = []
+        for i in self.result.free:
+            parameter = table[i]
+            deviation = float(values[i] - parameter.nominal)
+            if parameter.is_length and is_arm_link(parameter.link) and \
+                    abs(deviation) > FAR_FROM_URDF_M and \
+                    abs(deviation) > FAR_FROM_URDF_SIGMAS * float(std[i]):
+                far.append((abs(deviation) / float(std[i]), parameter, deviation))
+        if not far:
+            return None
+        far.sort(key=lambda item: -abs(item[2]))
+        named = "; ".join(
+            f"{p.name} = {p.to_file_unit(float(values[table.index(p.name)])):.5g} mm, "
+            f"{p.to_file_unit(d):+.4g} mm from the URDF's {p.to_file_unit(p.nominal):.5g} "
+            f"({sigmas:.3g} standard errors)" for sigmas, p, d in far[:3])
+        return (f"{named}: a calibration corrects a robot's millimetres, not a link's "
+                f"{m_to_mm(FAR_FROM_URDF_M):g} mm or more; the measurements may be of another "
+                f"robot than {self.robot.name}'s URDF (another model or size), or their joint "
+                "columns or zero positions differ from its")
+
+    @property
     def _markers_in_few_poses_warning(self) -> str | None:
         """A warning naming the markers seen in fewer than MIN_POSES_PER_MARKER
         identification poses, with those poses' lines; None if there are none."""
@@ -803,6 +837,7 @@ class Calibration:
                  self._worse_than_start_warning,
                  self._press_on_few_poses_warning,
                  self._markers_in_few_poses_warning,
+                 self._far_from_urdf_warning,
                  held_markers_warning(self.held_markers, self._point_is_tool),
                  self._tip_orientation_warning,
                  None if self.validation_outliers is None else self.validation_outliers.warning,
