@@ -837,7 +837,8 @@ class Calibration:
                  self._worse_than_start_warning,
                  self._press_on_few_poses_warning,
                  self._markers_in_few_poses_warning,
-                 self._far_from_urdf_warning,
+                 # a gross fit's warning already names another robot among its causes
+                 self._far_from_urdf_warning if gross is None else None,
                  held_markers_warning(self.held_markers, self._point_is_tool),
                  self._tip_orientation_warning,
                  None if self.validation_outliers is None else self.validation_outliers.warning,
