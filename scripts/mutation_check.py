@@ -2016,7 +2016,7 @@ MUTANTS = [
            "urdf_joints = {*chain.other_joint_names}", (URDF_JOINT_NAMED_Q_TEST,)),
     # a robust fit's own warnings name the measurement file
     Mutant("the poses a robust loss resisted are named without their file",
-           "calibkit/api/calibration.py", "robust(result.gross_outliers_warning) if gross",
+           "calibkit/api/calibration.py", "of_file(result.gross_outliers_warning) if gross",
            "result.gross_outliers_warning if gross", (ROBUST_WARNINGS_FILE_TEST,)),
     Mutant("a robust fit's residual scale against the file's sigmas names no file",
            "calibkit/api/calibration.py", "robust(result.understated_sigmas_warning),",
@@ -2036,6 +2036,17 @@ MUTANTS = [
            "self.options.fixed, selected=self.parameter_selection",
            "self.options.fixed, selected=False and self.parameter_selection",
            (T + "test_stepwise.py",)),
+    # a least-squares fit's blunders and the rows pasted twice name the measurement file
+    Mutant("the blunders of a least-squares fit are named without their file",
+           "calibkit/api/calibration.py", "of_file(result.gross_outliers_warning) if gross",
+           "robust(result.gross_outliers_warning) if gross",
+           (T + "test_identification_statistics.py::"
+                "test_a_least_squares_fits_blunders_name_the_measurement_file",)),
+    Mutant("the rows pasted twice are named without their file", "calibkit/api/calibration.py",
+           'return (f"{self.measurements.source}: {len(copied)} identification "',
+           'return (f"{len(copied)} identification "',
+           (T + "test_calibrate.py::"
+                "test_rows_pasted_twice_are_named_and_repeated_measurements_are_not",)),
 ]
 
 

@@ -207,10 +207,13 @@ def test_rows_pasted_twice_are_named_and_repeated_measurements_are_not(tmp_path,
     capsys.readouterr()
     assert main(["identify", "--measurements", str(pasted), "--no-report",
                  "--out", str(tmp_path / "p")]) == 0
-    assert "warning: 3 identification rows repeat an earlier row exactly, joints and " \
-        "measured values (lines 42, 43, 44)" in capsys.readouterr().err
+    # the lines are the file's, and the warning names it (it named no file)
+    copied = [line for line in capsys.readouterr().err.splitlines() if "exactly" in line]
+    assert len(copied) == 1 and copied[0].startswith(
+        f"warning: {pasted}: 3 identification rows repeat an earlier row exactly, joints and "
+        "measured values (lines 42, 43, 44): "), copied
     summary = json.loads((tmp_path / "p" / "summary.json").read_text())
-    assert any("repeat an earlier row exactly" in w for w in summary["warnings"])
+    assert copied[0][len("warning: "):] in summary["warnings"]
     assert main(["identify", "--measurements", str(again), "--no-report",
                  "--out", str(tmp_path / "a")]) == 0
     assert "exactly" not in capsys.readouterr().err

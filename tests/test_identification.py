@@ -562,7 +562,7 @@ def test_blunders_that_least_squares_spreads_are_found_by_a_robust_refit():
         blundered = emitting(ck.identify, robot, dataclasses.replace(data, positions=positions),
                              ck.IdentifyOptions(model="complete"), base_known=True)
         assert {o.row for o in blundered.result.blunders} == set(rows.tolist()), seed
-        assert blundered.warnings[0].startswith("the poses on lines")
+        assert blundered.warnings[0].startswith("simulation: the poses on lines")
         # a 10 mm blunder beside two of 2 mm (200 and 40 sigma): least squares named the
         # large one alone, and its neighbours hid the others; the re-fit names all three
         sized = data.positions.copy()

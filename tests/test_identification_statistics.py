@@ -360,3 +360,34 @@ def test_a_robust_fits_warnings_name_the_measurement_file(tmp_path, capsys):
                                "lines 3, 4 (studentized residual ")
     summary = json.loads((out / "summary.json").read_text())
     assert sorted(summary["warnings"]) == sorted(line[len("warning: "):] for line in warned)
+
+
+def test_a_least_squares_fits_blunders_name_the_measurement_file(tmp_path, capsys):
+    """The blunders a least-squares fit finds are on the measurement file's lines and the
+    warning names the file, as the robust fit's and the held-out ones do: it had said "the
+    poses on lines 3, 4 have a studentized residual" of no file. 30 poses of the shipped
+    IRB 6600 example, lines 3 and 4 moved 1 mm in y, the example's sigmas."""
+    from calibkit.cli import main  # noqa: PLC0415
+
+    root = Path(__file__).resolve().parents[1] / "examples" / "irb6600"
+    frame = tmp_path / "frame.json"
+    assert main(["register", "--guides", str(root / "guides.csv"), "--out", str(frame)]) == 0
+    lines = (root / "measurements.csv").read_text().splitlines()[:31]
+    header = lines[0].split(",")
+    rows = [line.split(",") for line in lines[1:]]
+    for k in (1, 2):  # file lines 3 and 4
+        rows[k][header.index("y")] = repr(float(rows[k][header.index("y")]) + 1.0)
+    measured = tmp_path / "blundered.csv"
+    measured.write_text("\n".join([lines[0], *(",".join(r) for r in rows)]) + "\n")
+    capsys.readouterr()
+    out = tmp_path / "fit"
+    assert main(["identify", "--measurements", str(measured), "--registration", str(frame),
+                 "--no-report", "--out", str(out)]) == 0
+    err = capsys.readouterr().err.splitlines()
+    named = [line for line in err if "studentized" in line]
+    assert len(named) == 1, err
+    assert named[0].startswith(f"warning: {measured}: the poses on lines 3, 4 have a "
+                               "studentized residual of ")
+    assert named[0].endswith("check them, or resist them with a robust --loss (huber)")
+    summary = json.loads((out / "summary.json").read_text())
+    assert named[0][len("warning: "):] in summary["warnings"]

@@ -714,7 +714,8 @@ class Calibration:
             f" (and {len(copied) - MAX_NAMED_ROWS} more)" if len(copied) > MAX_NAMED_ROWS
             else "")
         several = len(copied) > 1
-        return (f"{len(copied)} identification {'rows repeat' if several else 'row repeats'} "
+        return (f"{self.measurements.source}: {len(copied)} identification "
+                f"{'rows repeat' if several else 'row repeats'} "
                 f"an earlier row exactly, joints and measured values (line"
                 f"{'s' if several else ''} {named}): a copy counts twice in the fit "
                 "and makes its standard errors optimistic; remove the copies (a pose measured "
@@ -750,18 +751,20 @@ class Calibration:
         gross = None if indicator is None else indicator.gross_warning
         repeated = self.repeated_validation_rows
 
+        def of_file(text: str | None) -> str | None:
+            # a warning naming the measurement file's lines names the file
+            return None if text is None else f"{self.measurements.source}: {text}"
+
         def robust(text: str | None) -> str | None:
-            # a robust fit's own warnings (the poses it resisted, its residual scale against
-            # the file's sigmas) are of the measurement file, and name it
-            return text if text is None or result.loss == "linear" \
-                else f"{self.measurements.source}: {text}"
+            # a robust fit's residual scale against the file's sigmas is of the file too
+            return text if result.loss == "linear" else of_file(text)
 
         found = [gross, result.large_residual_warning, self._copied_rows_warning(),
                  None if check is None else check.warning,
                  None if check is None else check.press_warning,
                  robust(result.understated_sigmas_warning), result.overstated_sigmas_warning,
                  # a gross fit names its dominant pose in its own hints
-                 robust(result.gross_outliers_warning) if gross is None else None,
+                 of_file(result.gross_outliers_warning) if gross is None else None,
                  # after the blunders it names: they may be what the fit leaves
                  result.stated_sigma_warning,
                  result.barely_moving_warning, result.stand_in_warning,
