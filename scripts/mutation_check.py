@@ -2047,6 +2047,11 @@ MUTANTS = [
            'return (f"{len(copied)} identification "',
            (T + "test_calibrate.py::"
                 "test_rows_pasted_twice_are_named_and_repeated_measurements_are_not",)),
+    # --beam-radius (mm) so small it is 0 m answered in mm, not as the API's beam_radius_m
+    Mutant("a beam radius of 0 m in mm is answered as beam_radius_m in m",
+           "calibkit/selection/workcell.py", "if beam_m == 0.0:", "if False:",
+           (T + "test_api_arguments.py::"
+                "test_the_sensor_constraints_are_answered_with_the_flags_in_their_units",)),
 ]
 
 

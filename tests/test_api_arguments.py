@@ -724,6 +724,44 @@ def test_a_sensor_too_far_is_answered_in_the_unit_it_was_given_in(tmp_path, caps
         ck.candidate_poses(ck.load_robot("irb6600"), 5, sensor_m=(350, 0, 1.5))
 
 
+def test_the_sensor_constraints_are_answered_with_the_flags_in_their_units(tmp_path,
+                                                                            capsys):
+    """--beam-radius is in mm (simulate's `beam_radius_mm` too): one so small it is 0 in
+    metres (5e-324 mm) was refused as the API's `beam_radius_m`, "--beam-radius must be a
+    finite number > 0 (m), got 0.0", a unit and a value the user did not type. It is
+    answered in mm with the value typed. The sampling's own errors name --max-incline and
+    --beam-radius (no value in another unit), for both commands."""
+    from calibkit.cli import main  # noqa: PLC0415
+
+    for command in (["simulate", "--noise", "N1", "--candidates", "50", "--select", "10",
+                     "--random-sets", "0"], ["candidates", "--count", "5"]):
+        out = tmp_path / command[0]
+        assert main([*command, "--beam-radius", "5e-324", "--out", str(out)]) == 2
+        assert capsys.readouterr().err == ("error: --beam-radius must be a finite number > 0 "
+                                           "(mm) that is not 0 in metres, got 5e-324\n")
+        assert main([*command, "--max-incline", "0.01", "--out", str(out)]) == 3
+        count = command[command.index("--candidates") + 1] if command[0] == "simulate" \
+            else "5"
+        assert capsys.readouterr().err == (
+            "error: only 0 of 200000 random configurations face the sensor, a rate at which "
+            f"{count} would take more than 5000000 draws; move the sensor or raise "
+            "--max-incline\n")
+        assert main([*command, "--beam-radius", "1e6", "--out", str(out)]) == 3
+        assert capsys.readouterr().err == (
+            f"error: only 0 of {count} random configurations pass the work-cell checks (beam) "
+            f"out of {100 * int(count) + 10_000} that face the sensor; relax the checks or "
+            "move the sensor; the beam's capsule reaches the tip frame's origin, so a tip "
+            "frame on or next to the robot's collision geometry blocks it in every pose (a "
+            "smaller --beam-radius, or a tip farther out)\n")
+        assert not out.exists()
+    with pytest.raises(ck.InvalidOption, match=r"^`beam_radius_mm` must be a finite number > 0 "
+                                               r"\(mm\) that is not 0 in metres, got 5e-324$"):
+        ck.simulate(ck.SimulationSettings(beam_radius_mm=5e-324, random_sets=2))
+    with pytest.raises(ck.InvalidOption, match=r"^`beam_radius_m` must be a finite number > 0 "
+                                               r"\(m\), got 0.0$"):
+        ck.WorkcellConstraint(beam_radius_m=0.0)
+
+
 def test_validation_of_other_points_is_refused(irb6600, joints):
     """Identification data of the end-effector frame's point (x, y, z columns: the tool)
     validated on numbered markers (offsets): the command line compared the frame's point

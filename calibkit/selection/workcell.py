@@ -24,7 +24,7 @@ import pinocchio as pin
 
 from calibkit.arguments import flag, optional_number
 from calibkit.blas_threads import one_blas_thread
-from calibkit.errors import InputError
+from calibkit.errors import InputError, InvalidOption
 from calibkit.geometry import rotation_between
 from calibkit.model.frames import frame_index, joint_id
 from calibkit.model.parametric import ParametricModel
@@ -58,9 +58,15 @@ class WorkcellConstraint:
     @classmethod
     def from_mm(cls, floor_mm: float | None, self_collision: bool,
                 beam_radius_mm: float | None) -> WorkcellConstraint:
-        """From the command-line units (mm)."""
-        return cls(None if floor_mm is None else mm_to_m(floor_mm), self_collision,
-                   None if beam_radius_mm is None else mm_to_m(beam_radius_mm))
+        """From the command-line units (mm); a radius is checked in mm (`beam_radius_mm`:
+        simulate's, the command line's --beam-radius), also one so small it is 0 m."""
+        beam_mm = optional_number("beam_radius_mm", beam_radius_mm, 0.0, low_open=True,
+                                  unit="mm")
+        beam_m = None if beam_mm is None else mm_to_m(beam_mm)
+        if beam_m == 0.0:  # 5e-324 mm: answered in mm, not as "> 0 (m), got 0.0"
+            raise InvalidOption("beam_radius_mm", beam_radius_mm,
+                                "a finite number > 0 (mm) that is not 0 in metres")
+        return cls(None if floor_mm is None else mm_to_m(floor_mm), self_collision, beam_m)
 
     @property
     def checks(self) -> str:
