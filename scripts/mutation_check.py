@@ -2050,7 +2050,7 @@ MUTANTS = [
            "urdf_joints = {*chain.other_joint_names}", (URDF_JOINT_NAMED_Q_TEST,)),
     # a robust fit's own warnings name the measurement file
     Mutant("the poses a robust loss resisted are named without their file",
-           "calibkit/api/calibration.py", "robust(result.gross_outliers_warning) if gross",
+           "calibkit/api/calibration.py", "of_file(result.gross_outliers_warning) if gross",
            "result.gross_outliers_warning if gross", (ROBUST_WARNINGS_FILE_TEST,)),
     Mutant("a robust fit's residual scale against the file's sigmas names no file",
            "calibkit/api/calibration.py", "robust(result.understated_sigmas_warning),",
@@ -2081,6 +2081,22 @@ MUTANTS = [
            "            if parameter.is_length and is_arm_link(parameter.link) and \\",
            "            if parameter.is_length and \\",
            (T + "test_identification_errors.py",)),
+    # a least-squares fit's blunders and the rows pasted twice name the measurement file
+    Mutant("the blunders of a least-squares fit are named without their file",
+           "calibkit/api/calibration.py", "of_file(result.gross_outliers_warning) if gross",
+           "robust(result.gross_outliers_warning) if gross",
+           (T + "test_identification_statistics.py::"
+                "test_a_least_squares_fits_blunders_name_the_measurement_file",)),
+    Mutant("the rows pasted twice are named without their file", "calibkit/api/calibration.py",
+           'return (f"{self.measurements.source}: {len(copied)} identification "',
+           'return (f"{len(copied)} identification "',
+           (T + "test_calibrate.py::"
+                "test_rows_pasted_twice_are_named_and_repeated_measurements_are_not",)),
+    # --beam-radius (mm) so small it is 0 m answered in mm, not as the API's beam_radius_m
+    Mutant("a beam radius of 0 m in mm is answered as beam_radius_m in m",
+           "calibkit/selection/workcell.py", "if beam_m == 0.0:", "if False:",
+           (T + "test_api_arguments.py::"
+                "test_the_sensor_constraints_are_answered_with_the_flags_in_their_units",)),
 ]
 
 
