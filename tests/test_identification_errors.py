@@ -125,3 +125,28 @@ def test_another_robots_data_moving_the_arms_links_far_is_named(tmp_path):
                                     length_unit="m", sigma_position_m=3e-4)
         calibration = ck.identify(robot, data, options, warn=False)
         assert not [w for w in calibration.warnings if "from the URDF's" in w]
+
+
+def test_a_joint_zero_far_from_the_urdfs_is_named():
+    """A UR10 whose joint 3 reads 0.3 rad (17 degrees) from the URDF's zero: the
+    calibration finds theta3 0.3 rad off at thousands of standard errors, and says its
+    zero positions may differ; 0.2 rad (under the 0.25 rad limit) is a calibration."""
+    import calibkit as ck
+
+    ur10 = ck.load_robot("ur10")
+    table = ur10.chain.table
+    rng = np.random.default_rng(4)
+    joints = rng.uniform(-2.5, 2.5, (40, 6))
+    for offset, warned in ((0.3, True), (0.2, False)):
+        true = table.nominal().copy()
+        true[table.index("theta3")] += offset
+        data = ck.simulate_measurements(ur10, joints, true, sigma_position_m=5e-5,
+                                        sigma_rotation_rad=1e-4, rng=rng)
+        calibration = ck.identify(ur10, data, ck.IdentifyOptions(model="complete"),
+                                  base_known=True, warn=False)
+        found = [w for w in calibration.warnings if "from the URDF's" in w]
+        assert bool(found) == warned, found
+        if warned:
+            assert found[0].startswith("theta3 = 0.3")  # and noise
+            assert " rad, +0.3 rad from the URDF's 0 (" in found[0]
+            assert "zero positions differ" in found[0]

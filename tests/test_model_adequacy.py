@@ -116,6 +116,9 @@ def test_a_problem_too_large_for_its_jacobian_gets_the_same_check(monkeypatch):
     whole = adequacy.complete_model_check(problem, calibration.result)
     for field in dataclasses.fields(whole):
         a, b = getattr(reduced, field.name), getattr(whole, field.name)
+        if isinstance(a, np.ndarray):  # the stepped values
+            np.testing.assert_allclose(a, b, rtol=1e-9, atol=1e-12)
+            continue
         assert a == b if isinstance(a, str | int) else abs(a - b) <= 1e-9 * max(abs(b), 1e-12)
 
 

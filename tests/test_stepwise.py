@@ -47,28 +47,74 @@ def _press_and_full(robot, train, validation, options):
     selected = ck.identify(robot, train, options, validation=validation,
                            parameter_selection="press", warn=False)
     full = ck.identify(robot, train, options, validation=validation, warn=False)
-    check = selected.complete_model_check
-    return (None if check is None else check.press_warning,
+    warned = [w for w in selected.warnings if w.startswith("PRESS left out")]
+    assert len(warned) <= 1
+    return (warned[0] if warned else None,
             selected.rms(validation)["position_mm"], full.rms(validation)["position_mm"])
 
 
 def test_press_that_left_out_the_robots_errors_says_so(tmp_path):
     """6 poses of the UR5 example (3 markers, file sigmas): PRESS keeps 21 of 33 parameters
     and leaves 15 times the noise, which the complete model's step brings to the noise. The
-    warning names them, and the held-out poses agree: the complete model validates over ten
-    times better (0.41 against 5.26 mm)."""
+    warning names them; the held-out poses decide the advice, and agree with it: the step
+    validates at 0.37 mm against PRESS's 5.26, the complete model's own fit at 0.41. Without
+    held-out poses the warning says only they can tell."""
     import calibkit as ck
 
     lines = UR5_EXAMPLE.read_text().splitlines()
     (tmp_path / "u6.csv").write_text("\n".join(lines[:7]) + "\n")
     (tmp_path / "uval.csv").write_text("\n".join([lines[0], *lines[7:]]) + "\n")
     ur5 = ck.load_robot("ur5")
-    warning, selected, full = _press_and_full(
-        ur5, ck.read_measurements(tmp_path / "u6.csv", ur5),
-        ck.read_measurements(tmp_path / "uval.csv", ur5), ck.IdentifyOptions(model="complete"))
+    train = ck.read_measurements(tmp_path / "u6.csv", ur5)
+    validation = ck.read_measurements(tmp_path / "uval.csv", ur5)
+    options = ck.IdentifyOptions(model="complete")
+    warning, selected, full = _press_and_full(ur5, train, validation, options)
     assert full < 0.1 * selected
     assert warning is not None and warning.startswith("PRESS left out 12 parameters")
-    assert "from 1.05 mm to about 0.0598 mm" in warning and "one pose out of 6" in warning
+    assert "from 1.05 mm to about 0.0598 mm, within 2 times the 0.0677 mm the stated " \
+        "sigmas leave" in warning
+    stepped = float(warning.split("the step validates at ")[1].split(" mm")[0])
+    assert stepped == pytest.approx(full, rel=0.2) and f"this fit's {selected:.4g} mm" in warning
+    assert warning.endswith("identify the complete model (no `parameter_selection`), or on "
+                            "more poses")
+    alone = ck.identify(ur5, train, options, parameter_selection="press", warn=False)
+    told = [w for w in alone.warnings if w.startswith("PRESS left out")]
+    assert len(told) == 1 and "whether 6 poses (54 equations) estimate the complete " \
+        "model's 33 parameters well, only held-out poses tell" in told[0]
+    # the residual is PRESS's doing: not blamed on the sigmas or compliance besides
+    assert not [w for w in alone.warnings if "the sigmas are understated" in w]
+
+
+def test_press_on_too_few_poses_for_either_model_says_so():
+    """A Panda with 0.5 mm / 0.5 mrad errors on 6 marker poses: PRESS leaves 14 times the
+    noise and the complete model's step fits to it, but 6 poses do not estimate the complete
+    model (its step validates at 27.7 mm, its own fit at 27.8, PRESS at 2.9): the warning
+    says neither is estimated well, and does not send the user to the complete model."""
+    import calibkit as ck
+
+    rng = np.random.default_rng(108)
+    panda = ck.load_robot("panda")
+    table = panda.chain.table
+    true = table.nominal().copy()
+    for i, parameter in enumerate(table):
+        if parameter.link.isdigit() and parameter.link != "0":
+            true[i] += rng.normal(0.0, 5e-4)
+    markers = [[0.06, 0, 0.03], [-0.03, 0.052, 0.03], [-0.03, -0.052, 0.03]]
+    lower, upper = panda.chain.lower, panda.chain.upper
+
+    def measured(count):
+        joints = rng.uniform(0.8 * lower, 0.8 * upper, (count, len(lower)))
+        return ck.simulate_measurements(panda, joints, true,
+                                        kind=ck.MeasurementKind.POSITION, markers_m=markers,
+                                        sigma_position_m=5e-5, rng=rng)
+
+    train, validation = measured(6), measured(200)
+    warning, selected, full = _press_and_full(panda, train, validation,
+                                              ck.IdentifyOptions(model="complete"))
+    assert full > 5 * selected
+    assert warning is not None and "but the step validates at" in warning
+    assert warning.endswith(f"no better than this fit's {selected:.4g} mm: 6 poses estimate "
+                            "neither well; identify on more poses")
 
 
 @pytest.mark.skipif(not TIAGO.is_dir(), reason="shared TIAGo data not present")
@@ -88,3 +134,33 @@ def test_press_on_real_data_that_generalises_is_not_told_it_left_the_errors_out(
                                               ck.IdentifyOptions(model="complete"))
     assert selected < full
     assert warning is None
+
+
+def test_press_on_six_full_poses_is_told_what_it_left_out():
+    """A UR5 with 1 mm / 1 mrad errors, 6 full poses: the complete model's 30 parameters
+    leave 6 redundant equations, whose F test cannot reach 1e-6 (p = 3.9e-6); the RMS
+    ratios (6.7 times the noise, down to 1.0) and p < 1e-3 do, and the held-out poses agree
+    (the complete model validates at 0.19 mm against PRESS's 3.07)."""
+    import calibkit as ck
+
+    rng = np.random.default_rng(100)
+    ur5 = ck.load_robot("ur5")
+    table = ur5.chain.table
+    true = table.nominal().copy()
+    for i, parameter in enumerate(table):
+        if parameter.link.isdigit() and parameter.link != "0":
+            true[i] += rng.normal(0.0, 1e-3)
+    lower, upper = ur5.chain.lower, ur5.chain.upper
+
+    def measured(count):
+        joints = rng.uniform(0.8 * lower, 0.8 * upper, (count, len(lower)))
+        return ck.simulate_measurements(ur5, joints, true, sigma_position_m=5e-5,
+                                        sigma_rotation_rad=1e-4, rng=rng)
+
+    train, validation = measured(6), measured(200)
+    warning, selected, full = _press_and_full(ur5, train, validation,
+                                              ck.IdentifyOptions(model="complete"))
+    assert full < 0.1 * selected
+    assert warning is not None and "F test p = 3.9e-06" in warning
+    assert warning.endswith("identify the complete model (no `parameter_selection`), or on "
+                            "more poses")

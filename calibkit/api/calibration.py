@@ -81,6 +81,7 @@ from calibkit.model.base_fold import (
 )
 from calibkit.model.joint_range import JointRange, extrapolation_message
 from calibkit.model.parameter_covariance import MarkerPoints, ParameterCovariance
+from calibkit.model.parameters import Quantity
 from calibkit.model.parametric import ParametricModel
 from calibkit.registration import Registration, point_variance_m2
 from calibkit.robots.registry import Robot
@@ -182,6 +183,9 @@ MIN_POSES_PER_MARKER = 3
 # undetermined (4.7 m standard error).
 FAR_FROM_URDF_M = 0.05
 FAR_FROM_URDF_SIGMAS = 10.0
+# ... and an angle (a joint zero, a twist) farther than this (14 degrees); the TIAGo's
+# theta6 comes out 0.10 rad off at 9 standard errors
+FAR_FROM_URDF_RAD = 0.25
 
 
 @dataclass(frozen=True, eq=False)
@@ -630,29 +634,36 @@ class Calibration:
 
     @property
     def _far_from_urdf_warning(self) -> str | None:
-        """A warning naming the arm's link lengths identified more than FAR_FROM_URDF_M and
-        FAR_FROM_URDF_SIGMAS standard errors from the URDF's (the worst three); None if
-        there are none."""
+        """A warning naming the arm's link parameters identified more than FAR_FROM_URDF_M
+        (lengths) or FAR_FROM_URDF_RAD (angles) and FAR_FROM_URDF_SIGMAS standard errors
+        from the URDF's (the worst three, by their share of the limit); None if there are
+        none. The values are those nearest the start (a joint's whole turn away is the same
+        robot)."""
         table, values, std = self.result.space.table, self.values, self.result.std_error
         far = []
         for i in self.result.free:
             parameter = table[i]
+            limit = FAR_FROM_URDF_M if parameter.is_length else \
+                FAR_FROM_URDF_RAD if parameter.unit is Quantity.ANGLE else None
             deviation = float(values[i] - parameter.nominal)
-            if parameter.is_length and is_arm_link(parameter.link) and \
-                    abs(deviation) > FAR_FROM_URDF_M and \
+            if limit is not None and is_arm_link(parameter.link) and \
+                    abs(deviation) > limit and \
                     abs(deviation) > FAR_FROM_URDF_SIGMAS * float(std[i]):
-                far.append((abs(deviation) / float(std[i]), parameter, deviation))
+                far.append((abs(deviation) / limit, parameter, deviation, float(std[i])))
         if not far:
             return None
-        far.sort(key=lambda item: -abs(item[2]))
+        far.sort(key=lambda item: -item[0])
         named = "; ".join(
-            f"{p.name} = {p.to_file_unit(float(values[table.index(p.name)])):.5g} mm, "
-            f"{p.to_file_unit(d):+.4g} mm from the URDF's {p.to_file_unit(p.nominal):.5g} "
-            f"({sigmas:.3g} standard errors)" for sigmas, p, d in far[:3])
-        return (f"{named}: a calibration corrects a robot's millimetres, not a link's "
-                f"{m_to_mm(FAR_FROM_URDF_M):g} mm or more; the measurements may be of another "
-                f"robot than {self.robot.name}'s URDF (another model or size), or their joint "
-                "columns or zero positions differ from its")
+            f"{p.name} = {p.to_file_unit(float(values[table.index(p.name)])):.5g} "
+            f"{p.unit.file_unit}, {p.to_file_unit(d):+.4g} {p.unit.file_unit} from the "
+            f"URDF's {round(p.to_file_unit(p.nominal), 9):.5g} ({abs(d) / s:.3g} standard "
+            "errors)"
+            for _, p, d, s in far[:3])
+        return (f"{named}: a calibration corrects a robot's millimetres and milliradians, "
+                f"not {m_to_mm(FAR_FROM_URDF_M):g} mm or {FAR_FROM_URDF_RAD:g} rad; the "
+                f"measurements may be of another robot than {self.robot.name}'s URDF "
+                "(another model or size), or their joint columns or zero positions differ "
+                "from its")
 
     @property
     def _markers_in_few_poses_warning(self) -> str | None:
@@ -676,6 +687,24 @@ class Calibration:
                 "its training RMS says little of it (through one pose's, exactly); measure it "
                 "in more poses, or leave it out (`markers`)")
 
+    @cached_property
+    def _press_left_out_warning(self) -> str | None:
+        """A PRESS selection's warning when the parameters it left out are errors the data
+        show (``CompleteModelCheck.press_missed``), its advice decided by the held-out
+        poses where there are any; None otherwise."""
+        check, indicator = self.complete_model_check, self.result.model_error
+        if check is None or indicator is None or not check.press_missed:
+            return None
+        sigmas = "the stated sigmas" if indicator.sigmas_stated else \
+            "the default `sigma_position_m`"
+        held_out = None
+        data = self._held_out
+        if data is not None and len(data) and check.stepped_values is not None:
+            problem = CalibrationProblem(self.result.space, data)
+            held_out = (rms_report(problem, self.result.estimate)["position_mm"],
+                        rms_report(problem, check.stepped_values)["position_mm"], len(data))
+        return check.press_warning_text(sigmas, held_out)
+
     @property
     def _fewer_parameters_advice(self) -> str:
         """How to fit fewer parameters, past what this fit already did: PRESS kept these
@@ -683,6 +712,9 @@ class Calibration:
         if self.parameter_selection is ParameterSelection.QR:
             return ("identify fewer parameters (`model` offsets, `parameter_selection` press) "
                     "or on more poses")
+        check = self.complete_model_check
+        if check is not None and check.press_missed:  # the offsets miss those errors too
+            return "PRESS kept these on too few poses to judge them by: identify on more poses"
         return ("PRESS kept these on too few poses to judge them by: identify on more poses, "
                 "or the offsets model alone (`model` offsets, no `parameter_selection`)")
 
@@ -715,7 +747,7 @@ class Calibration:
         """What the complete model would add at this fit (``identification.adequacy``):
         None for the complete model, a robust loss, or when the complete model adds no
         parameter. A PRESS selection (chosen on held-out error, not to fit the training
-        data best) is checked for what it left out (``CompleteModelCheck.press_warning``)."""
+        data best) is checked for what it left out (:attr:`_press_left_out_warning`)."""
         if self.options.solver.loss != "linear":
             return None  # a robust fit is not the least-squares optimum the test assumes
         joints = self.options.compliance.joint_indices(self.run.prepared.chain.n_joints)
@@ -815,6 +847,7 @@ class Calibration:
         check = self.complete_model_check
         gross = None if indicator is None else indicator.gross_warning
         repeated = self.repeated_validation_rows
+        press = self._press_left_out_warning
 
         def of_file(text: str | None) -> str | None:
             # a warning naming the measurement file's lines names the file
@@ -828,12 +861,14 @@ class Calibration:
                  None if self.validation is None else lines_left_out_warning(self.validation),
                  gross, result.large_residual_warning, self._copied_rows_warning(),
                  None if check is None else check.warning,
-                 None if check is None else check.press_warning,
-                 robust(result.understated_sigmas_warning), result.overstated_sigmas_warning,
+                 press,
+                 # what PRESS left out explains the residual those would blame on the sigmas
+                 robust(result.understated_sigmas_warning) if press is None else None,
+                 result.overstated_sigmas_warning,
                  # a gross fit names its dominant pose in its own hints
                  of_file(result.gross_outliers_warning) if gross is None else None,
                  # after the blunders it names: they may be what the fit leaves
-                 result.stated_sigma_warning,
+                 result.stated_sigma_warning if press is None else None,
                  result.barely_moving_warning, result.stand_in_warning,
                  result.idle_fixed_warning,
                  result.few_equations_warning,

@@ -21,7 +21,7 @@ choice).
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.linalg
@@ -42,12 +42,19 @@ MATERIAL_RMS_FRACTION = 0.10
 SIGNIFICANCE = 1e-6
 # A PRESS selection leaves out parameters that fit the training poses but do not generalise,
 # so a training drop is no news there; but a fit that leaves over PRESS_MISSED_RATIO times
-# what the stated sigmas predict, where the complete model's step would leave at most
-# PRESS_AT_NOISE_RATIO times it, left out the robot's own errors: 6 UR5 poses, 1.05 mm down
-# to 0.06 (noise 0.068), validated at 5.26 mm against the complete model's 0.41. The real
-# TIAGo's PRESS fits (2.4-4.4 times the noise after the step) do not qualify.
+# what the sigmas predict, where the complete model's step would leave at most
+# PRESS_AT_NOISE_RATIO times it (at p below PRESS_SIGNIFICANCE: the RMS ratios guard against
+# noise, and 6 full poses leave the complete model 6 redundant equations, whose F test
+# cannot reach 1e-6), left out errors of the robot: 6 UR5 poses, 1.05 mm down to 0.06 (noise
+# 0.068), validated at 5.26 mm against the complete model's 0.41. The real TIAGo's PRESS
+# fits (2.4-4.4 times the noise after the step) do not qualify. Whether so few poses
+# estimate the complete model is another matter (a 6-pose Panda's validated at 27.8 mm
+# against PRESS's 2.9): held-out poses tell (the step's validation RMS, ``stepped_values``).
 PRESS_MISSED_RATIO = 3.0
 PRESS_AT_NOISE_RATIO = 2.0
+PRESS_SIGNIFICANCE = 1e-3
+# the step recommended over a PRESS selection validates at least this share better
+PRESS_HELD_OUT_GAIN = 0.05
 
 
 @dataclass(frozen=True)
@@ -69,6 +76,10 @@ class CompleteModelCheck:
     # the fit's parameters were chosen by PRESS (its own warning: :attr:`press_warning`)
     selected: bool = False
     poses: int = 0  # the fit's identification poses
+    # the fit's parameter vector after the step (SI; the complete model linearised at it)
+    stepped_values: np.ndarray | None = field(default=None, compare=False, repr=False)
+    complete_parameters: int = 0  # the complete model's identifiable parameters
+    equations: int = 0  # the fit's equations
 
     @property
     def material(self) -> bool:
@@ -110,23 +121,44 @@ class CompleteModelCheck:
                 "cannot represent (e.g. of the tool or base); identify with `model` complete")
 
     @property
-    def press_warning(self) -> str | None:
-        """A PRESS selection's warning when it left out what the data show: the fit leaves
-        over PRESS_MISSED_RATIO times the stated noise and the complete model's step at most
-        PRESS_AT_NOISE_RATIO times it (F test below SIGNIFICANCE); else None."""
+    def press_missed(self) -> bool:
+        """Whether a PRESS selection left out errors the data show: the fit leaves over
+        PRESS_MISSED_RATIO times the sigmas' noise and the complete model's step at most
+        PRESS_AT_NOISE_RATIO times it, at p below PRESS_SIGNIFICANCE."""
         noise = self.noise_position_rms_mm
-        if not self.selected or not self.p_value < SIGNIFICANCE or not noise > 0 or \
-                not self.training_position_rms_mm > PRESS_MISSED_RATIO * noise or \
-                not self.predicted_position_rms_mm <= PRESS_AT_NOISE_RATIO * noise:
+        return self.selected and self.p_value < PRESS_SIGNIFICANCE and noise > 0 and \
+            self.training_position_rms_mm > PRESS_MISSED_RATIO * noise and \
+            self.predicted_position_rms_mm <= PRESS_AT_NOISE_RATIO * noise
+
+    def press_warning_text(self, sigmas: str = "the stated sigmas",
+                           held_out: tuple[float, float, int] | None = None) -> str | None:
+        """:attr:`press_missed`'s warning (None without it); ``sigmas``: what set the noise
+        ("the stated sigmas", "the default sigma"); ``held_out``: (this fit's, the step's
+        position RMS in mm, poses) on held-out poses, which decide the advice (None: none
+        held out)."""
+        if not self.press_missed:
             return None
-        return (f"PRESS left out {self.extra_parameters} parameters of the complete model "
-                f"that would bring the training position RMS from "
-                f"{self.training_position_rms_mm:.4g} mm to about "
-                f"{self.predicted_position_rms_mm:.3g} mm, near the {noise:.3g} mm the stated "
-                f"sigmas leave (one Gauss-Newton step, F test p {_p_text(self.p_value)}): the "
-                "error this fit leaves is most likely theirs, which leaving one pose out of "
-                f"{self.poses} misjudged; identify the complete model (no "
-                "`parameter_selection`), or on more poses")
+        noise = self.noise_position_rms_mm
+        found = (f"PRESS left out {self.extra_parameters} parameters of the complete model "
+                 f"that would bring the training position RMS from "
+                 f"{self.training_position_rms_mm:.4g} mm to about "
+                 f"{self.predicted_position_rms_mm:.3g} mm, within "
+                 f"{PRESS_AT_NOISE_RATIO:g} times the {noise:.3g} mm {sigmas} leave (one "
+                 f"Gauss-Newton step, F test p {_p_text(self.p_value)}): the error this fit "
+                 "leaves is most likely theirs")
+        if held_out is None:
+            return (found + f"; whether {self.poses} poses ({self.equations} equations) "
+                    f"estimate the complete model's {self.complete_parameters} parameters "
+                    "well, only held-out poses tell: compare it (no `parameter_selection`) on "
+                    "held-out poses, or identify on more poses")
+        this, stepped, count = held_out
+        if not stepped < (1.0 - PRESS_HELD_OUT_GAIN) * this:  # too few poses for either
+            return (found + f", but the step validates at {stepped:.4g} mm position RMS on "
+                    f"the {count} held-out poses, no better than this fit's {this:.4g} mm: "
+                    f"{self.poses} poses estimate neither well; identify on more poses")
+        return (found + f", and the step validates at {stepped:.4g} mm position RMS on the "
+                f"{count} held-out poses against this fit's {this:.4g} mm: identify the "
+                "complete model (no `parameter_selection`), or on more poses")
 
     def summary(self) -> dict:
         """The ``complete_model`` entry of summary.json's ``model_error``."""
@@ -136,7 +168,7 @@ class CompleteModelCheck:
                 "predicted_position_rms_mm": self.predicted_position_rms_mm,
                 "training_orientation_rms_mrad": self.training_orientation_rms_mrad,
                 "predicted_orientation_rms_mrad": self.predicted_orientation_rms_mrad,
-                "warning": self.warning if not self.selected else self.press_warning,
+                "warning": self.warning,
                 "parameter_selection": "press" if self.selected else "qr",
                 "means": "one Gauss-Newton step of the complete model (same compliances) "
                          "from the fit: the training position (and orientation) RMS it "
@@ -194,6 +226,8 @@ def complete_model_check(problem: CalibrationProblem, result: IdentificationResu
                        _orientation_rms_mrad(problem, after),
                        float(np.sqrt(np.mean(np.sum(sigma_rotation ** 2, axis=1)))
                              * MRAD_PER_RAD))
+    stepped = np.array(result.estimate, dtype=float)
+    stepped[complete] += unit_scale(problem, complete) * step
     return CompleteModelCheck(result.model, extra, reduction, float(f_statistic), p_value,
                               result.model_error.training_position_rms_mm,
                               m_to_mm(position_rms_m(problem.measurements, after)),
@@ -201,7 +235,9 @@ def complete_model_check(problem: CalibrationProblem, result: IdentificationResu
                               training_orientation_rms_mrad=orientation[0],
                               predicted_orientation_rms_mrad=orientation[1],
                               noise_orientation_rms_mrad=orientation[2],
-                              selected=selected, poses=len(problem.measurements))
+                              selected=selected, poses=len(problem.measurements),
+                              stepped_values=stepped, complete_parameters=rank,
+                              equations=problem.n_equations)
 
 
 def _orientation_rms_mrad(problem: CalibrationProblem, weighted_residual: np.ndarray
