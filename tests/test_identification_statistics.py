@@ -325,12 +325,9 @@ def test_the_default_budget_is_larger_for_a_robust_loss(tmp_path, capsys):
     capsys.readouterr()
 
 
-def test_a_robust_fits_warnings_name_the_measurement_file(tmp_path, capsys):
-    """A robust fit's own warnings are of the measurement file (the poses it resisted, on
-    that file's lines; its residual scale against that file's sigmas) and name it, as the
-    held-out ones name theirs: they had said "the robust loss resisted the poses on lines
-    3, 4" of no file. 30 poses of the shipped IRB 6600 example, lines 3 and 4 moved 3 mm
-    in y, sx..sgz a fifth of the example's noise (0.015 mm, 0.17 mrad)."""
+def _example_with_lines_3_4_moved(tmp_path, name, shift_mm, sigma_divisor):
+    """(a file of 30 poses of the shipped IRB 6600 example with lines 3 and 4 moved
+    ``shift_mm`` in y and the sigmas divided by ``sigma_divisor``, the registration JSON)."""
     from calibkit.cli import main  # noqa: PLC0415
 
     root = Path(__file__).resolve().parents[1] / "examples" / "irb6600"
@@ -340,12 +337,24 @@ def test_a_robust_fits_warnings_name_the_measurement_file(tmp_path, capsys):
     header = lines[0].split(",")
     rows = [line.split(",") for line in lines[1:]]
     for k in (1, 2):  # file lines 3 and 4
-        rows[k][header.index("y")] = repr(float(rows[k][header.index("y")]) + 3.0)
+        rows[k][header.index("y")] = repr(float(rows[k][header.index("y")]) + shift_mm)
     for row in rows:
         for column in ("sx", "sy", "sz", "sgx", "sgy", "sgz"):
-            row[header.index(column)] = repr(float(row[header.index(column)]) / 5)
-    measured = tmp_path / "understated.csv"
+            row[header.index(column)] = repr(float(row[header.index(column)]) / sigma_divisor)
+    measured = tmp_path / name
     measured.write_text("\n".join([lines[0], *(",".join(r) for r in rows)]) + "\n")
+    return measured, frame
+
+
+def test_a_robust_fits_warnings_name_the_measurement_file(tmp_path, capsys):
+    """A robust fit's own warnings are of the measurement file (the poses it resisted, on
+    that file's lines; its residual scale against that file's sigmas) and name it, as the
+    held-out ones name theirs: they had said "the robust loss resisted the poses on lines
+    3, 4" of no file. 30 poses of the shipped IRB 6600 example, lines 3 and 4 moved 3 mm
+    in y, sx..sgz a fifth of the example's noise (0.015 mm, 0.17 mrad)."""
+    from calibkit.cli import main  # noqa: PLC0415
+
+    measured, frame = _example_with_lines_3_4_moved(tmp_path, "understated.csv", 3.0, 5.0)
     capsys.readouterr()
     out = tmp_path / "fit"
     assert main(["identify", "--measurements", str(measured), "--registration", str(frame),
@@ -369,16 +378,7 @@ def test_a_least_squares_fits_blunders_name_the_measurement_file(tmp_path, capsy
     IRB 6600 example, lines 3 and 4 moved 1 mm in y, the example's sigmas."""
     from calibkit.cli import main  # noqa: PLC0415
 
-    root = Path(__file__).resolve().parents[1] / "examples" / "irb6600"
-    frame = tmp_path / "frame.json"
-    assert main(["register", "--guides", str(root / "guides.csv"), "--out", str(frame)]) == 0
-    lines = (root / "measurements.csv").read_text().splitlines()[:31]
-    header = lines[0].split(",")
-    rows = [line.split(",") for line in lines[1:]]
-    for k in (1, 2):  # file lines 3 and 4
-        rows[k][header.index("y")] = repr(float(rows[k][header.index("y")]) + 1.0)
-    measured = tmp_path / "blundered.csv"
-    measured.write_text("\n".join([lines[0], *(",".join(r) for r in rows)]) + "\n")
+    measured, frame = _example_with_lines_3_4_moved(tmp_path, "blundered.csv", 1.0, 1.0)
     capsys.readouterr()
     out = tmp_path / "fit"
     assert main(["identify", "--measurements", str(measured), "--registration", str(frame),

@@ -53,6 +53,26 @@ def _press_and_full(robot, train, validation, options):
             selected.rms(validation)["position_mm"], full.rms(validation)["position_mm"])
 
 
+def _six_poses_and_held_out(robot, seed, deviation, **measured):
+    """6 identification poses and 200 held-out ones (0.8 of the joint ranges) of ``robot``
+    with a normal ``deviation`` (m and rad) on every arm link parameter, 0.05 mm noise."""
+    import calibkit as ck
+
+    rng = np.random.default_rng(seed)
+    table = robot.chain.table
+    true = table.nominal().copy()
+    for i, parameter in enumerate(table):
+        if parameter.link.isdigit() and parameter.link != "0":
+            true[i] += rng.normal(0.0, deviation)
+    lower, upper = robot.chain.lower, robot.chain.upper
+    sets = []
+    for count in (6, 200):
+        joints = rng.uniform(0.8 * lower, 0.8 * upper, (count, len(lower)))
+        sets.append(ck.simulate_measurements(robot, joints, true, sigma_position_m=5e-5,
+                                             rng=rng, **measured))
+    return sets
+
+
 def test_press_that_left_out_the_robots_errors_says_so(tmp_path):
     """6 poses of the UR5 example (3 markers, file sigmas): PRESS keeps 21 of 33 parameters
     and leaves 15 times the noise, which the complete model's step brings to the noise. The
@@ -92,23 +112,10 @@ def test_press_on_too_few_poses_for_either_model_says_so():
     says neither is estimated well, and does not send the user to the complete model."""
     import calibkit as ck
 
-    rng = np.random.default_rng(108)
     panda = ck.load_robot("panda")
-    table = panda.chain.table
-    true = table.nominal().copy()
-    for i, parameter in enumerate(table):
-        if parameter.link.isdigit() and parameter.link != "0":
-            true[i] += rng.normal(0.0, 5e-4)
-    markers = [[0.06, 0, 0.03], [-0.03, 0.052, 0.03], [-0.03, -0.052, 0.03]]
-    lower, upper = panda.chain.lower, panda.chain.upper
-
-    def measured(count):
-        joints = rng.uniform(0.8 * lower, 0.8 * upper, (count, len(lower)))
-        return ck.simulate_measurements(panda, joints, true,
-                                        kind=ck.MeasurementKind.POSITION, markers_m=markers,
-                                        sigma_position_m=5e-5, rng=rng)
-
-    train, validation = measured(6), measured(200)
+    train, validation = _six_poses_and_held_out(
+        panda, 108, 5e-4, kind=ck.MeasurementKind.POSITION,
+        markers_m=[[0.06, 0, 0.03], [-0.03, 0.052, 0.03], [-0.03, -0.052, 0.03]])
     warning, selected, full = _press_and_full(panda, train, validation,
                                               ck.IdentifyOptions(model="complete"))
     assert full > 5 * selected
@@ -143,21 +150,8 @@ def test_press_on_six_full_poses_is_told_what_it_left_out():
     (the complete model validates at 0.19 mm against PRESS's 3.07)."""
     import calibkit as ck
 
-    rng = np.random.default_rng(100)
     ur5 = ck.load_robot("ur5")
-    table = ur5.chain.table
-    true = table.nominal().copy()
-    for i, parameter in enumerate(table):
-        if parameter.link.isdigit() and parameter.link != "0":
-            true[i] += rng.normal(0.0, 1e-3)
-    lower, upper = ur5.chain.lower, ur5.chain.upper
-
-    def measured(count):
-        joints = rng.uniform(0.8 * lower, 0.8 * upper, (count, len(lower)))
-        return ck.simulate_measurements(ur5, joints, true, sigma_position_m=5e-5,
-                                        sigma_rotation_rad=1e-4, rng=rng)
-
-    train, validation = measured(6), measured(200)
+    train, validation = _six_poses_and_held_out(ur5, 100, 1e-3, sigma_rotation_rad=1e-4)
     warning, selected, full = _press_and_full(ur5, train, validation,
                                               ck.IdentifyOptions(model="complete"))
     assert full < 0.1 * selected
