@@ -421,45 +421,6 @@ def test_a_held_out_pose_split_over_two_lines_keeps_its_error_and_standard_error
     assert k == len(split.pose_error_mm) == 93
 
 
-def test_the_scene_draws_the_points_seen_and_their_errors_only(ur5):
-    """view of marker data with markers not seen: the measured points drawn are the seen
-    ones (no NaN point, which the browser would not draw, nor a zero one), each with its
-    error segment."""
-    import sys
-
-    sys.path.insert(0, str(Path(__file__).parent))
-    from test_view_scene import deviated, nodes, random_joints
-
-    from calibkit.identification.problem import ParameterSpace
-    from calibkit.simulation.measurements import simulate_measurements
-    from calibkit.visual.scene import SceneInputs, record_scene
-
-    offsets = np.array([[0.06, 0.0, 0.02], [0.0, 0.06, 0.02], [-0.04, -0.04, 0.02]])
-    space = ParameterSpace.build(ur5.chain, (1, 2, 3))
-    true = space.table.nominal().copy()
-    true[: space.n_chain] = deviated(ur5.chain, base=False)
-    true[space.marker_start:] = offsets.ravel()
-    joints = random_joints(ur5.chain, 10, np.random.default_rng(4), fraction=0.7)
-    data = simulate_measurements(space, true, joints, MeasurementKind.POSITION, 1e-4, 1e-4,
-                                 np.random.default_rng(5))
-    seen = np.ones((10, 3), dtype=bool)
-    seen[::3, 1] = False
-    data = MeasurementSet(**{**vars(data), "seen": seen})
-    window, _ = record_scene(SceneInputs(robot=ur5, calibrated_values=true[: space.n_chain],
-                                         measurements=data, marker_offsets_m=offsets))
-    found = nodes(window, ("meshcat",))
-
-    def points(name):
-        array = found[(name,)]["object"]["object"]["geometries"][0]["data"]["attributes"][
-            "position"]["array"]
-        return np.frombuffer(array.data, dtype=np.float32).reshape(-1, 3)
-
-    np.testing.assert_allclose(points("measured"), data.positions[seen], rtol=1e-6)
-    assert len(points("predicted")) == 26
-    errors = points("errors")
-    assert len(errors) == 2 * 26 and np.all(np.isfinite(errors))
-
-
 def test_the_extrapolation_rms_is_over_the_points_seen_as_the_summarys():
     """Held-out poses that saw different numbers of markers: the extrapolation block's
     validation RMS is the summary's (over points), not a mean over poses."""

@@ -354,22 +354,31 @@ def test_a_robot_without_urdf_is_a_stick_figure_with_a_note(irb6600):
                        atol=1e-9)
 
 
-def test_marker_data_without_their_offsets_are_drawn_with_the_guess(ur5):
-    """Marker measurements with no parameters file (or one fitted on other markers): the
-    scene guesses the offsets from the data as identification starts (a ValueError "0 marker
-    offsets for 3 marker ids" before); data without noise (1e-9 m) give back the true
-    offsets."""
+def _ur5_marker_data(ur5, count, noise_m):
+    """(the true parameter vector, the three markers' offsets (m), their measurements at
+    ``count`` poses with ``noise_m`` noise) of a deviated UR5."""
     from calibkit.simulation.measurements import simulate_measurements
-    from calibkit.visual.scene import _marker_offsets
 
     offsets = np.array([[0.06, 0.0, 0.02], [0.0, 0.06, 0.02], [-0.04, -0.04, 0.02]])
     space = ParameterSpace.build(ur5.chain, (1, 2, 3))
     true = space.table.nominal().copy()
     true[: space.n_chain] = deviated(ur5.chain, base=False)
     true[space.marker_start:] = offsets.ravel()
-    joints = random_joints(ur5.chain, 30, np.random.default_rng(4), fraction=0.7)
-    data = simulate_measurements(space, true, joints, MeasurementKind.POSITION, 1e-9, 1e-9,
-                                 np.random.default_rng(5))
+    joints = random_joints(ur5.chain, count, np.random.default_rng(4), fraction=0.7)
+    data = simulate_measurements(space, true, joints, MeasurementKind.POSITION, noise_m,
+                                 noise_m, np.random.default_rng(5))
+    return true, offsets, data
+
+
+def test_marker_data_without_their_offsets_are_drawn_with_the_guess(ur5):
+    """Marker measurements with no parameters file (or one fitted on other markers): the
+    scene guesses the offsets from the data as identification starts (a ValueError "0 marker
+    offsets for 3 marker ids" before); data without noise (1e-9 m) give back the true
+    offsets."""
+    from calibkit.visual.scene import _marker_offsets
+
+    true, offsets, data = _ur5_marker_data(ur5, 30, 1e-9)
+    space = ParameterSpace.build(ur5.chain, (1, 2, 3))
     inputs = SceneInputs(robot=ur5, calibrated_values=true[: space.n_chain], measurements=data)
     np.testing.assert_allclose(_marker_offsets(inputs, ur5.chain, true[: space.n_chain]),
                                offsets, atol=1e-8)
@@ -464,3 +473,29 @@ def test_a_scene_of_very_many_poses_says_it_is_large(ur5, monkeypatch):
     _, drawn = record_scene(SceneInputs(robot=ur5, calibrated_values=values,
                                         measurements=measured))
     assert not any("poses drawn" in note for note in drawn["notes"])
+
+
+def test_the_scene_draws_the_points_seen_and_their_errors_only(ur5):
+    """view of marker data with markers not seen: the measured points drawn are the seen
+    ones (no NaN point, which the browser would not draw, nor a zero one), each with its
+    error segment."""
+    from calibkit.measurements import MeasurementSet
+
+    true, offsets, data = _ur5_marker_data(ur5, 10, 1e-4)
+    seen = np.ones((10, 3), dtype=bool)
+    seen[::3, 1] = False
+    data = MeasurementSet(**{**vars(data), "seen": seen})
+    n_chain = len(ur5.chain.table)
+    window, _ = record_scene(SceneInputs(robot=ur5, calibrated_values=true[:n_chain],
+                                         measurements=data, marker_offsets_m=offsets))
+    found = nodes(window, ("meshcat",))
+
+    def points(name):
+        array = found[(name,)]["object"]["object"]["geometries"][0]["data"]["attributes"][
+            "position"]["array"]
+        return np.frombuffer(array.data, dtype=np.float32).reshape(-1, 3)
+
+    np.testing.assert_allclose(points("measured"), data.positions[seen], rtol=1e-6)
+    assert len(points("predicted")) == 26
+    errors = points("errors")
+    assert len(errors) == 2 * 26 and np.all(np.isfinite(errors))
