@@ -514,8 +514,10 @@ def measurements_from_table(table: CsvTable, chain: KinematicChain, length_unit:
     if orientation is not None:
         rotations = read_rotations(table, orientation)
     sigmas_from_file = table.has("sx")
+    # a line left out for seeing no marker need not have sigmas (a tracker leaves them out)
+    left_out = frozenset() if kept is None else frozenset(set(range(n)) - set(kept.tolist()))
     sigma_position = _sigmas(table, SIGMA_POSITION_COLUMNS, sigma_position_m, scale,
-                             SIGMA_POSITION_RANGE_M, length_unit)
+                             SIGMA_POSITION_RANGE_M, length_unit, left_out)
     sigma_rotation = None
     if kind is MeasurementKind.POSE:
         sigma_rotation = _sigmas(table, SIGMA_ROTATION_COLUMNS, sigma_rotation_rad, 1.0,
@@ -551,9 +553,11 @@ def _check_near_misses(table: CsvTable) -> None:
 
 
 def _sigmas(table: CsvTable, columns: tuple[str, ...], default: float, scale: float,
-            allowed: tuple[float, float], unit: str) -> np.ndarray:
+            allowed: tuple[float, float], unit: str,
+            left_out: frozenset[int] = frozenset()) -> np.ndarray:
     """The sigma ``columns`` of ``table`` (file unit ``unit``, ``scale`` to m or rad), each
-    within ``allowed`` (m or rad), else ``default`` for every row."""
+    within ``allowed`` (m or rad), else ``default`` for every row; the rows ``left_out``
+    are not read (NaN)."""
     present = [table.has(c) for c in columns]
     if not any(present):
         return np.full((len(table), 3), default)
@@ -561,9 +565,11 @@ def _sigmas(table: CsvTable, columns: tuple[str, ...], default: float, scale: fl
         missing = [c for c, p in zip(columns, present) if not p]
         raise InputError(f"sigma columns need {', '.join(columns)}; missing {', '.join(missing)}",
                          file=table.source)
-    values = table.numbers(list(columns), what="a standard deviation")
+    values = table.numbers(list(columns), what="a standard deviation", skip=left_out)
     low, high = allowed[0] / scale, allowed[1] / scale
-    bad = np.argwhere(~((values >= low) & (values <= high)))
+    read = np.ones(len(values), dtype=bool)
+    read[list(left_out)] = False
+    bad = np.argwhere(~((values >= low) & (values <= high)) & read[:, None])
     if len(bad):
         i, j = bad[0]
         raise InputError(f"a standard deviation must be between {low:g} and {high:g} {unit}, "

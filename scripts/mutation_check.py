@@ -2119,6 +2119,14 @@ MUTANTS = [
     Mutant("a joint zero 11 degrees off is another robot", "calibkit/api/calibration.py",
            "FAR_FROM_URDF_RAD = 0.25", "FAR_FROM_URDF_RAD = 0.15",
            (T + "test_identification_errors.py",)),
+    # a line left out for seeing no marker: its sigma cells are not read
+    Mutant("a left-out line's empty sigmas are read", "calibkit/io/csv_table.py",
+           "            if i in skip:", "            if False:",
+           (MISSING + "::test_a_line_left_out_needs_no_sigmas_but_a_line_used_does",)),
+    Mutant("a left-out line's unread sigmas are range-checked", "calibkit/measurements.py",
+           "    bad = np.argwhere(~((values >= low) & (values <= high)) & read[:, None])",
+           "    bad = np.argwhere(~((values >= low) & (values <= high)))",
+           (MISSING + "::test_a_line_left_out_needs_no_sigmas_but_a_line_used_does",)),
 ]
 
 

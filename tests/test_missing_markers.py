@@ -500,3 +500,23 @@ def test_a_held_out_file_without_a_markers_columns_names_the_identifications(tmp
     assert (f"{path}: the identification's markers 1, 2, 3, 4: no columns x4, y4, z4; markers "
             "in the file: 1, 2, 3 (a marker not seen in a pose has empty cells)") in err
     assert "--markers" not in err
+
+
+def test_a_line_left_out_needs_no_sigmas_but_a_line_used_does(tmp_path, capsys):
+    """A tracker that saw no marker leaves the line's sigma cells empty too: the line is left
+    out, its sigmas unread; an empty sigma on a line that saw a marker is still an error."""
+    example = Path(__file__).resolve().parents[1] / "examples" / "ur5" / "measurements.csv"
+    header, rows = read_rows(example)
+    rows[5] = [("" if c in ("x1", "y1", "z1", "x2", "y2", "z2", "x3", "y3", "z3", "sx", "sy",
+                            "sz") else v) for c, v in zip(header, rows[5])]
+    path = write_rows(tmp_path / "m.csv", header, rows)
+    ur5 = ck.load_robot("ur5")
+    data = ck.read_measurements(path, ur5)
+    assert data.lines_seeing_no_marker == (7,) and len(data) == len(rows) - 1
+    whole = ck.read_measurements(example, ur5)
+    np.testing.assert_array_equal(data.sigma_position, np.delete(whole.sigma_position, 5, 0))
+    rows[6][header.index("sy")] = ""
+    write_rows(path, header, rows)
+    assert main(["identify", "--robot", "ur5", "--measurements", str(path), "--no-report",
+                 "--out", str(tmp_path / "o")]) == 2
+    assert "line 8, column 'sy': expected a standard deviation" in capsys.readouterr().err

@@ -87,11 +87,12 @@ class CsvTable:
 
     def numbers(self, names: list[str] | tuple[str, ...], what: str = "a number",
                 limit: float | None = None, hint: str = "",
-                allow_blank: bool = False) -> np.ndarray:
+                allow_blank: bool = False, skip: frozenset[int] = frozenset()) -> np.ndarray:
         """Columns ``names`` as a float array (rows, len(names)); every cell must be finite
         and, with ``limit``, at most ``limit`` in magnitude (``hint``: what a larger value
         suggests, e.g. "; are these degrees?"; ``allow_blank``: an empty or NaN cell, as a
-        camera leaves for a marker it did not see, is NaN instead of an error)."""
+        camera leaves for a marker it did not see, is NaN instead of an error; ``skip``: rows
+        (0-based) not read, NaN: a line left out)."""
         missing = [n for n in names if n not in self.header]
         if missing:
             header = ", ".join(n if n.isprintable() else repr(n) for n in self.header)  # NUL
@@ -101,6 +102,9 @@ class CsvTable:
         indices = [self.header.index(n) for n in names]
         values = np.empty((len(self.rows), len(names)))
         for i, row in enumerate(self.rows):
+            if i in skip:
+                values[i] = np.nan
+                continue
             for j, k in enumerate(indices):
                 value = parse_number(row[k])
                 if value is None and allow_blank and is_blank(row[k]):
