@@ -2127,6 +2127,9 @@ MUTANTS = [
            "    bad = np.argwhere(~((values >= low) & (values <= high)) & read[:, None])",
            "    bad = np.argwhere(~((values >= low) & (values <= high)))",
            (MISSING + "::test_a_line_left_out_needs_no_sigmas_but_a_line_used_does",)),
+    Mutant("summary.json's PRESS entry lacks its warning", "calibkit/api/calibration_files.py",
+           "                warning=calibration.press_left_out_warning,",
+           "                warning=None,", (T + "test_stepwise.py",)),
 ]
 
 

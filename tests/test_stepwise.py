@@ -97,6 +97,13 @@ def test_press_that_left_out_the_robots_errors_says_so(tmp_path):
     assert stepped == pytest.approx(full, rel=0.2) and f"this fit's {selected:.4g} mm" in warning
     assert warning.endswith("identify the complete model (no `parameter_selection`), or on "
                             "more poses")
+    # summary.json's complete_model entry holds the warning and its held-out evidence
+    press = ck.identify(ur5, train, options, validation=validation,
+                        parameter_selection="press", warn=False)
+    entry = press.summary()["model_error"]["complete_model"]
+    assert entry["parameter_selection"] == "press" and entry["warning"] == warning
+    assert entry["held_out_position_rms_mm"]["step"] == pytest.approx(stepped, abs=5e-5)
+    assert entry["held_out_position_rms_mm"]["fit"] == pytest.approx(selected, rel=1e-12)
     alone = ck.identify(ur5, train, options, parameter_selection="press", warn=False)
     told = [w for w in alone.warnings if w.startswith("PRESS left out")]
     assert len(told) == 1 and "whether 6 poses (54 equations) estimate the complete " \

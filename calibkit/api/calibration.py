@@ -178,13 +178,13 @@ PRESS_EQUATIONS_PER_PARAMETER = 3
 MIN_POSES_PER_MARKER = 3
 # A link length of the arm (links 1..N) identified farther than this from the URDF's, and
 # by more than FAR_FROM_URDF_SIGMAS standard errors, is no calibration of that robot's
-# millimetres: a UR5's data fitted as a UR10 moved a3 by 189 mm at 65 standard errors
-# (exit 0). The real TIAGo's fits move a length 15 mm at most, and that one
-# undetermined (4.7 m standard error).
+# millimetres: a UR5's data fitted as a UR10 moved a3 by 189 mm at 65,000 standard errors
+# (exit 0). The real TIAGo's fits move a length 15 mm at most (d6 14.5 mm at 13 standard
+# errors).
 FAR_FROM_URDF_M = 0.05
 FAR_FROM_URDF_SIGMAS = 10.0
 # ... and an angle (a joint zero, a twist) farther than this (14 degrees); the TIAGo's
-# theta6 comes out 0.10 rad off at 9 standard errors
+# theta6 comes out up to 0.10 rad off (PRESS with compliances, 11 standard errors)
 FAR_FROM_URDF_RAD = 0.25
 
 
@@ -688,21 +688,30 @@ class Calibration:
                 "in more poses, or leave it out (`markers`)")
 
     @cached_property
-    def _press_left_out_warning(self) -> str | None:
+    def press_step_held_out_rms_mm(self) -> tuple[float, float] | None:
+        """A PRESS selection's held-out position RMS (mm) and that of its fit after the
+        complete model's Gauss-Newton step (``CompleteModelCheck.stepped_values``), which
+        decide its left-out warning's advice; None without held-out poses or the check."""
+        check, data = self.complete_model_check, self._held_out
+        if check is None or not check.selected or check.stepped_values is None or \
+                data is None or not len(data):
+            return None
+        problem = CalibrationProblem(self.result.space, data)
+        return (rms_report(problem, self.result.estimate)["position_mm"],
+                rms_report(problem, check.stepped_values)["position_mm"])
+
+    @cached_property
+    def press_left_out_warning(self) -> str | None:
         """A PRESS selection's warning when the parameters it left out are errors the data
         show (``CompleteModelCheck.press_missed``), its advice decided by the held-out
-        poses where there are any; None otherwise."""
+        poses where there are any (:attr:`press_step_held_out_rms_mm`); None otherwise."""
         check, indicator = self.complete_model_check, self.result.model_error
         if check is None or indicator is None or not check.press_missed:
             return None
         sigmas = "the stated sigmas" if indicator.sigmas_stated else \
             "the default `sigma_position_m`"
-        held_out = None
-        data = self._held_out
-        if data is not None and len(data) and check.stepped_values is not None:
-            problem = CalibrationProblem(self.result.space, data)
-            held_out = (rms_report(problem, self.result.estimate)["position_mm"],
-                        rms_report(problem, check.stepped_values)["position_mm"], len(data))
+        rms = self.press_step_held_out_rms_mm
+        held_out = None if rms is None else (*rms, len(self._held_out or ()))
         return check.press_warning_text(sigmas, held_out)
 
     @property
@@ -747,7 +756,7 @@ class Calibration:
         """What the complete model would add at this fit (``identification.adequacy``):
         None for the complete model, a robust loss, or when the complete model adds no
         parameter. A PRESS selection (chosen on held-out error, not to fit the training
-        data best) is checked for what it left out (:attr:`_press_left_out_warning`)."""
+        data best) is checked for what it left out (:attr:`press_left_out_warning`)."""
         if self.options.solver.loss != "linear":
             return None  # a robust fit is not the least-squares optimum the test assumes
         joints = self.options.compliance.joint_indices(self.run.prepared.chain.n_joints)
@@ -847,7 +856,7 @@ class Calibration:
         check = self.complete_model_check
         gross = None if indicator is None else indicator.gross_warning
         repeated = self.repeated_validation_rows
-        press = self._press_left_out_warning
+        press = self.press_left_out_warning
 
         def of_file(text: str | None) -> str | None:
             # a warning naming the measurement file's lines names the file

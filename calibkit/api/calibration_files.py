@@ -108,6 +108,12 @@ def calibration_summary(calibration: Calibration, inputs: dict[str, str]) -> dic
     check = calibration.complete_model_check
     if summary.get("model_error") is not None:
         summary["model_error"]["complete_model"] = None if check is None else check.summary()
+        if check is not None and check.selected:  # PRESS: its own warning, and the evidence
+            rms = calibration.press_step_held_out_rms_mm
+            summary["model_error"]["complete_model"].update(
+                warning=calibration.press_left_out_warning,
+                held_out_position_rms_mm=None if rms is None else {"fit": rms[0],
+                                                                   "step": rms[1]})
     outliers = calibration.validation_outliers
     summary["validation_outliers"] = None if outliers is None else outliers.summary()
     extrapolated = calibration.extrapolation
