@@ -2130,6 +2130,9 @@ MUTANTS = [
     Mutant("summary.json's PRESS entry lacks its warning", "calibkit/api/calibration_files.py",
            "                warning=calibration.press_left_out_warning,",
            "                warning=None,", (T + "test_stepwise.py",)),
+    Mutant("view of a parameters.csv alone is silent about its frame", "calibkit/cli/view.py",
+           "    if unknown_frame is not None:", "    if False:",
+           (T + "test_view_scene.py::test_view_reads_a_given_base_from_parameters_json",)),
 ]
 
 

@@ -423,7 +423,7 @@ def test_a_given_base_leaves_the_ghost_on_the_nominal_base(ur5, urdf):
                            nominal.fk(q).homogeneous, atol=1e-9)
 
 
-def test_view_reads_a_given_base_from_parameters_json(ur5, tmp_path, monkeypatch):
+def test_view_reads_a_given_base_from_parameters_json(ur5, tmp_path, monkeypatch, capsys):
     """identify with --base-known records base_frame "given" in parameters.json, and view
     draws that calibration's scene with the base given; without --base-known it is
     "identified", and a parameters.csv without its parameters.json keeps the measurement
@@ -445,14 +445,21 @@ def test_view_reads_a_given_base_from_parameters_json(ur5, tmp_path, monkeypatch
         assert main(["identify", "--robot", "ur5", "--measurements", str(measured), *flags,
                      "--model", "complete", "--out", str(out)]) == 0
         assert json.loads((out / "parameters.json").read_text())["base_frame"] == recorded
+        capsys.readouterr()
         assert main(["view", "--robot", "ur5", "--parameters", str(out / "parameters.csv"),
                      "--html", str(tmp_path / "scene.html")]) == 0
         assert seen[-1].base_identified is (recorded == "identified")
+        assert "no parameters.json beside it" not in capsys.readouterr().err
     (tmp_path / "given" / "parameters.json").unlink()
     assert main(["view", "--robot", "ur5", "--parameters",
                  str(tmp_path / "given" / "parameters.csv"),
                  "--html", str(tmp_path / "scene.html")]) == 0
     assert seen[-1].base_identified is True
+    # ... and says it does not know the frame (the fit had the base known: it is wrong)
+    err = capsys.readouterr().err
+    assert f"{tmp_path / 'given' / 'parameters.csv'}: no parameters.json beside it, so " \
+        "calibkit does not know whether its base_* rows" in err
+    assert "the scene draws the first; keep parameters.json beside parameters.csv" in err
 
 
 def test_a_scene_of_very_many_poses_says_it_is_large(ur5, monkeypatch):

@@ -29,6 +29,8 @@ from calibkit.errors import InputError
 from calibkit.io.atomic import refuse_overwriting_inputs, write_text_atomic
 from calibkit.io.csv_table import CsvTable
 from calibkit.io.json_files import read_json
+from calibkit.io.parameters_csv import identified_base_rows, parameters_table
+from calibkit.io.parameters_record import record_path
 from calibkit.measurements import lines_left_out_warning, measurements_from_table
 from calibkit.robots.registry import load_robot
 from calibkit.units import mm_to_m
@@ -129,6 +131,9 @@ def view_command(robot_spec, base, tip, parameters_path, length_unit, ignore_joi
     if beam_radius_mm is not None and (sensor is None or measurements is None):
         raise InputError("--beam-radius needs --sensor and --measurements")
     record = read_record(parameters_path, robot.chain.joint_names)
+    unknown_frame = _unknown_frame_warning(parameters_path)
+    if unknown_frame is not None:
+        echo_warning(unknown_frame)
     inputs = SceneInputs(robot=robot, calibrated_values=values, measurements=measurements,
                          compliance=joint_compliance_of(robot, parameters_path, payload_text,
                                                         gravity_text, record,
@@ -177,6 +182,21 @@ def _serve(tree, host: str) -> None:
 def _with_flags(text: str) -> str:
     """A library note for the command line: backticked API options shown as their flags."""
     return one_line(_OPTION.sub(lambda m: flag_of(m.group(1)), text))
+
+
+def _unknown_frame_warning(parameters_path: str | None) -> str | None:
+    """The warning for a fit's parameters.csv (base rows identified) without the
+    parameters.json that says in which frame its base is: the scene draws it as a
+    calibration that identified its base (the tracker's frame), which a registered or
+    base-known complete fit is not; None otherwise."""
+    if parameters_path is None or record_path(parameters_path).exists() or \
+            not identified_base_rows(parameters_table(parameters_path)):
+        return None
+    return (f"{parameters_path}: no parameters.json beside it, so calibkit does not know "
+            "whether its base_* rows (identified, I) place the base in the tracker's frame (a "
+            "calibration that identified its base) or only correct it in the robot's (the "
+            "complete model with --registration or --base-known): the scene draws the first; "
+            "keep parameters.json beside parameters.csv")
 
 
 def _selection_rows(path: str, n: int, line_numbers: tuple[int, ...] = ()) -> tuple[int, ...]:
