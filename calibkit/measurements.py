@@ -390,7 +390,7 @@ def refuse_markers_never_seen(data: MeasurementSet, poses: str = "line") -> None
                          "one): leave it out (`markers`)", file=data.source, column=f"x{k}")
 
 
-def _lines_seeing_a_marker(table: CsvTable, positions: np.ndarray) -> np.ndarray:
+def _lines_seeing_a_marker(positions: np.ndarray) -> np.ndarray:
     """The rows (indices) of ``positions`` (n, K, 3; NaN: a marker not seen) that saw at
     least one marker (the others are left out: ``MeasurementSet.lines_seeing_no_marker``)."""
     return np.flatnonzero(~np.isnan(positions).all(axis=2).all(axis=1))
@@ -503,7 +503,7 @@ def measurements_from_table(table: CsvTable, chain: KinematicChain, length_unit:
         positions = np.stack([_positions(table, (f"x{k}", f"y{k}", f"z{k}"), length_unit,
                                          scale, allow_unseen=True) for k in chosen], axis=1)
         marker_ids = tuple(chosen)
-        kept = _lines_seeing_a_marker(table, positions)
+        kept = _lines_seeing_a_marker(positions)
         if not len(kept) and n:
             raise InputError(f"no line sees any of the markers {', '.join(map(str, chosen))} "
                              "(their cells are empty in every one)", file=table.source)
@@ -515,7 +515,8 @@ def measurements_from_table(table: CsvTable, chain: KinematicChain, length_unit:
         rotations = read_rotations(table, orientation)
     sigmas_from_file = table.has("sx")
     # a line left out for seeing no marker need not have sigmas (a tracker leaves them out)
-    left_out = frozenset() if kept is None else frozenset(set(range(n)) - set(kept.tolist()))
+    rows = np.arange(n) if kept is None else kept
+    left_out = frozenset(set(range(n)) - set(rows.tolist()))
     sigma_position = _sigmas(table, SIGMA_POSITION_COLUMNS, sigma_position_m, scale,
                              SIGMA_POSITION_RANGE_M, length_unit, left_out)
     sigma_rotation = None
@@ -523,7 +524,6 @@ def measurements_from_table(table: CsvTable, chain: KinematicChain, length_unit:
         sigma_rotation = _sigmas(table, SIGMA_ROTATION_COLUMNS, sigma_rotation_rad, 1.0,
                                  SIGMA_ROTATION_RANGE_RAD, "rad")
         sigmas_from_file = sigmas_from_file and table.has("sgx")
-    rows = np.arange(n) if kept is None else kept
     return MeasurementSet(
         source=table.source, joints=joints[rows], kind=kind, positions=positions[rows],
         rotations=rotations, sigma_position=sigma_position[rows],
@@ -532,8 +532,7 @@ def measurements_from_table(table: CsvTable, chain: KinematicChain, length_unit:
         sigmas_from_file=sigmas_from_file, sigmas_stated=stated or table.has("sx"),
         source_table=table,
         point_is_frame=kind is MeasurementKind.POSITION and table.has("x"),
-        lines_seeing_no_marker=() if kept is None else tuple(
-            table.line_number(int(i)) for i in np.setdiff1d(np.arange(n), kept)))
+        lines_seeing_no_marker=tuple(table.line_number(i) for i in sorted(left_out)))
 
 
 def _check_near_misses(table: CsvTable) -> None:

@@ -307,16 +307,8 @@ def test_the_default_budget_is_larger_for_a_robust_loss(tmp_path, capsys):
     assert SolverSettings().max_iterations == solvers.DEFAULT_ITERATIONS == 50
     assert SolverSettings(loss="huber").max_iterations == solvers.ROBUST_ITERATIONS
     assert SolverSettings(loss="soft_l1", max_iterations=7).max_iterations == 7
-    root = Path(__file__).resolve().parents[1] / "examples" / "irb6600"
-    frame = tmp_path / "frame.json"
-    assert main(["register", "--guides", str(root / "guides.csv"), "--out", str(frame)]) == 0
-    lines = (root / "measurements.csv").read_text().splitlines()[:11]
-    header = lines[0].split(",")
-    rows = [line.split(",") for line in lines[1:]]
-    for k in (1, 2):  # 3 mm blunders in y
-        rows[k][header.index("y")] = repr(float(rows[k][header.index("y")]) + 3.0)
-    measured = tmp_path / "m10.csv"
-    measured.write_text("\n".join([lines[0], *(",".join(r) for r in rows)]) + "\n")
+    # 3 mm blunders in y on 10 poses
+    measured, frame = _example_with_lines_3_4_moved(tmp_path, "m10.csv", 3.0, 1.0, poses=10)
     out = tmp_path / "fit"
     assert main(["identify", "--measurements", str(measured), "--registration", str(frame),
                  "--loss", "huber", "--no-report", "--out", str(out)]) == 0
@@ -325,15 +317,16 @@ def test_the_default_budget_is_larger_for_a_robust_loss(tmp_path, capsys):
     capsys.readouterr()
 
 
-def _example_with_lines_3_4_moved(tmp_path, name, shift_mm, sigma_divisor):
-    """(a file of 30 poses of the shipped IRB 6600 example with lines 3 and 4 moved
-    ``shift_mm`` in y and the sigmas divided by ``sigma_divisor``, the registration JSON)."""
+def _example_with_lines_3_4_moved(tmp_path, name, shift_mm, sigma_divisor, poses=30):
+    """(a file of the first ``poses`` poses of the shipped IRB 6600 example with lines 3 and
+    4 moved ``shift_mm`` in y and the sigmas divided by ``sigma_divisor``, the registration
+    JSON)."""
     from calibkit.cli import main  # noqa: PLC0415
 
     root = Path(__file__).resolve().parents[1] / "examples" / "irb6600"
     frame = tmp_path / "frame.json"
     assert main(["register", "--guides", str(root / "guides.csv"), "--out", str(frame)]) == 0
-    lines = (root / "measurements.csv").read_text().splitlines()[:31]
+    lines = (root / "measurements.csv").read_text().splitlines()[:poses + 1]
     header = lines[0].split(",")
     rows = [line.split(",") for line in lines[1:]]
     for k in (1, 2):  # file lines 3 and 4

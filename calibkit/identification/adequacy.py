@@ -73,7 +73,7 @@ class CompleteModelCheck:
     training_orientation_rms_mrad: float | None = None
     predicted_orientation_rms_mrad: float | None = None
     noise_orientation_rms_mrad: float | None = None
-    # the fit's parameters were chosen by PRESS (its own warning: :attr:`press_warning`)
+    # the fit's parameters were chosen by PRESS (its own warning: :meth:`press_warning_text`)
     selected: bool = False
     poses: int = 0  # the fit's identification poses
     # the fit's parameter vector after the step (SI; the complete model linearised at it)
@@ -133,9 +133,9 @@ class CompleteModelCheck:
     def press_warning_text(self, sigmas: str = "the stated sigmas",
                            held_out: tuple[float, float, int] | None = None) -> str | None:
         """:attr:`press_missed`'s warning (None without it); ``sigmas``: what set the noise
-        ("the stated sigmas", "the default sigma"); ``held_out``: (this fit's, the step's
-        position RMS in mm, poses) on held-out poses, which decide the advice (None: none
-        held out)."""
+        ("the stated sigmas", "the default `sigma_position_m`"); ``held_out``: (this
+        fit's, the step's position RMS in mm, poses) on held-out poses, which decide the
+        advice (None: none held out)."""
         if not self.press_missed:
             return None
         noise = self.noise_position_rms_mm

@@ -162,8 +162,7 @@ class Extrapolation:
     identification_std_max_m: float
     outside_range: tuple[str, ...]     # per flagged pose, its joints past their range
     source: str
-    # per held-out pose, the points it measured (a marker not seen: one fewer); None: alike
-    pose_points: np.ndarray | None = None
+    pose_points: np.ndarray  # per held-out pose, the points it saw (markers not seen: fewer)
 
     @property
     def lines(self) -> tuple[int, ...]:
@@ -200,8 +199,8 @@ class Extrapolation:
         """The validation position RMS without the flagged poses (mm); None when every
         held-out pose is flagged."""
         kept = ~self.flagged
-        points = None if self.pose_points is None else self.pose_points[kept]
-        return m_to_mm(_rms(self.pose_error_m[kept], points)) if kept.any() else None
+        return m_to_mm(_rms(self.pose_error_m[kept], self.pose_points[kept])) \
+            if kept.any() else None
 
     @property
     def pose_std_mm(self) -> np.ndarray:
@@ -286,9 +285,7 @@ def extrapolation(space: ParameterSpace, result: IdentificationResult, values: n
                          validation.source, validation.seen_mask().sum(axis=1))
 
 
-def _rms(pose_errors_m: np.ndarray, points: np.ndarray | None = None) -> float:
+def _rms(pose_errors_m: np.ndarray, points: np.ndarray) -> float:
     """RMS over the points of poses with these per-pose errors (each the RMS over its
-    ``points`` points; None: every pose's alike)."""
-    if points is None:
-        return float(np.sqrt(np.mean(pose_errors_m ** 2)))
+    ``points`` points)."""
     return float(np.sqrt(np.sum(points * pose_errors_m ** 2) / np.sum(points)))

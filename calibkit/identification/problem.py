@@ -224,7 +224,9 @@ class CalibrationProblem:
 
     def seen_rows(self) -> np.ndarray:
         """(n_rows,) booleans: which residual rows hold a measurement."""
-        return self.measurements.seen_rows().ravel()
+        if self._seen_rows is None:
+            return np.ones(self.n_rows, dtype=bool)
+        return self._seen_rows.ravel()
 
     def predict(self, values: np.ndarray, jacobian: bool = False,
                 columns: np.ndarray | None = None) -> Prediction:
