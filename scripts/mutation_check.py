@@ -2135,6 +2135,12 @@ MUTANTS = [
     Mutant("view of a parameters.csv alone is silent about its frame", "calibkit/cli/view.py",
            "    if unknown_frame is not None:", "    if False:",
            (T + "test_view_scene.py::test_view_reads_a_given_base_from_parameters_json",)),
+    Mutant("log axes labelled by mathtext", "calibkit/visual/plots.py",
+           "    axis.yaxis.set_major_formatter(matplotlib.ticker.FuncFormatter(decade_label))",
+           "    pass", (T + "test_report_figures.py",)),
+    Mutant("a decade's label is not its power", "calibkit/visual/plots.py",
+           "    if abs(exponent - round(exponent)) > 1e-9:", "    if True:",
+           (T + "test_report_figures.py",)),
 ]
 
 

@@ -71,3 +71,30 @@ def test_the_rms_table_has_a_row_per_marker_of_several():
     assert "<tr><td>|dP| marker 2 (mm)</td><td>5.6</td><td>3.4</td></tr>" in table
     one = rms_table(before, after, {"marker1": 5.099}, {"marker1": 3.0})
     assert "marker" not in one and one == rms_table(before, after)
+
+
+def test_log_axes_are_labelled_by_decade_in_plain_text():
+    """The log axes' decade labels read as matplotlib's own (10 and the exponent raised),
+    written with superscript characters instead of mathtext (a quarter of a report's figure
+    time went to its parser): a power of ten by its exponent, anything else by %g."""
+    assert [plots.decade_label(v) for v in (1e-3, 1.0, 10.0, 1e4, 2.5, 0.02)] == \
+        ["10\u207b\u00b3", "10\u2070", "10\u00b9", "10\u2074", "2.5", "0.02"]
+    assert plots.decade_label(0.0) == plots.decade_label(float("nan")) == ""
+
+
+def test_the_report_figures_parse_no_mathtext(monkeypatch):
+    """Every figure of an identify and a simulate report draws its text without mathtext,
+    in the font's own glyphs (no missing-glyph warning)."""
+    import warnings  # noqa: PLC0415
+
+    from matplotlib import mathtext  # noqa: PLC0415
+
+    monkeypatch.setattr(mathtext.MathTextParser, "parse",
+                        lambda *_, **__: pytest.fail("a label parsed as mathtext"))
+    before, after = np.geomspace(0.5, 5.0, 40), np.geomspace(0.002, 0.2, 40)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        expected_figures(before, after)
+        plots.error_against_predicted_std(after, after * 2, 0.1, after > 0.1)
+        plots.deviations_with_bars(["d2", "t2"], np.array([12.0, 0.2]), np.array([3.0, 0.1]),
+                                   ["um", "mrad"])

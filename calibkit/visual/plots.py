@@ -35,9 +35,28 @@ def _png(figure, margins: dict[str, float]) -> str:
     return base64.b64encode(buffer.getvalue()).decode("ascii")
 
 
-def _no_minor_ticks(axis) -> None:
-    """No minor ticks on a log axis: they are half of the figure's drawing time (a tick is
-    two lines and two labels), and the grid and the decade labels carry the scale."""
+# superscript digits and minus (U+2070-U+207B, in DejaVu Sans, matplotlib's default font)
+_SUPERSCRIPT = str.maketrans("-0123456789", "\u207b\u2070\u00b9\u00b2\u00b3\u2074\u2075"
+                                            "\u2076\u2077\u2078\u2079")
+
+
+def decade_label(value: float, _position: int | None = None) -> str:
+    """A log axis's tick label as plain text: 10 with a superscript exponent at a power of
+    ten (10⁻³, as matplotlib's own labels read), ``%g`` elsewhere. matplotlib writes its
+    labels as mathtext, whose parser took a quarter of a report's figure time."""
+    if not (np.isfinite(value) and value > 0):
+        return ""
+    exponent = float(np.log10(value))
+    if abs(exponent - round(exponent)) > 1e-9:
+        return f"{value:g}"
+    return "10" + str(int(round(exponent))).translate(_SUPERSCRIPT)
+
+
+def _log_axis_plainly(axis) -> None:
+    """The y axis of a log plot with :func:`decade_label` labels and no minor ticks: they
+    are half of the figure's drawing time (a tick is two lines and two labels), and the grid
+    and the decade labels carry the scale."""
+    axis.yaxis.set_major_formatter(matplotlib.ticker.FuncFormatter(decade_label))
     axis.yaxis.set_minor_locator(matplotlib.ticker.NullLocator())
 
 
@@ -45,7 +64,7 @@ def ssq_per_iteration(ssq: list[float]) -> str:
     """Weighted sum of squares per iteration, log scale."""
     figure, axis = plt.subplots(figsize=(6, 3.2))
     axis.semilogy(range(len(ssq)), np.maximum(ssq, 1e-300), "o-")
-    _no_minor_ticks(axis)
+    _log_axis_plainly(axis)
     axis.set_xlabel("iteration")
     axis.set_ylabel("weighted sum of squares")
     axis.set_title("Sum of squares per iteration")
@@ -105,7 +124,7 @@ def errors_before_after(before_mm: np.ndarray, after_mm: np.ndarray) -> str:
     right.set_ylabel("position error (mm)")
     if np.any(np.concatenate([before_mm, after_mm]) > 0):  # exact data: zeros, linear
         right.set_yscale("log")
-        _no_minor_ticks(right)
+        _log_axis_plainly(right)
     right.legend()
     figure.suptitle("Position errors")
     return _png(figure, SIDE_BY_SIDE)
