@@ -2,11 +2,21 @@
 
 from __future__ import annotations
 
+import os
+import sys
 from pathlib import Path
 
-import pytest
+# Bytecode as a default Python keeps it, in the source tree's __pycache__ (git ignores it):
+# this machine sets PYTHONDONTWRITEBYTECODE, so every process the tests start (the xdist
+# workers, each command run in a subprocess, each `simulate --jobs` server) compiled
+# calibkit's modules from source again, 0.3 s each (importing the simulate command: 0.86 s
+# without its bytecode, 0.55 s with). Set before calibkit is first imported, below.
+sys.dont_write_bytecode = False
+os.environ.pop("PYTHONDONTWRITEBYTECODE", None)
 
-from calibkit.robots.registry import load_robot
+import pytest  # noqa: E402 (after the bytecode setting)
+
+from calibkit.robots.registry import load_robot  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 SHARED = ROOT.parent / "shared"
