@@ -70,6 +70,35 @@ def emitting(function, *args, **kwargs):
     return calibration
 
 
+ORIENTATION_NOT_FIXED = "position data do not fix the orientation of the calibrated tip frame"
+
+
+class expecting_orientation_warning:  # noqa: N801 (a context manager, used as a phrase)
+    """Context: the block emits the position data's tip-orientation warning (every marker
+    calibration does: the fitted offsets absorb the last joint's zero), at least once, and
+    no other CalibkitWarning."""
+
+    def __enter__(self):
+        import warnings
+
+        from calibkit.errors import CalibkitWarning
+
+        self._context = warnings.catch_warnings(record=True)
+        self.emitted = self._context.__enter__()
+        warnings.simplefilter("always", CalibkitWarning)
+        return self
+
+    def __exit__(self, *exc_info):
+        from calibkit.errors import CalibkitWarning
+
+        self._context.__exit__(*exc_info)
+        if exc_info[0] is None:
+            texts = [str(w.message) for w in self.emitted
+                     if issubclass(w.category, CalibkitWarning)]
+            assert texts and all(t.startswith(ORIENTATION_NOT_FIXED) for t in texts), texts
+        return False
+
+
 # a 6R arm whose joints 1 and 2 are coaxial (both about z, joint 2 0.2 m above joint 1); the
 # other consecutive axes are not (the reviewer's arm6_coaxial.urdf): (origin, axis) per joint
 COAXIAL_JOINTS = (("0 0 0.3", "0 0 1"), ("0 0 0.2", "0 0 1"), ("0.1 0 0.1", "0 1 0"),

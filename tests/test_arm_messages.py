@@ -8,6 +8,7 @@ import pytest
 
 import calibkit as ck
 from calibkit.cli import main
+from tests.helpers import expecting_orientation_warning
 
 # a 6R arm with a spherical wrist: axes 4 (x), 5 (y) and 6 (x) cross at the origin of l6
 WRIST_JOINTS = (("0 0 0.4", "0 0 1"), ("0.1 0 0.1", "0 1 0"), ("0 0 0.5", "0 1 0"),
@@ -58,7 +59,10 @@ def test_a_point_at_the_wrist_centre_is_fitted_without_the_wrist_offsets(wrist_c
     joint 6's axis alone was still microns off axes 4 and 5. From the point where the
     three axes cross, theta4..6 have no effect, and the fit reaches the noise."""
     robot, data, _ = wrist_centre
-    calibration = ck.identify(robot, data, ck.IdentifyOptions(model=model), base_known=True)
+    with expecting_orientation_warning():  # there the wrist's turns leave no trace
+        calibration = ck.identify(robot, data, ck.IdentifyOptions(model=model),
+                                  base_known=True)
+    assert {"theta4", "theta5", "theta6"} <= set(calibration.tip_orientation_turns)
     result = calibration.result
     assert result.converged
     names = [result.space.table.names[i] for i in result.free]

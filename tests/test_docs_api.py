@@ -12,6 +12,7 @@ import pytest
 
 import calibkit
 from calibkit import _EXPORTS
+from tests.helpers import expecting_orientation_warning
 
 
 def python_blocks(text: str) -> list[str]:
@@ -25,8 +26,9 @@ def test_the_api_examples_run(root, tmp_path):
     previous = os.getcwd()
     os.chdir(root)
     try:
-        for block in blocks:
-            exec(compile(block, "docs/api.md", "exec"), namespace)  # noqa: S102
+        with expecting_orientation_warning():  # the marker calibrations'
+            for block in blocks:
+                exec(compile(block, "docs/api.md", "exec"), namespace)  # noqa: S102
     finally:
         os.chdir(previous)
     assert (tmp_path / "set1" / "calibrated.urdf").is_file()
@@ -59,7 +61,8 @@ def test_the_readme_example_runs(root, tmp_path):
     previous = os.getcwd()
     os.chdir(tmp_path)
     try:
-        exec(compile(block, "README.md", "exec"), namespace)  # noqa: S102
+        with expecting_orientation_warning():  # the UR5 example's reflectors
+            exec(compile(block, "README.md", "exec"), namespace)  # noqa: S102
     finally:
         os.chdir(previous)
     summary = json.loads((tmp_path / "runs" / "ur5" / "summary.json").read_text())

@@ -16,7 +16,14 @@ from calibkit.identification.identify import (
 from calibkit.identification.problem import CalibrationProblem, ParameterSpace
 from calibkit.identification.solvers import SolverSettings
 from calibkit.measurements import MeasurementKind
-from tests.helpers import N2, emitting, pose_data, random_joints, table_5_1_robot
+from tests.helpers import (
+    N2,
+    emitting,
+    expecting_orientation_warning,
+    pose_data,
+    random_joints,
+    table_5_1_robot,
+)
 
 
 @pytest.fixture(scope="module")
@@ -191,7 +198,8 @@ def test_marker_fit_covariance_is_honest_monte_carlo():
         data = ck.simulate_measurements(robot, joints, true_values, kind="position",
                                         markers_m=markers, sigma_position_m=5e-5,
                                         rng=noise_rng)
-        return ck.identify(robot, data, options, base_known=True).result
+        with expecting_orientation_warning():
+            return ck.identify(robot, data, options, base_known=True).result
 
     reference = fit(None)
     names = [p.name for p in reference.space.table]
@@ -403,7 +411,7 @@ def test_the_training_position_rms_is_that_of_the_fitted_robots_points():
     for kind, offsets in (("pose", ()), ("position", markers)):
         data = ck.simulate_measurements(robot, joints, true_values, kind=kind,
                                         markers_m=offsets, sigma_position_m=5e-5, rng=rng)
-        calibration = ck.identify(robot, data, base_known=True)
+        calibration = ck.identify(robot, data, base_known=True, warn=kind == "pose")
         tips = ck.forward_kinematics(robot, joints, calibration.chain_values)
         offsets_m = calibration.marker_offsets_m if kind == "position" else np.zeros((1, 3))
         points = np.array([[tip.act(np.asarray(m)) for m in offsets_m] for tip in tips])
@@ -434,8 +442,10 @@ def test_markers_on_the_last_joints_axis_leave_its_parameters_out(markers_m):
     data = ck.simulate_measurements(robot, joints, true_values[: space.n_chain],
                                     kind=ck.MeasurementKind.POSITION, markers_m=markers_m,
                                     sigma_position_m=sigma, rng=rng)
-    fit = ck.identify(robot, data.subset(range(80)), ck.IdentifyOptions(model="thesis"),
-                      base_known=True)
+    with expecting_orientation_warning():  # a point on the last axis: theta6 not seen
+        fit = ck.identify(robot, data.subset(range(80)), ck.IdentifyOptions(model="thesis"),
+                          base_known=True)
+    assert "theta6" in fit.tip_orientation_turns
     held_out = data.subset(range(80, 120))
     rms_mm = fit.rms(held_out)["position_mm"]
     assert rms_mm < 1.3 * sigma * 1e3 * np.sqrt(3)  # per point, three coordinates

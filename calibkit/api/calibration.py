@@ -56,6 +56,7 @@ from calibkit.identification.problem import COMPLIANCE_LINK, CalibrationProblem,
 from calibkit.identification.tip_orientation import (
     tip_orientation_std_rad,
     tip_orientation_warning,
+    unidentified_turns,
 )
 from calibkit.identification.validation_outliers import (
     ValidationOutliers,
@@ -914,10 +915,24 @@ class Calibration:
             np.asarray(result.free), result.covariance,
             self.run.prepared.measurements.joints[list(self.run.identification_rows)])
 
+    @cached_property
+    def tip_orientation_turns(self) -> dict[str, float] | None:
+        """Position data: the parameters not identified whose error turns the calibrated tip
+        frame, {name: rad per rad or rad per m, RMS over the identification poses}, beyond
+        what the fit absorbs (:func:`~calibkit.identification.tip_orientation.\
+unidentified_turns`); None for pose data."""
+        if self.measurements.kind is not MeasurementKind.POSITION:
+            return None
+        result = self.result
+        turns = unidentified_turns(result.space, result.estimate, np.asarray(result.free),
+                                   self.identification_data)
+        return {result.space.table[k].name: turn for k, turn in turns.items()}
+
     @property
     def _tip_orientation_warning(self) -> str | None:
         std = self.tip_orientation_std_rad
-        return None if std is None else tip_orientation_warning(std, self.robot.chain.tip_name)
+        return None if std is None else tip_orientation_warning(
+            std, self.robot.chain.tip_name, self.tip_orientation_turns)
 
     def _emit_warnings(self) -> Calibration:
         for text in self.warnings:

@@ -221,7 +221,8 @@ def calibration_files(calibration: Calibration, inputs: dict[str, str],
                                   _calibration_loads(calibration), calibration.joint_range,
                                   calibration.parameter_covariance,
                                   calibration.registration is not None,
-                                  _unexplained_position_rms_m(calibration))
+                                  _unexplained_position_rms_m(calibration),
+                                  calibration.tip_orientation_turns)
     files = {"parameters.csv": parameters, "parameters.json": parameters_json(document),
              "parameters.yaml": parameters_yaml(document), "summary.json": json_text(summary),
              "calibrated.urdf": calibration.to_urdf().text}

@@ -101,7 +101,8 @@ def joint_compliance_of(robot: Robot, parameters_path: str | None, payload_text:
     if record is None:
         record = read_record(parameters_path, robot.chain.joint_names)  # once
     loose = recorded_tip_orientation_warning(record.tip_orientation_std_rad,
-                                             str(parameters_path))
+                                             str(parameters_path),
+                                             record.tip_orientation_turns)
     if loose is not None and orientations:
         warnings.warn(loose, CalibkitWarning, stacklevel=2)
     setup = compliance_setup_of(payload_text, gravity_at_use(gravity_text, record.gravity))

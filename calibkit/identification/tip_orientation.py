@@ -7,9 +7,14 @@ be worse than the nominal robot's (an IRB 6600 calibrated on x, y, z data: 45 mr
 7 mrad before). The orientation's standard error per pose is the propagation of the
 identified parameters' covariance through the tip rotation's derivative, the orientation rows
 of the analytic identification Jacobian (:mod:`calibkit.identification.kinematic_jacobian`).
-It takes the parameters that are not identified (fixed, or not identifiable from positions:
-the tool's rotation, with markers the tool frame itself) as exact: they stay at their nominal
-values, and their own error comes on top.
+That standard error takes the parameters that are not identified as exact. They stay at
+their nominal values, and their own error comes on top: fully where positions cannot see it
+(the tool frame's rotation about a measured point; with markers whose offsets are fitted, the
+last joint's zero, which the offsets absorb), partly where the fit absorbs their effect on
+the positions into parameters that turn the tip frame otherwise. :func:`unidentified_turns`
+measures that share per parameter: a Z1 measured at one point on its last axis had a
+standard error of 0.11 mrad and a true orientation error of 1.7 mrad, from theta6 and the
+wrist's twists, each of about 1 mrad.
 """
 
 from __future__ import annotations
@@ -17,12 +22,19 @@ from __future__ import annotations
 import numpy as np
 
 from calibkit.identification.kinematic_jacobian import KinematicJacobian
+from calibkit.identification.problem import CalibrationProblem, ParameterSpace
+from calibkit.measurements import MeasurementSet
 from calibkit.model.chain import KinematicChain
 
 # poses the standard error is evaluated at (evenly spread over the data beyond this)
 MAX_POSES = 200
 # a tip orientation known to worse than this (RMS over the poses, rad) is warned of
 WARN_RAD = 1e-3
+
+
+def _evenly_spread(count: int) -> np.ndarray:
+    """At most MAX_POSES of ``count`` rows, evenly spread."""
+    return np.unique(np.linspace(0, count - 1, min(count, MAX_POSES)).astype(int))
 
 
 def tip_orientation_std_rad(chain: KinematicChain, values: np.ndarray, free: np.ndarray,
@@ -35,14 +47,71 @@ def tip_orientation_std_rad(chain: KinematicChain, values: np.ndarray, free: np.
     chain_columns = np.flatnonzero(free < len(chain.table))
     if len(chain_columns) == 0 or len(joints) == 0:
         return np.zeros(0)
-    rows = np.unique(np.linspace(0, len(joints) - 1, min(len(joints), MAX_POSES)).astype(int))
-    q = np.asarray(joints)[rows]
+    q = np.asarray(joints)[_evenly_spread(len(joints))]
     # the tip's rotation-vector rate in the base frame per unit of each parameter
     derivative = KinematicJacobian(chain, values).evaluate(
         q, free[chain_columns]).jacobian[:, 3:, :]  # type: ignore[index]
     block = covariance[np.ix_(chain_columns, chain_columns)]
     variance = np.einsum("nij,jk,nik->n", derivative, block, derivative)
     return np.sqrt(np.maximum(variance, 0.0))
+
+
+# an unidentified parameter whose error turns the calibrated tip frame by more than this, RMS
+# over the poses (rad per rad, or rad per m: 0.1 mrad per mrad, or per mm, of its own error),
+# leaves the orientation to the URDF's value for it (unidentified_turns)
+TURN_PER_UNIT = 0.1
+# a parameter whose error of TYPICAL_ERROR (1 mm, 1 mrad), less what the fit absorbs of it,
+# would raise the weighted sum of squares (squared residuals over the sigmas) by at most
+# this is one the data do not see (unidentified_turns); one they see leaves its error in
+# the residuals, for the model-error checks to judge (the offsets model's link lengths)
+TYPICAL_ERROR = 1e-3
+SEEN_SUM_OF_SQUARES = 1.0
+
+
+def unidentified_turns(space: ParameterSpace, values: np.ndarray, free: np.ndarray,
+                       measurements: MeasurementSet) -> dict[int, float]:
+    """Per chain parameter the calibration did not identify (fixed at its value in
+    ``values``) whose error the data do not see (:data:`SEEN_SUM_OF_SQUARES`: the fit
+    absorbs its effect on the positions, or it has none), how much an error of it turns the
+    calibrated tip frame, rad per rad or rad per m: the RMS over the poses of
+    ``measurements`` (at most MAX_POSES, evenly spread) of the tip rotation it causes less
+    the one the fit brings in when it absorbs its effect on the positions (the weighted
+    least-squares regression of its Jacobian column on the ``free`` ones); only those above
+    :data:`TURN_PER_UNIT`.
+
+    For a parameter the positions cannot see at all (the tool's rotation about the measured
+    point) that is its whole turn of the tip frame; for one whose effect the fit absorbs
+    (the last joint's zero, into fitted marker offsets, which turn nothing) nearly as much;
+    for one absorbed by a parameter turning the tip frame alike (theta0 into the base's yaw)
+    nothing."""
+    free = np.asarray(free, dtype=int)
+    unidentified = np.setdiff1d(np.arange(space.n_chain), free)
+    if not len(unidentified) or not len(measurements):
+        return {}
+    data = measurements.subset(_evenly_spread(len(measurements)))
+    problem = CalibrationProblem(space, data)
+    columns = np.concatenate([free, unidentified])
+    _, jacobian = problem.weighted(values, jacobian=True, columns=columns)
+    fitted, left = jacobian[:, :len(free)], jacobian[:, len(free):]
+    scale = np.linalg.norm(fitted, axis=0)
+    scale[scale == 0.0] = 1.0
+    absorbed = np.linalg.lstsq(fitted / scale, left, rcond=None)[0] / scale[:, None]
+    # the tip rotation per unit of each column; marker offsets turn no frame (and a
+    # compliance's deflection is left out: its torques vary by pose)
+    turns = np.zeros((len(data), 3, len(columns)))
+    chain = columns < space.n_chain
+    turns[:, :, chain] = KinematicJacobian(space.chain, space.chain_values(values)).evaluate(
+        data.joints, columns[chain]).jacobian[:, 3:, :]  # type: ignore[index]
+    left_turn = turns[:, :, len(free):] - turns[:, :, :len(free)] @ absorbed  # (n, 3, u)
+    rms = np.sqrt(np.mean(np.sum(np.square(left_turn), axis=1), axis=0))
+    # what the positions keep of each: a parameter they see (its effect not absorbed) shows
+    # its error in the residuals, for the model-error checks to judge
+    # its error's share of the whole data's weighted sum of squares (the poses not evaluated
+    # like those evaluated)
+    seen = np.sum(np.square(TYPICAL_ERROR * (left - fitted @ absorbed)), axis=0) * \
+        len(measurements) / len(data) > SEEN_SUM_OF_SQUARES
+    return {int(k): float(r) for k, r, s in zip(unidentified, rms, seen)
+            if r > TURN_PER_UNIT and not s}
 
 
 def tip_orientation_rms(std_rad: np.ndarray | None) -> float | None:
@@ -52,27 +121,59 @@ def tip_orientation_rms(std_rad: np.ndarray | None) -> float | None:
     return float(np.sqrt(np.mean(np.square(std_rad))))
 
 
-def tip_orientation_warning(std_rad: np.ndarray, tip_name: str) -> str | None:
+def _turns_text(turns: dict[str, float]) -> str:
+    """``turns`` ({name: rad per rad or per m}) as "theta6 (1.0), ..." mrad per mrad or mm,
+    the largest first, at most four named."""
+    ordered = sorted(turns.items(), key=lambda item: -item[1])
+    named = ", ".join(f"{name} ({turn:.2g})" for name, turn in ordered[:4])
+    more = f" and {len(ordered) - 4} more" if len(ordered) > 4 else ""
+    return f"{named}{more}"
+
+
+def tip_orientation_warning(std_rad: np.ndarray, tip_name: str,
+                            turns: dict[str, float] | None = None) -> str | None:
     """The warning for position data whose calibrated tip orientation is known to worse
-    than WARN_RAD (RMS over the poses), or None."""
+    than WARN_RAD (RMS over the poses), or that parameters not identified turn
+    (``turns``, :func:`unidentified_turns` by name), or None."""
     rms = tip_orientation_rms(std_rad)
-    if rms is None or rms <= WARN_RAD:
+    loose = rms is not None and rms > WARN_RAD
+    if not loose and not turns:
         return None
+    reasons = []
+    if turns:
+        reasons.append(f"the parameters they do not identify, kept at their values in the "
+                       f"URDF, turn it by mrad per mrad (per mm) of their own error: "
+                       f"{_turns_text(turns)}")
+    if loose:
+        assert rms is not None
+        reasons.append(f"the identified parameters leave it {1e3 * rms:.3g} mrad RMS "
+                       f"(standard error over the identification poses, "
+                       f"{1e3 * float(std_rad.max()):.3g} mrad at worst)")
     return (f"position data do not fix the orientation of the calibrated tip frame "
-            f"'{tip_name}': the identified parameters leave it {1e3 * rms:.3g} mrad RMS "
-            f"(standard error over the identification poses, {1e3 * float(std_rad.max()):.3g} "
-            "mrad at worst; the parameters positions cannot identify, such as the tool's "
-            "rotation, stay nominal and add their own error), so the orientations of fk and "
-            "correct, and a tool mounted later, carry it; a 6-DoF probe calibrates the "
-            "orientation (markers spread on the tool fix the wrist's, not the tool frame's)")
+            f"'{tip_name}': {'; and '.join(reasons)}; so the orientations of fk and correct, "
+            "and a tool mounted later, carry their errors; a 6-DoF probe calibrates the "
+            "orientation")
 
 
-def recorded_tip_orientation_warning(std_rad: float | None, source: str) -> str | None:
+def recorded_tip_orientation_warning(std_rad: float | None, source: str,
+                                     turns: dict[str, float] | None = None) -> str | None:
     """The warning for parameters (``source``) whose record (parameters.json) states the tip
-    orientation's standard error ``std_rad`` (rad, RMS) above WARN_RAD, or None: the
+    orientation's standard error ``std_rad`` (rad, RMS) above WARN_RAD, or parameters not
+    identified that turn the tip frame (``turns``, mrad per mrad or mm), or None: the
     orientations computed with them (fk, correct's targets) carry it."""
-    if std_rad is None or std_rad <= WARN_RAD:
-        return None
-    return (f"{source}: calibrated on position data that fix the tip frame's orientation to "
-            f"{1e3 * std_rad:.3g} mrad only (standard error of the identified parameters, RMS "
-            "over its poses): the orientations computed with it carry that error")
+    loose = std_rad is not None and std_rad > WARN_RAD
+    if not turns:
+        if not loose:
+            return None
+        assert std_rad is not None
+        return (f"{source}: calibrated on position data that fix the tip frame's orientation "
+                f"to {1e3 * std_rad:.3g} mrad only (standard error of the identified "
+                "parameters, RMS over its poses): the orientations computed with it carry "
+                "that error")
+    identified = "" if std_rad is None or not loose else (
+        f", and the identified ones leave it {1e3 * std_rad:.3g} mrad (standard error, RMS "
+        "over its poses)")
+    return (f"{source}: calibrated on position data that do not fix the tip frame's "
+            "orientation: parameters they did not identify turn it by mrad per mrad (per mm) "
+            f"of their own error ({_turns_text(turns)}){identified}: the orientations "
+            "computed with it carry those errors")

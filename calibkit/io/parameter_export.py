@@ -76,7 +76,8 @@ def parameter_document(robot_name: str, chain: KinematicChain, table: ParameterT
                        joint_range: JointRange | None = None,
                        covariance: ParameterCovariance | None = None,
                        registered: bool = False,
-                       unexplained_position_rms_m: float | None = None) -> dict:
+                       unexplained_position_rms_m: float | None = None,
+                       tip_orientation_turns: dict[str, float] | None = None) -> dict:
     """The document of parameters.json/.yaml; with compliances in ``table``, a
     ``compliance`` block (``compliance_document``) with the payload and gravity of
     ``compliance_setup`` (the set-up they were identified with) and ``status`` per table
@@ -85,7 +86,10 @@ def parameter_document(robot_name: str, chain: KinematicChain, table: ParameterT
     robot's base link (:func:`calibkit.export.calibrated_urdf.calibrated_urdf`).
     ``tip_orientation_std_rad``: position data's standard error of the calibrated tip
     frame's orientation (RMS over the poses; None for pose data), as
-    ``tip_orientation_std_mrad``; ``calibration_loads`` as :func:`compliance_document`'s;
+    ``tip_orientation_std_mrad``; ``tip_orientation_turns``: position data's parameters not
+    identified that turn the calibrated tip frame ({name: rad per rad or per m}; None for
+    pose data), as ``tip_orientation_not_fixed_by`` (mrad per mrad or mm, the same numbers);
+    ``calibration_loads`` as :func:`compliance_document`'s;
     ``joint_range``: the joints' ranges over the identification poses, as each joint's
     ``identified_range`` (rad, mm); ``covariance``: the identified parameters' covariance
     (:func:`covariance_document`), null if None; ``registered``: the data were registered
@@ -121,6 +125,8 @@ def parameter_document(robot_name: str, chain: KinematicChain, table: ParameterT
         "base_frame": "identified" if base_identified else "given",
         "tip_orientation_std_mrad": None if tip_orientation_std_rad is None
         else 1e3 * float(tip_orientation_std_rad),
+        "tip_orientation_not_fixed_by": None if tip_orientation_turns is None
+        else {name: float(turn) for name, turn in tip_orientation_turns.items()},
         "unexplained_position_rms_mm": None if unexplained_position_rms_m is None
         else m_to_mm(float(unexplained_position_rms_m)),
         "base_fixed": _constant(constants[0]) if constants else None,

@@ -112,6 +112,9 @@ class CalibrationRecord:
     # fit's optimism): what a new measurement's error adds to a predicted standard error
     # (None: not recorded, before 0.2.16)
     unexplained_position_rms_m: float | None = None
+    # position data: the parameters not identified that turn the calibrated tip frame
+    # ({name: mrad per mrad or mm}; None: pose data, or not recorded, before 0.2.18)
+    tip_orientation_turns: dict[str, float] | None = None
 
     def unidentified(self, not_identifiable: Sequence[int]) -> tuple[int, ...]:
         """The joints whose compliance was not identified at calibration: those of
@@ -175,6 +178,7 @@ def read_record(parameters_path: str | Path | None,
     if tip is not None and tip_std is None:
         raise InputError(f"'tip_orientation_std_mrad' should be a standard error >= 0 (mrad) "
                          f"or null, got {tip!r}: {_WHAT}", file=str(path))
+    turns = _tip_turns(document.get("tip_orientation_not_fixed_by"), path)
     unexplained = document.get("unexplained_position_rms_mm")
     unexplained_number = _finite(unexplained)
     unexplained_m = mm_to_m(unexplained_number) if unexplained_number is not None \
@@ -189,7 +193,8 @@ def read_record(parameters_path: str | Path | None,
     compliance = document.get("compliance")
     if compliance is None:
         return CalibrationRecord(base_identified=base, tip_orientation_std_rad=tip_std,
-                                 joint_range=joint_range, covariance=covariance,
+                                 tip_orientation_turns=turns, joint_range=joint_range,
+                                 covariance=covariance,
                                  registration_covariance=registration[0],
                                  registration_note=registration[1],
                                  unexplained_position_rms_m=unexplained_m)
@@ -210,7 +215,21 @@ def read_record(parameters_path: str | Path | None,
                          file=str(path))
     return CalibrationRecord(mass_kg if mass_kg > 0 else None, direction, base, tip_std,
                              _calibration_loads(compliance.get("joints", []), path),
-                             joint_range, covariance, *registration, unexplained_m)
+                             joint_range, covariance, *registration, unexplained_m, turns)
+
+
+def _tip_turns(turns: object, path: Path) -> dict[str, float] | None:
+    """parameters.json's ``tip_orientation_not_fixed_by``: {parameter name: mrad per mrad or
+    mm >= 0}, or None (null, or a file before 0.2.18); anything else is an InputError."""
+    if turns is None:
+        return None
+    numbers = {name: _finite(turn) for name, turn in turns.items()} \
+        if isinstance(turns, dict) else None
+    if numbers is None or any(n is None or n < 0 for n in numbers.values()):
+        raise InputError("'tip_orientation_not_fixed_by' should be an object of parameter "
+                         f"names and turns >= 0 (mrad per mrad or mm) or null, got "
+                         f"{turns!r}: {_WHAT}", file=str(path))
+    return {str(name): float(n) for name, n in numbers.items() if n is not None}
 
 
 def _registration(document: dict, base_identified: bool | None,
