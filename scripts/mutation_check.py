@@ -2141,6 +2141,19 @@ MUTANTS = [
     Mutant("a decade's label is not its power", "calibkit/visual/plots.py",
            "    if abs(exponent - round(exponent)) > 1e-9:", "    if True:",
            (T + "test_report_figures.py",)),
+    # review r218: held-out poses the calibration does not generalise to, the API's unit of
+    # a prismatic joint, a revolute axis as written, held-out files without some markers
+    Mutant("a majority of held-out poses flagged called outliers",
+           "calibkit/identification/validation_outliers.py",
+           "        return len(self.lines) <= max(1.0, OUTLIER_SHARE_MAX * self.poses)",
+           "        return True",
+           (T + "test_calibrate.py::"
+                "test_held_out_poses_the_calibration_does_not_generalise_to_are_no_outliers",)),
+    Mutant("the RMS without held-out poses that are no outliers",
+           "calibkit/identification/validation_outliers.py",
+           "    if not len(kept) or not found.generalises:", "    if not len(kept):",
+           (T + "test_calibrate.py::"
+                "test_held_out_poses_the_calibration_does_not_generalise_to_are_no_outliers",)),
 ]
 
 

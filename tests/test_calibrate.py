@@ -370,6 +370,52 @@ def test_a_blunder_among_the_held_out_poses_is_named():
     assert near.validation_rms()["position_mm"] > 0.2 and near.validation_outliers.lines == ()
 
 
+def test_held_out_poses_the_calibration_does_not_generalise_to_are_no_outliers():
+    """Review r218 F2: a gear-ratio error (joint 2 reads 0.2 % short) the model cannot
+    represent, absorbed over training poses with joint 2 within +-0.3 rad, leaves the
+    held-out poses over the workspace millimetres off: more than half are flagged, and the
+    warning said "outliers?" with a cherry-picked RMS "without them". Past a quarter it says
+    the calibration does not generalise to them, with the RMS over all (checked against the
+    held-out measurements minus the calibrated robot's FK), and summary.json has no RMS
+    without them."""
+    from dataclasses import replace
+
+    import calibkit as ck
+    from calibkit.identification.validation_outliers import ValidationOutliers
+
+    robot = ck.load_robot("irb6600")
+    rng = np.random.default_rng(1)
+    joints = rng.uniform(0.8 * robot.chain.lower, 0.8 * robot.chain.upper, (80, 6))
+    joints[:40, 1] = rng.uniform(-0.3, 0.3, 40)
+    data = ck.simulate_measurements(robot, joints, rng=rng)
+    reported = np.array(data.joints[:40])
+    reported[:, 1] /= 1.002
+    train, held = replace(data.subset(range(40)), joints=reported), data.subset(range(40, 80))
+    fit = emitting(ck.identify, robot, train, base_known=True, validation=held)
+    outliers = fit.validation_outliers
+    reached = ck.forward_kinematics(robot, held.joints, fit.chain_values)
+    error = np.array([p.translation for p in reached]) - held.positions[:, 0]
+    rms_mm = 1e3 * np.sqrt(np.mean(np.sum(error ** 2, axis=1)))
+    assert len(outliers.lines) > 40 / 4 and not outliers.generalises
+    assert outliers.rms_mm == pytest.approx(rms_mm, rel=1e-9) and rms_mm > 1.0
+    warning = next(w for w in fit.warnings if held.source in w and "held-out poses" in w)
+    assert warning == outliers.warning
+    assert warning.startswith(f"{held.source}: the calibration does not generalise to "
+                              f"{len(outliers.lines)} of the 40 held-out poses (lines ")
+    assert "the training data or the model are the likely problem" in warning
+    assert warning.endswith(f"The validation RMS is {rms_mm:.4g} mm")
+    assert "outliers?" not in warning and "without" not in warning
+    summary = fit.summary()["validation_outliers"]
+    assert summary["generalises"] is False and summary["rms_position_without_mm"] is None
+    assert summary["outlier_share_max"] == 0.25
+    # a quarter of the poses, or one of three, are still outliers; one more is not
+    for flagged, poses, generalises in ((10, 40, True), (11, 40, False), (1, 3, True),
+                                        (2, 3, False)):
+        found = ValidationOutliers(tuple(range(2, 2 + flagged)), 1.0, 0.5, "v.csv", poses)
+        assert found.generalises is generalises
+        assert ("outliers?" in found.warning or "outlier?" in found.warning) is generalises
+
+
 def test_the_f_quantile_is_scipy_stats(capsys):
     """The validation test's F quantile through the incomplete beta function is scipy.stats'
     (imported only here: it costs a command 0.2 s), down to the 1e-8 tails it is used at."""
