@@ -2154,6 +2154,12 @@ MUTANTS = [
            "    if not len(kept) or not found.generalises:", "    if not len(kept):",
            (T + "test_calibrate.py::"
                 "test_held_out_poses_the_calibration_does_not_generalise_to_are_no_outliers",)),
+    Mutant("the API's prismatic joint past its limits names length_unit",
+           "calibkit/io/columns.py",
+           """"; check `length_unit`" if length_unit \\""",
+           """"; check `length_unit`" if True \\""",
+           (T + "test_api_arguments.py::"
+                "test_a_prismatic_joint_past_its_limits_is_named_in_the_callers_unit",)),
 ]
 
 

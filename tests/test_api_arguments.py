@@ -806,6 +806,38 @@ def test_joints_in_degrees_are_refused_as_a_files_are(irb6600, joints):
         == 5
 
 
+def test_a_prismatic_joint_past_its_limits_is_named_in_the_callers_unit(tmp_path, capsys):
+    """Review r218 F3: the API's error for a prismatic joint said "check `length_unit`",
+    which forward_kinematics does not take (its joints are SI), and showed the metres it was
+    given in mm. It shows them in m and says so; the command line shows a file's values in
+    the file's unit and names --length-unit. (The URDF's limits: -0.3..0.3 m.)"""
+    from calibkit.cli import main  # noqa: PLC0415
+    from tests.helpers import six_axis_urdf
+
+    text = six_axis_urdf().replace('<joint name="j3" type="revolute">',
+                                   '<joint name="j3" type="prismatic">')
+    text = text.replace('<limit lower="-3" upper="3"', '<limit lower="-0.3" upper="0.3"', 3)
+    urdf = tmp_path / "arm.urdf"
+    urdf.write_text(text)
+    robot = ck.load_robot(str(urdf), "base_link", "tool")
+    with pytest.raises(ck.InputError) as raised:
+        ck.forward_kinematics(robot, [0.0, 0.0, 150.0, 0.0, 0.0, 0.0])  # 150 mm meant
+    assert str(raised.value) == (
+        "`joints` row 0 (0-based), q3: 150 m is outside the joint's limits [-0.3, 0.3] m (by "
+        "more than 5% of its range; 1 value(s) in all); prismatic joints are in m (mm "
+        "given?) (`check_joint_limits=False` accepts them)")
+    for unit, value, limits in (("mm", "1500", "[-300, 300] mm"), ("m", "1.5", "[-0.3, 0.3] m")):
+        joints = tmp_path / f"q_{unit}.csv"
+        joints.write_text(f"q1,q2,q3,q4,q5,q6\n0,0,{value},0,0,0\n")
+        assert main(["fk", "--robot", str(urdf), "--base", "base_link", "--tip", "tool",
+                     "--joints", str(joints), "--length-unit", unit,
+                     "--out", str(tmp_path / "fk.csv")]) == 2
+        assert capsys.readouterr().err == (
+            f"error: {joints}, line 2, column 'q3': {value} {unit} is outside the joint's "
+            f"limits {limits} (by more than 5% of its range; 1 value(s) in all); check "
+            "--length-unit (--ignore-joint-limits accepts them)\n")
+
+
 def test_read_parameters_names_parameters_csv_for_the_other_files_of_a_calibration(
         irb6600, measured, tmp_path):
     """The parameters.json and parameters.yaml that Calibration.save writes beside

@@ -18,7 +18,8 @@ from calibkit.io.orientation_columns import (
     read_rotations,
 )
 from calibkit.model.chain import JointType, KinematicChain
-from calibkit.units import MM_PER_M, length_scale_to_m
+from calibkit.model.joint_range import joint_unit
+from calibkit.units import length_scale_to_m
 
 POSE_COLUMNS = ("x", "y", "z", *EULER_COLUMNS)
 # what a measured or commanded pose can hold: positions within 1 km of the robot (a laser
@@ -106,22 +107,25 @@ def read_joints(table: CsvTable, chain: KinematicChain, length_unit: str = "mm",
         if joint_type is JointType.PRISMATIC:
             q[:, k] *= scale
     if check_limits:
-        _check_limits(q, table, chain, columns)
+        _check_limits(q, table, chain, columns, length_unit)
     return q
 
 
 def _check_limits(q: np.ndarray, table: CsvTable, chain: KinematicChain,
-                  columns: list[str]) -> None:
-    outside = outside_limits(q, chain)
+                  columns: list[str], length_unit: str) -> None:
+    outside = outside_limits(q, chain, length_unit)
     if outside is not None:
         i, k, message = outside
         raise InputError(f"{message} (`ignore_joint_limits` accepts them)", file=table.source,
                          row=table.line_number(i), column=columns[k])
 
 
-def outside_limits(q: np.ndarray, chain: KinematicChain) -> tuple[int, int, str] | None:
+def outside_limits(q: np.ndarray, chain: KinematicChain,
+                   length_unit: str | None = None) -> tuple[int, int, str] | None:
     """The first joint value of ``q`` (rows, N; rad, m) outside its joint's limits widened by
-    LIMIT_MARGIN_SHARE of the range, as (row, joint, what is wrong with it), or None."""
+    LIMIT_MARGIN_SHARE of the range, as (row, joint, what is wrong with it), or None.
+    ``length_unit``: a file's (mm, m), in which a prismatic joint's value is shown and whose
+    option the hint names; None: the API's SI arrays (m)."""
     lower, upper = np.asarray(chain.lower, float), np.asarray(chain.upper, float)
     bounded = np.isfinite(lower) & np.isfinite(upper)
     margin = np.where(bounded, LIMIT_MARGIN_SHARE * (upper - lower), 0.0)
@@ -131,8 +135,10 @@ def outside_limits(q: np.ndarray, chain: KinematicChain) -> tuple[int, int, str]
         return None
     i, k = (int(v) for v in np.argwhere(outside)[0])
     revolute = chain.joint_types[k] is JointType.REVOLUTE
-    unit, shown = ("rad", 1.0) if revolute else ("mm", MM_PER_M)
-    hint = "; are these degrees?" if revolute else "; check `length_unit`"
+    shown, unit = joint_unit(chain.joint_types[k], length_unit or "m")
+    # the API has no length unit to check: its prismatic joints are in m
+    hint = "; are these degrees?" if revolute else "; check `length_unit`" if length_unit \
+        else "; prismatic joints are in m (mm given?)"
     return i, k, (
         f"{q[i, k] * shown:g} {unit} is outside the joint's limits [{lower[k] * shown:g}, "
         f"{upper[k] * shown:g}] {unit} (by more than {LIMIT_MARGIN_SHARE:.0%} of its range; "
