@@ -2160,6 +2160,12 @@ MUTANTS = [
            """"; check `length_unit`" if True \\""",
            (T + "test_api_arguments.py::"
                 "test_a_prismatic_joint_past_its_limits_is_named_in_the_callers_unit",)),
+    Mutant("a revolute joint's axis written as a unit vector",
+           "calibkit/export/urdf_document.py",
+           """        if element is None or self.joint_type(joint) != "prismatic":""",
+           "        if element is None:",
+           (T + "test_calibrated_urdf.py::"
+                "test_revolute_axes_stay_as_written_and_only_origins_change",)),
 ]
 
 

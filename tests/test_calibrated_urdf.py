@@ -248,14 +248,16 @@ def test_written_urdf_reproduces_the_calibrated_model(name, base_identified, tmp
     check_only_origins_and_frames_changed(rob.urdf_path, written, chain.joint_names)
 
 
-def test_axes_that_are_not_unit_vectors_are_written_as_unit_vectors(tmp_path):
+def test_a_prismatic_axis_that_is_not_a_unit_vector_is_written_as_one(tmp_path):
     """axis="0 0 -2" on a prismatic joint: Pinocchio (and calibkit) normalise it, yourdfpy
     moves the joint by q times its length; the calibrated URDF kept it and was another robot
-    in yourdfpy (0.23 m off). It writes the chain's axes as unit vectors, and both readers
-    agree with the calibrated model."""
+    in yourdfpy (0.23 m off). It writes a prismatic joint's axis as a unit vector, and both
+    readers agree with the calibrated model; the revolute joints' axes of length 2 and 3
+    stay as written (review r218 F4: every reader turns about their direction)."""
     from tests.helpers import six_axis_urdf
 
-    text = six_axis_urdf(("0 0 1", "0 2 0", "0 0 -2", "1 0 0", "0 3 0", "1 0 0"))
+    axes = ("0 0 1", "0 2 0", "0 0 -2", "1 0 0", "0 3 0", "1 0 0")
+    text = six_axis_urdf(axes)
     text = text.replace('<joint name="j3" type="revolute">', '<joint name="j3" type="prismatic">')
     text = text.replace('<limit lower="-3" upper="3"', '<limit lower="-0.3" upper="0.3"', 3)
     source = tmp_path / "arm.urdf"
@@ -266,9 +268,10 @@ def test_axes_that_are_not_unit_vectors_are_written_as_unit_vectors(tmp_path):
     written = calibrated_urdf(rob, rob.chain, values)
     path = tmp_path / "calibrated.urdf"
     path.write_text(written.text)
-    axes = [e.find("axis").get("xyz") for e in etree.fromstring(written.text.encode())
-            .findall("joint") if e.find("axis") is not None]
-    assert all(abs(np.linalg.norm([float(v) for v in a.split()]) - 1) < 1e-12 for a in axes)
+    written_axes = [e.find("axis").get("xyz") for e in document(written.text).findall("joint")
+                    if e.find("axis") is not None]
+    assert written_axes[:2] + written_axes[3:] == [*axes[:2], *axes[3:]]
+    assert [float(v) for v in written_axes[2].split()] == [0.0, 0.0, -1.0]
     qs = configurations(rob.chain, 50, rng)
     model = ParametricModel(rob.chain, values)
     expected = [model.fk(q) for q in qs]
@@ -277,7 +280,52 @@ def test_axes_that_are_not_unit_vectors_are_written_as_unit_vectors(tmp_path):
                                                       *frames, qs))) < 1e-9
     assert max(worst_errors(expected, yourdfpy_poses(path, rob.chain.joint_names, *frames,
                                                      qs))) < 1e-9
-    assert "joint axis/axes written as unit vectors" in written.text
+    assert "; 1 prismatic joint axis/axes written as unit vectors" in written.text
+
+
+def test_revolute_axes_stay_as_written_and_only_origins_change(tmp_path):
+    """Review r218 F4: a Stanford-type arm (R R P R R R) whose joint 1 has axis="0 0 2",
+    joint 5 "0 0.6 0.8" and joint 4 no <origin>: calibrated.urdf had rewritten joint 1's axis
+    as "0 0 1.0". Now the structural diff against the input shows only the chain's joint
+    origins (joint 4's added) and calibkit's frames, and Pinocchio and yourdfpy read the
+    calibrated model back."""
+    joint = ('<joint name="j{k}" type="{kind}"><parent link="l{parent}"/><child link="l{k}"/>'
+             '{origin}<axis xyz="{axis}"/><limit lower="{low}" upper="{high}" effort="100" '
+             'velocity="1"/></joint>')
+    specs = ((1, "revolute", '<origin xyz="0 0 0.4" rpy="0 0 0"/>', "0 0 2", -2.8, 2.8),
+             (2, "revolute", '<origin xyz="0 0.15 0"/>', "0 1 0", -1.5, 1.5),
+             (3, "prismatic", '<origin xyz="0 0 0.3"/>', "0 0 1", 0.0, 0.5),
+             (4, "revolute", "", "0 0 1", -2.8, 2.8),
+             (5, "revolute", '<origin xyz="0 0 0.08"/>', "0 0.6 0.8", -2.0, 2.0),
+             (6, "revolute", '<origin xyz="0 0 0.08" />', "0 0 1", -2.8, 2.8))
+    text = "\n  ".join(
+        ['<?xml version="1.0"?>\n<robot name="stanford">', '<link name="l0"/>',
+         *(f'<link name="l{k}"/>' for k in range(1, 7)), '<link name="tool0"/>',
+         *(joint.format(k=k, kind=kind, parent=k - 1, origin=origin, axis=axis, low=low,
+                        high=high) for k, kind, origin, axis, low, high in specs),
+         '<joint name="tool0_joint" type="fixed"><parent link="l6"/><child link="tool0"/>'
+         '<origin xyz="0 0 0.05"/></joint>']) + "\n</robot>\n"
+    source = tmp_path / "stanford.urdf"
+    source.write_text(text)
+    rob = load_robot(str(source), "l0", "tool0")
+    rng = np.random.default_rng(18)
+    values = deviated(rob.chain, rng)
+    written = calibrated_urdf(rob, rob.chain, values)
+    check_only_origins_and_frames_changed(source, written, rob.chain.joint_names)
+    axes = {e.get("name"): e.find("axis").get("xyz")
+            for e in document(written.text).findall("joint") if e.find("axis") is not None}
+    assert axes == {f"j{k}": axis for k, _, _, axis, _, _ in specs}
+    assert document(written.text).find("joint[@name='j4']/origin") is not None
+    path = tmp_path / "calibrated.urdf"
+    path.write_text(written.text)
+    qs = configurations(rob.chain, 50, rng)
+    model = ParametricModel(rob.chain, values)
+    expected = [model.fk(q) for q in qs]
+    frames = (written.measurement_frame, written.tool_frame)
+    for poses in (pinocchio_poses(written.text, rob.chain.joint_names, *frames, qs),
+                  yourdfpy_poses(path, rob.chain.joint_names, *frames, qs)):
+        assert max(worst_errors(expected, poses)) < 1e-9
+    assert "axis/axes written" not in written.text
 
 
 def test_the_user_names_stay_and_xarm_links_called_link1_to_7_load(tmp_path):

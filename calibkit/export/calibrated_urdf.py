@@ -124,7 +124,8 @@ def calibrated_urdf(robot: Robot, chain: KinematicChain, values: np.ndarray,
         "calibrated" + (f" ({comment})" if comment else "")
         + (f"; {relative_meshes} relative mesh path(s) made absolute (from "
            f"{robot.urdf_path.parent.resolve()})" if relative_meshes else "")
-        + (f"; {normalised} joint axis/axes written as unit vectors" if normalised else ""))
+        + (f"; {normalised} prismatic joint axis/axes written as unit vectors" if normalised
+           else ""))
     measurement, _ = document.add_fixed_frame(base_link, MEASUREMENT_FRAME,
                                               measurement_T_base.inverse())
     tool, _ = document.add_fixed_frame(tip_link, TOOL_FRAME, tip_T_tool)

@@ -151,11 +151,14 @@ class UrdfDocument:
         element.set("rpy", _triple(pin.rpy.matrixToRpy(placement.rotation)))
 
     def normalise_axis(self, joint: etree._Element) -> bool:
-        """Write the joint's ``<axis>`` as a unit vector if it is not one (URDF readers differ:
-        Pinocchio normalises it, yourdfpy moves a prismatic joint by q times its length);
-        whether it was rewritten."""
+        """Write a prismatic joint's ``<axis>`` as a unit vector if it is not one (URDF
+        readers differ: Pinocchio, and so the calibrated model, normalises it, yourdfpy
+        moves the joint by q times its length); whether it was rewritten. A revolute
+        joint's axis stays as the user wrote it: every reader turns about its direction,
+        which the calibration never changes (a joint's new origin is expressed in its own
+        URDF joint frame, in which the axis stays put)."""
         element = joint.find("axis")
-        if element is None:
+        if element is None or self.joint_type(joint) != "prismatic":
             return False
         axis = np.array([float(v) for v in element.get("xyz", "1 0 0").split()])
         length = float(np.linalg.norm(axis))
