@@ -439,17 +439,20 @@ def read_measurements(path: str, chain: KinematicChain, length_unit: str = "mm",
                       sigma_rotation_rad: float = DEFAULT_SIGMA_ROTATION_RAD,
                       markers: list[int] | None = None,
                       check_joint_limits: bool = True,
-                      markers_named: str = "`markers`") -> MeasurementSet:
+                      markers_named: str = "`markers`",
+                      held_out: bool = False) -> MeasurementSet:
     """Read a measurement CSV (positions in ``length_unit``); the sigmas (m, rad) apply
     where the file has no sigma columns (``sigma_position_m`` None: DEFAULT_SIGMA_POSITION_M,
     not stated: ``MeasurementSet.sigmas_stated``); ``markers`` selects marker columns
     (default: all); ``check_joint_limits``: joint values far outside the limits are an
     error; ``markers_named``: what chose ``markers``, as a missing column's error names it
-    (e.g. "the identification's markers" for held-out data)."""
+    (e.g. "the identification's markers" for held-out data); ``held_out``: held-out data of
+    an identification with ``markers``, which may lack the columns of markers it never saw
+    (seen in no line, as with their cells empty) if it has those of one of them."""
     table = CsvTable.read(path)
     return measurements_from_table(table, chain, length_unit, sigma_position_m,
                                    sigma_rotation_rad, markers, check_joint_limits,
-                                   markers_named)
+                                   markers_named, held_out)
 
 
 def measurements_from_table(table: CsvTable, chain: KinematicChain, length_unit: str = "mm",
@@ -457,7 +460,8 @@ def measurements_from_table(table: CsvTable, chain: KinematicChain, length_unit:
                             sigma_rotation_rad: float = DEFAULT_SIGMA_ROTATION_RAD,
                             markers: list[int] | None = None,
                             check_joint_limits: bool = True,
-                            markers_named: str = "`markers`") -> MeasurementSet:
+                            markers_named: str = "`markers`",
+                            held_out: bool = False) -> MeasurementSet:
     """:func:`read_measurements` of a table already read."""
     stated = sigma_position_m is not None
     sigma_position_m, sigma_rotation_rad = measurement_sigmas(
@@ -480,8 +484,9 @@ def measurements_from_table(table: CsvTable, chain: KinematicChain, length_unit:
     if orientation is not None or (table.has("x") and not available):
         kind = MeasurementKind.POSE if orientation is not None else MeasurementKind.POSITION
         if markers not in (None, [1]):
-            raise InputError(f"`markers` {markers}: the file has one frame (x, y, z), not "
-                             "numbered markers", file=table.source)
+            raise InputError(f"{markers_named if held_out else f'`markers` {markers}'}: the "
+                             "file has one frame (x, y, z), not numbered markers",
+                             file=table.source)
         positions = _positions(table, ("x", "y", "z"), length_unit, scale)[:, None, :]
         marker_ids: tuple[int, ...] = (1,)
     elif available:
@@ -493,15 +498,21 @@ def measurements_from_table(table: CsvTable, chain: KinematicChain, length_unit:
                                  file=table.source)
         chosen = available if markers is None else markers
         unknown = [k for k in chosen if k not in available]
-        if unknown:
+        if unknown and held_out and len(unknown) == len(chosen):
+            raise InputError(f"{markers_named}: the file has the columns of none of them "
+                             f"(no x{unknown[0]}, y{unknown[0]}, z{unknown[0]}"
+                             f"{', ...' if len(chosen) > 1 else ''}); "
+                             f"markers in the file: {', '.join(map(str, available))}",
+                             file=table.source)
+        if unknown and not held_out:
             raise InputError(f"{markers_named}: no columns x{unknown[0]}, y{unknown[0]}, "
                              f"z{unknown[0]}; markers in the file: "
-                             f"{', '.join(map(str, available))}"
-                             + ("" if markers_named == "`markers`" else
-                                " (a marker not seen in a pose has empty cells)"),
-                             file=table.source)
+                             f"{', '.join(map(str, available))}", file=table.source)
+        # held-out data: a marker without columns is seen in no line, as one with its
+        # cells empty (an export that leaves out the markers it never saw)
         positions = np.stack([_positions(table, (f"x{k}", f"y{k}", f"z{k}"), length_unit,
-                                         scale, allow_unseen=True) for k in chosen], axis=1)
+                                         scale, allow_unseen=True) if k in available
+                              else np.full((n, 3), np.nan) for k in chosen], axis=1)
         marker_ids = tuple(chosen)
         kept = _lines_seeing_a_marker(positions)
         if not len(kept) and n:

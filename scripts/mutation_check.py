@@ -174,8 +174,8 @@ MUTANTS = [
            "        needed = len(free) // measurements.rows_per_pose + 1 if rows else \\",
            (MISSING,)),
     Mutant("the held-out file's missing columns blame `markers`", "calibkit/cli/identify.py",
-           'markers_named=f"the identification\'s markers {\', \'.join(map(str, fitted))}")',
-           'markers_named="`markers`")', (MISSING,)),
+           'markers_named=f"the identification\'s markers {\', \'.join(map(str, fitted))}",',
+           'markers_named="`markers`",', (MISSING,)),
     Mutant("view takes a calibrate selection's rows, not its lines", "calibkit/cli/view.py",
            "                rows = [row_of[line] for line in lines]", "                pass",
            (MISSING,)),
@@ -2166,6 +2166,15 @@ MUTANTS = [
            "        if element is None:",
            (T + "test_calibrated_urdf.py::"
                 "test_revolute_axes_stay_as_written_and_only_origins_change",)),
+    Mutant("a held-out file needs every identification marker's columns",
+           "calibkit/measurements.py",
+           "        if unknown and not held_out:", "        if unknown:",
+           (MISSING + "::test_a_held_out_file_without_a_markers_columns_validates_the_others",)),
+    Mutant("a held-out file with none of the markers' columns is read as blind",
+           "calibkit/measurements.py",
+           "        if unknown and held_out and len(unknown) == len(chosen):",
+           "        if False:",
+           (MISSING + "::test_a_held_out_file_without_a_markers_columns_validates_the_others",)),
 ]
 
 

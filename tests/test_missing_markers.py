@@ -488,18 +488,46 @@ def test_too_few_equations_count_the_poses_needed_at_the_markers_seen(tmp_path, 
     assert "at least 15 poses are needed" in err
 
 
-def test_a_held_out_file_without_a_markers_columns_names_the_identifications(tmp_path,
-                                                                             capsys):
+def test_a_held_out_file_without_a_markers_columns_validates_the_others(tmp_path, capsys):
+    """Review r218 F5: a held-out file without marker 4's columns was refused, the same file
+    with them empty validated markers 1-3. Missing columns are markers not seen too: every
+    validation number is the empty cells' (and markers 1-3 validate as in the whole file).
+    A held-out file with none of the identification's markers' columns is an error, and an
+    identification file must have every marker it names."""
     header, rows = read_rows(VALIDATE)
     keep = [i for i, c in enumerate(header) if c not in MARKER_COLUMNS[4]]
-    path = write_rows(tmp_path / "val3.csv", [header[i] for i in keep],
-                      [[row[i] for i in keep] for row in rows])
-    assert main(["identify", *COMMON, "--measurements", str(TRAIN), "--validate", str(path),
-                 "--out", str(tmp_path / "o")]) == 2
+    cut = write_rows(tmp_path / "val3.csv", [header[i] for i in keep],
+                     [[row[i] for i in keep] for row in rows])
+    empty = write_rows(tmp_path / "empty4.csv", header,
+                       [blanked(header, row, (4,)) for row in rows])
+    found = {}
+    for name, path in (("cut", cut), ("empty", empty)):
+        out = tmp_path / name
+        assert main(["identify", *COMMON, "--measurements", str(TRAIN), "--validate",
+                     str(path), "--model", "thesis", "--out", str(out)]) == 0
+        found[name] = json.loads((out / "summary.json").read_text())
+    capsys.readouterr()
+    assert [w.replace(str(cut), "V") for w in found["cut"]["warnings"]] == \
+        [w.replace(str(empty), "V") for w in found["empty"]["warnings"]]
+    for key in ("rms_after", "rms_before", "rms_per_marker_after", "points_not_seen_validation",
+                "n_poses_validation", "validation_outliers"):
+        assert found["cut"][key] == found["empty"][key], key
+    assert found["cut"]["points_not_seen_validation"]["marker4"] == len(rows)
+    whole = identify(tmp_path, "whole", TRAIN, "--model", "thesis")
+    reference = json.loads((whole / "summary.json").read_text())["rms_per_marker_after"]
+    for k in (1, 2, 3):
+        assert found["cut"]["rms_per_marker_after"][f"marker{k}"] == pytest.approx(
+            reference[f"marker{k}"], rel=1e-9)
+    capsys.readouterr()
+    assert main(["identify", *COMMON, "--measurements", str(TRAIN), "--markers", "4",
+                 "--validate", str(cut), "--out", str(tmp_path / "o4")]) == 2
     err = capsys.readouterr().err
-    assert (f"{path}: the identification's markers 1, 2, 3, 4: no columns x4, y4, z4; markers "
-            "in the file: 1, 2, 3 (a marker not seen in a pose has empty cells)") in err
-    assert "--markers" not in err
+    assert err == (f"error: {cut}: the identification's markers 4: the file has the columns "
+                   "of none of them (no x4, y4, z4); markers in the file: 1, 2, 3\n")
+    assert main(["identify", *COMMON, "--measurements", str(cut), "--markers", "1,2,3,4",
+                 "--out", str(tmp_path / "o")]) == 2
+    assert capsys.readouterr().err == (f"error: {cut}: --markers: no columns x4, y4, z4; "
+                                       "markers in the file: 1, 2, 3\n")
 
 
 def test_a_line_left_out_needs_no_sigmas_but_a_line_used_does(tmp_path, capsys):

@@ -161,7 +161,8 @@ def read_inputs(robot, measurements_path, validate_path, length_unit, sigma_pos,
         fitted = list(measured.fitted_marker_ids)
         validation = read_measurements(
             validate_path, robot.chain, length_unit, *sigmas, fitted or None, check_limits,
-            markers_named=f"the identification's markers {', '.join(map(str, fitted))}")
+            markers_named=f"the identification's markers {', '.join(map(str, fitted))}",
+            held_out=True)
         warn_of_unread_payload_columns(validation)
     warn_of_unused_sigmas(measured, validation)
     return measured, validation
