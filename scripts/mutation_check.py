@@ -2155,7 +2155,7 @@ MUTANTS = [
            (T + "test_tip_orientation.py", T + "test_arm_messages.py")),
     Mutant("a parameter the data see is named", "calibkit/identification/tip_orientation.py",
            "            if r > TURN_PER_UNIT and not s}", "            if r > TURN_PER_UNIT}",
-           (T + "test_arm_messages.py",)),
+           (T + "test_tip_orientation.py",)),
     Mutant("the tip orientation warning needs a loose standard error",
            "calibkit/identification/tip_orientation.py",
            "    if not loose and not turns:\n        return None\n    reasons = []",

@@ -528,6 +528,14 @@ def test_a_held_out_file_without_a_markers_columns_validates_the_others(tmp_path
                  "--out", str(tmp_path / "o")]) == 2
     assert capsys.readouterr().err == (f"error: {cut}: --markers: no columns x4, y4, z4; "
                                        "markers in the file: 1, 2, 3\n")
+    # the API reads it alike with held_out (and refuses it without)
+    robot = ck.load_robot(URDF, base="base_link", tip="wrist_ft_tool_link")
+    sets = [ck.read_measurements(path, robot, length_unit="m", markers=[1, 2, 3, 4],
+                                 held_out=True) for path in (cut, empty)]
+    np.testing.assert_array_equal(sets[0].positions, sets[1].positions)
+    np.testing.assert_array_equal(sets[0].seen, sets[1].seen)
+    with pytest.raises(ck.InputError, match="`markers`: no columns x4, y4, z4"):
+        ck.read_measurements(cut, robot, length_unit="m", markers=[1, 2, 3, 4])
 
 
 def test_a_line_left_out_needs_no_sigmas_but_a_line_used_does(tmp_path, capsys):

@@ -188,3 +188,21 @@ def test_ik_warns_of_it_view_does_not_and_a_broken_record_is_refused(ur5_point_f
                  "--out", str(tmp_path / "q3.csv")]) == 2
     assert "'tip_orientation_not_fixed_by' should be an object of parameter names and turns " \
            ">= 0 (mrad per mrad or mm) or null, got {'theta6': -1.0}" in capsys.readouterr().err
+
+
+def test_parameters_the_data_see_are_left_to_the_model_error_checks():
+    """The offsets model leaves the link lengths and twists at the URDF's values too, but
+    an error of theirs shows in the residuals (what the model-error checks judge): with
+    three markers only the parameters the data cannot see are named, the same as for the
+    complete model (the last joint's zero, L's twists and the tool's rotation)."""
+    ur5 = ck.load_robot("ur5")
+    rng = np.random.default_rng(3)
+    joints = rng.uniform(-2.5, 2.5, (40, 6))
+    data = ck.simulate_measurements(ur5, joints, ur5.chain.table.nominal(),
+                                    kind=ck.MeasurementKind.POSITION, markers_m=THREE_MARKERS_M,
+                                    sigma_position_m=SIGMA_M, rng=rng)
+    named = [set(ck.identify(ur5, data, ck.IdentifyOptions(model=model), base_known=True,
+                             warn=False).tip_orientation_turns)
+             for model in ("offsets", "complete")]
+    assert named[0] == named[1] == {"theta6", "alphaL", "thetaL", "tool_rx", "tool_ry",
+                                    "tool_rz"}

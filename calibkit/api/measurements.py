@@ -39,22 +39,26 @@ def read_measurements(path: str | Path, robot: Robot, *, length_unit: str = "mm"
                       sigma_position_m: float | None = None,
                       sigma_rotation_rad: float = DEFAULT_SIGMA_ROTATION_RAD,
                       markers: Sequence[int] | None = None,
-                      check_joint_limits: bool = True) -> MeasurementSet:
+                      check_joint_limits: bool = True,
+                      held_out: bool = False) -> MeasurementSet:
     """A measurement CSV of ``robot`` (columns of docs/interface.md; positions in
     ``length_unit``); the sigmas (m, rad) apply where the file has no sigma columns
     (``sigma_position_m`` None: DEFAULT_SIGMA_POSITION_M, 0.05 mm, not stated; one given is
     stated, ``MeasurementSet.sigmas_stated``, and a fit leaving several times what it
     predicts is warned of); ``markers``: which marker columns (default all); joint values
-    far outside the limits are an error unless ``check_joint_limits`` is False. Columns that
-    look like a payload per row are warned of (a CalibkitWarning): calibkit takes one
-    payload per identification."""
+    far outside the limits are an error unless ``check_joint_limits`` is False;
+    ``held_out``: held-out poses of a calibration on ``markers``, where a marker without
+    columns is one never seen (as with its cells empty; since 0.2.18), if the file has the
+    columns of one of them. Columns that look like a payload per row are warned of (a
+    CalibkitWarning): calibkit takes one payload per identification."""
     robot = robot_argument(robot)  # the sigmas: checked by the reader (measurement_sigmas)
     if markers is not None:
         markers = marker_numbers(markers)
     data = read_measurements_of_chain(
         file_path("path", path), robot.chain, length_unit,
         sigma_position_m, sigma_rotation_rad, None if markers is None else list(markers),
-        flag("check_joint_limits", check_joint_limits))
+        flag("check_joint_limits", check_joint_limits),
+        held_out=flag("held_out", held_out) and markers is not None)
     warn_of_unread_payload_columns(data)
     return data
 

@@ -122,12 +122,14 @@ def tip_orientation_rms(std_rad: np.ndarray | None) -> float | None:
 
 
 def _turns_text(turns: dict[str, float]) -> str:
-    """``turns`` ({name: rad per rad or per m}) as "theta6 (1.0), ..." mrad per mrad or mm,
-    the largest first, at most four named."""
+    """``turns`` ({name: rad per rad or per m}) as "theta6 (1), ..." mrad per mrad or mm,
+    the largest first; beyond eight, the first six and how many more."""
     ordered = sorted(turns.items(), key=lambda item: -item[1])
-    named = ", ".join(f"{name} ({turn:.2g})" for name, turn in ordered[:4])
-    more = f" and {len(ordered) - 4} more" if len(ordered) > 4 else ""
-    return f"{named}{more}"
+    shown = ordered if len(ordered) <= 8 else ordered[:6]
+    named = ", ".join(f"{name} ({turn:.2g})" for name, turn in shown)
+    return named if len(shown) == len(ordered) else \
+        f"{named} and {len(ordered) - len(shown)} more (parameters.json: " \
+        "tip_orientation_not_fixed_by)"
 
 
 def tip_orientation_warning(std_rad: np.ndarray, tip_name: str,

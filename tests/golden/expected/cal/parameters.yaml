@@ -28,6 +28,7 @@ joints:
   identified_range: [-5.977707237140015, 4.82544584776088]
 base_frame: given
 tip_orientation_std_mrad: null
+tip_orientation_not_fixed_by: null
 unexplained_position_rms_mm: 0.44308349157679594
 base_fixed:
   xyz_mm: [0.0, 0.0, 0.0]

@@ -28,6 +28,7 @@ joints:
   identified_range: [-6.264074755544262, 6.282468657246529]
 base_frame: identified
 tip_orientation_std_mrad: null
+tip_orientation_not_fixed_by: null
 unexplained_position_rms_mm: 0.41689917470543186
 base_fixed:
   xyz_mm: [0.0, 0.0, 0.0]
