@@ -826,7 +826,15 @@ def test_a_prismatic_joint_past_its_limits_is_named_in_the_callers_unit(tmp_path
         "`joints` row 0 (0-based), q3: 150 m is outside the joint's limits [-0.3, 0.3] m (by "
         "more than 5% of its range; 1 value(s) in all); prismatic joints are in m (mm "
         "given?) (`check_joint_limits=False` accepts them)")
-    for unit, value, limits in (("mm", "1500", "[-300, 300] mm"), ("m", "1.5", "[-0.3, 0.3] m")):
+    # review r218b: a value merely out of range gets no unit hint
+    with pytest.raises(ck.InputError) as raised:
+        ck.forward_kinematics(robot, [0.0, 0.0, 0.5, 0.0, 0.0, 0.0])
+    assert str(raised.value).endswith("1 value(s) in all) (`check_joint_limits=False` accepts "
+                                      "them)")
+    # a file's: in its unit, with --length-unit named where mm read as m would fit (150 m
+    # for +-0.3 m), not for a value merely out of range (1500 mm for +-300 mm)
+    for unit, value, limits, hint in (("mm", "1500", "[-300, 300] mm", ""),
+                                      ("m", "150", "[-0.3, 0.3] m", "; check --length-unit")):
         joints = tmp_path / f"q_{unit}.csv"
         joints.write_text(f"q1,q2,q3,q4,q5,q6\n0,0,{value},0,0,0\n")
         assert main(["fk", "--robot", str(urdf), "--base", "base_link", "--tip", "tool",
@@ -834,8 +842,8 @@ def test_a_prismatic_joint_past_its_limits_is_named_in_the_callers_unit(tmp_path
                      "--out", str(tmp_path / "fk.csv")]) == 2
         assert capsys.readouterr().err == (
             f"error: {joints}, line 2, column 'q3': {value} {unit} is outside the joint's "
-            f"limits {limits} (by more than 5% of its range; 1 value(s) in all); check "
-            "--length-unit (--ignore-joint-limits accepts them)\n")
+            f"limits {limits} (by more than 5% of its range; 1 value(s) in all){hint} "
+            "(--ignore-joint-limits accepts them)\n")
 
 
 def test_read_parameters_names_parameters_csv_for_the_other_files_of_a_calibration(

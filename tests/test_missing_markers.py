@@ -536,6 +536,8 @@ def test_a_held_out_file_without_a_markers_columns_validates_the_others(tmp_path
     np.testing.assert_array_equal(sets[0].seen, sets[1].seen)
     with pytest.raises(ck.InputError, match="`markers`: no columns x4, y4, z4"):
         ck.read_measurements(cut, robot, length_unit="m", markers=[1, 2, 3, 4])
+    with pytest.raises(ck.InvalidOption, match="`held_out` must be False without `markers`"):
+        ck.read_measurements(cut, robot, length_unit="m", held_out=True)
 
 
 def test_a_line_left_out_needs_no_sigmas_but_a_line_used_does(tmp_path, capsys):

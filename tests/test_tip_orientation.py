@@ -79,18 +79,24 @@ def test_position_data_that_leave_the_orientation_loose_are_warned_of(ur5_point_
     fixed = emitting(ck.identify, ur5, spread, ck.IdentifyOptions(model="complete"),
                      base_known=True)
     warned = [w for w in fixed.warnings if "orientation" in w]
-    assert len(warned) == 1 and "theta6 (1)" in warned[0] and "tool_rz (1)" in warned[0]
+    assert len(warned) == 1 and ": theta6 (1), the tool frame's own rotation (alphaL, thetaL, " \
+        "tool_rx, tool_ry, tool_rz: 1);" in warned[0]
     assert "the identified parameters leave it" not in warned[0]
 
 
-@pytest.mark.parametrize(("markers", "name", "deviation", "turns"), [
-    (THREE_MARKERS_M, "theta6", 2e-3, True),  # absorbed by the marker offsets
-    (THREE_MARKERS_M, "tool_rz", 2e-3, True),  # not seen at all
-    (THREE_MARKERS_M, "d6", 1e-3, False),  # absorbed, turning nothing
-    ([(0.0, 0.0, 0.04)], "a6", 1e-3, True),  # a point on the last axis: 8 mrad per mm
+@pytest.mark.parametrize(("markers", "name", "deviation", "turns", "model", "fixed"), [
+    (THREE_MARKERS_M, "theta6", 2e-3, True, "complete", ()),  # absorbed by the offsets
+    (THREE_MARKERS_M, "tool_rz", 2e-3, True, "complete", ()),  # not seen at all
+    (THREE_MARKERS_M, "d6", 1e-3, False, "complete", ()),  # absorbed, turning nothing
+    ([(0.0, 0.0, 0.04)], "a6", 1e-3, True, "complete", ()),  # a point on the last axis
+    # seen, but fixed or not in the model: the residuals keep part of it (review r218b: a
+    # Z1 with alpha5 fixed, 0.87 mrad off in orientation and no model-error warning)
+    (THREE_MARKERS_M, "alpha5", 1e-3, True, "complete", ("alpha5",)),
+    (THREE_MARKERS_M, "d5", 1e-4, True, "offsets", ()),
 ])
-def test_a_parameter_not_identified_turns_the_tip_as_stated(markers, name, deviation, turns):
-    """A robot that differs from the URDF in one parameter the position data do not
+def test_a_parameter_not_identified_turns_the_tip_as_stated(markers, name, deviation, turns,
+                                                            model, fixed):
+    """A robot that differs from the URDF in one parameter the calibration does not
     identify, measured without noise: the calibrated tip frame's orientation error (its
     nonlinear fit, against the true robot's forward kinematics) is the stated turn times
     the deviation, and a parameter whose effect the fit absorbs without turning the tip
@@ -102,8 +108,8 @@ def test_a_parameter_not_identified_turns_the_tip_as_stated(markers, name, devia
     truth[ur5.chain.table.index(name)] += deviation
     data = ck.simulate_measurements(ur5, joints, truth, kind=ck.MeasurementKind.POSITION,
                                     markers_m=markers, sigma_position_m=1e-9, rng=rng)
-    fit = ck.identify(ur5, data, ck.IdentifyOptions(model="complete"), base_known=True,
-                      warn=False)
+    fit = ck.identify(ur5, data, ck.IdentifyOptions(model=model, fixed=fixed),
+                      base_known=True, warn=False)
     pairs = zip(ck.forward_kinematics(ur5, joints, fit.chain_values),
                 ck.forward_kinematics(ur5, joints, truth))
     error = np.sqrt(np.mean([np.sum(np.square(pin.log3(a.rotation.T @ b.rotation)))
@@ -188,21 +194,8 @@ def test_ik_warns_of_it_view_does_not_and_a_broken_record_is_refused(ur5_point_f
                  "--out", str(tmp_path / "q3.csv")]) == 2
     assert "'tip_orientation_not_fixed_by' should be an object of parameter names and turns " \
            ">= 0 (mrad per mrad or mm) or null, got {'theta6': -1.0}" in capsys.readouterr().err
-
-
-def test_parameters_the_data_see_are_left_to_the_model_error_checks():
-    """The offsets model leaves the link lengths and twists at the URDF's values too, but
-    an error of theirs shows in the residuals (what the model-error checks judge): with
-    three markers only the parameters the data cannot see are named, the same as for the
-    complete model (the last joint's zero, L's twists and the tool's rotation)."""
-    ur5 = ck.load_robot("ur5")
-    rng = np.random.default_rng(3)
-    joints = rng.uniform(-2.5, 2.5, (40, 6))
-    data = ck.simulate_measurements(ur5, joints, ur5.chain.table.nominal(),
-                                    kind=ck.MeasurementKind.POSITION, markers_m=THREE_MARKERS_M,
-                                    sigma_position_m=SIGMA_M, rng=rng)
-    named = [set(ck.identify(ur5, data, ck.IdentifyOptions(model=model), base_known=True,
-                             warn=False).tip_orientation_turns)
-             for model in ("offsets", "complete")]
-    assert named[0] == named[1] == {"theta6", "alphaL", "thetaL", "tool_rx", "tool_ry",
-                                    "tool_rz"}
+    document["tip_orientation_not_fixed_by"] = {" ": 1.0}
+    record.write_text(json.dumps(document))
+    assert main(["ik", "--robot", "ur5", "--parameters", parameters, "--poses", str(poses),
+                 "--out", str(tmp_path / "q4.csv")]) == 2
+    assert "got {' ': 1.0}" in capsys.readouterr().err

@@ -19,7 +19,7 @@ from calibkit.api.argument_checks import (
 )
 from calibkit.api.poses import space_with_markers
 from calibkit.arguments import file_path, flag, marker_numbers
-from calibkit.errors import InputError
+from calibkit.errors import InputError, InvalidOption
 from calibkit.io.atomic import write_text_atomic
 from calibkit.io.measurements_csv import format_measurements
 from calibkit.measurements import (
@@ -54,11 +54,15 @@ def read_measurements(path: str | Path, robot: Robot, *, length_unit: str = "mm"
     robot = robot_argument(robot)  # the sigmas: checked by the reader (measurement_sigmas)
     if markers is not None:
         markers = marker_numbers(markers)
+    if flag("held_out", held_out) and markers is None:
+        raise InvalidOption("held_out", held_out, "False without `markers` (the markers of "
+                            "the calibration the file's poses are held out of, which it may "
+                            "lack the columns of)")
     data = read_measurements_of_chain(
         file_path("path", path), robot.chain, length_unit,
         sigma_position_m, sigma_rotation_rad, None if markers is None else list(markers),
         flag("check_joint_limits", check_joint_limits),
-        held_out=flag("held_out", held_out) and markers is not None)
+        held_out=held_out)
     warn_of_unread_payload_columns(data)
     return data
 

@@ -60,20 +60,13 @@ def tip_orientation_std_rad(chain: KinematicChain, values: np.ndarray, free: np.
 # over the poses (rad per rad, or rad per m: 0.1 mrad per mrad, or per mm, of its own error),
 # leaves the orientation to the URDF's value for it (unidentified_turns)
 TURN_PER_UNIT = 0.1
-# a parameter whose error of TYPICAL_ERROR (1 mm, 1 mrad), less what the fit absorbs of it,
-# would raise the weighted sum of squares (squared residuals over the sigmas) by at most
-# this is one the data do not see (unidentified_turns); one they see leaves its error in
-# the residuals, for the model-error checks to judge (the offsets model's link lengths)
-TYPICAL_ERROR = 1e-3
-SEEN_SUM_OF_SQUARES = 1.0
 
 
 def unidentified_turns(space: ParameterSpace, values: np.ndarray, free: np.ndarray,
                        measurements: MeasurementSet) -> dict[int, float]:
     """Per chain parameter the calibration did not identify (fixed at its value in
-    ``values``) whose error the data do not see (:data:`SEEN_SUM_OF_SQUARES`: the fit
-    absorbs its effect on the positions, or it has none), how much an error of it turns the
-    calibrated tip frame, rad per rad or rad per m: the RMS over the poses of
+    ``values``: not identifiable, fixed, or not in the model), how much an error of it turns
+    the calibrated tip frame, rad per rad or rad per m: the RMS over the poses of
     ``measurements`` (at most MAX_POSES, evenly spread) of the tip rotation it causes less
     the one the fit brings in when it absorbs its effect on the positions (the weighted
     least-squares regression of its Jacobian column on the ``free`` ones); only those above
@@ -104,14 +97,11 @@ def unidentified_turns(space: ParameterSpace, values: np.ndarray, free: np.ndarr
         data.joints, columns[chain]).jacobian[:, 3:, :]  # type: ignore[index]
     left_turn = turns[:, :, len(free):] - turns[:, :, :len(free)] @ absorbed  # (n, 3, u)
     rms = np.sqrt(np.mean(np.sum(np.square(left_turn), axis=1), axis=0))
-    # what the positions keep of each: a parameter they see (its effect not absorbed) shows
-    # its error in the residuals, for the model-error checks to judge
-    # its error's share of the whole data's weighted sum of squares (the poses not evaluated
-    # like those evaluated)
-    seen = np.sum(np.square(TYPICAL_ERROR * (left - fitted @ absorbed)), axis=0) * \
-        len(measurements) / len(data) > SEEN_SUM_OF_SQUARES
-    return {int(k): float(r) for k, r, s in zip(unidentified, rms, seen)
-            if r > TURN_PER_UNIT and not s}
+    # a parameter whose effect the positions keep (not absorbed: fixed, or left out by the
+    # model) is named too: its error shows in the residuals, but the model-error checks
+    # need several times the noise to say so (a Z1 with alpha5 fixed and 1 mrad off: 0.87
+    # mrad in the orientation, a training RMS 1.6 times the noise, no warning; review r218b)
+    return {int(k): float(r) for k, r in zip(unidentified, rms) if r > TURN_PER_UNIT}
 
 
 def tip_orientation_rms(std_rad: np.ndarray | None) -> float | None:
@@ -121,15 +111,28 @@ def tip_orientation_rms(std_rad: np.ndarray | None) -> float | None:
     return float(np.sqrt(np.mean(np.square(std_rad))))
 
 
+# the rotations that all turn the tool frame alike (of MDH's frame L and of the tool
+# transform): named together
+_TOOL_ROTATIONS = ("alphaL", "thetaL", "tool_rx", "tool_ry", "tool_rz")
+
+
 def _turns_text(turns: dict[str, float]) -> str:
     """``turns`` ({name: rad per rad or per m}) as "theta6 (1), ..." mrad per mrad or mm,
-    the largest first; beyond eight, the first six and how many more."""
-    ordered = sorted(turns.items(), key=lambda item: -item[1])
+    the largest first (equal ones, to two digits, in the parameters' order), the tool
+    frame's own rotations (of L and the tool) together; beyond eight, the first six and how
+    many more."""
+    tool = [name for name in turns if name in _TOOL_ROTATIONS]
+    rest = [(name, turn) for name, turn in turns.items() if name not in tool]
+    ordered = sorted(rest, key=lambda item: -float(f"{item[1]:.2g}"))
     shown = ordered if len(ordered) <= 8 else ordered[:6]
-    named = ", ".join(f"{name} ({turn:.2g})" for name, turn in shown)
-    return named if len(shown) == len(ordered) else \
-        f"{named} and {len(ordered) - len(shown)} more (parameters.json: " \
-        "tip_orientation_not_fixed_by)"
+    parts = [f"{name} ({turn:.2g})" for name, turn in shown]
+    if len(shown) < len(ordered):
+        parts.append(f"{len(ordered) - len(shown)} more (parameters.json: "
+                     "tip_orientation_not_fixed_by)")
+    if tool:
+        largest = max(turns[name] for name in tool)
+        parts.append(f"the tool frame's own rotation ({', '.join(tool)}: {largest:.2g})")
+    return ", ".join(parts)
 
 
 def tip_orientation_warning(std_rad: np.ndarray, tip_name: str,

@@ -136,9 +136,21 @@ def outside_limits(q: np.ndarray, chain: KinematicChain,
     i, k = (int(v) for v in np.argwhere(outside)[0])
     revolute = chain.joint_types[k] is JointType.REVOLUTE
     shown, unit = joint_unit(chain.joint_types[k], length_unit or "m")
-    # the API has no length unit to check: its prismatic joints are in m
-    hint = "; are these degrees?" if revolute else "; check `length_unit`" if length_unit \
-        else "; prismatic joints are in m (mm given?)"
+
+    # a prismatic joint's unit is suspected where the value is over ten times the limits'
+    # magnitude and would fit them in mm (a file in mm read as m, the API's arrays, in m,
+    # given in mm; the reverse makes values too small to leave the limits): -0.1 m or
+    # 0.6 m for [0, 0.31] m are out of range, not in mm (review r218b)
+    value = float(q[i, k])
+    suspect = abs(value) > 10.0 * max(abs(lower[k]), abs(upper[k])) and \
+        lower[k] - margin[k] <= value / 1e3 <= upper[k] + margin[k]
+    if revolute:
+        hint = "; are these degrees?"
+    elif not suspect:
+        hint = ""
+    else:  # the API has no length unit to check: its prismatic joints are in m
+        hint = "; check `length_unit`" if length_unit else \
+            "; prismatic joints are in m (mm given?)"
     return i, k, (
         f"{q[i, k] * shown:g} {unit} is outside the joint's limits [{lower[k] * shown:g}, "
         f"{upper[k] * shown:g}] {unit} (by more than {LIMIT_MARGIN_SHARE:.0%} of its range; "

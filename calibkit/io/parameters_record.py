@@ -225,7 +225,8 @@ def _tip_turns(turns: object, path: Path) -> dict[str, float] | None:
         return None
     numbers = {name: _finite(turn) for name, turn in turns.items()} \
         if isinstance(turns, dict) else None
-    if numbers is None or any(n is None or n < 0 for n in numbers.values()):
+    if numbers is None or any(n is None or n < 0 for n in numbers.values()) or \
+            not all(isinstance(name, str) and name.strip() for name in numbers):
         raise InputError("'tip_orientation_not_fixed_by' should be an object of parameter "
                          f"names and turns >= 0 (mrad per mrad or mm) or null, got "
                          f"{turns!r}: {_WHAT}", file=str(path))
