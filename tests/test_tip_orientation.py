@@ -154,8 +154,8 @@ def test_the_record_carries_it_to_fk_and_correct(ur5_point_fits, tmp_path, capsy
         err = capsys.readouterr().err
         assert status == 0
         assert ("calibrated on position data that do not fix the tip frame's orientation: "
-                "parameters they did not identify turn it by mrad per mrad (per mm) of their "
-                "own error (theta6 (1)" in err) == warned, err
+                "parameters the calibration did not identify turn it by mrad per mrad (per "
+                "mm) of their own error (theta6 (1)" in err) == warned, err
         assert ("the identified ones leave it" in err) == warned
 
 

@@ -146,9 +146,9 @@ def tip_orientation_warning(std_rad: np.ndarray, tip_name: str,
         return None
     reasons = []
     if turns:
-        reasons.append(f"the parameters they do not identify, kept at their values in the "
-                       f"URDF, turn it by mrad per mrad (per mm) of their own error: "
-                       f"{_turns_text(turns)}")
+        reasons.append(f"the parameters the calibration does not identify, kept at the "
+                       f"URDF's values (or those fixed), turn it by mrad per mrad (per mm) of "
+                       f"their own error: {_turns_text(turns)}")
     if loose:
         assert rms is not None
         reasons.append(f"the identified parameters leave it {1e3 * rms:.3g} mrad RMS "
@@ -179,6 +179,6 @@ def recorded_tip_orientation_warning(std_rad: float | None, source: str,
         f", and the identified ones leave it {1e3 * std_rad:.3g} mrad (standard error, RMS "
         "over its poses)")
     return (f"{source}: calibrated on position data that do not fix the tip frame's "
-            "orientation: parameters they did not identify turn it by mrad per mrad (per mm) "
-            f"of their own error ({_turns_text(turns)}){identified}: the orientations "
-            "computed with it carry those errors")
+            "orientation: parameters the calibration did not identify turn it by mrad per "
+            f"mrad (per mm) of their own error ({_turns_text(turns)}){identified}: the "
+            "orientations computed with it carry those errors")
