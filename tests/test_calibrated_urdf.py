@@ -160,6 +160,20 @@ def yourdfpy_poses(path: Path, joint_names, frame_from: str, frame_to: str, qs) 
     return poses
 
 
+def assert_both_readers_give_the_model(written, chain, values, rng, tmp_path) -> None:
+    """Pinocchio and yourdfpy, reading ``written`` (a CalibratedUrdf), place the tool frame
+    in the measurement frame as the calibrated model does, to 1e-9, at 50 configurations."""
+    path = tmp_path / "calibrated.urdf"
+    path.write_text(written.text)
+    qs = configurations(chain, 50, rng)
+    model = ParametricModel(chain, values)
+    expected = [model.fk(q) for q in qs]
+    frames = (written.measurement_frame, written.tool_frame)
+    for poses in (pinocchio_poses(written.text, chain.joint_names, *frames, qs),
+                  yourdfpy_poses(path, chain.joint_names, *frames, qs)):
+        assert max(worst_errors(expected, poses)) < 1e-9
+
+
 def worst_errors(expected, actual) -> tuple[float, float]:
     """Largest position error (m) and rotation angle (rad) over pose pairs."""
     position = max(np.abs(e.translation - a.translation).max() for e, a in zip(expected, actual))
@@ -266,20 +280,11 @@ def test_a_prismatic_axis_that_is_not_a_unit_vector_is_written_as_one(tmp_path):
     rng = np.random.default_rng(17)
     values = deviated(rob.chain, rng)
     written = calibrated_urdf(rob, rob.chain, values)
-    path = tmp_path / "calibrated.urdf"
-    path.write_text(written.text)
     written_axes = [e.find("axis").get("xyz") for e in document(written.text).findall("joint")
                     if e.find("axis") is not None]
     assert written_axes[:2] + written_axes[3:] == [*axes[:2], *axes[3:]]
     assert [float(v) for v in written_axes[2].split()] == [0.0, 0.0, -1.0]
-    qs = configurations(rob.chain, 50, rng)
-    model = ParametricModel(rob.chain, values)
-    expected = [model.fk(q) for q in qs]
-    frames = (written.measurement_frame, written.tool_frame)
-    assert max(worst_errors(expected, pinocchio_poses(written.text, rob.chain.joint_names,
-                                                      *frames, qs))) < 1e-9
-    assert max(worst_errors(expected, yourdfpy_poses(path, rob.chain.joint_names, *frames,
-                                                     qs))) < 1e-9
+    assert_both_readers_give_the_model(written, rob.chain, values, rng, tmp_path)
     assert "; 1 prismatic joint axis/axes written as unit vectors" in written.text
 
 
@@ -316,15 +321,7 @@ def test_revolute_axes_stay_as_written_and_only_origins_change(tmp_path):
             for e in document(written.text).findall("joint") if e.find("axis") is not None}
     assert axes == {f"j{k}": axis for k, _, _, axis, _, _ in specs}
     assert document(written.text).find("joint[@name='j4']/origin") is not None
-    path = tmp_path / "calibrated.urdf"
-    path.write_text(written.text)
-    qs = configurations(rob.chain, 50, rng)
-    model = ParametricModel(rob.chain, values)
-    expected = [model.fk(q) for q in qs]
-    frames = (written.measurement_frame, written.tool_frame)
-    for poses in (pinocchio_poses(written.text, rob.chain.joint_names, *frames, qs),
-                  yourdfpy_poses(path, rob.chain.joint_names, *frames, qs)):
-        assert max(worst_errors(expected, poses)) < 1e-9
+    assert_both_readers_give_the_model(written, rob.chain, values, rng, tmp_path)
     assert "axis/axes written" not in written.text
 
 

@@ -767,9 +767,10 @@ class Calibration:
                                     self.options.fixed, selected=self.parameter_selection
                                     is not ParameterSelection.QR)
 
-    @property
+    @cached_property
     def identification_data(self) -> MeasurementSet:
-        """The poses identified on, in the robot frame (the base guess aside)."""
+        """The poses identified on, in the robot frame (the base guess aside); made once (a
+        MeasurementSet is read-only), for the nine checks and records that read it."""
         return self.run.prepared.measurements.subset(self.run.identification_rows)
 
     @property
@@ -912,8 +913,7 @@ class Calibration:
             return None
         return tip_orientation_std_rad(
             self.run.prepared.chain, result.space.chain_values(result.estimate),
-            np.asarray(result.free), result.covariance,
-            self.run.prepared.measurements.joints[list(self.run.identification_rows)])
+            np.asarray(result.free), result.covariance, self.identification_data.joints)
 
     @cached_property
     def tip_orientation_turns(self) -> dict[str, float] | None:
