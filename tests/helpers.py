@@ -134,3 +134,43 @@ def columns(rows: list[dict[str, str]], names: list[str]) -> np.ndarray:
     """The float values of columns ``names`` of ``rows`` (n, len(names))."""
     return np.array([[float(row[name]) for name in names] for row in rows])
 
+
+
+def calibrated_urdf_torques(robot, chain_values: np.ndarray, setup):
+    """A function of joints (N,) or (n, N) giving the gravity torques tau = -g(q) (n, N) of
+    the robot whose geometry is ``chain_values``, computed without calibkit's torque model:
+    its calibrated URDF (the joint origins rewritten, data in the robot frame) read by
+    Pinocchio, reduced to the chain's joints, the payload of ``setup`` a point mass in the
+    URDF's tip frame, under ``setup``'s gravity."""
+    import pinocchio as pin  # noqa: PLC0415
+
+    from calibkit.export.calibrated_urdf import calibrated_urdf  # noqa: PLC0415
+    from calibkit.model.urdf_chain import pinocchio_urdf_text  # noqa: PLC0415
+
+    chain = robot.chain
+    text = calibrated_urdf(robot, chain, chain_values, base_identified=False).text
+    model = pin.buildModelFromXML(pinocchio_urdf_text(text))
+    names = list(chain.joint_names)
+    locked = [j for j in range(1, model.njoints) if model.names[j] not in names]
+    if locked:
+        model = pin.buildReducedModel(model, locked, pin.neutral(model))
+    ids = [model.getJointId(n) for n in names]
+    tip = model.frames[model.getFrameId(chain.tip_name)]
+    model.appendBodyToJoint(tip.parentJoint, pin.Inertia(
+        setup.payload_mass_kg, np.asarray(setup.payload_com_tip_m), np.zeros((3, 3))),
+        tip.placement)
+    world_R_base = model.frames[model.getFrameId(chain.base_name)].placement.rotation
+    model.gravity = pin.Motion(world_R_base @ setup.gravity_base_m_s2, np.zeros(3))
+    data = model.createData()
+
+    def torques(joints: np.ndarray) -> np.ndarray:
+        out = []
+        for row in np.atleast_2d(joints):
+            q = pin.neutral(model)
+            for j, value in zip(ids, row):
+                q[model.joints[j].idx_q] = value
+            g = pin.computeGeneralizedGravity(model, data, q)
+            out.append(-g[[model.joints[j].idx_v for j in ids]])
+        return np.array(out)
+
+    return torques

@@ -225,9 +225,13 @@ def test_the_report_matches_an_independent_computation(robot, gravity):
     fit = result.compliance
     space = result.space
     c = space.compliance_values(result.estimate)
-    q_eff = deflect(gravity, data.joints, c).q_effective
-    moved = c * gravity.torques(q_eff)  # c tau at the deflected joints
-    share = gravity.payload_torque_share(data.joints)
+    # the torques of the fitted robot's links (the fit's model), not the URDF's; the base
+    # identified places the measurement frame, which turns nothing
+    assert space.gravity.placed
+    fitted = gravity.placed_at(space.chain_values(result.estimate), True)
+    q_eff = deflect(fitted, data.joints, c).q_effective
+    moved = c * fitted.torques(q_eff)  # c tau at the deflected joints
+    share = fitted.payload_torque_share(data.joints)
     for j, estimate in enumerate(fit.estimates):
         assert estimate.deflection_min == pytest.approx(moved[:, j].min(), abs=1e-12)
         assert estimate.deflection_max == pytest.approx(moved[:, j].max(), abs=1e-12)

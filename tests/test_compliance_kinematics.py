@@ -203,10 +203,11 @@ def test_a_compliance_not_identified_warns_when_the_payload_at_use_loads_it(
         assert "c1" not in text
         peak = float(text.split("joint 6 ")[1].split(" Nm")[0])
         assert peak == pytest.approx(expected, rel=2e-3)  # the links add nothing on axis 6
+        with pytest.warns(CalibkitWarning, match="identified joint compliances"):
+            targets = ck.forward_kinematics(irb6600, q[:1], calibration.chain_values)  # rigid
         with pytest.warns(CalibkitWarning, match="c6"):
-            ck.correct(irb6600, calibration.chain_values,
-                       ck.forward_kinematics(irb6600, q[:1], calibration.chain_values),
-                       seeds=q[:1], compliance=compliance)
+            ck.correct(irb6600, calibration.chain_values, targets, seeds=q[:1],
+                       compliance=compliance)
     on_axis = calibration.joint_compliance(ComplianceSetup.from_mm(mass, (0.0, 0.0, 200.0)))
     with warnings.catch_warnings():
         warnings.simplefilter("error", CalibkitWarning)
@@ -265,12 +266,20 @@ def test_absorbed_loads_stay_with_their_joints_and_a_floor_joints_is_none(irb660
         with pytest.raises(InvalidOption, match="`absorbed`"):
             JointCompliance.of(irb6600, np.zeros(6), None, (5,), **wrong)
     _, _, _, data = compliant_data(irb6600, SETUP, 0)
-    fit = ck.identify(irb6600, data, IdentifyOptions(
-        model="thesis", compliance=ComplianceOptions("all", SETUP)), base_known=True,
-        warn=False)
-    at_use = fit.joint_compliance()
+    options = IdentifyOptions(model="thesis", compliance=ComplianceOptions("all", SETUP))
+    # the base identified: the measurement frame turns nothing, and joint 1 stands vertical
+    at_use = ck.identify(irb6600, data, options, warn=False).joint_compliance()
     assert 0 in at_use.unidentified
     assert at_use.calibration_loads[at_use.unidentified.index(0)] == (0.0, 0.0)
+    # in the robot's frame the calibrated alpha1 tilts joint 1 (by 2 urad here), and the
+    # weight of the arm then loads it: a load, not rounding
+    fit = ck.identify(irb6600, data, options, base_known=True, warn=False)
+    at_use = fit.joint_compliance()
+    load = GravityTorques(irb6600, SETUP).placed_at(fit.chain_values, False).torques(
+        data.joints)[:, 0]
+    assert 1e-3 < np.abs(load).max() < 1.0
+    assert at_use.calibration_loads[at_use.unidentified.index(0)] == pytest.approx(
+        (load.min(), load.max()), rel=1e-9)
 
 
 def test_a_compliance_left_out_of_the_fit_warns_of_a_load_beyond_the_calibrations(
@@ -290,7 +299,9 @@ def test_a_compliance_left_out_of_the_fit_warns_of_a_load_beyond_the_calibration
         model="thesis", fixed=("c5",), compliance=ComplianceOptions("all", light)),
         base_known=True, warn=False)
     assert fit.status()[fit.space.table.index("c5")] == "-"
-    calibration_load = GravityTorques(irb6600, light).torques(joints)[:, 4]
+    # the calibrated robot's links' torques (the fit's; the URDF's differ by 1e-5)
+    calibration_load = GravityTorques(irb6600, light).placed_at(
+        fit.chain_values, False).torques(joints)[:, 4]
     low, high = calibration_load.min(), calibration_load.max()
     assert high - low > 100.0  # a load that varied: not one an offset takes in
     at_use = GravityTorques(irb6600, heavy).torques(joints)[:, 4]

@@ -316,7 +316,8 @@ def test_read_compliance_gives_the_calibrations_compliances_under_the_payload_at
         floor = ck.read_compliance(path, irb6600, payload_mass_kg=50.0,
                                    payload_com_tip_m=(0.0, 0.0, 0.1), gravity="floor")
     assert floor.setup.gravity_direction_base == (0.0, 0.0, -1.0)
-    rigid = ck.forward_kinematics(irb6600, q, values)
+    with pytest.warns(ck.CalibkitWarning, match="identified joint compliances"):
+        rigid = ck.forward_kinematics(irb6600, q, values)  # the file's values, rigid
     assert max(np.linalg.norm(a.translation - b.translation) for a, b in zip(got, rigid)) > 1e-3
     with pytest.raises(TypeError):
         ck.read_compliance(path, irb6600)  # the payload at use is asked for

@@ -367,6 +367,25 @@ def test_stretched_arm_keeps_the_asked_elbow(setup, actual, irb6600, tmp_path, c
             "found)") in err
 
 
+def test_targets_none_of_which_is_reachable_are_asked_about_their_frame(setup, tmp_path,
+                                                                         capsys):
+    """Robot-frame targets moved 3 m (as a tracker frame's are): every one is out of reach,
+    and the refusal asks whether they are in the calibration's frame (review r219 F6: it
+    named the reach or a singularity only). One unreachable target among reachable ones is
+    not asked about."""
+    folder, _, targets = setup[:3]
+    moved = [pin.SE3(t.rotation, t.translation + np.array([3.0, -1.0, 0.5])) for t in targets]
+    path = write_targets(tmp_path / "far.csv", moved, ",branch", [",0"] * len(moved))
+    status, err = run(capsys, *correct(folder, path, tmp_path / "c.csv"))
+    assert status == 3 and not (tmp_path / "c.csv").exists()
+    assert f"{len(moved)} of {len(moved)} target(s) have no safe" in err
+    assert "none of the targets is reachable: are they in the frame" in err
+    one_far = write_targets(tmp_path / "one.csv", [moved[0], *targets[1:3]], ",branch",
+                            [",0"] * 3)
+    status, err = run(capsys, *correct(folder, one_far, tmp_path / "c.csv"))
+    assert status == 3 and "of 3 target(s)" in err and "none of the targets" not in err
+
+
 def test_confdata_quadrant_that_the_branch_cannot_take_is_refused(setup, tmp_path, capsys):
     folder, _, targets, joints, _, confdata = setup
     cells = [f",{c.cf1},{c.cf4},{c.cf6},{c.cfx}" for c in confdata]

@@ -866,11 +866,14 @@ def test_odd_urdfs(variant, joint, expected, transmission, tmp_path, capsys):
 
 def odd_variant(change: str, joints: int = 6) -> str:
     """The 6R arm of odd_urdf.py, made here with ``change``: tiny_axis, huge_axis,
-    two_parents, or the first ``joints`` joints only."""
+    two_parents, loop, or the first ``joints`` joints only."""
     first = {"tiny_axis": "1e-300 0 0", "huge_axis": "1e308 1e308 0"}.get(change)
     axes = ((first,) + SIX_AXES[1:] if first else SIX_AXES)[:joints]
-    extra = '<joint name="jx" type="fixed"><parent link="l2"/><child link="l4"/></joint>' \
-        if change == "two_parents" else ""
+    extra = {"two_parents": '<joint name="jx" type="fixed"><parent link="l2"/>'
+                            '<child link="l4"/></joint>',
+             # a loop back from the last link, which Pinocchio's parser fails on first
+             "loop": '<joint name="jx" type="fixed"><parent link="l6"/><child link="l2"/>'
+                     '</joint>'}.get(change, "")
     return six_axis_urdf(axes, extra=extra)
 
 
@@ -880,10 +883,12 @@ def odd_variant(change: str, joints: int = 6) -> str:
     ("huge_axis", "joint 'j1' has axis xyz=\"1e308 1e308 0\"; a joint axis needs three "
                   "numbers of length at least 1e-06 and at most 1e+06"),
     ("two_parents", "link 'l4' is the child of 2 joints (j4, jx); a URDF is a tree"),
+    ("loop", "link 'l2' is the child of 2 joints (j2, jx); a URDF is a tree"),
 ])
 def test_urdfs_pinocchio_reads_but_no_chain_can_use(change, expected, tmp_path, capsys):
     """A vanishing or a huge axis (NaN directions before: a traceback for 1e308) and a link
-    with two parents (Pinocchio's "Several frames match the filter" before): one line
+    with two parents (Pinocchio's "Several frames match the filter" before; a loop back from
+    the last link was "Model does not have any body named l6", review r219): one line
     each."""
     urdf = tmp_path / f"{change}.urdf"
     urdf.write_text(odd_variant(change))
@@ -905,6 +910,36 @@ def test_a_joint_origin_kilometres_away_is_a_unit_error(tmp_path, capsys):
         if expected == 2:
             assert one_error_line(err) and f"joint 'j1' has origin xyz=\"{far} 0 0.3\"" in err
             assert "more than 10000 m" in err and f"far{far}.urdf" in err
+
+
+def test_a_urdf_written_in_millimetres_is_named_not_the_measurements(tmp_path, capsys):
+    """One joint origin of the URDF in mm (300 m): the spread check had blamed the measured
+    file's `--length-unit` (review r219 F5); it names the URDF's joint now. The same data
+    with the file's own unit wrong still name --length-unit."""
+    urdf = tmp_path / "arm.urdf"
+    urdf.write_text(odd_variant(""))
+    robot = ck.load_robot(str(urdf), "base_link", "tool")
+    joints = ck.candidate_poses(robot, 20, seed=1).joints
+    data = ck.simulate_measurements(robot, joints, kind=ck.MeasurementKind.POSITION)
+    measurements = tmp_path / "points.csv"
+    ck.write_measurements(measurements, data, robot)
+    in_mm = tmp_path / "arm_mm.urdf"
+    in_mm.write_text(odd_variant("").replace('<joint name="j3" type="revolute"><parent '
+                                             'link="l2"/><child link="l3"/><origin '
+                                             'xyz="0.1 0 0.3"/>',
+                                             '<joint name="j3" type="revolute"><parent '
+                                             'link="l2"/><child link="l3"/><origin '
+                                             'xyz="100 0 300"/>'))
+    status, err = run(["identify", "--robot", in_mm, "--base", "base_link", "--tip", "tool",
+                       "--measurements", measurements, "--out", tmp_path / "out"], capsys)
+    assert status == 2 and one_error_line(err), err
+    assert f"{in_mm}: " in err and "joint 'j3' is 316.2 m from the joint before it" in err
+    assert "URDF lengths are in metres" in err and "--length-unit" not in err
+    assert not (tmp_path / "out").exists()
+    status, err = run(["identify", "--robot", urdf, "--base", "base_link", "--tip", "tool",
+                       "--measurements", measurements, "--length-unit", "m", "--out",
+                       tmp_path / "out"], capsys)
+    assert status == 2 and "--length-unit" in err and "URDF lengths" not in err, err
 
 
 def test_numpy_warnings_do_not_reach_the_terminal(monkeypatch, capsys):

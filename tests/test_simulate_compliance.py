@@ -25,6 +25,7 @@ from calibkit.simulation.compliance import RULE_DEFLECTION_RMS, rule_stiffness
 from calibkit.workflows.simulate import SimulationSettings, run_simulation
 from calibkit.workflows.simulation_tables import estimation_errors_csv, simulation_summary
 from tests.golden_run import EXPECTED, normalised
+from tests.helpers import calibrated_urdf_torques
 from tests.numeric_text import first_difference
 
 # Monte Carlo sizes for the Cramer-Rao check. The measured candidates are drawn once for all
@@ -168,11 +169,14 @@ def test_simulated_poses_are_those_of_the_deflected_robot():
     space = result.space
     np.testing.assert_array_equal(truth[space.compliance_indices],
                                   1.0 / np.array(irb6600.ASSUMED_STIFFNESS_NM_PER_RAD))
-    gravity = GravityTorques(load_robot("irb6600"), settings.compliance_setup)
+    # the true robot's own links' torques: its URDF (the true geometry's) read by Pinocchio
+    torques = calibrated_urdf_torques(load_robot("irb6600"), truth[: space.n_chain],
+                                      settings.compliance_setup)
     model = ParametricModel(space.chain, truth[: space.n_chain])
     moved = []
     for i, q in enumerate(result.joints):
-        q_eff = _deflected_joints(gravity, q, truth[space.compliance_indices])
+        q_eff = fsolve(lambda x, q=q: x - q - truth[space.compliance_indices] * torques(x)[0],
+                       q, xtol=1e-12)
         pose = model.fk(q_eff)
         np.testing.assert_allclose(result.exact.positions[i, 0], pose.translation, atol=1e-9)
         np.testing.assert_allclose(result.exact.rotations[i], pose.rotation, atol=1e-9)

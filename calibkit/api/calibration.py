@@ -35,6 +35,7 @@ from calibkit.api.calibration_files import (
     calibration_summary,
     save_calibration,
 )
+from calibkit.api.compliant_values import remember_compliant_values
 from calibkit.arguments import described, flag, instance, integer, rigid_pose
 from calibkit.dynamics.joint_compliance import ROUNDING_LOAD, JointCompliance
 from calibkit.dynamics.setup import ComplianceSetup
@@ -309,8 +310,14 @@ class Calibration:
 
     @property
     def chain_values(self) -> np.ndarray:
-        """The calibrated parameters of ``robot.chain`` alone (m, rad)."""
-        return self.values[: self.result.space.n_chain]
+        """The calibrated parameters of ``robot.chain`` alone (m, rad). Those of a
+        calibration that identified compliances warn when used without them
+        (:mod:`calibkit.api.compliant_values`)."""
+        values = self.values[: self.result.space.n_chain]
+        index = self._compliance_indices()
+        if index is not None and np.any(self.values[index]):
+            remember_compliant_values(values, "a compliance calibration's chain_values")
+        return values
 
     @property
     def compliances(self) -> np.ndarray | None:
@@ -357,7 +364,9 @@ class Calibration:
             j in asked and status[i] != "I" and values[j] == 0.0))
         return JointCompliance.of(self.robot, values,
                                   self.options.compliance.setup if setup is None else setup,
-                                  unidentified, self.calibration_loads(unidentified))
+                                  unidentified, self.calibration_loads(unidentified),
+                                  geometry=self.chain_values,
+                                  base_identified=self.run.prepared.identify_base)
 
     def calibration_loads(self, joints: tuple[int, ...]) -> tuple[tuple[float, float], ...]:
         """Per chain joint of ``joints`` (0-based), the range (low, high) of its gravity load

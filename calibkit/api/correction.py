@@ -18,6 +18,7 @@ from calibkit.api.argument_checks import (
     optional_instance,
     robot_argument,
 )
+from calibkit.api.compliant_values import warn_of_rigid_use
 from calibkit.api.prediction import (
     covariance_argument,
     own_tool_std_at_use,
@@ -103,6 +104,7 @@ def correct(robot: Robot, values: np.ndarray, targets: Targets | Sequence[pin.SE
     max_jump = JumpLimit() if max_jump is None else max_jump
     instance("max_jump", max_jump, JumpLimit)
     compliance = compliance_at_use(robot, compliance)
+    warn_of_rigid_use(checked_values, compliance, "the corrected joints")
     if isinstance(targets, Targets):
         configurations = targets.configurations if configurations is None else configurations
         lines, source, length_unit = targets.line_numbers, targets.source, targets.length_unit

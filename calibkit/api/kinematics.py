@@ -18,6 +18,7 @@ from calibkit.api.argument_checks import (
     record_beside,
     robot_argument,
 )
+from calibkit.api.compliant_values import remember_compliant_values, warn_of_rigid_use
 from calibkit.api.prediction import (
     MarkerPrediction,
     covariance_argument,
@@ -50,8 +51,16 @@ def read_parameters(path: str | Path, robot: Robot | ParameterTable,
     ``simulate(true_values=...)`` take. A calibration's parameters.csv lists every
     parameter (``complete``); a true robot's deviations may list some (``complete=False``:
     the others keep their nominal values). ``robot`` may also be its ``chain.table``."""
-    table = robot if isinstance(robot, ParameterTable) else robot_argument(robot).chain.table
-    return read_parameters_of_table(file_path("path", path), table, flag("complete", complete))
+    if isinstance(robot, ParameterTable):
+        return read_parameters_of_table(file_path("path", path), robot,
+                                        flag("complete", complete))
+    robot = robot_argument(robot)
+    path = file_path("path", path)
+    values = read_parameters_of_table(path, robot.chain.table, flag("complete", complete))
+    rows = read_compliance_rows(path, robot.chain, complete=False)
+    if rows is not None and np.any(rows.values):
+        remember_compliant_values(values, f"those of {path}")
+    return values
 
 
 def marker_offsets_of(path: str | Path, robot: Robot) -> tuple[tuple[int, ...], np.ndarray]:
@@ -151,7 +160,9 @@ def read_compliance(path: str | Path, robot: Robot, *, payload_mass_kg: float,
                       "changed, or `gravity` is wrong", CalibkitWarning, stacklevel=2)
     unidentified = record.unidentified(rows.unidentified)
     return JointCompliance.of(robot, rows.values, setup, unidentified,
-                              record.loads(unidentified))
+                              record.loads(unidentified),
+                              geometry=read_parameters_of_table(path, robot.chain.table),
+                              base_identified=record.base_identified is not False)
 
 
 def read_joint_range(path: str | Path, robot: Robot) -> JointRange | None:
@@ -178,7 +189,9 @@ def forward_kinematics(robot: Robot, joints: np.ndarray, values: np.ndarray | No
         joints_within_limits(robot, rows)
     compliance = compliance_at_use(robot, compliance)
     joint_range = joint_range_argument(robot, joint_range)
-    model = calibrated_model(robot.chain, chain_values(robot, values), compliance)
+    checked = chain_values(robot, values)
+    warn_of_rigid_use(checked, compliance, "the poses")
+    model = calibrated_model(robot.chain, checked, compliance)
     warn_of_unmodelled_load(compliance, rows)
     warn_of_extrapolation(joint_range, rows, robot.chain.joint_names,
                           robot.chain.joint_types, None, "configurations")
@@ -206,7 +219,9 @@ def inverse_kinematics(robot: Robot, target: pin.SE3, values: np.ndarray | None 
         joints_within_limits(robot, seed[None, :], "seed")
     compliance = compliance_at_use(robot, compliance)
     joint_range = joint_range_argument(robot, joint_range)
-    model = calibrated_model(robot.chain, chain_values(robot, values), compliance)
+    checked = chain_values(robot, values)
+    warn_of_rigid_use(checked, compliance, "the joints")
+    model = calibrated_model(robot.chain, checked, compliance)
     solutions = solve_ik(robot, model, target, seed)
     solved = np.array([q for _, q in solutions])
     warn_of_best_fits([orientation_miss_rad(model, target, q) for q in solved],

@@ -141,7 +141,9 @@ def _compliance_under(robot: Robot, parameters_path: str | None, payload_text: s
                      "alone; give the payload at use (--payload KG,X,Y,Z)")
     unidentified = record.unidentified(rows.unidentified)
     return JointCompliance.of(robot, rows.values, setup, unidentified,
-                              record.loads(unidentified))
+                              record.loads(unidentified),
+                              geometry=read_parameters(parameters_path, robot.chain.table),
+                              base_identified=record.base_identified is not False)
 
 
 def gravity_at_use(gravity_text: str | None, recorded: np.ndarray | None) -> str | None:

@@ -8,6 +8,7 @@ a joint of positive compliance c yields towards lower potential: q + c tau(q) sa
 
 from __future__ import annotations
 
+import copy
 import warnings
 
 import numpy as np
@@ -16,7 +17,9 @@ import pinocchio as pin
 from calibkit.dynamics.setup import ComplianceSetup
 from calibkit.dynamics.urdf_inertials import check_link_inertials
 from calibkit.errors import CalibkitWarning, InputError
+from calibkit.model.base_fold import BASE_NAMES
 from calibkit.model.frames import frame_index, joint_id, urdf_joint_name
+from calibkit.model.segment_change import last_joint_axial_change
 from calibkit.robots.registry import Robot
 from calibkit.robots.urdf_geometry import chain_model
 
@@ -96,22 +99,94 @@ class GravityTorques:
         self.massless_joints = tuple(name for name, j in zip(chain.joint_names, joint_ids)
                                      if links.inertias[j].mass == 0.0)
 
+        self._joint_ids = joint_ids
+        self._world_T_base = base.placement
+        self._tip = frame_index(links, chain.tip_name)
+        self._urdf_links = links  # the URDF's placements: placed_at starts from them
+        self._attachment_list: list[pin.SE3] | None = None
+        self._neutral = pin.neutral(links)
+        self.placed = False
+        self._use(pin.Model(links), links.frames[self._tip].placement)
+
+    def _use(self, links: pin.Model, tip_placement: pin.SE3) -> None:
+        """Compute with ``links`` (the chain's links: its own model, changed by nobody else),
+        the payload at ``tip_placement`` in the tip frame's joint."""
         total = pin.Model(links)  # a copy: the payload goes on this one only
-        tip = links.frames[frame_index(links, chain.tip_name)]
         if self.setup.has_payload:
             payload = pin.Inertia(self.setup.payload_mass_kg,
                                   np.asarray(self.setup.payload_com_tip_m), np.zeros((3, 3)))
-            total.appendBodyToJoint(tip.parentJoint, payload, tip.placement)
+            total.appendBodyToJoint(links.frames[self._tip].parentJoint, payload, tip_placement)
         for model in (links, total):
             model.gravity = pin.Motion(self.gravity_world_m_s2, np.zeros(3))
         self._links = links
         self._total, self._total_data = total, total.createData()
-        self._neutral = pin.neutral(links)
         self._cache: dict[tuple, np.ndarray] = {}
         self._pools: dict[int, pin.ModelPool] = {}  # made on first use: they do not pickle
 
+    def placed_at(self, values: np.ndarray, base_identified: bool) -> GravityTorques:
+        """These torques of the robot whose links stand where the chain parameter ``values``
+        (m, rad; ``chain``'s table) put them: the calibrated robot's, or a true one's, rather
+        than the URDF's (a link 1 mrad off turns its weight's lever by as much: on an arm
+        deflecting 9 mrad at its payload the torques of the URDF's geometry left 0.015 mm,
+        half a tracker's noise, and standard errors 1.2-1.5 times too small).
+
+        ``base_identified``: base_x..base_rz place the measurement frame, which does not
+        turn the robot under gravity, and are left at the chain's nominal; False: they place
+        joint 1 on the base link (data in the robot's frame) and count. Each link keeps its
+        inertial on its body, where the calibrated URDF
+        (:func:`calibkit.export.calibrated_urdf.calibrated_urdf`) has it: the body of joint k
+        is attached to its modified-DH frame by X_k = M_k(0)^-1 U_k(0) (MDH frame to URDF
+        joint frame at q = 0, in the base frame), so it stands at M_k^cal(0) X_k; the last
+        joint's change of theta and d turns the tool, not its body
+        (:func:`~calibkit.model.segment_change.last_joint_axial_change`). The payload stays
+        at its place in the URDF's tip frame on the last link's body (the identified tool
+        frame is where the data were measured: a probe, a marker's point)."""
+        geometry = self.chain.check_values(values).copy()
+        nominal = self.chain.table.nominal()
+        if base_identified:
+            base = [self.chain.table.index(n) for n in BASE_NAMES]
+            geometry[base] = nominal[base]
+        placed = copy.copy(self)
+        links = pin.Model(self._urdf_links)
+        segments = self.chain.placements(geometry)
+        # the last joint's change of theta and d turns the tool, not the last link's body
+        axial = last_joint_axial_change(self.chain, geometry, nominal)
+        segments[-2] = segments[-2] * axial.inverse()
+        world_T_joint = pin.SE3.Identity()  # the calibrated parent joint's frame (0: world)
+        calibrated = pin.SE3.Identity()
+        for k, (j, attachment) in enumerate(zip(self._joint_ids, self._attachments())):
+            calibrated = calibrated * segments[k]
+            world_T_calibrated = self._world_T_base * calibrated * attachment
+            links.jointPlacements[j] = world_T_joint.actInv(world_T_calibrated)
+            world_T_joint = world_T_calibrated
+        # the payload's frame stays on the last link's body, as the URDF's tip link does in
+        # the calibrated URDF (the identified tool frame is a measured point's, not where
+        # the payload was stated)
+        placed._use(links, self._urdf_links.frames[self._tip].placement)
+        placed.placed = True
+        return placed
+
+    def _attachments(self) -> list[pin.SE3]:
+        """X_k = M_k(0)^-1 U_k(0) of each chain joint (the nominal MDH frame to the URDF's
+        joint frame, at q = 0), made on first use; a ValueError where the reduced model's
+        joints are not a chain."""
+        if self._attachment_list is None:
+            data = self._urdf_links.createData()
+            pin.forwardKinematics(self._urdf_links, data, self._neutral)
+            mdh = pin.SE3.Identity()
+            attachments = []
+            for k, (j, segment) in enumerate(zip(self._joint_ids, self.chain.placements(None))):
+                if self._urdf_links.parents[j] != (self._joint_ids[k - 1] if k else 0):
+                    raise ValueError(f"joint {self.joints.names[k]}'s parent in the reduced "
+                                     "model is not the chain's previous joint")
+                mdh = mdh * segment
+                attachments.append(mdh.actInv(self._world_T_base.actInv(data.oMi[j])))
+            self._attachment_list = attachments
+        return self._attachment_list
+
     def __getstate__(self) -> dict:
-        return {**self.__dict__, "_pools": {}}
+        # SE3 lists are made again where unpickled
+        return {**self.__dict__, "_pools": {}, "_attachment_list": None}
 
     @property
     def n_joints(self) -> int:

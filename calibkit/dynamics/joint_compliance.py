@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from calibkit.arguments import described, instance, vector
+from calibkit.arguments import described, flag, instance, vector
 from calibkit.dynamics.deflection import check_compliance, deflect, deflection_jacobians
 from calibkit.dynamics.gravity import GravityTorques
 from calibkit.dynamics.setup import ComplianceSetup
@@ -76,10 +76,14 @@ class JointCompliance:
     def of(cls, robot: Robot, values: np.ndarray, setup: ComplianceSetup | None = None,
            unidentified: tuple[int, ...] = (),
            calibration_loads: Sequence[float | tuple[float, float]] = (), *,
-           absorbed: Sequence[float] | None = None) -> JointCompliance:
+           absorbed: Sequence[float] | None = None, geometry: np.ndarray | None = None,
+           base_identified: bool = True) -> JointCompliance:
         """The compliances ``values`` of ``robot`` under ``setup`` (default: no payload,
         floor mount); ``unidentified`` and ``calibration_loads`` as the fields (``absorbed``:
-        calibkit 0.2.10's name, one constant load per joint)."""
+        calibkit 0.2.10's name, one constant load per joint). ``geometry``: the calibrated
+        chain parameters (m, rad; ``robot.chain``'s table), whose links' weights the torques
+        are of (:meth:`GravityTorques.placed_at`, with ``base_identified``), as the fit
+        computed them; None: the URDF's."""
         if absorbed is not None:
             if not isinstance(calibration_loads, tuple) or calibration_loads != ():
                 raise InvalidOption("absorbed", absorbed, "left out beside "
@@ -97,7 +101,13 @@ class JointCompliance:
                      "None (no payload, floor mount) or a ComplianceSetup")
         loads = tuple(calibration_loads) if isinstance(calibration_loads, Sequence) \
             and not isinstance(calibration_loads, str) else calibration_loads
-        return cls(GravityTorques(robot, setup), compliances, unidentified,
+        gravity = GravityTorques(robot, setup)
+        if geometry is not None:
+            gravity = gravity.placed_at(vector("geometry", geometry, len(robot.chain.table),
+                                               "the calibrated chain parameters (m, rad; the "
+                                               "chain table's order)"),
+                                        flag("base_identified", base_identified))
+        return cls(gravity, compliances, unidentified,
                    loads)  # type: ignore[arg-type] # normalised there
 
     def unmodelled_load(self, q: np.ndarray) -> str | None:

@@ -39,7 +39,7 @@ from calibkit.errors import InputError
 from calibkit.export.urdf_document import FIXED, UrdfDocument
 from calibkit.model.base_fold import BASE_NAMES
 from calibkit.model.chain import KinematicChain
-from calibkit.model.segment_change import split_twist
+from calibkit.model.segment_change import last_joint_axial_change
 from calibkit.model.urdf_writer import chain_to_urdf
 from calibkit.robots.registry import Robot
 
@@ -105,7 +105,7 @@ def calibrated_urdf(robot: Robot, chain: KinematicChain, values: np.ndarray,
     # the last joint's turn about and shift along its own axis (its theta and d changed):
     # the data cannot tell it from the tool's, so it goes with the tool, and the last link's
     # body (a flange, tool0) stays where the URDF has it
-    axial = _last_joint_axial_change(chain, values, robot.chain.table.nominal())
+    axial = last_joint_axial_change(chain, values, robot.chain.table.nominal())
     segments[-2] = segments[-2] * axial.inverse()
     joint_frames = [pin.SE3.Identity(), *attachments]
     for k, joint in enumerate(layout.chain_joints):
@@ -133,24 +133,6 @@ def calibrated_urdf(robot: Robot, chain: KinematicChain, values: np.ndarray,
         document.add_fixed_frame(tool, f"{MARKER_FRAME}{k}", pin.SE3(np.eye(3), offset))[0]
         for k, offset in zip(marker_ids, offsets))
     return CalibratedUrdf(document.to_string(), base_link, tip_link, measurement, tool, markers)
-
-
-def _last_joint_axial_change(chain: KinematicChain, values: np.ndarray,
-                             nominal: np.ndarray) -> pin.SE3:
-    """Rz(dtheta) Tz(dd): how the calibrated ``values`` turn the last joint's frame about
-    and move it along the joint's axis, beyond the nominal (its theta and d changed); it
-    commutes with the joint's motion (for a revolute as for a prismatic joint), so it may
-    sit on either side of it."""
-    n = chain.n_joints
-    kept = np.array(values, dtype=float)
-    for name in (f"theta{n}", f"d{n}"):
-        if name in chain.table.names:
-            kept[chain.table.index(name)] = nominal[chain.table.index(name)]
-    change = chain.segment_transform(n - 1, kept).actInv(chain.segment_transform(n - 1, values))
-    twist, remainder = split_twist(change)
-    if not np.allclose(remainder.homogeneous, np.eye(4), atol=1e-12):
-        raise ValueError("the last joint's theta and d moved its frame off its axis")
-    return twist
 
 
 def check_urdf_writable(robot: Robot) -> None:

@@ -129,14 +129,14 @@ class ComplianceEstimate:
 
 
 # what a compliance's standard error holds, and what it does not: the torque model's error
-# (a reviewer's IRB 6600: c3 6 standard errors off its truth, the torques of the nominal
-# geometry 0.27 % off the true robot's)
+# (a reviewer's IRB 6600: c3 6 standard errors off its truth when the torques were the
+# nominal geometry's, 0.27 % off the true robot's; since 0.2.19 the calibrated geometry's)
 STD_ERROR_COVERS = (
-    "the measurement noise only: the torques are the nominal URDF's (its inertials and "
-    "geometry) and the stated payload's, and a relative error in a joint's torque goes into "
-    "its c as it is (a link 10 % heavier than the URDF says: c 10 % high, and the stiffness "
-    "10 % low); the deflections the calibration predicts stay right where that error is the "
-    "same over the poses")
+    "the measurement noise only: the torques are those of the URDF's inertials at the "
+    "calibrated geometry and of the stated payload, and a relative error in a joint's "
+    "torque goes into its c as it is (a link 10 % heavier than the URDF says: c 10 % high, "
+    "and the stiffness 10 % low); the deflections the calibration predicts stay right where "
+    "that error is the same over the poses")
 
 
 @dataclass(frozen=True)

@@ -20,6 +20,7 @@ from calibkit.errors import (
     CalibkitError,
     InputError,
     InvalidOption,
+    NoConvergence,
     NumericalError,
     RankDeficient,
     choice,
@@ -38,12 +39,14 @@ from calibkit.identification.solvers import (
     Evaluation,
     Loss,
     Solver,
+    SolverOutcome,
     SolverSettings,
     evaluate,
     reduces,
     robust_psi,
     robust_variance_ratio,
     solve,
+    step_with_jacobian,
     unit_scale,
 )
 from calibkit.measurements import MeasurementSet, refuse_markers_never_seen
@@ -653,6 +656,8 @@ def _identify(chain, measurements, options, initial, gravity,
     _check_design(space, measurements, at_start, free)
     clock.lap("design_check")
     outcome = solve(problem, start, free, options.solver, at_start)
+    if gravity is not None:
+        space, problem, outcome = _torques_at_fit(problem, outcome, free, options)
     clock.lap("solve")
     at = outcome.at_solution
     r = at.residual
@@ -735,6 +740,61 @@ def _identify(chain, measurements, options, initial, gravity,
     fit = compliance_fit(problem, result.estimate, result.std_error, result.status(),
                          options.compliance.payload_mass_known)
     return dataclasses.replace(result, compliance=fit)
+
+
+# the fits with the torques of the fitted geometry (GravityTorques.placed_at) after the one
+# with the URDF's, while they would change a joint's deflection c tau by more than
+# TORQUE_REFIT_TOL (rad, m; 0.25 um at 2.5 m): each moves the geometry by the torques' change
+# times the compliance, a thousandth of the last (an IRB 6600 at 175 kg: the URDF's torques
+# to the fit's changed a deflection by 16 urad, the first re-fit's by 0.025 urad, the next
+# would have by 5e-5 urad)
+TORQUE_REFITS = 3
+TORQUE_REFIT_TOL = 1e-7
+
+
+def _torques_at_fit(problem: CalibrationProblem, outcome: SolverOutcome, free: list[int],
+                    options: IdentifyOptions
+                    ) -> tuple[ParameterSpace, CalibrationProblem, SolverOutcome]:
+    """(space, problem, outcome) of the fit whose compliances deflect the joints under the
+    gravity torques of its own geometry: a fitted link stands elsewhere than the URDF's, and
+    so does its weight's lever (calibrated.urdf's torques, which a user of its compliances
+    computes). Re-fitted from a converged fit while a compliance is identified and not 0; the
+    measurement frame a base identifies (``options.identify_base``) turns nothing under
+    gravity. The space returned has the torques of the returned fit's geometry."""
+    space = problem.space
+    gravity = space.gravity
+    compliances = [i for i in space.compliance_indices if i in set(free)]
+    if gravity is None or not outcome.converged or not np.any(outcome.values[compliances]):
+        return space, problem, outcome  # (a fit that did not converge is re-tried or refused)
+    base_identified = bool(options.identify_base)
+    joints = problem.measurements.joints
+    used = gravity.torques(joints)
+    # from a fit this near, one Gauss-Newton step with the fit's Jacobian (which the torques'
+    # thousandth changes as little) reaches the new minimum to a thousandth of its move: two
+    # residual evaluations, where LM's trust region took three to five with Jacobians; a
+    # robust loss re-weights its rows as the fit did, a reduced problem has no Jacobian kept
+    fit_jacobian = None if options.solver.loss != Loss.LINEAR or outcome.at_solution.reduced \
+        else (outcome.at_solution, unit_scale(problem, free))
+    iterations, history = outcome.iterations, list(outcome.ssq_history)
+    for refit in range(TORQUE_REFITS + 1):
+        placed = gravity.placed_at(space.chain_values(outcome.values), base_identified)
+        torques = placed.torques(joints)
+        change = np.abs(space.compliance_values(outcome.values) * (torques - used)).max()
+        space = dataclasses.replace(space, gravity=placed)
+        problem = CalibrationProblem(space, problem.measurements)
+        if change < TORQUE_REFIT_TOL or refit == TORQUE_REFITS:
+            break
+        try:
+            step = solve(problem, outcome.values, free, options.solver) \
+                if fit_jacobian is None else step_with_jacobian(problem, outcome.values, free,
+                                                                *fit_jacobian)
+        except NoConvergence:  # a step to compliances whose deflection does not settle
+            break
+        used, outcome = torques, step
+        iterations += step.iterations
+        history += step.ssq_history
+    return space, problem, dataclasses.replace(outcome, iterations=iterations,
+                                               ssq_history=history)
 
 
 def robust_variances(terms: tuple[np.ndarray, np.ndarray], weighted_residual: np.ndarray,

@@ -260,6 +260,22 @@ def _robust_from_least_squares(problem, start, free, settings, first) -> SolverO
                          robust.at_solution, history, spent if out_of_budget else robust.message)
 
 
+def step_with_jacobian(problem: CalibrationProblem, start: np.ndarray, free: list[int],
+                       jacobian: Evaluation, scale: np.ndarray) -> SolverOutcome:
+    """One Gauss-Newton step on ``problem`` from ``start`` with the scaled Jacobian of
+    ``jacobian`` (units ``scale``): the solution of a nearby problem (the same data, the
+    model's torques changed by a thousandth) and its Jacobian, which changed as little. Two
+    residual evaluations and no Jacobian; for a whole, not reduced, evaluation."""
+    if jacobian.reduced:
+        raise ValueError("a reduced evaluation holds no Jacobian to step with")
+    before = problem.weighted(start)[0]
+    values = _values(start, free, scale, gauss_newton_step(jacobian.matrix, before))
+    after = problem.weighted(values)[0]
+    return SolverOutcome(values, True, 1, Evaluation(after, jacobian.matrix, after, False),
+                         [float(before @ before), float(after @ after)],
+                         "one Gauss-Newton step from a nearby problem's solution")
+
+
 def _values(start, free, scale, x):
     values = np.array(start, dtype=float)
     values[free] += x * scale

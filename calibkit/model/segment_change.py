@@ -3,7 +3,8 @@ leaving out what its joint's own offset makes of it: a revolute joint's turn abo
 (joint 1's zero offset, or base_rz standing in for it in the complete model; a tool's twist
 about the last joint), a prismatic joint's shift along it, is a calibration's business; a
 base metres away, along the axis or not, is another frame. Also :func:`split_twist`, the
-swing-twist split of a correction the calibrated URDF folds into its last joint."""
+swing-twist split of a correction the calibrated URDF folds into its last joint, and
+:func:`last_joint_axial_change`, the last joint's turn and shift the URDF gives the tool."""
 
 from __future__ import annotations
 
@@ -30,6 +31,26 @@ def split_twist(correction: pin.SE3) -> tuple[pin.SE3, pin.SE3]:
     twist = pin.SE3(pin.exp3(np.array([0.0, 0.0, phi])),
                     np.array([0.0, 0.0, correction.translation[2]]))
     return twist, twist.actInv(correction)
+
+
+def last_joint_axial_change(chain: KinematicChain, values: np.ndarray,
+                             nominal: np.ndarray) -> pin.SE3:
+    """Rz(dtheta) Tz(dd): how the calibrated ``values`` turn the last joint's frame about
+    and move it along the joint's axis, beyond the nominal (its theta and d changed); it
+    commutes with the joint's motion (for a revolute as for a prismatic joint), so it may
+    sit on either side of it. The calibrated URDF gives it to the tool frame: the data
+    cannot tell it from the tool's, and the last link's body (a flange, tool0) stays where the
+    URDF has it."""
+    n = chain.n_joints
+    kept = np.array(values, dtype=float)
+    for name in (f"theta{n}", f"d{n}"):
+        if name in chain.table.names:
+            kept[chain.table.index(name)] = nominal[chain.table.index(name)]
+    change = chain.segment_transform(n - 1, kept).actInv(chain.segment_transform(n - 1, values))
+    twist, remainder = split_twist(change)
+    if not np.allclose(remainder.homogeneous, np.eye(4), atol=1e-12):
+        raise ValueError("the last joint's theta and d moved its frame off its axis")
+    return twist
 
 
 def set_up_change(chain: KinematicChain, values: np.ndarray, tool: bool = False

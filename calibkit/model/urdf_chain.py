@@ -267,6 +267,12 @@ def read_urdf_model(path: Path, text: str | None = None) -> pin.Model:
         except (RuntimeError, ValueError) as exc:
             model, reason = None, str(exc).splitlines()[0]
     if model is None:
+        # a loop (a link with two parent joints) fails Pinocchio's parse as a missing body
+        # ("Model does not have any body named link_6"): named as what it is
+        try:
+            _refuse_links_with_two_parents(etree.fromstring(text.encode("utf-8")), path)
+        except etree.XMLSyntaxError:
+            pass
         detail = printed.first_error() or reason
         raise InputError(f"not a readable URDF ({detail})", file=str(path))
     return model
@@ -290,18 +296,9 @@ def check_joint_elements(path: Path, joint_names: list[str]) -> None:
         document = etree.parse(str(path))
     except (etree.XMLSyntaxError, OSError) as exc:
         raise InputError(f"not a readable URDF ({exc})", file=str(path)) from None
+    _refuse_links_with_two_parents(document.getroot(), path)
     # the robot's joints: a <transmission> names joints in <joint> elements of its own
     elements = {e.get("name"): e for e in document.getroot().findall("joint")}
-    parents_of: dict[str, list[str]] = {}
-    for element in elements.values():
-        child = element.find("child")
-        if child is not None and child.get("link") is not None:
-            parents_of.setdefault(child.get("link"), []).append(element.get("name"))
-    for link, joints in parents_of.items():
-        if len(joints) > 1:
-            raise InputError(f"link '{link}' is the child of {len(joints)} joints "
-                             f"({', '.join(joints)}); a URDF is a tree: each link has one "
-                             "parent joint", file=str(path))
     for name, element in elements.items():
         origin = element.find("origin")
         distance = None if origin is None else _xyz_length(origin.get("xyz"))
@@ -333,6 +330,21 @@ def check_joint_elements(path: Path, joint_names: list[str]) -> None:
                              f"'{element.find('mimic').get('joint')}'; a calibration chain needs "
                              "independent joints (make it fixed, or end the chain before it)",
                              file=str(path))
+
+
+def _refuse_links_with_two_parents(robot: etree._Element, path: Path) -> None:
+    """An InputError naming the first link that is the child of two or more of the
+    ``<robot>`` element's joints: a loop, which a URDF (a tree) cannot hold."""
+    parents_of: dict[str, list[str]] = {}
+    for element in robot.findall("joint"):  # not a <transmission>'s <joint> elements
+        child = element.find("child")
+        if child is not None and child.get("link") is not None:
+            parents_of.setdefault(child.get("link"), []).append(element.get("name"))
+    for link, joints in parents_of.items():
+        if len(joints) > 1:
+            raise InputError(f"link '{link}' is the child of {len(joints)} joints "
+                             f"({', '.join(joints)}); a URDF is a tree: each link has one "
+                             "parent joint", file=str(path))
 
 
 def _xyz_length(text: str | None) -> float | None:

@@ -399,6 +399,12 @@ def _message(problems: list[tuple[int, str, str]], count: int,
     advice = []
     if "unreachable" in checks:
         advice.append("move unreachable targets into the workspace")
+        unreachable = {row for row, check, _ in problems if check == "unreachable"}
+        if count > 1 and len(unreachable) == count:  # not one: another frame, or units
+            advice.append("none of the targets is reachable: are they in the frame the "
+                          "calibration's parameters place the robot in (the robot's with a "
+                          "registration or a known base, the measurement frame where the "
+                          "base was identified) and in the file's length unit?")
     if "limit" in checks:
         advice.append("move targets away from the joint limits")
     if "configuration" in checks:

@@ -78,6 +78,27 @@ def transformed(measurements: MeasurementSet, new_T_old: pin.SE3) -> Measurement
 SCALE_TOLERANCE = 3.0
 
 
+# a link of a robot arm longer than this (m) is a URDF written in millimetres (the largest
+# industrial arms reach 4 m; a mm URDF's 1150 mm upper arm reads as 1150 m)
+LONGEST_LINK_M = 50.0
+
+
+def _urdf_in_mm(robot: Robot) -> str | None:
+    """What says the URDF is in millimetres: the chain's longest segment (joint to joint)
+    beyond LONGEST_LINK_M, named by the joint it leads to; None otherwise."""
+    if robot.urdf_path is None:
+        return None
+    lengths = [float(np.linalg.norm(p.translation)) for p in robot.chain.placements(None)]
+    longest = int(np.argmax(lengths))
+    if lengths[longest] <= LONGEST_LINK_M:
+        return None
+    names = robot.chain.joint_names
+    place = f"joint '{names[longest]}'" if longest < len(names) else \
+        f"the tip frame '{robot.chain.tip_name}'"
+    return (f"{place} is {lengths[longest]:.4g} m from the joint before it, longer than any "
+            f"robot's link ({LONGEST_LINK_M:g} m): URDF lengths are in metres (written in mm?)")
+
+
 def check_length_scale(robot: Robot, measurements: MeasurementSet) -> None:
     """An InputError naming `length_unit` when the measured positions spread over a length
     very different from the nominal robot's tip at the same joints."""
@@ -96,6 +117,12 @@ def check_length_scale(robot: Robot, measurements: MeasurementSet) -> None:
     if not (1.0 / SCALE_TOLERANCE <= ratio <= SCALE_TOLERANCE):
         size = f"{m_to_mm(spread_measured):.4g} mm" if np.isfinite(spread_measured) else \
             "an infinite length"
+        urdf = _urdf_in_mm(robot) if ratio < 1.0 else None
+        if urdf is not None:  # the robot, not the file, is off
+            raise InputError(
+                f"the measured positions spread over {size}, the robot's tip over "
+                f"{m_to_mm(spread_robot):.4g} mm at the same joints: {urdf}",
+                file=str(robot.urdf_path))
         raise InputError(
             f"the measured positions spread over {size}, the robot's tip over "
             f"{m_to_mm(spread_robot):.4g} mm at the same joints ({ratio:.3g} times): check "

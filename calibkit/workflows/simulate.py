@@ -24,7 +24,8 @@ oversubscribe the cores.
 
 With ``compliance`` (issue #12) the true robot's joints deflect under gravity, q_eff = q +
 C tau(q_eff), with the payload and gravity direction of the settings and the true stiffnesses
-of ``simulation.compliance`` (given, the robot's stated ones, or the 0.5 mrad rule); the
+of ``simulation.compliance`` (given, the robot's stated ones, or the 0.5 mrad rule), the
+torques those of its own links (where its true geometry puts them); the
 exact and measured poses are those of the deflected robot, the reference fit, the selection
 (design with the compliance columns) and every set identify the ``compliance`` joints, and
 the selected set is identified once more without compliance (``geometric_only``) to show the
@@ -474,9 +475,12 @@ def _run(settings: SimulationSettings, progress: Callable[[int], None] | None, j
     except NumericalError as error:  # in the settings' own names (deg, mm)
         raise NumericalError(str(error).replace("`max_incline_rad`", "`max_incline_deg`")
                              .replace("`beam_radius_m`", "`beam_radius_mm`")) from None
-    exact = simulate_measurements(space, true_values, joints, kind, sigma_position,
+    # the true robot's links weigh where its geometry puts them (the data are in its frame)
+    true_space = space if gravity is None else replace(
+        space, gravity=gravity.placed_at(space.chain_values(true_values), False))
+    exact = simulate_measurements(true_space, true_values, joints, kind, sigma_position,
                                   sigma_rotation, None, source="true poses")
-    measured = simulate_measurements(space, true_values, joints, kind, sigma_position,
+    measured = simulate_measurements(true_space, true_values, joints, kind, sigma_position,
                                      sigma_rotation, seeded_stream(settings.seed, STREAM_NOISE),
                                      source="simulated measurements")
     seconds = {"candidates_and_measurements": time.perf_counter() - started}
@@ -536,7 +540,7 @@ def _run(settings: SimulationSettings, progress: Callable[[int], None] | None, j
     names = tuple(space.table[i].name for i in selected.result.free)
     effect = geometric_only = None
     if gravity is not None:
-        effect = compliance_effect(space, true_values, exact)
+        effect = compliance_effect(true_space, true_values, exact)
         t0 = time.perf_counter()
         geometric_only = _geometric_only(geometric_space, measured, exact, selection.run.rows,
                                          replace(options, compliance=ComplianceOptions()),

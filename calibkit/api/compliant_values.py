@@ -1,0 +1,52 @@
+"""Chain parameter values that belong with identified joint compliances: a compliance
+calibration's ``chain_values``, or :func:`~calibkit.read_parameters` of a parameters file with
+compliance rows. Given to ``forward_kinematics``, ``inverse_kinematics`` or ``correct``
+without their ``compliance``, they give the rigid robot's poses and joints: on a 210 kg arm at
+its payload ``correct`` then missed its targets by 13 mm without a word (review r219), where
+the command line always applies the compliances. Those calls warn of it.
+
+The values are remembered by their bytes (the last few of the process), so a copy warns too,
+and values edited by hand do not."""
+
+from __future__ import annotations
+
+import warnings
+from collections import OrderedDict
+
+import numpy as np
+
+from calibkit.dynamics.joint_compliance import JointCompliance
+from calibkit.errors import CalibkitWarning
+
+_KEPT = 64
+_ORIGINS: OrderedDict[bytes, str] = OrderedDict()  # the values' bytes -> whose they are
+
+
+def _key(values: np.ndarray) -> bytes:
+    return np.ascontiguousarray(values, dtype=float).tobytes()
+
+
+def remember_compliant_values(values: np.ndarray, origin: str) -> None:
+    """Note that ``values`` (chain parameters, m and rad) are ``origin``'s ("a calibration's
+    chain_values", "parameters.csv's"), which identified compliances."""
+    key = _key(values)
+    _ORIGINS.pop(key, None)
+    _ORIGINS[key] = origin
+    while len(_ORIGINS) > _KEPT:
+        _ORIGINS.popitem(last=False)
+
+
+def warn_of_rigid_use(values: np.ndarray | None, compliance: JointCompliance | None,
+                      what: str) -> None:
+    """A CalibkitWarning when ``values`` came with identified compliances and no
+    ``compliance`` is given: ``what`` (the poses, the joints) are then the rigid robot's."""
+    if compliance is not None or values is None:
+        return
+    origin = _ORIGINS.get(_key(values))
+    if origin is not None:
+        warnings.warn(f"`values` are {origin}, which identified joint compliances, but no "
+                      f"`compliance` is given: {what} are the rigid robot's, without the "
+                      "deflection under gravity and the payload (give compliance="
+                      "calibration.joint_compliance(setup), or read_compliance of the "
+                      "parameters file with the payload at use)", CalibkitWarning,
+                      stacklevel=3)
