@@ -2259,6 +2259,9 @@ MUTANTS = [
            "        if count > 1 and len(unreachable) == count:",
            "        if False:", (T + "test_correct.py::"
                                  "test_targets_none_of_which_is_reachable_are_asked_about_their_frame",)),
+    Mutant("a URDF not the chain's model placed anyway", "calibkit/dynamics/gravity.py",
+           "                if miss > _ATTACHMENT_TOL:", "                if False:",
+           (T + "test_gravity_placed.py",)),
     Mutant("the refit steps the wrong way", "calibkit/identification/solvers.py",
            "    values = _values(start, free, scale, gauss_newton_step(jacobian.matrix, before))",
            "    values = _values(start, free, scale, -gauss_newton_step(jacobian.matrix, before))",

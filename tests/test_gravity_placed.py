@@ -17,6 +17,7 @@ from scipy.optimize import fsolve
 import calibkit as ck
 from calibkit.dynamics.gravity import GravityTorques
 from calibkit.dynamics.setup import ComplianceSetup
+from calibkit.errors import InputError
 from calibkit.export.calibrated_urdf import calibrated_urdf
 from calibkit.identification.compliance import ComplianceOptions
 from calibkit.identification.identify import IdentifyOptions
@@ -191,10 +192,13 @@ def test_a_compliance_calibrations_values_used_rigid_warn(heavy_irb6600, tmp_pat
     options = IdentifyOptions(model="complete", compliance=ComplianceOptions("all", SETUP_175))
     fit = ck.identify(robot, training, options, base_known=True, warn=False)
     fit.save(tmp_path / "fit")
-    from_file = ck.read_parameters(tmp_path / "fit" / "parameters.csv", robot)
     q = held_out.joints[:3]
     target = ck.forward_kinematics(robot, q[0], fit.chain_values, fit.joint_compliance())[0]
     rigid = "identified joint compliances, but no `compliance` is given"
+    parameters = tmp_path / "fit" / "parameters.csv"
+    from_file = ck.read_parameters(parameters, robot)  # the file's, named as such
+    with pytest.warns(CalibkitWarning, match=f"are those of {parameters}, which {rigid}"):
+        ck.forward_kinematics(robot, q, from_file)
     for values in (fit.chain_values, from_file, np.array(fit.chain_values)):
         with pytest.warns(CalibkitWarning, match=rigid):
             ck.forward_kinematics(robot, q, values)
@@ -210,3 +214,17 @@ def test_a_compliance_calibrations_values_used_rigid_warn(heavy_irb6600, tmp_pat
         ck.correct(robot, fit.chain_values, [target], seeds=q[:1],
                    compliance=fit.joint_compliance())
         ck.forward_kinematics(robot, q, geometric.chain_values)
+
+
+def test_a_urdf_that_is_not_the_chains_model_is_refused(tmp_path):
+    """The IRB 6600 with its URDF's joint 4 moved 1 mm off its MDH axis: the bodies cannot
+    be placed by the chain's parameters (the calibrated URDF refuses it too)."""
+    from dataclasses import replace  # noqa: PLC0415
+
+    robot = load_robot("irb6600")
+    moved = tmp_path / "moved.urdf"
+    moved.write_text(robot.urdf_path.read_text().replace('<origin xyz="0.2 1.142',
+                                                         '<origin xyz="0.201 1.142'))
+    gravity = GravityTorques(replace(robot, urdf_path=moved), ComplianceSetup(100.0))
+    with pytest.raises(InputError, match="joint q4 of the URDF is not joint 4 of the chain"):
+        gravity.placed_at(robot.chain.table.nominal(), False)

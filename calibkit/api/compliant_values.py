@@ -27,8 +27,8 @@ def _key(values: np.ndarray) -> bytes:
 
 
 def remember_compliant_values(values: np.ndarray, origin: str) -> None:
-    """Note that ``values`` (chain parameters, m and rad) are ``origin``'s ("a calibration's
-    chain_values", "parameters.csv's"), which identified compliances."""
+    """Note that ``values`` (chain parameters, m and rad) are ``origin`` ("a compliance
+    calibration's chain_values", "those of <file>"), which identified compliances."""
     key = _key(values)
     _ORIGINS.pop(key, None)
     _ORIGINS[key] = origin

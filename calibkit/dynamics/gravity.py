@@ -103,6 +103,7 @@ class GravityTorques:
         self._world_T_base = base.placement
         self._tip = frame_index(links, chain.tip_name)
         self._urdf_links = links  # the URDF's placements: placed_at starts from them
+        self._urdf_path = path
         self._attachment_list: list[pin.SE3] | None = None
         self._neutral = pin.neutral(links)
         self.placed = False
@@ -168,19 +169,33 @@ class GravityTorques:
 
     def _attachments(self) -> list[pin.SE3]:
         """X_k = M_k(0)^-1 U_k(0) of each chain joint (the nominal MDH frame to the URDF's
-        joint frame, at q = 0), made on first use; a ValueError where the reduced model's
-        joints are not a chain."""
+        joint frame, at q = 0), made on first use. A ValueError where the reduced model's
+        joints are not a chain; an InputError where X_k does not commute with the joint's
+        motion (its axis onto z, its origin on it: the URDF is not the chain's model, which
+        the calibrated URDF refuses too)."""
         if self._attachment_list is None:
-            data = self._urdf_links.createData()
-            pin.forwardKinematics(self._urdf_links, data, self._neutral)
+            links = self._urdf_links
+            data = links.createData()
+            pin.forwardKinematics(links, data, self._neutral)
             mdh = pin.SE3.Identity()
             attachments = []
             for k, (j, segment) in enumerate(zip(self._joint_ids, self.chain.placements(None))):
-                if self._urdf_links.parents[j] != (self._joint_ids[k - 1] if k else 0):
-                    raise ValueError(f"joint {self.joints.names[k]}'s parent in the reduced "
-                                     "model is not the chain's previous joint")
+                name = self.joints.names[k]
+                if links.parents[j] != (self._joint_ids[k - 1] if k else 0):
+                    raise ValueError(f"joint {name}'s parent in the reduced model is not the "
+                                     "chain's previous joint")
                 mdh = mdh * segment
-                attachments.append(mdh.actInv(self._world_T_base.actInv(data.oMi[j])))
+                attachment = mdh.actInv(self._world_T_base.actInv(data.oMi[j]))
+                motion = np.asarray(data.joints[j].S).reshape(6)  # linear, angular
+                axis = motion[3:] if self.joints.revolute[k] else motion[:3]
+                miss = max(float(np.linalg.norm(attachment.rotation @ axis - (0.0, 0.0, 1.0))),
+                           float(np.linalg.norm(attachment.translation[:2])))
+                if miss > _ATTACHMENT_TOL:
+                    raise InputError(f"joint {name} of the URDF is not joint {k + 1} of the "
+                                     f"chain's model (off by {miss:.3g} m/rad): its links "
+                                     "cannot be placed by the chain's parameters",
+                                     file=self._urdf_path)
+                attachments.append(attachment)
             self._attachment_list = attachments
         return self._attachment_list
 
@@ -287,3 +302,4 @@ class GravityTorques:
 
 
 _CACHE_SIZE = 8  # torque arrays kept by GravityTorques.torques
+_ATTACHMENT_TOL = 1e-9  # m and rad: the URDF is the chain's model (calibrated_urdf's tolerance)

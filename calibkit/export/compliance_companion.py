@@ -42,8 +42,8 @@ def compliance_companion(result: IdentificationResult,
         "urdf": urdf_name,
         "model": COMPLIANCE_MODEL,
         "torque_source": fit.torque_source,
-        "torques_from": "the nominal URDF's link inertials and the payload below (not the "
-                        "calibrated geometry); gravity 9.80665 m/s^2",
+        "torques_from": f"the link inertials of {urdf_name} (the URDF's, at the calibrated "
+                        "geometry) and the payload below; gravity 9.80665 m/s^2",
         "identified_with": {
             "payload_mass_kg": fit.payload_mass_kg,
             "payload_com_tip_mm": [m_to_mm(v) for v in fit.payload_com_tip_m],

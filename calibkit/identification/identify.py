@@ -758,13 +758,13 @@ def _torques_at_fit(problem: CalibrationProblem, outcome: SolverOutcome, free: l
     """(space, problem, outcome) of the fit whose compliances deflect the joints under the
     gravity torques of its own geometry: a fitted link stands elsewhere than the URDF's, and
     so does its weight's lever (calibrated.urdf's torques, which a user of its compliances
-    computes). Re-fitted from a converged fit while a compliance is identified and not 0; the
-    measurement frame a base identifies (``options.identify_base``) turns nothing under
-    gravity. The space returned has the torques of the returned fit's geometry."""
+    computes). Re-fitted from a converged fit whose compliances (identified or fixed) are not
+    all 0; the measurement frame a base identifies (``options.identify_base``) turns nothing
+    under gravity. The space returned has the torques of the returned fit's geometry."""
     space = problem.space
     gravity = space.gravity
-    compliances = [i for i in space.compliance_indices if i in set(free)]
-    if gravity is None or not outcome.converged or not np.any(outcome.values[compliances]):
+    if gravity is None or not outcome.converged or \
+            not np.any(space.compliance_values(outcome.values)):
         return space, problem, outcome  # (a fit that did not converge is re-tried or refused)
     base_identified = bool(options.identify_base)
     joints = problem.measurements.joints

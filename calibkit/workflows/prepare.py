@@ -84,11 +84,14 @@ LONGEST_LINK_M = 50.0
 
 
 def _urdf_in_mm(robot: Robot) -> str | None:
-    """What says the URDF is in millimetres: the chain's longest segment (joint to joint)
-    beyond LONGEST_LINK_M, named by the joint it leads to; None otherwise."""
+    """What says the URDF is in millimetres: the chain's longest segment from joint 1 on
+    (joint to joint, the last to the tip) beyond LONGEST_LINK_M, named by the joint it leads
+    to; None otherwise. The base to joint 1 is left out: a URDF may place the robot far
+    out in its world (a cell, a track)."""
     if robot.urdf_path is None:
         return None
-    lengths = [float(np.linalg.norm(p.translation)) for p in robot.chain.placements(None)]
+    lengths = [0.0] + [float(np.linalg.norm(p.translation))
+                       for p in robot.chain.placements(None)[1:]]
     longest = int(np.argmax(lengths))
     if lengths[longest] <= LONGEST_LINK_M:
         return None
