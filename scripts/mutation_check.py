@@ -2234,11 +2234,13 @@ MUTANTS = [
            "", (T + "test_gravity_placed.py",)),
     Mutant("read_compliance takes the URDF's torques", "calibkit/api/kinematics.py",
            "                              geometry=read_parameters_of_table(path, "
-           "robot.chain.table),\n",
+           "robot.chain.table)\n"
+           "                              if record.torques_at_calibrated_geometry else None,\n",
            "", (T + "test_gravity_placed.py",)),
     Mutant("the commands' compliances take the URDF's torques", "calibkit/cli/options.py",
            "                              geometry=read_parameters(parameters_path, "
-           "robot.chain.table),\n",
+           "robot.chain.table)\n"
+           "                              if record.torques_at_calibrated_geometry else None,\n",
            "", (T + "test_gravity_placed.py",)),
     Mutant("the simulated truth's links weigh where the URDF puts them",
            "calibkit/workflows/simulate.py",
@@ -2268,6 +2270,12 @@ MUTANTS = [
     Mutant("a URDF not the chain's model placed anyway", "calibkit/dynamics/gravity.py",
            "                if miss > _ATTACHMENT_TOL:", "                if False:",
            (T + "test_gravity_placed.py",)),
+    Mutant("a file before 0.2.19 used at the calibrated geometry", "calibkit/api/kinematics.py",
+           "                              if record.torques_at_calibrated_geometry else None,",
+           "                              if True else None,", (T + "test_gravity_placed.py",)),
+    Mutant("the record's torques_at not read", "calibkit/io/parameters_record.py",
+           "                             torques_at == TORQUES_AT_CALIBRATED_GEOMETRY)",
+           "                             False)", (T + "test_gravity_placed.py",)),
     Mutant("the refit steps the wrong way", "calibkit/identification/solvers.py",
            "    values = _values(start, free, scale, gauss_newton_step(jacobian.matrix, before))",
            "    values = _values(start, free, scale, -gauss_newton_step(jacobian.matrix, before))",

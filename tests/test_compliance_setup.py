@@ -39,6 +39,10 @@ def test_from_mm_converts_the_centre_of_mass():
     assert setup.payload_com_tip_m == pytest.approx((0.01, -0.02, 0.3), abs=1e-15)
     assert setup.gravity_direction_base == (0.0, 0.0, 1.0)
     assert setup.form is DeflectionForm.ONE_STEP and setup.max_iterations == 5
+    # the constructor's name of the gravity is not from_mm's (a raw TypeError before, r219b)
+    with pytest.raises(InvalidOption, match="`gravity_direction_base` must be left out: "
+                                            "from_mm takes"):
+        ComplianceSetup.from_mm(175, (0.0, 0.0, 0.0), gravity_direction_base=(0, 0, 1))
 
 
 @pytest.mark.parametrize("options, option", [

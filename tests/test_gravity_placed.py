@@ -228,3 +228,37 @@ def test_a_urdf_that_is_not_the_chains_model_is_refused(tmp_path):
     gravity = GravityTorques(replace(robot, urdf_path=moved), ComplianceSetup(100.0))
     with pytest.raises(InputError, match="joint q4 of the URDF is not joint 4 of the chain"):
         gravity.placed_at(robot.chain.table.nominal(), False)
+
+
+def test_a_calibration_before_0_2_19_is_used_with_the_torques_it_was_fitted_under(
+        heavy_irb6600, tmp_path):
+    """parameters.json records the torques' geometry (compliance.identified_with.torques_at);
+    a file without it (calibkit 0.2.18 and before, fitted under the URDF's torques) is used
+    under the URDF's torques, as it was fitted (r219b F2: silently the new ones); a value
+    that is neither is refused."""
+    import json  # noqa: PLC0415
+
+    robot, _, training, held_out = heavy_irb6600
+    options = IdentifyOptions(model="complete", compliance=ComplianceOptions("all", SETUP_175))
+    fit = ck.identify(robot, training, options, base_known=True, warn=False)
+    fit.save(tmp_path / "fit", report=False)
+    parameters, record = tmp_path / "fit" / "parameters.csv", tmp_path / "fit" / "parameters.json"
+    document = json.loads(record.read_text())
+    assert document["compliance"]["identified_with"]["torques_at"] == "calibrated geometry"
+    q = held_out.joints[:10]
+
+    def read():
+        return ck.read_compliance(parameters, robot, payload_mass_kg=175.0,
+                                  payload_com_tip_m=(0.0, 0.0, 0.2))
+
+    assert read().gravity.placed
+    del document["compliance"]["identified_with"]["torques_at"]
+    record.write_text(json.dumps(document))
+    old = read()
+    assert not old.gravity.placed
+    np.testing.assert_array_equal(old.gravity.torques(q),
+                                  GravityTorques(robot, SETUP_175).torques(q))
+    document["compliance"]["identified_with"]["torques_at"] = "the moon"
+    record.write_text(json.dumps(document))
+    with pytest.raises(InputError, match="'torques_at' should be \"calibrated geometry\""):
+        read()

@@ -161,7 +161,8 @@ def read_compliance(path: str | Path, robot: Robot, *, payload_mass_kg: float,
     unidentified = record.unidentified(rows.unidentified)
     return JointCompliance.of(robot, rows.values, setup, unidentified,
                               record.loads(unidentified),
-                              geometry=read_parameters_of_table(path, robot.chain.table),
+                              geometry=read_parameters_of_table(path, robot.chain.table)
+                              if record.torques_at_calibrated_geometry else None,
                               base_identified=record.base_identified is not False)
 
 

@@ -142,7 +142,8 @@ def _compliance_under(robot: Robot, parameters_path: str | None, payload_text: s
     unidentified = record.unidentified(rows.unidentified)
     return JointCompliance.of(robot, rows.values, setup, unidentified,
                               record.loads(unidentified),
-                              geometry=read_parameters(parameters_path, robot.chain.table),
+                              geometry=read_parameters(parameters_path, robot.chain.table)
+                              if record.torques_at_calibrated_geometry else None,
                               base_identified=record.base_identified is not False)
 
 

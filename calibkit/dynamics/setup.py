@@ -114,6 +114,12 @@ class ComplianceSetup:
                 **solver: int | float) -> ComplianceSetup:
         """From the file units: payload centre of mass in mm, gravity as a mount name or a
         vector; ``solver`` takes ``max_iterations`` and ``tolerance``."""
+        unknown = sorted(set(solver) - {"max_iterations", "tolerance"})
+        if unknown:  # (a raw TypeError of the constructor's keywords before)
+            raise InvalidOption(unknown[0], solver[unknown[0]],
+                                "left out: from_mm takes payload_mass_kg, payload_com_tip_mm, "
+                                "gravity (a mount name or a direction), form, max_iterations "
+                                "and tolerance")
         com = point("payload_com_tip_mm", payload_com_tip_mm, unit="mm, in the tip frame")
         if not np.linalg.norm(com) <= MM_PER_M * MAX_PAYLOAD_COM_DISTANCE_M:
             raise InvalidOption("payload_com_tip_mm", payload_com_tip_mm,

@@ -136,7 +136,9 @@ STD_ERROR_COVERS = (
     "calibrated geometry and of the stated payload, and a relative error in a joint's "
     "torque goes into its c as it is (a link 10 % heavier than the URDF says: c 10 % high, "
     "and the stiffness 10 % low); the deflections the calibration predicts stay right where "
-    "that error is the same over the poses")
+    "that error is the same over the poses. Not covered either: the mount's tilt against the "
+    "gravity stated, an error of the payload's centre of mass, and with the base identified "
+    "joint 1's tilt, which the measurement frame takes")
 
 
 @dataclass(frozen=True)

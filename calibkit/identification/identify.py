@@ -775,6 +775,8 @@ def _torques_at_fit(problem: CalibrationProblem, outcome: SolverOutcome, free: l
     # robust loss re-weights its rows as the fit did, a reduced problem has no Jacobian kept
     fit_jacobian = None if options.solver.loss != Loss.LINEAR or outcome.at_solution.reduced \
         else (outcome.at_solution, unit_scale(problem, free))
+    # the fit's iterations stay its own (`max_iterations` bounds them, r219b); the history
+    # shows the re-fit's steps too
     iterations, history = outcome.iterations, list(outcome.ssq_history)
     for refit in range(TORQUE_REFITS + 1):
         placed = gravity.placed_at(space.chain_values(outcome.values), base_identified)
@@ -791,7 +793,6 @@ def _torques_at_fit(problem: CalibrationProblem, outcome: SolverOutcome, free: l
         except NoConvergence:  # a step to compliances whose deflection does not settle
             break
         used, outcome = torques, step
-        iterations += step.iterations
         history += step.ssq_history
     return space, problem, dataclasses.replace(outcome, iterations=iterations,
                                                ssq_history=history)

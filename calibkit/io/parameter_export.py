@@ -10,6 +10,7 @@ import pinocchio as pin
 
 from calibkit.dynamics.setup import ComplianceSetup
 from calibkit.io.json_files import json_text
+from calibkit.io.parameters_record import TORQUES_AT_CALIBRATED_GEOMETRY
 from calibkit.io.registration_json import COVARIANCE_KEY, covariance_block
 from calibkit.io.yaml_text import yaml_text
 from calibkit.model.chain import JointType, KinematicChain
@@ -58,7 +59,9 @@ def compliance_document(table: ParameterTable, values: np.ndarray,
         "payload_com_tip_mm": [v * MM_PER_M for v in setup.payload_com_tip_m],
         "tip_frame": chain.tip_name,
         "gravity_direction_base": list(setup.gravity_direction_base),
-        "base_frame": chain.base_name, "deflection_form": setup.form.value}
+        "base_frame": chain.base_name, "deflection_form": setup.form.value,
+        # since 0.2.19 (before: the URDF's geometry, at which a file without it is used)
+        "torques_at": TORQUES_AT_CALIBRATED_GEOMETRY}
     return {"model": COMPLIANCE_MODEL, "joints": joints, "identified_with": identified_with}
 
 

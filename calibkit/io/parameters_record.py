@@ -83,6 +83,11 @@ class RecordedCovariance:
             self.markers, None if self.noise_mm is None else mm_to_m(self.noise_mm))
 
 
+# parameters.json's compliance.identified_with.torques_at: the geometry the link weights
+# stand at (since 0.2.19)
+TORQUES_AT_CALIBRATED_GEOMETRY = "calibrated geometry"
+
+
 @dataclass(frozen=True, eq=False)
 class CalibrationRecord:
     """``payload_kg``: the payload mass (kg, > 0) the compliances were identified with;
@@ -115,6 +120,9 @@ class CalibrationRecord:
     # position data: the parameters not identified that turn the calibrated tip frame
     # ({name: mrad per mrad or mm}; None: pose data, or not recorded, before 0.2.18)
     tip_orientation_turns: dict[str, float] | None = None
+    # the compliances were identified under the torques of the calibrated geometry (since
+    # 0.2.19), and are used under them; False: the URDF's geometry, as before
+    torques_at_calibrated_geometry: bool = False
 
     def unidentified(self, not_identifiable: Sequence[int]) -> tuple[int, ...]:
         """The joints whose compliance was not identified at calibration: those of
@@ -213,9 +221,15 @@ def read_record(parameters_path: str | Path | None,
         raise InputError("'gravity_direction_base' should be a non-zero direction x, y, z, "
                          f"got {identified_with.get('gravity_direction_base')!r}: {_WHAT}",
                          file=str(path))
+    torques_at = identified_with.get("torques_at")
+    if torques_at not in (None, TORQUES_AT_CALIBRATED_GEOMETRY):
+        raise InputError(f"'torques_at' should be \"{TORQUES_AT_CALIBRATED_GEOMETRY}\" (or "
+                         f"absent: the URDF's geometry, before 0.2.19), got {torques_at!r}: "
+                         f"{_WHAT}", file=str(path))
     return CalibrationRecord(mass_kg if mass_kg > 0 else None, direction, base, tip_std,
                              _calibration_loads(compliance.get("joints", []), path),
-                             joint_range, covariance, *registration, unexplained_m, turns)
+                             joint_range, covariance, *registration, unexplained_m, turns,
+                             torques_at == TORQUES_AT_CALIBRATED_GEOMETRY)
 
 
 def _tip_turns(turns: object, path: Path) -> dict[str, float] | None:
