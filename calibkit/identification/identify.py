@@ -782,8 +782,8 @@ def _torques_at_fit(problem: CalibrationProblem, outcome: SolverOutcome, free: l
         placed = gravity.placed_at(space.chain_values(outcome.values), base_identified)
         torques = placed.torques(joints)
         change = np.abs(space.compliance_values(outcome.values) * (torques - used)).max()
-        space = dataclasses.replace(space, gravity=placed)
-        problem = CalibrationProblem(space, problem.measurements)
+        problem = problem.with_gravity(placed)
+        space = problem.space
         if change < TORQUE_REFIT_TOL or refit == TORQUE_REFITS:
             break
         try:

@@ -11,7 +11,7 @@ columns J_joints(q_eff) d q_eff / d c, with the same marker lever arms as the ge
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -163,6 +163,26 @@ class CalibrationProblem:
         self._kinematics = KinematicJacobian(space.chain)
         self._deflections: dict[tuple, tuple] = {}
         self._torque_rms: np.ndarray | None = None
+        # where a deflection of all poses starts when none is cached (with_gravity's)
+        self._deflection_start: np.ndarray | None = None
+
+    def with_gravity(self, gravity: GravityTorques) -> CalibrationProblem:
+        """This problem with the compliances' torques of ``gravity`` (the same robot and
+        set-up, its links placed elsewhere: :meth:`GravityTorques.placed_at`): the same data,
+        weights and kinematics, the deflections computed anew, each starting from this
+        problem's last one of all poses (a thousandth away: fewer fixed-point steps). The
+        compliance columns keep this problem's units (:meth:`torque_rms`), so that a Jacobian
+        of this problem is one of the copy's."""
+        if self.space.gravity is None or gravity is None:
+            raise ValueError("with_gravity changes the torques of a space with compliances")
+        copy = object.__new__(CalibrationProblem)
+        copy.__dict__.update(self.__dict__)
+        copy.space = replace(self.space, gravity=gravity)
+        copy._deflections, copy._torque_rms = {}, self.torque_rms()
+        every = [d for (_, first, stop, _), (d, _) in self._deflections.items()
+                 if (first, stop) == (None, None)]
+        copy._deflection_start = every[-1].q_effective if every else self._deflection_start
+        return copy
 
     def deflection(self, values: np.ndarray, poses: slice = slice(None)) -> Deflection | None:
         """The deflected joints of the poses ``poses`` for the compliances in ``values``
@@ -200,10 +220,11 @@ class CalibrationProblem:
             d_dc = np.eye(len(compliance)) * torques[:, None, :] if derivatives else None
         else:
             # start from the deflection of the same poses at the last compliances asked for
-            near = [d for (_, first, stop, _), (d, _) in self._deflections.items()
+            near = [d.q_effective for (_, first, stop, _), (d, _) in self._deflections.items()
                     if (first, stop) == (poses.start, poses.stop)]
-            result = deflect(gravity, q, compliance,
-                             start=near[-1].q_effective if near else None)
+            if not near and self._deflection_start is not None:
+                near = [self._deflection_start[poses]]
+            result = deflect(gravity, q, compliance, start=near[-1] if near else None)
             d_dc = deflection_jacobians(gravity, result, compliance)[0] if derivatives else None
         if len(self._deflections) >= 4:
             self._deflections.pop(next(iter(self._deflections)))
