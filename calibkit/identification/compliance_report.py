@@ -198,8 +198,8 @@ class ComplianceFit:
                          "the torques leave them out; give them inertials if they weigh")
         return {
             "torque_source": self.torque_source,
-            "torques_from": "the nominal URDF's inertials and the stated payload (not the "
-                            "calibrated geometry)",
+            "torques_from": "the URDF's inertials at the calibrated geometry and the stated "
+                            "payload",
             "std_error_covers": STD_ERROR_COVERS,
             "payload": {"mass_kg": self.payload_mass_kg,
                         "com_tip_mm": [v * MM_PER_M for v in self.payload_com_tip_m],

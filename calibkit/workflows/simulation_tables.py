@@ -271,8 +271,9 @@ def _compliance_blocks(result: SimulationResult, ratios: np.ndarray) -> dict:
                         "com_tip_mm": [m_to_mm(v) for v in setup.payload_com_tip_m]},
             "gravity_direction_base": list(setup.gravity_direction_base),
             "deflection_form": setup.form.value,
-            "torques_from": "the nominal URDF's inertials and the payload, the same torque "
-                            "model as the identification's: only the compliances are unknown",
+            "torques_from": "the URDF's inertials at the true geometry and the payload, the "
+                            "same torque model as the identification's (at its fitted "
+                            "geometry): only the compliances and the geometry are unknown",
             "statistics_over": f"the {len(result.joints)} candidates",
             "joints": joints,
             "point_motion_rms_mm": m_to_mm(effect.point_motion_rms_m),
