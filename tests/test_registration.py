@@ -110,6 +110,37 @@ def test_register_command(tmp_path, capsys):
     assert not (tmp_path / "x.json").exists()
 
 
+def test_register_gives_a_levelled_trackers_gravity_in_the_base_frame(tmp_path, capsys):
+    """A tracker turned 30 deg about the vertical and tilted 2 mrad about x from the robot's
+    base: frame.json holds gravity's direction in the base frame for a levelled tracker,
+    R (0, 0, -1) with R the true rotation, and the command prints it as the --gravity of a
+    compliance calibration; a tracker turned about the vertical alone (the base level with
+    it) prints nothing more."""
+    for tilt_mrad in (2.0, 0.0):
+        rotation = Rotation.from_euler("zx", [30.0, np.degrees(tilt_mrad * 1e-3)],
+                                       degrees=True).as_matrix()
+        guides = tmp_path / f"guides{tilt_mrad}.csv"
+        guides.write_text("point,x,y,z\n" + "".join(
+            f"{name}," + ",".join(repr(float(v)) for v in
+                                  rotation.T @ (np.array(p) - [1000.0, 2000.0, 0.0])) + "\n"
+            for name, p in TABLE_6_2_GUIDES_MM.items()))
+        out = tmp_path / f"frame{tilt_mrad}.json"
+        assert main(["register", "--guides", str(guides), "--out", str(out)]) == 0
+        printed = capsys.readouterr().out
+        document = json.loads(out.read_text())
+        expected = rotation @ [0.0, 0.0, -1.0]
+        np.testing.assert_allclose(document["gravity_direction_base_if_tracker_level"],
+                                   expected, atol=1e-9)
+        assert document["base_tilt_from_level_tracker_mrad"] == pytest.approx(tilt_mrad,
+                                                                              abs=1e-6)
+        down = ",".join(f"{v:.6f}" for v in np.round(expected, 6) + 0.0)
+        if tilt_mrad:
+            assert (f"the robot's base is tilted 2 mrad from it: calibrate compliances with "
+                    f"--gravity {down}") in printed
+        else:
+            assert "--gravity" not in printed
+
+
 def test_a_registration_file_whose_copies_disagree_is_refused(tmp_path):
     """calibkit reads robot_T_tracker's rotation and translation; an edited quaternion or an
     edited inverse (tracker_T_robot) describes another frame and would be ignored (it was):

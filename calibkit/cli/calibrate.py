@@ -100,6 +100,11 @@ def calibrate_command(robot_spec, base, tip, length_unit, ignore_joint_limits,
                f"{len(calibration.run.validation_rows)} poses; wrote {out_dir}")
 
 
+# a base tilted less than this (mrad) from a levelled tracker is not mentioned: its torques
+# differ from a level base's by a ten-thousandth
+LEVEL_TILT_SHOWN_MRAD = 0.1
+
+
 @click.command("register", cls=CalibkitCommand)
 @click.option("--guides", "guides_path", required=True, type=click.Path(dir_okay=False),
               help="Measured reference points: point, x, y, z (mm, tracker frame).")
@@ -133,3 +138,9 @@ def register_command(guides_path, nominal, warn_mm, sigma_pos_mm, out_path):
                      f"{residual['residual_norm_mm']:.3f} mm (> {warn_mm} mm)")
     click.echo(f"registered {len(measured)} points, RMS residual {document['rms_mm']:.4f} mm; "
                f"wrote {out_path}")
+    tilt = document["base_tilt_from_level_tracker_mrad"]
+    if tilt > LEVEL_TILT_SHOWN_MRAD:
+        down = ",".join(f"{round(v, 6) + 0.0:.6f}"  # 1 urad; no -0.000000
+                        for v in document["gravity_direction_base_if_tracker_level"])
+        click.echo(f"if the tracker is levelled (its z vertical), the robot's base is tilted "
+                   f"{tilt:.3g} mrad from it: calibrate compliances with --gravity {down}")

@@ -27,6 +27,7 @@ def registration_document(registration: Registration, warn_mm: float) -> dict:
     inverse = transform.inverse()
     quaternion = pin.Quaternion(transform.rotation)
     residuals_mm = m_to_mm(registration.residuals)
+    down = level_tracker_gravity_base(transform)
     return {
         "robot_T_tracker": {
             "rotation": transform.rotation.tolist(),
@@ -39,6 +40,10 @@ def registration_document(registration: Registration, warn_mm: float) -> dict:
             "rpy_rad": pin.rpy.matrixToRpy(inverse.rotation).tolist(),
         },
         "base_offset": _base_offset(inverse),
+        # a levelled tracker's z is vertical: its (0, 0, -1) in the robot's base frame, the
+        # `--gravity` of a compliance calibration when the base is not level (review r219b)
+        "gravity_direction_base_if_tracker_level": down.tolist(),
+        "base_tilt_from_level_tracker_mrad": 1e3 * tilt_rad(down),
         "points": [{"point": name, "residual_mm": r.tolist(),
                     "residual_norm_mm": float(np.linalg.norm(r))}
                    for name, r in zip(registration.point_names, residuals_mm)],
@@ -57,6 +62,18 @@ def registration_document(registration: Registration, warn_mm: float) -> dict:
         "warnings": [name for name, r in zip(registration.point_names, residuals_mm)
                      if np.linalg.norm(r) > warn_mm],
     }
+
+
+def level_tracker_gravity_base(robot_T_tracker: pin.SE3) -> np.ndarray:
+    """Gravity's direction in the robot's base frame when the tracker's z axis is vertical
+    (a levelled tracker): its (0, 0, -1) turned into the robot frame."""
+    return robot_T_tracker.rotation @ np.array([0.0, 0.0, -1.0])
+
+
+def tilt_rad(down_base: np.ndarray) -> float:
+    """The angle (rad) between a gravity direction in the base frame and the base's -z."""
+    return float(np.arccos(np.clip(-float(down_base[2]) / float(np.linalg.norm(down_base)),
+                                   -1.0, 1.0)))
 
 
 # a point whose residual is longer than this (mm) is listed in the file's warnings
