@@ -162,7 +162,8 @@ def _deflected_joints(gravity: GravityTorques, q: np.ndarray, c: np.ndarray) -> 
 def test_simulated_poses_are_those_of_the_deflected_robot():
     """Every true pose is the rigid true geometry at the joints that solve
     q_eff = q + c tau(q_eff) (scipy's root finder), c = 1 / the IRB 6600's assumed
-    stiffnesses; and they differ from the rigid robot's by millimetres."""
+    stiffnesses, tau the gravity torques of the true robot's own URDF (its geometry's, since
+    0.2.19); and they differ from the rigid robot's by millimetres."""
     settings = compliant_settings("irb6600", candidates=20, select=6, random_sets=0)
     result = run_simulation(settings)
     truth = result.true_values
