@@ -2282,6 +2282,11 @@ MUTANTS = [
            (T + "test_registration.py",)),
     Mutant("a tilted base not told by register", "calibkit/cli/calibrate.py",
            "    if tilt > LEVEL_TILT_SHOWN_MRAD:", "    if False:", (T + "test_registration.py",)),
+    Mutant("the re-fit's report keeps the URDF's torque RMS", "calibkit/identification/problem.py",
+           "        copy._deflections, copy._torque_rms = {}, None",
+           "        copy._deflections, copy._torque_rms = {}, self.torque_rms()",
+           (T + "test_compliance_identification.py::"
+                "test_the_report_matches_an_independent_computation",)),
     Mutant("the refit steps the wrong way", "calibkit/identification/solvers.py",
            "    values = _values(start, free, scale, gauss_newton_step(jacobian.matrix, before))",
            "    values = _values(start, free, scale, -gauss_newton_step(jacobian.matrix, before))",

@@ -232,7 +232,10 @@ def test_the_report_matches_an_independent_computation(robot, gravity):
     q_eff = deflect(fitted, data.joints, c).q_effective
     moved = c * fitted.torques(q_eff)  # c tau at the deflected joints
     share = fitted.payload_torque_share(data.joints)
+    rms = np.sqrt(np.mean(fitted.torques(data.joints) ** 2, axis=0))
     for j, estimate in enumerate(fit.estimates):
+        # the torques reported are those of the fitted robot too (r219c: the URDF's)
+        assert estimate.torque_rms == pytest.approx(rms[j], rel=1e-12, abs=1e-12)
         assert estimate.deflection_min == pytest.approx(moved[:, j].min(), abs=1e-12)
         assert estimate.deflection_max == pytest.approx(moved[:, j].max(), abs=1e-12)
         if estimate.status == "I":

@@ -165,20 +165,24 @@ class CalibrationProblem:
         self._torque_rms: np.ndarray | None = None
         # where a deflection of all poses starts when none is cached (with_gravity's)
         self._deflection_start: np.ndarray | None = None
+        # the compliance columns' units where they are another problem's (with_gravity's)
+        self._column_torque_rms: np.ndarray | None = None
 
     def with_gravity(self, gravity: GravityTorques) -> CalibrationProblem:
         """This problem with the compliances' torques of ``gravity`` (the same robot and
         set-up, its links placed elsewhere: :meth:`GravityTorques.placed_at`): the same data,
         weights and kinematics, the deflections computed anew, each starting from this
         problem's last one of all poses (a thousandth away: fewer fixed-point steps). The
-        compliance columns keep this problem's units (:meth:`torque_rms`), so that a Jacobian
-        of this problem is one of the copy's."""
+        compliance columns keep this problem's units (:meth:`column_torque_rms`), so that a
+        Jacobian of this problem is one of the copy's; :meth:`torque_rms` is the copy's
+        own."""
         if self.space.gravity is None or gravity is None:
             raise ValueError("with_gravity changes the torques of a space with compliances")
         copy = object.__new__(CalibrationProblem)
         copy.__dict__.update(self.__dict__)
         copy.space = replace(self.space, gravity=gravity)
-        copy._deflections, copy._torque_rms = {}, self.torque_rms()
+        copy._deflections, copy._torque_rms = {}, None
+        copy._column_torque_rms = self.column_torque_rms()
         every = [d for (_, first, stop, _), (d, _) in self._deflections.items()
                  if (first, stop) == (None, None)]
         copy._deflection_start = every[-1].q_effective if every else self._deflection_start
@@ -190,6 +194,13 @@ class CalibrationProblem:
         if self.space.gravity is None:
             return None
         return self._deflection(self.space.compliance_values(values), poses, False)[0]
+
+    def column_torque_rms(self) -> np.ndarray:
+        """The torque RMS the compliance columns are scaled by (the solver's units,
+        :func:`~calibkit.identification.solvers.unit_scale`): :meth:`torque_rms`, or that of
+        the problem this one was copied from (:meth:`with_gravity`)."""
+        return self.torque_rms() if self._column_torque_rms is None else \
+            self._column_torque_rms
 
     def torque_rms(self) -> np.ndarray:
         """RMS of each joint's gravity torque over the poses at the commanded joints (Nm or

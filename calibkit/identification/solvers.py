@@ -153,8 +153,8 @@ def unit_scale(problem: CalibrationProblem, free: list[int]) -> np.ndarray:
     compliance = (index >= space.n_chain) & (index < space.marker_start)
     if not np.any(compliance):
         return scale
-    rms = problem.torque_rms()[index[compliance] - space.n_chain]
-    carried = rms > 1e-9 * max(float(problem.torque_rms().max(initial=0.0)), 1e-300)
+    rms = problem.column_torque_rms()[index[compliance] - space.n_chain]
+    carried = rms > 1e-9 * max(float(problem.column_torque_rms().max(initial=0.0)), 1e-300)
     scale[compliance] = np.where(carried, 1e-3 / np.where(carried, rms, 1.0),
                                  COMPLIANCE_FALLBACK_SCALE)
     return scale
