@@ -158,12 +158,7 @@ def read_compliance(path: str | Path, robot: Robot, *, payload_mass_kg: float,
                       f"compliances were identified with ({record.gravity} in the base frame, "
                       "parameters.json beside the parameters file): the robot's mount "
                       "changed, or `gravity` is wrong", CalibkitWarning, stacklevel=2)
-    unidentified = record.unidentified(rows.unidentified)
-    return JointCompliance.of(robot, rows.values, setup, unidentified,
-                              record.loads(unidentified),
-                              geometry=read_parameters_of_table(path, robot.chain.table)
-                              if record.torques_at_calibrated_geometry else None,
-                              base_identified=record.base_identified is not False)
+    return record.compliance(robot, path, rows, setup)
 
 
 def read_joint_range(path: str | Path, robot: Robot) -> JointRange | None:

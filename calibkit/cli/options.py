@@ -139,12 +139,7 @@ def _compliance_under(robot: Robot, parameters_path: str | None, payload_text: s
                      f"{calibrated_with:g} kg (parameters.json beside the parameters file) and "
                      "no --payload is given: the deflection is that of the arm's own links "
                      "alone; give the payload at use (--payload KG,X,Y,Z)")
-    unidentified = record.unidentified(rows.unidentified)
-    return JointCompliance.of(robot, rows.values, setup, unidentified,
-                              record.loads(unidentified),
-                              geometry=read_parameters(parameters_path, robot.chain.table)
-                              if record.torques_at_calibrated_geometry else None,
-                              base_identified=record.base_identified is not False)
+    return record.compliance(robot, parameters_path, rows, setup)
 
 
 def gravity_at_use(gravity_text: str | None, recorded: np.ndarray | None) -> str | None:

@@ -19,7 +19,11 @@ from calibkit.dynamics.urdf_inertials import check_link_inertials
 from calibkit.errors import CalibkitWarning, InputError
 from calibkit.model.base_fold import BASE_NAMES
 from calibkit.model.frames import frame_index, joint_id, urdf_joint_name
-from calibkit.model.segment_change import last_joint_axial_change
+from calibkit.model.segment_change import (
+    ATTACHMENT_TOL,
+    attachment_miss,
+    last_joint_axial_change,
+)
 from calibkit.robots.registry import Robot
 from calibkit.robots.urdf_geometry import chain_model
 
@@ -187,10 +191,9 @@ class GravityTorques:
                 mdh = mdh * segment
                 attachment = mdh.actInv(self._world_T_base.actInv(data.oMi[j]))
                 motion = np.asarray(data.joints[j].S).reshape(6)  # linear, angular
-                axis = motion[3:] if self.joints.revolute[k] else motion[:3]
-                miss = max(float(np.linalg.norm(attachment.rotation @ axis - (0.0, 0.0, 1.0))),
-                           float(np.linalg.norm(attachment.translation[:2])))
-                if miss > _ATTACHMENT_TOL:
+                miss = attachment_miss(attachment,
+                                       motion[3:] if self.joints.revolute[k] else motion[:3])
+                if miss > ATTACHMENT_TOL:
                     raise InputError(f"joint {name} of the URDF is not joint {k + 1} of the "
                                      f"chain's model (off by {miss:.3g} m/rad): its links "
                                      "cannot be placed by the chain's parameters",
@@ -302,4 +305,3 @@ class GravityTorques:
 
 
 _CACHE_SIZE = 8  # torque arrays kept by GravityTorques.torques
-_ATTACHMENT_TOL = 1e-9  # m and rad: the URDF is the chain's model (calibrated_urdf's tolerance)

@@ -39,14 +39,17 @@ from calibkit.errors import InputError
 from calibkit.export.urdf_document import FIXED, UrdfDocument
 from calibkit.model.base_fold import BASE_NAMES
 from calibkit.model.chain import KinematicChain
-from calibkit.model.segment_change import last_joint_axial_change
+from calibkit.model.segment_change import (
+    ATTACHMENT_TOL,
+    attachment_miss,
+    last_joint_axial_change,
+)
 from calibkit.model.urdf_writer import chain_to_urdf
 from calibkit.robots.registry import Robot
 
 MEASUREMENT_FRAME = "calibkit_measurement"
 TOOL_FRAME = "calibkit_tool"
 MARKER_FRAME = "calibkit_marker"
-_MATCH_TOL = 1e-9  # m and rad: the URDF must be the robot's model to this accuracy
 
 
 @dataclass(frozen=True)
@@ -197,10 +200,8 @@ def _attachments(layout: _ChainLayout, nominal: KinematicChain) -> list[pin.SE3]
         mdh = mdh * placements[k]
         urdf = urdf * layout.fixed_before[k] * document.origin(joint)
         attachment = mdh.actInv(urdf)
-        axis_in_mdh = attachment.rotation @ document.axis(joint)
-        miss = max(float(np.linalg.norm(axis_in_mdh - [0.0, 0.0, 1.0])),
-                   float(np.linalg.norm(attachment.translation[:2])))
-        if miss > _MATCH_TOL:
+        miss = attachment_miss(attachment, document.axis(joint))
+        if miss > ATTACHMENT_TOL:
             raise InputError(f"joint '{joint.get('name')}' of the URDF is not joint {k + 1} of "
                              f"the robot's model (off by {miss:.3g} m/rad)",
                              file=str(document.path))
@@ -208,7 +209,7 @@ def _attachments(layout: _ChainLayout, nominal: KinematicChain) -> list[pin.SE3]
         urdf = attachment  # continue in MDH frame k: M_k^-1 U_k = X_k
         mdh = pin.SE3.Identity()
     tip_miss = pin.log6(placements[-1].actInv(attachments[-1] * layout.fixed_after)).vector
-    if np.abs(tip_miss).max() > _MATCH_TOL:
+    if np.abs(tip_miss).max() > ATTACHMENT_TOL:
         raise InputError(f"the URDF's tip frame is not the robot model's (off by "
                          f"{np.abs(tip_miss).max():.3g} m/rad)", file=str(document.path))
     return attachments

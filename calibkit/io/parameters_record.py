@@ -13,11 +13,13 @@ from pathlib import Path
 
 import numpy as np
 
+from calibkit.dynamics.joint_compliance import JointCompliance
+from calibkit.dynamics.setup import ComplianceSetup
 from calibkit.errors import InputError
 from calibkit.io.files import check_input_file
 from calibkit.io.json_files import parse_json
 from calibkit.io.numbers import parse_number
-from calibkit.io.parameters_csv import parameters_table
+from calibkit.io.parameters_csv import FileCompliances, parameters_table, read_parameters
 from calibkit.io.registration_json import COVARIANCE_KEY, covariance_of_block
 from calibkit.model.joint_range import JointRange, joint_unit
 from calibkit.model.joints import JointType
@@ -27,6 +29,7 @@ from calibkit.model.parameter_covariance import (
     is_correlation_matrix,
 )
 from calibkit.model.parameters import PLAUSIBLE_LENGTH_M, Parameter
+from calibkit.robots.registry import Robot
 from calibkit.units import m_to_mm, mm_to_m
 
 _MARKER_NAME = re.compile(r"marker\d+_[xyz]")
@@ -134,6 +137,20 @@ class CalibrationRecord:
         """The recorded calibration load range of each of ``joints`` ((0, 0) where none is
         recorded)."""
         return tuple(self.calibration_loads.get(j, (0.0, 0.0)) for j in joints)
+
+    def compliance(self, robot: Robot, parameters_path: str | Path, rows: FileCompliances,
+                   setup: ComplianceSetup) -> JointCompliance:
+        """The compliances ``rows`` of the parameters file at ``parameters_path`` under
+        ``setup`` (the payload and gravity at use), as this record says they were
+        identified: the joints not identified with their calibration loads, the torques of
+        the calibrated geometry (its parameters, from the file) where it records them, else
+        the URDF's."""
+        unidentified = self.unidentified(rows.unidentified)
+        geometry = read_parameters(parameters_path, robot.chain.table) \
+            if self.torques_at_calibrated_geometry else None
+        return JointCompliance.of(robot, rows.values, setup, unidentified,
+                                  self.loads(unidentified), geometry=geometry,
+                                  base_identified=self.base_identified is not False)
 
 
 def record_path(parameters_path: str | Path) -> Path:

@@ -3,8 +3,10 @@ leaving out what its joint's own offset makes of it: a revolute joint's turn abo
 (joint 1's zero offset, or base_rz standing in for it in the complete model; a tool's twist
 about the last joint), a prismatic joint's shift along it, is a calibration's business; a
 base metres away, along the axis or not, is another frame. Also :func:`split_twist`, the
-swing-twist split of a correction the calibrated URDF folds into its last joint, and
-:func:`last_joint_axial_change`, the last joint's turn and shift the URDF gives the tool."""
+swing-twist split of a correction the calibrated URDF folds into its last joint,
+:func:`last_joint_axial_change`, the last joint's turn and shift the URDF gives the tool, and
+:func:`attachment_miss`, how far a URDF joint frame is from its MDH frame's axis (the URDF is
+then not the chain's model)."""
 
 from __future__ import annotations
 
@@ -31,6 +33,21 @@ def split_twist(correction: pin.SE3) -> tuple[pin.SE3, pin.SE3]:
     twist = pin.SE3(pin.exp3(np.array([0.0, 0.0, phi])),
                     np.array([0.0, 0.0, correction.translation[2]]))
     return twist, twist.actInv(correction)
+
+
+# m and rad: the URDF must be the chain's model to this accuracy (the calibrated URDF, the
+# calibrated geometry's torques)
+ATTACHMENT_TOL = 1e-9
+
+
+def attachment_miss(attachment: pin.SE3, urdf_axis: np.ndarray) -> float:
+    """How far X_k = M_k(0)^-1 U_k(0) (the MDH frame of joint k to its URDF joint frame) is
+    from commuting with the joint's motion (m and rad): the URDF axis ``urdf_axis`` (in its
+    joint frame) turned into the MDH frame, against z, and the URDF origin's distance from
+    the MDH z axis. Above ATTACHMENT_TOL the URDF is not the chain's model."""
+    axis_in_mdh = attachment.rotation @ np.asarray(urdf_axis, dtype=float)
+    return max(float(np.linalg.norm(axis_in_mdh - [0.0, 0.0, 1.0])),
+               float(np.linalg.norm(attachment.translation[:2])))
 
 
 def last_joint_axial_change(chain: KinematicChain, values: np.ndarray,
