@@ -19,7 +19,7 @@ from __future__ import annotations
 import importlib
 from typing import TYPE_CHECKING, Any
 
-__version__ = "0.2.19"
+__version__ = "0.2.20"
 
 # public name -> the module that defines it
 _EXPORTS = {

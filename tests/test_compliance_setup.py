@@ -96,3 +96,33 @@ def test_file_units_are_micro():
     np.testing.assert_allclose(in_file, values * 1e6, rtol=1e-15)
     np.testing.assert_allclose(compliances_from_file_units(parameters, in_file), values,
                                rtol=1e-15)
+
+
+def test_a_gravity_in_the_measurement_frame():
+    """``level`` is gravity along the measurement frame's -z; a vector there is normalised;
+    until a calibration turns it into the base frame (resolved, by the rotation of the
+    measurement frame in the base frame) the base frame's is the same; stated() undoes
+    resolved(). A mount name names the base frame's gravity, not the measurement frame's."""
+    level = ComplianceSetup.from_mm(100.0, gravity="level")
+    assert level.gravity_direction_measurement == (0.0, 0.0, -1.0)
+    assert level.gravity_direction_base == (0.0, 0.0, -1.0)
+    tilted = ComplianceSetup.from_mm(100.0, gravity=(0.0, -3.0, 4.0),
+                                     gravity_frame="measurement")
+    assert tilted.gravity_direction_measurement == pytest.approx((0.0, -0.6, 0.8), abs=1e-15)
+    angle = 0.3
+    base_R_measurement = np.array([[1.0, 0.0, 0.0], [0.0, np.cos(angle), -np.sin(angle)],
+                                   [0.0, np.sin(angle), np.cos(angle)]])
+    resolved = tilted.resolved(base_R_measurement)
+    np.testing.assert_allclose(resolved.gravity_direction_base,
+                               base_R_measurement @ [0.0, -0.6, 0.8], rtol=0, atol=1e-15)
+    assert resolved.gravity_direction_measurement == tilted.gravity_direction_measurement
+    assert resolved != tilted and resolved.stated() == tilted
+    base = ComplianceSetup.from_mm(100.0, gravity="ceiling")
+    assert base.gravity_direction_measurement is None
+    assert base.resolved(base_R_measurement) == base and base.stated() == base
+    with pytest.raises(InvalidOption, match="`gravity` must be level or a vector"):
+        ComplianceSetup.from_mm(100.0, gravity="floor", gravity_frame="measurement")
+    with pytest.raises(InvalidOption, match="`gravity_frame` must be one of base, measurement"):
+        ComplianceSetup.from_mm(100.0, gravity=(0, 0, -1), gravity_frame="tracker")
+    with pytest.raises(InvalidOption, match="`gravity_direction_measurement` must be"):
+        ComplianceSetup(gravity_direction_measurement=(0.0, 0.0, 0.0))

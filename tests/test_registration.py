@@ -136,7 +136,8 @@ def test_register_gives_a_levelled_trackers_gravity_in_the_base_frame(tmp_path, 
         down = ",".join(f"{v:.6f}" for v in np.round(expected, 6) + 0.0)
         if tilt_mrad:
             assert (f"the robot's base is tilted 2 mrad from it: calibrate compliances with "
-                    f"--gravity {down}") in printed
+                    f"--gravity {down} (or --gravity level with this registration)") \
+                in printed
         else:
             assert "--gravity" not in printed
 

@@ -333,6 +333,15 @@ class Calibration:
             return None
         return [space.table.index(p.name) for p in space.table if p.link == COMPLIANCE_LINK]
 
+    @property
+    def compliance_setup(self) -> ComplianceSetup:
+        """The payload and gravity the compliances were identified with: ``options``'s, a
+        gravity stated in the measurement frame (``gravity_direction_measurement``, a
+        levelled tracker's) turned into the base frame the calibration placed
+        (``gravity_direction_base``)."""
+        gravity = self.result.space.gravity
+        return self.options.compliance.setup if gravity is None else gravity.setup
+
     def joint_compliance(self, setup: ComplianceSetup | None = None) -> JointCompliance | None:
         """The identified compliances under ``setup`` (the payload and gravity at use; the
         calibration's own by default), for :func:`forward_kinematics` and :func:`correct`;
@@ -345,7 +354,7 @@ class Calibration:
             return None
         if setup is not None:
             instance("setup", setup, ComplianceSetup)
-            identified = self.options.compliance.setup.gravity_direction_base
+            identified = self.compliance_setup.gravity_direction_base
             angle = gravity_change_deg(identified, setup.gravity_direction_base)
             if angle is not None:
                 warnings.warn(f"`setup`'s gravity {tuple(setup.gravity_direction_base)} is "
@@ -363,7 +372,7 @@ class Calibration:
         unidentified = tuple(j for j, i in enumerate(index) if status[i] == "N" or (
             j in asked and status[i] != "I" and values[j] == 0.0))
         return JointCompliance.of(self.robot, values,
-                                  self.options.compliance.setup if setup is None else setup,
+                                  self.compliance_setup if setup is None else setup,
                                   unidentified, self.calibration_loads(unidentified),
                                   geometry=self.chain_values,
                                   base_identified=self.run.prepared.identify_base)

@@ -215,7 +215,7 @@ def calibration_files(calibration: Calibration, inputs: dict[str, str],
                                    calibration.values, calibration.std_error, calibration.status())
     document = parameter_document(calibration.robot.name, calibration.robot.chain, space.table,
                                   calibration.values, result.model,
-                                  calibration.options.compliance.setup, calibration.status(),
+                                  calibration.compliance_setup, calibration.status(),
                                   calibration.run.prepared.identify_base,
                                   tip_orientation_rms(calibration.tip_orientation_std_rad),
                                   _calibration_loads(calibration), calibration.joint_range,

@@ -143,4 +143,5 @@ def register_command(guides_path, nominal, warn_mm, sigma_pos_mm, out_path):
         down = ",".join(f"{round(v, 6) + 0.0:.6f}"  # 1 urad; no -0.000000
                         for v in document["gravity_direction_base_if_tracker_level"])
         click.echo(f"if the tracker is levelled (its z vertical), the robot's base is tilted "
-                   f"{tilt:.3g} mrad from it: calibrate compliances with --gravity {down}")
+                   f"{tilt:.3g} mrad from it: calibrate compliances with --gravity {down} "
+                   "(or --gravity level with this registration)")

@@ -3,7 +3,9 @@
 - ``--compliance all|none|J1,J2,...``: the joints whose compliances are identified (identify,
   calibrate, simulate, select, identifiability);
 - ``--payload KG[,X,Y,Z]``: payload mass (kg) and centre of mass in the tip frame (mm);
-- ``--gravity floor|ceiling|X,Y,Z``: gravity direction in the robot base frame.
+- ``--gravity floor|ceiling|X,Y,Z``: gravity direction in the robot base frame; for the
+  commands that identify compliances also ``level`` (along the measurement frame's -z: a
+  levelled tracker's) or ``measurement:X,Y,Z`` (a direction in the measurement frame).
 
 :func:`compliance_options` decorates a command with all three, :func:`payload_options` with
 the last two (fk, ik, view, correct: the payload at use). :func:`compliance_options_of` and
@@ -17,17 +19,25 @@ import click
 import numpy as np
 
 from calibkit.cli.errors import echo_warning
-from calibkit.dynamics.setup import ComplianceSetup, Mount
+from calibkit.dynamics.setup import LEVEL, ComplianceSetup, GravityFrame, Mount
 from calibkit.errors import InvalidOption
 from calibkit.identification.compliance import ComplianceOptions, compliance_joints
 from calibkit.io.numbers import parse_number
 
 PAYLOAD_EXPECTED = "KG or KG,X,Y,Z (mass >= 0 in kg, centre of mass in the tip frame in mm)"
 GRAVITY_EXPECTED = "floor, ceiling or X,Y,Z (a direction in the robot base frame)"
+MEASUREMENT_PREFIX = "measurement:"
+GRAVITY_STATED_EXPECTED = ("floor, ceiling or X,Y,Z (a direction in the robot base frame), "
+                           f"level or {MEASUREMENT_PREFIX}X,Y,Z (in the measurement frame)")
 
 
 GRAVITY_HELP = ("Gravity direction in the robot base frame: floor (0,0,-1), ceiling (0,0,1) "
                 "or X,Y,Z (e.g. 1,0,0 for a wall mount whose base x points down)")
+GRAVITY_MEASUREMENT_HELP = (
+    "; or in the measurement frame, which the calibration turns into the base frame (by the "
+    "registration, or with the identified base, so that the mount's and joint 1's tilts "
+    f"load the joints as they do): level (a levelled tracker: its -z) or {MEASUREMENT_PREFIX}"
+    "X,Y,Z (e.g. measurement:0,-1,0 for a motion-capture frame whose y is up)")
 
 
 def _payload_options(function, gravity_default: str | None, gravity_help: str):
@@ -51,7 +61,8 @@ def payload_options(function):
 
 def compliance_options(function):
     """--compliance, --payload and --gravity."""
-    function = _payload_options(function, Mount.FLOOR.value, GRAVITY_HELP + ".")
+    function = _payload_options(function, Mount.FLOOR.value,
+                                GRAVITY_HELP + GRAVITY_MEASUREMENT_HELP + ".")
     return click.option(
         "--compliance", "compliance_text", default="none", show_default=True,
         help="Joint compliances under gravity to identify: all, none or joints J1,J2,... "
@@ -70,16 +81,36 @@ def parse_payload(text: str | None) -> tuple[float, tuple[float, float, float]]:
     return numbers[0], com
 
 
-def parse_gravity(text: str | None) -> str | tuple[float, float, float]:
-    """``floor``, ``ceiling`` or ``X,Y,Z`` (any length, not zero)."""
+def parse_gravity(text: str | None, measurement_frame: bool = False
+                  ) -> str | tuple[float, float, float]:
+    """``floor``, ``ceiling`` or ``X,Y,Z`` (any length, not zero); with
+    ``measurement_frame`` also ``level`` (returned as it is), and ``measurement:X,Y,Z``,
+    returned as that text's vector after :func:`gravity_frame_of` took the prefix off."""
     value = Mount.FLOOR.value if text is None else str(text).strip().lower()
-    if value in (m.value for m in Mount):
+    expected = GRAVITY_STATED_EXPECTED if measurement_frame else GRAVITY_EXPECTED
+    if value in (m.value for m in Mount) or (measurement_frame and value == LEVEL):
         return value
+    if value.startswith(MEASUREMENT_PREFIX) or value == LEVEL:
+        if not measurement_frame:
+            raise InvalidOption("gravity", text, "floor, ceiling or X,Y,Z, a direction in the "
+                                "robot base frame (a gravity in the measurement frame is for "
+                                "identifying compliances from measured data; a simulation's "
+                                "robot, and a calibration's at use, take the base frame's, "
+                                "which parameters.json records)")
+        value = value.removeprefix(MEASUREMENT_PREFIX)
     parsed = [parse_number(p.strip()) for p in value.split(",")]
     numbers = [float(p) for p in parsed if p is not None]
     if len(parsed) != 3 or len(numbers) != 3 or not any(numbers):
-        raise InvalidOption("gravity", text, GRAVITY_EXPECTED)
+        raise InvalidOption("gravity", text, expected)
     return numbers[0], numbers[1], numbers[2]
+
+
+def gravity_frame_of(text: str | None) -> GravityFrame:
+    """The frame of a --gravity: the measurement frame's for ``level`` and
+    ``measurement:X,Y,Z``, the base frame's otherwise."""
+    value = "" if text is None else str(text).strip().lower()
+    return GravityFrame.MEASUREMENT if value == LEVEL or \
+        value.startswith(MEASUREMENT_PREFIX) else GravityFrame.BASE
 
 
 # a payload's centre of mass closer than this to the tip frame's origin (mm), but not at it,
@@ -87,8 +118,10 @@ def parse_gravity(text: str | None) -> str | tuple[float, float, float]:
 COM_LOOKS_LIKE_METRES_MM = 1.0
 
 
-def compliance_setup_of(payload_text: str | None, gravity_text: str | None) -> ComplianceSetup:
-    """The `ComplianceSetup` of --payload and --gravity; a warning for a centre of mass
+def compliance_setup_of(payload_text: str | None, gravity_text: str | None,
+                        measurement_frame: bool = False) -> ComplianceSetup:
+    """The `ComplianceSetup` of --payload and --gravity (``measurement_frame``: a gravity in
+    the measurement frame is accepted, for an identification); a warning for a centre of mass
     within COM_LOOKS_LIKE_METRES_MM of the tip but not at it (metres given for mm)."""
     mass, com_mm = parse_payload(payload_text)
     distance = float(np.linalg.norm(com_mm))
@@ -96,7 +129,8 @@ def compliance_setup_of(payload_text: str | None, gravity_text: str | None) -> C
         echo_warning(f"--payload {payload_text}: the centre of mass is {distance:.3g} mm "
                      "from the tip frame; its X,Y,Z are in mm (a centre of mass 0.2 m away is "
                      "0,0,200)")
-    return ComplianceSetup.from_mm(mass, com_mm, parse_gravity(gravity_text))
+    return ComplianceSetup.from_mm(mass, com_mm, parse_gravity(gravity_text, measurement_frame),
+                                   gravity_frame=gravity_frame_of(gravity_text))
 
 
 def compliance_options_of(compliance_text: str | None, payload_text: str | None,
@@ -105,4 +139,5 @@ def compliance_options_of(compliance_text: str | None, payload_text: str | None,
     gravity direction without --compliance is the library's error: it would change
     nothing)."""
     joints = compliance_joints(compliance_text if compliance_text is not None else "none")
-    return ComplianceOptions(joints, compliance_setup_of(payload_text, gravity_text))
+    return ComplianceOptions(joints, compliance_setup_of(payload_text, gravity_text,
+                                                         measurement_frame=True))

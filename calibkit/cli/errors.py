@@ -33,6 +33,8 @@ FLAGS = {
     "payload_com_tip_mm": "--payload",
     "gravity_direction": "--gravity",
     "gravity_direction_base": "--gravity",
+    "gravity_direction_measurement": "--gravity",
+    "gravity_frame": "--gravity",
     "stiffness_nm_per_rad": "--stiffness",
     "lower": "--bounds",
     "upper": "--bounds",

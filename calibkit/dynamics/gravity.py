@@ -128,7 +128,18 @@ class GravityTorques:
         self._cache: dict[tuple, np.ndarray] = {}
         self._pools: dict[int, pin.ModelPool] = {}  # made on first use: they do not pickle
 
-    def placed_at(self, values: np.ndarray, base_identified: bool) -> GravityTorques:
+    def under(self, setup: ComplianceSetup) -> GravityTorques:
+        """These torques (of the same links, placed or not) under the payload and gravity of
+        ``setup``: a measurement-frame gravity :meth:`ComplianceSetup.resolved` into the base
+        frame, say."""
+        other = copy.copy(self)
+        other.setup = setup
+        other.gravity_world_m_s2 = self._world_T_base.rotation @ setup.gravity_base_m_s2
+        other._use(pin.Model(self._links), self._urdf_links.frames[self._tip].placement)
+        return other
+
+    def placed_at(self, values: np.ndarray, base_identified: bool,
+                  setup: ComplianceSetup | None = None) -> GravityTorques:
         """These torques of the robot whose links stand where the chain parameter ``values``
         (m, rad; ``chain``'s table) put them: the calibrated robot's, or a true one's, rather
         than the URDF's (a link 1 mrad off turns its weight's lever by as much: on an arm
@@ -145,13 +156,17 @@ class GravityTorques:
         joint's change of theta and d turns the tool, not its body
         (:func:`~calibkit.model.segment_change.last_joint_axial_change`). The payload stays
         at its place in the URDF's tip frame on the last link's body (the identified tool
-        frame is where the data were measured: a probe, a marker's point)."""
+        frame is where the data were measured: a probe, a marker's point). ``setup``: that
+        payload and gravity instead of these torques' (as :meth:`under`)."""
         geometry = self.chain.check_values(values).copy()
         nominal = self.chain.table.nominal()
         if base_identified:
             base = [self.chain.table.index(n) for n in BASE_NAMES]
             geometry[base] = nominal[base]
         placed = copy.copy(self)
+        if setup is not None:
+            placed.setup = setup
+            placed.gravity_world_m_s2 = self._world_T_base.rotation @ setup.gravity_base_m_s2
         links = pin.Model(self._urdf_links)
         segments = self.chain.placements(geometry)
         # the last joint's change of theta and d turns the tool, not the last link's body

@@ -1,11 +1,11 @@
 """What the gravity-deflection model needs to know besides the robot: the payload (mass and
-centre of mass in the chain's tip frame), the direction of gravity in the chain's base frame,
-and how the deflection is solved."""
+centre of mass in the chain's tip frame), the direction of gravity in the chain's base frame
+(or in the measurement frame, for a levelled tracker), and how the deflection is solved."""
 
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from enum import StrEnum
 
 import numpy as np
@@ -40,6 +40,19 @@ class Mount(StrEnum):
 
 _MOUNT_DIRECTIONS = {Mount.FLOOR: (0.0, 0.0, -1.0), Mount.CEILING: (0.0, 0.0, 1.0)}
 
+# gravity along the measurement frame's -z: a levelled laser tracker's (its z vertical, up)
+LEVEL = "level"
+LEVEL_DIRECTION = (0.0, 0.0, -1.0)
+
+
+class GravityFrame(StrEnum):
+    """The frame a gravity direction is given in: the robot's ``base`` frame, or the
+    ``measurement`` frame (a levelled tracker's: gravity along its -z), which a calibration
+    places and turns into the base frame (:meth:`ComplianceSetup.resolved`)."""
+
+    BASE = "base"
+    MEASUREMENT = "measurement"
+
 
 def deflection_form(value: DeflectionForm | str) -> DeflectionForm:
     """``value`` as a `DeflectionForm` (``consistent`` or ``one-step``)."""
@@ -63,6 +76,16 @@ def gravity_direction(value: str | Sequence[float]) -> tuple[float, float, float
     return x, y, z
 
 
+def _unit(name: str, value, unit: str) -> tuple[float, float, float]:
+    """``value`` normalised; an InvalidOption naming ``name`` for a zero or non-finite one."""
+    direction = np.array(point(name, value, unit=unit))
+    norm = float(np.linalg.norm(direction))
+    if not np.isfinite(norm) or norm == 0.0:
+        raise InvalidOption(name, value, "a finite non-zero vector of 3 numbers")
+    x, y, z = (float(v) for v in direction / norm)
+    return x, y, z
+
+
 @dataclass(frozen=True)
 class ComplianceSetup:
     """The set-up of a gravity-deflection model.
@@ -73,6 +96,14 @@ class ComplianceSetup:
     normalised (floor mount: (0, 0, -1)); the deflection is solved in ``form``, the consistent
     one by fixed-point iteration until a step is at most ``tolerance`` (rad or m) within
     ``max_iterations``.
+
+    ``gravity_direction_measurement`` (None: not given), a non-zero vector in the frame the
+    measurements are in (a levelled tracker's: (0, 0, -1)), stored normalised: gravity is
+    known there rather than in the base frame. A calibration turns it into the base frame
+    where it places that frame: by the registration, or by the identified base at the fit
+    (:meth:`resolved`, which sets ``gravity_direction_base``: the robot's mount tilt, and
+    with an identified base joint 1's tilt too, then deflect the links as they do). Until
+    then ``gravity_direction_base`` is that direction, as for data in the robot's frame.
     """
 
     payload_mass_kg: float = 0.0
@@ -81,6 +112,7 @@ class ComplianceSetup:
     form: DeflectionForm = DeflectionForm.CONSISTENT
     max_iterations: int = 20
     tolerance: float = 1e-13
+    gravity_direction_measurement: tuple[float, float, float] | None = None
 
     def __post_init__(self) -> None:
         mass = number("payload_mass_kg", self.payload_mass_kg, 0.0, MAX_PAYLOAD_KG, unit="kg")
@@ -89,12 +121,12 @@ class ComplianceSetup:
             raise InvalidOption("payload_com_tip_m", self.payload_com_tip_m,
                                 f"within {MAX_PAYLOAD_COM_DISTANCE_M:g} m of the tip frame "
                                 "(m, in the tip frame)")
-        direction = np.array(point("gravity_direction_base", self.gravity_direction_base,
-                                   unit="a vector in the base frame"))
-        norm = float(np.linalg.norm(direction))
-        if not np.isfinite(norm) or norm == 0.0:
-            raise InvalidOption("gravity_direction_base", self.gravity_direction_base,
-                                "a finite non-zero vector of 3 numbers")
+        direction = _unit("gravity_direction_base", self.gravity_direction_base,
+                          "a vector in the base frame")
+        if self.gravity_direction_measurement is not None:
+            object.__setattr__(self, "gravity_direction_measurement", _unit(
+                "gravity_direction_measurement", self.gravity_direction_measurement,
+                "a vector in the measurement frame"))
         form = deflection_form(self.form)
         object.__setattr__(self, "max_iterations",
                            integer("max_iterations", self.max_iterations, 1))
@@ -102,8 +134,7 @@ class ComplianceSetup:
                                                      low_open=True, unit="rad or m"))
         object.__setattr__(self, "payload_mass_kg", mass)
         object.__setattr__(self, "payload_com_tip_m", com)
-        object.__setattr__(self, "gravity_direction_base",
-                           tuple(float(v) for v in direction / norm))
+        object.__setattr__(self, "gravity_direction_base", direction)
         object.__setattr__(self, "form", form)
 
     @classmethod
@@ -111,23 +142,62 @@ class ComplianceSetup:
                 payload_com_tip_mm: Sequence[float] = (0.0, 0.0, 0.0),
                 gravity: str | Sequence[float] = Mount.FLOOR,
                 form: DeflectionForm | str = DeflectionForm.CONSISTENT,
+                gravity_frame: GravityFrame | str = GravityFrame.BASE,
                 **solver: int | float) -> ComplianceSetup:
         """From the file units: payload centre of mass in mm, gravity as a mount name or a
-        vector; ``solver`` takes ``max_iterations`` and ``tolerance``."""
+        vector in ``gravity_frame`` (``base``, or ``measurement``: the frame of the data),
+        or ``level`` (along the measurement frame's -z, a levelled tracker's); ``solver``
+        takes ``max_iterations`` and ``tolerance``."""
         unknown = sorted(set(solver) - {"max_iterations", "tolerance"})
         if unknown:  # (a raw TypeError of the constructor's keywords before)
             raise InvalidOption(unknown[0], solver[unknown[0]],
                                 "left out: from_mm takes payload_mass_kg, payload_com_tip_mm, "
-                                "gravity (a mount name or a direction), form, max_iterations "
-                                "and tolerance")
+                                "gravity (a mount name, level or a direction), form, "
+                                "gravity_frame, max_iterations and tolerance")
+        try:
+            frame = GravityFrame(gravity_frame)
+        except ValueError:
+            raise InvalidOption("gravity_frame", gravity_frame,
+                                [f.value for f in GravityFrame]) from None
+        if isinstance(gravity, str) and gravity.strip().lower() == LEVEL:
+            measured: Sequence[float] | None = LEVEL_DIRECTION
+        elif frame is GravityFrame.MEASUREMENT:
+            if isinstance(gravity, str):
+                raise InvalidOption("gravity", gravity, "level or a vector x, y, z in the "
+                                    "measurement frame (a mount names the base frame's)")
+            measured = point("gravity", gravity, unit="a vector in the measurement frame")
+        else:
+            measured = None
         com = point("payload_com_tip_mm", payload_com_tip_mm, unit="mm, in the tip frame")
         if not np.linalg.norm(com) <= MM_PER_M * MAX_PAYLOAD_COM_DISTANCE_M:
             raise InvalidOption("payload_com_tip_mm", payload_com_tip_mm,
                                 f"within {MM_PER_M * MAX_PAYLOAD_COM_DISTANCE_M:g} mm of the "
                                 "tip frame (mm, in the tip frame)")
         x, y, z = (float(v) for v in mm_to_m(np.array(com)))
+        if measured is not None:  # the base frame's until a calibration places the frame
+            mx, my, mz = (float(v) for v in measured)
+            return cls(payload_mass_kg, (x, y, z), (mx, my, mz), deflection_form(form),
+                       gravity_direction_measurement=(mx, my, mz),
+                       **solver)  # type: ignore[arg-type]
         return cls(payload_mass_kg, (x, y, z), gravity_direction(gravity),
                    deflection_form(form), **solver)  # type: ignore[arg-type]
+
+    def resolved(self, base_R_measurement: np.ndarray) -> ComplianceSetup:
+        """This set-up with ``gravity_direction_base`` the measurement frame's gravity turned
+        into the base frame by ``base_R_measurement`` (the rotation of the measurement frame
+        in the base frame); itself without ``gravity_direction_measurement``."""
+        if self.gravity_direction_measurement is None:
+            return self
+        x, y, z = (float(v) for v in np.asarray(base_R_measurement, dtype=float)
+                   @ np.asarray(self.gravity_direction_measurement))
+        return replace(self, gravity_direction_base=(x, y, z))
+
+    def stated(self) -> ComplianceSetup:
+        """The set-up as stated: a measurement-frame gravity's base direction not yet
+        :meth:`resolved` (equal to it)."""
+        if self.gravity_direction_measurement is None:
+            return self
+        return replace(self, gravity_direction_base=self.gravity_direction_measurement)
 
     @property
     def gravity_base_m_s2(self) -> np.ndarray:

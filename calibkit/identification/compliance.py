@@ -14,9 +14,13 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import cast
 
+import numpy as np
+
 from calibkit.dynamics.gravity import GravityTorques
 from calibkit.dynamics.setup import ComplianceSetup
 from calibkit.errors import InputError, InvalidOption
+from calibkit.model.base_fold import base_transform
+from calibkit.model.chain import KinematicChain
 from calibkit.robots.registry import Robot
 
 ALL, NONE = "all", "none"
@@ -112,3 +116,22 @@ def gravity_model(robot: Robot, options: ComplianceOptions, *, warn: bool = True
                          "inertials", file=None if robot.urdf_path is None
                          else str(robot.urdf_path))
     return gravity
+
+
+def gravity_of_placed_base(gravity: GravityTorques, chain: KinematicChain,
+                           values: np.ndarray) -> ComplianceSetup:
+    """``gravity``'s set-up with a measurement-frame gravity
+    (``gravity_direction_measurement``) turned into the robot's base frame where ``chain``'s
+    base parameters at ``values`` (m, rad; its table, measurement frame first) place joint 1:
+    the measurement frame's place is B(values) B_robot^-1, B the base transform
+    (:func:`~calibkit.model.base_fold.base_transform`) and B_robot the robot chain's nominal
+    one (its base link to joint 1, where the calibrated robot keeps it; the identity for
+    every chain the URDF adapter builds, whose joint 1 constants go into its first segment).
+    The set-up as it is without a measurement-frame gravity."""
+    setup = gravity.setup
+    if setup.gravity_direction_measurement is None:
+        return setup
+    robot = gravity.chain
+    measurement_T_base = base_transform(chain, values) * base_transform(
+        robot, robot.table.nominal()).inverse()
+    return setup.resolved(measurement_T_base.rotation.T)

@@ -138,7 +138,8 @@ STD_ERROR_COVERS = (
     "and the stiffness 10 % low); the deflections the calibration predicts stay right where "
     "that error is the same over the poses. Not covered either: the mount's tilt against the "
     "gravity stated, an error of the payload's centre of mass, and with the base identified "
-    "joint 1's tilt, which the measurement frame takes")
+    "joint 1's tilt, which the measurement frame takes (gravity stated in a levelled "
+    "tracker's frame, `gravity` level, puts both tilts under it)")
 
 
 @dataclass(frozen=True)

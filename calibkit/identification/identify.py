@@ -25,7 +25,7 @@ from calibkit.errors import (
     RankDeficient,
     choice,
 )
-from calibkit.identification.compliance import ComplianceOptions
+from calibkit.identification.compliance import ComplianceOptions, gravity_of_placed_base
 from calibkit.identification.compliance_report import ComplianceFit, compliance_fit
 from calibkit.identification.identifiability import (
     Identifiability,
@@ -541,7 +541,7 @@ def identify(chain: KinematicChain, measurements: MeasurementSet,
         raise InputError("`compliance` needs the robot's gravity model: pass `gravity` "
                          "(GravityTorques(robot, options.compliance.setup))")
     if options.compliance.enabled and gravity is not None and \
-            gravity.setup != options.compliance.setup:
+            gravity.setup.stated() != options.compliance.setup.stated():
         raise InputError("`gravity` was built for another payload or gravity direction than "
                          "`compliance` states; build it from options.compliance.setup")
     refuse_markers_never_seen(measurements, "pose")
@@ -633,6 +633,12 @@ def model_structure(chain: KinematicChain, measurements: MeasurementSet,
 def _identify(chain, measurements, options, initial, gravity,
               given_candidates=None) -> IdentificationResult:
     clock = _PhaseClock()
+    if gravity is not None and options.identify_base and \
+            gravity.setup.gravity_direction_measurement is not None:
+        # a measurement-frame gravity, in the base frame the start's base places
+        gravity = gravity.under(gravity_of_placed_base(
+            gravity, chain, chain.table.nominal() if initial is None
+            else np.asarray(initial, dtype=float)[: len(chain.table)]))
     structure = model_structure(chain, measurements, options, initial, gravity,
                                 given_candidates)
     space, start, structural = structure.space, structure.start, structure.structural
@@ -760,7 +766,9 @@ def _torques_at_fit(problem: CalibrationProblem, outcome: SolverOutcome, free: l
     so does its weight's lever (calibrated.urdf's torques, which a user of its compliances
     computes). Re-fitted from a converged fit whose compliances (identified or fixed) are not
     all 0; the measurement frame a base identifies (``options.identify_base``) turns nothing
-    under gravity. The space returned has the torques of the returned fit's geometry."""
+    under gravity, unless gravity is stated in it (``gravity_direction_measurement``: a
+    levelled tracker's), which then turns with the fitted base into the base frame. The space
+    returned has the torques of the returned fit's geometry and gravity."""
     space = problem.space
     gravity = space.gravity
     if gravity is None or not outcome.converged or \
@@ -779,7 +787,10 @@ def _torques_at_fit(problem: CalibrationProblem, outcome: SolverOutcome, free: l
     # shows the re-fit's steps too
     iterations, history = outcome.iterations, list(outcome.ssq_history)
     for refit in range(TORQUE_REFITS + 1):
-        placed = gravity.placed_at(space.chain_values(outcome.values), base_identified)
+        geometry = space.chain_values(outcome.values)
+        # a measurement-frame gravity follows the fitted base (the measurement frame's place)
+        placed = gravity.placed_at(geometry, base_identified, gravity_of_placed_base(
+            gravity, space.chain, geometry) if base_identified else None)
         torques = placed.torques(joints)
         change = np.abs(space.compliance_values(outcome.values) * (torques - used)).max()
         problem = problem.with_gravity(placed)

@@ -8,6 +8,7 @@ from dataclasses import asdict
 import numpy as np
 
 from calibkit import __version__
+from calibkit.dynamics.setup import ComplianceSetup
 from calibkit.identification.accuracy import rms_per_marker, rms_report
 from calibkit.identification.identify import IdentificationResult, IdentifyOptions
 from calibkit.identification.problem import CalibrationProblem
@@ -22,16 +23,24 @@ def seconds_summary(result: IdentificationResult, selection: float = 0.0) -> dic
     return {"selection": selection, "identification": result.seconds["total"], **phases}
 
 
-def compliance_settings(options: IdentifyOptions) -> dict:
-    """The compliance options as given (joints, payload, gravity direction, form)."""
+def compliance_settings(options: IdentifyOptions, fitted: ComplianceSetup | None = None
+                        ) -> dict:
+    """The compliance options as given (joints, payload, gravity direction, form); a gravity
+    stated in the measurement frame as given there (``gravity_direction_measurement``), with
+    ``gravity_direction_base`` the one of the ``fitted`` set-up (where the fit placed that
+    frame)."""
     compliance = options.compliance
     joints = compliance.joints if isinstance(compliance.joints, str) else \
         [f"J{j}" for j in compliance.joints]
-    setup = compliance.setup
-    return {"joints": joints, "payload_mass_kg": setup.payload_mass_kg,
-            "payload_com_tip_mm": [m_to_mm(v) for v in setup.payload_com_tip_m],
-            "gravity_direction_base": list(setup.gravity_direction_base),
-            "form": setup.form.value, "payload_mass_known": compliance.payload_mass_known}
+    setup = compliance.setup if fitted is None or \
+        compliance.setup.gravity_direction_measurement is None else fitted
+    settings = {"joints": joints, "payload_mass_kg": setup.payload_mass_kg,
+                "payload_com_tip_mm": [m_to_mm(v) for v in setup.payload_com_tip_m],
+                "gravity_direction_base": list(setup.gravity_direction_base),
+                "form": setup.form.value, "payload_mass_known": compliance.payload_mass_known}
+    if setup.gravity_direction_measurement is not None:
+        settings["gravity_direction_measurement"] = list(setup.gravity_direction_measurement)
+    return settings
 
 
 def points_not_seen(data: MeasurementSet) -> dict[str, int]:
@@ -104,7 +113,8 @@ def identification_summary(robot_name: str, result: IdentificationResult,
             "set": {name: value for name, value in options.start},
             "variance_factor": options.variance_factor,
             "outlier_threshold": options.outlier_threshold,
-            "compliance": compliance_settings(options),
+            "compliance": compliance_settings(options, None if result.space.gravity is None
+                                              else result.space.gravity.setup),
         },
         "calibkit_version": __version__,
     }

@@ -62,6 +62,12 @@ def compliance_document(table: ParameterTable, values: np.ndarray,
         "base_frame": chain.base_name, "deflection_form": setup.form.value,
         # since 0.2.19 (before: the URDF's geometry, at which a file without it is used)
         "torques_at": TORQUES_AT_CALIBRATED_GEOMETRY}
+    if identified_with is not None and setup is not None and \
+            setup.gravity_direction_measurement is not None:
+        # as stated (a levelled tracker's); gravity_direction_base is where the calibration
+        # placed the measurement frame (what the compliances are used under)
+        identified_with["gravity_direction_measurement"] = list(
+            setup.gravity_direction_measurement)
     return {"model": COMPLIANCE_MODEL, "joints": joints, "identified_with": identified_with}
 
 

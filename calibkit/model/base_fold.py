@@ -45,11 +45,24 @@ def tool_fixed_of(chain: KinematicChain) -> pin.SE3:
     return last if isinstance(last, pin.SE3) else pin.SE3.Identity()
 
 
+def base_transform(chain: KinematicChain, values: np.ndarray) -> pin.SE3:
+    """base_fixed Trans(base_x, base_y, base_z) Rot(x, base_rx) Rot(y, base_ry)
+    Rot(z, base_rz) of ``values`` (m, rad): joint 1's frame at zero joint value, without its
+    own MDH transform, in ``chain``'s base frame (the measurement frame, when a base is
+    identified)."""
+    return _times_parameters(base_fixed_of(chain), chain, values, BASE_NAMES)
+
+
 def tool_transform(chain: KinematicChain, values: np.ndarray) -> pin.SE3:
     """Trans(tool_x, tool_y, tool_z) Rot(x, tool_rx) Rot(y, tool_ry) Rot(z, tool_rz) of
     ``values`` (m, rad): the tool parameters' part of the last segment, before tool_fixed."""
-    transform = pin.SE3.Identity()
-    for name in TOOL_NAMES:
+    return _times_parameters(pin.SE3.Identity(), chain, values, TOOL_NAMES)
+
+
+def _times_parameters(transform: pin.SE3, chain: KinematicChain, values: np.ndarray,
+                      names: tuple[str, ...]) -> pin.SE3:
+    """``transform`` times the elementary transforms of the parameters ``names``, in order."""
+    for name in names:
         k = chain.table.index(name)
         transform = transform * chain.table[k].transform(float(values[k]))
     return transform

@@ -3,7 +3,8 @@ data in the robot frame; without one, the base frame is unknown and its closed-f
 into the chain's constant base transform; marker offsets get their linear least-squares
 guess. With joint compliance the parameter space has c1..cN (start: 0, or the value
 `start_overrides` gives) between the chain's parameters and the marker offsets; the base and
-marker guesses use the geometric model alone."""
+marker guesses use the geometric model alone. A gravity stated in the measurement frame (a
+levelled tracker's) is turned into the base frame by the registration or the guessed base."""
 
 from __future__ import annotations
 
@@ -14,6 +15,7 @@ import pinocchio as pin
 
 from calibkit.dynamics.gravity import GravityTorques
 from calibkit.errors import InputError, NumericalError
+from calibkit.identification.compliance import gravity_of_placed_base
 from calibkit.identification.initial_guess import InitialGuess, initial_guess
 from calibkit.identification.problem import ParameterSpace
 from calibkit.measurements import MeasurementSet, refuse_markers_never_seen
@@ -164,6 +166,12 @@ def prepare(robot: Robot, measurements: MeasurementSet,
     overridden = {name for name, _ in start_overrides}
     if guess.tip_T_tool is not None and not overridden & set(TOOL_NAMES):
         start[: space.n_chain] = with_tool(chain, start[: space.n_chain], guess.tip_T_tool)
+    if gravity is not None and gravity.setup.gravity_direction_measurement is not None:
+        # gravity stated in the measurement frame, in the base frame: by the registration,
+        # or where the guessed base puts the measurement frame (the fit then follows its own)
+        gravity = gravity.under(gravity_of_placed_base(gravity, chain, start[: space.n_chain])
+                                if robot_T_measurement is None else
+                                gravity.setup.resolved(robot_T_measurement.rotation))
     return PreparedProblem(chain, measurements, start, not base_known, guess, gravity)
 
 

@@ -1,0 +1,163 @@
+"""Gravity stated in the measurement frame (a levelled tracker's: ComplianceSetup's
+``gravity_direction_measurement``, ``--gravity level``), turned into the robot's base frame by
+the registration or, with the base identified, where the fit places the measurement frame.
+
+The truth is built outside calibkit's torque model: an IRB 6600 at 175 kg, every chain
+parameter 1 mm / 1 mrad off (joint 1 tilted on its base link too), its base tilted 11.7 mrad
+under a levelled tracker (z vertical) 3 m away; its joints deflect under the torques of its own
+calibrated URDF read by Pinocchio (tests.helpers.calibrated_urdf_torques) under that gravity,
+q_eff = q + c tau(q_eff) by scipy's root finder; noise-free poses in the tracker frame."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+import pytest
+from scipy.optimize import fsolve
+
+import calibkit as ck
+from calibkit.cli import main
+from calibkit.dynamics.setup import ComplianceSetup
+from calibkit.identification.compliance import ComplianceOptions
+from calibkit.identification.identify import IdentifyOptions
+from calibkit.robots import irb6600 as irb6600_spec
+from calibkit.robots.registry import load_robot
+from calibkit.workflows.prepare import transformed
+from tests.helpers import calibrated_urdf_torques, columns, read_rows
+
+TRACKER_T_ROBOT = pin.SE3(pin.rpy.rpyToMatrix(0.01, -0.006, 0.8), np.array([2.5, -1.0, 0.4]))
+DOWN_BASE = TRACKER_T_ROBOT.rotation.T @ np.array([0.0, 0.0, -1.0])  # the truth's gravity
+PAYLOAD = dict(payload_mass_kg=175.0, payload_com_tip_mm=(0.0, 0.0, 200.0))
+
+
+@pytest.fixture(scope="module")
+def tilted_robot():
+    """(robot, the truth's torque function, 60 training and 100 held-out poses)."""
+    robot = load_robot("irb6600")
+    chain = robot.chain
+    rng = np.random.default_rng(11)
+    values = chain.table.nominal() + rng.normal(0.0, 1e-3, len(chain.table))
+    compliances = 1.0 / np.asarray(irb6600_spec.ASSUMED_STIFFNESS_NM_PER_RAD)
+    truth = ComplianceSetup(175.0, (0.0, 0.0, 0.2), gravity_direction_base=tuple(DOWN_BASE))
+    torques = calibrated_urdf_torques(robot, values, truth)
+
+    def poses(joints):
+        deflected = np.array([fsolve(lambda x, q=q: x - q - compliances * torques(x)[0], q,
+                                     xtol=1e-12) for q in joints])
+        rigid = ck.simulate_measurements(robot, deflected, values, sigma_position_m=1e-5,
+                                         sigma_rotation_rad=1e-5)
+        return transformed(dataclasses.replace(rigid, joints=np.array(joints)),
+                           TRACKER_T_ROBOT)
+
+    training = rng.uniform(0.9 * chain.lower, 0.9 * chain.upper, (60, chain.n_joints))
+    held_out = rng.uniform(0.9 * chain.lower, 0.9 * chain.upper, (100, chain.n_joints))
+    return robot, torques, poses(training), poses(held_out)
+
+
+def options(gravity: str) -> IdentifyOptions:
+    return IdentifyOptions(model="complete", compliance=ComplianceOptions(
+        "all", ComplianceSetup.from_mm(gravity=gravity, **PAYLOAD)))
+
+
+def held_out_rms_m(fit, held_out, tracker_T_data: pin.SE3 | None = None) -> float:
+    """RMS distance (m) of the calibrated robot's held-out positions, moved by
+    ``tracker_T_data`` (None: they are in the tracker frame), from the measured ones."""
+    tracker_T_data = pin.SE3.Identity() if tracker_T_data is None else tracker_T_data
+    predicted = ck.forward_kinematics(fit.robot, held_out.joints, fit.chain_values,
+                                      fit.joint_compliance())
+    error = np.linalg.norm([tracker_T_data.act(p.translation) for p in predicted]
+                           - held_out.positions[:, 0], axis=1)
+    return float(np.sqrt(np.mean(error ** 2)))
+
+
+@pytest.mark.filterwarnings("ignore::calibkit.CalibkitWarning")
+def test_a_levelled_trackers_gravity_follows_the_identified_base(tilted_robot):
+    """Base identified: the fit's torques are the truth's to 1e-5 of their size (3e-6) and its
+    held-out positions within 0.5 um of the truth (0.010 um); the same fit under the floor
+    mount's gravity (0, 0, -1) in the base frame, as before, is 1 % off in torque and
+    leaves 44 um."""
+    robot, torques, training, held_out = tilted_robot
+    q = held_out.joints[:20]
+    scale = np.abs(torques(q)).max()
+    level = ck.identify(robot, training, options("level"), warn=False)
+    assert level.compliance_setup.gravity_direction_measurement == (0.0, 0.0, -1.0)
+    assert np.abs(level.result.space.gravity.torques(q) - torques(q)).max() < 1e-5 * scale
+    assert held_out_rms_m(level, held_out) < 0.5e-6
+    floor = ck.identify(robot, training, options("floor"), warn=False)
+    assert np.abs(floor.result.space.gravity.torques(q) - torques(q)).max() > 1e-3 * scale
+    assert held_out_rms_m(floor, held_out) > 20e-6
+
+
+@pytest.mark.filterwarnings("ignore::calibkit.CalibkitWarning")
+def test_a_registration_turns_it_into_the_base_frame(tilted_robot):
+    """With the tracker registered, gravity in the base frame is robot_R_tracker (0, 0, -1):
+    the truth's, to rounding; the calibrated robot's held-out positions, in the tracker frame,
+    within 0.5 um of the truth."""
+    robot, _, training, held_out = tilted_robot
+    fit = ck.identify(robot, training, options("level"), registration=TRACKER_T_ROBOT.inverse(),
+                      warn=False)
+    np.testing.assert_allclose(fit.compliance_setup.gravity_direction_base, DOWN_BASE,
+                               rtol=0, atol=1e-12)
+    assert held_out_rms_m(fit, held_out, TRACKER_T_ROBOT) < 0.5e-6
+
+
+def write_joints(path: Path, joints: np.ndarray) -> Path:
+    path.write_text("q1,q2,q3,q4,q5,q6\n" + "".join(
+        ",".join(f"{v:.17g}" for v in row) + "\n" for row in joints))
+    return path
+
+
+def test_the_command_line_records_it_and_uses_it_in_the_base_frame(tilted_robot, tmp_path):
+    """``identify --gravity level``: parameters.json records the direction as stated and the
+    base frame's the fit placed (the API's, to rounding), summary.json both; ``fk`` from the
+    files, its gravity the recorded one, puts the held-out poses within 0.5 um of the truth.
+    The commands that use compliances, and simulate, take no measurement-frame gravity."""
+    robot, _, training, held_out = tilted_robot
+    data = tmp_path / "training.csv"
+    ck.write_measurements(data, training, robot)
+    out = tmp_path / "fit"
+    assert main(["identify", "--robot", "irb6600", "--measurements", str(data), "--model",
+                 "complete", "--compliance", "all", "--payload", "175,0,0,200", "--gravity",
+                 "level", "--no-report", "--out", str(out)]) == 0
+    identified_with = json.loads((out / "parameters.json").read_text())["compliance"][
+        "identified_with"]
+    api = ck.identify(robot, training, options("level"), warn=False)
+    assert identified_with["gravity_direction_measurement"] == [0.0, 0.0, -1.0]
+    np.testing.assert_allclose(identified_with["gravity_direction_base"],
+                               api.compliance_setup.gravity_direction_base, rtol=0,
+                               atol=1e-12)
+    settings = json.loads((out / "summary.json").read_text())["settings"]["compliance"]
+    assert settings["gravity_direction_measurement"] == [0.0, 0.0, -1.0]
+    assert settings["gravity_direction_base"] == identified_with["gravity_direction_base"]
+    joints = write_joints(tmp_path / "joints.csv", held_out.joints)
+    assert main(["fk", "--parameters", str(out / "parameters.csv"), "--joints", str(joints),
+                 "--payload", "175,0,0,200", "--out", str(tmp_path / "fk.csv")]) == 0
+    _, rows = read_rows(tmp_path / "fk.csv")
+    error_mm = np.linalg.norm(columns(rows, ["x", "y", "z"]) - 1e3 * held_out.positions[:, 0],
+                              axis=1)
+    assert np.sqrt(np.mean(error_mm ** 2)) < 0.5e-3
+    for command in (["fk", "--parameters", str(out / "parameters.csv"), "--joints",
+                     str(joints)], ["simulate", "--compliance", "all"]):
+        for gravity in ("level", "measurement:0,-1,0"):
+            target = tmp_path / "refused"
+            assert main([*command, "--gravity", gravity, "--out", str(target)]) == 2
+            assert not target.exists()
+
+
+def test_a_measurement_frames_gravity_is_parsed_and_checked(capsys):
+    """``measurement:X,Y,Z`` is a direction in the measurement frame, any length; a zero one,
+    or a mount name there, is refused in one line."""
+    from calibkit.cli.compliance_options import compliance_setup_of  # noqa: PLC0415
+
+    setup = compliance_setup_of("5", "measurement:0,-2,0", measurement_frame=True)
+    assert setup.gravity_direction_measurement == (0.0, -1.0, 0.0)
+    assert setup.gravity_direction_base == (0.0, -1.0, 0.0)  # until a calibration places it
+    assert compliance_setup_of("5", "floor", measurement_frame=True)\
+        .gravity_direction_measurement is None
+    for text in ("measurement:0,0,0", "measurement:floor", "measurement:1,2"):
+        with pytest.raises(ck.InvalidOption, match="`gravity` must be"):
+            compliance_setup_of("5", text, measurement_frame=True)
