@@ -29,7 +29,7 @@ def rot(axis: int, angle_rad: float) -> pin.SE3:
 
 def trans(axis: int, length_m: float) -> pin.SE3:
     """Translation along the x (0), y (1) or z (2) axis as an SE3."""
-    return pin.SE3(np.eye(3), _UNIT[axis] * length_m)
+    return pin.SE3(_UNIT, _UNIT[axis] * length_m)  # the identity rotation (SE3 copies it)
 
 
 def rotation_between(u: np.ndarray, v: np.ndarray) -> np.ndarray:

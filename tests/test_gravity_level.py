@@ -130,9 +130,14 @@ def test_the_command_line_records_it_and_uses_it_in_the_base_frame(tilted_robot,
     np.testing.assert_allclose(identified_with["gravity_direction_base"],
                                api.compliance_setup.gravity_direction_base, rtol=0,
                                atol=1e-12)
-    settings = json.loads((out / "summary.json").read_text())["settings"]["compliance"]
+    summary = json.loads((out / "summary.json").read_text())
+    settings = summary["settings"]["compliance"]
     assert settings["gravity_direction_measurement"] == [0.0, 0.0, -1.0]
     assert settings["gravity_direction_base"] == identified_with["gravity_direction_base"]
+    # what the standard errors leave out: the tilts are under the gravity stated
+    assert summary["compliance"]["std_error_covers"].endswith(
+        "gravity was stated in the measurement frame: the mount's tilt, and with the base "
+        "identified joint 1's, are under it)")
     joints = write_joints(tmp_path / "joints.csv", held_out.joints)
     assert main(["fk", "--parameters", str(out / "parameters.csv"), "--joints", str(joints),
                  "--payload", "175,0,0,200", "--out", str(tmp_path / "fk.csv")]) == 0
@@ -141,7 +146,8 @@ def test_the_command_line_records_it_and_uses_it_in_the_base_frame(tilted_robot,
                               axis=1)
     assert np.sqrt(np.mean(error_mm ** 2)) < 0.5e-3
     for command in (["fk", "--parameters", str(out / "parameters.csv"), "--joints",
-                     str(joints)], ["simulate", "--compliance", "all"]):
+                     str(joints)], ["simulate", "--compliance", "all"],
+                    ["identifiability", "--compliance", "all"]):
         for gravity in ("level", "measurement:0,-1,0"):
             target = tmp_path / "refused"
             assert main([*command, "--gravity", gravity, "--out", str(target)]) == 2
@@ -161,3 +167,48 @@ def test_a_measurement_frames_gravity_is_parsed_and_checked(capsys):
     for text in ("measurement:0,0,0", "measurement:floor", "measurement:1,2"):
         with pytest.raises(ck.InvalidOption, match="`gravity` must be"):
             compliance_setup_of("5", text, measurement_frame=True)
+
+
+@pytest.mark.filterwarnings("ignore::calibkit.CalibkitWarning")
+def test_the_api_takes_it_only_where_a_frame_is_placed(tilted_robot):
+    """At use (a calibration's joint_compliance, JointCompliance.of), in a simulation and for
+    candidate poses a measurement-frame gravity is an InvalidOption (it had been taken as the
+    base frame's, 90 deg off for a y-up frame: review r220); the calibration's own set-up at
+    use is its base-frame gravity."""
+    robot, _, training, _ = tilted_robot
+    fit = ck.identify(robot, training, options("level"), warn=False)
+    level = ComplianceSetup.from_mm(gravity="level", **PAYLOAD)
+    assert fit.joint_compliance().setup == fit.compliance_setup.at_use()
+    assert fit.joint_compliance().setup.gravity_direction_measurement is None
+    for call in (lambda: fit.joint_compliance(level),
+                 lambda: ck.JointCompliance.of(robot, np.zeros(6), level),
+                 lambda: ck.SimulationSettings(compliance="all", gravity="level"),
+                 lambda: ck.select_poses(robot, training.joints, 10,
+                                         compliance=options("level").compliance)):
+        with pytest.raises(ck.InvalidOption, match="must be a gravity in the robot's base "
+                                                   "frame"):
+            call()
+
+
+@pytest.mark.filterwarnings("ignore::calibkit.CalibkitWarning")
+def test_a_frame_whose_y_is_up_takes_its_own_direction(tilted_robot):
+    """The same poses in a frame whose y is up (the tracker's frame turned -90 deg about x):
+    ``measurement:0,-1,0`` resolves to the same base-frame gravity as ``level`` in the
+    tracker's frame (to 1e-9) and fits as well; stated ``level``, gravity comes out
+    horizontal in the base frame and the fit's model-error warning says to check it."""
+    robot, _, training, held_out = tilted_robot
+    y_up = pin.SE3(pin.rpy.rpyToMatrix(-np.pi / 2, 0.0, 0.0), np.zeros(3))
+    turned = transformed(training, y_up)
+    level = ck.identify(robot, training, options("level"), warn=False)
+    own = ck.identify(robot, turned, IdentifyOptions(model="complete", compliance=(
+        ComplianceOptions("all", ComplianceSetup.from_mm(
+            gravity=(0, -1, 0), gravity_frame="measurement", **PAYLOAD)))), warn=False)
+    np.testing.assert_allclose(own.compliance_setup.gravity_direction_base,
+                               level.compliance_setup.gravity_direction_base, atol=1e-9)
+    assert not any("the gravity stated in the measurement frame" in hint
+                   for hint in own.result.model_error.hints)
+    wrong = ck.identify(robot, turned, options("level"), warn=False)
+    assert abs(wrong.compliance_setup.gravity_direction_base[2]) < 0.1  # horizontal
+    assert any("the gravity stated in the measurement frame (0, 0, -1) is" in w and
+               "deg from the base frame's -z where the fit placed that frame" in w
+               for w in wrong.warnings)

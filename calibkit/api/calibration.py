@@ -354,6 +354,7 @@ class Calibration:
             return None
         if setup is not None:
             instance("setup", setup, ComplianceSetup)
+            setup.refuse_measurement_frame("setup", "compliances at use")
             identified = self.compliance_setup.gravity_direction_base
             angle = gravity_change_deg(identified, setup.gravity_direction_base)
             if angle is not None:
@@ -372,7 +373,7 @@ class Calibration:
         unidentified = tuple(j for j, i in enumerate(index) if status[i] == "N" or (
             j in asked and status[i] != "I" and values[j] == 0.0))
         return JointCompliance.of(self.robot, values,
-                                  self.compliance_setup if setup is None else setup,
+                                  self.compliance_setup.at_use() if setup is None else setup,
                                   unidentified, self.calibration_loads(unidentified),
                                   geometry=self.chain_values,
                                   base_identified=self.run.prepared.identify_base)

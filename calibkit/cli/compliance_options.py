@@ -94,9 +94,10 @@ def parse_gravity(text: str | None, measurement_frame: bool = False
         if not measurement_frame:
             raise InvalidOption("gravity", text, "floor, ceiling or X,Y,Z, a direction in the "
                                 "robot base frame (a gravity in the measurement frame is for "
-                                "identifying compliances from measured data; a simulation's "
-                                "robot, and a calibration's at use, take the base frame's, "
-                                "which parameters.json records)")
+                                "identifying compliances from measured data, identify and "
+                                "calibrate; candidate poses, a simulated robot and a "
+                                "calibration at use take the base frame's, which "
+                                "parameters.json records)")
         value = value.removeprefix(MEASUREMENT_PREFIX)
     parsed = [parse_number(p.strip()) for p in value.split(",")]
     numbers = [float(p) for p in parsed if p is not None]
@@ -134,10 +135,13 @@ def compliance_setup_of(payload_text: str | None, gravity_text: str | None,
 
 
 def compliance_options_of(compliance_text: str | None, payload_text: str | None,
-                          gravity_text: str | None) -> ComplianceOptions:
+                          gravity_text: str | None, measured: bool = False
+                          ) -> ComplianceOptions:
     """The `ComplianceOptions` of --compliance, --payload and --gravity (a payload or a
     gravity direction without --compliance is the library's error: it would change
-    nothing)."""
+    nothing); ``measured``: for an identification from measured data, which also takes a
+    gravity in the measurement frame (a selection or identifiability analysis of candidate
+    poses has no measurement frame)."""
     joints = compliance_joints(compliance_text if compliance_text is not None else "none")
     return ComplianceOptions(joints, compliance_setup_of(payload_text, gravity_text,
-                                                         measurement_frame=True))
+                                                         measurement_frame=measured))

@@ -123,7 +123,8 @@ def options_of(robot, measured, model, solver, max_iter, ftol, xtol, loss, f_sca
     """The IdentifyOptions of the identification and compliance options, the names of
     --fix and --set checked in the parameter space of ``measured`` (with the compliances
     c1..cN when --compliance is on)."""
-    compliance = compliance_options_of(compliance_text, payload_text, gravity_text)
+    compliance = compliance_options_of(compliance_text, payload_text, gravity_text,
+                                       measured=True)
     space = ParameterSpace.build(robot.chain, measured.fitted_marker_ids,
                                  gravity_model(robot, compliance, warn=False))
     return build_options(space, model, solver, max_iter, ftol, xtol, loss, f_scale, fix,

@@ -192,6 +192,24 @@ class ComplianceSetup:
                    @ np.asarray(self.gravity_direction_measurement))
         return replace(self, gravity_direction_base=(x, y, z))
 
+    def at_use(self) -> ComplianceSetup:
+        """This set-up as a calibrated robot uses it: gravity in the base frame only (a
+        :meth:`resolved` measurement-frame gravity's record left out)."""
+        if self.gravity_direction_measurement is None:
+            return self
+        return replace(self, gravity_direction_measurement=None)
+
+    def refuse_measurement_frame(self, option: str, where: str) -> None:
+        """An InvalidOption naming ``option`` for a gravity stated in the measurement frame,
+        which ``where`` (a robot at use, a simulation) has no frame to turn from."""
+        if self.gravity_direction_measurement is not None:
+            raise InvalidOption(option, self.gravity_direction_measurement,
+                                f"a gravity in the robot's base frame ({where}: a gravity in "
+                                "the measurement frame, level, is for identifying "
+                                "compliances from measured data)",
+                                shown="a gravity in the measurement frame "
+                                f"{self.gravity_direction_measurement}")
+
     def stated(self) -> ComplianceSetup:
         """The set-up as stated: a measurement-frame gravity's base direction not yet
         :meth:`resolved` (equal to it)."""

@@ -136,10 +136,15 @@ STD_ERROR_COVERS = (
     "calibrated geometry and of the stated payload, and a relative error in a joint's "
     "torque goes into its c as it is (a link 10 % heavier than the URDF says: c 10 % high, "
     "and the stiffness 10 % low); the deflections the calibration predicts stay right where "
-    "that error is the same over the poses. Not covered either: the mount's tilt against the "
-    "gravity stated, an error of the payload's centre of mass, and with the base identified "
-    "joint 1's tilt, which the measurement frame takes (gravity stated in a levelled "
-    "tracker's frame, `gravity` level, puts both tilts under it)")
+    "that error is the same over the poses. Not covered either: ")
+# what else the standard errors leave out, by the frame gravity was stated in
+NOT_COVERED = {
+    False: "the mount's tilt against the gravity stated, an error of the payload's centre of "
+           "mass, and with the base identified joint 1's tilt, which the measurement frame "
+           "takes (gravity stated in a levelled tracker's frame, `gravity` level, puts both "
+           "tilts under it)",
+    True: "an error of the payload's centre of mass (gravity was stated in the measurement "
+          "frame: the mount's tilt, and with the base identified joint 1's, are under it)"}
 
 
 @dataclass(frozen=True)
@@ -156,6 +161,8 @@ class ComplianceFit:
     massless_joints: tuple[str, ...] = ()  # whose links the URDF gives no mass
     # identifiable compliances asked for that a parameter selection (PRESS) left out
     left_out: tuple[str, ...] = ()
+    # as stated (a levelled tracker's), which gravity_direction_base was resolved from
+    gravity_direction_measurement: tuple[float, float, float] | None = None
 
     @property
     def warnings(self) -> list[str]:
@@ -201,7 +208,8 @@ class ComplianceFit:
             "torque_source": self.torque_source,
             "torques_from": "the URDF's inertials at the calibrated geometry and the stated "
                             "payload",
-            "std_error_covers": STD_ERROR_COVERS,
+            "std_error_covers": STD_ERROR_COVERS
+            + NOT_COVERED[self.gravity_direction_measurement is not None],
             "payload": {"mass_kg": self.payload_mass_kg,
                         "com_tip_mm": [v * MM_PER_M for v in self.payload_com_tip_m],
                         "mass_known_precisely": self.payload_mass_known},
@@ -244,7 +252,8 @@ def compliance_fit(problem: CalibrationProblem, estimate: np.ndarray, std_error:
             _warnings(parameter.name, j, revolute, status[index], value, std, low, high)))
     return ComplianceFit(tuple(estimates), torque_source(gravity), setup.payload_mass_kg,
                          setup.payload_com_tip_m, setup.gravity_direction_base,
-                         setup.form.value, payload_mass_known, gravity.massless_joints)
+                         setup.form.value, payload_mass_known, gravity.massless_joints,
+                         gravity_direction_measurement=setup.gravity_direction_measurement)
 
 
 def _warnings(name: str, joint: int, revolute: bool, status: str, value: float, std: float,

@@ -956,6 +956,7 @@ def _model_error(problem: CalibrationProblem, weighted_residual: np.ndarray,
         f"{m_to_mm(chain.upper[j - 1] - chain.lower[j - 1]):.3g} mm range (in metres in a "
         "file read in mm?)" for j in barely_moving_joints(chain, m.joints)
         if chain.joint_types[j - 1] is JointType.PRISMATIC)
+    hints += _measurement_gravity_hint(problem.space)
     per_pose = np.linalg.norm(weighted_residual.reshape(len(m), -1), axis=1) * kept
     if len(per_pose) >= 3:
         second, first = np.argsort(per_pose)[-2:]
@@ -967,6 +968,30 @@ def _model_error(problem: CalibrationProblem, weighted_residual: np.ndarray,
                                hints, tuple(m.line_numbers[i] for i in sorted(left_out)),
                                sigmas_stated_by(m), gravity_cause(problem.space),
                                m_to_mm(unexplained))
+
+
+# a gravity stated in the measurement frame that the fit turns this far from the base
+# frame's -z is named beside a model error (a y-up frame stated level came out horizontal)
+MEASUREMENT_GRAVITY_HINT_DEG = 30.0
+
+
+def _measurement_gravity_hint(space: ParameterSpace) -> tuple[str, ...]:
+    """A hint for the model-error warnings when gravity was stated in the measurement frame
+    and the fit placed it more than MEASUREMENT_GRAVITY_HINT_DEG from the base frame's -z
+    (a robot mounted so is no mistake, but a y-up frame stated level is: review r220's fit
+    left 142 times the noise)."""
+    setup = None if space.gravity is None else space.gravity.setup
+    if setup is None or setup.gravity_direction_measurement is None:
+        return ()
+    down = float(np.clip(-setup.gravity_direction_base[2], -1.0, 1.0))
+    angle = float(np.degrees(np.arccos(down)))
+    if angle <= MEASUREMENT_GRAVITY_HINT_DEG:
+        return ()
+    stated = ", ".join(f"{v:.3g}" for v in setup.gravity_direction_measurement)
+    return (f"the gravity stated in the measurement frame ({stated}) is {angle:.3g} deg from "
+            "the base frame's -z where the fit placed that frame: unless the robot is "
+            "mounted so, check `gravity` (level is the measurement frame's -z; a frame whose "
+            "y is up takes measurement:0,-1,0)",)
 
 
 def gravity_cause(space: ParameterSpace) -> str:

@@ -21,9 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from calibkit.model.chain import JointType, KinematicChain
-from calibkit.model.parameters import MotionKind
-
-_AXES = np.eye(3)
+from calibkit.model.segment_products import IDENTITY4, SegmentProducts
 
 
 @dataclass(frozen=True, eq=False)
@@ -50,38 +48,12 @@ class KinematicJacobian:
     def __init__(self, chain: KinematicChain, values: np.ndarray | None = None) -> None:
         self.chain = chain
         n_params = len(chain.table)
-        self.segment_of = np.zeros(n_params, dtype=int)
-        self.is_rotation = np.array([p.kind is MotionKind.ROTATION for p in chain.table])
-        self._axis = np.array([p.axis for p in chain.table], dtype=int)
+        self._products = products = SegmentProducts(chain.table, chain.segments)
+        self.segment_of = products.segment_of
+        self.is_rotation = products.is_rotation
+        self._axis = products.axis
+        self._position_of = products.position_of
         self._revolute = [t is JointType.REVOLUTE for t in chain.joint_types]
-        # The segments' elements as a table (segment, position) of indices into
-        # [elementary transforms of the P parameters | the constants | identity]: all segments
-        # are multiplied out together, position by position.
-        constants: list[np.ndarray] = []
-        layout: list[list[int]] = []
-        for j, segment in enumerate(chain.segments):
-            row = []
-            for element in segment:
-                if isinstance(element, int):
-                    self.segment_of[element] = j
-                    row.append(element)
-                else:
-                    row.append(n_params + len(constants))
-                    constants.append(np.array(element.homogeneous))
-            layout.append(row)
-        identity = n_params + len(constants)
-        width = max(len(row) for row in layout)
-        self._layout = np.array([row + [identity] * (width - len(row)) for row in layout])
-        self._constants = np.array(constants + [_AXES4]).reshape(-1, 4, 4)
-        self._elementary = _ElementaryTransforms(self.is_rotation, self._axis)
-        self._transforms = np.concatenate([np.tile(_AXES4, (n_params, 1, 1)), self._constants])
-        self._identities = np.tile(_AXES4, (len(layout), 1, 1))
-        # where each parameter sits in the table
-        self._position_of = np.zeros(n_params, dtype=int)
-        for row in layout:
-            for k, index in enumerate(row):
-                if index < n_params:
-                    self._position_of[index] = k
         self.local_axis = np.zeros((n_params, 3))  # S_R e, in the joint frame
         self.local_origin = np.zeros((n_params, 3))  # S_p, in the joint frame
         self._placements = np.zeros((chain.n_joints + 1, 4, 4))
@@ -93,15 +65,9 @@ class KinematicJacobian:
         values = np.asarray(values, dtype=float)
         if self._values is not None and np.array_equal(values, self._values):
             return
-        transforms = self._transforms  # [elementary transforms | constants], the first set now
-        self._elementary.set(transforms, values)
-        elements = transforms[self._layout]  # (segments, width, 4, 4)
-        before = np.empty_like(elements)  # product of the elements before each position
-        partial = self._identities
-        for k in range(elements.shape[1]):
-            before[:, k] = partial
-            partial = partial @ elements[:, k]
-        self._placements[:] = partial
+        placements, before = self._products.evaluate(values, before=True)
+        assert before is not None
+        self._placements[:] = placements
         frames = before[self.segment_of, self._position_of]  # each parameter's frame S
         self.local_axis = frames[np.arange(len(values)), :3, self._axis]
         self.local_origin = frames[:, :3, 3].copy()
@@ -184,7 +150,7 @@ class KinematicJacobian:
         right product by a 4x4 transform A maps the columns by A^T."""
         n = len(q)
         frames = np.empty((len(self._revolute) + 1, 4, 3, n))
-        frames[0] = _AXES4[:, :3, None]
+        frames[0] = IDENTITY4[:, :3, None]
         cosines, sines = np.cos(q.T), np.sin(q.T)
         for j, revolute in enumerate(self._revolute):
             frame = frames[j + 1]
@@ -217,30 +183,4 @@ class _ColumnPlan:
 # configurations evaluated together; larger sets go in blocks of this many (memory)
 BLOCK_POSES = 2048
 
-
-_AXES4 = np.eye(4)
-
-
-class _ElementaryTransforms:
-    """Rotations about / translations along each parameter's local axis, written in place:
-    where each value goes is worked out once per chain."""
-
-    def __init__(self, is_rotation: np.ndarray, axis: np.ndarray) -> None:
-        rows = np.arange(len(axis))
-        self.translation = rows[~is_rotation]
-        self.translation_axis = axis[~is_rotation]
-        self.rotation = rotation = rows[is_rotation]
-        first, second = (axis[rotation] + 1) % 3, (axis[rotation] + 2) % 3  # right-handed
-        self.cosine_at = (np.concatenate([rotation, rotation]), np.concatenate([first, second]),
-                          np.concatenate([first, second]))
-        self.sine_at = (np.concatenate([rotation, rotation]), np.concatenate([first, second]),
-                        np.concatenate([second, first]))
-
-    def set(self, out: np.ndarray, values: np.ndarray) -> None:
-        """``out[:P]`` (P, 4, 4; identity where no value goes) for the values (m, rad)."""
-        out[self.translation, self.translation_axis, 3] = values[self.translation]
-        angles = values[self.rotation]
-        out[self.cosine_at] = np.tile(np.cos(angles), 2)
-        sines = np.sin(angles)
-        out[self.sine_at] = np.concatenate([-sines, sines])
 

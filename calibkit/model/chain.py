@@ -4,6 +4,7 @@ elementary motions, with revolute (about z) or prismatic (along z) joints betwee
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 from typing import TypeAlias
 
 import numpy as np
@@ -14,6 +15,7 @@ from calibkit.errors import InvalidOption
 from calibkit.model.frames import frame_index
 from calibkit.model.joints import Joints, JointType
 from calibkit.model.parameters import ParameterTable
+from calibkit.model.segment_products import SegmentProducts
 
 __all__ = ["Element", "JointType", "Joints", "KinematicChain", "apply_parameters"]
 
@@ -86,9 +88,14 @@ class KinematicChain:
         return placement
 
     def placements(self, values: np.ndarray | None) -> list[pin.SE3]:
-        """All N+1 segment transforms for ``values``."""
-        values = self.check_values(values)
-        return [self.segment_transform(k, values) for k in range(self.n_joints + 1)]
+        """All N+1 segment transforms for ``values`` (all segments multiplied out together:
+        :class:`~calibkit.model.segment_products.SegmentProducts`)."""
+        products, _ = self._segment_products.evaluate(self.check_values(values))
+        return [pin.SE3(matrix) for matrix in products]
+
+    @cached_property
+    def _segment_products(self) -> SegmentProducts:
+        return SegmentProducts(self.table, self.segments)
 
     def check_values(self, values: np.ndarray | None) -> np.ndarray:
         """``values`` as a float vector of the table's length (nominal when None)."""
