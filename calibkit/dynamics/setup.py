@@ -185,7 +185,8 @@ class ComplianceSetup:
     def resolved(self, base_R_measurement: np.ndarray) -> ComplianceSetup:
         """This set-up with ``gravity_direction_base`` the measurement frame's gravity turned
         into the base frame by ``base_R_measurement`` (the rotation of the measurement frame
-        in the base frame); itself without ``gravity_direction_measurement``."""
+        in the base frame); this set-up as it is when it has no
+        ``gravity_direction_measurement``."""
         if self.gravity_direction_measurement is None:
             return self
         x, y, z = (float(v) for v in np.asarray(base_R_measurement, dtype=float)

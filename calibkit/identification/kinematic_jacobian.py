@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from calibkit.model.chain import JointType, KinematicChain
-from calibkit.model.segment_products import IDENTITY4, SegmentProducts
+from calibkit.model.segment_products import IDENTITY4
 
 
 @dataclass(frozen=True, eq=False)
@@ -48,7 +48,7 @@ class KinematicJacobian:
     def __init__(self, chain: KinematicChain, values: np.ndarray | None = None) -> None:
         self.chain = chain
         n_params = len(chain.table)
-        self._products = products = SegmentProducts(chain.table, chain.segments)
+        self._products = products = chain.segment_products
         self.segment_of = products.segment_of
         self.is_rotation = products.is_rotation
         self._axis = products.axis
