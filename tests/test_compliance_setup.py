@@ -112,17 +112,22 @@ def test_a_gravity_in_the_measurement_frame():
     angle = 0.3
     base_R_measurement = np.array([[1.0, 0.0, 0.0], [0.0, np.cos(angle), -np.sin(angle)],
                                    [0.0, np.sin(angle), np.cos(angle)]])
-    resolved = tilted.resolved(base_R_measurement)
+    resolved = tilted.resolved(base_R_measurement, "registration")
     np.testing.assert_allclose(resolved.gravity_direction_base,
                                base_R_measurement @ [0.0, -0.6, 0.8], rtol=0, atol=1e-15)
     assert resolved.gravity_direction_measurement == tilted.gravity_direction_measurement
     assert resolved != tilted and resolved.stated() == tilted
     base = ComplianceSetup.from_mm(100.0, gravity="ceiling")
     assert base.gravity_direction_measurement is None
-    assert base.resolved(base_R_measurement) == base and base.stated() == base
+    assert resolved.gravity_placed_by == "registration" and tilted.gravity_placed_by is None
+    assert resolved.at_use().gravity_placed_by is None
+    assert base.resolved(base_R_measurement, "registration") == base and base.stated() == base
     with pytest.raises(InvalidOption, match="`gravity` must be level or a vector"):
         ComplianceSetup.from_mm(100.0, gravity="floor", gravity_frame="measurement")
     with pytest.raises(InvalidOption, match="`gravity_frame` must be one of base, measurement"):
         ComplianceSetup.from_mm(100.0, gravity=(0, 0, -1), gravity_frame="tracker")
     with pytest.raises(InvalidOption, match="`gravity_direction_measurement` must be"):
         ComplianceSetup(gravity_direction_measurement=(0.0, 0.0, 0.0))
+    with pytest.raises(InvalidOption, match="`gravity_placed_by` must be None, or one of "
+                                            "registration, identified base"):
+        ComplianceSetup(gravity_placed_by="registration")  # nothing stated to place

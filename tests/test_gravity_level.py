@@ -102,7 +102,22 @@ def test_a_registration_turns_it_into_the_base_frame(tilted_robot):
                       warn=False)
     np.testing.assert_allclose(fit.compliance_setup.gravity_direction_base, DOWN_BASE,
                                rtol=0, atol=1e-12)
+    assert fit.compliance_setup.gravity_placed_by == "registration"
     assert held_out_rms_m(fit, held_out, TRACKER_T_ROBOT) < 0.5e-6
+
+
+@pytest.mark.filterwarnings("ignore::calibkit.CalibkitWarning")
+def test_data_in_the_robots_frame_state_a_level_base(tilted_robot):
+    """With the base known, the data's frame is the base frame: ``level`` is gravity along
+    its -z, placed by nothing, and the standard errors do not claim to cover the mount's tilt
+    (review r220b)."""
+    robot, _, training, _ = tilted_robot
+    in_robot_frame = transformed(training, TRACKER_T_ROBOT.inverse())
+    fit = ck.identify(robot, in_robot_frame, options("level"), base_known=True, warn=False)
+    assert fit.compliance_setup.gravity_direction_base == (0.0, 0.0, -1.0)
+    assert fit.compliance_setup.gravity_placed_by is None
+    assert "Not covered either: the mount's tilt against the gravity stated" in \
+        fit.result.compliance.summary()["std_error_covers"]
 
 
 def write_joints(path: Path, joints: np.ndarray) -> Path:
@@ -135,9 +150,12 @@ def test_the_command_line_records_it_and_uses_it_in_the_base_frame(tilted_robot,
     assert settings["gravity_direction_measurement"] == [0.0, 0.0, -1.0]
     assert settings["gravity_direction_base"] == identified_with["gravity_direction_base"]
     # what the standard errors leave out: the tilts are under the gravity stated
+    assert identified_with["gravity_placed_by"] == settings["gravity_placed_by"] \
+        == "identified base"
     assert summary["compliance"]["std_error_covers"].endswith(
-        "gravity was stated in the measurement frame: the mount's tilt, and with the base "
-        "identified joint 1's, are under it)")
+        "gravity was stated in the measurement frame and turned into the base frame by the "
+        "identified base: the mount's tilt, and with the base identified joint 1's, are under "
+        "it)")
     joints = write_joints(tmp_path / "joints.csv", held_out.joints)
     assert main(["fk", "--parameters", str(out / "parameters.csv"), "--joints", str(joints),
                  "--payload", "175,0,0,200", "--out", str(tmp_path / "fk.csv")]) == 0
@@ -147,7 +165,9 @@ def test_the_command_line_records_it_and_uses_it_in_the_base_frame(tilted_robot,
     assert np.sqrt(np.mean(error_mm ** 2)) < 0.5e-3
     for command in (["fk", "--parameters", str(out / "parameters.csv"), "--joints",
                      str(joints)], ["simulate", "--compliance", "all"],
-                    ["identifiability", "--compliance", "all"]):
+                    ["identifiability", "--compliance", "all"],
+                    ["select", "--candidates", str(joints), "--count", "30", "--compliance",
+                     "all"]):
         for gravity in ("level", "measurement:0,-1,0"):
             target = tmp_path / "refused"
             assert main([*command, "--gravity", gravity, "--out", str(target)]) == 2
@@ -185,8 +205,11 @@ def test_the_api_takes_it_only_where_a_frame_is_placed(tilted_robot):
                  lambda: ck.SimulationSettings(compliance="all", gravity="level"),
                  lambda: ck.select_poses(robot, training.joints, 10,
                                          compliance=options("level").compliance)):
-        with pytest.raises(ck.InvalidOption, match="must be a gravity in the robot's base "
-                                                   "frame"):
+        with pytest.raises(ck.InvalidOption, match="(gravity|has gravity) in the robot's "
+                                                   "base frame .*: a gravity in the "
+                                                   "measurement frame, level, is for "
+                                                   "identifying compliances from measured "
+                                                   "data"):
             call()
 
 

@@ -95,12 +95,14 @@ def test_a_pose_split_over_two_lines_is_the_same_fit(tmp_path, options):
                      "--markers", "1,2,3,4", *options)
     a, b = parameters(whole), parameters(split)
     assert a.keys() == b.keys() and len(a) > 20
+    robust = "--loss" in options
     for name in a:
-        # to 1e-7 of the value, or 1e-9 of its standard error where that is the larger (base_x
-        # and the markers' y trade off along a valley 1000 mm wide on TIAGo: the rows' order
-        # moves the robust fit's end along it by 1e-7 mm, 1e-10 standard errors)
-        assert b[name][0] == pytest.approx(a[name][0], rel=1e-7,
-                                           abs=max(1e-9, 1e-9 * a[name][1])), name
+        # to 1e-7 of the value; a robust fit's to 1e-9 of its standard error where that is
+        # larger (base_x and the markers' y trade off along a valley 1000 mm wide on TIAGo:
+        # the rows' order moves the robust fit's end along it by 1e-7 mm, 1e-10 standard
+        # errors, which a tighter ftol/xtol does not shrink; least squares agree to 1e-12)
+        assert b[name][0] == pytest.approx(
+            a[name][0], rel=1e-7, abs=max(1e-9, 1e-9 * a[name][1]) if robust else 1e-9), name
         assert b[name][1] == pytest.approx(a[name][1], rel=1e-6), name  # std: same dof
     sa, sb = (json.loads((o / "summary.json").read_text()) for o in (whole, split))
     assert sb["n_poses_identification"] == sa["n_poses_identification"] + 13
@@ -132,11 +134,7 @@ def test_nan_cells_are_markers_not_seen_too(tmp_path):
                      "--markers", "1,2,3,4", "--model", "offsets")
     a, b = parameters(whole), parameters(split)
     for name in a:
-        # to 1e-7 of the value, or 1e-9 of its standard error where that is the larger (base_x
-        # and the markers' y trade off along a valley 1000 mm wide on TIAGo: the rows' order
-        # moves the robust fit's end along it by 1e-7 mm, 1e-10 standard errors)
-        assert b[name][0] == pytest.approx(a[name][0], rel=1e-7,
-                                           abs=max(1e-9, 1e-9 * a[name][1])), name
+        assert b[name][0] == pytest.approx(a[name][0], rel=1e-7, abs=1e-9), name
 
 
 def test_a_held_out_pose_split_over_two_lines_validates_the_same(tmp_path):

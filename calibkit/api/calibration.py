@@ -354,7 +354,8 @@ class Calibration:
             return None
         if setup is not None:
             instance("setup", setup, ComplianceSetup)
-            setup.refuse_measurement_frame("setup", "compliances at use")
+            setup.refuse_measurement_frame("setup", "a set-up with gravity",
+                                           "compliances at use")
             identified = self.compliance_setup.gravity_direction_base
             angle = gravity_change_deg(identified, setup.gravity_direction_base)
             if angle is not None:

@@ -201,8 +201,9 @@ def space_with_markers(robot: Robot, kind: MeasurementKind,
     marker_ids = tuple(range(1, max(len(markers_m), 1) + 1)) \
         if kind is MeasurementKind.POSITION else ()
     if compliance is not None:
-        compliance.setup.refuse_measurement_frame("compliance", "candidate poses, in the "
-                                                  "robot's frame")
+        compliance.setup.refuse_measurement_frame(
+            "compliance", "compliance options whose set-up has gravity",
+            "candidate poses, in the robot's frame")
     gravity = None if compliance is None else gravity_model(robot, compliance)
     space = ParameterSpace.build(robot.chain, marker_ids, gravity)
     vector = space.table.nominal().copy()

@@ -35,6 +35,7 @@ FLAGS = {
     "gravity_direction_base": "--gravity",
     "gravity_direction_measurement": "--gravity",
     "gravity_frame": "--gravity",
+    "gravity_placed_by": "--gravity",
     "stiffness_nm_per_rad": "--stiffness",
     "lower": "--bounds",
     "upper": "--bounds",

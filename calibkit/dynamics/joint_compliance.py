@@ -99,7 +99,8 @@ class JointCompliance:
         if setup is not None:
             instance("setup", setup, ComplianceSetup,
                      "None (no payload, floor mount) or a ComplianceSetup")
-            setup.refuse_measurement_frame("setup", "compliances at use")
+            setup.refuse_measurement_frame("setup", "a set-up with gravity",
+                                           "compliances at use")
         loads = tuple(calibration_loads) if isinstance(calibration_loads, Sequence) \
             and not isinstance(calibration_loads, str) else calibration_loads
         gravity = GravityTorques(robot, setup)

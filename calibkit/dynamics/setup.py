@@ -45,6 +45,12 @@ LEVEL = "level"
 LEVEL_DIRECTION = (0.0, 0.0, -1.0)
 
 
+# what turned a measurement-frame gravity into the base frame (ComplianceSetup.resolved)
+PLACED_BY_REGISTRATION = "registration"
+PLACED_BY_IDENTIFIED_BASE = "identified base"
+PLACED_BY = (PLACED_BY_REGISTRATION, PLACED_BY_IDENTIFIED_BASE)
+
+
 class GravityFrame(StrEnum):
     """The frame a gravity direction is given in: the robot's ``base`` frame, or the
     ``measurement`` frame (a levelled tracker's: gravity along its -z), which a calibration
@@ -102,8 +108,9 @@ class ComplianceSetup:
     known there rather than in the base frame. A calibration turns it into the base frame
     where it places that frame: by the registration, or by the identified base at the fit
     (:meth:`resolved`, which sets ``gravity_direction_base``: the robot's mount tilt, and
-    with an identified base joint 1's tilt too, then deflect the links as they do). Until
-    then ``gravity_direction_base`` is that direction, as for data in the robot's frame.
+    with an identified base joint 1's tilt too, then deflect the links as they do), and
+    ``gravity_placed_by`` says which (``registration`` or ``identified base``). Until then
+    ``gravity_direction_base`` is that direction, as for data in the robot's frame.
     """
 
     payload_mass_kg: float = 0.0
@@ -113,6 +120,7 @@ class ComplianceSetup:
     max_iterations: int = 20
     tolerance: float = 1e-13
     gravity_direction_measurement: tuple[float, float, float] | None = None
+    gravity_placed_by: str | None = None
 
     def __post_init__(self) -> None:
         mass = number("payload_mass_kg", self.payload_mass_kg, 0.0, MAX_PAYLOAD_KG, unit="kg")
@@ -127,6 +135,12 @@ class ComplianceSetup:
             object.__setattr__(self, "gravity_direction_measurement", _unit(
                 "gravity_direction_measurement", self.gravity_direction_measurement,
                 "a vector in the measurement frame"))
+        if self.gravity_placed_by is not None and (
+                self.gravity_placed_by not in PLACED_BY
+                or self.gravity_direction_measurement is None):
+            raise InvalidOption("gravity_placed_by", self.gravity_placed_by,
+                                f"None, or one of {', '.join(PLACED_BY)} with "
+                                "`gravity_direction_measurement`")
         form = deflection_form(self.form)
         object.__setattr__(self, "max_iterations",
                            integer("max_iterations", self.max_iterations, 1))
@@ -182,30 +196,31 @@ class ComplianceSetup:
         return cls(payload_mass_kg, (x, y, z), gravity_direction(gravity),
                    deflection_form(form), **solver)  # type: ignore[arg-type]
 
-    def resolved(self, base_R_measurement: np.ndarray) -> ComplianceSetup:
+    def resolved(self, base_R_measurement: np.ndarray, placed_by: str) -> ComplianceSetup:
         """This set-up with ``gravity_direction_base`` the measurement frame's gravity turned
         into the base frame by ``base_R_measurement`` (the rotation of the measurement frame
-        in the base frame); this set-up as it is when it has no
-        ``gravity_direction_measurement``."""
+        in the base frame), which ``placed_by`` (:data:`PLACED_BY`) gave; this set-up as it
+        is when it has no ``gravity_direction_measurement``."""
         if self.gravity_direction_measurement is None:
             return self
         x, y, z = (float(v) for v in np.asarray(base_R_measurement, dtype=float)
                    @ np.asarray(self.gravity_direction_measurement))
-        return replace(self, gravity_direction_base=(x, y, z))
+        return replace(self, gravity_direction_base=(x, y, z), gravity_placed_by=placed_by)
 
     def at_use(self) -> ComplianceSetup:
         """This set-up as a calibrated robot uses it: gravity in the base frame only (a
         :meth:`resolved` measurement-frame gravity's record left out)."""
         if self.gravity_direction_measurement is None:
             return self
-        return replace(self, gravity_direction_measurement=None)
+        return replace(self, gravity_direction_measurement=None, gravity_placed_by=None)
 
-    def refuse_measurement_frame(self, option: str, where: str) -> None:
-        """An InvalidOption naming ``option`` for a gravity stated in the measurement frame,
-        which ``where`` (a robot at use, a simulation) has no frame to turn from."""
+    def refuse_measurement_frame(self, option: str, holder: str, where: str) -> None:
+        """An InvalidOption naming ``option`` (``holder``: what it must be, "a set-up" say)
+        for a gravity stated in the measurement frame, which ``where`` (a robot at use, a
+        simulation) has no frame to turn from."""
         if self.gravity_direction_measurement is not None:
             raise InvalidOption(option, self.gravity_direction_measurement,
-                                f"a gravity in the robot's base frame ({where}: a gravity in "
+                                f"{holder} in the robot's base frame ({where}: a gravity in "
                                 "the measurement frame, level, is for identifying "
                                 "compliances from measured data)",
                                 shown="a gravity in the measurement frame "
@@ -216,7 +231,8 @@ class ComplianceSetup:
         :meth:`resolved` (equal to it)."""
         if self.gravity_direction_measurement is None:
             return self
-        return replace(self, gravity_direction_base=self.gravity_direction_measurement)
+        return replace(self, gravity_direction_base=self.gravity_direction_measurement,
+                       gravity_placed_by=None)
 
     @property
     def gravity_base_m_s2(self) -> np.ndarray:

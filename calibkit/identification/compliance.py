@@ -17,7 +17,7 @@ from typing import cast
 import numpy as np
 
 from calibkit.dynamics.gravity import GravityTorques
-from calibkit.dynamics.setup import ComplianceSetup
+from calibkit.dynamics.setup import PLACED_BY_IDENTIFIED_BASE, ComplianceSetup
 from calibkit.errors import InputError, InvalidOption
 from calibkit.model.base_fold import base_transform
 from calibkit.model.chain import KinematicChain
@@ -134,4 +134,4 @@ def gravity_of_placed_base(gravity: GravityTorques, chain: KinematicChain,
     robot = gravity.chain
     measurement_T_base = base_transform(chain, values) * base_transform(
         robot, robot.table.nominal()).inverse()
-    return setup.resolved(measurement_T_base.rotation.T)
+    return setup.resolved(measurement_T_base.rotation.T, PLACED_BY_IDENTIFIED_BASE)

@@ -144,7 +144,8 @@ NOT_COVERED = {
            "takes (gravity stated in a levelled tracker's frame, `gravity` level, puts both "
            "tilts under it)",
     True: "an error of the payload's centre of mass (gravity was stated in the measurement "
-          "frame: the mount's tilt, and with the base identified joint 1's, are under it)"}
+          "frame and turned into the base frame by the {placed_by}: the mount's tilt, and with "
+          "the base identified joint 1's, are under it)"}
 
 
 @dataclass(frozen=True)
@@ -161,8 +162,9 @@ class ComplianceFit:
     massless_joints: tuple[str, ...] = ()  # whose links the URDF gives no mass
     # identifiable compliances asked for that a parameter selection (PRESS) left out
     left_out: tuple[str, ...] = ()
-    # as stated (a levelled tracker's), which gravity_direction_base was resolved from
-    gravity_direction_measurement: tuple[float, float, float] | None = None
+    # what turned a gravity stated in the measurement frame (a levelled tracker's) into
+    # gravity_direction_base: the registration or the identified base (None: neither)
+    gravity_placed_by: str | None = None
 
     @property
     def warnings(self) -> list[str]:
@@ -208,8 +210,8 @@ class ComplianceFit:
             "torque_source": self.torque_source,
             "torques_from": "the URDF's inertials at the calibrated geometry and the stated "
                             "payload",
-            "std_error_covers": STD_ERROR_COVERS
-            + NOT_COVERED[self.gravity_direction_measurement is not None],
+            "std_error_covers": STD_ERROR_COVERS + NOT_COVERED[
+                self.gravity_placed_by is not None].format(placed_by=self.gravity_placed_by),
             "payload": {"mass_kg": self.payload_mass_kg,
                         "com_tip_mm": [v * MM_PER_M for v in self.payload_com_tip_m],
                         "mass_known_precisely": self.payload_mass_known},
@@ -253,7 +255,7 @@ def compliance_fit(problem: CalibrationProblem, estimate: np.ndarray, std_error:
     return ComplianceFit(tuple(estimates), torque_source(gravity), setup.payload_mass_kg,
                          setup.payload_com_tip_m, setup.gravity_direction_base,
                          setup.form.value, payload_mass_known, gravity.massless_joints,
-                         gravity_direction_measurement=setup.gravity_direction_measurement)
+                         gravity_placed_by=setup.gravity_placed_by)
 
 
 def _warnings(name: str, joint: int, revolute: bool, status: str, value: float, std: float,

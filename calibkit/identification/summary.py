@@ -34,12 +34,14 @@ def compliance_settings(options: IdentifyOptions, fitted: ComplianceSetup | None
         [f"J{j}" for j in compliance.joints]
     setup = compliance.setup if fitted is None or \
         compliance.setup.gravity_direction_measurement is None else fitted
-    settings = {"joints": joints, "payload_mass_kg": setup.payload_mass_kg,
-                "payload_com_tip_mm": [m_to_mm(v) for v in setup.payload_com_tip_m],
-                "gravity_direction_base": list(setup.gravity_direction_base),
-                "form": setup.form.value, "payload_mass_known": compliance.payload_mass_known}
+    settings: dict[str, object] = {
+        "joints": joints, "payload_mass_kg": setup.payload_mass_kg,
+        "payload_com_tip_mm": [m_to_mm(v) for v in setup.payload_com_tip_m],
+        "gravity_direction_base": list(setup.gravity_direction_base),
+        "form": setup.form.value, "payload_mass_known": compliance.payload_mass_known}
     if setup.gravity_direction_measurement is not None:
         settings["gravity_direction_measurement"] = list(setup.gravity_direction_measurement)
+        settings["gravity_placed_by"] = setup.gravity_placed_by
     return settings
 
 

@@ -68,6 +68,8 @@ def compliance_document(table: ParameterTable, values: np.ndarray,
         # placed the measurement frame (what the compliances are used under)
         identified_with["gravity_direction_measurement"] = list(
             setup.gravity_direction_measurement)
+        # what placed the measurement frame (None: data in the robot's frame, as stated)
+        identified_with["gravity_placed_by"] = setup.gravity_placed_by
     return {"model": COMPLIANCE_MODEL, "joints": joints, "identified_with": identified_with}
 
 

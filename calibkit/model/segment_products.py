@@ -39,7 +39,9 @@ class ElementaryTransforms:
 
 class SegmentProducts:
     """The segment transforms of a chain whose segments are ``segments`` (tuples of constant
-    ``pin.SE3`` and indices into ``table``), as 4x4 matrices, for parameter values."""
+    ``pin.SE3`` and indices into ``table``), as 4x4 matrices, for parameter values. Its
+    arrays are only read after construction, so one instance serves any number of callers
+    and threads."""
 
     def __init__(self, table: ParameterTable, segments) -> None:
         n_params = len(table)
@@ -76,7 +78,10 @@ class SegmentProducts:
         """(the segment transforms (segments, 4, 4), and with ``before`` the products of the
         elements before each position (segments, width, 4, 4), else None) for ``values``
         (m, rad)."""
-        transforms = self._transforms  # [elementary transforms | constants]
+        # [elementary transforms | constants], a copy per call: one evaluator serves every
+        # user of its chain, threads included (a shared buffer gave one thread's values to
+        # another: review r220b)
+        transforms = self._transforms.copy()
         self._elementary.set(transforms, np.asarray(values, dtype=float))
         elements = transforms[self._layout]  # (segments, width, 4, 4)
         partials = np.empty_like(elements) if before else None

@@ -14,6 +14,7 @@ import numpy as np
 import pinocchio as pin
 
 from calibkit.dynamics.gravity import GravityTorques
+from calibkit.dynamics.setup import PLACED_BY_REGISTRATION
 from calibkit.errors import InputError, NumericalError
 from calibkit.identification.compliance import gravity_of_placed_base
 from calibkit.identification.initial_guess import InitialGuess, initial_guess
@@ -168,10 +169,14 @@ def prepare(robot: Robot, measurements: MeasurementSet,
         start[: space.n_chain] = with_tool(chain, start[: space.n_chain], guess.tip_T_tool)
     if gravity is not None and gravity.setup.gravity_direction_measurement is not None:
         # gravity stated in the measurement frame, in the base frame: by the registration,
-        # or where the guessed base puts the measurement frame (the fit then follows its own)
-        gravity = gravity.under(gravity_of_placed_base(gravity, chain, start[: space.n_chain])
-                                if robot_T_measurement is None else
-                                gravity.setup.resolved(robot_T_measurement.rotation))
+        # or where the guessed base puts the measurement frame (the fit then follows its
+        # own); data in the robot's frame (the identity: `base_known`) are in the base frame
+        if robot_T_measurement is None:
+            gravity = gravity.under(gravity_of_placed_base(gravity, chain,
+                                                           start[: space.n_chain]))
+        elif not robot_T_measurement.isIdentity(0.0):
+            gravity = gravity.under(gravity.setup.resolved(robot_T_measurement.rotation,
+                                                           PLACED_BY_REGISTRATION))
     return PreparedProblem(chain, measurements, start, not base_known, guess, gravity)
 
 

@@ -201,8 +201,8 @@ class SimulationSettings:
         parse_noise(self.noise)
         object.__setattr__(self, "compliance", compliance_joints(self.compliance))
         setup = self.compliance_setup  # validates payload and gravity
-        setup.refuse_measurement_frame("gravity", "a simulation, whose data are in the "
-                                       "robot's frame")
+        setup.refuse_measurement_frame("gravity", "a gravity", "a simulation, whose data "
+                                       "are in the robot's frame")
         if self.compliance == NONE and (setup != ComplianceSetup()
                                         or self.stiffness_nm_per_rad is not None):
             raise InputError("a payload (`payload_mass_kg`), `gravity` or "
