@@ -36,7 +36,8 @@ PAYLOAD = dict(payload_mass_kg=175.0, payload_com_tip_mm=(0.0, 0.0, 200.0))
 
 @pytest.fixture(scope="module")
 def tilted_robot():
-    """(robot, the truth's torque function, 60 training and 100 held-out poses)."""
+    """(robot, the truth's torque function, 60 training and 100 held-out poses, and the
+    truth's poses at joints: a function of commanded joints giving MeasurementSets)."""
     robot = load_robot("irb6600")
     chain = robot.chain
     rng = np.random.default_rng(11)
@@ -55,7 +56,7 @@ def tilted_robot():
 
     training = rng.uniform(0.9 * chain.lower, 0.9 * chain.upper, (60, chain.n_joints))
     held_out = rng.uniform(0.9 * chain.lower, 0.9 * chain.upper, (100, chain.n_joints))
-    return robot, torques, poses(training), poses(held_out)
+    return robot, torques, poses(training), poses(held_out), poses
 
 
 def options(gravity: str) -> IdentifyOptions:
@@ -80,7 +81,7 @@ def test_a_levelled_trackers_gravity_follows_the_identified_base(tilted_robot):
     held-out positions within 0.5 um of the truth (0.010 um); the same fit under the floor
     mount's gravity (0, 0, -1) in the base frame, as before, is 1 % off in torque and
     leaves 44 um."""
-    robot, torques, training, held_out = tilted_robot
+    robot, torques, training, held_out, _ = tilted_robot
     q = held_out.joints[:20]
     scale = np.abs(torques(q)).max()
     level = ck.identify(robot, training, options("level"), warn=False)
@@ -97,7 +98,7 @@ def test_a_registration_turns_it_into_the_base_frame(tilted_robot):
     """With the tracker registered, gravity in the base frame is robot_R_tracker (0, 0, -1):
     the truth's, to rounding; the calibrated robot's held-out positions, in the tracker frame,
     within 0.5 um of the truth."""
-    robot, _, training, held_out = tilted_robot
+    robot, _, training, held_out, _ = tilted_robot
     fit = ck.identify(robot, training, options("level"), registration=TRACKER_T_ROBOT.inverse(),
                       warn=False)
     np.testing.assert_allclose(fit.compliance_setup.gravity_direction_base, DOWN_BASE,
@@ -111,7 +112,7 @@ def test_data_in_the_robots_frame_state_a_level_base(tilted_robot):
     """With the base known, the data's frame is the base frame: ``level`` is gravity along
     its -z, placed by nothing, and the standard errors do not claim to cover the mount's tilt
     (review r220b)."""
-    robot, _, training, _ = tilted_robot
+    robot, _, training, _, _ = tilted_robot
     in_robot_frame = transformed(training, TRACKER_T_ROBOT.inverse())
     fit = ck.identify(robot, in_robot_frame, options("level"), base_known=True, warn=False)
     assert fit.compliance_setup.gravity_direction_base == (0.0, 0.0, -1.0)
@@ -131,7 +132,7 @@ def test_the_command_line_records_it_and_uses_it_in_the_base_frame(tilted_robot,
     base frame's the fit placed (the API's, to rounding), summary.json both; ``fk`` from the
     files, its gravity the recorded one, puts the held-out poses within 0.5 um of the truth.
     The commands that use compliances, and simulate, take no measurement-frame gravity."""
-    robot, _, training, held_out = tilted_robot
+    robot, _, training, held_out, _ = tilted_robot
     data = tmp_path / "training.csv"
     ck.write_measurements(data, training, robot)
     out = tmp_path / "fit"
@@ -195,7 +196,7 @@ def test_the_api_takes_it_only_where_a_frame_is_placed(tilted_robot):
     candidate poses a measurement-frame gravity is an InvalidOption (it had been taken as the
     base frame's, 90 deg off for a y-up frame: review r220); the calibration's own set-up at
     use is its base-frame gravity."""
-    robot, _, training, _ = tilted_robot
+    robot, _, training, _, _ = tilted_robot
     fit = ck.identify(robot, training, options("level"), warn=False)
     level = ComplianceSetup.from_mm(gravity="level", **PAYLOAD)
     assert fit.joint_compliance().setup == fit.compliance_setup.at_use()
@@ -219,7 +220,7 @@ def test_a_frame_whose_y_is_up_takes_its_own_direction(tilted_robot):
     ``measurement:0,-1,0`` resolves to the same base-frame gravity as ``level`` in the
     tracker's frame (to 1e-9) and fits as well; stated ``level``, gravity comes out
     horizontal in the base frame and the fit's model-error warning says to check it."""
-    robot, _, training, held_out = tilted_robot
+    robot, _, training, held_out, _ = tilted_robot
     y_up = pin.SE3(pin.rpy.rpyToMatrix(-np.pi / 2, 0.0, 0.0), np.zeros(3))
     turned = transformed(training, y_up)
     level = ck.identify(robot, training, options("level"), warn=False)
@@ -235,3 +236,23 @@ def test_a_frame_whose_y_is_up_takes_its_own_direction(tilted_robot):
     assert any("the gravity stated in the measurement frame (0, 0, -1) is" in w and
                "deg from the base frame's -z where the fit placed that frame" in w
                for w in wrong.warnings)
+
+
+@pytest.mark.filterwarnings("ignore::calibkit.CalibkitWarning")
+def test_correct_puts_the_true_robot_on_its_targets(tilted_robot):
+    """The level calibration's compensated joints (ck.correct with its compliances, targets
+    in the tracker frame) bring the truth, deflecting under its own torques, within 0.5 um
+    of 20 held-out targets; the floor's calibration misses them by more than 20 um."""
+    robot, _, training, held_out, truth_at = tilted_robot
+    count = 20
+    targets = [pin.SE3(rotation, position) for rotation, position in
+               zip(held_out.rotations[:count], held_out.positions[:count, 0])]
+    for gravity, within in (("level", True), ("floor", False)):
+        fit = ck.identify(robot, training, options(gravity), warn=False)
+        corrections = ck.correct(robot, fit.chain_values, targets,
+                                 seeds=held_out.joints[:count],
+                                 compliance=fit.joint_compliance())
+        reached = truth_at(np.array([c.q for c in corrections]))
+        miss = np.linalg.norm(reached.positions[:, 0] - held_out.positions[:count, 0], axis=1)
+        assert (miss.max() < 0.5e-6) if within else (np.sqrt(np.mean(miss ** 2)) > 20e-6), \
+            (gravity, miss.max())
