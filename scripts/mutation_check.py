@@ -2323,9 +2323,8 @@ MUTANTS = [
            "        other.gravity_world_m_s2 = self.gravity_world_m_s2",
            (T + "test_gravity_level.py",)),
     Mutant("placed_at keeps the old gravity", "calibkit/dynamics/gravity.py",
-           "            placed.gravity_world_m_s2 = self._world_T_base.rotation @ "
-           "setup.gravity_base_m_s2",
-           "            pass",
+           "        placed = self._copy_under(self.setup if setup is None else setup)",
+           "        placed = self._copy_under(self.setup)",
            (T + "test_gravity_level.py",)),
     Mutant("resolved() ignores the rotation", "calibkit/dynamics/setup.py",
            "        x, y, z = (float(v) for v in np.asarray(base_R_measurement, dtype=float)\n"
@@ -2338,12 +2337,12 @@ MUTANTS = [
            "        identified_with[\"gravity_direction_measurement_\"] = list(",
            (T + "test_gravity_level.py",)),
     Mutant("summary.json gives the start's base gravity", "calibkit/identification/summary.py",
-           "        compliance.setup.gravity_direction_measurement is None else fitted",
-           "        True else fitted",
+           "    setup = compliance.setup if fitted is None else fitted",
+           "    setup = compliance.setup",
            (T + "test_gravity_level.py",)),
     Mutant("level is read as the base frame's", "calibkit/cli/compliance_options.py",
-           "    return GravityFrame.MEASUREMENT if value == LEVEL or \\\n",
-           "    return GravityFrame.BASE if value == LEVEL or \\\n",
+           "    frame = GravityFrame.MEASUREMENT if value == LEVEL or value.startswith(",
+           "    frame = GravityFrame.BASE if value == LEVEL or value.startswith(",
            (T + "test_gravity_level.py",)),
     Mutant("fk takes a measurement-frame gravity", "calibkit/cli/compliance_options.py",
            "        if not measurement_frame:\n            raise InvalidOption(\"gravity\", text, "
@@ -2416,6 +2415,11 @@ MUTANTS = [
     Mutant("data in the robot's frame taken as registered", "calibkit/workflows/prepare.py",
            "        elif not robot_T_measurement.isIdentity(0.0):",
            "        elif True:",
+           (T + "test_gravity_level.py",)),
+    Mutant("identify leaves a gravity given unplaced at the stated direction",
+           "calibkit/identification/identify.py",
+           "            gravity.setup.gravity_placed_by is None:",
+           "            gravity.setup.gravity_placed_by is not None:",
            (T + "test_gravity_level.py",)),
 ]
 

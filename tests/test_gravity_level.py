@@ -256,3 +256,25 @@ def test_correct_puts_the_true_robot_on_its_targets(tilted_robot):
         miss = np.linalg.norm(reached.positions[:, 0] - held_out.positions[:count, 0], axis=1)
         assert (miss.max() < 0.5e-6) if within else (np.sqrt(np.mean(miss ** 2)) > 20e-6), \
             (gravity, miss.max())
+
+
+@pytest.mark.filterwarnings("ignore::calibkit.CalibkitWarning")
+def test_identify_places_a_gravity_given_unplaced(tilted_robot):
+    """The identification itself turns a measurement-frame gravity that no ``prepare``
+    placed into the base frame at its start: given the unplaced torques, it ends where it
+    ends with the prepared ones."""
+    from calibkit.identification.compliance import gravity_model  # noqa: PLC0415
+    from calibkit.identification.identify import identify  # noqa: PLC0415
+    from calibkit.workflows.prepare import prepare  # noqa: PLC0415
+
+    robot, _, training, _, _ = tilted_robot
+    level = dataclasses.replace(options("level"), identify_base=True)
+    unplaced = gravity_model(robot, level.compliance, warn=False)
+    prepared = prepare(robot, training, None, (), unplaced)
+    assert unplaced.setup.gravity_placed_by is None
+    assert prepared.gravity.setup.gravity_placed_by == "identified base"
+    fits = [identify(prepared.chain, prepared.measurements, level, initial=prepared.start,
+                     gravity=gravity) for gravity in (unplaced, prepared.gravity)]
+    assert fits[0].free == fits[1].free
+    np.testing.assert_allclose(fits[0].estimate, fits[1].estimate, rtol=0, atol=1e-12)
+    assert fits[0].space.gravity.setup == fits[1].space.gravity.setup

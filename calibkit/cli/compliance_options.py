@@ -84,13 +84,22 @@ def parse_payload(text: str | None) -> tuple[float, tuple[float, float, float]]:
 def parse_gravity(text: str | None, measurement_frame: bool = False
                   ) -> str | tuple[float, float, float]:
     """``floor``, ``ceiling`` or ``X,Y,Z`` (any length, not zero); with
-    ``measurement_frame`` also ``level`` (returned as it is), and ``measurement:X,Y,Z``,
-    returned as that text's vector after :func:`gravity_frame_of` took the prefix off."""
+    ``measurement_frame`` also ``level`` and ``measurement:X,Y,Z`` (:func:`stated_gravity`
+    says in which frame)."""
+    return stated_gravity(text, measurement_frame)[0]
+
+
+def stated_gravity(text: str | None, measurement_frame: bool = False
+                   ) -> tuple[str | tuple[float, float, float], GravityFrame]:
+    """(``floor``, ``ceiling``, ``level`` as they are, or the vector of ``X,Y,Z`` or
+    ``measurement:X,Y,Z``; the frame it is in: the measurement frame's for ``level`` and
+    ``measurement:``), which only ``measurement_frame`` accepts."""
     value = Mount.FLOOR.value if text is None else str(text).strip().lower()
-    expected = GRAVITY_STATED_EXPECTED if measurement_frame else GRAVITY_EXPECTED
-    if value in (m.value for m in Mount) or (measurement_frame and value == LEVEL):
-        return value
-    if value.startswith(MEASUREMENT_PREFIX) or value == LEVEL:
+    if value in (m.value for m in Mount):
+        return value, GravityFrame.BASE
+    frame = GravityFrame.MEASUREMENT if value == LEVEL or value.startswith(
+        MEASUREMENT_PREFIX) else GravityFrame.BASE
+    if frame is GravityFrame.MEASUREMENT:
         if not measurement_frame:
             raise InvalidOption("gravity", text, "floor, ceiling or X,Y,Z, a direction in the "
                                 "robot base frame (a gravity in the measurement frame is for "
@@ -98,20 +107,15 @@ def parse_gravity(text: str | None, measurement_frame: bool = False
                                 "calibrate; candidate poses, a simulated robot and a "
                                 "calibration at use take the base frame's, which "
                                 "parameters.json records)")
+        if value == LEVEL:
+            return value, frame
         value = value.removeprefix(MEASUREMENT_PREFIX)
     parsed = [parse_number(p.strip()) for p in value.split(",")]
     numbers = [float(p) for p in parsed if p is not None]
     if len(parsed) != 3 or len(numbers) != 3 or not any(numbers):
-        raise InvalidOption("gravity", text, expected)
-    return numbers[0], numbers[1], numbers[2]
-
-
-def gravity_frame_of(text: str | None) -> GravityFrame:
-    """The frame of a --gravity: the measurement frame's for ``level`` and
-    ``measurement:X,Y,Z``, the base frame's otherwise."""
-    value = "" if text is None else str(text).strip().lower()
-    return GravityFrame.MEASUREMENT if value == LEVEL or \
-        value.startswith(MEASUREMENT_PREFIX) else GravityFrame.BASE
+        raise InvalidOption("gravity", text, GRAVITY_STATED_EXPECTED if measurement_frame
+                            else GRAVITY_EXPECTED)
+    return (numbers[0], numbers[1], numbers[2]), frame
 
 
 # a payload's centre of mass closer than this to the tip frame's origin (mm), but not at it,
@@ -130,8 +134,8 @@ def compliance_setup_of(payload_text: str | None, gravity_text: str | None,
         echo_warning(f"--payload {payload_text}: the centre of mass is {distance:.3g} mm "
                      "from the tip frame; its X,Y,Z are in mm (a centre of mass 0.2 m away is "
                      "0,0,200)")
-    return ComplianceSetup.from_mm(mass, com_mm, parse_gravity(gravity_text, measurement_frame),
-                                   gravity_frame=gravity_frame_of(gravity_text))
+    gravity, frame = stated_gravity(gravity_text, measurement_frame)
+    return ComplianceSetup.from_mm(mass, com_mm, gravity, gravity_frame=frame)
 
 
 def compliance_options_of(compliance_text: str | None, payload_text: str | None,

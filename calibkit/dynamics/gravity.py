@@ -132,10 +132,16 @@ class GravityTorques:
         """These torques (of the same links, placed or not) under the payload and gravity of
         ``setup``: a measurement-frame gravity :meth:`ComplianceSetup.resolved` into the base
         frame, say."""
+        other = self._copy_under(setup)
+        other._use(pin.Model(self._links), self._urdf_links.frames[self._tip].placement)
+        return other
+
+    def _copy_under(self, setup: ComplianceSetup) -> GravityTorques:
+        """A shallow copy whose payload and gravity are ``setup``'s (its models still to be
+        made: ``_use``)."""
         other = copy.copy(self)
         other.setup = setup
         other.gravity_world_m_s2 = self._world_T_base.rotation @ setup.gravity_base_m_s2
-        other._use(pin.Model(self._links), self._urdf_links.frames[self._tip].placement)
         return other
 
     def placed_at(self, values: np.ndarray, base_identified: bool,
@@ -163,10 +169,7 @@ class GravityTorques:
         if base_identified:
             base = [self.chain.table.index(n) for n in BASE_NAMES]
             geometry[base] = nominal[base]
-        placed = copy.copy(self)
-        if setup is not None:
-            placed.setup = setup
-            placed.gravity_world_m_s2 = self._world_T_base.rotation @ setup.gravity_base_m_s2
+        placed = self._copy_under(self.setup if setup is None else setup)
         links = pin.Model(self._urdf_links)
         segments = self.chain.placements(geometry)
         # the last joint's change of theta and d turns the tool, not the last link's body

@@ -82,6 +82,13 @@ def gravity_direction(value: str | Sequence[float]) -> tuple[float, float, float
     return x, y, z
 
 
+def tilt_rad(down_base) -> float:
+    """The angle (rad) between a gravity direction in the base frame (any length) and the
+    base's -z."""
+    down = np.asarray(down_base, dtype=float)
+    return float(np.arccos(np.clip(-float(down[2]) / float(np.linalg.norm(down)), -1.0, 1.0)))
+
+
 def _unit(name: str, value, unit: str) -> tuple[float, float, float]:
     """``value`` normalised; an InvalidOption naming ``name`` for a zero or non-finite one."""
     direction = np.array(point(name, value, unit=unit))

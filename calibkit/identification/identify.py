@@ -16,6 +16,7 @@ from calibkit.arguments import flag, instance, number, parameter_names
 from calibkit.blas_threads import single_blas_thread
 from calibkit.dynamics.compliance_parameters import is_compliance_name
 from calibkit.dynamics.gravity import GravityTorques
+from calibkit.dynamics.setup import tilt_rad
 from calibkit.errors import (
     CalibkitError,
     InputError,
@@ -634,8 +635,10 @@ def _identify(chain, measurements, options, initial, gravity,
               given_candidates=None) -> IdentificationResult:
     clock = _PhaseClock()
     if gravity is not None and options.identify_base and \
-            gravity.setup.gravity_direction_measurement is not None:
-        # a measurement-frame gravity, in the base frame the start's base places
+            gravity.setup.gravity_direction_measurement is not None and \
+            gravity.setup.gravity_placed_by is None:
+        # a measurement-frame gravity not placed yet (``prepare`` places it at this start),
+        # in the base frame the start's base places
         gravity = gravity.under(gravity_of_placed_base(
             gravity, chain, chain.table.nominal() if initial is None
             else np.asarray(initial, dtype=float)[: len(chain.table)]))
@@ -983,8 +986,7 @@ def _measurement_gravity_hint(space: ParameterSpace) -> tuple[str, ...]:
     setup = None if space.gravity is None else space.gravity.setup
     if setup is None or setup.gravity_direction_measurement is None:
         return ()
-    down = float(np.clip(-setup.gravity_direction_base[2], -1.0, 1.0))
-    angle = float(np.degrees(np.arccos(down)))
+    angle = float(np.degrees(tilt_rad(setup.gravity_direction_base)))
     if angle <= MEASUREMENT_GRAVITY_HINT_DEG:
         return ()
     stated = ", ".join(f"{v:.3g}" for v in setup.gravity_direction_measurement)

@@ -32,8 +32,7 @@ def compliance_settings(options: IdentifyOptions, fitted: ComplianceSetup | None
     compliance = options.compliance
     joints = compliance.joints if isinstance(compliance.joints, str) else \
         [f"J{j}" for j in compliance.joints]
-    setup = compliance.setup if fitted is None or \
-        compliance.setup.gravity_direction_measurement is None else fitted
+    setup = compliance.setup if fitted is None else fitted
     settings: dict[str, object] = {
         "joints": joints, "payload_mass_kg": setup.payload_mass_kg,
         "payload_com_tip_mm": [m_to_mm(v) for v in setup.payload_com_tip_m],

@@ -9,6 +9,7 @@ import numpy as np
 import pinocchio as pin
 
 from calibkit.arguments import instance, number
+from calibkit.dynamics.setup import tilt_rad
 from calibkit.errors import InputError
 from calibkit.io.atomic import write_text_atomic
 from calibkit.io.columns import MAX_DISTANCE_M
@@ -68,12 +69,6 @@ def level_tracker_gravity_base(robot_T_tracker: pin.SE3) -> np.ndarray:
     """Gravity's direction in the robot's base frame when the tracker's z axis is vertical
     (a levelled tracker): its (0, 0, -1) turned into the robot frame."""
     return robot_T_tracker.rotation @ np.array([0.0, 0.0, -1.0])
-
-
-def tilt_rad(down_base: np.ndarray) -> float:
-    """The angle (rad) between a gravity direction in the base frame and the base's -z."""
-    return float(np.arccos(np.clip(-float(down_base[2]) / float(np.linalg.norm(down_base)),
-                                   -1.0, 1.0)))
 
 
 # a point whose residual is longer than this (mm) is listed in the file's warnings
