@@ -19,7 +19,7 @@ from __future__ import annotations
 import importlib
 from typing import TYPE_CHECKING, Any
 
-__version__ = "0.2.20"
+__version__ = "0.2.21"
 
 # public name -> the module that defines it
 _EXPORTS = {
@@ -43,6 +43,7 @@ _EXPORTS = {
     "Registration": "calibkit.registration",
     "read_points": "calibkit.io.points_csv",
     "read_registration": "calibkit.io.registration_json",
+    "load_registration": "calibkit.io.registration_json",
     "read_registration_covariance": "calibkit.io.registration_json",
     "write_registration": "calibkit.io.registration_json",
     "read_parameters": "calibkit.api.kinematics",
@@ -100,7 +101,8 @@ __all__ = ["CalibkitError", "CalibkitWarning", "Calibration", "ComplianceOptions
            "SelectionSettings", "Simulation", "SimulationSettings", "SolverSettings",
            "UnsafeTargets", "WorkcellConstraint", "calibrate", "candidate_poses", "correct",
            "design_bounds", "forward_kinematics", "identifiability", "identify",
-           "inverse_kinematics", "load_robot", "new_measurement_position_std",
+           "inverse_kinematics", "load_registration", "load_robot",
+           "new_measurement_position_std",
            "predicted_marker_positions",
            "predicted_position_std", "rapid_module", "read_compliance", "read_covariance",
            "read_joint_range", "read_marker_offsets", "read_measurements",
@@ -171,6 +173,7 @@ if TYPE_CHECKING:  # for type checkers and editors; at run time the names load o
     from calibkit.identification.solvers import SolverSettings
     from calibkit.io.points_csv import read_points
     from calibkit.io.registration_json import (
+        load_registration,
         read_registration,
         read_registration_covariance,
         write_registration,

@@ -303,7 +303,7 @@ class MeasurementSet:
             raise ValueError(f"{self.source}: position measurements carry no orientation")
         return self.sigma_rotation
 
-    def subset(self, indices) -> MeasurementSet:
+    def subset(self, indices: Sequence[int] | np.ndarray) -> MeasurementSet:
         """The poses at ``indices`` (0-based, each within 0..n-1), in that order."""
         idx = _pose_indices(indices, len(self))
         return replace(

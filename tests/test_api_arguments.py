@@ -5,6 +5,7 @@ what the checks accept they hand on in plain form (Python ints and floats, tuple
 
 from __future__ import annotations
 
+import hashlib
 import html
 from dataclasses import replace
 
@@ -235,8 +236,7 @@ def api_cases(robot, joints, measured, examples):
         "simulate settings": ("settings", lambda: ck.simulate({"noise": "N1"})),
         "simulate robot": ("robot", lambda: ck.simulate(robot="irb6600")),
         "simulate true values": ("true_values", lambda: ck.simulate(
-            ck.SimulationSettings(deviations="file", deviations_file="true.csv",
-                                  random_sets=0), true_values=np.zeros(3))),
+            ck.SimulationSettings(random_sets=0), true_values=np.zeros(3))),
         "correct values": ("values", lambda: ck.correct(robot, None, [pose()])),
         "correct targets": ("targets",
                             lambda: ck.correct(robot, nominal(), pose().homogeneous)),
@@ -617,16 +617,46 @@ def test_simulate_reads_its_deviations_file(root):
     robot, as `calibkit simulate --deviations FILE` does; it was an error asking for
     `true_values` (the command line read the file itself)."""
     path = root / "examples" / "irb6600" / "true_parameters.csv"
-    settings = ck.SimulationSettings(deviations="file", deviations_file=str(path),
-                                     candidates=40, select=30, random_sets=0)
+    small = dict(candidates=40, select=30, random_sets=0)
+    settings = ck.SimulationSettings(deviations="file", deviations_file=str(path), **small)
     robot = ck.load_robot("irb6600")
-    given = ck.simulate(settings, true_values=ck.read_parameters(path, robot, complete=False))
+    true_values = ck.read_parameters(path, robot, complete=False)
+    given = ck.simulate(ck.SimulationSettings(**small), true_values=true_values)
     read = ck.simulate(settings).summary()
     expected = given.summary()
+    # the same run but for where the truth came from, which each summary names
+    assert read["settings"].pop("deviations") == "file"
+    assert read["settings"].pop("deviations_file") == str(path)
+    assert read.pop("inputs")["deviations"]["path"] == str(path)
+    assert expected["settings"].pop("deviations") == "values"
+    assert expected["settings"].pop("deviations_file") is None
+    assert expected.pop("inputs") == {"true_values": {
+        "source": "simulate(true_values=...): chain parameters, m and rad",
+        "sha256": hashlib.sha256(np.asarray(true_values, dtype="<f8").tobytes()).hexdigest()}}
     for summary in (read, expected):
         summary.pop("seconds")
     assert read == expected
     assert read["rms_initial"]["position_mm"] > 1.0  # the file's robot, not the nominal one
+
+
+def test_true_values_are_the_one_source_of_the_true_robot(root):
+    """``true_values`` with a deviations file was run with the values while the summary named
+    the file (and its hash) as the truth (review r221b); now either source alone, and
+    'values' `deviations` without values is refused."""
+    path = root / "examples" / "irb6600" / "true_parameters.csv"
+    small = dict(candidates=40, select=30, random_sets=0)
+    values = ck.read_parameters(path, ck.load_robot("irb6600"), complete=False)
+    with pytest.raises(ck.InputError, match="`true_values` and `deviations_file` .* both "
+                                            "give the true robot"):
+        ck.simulate(ck.SimulationSettings(deviations="file", deviations_file=str(path),
+                                          **small), true_values=values)
+    with pytest.raises(ck.InputError, match="`true_values` and 'random' `deviations` both"):
+        ck.simulate(ck.SimulationSettings(deviations="random", **small), true_values=values)
+    with pytest.raises(ck.InputError, match="'values' take the true robot from `true_values`"):
+        ck.simulate(ck.SimulationSettings(deviations="values", **small))
+    named = ck.simulate(ck.SimulationSettings(deviations="values", **small),
+                        true_values=values).summary()
+    assert named["settings"]["deviations"] == "values" and "true_values" in named["inputs"]
 
 
 def test_a_simulation_worse_than_the_nominal_robot_is_warned_of():
@@ -831,6 +861,13 @@ def test_a_prismatic_joint_past_its_limits_is_named_in_the_callers_unit(tmp_path
         ck.forward_kinematics(robot, [0.0, 0.0, 0.5, 0.0, 0.0, 0.0])
     assert str(raised.value).endswith("1 value(s) in all) (`check_joint_limits=False` accepts "
                                       "them)")
+    # a file read from Python names the API's argument (review r221b: it named the
+    # command line's flag), the command line its flag (below)
+    far = tmp_path / "far.csv"
+    far.write_text("q1,q2,q3,q4,q5,q6\n0,0,1500,0,0,0\n")
+    with pytest.raises(ck.InputError) as raised:
+        ck.read_measurements(far, robot)
+    assert str(raised.value).endswith("(`check_joint_limits=False` accepts them)")
     # a file's: in its unit, with --length-unit named where mm read as m would fit (150 m
     # for +-0.3 m), not for a value merely out of range (1500 mm for +-300 mm)
     for unit, value, limits, hint in (("mm", "1500", "[-300, 300] mm", ""),

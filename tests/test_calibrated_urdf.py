@@ -825,3 +825,37 @@ def test_a_fixed_part_of_the_measured_point_keeps_its_tool_row_unidentified(ur5)
         assert [status[k] for k in rows] == identified
         for k, flag in zip(rows, identified):
             assert (np.isfinite(std[k]) and std[k] > 1e-7) if flag == "I" else np.isnan(std[k])
+
+
+def test_base_t_reference_maps_the_models_poses_into_the_robots_base_frame():
+    """A calibration that identified its base works in the measurement frame (review r221b:
+    the API said "robot frame"): Calibration.base_identified says so, and base_T_reference
+    times forward_kinematics' pose is the base link -> calibkit_tool placement of the
+    calibrated URDF read by Pinocchio; with a registration the model is the robot's (the
+    identity)."""
+    import warnings
+
+    from calibkit.registration import TABLE_6_2_GUIDES_MM
+
+    robot = ck.load_robot("irb6600")
+    data = ck.read_measurements("examples/irb6600/measurements.csv", robot)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ck.CalibkitWarning)
+        found = ck.identify(robot, data)
+        registered = ck.identify(robot, data, registration=ck.register(
+            ck.read_points("examples/irb6600/guides.csv"),
+            {name: np.array(p) / 1000.0 for name, p in TABLE_6_2_GUIDES_MM.items()}))
+    assert found.base_identified and not registered.base_identified
+    assert np.array_equal(registered.base_T_reference.homogeneous, np.eye(4))
+    reference = found.base_T_reference
+    assert np.linalg.norm(reference.translation) > 1.0  # the tracker stands metres away
+    written = found.to_urdf()
+    qs = data.joints[:20]
+    poses = ck.forward_kinematics(robot, qs, found.values, check_joint_limits=False)
+    by_pinocchio = pinocchio_poses(written.text, robot.chain.joint_names, written.base_link,
+                                   written.tool_frame, qs)
+    position, angle = worst_errors([reference * pose for pose in poses], by_pinocchio)
+    assert position < 1e-9 and angle < 1e-9
+    measurement = pinocchio_poses(written.text, robot.chain.joint_names, written.base_link,
+                                  written.measurement_frame, qs[:1])[0]
+    assert max(worst_errors([reference], [measurement])) < 1e-12

@@ -9,6 +9,7 @@ import dataclasses
 import json
 import re
 import shutil
+import warnings
 
 import numpy as np
 import pytest
@@ -646,3 +647,31 @@ def test_marker_offsets_without_their_markers_block_are_named(marker_files, tmp_
                  "--out", str(tmp_path / "out.csv")]) == 2
     assert "'covariance' 'parameters' name the offsets of the markers 1, 2, 3, but its " \
            "'markers' block holds no markers" in capsys.readouterr().err
+
+
+def test_forward_kinematics_in_python_names_the_rows_where_the_calibration_extrapolates(
+        irb6600, poses, saved):
+    """With ``covariance``, forward_kinematics warns of the rows fk names (review r221b: the
+    API had no way to give fk's extrapolation warning): those whose predicted standard
+    error is over twice the largest at an identification pose; the poses are the same."""
+    identification, far, _ = poses
+    _, calibration = saved
+    covariance = calibration.parameter_covariance
+    rows = np.vstack([identification[:3], far])
+    uncertain = np.flatnonzero(calibration.predicted_position_std(rows)
+                               > EXTRAPOLATION_FACTOR * covariance.identification_std_max_m)
+    assert 0 < len(uncertain) < len(far)
+    named = ", ".join(str(i) for i in uncertain)
+    with pytest.warns(ck.CalibkitWarning, match=rf"^{len(uncertain)} of the {len(rows)} "
+                      rf"configurations \(rows, 0-based, {named}\) have a predicted standard "
+                      r"error of [\d.]+-[\d.]+ mm at the tool point, over 2 times"):
+        warned = ck.forward_kinematics(irb6600, rows, calibration.chain_values,
+                                       covariance=covariance)
+    plain = ck.forward_kinematics(irb6600, rows, calibration.chain_values)
+    assert all(np.array_equal(a.homogeneous, b.homogeneous) for a, b in zip(warned, plain))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", ck.CalibkitWarning)
+        ck.forward_kinematics(irb6600, identification, calibration.chain_values,
+                              covariance=covariance)
+    with pytest.raises(ck.InvalidOption, match="covariance"):
+        ck.forward_kinematics(irb6600, rows, calibration.chain_values, covariance=[1.0])

@@ -53,9 +53,7 @@ def test_a_simulation_records_its_urdf_and_deviations_file(tmp_path):
     settings = ck.SimulationSettings(robot=str(urdf), base="base_link", tip="L",
                                      candidates=40, select=30, random_sets=0,
                                      deviations="file", deviations_file=str(deviations))
-    true_values = ck.read_parameters(deviations, ck.load_robot(str(urdf), "base_link", "L"),
-                                     complete=False)
-    summary = ck.simulate(settings, true_values=true_values).summary()
+    summary = ck.simulate(settings).summary()  # the file read by simulate, as the CLI's
     assert summary["inputs"] == {
         "robot": {"path": str(urdf), "sha256": digest(urdf)},
         "deviations": {"path": str(deviations), "sha256": digest(deviations)}}

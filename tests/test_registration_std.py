@@ -290,3 +290,34 @@ def test_a_registration_covariance_says_what_is_wrong_with_it(tmp_path):
         broken.write_text(json.dumps(document))
         with pytest.raises(ck.InputError, match=fault):
             ck.read_registration_covariance(broken)
+
+
+def test_load_registration_carries_the_files_covariance_as_the_command_line_does(tmp_path):
+    """ck.load_registration(frame.json) is what --registration reads: the file's frame and
+    covariance, so a calibration given it predicts the standard errors the command line's
+    parameters.json holds (review r221b: ck.read_registration's plain frame left the
+    registration's share out, 2.9 times too small, with no word)."""
+    robot, _ = _registered_campaign(tmp_path, 5)
+    path = tmp_path / "frame.json"
+    loaded = ck.load_registration(path)
+    assert isinstance(loaded, ck.Registration)
+    np.testing.assert_array_equal(loaded.robot_T_tracker.homogeneous,
+                                  ck.read_registration(path).homogeneous)
+    block = json.loads(path.read_text())["robot_T_tracker_covariance"]
+    np.testing.assert_allclose(loaded.covariance, np.array(block["matrix"]) / 1e6,
+                               rtol=1e-12, atol=0.0)  # mm^2, mm mrad, mrad^2 -> SI
+    data = ck.read_measurements(tmp_path / "meas.csv", robot, sigma_position_m=1e-5,
+                                sigma_rotation_rad=5e-5)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ck.CalibkitWarning)
+        with_file = ck.identify(robot, data, registration=loaded)
+        plain = ck.identify(robot, data, registration=ck.read_registration(path))
+    assert main(["identify", "--robot", "irb6600", "--measurements", str(tmp_path / "meas.csv"),
+                 "--registration", str(path), "--sigma-pos", "0.01", "--sigma-rot", "0.05",
+                 "--no-report", "--out", str(tmp_path / "id")]) == 0
+    joints = np.zeros((1, 6)) + 0.3
+    cli_parameters = tmp_path / "id" / "parameters.csv"
+    cli_std = ck.predicted_position_std(robot, joints, ck.read_parameters(cli_parameters, robot),
+                                        ck.read_covariance(cli_parameters, robot))
+    np.testing.assert_allclose(with_file.predicted_position_std(joints), cli_std, rtol=1e-9)
+    assert np.all(plain.predicted_position_std(joints) < 0.9 * cli_std)

@@ -3,9 +3,13 @@ validate on the rest) return a :class:`Calibration`, which gives the calibrated 
 accuracy on any data, its URDF and the files of ``calibkit identify`` / ``calibrate``.
 
 SI units throughout (m, rad). The measurement frame is the frame of the data: with
-``registration`` (``robot_T_measurement``, e.g. from :func:`read_registration`) the data are
-first expressed in the robot frame; with ``base_known`` they already are; otherwise the base
-frame is identified (the six ``base_*`` parameters, started from a closed-form guess).
+``registration`` (``robot_T_measurement``: a :class:`Registration`, e.g. from
+:func:`load_registration`, whose covariance the predicted standard errors carry, or a plain
+SE3) the data are first expressed in the robot frame; with ``base_known`` they already are;
+otherwise the base frame is identified (the six ``base_*`` parameters, started from a
+closed-form guess), and the calibrated model's poses (``model``, ``forward_kinematics`` and
+``inverse_kinematics`` with its values, ``correct``) are in the measurement frame, not the
+robot's (:attr:`Calibration.base_identified`, :attr:`Calibration.robot_T_measurement`).
 """
 
 from __future__ import annotations
@@ -40,7 +44,12 @@ from calibkit.arguments import described, flag, instance, integer, rigid_pose
 from calibkit.dynamics.joint_compliance import ROUNDING_LOAD, JointCompliance
 from calibkit.dynamics.setup import ComplianceSetup
 from calibkit.errors import CalibkitWarning, InputError, InvalidOption, choice
-from calibkit.export.calibrated_urdf import CalibratedUrdf, calibrated_urdf, check_urdf_writable
+from calibkit.export.calibrated_urdf import (
+    CalibratedUrdf,
+    base_T_measurement,
+    calibrated_urdf,
+    check_urdf_writable,
+)
 from calibkit.identification.accuracy import rms_report
 from calibkit.identification.adequacy import CompleteModelCheck, complete_model_check
 from calibkit.identification.extrapolation import (
@@ -748,7 +757,7 @@ class Calibration:
         return ("PRESS kept these on too few poses to judge them by: identify on more poses, "
                 "or the offsets model alone (`model` offsets, no `parameter_selection`)")
 
-    def predicted_position_std(self, joints: object) -> np.ndarray:
+    def predicted_position_std(self, joints: np.ndarray) -> np.ndarray:
         """Per configuration (rows of ``joints``, rad and m, the chain's joints), the
         standard error (m) of the calibrated position of the measured point (the RMS over
         the markers of marker data) through the fit's covariance, and through the
@@ -958,6 +967,28 @@ unidentified_turns`); None for pose data."""
         for text in self.warnings:
             warnings.warn(text, CalibkitWarning, stacklevel=3)
         return self
+
+    @property
+    def base_identified(self) -> bool:
+        """Whether the fit identified the base (neither a registration nor ``base_known``):
+        the calibrated model's reference frame is then the measurement frame (the
+        tracker's), and its poses (:meth:`model`; ``forward_kinematics``,
+        ``inverse_kinematics`` and ``correct`` with :attr:`values`) are in that frame, not
+        the robot's (:attr:`base_T_reference` maps them)."""
+        return bool(self.run.prepared.identify_base)
+
+    @property
+    def base_T_reference(self) -> pin.SE3:
+        """The calibrated model's reference frame (where its poses are) in the robot's base
+        frame, m: the measurement frame the fit found where it identified the base
+        (``calibkit_measurement`` of :meth:`to_urdf`), else the identity (the data were in
+        the robot's frame, or a registration put them there). A pose of the model in the
+        robot's base frame is ``base_T_reference * pose``."""
+        if not self.base_identified:
+            return pin.SE3.Identity()
+        estimate = self._point_in_tool(self.result.estimate)
+        return base_T_measurement(self.run.prepared.chain,
+                                  self.result.space.chain_values(estimate), self.robot.chain)
 
     def to_urdf(self, comment: str | None = None) -> CalibratedUrdf:
         """The robot's own URDF with the calibrated joint origins and the added measurement,

@@ -80,7 +80,11 @@ def correct(robot: Robot, values: np.ndarray, targets: Targets | Sequence[pin.SE
             joint_range: JointRange | None = None,
             covariance: ParameterCovariance | None = None) -> list[Correction]:
     """One :class:`Correction` per target for the robot's chain with the calibrated
-    ``values`` (m, rad): the configuration from ``seeds`` (one joint row per target), one
+    ``values`` (m, rad), the targets in its reference frame (as :func:`forward_kinematics`
+    gives poses: the robot's base frame, or the measurement frame for a calibration that
+    identified its base, ``Calibration.base_identified``; a robot-frame target ``T`` is
+    ``Calibration.base_T_reference.inverse() * T`` there): the configuration from ``seeds``
+    (one joint row per target), one
     ``branch`` for all, or per target (``configurations``, or those of ``targets``). A joint
     past its limit, a configuration change or a jump beyond ``max_jump`` raises
     :class:`~calibkit.errors.UnsafeTargets` listing every such target. With ``compliance``

@@ -23,6 +23,8 @@ from calibkit.api.prediction import (
     MarkerPrediction,
     covariance_argument,
     marker_prediction_at_use,
+    own_tool_std_at_use,
+    warn_of_uncertain_rows,
 )
 from calibkit.arguments import file_path, flag, rigid_pose, vector
 from calibkit.dynamics.joint_compliance import (
@@ -40,6 +42,7 @@ from calibkit.kinematics.best_fit import orientation_miss_rad, warn_of_best_fits
 from calibkit.kinematics.compliant import calibrated_model
 from calibkit.kinematics.inverse import inverse_kinematics as solve_ik
 from calibkit.model.joint_range import JointRange, warn_of_extrapolation
+from calibkit.model.parameter_covariance import ParameterCovariance
 from calibkit.model.parameters import ParameterTable
 from calibkit.robots.registry import Robot
 
@@ -88,7 +91,7 @@ def read_marker_offsets(path: str | Path, robot: Robot) -> dict[int, np.ndarray]
 
 def predicted_marker_positions(robot: Robot, joints: np.ndarray, values: np.ndarray | None,
                                markers: Mapping[int, Sequence[float]],
-                               covariance: object = None,
+                               covariance: ParameterCovariance | None = None,
                                compliance: JointCompliance | None = None, *,
                                check_joint_limits: bool = True) -> MarkerPrediction:
     """Where the calibrated robot (its chain with ``values``, deflected by ``compliance``
@@ -172,13 +175,23 @@ def read_joint_range(path: str | Path, robot: Robot) -> JointRange | None:
 def forward_kinematics(robot: Robot, joints: np.ndarray, values: np.ndarray | None = None,
                        compliance: JointCompliance | None = None, *,
                        check_joint_limits: bool = True,
-                       joint_range: JointRange | None = None) -> list[pin.SE3]:
-    """Tip poses (in the robot's reference frame, m) at the commanded configurations
-    ``joints`` (n, N) or (N,), rad and m, for the robot's chain with ``values`` (nominal
-    default), deflected by ``compliance`` (e.g. ``Calibration.joint_compliance()``) if given.
+                       joint_range: JointRange | None = None,
+                       covariance: ParameterCovariance | None = None) -> list[pin.SE3]:
+    """Tip poses (m) at the commanded configurations ``joints`` (n, N) or (N,), rad and m,
+    for the robot's chain with ``values`` (nominal default), deflected by ``compliance``
+    (e.g. ``Calibration.joint_compliance()``) if given, in the chain's reference frame: that
+    of ``values``' base, the robot's base frame for the nominal values and for a calibration
+    with its base known or registered, the measurement frame (the tracker's) for one that
+    identified its base (``Calibration.base_identified``; ``Calibration.base_T_reference``
+    maps the poses into the robot's).
     Joints far outside the limits (degrees given as radians) are an error, as in a file,
     unless ``check_joint_limits`` is False. With ``joint_range`` (a calibration's), a
-    CalibkitWarning names the rows whose joints lie past it."""
+    CalibkitWarning names the rows whose joints lie past it; with ``covariance`` (a
+    calibration's :attr:`~calibkit.Calibration.parameter_covariance`, or
+    :func:`~calibkit.read_covariance`), one names the rows where the calibration
+    extrapolates, by ``fk``'s rule (the predicted standard error over twice the largest at
+    an identification pose and over the identification noise; at the markers for marker
+    data): :func:`~calibkit.predicted_position_std` gives the errors themselves."""
     robot = robot_argument(robot)
     rows = joints_argument(robot, joints, single=True)
     if flag("check_joint_limits", check_joint_limits):
@@ -191,6 +204,12 @@ def forward_kinematics(robot: Robot, joints: np.ndarray, values: np.ndarray | No
     warn_of_unmodelled_load(compliance, rows)
     warn_of_extrapolation(joint_range, rows, robot.chain.joint_names,
                           robot.chain.joint_types, None, "configurations")
+    checked_covariance = covariance_argument(robot, covariance)
+    if checked_covariance is not None:
+        at = robot.chain.table.nominal() if checked is None else checked
+        warn_of_uncertain_rows(robot, at, checked_covariance, rows, compliance,
+                               own_tool_std_at_use(robot, at, checked_covariance, rows,
+                                                   compliance), None, "configurations")
     return [model.fk(q) for q in rows]
 
 
@@ -199,7 +218,9 @@ def inverse_kinematics(robot: Robot, target: pin.SE3, values: np.ndarray | None 
                        compliance: JointCompliance | None = None, *,
                        joint_range: JointRange | None = None
                        ) -> list[tuple[int, np.ndarray]]:
-    """(branch, q) pairs of commanded joints reaching ``target`` inside the joint limits
+    """(branch, q) pairs of commanded joints reaching ``target`` (m, in the chain's reference
+    frame, as :func:`forward_kinematics` gives poses: the measurement frame for a calibration
+    that identified its base) inside the joint limits
     (all closed-form branches refined on the model, deflected by ``compliance`` if given;
     branch -1 for numerical solutions), only the one nearest ``seed`` when given (a seed
     far outside the limits, degrees given as radians, is an error). An arm of fewer than 6

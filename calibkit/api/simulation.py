@@ -110,10 +110,11 @@ def simulate(settings: SimulationSettings | None = None, *, robot: Robot | None 
     """Run the study of ``settings`` (default: the thesis's IRB 6600, N1 noise): true robot,
     candidates, selection, random sets, identification, validation; with ``deviations``
     "file" the true robot is ``settings.deviations_file`` (a parameters.csv: its deviations,
-    the rest nominal; its compliance rows the true compliances), or ``true_values`` (the
-    robot's chain parameters, m and rad) when given instead of the file; ``jobs``
-    processes for the sets and the report's figures (the same numbers for every count; 0:
-    one per core); ``progress(1)`` per set.
+    the rest nominal; its compliance rows the true compliances); ``true_values`` (the
+    robot's chain parameters, m and rad) give it instead, with ``deviations`` unset or
+    "values" (recorded as such, with the values' SHA-256, in the summary's ``inputs``);
+    ``jobs`` processes for the sets and the report's figures (the same numbers for every
+    count; 0: one per core); ``progress(1)`` per set.
 
     With ``jobs`` other than 1 the worker processes import the calling script again, as
     Python's multiprocessing does: a script calls this under
@@ -123,6 +124,7 @@ def simulate(settings: SimulationSettings | None = None, *, robot: Robot | None 
     instance("settings", settings, SimulationSettings)
     optional_instance("robot", robot, Robot, "None (the settings' robot) or a Robot")
     progress_argument(progress)
+    settings = _with_given_truth(settings, true_values)
     if settings.deviations == DeviationSource.FILE.value and true_values is None \
             and settings.deviations_file is not None and (robot is None or is_loaded_from(
                 robot, settings.robot, settings.base, settings.tip)):  # else: run_simulation
@@ -235,6 +237,27 @@ def worse_than_nominal(summary: dict) -> str | None:
     return (f"the calibrated robot validates worse than the nominal one ({after:.4g} mm "
             f"against {before:.4g} mm): the noise is too large for "
             f"{summary['settings']['select']} poses to calibrate this robot")
+
+
+def _with_given_truth(settings: SimulationSettings, true_values: np.ndarray | None
+                      ) -> SimulationSettings:
+    """``settings`` whose ``deviations`` say where the true robot comes from: "values" for
+    ``true_values`` (given with ``deviations`` unset or "values"); an InputError for
+    ``true_values`` beside another source of the true robot, and for "values" without
+    them."""
+    values = DeviationSource.VALUES.value
+    if true_values is None:
+        if settings.deviations == values:
+            raise InputError("`deviations` 'values' take the true robot from `true_values` "
+                             "(simulate(settings, true_values=...), the chain parameters in "
+                             "m and rad): give them, or choose another `deviations`")
+        return settings
+    if settings.deviations not in (None, values):
+        source = f"`deviations_file` {settings.deviations_file}" \
+            if settings.deviations_file is not None else f"'{settings.deviations}' `deviations`"
+        raise InputError(f"`true_values` and {source} both give the true robot: keep one "
+                         "(with `true_values`, leave `deviations` unset or 'values')")
+    return replace(settings, deviations=values)
 
 
 def deviations_of_file(settings: SimulationSettings, robot: Robot

@@ -75,6 +75,9 @@ LIBRARY_ONLY = frozenset({"form", "tolerance", "setup", "payload_mass_known", "i
                           "geometry", "base_identified"})
 
 _OPTION = re.compile(r"`([A-Za-z_][A-Za-z0-9_]*)`")
+# an API option's setting that the command line sets by a flag of its own (the library's
+# message names the argument a script passes, review r221b): the option name of that flag
+_SETTINGS = {"`check_joint_limits=False`": "`ignore_joint_limits`"}
 
 
 def flag_of(name: str) -> str:
@@ -146,6 +149,8 @@ def config_named(text: str, config: ConfigKeys | None) -> str:
 def render_text(text: str) -> str:
     """A library message (an error's, a warning's) for the command line: one line, flags for
     the quoted option names."""
+    for setting, option in _SETTINGS.items():
+        text = text.replace(setting, option)
     return one_line(_OPTION.sub(lambda m: flag_of(m.group(1)), text))
 
 

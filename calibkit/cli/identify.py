@@ -6,7 +6,6 @@ from contextlib import nullcontext
 
 import click
 import numpy as np
-import pinocchio as pin
 
 from calibkit.api.calibration import identify
 from calibkit.api.calibration_files import ALWAYS_WRITTEN, FOLDER_NAMES
@@ -39,7 +38,7 @@ from calibkit.identification.table_layout import format_layout, identifiability_
 from calibkit.io.atomic import check_output_folder, refuse_overwriting_inputs, write_text_atomic
 from calibkit.io.csv_table import format_csv
 from calibkit.io.numbers import parse_number
-from calibkit.io.registration_json import read_registration, read_registration_covariance
+from calibkit.io.registration_json import load_registration
 from calibkit.measurements import (
     MeasurementKind,
     MeasurementSet,
@@ -203,16 +202,10 @@ def frame_options(function):
                              "base frame is identified.")(function)
 
 
-def registration_of(registration_path: str | None) -> pin.SE3 | Registration | None:
-    """robot_T_measurement from --registration, if given: a :class:`Registration` with the
-    file's covariance (no points: the frame and its covariance are what a calibration
-    uses) where it records one, else the frame alone."""
-    if registration_path is None:
-        return None
-    frame = read_registration(registration_path)
-    covariance = read_registration_covariance(registration_path)
-    return frame if covariance is None else \
-        Registration(frame, (), np.zeros((0, 3)), covariance=covariance)
+def registration_of(registration_path: str | None) -> Registration | None:
+    """robot_T_measurement from --registration, if given (:func:`load_registration`: the
+    frame and the file's covariance)."""
+    return None if registration_path is None else load_registration(registration_path)
 
 
 @click.command("identify", cls=CalibkitCommand)

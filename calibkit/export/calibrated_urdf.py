@@ -215,6 +215,14 @@ def _attachments(layout: _ChainLayout, nominal: KinematicChain) -> list[pin.SE3]
     return attachments
 
 
+def base_T_measurement(chain: KinematicChain, values: np.ndarray,
+                       nominal: KinematicChain) -> pin.SE3:
+    """The measurement frame that an identified base (``values``' base_*, m and rad, on the
+    fitted ``chain``) places, in the robot's base frame (``nominal``: the robot's own chain):
+    where the calibrated URDF puts ``calibkit_measurement`` below the base link."""
+    return _split_base(chain, values, nominal)[0].inverse()
+
+
 def _split_base(chain: KinematicChain, values: np.ndarray,
                 nominal: KinematicChain) -> tuple[pin.SE3, pin.SE3]:
     """(measurement_T_base, segment 0 from the base link): the identified base

@@ -116,7 +116,7 @@ def _check_limits(q: np.ndarray, table: CsvTable, chain: KinematicChain,
     outside = outside_limits(q, chain, length_unit)
     if outside is not None:
         i, k, message = outside
-        raise InputError(f"{message} (`ignore_joint_limits` accepts them)", file=table.source,
+        raise InputError(f"{message} (`check_joint_limits=False` accepts them)", file=table.source,
                          row=table.line_number(i), column=columns[k])
 
 

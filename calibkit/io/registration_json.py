@@ -162,8 +162,22 @@ def read_registration_covariance(path: str | Path) -> np.ndarray | None:
     return None if block is None else covariance_of_block(block, COVARIANCE_KEY, str(path))
 
 
+def load_registration(path: str | Path) -> Registration:
+    """A registration JSON as ``--registration`` reads it, for ``identify`` and
+    ``calibrate``: robot_T_tracker (m) and, where the file records it, the frame's covariance
+    (:func:`read_registration_covariance`), which a calibration adds to its predicted
+    standard errors; no points (the file's residuals are the registration's report, not
+    what a calibration uses). :func:`read_registration` gives the frame alone, without the
+    covariance (a calibration given that frame predicts standard errors without the
+    registration's share: 2.9 times too small on the IRB 6600 example, review r221b)."""
+    frame = read_registration(path)
+    return Registration(frame, (), np.zeros((0, 3)),
+                        covariance=read_registration_covariance(path))
+
+
 def read_registration(path: str | Path) -> pin.SE3:
-    """robot_T_tracker (m) from a registration JSON."""
+    """robot_T_tracker (m) from a registration JSON: the frame alone (for a calibration,
+    :func:`load_registration` carries the file's covariance too)."""
     document = read_json(path)
     expected = "expected robot_T_tracker.rotation (3x3) and .translation_mm (3 numbers)"
     try:

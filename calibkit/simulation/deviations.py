@@ -24,6 +24,7 @@ class DeviationSource(StrEnum):
     THESIS = "thesis"  # Table 5.1 (IRB 6600 only)
     RANDOM = "random"  # normal, zero mean, RMS ``scale`` (seeded)
     FILE = "file"  # a parameters file gives the true robot
+    VALUES = "values"  # the caller's chain parameter values (``simulate(true_values=...)``)
 
 
 def _rms(values: list[float]) -> float:

@@ -359,9 +359,11 @@ def resolve_settings(settings: SimulationSettings, robot: Robot) -> SimulationSe
 def true_robot(space: ParameterSpace, start: np.ndarray, settings: SimulationSettings,
                given: np.ndarray | None) -> np.ndarray:
     """The actual robot's parameters (and the nominal marker offsets ``start`` has)."""
-    if (settings.deviations == DeviationSource.FILE) != (given is not None):
-        raise InputError("the true robot's parameters (`true_values`) go with file "
-                         "`deviations`, and only then")
+    if (settings.deviations in (DeviationSource.FILE, DeviationSource.VALUES)) != \
+            (given is not None):
+        raise InputError("the true robot's parameters (`true_values`) go with 'file' "
+                         "`deviations` (read from `deviations_file`) or 'values', and only "
+                         "then")
     values = start.copy()
     if given is not None:
         values[: space.n_chain] = vector("true_values", given, space.n_chain,

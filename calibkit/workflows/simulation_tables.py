@@ -3,6 +3,8 @@ Cramer-Rao bound, Table 5.6 (validation RMS), candidates with true and measured 
 
 from __future__ import annotations
 
+import hashlib
+
 import numpy as np
 
 from calibkit import __version__
@@ -15,6 +17,7 @@ from calibkit.io.csv_table import format_csv, format_number
 from calibkit.io.files import describe_inputs
 from calibkit.measurements import MeasurementKind
 from calibkit.robots.registry import BUILT_IN
+from calibkit.simulation.deviations import DeviationSource
 from calibkit.units import m_to_mm
 from calibkit.workflows.simulate import (
     NOISE_LEVELS,
@@ -143,6 +146,18 @@ def simulation_inputs(settings: SimulationSettings) -> dict[str, str]:
     return inputs
 
 
+def given_truth_input(result: SimulationResult) -> dict[str, dict[str, str]]:
+    """{"true_values": {"source", "sha256"}} where the caller gave the true robot's chain
+    parameters (``deviations`` "values"): the SHA-256 of their float64 bytes (m, rad; little
+    endian), so that a summary names the truth it simulated as it names a deviations file;
+    {} otherwise."""
+    if result.settings.deviations != DeviationSource.VALUES:
+        return {}
+    chain = np.ascontiguousarray(result.true_values[: result.space.n_chain], dtype="<f8")
+    return {"true_values": {"source": "simulate(true_values=...): chain parameters, m and rad",
+                            "sha256": hashlib.sha256(chain.tobytes()).hexdigest()}}
+
+
 def simulation_summary(result: SimulationResult) -> dict:
     """The content of a simulation's summary.json: settings, RMS before and after (mm, mrad), the
     random sets' statistics, observability, design bound, efficiency, noise, timings and calibkit
@@ -200,7 +215,8 @@ def simulation_summary(result: SimulationResult) -> dict:
                                        "frame, R_meas = exp(eps) R_true",
                   "thesis_levels": NOISE_LEVELS},
         "settings": _settings(settings),
-        "inputs": describe_inputs(simulation_inputs(settings)),
+        "inputs": {**describe_inputs(simulation_inputs(settings)),
+                   **given_truth_input(result)},
         "seconds": {k: float(v) for k, v in result.seconds.items()},
         "calibkit_version": __version__,
     }
