@@ -27,6 +27,7 @@ from calibkit.io.orientation_columns import (
     read_rotations,
 )
 from calibkit.model.chain import KinematicChain
+from calibkit.model.joint_range import UNIT_SLIP_SPREAD_SHARE, refuse_unit_slip
 from calibkit.units import length_scale_to_m, mm_to_m, mrad_to_rad
 
 _MARKER_X = re.compile(r"^x(\d+)$")
@@ -470,6 +471,11 @@ def measurements_from_table(table: CsvTable, chain: KinematicChain, length_unit:
     scale = length_scale_to_m(length_unit)
     _check_near_misses(table)
     joints = read_joints(table, chain, length_unit, check_joint_limits)
+    if check_joint_limits:  # fk's rule, against the URDF's limits (UNIT_SLIP_SPREAD_SHARE)
+        refuse_unit_slip(chain.lower, chain.upper, joints, chain.joint_names,
+                         chain.joint_types, table.source, length_unit, "of its URDF limits",
+                         UNIT_SLIP_SPREAD_SHARE, joint_columns(table, chain),
+                         "`ignore_joint_limits`")
     n = len(table)
     orientation = orientation_columns(table, joint_columns(table, chain))
     if orientation is None and any(table.has(c) for c in SIGMA_ROTATION_COLUMNS):

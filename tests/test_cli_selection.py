@@ -208,7 +208,8 @@ def test_bounds_of_a_prismatic_joint_are_in_mm(tmp_path, capsys):
         assert low <= torso.min() and torso.max() <= high and np.ptp(torso) > 0.5 * (high - low)
     assert main(["candidates", *robot, "--count", "30", "--joint1-range", "400,500", "--out",
                  str(tmp_path / "d.csv")]) == 2
-    assert "empty range for joint q1: [0.4, 0.35] m" in capsys.readouterr().err
+    assert "--joint1-range 400,500 (mm) lies outside joint 1 (torso_lift_joint)'s limits " \
+        "0,350 mm" in capsys.readouterr().err and not (tmp_path / "d.csv").exists()
 
 
 def test_a_json_out_name_is_refused_before_any_work(tmp_path, capsys):

@@ -1454,7 +1454,9 @@ def test_a_measurement_column_spelled_otherwise_is_named(rename, marker, workspa
 
 def test_a_prismatic_joint_in_metres_is_named_in_the_gross_error_warning(tmp_path, capsys):
     """TIAGo's torso written in metres in a file read in mm (0.1-0.3 'mm' of a 350 mm
-    stroke): the fit warns of a residual far beyond the noise and names the joint."""
+    stroke): refused as fk refuses it (exit 2, nothing written, review r221); with
+    --ignore-joint-limits the fit warns of a residual far beyond the noise and names the
+    joint."""
     urdf = Path(__file__).resolve().parents[2] / "shared" / "data" / "tiago_mocap" / \
         "tiago_48_schunk.urdf"
     robot = ["--robot", urdf, "--base", "base_link", "--tip", "wrist_ft_tool_link"]
@@ -1466,6 +1468,13 @@ def test_a_prismatic_joint_in_metres_is_named_in_the_gross_error_warning(tmp_pat
                             lambda mm: repr(float(mm) / 1000))
     status, err = run(["identify", *robot, "--model", "offsets", "--measurements", metres,
                        "--no-report", "--out", tmp_path / "id"], capsys)
+    assert status == 2 and one_error_line(err) and "column 'q1': torso_lift_joint " \
+        "(prismatic) is 0.0137...0.348 mm in every row, a thousandth of the 0...350 mm of its " \
+        "URDF limits: is the file in another length unit (check --length-unit" in err, err
+    assert not (tmp_path / "id").exists()
+    status, err = run(["identify", *robot, "--model", "offsets", "--measurements", metres,
+                       "--ignore-joint-limits", "--no-report", "--out", tmp_path / "id"],
+                      capsys)
     assert status == 0 and err.startswith("warning: the fit leaves a position RMS of"), err
     assert "prismatic joint 1 (torso_lift_joint) spans" in err and "(in metres in a file " \
         "read in mm?)" in err

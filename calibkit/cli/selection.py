@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import asdict
 
 import click
@@ -24,7 +25,7 @@ from calibkit.cli.options import (
 )
 from calibkit.cli.progress import progress_bar
 from calibkit.cli.types import INTEGER, integer_range, number_range
-from calibkit.errors import InputError
+from calibkit.errors import CalibkitWarning, InputError
 from calibkit.identification.models import MODELS
 from calibkit.io.atomic import refuse_overwriting_inputs, write_files
 from calibkit.io.columns import joint_cells, read_joints
@@ -36,6 +37,7 @@ from calibkit.robots.registry import load_robot
 from calibkit.selection.candidates import (
     DEFAULT_SENSOR_MM,
     MAX_CANDIDATES,
+    joint_bounds,
 )
 from calibkit.selection.criteria import INDICES
 from calibkit.selection.detmax import DEFAULT_METHOD, INITS, METHODS
@@ -67,6 +69,39 @@ def parse_pair(text: str | None, option: str, revolute: bool = True):
     if len(values) != 2 or not all(np.isfinite(values)) or values[0] > values[1]:
         raise InputError(f"{option} takes LOW,HIGH {_unit_words(revolute)}, got '{text}'")
     return _to_si(values, revolute)
+
+
+# a --joint1-range end past joint 1's limits by more than this share of their width is named
+# (a warning): -30,30 mm on a 0...6000 mm track drew 0...30 mm without a word (review r221);
+# less is the rounding of limits given in rad (-170,170 deg against 2.967 rad)
+JOINT1_CLIP_SHARE = 1e-3
+
+
+def joint1_range_of(text: str | None, chain: KinematicChain):
+    """--joint1-range (:func:`parse_pair`) as two joint values (rad, m), None when not given;
+    an InputError in the option's unit (deg, mm for a prismatic joint) where it misses joint
+    1's limits, and a warning naming the range drawn where it reaches past them."""
+    revolute = bool(chain.joints.revolute[0])
+    pair = parse_pair(text, "--joint1-range", revolute)
+    if pair is None:
+        return None
+    lower, upper = joint_bounds(chain)
+    low, high = float(lower[0]), float(upper[0])
+    unit = "deg" if revolute else "mm"
+
+    def shown(value: float) -> str:
+        return f"{np.rad2deg(value) if revolute else m_to_mm(value):g}"
+
+    limits = f"joint 1 ({chain.joint_names[0]})'s limits {shown(low)},{shown(high)} {unit}"
+    if pair[1] < low or pair[0] > high:
+        raise InputError(f"--joint1-range {text} ({unit}) lies outside {limits}: no pose can "
+                         f"be drawn (a range within {shown(low)},{shown(high)} expected)")
+    tolerance = JOINT1_CLIP_SHARE * (high - low)
+    if pair[0] < low - tolerance or pair[1] > high + tolerance:
+        warnings.warn(f"--joint1-range {text} ({unit}) reaches past {limits}: poses are drawn "
+                      f"over {shown(max(pair[0], low))},{shown(min(pair[1], high))} {unit} "
+                      "only", CalibkitWarning, stacklevel=2)
+    return pair
 
 
 def parse_bounds(text: str | None, chain: KinematicChain):
@@ -142,8 +177,7 @@ def candidates_command(robot_spec, base, tip, count, sensor, max_incline_deg, jo
         poses = candidate_poses(
             robot, count, sensor_m=sensor_m,
             max_incline_rad=np.deg2rad(max_incline_deg), lower=user_lower, upper=user_upper,
-            joint1_range_rad=parse_pair(joint1_range, "--joint1-range",
-                                        bool(robot.chain.joints.revolute[0])),
+            joint1_range_rad=joint1_range_of(joint1_range, robot.chain),
             workcell=WorkcellConstraint.from_mm(floor_mm, self_collision, beam_radius_mm),
             seed=seed, path=as_path, path_steps=path_steps, progress=advance,
             check_joint_limits=False)  # degrees here: a box wider than the limits is fine

@@ -86,9 +86,13 @@ def joint_columns(table: CsvTable, chain: KinematicChain) -> list[str]:
         f" ({', '.join(fixed)} {'is a fixed joint' if len(fixed) == 1 else 'are fixed joints'} "
         f"of the chain, not read as {'a joint value' if len(fixed) == 1 else 'joint values'}: "
         f"q1..q{n} number the moving joints only)")
+    # q0..q6 for a 7-joint chain: the unread q0 is the clue that the numbering is shifted
+    zero_based = "" if not table.has("q0") or "q0" in urdf_joints else (
+        f" (the file's column q0 is not read: q1..q{n} number the joints from 1; are the "
+        "file's joint columns numbered from 0?)")
     raise InputError(f"missing joint column{'s' if len(missing) > 1 else ''} "
-                     f"{', '.join(missing)}; expected q1..q{n}{named}{read_as_data}{not_read}",
-                     file=table.source)
+                     f"{', '.join(missing)}; expected q1..q{n}{named}{read_as_data}{not_read}"
+                     f"{zero_based}", file=table.source)
 
 
 # Joint values may lie this share of a joint's range outside its limits (URDF limits can be

@@ -94,35 +94,69 @@ class JointRange:
 # a prismatic joint whose values all lie below this share of its identified range's extent,
 # and inside that range once multiplied by 1000, was read in the wrong length unit
 UNIT_SLIP_SHARE = 0.01
+# measurements (identify, calibrate) are judged against the URDF's limits, which a
+# calibration need not cover: a track parked near 0 mm (its home) is good data that the
+# two rules above alone would refuse. A joint read in the wrong unit is refused there only
+# if, times 1000, its values also spread over this share of its limits: a calibration moves
+# its track (a file in metres: 0.31...5.62 "mm" of a 0...6000 mm track). Good data meeting
+# all three would move the joint by at least a ten-thousandth of its range (0.6 mm of a 6 m
+# track) yet never leave its first hundredth (60 mm): no pose design does that (a parked
+# track moves by its encoder's jitter, microns; a moved one far past 60 mm), and such data
+# identify nothing of the joint (identify says it barely moves); --ignore-joint-limits
+# accepts them
+UNIT_SLIP_SPREAD_SHARE = 0.1
 
 
 def check_prismatic_units(joint_range: JointRange | None, joints: np.ndarray,
                           joint_names: tuple[str, ...], joint_types: tuple[JointType, ...],
                           source: str | None, length_unit: str = "mm") -> None:
     """An InputError naming ``length_unit`` where a prismatic joint's values (rows of
-    ``joints``, SI) are a thousandth of what the calibration was identified over: all
-    within UNIT_SLIP_SHARE of its range's extent, and inside the range times 1000 (a file in
-    metres read as mm: a TIAGo's torso at 0.296 mm, which its range's margin and its
-    limits, from 0, let pass). Nothing without a recorded range."""
+    ``joints``, SI) are a thousandth of what the calibration was identified over
+    (:func:`refuse_unit_slip`: a file in metres read as mm, a TIAGo's torso at 0.296 mm,
+    which its range's margin and its limits, from 0, let pass). Nothing without a recorded
+    range."""
     if joint_range is None or not len(joints):
         return
+    refuse_unit_slip(joint_range.lower, joint_range.upper, joints, joint_names, joint_types,
+                     source, length_unit, "the calibration was identified over")
+
+
+def refuse_unit_slip(lower: np.ndarray, upper: np.ndarray, joints: np.ndarray,
+                     joint_names: tuple[str, ...], joint_types: tuple[JointType, ...],
+                     source: str | None, length_unit: str, against: str,
+                     min_spread_share: float = 0.0, columns: list[str] | None = None,
+                     accepted_by: str = "") -> None:
+    """An InputError naming ``length_unit`` where a prismatic joint's values (rows of
+    ``joints``, SI) are a thousandth of the range ``lower``..``upper`` (``against``: what
+    that range is): all within UNIT_SLIP_SHARE of its extent, inside it (widened by
+    RANGE_MARGIN_SHARE) once multiplied by 1000, and, times 1000, spread over at least
+    ``min_spread_share`` of its width (0: any, as one row of fk's). Nothing for a range not
+    finite or narrower than 10 RANGE_MARGIN_FLOOR. ``columns``: the joints' columns in the
+    file (the message names the one); ``accepted_by``: the option that accepts the rows
+    anyway, named in the message."""
     joints = np.asarray(joints, dtype=float)
+    if not len(joints):
+        return
     for j, joint_type in enumerate(joint_types):
         if joint_type is not JointType.PRISMATIC:
             continue
-        low, high = float(joint_range.lower[j]), float(joint_range.upper[j])
+        low, high = float(lower[j]), float(upper[j])
+        if not (np.isfinite(low) and np.isfinite(high) and high - low > 10 * RANGE_MARGIN_FLOOR):
+            continue
         extent = max(abs(low), abs(high))
         values = joints[:, j]
         widen = max(RANGE_MARGIN_SHARE * (high - low), RANGE_MARGIN_FLOOR)
-        if high - low > 10 * RANGE_MARGIN_FLOOR and \
-                np.all(np.abs(values) < UNIT_SLIP_SHARE * extent) and \
-                np.all((1000 * values >= low - widen) & (1000 * values <= high + widen)):
+        if np.all(np.abs(values) < UNIT_SLIP_SHARE * extent) and \
+                np.all((1000 * values >= low - widen) & (1000 * values <= high + widen)) and \
+                1000 * np.ptp(values) >= min_spread_share * (high - low):
             scale, unit = joint_unit(joint_type, length_unit)
+            accepted = f"; {accepted_by} accepts them as they are" if accepted_by else ""
             raise InputError(
                 f"{joint_names[j]} (prismatic) is {values.min() * scale:.4g}..."
                 f"{values.max() * scale:.4g} {unit} in every row, a thousandth of the "
-                f"{low * scale:.4g}...{high * scale:.4g} {unit} the calibration was identified "
-                "over: is the file in another length unit (check --length-unit)?", file=source)
+                f"{low * scale:.4g}...{high * scale:.4g} {unit} {against}: is the file in "
+                f"another length unit (check --length-unit{accepted})?", file=source,
+                column=None if columns is None else columns[j])
 
 
 def joint_unit(joint_type: JointType, length_unit: str = "mm") -> tuple[float, str]:

@@ -285,13 +285,21 @@ MAX_AXIS_LENGTH = 1e6
 # a joint origin farther than this (m) from its parent link is a typo or a unit error: from
 # 1e7 m the MDH model's round-off alone misses the URDF, and 1e300 overflows
 MAX_ORIGIN_DISTANCE_M = 1e4
+# a chain's prismatic joint whose limits reach farther than this (m) from 0 is a URDF
+# written in mm (upper="6000" for a 6 m track, after which simulate put its sensor 7500 km
+# away and candidates drew track values of millions of mm: review r221): real robot tracks
+# and gantries run to a few tens of metres (the longest about 40 m), so no real joint is
+# refused, while every travel over 100 mm written in mm is (a shorter one, a 50 mm quill as
+# 50 m, passes here; simulate's sensor check then names the reach it gives the robot)
+MAX_PRISMATIC_TRAVEL_M = 100.0
 
 
 def check_joint_elements(path: Path, joint_names: list[str]) -> None:
     """What Pinocchio accepts but a calibration chain cannot use: a link with two parent
     joints (not a tree), a joint origin more than MAX_ORIGIN_DISTANCE_M from its parent (any
     joint of the document), a zero or vanishing axis, a lower limit above the upper one, a
-    joint that mimics another (not an independent joint)."""
+    prismatic joint's limit past MAX_PRISMATIC_TRAVEL_M (mm written as m), a joint that
+    mimics another (not an independent joint)."""
     try:
         document = etree.parse(str(path))
     except (etree.XMLSyntaxError, OSError) as exc:
@@ -325,10 +333,19 @@ def check_joint_elements(path: Path, joint_names: list[str]) -> None:
             if lower is not None and upper is not None and lower > upper:
                 raise InputError(f"joint '{name}' has lower limit {lower:g} above its upper "
                                  f"limit {upper:g}", file=str(path))
+            if element.get("type") == "prismatic" and lower is not None and upper is not None \
+                    and max(abs(lower), abs(upper)) > MAX_PRISMATIC_TRAVEL_M:
+                raise InputError(f"prismatic joint '{name}' has limits lower=\""
+                                 f"{limit.get('lower')}\" upper=\"{limit.get('upper')}\", "
+                                 f"more than {MAX_PRISMATIC_TRAVEL_M:g} m from 0, farther than "
+                                 "any robot track's (expected metres, as URDF lengths are: "
+                                 "millimetres written as metres?)", file=str(path))
         if element.find("mimic") is not None:
             raise InputError(f"joint '{name}' mimics joint "
                              f"'{element.find('mimic').get('joint')}'; a calibration chain needs "
-                             "independent joints (make it fixed, or end the chain before it)",
+                             "independent joints (drop its <mimic> element and give its value "
+                             f"a column of its own in the data, q{joint_names.index(name) + 1} "
+                             f"or '{name}'; or make it fixed, or end the chain before it)",
                              file=str(path))
 
 

@@ -14,6 +14,7 @@ import numpy as np
 
 from calibkit.errors import InvalidOption
 from calibkit.kinematics.reach import reach_bound_m
+from calibkit.model.joints import JointType
 from calibkit.model.parametric import ParametricModel
 from calibkit.robots import irb6600
 from calibkit.robots.registry import Robot
@@ -64,9 +65,24 @@ def check_sensor_location(robot: Robot, location_m: np.ndarray, name: str,
             f"{m_to_mm(distance):.0f} mm away)") if name.endswith("_mm") else (
             f"within {SENSOR_FARTHEST_M:g} m of the robot's base (it is "
             f"{distance / 1000:.3g} km away: millimetres given as metres?)"))
-    nearest = SENSOR_NEAREST_REACH_SHARE * reach_bound_m(robot.chain)
+    reach = reach_bound_m(robot.chain)
+    nearest = SENSOR_NEAREST_REACH_SHARE * reach
     if distance < nearest:
+        # the reach is named with what in the URDF made it (review r221: a quill's limits in
+        # mm gave a 200 m reach, and the message blamed the user's correct --sensor)
         raise InvalidOption(name, given, f"at least {m_to_mm(nearest):.4g} mm from the base "
-                            f"origin ({SENSOR_NEAREST_REACH_SHARE:.0%} of the robot's reach; "
-                            f"it is {m_to_mm(distance):.3g} mm away, inside the base: metres "
-                            "given as millimetres?)")
+                            f"origin ({SENSOR_NEAREST_REACH_SHARE:.0%} of the robot's reach bound, "
+                            f"{m_to_mm(reach):.4g} mm by its URDF's links"
+                            f"{_travel_words(robot)}; it is {m_to_mm(distance):.3g} mm away, "
+                            "inside the base: metres given as millimetres, or the URDF's "
+                            "lengths or limits too large?)")
+
+
+def _travel_words(robot: Robot) -> str:
+    """' and 2e+05 mm of prismatic joint limits' where the chain has prismatic joints (their
+    limits' largest magnitudes, summed, as the reach bound counts them), else ''."""
+    chain = robot.chain
+    travel = sum(max(abs(float(chain.lower[k])), abs(float(chain.upper[k])))
+                 for k, t in enumerate(chain.joint_types) if t is JointType.PRISMATIC)
+    return f" and {m_to_mm(travel):.4g} mm of prismatic joint limits" \
+        if travel and np.isfinite(travel) else ""

@@ -1,0 +1,168 @@
+"""Inputs of arms with a prismatic joint (review r221): a URDF's limits written in mm, a
+track column in metres in a file read in mm, --joint1-range on a track, a mimic joint on the
+chain, 0-based joint columns. Each mistake is one error line with exit 2 and nothing
+written; good data around it are still accepted."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from calibkit.cli import main
+from tests.helpers import six_axis_urdf
+
+ROBOT = ["--base", "base_link", "--tip", "tool"]
+J1 = '<joint name="j1" type="revolute">'
+J1_LIMIT = 'lower="-3" upper="3"'  # the first of six alike: j1's
+
+
+def track_urdf(tmp_path: Path, upper: str = "6", name: str = "track.urdf") -> Path:
+    """The test arm with joint 1 a track along its z axis, 0..``upper`` as written."""
+    text = six_axis_urdf().replace(J1, J1.replace("revolute", "prismatic"), 1) \
+        .replace(J1_LIMIT, f'lower="0" upper="{upper}"', 1)
+    path = tmp_path / name
+    path.write_text(text)
+    return path
+
+
+def run(args, capsys) -> tuple[int, str]:
+    status = main([str(a) for a in args])
+    return status, capsys.readouterr().err
+
+
+def one_error_line(err: str) -> bool:
+    return err.startswith("error: ") and err.count("\n") == 1 and "Traceback" not in err
+
+
+def simulated(tmp_path: Path, urdf: Path, capsys) -> Path:
+    """Simulated pose measurements of ``urdf`` (q1 in mm), as simulate writes them."""
+    assert main([str(a) for a in ["simulate", "--robot", urdf, *ROBOT, "--candidates", "40",
+                                  "--random-sets", "0", "--no-report", "--out",
+                                  tmp_path / "sim"]]) == 0
+    capsys.readouterr()
+    return tmp_path / "sim" / "candidates.csv"
+
+
+def with_q1(source: Path, target: Path, function) -> Path:
+    """``source`` with each q1 cell replaced by ``function(value)``."""
+    lines = source.read_text().splitlines()
+    k = lines[0].split(",").index("q1")
+    rows = []
+    for line in lines[1:]:
+        cells = line.split(",")
+        cells[k] = repr(function(float(cells[k])))
+        rows.append(",".join(cells))
+    target.write_text("\n".join([lines[0], *rows]) + "\n")
+    return target
+
+
+def test_prismatic_limits_in_mm_are_refused_by_every_command(tmp_path, capsys):
+    """upper="6000" (a 6 m track in mm): simulate ran a 6 km track with its sensor 7500 km
+    away (exit 0), candidates wrote millions of mm. Refused, naming the file, the joint and
+    its limits as written; a real 40 m gantry is accepted."""
+    urdf = track_urdf(tmp_path, "6000")
+    before = urdf.read_text()
+    for command in (["simulate", "--random-sets", "0", "--candidates", "20", "--no-report",
+                     "--out", tmp_path / "sim"],
+                    ["candidates", "--count", "5", "--out", tmp_path / "c.csv"],
+                    ["identifiability"]):
+        status, err = run([command[0], "--robot", urdf, *ROBOT, *command[1:]], capsys)
+        assert status == 2 and one_error_line(err) and f"{urdf}: prismatic joint 'j1' has " \
+            'limits lower="0" upper="6000", more than 100 m from 0, farther than any robot ' \
+            "track's (expected metres, as URDF lengths are: millimetres written as " \
+            "metres?)" in err, (command, err)
+    assert not (tmp_path / "sim").exists() and not (tmp_path / "c.csv").exists()
+    assert urdf.read_text() == before
+    gantry = track_urdf(tmp_path, "40", "gantry.urdf")
+    assert main(["candidates", "--robot", str(gantry), *ROBOT, "--count", "5", "--out",
+                 str(tmp_path / "g.csv")]) == 0
+
+
+def test_the_sensor_message_names_the_reach_the_urdf_gives(tmp_path, capsys):
+    """A 60 m track (upper="60", mm meant; under the 100 m bound): a --sensor 2.2 m
+    away was told "metres given as millimetres?" alone; the message now names the reach the
+    URDF gives and its prismatic travel."""
+    urdf = track_urdf(tmp_path, "60")
+    status, err = run(["simulate", "--robot", urdf, *ROBOT, "--sensor", "2000,0,1000",
+                       "--out", tmp_path / "sim"], capsys)
+    assert status == 2 and one_error_line(err) and "robot's reach bound, 6.2" in err and \
+        "mm by its URDF's links and 6e+04 mm of prismatic joint limits" in err and \
+        "or the URDF's lengths or limits too large?" in err, err
+    assert not (tmp_path / "sim").exists()
+
+
+def test_a_track_column_in_metres_is_refused_as_fk_refuses_it(tmp_path, capsys):
+    """The track's column in metres in a file read in mm: identify wrote a calibration
+    (exit 0) with a warning; now the fk rule (shared) refuses it, naming file, column and
+    the URDF's limits. A track parked near 0 mm, or anywhere, is still good data."""
+    urdf = track_urdf(tmp_path)
+    data = simulated(tmp_path, urdf, capsys)
+    metres = with_q1(data, tmp_path / "m.csv", lambda mm: mm / 1000)
+    for command, more in (("identify", []), ("calibrate", ["--select", "20"])):
+        status, err = run([command, "--robot", urdf, *ROBOT, "--measurements", metres,
+                           *more, "--no-report", "--out", tmp_path / command], capsys)
+        assert status == 2 and one_error_line(err) and f"{metres}, column 'q1': j1 " \
+            "(prismatic) is " in err and " mm in every row, a thousandth of the 0...6000 mm " \
+            "of its URDF limits: is the file in another length unit (check --length-unit; " \
+            "--ignore-joint-limits accepts them as they are)?" in err, (command, err)
+        assert not (tmp_path / command).exists()
+    # parked at its home (0 mm, a few um of jitter), or at 3 m: accepted
+    rng = np.random.default_rng(1)
+    for name, place in (("home.csv", 0.0), ("mid.csv", 3000.0)):
+        parked = with_q1(data, tmp_path / name,
+                         lambda mm, p=place: p + abs(float(rng.normal(0, 0.003))))
+        status, err = run(["identify", "--robot", urdf, *ROBOT, "--measurements", parked,
+                           "--no-report", "--out", tmp_path / name[:-4]], capsys)
+        assert "a thousandth of" not in err and "Traceback" not in err, err
+        assert status in (0, 3), err  # the parked track's own parameters: not identifiable
+
+
+def test_a_mimic_joint_message_gives_the_workable_way_out(tmp_path, capsys):
+    """A palletizer's parallelogram joint (a4 = -q3) cannot be made fixed: the message says
+    to drop <mimic> and give the joint's value its own column."""
+    text = six_axis_urdf().replace('<joint name="j4" type="revolute">',
+                                   '<joint name="j4" type="revolute"><mimic joint="j3" '
+                                   'multiplier="-1"/>', 1)
+    urdf = tmp_path / "mimic.urdf"
+    urdf.write_text(text)
+    status, err = run(["identifiability", "--robot", urdf, *ROBOT], capsys)
+    assert status == 2 and one_error_line(err) and "joint 'j4' mimics joint 'j3'; a " \
+        "calibration chain needs independent joints (drop its <mimic> element and give its " \
+        "value a column of its own in the data, q4 or 'j4'; or make it fixed, or end the " \
+        "chain before it)" in err, err
+
+
+def test_joint1_range_on_a_track_is_in_mm_and_a_clipped_range_is_named(tmp_path, capsys):
+    """--joint1-range -30,30 on a 0..6000 mm track drew 0..30 mm without a word; -3000,-1000
+    failed with "[0, -1] m". Now a warning names the range drawn, the error speaks mm."""
+    urdf = track_urdf(tmp_path)
+    out = tmp_path / "c.csv"
+    status, err = run(["candidates", "--robot", urdf, *ROBOT, "--count", "5",
+                       "--joint1-range=-30,30", "--out", out], capsys)
+    assert status == 0 and err == "warning: --joint1-range -30,30 (mm) reaches past joint 1 " \
+        "(j1)'s limits 0,6000 mm: poses are drawn over 0,30 mm only\n", err
+    assert np.all(np.loadtxt(out, delimiter=",", skiprows=1)[:, 0] <= 30)
+    status, err = run(["candidates", "--robot", urdf, *ROBOT, "--count", "5",
+                       "--joint1-range=-3000,-1000", "--out", tmp_path / "d.csv"], capsys)
+    assert status == 2 and one_error_line(err) and "--joint1-range -3000,-1000 (mm) lies " \
+        "outside joint 1 (j1)'s limits 0,6000 mm" in err, err
+    assert not (tmp_path / "d.csv").exists()
+    status, err = run(["candidates", "--robot", urdf, *ROBOT, "--count", "5",
+                       "--joint1-range=1000,2000", "--out", tmp_path / "e.csv"], capsys)
+    assert status == 0 and err == "", err
+
+
+def test_zero_based_joint_columns_are_named(tmp_path, capsys):
+    """q0..q5 for a 6-joint arm: "missing joint column q6" now says that q0 is not read."""
+    urdf = tmp_path / "arm.urdf"
+    urdf.write_text(six_axis_urdf())
+    joints = tmp_path / "j.csv"
+    joints.write_text("q0,q1,q2,q3,q4,q5\n0,0,0,0,0,0\n")
+    status, err = run(["fk", "--robot", urdf, *ROBOT, "--joints", joints, "--out",
+                       tmp_path / "fk.csv"], capsys)
+    assert status == 2 and one_error_line(err) and "missing joint column q6; expected " \
+        "q1..q6 or the joint names j1, j2, j3, j4, j5, j6 (the file's column q0 is not read: " \
+        "q1..q6 number the joints from 1; are the file's joint columns numbered from " \
+        "0?)" in err, err
+    assert not (tmp_path / "fk.csv").exists()
