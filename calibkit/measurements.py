@@ -475,7 +475,7 @@ def measurements_from_table(table: CsvTable, chain: KinematicChain, length_unit:
         refuse_unit_slip(chain.lower, chain.upper, joints, chain.joint_names,
                          chain.joint_types, table.source, length_unit, "of its URDF limits",
                          UNIT_SLIP_SPREAD_SHARE, joint_columns(table, chain),
-                         "`ignore_joint_limits`")
+                         "`check_joint_limits=False`")
     n = len(table)
     orientation = orientation_columns(table, joint_columns(table, chain))
     if orientation is None and any(table.has(c) for c in SIGMA_ROTATION_COLUMNS):

@@ -155,7 +155,7 @@ def refuse_unit_slip(lower: np.ndarray, upper: np.ndarray, joints: np.ndarray,
                 f"{joint_names[j]} (prismatic) is {values.min() * scale:.4g}..."
                 f"{values.max() * scale:.4g} {unit} in every row, a thousandth of the "
                 f"{low * scale:.4g}...{high * scale:.4g} {unit} {against}: is the file in "
-                f"another length unit (check --length-unit{accepted})?", file=source,
+                f"another length unit (check `length_unit`{accepted})?", file=source,
                 column=None if columns is None else columns[j])
 
 
