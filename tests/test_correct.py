@@ -701,6 +701,74 @@ def test_a_five_joint_arms_target_of_an_orientation_it_does_not_reach_is_refused
     assert 1e-4 < fit.rotation_error_rad < 5e-3
 
 
+# a 5R arm (axes z, y, y, y, x) with a tool offset and turn: its best fits of targets turned
+# 50 mrad off what it reaches lie where the orientation barely changes along one motion that
+# keeps the tool point
+ARM5_URDF = """<robot name="arm5"><link name="base_link"/>
+<link name="l1"/><joint name="a1" type="revolute"><parent link="base_link"/><child link="l1"/>
+<origin xyz="0 0 0.45"/><axis xyz="0 0 1"/>
+<limit lower="-3.05" upper="3.05" effort="1" velocity="1"/></joint>
+<link name="l2"/><joint name="a2" type="revolute"><parent link="l1"/><child link="l2"/>
+<origin xyz="0.25 0 0.3"/><axis xyz="0 1 0"/>
+<limit lower="-1.2" upper="1.5" effort="1" velocity="1"/></joint>
+<link name="l3"/><joint name="a3" type="revolute"><parent link="l2"/><child link="l3"/>
+<origin xyz="0 0 1.1"/><axis xyz="0 1 0"/>
+<limit lower="-2.4" upper="1.1" effort="1" velocity="1"/></joint>
+<link name="l4"/><joint name="a4" type="revolute"><parent link="l3"/><child link="l4"/>
+<origin xyz="1.2 0 0.12"/><axis xyz="0 1 0"/>
+<limit lower="-2" upper="2" effort="1" velocity="1"/></joint>
+<link name="l5"/><joint name="a5" type="revolute"><parent link="l4"/><child link="l5"/>
+<origin xyz="0.18 0 0"/><axis xyz="1 0 0"/>
+<limit lower="-3.14" upper="3.14" effort="1" velocity="1"/></joint>
+<link name="tool"/><joint name="tool_joint" type="fixed"><parent link="l5"/><child link="tool"/>
+<origin xyz="0.17 0.03 -0.06" rpy="0.1 -0.2 0.05"/></joint></robot>"""
+
+
+def test_a_five_joint_arms_target_turned_off_its_reach_is_a_best_fit_not_out_of_reach(
+        tmp_path):
+    """A 5R arm's calibrated pose turned 50 mrad about the tool's x axis: the tool point is
+    reached from the seed (the pose's own joints), the orientation best missing by 8.3 mrad.
+    The position-first solve's full steps had swung the tool point over millimetres without
+    settling (``correct`` said "did not converge ... 14 mm from the target"); now it is the
+    best fit that scipy's SLSQP (constrained minimisation of the orientation miss with the
+    tool point held, joints within 0.5 rad of the seed) finds, warned of as one."""
+    import calibkit as ck
+
+    path = tmp_path / "arm5.urdf"
+    path.write_text(ARM5_URDF)
+    robot = ck.load_robot(str(path), base="base_link", tip="tool")
+    values = robot.chain.table.nominal().copy()
+    for name, deviation in (("alpha3", -2e-3), ("alpha4", -2e-3), ("beta3", -1.3e-3),
+                            ("a5", 1.2e-3)):
+        values[robot.chain.table.index(name)] += deviation
+    calibrated = ParametricModel(robot.chain, values)
+    seed = np.array([2.8535, 1.3486, -1.5437, 0.5631, -0.8786])
+    target = calibrated.fk(seed) * pin.SE3(pin.exp3(np.array([0.05, 0.0, 0.0])), np.zeros(3))
+    with pytest.warns(ck.CalibkitWarning, match=r"1 of the 1 targets \(row, 0-based, 0\) are "
+                      "best fits"):
+        fit, = ck.correct(robot, values, [target], seeds=[seed])
+    reached = calibrated.fk(fit.q)
+    assert np.linalg.norm(reached.translation - target.translation) < 1e-9
+    assert fit.rotation_error_rad == pytest.approx(
+        np.linalg.norm(pin.log3(reached.rotation.T @ target.rotation)), rel=1e-9)
+
+    def squared_miss_mrad2(q):
+        return float(np.sum((pin.log3(calibrated.fk(q).rotation.T @ target.rotation)
+                             * 1e3) ** 2))
+
+    def position_error_mm(q):
+        return (calibrated.fk(q).translation - target.translation) * 1e3
+
+    best = minimize(squared_miss_mrad2, seed, method="SLSQP",
+                    bounds=[(v - 0.5, v + 0.5) for v in seed],
+                    options={"ftol": 1e-14, "maxiter": 500},
+                    constraints=[{"type": "eq", "fun": position_error_mm}])
+    assert best.success and np.max(np.abs(position_error_mm(best.x))) < 1e-6
+    assert 5.0 < math.sqrt(best.fun) < 10.0  # a best fit under the 10 mrad limit
+    assert fit.rotation_error_rad * 1e3 == pytest.approx(math.sqrt(best.fun), rel=1e-6)
+    np.testing.assert_allclose(fit.q, best.x, atol=1e-5)
+
+
 def test_a_three_joint_arms_nominal_pose_is_a_best_fit_past_10_mrad(ur5):
     """A 3-joint arm (a UR5 up to its forearm) cannot choose its tool orientation: keeping
     the tool point, the calibration (joint 2 tilted by 3 mrad) turns the tool by 17.6 mrad at

@@ -118,6 +118,21 @@ def _into_limits(q: np.ndarray, chain, seed: np.ndarray) -> bool:
 STATIONARY_STEP = 1e-12
 # singular values of a Jacobian block below this fraction of its largest are dropped
 PSEUDO_INVERSE_RCOND = 1e-10
+# the position-first solve's merit weighs a position miss of this length (m) as a rotation
+# miss of 1 rad: far above the rotation a tool point's motion costs (about 1 rad per metre
+# of lever), so a step may trade orientation for position only to put the tool point back
+MERIT_LENGTH_M = 1e-3
+# ... applied once the tool point is within NEAR_TARGET_M: farther, the full steps (Newton
+# on the tool point) bring a random start's tool point over in long steps that the merit,
+# weighing the orientation too, would refuse (and nearer, where full steps converge, they
+# swing the tool point by tenths of a millimetre on the way: the control is a second pass)
+# the damping of the orientation step (a Levenberg-Marquardt factor on the squared Jacobian,
+# rad^2) once a full step is refused, and past which the solve stops
+FIRST_DAMPING = 1e-6
+MAX_DAMPING = 1e12
+# a full step shorter than this (rad or m) is taken as it is: the merit's change over it is
+# round-off
+ROUND_OFF_STEP = 1e-9
 
 
 def solve_position_first_ik(model: ParametricModel | CompliantModel, target: pin.SE3,
@@ -128,35 +143,20 @@ def solve_position_first_ik(model: ParametricModel | CompliantModel, target: pin
     the best fit of an arm of fewer than 6 joints, whose tool poses form a set of fewer
     dimensions that a calibration moves off the nominal arm's poses.
 
-    Task-priority Gauss-Newton: each step solves the position error e_p (R frame) with the
-    pseudo-inverse of the position Jacobian J_p, and in its null space N the orientation
-    error e_R = log3(R(q)^T R_target) (tool frame) in least squares:
-    dq = J_p^+ e_p + N (J_R N)^+ (-e_R - J_R J_p^+ e_p). ``converged``: the position within
-    the tolerance and the step stationary (the orientation at its nearest, a local optimum);
-    ``rotation_error_rad`` is then the angle the tool orientation misses by."""
-    q = np.array(seed, dtype=float)
-    n = len(q)
-    converged = False
-    iterations = 0
-    while iterations < max_iterations:
-        iterations += 1
-        pose = model.fk(q)
-        rotation_error = pose.rotation.T @ target.rotation
-        position_error = target.translation - pose.translation
-        jacobian_local = model.local_jacobian(q)
-        position_jacobian = pose.rotation @ jacobian_local[:3]
-        rotation_jacobian = -pin.Jlog3(rotation_error.T) @ jacobian_local[3:]
-        position_inverse = np.linalg.pinv(position_jacobian, rcond=PSEUDO_INVERSE_RCOND)
-        position_step = position_inverse @ position_error
-        null_space = np.eye(n) - position_inverse @ position_jacobian
-        rotation_residual = -pin.log3(rotation_error) - rotation_jacobian @ position_step
-        step = position_step + null_space @ (np.linalg.pinv(
-            rotation_jacobian @ null_space, rcond=PSEUDO_INVERSE_RCOND) @ rotation_residual)
-        q = q + step
-        if np.linalg.norm(position_error) < tol_position_m \
-                and np.linalg.norm(step) < STATIONARY_STEP:
-            converged = True
-            break
+    Task-priority Gauss-Newton (:func:`_position_first_step`) in full steps; where those do
+    not converge, again from ``seed`` with step control (:func:`_position_first_iterations`):
+    where the best fit's orientation miss is large against the curvature of the tool point's
+    path (a 5-joint arm's target turned 50 mrad off what it reaches), the full steps swing
+    the tool point millimetres to each side and never settle (they had ended 2.2 m away).
+    ``converged``: the position within the tolerance and the orientation at its nearest (a
+    local optimum); ``rotation_error_rad`` is then the angle the tool orientation misses
+    by. ``iterations``: those of both passes."""
+    q, converged, iterations = _position_first_iterations(model, target, seed, tol_position_m,
+                                                          max_iterations, controlled=False)
+    if not converged:
+        q, converged, more = _position_first_iterations(model, target, seed, tol_position_m,
+                                                        max_iterations, controlled=True)
+        iterations += more
     pose = model.fk(q)
     position_miss = float(np.linalg.norm(target.translation - pose.translation))
     rotation_miss = float(np.linalg.norm(pin.log3(pose.rotation.T @ target.rotation)))
@@ -164,6 +164,83 @@ def solve_position_first_ik(model: ParametricModel | CompliantModel, target: pin
     return NumericalIkResult(q=q, converged=converged, within_limits=within,
                              iterations=iterations, position_error_m=position_miss,
                              rotation_error_rad=rotation_miss)
+
+
+def _position_first_iterations(model: ParametricModel | CompliantModel, target: pin.SE3,
+                               seed: np.ndarray, tol_position_m: float, max_iterations: int,
+                               controlled: bool) -> tuple[np.ndarray, bool, int]:
+    """(q, converged, iterations) of the position-first solve from ``seed`` (rad, m). Full
+    steps, converged where the tool point is within ``tol_position_m`` (m) and the step
+    stationary (below STATIONARY_STEP). ``controlled``: once the tool point is within
+    NEAR_TARGET_M, a full step that does not lower the merit (:func:`_position_first_merit`)
+    and is not round-off (ROUND_OFF_STEP) is refused and the orientation part damped
+    (Levenberg-Marquardt) until one does; where none does, the orientation is at its nearest
+    to round-off (where it barely changes along a motion keeping the tool point, the full
+    step stays long at the optimum: 3 mrad at a 5-joint arm's, whose gradient was 3e-9
+    rad), converged if the tool point is within the tolerance."""
+    q = np.array(seed, dtype=float)
+    iterations = 0
+    damping = 0.0
+    merit, position_miss = _position_first_merit(model, target, q)
+    while iterations < max_iterations:
+        iterations += 1
+        full = _position_first_step(model, target, q, 0.0)
+        step = full
+        trial = _position_first_merit(model, target, q + step)
+        if controlled and position_miss < NEAR_TARGET_M and not trial[0] < merit \
+                and np.linalg.norm(full) >= ROUND_OFF_STEP:
+            damping = max(damping / 10.0, FIRST_DAMPING)
+            while True:
+                step = _position_first_step(model, target, q, damping)
+                trial = _position_first_merit(model, target, q + step)
+                if trial[0] < merit or damping > MAX_DAMPING:
+                    break
+                damping *= 10.0
+            if not trial[0] < merit:  # no step lowers it: a local optimum to round-off
+                return q, position_miss < tol_position_m, iterations
+        q = q + step
+        reached = position_miss < tol_position_m
+        merit, position_miss = trial
+        if reached and np.linalg.norm(full) < STATIONARY_STEP:
+            return q, True, iterations
+    return q, False, iterations
+
+
+def _position_first_step(model: ParametricModel | CompliantModel, target: pin.SE3,
+                         q: np.ndarray, damping: float) -> np.ndarray:
+    """The task-priority Gauss-Newton step (rad, m) at ``q``: the position error e_p (R
+    frame) solved with the pseudo-inverse of the position Jacobian J_p, and in its null
+    space N the orientation error e_R = log3(R(q)^T R_target) (tool frame) in least squares,
+    damped by ``damping`` (rad^2; 0: none): dq = J_p^+ e_p + N (J_R N)^+ (-e_R - J_R J_p^+
+    e_p), (J_R N)^+ replaced by ((J_R N)^T J_R N + damping I)^-1 (J_R N)^T when damped."""
+    pose = model.fk(q)
+    rotation_error = pose.rotation.T @ target.rotation
+    position_error = target.translation - pose.translation
+    jacobian_local = model.local_jacobian(q)
+    position_jacobian = pose.rotation @ jacobian_local[:3]
+    rotation_jacobian = -pin.Jlog3(rotation_error.T) @ jacobian_local[3:]
+    position_inverse = np.linalg.pinv(position_jacobian, rcond=PSEUDO_INVERSE_RCOND)
+    position_step = position_inverse @ position_error
+    null_space = np.eye(len(q)) - position_inverse @ position_jacobian
+    rotation_residual = -pin.log3(rotation_error) - rotation_jacobian @ position_step
+    projected = rotation_jacobian @ null_space
+    if damping > 0.0:
+        inverse = np.linalg.solve(projected.T @ projected + damping * np.eye(len(q)),
+                                  projected.T)
+    else:
+        inverse = np.linalg.pinv(projected, rcond=PSEUDO_INVERSE_RCOND)
+    return position_step + null_space @ (inverse @ rotation_residual)
+
+
+def _position_first_merit(model: ParametricModel | CompliantModel, target: pin.SE3,
+                          q: np.ndarray) -> tuple[float, float]:
+    """The position-first solve's merit at ``q`` (rad): the tool orientation's miss of
+    ``target``'s (rad) plus the tool point's (m) over MERIT_LENGTH_M; and that tool point's
+    miss (m)."""
+    pose = model.fk(q)
+    position_miss = float(np.linalg.norm(target.translation - pose.translation))
+    rotation_miss = float(np.linalg.norm(pin.log3(pose.rotation.T @ target.rotation)))
+    return rotation_miss + position_miss / MERIT_LENGTH_M, position_miss
 
 
 def _polished(model: ParametricModel | CompliantModel, target: pin.SE3,
