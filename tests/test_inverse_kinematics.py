@@ -142,7 +142,8 @@ def test_calibrated_ik_next_to_the_wrist_singularity(irb6600, root):
         assert solutions
         if q5 > 0.004:  # both wrist branches exist here; the asked one of a refinement that
             # crossed over comes back from its mirror (q4 + pi, -q5, q6 + pi)
-            assert [branch for branch, _ in solutions] == [0, 1]
+            # (each with its other turns of q4 and q6 inside their +-300 and +-360 deg)
+            assert sorted({branch for branch, _ in solutions}) == [0, 1]
         for branch, solution in solutions:
             assert branch == branch_of(irb6600.closed_form_ik, solution, (0, 0, branch & 1))
             dm, drad = pose_error(calibrated.fk(solution), target)
@@ -322,3 +323,67 @@ def test_a_redundant_arm_reaches_poses_its_joints_reached():
         for _, found in solutions:
             reached = ck.forward_kinematics(robot, found, values)[0]
             assert np.linalg.norm(pin.log6(reached.actInv(target)).vector) < 1e-8
+
+
+def scara_urdf(q4_limit: float) -> str:
+    """A SCARA (R z, R z, quill P -z over 0..0.2 m, R -z within +-``q4_limit`` rad, a tool
+    off the last axis) as URDF text."""
+    joints = [("j1", "revolute", "0 0 0.4", "0 0 1", -2.9, 2.9),
+              ("j2", "revolute", "0.35 0 0", "0 0 1", -2.6, 2.6),
+              ("j3", "prismatic", "0.3 0 0", "0 0 -1", 0.0, 0.2),
+              ("j4", "revolute", "0 0 -0.05", "0 0 -1", -q4_limit, q4_limit)]
+    parts = ['<robot name="scara"><link name="base_link"/>']
+    for k, (name, kind, xyz, axis, lower, upper) in enumerate(joints, start=1):
+        parent = "base_link" if k == 1 else f"l{k - 1}"
+        parts.append(f'<link name="l{k}"/><joint name="{name}" type="{kind}"><parent '
+                     f'link="{parent}"/><child link="l{k}"/><origin xyz="{xyz}"/><axis '
+                     f'xyz="{axis}"/><limit lower="{lower}" upper="{upper}" effort="1" '
+                     'velocity="1"/></joint>')
+    parts.append('<link name="tool"/><joint name="jt" type="fixed"><parent link="l4"/>'
+                 '<child link="tool"/><origin xyz="0.04 0.02 -0.1"/></joint></robot>')
+    return "".join(parts)
+
+
+def urdf_tool_pose(path, q: np.ndarray) -> pin.SE3:
+    """Pinocchio's own FK of the URDF's tool frame at ``q`` (rad, m): not calibkit's chain."""
+    model = pin.buildModelFromUrdf(str(path))
+    data = model.createData()
+    pin.framesForwardKinematics(model, data, np.asarray(q, dtype=float))
+    return data.oMf[model.getFrameId("tool")]
+
+
+def test_a_joint_wider_than_a_turn_gets_every_turn_inside_its_limits(tmp_path):
+    """A SCARA's q4 within +-6.28 rad: a pose reached at q4 = 4.724 is reached at 4.724 - 2 pi
+    too, two commands (cables wind differently). ik had listed only -1.559. Every row
+    reaches the pose in Pinocchio's FK of the URDF, each configuration comes once per turn
+    of q4 inside the limits, the measured joints among them, no row twice; with a seed the
+    nearest turn. The same arm within +-3.1 rad lists each configuration once."""
+    import calibkit as ck
+
+    measured = np.array([-1.2995, 2.2702, 0.1142, 4.7237])
+    rows = {}
+    for limit in (6.28, 3.1):
+        path = tmp_path / f"scara_{limit}.urdf"
+        path.write_text(scara_urdf(limit))
+        robot = ck.load_robot(str(path), base="base_link", tip="tool")
+        q = measured if limit > 4 else np.append(measured[:3], measured[3] - 2 * np.pi)
+        target = urdf_tool_pose(path, q)
+        solutions = ck.inverse_kinematics(robot, target)
+        for _, s in solutions:
+            assert np.all(s >= robot.chain.lower - 1e-12) and np.all(s <= robot.chain.upper + 1e-12)
+            dm, drad = pose_error(urdf_tool_pose(path, s), target)
+            assert dm < 1e-9 and drad < 1e-9
+        assert all(np.max(np.abs(a - b)) > 1e-3 for i, (_, a) in enumerate(solutions)
+                   for _, b in solutions[i + 1:])
+        rows[limit] = np.array([s for _, s in solutions])
+        [(_, nearest)] = ck.inverse_kinematics(robot, target, seed=q)
+        np.testing.assert_allclose(nearest, q, atol=1e-6)
+    wide, narrow = rows[6.28], rows[3.1]
+    assert len(narrow) == 2  # the two elbows
+    assert len(wide) == 2 * len(narrow)
+    for configuration in narrow:  # each at q4 and q4 + 2 pi k inside +-6.28, nothing else
+        turns = [configuration[3] + 2 * np.pi * k for k in (-1, 0, 1)
+                 if abs(configuration[3] + 2 * np.pi * k) <= 6.28]
+        same = [r for r in wide if np.max(np.abs(r[:3] - configuration[:3])) < 1e-9]
+        np.testing.assert_allclose(sorted(r[3] for r in same), turns, atol=1e-9)
+    assert np.min(np.max(np.abs(wide - measured), axis=1)) < 1e-6

@@ -30,6 +30,16 @@ def same_sets(first, second):
         any(np.max(np.abs(wrapped(a - b))) < 1e-7 for b in second) for a in first)
 
 
+def one_per_turn(solutions):
+    """The first of each group of joint vectors that are one configuration modulo 2 pi
+    (ik lists each whole turn inside the limits as a row of its own)."""
+    kept = []
+    for q in solutions:
+        if not any(np.max(np.abs(wrapped(q - k))) < 1e-7 for k in kept):
+            kept.append(q)
+    return kept
+
+
 def reaches(model, q, target, tol=1e-9):
     return np.linalg.norm(pin.log6(model.fk(q).actInv(target)).vector) < tol
 
@@ -165,7 +175,8 @@ def test_other_structures_have_none(tmp_path):
 def test_numerical_ik_of_a_calibrated_ur5_finds_every_configuration():
     """From the analytic solutions of the nominal arm: the 24 random starts alone missed one
     of the 8 configurations of this calibrated UR5's first pose; a brute-force search of 150
-    starts agrees with every count. Configurations 2 pi apart are one."""
+    starts agrees with every count. Configurations 2 pi apart are one here (ik lists each
+    turn inside the limits: tests/test_inverse_kinematics.py)."""
     robot = ck.load_robot("ur5")
     rng = np.random.default_rng(11)
     lower, upper = robot.chain.joints.sampling_bounds()
@@ -177,6 +188,8 @@ def test_numerical_ik_of_a_calibrated_ur5_finds_every_configuration():
         target = model.fk(q)
         found = [s for _, s in inverse_kinematics(robot, model, target)]
         assert all(reaches(model, s, target, tol=1.5e-9) for s in found)  # 1e-9 m and rad
-        assert same_sets(found, brute_force(model, target, lower, upper, rng))
-        missed += len(found) - len(inverse_kinematics(without, model, target))
+        configurations = one_per_turn(found)
+        assert same_sets(configurations, brute_force(model, target, lower, upper, rng))
+        missed += len(configurations) - len(one_per_turn(
+            [s for _, s in inverse_kinematics(without, model, target)]))
     assert missed >= 1

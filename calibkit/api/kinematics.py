@@ -201,7 +201,8 @@ def inverse_kinematics(robot: Robot, target: pin.SE3, values: np.ndarray | None 
                        ) -> list[tuple[int, np.ndarray]]:
     """(branch, q) pairs of commanded joints reaching ``target`` inside the joint limits
     (all closed-form branches refined on the model, deflected by ``compliance`` if given;
-    branch -1 for numerical solutions), only the one nearest ``seed`` when given (a seed
+    branch -1 for numerical solutions; each also at every whole turn, 2 pi k, of a revolute
+    joint whose limits allow it), only the one nearest ``seed`` when given (a seed
     far outside the limits, degrees given as radians, is an error). An arm of fewer than 6
     joints gets best fits (the tool point on the target, the orientation the nearest it
     reaches; refused past 10 mrad where the nominal arm misses it too), and a

@@ -12,12 +12,15 @@ slid onto another branch is dropped rather than mislabelled.
 
 from __future__ import annotations
 
+import itertools
+import math
 from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
 
 from calibkit.errors import NumericalError
+from calibkit.kinematics.angles import TWO_PI
 from calibkit.kinematics.best_fit import BEST_FIT_ROTATION_LIMIT_RAD, best_fits, solve_tool_pose
 from calibkit.kinematics.closed_form import IkSolution, SphericalWristIk
 from calibkit.kinematics.compliant import CompliantModel
@@ -112,6 +115,8 @@ FALLBACK_STARTS = 200
 # singularity (a stretched arm) the solutions that reach a pose to 1e-9 m spread over 1e-4
 # rad (the error is quadratic there), and a SCARA's one pose came back as 19 rows
 DISTINCT_RAD = 1e-3
+# a joint value this far (rad) past a limit after a whole turn is inside it (round-off)
+TURN_LIMIT_TOL = 1e-12
 
 
 def numerical_starts(robot: Robot, count: int = NUMERICAL_STARTS,
@@ -131,8 +136,10 @@ def numerical_starts(robot: Robot, count: int = NUMERICAL_STARTS,
 def inverse_kinematics(robot: Robot, model: ParametricModel | CompliantModel, target: pin.SE3,
                        seed: np.ndarray | None = None, seed_option: str = "seed"
                        ) -> list[tuple[int, np.ndarray]]:
-    """(branch, q) pairs reaching ``target`` on ``model`` within the joint limits; only the
-    one nearest ``seed`` when a seed is given. Branch -1: numerical solution without a
+    """(branch, q) pairs reaching ``target`` on ``model`` within the joint limits, each
+    followed by its whole turns of revolute joints wider than 2 pi that stay inside the limits
+    (:func:`with_other_turns`: other commands of one configuration); only the one nearest
+    ``seed`` when a seed is given. Branch -1: numerical solution without a
     closed form; for an arm of fewer than 6 joints, best fits (the tool point on the target,
     the orientation the nearest the arm reaches; refused past 10 mrad where the nominal arm
     misses it too: ``kinematics.best_fit``).
@@ -188,10 +195,46 @@ def inverse_kinematics(robot: Robot, model: ParametricModel | CompliantModel, ta
         raise NumericalError(
             f"no joint solution inside the joint limits reaches the pose ({reach}); "
             f"check that it is in the workspace, or give `{seed_option}` near a solution")
+    solutions = with_other_turns(solutions, robot.chain)
     if seed is not None:
         distances = [np.linalg.norm(q - seed) for _, q in solutions]
         return [solutions[int(np.argmin(distances))]]
     return solutions
+
+
+def whole_turns(q: np.ndarray, chain: KinematicChain) -> list[np.ndarray]:
+    """``q`` (rad, m) and every joint vector that differs from it by whole turns (2 pi k) of
+    revolute joints with finite limits and stays inside those limits (to 1e-12 rad), each
+    combination once: ``q`` first, then the others in ascending order of their turns (the
+    last joint's fastest). A continuous joint keeps its value (its turns are endless)."""
+    choices = []
+    for i, joint_type in enumerate(chain.joint_types):
+        lower, upper = float(chain.lower[i]), float(chain.upper[i])
+        if joint_type is not JointType.REVOLUTE or not (np.isfinite(lower)
+                                                        and np.isfinite(upper)):
+            choices.append([0])
+            continue
+        first = math.ceil((lower - TURN_LIMIT_TOL - q[i]) / TWO_PI)
+        last = math.floor((upper + TURN_LIMIT_TOL - q[i]) / TWO_PI)
+        choices.append(sorted(set(range(first, last + 1)) | {0}))
+    turns = [np.array(k, dtype=float) for k in itertools.product(*choices) if any(k)]
+    return [q, *(q + TWO_PI * k for k in turns)]
+
+
+def with_other_turns(solutions: list[tuple[int, np.ndarray]], chain: KinematicChain
+                     ) -> list[tuple[int, np.ndarray]]:
+    """``solutions`` (branch, q), each followed by its other turns inside the limits
+    (:func:`whole_turns`, the same branch) that are not already a solution (every joint
+    within DISTINCT_RAD); where every revolute range spans at most 2 pi, ``solutions`` as
+    they are."""
+    expanded: list[tuple[int, np.ndarray]] = []
+    for branch, q in solutions:
+        expanded.append((branch, q))
+        for turned in whole_turns(q, chain)[1:]:
+            if not any(np.max(np.abs(turned - other)) < DISTINCT_RAD
+                       for _, other in (*solutions, *expanded)):
+                expanded.append((branch, turned))
+    return expanded
 
 
 def _same_configuration(q: np.ndarray, other: np.ndarray, revolute: np.ndarray) -> bool:
