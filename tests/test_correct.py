@@ -858,9 +858,25 @@ def test_ik_of_a_five_joint_arm_gives_the_best_fits_correct_gives(ur5, tmp_path,
                       "--out", tmp_path / "ik.csv")
     assert status == 0, err
     assert "2 of the 2 solutions (on lines 2, 3) are best fits" in err
-    solved = np.array([[float(r[f"q{k}"]) for k in range(1, 6)]
-                       for r in read(tmp_path / "ik.csv")])
+    written = read(tmp_path / "ik.csv")
+    solved = np.array([[float(r[f"q{k}"]) for k in range(1, 6)] for r in written])
     np.testing.assert_allclose(solved, corrected, atol=1e-9)
+    # each row says how far it is from its pose on the calibrated arm (the last columns)
+    assert list(written[0])[-2:] == ["position_error_mm", "rotation_error_mrad"]
+    calibrated = ParametricModel(robot.chain, values)
+    for row, q, pose in zip(written, solved, poses):
+        reached = calibrated.fk(q)
+        assert float(row["position_error_mm"]) == pytest.approx(
+            np.linalg.norm(reached.translation - pose.translation) * 1e3, abs=1e-9)
+        assert float(row["rotation_error_mrad"]) == pytest.approx(
+            np.linalg.norm(pin.log3(reached.rotation.T @ pose.rotation)) * 1e3, rel=1e-9)
+        assert 0.1 < float(row["rotation_error_mrad"]) < 5  # best fits: milliradians
+    with pytest.warns(ck.CalibkitWarning):
+        solution, = ck.inverse_kinematics(robot, poses[1], values, seed=joints[1])
+    branch, q = solution  # still the (branch, q) pair, with its errors
+    assert solution.rotation_error_rad * 1e3 == pytest.approx(
+        float(written[1]["rotation_error_mrad"]), rel=1e-9)
+    assert solution.position_error_m < 1e-9 and solution.q is q and solution.branch == -1
 
 
 def test_rapid_of_the_irb120_is_in_abbs_tool0():

@@ -36,7 +36,7 @@ from calibkit.identification.problem import ParameterSpace
 from calibkit.io.parameters_csv import marker_rows, parameters_table, read_compliance_rows
 from calibkit.io.parameters_csv import read_parameters as read_parameters_of_table
 from calibkit.io.parameters_record import gravity_change_deg, read_record
-from calibkit.kinematics.best_fit import orientation_miss_rad, warn_of_best_fits
+from calibkit.kinematics.best_fit import pose_miss, warn_of_best_fits
 from calibkit.kinematics.compliant import calibrated_model
 from calibkit.kinematics.inverse import inverse_kinematics as solve_ik
 from calibkit.model.joint_range import JointRange, warn_of_extrapolation
@@ -194,11 +194,45 @@ def forward_kinematics(robot: Robot, joints: np.ndarray, values: np.ndarray | No
     return [model.fk(q) for q in rows]
 
 
+class InverseSolution(tuple):
+    """One solution of :func:`inverse_kinematics`: the pair (branch, q) it has always been
+    (``branch, q = solution``), with how far its tool frame on the model solved (calibrated,
+    deflected by the compliance given) is from the target: ``position_error_m`` (m, the tool
+    points' distance) and ``rotation_error_rad`` (rad, the orientations' angle), what ``ik``
+    writes as ``position_error_mm`` and ``rotation_error_mrad``. Best fits of an arm of
+    fewer than 6 joints miss the orientation by milliradians, exact solutions by 1e-9."""
+
+    position_error_m: float
+    rotation_error_rad: float
+
+    def __new__(cls, branch: int, q: np.ndarray, position_error_m: float,
+                rotation_error_rad: float) -> InverseSolution:
+        """The solution (branch, ``q``) missing the target by ``position_error_m`` (m) and
+        ``rotation_error_rad`` (rad)."""
+        solution = super().__new__(cls, (branch, q))
+        solution.position_error_m = float(position_error_m)
+        solution.rotation_error_rad = float(rotation_error_rad)
+        return solution
+
+    def __getnewargs__(self):  # type: ignore[override]  # copy and pickle: all four
+        return (*self, self.position_error_m, self.rotation_error_rad)
+
+    @property
+    def branch(self) -> int:
+        """The closed-form branch (-1: a numerical solution)."""
+        return self[0]
+
+    @property
+    def q(self) -> np.ndarray:
+        """The commanded joints (rad; m for a prismatic joint)."""
+        return self[1]
+
+
 def inverse_kinematics(robot: Robot, target: pin.SE3, values: np.ndarray | None = None,
                        seed: np.ndarray | None = None,
                        compliance: JointCompliance | None = None, *,
                        joint_range: JointRange | None = None
-                       ) -> list[tuple[int, np.ndarray]]:
+                       ) -> list[InverseSolution]:
     """(branch, q) pairs of commanded joints reaching ``target`` inside the joint limits
     (all closed-form branches refined on the model, deflected by ``compliance`` if given;
     branch -1 for numerical solutions; each also at every whole turn, 2 pi k, of a revolute
@@ -206,7 +240,9 @@ def inverse_kinematics(robot: Robot, target: pin.SE3, values: np.ndarray | None 
     far outside the limits, degrees given as radians, is an error). An arm of fewer than 6
     joints gets best fits (the tool point on the target, the orientation the nearest it
     reaches; refused past 10 mrad where the nominal arm misses it too), and a
-    CalibkitWarning when they miss it. With ``joint_range``
+    CalibkitWarning when they miss it. Each pair is an :class:`InverseSolution`, whose
+    ``position_error_m`` and ``rotation_error_rad`` say how far it is from ``target`` on the
+    model. With ``joint_range``
     (a calibration's), a CalibkitWarning names the solutions past it."""
     robot = robot_argument(robot)
     rigid_pose("target", target, "a pinocchio SE3 (the tip pose, m)")
@@ -219,9 +255,10 @@ def inverse_kinematics(robot: Robot, target: pin.SE3, values: np.ndarray | None 
     checked = chain_values(robot, values)
     warn_of_rigid_use(checked, compliance, "the joints")
     model = calibrated_model(robot.chain, checked, compliance)
-    solutions = solve_ik(robot, model, target, seed)
+    solutions = [InverseSolution(branch, q, *pose_miss(model, target, q))
+                 for branch, q in solve_ik(robot, model, target, seed)]
     solved = np.array([q for _, q in solutions])
-    warn_of_best_fits([orientation_miss_rad(model, target, q) for q in solved],
+    warn_of_best_fits([s.rotation_error_rad for s in solutions],
                       [str(k) for k in range(len(solved))], robot.chain.n_joints, None,
                       "solutions", ("solution", "solutions"))
     warn_of_unmodelled_load(compliance, solved)

@@ -43,7 +43,7 @@ from calibkit.io.columns import (
 from calibkit.io.csv_table import CsvTable, format_csv, format_number
 from calibkit.io.orientation_columns import QUATERNION_COLUMNS
 from calibkit.io.parameters_record import read_record
-from calibkit.kinematics.best_fit import orientation_miss_rad, warn_of_best_fits
+from calibkit.kinematics.best_fit import pose_miss, warn_of_best_fits
 from calibkit.kinematics.closed_form import TARGET_UNITS
 from calibkit.kinematics.compliant import calibrated_model
 from calibkit.kinematics.inverse import inverse_kinematics
@@ -62,6 +62,10 @@ MARKER_STD = PREDICTED_STD_COLUMN + "_{k}"
 # standard error where parameters.json records that error
 NEW_STD_COLUMN = "new_measurement_std_mm"
 MARKER_NEW_STD = NEW_STD_COLUMN + "_{k}"
+# ik's last columns: how far each solution's tool frame, on the model in use (calibrated,
+# deflected), is from the target: the tool points' distance (mm) and the orientations' angle
+# (mrad); an arm of fewer than 6 joints' best fits miss the orientation by milliradians
+IK_ERROR_COLUMNS = ("position_error_mm", "rotation_error_mrad")
 # an arm of more joints than a pose has degrees of freedom is redundant
 REDUNDANT_AFTER_JOINTS = 6
 
@@ -200,7 +204,9 @@ def warn_of_measured_markers_in_another_unit(table: CsvTable, markers: MarkerPre
               help="Joints CSV, one row per pose: return only the branch nearest each seed.")
 @click.option("--out", "out_path", required=True, type=click.Path(dir_okay=False),
               help="Joints CSV to write: pose (0-based input row), branch, q1..qN (and "
-                   "predicted_std_mm with a calibration that records its covariance).")
+                   "predicted_std_mm with a calibration that records its covariance), then "
+                   "position_error_mm and rotation_error_mrad: how far the solution's tool "
+                   "frame on the model is from the pose.")
 @payload_options
 def ik_command(robot_spec, base, tip, parameters_path, length_unit, ignore_joint_limits,
                poses_path, seed_path, out_path, payload_text, gravity_text):
@@ -232,6 +238,7 @@ def ik_command(robot_spec, base, tip, parameters_path, length_unit, ignore_joint
     echo_calibration_frame_warnings(parameters_path, record, "targets", "read")
     model = calibrated_model(robot.chain, values, compliance)
     rows, solved, solved_lines, misses = [], [], [], []
+    pose_misses = []  # each row's position (mm) and rotation (mrad) errors
     for i, target in enumerate(targets):
         seed = None if seeds is None else seeds[i]
         try:
@@ -242,8 +249,11 @@ def ik_command(robot_spec, base, tip, parameters_path, length_unit, ignore_joint
                 from None
         solved.extend(q for _, q in solutions)
         solved_lines.extend(table.line_number(i) for _ in solutions)
-        misses.extend(orientation_miss_rad(model, target, q) for _, q in solutions)
         for branch, q in solutions:
+            position_miss, rotation_miss = pose_miss(model, target, q)
+            misses.append(rotation_miss)
+            pose_misses.append([format_number(m_to_mm(position_miss)),
+                                format_number(rotation_miss * 1e3)])
             rows.append([str(i), str(branch)]
                         + [format_number(v) for v in joint_cells(q, robot.chain, length_unit)])
     if seeds is None and robot.chain.n_joints > REDUNDANT_AFTER_JOINTS:
@@ -262,5 +272,7 @@ def ik_command(robot_spec, base, tip, parameters_path, length_unit, ignore_joint
         std = tool_std_at_use(robot, values, covariance, np.array(solved), compliance)
         header.append(PREDICTED_STD_COLUMN)
         rows = [row + [format_number(m_to_mm(s))] for row, s in zip(rows, std)]
+    header += list(IK_ERROR_COLUMNS)
+    rows = [row + misses_of_row for row, misses_of_row in zip(rows, pose_misses)]
     write_text_atomic(out_path, format_csv(header, rows), inputs=inputs)
 

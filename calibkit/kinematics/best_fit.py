@@ -108,3 +108,13 @@ def orientation_miss_rad(model: ParametricModel | CompliantModel, target: pin.SE
                          q: np.ndarray) -> float:
     """The angle (rad) by which ``model``'s tool orientation at ``q`` misses ``target``'s."""
     return float(np.linalg.norm(pin.log3(model.fk(q).rotation.T @ target.rotation)))
+
+
+def pose_miss(model: ParametricModel | CompliantModel, target: pin.SE3,
+              q: np.ndarray) -> tuple[float, float]:
+    """(m, rad): how far ``model``'s tool frame at ``q`` is from ``target`` (both in the
+    model's reference frame): the distance of the tool points and the angle between the
+    orientations."""
+    pose = model.fk(q)
+    return (float(np.linalg.norm(pose.translation - target.translation)),
+            float(np.linalg.norm(pin.log3(pose.rotation.T @ target.rotation))))
