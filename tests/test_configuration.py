@@ -112,7 +112,8 @@ def test_ik_labels_each_refined_solution_with_its_own_branch(irb6600, nudges, mo
     form's clamped starts of both elbows refine to solutions whose configuration is checked:
     each label is the solution's own branch, no solution is listed twice. Without the
     nudges toward each elbow a solution that slid onto the other elbow is dropped, not
-    listed under the wrong label."""
+    listed under the wrong label (nor twice: a whole turn of axis 4 or 6 is another
+    command)."""
     from calibkit.identification.problem import ParameterSpace
     from calibkit.kinematics.inverse import inverse_kinematics
     from tests.helpers import table_5_1_robot
@@ -131,4 +132,7 @@ def test_ik_labels_each_refined_solution_with_its_own_branch(irb6600, nudges, mo
             assert branch_of(ik, found) == label
         for i, (_, a) in enumerate(solutions):
             for _, b in solutions[i + 1:]:
-                assert np.abs(np.angle(np.exp(1j * (a - b)))).max() > 1e-6
+                # another configuration, or the same one a whole turn of a joint away (axes
+                # 4 and 6 span more than a turn: other commands, listed since 0.2.21)
+                assert np.abs(np.angle(np.exp(1j * (a - b)))).max() > 1e-6 \
+                    or np.abs(a - b).max() > np.pi
