@@ -964,8 +964,8 @@ MUTANTS = [
            (T + "test_view_scene.py",)),
     Mutant("a compliance not identified warns at every load",
            "calibkit/dynamics/joint_compliance.py",
-           "        loaded = [j for j in self.unidentified if beyond[j] > (",
-           "        loaded = [j for j in self.unidentified if beyond[j] >= 0 * (",
+           "        loaded = [j for j in self.unidentified if beyond[j] > max(",
+           "        loaded = [j for j in self.unidentified if beyond[j] >= 0 * max(",
            (T + "test_compliance_kinematics.py",)),
     Mutant("the file's compliances not identified not read", "calibkit/io/parameters_csv.py",
            '        if status is not None and status[i].strip() == "N":',
@@ -2518,6 +2518,16 @@ MUTANTS = [
            "    solutions = [InverseSolution(branch, q, *pose_miss(model, target, q))",
            "    solutions = [InverseSolution(branch, q, *pose_miss(model, target, q)[::-1])",
            (T + "test_inverse_kinematics.py", T + "test_correct.py")),
+    Mutant("a load negligible beside the other joints' warned of",
+           "calibkit/dynamics/joint_compliance.py",
+           "            UNMODELLED_LOAD_FRACTION * largest[bool(prismatic[j])])]",
+           "            0.0 * largest[bool(prismatic[j])])]",
+           (T + "test_compliance_kinematics.py",)),
+    Mutant("identifiability ignores an identified base", "calibkit/api/poses.py",
+           '                                      flag("identify_base", identify_base), '
+           'compliance=joints)',
+           '                                      False, compliance=joints)',
+           (T + "test_cli_identify.py",)),
 ]
 
 

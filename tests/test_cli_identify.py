@@ -52,6 +52,31 @@ def test_identifiability_reproduces_table_4_1(capsys):
     assert "26 identifiable" in out
 
 
+def test_identifiability_with_the_base_identified_is_what_identify_fits(capsys, tmp_path):
+    """--base-identified: the table of the fit identify runs on data in a frame of their own
+    (review r221: Table 4.1 assumes the robot's frame, identify then fits the six base
+    parameters with fewer of link 1's): its I set is the one identify reports on the
+    tracker-frame example, and the thesis table without the flag is not."""
+    out_csv = tmp_path / "status.csv"
+    status, out, _ = run(["identifiability", "--base-identified", "--out", out_csv], capsys)
+    assert status == 0 and "base identified" in out
+    with open(out_csv) as stream:
+        table = {row["name"]: row["status"] for row in csv.DictReader(stream)}
+    assert main(["identify", "--measurements", "examples/irb6600/measurements.csv",
+                 "--no-report", "--out", str(tmp_path / "id")]) == 0
+    capsys.readouterr()
+    with open(tmp_path / "id" / "parameters.csv") as stream:
+        fitted = {row["name"]: row["identifiable"] for row in csv.DictReader(stream)}
+    assert {n for n, s in table.items() if s == "I"} == {n for n, s in fitted.items()
+                                                        if s == "I"}
+    assert {n for n in table if n.startswith("base_") and table[n] == "I"} == {
+        f"base_{axis}" for axis in ("x", "y", "z", "rx", "ry", "rz")}
+    assert run(["identifiability", "--out", out_csv], capsys)[0] == 0
+    with open(out_csv) as stream:
+        thesis = {row["name"]: row["status"] for row in csv.DictReader(stream)}
+    assert thesis != table
+
+
 def test_complete_model_has_rank_30(capsys, tmp_path):
     out_csv = tmp_path / "status.csv"
     status, out, _ = run(["identifiability", "--model", "complete", "--out", out_csv], capsys)

@@ -416,3 +416,26 @@ def test_a_setup_at_use_with_another_gravity_than_the_calibrations_warns(irb6600
         fit.joint_compliance(ComplianceSetup.from_mm(50.0, (0.0, 0.0, 100.0),
                                                      gravity="ceiling"))
         fit.joint_compliance()
+
+
+def test_a_load_negligible_beside_the_other_joints_is_not_warned_of(irb6600,
+                                                                    unloaded_calibration):
+    """c1 (not identified: a floor mount does not load joint 1) under a gravity tilted by
+    0.2 mrad is loaded by a few Nm, a few ten-thousandths of the largest: no warning (review
+    r221b: 2.7 Nm had warned on the documented workflow); tilted by 0.1 rad, joint 1 carries
+    more than a thousandth of joint 2's load and it warns, with the torques of that tilt."""
+    calibration, _ = unloaded_calibration
+    q = np.random.default_rng(4).uniform(0.8 * irb6600.chain.lower, 0.8 * irb6600.chain.upper,
+                                         (30, 6))
+    for tilt, warned in ((2e-4, False), (0.1, True)):
+        gravity = (np.sin(tilt), 0.0, -np.cos(tilt))
+        with warnings.catch_warnings():  # a mount tilted from the calibration's: warned
+            warnings.simplefilter("ignore", CalibkitWarning)
+            compliance = calibration.joint_compliance(ComplianceSetup.from_mm(
+                175.0, (0.0, 0.0, 200.0), gravity=gravity))
+        torques = compliance.gravity.torques(q)
+        joint1 = float(np.max(np.abs(torques[:, 0])))
+        share = joint1 / float(np.max(np.abs(torques)))
+        assert joint1 > 1.0 and (share > 1e-3) == warned, (tilt, joint1, share)
+        note = compliance.unmodelled_load(q)
+        assert (note is not None and note.startswith("c1")) == warned, note

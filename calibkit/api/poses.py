@@ -217,11 +217,13 @@ def space_with_markers(robot: Robot, kind: MeasurementKind,
 def identifiability(robot: Robot, model: str = "thesis",
                     kind: MeasurementKind = MeasurementKind.POSE,
                     markers_m: Sequence[Sequence[float]] = (), poses: int = 60,
-                    seed: int = 0, compliance: ComplianceOptions | None = None
-                    ) -> tuple[ParameterSpace, Identifiability]:
+                    seed: int = 0, compliance: ComplianceOptions | None = None,
+                    identify_base: bool = False) -> tuple[ParameterSpace, Identifiability]:
     """Which parameters of ``model`` (and of ``compliance``) ``kind`` data can identify
     (thesis Table 4.1): the QR analysis of the Jacobian at ``poses`` random configurations
-    (``seed``)."""
+    (``seed``). ``identify_base``: data in a measurement frame of their own (no registration,
+    base not known), whose six base parameters join the model, as :func:`identify` then
+    fits them (the thesis's table assumes the robot's frame)."""
     robot = robot_argument(robot)
     model = choice(Model, "model", model).value
     kind = measurement_kind(kind)
@@ -230,7 +232,8 @@ def identifiability(robot: Robot, model: str = "thesis",
         compliance = compliance_argument(compliance)
     space, values = space_with_markers(robot, kind, markers_m, compliance=compliance)
     joints = () if compliance is None else compliance.joint_indices(robot.chain.n_joints)
-    candidates = candidate_parameters(space, model, kind, compliance=joints)
+    candidates = candidate_parameters(space, model, kind,
+                                      flag("identify_base", identify_base), compliance=joints)
     rows_per_pose = 6 if kind is MeasurementKind.POSE else 3 * max(len(space.marker_ids), 1)
     needed = -(-len(candidates) // rows_per_pose)
     if poses < needed:

@@ -257,20 +257,28 @@ def identify_command(robot_spec, base, tip, length_unit, ignore_joint_limits, me
 @click.option("--poses", default=60, show_default=True, type=integer_range(2, 100_000),
               help="Random configurations for the QR analysis.")
 @click.option("--seed", default=0, show_default=True, type=INTEGER)
+@click.option("--base-identified", is_flag=True, default=False,
+              help="Data in a measurement frame of their own (identify without "
+                   "--registration or --base-known): the six base parameters join the model "
+                   "(the thesis's Table 4.1 assumes the robot frame).")
 @click.option("--out", "out_path", default=None, type=click.Path(dir_okay=False),
               help="CSV with name, status.")
 @compliance_options
 def identifiability_command(robot_spec, base, tip, model, measure, marker_offsets, poses,
-                            seed, out_path, compliance_text, payload_text, gravity_text):
+                            seed, base_identified, out_path, compliance_text, payload_text,
+                            gravity_text):
     """Table 4.1 for any robot, model and measurement type."""
     inputs = input_files(robot_spec)
     refuse_overwriting_inputs({"out": out_path}, inputs)  # before the table is printed
     robot = load_robot(robot_spec, base, tip)
     space, result = identifiability(
         robot, model, MeasurementKind(measure), marker_offsets_m(measure, marker_offsets), poses,
-        seed, compliance_options_of(compliance_text, payload_text, gravity_text))
+        seed, compliance_options_of(compliance_text, payload_text, gravity_text),
+        identify_base=base_identified)
+    frame = ", base identified" if base_identified else ""
     click.echo(format_layout(space, result, f"{robot.name}, model {model}, {measure} "
-                                            f"measurements ({poses} random poses, seed {seed})"))
+                                            f"measurements{frame} ({poses} random poses, "
+                                            f"seed {seed})"))
     on_axes = trailing_axes(robot.chain, robot.chain.table.nominal(), np.zeros((1, 3)), 1e-9) \
         if measure == "position" and not marker_offsets else ()
     if len(on_axes) == 1:

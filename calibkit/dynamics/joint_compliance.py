@@ -24,6 +24,13 @@ from calibkit.robots.registry import Robot
 # 3-100 urad
 UNMODELLED_TORQUE_NM = 1.0
 UNMODELLED_FORCE_N = 10.0
+# ... and above this share of the largest load at use of a joint of its kind (torques
+# against revolute joints', forces against prismatic joints'; identifiability's
+# NEGLIGIBLE_TORQUE_FRACTION): less would need a joint that many times softer than the most
+# loaded one to deflect as much (review r221b: a floor IRB 6600's joint 1, 2.7 Nm under its
+# calibrated base's tilt beside 10,000 Nm on joint 2, turns by a fraction of a urad, and
+# was warned of on the documented workflow)
+UNMODELLED_LOAD_FRACTION = 1e-3
 # a load at the calibration poses below this (Nm, N) is none: a floor-mounted joint 1's
 # rounding (2e-13 Nm)
 ROUNDING_LOAD = 1e-6
@@ -116,8 +123,9 @@ class JointCompliance:
         """A one-line note when the gravity at use loads, at some of the configurations ``q``
         (N,) or (n, N), a joint whose compliance was not identified at calibration beyond
         the range of load it had there (``calibration_loads``; by more than
-        UNMODELLED_TORQUE_NM, or UNMODELLED_FORCE_N on a prismatic joint): that deflection
-        is not corrected. None otherwise."""
+        UNMODELLED_TORQUE_NM, or UNMODELLED_FORCE_N on a prismatic joint, and by more than
+        UNMODELLED_LOAD_FRACTION of the largest load at use of a joint of its kind): that
+        deflection is not corrected. None otherwise."""
         if not self.unidentified:
             return None
         q = np.asarray(q, dtype=float).reshape(-1, len(self.values))
@@ -129,8 +137,11 @@ class JointCompliance:
                                              ranges[j][0] - torques[:, j])))
                   for j in self.unidentified}
         prismatic = self.gravity.prismatic
-        loaded = [j for j in self.unidentified if beyond[j] > (
-            UNMODELLED_FORCE_N if prismatic[j] else UNMODELLED_TORQUE_NM)]
+        largest = {kind: float(np.max(np.abs(torques[:, prismatic == kind]), initial=0.0))
+                   for kind in (False, True)}
+        loaded = [j for j in self.unidentified if beyond[j] > max(
+            UNMODELLED_FORCE_N if prismatic[j] else UNMODELLED_TORQUE_NM,
+            UNMODELLED_LOAD_FRACTION * largest[bool(prismatic[j])])]
         if not loaded:
             return None
         names = ", ".join(f"c{j + 1}" for j in loaded)
