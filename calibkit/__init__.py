@@ -52,6 +52,8 @@ _EXPORTS = {
     "ComplianceOptions": "calibkit.identification.compliance",
     "JointCompliance": "calibkit.dynamics.joint_compliance",
     "read_joint_range": "calibkit.api.kinematics",
+    "read_calibration": "calibkit.api.saved_calibration",
+    "SavedCalibration": "calibkit.api.saved_calibration",
     "JointRange": "calibkit.model.joint_range",
     "read_covariance": "calibkit.api.prediction",
     "predicted_position_std": "calibkit.api.prediction",
@@ -98,14 +100,16 @@ __all__ = ["CalibkitError", "CalibkitWarning", "Calibration", "ComplianceOptions
            "MeasurementKind",
            "MeasurementSet", "NoConvergence", "NumericalError", "ParameterCovariance",
            "ParametricModel", "RankDeficient", "RapidSettings", "Registration", "Robot",
-           "SelectionSettings", "Simulation", "SimulationSettings", "SolverSettings",
+           "SavedCalibration", "SelectionSettings", "Simulation", "SimulationSettings",
+           "SolverSettings",
            "UnsafeTargets", "WorkcellConstraint", "calibrate", "candidate_poses", "correct",
            "design_bounds", "forward_kinematics", "identifiability", "identify",
            "inverse_kinematics", "load_registration", "load_robot",
            "new_measurement_position_std",
            "predicted_marker_positions",
            "predicted_position_std", "rapid_module", "read_compliance", "read_covariance",
-           "read_joint_range", "read_marker_offsets", "read_measurements",
+           "read_calibration", "read_joint_range", "read_marker_offsets",
+           "read_measurements",
            "read_parameters", "read_points", "read_registration",
            "read_registration_covariance", "read_targets", "register",
            "select_poses", "simulate", "simulate_measurements", "write_measurements",
@@ -155,6 +159,7 @@ if TYPE_CHECKING:  # for type checkers and editors; at run time the names load o
         predicted_position_std,
         read_covariance,
     )
+    from calibkit.api.saved_calibration import SavedCalibration, read_calibration
     from calibkit.api.simulation import Simulation, simulate
     from calibkit.dynamics.joint_compliance import JointCompliance
     from calibkit.dynamics.setup import ComplianceSetup

@@ -2528,6 +2528,14 @@ MUTANTS = [
            'compliance=joints)',
            '                                      False, compliance=joints)',
            (T + "test_cli_identify.py",)),
+    Mutant("read_calibration forgets the payload of a compliance calibration",
+           "calibkit/api/saved_calibration.py",
+           "        if payload_mass_kg is None:", "        if False:",
+           (T + "test_compliance_kinematics.py",)),
+    Mutant("a saved calibration's frame the robot's", "calibkit/api/saved_calibration.py",
+           "        return base_T_measurement(self.robot.chain, self.values, self.robot.chain)",
+           "        return pin.SE3.Identity()",
+           (T + "test_calibrated_urdf.py",)),
 ]
 
 

@@ -859,3 +859,44 @@ def test_base_t_reference_maps_the_models_poses_into_the_robots_base_frame():
     measurement = pinocchio_poses(written.text, robot.chain.joint_names, written.base_link,
                                   written.measurement_frame, qs[:1])[0]
     assert max(worst_errors([reference], [measurement])) < 1e-12
+
+
+def test_read_calibration_gives_back_what_the_saved_calibration_used(tmp_path):
+    """ck.read_calibration of a saved calibration (review r221b: no loader, five readers):
+    its values predict the saved calibration's poses (to the files' rounding), its
+    base_T_reference is the calibration's, its covariance predicts the same standard
+    errors, its joint range and markers are the recorded ones; without parameters.json it
+    cannot say the frame (None); a compliance calibration asks for the payload."""
+    import shutil
+    import warnings
+
+    robot = ck.load_robot("irb6600")
+    data = ck.read_measurements("examples/irb6600/measurements.csv", robot)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ck.CalibkitWarning)
+        calibration = ck.identify(robot, data)
+    calibration.save(tmp_path / "run")
+    saved = ck.read_calibration(tmp_path / "run" / "parameters.csv", robot)
+    assert saved.base_identified and saved.compliance is None and saved.marker_offsets_m == {}
+    assert not saved.values.flags.writeable
+    qs = data.joints[:10]
+    position, angle = worst_errors(
+        ck.forward_kinematics(robot, qs, calibration.values),
+        ck.forward_kinematics(robot, qs, saved.values))
+    assert position < 1e-9 and angle < 1e-9
+    assert max(worst_errors([calibration.base_T_reference], [saved.base_T_reference])) < 1e-9
+    np.testing.assert_allclose(
+        ck.predicted_position_std(robot, qs, saved.values, saved.covariance),
+        calibration.predicted_position_std(qs), rtol=1e-6)
+    np.testing.assert_allclose(saved.joint_range.lower, calibration.joint_range.lower)
+    alone = tmp_path / "alone"
+    alone.mkdir()
+    shutil.copy(tmp_path / "run" / "parameters.csv", alone / "parameters.csv")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ck.CalibkitWarning)
+        bare = ck.read_calibration(alone / "parameters.csv", robot)
+    assert bare.base_identified is None and bare.base_T_reference is None
+    assert bare.covariance is None and bare.joint_range is None
+    with pytest.raises(ck.InputError, match="`payload_mass_kg` goes with a calibration that "
+                                            "has joint compliances"):
+        ck.read_calibration(tmp_path / "run" / "parameters.csv", robot, payload_mass_kg=5.0)

@@ -439,3 +439,20 @@ def test_a_load_negligible_beside_the_other_joints_is_not_warned_of(irb6600,
         assert joint1 > 1.0 and (share > 1e-3) == warned, (tilt, joint1, share)
         note = compliance.unmodelled_load(q)
         assert (note is not None and note.startswith("c1")) == warned, note
+
+
+def test_read_calibration_asks_a_compliance_calibration_for_its_payload(irb6600,
+                                                                         unloaded_calibration):
+    """A saved calibration with compliances, read back by ck.read_calibration: the payload
+    at use is asked for, as read_compliance asks (forgotten, it would deflect nothing), and
+    given, its compliance deflects the joints as the calibration's own under that payload."""
+    calibration, parameters = unloaded_calibration
+    with pytest.raises(ck.InputError, match="give `payload_mass_kg` \\(0 for no payload\\)"):
+        ck.read_calibration(parameters, irb6600)
+    setup = ComplianceSetup.from_mm(100.0, (0.0, 0.0, 150.0))
+    saved = ck.read_calibration(parameters, irb6600, payload_mass_kg=100.0,
+                                payload_com_tip_m=(0.0, 0.0, 0.15))
+    q = np.array([[0.3, 0.2, 0.1, 0.4, 0.9, -0.2]])
+    np.testing.assert_allclose(saved.compliance.effective(q),
+                               calibration.joint_compliance(setup).effective(q), atol=1e-12)
+    assert saved.base_identified is False  # identified with the base known
