@@ -2511,12 +2511,12 @@ MUTANTS = [
            "        last = math.floor((upper + TURN_LIMIT_TOL - q[i]) / TWO_PI) + 1",
            (T + "test_inverse_kinematics.py",)),
     Mutant("ik's rotation error in rad", "calibkit/cli/kinematics.py",
-           "                                format_number(rotation_miss * 1e3)])",
-           "                                format_number(rotation_miss)])",
+           "format_number(rotation_miss * 1e3), str(configuration)])",
+           "format_number(rotation_miss), str(configuration)])",
            (T + "test_inverse_kinematics.py", T + "test_correct.py")),
     Mutant("the API's pose errors swapped", "calibkit/api/kinematics.py",
-           "    solutions = [InverseSolution(branch, q, *pose_miss(model, target, q))",
-           "    solutions = [InverseSolution(branch, q, *pose_miss(model, target, q)[::-1])",
+           "InverseSolution(branch, q, *pose_miss(model, target, q), configuration)",
+           "InverseSolution(branch, q, *pose_miss(model, target, q)[::-1], configuration)",
            (T + "test_inverse_kinematics.py", T + "test_correct.py")),
     Mutant("a load negligible beside the other joints' warned of",
            "calibkit/dynamics/joint_compliance.py",
@@ -2536,6 +2536,10 @@ MUTANTS = [
            "        return base_T_measurement(self.robot.chain, self.values, self.robot.chain)",
            "        return pin.SE3.Identity()",
            (T + "test_calibrated_urdf.py",)),
+    Mutant("each whole turn its own configuration", "calibkit/kinematics/inverse.py",
+           "                      if _same_configuration(q, first, revolute)), len(firsts))",
+           "                      if np.array_equal(q, first)), len(firsts))",
+           (T + "test_inverse_kinematics.py",)),
 ]
 
 

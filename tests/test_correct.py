@@ -862,7 +862,8 @@ def test_ik_of_a_five_joint_arm_gives_the_best_fits_correct_gives(ur5, tmp_path,
     solved = np.array([[float(r[f"q{k}"]) for k in range(1, 6)] for r in written])
     np.testing.assert_allclose(solved, corrected, atol=1e-9)
     # each row says how far it is from its pose on the calibrated arm (the last columns)
-    assert list(written[0])[-2:] == ["position_error_mm", "rotation_error_mrad"]
+    assert list(written[0])[-3:] == ["position_error_mm", "rotation_error_mrad",
+                                     "configuration"]
     calibrated = ParametricModel(robot.chain, values)
     for row, q, pose in zip(written, solved, poses):
         reached = calibrated.fk(q)

@@ -376,6 +376,11 @@ def test_a_joint_wider_than_a_turn_gets_every_turn_inside_its_limits(tmp_path):
         assert all(np.max(np.abs(a - b)) > 1e-3 for i, (_, a) in enumerate(solutions)
                    for _, b in solutions[i + 1:])
         rows[limit] = np.array([s for _, s in solutions])
+        # each row's configuration: the rows whose joints agree but for whole turns of q4
+        elbows = [float(np.sign(s[1])) for _, s in solutions]
+        first_of = {e: elbows.index(e) for e in elbows}
+        assert [s.configuration for s in solutions] == [
+            sorted(first_of.values()).index(first_of[e]) for e in elbows]
         [(_, nearest)] = ck.inverse_kinematics(robot, target, seed=q)
         np.testing.assert_allclose(nearest, q, atol=1e-6)
     wide, narrow = rows[6.28], rows[3.1]

@@ -40,6 +40,7 @@ from calibkit.io.parameters_csv import read_parameters as read_parameters_of_tab
 from calibkit.io.parameters_record import gravity_change_deg, read_record
 from calibkit.kinematics.best_fit import pose_miss, warn_of_best_fits
 from calibkit.kinematics.compliant import calibrated_model
+from calibkit.kinematics.inverse import configuration_indices
 from calibkit.kinematics.inverse import inverse_kinematics as solve_ik
 from calibkit.model.joint_range import JointRange, warn_of_extrapolation
 from calibkit.model.parameter_covariance import ParameterCovariance
@@ -223,18 +224,21 @@ class InverseSolution(tuple):
 
     position_error_m: float
     rotation_error_rad: float
+    configuration: int
 
     def __new__(cls, branch: int, q: np.ndarray, position_error_m: float,
-                rotation_error_rad: float) -> InverseSolution:
+                rotation_error_rad: float, configuration: int = 0) -> InverseSolution:
         """The solution (branch, ``q``) missing the target by ``position_error_m`` (m) and
-        ``rotation_error_rad`` (rad)."""
+        ``rotation_error_rad`` (rad), of arm ``configuration`` (0-based among the target's
+        solutions; the whole turns of one configuration share it: ik's column)."""
         solution = super().__new__(cls, (branch, q))
         solution.position_error_m = float(position_error_m)
         solution.rotation_error_rad = float(rotation_error_rad)
+        solution.configuration = int(configuration)
         return solution
 
-    def __getnewargs__(self):  # type: ignore[override]  # copy and pickle: all four
-        return (*self, self.position_error_m, self.rotation_error_rad)
+    def __getnewargs__(self):  # type: ignore[override]  # copy and pickle: all five
+        return (*self, self.position_error_m, self.rotation_error_rad, self.configuration)
 
     @property
     def branch(self) -> int:
@@ -263,7 +267,8 @@ def inverse_kinematics(robot: Robot, target: pin.SE3, values: np.ndarray | None 
     reaches; refused past 10 mrad where the nominal arm misses it too), and a
     CalibkitWarning when they miss it. Each pair is an :class:`InverseSolution`, whose
     ``position_error_m`` and ``rotation_error_rad`` say how far it is from ``target`` on the
-    model. With ``joint_range``
+    model, and ``configuration`` which of the target's arm configurations it is (its whole
+    turns share it). With ``joint_range``
     (a calibration's), a CalibkitWarning names the solutions past it."""
     robot = robot_argument(robot)
     rigid_pose("target", target, "a pinocchio SE3 (the tip pose, m)")
@@ -276,8 +281,10 @@ def inverse_kinematics(robot: Robot, target: pin.SE3, values: np.ndarray | None 
     checked = chain_values(robot, values)
     warn_of_rigid_use(checked, compliance, "the joints")
     model = calibrated_model(robot.chain, checked, compliance)
-    solutions = [InverseSolution(branch, q, *pose_miss(model, target, q))
-                 for branch, q in solve_ik(robot, model, target, seed)]
+    found = solve_ik(robot, model, target, seed)
+    solutions = [InverseSolution(branch, q, *pose_miss(model, target, q), configuration)
+                 for (branch, q), configuration in zip(found, configuration_indices(
+                     found, robot.chain))]
     solved = np.array([q for _, q in solutions])
     warn_of_best_fits([s.rotation_error_rad for s in solutions],
                       [str(k) for k in range(len(solved))], robot.chain.n_joints, None,

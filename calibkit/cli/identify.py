@@ -257,10 +257,10 @@ def identify_command(robot_spec, base, tip, length_unit, ignore_joint_limits, me
 @click.option("--poses", default=60, show_default=True, type=integer_range(2, 100_000),
               help="Random configurations for the QR analysis.")
 @click.option("--seed", default=0, show_default=True, type=INTEGER)
-@click.option("--base-identified", is_flag=True, default=False,
+@click.option("--base-identified/--base-known", default=False, show_default=True,
               help="Data in a measurement frame of their own (identify without "
-                   "--registration or --base-known): the six base parameters join the model "
-                   "(the thesis's Table 4.1 assumes the robot frame).")
+                   "--registration or --base-known): the six base parameters join the model; "
+                   "--base-known: data in the robot frame (the thesis's Table 4.1).")
 @click.option("--out", "out_path", default=None, type=click.Path(dir_okay=False),
               help="CSV with name, status.")
 @compliance_options

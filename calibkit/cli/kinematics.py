@@ -46,7 +46,7 @@ from calibkit.io.parameters_record import read_record
 from calibkit.kinematics.best_fit import pose_miss, warn_of_best_fits
 from calibkit.kinematics.closed_form import TARGET_UNITS
 from calibkit.kinematics.compliant import calibrated_model
-from calibkit.kinematics.inverse import inverse_kinematics
+from calibkit.kinematics.inverse import configuration_indices, inverse_kinematics
 from calibkit.kinematics.reach import check_target_units
 from calibkit.model.joint_range import check_prismatic_units, warn_of_extrapolation
 from calibkit.units import length_scale_to_m, m_to_mm
@@ -66,6 +66,8 @@ MARKER_NEW_STD = NEW_STD_COLUMN + "_{k}"
 # deflected), is from the target: the tool points' distance (mm) and the orientations' angle
 # (mrad); an arm of fewer than 6 joints' best fits miss the orientation by milliradians
 IK_ERROR_COLUMNS = ("position_error_mm", "rotation_error_mrad")
+# and the row's arm configuration (0-based per pose; its whole-turn rows share it)
+IK_CONFIGURATION_COLUMN = "configuration"
 # an arm of more joints than a pose has degrees of freedom is redundant
 REDUNDANT_AFTER_JOINTS = 6
 
@@ -206,7 +208,8 @@ def warn_of_measured_markers_in_another_unit(table: CsvTable, markers: MarkerPre
               help="Joints CSV to write: pose (0-based input row), branch, q1..qN (and "
                    "predicted_std_mm with a calibration that records its covariance), then "
                    "position_error_mm and rotation_error_mrad: how far the solution's tool "
-                   "frame on the model is from the pose.")
+                   "frame on the model is from the pose, and configuration: the row's arm "
+                   "configuration (0-based per pose; its whole turns share it).")
 @payload_options
 def ik_command(robot_spec, base, tip, parameters_path, length_unit, ignore_joint_limits,
                poses_path, seed_path, out_path, payload_text, gravity_text):
@@ -249,11 +252,12 @@ def ik_command(robot_spec, base, tip, parameters_path, length_unit, ignore_joint
                 from None
         solved.extend(q for _, q in solutions)
         solved_lines.extend(table.line_number(i) for _ in solutions)
-        for branch, q in solutions:
+        for (branch, q), configuration in zip(solutions,
+                                              configuration_indices(solutions, robot.chain)):
             position_miss, rotation_miss = pose_miss(model, target, q)
             misses.append(rotation_miss)
             pose_misses.append([format_number(m_to_mm(position_miss)),
-                                format_number(rotation_miss * 1e3)])
+                                format_number(rotation_miss * 1e3), str(configuration)])
             rows.append([str(i), str(branch)]
                         + [format_number(v) for v in joint_cells(q, robot.chain, length_unit)])
     if seeds is None and robot.chain.n_joints > REDUNDANT_AFTER_JOINTS:
@@ -272,7 +276,7 @@ def ik_command(robot_spec, base, tip, parameters_path, length_unit, ignore_joint
         std = tool_std_at_use(robot, values, covariance, np.array(solved), compliance)
         header.append(PREDICTED_STD_COLUMN)
         rows = [row + [format_number(m_to_mm(s))] for row, s in zip(rows, std)]
-    header += list(IK_ERROR_COLUMNS)
+    header += [*IK_ERROR_COLUMNS, IK_CONFIGURATION_COLUMN]
     rows = [row + misses_of_row for row, misses_of_row in zip(rows, pose_misses)]
     write_text_atomic(out_path, format_csv(header, rows), inputs=inputs)
 

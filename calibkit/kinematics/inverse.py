@@ -237,6 +237,24 @@ def with_other_turns(solutions: list[tuple[int, np.ndarray]], chain: KinematicCh
     return expanded
 
 
+def configuration_indices(solutions: list[tuple[int, np.ndarray]], chain: KinematicChain
+                          ) -> list[int]:
+    """Per solution (branch, q) of one target, the 0-based index of its arm configuration,
+    in order of first appearance: whole turns of revolute joints are one configuration (the
+    rows :func:`with_other_turns` adds share their solution's), so that a UR arm's 256 rows
+    of a pose read as its 8 configurations."""
+    revolute = np.array([t is JointType.REVOLUTE for t in chain.joint_types])
+    firsts: list[np.ndarray] = []
+    indices = []
+    for _, q in solutions:
+        index = next((k for k, first in enumerate(firsts)
+                      if _same_configuration(q, first, revolute)), len(firsts))
+        if index == len(firsts):
+            firsts.append(q)
+        indices.append(index)
+    return indices
+
+
 def _same_configuration(q: np.ndarray, other: np.ndarray, revolute: np.ndarray) -> bool:
     """Whether joint vectors ``q`` and ``other`` are one arm configuration: every joint
     within DISTINCT_RAD, revolute angles modulo 2 pi (a turn of a joint whose range exceeds
