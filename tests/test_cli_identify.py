@@ -53,12 +53,12 @@ def test_identifiability_reproduces_table_4_1(capsys):
 
 
 def test_identifiability_with_the_base_identified_is_what_identify_fits(capsys, tmp_path):
-    """--base-identified: the table of the fit identify runs on data in a frame of their own
+    """--identify-base: the table of the fit identify runs on data in a frame of their own
     (review r221: Table 4.1 assumes the robot's frame, identify then fits the six base
     parameters with fewer of link 1's): its I set is the one identify reports on the
     tracker-frame example, and the thesis table without the flag is not."""
     out_csv = tmp_path / "status.csv"
-    status, out, _ = run(["identifiability", "--base-identified", "--out", out_csv], capsys)
+    status, out, _ = run(["identifiability", "--identify-base", "--out", out_csv], capsys)
     assert status == 0 and "base identified" in out
     with open(out_csv) as stream:
         table = {row["name"]: row["status"] for row in csv.DictReader(stream)}

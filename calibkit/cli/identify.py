@@ -257,7 +257,7 @@ def identify_command(robot_spec, base, tip, length_unit, ignore_joint_limits, me
 @click.option("--poses", default=60, show_default=True, type=integer_range(2, 100_000),
               help="Random configurations for the QR analysis.")
 @click.option("--seed", default=0, show_default=True, type=INTEGER)
-@click.option("--base-identified/--base-known", default=False, show_default=True,
+@click.option("--identify-base/--base-known", default=False, show_default=True,
               help="Data in a measurement frame of their own (identify without "
                    "--registration or --base-known): the six base parameters join the model; "
                    "--base-known: data in the robot frame (the thesis's Table 4.1).")
@@ -265,7 +265,7 @@ def identify_command(robot_spec, base, tip, length_unit, ignore_joint_limits, me
               help="CSV with name, status.")
 @compliance_options
 def identifiability_command(robot_spec, base, tip, model, measure, marker_offsets, poses,
-                            seed, base_identified, out_path, compliance_text, payload_text,
+                            seed, identify_base, out_path, compliance_text, payload_text,
                             gravity_text):
     """Table 4.1 for any robot, model and measurement type."""
     inputs = input_files(robot_spec)
@@ -274,8 +274,8 @@ def identifiability_command(robot_spec, base, tip, model, measure, marker_offset
     space, result = identifiability(
         robot, model, MeasurementKind(measure), marker_offsets_m(measure, marker_offsets), poses,
         seed, compliance_options_of(compliance_text, payload_text, gravity_text),
-        identify_base=base_identified)
-    frame = ", base identified" if base_identified else ""
+        identify_base=identify_base)
+    frame = ", base identified" if identify_base else ""
     click.echo(format_layout(space, result, f"{robot.name}, model {model}, {measure} "
                                             f"measurements{frame} ({poses} random poses, "
                                             f"seed {seed})"))
