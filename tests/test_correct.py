@@ -1126,3 +1126,80 @@ def test_fks_output_as_targets_is_told_to_be_its_own_seeds(setup, tmp_path, caps
     status, err = run(capsys, *correct(folder, folder / "targets.csv", out))
     assert status == 2 and "each target needs its arm configuration: give --seed-joints" \
         in err
+
+
+def test_a_best_fit_that_stalls_nanometres_off_the_tool_point_is_put_on_it():
+    """Review r221c's row 37 (tests/cases/arm5_stall): from its seed the controlled pass of
+    the point-first solve stalled 2.77 nm off the tool point, and correct called a
+    reachable target out of reach. Newton steps on the position alone put it on the point:
+    a best fit within 1e-9 m of it, whose orientation miss is under the 10 mrad limit and
+    within 0.3 mrad of SLSQP's constrained optimum (8.764 mrad, computed here)."""
+    import calibkit as ck
+    from calibkit.kinematics.compliant import calibrated_model
+    from calibkit.kinematics.numerical import solve_position_first_ik
+
+    case = Path(__file__).resolve().parent / "cases" / "arm5_stall"
+    robot = ck.load_robot(str(case / "arm5.urdf"), "base_link", "tool")
+    values = ck.read_parameters(case / "parameters.csv", robot)
+    target = ck.read_targets(case / "target.csv", robot).poses[0]
+    seed = np.array([float(v) for v in (case / "seed.csv").read_text().splitlines()[1]
+                     .split(",")])
+    model = calibrated_model(robot.chain, values, None)
+
+    def miss(q):
+        return float(np.linalg.norm(pin.log3(model.fk(q).rotation.T @ target.rotation)))
+
+    optimum = minimize(
+        lambda q: miss(q) ** 2, seed, method="SLSQP", options={"ftol": 1e-16, "maxiter": 300},
+        constraints=[{"type": "eq",
+                      "fun": lambda q: (model.fk(q).translation - target.translation) * 1e3}])
+    best = np.sqrt(optimum.fun)
+    assert np.linalg.norm(model.fk(optimum.x).translation - target.translation) < 1e-9
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ck.CalibkitWarning)  # the best fit's own warning
+        [corrected] = ck.correct(robot, values, [target], seeds=seed[None, :])
+    for q in (corrected.q, solve_position_first_ik(model, target, seed).q):
+        assert np.linalg.norm(model.fk(q).translation - target.translation) < 1e-9
+        assert best - 1e-9 <= miss(q) < min(best + 3e-4, 1e-2)
+    assert corrected.rotation_error_rad == pytest.approx(miss(corrected.q), rel=1e-9)
+
+
+def test_a_best_fits_refusal_asks_the_nominal_arm_in_the_targets_frame():
+    """r221c's row 6 (tests/cases/arm5_stall): the calibration identified its base, so the
+    targets are in the tracker's frame. Past 10 mrad a best fit is refused only where the
+    nominal arm misses by as much; that check ran the nominal arm on the URDF's base, metres
+    away, never reached the targets, and refused every such fit. With the nominal links
+    under the identified base (the calibration's base_* and tool_*, computed here) the arm
+    misses by under 10 mrad, so the calibrated best fit (over 10 mrad) is accepted."""
+    import calibkit as ck
+    from calibkit.kinematics.compliant import calibrated_model
+
+    case = Path(__file__).resolve().parent / "cases" / "arm5_stall"
+    robot = ck.load_robot(str(case / "arm5.urdf"), "base_link", "tool")
+    values = ck.read_parameters(case / "parameters.csv", robot)
+    target = ck.read_targets(case / "row6_target.csv", robot).poses[0]
+    seed = np.array([float(v) for v in (case / "row6_seed.csv").read_text().splitlines()[1]
+                     .split(",")])
+    in_frame = robot.chain.table.nominal().copy()
+    for k, name in enumerate(robot.chain.table.names):
+        if name.startswith(("base_", "tool_")):
+            in_frame[k] = values[k]
+
+    def best_miss(arm_values):
+        model = calibrated_model(robot.chain, arm_values, None)
+
+        def miss(q):
+            return float(np.linalg.norm(pin.log3(model.fk(q).rotation.T @ target.rotation)))
+        result = minimize(lambda q: miss(q) ** 2, seed, method="SLSQP",
+                          options={"ftol": 1e-16, "maxiter": 300}, constraints=[{
+                              "type": "eq", "fun": lambda q: (model.fk(q).translation
+                                                             - target.translation) * 1e3}])
+        assert np.linalg.norm(model.fk(result.x).translation - target.translation) < 1e-8
+        return np.sqrt(result.fun)
+
+    assert best_miss(in_frame) < 1e-2 < best_miss(values)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ck.CalibkitWarning)  # the best fit's own warning
+        [corrected] = ck.correct(robot, values, [target], seeds=seed[None, :])
+    assert corrected.rotation_error_rad > 1e-2
+    assert corrected.rotation_error_rad == pytest.approx(best_miss(values), abs=3e-4)

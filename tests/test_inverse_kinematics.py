@@ -392,3 +392,18 @@ def test_a_joint_wider_than_a_turn_gets_every_turn_inside_its_limits(tmp_path):
         same = [r for r in wide if np.max(np.abs(r[:3] - configuration[:3])) < 1e-9]
         np.testing.assert_allclose(sorted(r[3] for r in same), turns, atol=1e-9)
     assert np.min(np.max(np.abs(wide - measured), axis=1)) < 1e-6
+
+
+def test_a_best_fit_warning_names_each_line_once():
+    """ik's rows of one file line (a solution and its whole turns) are named by that line
+    once (review r221c: "on lines 2, 2, 3, 3, 3, 3, ..."), while the count is of rows."""
+    import warnings
+
+    from calibkit.kinematics.best_fit import warn_of_best_fits
+
+    with warnings.catch_warnings(record=True):
+        warnings.simplefilter("always")
+        message = warn_of_best_fits([2e-3, 3e-3, 1e-3, 4e-3], ["2", "2", "3", "3"], 4,
+                                    "poses.csv", "solutions", ("on line", "on lines"))
+    assert message is not None and "4 of the 4 solutions (on lines 2, 3) are best fits" \
+        in message and "up to 4 mrad" in message

@@ -254,7 +254,8 @@ def test_fk_of_a_file_in_metres_read_as_mm_is_refused(tmp_path, capsys):
     assert main([*fk, "--out", str(poses)]) == 2
     err = capsys.readouterr().err
     assert err.startswith(f"error: {VALIDATE}: torso_lift_joint (prismatic) is ") and \
-        "a thousandth of the" in err and "(check --length-unit)?" in err \
+        "a thousandth of the" in err and "(check --length-unit; --ignore-joint-limits " \
+        "accepts them as they are)?" in err \
         and err.count("\n") == 1 and not poses.exists()
     assert main([*fk, "--length-unit", "m", "--out", str(poses)]) == 0 and poses.exists()
 

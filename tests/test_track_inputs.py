@@ -71,7 +71,7 @@ def test_prismatic_limits_in_mm_are_refused_by_every_command(tmp_path, capsys):
         assert status == 2 and one_error_line(err) and f"{urdf}: prismatic joint 'j1' has " \
             'limits lower="0" upper="6000", more than 100 m from 0, farther than any robot ' \
             "track's (expected metres, as URDF lengths are: millimetres written as " \
-            "metres?)" in err, (command, err)
+            "metres, or placeholder limits? give the joint's real travel)" in err, (command, err)
     assert not (tmp_path / "sim").exists() and not (tmp_path / "c.csv").exists()
     assert urdf.read_text() == before
     gantry = track_urdf(tmp_path, "40", "gantry.urdf")
@@ -166,3 +166,41 @@ def test_zero_based_joint_columns_are_named(tmp_path, capsys):
         "q1..q6 number the joints from 1; are the file's joint columns numbered from " \
         "0?)" in err, err
     assert not (tmp_path / "fk.csv").exists()
+
+
+def test_fk_and_correct_take_a_track_at_its_home_and_refuse_one_in_metres(tmp_path, capsys):
+    """fk's and correct's rule against the identified range (review r221c: a track parked at
+    its home, 0 mm in every row, or at 2 mm, was refused as "a thousandth of" a range
+    identified from near 0, and no option got past it): rows at one place are accepted; the
+    track in metres over its working range (values a thousandth of it, spread over it once
+    multiplied by 1000) is still refused, and --ignore-joint-limits accepts it."""
+    urdf = track_urdf(tmp_path)
+    data = simulated(tmp_path, urdf, capsys)
+    status, err = run(["identify", "--robot", urdf, *ROBOT, "--measurements", data,
+                       "--no-report", "--out", tmp_path / "id"], capsys)
+    assert status == 0, err
+    parameters = tmp_path / "id" / "parameters.csv"
+    lines = data.read_text().splitlines()
+    k = lines[0].split(",").index("q1")
+    header = ",".join(f"q{j}" for j in range(1, 7))
+    rows = [line.split(",")[k:k + 6] for line in lines[1:]]
+
+    def joints_file(name, q1_of):
+        path = tmp_path / name
+        path.write_text(header + "\n" + "\n".join(
+            ",".join([q1_of(float(r[0]))] + r[1:]) for r in rows[:8]) + "\n")
+        return path
+
+    fk = ["fk", "--robot", urdf, *ROBOT, "--parameters", parameters]
+    for name, q1_of in (("home.csv", lambda mm: "0"), ("two.csv", lambda mm: "2")):
+        status, err = run([*fk, "--joints", joints_file(name, q1_of), "--out",
+                           tmp_path / f"fk_{name}"], capsys)
+        assert status == 0 and "a thousandth of" not in err, err
+    metres = joints_file("metres.csv", lambda mm: repr(mm / 1000))
+    status, err = run([*fk, "--joints", metres, "--out", tmp_path / "fk_m.csv"], capsys)
+    assert status == 2 and one_error_line(err) and "a thousandth of the" in err \
+        and "the calibration was identified over" in err and "--ignore-joint-limits accepts " \
+        "them as they are" in err and not (tmp_path / "fk_m.csv").exists(), err
+    status, err = run([*fk, "--joints", metres, "--ignore-joint-limits", "--out",
+                       tmp_path / "fk_m.csv"], capsys)
+    assert status == 0, err

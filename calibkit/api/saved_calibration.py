@@ -39,8 +39,9 @@ class SavedCalibration:
     ``joint_range`` as parameters.json records them (None where it does not: no
     parameters.json, or one before calibkit 0.2.14 / 0.2.13), ``marker_offsets_m`` the
     identified markers ({number: offset in the tip frame, m}; empty for pose data) and
-    ``base_identified`` whether the fit identified its base (None: no parameters.json to
-    say so)."""
+    ``base_identified`` whether the fit identified its base (None: no parameters.json
+    beside the file, or one that does not record its ``base_frame``, as a hand-written one
+    may not)."""
 
     robot: Robot
     path: str

@@ -103,7 +103,7 @@ def correct_command(robot_spec, base, tip, parameters_path, targets_path, seed_p
     seeds = read_seed_joints(seed_path, robot.chain, len(targets.poses), length_unit,
                              not ignore_joint_limits)
     record = read_record(parameters_path, robot.chain.joint_names)
-    if seeds is not None:
+    if seeds is not None and not ignore_joint_limits:
         check_prismatic_units(record.joint_range, seeds, robot.chain.joint_names,
                               robot.chain.joint_types, seed_path, length_unit)
     covariance = recorded_covariance(record, robot)

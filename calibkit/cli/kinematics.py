@@ -95,8 +95,9 @@ def fk_command(robot_spec, base, tip, parameters_path, length_unit, ignore_joint
     table = CsvTable.read(joints_path)
     q = read_joints(table, robot.chain, length_unit, not ignore_joint_limits)
     record = read_record(parameters_path, robot.chain.joint_names)
-    check_prismatic_units(record.joint_range, q, robot.chain.joint_names,
-                          robot.chain.joint_types, joints_path, length_unit)
+    if not ignore_joint_limits:
+        check_prismatic_units(record.joint_range, q, robot.chain.joint_names,
+                              robot.chain.joint_types, joints_path, length_unit)
     covariance = recorded_covariance(record, robot)
     compliance = joint_compliance_of(robot, parameters_path, payload_text, gravity_text,
                                      record)[0]

@@ -24,6 +24,7 @@ from calibkit.kinematics.numerical import (
     solve_numerical_ik,
     solve_position_first_ik,
 )
+from calibkit.model.chain import KinematicChain
 from calibkit.model.parametric import ParametricModel
 
 if TYPE_CHECKING:
@@ -47,12 +48,26 @@ def best_fits(n_joints: int) -> bool:
     return n_joints < FULL_POSE_JOINTS
 
 
+def nominal_arm_in_frame(chain: KinematicChain, values: np.ndarray) -> ParametricModel:
+    """The nominal arm standing where the calibrated ``values`` (m, rad) put its set-up: the
+    chain's nominal links with ``values``' base_* and tool_* (the frame of the targets, the
+    tracker's where a calibration identified its base, and the measured tool), the model
+    :func:`solve_tool_pose` asks whether a best fit's miss is the arm's (review r221c: the
+    URDF's own base, metres from an identified base's frame, never reached those targets,
+    so every best fit past the limit was refused as the nominal arm's miss too)."""
+    arm = chain.table.nominal().copy()
+    for k, name in enumerate(chain.table.names):
+        if name.startswith(("base_", "tool_")):
+            arm[k] = values[k]
+    return ParametricModel(chain, arm)
+
+
 def solve_tool_pose(model: ParametricModel | CompliantModel, target: pin.SE3,
                     start: np.ndarray, nominal: ParametricModel) -> NumericalIkResult:
     """Full-pose numerical IK, or for an arm of fewer than 6 joints the best fit, not
     converged when its orientation misses the target's by more than
     BEST_FIT_ROTATION_LIMIT_RAD and so does the ``nominal`` model's (the arm's nominal
-    :class:`~calibkit.model.parametric.ParametricModel`) started at the fit (a fit of
+    links in the targets' frame: :func:`nominal_arm_in_frame`) started at the fit (a fit of
     another local optimum than the nominal arm's solution misses by as much as the nominal
     arm's fit there)."""
     if not best_fits(model.chain.n_joints):
@@ -91,7 +106,9 @@ def warn_of_best_fits(misses_rad: Sequence[float], labels: Sequence[str], n_join
               if miss > BEST_FIT_WARNING_RAD]
     if not missed:
         return None
-    named = [label for label, _ in missed]
+    # each label once: the rows of one file line (ik's solutions and their whole turns,
+    # review r221c) are named by that line
+    named = list(dict.fromkeys(label for label, _ in missed))
     largest = max(miss for _, miss in missed)
     message = ("" if source is None else f"{source}: ") + (
         f"{len(missed)} of the {len(misses_rad)} {what} "

@@ -21,7 +21,12 @@ import pinocchio as pin
 
 from calibkit.errors import NumericalError
 from calibkit.kinematics.angles import TWO_PI
-from calibkit.kinematics.best_fit import BEST_FIT_ROTATION_LIMIT_RAD, best_fits, solve_tool_pose
+from calibkit.kinematics.best_fit import (
+    BEST_FIT_ROTATION_LIMIT_RAD,
+    best_fits,
+    nominal_arm_in_frame,
+    solve_tool_pose,
+)
 from calibkit.kinematics.closed_form import IkSolution, SphericalWristIk
 from calibkit.kinematics.compliant import CompliantModel
 from calibkit.kinematics.configuration import (
@@ -166,7 +171,8 @@ def inverse_kinematics(robot: Robot, model: ParametricModel | CompliantModel, ta
     ik = robot.closed_form_ik
     if ik is None:
         revolute = np.array([t is JointType.REVOLUTE for t in robot.chain.joint_types])
-        nominal = ParametricModel(robot.chain)  # whether a best fit's miss is the arm's
+        # whether a best fit's miss is the arm's: the nominal links in the targets' frame
+        nominal = nominal_arm_in_frame(robot.chain, model.values)
         for _, start in candidates:
             result = solve_tool_pose(model, target, start, nominal)
             if result.converged and result.within_limits and not any(

@@ -133,6 +133,12 @@ MAX_DAMPING = 1e12
 # a full step shorter than this (rad or m) is taken as it is: the merit's change over it is
 # round-off
 ROUND_OFF_STEP = 1e-9
+# where the controlled pass stops this near (m) the tool point, but not within the
+# tolerance, Newton steps on the position alone put it there (review r221c: 8 of 400
+# targets of a 5-joint arm stalled 2-7 nm off a best fit and were called out of reach);
+# from a micrometre they turn the orientation by about a microradian, its optimum's
+PROJECT_WITHIN_M = 1e-6
+PROJECTION_ITERATIONS = 20
 
 
 def solve_position_first_ik(model: ParametricModel | CompliantModel, target: pin.SE3,
@@ -156,6 +162,10 @@ def solve_position_first_ik(model: ParametricModel | CompliantModel, target: pin
     if not converged:
         q, converged, more = _position_first_iterations(model, target, seed, tol_position_m,
                                                         max_iterations, controlled=True)
+        iterations += more
+    if not converged and np.linalg.norm(target.translation - model.fk(q).translation) \
+            < PROJECT_WITHIN_M:
+        q, converged, more = _onto_tool_point(model, target, q, tol_position_m)
         iterations += more
     pose = model.fk(q)
     position_miss = float(np.linalg.norm(target.translation - pose.translation))
@@ -204,6 +214,25 @@ def _position_first_iterations(model: ParametricModel | CompliantModel, target: 
         if reached and np.linalg.norm(full) < STATIONARY_STEP:
             return q, True, iterations
     return q, False, iterations
+
+
+def _onto_tool_point(model: ParametricModel | CompliantModel, target: pin.SE3, q: np.ndarray,
+                     tol_position_m: float) -> tuple[np.ndarray, bool, int]:
+    """(q, converged, iterations): ``q`` moved onto ``target``'s tool point by Newton steps
+    on the position alone (the pseudo-inverse's least-norm step, which turns the orientation
+    least), at most PROJECTION_ITERATIONS; converged where the tool point is within
+    ``tol_position_m`` (m)."""
+    q = np.array(q, dtype=float)
+    for iteration in range(PROJECTION_ITERATIONS + 1):
+        pose = model.fk(q)
+        error = target.translation - pose.translation
+        if np.linalg.norm(error) < tol_position_m:
+            return q, True, iteration
+        if iteration == PROJECTION_ITERATIONS:
+            break
+        position_jacobian = pose.rotation @ model.local_jacobian(q)[:3]
+        q = q + np.linalg.pinv(position_jacobian, rcond=PSEUDO_INVERSE_RCOND) @ error
+    return q, False, PROJECTION_ITERATIONS
 
 
 def _position_first_step(model: ParametricModel | CompliantModel, target: pin.SE3,

@@ -94,16 +94,17 @@ class JointRange:
 # a prismatic joint whose values all lie below this share of its identified range's extent,
 # and inside that range once multiplied by 1000, was read in the wrong length unit
 UNIT_SLIP_SHARE = 0.01
-# measurements (identify, calibrate) are judged against the URDF's limits, which a
-# calibration need not cover: a track parked near 0 mm (its home) is good data that the
-# two rules above alone would refuse. A joint read in the wrong unit is refused there only
-# if, times 1000, its values also spread over this share of its limits: a calibration moves
-# its track (a file in metres: 0.31...5.62 "mm" of a 0...6000 mm track). Good data meeting
-# all three would move the joint by at least a ten-thousandth of its range (0.6 mm of a 6 m
-# track) yet never leave its first hundredth (60 mm): no pose design does that (a parked
-# track moves by its encoder's jitter, microns; a moved one far past 60 mm), and such data
-# identify nothing of the joint (identify says it barely moves); --ignore-joint-limits
-# accepts them
+# A joint read in the wrong unit is refused only if, times 1000, its values also spread
+# over this share of the range they are judged against (the URDF's limits for identify's
+# measurements, the identified range for fk's and correct's joints): a calibration moves
+# its track (a file in metres: 0.31...5.62 "mm" of a 0...6000 mm track), while a track
+# parked near 0 mm (its home) is good data that the two rules above alone refuse (review
+# r221c: fk refused a track at home, 0 mm in every row, beside a range identified from
+# 0.003 mm). Good data meeting all three stay within the range's first thousandth (6 mm of
+# a 6 m track) yet spread over a ten-thousandth of it (0.6 mm): no pose design does that
+# (a parked track moves by its encoder's jitter, microns; a moved one far past 6 mm), and
+# such data identify nothing of the joint (identify says it barely moves);
+# --ignore-joint-limits accepts them
 UNIT_SLIP_SPREAD_SHARE = 0.1
 
 
@@ -112,13 +113,17 @@ def check_prismatic_units(joint_range: JointRange | None, joints: np.ndarray,
                           source: str | None, length_unit: str = "mm") -> None:
     """An InputError naming ``length_unit`` where a prismatic joint's values (rows of
     ``joints``, SI) are a thousandth of what the calibration was identified over
-    (:func:`refuse_unit_slip`: a file in metres read as mm, a TIAGo's torso at 0.296 mm,
-    which its range's margin and its limits, from 0, let pass). Nothing without a recorded
-    range."""
+    (:func:`refuse_unit_slip`: a file in metres read as mm, a TIAGo's torso at
+    0.0149...0.350 mm, which its range's margin and its limits, from 0, let pass), spread
+    over UNIT_SLIP_SPREAD_SHARE of it once multiplied by 1000: rows at one place (a track
+    parked at its home, 0 mm, inside a range identified from 0: review r221c) are accepted.
+    Nothing without a recorded range. The command line skips it with
+    --ignore-joint-limits."""
     if joint_range is None or not len(joints):
         return
     refuse_unit_slip(joint_range.lower, joint_range.upper, joints, joint_names, joint_types,
-                     source, length_unit, "the calibration was identified over")
+                     source, length_unit, "the calibration was identified over",
+                     UNIT_SLIP_SPREAD_SHARE, accepted_by="`check_joint_limits=False`")
 
 
 def refuse_unit_slip(lower: np.ndarray, upper: np.ndarray, joints: np.ndarray,

@@ -339,7 +339,8 @@ def check_joint_elements(path: Path, joint_names: list[str]) -> None:
                                  f"{limit.get('lower')}\" upper=\"{limit.get('upper')}\", "
                                  f"more than {MAX_PRISMATIC_TRAVEL_M:g} m from 0, farther than "
                                  "any robot track's (expected metres, as URDF lengths are: "
-                                 "millimetres written as metres?)", file=str(path))
+                                 "millimetres written as metres, or placeholder limits? give "
+                                 "the joint's real travel)", file=str(path))
         if element.find("mimic") is not None:
             raise InputError(f"joint '{name}' mimics joint "
                              f"'{element.find('mimic').get('joint')}'; a calibration chain needs "

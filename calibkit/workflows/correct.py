@@ -71,6 +71,7 @@ from calibkit.kinematics.abb_confdata import (
 from calibkit.kinematics.best_fit import (
     BEST_FIT_POSITION_TOL_M,
     best_fits,
+    nominal_arm_in_frame,
     solve_tool_pose,
     unreachable_orientation,
     warn_of_best_fits,
@@ -210,6 +211,9 @@ class _Solver:
         self.robot, self.chain, self.ik = robot, robot.chain, robot.closed_form_ik
         self.calibrated = calibrated_model(robot.chain, calibrated_values, compliance)
         self.nominal = ParametricModel(robot.chain)
+        # the nominal links where the calibration put the set-up: whether a best fit's miss
+        # is the arm's (the nominal-controller targets are those of self.nominal)
+        self.nominal_in_frame = nominal_arm_in_frame(robot.chain, self.calibrated.values)
         self.nominal_frames = NominalFrames.of(robot.chain, self.calibrated.values)
         self.max_jump = max_jump
         self.jump = max_jump.per_joint(robot.chain.joint_types)
@@ -275,7 +279,7 @@ class _Solver:
         missed = None  # the smallest orientation miss past the limit of a best fit
         closest = None  # the unconverged solve that came nearest the target
         for start in starts:  # grows once, by the mirror of a refinement across a boundary
-            result = solve_tool_pose(self.calibrated, target, start, self.nominal)
+            result = solve_tool_pose(self.calibrated, target, start, self.nominal_in_frame)
             if few and not result.converged \
                     and result.position_error_m < BEST_FIT_POSITION_TOL_M:
                 missed = result.rotation_error_rad if missed is None else min(
