@@ -1128,21 +1128,23 @@ def test_fks_output_as_targets_is_told_to_be_its_own_seeds(setup, tmp_path, caps
         in err
 
 
-def test_a_best_fit_that_stalls_nanometres_off_the_tool_point_is_put_on_it():
-    """Review r221c's row 37 (tests/cases/arm5_stall): from its seed the controlled pass of
-    the point-first solve stalled 2.77 nm off the tool point, and correct called a
-    reachable target out of reach. Newton steps on the position alone put it on the point:
-    a best fit within 1e-9 m of it, whose orientation miss is under the 10 mrad limit and
-    within 0.3 mrad of SLSQP's constrained optimum (8.764 mrad, computed here)."""
+@pytest.mark.parametrize("case", ["", "near_row233_", "near_row390_"])
+def test_a_best_fit_that_stalls_is_taken_on_to_the_optimum(case):
+    """Targets of a 5-joint arm where the controlled pass of the point-first solve stopped
+    short (tests/cases/arm5_stall, reviews r221c and r221d): 2.77 nm off the tool point at
+    8.93 mrad (correct had called the target out of reach; SLSQP finds 8.764 mrad), or on
+    it at 7.03 and 9.15 mrad where SLSQP finds 4.89 and 4.87. The solve now ends on the tool
+    point (1e-9 m) at SLSQP's constrained optimum, computed here independently from the
+    seed, to 1e-6 rad; correct reports that miss."""
     import calibkit as ck
     from calibkit.kinematics.compliant import calibrated_model
     from calibkit.kinematics.numerical import solve_position_first_ik
 
-    case = Path(__file__).resolve().parent / "cases" / "arm5_stall"
-    robot = ck.load_robot(str(case / "arm5.urdf"), "base_link", "tool")
-    values = ck.read_parameters(case / "parameters.csv", robot)
-    target = ck.read_targets(case / "target.csv", robot).poses[0]
-    seed = np.array([float(v) for v in (case / "seed.csv").read_text().splitlines()[1]
+    folder = Path(__file__).resolve().parent / "cases" / "arm5_stall"
+    robot = ck.load_robot(str(folder / "arm5.urdf"), "base_link", "tool")
+    values = ck.read_parameters(folder / "parameters.csv", robot)
+    target = ck.read_targets(folder / f"{case}target.csv", robot).poses[0]
+    seed = np.array([float(v) for v in (folder / f"{case}seed.csv").read_text().splitlines()[1]
                      .split(",")])
     model = calibrated_model(robot.chain, values, None)
 
@@ -1150,7 +1152,7 @@ def test_a_best_fit_that_stalls_nanometres_off_the_tool_point_is_put_on_it():
         return float(np.linalg.norm(pin.log3(model.fk(q).rotation.T @ target.rotation)))
 
     optimum = minimize(
-        lambda q: miss(q) ** 2, seed, method="SLSQP", options={"ftol": 1e-16, "maxiter": 300},
+        lambda q: miss(q) ** 2, seed, method="SLSQP", options={"ftol": 1e-16, "maxiter": 400},
         constraints=[{"type": "eq",
                       "fun": lambda q: (model.fk(q).translation - target.translation) * 1e3}])
     best = np.sqrt(optimum.fun)
@@ -1160,7 +1162,7 @@ def test_a_best_fit_that_stalls_nanometres_off_the_tool_point_is_put_on_it():
         [corrected] = ck.correct(robot, values, [target], seeds=seed[None, :])
     for q in (corrected.q, solve_position_first_ik(model, target, seed).q):
         assert np.linalg.norm(model.fk(q).translation - target.translation) < 1e-9
-        assert best - 1e-9 <= miss(q) < min(best + 3e-4, 1e-2)
+        assert miss(q) == pytest.approx(best, abs=1e-6) and miss(q) < 1e-2
     assert corrected.rotation_error_rad == pytest.approx(miss(corrected.q), rel=1e-9)
 
 

@@ -258,6 +258,28 @@ def test_fk_of_a_file_in_metres_read_as_mm_is_refused(tmp_path, capsys):
         "accepts them as they are)?" in err \
         and err.count("\n") == 1 and not poses.exists()
     assert main([*fk, "--length-unit", "m", "--out", str(poses)]) == 0 and poses.exists()
+    # one row, or the torso parked at one height (the normal arm job): still refused (review
+    # r221d: a rule that let rows at one place through, for a track at its home, had let
+    # these through too, 300 mm off in z); at one place inside the identified range as they
+    # are, rows are a parked joint and pass
+    lines = Path(VALIDATE).read_text().splitlines()
+    torso = lines[0].split(",").index("torso_lift_joint")
+
+    def torso_at(row: str, value: str) -> str:
+        cells = row.split(",")
+        cells[torso] = value
+        return ",".join(cells)
+
+    for name, rows in (("one_row.csv", lines[1:2]),
+                       ("parked.csv", [torso_at(r, "0.29") for r in lines[1:9]]),
+                       ("inside.csv", [torso_at(r, "120") for r in lines[1:9]])):
+        path = tmp_path / name
+        path.write_text("\n".join([lines[0], *rows]) + "\n")
+        fk_joints = [*fk[:-1], str(path), "--out", str(tmp_path / f"fk_{name}")]
+        refused = name != "inside.csv"
+        assert main(fk_joints) == (2 if refused else 0), name
+        err = capsys.readouterr().err
+        assert ("torso_lift_joint (prismatic) is " in err) == refused, (name, err)
 
 
 def pooled_split(folder: Path, count: int = 37, seed: int = 0) -> tuple[str, str]:

@@ -14,6 +14,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 import pinocchio as pin
+import scipy.optimize
 
 from calibkit.kinematics.angles import representative_in_limits
 from calibkit.model.chain import JointType
@@ -139,6 +140,10 @@ ROUND_OFF_STEP = 1e-9
 # from a micrometre they turn the orientation by about a microradian, its optimum's
 PROJECT_WITHIN_M = 1e-6
 PROJECTION_ITERATIONS = 20
+# the iterations of the SLSQP that then takes the orientation to its optimum on the tool
+# point (a 5-joint arm's stalled fits reached it in 100-300; a few per cent of the targets
+# that need the controlled pass, which most targets do not)
+POLISH_ITERATIONS = 300
 
 
 def solve_position_first_ik(model: ParametricModel | CompliantModel, target: pin.SE3,
@@ -163,10 +168,15 @@ def solve_position_first_ik(model: ParametricModel | CompliantModel, target: pin
         q, converged, more = _position_first_iterations(model, target, seed, tol_position_m,
                                                         max_iterations, controlled=True)
         iterations += more
-    if not converged and np.linalg.norm(target.translation - model.fk(q).translation) \
-            < PROJECT_WITHIN_M:
-        q, converged, more = _onto_tool_point(model, target, q, tol_position_m)
-        iterations += more
+        # the controlled pass stops where no damped step lowers the merit, which can be
+        # millimetres of orientation short of the optimum (review r221d: 9.15 mrad where
+        # SLSQP finds 4.87) or nanometres off the point: onto it, and on to the optimum
+        if np.linalg.norm(target.translation - model.fk(q).translation) < PROJECT_WITHIN_M:
+            q, converged, more = _onto_tool_point(model, target, q, tol_position_m)
+            iterations += more
+            if converged:
+                q, more = _best_orientation_on_point(model, target, q, tol_position_m)
+                iterations += more
     pose = model.fk(q)
     position_miss = float(np.linalg.norm(target.translation - pose.translation))
     rotation_miss = float(np.linalg.norm(pin.log3(pose.rotation.T @ target.rotation)))
@@ -233,6 +243,28 @@ def _onto_tool_point(model: ParametricModel | CompliantModel, target: pin.SE3, q
         position_jacobian = pose.rotation @ model.local_jacobian(q)[:3]
         q = q + np.linalg.pinv(position_jacobian, rcond=PSEUDO_INVERSE_RCOND) @ error
     return q, False, PROJECTION_ITERATIONS
+
+
+def _best_orientation_on_point(model: ParametricModel | CompliantModel, target: pin.SE3,
+                               q: np.ndarray, tol_position_m: float) -> tuple[np.ndarray, int]:
+    """(q, iterations): from ``q`` (its tool point on ``target``'s), the joints that keep the
+    tool point (to ``tol_position_m``, m) with the orientation nearest ``target``'s, by
+    scipy's SLSQP (the squared orientation miss, the tool point an equality constraint in
+    mm), at most POLISH_ITERATIONS; ``q`` itself where that does not lower the miss."""
+    def miss(joints: np.ndarray) -> float:
+        return float(np.linalg.norm(pin.log3(model.fk(joints).rotation.T @ target.rotation)))
+
+    def point_mm(joints: np.ndarray) -> np.ndarray:
+        return (model.fk(joints).translation - target.translation) * 1e3
+
+    result = scipy.optimize.minimize(lambda joints: miss(joints) ** 2, q, method="SLSQP",
+                                     constraints=[{"type": "eq", "fun": point_mm}],
+                                     options={"ftol": 1e-16, "maxiter": POLISH_ITERATIONS})
+    polished, on_point, more = _onto_tool_point(model, target, np.asarray(result.x),
+                                                tol_position_m)
+    if on_point and miss(polished) < miss(q):
+        return polished, int(result.nit) + more
+    return q, int(result.nit)
 
 
 def _position_first_step(model: ParametricModel | CompliantModel, target: pin.SE3,

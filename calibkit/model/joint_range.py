@@ -94,18 +94,24 @@ class JointRange:
 # a prismatic joint whose values all lie below this share of its identified range's extent,
 # and inside that range once multiplied by 1000, was read in the wrong length unit
 UNIT_SLIP_SHARE = 0.01
-# A joint read in the wrong unit is refused only if, times 1000, its values also spread
-# over this share of the range they are judged against (the URDF's limits for identify's
-# measurements, the identified range for fk's and correct's joints): a calibration moves
-# its track (a file in metres: 0.31...5.62 "mm" of a 0...6000 mm track), while a track
-# parked near 0 mm (its home) is good data that the two rules above alone refuse (review
-# r221c: fk refused a track at home, 0 mm in every row, beside a range identified from
-# 0.003 mm). Good data meeting all three stay within the range's first thousandth (6 mm of
-# a 6 m track) yet spread over a ten-thousandth of it (0.6 mm): no pose design does that
-# (a parked track moves by its encoder's jitter, microns; a moved one far past 6 mm), and
-# such data identify nothing of the joint (identify says it barely moves);
-# --ignore-joint-limits accepts them
+# identify's measurements are judged against the URDF's limits, which good data lie inside
+# whatever their unit: a joint read in the wrong unit is refused there only if, times 1000,
+# its values also spread over this share of the limits (a calibration moves its track: a
+# file in metres gives 0.31...5.62 "mm" of a 0...6000 mm track), while a track parked near
+# 0 mm (its home) is good data that the two rules above alone refuse. Good data meeting all
+# three stay within the limits' first thousandth (6 mm of a 6 m track) yet spread over a
+# ten-thousandth of them (0.6 mm): no pose design does that (a parked track moves by its
+# encoder's jitter, microns; a moved one far past 6 mm), and such data identify nothing of
+# the joint (identify says it barely moves); --ignore-joint-limits accepts them. (fk's and
+# correct's joints, judged against the identified range, are accepted inside it instead:
+# check_prismatic_units.)
 UNIT_SLIP_SPREAD_SHARE = 0.1
+# fk's and correct's joints at one place (spread, times 1000, over less than
+# UNIT_SLIP_SPREAD_SHARE of the identified range) inside that range to this share of its
+# width are taken as they are, whatever a thousandth of them would be: a track at its home,
+# 0 mm, beside a range identified from 10 mm (0.2 % of a 6 m track's width below it), while
+# a TIAGo torso file in metres read as mm lies 4 % of its range's width below it
+INSIDE_MARGIN_SHARE = 0.01
 
 
 def check_prismatic_units(joint_range: JointRange | None, joints: np.ndarray,
@@ -114,31 +120,38 @@ def check_prismatic_units(joint_range: JointRange | None, joints: np.ndarray,
     """An InputError naming ``length_unit`` where a prismatic joint's values (rows of
     ``joints``, SI) are a thousandth of what the calibration was identified over
     (:func:`refuse_unit_slip`: a file in metres read as mm, a TIAGo's torso at
-    0.0149...0.350 mm, which its range's margin and its limits, from 0, let pass), spread
-    over UNIT_SLIP_SPREAD_SHARE of it once multiplied by 1000: rows at one place (a track
-    parked at its home, 0 mm, inside a range identified from 0: review r221c) are accepted.
-    Nothing without a recorded range. The command line skips it with
-    --ignore-joint-limits."""
+    0.0149...0.350 mm, which its range's margin and its limits, from 0, let pass), unless
+    they stand at one place inside that range itself: a track parked at its home, 0 mm,
+    beside a range identified from 0.003 mm or 10 mm, is accepted (review r221c), while one
+    row, or a torso parked at 0.3 "mm" beside a range identified over 14.9...350 mm (4 % of
+    its width below it), is still refused (review r221d: a spread rule alone had let them
+    through), and so is a track in metres over its range (spread over all of it times
+    1000). Nothing without a
+    recorded range. The command line skips it with --ignore-joint-limits."""
     if joint_range is None or not len(joints):
         return
     refuse_unit_slip(joint_range.lower, joint_range.upper, joints, joint_names, joint_types,
                      source, length_unit, "the calibration was identified over",
-                     UNIT_SLIP_SPREAD_SHARE, accepted_by="`check_joint_limits=False`")
+                     accepted_by="`check_joint_limits=False`", inside_accepted=True)
 
 
 def refuse_unit_slip(lower: np.ndarray, upper: np.ndarray, joints: np.ndarray,
                      joint_names: tuple[str, ...], joint_types: tuple[JointType, ...],
                      source: str | None, length_unit: str, against: str,
                      min_spread_share: float = 0.0, columns: list[str] | None = None,
-                     accepted_by: str = "") -> None:
+                     accepted_by: str = "", inside_accepted: bool = False) -> None:
     """An InputError naming ``length_unit`` where a prismatic joint's values (rows of
     ``joints``, SI) are a thousandth of the range ``lower``..``upper`` (``against``: what
     that range is): all within UNIT_SLIP_SHARE of its extent, inside it (widened by
     RANGE_MARGIN_SHARE) once multiplied by 1000, and, times 1000, spread over at least
-    ``min_spread_share`` of its width (0: any, as one row of fk's). Nothing for a range not
-    finite or narrower than 10 RANGE_MARGIN_FLOOR. ``columns``: the joints' columns in the
-    file (the message names the one); ``accepted_by``: the option that accepts the rows
-    anyway, named in the message."""
+    ``min_spread_share`` of its width (0: any, as one row of fk's). ``inside_accepted``:
+    not where the values, as they are, all lie inside the range itself (to
+    INSIDE_MARGIN_SHARE of its width) and, times 1000, spread over less than
+    UNIT_SLIP_SPREAD_SHARE of it: a track parked at its home beside a range identified from
+    near it. Nothing for
+    a range not finite or narrower than 10 RANGE_MARGIN_FLOOR. ``columns``: the joints'
+    columns in the file (the message names the one); ``accepted_by``: the option that
+    accepts the rows anyway, named in the message."""
     joints = np.asarray(joints, dtype=float)
     if not len(joints):
         return
@@ -151,9 +164,14 @@ def refuse_unit_slip(lower: np.ndarray, upper: np.ndarray, joints: np.ndarray,
         extent = max(abs(low), abs(high))
         values = joints[:, j]
         widen = max(RANGE_MARGIN_SHARE * (high - low), RANGE_MARGIN_FLOOR)
+        near = max(INSIDE_MARGIN_SHARE * (high - low), RANGE_MARGIN_FLOOR)
+        # at one place inside the range as they are: a parked track's home
+        parked_inside = bool(np.all((values >= low - near) & (values <= high + near))) and \
+            1000 * np.ptp(values) < UNIT_SLIP_SPREAD_SHARE * (high - low)
         if np.all(np.abs(values) < UNIT_SLIP_SHARE * extent) and \
                 np.all((1000 * values >= low - widen) & (1000 * values <= high + widen)) and \
-                1000 * np.ptp(values) >= min_spread_share * (high - low):
+                1000 * np.ptp(values) >= min_spread_share * (high - low) and \
+                not (inside_accepted and parked_inside):
             scale, unit = joint_unit(joint_type, length_unit)
             accepted = f"; {accepted_by} accepts them as they are" if accepted_by else ""
             raise InputError(
