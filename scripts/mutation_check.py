@@ -2573,6 +2573,11 @@ MUTANTS = [
            "            1000 * np.ptp(values) < UNIT_SLIP_SPREAD_SHARE * (high - low)",
            "            True",
            (T + "test_track_inputs.py",)),
+    Mutant("a solve that ends off the point given up without SLSQP",
+           "calibkit/kinematics/numerical.py",
+           "            if found is not None:\n                q, converged = found, True",
+           "            if False:\n                q, converged = found, True",
+           (T + "test_correct.py",)),
 ]
 
 

@@ -1166,22 +1166,25 @@ def test_a_best_fit_that_stalls_is_taken_on_to_the_optimum(case):
     assert corrected.rotation_error_rad == pytest.approx(miss(corrected.q), rel=1e-9)
 
 
-def test_a_best_fits_refusal_asks_the_nominal_arm_in_the_targets_frame():
-    """r221c's row 6 (tests/cases/arm5_stall): the calibration identified its base, so the
-    targets are in the tracker's frame. Past 10 mrad a best fit is refused only where the
-    nominal arm misses by as much; that check ran the nominal arm on the URDF's base, metres
-    away, never reached the targets, and refused every such fit. With the nominal links
+@pytest.mark.parametrize("case", ["row6_", "row214_"])
+def test_a_best_fits_refusal_asks_the_nominal_arm_in_the_targets_frame(case):
+    """r221c's row 6 and r221d's row 214 (tests/cases/arm5_stall): the calibration identified
+    its base, so the targets are in the tracker's frame. Past 10 mrad a best fit is refused
+    only where the nominal arm misses by as much; that check ran the nominal arm on the
+    URDF's base, metres away, never reached the targets, and refused every such fit (row
+    214: in the frame, its solve from the fit ended 1.7 mm off the point). With the nominal
+    links
     under the identified base (the calibration's base_* and tool_*, computed here) the arm
     misses by under 10 mrad, so the calibrated best fit (over 10 mrad) is accepted."""
     import calibkit as ck
     from calibkit.kinematics.compliant import calibrated_model
 
-    case = Path(__file__).resolve().parent / "cases" / "arm5_stall"
-    robot = ck.load_robot(str(case / "arm5.urdf"), "base_link", "tool")
-    values = ck.read_parameters(case / "parameters.csv", robot)
-    target = ck.read_targets(case / "row6_target.csv", robot).poses[0]
-    seed = np.array([float(v) for v in (case / "row6_seed.csv").read_text().splitlines()[1]
-                     .split(",")])
+    folder = Path(__file__).resolve().parent / "cases" / "arm5_stall"
+    robot = ck.load_robot(str(folder / "arm5.urdf"), "base_link", "tool")
+    values = ck.read_parameters(folder / "parameters.csv", robot)
+    target = ck.read_targets(folder / f"{case}target.csv", robot).poses[0]
+    seed = np.array([float(v) for v in (folder / f"{case}seed.csv").read_text()
+                     .splitlines()[1].split(",")])
     in_frame = robot.chain.table.nominal().copy()
     for k, name in enumerate(robot.chain.table.names):
         if name.startswith(("base_", "tool_")):

@@ -14,7 +14,6 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 import pinocchio as pin
-import scipy.optimize
 
 from calibkit.kinematics.angles import representative_in_limits
 from calibkit.model.chain import JointType
@@ -177,6 +176,13 @@ def solve_position_first_ik(model: ParametricModel | CompliantModel, target: pin
             if converged:
                 q, more = _best_orientation_on_point(model, target, q, tol_position_m)
                 iterations += more
+        else:  # ended off the point: SLSQP from the seed (r221d: the nominal arm's check of
+            # a best fit ended 1.7 mm off where SLSQP reaches the point at 7.02 mrad, and a
+            # fit the rule accepts was refused)
+            found, more = _slsqp_on_point(model, target, seed, tol_position_m)
+            iterations += more
+            if found is not None:
+                q, converged = found, True
     pose = model.fk(q)
     position_miss = float(np.linalg.norm(target.translation - pose.translation))
     rotation_miss = float(np.linalg.norm(pin.log3(pose.rotation.T @ target.rotation)))
@@ -248,23 +254,40 @@ def _onto_tool_point(model: ParametricModel | CompliantModel, target: pin.SE3, q
 def _best_orientation_on_point(model: ParametricModel | CompliantModel, target: pin.SE3,
                                q: np.ndarray, tol_position_m: float) -> tuple[np.ndarray, int]:
     """(q, iterations): from ``q`` (its tool point on ``target``'s), the joints that keep the
-    tool point (to ``tol_position_m``, m) with the orientation nearest ``target``'s, by
-    scipy's SLSQP (the squared orientation miss, the tool point an equality constraint in
-    mm), at most POLISH_ITERATIONS; ``q`` itself where that does not lower the miss."""
-    def miss(joints: np.ndarray) -> float:
-        return float(np.linalg.norm(pin.log3(model.fk(joints).rotation.T @ target.rotation)))
+    tool point with the orientation nearest ``target``'s (:func:`_slsqp_on_point`); ``q``
+    itself where that does not lower the miss."""
+    found, iterations = _slsqp_on_point(model, target, q, tol_position_m)
+    if found is not None and _orientation_miss(model, target, found) \
+            < _orientation_miss(model, target, q):
+        return found, iterations
+    return q, iterations
+
+
+def _slsqp_on_point(model: ParametricModel | CompliantModel, target: pin.SE3,
+                    start: np.ndarray, tol_position_m: float) -> tuple[np.ndarray | None, int]:
+    """(q, iterations): the joints that put the tool point on ``target``'s (to
+    ``tol_position_m``, m) with the orientation nearest ``target``'s, by scipy's SLSQP from
+    ``start`` (the squared orientation miss, the tool point an equality constraint in mm; at
+    most POLISH_ITERATIONS), then Newton steps on the point (:func:`_onto_tool_point`); None
+    where they do not reach the point."""
+    from scipy.optimize import minimize  # on first use: fk never needs it (0.5 s)
 
     def point_mm(joints: np.ndarray) -> np.ndarray:
         return (model.fk(joints).translation - target.translation) * 1e3
 
-    result = scipy.optimize.minimize(lambda joints: miss(joints) ** 2, q, method="SLSQP",
-                                     constraints=[{"type": "eq", "fun": point_mm}],
-                                     options={"ftol": 1e-16, "maxiter": POLISH_ITERATIONS})
-    polished, on_point, more = _onto_tool_point(model, target, np.asarray(result.x),
-                                                tol_position_m)
-    if on_point and miss(polished) < miss(q):
-        return polished, int(result.nit) + more
-    return q, int(result.nit)
+    result = minimize(
+        lambda joints: _orientation_miss(model, target, joints) ** 2, start, method="SLSQP",
+        constraints=[{"type": "eq", "fun": point_mm}],
+        options={"ftol": 1e-16, "maxiter": POLISH_ITERATIONS})
+    found, on_point, more = _onto_tool_point(model, target, np.asarray(result.x),
+                                             tol_position_m)
+    return (found if on_point else None), int(result.nit) + more
+
+
+def _orientation_miss(model: ParametricModel | CompliantModel, target: pin.SE3,
+                      q: np.ndarray) -> float:
+    """The angle (rad) by which ``model``'s tool orientation at ``q`` misses ``target``'s."""
+    return float(np.linalg.norm(pin.log3(model.fk(q).rotation.T @ target.rotation)))
 
 
 def _position_first_step(model: ParametricModel | CompliantModel, target: pin.SE3,
