@@ -48,6 +48,13 @@ def best_fits(n_joints: int) -> bool:
     return n_joints < FULL_POSE_JOINTS
 
 
+# the nominal arm's check of a best fit starts at the calibrated fit, which the calibration's
+# deviations put millimetres off the point on the nominal links (11 mm on r221d's row 214,
+# whose check had failed, ending 126 mm off, where SLSQP reaches the point at 7.02 mrad): from this
+# near (m) SLSQP finishes that check (solve_position_first_ik's ``rescue_within_m``)
+NOMINAL_RESCUE_WITHIN_M = 0.05
+
+
 def nominal_arm_in_frame(chain: KinematicChain, values: np.ndarray) -> ParametricModel:
     """The nominal arm standing where the calibrated ``values`` (m, rad) put its set-up: the
     chain's nominal links with ``values``' base_* and tool_* (the frame of the targets, the
@@ -76,7 +83,8 @@ def solve_tool_pose(model: ParametricModel | CompliantModel, target: pin.SE3,
     if result.converged and result.rotation_error_rad > BEST_FIT_ROTATION_LIMIT_RAD:
         # from the fit found: the nominal arm's fit there, not another configuration's
         of_nominal = solve_position_first_ik(nominal, target, result.q,
-                                             BEST_FIT_POSITION_TOL_M)
+                                             BEST_FIT_POSITION_TOL_M,
+                                             rescue_within_m=NOMINAL_RESCUE_WITHIN_M)
         if not of_nominal.converged \
                 or of_nominal.rotation_error_rad > BEST_FIT_ROTATION_LIMIT_RAD:
             return replace(result, converged=False)

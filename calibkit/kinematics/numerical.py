@@ -133,21 +133,21 @@ MAX_DAMPING = 1e12
 # a full step shorter than this (rad or m) is taken as it is: the merit's change over it is
 # round-off
 ROUND_OFF_STEP = 1e-9
-# where the controlled pass stops this near (m) the tool point, but not within the
-# tolerance, Newton steps on the position alone put it there (review r221c: 8 of 400
-# targets of a 5-joint arm stalled 2-7 nm off a best fit and were called out of reach);
-# from a micrometre they turn the orientation by about a microradian, its optimum's
-PROJECT_WITHIN_M = 1e-6
-PROJECTION_ITERATIONS = 20
-# the iterations of the SLSQP that then takes the orientation to its optimum on the tool
-# point (a 5-joint arm's stalled fits reached it in 100-300; a few per cent of the targets
-# that need the controlled pass, which most targets do not)
+# the iterations of the SLSQP that takes a controlled pass's end on to the tool point and
+# the orientation's optimum there (a 5-joint arm's stalled fits reached it in 100-300: 0.1-
+# 0.4 s, for the targets that need the controlled pass, which most do not), and of the
+# Newton steps on the position alone that then put the point within the tolerance
 POLISH_ITERATIONS = 300
+PROJECTION_ITERATIONS = 20
+# ... from a controlled pass's end or its seed, whichever is nearer the tool point, within
+# this distance of it (m, the default): a pass stalled on the point or nanometres off it
+SLSQP_WITHIN_M = 1e-6
 
 
 def solve_position_first_ik(model: ParametricModel | CompliantModel, target: pin.SE3,
                             seed: np.ndarray, tol_position_m: float = 1e-9,
-                            max_iterations: int = 200) -> NumericalIkResult:
+                            max_iterations: int = 200,
+                            rescue_within_m: float = SLSQP_WITHIN_M) -> NumericalIkResult:
     """Joint values bringing ``model``'s tool point to ``target``'s position (to
     ``tol_position_m``) with the tool orientation nearest ``target``'s, started at ``seed``:
     the best fit of an arm of fewer than 6 joints, whose tool poses form a set of fewer
@@ -158,30 +158,34 @@ def solve_position_first_ik(model: ParametricModel | CompliantModel, target: pin
     where the best fit's orientation miss is large against the curvature of the tool point's
     path (a 5-joint arm's target turned 50 mrad off what it reaches), the full steps swing
     the tool point millimetres to each side and never settle (they had ended 2.2 m away).
-    ``converged``: the position within the tolerance and the orientation at its nearest (a
-    local optimum); ``rotation_error_rad`` is then the angle the tool orientation misses
-    by. ``iterations``: those of both passes."""
-    q, converged, iterations = _position_first_iterations(model, target, seed, tol_position_m,
-                                                          max_iterations, controlled=False)
+    Where the controlled pass stops (no damped step lowers its merit) and it or the seed is
+    within ``rescue_within_m`` (m) of the tool point, scipy's SLSQP takes it on to the point
+    and the orientation's optimum there. ``converged``: the position within the tolerance
+    and the orientation at its nearest (a local optimum); ``rotation_error_rad`` is then the
+    angle the tool orientation misses by. ``iterations``: those of every stage."""
+    q, converged, iterations, nearest = _position_first_iterations(
+        model, target, seed, tol_position_m, max_iterations, controlled=False)
     if not converged:
-        q, converged, more = _position_first_iterations(model, target, seed, tol_position_m,
-                                                        max_iterations, controlled=True)
-        iterations += more
-        # the controlled pass stops where no damped step lowers the merit, which can be
-        # millimetres of orientation short of the optimum (review r221d: 9.15 mrad where
-        # SLSQP finds 4.87) or nanometres off the point: onto it, and on to the optimum
-        if np.linalg.norm(target.translation - model.fk(q).translation) < PROJECT_WITHIN_M:
-            q, converged, more = _onto_tool_point(model, target, q, tol_position_m)
+        if nearest < NEAR_TARGET_M:  # else the control never applies: the same steps again
+            q, converged, more, _ = _position_first_iterations(
+                model, target, seed, tol_position_m, max_iterations, controlled=True)
             iterations += more
-            if converged:
-                q, more = _best_orientation_on_point(model, target, q, tol_position_m)
-                iterations += more
-        else:  # ended off the point: SLSQP from the seed (r221d: the nominal arm's check of
-            # a best fit ended 1.7 mm off where SLSQP reaches the point at 7.02 mrad, and a
-            # fit the rule accepts was refused)
-            found, more = _slsqp_on_point(model, target, seed, tol_position_m)
+        # the controlled pass stops where no damped step lowers the merit: on the point
+        # short of the optimum (review r221d: 9.15 mrad where SLSQP finds 4.87),
+        # nanometres off it (r221c: 8 of 400 targets, called out of reach), or far off
+        # (r221d: the nominal arm's check of a best fit, started 11 mm off, ended 126 mm off
+        # where SLSQP reaches the point at 7.02 mrad, and refused a fit the rule accepts):
+        # SLSQP from where it
+        # stopped or from the seed, whichever is nearer the point, on to the point and the
+        # optimum there, where that is within ``rescue_within_m`` of the point (farther, a
+        # point out of reach, from each of ik's 224 starts, took 25 s where it took 6 s)
+        start = min((q, np.asarray(seed, dtype=float)), key=lambda joints: float(
+            np.linalg.norm(target.translation - model.fk(joints).translation)))
+        if np.linalg.norm(target.translation - model.fk(start).translation) < rescue_within_m:
+            found, more = _slsqp_on_point(model, target, start, tol_position_m)
             iterations += more
-            if found is not None:
+            if found is not None and (not converged or _orientation_miss(model, target, found)
+                                      < _orientation_miss(model, target, q)):
                 q, converged = found, True
     pose = model.fk(q)
     position_miss = float(np.linalg.norm(target.translation - pose.translation))
@@ -194,8 +198,9 @@ def solve_position_first_ik(model: ParametricModel | CompliantModel, target: pin
 
 def _position_first_iterations(model: ParametricModel | CompliantModel, target: pin.SE3,
                                seed: np.ndarray, tol_position_m: float, max_iterations: int,
-                               controlled: bool) -> tuple[np.ndarray, bool, int]:
-    """(q, converged, iterations) of the position-first solve from ``seed`` (rad, m). Full
+                               controlled: bool) -> tuple[np.ndarray, bool, int, float]:
+    """(q, converged, iterations, nearest) of the position-first solve from ``seed`` (rad,
+    m), ``nearest`` the smallest tool point miss (m) it met. Full
     steps, converged where the tool point is within ``tol_position_m`` (m) and the step
     stationary (below STATIONARY_STEP). ``controlled``: once the tool point is within
     NEAR_TARGET_M, a full step that does not lower the merit (:func:`_position_first_merit`)
@@ -208,6 +213,7 @@ def _position_first_iterations(model: ParametricModel | CompliantModel, target: 
     iterations = 0
     damping = 0.0
     merit, position_miss = _position_first_merit(model, target, q)
+    nearest = position_miss
     while iterations < max_iterations:
         iterations += 1
         full = _position_first_step(model, target, q, 0.0)
@@ -223,13 +229,14 @@ def _position_first_iterations(model: ParametricModel | CompliantModel, target: 
                     break
                 damping *= 10.0
             if not trial[0] < merit:  # no step lowers it: a local optimum to round-off
-                return q, position_miss < tol_position_m, iterations
+                return q, position_miss < tol_position_m, iterations, nearest
         q = q + step
         reached = position_miss < tol_position_m
         merit, position_miss = trial
+        nearest = min(nearest, position_miss)
         if reached and np.linalg.norm(full) < STATIONARY_STEP:
-            return q, True, iterations
-    return q, False, iterations
+            return q, True, iterations, nearest
+    return q, False, iterations, nearest
 
 
 def _onto_tool_point(model: ParametricModel | CompliantModel, target: pin.SE3, q: np.ndarray,
@@ -249,18 +256,6 @@ def _onto_tool_point(model: ParametricModel | CompliantModel, target: pin.SE3, q
         position_jacobian = pose.rotation @ model.local_jacobian(q)[:3]
         q = q + np.linalg.pinv(position_jacobian, rcond=PSEUDO_INVERSE_RCOND) @ error
     return q, False, PROJECTION_ITERATIONS
-
-
-def _best_orientation_on_point(model: ParametricModel | CompliantModel, target: pin.SE3,
-                               q: np.ndarray, tol_position_m: float) -> tuple[np.ndarray, int]:
-    """(q, iterations): from ``q`` (its tool point on ``target``'s), the joints that keep the
-    tool point with the orientation nearest ``target``'s (:func:`_slsqp_on_point`); ``q``
-    itself where that does not lower the miss."""
-    found, iterations = _slsqp_on_point(model, target, q, tol_position_m)
-    if found is not None and _orientation_miss(model, target, found) \
-            < _orientation_miss(model, target, q):
-        return found, iterations
-    return q, iterations
 
 
 def _slsqp_on_point(model: ParametricModel | CompliantModel, target: pin.SE3,
