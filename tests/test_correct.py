@@ -767,6 +767,14 @@ def test_a_five_joint_arms_target_turned_off_its_reach_is_a_best_fit_not_out_of_
     assert 5.0 < math.sqrt(best.fun) < 10.0  # a best fit under the 10 mrad limit
     assert fit.rotation_error_rad * 1e3 == pytest.approx(math.sqrt(best.fun), rel=1e-6)
     np.testing.assert_allclose(fit.q, best.x, atol=1e-5)
+    # from a seed 0.1 mrad off on every joint (the tool point 0.1 mm away): the controlled
+    # pass, not a polish at the seed, brings it to the best fit (from 1 mrad off the full
+    # steps never come within 1 mm and the solve fails, as it did before 0.2.21)
+    from calibkit.kinematics.numerical import solve_position_first_ik
+
+    off = solve_position_first_ik(calibrated, target, seed + 1e-4)
+    assert off.converged and off.position_error_m < 1e-9
+    assert off.rotation_error_rad * 1e3 == pytest.approx(math.sqrt(best.fun), rel=1e-6)
 
 
 def test_a_three_joint_arms_nominal_pose_is_a_best_fit_past_10_mrad(ur5):
