@@ -809,7 +809,7 @@ def test_ik_of_a_five_joint_arm_finds_a_best_fit_per_nominal_configuration(ur5):
     arm's own fit misses by as much (they had been kept as further solutions, the nominal
     arm's fit from the start being another configuration's)."""
     import calibkit as ck
-    from calibkit.kinematics.best_fit import orientation_miss_rad
+    from calibkit.kinematics.numerical import orientation_miss_rad
 
     robot, values, _ = _five_joint_ur5(ur5)
     nominal = ParametricModel(robot.chain)

@@ -129,12 +129,6 @@ def warn_of_best_fits(misses_rad: Sequence[float], labels: Sequence[str], n_join
     return message
 
 
-def orientation_miss_rad(model: ParametricModel | CompliantModel, target: pin.SE3,
-                         q: np.ndarray) -> float:
-    """The angle (rad) by which ``model``'s tool orientation at ``q`` misses ``target``'s."""
-    return float(np.linalg.norm(pin.log3(model.fk(q).rotation.T @ target.rotation)))
-
-
 def pose_miss(model: ParametricModel | CompliantModel, target: pin.SE3,
               q: np.ndarray) -> tuple[float, float]:
     """(m, rad): how far ``model``'s tool frame at ``q`` is from ``target`` (both in the

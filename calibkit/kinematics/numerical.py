@@ -271,7 +271,7 @@ def _slsqp_on_point(model: ParametricModel | CompliantModel, target: pin.SE3,
         return (model.fk(joints).translation - target.translation) * 1e3
 
     result = minimize(
-        lambda joints: _orientation_miss(model, target, joints) ** 2, start, method="SLSQP",
+        lambda joints: orientation_miss_rad(model, target, joints) ** 2, start, method="SLSQP",
         constraints=[{"type": "eq", "fun": point_mm}],
         options={"ftol": 1e-16, "maxiter": POLISH_ITERATIONS})
     found, on_point, more = _onto_tool_point(model, target, np.asarray(result.x),
@@ -279,8 +279,8 @@ def _slsqp_on_point(model: ParametricModel | CompliantModel, target: pin.SE3,
     return (found if on_point else None), int(result.nit) + more
 
 
-def _orientation_miss(model: ParametricModel | CompliantModel, target: pin.SE3,
-                      q: np.ndarray) -> float:
+def orientation_miss_rad(model: ParametricModel | CompliantModel, target: pin.SE3,
+                         q: np.ndarray) -> float:
     """The angle (rad) by which ``model``'s tool orientation at ``q`` misses ``target``'s."""
     return float(np.linalg.norm(pin.log3(model.fk(q).rotation.T @ target.rotation)))
 

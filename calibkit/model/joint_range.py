@@ -126,8 +126,8 @@ def check_prismatic_units(joint_range: JointRange | None, joints: np.ndarray,
     row, or a torso parked at 0.3 "mm" beside a range identified over 14.9...350 mm (4 % of
     its width below it), is still refused (review r221d: a spread rule alone had let them
     through), and so is a track in metres over its range (spread over all of it times
-    1000). Nothing without a
-    recorded range. The command line skips it with --ignore-joint-limits."""
+    1000). Nothing without a recorded range. The command line skips it with
+    --ignore-joint-limits."""
     if joint_range is None or not len(joints):
         return
     refuse_unit_slip(joint_range.lower, joint_range.upper, joints, joint_names, joint_types,
@@ -148,10 +148,9 @@ def refuse_unit_slip(lower: np.ndarray, upper: np.ndarray, joints: np.ndarray,
     not where the values, as they are, all lie inside the range itself (to
     INSIDE_MARGIN_SHARE of its width) and, times 1000, spread over less than
     UNIT_SLIP_SPREAD_SHARE of it: a track parked at its home beside a range identified from
-    near it. Nothing for
-    a range not finite or narrower than 10 RANGE_MARGIN_FLOOR. ``columns``: the joints'
-    columns in the file (the message names the one); ``accepted_by``: the option that
-    accepts the rows anyway, named in the message."""
+    near it. Nothing for a range not finite or narrower than 10 RANGE_MARGIN_FLOOR.
+    ``columns``: the joints' columns in the file (the message names the one);
+    ``accepted_by``: the option that accepts the rows anyway, named in the message."""
     joints = np.asarray(joints, dtype=float)
     if not len(joints):
         return
