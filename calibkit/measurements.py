@@ -471,13 +471,13 @@ def measurements_from_table(table: CsvTable, chain: KinematicChain, length_unit:
     scale = length_scale_to_m(length_unit)
     _check_near_misses(table)
     joints = read_joints(table, chain, length_unit, check_joint_limits)
+    columns = joint_columns(table, chain)
     if check_joint_limits:  # fk's rule, against the URDF's limits (UNIT_SLIP_SPREAD_SHARE)
         refuse_unit_slip(chain.lower, chain.upper, joints, chain.joint_names,
                          chain.joint_types, table.source, length_unit, "of its URDF limits",
-                         UNIT_SLIP_SPREAD_SHARE, joint_columns(table, chain),
-                         "`check_joint_limits=False`")
+                         UNIT_SLIP_SPREAD_SHARE, columns, "`check_joint_limits=False`")
     n = len(table)
-    orientation = orientation_columns(table, joint_columns(table, chain))
+    orientation = orientation_columns(table, columns)
     if orientation is None and any(table.has(c) for c in SIGMA_ROTATION_COLUMNS):
         raise InputError("orientation sigmas (sgx, sgy, sgz) without orientations (gx, gy, "
                          "gz or qw, qx, qy, qz): full-pose data needs both, position data "

@@ -9,7 +9,7 @@ SE3) the data are first expressed in the robot frame; with ``base_known`` they a
 otherwise the base frame is identified (the six ``base_*`` parameters, started from a
 closed-form guess), and the calibrated model's poses (``model``, ``forward_kinematics`` and
 ``inverse_kinematics`` with its values, ``correct``) are in the measurement frame, not the
-robot's (:attr:`Calibration.base_identified`, :attr:`Calibration.robot_T_measurement`).
+robot's (:attr:`Calibration.base_identified`, :attr:`Calibration.base_T_reference`).
 """
 
 from __future__ import annotations

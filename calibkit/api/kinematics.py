@@ -38,9 +38,9 @@ from calibkit.identification.problem import ParameterSpace
 from calibkit.io.parameters_csv import marker_rows, parameters_table, read_compliance_rows
 from calibkit.io.parameters_csv import read_parameters as read_parameters_of_table
 from calibkit.io.parameters_record import gravity_change_deg, read_record
-from calibkit.kinematics.best_fit import pose_miss, warn_of_best_fits
+from calibkit.kinematics.best_fit import warn_of_best_fits
 from calibkit.kinematics.compliant import calibrated_model
-from calibkit.kinematics.inverse import configuration_indices
+from calibkit.kinematics.inverse import InverseSolution, described_solutions
 from calibkit.kinematics.inverse import inverse_kinematics as solve_ik
 from calibkit.model.joint_range import JointRange, warn_of_extrapolation
 from calibkit.model.parameter_covariance import ParameterCovariance
@@ -214,43 +214,6 @@ def forward_kinematics(robot: Robot, joints: np.ndarray, values: np.ndarray | No
     return [model.fk(q) for q in rows]
 
 
-class InverseSolution(tuple):
-    """One solution of :func:`inverse_kinematics`: the pair (branch, q) it has always been
-    (``branch, q = solution``), with how far its tool frame on the model solved (calibrated,
-    deflected by the compliance given) is from the target: ``position_error_m`` (m, the tool
-    points' distance) and ``rotation_error_rad`` (rad, the orientations' angle), what ``ik``
-    writes as ``position_error_mm`` and ``rotation_error_mrad``. Best fits of an arm of
-    fewer than 6 joints miss the orientation by milliradians, exact solutions by 1e-9."""
-
-    position_error_m: float
-    rotation_error_rad: float
-    configuration: int
-
-    def __new__(cls, branch: int, q: np.ndarray, position_error_m: float,
-                rotation_error_rad: float, configuration: int = 0) -> InverseSolution:
-        """The solution (branch, ``q``) missing the target by ``position_error_m`` (m) and
-        ``rotation_error_rad`` (rad), of arm ``configuration`` (0-based among the target's
-        solutions; the whole turns of one configuration share it: ik's column)."""
-        solution = super().__new__(cls, (branch, q))
-        solution.position_error_m = float(position_error_m)
-        solution.rotation_error_rad = float(rotation_error_rad)
-        solution.configuration = int(configuration)
-        return solution
-
-    def __getnewargs__(self):  # type: ignore[override]  # copy and pickle: all five
-        return (*self, self.position_error_m, self.rotation_error_rad, self.configuration)
-
-    @property
-    def branch(self) -> int:
-        """The closed-form branch (-1: a numerical solution)."""
-        return self[0]
-
-    @property
-    def q(self) -> np.ndarray:
-        """The commanded joints (rad; m for a prismatic joint)."""
-        return self[1]
-
-
 def inverse_kinematics(robot: Robot, target: pin.SE3, values: np.ndarray | None = None,
                        seed: np.ndarray | None = None,
                        compliance: JointCompliance | None = None, *,
@@ -281,10 +244,7 @@ def inverse_kinematics(robot: Robot, target: pin.SE3, values: np.ndarray | None 
     checked = chain_values(robot, values)
     warn_of_rigid_use(checked, compliance, "the joints")
     model = calibrated_model(robot.chain, checked, compliance)
-    found = solve_ik(robot, model, target, seed)
-    solutions = [InverseSolution(branch, q, *pose_miss(model, target, q), configuration)
-                 for (branch, q), configuration in zip(found, configuration_indices(
-                     found, robot.chain))]
+    solutions = described_solutions(model, target, solve_ik(robot, model, target, seed))
     solved = np.array([q for _, q in solutions])
     warn_of_best_fits([s.rotation_error_rad for s in solutions],
                       [str(k) for k in range(len(solved))], robot.chain.n_joints, None,

@@ -43,10 +43,10 @@ from calibkit.io.columns import (
 from calibkit.io.csv_table import CsvTable, format_csv, format_number
 from calibkit.io.orientation_columns import QUATERNION_COLUMNS
 from calibkit.io.parameters_record import read_record
-from calibkit.kinematics.best_fit import pose_miss, warn_of_best_fits
+from calibkit.kinematics.best_fit import warn_of_best_fits
 from calibkit.kinematics.closed_form import TARGET_UNITS
 from calibkit.kinematics.compliant import calibrated_model
-from calibkit.kinematics.inverse import configuration_indices, inverse_kinematics
+from calibkit.kinematics.inverse import described_solutions, inverse_kinematics
 from calibkit.kinematics.reach import check_target_units
 from calibkit.model.joint_range import check_prismatic_units, warn_of_extrapolation
 from calibkit.units import length_scale_to_m, m_to_mm
@@ -253,14 +253,14 @@ def ik_command(robot_spec, base, tip, parameters_path, length_unit, ignore_joint
                 from None
         solved.extend(q for _, q in solutions)
         solved_lines.extend(table.line_number(i) for _ in solutions)
-        for (branch, q), configuration in zip(solutions,
-                                              configuration_indices(solutions, robot.chain)):
-            position_miss, rotation_miss = pose_miss(model, target, q)
-            misses.append(rotation_miss)
-            pose_misses.append([format_number(m_to_mm(position_miss)),
-                                format_number(rotation_miss * 1e3), str(configuration)])
-            rows.append([str(i), str(branch)]
-                        + [format_number(v) for v in joint_cells(q, robot.chain, length_unit)])
+        for solution in described_solutions(model, target, solutions):
+            misses.append(solution.rotation_error_rad)
+            pose_misses.append([format_number(m_to_mm(solution.position_error_m)),
+                                format_number(solution.rotation_error_rad * 1e3),
+                                str(solution.configuration)])
+            rows.append([str(i), str(solution.branch)]
+                        + [format_number(v)
+                           for v in joint_cells(solution.q, robot.chain, length_unit)])
     if seeds is None and robot.chain.n_joints > REDUNDANT_AFTER_JOINTS:
         echo_warning(f"robot '{robot.name}' has {robot.chain.n_joints} joints: it reaches a pose "
                      "in a continuum of configurations, of which the rows are the distinct "

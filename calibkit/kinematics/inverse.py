@@ -25,6 +25,7 @@ from calibkit.kinematics.best_fit import (
     BEST_FIT_ROTATION_LIMIT_RAD,
     best_fits,
     nominal_arm_in_frame,
+    pose_miss,
     solve_tool_pose,
 )
 from calibkit.kinematics.closed_form import IkSolution, SphericalWristIk
@@ -259,6 +260,55 @@ def configuration_indices(solutions: list[tuple[int, np.ndarray]], chain: Kinema
             firsts.append(q)
         indices.append(index)
     return indices
+
+
+class InverseSolution(tuple):
+    """One solution of :func:`inverse_kinematics`: the pair (branch, q) it has always been
+    (``branch, q = solution``), with how far its tool frame on the model solved (calibrated,
+    deflected by the compliance given) is from the target: ``position_error_m`` (m, the tool
+    points' distance) and ``rotation_error_rad`` (rad, the orientations' angle), what ``ik``
+    writes as ``position_error_mm`` and ``rotation_error_mrad``. Best fits of an arm of
+    fewer than 6 joints miss the orientation by milliradians, exact solutions by 1e-9."""
+
+    position_error_m: float
+    rotation_error_rad: float
+    configuration: int
+
+    def __new__(cls, branch: int, q: np.ndarray, position_error_m: float,
+                rotation_error_rad: float, configuration: int = 0) -> InverseSolution:
+        """The solution (branch, ``q``) missing the target by ``position_error_m`` (m) and
+        ``rotation_error_rad`` (rad), of arm ``configuration`` (0-based among the target's
+        solutions; the whole turns of one configuration share it: ik's column)."""
+        solution = super().__new__(cls, (branch, q))
+        solution.position_error_m = float(position_error_m)
+        solution.rotation_error_rad = float(rotation_error_rad)
+        solution.configuration = int(configuration)
+        return solution
+
+    def __getnewargs__(self):  # type: ignore[override]  # copy and pickle: all five
+        return (*self, self.position_error_m, self.rotation_error_rad, self.configuration)
+
+    @property
+    def branch(self) -> int:
+        """The closed-form branch (-1: a numerical solution)."""
+        return self[0]
+
+    @property
+    def q(self) -> np.ndarray:
+        """The commanded joints (rad; m for a prismatic joint)."""
+        return self[1]
+
+
+def described_solutions(model: ParametricModel | CompliantModel, target: pin.SE3,
+                        solutions: list[tuple[int, np.ndarray]]) -> list[InverseSolution]:
+    """``solutions`` (branch, q) of ``target`` as :class:`InverseSolution`s: each one's miss
+    of the target on ``model`` (:func:`~calibkit.kinematics.best_fit.pose_miss`) and its
+    arm configuration (:func:`configuration_indices`), what ``ik`` writes and the API
+    returns."""
+    return [InverseSolution(branch, q, *pose_miss(model, target, q), configuration)
+            for (branch, q), configuration in zip(solutions,
+                                                  configuration_indices(solutions,
+                                                                        model.chain))]
 
 
 def _same_configuration(q: np.ndarray, other: np.ndarray, revolute: np.ndarray) -> bool:

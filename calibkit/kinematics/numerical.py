@@ -179,14 +179,15 @@ def solve_position_first_ik(model: ParametricModel | CompliantModel, target: pin
         # stopped or from the seed, whichever is nearer the point, on to the point and the
         # optimum there, where that is within ``rescue_within_m`` of the point (farther, a
         # point out of reach, from each of ik's 224 starts, took 25 s where it took 6 s)
-        start = min((q, np.asarray(seed, dtype=float)), key=lambda joints: float(
-            np.linalg.norm(target.translation - model.fk(joints).translation)))
-        if not converged and np.linalg.norm(target.translation - model.fk(start).translation) \
-                < rescue_within_m:
-            found, more = _slsqp_on_point(model, target, start, tol_position_m)
-            iterations += more
-            if found is not None:
-                q, converged = found, True
+        if not converged:
+            start = min((q, np.asarray(seed, dtype=float)), key=lambda joints: float(
+                np.linalg.norm(target.translation - model.fk(joints).translation)))
+            if np.linalg.norm(target.translation - model.fk(start).translation) \
+                    < rescue_within_m:
+                found, more = _slsqp_on_point(model, target, start, tol_position_m)
+                iterations += more
+                if found is not None:
+                    q, converged = found, True
     pose = model.fk(q)
     position_miss = float(np.linalg.norm(target.translation - pose.translation))
     rotation_miss = float(np.linalg.norm(pin.log3(pose.rotation.T @ target.rotation)))

@@ -26,15 +26,22 @@ NEAR_SHARE = 0.01
 
 
 def reach_bound_m(chain: KinematicChain) -> float:
-    """An upper bound (m) on the distance of the tip from the reference origin."""
+    """An upper bound (m) on the distance of the tip from the reference origin: the nominal
+    segments' lengths and :func:`prismatic_travel_m`."""
     nominal = chain.table.nominal()
-    bound = sum(float(np.linalg.norm(chain.segment_transform(k, nominal).translation))
-                for k in range(chain.n_joints + 1))
+    return sum(float(np.linalg.norm(chain.segment_transform(k, nominal).translation))
+               for k in range(chain.n_joints + 1)) + prismatic_travel_m(chain)
+
+
+def prismatic_travel_m(chain: KinematicChain) -> float:
+    """The prismatic joints' largest limit magnitudes, summed (m; an infinite limit counts
+    0): what :func:`reach_bound_m` adds to the segments' lengths."""
+    total = 0.0
     for k, joint_type in enumerate(chain.joint_types):
         if joint_type is JointType.PRISMATIC:
             travel = max(abs(float(chain.lower[k])), abs(float(chain.upper[k])))
-            bound += travel if np.isfinite(travel) else 0.0
-    return bound
+            total += travel if np.isfinite(travel) else 0.0
+    return total
 
 
 def check_target_units(targets: Sequence[pin.SE3], chain: KinematicChain, length_unit: str,

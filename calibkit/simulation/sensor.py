@@ -13,8 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 from calibkit.errors import InvalidOption
-from calibkit.kinematics.reach import reach_bound_m
-from calibkit.model.joints import JointType
+from calibkit.kinematics.reach import prismatic_travel_m, reach_bound_m
 from calibkit.model.parametric import ParametricModel
 from calibkit.robots import irb6600
 from calibkit.robots.registry import Robot
@@ -80,9 +79,6 @@ def check_sensor_location(robot: Robot, location_m: np.ndarray, name: str,
 
 def _travel_words(robot: Robot) -> str:
     """' and 2e+05 mm of prismatic joint limits' where the chain has prismatic joints (their
-    limits' largest magnitudes, summed, as the reach bound counts them), else ''."""
-    chain = robot.chain
-    travel = sum(max(abs(float(chain.lower[k])), abs(float(chain.upper[k])))
-                 for k, t in enumerate(chain.joint_types) if t is JointType.PRISMATIC)
-    return f" and {m_to_mm(travel):.4g} mm of prismatic joint limits" \
-        if travel and np.isfinite(travel) else ""
+    travel as the reach bound counts it: :func:`prismatic_travel_m`), else ''."""
+    travel = prismatic_travel_m(robot.chain)
+    return f" and {m_to_mm(travel):.4g} mm of prismatic joint limits" if travel else ""
