@@ -19,7 +19,7 @@ from __future__ import annotations
 import importlib
 from typing import TYPE_CHECKING, Any
 
-__version__ = "0.2.22"
+__version__ = "0.2.23"
 
 # public name -> the module that defines it
 _EXPORTS = {

@@ -2653,8 +2653,8 @@ MUTANTS = [
     # held-out poses measured with another payload (review r222 MEDIUM-2: --validate-payload)
     Mutant("held-out poses validated under the identification's payload",
            "calibkit/api/calibration.py",
-           "        return replace(space, gravity=space.gravity.under(setup))",
-           "        return space", (VALIDATION_PAYLOAD,)),
+           "        return stated\n",
+           "        return space\n", (VALIDATION_PAYLOAD,)),
     Mutant("validation_rms under the identification's payload", "calibkit/api/calibration.py",
            "        return None if data is None else self._rms_in_robot_frame(data, before,\n"
            "                                                                  self.held_out_space)",
@@ -3003,8 +3003,14 @@ MUTANTS = [
     Mutant("parameters.json's links keyed by the whole name", "calibkit/model/parameters.py",
            "        return self.name[: -len(self.link)]", "        return self.name",
            (T + "test_golden_outputs.py", T + "test_parameter_covariance.py")),
+    Mutant("rms of other data ignores their stated payload", "calibkit/api/calibration.py",
+           "        return replace(space, gravity=space.gravity.under(setup))\n",
+           "        return None\n", (T + "test_validation_payload.py",)),
+    Mutant("rms takes a geometric calibration's payload", "calibkit/api/calibration.py",
+           "        if space.gravity is None:\n            raise InvalidOption(\"payload_mass_kg\"",
+           "        if False:\n            raise InvalidOption(\"payload_mass_kg\"",
+           (T + "test_validation_payload.py",)),
 ]
-
 
 def _this_tree_first() -> dict[str, str]:
     """The environment with this tree first on PYTHONPATH: the tests' own subprocesses (the

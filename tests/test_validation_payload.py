@@ -225,3 +225,34 @@ def test_the_api_refuses_a_validation_payload_it_cannot_use(sessions):
     with pytest.raises(InvalidOption, match="validation_payload_mass_kg"):
         ck.identify(robot, training, _options(), base_known=True, validation=held_out,
                     validation_payload_mass_kg=-1.0)
+
+
+def test_rms_of_other_data_under_the_payload_they_carried(sessions):
+    """Calibration.rms of session B's poses, with their payload stated: at the noise, and
+    the same as those poses' validation RMS under it; without it, the identification's
+    payload deflects them, far past the noise (it had no way to state theirs)."""
+    _, _, held_out = sessions
+    stated, _ = _fit(sessions, **_session_b_payload())
+    payload = _session_b_payload()
+    fit, _ = _fit(sessions)
+    rms = fit.rms(held_out, payload_mass_kg=payload["validation_payload_mass_kg"],
+                  payload_com_tip_m=payload["validation_payload_com_tip_m"])
+    assert 0.8 * NOISE_NORM_MM < rms["position_mm"] < 1.3 * NOISE_NORM_MM, rms
+    np.testing.assert_allclose(rms["position_mm"], stated.validation_rms()["position_mm"],
+                               rtol=1e-9)
+    assert fit.rms(held_out)["position_mm"] > 10 * NOISE_NORM_MM
+
+
+def test_rms_refuses_a_payload_it_cannot_use(sessions):
+    robot, training, held_out = sessions
+    fit, _ = _fit(sessions)
+    with pytest.raises(InvalidOption, match="payload_com_tip_m"):
+        fit.rms(held_out, payload_com_tip_m=(0.0, 0.0, 0.1))
+    with pytest.raises(InvalidOption, match="payload_mass_kg"):
+        fit.rms(held_out, payload_mass_kg=-1.0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", CalibkitWarning)
+        rigid = ck.identify(robot, training, IdentifyOptions(model="complete"),
+                            base_known=True)
+    with pytest.raises(InvalidOption, match="geometric calibration"):
+        rigid.rms(held_out, payload_mass_kg=60.0)

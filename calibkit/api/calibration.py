@@ -41,7 +41,7 @@ from calibkit.api.calibration_files import (
     save_calibration,
 )
 from calibkit.api.compliant_values import remember_compliant_values
-from calibkit.arguments import described, flag, instance, integer, rigid_pose
+from calibkit.arguments import described, flag, instance, integer, point, rigid_pose
 from calibkit.dynamics.joint_compliance import ROUNDING_LOAD, JointCompliance
 from calibkit.dynamics.setup import ComplianceSetup
 from calibkit.errors import CalibkitWarning, InputError, InvalidOption, choice
@@ -385,10 +385,12 @@ class Calibration:
         taken in it (the identification's payload had validated a 25 kg session of a 60 kg
         calibration at 1.64 mm, its noise floor 0.025 mm, review r222)."""
         space = self.result.space
-        setup = self.held_out_setup
-        if space.gravity is None or setup is None or self.validation_payload_mass_kg is None:
+        if space.gravity is None or self.validation_payload_mass_kg is None:
             return space
-        return replace(space, gravity=space.gravity.under(setup))
+        stated = self._space_with_payload(self.validation_payload_mass_kg,
+                                          self.validation_payload_com_tip_m)
+        assert stated is not None  # a payload stated for a compliance calibration
+        return stated
 
     @property
     def validation_payload_record(self) -> dict | None:
@@ -529,14 +531,43 @@ class Calibration:
             return data
         return in_robot_frame(data, self.registration)
 
-    def rms(self, data: MeasurementSet, before: bool = False) -> dict[str, float]:
+    def rms(self, data: MeasurementSet, before: bool = False, *,
+            payload_mass_kg: float | None = None,
+            payload_com_tip_m: Sequence[float] = (0.0, 0.0, 0.0)) -> dict[str, float]:
         """RMS errors (mm, mrad; keys as summary.json's ``rms_*``) of the calibrated model
         (``before``: of the nominal robot with its set-up fitted) on ``data``, which is in
         the frame of the calibration data (or registered already: :attr:`validation_data`,
-        :attr:`identification_data`); its markers must be the calibration's."""
+        :attr:`identification_data`); its markers must be the calibration's. A compliance
+        calibration deflects ``data`` under its own payload, or under ``payload_mass_kg``
+        (kg, centre of mass ``payload_com_tip_m`` in m in the tip frame) where ``data`` were
+        measured with another, in the calibration's gravity (as
+        :meth:`joint_compliance`); a geometric calibration takes no payload."""
         data = measurements_argument(self.robot, data)
         check_length_scale(self.robot, data)  # metres given as mm: a 2.6e6 mm "RMS"
-        return self._rms_in_robot_frame(self.in_robot_frame(data), flag("before", before))
+        before = flag("before", before)
+        return self._rms_in_robot_frame(self.in_robot_frame(data), before,
+                                        self._space_with_payload(payload_mass_kg,
+                                                                 payload_com_tip_m))
+
+    def _space_with_payload(self, payload_mass_kg: float | None,
+                            payload_com_tip_m: Sequence[float]) -> ParameterSpace | None:
+        """The fit's space with the torques of another payload (kg; m, tip frame) under the
+        calibration's gravity; None (the calibration's payload) without ``payload_mass_kg``.
+        Other data had taken the calibration's payload with no way to state theirs."""
+        if payload_mass_kg is None:
+            if tuple(point("payload_com_tip_m", payload_com_tip_m,
+                           unit="m, in the tip frame")) != (0.0, 0.0, 0.0):
+                raise InvalidOption("payload_com_tip_m", payload_com_tip_m,
+                                    "(0, 0, 0) without `payload_mass_kg` (the mass of the "
+                                    "data's payload, kg): give both")
+            return None
+        space = self.result.space
+        if space.gravity is None:
+            raise InvalidOption("payload_mass_kg", payload_mass_kg,
+                                "None for a geometric calibration (it has no compliances "
+                                "for a payload to deflect)")
+        setup = self._setup_with_payload(payload_mass_kg, payload_com_tip_m)
+        return replace(space, gravity=space.gravity.under(setup))
 
     def validation_rms(self, before: bool = False) -> dict[str, float] | None:
         """:meth:`rms` on the held-out poses (None without any)."""
