@@ -3010,8 +3010,10 @@ MUTANTS = [
            "        if space.gravity is None:\n            raise InvalidOption(\"payload_mass_kg\"",
            "        if False:\n            raise InvalidOption(\"payload_mass_kg\"",
            (T + "test_validation_payload.py",)),
+    Mutant("the orientations blamed where the complete model fits them",
+           "calibkit/workflows/calibrate.py", "    if options.model != Model.COMPLETE:",
+           "    if False:", (T + "test_local_minimum.py",)),
 ]
-
 def _this_tree_first() -> dict[str, str]:
     """The environment with this tree first on PYTHONPATH: the tests' own subprocesses (the
     console script, interrupts, terminals) then import the mutated code too, also where the

@@ -131,7 +131,10 @@ class CompleteModelCheck:
                 f"{self.predicted_position_rms_mm:.4g} mm{lowered} (one Gauss-Newton step, "
                 "F test "
                 f"p {_p_text(self.p_value)}): the data show an error the {self.model} model "
-                "cannot represent (e.g. of the tool or base); identify with `model` complete")
+                "cannot represent (e.g. of the tool or base), or its fit stopped in a local "
+                "minimum (a robot tens of millimetres or milliradians from its nominal "
+                "model, where the complete model's six-dof base and tool have none); "
+                "identify with `model` complete")
 
     @property
     def press_missed(self) -> bool:

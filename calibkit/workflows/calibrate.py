@@ -23,6 +23,7 @@ from calibkit.identification.identify import (
     identify,
 )
 from calibkit.identification.initial_guess import joints_phrase, on_trailing_axes
+from calibkit.identification.models import Model
 from calibkit.identification.problem import CalibrationProblem, ParameterSpace
 from calibkit.identification.solvers import SolverSettings, solve
 from calibkit.identification.stepwise import forward_selection
@@ -125,7 +126,7 @@ def calibrate(robot: Robot, measured: MeasurementSet, selection: SelectionSettin
         wandered = implausible_fit(robot.name, result.space, result.estimate, stopped=True)
         if wandered is not None:
             hint = orientation_columns_hint(robot, measured, robot_T_measurement, rows,
-                                            options, result)
+                                            options, result, prepared)
             raise wandered if hint is None else NumericalError(f"{hint}; {wandered}")
         joints = result.barely_moving_joints
         if joints:  # what such a joint alone excites drifts: no budget makes the fit settle
@@ -139,7 +140,7 @@ def calibrate(robot: Robot, measured: MeasurementSet, selection: SelectionSettin
             f"no convergence after {result.iterations} iterations ({result.message}); "
             f"{advice}", iterations=result.iterations, solver_message=result.message)
     hint = orientation_columns_hint(robot, measured, robot_T_measurement, rows, options,
-                                    result)
+                                    result, prepared)
     moved = known_base_moved(prepared, result.space.chain_values(result.estimate),
                              () if result.model_error is None else result.model_error.hints)
     if moved is not None:
@@ -162,13 +163,16 @@ POSITIONS_FIT_RATIO = 3.0
 
 def orientation_columns_hint(robot: Robot, measured: MeasurementSet,
                              robot_T_measurement: pin.SE3 | None, rows: list[int],
-                             options: IdentifyOptions,
-                             result: IdentificationResult) -> str | None:
+                             options: IdentifyOptions, result: IdentificationResult,
+                             prepared: PreparedProblem) -> str | None:
     """For pose data whose fit leaves more than ORIENTATION_CHECK_RATIO times the noise: the
     same fit of the positions alone; if they fit (within POSITIONS_FIT_RATIO), the
     orientations are what disagrees, the most common mistake with real data being another
     Euler convention (a reviewer's intrinsic X-Y-Z angles: 41 mm, 1,260 times the noise, and
-    a generic hint; the positions alone fit to 0.031 mm). None otherwise."""
+    a generic hint; the positions alone fit to 0.031 mm), unless the complete model's fit of
+    the poses (``prepared``) reaches within POSITIONS_FIT_RATIO of the noise too: no model
+    meets orientations of another convention, and the fit of this one stopped short. None
+    otherwise."""
     indicator = result.model_error
     if indicator is None or measured.rotations is None or \
             not indicator.ratio > ORIENTATION_CHECK_RATIO:
@@ -176,13 +180,25 @@ def orientation_columns_hint(robot: Robot, measured: MeasurementSet,
     positions = replace(measured, kind=MeasurementKind.POSITION, rotations=None,
                         sigma_rotation=None, point_is_frame=True)
     try:
-        prepared = prepare(robot, positions, robot_T_measurement, options.start,
-                           gravity_model(robot, options.compliance, warn=False))
-        alone = identify_prepared(prepared, rows, options)
+        alone = identify_prepared(prepare(robot, positions, robot_T_measurement, options.start,
+                                          gravity_model(robot, options.compliance, warn=False)),
+                                  rows, options)
     except CalibkitError:
         return None
     if alone.model_error is None or not alone.model_error.ratio < POSITIONS_FIT_RATIO:
         return None
+    if options.model != Model.COMPLETE:
+        # orientations of another convention are met by no model; where the complete model
+        # fits them the fit of this one stopped short of them (a local minimum of the thesis
+        # model's tool parameters, a robot 50 mm / 50 mrad from its nominal: the
+        # orientations had been blamed, review r223 numerics 1)
+        try:
+            complete = identify_prepared(prepared, rows, replace(options, model=Model.COMPLETE))
+        except CalibkitError:
+            complete = None
+        if complete is not None and complete.model_error is not None and \
+                complete.model_error.ratio < POSITIONS_FIT_RATIO:
+            return None
     return (f"the positions alone fit to {alone.model_error.training_position_rms_mm:.3g} mm "
             f"({alone.model_error.ratio:.3g} times the noise): the orientations disagree "
             "with them; check that gx, gy, gz are Z-Y-X Euler angles, R = Rz(gz) Ry(gy) "
