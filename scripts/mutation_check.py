@@ -3013,7 +3013,12 @@ MUTANTS = [
     Mutant("the orientations blamed where the complete model fits them",
            "calibkit/workflows/calibrate.py", "    if options.model != Model.COMPLETE:",
            "    if False:", (T + "test_local_minimum.py",)),
+    Mutant("the identifiable set found at the start values", "calibkit/identification/problem.py",
+           "        at[: self.n_chain] = self.table.nominal()[: self.n_chain]",
+           "        at[: 0] = self.table.nominal()[: 0]", (T + "test_local_minimum.py",)),
 ]
+
+
 def _this_tree_first() -> dict[str, str]:
     """The environment with this tree first on PYTHONPATH: the tests' own subprocesses (the
     console script, interrupts, terminals) then import the mutated code too, also where the

@@ -77,3 +77,25 @@ def test_orientations_the_complete_model_fits_are_not_blamed():
         ck.identify(robot, data, IdentifyOptions(model="thesis"), base_known=True)
     assert "moves joint 1's frame" in str(raised.value)
     assert "Euler" not in str(raised.value)
+
+
+def test_a_start_off_the_nominal_identifies_the_models_parameters():
+    """A start a previous calibration gives (alphaL 2 mrad, alpha6 3 mrad): the same 26
+    parameters as from the nominal, and the same minimum. The identifiable set had been
+    found at the start values, where thetaL's coaxial redundancy with theta6 is a near one:
+    it freed thetaL, theta6 ran to 1.2 rad and the fit was refused (review r223)."""
+    robot = ck.load_robot("irb6600")
+    chain = robot.chain
+    rng = np.random.default_rng(0)
+    joints = rng.uniform(chain.lower, chain.upper, (40, chain.n_joints))
+    data = ck.simulate_measurements(robot, joints, chain.table.nominal(),
+                                    sigma_position_m=SIGMA_POSITION_M,
+                                    sigma_rotation_rad=SIGMA_ROTATION_RAD, rng=rng)
+    nominal = dict(zip((p.name for p in chain.table), chain.table.nominal()))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", CalibkitWarning)
+        reference = ck.identify(robot, data, IdentifyOptions(model="thesis"), base_known=True)
+        moved = ck.identify(robot, data, IdentifyOptions(model="thesis", start=(
+            ("alphaL", 2e-3), ("alpha6", nominal["alpha6"] + 3e-3))), base_known=True)
+    assert moved.result.free == reference.result.free and len(moved.result.free) == 26
+    np.testing.assert_allclose(moved.values, reference.values, rtol=0, atol=1e-9)

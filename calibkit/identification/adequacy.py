@@ -212,8 +212,8 @@ def complete_model_check(problem: CalibrationProblem, result: IdentificationResu
     candidates = [i for i in candidate_parameters(space, Model.COMPLETE.value, kind,
                                                   compliance=compliance_joints)
                   if i not in kept]
-    complete = list(structural_identifiability(space, kind, result.start,
-                                               candidates).identifiable)
+    complete = list(structural_identifiability(space, kind, space.structure_values(
+        result.start), candidates).identifiable)
     at = evaluate(problem, result.estimate, complete,
                   reduced=problem.n_rows > REDUCE_ABOVE_ROWS)
     matrix, vector = at.matrix, at.residual if at.jacobian is not None else at.vector

@@ -682,11 +682,12 @@ def model_structure(chain: KinematicChain, measurements: MeasurementSet,
                                             bool(options.identify_base), compliance) \
         if candidates is None else [int(i) for i in candidates]
     left_free = [i for i in model_candidates if i not in fixed]
-    structural = structural_identifiability(space, measurements.kind, start, left_free)
+    structure_at = space.structure_values(start)  # the model's set, whatever the start
+    structural = structural_identifiability(space, measurements.kind, structure_at, left_free)
     free = list(structural.identifiable)
     stand_ins: tuple[str, ...] = ()
     if fixed:  # a fixed parameter's redundant partner, N in the model, takes its place
-        own = set(structural_identifiability(space, measurements.kind, start,
+        own = set(structural_identifiability(space, measurements.kind, structure_at,
                                              model_candidates).identifiable)
         stand_ins = tuple(space.table[i].name for i in free if i not in own)
     if not free:

@@ -85,6 +85,16 @@ class ParameterSpace:
         """The chain's geometric parameters (m, rad) of a vector of this space."""
         return np.asarray(values[: self.n_chain])
 
+    def structure_values(self, values: np.ndarray) -> np.ndarray:
+        """``values`` with the chain's parameters at their nominal values (compliances and
+        marker offsets kept): where a model's identifiable set is found. Off the nominal the
+        exact redundancies of parallel and coaxial axes (theta6 and thetaL, d6 and dL) are
+        near ones, which a structure found there would free: a start 2 mrad off in alphaL
+        (a previous calibration's) freed thetaL, and theta6 ran to 1.2 rad (review r223)."""
+        at = np.array(values, dtype=float)
+        at[: self.n_chain] = self.table.nominal()[: self.n_chain]
+        return at
+
     def compliance_values(self, values: np.ndarray) -> np.ndarray:
         """c1..cN (rad/Nm, m/N); zeros without compliance parameters."""
         if self.gravity is None:

@@ -55,7 +55,7 @@ def design_blocks(space: ParameterSpace, candidates: MeasurementSet, model: str,
     values = space.table.nominal() if values is None else values
     problem = CalibrationProblem(space, candidates)
     structural = structural_identifiability(
-        space, candidates.kind, values,
+        space, candidates.kind, space.structure_values(values),
         candidate_parameters(space, model, candidates.kind, identify_base, compliance))
     free = list(structural.identifiable)
     jacobian = problem.design_jacobian(values, np.asarray(free, dtype=int))
