@@ -157,6 +157,7 @@ def test_select_bound_certifies_i_and_o1(irb6600, tmp_path, capsys):
     assert bound["O1_ratio"] == pytest.approx(bound["O1_selected"] / bound["O1_upper_bound"])
     assert 0.9 < bound["O1_ratio"] <= 1
     assert set_logdet(design, random_rows) < bound["logdet_upper_bound"]
+    assert "warnings" not in report  # within twice its bound: no word
 
 
 @pytest.mark.parametrize("count, message", [(500, "more than the 120 candidates"),
@@ -242,3 +243,60 @@ def test_the_commands_own_limit_options_reach_the_library(tmp_path, capsys):
     assert main(["select", "--candidates", str(tmp_path / "wide.csv"), "--count", "30",
                  "--ignore-joint-limits", "--out", str(tmp_path / "s.csv")]) == 0, \
         capsys.readouterr().err
+
+
+# 12 candidates (review r223 item 8) where the exchange stops at a single-swap local optimum
+TWELVE_CANDIDATES = (
+    "q1,q2,q3,q4,q5,q6\n"
+    "-2.34309875852,-0.463046001555,0.319164078521,0.774358946711,-1.53009897101,-0.756316487794\n"
+    "-0.118462118153,-0.644641661879,0.0572443397218,-3.64105543227,-0.410060061188,0.189327005075\n"
+    "-0.392289302577,0.361593948459,0.0700488268917,4.3002175676,-0.813542446344,1.6800293321\n"
+    "1.10957532058,-0.331310596428,-2.82158184398,4.46225796292,-0.760009484091,-2.10376875411\n"
+    "2.21507391823,0.357740082419,-0.976604661104,2.57557513772,-1.77055383847,2.34072008662\n"
+    "-0.711134367998,-0.806950949439,-0.233655688822,4.06645102903,-1.10386329032,1.47128549742\n"
+    "-1.14136083291,0.726705390226,0.00850118169463,-2.65104466723,1.24364421688,1.78300449901\n"
+    "1.03370347083,0.911240351675,-1.14443152864,2.43824152862,1.42683668121,-4.49765572237\n"
+    "1.977893351,-0.0928482017322,-0.943719025542,-3.33321815243,0.748049697077,-2.35266642649\n"
+    "2.09874244761,-0.372182022711,-0.62121178188,-0.94571783559,0.425658756338,-3.43092936859\n"
+    "-1.80793136331,0.738730713194,0.126541068028,0.631251595003,1.58743298487,-3.32760580915\n"
+    "1.98429911128,-0.622850640555,0.959590526012,1.16577649776,0.40294238784,5.32189423202\n"
+)
+
+
+def test_select_bound_warns_of_a_gap_past_twice_and_suggests_restarts(irb6600, tmp_path, capsys):
+    """12 candidates, 5 poses, --index I: the exchange stops at I = 87.68, where the best of
+    all 792 sets (brute force through the library's definition) has 50.32 and the certified
+    bound is 5.13; --bound says the set is 17.1 times from its bound (the JSON's numbers) and
+    suggests --restarts, which finds the brute-force optimum. A gap below 2 (the 120
+    candidates above) is not warned of."""
+    import itertools
+
+    from calibkit.selection.bound import set_value
+
+    candidates = tmp_path / "c.csv"
+    candidates.write_text("".join(TWELVE_CANDIDATES))
+    out = tmp_path / "sel.csv"
+    status, err = run(["select", "--candidates", candidates, "--count", 5, "--index", "I",
+                       "--bound", "--out", out], capsys)
+    assert status == 0, err
+    report = json.loads((tmp_path / "sel.json").read_text())
+    bound = report["design_bound"]
+    gap = bound["I_selected"] / bound["I_lower_bound"]
+    assert gap == pytest.approx(17.08, abs=0.01)
+    warning = (f"--bound: the selected set's I = {bound['I_selected']:.4g} is {gap:.3g} times "
+               f"from its certified lower bound {bound['I_lower_bound']:.4g}")
+    assert report["warnings"][0].startswith(warning)
+    assert report["warnings"][0].endswith("select again with --restarts 5 (random initial "
+                                          "sets, the best kept) and compare")
+    assert f"warning: {warning}" in err
+    space = ParameterSpace.build(irb6600.chain)
+    q, _ = read_joints(candidates)
+    design = design_blocks(space, candidate_set(q, MeasurementKind.POSE, 0.05e-3, 0.25e-3),
+                           "thesis")
+    best = min(set_value(design, list(rows)) for rows in itertools.combinations(range(12), 5))
+    assert best == pytest.approx(50.32, abs=0.01) and best < bound["I_selected"]
+    status, err = run(["select", "--candidates", candidates, "--count", 5, "--index", "I",
+                       "--restarts", 5, "--bound", "--out", out], capsys)
+    again = json.loads((tmp_path / "sel.json").read_text())
+    assert again["index"]["I"] == pytest.approx(best, rel=1e-9)
+    assert "--restarts 10" in again["warnings"][0]  # the bound itself is loose here (9.8)

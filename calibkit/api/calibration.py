@@ -63,7 +63,11 @@ from calibkit.identification.extrapolation import (
 )
 from calibkit.identification.gravity_tilt import GravityTiltCheck, gravity_tilt_check
 from calibkit.identification.held_markers import HeldMarker, held_markers, held_markers_warning
-from calibkit.identification.identify import IdentificationResult, IdentifyOptions
+from calibkit.identification.identify import (
+    REPEATED_JOINTS_TOLERANCE,
+    IdentificationResult,
+    IdentifyOptions,
+)
 from calibkit.identification.problem import COMPLIANCE_LINK, CalibrationProblem, ParameterSpace
 from calibkit.identification.tip_orientation import (
     tip_orientation_std_rad,
@@ -162,8 +166,6 @@ def measurement_frame(registration: pin.SE3 | None, base_known: bool,
     return pin.SE3.Identity() if base_known else None
 
 
-# joints this close (rad, m) in every joint are one pose measured again
-REPEATED_JOINTS_TOLERANCE = 1e-6
 # a fold coefficient below this feeds nothing measurable into the folded parameter (a
 # tool_fixed's round-off, 1e-12, mixing marker axes)
 FOLD_NEGLIGIBLE = 1e-9

@@ -268,11 +268,45 @@ def select_command(robot_spec, base, tip, candidates_path, count, index, method,
                            "sigma_rot_mrad": sigma_rot}}
     if bound:
         report["design_bound"] = design_bounds(selection)
+        gap = certified_gap_warning(report["design_bound"], index, count, restarts)
+        if gap is not None:
+            warnings.warn(gap, CalibkitWarning, stacklevel=2)
+            report["warnings"] = [gap]
     write_files({"out": (out_path, selected_csv),
                  "out (.json)": (sidecar_path(out_path), json_text(report))},
                 inputs)
     click.echo(f"selected {len(rows)} of {len(joints)} candidates, {index} = "
                f"{selection.indices[index]:.6g}; wrote {out_path}")
+
+
+# a selected set whose index is more than this factor from its certified bound (I over
+# I_lower_bound, O1_upper_bound over O1) is warned of: the exchange may have stopped at a
+# single-swap local optimum (12 candidates, 5 poses: I 87.7 where the best set has 50.3, the
+# bound 5.1; --restarts 5 found 50.3)
+CERTIFIED_GAP_WARNING = 2.0
+
+
+def certified_gap_warning(bounds: dict, index: str, count: int, restarts: int) -> str | None:
+    """The warning of --bound when the selected ``index`` (I or O1; the others have no
+    bound) is more than CERTIFIED_GAP_WARNING times from its certified bound; None
+    otherwise."""
+    if index == "I":
+        selected, bound = bounds["I_selected"], bounds["I_lower_bound"]
+        gap = selected / bound if bound > 0 else float("inf")
+        side = "lower"
+    elif index == "O1":
+        selected, bound = bounds["O1_selected"], bounds["O1_upper_bound"]
+        gap = bound / selected if selected > 0 else float("inf")
+        side = "upper"
+    else:
+        return None
+    if not gap > CERTIFIED_GAP_WARNING:
+        return None
+    return (f"--bound: the selected set's {index} = {selected:.4g} is {gap:.3g} times from "
+            f"its certified {side} bound {bound:.4g} (no set of {count} candidates is better "
+            "than the bound): the bound may be loose, or the selection stopped at a local "
+            f"optimum; select again with --restarts {max(5, 2 * restarts)} (random initial "
+            "sets, the best kept) and compare")
 
 
 SECONDS_DEFINITION = (

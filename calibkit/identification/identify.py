@@ -39,6 +39,7 @@ from calibkit.identification.model_error_rule import (
 )
 from calibkit.identification.models import Model, candidate_parameters
 from calibkit.identification.problem import CalibrationProblem, ParameterSpace
+from calibkit.identification.robust_covariance import resisted_rows, robust_covariance_scaled
 from calibkit.identification.solvers import (
     REDUCE_ABOVE_ROWS,
     Evaluation,
@@ -351,6 +352,9 @@ class IdentificationResult:
     # (:func:`_blunders`, of the fit or of its robust re-fit), worst first, their values at
     # that scale
     blunders: tuple[SuspectedOutlier, ...] = ()
+    # blunders measured twice: (the blunder's line, the line with its joints, their largest
+    # position difference in mm), worst blunder first (:func:`repeated_joints`)
+    repeated_blunders: tuple[tuple[int, int, float], ...] = ()
     compliance: ComplianceFit | None = None
     model_error: ModelErrorIndicator | None = None
     # joints (1-based) whose values span less than BARELY_MOVING_FRACTION of their range
@@ -541,7 +545,8 @@ class IdentificationResult:
                     f"{', the largest,' if several else ''} at the median residual's scale): "
                     f"{'blunders' if several else 'a blunder'}? The fit discounts "
                     f"{'them' if several else 'it'} and the model-error ratio leaves "
-                    f"{'them' if several else 'it'} out; check {'them' if several else 'it'}")
+                    f"{'them' if several else 'it'} out; check {'them' if several else 'it'}"
+                    + self._repeated_blunders_note)
         return (f"the {'poses on lines' if several else 'pose on line'} {lines} "
                 f"{'have' if several else 'has'} a studentized residual of "
                 f"{gross[0].max_studentized_residual:.3g}"
@@ -551,7 +556,22 @@ class IdentificationResult:
                 f"{'blunders' if several else 'a blunder'}? "
                 f"{'They move' if several else 'It moves'} the whole fit; check "
                 f"{'them' if several else 'it'}, or resist {'them' if several else 'it'} "
-                "with a robust `loss` (huber)")
+                "with a robust `loss` (huber)" + self._repeated_blunders_note)
+
+    @property
+    def _repeated_blunders_note(self) -> str:
+        """'; lines 32 and 2 have the same joints and differ by 1 mm ...' for the blunders
+        measured twice (:attr:`repeated_blunders`), '' for none."""
+        if not self.repeated_blunders:
+            return ""
+        pairs = "; ".join(f"lines {line} and {other} have the same joints and differ by "
+                          f"{difference_mm:.3g} mm" for line, other, difference_mm in
+                          self.repeated_blunders[:GROSS_OUTLIER_COUNT])
+        held = "the fit discounts the first" if self.loss != "linear" else (
+            "the fit holds both, and its standard errors, which take both as good, are too "
+            "small")
+        return (f"; {pairs}: a pose measured twice, one of the two wrong ({held}); remove "
+                "the wrong line and fit again")
 
     @property
     def few_equations_warning(self) -> str | None:
@@ -782,6 +802,14 @@ def _identify(chain, measurements, options, initial, gravity,
         robust = residual_variance if dof > 0 else 1.0
     blunder_scale = _blunder_scale(_row_variances(problem, r, dof, robust),
                                    use_posterior and dof > 0)
+    # a robust loss's resisted rows are no full equations (robust_covariance)
+    jacobian = at.jacobian
+    resisted = None if terms is None or jacobian is None else \
+        resisted_rows(r, leverage, blunder_scale, seen)
+    if jacobian is not None and resisted is not None and resisted.any():
+        scale = unit_scale(problem, free)
+        covariance = chart.covariance(np.outer(scale, scale) * robust_covariance_scaled(
+            jacobian, r, resisted, seen, options.solver, use_posterior and dof > 0), free)
     blunders = _blunders(problem, r, leverage, blunder_scale)
     # a robust loss does not fit the blunders it resisted: they are no model error
     model_error = _model_error(problem, r, leverage, () if options.solver.loss == "linear"
@@ -799,6 +827,7 @@ def _identify(chain, measurements, options, initial, gravity,
         if len(refitted) > len(blunders):
             blunders = refitted
     clock.lap("blunders")
+    twins = repeated_joints(measurements, [o.row for o in blunders])
     result = IdentificationResult(
         space=space, model=options.model.value, structural=structural, free=tuple(free),
         start=start, estimate=chart.values, covariance=covariance, variance_factor=factor,
@@ -806,7 +835,7 @@ def _identify(chain, measurements, options, initial, gravity,
         ssq_history=outcome.ssq_history, message=outcome.message,
         condition_number=float(singular[0] / singular[-1]),
         observability=observability_indices(singular), outliers=outliers,
-        blunders=tuple(blunders),
+        blunders=tuple(blunders), repeated_blunders=twins,
         seconds=clock.phases(), model_error=model_error, equations=rows,
         loss=str(options.solver.loss), residual_variance=residual_variance,
         variance_from_fit=bool(use_posterior and dof > 0),
@@ -944,6 +973,44 @@ def barely_moving_joints(chain: KinematicChain, joints: np.ndarray) -> list[int]
     return [int(j) + 1 for j in np.flatnonzero(spread < BARELY_MOVING_FRACTION * span)]
 
 
+# two joints whose values correlate this closely over the poses move only together (one is
+# an affine function of the other): the design sees their motions as one
+COUPLED_CORRELATION = 0.9999
+
+
+def coupled_joints(joints: np.ndarray, moving: Sequence[int] = ()
+                   ) -> list[tuple[int, int, float, float, float]]:
+    """Tuples (i, j, a, b, correlation) of 1-based joints i < j whose values over the poses
+    ``joints`` (n, N; rad, m) follow q_j = a q_i + b (least squares) with |correlation| above
+    :data:`COUPLED_CORRELATION`, among ``moving`` (1-based; all joints if empty): those two
+    move only together."""
+    joints = np.atleast_2d(np.asarray(joints, dtype=float))
+    moving = list(moving) or list(range(1, joints.shape[1] + 1))
+    centred = joints - joints.mean(axis=0)
+    found = []
+    for k, i in enumerate(moving):
+        for j in moving[k + 1:]:
+            x, y = centred[:, i - 1], centred[:, j - 1]
+            norm = float(np.sqrt((x @ x) * (y @ y)))
+            correlation = float(x @ y) / norm if norm > 0 else 0.0
+            if abs(correlation) > COUPLED_CORRELATION:
+                slope = float(x @ y) / float(x @ x)
+                found.append((i, j, slope, float(np.mean(joints[:, j - 1])
+                                                 - slope * np.mean(joints[:, i - 1])),
+                              correlation))
+    return found
+
+
+def coupled_phrase(pairs: Sequence[tuple[int, int, float, float, float]], where: str) -> str:
+    """'joints 2 and 3 move only together in ``where`` (q3 = -1 q2 - 1, correlation -1):
+    add poses that move one without the other' for :func:`coupled_joints`' tuples."""
+    relations = "; ".join(f"q{j} = {a:.4g} q{i} {'-' if b < 0 else '+'} {abs(b):.4g}, "
+                          f"correlation {c:.6g}" for i, j, a, b, c in pairs)
+    named = ", ".join(f"{i} and {j}" for i, j, *_ in pairs)
+    return (f"joints {named} move only together in {where} ({relations}): add poses that "
+            "move one without the other")
+
+
 def _check_design(space: ParameterSpace, measurements: MeasurementSet, at: Evaluation,
                   free: list[int]) -> None:
     """Raise :class:`RankDeficient` unless the data identify every parameter in ``free``."""
@@ -954,12 +1021,17 @@ def _check_design(space: ParameterSpace, measurements: MeasurementSet, at: Evalu
         return
     names = [space.table[i].name for i in bad]
     joints = barely_moving_joints(space.chain, measurements.joints)
+    coupled = coupled_joints(measurements.joints, [
+        j for j in range(1, space.chain.n_joints + 1) if j not in joints])
     if joints:
         phrase, named = barely_moving_phrase(joints, "them")
         advice = f"{phrase}: add poses that move {named}, or add those parameters to `fixed`"
-    else:
+    elif not coupled:
         advice = ("add poses that spread the joint values more widely, or add those "
                   "parameters to `fixed`")
+    if coupled:
+        advice = (f"{advice}; " if joints else "") + \
+            f"{coupled_phrase(coupled, 'them')}, or add those parameters to `fixed`"
     distinct = len(np.unique(np.round(measurements.joints, 9), axis=0))
     if distinct < len(measurements):  # repeats add no direction to the design
         advice = (f"only {distinct} of them are distinct configurations (the others repeat "
@@ -983,6 +1055,28 @@ class _PhaseClock:
 
     def phases(self) -> dict[str, float]:
         return {**self.seconds, "total": time.perf_counter() - self.began}
+
+
+# joints this close (rad, m) in every joint are one pose measured again
+REPEATED_JOINTS_TOLERANCE = 1e-6
+
+
+def repeated_joints(measurements: MeasurementSet, rows: Sequence[int]
+                    ) -> tuple[tuple[int, int, float], ...]:
+    """For each 0-based row of ``rows`` (in order) the other poses with its joints (within
+    :data:`REPEATED_JOINTS_TOLERANCE` in every joint): (its line, the other's line, the
+    largest distance in mm between the two poses' positions of a marker both saw)."""
+    joints, positions = measurements.joints, measurements.positions
+    lines = measurements.line_numbers
+    found = []
+    for row in rows:
+        same = np.max(np.abs(joints - joints[row]), axis=1) <= REPEATED_JOINTS_TOLERANCE
+        for other in np.flatnonzero(same):
+            distance = np.linalg.norm(positions[other] - positions[row], axis=-1)
+            if other != row and np.any(np.isfinite(distance)):
+                found.append((int(lines[row]), int(lines[other]),
+                              float(np.nanmax(distance)) * 1e3))
+    return tuple(found)
 
 
 def _leverage(problem: CalibrationProblem, values: np.ndarray, free: list[int],

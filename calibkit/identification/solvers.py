@@ -180,11 +180,18 @@ def robust_psi(weighted_residual: np.ndarray, settings: SolverSettings
 def robust_variance_ratio(settings: SolverSettings) -> float:
     """E[psi^2] / E[psi']^2 for unit Gaussian rows: the variance of a robust estimate over
     the least-squares one's when the stated sigmas are the noise (huber, f = 1: 1.107)."""
-    return _robust_variance_ratio(str(settings.loss), float(settings.f_scale))
+    psi_square, slope = robust_gaussian_moments(settings)
+    return psi_square / slope ** 2
+
+
+def robust_gaussian_moments(settings: SolverSettings) -> tuple[float, float]:
+    """(E[psi^2], E[psi']) of the robust loss for unit Gaussian rows (huber, f = 1: 0.5161,
+    0.6827 = P(|r| < 1)); (1, 1) for the linear loss."""
+    return _robust_gaussian_moments(str(settings.loss), float(settings.f_scale))
 
 
 @functools.lru_cache(maxsize=16)
-def _robust_variance_ratio(loss: str, f_scale: float) -> float:
+def _robust_gaussian_moments(loss: str, f_scale: float) -> tuple[float, float]:
     settings = SolverSettings(loss=Loss(loss), f_scale=f_scale)
     def terms(r: float) -> tuple[float, float]:
         found = robust_psi(np.array([r]), settings)
@@ -197,7 +204,7 @@ def _robust_variance_ratio(loss: str, f_scale: float) -> float:
             lambda r: function(r) * np.exp(-r * r / 2) / np.sqrt(2 * np.pi), -np.inf,
             np.inf)[0])
 
-    return expectation(lambda r: terms(r)[0] ** 2) / expectation(lambda r: terms(r)[1]) ** 2
+    return expectation(lambda r: terms(r)[0] ** 2), expectation(lambda r: terms(r)[1])
 
 
 def reduces(problem: CalibrationProblem, settings: SolverSettings) -> bool:
