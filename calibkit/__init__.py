@@ -121,15 +121,18 @@ __all__ = ["CalibkitError", "CalibkitWarning", "Calibration", "ComplianceOptions
 _SUBMODULES = frozenset({"errors", "registration", "units"})
 
 
-def __getattr__(name: str) -> Any:
-    if name in _SUBMODULES:
-        return importlib.import_module(f"calibkit.{name}")
-    module = _EXPORTS.get(name)
-    if module is None:
-        raise AttributeError(f"module 'calibkit' has no attribute '{name}'")
-    value = getattr(importlib.import_module(module), name)
-    globals()[name] = value
-    return value
+if not TYPE_CHECKING:  # a type checker sees the imports at the end instead, so that a misspelt
+    # ``ck.`` name is an error there rather than ``Any``
+
+    def __getattr__(name: str) -> Any:
+        if name in _SUBMODULES:
+            return importlib.import_module(f"calibkit.{name}")
+        module = _EXPORTS.get(name)
+        if module is None:
+            raise AttributeError(f"module 'calibkit' has no attribute '{name}'")
+        value = getattr(importlib.import_module(module), name)
+        globals()[name] = value
+        return value
 
 
 def __dir__() -> list[str]:
@@ -139,13 +142,18 @@ def __dir__() -> list[str]:
 
 
 if TYPE_CHECKING:  # for type checkers and editors; at run time the names load on first use
+    from calibkit import errors as errors
+    from calibkit import registration as registration
+    from calibkit import units as units
     from calibkit.api.calibration import Calibration, calibrate, identify
     from calibkit.api.correction import correct, rapid_module, read_targets
     from calibkit.api.kinematics import (
         forward_kinematics,
         inverse_kinematics,
+        predicted_marker_positions,
         read_compliance,
         read_joint_range,
+        read_marker_offsets,
         read_parameters,
     )
     from calibkit.api.measurements import (
@@ -155,6 +163,7 @@ if TYPE_CHECKING:  # for type checkers and editors; at run time the names load o
     )
     from calibkit.api.poses import candidate_poses, design_bounds, identifiability, select_poses
     from calibkit.api.prediction import (
+        MarkerPrediction,
         new_measurement_position_std,
         predicted_position_std,
         read_covariance,
@@ -165,6 +174,7 @@ if TYPE_CHECKING:  # for type checkers and editors; at run time the names load o
     from calibkit.dynamics.setup import ComplianceSetup
     from calibkit.errors import (
         CalibkitError,
+        CalibkitWarning,
         InputError,
         InvalidOption,
         NoConvergence,

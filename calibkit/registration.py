@@ -9,7 +9,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 import pinocchio as pin
 
-from calibkit.arguments import described, optional_number, point
+from calibkit.arguments import described, number, optional_number, point
 from calibkit.errors import CalibkitWarning, InputError, InvalidOption, shown_value
 from calibkit.units import m_to_mm
 
@@ -64,6 +64,14 @@ class Registration:
         """The rotation's standard error about its worst axis (rad): :attr:`noise_m` over
         the points' moment arm; None without the arm."""
         return None if self.lever_m is None else _std_over_lever(self.noise_m, self.lever_m)
+
+    def points_off_mm(self, warn_mm: float) -> list[tuple[str, float]]:
+        """(name, residual length in mm) of the points whose residual is longer than
+        ``warn_mm`` (mm): the ones :func:`register` warns of and a registration file lists
+        in its ``warnings``."""
+        lengths_mm = m_to_mm(np.linalg.norm(self.residuals, axis=1))
+        return [(name, float(length)) for name, length in zip(self.point_names, lengths_mm)
+                if length > warn_mm]
 
     @property
     def layout_warning(self) -> str | None:
@@ -208,6 +216,11 @@ def check_geometry(points: np.ndarray, source: str, tol_m: float = 1e-6) -> None
                          "3 non-collinear points", file=source)
 
 
+# a point whose residual is longer than this (mm) is warned of (register's ``warn_mm``,
+# ``calibkit register --warn-mm``) and listed in the registration file's warnings
+DEFAULT_WARN_MM = 0.1
+
+
 # a fit whose residuals (RMS) exceed this share of the nominal points' spread (their RMS
 # distance from their centroid) pairs nothing: other units, or names that do not pair up
 # (a registration leaves 0.01-1 mm on guides a metre apart)
@@ -221,13 +234,16 @@ MAX_POINT_DISTANCE_M = 1000.0
 
 def register(measured_tracker_m: dict[str, np.ndarray], nominal_robot_m: dict[str, np.ndarray],
              source: str = "guides", nominal_source: str = "nominal", *,
-             sigma_m: float | None = None) -> Registration:
+             sigma_m: float | None = None, warn_mm: float = DEFAULT_WARN_MM) -> Registration:
     """Registration from points named in both sets (names must match); ``source`` and
     ``nominal_source`` name the two sets in errors. Both sets need 3 non-collinear points;
     residuals above :data:`MAX_RESIDUAL_SHARE` of the points' spread are an InputError.
     ``sigma_m``: the instrument's point noise (m, per coordinate), which the frame's
-    covariance takes where the residuals' noise is smaller (None: the residuals' alone)."""
+    covariance takes where the residuals' noise is smaller (None: the residuals' alone).
+    A CalibkitWarning names each point whose residual is longer than ``warn_mm`` (mm; a
+    blunder, or a guide off its nominal position), as ``calibkit register`` does."""
     sigma_m = optional_number("sigma_m", sigma_m, 1e-9, 1.0, low_open=False, unit="m")
+    warn_mm = number("warn_mm", warn_mm, 0.0, unit="mm")
     for option, points in (("measured_tracker_m", measured_tracker_m),
                            ("nominal_robot_m", nominal_robot_m)):
         if not isinstance(points, dict):
@@ -266,4 +282,8 @@ def register(measured_tracker_m: dict[str, np.ndarray], nominal_robot_m: dict[st
             file=source)
     if registration.layout_warning is not None:
         warnings.warn(registration.layout_warning, CalibkitWarning, stacklevel=2)
+    for name, length_mm in registration.points_off_mm(warn_mm):
+        warnings.warn(f"point {name} misses its nominal position by {length_mm:.3f} mm "
+                      f"(> {warn_mm:g} mm, `warn_mm`): check its measurement and its nominal "
+                      "position, or leave it out", CalibkitWarning, stacklevel=2)
     return registration

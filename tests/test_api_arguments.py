@@ -268,8 +268,8 @@ def api_cases(robot, joints, measured, examples):
         "calibration rms data": ("data", lambda: ck.identify(robot, measured).rms(joints)),
         "calibration rms before": ("before", lambda: ck.identify(robot, measured).rms(
             measured, before="yes")),
-        "calibration save": ("out", lambda: ck.identify(robot, measured).save(5)),
-        "simulation save": ("out", lambda: ck.simulate(ck.SimulationSettings(
+        "calibration save": ("out_dir", lambda: ck.identify(robot, measured).save(5)),
+        "simulation save": ("out_dir", lambda: ck.simulate(ck.SimulationSettings(
             candidates=30, select=12, random_sets=0)).save(None)),
         "correct max jump": ("max_jump",
                              lambda: ck.correct(robot, nominal(), [pose()], max_jump=10.0)),
@@ -923,6 +923,24 @@ def test_kinematics_messages_name_the_api_arguments_and_units(irb6600):
     for seed in (None, np.clip(q, irb6600.chain.lower, irb6600.chain.upper)):
         with pytest.raises(ck.NumericalError, match="or give `seed` near a solution$"):
             ck.inverse_kinematics(irb6600, outside, seed=seed)
+
+
+def test_output_errors_name_the_api_argument_and_the_command_line_its_flag(
+        irb6600, measured, tmp_path):
+    """``Calibration.save`` onto a file and ``write_measurements`` onto a folder were told of
+    the command line's `out` (review r223 L3); they name ``out_dir`` and ``path``, which the
+    command line still shows as its --out."""
+    from calibkit.cli.errors import render
+
+    a_file = tmp_path / "parameters.csv"
+    a_file.write_text("x\n")
+    calibration = ck.identify(irb6600, measured)
+    with pytest.raises(ck.InputError) as caught:
+        calibration.save(a_file)
+    assert str(caught.value) == f"`out_dir` {a_file}: {a_file} is a file, not a folder"
+    assert render(caught.value) == f"--out {a_file}: {a_file} is a file, not a folder"
+    with pytest.raises(ck.InputError, match=f"^`path` {tmp_path} is a folder; "):
+        ck.write_measurements(tmp_path, measured, irb6600)
 
 
 def test_the_command_line_shows_the_rapid_fields_as_their_flags():

@@ -1057,16 +1057,19 @@ def test_correct_says_that_marker_calibrations_leave_the_tip_frame_nominal(tmp_p
         assert main(["fk", "--robot", robot, "--parameters", str(out / "parameters.csv"),
                      "--joints", str(tmp_path / f"q_{robot}.csv"), "--out",
                      str(tmp_path / f"{name}_t.csv")]) == 0
-        assert ("the poses of the tip frame carry up to that whole error"
-                in capsys.readouterr().err) == warned
+        assert capsys.readouterr().err.count("the poses of the tip frame carry up to that "
+                                             "whole error") == warned  # once
         status = main(["correct", "--robot", robot, "--parameters", str(out / "parameters.csv"),
                        "--targets", str(tmp_path / f"{name}_t.csv"), "--seed-joints",
                        str(tmp_path / f"q_{robot}.csv"), "--out",
                        str(tmp_path / f"{name}_c.csv")])
         err = capsys.readouterr().err
         assert status == 0, err
-        assert ("calibrated from marker positions, which leave the tip frame's own "
-                "placement" in err) == warned, err
+        # once, by the parameters file's name (correct itself says it too, of the covariance)
+        assert err.count("calibrated from marker positions, which leave the tip frame's own "
+                         "placement") == warned, err
+        assert (f"warning: {out / 'parameters.csv'}: calibrated from marker positions"
+                in err) == warned, err
 
 
 def test_a_target_just_past_the_calibrated_reach_says_how_near_it_came(irb6600):
@@ -1243,3 +1246,55 @@ def test_a_best_fits_refusal_asks_the_nominal_arm_in_the_targets_frame(case):
         [corrected] = ck.correct(robot, values, [target], seeds=seed[None, :])
     assert corrected.rotation_error_rad > 1e-2
     assert corrected.rotation_error_rad == pytest.approx(best_miss(values), abs=3e-4)
+
+
+def test_a_marker_calibrations_tip_targets_miss_by_the_unobserved_placement_and_say_so(ur5):
+    """Review r223 M2: markers leave the tip frame's own placement relative to them
+    unobserved; a tip frame 0.5 mm off its nominal place there sends every corrected target
+    0.5 mm off (here exactly: the markers were measured at delta * m from the nominal tip
+    frame, so the fit takes delta into the offsets), while predicted_std_m said 0.006 mm,
+    and correct warned of nothing. correct and forward_kinematics given the covariance of a
+    marker calibration say it, as the RAPID header does; identify's tip-orientation warning
+    says it of the position too; a pose calibration's covariance says nothing of it."""
+    import calibkit as ck  # noqa: PLC0415
+    from calibkit.errors import CalibkitWarning  # noqa: PLC0415
+    from calibkit.model.parameter_covariance import ParameterCovariance  # noqa: PLC0415
+
+    joints = ck.candidate_poses(ur5, 30, seed=4).joints
+    delta = pin.SE3(np.eye(3), np.array([3e-4, -4e-4, 0.0]))  # the tip frame 0.5 mm off
+    markers = np.array([[0.06, 0.0, 0.03], [-0.03, 0.05, 0.03], [-0.03, -0.05, 0.03]])
+    data = ck.simulate_measurements(ur5, joints, kind=ck.MeasurementKind.POSITION,
+                                    markers_m=[delta.act(m) for m in markers],
+                                    sigma_position_m=1e-5, rng=np.random.default_rng(2))
+    with pytest.warns(CalibkitWarning) as caught:
+        calibration = ck.identify(ur5, data)
+    (tip,) = [str(w.message) for w in caught if "do not fix the orientation" in str(w.message)]
+    assert "the markers leave its position too at its nominal place" in tip, tip
+    q = joints[:5]
+    true_tip = [ck.forward_kinematics(ur5, row)[0] * delta for row in q]
+    targets = [calibration.base_T_reference.inverse() * pose for pose in true_tip]
+    covariance = calibration.parameter_covariance
+    assert covariance.markers is not None
+    with pytest.warns(CalibkitWarning) as caught:
+        corrections = ck.correct(ur5, calibration.chain_values, targets, seeds=q,
+                                 covariance=covariance)
+    placement = [str(w.message) for w in caught if "tip frame's own placement" in str(w.message)]
+    assert placement == [
+        "calibrated from marker positions, which leave the tip frame's own placement (along "
+        "and about the last joint's axis, and the tool) at its nominal place relative to the "
+        "markers: the targets of the tip frame carry up to that whole error (1 mm and 1 mrad "
+        "for a last link 1 mm and 1 mrad off), which predicted_std_m leaves out (the "
+        "identified parameters' share alone; the markers' own predictions carry no such "
+        "error); calibrate from full poses for tip targets"]
+    miss = np.array([np.linalg.norm((ck.forward_kinematics(ur5, c.q)[0] * delta).translation
+                                    - pose.translation) for c, pose in zip(corrections, true_tip)])
+    std = np.array([c.predicted_std_m for c in corrections])
+    assert np.all(std < 1e-5) and np.all(np.abs(miss - 5e-4) < 5 * std), (miss, std)
+    with pytest.warns(CalibkitWarning, match="the poses of the tip frame carry up to that whole "
+                                             "error .* which predicted_position_std leaves out"):
+        ck.forward_kinematics(ur5, q, calibration.chain_values, covariance=covariance)
+    pose_covariance = ParameterCovariance(("d1",), np.array([[1e-12]]), 1e-5)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", CalibkitWarning)
+        ck.correct(ur5, calibration.chain_values, targets, seeds=q, covariance=pose_covariance)
+        ck.forward_kinematics(ur5, q, calibration.chain_values, covariance=pose_covariance)

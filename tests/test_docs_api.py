@@ -51,6 +51,34 @@ def test_dir_lists_the_public_names_and_submodules_only():
     assert calibkit.registration.TABLE_6_2_GUIDES_MM
 
 
+def test_a_type_checker_sees_every_public_name_from_its_module(root):
+    """The module ``__getattr__`` made every ``ck.`` name ``Any`` under mypy, and four names of
+    ``__all__`` (predicted_marker_positions, read_marker_offsets, MarkerPrediction,
+    CalibkitWarning) had no TYPE_CHECKING import. Parsed from the file: every exported name is
+    imported there from the module that defines it at run time, and ``__getattr__`` exists only
+    when not TYPE_CHECKING (so a misspelt ``ck.`` name is a type error)."""
+    import ast
+
+    tree = ast.parse((root / "calibkit" / "__init__.py").read_text())
+    checking = [node for node in tree.body if isinstance(node, ast.If)
+                and isinstance(node.test, ast.Name) and node.test.id == "TYPE_CHECKING"]
+    assert len(checking) == 1
+    imported = {alias.asname or alias.name: node.module for node in checking[0].body
+                if isinstance(node, ast.ImportFrom) for alias in node.names}
+    assert {name: imported.get(name) for name in _EXPORTS} == _EXPORTS
+    submodules = ("errors", "registration", "units")
+    assert {name: imported.get(name) for name in submodules} == dict.fromkeys(submodules,
+                                                                              "calibkit")
+    top_level_functions = {node.name for node in tree.body if isinstance(node, ast.FunctionDef)}
+    assert "__getattr__" not in top_level_functions
+    guarded = [node for node in tree.body if isinstance(node, ast.If)
+               and isinstance(node.test, ast.UnaryOp) and isinstance(node.test.op, ast.Not)
+               and isinstance(node.test.operand, ast.Name)
+               and node.test.operand.id == "TYPE_CHECKING"]
+    assert [fn.name for node in guarded for fn in node.body if isinstance(fn, ast.FunctionDef)] == [
+        "__getattr__"]
+
+
 def test_the_readme_example_runs(root, tmp_path):
     """The README's Python snippet, from a folder that holds the examples: the main job (the
     chapter-5 simulation with the command line's defaults) and a calibration of the UR5

@@ -39,11 +39,13 @@ def test_an_api_calibration_records_its_measurement_files_and_urdf(tmp_path):
         "robot": {"path": str(urdf), "sha256": digest(urdf)}}
     written = json.loads((tmp_path / "out" / "summary.json").read_text())
     assert written["inputs"] == summary["inputs"]
-    # data made in memory has no file to record; the built-in robot's file is calibkit's
+    # data made in memory has no file to record, but its arrays' SHA-256 (since 0.2.23,
+    # tests/test_api_run_records.py); the built-in robot's file is calibkit's
     in_memory = ck.identify(ck.load_robot("irb6600"),
                             ck.simulate_measurements(ck.load_robot("irb6600"), joints),
                             base_known=True)
-    assert in_memory.summary()["inputs"] == {}
+    recorded = in_memory.summary()["inputs"]
+    assert list(recorded) == ["measurements"] and "path" not in recorded["measurements"]
 
 
 def test_a_simulation_records_its_urdf_and_deviations_file(tmp_path):

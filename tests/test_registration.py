@@ -77,8 +77,10 @@ def test_rejects_degenerate_nominal_points_and_a_fit_that_pairs_nothing():
             left = targets - (points @ frame.rotation.T + frame.translation)
             noise *= share * spread / np.sqrt(np.mean(np.sum(left ** 2, axis=1)))
         noisy = dict(zip(names, targets + noise))
-        if passes:
-            assert register(noisy, nominal).rms_m == pytest.approx(share * spread, rel=1e-6)
+        if passes:  # millimetres off: each point is warned of
+            with pytest.warns(CalibkitWarning, match="misses its nominal position"):
+                fitted = register(noisy, nominal)
+            assert fitted.rms_m == pytest.approx(share * spread, rel=1e-6)
         else:
             with pytest.raises(InputError, match="15% of their spread"):
                 register(noisy, nominal)
@@ -250,7 +252,8 @@ def test_a_layout_that_leaves_the_rotation_loose_is_warned_of(tmp_path, capsys):
         for _ in range(300):
             noisy = register({n: p + rng.normal(0.0, 5e-5, 3) for n, p in
                               zip(TABLE_6_2_GUIDES_MM, square)},
-                             dict(zip(TABLE_6_2_GUIDES_MM, square)))
+                             dict(zip(TABLE_6_2_GUIDES_MM, square)),
+                             warn_mm=1.0)  # a residual past 0.1 mm at this noise is named
             estimates.append(point_noise_m(noisy.residuals))
     assert np.sqrt(np.mean(np.square(estimates))) == pytest.approx(5e-5, rel=0.05)
     guides = tmp_path / "line.csv"
@@ -268,6 +271,52 @@ def test_a_layout_that_leaves_the_rotation_loose_is_warned_of(tmp_path, capsys):
     document = json.loads((tmp_path / "frame.json").read_text())
     assert document["rotation_std_mrad"] == pytest.approx(1e3 * loose.rotation_std_rad,
                                                           rel=0.3)
+
+
+def test_register_warns_of_a_point_off_its_nominal_position_as_the_command_does(tmp_path,
+                                                                               capsys):
+    """ck.register gave no warning for a guide 0.5 mm off its nominal position, which only the
+    command named (review r223 M5): it warns of each point whose residual is longer than
+    ``warn_mm`` (0.1 mm), the residuals those of scipy's own rigid fit here, and the command
+    prints each line once (not its own line beside the library's)."""
+    frame = pin.SE3(Rotation.from_euler("zyx", [30, -5, 2], degrees=True).as_matrix(),
+                    np.array([1.2, 2.5, -0.3]))
+    nominal = guides_m()
+    measured = {n: frame.actInv(p) for n, p in nominal.items()}
+    measured["Pr3"] = measured["Pr3"] + [5e-4, 0.0, 0.0]
+    names = list(nominal)
+    tracker = np.array([measured[n] for n in names])
+    robot = np.array([nominal[n] for n in names])
+    rotation, _ = Rotation.align_vectors(robot - robot.mean(axis=0),
+                                         tracker - tracker.mean(axis=0))
+    residual = robot - (rotation.apply(tracker - tracker.mean(axis=0)) + robot.mean(axis=0))
+    lengths_mm = 1e3 * np.linalg.norm(residual, axis=1)
+    assert lengths_mm[names.index("Pr3")] > 0.3 and min(lengths_mm) < 0.1  # both kinds
+    for warn_mm in (0.1, 0.2):
+        with pytest.warns(CalibkitWarning) as caught:
+            register(measured, nominal, warn_mm=warn_mm)
+        assert [str(w.message) for w in caught] == [
+            f"point {n} misses its nominal position by {length:.3f} mm (> {warn_mm:g} mm, "
+            "`warn_mm`): check its measurement and its nominal position, or leave it out"
+            for n, length in zip(names, lengths_mm) if length > warn_mm]
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", CalibkitWarning)
+        register(measured, nominal, warn_mm=1.0)  # none beyond 1 mm
+    guides = tmp_path / "guides.csv"
+    guides.write_text("point,x,y,z\n" + "".join(
+        f"{n},{','.join(repr(float(v)) for v in measured[n] * 1e3)}\n" for n in names))
+    assert main(["register", "--guides", str(guides), "--out", str(tmp_path / "r.json")]) == 0
+    err = capsys.readouterr().err
+    assert err.count("warning: point Pr3 misses its nominal position by") == 1
+    assert f"Pr3 misses its nominal position by {lengths_mm[2]:.3f} mm (> 0.1 mm, --warn-mm)" \
+        in err
+    assert json.loads((tmp_path / "r.json").read_text())["warnings"] == [
+        n for n, length in zip(names, lengths_mm) if length > 0.1]
+    assert main(["register", "--guides", str(guides), "--warn-mm", "1", "--out",
+                 str(tmp_path / "r1.json")]) == 0
+    assert "misses its nominal position" not in capsys.readouterr().err
 
 
 def test_write_registration_is_what_the_command_writes_and_reads_back(tmp_path):

@@ -244,7 +244,8 @@ def test_a_stated_point_noise_holds_where_the_residuals_are_smaller(tmp_path, ca
     assert stated.rotation_std_rad == pytest.approx(2 * plain.rotation_std_rad, rel=1e-12)
     rng = np.random.default_rng(5)
     noisy = {k: p + rng.normal(0.0, 1e-4, 3) for k, p in measured.items()}  # 0.1 mm points
-    loud = register(noisy, GUIDES_M, sigma_m=1e-5)
+    with pytest.warns(ck.CalibkitWarning, match="misses its nominal position"):
+        loud = register(noisy, GUIDES_M, sigma_m=1e-5)  # residuals past 0.1 mm
     assert loud.noise_m == point_noise_m(loud.residuals) > 1e-5  # the residuals rule
     with pytest.raises(ck.InvalidOption, match="`sigma_m`"):
         register(measured, GUIDES_M, sigma_m=-1.0)

@@ -885,7 +885,8 @@ class Calibration:
         the markers of marker data) through the fit's covariance, and through the
         registration's (:attr:`registration_covariance`, J Sigma J^T at the point in the robot
         frame) when the data were registered with one: the calibration's uncertainty there,
-        without the noise of a measurement. Joints far outside the limits (degrees given as
+        without the noise of a measurement. The 3-D norm, sqrt(trace(J Sigma J^T)), not a
+        per-axis standard deviation. Joints far outside the limits (degrees given as
         radians) are an error."""
         q = joints_within_limits(self.robot, joints_argument(self.robot, joints, single=True))
         data = self.identification_data
@@ -1103,7 +1104,8 @@ unidentified_turns`); None for pose data."""
     def _tip_orientation_warning(self) -> str | None:
         std = self.tip_orientation_std_rad
         return None if std is None else tip_orientation_warning(
-            std, self.robot.chain.tip_name, self.tip_orientation_turns)
+            std, self.robot.chain.tip_name, self.tip_orientation_turns,
+            bool(self.result.space.marker_ids) and not self._point_is_tool)
 
     def _emit_warnings(self) -> Calibration:
         for text in self.warnings:

@@ -20,7 +20,7 @@ from calibkit.identification.summary import identification_summary, seconds_summ
 from calibkit.identification.tip_orientation import tip_orientation_rms
 from calibkit.io.atomic import write_folder
 from calibkit.io.csv_table import format_csv, format_number
-from calibkit.io.files import describe_inputs
+from calibkit.io.files import arrays_sha256, describe_inputs
 from calibkit.io.json_files import json_text
 from calibkit.io.measurements_csv import format_measurements
 from calibkit.io.parameter_export import parameter_document, parameters_json, parameters_yaml
@@ -33,6 +33,7 @@ from calibkit.units import m_to_mm, mm_to_m
 
 if TYPE_CHECKING:
     from calibkit.api.calibration import Calibration
+    from calibkit.selection.select import SelectionSettings
 
 # the files every identify or calibrate run writes, and every file such a folder can hold
 # (a previous run's folder may be replaced; the others go with it)
@@ -84,6 +85,40 @@ def recorded_inputs(calibration: Calibration, given: dict[str, str]) -> dict[str
     return {**found, **given}
 
 
+# what the SHA-256 of a measurement set given in memory is of (summary.json's inputs)
+IN_MEMORY_SHA256_OF = ("joints, positions, rotations, sigma_position, sigma_rotation: float64 "
+                       "little-endian bytes, SI, one after the other (an absent one left out)")
+
+
+def measurement_set_sha256(data: MeasurementSet) -> str:
+    """The fingerprint of a measurement set given in memory: :data:`IN_MEMORY_SHA256_OF`."""
+    return arrays_sha256((data.joints, data.positions, data.rotations, data.sigma_position,
+                          data.sigma_rotation))
+
+
+def in_memory_inputs(calibration: Calibration, recorded: dict[str, str]
+                     ) -> dict[str, dict[str, str]]:
+    """{role: {"source", "sha256", "sha256_of"}} of the measurement and validation sets that
+    came from no file (built from arrays, or from a file since changed; ``recorded``: the
+    roles with a file), so that a run's summary names its data as a file's run does."""
+    found = {}
+    for role, data in (("measurements", calibration.measurements),
+                       ("validation", calibration.validation)):
+        if data is not None and role not in recorded:
+            found[role] = {"source": data.source, "sha256": measurement_set_sha256(data),
+                           "sha256_of": IN_MEMORY_SHA256_OF}
+    return found
+
+
+def selection_settings_summary(settings: SelectionSettings) -> dict:
+    """summary.json's ``selection.settings``: every field of the pose selection's settings
+    (the seed, start and restarts that decide its rows among them), and the model-robust
+    prior in effect."""
+    return {**{name: list(value) if isinstance(value, tuple) else value
+               for name, value in asdict(settings).items()},
+            "robust_prior_rad": settings.robust_prior_rad}
+
+
 def _calibration_loads(calibration: Calibration) -> dict[int, tuple[float, float]] | None:
     """The range of load over the calibration poses of each joint whose compliance was not
     identified (chain joint, 0-based -> (low, high), Nm or N), None for a geometric
@@ -131,7 +166,8 @@ def calibration_summary(calibration: Calibration, inputs: dict[str, str]) -> dic
     if summary["extrapolation"] is not None and split is not None:
         summary["extrapolation"].update(split)
     summary["warnings"] = list(calibration.warnings)  # as the command line prints them
-    summary["inputs"] = describe_inputs(recorded_inputs(calibration, inputs))
+    files = recorded_inputs(calibration, inputs)
+    summary["inputs"] = {**describe_inputs(files), **in_memory_inputs(calibration, files)}
     summary.update(frame_summary(calibration))
     if result.space.marker_ids:  # marker data: the coordinates held at their start
         summary["held_markers"] = [held.summary() for held in calibration.held_markers]
@@ -145,7 +181,9 @@ def calibration_summary(calibration: Calibration, inputs: dict[str, str]) -> dic
                                 "index": run.selection.indices,
                                 "history": [asdict(step) for step in run.selection.run.history],
                                 "seconds": run.selection.seconds,
-                                "method": calibration.selection_settings.method}
+                                "method": calibration.selection_settings.method,
+                                "settings": selection_settings_summary(
+                                    calibration.selection_settings)}
         if run.selection.robust is not None:
             summary["selection"]["robust"] = run.selection.robust
         repeated = calibration.repeated_validation_rows
@@ -265,7 +303,7 @@ def save_calibration(calibration: Calibration, out_dir: str | Path, inputs: dict
     returns the summary written."""
     files = calibration.files(inputs, report, wording)
     write_folder(out_dir, files, [*inputs.values(), *protected, calibration.robot.urdf_path],
-                 names=FOLDER_NAMES)
+                 option="out_dir", names=FOLDER_NAMES)
     import json
 
     return json.loads(files["summary.json"])

@@ -3,6 +3,7 @@ poses in the configuration each asks for (``calibkit correct``)."""
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -30,8 +31,9 @@ from calibkit.api.prediction import (
 from calibkit.arguments import described, file_path, instance, rigid_pose
 from calibkit.dynamics.joint_compliance import JointCompliance, warn_of_unmodelled_load
 from calibkit.dynamics.setup import ComplianceSetup
-from calibkit.errors import InvalidOption
+from calibkit.errors import CalibkitWarning, InvalidOption
 from calibkit.export.rapid import RapidSettings, rapid_module_of
+from calibkit.identification.tip_orientation import unobserved_placement_warning
 from calibkit.io.columns import read_poses
 from calibkit.io.csv_table import CsvTable
 from calibkit.io.target_configuration import read_target_configurations
@@ -46,6 +48,10 @@ from calibkit.workflows.correct import (
     correct_targets,
     warn_of_best_fits_of,
 )
+
+# what correct says of a marker calibration's covariance (the command line says it of the
+# parameters file, and leaves this one out)
+MARKER_PLACEMENT_WARNING = unobserved_placement_warning("targets", "predicted_std_m")
 
 
 @dataclass(frozen=True, eq=False)
@@ -104,7 +110,10 @@ def correct(robot: Robot, values: np.ndarray, targets: Targets | Sequence[pin.SE
     the position error the calibration's fit left per point (model error and noise,
     :func:`~calibkit.new_measurement_position_std`) where the covariance records it, and a
     CalibkitWarning says so where that fit left an error its sigmas do not explain
-    (identify's model-error rule)."""
+    (identify's model-error rule), and one where it is a marker calibration's
+    (``covariance.markers``): the markers leave the tip frame's own placement relative to
+    them unobserved, so the targets of the tip frame carry up to that whole error, which
+    ``predicted_std_m`` leaves out (as the RAPID module's header says)."""
     robot = robot_argument(robot)
     checked_values = chain_values(robot, values)
     if checked_values is None:
@@ -147,6 +156,8 @@ def correct(robot: Robot, values: np.ndarray, targets: Targets | Sequence[pin.SE
                           robot.chain.joint_types, source, "targets", lines, length_unit)
     if covariance is None:
         return corrections
+    if covariance.markers is not None:
+        warnings.warn(MARKER_PLACEMENT_WARNING, CalibkitWarning, stacklevel=2)
     own = own_tool_std_at_use(robot, checked_values, covariance, commanded, compliance)
     warn_of_uncertain_rows(robot, checked_values, covariance, commanded, compliance, own,
                            source, "targets", lines)

@@ -36,6 +36,7 @@ from calibkit.dynamics.joint_compliance import (
 from calibkit.dynamics.setup import ComplianceSetup, Mount, gravity_direction
 from calibkit.errors import CalibkitWarning, InvalidOption
 from calibkit.identification.problem import ParameterSpace
+from calibkit.identification.tip_orientation import unobserved_placement_warning
 from calibkit.io.parameters_csv import marker_rows, parameters_table, read_compliance_rows
 from calibkit.io.parameters_csv import read_parameters as read_parameters_of_table
 from calibkit.io.parameters_record import gravity_change_deg, read_record
@@ -196,7 +197,11 @@ def forward_kinematics(robot: Robot, joints: np.ndarray, values: np.ndarray | No
     data): :func:`~calibkit.predicted_position_std` gives the errors themselves; and one
     where the calibration's fit left an error its sigmas do not explain (identify's
     model-error rule: the standard errors leave it out,
-    :func:`~calibkit.new_measurement_position_std` includes it)."""
+    :func:`~calibkit.new_measurement_position_std` includes it); and for a marker
+    calibration's covariance (``covariance.markers``), one that the markers leave the tip
+    frame's own placement relative to them unobserved: the poses carry up to that whole
+    error, which :func:`~calibkit.predicted_position_std` leaves out (the markers' own,
+    :func:`~calibkit.predicted_marker_positions`, carry none)."""
     robot = robot_argument(robot)
     rows = joints_argument(robot, joints, single=True)
     if flag("check_joint_limits", check_joint_limits):
@@ -216,6 +221,9 @@ def forward_kinematics(robot: Robot, joints: np.ndarray, values: np.ndarray | No
                                own_tool_std_at_use(robot, at, checked_covariance, rows,
                                                    compliance), None, "configurations")
         warn_of_unexplained_error(checked_covariance)
+        if checked_covariance.markers is not None:
+            warnings.warn(unobserved_placement_warning("poses", "predicted_position_std"),
+                          CalibkitWarning, stacklevel=2)
     return [model.fk(q) for q in rows]
 
 

@@ -81,7 +81,7 @@ def write_measurements(path: str | Path, measurements: MeasurementSet, robot: Ro
             "measuring system's axes, not the data's (the data were registered into the robot "
             "frame); write the data before registration, or with sigmas=False")
     text = format_measurements(measurements, robot.chain, sigmas)
-    write_text_atomic(file_path("path", path), text)
+    write_text_atomic(file_path("path", path), text, option="path")
 
 
 def sigmas_hold_in_own_axes(measurements: MeasurementSet) -> bool:

@@ -272,7 +272,9 @@ def predicted_position_std(robot: Robot, joints: np.ndarray, values: np.ndarray,
     calibration's ``covariance`` (the uncertainty of the identified parameters, and of the
     registration the data were expressed in the robot frame with where
     ``covariance.registration`` records it: J Sigma J^T at the tool point; no measurement
-    noise; a parameter the calibration did not identify adds nothing). Compare it with
+    noise; a parameter the calibration did not identify adds nothing). It is the 3-D norm,
+    sqrt(trace(J Sigma J^T)): the RMS length of the position error, not a per-axis
+    standard deviation (each axis' is about 1/sqrt(3) of it). Compare it with
     ``covariance.identification_std_max_m``, the largest at the poses it was identified on
     (the parameters' share alone): far above it, the calibration extrapolates."""
     robot = robot_argument(robot)

@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 import multiprocessing
 import sys
+import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -14,7 +15,7 @@ import numpy as np
 
 from calibkit.api.argument_checks import optional_instance, progress_argument
 from calibkit.arguments import flag, instance
-from calibkit.errors import InputError
+from calibkit.errors import CalibkitWarning, InputError
 from calibkit.identification.problem import CalibrationProblem
 from calibkit.io.atomic import write_folder
 from calibkit.io.json_files import json_text
@@ -93,7 +94,7 @@ class Simulation:
         report.html goes with the old folder when ``report`` is off); the ``protected`` files
         (inputs) may not be replaced. Returns the summary."""
         files = self.files(report)
-        write_folder(out_dir, files, protected, names=SIMULATION_FILES)
+        write_folder(out_dir, files, protected, option="out_dir", names=SIMULATION_FILES)
         return json.loads(files["summary.json"])
 
 
@@ -122,6 +123,8 @@ def simulate(settings: SimulationSettings | None = None, *, robot: Robot | None 
     which stops there with one line saying so)."""
     settings = SimulationSettings() if settings is None else settings
     instance("settings", settings, SimulationSettings)
+    if settings.implausible_noise_warning is not None:
+        warnings.warn(settings.implausible_noise_warning, CalibkitWarning, stacklevel=2)
     optional_instance("robot", robot, Robot, "None (the settings' robot) or a Robot")
     progress_argument(progress)
     settings = _with_given_truth(settings, true_values)

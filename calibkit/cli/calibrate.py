@@ -10,7 +10,7 @@ import numpy as np
 from calibkit.api.calibration import calibrate
 from calibkit.api.calibration_files import ALWAYS_WRITTEN, FOLDER_NAMES
 from calibkit.cli.command import CalibkitCommand
-from calibkit.cli.errors import command_line_wording, echo_warning
+from calibkit.cli.errors import command_line_wording
 from calibkit.cli.identify import (
     frame_options,
     identification_options,
@@ -34,9 +34,9 @@ from calibkit.io.atomic import (
     refuse_overwriting_inputs,
 )
 from calibkit.io.points_csv import read_points
-from calibkit.io.registration_json import DEFAULT_WARN_MM, write_registration
+from calibkit.io.registration_json import write_registration
 from calibkit.measurements import read_measurements, warn_of_unread_payload_columns
-from calibkit.registration import TABLE_6_2_GUIDES_MM, register
+from calibkit.registration import DEFAULT_WARN_MM, TABLE_6_2_GUIDES_MM, register
 from calibkit.robots.registry import load_robot
 from calibkit.selection.criteria import INDICES
 from calibkit.selection.select import SelectionSettings
@@ -130,12 +130,9 @@ def register_command(guides_path, nominal, warn_mm, sigma_pos_mm, out_path):
         nominal_points = read_points(nominal)
     registration = register(measured, nominal_points, source=guides_path,
                             nominal_source="Table 6.2" if nominal == "irb6600" else nominal,
-                            sigma_m=None if sigma_pos_mm is None else mm_to_m(sigma_pos_mm))
+                            sigma_m=None if sigma_pos_mm is None else mm_to_m(sigma_pos_mm),
+                            warn_mm=warn_mm)  # which warns of each point beyond it
     document = write_registration(out_path, registration, warn_mm, inputs, option="out")
-    for name in document["warnings"]:
-        residual = next(p for p in document["points"] if p["point"] == name)
-        echo_warning(f"point {name} misses its nominal position by "
-                     f"{residual['residual_norm_mm']:.3f} mm (> {warn_mm} mm)")
     click.echo(f"registered {len(measured)} points, RMS residual {document['rms_mm']:.4f} mm; "
                f"wrote {out_path}")
     tilt = document["base_tilt_from_level_tracker_mrad"]

@@ -4,9 +4,12 @@ module."""
 
 from __future__ import annotations
 
+import re
+import warnings
+
 import click
 
-from calibkit.api.correction import correct, read_targets
+from calibkit.api.correction import MARKER_PLACEMENT_WARNING, correct, read_targets
 from calibkit.api.prediction import recorded_covariance
 from calibkit.cli.command import CalibkitCommand
 from calibkit.cli.compliance_options import payload_options
@@ -23,7 +26,7 @@ from calibkit.cli.options import (
     warn_of_options_without_effect,
 )
 from calibkit.cli.types import POSITIVE, integer_range
-from calibkit.errors import InputError
+from calibkit.errors import CalibkitWarning, InputError
 from calibkit.export.rapid import RapidSettings, check_rapid_robot, rapid_module_of
 from calibkit.io.atomic import refuse_overwriting_inputs, write_files
 from calibkit.io.columns import joint_cells, joint_columns, pose_cells
@@ -134,9 +137,11 @@ def correct_command(robot_spec, base, tip, parameters_path, targets_path, seed_p
     # after the inputs' checks, before the targets are solved: a target out of reach is
     # often one in the other frame
     echo_calibration_frame_warnings(parameters_path, record, "targets", "read")
-    corrections = correct(robot, values, targets, seeds=seeds, branch=branch, max_jump=jump,
-                          compliance=compliance, joint_range=record.joint_range,
-                          covariance=covariance)
+    with warnings.catch_warnings():  # said above of the parameters file, by its name
+        warnings.filterwarnings("ignore", re.escape(MARKER_PLACEMENT_WARNING), CalibkitWarning)
+        corrections = correct(robot, values, targets, seeds=seeds, branch=branch,
+                              max_jump=jump, compliance=compliance,
+                              joint_range=record.joint_range, covariance=covariance)
     outputs = {"out": (out_path, corrections_csv(corrections, robot, length_unit))}
     if settings is not None:
         outputs["rapid"] = (rapid_path, rapid_module_of(

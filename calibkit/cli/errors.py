@@ -64,6 +64,7 @@ FLAGS = {
     "motion": "--rapid-motion",
     "tool_mass_kg": "--tool-mass",
     "tool_cog_mm": "--tool-cog",
+    "out_dir": "--out",  # the API's folder argument (Calibration.save, Simulation.save)
 }
 
 # API options that no command-line flag sets (the command line always passes valid values
@@ -77,7 +78,8 @@ LIBRARY_ONLY = frozenset({"form", "tolerance", "setup", "payload_mass_known", "i
                           "comment", "absorbed", "joint_range", "covariance",
                           "noise_m", "unexplained_position_rms_m", "model_error_ratio",
                           "sigmas_stated", "seen", "held_out",
-                          "geometry", "base_identified", "joint_names"})
+                          "geometry", "base_identified", "joint_names",
+                          "noise_position_m", "noise_rotation_rad"})
 
 _OPTION = re.compile(r"`([A-Za-z_][A-Za-z0-9_]*)`")
 # an API option's setting that the command line sets by a flag of its own (the library's

@@ -136,10 +136,13 @@ def _turns_text(turns: dict[str, float]) -> str:
 
 
 def tip_orientation_warning(std_rad: np.ndarray, tip_name: str,
-                            turns: dict[str, float] | None = None) -> str | None:
+                            turns: dict[str, float] | None = None,
+                            markers: bool = False) -> str | None:
     """The warning for position data whose calibrated tip orientation is known to worse
     than WARN_RAD (RMS over the poses), or that parameters not identified turn
-    (``turns``, :func:`unidentified_turns` by name), or None."""
+    (``turns``, :func:`unidentified_turns` by name), or None. ``markers``: marker data
+    (their offsets identified), which leave the tip frame's position at its nominal place
+    relative to them too (:func:`unobserved_placement_warning`): said as well."""
     rms = tip_orientation_rms(std_rad)
     loose = rms is not None and rms > WARN_RAD
     if not loose and not turns:
@@ -154,10 +157,15 @@ def tip_orientation_warning(std_rad: np.ndarray, tip_name: str,
         reasons.append(f"the identified parameters leave it {1e3 * rms:.3g} mrad RMS "
                        f"(standard error over the identification poses, "
                        f"{1e3 * float(std_rad.max()):.3g} mrad at worst)")
+    position = "" if not markers else (
+        "; the markers leave its position too at its nominal place relative to them (along "
+        "and about the last joint's axis, and the tool): the positions of fk and correct "
+        "carry up to that whole error (1 mm for a last link 1 mm off), which their predicted "
+        "standard errors leave out")
     return (f"position data do not fix the orientation of the calibrated tip frame "
             f"'{tip_name}': {'; and '.join(reasons)}; so the orientations of fk and correct, "
-            "and a tool mounted later, carry their errors; a 6-DoF probe calibrates the "
-            "orientation")
+            f"and a tool mounted later, carry their errors{position}; a 6-DoF probe "
+            f"calibrates the {'pose' if markers else 'orientation'}")
 
 
 def recorded_tip_orientation_warning(std_rad: float | None, source: str,
@@ -184,15 +192,16 @@ def recorded_tip_orientation_warning(std_rad: float | None, source: str,
             "orientations computed with it carry those errors")
 
 
-def unobserved_placement_warning(poses: str) -> str:
+def unobserved_placement_warning(poses: str, std_name: str = "predicted_std_mm") -> str:
     """The warning for a marker calibration, whose markers leave the tip frame's own
     placement unobserved: the ``poses`` ("targets", "poses") of the tip frame carry its
-    error, which the predicted standard errors leave out (``fk``, ``correct`` and the RAPID
-    module's header say it)."""
+    error, which the predicted standard errors (``std_name``) leave out (``fk``, ``correct``
+    and the RAPID module's header say it, and the API's ``correct`` and
+    ``forward_kinematics`` given a marker calibration's covariance)."""
     return ("calibrated from marker positions, which leave the tip frame's own placement "
             "(along and about the last joint's axis, and the tool) at its nominal place "
             f"relative to the markers: the {poses} of the tip frame carry up to that whole "
             "error (1 mm and 1 mrad for a last link 1 mm and 1 mrad off), which "
-            "predicted_std_mm leaves out (the identified parameters' share alone; the "
+            f"{std_name} leaves out (the identified parameters' share alone; the "
             "markers' own predictions carry no such error); calibrate from full poses for "
             f"tip {poses}")

@@ -4,7 +4,10 @@ from __future__ import annotations
 
 import hashlib
 import stat
+from collections.abc import Iterable
 from pathlib import Path
+
+import numpy as np
 
 from calibkit.errors import InputError
 
@@ -54,6 +57,17 @@ def sha256_of(path: str | Path) -> str:
     with open(path, "rb") as stream:
         for block in iter(lambda: stream.read(1 << 20), b""):
             digest.update(block)
+    return digest.hexdigest()
+
+
+def arrays_sha256(arrays: Iterable[np.ndarray | None]) -> str:
+    """The SHA-256 digest (hex) of ``arrays`` as float64 little-endian bytes in C order, one
+    after the other (None left out): the fingerprint of data given in memory, as a file's
+    bytes are of a file's."""
+    digest = hashlib.sha256()
+    for array in arrays:
+        if array is not None:
+            digest.update(np.ascontiguousarray(array, dtype="<f8").tobytes())
     return digest.hexdigest()
 
 

@@ -16,7 +16,7 @@ from calibkit.io.atomic import write_text_atomic
 from calibkit.io.columns import MAX_DISTANCE_M
 from calibkit.io.json_files import json_text, read_json
 from calibkit.model.base_fold import BASE_NAMES, base_parameters
-from calibkit.registration import Registration
+from calibkit.registration import DEFAULT_WARN_MM, Registration
 from calibkit.units import m_to_mm, mm_to_m
 
 
@@ -61,8 +61,7 @@ def registration_document(registration: Registration, warn_mm: float) -> dict:
         "robot_T_tracker_covariance": None if registration.covariance is None
         else covariance_block(registration.covariance),
         "warn_mm": warn_mm,
-        "warnings": [name for name, r in zip(registration.point_names, residuals_mm)
-                     if np.linalg.norm(r) > warn_mm],
+        "warnings": [name for name, _ in registration.points_off_mm(warn_mm)],
     }
 
 
@@ -72,8 +71,6 @@ def level_tracker_gravity_base(robot_T_tracker: pin.SE3) -> np.ndarray:
     return robot_T_tracker.rotation @ np.array([0.0, 0.0, -1.0])
 
 
-# a point whose residual is longer than this (mm) is listed in the file's warnings
-DEFAULT_WARN_MM = 0.1
 
 
 def write_registration(path: str | Path, registration: Registration,

@@ -108,7 +108,7 @@ from calibkit.simulation.monte_carlo import (
 )
 from calibkit.simulation.parallel import Task, resolve_jobs, run_tasks, start_worker_server
 from calibkit.simulation.sensor import check_sensor_location, default_sensor_mm
-from calibkit.units import MM_PER_M, MRAD_PER_RAD, mm_to_m
+from calibkit.units import MM_PER_M, MRAD_PER_RAD, m_to_mm, mm_to_m
 
 __all__ = ["NOISE_LEVELS", "GeometricOnlyFit", "SetOutcome", "SimulationResult",
            "SimulationSettings",
@@ -125,6 +125,9 @@ MIN_NOISE_MM, MIN_NOISE_MRAD = SIGMA_POSITION_RANGE_MM[0], SIGMA_ROTATION_RANGE_
 # that the design's QR sees the lighter kind's parameters as round-off (1e-6,100 ended as a
 # "rank-deficient design" of poses that identify everything at N1)
 MAX_NOISE_RATIO = 1e5
+# a simulated noise below these (1 um, 1 urad) is no measuring system's: SI values typed
+# into the mm, mrad text (review r223 M4: "2e-5,1e-4" ran a 20 nm tracker), warned of
+MIN_PLAUSIBLE_NOISE_MM, MIN_PLAUSIBLE_NOISE_MRAD = 1e-3, 1e-3
 
 
 def parse_noise(text: str) -> tuple[str, float, float]:
@@ -197,9 +200,14 @@ class SimulationSettings:
     payload_com_tip_mm: tuple[float, float, float] = (0.0, 0.0, 0.0)
     gravity: str | tuple[float, float, float] = Mount.FLOOR.value
     stiffness_nm_per_rad: tuple[float, ...] | None = None
+    # the noise in SI instead of ``noise`` (both or neither; ``noise`` then left at its
+    # default, and set to their mm,mrad text): sigma per axis, m and rad
+    noise_position_m: float | None = None
+    noise_rotation_rad: float | None = None
 
     def __post_init__(self) -> None:
         self._check_fields()
+        self._take_si_noise()
         parse_noise(self.noise)
         object.__setattr__(self, "compliance", compliance_joints(self.compliance))
         setup = self.compliance_setup  # validates payload and gravity
@@ -235,6 +243,41 @@ class SimulationSettings:
         if self.select >= self.candidates:
             raise InputError(f"`select` {self.select} must leave validation poses among the "
                              f"`candidates` {self.candidates} (fewer than {self.candidates})")
+
+    def _take_si_noise(self) -> None:
+        """``noise_position_m`` and ``noise_rotation_rad`` (both or neither) as ``noise``'s
+        mm,mrad text; with another ``noise`` given too, an InputError."""
+        position, rotation = self.noise_position_m, self.noise_rotation_rad
+        if position is None and rotation is None:
+            return
+        if position is None or rotation is None:
+            missing = "noise_position_m" if position is None else "noise_rotation_rad"
+            raise InvalidOption(missing, None, "a sigma with the other SI noise field "
+                                "(noise_position_m, m, and noise_rotation_rad, rad)")
+        position = number("noise_position_m", position, 0.0, low_open=True, unit="m")
+        rotation = number("noise_rotation_rad", rotation, 0.0, low_open=True, unit="rad")
+        text = f"{m_to_mm(position):.12g},{MRAD_PER_RAD * rotation:.12g}"
+        if self.noise not in ("N1", text):
+            raise InputError(f"`noise` {self.noise} and the SI noise fields (noise_position_m "
+                             "and noise_rotation_rad) both give the noise; give one of them")
+        object.__setattr__(self, "noise_position_m", position)
+        object.__setattr__(self, "noise_rotation_rad", rotation)
+        object.__setattr__(self, "noise", text)
+
+    @property
+    def implausible_noise_warning(self) -> str | None:
+        """A warning for a ``noise`` text below a micrometre or a microradian, which no
+        measuring system has: SI values typed into the mm,mrad text; None otherwise (and for
+        the SI fields, which say their unit)."""
+        if self.noise_position_m is not None:
+            return None
+        _, position, rotation = parse_noise(self.noise)
+        if m_to_mm(position) >= MIN_PLAUSIBLE_NOISE_MM and \
+                MRAD_PER_RAD * rotation >= MIN_PLAUSIBLE_NOISE_MRAD:
+            return None
+        return (f"`noise` {self.noise} simulates a measuring system of {1e6 * position:.3g} um "
+                f"and {1e6 * rotation:.3g} urad: the noise is in mm and mrad (POS_MM,ROT_MRAD; "
+                "in Python, noise_position_m and noise_rotation_rad take SI values)")
 
     def _check_fields(self) -> None:
         """Each field of a type and range it can have (the relations between fields are

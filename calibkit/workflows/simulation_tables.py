@@ -225,6 +225,7 @@ def simulation_summary(result: SimulationResult) -> dict:
     return summary
 
 
+SI_NOISE_SETTINGS = ("noise_position_m", "noise_rotation_rad")
 COMPLIANCE_SETTINGS = ("compliance", "payload_mass_kg", "payload_com_tip_mm", "gravity",
                        "stiffness_nm_per_rad")
 
@@ -233,6 +234,9 @@ def _settings(settings: SimulationSettings) -> dict:
     """The settings as JSON values; without compliance exactly those of before it."""
     out = {**settings.__dict__,
            "sensor_mm": None if settings.sensor_mm is None else list(settings.sensor_mm)}
+    for key in SI_NOISE_SETTINGS:  # given: recorded beside the noise text they made
+        if out[key] is None:
+            out.pop(key)
     if settings.compliance == NONE:
         for key in COMPLIANCE_SETTINGS:
             out.pop(key)
