@@ -42,6 +42,7 @@ COVARIANCE = T + "test_parameter_covariance.py"
 UNSEEN_MARKER_TEST = (T + "test_hostile_inputs.py::"
                       "test_a_marker_not_seen_in_a_pose_is_named_with_what_to_do")
 STATED_SIGMA = T + "test_stated_sigma_warning.py"
+SIGMA_REJECTION = T + "test_sigma_rejection.py"
 GRAVITY_CAUSE_TEST = (STATED_SIGMA + "::"
                       "test_every_model_error_warning_names_the_gravity_deflection_it_may_miss")
 PRESS_FEW_TEST = (T + "test_tiago_mocap.py::"
@@ -907,9 +908,8 @@ MUTANTS = [
            "            r = (r.reshape(-1, 3) @ axes).ravel()  # each row vector v -> A^T v",
            "            pass", (T + "test_identification.py",)),
     Mutant("understated sigmas not warned of", "calibkit/identification/identify.py",
-           "                or not UNDERSTATED_SIGMA_RATIO < indicator.ratio <= "
-           "GROSS_MODEL_ERROR_RATIO:",
-           "                or True:", (T + "test_identification.py",)),
+           "        if self.variance_factor != 1.0 or not indicator.sigmas_rejected \\",
+           "        if True or not indicator.sigmas_rejected \\", (T + "test_identification.py",)),
     Mutant("a position RMS (complete-model check, validation outliers) over the wrong points",
            "calibkit/identification/identify.py",
            "    return float(np.sqrt(np.sum(error ** 2) / (int(position.sum()) // 3)))",
@@ -1976,10 +1976,9 @@ MUTANTS = [
            "        if indicator is None \\", (STATED_SIGMA,)),
     Mutant("a fit within 3 times a stated sigma warned of, one past it not",
            "calibkit/identification/identify.py",
-           "                or not UNDERSTATED_SIGMA_RATIO < indicator.ratio <= "
-           "LARGE_MODEL_ERROR_RATIO:",
-           "                or UNDERSTATED_SIGMA_RATIO < indicator.ratio <= "
-           "LARGE_MODEL_ERROR_RATIO:", (STATED_SIGMA,)),
+           "        if not (UNDERSTATED_SIGMA_RATIO < indicator.ratio if self.variance_from_fit",
+           "        if (UNDERSTATED_SIGMA_RATIO < indicator.ratio if self.variance_from_fit",
+           (STATED_SIGMA,)),
     Mutant("a stated-sigma warning beside the file's understated-sigmas one",
            "calibkit/identification/identify.py",
            "                or (indicator.sigmas_from_file and not self.variance_from_fit) \\",
@@ -2961,8 +2960,8 @@ MUTANTS = [
             "test_a_tool_rotation_the_thesis_model_misses_is_not_blamed_on_right_sigmas",)),
     Mutant("orientation-sigma warning not told of the complete-model check",
            "calibkit/api/calibration.py",
-           "                     check is not None and check.explains_orientation),",
-           "                     False),",
+           "                     check is not None and check.explains_orientation,",
+           "                     False,",
            (T + "test_orientation_sigmas.py::"
             "test_a_tool_rotation_the_thesis_model_misses_is_not_blamed_on_right_sigmas",)),
     Mutant("with_payload takes an unplaced measurement-frame gravity",
@@ -3010,6 +3009,41 @@ MUTANTS = [
            "        if space.gravity is None:\n            raise InvalidOption(\"payload_mass_kg\"",
            "        if False:\n            raise InvalidOption(\"payload_mass_kg\"",
            (T + "test_validation_payload.py",)),
+    Mutant("position chi-square dof is the leverage, not 1 - h",
+           "calibkit/identification/identify.py",
+           "                               float(np.sum(1.0 - leverage[position])), "
+           "orientation_dof)",
+           "                               float(np.sum(leverage[position])), orientation_dof)",
+           (SIGMA_REJECTION + "::test_the_position_chi_square_is_that_of_the_fit_s_residuals",)),
+    Mutant("sigmas rejected from 3 times only", "calibkit/identification/model_error_rule.py",
+           "REJECTED_SIGMA_RATIO = 1.5", "REJECTED_SIGMA_RATIO = 3.0",
+           (SIGMA_REJECTION + "::test_right_sigmas_are_not_rejected_and_their_chi_square_is_"
+            "conservative",)),
+    Mutant("sigmas rejected without the chi-square's quantile",
+           "calibkit/identification/model_error_rule.py",
+           "    return chi_square_p_value(chi_square, dof) < SIGMA_TEST_FALSE_ALARM",
+           "    return True",
+           (SIGMA_REJECTION + "::test_right_sigmas_are_not_rejected_and_their_chi_square_is_"
+            "conservative",)),
+    Mutant("serial correlation at lag 2", "calibkit/identification/serial_correlation.py",
+           "    numerator = np.sum(per_pose[1:] * per_pose[:-1], axis=(0, 1))",
+           "    numerator = np.sum(per_pose[2:] * per_pose[:-2], axis=(0, 1))",
+           (SIGMA_REJECTION + "::test_the_serial_correlation_is_that_of_the_residuals_in_file_"
+            "order",)),
+    Mutant("serial null of independent residuals",
+           "calibkit/identification/serial_correlation.py",
+           "        drawn = eps - q @ (q.T @ eps)", "        drawn = eps",
+           (SIGMA_REJECTION + "::test_the_serial_null_is_the_fit_s_own",)),
+    Mutant("default position sigma too large never said", "calibkit/identification/identify.py",
+           "        large = self.ratio < 1.0 / UNDERSTATED_SIGMA_RATIO and relative > "
+           "UNDERSTATED_SIGMA_RATIO",
+           "        large = False",
+           (SIGMA_REJECTION + "::test_a_default_position_sigma_far_from_the_noise_is_warned_of",)),
+    Mutant("default position sigma warned without its F test",
+           "calibkit/identification/identify.py",
+           "                SIGMA_TEST_FALSE_ALARM:\n            return None\n        factor",
+           "                2.0:\n            return None\n        factor",
+           (SIGMA_REJECTION + "::test_the_default_sigma_warning_needs_an_f_test_beyond_chance",)),
 ]
 
 def _this_tree_first() -> dict[str, str]:

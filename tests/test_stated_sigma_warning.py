@@ -141,7 +141,8 @@ def test_a_stated_sigma_taken_a_priori_says_the_standard_errors_are_too_small(ro
     found = stated_warnings(fit(robot, data, variance_factor="a-priori"))
     assert len(found) == 1 and found[0].endswith(
         "the standard errors take the sigmas as they are, so they are too small by about "
-        "that factor")
+        "that factor; state the instrument's sigmas, or let the fit estimate them "
+        "(`variance_factor` a-posteriori)")
 
 
 def test_the_poses_a_robust_loss_resisted_are_not_warned_of(robot, files):

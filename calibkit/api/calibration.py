@@ -1045,11 +1045,14 @@ class Calibration:
                  # a model error the complete-model check names may explain the
                  # orientations' excess (review r222b)
                  None if indicator is None else indicator.orientation_sigmas_warning_beside(
-                     check is not None and check.explains_orientation),
+                     check is not None and check.explains_orientation,
+                     check is not None and check.explains_position),
                  # a gross fit names its dominant pose in its own hints
                  of_file(result.gross_outliers_warning) if gross is None else None,
                  # after the blunders it names: they may be what the fit leaves
                  result.stated_sigma_warning if press is None else None,
+                 None if result.serial_correlation is None else
+                 of_file(result.serial_correlation.warning),
                  result.barely_moving_warning, result.stand_in_warning,
                  result.idle_fixed_warning,
                  result.few_equations_warning,

@@ -111,6 +111,9 @@ def calibration_summary(calibration: Calibration, inputs: dict[str, str]) -> dic
     check = calibration.complete_model_check
     if summary.get("model_error") is not None:
         summary["model_error"]["complete_model"] = None if check is None else check.summary()
+        serial = result.serial_correlation
+        summary["model_error"]["serial_correlation"] = None if serial is None else \
+            serial.summary()
         if check is not None and check.selected:  # PRESS: its own warning, and the evidence
             rms = calibration.press_step_held_out_rms_mm
             summary["model_error"]["complete_model"].update(

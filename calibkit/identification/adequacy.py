@@ -29,7 +29,7 @@ import scipy.special
 
 from calibkit.identification.identifiability import structural_identifiability
 from calibkit.identification.identify import IdentificationResult, position_rms_m
-from calibkit.identification.model_error_rule import UNDERSTATED_SIGMA_RATIO
+from calibkit.identification.model_error_rule import UNDERSTATED_SIGMA_RATIO, p_text
 from calibkit.identification.models import Model, candidate_parameters
 from calibkit.identification.problem import CalibrationProblem
 from calibkit.identification.solvers import REDUCE_ABOVE_ROWS, evaluate, unit_scale
@@ -114,6 +114,15 @@ class CompleteModelCheck:
             UNDERSTATED_SIGMA_RATIO * self.noise_orientation_rms_mrad
 
     @property
+    def explains_position(self) -> bool:
+        """Whether the complete model's step would leave at most UNDERSTATED_SIGMA_RATIO
+        times the position RMS that the sigmas predict, so that a model error explains what
+        the fit leaves over that (``ModelErrorIndicator.orientation_sigmas_warning_beside``
+        for the default position sigma)."""
+        return self.predicted_position_rms_mm <= \
+            UNDERSTATED_SIGMA_RATIO * self.noise_position_rms_mm
+
+    @property
     def warning(self) -> str | None:
         """A warning when the check is :attr:`material` (the thesis or the offsets model),
         else None. ``offsets`` is a minimal model chosen as such, but one that leaves tens of
@@ -130,7 +139,7 @@ class CompleteModelCheck:
                 f"{self.extra_parameters} more parameters would lower them to about "
                 f"{self.predicted_position_rms_mm:.4g} mm{lowered} (one Gauss-Newton step, "
                 "F test "
-                f"p {_p_text(self.p_value)}): the data show an error the {self.model} model "
+                f"p {p_text(self.p_value)}): the data show an error the {self.model} model "
                 "cannot represent (e.g. of the tool or base); identify with `model` complete")
 
     @property
@@ -157,7 +166,7 @@ class CompleteModelCheck:
                  f"{self.training_position_rms_mm:.4g} mm to about "
                  f"{self.predicted_position_rms_mm:.3g} mm, within "
                  f"{PRESS_AT_NOISE_RATIO:g} times the {noise:.3g} mm {sigmas} leave (one "
-                 f"Gauss-Newton step, F test p {_p_text(self.p_value)}): the error this fit "
+                 f"Gauss-Newton step, F test p {p_text(self.p_value)}): the error this fit "
                  "leaves is most likely theirs")
         if held_out is None:
             return (found + f"; whether {self.poses} poses ({self.equations} equations) "
@@ -186,11 +195,6 @@ class CompleteModelCheck:
                 "means": "one Gauss-Newton step of the complete model (same compliances) "
                          "from the fit: the training position (and orientation) RMS it "
                          "would leave, and the F test of its extra parameters"}
-
-
-def _p_text(p_value: float) -> str:
-    """'= 3.2e-08', or '< 1e-15' below what double precision resolves."""
-    return f"= {p_value:.2g}" if p_value >= 1e-15 else "< 1e-15"
 
 
 def complete_model_check(problem: CalibrationProblem, result: IdentificationResult,

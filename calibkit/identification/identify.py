@@ -35,10 +35,16 @@ from calibkit.identification.identifiability import (
 )
 from calibkit.identification.model_error_rule import (
     LARGE_MODEL_ERROR_RATIO,
+    SIGMA_TEST_FALSE_ALARM,
     UNDERSTATED_SIGMA_RATIO,
+    chi_square_p_value,
+    p_text,
+    sigmas_rejected,
+    variance_ratio_p_value,
 )
 from calibkit.identification.models import Model, candidate_parameters
 from calibkit.identification.problem import CalibrationProblem, ParameterSpace
+from calibkit.identification.serial_correlation import SerialCorrelation, serial_correlation
 from calibkit.identification.solvers import (
     REDUCE_ABOVE_ROWS,
     Evaluation,
@@ -55,7 +61,12 @@ from calibkit.identification.solvers import (
     step_with_jacobian,
     unit_scale,
 )
-from calibkit.measurements import MeasurementKind, MeasurementSet, refuse_markers_never_seen
+from calibkit.measurements import (
+    DEFAULT_SIGMA_POSITION_M,
+    MeasurementKind,
+    MeasurementSet,
+    refuse_markers_never_seen,
+)
 from calibkit.model.chain import JointType, KinematicChain
 from calibkit.model.equivalent_charts import nearest_chart
 from calibkit.model.parameters import LINK_DEVIATION_TEXT
@@ -198,6 +209,12 @@ class ModelErrorIndicator:
     noise_orientation_rms_mrad: float | None = None
     # what stated the orientation sigmas: "file" (sgx, sgy, sgz), else ""
     orientation_stated_by: str = ""
+    # the position rows' weighted chi-square, sum r_i^2 (r: residual over sigma), and its
+    # degrees of freedom, sum (1 - h_ii), over the rows both RMS judge (None: not computed)
+    position_chi_square: float | None = None
+    position_dof: float | None = None
+    # pose data: the rotation rows' sum (1 - h_ii), as ``position_dof`` (None: positions)
+    orientation_dof: float | None = None
 
     @property
     def sigmas_stated(self) -> bool:
@@ -210,6 +227,29 @@ class ModelErrorIndicator:
         return self.training_position_rms_mm / max(self.noise_position_rms_mm, 1e-300)
 
     @property
+    def position_chi_square_p(self) -> float | None:
+        """The probability that noise of the stated sigmas leaves at least this position
+        chi-square (``model_error_rule.chi_square_p_value``); None when not computed."""
+        if self.position_chi_square is None or self.position_dof is None:
+            return None
+        return chi_square_p_value(self.position_chi_square, self.position_dof)
+
+    @property
+    def sigmas_rejected(self) -> bool:
+        """Whether the position residuals reject the sigmas (``model_error_rule``'s
+        ``sigmas_rejected``: over 1.5 times their RMS, chi-square p below 1e-3)."""
+        return sigmas_rejected(self.ratio, self.position_chi_square, self.position_dof)
+
+    @property
+    def chi_square_text(self) -> str:
+        """'chi-square 412 on 77.2 degrees of freedom, p < 1e-15' for the warnings."""
+        p = self.position_chi_square_p
+        if p is None:
+            return ""
+        return (f"chi-square {self.position_chi_square:.4g} on {self.position_dof:.4g} "
+                f"degrees of freedom, p {p_text(p)}")
+
+    @property
     def orientation_ratio(self) -> float | None:
         """Pose data: the training orientation RMS over what the stated orientation sigmas
         predict (None for position data)."""
@@ -217,7 +257,9 @@ class ModelErrorIndicator:
             return None
         return self.training_orientation_rms_mrad / max(self.noise_orientation_rms_mrad, 1e-300)
 
-    def orientation_sigmas_warning_beside(self, model_error_explained: bool) -> str | None:
+    def orientation_sigmas_warning_beside(self, model_error_explained: bool,
+                                          position_error_explained: bool = False
+                                          ) -> str | None:
         """A warning when the orientation sigmas disagree with the position sigmas by more
         than UNDERSTATED_SIGMA_RATIO: the fit leaves under 1 / UNDERSTATED_SIGMA_RATIO of
         the orientation RMS they predict (no model error lowers a residual) and that much
@@ -233,7 +275,14 @@ class ModelErrorIndicator:
         check names, explains an orientation RMS over what they predict: no "too small"
         then (review r222b: a tool rotated 1 mrad about its x, which the thesis model cannot
         represent, was blamed on right sigmas); a residual under what they predict no model
-        error explains. None for position data and data without noise."""
+        error explains. With the default position sigma (which nobody stated), also when the
+        position ratio is off by more than UNDERSTATED_SIGMA_RATIO and disagrees with the
+        orientation ratio by as much (review r223: positions 10 times noisier than the
+        default 0.05 mm weighed them 100 times too much against the orientations, silently),
+        over it not when ``position_error_explained`` (the complete model's step would leave
+        at most UNDERSTATED_SIGMA_RATIO times the position RMS the sigma predicts:
+        ``CompleteModelCheck.explains_position``). None for position data and data without
+        noise."""
         ratio = self.orientation_ratio
         if ratio is None or not (self.ratio > NOISE_FREE_RATIO and ratio > NOISE_FREE_RATIO):
             return None
@@ -261,7 +310,41 @@ class ModelErrorIndicator:
                     "times too small for the position ones, or the model misses an error of "
                     "the orientation (the tool's or the base's: the complete model); the fit "
                     "weighs the orientations too much against the positions")
-        return None
+        return self._default_position_sigma_warning(relative, position_error_explained)
+
+    def _default_position_sigma_warning(self, relative: float,
+                                        position_error_explained: bool) -> str | None:
+        """:meth:`orientation_sigmas_warning_beside`'s warning of the default position sigma
+        (``relative``: the orientation ratio over the position ratio). The factor is a
+        lower bound either way: the rows weighed too much leave the others more than their
+        noise (positions 10 times the default's: 6.5-8.5)."""
+        if self.sigmas_stated:
+            return None
+        small = self.ratio > UNDERSTATED_SIGMA_RATIO and \
+            relative < 1.0 / UNDERSTATED_SIGMA_RATIO and not position_error_explained
+        large = self.ratio < 1.0 / UNDERSTATED_SIGMA_RATIO and relative > UNDERSTATED_SIGMA_RATIO
+        # and beyond the chance of right relative sigmas (few poses scatter both ratios:
+        # 8 poses' position ratio spans 0.3-1.8)
+        if not (small or large) or self.orientation_dof is None or self.position_dof is None:
+            return None
+        dofs = (self.position_dof, self.orientation_dof)
+        if not variance_ratio_p_value(relative ** (2 if large else -2),
+                                      *(dofs[::-1] if large else dofs)) < \
+                SIGMA_TEST_FALSE_ALARM:
+            return None
+        factor = 1.0 / relative if small else relative
+        stated = "the file's sgx, sgy, sgz predict" if self.orientation_stated_by == "file" \
+            else "`sigma_rotation_rad` predicts"
+        return (f"the fit leaves {self.ratio:.3g} times the position RMS that the default "
+                f"position sigma predicts ({self.training_position_rms_mm:.4g} against "
+                f"{self.noise_position_rms_mm:.3g} mm; {DEFAULT_SIGMA_POSITION_M * 1e3:g} mm, "
+                f"which nobody stated) and {self.orientation_ratio:.3g} times the orientation "
+                f"RMS that {stated}: the default position sigma is at least "
+                f"{factor:.3g} times too {'small' if small else 'large'} for the orientation "
+                "ones" + (" (or the model misses an error of the positions)" if small else "")
+                + f", so the fit weighs the positions at least {factor ** 2:.3g} times too "
+                f"{'much' if small else 'little'} against the orientations, which a variance "
+                "factor does not mend; state `sigma_position_m` as the instrument's")
 
     @property
     def gross_warning(self) -> str | None:
@@ -314,6 +397,10 @@ class ModelErrorIndicator:
                        "unexplained_position_rms_mm": self.unexplained_position_rms_mm,
                        "ratio": self.ratio, "sigmas_from_file": self.sigmas_from_file,
                        "sigmas_stated": self.sigmas_stated, "means": means}
+        if self.position_chi_square is not None:
+            block.update(position_chi_square=self.position_chi_square,
+                         position_chi_square_dof=self.position_dof,
+                         position_chi_square_p=self.position_chi_square_p)
         if self.orientation_ratio is not None:
             block.update(training_orientation_rms_mrad=self.training_orientation_rms_mrad,
                          noise_predicted_orientation_rms_mrad=self.noise_orientation_rms_mrad,
@@ -366,6 +453,9 @@ class IdentificationResult:
     # loss from the median absolute residual (the outliers it resisted left out)
     residual_variance: float = float("nan")
     variance_from_fit: bool = False  # the covariance scaled by residual_variance (a-posteriori)
+    # least squares: the lag-1 autocorrelation of the position residuals in the file's
+    # order (drift, or a model error smooth along a path); None where not computed
+    serial_correlation: SerialCorrelation | None = None
 
     def __post_init__(self) -> None:
         # read-only copies: a script's in-place edit of what it was handed (`dev =
@@ -452,16 +542,18 @@ class IdentificationResult:
                     "they are understated (or the model misses an error); the standard "
                     "errors take them as they are, so they are too small by about that factor "
                     "(`variance_factor` a-posteriori scales them by the fit)")
-        if self.variance_factor != 1.0 \
-                or not UNDERSTATED_SIGMA_RATIO < indicator.ratio <= GROSS_MODEL_ERROR_RATIO:
+        if self.variance_factor != 1.0 or not indicator.sigmas_rejected \
+                or indicator.ratio > GROSS_MODEL_ERROR_RATIO:
             return None
         return (f"the fit leaves {indicator.ratio:.3g} times the position RMS the stated "
                 f"sigmas predict ({indicator.training_position_rms_mm:.4g} against "
-                f"{indicator.noise_position_rms_mm:.3g} mm): the sigmas are understated, or "
+                f"{indicator.noise_position_rms_mm:.3g} mm; {indicator.chi_square_text}: "
+                "beyond their noise's chance): the sigmas are understated, or "
                 "the model misses an error (an outlier, a non-geometric one"
                 + (f": {indicator.gravity_cause}" if indicator.gravity_cause else "")
                 + "); the standard errors take the sigmas as they are, so they are too small "
-                "by about that factor (`variance_factor` a-posteriori scales them by the fit)"
+                "by about that factor; state the instrument's sigmas, or let the fit "
+                "estimate them (`variance_factor` a-posteriori scales them by the fit)"
                 + "".join(f"; {hint}" for hint in indicator.hints))
 
     @property
@@ -478,17 +570,24 @@ class IdentificationResult:
         indicator = self.model_error
         if indicator is None or not indicator.sigmas_stated \
                 or (indicator.sigmas_from_file and not self.variance_from_fit) \
-                or not UNDERSTATED_SIGMA_RATIO < indicator.ratio <= LARGE_MODEL_ERROR_RATIO:
+                or not indicator.ratio <= LARGE_MODEL_ERROR_RATIO:
+            return None
+        # scaled by the fit, a model error's size is the news (a real robot's leaves a few
+        # times the noise); taken as they are, sigmas the residuals reject (chi-square)
+        if not (UNDERSTATED_SIGMA_RATIO < indicator.ratio if self.variance_from_fit
+                else indicator.sigmas_rejected):
             return None
         without = ", without the poses the robust loss resisted" \
             if indicator.left_out_lines else ""
         causes = "; ".join(c for c in (indicator.gravity_cause, "backlash", "an outlier") if c)
         errors = "the standard errors are scaled by the fit" if self.variance_from_fit else (
             "the standard errors take the sigmas as they are, so they are too small by about "
-            "that factor")
+            "that factor; state the instrument's sigmas, or let the fit estimate them "
+            "(`variance_factor` a-posteriori)")
+        chance = "" if self.variance_from_fit else f"; {indicator.chi_square_text}"
         return (f"the fit leaves {indicator.ratio:.3g} times the position RMS that "
                 f"{STATED_BY[indicator.stated_by]} ({indicator.training_position_rms_mm:.4g} "
-                f"against {indicator.noise_position_rms_mm:.3g} mm{without}): the model "
+                f"against {indicator.noise_position_rms_mm:.3g} mm{without}{chance}): the model "
                 f"misses an error ({causes}) or the stated sigma is understated; {errors}"
                 + "".join(f"; {hint}" for hint in indicator.hints))
 
@@ -786,6 +885,12 @@ def _identify(chain, measurements, options, initial, gravity,
     # a robust loss does not fit the blunders it resisted: they are no model error
     model_error = _model_error(problem, r, leverage, () if options.solver.loss == "linear"
                                else tuple(o.row for o in blunders))
+    # data without noise (a simulation's exact poses) leave a residual of round-off and
+    # linearisation, correlated by nature
+    serial = None if options.solver.loss != "linear" or at.jacobian is None or \
+        not model_error.ratio > NOISE_FREE_RATIO else serial_correlation(
+            r, position_rows(problem.measurements)[0], len(measurements),
+            at.jacobian @ inverse, seen)
     clock.lap("covariance")
     # least squares spreads blunders over their neighbours (and a large one hides smaller
     # ones): where its worst residual at that scale is beyond a Gaussian maximum, a robust
@@ -809,7 +914,7 @@ def _identify(chain, measurements, options, initial, gravity,
         blunders=tuple(blunders),
         seconds=clock.phases(), model_error=model_error, equations=rows,
         loss=str(options.solver.loss), residual_variance=residual_variance,
-        variance_from_fit=bool(use_posterior and dof > 0),
+        variance_from_fit=bool(use_posterior and dof > 0), serial_correlation=serial,
         barely_moving_joints=tuple(barely_moving_joints(chain, measurements.joints)),
         fixed=tuple(space.table[i].name for i in sorted(fixed)), stand_ins=stand_ins,
         idle_fixed=structure.idle_fixed)
@@ -1022,6 +1127,7 @@ def _model_error(problem: CalibrationProblem, weighted_residual: np.ndarray,
     # each row's e^2 / (1 - h) is unbiased for its variance, whatever part is noise
     unexplained = float(np.sqrt(np.sum(error ** 2 / (1.0 - leverage[position])) / points))
     orientation: tuple[float | None, float | None] = (None, None)
+    orientation_dof = None
     if m.kind is MeasurementKind.POSE:  # the rotation rows, as the position ones
         by_pose = np.zeros((len(m), 6), dtype=bool)
         by_pose[:, 3:] = kept[:, None]
@@ -1032,6 +1138,7 @@ def _model_error(problem: CalibrationProblem, weighted_residual: np.ndarray,
             float(np.sqrt(np.sum(turned ** 2) / poses)) * MRAD_PER_RAD,
             float(np.sqrt(np.sum(sigma[rotation] ** 2 * (1.0 - leverage[rotation])) / poses))
             * MRAD_PER_RAD)
+        orientation_dof = float(np.sum(1.0 - leverage[rotation]))
     chain = problem.space.chain
     hints = tuple(
         f"prismatic joint {j} ({chain.joint_names[j - 1]}) spans "
@@ -1052,7 +1159,9 @@ def _model_error(problem: CalibrationProblem, weighted_residual: np.ndarray,
                                sigmas_stated_by(m), gravity_cause(problem.space),
                                m_to_mm(unexplained), *orientation,
                                "file" if m.source_table is not None and
-                               m.source_table.has("sgx") else "")
+                               m.source_table.has("sgx") else "",
+                               float(np.sum(weighted_residual[position] ** 2)),
+                               float(np.sum(1.0 - leverage[position])), orientation_dof)
 
 
 # a gravity stated in the measurement frame that the fit turns this far from the base
