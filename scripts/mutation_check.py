@@ -3168,6 +3168,11 @@ MUTANTS = [
            "                SIGMA_TEST_FALSE_ALARM:\n            return None\n        factor",
            "                2.0:\n            return None\n        factor",
            (SIGMA_REJECTION + "::test_the_default_sigma_warning_needs_an_f_test_beyond_chance",)),
+    Mutant("the complete model's d before a Hayati link in the ordered QR",
+           "calibkit/identification/models.py",
+           "        order += _hayati_d_after_its_partner(space, [i for link in links",
+           "        order += (lambda space, order: order)(space, [i for link in links",
+           (T + "test_nearly_parallel_axes.py",)),
 ]
 
 

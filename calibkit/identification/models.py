@@ -54,6 +54,33 @@ def _link_parameters(space: ParameterSpace, link: str) -> list[int]:
     return [table.index(n) for n in chosen if n in names]
 
 
+def _hayati_d_after_its_partner(space: ParameterSpace, order: list[int]) -> list[int]:
+    """``order`` with d_(i-1) moved after link i's parameters wherever link i has a beta
+    (its axis parallel or nearly so to the one before), after those of the whole run of such
+    links (axes 5, 6 and 7 parallel or nearly). After the tool's six columns, d_(i-1)
+    differs from the tool's translation only by sin(beta_i) times a_i's column: first in
+    the ordered QR, it kept d_(i-1) and marked a_i N, so that a 0.69 mm error of the distance
+    between axes 0.5 deg apart came out as d5 = 74 mm, and 708 mm (refused) on a 7-dof arm
+    (review r223 arms H1). Exactly parallel axes leave d_(i-1) N either way."""
+    table, names = space.table, set(space.table.names)
+    moved = list(order)
+    for link in range(2, space.chain.n_joints + 1):
+        if f"beta{link}" not in names:
+            continue
+        d_before = table.index(f"d{link - 1}") if f"d{link - 1}" in names else None
+        if d_before is None or d_before not in moved:
+            continue
+        last = link  # the run of parallel axes this one starts or continues (5-6-7)
+        while f"beta{last + 1}" in names:
+            last += 1
+        own = [i for i in moved if table[i].link in {str(k) for k in range(link, last + 1)}]
+        if not own:
+            continue
+        moved.remove(d_before)
+        moved.insert(moved.index(own[-1]) + 1, d_before)
+    return moved
+
+
 def _by_link(space: ParameterSpace, link: str) -> list[int]:
     return [i for i, p in enumerate(space.table) if p.link == link]
 
@@ -92,7 +119,8 @@ def _geometric_candidates(space: ParameterSpace, model: str, kind: MeasurementKi
         order += _link_parameters(space, "L") + _link_parameters(space, "0")
     elif model == "complete":
         order = _by_link(space, "base") + tool + markers
-        order += [i for link in links for i in _link_parameters(space, link)]
+        order += _hayati_d_after_its_partner(space, [i for link in links
+                                                     for i in _link_parameters(space, link)])
     elif model == "offsets":
         order = _by_link(space, "base") + tool + markers
         for link, joint_type in zip(links, chain.joint_types):
