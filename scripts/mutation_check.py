@@ -3173,6 +3173,14 @@ MUTANTS = [
            "        order += _hayati_d_after_its_partner(space, [i for link in links",
            "        order += (lambda space, order: order)(space, [i for link in links",
            (T + "test_nearly_parallel_axes.py",)),
+    Mutant("stated position sigmas far too large not named", "calibkit/identification/identify.py",
+           "        if self.stated_by and self.ratio < 1.0 / UNDERSTATED_SIGMA_RATIO and \\\n",
+           "        if False and self.ratio < 1.0 / UNDERSTATED_SIGMA_RATIO and \\\n",
+           (T + "test_orientation_sigmas.py",)),
+    Mutant("overstated sigmas told of for a file's only", "calibkit/identification/identify.py",
+           "        if indicator is None or not indicator.stated_by or self.variance_factor != 1.0",
+           "        if indicator is None or not indicator.sigmas_from_file or "
+           "self.variance_factor != 1.0", (T + "test_orientation_sigmas.py",)),
 ]
 
 

@@ -147,3 +147,43 @@ def test_a_tool_rotation_the_thesis_model_misses_is_not_blamed_on_right_sigmas(
     # predict, which no model error explains, so the warning stays beside the check's
     _, both = warnings_of(robot, stated(data, 0.01), "thesis")
     assert len([w for w in both if "times too small for the position ones" in w]) == 1
+
+
+@pytest.mark.parametrize("factor", [1000.0, 30.0])
+def test_position_sigmas_stated_far_too_large_are_named(ur5_data, factor):
+    """Position sigmas stated ``factor`` times the true noise in memory (review r223 api M1:
+    20 mm for a 0.02 mm tracker, a predicted error 320 times the true one, no word): the
+    warning names them with a factor that is a lower bound of the truth's and above a
+    third of it; the true sigmas are not warned of."""
+    robot, data, held_out, truth = ur5_data
+    overstated = dataclasses.replace(data, sigma_position=data.sigma_position * factor)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", CalibkitWarning)
+        ck.identify(robot, overstated, IdentifyOptions(model="complete"), base_known=True)
+    named = [str(w.message) for w in caught if "too large for the orientation ones"
+             in str(w.message)]
+    assert len(named) == 1, [str(w.message) for w in caught]
+    said = float(named[0].split(" are at least ")[1].split(" times")[0])
+    assert factor / 3 < said <= factor * 1.05, said
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", CalibkitWarning)
+        ck.identify(robot, data, IdentifyOptions(model="complete"), base_known=True)
+    assert not [w for w in caught if "too large for the orientation" in str(w.message)]
+
+
+def test_overstated_sigmas_taken_a_priori_in_memory_are_named(ur5_data):
+    """Both kinds of sigmas stated 10 times the noise in memory and taken a-priori: the
+    standard errors are then 10 times too large, which only a file's sigmas had been told
+    of (review r223 api M1)."""
+    robot, data, _, _ = ur5_data
+    overstated = dataclasses.replace(data, sigma_position=data.sigma_position * 10,
+                                     sigma_rotation=data.sigma_rotation * 10,
+                                     sigmas_from_file=False)  # a script's arrays
+    assert overstated.sigmas_stated
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", CalibkitWarning)
+        fit = ck.identify(robot, overstated, IdentifyOptions(
+            model="complete", variance_factor="a-priori"), base_known=True)
+    assert fit.result.variance_factor == 1.0
+    named = [str(w.message) for w in caught if "they are overstated" in str(w.message)]
+    assert len(named) == 1, [str(w.message) for w in caught]

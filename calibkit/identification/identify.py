@@ -311,6 +311,17 @@ class ModelErrorIndicator:
                     "times too small for the position ones, or the model misses an error of "
                     "the orientation (the tool's or the base's: the complete model); the fit "
                     "weighs the orientations too much against the positions")
+        if self.stated_by and self.ratio < 1.0 / UNDERSTATED_SIGMA_RATIO and \
+                relative > UNDERSTATED_SIGMA_RATIO:
+            # the mirror of the first: stated position sigmas far above the noise (review
+            # r223 api M1: 20 mm stated in memory for a 0.02 mm tracker, a predicted error 320
+            # times the true one, no word); no model error lowers a residual
+            source = {"file": "the file's sx, sy, sz", "data": "the data's"}.get(
+                self.stated_by, "`sigma_position_m`")
+            return (f"{found}: the position sigmas ({source}) are at least "
+                    f"{relative:.3g} times too large for the orientation ones, so the fit all "
+                    "but ignores the positions (their held-out error grows) and their "
+                    "standard errors are too large; state them as the instrument's")
         return self._default_position_sigma_warning(relative, position_error_explained)
 
     def _default_position_sigma_warning(self, relative: float,
@@ -607,13 +618,14 @@ class IdentificationResult:
 
     @property
     def overstated_sigmas_warning(self) -> str | None:
-        """A warning when the standard errors rest on the file's sigmas (a-priori, least
-        squares) while the fit leaves less than 1 / UNDERSTATED_SIGMA_RATIO of what they
+        """A warning when the standard errors rest on stated sigmas (the file's, the data's
+        or an argument's, a-priori, least squares; review r223 api M1: only the file's had it)
+        while the fit leaves less than 1 / UNDERSTATED_SIGMA_RATIO of what they
         predict: the standard errors are then that many times too large (sigmas 10 times
         the noise went unsaid); None otherwise, and for data without noise (a simulation's
         exact poses: below NOISE_FREE_RATIO)."""
         indicator = self.model_error
-        if indicator is None or not indicator.sigmas_from_file or self.variance_factor != 1.0 \
+        if indicator is None or not indicator.stated_by or self.variance_factor != 1.0 \
                 or self.loss != "linear" or self.equations - len(self.free) < len(self.free) \
                 or not NOISE_FREE_RATIO < indicator.ratio < 1.0 / UNDERSTATED_SIGMA_RATIO:
             return None
