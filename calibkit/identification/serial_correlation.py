@@ -15,7 +15,9 @@ NULL_DRAWS) is exact for the linearised fit (a false alarm at most SERIAL_FALSE_
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 
@@ -33,21 +35,32 @@ MAX_DRAWN_ROWS = 20_000
 _CHUNK = 200
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class SerialCorrelation:
     """The lag-1 autocorrelation of a fit's position residuals in the file's order
-    (``lag1``), its p-value against independent noise (``p_value``) and the poses it is
-    over."""
+    (``lag1``), its p-value against independent noise (``p_value``, drawn when first asked:
+    NULL_DRAWS draws had taken 8 of a 30-pose fit's 13 ms, #15) and the poses it is over."""
 
     lag1: float
-    p_value: float
     poses: int
+    draw_p_value: Callable[[], float] = field(repr=False)
+
+    @cached_property
+    def p_value(self) -> float:
+        """(1 + draws at least ``lag1``) / (1 + NULL_DRAWS)."""
+        return self.draw_p_value()
+
+    @property
+    def material(self) -> bool:
+        """Whether the lag-1 correlation reaches MATERIAL_SERIAL_CORRELATION (below it no
+        p-value makes a warning)."""
+        return self.lag1 >= MATERIAL_SERIAL_CORRELATION
 
     @property
     def correlated(self) -> bool:
-        """Whether the residuals are serially correlated: p below SERIAL_FALSE_ALARM and a
-        lag-1 correlation of at least MATERIAL_SERIAL_CORRELATION."""
-        return self.p_value < SERIAL_FALSE_ALARM and self.lag1 >= MATERIAL_SERIAL_CORRELATION
+        """Whether the residuals are serially correlated: a lag-1 correlation of at least
+        MATERIAL_SERIAL_CORRELATION and p below SERIAL_FALSE_ALARM (drawn only then)."""
+        return self.material and self.p_value < SERIAL_FALSE_ALARM
 
     @property
     def warning(self) -> str | None:
@@ -66,12 +79,16 @@ class SerialCorrelation:
                 "poses in a shuffled order")
 
     def summary(self) -> dict:
-        """The ``serial_correlation`` entry of summary.json's ``model_error``."""
-        return {"lag1_autocorrelation": self.lag1, "p_value": self.p_value,
+        """The ``serial_correlation`` entry of summary.json's ``model_error`` (``p_value``
+        null below the material correlation, where it is not drawn)."""
+        return {"lag1_autocorrelation": self.lag1,
+                "p_value": self.p_value if self.material else None,
                 "poses": self.poses, "correlated": self.correlated,
                 "means": "lag-1 autocorrelation of the weighted position residuals in the "
                          "file's order, pooled over their components; p-value against "
-                         f"independent noise from {NULL_DRAWS} draws of the fit's residuals"}
+                         f"independent noise from {NULL_DRAWS} draws of the fit's residuals "
+                         f"(null: not drawn, the correlation below "
+                         f"{MATERIAL_SERIAL_CORRELATION:g})"}
 
 
 def lag1_autocorrelation(per_pose: np.ndarray) -> np.ndarray:
@@ -101,10 +118,14 @@ def serial_correlation(weighted_residual: np.ndarray, position: np.ndarray, pose
         return shaped[:, columns]
 
     observed = float(lag1_autocorrelation(per_pose(weighted_residual)))
-    rng = np.random.default_rng(NULL_SEED)
-    reached = 0
-    for start in range(0, NULL_DRAWS, _CHUNK):
-        eps = rng.standard_normal((rows, min(_CHUNK, NULL_DRAWS - start))) * seen[:, None]
-        drawn = eps - q @ (q.T @ eps)
-        reached += int(np.sum(lag1_autocorrelation(per_pose(drawn)) >= observed))
-    return SerialCorrelation(observed, (1 + reached) / (1 + NULL_DRAWS), poses)
+
+    def draw_p_value() -> float:
+        rng = np.random.default_rng(NULL_SEED)
+        reached = 0
+        for start in range(0, NULL_DRAWS, _CHUNK):
+            eps = rng.standard_normal((rows, min(_CHUNK, NULL_DRAWS - start))) * seen[:, None]
+            drawn = eps - q @ (q.T @ eps)
+            reached += int(np.sum(lag1_autocorrelation(per_pose(drawn)) >= observed))
+        return (1 + reached) / (1 + NULL_DRAWS)
+
+    return SerialCorrelation(observed, poses, draw_p_value)
