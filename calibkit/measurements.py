@@ -221,6 +221,59 @@ class MeasurementSet:
                                     shown=described(self.sigma_axes))
             object.__setattr__(self, "sigma_axes", axes)
 
+    @classmethod
+    def from_arrays(cls, joints: object, positions: object, rotations: object = None, *,
+                    sigma_position_m: object = None, sigma_rotation_rad: object = None,
+                    marker_ids: Sequence[int] | None = None,
+                    source: str = "arrays") -> MeasurementSet:
+        """A set from a script's arrays (SI): ``joints`` (n, N) rad / m; ``positions`` (n, 3)
+        m of the end-effector frame's origin, or (n, K, 3) of K markers (``marker_ids``,
+        default 1..K; NaN: not seen); ``rotations`` (n, 3, 3) make it pose data (then
+        ``positions`` is (n, 3)). ``sigma_position_m`` / ``sigma_rotation_rad``: one number,
+        one per axis (3,), or one per row and axis (n, 3); None: the defaults
+        (DEFAULT_SIGMA_POSITION_M, DEFAULT_SIGMA_ROTATION_RAD), which nobody stated. Stated
+        sigmas are treated as a file's: the instrument's, and a fit's standard errors take
+        them a-priori under ``variance_factor`` auto, as for the same data read from a
+        file (review r223 api L4 and M1: nine positional fields had been needed, and the
+        in-memory set's standard errors came out 8 % apart from the file's). Rows are
+        numbered from 1 in messages."""
+        q = np.asarray(joints, dtype=float)
+        if q.ndim != 2:
+            raise InvalidOption("joints", joints, "an array (poses, joints)",
+                                shown=described(joints))
+        n = len(q)
+        points = np.asarray(positions, dtype=float)
+        pose = rotations is not None
+        if points.ndim == 2:
+            points = points[:, None, :]
+        if points.ndim != 3 or points.shape[0] != n or points.shape[2] != 3 or (
+                pose and points.shape[1] != 1):
+            raise InvalidOption("positions", positions, f"an array ({n}, 3) m" + (
+                "" if pose else f", or ({n}, K, 3) of K markers"), shown=described(positions))
+        markers = tuple(range(1, points.shape[1] + 1)) if marker_ids is None or pose \
+            else tuple(marker_ids)
+
+        def per_row(name: str, value: object, default: float) -> np.ndarray:
+            if value is None:
+                return np.full((n, 3), default)
+            array = np.asarray(value, dtype=float)
+            if array.ndim == 0 or array.shape == (3,):
+                return np.broadcast_to(array, (n, 3)).copy()
+            if array.shape != (n, 3):
+                raise InvalidOption(name, value, f"a number, 3 numbers (per axis) or an "
+                                    f"array ({n}, 3)", shown=described(value))
+            return array
+
+        stated = sigma_position_m is not None
+        return cls(source, q, MeasurementKind.POSE if pose else MeasurementKind.POSITION,
+                   points, None if not pose else np.asarray(rotations, dtype=float),
+                   per_row("sigma_position_m", sigma_position_m, DEFAULT_SIGMA_POSITION_M),
+                   per_row("sigma_rotation_rad", sigma_rotation_rad,
+                           DEFAULT_SIGMA_ROTATION_RAD) if pose else None,
+                   markers, tuple(range(1, n + 1)), sigmas_from_file=stated,
+                   sigmas_stated=stated,
+                   point_is_frame=not pose and np.asarray(positions).ndim == 2)
+
     def _normalise_seen(self) -> None:
         """``seen`` as a read-only boolean copy, or None when every marker was seen; for
         position data without one, the markers whose x, y and z are all NaN are not seen

@@ -3181,6 +3181,10 @@ MUTANTS = [
            "        if indicator is None or not indicator.stated_by or self.variance_factor != 1.0",
            "        if indicator is None or not indicator.sigmas_from_file or "
            "self.variance_factor != 1.0", (T + "test_orientation_sigmas.py",)),
+    Mutant("from_arrays' stated sigmas not taken as a file's", "calibkit/measurements.py",
+           "                   markers, tuple(range(1, n + 1)), sigmas_from_file=stated,",
+           "                   markers, tuple(range(1, n + 1)), sigmas_from_file=False,",
+           (T + "test_measurements_from_arrays.py",)),
 ]
 
 
