@@ -3185,6 +3185,11 @@ MUTANTS = [
            "                   markers, tuple(range(1, n + 1)), sigmas_from_file=stated,",
            "                   markers, tuple(range(1, n + 1)), sigmas_from_file=False,",
            (T + "test_measurements_from_arrays.py",)),
+    Mutant("two sources of the selection's compliance joints taken silently",
+           "calibkit/api/poses.py",
+           "        if settings.compliance != NONE and ComplianceOptions(\n"
+           "                settings.compliance).joint_indices(n) != compliance.joint_indices(n):",
+           "        if False:", (T + "test_compliance_selection.py",)),
 ]
 
 

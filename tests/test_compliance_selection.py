@@ -193,3 +193,31 @@ def test_the_robust_exchange_keeps_a_pose_the_others_cannot_replace(tmp_path, ca
     err = capsys.readouterr().err
     assert status == 0, err
     assert len((tmp_path / "s.csv").read_text().splitlines()) == 10
+
+
+def test_the_selections_compliance_joints_come_from_one_place():
+    """`settings` and `compliance` naming different joints is an InputError (the
+    `compliance` joints had been taken silently), and joints from `settings` alone design
+    for no payload with a warning (review r223 api L2)."""
+    import warnings
+
+    import calibkit as ck
+    from calibkit import CalibkitWarning
+    from calibkit.errors import InputError
+    from calibkit.identification.compliance import ComplianceOptions
+
+    robot = irb120_robot()
+    lower, upper = robot.chain.joints.sampling_bounds()
+    joints = np.random.default_rng(3).uniform(0.9 * lower, 0.9 * upper, (60, 6))
+    options = ComplianceOptions("all", ComplianceSetup.from_mm(0.5, (0.0, 0.0, 0.0)))
+    with pytest.raises(InputError, match="different compliance joints"):
+        ck.select_poses(robot, joints, ck.SelectionSettings(20, compliance=(2, 3)),
+                        compliance=options)
+    # the same joints said twice ("all" and every joint) are one source
+    same = ck.select_poses(robot, joints, ck.SelectionSettings(
+        20, compliance=(1, 2, 3, 4, 5, 6)), compliance=options)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", CalibkitWarning)
+        alone = ck.select_poses(robot, joints, ck.SelectionSettings(20, compliance="all"))
+    assert [w for w in caught if "with no payload" in str(w.message)]
+    assert {"c2", "c3"} <= set(alone.design.names) and {"c2", "c3"} <= set(same.design.names)

@@ -6,6 +6,7 @@ SI units: sensor positions in m, angles in rad, sigmas in m and rad.
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 
@@ -23,7 +24,7 @@ from calibkit.api.argument_checks import (
     robot_argument,
 )
 from calibkit.arguments import flag, instance, integer, number, point, vector
-from calibkit.errors import InputError, InvalidOption, NumericalError, choice
+from calibkit.errors import CalibkitWarning, InputError, InvalidOption, NumericalError, choice
 from calibkit.identification.compliance import NONE, ComplianceOptions, gravity_model
 from calibkit.identification.identifiability import Identifiability, structural_identifiability
 from calibkit.identification.models import Model, candidate_parameters
@@ -174,7 +175,21 @@ def select_poses(robot: Robot, joints: np.ndarray, settings: int | SelectionSett
     progress_argument(progress)
     if compliance is not None:
         compliance = compliance_argument(compliance)
+        n = robot.chain.n_joints
+        if settings.compliance != NONE and ComplianceOptions(
+                settings.compliance).joint_indices(n) != compliance.joint_indices(n):
+            # two sources of the joints: `compliance`'s had been taken silently (review
+            # r223 api L2)
+            raise InputError("`settings` and `compliance` name different compliance joints "
+                             f"({settings.compliance!r} and {compliance.joints!r}): give "
+                             "them once, in `compliance` (with the payload)")
     if compliance is None and settings.compliance != NONE:
+        warnings.warn(CalibkitWarning(
+            "the selection's compliance joints come from `settings` without `compliance`: "
+            "the design weighs their deflection under the links' own weight with no payload "
+            "and a floor mount; give `compliance` (ComplianceOptions with the payload and "
+            "gravity at the measurements) for the design of the poses to be measured"),
+            stacklevel=2)
         compliance = ComplianceOptions(settings.compliance)
     if compliance is not None and not compliance.enabled:
         compliance = None
