@@ -15,7 +15,6 @@ NULL_DRAWS) is exact for the linearised fit (a false alarm at most SERIAL_FALSE_
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from dataclasses import dataclass, field
 from functools import cached_property
 
@@ -43,12 +42,27 @@ class SerialCorrelation:
 
     lag1: float
     poses: int
-    draw_p_value: Callable[[], float] = field(repr=False)
+    # what the draws need (picklable: a simulation's workers return fits): the fit's J R^-1
+    # (rows, parameters), the rows holding a measurement, and the position rows' mask
+    # (poses, rows per pose)
+    hat_factor: np.ndarray = field(repr=False)
+    seen: np.ndarray = field(repr=False)
+    position_mask: np.ndarray = field(repr=False)
 
     @cached_property
     def p_value(self) -> float:
-        """(1 + draws at least ``lag1``) / (1 + NULL_DRAWS)."""
-        return self.draw_p_value()
+        """(1 + draws at least ``lag1``) / (1 + NULL_DRAWS), the draws (I - H) eps at
+        NULL_SEED."""
+        rows, q = len(self.seen), self.hat_factor
+        rng = np.random.default_rng(NULL_SEED)
+        reached = 0
+        for start in range(0, NULL_DRAWS, _CHUNK):
+            eps = rng.standard_normal((rows, min(_CHUNK, NULL_DRAWS - start))) * \
+                self.seen[:, None]
+            drawn = eps - q @ (q.T @ eps)
+            reached += int(np.sum(lag1_autocorrelation(
+                _per_pose(drawn, self.position_mask)) >= self.lag1))
+        return (1 + reached) / (1 + NULL_DRAWS)
 
     @property
     def material(self) -> bool:
@@ -110,22 +124,14 @@ def serial_correlation(weighted_residual: np.ndarray, position: np.ndarray, pose
     if poses < MIN_POSES or rows > MAX_DRAWN_ROWS or rows % poses:
         return None
     mask = position.reshape(poses, -1)
-    columns = np.flatnonzero(mask.any(axis=0))
+    observed = float(lag1_autocorrelation(_per_pose(weighted_residual, mask)))
+    return SerialCorrelation(observed, poses, q, np.asarray(seen), mask)
 
-    def per_pose(r: np.ndarray) -> np.ndarray:
-        shaped = (r.reshape(poses, rows // poses, *r.shape[1:]) *
-                  mask.reshape(poses, rows // poses, *([1] * (r.ndim - 1))))
-        return shaped[:, columns]
 
-    observed = float(lag1_autocorrelation(per_pose(weighted_residual)))
-
-    def draw_p_value() -> float:
-        rng = np.random.default_rng(NULL_SEED)
-        reached = 0
-        for start in range(0, NULL_DRAWS, _CHUNK):
-            eps = rng.standard_normal((rows, min(_CHUNK, NULL_DRAWS - start))) * seen[:, None]
-            drawn = eps - q @ (q.T @ eps)
-            reached += int(np.sum(lag1_autocorrelation(per_pose(drawn)) >= observed))
-        return (1 + reached) / (1 + NULL_DRAWS)
-
-    return SerialCorrelation(observed, poses, draw_p_value)
+def _per_pose(r: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    """Rows ``r`` (rows, ...) as (poses, position columns, ...), the rows ``mask`` (poses,
+    rows per pose) leaves out zero and the columns no pose measures dropped."""
+    poses, per = mask.shape
+    shaped = r.reshape(poses, per, *r.shape[1:]) * mask.reshape(poses, per,
+                                                                *([1] * (r.ndim - 1)))
+    return shaped[:, np.flatnonzero(mask.any(axis=0))]
