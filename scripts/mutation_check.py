@@ -3190,6 +3190,10 @@ MUTANTS = [
            "        if settings.compliance != NONE and ComplianceOptions(\n"
            "                settings.compliance).joint_indices(n) != compliance.joint_indices(n):",
            "        if False:", (T + "test_compliance_selection.py",)),
+    Mutant("the serial p-value drawn below the material correlation",
+           "calibkit/identification/serial_correlation.py",
+           '                "p_value": self.p_value if self.material else None,',
+           '                "p_value": self.p_value,', (T + "test_golden_outputs.py",)),
 ]
 
 
