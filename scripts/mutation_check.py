@@ -3194,6 +3194,10 @@ MUTANTS = [
            "calibkit/identification/serial_correlation.py",
            '                "p_value": self.p_value if self.material else None,',
            '                "p_value": self.p_value,', (T + "test_golden_outputs.py",)),
+    Mutant("a singular psi'-weighted normal matrix inverted as it is",
+           "calibkit/identification/robust_covariance.py",
+           "    if not np.linalg.cond(a_matrix) < SINGULAR_CONDITION:",
+           "    if False:", (T + "test_resisted_rows_covariance.py",)),
 ]
 
 

@@ -101,3 +101,21 @@ def test_a_posteriori_sandwich_keeps_hubers_small_sample_correction():
                                                           settings, True)))
     ratio = np.var(estimates, axis=0, ddof=1) / np.mean(predicted, axis=0)
     assert 0.85 < np.median(ratio) < 1.2 and 0.75 < ratio.min() and ratio.max() < 1.35, ratio
+
+
+def test_a_parameter_only_resisted_rows_see_keeps_a_finite_variance():
+    """Huber's psi' is 0 past its corner: a parameter whose only row is resisted left A
+    singular (numpy's LinAlgError); those rows then count as fitted in A, and the other
+    parameter's variance is the scalar form's, E[psi^2] / E[psi']^2 / 5 for its 5 rows."""
+    from calibkit.identification.robust_covariance import robust_covariance_scaled
+    from calibkit.identification.solvers import SolverSettings, robust_gaussian_moments
+
+    jacobian = np.array([[1.0, 0.0]] * 5 + [[0.0, 1.0]])
+    residual = np.array([0.1, -0.2, 0.3, 0.0, 0.1, 50.0])
+    resisted = np.array([False] * 5 + [True])
+    settings = SolverSettings(loss="huber")
+    covariance = robust_covariance_scaled(jacobian, residual, resisted, np.ones(6, bool),
+                                          settings, False)
+    assert np.all(np.isfinite(covariance)) and covariance[1, 1] > 0
+    psi_square, slope = robust_gaussian_moments(settings)
+    assert covariance[0, 0] == pytest.approx(psi_square / slope ** 2 / 5, rel=1e-12)

@@ -18,6 +18,8 @@ from calibkit.identification.solvers import SolverSettings, robust_gaussian_mome
 # a row whose studentized residual (at the noise the blunders are judged against) exceeds
 # this was resisted, not fitted: a Gaussian row passes it with probability 6e-5
 RESISTED_ROW_SIGMAS = 4.0
+# A (the psi'-weighted normal matrix) past this condition number is singular
+SINGULAR_CONDITION = 1e14
 
 
 def resisted_rows(weighted_residual: np.ndarray, leverage: np.ndarray,
@@ -50,5 +52,10 @@ def robust_covariance_scaled(jacobian: np.ndarray, weighted_residual: np.ndarray
         k = 1.0
     a_weights = np.where(resisted, slope, mean_slope) * seen
     b_weights = np.where(resisted, psi ** 2, psi_square) * seen
-    a_inverse = np.linalg.inv(jacobian.T @ (a_weights[:, None] * jacobian))
+    a_matrix = jacobian.T @ (a_weights[:, None] * jacobian)
+    if not np.linalg.cond(a_matrix) < SINGULAR_CONDITION:
+        # the resisted rows (psi' 0 past huber's corner) held all that some parameter's
+        # rows say: A without them is singular, so they count as fitted rows there
+        a_matrix = jacobian.T @ ((mean_slope * seen)[:, None] * jacobian)
+    a_inverse = np.linalg.inv(a_matrix)
     return a_inverse @ (jacobian.T @ (b_weights[:, None] * jacobian)) @ a_inverse * k ** 2
