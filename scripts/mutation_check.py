@@ -2066,8 +2066,8 @@ MUTANTS = [
            "result.gross_outliers_warning if gross", (ROBUST_WARNINGS_FILE_TEST,)),
     Mutant("a robust fit's residual scale against the file's sigmas names no file",
            "calibkit/api/calibration.py",
-           "robust(result.understated_sigmas_warning) if press is None else None,",
-           "result.understated_sigmas_warning if press is None else None,",
+           "robust(self._understated_sigmas_warning) if press is None else None,",
+           "self._understated_sigmas_warning if press is None else None,",
            (ROBUST_WARNINGS_FILE_TEST,)),
     # simulate's --sensor (mm) answered in mm, not in metres and kilometres
     Mutant("a sensor given in mm too far is answered in metres", "calibkit/simulation/sensor.py",
@@ -2122,8 +2122,8 @@ MUTANTS = [
            'rms_report(problem, self.result.estimate)["position_mm"])',
            (T + "test_stepwise.py",)),
     Mutant("what PRESS left out is blamed on the sigmas too", "calibkit/api/calibration.py",
-           "robust(result.understated_sigmas_warning) if press is None else None,",
-           "robust(result.understated_sigmas_warning),", (T + "test_stepwise.py",)),
+           "robust(self._understated_sigmas_warning) if press is None else None,",
+           "robust(self._understated_sigmas_warning),", (T + "test_stepwise.py",)),
     Mutant("a joint zero 17 degrees off is a calibration", "calibkit/api/calibration.py",
            "FAR_FROM_URDF_RAD = 0.25", "FAR_FROM_URDF_RAD = 0.35",
            (T + "test_identification_errors.py",)),
@@ -3150,8 +3150,8 @@ MUTANTS = [
            (SIGMA_REJECTION + "::test_right_sigmas_are_not_rejected_and_their_chi_square_is_"
             "conservative",)),
     Mutant("serial correlation at lag 2", "calibkit/identification/serial_correlation.py",
-           "    numerator = np.sum(per_pose[1:] * per_pose[:-1], axis=(0, 1))",
-           "    numerator = np.sum(per_pose[2:] * per_pose[:-2], axis=(0, 1))",
+           "    numerator = np.sum(centred[1:] * centred[:-1], axis=(0, 1))",
+           "    numerator = np.sum(centred[2:] * centred[:-2], axis=(0, 1))",
            (SIGMA_REJECTION + "::test_the_serial_correlation_is_that_of_the_residuals_in_file_"
             "order",)),
     Mutant("serial null of independent residuals",
@@ -3198,6 +3198,34 @@ MUTANTS = [
            "calibkit/identification/robust_covariance.py",
            "    if not np.linalg.cond(a_matrix) < SINGULAR_CONDITION:",
            "    if False:", (T + "test_resisted_rows_covariance.py",)),
+    Mutant("a registration's frame error called understated sigmas", "calibkit/api/calibration.py",
+           "        if not indicator.ratio > UNDERSTATED_SIGMA_RATIO:\n            return None\n"
+           "        return (f\"{text}; or the registration's frame error",
+           "        if False:\n            return None\n"
+           "        return (f\"{text}; or the registration's frame error",
+           (T + "test_registered_sigma_rule.py",)),
+    Mutant("the serial statistic uncentred", "calibkit/identification/serial_correlation.py",
+           "    centred = per_pose - per_pose.mean(axis=0, keepdims=True)",
+           "    centred = per_pose", (T + "test_sigma_rejection.py",)),
+    Mutant("a local minimum named for a robot near its nominal",
+           "calibkit/identification/adequacy.py",
+           "        if abs(values[index] - parameter.nominal) > limit:",
+           "        if abs(values[index] - parameter.nominal) >= 0:",
+           (T + "test_model_adequacy.py",)),
+    Mutant("no local minimum named for a robot far from its nominal",
+           "calibkit/identification/adequacy.py",
+           "        if abs(values[index] - parameter.nominal) > limit:",
+           "        if abs(values[index] - parameter.nominal) > 1e9:",
+           (T + "test_local_minimum.py",)),
+    Mutant("mm typed into the SI noise fields not warned of", "calibkit/workflows/simulate.py",
+           "            if self.noise_position_m > MAX_PLAUSIBLE_NOISE_M or \\\n"
+           "                    self.noise_rotation_rad > MAX_PLAUSIBLE_NOISE_RAD:",
+           "            if False:",
+           (T + "test_api_run_records.py",)),
+    Mutant("a model error's size beyond the noise left out", "calibkit/identification/identify.py",
+           "        return math.sqrt(max(self.training_position_rms_mm ** 2\n"
+           "                             - self.noise_position_rms_mm ** 2, 0.0))",
+           "        return self.training_position_rms_mm", (T + "test_stated_sigma_warning.py",)),
 ]
 
 

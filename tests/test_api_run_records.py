@@ -84,6 +84,12 @@ def test_a_noise_below_a_micrometre_is_warned_of_and_si_noise_is_the_same_run():
                                          **small).implausible_noise_warning is None
     for implausible in ("0.0009,0.01", "0.01,0.0009"):
         assert ck.SimulationSettings(noise=implausible, **small).implausible_noise_warning
+    # mm and mrad typed into the SI fields (review r223b: 0.02 simulated 20 mm)
+    typed = ck.SimulationSettings(noise_position_m=0.02, noise_rotation_rad=0.1, **small)
+    assert "the SI fields are in m and rad" in typed.implausible_noise_warning
+    for position, rotation in ((5e-3, 1e-4), (2e-5, 5e-2)):  # 5 mm, 50 mrad: a system's
+        assert ck.SimulationSettings(noise_position_m=position, noise_rotation_rad=rotation,
+                                     **small).implausible_noise_warning is None
     assert si["rms_after"] == text["rms_after"]
     assert si["noise"]["sigma_position_mm"] == pytest.approx(0.02, rel=1e-12)
     assert si["settings"]["noise"] == "0.02,0.1"

@@ -54,6 +54,8 @@ def test_an_error_outside_the_thesis_model_is_found_and_its_size_predicted():
         0.02 * reached_orientation
     assert check.p_value < 1e-12 and check.material
     assert "identify with `model` complete" in check.warning
+    # a robot millimetres from its nominal: no local minimum among the causes (review r223b)
+    assert not check.far_from_nominal and "local minimum" not in check.warning
     from calibkit.cli.errors import render_text
 
     assert "identify with --model complete" in render_text(check.warning)

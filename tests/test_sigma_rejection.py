@@ -113,7 +113,8 @@ def test_right_sigmas_are_not_rejected_and_their_chi_square_is_conservative(spac
 
 def test_the_serial_correlation_is_that_of_the_residuals_in_file_order(space, truth):
     """lag1 is sum <e_i, e_i+1> / sum |e_i|^2 of the calibrated robot's weighted position
-    errors, computed here from its forward kinematics."""
+    errors, each component centred over the poses, computed here from its forward
+    kinematics."""
     data = data_of(space, truth, 5, walk_m=4e-5)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ck.CalibkitWarning)
@@ -122,6 +123,7 @@ def test_the_serial_correlation_is_that_of_the_residuals_in_file_order(space, tr
     fitted = np.array([t.translation for t in ck.forward_kinematics(
         robot, data.joints, calibration.chain_values)])
     error = (data.positions[:, 0] - fitted) / SIGMA_M
+    error = error - error.mean(axis=0)
     lag1 = np.sum(error[1:] * error[:-1]) / np.sum(error ** 2)
     serial = calibration.result.serial_correlation
     assert serial.lag1 == pytest.approx(lag1, abs=1e-6)
@@ -131,6 +133,25 @@ def test_the_serial_correlation_is_that_of_the_residuals_in_file_order(space, tr
         serial.warning
     assert calibration.summary()["model_error"]["serial_correlation"]["lag1_autocorrelation"] \
         == pytest.approx(lag1, abs=1e-6)
+
+
+def test_a_model_error_with_a_mean_is_no_order(space, truth):
+    """A base shift along y the thesis model with a known base lacks (0.5 mm, 10 sigma):
+    every residual leans one way, in any order, and uncentred their lag-1 correlation is
+    large (review r223b: three UR10 fits warned in every shuffle); centred it is no order's,
+    and the serial warning keeps silent."""
+    data = data_of(space, truth, 7)
+    data = replace(data, positions=data.positions + np.array([0.0, 5e-4, 0.0]))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ck.CalibkitWarning)
+        calibration = ck.identify(ck.load_robot("irb6600"), data, base_known=True)
+    fitted = np.array([t.translation for t in ck.forward_kinematics(
+        ck.load_robot("irb6600"), data.joints, calibration.chain_values)])
+    error = (data.positions[:, 0] - fitted) / SIGMA_M
+    uncentred = np.sum(error[1:] * error[:-1]) / np.sum(error ** 2)
+    assert uncentred > 0.25, uncentred  # past the material 0.2
+    serial = calibration.result.serial_correlation
+    assert serial.lag1 < 0.2 and not serial.correlated, serial.lag1
 
 
 def test_the_serial_null_is_the_fit_s_own(space, truth):

@@ -7,6 +7,7 @@ default sigma, which nobody stated."""
 from __future__ import annotations
 
 import json
+import math
 import warnings
 from dataclasses import replace
 
@@ -138,11 +139,19 @@ def test_the_file_sigmas_a_priori_keep_their_own_warning(robot, files):
 
 def test_a_stated_sigma_taken_a_priori_says_the_standard_errors_are_too_small(robot, files):
     data = ck.read_measurements(files / "plain.csv", robot, sigma_position_m=SIGMA)
-    found = stated_warnings(fit(robot, data, variance_factor="a-priori"))
+    calibration = fit(robot, data, variance_factor="a-priori")
+    found = stated_warnings(calibration)
+    # what the fit leaves per point beyond the noise: sqrt(training^2 - noise^2), from the
+    # summary's RMS (review r223b: a model error's share, which no standard error carries)
+    block = calibration.summary()["model_error"]
+    beyond = math.sqrt(block["training_position_rms_mm"] ** 2
+                       - block["noise_predicted_position_rms_mm"] ** 2)
     assert len(found) == 1 and found[0].endswith(
-        "the standard errors take the sigmas as they are, so they are too small by about "
-        "that factor; state the instrument's sigmas, or let the fit estimate them "
-        "(`variance_factor` a-posteriori)")
+        "an understated sigma leaves the standard errors, which take the sigmas as they are, "
+        "too small by about that factor: state the instrument's sigmas, or let the fit "
+        "estimate them (`variance_factor` a-posteriori); a model error leaves about "
+        f"{beyond:.3g} mm per point beyond the noise, which no standard error carries (fk's "
+        "and correct's new_measurement_std_mm does)"), found
 
 
 def test_the_poses_a_robust_loss_resisted_are_not_warned_of(robot, files):

@@ -68,6 +68,7 @@ from calibkit.identification.identify import (
     IdentificationResult,
     IdentifyOptions,
 )
+from calibkit.identification.model_error_rule import UNDERSTATED_SIGMA_RATIO
 from calibkit.identification.problem import COMPLIANCE_LINK, CalibrationProblem, ParameterSpace
 from calibkit.identification.tip_orientation import (
     tip_orientation_std_rad,
@@ -741,6 +742,23 @@ class Calibration:
                                      data.line_numbers, validated=validated)
 
     @property
+    def _understated_sigmas_warning(self) -> str | None:
+        """identify's understated-sigma warning, but for data in a registration's frame
+        (:attr:`registration_covariance`) only past UNDERSTATED_SIGMA_RATIO and with the
+        registration among its causes: its guides' noise moves the whole frame, an error
+        the fit's known base cannot absorb and the chi-square of the sigmas leaves out (review
+        r223b: four Table 6.2 guides at the tracker's 0.01 mm, right sigmas, warned in 16 of
+        60 fits at 1.55-2.7 times, their predicted errors 1.15 times off)."""
+        text = self.result.understated_sigmas_warning
+        indicator = self.result.model_error
+        if text is None or indicator is None or self.registration_covariance is None:
+            return text
+        if not indicator.ratio > UNDERSTATED_SIGMA_RATIO:
+            return None
+        return (f"{text}; or the registration's frame error (its guides' noise), which the "
+                "sigmas leave out and the predicted standard errors carry")
+
+    @property
     def _worse_than_start_warning(self) -> str | None:
         """A warning when the held-out position RMS after the fit exceeds its start's (the
         summary's ``rms_before``) by more than the validation's noise allows
@@ -1043,7 +1061,7 @@ class Calibration:
                  None if check is None else check.warning,
                  press,
                  # what PRESS left out explains the residual those would blame on the sigmas
-                 robust(result.understated_sigmas_warning) if press is None else None,
+                 robust(self._understated_sigmas_warning) if press is None else None,
                  result.overstated_sigmas_warning,
                  # a model error the complete-model check names may explain the
                  # orientations' excess (review r222b)

@@ -31,9 +31,10 @@ from calibkit.identification.identifiability import structural_identifiability
 from calibkit.identification.identify import IdentificationResult, position_rms_m
 from calibkit.identification.model_error_rule import UNDERSTATED_SIGMA_RATIO, p_text
 from calibkit.identification.models import Model, candidate_parameters
-from calibkit.identification.problem import CalibrationProblem
+from calibkit.identification.problem import CalibrationProblem, ParameterSpace
 from calibkit.identification.solvers import REDUCE_ABOVE_ROWS, evaluate, unit_scale
 from calibkit.measurements import MeasurementKind
+from calibkit.model.parameters import Quantity
 from calibkit.units import MRAD_PER_RAD, m_to_mm
 
 # the check warns when the complete model would remove this much of the training position RMS
@@ -56,6 +57,27 @@ PRESS_AT_NOISE_RATIO = 2.0
 PRESS_SIGNIFICANCE = 1e-3
 # the step recommended over a PRESS selection validates at least this share better
 PRESS_HELD_OUT_GAIN = 0.05
+
+
+# a link parameter identified this far from its nominal value (m, rad) is past what a
+# calibration corrects (millimetres, milliradians): a fit from the nominal may stop in a
+# local minimum there (review r223 numerics 1: truths 50 mm / 50 mrad off); the warning
+# names that cause only then (review r223b: it had for a robot 1 mm off)
+FAR_FROM_NOMINAL_M, FAR_FROM_NOMINAL_RAD = 0.01, 0.01
+
+
+def far_from_nominal(space: ParameterSpace, values: np.ndarray) -> bool:
+    """Whether a link parameter of ``values`` (not the base's or tool's six-dof transforms,
+    whose start is guessed) is FAR_FROM_NOMINAL_M or _RAD from its nominal value."""
+    for index in range(space.n_chain):
+        parameter = space.table[index]
+        if parameter.link in ("base", "tool"):
+            continue
+        limit = FAR_FROM_NOMINAL_M if parameter.unit is Quantity.LENGTH else \
+            FAR_FROM_NOMINAL_RAD
+        if abs(values[index] - parameter.nominal) > limit:
+            return True
+    return False
 
 
 @dataclass(frozen=True)
@@ -81,6 +103,9 @@ class CompleteModelCheck:
     stepped_values: np.ndarray | None = field(default=None, compare=False, repr=False)
     complete_parameters: int = 0  # the complete model's identifiable parameters
     equations: int = 0  # the fit's equations
+    # a link parameter of the fit FAR_FROM_NOMINAL_M or _RAD from its nominal value: where a
+    # local minimum of the fit from the nominal is one of the causes the warning names
+    far_from_nominal: bool = False
 
     @property
     def material(self) -> bool:
@@ -140,10 +165,11 @@ class CompleteModelCheck:
                 f"{self.predicted_position_rms_mm:.4g} mm{lowered} (one Gauss-Newton step, "
                 "F test "
                 f"p {p_text(self.p_value)}): the data show an error the {self.model} model "
-                "cannot represent (e.g. of the tool or base), or its fit stopped in a local "
-                "minimum (a robot tens of millimetres or milliradians from its nominal "
-                "model, where the complete model's six-dof base and tool have none); "
-                "identify with `model` complete")
+                "cannot represent (e.g. of the tool or base)"
+                + (", or its fit stopped in a local minimum (a robot tens of millimetres or "
+                   "milliradians from its nominal model, where the complete model's six-dof "
+                   "base and tool have none)" if self.far_from_nominal else "")
+                + "; identify with `model` complete")
 
     @property
     def press_missed(self) -> bool:
@@ -257,6 +283,7 @@ def complete_model_check(problem: CalibrationProblem, result: IdentificationResu
                               noise_orientation_rms_mrad=orientation[2],
                               selected=selected, poses=len(problem.measurements),
                               stepped_values=stepped, complete_parameters=rank,
+                              far_from_nominal=far_from_nominal(space, result.estimate),
                               equations=problem.n_equations)
 
 

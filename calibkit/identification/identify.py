@@ -4,6 +4,7 @@ and on the design, the solver, covariance, observability and suspected outliers.
 from __future__ import annotations
 
 import dataclasses
+import math
 import time
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
@@ -240,6 +241,15 @@ class ModelErrorIndicator:
         """Whether the position residuals reject the sigmas (``model_error_rule``'s
         ``sigmas_rejected``: over 1.5 times their RMS, chi-square p below 1e-3)."""
         return sigmas_rejected(self.ratio, self.position_chi_square, self.position_dof)
+
+    @property
+    def unexplained_beyond_noise_mm(self) -> float:
+        """What the fit leaves per point beyond its noise, sqrt(training^2 - noise^2) of the
+        position RMS (mm): a model error's size, which the standard errors of a fit do not
+        carry (review r223b: 2000 poses leaving 2.16 times the noise, told "too small by about
+        that factor", erred 33 times the predicted)."""
+        return math.sqrt(max(self.training_position_rms_mm ** 2
+                             - self.noise_position_rms_mm ** 2, 0.0))
 
     @property
     def chi_square_text(self) -> str:
@@ -566,9 +576,13 @@ class IdentificationResult:
                 "beyond their noise's chance): the sigmas are understated, or "
                 "the model misses an error (an outlier, a non-geometric one"
                 + (f": {indicator.gravity_cause}" if indicator.gravity_cause else "")
-                + "); the standard errors take the sigmas as they are, so they are too small "
-                "by about that factor; state the instrument's sigmas, or let the fit "
-                "estimate them (`variance_factor` a-posteriori scales them by the fit)"
+                + "); understated sigmas leave the standard errors, which take them as they "
+                "are, too small by about that factor: state the instrument's sigmas, or let "
+                "the fit estimate them (`variance_factor` a-posteriori scales them by the "
+                "fit); a model error leaves about "
+                f"{indicator.unexplained_beyond_noise_mm:.3g} mm per point beyond the noise, "
+                "which no standard error carries, however many the poses (fk's and "
+                "correct's new_measurement_std_mm does)"
                 + "".join(f"; {hint}" for hint in indicator.hints))
 
     @property
@@ -596,9 +610,12 @@ class IdentificationResult:
             if indicator.left_out_lines else ""
         causes = "; ".join(c for c in (indicator.gravity_cause, "backlash", "an outlier") if c)
         errors = "the standard errors are scaled by the fit" if self.variance_from_fit else (
-            "the standard errors take the sigmas as they are, so they are too small by about "
-            "that factor; state the instrument's sigmas, or let the fit estimate them "
-            "(`variance_factor` a-posteriori)")
+            "an understated sigma leaves the standard errors, which take the sigmas as they "
+            "are, too small by about that factor: state the instrument's sigmas, or let the "
+            "fit estimate them (`variance_factor` a-posteriori); a model error leaves about "
+            f"{indicator.unexplained_beyond_noise_mm:.3g} mm per point beyond the noise, "
+            "which no standard error carries (fk's and correct's new_measurement_std_mm "
+            "does)")
         chance = "" if self.variance_from_fit else f"; {indicator.chi_square_text}"
         return (f"the fit leaves {indicator.ratio:.3g} times the position RMS that "
                 f"{STATED_BY[indicator.stated_by]} ({indicator.training_position_rms_mm:.4g} "

@@ -7,11 +7,12 @@ errors (independent rows) do not know.
 
 The statistic is the lag-1 autocorrelation of the weighted position residuals pooled over
 their components, rho = sum_i <e_i, e_i+1> / sum_i |e_i|^2 (e_i: pose i's position rows over
-their sigmas). Its null distribution (independent Gaussian noise of the stated sigmas, any
-scale) is that of the fit's residuals (I - H) eps, which the fit's own leverage correlates
-(poses along a path share a hat matrix's neighbours): it is drawn, NULL_DRAWS times, from
-the fit's Jacobian at a fixed seed, and the p-value (1 + draws at least rho) / (1 +
-NULL_DRAWS) is exact for the linearised fit (a false alarm at most SERIAL_FALSE_ALARM)."""
+their sigmas, each component centred over the poses). Its null distribution (independent
+Gaussian noise of the stated sigmas, any scale) is that of the fit's residuals (I - H) eps,
+which the fit's own leverage correlates (poses along a path share a hat matrix's
+neighbours): it is drawn, NULL_DRAWS times, from the fit's Jacobian at a fixed seed, and the
+p-value (1 + draws at least rho) / (1 + NULL_DRAWS) is exact for the linearised fit (a false
+alarm at most SERIAL_FALSE_ALARM)."""
 
 from __future__ import annotations
 
@@ -107,9 +108,14 @@ class SerialCorrelation:
 
 def lag1_autocorrelation(per_pose: np.ndarray) -> np.ndarray:
     """sum_i <e_i, e_i+1> / sum_i |e_i|^2 of residuals ``per_pose`` (poses, components) or
-    of each draw of (poses, components, draws)."""
-    numerator = np.sum(per_pose[1:] * per_pose[:-1], axis=(0, 1))
-    denominator = np.sum(per_pose ** 2, axis=(0, 1))
+    of each draw of (poses, components, draws), each component centred over the poses: a
+    model error whose mean over the poses is not zero (a base shift the model lacks) makes
+    consecutive residuals alike in any order, which is no order's (review r223b: three UR10
+    fits, 60 poses in random order, warned in every shuffle, 0.27-0.52 uncentred, -0.10 to
+    0.06 centred)."""
+    centred = per_pose - per_pose.mean(axis=0, keepdims=True)
+    numerator = np.sum(centred[1:] * centred[:-1], axis=(0, 1))
+    denominator = np.sum(centred ** 2, axis=(0, 1))
     return numerator / np.maximum(denominator, 1e-300)
 
 

@@ -128,6 +128,9 @@ MAX_NOISE_RATIO = 1e5
 # a simulated noise below these (1 um, 1 urad) is no measuring system's: SI values typed
 # into the mm, mrad text (review r223 M4: "2e-5,1e-4" ran a 20 nm tracker), warned of
 MIN_PLAUSIBLE_NOISE_MM, MIN_PLAUSIBLE_NOISE_MRAD = 1e-3, 1e-3
+# SI noise fields above these (m, rad) hold mm and mrad: no measuring system calibrates with
+# 5 mm or 50 mrad of noise
+MAX_PLAUSIBLE_NOISE_M, MAX_PLAUSIBLE_NOISE_RAD = 5e-3, 5e-2
 
 
 def parse_noise(text: str) -> tuple[str, float, float]:
@@ -267,9 +270,18 @@ class SimulationSettings:
     @property
     def implausible_noise_warning(self) -> str | None:
         """A warning for a ``noise`` text below a micrometre or a microradian, which no
-        measuring system has: SI values typed into the mm,mrad text; None otherwise (and for
-        the SI fields, which say their unit)."""
-        if self.noise_position_m is not None:
+        measuring system has (SI values typed into the mm,mrad text), or SI fields above
+        MAX_PLAUSIBLE_NOISE_M or MAX_PLAUSIBLE_NOISE_RAD (mm and mrad typed into them);
+        None otherwise."""
+        if self.noise_position_m is not None and self.noise_rotation_rad is not None:
+            if self.noise_position_m > MAX_PLAUSIBLE_NOISE_M or \
+                    self.noise_rotation_rad > MAX_PLAUSIBLE_NOISE_RAD:
+                # mm and mrad typed into the SI fields (review r223b: 0.02 simulated 20 mm)
+                return (f"noise_position_m {self.noise_position_m:g} and noise_rotation_rad "
+                        f"{self.noise_rotation_rad:g} simulate a measuring system of "
+                        f"{m_to_mm(self.noise_position_m):.3g} mm and "
+                        f"{MRAD_PER_RAD * self.noise_rotation_rad:.3g} mrad: the SI fields "
+                        "are in m and rad (`noise` takes the mm,mrad text)")
             return None
         _, position, rotation = parse_noise(self.noise)
         if m_to_mm(position) >= MIN_PLAUSIBLE_NOISE_MM and \
