@@ -3226,6 +3226,15 @@ MUTANTS = [
            "        return math.sqrt(max(self.training_position_rms_mm ** 2\n"
            "                             - self.noise_position_rms_mm ** 2, 0.0))",
            "        return self.training_position_rms_mm", (T + "test_stated_sigma_warning.py",)),
+    Mutant("the serial check pickles its draws' arrays",
+           "calibkit/identification/serial_correlation.py",
+           '        return {**self.__dict__, "hat_factor": None, "seen": None, '
+           '"position_mask": None}',
+           "        return dict(self.__dict__)", (T + "test_sigma_rejection.py",)),
+    Mutant("a material serial p-value not drawn before pickling",
+           "calibkit/identification/serial_correlation.py",
+           "        if self.material:\n            _ = self.p_value\n",
+           "        if False:\n            _ = self.p_value\n", (T + "test_sigma_rejection.py",)),
 ]
 
 

@@ -244,3 +244,17 @@ def test_the_default_sigma_warning_needs_an_f_test_beyond_chance():
     text = indicator(60.0, 60.0).orientation_sigmas_warning_beside(False)
     assert text is not None and "the default position sigma is at least 4 times too large" \
         in text
+
+
+def test_the_serial_check_pickles_light_and_keeps_a_material_p_value(space, truth):
+    """A simulation's workers return their fits: the serial check goes without the draws'
+    arrays (the fit's J R^-1 had doubled what 400 fits sent), a material correlation's
+    p-value drawn first and kept."""
+    import pickle
+
+    serial = fit(data_of(space, truth, 5, walk_m=4e-5)).serial_correlation
+    assert serial.material
+    sent = pickle.dumps(serial)
+    assert len(sent) < 1000, len(sent)
+    back = pickle.loads(sent)
+    assert back.p_value == serial.p_value and back.correlated == serial.correlated

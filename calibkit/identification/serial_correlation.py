@@ -46,14 +46,26 @@ class SerialCorrelation:
     # what the draws need (picklable: a simulation's workers return fits): the fit's J R^-1
     # (rows, parameters), the rows holding a measurement, and the position rows' mask
     # (poses, rows per pose)
-    hat_factor: np.ndarray = field(repr=False)
-    seen: np.ndarray = field(repr=False)
-    position_mask: np.ndarray = field(repr=False)
+    hat_factor: np.ndarray | None = field(repr=False)
+    seen: np.ndarray | None = field(repr=False)
+    position_mask: np.ndarray | None = field(repr=False)
+
+    def __getstate__(self) -> dict:
+        """Pickled without the draws' arrays (a simulation's workers return 400 fits: they
+        had doubled what they send), the p-value drawn first where it is material."""
+        if self.material:
+            _ = self.p_value
+        return {**self.__dict__, "hat_factor": None, "seen": None, "position_mask": None}
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
 
     @cached_property
     def p_value(self) -> float:
         """(1 + draws at least ``lag1``) / (1 + NULL_DRAWS), the draws (I - H) eps at
-        NULL_SEED."""
+        NULL_SEED; NaN for one unpickled below the material correlation (not drawn)."""
+        if self.hat_factor is None or self.seen is None or self.position_mask is None:
+            return float("nan")
         rows, q = len(self.seen), self.hat_factor
         rng = np.random.default_rng(NULL_SEED)
         reached = 0
