@@ -3199,11 +3199,12 @@ MUTANTS = [
            "    if not np.linalg.cond(a_matrix) < SINGULAR_CONDITION:",
            "    if False:", (T + "test_resisted_rows_covariance.py",)),
     Mutant("a registration's frame error called understated sigmas", "calibkit/api/calibration.py",
-           "        if not indicator.ratio > UNDERSTATED_SIGMA_RATIO:\n            return None\n"
-           "        return (f\"{text}; or the registration's frame error",
-           "        if False:\n            return None\n"
-           "        return (f\"{text}; or the registration's frame error",
-           (T + "test_registered_sigma_rule.py",)),
+           "        if self._registration_explains_chi_square(indicator):\n            return None",
+           "        if False:\n            return None", (T + "test_registered_sigma_rule.py",)),
+    Mutant("a model error in a registration's frame left to the frame",
+           "calibkit/api/calibration.py",
+           "        return model_error is not None and not model_error.sigmas_rejected",
+           "        return True", (T + "test_registered_sigma_rule.py",)),
     Mutant("the serial statistic uncentred", "calibkit/identification/serial_correlation.py",
            "    centred = per_pose - per_pose.mean(axis=0, keepdims=True)",
            "    centred = per_pose", (T + "test_sigma_rejection.py",)),

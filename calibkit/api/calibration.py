@@ -44,7 +44,7 @@ from calibkit.api.compliant_values import remember_compliant_values
 from calibkit.arguments import described, flag, instance, integer, point, rigid_pose
 from calibkit.dynamics.joint_compliance import ROUNDING_LOAD, JointCompliance
 from calibkit.dynamics.setup import ComplianceSetup
-from calibkit.errors import CalibkitWarning, InputError, InvalidOption, choice
+from calibkit.errors import CalibkitError, CalibkitWarning, InputError, InvalidOption, choice
 from calibkit.export.calibrated_urdf import (
     CalibratedUrdf,
     base_T_measurement,
@@ -67,8 +67,9 @@ from calibkit.identification.identify import (
     REPEATED_JOINTS_TOLERANCE,
     IdentificationResult,
     IdentifyOptions,
+    ModelErrorIndicator,
 )
-from calibkit.identification.model_error_rule import UNDERSTATED_SIGMA_RATIO
+from calibkit.identification.identify import identify as identify_model
 from calibkit.identification.problem import COMPLIANCE_LINK, CalibrationProblem, ParameterSpace
 from calibkit.identification.tip_orientation import (
     tip_orientation_std_rad,
@@ -744,19 +745,39 @@ class Calibration:
     @property
     def _understated_sigmas_warning(self) -> str | None:
         """identify's understated-sigma warning, but for data in a registration's frame
-        (:attr:`registration_covariance`) only past UNDERSTATED_SIGMA_RATIO and with the
-        registration among its causes: its guides' noise moves the whole frame, an error
-        the fit's known base cannot absorb and the chi-square of the sigmas leaves out (review
-        r223b: four Table 6.2 guides at the tracker's 0.01 mm, right sigmas, warned in 16 of
-        60 fits at 1.55-2.7 times, their predicted errors 1.15 times off)."""
+        (:attr:`registration_covariance`) only where the registration does not explain the
+        residuals (:meth:`_registration_explains_chi_square`): its guides' noise moves the
+        whole frame, an error the fit's known base cannot absorb and the chi-square of the
+        sigmas leaves out (review r223b: four Table 6.2 guides at the tracker's 0.01 mm,
+        right sigmas, warned in 16 of 60 fits at 1.55-2.7 times, their predicted errors 1.15
+        times off; now none, while an unfitted gravity deflection is warned of in 4 of 4
+        fits of review r223c's)."""
         text = self.result.understated_sigmas_warning
         indicator = self.result.model_error
         if text is None or indicator is None or self.registration_covariance is None:
             return text
-        if not indicator.ratio > UNDERSTATED_SIGMA_RATIO:
+        if self._registration_explains_chi_square(indicator):
             return None
-        return (f"{text}; or the registration's frame error (its guides' noise), which the "
-                "sigmas leave out and the predicted standard errors carry")
+        return (f"{text}; not the registration's frame error: the fit with the frame freed "
+                "leaves it too")
+
+    def _registration_explains_chi_square(self, indicator: ModelErrorIndicator) -> bool:
+        """Whether the registration's frame error explains the residuals that reject the
+        sigmas: the same model fitted with the frame freed (the base identified, six more
+        parameters, from this fit) leaves a chi-square the sigmas do not reject. A frame
+        error moves every point rigidly, which those six take up; a model error is left
+        (review r223c: unfitted gravity left 1.8-2.4 times the noise, silent under a plain
+        3 times rule for registered data, which r223b's false alarms had asked for). A freed
+        fit that fails is taken as explaining nothing."""
+        prepared = self.run.prepared
+        try:
+            freed = identify_model(prepared.chain, self.identification_data,
+                                   replace(self.options, identify_base=True),
+                                   initial=self.result.estimate, gravity=prepared.gravity)
+        except CalibkitError:
+            return False
+        model_error = freed.model_error
+        return model_error is not None and not model_error.sigmas_rejected
 
     @property
     def _worse_than_start_warning(self) -> str | None:

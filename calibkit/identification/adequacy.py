@@ -62,8 +62,10 @@ PRESS_HELD_OUT_GAIN = 0.05
 # a link parameter identified this far from its nominal value (m, rad) is past what a
 # calibration corrects (millimetres, milliradians): a fit from the nominal may stop in a
 # local minimum there (review r223 numerics 1: truths 50 mm / 50 mrad off); the warning
-# names that cause only then (review r223b: it had for a robot 1 mm off)
-FAR_FROM_NOMINAL_M, FAR_FROM_NOMINAL_RAD = 0.01, 0.01
+# names that cause only then (review r223b: it had for a robot 1 mm off; r223c: for the
+# TIAGo's theta6, its encoder's known 50 mrad, where the complete model's step shows an
+# ordinary model error)
+FAR_FROM_NOMINAL_M, FAR_FROM_NOMINAL_RAD = 0.02, 0.06
 
 
 def far_from_nominal(space: ParameterSpace, values: np.ndarray) -> bool:
@@ -166,9 +168,10 @@ class CompleteModelCheck:
                 "F test "
                 f"p {p_text(self.p_value)}): the data show an error the {self.model} model "
                 "cannot represent (e.g. of the tool or base)"
-                + (", or its fit stopped in a local minimum (a robot tens of millimetres or "
-                   "milliradians from its nominal model, where the complete model's six-dof "
-                   "base and tool have none)" if self.far_from_nominal else "")
+                + (", or its fit stopped in a local minimum (on a robot tens of millimetres "
+                   "or milliradians from its nominal model; the complete model, with a "
+                   "six-dof base and tool, does not stop there)" if self.far_from_nominal
+                   else "")
                 + "; identify with `model` complete")
 
     @property
