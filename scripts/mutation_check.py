@@ -3236,6 +3236,10 @@ MUTANTS = [
            "calibkit/identification/serial_correlation.py",
            "        if self.material:\n            _ = self.p_value\n",
            "        if False:\n            _ = self.p_value\n", (T + "test_sigma_rejection.py",)),
+    Mutant("a converged fit of another convention's orientations blamed on the frame",
+           "calibkit/workflows/calibrate.py",
+           "    if implausible is not None:\n        # they pull the links",
+           "    if False:\n        # they pull the links", (T + "test_convention_hint.py",)),
 ]
 
 

@@ -147,6 +147,14 @@ def calibrate(robot: Robot, measured: MeasurementSet, selection: SelectionSettin
         # orientations of another convention pull the base too: say so first
         raise moved if hint is None else InputError(
             f"{hint}; {str(moved).removeprefix(f'{moved.file}: ')}", file=moved.file)
+    implausible = None if hint is None else implausible_fit(robot.name, result.space,
+                                                            result.estimate, result=result)
+    if implausible is not None:
+        # they pull the links to values no calibration gives: say so first, as an input
+        # error (review r223b: a quaternion stored x, y, z, w exited 3 blaming "its frame,
+        # units or columns" with the thesis model, where the complete model's fit had the
+        # hint)
+        raise InputError(f"{hint}; {implausible}", file=measured.source)
     if hint is not None and result.model_error is not None:
         result = replace(result, model_error=replace(
             result.model_error, hints=(*result.model_error.hints, hint)))
