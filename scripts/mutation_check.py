@@ -2652,7 +2652,7 @@ MUTANTS = [
     # held-out poses measured with another payload (review r222 MEDIUM-2: --validate-payload)
     Mutant("held-out poses validated under the identification's payload",
            "calibkit/api/calibration.py",
-           "        return stated\n",
+           "        return space if stated is None else stated\n",
            "        return space\n", (VALIDATION_PAYLOAD,)),
     Mutant("validation_rms under the identification's payload", "calibkit/api/calibration.py",
            "        return None if data is None else self._rms_in_robot_frame(data, before,\n"

@@ -389,12 +389,11 @@ class Calibration:
         taken in it (the identification's payload had validated a 25 kg session of a 60 kg
         calibration at 1.64 mm, its noise floor 0.025 mm, review r222)."""
         space = self.result.space
-        if space.gravity is None or self.validation_payload_mass_kg is None:
+        if space.gravity is None:  # a geometric calibration: no payload deflects it
             return space
         stated = self._space_with_payload(self.validation_payload_mass_kg,
                                           self.validation_payload_com_tip_m)
-        assert stated is not None  # a payload stated for a compliance calibration
-        return stated
+        return space if stated is None else stated
 
     @property
     def validation_payload_record(self) -> dict | None:

@@ -73,7 +73,8 @@ def _hayati_d_after_its_partner(space: ParameterSpace, order: list[int]) -> list
         last = link  # the run of parallel axes this one starts or continues (5-6-7)
         while f"beta{last + 1}" in names:
             last += 1
-        own = [i for i in moved if table[i].link in {str(k) for k in range(link, last + 1)}]
+        run = {str(k) for k in range(link, last + 1)}
+        own = [i for i in moved if table[i].link in run]
         if not own:
             continue
         moved.remove(d_before)
