@@ -3240,6 +3240,50 @@ MUTANTS = [
            "calibkit/workflows/calibrate.py",
            "    if implausible is not None:\n        # they pull the links",
            "    if False:\n        # they pull the links", (T + "test_convention_hint.py",)),
+    # review r224 (tests): survivors of the mutation audit, now killed
+    Mutant("the a-posteriori variance factor over the rows, not the degrees of freedom",
+           "calibkit/identification/identify.py",
+           '        residual_variance = ssq / dof if dof > 0 else float("nan")',
+           '        residual_variance = ssq / rows if dof > 0 else float("nan")',
+           (T + "test_identification.py::test_covariance_is_honest_monte_carlo",
+            T + "test_identification_statistics.py::"
+            "test_a_posteriori_variance_factor_makes_the_stated_sigmas_scale_free")),
+    Mutant("stated sigmas' covariance 12 % small (inside the old 0.85-1.15 band)",
+           "calibkit/identification/identify.py",
+           "        factor = residual_variance if (use_posterior and dof > 0) else 1.0",
+           "        factor = residual_variance if (use_posterior and dof > 0) else 0.88",
+           (T + "test_identification.py::test_covariance_is_honest_monte_carlo",)),
+    Mutant("the pooled exchange scores I with the pool's own task matrix",
+           "calibkit/selection/detmax.py",
+           "    if criterion.task is not None:  # I averages over all the candidates, not the pool",
+           "    if False:  # I averages over all the candidates, not the pool",
+           (T + "test_selection.py::"
+            "test_the_pooled_exchange_ends_swap_optimal_among_all_candidates",)),
+    Mutant("a DETMAX step kept on a tie", "calibkit/selection/detmax.py",
+           "    if removed == added or remaining <= before + _IMPROVEMENT:",
+           "    if removed == added:",
+           (T + "test_selection.py::"
+            "test_detmax_steps_strictly_increase_the_index_on_repeated_candidates",)),
+    Mutant("a prismatic joint's orientation rows of the joint Jacobian its axis",
+           "calibkit/identification/kinematic_jacobian.py",
+           "            out[:, 3 + k, :] = (axes[:, k] * revolute[:, None]).T",
+           "            out[:, 3 + k, :] = axes[:, k].T",
+           (T + "test_compliance_jacobian.py::"
+            "test_joint_jacobian_of_a_prismatic_joint_is_pinocchios",)),
+    Mutant("a stiffness for a compliance within two standard errors of 0",
+           "calibkit/identification/compliance_report.py",
+           '        return self.status == "I" and '
+           'bool(self.value > NEGATIVE_SIGMAS * self.std_error)',
+           '        return self.status == "I" and bool(self.value > 0)',
+           (T + "test_compliance_identification.py::"
+            "test_a_stiffness_is_given_only_beyond_two_standard_errors",)),
+    Mutant("guides 0.5 um off one line registered", "calibkit/registration.py",
+           "    if singular[1] < tol_m:", "    if singular[1] < tol_m * 1e-3:",
+           (T + "test_registration.py::test_guides_a_micrometre_off_one_line_are_collinear",)),
+    Mutant("a URDF whose tip frame is not the model's written",
+           "calibkit/export/calibrated_urdf.py",
+           "    if np.abs(tip_miss).max() > ATTACHMENT_TOL:", "    if False:",
+           (T + "test_calibrated_urdf.py::test_a_urdf_that_is_not_the_robots_model_is_refused",)),
 ]
 
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import os
 from pathlib import Path
 
 import numpy as np
@@ -13,6 +14,17 @@ from calibkit.robots.irb6600 import TABLE_5_1_DEVIATIONS
 from calibkit.simulation.measurements import simulate_measurements
 
 N2 = (0.25e-3, 1.0e-3)  # position m, orientation rad (Table 5.2)
+
+
+def shared_data_missing(path: Path) -> bool:
+    """Whether the shared data ``path`` (../shared/data/...) is missing, for a test to skip;
+    under CI (the ``CI`` environment variable set) that is an error instead, as in
+    test_tiago_mocap.py: the tests on real data do not go unguarded without notice."""
+    if path.exists():
+        return False
+    if os.environ.get("CI"):
+        raise RuntimeError(f"the shared data are missing in CI: {path}")
+    return True
 
 
 def table_5_1_robot(space: ParameterSpace) -> np.ndarray:

@@ -13,6 +13,7 @@ from calibkit.model.chain import JointType
 from calibkit.model.urdf_chain import UrdfChain
 from calibkit.model.urdf_writer import chain_to_urdf
 from calibkit.robots import example_robot_data, irb6600
+from tests.helpers import shared_data_missing
 
 TIAGO = Path(__file__).resolve().parents[2] / "shared" / "data" / "tiago_mocap" / \
     "tiago_48_schunk.urdf"
@@ -22,7 +23,7 @@ def chains():
     yield "irb6600", irb6600.URDF_PATH, "base_link", "L"
     for name in ("ur5", "ur10", "panda"):
         yield (name, *example_robot_data.urdf(name))
-    if TIAGO.is_file():
+    if not shared_data_missing(TIAGO):
         yield "tiago", TIAGO, "base_link", "wrist_ft_tool_link"
 
 
@@ -128,7 +129,7 @@ def test_axes_that_nearly_meet_get_an_exact_common_normal(pitch, tmp_path):
 
 
 def test_prismatic_joint_is_kept(tmp_path):
-    if not TIAGO.is_file():
+    if shared_data_missing(TIAGO):
         pytest.skip("shared TIAGo data not present")
     robot = mdh_from_urdf(UrdfChain(TIAGO, "base_link", "wrist_ft_tool_link"))
     assert robot.joints.types[0] is JointType.PRISMATIC

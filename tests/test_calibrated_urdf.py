@@ -37,7 +37,7 @@ from calibkit.model.urdf_chain import UrdfChain
 from calibkit.model.urdf_writer import chain_to_urdf
 from calibkit.robots import example_robot_data
 from calibkit.robots.registry import Robot, load_robot
-from tests.helpers import emitting
+from tests.helpers import emitting, shared_data_missing
 
 TIAGO = Path(__file__).resolve().parents[2] / "shared" / "data" / "tiago_mocap" / \
     "tiago_48_schunk.urdf"
@@ -74,7 +74,7 @@ def robot_specs():
     for name in ("ur5", "ur10", "panda"):
         yield name, (name, None, None)
     yield "ur5-continuous", (str(ur5_with_continuous_joints()), "base_link", "tool0")
-    if TIAGO.is_file():
+    if not shared_data_missing(TIAGO):
         yield "tiago", (str(TIAGO), "base_link", "wrist_ft_tool_link")
     robots = example_robot_data.robots_directory()
     yield "xarm7", (str(robots / "xarm_description" / "urdf" / "xarm7.urdf"), "link_base",
@@ -450,7 +450,7 @@ def test_split_twist_recomposes_and_leaves_no_z_motion():
 
 def test_the_measurement_frame_hangs_below_the_base_link_and_the_root_stays():
     """TIAGo's base_link has a parent (base_footprint): the root is not moved."""
-    if not TIAGO.is_file():
+    if shared_data_missing(TIAGO):
         pytest.skip("shared TIAGo data not present")
     rob = robot("tiago")
     rng = np.random.default_rng(3)
@@ -508,6 +508,14 @@ def test_a_urdf_that_is_not_the_robots_model_is_refused(tmp_path):
     moved.write_text(text.replace('<origin xyz="0.2 1.142', '<origin xyz="0.201 1.142'))
     with pytest.raises(InputError, match="joint 'q4' of the URDF is not joint 4"):
         calibrated_urdf(replace(rob, urdf_path=moved), rob.chain, rob.chain.table.nominal())
+    # the fixed joint after the last one (to the tip link L) 1 mm longer than the model's tip
+    tip = tmp_path / "tip.urdf"
+    assert text.count('<origin xyz="0 0 0.10565"') == 1
+    tip.write_text(text.replace('<origin xyz="0 0 0.10565"', '<origin xyz="0 0 0.10665"'))
+    with pytest.raises(InputError, match=r"the URDF's tip frame is not the robot model's "
+                                         r"\(off by 0\.001 m/rad\)") as caught:
+        calibrated_urdf(replace(rob, urdf_path=tip), rob.chain, rob.chain.table.nominal())
+    assert caught.value.file == str(tip)
     renamed = tmp_path / "renamed.urdf"
     renamed.write_text(text.replace('<joint name="q3"', '<joint name="elbow"'))
     with pytest.raises(InputError, match="are q1, q2, elbow, q4, q5, q6; the model has q1"):

@@ -264,6 +264,32 @@ def test_the_report_matches_an_independent_computation(robot, gravity):
         "compliance"] is None
 
 
+@pytest.mark.parametrize("sigmas, given", [(0.3, False), (1.0, False), (1.99, False),
+                                            (2.01, True), (10.0, True)])
+def test_a_stiffness_is_given_only_beyond_two_standard_errors(sigmas, given):
+    """A compliance sigmas standard errors above 0: 1/c means something only beyond
+    NEGATIVE_SIGMAS = 2 (at 1 standard error 0 is as likely, and 1/c a meaningless large
+    number); then 1/c with std(c)/c^2, in kNm/rad in the summary; else None there too."""
+    from calibkit.identification.compliance_report import NEGATIVE_SIGMAS, ComplianceEstimate
+
+    assert NEGATIVE_SIGMAS == 2.0
+    std = 1e-6  # rad/Nm (1 urad/Nm)
+    estimate = ComplianceEstimate("c2", "joint_2", True, "I", sigmas * std, std, 0.0, 1e-3,
+                                  1000.0, 0.1, 0.0, False, ())
+    entry = json.loads(json.dumps(estimate.summary(), allow_nan=False))
+    assert entry["value"] == pytest.approx(sigmas) and entry["std_error"] == pytest.approx(1.0)
+    if given:
+        assert estimate.significant
+        assert estimate.stiffness == pytest.approx(1.0 / (sigmas * std), rel=1e-12)
+        assert estimate.stiffness_std_error == pytest.approx(1.0 / (sigmas ** 2 * std))
+        assert entry["stiffness"] == pytest.approx(1e-3 / (sigmas * std))  # kNm/rad
+        assert entry["stiffness_std_error"] == pytest.approx(1e-3 / (sigmas ** 2 * std))
+    else:
+        assert not estimate.significant
+        assert estimate.stiffness is None and estimate.stiffness_std_error is None
+        assert entry["stiffness"] is None and entry["stiffness_std_error"] is None
+
+
 def test_non_physical_compliances_are_warned_about(robot, gravity):
     space = ParameterSpace.build(robot.chain, (1, 2, 3), gravity)
     true_values = truth(space, np.random.default_rng(6))

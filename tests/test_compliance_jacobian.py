@@ -1,7 +1,8 @@
 """The identification Jacobian with joint compliance: every column (geometric at q_eff,
 compliance J_joints(q_eff) d q_eff / d c, markers) equals central finite differences of the
 residuals, for pose and marker data, the IRB 6600 with 175 kg and the IRB 120 with 0.5 kg,
-consistent and one-step deflection; the joint Jacobian equals Pinocchio's frame Jacobian."""
+consistent and one-step deflection; the joint Jacobian equals Pinocchio's frame Jacobian
+(revolute arms, and an arm with a prismatic joint written in the test)."""
 
 from __future__ import annotations
 
@@ -18,6 +19,7 @@ from calibkit.identification.solvers import unit_scale
 from calibkit.measurements import MeasurementKind
 from calibkit.model.parametric import ParametricModel
 from calibkit.robots import irb120, irb6600
+from calibkit.robots.registry import load_robot
 from calibkit.simulation.measurements import simulate_measurements
 from tests.gravity_robots import irb120_robot
 from tests.helpers import random_joints
@@ -96,6 +98,52 @@ def test_joint_jacobian_is_pinocchios_frame_jacobian(request, robot_name):
         expected = pin.computeFrameJacobian(model.model, model.data, qi, model.tip_id,
                                             pin.LOCAL_WORLD_ALIGNED)
         np.testing.assert_allclose(tip.joint_jacobian[i], expected, atol=1e-12)
+
+
+# a Stanford-like arm: its third joint prismatic, origins turned so that no axis is parallel to
+# a base axis; (joint, type, origin xyz, origin rpy, axis, lower, upper)
+PRISMATIC_ARM = ((1, "revolute", "0 0 0.4", "0 0 0", "0 0 1", -2.8, 2.8),
+                 (2, "revolute", "0 0.15 0", "0.1 0 0", "0 1 0", -1.5, 1.5),
+                 (3, "prismatic", "0 0 0.3", "0 0.2 0", "0 0 1", 0.0, 0.5),
+                 (4, "revolute", "0 0 0.02", "0 0 0", "0 0 1", -2.8, 2.8),
+                 (5, "revolute", "0 0 0.08", "0 0 0", "0 1 0", -2.0, 2.0),
+                 (6, "revolute", "0 0 0.08", "0 0 0", "0 0 1", -2.8, 2.8))
+
+
+def test_joint_jacobian_of_a_prismatic_joint_is_pinocchios(tmp_path):
+    """A prismatic joint moves the tip along its axis and turns nothing: its column of the
+    joint Jacobian is (axis, 0). Pinocchio's frame Jacobian (LOCAL_WORLD_ALIGNED) of the URDF
+    itself at the nominal values, and of calibkit's model at deviated values, within 1e-12
+    (the orientation rows of the prismatic joint set to its axis were 1.0 off)."""
+    joint = ('<joint name="j{k}" type="{kind}"><parent link="l{parent}"/><child link="l{k}"/>'
+             '<origin xyz="{xyz}" rpy="{rpy}"/><axis xyz="{axis}"/><limit lower="{low}" '
+             'upper="{high}" effort="100" velocity="1"/></joint>')
+    text = "\n".join([
+        '<robot name="stanford"><link name="l0"/>', *(f'<link name="l{k}"/>' for k in range(1, 7)),
+        '<link name="tool0"/>',
+        *(joint.format(k=k, kind=kind, parent=k - 1, xyz=xyz, rpy=rpy, axis=axis, low=low,
+                       high=high) for k, kind, xyz, rpy, axis, low, high in PRISMATIC_ARM),
+        '<joint name="tool0_joint" type="fixed"><parent link="l6"/><child link="tool0"/>'
+        '<origin xyz="0.01 0 0.05"/></joint></robot>'])
+    path = tmp_path / "stanford.urdf"
+    path.write_text(text)
+    chain = load_robot(str(path), "l0", "tool0").chain
+    assert [t.name for t in chain.joint_types].count("PRISMATIC") == 1
+    rng = np.random.default_rng(17)
+    q = random_joints(chain, 5, rng)
+    urdf_model = pin.buildModelFromUrdf(str(path))
+    urdf_data, tool = urdf_model.createData(), urdf_model.getFrameId("tool0")
+    deviated = chain.table.nominal() + rng.normal(0.0, 1e-2, len(chain.table))
+    model = ParametricModel(chain, deviated)
+    for values, (pin_model, pin_data, frame) in (
+            (chain.table.nominal(), (urdf_model, urdf_data, tool)),
+            (deviated, (model.model, model.data, model.tip_id))):
+        tip = KinematicJacobian(chain, values).evaluate(q, jacobian=False, joints=True)
+        for i, qi in enumerate(q):
+            expected = pin.computeFrameJacobian(pin_model, pin_data, qi, frame,
+                                                pin.LOCAL_WORLD_ALIGNED)
+            assert np.abs(expected[3:, 2]).max() == 0.0  # the prismatic joint turns nothing
+            np.testing.assert_allclose(tip.joint_jacobian[i], expected, atol=1e-12)
 
 
 def test_geometric_columns_are_those_at_the_deflected_joints(irb6600):

@@ -14,7 +14,7 @@ from calibkit.identification.extrapolation import (
 )
 from calibkit.identification.problem import CalibrationProblem, ParameterSpace
 from calibkit.model.joints import JointType
-from tests.helpers import table_5_1_robot
+from tests.helpers import shared_data_missing, table_5_1_robot
 
 SIGMAS = {"sigma_position_m": 2.5e-4, "sigma_rotation_rad": 1e-3}  # N2 (Table 5.2)
 
@@ -461,7 +461,7 @@ def test_correct_names_a_prismatic_joint_in_the_targets_unit(tmp_path):
     from pathlib import Path
 
     data = Path(__file__).resolve().parents[2] / "shared" / "data" / "tiago_mocap"
-    if not data.is_dir():
+    if shared_data_missing(data):
         pytest.skip("shared TIAGo data not present")
     robot = ck.load_robot(str(data / "tiago_48_schunk.urdf"), base="base_link",
                           tip="wrist_ft_tool_link")

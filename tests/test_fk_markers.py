@@ -14,7 +14,7 @@ import pytest
 
 import calibkit as ck
 from calibkit.cli import main
-from tests.helpers import columns, read_rows
+from tests.helpers import columns, read_rows, shared_data_missing
 from tests.test_extrapolation import middle_quarter_design
 
 MARKERS_M = [[0.3, 0.0, 0.1], [0.0, 0.35, 0.15], [-0.25, -0.1, 0.3]]  # a marker tree
@@ -122,7 +122,7 @@ def test_the_markers_std_is_the_spread_over_the_calibrations_covariance(irb6600,
 DATA = Path(__file__).resolve().parents[2] / "shared" / "data" / "tiago_mocap"
 
 
-@pytest.mark.skipif(not DATA.is_dir(), reason="shared TIAGo data not present")
+@pytest.mark.skipif(shared_data_missing(DATA), reason="shared TIAGo data not present")
 def test_tiago_fk_scores_marker_1_as_identify_validates_it(tmp_path):
     """On the real TIAGo (markers 1 and 2, complete model, PRESS), fk's marker 1 minus the
     validation file's measured x1, y1, z1 has the RMS identify reports for marker 1 on that

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -75,18 +77,37 @@ def test_complete_model_absorbs_base_and_tool_errors_the_thesis_model_cannot(irb
     assert floor["thesis"] > 10.0
 
 
-def test_covariance_is_honest_monte_carlo(irb6600, space):
-    """Mean of (w_est - w_true)^T Cov^-1 (w_est - w_true) / p over 200 noisy data sets."""
+@pytest.mark.parametrize("stated", [True, False], ids=["a-priori", "a-posteriori"])
+def test_covariance_is_honest_monte_carlo(irb6600, space, stated):
+    """Mean of (w_est - w_true)^T Cov^-1 (w_est - w_true) / p over 200 noisy data sets.
+
+    Stated sigmas (the default ``variance_factor`` "auto" with sigmas from the file): each term
+    is chi2(p)/p, so the mean of 200 is chi2(200 p)/(200 p): mean 1, sd sqrt(2/(200 p)) = 0.0196
+    at p = 26, and the band [0.93, 1.07] (3.6 sd) fails an honest covariance with probability
+    3.7e-4 (chi2 cdf). Data without sigmas (a file without sigma columns: "auto" scales by the
+    fit's s^2 = ssq/dof, dof = 180 - 26 = 154): each term is F(p, dof), mean dof/(dof - 2) =
+    1.0132, the mean of 200 has sd 0.0217, and the band 1.0132 -0.078/+0.082 = [0.935, 1.095]
+    fails an honest covariance with probability 2.0e-4 (4e5 simulated means of 200 F draws).
+    ssq/rows instead of ssq/dof makes it 1.18 (the weights are the simulated sigmas, so the
+    statistic is exactly F). Seeds 1-7 gave 0.981-1.004 (a priori) and 0.995-1.018."""
     rng = np.random.default_rng(12)
     true_values = table_5_1_robot(space)
     joints = random_joints(irb6600.chain, 30, rng)
     statistics = []
     for _ in range(200):
         data = pose_data(space, true_values, joints, noise=N2, rng=rng)
+        if not stated:
+            data = replace(data, sigmas_from_file=False, sigmas_stated=False)
         result = identify(irb6600.chain, data, IdentifyOptions(model="thesis"))
         e = (result.estimate - true_values)[list(result.free)]
         statistics.append(e @ np.linalg.solve(result.covariance, e) / len(e))
-    assert 0.85 <= np.mean(statistics) <= 1.15
+    assert len(result.free) == 26 and result.equations == 180
+    if stated:
+        assert result.variance_factor == 1.0
+        assert 0.93 <= np.mean(statistics) <= 1.07
+    else:
+        assert result.variance_factor != 1.0  # the fit's s^2
+        assert 0.935 <= np.mean(statistics) <= 1.095
 
 
 def test_blunder_is_flagged_and_soft_l1_resists_it(irb6600, space):

@@ -16,7 +16,7 @@ from calibkit.identification.problem import ParameterSpace
 from calibkit.identification.solvers import SolverSettings
 from calibkit.io.measurements_csv import format_measurements
 from calibkit.workflows.calibrate import calibrate
-from tests.helpers import pose_data, random_joints, table_5_1_robot
+from tests.helpers import pose_data, random_joints, shared_data_missing, table_5_1_robot
 
 
 @pytest.fixture(scope="module")
@@ -118,7 +118,7 @@ def test_another_robots_data_moving_the_arms_links_far_is_named(tmp_path):
             assert again.values[a3] == pytest.approx(calibration.values[a3], abs=1e-6)
             assert not [w for w in again.warnings if "from the URDF's" in w]
     tiago = Path(__file__).resolve().parents[2] / "shared" / "data" / "tiago_mocap"
-    if tiago.is_dir():
+    if not shared_data_missing(tiago):
         robot = ck.load_robot(str(tiago / "tiago_48_schunk.urdf"), base="base_link",
                               tip="wrist_ft_tool_link")
         data = ck.read_measurements(tiago / "qualisys_2021-11-30_static_postures.csv", robot,

@@ -79,6 +79,10 @@ def test_a_posteriori_variance_factor_makes_the_stated_sigmas_scale_free(irb6600
     stated, scaled = results["a-posteriori"]
     free = list(stated.free)
     np.testing.assert_allclose(scaled.estimate, stated.estimate, rtol=0, atol=1e-12)
+    # sigma_0^2 is the final weighted sum of squares over the degrees of freedom (rows - p),
+    # not over the rows (the Monte Carlo in test_identification.py is the independent check)
+    assert stated.variance_factor == pytest.approx(
+        stated.ssq_history[-1] / (stated.equations - len(free)), rel=1e-9)
     # the factor absorbs the scale: sigma_0^2 = ssq / dof is 100 times smaller ...
     np.testing.assert_allclose(scaled.variance_factor, stated.variance_factor / 100, rtol=1e-9)
     # ... and the standard errors do not change

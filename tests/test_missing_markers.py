@@ -22,6 +22,7 @@ import calibkit as ck
 from calibkit.cli import main
 from calibkit.errors import InputError
 from calibkit.measurements import MeasurementKind, MeasurementSet
+from tests.helpers import shared_data_missing
 
 DATA = Path(__file__).resolve().parents[2] / "shared" / "data" / "tiago_mocap"
 URDF = str(DATA / "tiago_48_schunk.urdf")
@@ -31,7 +32,7 @@ COMMON = ["--robot", URDF, "--base", "base_link", "--tip", "wrist_ft_tool_link",
           "--length-unit", "m", "--sigma-pos", "0.3", "--no-report"]
 MARKER_COLUMNS = {k: [f"{a}{k}" for a in "xyz"] for k in range(1, 5)}
 
-pytestmark = pytest.mark.skipif(not DATA.is_dir(), reason="shared TIAGo data not present")
+pytestmark = pytest.mark.skipif(shared_data_missing(DATA), reason="shared TIAGo data not present")
 
 
 def read_rows(path: Path) -> tuple[list[str], list[list[str]]]:

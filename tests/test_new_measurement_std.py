@@ -17,7 +17,7 @@ import calibkit as ck
 from calibkit.cli import main
 from calibkit.errors import InputError
 from calibkit.identification.problem import CalibrationProblem, ParameterSpace
-from tests.helpers import columns, read_rows, table_5_1_robot
+from tests.helpers import columns, read_rows, shared_data_missing, table_5_1_robot
 
 SIGMA_M = 1e-4  # per axis: a point's noise is sqrt(3) * 0.1 mm
 TRAINING, HELD_OUT = 300, 500
@@ -188,7 +188,7 @@ def test_a_malformed_record_is_an_input_error_naming_the_key(irb6600, simulated,
     assert str(record) in str(raised.value)
 
 
-@pytest.mark.skipif(not DATA.is_dir(), reason="shared TIAGo data not present")
+@pytest.mark.skipif(shared_data_missing(DATA), reason="shared TIAGo data not present")
 def test_on_the_real_tiago_the_new_std_covers_the_held_out_errors(tmp_path):
     """The documented TIAGo calibration (marker 1, complete model, PRESS, trained on
     2021-11-30) and fk on the 2021-11-26 postures: 3 new_measurement_std_mm_1 hold over 90 %

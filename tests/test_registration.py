@@ -52,6 +52,41 @@ def test_rejects_two_points_and_collinear_points():
         register(line, line)
 
 
+@pytest.mark.parametrize("off_um, refused", [(0.5, True), (5.0, False)])
+def test_guides_a_micrometre_off_one_line_are_collinear(tmp_path, capsys, off_um, refused):
+    """Three guides 1 m apart, the middle one off their line by off_um: the centred points'
+    second singular value is sqrt(2/3) off_um (0.41 um, 4.1 um). Below 1 um the rotation
+    about the line is set by the noise: refused as collinear (exit 2, one line naming the
+    file); 5 um off is a frame (the same points both ways: the identity, to rounding), with
+    the warning that the points lie nearly on a line."""
+    points = {"a": np.zeros(3), "b": np.array([1.0, off_um * 1e-6, 0.0]),
+              "c": np.array([2.0, 0.0, 0.0])}
+    assert np.linalg.svd(np.array(list(points.values())) - points["b"] / 3 - [1.0, 0, 0],
+                         compute_uv=False)[1] == pytest.approx(np.sqrt(2 / 3) * off_um * 1e-6)
+    files = {}
+    for name in ("guides", "nominal"):
+        files[name] = tmp_path / f"{name}.csv"
+        files[name].write_text("point,x,y,z\n" + "".join(
+            f"{k},{','.join(repr(float(v)) for v in 1e3 * p)}\n" for k, p in points.items()))
+    arguments = ["register", "--guides", str(files["guides"]), "--nominal",
+                 str(files["nominal"]), "--out", str(tmp_path / "frame.json")]
+    if refused:
+        with pytest.raises(InputError, match="collinear") as caught:
+            register(points, points, source="guides.csv")
+        assert caught.value.file == "guides.csv"
+        assert main(arguments) == 2
+        err = capsys.readouterr().err
+        assert "collinear" in err and "guides.csv" in err and err.count("\n") == 1
+        assert not (tmp_path / "frame.json").exists()
+    else:
+        with pytest.warns(CalibkitWarning, match="nearly on a line"):
+            frame = register(points, points).robot_T_tracker
+        np.testing.assert_allclose(frame.rotation, np.eye(3), atol=1e-9)
+        np.testing.assert_allclose(frame.translation, 0.0, atol=1e-9)
+        assert main(arguments) == 0
+        assert "nearly on a line" in capsys.readouterr().err
+
+
 def test_rejects_degenerate_nominal_points_and_a_fit_that_pairs_nothing():
     """The nominal set needs 3 non-collinear points too (four coincident ones registered with
     an identity rotation and 400 mm residuals, exit 0); guides measured in metres, read as

@@ -375,6 +375,54 @@ def test_swap_phases_end_swap_optimal(irb_design, index):
                         (index, method, seed, out, new)
 
 
+@pytest.mark.parametrize("index", ["I", "O1"])
+def test_the_pooled_exchange_ends_swap_optimal_among_all_candidates(irb_design, index):
+    """300 candidates and m = 8: more than POOL_SIZE m, so the exchange searches a pool of
+    80 first (the 40-candidate design above never does). Its set admits no improving swap
+    among all 8 x 292 pairs, scored from the definition: M = sum of B_i^T B_i of the set,
+    I = trace(M^-1 A) with A the mean B_i^T B_i over all 300 candidates, O1 by log det M.
+    (I scored with the pool's own A, not all the candidates', ended 14-26 % worse on I and
+    not swap-optimal, review r224 G2.)"""
+    from calibkit.selection.detmax import POOL_SIZE
+
+    _, design = irb_design
+    assert design.n_candidates > POOL_SIZE * 8
+    grams = np.einsum("nri,nrj->nij", design.blocks, design.blocks)
+    task = grams.mean(axis=0)
+
+    def values(information):  # larger is better
+        if index == "I":
+            return -np.trace(np.linalg.solve(information, task), axis1=-2, axis2=-1)
+        return np.linalg.slogdet(information)[1]
+
+    for seed in range(3):
+        rows = select(Criterion(design, index), 8, "exchange", "random", seed).rows
+        information = grams[rows].sum(axis=0)
+        if index == "I":
+            assert -values(information) == pytest.approx(index_of_set(design, rows, "I"),
+                                                         rel=1e-9)
+        outside = np.setdiff1d(np.arange(design.n_candidates), rows)
+        swaps = np.concatenate([information - grams[k] + grams[outside] for k in rows])
+        best = values(swaps).max()
+        assert best <= values(information) + 1e-9 * abs(values(information)), (index, seed)
+
+
+def test_detmax_steps_strictly_increase_the_index_on_repeated_candidates(irb_design):
+    """A candidate list that holds each of 8 poses twice, m = 8: once a pose's twin is the
+    best addition, removing the other copy leaves a set of the same value. DETMAX steps 4-6
+    keep a step only if the index increased: every "detmax" step of the history raises it,
+    and the run ends at once (a step accepted on the tie had cycled for the 10,000 steps of
+    max_steps, 2-20 s)."""
+    _, design = irb_design
+    twice = type(design)(np.concatenate([design.blocks[:8], design.blocks[:8]]), design.names)
+    for index in ("O1", "O3"):
+        for method in ("detmax", "modified-detmax"):
+            run = select(Criterion(twice, index), 8, method, "random", 0)
+            assert len(run.history) < 20, (index, method, len(run.history))
+            assert all(later.index > earlier.index for earlier, later
+                       in zip(run.history, run.history[1:]) if later.step == "detmax")
+
+
 def test_progress_is_called_once_per_improvement(irb_design):
     _, design = irb_design
     calls: list[int] = []

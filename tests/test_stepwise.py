@@ -11,7 +11,7 @@ import pytest
 from calibkit.identification.identify import IdentifyOptions, identify
 from calibkit.identification.problem import ParameterSpace
 from calibkit.identification.stepwise import forward_selection, press
-from tests.helpers import pose_data, random_joints, table_5_1_robot
+from tests.helpers import pose_data, random_joints, shared_data_missing, table_5_1_robot
 
 
 def test_offsets_grow_towards_the_thesis_model_with_a_known_base(irb6600):
@@ -131,7 +131,7 @@ def test_press_on_too_few_poses_for_either_model_says_so():
                             "neither well; identify on more poses")
 
 
-@pytest.mark.skipif(not TIAGO.is_dir(), reason="shared TIAGo data not present")
+@pytest.mark.skipif(shared_data_missing(TIAGO), reason="shared TIAGo data not present")
 @pytest.mark.parametrize("markers", [[1], [1, 2, 3, 4]])
 def test_press_on_real_data_that_generalises_is_not_told_it_left_the_errors_out(markers):
     """The real TIAGo sessions: PRESS validates better than the complete model on the
