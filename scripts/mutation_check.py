@@ -458,8 +458,8 @@ MUTANTS = [
            (T + "test_urdf_chain_errors.py",)),
     # correct keeps the configuration (#13)
     Mutant("a configuration change passes", "calibkit/workflows/correct.py",
-           "            if changed:\n                problems.append((\"configuration\"",
-           "            if False:\n                problems.append((\"configuration\"",
+           "            if changed:\n                asked_number, found_number",
+           "            if False:\n                asked_number, found_number",
            (T + "test_correct.py",)),
     # this session's (#15): the Gauss-Newton step, the elementary transforms, the workers'
     # signals and head start
@@ -3240,6 +3240,52 @@ MUTANTS = [
            "calibkit/workflows/calibrate.py",
            "    if implausible is not None:\n        # they pull the links",
            "    if False:\n        # they pull the links", (T + "test_convention_hint.py",)),
+    Mutant("irb120 confdata: the shoulder's sign not taken from q = 0",
+           "calibkit/kinematics/arm_configuration.py",
+           "        return self.shoulder_sign * shoulder, self.elbow_sign * elbow,",
+           "        return shoulder, self.elbow_sign * elbow,",
+           (T + "test_arm_configuration.py::"
+            "test_the_axes_give_the_closed_forms_configuration_on_the_irb6600",)),
+    Mutant("irb120 confdata: the lower arm's line from axis 1",
+           "calibkit/kinematics/arm_configuration.py",
+           "        lower_arm = flat(frames[2].translation - frames[1].translation)",
+           "        lower_arm = flat(frames[2].translation - frames[0].translation)",
+           (T + "test_arm_configuration.py::"
+            "test_the_axes_give_the_closed_forms_configuration_on_the_irb6600",)),
+    Mutant("irb120 confdata: the wrist bit of axis 4",
+           "calibkit/kinematics/arm_configuration.py",
+           "math.sin(float(q[4]))", "math.sin(float(q[3]))",
+           (T + "test_arm_configuration.py::"
+            "test_irb120_confdata_is_abbs_definition_on_plain_pinocchio",)),
+    Mutant("irb120 corrections without confdata", "calibkit/workflows/correct.py",
+           "            confdata = self.reader.confdata(q, (None, None, None) if flags is None "
+           "else flags)",
+           "            confdata = None",
+           (T + "test_arm_configuration.py::"
+            "test_irb120_robtargets_carry_the_corrected_joints_confdata",)),
+    Mutant("irb120 correct's CSV without the cf columns", "calibkit/cli/correct.py",
+           "    abb = gives_confdata(robot)",
+           "    abb = robot.closed_form_ik is not None",
+           (T + "test_arm_configuration.py::"
+            "test_irb120_robtargets_carry_the_corrected_joints_confdata",)),
+    Mutant("irb120 cf columns in the targets refused", "calibkit/io/target_configuration.py",
+           "    if robot.closed_form_ik is None and (has_branch or confdata_reader(robot) "
+           "is None):",
+           "    if robot.closed_form_ik is None:",
+           (T + "test_arm_configuration.py::"
+            "test_irb120_targets_asking_for_confdata_are_solved_in_it",)),
+    Mutant("irb120 asked confdata not checked in the solution", "calibkit/workflows/correct.py",
+           "        if flags is not None and (self.ik is not None or self.reader is not None):",
+           "        if flags is not None and self.ik is not None:",
+           (T + "test_arm_configuration.py::"
+            "test_irb120_targets_asking_for_confdata_are_solved_in_it",)),
+    Mutant("irb120 starts not filtered to the asked configuration",
+           "calibkit/workflows/correct.py",
+           "        on_branch = [q for q in by_distance if not changed_flags(flags, "
+           "self.reader.flags(q))]",
+           "        on_branch = by_distance",
+           (T + "test_arm_configuration.py::"
+            "test_irb120_targets_asking_for_confdata_are_solved_in_it",)),
 ]
 
 

@@ -34,8 +34,9 @@ from calibkit.io.csv_table import CsvTable, format_csv, format_number
 from calibkit.io.parameters_csv import read_parameters
 from calibkit.io.parameters_record import read_record
 from calibkit.io.target_configuration import CONFDATA_COLUMNS
+from calibkit.kinematics.arm_configuration import gives_confdata
 from calibkit.model.joint_range import check_prismatic_units
-from calibkit.robots.registry import Controller, Robot, load_robot
+from calibkit.robots.registry import Robot, load_robot
 from calibkit.units import m_to_mm
 from calibkit.workflows.correct import Correction, JumpLimit
 
@@ -157,7 +158,7 @@ def corrections_csv(corrections: list[Correction], robot, length_unit: str = "mm
     the nominal tool frame; lengths in ``length_unit``, the files' unit), errors (mm, rad:
     named so), and the predicted standard error (mm) when every correction has one, then the
     new-measurement spread (mm) when every correction has that."""
-    abb = robot.controller is Controller.ABB and robot.closed_form_ik is not None
+    abb = gives_confdata(robot)
     n = robot.chain.n_joints
     header = ["pose", "branch", *(CONFDATA_COLUMNS if abb else ()),
               *(f"q{k}" for k in range(1, n + 1)),

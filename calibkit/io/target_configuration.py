@@ -8,6 +8,7 @@ from calibkit.errors import InputError
 from calibkit.io.csv_table import CsvTable
 from calibkit.io.numbers import parse_integer
 from calibkit.kinematics.abb_confdata import Confdata
+from calibkit.kinematics.arm_configuration import confdata_reader
 from calibkit.kinematics.configuration import TargetConfiguration
 from calibkit.robots.registry import Controller, Robot
 
@@ -23,10 +24,12 @@ def read_target_configurations(table: CsvTable, robot: Robot
     confdata_columns = [c for c in CONFDATA_COLUMNS if table.has(c)]
     if not has_branch and not confdata_columns:
         return None
-    if robot.closed_form_ik is None:
+    if robot.closed_form_ik is None and (has_branch or confdata_reader(robot) is None):
         raise InputError(f"robot '{robot.name}' has no closed-form IK and so no branch "
                          f"numbers: drop column '{'branch' if has_branch else 'cfx'}' and give "
-                         "`seeds` (joint values in the configuration to keep)",
+                         "`seeds` (joint values in the configuration to keep)"
+                         + (", or only the ABB 'cf1,cf4,cf6,cfx' columns"
+                            if confdata_reader(robot) is not None else ""),
                          file=table.source)
     if has_branch and not confdata_columns:
         return [TargetConfiguration(value) for value in _integers(table, "branch", 0, 7)]

@@ -9,7 +9,11 @@ quadrants also choose the turn of axes 1, 4 and 6), the one `branch` given for a
 or the branch of the target's seed. Without any of them the call is an :class:`InputError`:
 calibkit never picks a branch silently. Robots without a closed form have no branch numbers:
 the configuration is the seed's neighbourhood, so `seeds` are needed (branch -1 in the
-output).
+output). ABB robots without one (the built-in IRB 120) read their configuration from the
+joint axes (``calibkit.kinematics.arm_configuration``): their corrections carry confdata, a
+seed's configuration is kept as a closed-form robot's is, and a target may ask for ABB
+confdata instead of a seed (solved from the nominal arm's analytic solutions in that
+configuration, ``Robot.screw_ik``); `branch` stays refused (still -1 in the output).
 
 **Solving.** The start is the nominal closed-form solution on the asked branch (each angle's
 turn nearest the seed, else the middle of the confdata quadrant, else zero; joint ranges
@@ -64,10 +68,12 @@ from calibkit.errors import InputError, NumericalError, UnsafeTargets
 from calibkit.kinematics.abb_confdata import (
     QUADRANT_JOINTS,
     Confdata,
+    cfx_from_branch,
     confdata_of,
     quadrant_bounds,
     quadrant_middles,
 )
+from calibkit.kinematics.arm_configuration import confdata_reader
 from calibkit.kinematics.best_fit import (
     BEST_FIT_POSITION_TOL_M,
     best_fits,
@@ -187,6 +193,18 @@ def _check_arguments(robot: Robot, count: int, seeds: np.ndarray | None, branch:
                          "columns): drop `branch`, or drop those columns")
     if branch is not None:
         TargetConfiguration(branch)  # validates
+    if robot.closed_form_ik is None and confdata_reader(robot) is not None:
+        if branch is not None or (configurations is not None and any(
+                c.quadrants is None for c in configurations)):
+            raise InputError(
+                f"robot '{robot.name}' has no closed-form IK and so no branch numbers: give "
+                "`seeds`, or ABB 'cf1,cf4,cf6,cfx' columns in the targets file")
+        if seeds is None and configurations is None:
+            raise InputError(
+                f"robot '{robot.name}' has no closed-form IK: give `seeds` (one joint row "
+                "per target, in the arm configuration to keep) or ABB 'cf1,cf4,cf6,cfx' "
+                "columns in the targets file")
+        return
     if robot.closed_form_ik is None:
         if branch is not None or configurations is not None:
             raise InputError(
@@ -219,6 +237,7 @@ class _Solver:
     def __init__(self, robot: Robot, calibrated_values: np.ndarray, max_jump: JumpLimit,
                  compliance: JointCompliance | None = None):
         self.robot, self.chain, self.ik = robot, robot.chain, robot.closed_form_ik
+        self.reader = confdata_reader(robot)  # without the closed form: from the axes
         self.calibrated = calibrated_model(robot.chain, calibrated_values, compliance)
         self.nominal = ParametricModel(robot.chain)
         # the nominal links where the calibration put the set-up: whether a best fit's miss
@@ -233,10 +252,13 @@ class _Solver:
                 asked: TargetConfiguration | None
                 ) -> tuple[Correction | None, list[tuple[str, str]]]:
         """The correction of one target, or None and its problems (check, detail)."""
+        if self.ik is None and asked is not None and self.reader is not None:
+            return self._correct_in_configuration(row, target, seed, asked)
         if self.ik is None:
             if seed is None:
                 raise InputError("`seeds` are needed without a closed-form IK")
-            return self._first_safe(row, target, [seed], seed, "seed", None, None)
+            flags = None if self.reader is None else self.reader.flags(seed)
+            return self._first_safe(row, target, [seed], seed, "seed", flags, None)
         if asked is not None:
             flags, quadrants = flags_of_branch(asked.branch), asked.quadrants
         elif seed is not None:
@@ -275,6 +297,31 @@ class _Solver:
         starts += sorted((s.q for s in solutions
                           if changed_flags(flags, branch_flags(self.ik, s.q))),
                          key=lambda q: float(np.linalg.norm(q - origin)))
+        return self._first_safe(row, target, starts, reference, name, flags, quadrants)
+
+    def _correct_in_configuration(self, row: int, target: pin.SE3, seed: np.ndarray | None,
+                                  asked: TargetConfiguration
+                                  ) -> tuple[Correction | None, list[tuple[str, str]]]:
+        """The correction of a target asking for ABB confdata on a robot without the closed
+        form: the nominal arm's analytic solutions (``Robot.screw_ik``) in that
+        configuration as starts, as the closed form's are (without its nudges)."""
+        assert self.reader is not None and asked.quadrants is not None
+        flags, quadrants = flags_of_branch(asked.branch), asked.quadrants
+        near = seed if seed is not None else quadrant_middles(quadrants)
+        screw = self.robot.screw_ik
+        solutions = [] if screw is None else screw.solve(
+            self.nominal_frames.target(target), near,
+            limit_margin_rad=self.max_jump.revolute_rad)
+        by_distance = sorted(solutions, key=lambda q: float(np.linalg.norm(q - near)))
+        on_branch = [q for q in by_distance if not changed_flags(flags, self.reader.flags(q))]
+        if not on_branch and seed is None:
+            return None, [("unreachable", f"the nominal arm has no solution in configuration "
+                           f"cfx {cfx_from_branch(asked.branch)} near this pose (out of "
+                           "reach, or past the joint limits by more than `max_jump`)")]
+        reference, name = (seed, "seed") if seed is not None else (
+            on_branch[0], "nominal solution of the configuration")
+        starts = ([] if seed is None else [seed]) + on_branch + [
+            q for q in by_distance if changed_flags(flags, self.reader.flags(q))]
         return self._first_safe(row, target, starts, reference, name, flags, quadrants)
 
     def _reaches(self, q: np.ndarray, target: pin.SE3) -> bool:
@@ -325,6 +372,8 @@ class _Solver:
             branch = branch_number(branch_flags(self.ik, q), flags)
             if self.robot.controller is Controller.ABB:
                 confdata = confdata_of(q, branch)
+        elif self.reader is not None:
+            confdata = self.reader.confdata(q, (None, None, None) if flags is None else flags)
         return Correction(row, branch, q, self.nominal.fk(q), result.position_error_m,
                           result.rotation_error_rad, confdata)
 
@@ -342,13 +391,16 @@ class _Solver:
                 problems.append(("limit", f"q{k + 1} = {self._value(k, q[k])}, "
                                  f"{self._size(k, q[k] - upper[k])} above its upper limit "
                                  f"{self._value(k, upper[k])}"))
-        if self.ik is not None and flags is not None:
-            found = branch_flags(self.ik, q)
+        if flags is not None and (self.ik is not None or self.reader is not None):
+            found = branch_flags(self.ik, q) if self.ik is not None else \
+                self.reader.flags(q)  # type: ignore[union-attr]
             changed = changed_flags(flags, found)
             if changed:
-                problems.append(("configuration", f"{'/'.join(changed)} changed (branch "
-                                 f"{branch_number(flags)} asked, {branch_number(found, flags)} "
-                                 "found)"))
+                asked_number, found_number = branch_number(flags), branch_number(found, flags)
+                numbers = (f"branch {asked_number} asked, {found_number} found"
+                           if self.ik is not None else f"cfx {cfx_from_branch(asked_number)} "
+                           f"asked, {cfx_from_branch(found_number)} found")
+                problems.append(("configuration", f"{'/'.join(changed)} changed ({numbers})"))
         if quadrants is not None:
             for k, number in zip(QUADRANT_JOINTS, quadrants):
                 low, high = quadrant_bounds(number)
