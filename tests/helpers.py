@@ -136,12 +136,13 @@ def columns(rows: list[dict[str, str]], names: list[str]) -> np.ndarray:
 
 
 
-def calibrated_urdf_torques(robot, chain_values: np.ndarray, setup):
+def calibrated_urdf_torques(robot, chain_values: np.ndarray, setup, mass_scale: float = 1.0):
     """A function of joints (N,) or (n, N) giving the gravity torques tau = -g(q) (n, N) of
     the robot whose geometry is ``chain_values``, computed without calibkit's torque model:
     its calibrated URDF (the joint origins rewritten, data in the robot frame) read by
     Pinocchio, reduced to the chain's joints, the payload of ``setup`` a point mass in the
-    URDF's tip frame, under ``setup``'s gravity."""
+    URDF's tip frame, under ``setup``'s gravity; ``mass_scale`` multiplies every link's
+    inertia (mass and rotational inertia; a truth heavier than its URDF), not the payload's."""
     import pinocchio as pin  # noqa: PLC0415
 
     from calibkit.export.calibrated_urdf import calibrated_urdf  # noqa: PLC0415
@@ -155,6 +156,10 @@ def calibrated_urdf_torques(robot, chain_values: np.ndarray, setup):
     if locked:
         model = pin.buildReducedModel(model, locked, pin.neutral(model))
     ids = [model.getJointId(n) for n in names]
+    for j in range(1, model.njoints):
+        inertia = model.inertias[j]
+        model.inertias[j] = pin.Inertia(inertia.mass * mass_scale, inertia.lever,
+                                        inertia.inertia * mass_scale)
     tip = model.frames[model.getFrameId(chain.tip_name)]
     model.appendBodyToJoint(tip.parentJoint, pin.Inertia(
         setup.payload_mass_kg, np.asarray(setup.payload_com_tip_m), np.zeros((3, 3))),

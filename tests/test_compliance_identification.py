@@ -273,6 +273,8 @@ def test_non_physical_compliances_are_warned_about(robot, gravity):
     c2, c3 = result.compliance.estimates[1:3]
     assert any("more than 20 mrad" in w for w in c2.warnings)
     assert any("negative beyond 2 standard errors" in w for w in c3.warnings)
+    # c2 positive: not every compliance is negative, no ceiling-mount question (r224 L2)
+    assert not any("ceiling-mounted" in w for w in c3.warnings)
     assert c3.stiffness is None  # a negative compliance has no stiffness
     assert not result.compliance.estimates[3].warnings
 

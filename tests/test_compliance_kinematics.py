@@ -33,6 +33,9 @@ from tests.gravity_robots import irb120_robot
 COMPLIANCE = 1.0 / np.asarray(irb6600.ASSUMED_STIFFNESS_NM_PER_RAD)
 LOADED = ComplianceSetup.from_mm(175.0, (50.0, 0.0, 200.0))
 
+# the warning of a payload at use other than the calibration's (tests/test_payload_transfer)
+TRANSFER = "the payload at use, "
+
 
 def calibrated_values(chain, seed=0):
     rng = np.random.default_rng(seed)
@@ -197,20 +200,25 @@ def test_a_compliance_not_identified_warns_when_the_payload_at_use_loads_it(
             compliance = ck.read_compliance(parameters, irb6600, payload_mass_kg=mass,
                                             payload_com_tip_m=np.array(com_mm) * 1e-3)
         assert compliance.unidentified == (0, 5)
-        with pytest.warns(CalibkitWarning, match=r"^c6 was not identified") as caught:
-            ck.forward_kinematics(irb6600, q, calibration.chain_values, compliance)
+        with warnings.catch_warnings():  # another payload than the calibration's: said too
+            warnings.filterwarnings("ignore", TRANSFER, CalibkitWarning)
+            with pytest.warns(CalibkitWarning, match=r"^c6 was not identified") as caught:
+                ck.forward_kinematics(irb6600, q, calibration.chain_values, compliance)
         text = str(caught[0].message)
         assert "c1" not in text
         peak = float(text.split("joint 6 ")[1].split(" Nm")[0])
         assert peak == pytest.approx(expected, rel=2e-3)  # the links add nothing on axis 6
         with pytest.warns(CalibkitWarning, match="identified joint compliances"):
             targets = ck.forward_kinematics(irb6600, q[:1], calibration.chain_values)  # rigid
-        with pytest.warns(CalibkitWarning, match="c6"):
-            ck.correct(irb6600, calibration.chain_values, targets, seeds=q[:1],
-                       compliance=compliance)
+        with warnings.catch_warnings():
+            warnings.filterwarnings("ignore", TRANSFER, CalibkitWarning)
+            with pytest.warns(CalibkitWarning, match="c6"):
+                ck.correct(irb6600, calibration.chain_values, targets, seeds=q[:1],
+                           compliance=compliance)
     on_axis = calibration.joint_compliance(ComplianceSetup.from_mm(mass, (0.0, 0.0, 200.0)))
     with warnings.catch_warnings():
         warnings.simplefilter("error", CalibkitWarning)
+        warnings.filterwarnings("ignore", TRANSFER, CalibkitWarning)
         ck.forward_kinematics(irb6600, q, calibration.chain_values, on_axis)
     # the command line prints it as one warning line
     joints_csv = tmp_path / "q.csv"
@@ -328,8 +336,10 @@ def test_a_compliance_left_out_of_the_fit_warns_of_a_load_beyond_the_calibration
         with warnings.catch_warnings():
             warnings.simplefilter("error", CalibkitWarning)
             ck.forward_kinematics(irb6600, joints, fit.chain_values, compliance(light))
-        with pytest.warns(CalibkitWarning, match=r"^c5 was not identified") as caught:
-            ck.forward_kinematics(irb6600, joints, fit.chain_values, compliance(heavy))
+        with warnings.catch_warnings():  # another payload than the calibration's: said too
+            warnings.filterwarnings("ignore", TRANSFER, CalibkitWarning)
+            with pytest.warns(CalibkitWarning, match=r"^c5 was not identified") as caught:
+                ck.forward_kinematics(irb6600, joints, fit.chain_values, compliance(heavy))
         text = str(caught[0].message)
         assert f"beyond the calibration's {low:.3g}..{high:.3g} Nm" in text, text
         assert float(text.split("joint 5 ")[1].split(" Nm")[0]) == pytest.approx(excess,
@@ -339,6 +349,7 @@ def test_a_compliance_left_out_of_the_fit_warns_of_a_load_beyond_the_calibration
         warn=False)
     with warnings.catch_warnings():
         warnings.simplefilter("error", CalibkitWarning)
+        warnings.filterwarnings("ignore", TRANSFER, CalibkitWarning)
         ck.forward_kinematics(irb6600, joints, asked.chain_values,
                               asked.joint_compliance(heavy))
 

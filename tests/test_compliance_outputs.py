@@ -313,11 +313,17 @@ def test_read_compliance_gives_the_calibrations_compliances_under_the_payload_at
     at_use = ComplianceSetup.from_mm(50.0, (0.0, 0.0, 100.0), "ceiling")
     values = ck.read_parameters(path, irb6600)
     q = joints[:10]
-    expected = ck.forward_kinematics(irb6600, q, values, calibration.joint_compliance(at_use))
+    # both routes know the calibration's payload, and warn of the change (review r224 M1)
+    transfer = r"the payload at use, 50 kg at \(0, 0, 100\) mm, is not the one the " \
+        r"compliances were identified with, 175 kg at \(50, 0, 200\) mm"
+    with pytest.warns(ck.CalibkitWarning, match=transfer):
+        expected = ck.forward_kinematics(irb6600, q, values,
+                                         calibration.joint_compliance(at_use))
     read = ck.read_compliance(path, irb6600, payload_mass_kg=50.0,
                               payload_com_tip_m=(0.0, 0.0, 0.1))
     assert read.setup.gravity_direction_base == (0.0, 0.0, 1.0)
-    got = ck.forward_kinematics(irb6600, q, values, read)
+    with pytest.warns(ck.CalibkitWarning, match=transfer):
+        got = ck.forward_kinematics(irb6600, q, values, read)
     assert max(np.linalg.norm(pin.log6(a.actInv(b)).vector) for a, b in zip(expected, got)) \
         < 1e-12
     with pytest.warns(ck.CalibkitWarning, match="`gravity` floor is 180 deg from"):

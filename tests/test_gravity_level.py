@@ -120,8 +120,10 @@ def test_another_payload_at_use_keeps_the_resolved_gravity(tilted_robot):
         level = ck.identify(robot, training, options("level"))
 
     def rms_m(compliance) -> float:
-        predicted = ck.forward_kinematics(robot, held_out.joints, level.chain_values,
-                                          compliance)
+        # at 60 kg, not the calibration's payload: warned of (review r224 M1)
+        with pytest.warns(CalibkitWarning, match="the payload at use, 60 kg at"):
+            predicted = ck.forward_kinematics(robot, held_out.joints, level.chain_values,
+                                              compliance)
         error = np.linalg.norm([p.translation for p in predicted] - truth, axis=1)
         return float(np.sqrt(np.mean(error ** 2)))
 

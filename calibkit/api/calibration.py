@@ -472,7 +472,10 @@ class Calibration:
                                   self.compliance_setup.at_use() if setup is None else setup,
                                   unidentified, self.calibration_loads(unidentified),
                                   geometry=self.chain_values,
-                                  base_identified=self.run.prepared.identify_base)
+                                  base_identified=self.run.prepared.identify_base,
+                                  calibration_payload=(
+                                      self.compliance_setup.payload_mass_kg,
+                                      self.compliance_setup.payload_com_tip_m))
 
     def calibration_loads(self, joints: tuple[int, ...]) -> tuple[tuple[float, float], ...]:
         """Per chain joint of ``joints`` (0-based), the range (low, high) of its gravity load
@@ -837,7 +840,7 @@ class Calibration:
             parameter = table[i]
             limit = FAR_FROM_URDF_M if parameter.is_length else \
                 FAR_FROM_URDF_RAD if parameter.unit is Quantity.ANGLE else None
-            deviation = float(values[i] - parameter.nominal)
+            deviation = parameter.deviation(values[i])
             if limit is not None and is_arm_link(parameter.link) and \
                     abs(deviation) > limit and \
                     abs(deviation) > FAR_FROM_URDF_SIGMAS * float(std[i]):

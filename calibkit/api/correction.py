@@ -38,6 +38,7 @@ from calibkit.io.columns import read_poses
 from calibkit.io.csv_table import CsvTable
 from calibkit.io.target_configuration import read_target_configurations
 from calibkit.kinematics.configuration import TargetConfiguration
+from calibkit.kinematics.payload_transfer import warn_of_payload_transfer
 from calibkit.kinematics.reach import check_target_units
 from calibkit.model.joint_range import JointRange, warn_of_extrapolation
 from calibkit.model.parameter_covariance import ParameterCovariance
@@ -155,6 +156,8 @@ def correct(robot: Robot, values: np.ndarray, targets: Targets | Sequence[pin.SE
     warn_of_extrapolation(joint_range, commanded, robot.chain.joint_names,
                           robot.chain.joint_types, source, "targets", lines, length_unit)
     if covariance is None:
+        warn_of_payload_transfer(robot.chain, checked_values, compliance, commanded, None,
+                                 "targets")
         return corrections
     if covariance.markers is not None:
         warnings.warn(MARKER_PLACEMENT_WARNING, CalibkitWarning, stacklevel=2)
@@ -162,6 +165,8 @@ def correct(robot: Robot, values: np.ndarray, targets: Targets | Sequence[pin.SE
     warn_of_uncertain_rows(robot, checked_values, covariance, commanded, compliance, own,
                            source, "targets", lines)
     std = with_registration_std(robot, checked_values, covariance, commanded, compliance, own)
+    warn_of_payload_transfer(robot.chain, checked_values, compliance, commanded, std,
+                             "targets")
     warn_of_unexplained_error(covariance)
     spread = with_unexplained_std(covariance, std)
     return [replace(c, predicted_std_m=float(s),

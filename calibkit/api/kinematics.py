@@ -26,6 +26,7 @@ from calibkit.api.prediction import (
     own_tool_std_at_use,
     warn_of_uncertain_rows,
     warn_of_unexplained_error,
+    with_registration_std,
 )
 from calibkit.arguments import file_path, flag, rigid_pose, vector
 from calibkit.dynamics.joint_compliance import (
@@ -44,6 +45,7 @@ from calibkit.kinematics.best_fit import warn_of_best_fits
 from calibkit.kinematics.compliant import calibrated_model
 from calibkit.kinematics.inverse import InverseSolution, described_solutions
 from calibkit.kinematics.inverse import inverse_kinematics as solve_ik
+from calibkit.kinematics.payload_transfer import warn_of_payload_transfer
 from calibkit.model.joint_range import JointRange, warn_of_extrapolation
 from calibkit.model.parameter_covariance import ParameterCovariance
 from calibkit.model.parameters import ParameterTable
@@ -215,15 +217,18 @@ def forward_kinematics(robot: Robot, joints: np.ndarray, values: np.ndarray | No
     warn_of_extrapolation(joint_range, rows, robot.chain.joint_names,
                           robot.chain.joint_types, None, "configurations")
     checked_covariance = covariance_argument(robot, covariance)
+    std = None
     if checked_covariance is not None:
         at = robot.chain.table.nominal() if checked is None else checked
-        warn_of_uncertain_rows(robot, at, checked_covariance, rows, compliance,
-                               own_tool_std_at_use(robot, at, checked_covariance, rows,
-                                                   compliance), None, "configurations")
+        own = own_tool_std_at_use(robot, at, checked_covariance, rows, compliance)
+        warn_of_uncertain_rows(robot, at, checked_covariance, rows, compliance, own, None,
+                               "configurations")
+        std = with_registration_std(robot, at, checked_covariance, rows, compliance, own)
         warn_of_unexplained_error(checked_covariance)
         if checked_covariance.markers is not None:
             warnings.warn(unobserved_placement_warning("poses", "predicted_position_std"),
                           CalibkitWarning, stacklevel=2)
+    warn_of_payload_transfer(robot.chain, checked, compliance, rows, std, "poses")
     return [model.fk(q) for q in rows]
 
 
@@ -265,4 +270,5 @@ def inverse_kinematics(robot: Robot, target: pin.SE3, values: np.ndarray | None 
     warn_of_unmodelled_load(compliance, solved)
     warn_of_extrapolation(joint_range, solved, robot.chain.joint_names,
                           robot.chain.joint_types, None, "solutions")
+    warn_of_payload_transfer(robot.chain, checked, compliance, solved, None, "solutions")
     return solutions

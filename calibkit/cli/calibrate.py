@@ -135,10 +135,15 @@ def register_command(guides_path, nominal, warn_mm, sigma_pos_mm, out_path):
     document = write_registration(out_path, registration, warn_mm, inputs, option="out")
     click.echo(f"registered {len(measured)} points, RMS residual {document['rms_mm']:.4f} mm; "
                f"wrote {out_path}")
-    tilt = document["base_tilt_from_level_tracker_mrad"]
+    tilt = document["base_tilt_from_level_tracker_mrad"]  # from a floor mount's, 0..pi
+    # an upside-down base (ceiling mount) is said so, with its angle to the nearer of +-z
+    # (review r224 L1: "tilted 3.14e+03 mrad" read as a gross error)
+    upside_down = tilt > 500.0 * np.pi
     if tilt > LEVEL_TILT_SHOWN_MRAD:
         down = ",".join(f"{round(v, 6) + 0.0:.6f}"  # 1 urad; no -0.000000
                         for v in document["gravity_direction_base_if_tracker_level"])
-        click.echo(f"if the tracker is levelled (its z vertical), the robot's base is tilted "
-                   f"{tilt:.3g} mrad from it: calibrate compliances with --gravity {down} "
-                   "(or --gravity level with this registration)")
+        how = (f"upside down (ceiling mount), {1e3 * np.pi - tilt:.3g} mrad off the vertical"
+               if upside_down else f"tilted {tilt:.3g} mrad from it")
+        click.echo(f"if the tracker is levelled (its z vertical), the robot's base is {how}: "
+                   f"calibrate compliances with --gravity {down} (or --gravity level with "
+                   "this registration)")

@@ -49,6 +49,7 @@ from calibkit.kinematics.best_fit import warn_of_best_fits
 from calibkit.kinematics.closed_form import TARGET_UNITS
 from calibkit.kinematics.compliant import calibrated_model
 from calibkit.kinematics.inverse import described_solutions, inverse_kinematics
+from calibkit.kinematics.payload_transfer import warn_of_payload_transfer
 from calibkit.kinematics.reach import check_target_units
 from calibkit.model.joint_range import check_prismatic_units, warn_of_extrapolation
 from calibkit.units import length_scale_to_m, m_to_mm
@@ -135,6 +136,7 @@ def fk_command(robot_spec, base, tip, parameters_path, length_unit, ignore_joint
         std = with_registration_std(robot, values, covariance, q, compliance, own)
         new_std = with_unexplained_std(covariance, std)
         warn_of_unexplained_error(covariance)
+    warn_of_payload_transfer(robot.chain, values, compliance, q, std, "poses")
     markers = marker_prediction_at_use(robot, values, covariance, q, compliance, marker_ids,
                                        offsets) if marker_ids else None
     scale = 1.0 / length_scale_to_m(length_unit)
@@ -275,8 +277,12 @@ def ik_command(robot_spec, base, tip, parameters_path, length_unit, ignore_joint
                           robot.chain.joint_types, poses_path, "targets", tuple(solved_lines),
                           length_unit, per_line=True)
     header = ["pose", "branch"] + [f"q{k}" for k in range(1, robot.chain.n_joints + 1)]
+    std = None
     if covariance is not None and solved:  # each solution's, no warning: the branches differ
         std = tool_std_at_use(robot, values, covariance, np.array(solved), compliance)
+    warn_of_payload_transfer(robot.chain, values, compliance, np.array(solved), std,
+                             "solutions")
+    if std is not None:
         header.append(PREDICTED_STD_COLUMN)
         rows = [row + [format_number(m_to_mm(s))] for row, s in zip(rows, std)]
     header += [*IK_ERROR_COLUMNS, IK_CONFIGURATION_COLUMN]

@@ -58,6 +58,10 @@ class JointCompliance:
     # axis's constant weight, whose deflection the joint's offset took in); (0, 0) where not
     # known (any load at use is then beyond it)
     calibration_loads: tuple[tuple[float, float], ...] = ()
+    # the payload the compliances were identified with: (mass kg, centre of mass m in the tip
+    # frame), None where not known (a JointCompliance made by hand, a record before it);
+    # a payload at use other than it is checked (calibkit.kinematics.payload_transfer)
+    calibration_payload: tuple[float, tuple[float, float, float]] | None = None
 
     def __post_init__(self) -> None:
         values = check_compliance(self.gravity, self.values).copy()
@@ -75,6 +79,9 @@ class JointCompliance:
             raise InvalidField("calibration_loads", self.calibration_loads,
                                f"one per unidentified joint {tuple(given)}, each a finite "
                                "load or a range (low, high)")
+        if self.calibration_payload is not None:
+            object.__setattr__(self, "calibration_payload",
+                               _payload(self.calibration_payload))
         pairs = sorted(zip(given, loads))  # each load stays with its joint
         object.__setattr__(self, "unidentified", tuple(j for j, _ in pairs))
         object.__setattr__(self, "calibration_loads", tuple(r for _, r in pairs))
@@ -84,7 +91,9 @@ class JointCompliance:
            unidentified: tuple[int, ...] = (),
            calibration_loads: Sequence[float | tuple[float, float]] = (), *,
            absorbed: Sequence[float] | None = None, geometry: np.ndarray | None = None,
-           base_identified: bool = True) -> JointCompliance:
+           base_identified: bool = True,
+           calibration_payload: tuple[float, Sequence[float]] | None = None
+           ) -> JointCompliance:
         """The compliances ``values`` of ``robot`` under ``setup`` (default: no payload,
         floor mount); ``unidentified`` and ``calibration_loads`` as the fields (``absorbed``:
         calibkit 0.2.10's name, one constant load per joint). ``geometry``: the calibrated
@@ -96,7 +105,10 @@ class JointCompliance:
         identified under (a ceiling mount, a levelled tracker's resolved into a tilted
         base: review r222b, ten times the noise lost in silence); for a calibration's
         compliances under another payload, use ``Calibration.joint_compliance(
-        payload_mass_kg=..., payload_com_tip_m=...)``, which keeps its gravity."""
+        payload_mass_kg=..., payload_com_tip_m=...)``, which keeps its gravity.
+        ``calibration_payload``: (kg, centre of mass in m in the tip frame) the compliances
+        were identified with, whose change at use is warned of where it matters (since
+        0.2.24; None: not checked)."""
         if absorbed is not None:
             if not isinstance(calibration_loads, tuple) or calibration_loads != ():
                 raise InvalidOption("absorbed", absorbed, "left out beside "
@@ -123,7 +135,8 @@ class JointCompliance:
                                                "chain table's order)"),
                                         flag("base_identified", base_identified))
         return cls(gravity, compliances, unidentified,
-                   loads)  # type: ignore[arg-type] # normalised there
+                   loads,  # type: ignore[arg-type] # normalised there
+                   calibration_payload)  # type: ignore[arg-type] # normalised there
 
     def unmodelled_load(self, q: np.ndarray) -> str | None:
         """A one-line note when the gravity at use loads, at some of the configurations ``q``
@@ -160,6 +173,20 @@ class JointCompliance:
                 f"and gravity at use load {loads} at most: that deflection is not corrected; "
                 "calibrate with the payload and mount of use")
 
+    def under_calibration_payload(self) -> JointCompliance | None:
+        """These compliances, torques and gravity under the payload they were identified
+        with (:attr:`calibration_payload`); None where it is not known or is the payload at
+        use (mass within 1e-6 kg, centre of mass within 1e-6 m)."""
+        if self.calibration_payload is None:
+            return None
+        mass, com = self.calibration_payload  # normalised in __post_init__
+        setup = self.gravity.setup
+        if abs(mass - setup.payload_mass_kg) <= PAYLOAD_SAME_KG and np.allclose(
+                com, setup.payload_com_tip_m, rtol=0.0, atol=PAYLOAD_SAME_M):
+            return None
+        return JointCompliance(self.gravity.under(setup.with_payload(mass, com)), self.values,
+                               self.unidentified, self.calibration_loads)
+
     @property
     def setup(self) -> ComplianceSetup:
         """The payload and gravity direction the torques are computed under."""
@@ -176,6 +203,29 @@ class JointCompliance:
         deflection = deflect(self.gravity, np.asarray(q, dtype=float), self.values)
         d_dq = deflection_jacobians(self.gravity, deflection, self.values)[1]
         return deflection.q_effective[0], d_dq[0]
+
+
+# a payload at use within these of the calibration's (kg, m) is the calibration's
+PAYLOAD_SAME_KG, PAYLOAD_SAME_M = 1e-6, 1e-6
+
+
+def _payload(value: object) -> tuple[float, tuple[float, float, float]]:
+    """``value`` as (mass kg >= 0, centre of mass (x, y, z) m), finite; an InvalidField
+    (`calibration_payload`) otherwise."""
+    mass: float = np.nan
+    x = y = z = 0.0
+    try:
+        pair: tuple = tuple(value)  # type: ignore[arg-type]
+        if len(pair) != 2:
+            raise ValueError
+        mass = float(pair[0])
+        x, y, z = (float(v) for v in pair[1])
+    except (TypeError, ValueError):
+        mass = np.nan
+    if not (np.isfinite([mass, x, y, z]).all() and mass >= 0.0):
+        raise InvalidField("calibration_payload", value, "None or (mass kg >= 0, centre of "
+                           "mass x, y, z in m in the tip frame)", shown=described(value))
+    return mass, (x, y, z)
 
 
 def _joint_indices(value: object, count: int) -> list[int]:

@@ -77,7 +77,7 @@ def far_from_nominal(space: ParameterSpace, values: np.ndarray) -> bool:
             continue
         limit = FAR_FROM_NOMINAL_M if parameter.unit is Quantity.LENGTH else \
             FAR_FROM_NOMINAL_RAD
-        if abs(values[index] - parameter.nominal) > limit:
+        if abs(parameter.deviation(values[index])) > limit:
             return True
     return False
 

@@ -17,7 +17,7 @@ warnings for values that are not physical; the source of the torques.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -252,10 +252,33 @@ def compliance_fit(problem: CalibrationProblem, estimate: np.ndarray, std_error:
             parameter.name, gravity.joints.names[j], revolute, status[index], value, std,
             low, high, float(rms[j]), float(share[j]), setup.payload_mass_kg, product_only,
             _warnings(parameter.name, j, revolute, status[index], value, std, low, high)))
+    if _flipped_gravity_likely(estimates, setup.gravity_direction_base,
+                               setup.gravity_placed_by):
+        estimates = [replace(e, warnings=tuple(
+            w + CEILING_HINT if w.startswith(f"{e.name} = ") and "is negative beyond" in w
+            else w for w in e.warnings)) for e in estimates]
     return ComplianceFit(tuple(estimates), torque_source(gravity), setup.payload_mass_kg,
                          setup.payload_com_tip_m, setup.gravity_direction_base,
                          setup.form.value, payload_mass_known, gravity.massless_joints,
                          gravity_placed_by=setup.gravity_placed_by)
+
+
+# added to the negative-compliance warnings when every identified compliance is negative
+# beyond NEGATIVE_SIGMAS under the default floor gravity: the fit with gravity's sign flipped
+# gives exactly the negated compliances (the torques flip, c tau stays), so a ceiling robot
+# calibrated as a floor one shows this (review r224 L2; since 0.2.24)
+CEILING_HINT = "; every compliance is negative: is the robot ceiling-mounted? --gravity ceiling"
+
+
+def _flipped_gravity_likely(estimates: list[ComplianceEstimate], down_base,
+                            placed_by: str | None) -> bool:
+    """Whether every identified compliance is negative beyond NEGATIVE_SIGMAS and gravity
+    is the floor mount's (0, 0, -1) in the base frame, not placed from a levelled tracker."""
+    identified = [e for e in estimates if e.status == "I"]
+    floor = np.allclose(np.asarray(down_base, dtype=float), (0.0, 0.0, -1.0), rtol=0.0,
+                        atol=1e-12)
+    return bool(identified) and floor and placed_by is None and all(
+        e.value < -NEGATIVE_SIGMAS * e.std_error for e in identified)
 
 
 def _warnings(name: str, joint: int, revolute: bool, status: str, value: float, std: float,

@@ -44,7 +44,8 @@ def format_parameters(table: ParameterTable, identified: np.ndarray,
         flag = "" if status is None else status[i]
         rows.append([parameter.name, unit, format_number(nominal[i] * scale),
                      format_number(identified[i] * scale),
-                     format_number((identified[i] - nominal[i]) * deviation_scale), std, flag])
+                     format_number(parameter.deviation(identified[i]) * deviation_scale), std,
+                     flag])
     return format_csv(HEADER, rows)
 
 
@@ -163,7 +164,7 @@ def read_parameters(path: str | Path, table: ParameterTable, complete: bool = Tr
                     file=csv_table.source, row=line, column="nominal")
         if not parameter.plausible_deviation(value):
             raise InputError(
-                f"{name} = {numbers[i]:g} {unit} is {(value - parameter.nominal) * scale:+g} "
+                f"{name} = {numbers[i]:g} {unit} is {parameter.deviation(value) * scale:+g} "
                 f"{unit} from this robot's nominal {parameter.nominal * scale:g} {unit}; a "
                 "calibration moves a link by millimetres and milliradians (degrees or metres "
                 "in the file, or another robot?)", file=csv_table.source, row=line,

@@ -130,6 +130,9 @@ class CalibrationRecord:
     # stated (None: not recorded, before 0.2.22): identify's model-error rule at use
     model_error_ratio: float | None = None
     sigmas_stated: bool = True
+    # the payload the compliances were identified with, 0 kg included: (kg, centre of mass
+    # m in the tip frame); None without a compliance record (since 0.2.24)
+    identified_payload: tuple[float, tuple[float, float, float]] | None = None
 
     def unidentified(self, not_identifiable: Sequence[int]) -> tuple[int, ...]:
         """The joints whose compliance was not identified at calibration: those of
@@ -154,7 +157,8 @@ class CalibrationRecord:
             if self.torques_at_calibrated_geometry else None
         return JointCompliance.of(robot, rows.values, setup, unidentified,
                                   self.loads(unidentified), geometry=geometry,
-                                  base_identified=self.base_identified is not False)
+                                  base_identified=self.base_identified is not False,
+                                  calibration_payload=self.identified_payload)
 
 
 def record_path(parameters_path: str | Path) -> Path:
@@ -254,7 +258,22 @@ def read_record(parameters_path: str | Path | None,
     return CalibrationRecord(mass_kg if mass_kg > 0 else None, direction, base, tip_std,
                              _calibration_loads(compliance.get("joints", []), path),
                              joint_range, covariance, *registration, unexplained_m, turns,
-                             torques_at == TORQUES_AT_CALIBRATED_GEOMETRY, *model_error)
+                             torques_at == TORQUES_AT_CALIBRATED_GEOMETRY, *model_error,
+                             identified_payload=_identified_payload(
+                                 mass_kg, identified_with.get("payload_com_tip_mm")))
+
+
+def _identified_payload(mass_kg: float, com_mm: object
+                        ) -> tuple[float, tuple[float, float, float]] | None:
+    """(kg, centre of mass in m) of parameters.json's identified_with; None where its
+    ``payload_com_tip_mm`` is not three finite numbers (a hand-made record: not checked)."""
+    try:
+        x, y, z = (float(v) * 1e-3 for v in com_mm)  # type: ignore[attr-defined]
+    except (TypeError, ValueError):
+        return None
+    if not np.isfinite([x, y, z]).all():
+        return None
+    return mass_kg, (x, y, z)
 
 
 def _model_error(block: object, path: Path) -> tuple[float | None, bool]:

@@ -148,6 +148,15 @@ class Parameter:
         angle within +-PLAUSIBLE_ANGLE_RAD, a compliance below 1 rad/Nm or 1 m/N)."""
         return bool(np.isfinite(value) and abs(value) <= self.unit.plausible_limit)
 
+    def deviation(self, value: float) -> float:
+        """``value`` (SI) minus the nominal value (SI); an angle's wrapped to (-pi, pi] (a
+        ceiling mount's base_rx from -3.14052 to +3.14101 rad is a -1.46 mrad change, not
+        6281.5 mrad; since 0.2.24)."""
+        deviation = float(value) - self.nominal
+        if self.unit is Quantity.ANGLE:
+            return wrap_angle(deviation)
+        return deviation
+
     def plausible_deviation(self, value: float) -> bool:
         """Whether ``value`` (SI) can be a calibration of this parameter: for the geometric
         parameters of links 1..N (not links 0 and L, base_*, tool_* or markers, which carry
@@ -156,12 +165,9 @@ class Parameter:
         milliradians."""
         if not self.link.isdigit() or self.link == "0" or self.is_compliance:
             return True
-        deviation = value - self.nominal
-        if not self.is_length:  # pi and -pi are one angle; 90 (degrees) and pi/2 are not
-            turn = 2 * np.pi
-            return bool(min(abs(deviation), abs(deviation - turn), abs(deviation + turn))
-                        <= PLAUSIBLE_LINK_DEVIATION_RAD)
-        return bool(abs(deviation) <= PLAUSIBLE_LINK_DEVIATION_M)
+        # pi and -pi are one angle (the deviation wraps); 90 (degrees) and pi/2 are not
+        return bool(abs(self.deviation(value)) <= (PLAUSIBLE_LINK_DEVIATION_M if self.is_length
+                                                   else PLAUSIBLE_LINK_DEVIATION_RAD))
 
     @property
     def link_key(self) -> str:
@@ -186,6 +192,18 @@ class Parameter:
         """The elementary motion for ``value`` (m or rad) of a geometric parameter."""
         return trans(self.axis, value) if self.kind is MotionKind.TRANSLATION else \
             rot(self.axis, value)
+
+
+def wrap_angle(angle: float) -> float:
+    """``angle`` (rad) moved by one turn where that brings it into (-pi, pi] (a deviation
+    across +-pi); one beyond 3 pi stays as it is (no calibration's deviation: degrees typed
+    as radians, say, are not made to look small)."""
+    angle = float(angle)
+    if np.pi < angle <= 3 * np.pi:
+        return angle - 2 * np.pi
+    if -3 * np.pi < angle <= -np.pi:
+        return angle + 2 * np.pi
+    return angle
 
 
 def name_in_link(link: str, key: str) -> str:
@@ -234,6 +252,12 @@ class ParameterTable:
         values = np.array([p.nominal for p in self.parameters], dtype=float)
         values.setflags(write=False)
         return values
+
+    def deviations(self, values: np.ndarray) -> np.ndarray:
+        """``values`` (SI) minus the nominal values, angles wrapped to (-pi, pi]
+        (:meth:`Parameter.deviation`)."""
+        values = np.asarray(values, dtype=float)
+        return np.array([p.deviation(v) for p, v in zip(self.parameters, values)], dtype=float)
 
     def with_nominal(self, values: np.ndarray) -> ParameterTable:
         """A new table whose nominal values are ``values`` (SI)."""

@@ -383,6 +383,6 @@ def weakly_determined(result: IdentificationResult, values: np.ndarray) -> list[
         return []
     indices = implausible_indices(result.space, values)
     table, errors, free = result.space.table, result.std_error, set(result.free)
-    weak = all(index in free and abs(values[index] - table[index].nominal)
+    weak = all(index in free and abs(table[index].deviation(values[index]))
                < WEAK_DIRECTION_SIGMAS * errors[index] for index in indices)
     return indices if weak else []

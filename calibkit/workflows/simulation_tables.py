@@ -53,12 +53,12 @@ def estimation_errors_csv(result: SimulationResult) -> str:
     errors = np.array([o.absolute_error for o in result.random]) if result.random else None
     bounds = np.array([o.cramer_rao_std for o in result.random]) if result.random else None
     ratios = efficiency_ratios(result) if result.random else None
-    nominal = result.space.table.nominal()
     rows = []
     for k, name in enumerate(result.free_names):
         unit, scale = _unit_scale(result, name)
         index = result.space.table.index(name)
-        values: list[float] = [(result.reference_values[index] - nominal[index]) * scale,
+        values: list[float] = [
+            result.space.table[index].deviation(result.reference_values[index]) * scale,
                                result.selected.absolute_error[k] * scale]
         if errors is not None:
             column = errors[:, k] * scale
