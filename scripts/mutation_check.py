@@ -32,6 +32,7 @@ class Mutant:
 
 
 T = "tests/"
+ROLLBACK = T + "test_outputs_rollback.py::"
 UNCLEAR = T + "test_unclear_messages.py::"
 TRACK = T + "test_track_inputs.py::"
 COVARIANCE_TEST = T + "test_parameter_covariance.py::"
@@ -3284,8 +3285,43 @@ MUTANTS = [
            "calibkit/export/calibrated_urdf.py",
            "    if np.abs(tip_miss).max() > ATTACHMENT_TOL:", "    if False:",
            (T + "test_calibrated_urdf.py::test_a_urdf_that_is_not_the_robots_model_is_refused",)),
+    Mutant("outputs: no previous file moved aside before replacing", "calibkit/io/atomic.py",
+           "            if os.path.lexists(current):", "            if False:",
+           (ROLLBACK + "test_select_replaces_neither_file_when_its_json_cannot_be",)),
+    Mutant("outputs: a failed commit puts no previous file back", "calibkit/io/atomic.py",
+           "    for target, hidden in aside.items():\n        try:\n            os.replace(",
+           "    for target, hidden in ():\n        try:\n            os.replace(",
+           (ROLLBACK + "test_correct_keeps_its_out_when_the_rapid_module_cannot_be_replaced",)),
+    Mutant("outputs: a new file placed before a failure is left", "calibkit/io/atomic.py",
+           "            target.unlink(missing_ok=True)", "            pass",
+           (ROLLBACK + "test_a_failed_replace_puts_every_previous_file_back",)),
+    Mutant("outputs: an old folder left behind unsaid", "calibkit/io/atomic.py",
+           "            if os.path.lexists(old):", "            if False:",
+           (ROLLBACK + "test_an_old_folder_that_cannot_be_removed_is_named",)),
+    Mutant("outputs: the leftover folder's contents unsaid", "calibkit/io/atomic.py",
+           '_warn_of_leftover(option, path, old, "folder", _still_in(old))',
+           '_warn_of_leftover(option, path, old, "folder", "")',
+           (ROLLBACK + "test_an_old_folder_with_an_immutable_file_is_warned_of",)),
+    Mutant("outputs: a foreign .json beside --out replaced", "calibkit/cli/selection.py",
+           "    if not isinstance(document, dict) or not all(k in document for k in "
+           "SIDECAR_KEYS[command]):",
+           "    if False:",
+           (ROLLBACK + "test_the_json_beside_out_replaces_only_its_own_record",)),
+    Mutant("outputs: a symlinked .json beside --out followed", "calibkit/cli/selection.py",
+           "    if path.is_symlink():", "    if False:",
+           (ROLLBACK + "test_the_json_beside_out_replaces_only_its_own_record",)),
+    Mutant("outputs: --fix with commas without the hint", "calibkit/cli/identify.py",
+           '        if "," not in exc.name:', "        if True:",
+           (ROLLBACK + "test_fix_with_commas_says_it_is_repeated",)),
+    Mutant("outputs: a --joints selection row called the measurements'", "calibkit/cli/view.py",
+           'joints_lines, "--joints")', 'joints_lines, "--measurements")',
+           (ROLLBACK + "test_a_selection_row_past_the_joints_file_names_it",)),
+    Mutant("outputs: a symlink in a folder output not named as one", "calibkit/io/atomic.py",
+           "            if entry.name in allowed and (entry.is_symlink() or not "
+           "entry.is_file()):",
+           "            if False:",
+           (ROLLBACK + "test_a_symbolic_link_in_a_folder_output_is_named_as_one",)),
 ]
-
 
 def _this_tree_first() -> dict[str, str]:
     """The environment with this tree first on PYTHONPATH: the tests' own subprocesses (the

@@ -31,7 +31,7 @@ from calibkit.cli.options import (
 )
 from calibkit.cli.progress import progress_bar
 from calibkit.cli.types import INTEGER, POSITIVE, integer_range
-from calibkit.errors import InputError
+from calibkit.errors import InputError, UnknownParameter
 from calibkit.identification.compliance import ComplianceOptions, gravity_model
 from calibkit.identification.identify import VARIANCE_FACTORS, IdentifyOptions, fixed_indices
 from calibkit.identification.initial_guess import joints_phrase, trailing_axes
@@ -140,7 +140,16 @@ def build_options(space, model, solver, max_iter, ftol, xtol, loss, f_scale, fix
     """IdentifyOptions from the command line's identification options (``assignments``:
     NAME=VALUE in the file units); a name in ``fix`` that ``space`` lacks raises
     UnknownParameter."""
-    fixed_indices(space, fix)
+    try:
+        fixed_indices(space, fix)
+    except UnknownParameter as exc:
+        if "," not in exc.name:
+            raise
+        example = " ".join(f"--fix {name}" for name in
+                           [n.strip() for n in exc.name.split(",") if n.strip()][:2])
+        raise InputError(f"--fix names an unknown parameter '{exc.name}'; --fix takes one name "
+                         f"and is repeated once per name ({example}); expected names among "
+                         f"{', '.join(exc.valid)}") from None
     if loss == "linear":
         warn_of_options_without_effect(("f_scale",), "with --loss linear (plain least "
                                        "squares; a robust --loss takes it)")

@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import json
 import warnings
 from dataclasses import asdict
+from pathlib import Path
 
 import click
 import numpy as np
@@ -137,6 +139,36 @@ def sidecar_path(out_path: str) -> str:
     return (out_path[:-4] if out_path.endswith(".csv") else out_path) + ".json"
 
 
+# the keys by which an existing .json beside --out is known as an earlier run's record (and
+# may be replaced): those that each command has always written
+SIDECAR_KEYS = {"candidates": ("robot", "count", "seed"), "select": ("rows", "settings")}
+SIDECAR = "the .json beside --out"  # how messages name it (no API option sets it)
+
+
+def check_sidecar(command: str, out_path: str) -> str:
+    """The .json written beside ``out_path``, after checking that it may be replaced: an
+    existing file there must be a record of ``command`` (a user's own notes.json beside
+    notes.csv had been replaced in silence), and not a symbolic link (one had made the record
+    overwrite the file it pointed to)."""
+    shown = sidecar_path(out_path)
+    path = Path(shown)
+    if path.is_symlink():
+        raise InputError(f"--out {out_path}: {shown} beside it is a symbolic link, and calibkit "
+                         f"{command} writes its record there only as a file of its own; remove "
+                         "the link or choose another --out")
+    if not path.is_file():
+        return shown  # absent, or what check_output_file refuses
+    try:
+        document = json.loads(path.read_bytes().decode("utf-8-sig"))
+    except (OSError, ValueError):
+        document = None
+    if not isinstance(document, dict) or not all(k in document for k in SIDECAR_KEYS[command]):
+        raise InputError(f"--out {out_path}: {shown} beside it exists and is no record of "
+                         f"calibkit {command}, and the record would replace it; move it or "
+                         "choose another --out")
+    return shown
+
+
 @click.command("candidates", cls=CalibkitCommand)
 @robot_options
 @click.option("--count", required=True, type=integer_range(1, MAX_CANDIDATES))
@@ -163,8 +195,8 @@ def candidates_command(robot_spec, base, tip, count, sensor, max_incline_deg, jo
                        seed, out_path):
     """Random poses inside the joint limits whose tool z-axis faces the sensor."""
     inputs = input_files(robot_spec)
-    refuse_overwriting_inputs({"out": out_path, "out (settings)": sidecar_path(out_path)},
-                              inputs)
+    refuse_overwriting_inputs({"out": out_path, SIDECAR: sidecar_path(out_path)}, inputs)
+    settings_path = check_sidecar("candidates", out_path)
     robot = load_robot(robot_spec, base, tip)
     user_lower, user_upper = parse_bounds(bounds, robot.chain)
     if not as_path:
@@ -192,9 +224,8 @@ def candidates_command(robot_spec, base, tip, count, sensor, max_incline_deg, jo
                 "self_collision": self_collision, "beam_radius_mm": beam_radius_mm,
                 "seed": seed}
     write_files({"out": (out_path, format_csv(header, rows)),
-                 "out (settings)": (sidecar_path(out_path),
-                                    json_text(settings))}, inputs)
-    click.echo(f"wrote {count} candidates to {out_path}")
+                 SIDECAR: (settings_path, json_text(settings))}, inputs)
+    click.echo(f"wrote {count} candidates to {out_path} and their settings to {settings_path}")
 
 
 @click.command("select", cls=CalibkitCommand)
@@ -232,7 +263,8 @@ def select_command(robot_spec, base, tip, candidates_path, count, index, method,
                    gravity_text, out_path):
     """Optimal pose selection (thesis Sec. 4.3): writes the selected rows and a JSON."""
     inputs = input_files(robot_spec, candidates_path)
-    refuse_overwriting_inputs({"out": out_path, "out (.json)": sidecar_path(out_path)}, inputs)
+    refuse_overwriting_inputs({"out": out_path, SIDECAR: sidecar_path(out_path)}, inputs)
+    record_path = check_sidecar("select", out_path)
     robot = load_robot(robot_spec, base, tip)
     table = CsvTable.read(candidates_path)
     joints = read_joints(table, robot.chain, length_unit, not ignore_joint_limits)
@@ -272,11 +304,10 @@ def select_command(robot_spec, base, tip, candidates_path, count, index, method,
         if gap is not None:
             warnings.warn(gap, CalibkitWarning, stacklevel=2)
             report["warnings"] = [gap]
-    write_files({"out": (out_path, selected_csv),
-                 "out (.json)": (sidecar_path(out_path), json_text(report))},
+    write_files({"out": (out_path, selected_csv), SIDECAR: (record_path, json_text(report))},
                 inputs)
     click.echo(f"selected {len(rows)} of {len(joints)} candidates, {index} = "
-               f"{selection.indices[index]:.6g}; wrote {out_path}")
+               f"{selection.indices[index]:.6g}; wrote {out_path} and {record_path}")
 
 
 # a selected set whose index is more than this factor from its certified bound (I over

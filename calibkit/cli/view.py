@@ -126,8 +126,11 @@ def view_command(robot_spec, base, tip, parameters_path, length_unit, ignore_joi
     if selection_path is not None:
         if measurements is None and joints is None:
             raise InputError("--selection needs --measurements or --joints")
-        rows = _selection_rows(selection_path, len(measurements if joints is None else joints),
-                               measurements.line_numbers if joints is None else joints_lines)
+        if joints is None:
+            rows = _selection_rows(selection_path, len(measurements),
+                                   measurements.line_numbers)
+        else:
+            rows = _selection_rows(selection_path, len(joints), joints_lines, "--joints")
     if beam_radius_mm is not None and (sensor is None or measurements is None):
         raise InputError("--beam-radius needs --sensor and --measurements")
     record = read_record(parameters_path, robot.chain.joint_names)
@@ -199,11 +202,13 @@ def _unknown_frame_warning(parameters_path: str | None) -> str | None:
             "keep parameters.json beside parameters.csv")
 
 
-def _selection_rows(path: str, n: int, line_numbers: tuple[int, ...] = ()) -> tuple[int, ...]:
+def _selection_rows(path: str, n: int, line_numbers: tuple[int, ...] = (),
+                    rows_of: str = "--measurements") -> tuple[int, ...]:
     """The 0-based rows of a selection JSON (``rows``; ``selection.rows`` of a calibrate
     summary, ``selected_rows`` of a simulate summary); a calibrate summary's
     ``selection.lines`` (file lines) where given, found among ``line_numbers`` (those of the
-    rows): its rows skip the lines that saw no marker."""
+    rows): its rows skip the lines that saw no marker. ``rows_of``: the option whose file's
+    ``n`` rows they are."""
     if Path(path).suffix.lower() == ".csv":  # calibrate's selected.csv, select's sel.csv
         raise InputError("a CSV file, not a selection: give the .json beside select's CSV "
                          "(sel.csv -> sel.json) or the summary.json of calibrate or simulate",
@@ -232,8 +237,8 @@ def _selection_rows(path: str, n: int, line_numbers: tuple[int, ...] = ()) -> tu
         if isinstance(value, bool) or not isinstance(value, int):
             raise InputError(f"'rows' must hold whole row numbers, got {value!r}", file=path)
         if not 0 <= value < n:
-            raise InputError(f"row {value} is not a row of the measurements (0..{n - 1})",
-                             file=path)
+            raise InputError(f"row {value} is not a row of the {rows_of} file (0..{n - 1}: "
+                             "another file's selection?)", file=path)
     twice = sorted(r for r, count in Counter(rows).items() if count > 1)
     if twice:
         raise InputError(f"'rows' lists row {twice[0]} more than once (a selection names each "
