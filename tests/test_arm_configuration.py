@@ -7,6 +7,7 @@ definition applied with plain Pinocchio to the URDF."""
 from __future__ import annotations
 
 import csv
+import functools
 import math
 import re
 
@@ -51,13 +52,19 @@ def test_the_axes_give_the_closed_forms_configuration_on_the_irb6600():
     assert seen == set(range(8))
 
 
+@functools.cache
+def _irb120_urdf_model() -> tuple[pin.Model, pin.Data]:
+    """Plain Pinocchio's model of the IRB 120's URDF (read once: 9 ms a time)."""
+    model = pin.buildModelFromUrdf(str(ck.load_robot("irb120").urdf_path))
+    return model, model.createData()
+
+
 def irb120_confdata(q) -> tuple[int, int, int, int]:
     """ABB's confdata of IRB 120 joints by its definition, on plain Pinocchio of the URDF:
     quarter turns of axes 1, 4, 6; cfx = 4 (wrist centre, the origin of joint_5 where axes 4,
     5, 6 meet, behind axis 1: x < 0 in joint_1's frame) + 2 (on the other side of the lower
     arm's line, joint_2 to joint_3, than at q = 0) + (axis 5 < 0)."""
-    model = pin.buildModelFromUrdf(str(ck.load_robot("irb120").urdf_path))
-    data = model.createData()
+    model, data = _irb120_urdf_model()
 
     def frames(qq):
         pin.forwardKinematics(model, data, np.asarray(qq, dtype=float))
