@@ -158,6 +158,11 @@ class MeasurementSet:
     ``sigmas_stated`` whether the position sigmas were stated: the file's sx, sy, sz, or a
     sigma given explicitly (an option typed, an argument passed), not the default
     DEFAULT_SIGMA_POSITION_M (True whenever ``sigmas_from_file`` is).
+    ``position_sigmas_from_file`` / ``rotation_sigmas_from_file``: each kind's sigmas were
+    the instrument's (a file's sx, sy, sz / sgx, sgy, sgz, or given to
+    :meth:`from_arrays`): a fit takes that kind's a-priori and estimates the factor of the
+    other (``identification.variance_components``; since 0.2.24); ``sigmas_from_file``
+    means every kind's, whatever these say (:attr:`position_sigmas_a_priori`).
     """
 
     source: str
@@ -171,6 +176,8 @@ class MeasurementSet:
     line_numbers: tuple[int, ...]
     sigmas_from_file: bool = False
     sigmas_stated: bool = False
+    position_sigmas_from_file: bool = False
+    rotation_sigmas_from_file: bool = False
     source_table: CsvTable | None = None  # the file's rows, when read from one
     # position data whose one point is the end-effector frame's origin (a file's x, y, z
     # columns), not a numbered marker: a calibration puts its identified offset into the
@@ -264,15 +271,31 @@ class MeasurementSet:
                                     f"array ({n}, 3)", shown=described(value))
             return array
 
+        # each kind's sigma stated only where given (a file's sx, sy, sz without sgx, sgy,
+        # sgz is read so): a default rotation sigma had been taken as stated (review r224 F2)
         stated = sigma_position_m is not None
+        rotation_stated = pose and sigma_rotation_rad is not None
         return cls(source, q, MeasurementKind.POSE if pose else MeasurementKind.POSITION,
                    points, None if not pose else np.asarray(rotations, dtype=float),
                    per_row("sigma_position_m", sigma_position_m, DEFAULT_SIGMA_POSITION_M),
                    per_row("sigma_rotation_rad", sigma_rotation_rad,
                            DEFAULT_SIGMA_ROTATION_RAD) if pose else None,
-                   markers, tuple(range(1, n + 1)), sigmas_from_file=stated,
-                   sigmas_stated=stated,
+                   markers, tuple(range(1, n + 1)),
+                   sigmas_from_file=stated and (rotation_stated or not pose),
+                   sigmas_stated=stated, position_sigmas_from_file=stated,
+                   rotation_sigmas_from_file=rotation_stated,
                    point_is_frame=not pose and np.asarray(positions).ndim == 2)
+
+    @property
+    def position_sigmas_a_priori(self) -> bool:
+        """Whether the position sigmas are the instrument's (``sigmas_from_file``, or
+        ``position_sigmas_from_file``)."""
+        return bool(self.sigmas_from_file or self.position_sigmas_from_file)
+
+    @property
+    def rotation_sigmas_a_priori(self) -> bool:
+        """Whether the orientation sigmas are the instrument's, as the position ones."""
+        return bool(self.sigmas_from_file or self.rotation_sigmas_from_file)
 
     def _normalise_seen(self) -> None:
         """``seen`` as a read-only boolean copy, or None when every marker was seen; for
@@ -603,6 +626,8 @@ def measurements_from_table(table: CsvTable, chain: KinematicChain, length_unit:
         sigma_rotation=sigma_rotation, marker_ids=marker_ids,
         line_numbers=tuple(table.line_number(int(i)) for i in rows),
         sigmas_from_file=sigmas_from_file, sigmas_stated=stated or table.has("sx"),
+        position_sigmas_from_file=table.has("sx"),
+        rotation_sigmas_from_file=kind is MeasurementKind.POSE and table.has("sgx"),
         source_table=table,
         point_is_frame=kind is MeasurementKind.POSITION and table.has("x"),
         lines_seeing_no_marker=tuple(table.line_number(i) for i in sorted(left_out)))

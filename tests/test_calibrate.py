@@ -241,7 +241,8 @@ def test_orientations_of_another_euler_convention_are_named(tmp_path, capsys):
     """gx, gy, gz written as intrinsic X-Y-Z angles of the same rotations (not Z-Y-X): the
     fit leaves hundreds of times the noise, and its warning said only "check the robot,
     frame, units and columns". The positions alone fit to the noise, so the warning now says
-    the orientations disagree with them and names the convention; the right file has no
+    the orientations disagree with them and names the convention, an input error (review
+    r224 F3: it had been a warning, and a calibration was written); the right file has no
     such hint."""
     rng = np.random.default_rng(63)
     robot = ActualRobot(rng)
@@ -253,10 +254,12 @@ def test_orientations_of_another_euler_convention_are_named(tmp_path, capsys):
     wrong.write_text(in_xyz_angles(lines))
     capsys.readouterr()
     assert main(["identify", "--measurements", str(wrong), "--model", "complete",
-                 "--no-report", "--out", str(tmp_path / "w")]) == 0
+                 "--no-report", "--out", str(tmp_path / "w")]) == 2
+    assert not (tmp_path / "w").exists()
     err = capsys.readouterr().err
-    assert "; the positions alone fit to " in err and "the orientations disagree with " \
-        "them; check that gx, gy, gz are Z-Y-X Euler angles, R = Rz(gz) Ry(gy) Rx(gx)" in err
+    assert "xyz.csv: the positions alone fit to " in err and "the orientations disagree " \
+        "with them; check that gx, gy, gz are Z-Y-X Euler angles, R = Rz(gz) Ry(gy) " \
+        "Rx(gx)" in err
     alone = float(err.split("the positions alone fit to ")[1].split(" mm")[0])
     assert alone < 0.05 * np.sqrt(3) * 1.5  # the noise (0.05 mm a component)
     assert main(["identify", "--measurements", str(right), "--model", "complete",

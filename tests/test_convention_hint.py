@@ -46,3 +46,37 @@ def test_a_quaternion_of_another_order_is_named(tmp_path, capsys, order, status)
     assert ("the orientations disagree with them" in err) == (status == 2), err
     if status == 2:
         assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize("sigmas", [True, False])
+def test_inverse_rotations_are_an_input_error(tmp_path, capsys, sigmas):
+    """Rotations given as their inverse (R^T, robot in tool) beside the right positions
+    (review r224 F3: 48 mm, 1,580 times the noise, exit 0 and a calibration written; the
+    positions alone fit to 1.1 times). With the sigmas stated, and without them (the
+    orientations' estimated factor held at VCE_SIGMA_LIMIT): exit 2 naming the inverse,
+    nothing written; the same poses with R fit (exit 0)."""
+    robot = ck.load_robot("irb6600")
+    rng = np.random.default_rng(0)
+    q = rng.uniform(0.7 * robot.chain.lower, 0.7 * robot.chain.upper, (30, 6))
+    sim = ck.simulate_measurements(robot, q, robot.chain.table.nominal(),
+                                   sigma_position_m=2e-5, sigma_rotation_rad=1e-4, rng=rng)
+    stated = {"sigma_position_m": 2e-5, "sigma_rotation_rad": 1e-4} if sigmas else {}
+    for name, rotations, status in (("inverse", np.transpose(sim.rotations, (0, 2, 1)), 2),
+                                    ("right", sim.rotations, 0)):
+        data = ck.MeasurementSet.from_arrays(q, sim.positions[:, 0, :], rotations, **stated)
+        path = tmp_path / f"{name}.csv"
+        ck.write_measurements(str(path), data, robot)
+        if not sigmas:
+            lines = path.read_text().splitlines()
+            header = lines[0].split(",")
+            keep = [i for i, c in enumerate(header) if not c.startswith("s")]
+            path.write_text("\n".join(",".join(line.split(",")[i] for i in keep)
+                                      for line in lines) + "\n")
+        capsys.readouterr()
+        code = main(["identify", "--robot", "irb6600", "--measurements", str(path),
+                     "--no-report", "--out", str(tmp_path / name)])
+        err = capsys.readouterr().err
+        assert code == status, err
+        named = "the inverse rotation (tool in robot vs robot in tool" in err
+        assert named == (status == 2), err
+        assert (tmp_path / name).exists() == (status == 0)

@@ -186,7 +186,7 @@ def test_an_uncertainty_below_the_noise_is_not_named(irb6600, tmp_path):
         unstated.append(ck.read_measurements(tmp_path / name, irb6600,
                                              sigma_position_m=5e-5, sigma_rotation_rad=2e-4))
     refit = ck.identify(irb6600, unstated[0], validation=unstated[1], warn=False)
-    assert refit.result.variance_factor == pytest.approx(25, rel=0.2)
+    assert refit.result.position_variance_factor == pytest.approx(25, rel=0.2)
     assert refit.extrapolation.lines == calibration.extrapolation.lines
 
 

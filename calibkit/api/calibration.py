@@ -652,7 +652,8 @@ class Calibration:
                                    float(np.max(at_markers)))
         # the typical pose's noise: a few poses measured badly (weighted down in the fit) are
         # not the noise of the data (their RMS had switched every warning at use off)
-        noise = position_noise_m(self.identification_data, self.result.variance_factor)
+        noise = position_noise_m(self.identification_data,
+                                 self.result.position_variance_factor)
         indicator = self.result.model_error
         return ParameterCovariance(covariance.names, matrix, float(np.max(at_tool)), markers,
                                    float(np.median(noise)), self.registration_covariance,

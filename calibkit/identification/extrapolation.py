@@ -278,7 +278,7 @@ def extrapolation(space: ParameterSpace, result: IdentificationResult, values: n
     std = predicted_position_std_m(problem, values, free, covariance)
     largest = float(np.max(at_identification))
     flagged = (std > EXTRAPOLATION_FACTOR * largest) & (std > MIN_STD_M) \
-        & (std > position_noise_m(validation, result.variance_factor))
+        & (std > position_noise_m(validation, result.position_variance_factor))
     position_error, _ = pose_errors(problem, values)  # (n, K, 3)
     error = np.sqrt(np.nanmean(np.sum(position_error ** 2, axis=2), axis=1))  # points seen
     ranges = JointRange.of(identification.joints)

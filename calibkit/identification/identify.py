@@ -63,6 +63,18 @@ from calibkit.identification.solvers import (
     step_with_jacobian,
     unit_scale,
 )
+from calibkit.identification.variance_components import (
+    KINDS,
+    VCE_MAX_ITERATIONS,
+    VCE_MIN_REDUNDANCY,
+    VCE_TOLERANCE,
+    VarianceComponents,
+    group_redundancy,
+    kinds_to_estimate,
+    row_kinds,
+    scaled,
+    updated,
+)
 from calibkit.measurements import (
     DEFAULT_SIGMA_POSITION_M,
     MeasurementKind,
@@ -481,6 +493,24 @@ class IdentificationResult:
     # least squares: the lag-1 autocorrelation of the position residuals in the file's
     # order (drift, or a model error smooth along a path); None where not computed
     serial_correlation: SerialCorrelation | None = None
+    # pose data: the variance factor of each kind of row the fit took against the data's
+    # sigmas (``identification.variance_components``; the fit's sigmas are the data's
+    # scaled by them, and ``covariance`` and ``variance_factor`` are of those); None: one
+    # factor for all rows
+    variance_components: VarianceComponents | None = None
+
+    @property
+    def position_variance_factor(self) -> float:
+        """The variance factor of the data's position sigmas: ``variance_factor`` times the
+        position rows' component (summary.json's ``variance_factor``)."""
+        components = self.variance_components
+        return self.variance_factor * (1.0 if components is None else components.factors[0])
+
+    def fitted_data(self, data: MeasurementSet) -> MeasurementSet:
+        """``data`` with the sigmas the fit took (each kind's scaled by its component), the
+        scale of its ``covariance`` and residuals; ``data`` itself without components."""
+        return data if self.variance_components is None else \
+            scaled(data, self.variance_components.factors)
 
     def __post_init__(self) -> None:
         # read-only copies: a script's in-place edit of what it was handed (`dev =
@@ -885,6 +915,12 @@ def _identify(chain, measurements, options, initial, gravity,
     outcome = solve(problem, start, free, options.solver, at_start)
     if gravity is not None:
         space, problem, outcome = _torques_at_fit(problem, outcome, free, options)
+    original = problem  # the data's own sigmas, which the model-error indicator judges
+    components = None
+    estimated = kinds_to_estimate(measurements, options.variance_factor, options.solver.loss)
+    if estimated and outcome.converged and rows > len(free):
+        problem, outcome, components = _variance_components(problem, outcome, free, options,
+                                                            estimated)
     clock.lap("solve")
     at = outcome.at_solution
     r = at.residual
@@ -898,6 +934,8 @@ def _identify(chain, measurements, options, initial, gravity,
     terms = robust_psi(r[seen], options.solver)
     use_posterior = options.variance_factor == "a-posteriori" or (
         options.variance_factor == "auto" and not measurements.sigmas_from_file)
+    if components is not None and len(components.estimated) == 1:
+        use_posterior = False  # one kind stated (a-priori), the other's factor estimated
     if terms is None:
         residual_variance = ssq / dof if dof > 0 else float("nan")
         factor = residual_variance if (use_posterior and dof > 0) else 1.0
@@ -941,8 +979,11 @@ def _identify(chain, measurements, options, initial, gravity,
             jacobian, r, resisted, seen, options.solver, use_posterior and dof > 0), free)
     blunders = _blunders(problem, r, leverage, blunder_scale)
     # a robust loss does not fit the blunders it resisted: they are no model error
-    model_error = _model_error(problem, r, leverage, () if options.solver.loss == "linear"
-                               else tuple(o.row for o in blunders))
+    # judged against the data's own sigmas: a factor estimated for a kind would hide its
+    # excess (a fit 1,580 times the noise is no noise of 1,580 times the sigma)
+    model_error = _model_error(original, r if components is None else r * np.sqrt(
+        np.asarray(components.factors)[row_kinds(measurements)]), leverage,
+        () if options.solver.loss == "linear" else tuple(o.row for o in blunders))
     # data without noise (a simulation's exact poses) leave a residual of round-off and
     # linearisation, correlated by nature
     serial = None if options.solver.loss != "linear" or at.jacobian is None or \
@@ -973,7 +1014,9 @@ def _identify(chain, measurements, options, initial, gravity,
         blunders=tuple(blunders), repeated_blunders=twins,
         seconds=clock.phases(), model_error=model_error, equations=rows,
         loss=str(options.solver.loss), residual_variance=residual_variance,
-        variance_from_fit=bool(use_posterior and dof > 0), serial_correlation=serial,
+        variance_from_fit=bool(use_posterior and dof > 0) or (
+            components is not None and "position" in components.estimated),
+        serial_correlation=serial, variance_components=components,
         barely_moving_joints=tuple(barely_moving_joints(chain, measurements.joints)),
         fixed=tuple(space.table[i].name for i in sorted(fixed)), stand_ins=stand_ins,
         idle_fixed=structure.idle_fixed)
@@ -1043,6 +1086,50 @@ def _torques_at_fit(problem: CalibrationProblem, outcome: SolverOutcome, free: l
         history += step.ssq_history
     return space, problem, dataclasses.replace(outcome, iterations=iterations,
                                                ssq_history=history)
+
+
+def _variance_components(problem: CalibrationProblem, outcome: SolverOutcome, free: list[int],
+                         options: IdentifyOptions, estimated: tuple[str, ...]
+                         ) -> tuple[CalibrationProblem, SolverOutcome,
+                                    VarianceComponents | None]:
+    """(problem, outcome, components) of the fit re-weighted by Helmert's variance
+    components of the kinds ``estimated`` (``variance_components``), from the fit
+    ``outcome`` of ``problem`` (the data's sigmas): each kind's factor times r_k^T r_k /
+    sum (1 - h_ii) over its rows, re-fitted from the last fit until every factor changes by
+    under VCE_TOLERANCE (VCE_MAX_ITERATIONS at most). The input unchanged with None where
+    an estimated kind has under VCE_MIN_REDUNDANCY redundant equations (the pooled factor
+    then)."""
+    data = problem.measurements
+    leverage = _fit_leverage(problem, outcome, free)
+    redundancy = group_redundancy(data, leverage)
+    if any(redundancy[KINDS.index(kind)] < VCE_MIN_REDUNDANCY for kind in estimated):
+        return problem, outcome, None
+    factors, fitted, refits = (1.0, 1.0), problem, 0
+    limited: tuple[str, ...] = ()
+    for _ in range(VCE_MAX_ITERATIONS):
+        new, change, limited = updated(factors, estimated, outcome.at_solution.residual,
+                                       leverage, data)
+        if change < VCE_TOLERANCE:
+            break
+        factors = new
+        fitted = CalibrationProblem(problem.space, scaled(data, factors))
+        step = solve(fitted, outcome.values, free, options.solver)
+        if problem.space.gravity is not None:
+            _, fitted, step = _torques_at_fit(fitted, step, free, options)
+        refits += 1
+        outcome = dataclasses.replace(step, iterations=outcome.iterations + step.iterations,
+                                      ssq_history=outcome.ssq_history + step.ssq_history)
+        leverage = _fit_leverage(fitted, outcome, free)
+    return fitted, outcome, VarianceComponents(
+        factors, estimated, group_redundancy(data, leverage), refits, limited)
+
+
+def _fit_leverage(problem: CalibrationProblem, outcome: SolverOutcome,
+                  free: list[int]) -> np.ndarray:
+    """The hat matrix's diagonal at the fit ``outcome`` of ``problem``."""
+    at = outcome.at_solution
+    inverse = scipy.linalg.solve_triangular(at.r_factor(), np.eye(len(free)))
+    return _leverage(problem, outcome.values, free, at, inverse)
 
 
 def robust_variances(terms: tuple[np.ndarray, np.ndarray], weighted_residual: np.ndarray,
@@ -1278,7 +1365,9 @@ def _model_error(problem: CalibrationProblem, weighted_residual: np.ndarray,
             hints += (f"the pose of line {m.line_numbers[first]} has by far the largest "
                       f"residual ({per_pose[first] / per_pose[second]:.3g} times the next): "
                       "an outlier? (a robust `loss`, e.g. huber, resists it)",)
-    return ModelErrorIndicator(m_to_mm(training), m_to_mm(predicted), m.sigmas_from_file,
+    return ModelErrorIndicator(m_to_mm(training), m_to_mm(predicted),
+                               m.sigmas_from_file if m.kind is MeasurementKind.POSITION
+                               else m.position_sigmas_a_priori,
                                hints, tuple(m.line_numbers[i] for i in sorted(left_out)),
                                sigmas_stated_by(m), gravity_cause(problem.space),
                                m_to_mm(unexplained), *orientation,

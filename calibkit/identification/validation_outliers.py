@@ -113,6 +113,7 @@ def validation_outliers(space: ParameterSpace, result: IdentificationResult,
     factor = result.residual_variance  # the noise's (a robust fit's: from its median)
     if not factor > MIN_VARIANCE_FACTOR:
         return None
+    data = result.fitted_data(data)  # at the sigmas the fit took (its variance components)
     problem = CalibrationProblem(space, data)
     free = np.asarray(result.free, dtype=int)
     residual, jacobian = problem.weighted(values, jacobian=True, columns=free)

@@ -147,17 +147,17 @@ def calibrate(robot: Robot, measured: MeasurementSet, selection: SelectionSettin
         # orientations of another convention pull the base too: say so first
         raise moved if hint is None else InputError(
             f"{hint}; {str(moved).removeprefix(f'{moved.file}: ')}", file=moved.file)
-    implausible = None if hint is None else implausible_fit(robot.name, result.space,
-                                                            result.estimate, result=result)
-    if implausible is not None:
-        # they pull the links to values no calibration gives: say so first, as an input
-        # error (review r223b: a quaternion stored x, y, z, w exited 3 blaming "its frame,
-        # units or columns" with the thesis model, where the complete model's fit had the
-        # hint)
-        raise InputError(f"{hint}; {implausible}", file=measured.source)
-    if hint is not None and result.model_error is not None:
-        result = replace(result, model_error=replace(
-            result.model_error, hints=(*result.model_error.hints, hint)))
+    if hint is not None:
+        # the positions fit within POSITIONS_FIT_RATIO of the noise and the poses over
+        # ORIENTATION_CHECK_RATIO (over ten times as much), which no model the complete one
+        # meets either: the orientation columns are wrong, an input error whether or not
+        # the links end plausible (review r224 F3: R^T fitted to 48 mm, 1,580 times the
+        # noise, exit 0 and a calibration written; review r223b: a quaternion stored x, y,
+        # z, w exited 3 blaming "its frame, units or columns")
+        implausible = implausible_fit(robot.name, result.space, result.estimate,
+                                      result=result)
+        raise InputError(hint if implausible is None else f"{hint}; {implausible}",
+                         file=measured.source)
     return CalibrationRun(prepared, chosen, rows, validation, result,
                           fit_setup(prepared, rows))
 
@@ -167,6 +167,16 @@ ORIENTATION_CHECK_RATIO = 30.0
 # ... and the positions fitting within this many times the noise put the error in the
 # orientation columns
 POSITIONS_FIT_RATIO = 3.0
+
+
+def orientations_weighed_out(result: IdentificationResult) -> bool:
+    """Whether the fit's orientation sigma, estimated (``variance_components``), was held by
+    VCE_SIGMA_LIMIT above the data's: the orientations miss by that much more than the
+    positions, and the fit weighed them out (R^T without sigmas: the positions at 2 times
+    the noise, 1.8 rad of orientation left)."""
+    components = result.variance_components
+    return components is not None and "orientation" in components.limited and \
+        components.factors[1] > components.factors[0]
 
 
 def orientation_columns_hint(robot: Robot, measured: MeasurementSet,
@@ -183,7 +193,7 @@ def orientation_columns_hint(robot: Robot, measured: MeasurementSet,
     otherwise."""
     indicator = result.model_error
     if indicator is None or measured.rotations is None or \
-            not indicator.ratio > ORIENTATION_CHECK_RATIO:
+            not (indicator.ratio > ORIENTATION_CHECK_RATIO or orientations_weighed_out(result)):
         return None
     positions = replace(measured, kind=MeasurementKind.POSITION, rotations=None,
                         sigma_rotation=None, point_is_frame=True)
@@ -205,14 +215,16 @@ def orientation_columns_hint(robot: Robot, measured: MeasurementSet,
         except CalibkitError:
             complete = None
         if complete is not None and complete.model_error is not None and \
-                complete.model_error.ratio < POSITIONS_FIT_RATIO:
+                complete.model_error.ratio < POSITIONS_FIT_RATIO and \
+                not orientations_weighed_out(complete):
             return None
     return (f"the positions alone fit to {alone.model_error.training_position_rms_mm:.3g} mm "
             f"({alone.model_error.ratio:.3g} times the noise): the orientations disagree "
             "with them; check that gx, gy, gz are Z-Y-X Euler angles, R = Rz(gz) Ry(gy) "
             "Rx(gx), in rad (not X-Y-Z or roll-pitch-yaw of another order; qw, qx, qy, qz "
-            "a unit quaternion), of the frame whose origin x, y, z are, or identify the "
-            "positions alone (without the orientation columns)")
+            "a unit quaternion), of the frame whose origin x, y, z are, and not the inverse "
+            "rotation (tool in robot vs robot in tool: R^T for R), or identify the positions "
+            "alone (without the orientation columns)")
 
 
 def markers_on_axes(prepared: PreparedProblem

@@ -1,0 +1,127 @@
+"""Variance components of pose data: a factor per kind of row (positions, orientations)
+for the kinds whose sigmas nobody stated (since 0.2.24, review r224 F2).
+
+One a-posteriori factor pooled over both kinds scales position rows with the instrument's
+sigma and orientation rows with the 0.25 mrad default alike: their weights stay wrong
+against each other (an IRB 6600 at 0.02 mm / 0.1 mrad with sx, sy, sz stated had standard
+errors 0.79 of the Monte Carlo spread). Helmert's (Foerstner's) estimate gives each kind k
+its own factor s_k^2 = r_k^T W_k r_k / rho_k, rho_k = sum over its rows of (1 - h_ii) (h:
+the hat matrix's diagonal), iterated with the re-weighted fit to convergence. A kind whose
+sigmas were stated (``MeasurementSet.position_sigmas_a_priori``,
+``rotation_sigmas_a_priori``) keeps factor 1 (a-priori). A kind with fewer than
+VCE_MIN_REDUNDANCY redundant equations (its factor's variance 2 / rho_k: over 20 % in
+sigma) keeps the pooled factor, as does a robust loss (whose rows are not Gaussian) and
+``variance_factor`` a-posteriori or a-priori (one factor for all rows, as chosen).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+
+import numpy as np
+
+from calibkit.measurements import MeasurementKind, MeasurementSet
+
+# a kind with fewer redundant equations than this keeps the pooled factor
+VCE_MIN_REDUNDANCY = 10.0
+# re-weighted fits at most, and the change of every factor (relative) that ends them
+VCE_MAX_ITERATIONS = 10
+VCE_TOLERANCE = 1e-3
+# an estimated sigma is kept within this many times the one the data give (stated or the
+# default) either way: orientations of another convention (R^T) fit to radians, and a
+# factor that weighed them out would hide them from the checks that name the convention
+VCE_SIGMA_LIMIT = 30.0
+
+KINDS = ("position", "orientation")
+
+
+@dataclass(frozen=True)
+class VarianceComponents:
+    """The variance factor of each kind of row against the data's sigmas (``factors``:
+    position, orientation), which of them the fit estimated (``estimated``), each kind's
+    redundancy sum (1 - h_ii) (``redundancy``) and the re-weighted fits (``iterations``);
+    ``limited``: the kinds whose estimate VCE_SIGMA_LIMIT held."""
+
+    factors: tuple[float, float]
+    estimated: tuple[str, ...]
+    redundancy: tuple[float, float]
+    iterations: int
+    limited: tuple[str, ...] = ()
+
+    def summary(self) -> dict:
+        """The ``variance_components`` block of summary.json."""
+        return {
+            "position_factor": self.factors[0], "orientation_factor": self.factors[1],
+            "position_sigma_scale": float(np.sqrt(self.factors[0])),
+            "orientation_sigma_scale": float(np.sqrt(self.factors[1])),
+            "estimated": list(self.estimated),
+            "position_redundancy": self.redundancy[0],
+            "orientation_redundancy": self.redundancy[1],
+            "iterations": self.iterations, "limited": list(self.limited),
+            "means": "variance factor of each kind of row against the data's sigmas "
+                     "(stated: 1, a-priori; estimated: Helmert's r^T W r / sum (1 - h) over "
+                     "its rows, the fit re-weighted to convergence); sigma_scale: its "
+                     "square root, the sigma the fit took over the data's"}
+
+
+def kinds_to_estimate(data: MeasurementSet, variance_factor: str, loss: str) -> tuple[str, ...]:
+    """The kinds of rows whose factor the fit estimates: pose data under ``variance_factor``
+    auto and least squares, the kinds whose sigmas were not stated; () otherwise."""
+    if data.kind is not MeasurementKind.POSE or variance_factor != "auto" or \
+            loss != "linear" or data.sigmas_from_file:
+        return ()
+    return tuple(kind for kind, stated in zip(KINDS, (data.position_sigmas_a_priori,
+                                                      data.rotation_sigmas_a_priori))
+                 if not stated)
+
+
+def row_kinds(data: MeasurementSet) -> np.ndarray:
+    """The kind (0 position, 1 orientation) of each residual row of pose data."""
+    return np.tile(np.repeat([0, 1], 3), len(data))
+
+
+def group_redundancy(data: MeasurementSet, leverage: np.ndarray) -> tuple[float, float]:
+    """Each kind's redundancy, sum (1 - h_ii) over its rows."""
+    kinds = row_kinds(data)
+    return tuple(float(np.sum(1.0 - leverage[kinds == k])) for k in (0, 1))  # type: ignore
+
+
+def scaled(data: MeasurementSet, factors: tuple[float, float]) -> MeasurementSet:
+    """``data`` with each kind's sigmas times the square root of its factor."""
+    return dataclasses.replace(
+        data, sigma_position=np.asarray(data.sigma_position) * np.sqrt(factors[0]),
+        sigma_rotation=data.pose_sigma_rotation() * np.sqrt(factors[1]))
+
+
+def updated(factors: tuple[float, float], estimated: tuple[str, ...],
+            weighted_residual: np.ndarray, leverage: np.ndarray, data: MeasurementSet
+            ) -> tuple[tuple[float, float], float, tuple[str, ...]]:
+    """(new factors, largest relative change of a factor, kinds held at VCE_SIGMA_LIMIT)
+    from the residual of a fit weighted by ``factors`` (over the data's sigmas): each
+    estimated kind's factor times its s_k^2 = r_k^T r_k / rho_k (with both estimated, only
+    their ratio is bounded: it alone moves the fit)."""
+    kinds = row_kinds(data)
+    new = list(factors)
+    change = 0.0
+    for k, kind in enumerate(KINDS):
+        if kind not in estimated:
+            continue
+        rows = kinds == k
+        s2 = float(weighted_residual[rows] @ weighted_residual[rows]) / \
+            float(np.sum(1.0 - leverage[rows]))
+        new[k] = factors[k] * s2
+    limited: list[str] = []
+    bound = VCE_SIGMA_LIMIT ** 2
+    if len(estimated) == 2:  # only the ratio moves the fit: bound it
+        ratio = new[1] / new[0]
+        if not 1.0 / bound <= ratio <= bound:
+            limited.append("orientation")
+            new[1] = new[0] * min(max(ratio, 1.0 / bound), bound)
+    else:
+        for k, kind in enumerate(KINDS):
+            if kind in estimated and not 1.0 / bound <= new[k] <= bound:
+                limited.append(kind)
+                new[k] = min(max(new[k], 1.0 / bound), bound)
+    change = max(abs(new[k] / factors[k] - 1.0) for k in (0, 1))
+    return (new[0], new[1]), change, tuple(limited)

@@ -1,0 +1,131 @@
+"""Variance components of pose data (review r224 F2): the kind of rows whose sigmas nobody
+stated gets its own a-posteriori factor (Helmert), the stated kind keeps its sigmas
+a-priori. Truth: the nominal IRB 6600, poses simulated with Pinocchio's forward kinematics
+at known noise; the standard errors are checked against the Monte Carlo spread of the
+estimates, the estimated factor against (true sigma / default sigma)^2."""
+
+from __future__ import annotations
+
+import csv
+import json
+import warnings
+
+import numpy as np
+import pytest
+
+import calibkit as ck
+from calibkit.cli import main
+from calibkit.measurements import DEFAULT_SIGMA_POSITION_M, DEFAULT_SIGMA_ROTATION_RAD
+
+POSITION_M, ROTATION_RAD = 2e-5, 1e-4  # the true noise
+DRAWS = 100
+# the spread's relative sampling error at DRAWS is 1 / sqrt(2 (DRAWS - 1)) = 0.071 for
+# one parameter; the median over 26 parameters has less. A band of 0.85-1.15 is over 2 of
+# one parameter's (the pooled factor these replace gave medians of 0.79 and 1.33 at 400
+# draws, the components 0.994 and 0.992)
+BAND = (0.85, 1.15)
+
+
+def _setup(n=30, seed=11):
+    robot = ck.load_robot("irb6600")
+    rng = np.random.default_rng(seed)
+    q = rng.uniform(0.7 * robot.chain.lower, 0.7 * robot.chain.upper, (n, 6))
+    return robot, rng, q, robot.chain.table.nominal().copy()
+
+
+def _monte_carlo(stated):
+    robot, rng, q, truth = _setup()
+    estimates, stds, factors = [], [], []
+    for _ in range(DRAWS):
+        sim = ck.simulate_measurements(robot, q, truth, sigma_position_m=POSITION_M,
+                                       sigma_rotation_rad=ROTATION_RAD, rng=rng)
+        data = ck.MeasurementSet.from_arrays(q, sim.positions[:, 0, :], sim.rotations,
+                                             **stated)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            fit = ck.identify(robot, data, base_known=True, warn=False)
+        estimates.append(fit.values.copy())
+        stds.append(fit.std_error.copy())
+        factors.append(fit.result.variance_components.factors)
+    stds, estimates = np.array(stds), np.array(estimates)
+    free = np.isfinite(stds[0]) & (stds[0] > 0)
+    ratio = stds[:, free].mean(axis=0) / estimates[:, free].std(axis=0, ddof=1)
+    return float(np.median(ratio)), np.array(factors)
+
+
+@pytest.mark.parametrize("stated, kind", [
+    ({"sigma_position_m": POSITION_M}, 1), ({"sigma_rotation_rad": ROTATION_RAD}, 0)])
+def test_standard_errors_match_the_spread_with_one_kind_of_sigma_stated(stated, kind):
+    median, factors = _monte_carlo(stated)
+    assert BAND[0] < median < BAND[1], median
+    # the stated kind a-priori (factor 1); the other's factor is (true / default sigma)^2,
+    # each draw's within sqrt(2 / redundancy) ~ 16 % of it, their mean within 1.6 % (5 %:
+    # three times that)
+    assert np.all(factors[:, 1 - kind] == 1.0)
+    expected = (ROTATION_RAD / DEFAULT_SIGMA_ROTATION_RAD) ** 2 if kind == 1 else \
+        (POSITION_M / DEFAULT_SIGMA_POSITION_M) ** 2
+    assert abs(factors[:, kind].mean() / expected - 1.0) < 0.05, factors[:, kind].mean()
+
+
+def test_from_arrays_marks_only_the_sigma_given_and_fits_as_the_file(tmp_path):
+    robot, rng, q, truth = _setup()
+    sim = ck.simulate_measurements(robot, q, truth, sigma_position_m=POSITION_M,
+                                   sigma_rotation_rad=ROTATION_RAD, rng=rng)
+    data = ck.MeasurementSet.from_arrays(q, sim.positions[:, 0, :], sim.rotations,
+                                         sigma_position_m=POSITION_M)
+    assert (data.sigmas_from_file, data.position_sigmas_from_file,
+            data.rotation_sigmas_from_file, data.sigmas_stated) == (False, True, False, True)
+    ck.write_measurements(str(tmp_path / "all.csv"), data, robot)
+    rows = list(csv.DictReader(open(tmp_path / "all.csv")))
+    keep = [c for c in rows[0] if not c.startswith("sg")]
+    with open(tmp_path / "pos.csv", "w", newline="") as handle:
+        writer = csv.DictWriter(handle, keep, extrasaction="ignore")
+        writer.writeheader()
+        writer.writerows(rows)
+    read = ck.read_measurements(str(tmp_path / "pos.csv"), robot)
+    assert (read.position_sigmas_from_file, read.rotation_sigmas_from_file) == (True, False)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        a = ck.identify(robot, data, base_known=True, warn=False)
+        b = ck.identify(robot, read, base_known=True, warn=False)
+    free = np.isfinite(a.std_error) & (a.std_error > 0)
+    np.testing.assert_allclose(a.std_error[free], b.std_error[free], rtol=1e-6)
+
+
+def test_a_kind_with_little_redundancy_keeps_the_pooled_factor():
+    """6 poses, 26 parameters: 10 redundant equations, under VCE_MIN_REDUNDANCY a kind."""
+    robot, rng, q, truth = _setup(n=6)
+    sim = ck.simulate_measurements(robot, q, truth, sigma_position_m=POSITION_M,
+                                   sigma_rotation_rad=ROTATION_RAD, rng=rng)
+    data = ck.MeasurementSet.from_arrays(q, sim.positions[:, 0, :], sim.rotations,
+                                         sigma_position_m=POSITION_M)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        fit = ck.identify(robot, data, base_known=True, warn=False)
+    assert fit.result.variance_components is None
+    assert fit.result.variance_from_fit
+
+
+def test_summary_reports_the_components(tmp_path):
+    robot, rng, q, truth = _setup()
+    sim = ck.simulate_measurements(robot, q, truth, sigma_position_m=POSITION_M,
+                                   sigma_rotation_rad=ROTATION_RAD, rng=rng)
+    data = ck.MeasurementSet.from_arrays(q, sim.positions[:, 0, :], sim.rotations)
+    ck.write_measurements(str(tmp_path / "m.csv"), data, robot)
+    rows = list(csv.DictReader(open(tmp_path / "m.csv")))
+    keep = [c for c in rows[0] if not c.startswith("s")]
+    with open(tmp_path / "none.csv", "w", newline="") as handle:
+        writer = csv.DictWriter(handle, keep, extrasaction="ignore")
+        writer.writeheader()
+        writer.writerows(rows)
+    assert main(["identify", "--robot", "irb6600", "--base-known", "--measurements",
+                 str(tmp_path / "none.csv"), "--no-report", "--out", str(tmp_path / "o")]) == 0
+    summary = json.loads((tmp_path / "o" / "summary.json").read_text())
+    block = summary["variance_components"]
+    assert block["estimated"] == ["position", "orientation"]
+    # 30 poses: each factor within sqrt(2 / ~75) ~ 16 % of (true / default)^2 (3 of it)
+    assert abs(block["position_factor"] / (POSITION_M / DEFAULT_SIGMA_POSITION_M) ** 2
+               - 1) < 0.5
+    assert abs(block["orientation_factor"] / (ROTATION_RAD / DEFAULT_SIGMA_ROTATION_RAD) ** 2
+               - 1) < 0.5
+    assert summary["variance_factor"] == pytest.approx(block["position_factor"], rel=1e-3)
