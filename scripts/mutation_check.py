@@ -3166,7 +3166,7 @@ MUTANTS = [
            "        large = self.ratio < 1.0 / UNDERSTATED_SIGMA_RATIO and relative > "
            "UNDERSTATED_SIGMA_RATIO",
            "        large = False",
-           (SIGMA_REJECTION + "::test_a_default_position_sigma_far_from_the_noise_is_warned_of",)),
+           (SIGMA_REJECTION + "::test_the_default_sigma_warning_needs_an_f_test_beyond_chance",)),
     Mutant("default position sigma warned without its F test",
            "calibkit/identification/identify.py",
            "                SIGMA_TEST_FALSE_ALARM:\n            return None\n        factor",
@@ -3439,6 +3439,12 @@ MUTANTS = [
            "        raise InputError(hint if implausible is None else f\"{hint}; {implausible}\",",
            "        if implausible is not None: raise InputError(f\"{hint}; {implausible}\",",
            (T + "test_convention_hint.py::test_inverse_rotations_are_an_input_error",)),
+    Mutant("default position sigma warned of where its factor was estimated",
+           "calibkit/identification/identify.py",
+           "        if self.sigmas_stated or self.position_factor_estimated:",
+           "        if self.sigmas_stated:",
+           (SIGMA_REJECTION + "::test_a_default_position_sigma_far_from_the_noise_is_estimated_"
+            "not_warned_of",)),
 ]
 
 

@@ -236,9 +236,11 @@ def test_a_standard_error_below_the_noise_is_not_named(irb6600, poses, saved):
         data, sigmas_from_file=False, sigma_position=data.sigma_position / 5,
         sigma_rotation=data.sigma_rotation / 5)
     refit = ck.identify(irb6600, unstated, ck.IdentifyOptions(model="complete"), warn=False)
-    assert refit.result.variance_factor == pytest.approx(25, rel=0.4)
+    # the position rows' factor (since 0.2.24 the fit estimates one per kind of row)
+    assert refit.result.position_variance_factor == pytest.approx(25, rel=0.4)
     assert refit.parameter_covariance.noise_m == pytest.approx(
-        np.sqrt(refit.result.variance_factor * 3) * SIGMAS["sigma_position_m"] / 5, rel=1e-9)
+        np.sqrt(refit.result.position_variance_factor * 3) * SIGMAS["sigma_position_m"] / 5,
+        rel=1e-9)
     std = calibration.predicted_position_std(far)
     uncertain = std > 2 * covariance.identification_std_max_m
     assert np.any(uncertain)

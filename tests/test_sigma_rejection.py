@@ -197,25 +197,26 @@ def default_sigma_data(space, truth, seed, position_noise_m):
     return replace(data, sigmas_from_file=False, sigmas_stated=False)
 
 
-def test_a_default_position_sigma_far_from_the_noise_is_warned_of(space, truth):
-    """Positions 10 times noisier than the default sigma (orientations at theirs): the
-    default is too small by a factor of at least 5 (and at most the true 10); 10 times less
-    noisy: too large by as much. Right noise, 300 seeds and 10 poses (the
-    ratios scatter most): never warned (the F test's false alarm is at most 1e-3)."""
+def test_a_default_position_sigma_far_from_the_noise_is_estimated_not_warned_of(space, truth):
+    """Positions 10 times noisier than the default sigma (orientations at theirs), then 10
+    times less noisy: the fit estimates each kind's variance factor (Helmert, since 0.2.24),
+    so the position sigma's scale is the true 10 (0.1) and the orientations' 1, each within
+    3.5 times its sampling error 1 / sqrt(2 rho) (rho = 67-79 redundant rows: 8-9 %; false
+    failure below 1e-3), and the default-sigma warning (whose wrong weights the components
+    mend) is not given. Right noise, 300 seeds and 10 poses (the ratios scatter most): the
+    pooled indicator never warns (the F test's false alarm is at most 1e-3)."""
     robot = ck.load_robot("irb6600")
-    for noise, word in ((10 * SIGMA_M, "small"), (SIGMA_M / 10, "large")):
+    for noise, scale in ((10 * SIGMA_M, 10.0), (SIGMA_M / 10, 0.1)):
         data = default_sigma_data(space, truth, 7, noise)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", ck.CalibkitWarning)
             calibration = ck.identify(robot, data, base_known=True)
-        found = [w for w in calibration.warnings if "the default position sigma is" in w]
-        assert len(found) == 1, calibration.warnings
-        factor = float(found[0].split("the default position sigma is at least ")[1].split()[0])
-        # a lower bound: the rows weighed too much leave the others more than their noise
-        # (the review's 6.9 for 10)
-        assert 5.0 < factor < 10.5
-        assert f"times too {word} for the orientation ones" in found[0]
-        assert "state `sigma_position_m` as the instrument's" in found[0]
+        assert not [w for w in calibration.warnings if "the default position sigma is" in w]
+        components = calibration.result.variance_components
+        assert components is not None and components.estimated == ("position", "orientation")
+        for k, expected in enumerate((scale, 1.0)):
+            band = 3.5 / np.sqrt(2.0 * components.redundancy[k])
+            assert abs(np.sqrt(components.factors[k]) / expected - 1.0) < band, components
     global POSES
     kept, POSES = POSES, 10
     try:

@@ -229,6 +229,10 @@ class ModelErrorIndicator:
     position_dof: float | None = None
     # pose data: the rotation rows' sum (1 - h_ii), as ``position_dof`` (None: positions)
     orientation_dof: float | None = None
+    # the fit estimated the position rows' own variance factor (``variance_components``,
+    # not held at its limit): their weight against the orientations' is then the data's,
+    # whatever the default position sigma, which is no longer worth a warning
+    position_factor_estimated: bool = False
 
     @property
     def sigmas_stated(self) -> bool:
@@ -352,7 +356,7 @@ class ModelErrorIndicator:
         (``relative``: the orientation ratio over the position ratio). The factor is a
         lower bound either way: the rows weighed too much leave the others more than their
         noise (positions 10 times the default's: 6.5-8.5)."""
-        if self.sigmas_stated:
+        if self.sigmas_stated or self.position_factor_estimated:
             return None
         small = self.ratio > UNDERSTATED_SIGMA_RATIO and \
             relative < 1.0 / UNDERSTATED_SIGMA_RATIO and not position_error_explained
@@ -984,6 +988,9 @@ def _identify(chain, measurements, options, initial, gravity,
     model_error = _model_error(original, r if components is None else r * np.sqrt(
         np.asarray(components.factors)[row_kinds(measurements)]), leverage,
         () if options.solver.loss == "linear" else tuple(o.row for o in blunders))
+    if components is not None and "position" in components.estimated and \
+            "position" not in components.limited:
+        model_error = dataclasses.replace(model_error, position_factor_estimated=True)
     # data without noise (a simulation's exact poses) leave a residual of round-off and
     # linearisation, correlated by nature
     serial = None if options.solver.loss != "linear" or at.jacobian is None or \
