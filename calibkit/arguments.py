@@ -169,17 +169,27 @@ def file_path(name: str, value: object,
     return os.fspath(value) if isinstance(value, os.PathLike) else value
 
 
-def marker_numbers(value: object) -> tuple[int, ...]:
-    """``value`` as marker numbers (the ``N`` of the columns ``xN, yN, zN``), each an integer
-    >= 1, none twice."""
+def marker_numbers(value: object, name: str = "markers") -> tuple[int, ...]:
+    """``value`` (the argument ``name``) as marker numbers (the ``N`` of the columns ``xN,
+    yN, zN``), each an integer >= 1, none twice."""
     if isinstance(value, np.ndarray) and value.ndim == 1:
         value = value.tolist()
     if isinstance(value, str) or not isinstance(value, Sequence) or not value \
             or not all(_is_integer(v) and int(cast(int, v)) >= 1 for v in value) \
             or len(set(value)) != len(value):
-        raise InvalidOption("markers", value, "marker numbers (integers >= 1, each once)",
+        raise InvalidOption(name, value, "marker numbers (integers >= 1, each once)",
                             shown=described(value))
     return tuple(int(v) for v in value)
+
+
+def number_array(name: str, value: object, what: str) -> np.ndarray:
+    """``value`` as a float array (a copy), which must be numbers: integers or reals, not
+    text, objects, booleans, complex numbers or a ragged nesting of lists (``what``: what
+    ``name`` takes). Shapes and finiteness are the caller's to check."""
+    array = _float_array(value)
+    if array is None:
+        raise InvalidOption(name, value, what, shown=described(value))
+    return array
 
 
 def _float_array(value: object) -> np.ndarray | None:

@@ -3,6 +3,7 @@ K markers, with per-row standard deviations; read from the CSV formats of INTERF
 
 from __future__ import annotations
 
+import math
 import re
 import warnings
 from collections.abc import Sequence
@@ -11,7 +12,13 @@ from enum import Enum
 
 import numpy as np
 
-from calibkit.arguments import ROTATION_TOLERANCE, described, number
+from calibkit.arguments import (
+    ROTATION_TOLERANCE,
+    described,
+    marker_numbers,
+    number,
+    number_array,
+)
 from calibkit.errors import CalibkitWarning, InputError, InvalidOption
 from calibkit.io.columns import (
     MAX_DISTANCE_M,
@@ -20,6 +27,7 @@ from calibkit.io.columns import (
     read_joints,
 )
 from calibkit.io.csv_table import CsvTable
+from calibkit.io.marker_copies import copied_markers, copied_markers_message
 from calibkit.io.orientation_columns import (
     EULER_COLUMNS,
     QUATERNION_COLUMNS,
@@ -65,7 +73,7 @@ def far_marker(offsets: Sequence[Sequence[float]], limit: float) -> tuple[int, f
     """(its number, 1-based, and its distance) of the first marker offset farther than
     ``limit`` from the tip (``offsets`` and ``limit`` in one unit); None if none is."""
     for k, offset in enumerate(offsets, 1):
-        distance = float(np.linalg.norm(offset))
+        distance = math.hypot(*(float(v) for v in offset))  # no overflow: 1e308 mm is no inf
         if distance > limit:
             return k, distance
     return None
@@ -236,27 +244,35 @@ class MeasurementSet:
         them a-priori under ``variance_factor`` auto, as for the same data read from a
         file (review r223 api L4 and M1: nine positional fields had been needed, and the
         in-memory set's standard errors came out 8 % apart from the file's). Rows are
-        numbered from 1 in messages."""
-        q = np.asarray(joints, dtype=float)
+        numbered from 1 in messages. Text, objects, booleans, complex numbers, ragged lists
+        and arguments that do not apply (``sigma_rotation_rad`` without rotations,
+        ``marker_ids`` with rotations or with (n, 3) positions) are an
+        :class:`InvalidOption` naming the argument."""
+        if not isinstance(source, str) or not source:
+            raise InvalidOption("source", source, "text naming the data in messages",
+                                shown=described(source))
+        q = number_array("joints", joints, "an array (poses, joints) of numbers (rad; m)")
         if q.ndim != 2:
             raise InvalidOption("joints", joints, "an array (poses, joints)",
                                 shown=described(joints))
         n = len(q)
-        points = np.asarray(positions, dtype=float)
+        points = number_array("positions", positions, "an array of numbers (m)")
         pose = rotations is not None
+        _refuse_inapplicable(pose, points.ndim, sigma_rotation_rad, marker_ids)
         if points.ndim == 2:
             points = points[:, None, :]
         if points.ndim != 3 or points.shape[0] != n or points.shape[2] != 3 or (
                 pose and points.shape[1] != 1):
             raise InvalidOption("positions", positions, f"an array ({n}, 3) m" + (
                 "" if pose else f", or ({n}, K, 3) of K markers"), shown=described(positions))
-        markers = tuple(range(1, points.shape[1] + 1)) if marker_ids is None or pose \
-            else tuple(marker_ids)
+        markers = tuple(range(1, points.shape[1] + 1)) if marker_ids is None \
+            else _marker_ids(marker_ids, points.shape[1])
 
         def per_row(name: str, value: object, default: float) -> np.ndarray:
             if value is None:
                 return np.full((n, 3), default)
-            array = np.asarray(value, dtype=float)
+            array = number_array(name, value, f"a number, 3 numbers (per axis) or an array "
+                                 f"({n}, 3)")
             if array.ndim == 0 or array.shape == (3,):
                 return np.broadcast_to(array, (n, 3)).copy()
             if array.shape != (n, 3):
@@ -266,7 +282,8 @@ class MeasurementSet:
 
         stated = sigma_position_m is not None
         return cls(source, q, MeasurementKind.POSE if pose else MeasurementKind.POSITION,
-                   points, None if not pose else np.asarray(rotations, dtype=float),
+                   points, None if not pose else number_array(
+                       "rotations", rotations, f"an array ({n}, 3, 3) of rotation matrices"),
                    per_row("sigma_position_m", sigma_position_m, DEFAULT_SIGMA_POSITION_M),
                    per_row("sigma_rotation_rad", sigma_rotation_rad,
                            DEFAULT_SIGMA_ROTATION_RAD) if pose else None,
@@ -374,6 +391,34 @@ class MeasurementSet:
         if self.kind is MeasurementKind.POSE:
             return np.hstack([self.sigma_position, self.pose_sigma_rotation()])
         return np.tile(self.sigma_position, (1, self.n_markers))
+
+
+def _refuse_inapplicable(pose: bool, positions_ndim: int, sigma_rotation_rad: object,
+                         marker_ids: object) -> None:
+    """An :class:`InvalidOption` for an argument of ``from_arrays`` that its data do not use:
+    ``sigma_rotation_rad`` of position data (no rotations), ``marker_ids`` of pose data or of
+    the end-effector frame's point (positions (n, 3)); dropped, they had left the caller
+    believing them applied."""
+    if not pose and sigma_rotation_rad is not None:
+        raise InvalidOption("sigma_rotation_rad", sigma_rotation_rad, "None for position "
+                            "data (no `rotations` given: nothing has an orientation sigma)")
+    if marker_ids is not None and (pose or positions_ndim == 2):
+        raise InvalidOption("marker_ids", marker_ids, "None for " + (
+            "pose data (`rotations` given: the point is the tool frame's origin)" if pose
+            else "positions (n, 3) of the end-effector frame's point (give them as (n, 1, 3) "
+            "for one numbered marker)"), shown=described(marker_ids))
+
+
+def _marker_ids(marker_ids: object, count: int) -> tuple[int, ...]:
+    """``marker_ids`` of ``from_arrays`` as ``count`` marker numbers (one per marker of its
+    ``positions``), each an integer >= 1, none twice."""
+    checked = marker_numbers(marker_ids, "marker_ids")
+    if len(checked) != count:
+        raise InvalidOption("marker_ids", marker_ids, f"{count} marker number"
+                            f"{'s' if count != 1 else ''}, one per marker of `positions` "
+                            "(n, K, 3)",
+                            shown=f"{len(checked)} of them")
+    return checked
 
 
 def _pose_indices(indices: object, count: int) -> np.ndarray:
@@ -553,6 +598,9 @@ def measurements_from_table(table: CsvTable, chain: KinematicChain, length_unit:
         marker_ids: tuple[int, ...] = (1,)
     elif available:
         kind = MeasurementKind.POSITION
+        if available[0] == 0:  # (the marker_ids check named neither the file nor the column)
+            raise InputError("markers are numbered from 1 (x1, y1, z1, ...): renumber the "
+                             "marker columns", file=table.source, row=1, column="x0")
         for k in available:
             missing = [f"{a}{k}" for a in "yz" if not table.has(f"{a}{k}")]
             if missing:
@@ -576,6 +624,9 @@ def measurements_from_table(table: CsvTable, chain: KinematicChain, length_unit:
                                          scale, allow_unseen=True) if k in available
                               else np.full((n, 3), np.nan) for k in chosen], axis=1)
         marker_ids = tuple(chosen)
+        copies = copied_markers(positions)
+        if copies:
+            raise InputError(copied_markers_message(marker_ids, copies), file=table.source)
         kept = _lines_seeing_a_marker(positions)
         if not len(kept) and n:
             raise InputError(f"no line sees any of the markers {', '.join(map(str, chosen))} "

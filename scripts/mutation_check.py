@@ -3284,6 +3284,109 @@ MUTANTS = [
            "calibkit/export/calibrated_urdf.py",
            "    if np.abs(tip_miss).max() > ATTACHMENT_TOL:", "    if False:",
            (T + "test_calibrated_urdf.py::test_a_urdf_that_is_not_the_robots_model_is_refused",)),
+    Mutant("r224 data: identify's measurements unchecked for degrees",
+           'calibkit/api/calibration.py',
+           '        measurements_within_limits(robot, measured, "measurements")',
+           '        pass',
+           (T + "test_data_checks_r224.py::"
+            "test_identify_refuses_degrees_given_as_radians",)),
+    Mutant("r224 data: identify's validation unchecked for degrees",
+           'calibkit/api/calibration.py',
+           '            measurements_within_limits(robot, validation, "validation")',
+           '            pass',
+           (T + "test_data_checks_r224.py::"
+            "test_held_out_data_in_degrees_are_refused_too",)),
+    Mutant('r224 data: a-priori standard errors taken a-posteriori',
+           'calibkit/identification/identify.py',
+           '    use_posterior = options.variance_factor == "a-posteriori" or (',
+           '    use_posterior = True or (',
+           (T + "test_data_checks_r224.py::"
+            "test_copied_markers_shrink_the_standard_errors_by_sqrt_copies",)),
+    Mutant("r224 data: a file's copied marker columns read",
+           'calibkit/measurements.py',
+           '        if copies:',
+           '        if False:',
+           (T + "test_data_checks_r224.py::"
+            "test_a_file_with_a_copied_marker_column_is_refused",)),
+    Mutant('r224 data: markers never seen taken as copies',
+           'calibkit/io/marker_copies.py',
+           '        if not seen.any():',
+           '        if False:',
+           (T + "test_data_checks_r224.py::"
+            "test_markers_apart_in_one_cell_or_never_seen_are_no_copies",)),
+    Mutant("r224 data: identify's copied marker arrays fitted",
+           'calibkit/api/argument_checks.py',
+           '    if copies:',
+           '    if False:',
+           (T + "test_data_checks_r224.py::"
+            "test_identify_refuses_arrays_with_a_copied_marker",)),
+    Mutant('r224 data: from_arrays drops arguments that do not apply',
+           'calibkit/measurements.py',
+           '        _refuse_inapplicable(pose, points.ndim, sigma_rotation_rad, marker_ids)',
+           '        pass',
+           (T + "test_data_checks_r224.py::"
+            "test_from_arrays_refuses_what_is_no_such_array",)),
+    Mutant('r224 data: from_arrays drops marker_ids',
+           'calibkit/measurements.py',
+           '            else _marker_ids(marker_ids, points.shape[1])',
+           '            else tuple(range(1, points.shape[1] + 1))',
+           (T + "test_data_checks_r224.py::"
+            "test_from_arrays_takes_what_it_takes",)),
+    Mutant('r224 data: a marker column x0 without its column named',
+           'calibkit/measurements.py',
+           '        if available[0] == 0:',
+           '        if False:',
+           (T + "test_data_checks_r224.py::"
+            "test_a_marker_column_numbered_0_is_named",)),
+    Mutant('r224 data: SI noise without an upper bound',
+           'calibkit/workflows/simulate.py',
+           '                          mm_to_m(MAX_NOISE_MM), unit="m")',
+           '                          None, unit="m")',
+           (T + "test_data_checks_r224.py::"
+            "test_si_noise_fields_are_named_with_their_range",)),
+    Mutant("r224 data: SI noise ratio left to the text's message",
+           'calibkit/workflows/simulate.py',
+           '        if max(mm_per_mrad, 1.0 / mm_per_mrad) > MAX_NOISE_RATIO:',
+           '        if False:',
+           (T + "test_data_checks_r224.py::"
+            "test_si_noise_fields_take_their_range_and_keep_the_ratio_rule",)),
+    Mutant('r224 data: jobs a Python int only',
+           'calibkit/simulation/parallel.py',
+           'not isinstance(jobs, numbers.Integral)',
+           'not isinstance(jobs, int)',
+           (T + "test_data_checks_r224.py::"
+            "test_jobs_takes_numpy_integers_up_to_the_command_lines_cap",)),
+    Mutant('r224 data: from_mm silent on metres',
+           'calibkit/dynamics/setup.py',
+           '        if text is not None:',
+           '        if False:',
+           (T + "test_data_checks_r224.py::"
+            "test_from_mm_warns_of_a_centre_of_mass_in_metres",)),
+    Mutant('r224 data: --payload warned twice',
+           'calibkit/cli/compliance_options.py',
+           '    return setup_of_mm(mass, com_mm, gravity, gravity_frame=frame)  # warned of above',
+           '    return ComplianceSetup.from_mm(mass, com_mm, gravity, gravity_frame=frame)',
+           (T + "test_data_checks_r224.py::"
+            "test_the_command_line_payload_warns_once",)),
+    Mutant("r224 data: a marker's distance overflows",
+           'calibkit/measurements.py',
+           '        distance = math.hypot(*(float(v) for v in offset))  # no overflow: '
+           '1e308 mm is no inf',
+           '        distance = float(np.linalg.norm(offset))',
+           (T + "test_data_checks_r224.py::"
+            "test_a_marker_1e308_away_is_shown_as_a_distance",)),
+    Mutant('r224 data: a second header line read as data',
+           'calibkit/io/csv_table.py',
+           '            _refuse_second_header(row, header, source, number)',
+           '            pass',
+           (T + "test_data_checks_r224.py::"
+            "test_a_second_header_line_says_files_concatenated",)),
+    Mutant("r224 data: a cell's byte order mark shown",
+           'calibkit/io/csv_table.py',
+           '    text = text.removeprefix(_BOM)',
+           '    text = text',
+           (T + "test_data_checks_r224.py::"
+            "test_a_cell_after_a_byte_order_mark_is_shown_without_it",)),
 ]
 
 

@@ -715,7 +715,8 @@ def test_unit_slips_in_the_set_up_are_refused(irb6600, tmp_path, capsys):
                                                r"and <= 100"):
         ck.WorkcellConstraint(floor_z_m=200.0)
     with pytest.raises(ck.InvalidOption, match=r"`markers_m` must be points within 10 m of "
-                                               r"the tip \(marker 2 is 100 m away"):
+                                               r"the tip \(millimetres given as metres\?\), "
+                                               r"got marker 2 100 m away$"):
         ck.simulate_measurements(irb6600, np.zeros((3, 6)), kind=ck.MeasurementKind.POSITION,
                                  markers_m=[[0, 0, 0.1], [0, 0, 100]])
     with pytest.raises(ck.InvalidOption, match=r"`markers_mm` must be points within 10000 mm "

@@ -28,7 +28,7 @@ LAYERS = [
     ("dynamics", ["calibkit.dynamics"]),
     ("robot kinematics", ["calibkit.kinematics.compliant", "calibkit.kinematics.inverse"]),
     ("measurements", ["calibkit.measurements", "calibkit.io.csv_table", "calibkit.io.columns",
-                      "calibkit.io.orientation_columns",
+                      "calibkit.io.orientation_columns", "calibkit.io.marker_copies",
                       "calibkit.io.measurements_csv", "calibkit.io.parameters_csv",
                       "calibkit.io.parameters_record",
                       "calibkit.io.points_csv", "calibkit.io.registration_json",

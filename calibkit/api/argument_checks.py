@@ -15,8 +15,9 @@ from calibkit.dynamics.joint_compliance import JointCompliance
 from calibkit.dynamics.setup import MAX_PAYLOAD_COM_DISTANCE_M, MAX_PAYLOAD_KG
 from calibkit.errors import InputError, InvalidOption
 from calibkit.identification.compliance import ComplianceOptions
-from calibkit.io.columns import outside_limits
+from calibkit.io.columns import joint_columns, outside_limits
 from calibkit.io.files import check_input_file
+from calibkit.io.marker_copies import copied_markers, copied_markers_message
 from calibkit.io.parameters_csv import read_parameters
 from calibkit.io.parameters_record import CalibrationRecord, read_record
 from calibkit.measurements import (
@@ -70,6 +71,33 @@ def joints_within_limits(robot: Robot, joints: np.ndarray, name: str = "joints")
     return joints
 
 
+def measurements_within_limits(robot: Robot, data: MeasurementSet, name: str) -> None:
+    """Nothing if the joints of ``data`` (the argument ``name``) lie within the robot's joint
+    limits widened as a file's may be (``io.columns.LIMIT_MARGIN_SHARE``); an InputError
+    naming the first value outside them (the file's line and column, or the argument's row
+    from 1) otherwise: degrees given as radians had fitted to a link 1 m off, said to be
+    of another robot (review r224 F4)."""
+    outside = outside_limits(np.asarray(data.joints), robot.chain)
+    if outside is None:
+        return
+    i, k, message = outside
+    line = data.line_numbers[i]
+    text = f"{message} (`check_joint_limits=False` accepts them)"
+    if data.source_table is None:  # a script's arrays, from_arrays' rows numbered from 1
+        raise InputError(f"`{name}` ({data.source}) row {line}, q{k + 1}: {text}")
+    columns = joint_columns(data.source_table, robot.chain)
+    raise InputError(text, file=data.source, row=line, column=columns[k])
+
+
+def refuse_copied_markers(data: MeasurementSet, name: str) -> None:
+    """Nothing unless two markers of ``data`` (the argument ``name``) have the same
+    coordinates in every row (``io.marker_copies``): then an InputError, as a file's."""
+    copies = copied_markers(data.positions)
+    if copies:
+        raise InputError(f"`{name}` ({data.source}): " + copied_markers_message(
+            data.marker_ids, copies, "leave the copies out of `positions` and `marker_ids`"))
+
+
 def measurements_argument(robot: Robot, data: object, name: str = "data") -> MeasurementSet:
     """``data``, which must be a MeasurementSet of the robot's N joints."""
     instance(name, data, MeasurementSet, "a MeasurementSet (from read_measurements)")
@@ -98,8 +126,8 @@ def marker_offsets(markers_m: object) -> tuple[tuple[float, float, float], ...]:
     far = far_marker(offsets, MAX_MARKER_OFFSET_M)
     if far is not None:
         raise InvalidOption("markers_m", markers_m, f"points within {MAX_MARKER_OFFSET_M:g} m "
-                            f"of the tip (marker {far[0]} is {far[1]:.4g} m away: millimetres "
-                            "given as metres?)")
+                            "of the tip (millimetres given as metres?)",
+                            shown=f"marker {far[0]} {far[1]:.4g} m away")  # not numpy's repr
     return offsets
 
 

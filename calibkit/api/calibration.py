@@ -31,7 +31,9 @@ from calibkit.api.argument_checks import (
     joints_argument,
     joints_within_limits,
     measurements_argument,
+    measurements_within_limits,
     progress_argument,
+    refuse_copied_markers,
     robot_argument,
     validation_payload_argument,
 )
@@ -1249,19 +1251,24 @@ def folded_base_std_error(chain, result: IdentificationResult,
 
 
 def _run_arguments(robot: object, measurements: object, options: object,
-                   progress: object) -> tuple[Robot, IdentifyOptions]:
+                   progress: object, check_joint_limits: object
+                   ) -> tuple[Robot, IdentifyOptions, bool]:
     """What :func:`identify` and :func:`calibrate` share, checked: the robot, the
-    measurements, the options (None: the defaults) with their compliance set-up, and
-    ``progress``."""
+    measurements (joints within the limits unless ``check_joint_limits`` is False), the
+    options (None: the defaults) with their compliance set-up, and ``progress``."""
     robot = robot_argument(robot)
     check_urdf_writable(robot)  # before the fit, not when the result is saved
-    measurements_argument(robot, measurements, "measurements")
+    measured = measurements_argument(robot, measurements, "measurements")
+    refuse_copied_markers(measured, "measurements")
+    limits = flag("check_joint_limits", check_joint_limits)
+    if limits:
+        measurements_within_limits(robot, measured, "measurements")
     options = IdentifyOptions() if options is None else options
     instance("options", options, IdentifyOptions)
     checked: IdentifyOptions = options  # type: ignore[assignment]  # checked above
     compliance_argument(checked.compliance)
     progress_argument(progress)
-    return robot, checked
+    return robot, checked, limits
 
 
 def measured_points(data: MeasurementSet) -> str:
@@ -1283,9 +1290,12 @@ def identify(robot: Robot, measurements: MeasurementSet,
              validation_payload_mass_kg: float | None = None,
              validation_payload_com_tip_m: Sequence[float] = (0.0, 0.0, 0.0),
              parameter_selection: ParameterSelection | str = ParameterSelection.QR,
-             progress: Progress | None = None, warn: bool = True) -> Calibration:
+             progress: Progress | None = None, warn: bool = True,
+             check_joint_limits: bool = True) -> Calibration:
     """Identify ``options.model`` from every pose of ``measurements``; ``validation``
-    (measured like them) gives the held-out RMS. ``validation_payload_mass_kg`` (kg, centre
+    (measured like them) gives the held-out RMS. Joint values of either far outside the
+    limits (degrees given as radians) are an error, as in a file, unless
+    ``check_joint_limits`` is False. ``validation_payload_mass_kg`` (kg, centre
     of mass ``validation_payload_com_tip_m`` in m in the tip frame): the payload the
     ``validation`` poses were measured with, when it is not the identification's
     (``options.compliance.setup``'s; a second payload session, the check of a compliance
@@ -1297,7 +1307,8 @@ def identify(robot: Robot, measurements: MeasurementSet,
     ``warn``: emit :attr:`Calibration.warnings` as CalibkitWarnings (False: no checks run
     until asked for; the complete-model check of a thesis fit takes 0.3 s on 100 poses, a
     loop of fits may not want it)."""
-    robot, options = _run_arguments(robot, measurements, options, progress)
+    robot, options, limits = _run_arguments(robot, measurements, options, progress,
+                                            check_joint_limits)
     warn = flag("warn", warn)
     registration_covariance = registration_covariance_of(registration)
     registration = registration_transform(registration)
@@ -1306,6 +1317,9 @@ def identify(robot: Robot, measurements: MeasurementSet,
         validation_payload_mass_kg, validation_payload_com_tip_m, validation, options.compliance)
     if validation is not None:
         validation = measurements_argument(robot, validation, "validation")
+        refuse_copied_markers(validation, "validation")
+        if limits:
+            measurements_within_limits(robot, validation, "validation")
         if validation.kind is not measurements.kind:
             raise InputError(f"validation data are {validation.kind.value} measurements, the "
                              f"identification data {measurements.kind.value}",
@@ -1335,11 +1349,13 @@ def calibrate(robot: Robot, measurements: MeasurementSet, select: int | Selectio
               options: IdentifyOptions | None = None, *,
               registration: pin.SE3 | Registration | None = None, base_known: bool = False,
               parameter_selection: ParameterSelection | str = ParameterSelection.QR,
-              progress: Progress | None = None, warn: bool = True) -> Calibration:
+              progress: Progress | None = None, warn: bool = True,
+              check_joint_limits: bool = True) -> Calibration:
     """Thesis chapter 6: select ``select`` poses (a count, or full settings) on the Jacobian
     of the start model, identify on them, validate on the rest (``registration``,
-    ``base_known`` and ``warn`` as for :func:`identify`)."""
-    robot, options = _run_arguments(robot, measurements, options, progress)
+    ``base_known``, ``warn`` and ``check_joint_limits`` as for :func:`identify`)."""
+    robot, options, _ = _run_arguments(robot, measurements, options, progress,
+                                       check_joint_limits)
     warn = flag("warn", warn)
     settings = select if isinstance(select, SelectionSettings) else \
         SelectionSettings(count=integer("select", select, 1), model=options.model)

@@ -31,7 +31,7 @@ from calibkit.robots.registry import Robot, is_loaded_from, load_robot
 from calibkit.simulation.compliance import stiffness_from_compliances
 from calibkit.simulation.deviations import DeviationSource
 from calibkit.simulation.monte_carlo import SetTask
-from calibkit.simulation.parallel import resolve_jobs, start_worker_server
+from calibkit.simulation.parallel import checked_jobs, resolve_jobs, start_worker_server
 from calibkit.workflows.simulate import SimulationResult, SimulationSettings, run_simulation
 from calibkit.workflows.simulation_tables import (
     candidates_csv,
@@ -115,7 +115,7 @@ def simulate(settings: SimulationSettings | None = None, *, robot: Robot | None 
     robot's chain parameters, m and rad) give it instead, with ``deviations`` unset or
     "values" (recorded as such, with the values' SHA-256, in the summary's ``inputs``);
     ``jobs`` processes for the sets and the report's figures (the same numbers for every
-    count; 0: one per core); ``progress(1)`` per set.
+    count; 0: one per core; at most 1024, as --jobs); ``progress(1)`` per set.
 
     With ``jobs`` other than 1 the worker processes import the calling script again, as
     Python's multiprocessing does: a script calls this under
@@ -134,6 +134,7 @@ def simulate(settings: SimulationSettings | None = None, *, robot: Robot | None 
         if robot is None:                                              # says robot is not it
             robot = load_robot(settings.robot, settings.base, settings.tip)
         settings, true_values = deviations_of_file(settings, robot)
+    jobs = checked_jobs(jobs)  # a plain int on: the Simulation keeps it for its figures
     if resolve_jobs(jobs) > 1 and getattr(multiprocessing.current_process(), "_inheriting",
                                           False):
         # a worker re-running the script that started it (multiprocessing imports it in

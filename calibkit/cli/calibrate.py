@@ -87,7 +87,7 @@ def calibrate_command(robot_spec, base, tip, length_unit, ignore_joint_limits,
         calibration = calibrate(robot, measured, selection, options,
                                 registration=registration_of(registration_path),
                                 base_known=base_known, parameter_selection=parameter_selection,
-                                progress=advance)
+                                progress=advance, check_joint_limits=not ignore_joint_limits)
     inputs = {role: path for role, path in (("measurements", measurements_path),
                                             ("registration", registration_path)) if path}
     calibration.save(out_dir, inputs, report=not no_report, protected=tuple(read),

@@ -21,7 +21,14 @@ import click
 import numpy as np
 
 from calibkit.cli.errors import echo_warning
-from calibkit.dynamics.setup import LEVEL, ComplianceSetup, GravityFrame, Mount
+from calibkit.dynamics.setup import (
+    COM_LOOKS_LIKE_METRES_MM,
+    LEVEL,
+    ComplianceSetup,
+    GravityFrame,
+    Mount,
+    setup_of_mm,
+)
 from calibkit.errors import InvalidOption
 from calibkit.identification.compliance import ComplianceOptions, compliance_joints
 from calibkit.io.numbers import parse_number
@@ -122,11 +129,6 @@ def stated_gravity(text: str | None, measurement_frame: bool = False
     return (numbers[0], numbers[1], numbers[2]), frame
 
 
-# a payload's centre of mass closer than this to the tip frame's origin (mm), but not at it,
-# reads like metres (175,0,0,0.2 for 200 mm put the wrist compliances 50 % off)
-COM_LOOKS_LIKE_METRES_MM = 1.0
-
-
 def stated_payload(text: str | None, option: str = "payload"
                    ) -> tuple[float, tuple[float, float, float]]:
     """``--payload`` (or the payload ``option``) as :func:`parse_payload`'s (kg, mm), with a
@@ -159,7 +161,7 @@ def compliance_setup_of(payload_text: str | None, gravity_text: str | None,
     within COM_LOOKS_LIKE_METRES_MM of the tip but not at it (metres given for mm)."""
     mass, com_mm = stated_payload(payload_text)
     gravity, frame = stated_gravity(gravity_text, measurement_frame)
-    return ComplianceSetup.from_mm(mass, com_mm, gravity, gravity_frame=frame)
+    return setup_of_mm(mass, com_mm, gravity, gravity_frame=frame)  # warned of above
 
 
 def compliance_options_of(compliance_text: str | None, payload_text: str | None,

@@ -74,7 +74,7 @@ LIBRARY_ONLY = frozenset({"form", "tolerance", "setup", "payload_mass_known", "i
                           "workcell", "data", "before", "progress", "complete", "report",
                           "corrections", "configurations", "target_prefix", "marker_ids",
                           "line_numbers", "rotations", "positions", "sigma_axes",
-                          "point_is_frame", "warn",
+                          "point_is_frame", "warn", "source",
                           "chain", "unidentified", "calibration_loads", "indices",
                           "comment", "absorbed", "joint_range", "covariance",
                           "noise_m", "unexplained_position_rms_m", "model_error_ratio",

@@ -251,7 +251,8 @@ def identify_command(robot_spec, base, tip, length_unit, ignore_joint_limits, me
                                base_known=base_known, validation=validation,
                                validation_payload_mass_kg=validation_payload_kg,
                                validation_payload_com_tip_m=validation_com_tip_m,
-                               parameter_selection=parameter_selection, progress=advance)
+                               parameter_selection=parameter_selection, progress=advance,
+                               check_joint_limits=not ignore_joint_limits)
     inputs = {role: path for role, path in (("measurements", measurements_path),
                                             ("validation", validate_path),
                                             ("registration", registration_path)) if path}

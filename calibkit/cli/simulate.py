@@ -40,6 +40,7 @@ from calibkit.simulation.deviations import (
     TABLE_5_1_RMS_MM_MRAD,
     DeviationSource,
 )
+from calibkit.simulation.parallel import MAX_JOBS
 from calibkit.workflows.simulate import SimulationSettings
 
 
@@ -122,7 +123,7 @@ def compliance_settings(compliance_text: str | None, payload_text: str | None,
 @click.option("--restarts", type=integer_range(0, 10_000), default=0, show_default=True)
 @workcell_options
 @click.option("--seed", type=integer_range(0, None), default=0, show_default=True)
-@click.option("--jobs", type=integer_range(0, 1024), default=1, show_default=True,
+@click.option("--jobs", type=integer_range(0, MAX_JOBS), default=1, show_default=True,
               help="Processes sharing the random sets (0: one per core); the output does not "
                    "depend on it.")
 @compliance_options

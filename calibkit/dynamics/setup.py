@@ -4,6 +4,7 @@ centre of mass in the chain's tip frame), the direction of gravity in the chain'
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from enum import StrEnum
@@ -11,7 +12,7 @@ from enum import StrEnum
 import numpy as np
 
 from calibkit.arguments import integer, number, point
-from calibkit.errors import InvalidOption
+from calibkit.errors import CalibkitWarning, InvalidOption
 from calibkit.units import MM_PER_M, mm_to_m
 
 STANDARD_GRAVITY_M_S2 = 9.80665
@@ -168,7 +169,24 @@ class ComplianceSetup:
         """From the file units: payload centre of mass in mm, gravity as a mount name or a
         vector in ``gravity_frame`` (``base``, or ``measurement``: the frame of the data),
         or ``level`` (along the measurement frame's -z, a levelled tracker's); ``solver``
-        takes ``max_iterations`` and ``tolerance``."""
+        takes ``max_iterations`` and ``tolerance``. A payload's centre of mass within
+        COM_LOOKS_LIKE_METRES_MM of the tip but not at it (metres typed: (0, 0, 0.2) for
+        200 mm) is warned of (a CalibkitWarning), as the command line's --payload is."""
+        setup = cls._of_mm(payload_mass_kg, payload_com_tip_mm, gravity, form, gravity_frame,
+                           **solver)
+        text = com_in_metres_warning(setup, "payload_com_tip_mm")
+        if text is not None:
+            warnings.warn(text, CalibkitWarning, stacklevel=2)
+        return setup
+
+    @classmethod
+    def _of_mm(cls, payload_mass_kg: float = 0.0,
+               payload_com_tip_mm: Sequence[float] = (0.0, 0.0, 0.0),
+               gravity: str | Sequence[float] = Mount.FLOOR,
+               form: DeflectionForm | str = DeflectionForm.CONSISTENT,
+               gravity_frame: GravityFrame | str = GravityFrame.BASE,
+               **solver: int | float) -> ComplianceSetup:
+        """:meth:`from_mm` without its warning (:func:`setup_of_mm`)."""
         unknown = sorted(set(solver) - {"max_iterations", "tolerance"})
         if unknown:  # (a raw TypeError of the constructor's keywords before)
             raise InvalidOption(unknown[0], solver[unknown[0]],
@@ -274,3 +292,33 @@ class ComplianceSetup:
     def has_payload(self) -> bool:
         """Whether a payload mass is stated."""
         return self.payload_mass_kg > 0.0
+
+
+# a payload's centre of mass closer than this to the tip frame's origin (mm), but not at it,
+# reads like metres (175,0,0,0.2 for 200 mm put the wrist compliances 50 % off)
+COM_LOOKS_LIKE_METRES_MM = 1.0
+
+
+def com_in_metres_warning(setup: ComplianceSetup, named: str) -> str | None:
+    """The warning for ``setup``'s payload centre of mass (given as ``named``, in mm) within
+    COM_LOOKS_LIKE_METRES_MM of the tip frame but not at it, with a mass: metres typed into
+    millimetres; None otherwise."""
+    distance_mm = MM_PER_M * float(np.linalg.norm(setup.payload_com_tip_m))
+    if not (setup.payload_mass_kg > 0 and 0 < distance_mm < COM_LOOKS_LIKE_METRES_MM):
+        return None
+    x, y, z = (MM_PER_M * v for v in setup.payload_com_tip_m)
+    return (f"{named} ({x:g}, {y:g}, {z:g}): the payload's centre of mass is "
+            f"{distance_mm:.3g} mm from the tip frame; it is in mm (a centre of mass 0.2 m "
+            "away is (0, 0, 200))")
+
+
+def setup_of_mm(payload_mass_kg: float = 0.0,
+                payload_com_tip_mm: Sequence[float] = (0.0, 0.0, 0.0),
+                gravity: str | Sequence[float] = Mount.FLOOR,
+                form: DeflectionForm | str = DeflectionForm.CONSISTENT,
+                gravity_frame: GravityFrame | str = GravityFrame.BASE,
+                **solver: int | float) -> ComplianceSetup:
+    """:meth:`ComplianceSetup.from_mm` without its metres warning: for the command line,
+    which warns of --payload in its own words."""
+    return ComplianceSetup._of_mm(payload_mass_kg, payload_com_tip_mm, gravity, form,
+                                  gravity_frame, **solver)

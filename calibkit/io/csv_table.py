@@ -64,6 +64,7 @@ class CsvTable:
         for number, row in enumerate(lines[1:], start=2):
             if not any(cell.strip() for cell in row):
                 continue
+            _refuse_second_header(row, header, source, number)
             if len(row) != len(header):
                 raise InputError(f"{len(row)} fields, expected {len(header)} as in the header",
                                  file=source, row=number)
@@ -151,8 +152,29 @@ def is_blank(text: str) -> bool:
 
 def _shown(text: str) -> str:
     """A cell as an error message shows it: quoted, one line, at most 40 characters."""
+    bom = text.startswith(_BOM)  # shown as a word, not as '\ufeff'
+    text = text.removeprefix(_BOM)
     shown = repr(text if len(text) <= 40 else text[:37] + "...")
-    return shown
+    return f"{shown} (after a byte order mark)" if bom else shown
+
+
+_BOM = "\ufeff"
+
+
+def _refuse_second_header(row: list[str], header: tuple[str, ...], source: str,
+                          line: int) -> None:
+    """An InputError for a data line that holds the header's column names again (a byte
+    order mark before them too: an export's, where files were joined): a cell "expected a
+    joint value, got 'q1'" had not said so (review r224 F10)."""
+    cells = [cell.strip() for cell in row]
+    bom = bool(cells) and cells[0].startswith(_BOM)
+    if bom:
+        cells[0] = cells[0].removeprefix(_BOM).strip()
+    if len(cells) > 1 and set(cells) == set(header):
+        raise InputError("a second header line (the column names of line 1 again"
+                         f"{', after a byte order mark' if bom else ''}): files "
+                         "concatenated? Keep one header, or read the files apart",
+                         file=source, row=line)
 
 
 def _check_header_line(header: tuple[str, ...], source: str) -> None:

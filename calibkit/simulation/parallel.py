@@ -23,6 +23,7 @@ from __future__ import annotations
 import contextlib
 import multiprocessing
 import multiprocessing.forkserver
+import numbers
 import os
 import pickle
 import signal
@@ -59,10 +60,23 @@ CHUNKS_PER_PROCESS = 4
 COLLECT_POLL_S = 0.01
 
 
+# the most processes ``jobs`` asks for (the command line's --jobs range; the API took 10**9)
+MAX_JOBS = 1024
+
+
+def checked_jobs(jobs: object) -> int:
+    """``jobs`` as a plain int from 0 (one process per core) to MAX_JOBS: an integer, a
+    numpy one too (api.md: numpy scalars are numbers), not a bool or a float."""
+    if isinstance(jobs, bool) or not isinstance(jobs, numbers.Integral) \
+            or not 0 <= int(jobs) <= MAX_JOBS:
+        raise InvalidOption("jobs", jobs, f"an integer from 0 to {MAX_JOBS} (0: one per "
+                            "core)")
+    return int(jobs)
+
+
 def resolve_jobs(jobs: int) -> int:
     """``jobs`` processes, 0 meaning one per core available to this process."""
-    if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 0:
-        raise InvalidOption("jobs", jobs, "an integer >= 0 (0: one per core)")
+    jobs = checked_jobs(jobs)
     if jobs == 0:
         affinity = getattr(os, "sched_getaffinity", None)
         return len(affinity(0)) if affinity is not None else (os.cpu_count() or 1)

@@ -42,7 +42,7 @@ import numpy as np
 from threadpoolctl import threadpool_limits
 
 from calibkit.arguments import flag, integer, number, optional_number, point, points, vector
-from calibkit.dynamics.setup import ComplianceSetup, Mount
+from calibkit.dynamics.setup import ComplianceSetup, Mount, setup_of_mm
 from calibkit.errors import InputError, InvalidOption, NoConvergence, NumericalError, choice
 from calibkit.identification.accuracy import rms_report
 from calibkit.identification.compliance import (
@@ -257,8 +257,18 @@ class SimulationSettings:
             missing = "noise_position_m" if position is None else "noise_rotation_rad"
             raise InvalidOption(missing, None, "a sigma with the other SI noise field "
                                 "(noise_position_m, m, and noise_rotation_rad, rad)")
-        position = number("noise_position_m", position, 0.0, low_open=True, unit="m")
-        rotation = number("noise_rotation_rad", rotation, 0.0, low_open=True, unit="rad")
+        # the ranges of the mm,mrad text, in SI (review r224 F10: 1e308 and 1e-12 had been
+        # refused as `noise` and a text '1e-09,1e-09' the caller never typed)
+        position = number("noise_position_m", position, mm_to_m(MIN_NOISE_MM),
+                          mm_to_m(MAX_NOISE_MM), unit="m")
+        rotation = number("noise_rotation_rad", rotation, MIN_NOISE_MRAD / MRAD_PER_RAD,
+                          MAX_NOISE_MRAD / MRAD_PER_RAD, unit="rad")
+        mm_per_mrad = m_to_mm(position) / (MRAD_PER_RAD * rotation)
+        if max(mm_per_mrad, 1.0 / mm_per_mrad) > MAX_NOISE_RATIO:
+            raise InputError(f"noise_position_m {position:g} m and noise_rotation_rad "
+                             f"{rotation:g} rad are more than {MAX_NOISE_RATIO:g} times apart "
+                             "in mm and mrad, which leaves the lighter-weighted rows' "
+                             "parameters to round-off; bring them closer")
         text = f"{m_to_mm(position):.12g},{MRAD_PER_RAD * rotation:.12g}"
         if self.noise not in ("N1", text):
             raise InputError(f"`noise` {self.noise} and the SI noise fields (noise_position_m "
@@ -338,8 +348,7 @@ class SimulationSettings:
     @property
     def compliance_setup(self) -> ComplianceSetup:
         """The payload and gravity direction of the compliance model."""
-        return ComplianceSetup.from_mm(self.payload_mass_kg, self.payload_com_tip_mm,
-                                       self.gravity)
+        return setup_of_mm(self.payload_mass_kg, self.payload_com_tip_mm, self.gravity)
 
     @property
     def compliance_options(self) -> ComplianceOptions:
