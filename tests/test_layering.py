@@ -30,7 +30,7 @@ LAYERS = [
                           "calibkit.kinematics.arm_configuration",
                           "calibkit.kinematics.payload_transfer"]),
     ("measurements", ["calibkit.measurements", "calibkit.io.csv_table", "calibkit.io.columns",
-                      "calibkit.io.orientation_columns",
+                      "calibkit.io.orientation_columns", "calibkit.io.marker_copies",
                       "calibkit.io.measurements_csv", "calibkit.io.parameters_csv",
                       "calibkit.io.parameters_record",
                       "calibkit.io.points_csv", "calibkit.io.registration_json",
