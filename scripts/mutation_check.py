@@ -3548,6 +3548,12 @@ MUTANTS = [
            '    text = text',
            (T + "test_data_checks_r224.py::"
             "test_a_cell_after_a_byte_order_mark_is_shown_without_it",)),
+    Mutant("tilt check on the data's sigmas where the fit estimated components",
+           "calibkit/identification/gravity_tilt.py",
+           "    if result.variance_components is not None:\n        # the fit weighed",
+           "    if False:\n        # the fit weighed",
+           ("tests/test_gravity_level.py::test_the_tilt_check_weighs_rows_as_the_fit_with_"
+            "variance_components",)),
 ]
 
 

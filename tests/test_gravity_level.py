@@ -506,3 +506,37 @@ def test_identify_places_a_gravity_given_unplaced(tilted_robot):
     assert fits[0].free == fits[1].free
     np.testing.assert_allclose(fits[0].estimate, fits[1].estimate, rtol=0, atol=1e-12)
     assert fits[0].space.gravity.setup == fits[1].space.gravity.setup
+
+
+def test_the_tilt_check_weighs_rows_as_the_fit_with_variance_components(tilted_robot):
+    """Pose data without sigmas (0.03 mm / 0.1 mrad noise, neither the defaults' ratio): the
+    fit estimates a variance factor per kind of row (Helmert), and the tilt check's
+    projection and standard errors are those of the same data stating the sigmas the fit
+    took (a second formulation, a-priori: the same weights, variance factor 1), to 1 %
+    (the components' tolerance; on the data's own sigmas the check's standard error had
+    been 1.42 times this one)."""
+    robot, _, training, _, _ = tilted_robot
+    rng = np.random.default_rng(24)
+    n = len(training.joints)
+    noisy = dataclasses.replace(
+        training, positions=training.positions + rng.normal(0.0, 3e-5, (n, 1, 3)),
+        rotations=np.array([r @ pin.exp3(rng.normal(0.0, 1e-4, 3)) for r in training.rotations]),
+        sigmas_from_file=False, sigmas_stated=False, position_sigmas_from_file=False,
+        rotation_sigmas_from_file=False,
+        sigma_position=np.full_like(training.sigma_position, 5e-5),
+        sigma_rotation=np.full_like(training.sigma_rotation, 2.5e-4))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", CalibkitWarning)
+        estimated = ck.identify(robot, noisy, options("floor"))
+        components = estimated.result.variance_components
+        assert components is not None and components.estimated == ("position", "orientation")
+        stated = dataclasses.replace(estimated.result.fitted_data(estimated.identification_data),
+                                     sigmas_from_file=True, sigmas_stated=True,
+                                     position_sigmas_from_file=True,
+                                     rotation_sigmas_from_file=True)
+        a_priori = ck.identify(robot, stated, options("floor"))
+    assert a_priori.result.variance_components is None
+    first, second = estimated.gravity_tilt_check, a_priori.gravity_tilt_check
+    assert first.not_checked == "" and second.not_checked == ""
+    assert first.std_position_rms_m == pytest.approx(second.std_position_rms_m, rel=1e-2)
+    assert first.bias_position_rms_m == pytest.approx(second.bias_position_rms_m, rel=1e-2)

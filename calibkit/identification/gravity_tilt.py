@@ -162,6 +162,10 @@ def gravity_tilt_check(problem: CalibrationProblem, result: IdentificationResult
         return skipped("none of the identified compliances is physical (positive, beyond "
                        "its standard errors, without a warning) on a joint that carries the "
                        "arm, to stand in for those this gravity does not load")
+    if result.variance_components is not None:
+        # the fit weighed each kind of row by its estimated factor, and its covariance's
+        # variance factor is of those sigmas: the projection and the standard errors too
+        problem = CalibrationProblem(space, result.fitted_data(problem.measurements))
     tilt = TiltProjection(problem, result, assumed[1])
     bias = tilt.bias_position_rms_m([pin.exp3(ASSUMED_TILT_RAD * axis) @ down
                                      for axis in _perpendicular_axes(down)])
