@@ -3116,8 +3116,8 @@ MUTANTS = [
            "            False)",
            (T + "test_correct.py::test_a_marker_calibrations_tip_targets_miss_by_the_unobserved_"
                 "placement_and_say_so",)),
-    Mutant("r223 M3 selection settings not recorded", "calibkit/api/calibration_files.py",
-           '            "robust_prior_rad": settings.robust_prior_rad}', "            }",
+    Mutant("r223 M3 selection settings not recorded", "calibkit/selection/select.py",
+           '                "robust_prior_rad": self.robust_prior_rad,', "",
            (T + "test_api_run_records.py",)),
     Mutant("r223 M3 in-memory data not recorded", "calibkit/api/calibration_files.py",
            "**in_memory_inputs(calibration, files)}", "}",
@@ -3445,6 +3445,37 @@ MUTANTS = [
            "        if self.sigmas_stated:",
            (SIGMA_REJECTION + "::test_a_default_position_sigma_far_from_the_noise_is_estimated_"
             "not_warned_of",)),
+    Mutant("r224 M4 select settings without the load", "calibkit/cli/selection.py",
+           "                           **load_record(compliance.setup if compliance.enabled "
+           "else None)},", "                           },",
+           (T + "test_select_record.py::test_the_settings_record_the_load_and_prior_applied",)),
+    Mutant("r224 M4 load record keeps the default mass", "calibkit/identification/summary.py",
+           '    return {"payload_mass_kg": setup.payload_mass_kg,',
+           '    return {"payload_mass_kg": 0.0,',
+           (T + "test_select_record.py::test_the_settings_record_the_load_and_prior_applied",)),
+    Mutant("r224 M4 robust_refinement always true", "calibkit/selection/select.py",
+           '                "robust_refinement": self.robust_prior_rad > 0}',
+           '                "robust_refinement": True}',
+           (T + "test_select_record.py::test_without_the_refinement_the_set_is_swap_optimal_"
+                "on_o1",)),
+    Mutant("r224 M4 --joint-error-prior not passed", "calibkit/cli/selection.py",
+           "joint_error_prior_rad=None if joint_error_prior_mrad is None",
+           "joint_error_prior_rad=None if True",
+           (T + "test_select_record.py::test_without_the_refinement_the_set_is_swap_optimal_"
+                "on_o1",)),
+    Mutant("r224 M4 echo silent of the refinement", "calibkit/cli/selection.py",
+           '    if robust is None:\n        return ""', '    if True:\n        return ""',
+           (T + "test_select_record.py::test_without_the_refinement_the_set_is_swap_optimal_"
+                "on_o1",)),
+    Mutant("r224 M4 rows_before after the refinement", "calibkit/selection/select.py",
+           "        rows_before = list(run.rows)",
+           "        rows_before = list(range(len(run.rows)))",
+           (T + "test_select_record.py::test_without_the_refinement_the_set_is_swap_optimal_"
+                "on_o1",)),
+    Mutant("r224 L3 path-steps help silent of sampling", "calibkit/cli/selection.py",
+           '"checks); the check is sampled, not continuous: between two points a "',
+           '"checks); between two points a "',
+           (T + "test_select_record.py::test_the_path_steps_help_says_the_check_is_sampled",)),
 ]
 
 

@@ -111,12 +111,9 @@ def in_memory_inputs(calibration: Calibration, recorded: dict[str, str]
 
 
 def selection_settings_summary(settings: SelectionSettings) -> dict:
-    """summary.json's ``selection.settings``: every field of the pose selection's settings
-    (the seed, start and restarts that decide its rows among them), and the model-robust
-    prior in effect."""
-    return {**{name: list(value) if isinstance(value, tuple) else value
-               for name, value in asdict(settings).items()},
-            "robust_prior_rad": settings.robust_prior_rad}
+    """summary.json's ``selection.settings``: ``settings.record()``, as select's JSON
+    records them."""
+    return settings.record()
 
 
 def _calibration_loads(calibration: Calibration) -> dict[int, tuple[float, float]] | None:

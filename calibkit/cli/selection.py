@@ -26,9 +26,10 @@ from calibkit.cli.options import (
     workcell_options,
 )
 from calibkit.cli.progress import progress_bar
-from calibkit.cli.types import INTEGER, integer_range, number_range
+from calibkit.cli.types import INTEGER, NON_NEGATIVE, integer_range, number_range
 from calibkit.errors import CalibkitWarning, InputError
 from calibkit.identification.models import MODELS
+from calibkit.identification.summary import load_record
 from calibkit.io.atomic import refuse_overwriting_inputs, write_files
 from calibkit.io.columns import joint_cells, read_joints
 from calibkit.io.csv_table import CsvTable, format_csv, format_number
@@ -46,7 +47,7 @@ from calibkit.selection.detmax import DEFAULT_METHOD, INITS, METHODS
 from calibkit.selection.select import SelectionSettings
 from calibkit.selection.workcell import WorkcellConstraint
 from calibkit.simulation.sensor import check_sensor_location
-from calibkit.units import m_to_mm, mm_to_m, mrad_to_rad
+from calibkit.units import m_to_mm, mm_to_m, mrad_to_rad, rad_to_mrad
 
 
 def _to_si(values, revolute: bool) -> np.ndarray:
@@ -186,7 +187,11 @@ def check_sidecar(command: str, out_path: str) -> str:
                    "separated by commas (default: the robot's limits).")
 @click.option("--path/--no-path", "as_path", default=False,
               help="Order the poses as a path that keeps the line of sight between them.")
-@click.option("--path-steps", type=integer_range(1, 1000), default=20, show_default=True)
+@click.option("--path-steps", type=integer_range(1, 1000), default=20, show_default=True,
+              help="With --path: joint-space points, evenly spaced, at which each segment "
+                   "between consecutive poses is checked (line of sight and the work-cell "
+                   "checks); the check is sampled, not continuous: between two points a "
+                   "segment may leave the cone (more steps, a finer check).")
 @workcell_options
 @click.option("--seed", type=INTEGER, default=0, show_default=True)
 @click.option("--out", "out_path", required=True, type=click.Path(dir_okay=False))
@@ -256,11 +261,17 @@ def candidates_command(robot_spec, base, tip, count, sensor, max_incline_deg, jo
                    "candidates could be, on I and on O1 (design_bound in the JSON).")
 @length_unit_option
 @compliance_options
+@click.option("--joint-error-prior", "joint_error_prior_mrad", type=NON_NEGATIVE, default=None,
+              help="Prior standard deviation (mrad; mm for a prismatic joint) of the "
+                   "joint-angle-dependent errors of the model-robust (DuMouchel-Jones) "
+                   "refinement, which after --method refines the set for the I criterion of "
+                   "the model with those errors (so it is no longer --index's optimum); 0 "
+                   "turns it off (default: 0.1 with --compliance, else 0).")
 @click.option("--out", "out_path", required=True, type=click.Path(dir_okay=False))
 def select_command(robot_spec, base, tip, candidates_path, count, index, method, init, model,
                    measure, marker_offsets, sigma_pos, sigma_rot, removal_fraction, restarts,
                    seed, bound, length_unit, ignore_joint_limits, compliance_text, payload_text,
-                   gravity_text, out_path):
+                   gravity_text, joint_error_prior_mrad, out_path):
     """Optimal pose selection (thesis Sec. 4.3): writes the selected rows and a JSON."""
     inputs = input_files(robot_spec, candidates_path)
     refuse_overwriting_inputs({"out": out_path, SIDECAR: sidecar_path(out_path)}, inputs)
@@ -281,7 +292,9 @@ def select_command(robot_spec, base, tip, candidates_path, count, index, method,
     compliance = compliance_options_of(compliance_text, payload_text, gravity_text)
     settings = SelectionSettings(count=count, index=index, method=method, init=init,
                                  seed=seed, removal_fraction=removal_fraction, model=model,
-                                 restarts=restarts, compliance=compliance.joints)
+                                 restarts=restarts, compliance=compliance.joints,
+                                 joint_error_prior_rad=None if joint_error_prior_mrad is None
+                                 else mrad_to_rad(joint_error_prior_mrad))
     selection = select_poses(robot, joints, settings, kind=MeasurementKind(measure),
                              markers_m=marker_offsets_m(measure, marker_offsets),
                              sigma_position_m=mm_to_m(sigma_pos),
@@ -294,10 +307,13 @@ def select_command(robot_spec, base, tip, candidates_path, count, index, method,
               "history": [asdict(step) for step in selection.run.history],
               "seconds": selection.seconds, "seconds_definition": SECONDS_DEFINITION,
               "parameters": list(selection.design.names),
-              "settings": {"robot": robot.name, "candidates": candidates_path, **settings.__dict__,
-                           "measure": measure, "markers_mm": list(marker_offsets),
-                           "sigma_pos_mm": sigma_pos,
-                           "sigma_rot_mrad": sigma_rot}}
+              "settings": {"robot": robot.name, "candidates": candidates_path,
+                           **settings.record(), "measure": measure,
+                           "markers_mm": list(marker_offsets), "sigma_pos_mm": sigma_pos,
+                           "sigma_rot_mrad": sigma_rot,
+                           # the load the compliance columns were taken under (None: none)
+                           **load_record(compliance.setup if compliance.enabled else None)},
+              "robust": selection.robust}
     if bound:
         report["design_bound"] = design_bounds(selection)
         gap = certified_gap_warning(report["design_bound"], index, count, restarts)
@@ -307,7 +323,19 @@ def select_command(robot_spec, base, tip, candidates_path, count, index, method,
     write_files({"out": (out_path, selected_csv), SIDECAR: (record_path, json_text(report))},
                 inputs)
     click.echo(f"selected {len(rows)} of {len(joints)} candidates, {index} = "
-               f"{selection.indices[index]:.6g}; wrote {out_path} and {record_path}")
+               f"{selection.indices[index]:.6g}{refinement_words(selection.robust, index, method)}"
+               f"; wrote {out_path} and {record_path}")
+
+
+def refinement_words(robust: dict | None, index: str, method: str) -> str:
+    """What the echo line adds after the index when the model-robust refinement ran (the
+    index is then not the method's optimum): its prior and the method's set's index; empty
+    when it did not run."""
+    if robust is None:
+        return ""
+    return (f" (model-robust refinement, prior {rad_to_mrad(robust['joint_error_prior_rad']):g}"
+            f" mrad; the {method}'s set had {index} {robust['index_before']:.6g}; "
+            "--joint-error-prior 0 for that set)")
 
 
 # a selected set whose index is more than this factor from its certified bound (I over

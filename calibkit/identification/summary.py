@@ -33,15 +33,26 @@ def compliance_settings(options: IdentifyOptions, fitted: ComplianceSetup | None
     joints = compliance.joints if isinstance(compliance.joints, str) else \
         [f"J{j}" for j in compliance.joints]
     setup = compliance.setup if fitted is None else fitted
-    settings: dict[str, object] = {
-        "joints": joints, "payload_mass_kg": setup.payload_mass_kg,
-        "payload_com_tip_mm": [m_to_mm(v) for v in setup.payload_com_tip_m],
-        "gravity_direction_base": list(setup.gravity_direction_base),
-        "form": setup.form.value, "payload_mass_known": compliance.payload_mass_known}
+    settings: dict[str, object] = {"joints": joints, **load_record(setup),
+                                   "form": setup.form.value,
+                                   "payload_mass_known": compliance.payload_mass_known}
     if setup.gravity_direction_measurement is not None:
         settings["gravity_direction_measurement"] = list(setup.gravity_direction_measurement)
         settings["gravity_placed_by"] = setup.gravity_placed_by
     return settings
+
+
+def load_record(setup: ComplianceSetup | None) -> dict[str, object]:
+    """The gravity load of a compliance set-up as the records give it (identify's and
+    calibrate's ``compliance.settings``, select's ``settings``): ``payload_mass_kg``,
+    ``payload_com_tip_mm`` (tip frame) and ``gravity_direction_base`` (unit vector, robot
+    base frame); all None for ``setup`` None (no gravity model: no compliance)."""
+    if setup is None:
+        return dict.fromkeys(("payload_mass_kg", "payload_com_tip_mm",
+                              "gravity_direction_base"))
+    return {"payload_mass_kg": setup.payload_mass_kg,
+            "payload_com_tip_mm": [m_to_mm(v) for v in setup.payload_com_tip_m],
+            "gravity_direction_base": list(setup.gravity_direction_base)}
 
 
 def points_not_seen(data: MeasurementSet) -> dict[str, int]:

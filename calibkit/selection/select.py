@@ -14,7 +14,7 @@ the parameters (at the tolerance ``identify`` uses).
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 
 import numpy as np
 
@@ -94,6 +94,16 @@ class SelectionSettings:
             return float(self.joint_error_prior_rad)
         return ROBUST_PRIOR_RAD if self.compliance != NONE else 0.0
 
+    def record(self) -> dict:
+        """The settings as select's JSON and calibrate's summary record them: every field
+        (the seed, start and restarts that decide the rows among them), the model-robust
+        prior in effect (``robust_prior_rad``) and whether the refinement runs
+        (``robust_refinement``: the prior is above 0)."""
+        return {**{name: list(value) if isinstance(value, tuple) else value
+                   for name, value in asdict(self).items()},
+                "robust_prior_rad": self.robust_prior_rad,
+                "robust_refinement": self.robust_prior_rad > 0}
+
 
 def candidate_set(joints: np.ndarray, kind: MeasurementKind, sigma_position_m: float,
                   sigma_rotation_rad: float, marker_ids: tuple[int, ...] = (1,)) -> MeasurementSet:
@@ -110,7 +120,8 @@ class PoseSelection:
     design: DesignBlocks
     indices: dict[str, float]
     seconds: dict[str, float]  # see the module docstring
-    # the model-robust refinement: prior_rad, criterion before/after, swaps (None: not run)
+    # the model-robust refinement: prior, criterion before/after, swaps, the method's set
+    # (rows_before) and its index (index_before); None: not run
     robust: dict | None = None
 
     @property
@@ -154,13 +165,17 @@ def select_poses(space: ParameterSpace, candidates: MeasurementSet, settings: Se
         values = space.table.nominal() if values is None else values
         refined = robust_design(space, candidates, values, design, prior)
         before = robust_value(refined, run.rows)
+        rows_before = list(run.rows)
+        index_before = index_of_set(design, rows_before, settings.index)
         rows, after, swaps = robust_exchange(refined, run.rows)
         run.rows = rows
         run.history.append(SelectionStep("robust", index_of_set(design, rows, settings.index),
                                          time.perf_counter() - started))
         robust = {"joint_error_prior_rad": prior, "criterion_before": before,
                   "criterion_after": after, "swaps": swaps,
-                  "potential_terms": len(refined.names) - design.n_parameters}
+                  "potential_terms": len(refined.names) - design.n_parameters,
+                  # the set `method` chose, before the refinement: the index's optimum
+                  "rows_before": rows_before, "index_before": index_before}
         if progress is not None:
             progress(1)
         seconds["robust"] = time.perf_counter() - clock
