@@ -3567,9 +3567,9 @@ MUTANTS = [
            '                "robust_refinement": True}',
            (T + "test_select_record.py::test_without_the_refinement_the_set_is_swap_optimal_"
                 "on_o1",)),
-    Mutant("r224 M4 --joint-error-prior not passed", "calibkit/cli/selection.py",
-           "joint_error_prior_rad=None if joint_error_prior_mrad is None",
-           "joint_error_prior_rad=None if True",
+    Mutant("r224 M4 --joint-error-prior not passed", "calibkit/cli/compliance_options.py",
+           "    return None if joint_error_prior_mrad is None else mrad_to_rad(",
+           "    return None if True else mrad_to_rad(",
            (T + "test_select_record.py::test_without_the_refinement_the_set_is_swap_optimal_"
                 "on_o1",)),
     Mutant("r224 M4 echo silent of the refinement", "calibkit/cli/selection.py",
@@ -3585,6 +3585,18 @@ MUTANTS = [
            '"checks); the check is sampled, not continuous: between two points a "',
            '"checks); between two points a "',
            (T + "test_select_record.py::test_the_path_steps_help_says_the_check_is_sampled",)),
+    Mutant("calibrate's --joint-error-prior not passed to its selection",
+           "calibkit/cli/calibrate.py",
+           "                                  joint_error_prior_rad=joint_error_prior_rad(\n"
+           "                                      joint_error_prior_mrad))",
+           "                                  )",
+           (T + "test_select_record.py::test_calibrate_takes_the_prior_and_says_when_it_"
+            "refined",)),
+    Mutant("calibrate's closing line silent about the refinement", "calibkit/cli/calibrate.py",
+           "    if robust is None:\n        return \"\"\n    return f\"; selection",
+           "    if True:\n        return \"\"\n    return f\"; selection",
+           (T + "test_select_record.py::test_calibrate_takes_the_prior_and_says_when_it_"
+            "refined",)),
 ]
 
 

@@ -118,3 +118,34 @@ def test_the_path_steps_help_says_the_check_is_sampled(capsys):
     words = " ".join(capsys.readouterr().out.split())
     assert "the check is sampled, not continuous" in words
     assert "--joint-error-prior" not in words  # select's option, not candidates'
+
+
+def test_calibrate_takes_the_prior_and_says_when_it_refined(candidates, tmp_path, capsys):
+    """calibrate --compliance selects as select does: with --joint-error-prior 0 the rows
+    select writes with it (the exchange's set), the record saying no refinement and the
+    closing line silent about it; by default the 0.1 mrad refinement, recorded and said."""
+    robot = ck.load_robot("irb6600")
+    joints = candidate_joints(candidates)
+    data = ck.simulate_measurements(robot, joints, robot.chain.table.nominal(),
+                                    rng=np.random.default_rng(3))
+    measured = tmp_path / "m.csv"
+    ck.write_measurements(measured, data, robot)
+    load = ["--compliance", "all", "--payload", "150,0,0,200"]
+    selected, _ = select(measured, tmp_path / "sel.csv", capsys, "--payload", "150,0,0,200",
+                         "--joint-error-prior", "0")
+    for prior, refined in ((["--joint-error-prior", "0"], False), ([], True)):
+        out = tmp_path / f"cal{len(prior)}"
+        status = main(["calibrate", "--robot", "irb6600", "--measurements", str(measured),
+                       "--select", str(COUNT), "--base-known", *load, *prior, "--no-report",
+                       "--out", str(out)])
+        said = capsys.readouterr().out
+        assert status == 0
+        record = json.loads((out / "summary.json").read_text())["selection"]
+        assert record["settings"]["robust_refinement"] is refined
+        assert ("model-robust refinement, prior 0.1 mrad" in said) is refined, said
+        if not refined:
+            assert record["rows"] == selected["rows"]
+            assert "robust" not in record
+        else:
+            assert record["robust"]["rows_before"] == selected["rows"]
+            assert record["rows"] != selected["rows"]

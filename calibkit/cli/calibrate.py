@@ -10,6 +10,7 @@ import numpy as np
 from calibkit.api.calibration import calibrate
 from calibkit.api.calibration_files import ALWAYS_WRITTEN, FOLDER_NAMES
 from calibkit.cli.command import CalibkitCommand
+from calibkit.cli.compliance_options import joint_error_prior_option, joint_error_prior_rad
 from calibkit.cli.errors import command_line_wording
 from calibkit.cli.identify import (
     frame_options,
@@ -28,6 +29,7 @@ from calibkit.cli.options import (
     warn_of_options_without_effect,
 )
 from calibkit.cli.progress import progress_bar
+from calibkit.cli.selection import refinement_words
 from calibkit.cli.types import INTEGER, NON_NEGATIVE, integer_range, number_range
 from calibkit.io.atomic import (
     check_output_folder,
@@ -39,6 +41,7 @@ from calibkit.measurements import read_measurements, warn_of_unread_payload_colu
 from calibkit.registration import DEFAULT_WARN_MM, TABLE_6_2_GUIDES_MM, register
 from calibkit.robots.registry import load_robot
 from calibkit.selection.criteria import INDICES
+from calibkit.selection.detmax import DEFAULT_METHOD
 from calibkit.selection.select import SelectionSettings
 from calibkit.units import mm_to_m, mrad_to_rad
 
@@ -56,6 +59,7 @@ from calibkit.units import mm_to_m, mrad_to_rad
 @click.option("--seed", type=INTEGER, default=0, show_default=True)
 @frame_options
 @identification_options
+@joint_error_prior_option
 @click.option("--out", "out_dir", required=True, type=click.Path(file_okay=False))
 def calibrate_command(robot_spec, base, tip, length_unit, ignore_joint_limits,
                       measurements_path, select_count, index, restarts, seed,
@@ -63,7 +67,7 @@ def calibrate_command(robot_spec, base, tip, length_unit, ignore_joint_limits,
                       max_iter, ftol, xtol, loss, f_scale, fix, assignments, sigma_pos,
                       sigma_rot, markers_text, variance_factor, outlier_threshold, no_report,
                       parameter_selection, compliance_text, payload_text, gravity_text,
-                      out_dir):
+                      joint_error_prior_mrad, out_dir):
     """Select M poses, identify on them, validate on the rest (Table 6.5 layout)."""
     read = input_files(robot_spec, measurements_path, registration_path)
     check_output_folder("out", out_dir, ALWAYS_WRITTEN, read, other_runs=FOLDER_NAMES)
@@ -81,7 +85,9 @@ def calibrate_command(robot_spec, base, tip, length_unit, ignore_joint_limits,
                                        "nothing at random)")
     selection = SelectionSettings(count=select_count, index=index, seed=seed,
                                   restarts=restarts, model=model,
-                                  compliance=options.compliance.joints)
+                                  compliance=options.compliance.joints,
+                                  joint_error_prior_rad=joint_error_prior_rad(
+                                      joint_error_prior_mrad))
     with progress_bar("PRESS selection", None, "fit") if parameter_selection == "press" \
             else nullcontext(None) as advance:
         calibration = calibrate(robot, measured, selection, options,
@@ -97,7 +103,17 @@ def calibrate_command(robot_spec, base, tip, length_unit, ignore_joint_limits,
     click.echo(f"calibrated {robot.name}: {len(calibration.result.free)} parameters from "
                f"{select_count} selected poses; validation position RMS "
                f"{before['position_mm']:.3f} -> {after['position_mm']:.3f} mm on "
-               f"{len(calibration.run.validation_rows)} poses; wrote {out_dir}")
+               f"{len(calibration.run.validation_rows)} poses"
+               f"{selection_refinement_words(calibration.run.selection.robust, index)}"
+               f"; wrote {out_dir}")
+
+
+def selection_refinement_words(robust: dict | None, index: str) -> str:
+    """The echo's note that the selected poses were refined by the model-robust prior (the
+    selection's ``robust`` record; empty without it), as select's."""
+    if robust is None:
+        return ""
+    return f"; selection{refinement_words(robust, index, DEFAULT_METHOD.value)}"
 
 
 # a base tilted less than this (mrad) from a levelled tracker is not mentioned: its torques

@@ -8,7 +8,8 @@
   levelled tracker's) or ``measurement:X,Y,Z`` (a direction in the measurement frame).
 
 :func:`compliance_options` decorates a command with all three, :func:`payload_options` with
-the last two (fk, ik, view, correct: the payload at use). identify's
+the last two (fk, ik, view, correct: the payload at use), :func:`joint_error_prior_option`
+the selecting commands (select, calibrate) with ``--joint-error-prior MRAD``. identify's
 ``--validate-payload KG[,X,Y,Z]`` (:func:`validation_payload_of`) states the payload its
 ``--validate`` poses were measured with. :func:`compliance_options_of` and
 :func:`compliance_setup_of` turn the values into the library's `ComplianceOptions` and
@@ -21,6 +22,7 @@ import click
 import numpy as np
 
 from calibkit.cli.errors import echo_warning
+from calibkit.cli.types import NON_NEGATIVE
 from calibkit.dynamics.setup import (
     COM_LOOKS_LIKE_METRES_MM,
     LEVEL,
@@ -32,7 +34,7 @@ from calibkit.dynamics.setup import (
 from calibkit.errors import InvalidOption
 from calibkit.identification.compliance import ComplianceOptions, compliance_joints
 from calibkit.io.numbers import parse_number
-from calibkit.units import mm_to_m
+from calibkit.units import mm_to_m, mrad_to_rad
 
 PAYLOAD_EXPECTED = "KG or KG,X,Y,Z (mass >= 0 in kg, centre of mass in the tip frame in mm)"
 GRAVITY_EXPECTED = "floor, ceiling or X,Y,Z (a direction in the robot base frame)"
@@ -77,6 +79,24 @@ def compliance_options(function):
         "--compliance", "compliance_text", default="none", show_default=True,
         help="Joint compliances under gravity to identify: all, none or joints J1,J2,... "
              "(chain order); --model stays the geometric choice.")(function)
+
+
+def joint_error_prior_option(function):
+    """--joint-error-prior MRAD of the commands that select poses with compliances (select,
+    calibrate): the model-robust refinement's prior (``joint_error_prior_rad``)."""
+    return click.option(
+        "--joint-error-prior", "joint_error_prior_mrad", type=NON_NEGATIVE, default=None,
+        help="Prior standard deviation (mrad; mm for a prismatic joint) of the "
+             "joint-angle-dependent errors of the model-robust (DuMouchel-Jones) refinement, "
+             "which after the selection method refines the set for the I criterion of the "
+             "model with those errors (so it is no longer --index's optimum); 0 turns it off "
+             "(default: 0.1 with --compliance, else 0).")(function)
+
+
+def joint_error_prior_rad(joint_error_prior_mrad: float | None) -> float | None:
+    """--joint-error-prior in the library's unit (rad; m for a prismatic joint); None: the
+    default."""
+    return None if joint_error_prior_mrad is None else mrad_to_rad(joint_error_prior_mrad)
 
 
 def parse_payload(text: str | None, option: str = "payload"

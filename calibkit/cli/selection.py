@@ -12,7 +12,12 @@ import numpy as np
 
 from calibkit.api.poses import candidate_poses, design_bounds, select_poses
 from calibkit.cli.command import CalibkitCommand
-from calibkit.cli.compliance_options import compliance_options, compliance_options_of
+from calibkit.cli.compliance_options import (
+    compliance_options,
+    compliance_options_of,
+    joint_error_prior_option,
+    joint_error_prior_rad,
+)
 from calibkit.cli.options import (
     SIGMA_POSITION_MM,
     SIGMA_ROTATION_MRAD,
@@ -26,7 +31,7 @@ from calibkit.cli.options import (
     workcell_options,
 )
 from calibkit.cli.progress import progress_bar
-from calibkit.cli.types import INTEGER, NON_NEGATIVE, integer_range, number_range
+from calibkit.cli.types import INTEGER, integer_range, number_range
 from calibkit.errors import CalibkitWarning, InputError
 from calibkit.identification.models import MODELS
 from calibkit.identification.summary import load_record
@@ -261,12 +266,7 @@ def candidates_command(robot_spec, base, tip, count, sensor, max_incline_deg, jo
                    "candidates could be, on I and on O1 (design_bound in the JSON).")
 @length_unit_option
 @compliance_options
-@click.option("--joint-error-prior", "joint_error_prior_mrad", type=NON_NEGATIVE, default=None,
-              help="Prior standard deviation (mrad; mm for a prismatic joint) of the "
-                   "joint-angle-dependent errors of the model-robust (DuMouchel-Jones) "
-                   "refinement, which after --method refines the set for the I criterion of "
-                   "the model with those errors (so it is no longer --index's optimum); 0 "
-                   "turns it off (default: 0.1 with --compliance, else 0).")
+@joint_error_prior_option
 @click.option("--out", "out_path", required=True, type=click.Path(dir_okay=False))
 def select_command(robot_spec, base, tip, candidates_path, count, index, method, init, model,
                    measure, marker_offsets, sigma_pos, sigma_rot, removal_fraction, restarts,
@@ -293,8 +293,8 @@ def select_command(robot_spec, base, tip, candidates_path, count, index, method,
     settings = SelectionSettings(count=count, index=index, method=method, init=init,
                                  seed=seed, removal_fraction=removal_fraction, model=model,
                                  restarts=restarts, compliance=compliance.joints,
-                                 joint_error_prior_rad=None if joint_error_prior_mrad is None
-                                 else mrad_to_rad(joint_error_prior_mrad))
+                                 joint_error_prior_rad=joint_error_prior_rad(
+                                     joint_error_prior_mrad))
     selection = select_poses(robot, joints, settings, kind=MeasurementKind(measure),
                              markers_m=marker_offsets_m(measure, marker_offsets),
                              sigma_position_m=mm_to_m(sigma_pos),
