@@ -7,8 +7,24 @@ Usage: python scripts/generate_irb6600_urdf.py   (rewrites the committed file)
 import numpy as np
 import pinocchio as pin
 
-from calibkit.model.urdf_writer import chain_to_urdf
+from calibkit.model.urdf_writer import chain_to_urdf, collision_cylinder
 from calibkit.robots import irb6600
+
+# Collision envelope (m): APPROXIMATIONS of the arm drawn (link cylinders of radius 0.12,
+# joint housings of radius 0.132 and length 0.2904, the drawn drums), closed at the joints:
+# - links 1-3: their joint housing and the link cylinder shortened by LINK_RADIUS_M at the
+#   joints (the housings, wider, cover the ends); the forearm (link3) ends FOREARM_GAP_M
+#   before the wrist centre, where link4's wrist fork along axis 4 takes over;
+# - link4: the wrist fork, a cylinder on axis 4 from FOREARM_GAP_M behind the wrist centre
+#   to it; link5: the axis-5 housing at the wrist centre and the tilt housing to the flange;
+# - link6: the flange and the measuring tool, a cylinder of FLANGE_RADIUS_M from the flange
+#   to the tip frame L (the drawn flange drum, which reaches past L, has none).
+# The wrist's own range (q5 within +-120 deg) is then free of contact, as on the robot:
+# at q5 = 120 deg the flange's rim passes 3 mm outside the fork.
+LINK_RADIUS_M = 0.12
+HOUSING_RADIUS_M, HOUSING_LENGTH_M = 0.132, 0.2904
+FOREARM_GAP_M = 0.30
+FLANGE_RADIUS_M = 0.10
 
 
 def cylinder_inertia(mass: float, radius: float, length: float, axis: np.ndarray) -> np.ndarray:
@@ -36,10 +52,33 @@ def link_inertials(chain) -> dict[str, pin.Inertia]:
     return inertials
 
 
+def collision_shapes(chain) -> dict[str, list[str]]:
+    """The <collision> elements of links 1-6 (link frames; see the constants above)."""
+    placements = [p.translation for p in chain.placements(None)]
+    origin, z = np.zeros(3), np.array([0.0, 0.0, 1.0])
+    housing = collision_cylinder(-HOUSING_LENGTH_M / 2 * z, HOUSING_LENGTH_M / 2 * z,
+                                 HOUSING_RADIUS_M)
+
+    def link(to_next, near_gap, far_gap) -> str:
+        length = float(np.linalg.norm(to_next))
+        unit = to_next / length
+        return collision_cylinder(near_gap * unit, (length - far_gap) * unit, LINK_RADIUS_M)
+
+    return {
+        "link1": [housing, link(placements[1], LINK_RADIUS_M, LINK_RADIUS_M)],
+        "link2": [housing, link(placements[2], LINK_RADIUS_M, LINK_RADIUS_M)],
+        "link3": [housing, link(placements[3], LINK_RADIUS_M, FOREARM_GAP_M)],
+        "link4": [collision_cylinder(-FOREARM_GAP_M * z, origin, LINK_RADIUS_M)],
+        "link5": [housing, collision_cylinder(origin, placements[5], LINK_RADIUS_M)],
+        "link6": [collision_cylinder(origin, placements[6], FLANGE_RADIUS_M)],
+    }
+
+
 def main() -> None:
     chain = irb6600.nominal().to_chain()
     text = chain_to_urdf(
-        chain, link_radius_m=0.12, collision=True, inertials=link_inertials(chain),
+        chain, link_radius_m=LINK_RADIUS_M, collision=True, inertials=link_inertials(chain),
+        collision_shapes=collision_shapes(chain),
         comment="ABB IRB 6600-175/2.55, nominal modified DH / Hayati (Yurttagul 2010, "
                 "Tables 3.1 and 3.2). Link inertials are APPROXIMATIONS (total 1700 kg split "
                 "by the IRB 120 CAD mass shares, centres of mass at the same fractions of the "

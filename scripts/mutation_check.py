@@ -3445,6 +3445,47 @@ MUTANTS = [
            "        if self.sigmas_stated:",
            (SIGMA_REJECTION + "::test_a_default_position_sigma_far_from_the_noise_is_estimated_"
             "not_warned_of",)),
+    Mutant("the built-in irb6600's tool without collision shape",
+           "calibkit/robots/data/irb6600.urdf",
+           '    <collision><origin xyz="0 0 0.052825" rpy="0 0 0"/><geometry><cylinder '
+           'radius="0.1" length="0.10565"/></geometry></collision>',
+           "",
+           (T + "test_workcell_envelope.py::"
+            "test_a_tip_or_wrist_centre_inside_the_base_always_self_collides",)),
+    Mutant("the built-in irb6600's flange as wide as its drawn drum",
+           "calibkit/robots/data/irb6600.urdf",
+           'radius="0.1" length="0.10565"', 'radius="0.132" length="0.10565"',
+           (T + "test_workcell_envelope.py::test_the_wrist_range_alone_is_free",)),
+    Mutant("the built-in irb6600's wrist fork without collision shape",
+           "calibkit/robots/data/irb6600.urdf",
+           '    <collision><origin xyz="0 0 -0.15" rpy="0 0 0"/><geometry><cylinder '
+           'radius="0.12" length="0.3"/></geometry></collision>',
+           "",
+           (T + "test_workcell.py::test_checked_pairs_are_the_non_neighbouring_shapes",)),
+    Mutant("links without collision geometry not warned of",
+           "calibkit/selection/workcell.py",
+           "        if note is not None:\n            warnings.warn(note",
+           "        if note is None:\n            warnings.warn(note",
+           (T + "test_workcell_envelope.py::test_links_without_collision_geometry_are_warned_of",)),
+    Mutant("a sensor below the floor accepted",
+           "calibkit/selection/workcell.py",
+           "if floor is not None and sensor_m is not None and sensor_m[2] < floor:",
+           "if floor is not None and sensor_m is not None and sensor_m[2] < floor - 1e9:",
+           (T + "test_workcell_envelope.py::test_a_sensor_below_the_floor_is_refused",)),
+    Mutant("a sensor inside the base accepted",
+           "calibkit/selection/workcell.py",
+           "                inside.append(shape.name)", "                pass",
+           (T + "test_workcell_envelope.py::test_a_sensor_inside_the_base_is_refused",)),
+    Mutant("the path message names the oversampled count alone",
+           "calibkit/api/poses.py",
+           "path_length=count if path else None)", "path_length=None)",
+           (T + "test_workcell_envelope.py::test_the_path_message_names_the_poses_asked_for",)),
+    Mutant("max range checked at twice the range",
+           "calibkit/selection/workcell.py",
+           "self.model.fk(q).translation - self.sensor_m)) > c.max_range_m:",
+           "self.model.fk(q).translation - self.sensor_m)) > 2 * c.max_range_m:",
+           (T + "test_workcell_envelope.py::"
+            "test_max_range_keeps_every_tip_within_the_trackers_range",)),
 ]
 
 

@@ -79,3 +79,14 @@ def frame_origins(q) -> np.ndarray:
     a, d, alpha, theta = TOOL
     origins.append((transform @ link(alpha, a / 1000, theta, d / 1000))[:3, 3])
     return np.array(origins)
+
+
+def frames(q) -> list[np.ndarray]:
+    """Homogeneous transforms (m) of the base, the frames 1..6 and L of the nominal robot."""
+    transform, out = np.eye(4), [np.eye(4)]
+    for (a, d, alpha, theta, beta), qk in zip(TABLE_3_2, q):
+        transform = transform @ link(alpha, a / 1000, theta + qk, d / 1000, beta)
+        out.append(transform.copy())
+    a, d, alpha, theta = TOOL
+    out.append(transform @ link(alpha, a / 1000, theta, d / 1000))
+    return out

@@ -16,26 +16,44 @@ import pytest
 import scipy.optimize
 
 from calibkit.cli import main
+from calibkit.errors import CalibkitWarning
 from calibkit.model.urdf_writer import chain_to_urdf
 from calibkit.selection.workcell import RobotGeometry
-from tests.independent_irb6600 import frame_origins
+from tests.independent_irb6600 import frame_origins, frames
 
 RADIUS = 0.12  # m, link cylinders of the built-in IRB 6600 URDF
-BOX_CENTRE, BOX_SPHERE = np.array([0.0, 0.0, 0.18]), np.sqrt(0.36**2 + 0.36**2 + 0.18**2)
+HOUSING_RADIUS, HOUSING_HALF = 0.132, 0.1452  # joint housings (drums) on the joint axes
+FOREARM_GAP, FLANGE_RADIUS = 0.30, 0.10  # the forearm ends 0.3 m before the wrist centre
+BOX_CENTRE, BOX_HALF = np.array([0.0, 0.0, 0.18]), np.array([0.36, 0.36, 0.18])
 MARGIN = 0.01
 
 
-def axes(origins) -> list[tuple[np.ndarray, np.ndarray]]:
-    """The collision cylinders' axis segments: frames k -> k+1, shortened by the radius."""
-    out = []
-    for start, end in zip(origins[:-1], origins[1:]):
-        length = np.linalg.norm(end - start)
-        if length > 2 * RADIUS:
-            unit = (end - start) / length
-            out.append((start + RADIUS * unit, end - RADIUS * unit))
-        else:
-            out.append(None)
-    return out
+def envelope(q) -> dict[str, tuple[int, np.ndarray, np.ndarray, float]]:
+    """The collision cylinders of the built-in URDF as {calibkit's shape name: (link index,
+    axis start, axis end, radius)} in the base frame, from the stated dimensions
+    (scripts/generate_irb6600_urdf.py's comment) and the independent Table 3.2 frames:
+    base column; per link 1-3 its housing and its cylinder shortened at the joints (the
+    forearm 0.3 m before the wrist centre); link4 the wrist fork on axis 4; link5 the axis-5
+    housing and the tilt housing to the flange; link6 the flange and tool to L."""
+    f = frames(q)
+    o = [m[:3, 3] for m in f]
+    z = [m[:3, 2] for m in f]
+
+    def housing(k):
+        return (k, o[k] - HOUSING_HALF * z[k], o[k] + HOUSING_HALF * z[k], HOUSING_RADIUS)
+
+    def link(k, near, far):
+        unit = (o[k + 1] - o[k]) / np.linalg.norm(o[k + 1] - o[k])
+        return (k, o[k] + near * unit, o[k + 1] - far * unit, RADIUS)
+    return {
+        "base_link_1": (0, np.array([0, 0, 0.12]), np.array([0, 0, 0.66]), RADIUS),
+        "link1_0": housing(1), "link1_1": link(1, RADIUS, RADIUS),
+        "link2_0": housing(2), "link2_1": link(2, RADIUS, RADIUS),
+        "link3_0": housing(3), "link3_1": link(3, RADIUS, FOREARM_GAP),
+        "link4_0": (4, o[4] - FOREARM_GAP * z[4], o[4], RADIUS),
+        "link5_0": housing(5), "link5_1": (5, o[5], o[6], RADIUS),
+        "link6_0": (6, o[6], o[7], FLANGE_RADIUS),
+    }
 
 
 def closest(p0, p1, q0, q1) -> tuple[float, float, float]:
@@ -55,9 +73,46 @@ def interior(x, segment_length) -> bool:
     return MARGIN / segment_length < x < 1 - MARGIN / segment_length
 
 
-def point_segment_distance(point, a, b) -> float:
-    t = np.clip(np.dot(point - a, b - a) / np.dot(b - a, b - a), 0.0, 1.0)
-    return float(np.linalg.norm(a + t * (b - a) - point))
+def box_distance(a, b) -> float:
+    """Distance (m) from the segment a-b to the base box (0 where it enters it): the
+    point-to-box distance is convex along the segment."""
+    def at(t):
+        return float(np.linalg.norm(np.maximum(np.abs(a + t * (b - a) - BOX_CENTRE)
+                                               - BOX_HALF, 0.0)))
+    best = scipy.optimize.minimize_scalar(at, bounds=(0, 1), method="bounded",
+                                          options={"xatol": 1e-10})
+    return min(at(0.0), at(1.0), float(best.fun))
+
+
+def cylinder_distance(a, b, c0, c1, radius) -> float:
+    """Distance (m) from the segment a-b to the solid flat-ended cylinder of ``radius`` on
+    c0-c1: the point-to-cylinder distance (closed form) is convex along the segment."""
+    axis = c1 - c0
+    length = float(np.linalg.norm(axis))
+    unit = axis / length
+
+    def at(t):
+        w = a + t * (b - a) - c0
+        x = float(w @ unit)
+        rho = float(np.linalg.norm(w - x * unit))
+        return float(np.hypot(max(rho - radius, 0.0), max(-x, x - length, 0.0)))
+    best = scipy.optimize.minimize_scalar(at, bounds=(0, 1), method="bounded",
+                                          options={"xatol": 1e-10})
+    return min(at(0.0), at(1.0), float(best.fun))
+
+
+def enters_box(a, b, shrink) -> bool:
+    """Whether the segment a-b passes through the base box shrunk by ``shrink`` (slabs)."""
+    low, high = BOX_CENTRE - BOX_HALF + shrink, BOX_CENTRE + BOX_HALF - shrink
+    t0, t1, d = 0.0, 1.0, b - a
+    for k in range(3):
+        if abs(d[k]) < 1e-15:
+            if not low[k] <= a[k] <= high[k]:
+                return False
+            continue
+        lo, hi = sorted(((low[k] - a[k]) / d[k], (high[k] - a[k]) / d[k]))
+        t0, t1 = max(t0, lo), min(t1, hi)
+    return t0 <= t1
 
 
 @pytest.fixture(scope="module")
@@ -65,11 +120,21 @@ def irb_geometry(irb6600):
     return RobotGeometry(irb6600)
 
 
+def checked_by_link_index(names) -> list[tuple[str, str]]:
+    """The pairs of shapes on links two or more joints apart (not neighbours), the box too."""
+    index = {name: link for name, (link, *_rest) in envelope(np.zeros(6)).items()}
+    index["base_link_0"] = 0
+    return sorted((a, b) for a in index for b in index if a < b
+                  and abs(index[a] - index[b]) >= 2)
+
+
 def test_checked_pairs_are_the_non_neighbouring_shapes(irb_geometry):
-    """Base box and column against upper arm and forearm, shoulder piece against forearm."""
-    assert sorted(irb_geometry.checked_pairs) == [
-        ("base_link_0", "link2_0"), ("base_link_0", "link3_0"), ("base_link_1", "link2_0"),
-        ("base_link_1", "link3_0"), ("link1_0", "link3_0")]
+    """Every shape against every shape two or more links away: 43 pairs, the wrist (links
+    4-6) in 21 of them (none before 0.2.24: its links had no collision geometry)."""
+    expected = checked_by_link_index(None)
+    assert len(expected) == 43
+    assert sorted(irb_geometry.checked_pairs) == expected
+    assert irb_geometry.bare_links == []
 
 
 def test_beam_blocked_agrees_with_independent_geometry(irb_geometry):
@@ -81,19 +146,18 @@ def test_beam_blocked_agrees_with_independent_geometry(irb_geometry):
     for sensor in sensors:
         for _ in range(150):
             q = rng.uniform(lower, upper)
-            origins = frame_origins(q)
-            tip = origins[-1]
-            blocked, free = False, True
-            for segment in axes(origins):
-                if segment is None:
+            tip = frame_origins(q)[-1]
+            blocked, free = enters_box(sensor, tip, MARGIN), True
+            for link, a, b, radius in envelope(q).values():
+                if link == 6:  # carried by the last joint, with the target
                     continue
-                d, s, t = closest(sensor, tip, *segment)
-                length = np.linalg.norm(segment[1] - segment[0])
-                if d < RADIUS + beam - MARGIN and interior(t, length) and 0 < s < 1:
+                d, s, t = closest(sensor, tip, a, b)
+                if d < radius + beam - MARGIN and interior(t, np.linalg.norm(b - a)) \
+                        and 0 < s < 1:
                     blocked = True
-                if d < RADIUS + beam + MARGIN:
+                if cylinder_distance(sensor, tip, a, b, radius) < beam + MARGIN:
                     free = False
-            if point_segment_distance(BOX_CENTRE, sensor, tip) < BOX_SPHERE + beam + MARGIN:
+            if box_distance(sensor, tip) < beam + MARGIN:
                 free = False
             if blocked or free:
                 assert irb_geometry.beam_blocked(q, sensor, beam) == blocked, q
@@ -103,33 +167,37 @@ def test_beam_blocked_agrees_with_independent_geometry(irb_geometry):
 
 def test_self_collision_agrees_with_independent_geometry(irb_geometry):
     """A grid over q2, q3 on the whole circle (the joint limits keep the real arm out of
-    the base; the geometry check itself takes any configuration), q5 straight and bent."""
-    checked = [(0, 2), (0, 3), (1, 3)]  # cylinder pairs by link index (see the first test)
+    the base; the geometry check itself takes any configuration), q5 straight and bent,
+    q4 and q6 at random; the wrist's shapes (links 4-6) decide some collisions."""
+    rng = np.random.default_rng(3)
+    pairs = [p for p in checked_by_link_index(None) if p[0] != "base_link_0"]
     decided = {True: 0, False: 0}
+    wrist = 0
     for q2 in np.deg2rad(np.linspace(-180, 165, 24)):
         for q3 in np.deg2rad(np.linspace(-180, 165, 24)):
             for q5 in (0.0, np.deg2rad(100)):
-                q = np.array([0.3, q2, q3, 0.4, q5, 0.0])
-                segments = axes(frame_origins(q))
-                colliding, free = False, True
-                for i, j in checked:
-                    if segments[i] is None or segments[j] is None:
-                        continue
-                    d, s, t = closest(*segments[i], *segments[j])
-                    li = np.linalg.norm(segments[i][1] - segments[i][0])
-                    lj = np.linalg.norm(segments[j][1] - segments[j][0])
-                    if d < 2 * RADIUS - MARGIN and interior(s, li) and interior(t, lj):
-                        colliding = True
-                    if d < 2 * RADIUS + MARGIN:
+                q = np.array([0.3, q2, q3, rng.uniform(-3, 3), q5, rng.uniform(-3, 3)])
+                shapes = envelope(q)
+                colliding, free, by_wrist = False, True, False
+                for first, second in pairs:
+                    (i, a0, a1, ra), (j, b0, b1, rb) = shapes[first], shapes[second]
+                    d, s, t = closest(a0, a1, b0, b1)
+                    if d < ra + rb - MARGIN and interior(s, np.linalg.norm(a1 - a0)) \
+                            and interior(t, np.linalg.norm(b1 - b0)):
+                        colliding, by_wrist = True, by_wrist or max(i, j) >= 4
+                    if cylinder_distance(a0, a1, b0, b1, rb) < ra + MARGIN:  # a bound
                         free = False
-                for j in (2, 3):
-                    if point_segment_distance(BOX_CENTRE, *segments[j]) < \
-                            BOX_SPHERE + RADIUS + MARGIN:
-                        free = False
+                for i, a, b, radius in shapes.values():
+                    if i >= 2:
+                        if enters_box(a, b, MARGIN):
+                            colliding, by_wrist = True, by_wrist or i >= 4
+                        if box_distance(a, b) < radius + MARGIN:
+                            free = False
                 if colliding or free:
                     assert irb_geometry.self_colliding(q) == colliding, np.rad2deg(q)
                     decided[colliding] += 1
-    assert decided[True] >= 100 and decided[False] >= 300, decided
+                    wrist += by_wrist
+    assert decided[True] >= 100 and decided[False] >= 100 and wrist >= 20, (decided, wrist)
 
 
 def read_rows(path):
@@ -212,16 +280,16 @@ def test_urdf_without_collision_geometry_is_a_clear_error(tmp_path, capsys, irb6
 
 
 def test_infeasible_work_cell_is_reported(tmp_path, capsys):
-    """A sensor inside the robot's base: every beam is blocked; the search gives up after a
-    bounded number of checks, says why, and writes nothing."""
+    """A beam as wide as the arm's reach (3 m): every beam meets the base; the search gives
+    up after a bounded number of checks, says why, and writes nothing."""
     out = tmp_path / "c.csv"
-    status = main(["candidates", "--count", "1", "--sensor", "0,0,500", "--max-incline", "90",
-                   "--beam-radius", "10", "--out", str(out)])
+    status = main(["candidates", "--count", "1", "--max-incline", "90",
+                   "--beam-radius", "3000", "--out", str(out)])
     err = capsys.readouterr().err
     assert status == 3 and "pass the work-cell checks (beam) out of 10100" in err, err
     assert "the beam's capsule reaches the tip frame's origin" in err and "--beam-radius" in err
     assert not out.exists()
-    status = main(["candidates", "--count", "1", "--sensor", "0,0,500", "--max-incline", "90",
+    status = main(["candidates", "--count", "1", "--sensor", "0,0,6000", "--max-incline", "90",
                    "--floor", "5000", "--out", str(out)])
     err = capsys.readouterr().err
     assert status == 3 and "pass the work-cell checks (floor) out of" in err, err
@@ -258,7 +326,8 @@ def test_self_collision_of_a_chain_through_a_joint_named_like_a_link():
 
     path = example_robot_data.robots_directory() / "so_arm_description" / "urdf" / "so100.urdf"
     robot = load_robot(str(path), "base", "jaw")
-    geometry = RobotGeometry(robot)
+    with pytest.warns(CalibkitWarning, match=r"so100\.urdf: gripper, jaw have no <collision>"):
+        geometry = RobotGeometry(robot)  # its gripper and jaw links have none
     model = pin.buildModelFromUrdf(str(path))
     shapes = pin.buildGeomFromUrdf(model, str(path), pin.GeometryType.COLLISION,
                                    package_dirs=[str(path.parent)]

@@ -132,7 +132,8 @@ def candidate_poses(robot: Robot, count: int, *, sensor_m: Sequence[float] | Non
     oversample = 10 if path else 1
     joints = sample_candidates(model, count * oversample, sensor, low, high, seed,
                                accept=accept, progress=progress,
-                               checks=(workcell or WorkcellConstraint()).checks)
+                               checks=(workcell or WorkcellConstraint()).checks,
+                               path_length=count if path else None)
     if path:
         order = order_as_path(model, sensor, joints, path_steps, accept,
                               progress=progress, length=count)

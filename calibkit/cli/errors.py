@@ -56,6 +56,8 @@ FLAGS = {
     "max_incline_deg": "--max-incline",
     "floor_mm": "--floor",
     "beam_radius_mm": "--beam-radius",
+    "max_range_m": "--max-range",
+    "max_range_mm": "--max-range",
     "markers_mm": "--marker",
     "module": "--rapid-module",
     "procedure": "--rapid-proc",

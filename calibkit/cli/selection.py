@@ -26,7 +26,7 @@ from calibkit.cli.options import (
     workcell_options,
 )
 from calibkit.cli.progress import progress_bar
-from calibkit.cli.types import INTEGER, integer_range, number_range
+from calibkit.cli.types import INTEGER, POSITIVE, integer_range, number_range
 from calibkit.errors import CalibkitWarning, InputError
 from calibkit.identification.models import MODELS
 from calibkit.io.atomic import refuse_overwriting_inputs, write_files
@@ -186,13 +186,16 @@ def check_sidecar(command: str, out_path: str) -> str:
                    "separated by commas (default: the robot's limits).")
 @click.option("--path/--no-path", "as_path", default=False,
               help="Order the poses as a path that keeps the line of sight between them.")
-@click.option("--path-steps", type=integer_range(1, 1000), default=20, show_default=True)
+@click.option("--path-steps", type=integer_range(1, 1000), default=20, show_default=True,
+              help="Poses checked between consecutive poses of --path (a sampled check).")
 @workcell_options
+@click.option("--max-range", "max_range_mm", type=POSITIVE, default=None,
+              help="Longest beam (mm) from the sensor to the tool (a laser tracker's range).")
 @click.option("--seed", type=INTEGER, default=0, show_default=True)
 @click.option("--out", "out_path", required=True, type=click.Path(dir_okay=False))
 def candidates_command(robot_spec, base, tip, count, sensor, max_incline_deg, joint1_range,
                        bounds, as_path, path_steps, floor_mm, self_collision, beam_radius_mm,
-                       seed, out_path):
+                       max_range_mm, seed, out_path):
     """Random poses inside the joint limits whose tool z-axis faces the sensor."""
     inputs = input_files(robot_spec)
     refuse_overwriting_inputs({"out": out_path, SIDECAR: sidecar_path(out_path)}, inputs)
@@ -205,14 +208,23 @@ def candidates_command(robot_spec, base, tip, count, sensor, max_incline_deg, jo
     if sensor_m is not None:  # named as typed (in mm), not as the API's metres
         check_sensor_location(robot, sensor_m, "sensor_mm", sensor)
     total = count * (11 if as_path else 1)  # drawn (ten times as many for a path), joined
-    with progress_bar("candidates", total, "pose") as advance:
+    workcell = WorkcellConstraint.from_mm(floor_mm, self_collision, beam_radius_mm,
+                                          max_range_mm)
+    joint1_range_rad = joint1_range_of(joint1_range, robot.chain)
+    with progress_bar("candidates", total, "pose") as advance, \
+            warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", CalibkitWarning)
         poses = candidate_poses(
             robot, count, sensor_m=sensor_m,
             max_incline_rad=np.deg2rad(max_incline_deg), lower=user_lower, upper=user_upper,
-            joint1_range_rad=joint1_range_of(joint1_range, robot.chain),
-            workcell=WorkcellConstraint.from_mm(floor_mm, self_collision, beam_radius_mm),
+            joint1_range_rad=joint1_range_rad, workcell=workcell,
             seed=seed, path=as_path, path_steps=path_steps, progress=advance,
             check_joint_limits=False)  # degrees here: a box wider than the limits is fine
+    noted = []  # the library's warnings of the run (links without collision geometry)
+    for warning in caught:
+        if issubclass(warning.category, CalibkitWarning):
+            noted.append(str(warning.message))
+        warnings.warn(warning.message, warning.category, stacklevel=1)  # shown as always
     header = [f"q{k}" for k in range(1, robot.chain.n_joints + 1)] + ["incline_deg"]
     rows = [[format_number(v) for v in joint_cells(q, robot.chain)] + [format_number(a)]
             for q, a in zip(poses.joints, np.rad2deg(poses.inclinations_rad))]
@@ -222,7 +234,7 @@ def candidates_command(robot_spec, base, tip, count, sensor, max_incline_deg, jo
                 "bounds_deg": bounds,
                 "path": as_path, "path_steps": path_steps, "floor_mm": floor_mm,
                 "self_collision": self_collision, "beam_radius_mm": beam_radius_mm,
-                "seed": seed}
+                "max_range_mm": max_range_mm, "seed": seed, "warnings": noted}
     write_files({"out": (out_path, format_csv(header, rows)),
                  SIDECAR: (settings_path, json_text(settings))}, inputs)
     click.echo(f"wrote {count} candidates to {out_path} and their settings to {settings_path}")

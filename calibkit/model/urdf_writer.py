@@ -5,7 +5,7 @@ geometry of about the same shapes), and link inertials where given."""
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 
 import numpy as np
 import pinocchio as pin
@@ -57,6 +57,22 @@ def _cylinder_along(vector: np.ndarray, radius: float, collision: bool) -> str:
     return out
 
 
+def collision_cylinder(start_m: np.ndarray, end_m: np.ndarray, radius_m: float) -> str:
+    """A <collision> cylinder of ``radius_m`` from ``start_m`` to ``end_m`` (link frame, m)."""
+    start, end = np.asarray(start_m, dtype=float), np.asarray(end_m, dtype=float)
+    axis = end - start
+    rotation = rotation_between(np.array([0.0, 0.0, 1.0]), axis)
+    origin = _origin(pin.SE3(rotation, (start + end) / 2))
+    return (f'    <collision>{origin}<geometry><cylinder radius="{_number(radius_m)}" '
+            f'length="{_number(float(np.linalg.norm(axis)))}"/></geometry></collision>\n')
+
+
+def _without_collision(text: str) -> str:
+    """``text`` (a link's elements) without its <collision> lines."""
+    return "".join(line for line in text.splitlines(keepends=True)
+                   if not line.lstrip().startswith("<collision>"))
+
+
 def _joint_drum(radius: float) -> str:
     return _shape('<origin xyz="0 0 0" rpy="0 0 0"/>',
                   f'<cylinder radius="{_number(radius)}" length="{_number(2.2 * radius)}"/>',
@@ -77,12 +93,15 @@ def _inertial(inertia: pin.Inertia) -> str:
 def chain_to_urdf(chain: KinematicChain, values: np.ndarray | None = None,
                   link_radius_m: float = 0.08, comment: str = "",
                   collision: bool = False,
-                  inertials: Mapping[str, pin.Inertia] | None = None) -> str:
+                  inertials: Mapping[str, pin.Inertia] | None = None,
+                  collision_shapes: Mapping[str, Sequence[str]] | None = None) -> str:
     """URDF text of ``chain`` with ``values`` (m, rad; nominal when None); ``collision``
-    also writes collision geometry: the base box and the link cylinders (shortened);
-    ``inertials`` maps link names (the base, link1..linkN) to their inertia in the link
-    frame."""
+    also writes collision geometry: the base box and the link cylinders (shortened), or for
+    the links named in ``collision_shapes`` their <collision> elements given there instead
+    (:func:`collision_cylinder`); ``inertials`` maps link names (the base, link1..linkN) to
+    their inertia in the link frame."""
     inertials = {} if inertials is None else dict(inertials)
+    shapes = {} if collision_shapes is None else dict(collision_shapes)
     placements = chain.placements(values)
     names = [chain.base_name] + [f"link{k}" for k in range(1, chain.n_joints + 1)]
     out = ['<?xml version="1.0"?>\n']
@@ -105,6 +124,10 @@ def chain_to_urdf(chain: KinematicChain, values: np.ndarray | None = None,
         to_next = placements[k].translation
         if np.linalg.norm(to_next) > 1e-6:
             out.append(_cylinder_along(to_next, link_radius_m, collision))
+        if collision and name in shapes:
+            start = max(i for i, text in enumerate(out) if text.startswith("  <link "))
+            out[start + 1:] = [_without_collision(text) for text in out[start + 1:]]
+            out.extend(shapes.pop(name))
         out.append("  </link>\n")
     for k in range(chain.n_joints):
         kind = "revolute" if chain.joint_types[k] is JointType.REVOLUTE else "prismatic"
@@ -116,6 +139,8 @@ def chain_to_urdf(chain: KinematicChain, values: np.ndarray | None = None,
             f'upper="{_number(_finite_limit(chain.upper[k]))}" '
             'effort="1000" velocity="10"/>\n'
             "  </joint>\n")
+    if collision and shapes:
+        raise ValueError(f"collision shapes for links the chain does not have: {sorted(shapes)}")
     if inertials:
         raise ValueError(f"inertials for links the chain does not have: {sorted(inertials)}")
     out.append(f'  <link name="{chain.tip_name}"/>\n')

@@ -75,10 +75,15 @@ MAX_CANDIDATES = 10_000_000  # candidate poses asked for at once (0.5 GB of join
 def sample_candidates(model: ParametricModel, count: int, sensor: SensorConstraint,
                       lower: np.ndarray, upper: np.ndarray, seed: int,
                       max_draws: int = 5_000_000, accept: Accept | None = None,
-                      progress: Progress | None = None, checks: str = "work-cell") -> np.ndarray:
+                      progress: Progress | None = None, checks: str = "work-cell",
+                      path_length: int | None = None) -> np.ndarray:
     """``count`` random configurations (rad, m) satisfying the sensor constraint (and
     ``accept``, in the order drawn; ``checks`` names what it checks in messages);
-    ``progress(k)`` after k more are kept."""
+    ``progress(k)`` after k more are kept. ``path_length``: the poses asked for when the
+    ``count`` drawn are to be ordered as a path of them (messages name both)."""
+    wanted = f"{count}" if path_length is None else (
+        f"{count} (the {path_length} poses asked for, drawn {count / path_length:g} times "
+        "over to choose a path from)")
     rng = np.random.default_rng(seed)
     kept: list[np.ndarray] = []
     total, drawn, checked, faced = 0, 0, 0, 0
@@ -89,7 +94,7 @@ def sample_candidates(model: ParametricModel, count: int, sensor: SensorConstrai
     while total < count:
         if checked >= max_checks:
             raise NumericalError(
-                f"only {total} of {count} random configurations pass the work-cell checks "
+                f"only {total} of {wanted} random configurations pass the work-cell checks "
                 f"({checks}) out of {checked} that face the sensor; relax the checks or move "
                 "the sensor" + ("; the beam's capsule reaches the tip frame's origin, so a tip "
                                 "frame on or next to the robot's collision geometry blocks it "
@@ -102,7 +107,7 @@ def sample_candidates(model: ParametricModel, count: int, sensor: SensorConstrai
             still = fixed_point(tip_positions)
             raise NumericalError(
                 f"only {faced} of {drawn} random configurations face the sensor, a rate at "
-                f"which {count} would take more than {max_draws} draws; " + (
+                f"which {wanted} would take more than {max_draws} draws; " + (
                     "the tip stays at ("
                     f"{', '.join(f'{v:.4g}' for v in np.round(1e3 * still, 3) + 0.0)}) mm in "
                     "every configuration (the joints do not move it): the robot has no reach "

@@ -11,10 +11,18 @@ sight blocked by the robot itself.
 - Line of sight: the beam from the sensor to the measured point (the tip frame's origin), as a
   capsule of ``beam_radius_m``, must not meet any collision geometry except that carried by
   the last joint (the tool holding the target).
+- Range: the beam no longer than ``max_range_m`` (a laser tracker's range).
+
+A sensor below the floor, or inside a collision shape that no joint of the chain moves (the
+robot's base), is an input error: no pose could see it.
+
+A link of the chain without <collision> geometry is invisible to both checks: warned of
+(:func:`missing_collision_note`), naming the links.
 """
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -24,17 +32,18 @@ import pinocchio as pin
 
 from calibkit.arguments import flag, optional_number
 from calibkit.blas_threads import one_blas_thread
-from calibkit.errors import InputError, InvalidOption
+from calibkit.errors import CalibkitWarning, InputError, InvalidOption
 from calibkit.geometry import rotation_between
 from calibkit.model.frames import frame_index, joint_id
 from calibkit.model.parametric import ParametricModel
 from calibkit.robots.registry import Robot
 from calibkit.robots.urdf_geometry import chain_geometry_models, mesh_error_text
-from calibkit.units import mm_to_m
+from calibkit.units import m_to_mm, mm_to_m
 
 ALWAYS_TOUCHING_SHARE = 0.95
 _Z = np.array([0.0, 0.0, 1.0])  # a coal capsule lies along its z axis
 SETUP_SAMPLES = 200
+POINT_PROBE_M = 1e-6  # a point tested against a shape as a sphere of this radius
 # a floor farther than this below or above the base is no work cell's
 FLOOR_FARTHEST_M = 100.0
 
@@ -46,6 +55,7 @@ class WorkcellConstraint:
     floor_z_m: float | None = None
     self_collision: bool = False
     beam_radius_m: float | None = None  # None: the line of sight is not checked
+    max_range_m: float | None = None  # None: any beam length (sensor to measured point)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "floor_z_m", optional_number(
@@ -54,26 +64,33 @@ class WorkcellConstraint:
         object.__setattr__(self, "self_collision", flag("self_collision", self.self_collision))
         object.__setattr__(self, "beam_radius_m", optional_number(
             "beam_radius_m", self.beam_radius_m, 0.0, low_open=True, unit="m"))
+        object.__setattr__(self, "max_range_m", optional_number(
+            "max_range_m", self.max_range_m, 0.0, low_open=True, unit="m"))
 
     @classmethod
     def from_mm(cls, floor_mm: float | None, self_collision: bool,
-                beam_radius_mm: float | None) -> WorkcellConstraint:
+                beam_radius_mm: float | None,
+                max_range_mm: float | None = None) -> WorkcellConstraint:
         """From the command-line units (mm); a radius is checked in mm (`beam_radius_mm`:
         simulate's, the command line's --beam-radius), also one so small it is 0 m."""
+        range_mm = optional_number("max_range_mm", max_range_mm, 0.0, low_open=True,
+                                   unit="mm")
         beam_mm = optional_number("beam_radius_mm", beam_radius_mm, 0.0, low_open=True,
                                   unit="mm")
         beam_m = None if beam_mm is None else mm_to_m(beam_mm)
         if beam_m == 0.0:  # 5e-324 mm: answered in mm, not as "> 0 (m), got 0.0"
             raise InvalidOption("beam_radius_mm", beam_radius_mm,
                                 "a finite number > 0 (mm) that is not 0 in metres")
-        return cls(None if floor_mm is None else mm_to_m(floor_mm), self_collision, beam_m)
+        return cls(None if floor_mm is None else mm_to_m(floor_mm), self_collision, beam_m,
+                   None if range_mm is None else mm_to_m(range_mm))
 
     @property
     def checks(self) -> str:
         """The checks in force, for messages ("floor, beam")."""
         return ", ".join(name for name, on in (
             ("floor", self.floor_z_m is not None), ("self-collision", self.self_collision),
-            ("beam", self.beam_radius_m is not None)) if on) or "none"
+            ("beam", self.beam_radius_m is not None),
+            ("range", self.max_range_m is not None)) if on) or "none"
 
     @property
     def needs_geometry(self) -> bool:
@@ -83,7 +100,7 @@ class WorkcellConstraint:
     @property
     def active(self) -> bool:
         """Whether any check is asked for."""
-        return self.floor_z_m is not None or self.needs_geometry
+        return self.floor_z_m is not None or self.needs_geometry or self.max_range_m is not None
 
 
 def frames_above_floor(model: ParametricModel, q: np.ndarray, floor_z_m: float) -> bool:
@@ -96,6 +113,30 @@ def frames_above_floor(model: ParametricModel, q: np.ndarray, floor_z_m: float) 
 def _pair_indices(geometry: pin.GeometryModel) -> list[tuple[int, int]]:
     """The geometry's collision pairs as (first, second) shape indices, copied."""
     return [(int(pair.first), int(pair.second)) for pair in geometry.collisionPairs]
+
+
+def bare_link_names(model: pin.Model, geometry: pin.GeometryModel,
+                    joint_names: tuple[str, ...] | list[str]) -> list[str]:
+    """The links moved by the chain's joints ``joint_names`` (the URDF link each joint moves,
+    links fixed to it included) that carry no collision shape of ``geometry``."""
+    carried = {int(o.parentJoint) for o in geometry.geometryObjects}
+    names = []
+    for name in joint_names:
+        jid = joint_id(model, name)
+        if jid not in carried:
+            names.append(next(f.name for f in model.frames
+                              if f.type == pin.FrameType.BODY and f.parentJoint == jid))
+    return names
+
+
+def missing_collision_note(urdf_path: object, names: list[str]) -> str | None:
+    """The warning for the chain's links ``names`` without collision geometry (None for none)."""
+    if not names:
+        return None
+    verb = "has" if len(names) == 1 else "have"
+    return (f"{urdf_path}: {', '.join(names)} {verb} no <collision> geometry: the "
+            "self-collision and line-of-sight checks ignore them (a pose where they hit the "
+            "robot or block the beam is accepted)")
 
 
 class RobotGeometry:
@@ -127,6 +168,10 @@ class RobotGeometry:
         self.last_joint = joint_id(model, chain.joint_names[-1])
         self._check_frames(ParametricModel(chain))
         self._set_pairs()
+        self.bare_links = bare_link_names(model, geometry, chain.joint_names)
+        note = missing_collision_note(robot.urdf_path, self.bare_links)
+        if note is not None:
+            warnings.warn(note, CalibkitWarning, stacklevel=2)
 
     def configuration(self, q: np.ndarray) -> np.ndarray:
         """Configuration of the full model: the chain's joint values ``q`` (rad, m) in place, every
@@ -183,6 +228,24 @@ class RobotGeometry:
         self.beam_obstacles = [k for k, o in enumerate(objects)
                                if o.parentJoint != self.last_joint]
 
+    def shapes_around(self, point_m: np.ndarray) -> list[str]:
+        """The collision shapes that no joint of the chain moves (the base's; other joints
+        locked at zero) containing or touching ``point_m`` (reference frame, m)."""
+        chain_joints = {joint_id(self.model, n) for n in self.chain.joint_names}
+        root_T_base, _ = self._placements(np.clip(np.zeros(self.chain.n_joints),
+                                                  self.chain.lower, self.chain.upper))
+        point = coal.Transform3s(np.eye(3), root_T_base.act(np.asarray(point_m, dtype=float)))
+        probe, inside = coal.Sphere(POINT_PROBE_M), []
+        for k, shape in enumerate(self.geometry.geometryObjects):
+            if chain_joints & {int(j) for j in self.model.supports[shape.parentJoint]}:
+                continue  # moved by the chain
+            placement = self.geometry_data.oMg[k]
+            if coal.collide(probe, point, shape.geometry,
+                            coal.Transform3s(placement.rotation, placement.translation),
+                            coal.CollisionRequest(), coal.CollisionResult()):
+                inside.append(shape.name)
+        return inside
+
     def self_colliding(self, q: np.ndarray) -> bool:
         """Whether configuration ``q`` brings a checked pair of collision shapes into contact."""
         return bool(pin.computeCollisions(self.model, self.data, self.geometry,
@@ -217,17 +280,35 @@ class WorkcellFilter:
 
     def __init__(self, robot: Robot, constraint: WorkcellConstraint,
                  sensor_m: np.ndarray | None) -> None:
-        if constraint.beam_radius_m is not None and sensor_m is None:
-            raise InputError("the line-of-sight check needs a sensor location")
+        if (constraint.beam_radius_m is not None or constraint.max_range_m is not None) \
+                and sensor_m is None:
+            raise InputError("the line-of-sight and range checks need a sensor location")
         self.constraint, self.sensor_m = constraint, sensor_m
         self.model = ParametricModel(robot.chain)
+        floor = constraint.floor_z_m
+        if floor is not None and sensor_m is not None and sensor_m[2] < floor:
+            raise InputError(
+                f"the sensor (`sensor_m`) at z = {m_to_mm(sensor_m[2]):g} mm is below the "
+                f"floor (`floor_z_m`) at z = {m_to_mm(floor):g} mm: its beam would pass "
+                "through the floor in every pose; put the sensor above the floor")
         self.geometry = RobotGeometry(robot) if constraint.needs_geometry else None
+        if self.geometry is not None and sensor_m is not None:
+            inside = self.geometry.shapes_around(sensor_m)
+            if inside:
+                shown = ", ".join(f"{v:g}" for v in np.round(m_to_mm(sensor_m), 3) + 0.0)
+                raise InputError(
+                    f"the sensor (`sensor_m`) at ({shown}) mm lies inside the robot's own "
+                    f"collision geometry ({', '.join(inside)} of {robot.urdf_path}), which "
+                    "blocks its line of sight in every pose; move the sensor out of the robot")
 
     def accepts(self, q: np.ndarray) -> bool:
         """Whether configuration ``q`` (rad, m) passes the floor, self-collision and line-of-sight
         checks the constraint asks for."""
         c = self.constraint
         if c.floor_z_m is not None and not frames_above_floor(self.model, q, c.floor_z_m):
+            return False
+        if c.max_range_m is not None and self.sensor_m is not None and float(np.linalg.norm(
+                self.model.fk(q).translation - self.sensor_m)) > c.max_range_m:
             return False
         if self.geometry is None:
             return True
