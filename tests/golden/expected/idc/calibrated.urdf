@@ -14,33 +14,40 @@
     <inertial><origin xyz="0.16 0 -0.13875931034482758" rpy="0 0 0"/><mass value="287.3305411660973"/><inertia ixx="26.060880083765028" ixy="0" ixz="0" iyy="26.060880083765028" iyz="0" izz="22.98644329328779"/></inertial>
     <visual><origin xyz="0 0 0" rpy="0 0 0"/><geometry><cylinder radius="0.132" length="0.29040000000000005"/></geometry><material name="orange"/></visual>
     <visual><origin xyz="0.16 0 0" rpy="0 1.5707963267948963 0"/><geometry><cylinder radius="0.12" length="0.32"/></geometry><material name="grey"/></visual>
+    <collision><origin xyz="0 0 0" rpy="0 0 0"/><geometry><cylinder radius="0.132" length="0.2904"/></geometry></collision>
     <collision><origin xyz="0.16 0 0" rpy="0 1.5707963267948963 0"/><geometry><cylinder radius="0.12" length="0.08000000000000002"/></geometry></collision>
   </link>
   <link name="link2">
     <inertial><origin xyz="0.4030851851851851 -2.4681849091037753e-17 2.4681849091037753e-17" rpy="0 0 0"/><mass value="366.2129394907969"/><inertia ixx="5.9326496197509115" ixy="1.977850150141376e-15" ixz="-1.977850150141376e-15" iyy="38.23339382646313" iyz="1.2110839277818744e-31" izz="38.23339382646313"/></inertial>
     <visual><origin xyz="0 0 0" rpy="0 0 0"/><geometry><cylinder radius="0.132" length="0.29040000000000005"/></geometry><material name="orange"/></visual>
     <visual><origin xyz="0.5375 0 0" rpy="0 1.5707963267948963 0"/><geometry><cylinder radius="0.12" length="1.075"/></geometry><material name="grey"/></visual>
+    <collision><origin xyz="0 0 0" rpy="0 0 0"/><geometry><cylinder radius="0.132" length="0.2904"/></geometry></collision>
     <collision><origin xyz="0.5375 0 0" rpy="0 1.5707963267948963 0"/><geometry><cylinder radius="0.12" length="0.835"/></geometry></collision>
   </link>
   <link name="link3">
     <inertial><origin xyz="0.16545714285714297 0.08625503311258274 7.595609347397356e-17" rpy="0 0 0"/><mass value="275.8073404607076"/><inertia ixx="11.951651419963996" ixy="2.814721472304581e-17" ixz="0" iyy="12.411330320731842" iyz="-8.43987046441265e-49" izz="11.951651419963996"/></inertial>
     <visual><origin xyz="0 0 0" rpy="0 0 0"/><geometry><cylinder radius="0.132" length="0.29040000000000005"/></geometry><material name="orange"/></visual>
-    <visual><origin xyz="0.1 0.571 3.496366611565693e-17" rpy="-1.5707963267948963 0.17337310910248194 -0.17337310910248194"/><geometry><cylinder radius="0.12" length="1.1593808692573806"/></geometry><material name="grey"/></visual>
-    <collision><origin xyz="0.1 0.571 3.496366611565693e-17" rpy="-1.5707963267948963 0.17337310910248194 -0.17337310910248194"/><geometry><cylinder radius="0.12" length="0.9193808692573806"/></geometry></collision>
+    <visual><origin xyz="0.1 0.571 3.496366611565693e-17" rpy="-1.5707963267948963 0.17337310910248194 -0.17337310910248194"/><geometry><cylinder radius="0.12" length="1.1593808692573808"/></geometry><material name="grey"/></visual>
+    <collision><origin xyz="0 0 0" rpy="0 0 0"/><geometry><cylinder radius="0.132" length="0.2904"/></geometry></collision>
+    <collision><origin xyz="0.08447447212793019 0.4823492358504813 2.953537238777318e-17" rpy="-1.5707963267948963 0.17337310910248194 -0.17337310910248194"/><geometry><cylinder radius="0.12" length="0.7393808692573808"/></geometry></collision>
   </link>
   <link name="link4">
     <inertial><origin xyz="4.261905913683389e-16 -2.604251969605364e-17 -0.29230662251655626" rpy="0 0 0"/><mass value="124.41309379477572"/><inertia ixx="9.097707483742974" ixy="0" ixz="-4.71370237865355e-16" iyy="9.097707483742974" iyz="-4.71370237865355e-16" izz="1.3996473051912268"/></inertial>
     <visual><origin xyz="0 0 0" rpy="0 0 0"/><geometry><cylinder radius="0.132" length="0.29040000000000005"/></geometry><material name="orange"/></visual>
+    <collision><origin xyz="0 0 -0.15" rpy="0 0 0"/><geometry><cylinder radius="0.12" length="0.3"/></geometry></collision>
   </link>
   <link name="link5">
     <inertial><origin xyz="4.4390381193185836e-16 -0.0030277777777778514 8.143901214329927e-18" rpy="0 0 0"/><mass value="51.151768984900265"/><inertia ixx="0.6342819354127632" ixy="0" ixz="8.143570520550773e-18" iyy="0.6342819354127632" iyz="-2.3781763440024703e-33" izz="0.5012873360520227"/></inertial>
     <visual><origin xyz="0 0 0" rpy="0 0 0"/><geometry><cylinder radius="0.132" length="0.29040000000000005"/></geometry><material name="orange"/></visual>
     <visual><origin xyz="0 0.1 6.123233995736766e-18" rpy="-1.5707963267948963 0 0"/><geometry><cylinder radius="0.12" length="0.2"/></geometry><material name="grey"/></visual>
+    <collision><origin xyz="0 0 0" rpy="0 0 0"/><geometry><cylinder radius="0.132" length="0.2904"/></geometry></collision>
+    <collision><origin xyz="0 0.1 6.123233995736766e-18" rpy="-1.5707963267948963 0 0"/><geometry><cylinder radius="0.12" length="0.2"/></geometry></collision>
   </link>
   <link name="link6">
     <inertial><origin xyz="4.4288837562756536e-16 2.9017325546463455e-18 -0.019611111111111024" rpy="0 0 0"/><mass value="12.834784525515268"/><inertia ixx="0.04887913773467065" ixy="0" ixz="2.66552402469822e-18" iyy="0.04887913773467065" iyz="2.66552402469822e-18" izz="0.09241044858370992"/></inertial>
     <visual><origin xyz="0 0 0" rpy="0 0 0"/><geometry><cylinder radius="0.132" length="0.29040000000000005"/></geometry><material name="orange"/></visual>
     <visual><origin xyz="0 0 0.052825" rpy="0 0 0"/><geometry><cylinder radius="0.12" length="0.10565"/></geometry><material name="grey"/></visual>
+    <collision><origin xyz="0 0 0.052825" rpy="0 0 0"/><geometry><cylinder radius="0.1" length="0.10565"/></geometry></collision>
   </link>
   <joint name="q1" type="revolute">
     <parent link="base_link"/><child link="link1"/>
