@@ -90,3 +90,39 @@ def frames(q) -> list[np.ndarray]:
     a, d, alpha, theta = TOOL
     out.append(transform @ link(alpha, a / 1000, theta, d / 1000))
     return out
+
+
+def _axis_rotations(axis: int, angles: np.ndarray) -> np.ndarray:
+    """(n, 4, 4) rotations by ``angles`` (n,) about x (0), y (1) or z (2), from cos and sin."""
+    c, s = np.cos(angles), np.sin(angles)
+    i, j = [(1, 2), (2, 0), (0, 1)][axis]
+    m = np.tile(np.eye(4), (len(angles), 1, 1))
+    m[:, i, i], m[:, i, j], m[:, j, i], m[:, j, j] = c, -s, s, c
+    return m
+
+
+def frame_origins_batch(joints: np.ndarray) -> np.ndarray:
+    """:func:`frame_origins` of many joint vectors (n, 6) at once: (n, 8, 3), m (the same
+    products of Eq. 3.9/3.10, one matrix per pose at each step)."""
+    joints = np.asarray(joints, dtype=float)
+    n = len(joints)
+
+    def shift(x, z):
+        m = np.tile(np.eye(4), (n, 1, 1))
+        m[:, 0, 3], m[:, 2, 3] = x, z
+        return m
+
+    def links(alpha, a, theta, d, beta):
+        m = (_axis_rotations(0, np.full(n, alpha)) @ shift(a, 0.0) @ _axis_rotations(2, theta)
+             @ shift(0.0, d))
+        return m if beta is None else _axis_rotations(1, np.full(n, beta)) @ m
+
+    transform = np.tile(np.eye(4), (n, 1, 1))
+    origins = [np.zeros((n, 3))]
+    for k, (a, d, alpha, theta, beta) in enumerate(TABLE_3_2):
+        transform = transform @ links(alpha, a / 1000, theta + joints[:, k], d / 1000, beta)
+        origins.append(transform[:, :3, 3].copy())
+    a, d, alpha, theta = TOOL
+    origins.append((transform @ links(alpha, a / 1000, np.full(n, theta), d / 1000, None))
+                   [:, :3, 3])
+    return np.stack(origins, axis=1)

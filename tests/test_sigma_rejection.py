@@ -203,8 +203,9 @@ def test_a_default_position_sigma_far_from_the_noise_is_estimated_not_warned_of(
     so the position sigma's scale is the true 10 (0.1) and the orientations' 1, each within
     3.5 times its sampling error 1 / sqrt(2 rho) (rho = 67-79 redundant rows: 8-9 %; false
     failure below 1e-3), and the default-sigma warning (whose wrong weights the components
-    mend) is not given. Right noise, 300 seeds and 10 poses (the ratios scatter most): the
-    pooled indicator never warns (the F test's false alarm is at most 1e-3)."""
+    mend) is not given. Right noise, 300 seeds and 10 poses (the ratios scatter most), one
+    factor pooled (`variance_factor` a-posteriori, where the warning stays): never warned
+    (the F test's false alarm is at most 1e-3)."""
     robot = ck.load_robot("irb6600")
     for noise, scale in ((10 * SIGMA_M, 10.0), (SIGMA_M / 10, 0.1)):
         data = default_sigma_data(space, truth, 7, noise)
@@ -220,9 +221,13 @@ def test_a_default_position_sigma_far_from_the_noise_is_estimated_not_warned_of(
     global POSES
     kept, POSES = POSES, 10
     try:
-        warned = sum(fit(default_sigma_data(space, truth, seed, SIGMA_M)).model_error
-                     .orientation_sigmas_warning_beside(False) is not None
-                     for seed in range(300))
+        # the pooled factor (no variance components), where the warning is given
+        pooled = IdentifyOptions(variance_factor="a-posteriori")
+        fits = [identify(CHAIN, default_sigma_data(space, truth, seed, SIGMA_M), pooled)
+                for seed in range(300)]
+        assert all(f.variance_components is None for f in fits)
+        warned = sum(f.model_error.orientation_sigmas_warning_beside(False) is not None
+                     for f in fits)
     finally:
         POSES = kept
     assert warned == 0

@@ -69,6 +69,22 @@ def closest(p0, p1, q0, q1) -> tuple[float, float, float]:
     return float(np.sqrt(max(best.fun, 0.0))), float(best.x[0]), float(best.x[1])
 
 
+def segments_apart(p0, p1, q0, q1) -> float:
+    """A lower bound (m) of the distance between two segments: their midpoints' distance
+    less their half lengths (each segment lies in the ball about its midpoint), which
+    spares the exact minimisations of the pairs far apart."""
+    return float(np.linalg.norm((p0 + p1 - q0 - q1) / 2) - np.linalg.norm(p1 - p0) / 2
+                 - np.linalg.norm(q1 - q0) / 2)
+
+
+def box_apart(a, b) -> float:
+    """A lower bound (m) of the segment a-b's distance to the base box: its midpoint's
+    (closed form) less its half length."""
+    middle = (a + b) / 2
+    return float(np.linalg.norm(np.maximum(np.abs(middle - BOX_CENTRE) - BOX_HALF, 0.0))
+                 - np.linalg.norm(b - a) / 2)
+
+
 def interior(x, segment_length) -> bool:
     return MARGIN / segment_length < x < 1 - MARGIN / segment_length
 
@@ -181,6 +197,8 @@ def test_self_collision_agrees_with_independent_geometry(irb_geometry):
                 colliding, free, by_wrist = False, True, False
                 for first, second in pairs:
                     (i, a0, a1, ra), (j, b0, b1, rb) = shapes[first], shapes[second]
+                    if segments_apart(a0, a1, b0, b1) >= ra + rb + MARGIN:
+                        continue  # neither in contact nor near it (both tests below)
                     d, s, t = closest(a0, a1, b0, b1)
                     if d < ra + rb - MARGIN and interior(s, np.linalg.norm(a1 - a0)) \
                             and interior(t, np.linalg.norm(b1 - b0)):
@@ -188,7 +206,7 @@ def test_self_collision_agrees_with_independent_geometry(irb_geometry):
                     if cylinder_distance(a0, a1, b0, b1, rb) < ra + MARGIN:  # a bound
                         free = False
                 for i, a, b, radius in shapes.values():
-                    if i >= 2:
+                    if i >= 2 and box_apart(a, b) < radius + MARGIN:
                         if enters_box(a, b, MARGIN):
                             colliding, by_wrist = True, by_wrist or i >= 4
                         if box_distance(a, b) < radius + MARGIN:

@@ -17,7 +17,7 @@ from calibkit.errors import CalibkitWarning
 from calibkit.model.urdf_writer import chain_to_urdf
 from calibkit.robots.registry import load_robot
 from calibkit.selection.workcell import RobotGeometry, WorkcellConstraint, WorkcellFilter
-from tests.independent_irb6600 import LIMITS_DEG, frame_origins
+from tests.independent_irb6600 import LIMITS_DEG, frame_origins, frame_origins_batch
 
 BOX_CENTRE, BOX_HALF = np.array([0.0, 0.0, 0.18]), np.array([0.36, 0.36, 0.18])
 # review r224 H1: the tool tip 94 mm inside the base box, facing the default sensor
@@ -48,13 +48,15 @@ def test_a_tip_or_wrist_centre_inside_the_base_always_self_collides(geometry):
     self-collides; 20000 draws hold about 60 such (at least 15 asked for)."""
     rng = np.random.default_rng(11)
     lower, upper = np.deg2rad(LIMITS_DEG[:, 0]), np.deg2rad(LIMITS_DEG[:, 1])
-    inside = 0
-    for q in rng.uniform(lower, upper, (20000, 6)):
-        origins = frame_origins(q)
-        if max(depth_in_box(origins[-1]), depth_in_box(origins[5])) >= 0.001:
-            inside += 1
-            assert geometry.self_colliding(q), np.rad2deg(q)
-    assert inside >= 15, inside
+    joints = rng.uniform(lower, upper, (20000, 6))
+    origins = frame_origins_batch(joints)
+    for k in (0, 1, 2):  # the batch is the one-by-one product
+        np.testing.assert_allclose(origins[k], frame_origins(joints[k]), atol=1e-12)
+    depth = (BOX_HALF - np.abs(origins[:, [-1, 5]] - BOX_CENTRE)).min(axis=2)  # m, inside
+    inside = np.flatnonzero(depth.max(axis=1) >= 0.001)
+    for q in joints[inside]:
+        assert geometry.self_colliding(q), np.rad2deg(q)
+    assert len(inside) >= 15, len(inside)
 
 
 def test_the_wrist_range_alone_is_free(geometry):
