@@ -23,7 +23,7 @@ from calibkit.api.argument_checks import (
     progress_argument,
     robot_argument,
 )
-from calibkit.arguments import flag, instance, integer, number, point, vector
+from calibkit.arguments import flag, instance, integer, number, point, points, vector
 from calibkit.errors import CalibkitWarning, InputError, InvalidOption, NumericalError, choice
 from calibkit.identification.compliance import NONE, ComplianceOptions, gravity_model
 from calibkit.identification.identifiability import Identifiability, structural_identifiability
@@ -42,6 +42,7 @@ from calibkit.robots.registry import Robot
 from calibkit.selection.bound import d_optimal_bound, i_optimal_bound, set_logdet
 from calibkit.selection.candidates import (
     MAX_CANDIDATES,
+    TOOL_Z,
     SensorConstraint,
     joint_bounds,
     order_as_path,
@@ -64,6 +65,9 @@ class CandidatePoses:
     joints: np.ndarray
     inclinations_rad: np.ndarray
     sensor_m: np.ndarray
+    # (n, k): each marker's normal against the direction from it to the sensor (rad); with
+    # markers ``inclinations_rad`` is the ``min_markers``-th smallest (the worst with all)
+    marker_inclinations_rad: np.ndarray | None = None
 
 
 def _bound_within_limits(robot: Robot, name: str, bound: np.ndarray) -> None:
@@ -93,7 +97,10 @@ def candidate_poses(robot: Robot, count: int, *, sensor_m: Sequence[float] | Non
                     workcell: WorkcellConstraint | None = None, seed: int = 0,
                     path: bool = False, path_steps: int = 20,
                     progress: Progress | None = None,
-                    check_joint_limits: bool = True) -> CandidatePoses:
+                    check_joint_limits: bool = True,
+                    markers_m: Sequence[Sequence[float]] = (),
+                    marker_normals: Sequence[Sequence[float]] | None = None,
+                    min_markers: int | None = None) -> CandidatePoses:
     """``count`` random configurations inside the joint limits (narrowed by ``lower``/
     ``upper`` and ``joint1_range_rad``) whose tool z-axis points within ``max_incline_rad``
     of the sensor (default: where ``simulate`` puts it, the thesis's set-up 3.5 m in front and
@@ -103,7 +110,12 @@ def candidate_poses(robot: Robot, count: int, *, sensor_m: Sequence[float] | Non
     checks) also hold along the joint-space segments between consecutive poses.
     ``progress(k)``: k more poses drawn (``count``, ten times as many with ``path``), then
     k more joined into the path (``count``). A bound past a turn and the joint's limits
-    (degrees given as radians) is an error unless ``check_joint_limits`` is False."""
+    (degrees given as radians) is an error unless ``check_joint_limits`` is False.
+    ``markers_m``: reflectors (m, in the tip frame, as for :func:`select_poses`), each with
+    its normal ``marker_normals`` (unit vectors in the tip frame; default the tool z-axis,
+    their common normal): then the cone, ``workcell``'s range and beam hold per marker, for
+    at least ``min_markers`` of them at once (default all), and ``inclinations_rad`` is the
+    ``min_markers``-th smallest marker inclination (the worst marker's by default)."""
     robot = robot_argument(robot)
     count = integer("count", count, 1, MAX_CANDIDATES)
     location = mm_to_m(np.array(default_sensor_mm(robot))) if sensor_m is None \
@@ -111,7 +123,8 @@ def candidate_poses(robot: Robot, count: int, *, sensor_m: Sequence[float] | Non
     if sensor_m is not None:
         check_sensor_location(robot, location, "sensor_m", sensor_m)
     sensor = SensorConstraint(location, number("max_incline_rad", max_incline_rad, 0.0, np.pi,
-                                               unit="rad"))
+                                               unit="rad"),
+                              *marker_sight(markers_m, marker_normals, min_markers))
     n_joints = robot.chain.n_joints
     given = {"lower": None if lower is None else vector("lower", lower, n_joints),
              "upper": None if upper is None else vector("upper", upper, n_joints),
@@ -128,7 +141,8 @@ def candidate_poses(robot: Robot, count: int, *, sensor_m: Sequence[float] | Non
     path_steps = integer("path_steps", path_steps, 1)
     progress_argument(progress)
     model = ParametricModel(robot.chain)
-    accept = workcell_predicate(robot, workcell or WorkcellConstraint(), sensor.location_m)
+    accept = workcell_predicate(robot, workcell or WorkcellConstraint(), sensor.location_m,
+                                sensor)
     oversample = 10 if path else 1
     joints = sample_candidates(model, count * oversample, sensor, low, high, seed,
                                accept=accept, progress=progress,
@@ -145,7 +159,38 @@ def candidate_poses(robot: Robot, count: int, *, sensor_m: Sequence[float] | Non
         joints = joints[order[:count]]
     positions, rotations = model.fk_batch(joints)
     return CandidatePoses(joints, sensor.inclinations(positions, rotations),
-                          np.array(sensor.location_m, dtype=float))
+                          np.array(sensor.location_m, dtype=float),
+                          sensor.marker_inclinations(positions, rotations))
+
+
+def marker_sight(markers_m: object, marker_normals: object, min_markers: object
+                 ) -> tuple[np.ndarray, np.ndarray, int | None]:
+    """(markers (k, 3) in m, unit normals (k, 3), min_markers) of ``candidate_poses``: no
+    markers is the tip frame's origin with the tool z-axis."""
+    offsets = marker_offsets(markers_m)
+    k = max(len(offsets), 1)
+    markers = np.array(offsets, dtype=float).reshape(-1, 3) if offsets else np.zeros((1, 3))
+    if marker_normals is None:
+        normals = np.tile(TOOL_Z, (k, 1))
+    else:
+        given = points("marker_normals", marker_normals, unit="unit vectors, in the tip frame")
+        if len(given) != len(offsets):
+            raise InvalidOption("marker_normals", marker_normals, f"one normal per marker "
+                                f"({len(offsets)}, `markers_m`)", shown=f"{len(given)}")
+        normals = np.array(given, dtype=float).reshape(-1, 3)
+        lengths = np.linalg.norm(normals, axis=1)
+        if np.any(lengths < 1e-9):
+            raise InvalidOption("marker_normals", marker_normals, "non-zero directions",
+                                shown=f"marker {int(np.argmin(lengths)) + 1} (0, 0, 0)")
+        normals = normals / lengths[:, None]
+    if min_markers is not None:
+        min_markers = integer("min_markers", min_markers, 1)
+        if min_markers > k:
+            origin = "" if offsets else ", none given: the tip frame's origin"
+            raise InputError(f"`min_markers` {min_markers} is more than the {k} marker"
+                             f"{'s' if k > 1 else ''} (`markers_m`{origin}); give as many "
+                             "markers or require fewer")
+    return markers, normals, min_markers
 
 
 def select_poses(robot: Robot, joints: np.ndarray, settings: int | SelectionSettings, *,

@@ -40,6 +40,8 @@ FLAGS = {
     "lower": "--bounds",
     "upper": "--bounds",
     "markers_m": "--marker",
+    "marker_normals": "--marker",
+    "min_markers": "--min-markers",
     "kind": "--measure",
     "deviations_file": "--deviations",
     "true_values": "--deviations",

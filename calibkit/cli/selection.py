@@ -45,6 +45,7 @@ from calibkit.robots.registry import load_robot
 from calibkit.selection.candidates import (
     DEFAULT_SENSOR_MM,
     MAX_CANDIDATES,
+    TOOL_Z,
     joint_bounds,
 )
 from calibkit.selection.criteria import INDICES
@@ -175,6 +176,33 @@ def check_sidecar(command: str, out_path: str) -> str:
     return shown
 
 
+INCLINE_DEFINITION_TIP = ("angle (deg) between the tool z-axis and the direction from the "
+                          "tip frame's origin to the sensor")
+INCLINE_DEFINITION = ("the min_markers-th smallest of the markers' angles (deg) between a "
+                      "marker's normal and the direction from the marker to the sensor (the "
+                      "worst marker's when all are required)")
+
+
+def parse_marker_normals(texts: tuple[str, ...]
+                         ) -> tuple[list[np.ndarray], list[np.ndarray] | None]:
+    """candidates' --marker X,Y,Z[:NX,NY,NZ] as points (m, tip frame) and normals (None when
+    no marker gives one; the tool z-axis for those that do not)."""
+    markers, normals, given = [], [], False
+    for text in texts:
+        point_text, _, normal_text = text.partition(":")
+        markers.append(mm_to_m(parse_triple(point_text, "--marker")))
+        if normal_text:
+            given = True
+            normal = parse_triple(normal_text, "--marker")
+            if not np.linalg.norm(normal) > 0:
+                raise InputError(f"--marker {text}: the normal NX,NY,NZ after ':' is zero; "
+                                 "give the reflector's direction in the tip frame")
+            normals.append(normal)
+        else:
+            normals.append(np.array(TOOL_Z))
+    return markers, normals if given else None
+
+
 @click.command("candidates", cls=CalibkitCommand)
 @robot_options
 @click.option("--count", required=True, type=integer_range(1, MAX_CANDIDATES))
@@ -183,7 +211,8 @@ def check_sidecar(command: str, out_path: str) -> str:
                    "simulate puts it, " + ",".join(f"{v:g}" for v in DEFAULT_SENSOR_MM)
                    + " for the irb6600, else 1.25 R, 0, 0.5 R by the robot's reach R).")
 @click.option("--max-incline", "max_incline_deg", type=number_range(0, 180), default=30.0,
-              show_default=True, help="Largest angle (deg) between tool z and the sensor.")
+              show_default=True, help="Largest angle (deg) between tool z (each --marker's "
+                                      "normal) and the direction to the sensor.")
 @click.option("--joint1-range", "joint1_range", default=None,
               help="LOW,HIGH (deg; mm for a prismatic joint) work-cell bound on joint 1, "
                    "e.g. -60,60.")
@@ -199,12 +228,21 @@ def check_sidecar(command: str, out_path: str) -> str:
                    "segment may leave the cone (more steps, a finer check).")
 @workcell_options
 @click.option("--max-range", "max_range_mm", type=POSITIVE, default=None,
-              help="Longest beam (mm) from the sensor to the tool (a laser tracker's range).")
+              help="Longest beam (mm) from the sensor to the tool, or to each --marker (a "
+                   "laser tracker's range).")
+@click.option("--marker", "marker_texts", multiple=True,
+              help="X,Y,Z (mm, tip frame) of a reflector, as select's --marker, optionally "
+                   "with its normal, X,Y,Z:NX,NY,NZ (default: the tool z-axis); repeat for "
+                   "several: --max-incline, --beam-radius and --max-range then hold per "
+                   "marker.")
+@click.option("--min-markers", "min_markers", type=integer_range(1, 10_000), default=None,
+              help="With --marker: poses where at least K markers are in their cone, in "
+                   "range and in line of sight (default: all).")
 @click.option("--seed", type=INTEGER, default=0, show_default=True)
 @click.option("--out", "out_path", required=True, type=click.Path(dir_okay=False))
 def candidates_command(robot_spec, base, tip, count, sensor, max_incline_deg, joint1_range,
                        bounds, as_path, path_steps, floor_mm, self_collision, beam_radius_mm,
-                       max_range_mm, seed, out_path):
+                       max_range_mm, marker_texts, min_markers, seed, out_path):
     """Random poses inside the joint limits whose tool z-axis faces the sensor."""
     inputs = input_files(robot_spec)
     refuse_overwriting_inputs({"out": out_path, SIDECAR: sidecar_path(out_path)}, inputs)
@@ -216,6 +254,7 @@ def candidates_command(robot_spec, base, tip, count, sensor, max_incline_deg, jo
     sensor_m = None if sensor is None else mm_to_m(parse_triple(sensor, "--sensor"))
     if sensor_m is not None:  # named as typed (in mm), not as the API's metres
         check_sensor_location(robot, sensor_m, "sensor_mm", sensor)
+    markers_m, normals = parse_marker_normals(marker_texts)
     total = count * (11 if as_path else 1)  # drawn (ten times as many for a path), joined
     workcell = WorkcellConstraint.from_mm(floor_mm, self_collision, beam_radius_mm,
                                           max_range_mm)
@@ -228,7 +267,8 @@ def candidates_command(robot_spec, base, tip, count, sensor, max_incline_deg, jo
             max_incline_rad=np.deg2rad(max_incline_deg), lower=user_lower, upper=user_upper,
             joint1_range_rad=joint1_range_rad, workcell=workcell,
             seed=seed, path=as_path, path_steps=path_steps, progress=advance,
-            check_joint_limits=False)  # degrees here: a box wider than the limits is fine
+            check_joint_limits=False,  # degrees here: a box wider than the limits is fine
+            markers_m=markers_m, marker_normals=normals, min_markers=min_markers)
     noted = []  # the library's warnings of the run (links without collision geometry)
     for warning in caught:
         if issubclass(warning.category, CalibkitWarning):
@@ -243,7 +283,11 @@ def candidates_command(robot_spec, base, tip, count, sensor, max_incline_deg, jo
                 "bounds_deg": bounds,
                 "path": as_path, "path_steps": path_steps, "floor_mm": floor_mm,
                 "self_collision": self_collision, "beam_radius_mm": beam_radius_mm,
-                "max_range_mm": max_range_mm, "seed": seed, "warnings": noted}
+                "max_range_mm": max_range_mm, "markers_mm": list(marker_texts),
+                "min_markers": min_markers if min_markers is not None else max(
+                    len(marker_texts), 1),
+                "incline_deg_definition": INCLINE_DEFINITION if marker_texts else
+                INCLINE_DEFINITION_TIP, "seed": seed, "warnings": noted}
     write_files({"out": (out_path, format_csv(header, rows)),
                  SIDECAR: (settings_path, json_text(settings))}, inputs)
     click.echo(f"wrote {count} candidates to {out_path} and their settings to {settings_path}")

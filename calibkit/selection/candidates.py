@@ -8,7 +8,7 @@ beam blocked by the robot) is applied to the poses and to the points of the path
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -22,23 +22,57 @@ from calibkit.model.parametric import ParametricModel
 DEFAULT_SENSOR_MM = (3500.0, 0.0, 1500.0)
 
 
+TOOL_Z = (0.0, 0.0, 1.0)  # a marker's normal by default: the tool z-axis (tip frame)
+
+
 @dataclass(frozen=True)
 class SensorConstraint:
-    """Sensor at ``location_m`` (reference frame); z of the tip within ``max_incline_rad``."""
+    """Sensor at ``location_m`` (reference frame); each marker's normal within
+    ``max_incline_rad`` of the direction from the marker to the sensor.
+
+    The markers (reflectors) are points ``markers_m`` (k, 3) of the tip frame with unit normals
+    ``normals`` (k, 3, tip frame; by default all the tool z-axis, the reflectors' common
+    normal); without markers the one point is the tip frame's origin with the tool z-axis.
+    ``min_markers``: how many markers must be in their cones (None: all of them)."""
 
     location_m: np.ndarray
     max_incline_rad: float
+    markers_m: np.ndarray = field(default_factory=lambda: np.zeros((1, 3)))
+    normals: np.ndarray = field(default_factory=lambda: np.array([TOOL_Z]))
+    min_markers: int | None = None
+
+    @property
+    def required(self) -> int:
+        """How many markers a pose must see (all by default)."""
+        return len(self.markers_m) if self.min_markers is None else self.min_markers
+
+    def marker_inclinations(self, positions: np.ndarray, rotations: np.ndarray) -> np.ndarray:
+        """Angle (rad, (n, k)) between each marker's normal and the direction from the
+        marker to the sensor, for tip positions (n, 3) in m and rotations (n, 3, 3)."""
+        angles = np.empty((len(positions), len(self.markers_m)))
+        for k, (marker, normal) in enumerate(zip(self.markers_m, self.normals)):
+            # the tip frame's origin and the tool z-axis: the formula before markers
+            points = positions + np.einsum("nij,j->ni", rotations, marker) \
+                if np.any(marker) else positions
+            axes = rotations[:, :, 2] if tuple(normal) == TOOL_Z \
+                else np.einsum("nij,j->ni", rotations, normal)
+            to_sensor = self.location_m[None, :] - points
+            to_sensor /= np.linalg.norm(to_sensor, axis=1, keepdims=True)
+            cosine = np.einsum("ni,ni->n", axes, to_sensor)
+            angles[:, k] = np.arccos(np.clip(cosine, -1.0, 1.0))
+        return angles
 
     def inclinations(self, positions: np.ndarray, rotations: np.ndarray) -> np.ndarray:
-        """Angle (rad) between each tool z-axis and the direction from the tool to the sensor."""
-        to_sensor = self.location_m[None, :] - positions
-        to_sensor /= np.linalg.norm(to_sensor, axis=1, keepdims=True)
-        cosine = np.einsum("ni,ni->n", rotations[:, :, 2], to_sensor)
-        return np.arccos(np.clip(cosine, -1.0, 1.0))
+        """The ``required``-th smallest marker inclination (rad) of each pose: without
+        markers the angle between the tool z-axis and the direction from the tool to the
+        sensor; with all markers required, the worst marker's."""
+        angles = self.marker_inclinations(positions, rotations)
+        return np.sort(angles, axis=1)[:, self.required - 1]
 
     def satisfied(self, positions, rotations) -> np.ndarray:
-        """Whether each tool z-axis lies within ``max_incline_rad`` of the direction to the sensor
-        (tip positions (n, 3) in m and rotations (n, 3, 3), reference frame)."""
+        """Whether at least ``required`` markers of each pose (tip positions (n, 3) in m and
+        rotations (n, 3, 3), reference frame) have their normal within ``max_incline_rad``
+        of the direction to the sensor."""
         return self.inclinations(positions, rotations) <= self.max_incline_rad
 
 
@@ -96,10 +130,7 @@ def sample_candidates(model: ParametricModel, count: int, sensor: SensorConstrai
             raise NumericalError(
                 f"only {total} of {wanted} random configurations pass the work-cell checks "
                 f"({checks}) out of {checked} that face the sensor; relax the checks or move "
-                "the sensor" + ("; the beam's capsule reaches the tip frame's origin, so a tip "
-                                "frame on or next to the robot's collision geometry blocks it "
-                                "in every pose (a smaller `beam_radius_m`, or a tip farther "
-                                "out)" if "beam" in checks else ""))
+                "the sensor" + (beam_advice(sensor) if "beam" in checks else ""))
         if drawn >= max_draws or (drawn >= EARLY_DRAWS and faced * max_draws < count * drawn):
             # at the rate so far, max_draws would not give count (a planar arm whose tool
             # never faces the default sensor: 30 s of draws before)
@@ -113,7 +144,8 @@ def sample_candidates(model: ParametricModel, count: int, sensor: SensorConstrai
                     "every configuration (the joints do not move it): the robot has no reach "
                     "(are the joint origins between its base and tip all zero in the URDF?), "
                     "and no sensor place helps" if still is not None else
-                    "move the sensor or raise `max_incline_rad`" if fixed is None else
+                    "move the sensor or raise `max_incline_rad`" + marker_advice(sensor)
+                    if fixed is None else
                     "the tool z-axis points the same way in every configuration, "
                     f"({', '.join(f'{v:g}' for v in np.round(fixed, 3) + 0.0)}) in the "
                     "reference frame "
@@ -142,6 +174,26 @@ def sample_candidates(model: ParametricModel, count: int, sensor: SensorConstrai
         if progress is not None and accept is None:
             progress(len(kept[-1]))
     return np.vstack(kept)
+
+
+def beam_advice(sensor: SensorConstraint) -> str:
+    """What the too-few-poses message adds when the beam is checked."""
+    if len(sensor.markers_m) == 1 and not np.any(sensor.markers_m):
+        return ("; the beam's capsule reaches the tip frame's origin, so a tip frame on or "
+                "next to the robot's collision geometry blocks it in every pose (a smaller "
+                "`beam_radius_m`, or a tip farther out)")
+    return ("; the beam's capsule reaches each marker, so a marker on or next to the robot's "
+            "collision geometry (other than the tool's) is blocked in every pose (a smaller "
+            "`beam_radius_m`, markers farther out, or fewer required, `min_markers`)")
+
+
+def marker_advice(sensor: SensorConstraint) -> str:
+    """What the too-few-facing message adds for several markers required at once."""
+    if sensor.required < 2:
+        return ""
+    return (f", or require fewer of the {len(sensor.markers_m)} markers at once "
+            f"(`min_markers`, now {sensor.required}: markers whose normals differ by more "
+            "than twice `max_incline_rad` are never in their cones together)")
 
 
 # tool z-axes of the sampled configurations all within this of their mean direction (rad)

@@ -12,6 +12,10 @@ sight blocked by the robot itself.
   capsule of ``beam_radius_m``, must not meet any collision geometry except that carried by
   the last joint (the tool holding the target).
 - Range: the beam no longer than ``max_range_m`` (a laser tracker's range).
+- Markers (a ``SensorConstraint`` with several reflectors): the beam and the range to each
+  marker, and at least ``required`` markers in their cone, in range and with a clear beam.
+  The shapes carried by the last joint (the tool holding the markers) are no obstacle: the
+  cone about each marker's normal stands in for the tool hiding its own reflectors.
 
 A sensor below the floor, or inside a collision shape that no joint of the chain moves (the
 robot's base), is an input error: no pose could see it.
@@ -38,6 +42,7 @@ from calibkit.model.frames import frame_index, joint_id
 from calibkit.model.parametric import ParametricModel
 from calibkit.robots.registry import Robot
 from calibkit.robots.urdf_geometry import chain_geometry_models, mesh_error_text
+from calibkit.selection.candidates import SensorConstraint
 from calibkit.units import m_to_mm, mm_to_m
 
 ALWAYS_TOUCHING_SHARE = 0.95
@@ -279,11 +284,11 @@ class WorkcellFilter:
     """``accepts(q)`` for one configuration under a WorkcellConstraint."""
 
     def __init__(self, robot: Robot, constraint: WorkcellConstraint,
-                 sensor_m: np.ndarray | None) -> None:
+                 sensor_m: np.ndarray | None, sight: SensorConstraint | None = None) -> None:
         if (constraint.beam_radius_m is not None or constraint.max_range_m is not None) \
                 and sensor_m is None:
             raise InputError("the line-of-sight and range checks need a sensor location")
-        self.constraint, self.sensor_m = constraint, sensor_m
+        self.constraint, self.sensor_m, self.sight = constraint, sensor_m, sight
         self.model = ParametricModel(robot.chain)
         floor = constraint.floor_z_m
         if floor is not None and sensor_m is not None and sensor_m[2] < floor:
@@ -302,27 +307,56 @@ class WorkcellFilter:
                     "blocks its line of sight in every pose; move the sensor out of the robot")
 
     def accepts(self, q: np.ndarray) -> bool:
-        """Whether configuration ``q`` (rad, m) passes the floor, self-collision and line-of-sight
-        checks the constraint asks for."""
+        """Whether configuration ``q`` (rad, m) passes the floor, self-collision, range and
+        line-of-sight checks the constraint asks for; with markers (``sight``), range and
+        line of sight per marker, and at least ``sight.required`` markers in their cone,
+        within range and with a clear beam."""
         c = self.constraint
         if c.floor_z_m is not None and not frames_above_floor(self.model, q, c.floor_z_m):
             return False
-        if c.max_range_m is not None and self.sensor_m is not None and float(np.linalg.norm(
-                self.model.fk(q).translation - self.sensor_m)) > c.max_range_m:
+        if c.self_collision and self.geometry is not None and self.geometry.self_colliding(q):
             return False
-        if self.geometry is None:
+        if self.sensor_m is None or (c.max_range_m is None and c.beam_radius_m is None):
             return True
-        if c.self_collision and self.geometry.self_colliding(q):
-            return False
-        if c.beam_radius_m is not None and self.sensor_m is not None:
-            return not self.geometry.beam_blocked(q, self.sensor_m, c.beam_radius_m)
-        return True
+        return self.visible_markers(q) >= (1 if self.sight is None else self.sight.required)
+
+    def visible_markers(self, q: np.ndarray) -> int:
+        """How many markers of configuration ``q`` are in their cone (with ``sight``), within
+        ``max_range_m`` and with a clear beam (the tip frame's origin alone without markers);
+        stops counting once ``sight.required`` are."""
+        c, tip, sensor_m = self.constraint, self.model.fk(q), self.sensor_m
+        if sensor_m is None:
+            return 0
+        if self.sight is None:
+            targets, in_cone = np.zeros((1, 3)), np.ones(1, dtype=bool)
+        else:
+            targets = self.sight.markers_m
+            angles = self.sight.marker_inclinations(tip.translation[None],
+                                                    tip.rotation[None])[0]
+            in_cone = angles <= self.sight.max_incline_rad
+        required = 1 if self.sight is None else self.sight.required
+        seen = 0
+        for target, facing in zip(targets, in_cone):
+            if not facing:
+                continue
+            point = tip.translation + tip.rotation @ target
+            if c.max_range_m is not None and float(np.linalg.norm(
+                    point - sensor_m)) > c.max_range_m:
+                continue
+            if c.beam_radius_m is not None and self.geometry is not None \
+                    and self.geometry.beam_blocked(q, sensor_m, c.beam_radius_m, target):
+                continue
+            seen += 1
+            if seen >= required:
+                break
+        return seen
 
 
 def workcell_predicate(robot: Robot, constraint: WorkcellConstraint,
-                       sensor_m: np.ndarray) -> Callable[[np.ndarray], bool] | None:
-    """``accepts`` of the constraint for ``sample_candidates``, or None when it checks
-    nothing (then no geometry is loaded)."""
+                       sensor_m: np.ndarray, sight: SensorConstraint | None = None
+                       ) -> Callable[[np.ndarray], bool] | None:
+    """``accepts`` of the constraint for ``sample_candidates`` (per marker of ``sight``), or
+    None when it checks nothing (then no geometry is loaded)."""
     if not constraint.active:
         return None
-    return WorkcellFilter(robot, constraint, sensor_m).accepts
+    return WorkcellFilter(robot, constraint, sensor_m, sight).accepts
