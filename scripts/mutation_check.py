@@ -3694,6 +3694,12 @@ MUTANTS = [
            '"min_markers": min_markers if min_markers is not None else max(',
            '"min_markers": min_markers if min_markers is not None else min(',
            (T + "test_candidate_markers.py",)),
+    Mutant("variance components of rows met exactly made sigmas of 0",
+           "calibkit/identification/identify.py",
+           "        if change < VCE_TOLERANCE or not (np.all(np.isfinite(new)) and min(new) > "
+           "0.0):",
+           "        if change < VCE_TOLERANCE:",
+           (T + "test_variance_components.py::test_rows_the_fit_meets_exactly_end_the_estimate",)),
 ]
 
 

@@ -129,3 +129,31 @@ def test_summary_reports_the_components(tmp_path):
     assert abs(block["orientation_factor"] / (ROTATION_RAD / DEFAULT_SIGMA_ROTATION_RAD) ** 2
                - 1) < 0.5
     assert summary["variance_factor"] == pytest.approx(block["position_factor"], rel=1e-3)
+
+
+def test_rows_the_fit_meets_exactly_end_the_estimate(monkeypatch):
+    """Exact poses (a noise-free simulation's, positions and rotations the true robot's own
+    forward kinematics): the components are tiny, not zero (1e-21 of the defaults' squares),
+    and the standard errors all but zero; a residual of exactly zero (no sigma to give the
+    rows) ends the estimate at the factors before it instead of making sigmas of 0."""
+    robot, rng, q, truth = _setup()
+    truth = truth + rng.normal(0.0, 1e-3, len(truth))
+    poses = ck.forward_kinematics(robot, q, truth)
+    exact = ck.MeasurementSet.from_arrays(q, np.array([p.translation for p in poses]),
+                                          np.array([p.rotation for p in poses]))
+    fit = ck.identify(robot, exact, ck.IdentifyOptions(model="complete"), warn=False)
+    components = fit.result.variance_components
+    assert components is not None and 0.0 < max(components.factors) < 1e-12
+    assert np.nanmax(fit.std_error) < 1e-12
+    import calibkit.identification.identify as identify_module  # noqa: PLC0415
+
+    real = identify_module.updated
+
+    def zero_residual(factors, *args):
+        _, change, limited = real(factors, *args)
+        return (0.0, 0.0), change, limited
+
+    monkeypatch.setattr(identify_module, "updated", zero_residual)
+    fit = ck.identify(robot, exact, ck.IdentifyOptions(model="complete"), warn=False)
+    assert fit.result.variance_components.factors == (1.0, 1.0)
+    assert np.all(np.isfinite(fit.std_error[np.isfinite(fit.std_error)]))

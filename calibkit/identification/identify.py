@@ -1116,8 +1116,8 @@ def _variance_components(problem: CalibrationProblem, outcome: SolverOutcome, fr
     for _ in range(VCE_MAX_ITERATIONS):
         new, change, limited = updated(factors, estimated, outcome.at_solution.residual,
                                        leverage, data)
-        if change < VCE_TOLERANCE:
-            break
+        if change < VCE_TOLERANCE or not (np.all(np.isfinite(new)) and min(new) > 0.0):
+            break  # converged, or rows that the fit meets exactly (no sigma of 0)
         factors = new
         fitted = CalibrationProblem(problem.space, scaled(data, factors))
         step = solve(fitted, outcome.values, free, options.solver)
