@@ -3426,7 +3426,7 @@ MUTANTS = [
             "test_from_arrays_marks_only_the_sigma_given_and_fits_as_the_file",)),
     Mutant("variance components without a redundancy guard",
            "calibkit/identification/variance_components.py",
-           "VCE_MIN_REDUNDANCY = 10.0", "VCE_MIN_REDUNDANCY = 0.0",
+           "VCE_MIN_REDUNDANCY = 25.0", "VCE_MIN_REDUNDANCY = 0.0",
            (T + "test_variance_components.py::"
             "test_a_kind_with_little_redundancy_keeps_the_pooled_factor",)),
     Mutant("orientations weighed out by their estimated factor pass the hint",
@@ -3700,6 +3700,22 @@ MUTANTS = [
            "0.0):",
            "        if change < VCE_TOLERANCE:",
            (T + "test_variance_components.py::test_rows_the_fit_meets_exactly_end_the_estimate",)),
+    Mutant("noisy orientations held at 30 times the default sigma",
+           "calibkit/identification/variance_components.py",
+           "VCE_SIGMA_LIMIT = 1000.0", "VCE_SIGMA_LIMIT = 30.0",
+           (T + "test_variance_components.py::test_noisy_orientations_beside_a_tracker_are_"
+            "estimated_not_refused",)),
+    Mutant("variance components from 10 redundant rows",
+           "calibkit/identification/variance_components.py",
+           "VCE_MIN_REDUNDANCY = 25.0", "VCE_MIN_REDUNDANCY = 10.0",
+           (T + "test_variance_components.py::test_a_kind_with_little_redundancy_keeps_the_"
+            "pooled_factor",)),
+    Mutant("orientations a sensor could give refused as another convention",
+           "calibkit/workflows/calibrate.py",
+           "        if implausible is not None or orientation_rms_mrad(result) > \\\n",
+           "        if True or orientation_rms_mrad(result) > \\\n",
+           (T + "test_variance_components.py::test_noisy_orientations_beside_a_tracker_are_"
+            "estimated_not_refused",)),
 ]
 
 

@@ -92,9 +92,12 @@ def test_from_arrays_marks_only_the_sigma_given_and_fits_as_the_file(tmp_path):
     np.testing.assert_allclose(a.std_error[free], b.std_error[free], rtol=1e-6)
 
 
-def test_a_kind_with_little_redundancy_keeps_the_pooled_factor():
-    """6 poses, 26 parameters: 10 redundant equations, under VCE_MIN_REDUNDANCY a kind."""
-    robot, rng, q, truth = _setup(n=6)
+@pytest.mark.parametrize("poses", [6, 10])
+def test_a_kind_with_little_redundancy_keeps_the_pooled_factor(poses):
+    """6 and 10 poses, 26 parameters: 10 and 17 redundant equations a kind, under
+    VCE_MIN_REDUNDANCY (estimates from 17 left the standard errors 0.917 of the Monte Carlo
+    spread, the pooled factor 0.976: review r224b M1)."""
+    robot, rng, q, truth = _setup(n=poses)
     sim = ck.simulate_measurements(robot, q, truth, sigma_position_m=POSITION_M,
                                    sigma_rotation_rad=ROTATION_RAD, rng=rng)
     data = ck.MeasurementSet.from_arrays(q, sim.positions[:, 0, :], sim.rotations,
@@ -157,3 +160,33 @@ def test_rows_the_fit_meets_exactly_end_the_estimate(monkeypatch):
     fit = ck.identify(robot, exact, ck.IdentifyOptions(model="complete"), warn=False)
     assert fit.result.variance_components.factors == (1.0, 1.0)
     assert np.all(np.isfinite(fit.std_error[np.isfinite(fit.std_error)]))
+
+
+def _pose_data(robot, rng, q, truth, rotation_noise_rad, **stated):
+    sim = ck.simulate_measurements(robot, q, truth, sigma_position_m=POSITION_M,
+                                   sigma_rotation_rad=rotation_noise_rad, rng=rng)
+    return ck.MeasurementSet.from_arrays(q, sim.positions[:, 0, :], sim.rotations, **stated)
+
+
+def test_noisy_orientations_beside_a_tracker_are_estimated_not_refused():
+    """Positions at 0.02 mm and orientations at 10 mrad (an IMU's or a camera's beside a
+    laser tracker), no sigmas: 100 times the default ratio, estimated (not held at a
+    limit), the orientation sigma's scale 40 (10 / 0.25) within 3.5 times its sampling error
+    1 / sqrt(2 rho); the same orientations with a sigma stated 1,000 times too small (0.01
+    mrad) leave the convention hint as a warning with the sigmas as the other cause, not an
+    input error: they miss by 17 mrad, no other convention's hundreds (review r224b H1)."""
+    robot, rng, q, truth = _setup()
+    data = _pose_data(robot, rng, q, truth, 1e-2)
+    fit = ck.identify(robot, data, base_known=True, warn=False)
+    components = fit.result.variance_components
+    assert components is not None and components.limited == ()
+    band = 3.5 / np.sqrt(2.0 * components.redundancy[1])
+    assert abs(np.sqrt(components.factors[1]) / 40.0 - 1.0) < band, components
+    stated = _pose_data(robot, rng, q, truth, 1e-2, sigma_position_m=POSITION_M,
+                        sigma_rotation_rad=1e-5)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        fit = ck.identify(robot, stated, base_known=True)
+    hinted = [w for w in fit.warnings if "the orientations disagree with them" in w]
+    assert len(hinted) == 1 and "noisier than their sigmas say" in hinted[0], fit.warnings
+    assert 10.0 < fit.result.model_error.training_orientation_rms_mrad < 100.0

@@ -9,9 +9,10 @@ its own factor s_k^2 = r_k^T W_k r_k / rho_k, rho_k = sum over its rows of (1 - 
 the hat matrix's diagonal), iterated with the re-weighted fit to convergence. A kind whose
 sigmas were stated (``MeasurementSet.position_sigmas_a_priori``,
 ``rotation_sigmas_a_priori``) keeps factor 1 (a-priori). A kind with fewer than
-VCE_MIN_REDUNDANCY redundant equations (its factor's variance 2 / rho_k: over 20 % in
-sigma) keeps the pooled factor, as does a robust loss (whose rows are not Gaussian) and
-``variance_factor`` a-posteriori or a-priori (one factor for all rows, as chosen).
+VCE_MIN_REDUNDANCY redundant equations (its factor's variance 2 / rho_k: over 14 % in
+sigma, and standard errors a few per cent small) keeps the pooled factor, as does a robust
+loss (whose rows are not Gaussian) and ``variance_factor`` a-posteriori or a-priori (one
+factor for all rows, as chosen).
 """
 
 from __future__ import annotations
@@ -23,15 +24,20 @@ import numpy as np
 
 from calibkit.measurements import MeasurementKind, MeasurementSet
 
-# a kind with fewer redundant equations than this keeps the pooled factor
-VCE_MIN_REDUNDANCY = 10.0
+# a kind with fewer redundant equations than this keeps the pooled factor: an estimate from
+# 17 (10 IRB 6600 poses, both kinds estimated) left the standard errors 0.917 of the Monte
+# Carlo spread, 12 poses (23) 0.954, where the pooled factor gave 0.976 (review r224b M1)
+VCE_MIN_REDUNDANCY = 25.0
 # re-weighted fits at most, and the change of every factor (relative) that ends them
 VCE_MAX_ITERATIONS = 10
 VCE_TOLERANCE = 1e-3
 # an estimated sigma is kept within this many times the one the data give (stated or the
-# default) either way: orientations of another convention (R^T) fit to radians, and a
-# factor that weighed them out would hide them from the checks that name the convention
-VCE_SIGMA_LIMIT = 30.0
+# default) either way: orientations of another convention (R^T) fit to radians, 4,000 times
+# the default sigma, and a factor that weighed them out entirely would hide them from the
+# checks that name the convention; a real sensor's noisy orientations (10 mrad beside a
+# tracker's 0.02 mm: 100 times the default ratio) are estimated, not held (at 30 they had
+# been held, weighed 11 times too much, and refused as another convention: review r224b H1)
+VCE_SIGMA_LIMIT = 1000.0
 
 KINDS = ("position", "orientation")
 

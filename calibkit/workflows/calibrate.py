@@ -150,23 +150,46 @@ def calibrate(robot: Robot, measured: MeasurementSet, selection: SelectionSettin
     if hint is not None:
         # the positions fit within POSITIONS_FIT_RATIO of the noise and the poses over
         # ORIENTATION_CHECK_RATIO (over ten times as much), which no model the complete one
-        # meets either: the orientation columns are wrong, an input error whether or not
-        # the links end plausible (review r224 F3: R^T fitted to 48 mm, 1,580 times the
-        # noise, exit 0 and a calibration written; review r223b: a quaternion stored x, y,
-        # z, w exited 3 blaming "its frame, units or columns")
+        # meets either: where the orientations miss by more than any sensor's noise
+        # (ORIENTATION_COLUMNS_WRONG_MRAD) or pull the links to values no calibration gives,
+        # the orientation columns are wrong, an input error (review r224 F3: R^T fitted to
+        # 48 mm, 1,580 times the noise, exit 0 and a calibration written; review r223b: a
+        # quaternion stored x, y, z, w exited 3 blaming "its frame, units or columns");
+        # below, noisy orientations with sigmas far too small are as likely, and the hint
+        # is a warning (review r224b H1: 3.5-20 mrad of an IMU or camera beside a tracker's
+        # 0.02 mm had been refused as another convention)
         implausible = implausible_fit(robot.name, result.space, result.estimate,
                                       result=result)
-        raise InputError(hint if implausible is None else f"{hint}; {implausible}",
-                         file=measured.source)
+        if implausible is not None or orientation_rms_mrad(result) > \
+                ORIENTATION_COLUMNS_WRONG_MRAD:
+            raise InputError(hint if implausible is None else f"{hint}; {implausible}",
+                             file=measured.source)
+        if result.model_error is not None:
+            result = replace(result, model_error=replace(result.model_error, hints=(
+                *result.model_error.hints, f"{hint}; or the orientations are noisier than "
+                "their sigmas say (state theirs: --sigma-rot, or sgx, sgy, sgz)")))
     return CalibrationRun(prepared, chosen, rows, validation, result,
                           fit_setup(prepared, rows))
 
 
 # a pose fit leaving this many times the noise is looked at once more, by its positions alone
 ORIENTATION_CHECK_RATIO = 30.0
+# orientations the fit misses by more than this (mrad, RMS of the rotation error's angle) are
+# no sensor's noise (an IMU's or a camera's pose: 3-20 mrad): with the positions fitting,
+# the orientation columns are of another convention (R^T, Euler orders: hundreds of mrad to
+# radians), an input error
+ORIENTATION_COLUMNS_WRONG_MRAD = 100.0
 # ... and the positions fitting within this many times the noise put the error in the
 # orientation columns
 POSITIONS_FIT_RATIO = 3.0
+
+
+def orientation_rms_mrad(result: IdentificationResult) -> float:
+    """The fit's training orientation RMS (mrad; 0 for position data)."""
+    indicator = result.model_error
+    if indicator is None or indicator.training_orientation_rms_mrad is None:
+        return 0.0
+    return float(indicator.training_orientation_rms_mrad)
 
 
 def orientations_weighed_out(result: IdentificationResult) -> bool:
@@ -193,7 +216,8 @@ def orientation_columns_hint(robot: Robot, measured: MeasurementSet,
     otherwise."""
     indicator = result.model_error
     if indicator is None or measured.rotations is None or \
-            not (indicator.ratio > ORIENTATION_CHECK_RATIO or orientations_weighed_out(result)):
+            not (indicator.ratio > ORIENTATION_CHECK_RATIO or orientations_weighed_out(result)
+                 or orientation_rms_mrad(result) > ORIENTATION_COLUMNS_WRONG_MRAD):
         return None
     positions = replace(measured, kind=MeasurementKind.POSITION, rotations=None,
                         sigma_rotation=None, point_is_frame=True)
