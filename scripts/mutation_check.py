@@ -2638,8 +2638,8 @@ MUTANTS = [
            (T + "test_gravity_level.py",)),
     Mutant("overstated orientation sigmas not warned of", "calibkit/identification/identify.py",
            "        if ratio < 1.0 / UNDERSTATED_SIGMA_RATIO and relative < 1.0 / "
-           "UNDERSTATED_SIGMA_RATIO:",
-           "        if False:", (T + "test_orientation_sigmas.py",)),
+           "UNDERSTATED_SIGMA_RATIO \\\n",
+           "        if False \\\n", (T + "test_orientation_sigmas.py",)),
     Mutant("understated orientation sigmas not warned of", "calibkit/identification/identify.py",
            "        if ratio > UNDERSTATED_SIGMA_RATIO and relative > UNDERSTATED_SIGMA_RATIO "
            "and \\",
@@ -2952,8 +2952,8 @@ MUTANTS = [
            (UNCLEAR + "test_a_registration_s_base_offset_must_be_its_frame",)),
     Mutant("orientation sigmas too small beside a model error that explains it",
            "calibkit/identification/identify.py",
-           "                not model_error_explained:",
-           "                True:",
+           "                not model_error_explained and not estimated:",
+           "                not estimated:",
            (T + "test_orientation_sigmas.py::"
             "test_a_tool_rotation_the_thesis_model_misses_is_not_blamed_on_right_sigmas",)),
     Mutant("complete-model step never explains the orientations",
@@ -3714,6 +3714,12 @@ MUTANTS = [
            "calibkit/workflows/calibrate.py",
            "        if implausible is not None or orientation_rms_mrad(result) > \\\n",
            "        if True or orientation_rms_mrad(result) > \\\n",
+           (T + "test_variance_components.py::test_noisy_orientations_beside_a_tracker_are_"
+            "estimated_not_refused",)),
+    Mutant("orientation sigmas warned of where their factor was estimated",
+           "calibkit/identification/identify.py",
+           "                not model_error_explained and not estimated:",
+           "                not model_error_explained:",
            (T + "test_variance_components.py::test_noisy_orientations_beside_a_tracker_are_"
             "estimated_not_refused",)),
 ]

@@ -172,14 +172,19 @@ def test_noisy_orientations_beside_a_tracker_are_estimated_not_refused():
     """Positions at 0.02 mm and orientations at 10 mrad (an IMU's or a camera's beside a
     laser tracker), no sigmas: 100 times the default ratio, estimated (not held at a
     limit), the orientation sigma's scale 40 (10 / 0.25) within 3.5 times its sampling error
-    1 / sqrt(2 rho); the same orientations with a sigma stated 1,000 times too small (0.01
-    mrad) leave the convention hint as a warning with the sigmas as the other cause, not an
-    input error: they miss by 17 mrad, no other convention's hundreds (review r224b H1)."""
+    1 / sqrt(2 rho), and no warning of the orientation sigmas (whose weights it mends); the
+    same orientations with a sigma stated 1,000 times too small (0.01 mrad) leave the
+    convention hint as a warning with the sigmas as the other cause, not an input error:
+    they miss by 17 mrad, no other convention's hundreds (review r224b H1)."""
     robot, rng, q, truth = _setup()
     data = _pose_data(robot, rng, q, truth, 1e-2)
-    fit = ck.identify(robot, data, base_known=True, warn=False)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        fit = ck.identify(robot, data, base_known=True)
     components = fit.result.variance_components
     assert components is not None and components.limited == ()
+    # the estimate mends the weights the orientation-sigma warning would blame
+    assert not [w for w in fit.warnings if "orientation sigmas" in w], fit.warnings
     band = 3.5 / np.sqrt(2.0 * components.redundancy[1])
     assert abs(np.sqrt(components.factors[1]) / 40.0 - 1.0) < band, components
     stated = _pose_data(robot, rng, q, truth, 1e-2, sigma_position_m=POSITION_M,

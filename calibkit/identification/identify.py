@@ -233,6 +233,9 @@ class ModelErrorIndicator:
     # not held at its limit): their weight against the orientations' is then the data's,
     # whatever the default position sigma, which is no longer worth a warning
     position_factor_estimated: bool = False
+    # ... and the orientation rows' (the orientation sigmas' warnings then say nothing the
+    # estimate has not mended)
+    orientation_factor_estimated: bool = False
 
     @property
     def sigmas_stated(self) -> bool:
@@ -320,7 +323,9 @@ class ModelErrorIndicator:
                  f"orientation sigmas predict ({self.training_orientation_rms_mrad:.4g} "
                  f"against {self.noise_orientation_rms_mrad:.3g} mrad) and {self.ratio:.3g} "
                  "times the position RMS that the position sigmas predict")
-        if ratio < 1.0 / UNDERSTATED_SIGMA_RATIO and relative < 1.0 / UNDERSTATED_SIGMA_RATIO:
+        estimated = self.orientation_factor_estimated  # the weights are then the data's
+        if ratio < 1.0 / UNDERSTATED_SIGMA_RATIO and relative < 1.0 / UNDERSTATED_SIGMA_RATIO \
+                and not estimated:
             # about sqrt(3) sigma per pose; ignored, the orientations miss by more than the
             # noise, so the factor is a lower bound (1000 times gave 101)
             each = self.noise_orientation_rms_mrad / np.sqrt(3.0)
@@ -332,7 +337,7 @@ class ModelErrorIndicator:
                     "and their standard errors are too large; state them as the "
                     "instrument's")
         if ratio > UNDERSTATED_SIGMA_RATIO and relative > UNDERSTATED_SIGMA_RATIO and \
-                not model_error_explained:
+                not model_error_explained and not estimated:
             return (f"{found}: the orientation sigmas, {stated}, are about {relative:.3g} "
                     "times too small for the position ones, or the model misses an error of "
                     "the orientation (the tool's or the base's: the complete model); the fit "
@@ -988,9 +993,11 @@ def _identify(chain, measurements, options, initial, gravity,
     model_error = _model_error(original, r if components is None else r * np.sqrt(
         np.asarray(components.factors)[row_kinds(measurements)]), leverage,
         () if options.solver.loss == "linear" else tuple(o.row for o in blunders))
-    if components is not None and "position" in components.estimated and \
-            "position" not in components.limited:
-        model_error = dataclasses.replace(model_error, position_factor_estimated=True)
+    if components is not None:
+        mended = [kind for kind in components.estimated if kind not in components.limited]
+        model_error = dataclasses.replace(
+            model_error, position_factor_estimated="position" in mended,
+            orientation_factor_estimated="orientation" in mended)
     # data without noise (a simulation's exact poses) leave a residual of round-off and
     # linearisation, correlated by nature
     serial = None if options.solver.loss != "linear" or at.jacobian is None or \
