@@ -3722,6 +3722,10 @@ MUTANTS = [
            "                not model_error_explained:",
            (T + "test_variance_components.py::test_noisy_orientations_beside_a_tracker_are_"
             "estimated_not_refused",)),
+    Mutant("degrees typed as radians quoted wrapped a turn", "calibkit/io/parameters_csv.py",
+           "{(value - parameter.nominal) * scale:+g} ",
+           "{parameter.deviation(value) * scale:+g} ",
+           (T + "test_hostile_inputs.py::test_a_link_far_from_its_nominal",)),
 ]
 
 

@@ -460,6 +460,7 @@ def test_implausible_parameter_values(workspace, tmp_path, capsys):
 
 
 @pytest.mark.parametrize("name, value, scale, unit", [("alpha2", -90.0, 1.0, "rad"),
+                                                    ("theta3", 5.0, 1.0, "rad"),
                                                     ("a3", 1.075, 1e3, "mm"),
                                                     ("d4", 99000.0, 1e3, "mm")])
 def test_a_link_far_from_its_nominal(name, value, scale, unit, irb6600, workspace, tmp_path,

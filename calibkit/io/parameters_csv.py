@@ -164,7 +164,8 @@ def read_parameters(path: str | Path, table: ParameterTable, complete: bool = Tr
                     file=csv_table.source, row=line, column="nominal")
         if not parameter.plausible_deviation(value):
             raise InputError(
-                f"{name} = {numbers[i]:g} {unit} is {parameter.deviation(value) * scale:+g} "
+                # the difference as typed: degrees read as radians are not wrapped a turn
+                f"{name} = {numbers[i]:g} {unit} is {(value - parameter.nominal) * scale:+g} "
                 f"{unit} from this robot's nominal {parameter.nominal * scale:g} {unit}; a "
                 "calibration moves a link by millimetres and milliradians (degrees or metres "
                 "in the file, or another robot?)", file=csv_table.source, row=line,
