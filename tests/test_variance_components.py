@@ -33,6 +33,20 @@ def _setup(n=30, seed=11):
     return robot, rng, q, robot.chain.table.nominal().copy()
 
 
+def written_without(path, data, robot, prefix):
+    """``data`` written to ``path`` as a measurement file without the columns whose names
+    start with ``prefix`` ("sg": the orientation sigmas, "s": every sigma)."""
+    full = path.with_name("full_" + path.name)
+    ck.write_measurements(str(full), data, robot)
+    with open(full, newline="") as handle:
+        rows = list(csv.DictReader(handle))
+    keep = [c for c in rows[0] if not c.startswith(prefix)]
+    with open(path, "w", newline="") as handle:
+        writer = csv.DictWriter(handle, keep, extrasaction="ignore")
+        writer.writeheader()
+        writer.writerows(rows)
+
+
 def _monte_carlo(stated):
     robot, rng, q, truth = _setup()
     estimates, stds, factors = [], [], []
@@ -75,13 +89,7 @@ def test_from_arrays_marks_only_the_sigma_given_and_fits_as_the_file(tmp_path):
                                          sigma_position_m=POSITION_M)
     assert (data.sigmas_from_file, data.position_sigmas_from_file,
             data.rotation_sigmas_from_file, data.sigmas_stated) == (False, True, False, True)
-    ck.write_measurements(str(tmp_path / "all.csv"), data, robot)
-    rows = list(csv.DictReader(open(tmp_path / "all.csv")))
-    keep = [c for c in rows[0] if not c.startswith("sg")]
-    with open(tmp_path / "pos.csv", "w", newline="") as handle:
-        writer = csv.DictWriter(handle, keep, extrasaction="ignore")
-        writer.writeheader()
-        writer.writerows(rows)
+    written_without(tmp_path / "pos.csv", data, robot, "sg")
     read = ck.read_measurements(str(tmp_path / "pos.csv"), robot)
     assert (read.position_sigmas_from_file, read.rotation_sigmas_from_file) == (True, False)
     with warnings.catch_warnings():
@@ -114,13 +122,7 @@ def test_summary_reports_the_components(tmp_path):
     sim = ck.simulate_measurements(robot, q, truth, sigma_position_m=POSITION_M,
                                    sigma_rotation_rad=ROTATION_RAD, rng=rng)
     data = ck.MeasurementSet.from_arrays(q, sim.positions[:, 0, :], sim.rotations)
-    ck.write_measurements(str(tmp_path / "m.csv"), data, robot)
-    rows = list(csv.DictReader(open(tmp_path / "m.csv")))
-    keep = [c for c in rows[0] if not c.startswith("s")]
-    with open(tmp_path / "none.csv", "w", newline="") as handle:
-        writer = csv.DictWriter(handle, keep, extrasaction="ignore")
-        writer.writeheader()
-        writer.writerows(rows)
+    written_without(tmp_path / "none.csv", data, robot, "s")
     assert main(["identify", "--robot", "irb6600", "--base-known", "--measurements",
                  str(tmp_path / "none.csv"), "--no-report", "--out", str(tmp_path / "o")]) == 0
     summary = json.loads((tmp_path / "o" / "summary.json").read_text())
