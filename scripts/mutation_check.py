@@ -3726,6 +3726,12 @@ MUTANTS = [
            "{(value - parameter.nominal) * scale:+g} ",
            "{parameter.deviation(value) * scale:+g} ",
            (T + "test_hostile_inputs.py::test_a_link_far_from_its_nominal",)),
+    Mutant("the torque re-fit steps with stale compliance columns",
+           "calibkit/identification/identify.py",
+           "        stale = fit_jacobian is not None and torques_kept(",
+           "        stale = fit_jacobian is not None or torques_kept(",
+           ("tests/test_gravity_level.py::test_the_torque_refit_ends_at_the_minimum_under_a_"
+            "tilted_gravity",)),
 ]
 
 

@@ -540,3 +540,33 @@ def test_the_tilt_check_weighs_rows_as_the_fit_with_variance_components(tilted_r
     assert first.not_checked == "" and second.not_checked == ""
     assert first.std_position_rms_m == pytest.approx(second.std_position_rms_m, rel=1e-2)
     assert first.bias_position_rms_m == pytest.approx(second.bias_position_rms_m, rel=1e-2)
+
+
+
+def test_the_torque_refit_ends_at_the_minimum_under_a_tilted_gravity():
+    """The example's IRB 6600 (examples/irb6600: every sigma stated, the tracker frame
+    registered on its guides) with its compliances under a levelled tracker's gravity: joint
+    1's torque is all the base's 3 mrad tilt, which the fitted link 1 moves by a large share,
+    so the fit's Jacobian column of c1 is stale once the torques are recomputed at the fitted
+    geometry. The fit returned is the minimum of its own torques all the same: a fresh
+    Levenberg-Marquardt solve from it (a second minimisation) moves no parameter by 1 % of
+    its standard error (one step of the stale columns had stopped 0.6-0.95 standard errors
+    short, c1's standard error 1.4 times too large: review r224c)."""
+    from calibkit.identification.problem import CalibrationProblem  # noqa: PLC0415
+    from calibkit.identification.solvers import solve  # noqa: PLC0415
+
+    robot = load_robot("irb6600")
+    example = Path(__file__).resolve().parents[1] / "examples" / "irb6600"
+    registration = ck.register(ck.read_points(example / "guides.csv"), {
+        name: np.asarray(p) * 1e-3 for name, p in ck.registration.TABLE_6_2_GUIDES_MM.items()})
+    data = ck.read_measurements(example / "measurements.csv", robot)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", CalibkitWarning)
+        fit = ck.identify(robot, data, options("level"), registration=registration)
+    result = fit.result
+    assert "c1" in [e.name for e in result.compliance.estimates if e.status == "I"]
+    problem = CalibrationProblem(result.space, fit.identification_data)
+    free = list(result.free)
+    again = solve(problem, result.estimate, free, IdentifyOptions().solver)
+    moved = np.abs(again.values[free] - result.estimate[free]) / fit.std_error[free]
+    assert moved.max() < 1e-2, moved.max()

@@ -1049,6 +1049,21 @@ def _identify(chain, measurements, options, initial, gravity,
 # would have by 5e-5 urad)
 TORQUE_REFITS = 3
 TORQUE_REFIT_TOL = 1e-7
+# a free compliance's torques moving by more than this share of themselves (RMS over the
+# poses) make the fit's Jacobian column of it stale for the re-fit (_torques_at_fit)
+STALE_TORQUE_CHANGE = 0.01
+
+
+def torques_kept(before: np.ndarray, after: np.ndarray, joints: list[int]) -> bool:
+    """Whether the torques (n, N) of the chain ``joints`` (0-based) moved by at most
+    STALE_TORQUE_CHANGE of their own RMS from ``before`` to ``after`` (a joint without torque
+    before that has some after has moved by all of it)."""
+    for k in joints:
+        size = float(np.sqrt(np.mean(before[:, k] ** 2)))
+        moved = float(np.sqrt(np.mean((after[:, k] - before[:, k]) ** 2)))
+        if moved > STALE_TORQUE_CHANGE * size:
+            return False
+    return True
 
 
 def _torques_at_fit(problem: CalibrationProblem, outcome: SolverOutcome, free: list[int],
@@ -1090,10 +1105,18 @@ def _torques_at_fit(problem: CalibrationProblem, outcome: SolverOutcome, free: l
         space = problem.space
         if change < TORQUE_REFIT_TOL or refit == TORQUE_REFITS:
             break
+        # the fit's Jacobian holds each compliance's column at the torques it was taken at: a
+        # free compliance whose torques moved by over STALE_TORQUE_CHANGE of themselves (a
+        # tilted gravity's joint 1, all of whose torque the fitted tilt of link 1 makes)
+        # needs a fresh solve, one step of the old columns stopped short of the minimum
+        # (ssq 1775.68 where 1769.00 is reached, 0.6-0.95 standard errors off: r224c)
+        stale = fit_jacobian is not None and torques_kept(
+            used, torques, [k for k, index in enumerate(space.compliance_indices)
+                            if index in free])
         try:
-            step = solve(problem, outcome.values, free, options.solver) \
-                if fit_jacobian is None else step_with_jacobian(problem, outcome.values, free,
-                                                                *fit_jacobian)
+            step = step_with_jacobian(problem, outcome.values, free, *fit_jacobian) \
+                if stale and fit_jacobian is not None else \
+                solve(problem, outcome.values, free, options.solver)
         except NoConvergence:  # a step to compliances whose deflection does not settle
             break
         used, outcome = torques, step
