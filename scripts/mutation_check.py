@@ -3732,6 +3732,14 @@ MUTANTS = [
            "        stale = fit_jacobian is not None or torques_kept(",
            ("tests/test_gravity_level.py::test_the_torque_refit_ends_at_the_minimum_under_a_"
             "tilted_gravity",)),
+    Mutant("candidates above --max-z accepted", "calibkit/selection/workcell.py",
+           "        (max_z_m is None or bool(max(heights) <= max_z_m))",
+           "        (max_z_m is None or True)",
+           (T + "test_workcell_envelope.py::test_max_z_keeps_every_frame_below_a_ceiling",)),
+    Mutant("a sensor above --max-z accepted", "calibkit/selection/workcell.py",
+           "        if top is not None and sensor_m is not None and sensor_m[2] > top:",
+           "        if False:",
+           (T + "test_workcell_envelope.py::test_max_z_keeps_every_frame_below_a_ceiling",)),
 ]
 
 

@@ -126,11 +126,15 @@ def test_the_path_message_names_the_poses_asked_for(tmp_path, capsys):
     assert status == 3 and "2000 (the 200 poses asked for, drawn 10 times over" in err, err
 
 
+def written_joints(path) -> np.ndarray:
+    with open(path, newline="") as handle:
+        rows = list(csv.DictReader(handle))
+    return np.array([[float(r[f"q{k}"]) for k in range(1, 7)] for r in rows])
+
+
 def tip_distances(path, sensor) -> np.ndarray:
-    with open(path) as stream:
-        rows = list(csv.DictReader(stream))
-    q = np.array([[float(r[f"q{k}"]) for k in range(1, 7)] for r in rows])
-    return np.array([np.linalg.norm(frame_origins(x)[-1] - sensor) for x in q])
+    return np.array([np.linalg.norm(frame_origins(x)[-1] - sensor)
+                     for x in written_joints(path)])
 
 
 def test_max_range_keeps_every_tip_within_the_trackers_range(tmp_path, capsys):
@@ -148,3 +152,26 @@ def test_max_range_keeps_every_tip_within_the_trackers_range(tmp_path, capsys):
                    "--out", str(tmp_path / "far.csv")])
     err = capsys.readouterr().err
     assert status == 3 and "(range)" in err, err
+
+
+def test_max_z_keeps_every_frame_below_a_ceiling(tmp_path, capsys):
+    """Free draws put joint frame origins or the tip above 1.8 m (the independent product
+    of Table 3.2 on the written joints); with --max-z 1800 none is, a sensor above the
+    limit and a limit at or below --floor are refused (exit 2, one line), and the limit is
+    recorded. (For a robot hung from the ceiling, whose base frame's z points down, the
+    limit is its floor: review r224 robot L3.)"""
+    free, capped = tmp_path / "free.csv", tmp_path / "capped.csv"
+    assert main(["candidates", "--count", "100", "--out", str(free)]) == 0
+    assert main(["candidates", "--count", "100", "--max-z", "1800", "--out", str(capped)]) == 0
+    top = frame_origins_batch(written_joints(free))[:, 1:, 2].max(axis=1)
+    assert np.any(top > 1.8)
+    assert frame_origins_batch(written_joints(capped))[:, 1:, 2].max() <= 1.8 + 1e-12
+    assert json.loads((tmp_path / "capped.json").read_text())["max_z_mm"] == 1800
+    for extra, said in ((["--max-z", "1000"], "above the height limit"),
+                        (["--max-z", "1000", "--floor", "1200", "--sensor", "3500,0,500"],
+                         "above the floor")):
+        capsys.readouterr()
+        status = main(["candidates", "--count", "5", *extra, "--out", str(tmp_path / "x.csv")])
+        err = capsys.readouterr().err
+        assert status == 2 and said in err and len(err.strip().splitlines()) == 1, err
+    assert not (tmp_path / "x.csv").exists()

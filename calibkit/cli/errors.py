@@ -26,6 +26,7 @@ FLAGS = {
     "identify_base": "--base-known",
     "max_incline_rad": "--max-incline",
     "floor_z_m": "--floor",
+    "max_z_m": "--max-z",
     "beam_radius_m": "--beam-radius",
     "spec": "--robot",
     "payload_mass_kg": "--payload",

@@ -51,7 +51,7 @@ from calibkit.selection.candidates import (
 from calibkit.selection.criteria import INDICES
 from calibkit.selection.detmax import DEFAULT_METHOD, INITS, METHODS
 from calibkit.selection.select import SelectionSettings
-from calibkit.selection.workcell import WorkcellConstraint
+from calibkit.selection.workcell import FLOOR_FARTHEST_M, WorkcellConstraint
 from calibkit.simulation.sensor import check_sensor_location
 from calibkit.units import m_to_mm, mm_to_m, mrad_to_rad, rad_to_mrad
 
@@ -227,6 +227,12 @@ def parse_marker_normals(texts: tuple[str, ...]
                    "checks); the check is sampled, not continuous: between two points a "
                    "segment may leave the cone (more steps, a finer check).")
 @workcell_options
+@click.option("--max-z", "max_z_mm", type=number_range(-1000 * FLOOR_FARTHEST_M,
+                                                       1000 * FLOOR_FARTHEST_M),
+              default=None,
+              help="Height (mm, reference frame) that every joint frame origin and the tool "
+                   "must stay below: a low ceiling, or the floor of a robot hung from the "
+                   "ceiling (its base frame's z points down).")
 @click.option("--max-range", "max_range_mm", type=POSITIVE, default=None,
               help="Longest beam (mm) from the sensor to the tool, or to each --marker (a "
                    "laser tracker's range).")
@@ -242,7 +248,7 @@ def parse_marker_normals(texts: tuple[str, ...]
 @click.option("--out", "out_path", required=True, type=click.Path(dir_okay=False))
 def candidates_command(robot_spec, base, tip, count, sensor, max_incline_deg, joint1_range,
                        bounds, as_path, path_steps, floor_mm, self_collision, beam_radius_mm,
-                       max_range_mm, marker_texts, min_markers, seed, out_path):
+                       max_z_mm, max_range_mm, marker_texts, min_markers, seed, out_path):
     """Random poses inside the joint limits whose tool z-axis faces the sensor."""
     inputs = input_files(robot_spec)
     refuse_overwriting_inputs({"out": out_path, SIDECAR: sidecar_path(out_path)}, inputs)
@@ -257,7 +263,7 @@ def candidates_command(robot_spec, base, tip, count, sensor, max_incline_deg, jo
     markers_m, normals = parse_marker_normals(marker_texts)
     total = count * (11 if as_path else 1)  # drawn (ten times as many for a path), joined
     workcell = WorkcellConstraint.from_mm(floor_mm, self_collision, beam_radius_mm,
-                                          max_range_mm)
+                                          max_range_mm, max_z_mm)
     joint1_range_rad = joint1_range_of(joint1_range, robot.chain)
     with progress_bar("candidates", total, "pose") as advance, \
             warnings.catch_warnings(record=True) as caught:
@@ -282,6 +288,7 @@ def candidates_command(robot_spec, base, tip, count, sensor, max_incline_deg, jo
                 "max_incline_deg": max_incline_deg, "joint1_range_deg": joint1_range,
                 "bounds_deg": bounds,
                 "path": as_path, "path_steps": path_steps, "floor_mm": floor_mm,
+                "max_z_mm": max_z_mm,
                 "self_collision": self_collision, "beam_radius_mm": beam_radius_mm,
                 "max_range_mm": max_range_mm, "markers_mm": list(marker_texts),
                 "min_markers": min_markers if min_markers is not None else max(

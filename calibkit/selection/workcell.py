@@ -61,6 +61,9 @@ class WorkcellConstraint:
     self_collision: bool = False
     beam_radius_m: float | None = None  # None: the line of sight is not checked
     max_range_m: float | None = None  # None: any beam length (sensor to measured point)
+    # a height (reference frame) no joint frame origin nor the tip may pass: a low ceiling,
+    # or for a robot hung from the ceiling (its base frame's z pointing down) the floor
+    max_z_m: float | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "floor_z_m", optional_number(
@@ -71,11 +74,20 @@ class WorkcellConstraint:
             "beam_radius_m", self.beam_radius_m, 0.0, low_open=True, unit="m"))
         object.__setattr__(self, "max_range_m", optional_number(
             "max_range_m", self.max_range_m, 0.0, low_open=True, unit="m"))
+        object.__setattr__(self, "max_z_m", optional_number(
+            "max_z_m", self.max_z_m, -FLOOR_FARTHEST_M, FLOOR_FARTHEST_M,
+            unit="m; farther is millimetres given as metres"))
+        if self.floor_z_m is not None and self.max_z_m is not None and \
+                not self.floor_z_m < self.max_z_m:
+            raise InvalidOption("max_z_m", self.max_z_m, f"a height above the floor "
+                                f"(`floor_z_m`, {m_to_mm(self.floor_z_m):g} mm): no pose fits "
+                                "between them", shown=f"{m_to_mm(self.max_z_m):g} mm")
 
     @classmethod
     def from_mm(cls, floor_mm: float | None, self_collision: bool,
                 beam_radius_mm: float | None,
-                max_range_mm: float | None = None) -> WorkcellConstraint:
+                max_range_mm: float | None = None,
+                max_z_mm: float | None = None) -> WorkcellConstraint:
         """From the command-line units (mm); a radius is checked in mm (`beam_radius_mm`:
         simulate's, the command line's --beam-radius), also one so small it is 0 m."""
         range_mm = optional_number("max_range_mm", max_range_mm, 0.0, low_open=True,
@@ -87,7 +99,8 @@ class WorkcellConstraint:
             raise InvalidOption("beam_radius_mm", beam_radius_mm,
                                 "a finite number > 0 (mm) that is not 0 in metres")
         return cls(None if floor_mm is None else mm_to_m(floor_mm), self_collision, beam_m,
-                   None if range_mm is None else mm_to_m(range_mm))
+                   None if range_mm is None else mm_to_m(range_mm),
+                   None if max_z_mm is None else mm_to_m(max_z_mm))
 
     @property
     def checks(self) -> str:
@@ -95,7 +108,8 @@ class WorkcellConstraint:
         return ", ".join(name for name, on in (
             ("floor", self.floor_z_m is not None), ("self-collision", self.self_collision),
             ("beam", self.beam_radius_m is not None),
-            ("range", self.max_range_m is not None)) if on) or "none"
+            ("range", self.max_range_m is not None),
+            ("height", self.max_z_m is not None)) if on) or "none"
 
     @property
     def needs_geometry(self) -> bool:
@@ -105,14 +119,18 @@ class WorkcellConstraint:
     @property
     def active(self) -> bool:
         """Whether any check is asked for."""
-        return self.floor_z_m is not None or self.needs_geometry or self.max_range_m is not None
+        return self.floor_z_m is not None or self.needs_geometry or \
+            self.max_range_m is not None or self.max_z_m is not None
 
 
-def frames_above_floor(model: ParametricModel, q: np.ndarray, floor_z_m: float) -> bool:
-    """All joint frame origins and the tip of one configuration at or above the floor."""
+def frames_above_floor(model: ParametricModel, q: np.ndarray, floor_z_m: float | None,
+                       max_z_m: float | None = None) -> bool:
+    """All joint frame origins and the tip of one configuration at or above the floor (None:
+    no floor) and at or below ``max_z_m`` (None: no such limit)."""
     heights = [frame.translation[2] for frame in model.joint_frames(q)]
     heights.append(model.fk(q).translation[2])
-    return bool(min(heights) >= floor_z_m)
+    return (floor_z_m is None or bool(min(heights) >= floor_z_m)) and \
+        (max_z_m is None or bool(max(heights) <= max_z_m))
 
 
 def _pair_indices(geometry: pin.GeometryModel) -> list[tuple[int, int]]:
@@ -296,6 +314,13 @@ class WorkcellFilter:
                 f"the sensor (`sensor_m`) at z = {m_to_mm(sensor_m[2]):g} mm is below the "
                 f"floor (`floor_z_m`) at z = {m_to_mm(floor):g} mm: its beam would pass "
                 "through the floor in every pose; put the sensor above the floor")
+        top = constraint.max_z_m
+        if top is not None and sensor_m is not None and sensor_m[2] > top:
+            raise InputError(
+                f"the sensor (`sensor_m`) at z = {m_to_mm(sensor_m[2]):g} mm is above the "
+                f"height limit (`max_z_m`) at z = {m_to_mm(top):g} mm (a ceiling, or the "
+                "floor of a robot hung from one): its beam would pass through it in every "
+                "pose; put the sensor below it")
         self.geometry = RobotGeometry(robot) if constraint.needs_geometry else None
         if self.geometry is not None and sensor_m is not None:
             inside = self.geometry.shapes_around(sensor_m)
@@ -312,7 +337,8 @@ class WorkcellFilter:
         line of sight per marker, and at least ``sight.required`` markers in their cone,
         within range and with a clear beam."""
         c = self.constraint
-        if c.floor_z_m is not None and not frames_above_floor(self.model, q, c.floor_z_m):
+        if (c.floor_z_m is not None or c.max_z_m is not None) and \
+                not frames_above_floor(self.model, q, c.floor_z_m, c.max_z_m):
             return False
         if c.self_collision and self.geometry is not None and self.geometry.self_colliding(q):
             return False
