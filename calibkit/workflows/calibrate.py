@@ -167,7 +167,7 @@ def calibrate(robot: Robot, measured: MeasurementSet, selection: SelectionSettin
         if result.model_error is not None:
             result = replace(result, model_error=replace(result.model_error, hints=(
                 *result.model_error.hints, f"{hint}; or the orientations are noisier than "
-                "their sigmas say (state theirs: --sigma-rot, or sgx, sgy, sgz)")))
+                "their sigmas say (state theirs: `sigma_rotation_rad`, or sgx, sgy, sgz)")))
     return CalibrationRun(prepared, chosen, rows, validation, result,
                           fit_setup(prepared, rows))
 
