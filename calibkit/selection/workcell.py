@@ -123,8 +123,8 @@ class WorkcellConstraint:
             self.max_range_m is not None or self.max_z_m is not None
 
 
-def frames_above_floor(model: ParametricModel, q: np.ndarray, floor_z_m: float | None,
-                       max_z_m: float | None = None) -> bool:
+def frames_within_heights(model: ParametricModel, q: np.ndarray, floor_z_m: float | None,
+                          max_z_m: float | None = None) -> bool:
     """All joint frame origins and the tip of one configuration at or above the floor (None:
     no floor) and at or below ``max_z_m`` (None: no such limit)."""
     heights = [frame.translation[2] for frame in model.joint_frames(q)]
@@ -338,7 +338,7 @@ class WorkcellFilter:
         within range and with a clear beam."""
         c = self.constraint
         if (c.floor_z_m is not None or c.max_z_m is not None) and \
-                not frames_above_floor(self.model, q, c.floor_z_m, c.max_z_m):
+                not frames_within_heights(self.model, q, c.floor_z_m, c.max_z_m):
             return False
         if c.self_collision and self.geometry is not None and self.geometry.self_colliding(q):
             return False
