@@ -19,6 +19,7 @@ from calibkit.arguments import (
     number,
     number_array,
 )
+from calibkit.dynamics.row_payloads import RowPayloads
 from calibkit.errors import CalibkitWarning, InputError, InvalidOption
 from calibkit.io.columns import (
     MAX_DISTANCE_M,
@@ -153,6 +154,10 @@ def _check_shapes(data: MeasurementSet) -> None:
         raise InvalidOption("line_numbers", data.line_numbers,
                             f"one line number per measurement ({n})",
                             shown=f"{len(data.line_numbers)} of them")
+    if data.payloads is not None and (not isinstance(data.payloads, RowPayloads)
+                                      or len(data.payloads) != n):
+        raise InvalidOption("payloads", data.payloads, f"None or a RowPayloads of {n} rows",
+                            shown=described(data.payloads))
 
 
 @dataclass(frozen=True, eq=False)
@@ -202,6 +207,9 @@ class MeasurementSet:
     seen: np.ndarray | None = None
     # the file's lines left out for seeing none of the markers (no pose of the set)
     lines_seeing_no_marker: tuple[int, ...] = ()
+    # per pose, the payload it was measured with (a file's payload_kg and
+    # payload_com_x_mm.. columns; since 0.2.25); None: the run's one payload
+    payloads: RowPayloads | None = None
 
     def __post_init__(self) -> None:
         if self.sigmas_from_file:  # the file's (or a simulation's) sigmas are stated ones
@@ -407,6 +415,7 @@ class MeasurementSet:
             sigma_rotation=None if self.sigma_rotation is None else self.sigma_rotation[idx],
             line_numbers=tuple(self.line_numbers[i] for i in idx),
             seen=None if self.seen is None else self.seen[idx],
+            payloads=None if self.payloads is None else self.payloads.subset(idx),
             lines_seeing_no_marker=())  # some poses, not the file's
 
     def sigma_rows(self) -> np.ndarray:
@@ -671,7 +680,9 @@ def measurements_from_table(table: CsvTable, chain: KinematicChain, length_unit:
         sigma_rotation = _sigmas(table, SIGMA_ROTATION_COLUMNS, sigma_rotation_rad, 1.0,
                                  SIGMA_ROTATION_RANGE_RAD, "rad")
         sigmas_from_file = sigmas_from_file and table.has("sgx")
+    payloads = payloads_of_table(table)
     return MeasurementSet(
+        payloads=None if payloads is None else payloads.subset(rows),
         source=table.source, joints=joints[rows], kind=kind, positions=positions[rows],
         rotations=rotations, sigma_position=sigma_position[rows],
         sigma_rotation=sigma_rotation, marker_ids=marker_ids,
@@ -728,18 +739,54 @@ def _sigmas(table: CsvTable, columns: tuple[str, ...], default: float, scale: fl
 
 # column names that look like a payload per row
 _PAYLOAD_COLUMN = re.compile(r"payload|mass|load_kg", re.IGNORECASE)
+# each pose's payload (since 0.2.25): its mass, and its centre of mass in the tip frame
+PAYLOAD_MASS_COLUMN = "payload_kg"
+PAYLOAD_COM_COLUMNS = ("payload_com_x_mm", "payload_com_y_mm", "payload_com_z_mm")
+PAYLOAD_COLUMNS = (PAYLOAD_MASS_COLUMN, *PAYLOAD_COM_COLUMNS)
+
+
+def payloads_of_table(table: CsvTable) -> RowPayloads | None:
+    """Each row's payload from the columns payload_kg (kg, 0 to MAX_PAYLOAD_KG) and
+    payload_com_x_mm, payload_com_y_mm, payload_com_z_mm (mm, in the tip frame; all three or
+    none: 0); None without a payload_kg column. An InputError naming the row and column for
+    a cell that is not such a number."""
+    from calibkit.dynamics.setup import MAX_PAYLOAD_COM_DISTANCE_M, MAX_PAYLOAD_KG
+
+    com_given = [c for c in PAYLOAD_COM_COLUMNS if table.has(c)]
+    if not table.has(PAYLOAD_MASS_COLUMN):
+        if com_given:
+            raise InputError(f"{com_given[0]} without {PAYLOAD_MASS_COLUMN}: a payload's "
+                             "centre of mass needs its mass column", file=table.source)
+        return None
+    if com_given and len(com_given) != 3:
+        missing = [c for c in PAYLOAD_COM_COLUMNS if c not in com_given]
+        raise InputError(f"{', '.join(com_given)} without {', '.join(missing)}: a payload's "
+                         "centre of mass needs all three (mm, in the tip frame)",
+                         file=table.source)
+    mass = table.numbers([PAYLOAD_MASS_COLUMN], "a payload mass in kg",
+                         limit=MAX_PAYLOAD_KG)[:, 0]
+    negative = np.flatnonzero(mass < 0)
+    if len(negative):
+        raise InputError(f"expected a payload mass >= 0 (kg), got {mass[negative[0]]:g}",
+                         file=table.source, row=table.line_number(int(negative[0])),
+                         column=PAYLOAD_MASS_COLUMN)
+    com_mm = table.numbers(list(PAYLOAD_COM_COLUMNS), "a centre of mass in mm (tip frame)",
+                           limit=1e3 * MAX_PAYLOAD_COM_DISTANCE_M) if com_given \
+        else np.zeros((len(table), 3))
+    return RowPayloads(mass, mm_to_m(com_mm))
 
 
 def warn_of_unread_payload_columns(data: MeasurementSet) -> None:
     """A :class:`~calibkit.errors.CalibkitWarning` for columns of ``data``'s file that look
-    like a payload per row (payload, payload_kg, mass, ...): calibkit takes one payload per
-    identification, and a file that mixes payloads fitted compliances 30-50 % off without a
-    word."""
+    like a payload per row (payload, mass, ...) other than the payload columns read
+    (PAYLOAD_COLUMNS, since 0.2.25): a file that mixes payloads fitted compliances 30-50 %
+    off without a word."""
     table = data.source_table
-    named = [] if table is None else [c for c in table.header if _PAYLOAD_COLUMN.search(c)]
+    named = [] if table is None else [c for c in table.header if _PAYLOAD_COLUMN.search(c)
+                                      and c not in PAYLOAD_COLUMNS]
     if named:
         many = len(named) > 1
         warnings.warn(f"{data.source}: column{'s' if many else ''} {', '.join(named)} "
-                      f"{'are' if many else 'is'} not read: calibkit takes one payload per "
-                      "run (`payload_mass_kg`); identify data measured with different "
-                      "payloads apart", CalibkitWarning, stacklevel=2)
+                      f"{'are' if many else 'is'} not read: each pose's payload is read from "
+                      f"{PAYLOAD_MASS_COLUMN} (kg) and {', '.join(PAYLOAD_COM_COLUMNS)} (mm, "
+                      "tip frame)", CalibkitWarning, stacklevel=2)

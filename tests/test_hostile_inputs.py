@@ -1621,19 +1621,21 @@ def test_a_payload_centre_of_mass_in_metres_is_warned_of(workspace, tmp_path, ca
 
 
 def test_a_payload_column_that_is_not_read_is_warned_of(workspace, tmp_path, capsys):
-    """Rows measured with 175 kg and with none, marked in a payload_kg column: calibkit takes
-    one payload per run and fitted the compliances 30-50 % off, without a word. A column
-    that looks like a payload per row is named as not read (identify and calibrate)."""
+    """Rows measured with 175 kg and with none, marked in a column calibkit does not read
+    (mass_kg; since 0.2.25 it reads payload_kg): a file that mixed payloads had fitted the
+    compliances 30-50 % off, without a word. A column that looks like a payload per row is
+    named as not read (identify and calibrate)."""
     lines = (workspace / "sel.csv").read_text().splitlines()
     marked = tmp_path / "marked.csv"
-    marked.write_text("\n".join([lines[0] + ",payload_kg",
+    marked.write_text("\n".join([lines[0] + ",mass_kg",
                                  *(line + (",175" if k % 2 else ",0")
                                    for k, line in enumerate(lines[1:]))]) + "\n")
     for command, extra in (("identify", []), ("calibrate", ["--select", "20"])):
         status, err = run([command, "--measurements", marked, *extra, "--no-report",
                            "--out", tmp_path / command], capsys)
         assert status == 0
-        assert "column payload_kg is not read: calibkit takes one payload per run (--payload)" \
+        assert "column mass_kg is not read: each pose's payload is read from payload_kg " \
+            "(kg) and payload_com_x_mm, payload_com_y_mm, payload_com_z_mm (mm, tip frame)" \
             in err, err
     status, err = run(["identify", "--measurements", workspace / "sel.csv", "--no-report",
                        "--out", tmp_path / "plain"], capsys)
@@ -1641,7 +1643,7 @@ def test_a_payload_column_that_is_not_read_is_warned_of(workspace, tmp_path, cap
     # the library's reader says the same, as a CalibkitWarning naming its own argument
     import calibkit as ck
     robot = ck.load_robot("irb6600")
-    with pytest.warns(ck.CalibkitWarning, match=r"payload_kg is not read: .*`payload_mass_kg`"):
+    with pytest.warns(ck.CalibkitWarning, match=r"mass_kg is not read: each pose's payload"):
         ck.read_measurements(marked, robot)
     ck.read_measurements(workspace / "sel.csv", robot)  # an unexpected warning fails here
 

@@ -248,7 +248,7 @@ class Calibration:
         """The robot's own chain parameters, then its compliances (if identified), then the
         marker offsets."""
         space = self.result.space
-        return ParameterSpace(self.robot.chain, space.table, space.marker_ids, space.gravity)
+        return replace(space, chain=self.robot.chain)
 
     @property
     def values(self) -> np.ndarray:
@@ -475,9 +475,18 @@ class Calibration:
                                   unidentified, self.calibration_loads(unidentified),
                                   geometry=self.chain_values,
                                   base_identified=self.run.prepared.identify_base,
-                                  calibration_payload=(
-                                      self.compliance_setup.payload_mass_kg,
-                                      self.compliance_setup.payload_com_tip_m))
+                                  calibration_payload=self._calibration_payload(),
+                                  link_scale=self.result.space.link_weight_values(
+                                      self.result.estimate))
+
+    def _calibration_payload(self) -> tuple[float, tuple[float, float, float]] | None:
+        """The payload the compliances were identified with, whose change at use is warned
+        of (:mod:`calibkit.kinematics.payload_transfer`); None where two or more payloads
+        were fitted together with the link-weight scales (a change of payload is then what
+        the calibration modelled)."""
+        if self.result.space.n_link_weight:
+            return None
+        return (self.compliance_setup.payload_mass_kg, self.compliance_setup.payload_com_tip_m)
 
     def calibration_loads(self, joints: tuple[int, ...]) -> tuple[tuple[float, float], ...]:
         """Per chain joint of ``joints`` (0-based), the range (low, high) of its gravity load
@@ -490,7 +499,9 @@ class Calibration:
         space = self.result.space
         assert space.gravity is not None  # a compliance calibration's
         rows = list(self.run.identification_rows)
-        torques = space.gravity.torques(self.run.prepared.measurements.joints[rows])
+        data = self.run.prepared.measurements
+        torques = space.torque_model(self.result.estimate, None if data.payloads is None
+                                     else data.payloads.subset(rows)).torques(data.joints[rows])
         ranges = []
         for j in joints:
             low, high = float(np.min(torques[:, j])), float(np.max(torques[:, j]))
@@ -595,8 +606,8 @@ class Calibration:
         if data.fitted_marker_ids != self.result.space.marker_ids:
             raise InputError(f"the data have markers {data.fitted_marker_ids}, the "
                              f"calibration {self.result.space.marker_ids}", file=data.source)
-        space = self.space if fit_space is None else ParameterSpace(
-            self.robot.chain, fit_space.table, fit_space.marker_ids, fit_space.gravity)
+        space = self.space if fit_space is None else replace(fit_space,
+                                                             chain=self.robot.chain)
         problem = CalibrationProblem(space, data)
         return rms_report(problem, self.before_values if before else self.values)
 

@@ -15,12 +15,19 @@ and for the one-step form diag(tau(q)) and I + C T(q).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING, Union
 
 import numpy as np
 
 from calibkit.dynamics.gravity import GravityTorques
 from calibkit.dynamics.setup import DeflectionForm, deflection_form
 from calibkit.errors import InputError, NoConvergence
+
+if TYPE_CHECKING:
+    from calibkit.dynamics.payload_rows import RowGravity
+
+# the torques of one payload for any joints, or of each row's own payload (a set of poses)
+TorqueModel = Union[GravityTorques, "RowGravity"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -45,7 +52,7 @@ class Deflection:
         return self.q_effective - self.q
 
 
-def check_compliance(gravity: GravityTorques, compliance: np.ndarray) -> np.ndarray:
+def check_compliance(gravity: TorqueModel, compliance: np.ndarray) -> np.ndarray:
     """``compliance`` as a finite float vector with one value per chain joint."""
     c = np.asarray(compliance, dtype=float)
     if c.shape != (gravity.n_joints,) or not np.all(np.isfinite(c)):
@@ -54,7 +61,7 @@ def check_compliance(gravity: GravityTorques, compliance: np.ndarray) -> np.ndar
     return c
 
 
-def deflect(gravity: GravityTorques, q: np.ndarray, compliance: np.ndarray,
+def deflect(gravity: TorqueModel, q: np.ndarray, compliance: np.ndarray,
             form: DeflectionForm | str | None = None,
             start: np.ndarray | None = None) -> Deflection:
     """The deflected joint values of commanded ``q`` (N,) or (n, N) (the result is always
@@ -98,18 +105,33 @@ def deflect(gravity: GravityTorques, q: np.ndarray, compliance: np.ndarray,
         "Python, the one-step form avoids the iteration", iterations=setup.max_iterations)
 
 
-def deflection_jacobians(gravity: GravityTorques, deflection: Deflection,
+def deflection_jacobians(gravity: TorqueModel, deflection: Deflection,
                          compliance: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(d q_eff / d c, d q_eff / d q), each (n, N, N), of ``deflection`` for ``compliance``."""
+    d_dc, d_dq, _ = deflection_jacobians_with_scale(gravity, deflection, compliance, False)
+    return d_dc, d_dq
+
+
+def deflection_jacobians_with_scale(gravity: TorqueModel, deflection: Deflection,
+                                    compliance: np.ndarray, link_scale: bool = True
+                                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+    """(d q_eff / d c, d q_eff / d q, d q_eff / d s), each (n, N, N), of ``deflection`` for
+    ``compliance``; s the link-weight scales (tau = s tau_links + tau_payload,
+    :meth:`GravityTorques.with_link_scale`): d q_eff / d s = (I - C T)^-1 C
+    diag(tau_links), diag(c tau_links(q)) in the one-step form; None unless ``link_scale``."""
     c = check_compliance(gravity, compliance)
     n_joints = gravity.n_joints
     identity = np.eye(n_joints)
     if deflection.form is DeflectionForm.ONE_STEP:
         derivative = gravity.torque_derivatives(deflection.q)
         d_dc = identity * deflection.torques[:, None, :]
-        return d_dc, identity + c[:, None] * derivative
+        d_ds = identity * (c * gravity.unscaled_link_torques(deflection.q))[:, None, :] \
+            if link_scale else None
+        return d_dc, identity + c[:, None] * derivative, d_ds
     derivative = gravity.torque_derivatives(deflection.q_effective)
     system = identity - c[:, None] * derivative  # I - C T, row i scaled by c_i
     d_dq = np.linalg.inv(system)
     d_dc = d_dq * deflection.torques[:, None, :]  # (I - C T)^-1 diag(tau)
-    return d_dc, d_dq
+    d_ds = d_dq * (c * gravity.unscaled_link_torques(deflection.q_effective))[:, None, :] \
+        if link_scale else None
+    return d_dc, d_dq, d_ds

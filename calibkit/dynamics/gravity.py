@@ -111,6 +111,9 @@ class GravityTorques:
         self._attachment_list: list[pin.SE3] | None = None
         self._neutral = pin.neutral(links)
         self.placed = False
+        # per chain joint, the factor on the links' share of its torque (None: 1 for every
+        # joint, the URDF's inertials as they are): :meth:`with_link_scale`
+        self.link_scale: np.ndarray | None = None
         self._use(pin.Model(links), links.frames[self._tip].placement)
 
     def _use(self, links: pin.Model, tip_placement: pin.SE3) -> None:
@@ -123,7 +126,7 @@ class GravityTorques:
             total.appendBodyToJoint(links.frames[self._tip].parentJoint, payload, tip_placement)
         for model in (links, total):
             model.gravity = pin.Motion(self.gravity_world_m_s2, np.zeros(3))
-        self._links = links
+        self._links, self._links_data = links, links.createData()
         self._total, self._total_data = total, total.createData()
         self._cache: dict[tuple, np.ndarray] = {}
         self._pools: dict[int, pin.ModelPool] = {}  # made on first use: they do not pickle
@@ -240,6 +243,25 @@ class GravityTorques:
         """Boolean mask of the prismatic chain joints."""
         return ~self.joints.revolute
 
+    def with_link_scale(self, scale: np.ndarray | None) -> GravityTorques:
+        """These torques with the links' share of joint j's torque multiplied by
+        ``scale[j]`` (N,), the payload's as it is: tau = s * tau_links + tau_payload, the
+        link-weight scales a calibration with two or more payloads identifies (the URDF's
+        link masses are seldom right to 10 %, and one payload cannot tell them from the
+        compliances; since 0.2.25). None or all ones: the URDF's links."""
+        other = copy.copy(self)
+        other._cache = {}
+        if scale is None:
+            other.link_scale = None
+            return other
+        values = np.array(scale, dtype=float).reshape(-1)
+        if values.shape != (self.n_joints,) or not np.all(np.isfinite(values)):
+            raise ValueError(f"link scale must be {self.n_joints} finite numbers, got "
+                             f"{values.shape}")
+        values.setflags(write=False)
+        other.link_scale = None if np.all(values == 1.0) else values
+        return other
+
     def torques(self, q: np.ndarray) -> np.ndarray:
         """tau(q) = -g(q) for joint values ``q`` (N,) or (n, N); same shape (a new array;
         the last few are cached, since identification and selection ask for the torques of
@@ -249,6 +271,9 @@ class GravityTorques:
         cached = self._cache.get(key)
         if cached is None:
             cached = self._gravity_torques(q, self._total)
+            if self.link_scale is not None:  # tau_total + (s - 1) tau_links
+                cached = cached + (self.link_scale - 1.0) * self._gravity_torques(
+                    q, self._links)
             if len(self._cache) >= _CACHE_SIZE:
                 self._cache.pop(next(iter(self._cache)))
             self._cache[key] = cached
@@ -259,7 +284,13 @@ class GravityTorques:
         self._cache.clear()
 
     def link_torques(self, q: np.ndarray) -> np.ndarray:
-        """The part of :meth:`torques` due to the URDF's links (without the payload)."""
+        """The part of :meth:`torques` due to the URDF's links (without the payload; times
+        :attr:`link_scale` where it is set)."""
+        torques = self._gravity_torques(q, self._links)
+        return torques if self.link_scale is None else self.link_scale * torques
+
+    def unscaled_link_torques(self, q: np.ndarray) -> np.ndarray:
+        """The URDF's links' torques without :attr:`link_scale`: d tau / d s_j's."""
         return self._gravity_torques(q, self._links)
 
     def payload_torques(self, q: np.ndarray) -> np.ndarray:
@@ -284,6 +315,12 @@ class GravityTorques:
         full = self._per_pose(q, self._total, self._total_data,
                               pin.computeGeneralizedGravityDerivatives, (self._total.nv,) * 2)
         derivatives = -full[:, self._v_index][:, :, self._v_index]
+        if self.link_scale is not None:  # + (s - 1) d tau_links / d q, row j by s_j - 1
+            links = self._per_pose(q, self._links, self._links_data,
+                                   pin.computeGeneralizedGravityDerivatives,
+                                   (self._links.nv,) * 2)
+            derivatives = derivatives - (self.link_scale - 1.0)[:, None] * \
+                links[:, self._v_index][:, :, self._v_index]
         return derivatives[0] if np.ndim(q) == 1 else derivatives
 
     def _full_configurations(self, q) -> np.ndarray:

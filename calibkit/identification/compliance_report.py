@@ -149,6 +149,33 @@ NOT_COVERED = {
 
 
 @dataclass(frozen=True)
+class LinkWeightEstimate:
+    """A link-weight scale w_j after identification: the factor on the URDF's links' share
+    of joint j's gravity torque (1: the URDF's masses are right for that joint)."""
+
+    name: str
+    joint: str
+    status: str
+    value: float
+    std_error: float
+
+    def summary(self) -> dict:
+        """One entry of the compliance block's ``link_weight_scales``."""
+        return {"name": self.name, "joint": self.joint, "status": self.status,
+                "value": self.value, "std_error_percent": _finite(100.0 * self.std_error)}
+
+
+# what the link-weight scales mean, in summary.json
+LINK_WEIGHT_NOTE = (
+    "poses measured with two or more payloads: each w_j multiplies the URDF's links' share "
+    "of joint j's gravity torque (tau_j = w_j tau_links,j + tau_payload,j), fitted with the "
+    "compliances, so that a URDF whose link masses are off (a vendor's or CAD model's, 10 % "
+    "say) does not bias the compliances, and the deflection at another payload is predicted "
+    "from the stated payload mass; a w_j far from 1 is a mass or centre-of-mass error of the "
+    "links past joint j")
+
+
+@dataclass(frozen=True)
 class ComplianceFit:
     """Every compliance of an identification and where its torques came from."""
 
@@ -165,6 +192,10 @@ class ComplianceFit:
     # what turned a gravity stated in the measurement frame (a levelled tracker's) into
     # gravity_direction_base: the registration or the identified base (None: neither)
     gravity_placed_by: str | None = None
+    # the data's payloads where each pose states its own (kg, centre of mass m, poses), and
+    # the link-weight scales fitted with two or more of them (since 0.2.25)
+    payload_sessions: tuple[tuple[float, tuple[float, float, float], int], ...] = ()
+    link_weights: tuple[LinkWeightEstimate, ...] = ()
 
     @property
     def warnings(self) -> list[str]:
@@ -206,7 +237,16 @@ class ComplianceFit:
             notes.append(f"the URDF gives no mass to the links that joint(s) "
                          f"{', '.join(self.massless_joints)} carry (up to the next joint): "
                          "the torques leave them out; give them inertials if they weigh")
+        extra: dict = {}
+        if self.payload_sessions:
+            extra["payload_sessions"] = [
+                {"mass_kg": m, "com_tip_mm": [v * MM_PER_M for v in com], "poses": n}
+                for m, com, n in self.payload_sessions]
+        if self.link_weights:
+            extra["link_weight_scales"] = [w.summary() for w in self.link_weights]
+            notes.append(LINK_WEIGHT_NOTE)
         return {
+            **extra,
             "torque_source": self.torque_source,
             "torques_from": "the URDF's inertials at the calibrated geometry and the stated "
                             "payload",
@@ -236,7 +276,7 @@ def compliance_fit(problem: CalibrationProblem, estimate: np.ndarray, std_error:
     if deflection is None:
         return None
     moved = deflection.deflection
-    share = gravity.payload_torque_share(joints)
+    share = problem.torque_model(estimate).payload_torque_share(joints)
     rms = problem.torque_rms()
     setup = gravity.setup
     estimates = []
@@ -257,10 +297,20 @@ def compliance_fit(problem: CalibrationProblem, estimate: np.ndarray, std_error:
         estimates = [replace(e, warnings=tuple(
             w + CEILING_HINT if w.startswith(f"{e.name} = ") and "is negative beyond" in w
             else w for w in e.warnings)) for e in estimates]
+    payloads = problem.measurements.payloads
+    sessions: tuple = ()
+    if payloads is not None:
+        distinct, index = payloads.sessions()
+        sessions = tuple((m, com, int(np.sum(index == k)))
+                         for k, (m, com) in enumerate(distinct))
+    weights = tuple(LinkWeightEstimate(space.table[int(i)].name, gravity.joints.names[j],
+                                       status[i], float(estimate[i]), float(std_error[i]))
+                    for j, i in enumerate(space.link_weight_indices))
     return ComplianceFit(tuple(estimates), torque_source(gravity), setup.payload_mass_kg,
                          setup.payload_com_tip_m, setup.gravity_direction_base,
                          setup.form.value, payload_mass_known, gravity.massless_joints,
-                         gravity_placed_by=setup.gravity_placed_by)
+                         gravity_placed_by=setup.gravity_placed_by,
+                         payload_sessions=sessions, link_weights=weights)
 
 
 # added to the negative-compliance warnings when every identified compliance is negative

@@ -143,7 +143,12 @@ def structural_identifiability(space: ParameterSpace, kind: MeasurementKind,
     torques = b""
     if canonical.gravity is not None:  # the torques are part of the key
         design = random_design(canonical, kind, count, seed)
-        torques = np.asarray(canonical.gravity.torques(design.joints)).tobytes()
+        if canonical.payloads is not None:  # the data's payloads in turn
+            design = replace(design, payloads=canonical.payloads.cycled(count))
+            torques = canonical.payloads.cycled(count).mass_kg.tobytes() + \
+                canonical.payloads.cycled(count).com_tip_m.tobytes()
+            values = _with_link_weights_seen(canonical, design, values)
+        torques += np.asarray(canonical.gravity.torques(design.joints)).tobytes()
     key = (_structure_key(canonical, kind, values, candidates, count, seed), torques)
     cached = _STRUCTURAL_CACHE.get(key)
     if cached is not None:
@@ -165,6 +170,21 @@ def structural_identifiability(space: ParameterSpace, kind: MeasurementKind,
         _STRUCTURAL_CACHE.pop(next(iter(_STRUCTURAL_CACHE)))
     _STRUCTURAL_CACHE[key] = result
     return result
+
+
+def _with_link_weights_seen(space: ParameterSpace, design: MeasurementSet,
+                            values: np.ndarray) -> np.ndarray:
+    """``values`` with each compliance at 0 set to one that deflects its joint by 1 mrad
+    (1 mm) RMS over ``design``: a link-weight scale w_j acts through c_j (d q_eff / d w_j =
+    c_j tau_links,j), so at c_j = 0 its column vanishes whatever the data (a start's
+    compliances are 0); any c_j > 0 gives the column the same direction."""
+    at = np.array(values, dtype=float)
+    torques = CalibrationProblem(space, design).torque_rms()
+    negligible = negligible_torques(torques, space.chain.joint_types)
+    for j, index in enumerate(space.compliance_indices):
+        if at[index] == 0.0 and not negligible[j]:
+            at[index] = 1e-3 / torques[j]
+    return at
 
 
 def _mapped(local: Identifiability, candidates: list[int]) -> Identifiability:
@@ -219,7 +239,7 @@ def _without_leading_constant(space: ParameterSpace) -> ParameterSpace:
     if not first or isinstance(first[0], int):
         return space
     chain = replace(chain, segments=(first[1:],) + chain.segments[1:])
-    return ParameterSpace(chain, space.table, space.marker_ids, space.gravity)
+    return replace(space, chain=chain)
 
 
 def _structure_key(space: ParameterSpace, kind: MeasurementKind, values: np.ndarray,

@@ -805,6 +805,20 @@ def identify(chain: KinematicChain, measurements: MeasurementSet,
         return _identify(chain, measurements, options, initial, gravity, candidates)
 
 
+def _compliances_before_link_weights(problem: CalibrationProblem, start: np.ndarray,
+                                     free: list[int], options: IdentifyOptions) -> np.ndarray:
+    """``start``, or where link-weight scales are free and every compliance starts at 0,
+    the fit with the scales held at their start: w_j acts through c_j (d q_eff / d w_j =
+    c_j tau_links,j), so at c = 0 the scales' columns vanish and the design check and the
+    solver's first step would see none of them."""
+    space = problem.space
+    scales = set(int(i) for i in space.link_weight_indices) & set(free)
+    if not scales or np.any(start[space.compliance_indices]):
+        return start
+    first = [i for i in free if i not in scales]
+    return solve(problem, start, first, options.solver).values
+
+
 def fixed_indices(space: ParameterSpace, names: Iterable[str]) -> list[int]:
     """The indices in ``space`` of the parameters ``names`` (``fixed``); an UnknownParameter
     naming ``fixed`` for one it lacks, and an InputError saying so for a compliance c<k> of a
@@ -848,8 +862,13 @@ def model_structure(chain: KinematicChain, measurements: MeasurementSet,
     """The :class:`ModelStructure` of :func:`identify` with the same arguments, without the
     fit (the data's kind and markers only): InputErrors for start values no calibration
     gives and for a model with nothing left to identify."""
-    space = ParameterSpace.build(chain, measurements.marker_ids
-                                 if measurements.kind.value == "position" else (), gravity)
+    markers = measurements.marker_ids if measurements.kind.value == "position" else ()
+    space = ParameterSpace.build(chain, markers, gravity, measurements.payloads)
+    if initial is not None and len(initial) != len(space.table) and not space.n_link_weight:
+        # a start of the whole data's space, two payloads, for some of its poses (one)
+        widened = ParameterSpace.build(chain, markers, gravity, measurements.payloads, True)
+        if len(initial) == len(widened.table):
+            space = widened
     start = space.table.nominal().copy() if initial is None else np.array(initial, dtype=float)
     if start.shape != (len(space.table),):
         raise ValueError(f"`initial` has {start.size} values, the parameter space "
@@ -917,6 +936,7 @@ def _identify(chain, measurements, options, initial, gravity,
             "and several times as many make a calibration (or add some parameters to "
             "`fixed`)")
     reduced = reduces(problem, options.solver)
+    start = _compliances_before_link_weights(problem, start, free, options)
     at_start = evaluate(problem, start, free, reduced)
     check_finite_start(at_start)
     _check_design(space, measurements, at_start, free)
@@ -1084,7 +1104,7 @@ def _torques_at_fit(problem: CalibrationProblem, outcome: SolverOutcome, free: l
         return space, problem, outcome  # (a fit that did not converge is re-tried or refused)
     base_identified = bool(options.identify_base)
     joints = problem.measurements.joints
-    used = gravity.torques(joints)
+    used = problem.torque_model(outcome.values).torques(joints)  # each row's payload
     # from a fit this near, one Gauss-Newton step with the fit's Jacobian (which the torques'
     # thousandth changes as little) reaches the new minimum to a thousandth of its move: two
     # residual evaluations, where LM's trust region took three to five with Jacobians; a
@@ -1099,10 +1119,10 @@ def _torques_at_fit(problem: CalibrationProblem, outcome: SolverOutcome, free: l
         # a measurement-frame gravity follows the fitted base (the measurement frame's place)
         placed = gravity.placed_at(geometry, base_identified, gravity_of_placed_base(
             gravity, space.chain, geometry) if base_identified else None)
-        torques = placed.torques(joints)
-        change = np.abs(space.compliance_values(outcome.values) * (torques - used)).max()
         problem = problem.with_gravity(placed)
         space = problem.space
+        torques = problem.torque_model(outcome.values).torques(joints)
+        change = np.abs(space.compliance_values(outcome.values) * (torques - used)).max()
         if change < TORQUE_REFIT_TOL or refit == TORQUE_REFITS:
             break
         # the fit's Jacobian holds each compliance's column at the torques it was taken at: a

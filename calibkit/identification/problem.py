@@ -16,8 +16,15 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from calibkit.dynamics.compliance_parameters import compliance_parameters
-from calibkit.dynamics.deflection import Deflection, deflect, deflection_jacobians
+from calibkit.dynamics.deflection import (
+    Deflection,
+    TorqueModel,
+    deflect,
+    deflection_jacobians_with_scale,
+)
 from calibkit.dynamics.gravity import GravityTorques
+from calibkit.dynamics.payload_rows import RowGravity
+from calibkit.dynamics.row_payloads import RowPayloads
 from calibkit.geometry import jlog3_batch, log3_batch
 from calibkit.identification.kinematic_jacobian import KinematicJacobian, TipKinematics
 from calibkit.measurements import MeasurementKind, MeasurementSet
@@ -25,6 +32,7 @@ from calibkit.model.chain import JointType, KinematicChain
 from calibkit.model.parameters import MotionKind, Parameter, ParameterTable, Quantity
 
 COMPLIANCE_LINK = "compliance"  # the ``link`` of the compliance parameters c1..cN
+LINK_WEIGHT_LINK = "link weight"  # the ``link`` of the link-weight scales w1..wN
 
 
 @dataclass(frozen=True, eq=False)
@@ -40,21 +48,33 @@ class ParameterSpace:
     table: ParameterTable
     marker_ids: tuple[int, ...]
     gravity: GravityTorques | None = None
+    # the payloads of the data (two or more): the space then carries the link-weight scales
+    # w1..wN after the compliances (since 0.2.25); None: one payload, no w
+    payloads: RowPayloads | None = None
 
     @classmethod
     def build(cls, chain: KinematicChain, marker_ids: tuple[int, ...] = (),
-              gravity: GravityTorques | None = None) -> ParameterSpace:
-        """The space of ``chain``: its parameters, c1..cN when ``gravity`` is given, then three
-        offsets per marker."""
+              gravity: GravityTorques | None = None,
+              payloads: RowPayloads | None = None,
+              link_weights: bool | None = None) -> ParameterSpace:
+        """The space of ``chain``: its parameters, c1..cN when ``gravity`` is given (and
+        the link-weight scales w1..wN when ``payloads`` holds two or more payloads, or
+        any with ``link_weights`` True: a subset of such data), then three offsets per
+        marker."""
         if gravity is not None and tuple(gravity.joints.names) != tuple(chain.joint_names):
             raise ValueError(f"the gravity model's joints {gravity.joints.names} are not the "
                              f"chain's {chain.joint_names}")
+        wanted = payloads is not None and (payloads.n_payloads >= 2 if link_weights is None
+                                           else link_weights and len(payloads) > 0)
+        if gravity is None or not wanted:
+            payloads = None
         compliances = () if gravity is None else compliance_table(chain)
+        scales = () if payloads is None else link_weight_table(chain)
         markers = tuple(
             Parameter(f"marker{k}_{axis_name}", MotionKind.TRANSLATION, axis, 0.0, f"marker{k}")
             for k in marker_ids for axis, axis_name in enumerate("xyz"))
-        return cls(chain, ParameterTable(chain.table.parameters + compliances + markers),
-                   tuple(marker_ids), gravity)
+        return cls(chain, ParameterTable(chain.table.parameters + compliances + scales
+                                         + markers), tuple(marker_ids), gravity, payloads)
 
     @property
     def n_chain(self) -> int:
@@ -77,9 +97,20 @@ class ParameterSpace:
         return np.arange(self.n_chain, self.n_chain + self.n_compliance)
 
     @property
+    def n_link_weight(self) -> int:
+        """The number of link-weight scales (N with two or more payloads, else 0)."""
+        return 0 if self.payloads is None else self.chain.n_joints
+
+    @property
+    def link_weight_indices(self) -> np.ndarray:
+        """Table indices of w1..wN (empty without them)."""
+        start = self.n_chain + self.n_compliance
+        return np.arange(start, start + self.n_link_weight)
+
+    @property
     def marker_start(self) -> int:
         """Table index of the first marker offset."""
-        return self.n_chain + self.n_compliance
+        return self.n_chain + self.n_compliance + self.n_link_weight
 
     def chain_values(self, values: np.ndarray) -> np.ndarray:
         """The chain's geometric parameters (m, rad) of a vector of this space."""
@@ -99,11 +130,37 @@ class ParameterSpace:
         """c1..cN (rad/Nm, m/N); zeros without compliance parameters."""
         if self.gravity is None:
             return np.zeros(self.chain.n_joints)
-        return np.asarray(values[self.n_chain:self.marker_start], dtype=float)
+        return np.asarray(values[self.n_chain:self.n_chain + self.n_compliance], dtype=float)
+
+    def link_weight_values(self, values: np.ndarray) -> np.ndarray | None:
+        """w1..wN (dimensionless); None without them."""
+        if self.payloads is None:
+            return None
+        return np.asarray(values[self.link_weight_indices], dtype=float)
+
+    def torque_model(self, values: np.ndarray | None = None,
+                     payloads: RowPayloads | None = None) -> TorqueModel:
+        """The gravity torques at the link-weight scales of ``values`` (None: 1), each row
+        under its payload of ``payloads`` (where given and not all one payload; else the
+        gravity model's own)."""
+        if self.gravity is None:
+            raise ValueError("the space has no gravity model (compliance)")
+        scale = None if values is None else self.link_weight_values(values)
+        gravity = self.gravity if scale is None else self.gravity.with_link_scale(scale)
+        if payloads is None:
+            return gravity
+        return RowGravity(gravity, payloads)
 
     def marker_offsets(self, values: np.ndarray) -> np.ndarray:
         """(K, 3) marker positions in frame L, m."""
         return np.asarray(values[self.marker_start:]).reshape(len(self.marker_ids), 3)
+
+
+def link_weight_table(chain: KinematicChain) -> tuple[Parameter, ...]:
+    """The link-weight scales w1..wN of ``chain``'s joints, nominally 1: w_j multiplies the
+    URDF's links' share of joint j's gravity torque."""
+    return tuple(Parameter(f"w{k + 1}", MotionKind.ROTATION, 2, 1.0, LINK_WEIGHT_LINK,
+                           Quantity.LINK_WEIGHT_SCALE) for k in range(chain.n_joints))
 
 
 def compliance_table(chain: KinematicChain) -> tuple[Parameter, ...]:
@@ -171,6 +228,9 @@ class CalibrationProblem:
         self._sigma_axes = None if axes is None or np.allclose(axes, np.eye(3), rtol=0.0,
                                                                 atol=1e-15) else axes
         self._kinematics = KinematicJacobian(space.chain)
+        # each row's payload where the data state them (MeasurementSet.payloads)
+        self._payloads = measurements.payloads if space.gravity is not None else None
+        self._row_gravity: dict[tuple, RowGravity] = {}
         self._deflections: dict[tuple, tuple] = {}
         self._torque_rms: np.ndarray | None = None
         # where a deflection of all poses starts when none is cached (with_gravity's)
@@ -191,9 +251,9 @@ class CalibrationProblem:
         copy = object.__new__(CalibrationProblem)
         copy.__dict__.update(self.__dict__)
         copy.space = replace(self.space, gravity=gravity)
-        copy._deflections, copy._torque_rms = {}, None
+        copy._deflections, copy._torque_rms, copy._row_gravity = {}, None, {}
         copy._column_torque_rms = self.column_torque_rms()
-        every = [d for (_, first, stop, _), (d, _) in self._deflections.items()
+        every = [d for (*_, first, stop, _), (d, _) in self._deflections.items()
                  if (first, stop) == (None, None)]
         copy._deflection_start = every[-1].q_effective if every else self._deflection_start
         return copy
@@ -203,7 +263,24 @@ class CalibrationProblem:
         (None without compliance parameters)."""
         if self.space.gravity is None:
             return None
-        return self._deflection(self.space.compliance_values(values), poses, False)[0]
+        return self._deflection(values, poses, False)[0]
+
+    def torque_model(self, values: np.ndarray | None, poses: slice = slice(None)
+                     ) -> TorqueModel:
+        """The gravity torques of the poses ``poses`` at the link-weight scales of
+        ``values`` (None: the URDF's links), each pose under its own payload where the data
+        state one."""
+        if self._payloads is None:
+            return self.space.torque_model(values)
+        if self.space.gravity is None:
+            raise ValueError("the space has no gravity model (compliance)")
+        key = (poses.start, poses.stop)
+        rows = self._row_gravity.get(key)
+        if rows is None:  # each payload's model made once per problem and rows
+            rows = self._row_gravity[key] = RowGravity(self.space.gravity,
+                                                       self._payloads.subset(poses))
+        scale = None if values is None else self.space.link_weight_values(values)
+        return rows if scale is None else rows.with_link_scale(scale)
 
     def column_torque_rms(self) -> np.ndarray:
         """The torque RMS the compliance columns are scaled by (the solver's units,
@@ -216,37 +293,50 @@ class CalibrationProblem:
         """RMS of each joint's gravity torque over the poses at the commanded joints (Nm or
         N; zeros without compliance): the size of the compliance columns."""
         if self._torque_rms is None:
-            gravity = self.space.gravity
-            if gravity is None:
+            if self.space.gravity is None:
                 self._torque_rms = np.zeros(self.space.chain.n_joints)
             else:
-                torques = gravity.torques(self.measurements.joints)
+                torques = self.torque_model(None).torques(self.measurements.joints)
                 self._torque_rms = np.sqrt(np.mean(np.atleast_2d(torques) ** 2, axis=0))
         return self._torque_rms
 
-    def _deflection(self, compliance: np.ndarray, poses: slice, derivatives: bool):
-        """(Deflection, d q_eff / d c or None) of ``poses``, the last few cached (the solver
-        asks for the same compliances again, and geometric steps do not change them)."""
-        key = (compliance.tobytes(), poses.start, poses.stop, derivatives)
+    def _deflection(self, values: np.ndarray, poses: slice, derivatives: bool):
+        """(Deflection, d q_eff / d (c, w) or None) of ``poses`` for the compliances (and
+        link-weight scales) of ``values``, the last few cached (the solver asks for the same
+        compliances again, and geometric steps do not change them). The derivatives are
+        (n, N, N) with respect to c1..cN, and (n, N, 2N) with w1..wN after them where the
+        space has them."""
+        space = self.space
+        if space.gravity is None:
+            raise ValueError("deflections need the space's gravity model (compliance)")
+        compliance = space.compliance_values(values)
+        scale = space.link_weight_values(values)
+        key = (compliance.tobytes(), None if scale is None else scale.tobytes(),
+               poses.start, poses.stop, derivatives)
         cached = self._deflections.get(key)
         if cached is not None:
             return cached
-        gravity = self.space.gravity
-        if gravity is None:
-            raise ValueError("deflections need the space's gravity model (compliance)")
+        gravity = self.torque_model(values, poses)
         q = self.measurements.joints[poses]
         if not np.any(compliance):  # nominal: q_eff = q, d q_eff / d c = diag(tau(q))
             torques = gravity.torques(np.atleast_2d(q))
             result = Deflection(q, q.copy(), torques, gravity.setup.form, 1, 0.0)
             d_dc = np.eye(len(compliance)) * torques[:, None, :] if derivatives else None
+            if d_dc is not None and scale is not None:  # d q_eff / d w = diag(c tau_L) = 0
+                d_dc = np.concatenate([d_dc, np.zeros_like(d_dc)], axis=2)
         else:
             # start from the deflection of the same poses at the last compliances asked for
-            near = [d.q_effective for (_, first, stop, _), (d, _) in self._deflections.items()
-                    if (first, stop) == (poses.start, poses.stop)]
+            near = [d.q_effective for (*_, first, stop, _), (d, _)
+                    in self._deflections.items() if (first, stop) == (poses.start, poses.stop)]
             if not near and self._deflection_start is not None:
                 near = [self._deflection_start[poses]]
             result = deflect(gravity, q, compliance, start=near[-1] if near else None)
-            d_dc = deflection_jacobians(gravity, result, compliance)[0] if derivatives else None
+            d_dc = None
+            if derivatives:
+                d_dc, _, d_dw = deflection_jacobians_with_scale(gravity, result, compliance,
+                                                                scale is not None)
+                if d_dw is not None:
+                    d_dc = np.concatenate([d_dc, d_dw], axis=2)
         if len(self._deflections) >= 4:
             self._deflections.pop(next(iter(self._deflections)))
         self._deflections[key] = (result, d_dc)
@@ -291,7 +381,7 @@ class CalibrationProblem:
         q = self.measurements.joints[poses]
         d_dc = None
         if space.gravity is not None:
-            deflection, d_dc = self._deflection(space.compliance_values(values), poses,
+            deflection, d_dc = self._deflection(values, poses,
                                                 jacobian and len(compliance_columns) > 0)
             q = deflection.q_effective
         tip = self._kinematics.evaluate(q, chain_columns, jacobian,

@@ -140,18 +140,26 @@ REDUCE_ABOVE_ROWS = 20_000
 COMPLIANCE_FALLBACK_SCALE = 1e-6
 
 
+# the solver unit of a link-weight scale w_j (dimensionless): 1 %
+LINK_WEIGHT_UNIT = 0.01
+
+
 def unit_scale(problem: CalibrationProblem, free: list[int]) -> np.ndarray:
     """Solver unit of each parameter in ``free`` (SI per unit): 1e-3 for the geometric
     parameters and marker offsets (mm, mrad); for compliance c_i, 1e-3 / rms(tau_i) (the
     compliance that deflects joint i by 1 mrad or 1 mm RMS over the problem's poses), so that
     every column of the scaled Jacobian is of the size of a millimetre-class effect whatever
-    the robot's torques (10 Nm on an IRB 120, 5,000 Nm on an IRB 6600)."""
+    the robot's torques (10 Nm on an IRB 120, 5,000 Nm on an IRB 6600); for a link-weight
+    scale w_i, LINK_WEIGHT_UNIT."""
     scale = np.full(len(free), 1e-3)
     space = problem.space
     if space.n_compliance == 0:
         return scale
     index = np.asarray(free, dtype=int)
-    compliance = (index >= space.n_chain) & (index < space.marker_start)
+    compliance = (index >= space.n_chain) & (index < space.n_chain + space.n_compliance)
+    # a link-weight scale's unit: 1 % of the URDF's link weights
+    scale[(index >= space.n_chain + space.n_compliance) & (index < space.marker_start)] = \
+        LINK_WEIGHT_UNIT
     if not np.any(compliance):
         return scale
     rms = problem.column_torque_rms()[index[compliance] - space.n_chain]

@@ -33,6 +33,8 @@ LINK_DEVIATION_TEXT = (f"{PLAUSIBLE_LINK_DEVIATION_M * 1e3:g} mm or "
 # where urad/Nm belongs multiplies by 1e6).
 PLAUSIBLE_ROTARY_COMPLIANCE_RAD_PER_NM = 1.0
 PLAUSIBLE_LINEAR_COMPLIANCE_M_PER_N = 1.0
+# a factor on the URDF's link weights beyond this is not a mass error but another model
+PLAUSIBLE_LINK_WEIGHT_SCALE = 10.0
 
 
 class MotionKind(Enum):
@@ -53,6 +55,7 @@ class Quantity(Enum):
     angle                     rad       rad           mrad
     rotary compliance         rad/Nm    urad/Nm       urad/Nm
     linear compliance         m/N       um/N          um/N
+    link-weight scale         1         1             %
     ========================  ========  ============  =====================
     """
 
@@ -60,6 +63,7 @@ class Quantity(Enum):
     ANGLE = "angle"
     ROTARY_COMPLIANCE = "rotary compliance"
     LINEAR_COMPLIANCE = "linear compliance"
+    LINK_WEIGHT_SCALE = "link-weight scale"
 
     @property
     def unit(self) -> str:
@@ -104,6 +108,7 @@ _UNITS = {
                                  PLAUSIBLE_ROTARY_COMPLIANCE_RAD_PER_NM),
     Quantity.LINEAR_COMPLIANCE: ("m/N", "um/N", UM_PER_M, "um/N", UM_PER_M,
                                  PLAUSIBLE_LINEAR_COMPLIANCE_M_PER_N),
+    Quantity.LINK_WEIGHT_SCALE: ("1", "1", 1.0, "%", 100.0, PLAUSIBLE_LINK_WEIGHT_SCALE),
 }
 
 
@@ -141,6 +146,11 @@ class Parameter:
     def is_compliance(self) -> bool:
         """True for a joint compliance (rad/Nm or m/N)."""
         return self.unit.is_compliance
+
+    @property
+    def is_link_weight_scale(self) -> bool:
+        """True for a link-weight scale w_j (dimensionless, nominally 1)."""
+        return self.unit is Quantity.LINK_WEIGHT_SCALE
 
     def plausible(self, value: float) -> bool:
         """Whether ``value`` (SI) can be a robot's parameter at all: finite and within its

@@ -6,6 +6,7 @@ the selection's design has the compliance columns, and the identification fits t
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, replace
 from enum import StrEnum
@@ -13,7 +14,14 @@ from enum import StrEnum
 import numpy as np
 import pinocchio as pin
 
-from calibkit.errors import CalibkitError, InputError, NoConvergence, NumericalError, choice
+from calibkit.errors import (
+    CalibkitError,
+    CalibkitWarning,
+    InputError,
+    NoConvergence,
+    NumericalError,
+    choice,
+)
 from calibkit.identification.compliance import gravity_model
 from calibkit.identification.identify import (
     LARGE_MODEL_ERROR_RATIO,
@@ -49,12 +57,43 @@ class CalibrationRun:
     before: np.ndarray
 
 
+def payload_rows_checked(measured: MeasurementSet, options: IdentifyOptions
+                         ) -> tuple[MeasurementSet, IdentifyOptions]:
+    """(data, options) for data stating each pose's payload (payload_kg, ...): with one
+    payload in every row, the run's payload (the options' set-up, as a stated payload is
+    recorded and checked at use) and the data without per-row payloads; with two or more,
+    as they are (the fit then has link-weight scales). An InputError for such data together
+    with a payload for the run (which one holds?), and a CalibkitWarning for two or more
+    payloads and no compliance asked for (the payloads change nothing in a geometric fit,
+    whose floor their deflection then is)."""
+    payloads = measured.payloads
+    if payloads is None:
+        return measured, options
+    if options.compliance.setup.has_payload:
+        raise InputError("the data state each pose's payload (payload_kg); a payload for "
+                         "the run as well (`payload_mass_kg`) is ambiguous: leave it out",
+                         file=measured.source)
+    if not options.compliance.enabled and payloads.n_payloads > 1:
+        warnings.warn(f"{measured.source}: the poses were measured with "
+                      f"{payloads.n_payloads} payloads (payload_kg), which a geometric fit "
+                      "does not use: their deflections are left in its residual; identify "
+                      "the joints' compliances (`compliance`)", CalibkitWarning, stacklevel=3)
+    distinct, _ = payloads.sessions()
+    if len(distinct) != 1:
+        return measured, options
+    mass, com = distinct[0]
+    setup = replace(options.compliance.setup, payload_mass_kg=mass, payload_com_tip_m=com)
+    return replace(measured, payloads=None), replace(
+        options, compliance=replace(options.compliance, setup=setup))
+
+
 def fit_setup(prepared: PreparedProblem, rows: list[int]) -> np.ndarray:
     """The start vector with the base (when it is identified) and the marker offsets fitted
     to the poses ``rows`` by least squares, the robot's geometry kept nominal."""
     data = prepared.measurements.subset(rows)
     refuse_markers_never_seen(data, "identification pose")
-    space = ParameterSpace.build(prepared.chain, data.fitted_marker_ids, prepared.gravity)
+    space = ParameterSpace.build(prepared.chain, data.fitted_marker_ids, prepared.gravity,
+                                 data.payloads, prepared.space.n_link_weight > 0)
     free = [i for i, p in enumerate(space.table)
             if (p.link == "base" and prepared.identify_base) or p.link.startswith("marker")]
     if not free:
@@ -93,6 +132,7 @@ def calibrate(robot: Robot, measured: MeasurementSet, selection: SelectionSettin
               progress: Callable[[int], None] | None = None) -> CalibrationRun:
     """``selection`` None: identify on all poses (``calibkit identify``); ``progress(1)``
     after each trial fit of the PRESS selection."""
+    measured, options = payload_rows_checked(measured, options)
     prepared = prepare(robot, measured, robot_T_measurement, options.start,
                        gravity_model(robot, options.compliance, warn=False))  # in its warnings
     n = len(measured)

@@ -43,7 +43,7 @@ class PreparedProblem:
     def space(self) -> ParameterSpace:
         """The parameter space of ``start``."""
         return ParameterSpace.build(self.chain, self.measurements.fitted_marker_ids,
-                                    self.gravity)
+                                    self.gravity, self.measurements.payloads)
 
 
 def in_robot_frame(measurements: MeasurementSet, robot_T_measurement: pin.SE3) -> MeasurementSet:
@@ -155,7 +155,7 @@ def prepare(robot: Robot, measurements: MeasurementSet,
     chain = robot.chain if base_known else replace(
         robot.mdh, base_fixed=guess.measurement_T_robot * robot.mdh.base_fixed).to_chain()
     markers = measurements.fitted_marker_ids
-    space = ParameterSpace.build(chain, markers, gravity)
+    space = ParameterSpace.build(chain, markers, gravity, measurements.payloads)
     start = space.table.nominal().copy()
     start[: space.n_chain] = nominal
     for name, value in start_overrides:

@@ -1,0 +1,324 @@
+"""Poses measured with two or more payloads (each row's payload_kg and centre of mass):
+the compliances fitted with link-weight scales w1..wN, so that a URDF whose link masses are
+off does not bias them and the deflection at another payload is predicted (since 0.2.25).
+
+The truth is plain Pinocchio on a perturbed IRB 6600 URDF whose links are 10 % heavier than
+calibkit's URDF says, deflected consistently (q_eff = q + C tau(q_eff), tau of the TRUE
+masses and the row's payload, by fixed-point iteration), never calibkit's own model.
+"""
+
+from __future__ import annotations
+
+import re
+import warnings
+from dataclasses import replace
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+import calibkit as ck
+from calibkit.cli import main as cli_main
+from calibkit.dynamics.gravity import GravityTorques
+from calibkit.dynamics.payload_rows import RowGravity
+from calibkit.dynamics.row_payloads import RowPayloads
+from calibkit.identification.problem import CalibrationProblem, ParameterSpace
+from calibkit.measurements import MeasurementKind, geometry_only
+
+TRUE_C = np.array([0.0, 1.0e-6, 1.5e-6, 3e-6, 4e-6, 5e-6])  # rad/Nm
+MASS_FACTOR = 1.1  # the true links are this much heavier than the URDF's
+SESSIONS = ((0.0, (0.0, 0.0, 0.0)), (150.0, (0.1, 0.0, 0.25)))  # kg, m in the tip frame
+AT_USE = (80.0, (-0.05, 0.03, 0.15))
+
+
+def _perturbed_urdf(text: str, seed: int) -> str:
+    rng = np.random.default_rng(seed)
+
+    def joint(match):
+        def origin(o):
+            xyz = np.array([float(v) for v in o.group(1).split()]) + rng.normal(0, 1e-3, 3)
+            rpy = np.array([float(v) for v in o.group(2).split()]) + rng.normal(0, 1e-3, 3)
+            return (f'<origin xyz="{" ".join(str(float(v)) for v in xyz)}" '
+                    f'rpy="{" ".join(str(float(v)) for v in rpy)}"')
+        return re.sub(r'<origin xyz="([^"]*)" rpy="([^"]*)"', origin, match.group(0), count=1)
+
+    text = re.sub(r"<joint .*?</joint>", joint, text, flags=re.S)
+    return re.sub(r'<mass value="([^"]*)"',
+                  lambda m: f'<mass value="{float(m.group(1)) * MASS_FACTOR}"', text)
+
+
+class _Truth:
+    """The true robot in plain Pinocchio: its frame L at the deflected joints."""
+
+    def __init__(self, robot, seed: int = 0):
+        self.model = pin.buildModelFromXML(_perturbed_urdf(robot.urdf_path.read_text(), seed))
+        self.model.gravity.linear = np.array([0.0, 0.0, -9.80665])
+        self.tip = self.model.getFrameId("L")
+
+    def poses(self, q, mass, com):
+        loaded = pin.Model(self.model)
+        if mass > 0:
+            frame = loaded.frames[self.tip]
+            loaded.appendBodyToJoint(frame.parentJoint, pin.Inertia(
+                mass, np.asarray(com, dtype=float), np.zeros((3, 3))), frame.placement)
+        gravity_data, data = loaded.createData(), self.model.createData()
+        out = []
+        for row in np.atleast_2d(q):
+            q_eff = row.copy()
+            for _ in range(60):
+                q_eff = row - TRUE_C * pin.computeGeneralizedGravity(loaded, gravity_data, q_eff)
+            pin.framesForwardKinematics(self.model, data, q_eff)
+            out.append(pin.SE3(data.oMf[self.tip]))
+        return out
+
+
+def _measured(truth, robot, q, payloads, rng, noise=(2e-5, 1e-4)):
+    poses = [truth.poses(q[i:i + 1], payloads.mass_kg[i], payloads.com_tip_m[i])[0]
+             for i in range(len(q))]
+    positions = np.array([p.translation for p in poses]) + rng.normal(0, noise[0], (len(q), 3))
+    rotations = np.array([p.rotation @ pin.exp3(rng.normal(0, noise[1], 3)) for p in poses])
+    data = ck.MeasurementSet.from_arrays(q, positions, rotations, sigma_position_m=noise[0],
+                                         sigma_rotation_rad=noise[1])
+    return replace(data, payloads=payloads)
+
+
+def _sessions(count: int, sessions=SESSIONS) -> RowPayloads:
+    return RowPayloads(np.array([sessions[i % len(sessions)][0] for i in range(count)]),
+                       np.array([sessions[i % len(sessions)][1] for i in range(count)],
+                                dtype=float))
+
+
+@pytest.fixture(scope="module")
+def robot():
+    return ck.load_robot("irb6600")
+
+
+@pytest.fixture(scope="module")
+def campaign(robot):
+    """60 poses half at 0 kg, half at 150 kg; a one-payload campaign (150 kg) of 60; and
+    40 poses at a third payload at use, all of the same true robot."""
+    truth = _Truth(robot)
+    rng = np.random.default_rng(5)
+    lower, upper = robot.chain.joints.sampling_bounds()
+    two = _measured(truth, robot, rng.uniform(lower, upper, (60, 6)), _sessions(60), rng)
+    one = _measured(truth, robot, rng.uniform(lower, upper, (60, 6)),
+                    _sessions(60, SESSIONS[1:]), rng)
+    q_use = rng.uniform(lower, upper, (40, 6))
+    true_use = np.array([p.translation for p in truth.poses(q_use, *AT_USE)])
+    return two, one, q_use, true_use
+
+
+def _fit(robot, data):
+    options = ck.IdentifyOptions(model="complete",
+                                 compliance=ck.ComplianceOptions("all", ck.ComplianceSetup()))
+    with pytest.warns(ck.CalibkitWarning):  # the tilt the floor gravity is blind to
+        return ck.identify(robot, data, options, base_known=True)
+
+
+def _tip_error_at_use(calibration, q_use, true_use):
+    compliance = calibration.joint_compliance(payload_mass_kg=AT_USE[0],
+                                              payload_com_tip_m=AT_USE[1])
+    one_payload = not calibration.result.space.n_link_weight
+    with pytest.warns(ck.CalibkitWarning, match="rests on the URDF's link masses") \
+            if one_payload else warnings.catch_warnings():
+        positions = np.array([m.translation for m in ck.forward_kinematics(
+            calibration.robot, q_use, calibration.chain_values, compliance)])
+    std = ck.predicted_position_std(calibration.robot, q_use, calibration.chain_values,
+                                    calibration.parameter_covariance, compliance)
+    return np.linalg.norm(positions - true_use, axis=1), std
+
+
+def test_rows_take_the_torques_of_their_own_payload_and_the_link_scale(robot):
+    """RowGravity against plain Pinocchio: each row's tau = s * tau_links + tau_payload,
+    tau_links of the URDF's links alone and tau_payload the appended point mass's."""
+    gravity = GravityTorques(robot)
+    rng = np.random.default_rng(2)
+    lower, upper = robot.chain.joints.sampling_bounds()
+    q = rng.uniform(lower, upper, (7, 6))
+    payloads = RowPayloads(np.array([0.0, 150, 150, 20, 0, 20, 150]),
+                           np.array([[0, 0, 0], [0.1, 0, 0.25], [0.1, 0, 0.25], [0, 0.2, 0],
+                                     [0, 0, 0], [0, 0.2, 0], [0.1, 0, 0.25]]))
+    scale = np.array([1.0, 1.1, 0.9, 1.2, 0.8, 1.05])
+    model = pin.buildModelFromUrdf(str(robot.urdf_path))
+    model.gravity.linear = np.array([0.0, 0.0, -9.80665])  # standard gravity (pin: 9.81)
+    tip = model.getFrameId("L")
+    expected = []
+    for row, mass, com in zip(q, payloads.mass_kg, payloads.com_tip_m):
+        links = -pin.computeGeneralizedGravity(model, model.createData(), row)
+        loaded = pin.Model(model)
+        if mass:
+            frame = loaded.frames[tip]
+            loaded.appendBodyToJoint(frame.parentJoint, pin.Inertia(mass, com, np.zeros((3, 3))),
+                                     frame.placement)
+        total = -pin.computeGeneralizedGravity(loaded, loaded.createData(), row)
+        expected.append(scale * links + (total - links))
+    rows = RowGravity(gravity, payloads).with_link_scale(scale)
+    assert np.allclose(rows.torques(q), expected, rtol=1e-12, atol=1e-9)
+    assert np.allclose(rows.rows(slice(2, 6)).torques(q[2:6]), np.array(expected)[2:6],
+                       rtol=1e-12, atol=1e-9)
+    assert payloads.n_payloads == 3
+    assert payloads.sessions()[1].tolist() == [0, 1, 1, 2, 0, 2, 1]  # first appearance
+
+
+def test_compliance_and_link_weight_columns_match_finite_differences(robot):
+    """The Jacobian columns of c1..c6 and w1..w6 (d q_eff / d w = (I - C T)^-1 C
+    diag(tau_links)) against central differences of the residuals."""
+    rng = np.random.default_rng(1)
+    lower, upper = robot.chain.joints.sampling_bounds()
+    data = replace(geometry_only(rng.uniform(lower, upper, (12, 6)), MeasurementKind.POSE),
+                   payloads=_sessions(12))
+    space = ParameterSpace.build(robot.chain, (), GravityTorques(robot), data.payloads)
+    assert space.n_link_weight == 6
+    values = space.table.nominal().copy()
+    values[space.compliance_indices] = TRUE_C + 0.5e-6
+    values[space.link_weight_indices] = [1.0, 1.1, 0.9, 1.05, 1.2, 1.0]
+    _, jacobian = CalibrationProblem(space, data).residuals(values, jacobian=True)
+    checked = 0
+    for index in [*space.compliance_indices, *space.link_weight_indices]:
+        step = 1e-9 if space.table[index].is_compliance else 1e-5
+        plus, minus = values.copy(), values.copy()
+        plus[index] += step
+        minus[index] -= step
+        difference = (CalibrationProblem(space, data).residuals(plus)[0]
+                      - CalibrationProblem(space, data).residuals(minus)[0]) / (2 * step)
+        size = np.abs(difference).max()
+        if size < 1e-6:  # joint 1 of a floor mount; the links past joint 6 weigh nothing
+            assert np.abs(jacobian[:, index]).max() < 1e-6
+            continue
+        assert np.abs(jacobian[:, index] - difference).max() < 1e-4 * size, \
+            space.table[index].name
+        checked += 1
+    assert checked == 9  # c2..c6, w2..w5
+
+
+def test_two_payloads_separate_the_compliances_from_the_link_masses(robot, campaign):
+    """Half the poses at 0 kg, half at 150 kg: w2, w3 come out at the true 1.1 and c2, c3
+    at the truth, each within 4 standard errors (a false failure below 1e-4 per value), and
+    the robot at a third payload (80 kg) is predicted within its standard error: the RMS
+    error over 40 poses within 0.8..1.3 of the predicted (chi-square with 120 degrees of
+    freedom: a false failure below 1e-3). One payload (150 kg) cannot tell them apart: at
+    80 kg it errs over 5 times its prediction (0.24 mm against 0.014 when written)."""
+    two, one, q_use, true_use = campaign
+    calibration = _fit(robot, two)
+    names = calibration.result.space.table.names
+    estimate, std = calibration.values, calibration.std_error
+    for name, true in (("w2", MASS_FACTOR), ("w3", MASS_FACTOR), ("c2", TRUE_C[1]),
+                       ("c3", TRUE_C[2])):
+        index = names.index(name)
+        assert abs(estimate[index] - true) < 4 * std[index], (name, estimate[index], std[index])
+    error, predicted = _tip_error_at_use(calibration, q_use, true_use)
+    ratio = np.sqrt(np.mean(error ** 2)) / np.sqrt(np.mean(predicted ** 2))
+    assert 0.8 < ratio < 1.3, ratio
+    single = _fit(robot, one)
+    assert "w2" not in single.result.space.table.names  # one payload: no link weights
+    error, predicted = _tip_error_at_use(single, q_use, true_use)
+    assert np.sqrt(np.mean(error ** 2)) > 5 * np.sqrt(np.mean(predicted ** 2))
+
+
+def test_a_payload_column_of_one_value_is_the_runs_payload(robot, campaign):
+    """Every row at 150 kg: the run's payload, recorded as the one the compliances were
+    identified with (a payload at use other than it is warned of)."""
+    _, one, _, _ = campaign
+    single = _fit(robot, one)
+    assert single.compliance_setup.payload_mass_kg == 150.0
+    assert np.allclose(single.compliance_setup.payload_com_tip_m, (0.1, 0.0, 0.25))
+    with pytest.warns(ck.CalibkitWarning, match="150 kg at \\(100, 0, 250\\) mm"):
+        compliance = single.joint_compliance(payload_mass_kg=AT_USE[0],
+                                             payload_com_tip_m=AT_USE[1])
+        ck.forward_kinematics(single.robot, np.zeros((1, 6)), single.chain_values, compliance)
+
+
+def _write(path, data, robot):
+    ck.write_measurements(path, data, robot)
+    return path
+
+
+def test_payload_columns_round_trip_and_bad_cells_are_refused(robot, campaign, tmp_path,
+                                                               capsys):
+    """write_measurements writes payload_kg and payload_com_*_mm, read back to the same
+    payloads; a negative mass, a centre of mass without all three columns, a centre of mass
+    without a mass column and --payload beside the columns are one-line errors (exit 2,
+    nothing written); a column such as `mass` is named as not read."""
+    two, _, _, _ = campaign
+    path = _write(tmp_path / "two.csv", two.subset(range(12)), robot)
+    read = ck.read_measurements(path, robot)
+    assert np.allclose(read.payloads.mass_kg, two.payloads.mass_kg[:12])
+    assert np.allclose(read.payloads.com_tip_m, two.payloads.com_tip_m[:12], atol=1e-12)
+    lines = path.read_text().splitlines()
+    header = lines[0].split(",")
+    mass_column = header.index("payload_kg")
+
+    def edited(name, change):
+        out = tmp_path / name
+        out.write_text("\n".join(change(lines)) + "\n")
+        return out
+
+    def negative(rows):
+        cells = rows[3].split(",")
+        cells[mass_column] = "-5"
+        return [*rows[:3], ",".join(cells), *rows[4:]]
+
+    def without(column):
+        k = header.index(column)
+        return lambda rows: [",".join(c for j, c in enumerate(r.split(",")) if j != k)
+                             for r in rows]
+
+    cases = [
+        (edited("negative.csv", negative), [], "line 4, column 'payload_kg': expected a "
+         "payload mass >= 0 (kg), got -5"),
+        (edited("two_com.csv", without("payload_com_z_mm")), [],
+         "payload_com_x_mm, payload_com_y_mm without payload_com_z_mm"),
+        (edited("no_mass.csv", without("payload_kg")), [],
+         "payload_com_x_mm without payload_kg"),
+        (path, ["--payload", "20"], "the data state each pose's payload (payload_kg); a "
+         "payload for the run as well (--payload) is ambiguous"),
+    ]
+    for file, extra, message in cases:
+        out = tmp_path / f"out_{file.stem}_{len(extra)}"
+        status = cli_main(["identify", "--robot", "irb6600", "--measurements", str(file),
+                           "--base-known", "--compliance", "all", *extra, "--no-report",
+                           "--out", str(out)])
+        err = capsys.readouterr().err
+        assert status == 2, err
+        assert message in err and "Traceback" not in err, err
+        assert not out.exists()
+    renamed = edited("mass.csv", lambda rows: [rows[0] + ",mass", *(r + ",3" for r in rows[1:])])
+    with pytest.warns(ck.CalibkitWarning, match="column mass is not read: each pose's payload"):
+        ck.read_measurements(renamed, robot)
+
+
+def test_two_payloads_without_compliance_are_warned_of(robot, campaign):
+    """A geometric fit does not use the payloads: their deflections stay in its residual."""
+    two, _, _, _ = campaign
+    with pytest.warns(ck.CalibkitWarning, match="measured with 2 payloads .* which a "
+                      "geometric fit does not use"):
+        ck.identify(robot, two, ck.IdentifyOptions(model="complete"), base_known=True,
+                    warn=False)
+
+
+def test_link_weight_rows_of_a_parameters_file_are_used_at_use(robot, campaign, tmp_path):
+    """The calibration's files: parameters.csv has w1..w6 (unit 1), read back into the
+    compliance at use (fk through the files equals the Calibration's to a nanometre); a w
+    that is no scale of a link's weight is refused naming its line."""
+    two, _, q_use, _ = campaign
+    calibration = _fit(robot, two)
+    calibration.save(tmp_path / "run")
+    parameters = tmp_path / "run" / "parameters.csv"
+    rows = {line.split(",")[0]: line.split(",") for line in parameters.read_text().splitlines()}
+    assert rows["w2"][1] == "1" and abs(float(rows["w2"][3]) - MASS_FACTOR) < 0.02
+    compliance = ck.read_compliance(parameters, robot, payload_mass_kg=AT_USE[0],
+                                    payload_com_tip_m=AT_USE[1])
+    from_files = np.array([m.translation for m in ck.forward_kinematics(
+        robot, q_use, ck.read_parameters(parameters, robot), compliance)])
+    direct = np.array([m.translation for m in ck.forward_kinematics(
+        robot, q_use, calibration.chain_values, calibration.joint_compliance(
+            payload_mass_kg=AT_USE[0], payload_com_tip_m=AT_USE[1]))])
+    assert np.abs(from_files - direct).max() < 1e-9
+    text = parameters.read_text()
+    line = next(k for k, row in enumerate(text.splitlines(), start=1) if row.startswith("w2,"))
+    bad = tmp_path / "run" / "bad.csv"
+    bad.write_text(text.replace(",".join(rows["w2"]), ",".join(
+        [*rows["w2"][:3], "-1", *rows["w2"][4:]])))
+    with pytest.raises(ck.InputError, match=f"line {line}, column 'identified': w2 = -1 cannot "
+                       "scale a link's weight"):
+        ck.read_compliance(bad, robot, payload_mass_kg=AT_USE[0])
