@@ -248,7 +248,8 @@ class MeasurementSet:
     def from_arrays(cls, joints: object, positions: object, rotations: object = None, *,
                     sigma_position_m: object = None, sigma_rotation_rad: object = None,
                     marker_ids: Sequence[int] | None = None,
-                    source: str = "arrays") -> MeasurementSet:
+                    source: str = "arrays", payload_mass_kg: object = None,
+                    payload_com_tip_m: object = None) -> MeasurementSet:
         """A set from a script's arrays (SI): ``joints`` (n, N) rad / m; ``positions`` (n, 3)
         m of the end-effector frame's origin, or (n, K, 3) of K markers (``marker_ids``,
         default 1..K; NaN: not seen); ``rotations`` (n, 3, 3) make it pose data (then
@@ -262,7 +263,10 @@ class MeasurementSet:
         numbered from 1 in messages. Text, objects, booleans, complex numbers, ragged lists
         and arguments that do not apply (``sigma_rotation_rad`` without rotations,
         ``marker_ids`` with rotations or with (n, 3) positions) are an
-        :class:`InvalidOption` naming the argument."""
+        :class:`InvalidOption` naming the argument. ``payload_mass_kg`` (n,) kg and
+        ``payload_com_tip_m`` (n, 3) m in the tip frame (or one payload for every row; the
+        centre of mass default 0): the payload each pose was measured with, as a file's
+        payload_kg and payload_com_*_mm columns (since 0.2.25)."""
         if not isinstance(source, str) or not source:
             raise InvalidOption("source", source, "text naming the data in messages",
                                 shown=described(source))
@@ -299,6 +303,7 @@ class MeasurementSet:
         # sgz is read so): a default rotation sigma had been taken as stated (review r224 F2)
         stated = sigma_position_m is not None
         rotation_stated = pose and sigma_rotation_rad is not None
+        payloads = _row_payloads(payload_mass_kg, payload_com_tip_m, n)
         return cls(source, q, MeasurementKind.POSE if pose else MeasurementKind.POSITION,
                    points, None if not pose else number_array(
                        "rotations", rotations, f"an array ({n}, 3, 3) of rotation matrices"),
@@ -309,7 +314,8 @@ class MeasurementSet:
                    sigmas_from_file=stated and (rotation_stated or not pose),
                    sigmas_stated=stated, position_sigmas_from_file=stated,
                    rotation_sigmas_from_file=rotation_stated,
-                   point_is_frame=not pose and np.asarray(positions).ndim == 2)
+                   point_is_frame=not pose and np.asarray(positions).ndim == 2,
+                   payloads=payloads)
 
     @property
     def position_sigmas_a_priori(self) -> bool:
@@ -423,6 +429,35 @@ class MeasurementSet:
         if self.kind is MeasurementKind.POSE:
             return np.hstack([self.sigma_position, self.pose_sigma_rotation()])
         return np.tile(self.sigma_position, (1, self.n_markers))
+
+
+def _row_payloads(mass_kg: object, com_tip_m: object, n: int) -> RowPayloads | None:
+    """:meth:`MeasurementSet.from_arrays`'s payload arguments as a RowPayloads of ``n``
+    rows (None without ``mass_kg``); an InvalidOption naming the argument otherwise."""
+    from calibkit.dynamics.setup import MAX_PAYLOAD_COM_DISTANCE_M, MAX_PAYLOAD_KG
+
+    if mass_kg is None:
+        if com_tip_m is not None:
+            raise InvalidOption("payload_com_tip_m", com_tip_m, "None without "
+                                "`payload_mass_kg` (a centre of mass needs its mass)",
+                                shown=described(com_tip_m))
+        return None
+    mass = number_array("payload_mass_kg", mass_kg, f"a mass or {n} masses (kg)")
+    if mass.ndim == 0:
+        mass = np.full(n, float(mass))
+    if mass.shape != (n,) or not np.all((mass >= 0) & (mass <= MAX_PAYLOAD_KG)):
+        raise InvalidOption("payload_mass_kg", mass_kg, f"a mass or {n} masses, each 0 to "
+                            f"{MAX_PAYLOAD_KG:g} kg", shown=described(mass_kg))
+    com = np.zeros((n, 3)) if com_tip_m is None else number_array(
+        "payload_com_tip_m", com_tip_m, f"3 numbers or an array ({n}, 3) (m, tip frame)")
+    if com.shape == (3,):
+        com = np.tile(com, (n, 1))
+    if com.shape != (n, 3) or not np.all(np.linalg.norm(com, axis=1)
+                                         <= MAX_PAYLOAD_COM_DISTANCE_M):
+        raise InvalidOption("payload_com_tip_m", com_tip_m, f"3 numbers or an array ({n}, 3), "
+                            f"each within {MAX_PAYLOAD_COM_DISTANCE_M:g} m of the tip frame",
+                            shown=described(com_tip_m))
+    return RowPayloads(mass, com)
 
 
 def _refuse_inapplicable(pose: bool, positions_ndim: int, sigma_rotation_rad: object,

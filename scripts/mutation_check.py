@@ -59,6 +59,7 @@ URDF_JOINT_NAMED_Q_TEST = (T + "test_cli_kinematics.py::"
                            "test_a_joint_of_the_urdf_named_like_a_joint_column_is_read_by_its_name")
 ROBUST_WARNINGS_FILE_TEST = (T + "test_identification_statistics.py::"
                              "test_a_robust_fits_warnings_name_the_measurement_file")
+PS = "tests/test_payload_sessions.py::"
 MUTANTS = [
     # a fit off along a weak direction of the poses (reviews/tiago2.md finding 1)
     Mutant("the weak direction judged by the ratio to a typed sigma a-posteriori",
@@ -1585,9 +1586,10 @@ MUTANTS = [
     Mutant("a non-PSD recorded correlation accepted", "calibkit/model/parameter_covariance.py",
            "        < -CORRELATION_TOLERANCE)", "        < -10)", (COVARIANCE,)),
     Mutant("the prediction at use without the compliances", "calibkit/api/prediction.py",
-           "    gravity = None if compliance is None else compliance.gravity\n    space = "
-           "ParameterSpace.build(robot.chain, marker_ids, gravity)",
-           "    gravity = None\n    space = ParameterSpace.build(robot.chain, marker_ids, gravity)",
+           "    gravity = None if compliance is None else compliance.gravity\n    inertials = "
+           "None if gravity is None else gravity.link_inertials",
+           "    gravity = None\n    inertials = None if gravity is None else "
+           "gravity.link_inertials",
            (COVARIANCE,)),
     Mutant("the uncertain rows without the factor", EXTRAPOLATION,
            "rows = np.flatnonzero((std_m > EXTRAPOLATION_FACTOR * largest) & (std_m > MIN_STD_M)",
@@ -2288,8 +2290,9 @@ MUTANTS = [
     Mutant("a tilted base not told by register", "calibkit/cli/calibrate.py",
            "    if tilt > LEVEL_TILT_SHOWN_MRAD:", "    if False:", (T + "test_registration.py",)),
     Mutant("the re-fit's report keeps the URDF's torque RMS", "calibkit/identification/problem.py",
-           "        copy._deflections, copy._torque_rms = {}, None",
-           "        copy._deflections, copy._torque_rms = {}, self.torque_rms()",
+           "        copy._deflections, copy._torque_rms, copy._row_gravity = {}, None, {}",
+           "        copy._deflections, copy._torque_rms, copy._row_gravity = {}, "
+           "self.torque_rms(), {}",
            (T + "test_compliance_identification.py::"
                 "test_the_report_matches_an_independent_computation",)),
     Mutant("a URDF joint off its MDH axis passes for the chain's",
@@ -3368,8 +3371,8 @@ MUTANTS = [
            "        if False and np.allclose(", (T + "test_payload_transfer.py",)),
     Mutant("parameters.json's payload not carried to the compliances at use",
            "calibkit/io/parameters_record.py",
-           "                                  calibration_payload=self.identified_payload)",
-           "                                  calibration_payload=None)",
+           "                                  calibration_payload=self.identified_payload\n",
+           "                                  calibration_payload=None\n",
            (T + "test_payload_transfer.py",)),
     Mutant("fk's payload warning without the predicted standard error",
            "calibkit/api/kinematics.py",
@@ -3740,6 +3743,69 @@ MUTANTS = [
            "        if top is not None and sensor_m is not None and sensor_m[2] > top:",
            "        if False:",
            (T + "test_workcell_envelope.py::test_max_z_keeps_every_frame_below_a_ceiling",)),
+    Mutant("the identified link inertials not applied", "calibkit/dynamics/gravity.py",
+           "                dynamic[:4] = parameters",
+           "                dynamic[:4] = dynamic[:4]",
+           (PS + "test_rows_take_the_torques_of_their_own_payload_and_the_link_inertials",)),
+    Mutant("a row's payload mapped to another session", "calibkit/dynamics/row_payloads.py",
+           "        index = rank[np.asarray(inverse).reshape(-1)]",
+           "        index = np.asarray(inverse).reshape(-1)",
+           (PS + "test_rows_take_the_torques_of_their_own_payload_and_the_link_inertials",)),
+    Mutant("the gravity regressor's sign", "calibkit/dynamics/gravity.py",
+           "            out[i] = -regressor[self._v_index][:, columns]",
+           "            out[i] = regressor[self._v_index][:, columns]",
+           (PS + "test_rows_take_the_torques_of_their_own_payload_and_the_link_inertials",)),
+    Mutant("the inertial columns without their compliances", "calibkit/dynamics/deflection.py",
+           "    d_dp = d_dq @ (c[:, None] * gravity.gravity_regressor(deflection.q_effective))",
+           "    d_dp = d_dq @ (gravity.gravity_regressor(deflection.q_effective))",
+           (PS + "test_compliance_and_link_inertial_columns_match_finite_differences",)),
+    Mutant("two payloads give no link inertials", "calibkit/identification/problem.py",
+           "        wanted = payloads is not None and (payloads.n_payloads >= 2 if "
+           "link_inertials is None",
+           "        wanted = payloads is not None and (payloads.n_payloads >= 9 if "
+           "link_inertials is None",
+           (PS + "test_two_payloads_separate_the_compliances_from_the_link_masses",)),
+    Mutant("the fit starts the link inertials at c = 0", "calibkit/identification/identify.py",
+           "    start = _compliances_before_link_inertials(problem, start, free, options)",
+           "    start = start",
+           (PS + "test_two_payloads_separate_the_compliances_from_the_link_masses",)),
+    Mutant("the selection's design at c = 0", "calibkit/selection/design.py",
+           "    values = with_link_inertials_seen(space, candidates, values, model_candidates)",
+           "    values = values",
+           (PS + "test_a_selection_from_two_payload_data_keeps_the_link_inertials",)),
+    Mutant("a one-payload column not the run's payload", "calibkit/workflows/calibrate.py",
+           "    if len(distinct) != 1:\n        return measured, options",
+           "    if True:\n        return measured, options",
+           (PS + "test_a_payload_column_of_one_value_is_the_runs_payload",)),
+    Mutant("a negative payload mass accepted", "calibkit/measurements.py",
+           "    negative = np.flatnonzero(mass < 0)",
+           "    negative = np.flatnonzero(mass < -1e9)",
+           (PS + "test_payload_columns_round_trip_and_bad_cells_are_refused",)),
+    Mutant("--payload beside payload columns accepted", "calibkit/workflows/calibrate.py",
+           "    if options.compliance.setup.has_payload:\n        raise InputError(\"the "
+           "data state",
+           "    if False:\n        raise InputError(\"the data state",
+           (PS + "test_payload_columns_round_trip_and_bad_cells_are_refused",)),
+    Mutant("link-inertial rows of a parameters file ignored at use",
+           "calibkit/io/parameters_record.py",
+           "                                  link_inertials=rows.link_inertials)",
+           "                                  link_inertials=None)",
+           (PS + "test_link_inertial_rows_of_a_parameters_file_are_used_at_use",)),
+    Mutant("a link-inertial row no link has accepted", "calibkit/io/parameters_csv.py",
+           "        if not (np.isfinite(value) and abs(value) <= quantity.plausible_limit):\n"
+           "            raise InputError(f\"{names[i]} = {numbers[i]:g} {quantity.file_unit} is no",
+           "        if not np.isfinite(value):\n"
+           "            raise InputError(f\"{names[i]} = {numbers[i]:g} {quantity.file_unit} is no",
+           (PS + "test_link_inertial_rows_of_a_parameters_file_are_used_at_use",)),
+    Mutant("a validation payload beside payload columns accepted",
+           "calibkit/api/argument_checks.py",
+           "    if getattr(validation, \"payloads\", None) is not None:",
+           "    if False:",
+           (PS + "test_a_validation_payload_beside_payload_columns_is_refused",)),
+    Mutant("two payloads without compliance not warned of", "calibkit/workflows/calibrate.py",
+           "    if not options.compliance.enabled and payloads.n_payloads > 1:",
+           "    if False:",
+           (PS + "test_two_payloads_without_compliance_are_warned_of",)),
 ]
 
 

@@ -1,10 +1,12 @@
 """Poses measured with two or more payloads (each row's payload_kg and centre of mass):
-the compliances fitted with link-weight scales w1..wN, so that a URDF whose link masses are
-off does not bias them and the deflection at another payload is predicted (since 0.2.25).
+the compliances fitted with the links' gravity parameters (each chain body's mass and first
+moment), so that a URDF whose link masses or centres of mass are off does not bias them and
+the deflection at another payload is predicted (since 0.2.25).
 
 The truth is plain Pinocchio on a perturbed IRB 6600 URDF whose links are 10 % heavier than
-calibkit's URDF says, deflected consistently (q_eff = q + C tau(q_eff), tau of the TRUE
-masses and the row's payload, by fixed-point iteration), never calibkit's own model.
+calibkit's URDF says, each then off by another factor in 0.85..1.15 and its centre of mass by
+20 mm, deflected consistently (q_eff = q + C tau(q_eff), tau of the TRUE inertials and the
+row's payload, by fixed-point iteration), never calibkit's own model.
 """
 
 from __future__ import annotations
@@ -32,6 +34,8 @@ AT_USE = (80.0, (-0.05, 0.03, 0.15))
 
 
 def _perturbed_urdf(text: str, seed: int) -> str:
+    """Every joint origin moved (1 mm, 1 mrad); every link 10 % heavier, then by a factor
+    in 0.85..1.15 of its own, its centre of mass 20 mm off."""
     rng = np.random.default_rng(seed)
 
     def joint(match):
@@ -43,8 +47,13 @@ def _perturbed_urdf(text: str, seed: int) -> str:
         return re.sub(r'<origin xyz="([^"]*)" rpy="([^"]*)"', origin, match.group(0), count=1)
 
     text = re.sub(r"<joint .*?</joint>", joint, text, flags=re.S)
-    return re.sub(r'<mass value="([^"]*)"',
-                  lambda m: f'<mass value="{float(m.group(1)) * MASS_FACTOR}"', text)
+    text = re.sub(r'<mass value="([^"]*)"', lambda m: '<mass value="'
+                  f'{float(m.group(1)) * MASS_FACTOR * rng.uniform(0.85, 1.15)}"', text)
+
+    def centre(match):
+        xyz = np.array([float(v) for v in match.group(1).split()]) + rng.normal(0, 0.02, 3)
+        return f'<inertial>\n      <origin xyz="{" ".join(str(float(v)) for v in xyz)}"'
+    return re.sub(r'<inertial>\s*<origin xyz="([^"]*)"', centre, text)
 
 
 class _Truth:
@@ -77,9 +86,10 @@ def _measured(truth, robot, q, payloads, rng, noise=(2e-5, 1e-4)):
              for i in range(len(q))]
     positions = np.array([p.translation for p in poses]) + rng.normal(0, noise[0], (len(q), 3))
     rotations = np.array([p.rotation @ pin.exp3(rng.normal(0, noise[1], 3)) for p in poses])
-    data = ck.MeasurementSet.from_arrays(q, positions, rotations, sigma_position_m=noise[0],
-                                         sigma_rotation_rad=noise[1])
-    return replace(data, payloads=payloads)
+    return ck.MeasurementSet.from_arrays(q, positions, rotations, sigma_position_m=noise[0],
+                                         sigma_rotation_rad=noise[1],
+                                         payload_mass_kg=payloads.mass_kg,
+                                         payload_com_tip_m=payloads.com_tip_m)
 
 
 def _sessions(count: int, sessions=SESSIONS) -> RowPayloads:
@@ -118,7 +128,7 @@ def _fit(robot, data):
 def _tip_error_at_use(calibration, q_use, true_use):
     compliance = calibration.joint_compliance(payload_mass_kg=AT_USE[0],
                                               payload_com_tip_m=AT_USE[1])
-    one_payload = not calibration.result.space.n_link_weight
+    one_payload = not calibration.result.space.n_link_inertial
     with pytest.warns(ck.CalibkitWarning, match="rests on the URDF's link masses") \
             if one_payload else warnings.catch_warnings():
         positions = np.array([m.translation for m in ck.forward_kinematics(
@@ -128,9 +138,11 @@ def _tip_error_at_use(calibration, q_use, true_use):
     return np.linalg.norm(positions - true_use, axis=1), std
 
 
-def test_rows_take_the_torques_of_their_own_payload_and_the_link_scale(robot):
-    """RowGravity against plain Pinocchio: each row's tau = s * tau_links + tau_payload,
-    tau_links of the URDF's links alone and tau_payload the appended point mass's."""
+def test_rows_take_the_torques_of_their_own_payload_and_the_link_inertials(robot):
+    """RowGravity against plain Pinocchio: each row's tau under its own payload (a point
+    mass appended at the tip frame) with each body's mass and first moment replaced by
+    given ones (Pinocchio's own inertias edited), and the regressor d tau / d p against
+    central differences of those torques."""
     gravity = GravityTorques(robot)
     rng = np.random.default_rng(2)
     lower, upper = robot.chain.joints.sampling_bounds()
@@ -138,79 +150,93 @@ def test_rows_take_the_torques_of_their_own_payload_and_the_link_scale(robot):
     payloads = RowPayloads(np.array([0.0, 150, 150, 20, 0, 20, 150]),
                            np.array([[0, 0, 0], [0.1, 0, 0.25], [0.1, 0, 0.25], [0, 0.2, 0],
                                      [0, 0, 0], [0, 0.2, 0], [0.1, 0, 0.25]]))
-    scale = np.array([1.0, 1.1, 0.9, 1.2, 0.8, 1.05])
     model = pin.buildModelFromUrdf(str(robot.urdf_path))
     model.gravity.linear = np.array([0.0, 0.0, -9.80665])  # standard gravity (pin: 9.81)
+    urdf = np.array([model.inertias[j].toDynamicParameters()[:4] for j in range(1, 7)])
+    inertials = urdf * rng.uniform(0.8, 1.2, urdf.shape) + rng.normal(0, 2.0, urdf.shape)
+    edited = pin.Model(model)
+    for j in range(1, 7):
+        dynamic = edited.inertias[j].toDynamicParameters()
+        dynamic[:4] = inertials[j - 1]
+        edited.inertias[j] = pin.Inertia.FromDynamicParameters(dynamic)
     tip = model.getFrameId("L")
     expected = []
     for row, mass, com in zip(q, payloads.mass_kg, payloads.com_tip_m):
-        links = -pin.computeGeneralizedGravity(model, model.createData(), row)
-        loaded = pin.Model(model)
+        loaded = pin.Model(edited)
         if mass:
             frame = loaded.frames[tip]
             loaded.appendBodyToJoint(frame.parentJoint, pin.Inertia(mass, com, np.zeros((3, 3))),
                                      frame.placement)
-        total = -pin.computeGeneralizedGravity(loaded, loaded.createData(), row)
-        expected.append(scale * links + (total - links))
-    rows = RowGravity(gravity, payloads).with_link_scale(scale)
+        expected.append(-pin.computeGeneralizedGravity(loaded, loaded.createData(), row))
+    rows = RowGravity(gravity, payloads).with_link_inertials(inertials)
     assert np.allclose(rows.torques(q), expected, rtol=1e-12, atol=1e-9)
     assert np.allclose(rows.rows(slice(2, 6)).torques(q[2:6]), np.array(expected)[2:6],
                        rtol=1e-12, atol=1e-9)
     assert payloads.n_payloads == 3
     assert payloads.sessions()[1].tolist() == [0, 1, 1, 2, 0, 2, 1]  # first appearance
+    assert np.allclose(gravity.gravity_parameters(), urdf)
+    regressor = gravity.gravity_regressor(q[:2])
+    for k in range(24):
+        step = np.zeros(24)
+        step[k] = 1e-3
+        plus = gravity.with_link_inertials(inertials.ravel() + step).torques(q[:2])
+        minus = gravity.with_link_inertials(inertials.ravel() - step).torques(q[:2])
+        assert np.allclose(regressor[:, :, k], (plus - minus) / 2e-3, rtol=1e-7, atol=1e-7)
 
 
-def test_compliance_and_link_weight_columns_match_finite_differences(robot):
-    """The Jacobian columns of c1..c6 and w1..w6 (d q_eff / d w = (I - C T)^-1 C
-    diag(tau_links)) against central differences of the residuals."""
+def test_compliance_and_link_inertial_columns_match_finite_differences(robot):
+    """The Jacobian columns of c1..c6 and of the bodies' masses and first moments
+    (d q_eff / d p = (I - C T)^-1 C Y) against central differences of the residuals."""
     rng = np.random.default_rng(1)
     lower, upper = robot.chain.joints.sampling_bounds()
     data = replace(geometry_only(rng.uniform(lower, upper, (12, 6)), MeasurementKind.POSE),
                    payloads=_sessions(12))
     space = ParameterSpace.build(robot.chain, (), GravityTorques(robot), data.payloads)
-    assert space.n_link_weight == 6
+    assert space.n_link_inertial == 24
     values = space.table.nominal().copy()
     values[space.compliance_indices] = TRUE_C + 0.5e-6
-    values[space.link_weight_indices] = [1.0, 1.1, 0.9, 1.05, 1.2, 1.0]
+    values[space.link_inertial_indices] *= 1.1
     _, jacobian = CalibrationProblem(space, data).residuals(values, jacobian=True)
     checked = 0
-    for index in [*space.compliance_indices, *space.link_weight_indices]:
-        step = 1e-9 if space.table[index].is_compliance else 1e-5
+    for index in [*space.compliance_indices, *space.link_inertial_indices]:
+        step = 1e-9 if space.table[index].is_compliance else 1e-2
         plus, minus = values.copy(), values.copy()
         plus[index] += step
         minus[index] -= step
         difference = (CalibrationProblem(space, data).residuals(plus)[0]
                       - CalibrationProblem(space, data).residuals(minus)[0]) / (2 * step)
         size = np.abs(difference).max()
-        if size < 1e-6:  # joint 1 of a floor mount; the links past joint 6 weigh nothing
-            assert np.abs(jacobian[:, index]).max() < 1e-6
+        if size < 1e-9:  # joint 1 of a floor mount; a body's weight along an axis
+            assert np.abs(jacobian[:, index]).max() < 1e-9
             continue
-        assert np.abs(jacobian[:, index] - difference).max() < 1e-4 * size, \
+        assert np.abs(jacobian[:, index] - difference).max() < 1e-5 * size, \
             space.table[index].name
         checked += 1
-    assert checked == 9  # c2..c6, w2..w5
+    assert checked >= 5 + 15  # c2..c6 and most of the bodies' parameters
 
 
 def test_two_payloads_separate_the_compliances_from_the_link_masses(robot, campaign):
-    """Half the poses at 0 kg, half at 150 kg: w2, w3 come out at the true 1.1 and c2, c3
-    at the truth, each within 4 standard errors (a false failure below 1e-4 per value), and
-    the robot at a third payload (80 kg) is predicted within its standard error: the RMS
-    error over 40 poses within 0.8..1.3 of the predicted (chi-square with 120 degrees of
-    freedom: a false failure below 1e-3). One payload (150 kg) cannot tell them apart: at
-    80 kg it errs over 5 times its prediction (0.24 mm against 0.014 when written)."""
+    """Half the poses at 0 kg, half at 150 kg: c2..c5 come out at the truth, each within 4
+    standard errors (a false failure below 1e-4 per value), and the robot at a third payload
+    (80 kg) is predicted within its standard error: the RMS error over 40 poses within
+    0.55..1.6 of the predicted (the poses' errors share the parameters' one draw: a weighted
+    chi-square of 22 effective degrees of freedom, whose 0.1 % and 99.9 % points are 0.60 and
+    1.52; 1.12 when written, 0.87-1.16 over six truths). One payload (150 kg) cannot tell the
+    compliances from the link masses: at 80 kg it errs over 5 times its prediction (0.23 mm
+    against 0.014)."""
     two, one, q_use, true_use = campaign
     calibration = _fit(robot, two)
     names = calibration.result.space.table.names
     estimate, std = calibration.values, calibration.std_error
-    for name, true in (("w2", MASS_FACTOR), ("w3", MASS_FACTOR), ("c2", TRUE_C[1]),
-                       ("c3", TRUE_C[2])):
-        index = names.index(name)
-        assert abs(estimate[index] - true) < 4 * std[index], (name, estimate[index], std[index])
+    for k in range(1, 5):
+        index = names.index(f"c{k + 1}")
+        assert abs(estimate[index] - TRUE_C[k]) < 4 * std[index], (k, estimate[index],
+                                                                   std[index])
     error, predicted = _tip_error_at_use(calibration, q_use, true_use)
     ratio = np.sqrt(np.mean(error ** 2)) / np.sqrt(np.mean(predicted ** 2))
-    assert 0.8 < ratio < 1.3, ratio
+    assert 0.55 < ratio < 1.6, ratio
     single = _fit(robot, one)
-    assert "w2" not in single.result.space.table.names  # one payload: no link weights
+    assert "mass2" not in single.result.space.table.names  # one payload: the URDF's
     error, predicted = _tip_error_at_use(single, q_use, true_use)
     assert np.sqrt(np.mean(error ** 2)) > 5 * np.sqrt(np.mean(predicted ** 2))
 
@@ -296,16 +322,17 @@ def test_two_payloads_without_compliance_are_warned_of(robot, campaign):
                     warn=False)
 
 
-def test_link_weight_rows_of_a_parameters_file_are_used_at_use(robot, campaign, tmp_path):
-    """The calibration's files: parameters.csv has w1..w6 (unit 1), read back into the
-    compliance at use (fk through the files equals the Calibration's to a nanometre); a w
-    that is no scale of a link's weight is refused naming its line."""
+def test_link_inertial_rows_of_a_parameters_file_are_used_at_use(robot, campaign, tmp_path):
+    """The calibration's files: parameters.csv has mass1, mcx1, .. (kg, kg mm), read back
+    into the compliance at use (fk through the files equals the Calibration's to a
+    nanometre); a row no link can have is refused naming its line."""
     two, _, q_use, _ = campaign
     calibration = _fit(robot, two)
     calibration.save(tmp_path / "run")
     parameters = tmp_path / "run" / "parameters.csv"
     rows = {line.split(",")[0]: line.split(",") for line in parameters.read_text().splitlines()}
-    assert rows["w2"][1] == "1" and abs(float(rows["w2"][3]) - MASS_FACTOR) < 0.02
+    assert rows["mass2"][1] == "kg" and rows["mcx2"][1] == "kg mm"
+    assert rows["mcx2"][-1] == "I"  # the bodies' first moments the deflections see
     compliance = ck.read_compliance(parameters, robot, payload_mass_kg=AT_USE[0],
                                     payload_com_tip_m=AT_USE[1])
     from_files = np.array([m.translation for m in ck.forward_kinematics(
@@ -315,10 +342,38 @@ def test_link_weight_rows_of_a_parameters_file_are_used_at_use(robot, campaign, 
             payload_mass_kg=AT_USE[0], payload_com_tip_m=AT_USE[1]))])
     assert np.abs(from_files - direct).max() < 1e-9
     text = parameters.read_text()
-    line = next(k for k, row in enumerate(text.splitlines(), start=1) if row.startswith("w2,"))
+    line = next(k for k, row in enumerate(text.splitlines(), start=1)
+                if row.startswith("mcx2,"))
     bad = tmp_path / "run" / "bad.csv"
-    bad.write_text(text.replace(",".join(rows["w2"]), ",".join(
-        [*rows["w2"][:3], "-1", *rows["w2"][4:]])))
-    with pytest.raises(ck.InputError, match=f"line {line}, column 'identified': w2 = -1 cannot "
-                       "scale a link's weight"):
+    bad.write_text(text.replace(",".join(rows["mcx2"]), ",".join(
+        [*rows["mcx2"][:3], "1e12", *rows["mcx2"][4:]])))
+    with pytest.raises(ck.InputError, match=f"line {line}, column 'identified': mcx2 = 1e\\+12 "
+                       "kg mm is no link's first moment"):
         ck.read_compliance(bad, robot, payload_mass_kg=AT_USE[0])
+
+
+def test_a_selection_from_two_payload_data_keeps_the_link_inertials(robot, campaign):
+    """calibrate's selection sees the columns of the links' gravity parameters (they act
+    through the compliances, which its start has at 0: a design at c = 0 had refused them
+    as not identifiable by any set), and the 30 poses it selects still identify mcx2 and
+    find c2 at the truth (4 standard errors)."""
+    two, _, _, _ = campaign
+    options = ck.IdentifyOptions(model="complete",
+                                 compliance=ck.ComplianceOptions("all", ck.ComplianceSetup()))
+    with pytest.warns(ck.CalibkitWarning):  # the floor gravity's tilt
+        calibration = ck.calibrate(robot, two, 30, options, base_known=True)
+    names = calibration.result.space.table.names
+    assert calibration.result.status()[names.index("mcx2")] == "I"
+    index = names.index("c2")
+    assert abs(calibration.values[index] - TRUE_C[1]) < 4 * calibration.std_error[index]
+
+
+def test_a_validation_payload_beside_payload_columns_is_refused(robot, campaign):
+    """Held-out poses that state their payloads and a validation payload as well: which one
+    holds? An InputError, before any fit."""
+    two, one, _, _ = campaign
+    options = ck.IdentifyOptions(model="complete",
+                                 compliance=ck.ComplianceOptions("all", ck.ComplianceSetup()))
+    with pytest.raises(ck.InputError, match="the held-out poses state each pose's payload"):
+        ck.identify(robot, two, options, base_known=True, validation=one,
+                    validation_payload_mass_kg=150.0)

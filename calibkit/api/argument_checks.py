@@ -173,6 +173,10 @@ def validation_payload_argument(mass_kg: object, com_tip_m: object, validation: 
                          "were measured with, for the compliances' deflection: without "
                          "`compliance` (the joints whose compliance to identify) the robot "
                          "is rigid and it would change nothing")
+    if getattr(validation, "payloads", None) is not None:
+        raise InputError("the held-out poses state each pose's payload (payload_kg); a "
+                         "payload for them as well (`validation_payload_mass_kg`) is "
+                         "ambiguous: leave it out", file=getattr(validation, "source", None))
     return mass, (x, y, z)
 
 

@@ -476,15 +476,15 @@ class Calibration:
                                   geometry=self.chain_values,
                                   base_identified=self.run.prepared.identify_base,
                                   calibration_payload=self._calibration_payload(),
-                                  link_scale=self.result.space.link_weight_values(
+                                  link_inertials=self.result.space.link_inertial_values(
                                       self.result.estimate))
 
     def _calibration_payload(self) -> tuple[float, tuple[float, float, float]] | None:
         """The payload the compliances were identified with, whose change at use is warned
         of (:mod:`calibkit.kinematics.payload_transfer`); None where two or more payloads
-        were fitted together with the link-weight scales (a change of payload is then what
+        were fitted together with the links' gravity parameters (a change of payload is then what
         the calibration modelled)."""
-        if self.result.space.n_link_weight:
+        if self.result.space.n_link_inertial:
             return None
         return (self.compliance_setup.payload_mass_kg, self.compliance_setup.payload_com_tip_m)
 

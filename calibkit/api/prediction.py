@@ -29,7 +29,11 @@ from calibkit.identification.extrapolation import (
     unexplained_error_warning,
     warn_of_uncertain_prediction,
 )
-from calibkit.identification.problem import ParameterSpace, compliance_table, link_weight_table
+from calibkit.identification.problem import (
+    ParameterSpace,
+    compliance_table,
+    link_inertial_table,
+)
 from calibkit.io.parameters_record import CalibrationRecord
 from calibkit.kinematics.compliant import calibrated_model
 from calibkit.model.parameter_covariance import MarkerPoints, ParameterCovariance
@@ -73,7 +77,7 @@ def _robot_parameters(robot: Robot, markers: MarkerPoints | None) -> tuple[Param
     its link-weight scales' and the offsets of ``markers``."""
     marker_ids = () if markers is None else markers.marker_ids
     return ParameterSpace.build(robot.chain, marker_ids).table.parameters \
-        + compliance_table(robot.chain) + link_weight_table(robot.chain)
+        + compliance_table(robot.chain) + link_inertial_table(robot.chain)
 
 
 def covariance_argument(robot: Robot, covariance: object,
@@ -236,18 +240,19 @@ def _space_at_use(robot: Robot, values: np.ndarray, compliance: JointCompliance 
     ``compliance`` is given, the offsets ``offsets_m`` (K, 3) of the markers ``marker_ids``)
     and its values: the chain's ``values``, the compliances', the offsets."""
     gravity = None if compliance is None else compliance.gravity
-    scale = None if gravity is None else gravity.link_scale
-    if gravity is not None and scale is not None:
-        # link-weight scales (a calibration of two or more payloads): their columns take
-        # their share of the covariance; the torques at use are the set-up's payload's
+    inertials = None if gravity is None else gravity.link_inertials
+    if gravity is not None and inertials is not None:
+        # the links' gravity parameters (a calibration of two or more payloads): their
+        # columns take their share of the covariance; the torques at use are the set-up's
+        # payload's
         setup = gravity.setup
-        space = ParameterSpace.build(robot.chain, marker_ids, gravity.with_link_scale(None),
+        space = ParameterSpace.build(robot.chain, marker_ids, gravity,
                                      RowPayloads(np.array([setup.payload_mass_kg]),
                                                  np.array([setup.payload_com_tip_m])), True)
     else:
         space = ParameterSpace.build(robot.chain, marker_ids, gravity)
     full = np.concatenate([values, [] if compliance is None else compliance.values,
-                           [] if scale is None else scale,
+                           [] if inertials is None else np.ravel(inertials),
                            [] if offsets_m is None else np.ravel(offsets_m)])
     return space, full
 

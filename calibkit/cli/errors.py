@@ -85,7 +85,7 @@ LIBRARY_ONLY = frozenset({"form", "tolerance", "setup", "payload_mass_known", "i
                           "noise_m", "unexplained_position_rms_m", "model_error_ratio",
                           "sigmas_stated", "seen", "held_out",
                           "geometry", "base_identified", "joint_names",
-                          "noise_position_m", "noise_rotation_rad", "link_scale", "payloads"})
+                          "noise_position_m", "noise_rotation_rad", "link_inertials", "payloads"})
 
 _OPTION = re.compile(r"`([A-Za-z_][A-Za-z0-9_]*)`")
 # an API option's setting that the command line sets by a flag of its own (the library's

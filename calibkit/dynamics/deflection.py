@@ -108,30 +108,30 @@ def deflect(gravity: TorqueModel, q: np.ndarray, compliance: np.ndarray,
 def deflection_jacobians(gravity: TorqueModel, deflection: Deflection,
                          compliance: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(d q_eff / d c, d q_eff / d q), each (n, N, N), of ``deflection`` for ``compliance``."""
-    d_dc, d_dq, _ = deflection_jacobians_with_scale(gravity, deflection, compliance, False)
+    d_dc, d_dq, _ = deflection_jacobians_with_inertials(gravity, deflection, compliance, False)
     return d_dc, d_dq
 
 
-def deflection_jacobians_with_scale(gravity: TorqueModel, deflection: Deflection,
-                                    compliance: np.ndarray, link_scale: bool = True
-                                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
-    """(d q_eff / d c, d q_eff / d q, d q_eff / d s), each (n, N, N), of ``deflection`` for
-    ``compliance``; s the link-weight scales (tau = s tau_links + tau_payload,
-    :meth:`GravityTorques.with_link_scale`): d q_eff / d s = (I - C T)^-1 C
-    diag(tau_links), diag(c tau_links(q)) in the one-step form; None unless ``link_scale``."""
+def deflection_jacobians_with_inertials(gravity: TorqueModel, deflection: Deflection,
+                                        compliance: np.ndarray, inertials: bool = True
+                                        ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+    """(d q_eff / d c, d q_eff / d q) (n, N, N) and d q_eff / d p (n, N, 4N) of
+    ``deflection`` for ``compliance``, p the links' gravity parameters (each body's mass and
+    first moment, :meth:`GravityTorques.with_link_inertials`): d q_eff / d p = (I - C T)^-1
+    C Y, Y = d tau / d p the gravity regressor, C Y(q) in the one-step form; None unless
+    ``inertials``."""
     c = check_compliance(gravity, compliance)
     n_joints = gravity.n_joints
     identity = np.eye(n_joints)
     if deflection.form is DeflectionForm.ONE_STEP:
         derivative = gravity.torque_derivatives(deflection.q)
         d_dc = identity * deflection.torques[:, None, :]
-        d_ds = identity * (c * gravity.unscaled_link_torques(deflection.q))[:, None, :] \
-            if link_scale else None
-        return d_dc, identity + c[:, None] * derivative, d_ds
+        d_dp = c[:, None] * gravity.gravity_regressor(deflection.q) if inertials else None
+        return d_dc, identity + c[:, None] * derivative, d_dp
     derivative = gravity.torque_derivatives(deflection.q_effective)
     system = identity - c[:, None] * derivative  # I - C T, row i scaled by c_i
     d_dq = np.linalg.inv(system)
     d_dc = d_dq * deflection.torques[:, None, :]  # (I - C T)^-1 diag(tau)
-    d_ds = d_dq * (c * gravity.unscaled_link_torques(deflection.q_effective))[:, None, :] \
-        if link_scale else None
-    return d_dc, d_dq, d_ds
+    d_dp = d_dq @ (c[:, None] * gravity.gravity_regressor(deflection.q_effective)) \
+        if inertials else None
+    return d_dc, d_dq, d_dp

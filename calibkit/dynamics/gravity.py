@@ -111,14 +111,23 @@ class GravityTorques:
         self._attachment_list: list[pin.SE3] | None = None
         self._neutral = pin.neutral(links)
         self.placed = False
-        # per chain joint, the factor on the links' share of its torque (None: 1 for every
-        # joint, the URDF's inertials as they are): :meth:`with_link_scale`
-        self.link_scale: np.ndarray | None = None
+        # per chain joint's body, its gravity parameters (mass kg, first moment m c in kg m in
+        # the joint's frame) where a calibration identified them (None: the URDF's):
+        # :meth:`with_link_inertials`
+        self.link_inertials: np.ndarray | None = None
         self._use(pin.Model(links), links.frames[self._tip].placement)
 
     def _use(self, links: pin.Model, tip_placement: pin.SE3) -> None:
         """Compute with ``links`` (the chain's links: its own model, changed by nobody else),
         the payload at ``tip_placement`` in the tip frame's joint."""
+        # the links before the identified gravity parameters (their URDF inertials, placed)
+        self._links_before_inertials, self._tip_placement = links, tip_placement
+        if self.link_inertials is not None:  # the identified gravity parameters, per body
+            links = pin.Model(links)
+            for j, parameters in zip(self._joint_ids, self.link_inertials):
+                dynamic = links.inertias[j].toDynamicParameters()
+                dynamic[:4] = parameters
+                links.inertias[j] = pin.Inertia.FromDynamicParameters(dynamic)
         total = pin.Model(links)  # a copy: the payload goes on this one only
         if self.setup.has_payload:
             payload = pin.Inertia(self.setup.payload_mass_kg,
@@ -136,7 +145,8 @@ class GravityTorques:
         ``setup``: a measurement-frame gravity :meth:`ComplianceSetup.resolved` into the base
         frame, say."""
         other = self._copy_under(setup)
-        other._use(pin.Model(self._links), self._urdf_links.frames[self._tip].placement)
+        other._use(pin.Model(self._links_before_inertials),
+                   self._urdf_links.frames[self._tip].placement)
         return other
 
     def _copy_under(self, setup: ComplianceSetup) -> GravityTorques:
@@ -243,24 +253,48 @@ class GravityTorques:
         """Boolean mask of the prismatic chain joints."""
         return ~self.joints.revolute
 
-    def with_link_scale(self, scale: np.ndarray | None) -> GravityTorques:
-        """These torques with the links' share of joint j's torque multiplied by
-        ``scale[j]`` (N,), the payload's as it is: tau = s * tau_links + tau_payload, the
-        link-weight scales a calibration with two or more payloads identifies (the URDF's
-        link masses are seldom right to 10 %, and one payload cannot tell them from the
-        compliances; since 0.2.25). None or all ones: the URDF's links."""
-        other = copy.copy(self)
-        other._cache = {}
-        if scale is None:
-            other.link_scale = None
-            return other
-        values = np.array(scale, dtype=float).reshape(-1)
-        if values.shape != (self.n_joints,) or not np.all(np.isfinite(values)):
-            raise ValueError(f"link scale must be {self.n_joints} finite numbers, got "
-                             f"{values.shape}")
-        values.setflags(write=False)
-        other.link_scale = None if np.all(values == 1.0) else values
+    def gravity_parameters(self) -> np.ndarray:
+        """Per chain joint's body (the links it moves up to the next joint, with what is fixed
+        to them), its gravity parameters (N, 4): mass (kg) and first moment m c (kg m, in
+        the joint's frame), the URDF's or those :meth:`with_link_inertials` set."""
+        if self.link_inertials is not None:
+            return np.array(self.link_inertials)
+        return np.array([self._urdf_links.inertias[j].toDynamicParameters()[:4]
+                         for j in self._joint_ids])
+
+    def with_link_inertials(self, parameters: np.ndarray | None) -> GravityTorques:
+        """These torques with each chain body's mass and first moment ``parameters`` (N, 4:
+        kg, kg m in its joint's frame; its rotational inertia does not matter statically),
+        the payload as it is: the links' gravity parameters a calibration with two or more
+        payloads identifies (a URDF's link masses are seldom right to 10 %, and one payload
+        cannot tell them from the compliances; since 0.2.25). None: the URDF's."""
+        other = self._copy_under(self.setup)
+        if parameters is None:
+            other.link_inertials = None
+        else:
+            flat = np.array(parameters, dtype=float).reshape(-1)
+            if flat.shape != (4 * self.n_joints,) or not np.all(np.isfinite(flat)):
+                raise ValueError(f"link inertials must be {4 * self.n_joints} finite numbers, "
+                                 f"got {flat.shape}")
+            values = flat.reshape(self.n_joints, 4)
+            values.setflags(write=False)
+            other.link_inertials = values
+        other._use(pin.Model(self._links_before_inertials), self._tip_placement)
         return other
+
+    def gravity_regressor(self, q: np.ndarray) -> np.ndarray:
+        """d tau / d (gravity parameters) (n, N, 4N) at ``q`` (N,) or (n, N): the torque
+        gravity exerts is linear in each body's mass and first moment (Pinocchio's joint
+        torque regressor at rest, its mass and first-moment columns)."""
+        full = self._full_configurations(q)
+        still = np.zeros(self._links.nv)
+        columns = np.array([10 * (j - 1) + k for j in self._joint_ids for k in range(4)])
+        out = np.empty((len(full), self.n_joints, 4 * self.n_joints))
+        for i, row in enumerate(full):
+            regressor = pin.computeJointTorqueRegressor(self._links, self._links_data, row,
+                                                        still, still)
+            out[i] = -regressor[self._v_index][:, columns]
+        return out
 
     def torques(self, q: np.ndarray) -> np.ndarray:
         """tau(q) = -g(q) for joint values ``q`` (N,) or (n, N); same shape (a new array;
@@ -271,9 +305,6 @@ class GravityTorques:
         cached = self._cache.get(key)
         if cached is None:
             cached = self._gravity_torques(q, self._total)
-            if self.link_scale is not None:  # tau_total + (s - 1) tau_links
-                cached = cached + (self.link_scale - 1.0) * self._gravity_torques(
-                    q, self._links)
             if len(self._cache) >= _CACHE_SIZE:
                 self._cache.pop(next(iter(self._cache)))
             self._cache[key] = cached
@@ -284,13 +315,8 @@ class GravityTorques:
         self._cache.clear()
 
     def link_torques(self, q: np.ndarray) -> np.ndarray:
-        """The part of :meth:`torques` due to the URDF's links (without the payload; times
-        :attr:`link_scale` where it is set)."""
-        torques = self._gravity_torques(q, self._links)
-        return torques if self.link_scale is None else self.link_scale * torques
-
-    def unscaled_link_torques(self, q: np.ndarray) -> np.ndarray:
-        """The URDF's links' torques without :attr:`link_scale`: d tau / d s_j's."""
+        """The part of :meth:`torques` due to the links (without the payload; of
+        :attr:`link_inertials` where they are set)."""
         return self._gravity_torques(q, self._links)
 
     def payload_torques(self, q: np.ndarray) -> np.ndarray:
@@ -315,12 +341,6 @@ class GravityTorques:
         full = self._per_pose(q, self._total, self._total_data,
                               pin.computeGeneralizedGravityDerivatives, (self._total.nv,) * 2)
         derivatives = -full[:, self._v_index][:, :, self._v_index]
-        if self.link_scale is not None:  # + (s - 1) d tau_links / d q, row j by s_j - 1
-            links = self._per_pose(q, self._links, self._links_data,
-                                   pin.computeGeneralizedGravityDerivatives,
-                                   (self._links.nv,) * 2)
-            derivatives = derivatives - (self.link_scale - 1.0)[:, None] * \
-                links[:, self._v_index][:, :, self._v_index]
         return derivatives[0] if np.ndim(q) == 1 else derivatives
 
     def _full_configurations(self, q) -> np.ndarray:

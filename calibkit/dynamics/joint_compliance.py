@@ -93,7 +93,7 @@ class JointCompliance:
            absorbed: Sequence[float] | None = None, geometry: np.ndarray | None = None,
            base_identified: bool = True,
            calibration_payload: tuple[float, Sequence[float]] | None = None,
-           link_scale: Sequence[float] | np.ndarray | None = None
+           link_inertials: np.ndarray | None = None
            ) -> JointCompliance:
         """The compliances ``values`` of ``robot`` under ``setup`` (default: no payload,
         floor mount); ``unidentified`` and ``calibration_loads`` as the fields (``absorbed``:
@@ -109,9 +109,10 @@ class JointCompliance:
         payload_mass_kg=..., payload_com_tip_m=...)``, which keeps its gravity.
         ``calibration_payload``: (kg, centre of mass in m in the tip frame) the compliances
         were identified with, whose change at use is warned of where it matters (since
-        0.2.24; None: not checked). ``link_scale``: the link-weight scales w1..wN a
-        calibration with two or more payloads identified (the links' share of each joint's
-        torque times w_j; :meth:`GravityTorques.with_link_scale`; since 0.2.25), None: 1."""
+        0.2.24; None: not checked). ``link_inertials``: each chain body's mass (kg) and
+        first moment (kg m, in its joint's frame), (N, 4), a calibration with two or more
+        payloads identified (:meth:`GravityTorques.with_link_inertials`; NaN: the URDF's;
+        since 0.2.25), None: the URDF's."""
         if absorbed is not None:
             if not isinstance(calibration_loads, tuple) or calibration_loads != ():
                 raise InvalidOption("absorbed", absorbed, "left out beside "
@@ -137,10 +138,14 @@ class JointCompliance:
                                                "the calibrated chain parameters (m, rad; the "
                                                "chain table's order)"),
                                         flag("base_identified", base_identified))
-        if link_scale is not None:
-            gravity = gravity.with_link_scale(vector(
-                "link_scale", link_scale, robot.chain.n_joints,
-                "finite link-weight scales, one per chain joint (1: the URDF's links)"))
+        if link_inertials is not None:
+            given = np.array(link_inertials, dtype=float)
+            if given.shape != (robot.chain.n_joints, 4):
+                raise InvalidOption("link_inertials", link_inertials, f"an array "
+                                    f"({robot.chain.n_joints}, 4): each chain body's mass (kg) "
+                                    "and first moment (kg m)", shown=described(link_inertials))
+            urdf = gravity.gravity_parameters()
+            gravity = gravity.with_link_inertials(np.where(np.isnan(given), urdf, given))
         return cls(gravity, compliances, unidentified,
                    loads,  # type: ignore[arg-type] # normalised there
                    calibration_payload)  # type: ignore[arg-type] # normalised there

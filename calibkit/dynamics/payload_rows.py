@@ -1,8 +1,9 @@
 """Gravity torques of poses measured with different payloads: each row of a data set under
 its own payload (mass and centre of mass in the tip frame), the rest of the set-up (gravity,
-links, link-weight scale, deflection solver) shared. Two or more payloads give each
+links and their gravity parameters, deflection solver) shared. Two or more payloads give each
 compliance two torque patterns, which tell the compliance from an error of the URDF's link
-masses (the link-weight scales, :meth:`GravityTorques.with_link_scale`; since 0.2.25).
+masses (the links' gravity parameters, :meth:`GravityTorques.with_link_inertials`;
+since 0.2.25).
 
 The rows are grouped by payload (a calibration has a few sessions, each at one payload),
 and each group's torques come from a :class:`GravityTorques` under that payload, so a data
@@ -21,7 +22,7 @@ from calibkit.dynamics.setup import ComplianceSetup
 
 
 class RowGravity:
-    """The torques of ``gravity`` (its links, link-weight scale, gravity and solver) with
+    """The torques of ``gravity`` (its links and their gravity parameters, gravity, solver) with
     row i of every joint array under ``payloads``' payload i: ``torques(q)`` takes exactly
     ``len(payloads)`` rows. What :func:`~calibkit.dynamics.deflection.deflect` and
     :func:`~calibkit.dynamics.deflection.deflection_jacobians` need of a torque model."""
@@ -73,12 +74,13 @@ class RowGravity:
         return self._each(q, "torque_derivatives", (self.n_joints, self.n_joints))
 
     def link_torques(self, q: np.ndarray) -> np.ndarray:
-        """The links' share of :meth:`torques` (times the link scale), (n, N)."""
+        """The links' share of :meth:`torques`, (n, N)."""
         return self.base.link_torques(self._rows(q))
 
-    def unscaled_link_torques(self, q: np.ndarray) -> np.ndarray:
-        """The URDF's links' torques without the link scale, (n, N)."""
-        return self.base.unscaled_link_torques(self._rows(q))
+    def gravity_regressor(self, q: np.ndarray) -> np.ndarray:
+        """d tau / d (the links' gravity parameters), (n, N, 4N): the payload's does not
+        change it (:meth:`GravityTorques.gravity_regressor`)."""
+        return self.base.gravity_regressor(self._rows(q))
 
     def payload_torques(self, q: np.ndarray) -> np.ndarray:
         """The payloads' share of :meth:`torques`, (n, N)."""
@@ -88,11 +90,11 @@ class RowGravity:
         """:meth:`GravityTorques.payload_torque_share` over these rows."""
         return GravityTorques.payload_torque_share(self, q)  # type: ignore[arg-type]
 
-    def with_link_scale(self, scale: np.ndarray | None) -> RowGravity:
-        """These torques with another link-weight scale
-        (:meth:`GravityTorques.with_link_scale`)."""
-        return RowGravity(self.base.with_link_scale(scale), self.payloads,
-                          [model.with_link_scale(scale) for model in self._models])
+    def with_link_inertials(self, parameters: np.ndarray | None) -> RowGravity:
+        """These torques with the links' gravity parameters ``parameters``
+        (:meth:`GravityTorques.with_link_inertials`)."""
+        return RowGravity(self.base.with_link_inertials(parameters), self.payloads,
+                          [model.with_link_inertials(parameters) for model in self._models])
 
     def rows(self, poses: slice) -> RowGravity:
         """These torques for the rows ``poses`` only."""

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 from calibkit import __version__
 from calibkit.identification.identify import IdentificationResult
-from calibkit.io.parameter_export import COMPLIANCE_MODEL
+from calibkit.io.parameter_export import COMPLIANCE_MODEL, LINK_INERTIAL_MODEL
 from calibkit.io.yaml_text import yaml_text
 from calibkit.units import m_to_mm
 
@@ -57,6 +57,13 @@ def compliance_companion(result: IdentificationResult,
         "joints": joints,
         "warnings": fit.warnings,
     }
+    if fit.link_inertials:  # two or more payloads fitted (since 0.2.25)
+        document["model"] = COMPLIANCE_MODEL + LINK_INERTIAL_MODEL
+        document["link_inertials"] = [
+            {"joint": w.joint, **w.summary()} for w in fit.link_inertials]
+        document["payload_sessions"] = [
+            {"payload_mass_kg": m, "payload_com_tip_mm": [m_to_mm(v) for v in com],
+             "poses": n} for m, com, n in fit.payload_sessions]
     header = (f"# Joint compliances of {urdf_name} (URDF has no joint compliance); "
               "written by calibkit\n")
     return header + yaml_text(document)

@@ -149,30 +149,35 @@ NOT_COVERED = {
 
 
 @dataclass(frozen=True)
-class LinkWeightEstimate:
-    """A link-weight scale w_j after identification: the factor on the URDF's links' share
-    of joint j's gravity torque (1: the URDF's masses are right for that joint)."""
+class LinkInertialEstimate:
+    """One of a chain body's gravity parameters after identification: its mass (kg) or a
+    first moment m c (kg m, in its joint's frame), the URDF's value ``nominal``."""
 
     name: str
     joint: str
     status: str
+    nominal: float
     value: float
     std_error: float
+    is_mass: bool
 
     def summary(self) -> dict:
-        """One entry of the compliance block's ``link_weight_scales``."""
+        """One entry of the compliance block's ``link_inertials`` (kg; kg mm)."""
+        scale = 1.0 if self.is_mass else MM_PER_M
         return {"name": self.name, "joint": self.joint, "status": self.status,
-                "value": self.value, "std_error_percent": _finite(100.0 * self.std_error)}
+                "unit": "kg" if self.is_mass else "kg mm", "nominal": self.nominal * scale,
+                "value": self.value * scale, "std_error": _finite(self.std_error * scale)}
 
 
-# what the link-weight scales mean, in summary.json
-LINK_WEIGHT_NOTE = (
-    "poses measured with two or more payloads: each w_j multiplies the URDF's links' share "
-    "of joint j's gravity torque (tau_j = w_j tau_links,j + tau_payload,j), fitted with the "
-    "compliances, so that a URDF whose link masses are off (a vendor's or CAD model's, 10 % "
-    "say) does not bias the compliances, and the deflection at another payload is predicted "
-    "from the stated payload mass; a w_j far from 1 is a mass or centre-of-mass error of the "
-    "links past joint j")
+# what the links' gravity parameters mean, in summary.json
+LINK_INERTIAL_NOTE = (
+    "poses measured with two or more payloads: each chain body's mass and first moment m c "
+    "(the links joint k moves up to the next joint, in joint k's frame) are fitted with the "
+    "compliances (those the deflections identify; the others keep the URDF's, N), so that a "
+    "URDF whose link masses or centres of mass are off (a vendor's or CAD model's) does not "
+    "bias the compliances, and the deflection at another payload is predicted from its "
+    "stated mass; like the geometric base parameters, an identified value stands for the "
+    "combination of those not identifiable it takes in")
 
 
 @dataclass(frozen=True)
@@ -193,9 +198,9 @@ class ComplianceFit:
     # gravity_direction_base: the registration or the identified base (None: neither)
     gravity_placed_by: str | None = None
     # the data's payloads where each pose states its own (kg, centre of mass m, poses), and
-    # the link-weight scales fitted with two or more of them (since 0.2.25)
+    # the links' gravity parameters fitted with two or more of them (since 0.2.25)
     payload_sessions: tuple[tuple[float, tuple[float, float, float], int], ...] = ()
-    link_weights: tuple[LinkWeightEstimate, ...] = ()
+    link_inertials: tuple[LinkInertialEstimate, ...] = ()
 
     @property
     def warnings(self) -> list[str]:
@@ -242,9 +247,9 @@ class ComplianceFit:
             extra["payload_sessions"] = [
                 {"mass_kg": m, "com_tip_mm": [v * MM_PER_M for v in com], "poses": n}
                 for m, com, n in self.payload_sessions]
-        if self.link_weights:
-            extra["link_weight_scales"] = [w.summary() for w in self.link_weights]
-            notes.append(LINK_WEIGHT_NOTE)
+        if self.link_inertials:
+            extra["link_inertials"] = [w.summary() for w in self.link_inertials]
+            notes.append(LINK_INERTIAL_NOTE)
         return {
             **extra,
             "torque_source": self.torque_source,
@@ -303,14 +308,15 @@ def compliance_fit(problem: CalibrationProblem, estimate: np.ndarray, std_error:
         distinct, index = payloads.sessions()
         sessions = tuple((m, com, int(np.sum(index == k)))
                          for k, (m, com) in enumerate(distinct))
-    weights = tuple(LinkWeightEstimate(space.table[int(i)].name, gravity.joints.names[j],
-                                       status[i], float(estimate[i]), float(std_error[i]))
-                    for j, i in enumerate(space.link_weight_indices))
+    weights = tuple(LinkInertialEstimate(
+        space.table[int(i)].name, gravity.joints.names[k // 4], status[i],
+        space.table[int(i)].nominal, float(estimate[i]), float(std_error[i]), k % 4 == 0)
+        for k, i in enumerate(space.link_inertial_indices))
     return ComplianceFit(tuple(estimates), torque_source(gravity), setup.payload_mass_kg,
                          setup.payload_com_tip_m, setup.gravity_direction_base,
                          setup.form.value, payload_mass_known, gravity.massless_joints,
                          gravity_placed_by=setup.gravity_placed_by,
-                         payload_sessions=sessions, link_weights=weights)
+                         payload_sessions=sessions, link_inertials=weights)
 
 
 # added to the negative-compliance warnings when every identified compliance is negative

@@ -147,7 +147,7 @@ def structural_identifiability(space: ParameterSpace, kind: MeasurementKind,
             design = replace(design, payloads=canonical.payloads.cycled(count))
             torques = canonical.payloads.cycled(count).mass_kg.tobytes() + \
                 canonical.payloads.cycled(count).com_tip_m.tobytes()
-            values = _with_link_weights_seen(canonical, design, values)
+            values = with_link_inertials_seen(canonical, design, values, candidates)
         torques += np.asarray(canonical.gravity.torques(design.joints)).tobytes()
     key = (_structure_key(canonical, kind, values, candidates, count, seed), torques)
     cached = _STRUCTURAL_CACHE.get(key)
@@ -172,17 +172,23 @@ def structural_identifiability(space: ParameterSpace, kind: MeasurementKind,
     return result
 
 
-def _with_link_weights_seen(space: ParameterSpace, design: MeasurementSet,
-                            values: np.ndarray) -> np.ndarray:
+def with_link_inertials_seen(space: ParameterSpace, design: MeasurementSet,
+                             values: np.ndarray, candidates) -> np.ndarray:
     """``values`` with each compliance at 0 set to one that deflects its joint by 1 mrad
-    (1 mm) RMS over ``design``: a link-weight scale w_j acts through c_j (d q_eff / d w_j =
-    c_j tau_links,j), so at c_j = 0 its column vanishes whatever the data (a start's
-    compliances are 0); any c_j > 0 gives the column the same direction."""
+    (1 mm) RMS over ``design``, where ``space`` has the links' gravity parameters (else
+    ``values`` as they are), of the compliances among ``candidates`` (table indices; a
+    compliance held at 0 carries no link's weight): they act through the compliances
+    (d q_eff / d p = (I - C T)^-1 C Y), so at c = 0 their columns vanish whatever the data
+    (a start's compliances are 0); the compliances' size scales each joint's rows of them,
+    not the columns' span."""
     at = np.array(values, dtype=float)
+    if not space.n_link_inertial:
+        return at
     torques = CalibrationProblem(space, design).torque_rms()
     negligible = negligible_torques(torques, space.chain.joint_types)
+    free = set(int(i) for i in candidates)
     for j, index in enumerate(space.compliance_indices):
-        if at[index] == 0.0 and not negligible[j]:
+        if at[index] == 0.0 and not negligible[j] and int(index) in free:
             at[index] = 1e-3 / torques[j]
     return at
 

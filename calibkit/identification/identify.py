@@ -805,14 +805,14 @@ def identify(chain: KinematicChain, measurements: MeasurementSet,
         return _identify(chain, measurements, options, initial, gravity, candidates)
 
 
-def _compliances_before_link_weights(problem: CalibrationProblem, start: np.ndarray,
+def _compliances_before_link_inertials(problem: CalibrationProblem, start: np.ndarray,
                                      free: list[int], options: IdentifyOptions) -> np.ndarray:
-    """``start``, or where link-weight scales are free and every compliance starts at 0,
-    the fit with the scales held at their start: w_j acts through c_j (d q_eff / d w_j =
-    c_j tau_links,j), so at c = 0 the scales' columns vanish and the design check and the
-    solver's first step would see none of them."""
+    """``start``, or where the links' gravity parameters are free and every compliance
+    starts at 0, the fit with those held at their start: they act through the compliances
+    (d q_eff / d p = (I - C T)^-1 C Y), so at c = 0 their columns vanish and the design check
+    and the solver's first step would see none of them."""
     space = problem.space
-    scales = set(int(i) for i in space.link_weight_indices) & set(free)
+    scales = set(int(i) for i in space.link_inertial_indices) & set(free)
     if not scales or np.any(start[space.compliance_indices]):
         return start
     first = [i for i in free if i not in scales]
@@ -864,7 +864,7 @@ def model_structure(chain: KinematicChain, measurements: MeasurementSet,
     gives and for a model with nothing left to identify."""
     markers = measurements.marker_ids if measurements.kind.value == "position" else ()
     space = ParameterSpace.build(chain, markers, gravity, measurements.payloads)
-    if initial is not None and len(initial) != len(space.table) and not space.n_link_weight:
+    if initial is not None and len(initial) != len(space.table) and not space.n_link_inertial:
         # a start of the whole data's space, two payloads, for some of its poses (one)
         widened = ParameterSpace.build(chain, markers, gravity, measurements.payloads, True)
         if len(initial) == len(widened.table):
@@ -936,7 +936,7 @@ def _identify(chain, measurements, options, initial, gravity,
             "and several times as many make a calibration (or add some parameters to "
             "`fixed`)")
     reduced = reduces(problem, options.solver)
-    start = _compliances_before_link_weights(problem, start, free, options)
+    start = _compliances_before_link_inertials(problem, start, free, options)
     at_start = evaluate(problem, start, free, reduced)
     check_finite_start(at_start)
     _check_design(space, measurements, at_start, free)

@@ -101,9 +101,8 @@ def candidate_parameters(space: ParameterSpace, model: str, kind: MeasurementKin
             raise ValueError("compliance candidates need a parameter space with a gravity "
                              "model (`ParameterSpace.build(..., gravity=...)`)")
         order += [space.n_chain + int(j) for j in sorted(set(compliance))]
-        # with two or more payloads, the link-weight scales of the same joints last
-        order += [int(space.link_weight_indices[j]) for j in sorted(set(compliance))
-                  if space.n_link_weight]
+        # with two or more payloads, the links' gravity parameters last, body by body
+        order += [int(i) for i in space.link_inertial_indices]
     return order
 
 

@@ -20,7 +20,7 @@ from calibkit.dynamics.deflection import (
     Deflection,
     TorqueModel,
     deflect,
-    deflection_jacobians_with_scale,
+    deflection_jacobians_with_inertials,
 )
 from calibkit.dynamics.gravity import GravityTorques
 from calibkit.dynamics.payload_rows import RowGravity
@@ -32,7 +32,7 @@ from calibkit.model.chain import JointType, KinematicChain
 from calibkit.model.parameters import MotionKind, Parameter, ParameterTable, Quantity
 
 COMPLIANCE_LINK = "compliance"  # the ``link`` of the compliance parameters c1..cN
-LINK_WEIGHT_LINK = "link weight"  # the ``link`` of the link-weight scales w1..wN
+LINK_INERTIAL_LINK = "link inertial"  # the ``link`` of the links' gravity parameters
 
 
 @dataclass(frozen=True, eq=False)
@@ -48,28 +48,30 @@ class ParameterSpace:
     table: ParameterTable
     marker_ids: tuple[int, ...]
     gravity: GravityTorques | None = None
-    # the payloads of the data (two or more): the space then carries the link-weight scales
-    # w1..wN after the compliances (since 0.2.25); None: one payload, no w
+    # the payloads of the data (two or more): the space then carries the links' gravity
+    # parameters (mass1, mcx1, mcy1, mcz1, ...) after the compliances (since 0.2.25); None:
+    # one payload, the URDF's inertials
     payloads: RowPayloads | None = None
 
     @classmethod
     def build(cls, chain: KinematicChain, marker_ids: tuple[int, ...] = (),
               gravity: GravityTorques | None = None,
               payloads: RowPayloads | None = None,
-              link_weights: bool | None = None) -> ParameterSpace:
+              link_inertials: bool | None = None) -> ParameterSpace:
         """The space of ``chain``: its parameters, c1..cN when ``gravity`` is given (and
-        the link-weight scales w1..wN when ``payloads`` holds two or more payloads, or
-        any with ``link_weights`` True: a subset of such data), then three offsets per
-        marker."""
+        each chain body's mass and first moment when ``payloads`` holds two or more
+        payloads, or any with ``link_inertials`` True: a subset of such data), then three
+        offsets per marker."""
         if gravity is not None and tuple(gravity.joints.names) != tuple(chain.joint_names):
             raise ValueError(f"the gravity model's joints {gravity.joints.names} are not the "
                              f"chain's {chain.joint_names}")
-        wanted = payloads is not None and (payloads.n_payloads >= 2 if link_weights is None
-                                           else link_weights and len(payloads) > 0)
+        wanted = payloads is not None and (payloads.n_payloads >= 2 if link_inertials is None
+                                           else link_inertials and len(payloads) > 0)
         if gravity is None or not wanted:
             payloads = None
         compliances = () if gravity is None else compliance_table(chain)
-        scales = () if payloads is None else link_weight_table(chain)
+        scales = () if payloads is None or gravity is None else link_inertial_table(
+            chain, gravity.gravity_parameters())
         markers = tuple(
             Parameter(f"marker{k}_{axis_name}", MotionKind.TRANSLATION, axis, 0.0, f"marker{k}")
             for k in marker_ids for axis, axis_name in enumerate("xyz"))
@@ -97,20 +99,21 @@ class ParameterSpace:
         return np.arange(self.n_chain, self.n_chain + self.n_compliance)
 
     @property
-    def n_link_weight(self) -> int:
-        """The number of link-weight scales (N with two or more payloads, else 0)."""
-        return 0 if self.payloads is None else self.chain.n_joints
+    def n_link_inertial(self) -> int:
+        """The number of the links' gravity parameters (4N with two or more payloads, each
+        chain body's mass and first moment, else 0)."""
+        return 0 if self.payloads is None else 4 * self.chain.n_joints
 
     @property
-    def link_weight_indices(self) -> np.ndarray:
-        """Table indices of w1..wN (empty without them)."""
+    def link_inertial_indices(self) -> np.ndarray:
+        """Table indices of mass1, mcx1, mcy1, mcz1, mass2, ... (empty without them)."""
         start = self.n_chain + self.n_compliance
-        return np.arange(start, start + self.n_link_weight)
+        return np.arange(start, start + self.n_link_inertial)
 
     @property
     def marker_start(self) -> int:
         """Table index of the first marker offset."""
-        return self.n_chain + self.n_compliance + self.n_link_weight
+        return self.n_chain + self.n_compliance + self.n_link_inertial
 
     def chain_values(self, values: np.ndarray) -> np.ndarray:
         """The chain's geometric parameters (m, rad) of a vector of this space."""
@@ -132,21 +135,23 @@ class ParameterSpace:
             return np.zeros(self.chain.n_joints)
         return np.asarray(values[self.n_chain:self.n_chain + self.n_compliance], dtype=float)
 
-    def link_weight_values(self, values: np.ndarray) -> np.ndarray | None:
-        """w1..wN (dimensionless); None without them."""
+    def link_inertial_values(self, values: np.ndarray) -> np.ndarray | None:
+        """Each chain body's (mass kg, first moment kg m in its joint's frame), (N, 4); None
+        without them."""
         if self.payloads is None:
             return None
-        return np.asarray(values[self.link_weight_indices], dtype=float)
+        return np.asarray(values[self.link_inertial_indices], dtype=float).reshape(-1, 4)
 
     def torque_model(self, values: np.ndarray | None = None,
                      payloads: RowPayloads | None = None) -> TorqueModel:
-        """The gravity torques at the link-weight scales of ``values`` (None: 1), each row
-        under its payload of ``payloads`` (where given and not all one payload; else the
-        gravity model's own)."""
+        """The gravity torques of the links' gravity parameters in ``values`` (None, or a
+        space without them: the gravity model's), each row under its payload of
+        ``payloads`` (where given; else the gravity model's own)."""
         if self.gravity is None:
             raise ValueError("the space has no gravity model (compliance)")
-        scale = None if values is None else self.link_weight_values(values)
-        gravity = self.gravity if scale is None else self.gravity.with_link_scale(scale)
+        inertials = None if values is None else self.link_inertial_values(values)
+        gravity = self.gravity if inertials is None else self.gravity.with_link_inertials(
+            inertials)
         if payloads is None:
             return gravity
         return RowGravity(gravity, payloads)
@@ -156,11 +161,21 @@ class ParameterSpace:
         return np.asarray(values[self.marker_start:]).reshape(len(self.marker_ids), 3)
 
 
-def link_weight_table(chain: KinematicChain) -> tuple[Parameter, ...]:
-    """The link-weight scales w1..wN of ``chain``'s joints, nominally 1: w_j multiplies the
-    URDF's links' share of joint j's gravity torque."""
-    return tuple(Parameter(f"w{k + 1}", MotionKind.ROTATION, 2, 1.0, LINK_WEIGHT_LINK,
-                           Quantity.LINK_WEIGHT_SCALE) for k in range(chain.n_joints))
+def link_inertial_table(chain: KinematicChain, nominal: np.ndarray | None = None
+                        ) -> tuple[Parameter, ...]:
+    """Each chain body's gravity parameters: mass{k} (kg) and mcx{k}, mcy{k}, mcz{k} (its
+    first moment m c, kg m, in joint k's frame), ``nominal`` (N, 4) the URDF's (None: 0):
+    the body of joint k is the links it moves up to the next joint, with what is fixed to
+    them."""
+    values = np.zeros((chain.n_joints, 4)) if nominal is None else np.asarray(nominal)
+    out = []
+    for k in range(chain.n_joints):
+        out.append(Parameter(f"mass{k + 1}", MotionKind.TRANSLATION, 2, float(values[k, 0]),
+                             LINK_INERTIAL_LINK, Quantity.MASS))
+        out += [Parameter(f"mc{axis}{k + 1}", MotionKind.TRANSLATION, a, float(values[k, a + 1]),
+                          LINK_INERTIAL_LINK, Quantity.FIRST_MOMENT)
+                for a, axis in enumerate("xyz")]
+    return tuple(out)
 
 
 def compliance_table(chain: KinematicChain) -> tuple[Parameter, ...]:
@@ -267,7 +282,7 @@ class CalibrationProblem:
 
     def torque_model(self, values: np.ndarray | None, poses: slice = slice(None)
                      ) -> TorqueModel:
-        """The gravity torques of the poses ``poses`` at the link-weight scales of
+        """The gravity torques of the poses ``poses`` at the links' gravity parameters of
         ``values`` (None: the URDF's links), each pose under its own payload where the data
         state one."""
         if self._payloads is None:
@@ -279,8 +294,8 @@ class CalibrationProblem:
         if rows is None:  # each payload's model made once per problem and rows
             rows = self._row_gravity[key] = RowGravity(self.space.gravity,
                                                        self._payloads.subset(poses))
-        scale = None if values is None else self.space.link_weight_values(values)
-        return rows if scale is None else rows.with_link_scale(scale)
+        inertials = None if values is None else self.space.link_inertial_values(values)
+        return rows if inertials is None else rows.with_link_inertials(inertials)
 
     def column_torque_rms(self) -> np.ndarray:
         """The torque RMS the compliance columns are scaled by (the solver's units,
@@ -301,17 +316,17 @@ class CalibrationProblem:
         return self._torque_rms
 
     def _deflection(self, values: np.ndarray, poses: slice, derivatives: bool):
-        """(Deflection, d q_eff / d (c, w) or None) of ``poses`` for the compliances (and
-        link-weight scales) of ``values``, the last few cached (the solver asks for the same
-        compliances again, and geometric steps do not change them). The derivatives are
-        (n, N, N) with respect to c1..cN, and (n, N, 2N) with w1..wN after them where the
-        space has them."""
+        """(Deflection, d q_eff / d (c, p) or None) of ``poses`` for the compliances (and
+        the links' gravity parameters p) of ``values``, the last few cached (the solver asks
+        for the same compliances again, and geometric steps do not change them). The
+        derivatives are (n, N, N) with respect to c1..cN, and (n, N, 5N) with p (4 per body)
+        after them where the space has them."""
         space = self.space
         if space.gravity is None:
             raise ValueError("deflections need the space's gravity model (compliance)")
         compliance = space.compliance_values(values)
-        scale = space.link_weight_values(values)
-        key = (compliance.tobytes(), None if scale is None else scale.tobytes(),
+        inertials = space.link_inertial_values(values)
+        key = (compliance.tobytes(), None if inertials is None else inertials.tobytes(),
                poses.start, poses.stop, derivatives)
         cached = self._deflections.get(key)
         if cached is not None:
@@ -322,8 +337,9 @@ class CalibrationProblem:
             torques = gravity.torques(np.atleast_2d(q))
             result = Deflection(q, q.copy(), torques, gravity.setup.form, 1, 0.0)
             d_dc = np.eye(len(compliance)) * torques[:, None, :] if derivatives else None
-            if d_dc is not None and scale is not None:  # d q_eff / d w = diag(c tau_L) = 0
-                d_dc = np.concatenate([d_dc, np.zeros_like(d_dc)], axis=2)
+            if d_dc is not None and inertials is not None:  # d q_eff / d p = C Y = 0
+                d_dc = np.concatenate([d_dc, np.zeros((len(q), len(compliance),
+                                                       inertials.size))], axis=2)
         else:
             # start from the deflection of the same poses at the last compliances asked for
             near = [d.q_effective for (*_, first, stop, _), (d, _)
@@ -333,10 +349,10 @@ class CalibrationProblem:
             result = deflect(gravity, q, compliance, start=near[-1] if near else None)
             d_dc = None
             if derivatives:
-                d_dc, _, d_dw = deflection_jacobians_with_scale(gravity, result, compliance,
-                                                                scale is not None)
-                if d_dw is not None:
-                    d_dc = np.concatenate([d_dc, d_dw], axis=2)
+                d_dc, _, d_dp = deflection_jacobians_with_inertials(
+                    gravity, result, compliance, inertials is not None)
+                if d_dp is not None:
+                    d_dc = np.concatenate([d_dc, d_dp], axis=2)
         if len(self._deflections) >= 4:
             self._deflections.pop(next(iter(self._deflections)))
         self._deflections[key] = (result, d_dc)

@@ -140,8 +140,8 @@ REDUCE_ABOVE_ROWS = 20_000
 COMPLIANCE_FALLBACK_SCALE = 1e-6
 
 
-# the solver unit of a link-weight scale w_j (dimensionless): 1 %
-LINK_WEIGHT_UNIT = 0.01
+# the solver units of a link's mass (kg) and of its first moment (kg m: 1 kg at 0.1 m)
+MASS_UNIT_KG, FIRST_MOMENT_UNIT_KG_M = 1.0, 0.1
 
 
 def unit_scale(problem: CalibrationProblem, free: list[int]) -> np.ndarray:
@@ -149,17 +149,17 @@ def unit_scale(problem: CalibrationProblem, free: list[int]) -> np.ndarray:
     parameters and marker offsets (mm, mrad); for compliance c_i, 1e-3 / rms(tau_i) (the
     compliance that deflects joint i by 1 mrad or 1 mm RMS over the problem's poses), so that
     every column of the scaled Jacobian is of the size of a millimetre-class effect whatever
-    the robot's torques (10 Nm on an IRB 120, 5,000 Nm on an IRB 6600); for a link-weight
-    scale w_i, LINK_WEIGHT_UNIT."""
+    the robot's torques (10 Nm on an IRB 120, 5,000 Nm on an IRB 6600); for a link's mass
+    and first moment, MASS_UNIT_KG and FIRST_MOMENT_UNIT_KG_M."""
     scale = np.full(len(free), 1e-3)
     space = problem.space
     if space.n_compliance == 0:
         return scale
     index = np.asarray(free, dtype=int)
     compliance = (index >= space.n_chain) & (index < space.n_chain + space.n_compliance)
-    # a link-weight scale's unit: 1 % of the URDF's link weights
-    scale[(index >= space.n_chain + space.n_compliance) & (index < space.marker_start)] = \
-        LINK_WEIGHT_UNIT
+    inertial = (index >= space.n_chain + space.n_compliance) & (index < space.marker_start)
+    scale[inertial] = np.where((index[inertial] - space.n_chain - space.n_compliance) % 4 == 0,
+                               MASS_UNIT_KG, FIRST_MOMENT_UNIT_KG_M)
     if not np.any(compliance):
         return scale
     rms = problem.column_torque_rms()[index[compliance] - space.n_chain]

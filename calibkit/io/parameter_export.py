@@ -24,6 +24,13 @@ COMPLIANCE_MODEL = ("the kinematics use the deflected joint q_i + c_i tau_i(q_ef
                     "and the payload; a physical c_i is positive")
 
 
+# the torques with the links' gravity parameters (a calibration of two or more payloads)
+LINK_INERTIAL_MODEL = ("; the links' torques are those of the masses and first moments m c "
+                       "under link_inertials (each chain joint's body: the links it moves up to "
+                       "the next joint, in its frame; kg, kg mm), which the calibration fitted "
+                       "from poses measured with two or more payloads, not the URDF's")
+
+
 def compliance_document(table: ParameterTable, values: np.ndarray,
                         chain: KinematicChain, setup: ComplianceSetup | None,
                         status: list[str] | None = None,
@@ -70,7 +77,17 @@ def compliance_document(table: ParameterTable, values: np.ndarray,
             setup.gravity_direction_measurement)
         # what placed the measurement frame (None: data in the robot's frame, as stated)
         identified_with["gravity_placed_by"] = setup.gravity_placed_by
-    return {"model": COMPLIANCE_MODEL, "joints": joints, "identified_with": identified_with}
+    document = {"model": COMPLIANCE_MODEL, "joints": joints, "identified_with": identified_with}
+    inertials = [(i, p) for i, p in enumerate(table) if p.is_link_inertial]
+    if inertials:  # two or more payloads fitted (since 0.2.25)
+        document["model"] = COMPLIANCE_MODEL + LINK_INERTIAL_MODEL
+        document["link_inertials"] = [
+            {"name": p.name, "joint": chain.joint_names[k // 4], "unit": p.unit.file_unit,
+             "nominal": float(p.to_file_unit(p.nominal)),
+             "value": float(p.to_file_unit(float(values[i])))}
+            | ({} if status is None else {"status": status[i]})
+            for k, (i, p) in enumerate(inertials)]
+    return document
 
 
 def _constant(transform: pin.SE3) -> dict:
@@ -113,7 +130,7 @@ def parameter_document(robot_name: str, chain: KinematicChain, table: ParameterT
     ``covariance.registration``, null where not known), else ``registration`` null."""
     groups: dict[str, dict[str, float]] = {}
     for parameter, value in zip(table, values):
-        if parameter.is_compliance:
+        if parameter.is_compliance or parameter.is_link_inertial:
             continue
         groups.setdefault(parameter.link, {})[parameter.link_key] = float(m_to_mm(value)) \
             if parameter.is_length else float(value)

@@ -21,7 +21,8 @@ from calibkit.model.parameters import Parameter, ParameterTable, Quantity
 
 _MARKER = re.compile(r"^marker\d+_[xyz]$")
 _COMPLIANCE = re.compile(r"^c(\d+)$")
-_LINK_WEIGHT = re.compile(r"^w(\d+)$")
+_LINK_INERTIAL = re.compile(r"^(mass|mcx|mcy|mcz)(\d+)$")
+_INERTIAL_FIELDS = ("mass", "mcx", "mcy", "mcz")
 HEADER = ["name", "unit", "nominal", "identified", "deviation", "std_error", "identifiable"]
 
 
@@ -140,7 +141,7 @@ def read_parameters(path: str | Path, table: ParameterTable, complete: bool = Tr
             raise InputError(f"parameter {name} appears twice (also on line {seen[name]})",
                              file=csv_table.source, row=line, column="name")
         seen[name] = line
-        if (_MARKER.match(name) or _COMPLIANCE.match(name) or _LINK_WEIGHT.match(name)) \
+        if (_MARKER.match(name) or _COMPLIANCE.match(name) or _LINK_INERTIAL.match(name)) \
                 and name not in table.names:
             continue
         try:
@@ -179,9 +180,9 @@ def read_parameters(path: str | Path, table: ParameterTable, complete: bool = Tr
         values[k] = value
     _check_status_column(csv_table, [i for i, name in enumerate(csv_table.column_text("name"))
                                      if not (_COMPLIANCE.match(name)
-                                             or _LINK_WEIGHT.match(name))], "geometric")
+                                             or _LINK_INERTIAL.match(name))], "geometric")
     required = [n for n in table.names if not (_MARKER.match(n) or _COMPLIANCE.match(n)
-                                               or _LINK_WEIGHT.match(n))]
+                                               or _LINK_INERTIAL.match(n))]
     missing = [n for n in required if n not in seen]
     if complete and missing:
         listed = ", ".join(missing[:5]) + (f" and {len(missing) - 5} more" if len(missing) > 5
@@ -286,9 +287,10 @@ class FileCompliances:
     values: np.ndarray
     std_errors: np.ndarray
     unidentified: tuple[int, ...]
-    # the link-weight scales w1..wN of a calibration with two or more payloads (since
-    # 0.2.25; 1 for a joint without a row), None where the file has none
-    link_scale: np.ndarray | None = None
+    # each chain body's gravity parameters (mass kg, first moment kg m; N, 4) of a
+    # calibration with two or more payloads (since 0.2.25; NaN without a row: the URDF's),
+    # None where the file has none
+    link_inertials: np.ndarray | None = None
 
 
 def read_compliances(path: str | Path, chain: KinematicChain, complete: bool = True
@@ -357,34 +359,37 @@ def read_compliance_rows(path: str | Path, chain: KinematicChain, complete: bool
     # which compliances were identified (N: not) follows from their status
     _check_status_column(csv_table, [i for i, _ in rows], "compliance")
     return FileCompliances(out, std_errors, tuple(sorted(unidentified)),
-                           _link_scale_rows(csv_table, names, numbers, units, chain))
+                           _link_inertial_rows(csv_table, names, numbers, units, chain))
 
 
-def _link_scale_rows(csv_table, names: list[str], numbers: np.ndarray,
-                     units: list[str] | None, chain: KinematicChain) -> np.ndarray | None:
-    """The link-weight scales w1..wN of the file's rows (1 where a joint has none), None
-    without any; an InputError naming the line for a joint past the chain's, a unit other
-    than '1' or a value that is no scale of a link's weight (0 < w <= 10)."""
-    rows = [(i, int(m[1])) for i, n in enumerate(names) if (m := _LINK_WEIGHT.match(n))]
+def _link_inertial_rows(csv_table, names: list[str], numbers: np.ndarray,
+                        units: list[str] | None, chain: KinematicChain) -> np.ndarray | None:
+    """Each chain body's gravity parameters from the file's mass{k} (kg) and mcx{k},
+    mcy{k}, mcz{k} (kg mm) rows, SI (N, 4; NaN without a row), None without any; an
+    InputError naming the line for a body past the chain's, another unit or a value no
+    link has."""
+    rows = [(i, m[1], int(m[2])) for i, n in enumerate(names)
+            if (m := _LINK_INERTIAL.match(n))]
     if not rows:
         return None
-    quantity = Quantity.LINK_WEIGHT_SCALE
-    scale = np.ones(chain.n_joints)
-    for i, joint in rows:
+    out = np.full((chain.n_joints, 4), np.nan)
+    for i, field, joint in rows:
         line = csv_table.line_number(i)
         if not 1 <= joint <= chain.n_joints:
-            raise InputError(f"link-weight scale {names[i]} names joint {joint}, but the chain "
-                             f"has joints 1..{chain.n_joints}", file=csv_table.source,
-                             row=line, column="name")
+            raise InputError(f"{names[i]} names the body of joint {joint}, but the chain has "
+                             f"joints 1..{chain.n_joints}", file=csv_table.source, row=line,
+                             column="name")
+        quantity = Quantity.MASS if field == "mass" else Quantity.FIRST_MOMENT
         if units is not None and units[i] != quantity.file_unit:
             raise InputError(f"unit of {names[i]} should be '{quantity.file_unit}', got "
                              f"'{units[i]}'", file=csv_table.source, row=line, column="unit")
-        if not (np.isfinite(numbers[i]) and 0.0 < numbers[i] <= quantity.plausible_limit):
-            raise InputError(f"{names[i]} = {numbers[i]:g} cannot scale a link's weight "
-                             f"(0 < w <= {quantity.plausible_limit:g})", file=csv_table.source,
-                             row=line, column="identified")
-        scale[joint - 1] = numbers[i]
-    return scale
+        value = numbers[i] / quantity.file_scale
+        if not (np.isfinite(value) and abs(value) <= quantity.plausible_limit):
+            raise InputError(f"{names[i]} = {numbers[i]:g} {quantity.file_unit} is no link's "
+                             f"{quantity.value}", file=csv_table.source, row=line,
+                             column="identified")
+        out[joint - 1, _INERTIAL_FIELDS.index(field)] = value
+    return out
 
 
 def _std_error(text: str | None, file_scale: float) -> float:

@@ -155,14 +155,14 @@ class CalibrationRecord:
         unidentified = self.unidentified(rows.unidentified)
         geometry = read_parameters(parameters_path, robot.chain.table) \
             if self.torques_at_calibrated_geometry else None
-        # with link-weight scales (two or more payloads fitted) a change of payload is what
-        # the calibration modelled: not warned of
+        # with the links' gravity parameters (two or more payloads fitted) a change of
+        # payload is what the calibration modelled: not warned of
         return JointCompliance.of(robot, rows.values, setup, unidentified,
                                   self.loads(unidentified), geometry=geometry,
                                   base_identified=self.base_identified is not False,
                                   calibration_payload=self.identified_payload
-                                  if rows.link_scale is None else None,
-                                  link_scale=rows.link_scale)
+                                  if rows.link_inertials is None else None,
+                                  link_inertials=rows.link_inertials)
 
 
 def record_path(parameters_path: str | Path) -> Path:

@@ -33,8 +33,9 @@ LINK_DEVIATION_TEXT = (f"{PLAUSIBLE_LINK_DEVIATION_M * 1e3:g} mm or "
 # where urad/Nm belongs multiplies by 1e6).
 PLAUSIBLE_ROTARY_COMPLIANCE_RAD_PER_NM = 1.0
 PLAUSIBLE_LINEAR_COMPLIANCE_M_PER_N = 1.0
-# a factor on the URDF's link weights beyond this is not a mass error but another model
-PLAUSIBLE_LINK_WEIGHT_SCALE = 10.0
+# a link's mass (kg) or first moment (kg m) beyond these is no robot's
+PLAUSIBLE_MASS_KG = 1e4
+PLAUSIBLE_FIRST_MOMENT_KG_M = 1e5
 
 
 class MotionKind(Enum):
@@ -55,7 +56,8 @@ class Quantity(Enum):
     angle                     rad       rad           mrad
     rotary compliance         rad/Nm    urad/Nm       urad/Nm
     linear compliance         m/N       um/N          um/N
-    link-weight scale         1         1             %
+    mass                      kg        kg            kg
+    first moment (m c)        kg m      kg mm         kg mm
     ========================  ========  ============  =====================
     """
 
@@ -63,7 +65,8 @@ class Quantity(Enum):
     ANGLE = "angle"
     ROTARY_COMPLIANCE = "rotary compliance"
     LINEAR_COMPLIANCE = "linear compliance"
-    LINK_WEIGHT_SCALE = "link-weight scale"
+    MASS = "mass"
+    FIRST_MOMENT = "first moment"
 
     @property
     def unit(self) -> str:
@@ -108,7 +111,9 @@ _UNITS = {
                                  PLAUSIBLE_ROTARY_COMPLIANCE_RAD_PER_NM),
     Quantity.LINEAR_COMPLIANCE: ("m/N", "um/N", UM_PER_M, "um/N", UM_PER_M,
                                  PLAUSIBLE_LINEAR_COMPLIANCE_M_PER_N),
-    Quantity.LINK_WEIGHT_SCALE: ("1", "1", 1.0, "%", 100.0, PLAUSIBLE_LINK_WEIGHT_SCALE),
+    Quantity.MASS: ("kg", "kg", 1.0, "kg", 1.0, PLAUSIBLE_MASS_KG),
+    Quantity.FIRST_MOMENT: ("kg m", "kg mm", MM_PER_M, "kg mm", MM_PER_M,
+                            PLAUSIBLE_FIRST_MOMENT_KG_M),
 }
 
 
@@ -148,9 +153,9 @@ class Parameter:
         return self.unit.is_compliance
 
     @property
-    def is_link_weight_scale(self) -> bool:
-        """True for a link-weight scale w_j (dimensionless, nominally 1)."""
-        return self.unit is Quantity.LINK_WEIGHT_SCALE
+    def is_link_inertial(self) -> bool:
+        """True for a link's gravity parameter: its mass (kg) or a first moment m c (kg m)."""
+        return self.unit in (Quantity.MASS, Quantity.FIRST_MOMENT)
 
     def plausible(self, value: float) -> bool:
         """Whether ``value`` (SI) can be a robot's parameter at all: finite and within its

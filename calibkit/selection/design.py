@@ -9,7 +9,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from calibkit.identification.identifiability import structural_identifiability
+from calibkit.identification.identifiability import (
+    structural_identifiability,
+    with_link_inertials_seen,
+)
 from calibkit.identification.models import candidate_parameters
 from calibkit.identification.problem import CalibrationProblem, ParameterSpace
 from calibkit.identification.solvers import unit_scale
@@ -54,9 +57,12 @@ def design_blocks(space: ParameterSpace, candidates: MeasurementSet, model: str,
     a gravity model)."""
     values = space.table.nominal() if values is None else values
     problem = CalibrationProblem(space, candidates)
+    model_candidates = candidate_parameters(space, model, candidates.kind, identify_base,
+                                            compliance)
+    # the links' gravity parameters act through the compliances, at 0 in a design's start
+    values = with_link_inertials_seen(space, candidates, values, model_candidates)
     structural = structural_identifiability(
-        space, candidates.kind, space.structure_values(values),
-        candidate_parameters(space, model, candidates.kind, identify_base, compliance))
+        space, candidates.kind, space.structure_values(values), model_candidates)
     free = list(structural.identifiable)
     jacobian = problem.design_jacobian(values, np.asarray(free, dtype=int))
     scaled = jacobian * unit_scale(problem, free)

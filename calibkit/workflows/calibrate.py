@@ -62,10 +62,10 @@ def payload_rows_checked(measured: MeasurementSet, options: IdentifyOptions
     """(data, options) for data stating each pose's payload (payload_kg, ...): with one
     payload in every row, the run's payload (the options' set-up, as a stated payload is
     recorded and checked at use) and the data without per-row payloads; with two or more,
-    as they are (the fit then has link-weight scales). An InputError for such data together
-    with a payload for the run (which one holds?), and a CalibkitWarning for two or more
-    payloads and no compliance asked for (the payloads change nothing in a geometric fit,
-    whose floor their deflection then is)."""
+    as they are (the fit then has the links' gravity parameters). An InputError for such
+    data together with a payload for the run (which one holds?), and a CalibkitWarning for
+    two or more payloads and no compliance asked for (the payloads change nothing in a
+    geometric fit, whose floor their deflection then is)."""
     payloads = measured.payloads
     if payloads is None:
         return measured, options
@@ -93,7 +93,7 @@ def fit_setup(prepared: PreparedProblem, rows: list[int]) -> np.ndarray:
     data = prepared.measurements.subset(rows)
     refuse_markers_never_seen(data, "identification pose")
     space = ParameterSpace.build(prepared.chain, data.fitted_marker_ids, prepared.gravity,
-                                 data.payloads, prepared.space.n_link_weight > 0)
+                                 data.payloads, prepared.space.n_link_inertial > 0)
     free = [i for i, p in enumerate(space.table)
             if (p.link == "base" and prepared.identify_base) or p.link.startswith("marker")]
     if not free:
