@@ -3740,6 +3740,17 @@ MUTANTS = [
            "        if top is not None and sensor_m is not None and sensor_m[2] > top:",
            "        if False:",
            (T + "test_workcell_envelope.py::test_max_z_keeps_every_frame_below_a_ceiling",)),
+    Mutant("a registration's covariance added to the base_* std errors (r224b L3)",
+           "calibkit/api/calibration.py", "        std_error = self.result.std_error\n",
+           "        std_error = np.sqrt(self.result.std_error ** 2 + np.pad(np.diag(self."
+           "registration_covariance), (0, len(self.result.std_error) - 6)))\n",
+           (T + "test_registration_std.py::test_with_a_registration_the_base_std_errors_are_"
+            "relative_to_the_registered_frame",)),
+    Mutant("the registration share of a prediction quartered (r224b L3)",
+           "calibkit/api/calibration.py", "        return np.sqrt(own ** 2 + variance)",
+           "        return np.sqrt(own ** 2 + variance / 4)",
+           (T + "test_registration_std.py::test_with_a_registration_the_base_std_errors_are_"
+            "relative_to_the_registered_frame",)),
 ]
 
 

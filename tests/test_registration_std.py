@@ -16,6 +16,7 @@ import pytest
 import calibkit as ck
 from calibkit.cli import main
 from calibkit.identification.problem import ParameterSpace
+from calibkit.model.base_fold import BASE_NAMES, base_fixed_of, base_parameters, base_transform
 from calibkit.registration import (
     TABLE_6_2_GUIDES_MM,
     fit_covariance,
@@ -322,3 +323,57 @@ def test_load_registration_carries_the_files_covariance_as_the_command_line_does
                                         ck.read_covariance(cli_parameters, robot))
     np.testing.assert_allclose(with_file.predicted_position_std(joints), cli_std, rtol=1e-9)
     assert np.all(plain.predicted_position_std(joints) < 0.9 * cli_std)
+
+
+def test_with_a_registration_the_base_std_errors_are_relative_to_the_registered_frame():
+    """Review r224b L3: complete model, the guides redrawn per draw; base_* std_error is the
+    fit's own uncertainty of the base in the frame the draw's registration defines (truth
+    there: the true base moved by that draw's frame error exp(delta)), while the spread of
+    base_* over draws also carries the registration's redraw, which the registration's
+    covariance (parameters.json's registration block) and predicted_position_std hold.
+    80 draws: a standard deviation over them has a sampling error of 1/sqrt(2 * 79) = 8 %
+    (measured over 10 seeds: 0.89-1.16, sd 0.065), so each of the six bands [0.72, 1.32] is
+    3.5 sigma or more (false failure < 0.3 % for the six); the ratio with the spread over
+    draws (0.12-0.36 in the review, 0.07-0.38 here) is below 0.6 for the rotations. Held
+    out (10 joints): the combined prediction against the true robot frame's error (0.91-1.15
+    over 10 seeds, sd 0.07: the registration's few dof per draw dominate; band [0.78, 1.25]
+    at 3 sigma, false failure about 0.3 %) and the own share against the registered frame's
+    error (0.985-1.05, sd 0.02; band [0.88, 1.13] at 5 sigma)."""
+    robot = ck.load_robot("irb6600")
+    true = table_5_1_robot(ParameterSpace.build(robot.chain, ()))
+    rng = np.random.default_rng(21)
+    low, high = robot.chain.lower * 0.7, robot.chain.upper * 0.7
+    joints, held_out = rng.uniform(low, high, (30, 6)), rng.uniform(low, high, (10, 6))
+    model = ck.ParametricModel(robot.chain, true)
+    truth = np.array([model.fk(q).translation for q in held_out])
+    base = [robot.chain.table.index(n) for n in BASE_NAMES]
+    fixed, true_base = base_fixed_of(robot.chain), base_transform(robot.chain, true)
+    estimates, registered_truth, std_errors = [], [], []
+    robot_errors, registered_errors, predicted, own = [], [], [], []
+    for _ in range(80):
+        guides = {k: FRAME.actInv(p) + rng.normal(0.0, 1e-5, 3) for k, p in GUIDES_M.items()}
+        registration = register(guides, GUIDES_M)
+        frame_error = registration.robot_T_tracker * FRAME.inverse()  # exp(delta)
+        calibration = ck.identify(robot, _tracker_data(robot, joints, true, rng),
+                                  ck.IdentifyOptions(model="complete"),
+                                  registration=registration, warn=False)
+        estimates.append(calibration.values[base])
+        std_errors.append(calibration.std_error[base])
+        registered_truth.append(base_parameters(fixed.actInv(frame_error * true_base)))
+        points = np.array([ck.ParametricModel(robot.chain, calibration.chain_values).fk(
+            q).translation for q in held_out])
+        robot_errors.append(np.sum((points - truth) ** 2, axis=1))
+        registered_errors.append(np.sum((points - truth @ frame_error.rotation.T
+                                         - frame_error.translation) ** 2, axis=1))
+        predicted.append(calibration.predicted_position_std(held_out) ** 2)
+        own.append(ck.predicted_position_std(robot, held_out, calibration.chain_values, replace(
+            calibration.parameter_covariance, registration=None)) ** 2)
+    estimates, registered_truth = np.array(estimates), np.array(registered_truth)
+    stated = np.sqrt(np.mean(np.square(std_errors), axis=0))
+    relative = stated / np.std(estimates - registered_truth, axis=0, ddof=1)
+    assert np.all((relative > 0.72) & (relative < 1.32)), relative
+    over_draws = stated / np.std(estimates, axis=0, ddof=1)
+    assert np.all(over_draws[3:] < 0.6), over_draws
+    combined = np.sqrt(np.mean(predicted) / np.mean(robot_errors))
+    alone = np.sqrt(np.mean(own) / np.mean(registered_errors))
+    assert 0.78 < combined < 1.25 and 0.88 < alone < 1.13, (combined, alone)
