@@ -5,7 +5,7 @@ Claims (issue 5): N1 every component <= 0.03 mm and <= 0.1 mrad and reduced >= 9
 N2 <= 0.1 mm and <= 0.5 mrad; N3 every component reduced >= 70 %, positions >= 85 %.
 Prints, per noise setting and index, the share of seeds meeting the claim and the range of
 the worst component. Usage: python scripts/chapter5_claims_over_seeds.py [--seeds 20]
-(about 4 minutes on 2 cores).
+(about 1.5-2 minutes on 2 cores: 89 s and 104 s, others sharing them).
 """
 
 from __future__ import annotations

@@ -6,7 +6,7 @@ that 30 poses of that set predict after identification, averaged over the candid
 quadratic mean over x, y, z), for N2 positions and N3 orientations, next to the thesis's
 Table 5.6 values in the same form and the O1 selection's prediction. The prediction is what
 the validation RMS equals on average (tests/test_simulate.py checks that over random sets).
-Usage: python scripts/chapter5_design_bound.py  (about a minute on 2 cores)
+Usage: python scripts/chapter5_design_bound.py  (about 20-30 seconds on 2 cores)
 """
 
 from __future__ import annotations
