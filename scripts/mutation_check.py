@@ -952,7 +952,7 @@ MUTANTS = [
            '    if "wrist" in crossed:', '    if "wrist" in crossed and False:',
            (T + "test_inverse_kinematics.py",)),
     Mutant("numerical IK not finished by MINPACK", "calibkit/kinematics/numerical.py",
-           "        q, error = _polished(model, target, q)", "        pass",
+           "        q, error = _polished(model, target, q, free)", "        pass",
            (T + "test_inverse_kinematics.py",)),
     Mutant("RAPID target prefix unchecked", "calibkit/export/rapid.py",
            "                not _is_identifier(f\"{self.target_prefix}1\") or \\",
@@ -3740,6 +3740,35 @@ MUTANTS = [
            "        if top is not None and sensor_m is not None and sensor_m[2] > top:",
            "        if False:",
            (T + "test_workcell_envelope.py::test_max_z_keeps_every_frame_below_a_ceiling",)),
+    Mutant("a redundant arm's solve past a joint limit not held there",
+           "calibkit/kinematics/numerical.py",
+           "    if converged and not within and len(q) > POSE_DOF and hold_at_limits:",
+           "    if False:",
+           (T + "test_inverse_kinematics.py::test_a_track_at_its_stop_is_held_there_while_"
+            "the_arm_reaches_the_target",)),
+    Mutant("a held joint's Jacobian column left moving", "calibkit/kinematics/numerical.py",
+           "        jacobian_local = model.local_jacobian(q) * free",
+           "        jacobian_local = model.local_jacobian(q)",
+           (T + "test_inverse_kinematics.py::test_a_track_at_its_stop_is_held_there_while_"
+            "the_arm_reaches_the_target",)),
+    Mutant("ik past a joint limit told to check the workspace",
+           "calibkit/kinematics/inverse.py",
+           "        if outside:",
+           "        if False:",
+           (T + "test_inverse_kinematics.py::test_a_target_past_the_track_stop_is_refused_"
+            "naming_the_track",)),
+    Mutant("a revolute past its limits named by the farther turn",
+           "calibkit/kinematics/joint_limits.py",
+           "            if turned - upper <= lower + TWO_PI - turned:",
+           "            if True:",
+           (T + "test_inverse_kinematics.py::test_limit_violations_name_the_nearest_turn_"
+            "and_limit",)),
+    Mutant("ik without a seed keeps one held solution, not each configuration",
+           "calibkit/kinematics/inverse.py",
+           "            for past in outside:",
+           "            for past in []:",
+           (T + "test_inverse_kinematics.py::test_without_a_seed_a_track_arm_reached_only_at_"
+            "its_stop_lists_each_configuration",)),
 ]
 
 

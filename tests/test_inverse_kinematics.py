@@ -407,3 +407,159 @@ def test_a_best_fit_warning_names_each_line_once():
                                     "poses.csv", "solutions", ("on line", "on lines"))
     assert message is not None and "4 of the 4 solutions (on lines 2, 3) are best fits" \
         in message and "up to 4 mrad" in message
+
+
+def track_arm_urdf() -> str:
+    """A 6R arm on a prismatic track along x (0..2 m) as URDF text: 7 joints, the track q1
+    (review r225 M1)."""
+    joints = [("track", "prismatic", "0 0 0", "1 0 0", 0.0, 2.0),
+              ("j1", "revolute", "0 0 0.3", "0 0 1", -3.0, 3.0),
+              ("j2", "revolute", "0.1 0 0.2", "0 1 0", -2.0, 2.0),
+              ("j3", "revolute", "0 0 0.4", "0 1 0", -2.5, 2.5),
+              ("j4", "revolute", "0.35 0 0.05", "1 0 0", -3.0, 3.0),
+              ("j5", "revolute", "0 0 0", "0 1 0", -2.0, 2.0),
+              ("j6", "revolute", "0 0 0", "1 0 0", -3.0, 3.0)]
+    parts = ['<robot name="track_arm"><link name="world"/>']
+    for k, (name, kind, xyz, axis, lower, upper) in enumerate(joints):
+        parent = "world" if k == 0 else f"l{k - 1}"
+        parts.append(f'<link name="l{k}"/><joint name="{name}" type="{kind}"><parent '
+                     f'link="{parent}"/><child link="l{k}"/><origin xyz="{xyz}"/><axis '
+                     f'xyz="{axis}"/><limit lower="{lower}" upper="{upper}" effort="1" '
+                     'velocity="1"/></joint>')
+    parts.append('<link name="tool"/><joint name="jt" type="fixed"><parent link="l6"/>'
+                 '<child link="tool"/><origin xyz="0.08 0.01 0.02" rpy="0 1.5707963 0"/>'
+                 '</joint></robot>')
+    return "".join(parts)
+
+
+# the track arm's reach from its j1 origin (track x, 0, 0.3): its links' lengths summed
+TRACK_ARM_REACH_M = float(np.hypot(0.1, 0.2) + 0.4 + np.hypot(0.35, 0.05)
+                          + np.linalg.norm([0.08, 0.01, 0.02]))
+
+
+def test_a_track_at_its_stop_is_held_there_while_the_arm_reaches_the_target(tmp_path):
+    """Review r225 M1: a target the 7-joint track arm reaches with the track at its lower
+    limit (0) from a seed 10-30 mrad off in the arm joints: the seed's plain solve ends with
+    the track millimetres below 0 (refused as unreachable by ik, as a limit by correct). Held
+    at 0, the six arm joints reach it: ik and correct return q1 = 0 exactly and the arm
+    joints of the measured configuration (the 6R arm's solution is locally unique), which
+    reach the target in Pinocchio's own FK of the URDF to 1e-9."""
+    import calibkit as ck
+    from calibkit.kinematics.numerical import _damped_solve
+
+    path = tmp_path / "track.urdf"
+    path.write_text(track_arm_urdf())
+    robot = ck.load_robot(str(path), base="world", tip="tool")
+    measured = np.array([0.0, 0.3, -0.4, 0.9, 0.5, 0.7, -0.6])
+    target = urdf_tool_pose(path, measured)
+    seed = measured - np.array([0.0, 0.02, -0.01, 0.015, -0.02, 0.01, 0.03])
+    model = ParametricModel(robot.chain)
+    free, _, _ = _damped_solve(model, target, seed, np.ones(7, dtype=bool), 1e-9, 1e-9, 100)
+    assert free[0] < -1e-4  # the unconstrained solve needs the track below its stop
+    [(_, q)] = ck.inverse_kinematics(robot, target, seed=seed)
+    [correction] = ck.correct(robot, robot.chain.table.nominal(), [target], seeds=seed[None])
+    for solved in (q, correction.q):
+        assert solved[0] == 0.0
+        assert np.all(solved >= robot.chain.lower) and np.all(solved <= robot.chain.upper)
+        assert max(pose_error(urdf_tool_pose(path, solved), target)) < 1e-9
+        np.testing.assert_allclose(solved, measured, atol=1e-8)
+
+
+def test_a_target_past_the_track_stop_is_refused_naming_the_track(tmp_path):
+    """A target 1.5 m before the track's lower limit, farther from the arm at the stop than
+    the arm's links reach (so no solution inside the limits exists): ik names q1 and how far
+    below 0 the solution found needs it, not "check that it is in the workspace", and that
+    the arm with q1 held at 0 did not reach it; correct names q1 as a limit (and the jump
+    from the seed). The q1 named
+    puts the target within the arm's reach."""
+    import re
+
+    import calibkit as ck
+    from calibkit.errors import UnsafeTargets
+
+    path = tmp_path / "track.urdf"
+    path.write_text(track_arm_urdf())
+    robot = ck.load_robot(str(path), base="world", tip="tool")
+    far = np.array([-1.5, 0.3, -0.4, 0.9, 0.5, 0.7, -0.6])
+    target = urdf_tool_pose(path, far)
+    point = target.translation
+    assert np.linalg.norm(point - [0.0, 0.0, 0.3]) > TRACK_ARM_REACH_M
+    seed = np.append(0.0, far[1:])
+    with pytest.raises(NumericalError) as raised:
+        ck.inverse_kinematics(robot, target, seed=seed)
+    message = str(raised.value)
+    assert "workspace" not in message
+    found = re.search(r"the nearest with q1 = (-[\d.]+) mm, ([\d.e+]+) mm below its lower "
+                      r"limit 0\.0000 mm; solved again from there with q1 held at its limit, "
+                      r"the other 6 joints did not reach it", message)
+    assert found is not None, message
+    track_m = float(found.group(1)) / 1e3
+    assert float(found.group(2)) == pytest.approx(-float(found.group(1)), rel=1e-2)
+    assert np.linalg.norm(point - [track_m, 0.0, 0.3]) <= TRACK_ARM_REACH_M
+    with pytest.raises(UnsafeTargets) as unsafe:
+        ck.correct(robot, robot.chain.table.nominal(), [target], seeds=seed[None])
+    [(row, detail)] = [(r, d) for r, check, d in unsafe.value.problems if check == "limit"]
+    assert row == 0 and re.fullmatch(
+        r"q1 = -[\d.]+ mm, [\d.e+]+ mm below its lower limit 0\.0000 mm", detail), detail
+
+
+def test_limit_violations_name_the_nearest_turn_and_limit(tmp_path):
+    """Revolute joints: within [-2, 2] rad, 2.2 is 0.2 above (its other turn 2.2 - 2 pi
+    would be 2.08 below), -2.3 is 0.3 below; within [-3, 3], 3.2 is named by its turn
+    3.2 - 2 pi = -3.0832, 0.0832 below (nearer than 0.2 above) and -3.2 by 3.0832, 0.0832
+    above; 2.9 + 2 pi k is inside. A prismatic track within [0, 2] m at -0.001 is 1 mm below,
+    at 2.5 0.5 m above; the message is in mm and deg."""
+    import calibkit as ck
+    from calibkit.kinematics.joint_limits import described_violation, limit_violations
+
+    path = tmp_path / "track.urdf"
+    path.write_text(track_arm_urdf())
+    chain = ck.load_robot(str(path), base="world", tip="tool").chain
+
+    def one(k: int, value: float):
+        q = np.array([1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0])
+        q[k] = value
+        found = limit_violations(q, chain)
+        return None if not found else (found[0].joint, found[0].value, found[0].limit,
+                                       found[0].excess)
+
+    assert one(2, 2.2) == pytest.approx((2, 2.2, 2.0, 0.2))
+    assert one(2, -2.3) == pytest.approx((2, -2.3, -2.0, 0.3))
+    assert one(1, 3.2) == pytest.approx((1, 3.2 - 2 * np.pi, -3.0, 2 * np.pi - 6.2))
+    assert one(1, -3.2) == pytest.approx((1, 2 * np.pi - 3.2, 3.0, 2 * np.pi - 6.2))
+    assert one(1, 2.9 + 2 * np.pi) is None and one(1, 2.9 - 4 * np.pi) is None
+    assert one(0, -0.001) == pytest.approx((0, -0.001, 0.0, 0.001))
+    assert one(0, 2.5) == pytest.approx((0, 2.5, 2.0, 0.5))
+    [below] = limit_violations(np.array([-0.001, 0, 0, 0, 0, 0, 0.0]), chain)
+    assert described_violation(below, chain) == \
+        "q1 = -1.0000 mm, 1 mm below its lower limit 0.0000 mm"
+    [above] = limit_violations(np.array([1.0, 0, 2.2, 0, 0, 0, 0.0]), chain)
+    assert described_violation(above, chain) == \
+        "q3 = 126.0507 deg, 11.5 deg above its upper limit 114.5916 deg"
+
+
+def test_without_a_seed_a_track_arm_reached_only_at_its_stop_lists_each_configuration(
+        tmp_path):
+    """The track arm with its track within [0, 1 um]: every start of ik without a seed ends
+    with the track millimetres outside, and no solution lies inside the limits unless the
+    track is held at a stop. Held, the rows are those of the 6R arm alone (the track a
+    fixed joint at 0: the 6-joint path, unchanged), each configuration once, every row
+    inside the limits and reaching the target in Pinocchio's FK of the URDF to 1e-9."""
+    import calibkit as ck
+
+    text = track_arm_urdf().replace('lower="0.0" upper="2.0"', 'lower="0.0" upper="1e-06"')
+    path, six_path = tmp_path / "narrow.urdf", tmp_path / "six.urdf"
+    path.write_text(text)
+    six_path.write_text(text.replace('type="prismatic"', 'type="fixed"'))
+    robot = ck.load_robot(str(path), base="world", tip="tool")
+    six = ck.load_robot(str(six_path), base="world", tip="tool")
+    assert robot.chain.n_joints == 7 and six.chain.n_joints == 6
+    target = urdf_tool_pose(path, np.array([0.0, 0.3, -0.4, 0.9, 0.5, 0.7, -0.6]))
+    rows = [q for _, q in ck.inverse_kinematics(robot, target)]
+    arm_alone = [q for _, q in ck.inverse_kinematics(six, target)]
+    assert len(arm_alone) >= 2 and len(rows) == len(arm_alone)
+    for q in rows:
+        assert np.all(q >= robot.chain.lower) and np.all(q <= robot.chain.upper)
+        assert max(pose_error(urdf_tool_pose(path, q), target)) < 1e-9
+    for q in arm_alone:  # the track within 1 um: the arm joints within 1e-4 rad
+        assert min(np.max(np.abs(row[1:] - q)) for row in rows) < 1e-4

@@ -70,15 +70,17 @@ def nominal_arm_in_frame(chain: KinematicChain, values: np.ndarray) -> Parametri
 
 
 def solve_tool_pose(model: ParametricModel | CompliantModel, target: pin.SE3,
-                    start: np.ndarray, nominal: ParametricModel) -> NumericalIkResult:
+                    start: np.ndarray, nominal: ParametricModel,
+                    hold_at_limits: bool = True) -> NumericalIkResult:
     """Full-pose numerical IK, or for an arm of fewer than 6 joints the best fit, not
     converged when its orientation misses the target's by more than
     BEST_FIT_ROTATION_LIMIT_RAD and so does the ``nominal`` model's (the arm's nominal
     links in the targets' frame: :func:`nominal_arm_in_frame`) started at the fit (a fit of
     another local optimum than the nominal arm's solution misses by as much as the nominal
-    arm's fit there)."""
+    arm's fit there). ``hold_at_limits``: that of
+    :func:`~calibkit.kinematics.numerical.solve_numerical_ik`."""
     if not best_fits(model.chain.n_joints):
-        return solve_numerical_ik(model, target, start)
+        return solve_numerical_ik(model, target, start, hold_at_limits=hold_at_limits)
     result = solve_position_first_ik(model, target, start, BEST_FIT_POSITION_TOL_M)
     if result.converged and result.rotation_error_rad > BEST_FIT_ROTATION_LIMIT_RAD:
         # from the fit found: the nominal arm's fit there, not another configuration's

@@ -39,7 +39,13 @@ from calibkit.kinematics.configuration import (
     mirrored_starts,
     nudged_starts,
 )
-from calibkit.kinematics.numerical import solve_numerical_ik
+from calibkit.kinematics.joint_limits import described_violation, limit_violations
+from calibkit.kinematics.numerical import (
+    POSE_DOF,
+    NumericalIkResult,
+    solve_held_at_limits,
+    solve_numerical_ik,
+)
 from calibkit.model.chain import JointType, KinematicChain
 from calibkit.model.parametric import ParametricModel
 from calibkit.model.segment_change import ANOTHER_FRAME_M, ANOTHER_FRAME_RAD
@@ -169,28 +175,42 @@ def inverse_kinematics(robot: Robot, model: ParametricModel | CompliantModel, ta
             limit_margin_rad=0.0 if nominal_model else SEED_LIMIT_MARGIN_RAD)
         candidates = [(-1, start) for start in [*analytic, *numerical_starts(robot)]]
     solutions: list[tuple[int, np.ndarray]] = []
+    outside: list[np.ndarray] = []  # solutions reaching the target past a joint limit
     ik = robot.closed_form_ik
     if ik is None:
         revolute = np.array([t is JointType.REVOLUTE for t in robot.chain.joint_types])
         # whether a best fit's miss is the arm's: the nominal links in the targets' frame
         nominal = nominal_arm_in_frame(robot.chain, model.values)
+        # without a seed, solutions inside the limits first: a redundant arm's starts that
+        # end past a limit are held at it (solve_numerical_ik) only where none is inside
+        # (the rows of ik without seeds as before review r225 M1)
         for _, start in candidates:
-            result = solve_tool_pose(model, target, start, nominal)
+            result = solve_tool_pose(model, target, start, nominal,
+                                     hold_at_limits=seed is not None)
+            _keep_outside(result, outside)
             if result.converged and result.within_limits and not any(
                     _same_configuration(result.q, q, revolute) for _, q in solutions):
                 solutions.append((-1, result.q))
+        if seed is None and not solutions:
+            for past in outside:
+                held = solve_held_at_limits(model, target, past)
+                if held is not None and not any(
+                        _same_configuration(held, q, revolute) for _, q in solutions):
+                    solutions.append((-1, held))
         if not solutions and seed is None:
             for start in numerical_starts(robot, FALLBACK_STARTS, seed=1):
                 result = solve_tool_pose(model, target, start, nominal)
+                _keep_outside(result, outside)
                 if result.converged and result.within_limits:
                     solutions.append((-1, result.q))
                     break
     else:
-        solutions = _refined_branches(ik, model, target, candidates, nominal_model)
+        solutions = _refined_branches(ik, model, target, candidates, nominal_model, outside)
         if seed is not None and not nominal_model:
             # the seed's own refinement competes for the nearest (next to a singularity the
             # branches' refinements can all end far from a seed that is a solution itself)
             result = solve_numerical_ik(model, target, np.asarray(seed, dtype=float))
+            _keep_outside(result, outside)
             if result.converged and result.within_limits:
                 solutions.append((branch_of(ik, result.q), result.q))
     if not solutions:
@@ -199,6 +219,9 @@ def inverse_kinematics(robot: Robot, model: ParametricModel | CompliantModel, ta
                  f"{BEST_FIT_ROTATION_LIMIT_RAD * 1e3:g} mrad, or as near as the nominal arm "
                  f"gets: a {n}-joint arm reaches a {n}-dimensional set of tool poses"
                  ) if best_fits(n) else "to 1e-9 m, 1e-9 rad"
+        if outside:
+            raise NumericalError(_past_limits_message(robot.chain, outside, reach,
+                                                      seed_option))
         raise NumericalError(
             f"no joint solution inside the joint limits reaches the pose ({reach}); "
             f"check that it is in the workspace, or give `{seed_option}` near a solution")
@@ -207,6 +230,35 @@ def inverse_kinematics(robot: Robot, model: ParametricModel | CompliantModel, ta
         distances = [np.linalg.norm(q - seed) for _, q in solutions]
         return [solutions[int(np.argmin(distances))]]
     return solutions
+
+
+def _keep_outside(result: NumericalIkResult, outside: list[np.ndarray]) -> None:
+    """``result``'s q appended to ``outside`` where it reaches the target past a limit."""
+    if result.converged and not result.within_limits:
+        outside.append(result.q)
+
+
+def _past_limits_message(chain: KinematicChain, outside: list[np.ndarray], reach: str,
+                         seed_option: str) -> str:
+    """Why a target is refused whose only solutions found (``outside``) lie past a joint
+    limit: the one past the fewest limits, by the least, and its joints past them, by how
+    much; for a redundant arm, that its other joints did not reach the target with those
+    held at their limits (``solve_numerical_ik``)."""
+    def how_far(q: np.ndarray) -> tuple[int, float]:
+        violations = limit_violations(q, chain)
+        return len(violations), max((v.excess for v in violations), default=0.0)
+
+    violations = limit_violations(min(outside, key=how_far), chain)
+    named = "; ".join(described_violation(v, chain) for v in violations)
+    joints = ", ".join(f"q{v.joint + 1}" for v in violations)
+    held = (f"; solved again from there with {joints} held at "
+            f"{'its limit' if len(violations) == 1 else 'their limits'}, the other "
+            f"{chain.n_joints - len(violations)} joints did not reach it"
+            ) if chain.n_joints > POSE_DOF else ""
+    return (f"no joint solution inside the joint limits reaches the pose ({reach}): the "
+            f"solutions found lie past a joint limit, the nearest with {named}{held}; move the "
+            f"pose away from that limit, or give `{seed_option}` near a solution inside the "
+            "limits")
 
 
 def whole_turns(q: np.ndarray, chain: KinematicChain) -> list[np.ndarray]:
@@ -322,13 +374,15 @@ def _same_configuration(q: np.ndarray, other: np.ndarray, revolute: np.ndarray) 
 
 def _refined_branches(ik: SphericalWristIk, model: ParametricModel | CompliantModel,
                       target: pin.SE3, candidates: list[tuple[int, np.ndarray]],
-                      nominal_model: bool) -> list[tuple[int, np.ndarray]]:
+                      nominal_model: bool, outside: list[np.ndarray] | None = None
+                      ) -> list[tuple[int, np.ndarray]]:
     """One solution per branch from the closed form's ``candidates`` (branch, q), each
     refined on ``model`` unless it is the nominal one. A refinement that lands on another
     configuration (near a singularity a calibration moves the boundary: a nominal q5 of
     -0.005 rad can refine to +0.002) is kept under the branch it lands on, and the asked
     branch is tried again from that solution mirrored across the boundary it crossed
-    (:func:`mirrored_starts`)."""
+    (:func:`mirrored_starts`). Refinements reaching the target past a limit are appended to
+    ``outside`` (if given)."""
     found: dict[int, np.ndarray] = {}
     elsewhere: list[tuple[int, np.ndarray]] = []  # (branch landed on, q)
     for branch, start in candidates:
@@ -343,6 +397,8 @@ def _refined_branches(ik: SphericalWristIk, model: ParametricModel | CompliantMo
         while tried < len(starts):
             result = solve_numerical_ik(model, target, starts[tried])
             tried += 1
+            if outside is not None:
+                _keep_outside(result, outside)
             if not (result.converged and result.within_limits):
                 continue
             landed = branch_flags(ik, result.q)

@@ -16,6 +16,7 @@ import numpy as np
 import pinocchio as pin
 
 from calibkit.kinematics.angles import representative_in_limits
+from calibkit.kinematics.joint_limits import limit_violations
 from calibkit.model.chain import JointType
 from calibkit.model.parametric import ParametricModel
 
@@ -44,15 +45,100 @@ class NumericalIkResult:
 def solve_numerical_ik(model: ParametricModel | CompliantModel, target: pin.SE3,
                        seed: np.ndarray,
                        tol_position_m: float = 1e-9, tol_rotation_rad: float = 1e-9,
-                       max_iterations: int = 100) -> NumericalIkResult:
+                       max_iterations: int = 100, hold_at_limits: bool = True
+                       ) -> NumericalIkResult:
     """Joint values bringing ``model``'s tip to ``target`` (R frame), started at ``seed``.
 
     Each step solves (J^T J + lambda I) dq = -J^T e with e = log6(T(q)^-1 T_target) in the
     tip frame and J its Jacobian (Jlog6 times the local frame Jacobian); lambda shrinks after a
     successful step and grows after a failed one. Revolute angles are brought into the joint
-    limits by multiples of 2 pi at the end.
+    limits by multiples of 2 pi at the end. An arm of more joints than a pose's 6 whose
+    solution lies past a joint limit is solved again with that joint held at the limit
+    (:func:`_held_at_limits`): its other joints reach the pose there (review r225 M1: a
+    track's solve 1.6 um below its stop, where the arm's six joints reach the target with the
+    track at 0); where they do not, or without ``hold_at_limits``, the solution past the
+    limit is returned (``within_limits`` False; :func:`solve_held_at_limits` holds it later).
     """
-    q = np.array(seed, dtype=float)
+    seed = np.asarray(seed, dtype=float)
+    free = np.ones(len(seed), dtype=bool)
+    q, error, iterations = _damped_solve(model, target, seed, free, tol_position_m,
+                                         tol_rotation_rad, max_iterations)
+    converged = _within(error, tol_position_m, tol_rotation_rad)
+    within = _into_limits(q, model.chain, seed)
+    if converged and not within and len(q) > POSE_DOF and hold_at_limits:
+        held = _held_at_limits(model, target, q, seed, tol_position_m, tol_rotation_rad,
+                               max_iterations)
+        if held is not None:
+            q, error, more = held
+            iterations += more
+            within = True
+    return NumericalIkResult(q=q, converged=converged, within_limits=within,
+                             iterations=iterations,
+                             position_error_m=float(np.linalg.norm(error[:3])),
+                             rotation_error_rad=float(np.linalg.norm(error[3:])))
+
+
+# the dimension of a tool pose: an arm of more joints is redundant
+POSE_DOF = 6
+
+
+def _within(error: np.ndarray, tol_position_m: float, tol_rotation_rad: float) -> bool:
+    return bool(np.linalg.norm(error[:3]) < tol_position_m
+                and np.linalg.norm(error[3:]) < tol_rotation_rad)
+
+
+def solve_held_at_limits(model: ParametricModel | CompliantModel, target: pin.SE3,
+                         q: np.ndarray) -> np.ndarray | None:
+    """A redundant arm's joints reaching ``target`` (to 1e-9 m, 1e-9 rad) inside the limits,
+    from its solution ``q`` past them, with those joints held at their limits
+    (:func:`_held_at_limits`); None where they do not reach it, or the arm has at most 6
+    joints."""
+    if len(q) <= POSE_DOF:
+        return None
+    held = _held_at_limits(model, target, q, np.asarray(q, dtype=float), 1e-9, 1e-9, 100)
+    return None if held is None else held[0]
+
+
+def _held_at_limits(model: ParametricModel | CompliantModel, target: pin.SE3, q: np.ndarray,
+                    seed: np.ndarray, tol_position_m: float, tol_rotation_rad: float,
+                    max_iterations: int) -> tuple[np.ndarray, np.ndarray, int] | None:
+    """(q, error, iterations): a redundant arm's solution ``q`` (past a joint limit) solved
+    again from there with each joint past its limit set onto that limit and held, the others
+    free (at least POSE_DOF of them), until the solution is within every limit (to 1e-12)
+    and reaches ``target`` to the tolerances; None where it does not."""
+    chain = model.chain
+    q = np.array(q, dtype=float)
+    free = np.ones(len(q), dtype=bool)
+    iterations = 0
+    while True:
+        violations = limit_violations(q, chain)
+        if not violations:
+            error = pin.log6(model.fk(q).actInv(target)).vector
+            return q, error, iterations
+        if any(not free[violation.joint] for violation in violations):
+            return None  # a held joint moved: never (its column is zero)
+        for violation in violations:
+            q[violation.joint] = violation.limit
+            free[violation.joint] = False
+        if np.count_nonzero(free) < POSE_DOF:
+            return None
+        q, error, more = _damped_solve(model, target, q, free, tol_position_m,
+                                       tol_rotation_rad, max_iterations)
+        iterations += more
+        if not _within(error, tol_position_m, tol_rotation_rad):
+            return None
+        _into_limits(q, chain, seed)
+
+
+def _damped_solve(model: ParametricModel | CompliantModel, target: pin.SE3,
+                  start: np.ndarray, free: np.ndarray, tol_position_m: float,
+                  tol_rotation_rad: float, max_iterations: int
+                  ) -> tuple[np.ndarray, np.ndarray, int]:
+    """(q, error, iterations) of the damped least squares from ``start`` moving only the
+    ``free`` joints (the others keep their ``start`` values), finished by scipy where it
+    stops near the target (NEAR_TARGET_M, NEAR_TARGET_RAD); ``error`` is the log6 error
+    at ``q``."""
+    q = np.array(start, dtype=float)
     damping = 1e-6
 
     def error_of(qv):
@@ -67,7 +153,8 @@ def solve_numerical_ik(model: ParametricModel | CompliantModel, target: pin.SE3,
                 and np.linalg.norm(error[3:]) < tol_rotation_rad):
             iterations -= 1
             break
-        jacobian_local = model.local_jacobian(q)
+        # a held joint's column is zero: its row of the damped system is damping * dq = 0
+        jacobian_local = model.local_jacobian(q) * free
         jacobian = -pin.Jlog6(current_T_target.inverse()) @ jacobian_local
         hessian = jacobian.T @ jacobian
         gradient = jacobian.T @ error
@@ -84,18 +171,11 @@ def solve_numerical_ik(model: ParametricModel | CompliantModel, target: pin.SE3,
             break
         q, current_T_target, error, cost = trial_q, trial_T, trial_error, trial_cost
         damping = max(damping / 10.0, 1e-12)
-    converged = bool(np.linalg.norm(error[:3]) < tol_position_m
-                     and np.linalg.norm(error[3:]) < tol_rotation_rad)
-    if not converged and np.linalg.norm(error[:3]) < NEAR_TARGET_M \
+    if not _within(error, tol_position_m, tol_rotation_rad) \
+            and np.linalg.norm(error[:3]) < NEAR_TARGET_M \
             and np.linalg.norm(error[3:]) < NEAR_TARGET_RAD:
-        q, error = _polished(model, target, q)
-        converged = bool(np.linalg.norm(error[:3]) < tol_position_m
-                         and np.linalg.norm(error[3:]) < tol_rotation_rad)
-    within = _into_limits(q, model.chain, seed)
-    return NumericalIkResult(q=q, converged=converged, within_limits=within,
-                             iterations=iterations,
-                             position_error_m=float(np.linalg.norm(error[:3])),
-                             rotation_error_rad=float(np.linalg.norm(error[3:])))
+        q, error = _polished(model, target, q, free)
+    return q, error, iterations
 
 
 def _into_limits(q: np.ndarray, chain, seed: np.ndarray) -> bool:
@@ -324,21 +404,28 @@ def _position_first_merit(model: ParametricModel | CompliantModel, target: pin.S
 
 
 def _polished(model: ParametricModel | CompliantModel, target: pin.SE3,
-              q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """``q`` refined by scipy's Levenberg-Marquardt on the same log error and Jacobian, with
-    the error of the result."""
-    def error(qv: np.ndarray) -> np.ndarray:
-        return pin.log6(model.fk(qv).actInv(target)).vector
+              q: np.ndarray, free: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``q`` refined by scipy's Levenberg-Marquardt on the same log error and Jacobian,
+    moving only the ``free`` joints, with the error of the result."""
+    def joints(x: np.ndarray) -> np.ndarray:
+        full = np.array(q, dtype=float)
+        full[free] = x
+        return full
 
-    def jacobian(qv: np.ndarray) -> np.ndarray:
+    def error(x: np.ndarray) -> np.ndarray:
+        return pin.log6(model.fk(joints(x)).actInv(target)).vector
+
+    def jacobian(x: np.ndarray) -> np.ndarray:
+        qv = joints(x)
         current_T_target = model.fk(qv).actInv(target)
-        return -pin.Jlog6(current_T_target.inverse()) @ model.local_jacobian(qv)
+        return (-pin.Jlog6(current_T_target.inverse()) @ model.local_jacobian(qv))[:, free]
 
     # MINPACK's LM needs as many residuals (6) as joints; a redundant arm takes the
     # trust-region reflective method, which accepts fewer
-    method = "lm" if len(q) <= 6 else "trf"
+    method = "lm" if np.count_nonzero(free) <= 6 else "trf"
     from scipy.optimize import least_squares  # on first use: fk never needs it (0.5 s)
 
-    solution = least_squares(error, q, jac=jacobian, method=method, xtol=1e-15, ftol=1e-15,
-                             gtol=1e-15, max_nfev=POLISH_EVALUATIONS)
-    return solution.x, error(solution.x)
+    solution = least_squares(error, np.asarray(q, dtype=float)[free], jac=jacobian,
+                             method=method, xtol=1e-15, ftol=1e-15, gtol=1e-15,
+                             max_nfev=POLISH_EVALUATIONS)
+    return joints(solution.x), error(solution.x)

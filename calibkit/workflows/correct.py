@@ -42,7 +42,10 @@ Jacobian J(q_eff) d q_eff / d q). The nominal target is the nominal rigid FK at 
 :class:`UnsafeTargets` listing every affected target (0-based row, file line, check, joint and
 values):
 
-- ``limit``: a joint outside its limits by more than ``LIMIT_TOL`` (1e-9 rad or m);
+- ``limit``: a joint outside its limits by more than ``LIMIT_TOL`` (1e-9 rad or m); an arm
+  of more than 6 joints whose solve ends past a limit is first solved again with that joint
+  held at the limit (``kinematics.numerical``), so the check fails only where its other
+  joints do not reach the target there;
 - ``configuration``: a branch flag (shoulder, elbow, wrist) defined both in the asked and in
   the found configuration and different (a flag within ``BOUNDARY_TOL`` of its singular
   boundary fits either side), or, with confdata, an axis 1/4/6 angle outside its quadrant by
@@ -94,6 +97,7 @@ from calibkit.kinematics.configuration import (
     nudged_starts,
 )
 from calibkit.kinematics.inverse import NominalFrames, closed_form_seeds
+from calibkit.kinematics.joint_limits import described_violation, limit_violations
 from calibkit.model.chain import JointType
 from calibkit.model.parametric import ParametricModel
 from calibkit.robots.registry import Controller, Robot
@@ -381,16 +385,8 @@ class _Solver:
                   flags: Flags | None,
                   quadrants: tuple[int, int, int] | None) -> list[tuple[str, str]]:
         problems = []
-        lower, upper = self.chain.lower, self.chain.upper
-        for k in range(len(q)):
-            if q[k] < lower[k] - LIMIT_TOL:
-                problems.append(("limit", f"q{k + 1} = {self._value(k, q[k])}, "
-                                 f"{self._size(k, lower[k] - q[k])} below its lower limit "
-                                 f"{self._value(k, lower[k])}"))
-            elif q[k] > upper[k] + LIMIT_TOL:
-                problems.append(("limit", f"q{k + 1} = {self._value(k, q[k])}, "
-                                 f"{self._size(k, q[k] - upper[k])} above its upper limit "
-                                 f"{self._value(k, upper[k])}"))
+        for violation in limit_violations(q, self.chain, LIMIT_TOL):
+            problems.append(("limit", described_violation(violation, self.chain)))
         if flags is not None and (self.ik is not None or self.reader is not None):
             found = branch_flags(self.ik, q) if self.ik is not None else \
                 self.reader.flags(q)  # type: ignore[union-attr]
