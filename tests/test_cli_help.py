@@ -77,7 +77,8 @@ def test_the_commands_that_fit_nothing_do_not_import_scipy_optimize():
         "print('fk', 'scipy.optimize' in sys.modules)\n"
         "from calibkit.kinematics.numerical import _polished\n"  # numerical IK's last step
         "from calibkit.model.parametric import ParametricModel\n"
-        "q_polished, error = _polished(ParametricModel(robot.chain), target, q + 1e-4)\n"
+        "q_polished, error = _polished(ParametricModel(robot.chain), target, q + 1e-4,\n"
+        "                              np.ones(6, bool))\n"
         "print('ik', 'scipy.optimize' in sys.modules)\n"
         "print('reached', bool(np.linalg.norm(error) < 1e-9))\n")
     assert fresh_interpreter(script).split() == ["before", "False", "fk", "False", "ik",
