@@ -32,6 +32,7 @@ class Mutant:
 
 
 T = "tests/"
+R225 = T + "test_marker_copies_and_robust_index.py::"
 ROLLBACK = T + "test_outputs_rollback.py::"
 UNCLEAR = T + "test_unclear_messages.py::"
 TRACK = T + "test_track_inputs.py::"
@@ -3669,7 +3670,7 @@ MUTANTS = [
            'normals = normals + 0 * lengths[:, None]',
            (T + "test_candidate_markers.py",)),
     Mutant("candidates: --marker's normal dropped",
-           'calibkit/cli/selection.py',
+           'calibkit/cli/options.py',
            '            normals.append(normal)',
            '            normals.append(0 * normal + np.array(TOOL_Z))',
            (T + "test_candidate_markers.py",)),
@@ -3740,6 +3741,42 @@ MUTANTS = [
            "        if top is not None and sensor_m is not None and sensor_m[2] > top:",
            "        if False:",
            (T + "test_workcell_envelope.py::test_max_z_keeps_every_frame_below_a_ceiling",)),
+    Mutant("r225 coincident markers never found", "calibkit/io/marker_copies.py",
+           "        close = np.flatnonzero(distances < tolerance_m)",
+           "        close = np.flatnonzero(distances < 0.0)",
+           (R225 + "test_coincident_markers_against_all_pairwise_distances",)),
+    Mutant("r225 a --marker given twice accepted", "calibkit/cli/options.py",
+           "    if pair is not None:\n        first, copy = pair",
+           "    if False:\n        first, copy = pair",
+           (R225 + "test_candidates_and_select_refuse_a_reflector_given_twice",)),
+    Mutant("r225 markers_m given twice accepted", "calibkit/api/argument_checks.py",
+           "    if pair is not None:  # one reflector given twice",
+           "    if False:  # one reflector given twice",
+           (R225 + "test_candidates_and_select_refuse_a_reflector_given_twice",)),
+    Mutant("r225 an empty normal after ':' not named", "calibkit/cli/options.py",
+           "            if not normal_text.strip():",
+           "            if False:",
+           (R225 + "test_select_takes_candidates_marker_syntax",)),
+    Mutant("r225 select refuses candidates' marker syntax", "calibkit/cli/options.py",
+           "    return parse_marker_normals(marker_offsets)[0]",
+           "    return [mm_to_m(parse_triple(text, \"--marker\")) for text in marker_offsets]",
+           (R225 + "test_select_takes_candidates_marker_syntax",)),
+    Mutant("r225 the record's message names its json as --out", "calibkit/cli/selection.py",
+           "    return f\"--out {out_path}'s record\"",
+           "    return \"the .json beside --out\"",
+           (R225 + "test_the_records_message_names_out_and_the_json",)),
+    Mutant("r225 max_range_m in millimetres accepted", "calibkit/selection/workcell.py",
+           "\"max_range_m\", self.max_range_m, 0.0, RANGE_FARTHEST_M, low_open=True,",
+           "\"max_range_m\", self.max_range_m, 0.0, None, low_open=True,",
+           (R225 + "test_max_range_refuses_millimetres_as_max_z_does",)),
+    Mutant("r225 a negligible prior still refines", "calibkit/selection/select.py",
+           "            refined = None  # a prior that cannot matter: the method's set is kept",
+           "            pass",
+           (R225 + "test_a_negligible_prior_keeps_the_methods_set",)),
+    Mutant("r225 the potential variance not squared", "calibkit/selection/robust.py",
+           "    return float(np.sum(design.potential ** 2) / design.potential.shape[0])",
+           "    return float(np.sum(np.abs(design.potential)) / design.potential.shape[0])",
+           (R225 + "test_potential_variance_is_the_trace_of_the_tasks_potential_block",)),
 ]
 
 

@@ -68,7 +68,7 @@ def test_select_replaces_neither_file_when_its_json_cannot_be(workspace, tmp_pat
         status, _, err = run([*select, "25"], capsys)
         assert contents(out, record) == before
     assert status == 2 and one_error_line(err), err
-    assert f"error: the .json beside --out {record}: cannot write it (" in err
+    assert f"error: --out {out}'s record {record}: cannot write it (" in err
     assert leftovers(tmp_path) == []
     assert run([*select, "25"], capsys)[0] == 0  # the run that was refused does change both
     assert len(out.read_text().splitlines()) == 26

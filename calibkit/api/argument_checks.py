@@ -17,7 +17,12 @@ from calibkit.errors import InputError, InvalidOption
 from calibkit.identification.compliance import ComplianceOptions
 from calibkit.io.columns import joint_columns, outside_limits
 from calibkit.io.files import check_input_file
-from calibkit.io.marker_copies import copied_markers, copied_markers_message
+from calibkit.io.marker_copies import (
+    COINCIDENT_MARKERS_M,
+    coincident_markers,
+    copied_markers,
+    copied_markers_message,
+)
 from calibkit.io.parameters_csv import read_parameters
 from calibkit.io.parameters_record import CalibrationRecord, read_record
 from calibkit.measurements import (
@@ -128,6 +133,13 @@ def marker_offsets(markers_m: object) -> tuple[tuple[float, float, float], ...]:
         raise InvalidOption("markers_m", markers_m, f"points within {MAX_MARKER_OFFSET_M:g} m "
                             "of the tip (millimetres given as metres?)",
                             shown=f"marker {far[0]} {far[1]:.4g} m away")  # not numpy's repr
+    pair = coincident_markers(offsets)
+    if pair is not None:  # one reflector given twice (review r225 M4; since 0.2.25)
+        gap = float(np.linalg.norm(np.subtract(offsets[pair[1]], offsets[pair[0]])))
+        raise InvalidOption("markers_m", markers_m, "points at least "
+                            f"{COINCIDENT_MARKERS_M:g} m apart (each reflector once: a copy "
+                            "counts twice in the design)",
+                            shown=f"markers {pair[0] + 1} and {pair[1] + 1} {gap:.3g} m apart")
     return offsets
 
 

@@ -89,7 +89,8 @@ def joint_error_prior_option(function):
         help="Prior standard deviation (mrad; mm for a prismatic joint) of the "
              "joint-angle-dependent errors of the model-robust (DuMouchel-Jones) refinement, "
              "which after the selection method refines the set for the I criterion of the "
-             "model with those errors (so it is no longer --index's optimum); 0 turns it off "
+             "model with those errors, whatever --index (so it is no longer --index's "
+             "optimum), skipped where the prior is negligible; 0 turns it off "
              "(default: 0.1 with --compliance, else 0).")(function)
 
 

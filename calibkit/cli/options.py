@@ -18,6 +18,7 @@ from calibkit.errors import CalibkitWarning, InputError
 from calibkit.identification.tip_orientation import recorded_tip_orientation_warning
 from calibkit.io.columns import read_joints
 from calibkit.io.csv_table import CsvTable
+from calibkit.io.marker_copies import COINCIDENT_MARKERS_M, coincident_markers
 from calibkit.io.parameters_csv import read_compliance_rows, read_parameters
 from calibkit.io.parameters_record import (
     CalibrationRecord,
@@ -28,6 +29,7 @@ from calibkit.io.parameters_record import (
 from calibkit.measurements import SIGMA_POSITION_RANGE_MM, SIGMA_ROTATION_RANGE_MRAD
 from calibkit.model.chain import KinematicChain
 from calibkit.robots.registry import Robot, load_robot
+from calibkit.selection.candidates import TOOL_Z
 from calibkit.selection.workcell import FLOOR_FARTHEST_M
 from calibkit.units import mm_to_m
 
@@ -83,7 +85,8 @@ def measure_options(function):
     function = click.option(
         "--marker", "marker_offsets", multiple=True,
         help="X,Y,Z (mm, in frame L) of a measured point (reflector) for --measure position; "
-             "repeat for several markers (default: the origin of L).")(function)
+             "repeat for several markers (default: the origin of L). candidates' "
+             "X,Y,Z:NX,NY,NZ is taken too (the normal does not change the selection).")(function)
     return click.option("--measure", type=click.Choice(["pose", "position"]), default="pose",
                         show_default=True)(function)
 
@@ -160,10 +163,49 @@ def _vector(direction: np.ndarray) -> str:
 
 
 def marker_offsets_m(measure: str, marker_offsets: tuple[str, ...]) -> list[np.ndarray]:
-    """The --marker points (m, in the tip frame); an input error with --measure pose."""
+    """The --marker points (m, in the tip frame); an input error with --measure pose. A
+    normal after ':' (candidates' syntax, :func:`parse_marker_normals`) is read and checked,
+    and has no effect on the selection (since 0.2.25: markers copied from candidates had
+    been refused)."""
     if marker_offsets and measure != "position":
         raise InputError("--marker goes with --measure position")
-    return [mm_to_m(parse_triple(text, "--marker")) for text in marker_offsets]
+    return parse_marker_normals(marker_offsets)[0]
+
+
+def parse_marker_normals(texts: tuple[str, ...]
+                         ) -> tuple[list[np.ndarray], list[np.ndarray] | None]:
+    """--marker X,Y,Z[:NX,NY,NZ] (candidates and select) as points (m, tip frame) and normals
+    (None when no marker gives one; the tool z-axis for those that do not). An InputError for
+    a zero or empty normal, and for two markers closer than COINCIDENT_MARKERS_M (one
+    reflector given twice: counted twice, it met --min-markers and raised the design's
+    indices; since 0.2.25)."""
+    markers, normals, given = [], [], False
+    for text in texts:
+        point_text, colon, normal_text = text.partition(":")
+        markers.append(mm_to_m(parse_triple(point_text, "--marker")))
+        if colon:
+            given = True
+            if not normal_text.strip():
+                raise InputError(f"--marker '{text}': nothing after ':'; give the reflector's "
+                                 "normal NX,NY,NZ (tip frame) after it, or leave out the ':' "
+                                 "for the tool z-axis")
+            normal = parse_triple(normal_text, "--marker")
+            if not np.linalg.norm(normal) > 0:
+                raise InputError(f"--marker {text}: the normal NX,NY,NZ after ':' is zero; "
+                                 "give the reflector's direction in the tip frame")
+            normals.append(normal)
+        else:
+            normals.append(np.array(TOOL_Z))
+    pair = coincident_markers(markers)
+    if pair is not None:
+        first, copy = pair
+        gap = 1000.0 * float(np.linalg.norm(markers[copy] - markers[first]))
+        raise InputError(f"--marker {texts[first]} and --marker {texts[copy]} (markers "
+                         f"{first + 1} and {copy + 1}) are {gap:.3g} mm apart, one point "
+                         f"(closer than {1000.0 * COINCIDENT_MARKERS_M:g} mm): one reflector "
+                         "given twice counts twice (towards --min-markers, and in the "
+                         "design's indices); give each reflector once")
+    return markers, normals if given else None
 
 
 def check_file_or_word(text: str, flag: str, words: tuple[str, ...], file: str) -> None:

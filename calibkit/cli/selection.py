@@ -25,13 +25,14 @@ from calibkit.cli.options import (
     length_unit_option,
     marker_offsets_m,
     measure_options,
+    parse_marker_normals,
     parse_triple,
     robot_options,
     warn_of_options_without_effect,
     workcell_options,
 )
 from calibkit.cli.progress import progress_bar
-from calibkit.cli.types import INTEGER, POSITIVE, integer_range, number_range
+from calibkit.cli.types import INTEGER, integer_range, number_range
 from calibkit.errors import CalibkitWarning, InputError
 from calibkit.identification.models import MODELS
 from calibkit.identification.summary import load_record
@@ -45,13 +46,16 @@ from calibkit.robots.registry import load_robot
 from calibkit.selection.candidates import (
     DEFAULT_SENSOR_MM,
     MAX_CANDIDATES,
-    TOOL_Z,
     joint_bounds,
 )
 from calibkit.selection.criteria import INDICES
 from calibkit.selection.detmax import DEFAULT_METHOD, INITS, METHODS
 from calibkit.selection.select import SelectionSettings
-from calibkit.selection.workcell import FLOOR_FARTHEST_M, WorkcellConstraint
+from calibkit.selection.workcell import (
+    FLOOR_FARTHEST_M,
+    RANGE_FARTHEST_M,
+    WorkcellConstraint,
+)
 from calibkit.simulation.sensor import check_sensor_location
 from calibkit.units import m_to_mm, mm_to_m, mrad_to_rad, rad_to_mrad
 
@@ -149,7 +153,11 @@ def sidecar_path(out_path: str) -> str:
 # the keys by which an existing .json beside --out is known as an earlier run's record (and
 # may be replaced): those that each command has always written
 SIDECAR_KEYS = {"candidates": ("robot", "count", "seed"), "select": ("rows", "settings")}
-SIDECAR = "the .json beside --out"  # how messages name it (no API option sets it)
+def sidecar_name(out_path: str) -> str:
+    """How messages name the .json beside --out (no API option sets it): with --out's own
+    name, so that the .json's path after it is not taken for --out's (review r225 L3: "the
+    .json beside --out s2.json is a folder" of --out s2.csv)."""
+    return f"--out {out_path}'s record"
 
 
 def check_sidecar(command: str, out_path: str) -> str:
@@ -183,26 +191,6 @@ INCLINE_DEFINITION = ("the min_markers-th smallest of the markers' angles (deg) 
                       "worst marker's when all are required)")
 
 
-def parse_marker_normals(texts: tuple[str, ...]
-                         ) -> tuple[list[np.ndarray], list[np.ndarray] | None]:
-    """candidates' --marker X,Y,Z[:NX,NY,NZ] as points (m, tip frame) and normals (None when
-    no marker gives one; the tool z-axis for those that do not)."""
-    markers, normals, given = [], [], False
-    for text in texts:
-        point_text, _, normal_text = text.partition(":")
-        markers.append(mm_to_m(parse_triple(point_text, "--marker")))
-        if normal_text:
-            given = True
-            normal = parse_triple(normal_text, "--marker")
-            if not np.linalg.norm(normal) > 0:
-                raise InputError(f"--marker {text}: the normal NX,NY,NZ after ':' is zero; "
-                                 "give the reflector's direction in the tip frame")
-            normals.append(normal)
-        else:
-            normals.append(np.array(TOOL_Z))
-    return markers, normals if given else None
-
-
 @click.command("candidates", cls=CalibkitCommand)
 @robot_options
 @click.option("--count", required=True, type=integer_range(1, MAX_CANDIDATES))
@@ -233,7 +221,8 @@ def parse_marker_normals(texts: tuple[str, ...]
               help="Height (mm, reference frame) that every joint frame origin and the tool "
                    "must stay below: a low ceiling, or the floor of a robot hung from the "
                    "ceiling (its base frame's z points down).")
-@click.option("--max-range", "max_range_mm", type=POSITIVE, default=None,
+@click.option("--max-range", "max_range_mm",
+              type=number_range(0, 1000 * RANGE_FARTHEST_M, min_open=True), default=None,
               help="Longest beam (mm) from the sensor to the tool, or to each --marker (a "
                    "laser tracker's range).")
 @click.option("--marker", "marker_texts", multiple=True,
@@ -251,7 +240,8 @@ def candidates_command(robot_spec, base, tip, count, sensor, max_incline_deg, jo
                        max_z_mm, max_range_mm, marker_texts, min_markers, seed, out_path):
     """Random poses inside the joint limits whose tool z-axis faces the sensor."""
     inputs = input_files(robot_spec)
-    refuse_overwriting_inputs({"out": out_path, SIDECAR: sidecar_path(out_path)}, inputs)
+    refuse_overwriting_inputs({"out": out_path,
+                               sidecar_name(out_path): sidecar_path(out_path)}, inputs)
     settings_path = check_sidecar("candidates", out_path)
     robot = load_robot(robot_spec, base, tip)
     user_lower, user_upper = parse_bounds(bounds, robot.chain)
@@ -296,7 +286,7 @@ def candidates_command(robot_spec, base, tip, count, sensor, max_incline_deg, jo
                 "incline_deg_definition": INCLINE_DEFINITION if marker_texts else
                 INCLINE_DEFINITION_TIP, "seed": seed, "warnings": noted}
     write_files({"out": (out_path, format_csv(header, rows)),
-                 SIDECAR: (settings_path, json_text(settings))}, inputs)
+                 sidecar_name(out_path): (settings_path, json_text(settings))}, inputs)
     click.echo(f"wrote {count} candidates to {out_path} and their settings to {settings_path}")
 
 
@@ -336,7 +326,8 @@ def select_command(robot_spec, base, tip, candidates_path, count, index, method,
                    gravity_text, joint_error_prior_mrad, out_path):
     """Optimal pose selection (thesis Sec. 4.3): writes the selected rows and a JSON."""
     inputs = input_files(robot_spec, candidates_path)
-    refuse_overwriting_inputs({"out": out_path, SIDECAR: sidecar_path(out_path)}, inputs)
+    refuse_overwriting_inputs({"out": out_path,
+                               sidecar_name(out_path): sidecar_path(out_path)}, inputs)
     record_path = check_sidecar("select", out_path)
     robot = load_robot(robot_spec, base, tip)
     table = CsvTable.read(candidates_path)
@@ -371,6 +362,8 @@ def select_command(robot_spec, base, tip, candidates_path, count, index, method,
               "parameters": list(selection.design.names),
               "settings": {"robot": robot.name, "candidates": candidates_path,
                            **settings.record(), "measure": measure,
+                           # false also where the prior was negligible (skipped)
+                           "robust_refinement": selection.robust is not None,
                            "markers_mm": list(marker_offsets), "sigma_pos_mm": sigma_pos,
                            "sigma_rot_mrad": sigma_rot,
                            # the load the compliance columns were taken under (None: none)
@@ -382,7 +375,8 @@ def select_command(robot_spec, base, tip, candidates_path, count, index, method,
         if gap is not None:
             warnings.warn(gap, CalibkitWarning, stacklevel=2)
             report["warnings"] = [gap]
-    write_files({"out": (out_path, selected_csv), SIDECAR: (record_path, json_text(report))},
+    write_files({"out": (out_path, selected_csv), sidecar_name(out_path): (record_path,
+                                                                  json_text(report))},
                 inputs)
     click.echo(f"selected {len(rows)} of {len(joints)} candidates, {index} = "
                f"{selection.indices[index]:.6g}{refinement_words(selection.robust, index, method)}"

@@ -54,3 +54,24 @@ def copied_markers_message(marker_ids: Sequence[int], pairs: list[tuple[int, int
             f"x{copy}, y{copy}, z{copy} repeat x{first}, y{first}, z{first}{others}): two "
             "labels of one reflector, or a pasted column? A point counted k times shrinks the "
             f"standard errors by up to sqrt(k), wrongly; {remedy}")
+
+
+# two reflectors' centres closer than this (m) are one point given twice: a reflector is
+# larger (a 0.5 inch SMR's centre is 6.35 mm in from its surface, a photogrammetry dot a few
+# mm across), so markers of a design (candidates, select) this close are a copy (review r225
+# M4: `--marker 0,0,50` twice met `--min-markers 2` with one reflector and raised select's O1
+# from 9.37 to 12.10)
+COINCIDENT_MARKERS_M = 1e-3
+
+
+def coincident_markers(points_m: Sequence[Sequence[float]],
+                       tolerance_m: float = COINCIDENT_MARKERS_M) -> tuple[int, int] | None:
+    """The first pair (i, j), i < j (0-based), of the points ``points_m`` (m) closer than
+    ``tolerance_m`` to each other; None when every two are farther apart."""
+    points = np.asarray(points_m, dtype=float).reshape(-1, 3)
+    for j in range(1, len(points)):
+        distances = np.linalg.norm(points[:j] - points[j], axis=1)
+        close = np.flatnonzero(distances < tolerance_m)
+        if close.size:
+            return int(close[0]), j
+    return None

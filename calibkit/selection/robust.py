@@ -98,6 +98,22 @@ def robust_design(space: ParameterSpace, candidates: MeasurementSet, values: np.
                         primary.names + tuple(names))
 
 
+# potential terms that could add less than this share to the predicted variance of the
+# method's set (its I) are negligible: the refinement, which optimises I whatever the index,
+# would only swap the method's set for I's (review r225 L1: 1e-12 mrad moved an O1 selection
+# from O1 8.045 to 7.956); it is skipped (since 0.2.25). On the reviewer's 60 IRB 6600
+# candidates: 0.001 mrad adds at most 0.35 % (skipped), 0.01 mrad 35 % (refined: the set
+# moves off I's optimum too, O1 7.948), the 0.1 mrad of compliance 3500 %.
+NEGLIGIBLE_POTENTIAL_SHARE = 0.01
+
+
+def potential_variance(design: RobustDesign) -> float:
+    """What the potential terms add at most to the mean predicted variance of the candidates
+    (measurement variances): mean_i ||Z_i||_F^2 of their scaled columns, the trace of A's
+    potential block; it scales as the prior squared."""
+    return float(np.sum(design.potential ** 2) / design.potential.shape[0])
+
+
 def robust_value(design: RobustDesign, rows) -> float:
     """trace(M^-1 A) of the set ``rows`` (inf when singular): the criterion, lower better."""
     blocks = design.blocks

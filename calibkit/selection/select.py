@@ -40,7 +40,13 @@ from calibkit.selection.detmax import (
     SelectionStep,
     select,
 )
-from calibkit.selection.robust import robust_design, robust_exchange, robust_value
+from calibkit.selection.robust import (
+    NEGLIGIBLE_POTENTIAL_SHARE,
+    potential_variance,
+    robust_design,
+    robust_exchange,
+    robust_value,
+)
 
 # the automatic `joint_error_prior_rad` with compliance: 0.1 mrad, the size of the joint-angle
 # errors (gear transmission, encoder eccentricity) that remain after a calibration to 0.1 mm
@@ -56,7 +62,11 @@ class SelectionSettings:
 
     ``joint_error_prior_rad``: prior standard deviation (rad; m for a prismatic joint) of the
     potential joint-angle-dependent errors of the model-robust refinement (``robust.py``):
-    after ``method`` the set is refined for the model-robust I criterion; 0: no refinement
+    after ``method`` the set is refined for the model-robust I criterion, whatever ``index``
+    (the criterion scripts/evaluate_compliance.py validated; O1 on the marginal information
+    validated 1.08 times random 50, against 0.95), unless the potential terms add less than
+    NEGLIGIBLE_POTENTIAL_SHARE of the method's set's predicted variance (its I; since
+    0.2.25: the refinement is then skipped); 0: no refinement
     (the variance-only criterion alone); None (default): :data:`ROBUST_PRIOR_RAD` when
     compliances are identified (a compliance column J_q tau(q) is a function of the joint
     angles, and a variance-only set aliases other joint-angle errors into it), else 0."""
@@ -98,7 +108,8 @@ class SelectionSettings:
         """The settings as select's JSON and calibrate's summary record them: every field
         (the seed, start and restarts that decide the rows among them), the model-robust
         prior in effect (``robust_prior_rad``) and whether the refinement runs
-        (``robust_refinement``: the prior is above 0)."""
+        (``robust_refinement``: the prior is above 0; the refinement is still skipped where
+        the prior is negligible, ``PoseSelection.robust`` None)."""
         return {**{name: list(value) if isinstance(value, tuple) else value
                    for name, value in asdict(self).items()},
                 "robust_prior_rad": self.robust_prior_rad,
@@ -161,9 +172,14 @@ def select_poses(space: ParameterSpace, candidates: MeasurementSet, settings: Se
     clock = time.perf_counter()
     robust = None
     prior = settings.robust_prior_rad
+    refined = None
     if prior > 0:
         values = space.table.nominal() if values is None else values
         refined = robust_design(space, candidates, values, design, prior)
+        if potential_variance(refined) < NEGLIGIBLE_POTENTIAL_SHARE * index_of_set(
+                design, run.rows, "I"):
+            refined = None  # a prior that cannot matter: the method's set is kept
+    if refined is not None:
         before = robust_value(refined, run.rows)
         rows_before = list(run.rows)
         index_before = index_of_set(design, rows_before, settings.index)

@@ -51,6 +51,10 @@ SETUP_SAMPLES = 200
 POINT_PROBE_M = 1e-6  # a point tested against a shape as a sphere of this radius
 # a floor farther than this below or above the base is no work cell's
 FLOOR_FARTHEST_M = 100.0
+# a tracker range longer than this is no instrument's (the longest reach about 80 m): 5000
+# was taken as 5 km and turned the range check off, while ``max_z_m`` refused 2500 (review
+# r225 L2; since 0.2.25)
+RANGE_FARTHEST_M = 100.0
 
 
 @dataclass(frozen=True)
@@ -73,7 +77,8 @@ class WorkcellConstraint:
         object.__setattr__(self, "beam_radius_m", optional_number(
             "beam_radius_m", self.beam_radius_m, 0.0, low_open=True, unit="m"))
         object.__setattr__(self, "max_range_m", optional_number(
-            "max_range_m", self.max_range_m, 0.0, low_open=True, unit="m"))
+            "max_range_m", self.max_range_m, 0.0, RANGE_FARTHEST_M, low_open=True,
+            unit="m; longer is no tracker's: millimetres given as metres?"))
         object.__setattr__(self, "max_z_m", optional_number(
             "max_z_m", self.max_z_m, -FLOOR_FARTHEST_M, FLOOR_FARTHEST_M,
             unit="m; farther is millimetres given as metres"))
@@ -90,8 +95,9 @@ class WorkcellConstraint:
                 max_z_mm: float | None = None) -> WorkcellConstraint:
         """From the command-line units (mm); a radius is checked in mm (`beam_radius_mm`:
         simulate's, the command line's --beam-radius), also one so small it is 0 m."""
-        range_mm = optional_number("max_range_mm", max_range_mm, 0.0, low_open=True,
-                                   unit="mm")
+        range_mm = optional_number("max_range_mm", max_range_mm, 0.0,
+                                   m_to_mm(RANGE_FARTHEST_M), low_open=True,
+                                   unit="mm; longer is no tracker's")
         beam_mm = optional_number("beam_radius_mm", beam_radius_mm, 0.0, low_open=True,
                                   unit="mm")
         beam_m = None if beam_mm is None else mm_to_m(beam_mm)
