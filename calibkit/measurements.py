@@ -281,10 +281,11 @@ class MeasurementSet:
             array = number_array(name, value, f"a number, 3 numbers (per axis) or an array "
                                  f"({n}, 3)")
             if array.ndim == 0 or array.shape == (3,):
-                return np.broadcast_to(array, (n, 3)).copy()
-            if array.shape != (n, 3):
+                array = np.broadcast_to(array, (n, 3)).copy()
+            elif array.shape != (n, 3):
                 raise InvalidOption(name, value, f"a number, 3 numbers (per axis) or an "
                                     f"array ({n}, 3)", shown=described(value))
+            _refuse_sigmas_out_of_range(name, array)
             return array
 
         # each kind's sigma stated only where given (a file's sx, sy, sz without sgx, sgy,
@@ -414,6 +415,22 @@ class MeasurementSet:
         if self.kind is MeasurementKind.POSE:
             return np.hstack([self.sigma_position, self.pose_sigma_rotation()])
         return np.tile(self.sigma_position, (1, self.n_markers))
+
+
+def _refuse_sigmas_out_of_range(name: str, sigmas: np.ndarray) -> None:
+    """An :class:`InvalidOption` naming ``name`` (``sigma_position_m``, m, or
+    ``sigma_rotation_rad``, rad) when a finite positive sigma is outside the file reader's
+    range (SIGMA_POSITION_RANGE_M, SIGMA_ROTATION_RANGE_RAD: beyond, the weights overflow or
+    vanish; review r225 M3: 1e-300 m had been blamed on the poses, 1e-9 on the iteration
+    budget); NaN, 0 and negative values are left to :func:`_check_shapes`'s message."""
+    low, high = SIGMA_POSITION_RANGE_M if name == "sigma_position_m" else \
+        SIGMA_ROTATION_RANGE_RAD
+    unit = "m" if name == "sigma_position_m" else "rad"
+    bad = np.isfinite(sigmas) & (sigmas > 0) & ((sigmas < low) | (sigmas > high))
+    if bad.any():
+        raise InvalidOption(name, sigmas, f"standard deviations from {low:g} to {high:g} {unit} "
+                            "(a measurement file's range; beyond it the weights overflow)",
+                            shown=f"{float(sigmas[bad][0]):g}")
 
 
 def _refuse_inapplicable(pose: bool, positions_ndim: int, sigma_rotation_rad: object,

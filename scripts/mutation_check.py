@@ -1059,9 +1059,9 @@ MUTANTS = [
            "                               True, gravity_text is not None,",
            (T + "test_hostile_inputs.py",)),
     Mutant("overstated file sigmas unsaid", "calibkit/identification/identify.py",
-           "                or not NOISE_FREE_RATIO < indicator.ratio < 1.0 / "
+           "                or indicator.noise_free or not indicator.ratio < 1.0 / "
            "UNDERSTATED_SIGMA_RATIO:",
-           "                or not NOISE_FREE_RATIO < indicator.ratio < 0.01 / "
+           "                or indicator.noise_free or not indicator.ratio < 0.01 / "
            "UNDERSTATED_SIGMA_RATIO:",
            (T + "test_identification.py",)),
     Mutant("blunders spread by least squares not re-fitted robustly",
@@ -2650,8 +2650,8 @@ MUTANTS = [
            (T + "test_orientation_sigmas.py",)),
     Mutant("noise-free data judged for their orientation sigmas",
            "calibkit/identification/identify.py",
-           "        if ratio is None or not (self.ratio > NOISE_FREE_RATIO and ratio > "
-           "NOISE_FREE_RATIO):", "        if ratio is None:",
+           "        if ratio is None or self.noise_free or self.orientation_noise_free:",
+           "        if ratio is None:",
            (T + "test_orientation_sigmas.py",)),
     # held-out poses measured with another payload (review r222 MEDIUM-2: --validate-payload)
     Mutant("held-out poses validated under the identification's payload",
@@ -3740,6 +3740,38 @@ MUTANTS = [
            "        if top is not None and sensor_m is not None and sensor_m[2] > top:",
            "        if False:",
            (T + "test_workcell_envelope.py::test_max_z_keeps_every_frame_below_a_ceiling",)),
+    # review r225 (fixer sig): stated sigmas beside the residual and few redundant equations
+    Mutant("r225 H1 a stated kind pooled again on few poses",
+           "calibkit/identification/identify.py",
+           "    if len(estimated) == 2 and min(redundancy) < VCE_MIN_REDUNDANCY:",
+           "    if min(redundancy) < VCE_MIN_REDUNDANCY:",
+           (T + "test_variance_components.py::test_a_stated_kind_keeps_its_sigmas_on_few_poses",)),
+    Mutant("r225 H1 pooled factor unsaid",
+           "calibkit/identification/variance_components.py",
+           "        if not self.pooled:\n            return None\n",
+           "        if self.pooled or not self.pooled:\n            return None\n",
+           (T + "test_variance_components.py::"
+            "test_neither_kind_stated_on_few_poses_pools_one_factor_and_says_so",)),
+    Mutant("r225 M1 huge stated sigmas taken for noise-free data",
+           "calibkit/identification/identify.py",
+           "                or indicator.noise_free or not indicator.ratio < 1.0 / "
+           "UNDERSTATED_SIGMA_RATIO:",
+           "                or not NOISE_FREE_RATIO < indicator.ratio < 1.0 / "
+           "UNDERSTATED_SIGMA_RATIO:",
+           (T + "test_sigma_statements_r225.py::"
+            "test_sigmas_of_100_m_beside_a_real_residual_are_warned_of",)),
+    Mutant("r225 M2 estimated position factor called too large",
+           "calibkit/identification/identify.py",
+           "                relative > UNDERSTATED_SIGMA_RATIO and not "
+           "self.position_factor_estimated:",
+           "                relative > UNDERSTATED_SIGMA_RATIO:",
+           (T + "test_sigma_statements_r225.py::"
+            "test_a_typed_sigma_pos_the_fit_estimates_is_not_called_too_large",)),
+    Mutant("r225 M3 from_arrays sigmas not range-checked",
+           "calibkit/measurements.py",
+           "            _refuse_sigmas_out_of_range(name, array)\n", "",
+           (T + "test_sigma_statements_r225.py::"
+            "test_from_arrays_refuses_the_sigmas_a_file_may_not_state",)),
 ]
 
 

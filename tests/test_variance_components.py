@@ -100,21 +100,88 @@ def test_from_arrays_marks_only_the_sigma_given_and_fits_as_the_file(tmp_path):
     np.testing.assert_allclose(a.std_error[free], b.std_error[free], rtol=1e-6)
 
 
-@pytest.mark.parametrize("poses", [6, 10])
-def test_a_kind_with_little_redundancy_keeps_the_pooled_factor(poses):
-    """6 and 10 poses, 26 parameters: 10 and 17 redundant equations a kind, under
-    VCE_MIN_REDUNDANCY (estimates from 17 left the standard errors 0.917 of the Monte Carlo
-    spread, the pooled factor 0.976: review r224b M1)."""
-    robot, rng, q, truth = _setup(n=poses)
-    sim = ck.simulate_measurements(robot, q, truth, sigma_position_m=POSITION_M,
-                                   sigma_rotation_rad=ROTATION_RAD, rng=rng)
-    data = ck.MeasurementSet.from_arrays(q, sim.positions[:, 0, :], sim.rotations,
-                                         sigma_position_m=POSITION_M)
+def _small_set_monte_carlo(stated, poses=10, draws=150):
+    """Median over the parameters of the mean standard error over the Monte Carlo spread,
+    and each draw's variance components, of ``poses`` IRB 6600 poses with the base
+    identified. Truth apart from calibkit: ``tests.independent_irb6600`` (Table 3.2 with
+    Table 5.1's deviations and a base transform, plain numpy matrices); noise 0.015 mm /
+    0.17 mrad, 2.3 times off the defaults' ratio (review r225 H1)."""
+    from scipy.spatial.transform import Rotation  # noqa: PLC0415
+
+    from tests.independent_irb6600 import ActualRobot, random_joints  # noqa: PLC0415
+
+    rng = np.random.default_rng(1010)
+    actual = ActualRobot(rng, base_mm_rad=np.array([2500.0, -800.0, -300.0, 0.02, -0.03, 2.4]))
+    robot = ck.load_robot("irb6600")
+    q = random_joints(rng, poses) * 0.8
+    exact = [actual.pose_mm(x) for x in q]
+    position_m, rotation_rad = 1.5e-5, 1.7e-4
+    sigmas = {"position": {"sigma_position_m": position_m},
+              "orientation": {"sigma_rotation_rad": rotation_rad}}[stated]
+    estimates, stds, components = [], [], []
+    for _ in range(draws):
+        positions = np.array([m[:3, 3] for m in exact]) / 1e3 + rng.normal(
+            0.0, position_m, (poses, 3))
+        rotations = np.array([Rotation.from_rotvec(rng.normal(0.0, rotation_rad, 3))
+                              .as_matrix() @ m[:3, :3] for m in exact])
+        data = ck.MeasurementSet.from_arrays(q, positions, rotations, **sigmas)
+        fit = ck.identify(robot, data, base_known=False, warn=False)
+        estimates.append(fit.values.copy())
+        stds.append(fit.std_error.copy())
+        components.append(fit.result.variance_components)
+    stds, estimates = np.array(stds), np.array(estimates)
+    free = np.isfinite(stds[0]) & (stds[0] > 0)
+    ratio = stds[:, free].mean(axis=0) / estimates[:, free].std(axis=0, ddof=1)
+    return float(np.median(ratio)), components
+
+
+@pytest.mark.parametrize("stated", ["position", "orientation"])
+def test_a_stated_kind_keeps_its_sigmas_on_few_poses(stated):
+    """10 poses, base identified (28 parameters, 32 redundant equations, about 8 of them the
+    positions' or the orientations', under VCE_MIN_REDUNDANCY): the stated kind keeps 1, the
+    other's is estimated; the standard errors match the Monte Carlo spread within BAND (its
+    sampling error at 150 draws 1 / sqrt(298) = 0.058 for one parameter, the band 2.6 of
+    it; measured 1.00 and 0.97). The pooled factor these replace (review r225 H1) scaled the
+    stated sigmas too: 0.84 (positions stated) and 1.56 (orientations stated)."""
+    median, components = _small_set_monte_carlo(stated)
+    assert BAND[0] < median < BAND[1], median
+    k = ("position", "orientation").index(stated)
+    assert all(c is not None and not c.pooled and c.factors[k] == 1.0 and
+               c.estimated == (("orientation", "position")[k],) for c in components)
+
+
+def test_neither_kind_stated_on_few_poses_pools_one_factor_and_says_so(tmp_path):
+    """10 poses, no sigmas: too few redundant equations to estimate both kinds (r224b M1),
+    so one factor is pooled; the fit says that the standard errors rest on the defaults'
+    ratio (0.05 mm / 0.25 mrad = 0.2 mm per mrad), as a warning and in summary.json, whose
+    two redundancies add up to rows - parameters (60 - 26 = 34: sum (1 - h_ii) over all rows
+    is the trace of I - H). 30 poses estimate both, without the warning."""
+    robot, rng, q, truth = _setup(n=30)
+    sim = ck.simulate_measurements(robot, q, truth, sigma_position_m=1.5e-5,
+                                   sigma_rotation_rad=1.7e-4, rng=rng)
+    data = ck.MeasurementSet.from_arrays(q, sim.positions[:, 0, :], sim.rotations)
+    few = data.subset(range(10))
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        fit = ck.identify(robot, few, base_known=True)
+    components = fit.result.variance_components
+    assert components is not None and components.pooled and components.estimated == ()
+    assert components.factors == (1.0, 1.0) and fit.result.variance_from_fit
+    assert sum(components.redundancy) == pytest.approx(60 - len(fit.result.free), abs=1e-6)
+    said = [str(w.message) for w in caught if "one variance factor" in str(w.message)]
+    assert len(said) == 1 and "rest on their ratio (0.2 mm per mrad" in said[0], said
+    assert said[0] in fit.warnings
+    block = components.summary()
+    assert block["pooled"] is True and block["estimated"] == []
+    assert "0.2 mm per mrad" in block["standard_errors_rest_on"]
+    assert "under 25" in block["not_estimated_because"]
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        fit = ck.identify(robot, data, base_known=True, warn=False)
-    assert fit.result.variance_components is None
-    assert fit.result.variance_from_fit
+        full = ck.identify(robot, data, base_known=True)
+    assert full.result.variance_components.estimated == ("position", "orientation")
+    assert not full.result.variance_components.pooled
+    assert not [w for w in full.warnings if "one variance factor" in w]
+    assert full.summary()["variance_components"]["pooled"] is False
 
 
 def test_summary_reports_the_components(tmp_path):

@@ -1103,6 +1103,7 @@ class Calibration:
                  result.barely_moving_warning, result.stand_in_warning,
                  result.idle_fixed_warning,
                  result.few_equations_warning,
+                 result.pooled_factor_warning,
                  self._worse_than_start_warning,
                  self._press_on_few_poses_warning,
                  self._markers_in_few_poses_warning,

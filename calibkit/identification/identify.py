@@ -64,13 +64,13 @@ from calibkit.identification.solvers import (
     unit_scale,
 )
 from calibkit.identification.variance_components import (
-    KINDS,
     VCE_MAX_ITERATIONS,
     VCE_MIN_REDUNDANCY,
     VCE_TOLERANCE,
     VarianceComponents,
     group_redundancy,
     kinds_to_estimate,
+    pooled,
     row_kinds,
     scaled,
     updated,
@@ -170,6 +170,12 @@ GROSS_MODEL_ERROR_RATIO = 100.0
 # a training RMS below this share of the sigmas' prediction is data without noise (exact
 # simulated poses), not an instrument better than stated
 NOISE_FREE_RATIO = 1e-6
+# ... and only when below these in absolute terms too (a nanometre, a nanoradian: the least
+# sigma a file may state, SIGMA_POSITION_RANGE_MM): sigmas of 100 m stated beside a 0.053 mm
+# residual made a ratio of 3e-7 and silenced the overstated-sigma warnings, with standard
+# errors 1e6 times too large (review r225 M1)
+NOISE_FREE_POSITION_RMS_MM = 1e-6
+NOISE_FREE_ORIENTATION_RMS_MRAD = 1e-6
 # a file's orientation sigma (sgx..sgz, rad) above this (mrad) is no instrument's (a 6-DoF
 # probe's are 0.05-0.2 mrad): the orientation sigma warning asks whether mrad were written
 FILE_SIGMA_SLIP_MRAD = 10.0
@@ -221,7 +227,8 @@ class ModelErrorIndicator:
     # orientation sigmas predict, as for positions (mrad); None for position data
     training_orientation_rms_mrad: float | None = None
     noise_orientation_rms_mrad: float | None = None
-    # what stated the orientation sigmas: "file" (sgx, sgy, sgz), else ""
+    # what stated the orientation sigmas (:func:`orientation_sigmas_stated_by`): "file"
+    # (sgx, sgy, sgz), "argument", "data", "" for the default
     orientation_stated_by: str = ""
     # the position rows' weighted chi-square, sum r_i^2 (r: residual over sigma), and its
     # degrees of freedom, sum (1 - h_ii), over the rows both RMS judge (None: not computed)
@@ -246,6 +253,22 @@ class ModelErrorIndicator:
     def ratio(self) -> float:
         """Training RMS over the RMS the noise predicts (well above 1: model error)."""
         return self.training_position_rms_mm / max(self.noise_position_rms_mm, 1e-300)
+
+    @property
+    def noise_free(self) -> bool:
+        """Whether the positions are data without noise (a simulation's exact poses): a
+        training RMS under NOISE_FREE_RATIO of the sigmas' prediction and under
+        NOISE_FREE_POSITION_RMS_MM."""
+        return not (self.ratio > NOISE_FREE_RATIO
+                    or self.training_position_rms_mm >= NOISE_FREE_POSITION_RMS_MM)
+
+    @property
+    def orientation_noise_free(self) -> bool:
+        """Whether the orientations are without noise, as :attr:`noise_free` (False for
+        position data)."""
+        ratio, rms = self.orientation_ratio, self.training_orientation_rms_mrad
+        return ratio is not None and rms is not None and not (
+            ratio > NOISE_FREE_RATIO or rms >= NOISE_FREE_ORIENTATION_RMS_MRAD)
 
     @property
     def position_chi_square_p(self) -> float | None:
@@ -314,12 +337,15 @@ class ModelErrorIndicator:
         ``CompleteModelCheck.explains_position``). None for position data and data without
         noise."""
         ratio = self.orientation_ratio
-        if ratio is None or not (self.ratio > NOISE_FREE_RATIO and ratio > NOISE_FREE_RATIO):
+        if ratio is None or self.noise_free or self.orientation_noise_free:
             return None
         relative = ratio / self.ratio
-        stated = "the file's sgx, sgy, sgz (rad)" if self.orientation_stated_by == "file" \
-            else "`sigma_rotation_rad`"
-        found = (f"the fit leaves {ratio:.3g} times the orientation RMS that the stated "
+        stated = {"file": "the file's sgx, sgy, sgz (rad)", "argument": "`sigma_rotation_rad`",
+                  "data": "the data's"}.get(self.orientation_stated_by,
+                                            "the default (0.25 mrad, or --sigma-rot), which "
+                                            "nobody stated")
+        found = (f"the fit leaves {ratio:.3g} times the orientation RMS that the "
+                 f"{'stated ' if self.orientation_stated_by else 'default '}"
                  f"orientation sigmas predict ({self.training_orientation_rms_mrad:.4g} "
                  f"against {self.noise_orientation_rms_mrad:.3g} mrad) and {self.ratio:.3g} "
                  "times the position RMS that the position sigmas predict")
@@ -343,10 +369,11 @@ class ModelErrorIndicator:
                     "the orientation (the tool's or the base's: the complete model); the fit "
                     "weighs the orientations too much against the positions")
         if self.stated_by and self.ratio < 1.0 / UNDERSTATED_SIGMA_RATIO and \
-                relative > UNDERSTATED_SIGMA_RATIO:
+                relative > UNDERSTATED_SIGMA_RATIO and not self.position_factor_estimated:
             # the mirror of the first: stated position sigmas far above the noise (review
             # r223 api M1: 20 mm stated in memory for a 0.02 mm tracker, a predicted error 320
-            # times the true one, no word); no model error lowers a residual
+            # times the true one, no word); no model error lowers a residual; not where the
+            # fit estimated the position factor (a typed --sigma-pos: review r225 M2)
             source = {"file": "the file's sx, sy, sz", "data": "the data's"}.get(
                 self.stated_by, "`sigma_position_m`")
             return (f"{found}: the position sigmas ({source}) are at least "
@@ -376,8 +403,8 @@ class ModelErrorIndicator:
                 SIGMA_TEST_FALSE_ALARM:
             return None
         factor = 1.0 / relative if small else relative
-        stated = "the file's sgx, sgy, sgz predict" if self.orientation_stated_by == "file" \
-            else "`sigma_rotation_rad` predicts"
+        stated = {"file": "the file's sgx, sgy, sgz predict", "data": "the data's sigmas predict"
+                  }.get(self.orientation_stated_by, "`sigma_rotation_rad` predicts")
         return (f"the fit leaves {self.ratio:.3g} times the position RMS that the default "
                 f"position sigma predicts ({self.training_position_rms_mm:.4g} against "
                 f"{self.noise_position_rms_mm:.3g} mm; {DEFAULT_SIGMA_POSITION_M * 1e3:g} mm, "
@@ -679,11 +706,11 @@ class IdentificationResult:
         while the fit leaves less than 1 / UNDERSTATED_SIGMA_RATIO of what they
         predict: the standard errors are then that many times too large (sigmas 10 times
         the noise went unsaid); None otherwise, and for data without noise (a simulation's
-        exact poses: below NOISE_FREE_RATIO)."""
+        exact poses: ``ModelErrorIndicator.noise_free``)."""
         indicator = self.model_error
         if indicator is None or not indicator.stated_by or self.variance_factor != 1.0 \
                 or self.loss != "linear" or self.equations - len(self.free) < len(self.free) \
-                or not NOISE_FREE_RATIO < indicator.ratio < 1.0 / UNDERSTATED_SIGMA_RATIO:
+                or indicator.noise_free or not indicator.ratio < 1.0 / UNDERSTATED_SIGMA_RATIO:
             return None
         return (f"the fit leaves {indicator.ratio:.3g} times the position RMS the stated "
                 f"sigmas predict ({indicator.training_position_rms_mm:.4g} against "
@@ -739,6 +766,14 @@ class IdentificationResult:
             "small")
         return (f"; {pairs}: a pose measured twice, one of the two wrong ({held}); remove "
                 "the wrong line and fit again")
+
+    @property
+    def pooled_factor_warning(self) -> str | None:
+        """A warning when one variance factor was pooled over the position and orientation
+        rows of pose data whose sigmas nobody stated (too few redundant equations to
+        estimate each kind's: ``VarianceComponents.pooled``); None otherwise."""
+        components = self.variance_components
+        return None if components is None else components.pooled_warning(self.variance_factor)
 
     @property
     def few_equations_warning(self) -> str | None:
@@ -1001,7 +1036,7 @@ def _identify(chain, measurements, options, initial, gravity,
     # data without noise (a simulation's exact poses) leave a residual of round-off and
     # linearisation, correlated by nature
     serial = None if options.solver.loss != "linear" or at.jacobian is None or \
-        not model_error.ratio > NOISE_FREE_RATIO else serial_correlation(
+        model_error.noise_free else serial_correlation(
             r, position_rows(problem.measurements)[0], len(measurements),
             at.jacobian @ inverse, seen)
     clock.lap("covariance")
@@ -1134,13 +1169,15 @@ def _variance_components(problem: CalibrationProblem, outcome: SolverOutcome, fr
     ``outcome`` of ``problem`` (the data's sigmas): each kind's factor times r_k^T r_k /
     sum (1 - h_ii) over its rows, re-fitted from the last fit until every factor changes by
     under VCE_TOLERANCE (VCE_MAX_ITERATIONS at most). The input unchanged with None where
-    an estimated kind has under VCE_MIN_REDUNDANCY redundant equations (the pooled factor
-    then)."""
+    both kinds are estimated and one has under VCE_MIN_REDUNDANCY redundant equations, with
+    the record of the factor pooled then (``variance_components.pooled``); one kind
+    estimated beside a stated one is estimated however few its redundant equations (review
+    r225 H1)."""
     data = problem.measurements
     leverage = _fit_leverage(problem, outcome, free)
     redundancy = group_redundancy(data, leverage)
-    if any(redundancy[KINDS.index(kind)] < VCE_MIN_REDUNDANCY for kind in estimated):
-        return problem, outcome, None
+    if len(estimated) == 2 and min(redundancy) < VCE_MIN_REDUNDANCY:
+        return problem, outcome, pooled(data, redundancy)
     factors, fitted, refits = (1.0, 1.0), problem, 0
     limited: tuple[str, ...] = ()
     for _ in range(VCE_MAX_ITERATIONS):
@@ -1408,8 +1445,7 @@ def _model_error(problem: CalibrationProblem, weighted_residual: np.ndarray,
                                hints, tuple(m.line_numbers[i] for i in sorted(left_out)),
                                sigmas_stated_by(m), gravity_cause(problem.space),
                                m_to_mm(unexplained), *orientation,
-                               "file" if m.source_table is not None and
-                               m.source_table.has("sgx") else "",
+                               orientation_sigmas_stated_by(m),
                                float(np.sum(weighted_residual[position] ** 2)),
                                float(np.sum(1.0 - leverage[position])), orientation_dof)
 
@@ -1460,6 +1496,17 @@ def sigmas_stated_by(m: MeasurementSet) -> str:
     if m.sigmas_from_file:
         return "data"
     return "argument" if m.sigmas_stated else ""
+
+
+def orientation_sigmas_stated_by(m: MeasurementSet) -> str:
+    """What stated the orientation sigmas of pose data ``m``: "file" (sgx, sgy, sgz),
+    "argument" (``sigma_rotation_rad`` given to ``MeasurementSet.from_arrays``), "data" (a
+    simulation's own), "" for the default or a typed --sigma-rot (estimated, not stated)."""
+    if m.source_table is not None:
+        return "file" if m.source_table.has("sgx") else ""
+    if m.rotation_sigmas_from_file:
+        return "argument"
+    return "data" if m.sigmas_from_file else ""
 
 
 def position_rows(m: MeasurementSet) -> tuple[np.ndarray, np.ndarray]:

@@ -8,11 +8,16 @@ errors 0.79 of the Monte Carlo spread). Helmert's (Foerstner's) estimate gives e
 its own factor s_k^2 = r_k^T W_k r_k / rho_k, rho_k = sum over its rows of (1 - h_ii) (h:
 the hat matrix's diagonal), iterated with the re-weighted fit to convergence. A kind whose
 sigmas were stated (``MeasurementSet.position_sigmas_a_priori``,
-``rotation_sigmas_a_priori``) keeps factor 1 (a-priori). A kind with fewer than
-VCE_MIN_REDUNDANCY redundant equations (its factor's variance 2 / rho_k: over 14 % in
-sigma, and standard errors a few per cent small) keeps the pooled factor, as does a robust
-loss (whose rows are not Gaussian) and ``variance_factor`` a-posteriori or a-priori (one
-factor for all rows, as chosen).
+``rotation_sigmas_a_priori``) keeps factor 1 (a-priori). With one kind stated, the other
+kind's factor is estimated however few its redundant equations (since 0.2.25, review r225
+H1: the pooled factor had scaled the stated sigmas too, and 10 poses with correct stated
+position sigmas had standard errors 0.79 of the Monte Carlo spread; the estimate gave
+0.98-1.03 on 6-14 poses, down to 0.3 redundant orientation equations). With neither stated
+and a kind under VCE_MIN_REDUNDANCY redundant equations (both factors' variance 2 / rho_k:
+standard errors 5-7 % small), one factor is pooled over both kinds (:func:`pooled`), whose
+ratio then rests on the sigmas' (the defaults'), and the fit says so; a robust loss (whose
+rows are not Gaussian) and ``variance_factor`` a-posteriori or a-priori keep one factor for
+all rows, as chosen.
 """
 
 from __future__ import annotations
@@ -24,9 +29,11 @@ import numpy as np
 
 from calibkit.measurements import MeasurementKind, MeasurementSet
 
-# a kind with fewer redundant equations than this keeps the pooled factor: an estimate from
-# 17 (10 IRB 6600 poses, both kinds estimated) left the standard errors 0.917 of the Monte
-# Carlo spread, 12 poses (23) 0.954, where the pooled factor gave 0.976 (review r224b M1)
+# with neither kind stated, a kind with fewer redundant equations than this leaves one
+# factor pooled over both: an estimate of both from 17 (10 IRB 6600 poses) left the
+# standard errors 0.917 of the Monte Carlo spread, 12 poses (23) 0.954, where the pooled
+# factor gave 0.976 at the defaults' ratio (review r224b M1); 0.67-1.57 at a ratio 2.3-4
+# times off it (review r225 H1), which the fit's warning says (VarianceComponents.pooled)
 VCE_MIN_REDUNDANCY = 25.0
 # re-weighted fits at most, and the change of every factor (relative) that ends them
 VCE_MAX_ITERATIONS = 10
@@ -54,10 +61,50 @@ class VarianceComponents:
     redundancy: tuple[float, float]
     iterations: int
     limited: tuple[str, ...] = ()
+    # neither kind stated and too few redundant equations to estimate both: why (the kind
+    # short of VCE_MIN_REDUNDANCY), and the sigmas' ratio the pooled factor keeps (mm per
+    # mrad); "" and 0: the components were estimated (:func:`pooled`)
+    pooled_because: str = ""
+    pooled_ratio_mm_per_mrad: float = 0.0
+
+    @property
+    def pooled(self) -> bool:
+        """Whether one factor was pooled over both kinds (none estimated apart)."""
+        return bool(self.pooled_because)
+
+    def pooled_warning(self, variance_factor: float) -> str | None:
+        """The warning of a pooled factor (``variance_factor``, the fit's): the standard
+        errors rest on the sigmas' ratio, which nobody stated; None when estimated."""
+        if not self.pooled:
+            return None
+        return (f"{self.pooled_because}: one variance factor ({variance_factor:.3g}) scales "
+                "the position and the orientation sigmas alike, so the standard errors rest "
+                f"on their ratio ({self.pooled_ratio_mm_per_mrad:.3g} mm per mrad, the "
+                "defaults' 0.05 mm and 0.25 mrad unless --sigma-pos, --sigma-rot were "
+                "typed), which nobody stated as the instrument's, and are too large or "
+                "too small by as much as the instrument's ratio differs (0.67-1.57 times "
+                "the Monte Carlo spread at a ratio 2.3-4 times off); state the "
+                "instrument's sigmas (sx, sy, sz and sgx, sgy, sgz; `sigma_position_m` and "
+                "`sigma_rotation_rad`) or measure more poses")
 
     def summary(self) -> dict:
         """The ``variance_components`` block of summary.json."""
+        if self.pooled:
+            return {
+                "pooled": True, "estimated": [],
+                "position_redundancy": self.redundancy[0],
+                "orientation_redundancy": self.redundancy[1],
+                "not_estimated_because": self.pooled_because,
+                "standard_errors_rest_on": (
+                    "one a-posteriori factor (variance_factor) over both kinds of rows and "
+                    "the ratio of the sigmas the data gave, which nobody stated: "
+                    f"{self.pooled_ratio_mm_per_mrad:.6g} mm per mrad"),
+                "pooled_ratio_mm_per_mrad": self.pooled_ratio_mm_per_mrad,
+                "means": "no variance component estimated: the position and orientation "
+                         "sigmas were both unstated and too few redundant equations "
+                         "(under VCE_MIN_REDUNDANCY of a kind) to estimate each kind's"}
         return {
+            "pooled": False,
             "position_factor": self.factors[0], "orientation_factor": self.factors[1],
             "position_sigma_scale": float(np.sqrt(self.factors[0])),
             "orientation_sigma_scale": float(np.sqrt(self.factors[1])),
@@ -80,6 +127,22 @@ def kinds_to_estimate(data: MeasurementSet, variance_factor: str, loss: str) -> 
     return tuple(kind for kind, stated in zip(KINDS, (data.position_sigmas_a_priori,
                                                       data.rotation_sigmas_a_priori))
                  if not stated)
+
+
+def pooled(data: MeasurementSet, redundancy: tuple[float, float]) -> VarianceComponents:
+    """The record of a fit that pools one factor over both kinds (neither stated, a kind's
+    ``redundancy`` under VCE_MIN_REDUNDANCY): factors 1 (the pooled variance factor scales
+    the covariance), the reason and the sigmas' ratio it keeps."""
+    short = [f"{redundancy[k]:.3g} redundant {kind} equations" for k, kind in
+             enumerate(KINDS) if redundancy[k] < VCE_MIN_REDUNDANCY]
+    # m per rad is mm per mrad
+    ratio = float(np.median(data.sigma_position) / np.median(data.pose_sigma_rotation()))
+    return VarianceComponents(
+        (1.0, 1.0), (), redundancy, 0,
+        pooled_because=(f"{data.source}: neither the position nor the orientation sigmas "
+                        f"stated and only {' and '.join(short)} (under "
+                        f"{VCE_MIN_REDUNDANCY:g}), too few to estimate each kind's sigma"),
+        pooled_ratio_mm_per_mrad=ratio)
 
 
 def row_kinds(data: MeasurementSet) -> np.ndarray:
