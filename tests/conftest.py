@@ -66,3 +66,36 @@ def workspace(tmp_path_factory):
     (folder / "targets.csv").write_text(
         "\n".join(",".join(line.split(",")[12:18]) for line in lines) + "\n")
     return folder
+
+
+# Under pytest-xdist: the modules whose tests took longest (the 0.2.25 suite's --durations,
+# summed per module), sent to the workers first, so that the last work left is short
+# (longest-first balances two workers; pytest-xdist's default order, by the number of tests
+# a group has, had sent a long module last).
+LONGEST_MODULES = (
+    "test_sigma_rejection.py", "test_simulate_compliance.py", "test_hostile_inputs.py",
+    "test_selection.py", "test_identification.py", "test_simulate_robots.py",
+    "test_workcell.py", "test_progress.py", "test_visual.py", "test_validation_range.py",
+    "test_variance_components.py", "test_docs_api.py", "test_resisted_rows_covariance.py",
+    "test_identification_statistics.py", "test_stepwise.py", "test_examples.py",
+    "test_view_server.py", "test_simulate.py", "test_golden_outputs.py",
+    "test_inverse_kinematics.py", "test_screw_ik.py", "test_workcell_envelope.py",
+    "test_registration_std.py", "test_api_arguments.py", "test_view_scene.py",
+)
+
+
+@pytest.hookimpl(tryfirst=True)
+def pytest_collection_modifyitems(config, items):
+    """Each test without an xdist_group is grouped with its module's (--dist loadgroup
+    sends a group to one worker), so a module's module-scoped fixtures are made once, not
+    once per worker (test_validation_range's Tiago runs had been made twice, 7 s each under
+    load); the longest modules come first."""
+    for item in items:
+        if item.get_closest_marker("xdist_group") is None:
+            item.add_marker(pytest.mark.xdist_group(item.nodeid.split("::")[0]))
+    rank = {name: k for k, name in enumerate(LONGEST_MODULES)}
+
+    def order(indexed):
+        index, item = indexed
+        return rank.get(Path(str(item.fspath)).name, len(rank)), index
+    items[:] = [item for _, item in sorted(enumerate(items), key=order)]

@@ -39,6 +39,13 @@ def truth(space):
     return table_5_1_robot(space)
 
 
+@pytest.fixture(scope="module")
+def random_order_fits(space, truth):
+    """The fits of SEEDS seeds of N1 noise at the stated sigmas, poses in random order (two
+    tests' null: made once)."""
+    return [fit(data_of(space, truth, seed)) for seed in range(SEEDS)]
+
+
 def data_of(space, truth, seed, kind=MeasurementKind.POSE, position_noise_m=SIGMA_M,
             walk_m=0.0, joints=None):
     """Simulated data stating the N1 sigmas, with position noise ``position_noise_m`` and a
@@ -85,15 +92,16 @@ def test_the_position_chi_square_is_that_of_the_fit_s_residuals(space, truth):
     assert "state the instrument's sigmas, or let the fit estimate them" in text
 
 
-def test_right_sigmas_are_not_rejected_and_their_chi_square_is_conservative(space, truth):
+def test_right_sigmas_are_not_rejected_and_their_chi_square_is_conservative(space, truth,
+                                                                           random_order_fits):
     """200 seeds of N1 noise at the stated sigmas (thesis model, pose data): p-values below
     0.1 in at most their share (binomial: above 0.165 with a probability below 1e-3; the
     chi-square of the position rows alone is conservative), none rejected (a ratio of 1.5 at
     70 degrees of freedom: p ~ 1e-10); an understated sigma (half the noise: twice the RMS)
     is rejected in every seed."""
     p_values, rejected = [], 0
-    for seed in range(SEEDS):
-        indicator = fit(data_of(space, truth, seed)).model_error
+    for result in random_order_fits:
+        indicator = result.model_error
         p_values.append(indicator.position_chi_square_p)
         rejected += indicator.sigmas_rejected
     assert np.mean(np.array(p_values) < 0.1) <= 0.165
@@ -154,7 +162,7 @@ def test_a_model_error_with_a_mean_is_no_order(space, truth):
     assert serial.lag1 < 0.2 and not serial.correlated, serial.lag1
 
 
-def test_the_serial_null_is_the_fit_s_own(space, truth):
+def test_the_serial_null_is_the_fit_s_own(space, truth, random_order_fits):
     """Right sigmas, 200 seeds each: poses in random order, and poses along one straight
     path in joint space, whose residuals the fit's leverage anti-correlates (median lag1
     about -0.2: against independent residuals' null the test would be biased). p-values
@@ -165,14 +173,15 @@ def test_the_serial_null_is_the_fit_s_own(space, truth):
     for along_path in (False, True):
         p_values, correlated, lags = [], 0, []
         for seed in range(SEEDS):
-            joints = None
-            if along_path:
+            if not along_path:
+                serial = random_order_fits[seed].serial_correlation
+            else:
                 a, b = rng.uniform(lower, upper), rng.uniform(lower, upper)
                 joints = a + (b - a) * np.linspace(0.0, 1.0, POSES)[:, None]
-            try:
-                serial = fit(data_of(space, truth, seed, joints=joints)).serial_correlation
-            except ck.RankDeficient:  # a path that does not identify the model
-                continue
+                try:
+                    serial = fit(data_of(space, truth, seed, joints=joints)).serial_correlation
+                except ck.RankDeficient:  # a path that does not identify the model
+                    continue
             p_values.append(serial.p_value)
             lags.append(serial.lag1)
             correlated += serial.correlated

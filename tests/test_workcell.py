@@ -3,8 +3,9 @@
 The IRB 6600's collision shapes are known (calibkit's URDF writer: the base box, and link
 cylinders of radius 0.12 m between consecutive modified-DH frame origins, shortened by the
 radius at both ends). The tests rebuild those shapes from an independent Table 3.2 product
-(tests/independent_irb6600.py) and decide with segment-to-segment distances (scipy) the
-configurations whose answer is certain either way; calibkit (Pinocchio/coal) must agree."""
+(tests/independent_irb6600.py) and decide with segment-to-segment distances (closed forms, and
+convex minimisations on a grid) the configurations whose answer is certain either way;
+calibkit (Pinocchio/coal) must agree."""
 
 from __future__ import annotations
 
@@ -13,7 +14,6 @@ import json
 
 import numpy as np
 import pytest
-import scipy.optimize
 
 from calibkit.cli import main
 from calibkit.errors import CalibkitWarning
@@ -57,16 +57,24 @@ def envelope(q) -> dict[str, tuple[int, np.ndarray, np.ndarray, float]]:
 
 
 def closest(p0, p1, q0, q1) -> tuple[float, float, float]:
-    """(distance, s, t) between the segments p(s), q(t), s and t in [0, 1]: scipy on the
-    squared distance, a convex quadratic in (s, t), so one start finds the minimum."""
+    """(distance, s, t) between the segments p(s), q(t), s and t in [0, 1]: the squared
+    distance is a convex quadratic in (s, t), so its minimum over the square is its
+    stationary point if that lies inside, else the least of the four edges' minima, each the
+    clamped minimum of a quadratic in one variable (exact; scipy's L-BFGS-B here had stopped
+    on an edge up to 0.3 m short of it in one case of 300 random pairs)."""
     u, v, w = p1 - p0, q1 - q0, p0 - q0
-
-    def squared(x):
-        r = w + x[0] * u - x[1] * v
-        return float(r @ r), np.array([2 * r @ u, -2 * r @ v])
-    best = scipy.optimize.minimize(squared, [0.5, 0.5], jac=True, bounds=[(0, 1), (0, 1)],
-                                   method="L-BFGS-B", options={"ftol": 1e-15, "gtol": 1e-12})
-    return float(np.sqrt(max(best.fun, 0.0))), float(best.x[0]), float(best.x[1])
+    uu, vv, uv, wu, wv = u @ u, v @ v, u @ v, w @ u, w @ v
+    candidates = []
+    det = uu * vv - uv * uv
+    if det > 1e-12 * uu * vv:  # not parallel: the stationary point
+        s, t = (uv * wv - vv * wu) / det, (uu * wv - uv * wu) / det
+        if 0.0 <= s <= 1.0 and 0.0 <= t <= 1.0:
+            candidates.append((s, t))
+    candidates += [(s, min(max((wv + s * uv) / vv, 0.0), 1.0)) for s in (0.0, 1.0)]
+    candidates += [(min(max((t * uv - wu) / uu, 0.0), 1.0), t) for t in (0.0, 1.0)]
+    distance, s, t = min((float(np.linalg.norm(w + s * u - t * v)), s, t)
+                         for s, t in candidates)
+    return distance, float(s), float(t)
 
 
 def segments_apart(p0, p1, q0, q1) -> float:
@@ -89,15 +97,25 @@ def interior(x, segment_length) -> bool:
     return MARGIN / segment_length < x < 1 - MARGIN / segment_length
 
 
+def convex_minimum(f) -> float:
+    """The minimum over [0, 1] of a convex ``f`` of an array of t: 65 values, then the
+    interval about the least of them (which holds a minimiser, by convexity), to 1e-10 (as
+    scipy's bounded Brent search had it, one Python call per value)."""
+    low, high, best = 0.0, 1.0, np.inf
+    while high - low > 1e-10:
+        t = np.linspace(low, high, 65)
+        values = f(t)
+        k = int(np.argmin(values))
+        best = min(best, float(values[k]))
+        low, high = max(t[k] - (high - low) / 64, 0.0), min(t[k] + (high - low) / 64, 1.0)
+    return best
+
+
 def box_distance(a, b) -> float:
     """Distance (m) from the segment a-b to the base box (0 where it enters it): the
     point-to-box distance is convex along the segment."""
-    def at(t):
-        return float(np.linalg.norm(np.maximum(np.abs(a + t * (b - a) - BOX_CENTRE)
-                                               - BOX_HALF, 0.0)))
-    best = scipy.optimize.minimize_scalar(at, bounds=(0, 1), method="bounded",
-                                          options={"xatol": 1e-10})
-    return min(at(0.0), at(1.0), float(best.fun))
+    return convex_minimum(lambda t: np.linalg.norm(np.maximum(
+        np.abs(a + t[:, None] * (b - a) - BOX_CENTRE) - BOX_HALF, 0.0), axis=1))
 
 
 def cylinder_distance(a, b, c0, c1, radius) -> float:
@@ -108,13 +126,12 @@ def cylinder_distance(a, b, c0, c1, radius) -> float:
     unit = axis / length
 
     def at(t):
-        w = a + t * (b - a) - c0
-        x = float(w @ unit)
-        rho = float(np.linalg.norm(w - x * unit))
-        return float(np.hypot(max(rho - radius, 0.0), max(-x, x - length, 0.0)))
-    best = scipy.optimize.minimize_scalar(at, bounds=(0, 1), method="bounded",
-                                          options={"xatol": 1e-10})
-    return min(at(0.0), at(1.0), float(best.fun))
+        w = a + t[:, None] * (b - a) - c0
+        x = w @ unit
+        rho = np.linalg.norm(w - x[:, None] * unit, axis=1)
+        return np.hypot(np.maximum(rho - radius, 0.0), np.maximum(np.maximum(-x, x - length),
+                                                                  0.0))
+    return convex_minimum(at)
 
 
 def enters_box(a, b, shrink) -> bool:
