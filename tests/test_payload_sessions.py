@@ -11,6 +11,7 @@ row's payload, by fixed-point iteration), never calibkit's own model.
 
 from __future__ import annotations
 
+import json
 import re
 import warnings
 from dataclasses import replace
@@ -59,9 +60,9 @@ def _perturbed_urdf(text: str, seed: int) -> str:
 class _Truth:
     """The true robot in plain Pinocchio: its frame L at the deflected joints."""
 
-    def __init__(self, robot, seed: int = 0):
+    def __init__(self, robot, seed: int = 0, down=(0.0, 0.0, -1.0)):
         self.model = pin.buildModelFromXML(_perturbed_urdf(robot.urdf_path.read_text(), seed))
-        self.model.gravity.linear = np.array([0.0, 0.0, -9.80665])
+        self.model.gravity.linear = 9.80665 * np.asarray(down) / np.linalg.norm(down)
         self.tip = self.model.getFrameId("L")
 
     def poses(self, q, mass, com):
@@ -330,6 +331,15 @@ def test_link_inertial_rows_of_a_parameters_file_are_used_at_use(robot, campaign
     calibration = _fit(robot, two)
     calibration.save(tmp_path / "run")
     parameters = tmp_path / "run" / "parameters.csv"
+    # the report names each payload session and the gravity parameters as summary.json has
+    # them (html-escaped: "+-" and the units as written)
+    report = (tmp_path / "run" / "report.html").read_text()
+    block = json.loads((tmp_path / "run" / "summary.json").read_text())["compliance"]
+    assert "payloads per pose 0 kg at 0, 0, 0 mm (30 poses), 150 kg at 100, 0, 250 mm (30 " \
+        "poses)" in report
+    mcx2 = next(e for e in block["link_inertials"] if e["name"] == "mcx2")
+    assert mcx2["status"] == "I" and f"{mcx2['value']:.4g} +- {mcx2['std_error']:.2g} kg mm" \
+        in report
     rows = {line.split(",")[0]: line.split(",") for line in parameters.read_text().splitlines()}
     assert rows["mass2"][1] == "kg" and rows["mcx2"][1] == "kg mm"
     assert rows["mcx2"][-1] == "I"  # the bodies' first moments the deflections see
@@ -377,3 +387,130 @@ def test_a_validation_payload_beside_payload_columns_is_refused(robot, campaign)
     with pytest.raises(ck.InputError, match="the held-out poses state each pose's payload"):
         ck.identify(robot, two, options, base_known=True, validation=one,
                     validation_payload_mass_kg=150.0)
+
+
+def test_a_body_only_a_stiff_joint_carries_keeps_the_urdf_inertials(robot):
+    """Gravity tilted 5 mrad off the base's -z (a floor robot under a levelled tracker) and
+    joint 1 stiff (c1 = 0): body 1's mass and first moment load the deflections only through
+    c1 times the tilt's torque, which nothing identifies (review r225b H1: the fit had run
+    mcx1 to 5e9 kg mm at a condition number of 2.5e18 unwarned, or refused the design, and
+    fk refused calibkit's own parameters.csv). They are N at the URDF's values; the fit's
+    condition number stays below 1e8, its file is read back, and the robot at 80 kg is
+    predicted within its standard error (the band of the test above)."""
+    down = (0.003, -0.004, -1.0)
+    truth = _Truth(robot, 3, down)
+    rng = np.random.default_rng(9)
+    lower, upper = robot.chain.joints.sampling_bounds()
+    data = _measured(truth, robot, rng.uniform(lower, upper, (60, 6)), _sessions(60), rng)
+    q_use = rng.uniform(lower, upper, (40, 6))
+    true_use = np.array([p.translation for p in truth.poses(q_use, *AT_USE)])
+    setup = ck.ComplianceSetup(gravity_direction_base=down)
+    options = ck.IdentifyOptions(model="complete",
+                                 compliance=ck.ComplianceOptions("all", setup))
+    calibration = ck.identify(robot, data, options, base_known=True, warn=False)
+    status = dict(zip(calibration.result.space.table.names, calibration.result.status()))
+    assert all(status[f"{name}1"] != "I" for name in ("mass", "mcx", "mcy", "mcz")), status
+    assert status["mcx2"] == "I"
+    assert calibration.result.condition_number < 1e8
+    error, predicted = _tip_error_at_use(calibration, q_use, true_use)
+    ratio = np.sqrt(np.mean(error ** 2)) / np.sqrt(np.mean(predicted ** 2))
+    assert 0.55 < ratio < 1.6, ratio
+
+
+def test_a_wall_robots_stiff_joint_one_leaves_body_one_to_the_urdf(robot):
+    """A wall mount (gravity along the base's x) loads joint 1 fully, so the structure of
+    the model sees body 1's gravity parameters through c1; but joint 1 is stiff (c1 = 0),
+    the fit finds c1 about 0, and they act by as little: at the start (the compliances fitted
+    first) their columns are a small share of the other bodies', and they are N at the
+    URDF's values instead of a fit along c1 m c1 (condition number below 1e8, the robot at
+    80 kg within its standard error)."""
+    down = (-1.0, 0.0, 0.0)
+    truth = _Truth(robot, 4, down)
+    rng = np.random.default_rng(12)
+    lower, upper = robot.chain.joints.sampling_bounds()
+    data = _measured(truth, robot, rng.uniform(lower, upper, (60, 6)), _sessions(60), rng)
+    q_use = rng.uniform(lower, upper, (40, 6))
+    true_use = np.array([p.translation for p in truth.poses(q_use, *AT_USE)])
+    setup = ck.ComplianceSetup(gravity_direction_base=down)
+    options = ck.IdentifyOptions(model="complete",
+                                 compliance=ck.ComplianceOptions("all", setup))
+    calibration = ck.identify(robot, data, options, base_known=True, warn=False)
+    status = dict(zip(calibration.result.space.table.names, calibration.result.status()))
+    assert status["c1"] == "I"
+    assert all(status[f"{name}1"] != "I" for name in ("mass", "mcx", "mcy", "mcz")), status
+    assert calibration.result.condition_number < 1e8
+    error, predicted = _tip_error_at_use(calibration, q_use, true_use)
+    ratio = np.sqrt(np.mean(error ** 2)) / np.sqrt(np.mean(predicted ** 2))
+    assert 0.55 < ratio < 1.6, ratio
+
+
+def test_the_records_of_a_calibration_from_several_payloads(robot, campaign, tmp_path,
+                                                            capsys):
+    """No one payload is recorded for poses that stated theirs (review r225b M1, M2: the
+    records had said 0 kg, "no payload given", and fk without --payload then took 0 kg
+    without a word): summary.json's compliance payload is per pose, parameters.json lists
+    the sessions and fk without --payload warns naming them; held-out poses with their own
+    payload columns are recorded as validated under them; a parameters file with one of the
+    gravity rows lost, or a negative mass not identified, is refused (M3)."""
+    two, one, q_use, _ = campaign
+    options = ck.IdentifyOptions(model="complete",
+                                 compliance=ck.ComplianceOptions("all", ck.ComplianceSetup()))
+    with pytest.warns(ck.CalibkitWarning):
+        calibration = ck.identify(robot, two, options, base_known=True,
+                                  validation=one.subset(range(20)))
+    calibration.save(tmp_path / "run")
+    summary = json.loads((tmp_path / "run" / "summary.json").read_text())
+    payload = summary["compliance"]["payload"]
+    assert payload["per_pose"] is True and payload["mass_kg"] is None
+    assert summary["compliance"]["torque_source"].startswith("the links' gravity parameters")
+    assert summary["validation_payload"]["per_pose"] == [
+        {"mass_kg": 150.0, "com_tip_mm": [100.0, 0.0, 250.0], "poses": 20}]
+    record = json.loads((tmp_path / "run" / "parameters.json").read_text())
+    sessions = record["compliance"]["identified_with"]["payload_sessions"]
+    assert [s["payload_mass_kg"] for s in sessions] == [0.0, 150.0]
+    assert [s["poses"] for s in sessions] == [30, 30]
+    joints = tmp_path / "joints.csv"
+    joints.write_text("q1,q2,q3,q4,q5,q6\n" + "\n".join(
+        ",".join(repr(float(v)) for v in row) for row in q_use[:3]) + "\n")
+    parameters = tmp_path / "run" / "parameters.csv"
+    status = cli_main(["fk", "--robot", "irb6600", "--parameters", str(parameters),
+                       "--joints", str(joints), "--out", str(tmp_path / "fk.csv")])
+    err = capsys.readouterr().err
+    assert status == 0, err
+    assert "identified from poses with payloads of 0, 150 kg" in err, err
+    lines = parameters.read_text().splitlines()
+    lost = tmp_path / "run" / "lost.csv"
+    lost.write_text("\n".join(line for line in lines if not line.startswith("mcy4,")) + "\n")
+    with pytest.raises(ck.InputError, match="no row for mcy4: a parameters file with the "
+                       "links' gravity parameters lists every body's"):
+        ck.read_compliance(lost, robot, payload_mass_kg=AT_USE[0])
+    row = next(line for line in lines if line.startswith("mass4,")).split(",")
+    assert row[-1] == "N"
+    negative = tmp_path / "run" / "negative.csv"
+    negative.write_text("\n".join(line if not line.startswith("mass4,") else ",".join(
+        [*row[:3], "-5", *row[4:]]) for line in lines) + "\n")
+    with pytest.raises(ck.InputError, match="mass4 = -5 kg is negative"):
+        ck.read_compliance(negative, robot, payload_mass_kg=AT_USE[0])
+
+
+def test_the_structure_leaves_out_a_body_gravity_barely_loads(robot):
+    """The model's structure (what identifiability and a selection's design see), under
+    gravity 5 mrad off the base's -z: body 1's gravity parameters act through c1 times the
+    tilt's torque only, 5e-3 of the other bodies' columns at compliances alike, and are N;
+    under a wall mount gravity loads body 1 fully and its first moments across joint 1's
+    axis are identifiable."""
+    from calibkit.identification.identifiability import structural_identifiability
+    from calibkit.identification.models import candidate_parameters
+
+    payloads = _sessions(60)
+    for down, body_one in (((0.003, -0.004, -1.0), False), ((-1.0, 0.0, 0.0), True)):
+        gravity = GravityTorques(robot, ck.ComplianceSetup(gravity_direction_base=down))
+        space = ParameterSpace.build(robot.chain, (), gravity, payloads)
+        candidates = candidate_parameters(space, "complete", MeasurementKind.POSE, False,
+                                          tuple(range(6)))
+        found = structural_identifiability(space, MeasurementKind.POSE,
+                                           space.structure_values(space.table.nominal()),
+                                           candidates)
+        names = [space.table[i].name for i in found.identifiable]
+        assert ("mcx1" in names or "mcy1" in names) == body_one, (down, names)
+        assert "mcx2" in names and "mcx3" in names

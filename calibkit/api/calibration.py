@@ -405,6 +405,12 @@ class Calibration:
         setup = self.held_out_setup
         if setup is None or self._held_out is None:
             return None
+        payloads = self._held_out.payloads
+        if payloads is not None:  # each held-out pose under its own (since 0.2.25)
+            distinct, index = payloads.sessions()
+            return {"mass_kg": None, "com_tip_mm": None, "stated": True, "per_pose": [
+                {"mass_kg": m, "com_tip_mm": [m_to_mm(v) for v in com],
+                 "poses": int(np.sum(index == k))} for k, (m, com) in enumerate(distinct)]}
         return {"mass_kg": setup.payload_mass_kg,
                 "com_tip_mm": [m_to_mm(v) for v in setup.payload_com_tip_m],
                 "stated": self.validation_payload_mass_kg is not None}

@@ -271,7 +271,9 @@ def calibration_files(calibration: Calibration, inputs: dict[str, str],
                                   _unexplained_position_rms_m(calibration),
                                   calibration.tip_orientation_turns,
                                   None if result.model_error is None else
-                                  (result.model_error.ratio, result.model_error.sigmas_stated))
+                                  (result.model_error.ratio, result.model_error.sigmas_stated),
+                                  () if result.compliance is None
+                                  else result.compliance.payload_sessions)
     files = {"parameters.csv": parameters, "parameters.json": parameters_json(document),
              "parameters.yaml": parameters_yaml(document), "summary.json": json_text(summary),
              "calibrated.urdf": calibration.to_urdf().text}

@@ -129,7 +129,8 @@ def options_of(robot, measured, model, solver, max_iter, ftol, xtol, loss, f_sca
     compliance = compliance_options_of(compliance_text, payload_text, gravity_text,
                                        measured=True)
     space = ParameterSpace.build(robot.chain, measured.fitted_marker_ids,
-                                 gravity_model(robot, compliance, warn=False))
+                                 gravity_model(robot, compliance, warn=False),
+                                 measured.payloads)
     return build_options(space, model, solver, max_iter, ftol, xtol, loss, f_scale, fix,
                          assignments, variance_factor, outlier_threshold, compliance)
 

@@ -146,6 +146,12 @@ def _compliance_under(robot: Robot, parameters_path: str | None, payload_text: s
                      f"{calibrated_with:g} kg (parameters.json beside the parameters file) and "
                      "no --payload is given: the deflection is that of the arm's own links "
                      "alone; give the payload at use (--payload KG,X,Y,Z)")
+    elif payload_text is None and any(record.payload_sessions_kg):
+        masses = ", ".join(f"{m:g}" for m in record.payload_sessions_kg)
+        echo_warning(f"the compliances were identified from poses with payloads of {masses} "
+                     "kg (parameters.json beside the parameters file) and no --payload is "
+                     "given: the deflection is that of the arm's own links alone; give the "
+                     "payload at use (--payload KG,X,Y,Z)")
     return record.compliance(robot, parameters_path, rows, setup)
 
 

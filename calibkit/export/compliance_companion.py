@@ -44,9 +44,10 @@ def compliance_companion(result: IdentificationResult,
         "torque_source": fit.torque_source,
         "torques_from": f"the link inertials of {urdf_name} (the URDF's, at the calibrated "
                         "geometry) and the payload below; gravity 9.80665 m/s^2",
-        "identified_with": {
-            "payload_mass_kg": fit.payload_mass_kg,
-            "payload_com_tip_mm": [m_to_mm(v) for v in fit.payload_com_tip_m],
+        "identified_with": {  # each pose's own payload (payload_sessions): no one payload
+            "payload_mass_kg": None if fit.payload_sessions else fit.payload_mass_kg,
+            "payload_com_tip_mm": None if fit.payload_sessions
+            else [m_to_mm(v) for v in fit.payload_com_tip_m],
             "tip_frame": chain.tip_name,
             "gravity_direction_base": list(fit.gravity_direction_base),
             "base_frame": chain.base_name,
@@ -61,6 +62,9 @@ def compliance_companion(result: IdentificationResult,
         document["model"] = COMPLIANCE_MODEL + LINK_INERTIAL_MODEL
         document["link_inertials"] = [
             {"joint": w.joint, **w.summary()} for w in fit.link_inertials]
+        document["torques_from"] = (
+            f"the link inertials of {urdf_name} (at the calibrated geometry) with the masses "
+            "and first moments of link_inertials, and the payload at use; gravity 9.80665 m/s^2")
         document["payload_sessions"] = [
             {"payload_mass_kg": m, "payload_com_tip_mm": [m_to_mm(v) for v in com],
              "poses": n} for m, com, n in fit.payload_sessions]

@@ -48,6 +48,12 @@ TORQUE_SOURCES = {
 }
 
 
+# the torques of a fit whose poses state their payloads (two or more: the links' gravity
+# parameters fitted)
+PER_POSE_TORQUE_SOURCE = ("the links' gravity parameters fitted with the compliances (from the "
+                          "URDF's inertials) + each pose's payload")
+
+
 def torque_source(gravity: GravityTorques) -> str:
     """Where the gravity torques come from, in words for the summary."""
     return TORQUE_SOURCES[(gravity.has_link_inertials, gravity.setup.has_payload)]
@@ -250,6 +256,11 @@ class ComplianceFit:
         if self.link_inertials:
             extra["link_inertials"] = [w.summary() for w in self.link_inertials]
             notes.append(LINK_INERTIAL_NOTE)
+        payload = {"mass_kg": self.payload_mass_kg,
+                   "com_tip_mm": [v * MM_PER_M for v in self.payload_com_tip_m],
+                   "mass_known_precisely": self.payload_mass_known}
+        if self.payload_sessions:  # each pose's own (payload_sessions): no one payload
+            payload.update(mass_kg=None, com_tip_mm=None, per_pose=True)
         return {
             **extra,
             "torque_source": self.torque_source,
@@ -257,9 +268,7 @@ class ComplianceFit:
                             "payload",
             "std_error_covers": STD_ERROR_COVERS + NOT_COVERED[
                 self.gravity_placed_by is not None].format(placed_by=self.gravity_placed_by),
-            "payload": {"mass_kg": self.payload_mass_kg,
-                        "com_tip_mm": [v * MM_PER_M for v in self.payload_com_tip_m],
-                        "mass_known_precisely": self.payload_mass_known},
+            "payload": payload,
             "gravity_direction_base": list(self.gravity_direction_base),
             "deflection_form": self.form,
             "parameters": [e.summary() for e in self.estimates],
@@ -312,7 +321,8 @@ def compliance_fit(problem: CalibrationProblem, estimate: np.ndarray, std_error:
         space.table[int(i)].name, gravity.joints.names[k // 4], status[i],
         space.table[int(i)].nominal, float(estimate[i]), float(std_error[i]), k % 4 == 0)
         for k, i in enumerate(space.link_inertial_indices))
-    return ComplianceFit(tuple(estimates), torque_source(gravity), setup.payload_mass_kg,
+    source = torque_source(gravity) if not sessions else PER_POSE_TORQUE_SOURCE
+    return ComplianceFit(tuple(estimates), source, setup.payload_mass_kg,
                          setup.payload_com_tip_m, setup.gravity_direction_base,
                          setup.form.value, payload_mass_known, gravity.massless_joints,
                          gravity_placed_by=setup.gravity_placed_by,

@@ -164,8 +164,10 @@ def structural_identifiability(space: ParameterSpace, kind: MeasurementKind,
                                         at_model=True)
         jacobian *= unit_scale(problem, list(candidates))
         local = classify_columns(jacobian, list(range(len(candidates))))
-    result = _compliance_without_torque_is_n(_mapped(local, candidates), space,
-                                             problem.torque_rms())
+    result = _negligible_inertials_are_n(
+        _compliance_without_torque_is_n(_mapped(local, candidates), space,
+                                        problem.torque_rms()),
+        space, jacobian, list(candidates))
     if len(_STRUCTURAL_CACHE) >= _CACHE_SIZE:
         _STRUCTURAL_CACHE.pop(next(iter(_STRUCTURAL_CACHE)))
     _STRUCTURAL_CACHE[key] = result
@@ -186,11 +188,39 @@ def with_link_inertials_seen(space: ParameterSpace, design: MeasurementSet,
         return at
     torques = CalibrationProblem(space, design).torque_rms()
     negligible = negligible_torques(torques, space.chain.joint_types)
+    revolute = np.array([t is JointType.REVOLUTE for t in space.chain.joint_types])
     free = set(int(i) for i in candidates)
     for j, index in enumerate(space.compliance_indices):
         if at[index] == 0.0 and not negligible[j] and int(index) in free:
-            at[index] = 1e-3 / torques[j]
+            # one compliance for the joints of a kind, the most loaded deflecting 1 mrad
+            # (1 mm): a joint that carries little (joint 1 under a tilt) deflects little, and
+            # a body only its torque carries stays as weakly seen as it is (review r225b H1)
+            at[index] = 1e-3 / float(torques[revolute == revolute[j]].max())
     return at
+
+
+# a link's gravity parameter whose column (solver units) is below this share of the largest
+# such column is N: gravity barely loads its body through any compliance (joint 1's under a
+# few mrad of tilt), and its fit would be noise
+NEGLIGIBLE_INERTIAL_FRACTION = 1e-2
+
+
+def _negligible_inertials_are_n(found: Identifiability, space: ParameterSpace,
+                                jacobian: np.ndarray, candidates: list[int]) -> Identifiability:
+    """``found`` with the identifiable gravity parameters whose scaled column is below
+    NEGLIGIBLE_INERTIAL_FRACTION of the largest gravity parameter's moved to N."""
+    inertial = [k for k, i in enumerate(candidates) if i in set(
+        int(j) for j in space.link_inertial_indices)]
+    if not inertial:
+        return found
+    norms = np.linalg.norm(jacobian[:, inertial], axis=0)
+    weak = {candidates[k] for k, n in zip(inertial, norms)
+            if n < NEGLIGIBLE_INERTIAL_FRACTION * norms.max()} & set(found.identifiable)
+    if not weak:
+        return found
+    return replace(found, identifiable=tuple(i for i in found.identifiable if i not in weak),
+                   not_identifiable=tuple(sorted((*found.not_identifiable, *weak))),
+                   rank=found.rank - len(weak))
 
 
 def _mapped(local: Identifiability, candidates: list[int]) -> Identifiability:

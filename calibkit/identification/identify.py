@@ -30,6 +30,7 @@ from calibkit.errors import (
 from calibkit.identification.compliance import ComplianceOptions, gravity_of_placed_base
 from calibkit.identification.compliance_report import ComplianceFit, compliance_fit
 from calibkit.identification.identifiability import (
+    NEGLIGIBLE_INERTIAL_FRACTION,
     Identifiability,
     classify_columns,
     structural_identifiability,
@@ -854,6 +855,39 @@ def _compliances_before_link_inertials(problem: CalibrationProblem, start: np.nd
     return solve(problem, start, first, options.solver).values
 
 
+def _inertials_the_start_sees(problem: CalibrationProblem, start: np.ndarray, free: list[int],
+                              structural: Identifiability, reduced: bool
+                              ) -> tuple[list[int], Identifiability]:
+    """(free, structural) with the links' gravity parameters that the data cannot identify
+    at ``start`` (the compliances fitted first) moved to N: they act through the fitted
+    compliances, and a body that only a stiff joint's torque carries (joint 1's under a
+    levelled tracker's tilt, c1 fitted about 0) is identified by none (review r225b H1: a
+    fit had run mcx1 to 5e9 kg mm at a condition number of 2.5e18, unwarned). Other
+    parameters are left to the design check."""
+    space = problem.space
+    inertial = set(int(i) for i in space.link_inertial_indices) & set(free)
+    if not inertial:
+        return free, structural
+    at = evaluate(problem, start, free, reduced)
+    matrix = at.jacobian if at.jacobian is not None else at.r_factor()
+    local = classify_columns(matrix, list(range(len(free))), rows=len(at.residual))
+    unseen = [free[i] for i in (*local.not_identifiable, *local.no_effect)
+              if free[i] in inertial]
+    # and those whose column (R's has J's norms) is a small share of the largest such
+    # column's: a compliance fitted about 0 carries them by as little
+    columns = [k for k, i in enumerate(free) if i in inertial]
+    norms = np.linalg.norm(matrix[:, columns], axis=0)
+    unseen += [free[k] for k, n in zip(columns, norms)
+               if n < NEGLIGIBLE_INERTIAL_FRACTION * norms.max() and free[k] not in unseen]
+    if not unseen:
+        return free, structural
+    kept = [i for i in free if i not in unseen]
+    return kept, dataclasses.replace(
+        structural, identifiable=tuple(i for i in structural.identifiable if i not in unseen),
+        not_identifiable=tuple(sorted((*structural.not_identifiable, *unseen))),
+        rank=structural.rank - len(unseen))
+
+
 def fixed_indices(space: ParameterSpace, names: Iterable[str]) -> list[int]:
     """The indices in ``space`` of the parameters ``names`` (``fixed``); an UnknownParameter
     naming ``fixed`` for one it lacks, and an InputError saying so for a compliance c<k> of a
@@ -972,6 +1006,7 @@ def _identify(chain, measurements, options, initial, gravity,
             "`fixed`)")
     reduced = reduces(problem, options.solver)
     start = _compliances_before_link_inertials(problem, start, free, options)
+    free, structural = _inertials_the_start_sees(problem, start, free, structural, reduced)
     at_start = evaluate(problem, start, free, reduced)
     check_finite_start(at_start)
     _check_design(space, measurements, at_start, free)

@@ -34,8 +34,8 @@ LINK_INERTIAL_MODEL = ("; the links' torques are those of the masses and first m
 def compliance_document(table: ParameterTable, values: np.ndarray,
                         chain: KinematicChain, setup: ComplianceSetup | None,
                         status: list[str] | None = None,
-                        calibration_loads: dict[int, tuple[float, float]] | None = None
-                        ) -> dict | None:
+                        calibration_loads: dict[int, tuple[float, float]] | None = None,
+                        payload_sessions: tuple = ()) -> dict | None:
     """The ``compliance`` block of parameters.json/.yaml (None when ``table`` has no
     compliances): per joint c in file units, and the payload/gravity of the calibration;
     ``calibration_loads`` (chain joint, 0-based -> (low, high), Nm or N): a compliance not
@@ -69,6 +69,11 @@ def compliance_document(table: ParameterTable, values: np.ndarray,
         "base_frame": chain.base_name, "deflection_form": setup.form.value,
         # since 0.2.19 (before: the URDF's geometry, at which a file without it is used)
         "torques_at": TORQUES_AT_CALIBRATED_GEOMETRY}
+    if identified_with is not None and payload_sessions:
+        # each pose's own payload (kg, centre of mass m, poses; since 0.2.25)
+        identified_with["payload_sessions"] = [
+            {"payload_mass_kg": m, "payload_com_tip_mm": [v * MM_PER_M for v in com],
+             "poses": n} for m, com, n in payload_sessions]
     if identified_with is not None and setup is not None and \
             setup.gravity_direction_measurement is not None:
         # as stated (a levelled tracker's); gravity_direction_base is where the calibration
@@ -106,7 +111,8 @@ def parameter_document(robot_name: str, chain: KinematicChain, table: ParameterT
                        registered: bool = False,
                        unexplained_position_rms_m: float | None = None,
                        tip_orientation_turns: dict[str, float] | None = None,
-                       model_error: tuple[float, bool] | None = None) -> dict:
+                       model_error: tuple[float, bool] | None = None,
+                       payload_sessions: tuple = ()) -> dict:
     """The document of parameters.json/.yaml; with compliances in ``table``, a
     ``compliance`` block (``compliance_document``) with the payload and gravity of
     ``compliance_setup`` (the set-up they were identified with) and ``status`` per table
@@ -161,7 +167,7 @@ def parameter_document(robot_name: str, chain: KinematicChain, table: ParameterT
         "tool_fixed": _constant(tool_constants[-1]) if tool_constants else None,
         "links": groups,
         "compliance": compliance_document(table, values, chain, compliance_setup, status,
-                                          calibration_loads),
+                                          calibration_loads, payload_sessions),
         "covariance": None if covariance is None else covariance_document(table, covariance),
         "registration": {COVARIANCE_KEY: None if covariance is None
                          or covariance.registration is None

@@ -359,15 +359,18 @@ def read_compliance_rows(path: str | Path, chain: KinematicChain, complete: bool
     # which compliances were identified (N: not) follows from their status
     _check_status_column(csv_table, [i for i, _ in rows], "compliance")
     return FileCompliances(out, std_errors, tuple(sorted(unidentified)),
-                           _link_inertial_rows(csv_table, names, numbers, units, chain))
+                           _link_inertial_rows(csv_table, names, numbers, units, chain, status))
 
 
 def _link_inertial_rows(csv_table, names: list[str], numbers: np.ndarray,
-                        units: list[str] | None, chain: KinematicChain) -> np.ndarray | None:
+                        units: list[str] | None, chain: KinematicChain,
+                        status: list[str] | None) -> np.ndarray | None:
     """Each chain body's gravity parameters from the file's mass{k} (kg) and mcx{k},
-    mcy{k}, mcz{k} (kg mm) rows, SI (N, 4; NaN without a row), None without any; an
-    InputError naming the line for a body past the chain's, another unit or a value no
-    link has."""
+    mcy{k}, mcz{k} (kg mm) rows, SI (N, 4), None without any; an InputError naming the line
+    for a body past the chain's, another unit, a value no link has or a negative mass not
+    identified (a URDF's is >= 0: an edit), and one naming the rows missing where some are
+    there (a row lost in editing would leave that body's URDF value among fitted ones,
+    which take its share: review r225b M3, 0.84 mm against 0.017 predicted)."""
     rows = [(i, m[1], int(m[2])) for i, n in enumerate(names)
             if (m := _LINK_INERTIAL.match(n))]
     if not rows:
@@ -388,7 +391,21 @@ def _link_inertial_rows(csv_table, names: list[str], numbers: np.ndarray,
             raise InputError(f"{names[i]} = {numbers[i]:g} {quantity.file_unit} is no link's "
                              f"{quantity.value}", file=csv_table.source, row=line,
                              column="identified")
+        if field == "mass" and value < 0 and (status is None or status[i].strip() != "I"):
+            raise InputError(f"{names[i]} = {numbers[i]:g} kg is negative: no link weighs less "
+                             "than nothing (only a fitted value, identifiable I, stands for a "
+                             "combination that may be)", file=csv_table.source, row=line,
+                             column="identified")
         out[joint - 1, _INERTIAL_FIELDS.index(field)] = value
+    missing = [f"{field}{k + 1}" for k in range(chain.n_joints)
+               for a, field in enumerate(_INERTIAL_FIELDS) if np.isnan(out[k, a])]
+    if missing:
+        listed = ", ".join(missing[:4]) + (f" and {len(missing) - 4} more"
+                                           if len(missing) > 4 else "")
+        raise InputError(f"no row for {listed}: a parameters file with the links' gravity "
+                         f"parameters lists every body's (mass1, mcx1, mcy1, mcz1 .. "
+                         f"mcz{chain.n_joints}; the URDF's where not identified), as calibkit "
+                         "writes them", file=csv_table.source)
     return out
 
 

@@ -133,6 +133,9 @@ class CalibrationRecord:
     # the payload the compliances were identified with, 0 kg included: (kg, centre of mass
     # m in the tip frame); None without a compliance record (since 0.2.24)
     identified_payload: tuple[float, tuple[float, float, float]] | None = None
+    # the masses (kg) of the payloads the poses stated each (identified_with's
+    # payload_sessions; since 0.2.25), () where one payload was the run's
+    payload_sessions_kg: tuple[float, ...] = ()
 
     def unidentified(self, not_identifiable: Sequence[int]) -> tuple[int, ...]:
         """The joints whose compliance was not identified at calibration: those of
@@ -264,7 +267,22 @@ def read_record(parameters_path: str | Path | None,
                              joint_range, covariance, *registration, unexplained_m, turns,
                              torques_at == TORQUES_AT_CALIBRATED_GEOMETRY, *model_error,
                              identified_payload=_identified_payload(
-                                 mass_kg, identified_with.get("payload_com_tip_mm")))
+                                 mass_kg, identified_with.get("payload_com_tip_mm")),
+                             payload_sessions_kg=_session_masses(
+                                 identified_with.get("payload_sessions"), path))
+
+
+def _session_masses(sessions: object, path: str | Path) -> tuple[float, ...]:
+    """The masses (kg) of identified_with's ``payload_sessions`` (() where absent); an
+    InputError for a list whose entries are not payloads."""
+    if sessions is None:
+        return ()
+    masses = [_finite(s.get("payload_mass_kg")) if isinstance(s, dict) else None
+              for s in sessions] if isinstance(sessions, list) else [None]
+    if not masses or any(m is None or m < 0 for m in masses):
+        raise InputError(f"'payload_sessions' should list payloads (payload_mass_kg >= 0), got "
+                         f"{sessions!r}: {_WHAT}", file=str(path))
+    return tuple(float(m) for m in masses if m is not None)
 
 
 def _identified_payload(mass_kg: float, com_mm: object

@@ -104,7 +104,8 @@ def payload_transfer_warning(transfer: PayloadTransfer | None,
             f"{MASS_ERROR_SHOWN * 100:g} % error of them (common for vendor and CAD URDFs) "
             f"would err the {what} by about {error * 1e3:.3g} mm beyond {compared}; check on "
             "a session measured at that payload: identify --validate FILE --validate-payload "
-            "KG,X,Y,Z (API: validation_payload_mass_kg)")
+            "KG,X,Y,Z (API: validation_payload_mass_kg), or calibrate from poses of two or "
+            "more payloads (a payload_kg column: the links' masses are then fitted)")
 
 
 def warn_of_payload_transfer(chain: KinematicChain, values: np.ndarray | None,

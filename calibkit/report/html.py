@@ -100,14 +100,29 @@ def compliance_section(block: dict | None) -> str:
                      f"{_number(entry['deflection_max'], 3)} {entry['deflection_unit']}",
                      f"{_torque(entry['torque_rms'])} {entry['torque_unit']}",
                      _number(entry["payload_torque_share"], 2)])
+    sessions = block.get("payload_sessions")
+    payload_text = ("payloads per pose " + ", ".join(
+        f"{entry['mass_kg']:g} kg at {', '.join(f'{v:g}' for v in entry['com_tip_mm'])} mm "
+        f"({entry['poses']} poses)" for entry in sessions) + " in the tip frame"
+        if sessions else f"payload {payload['mass_kg']:g} kg at "
+        f"{', '.join(f'{v:g}' for v in payload['com_tip_mm'])} mm in the tip frame")
     parts = ["<h2>Joint compliance under gravity</h2>",
-             f"<p>Torques from {html.escape(block['torque_source'])}; payload "
-             f"{payload['mass_kg']:g} kg at {', '.join(f'{v:g}' for v in payload['com_tip_mm'])}"
-             f" mm in the tip frame; gravity along "
+             f"<p>Torques from {html.escape(block['torque_source'])}; {payload_text}"
+             "; gravity along "
              f"({', '.join(f'{v:g}' for v in block['gravity_direction_base'])}) in the base "
              f"frame; {html.escape(block['deflection_form'])} deflection.</p>",
              _table(["parameter", "joint", "status", "compliance", "stiffness",
                      "deflection over the data", "RMS torque", "payload share"], rows)]
+    inertials = block.get("link_inertials")
+    if inertials:  # two or more payloads (since 0.2.25)
+        parts += ["<p>The links' gravity parameters (each chain joint's body, in its frame), "
+                  "fitted with the compliances from the payloads' torques:</p>",
+                  _table(["parameter", "joint", "status", "URDF", "identified"], [
+                      [entry["name"], entry["joint"], entry["status"],
+                       f"{_number(entry['nominal'])} {entry['unit']}",
+                       f"{_number(entry['value'])} +- {_number(entry['std_error'], 2)} "
+                       f"{entry['unit']}" if entry["status"] == "I" else "the URDF's"]
+                      for entry in inertials])]
     parts += [f"<p>{html.escape(note)}</p>" for note in block["notes"]]
     if block.get("std_error_covers"):
         parts.append(f"<p>The standard errors cover {html.escape(block['std_error_covers'])}"
@@ -123,6 +138,11 @@ def validation_payload_paragraph(block: dict | None) -> str:
     stated for them, or the identification's; "" without held-out poses or compliances."""
     if not block:
         return ""
+    if block.get("per_pose"):
+        return ("<p>Held-out poses evaluated each with its own payload: " + ", ".join(
+            f"{entry['mass_kg']:g} kg at {', '.join(f'{v:g}' for v in entry['com_tip_mm'])} mm"
+            f" ({entry['poses']} poses)" for entry in block["per_pose"]) + " in the tip "
+            "frame.</p>")
     how = "stated for them" if block["stated"] else "the identification's, none stated for them"
     return (f"<p>Held-out poses evaluated with a payload of {block['mass_kg']:g} kg at "
             f"{', '.join(f'{v:g}' for v in block['com_tip_mm'])} mm in the tip frame "
