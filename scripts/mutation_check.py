@@ -3792,11 +3792,12 @@ MUTANTS = [
            "                                  link_inertials=rows.link_inertials)",
            "                                  link_inertials=None)",
            (PS + "test_link_inertial_rows_of_a_parameters_file_are_used_at_use",)),
-    Mutant("a link-inertial row no link has accepted", "calibkit/io/parameters_csv.py",
-           "        if not (np.isfinite(value) and abs(value) <= quantity.plausible_limit):\n"
-           "            raise InputError(f\"{names[i]} = {numbers[i]:g} {quantity.file_unit} is no",
-           "        if not np.isfinite(value):\n"
-           "            raise InputError(f\"{names[i]} = {numbers[i]:g} {quantity.file_unit} is no",
+    Mutant("a parameters row beyond its quantity's limit accepted",
+           "calibkit/io/parameters_csv.py",
+           "    if not (np.isfinite(value) and abs(value) <= quantity.plausible_limit):\n"
+           "        raise InputError(f\"{name} = {number:g} {quantity.file_unit} {refusal}\",",
+           "    if not np.isfinite(value):\n"
+           "        raise InputError(f\"{name} = {number:g} {quantity.file_unit} {refusal}\",",
            (PS + "test_link_inertial_rows_of_a_parameters_file_are_used_at_use",)),
     Mutant("a validation payload beside payload columns accepted",
            "calibkit/api/argument_checks.py",

@@ -395,11 +395,20 @@ def test_a_body_only_a_stiff_joint_carries_keeps_the_urdf_inertials(robot):
     c1 times the tilt's torque, which nothing identifies (review r225b H1: the fit had run
     mcx1 to 5e9 kg mm at a condition number of 2.5e18 unwarned, or refused the design, and
     fk refused calibkit's own parameters.csv). They are N at the URDF's values; the fit's
-    condition number stays below 1e8, its file is read back, and the robot at 80 kg is
-    predicted within its standard error (the band of the test above)."""
-    down = (0.003, -0.004, -1.0)
-    truth = _Truth(robot, 3, down)
-    rng = np.random.default_rng(9)
+    condition number stays below 1e8, and the robot at 80 kg is predicted within its
+    standard error (the band of the test above)."""
+    status, condition, ratio = _fit_under_gravity(robot, (0.003, -0.004, -1.0), 3, 9)
+    assert all(status[f"{name}1"] != "I" for name in ("mass", "mcx", "mcy", "mcz")), status
+    assert status["mcx2"] == "I"
+    assert condition < 1e8
+    assert 0.55 < ratio < 1.6, ratio
+
+
+def _fit_under_gravity(robot, down, truth_seed: int, seed: int):
+    """(status by name, condition number, RMS error at 80 kg over its predicted) of a fit
+    of 60 poses at 0 and 150 kg of a truth under gravity ``down`` (the base frame)."""
+    truth = _Truth(robot, truth_seed, down)
+    rng = np.random.default_rng(seed)
     lower, upper = robot.chain.joints.sampling_bounds()
     data = _measured(truth, robot, rng.uniform(lower, upper, (60, 6)), _sessions(60), rng)
     q_use = rng.uniform(lower, upper, (40, 6))
@@ -409,12 +418,9 @@ def test_a_body_only_a_stiff_joint_carries_keeps_the_urdf_inertials(robot):
                                  compliance=ck.ComplianceOptions("all", setup))
     calibration = ck.identify(robot, data, options, base_known=True, warn=False)
     status = dict(zip(calibration.result.space.table.names, calibration.result.status()))
-    assert all(status[f"{name}1"] != "I" for name in ("mass", "mcx", "mcy", "mcz")), status
-    assert status["mcx2"] == "I"
-    assert calibration.result.condition_number < 1e8
     error, predicted = _tip_error_at_use(calibration, q_use, true_use)
-    ratio = np.sqrt(np.mean(error ** 2)) / np.sqrt(np.mean(predicted ** 2))
-    assert 0.55 < ratio < 1.6, ratio
+    return (status, calibration.result.condition_number,
+            np.sqrt(np.mean(error ** 2)) / np.sqrt(np.mean(predicted ** 2)))
 
 
 def test_a_wall_robots_stiff_joint_one_leaves_body_one_to_the_urdf(robot):
@@ -424,23 +430,10 @@ def test_a_wall_robots_stiff_joint_one_leaves_body_one_to_the_urdf(robot):
     first) their columns are a small share of the other bodies', and they are N at the
     URDF's values instead of a fit along c1 m c1 (condition number below 1e8, the robot at
     80 kg within its standard error)."""
-    down = (-1.0, 0.0, 0.0)
-    truth = _Truth(robot, 4, down)
-    rng = np.random.default_rng(12)
-    lower, upper = robot.chain.joints.sampling_bounds()
-    data = _measured(truth, robot, rng.uniform(lower, upper, (60, 6)), _sessions(60), rng)
-    q_use = rng.uniform(lower, upper, (40, 6))
-    true_use = np.array([p.translation for p in truth.poses(q_use, *AT_USE)])
-    setup = ck.ComplianceSetup(gravity_direction_base=down)
-    options = ck.IdentifyOptions(model="complete",
-                                 compliance=ck.ComplianceOptions("all", setup))
-    calibration = ck.identify(robot, data, options, base_known=True, warn=False)
-    status = dict(zip(calibration.result.space.table.names, calibration.result.status()))
+    status, condition, ratio = _fit_under_gravity(robot, (-1.0, 0.0, 0.0), 4, 12)
     assert status["c1"] == "I"
     assert all(status[f"{name}1"] != "I" for name in ("mass", "mcx", "mcy", "mcz")), status
-    assert calibration.result.condition_number < 1e8
-    error, predicted = _tip_error_at_use(calibration, q_use, true_use)
-    ratio = np.sqrt(np.mean(error ** 2)) / np.sqrt(np.mean(predicted ** 2))
+    assert condition < 1e8
     assert 0.55 < ratio < 1.6, ratio
 
 

@@ -338,14 +338,8 @@ def read_compliance_rows(path: str | Path, chain: KinematicChain, complete: bool
                              column="name")
         revolute = chain.joint_types[joint - 1] is JointType.REVOLUTE
         quantity = Quantity.ROTARY_COMPLIANCE if revolute else Quantity.LINEAR_COMPLIANCE
-        if units is not None and units[i] != quantity.file_unit:
-            raise InputError(f"unit of {names[i]} should be '{quantity.file_unit}', got "
-                             f"'{units[i]}'", file=csv_table.source, row=line, column="unit")
-        value = numbers[i] / quantity.file_scale
-        if not (np.isfinite(value) and abs(value) <= quantity.plausible_limit):
-            raise InputError(f"{names[i]} = {numbers[i]:g} {quantity.file_unit} cannot be a "
-                             "joint compliance", file=csv_table.source, row=line,
-                             column="identified")
+        value = _row_value(csv_table, i, names[i], numbers[i], units, quantity,
+                           "cannot be a joint compliance")
         out[joint - 1] = value
         std_errors[joint - 1] = _std_error(None if std_texts is None else std_texts[i],
                                            quantity.file_scale)
@@ -360,6 +354,22 @@ def read_compliance_rows(path: str | Path, chain: KinematicChain, complete: bool
     _check_status_column(csv_table, [i for i, _ in rows], "compliance")
     return FileCompliances(out, std_errors, tuple(sorted(unidentified)),
                            _link_inertial_rows(csv_table, names, numbers, units, chain, status))
+
+
+def _row_value(csv_table, i: int, name: str, number: float, units: list[str] | None,
+               quantity: Quantity, refusal: str) -> float:
+    """Row ``i``'s value ``number`` of ``quantity`` in SI; an InputError naming its line for
+    another unit than the quantity's file unit, or a value beyond its plausible limit
+    ("``name`` = ... ``refusal``")."""
+    line = csv_table.line_number(i)
+    if units is not None and units[i] != quantity.file_unit:
+        raise InputError(f"unit of {name} should be '{quantity.file_unit}', got '{units[i]}'",
+                         file=csv_table.source, row=line, column="unit")
+    value = number / quantity.file_scale
+    if not (np.isfinite(value) and abs(value) <= quantity.plausible_limit):
+        raise InputError(f"{name} = {number:g} {quantity.file_unit} {refusal}",
+                         file=csv_table.source, row=line, column="identified")
+    return value
 
 
 def _link_inertial_rows(csv_table, names: list[str], numbers: np.ndarray,
@@ -383,14 +393,8 @@ def _link_inertial_rows(csv_table, names: list[str], numbers: np.ndarray,
                              f"joints 1..{chain.n_joints}", file=csv_table.source, row=line,
                              column="name")
         quantity = Quantity.MASS if field == "mass" else Quantity.FIRST_MOMENT
-        if units is not None and units[i] != quantity.file_unit:
-            raise InputError(f"unit of {names[i]} should be '{quantity.file_unit}', got "
-                             f"'{units[i]}'", file=csv_table.source, row=line, column="unit")
-        value = numbers[i] / quantity.file_scale
-        if not (np.isfinite(value) and abs(value) <= quantity.plausible_limit):
-            raise InputError(f"{names[i]} = {numbers[i]:g} {quantity.file_unit} is no link's "
-                             f"{quantity.value}", file=csv_table.source, row=line,
-                             column="identified")
+        value = _row_value(csv_table, i, names[i], numbers[i], units, quantity,
+                           f"is no link's {quantity.value}")
         if field == "mass" and value < 0 and (status is None or status[i].strip() != "I"):
             raise InputError(f"{names[i]} = {numbers[i]:g} kg is negative: no link weighs less "
                              "than nothing (only a fitted value, identifiable I, stands for a "
