@@ -74,7 +74,7 @@ def recorded_covariance(record: CalibrationRecord, robot: Robot) -> ParameterCov
 
 def _robot_parameters(robot: Robot, markers: MarkerPoints | None) -> tuple[Parameter, ...]:
     """The parameters a covariance of ``robot`` may hold: its chain's, its compliances',
-    its link-weight scales' and the offsets of ``markers``."""
+    the links' gravity parameters and the offsets of ``markers``."""
     marker_ids = () if markers is None else markers.marker_ids
     return ParameterSpace.build(robot.chain, marker_ids).table.parameters \
         + compliance_table(robot.chain) + link_inertial_table(robot.chain)
