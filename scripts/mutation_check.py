@@ -3966,6 +3966,11 @@ MUTANTS = [
            "status[i].strip() != \"I\"):",
            "        if False and (status is None or status[i].strip() != \"I\"):",
            (PS + "test_the_records_of_a_calibration_from_several_payloads",)),
+    Mutant("a kind of few redundant equations iterated", "calibkit/identification/identify.py",
+           "    for _ in range(1 if few else VCE_MAX_ITERATIONS):",
+           "    for _ in range(VCE_MAX_ITERATIONS):",
+           ("tests/test_variance_components.py::test_a_kind_with_few_redundant_equations_is_"
+            "reweighted_once",)),
 ]
 
 

@@ -264,3 +264,37 @@ def test_noisy_orientations_beside_a_tracker_are_estimated_not_refused():
     hinted = [w for w in fit.warnings if "the orientations disagree with them" in w]
     assert len(hinted) == 1 and "noisier than their sigmas say" in hinted[0], fit.warnings
     assert 10.0 < fit.result.model_error.training_orientation_rms_mrad < 100.0
+
+
+def test_a_kind_with_few_redundant_equations_is_reweighted_once():
+    """8 poses with only the orientation sigmas stated (the base identified: about 2
+    redundant position equations): the position factor gets one re-weighting, not the
+    iteration, which ran it to 0.00017 against a true 0.09 and left held-out predicted
+    standard errors 2.4-2.6 times too small in 15-20 % of draws (review r225d H1). Over 40
+    draws the held-out poses' mean (true error / predicted std)^2 stays below 1.6 (one step:
+    0.75 over 100 draws, a draw's 90 % point 1.37, so the mean of 40 has a standard error
+    near 0.07; the iteration: 7.1 and 5.5 on two truths)."""
+    from scipy.spatial.transform import Rotation  # noqa: PLC0415
+
+    from tests.independent_irb6600 import ActualRobot, random_joints  # noqa: PLC0415
+
+    rng = np.random.default_rng(2025)
+    actual = ActualRobot(rng, base_mm_rad=np.array([2500.0, -800.0, -300.0, 0.02, -0.03, 2.4]))
+    robot = ck.load_robot("irb6600")
+    q, q_held = random_joints(rng, 8) * 0.8, random_joints(rng, 30) * 0.8
+    exact = [actual.pose_mm(x) for x in q]
+    held = np.array([actual.pose_mm(x)[:3, 3] for x in q_held]) / 1e3
+    ratios, refits = [], []
+    for _ in range(40):
+        positions = np.array([m[:3, 3] for m in exact]) / 1e3 + rng.normal(0.0, 1.5e-5, (8, 3))
+        rotations = np.array([Rotation.from_rotvec(rng.normal(0.0, 1.7e-4, 3)).as_matrix()
+                              @ m[:3, :3] for m in exact])
+        data = ck.MeasurementSet.from_arrays(q, positions, rotations, sigma_rotation_rad=1.7e-4)
+        fit = ck.identify(robot, data, ck.IdentifyOptions(model="complete"), warn=False)
+        predicted = np.asarray(fit.predicted_position_std(q_held))
+        error = np.linalg.norm(np.array([m.translation for m in ck.forward_kinematics(
+            robot, q_held, fit.values)]) - held, axis=1)
+        ratios.append(np.mean(error ** 2) / np.mean(predicted ** 2))
+        refits.append(fit.result.variance_components.iterations)
+    assert np.mean(ratios) < 1.6, np.mean(ratios)
+    assert set(refits) == {1}

@@ -65,6 +65,8 @@ from calibkit.identification.solvers import (
     unit_scale,
 )
 from calibkit.identification.variance_components import (
+    KINDS,
+    VCE_ITERATED_REDUNDANCY,
     VCE_MAX_ITERATIONS,
     VCE_MIN_REDUNDANCY,
     VCE_TOLERANCE,
@@ -1223,7 +1225,9 @@ def _variance_components(problem: CalibrationProblem, outcome: SolverOutcome, fr
     components of the kinds ``estimated`` (``variance_components``), from the fit
     ``outcome`` of ``problem`` (the data's sigmas): each kind's factor times r_k^T r_k /
     sum (1 - h_ii) over its rows, re-fitted from the last fit until every factor changes by
-    under VCE_TOLERANCE (VCE_MAX_ITERATIONS at most). The input unchanged with None where
+    under VCE_TOLERANCE (VCE_MAX_ITERATIONS at most; one re-weighting where an estimated
+    kind has under VCE_ITERATED_REDUNDANCY redundant equations). The input unchanged with
+    None where
     both kinds are estimated and one has under VCE_MIN_REDUNDANCY redundant equations, with
     the record of the factor pooled then (``variance_components.pooled``); one kind
     estimated beside a stated one is estimated however few its redundant equations (review
@@ -1235,7 +1239,8 @@ def _variance_components(problem: CalibrationProblem, outcome: SolverOutcome, fr
         return problem, outcome, pooled(data, redundancy)
     factors, fitted, refits = (1.0, 1.0), problem, 0
     limited: tuple[str, ...] = ()
-    for _ in range(VCE_MAX_ITERATIONS):
+    few = min(redundancy[KINDS.index(kind)] for kind in estimated) < VCE_ITERATED_REDUNDANCY
+    for _ in range(1 if few else VCE_MAX_ITERATIONS):
         new, change, limited = updated(factors, estimated, outcome.at_solution.residual,
                                        leverage, data)
         if change < VCE_TOLERANCE or not (np.all(np.isfinite(new)) and min(new) > 0.0):

@@ -37,6 +37,13 @@ from calibkit.measurements import MeasurementKind, MeasurementSet
 VCE_MIN_REDUNDANCY = 25.0
 # re-weighted fits at most, and the change of every factor (relative) that ends them
 VCE_MAX_ITERATIONS = 10
+# an estimated kind with fewer redundant equations than this at the first fit gets one
+# re-weighting, not the iteration: each step gives its rows more weight, the fit meets them
+# more closely and their redundancy and factor fall again (review r225d H1: at 8 poses with
+# only the orientation sigmas stated, 2 redundant position equations, the position factor
+# ran to 0.00017 against a true 0.09 and predicted std came out 2.4-2.6 times too small in
+# 15-20 % of draws; one step: held-out (true / predicted)^2 0.75, 96 % coverage)
+VCE_ITERATED_REDUNDANCY = 10.0
 VCE_TOLERANCE = 1e-3
 # an estimated sigma is kept within this many times the one the data give (stated or the
 # default) either way: orientations of another convention (R^T) fit to radians, 4,000 times
