@@ -101,7 +101,8 @@ def deflect(gravity: TorqueModel, q: np.ndarray, compliance: np.ndarray,
     raise NoConvergence(
         f"the deflection q + c tau(q_eff) did not settle to {setup.tolerance:g} in "
         f"{setup.max_iterations} fixed-point steps (last step {step:.3g}): the compliances are "
-        "far too large for the torques (units rad/Nm and m/N; a stiffness is 1/c); from "
+        "far too large for the torques (units rad/Nm and m/N; a stiffness is 1/c), or a "
+        "payload far heavier than the arm carries (kg; a payload_kg column's too); from "
         "Python, the one-step form avoids the iteration", iterations=setup.max_iterations)
 
 
