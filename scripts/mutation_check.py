@@ -3767,8 +3767,8 @@ MUTANTS = [
            "link_inertials is None",
            (PS + "test_two_payloads_separate_the_compliances_from_the_link_masses",)),
     Mutant("the fit starts the link inertials at c = 0", "calibkit/identification/identify.py",
-           "    start = _compliances_before_link_inertials(problem, start, free, options)",
-           "    start = start",
+           "    begin = _compliances_before_link_inertials(problem, start, free, options)",
+           "    begin = start",
            (PS + "test_two_payloads_separate_the_compliances_from_the_link_masses",)),
     Mutant("the selection's design at c = 0", "calibkit/selection/design.py",
            "    values = with_link_inertials_seen(space, candidates, values, model_candidates)",
@@ -3935,7 +3935,7 @@ MUTANTS = [
            "            if n < 0.0 * norms.max()} & set(found.identifiable)",
            (PS + "test_the_structure_leaves_out_a_body_gravity_barely_loads",)),
     Mutant("inertials the start cannot see kept", "calibkit/identification/identify.py",
-           "    free, structural = _inertials_the_start_sees(problem, start, free, structural, "
+           "    free, structural = _inertials_the_start_sees(problem, begin, free, structural, "
            "reduced)",
            "    free, structural = free, structural",
            (PS + "test_a_wall_robots_stiff_joint_one_leaves_body_one_to_the_urdf",)),
@@ -3971,6 +3971,17 @@ MUTANTS = [
            "    for _ in range(VCE_MAX_ITERATIONS):",
            ("tests/test_variance_components.py::test_a_kind_with_few_redundant_equations_is_"
             "reweighted_once",)),
+    Mutant("a body no significant compliance carries kept",
+           "calibkit/identification/identify.py",
+           "    carried = np.logical_or.accumulate(significant)",
+           "    carried = np.ones_like(significant)",
+           (PS + "test_a_stiff_robot_keeps_the_urdf_inertials",)),
+    Mutant("the compliances-first fit recorded as the start",
+           "calibkit/identification/identify.py",
+           "    begin = _compliances_before_link_inertials(problem, start, free, options)",
+           "    begin = start = _compliances_before_link_inertials(problem, start, free, "
+           "options)",
+           (PS + "test_a_stiff_robot_keeps_the_urdf_inertials",)),
 ]
 
 

@@ -60,9 +60,10 @@ def _perturbed_urdf(text: str, seed: int) -> str:
 class _Truth:
     """The true robot in plain Pinocchio: its frame L at the deflected joints."""
 
-    def __init__(self, robot, seed: int = 0, down=(0.0, 0.0, -1.0)):
+    def __init__(self, robot, seed: int = 0, down=(0.0, 0.0, -1.0), compliance=TRUE_C):
         self.model = pin.buildModelFromXML(_perturbed_urdf(robot.urdf_path.read_text(), seed))
         self.model.gravity.linear = 9.80665 * np.asarray(down) / np.linalg.norm(down)
+        self.compliance = np.asarray(compliance, dtype=float)
         self.tip = self.model.getFrameId("L")
 
     def poses(self, q, mass, com):
@@ -76,7 +77,8 @@ class _Truth:
         for row in np.atleast_2d(q):
             q_eff = row.copy()
             for _ in range(60):
-                q_eff = row - TRUE_C * pin.computeGeneralizedGravity(loaded, gravity_data, q_eff)
+                q_eff = row - self.compliance * pin.computeGeneralizedGravity(
+                    loaded, gravity_data, q_eff)
             pin.framesForwardKinematics(self.model, data, q_eff)
             out.append(pin.SE3(data.oMf[self.tip]))
         return out
@@ -507,3 +509,25 @@ def test_the_structure_leaves_out_a_body_gravity_barely_loads(robot):
         names = [space.table[i].name for i in found.identifiable]
         assert ("mcx1" in names or "mcy1" in names) == body_one, (down, names)
         assert "mcx2" in names and "mcx3" in names
+
+
+def test_a_stiff_robot_keeps_the_urdf_inertials(robot):
+    """Two payloads on a robot whose joints do not deflect (c = 0): no compliance is
+    significant (3 standard errors) at the compliances-first fit, so no link's weight shows
+    in the data and every gravity parameter keeps the URDF's value (review r225c M1: they
+    had been fitted to 6e6 +- 3e7 kg mm at a condition number of 1.2e10, and calibrate
+    missed its iteration budget); the compliances' parameters.csv nominal stays 0, not the
+    compliances-first fit's value (M2)."""
+    truth = _Truth(robot, 5, compliance=np.zeros(6))
+    rng = np.random.default_rng(21)
+    lower, upper = robot.chain.joints.sampling_bounds()
+    data = _measured(truth, robot, rng.uniform(lower, upper, (60, 6)), _sessions(60), rng)
+    options = ck.IdentifyOptions(model="complete",
+                                 compliance=ck.ComplianceOptions("all", ck.ComplianceSetup()))
+    calibration = ck.identify(robot, data, options, base_known=True, warn=False)
+    names, status = calibration.result.space.table.names, calibration.result.status()
+    inertial = [s for n, s in zip(names, status) if n[:3] in ("mas", "mcx", "mcy", "mcz")]
+    assert len(inertial) == 24 and "I" not in inertial, inertial
+    assert calibration.result.condition_number < 1e4
+    compliance = calibration.result.space.compliance_indices
+    assert np.all(calibration.result.start[compliance] == 0.0)

@@ -209,8 +209,8 @@ def parse_marker_normals(texts: tuple[str, ...]
         raise InputError(f"--marker {texts[first]} and --marker {texts[copy]} (markers "
                          f"{first + 1} and {copy + 1}) are {gap:.3g} mm apart, one point "
                          f"(closer than {1000.0 * COINCIDENT_MARKERS_M:g} mm): one reflector "
-                         "given twice counts twice (towards --min-markers, and in the "
-                         "design's indices); give each reflector once")
+                         "given twice counts twice (in the design's indices, and towards "
+                         "candidates' --min-markers); give each reflector once")
     return markers, normals if given else None
 
 

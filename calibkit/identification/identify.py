@@ -864,17 +864,29 @@ def _inertials_the_start_sees(problem: CalibrationProblem, start: np.ndarray, fr
     at ``start`` (the compliances fitted first) moved to N: they act through the fitted
     compliances, and a body that only a stiff joint's torque carries (joint 1's under a
     levelled tracker's tilt, c1 fitted about 0) is identified by none (review r225b H1: a
-    fit had run mcx1 to 5e9 kg mm at a condition number of 2.5e18, unwarned). Other
-    parameters are left to the design check."""
+    fit had run mcx1 to 5e9 kg mm at a condition number of 2.5e18, unwarned), nor a body
+    whose weight no significant compliance carries (:func:`_significant_compliances`; a
+    stiff robot: review r225c M1, mcy5 6e6 +- 3e7 kg mm at a condition number of 1.2e10).
+    Other parameters are left to the design check."""
     space = problem.space
     inertial = set(int(i) for i in space.link_inertial_indices) & set(free)
     if not inertial:
         return free, structural
+    significant = _significant_compliances(problem, start, [i for i in free
+                                                            if i not in inertial], reduced)
+    # body k weighs on joints 1..k of the chain: its parameters need one of them compliant
+    carried = np.logical_or.accumulate(significant)
+    unseen = [i for i in inertial
+              if not carried[(i - int(space.link_inertial_indices[0])) // 4]]
+    free = [i for i in free if i not in unseen]
+    inertial -= set(unseen)
+    if not inertial:
+        return free, _moved_to_n(structural, unseen)
     at = evaluate(problem, start, free, reduced)
     matrix = at.jacobian if at.jacobian is not None else at.r_factor()
     local = classify_columns(matrix, list(range(len(free))), rows=len(at.residual))
-    unseen = [free[i] for i in (*local.not_identifiable, *local.no_effect)
-              if free[i] in inertial]
+    unseen += [free[i] for i in (*local.not_identifiable, *local.no_effect)
+               if free[i] in inertial]
     # and those whose column (R's has J's norms) is a small share of the largest such
     # column's: a compliance fitted about 0 carries them by as little
     columns = [k for k, i in enumerate(free) if i in inertial]
@@ -883,11 +895,41 @@ def _inertials_the_start_sees(problem: CalibrationProblem, start: np.ndarray, fr
                if n < NEGLIGIBLE_INERTIAL_FRACTION * norms.max() and free[k] not in unseen]
     if not unseen:
         return free, structural
-    kept = [i for i in free if i not in unseen]
-    return kept, dataclasses.replace(
-        structural, identifiable=tuple(i for i in structural.identifiable if i not in unseen),
-        not_identifiable=tuple(sorted((*structural.not_identifiable, *unseen))),
-        rank=structural.rank - len(unseen))
+    return [i for i in free if i not in unseen], _moved_to_n(structural, unseen)
+
+
+def _moved_to_n(structural: Identifiability, moved: list[int]) -> Identifiability:
+    """``structural`` with the identifiable parameters ``moved`` not identifiable (N)."""
+    moved_set = set(moved) & set(structural.identifiable)
+    return dataclasses.replace(
+        structural, identifiable=tuple(i for i in structural.identifiable if i not in moved_set),
+        not_identifiable=tuple(sorted((*structural.not_identifiable, *moved_set))),
+        rank=structural.rank - len(moved_set))
+
+
+# a compliance this many standard errors from 0 (at the compliances-first fit) carries the
+# links' weight into the data
+SIGNIFICANT_COMPLIANCE_SIGMAS = 3.0
+
+
+def _significant_compliances(problem: CalibrationProblem, start: np.ndarray, free: list[int],
+                             reduced: bool) -> np.ndarray:
+    """Per chain joint, whether its compliance at ``start`` (the compliances fitted first)
+    lies beyond SIGNIFICANT_COMPLIANCE_SIGMAS of its standard error (the fit's own, the
+    noise from its residual) from 0: a joint whose deflection the data do not show carries
+    no link's weight into them."""
+    space = problem.space
+    out = np.zeros(space.chain.n_joints, dtype=bool)
+    at = evaluate(problem, start, free, reduced)
+    inverse = scipy.linalg.solve_triangular(at.r_factor(), np.eye(len(free)))
+    dof = problem.n_equations - len(free)
+    noise = float(at.residual @ at.residual) / dof if dof > 0 else np.inf
+    std = np.sqrt(np.einsum("ij,ij->i", inverse, inverse) * noise) * unit_scale(problem, free)
+    for k, i in enumerate(free):
+        j = i - space.n_chain
+        if 0 <= j < space.n_compliance:
+            out[j] = abs(start[i]) > SIGNIFICANT_COMPLIANCE_SIGMAS * std[k]
+    return out
 
 
 def fixed_indices(space: ParameterSpace, names: Iterable[str]) -> list[int]:
@@ -1007,13 +1049,15 @@ def _identify(chain, measurements, options, initial, gravity,
             "and several times as many make a calibration (or add some parameters to "
             "`fixed`)")
     reduced = reduces(problem, options.solver)
-    start = _compliances_before_link_inertials(problem, start, free, options)
-    free, structural = _inertials_the_start_sees(problem, start, free, structural, reduced)
-    at_start = evaluate(problem, start, free, reduced)
+    # the solver's start: the compliances fitted first where the links' gravity parameters
+    # are free (``start`` stays the recorded one: parameters.csv's nominal of a compliance)
+    begin = _compliances_before_link_inertials(problem, start, free, options)
+    free, structural = _inertials_the_start_sees(problem, begin, free, structural, reduced)
+    at_start = evaluate(problem, begin, free, reduced)
     check_finite_start(at_start)
     _check_design(space, measurements, at_start, free)
     clock.lap("design_check")
-    outcome = solve(problem, start, free, options.solver, at_start)
+    outcome = solve(problem, begin, free, options.solver, at_start)
     if gravity is not None:
         space, problem, outcome = _torques_at_fit(problem, outcome, free, options)
     original = problem  # the data's own sigmas, which the model-error indicator judges
