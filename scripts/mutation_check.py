@@ -3982,6 +3982,13 @@ MUTANTS = [
            "    begin = start = _compliances_before_link_inertials(problem, start, free, "
            "options)",
            (PS + "test_a_stiff_robot_keeps_the_urdf_inertials",)),
+    Mutant("calibrate's record says a skipped refinement ran",
+           "calibkit/api/calibration_files.py",
+           "                                    \"robust_refinement\": run.selection.robust "
+           "is not None}}",
+           "                                    \"robust_refinement\": True}}",
+           ("tests/test_select_record.py::test_calibrate_takes_the_prior_and_says_when_it_"
+            "refined",)),
 ]
 
 

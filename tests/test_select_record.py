@@ -123,7 +123,9 @@ def test_the_path_steps_help_says_the_check_is_sampled(capsys):
 def test_calibrate_takes_the_prior_and_says_when_it_refined(candidates, tmp_path, capsys):
     """calibrate --compliance selects as select does: with --joint-error-prior 0 the rows
     select writes with it (the exchange's set), the record saying no refinement and the
-    closing line silent about it; by default the 0.1 mrad refinement, recorded and said."""
+    closing line silent about it; so with a prior too small to matter (1e-9 mrad: the
+    refinement skipped, recorded as not run since 0.2.25: r225 cand's leftover); by default
+    the 0.1 mrad refinement, recorded and said."""
     robot = ck.load_robot("irb6600")
     joints = candidate_joints(candidates)
     data = ck.simulate_measurements(robot, joints, robot.chain.table.nominal(),
@@ -133,8 +135,9 @@ def test_calibrate_takes_the_prior_and_says_when_it_refined(candidates, tmp_path
     load = ["--compliance", "all", "--payload", "150,0,0,200"]
     selected, _ = select(measured, tmp_path / "sel.csv", capsys, "--payload", "150,0,0,200",
                          "--joint-error-prior", "0")
-    for prior, refined in ((["--joint-error-prior", "0"], False), ([], True)):
-        out = tmp_path / f"cal{len(prior)}"
+    for prior, refined in ((["--joint-error-prior", "0"], False),
+                           (["--joint-error-prior", "1e-9"], False), ([], True)):
+        out = tmp_path / f"cal{'_'.join(prior)}"
         status = main(["calibrate", "--robot", "irb6600", "--measurements", str(measured),
                        "--select", str(COUNT), "--base-known", *load, *prior, "--no-report",
                        "--out", str(out)])

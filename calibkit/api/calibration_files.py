@@ -182,8 +182,10 @@ def calibration_summary(calibration: Calibration, inputs: dict[str, str]) -> dic
                                 "history": [asdict(step) for step in run.selection.run.history],
                                 "seconds": run.selection.seconds,
                                 "method": calibration.selection_settings.method,
-                                "settings": selection_settings_summary(
-                                    calibration.selection_settings)}
+                                "settings": {**selection_settings_summary(
+                                    calibration.selection_settings),
+                                    # what ran: a negligible prior's refinement is skipped
+                                    "robust_refinement": run.selection.robust is not None}}
         if run.selection.robust is not None:
             summary["selection"]["robust"] = run.selection.robust
         repeated = calibration.repeated_validation_rows
