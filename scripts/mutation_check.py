@@ -3577,7 +3577,8 @@ MUTANTS = [
            (T + "test_select_record.py::test_without_the_refinement_the_set_is_swap_optimal_"
                 "on_o1",)),
     Mutant("r224 M4 echo silent of the refinement", "calibkit/cli/selection.py",
-           '    if robust is None:\n        return ""', '    if True:\n        return ""',
+           '    if robust is None:\n        if prior_rad <= 0.0:',
+           '    if True:\n        if prior_rad <= 0.0:',
            (T + "test_select_record.py::test_without_the_refinement_the_set_is_swap_optimal_"
                 "on_o1",)),
     Mutant("r224 M4 rows_before after the refinement", "calibkit/selection/select.py",
@@ -3597,8 +3598,8 @@ MUTANTS = [
            (T + "test_select_record.py::test_calibrate_takes_the_prior_and_says_when_it_"
             "refined",)),
     Mutant("calibrate's closing line silent about the refinement", "calibkit/cli/calibrate.py",
-           "    if robust is None:\n        return \"\"\n    return f\"; selection",
-           "    if True:\n        return \"\"\n    return f\"; selection",
+           "    return f\"; selection{words}\" if words else \"\"",
+           "    return \"\"",
            (T + "test_select_record.py::test_calibrate_takes_the_prior_and_says_when_it_"
             "refined",)),
     Mutant("the built-in irb6600's tool without collision shape",
@@ -3987,6 +3988,11 @@ MUTANTS = [
            "                                    \"robust_refinement\": run.selection.robust "
            "is not None}}",
            "                                    \"robust_refinement\": True}}",
+           ("tests/test_select_record.py::test_calibrate_takes_the_prior_and_says_when_it_"
+            "refined",)),
+    Mutant("a skipped refinement not said", "calibkit/cli/selection.py",
+           "        if prior_rad <= 0.0:\n            return \"\"",
+           "        if True:\n            return \"\"",
            ("tests/test_select_record.py::test_calibrate_takes_the_prior_and_says_when_it_"
             "refined",)),
 ]

@@ -124,7 +124,7 @@ def test_calibrate_takes_the_prior_and_says_when_it_refined(candidates, tmp_path
     """calibrate --compliance selects as select does: with --joint-error-prior 0 the rows
     select writes with it (the exchange's set), the record saying no refinement and the
     closing line silent about it; so with a prior too small to matter (1e-9 mrad: the
-    refinement skipped, recorded as not run since 0.2.25: r225 cand's leftover); by default
+    refinement skipped, recorded as not run and said since 0.2.25: r225c L1); by default
     the 0.1 mrad refinement, recorded and said."""
     robot = ck.load_robot("irb6600")
     joints = candidate_joints(candidates)
@@ -146,6 +146,9 @@ def test_calibrate_takes_the_prior_and_says_when_it_refined(candidates, tmp_path
         record = json.loads((out / "summary.json").read_text())["selection"]
         assert record["settings"]["robust_refinement"] is refined
         assert ("model-robust refinement, prior 0.1 mrad" in said) is refined, said
+        # a negligible prior's skip is said (since 0.2.25), prior 0's is no refinement
+        assert ("model-robust refinement skipped: the prior 1e-09 mrad adds under 1 %"
+                in said) is (prior == ["--joint-error-prior", "1e-9"]), said
         if not refined:
             assert record["rows"] == selected["rows"]
             assert "robust" not in record

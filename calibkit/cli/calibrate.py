@@ -100,20 +100,21 @@ def calibrate_command(robot_spec, base, tip, length_unit, ignore_joint_limits,
                      wording=command_line_wording)
     before = calibration.validation_rms(before=True) or {"position_mm": float("nan")}
     after = calibration.validation_rms() or {"position_mm": float("nan")}
+    refined = selection_refinement_words(calibration.run.selection.robust, index,
+                                         calibration.selection_settings.robust_prior_rad)
     click.echo(f"calibrated {robot.name}: {len(calibration.result.free)} parameters from "
                f"{select_count} selected poses; validation position RMS "
                f"{before['position_mm']:.3f} -> {after['position_mm']:.3f} mm on "
-               f"{len(calibration.run.validation_rows)} poses"
-               f"{selection_refinement_words(calibration.run.selection.robust, index)}"
-               f"; wrote {out_dir}")
+               f"{len(calibration.run.validation_rows)} poses{refined}; wrote {out_dir}")
 
 
-def selection_refinement_words(robust: dict | None, index: str) -> str:
+def selection_refinement_words(robust: dict | None, index: str, prior_rad: float = 0.0
+                               ) -> str:
     """The echo's note that the selected poses were refined by the model-robust prior (the
-    selection's ``robust`` record; empty without it), as select's."""
-    if robust is None:
-        return ""
-    return f"; selection{refinement_words(robust, index, DEFAULT_METHOD.value)}"
+    selection's ``robust`` record), or that a negligible prior ``prior_rad`` was skipped, as
+    select's; empty otherwise."""
+    words = refinement_words(robust, index, DEFAULT_METHOD.value, prior_rad)
+    return f"; selection{words}" if words else ""
 
 
 # a base tilted less than this (mrad) from a levelled tracker is not mentioned: its torques

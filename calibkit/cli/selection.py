@@ -50,6 +50,7 @@ from calibkit.selection.candidates import (
 )
 from calibkit.selection.criteria import INDICES
 from calibkit.selection.detmax import DEFAULT_METHOD, INITS, METHODS
+from calibkit.selection.robust import NEGLIGIBLE_POTENTIAL_SHARE
 from calibkit.selection.select import SelectionSettings
 from calibkit.selection.workcell import (
     FLOOR_FARTHEST_M,
@@ -379,16 +380,23 @@ def select_command(robot_spec, base, tip, candidates_path, count, index, method,
                                                                   json_text(report))},
                 inputs)
     click.echo(f"selected {len(rows)} of {len(joints)} candidates, {index} = "
-               f"{selection.indices[index]:.6g}{refinement_words(selection.robust, index, method)}"
+               f"{selection.indices[index]:.6g}"
+               f"{refinement_words(selection.robust, index, method, settings.robust_prior_rad)}"
                f"; wrote {out_path} and {record_path}")
 
 
-def refinement_words(robust: dict | None, index: str, method: str) -> str:
+def refinement_words(robust: dict | None, index: str, method: str,
+                     prior_rad: float = 0.0) -> str:
     """What the echo line adds after the index when the model-robust refinement ran (the
-    index is then not the method's optimum): its prior and the method's set's index; empty
-    when it did not run."""
+    index is then not the method's optimum): its prior and the method's set's index; where
+    a prior ``prior_rad`` (rad) above 0 was skipped as negligible, that it was (review r225c
+    L1: sel.json alone had said so); empty otherwise."""
     if robust is None:
-        return ""
+        if prior_rad <= 0.0:
+            return ""
+        return (f" (model-robust refinement skipped: the prior {rad_to_mrad(prior_rad):g} mrad "
+                f"adds under {100 * NEGLIGIBLE_POTENTIAL_SHARE:g} % to the set's predicted "
+                "variance)")
     return (f" (model-robust refinement, prior {rad_to_mrad(robust['joint_error_prior_rad']):g}"
             f" mrad; the {method}'s set had {index} {robust['index_before']:.6g}; "
             "--joint-error-prior 0 for that set)")
