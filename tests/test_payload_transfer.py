@@ -47,10 +47,17 @@ def _compliances() -> np.ndarray:
 def _deflected(robot, values, compliances, joints, setup, mass_scale=1.0) -> np.ndarray:
     """Tip positions (n, 3) of commanded ``joints`` deflected by ``compliances`` under the
     Pinocchio torques of the robot at ``values`` (links' inertia times ``mass_scale``)."""
-    torques = calibrated_urdf_torques(robot, values, setup, mass_scale)
-    deflected = np.array([fsolve(lambda x, q=q: x - q - compliances * torques(x)[0], q,
-                                 xtol=1e-12) for q in joints])
+    deflected = _deflected_joints(robot, values, compliances, joints, setup, mass_scale)
     return ParametricModel(robot.chain, values).fk_batch(deflected)[0]
+
+
+def _deflected_joints(robot, values, compliances, joints, setup, mass_scale=1.0
+                      ) -> np.ndarray:
+    """The consistent deflection x = q + c tau(x) of each commanded row of ``joints``, by
+    scipy's fsolve on the Pinocchio torques of :func:`_deflected`."""
+    torques = calibrated_urdf_torques(robot, values, setup, mass_scale)
+    return np.array([fsolve(lambda x, q=q: x - q - compliances * torques(x)[0], q,
+                            xtol=1e-12) for q in joints])
 
 
 @pytest.fixture(scope="module")
@@ -61,9 +68,7 @@ def calibrated():
     rng = np.random.default_rng(53)
     values = chain.table.nominal() + rng.normal(0.0, 1e-3, len(chain.table))
     training = rng.uniform(0.8 * chain.lower, 0.8 * chain.upper, (50, chain.n_joints))
-    torques = calibrated_urdf_torques(robot, values, NONE, MASS_SCALE)
-    deflected = np.array([fsolve(lambda x, q=q: x - q - _compliances() * torques(x)[0], q,
-                                 xtol=1e-12) for q in training])
+    deflected = _deflected_joints(robot, values, _compliances(), training, NONE, MASS_SCALE)
     data = ck.simulate_measurements(robot, deflected, values, sigma_position_m=SIGMA_M,
                                     sigma_rotation_rad=SIGMA_M, rng=rng)
     data = dataclasses.replace(data, joints=training)

@@ -144,10 +144,9 @@ def structural_identifiability(space: ParameterSpace, kind: MeasurementKind,
     if canonical.gravity is not None:  # the torques are part of the key
         design = random_design(canonical, kind, count, seed)
         if canonical.payloads is not None:  # the data's payloads in turn
-            design = replace(design, payloads=canonical.payloads.cycled(count))
-            torques = canonical.payloads.cycled(count).mass_kg.tobytes() + \
-                canonical.payloads.cycled(count).com_tip_m.tobytes()
-            values = with_link_inertials_seen(canonical, design, values, candidates)
+            payloads = canonical.payloads.cycled(count)
+            design = replace(design, payloads=payloads)
+            torques = payloads.mass_kg.tobytes() + payloads.com_tip_m.tobytes()
         torques += np.asarray(canonical.gravity.torques(design.joints)).tobytes()
     key = (_structure_key(canonical, kind, values, candidates, count, seed), torques)
     cached = _STRUCTURAL_CACHE.get(key)
@@ -157,6 +156,7 @@ def structural_identifiability(space: ParameterSpace, kind: MeasurementKind,
         design = random_design(canonical, kind, count, seed)
     with single_blas_thread():
         problem = CalibrationProblem(canonical, design)
+        values = with_link_inertials_seen(problem, values, candidates)
         # at the model: the design's placeholder rotations are not measurements (their
         # Jlog3 weighed the orientation rows up to 1.6 times off)
         _, jacobian = problem.residuals(values, jacobian=True,
@@ -174,19 +174,19 @@ def structural_identifiability(space: ParameterSpace, kind: MeasurementKind,
     return result
 
 
-def with_link_inertials_seen(space: ParameterSpace, design: MeasurementSet,
-                             values: np.ndarray, candidates) -> np.ndarray:
-    """``values`` with each compliance at 0 set to one that deflects its joint by 1 mrad
-    (1 mm) RMS over ``design``, where ``space`` has the links' gravity parameters (else
-    ``values`` as they are), of the compliances among ``candidates`` (table indices; a
-    compliance held at 0 carries no link's weight): they act through the compliances
-    (d q_eff / d p = (I - C T)^-1 C Y), so at c = 0 their columns vanish whatever the data
-    (a start's compliances are 0); the compliances' size scales each joint's rows of them,
-    not the columns' span."""
+def with_link_inertials_seen(problem: CalibrationProblem, values: np.ndarray,
+                             candidates) -> np.ndarray:
+    """``values`` with each compliance at 0 among ``candidates`` (table indices; a
+    compliance held at 0 carries no link's weight) set to one value per kind of joint, that
+    which deflects the kind's most loaded joint by 1 mrad (1 mm) RMS over ``problem``'s
+    poses, where its space has the links' gravity parameters (else ``values`` as they are):
+    they act through the compliances (d q_eff / d p = (I - C T)^-1 C Y), so at c = 0 their
+    columns vanish whatever the data (a start's compliances are 0)."""
+    space = problem.space
     at = np.array(values, dtype=float)
     if not space.n_link_inertial:
         return at
-    torques = CalibrationProblem(space, design).torque_rms()
+    torques = problem.torque_rms()
     negligible = negligible_torques(torques, space.chain.joint_types)
     revolute = np.array([t is JointType.REVOLUTE for t in space.chain.joint_types])
     free = set(int(i) for i in candidates)

@@ -859,8 +859,9 @@ def _compliances_before_link_inertials(problem: CalibrationProblem, start: np.nd
 
 def _inertials_the_start_sees(problem: CalibrationProblem, start: np.ndarray, free: list[int],
                               structural: Identifiability, reduced: bool
-                              ) -> tuple[list[int], Identifiability]:
-    """(free, structural) with the links' gravity parameters that the data cannot identify
+                              ) -> tuple[list[int], Identifiability, Evaluation | None]:
+    """(free, structural, the evaluation at ``start`` of that ``free`` where this made it,
+    else None) with the links' gravity parameters that the data cannot identify
     at ``start`` (the compliances fitted first) moved to N: they act through the fitted
     compliances, and a body that only a stiff joint's torque carries (joint 1's under a
     levelled tracker's tilt, c1 fitted about 0) is identified by none (review r225b H1: a
@@ -871,7 +872,7 @@ def _inertials_the_start_sees(problem: CalibrationProblem, start: np.ndarray, fr
     space = problem.space
     inertial = set(int(i) for i in space.link_inertial_indices) & set(free)
     if not inertial:
-        return free, structural
+        return free, structural, None
     significant = _significant_compliances(problem, start, [i for i in free
                                                             if i not in inertial], reduced)
     # body k weighs on joints 1..k of the chain: its parameters need one of them compliant
@@ -881,7 +882,7 @@ def _inertials_the_start_sees(problem: CalibrationProblem, start: np.ndarray, fr
     free = [i for i in free if i not in unseen]
     inertial -= set(unseen)
     if not inertial:
-        return free, _moved_to_n(structural, unseen)
+        return free, _moved_to_n(structural, unseen), None
     at = evaluate(problem, start, free, reduced)
     matrix = at.jacobian if at.jacobian is not None else at.r_factor()
     local = classify_columns(matrix, list(range(len(free))), rows=len(at.residual))
@@ -894,8 +895,8 @@ def _inertials_the_start_sees(problem: CalibrationProblem, start: np.ndarray, fr
     unseen += [free[k] for k, n in zip(columns, norms)
                if n < NEGLIGIBLE_INERTIAL_FRACTION * norms.max() and free[k] not in unseen]
     if not unseen:
-        return free, structural
-    return [i for i in free if i not in unseen], _moved_to_n(structural, unseen)
+        return free, structural, at  # the design check's and the solver's start
+    return [i for i in free if i not in unseen], _moved_to_n(structural, unseen), None
 
 
 def _moved_to_n(structural: Identifiability, moved: list[int]) -> Identifiability:
@@ -1052,8 +1053,9 @@ def _identify(chain, measurements, options, initial, gravity,
     # the solver's start: the compliances fitted first where the links' gravity parameters
     # are free (``start`` stays the recorded one: parameters.csv's nominal of a compliance)
     begin = _compliances_before_link_inertials(problem, start, free, options)
-    free, structural = _inertials_the_start_sees(problem, begin, free, structural, reduced)
-    at_start = evaluate(problem, begin, free, reduced)
+    free, structural, evaluated = _inertials_the_start_sees(problem, begin, free, structural,
+                                                            reduced)
+    at_start = evaluate(problem, begin, free, reduced) if evaluated is None else evaluated
     check_finite_start(at_start)
     _check_design(space, measurements, at_start, free)
     clock.lap("design_check")

@@ -291,9 +291,12 @@ class CalibrationProblem:
             raise ValueError("the space has no gravity model (compliance)")
         key = (poses.start, poses.stop)
         rows = self._row_gravity.get(key)
-        if rows is None:  # each payload's model made once per problem and rows
-            rows = self._row_gravity[key] = RowGravity(self.space.gravity,
-                                                       self._payloads.subset(poses))
+        if rows is None:  # each payload's model made once per problem, shared by the blocks
+            every = self._row_gravity.get((None, None))
+            if every is None:
+                every = self._row_gravity[(None, None)] = RowGravity(self.space.gravity,
+                                                                     self._payloads)
+            rows = self._row_gravity[key] = every.rows(poses)
         inertials = None if values is None else self.space.link_inertial_values(values)
         return rows if inertials is None else rows.with_link_inertials(inertials)
 

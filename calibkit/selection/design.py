@@ -60,7 +60,7 @@ def design_blocks(space: ParameterSpace, candidates: MeasurementSet, model: str,
     model_candidates = candidate_parameters(space, model, candidates.kind, identify_base,
                                             compliance)
     # the links' gravity parameters act through the compliances, at 0 in a design's start
-    values = with_link_inertials_seen(space, candidates, values, model_candidates)
+    values = with_link_inertials_seen(problem, values, model_candidates)
     structural = structural_identifiability(
         space, candidates.kind, space.structure_values(values), model_candidates)
     free = list(structural.identifiable)
