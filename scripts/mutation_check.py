@@ -3772,7 +3772,7 @@ MUTANTS = [
            "    begin = start",
            (PS + "test_two_payloads_separate_the_compliances_from_the_link_masses",)),
     Mutant("the selection's design at c = 0", "calibkit/selection/design.py",
-           "    values = with_link_inertials_seen(space, candidates, values, model_candidates)",
+           "    values = with_link_inertials_seen(problem, values, model_candidates)",
            "    values = values",
            (PS + "test_a_selection_from_two_payload_data_keeps_the_link_inertials",)),
     Mutant("a one-payload column not the run's payload", "calibkit/workflows/calibrate.py",
@@ -3936,9 +3936,9 @@ MUTANTS = [
            "            if n < 0.0 * norms.max()} & set(found.identifiable)",
            (PS + "test_the_structure_leaves_out_a_body_gravity_barely_loads",)),
     Mutant("inertials the start cannot see kept", "calibkit/identification/identify.py",
-           "    free, structural = _inertials_the_start_sees(problem, begin, free, structural, "
-           "reduced)",
-           "    free, structural = free, structural",
+           "    free, structural, evaluated = _inertials_the_start_sees(problem, begin, free, "
+           "structural,\n                                                            reduced)",
+           "    free, structural, evaluated = free, structural, None",
            (PS + "test_a_wall_robots_stiff_joint_one_leaves_body_one_to_the_urdf",)),
     Mutant("one payload recorded for per-pose payloads",
            "calibkit/identification/compliance_report.py",
@@ -3995,6 +3995,10 @@ MUTANTS = [
            "        if True:\n            return \"\"",
            ("tests/test_select_record.py::test_calibrate_takes_the_prior_and_says_when_it_"
             "refined",)),
+    Mutant("first moments in the file in kg m, labelled kg mm", "calibkit/model/parameters.py",
+           "    Quantity.FIRST_MOMENT: (\"kg m\", \"kg mm\", MM_PER_M, \"kg mm\", MM_PER_M,",
+           "    Quantity.FIRST_MOMENT: (\"kg m\", \"kg mm\", 1.0, \"kg mm\", MM_PER_M,",
+           (PS + "test_link_inertial_rows_of_a_parameters_file_are_used_at_use",)),
 ]
 
 

@@ -345,6 +345,11 @@ def test_link_inertial_rows_of_a_parameters_file_are_used_at_use(robot, campaign
     rows = {line.split(",")[0]: line.split(",") for line in parameters.read_text().splitlines()}
     assert rows["mass2"][1] == "kg" and rows["mcx2"][1] == "kg mm"
     assert rows["mcx2"][-1] == "I"  # the bodies' first moments the deflections see
+    # the nominal column in the file's units against the URDF's body in plain Pinocchio
+    # (its dynamic parameters: kg, then m c in kg m)
+    body = pin.buildModelFromUrdf(str(robot.urdf_path)).inertias[2].toDynamicParameters()
+    assert float(rows["mass2"][2]) == pytest.approx(body[0], rel=1e-12)
+    assert float(rows["mcx2"][2]) == pytest.approx(1e3 * body[1], rel=1e-12)
     compliance = ck.read_compliance(parameters, robot, payload_mass_kg=AT_USE[0],
                                     payload_com_tip_m=AT_USE[1])
     from_files = np.array([m.translation for m in ck.forward_kinematics(
