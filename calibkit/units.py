@@ -9,6 +9,7 @@ MM_PER_M = 1000.0
 UM_PER_M = 1.0e6
 MRAD_PER_RAD = 1000.0
 URAD_PER_RAD = 1.0e6
+PPM_PER_UNIT = 1.0e6  # a joint gain (dimensionless) in parts per million
 
 
 def mm_to_m(value_mm):

@@ -26,9 +26,11 @@ from calibkit.robots.registry import Robot
 ALL, NONE = "all", "none"
 
 
-def compliance_joints(value: str | Sequence[int | str]) -> str | tuple[int, ...]:
+def compliance_joints(value: str | Sequence[int | str], option: str = "compliance"
+                      ) -> str | tuple[int, ...]:
     """``value`` as ``"all"``, ``"none"`` or a tuple of distinct joint numbers >= 1: accepts
-    those, a sequence of numbers, or text such as ``"J2,J3"`` / ``"2,3"``."""
+    those, a sequence of numbers, or text such as ``"J2,J3"`` / ``"2,3"`` (an InvalidOption
+    naming ``option`` otherwise: the joints' compliances, or their gains)."""
     if isinstance(value, str):
         text = value.strip().lower()
         if text in (ALL, NONE):
@@ -45,13 +47,28 @@ def compliance_joints(value: str | Sequence[int | str]) -> str | tuple[int, ...]
             number = 0
         if isinstance(part, bool) or number < 1 or (isinstance(part, float)
                                                    and part != number):
-            raise InvalidOption("compliance", value, "all, none or joint numbers such as "
+            raise InvalidOption(option, value, "all, none or joint numbers such as "
                                 "J2,J3 (1-based, chain order)")
         numbers.append(number)
     if not numbers or len(set(numbers)) != len(numbers):
-        raise InvalidOption("compliance", value, "all, none or distinct joint numbers such as "
+        raise InvalidOption(option, value, "all, none or distinct joint numbers such as "
                             "J2,J3 (1-based, chain order)")
     return tuple(sorted(numbers))
+
+
+def chosen_joint_indices(joints: str | tuple[int, ...], n_joints: int,
+                         option: str = "compliance") -> tuple[int, ...]:
+    """The 0-based chain joints of ``joints`` (:func:`compliance_joints`'s form) for a chain
+    of ``n_joints``; an InvalidOption naming ``option`` for a joint beyond it."""
+    if joints == NONE:
+        return ()
+    if joints == ALL:
+        return tuple(range(n_joints))
+    numbers = cast(tuple[int, ...], joints)
+    if any(j > n_joints for j in numbers):
+        raise InvalidOption(option, ",".join(f"J{j}" for j in numbers),
+                            f"joint numbers 1..{n_joints} (the chain has {n_joints} joints)")
+    return tuple(j - 1 for j in numbers)
 
 
 @dataclass(frozen=True)
@@ -88,17 +105,7 @@ class ComplianceOptions:
 
     def joint_indices(self, n_joints: int) -> tuple[int, ...]:
         """The 0-based chain joints whose compliance is a candidate."""
-        if self.joints == NONE:
-            return ()
-        if self.joints == ALL:
-            return tuple(range(n_joints))
-        joints = cast(tuple[int, ...], self.joints)  # normalised in __post_init__
-        beyond = [j for j in joints if j > n_joints]
-        if beyond:
-            raise InvalidOption("compliance", ",".join(f"J{j}" for j in joints),
-                                f"joint numbers 1..{n_joints} (the chain has {n_joints} "
-                                "joints)")
-        return tuple(j - 1 for j in joints)
+        return chosen_joint_indices(self.joints, n_joints)
 
 
 def gravity_model(robot: Robot, options: ComplianceOptions, *, warn: bool = True

@@ -27,7 +27,13 @@ from calibkit.errors import (
     RankDeficient,
     choice,
 )
-from calibkit.identification.compliance import ComplianceOptions, gravity_of_placed_base
+from calibkit.identification.compliance import (
+    NONE,
+    ComplianceOptions,
+    chosen_joint_indices,
+    compliance_joints,
+    gravity_of_placed_base,
+)
 from calibkit.identification.compliance_report import ComplianceFit, compliance_fit
 from calibkit.identification.identifiability import (
     NEGLIGIBLE_INERTIAL_FRACTION,
@@ -108,7 +114,9 @@ class IdentifyOptions:
     """``fixed``: names kept at their start value; ``start``: name -> value (SI: m, rad,
     rad/Nm, m/N) replacing the nominal; ``outlier_threshold``: in standard deviations of the
     weighted residual; ``compliance``: the joint compliances identified besides ``model``'s
-    geometric parameters (none by default); ``identify_base``: the six base parameters join
+    geometric parameters (none by default); ``joint_gains``: the joints whose gain (scale
+    error: the joint moves (1 + k) q) is identified, ``"none"``, ``"all"`` or joint numbers
+    (1-based; since 0.2.26); ``identify_base``: the six base parameters join
     the model; None (the default): as the measurement frame says (``ck.identify`` and
     ``ck.calibrate`` identify the base unless ``registration`` or ``base_known`` gives it,
     and refuse a True or False that contradicts that; the low-level ``identify``: not)."""
@@ -121,9 +129,14 @@ class IdentifyOptions:
     outlier_threshold: float = 4.0
     identify_base: bool | None = None
     compliance: ComplianceOptions = field(default_factory=ComplianceOptions)
+    # "none", "all" or joint numbers (1-based) whose gain (scale error) is identified (since
+    # 0.2.26; the parameter space then has gain1..gainN)
+    joint_gains: str | tuple[int, ...] = NONE
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "model", choice(Model, "model", self.model))
+        object.__setattr__(self, "joint_gains", compliance_joints(self.joint_gains,
+                                                                  "joint_gains"))
         object.__setattr__(self, "variance_factor",
                            choice(VarianceFactor, "variance_factor", self.variance_factor))
         if not isinstance(self.compliance, ComplianceOptions):
@@ -143,6 +156,10 @@ class IdentifyOptions:
             if twice:
                 raise InvalidOption(option, ", ".join(twice),
                                     "given once per parameter (this one is given twice)")
+
+    def gain_joint_indices(self, n_joints: int) -> tuple[int, ...]:
+        """The 0-based chain joints whose gain is a candidate."""
+        return chosen_joint_indices(self.joint_gains, n_joints, "joint_gains")
 
 
 def start_values(pairs: object) -> tuple[tuple[str, float], ...]:
@@ -977,10 +994,13 @@ def model_structure(chain: KinematicChain, measurements: MeasurementSet,
     fit (the data's kind and markers only): InputErrors for start values no calibration
     gives and for a model with nothing left to identify."""
     markers = measurements.marker_ids if measurements.kind.value == "position" else ()
-    space = ParameterSpace.build(chain, markers, gravity, measurements.payloads)
+    gains = options.gain_joint_indices(chain.n_joints)
+    space = ParameterSpace.build(chain, markers, gravity, measurements.payloads,
+                                 joint_gains=bool(gains))
     if initial is not None and len(initial) != len(space.table) and not space.n_link_inertial:
         # a start of the whole data's space, two payloads, for some of its poses (one)
-        widened = ParameterSpace.build(chain, markers, gravity, measurements.payloads, True)
+        widened = ParameterSpace.build(chain, markers, gravity, measurements.payloads, True,
+                                       joint_gains=bool(gains))
         if len(initial) == len(widened.table):
             space = widened
     start = space.table.nominal().copy() if initial is None else np.array(initial, dtype=float)
@@ -999,7 +1019,7 @@ def model_structure(chain: KinematicChain, measurements: MeasurementSet,
     fixed = set(fixed_indices(space, options.fixed))
     compliance = options.compliance.joint_indices(chain.n_joints)
     model_candidates = candidate_parameters(space, options.model, measurements.kind,
-                                            bool(options.identify_base), compliance) \
+                                            bool(options.identify_base), compliance, gains) \
         if candidates is None else [int(i) for i in candidates]
     left_free = [i for i in model_candidates if i not in fixed]
     structure_at = space.structure_values(start)  # the model's set, whatever the start

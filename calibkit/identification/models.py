@@ -16,6 +16,7 @@ controller can change first; a parameter that depends only on earlier columns is
 Joint compliances (``compliance``: the joints whose c_i are candidates) go after every
 geometric candidate, in joint order: a compliance that depends on geometric columns is the
 one marked N (e.g. c1 of a floor-mounted arm, whose joint carries no gravity torque).
+Joint gains (``gains``: the joints whose gain_j is a candidate, since 0.2.26) go last.
 """
 
 from __future__ import annotations
@@ -88,13 +89,15 @@ def _by_link(space: ParameterSpace, link: str) -> list[int]:
 
 def candidate_parameters(space: ParameterSpace, model: str, kind: MeasurementKind,
                          identify_base: bool = False,
-                         compliance: Sequence[int] = ()) -> list[int]:
+                         compliance: Sequence[int] = (),
+                         gains: Sequence[int] = ()) -> list[int]:
     """Indices (into ``space.table``) of the model's candidates, in identifiability order.
 
     ``identify_base``: the measurement frame is not the robot frame, so the six base
     parameters join the ``thesis`` model too (first, as in ``complete``). ``compliance``:
     0-based chain joints whose compliance is a candidate (the space must have compliance
-    parameters), appended last."""
+    parameters), appended after the geometric ones; ``gains``: 0-based chain joints whose
+    gain is a candidate (the space must have joint gains), appended last."""
     order = _geometric_candidates(space, model, kind, identify_base)
     if len(compliance):
         if not space.has_compliance:
@@ -103,6 +106,13 @@ def candidate_parameters(space: ParameterSpace, model: str, kind: MeasurementKin
         order += [space.n_chain + int(j) for j in sorted(set(compliance))]
         # with two or more payloads, the links' gravity parameters last, body by body
         order += [int(i) for i in space.link_inertial_indices]
+    if len(gains):
+        if not space.joint_gains:
+            raise ValueError("gain candidates need a parameter space with joint gains "
+                             "(`ParameterSpace.build(..., joint_gains=True)`)")
+        # last: a gain that depends on the columns before it is the one marked N (a joint
+        # held at one value over the poses: its gain is its offset's column times q)
+        order += [int(space.gain_indices[int(j)]) for j in sorted(set(gains))]
     return order
 
 

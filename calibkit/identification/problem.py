@@ -29,6 +29,7 @@ from calibkit.geometry import jlog3_batch, log3_batch
 from calibkit.identification.kinematic_jacobian import KinematicJacobian, TipKinematics
 from calibkit.measurements import MeasurementKind, MeasurementSet
 from calibkit.model.chain import JointType, KinematicChain
+from calibkit.model.joint_gains import JointGains, gain_table
 from calibkit.model.parameters import MotionKind, Parameter, ParameterTable, Quantity
 
 COMPLIANCE_LINK = "compliance"  # the ``link`` of the compliance parameters c1..cN
@@ -38,7 +39,9 @@ LINK_INERTIAL_LINK = "link inertial"  # the ``link`` of the links' gravity param
 @dataclass(frozen=True, eq=False)
 class ParameterSpace:
     """The chain's geometric parameters, then (with a gravity model) the joint compliances
-    c1..cN of every chain joint, then three offsets (in frame L, m) per marker.
+    c1..cN of every chain joint (and, with several payloads, each body's gravity
+    parameters), then (with ``joint_gains``) the joint gains gain1..gainN, then three offsets
+    (in frame L, m) per marker.
 
     ``gravity`` gives the torques of the compliance model; None: no compliance parameters
     (the space of a geometric model, as before issue #12).
@@ -52,16 +55,19 @@ class ParameterSpace:
     # parameters (mass1, mcx1, mcy1, mcz1, ...) after the compliances (since 0.2.25); None:
     # one payload, the URDF's inertials
     payloads: RowPayloads | None = None
+    # each joint's gain k (the joint moves (1 + k) q for commanded q: since 0.2.26)
+    joint_gains: bool = False
 
     @classmethod
     def build(cls, chain: KinematicChain, marker_ids: tuple[int, ...] = (),
               gravity: GravityTorques | None = None,
               payloads: RowPayloads | None = None,
-              link_inertials: bool | None = None) -> ParameterSpace:
+              link_inertials: bool | None = None,
+              joint_gains: bool = False) -> ParameterSpace:
         """The space of ``chain``: its parameters, c1..cN when ``gravity`` is given (and
         each chain body's mass and first moment when ``payloads`` holds two or more
-        payloads, or any with ``link_inertials`` True: a subset of such data), then three
-        offsets per marker."""
+        payloads, or any with ``link_inertials`` True: a subset of such data), gain1..gainN
+        with ``joint_gains``, then three offsets per marker."""
         if gravity is not None and tuple(gravity.joints.names) != tuple(chain.joint_names):
             raise ValueError(f"the gravity model's joints {gravity.joints.names} are not the "
                              f"chain's {chain.joint_names}")
@@ -75,8 +81,10 @@ class ParameterSpace:
         markers = tuple(
             Parameter(f"marker{k}_{axis_name}", MotionKind.TRANSLATION, axis, 0.0, f"marker{k}")
             for k in marker_ids for axis, axis_name in enumerate("xyz"))
-        return cls(chain, ParameterTable(chain.table.parameters + compliances + scales
-                                         + markers), tuple(marker_ids), gravity, payloads)
+        gains = gain_table(chain) if joint_gains else ()
+        return cls(chain, ParameterTable(chain.table.parameters + compliances + scales + gains
+                                         + markers), tuple(marker_ids), gravity, payloads,
+                   bool(joint_gains))
 
     @property
     def n_chain(self) -> int:
@@ -111,9 +119,26 @@ class ParameterSpace:
         return np.arange(start, start + self.n_link_inertial)
 
     @property
+    def n_gain(self) -> int:
+        """The number of joint gains (N with ``joint_gains``, else 0)."""
+        return self.chain.n_joints if self.joint_gains else 0
+
+    @property
+    def gain_indices(self) -> np.ndarray:
+        """Table indices of gain1..gainN (empty without them)."""
+        start = self.n_chain + self.n_compliance + self.n_link_inertial
+        return np.arange(start, start + self.n_gain)
+
+    @property
     def marker_start(self) -> int:
         """Table index of the first marker offset."""
-        return self.n_chain + self.n_compliance + self.n_link_inertial
+        return self.n_chain + self.n_compliance + self.n_link_inertial + self.n_gain
+
+    @property
+    def moves_joints(self) -> bool:
+        """Whether parameters besides the chain's change the joints the kinematics sees
+        (compliances, joint gains): their columns are J_joints d q_eff / d p."""
+        return self.gravity is not None or self.joint_gains
 
     def chain_values(self, values: np.ndarray) -> np.ndarray:
         """The chain's geometric parameters (m, rad) of a vector of this space."""
@@ -134,6 +159,19 @@ class ParameterSpace:
         if self.gravity is None:
             return np.zeros(self.chain.n_joints)
         return np.asarray(values[self.n_chain:self.n_chain + self.n_compliance], dtype=float)
+
+    def gain_values(self, values: np.ndarray) -> np.ndarray:
+        """The joint gains gain1..gainN (dimensionless); zeros without them."""
+        if not self.joint_gains:
+            return np.zeros(self.chain.n_joints)
+        return np.asarray(values[self.gain_indices], dtype=float)
+
+    def moved_joints(self, values: np.ndarray, q: np.ndarray) -> np.ndarray:
+        """The joints (rad, m) commanded ``q`` moves to under the gains of ``values``
+        ((1 + k) q; ``q`` itself without gains)."""
+        if not self.joint_gains:
+            return q
+        return JointGains(self.gain_values(values)).moved(q)
 
     def link_inertial_values(self, values: np.ndarray) -> np.ndarray | None:
         """Each chain body's (mass kg, first moment kg m in its joint's frame), (N, 4); None
@@ -268,7 +306,7 @@ class CalibrationProblem:
         copy.space = replace(self.space, gravity=gravity)
         copy._deflections, copy._torque_rms, copy._row_gravity = {}, None, {}
         copy._column_torque_rms = self.column_torque_rms()
-        every = [d for (*_, first, stop, _), (d, _) in self._deflections.items()
+        every = [d for (*_, first, stop, _), (d, *_) in self._deflections.items()
                  if (first, stop) == (None, None)]
         copy._deflection_start = every[-1].q_effective if every else self._deflection_start
         return copy
@@ -319,23 +357,28 @@ class CalibrationProblem:
         return self._torque_rms
 
     def _deflection(self, values: np.ndarray, poses: slice, derivatives: bool):
-        """(Deflection, d q_eff / d (c, p) or None) of ``poses`` for the compliances (and
-        the links' gravity parameters p) of ``values``, the last few cached (the solver asks
-        for the same compliances again, and geometric steps do not change them). The
+        """(Deflection, d q_eff / d (c, p) or None, d q_eff / d q_moved or None) of
+        ``poses`` for the compliances (and the links' gravity parameters p) of ``values``,
+        the joints moved by its gains first ((1 + k) q), the last few cached (the solver
+        asks for the same compliances again, and geometric steps do not change them). The
         derivatives are (n, N, N) with respect to c1..cN, and (n, N, 5N) with p (4 per body)
-        after them where the space has them."""
+        after them where the space has them; d q_eff / d q_moved (n, N, N) with joint
+        gains."""
         space = self.space
         if space.gravity is None:
             raise ValueError("deflections need the space's gravity model (compliance)")
         compliance = space.compliance_values(values)
         inertials = space.link_inertial_values(values)
+        gains = space.gain_values(values) if space.joint_gains else None
         key = (compliance.tobytes(), None if inertials is None else inertials.tobytes(),
-               poses.start, poses.stop, derivatives)
+               None if gains is None else gains.tobytes(), poses.start, poses.stop,
+               derivatives)
         cached = self._deflections.get(key)
         if cached is not None:
             return cached
         gravity = self.torque_model(values, poses)
-        q = self.measurements.joints[poses]
+        q = space.moved_joints(values, self.measurements.joints[poses])
+        d_dq = None
         if not np.any(compliance):  # nominal: q_eff = q, d q_eff / d c = diag(tau(q))
             torques = gravity.torques(np.atleast_2d(q))
             result = Deflection(q, q.copy(), torques, gravity.setup.form, 1, 0.0)
@@ -343,23 +386,45 @@ class CalibrationProblem:
             if d_dc is not None and inertials is not None:  # d q_eff / d p = C Y = 0
                 d_dc = np.concatenate([d_dc, np.zeros((len(q), len(compliance),
                                                        inertials.size))], axis=2)
+            if derivatives and gains is not None:
+                d_dq = np.broadcast_to(np.eye(len(compliance)), (len(q),) + (len(gains),) * 2)
         else:
             # start from the deflection of the same poses at the last compliances asked for
-            near = [d.q_effective for (*_, first, stop, _), (d, _)
+            near = [d.q_effective for (*_, first, stop, _), (d, *_)
                     in self._deflections.items() if (first, stop) == (poses.start, poses.stop)]
             if not near and self._deflection_start is not None:
                 near = [self._deflection_start[poses]]
             result = deflect(gravity, q, compliance, start=near[-1] if near else None)
             d_dc = None
             if derivatives:
-                d_dc, _, d_dp = deflection_jacobians_with_inertials(
+                d_dc, d_dq, d_dp = deflection_jacobians_with_inertials(
                     gravity, result, compliance, inertials is not None)
                 if d_dp is not None:
                     d_dc = np.concatenate([d_dc, d_dp], axis=2)
+                if gains is None:
+                    d_dq = None
         if len(self._deflections) >= 4:
             self._deflections.pop(next(iter(self._deflections)))
-        self._deflections[key] = (result, d_dc)
-        return result, d_dc
+        self._deflections[key] = (result, d_dc, d_dq)
+        return result, d_dc, d_dq
+
+    def _moved_joints(self, values: np.ndarray, poses: slice, derivatives: bool
+                      ) -> tuple[np.ndarray, np.ndarray | None]:
+        """(the joints the kinematics sees (n, N), their derivatives (n, N, c) with respect to
+        the space's parameters after the chain's and before the markers: compliances, the
+        links' gravity parameters, joint gains, in table order; None unless
+        ``derivatives``) of ``poses``: the commanded joints moved by the gains, then
+        deflected."""
+        space = self.space
+        q = self.measurements.joints[poses]
+        if space.gravity is None:  # gains alone: q_eff = (1 + k) q, d q_eff / d k = diag(q)
+            moved = space.moved_joints(values, q)
+            return moved, q[:, :, None] * np.eye(q.shape[1]) if derivatives else None
+        deflection, d_dc, d_dq = self._deflection(values, poses, derivatives)
+        if not derivatives or not space.joint_gains:
+            return deflection.q_effective, d_dc
+        # d q_eff / d k = d q_eff / d q_moved diag(q)
+        return deflection.q_effective, np.concatenate([d_dc, d_dq * q[:, None, :]], axis=2)
 
     @property
     def n_rows(self) -> int:
@@ -395,20 +460,18 @@ class CalibrationProblem:
         columns = np.arange(len(space.table)) if columns is None else \
             np.asarray(columns, dtype=int)
         chain_columns = columns[columns < n_chain]
-        compliance_columns = columns[(columns >= n_chain) & (columns < space.marker_start)]
+        joint_columns = columns[(columns >= n_chain) & (columns < space.marker_start)]
         self._kinematics.set_values(space.chain_values(values))
         q = self.measurements.joints[poses]
-        d_dc = None
-        if space.gravity is not None:
-            deflection, d_dc = self._deflection(values, poses,
-                                                jacobian and len(compliance_columns) > 0)
-            q = deflection.q_effective
+        d_joints = None
+        if space.moves_joints:
+            q, d_joints = self._moved_joints(values, poses, jacobian and len(joint_columns) > 0)
         tip = self._kinematics.evaluate(q, chain_columns, jacobian,
-                                        joints=d_dc is not None)
-        if d_dc is not None:  # compliance columns: J_joints(q_eff) d q_eff / d c
+                                        joints=d_joints is not None)
+        if d_joints is not None:  # J_joints(q_eff) d q_eff / d (c, p, k)
             if tip.jacobian is None or tip.joint_jacobian is None:
                 raise ValueError("the joint Jacobian was not evaluated")
-            j_compliance = tip.joint_jacobian @ d_dc[:, :, compliance_columns - n_chain]
+            j_compliance = tip.joint_jacobian @ d_joints[:, :, joint_columns - n_chain]
             tip = TipKinematics(tip.positions, tip.rotations,
                                     np.concatenate([tip.jacobian, j_compliance], axis=2))
         pose = self.measurements.kind is MeasurementKind.POSE

@@ -144,18 +144,31 @@ COMPLIANCE_FALLBACK_SCALE = 1e-6
 MASS_UNIT_KG, FIRST_MOMENT_UNIT_KG_M = 1.0, 0.1
 
 
+def gain_scale(joints: np.ndarray) -> np.ndarray:
+    """The solver unit of each joint's gain: 1e-3 / rms(q_j) over the poses ``joints`` (n, N)
+    (the gain that moves joint j by 1 mrad or 1 mm RMS); 1e-3 for a joint that stays at 0."""
+    rms = np.sqrt(np.mean(np.square(np.atleast_2d(joints)), axis=0))
+    moved = rms > 1e-9
+    return np.where(moved, 1e-3 / np.where(moved, rms, 1.0), 1e-3)
+
+
 def unit_scale(problem: CalibrationProblem, free: list[int]) -> np.ndarray:
     """Solver unit of each parameter in ``free`` (SI per unit): 1e-3 for the geometric
     parameters and marker offsets (mm, mrad); for compliance c_i, 1e-3 / rms(tau_i) (the
     compliance that deflects joint i by 1 mrad or 1 mm RMS over the problem's poses), so that
     every column of the scaled Jacobian is of the size of a millimetre-class effect whatever
     the robot's torques (10 Nm on an IRB 120, 5,000 Nm on an IRB 6600); for a link's mass
-    and first moment, MASS_UNIT_KG and FIRST_MOMENT_UNIT_KG_M."""
+    and first moment, MASS_UNIT_KG and FIRST_MOMENT_UNIT_KG_M; for a joint gain,
+    :func:`gain_scale`."""
     scale = np.full(len(free), 1e-3)
     space = problem.space
+    index = np.asarray(free, dtype=int)
+    if space.joint_gains:
+        gain = (index >= space.marker_start - space.n_gain) & (index < space.marker_start)
+        scale[gain] = gain_scale(problem.measurements.joints)[
+            index[gain] - (space.marker_start - space.n_gain)]
     if space.n_compliance == 0:
         return scale
-    index = np.asarray(free, dtype=int)
     compliance = (index >= space.n_chain) & (index < space.n_chain + space.n_compliance)
     inertial = (index >= space.n_chain + space.n_compliance) & (index < space.marker_start)
     scale[inertial] = np.where((index[inertial] - space.n_chain - space.n_compliance) % 4 == 0,

@@ -95,6 +95,24 @@ def compliance_document(table: ParameterTable, values: np.ndarray,
     return document
 
 
+JOINT_GAIN_MODEL = ("joint i moves (1 + gain_i) q_i where the controller commands q_i (its "
+                    "scale error: a gear ratio, an encoder's counts, a screw's pitch); the "
+                    "kinematics and the compliances' torques take the moved joint")
+
+
+def joint_gain_document(table: ParameterTable, values: np.ndarray, chain: KinematicChain,
+                        status: list[str] | None = None) -> dict | None:
+    """The ``joint_gains`` block of parameters.json/.yaml (since 0.2.26; None when ``table``
+    has no joint gains): per joint its gain in ppm (and status)."""
+    rows = [(i, p) for i, p in enumerate(table) if p.is_joint_gain]
+    if not rows:
+        return None
+    return {"model": JOINT_GAIN_MODEL, "unit": "ppm", "joints": [
+        {"name": p.name, "joint": chain.joint_names[k], "value": float(p.to_file_unit(
+            float(values[i])))} | ({} if status is None else {"status": status[i]})
+        for k, (i, p) in enumerate(rows)]}
+
+
 def _constant(transform: pin.SE3) -> dict:
     return {"xyz_mm": [m_to_mm(float(v)) for v in transform.translation],
             "rpy_rad": [float(v) for v in pin.rpy.matrixToRpy(transform.rotation)]}
@@ -136,7 +154,7 @@ def parameter_document(robot_name: str, chain: KinematicChain, table: ParameterT
     ``covariance.registration``, null where not known), else ``registration`` null."""
     groups: dict[str, dict[str, float]] = {}
     for parameter, value in zip(table, values):
-        if parameter.is_compliance or parameter.is_link_inertial:
+        if parameter.is_compliance or parameter.is_link_inertial or parameter.is_joint_gain:
             continue
         groups.setdefault(parameter.link, {})[parameter.link_key] = float(m_to_mm(value)) \
             if parameter.is_length else float(value)
@@ -168,6 +186,7 @@ def parameter_document(robot_name: str, chain: KinematicChain, table: ParameterT
         "links": groups,
         "compliance": compliance_document(table, values, chain, compliance_setup, status,
                                           calibration_loads, payload_sessions),
+        "joint_gains": joint_gain_document(table, values, chain, status),
         "covariance": None if covariance is None else covariance_document(table, covariance),
         "registration": {COVARIANCE_KEY: None if covariance is None
                          or covariance.registration is None

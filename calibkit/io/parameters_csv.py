@@ -1,7 +1,8 @@
 """``parameters.csv`` (INTERFACE.md): name, unit, nominal, identified, deviation, std_error,
 identifiable. Lengths in mm, angles in rad; deviation and std_error in um and mrad. Joint
 compliances (rows c1..cN, chain joints in order) are in urad/Nm (um/N for a prismatic joint)
-in every value column; ``identifiable`` is N where the joint carries no gravity torque."""
+in every value column; ``identifiable`` is N where the joint carries no gravity torque. Joint
+gains (rows gain1..gainN, since 0.2.26) are in ppm in every value column."""
 
 from __future__ import annotations
 
@@ -22,6 +23,7 @@ from calibkit.model.parameters import Parameter, ParameterTable, Quantity
 _MARKER = re.compile(r"^marker\d+_[xyz]$")
 _COMPLIANCE = re.compile(r"^c(\d+)$")
 _LINK_INERTIAL = re.compile(r"^(mass|mcx|mcy|mcz)(\d+)$")
+_GAIN = re.compile(r"^gain(\d+)$")
 _INERTIAL_FIELDS = ("mass", "mcx", "mcy", "mcz")
 HEADER = ["name", "unit", "nominal", "identified", "deviation", "std_error", "identifiable"]
 
@@ -119,8 +121,9 @@ def read_parameters(path: str | Path, table: ParameterTable, complete: bool = Tr
     with the nominal where nothing was identified; a row lost in editing would silently
     apply the nominal); otherwise (a true robot's deviations) the parameters it does not list
     keep their nominal values. Marker offsets (``marker{k}_x|y|z``) describe the measurement
-    set-up, not the robot, and compliances (``c1..cN``) are read by :func:`read_compliances`:
-    both are skipped unless ``table`` has them, and never required."""
+    set-up, not the robot, compliances (``c1..cN``) are read by :func:`read_compliances` and
+    joint gains (``gain1..gainN``) by :func:`read_joint_gains`: they are skipped unless
+    ``table`` has them, and never required."""
     complete = flag("complete", complete)
     csv_table = parameters_table(path)
     for column in ("name", "identified"):
@@ -141,8 +144,8 @@ def read_parameters(path: str | Path, table: ParameterTable, complete: bool = Tr
             raise InputError(f"parameter {name} appears twice (also on line {seen[name]})",
                              file=csv_table.source, row=line, column="name")
         seen[name] = line
-        if (_MARKER.match(name) or _COMPLIANCE.match(name) or _LINK_INERTIAL.match(name)) \
-                and name not in table.names:
+        if (_MARKER.match(name) or _COMPLIANCE.match(name) or _LINK_INERTIAL.match(name)
+                or _GAIN.match(name)) and name not in table.names:
             continue
         try:
             k = table.index(name)
@@ -180,9 +183,10 @@ def read_parameters(path: str | Path, table: ParameterTable, complete: bool = Tr
         values[k] = value
     _check_status_column(csv_table, [i for i, name in enumerate(csv_table.column_text("name"))
                                      if not (_COMPLIANCE.match(name)
-                                             or _LINK_INERTIAL.match(name))], "geometric")
+                                             or _LINK_INERTIAL.match(name)
+                                             or _GAIN.match(name))], "geometric")
     required = [n for n in table.names if not (_MARKER.match(n) or _COMPLIANCE.match(n)
-                                               or _LINK_INERTIAL.match(n))]
+                                               or _LINK_INERTIAL.match(n) or _GAIN.match(n))]
     missing = [n for n in required if n not in seen]
     if complete and missing:
         listed = ", ".join(missing[:5]) + (f" and {len(missing) - 5} more" if len(missing) > 5
@@ -354,6 +358,66 @@ def read_compliance_rows(path: str | Path, chain: KinematicChain, complete: bool
     _check_status_column(csv_table, [i for i, _ in rows], "compliance")
     return FileCompliances(out, std_errors, tuple(sorted(unidentified)),
                            _link_inertial_rows(csv_table, names, numbers, units, chain, status))
+
+
+@dataclass(frozen=True, eq=False)
+class FileJointGains:
+    """The joint-gain rows of a parameters file: ``values`` gain1..gainN (dimensionless;
+    chain order), their ``std_errors`` (NaN where a row has none) and the chain joints
+    (0-based) whose gain was not identified (``identifiable`` N or -: 0 for want of data or
+    left out of the model)."""
+
+    values: np.ndarray
+    std_errors: np.ndarray
+    unidentified: tuple[int, ...]
+
+
+def read_joint_gains(path: str | Path, chain: KinematicChain) -> FileJointGains | None:
+    """The joint gains of a parameters file (since 0.2.26), or None when it has no gain rows
+    (a calibration without them). A file with any lists every joint's (a row lost in editing
+    would leave that joint's gain out in silence: 0.05 % of a 6 m track is 3 mm); a row past
+    the chain's joints, named twice, in another unit than ppm or beyond 10 % is an
+    :class:`InputError` naming the line."""
+    csv_table = parameters_table(path)
+    for column in ("name", "identified"):
+        if not csv_table.has(column):
+            raise InputError(f"missing column '{column}' (a parameters.csv needs name and "
+                             "identified)", file=csv_table.source)
+    names = csv_table.column_text("name")
+    rows = [(i, int(m[1])) for i, n in enumerate(names) if (m := _GAIN.match(n))]
+    if not rows:
+        return None
+    numbers = csv_table.numbers(["identified"], what="a joint gain")[:, 0]
+    units = csv_table.column_text("unit") if csv_table.has("unit") else None
+    std_texts = csv_table.column_text("std_error") if csv_table.has("std_error") else None
+    status = csv_table.column_text("identifiable") if csv_table.has("identifiable") else None
+    values, std_errors = np.zeros(chain.n_joints), np.full(chain.n_joints, np.nan)
+    named: dict[int, str] = {}
+    unidentified = []
+    for i, joint in rows:
+        line = csv_table.line_number(i)
+        if joint in named:
+            raise InputError(f"{names[i]} and {named[joint]} both name the gain of joint "
+                             f"{joint}", file=csv_table.source, row=line, column="name")
+        named[joint] = names[i]
+        if not 1 <= joint <= chain.n_joints:
+            raise InputError(f"joint gain {names[i]} names joint {joint}, but the chain has "
+                             f"joints 1..{chain.n_joints}", file=csv_table.source, row=line,
+                             column="name")
+        values[joint - 1] = _row_value(csv_table, i, names[i], numbers[i], units,
+                                       Quantity.JOINT_GAIN,
+                                       "is no joint's scale error (at most 10 %, 100000 ppm)")
+        std_errors[joint - 1] = _std_error(None if std_texts is None else std_texts[i],
+                                           Quantity.JOINT_GAIN.file_scale)
+        if status is not None and status[i].strip() in ("N", "-"):
+            unidentified.append(joint - 1)
+    missing = [f"gain{k}" for k in range(1, chain.n_joints + 1) if k not in named]
+    if missing:
+        raise InputError(f"no row for {', '.join(missing)}: a parameters file with joint "
+                         f"gains lists every joint's (gain1..gain{chain.n_joints}; 0 where "
+                         "none was identified), as calibkit writes them", file=csv_table.source)
+    _check_status_column(csv_table, [i for i, _ in rows], "joint gain")
+    return FileJointGains(values, std_errors, tuple(sorted(unidentified)))
 
 
 def _row_value(csv_table, i: int, name: str, number: float, units: list[str] | None,

@@ -17,7 +17,7 @@ import pinocchio as pin
 
 from calibkit.errors import UnknownParameter
 from calibkit.geometry import rot, trans
-from calibkit.units import MM_PER_M, MRAD_PER_RAD, UM_PER_M, URAD_PER_RAD
+from calibkit.units import MM_PER_M, MRAD_PER_RAD, PPM_PER_UNIT, UM_PER_M, URAD_PER_RAD
 
 # Bounds beyond which a parameter value is a mistake (a unit slip, an overflow), not a robot.
 PLAUSIBLE_LENGTH_M = 100.0
@@ -36,6 +36,9 @@ PLAUSIBLE_LINEAR_COMPLIANCE_M_PER_N = 1.0
 # a link's mass (kg) or first moment (kg m) beyond these is no robot's
 PLAUSIBLE_MASS_KG = 1e4
 PLAUSIBLE_FIRST_MOMENT_KG_M = 1e5
+# a joint's gain (its scale error: a gear ratio, an encoder's counts per turn, a linear
+# axis's pitch) beyond 10 % is a wrong transmission in the controller, not a calibration
+PLAUSIBLE_JOINT_GAIN = 0.1
 
 
 class MotionKind(Enum):
@@ -58,7 +61,11 @@ class Quantity(Enum):
     linear compliance         m/N       um/N          um/N
     mass                      kg        kg            kg
     first moment (m c)        kg m      kg mm         kg mm
+    joint gain                1         ppm           ppm
     ========================  ========  ============  =====================
+
+    A joint gain k_j scales its joint's value: the joint moves (1 + k_j) q_j where the
+    controller commands q_j (since 0.2.26).
     """
 
     LENGTH = "length"
@@ -67,6 +74,7 @@ class Quantity(Enum):
     LINEAR_COMPLIANCE = "linear compliance"
     MASS = "mass"
     FIRST_MOMENT = "first moment"
+    JOINT_GAIN = "joint gain"
 
     @property
     def unit(self) -> str:
@@ -114,6 +122,7 @@ _UNITS = {
     Quantity.MASS: ("kg", "kg", 1.0, "kg", 1.0, PLAUSIBLE_MASS_KG),
     Quantity.FIRST_MOMENT: ("kg m", "kg mm", MM_PER_M, "kg mm", MM_PER_M,
                             PLAUSIBLE_FIRST_MOMENT_KG_M),
+    Quantity.JOINT_GAIN: ("1", "ppm", PPM_PER_UNIT, "ppm", PPM_PER_UNIT, PLAUSIBLE_JOINT_GAIN),
 }
 
 
@@ -151,6 +160,11 @@ class Parameter:
     def is_compliance(self) -> bool:
         """True for a joint compliance (rad/Nm or m/N)."""
         return self.unit.is_compliance
+
+    @property
+    def is_joint_gain(self) -> bool:
+        """True for a joint's gain (its scale error, dimensionless; ppm in files)."""
+        return self.unit is Quantity.JOINT_GAIN
 
     @property
     def is_link_inertial(self) -> bool:

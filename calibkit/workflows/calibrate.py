@@ -93,7 +93,8 @@ def fit_setup(prepared: PreparedProblem, rows: list[int]) -> np.ndarray:
     data = prepared.measurements.subset(rows)
     refuse_markers_never_seen(data, "identification pose")
     space = ParameterSpace.build(prepared.chain, data.fitted_marker_ids, prepared.gravity,
-                                 data.payloads, prepared.space.n_link_inertial > 0)
+                                 data.payloads, prepared.space.n_link_inertial > 0,
+                                 prepared.joint_gains)
     free = [i for i, p in enumerate(space.table)
             if (p.link == "base" and prepared.identify_base) or p.link.startswith("marker")]
     if not free:
@@ -134,7 +135,8 @@ def calibrate(robot: Robot, measured: MeasurementSet, selection: SelectionSettin
     after each trial fit of the PRESS selection."""
     measured, options = payload_rows_checked(measured, options)
     prepared = prepare(robot, measured, robot_T_measurement, options.start,
-                       gravity_model(robot, options.compliance, warn=False))  # in its warnings
+                       gravity_model(robot, options.compliance, warn=False),  # in its warnings
+                       bool(options.gain_joint_indices(robot.chain.n_joints)))
     n = len(measured)
     chosen = None
     if selection is None:

@@ -38,12 +38,14 @@ class PreparedProblem:
     identify_base: bool
     guess: InitialGuess
     gravity: GravityTorques | None = None  # the compliance model's torques, if any
+    joint_gains: bool = False  # whether the space has the joint gains gain1..gainN
 
     @property
     def space(self) -> ParameterSpace:
         """The parameter space of ``start``."""
         return ParameterSpace.build(self.chain, self.measurements.fitted_marker_ids,
-                                    self.gravity, self.measurements.payloads)
+                                    self.gravity, self.measurements.payloads,
+                                    joint_gains=self.joint_gains)
 
 
 def in_robot_frame(measurements: MeasurementSet, robot_T_measurement: pin.SE3) -> MeasurementSet:
@@ -139,9 +141,11 @@ def check_length_scale(robot: Robot, measurements: MeasurementSet) -> None:
 
 def prepare(robot: Robot, measurements: MeasurementSet,
             robot_T_measurement: pin.SE3 | None, start_overrides=(),
-            gravity: GravityTorques | None = None) -> PreparedProblem:
+            gravity: GravityTorques | None = None,
+            joint_gains: bool = False) -> PreparedProblem:
     """Registration or base guess, then marker guesses; ``start_overrides``: (name, value);
-    ``gravity``: the torques of the compliance model (the space then has c1..cN)."""
+    ``gravity``: the torques of the compliance model (the space then has c1..cN);
+    ``joint_gains``: the space has gain1..gainN."""
     check_length_scale(robot, measurements)
     refuse_markers_never_seen(measurements)
     base_known = robot_T_measurement is not None
@@ -155,12 +159,14 @@ def prepare(robot: Robot, measurements: MeasurementSet,
     chain = robot.chain if base_known else replace(
         robot.mdh, base_fixed=guess.measurement_T_robot * robot.mdh.base_fixed).to_chain()
     markers = measurements.fitted_marker_ids
-    space = ParameterSpace.build(chain, markers, gravity, measurements.payloads)
+    space = ParameterSpace.build(chain, markers, gravity, measurements.payloads,
+                                 joint_gains=joint_gains)
     start = space.table.nominal().copy()
     start[: space.n_chain] = nominal
     for name, value in start_overrides:
         index = space.table.index(name) if name in space.table.names else -1
-        if index >= 0 and space.table[index].is_compliance:
+        if index >= 0 and (space.table[index].is_compliance
+                           or space.table[index].is_joint_gain):
             start[index] = value
     if markers:
         start[space.marker_start:] = guess.marker_offsets.ravel()
@@ -177,7 +183,8 @@ def prepare(robot: Robot, measurements: MeasurementSet,
         elif not robot_T_measurement.isIdentity(0.0):
             gravity = gravity.under(gravity.setup.resolved(robot_T_measurement.rotation,
                                                            PLACED_BY_REGISTRATION))
-    return PreparedProblem(chain, measurements, start, not base_known, guess, gravity)
+    return PreparedProblem(chain, measurements, start, not base_known, guess, gravity,
+                           joint_gains)
 
 
 
