@@ -61,6 +61,7 @@ URDF_JOINT_NAMED_Q_TEST = (T + "test_cli_kinematics.py::"
 ROBUST_WARNINGS_FILE_TEST = (T + "test_identification_statistics.py::"
                              "test_a_robust_fits_warnings_name_the_measurement_file")
 PS = "tests/test_payload_sessions.py::"
+JG = "tests/test_joint_gains.py::"
 MUTANTS = [
     # a fit off along a weak direction of the poses (reviews/tiago2.md finding 1)
     Mutant("the weak direction judged by the ratio to a typed sigma a-posteriori",
@@ -1376,8 +1377,8 @@ MUTANTS = [
            "!= \"-\")", "    return tuple(n for n, s in zip(names, status) if _MARKER.match(n))",
            (T + "test_correct.py",)),
     Mutant("the fit's mount note warned twice", "calibkit/workflows/calibrate.py",
-           "gravity_model(robot, options.compliance, warn=False))  # in its",
-           "gravity_model(robot, options.compliance, warn=True))  # in its",
+           "gravity_model(robot, options.compliance, warn=False),  # in its",
+           "gravity_model(robot, options.compliance, warn=True),  # in its",
            (T + "test_gravity_torques.py",)),
     Mutant("simulate's warnings printed only", "calibkit/api/simulation.py",
            "        summary[\"warnings\"] = [w for w in (worse_than_nominal(summary), "
@@ -3999,6 +4000,57 @@ MUTANTS = [
            "    Quantity.FIRST_MOMENT: (\"kg m\", \"kg mm\", MM_PER_M, \"kg mm\", MM_PER_M,",
            "    Quantity.FIRST_MOMENT: (\"kg m\", \"kg mm\", 1.0, \"kg mm\", MM_PER_M,",
            (PS + "test_link_inertial_rows_of_a_parameters_file_are_used_at_use",)),
+    Mutant("a gain scales nothing without compliance (d q / d k = 1)",
+           "calibkit/identification/problem.py",
+           "            return moved, q[:, :, None] * np.eye(q.shape[1]) if derivatives else None",
+           "            return moved, np.ones_like(q)[:, :, None] * np.eye(q.shape[1]) "
+           "if derivatives else None",
+           (JG + "test_gain_columns_are_central_differences",)),
+    Mutant("the gain's deflected column scaled by rows", "calibkit/identification/problem.py",
+           "        return deflection.q_effective, np.concatenate([d_dc, d_dq * q[:, None, :]], "
+           "axis=2)",
+           "        return deflection.q_effective, np.concatenate([d_dc, d_dq * q[:, :, None]], "
+           "axis=2)",
+           (JG + "test_gain_columns_are_central_differences",)),
+    Mutant("the deflection of the commanded, not the moved, joints",
+           "calibkit/identification/problem.py",
+           "        q = space.moved_joints(values, self.measurements.joints[poses])",
+           "        q = self.measurements.joints[poses]",
+           (JG + "test_gain_columns_are_central_differences",)),
+    Mutant("a gain as an offset", "calibkit/model/joint_gains.py",
+           "        return np.asarray(q, dtype=float) * self.factors",
+           "        return np.asarray(q, dtype=float) + self.values",
+           (JG + "test_the_gains_of_a_plain_pinocchio_irb6600_are_recovered",)),
+    Mutant("the gains never in the space", "calibkit/identification/identify.py",
+           "                                 joint_gains=bool(gains))\n    if initial",
+           "                                 joint_gains=False)\n    if initial",
+           (JG + "test_chosen_joints_only_are_candidates",)),
+    Mutant("a fit without gains does not name them", "calibkit/identification/identify.py",
+           "    gains = \"\" if space.joint_gains else \\",
+           "    gains = \"\" if True else \\",
+           (JG + "test_the_fit_without_gains_names_them_among_the_missed_errors",)),
+    Mutant("a gain row lost in editing read as 0", "calibkit/io/parameters_csv.py",
+           "    missing = [f\"gain{k}\" for k in range(1, chain.n_joints + 1) if k not in "
+           "named]\n    if missing:",
+           "    missing = [f\"gain{k}\" for k in range(1, chain.n_joints + 1) if k not in "
+           "named]\n    if False:",
+           (JG + "test_edited_gain_rows_are_refused_naming_the_line",)),
+    Mutant("gain rows unknown to the geometry's reader", "calibkit/io/parameters_csv.py",
+           "                or _GAIN.match(name)) and name not in table.names:",
+           "                ) and name not in table.names:",
+           (JG + "test_the_files_carry_the_gains_in_ppm",)),
+    Mutant("the largest joint error of the range's width", "calibkit/identification/summary.py",
+           "            \"largest_joint_error\": abs(gain) * max(abs(low), abs(high))",
+           "            \"largest_joint_error\": abs(gain) * (high - low)",
+           (JG + "test_the_files_carry_the_gains_in_ppm",)),
+    Mutant("calibrate's space without the gains", "calibkit/workflows/calibrate.py",
+           "                       bool(options.gain_joint_indices(robot.chain.n_joints)))",
+           "                       False)",
+           (JG + "test_the_gains_of_a_plain_pinocchio_irb6600_are_recovered",)),
+    Mutant("--joint-gains read and dropped", "calibkit/cli/identify.py",
+           "                                 compliance), joint_gains=gains)",
+           "                                 compliance), joint_gains=\"none\")",
+           (JG + "test_the_command_line_identifies_gains_and_refuses_a_joint_past_the_chain",)),
 ]
 
 

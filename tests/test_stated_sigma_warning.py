@@ -96,7 +96,9 @@ def test_a_stated_sigma_warns_of_the_compliance_the_fit_lacks(robot, files):
     assert found[0].startswith(f"the fit leaves {ratio:.3g} {STATED} ({training_mm:.4g} "
                                f"against {predicted_mm:.3g} mm): the model misses an error "
                                "(joint compliance under gravity or a payload, which the "
-                               "model leaves out: `compliance`, `payload_mass_kg`; backlash; "
+                               "model leaves out: `compliance`, `payload_mass_kg`; a joint's "
+                               "scale error (a gear ratio, a track's pitch): `joint_gains`; "
+                               "backlash; "
                                "an outlier) or the "
                                "stated sigma is understated; the standard errors are scaled "
                                "by the fit")
@@ -186,7 +188,8 @@ def test_typing_sigma_pos_gives_the_warning_on_stderr(files, tmp_path, capsys):
         f"--sigma-pos predicts ({block['training_position_rms_mm']:.4g} against "
         f"{block['noise_predicted_position_rms_mm']:.3g} mm): the model misses an error "
         "(joint compliance under gravity or a payload, which the model leaves out: "
-        "--compliance, --payload; backlash; an outlier)")
+        "--compliance, --payload; a joint's scale error (a gear ratio, a track's pitch): "
+        "--joint-gains; backlash; an outlier)")
     assert block["sigmas_stated"] is True
     # summary.json and report.html say it as the terminal does: the options' flags, not
     # the API's argument names (review r216 finding 4)

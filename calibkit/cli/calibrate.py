@@ -66,8 +66,8 @@ def calibrate_command(robot_spec, base, tip, length_unit, ignore_joint_limits,
                       registration_path, base_known, model, solver,
                       max_iter, ftol, xtol, loss, f_scale, fix, assignments, sigma_pos,
                       sigma_rot, markers_text, variance_factor, outlier_threshold, no_report,
-                      parameter_selection, compliance_text, payload_text, gravity_text,
-                      joint_error_prior_mrad, out_dir):
+                      parameter_selection, joint_gains_text, compliance_text, payload_text,
+                      gravity_text, joint_error_prior_mrad, out_dir):
     """Select M poses, identify on them, validate on the rest (Table 6.5 layout)."""
     read = input_files(robot_spec, measurements_path, registration_path)
     check_output_folder("out", out_dir, ALWAYS_WRITTEN, read, other_runs=FOLDER_NAMES)
@@ -79,7 +79,7 @@ def calibrate_command(robot_spec, base, tip, length_unit, ignore_joint_limits,
     warn_of_unused_sigmas(measured)
     options = options_of(robot, measured, model, solver, max_iter, ftol, xtol, loss, f_scale,
                          fix, assignments, variance_factor, outlier_threshold, compliance_text,
-                         payload_text, gravity_text)
+                         payload_text, gravity_text, joint_gains_text)
     if restarts == 0:
         warn_of_options_without_effect(("seed",), "with --restarts 0 (the selection draws "
                                        "nothing at random)")

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from contextlib import nullcontext
+from dataclasses import replace
 
 import click
 import numpy as np
@@ -32,7 +33,11 @@ from calibkit.cli.options import (
 from calibkit.cli.progress import progress_bar
 from calibkit.cli.types import INTEGER, POSITIVE, integer_range
 from calibkit.errors import InputError, UnknownParameter
-from calibkit.identification.compliance import ComplianceOptions, gravity_model
+from calibkit.identification.compliance import (
+    ComplianceOptions,
+    compliance_joints,
+    gravity_model,
+)
 from calibkit.identification.identify import VARIANCE_FACTORS, IdentifyOptions, fixed_indices
 from calibkit.identification.initial_guess import joints_phrase, trailing_axes
 from calibkit.identification.models import MODELS
@@ -109,6 +114,10 @@ def identification_options(function):
         click.option("--outlier-threshold", type=POSITIVE, default=4.0, show_default=True,
                      help="Standardized residual above which a pose is a suspected outlier."),
         click.option("--no-report/--report", default=False, help="Do not write report.html."),
+        click.option("--joint-gains", "joint_gains_text", default="none", show_default=True,
+                     help="Joint gains (scale errors: the joint moves (1 + gain) q for "
+                          "commanded q) to identify: all, none or joints J1,J2,... (chain "
+                          "order); written to parameters.csv as gain1..gainN in ppm."),
         click.option("--parameter-selection", type=click.Choice(["qr", "press"]), default="qr",
                      show_default=True,
                      help="qr: every identifiable parameter of --model; press: start from the "
@@ -122,17 +131,19 @@ def identification_options(function):
 
 def options_of(robot, measured, model, solver, max_iter, ftol, xtol, loss, f_scale, fix,
                assignments, variance_factor, outlier_threshold, compliance_text, payload_text,
-               gravity_text) -> IdentifyOptions:
-    """The IdentifyOptions of the identification and compliance options, the names of
-    --fix and --set checked in the parameter space of ``measured`` (with the compliances
-    c1..cN when --compliance is on)."""
+               gravity_text, joint_gains_text: str = "none") -> IdentifyOptions:
+    """The IdentifyOptions of the identification, compliance and joint-gain options, the
+    names of --fix and --set checked in the parameter space of ``measured`` (with the
+    compliances c1..cN when --compliance is on, the gains gain1..gainN with --joint-gains)."""
     compliance = compliance_options_of(compliance_text, payload_text, gravity_text,
                                        measured=True)
+    gains = compliance_joints(joint_gains_text, "joint_gains")
     space = ParameterSpace.build(robot.chain, measured.fitted_marker_ids,
                                  gravity_model(robot, compliance, warn=False),
-                                 measured.payloads)
-    return build_options(space, model, solver, max_iter, ftol, xtol, loss, f_scale, fix,
-                         assignments, variance_factor, outlier_threshold, compliance)
+                                 measured.payloads, joint_gains=gains != "none")
+    return replace(build_options(space, model, solver, max_iter, ftol, xtol, loss, f_scale,
+                                 fix, assignments, variance_factor, outlier_threshold,
+                                 compliance), joint_gains=gains)
 
 
 def build_options(space, model, solver, max_iter, ftol, xtol, loss, f_scale, fix, assignments,
@@ -241,9 +252,9 @@ def identify_command(robot_spec, base, tip, length_unit, ignore_joint_limits, me
                      registration_path, base_known, model, solver, max_iter, ftol, xtol, loss,
                      f_scale, fix, assignments, sigma_pos, sigma_rot, markers_text,
                      variance_factor, outlier_threshold, no_report, parameter_selection,
-                     compliance_text, payload_text, gravity_text, out_dir):
-    """Identify the geometric parameters (and joint compliances) from measured poses or
-    marker positions."""
+                     joint_gains_text, compliance_text, payload_text, gravity_text, out_dir):
+    """Identify the geometric parameters (and joint compliances, joint gains) from measured
+    poses or marker positions."""
     read = input_files(robot_spec, measurements_path, validate_path, registration_path)
     check_output_folder("out", out_dir, ALWAYS_WRITTEN, read, other_runs=FOLDER_NAMES)
     validation_payload_kg, validation_com_tip_m = validation_payload_of(validate_payload_text)
@@ -253,7 +264,7 @@ def identify_command(robot_spec, base, tip, length_unit, ignore_joint_limits, me
                                        not ignore_joint_limits)
     options = options_of(robot, measured, model, solver, max_iter, ftol, xtol, loss, f_scale,
                          fix, assignments, variance_factor, outlier_threshold, compliance_text,
-                         payload_text, gravity_text)
+                         payload_text, gravity_text, joint_gains_text)
     with progress_bar("PRESS selection", None, "fit") if parameter_selection == "press" \
             else nullcontext(None) as advance:
         calibration = identify(robot, measured, options,

@@ -1606,9 +1606,11 @@ def gravity_cause(space: ParameterSpace) -> str:
     payload on the robot (its stiffnesses came out 17 to 73 times their errors off); with
     one, its mass or centre of mass, or link masses other than the URDF's (a payload 20 %
     off biased c2 and c3 by 5-15 %)."""
+    gains = "" if space.joint_gains else \
+        "; a joint's scale error (a gear ratio, a track's pitch): `joint_gains`"
     if not space.has_compliance:
         return ("joint compliance under gravity or a payload, which the model leaves out: "
-                "`compliance`, `payload_mass_kg`")
+                f"`compliance`, `payload_mass_kg`{gains}")
     if space.gravity is None or space.gravity.setup.payload_mass_kg == 0.0:
         return "a payload on the robot that `payload_mass_kg` does not state"
     return ("a payload mass or centre of mass other than `payload_mass_kg` states, or link "

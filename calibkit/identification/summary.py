@@ -13,7 +13,10 @@ from calibkit.identification.accuracy import rms_per_marker, rms_report
 from calibkit.identification.identify import IdentificationResult, IdentifyOptions
 from calibkit.identification.problem import CalibrationProblem, ParameterSpace
 from calibkit.measurements import MeasurementKind, MeasurementSet
-from calibkit.units import m_to_mm
+from calibkit.model.chain import JointType
+from calibkit.units import MM_PER_M, MRAD_PER_RAD, PPM_PER_UNIT, m_to_mm
+
+RAD_TO_DEG = 180.0 / np.pi
 
 
 def seconds_summary(result: IdentificationResult, selection: float = 0.0) -> dict[str, float]:
@@ -62,6 +65,38 @@ def points_not_seen(data: MeasurementSet) -> dict[str, int]:
         return {}
     unseen = (~data.seen_mask()).sum(axis=0)
     return {f"marker{k}": int(c) for k, c in zip(data.marker_ids, unseen)}
+
+
+def joint_gain_summary(result: IdentificationResult, measured: MeasurementSet
+                       ) -> dict | None:
+    """summary.json's ``joint_gains`` (None without them): per joint its gain and standard
+    error (ppm), its status (I, N, -) and the range its commanded values span over the
+    identification poses (deg for a revolute joint, mm for a prismatic one: a gain's effect
+    grows with it), and ``largest_joint_error``: the gain times the largest commanded
+    |q| (mrad, mm), what the joint is off at the end of its range."""
+    space = result.space
+    if not space.joint_gains:
+        return None
+    status, std = result.status(), result.std_error
+    joints = np.atleast_2d(measured.joints)
+    entries = []
+    for k, index in enumerate(space.gain_indices):
+        revolute = space.chain.joint_types[k] is JointType.REVOLUTE
+        low, high = (float(v) for v in (joints[:, k].min(), joints[:, k].max()))
+        scale = RAD_TO_DEG if revolute else MM_PER_M
+        gain = float(result.estimate[index])
+        entries.append({
+            "name": space.table[index].name, "joint": space.chain.joint_names[k],
+            "value_ppm": gain * PPM_PER_UNIT,
+            "std_error_ppm": None if not np.isfinite(std[index])
+            else float(std[index]) * PPM_PER_UNIT,
+            "status": status[index],
+            "commanded_range": [low * scale, high * scale],
+            "commanded_range_unit": "deg" if revolute else "mm",
+            "largest_joint_error": abs(gain) * max(abs(low), abs(high))
+            * (MRAD_PER_RAD if revolute else MM_PER_M),
+            "largest_joint_error_unit": "mrad" if revolute else "mm"})
+    return {"model": "joint i moves (1 + gain_i) q_i for commanded q_i", "joints": entries}
 
 
 def identification_summary(robot_name: str, result: IdentificationResult,
@@ -125,6 +160,7 @@ def identification_summary(robot_name: str, result: IdentificationResult,
         "blunders": [asdict(o) for o in result.blunders],
         "model_error": None if result.model_error is None else result.model_error.summary(),
         "compliance": None if result.compliance is None else result.compliance.summary(),
+        "joint_gains": joint_gain_summary(result, measured),
         "settings": {
             "model": options.model, "solver": asdict(options.solver),
             "fixed": list(options.fixed),
@@ -133,6 +169,8 @@ def identification_summary(robot_name: str, result: IdentificationResult,
             "outlier_threshold": options.outlier_threshold,
             "compliance": compliance_settings(options, None if result.space.gravity is None
                                               else result.space.gravity.setup),
+            "joint_gains": options.joint_gains if isinstance(options.joint_gains, str)
+            else [f"J{j}" for j in options.joint_gains],
         },
         "calibkit_version": __version__,
     }

@@ -1,0 +1,371 @@
+"""Joint gains (since 0.2.26): each joint's scale error k_j, the joint moving (1 + k_j) q_j for
+commanded q_j, identified beside the geometry (``IdentifyOptions(joint_gains=...)``,
+``--joint-gains``), written as gain1..gainN rows in ppm.
+
+The truths are plain Pinocchio: the robot's URDF with every joint origin moved (1 mm,
+1 mrad), evaluated by Pinocchio's own forward kinematics at (1 + k) q, never calibkit's
+model; derivatives against central differences.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+import calibkit as ck
+from calibkit.cli import main as cli_main
+from calibkit.dynamics.gravity import GravityTorques
+from calibkit.errors import InputError
+from calibkit.identification.identify import identify
+from calibkit.identification.problem import CalibrationProblem, ParameterSpace
+from calibkit.io.parameters_csv import read_joint_gains, read_parameters
+
+TRUE_GAINS = np.array([400e-6, -300e-6, 250e-6, 600e-6, -500e-6, 800e-6])
+NOISE = (2e-5, 1e-4)  # m, rad
+
+
+def _perturbed(text: str, seed: int) -> str:
+    """Every joint origin of the URDF ``text`` moved by 1 mm and 1 mrad (normal)."""
+    rng = np.random.default_rng(seed)
+
+    def joint(match):
+        def origin(o):
+            xyz = np.array([float(v) for v in o.group(1).split()]) + rng.normal(0, 1e-3, 3)
+            rpy = np.array([float(v) for v in o.group(2).split()]) + rng.normal(0, 1e-3, 3)
+            return (f'<origin xyz="{" ".join(str(float(v)) for v in xyz)}" '
+                    f'rpy="{" ".join(str(float(v)) for v in rpy)}"')
+        return re.sub(r'<origin xyz="([^"]*)" rpy="([^"]*)"', origin, match.group(0), count=1)
+    return re.sub(r"<joint .*?</joint>", joint, text, flags=re.S)
+
+
+class _Truth:
+    """A true robot in plain Pinocchio: frame ``tip`` at the joints (1 + gains) q."""
+
+    def __init__(self, urdf_text: str, tip: str, gains: np.ndarray, seed: int = 0):
+        self.model = pin.buildModelFromXML(_perturbed(urdf_text, seed))
+        self.data = self.model.createData()
+        self.tip = self.model.getFrameId(tip)
+        self.gains = np.asarray(gains, dtype=float)
+
+    def poses(self, q: np.ndarray) -> list[pin.SE3]:
+        out = []
+        for row in np.atleast_2d(q):
+            pin.framesForwardKinematics(self.model, self.data, (1.0 + self.gains) * row)
+            out.append(pin.SE3(self.data.oMf[self.tip]))
+        return out
+
+    def measured(self, q: np.ndarray, rng, noise=NOISE) -> ck.MeasurementSet:
+        poses = self.poses(q)
+        positions = np.array([p.translation for p in poses]) + rng.normal(0, noise[0],
+                                                                           (len(q), 3))
+        rotations = np.array([p.rotation @ pin.exp3(rng.normal(0, noise[1], 3))
+                              for p in poses])
+        return ck.MeasurementSet.from_arrays(q, positions, rotations,
+                                             sigma_position_m=noise[0] or None,
+                                             sigma_rotation_rad=noise[1] or None)
+
+
+def _held_out_rms_m(truth: _Truth, calibration, q: np.ndarray) -> float:
+    """Position RMS (m) of the calibrated model's fk, gains applied as the fit's space
+    applies them, against the truth at joints ``q``."""
+    space = calibration.result.space
+    data = truth.measured(q, np.random.default_rng(99), noise=(0.0, 0.0))
+    problem = CalibrationProblem(space, data)
+    computed = problem.predict(calibration.result.estimate).positions[:, 0, :]
+    return float(np.sqrt(np.mean(np.sum((computed - data.positions[:, 0, :]) ** 2, axis=1))))
+
+
+@pytest.fixture(scope="module")
+def robot():
+    return ck.load_robot("irb6600")
+
+
+@pytest.fixture(scope="module")
+def campaign(robot):
+    """60 identification and 40 held-out poses of one plain-Pinocchio IRB 6600 with gains."""
+    truth = _Truth(robot.urdf_path.read_text(), "L", TRUE_GAINS)
+    rng = np.random.default_rng(3)
+    lower, upper = robot.chain.joints.sampling_bounds()
+    q = rng.uniform(lower, upper, (60, 6))
+    return truth, truth.measured(q, rng), rng.uniform(lower, upper, (40, 6))
+
+
+@pytest.fixture(scope="module")
+def fits(robot, campaign):
+    _, data, _ = campaign
+    out = {}
+    for gains in ("all", "none"):
+        options = ck.IdentifyOptions(model="complete", joint_gains=gains)
+        with pytest.warns(ck.CalibkitWarning) if gains == "none" else _no_warning():
+            out[gains] = ck.identify(robot, data, options, base_known=True)
+    return out
+
+
+class _no_warning:
+    def __enter__(self):
+        import warnings
+        self._catch = warnings.catch_warnings()
+        self._catch.__enter__()
+        warnings.simplefilter("error", ck.CalibkitWarning)
+
+    def __exit__(self, *exc):
+        return self._catch.__exit__(*exc)
+
+
+@pytest.mark.parametrize("compliant", [False, True])
+def test_gain_columns_are_central_differences(robot, compliant):
+    """d residual / d gain_j (and, with compliance, d / d c_j of the deflection of the moved
+    joints) against central differences, at gains of +-500 ppm and compliances of
+    1-4 urad/Nm under 150 kg: agree to 1e-6 of the column."""
+    rng = np.random.default_rng(1)
+    lower, upper = robot.chain.joints.sampling_bounds()
+    q = rng.uniform(lower, upper, (7, 6))
+    data = ck.MeasurementSet.from_arrays(q, rng.normal(0, 1, (7, 3)),
+                                         np.repeat(np.eye(3)[None], 7, axis=0))
+    gravity = GravityTorques(robot, ck.ComplianceSetup(payload_mass_kg=150.0)) \
+        if compliant else None
+    space = ParameterSpace.build(robot.chain, (), gravity, joint_gains=True)
+    problem = CalibrationProblem(space, data)
+    values = space.table.nominal() + rng.normal(0, 1e-3, len(space.table))
+    values[space.gain_indices] = rng.normal(0, 5e-4, 6)
+    columns = list(space.gain_indices)
+    if compliant:
+        values[space.compliance_indices] = rng.uniform(1e-6, 4e-6, 6)
+        columns += list(space.compliance_indices[1:5])  # c1, c6: no torque, a zero column
+    _, jacobian = problem.residuals(values, True)
+    for c in columns:
+        h = 1e-7 if c in space.gain_indices else 1e-9
+        up, down = values.copy(), values.copy()
+        up[c] += h
+        down[c] -= h
+        central = (problem.residuals(up)[0] - problem.residuals(down)[0]) / (2 * h)
+        assert np.abs(central).max() > 1e-3
+        np.testing.assert_allclose(jacobian[:, c], central, rtol=0,
+                                   atol=1e-6 * np.abs(central).max())
+
+
+def test_the_gains_of_a_plain_pinocchio_irb6600_are_recovered(robot, campaign, fits):
+    """Each gain within 4 of its standard errors of the truth (a false failure 6e-5 per gain
+    for an honest standard error), and the standard errors honest on the whole: the
+    normalised squared errors sum to a chi-square of 6 below its 99.99 % point (27.9).
+    The gains take what the geometric model leaves: held-out positions within 0.05 mm of
+    the truth (noise 0.02 mm per axis), the same fit without gains over 0.5 mm."""
+    truth, _, q_held = campaign
+    result = fits["all"].result
+    space = result.space
+    assert [space.table[i].name for i in space.gain_indices] == [f"gain{k}" for k in
+                                                                  range(1, 7)]
+    assert all(i in result.free for i in space.gain_indices)
+    z = (space.gain_values(result.estimate) - TRUE_GAINS) / result.std_error[space.gain_indices]
+    assert np.all(np.abs(z) < 4.0)
+    assert float(np.sum(z ** 2)) < 27.9
+    assert _held_out_rms_m(truth, fits["all"], q_held) < 5e-5
+    assert _held_out_rms_m(truth, fits["none"], q_held) > 5e-4
+
+
+def test_the_fit_without_gains_names_them_among_the_missed_errors(fits):
+    """The geometric fit of gained data leaves a model error whose warning names
+    `joint_gains`; the fit with them states no such error."""
+    warned = [w for w in fits["none"].warnings if "times the position RMS" in w]
+    assert warned and "a joint's scale error (a gear ratio, a track's pitch): `joint_gains`" \
+        in warned[0]
+    assert not [w for w in fits["all"].warnings if "times the position RMS" in w]
+
+
+def test_a_joint_held_at_one_value_names_its_gain_among_those_not_identifiable(
+        robot, campaign):
+    """Joint 6 at 0.3 rad in every pose: its gain moves the tip as its offset does (the
+    column is 0.3 times theta6's), so the rank-deficient design names gain6 beside the
+    geometric parameters joint 6 no longer separates, and the joint; the same poses with
+    only joints 1-5's gains name no gain."""
+    truth, _, _ = campaign
+    rng = np.random.default_rng(8)
+    lower, upper = robot.chain.joints.sampling_bounds()
+    q = rng.uniform(lower, upper, (40, 6))
+    q[:, 5] = 0.3
+    data = truth.measured(q, rng)
+    for gains, named in (("all", True), ("J1,J2,J3,J4,J5", False)):
+        with pytest.raises(ck.RankDeficient, match="joint 6 barely moves") as caught:
+            ck.identify(robot, data, ck.IdentifyOptions(model="complete", joint_gains=gains),
+                        base_known=True)
+        listed = str(caught.value).split(" cannot be identified")[0]
+        assert ("gain6" in listed) is named and "theta5" in listed
+        assert not re.search(r"gain[1-5]", listed)
+
+
+def test_chosen_joints_only_are_candidates(robot, campaign):
+    """``joint_gains="J1,J6"``: gain1 and gain6 identified, the others not in the model
+    (-) and 0."""
+    _, data, _ = campaign
+    with pytest.warns(ck.CalibkitWarning):  # gains 2-5 left out: a model error
+        fit = ck.identify(robot, data, ck.IdentifyOptions(model="complete",
+                                                          joint_gains="J1,J6"),
+                          base_known=True)
+    status = dict(zip(fit.result.space.table.names, fit.result.status()))
+    assert [status[f"gain{k}"] for k in range(1, 7)] == ["I", "-", "-", "-", "-", "I"]
+    assert fit.result.estimate[fit.result.space.table.index("gain3")] == 0.0
+    # the library's own identify, from the nominal start: the same candidates
+    low_level = identify(robot.chain, data, ck.IdentifyOptions(model="complete",
+                                                               joint_gains="J1,J6"))
+    assert [low_level.status()[low_level.space.table.index(f"gain{k}")]
+            for k in range(1, 7)] == ["I", "-", "-", "-", "-", "I"]
+    with pytest.raises(ck.InvalidOption, match="joint_gains"):
+        ck.IdentifyOptions(joint_gains="J0")
+    with pytest.raises(ck.InvalidOption, match="joint numbers 1..6"):
+        ck.identify(robot, data, ck.IdentifyOptions(joint_gains="J7"), base_known=True)
+
+
+def _track_urdf(length_m: float = 6.0) -> str:
+    """A 6R arm on a prismatic track along x (0..``length_m``) as URDF text."""
+    joints = [("track", "prismatic", "0 0 0", "1 0 0", 0.0, length_m),
+              ("j1", "revolute", "0 0 0.3", "0 0 1", -3.0, 3.0),
+              ("j2", "revolute", "0.1 0 0.2", "0 1 0", -2.0, 2.0),
+              ("j3", "revolute", "0 0 0.4", "0 1 0", -2.5, 2.5),
+              ("j4", "revolute", "0.35 0 0.05", "1 0 0", -3.0, 3.0),
+              ("j5", "revolute", "0 0 0", "0 1 0", -2.0, 2.0),
+              ("j6", "revolute", "0 0 0", "1 0 0", -3.0, 3.0)]
+    parts = ['<robot name="track_arm"><link name="world"/>']
+    for k, (name, kind, xyz, axis, lower, upper) in enumerate(joints):
+        parent = "world" if k == 0 else f"l{k - 1}"
+        parts.append(f'<link name="l{k}"/><joint name="{name}" type="{kind}"><parent '
+                     f'link="{parent}"/><child link="l{k}"/><origin xyz="{xyz}" rpy="0 0 0"/>'
+                     f'<axis xyz="{axis}"/><limit lower="{lower}" upper="{upper}" effort="1" '
+                     'velocity="1"/></joint>')
+    parts.append('<link name="tool"/><joint name="jt" type="fixed"><parent link="l6"/>'
+                 '<child link="tool"/><origin xyz="0.08 0.01 0.02" rpy="0 1.5707963 0"/>'
+                 '</joint></robot>')
+    return "".join(parts)
+
+
+def test_a_track_scale_error_is_taken_by_its_gain(tmp_path):
+    """Review r225 arms M2: a 6 m track 0.05 % long (3 mm at its end) left 0.85 mm after
+    the complete fit. With its gain the track's 500 ppm come back within 4 standard errors
+    and the held-out positions within 0.05 mm of the truth; without, over 0.3 mm."""
+    path = tmp_path / "track.urdf"
+    text = _track_urdf()
+    path.write_text(text)
+    robot = ck.load_robot(str(path), base="world", tip="tool")
+    gains = np.zeros(7)
+    gains[0] = 5e-4
+    truth = _Truth(text, "tool", gains, seed=4)
+    rng = np.random.default_rng(5)
+    lower, upper = robot.chain.joints.sampling_bounds()
+    q = rng.uniform(lower, upper, (80, 7))
+    q_held = rng.uniform(lower, upper, (40, 7))
+    data = truth.measured(q, rng)
+    with_gain = ck.identify(robot, data, ck.IdentifyOptions(model="complete",
+                                                            joint_gains="J1"),
+                            base_known=True)
+    with pytest.warns(ck.CalibkitWarning):
+        without = ck.identify(robot, data, ck.IdentifyOptions(model="complete"),
+                              base_known=True)
+    result = with_gain.result
+    index = result.space.table.index("gain1")
+    assert index in result.free
+    assert abs(result.estimate[index] - 5e-4) < 4 * result.std_error[index]
+    assert result.std_error[index] < 2e-5  # 20 ppm: the fit sees the track's scale
+    assert _held_out_rms_m(truth, with_gain, q_held) < 5e-5
+    assert _held_out_rms_m(truth, without, q_held) > 3e-4
+
+
+def test_the_files_carry_the_gains_in_ppm(robot, campaign, fits, tmp_path):
+    """parameters.csv: rows gain1..gain6, unit ppm, identified and deviation the estimate
+    times 1e6, std_error the standard error times 1e6, status I; parameters.json's
+    joint_gains block the same values; summary.json's joint_gains the value, the standard
+    error and the largest joint error |k| max|q| (mrad), computed here from the data;
+    read_joint_gains reads them back, and read_parameters the same chain values as from a
+    file without the rows."""
+    _, data, _ = campaign
+    calibration = fits["all"]
+    calibration.save(tmp_path / "run")
+    result = calibration.result
+    gains = result.space.gain_values(result.estimate)
+    std = result.std_error[result.space.gain_indices]
+    rows = {line.split(",")[0]: line.split(",") for line in
+            (tmp_path / "run" / "parameters.csv").read_text().splitlines()[1:]}
+    for k in range(6):
+        name, unit, nominal, identified, deviation, std_error, status = rows[f"gain{k + 1}"]
+        assert (unit, float(nominal), status) == ("ppm", 0.0, "I")
+        assert float(identified) == pytest.approx(gains[k] * 1e6, rel=1e-12)
+        assert float(deviation) == pytest.approx(gains[k] * 1e6, rel=1e-12)
+        assert float(std_error) == pytest.approx(std[k] * 1e6, rel=1e-12)
+    record = json.loads((tmp_path / "run" / "parameters.json").read_text())
+    assert record["joint_gains"]["unit"] == "ppm"
+    assert [j["value"] for j in record["joint_gains"]["joints"]] == pytest.approx(gains * 1e6)
+    assert "gain1" not in json.dumps(record["links"])
+    summary = json.loads((tmp_path / "run" / "summary.json").read_text())
+    entries = summary["joint_gains"]["joints"]
+    assert [e["value_ppm"] for e in entries] == pytest.approx(gains * 1e6)
+    assert [e["std_error_ppm"] for e in entries] == pytest.approx(std * 1e6)
+    largest = np.abs(gains) * np.abs(data.joints).max(axis=0) * 1e3
+    assert [e["largest_joint_error"] for e in entries] == pytest.approx(largest)
+    assert summary["settings"]["joint_gains"] == "all"
+    read = read_joint_gains(tmp_path / "run" / "parameters.csv", robot.chain)
+    assert read is not None and read.unidentified == ()
+    np.testing.assert_allclose(read.values, gains, rtol=1e-12)
+    np.testing.assert_allclose(read.std_errors, std, rtol=1e-12)
+    chain_values = read_parameters(tmp_path / "run" / "parameters.csv", robot.chain.table)
+    # the file's 17 significant digits: the values to a rounding
+    np.testing.assert_allclose(chain_values, calibration.chain_values, rtol=1e-15, atol=0)
+
+
+def _edited(tmp_path, robot, fits, edit) -> str:
+    run = tmp_path / "edited"
+    if not run.exists():
+        fits["all"].save(run)
+    text = (run / "parameters.csv").read_text()
+    path = tmp_path / "hand.csv"
+    path.write_text(edit(text))
+    return str(path)
+
+
+@pytest.mark.parametrize("edit, message", [
+    (lambda t: re.sub(r"^gain3,ppm,.*\n", "", t, flags=re.M), "no row for gain3"),
+    (lambda t: re.sub(r"^gain2,ppm,0,[^,]*", "gain2,ppm,0,200000", t, flags=re.M),
+     "gain2 = 200000 ppm is no joint's scale error"),
+    (lambda t: re.sub(r"^gain2,ppm", "gain2,rad", t, flags=re.M),
+     "unit of gain2 should be 'ppm', got 'rad'"),
+    (lambda t: t + "gain7,ppm,0,1,1,,I\n", "gain7 names joint 7, but the chain has joints 1..6"),
+    (lambda t: t + "gain1,ppm,0,1,1,,I\n", "gain1 appears twice"),
+])
+def test_edited_gain_rows_are_refused_naming_the_line(robot, fits, tmp_path, edit, message):
+    path = _edited(tmp_path, robot, fits, edit)
+    with pytest.raises(InputError, match=re.escape(message)) as caught:
+        read_parameters(path, robot.chain.table)
+        read_joint_gains(path, robot.chain)
+    assert caught.value.file == path
+
+
+def test_the_command_line_identifies_gains_and_refuses_a_joint_past_the_chain(
+        robot, campaign, fits, tmp_path, capsys):
+    """``identify --joint-gains all --fix gain4 --set gain4=600`` (the true 600 ppm):
+    gain4 kept at its start (status -), the other gains identified within 4 standard errors
+    of the truth; ``--joint-gains J9`` and ``foo`` exit 2 with one line naming the option
+    and no output folder."""
+    _, data, _ = campaign
+    measurements = tmp_path / "m.csv"
+    ck.write_measurements(measurements, data, robot)
+    code = cli_main(["identify", "--robot", "irb6600", "--measurements", str(measurements),
+                     "--base-known", "--model", "complete", "--joint-gains", "all",
+                     "--fix", "gain4", "--set", "gain4=600", "--no-report",
+                     "--out", str(tmp_path / "cli")])
+    assert code == 0
+    rows = {line.split(",")[0]: line.split(",") for line in
+            (tmp_path / "cli" / "parameters.csv").read_text().splitlines()[1:]}
+    assert rows["gain4"][6] == "-" and float(rows["gain4"][3]) == pytest.approx(600.0)
+    for k in (1, 2, 3, 5, 6):
+        name, _, _, identified, _, std_error, status = rows[f"gain{k}"]
+        assert status == "I"
+        assert abs(float(identified) - TRUE_GAINS[k - 1] * 1e6) < 4 * float(std_error)
+    capsys.readouterr()
+    for given in ("J9", "foo"):
+        code = cli_main(["identify", "--robot", "irb6600", "--measurements",
+                         str(measurements), "--base-known", "--joint-gains", given,
+                         "--out", str(tmp_path / f"bad{given}")])
+        err = capsys.readouterr().err.strip().splitlines()
+        assert code == 2 and len(err) == 1 and "--joint-gains" in err[0]
+        assert "Traceback" not in err[0] and not (tmp_path / f"bad{given}").exists()
