@@ -4051,6 +4051,10 @@ MUTANTS = [
            "                                 compliance), joint_gains=gains)",
            "                                 compliance), joint_gains=\"none\")",
            (JG + "test_the_command_line_identifies_gains_and_refuses_a_joint_past_the_chain",)),
+    Mutant("PRESS's base model with the gains already in", "calibkit/identification/stepwise.py",
+           "compliance=replace(options.compliance, joints=NONE), joint_gains=NONE)",
+           "compliance=replace(options.compliance, joints=NONE))",
+           (JG + "test_press_adds_the_gains_where_they_lower_the_held_out_error",)),
 ]
 
 

@@ -22,6 +22,7 @@ from calibkit.dynamics.gravity import GravityTorques
 from calibkit.errors import InputError
 from calibkit.identification.identify import identify
 from calibkit.identification.problem import CalibrationProblem, ParameterSpace
+from calibkit.identification.stepwise import forward_selection
 from calibkit.io.parameters_csv import read_joint_gains, read_parameters
 
 TRUE_GAINS = np.array([400e-6, -300e-6, 250e-6, 600e-6, -500e-6, 800e-6])
@@ -369,3 +370,18 @@ def test_the_command_line_identifies_gains_and_refuses_a_joint_past_the_chain(
         err = capsys.readouterr().err.strip().splitlines()
         assert code == 2 and len(err) == 1 and "--joint-gains" in err[0]
         assert "Traceback" not in err[0] and not (tmp_path / f"bad{given}").exists()
+
+
+def test_press_adds_the_gains_where_they_lower_the_held_out_error(robot, campaign):
+    """The PRESS selection grows the offsets model with the complete model's parameters and
+    the gains: the gains of the plain-Pinocchio truth (250-800 ppm) lower the
+    leave-one-pose-out error, so all six are added (the base model has none) and come out
+    within 4 standard errors of the truth."""
+    _, data, _ = campaign
+    start = ParameterSpace.build(robot.chain, (), joint_gains=True).table.nominal()
+    chosen = forward_selection(robot.chain, data, ck.IdentifyOptions(
+        model="complete", joint_gains="all"), start, "offsets", "complete")
+    assert {f"gain{k}" for k in range(1, 7)} <= set(chosen.added)
+    result = chosen.result
+    gains = result.space.gain_values(result.estimate)
+    assert np.all(np.abs(gains - TRUE_GAINS) < 4 * result.std_error[result.space.gain_indices])

@@ -997,12 +997,16 @@ def model_structure(chain: KinematicChain, measurements: MeasurementSet,
     gains = options.gain_joint_indices(chain.n_joints)
     space = ParameterSpace.build(chain, markers, gravity, measurements.payloads,
                                  joint_gains=bool(gains))
-    if initial is not None and len(initial) != len(space.table) and not space.n_link_inertial:
-        # a start of the whole data's space, two payloads, for some of its poses (one)
-        widened = ParameterSpace.build(chain, markers, gravity, measurements.payloads, True,
-                                       joint_gains=bool(gains))
-        if len(initial) == len(widened.table):
-            space = widened
+    if initial is not None and len(initial) != len(space.table):
+        # a start of a wider space: the whole data's (two payloads) for some of its poses
+        # (one), or one with joint gains for a fit that has none among its candidates (the
+        # PRESS selection's base model)
+        for inertials, with_gains in ((None, True), (True, bool(gains)), (True, True)):
+            widened = ParameterSpace.build(chain, markers, gravity, measurements.payloads,
+                                           inertials, joint_gains=with_gains)
+            if len(initial) == len(widened.table):
+                space = widened
+                break
     start = space.table.nominal().copy() if initial is None else np.array(initial, dtype=float)
     if start.shape != (len(space.table),):
         raise ValueError(f"`initial` has {start.size} values, the parameter space "

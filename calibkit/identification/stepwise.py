@@ -63,11 +63,12 @@ def forward_selection(chain: KinematicChain, measurements: MeasurementSet,
                       candidate_model: Model | str, min_gain: float = 0.01,
                       progress: Callable[[int], None] | None = None,
                       gravity: GravityTorques | None = None) -> StepwiseResult:
-    """Grow ``base_model`` (without compliances) with parameters of ``candidate_model`` and
-    ``options.compliance`` while the PRESS drops; ``progress(1)`` after each trial fit;
+    """Grow ``base_model`` (without compliances or joint gains) with parameters of
+    ``candidate_model``, ``options.compliance`` and ``options.joint_gains`` while the PRESS
+    drops; ``progress(1)`` after each trial fit;
     ``gravity`` as for ``identify``."""
     geometric = replace(options, model=Model(base_model),
-                        compliance=replace(options.compliance, joints=NONE))
+                        compliance=replace(options.compliance, joints=NONE), joint_gains=NONE)
     base = identify(chain, measurements, geometric, initial=start, gravity=gravity)
     # the candidate model's structure, not its fit: poses too few for the whole model (10
     # TIAGo postures, 30 equations for its 33 parameters) still grow the base model
