@@ -38,6 +38,7 @@ UNCLEAR = T + "test_unclear_messages.py::"
 TRACK = T + "test_track_inputs.py::"
 COVARIANCE_TEST = T + "test_parameter_covariance.py::"
 SIM_ROBOTS = T + "test_simulate_robots.py::"
+GAINS = T + "test_joint_gains_at_use.py::"
 EXTRAPOLATION = "calibkit/identification/extrapolation.py"
 TILT = "calibkit/identification/gravity_tilt.py"
 COVARIANCE = T + "test_parameter_covariance.py"
@@ -517,8 +518,8 @@ MUTANTS = [
     Mutant("a known base's parameters written into the measurement frame",
            "calibkit/api/calibration.py",
            "else comment,\n                               base_identified=self.run.prepared"
-           ".identify_base)",
-           "else comment,\n                               base_identified=True)",
+           ".identify_base,",
+           "else comment,\n                               base_identified=True,",
            (T + "test_calibrated_urdf.py",)),
     Mutant("tracker data called base-known pass", "calibkit/workflows/calibrate.py",
            "    if shift_m <= KNOWN_BASE_MOVE_M and turn_rad <= KNOWN_BASE_MOVE_RAD:",
@@ -2017,7 +2018,7 @@ MUTANTS = [
            "for frame in frames]",
            (T + "test_fk_markers.py::test_fk_writes_each_markers_predicted_position_and_std",)),
     Mutant("a marker's standard error taken at the tool frame", "calibkit/api/prediction.py",
-           "offsets[k:k + 1]), covariance, joints)", "0 * offsets[k:k + 1]), covariance, joints)",
+           "offsets[k:k + 1], joint_gains),", "0 * offsets[k:k + 1], joint_gains),",
            (T + "test_fk_markers.py::"
                 "test_the_markers_std_is_the_spread_over_the_calibrations_covariance",)),
     Mutant("the markers' offsets read in the wrong order", "calibkit/api/kinematics.py",
@@ -3999,6 +4000,71 @@ MUTANTS = [
            "    Quantity.FIRST_MOMENT: (\"kg m\", \"kg mm\", MM_PER_M, \"kg mm\", MM_PER_M,",
            "    Quantity.FIRST_MOMENT: (\"kg m\", \"kg mm\", 1.0, \"kg mm\", MM_PER_M,",
            (PS + "test_link_inertial_rows_of_a_parameters_file_are_used_at_use",)),
+    Mutant("gains at use: fk leaves the gains out", "calibkit/api/kinematics.py",
+           "    warn_of_rigid_use(checked, compliance, \"the poses\")\n"
+           "    model = calibrated_model(robot.chain, checked, compliance, gains)",
+           "    warn_of_rigid_use(checked, compliance, \"the poses\")\n"
+           "    model = calibrated_model(robot.chain, checked, compliance)",
+           (GAINS + "test_saved_gains_read_back_and_fk_matches_the_truth",)),
+    Mutant("gains at use: read_calibration drops the gains",
+           "calibkit/api/saved_calibration.py", "        joint_gains=gains)",
+           "        joint_gains=None)",
+           (GAINS + "test_saved_gains_read_back_and_fk_matches_the_truth",)),
+    Mutant("gains at use: no gains wrapped all the same", "calibkit/kinematics/compliant.py",
+           "    if joint_gains is None:\n        return inner",
+           "    if joint_gains is None:\n"
+           "        return GainedModel(inner, JointGains(np.zeros(chain.n_joints)))",
+           (GAINS + "test_without_gains_fk_is_bit_identical",)),
+    Mutant("gains at use: ik leaves the gains out", "calibkit/api/kinematics.py",
+           "    warn_of_rigid_use(checked, compliance, \"the joints\")\n"
+           "    model = calibrated_model(robot.chain, checked, compliance, gains)",
+           "    warn_of_rigid_use(checked, compliance, \"the joints\")\n"
+           "    model = calibrated_model(robot.chain, checked, compliance)",
+           (GAINS + "test_ik_solutions_are_commanded_joints_the_truth_reaches",)),
+    Mutant("gains at use: correct leaves the gains out", "calibkit/workflows/correct.py",
+           "        self.calibrated = calibrated_model(robot.chain, calibrated_values, "
+           "compliance,\n                                           joint_gains)",
+           "        self.calibrated = calibrated_model(robot.chain, calibrated_values, "
+           "compliance)",
+           (GAINS + "test_correct_targets_reach_the_truth",)),
+    Mutant("gains at use: Jacobian without the factors",
+           "calibkit/kinematics/joint_gains_at_use.py",
+           "        return self.inner.local_jacobian(self.moved(q)) * self.gains.factors",
+           "        return self.inner.local_jacobian(self.moved(q))",
+           (GAINS + "test_local_jacobian_matches_central_differences",)),
+    Mutant("gains at use: effective joints not deflected",
+           "calibkit/kinematics/joint_gains_at_use.py",
+           "        return moved if effective is None else effective(moved)",
+           "        return moved",
+           (GAINS + "test_local_jacobian_matches_central_differences",)),
+    Mutant("gains at use: the std leaves the gains' share out", "calibkit/api/prediction.py",
+           "                                              joint_gains=joint_gains), "
+           "covariance, joints)",
+           "                                              joint_gains=None), "
+           "covariance, joints)",
+           (GAINS + "test_predicted_std_with_gains_is_the_propagated_covariance",)),
+    Mutant("gains at use: the command line reads no gain rows", "calibkit/cli/kinematics.py",
+           "    return None if rows is None else rows.values",
+           "    return None",
+           (GAINS + "test_cli_fk_ik_and_correct_apply_the_gain_rows",)),
+    Mutant("gains at use: the URDF says nothing of the gains",
+           "calibkit/export/calibrated_urdf.py",
+           "        comment = f\"{comment}; {note}\" if comment else note",
+           "        comment = comment",
+           (GAINS + "test_cli_rapid_module_and_urdf_name_the_gains",)),
+    Mutant("gains at use: the RAPID header leaves the gains out", "calibkit/export/rapid.py",
+           "        header.append(joint_gain_comment(joint_gains))",
+           "        pass",
+           (GAINS + "test_cli_rapid_module_and_urdf_name_the_gains",)),
+    Mutant("gains at use: the compliance companion leaves the gains out",
+           "calibkit/export/compliance_companion.py",
+           "    if space.joint_gains:  # since 0.2.26: URDF cannot scale a joint either",
+           "    if False:",
+           (GAINS + "test_the_compliance_companion_carries_the_gains",)),
+    Mutant("gains at use: ppm taken as a fraction", "calibkit/api/argument_checks.py",
+           "    if abs(checked[worst]) > PLAUSIBLE_JOINT_GAIN:",
+           "    if False:",
+           (GAINS + "test_hostile_gain_rows_and_arguments",)),
 ]
 
 

@@ -28,6 +28,7 @@ LAYERS = [
     ("robots", ["calibkit.robots"]),
     ("dynamics", ["calibkit.dynamics"]),
     ("robot kinematics", ["calibkit.kinematics.compliant", "calibkit.kinematics.inverse",
+                          "calibkit.kinematics.joint_gains_at_use",
                           "calibkit.kinematics.arm_configuration",
                           "calibkit.kinematics.payload_transfer"]),
     ("measurements", ["calibkit.measurements", "calibkit.io.csv_table", "calibkit.io.columns",

@@ -32,7 +32,7 @@ from calibkit.measurements import (
     far_marker,
 )
 from calibkit.model.joint_range import JointRange
-from calibkit.model.parameters import LINK_DEVIATION_TEXT
+from calibkit.model.parameters import LINK_DEVIATION_TEXT, PLAUSIBLE_JOINT_GAIN
 from calibkit.robots.registry import Robot
 
 
@@ -55,6 +55,26 @@ def chain_values(robot: Robot, values: object, name: str = "values") -> np.ndarr
                                 f"link's within {LINK_DEVIATION_TEXT} of its nominal one",
                                 shown=f"{parameter.name} = {value:.6g} {parameter.unit.unit} "
                                       f"(nominal {parameter.nominal:.6g})")
+    return checked
+
+
+def joint_gains_at_use(robot: Robot, joint_gains: object, name: str = "joint_gains"
+                       ) -> np.ndarray | None:
+    """None (no joint gains), or ``joint_gains`` as the robot's joint gains k (N,),
+    dimensionless, chain order (since 0.2.26): each finite and within the plausible
+    PLAUSIBLE_JOINT_GAIN (10 %: beyond, a wrong transmission in the controller, or ppm given
+    as a fraction)."""
+    if joint_gains is None:
+        return None
+    what = (f"finite joint gains (dimensionless, chain order: joint j moves (1 + k_j) q_j), "
+            f"each within +-{PLAUSIBLE_JOINT_GAIN:g}; e.g. Calibration.joint_gains() or "
+            "read_joint_gains")
+    checked = vector(name, joint_gains, robot.chain.n_joints, what)
+    worst = int(np.argmax(np.abs(checked)))
+    if abs(checked[worst]) > PLAUSIBLE_JOINT_GAIN:
+        raise InvalidOption(name, joint_gains, f"{robot.chain.n_joints} {what}",
+                            shown=f"gain{worst + 1} = {checked[worst]:.6g} (ppm? the gains "
+                                  "are fractions: 400 ppm is 4e-4)")
     return checked
 
 

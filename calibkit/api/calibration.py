@@ -52,6 +52,7 @@ from calibkit.export.calibrated_urdf import (
     base_T_measurement,
     calibrated_urdf,
     check_urdf_writable,
+    joint_gain_note,
 )
 from calibkit.identification.accuracy import rms_report
 from calibkit.identification.adequacy import CompleteModelCheck, complete_model_check
@@ -84,7 +85,7 @@ from calibkit.identification.validation_outliers import (
 )
 from calibkit.io.parameters_csv import is_arm_link
 from calibkit.io.parameters_record import gravity_change_deg
-from calibkit.kinematics.compliant import CompliantModel, calibrated_model
+from calibkit.kinematics.compliant import CalibratedModel, calibrated_model
 from calibkit.measurements import (
     MeasurementKind,
     MeasurementSet,
@@ -103,7 +104,6 @@ from calibkit.model.base_fold import (
 from calibkit.model.joint_range import JointRange, extrapolation_message
 from calibkit.model.parameter_covariance import MarkerPoints, ParameterCovariance
 from calibkit.model.parameters import Quantity
-from calibkit.model.parametric import ParametricModel
 from calibkit.registration import Registration, point_variance_m2
 from calibkit.robots.registry import Robot
 from calibkit.selection.select import SelectionSettings
@@ -348,6 +348,17 @@ class Calibration:
         index = self._compliance_indices()
         return None if index is None else self.values[index]
 
+    def joint_gains(self) -> np.ndarray | None:
+        """The identified joint gains k (N,), dimensionless, chain order (since 0.2.26;
+        joint j moves (1 + k_j) q_j where the controller commands q_j; 0 where not
+        identified), or None for a calibration without them: what ``forward_kinematics``,
+        ``inverse_kinematics``, ``correct`` and the predicted standard errors take as
+        ``joint_gains``."""
+        space = self.result.space
+        if not space.joint_gains:
+            return None
+        return _read_only(space.gain_values(self.values))
+
     def _compliance_indices(self) -> list[int] | None:
         """Where c1..cN are in the parameter space's table (None without compliances)."""
         space = self.result.space
@@ -542,12 +553,13 @@ class Calibration:
                                                      base_fixed_of(self.robot.chain))
         return _read_only(std_error)
 
-    def model(self, setup: ComplianceSetup | None = None) -> ParametricModel | CompliantModel:
+    def model(self, setup: ComplianceSetup | None = None) -> CalibratedModel:
         """Forward kinematics of the calibrated robot (from the measurement frame); with
         identified compliances, of the deflected joints under ``setup`` (the calibration's
-        payload and gravity by default)."""
+        payload and gravity by default); with identified joint gains (since 0.2.26), of the
+        joints they move, (1 + k) q for the commanded q (then deflected)."""
         return calibrated_model(self.robot.chain, self.chain_values,
-                                self.joint_compliance(setup))
+                                self.joint_compliance(setup), self.joint_gains())
 
     def in_robot_frame(self, data: MeasurementSet) -> MeasurementSet:
         """``data`` measured like the calibration data, with the registration applied (data
@@ -1134,6 +1146,7 @@ class Calibration:
                  *([] if result.compliance is None else result.compliance.warnings),
                  None if self.gravity_tilt_check is None else self.gravity_tilt_check.warning,
                  None if result.space.gravity is None else result.space.gravity.mount_note,
+                 self._joint_gains_in_urdf_warning(),
                  None if not repeated else (
                      f"{len(repeated)} of the {len(self.validation_data or ())} validation "
                      "poses repeat the joints of an identification pose (a pose measured more "
@@ -1141,6 +1154,11 @@ class Calibration:
                      "errors are not independent of the fit, and the validation RMS is "
                      "optimistic")]
         return tuple(w for w in found if w is not None)
+
+    def _joint_gains_in_urdf_warning(self) -> str | None:
+        """That calibrated.urdf leaves the non-zero joint gains out (since 0.2.26)."""
+        gains = self.joint_gains()
+        return None if gains is None else joint_gain_note(gains)
 
     @cached_property
     def tip_orientation_std_rad(self) -> np.ndarray | None:
@@ -1218,7 +1236,8 @@ unidentified_turns`); None for pose data."""
                                result.space.marker_offsets(estimate),
                                result.space.marker_ids,
                                comment=f"{result.model} model" if comment is None else comment,
-                               base_identified=self.run.prepared.identify_base)
+                               base_identified=self.run.prepared.identify_base,
+                               joint_gains=self.joint_gains())
 
     def summary(self, inputs: dict[str, str] | None = None) -> dict:
         """The content of summary.json (``inputs``: role -> path of files read that the

@@ -14,6 +14,7 @@ import pinocchio as pin
 from calibkit.api.argument_checks import (
     chain_values,
     compliance_at_use,
+    joint_gains_at_use,
     joint_range_argument,
     joints_argument,
     optional_instance,
@@ -87,7 +88,8 @@ def correct(robot: Robot, values: np.ndarray, targets: Targets | Sequence[pin.SE
             max_jump: JumpLimit | None = None,
             compliance: JointCompliance | None = None,
             joint_range: JointRange | None = None,
-            covariance: ParameterCovariance | None = None) -> list[Correction]:
+            covariance: ParameterCovariance | None = None,
+            joint_gains: np.ndarray | None = None) -> list[Correction]:
     """One :class:`Correction` per target for the robot's chain with the calibrated
     ``values`` (m, rad), the targets in its reference frame (as :func:`forward_kinematics`
     gives poses: the robot's base frame, or the measurement frame for a calibration that
@@ -114,7 +116,11 @@ def correct(robot: Robot, values: np.ndarray, targets: Targets | Sequence[pin.SE
     (identify's model-error rule), and one where it is a marker calibration's
     (``covariance.markers``): the markers leave the tip frame's own placement relative to
     them unobserved, so the targets of the tip frame carry up to that whole error, which
-    ``predicted_std_m`` leaves out (as the RAPID module's header says)."""
+    ``predicted_std_m`` leaves out (as the RAPID module's header says). With ``joint_gains``
+    (N,), dimensionless, chain order (since 0.2.26: ``Calibration.joint_gains()``,
+    ``read_joint_gains``), joint j moves (1 + k_j) q_j: each correction's ``q`` is the
+    commanded joints, which the gains move onto the target (and its ``nominal_target`` the
+    nominal FK at them, what the controller that knows neither computes)."""
     robot = robot_argument(robot)
     checked_values = chain_values(robot, values)
     if checked_values is None:
@@ -126,6 +132,7 @@ def correct(robot: Robot, values: np.ndarray, targets: Targets | Sequence[pin.SE
     max_jump = JumpLimit() if max_jump is None else max_jump
     instance("max_jump", max_jump, JumpLimit)
     compliance = compliance_at_use(robot, compliance)
+    gains = joint_gains_at_use(robot, joint_gains)
     warn_of_rigid_use(checked_values, compliance, "the corrected joints")
     if isinstance(targets, Targets):
         configurations = targets.configurations if configurations is None else configurations
@@ -149,7 +156,8 @@ def correct(robot: Robot, values: np.ndarray, targets: Targets | Sequence[pin.SE
                             shown=described(configurations))
     corrections = correct_targets(robot, checked_values, list(targets), seeds, branch,
                                   configurations=configurations, max_jump=max_jump,
-                                  line_numbers=lines, compliance=compliance)
+                                  line_numbers=lines, compliance=compliance,
+                                  joint_gains=gains)
     commanded = np.array([c.q for c in corrections])
     warn_of_best_fits_of(corrections, robot.chain.n_joints, source, lines)
     warn_of_unmodelled_load(compliance, commanded)
@@ -161,10 +169,11 @@ def correct(robot: Robot, values: np.ndarray, targets: Targets | Sequence[pin.SE
         return corrections
     if covariance.markers is not None:
         warnings.warn(MARKER_PLACEMENT_WARNING, CalibkitWarning, stacklevel=2)
-    own = own_tool_std_at_use(robot, checked_values, covariance, commanded, compliance)
+    own = own_tool_std_at_use(robot, checked_values, covariance, commanded, compliance, gains)
     warn_of_uncertain_rows(robot, checked_values, covariance, commanded, compliance, own,
-                           source, "targets", lines)
-    std = with_registration_std(robot, checked_values, covariance, commanded, compliance, own)
+                           source, "targets", lines, gains)
+    std = with_registration_std(robot, checked_values, covariance, commanded, compliance, own,
+                                joint_gains=gains)
     warn_of_payload_transfer(robot.chain, checked_values, compliance, commanded, std,
                              "targets")
     warn_of_unexplained_error(covariance)
@@ -178,7 +187,8 @@ def rapid_module(robot: Robot, values: np.ndarray, corrections: Sequence[Correct
                  settings: RapidSettings | None = None,
                  compliance: JointCompliance | None = None,
                  payload: ComplianceSetup | None = None,
-                 covariance: ParameterCovariance | None = None) -> str:
+                 covariance: ParameterCovariance | None = None, *,
+                 joint_gains: np.ndarray | None = None) -> str:
     """The ABB RAPID module of ``corrections`` (from :func:`correct` with the calibrated
     ``values``, m and rad; and ``compliance`` if they were computed with it), as ``calibkit
     correct --rapid`` writes it: jointtargets and a MoveAbsJ procedure (``settings.motion``
@@ -188,7 +198,9 @@ def rapid_module(robot: Robot, values: np.ndarray, corrections: Sequence[Correct
     CalibkitWarning where it is the 1 kg placeholder, and one for a speed or zone that is
     not ABB's predefined). With ``covariance`` (the calibration's), header comments repeat
     the warnings of an error its fit left unexplained and of a marker calibration's
-    unobserved tip placement. ABB robots only (the built-in irb6600 and irb120)."""
+    unobserved tip placement; with ``joint_gains`` (those the corrections were computed
+    with, since 0.2.26), one gives them. ABB robots only (the built-in irb6600 and
+    irb120)."""
     robot = robot_argument(robot)
     checked_values = chain_values(robot, values)
     if checked_values is None:
@@ -204,4 +216,4 @@ def rapid_module(robot: Robot, values: np.ndarray, corrections: Sequence[Correct
     covariance = covariance_argument(robot, covariance)
     return rapid_module_of(robot, checked_values, list(corrections),
                            RapidSettings() if settings is None else settings, compliance,
-                           payload, covariance)
+                           payload, covariance, joint_gains_at_use(robot, joint_gains))

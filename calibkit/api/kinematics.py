@@ -12,6 +12,7 @@ import pinocchio as pin
 from calibkit.api.argument_checks import (
     chain_values,
     compliance_at_use,
+    joint_gains_at_use,
     joint_range_argument,
     joints_argument,
     joints_within_limits,
@@ -38,7 +39,12 @@ from calibkit.dynamics.setup import ComplianceSetup, Mount, gravity_direction
 from calibkit.errors import CalibkitWarning, InvalidOption
 from calibkit.identification.problem import ParameterSpace
 from calibkit.identification.tip_orientation import unobserved_placement_warning
-from calibkit.io.parameters_csv import marker_rows, parameters_table, read_compliance_rows
+from calibkit.io.parameters_csv import (
+    marker_rows,
+    parameters_table,
+    read_compliance_rows,
+)
+from calibkit.io.parameters_csv import read_joint_gains as read_joint_gain_rows
 from calibkit.io.parameters_csv import read_parameters as read_parameters_of_table
 from calibkit.io.parameters_record import gravity_change_deg, read_record
 from calibkit.kinematics.best_fit import warn_of_best_fits
@@ -98,7 +104,8 @@ def predicted_marker_positions(robot: Robot, joints: np.ndarray, values: np.ndar
                                markers: Mapping[int, Sequence[float]],
                                covariance: ParameterCovariance | None = None,
                                compliance: JointCompliance | None = None, *,
-                               check_joint_limits: bool = True) -> MarkerPrediction:
+                               check_joint_limits: bool = True,
+                               joint_gains: np.ndarray | None = None) -> MarkerPrediction:
     """Where the calibrated robot (its chain with ``values``, deflected by ``compliance``
     if given) puts each marker of ``markers`` ({number: offset (3,) in the tip frame, m}:
     :func:`read_marker_offsets`) at the configurations ``joints`` (n, N) or (N,), rad and m:
@@ -107,7 +114,8 @@ def predicted_marker_positions(robot: Robot, joints: np.ndarray, values: np.ndar
     that identified its base) and, with ``covariance`` (the calibration's:
     ``read_covariance``), their standard errors (n, K; m) as :func:`predicted_position_std`
     gives the tool point's. What ``calibkit fk`` writes as ``x<k>_predicted``, ...,
-    ``predicted_std_mm_<k>``."""
+    ``predicted_std_mm_<k>``. ``joint_gains``: as :func:`forward_kinematics`'s (since
+    0.2.26)."""
     robot = robot_argument(robot)
     rows = joints_argument(robot, joints, single=True)
     if flag("check_joint_limits", check_joint_limits):
@@ -125,7 +133,8 @@ def predicted_marker_positions(robot: Robot, joints: np.ndarray, values: np.ndar
     checked_covariance = covariance_argument(robot, covariance)
     return marker_prediction_at_use(robot, checked, checked_covariance, rows,
                                     compliance_at_use(robot, compliance), ids, offsets,
-                                    warn=True)
+                                    warn=True, joint_gains=joint_gains_at_use(robot,
+                                                                              joint_gains))
 
 
 def read_compliance(path: str | Path, robot: Robot, *, payload_mass_kg: float,
@@ -169,6 +178,18 @@ def read_compliance(path: str | Path, robot: Robot, *, payload_mass_kg: float,
     return record.compliance(robot, path, rows, setup)
 
 
+def read_joint_gains(path: str | Path, robot: Robot) -> np.ndarray | None:
+    """The joint gains k (N,) of a parameters file's rows gain1..gainN (dimensionless, chain
+    order; ppm in the file), or None for a calibration without them (since 0.2.26): what
+    :func:`forward_kinematics`, :func:`inverse_kinematics`, ``correct`` and the predicted
+    standard errors take as ``joint_gains`` (joint j moves (1 + k_j) q_j where the
+    controller commands q_j). A file with gain rows lists every joint's; a row beyond 10 %
+    (100000 ppm) is an InputError naming its line."""
+    robot = robot_argument(robot)
+    rows = read_joint_gain_rows(file_path("path", path), robot.chain)
+    return None if rows is None else rows.values.copy()
+
+
 def read_joint_range(path: str | Path, robot: Robot) -> JointRange | None:
     """The range of each joint (rad, m) over the poses the calibration of a parameters file
     was identified on, as the parameters.json beside it records it (None: none recorded,
@@ -181,7 +202,8 @@ def forward_kinematics(robot: Robot, joints: np.ndarray, values: np.ndarray | No
                        compliance: JointCompliance | None = None, *,
                        check_joint_limits: bool = True,
                        joint_range: JointRange | None = None,
-                       covariance: ParameterCovariance | None = None) -> list[pin.SE3]:
+                       covariance: ParameterCovariance | None = None,
+                       joint_gains: np.ndarray | None = None) -> list[pin.SE3]:
     """Tip poses (m) at the commanded configurations ``joints`` (n, N) or (N,), rad and m,
     for the robot's chain with ``values`` (nominal default), deflected by ``compliance``
     (e.g. ``Calibration.joint_compliance()``) if given, in the chain's reference frame: that
@@ -203,16 +225,20 @@ def forward_kinematics(robot: Robot, joints: np.ndarray, values: np.ndarray | No
     calibration's covariance (``covariance.markers``), one that the markers leave the tip
     frame's own placement relative to them unobserved: the poses carry up to that whole
     error, which :func:`~calibkit.predicted_position_std` leaves out (the markers' own,
-    :func:`~calibkit.predicted_marker_positions`, carry none)."""
+    :func:`~calibkit.predicted_marker_positions`, carry none). With ``joint_gains`` (N,),
+    dimensionless, chain order (since 0.2.26: ``Calibration.joint_gains()``,
+    :func:`read_joint_gains`), joint j moves (1 + k_j) q_j for the commanded q_j (and that is
+    what ``compliance`` deflects); each within +-0.1."""
     robot = robot_argument(robot)
     rows = joints_argument(robot, joints, single=True)
     if flag("check_joint_limits", check_joint_limits):
         joints_within_limits(robot, rows)
     compliance = compliance_at_use(robot, compliance)
+    gains = joint_gains_at_use(robot, joint_gains)
     joint_range = joint_range_argument(robot, joint_range)
     checked = chain_values(robot, values)
     warn_of_rigid_use(checked, compliance, "the poses")
-    model = calibrated_model(robot.chain, checked, compliance)
+    model = calibrated_model(robot.chain, checked, compliance, gains)
     warn_of_unmodelled_load(compliance, rows)
     warn_of_extrapolation(joint_range, rows, robot.chain.joint_names,
                           robot.chain.joint_types, None, "configurations")
@@ -220,10 +246,11 @@ def forward_kinematics(robot: Robot, joints: np.ndarray, values: np.ndarray | No
     std = None
     if checked_covariance is not None:
         at = robot.chain.table.nominal() if checked is None else checked
-        own = own_tool_std_at_use(robot, at, checked_covariance, rows, compliance)
+        own = own_tool_std_at_use(robot, at, checked_covariance, rows, compliance, gains)
         warn_of_uncertain_rows(robot, at, checked_covariance, rows, compliance, own, None,
-                               "configurations")
-        std = with_registration_std(robot, at, checked_covariance, rows, compliance, own)
+                               "configurations", joint_gains=gains)
+        std = with_registration_std(robot, at, checked_covariance, rows, compliance, own,
+                                    joint_gains=gains)
         warn_of_unexplained_error(checked_covariance)
         if checked_covariance.markers is not None:
             warnings.warn(unobserved_placement_warning("poses", "predicted_position_std"),
@@ -235,7 +262,8 @@ def forward_kinematics(robot: Robot, joints: np.ndarray, values: np.ndarray | No
 def inverse_kinematics(robot: Robot, target: pin.SE3, values: np.ndarray | None = None,
                        seed: np.ndarray | None = None,
                        compliance: JointCompliance | None = None, *,
-                       joint_range: JointRange | None = None
+                       joint_range: JointRange | None = None,
+                       joint_gains: np.ndarray | None = None
                        ) -> list[InverseSolution]:
     """(branch, q) pairs of commanded joints reaching ``target`` (m, in the chain's reference
     frame, as :func:`forward_kinematics` gives poses: the measurement frame for a calibration
@@ -250,7 +278,9 @@ def inverse_kinematics(robot: Robot, target: pin.SE3, values: np.ndarray | None 
     ``position_error_m`` and ``rotation_error_rad`` say how far it is from ``target`` on the
     model, and ``configuration`` which of the target's arm configurations it is (its whole
     turns share it). With ``joint_range``
-    (a calibration's), a CalibkitWarning names the solutions past it."""
+    (a calibration's), a CalibkitWarning names the solutions past it. With ``joint_gains``
+    (N,), dimensionless (since 0.2.26; :func:`forward_kinematics`'s), the solutions are the
+    commanded joints: those the joints move to, (1 + k) q, reach the target."""
     robot = robot_argument(robot)
     rigid_pose("target", target, "a pinocchio SE3 (the tip pose, m)")
     if seed is not None:
@@ -258,10 +288,11 @@ def inverse_kinematics(robot: Robot, target: pin.SE3, values: np.ndarray | None 
                       "finite joint values (rad; m for a prismatic joint)")
         joints_within_limits(robot, seed[None, :], "seed")
     compliance = compliance_at_use(robot, compliance)
+    gains = joint_gains_at_use(robot, joint_gains)
     joint_range = joint_range_argument(robot, joint_range)
     checked = chain_values(robot, values)
     warn_of_rigid_use(checked, compliance, "the joints")
-    model = calibrated_model(robot.chain, checked, compliance)
+    model = calibrated_model(robot.chain, checked, compliance, gains)
     solutions = described_solutions(model, target, solve_ik(robot, model, target, seed))
     solved = np.array([q for _, q in solutions])
     warn_of_best_fits([s.rotation_error_rad for s in solutions],

@@ -13,6 +13,7 @@ import numpy as np
 from calibkit.api.argument_checks import (
     chain_values,
     compliance_at_use,
+    joint_gains_at_use,
     joints_argument,
     joints_within_limits,
     record_beside,
@@ -36,6 +37,7 @@ from calibkit.identification.problem import (
 )
 from calibkit.io.parameters_record import CalibrationRecord
 from calibkit.kinematics.compliant import calibrated_model
+from calibkit.model.joint_gains import gain_table, is_gain_name
 from calibkit.model.parameter_covariance import MarkerPoints, ParameterCovariance
 from calibkit.model.parameters import Parameter
 from calibkit.registration import point_variance_m2
@@ -74,10 +76,12 @@ def recorded_covariance(record: CalibrationRecord, robot: Robot) -> ParameterCov
 
 def _robot_parameters(robot: Robot, markers: MarkerPoints | None) -> tuple[Parameter, ...]:
     """The parameters a covariance of ``robot`` may hold: its chain's, its compliances',
-    the links' gravity parameters and the offsets of ``markers``."""
+    the links' gravity parameters, its joint gains (since 0.2.26) and the offsets of
+    ``markers``."""
     marker_ids = () if markers is None else markers.marker_ids
     return ParameterSpace.build(robot.chain, marker_ids).table.parameters \
-        + compliance_table(robot.chain) + link_inertial_table(robot.chain)
+        + compliance_table(robot.chain) + link_inertial_table(robot.chain) \
+        + gain_table(robot.chain)
 
 
 def covariance_argument(robot: Robot, covariance: object,
@@ -100,7 +104,7 @@ def covariance_argument(robot: Robot, covariance: object,
     unknown = [name for name in checked.names if name not in known]
     if unknown:
         raise InvalidOption("covariance", covariance, f"the covariance of parameters of the "
-                            f"robot {robot.name} (chain and compliances)",
+                            f"robot {robot.name} (chain, compliances and joint gains)",
                             shown=f"one naming {', '.join(unknown[:5])}"
                                   + (", ..." if len(unknown) > 5 else ""))
     return checked
@@ -121,29 +125,49 @@ def _warn_of_unused_compliances(covariance: ParameterCovariance,
                       CalibkitWarning, stacklevel=4)
 
 
+def _warn_of_unused_gains(covariance: ParameterCovariance,
+                          joint_gains: np.ndarray | None) -> None:
+    """A warning when ``covariance`` holds joint gains but none are applied at use (no
+    ``joint_gains``): their scale error, and its uncertainty, are then left out."""
+    if joint_gains is not None:
+        return
+    gains = [n for n in covariance.names if is_gain_name(n)]
+    if gains:
+        warnings.warn(f"the covariance holds the joint gains {', '.join(gains)}, but no "
+                      "`joint_gains` is given: the predicted standard error leaves their "
+                      "scale error out (give the calibration's joint_gains())",
+                      CalibkitWarning, stacklevel=4)
+
+
 def tool_std_at_use(robot: Robot, values: np.ndarray, covariance: ParameterCovariance,
-                    joints: np.ndarray, compliance: JointCompliance | None) -> np.ndarray:
+                    joints: np.ndarray, compliance: JointCompliance | None,
+                    joint_gains: np.ndarray | None = None) -> np.ndarray:
     """:func:`predicted_position_std` of checked arguments (values: the chain's): the
     calibration's own standard error (:func:`own_tool_std_at_use`) and the registration's
     (:func:`with_registration_std`)."""
     return with_registration_std(robot, values, covariance, joints, compliance,
                                  own_tool_std_at_use(robot, values, covariance, joints,
-                                                     compliance))
+                                                     compliance, joint_gains),
+                                 joint_gains=joint_gains)
 
 
 def own_tool_std_at_use(robot: Robot, values: np.ndarray, covariance: ParameterCovariance,
-                        joints: np.ndarray, compliance: JointCompliance | None) -> np.ndarray:
+                        joints: np.ndarray, compliance: JointCompliance | None,
+                        joint_gains: np.ndarray | None = None) -> np.ndarray:
     """The standard error (m) of the tool point through the calibrated parameters'
     covariance alone: what :func:`warn_of_uncertain_rows` compares with the identification
-    poses' (the registration's share is common to them and to every target)."""
+    poses' (the registration's share is common to them and to every target). With
+    ``joint_gains`` (N,) the space has them, and their covariance reaches the tool point."""
     _warn_of_unused_compliances(covariance, compliance)
-    return tool_position_std_m(*_space_at_use(robot, values, compliance), covariance, joints)
+    _warn_of_unused_gains(covariance, joint_gains)
+    return tool_position_std_m(*_space_at_use(robot, values, compliance,
+                                              joint_gains=joint_gains), covariance, joints)
 
 
 def with_registration_std(robot: Robot, values: np.ndarray, covariance: ParameterCovariance,
                           joints: np.ndarray, compliance: JointCompliance | None,
-                          own_std_m: np.ndarray, points_m: np.ndarray | None = None
-                          ) -> np.ndarray:
+                          own_std_m: np.ndarray, points_m: np.ndarray | None = None, *,
+                          joint_gains: np.ndarray | None = None) -> np.ndarray:
     """``own_std_m`` (the tool point's through the parameters, or that of the points
     ``points_m`` (n, 3) when given, e.g. a marker's) with the registration's share added in
     quadrature: trace(J Sigma J^T) at the calibrated point p in the robot frame (the tool
@@ -153,7 +177,7 @@ def with_registration_std(robot: Robot, values: np.ndarray, covariance: Paramete
     if covariance.registration is None or not len(joints):
         return own_std_m
     if points_m is None:
-        model = calibrated_model(robot.chain, values, compliance)
+        model = calibrated_model(robot.chain, values, compliance, joint_gains)
         points_m = np.array([model.fk(q).translation for q in np.atleast_2d(joints)])
     return np.sqrt(np.asarray(own_std_m) ** 2
                    + point_variance_m2(covariance.registration, points_m))
@@ -205,7 +229,8 @@ class MarkerPrediction:
 def marker_prediction_at_use(robot: Robot, values: np.ndarray,
                              covariance: ParameterCovariance | None, joints: np.ndarray,
                              compliance: JointCompliance | None, marker_ids: tuple[int, ...],
-                             offsets_m: np.ndarray, warn: bool = False) -> MarkerPrediction:
+                             offsets_m: np.ndarray, warn: bool = False,
+                             joint_gains: np.ndarray | None = None) -> MarkerPrediction:
     """:class:`MarkerPrediction` of checked arguments (values: the chain's; ``offsets_m``
     (K, 3) the markers' in the tip frame): each marker's standard error is the tool point's
     machinery (:func:`marker_position_std_m` of the space of that marker alone, then
@@ -213,7 +238,7 @@ def marker_prediction_at_use(robot: Robot, values: np.ndarray,
     covariance holds compliances but no ``compliance`` is given (fk has warned already)."""
     joints = np.atleast_2d(np.asarray(joints, dtype=float))
     offsets = np.asarray(offsets_m, dtype=float).reshape(len(marker_ids), 3)
-    model = calibrated_model(robot.chain, values, compliance)
+    model = calibrated_model(robot.chain, values, compliance, joint_gains)
     frames = [model.fk(q) for q in joints]
     positions = np.array([[frame.act(offset) for offset in offsets] for frame in frames]
                          ).reshape(len(joints), len(marker_ids), 3)
@@ -222,23 +247,28 @@ def marker_prediction_at_use(robot: Robot, values: np.ndarray,
         return MarkerPrediction(tuple(marker_ids), positions, None)
     if warn:
         _warn_of_unused_compliances(covariance, compliance)
+        _warn_of_unused_gains(covariance, joint_gains)
     std = np.zeros((len(joints), len(marker_ids)))
     for k, marker in enumerate(marker_ids):
         own = marker_position_std_m(*_space_at_use(robot, values, compliance, (marker,),
-                                                   offsets[k:k + 1]), covariance, joints)
+                                                   offsets[k:k + 1], joint_gains),
+                                    covariance, joints)
         std[:, k] = with_registration_std(robot, values, covariance, joints, compliance, own,
-                                          positions[:, k])
+                                          positions[:, k], joint_gains=joint_gains)
     std.flags.writeable = False
     return MarkerPrediction(tuple(marker_ids), positions, std,
                             with_unexplained_std(covariance, std))
 
 
 def _space_at_use(robot: Robot, values: np.ndarray, compliance: JointCompliance | None,
-                  marker_ids: tuple[int, ...] = (), offsets_m: np.ndarray | None = None
+                  marker_ids: tuple[int, ...] = (), offsets_m: np.ndarray | None = None,
+                  joint_gains: np.ndarray | None = None
                   ) -> tuple[ParameterSpace, np.ndarray]:
     """The parameter space of ``robot`` at use (its compliances under their gravity if
-    ``compliance`` is given, the offsets ``offsets_m`` (K, 3) of the markers ``marker_ids``)
-    and its values: the chain's ``values``, the compliances', the offsets."""
+    ``compliance`` is given, its joint gains gain1..gainN if ``joint_gains`` is, the offsets
+    ``offsets_m`` (K, 3) of the markers ``marker_ids``) and its values: the chain's
+    ``values``, the compliances', the links' gravity parameters', the gains', the offsets."""
+    gained = joint_gains is not None
     gravity = None if compliance is None else compliance.gravity
     inertials = None if gravity is None else gravity.link_inertials
     if gravity is not None and inertials is not None:
@@ -248,11 +278,13 @@ def _space_at_use(robot: Robot, values: np.ndarray, compliance: JointCompliance 
         setup = gravity.setup
         space = ParameterSpace.build(robot.chain, marker_ids, gravity,
                                      RowPayloads(np.array([setup.payload_mass_kg]),
-                                                 np.array([setup.payload_com_tip_m])), True)
+                                                 np.array([setup.payload_com_tip_m])), True,
+                                     joint_gains=gained)
     else:
-        space = ParameterSpace.build(robot.chain, marker_ids, gravity)
+        space = ParameterSpace.build(robot.chain, marker_ids, gravity, joint_gains=gained)
     full = np.concatenate([values, [] if compliance is None else compliance.values,
                            [] if inertials is None else np.ravel(inertials),
+                           [] if joint_gains is None else joint_gains,
                            [] if offsets_m is None else np.ravel(offsets_m)])
     return space, full
 
@@ -260,7 +292,8 @@ def _space_at_use(robot: Robot, values: np.ndarray, compliance: JointCompliance 
 def warn_of_uncertain_rows(robot: Robot, values: np.ndarray, covariance: ParameterCovariance,
                            joints: np.ndarray, compliance: JointCompliance | None,
                            tool_std_m: np.ndarray, source: str | None, what: str,
-                           lines: tuple[int, ...] | None = None) -> str | None:
+                           lines: tuple[int, ...] | None = None,
+                           joint_gains: np.ndarray | None = None) -> str | None:
     """The warning of the rows (``what`` on file ``lines``) where the calibration
     extrapolates: the markers' standard error (marker data, as ``identify`` judges its
     held-out poses) or else the tool point's (``tool_std_m``, the parameters' share:
@@ -272,7 +305,8 @@ def warn_of_uncertain_rows(robot: Robot, values: np.ndarray, covariance: Paramet
                                             "tool point", source, what, lines,
                                             compliance is not None, covariance.noise_m)
     std = marker_position_std_m(*_space_at_use(robot, values, compliance, markers.marker_ids,
-                                               markers.offsets_m), covariance, joints)
+                                               markers.offsets_m, joint_gains),
+                                covariance, joints)
     point = "marker" if len(markers.marker_ids) == 1 else "markers (RMS over them)"
     return warn_of_uncertain_prediction(std, markers.identification_std_max_m, point, source,
                                         what, lines, compliance is not None,
@@ -281,7 +315,8 @@ def warn_of_uncertain_rows(robot: Robot, values: np.ndarray, covariance: Paramet
 
 def predicted_position_std(robot: Robot, joints: np.ndarray, values: np.ndarray,
                            covariance: ParameterCovariance,
-                           compliance: JointCompliance | None = None) -> np.ndarray:
+                           compliance: JointCompliance | None = None, *,
+                           joint_gains: np.ndarray | None = None) -> np.ndarray:
     """Per configuration (rows of ``joints``, rad and m; far outside the limits is an
     error), the standard error (m) of the calibrated tool point's position: the robot's
     chain with the calibrated ``values``, deflected by ``compliance`` if given, through the
@@ -292,7 +327,10 @@ def predicted_position_std(robot: Robot, joints: np.ndarray, values: np.ndarray,
     sqrt(trace(J Sigma J^T)): the RMS length of the position error, not a per-axis
     standard deviation (each axis' is about 1/sqrt(3) of it). Compare it with
     ``covariance.identification_std_max_m``, the largest at the poses it was identified on
-    (the parameters' share alone): far above it, the calibration extrapolates."""
+    (the parameters' share alone): far above it, the calibration extrapolates. With
+    ``joint_gains`` (N,), dimensionless, the calibration's joint gains (since 0.2.26:
+    ``Calibration.joint_gains()``, ``read_joint_gains``), the joints move (1 + k) q and the
+    gains' uncertainty in ``covariance`` reaches the tool point."""
     robot = robot_argument(robot)
     rows = joints_within_limits(robot, joints_argument(robot, joints, single=True))
     checked = chain_values(robot, values)
@@ -302,19 +340,22 @@ def predicted_position_std(robot: Robot, joints: np.ndarray, values: np.ndarray,
     checked_covariance = covariance_argument(robot, covariance, required=True)
     assert checked_covariance is not None  # required
     return tool_std_at_use(robot, checked, checked_covariance, rows,
-                           compliance_at_use(robot, compliance))
+                           compliance_at_use(robot, compliance),
+                           joint_gains_at_use(robot, joint_gains))
 
 
 def new_measurement_position_std(robot: Robot, joints: np.ndarray, values: np.ndarray,
                                  covariance: ParameterCovariance,
-                                 compliance: JointCompliance | None = None) -> np.ndarray:
+                                 compliance: JointCompliance | None = None, *,
+                                 joint_gains: np.ndarray | None = None) -> np.ndarray:
     """Per configuration, the spread (m) of a new measurement's tool point error about the
     calibrated position: :func:`predicted_position_std` (the calibrated position's standard
     error, a confidence interval's) with the position error the calibration's fit left per
     point (``covariance.unexplained_position_rms_m``: the measurement noise and what the
     model does not represent) added in quadrature, sqrt(std^2 + unexplained^2), a
     prediction interval's: the error bar of predicted minus measured at a new pose, for a
-    measurement of the same instrument under the same conditions. A covariance that does
+    measurement of the same instrument under the same conditions (``joint_gains``: as
+    :func:`predicted_position_std`'s, since 0.2.26). A covariance that does
     not record it (a parameters.json before 0.2.16) is an InvalidOption."""
     if isinstance(covariance, ParameterCovariance) and \
             covariance.unexplained_position_rms_m is None:
@@ -323,7 +364,8 @@ def new_measurement_position_std(robot: Robot, joints: np.ndarray, values: np.nd
                             "parameter_covariance, or read_covariance of a parameters.json "
                             "of calibkit 0.2.16 or later)",
                             shown="one without unexplained_position_rms_m")
-    std = predicted_position_std(robot, joints, values, covariance, compliance)
+    std = predicted_position_std(robot, joints, values, covariance, compliance,
+                                 joint_gains=joint_gains)
     spread = with_unexplained_std(covariance, std)
     assert spread is not None  # recorded: checked above
     return spread

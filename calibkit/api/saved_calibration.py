@@ -15,6 +15,7 @@ import pinocchio as pin
 from calibkit.api.argument_checks import robot_argument
 from calibkit.api.kinematics import (
     read_compliance,
+    read_joint_gains,
     read_joint_range,
     read_marker_offsets,
     read_parameters,
@@ -41,7 +42,10 @@ class SavedCalibration:
     identified markers ({number: offset in the tip frame, m}; empty for pose data) and
     ``base_identified`` whether the fit identified its base (None: no parameters.json
     beside the file, or one that does not record its ``base_frame``, as a hand-written one
-    may not)."""
+    may not); ``joint_gains`` the identified joint gains k (N,), dimensionless, chain order
+    (since 0.2.26; None for a calibration without gain rows): give them to
+    ``forward_kinematics``, ``inverse_kinematics``, ``correct`` and the predicted standard
+    errors as ``joint_gains``."""
 
     robot: Robot
     path: str
@@ -51,6 +55,7 @@ class SavedCalibration:
     joint_range: JointRange | None
     marker_offsets_m: dict[int, np.ndarray] = field(default_factory=dict)
     base_identified: bool | None = None
+    joint_gains: np.ndarray | None = None
 
     @property
     def base_T_reference(self) -> pin.SE3 | None:
@@ -74,7 +79,7 @@ def read_calibration(path: str | Path, robot: Robot, *, payload_mass_kg: float |
     beside it: :func:`read_parameters`, :func:`read_compliance` (under ``payload_mass_kg``,
     ``payload_com_tip_m`` and ``gravity``, which a calibration with compliances asks for: 0
     for no payload), :func:`read_covariance`, :func:`read_joint_range` and
-    :func:`read_marker_offsets` in one call."""
+    :func:`read_marker_offsets` in one call, and :func:`read_joint_gains` (since 0.2.26)."""
     robot = robot_argument(robot)
     path = file_path("path", path)
     values = read_parameters(path, robot)
@@ -92,8 +97,12 @@ def read_calibration(path: str | Path, robot: Robot, *, payload_mass_kg: float |
                          "compliances; this one has none (a geometric calibration)",
                          file=str(path))
     values.setflags(write=False)
+    gains = read_joint_gains(path, robot)
+    if gains is not None:
+        gains.setflags(write=False)
     return SavedCalibration(
         robot=robot, path=path, values=values, compliance=compliance,
         covariance=read_covariance(path, robot), joint_range=read_joint_range(path, robot),
         marker_offsets_m=read_marker_offsets(path, robot),
-        base_identified=read_record(path, robot.chain.joint_names).base_identified)
+        base_identified=read_record(path, robot.chain.joint_names).base_identified,
+        joint_gains=gains)

@@ -14,6 +14,7 @@ from calibkit.api.prediction import recorded_covariance
 from calibkit.cli.command import CalibkitCommand
 from calibkit.cli.compliance_options import payload_options
 from calibkit.cli.frame_warnings import echo_calibration_frame_warnings
+from calibkit.cli.kinematics import joint_gains_of
 from calibkit.cli.options import (
     NEW_STD_COLUMN,
     PREDICTED_STD_COLUMN,
@@ -135,6 +136,7 @@ def correct_command(robot_spec, base, tip, parameters_path, targets_path, seed_p
     covariance = recorded_covariance(record, robot)
     compliance, setup = joint_compliance_of(robot, parameters_path, payload_text, gravity_text,
                                             record)
+    gains = joint_gains_of(robot, parameters_path)
     # after the inputs' checks, before the targets are solved: a target out of reach is
     # often one in the other frame
     echo_calibration_frame_warnings(parameters_path, record, "targets", "read")
@@ -142,11 +144,12 @@ def correct_command(robot_spec, base, tip, parameters_path, targets_path, seed_p
         warnings.filterwarnings("ignore", re.escape(MARKER_PLACEMENT_WARNING), CalibkitWarning)
         corrections = correct(robot, values, targets, seeds=seeds, branch=branch,
                               max_jump=jump, compliance=compliance,
-                              joint_range=record.joint_range, covariance=covariance)
+                              joint_range=record.joint_range, covariance=covariance,
+                              joint_gains=gains)
     outputs = {"out": (out_path, corrections_csv(corrections, robot, length_unit))}
     if settings is not None:
         outputs["rapid"] = (rapid_path, rapid_module_of(
-            robot, values, corrections, settings, compliance, setup, covariance))
+            robot, values, corrections, settings, compliance, setup, covariance, gains))
     write_files(outputs, inputs)
     click.echo(f"corrected {len(corrections)} target{'' if len(corrections) == 1 else 's'}; "
                f"wrote {out_path}"

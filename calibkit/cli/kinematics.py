@@ -44,6 +44,7 @@ from calibkit.io.columns import (
 )
 from calibkit.io.csv_table import CsvTable, format_csv, format_number
 from calibkit.io.orientation_columns import QUATERNION_COLUMNS
+from calibkit.io.parameters_csv import read_joint_gains
 from calibkit.io.parameters_record import read_record
 from calibkit.kinematics.best_fit import warn_of_best_fits
 from calibkit.kinematics.closed_form import TARGET_UNITS
@@ -69,6 +70,16 @@ IK_ERROR_COLUMNS = ("position_error_mm", "rotation_error_mrad")
 IK_CONFIGURATION_COLUMN = "configuration"
 # an arm of more joints than a pose has degrees of freedom is redundant
 REDUNDANT_AFTER_JOINTS = 6
+
+
+def joint_gains_of(robot, parameters_path: str | None) -> np.ndarray | None:
+    """The joint gains k (N,) of a parameters file's gain1..gainN rows (since 0.2.26; None
+    without a file or without gain rows): fk, ik, correct and view apply them, the joints
+    moving (1 + k) q for the commanded q."""
+    if parameters_path is None:
+        return None
+    rows = read_joint_gains(parameters_path, robot.chain)
+    return None if rows is None else rows.values
 
 
 @click.command("fk", cls=CalibkitCommand)
@@ -100,7 +111,8 @@ def fk_command(robot_spec, base, tip, parameters_path, length_unit, ignore_joint
     covariance = recorded_covariance(record, robot)
     compliance = joint_compliance_of(robot, parameters_path, payload_text, gravity_text,
                                      record)[0]
-    model = calibrated_model(robot.chain, values, compliance)
+    gains = joint_gains_of(robot, parameters_path)
+    model = calibrated_model(robot.chain, values, compliance, gains)
     warn_of_unmodelled_load(compliance, q)
     marker_ids, offsets = marker_offsets_of(parameters_path, robot) if parameters_path \
         else ((), np.zeros((0, 3)))
@@ -130,15 +142,16 @@ def fk_command(robot_spec, base, tip, parameters_path, length_unit, ignore_joint
                           robot.chain.joint_types, joints_path, "joint rows", lines, length_unit)
     std, new_std = None, None
     if covariance is not None:
-        own = own_tool_std_at_use(robot, values, covariance, q, compliance)
+        own = own_tool_std_at_use(robot, values, covariance, q, compliance, gains)
         warn_of_uncertain_rows(robot, values, covariance, q, compliance, own, joints_path,
-                               "joint rows", lines)
-        std = with_registration_std(robot, values, covariance, q, compliance, own)
+                               "joint rows", lines, gains)
+        std = with_registration_std(robot, values, covariance, q, compliance, own,
+                                    joint_gains=gains)
         new_std = with_unexplained_std(covariance, std)
         warn_of_unexplained_error(covariance)
     warn_of_payload_transfer(robot.chain, values, compliance, q, std, "poses")
     markers = marker_prediction_at_use(robot, values, covariance, q, compliance, marker_ids,
-                                       offsets) if marker_ids else None
+                                       offsets, joint_gains=gains) if marker_ids else None
     scale = 1.0 / length_scale_to_m(length_unit)
     if markers is not None:
         warn_of_measured_markers_in_another_unit(table, markers, scale, length_unit,
@@ -243,8 +256,9 @@ def ik_command(robot_spec, base, tip, parameters_path, length_unit, ignore_joint
                                      record)[0]
     # after the inputs' checks, before the targets are solved: a target out of reach is
     # often one in the other frame
+    gains = joint_gains_of(robot, parameters_path)
     echo_calibration_frame_warnings(parameters_path, record, "targets", "read")
-    model = calibrated_model(robot.chain, values, compliance)
+    model = calibrated_model(robot.chain, values, compliance, gains)
     rows, solved, solved_lines, misses = [], [], [], []
     pose_misses = []  # each row's position (mm) and rotation (mrad) errors
     for i, target in enumerate(targets):
@@ -279,7 +293,7 @@ def ik_command(robot_spec, base, tip, parameters_path, length_unit, ignore_joint
     header = ["pose", "branch"] + [f"q{k}" for k in range(1, robot.chain.n_joints + 1)]
     std = None
     if covariance is not None and solved:  # each solution's, no warning: the branches differ
-        std = tool_std_at_use(robot, values, covariance, np.array(solved), compliance)
+        std = tool_std_at_use(robot, values, covariance, np.array(solved), compliance, gains)
     warn_of_payload_transfer(robot.chain, values, compliance, np.array(solved), std,
                              "solutions")
     if std is not None:

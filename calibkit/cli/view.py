@@ -74,6 +74,7 @@ def view_command(robot_spec, base, tip, parameters_path, length_unit, ignore_joi
                  selection_path, sensor, beam_radius_mm, error_scale, html_path, host,
                  payload_text, gravity_text):
     """Meshcat scene: nominal (ghost) and calibrated robot, measured/predicted frames."""
+    from calibkit.cli.kinematics import joint_gains_of
     from calibkit.io.columns import read_joints
     from calibkit.io.parameters_csv import read_parameters, read_values_by_name
     from calibkit.io.parameters_record import read_record
@@ -141,6 +142,7 @@ def view_command(robot_spec, base, tip, parameters_path, length_unit, ignore_joi
                          compliance=joint_compliance_of(robot, parameters_path, payload_text,
                                                         gravity_text, record,
                                                         orientations=False)[0],
+                         joint_gains=joint_gains_of(robot, parameters_path),
                          base_identified=record.base_identified is not False,
                          marker_offsets_m=offsets, error_scale=error_scale,
                          sensor_m=None if sensor is None else mm_to_m(parse_triple(sensor,

@@ -46,6 +46,7 @@ from calibkit.model.segment_change import (
 )
 from calibkit.model.urdf_writer import chain_to_urdf
 from calibkit.robots.registry import Robot
+from calibkit.units import PPM_PER_UNIT
 
 MEASUREMENT_FRAME = "calibkit_measurement"
 TOOL_FRAME = "calibkit_tool"
@@ -65,10 +66,24 @@ class CalibratedUrdf:
     marker_frames: tuple[str, ...] = ()
 
 
+def joint_gain_note(joint_gains: np.ndarray) -> str | None:
+    """What a URDF of a calibration with non-zero joint gains k (N,) leaves out (None when
+    every gain is 0): URDF cannot scale a joint, so its joints move as commanded."""
+    gains = np.asarray(joint_gains, dtype=float)
+    if not np.any(gains):
+        return None
+    shown = ", ".join(f"gain{k} {v * PPM_PER_UNIT:.4g} ppm" for k, v in enumerate(gains, 1))
+    return ("calibrated.urdf leaves out the identified joint gains (URDF cannot scale a "
+            f"joint: {shown}): joint i moves (1 + gain_i) q_i for the commanded q_i, so a "
+            "URDF user multiplies each commanded joint by 1 + gain_i, and calibkit fk, ik, "
+            "correct and view apply parameters.csv's gain rows")
+
+
 def calibrated_urdf(robot: Robot, chain: KinematicChain, values: np.ndarray,
                     marker_offsets_m: np.ndarray | None = None,
                     marker_ids: Sequence[int] = (), comment: str = "",
-                    base_identified: bool = True) -> CalibratedUrdf:
+                    base_identified: bool = True,
+                    joint_gains: np.ndarray | None = None) -> CalibratedUrdf:
     """The URDF of ``robot`` corrected for the identified ``chain`` with ``values`` (m, rad).
 
     ``chain`` is the chain that was identified: ``robot.chain``, or the same with the guessed
@@ -79,8 +94,13 @@ def calibrated_urdf(robot: Robot, chain: KinematicChain, values: np.ndarray,
     registration): they are the robot's own geometry, the place of joint 1 on the base link,
     and go into joint 1's origin (``calibkit_measurement`` is then the base link itself).
     Without a URDF (``robot.urdf_path`` None) the chain is written as a stick figure
-    (:func:`calibkit.model.urdf_writer.chain_to_urdf`).
+    (:func:`calibkit.model.urdf_writer.chain_to_urdf`). URDF has no joint scale: non-zero
+    ``joint_gains`` (N,; since 0.2.26) are named in the file's comment
+    (:func:`joint_gain_note`), not applied.
     """
+    note = None if joint_gains is None else joint_gain_note(joint_gains)
+    if note is not None:
+        comment = f"{comment}; {note}" if comment else note
     values = chain.check_values(values)
     offsets = np.zeros((0, 3)) if marker_offsets_m is None else \
         np.asarray(marker_offsets_m, dtype=float).reshape(-1, 3)

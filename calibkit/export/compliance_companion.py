@@ -1,14 +1,19 @@
 """The companion of ``calibrated.urdf`` for a compliance calibration: URDF has no joint
 compliance, so the values, their uncertainty and the payload and gravity they hold for go in
-``calibrated.compliance.yaml`` beside it (:data:`COMPANION_NAME`)."""
+``calibrated.compliance.yaml`` beside it (:data:`COMPANION_NAME`), and with them the joint
+gains of a calibration that identified both (since 0.2.26: URDF cannot scale a joint)."""
 
 from __future__ import annotations
 
 from calibkit import __version__
 from calibkit.identification.identify import IdentificationResult
-from calibkit.io.parameter_export import COMPLIANCE_MODEL, LINK_INERTIAL_MODEL
+from calibkit.io.parameter_export import (
+    COMPLIANCE_MODEL,
+    JOINT_GAIN_MODEL,
+    LINK_INERTIAL_MODEL,
+)
 from calibkit.io.yaml_text import yaml_text
-from calibkit.units import m_to_mm
+from calibkit.units import PPM_PER_UNIT, m_to_mm
 
 COMPANION_NAME = "calibrated.compliance.yaml"
 
@@ -21,7 +26,8 @@ def compliance_companion(result: IdentificationResult,
     gravity = result.space.gravity
     if fit is None or gravity is None:
         return None
-    chain = result.space.chain
+    space = result.space
+    chain = space.chain
     joints = []
     for estimate in fit.estimates:
         entry = estimate.summary()
@@ -58,6 +64,13 @@ def compliance_companion(result: IdentificationResult,
         "joints": joints,
         "warnings": fit.warnings,
     }
+    if space.joint_gains:  # since 0.2.26: URDF cannot scale a joint either
+        document["joint_gains"] = {
+            "model": JOINT_GAIN_MODEL, "unit": "ppm",
+            "joints": [{"joint": name, "parameter": f"gain{k}",
+                        "gain": float(v) * PPM_PER_UNIT}
+                       for k, (name, v) in enumerate(
+                           zip(chain.joint_names, space.gain_values(result.estimate)), 1)]}
     if fit.link_inertials:  # two or more payloads fitted (since 0.2.25)
         document["model"] = COMPLIANCE_MODEL + LINK_INERTIAL_MODEL
         document["link_inertials"] = [

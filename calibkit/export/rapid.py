@@ -49,7 +49,13 @@ from calibkit.identification.tip_orientation import unobserved_placement_warning
 from calibkit.kinematics.abb_confdata import Confdata
 from calibkit.model.parameter_covariance import ParameterCovariance
 from calibkit.robots.registry import Controller, Robot
-from calibkit.units import MM_PER_M, compliance_file_unit, compliance_to_file_unit, m_to_mm
+from calibkit.units import (
+    MM_PER_M,
+    PPM_PER_UNIT,
+    compliance_file_unit,
+    compliance_to_file_unit,
+    m_to_mm,
+)
 from calibkit.workflows.correct import Correction
 
 # the tooldata's mass where neither the settings nor a payload give one (ABB needs one > 0)
@@ -236,12 +242,21 @@ def compliance_comments(robot: Robot, compliance: JointCompliance) -> list[str]:
             "new targets"]
 
 
+def joint_gain_comment(joint_gains: np.ndarray) -> str:
+    """The header comment of the joint gains (ppm) the corrections were computed with."""
+    shown = ", ".join(f"gain{k} {_number(float(v) * PPM_PER_UNIT, 4)} ppm"
+                      for k, v in enumerate(joint_gains, start=1))
+    return (f"joint gains: {shown} (the joints move (1 + gain) q; the jointtargets are the "
+            "commanded joints, with the gains in them)")
+
+
 def rapid_module_of(robot: Robot, calibrated_values: np.ndarray,
                     corrections: Sequence[Correction],
                     settings: RapidSettings = RapidSettings(),
                     compliance: JointCompliance | None = None,
                     payload: ComplianceSetup | None = None,
-                    covariance: ParameterCovariance | None = None) -> str:
+                    covariance: ParameterCovariance | None = None,
+                    joint_gains: np.ndarray | None = None) -> str:
     """The module of ``corrections`` on ``robot`` (ABB only), the tool frame of the
     calibrated model and the nominal tool frame in tool0, and each target's configuration
     (and predicted standard error and new-measurement spread, when the corrections have
@@ -249,8 +264,10 @@ def rapid_module_of(robot: Robot, calibrated_values: np.ndarray,
     values and payload as header comments. The tool load (unless ``settings`` give it) is
     the ``payload`` at use, by default the compliance's. With ``covariance`` (the
     calibration's), header comments repeat the warnings of an error its fit left unexplained
-    and of a marker calibration's unobserved tip placement. CalibkitWarnings name a speed or
-    zone that is not ABB's predefined, and a tool load that is the placeholder."""
+    and of a marker calibration's unobserved tip placement; with ``joint_gains`` (the ones
+    the corrections were computed with, since 0.2.26) a header comment gives them (the
+    jointtargets are commanded joints: the gains are in them). CalibkitWarnings name a speed
+    or zone that is not ABB's predefined, and a tool load that is the placeholder."""
     check_rapid_robot(robot)
     n = robot.chain.n_joints
     flange_T_tool = robot.flange_T_last_frame * robot.chain.segment_transform(
@@ -259,6 +276,8 @@ def rapid_module_of(robot: Robot, calibrated_values: np.ndarray,
         n, robot.chain.table.nominal())
     comments = [_target_comment(c) for c in corrections]
     header = [] if compliance is None else compliance_comments(robot, compliance)
+    if joint_gains is not None:
+        header.append(joint_gain_comment(joint_gains))
     if covariance is not None:
         notes = [unexplained_error_warning(covariance),
                  None if covariance.markers is None else unobserved_placement_warning(

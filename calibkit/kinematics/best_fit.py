@@ -28,7 +28,7 @@ from calibkit.model.chain import KinematicChain
 from calibkit.model.parametric import ParametricModel
 
 if TYPE_CHECKING:
-    from calibkit.kinematics.compliant import CompliantModel
+    from calibkit.kinematics.compliant import CalibratedModel
 
 # an arm of fewer joints gets best fits
 FULL_POSE_JOINTS = 6
@@ -69,7 +69,7 @@ def nominal_arm_in_frame(chain: KinematicChain, values: np.ndarray) -> Parametri
     return ParametricModel(chain, arm)
 
 
-def solve_tool_pose(model: ParametricModel | CompliantModel, target: pin.SE3,
+def solve_tool_pose(model: CalibratedModel, target: pin.SE3,
                     start: np.ndarray, nominal: ParametricModel,
                     hold_at_limits: bool = True) -> NumericalIkResult:
     """Full-pose numerical IK, or for an arm of fewer than 6 joints the best fit, not
@@ -131,7 +131,7 @@ def warn_of_best_fits(misses_rad: Sequence[float], labels: Sequence[str], n_join
     return message
 
 
-def pose_miss(model: ParametricModel | CompliantModel, target: pin.SE3,
+def pose_miss(model: CalibratedModel, target: pin.SE3,
               q: np.ndarray) -> tuple[float, float]:
     """(m, rad): how far ``model``'s tool frame at ``q`` is from ``target`` (both in the
     model's reference frame): the distance of the tool points and the angle between the

@@ -8,7 +8,9 @@ import numpy as np
 import pinocchio as pin
 
 from calibkit.dynamics.joint_compliance import JointCompliance
+from calibkit.kinematics.joint_gains_at_use import GainedModel
 from calibkit.model.chain import KinematicChain
+from calibkit.model.joint_gains import JointGains
 from calibkit.model.parametric import ParametricModel
 
 
@@ -53,9 +55,19 @@ class CompliantModel:
         return self.rigid.joint_frames(self.effective(q))
 
 
+# a calibrated robot's model at use, in the commanded joints
+CalibratedModel = ParametricModel | CompliantModel | GainedModel
+
+
 def calibrated_model(chain: KinematicChain, values: np.ndarray | None,
-                     compliance: JointCompliance | None) -> ParametricModel | CompliantModel:
-    """The rigid model, or the compliant one when ``compliance`` is given."""
-    if compliance is None:
-        return ParametricModel(chain, values)
-    return CompliantModel(chain, values, compliance)
+                     compliance: JointCompliance | None,
+                     joint_gains: np.ndarray | None = None
+                     ) -> CalibratedModel:
+    """The rigid model, or the compliant one when ``compliance`` is given; commanded through
+    ``joint_gains`` (N,), dimensionless, chain order (since 0.2.26) when given: the joints
+    move (1 + k) q, and that is what the compliance deflects."""
+    inner = ParametricModel(chain, values) if compliance is None else \
+        CompliantModel(chain, values, compliance)
+    if joint_gains is None:
+        return inner
+    return GainedModel(inner, JointGains(joint_gains))

@@ -29,7 +29,7 @@ from calibkit.kinematics.best_fit import (
     solve_tool_pose,
 )
 from calibkit.kinematics.closed_form import IkSolution, SphericalWristIk
-from calibkit.kinematics.compliant import CompliantModel
+from calibkit.kinematics.compliant import CalibratedModel, CompliantModel
 from calibkit.kinematics.configuration import (
     branch_flags,
     branch_number,
@@ -39,6 +39,7 @@ from calibkit.kinematics.configuration import (
     mirrored_starts,
     nudged_starts,
 )
+from calibkit.kinematics.joint_gains_at_use import GainedModel
 from calibkit.kinematics.joint_limits import described_violation, limit_violations
 from calibkit.kinematics.numerical import (
     POSE_DOF,
@@ -47,7 +48,6 @@ from calibkit.kinematics.numerical import (
     solve_numerical_ik,
 )
 from calibkit.model.chain import JointType, KinematicChain
-from calibkit.model.parametric import ParametricModel
 from calibkit.model.segment_change import ANOTHER_FRAME_M, ANOTHER_FRAME_RAD
 from calibkit.robots.registry import Robot
 
@@ -145,7 +145,7 @@ def numerical_starts(robot: Robot, count: int = NUMERICAL_STARTS,
     return [middle, *points]
 
 
-def inverse_kinematics(robot: Robot, model: ParametricModel | CompliantModel, target: pin.SE3,
+def inverse_kinematics(robot: Robot, model: CalibratedModel, target: pin.SE3,
                        seed: np.ndarray | None = None, seed_option: str = "seed"
                        ) -> list[tuple[int, np.ndarray]]:
     """(branch, q) pairs reaching ``target`` on ``model`` within the joint limits, each
@@ -159,7 +159,7 @@ def inverse_kinematics(robot: Robot, model: ParametricModel | CompliantModel, ta
     caller's seed option ``seed_option``."""
     candidates: list[tuple[int, np.ndarray]] = []
     nominal_model = np.array_equal(model.values, robot.chain.table.nominal()) and \
-        not isinstance(model, CompliantModel)
+        not isinstance(model, CompliantModel | GainedModel)
     if robot.closed_form_ik is not None:
         closed = closed_form_seeds(robot.closed_form_ik,
                                    NominalFrames.of(robot.chain, model.values).target(target),
@@ -351,7 +351,7 @@ class InverseSolution(tuple):
         return self[1]
 
 
-def described_solutions(model: ParametricModel | CompliantModel, target: pin.SE3,
+def described_solutions(model: CalibratedModel, target: pin.SE3,
                         solutions: list[tuple[int, np.ndarray]]) -> list[InverseSolution]:
     """``solutions`` (branch, q) of ``target`` as :class:`InverseSolution`s: each one's miss
     of the target on ``model`` (:func:`~calibkit.kinematics.best_fit.pose_miss`) and its
@@ -372,7 +372,7 @@ def _same_configuration(q: np.ndarray, other: np.ndarray, revolute: np.ndarray) 
     return bool(np.max(delta) < DISTINCT_RAD)
 
 
-def _refined_branches(ik: SphericalWristIk, model: ParametricModel | CompliantModel,
+def _refined_branches(ik: SphericalWristIk, model: CalibratedModel,
                       target: pin.SE3, candidates: list[tuple[int, np.ndarray]],
                       nominal_model: bool, outside: list[np.ndarray] | None = None
                       ) -> list[tuple[int, np.ndarray]]:

@@ -18,10 +18,9 @@ import pinocchio as pin
 from calibkit.kinematics.angles import representative_in_limits
 from calibkit.kinematics.joint_limits import limit_violations
 from calibkit.model.chain import JointType
-from calibkit.model.parametric import ParametricModel
 
 if TYPE_CHECKING:
-    from calibkit.kinematics.compliant import CompliantModel
+    from calibkit.kinematics.compliant import CalibratedModel
 
 # a solve that stops within this of the target (m, rad) is creeping toward it, not caught in
 # another local minimum: MINPACK's Levenberg-Marquardt finishes it
@@ -42,7 +41,7 @@ class NumericalIkResult:
     rotation_error_rad: float
 
 
-def solve_numerical_ik(model: ParametricModel | CompliantModel, target: pin.SE3,
+def solve_numerical_ik(model: CalibratedModel, target: pin.SE3,
                        seed: np.ndarray,
                        tol_position_m: float = 1e-9, tol_rotation_rad: float = 1e-9,
                        max_iterations: int = 100, hold_at_limits: bool = True
@@ -87,7 +86,7 @@ def _within(error: np.ndarray, tol_position_m: float, tol_rotation_rad: float) -
                 and np.linalg.norm(error[3:]) < tol_rotation_rad)
 
 
-def solve_held_at_limits(model: ParametricModel | CompliantModel, target: pin.SE3,
+def solve_held_at_limits(model: CalibratedModel, target: pin.SE3,
                          q: np.ndarray) -> np.ndarray | None:
     """A redundant arm's joints reaching ``target`` (to 1e-9 m, 1e-9 rad) inside the limits,
     from its solution ``q`` past them, with those joints held at their limits
@@ -99,7 +98,7 @@ def solve_held_at_limits(model: ParametricModel | CompliantModel, target: pin.SE
     return None if held is None else held[0]
 
 
-def _held_at_limits(model: ParametricModel | CompliantModel, target: pin.SE3, q: np.ndarray,
+def _held_at_limits(model: CalibratedModel, target: pin.SE3, q: np.ndarray,
                     seed: np.ndarray, tol_position_m: float, tol_rotation_rad: float,
                     max_iterations: int) -> tuple[np.ndarray, np.ndarray, int] | None:
     """(q, error, iterations): a redundant arm's solution ``q`` (past a joint limit) solved
@@ -130,7 +129,7 @@ def _held_at_limits(model: ParametricModel | CompliantModel, target: pin.SE3, q:
         _into_limits(q, chain, seed)
 
 
-def _damped_solve(model: ParametricModel | CompliantModel, target: pin.SE3,
+def _damped_solve(model: CalibratedModel, target: pin.SE3,
                   start: np.ndarray, free: np.ndarray, tol_position_m: float,
                   tol_rotation_rad: float, max_iterations: int
                   ) -> tuple[np.ndarray, np.ndarray, int]:
@@ -224,7 +223,7 @@ PROJECTION_ITERATIONS = 20
 SLSQP_WITHIN_M = 1e-6
 
 
-def solve_position_first_ik(model: ParametricModel | CompliantModel, target: pin.SE3,
+def solve_position_first_ik(model: CalibratedModel, target: pin.SE3,
                             seed: np.ndarray, tol_position_m: float = 1e-9,
                             max_iterations: int = 200,
                             rescue_within_m: float = SLSQP_WITHIN_M) -> NumericalIkResult:
@@ -277,7 +276,7 @@ def solve_position_first_ik(model: ParametricModel | CompliantModel, target: pin
                              rotation_error_rad=rotation_miss)
 
 
-def _position_first_iterations(model: ParametricModel | CompliantModel, target: pin.SE3,
+def _position_first_iterations(model: CalibratedModel, target: pin.SE3,
                                seed: np.ndarray, tol_position_m: float, max_iterations: int,
                                controlled: bool) -> tuple[np.ndarray, bool, int, float]:
     """(q, converged, iterations, nearest) of the position-first solve from ``seed`` (rad,
@@ -320,7 +319,7 @@ def _position_first_iterations(model: ParametricModel | CompliantModel, target: 
     return q, False, iterations, nearest
 
 
-def _onto_tool_point(model: ParametricModel | CompliantModel, target: pin.SE3, q: np.ndarray,
+def _onto_tool_point(model: CalibratedModel, target: pin.SE3, q: np.ndarray,
                      tol_position_m: float) -> tuple[np.ndarray, bool, int]:
     """(q, converged, iterations): ``q`` moved onto ``target``'s tool point by Newton steps
     on the position alone (the pseudo-inverse's least-norm step, which turns the orientation
@@ -339,7 +338,7 @@ def _onto_tool_point(model: ParametricModel | CompliantModel, target: pin.SE3, q
     return q, False, PROJECTION_ITERATIONS
 
 
-def _slsqp_on_point(model: ParametricModel | CompliantModel, target: pin.SE3,
+def _slsqp_on_point(model: CalibratedModel, target: pin.SE3,
                     start: np.ndarray, tol_position_m: float) -> tuple[np.ndarray | None, int]:
     """(q, iterations): the joints that put the tool point on ``target``'s (to
     ``tol_position_m``, m) with the orientation nearest ``target``'s, by scipy's SLSQP from
@@ -360,13 +359,13 @@ def _slsqp_on_point(model: ParametricModel | CompliantModel, target: pin.SE3,
     return (found if on_point else None), int(result.nit) + more
 
 
-def orientation_miss_rad(model: ParametricModel | CompliantModel, target: pin.SE3,
+def orientation_miss_rad(model: CalibratedModel, target: pin.SE3,
                          q: np.ndarray) -> float:
     """The angle (rad) by which ``model``'s tool orientation at ``q`` misses ``target``'s."""
     return float(np.linalg.norm(pin.log3(model.fk(q).rotation.T @ target.rotation)))
 
 
-def _position_first_step(model: ParametricModel | CompliantModel, target: pin.SE3,
+def _position_first_step(model: CalibratedModel, target: pin.SE3,
                          q: np.ndarray, damping: float) -> np.ndarray:
     """The task-priority Gauss-Newton step (rad, m) at ``q``: the position error e_p (R
     frame) solved with the pseudo-inverse of the position Jacobian J_p, and in its null
@@ -392,7 +391,7 @@ def _position_first_step(model: ParametricModel | CompliantModel, target: pin.SE
     return position_step + null_space @ (inverse @ rotation_residual)
 
 
-def _position_first_merit(model: ParametricModel | CompliantModel, target: pin.SE3,
+def _position_first_merit(model: CalibratedModel, target: pin.SE3,
                           q: np.ndarray) -> tuple[float, float]:
     """The position-first solve's merit at ``q`` (rad): the tool orientation's miss of
     ``target``'s (rad) plus the tool point's (m) over MERIT_LENGTH_M; and that tool point's
@@ -403,7 +402,7 @@ def _position_first_merit(model: ParametricModel | CompliantModel, target: pin.S
     return rotation_miss + position_miss / MERIT_LENGTH_M, position_miss
 
 
-def _polished(model: ParametricModel | CompliantModel, target: pin.SE3,
+def _polished(model: CalibratedModel, target: pin.SE3,
               q: np.ndarray, free: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """``q`` refined by scipy's Levenberg-Marquardt on the same log error and Jacobian,
     moving only the ``free`` joints, with the error of the result."""

@@ -26,11 +26,10 @@ from calibkit.identification.problem import (
     CalibrationProblem,
     ParameterSpace,
 )
-from calibkit.kinematics.compliant import CompliantModel, calibrated_model
+from calibkit.kinematics.compliant import CalibratedModel, calibrated_model
 from calibkit.measurements import MeasurementKind, MeasurementSet
 from calibkit.model.base_fold import BASE_NAMES
 from calibkit.model.chain import KinematicChain
-from calibkit.model.parametric import ParametricModel
 from calibkit.robots.registry import Robot
 from calibkit.selection.workcell import RobotGeometry
 from calibkit.visual.framing import (
@@ -75,6 +74,9 @@ class SceneInputs:
     # the calibration's joint compliances under the payload at use: the calibrated robot is
     # drawn at, and predicts from, the deflected joints of the commanded ones
     compliance: JointCompliance | None = None
+    # the calibration's joint gains k (N,), dimensionless (since 0.2.26): the calibrated
+    # robot is drawn at the moved joints (1 + k) q of the commanded ones (then deflected)
+    joint_gains: np.ndarray | None = None
     # base_* place the measurement frame the fit found; False: the base was given (a known
     # base, a registration) and they place joint 1 on the base link, where the ghost is nominal
     base_identified: bool = True
@@ -112,13 +114,15 @@ def build_scene(vis, inputs: SceneInputs) -> dict:
     q0 = configurations[inputs.animation_rows[0] if inputs.animation_rows else 0] \
         if len(configurations) else np.clip(np.zeros(chain.n_joints), chain.lower, chain.upper)
     compliance = inputs.compliance
+    calibrated = calibrated_model(chain, values, compliance, inputs.joint_gains)
 
     def deflected(q: np.ndarray) -> np.ndarray:
-        return q if compliance is None else compliance.effective(q)
+        # the joints the calibrated links take: moved by the gains, deflected by gravity
+        effective = getattr(calibrated, "effective", None)
+        return q if effective is None else effective(q)
     _show(vis, "nominal", robots.nominal, q0, GHOST, override_materials=True)
     solid = _show(vis, "calibrated", robots.calibrated, deflected(q0),
                   None if robots.meshes else CALIBRATED, override_materials=False)
-    calibrated = calibrated_model(chain, values, compliance)
     drawn: dict = {"error_scale": inputs.error_scale, "poses": 0, "meshes": robots.meshes,
                    "reach_m": reach, "notes": [] if robots.note is None else [robots.note]}
     base = _measurement_T_base(chain, values).translation
@@ -354,7 +358,7 @@ def _draw_beams(vis, inputs: SceneInputs) -> tuple[int, int]:
     return len(ends[True]) + len(ends[False]), len(ends[True])
 
 
-def _draw_measurements(vis, inputs: SceneInputs, calibrated: ParametricModel | CompliantModel,
+def _draw_measurements(vis, inputs: SceneInputs, calibrated: CalibratedModel,
                        reach: float) -> np.ndarray:
     """Draw the measured and predicted frames or points and the error vectors; returns the
     predicted points (n * K, 3)."""
@@ -363,13 +367,17 @@ def _draw_measurements(vis, inputs: SceneInputs, calibrated: ParametricModel | C
         raise ValueError("no measurements to draw")
     markers = _marker_ids(m)
     compliance = inputs.compliance
+    gains = inputs.joint_gains
     space = ParameterSpace.build(calibrated.chain, markers,
-                                 None if compliance is None else compliance.gravity)
+                                 None if compliance is None else compliance.gravity,
+                                 joint_gains=gains is not None)
     values = space.table.nominal().copy()
     values[: space.n_chain] = calibrated.values
     if compliance is not None:
         values[[i for i, p in enumerate(space.table) if p.link == COMPLIANCE_LINK]] = \
             compliance.values
+    if gains is not None:
+        values[space.gain_indices] = gains
     if markers and inputs.marker_offsets_m is not None:  # after the compliances, if any
         values[space.marker_start:] = np.asarray(inputs.marker_offsets_m).ravel()
     prediction = CalibrationProblem(space, m).predict(values)

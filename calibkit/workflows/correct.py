@@ -161,17 +161,20 @@ def correct_targets(robot: Robot, calibrated_values: np.ndarray, targets: Sequen
                     configurations: Sequence[TargetConfiguration] | None = None,
                     max_jump: JumpLimit = JumpLimit(),
                     line_numbers: Sequence[int] | None = None,
-                    compliance: JointCompliance | None = None) -> list[Correction]:
+                    compliance: JointCompliance | None = None,
+                    joint_gains: np.ndarray | None = None) -> list[Correction]:
     """One correction per target, each on its asked configuration (module docstring).
 
     ``seeds`` (one joint row per target), one ``branch`` for all, or per-target
     ``configurations``; ``line_numbers`` (the file lines of the targets) only for messages;
-    ``compliance``: the calibrated compliances under the payload at use (None: rigid).
-    Raises :class:`InputError` when no configuration is given where one is needed, and
+    ``compliance``: the calibrated compliances under the payload at use (None: rigid);
+    ``joint_gains`` (N,): the calibrated joint gains (None: none; the joints move
+    (1 + k) q, the corrections' q are the commanded joints). Raises :class:`InputError`
+    when no configuration is given where one is needed, and
     :class:`UnsafeTargets` listing every target that fails a check.
     """
     _check_arguments(robot, len(targets), seeds, branch, configurations)
-    solver = _Solver(robot, calibrated_values, max_jump, compliance)
+    solver = _Solver(robot, calibrated_values, max_jump, compliance, joint_gains)
     corrections, problems = [], []
     for i, target in enumerate(targets):
         seed = None if seeds is None else np.asarray(seeds[i], dtype=float)
@@ -239,10 +242,12 @@ def _check_arguments(robot: Robot, count: int, seeds: np.ndarray | None, branch:
 
 class _Solver:
     def __init__(self, robot: Robot, calibrated_values: np.ndarray, max_jump: JumpLimit,
-                 compliance: JointCompliance | None = None):
+                 compliance: JointCompliance | None = None,
+                 joint_gains: np.ndarray | None = None):
         self.robot, self.chain, self.ik = robot, robot.chain, robot.closed_form_ik
         self.reader = confdata_reader(robot)  # without the closed form: from the axes
-        self.calibrated = calibrated_model(robot.chain, calibrated_values, compliance)
+        self.calibrated = calibrated_model(robot.chain, calibrated_values, compliance,
+                                           joint_gains)
         self.nominal = ParametricModel(robot.chain)
         # the nominal links where the calibration put the set-up: whether a best fit's miss
         # is the arm's (the nominal-controller targets are those of self.nominal)
