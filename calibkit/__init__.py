@@ -19,7 +19,7 @@ from __future__ import annotations
 import importlib
 from typing import TYPE_CHECKING, Any
 
-__version__ = "0.2.25"
+__version__ = "0.2.26"
 
 # public name -> the module that defines it
 _EXPORTS = {

@@ -94,6 +94,7 @@ links:
     ry: 0.0
     rz: 0.0
 compliance: null
+joint_gains: null
 covariance:
   parameters: [alpha1, a1, theta1, d1, alpha2, a2, theta2, d2, beta3, alpha3, a3,
     theta3, alpha4, a4, theta4, d4, alpha5, a5, theta5, d5, alpha6, a6, theta6, d6,

@@ -94,6 +94,7 @@ links:
     ry: 0.0009995206687778042
     rz: 0.003974731000188329
 compliance: null
+joint_gains: null
 covariance:
   parameters: [base_x, base_y, base_z, base_rx, base_ry, base_rz, alpha2, a2, theta2,
     d2, beta3, alpha3, a3, theta3, alpha4, a4, theta4, d4, alpha5, a5, theta5, d5,
