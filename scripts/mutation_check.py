@@ -4121,6 +4121,14 @@ MUTANTS = [
            "    if abs(checked[worst]) > PLAUSIBLE_JOINT_GAIN:",
            "    if False:",
            (GAINS + "test_hostile_gain_rows_and_arguments",)),
+    Mutant("the URDF's note lists the gains that are 0", "calibkit/export/calibrated_urdf.py",
+           "                      if v != 0.0)",
+           "                      )",
+           (JG + "test_chosen_joints_only_are_candidates",)),
+    Mutant("the URDF's gain note not in summary.json", "calibkit/api/calibration_files.py",
+           "\"joint_gains_left_out\": calibration.joint_gains_in_urdf_note()}",
+           "\"joint_gains_left_out\": None}",
+           ("tests/test_joint_gains_at_use.py::test_cli_rapid_module_and_urdf_name_the_gains",)),
 ]
 
 

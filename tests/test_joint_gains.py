@@ -209,6 +209,9 @@ def test_chosen_joints_only_are_candidates(robot, campaign):
     status = dict(zip(fit.result.space.table.names, fit.result.status()))
     assert [status[f"gain{k}"] for k in range(1, 7)] == ["I", "-", "-", "-", "-", "I"]
     assert fit.result.estimate[fit.result.space.table.index("gain3")] == 0.0
+    # the URDF's note (summary.json's calibrated_urdf.joint_gains_left_out) lists those two
+    note = fit.joint_gains_in_urdf_note()
+    assert note is not None and re.findall(r"gain(\d) [-0-9.e]+ ppm", note) == ["1", "6"]
     # the library's own identify, from the nominal start: the same candidates
     low_level = identify(robot.chain, data, ck.IdentifyOptions(model="complete",
                                                                joint_gains="J1,J6"))

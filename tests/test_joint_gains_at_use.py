@@ -8,6 +8,7 @@ millimetres where the gains are hundreds of ppm."""
 from __future__ import annotations
 
 import csv
+import json
 import re
 import warnings
 from pathlib import Path
@@ -284,8 +285,9 @@ def test_cli_fk_ik_and_correct_apply_the_gain_rows(setup, tmp_path, capsys):
 
 
 def test_cli_rapid_module_and_urdf_name_the_gains(setup, tmp_path, capsys):
-    """correct --rapid's header gives the gains its jointtargets hold; calibrated.urdf
-    and the run's warnings say that URDF leaves them out."""
+    """correct --rapid's header gives the gains its jointtargets hold; calibrated.urdf's
+    comment and summary.json's calibrated_urdf.joint_gains_left_out say that URDF leaves
+    them out (not a warning: the run's files hold them)."""
     q = setup["held_out"][:2]
     truth = setup["truth"]
     folder = setup["folder"] / "all"
@@ -303,9 +305,15 @@ def test_cli_rapid_module_and_urdf_name_the_gains(setup, tmp_path, capsys):
     assert shown is not None
     assert float(shown[1]) == pytest.approx(setup["saved"].joint_gains[0] * 1e6, rel=1e-3)
     assert "leaves out the identified joint gains" in (folder / "calibrated.urdf").read_text()
-    assert any("leaves out the identified joint gains" in w
-               for w in setup["runs"]["all"].warnings)
-    assert not any("joint gains" in w for w in setup["runs"]["none"].warnings)
+    summary = json.loads((folder / "summary.json").read_text())
+    note = summary["calibrated_urdf"]["joint_gains_left_out"]
+    assert note.startswith("calibrated.urdf leaves out the identified joint gains")
+    # only the gains that are not 0 are listed
+    listed = re.findall(r"gain(\d) [-0-9.e]+ ppm", note)
+    assert listed == [str(k + 1) for k, v in enumerate(setup["saved"].joint_gains) if v != 0]
+    assert not any("joint gains" in w for w in setup["runs"]["all"].warnings)
+    assert json.loads((setup["folder"] / "none" / "summary.json").read_text())[
+        "calibrated_urdf"]["joint_gains_left_out"] is None
 
 
 def edited(folder: Path, tmp_path: Path, edit) -> Path:

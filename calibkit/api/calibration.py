@@ -1146,7 +1146,6 @@ class Calibration:
                  *([] if result.compliance is None else result.compliance.warnings),
                  None if self.gravity_tilt_check is None else self.gravity_tilt_check.warning,
                  None if result.space.gravity is None else result.space.gravity.mount_note,
-                 self._joint_gains_in_urdf_warning(),
                  None if not repeated else (
                      f"{len(repeated)} of the {len(self.validation_data or ())} validation "
                      "poses repeat the joints of an identification pose (a pose measured more "
@@ -1155,8 +1154,10 @@ class Calibration:
                      "optimistic")]
         return tuple(w for w in found if w is not None)
 
-    def _joint_gains_in_urdf_warning(self) -> str | None:
-        """That calibrated.urdf leaves the non-zero joint gains out (since 0.2.26)."""
+    def joint_gains_in_urdf_note(self) -> str | None:
+        """That calibrated.urdf leaves the non-zero joint gains out (since 0.2.26; in its
+        comment and summary.json's ``calibrated_urdf.joint_gains_left_out``, not a warning:
+        the run's own files carry them, as calibrated.compliance.yaml the compliances)."""
         gains = self.joint_gains()
         return None if gains is None else joint_gain_note(gains)
 

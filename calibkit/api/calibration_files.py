@@ -196,7 +196,9 @@ def calibration_summary(calibration: Calibration, inputs: dict[str, str]) -> dic
     summary["calibrated_urdf"] = {"base_link": urdf.base_link, "tip_link": urdf.tip_link,
                                   "measurement_frame": urdf.measurement_frame,
                                   "tool_frame": urdf.tool_frame,
-                                  "marker_frames": list(urdf.marker_frames)}
+                                  "marker_frames": list(urdf.marker_frames),
+                                  # since 0.2.26: what the URDF cannot hold (null: nothing)
+                                  "joint_gains_left_out": calibration.joint_gains_in_urdf_note()}
     return summary
 
 

@@ -72,7 +72,8 @@ def joint_gain_note(joint_gains: np.ndarray) -> str | None:
     gains = np.asarray(joint_gains, dtype=float)
     if not np.any(gains):
         return None
-    shown = ", ".join(f"gain{k} {v * PPM_PER_UNIT:.4g} ppm" for k, v in enumerate(gains, 1))
+    shown = ", ".join(f"gain{k} {v * PPM_PER_UNIT:.4g} ppm" for k, v in enumerate(gains, 1)
+                      if v != 0.0)
     return ("calibrated.urdf leaves out the identified joint gains (URDF cannot scale a "
             f"joint: {shown}): joint i moves (1 + gain_i) q_i for the commanded q_i, so a "
             "URDF user multiplies each commanded joint by 1 + gain_i, and calibkit fk, ik, "
