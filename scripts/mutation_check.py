@@ -4129,6 +4129,12 @@ MUTANTS = [
            "\"joint_gains_left_out\": calibration.joint_gains_in_urdf_note()}",
            "\"joint_gains_left_out\": None}",
            ("tests/test_joint_gains_at_use.py::test_cli_rapid_module_and_urdf_name_the_gains",)),
+    Mutant("the identification poses' standard error without the gains",
+           "calibkit/api/calibration.py",
+           "                                 joint_gains=space.joint_gains),\n"
+           "            np.concatenate",
+           "                                 joint_gains=False),\n            np.concatenate",
+           (JG + "test_the_identification_poses_largest_standard_error_includes_the_gains",)),
 ]
 
 

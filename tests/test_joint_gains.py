@@ -388,3 +388,19 @@ def test_press_adds_the_gains_where_they_lower_the_held_out_error(robot, campaig
     result = chosen.result
     gains = result.space.gain_values(result.estimate)
     assert np.all(np.abs(gains - TRUE_GAINS) < 4 * result.std_error[result.space.gain_indices])
+
+
+def test_the_identification_poses_largest_standard_error_includes_the_gains(
+        robot, campaign, fits):
+    """ParameterCovariance.identification_std_max_m (what the extrapolation warnings at use
+    compare with) is the largest tool-point standard error over the identification poses
+    through the whole covariance, gains included: the largest of predicted_position_std at
+    those poses with the calibration's gains, to 1e-12 (without the gains' share it had been
+    14 % larger here, so the warnings at use compared unlike with unlike)."""
+    _, data, _ = campaign
+    calibration = fits["all"]
+    covariance = calibration.parameter_covariance
+    at_poses = ck.predicted_position_std(robot, data.joints, calibration.chain_values,
+                                         covariance, joint_gains=calibration.joint_gains())
+    assert covariance.identification_std_max_m == pytest.approx(float(at_poses.max()),
+                                                                rel=1e-12)

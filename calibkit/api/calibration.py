@@ -677,8 +677,13 @@ class Calibration:
         covariance = ParameterCovariance(tuple(space.table[k].name for k in kept), matrix)
         robot_parameters = space.n_chain + space.n_compliance  # the markers after them
         joints = self.identification_data.joints
-        at_tool = tool_position_std_m(ParameterSpace.build(self.robot.chain, (), space.gravity),
-                                      self.values[:robot_parameters], covariance, joints)
+        # the tool point through the chain, the compliances and the joint gains (the links'
+        # gravity parameters drop out: their marginal)
+        at_tool = tool_position_std_m(
+            ParameterSpace.build(self.robot.chain, (), space.gravity,
+                                 joint_gains=space.joint_gains),
+            np.concatenate([self.values[:robot_parameters], self.values[space.gain_indices]]),
+            covariance, joints)
         markers = None
         if space.marker_ids and not self._point_is_tool:  # judged at the markers, as identify
             at_markers = marker_position_std_m(space, self.values, covariance, joints)
