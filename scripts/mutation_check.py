@@ -4135,6 +4135,11 @@ MUTANTS = [
            "            np.concatenate",
            "                                 joint_gains=False),\n            np.concatenate",
            (JG + "test_the_identification_poses_largest_standard_error_includes_the_gains",)),
+    Mutant("the complete model's check without the fit's gains",
+           "calibkit/identification/adequacy.py",
+           "compliance=compliance_joints, gains=gains)",
+           "compliance=compliance_joints)",
+           (JG + "test_the_complete_model_check_keeps_the_gains",)),
 ]
 
 

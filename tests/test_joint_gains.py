@@ -404,3 +404,19 @@ def test_the_identification_poses_largest_standard_error_includes_the_gains(
                                          covariance, joint_gains=calibration.joint_gains())
     assert covariance.identification_std_max_m == pytest.approx(float(at_poses.max()),
                                                                 rel=1e-12)
+
+
+def test_the_complete_model_check_keeps_the_gains(robot, campaign):
+    """A thesis fit with gains of data whose truth moves every joint origin in 6 dof: the
+    complete model's check keeps the gains among its candidates, so it finds the complete
+    model's 4 more parameters and the RMS they would leave (near the 0.03 mm of the noise,
+    against 0.68 mm); without the gains among them its complete model had fewer parameters
+    than the fit and the check, and its advice, were silently absent."""
+    _, data, _ = campaign
+    with pytest.warns(ck.CalibkitWarning):
+        fit = ck.identify(robot, data, ck.IdentifyOptions(model="thesis", joint_gains="all"),
+                          base_known=True)
+    check = fit.complete_model_check
+    assert check is not None and check.extra_parameters == 4
+    assert check.predicted_position_rms_mm < 0.05 < 0.5 < check.training_position_rms_mm
+    assert any("the complete model's 4 more parameters" in w for w in fit.warnings)

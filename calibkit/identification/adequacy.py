@@ -242,8 +242,10 @@ def complete_model_check(problem: CalibrationProblem, result: IdentificationResu
         return None
     space, kind, free = problem.space, problem.measurements.kind, result.free
     kept = {space.table.index(name) for name in fixed}
+    # the fit's joint gains stay candidates (the same model of the joints, as compliances)
+    gains = [k for k, i in enumerate(space.gain_indices) if i in result.structural.candidates]
     candidates = [i for i in candidate_parameters(space, Model.COMPLETE.value, kind,
-                                                  compliance=compliance_joints)
+                                                  compliance=compliance_joints, gains=gains)
                   if i not in kept]
     complete = list(structural_identifiability(space, kind, space.structure_values(
         result.start), candidates).identifiable)
