@@ -420,3 +420,76 @@ def test_the_complete_model_check_keeps_the_gains(robot, campaign):
     assert check is not None and check.extra_parameters == 4
     assert check.predicted_position_rms_mm < 0.05 < 0.5 < check.training_position_rms_mm
     assert any("the complete model's 4 more parameters" in w for w in fit.warnings)
+
+
+def test_the_selection_designs_for_the_gains_it_is_given(robot):
+    """select_poses with ``joint_gains="all"``: the design's parameters are the model's and
+    gain1..gain6, and its set has a larger O1 of that design (the criterion it maximises;
+    singular values of the stacked weighted Jacobian, here by numpy's SVD) than the set
+    designed without the gains; the settings record the gains (sel.json, calibrate's
+    summary)."""
+    rng = np.random.default_rng(11)
+    lower, upper = robot.chain.joints.sampling_bounds()
+    joints = rng.uniform(lower, upper, (200, 6))
+    with_gains = ck.select_poses(robot, joints, ck.SelectionSettings(count=30,
+                                                                     joint_gains="all"))
+    without = ck.select_poses(robot, joints, ck.SelectionSettings(count=30))
+    names = with_gains.design.names
+    assert [n for n in names if n.startswith("gain")] == [f"gain{k}" for k in range(1, 7)]
+    assert not any(n.startswith("gain") for n in without.design.names)
+
+    def o1(rows):
+        s = np.linalg.svd(with_gains.design.stacked(rows), compute_uv=False)
+        return float(np.exp(np.mean(np.log(s))) / np.sqrt(len(s)))
+    assert o1(with_gains.run.rows) > o1(without.run.rows)
+    assert with_gains.indices["O1"] == pytest.approx(o1(with_gains.run.rows), rel=1e-9)
+    assert ck.SelectionSettings(count=30, joint_gains="J2,J1").record()["joint_gains"] == [1, 2]
+
+
+def test_calibrate_selects_for_the_gains_it_identifies(robot, campaign):
+    """``calibrate(..., selection)`` with joint gains designs for them: its selection's
+    settings carry the gains, and the selected poses identify every gain."""
+    truth, data, _ = campaign
+    with pytest.warns(ck.CalibkitWarning):  # held-out poses past the selected ones' range
+        calibration = ck.calibrate(robot, data, ck.SelectionSettings(count=30),
+                                   ck.IdentifyOptions(model="complete", joint_gains="all"),
+                                   base_known=True)
+    assert calibration.summary()["selection"]["settings"]["joint_gains"] == "all"
+    assert {f"gain{k}" for k in range(1, 7)} <= set(calibration.run.selection.design.names)
+    status = dict(zip(calibration.result.space.table.names, calibration.result.status()))
+    assert all(status[f"gain{k}"] == "I" for k in range(1, 7))
+
+
+def test_identifiability_lists_the_gains(robot):
+    """identifiability(..., joint_gains="J1,J6") (the command's --joint-gains): the two
+    gains are candidates and identifiable from random poses, the others not in the model."""
+    space, result = ck.identifiability(robot, "thesis", joint_gains="J1,J6")
+    status = {space.table[i].name: result.status(i) for i in range(len(space.table))
+              if space.table[i].name.startswith("gain")}
+    assert status == {"gain1": "I", "gain2": "-", "gain3": "-", "gain4": "-", "gain5": "-",
+                      "gain6": "I"}
+
+
+def test_select_and_identifiability_take_joint_gains_on_the_command_line(tmp_path, capsys):
+    """``select --joint-gains J1,J2``: sel.json's design parameters end with gain1, gain2
+    and its settings record them; ``identifiability --joint-gains all --out``: a gain row
+    per joint."""
+    robot = ck.load_robot("irb6600")
+    rng = np.random.default_rng(2)
+    lower, upper = robot.chain.joints.sampling_bounds()
+    candidates = tmp_path / "cand.csv"
+    candidates.write_text("q1,q2,q3,q4,q5,q6\n" + "".join(
+        ",".join(repr(float(v)) for v in row) + "\n"
+        for row in rng.uniform(lower, upper, (120, 6))))
+    assert cli_main(["select", "--robot", "irb6600", "--candidates", str(candidates),
+                     "--count", "30", "--joint-gains", "J1,J2",
+                     "--out", str(tmp_path / "sel.csv")]) == 0
+    record = json.loads((tmp_path / "sel.json").read_text())
+    assert record["parameters"][-2:] == ["gain1", "gain2"]
+    assert record["settings"]["joint_gains"] == [1, 2]
+    assert cli_main(["identifiability", "--robot", "irb6600", "--joint-gains", "all",
+                     "--out", str(tmp_path / "ident.csv")]) == 0
+    rows = dict(line.split(",") for line in
+                (tmp_path / "ident.csv").read_text().splitlines()[1:])
+    assert [rows[f"gain{k}"] for k in range(1, 7)] == ["I"] * 6
+    assert "gains    gain1:I" in capsys.readouterr().out

@@ -1411,6 +1411,11 @@ def calibrate(robot: Robot, measurements: MeasurementSet, select: int | Selectio
     frame = measurement_frame(registration, base_known, options)
     run = calibrate_workflow(robot, measurements, settings, options, frame,
                              parameter_selection, progress)
+    # what the selection used: the identification's model, compliances and joint gains (the
+    # workflow designs for them whatever ``select`` says; a record of ``select``'s own had
+    # said "thesis" and "none" of a complete model's selection with gains)
+    settings = replace(settings, model=options.model, compliance=options.compliance.joints,
+                       joint_gains=options.joint_gains)
     calibration = Calibration(robot, measurements, run, options,
                               choice(ParameterSelection, "parameter_selection",
                                      parameter_selection), registration, None, settings,

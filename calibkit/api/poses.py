@@ -25,7 +25,13 @@ from calibkit.api.argument_checks import (
 )
 from calibkit.arguments import flag, instance, integer, number, point, points, vector
 from calibkit.errors import CalibkitWarning, InputError, InvalidOption, NumericalError, choice
-from calibkit.identification.compliance import NONE, ComplianceOptions, gravity_model
+from calibkit.identification.compliance import (
+    NONE,
+    ComplianceOptions,
+    chosen_joint_indices,
+    compliance_joints,
+    gravity_model,
+)
 from calibkit.identification.identifiability import Identifiability, structural_identifiability
 from calibkit.identification.models import Model, candidate_parameters
 from calibkit.identification.problem import ParameterSpace
@@ -241,7 +247,8 @@ def select_poses(robot: Robot, joints: np.ndarray, settings: int | SelectionSett
         compliance = None
     if compliance is not None:
         settings = replace(settings, compliance=compliance.joints)
-    space, start = space_with_markers(robot, kind, markers_m, values, compliance)
+    space, start = space_with_markers(robot, kind, markers_m, values, compliance,
+                                      settings.joint_gains != NONE)
     candidates = candidate_set(joints, kind, sigma_position_m,
                                sigma_rotation_rad, space.marker_ids or (1,))
     return select_from_space(space, candidates, settings, start, progress=progress)
@@ -250,12 +257,13 @@ def select_poses(robot: Robot, joints: np.ndarray, settings: int | SelectionSett
 def space_with_markers(robot: Robot, kind: MeasurementKind,
                        markers_m: Sequence[Sequence[float]] = (),
                        values: np.ndarray | None = None,
-                       compliance: ComplianceOptions | None = None
-                       ) -> tuple[ParameterSpace, np.ndarray]:
+                       compliance: ComplianceOptions | None = None,
+                       joint_gains: bool = False) -> tuple[ParameterSpace, np.ndarray]:
     """The parameter space of ``kind`` data (one marker per entry of ``markers_m``, at least
-    one for positions, none for poses; the compliances c1..cN when ``compliance`` is on) and
-    its vector: the robot's chain at ``values`` (nominal default), compliances 0, the markers
-    at ``markers_m`` (m, in the tip frame)."""
+    one for positions, none for poses; the compliances c1..cN when ``compliance`` is on, the
+    gains gain1..gainN with ``joint_gains``) and its vector: the robot's chain at ``values``
+    (nominal default), compliances and gains 0, the markers at ``markers_m`` (m, in the tip
+    frame)."""
     kind, markers_m = measurement_kind(kind), marker_offsets(markers_m)
     if len(markers_m) and kind is MeasurementKind.POSE:
         raise InputError("`markers_m` go with position measurements (`kind` position)")
@@ -266,7 +274,7 @@ def space_with_markers(robot: Robot, kind: MeasurementKind,
             "compliance", "compliance options whose set-up has gravity",
             "candidate poses, in the robot's frame")
     gravity = None if compliance is None else gravity_model(robot, compliance)
-    space = ParameterSpace.build(robot.chain, marker_ids, gravity)
+    space = ParameterSpace.build(robot.chain, marker_ids, gravity, joint_gains=joint_gains)
     vector = space.table.nominal().copy()
     if values is not None:
         vector[: space.n_chain] = values
@@ -279,22 +287,28 @@ def identifiability(robot: Robot, model: str = "thesis",
                     kind: MeasurementKind = MeasurementKind.POSE,
                     markers_m: Sequence[Sequence[float]] = (), poses: int = 60,
                     seed: int = 0, compliance: ComplianceOptions | None = None,
-                    identify_base: bool = False) -> tuple[ParameterSpace, Identifiability]:
-    """Which parameters of ``model`` (and of ``compliance``) ``kind`` data can identify
-    (thesis Table 4.1): the QR analysis of the Jacobian at ``poses`` random configurations
-    (``seed``). ``identify_base``: data in a measurement frame of their own (no registration,
-    base not known), whose six base parameters join the model, as :func:`identify` then
-    fits them (the thesis's table assumes the robot's frame)."""
+                    identify_base: bool = False, joint_gains: str | Sequence[int] = NONE
+                    ) -> tuple[ParameterSpace, Identifiability]:
+    """Which parameters of ``model`` (and of ``compliance``, and the gains of the joints
+    ``joint_gains``: ``"none"``, ``"all"`` or joint numbers, since 0.2.26) ``kind`` data can
+    identify (thesis Table 4.1): the QR analysis of the Jacobian at ``poses`` random
+    configurations (``seed``). ``identify_base``: data in a measurement frame of their own
+    (no registration, base not known), whose six base parameters join the model, as
+    :func:`identify` then fits them (the thesis's table assumes the robot's frame)."""
     robot = robot_argument(robot)
     model = choice(Model, "model", model).value
     kind = measurement_kind(kind)
     poses, seed = integer("poses", poses, 1), integer("seed", seed, 0)
     if compliance is not None:
         compliance = compliance_argument(compliance)
-    space, values = space_with_markers(robot, kind, markers_m, compliance=compliance)
+    gains = chosen_joint_indices(compliance_joints(joint_gains, "joint_gains"),
+                                 robot.chain.n_joints, "joint_gains")
+    space, values = space_with_markers(robot, kind, markers_m, compliance=compliance,
+                                       joint_gains=bool(gains))
     joints = () if compliance is None else compliance.joint_indices(robot.chain.n_joints)
     candidates = candidate_parameters(space, model, kind,
-                                      flag("identify_base", identify_base), compliance=joints)
+                                      flag("identify_base", identify_base), compliance=joints,
+                                      gains=gains)
     rows_per_pose = 6 if kind is MeasurementKind.POSE else 3 * max(len(space.marker_ids), 1)
     needed = -(-len(candidates) // rows_per_pose)
     if poses < needed:

@@ -81,6 +81,16 @@ def compliance_options(function):
              "(chain order); --model stays the geometric choice.")(function)
 
 
+def joint_gains_option(function):
+    """--joint-gains all|none|J1,J2,... (identify, calibrate, select, identifiability): the
+    joints whose gain (scale error) is identified, or designed for (since 0.2.26)."""
+    return click.option(
+        "--joint-gains", "joint_gains_text", default="none", show_default=True,
+        help="Joint gains (scale errors: the joint moves (1 + gain) q for commanded q) to "
+             "identify: all, none or joints J1,J2,... (chain order); written to "
+             "parameters.csv as gain1..gainN in ppm.")(function)
+
+
 def joint_error_prior_option(function):
     """--joint-error-prior MRAD of the commands that select poses with compliances (select,
     calibrate): the model-robust refinement's prior (``joint_error_prior_rad``)."""

@@ -15,6 +15,7 @@ from calibkit.cli.command import CalibkitCommand
 from calibkit.cli.compliance_options import (
     compliance_options,
     compliance_options_of,
+    joint_gains_option,
     validation_payload_of,
 )
 from calibkit.cli.errors import command_line_wording, echo_warning
@@ -114,10 +115,6 @@ def identification_options(function):
         click.option("--outlier-threshold", type=POSITIVE, default=4.0, show_default=True,
                      help="Standardized residual above which a pose is a suspected outlier."),
         click.option("--no-report/--report", default=False, help="Do not write report.html."),
-        click.option("--joint-gains", "joint_gains_text", default="none", show_default=True,
-                     help="Joint gains (scale errors: the joint moves (1 + gain) q for "
-                          "commanded q) to identify: all, none or joints J1,J2,... (chain "
-                          "order); written to parameters.csv as gain1..gainN in ppm."),
         click.option("--parameter-selection", type=click.Choice(["qr", "press"]), default="qr",
                      show_default=True,
                      help="qr: every identifiable parameter of --model; press: start from the "
@@ -126,7 +123,7 @@ def identification_options(function):
     ]
     for decorator in reversed(decorators):
         function = decorator(function)
-    return compliance_options(function)
+    return joint_gains_option(compliance_options(function))
 
 
 def options_of(robot, measured, model, solver, max_iter, ftol, xtol, loss, f_scale, fix,
@@ -297,9 +294,10 @@ def identify_command(robot_spec, base, tip, length_unit, ignore_joint_limits, me
 @click.option("--out", "out_path", default=None, type=click.Path(dir_okay=False),
               help="CSV with name, status.")
 @compliance_options
+@joint_gains_option
 def identifiability_command(robot_spec, base, tip, model, measure, marker_offsets, poses,
                             seed, identify_base, out_path, compliance_text, payload_text,
-                            gravity_text):
+                            gravity_text, joint_gains_text):
     """Table 4.1 for any robot, model and measurement type."""
     inputs = input_files(robot_spec)
     refuse_overwriting_inputs({"out": out_path}, inputs)  # before the table is printed
@@ -307,7 +305,7 @@ def identifiability_command(robot_spec, base, tip, model, measure, marker_offset
     space, result = identifiability(
         robot, model, MeasurementKind(measure), marker_offsets_m(measure, marker_offsets), poses,
         seed, compliance_options_of(compliance_text, payload_text, gravity_text),
-        identify_base=identify_base)
+        identify_base=identify_base, joint_gains=joint_gains_text)
     frame = ", base identified" if identify_base else ""
     click.echo(format_layout(space, result, f"{robot.name}, model {model}, {measure} "
                                             f"measurements{frame} ({poses} random poses, "

@@ -17,6 +17,7 @@ from calibkit.cli.compliance_options import (
     compliance_options_of,
     joint_error_prior_option,
     joint_error_prior_rad,
+    joint_gains_option,
 )
 from calibkit.cli.options import (
     SIGMA_POSITION_MM,
@@ -319,12 +320,13 @@ def candidates_command(robot_spec, base, tip, count, sensor, max_incline_deg, jo
                    "candidates could be, on I and on O1 (design_bound in the JSON).")
 @length_unit_option
 @compliance_options
+@joint_gains_option
 @joint_error_prior_option
 @click.option("--out", "out_path", required=True, type=click.Path(dir_okay=False))
 def select_command(robot_spec, base, tip, candidates_path, count, index, method, init, model,
                    measure, marker_offsets, sigma_pos, sigma_rot, removal_fraction, restarts,
                    seed, bound, length_unit, ignore_joint_limits, compliance_text, payload_text,
-                   gravity_text, joint_error_prior_mrad, out_path):
+                   gravity_text, joint_gains_text, joint_error_prior_mrad, out_path):
     """Optimal pose selection (thesis Sec. 4.3): writes the selected rows and a JSON."""
     inputs = input_files(robot_spec, candidates_path)
     refuse_overwriting_inputs({"out": out_path,
@@ -348,7 +350,7 @@ def select_command(robot_spec, base, tip, candidates_path, count, index, method,
                                  seed=seed, removal_fraction=removal_fraction, model=model,
                                  restarts=restarts, compliance=compliance.joints,
                                  joint_error_prior_rad=joint_error_prior_rad(
-                                     joint_error_prior_mrad))
+                                     joint_error_prior_mrad), joint_gains=joint_gains_text)
     selection = select_poses(robot, joints, settings, kind=MeasurementKind(measure),
                              markers_m=marker_offsets_m(measure, marker_offsets),
                              sigma_position_m=mm_to_m(sigma_pos),

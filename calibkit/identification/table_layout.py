@@ -7,6 +7,7 @@ from __future__ import annotations
 
 from calibkit.identification.identifiability import Identifiability
 from calibkit.identification.problem import ParameterSpace
+from calibkit.model.joint_gains import JOINT_GAIN_LINK
 
 LINK_COLUMNS = ("a", "d", "alpha", "theta", "beta")
 COAXIAL_COLUMN = "b"  # a column only where some link has one
@@ -33,14 +34,16 @@ def identifiability_rows(space: ParameterSpace, result: Identifiability) -> list
             cells.append(result.status(table.index(name)) if name in table.names else "-")
         rows.append([link, *cells])
     candidates = set(result.candidates)
-    groups = ["base", "tool", *(f"marker{k}" for k in space.marker_ids), "compliance"]
+    groups = ["base", "tool", *(f"marker{k}" for k in space.marker_ids), "compliance",
+              JOINT_GAIN_LINK]
     for group in groups:
         indices = [i for i, p in enumerate(table) if p.link == group]
         if not candidates.intersection(indices):
             continue
         cells = []
         for i in indices:
-            label = table[i].name if table[i].is_compliance else table[i].name.split('_')[-1]
+            label = table[i].name if table[i].is_compliance or table[i].is_joint_gain \
+                else table[i].name.split('_')[-1]
             cells.append(f"{label}:{result.status(i)}")
         rows.append([group, *cells])
     return rows
@@ -53,6 +56,8 @@ def format_layout(space: ParameterSpace, result: Identifiability, title: str) ->
     for row in rows:
         if row[0] in ("base", "tool", "compliance") or row[0].startswith("marker"):
             lines.append(f"{row[0]:<8} " + " ".join(row[1:]))
+        elif row[0] == JOINT_GAIN_LINK:
+            lines.append("gains    " + " ".join(row[1:]))
         else:
             lines.append(f"{row[0]:<8}" + "".join(f"{c:>7}" for c in row[1:]))
     names = [space.table[i].name for i in result.identifiable]

@@ -51,14 +51,16 @@ class DesignBlocks:
 
 def design_blocks(space: ParameterSpace, candidates: MeasurementSet, model: str,
                   values: np.ndarray | None = None, identify_base: bool = False,
-                  compliance: Sequence[int] = ()) -> DesignBlocks:
+                  compliance: Sequence[int] = (), gains: Sequence[int] = ()
+                  ) -> DesignBlocks:
     """Blocks of every candidate at ``values`` (nominal by default): one Jacobian pass.
     ``compliance``: 0-based joints whose compliance is identified too (``space`` must have
-    a gravity model)."""
+    a gravity model); ``gains``: 0-based joints whose gain is (``space`` must have joint
+    gains)."""
     values = space.table.nominal() if values is None else values
     problem = CalibrationProblem(space, candidates)
     model_candidates = candidate_parameters(space, model, candidates.kind, identify_base,
-                                            compliance)
+                                            compliance, gains)
     # the links' gravity parameters act through the compliances, at 0 in a design's start
     values = with_link_inertials_seen(problem, values, model_candidates)
     structural = structural_identifiability(

@@ -21,7 +21,12 @@ import numpy as np
 from calibkit.arguments import integer, optional_number
 from calibkit.blas_threads import one_blas_thread
 from calibkit.errors import InputError, RankDeficient, choice
-from calibkit.identification.compliance import NONE, ComplianceOptions, compliance_joints
+from calibkit.identification.compliance import (
+    NONE,
+    ComplianceOptions,
+    chosen_joint_indices,
+    compliance_joints,
+)
 from calibkit.identification.identifiability import classify_columns
 from calibkit.identification.identify import barely_moving_joints, barely_moving_phrase
 from calibkit.identification.models import Model
@@ -81,6 +86,9 @@ class SelectionSettings:
     restarts: int = 0
     compliance: str | tuple[int, ...] = NONE
     joint_error_prior_rad: float | None = None
+    # "none", "all" or the joint numbers whose gains are identified with ``model`` (their
+    # columns join the design; since 0.2.26)
+    joint_gains: str | tuple[int, ...] = NONE
 
     def __post_init__(self) -> None:
         set_field = lambda name, value: object.__setattr__(self, name, value)  # noqa: E731
@@ -96,6 +104,7 @@ class SelectionSettings:
         set_field("compliance", compliance_joints(self.compliance))
         set_field("joint_error_prior_rad", optional_number(
             "joint_error_prior_rad", self.joint_error_prior_rad, 0.0, unit="rad"))
+        set_field("joint_gains", compliance_joints(self.joint_gains, "joint_gains"))
 
     @property
     def robust_prior_rad(self) -> float:
@@ -152,8 +161,9 @@ def select_poses(space: ParameterSpace, candidates: MeasurementSet, settings: Se
     the model identifies (what ``identify`` would refuse), naming them."""
     started = time.perf_counter()
     compliance = ComplianceOptions(settings.compliance).joint_indices(space.chain.n_joints)
+    gains = chosen_joint_indices(settings.joint_gains, space.chain.n_joints, "joint_gains")
     design = design_blocks(space, candidates, settings.model, values, identify_base,
-                           compliance)
+                           compliance, gains)
     seconds = {"jacobian": time.perf_counter() - started}
     n, r, p = design.blocks.shape
     if settings.count > n:

@@ -147,7 +147,8 @@ def calibrate(robot: Robot, measured: MeasurementSet, selection: SelectionSettin
                              f"pose among the {n} measured poses", file=measured.source)
         chosen = select_poses(prepared.space, prepared.measurements,
                               replace(selection, model=options.model,
-                                      compliance=options.compliance.joints),
+                                      compliance=options.compliance.joints,
+                                      joint_gains=options.joint_gains),
                               prepared.start, prepared.identify_base)
         rows = chosen.run.rows
     identification_rows = set(rows)  # once: rebuilt per pose, 100,000 poses took minutes
