@@ -41,8 +41,8 @@ def test_a_calibrate_run_records_its_selection_settings_and_in_memory_data(irb66
         assert recorded == {"count": 12, "index": "O1", "method": settings.method.value,
                             "init": "random", "seed": seed, "removal_fraction": None,
                             "model": "thesis", "restarts": 2, "compliance": "none",
-                            "joint_error_prior_rad": None, "robust_prior_rad": 0.0,
-                            "robust_refinement": False}
+                            "joint_error_prior_rad": None, "joint_gains": "none",
+                            "robust_prior_rad": 0.0, "robust_refinement": False}
     record = runs[1]["inputs"]["measurements"]
     assert record["source"] == measured.source
     assert record["sha256"] == _sha256_of_arrays(measured)
