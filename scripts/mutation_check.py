@@ -237,11 +237,12 @@ MUTANTS = [
            '"noise on a heavy robot at its payload" if False else "")', (GRAVITY_CAUSE_TEST,)),
     Mutant("the large warning leaves the gravity deflection out",
            "calibkit/identification/identify.py",
-           '+ (f" ({self.gravity_cause})" if self.gravity_cause else "")', '+ ""',
+           '+ (f" ({self.missed_causes})" if self.missed_causes else "")', '+ ""',
            (GRAVITY_CAUSE_TEST,)),
     Mutant("the understated-sigma warning leaves the gravity deflection out",
            "calibkit/identification/identify.py",
-           '+ (f": {indicator.gravity_cause}" if indicator.gravity_cause else "")', '+ ""',
+           '+ (f": {indicator.missed_causes}" if indicator.missed_causes else "")',
+           '+ ""',
            (GRAVITY_CAUSE_TEST,)),
     Mutant("the worse-than-start advice names PRESS while it is on",
            "calibkit/api/calibration.py",
@@ -2258,8 +2259,19 @@ MUTANTS = [
            "            pass", (T + "test_hostile_inputs.py::"
                                 "test_urdfs_pinocchio_reads_but_no_chain_can_use",)),
     Mutant("a compliance calibration's values used rigid in silence",
-           "calibkit/api/compliant_values.py", "    if origin is not None:\n        warnings.warn(",
-           "    if False:\n        warnings.warn(", (T + "test_gravity_placed.py",)),
+           "calibkit/api/compliant_values.py",
+           "    if origin is not None:\n        warnings.warn(f\"`values` are {origin}, which "
+           "identified joint compliances",
+           "    if False:\n        warnings.warn(f\"`values` are {origin}, which "
+           "identified joint compliances", (T + "test_gravity_placed.py",)),
+    Mutant("r226 H2 a joint-gain calibration's values used without them in silence",
+           "calibkit/api/compliant_values.py",
+           "    if origin is not None:\n        warnings.warn(f\"`values` are {origin}, which "
+           "identified joint gains",
+           "    if False:\n        warnings.warn(f\"`values` are {origin}, which "
+           "identified joint gains",
+           ("tests/test_joint_gains_at_use.py::"
+            "test_saved_gains_read_back_and_fk_matches_the_truth",)),
     Mutant("read_parameters forgets the file's compliances", "calibkit/api/kinematics.py",
            "    if rows is not None and np.any(rows.values):",
            "    if False:", (T + "test_gravity_placed.py",)),
@@ -3146,8 +3158,8 @@ MUTANTS = [
     Mutant("position chi-square dof is the leverage, not 1 - h",
            "calibkit/identification/identify.py",
            "                               float(np.sum(1.0 - leverage[position])), "
-           "orientation_dof)",
-           "                               float(np.sum(leverage[position])), orientation_dof)",
+           "orientation_dof,",
+           "                               float(np.sum(leverage[position])), orientation_dof,",
            (SIGMA_REJECTION + "::test_the_position_chi_square_is_that_of_the_fit_s_residuals",)),
     Mutant("sigmas rejected from 3 times only", "calibkit/identification/model_error_rule.py",
            "REJECTED_SIGMA_RATIO = 1.5", "REJECTED_SIGMA_RATIO = 3.0",
@@ -4027,8 +4039,8 @@ MUTANTS = [
            "                                 joint_gains=False)\n    if initial",
            (JG + "test_chosen_joints_only_are_candidates",)),
     Mutant("a fit without gains does not name them", "calibkit/identification/identify.py",
-           "    gains = \"\" if space.joint_gains else \\",
-           "    gains = \"\" if True else \\",
+           "        return \"\" if self.gains_modelled else GAIN_CAUSE",
+           "        return \"\"",
            (JG + "test_the_fit_without_gains_names_them_among_the_missed_errors",)),
     Mutant("a gain row lost in editing read as 0", "calibkit/io/parameters_csv.py",
            "    missing = [f\"gain{k}\" for k in range(1, chain.n_joints + 1) if k not in "
@@ -4057,9 +4069,9 @@ MUTANTS = [
            "compliance=replace(options.compliance, joints=NONE))",
            (JG + "test_press_adds_the_gains_where_they_lower_the_held_out_error",)),
     Mutant("gains at use: fk leaves the gains out", "calibkit/api/kinematics.py",
-           "    warn_of_rigid_use(checked, compliance, \"the poses\")\n"
+           "    warn_of_ungained_use(checked, joint_gains, \"the poses\")\n"
            "    model = calibrated_model(robot.chain, checked, compliance, gains)",
-           "    warn_of_rigid_use(checked, compliance, \"the poses\")\n"
+           "    warn_of_ungained_use(checked, joint_gains, \"the poses\")\n"
            "    model = calibrated_model(robot.chain, checked, compliance)",
            (GAINS + "test_saved_gains_read_back_and_fk_matches_the_truth",)),
     Mutant("gains at use: read_calibration drops the gains",
@@ -4072,9 +4084,9 @@ MUTANTS = [
            "        return GainedModel(inner, JointGains(np.zeros(chain.n_joints)))",
            (GAINS + "test_without_gains_fk_is_bit_identical",)),
     Mutant("gains at use: ik leaves the gains out", "calibkit/api/kinematics.py",
-           "    warn_of_rigid_use(checked, compliance, \"the joints\")\n"
+           "    warn_of_ungained_use(checked, joint_gains, \"the joints\")\n"
            "    model = calibrated_model(robot.chain, checked, compliance, gains)",
-           "    warn_of_rigid_use(checked, compliance, \"the joints\")\n"
+           "    warn_of_ungained_use(checked, joint_gains, \"the joints\")\n"
            "    model = calibrated_model(robot.chain, checked, compliance)",
            (GAINS + "test_ik_solutions_are_commanded_joints_the_truth_reaches",)),
     Mutant("gains at use: correct leaves the gains out", "calibkit/workflows/correct.py",
@@ -4100,8 +4112,8 @@ MUTANTS = [
            "covariance, joints)",
            (GAINS + "test_predicted_std_with_gains_is_the_propagated_covariance",)),
     Mutant("gains at use: the command line reads no gain rows", "calibkit/cli/kinematics.py",
-           "    return None if rows is None else rows.values",
-           "    return None",
+           "    return read_joint_gains(parameters_path, robot)  # the API's",
+           "    return None  # the API's",
            (GAINS + "test_cli_fk_ik_and_correct_apply_the_gain_rows",)),
     Mutant("gains at use: the URDF says nothing of the gains",
            "calibkit/export/calibrated_urdf.py",
@@ -4167,6 +4179,43 @@ MUTANTS = [
            "            lines.append(\"gains    \" + \" \".join(row[1:]))",
            "            pass",
            (JG + "test_select_and_identifiability_take_joint_gains_on_the_command_line",)),
+    Mutant("r226 H1 the positions-alone refit prepared without the gains",
+           "calibkit/workflows/calibrate.py",
+           "                                          gravity_model(robot, options.compliance, "
+           "warn=False),\n                                          bool(",
+           "                                          gravity_model(robot, options.compliance, "
+           "warn=False), False and\n                                          bool(",
+           (JG + "test_orientations_of_another_convention_are_diagnosed_with_gains_too",)),
+    Mutant("r226 M1 gain rows deleted beside their record read as none",
+           "calibkit/api/kinematics.py",
+           "        if recorded:  # the rows lost in editing",
+           "        if False:  # the rows lost in editing",
+           (JG + "test_gain_rows_deleted_beside_a_record_of_them_are_refused",)),
+    Mutant("r226 M2 a deviations file's gain rows dropped", "calibkit/api/simulation.py",
+           "    if gains:  # since 0.2.26 (review r226 M2",
+           "    if False:  # since 0.2.26 (review r226 M2",
+           (JG + "test_simulate_refuses_a_deviations_file_with_gain_rows",)),
+    Mutant("r226 M4 the URDF without its gains never warned of", "calibkit/api/calibration.py",
+           "        if gap is None or not gap[0] > URDF_GAIN_GAP_RATIO * gap[2]:",
+           "        if True:",
+           ("tests/test_joint_gains_at_use.py::test_cli_rapid_module_and_urdf_name_the_gains",
+            JG + "test_the_gains_of_a_plain_pinocchio_irb6600_are_recovered")),
+    Mutant("the URDF's gap with the gains kept", "calibkit/api/calibration.py",
+           "        without[problem.space.gain_indices] = 0.0",
+           "        without[problem.space.gain_indices] *= 1.0",
+           ("tests/test_joint_gains_at_use.py::test_cli_rapid_module_and_urdf_name_the_gains",)),
+    Mutant("r226b L1 the gains' clause inside the gravity deflection's",
+           "calibkit/identification/identify.py",
+           "                + (f\"; {self.gain_cause}\" if self.gain_cause else \"\")\n"
+           "                + \", or the sigmas are far too small)\"",
+           "                + \", or the sigmas are far too small)\"",
+           (JG + "test_the_model_error_warnings_name_the_gains_after_the_gravity_cause",)),
+    Mutant("r226b L2 a compliance model's warnings without the gains",
+           "calibkit/identification/identify.py",
+           "                               gains_modelled=problem.space.joint_gains)",
+           "                               gains_modelled=problem.space.joint_gains or "
+           "problem.space.has_compliance)",
+           (JG + "test_a_compliance_fit_of_gained_data_names_the_gains",)),
 ]
 
 

@@ -101,20 +101,16 @@ def fits(robot, campaign):
     out = {}
     for gains in ("all", "none"):
         options = ck.IdentifyOptions(model="complete", joint_gains=gains)
-        with pytest.warns(ck.CalibkitWarning) if gains == "none" else _no_warning():
+        # without gains the model error; with them, that the URDF alone cannot hold them
+        with pytest.warns(ck.CalibkitWarning, match=None if gains == "none" else
+                          URDF_GAP_WARNING) as caught:
             out[gains] = ck.identify(robot, data, options, base_known=True)
+        if gains == "all":  # that one only
+            assert len(caught) == 1, [str(w.message) for w in caught]
     return out
 
 
-class _no_warning:
-    def __enter__(self):
-        import warnings
-        self._catch = warnings.catch_warnings()
-        self._catch.__enter__()
-        warnings.simplefilter("error", ck.CalibkitWarning)
-
-    def __exit__(self, *exc):
-        return self._catch.__exit__(*exc)
+URDF_GAP_WARNING = "calibrated.urdf cannot hold the joint gains"
 
 
 @pytest.mark.parametrize("compliant", [False, True])
@@ -261,9 +257,10 @@ def test_a_track_scale_error_is_taken_by_its_gain(tmp_path):
     q = rng.uniform(lower, upper, (80, 7))
     q_held = rng.uniform(lower, upper, (40, 7))
     data = truth.measured(q, rng)
-    with_gain = ck.identify(robot, data, ck.IdentifyOptions(model="complete",
-                                                            joint_gains="J1"),
-                            base_known=True)
+    with pytest.warns(ck.CalibkitWarning, match=URDF_GAP_WARNING):  # 3 mm along the track
+        with_gain = ck.identify(robot, data, ck.IdentifyOptions(model="complete",
+                                                                joint_gains="J1"),
+                                base_known=True)
     with pytest.warns(ck.CalibkitWarning):
         without = ck.identify(robot, data, ck.IdentifyOptions(model="complete"),
                               base_known=True)
@@ -493,3 +490,97 @@ def test_select_and_identifiability_take_joint_gains_on_the_command_line(tmp_pat
                 (tmp_path / "ident.csv").read_text().splitlines()[1:])
     assert [rows[f"gain{k}"] for k in range(1, 7)] == ["I"] * 6
     assert "gains    gain1:I" in capsys.readouterr().out
+
+
+def test_orientations_of_another_convention_are_diagnosed_with_gains_too(robot, campaign):
+    """Review r226 H1: the check that refits the positions alone (orientation columns of
+    another convention, or a fit far from its noise) prepared that fit without the gains, and
+    every such fit with --joint-gains died with a ValueError. The same data's rotations
+    transposed (the inverse rotation): refused as an input error that says so, with the
+    positions-alone fit of the gained model (near its noise)."""
+    _, data, _ = campaign
+    swapped = ck.MeasurementSet.from_arrays(
+        data.joints, data.positions[:, 0, :], np.swapaxes(data.rotations, 1, 2),
+        sigma_position_m=NOISE[0], sigma_rotation_rad=NOISE[1])
+    with pytest.raises(InputError, match=r"the positions alone fit to 0\.0\d+ mm \(0\.\d+ "
+                       r"times the noise\): the orientations disagree") as caught:
+        ck.identify(robot, swapped, ck.IdentifyOptions(model="complete", joint_gains="all"),
+                    base_known=True)
+    assert "not the inverse rotation" in str(caught.value)
+
+
+def test_gain_rows_deleted_beside_a_record_of_them_are_refused(robot, fits, tmp_path,
+                                                               capsys):
+    """Review r226 M1: every gain row deleted from a parameters.csv whose parameters.json
+    records the gains had been read as a calibration without gains (1.5 mm off, a standard
+    error of 0.016 mm said): read_joint_gains and fk refuse it naming the file and the
+    recorded gains; without the record (a hand-made file) no gains are read."""
+    import shutil
+    run = tmp_path / "run"
+    fits["all"].save(run)
+    text = (run / "parameters.csv").read_text()
+    (run / "parameters.csv").write_text(re.sub(r"^gain\d,.*\n", "", text, flags=re.M))
+    with pytest.raises(InputError, match="records the gains gain1, gain2, gain3, gain4, "
+                       "gain5, gain6 of this calibration") as caught:
+        ck.read_joint_gains(run / "parameters.csv", robot)
+    assert caught.value.file == str(run / "parameters.csv")
+    joints = tmp_path / "joints.csv"
+    joints.write_text("q1,q2,q3,q4,q5,q6\n0.1,0.2,0.3,0.4,0.5,0.6\n")
+    capsys.readouterr()
+    assert cli_main(["fk", "--robot", "irb6600", "--parameters", str(run / "parameters.csv"),
+                     "--joints", str(joints), "--out", str(tmp_path / "fk.csv")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "records the gains gain1" in err[0]
+    assert not (tmp_path / "fk.csv").exists()
+    alone = tmp_path / "alone"
+    alone.mkdir()
+    shutil.copy(run / "parameters.csv", alone / "parameters.csv")
+    assert ck.read_joint_gains(alone / "parameters.csv", robot) is None
+
+
+def test_simulate_refuses_a_deviations_file_with_gain_rows(robot, fits, tmp_path):
+    """Review r226 M2: simulate's true robot has no gains, and a deviations file's gain rows
+    had been dropped in silence: an InputError naming the file and the first gain row's
+    line."""
+    fits["all"].save(tmp_path / "run")
+    path = tmp_path / "run" / "parameters.csv"
+    line = 1 + next(k for k, row in enumerate(path.read_text().splitlines())
+                    if row.startswith("gain1,"))
+    settings = ck.SimulationSettings(deviations="file", deviations_file=str(path),
+                                     random_sets=0, candidates=40, select=20)
+    with pytest.raises(InputError, match="simulate does not simulate") as caught:
+        ck.simulate(settings, robot=robot)
+    assert (caught.value.file, caught.value.row) == (str(path), line)
+
+
+def test_the_model_error_warnings_name_the_gains_after_the_gravity_cause(fits):
+    """Review r226b L1, L2: the gains' clause follows the gravity deflection's own (whose
+    "hundreds of times a tracker's noise" is the deflection's, not a gear ratio's), and a
+    model with compliances but no gains names them too; a model with gains does not."""
+    from dataclasses import replace
+    indicator = fits["none"].result.model_error
+    compliant = replace(indicator, gravity_cause="a payload on the robot that "
+                        "`payload_mass_kg` does not state", training_position_rms_mm=100.0)
+    gross = compliant.gross_warning
+    assert gross is not None and ("does not state, which leaves hundreds of times a "
+                                  "tracker's noise on a heavy robot at its payload; a joint's "
+                                  "scale error (a gear ratio, a track's pitch): "
+                                  "`joint_gains`, or the sigmas are far too small)") in gross
+    assert compliant.missed_causes.endswith("does not state; a joint's scale error (a gear "
+                                            "ratio, a track's pitch): `joint_gains`")
+    assert "joint_gains" not in replace(compliant, gains_modelled=True).gross_warning
+    assert fits["all"].result.model_error.gains_modelled
+
+
+def test_a_compliance_fit_of_gained_data_names_the_gains(robot, campaign):
+    """Review r226b L2: the fit with compliances (no gains) of the gained truth leaves a
+    model error, and its warning names `joint_gains` beside the gravity cause."""
+    _, data, _ = campaign
+    options = ck.IdentifyOptions(model="complete", compliance=ck.ComplianceOptions(
+        "all", ck.ComplianceSetup()))
+    with pytest.warns(ck.CalibkitWarning) as caught:
+        fit = ck.identify(robot, data, options, base_known=True)
+    assert fit.result.space.has_compliance and not fit.result.space.joint_gains
+    named = [str(w.message) for w in caught if "times the position RMS" in str(w.message)]
+    assert named and "a joint's scale error (a gear ratio, a track's pitch): `joint_gains`" \
+        in named[0]

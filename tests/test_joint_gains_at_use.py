@@ -91,6 +91,10 @@ def setup(tmp_path_factory):
             "saved_none": ck.read_calibration(folder / "none" / "parameters.csv", robot)}
 
 
+# the warning of a gained calibration's values used without its gains (review r226 H2)
+UNGAINED = "which identified joint gains, but no `joint_gains`"
+
+
 def position_misses(poses, truth, q):
     return np.array([np.linalg.norm(p.translation - truth.pose(row).translation)
                      for p, row in zip(poses, q)])
@@ -111,7 +115,8 @@ def test_saved_gains_read_back_and_fk_matches_the_truth(setup):
     with_gains = position_misses(ck.forward_kinematics(robot, q, saved.values,
                                                        joint_gains=saved.joint_gains), truth, q)
     assert with_gains.max() < WITH_GAINS_M
-    left_out = position_misses(ck.forward_kinematics(robot, q, saved.values), truth, q)
+    with pytest.warns(ck.CalibkitWarning, match=UNGAINED):  # said, not silent
+        left_out = position_misses(ck.forward_kinematics(robot, q, saved.values), truth, q)
     assert left_out.max() > WITHOUT_GAINS_M
     without = position_misses(ck.forward_kinematics(robot, q, none.values), truth, q)
     assert without.max() > WITHOUT_GAINS_M
@@ -124,7 +129,9 @@ def test_without_gains_fk_is_bit_identical(setup):
     """joint_gains None is the model of before: the same bits as the plain ParametricModel."""
     robot, q, values = setup["robot"], setup["held_out"], setup["saved"].values
     plain = ParametricModel(robot.chain, values)
-    for pose, row in zip(ck.forward_kinematics(robot, q, values), q):
+    with pytest.warns(ck.CalibkitWarning, match=UNGAINED):
+        poses = ck.forward_kinematics(robot, q, values)
+    for pose, row in zip(poses, q):
         assert np.array_equal(pose.homogeneous, plain.fk(row).homogeneous)
     assert isinstance(calibrated_model(robot.chain, values, None, None), ParametricModel)
 
@@ -141,7 +148,8 @@ def test_ik_solutions_are_commanded_joints_the_truth_reaches(setup):
         reached = truth.pose(solutions[0].q)
         assert np.linalg.norm(reached.translation - target.translation) < WITH_GAINS_M
         assert np.linalg.norm(pin.log3(reached.rotation.T @ target.rotation)) < 1e-4
-        plain = ck.inverse_kinematics(robot, target, saved.values, seed=row)[0]
+        with pytest.warns(ck.CalibkitWarning, match=UNGAINED):
+            plain = ck.inverse_kinematics(robot, target, saved.values, seed=row)[0]
         assert np.linalg.norm(truth.pose(plain.q).translation - target.translation) > 1e-4
 
 
@@ -160,7 +168,8 @@ def test_correct_targets_reach_the_truth(setup):
     for c in corrections:
         assert np.allclose(c.nominal_target.homogeneous, nominal.fk(c.q).homogeneous,
                            atol=1e-12)
-    plain = ck.correct(robot, saved.values, targets, seeds=q)
+    with pytest.warns(ck.CalibkitWarning, match=UNGAINED):
+        plain = ck.correct(robot, saved.values, targets, seeds=q)
     assert max(np.linalg.norm(truth.pose(c.q).translation - t.translation)
                for c, t in zip(plain, targets)) > WITHOUT_GAINS_M
 
@@ -311,7 +320,24 @@ def test_cli_rapid_module_and_urdf_name_the_gains(setup, tmp_path, capsys):
     # only the gains that are not 0 are listed
     listed = re.findall(r"gain(\d) [-0-9.e]+ ppm", note)
     assert listed == [str(k + 1) for k, v in enumerate(setup["saved"].joint_gains) if v != 0]
-    assert not any("joint gains" in w for w in setup["runs"]["all"].warnings)
+    # and how far the URDF alone is from the calibrated model, as a warning too (review
+    # r226 M4): the tool distance with and without the gains over the identification poses,
+    # computed here with the calibrated model and the URDF's own chain values
+    calibration = setup["runs"]["all"]
+    data = calibration.identification_data
+    with_gains = np.array([p.translation for p in ck.forward_kinematics(
+        setup["robot"], data.joints, calibration.chain_values,
+        joint_gains=calibration.joint_gains())])
+    urdf_alone = ParametricModel(setup["robot"].chain,
+                                 calibration.chain_values).fk_batch(data.joints)[0]
+    gap_mm = np.linalg.norm(with_gains - urdf_alone, axis=1) * 1e3
+    shown = re.search(r"without them the URDF's tool is ([0-9.e]+) mm RMS \(([0-9.e]+) mm", note)
+    assert shown is not None
+    # four significant digits
+    assert float(shown[1]) == pytest.approx(np.sqrt(np.mean(gap_mm ** 2)), rel=1e-3)
+    assert float(shown[2]) == pytest.approx(gap_mm.max(), rel=1e-3)
+    assert sum("calibrated.urdf cannot hold the joint gains" in w
+               for w in calibration.warnings) == 1
     assert json.loads((setup["folder"] / "none" / "summary.json").read_text())[
         "calibrated_urdf"]["joint_gains_left_out"] is None
 

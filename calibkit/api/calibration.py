@@ -42,7 +42,7 @@ from calibkit.api.calibration_files import (
     calibration_summary,
     save_calibration,
 )
-from calibkit.api.compliant_values import remember_compliant_values
+from calibkit.api.compliant_values import remember_compliant_values, remember_gained_values
 from calibkit.arguments import described, flag, instance, integer, point, rigid_pose
 from calibkit.dynamics.joint_compliance import ROUNDING_LOAD, JointCompliance
 from calibkit.dynamics.setup import ComplianceSetup
@@ -339,6 +339,9 @@ class Calibration:
         index = self._compliance_indices()
         if index is not None and np.any(self.values[index]):
             remember_compliant_values(values, "a compliance calibration's chain_values")
+        gains = self.joint_gains()
+        if gains is not None and np.any(gains):
+            remember_gained_values(values, "a joint-gain calibration's chain_values")
         return values
 
     @property
@@ -1151,6 +1154,7 @@ class Calibration:
                  *([] if result.compliance is None else result.compliance.warnings),
                  None if self.gravity_tilt_check is None else self.gravity_tilt_check.warning,
                  None if result.space.gravity is None else result.space.gravity.mount_note,
+                 self._urdf_without_gains_warning(),
                  None if not repeated else (
                      f"{len(repeated)} of the {len(self.validation_data or ())} validation "
                      "poses repeat the joints of an identification pose (a pose measured more "
@@ -1161,10 +1165,51 @@ class Calibration:
 
     def joint_gains_in_urdf_note(self) -> str | None:
         """That calibrated.urdf leaves the non-zero joint gains out (since 0.2.26; in its
-        comment and summary.json's ``calibrated_urdf.joint_gains_left_out``, not a warning:
-        the run's own files carry them, as calibrated.compliance.yaml the compliances)."""
+        comment and summary.json's ``calibrated_urdf.joint_gains_left_out``), and how far
+        its tool then is from the calibrated model's at the identification poses."""
         gains = self.joint_gains()
-        return None if gains is None else joint_gain_note(gains)
+        note = None if gains is None else joint_gain_note(gains)
+        gap = self._urdf_without_gains_m
+        if note is None or gap is None:
+            return note
+        return (f"{note}; without them the URDF's tool is {gap[0] * 1e3:.4g} mm RMS "
+                f"({gap[1] * 1e3:.4g} mm at most) from the calibrated model's at the "
+                "identification poses")
+
+    @cached_property
+    def _urdf_without_gains_m(self) -> tuple[float, float, float] | None:
+        """(RMS, largest) distance (m) of the tool point (each marker's, for marker data)
+        between the calibrated model with and without its joint gains over the
+        identification poses, and the fit's own position RMS there (m); None without
+        non-zero gains."""
+        gains = self.joint_gains()
+        if gains is None or not np.any(gains):
+            return None
+        problem, estimate = self._identification_problem, self.result.estimate
+        without = np.array(estimate, dtype=float)
+        without[problem.space.gain_indices] = 0.0
+        fitted = problem.predict(estimate).positions
+        gap = np.linalg.norm(fitted - problem.predict(without).positions, axis=-1)
+        residual = np.linalg.norm(problem.measurements.positions - fitted, axis=-1)
+        seen = problem.measurements.seen_mask()
+        return (float(np.sqrt(np.mean(gap ** 2))), float(gap.max()),
+                float(np.sqrt(np.mean(residual[seen] ** 2))))
+
+    def _urdf_without_gains_warning(self) -> str | None:
+        """A warning where calibrated.urdf alone (without the gains) is more than
+        URDF_GAIN_GAP_RATIO times the fit's own position RMS from the calibrated model at the
+        identification poses (review r226 M4: 1.60 mm where a calibration without gains
+        gave a URDF of 0.73 mm)."""
+        gap = self._urdf_without_gains_m
+        if gap is None or not gap[0] > URDF_GAIN_GAP_RATIO * gap[2]:
+            return None
+        return (f"calibrated.urdf cannot hold the joint gains: alone it puts the tool "
+                f"{gap[0] * 1e3:.3g} mm RMS ({gap[1] * 1e3:.3g} mm at most) from the calibrated "
+                f"model at the identification poses, {gap[0] / gap[2]:.3g} times the fit's "
+                f"position RMS ({gap[2] * 1e3:.3g} mm): use the calibration through calibkit "
+                "(fk, ik, correct apply the gains) or multiply each commanded joint by "
+                "1 + gain; a calibration without `joint_gains` gives the URDF that fits best "
+                "on its own")
 
     @cached_property
     def tip_orientation_std_rad(self) -> np.ndarray | None:
@@ -1272,6 +1317,11 @@ unidentified_turns`); None for pose data."""
 # what XML 1.0 cannot hold (it allows tab, LF, CR, U+0020..U+D7FF, U+E000..U+FFFD and the
 # planes above): lxml refuses a comment with one
 _XML_UNSAFE = re.compile("[^\t\n\r\u0020-\ud7ff\ue000-\ufffd\U00010000-\U0010ffff]")
+
+
+# calibrated.urdf without the joint gains farther than this many times the fit's position
+# RMS from the calibrated model at the identification poses is warned of
+URDF_GAIN_GAP_RATIO = 2.0
 
 
 def _read_only(array: np.ndarray) -> np.ndarray:

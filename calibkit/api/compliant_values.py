@@ -6,7 +6,9 @@ its payload ``correct`` then missed its targets by 13 mm without a word (review 
 the command line always applies the compliances. Those calls warn of it.
 
 The values are remembered by their bytes (the last few of the process), so a copy warns too,
-and values edited by hand do not."""
+and values edited by hand do not. Likewise (since 0.2.26) the chain values of a calibration
+with joint gains given without ``joint_gains`` (review r226 H2: 1.6 mm RMS, 3.1 mm at worst,
+on an IRB 6600 with gains of 250-800 ppm)."""
 
 from __future__ import annotations
 
@@ -20,20 +22,45 @@ from calibkit.errors import CalibkitWarning
 
 _KEPT = 64
 _ORIGINS: OrderedDict[bytes, str] = OrderedDict()  # the values' bytes -> whose they are
+_GAINED: OrderedDict[bytes, str] = OrderedDict()  # the same, of calibrations with gains
 
 
 def _key(values: np.ndarray) -> bytes:
     return np.ascontiguousarray(values, dtype=float).tobytes()
 
 
+def _remember(registry: OrderedDict[bytes, str], values: np.ndarray, origin: str) -> None:
+    key = _key(values)
+    registry.pop(key, None)
+    registry[key] = origin
+    while len(registry) > _KEPT:
+        registry.popitem(last=False)
+
+
 def remember_compliant_values(values: np.ndarray, origin: str) -> None:
     """Note that ``values`` (chain parameters, m and rad) are ``origin`` ("a compliance
     calibration's chain_values", "those of <file>"), which identified compliances."""
-    key = _key(values)
-    _ORIGINS.pop(key, None)
-    _ORIGINS[key] = origin
-    while len(_ORIGINS) > _KEPT:
-        _ORIGINS.popitem(last=False)
+    _remember(_ORIGINS, values, origin)
+
+
+def remember_gained_values(values: np.ndarray, origin: str) -> None:
+    """Note that ``values`` are ``origin``, which identified joint gains (not all 0)."""
+    _remember(_GAINED, values, origin)
+
+
+def warn_of_ungained_use(values: np.ndarray | None, joint_gains: np.ndarray | None,
+                         what: str) -> None:
+    """A CalibkitWarning when ``values`` came with identified joint gains and no
+    ``joint_gains`` is given: ``what`` are then those of joints that move as commanded."""
+    if joint_gains is not None or values is None:
+        return
+    origin = _GAINED.get(_key(values))
+    if origin is not None:
+        warnings.warn(f"`values` are {origin}, which identified joint gains, but no "
+                      f"`joint_gains` is given: {what} are those of joints that move as "
+                      "commanded, without their scale errors (give joint_gains="
+                      "calibration.joint_gains(), or read_joint_gains of the parameters "
+                      "file)", CalibkitWarning, stacklevel=3)
 
 
 def warn_of_rigid_use(values: np.ndarray | None, compliance: JointCompliance | None,

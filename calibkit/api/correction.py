@@ -20,7 +20,7 @@ from calibkit.api.argument_checks import (
     optional_instance,
     robot_argument,
 )
-from calibkit.api.compliant_values import warn_of_rigid_use
+from calibkit.api.compliant_values import warn_of_rigid_use, warn_of_ungained_use
 from calibkit.api.prediction import (
     covariance_argument,
     own_tool_std_at_use,
@@ -134,6 +134,7 @@ def correct(robot: Robot, values: np.ndarray, targets: Targets | Sequence[pin.SE
     compliance = compliance_at_use(robot, compliance)
     gains = joint_gains_at_use(robot, joint_gains)
     warn_of_rigid_use(checked_values, compliance, "the corrected joints")
+    warn_of_ungained_use(checked_values, joint_gains, "the corrected joints")
     if isinstance(targets, Targets):
         configurations = targets.configurations if configurations is None else configurations
         lines, source, length_unit = targets.line_numbers, targets.source, targets.length_unit

@@ -19,7 +19,12 @@ from calibkit.api.argument_checks import (
     record_beside,
     robot_argument,
 )
-from calibkit.api.compliant_values import remember_compliant_values, warn_of_rigid_use
+from calibkit.api.compliant_values import (
+    remember_compliant_values,
+    remember_gained_values,
+    warn_of_rigid_use,
+    warn_of_ungained_use,
+)
 from calibkit.api.prediction import (
     MarkerPrediction,
     covariance_argument,
@@ -36,7 +41,7 @@ from calibkit.dynamics.joint_compliance import (
     warn_of_unmodelled_load,
 )
 from calibkit.dynamics.setup import ComplianceSetup, Mount, gravity_direction
-from calibkit.errors import CalibkitWarning, InvalidOption
+from calibkit.errors import CalibkitWarning, InputError, InvalidOption
 from calibkit.identification.problem import ParameterSpace
 from calibkit.identification.tip_orientation import unobserved_placement_warning
 from calibkit.io.parameters_csv import (
@@ -74,6 +79,9 @@ def read_parameters(path: str | Path, robot: Robot | ParameterTable,
     rows = read_compliance_rows(path, robot.chain, complete=False)
     if rows is not None and np.any(rows.values):
         remember_compliant_values(values, f"those of {path}")
+    gains = read_joint_gain_rows(path, robot.chain)
+    if gains is not None and np.any(gains.values):
+        remember_gained_values(values, f"those of {path}")
     return values
 
 
@@ -186,8 +194,17 @@ def read_joint_gains(path: str | Path, robot: Robot) -> np.ndarray | None:
     controller commands q_j). A file with gain rows lists every joint's; a row beyond 10 %
     (100000 ppm) is an InputError naming its line."""
     robot = robot_argument(robot)
-    rows = read_joint_gain_rows(file_path("path", path), robot.chain)
-    return None if rows is None else rows.values.copy()
+    path = file_path("path", path)
+    rows = read_joint_gain_rows(path, robot.chain)
+    if rows is None:
+        recorded = record_beside(path, robot).joint_gains_recorded
+        if recorded:  # the rows lost in editing: a gainless robot, mm off, in silence
+            raise InputError(f"has no joint-gain rows, but the parameters.json beside it "
+                             f"records the gains {', '.join(recorded)} of this calibration: "
+                             "restore the gain1..gainN rows (ppm) as it wrote them",
+                             file=str(path))
+        return None
+    return rows.values.copy()
 
 
 def read_joint_range(path: str | Path, robot: Robot) -> JointRange | None:
@@ -238,6 +255,7 @@ def forward_kinematics(robot: Robot, joints: np.ndarray, values: np.ndarray | No
     joint_range = joint_range_argument(robot, joint_range)
     checked = chain_values(robot, values)
     warn_of_rigid_use(checked, compliance, "the poses")
+    warn_of_ungained_use(checked, joint_gains, "the poses")
     model = calibrated_model(robot.chain, checked, compliance, gains)
     warn_of_unmodelled_load(compliance, rows)
     warn_of_extrapolation(joint_range, rows, robot.chain.joint_names,
@@ -292,6 +310,7 @@ def inverse_kinematics(robot: Robot, target: pin.SE3, values: np.ndarray | None 
     joint_range = joint_range_argument(robot, joint_range)
     checked = chain_values(robot, values)
     warn_of_rigid_use(checked, compliance, "the joints")
+    warn_of_ungained_use(checked, joint_gains, "the joints")
     model = calibrated_model(robot.chain, checked, compliance, gains)
     solutions = described_solutions(model, target, solve_ik(robot, model, target, seed))
     solved = np.array([q for _, q in solutions])

@@ -19,7 +19,8 @@ from calibkit.errors import CalibkitWarning, InputError
 from calibkit.identification.problem import CalibrationProblem
 from calibkit.io.atomic import write_folder
 from calibkit.io.json_files import json_text
-from calibkit.io.parameters_csv import read_compliances, read_parameters
+from calibkit.io.parameters_csv import parameters_table, read_compliances, read_parameters
+from calibkit.model.joint_gains import is_gain_name
 from calibkit.model.segment_change import ANOTHER_FRAME_M, ANOTHER_FRAME_RAD, set_up_change
 from calibkit.report.figures import (
     FigureTask,
@@ -273,6 +274,13 @@ def deviations_of_file(settings: SimulationSettings, robot: Robot
     path = str(settings.deviations_file)
     values = read_parameters(path, robot.chain.table, complete=False)
     _check_set_up_deviations(robot, values, path)
+    gains = [i for i, name in enumerate(parameters_table(path).column_text("name"))
+             if is_gain_name(name)]
+    if gains:  # since 0.2.26 (review r226 M2: they had been dropped in silence)
+        raise InputError("the deviations file has joint-gain rows (gain1..gainN), which "
+                         "simulate does not simulate (its true robot's joints move as "
+                         "commanded): delete those rows", file=path,
+                         row=parameters_table(path).line_number(gains[0]), column="name")
     compliances = read_compliances(path, robot.chain, complete=False)
     if compliances is None:
         return settings, values

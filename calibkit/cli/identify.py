@@ -100,7 +100,8 @@ def identification_options(function):
         click.option("--fix", multiple=True, help="Keep parameter NAME at its start value."),
         click.option("--set", "assignments", multiple=True,
                      help="NAME=VALUE: start/nominal value (mm or rad; a compliance c1..cN "
-                          "in urad/Nm, um/N for a prismatic joint)."),
+                          "in urad/Nm, um/N for a prismatic joint; a joint gain gain1..gainN "
+                          "in ppm)."),
         click.option("--sigma-pos", "sigma_pos", type=SIGMA_POSITION_MM, default=0.05,
                      show_default=True,
                      help="Position sigma (mm) where the file has no sx, sy, sz."),

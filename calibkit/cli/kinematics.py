@@ -5,7 +5,7 @@ from __future__ import annotations
 import click
 import numpy as np
 
-from calibkit.api.kinematics import marker_offsets_of
+from calibkit.api.kinematics import marker_offsets_of, read_joint_gains
 from calibkit.api.prediction import (
     MarkerPrediction,
     marker_prediction_at_use,
@@ -44,7 +44,6 @@ from calibkit.io.columns import (
 )
 from calibkit.io.csv_table import CsvTable, format_csv, format_number
 from calibkit.io.orientation_columns import QUATERNION_COLUMNS
-from calibkit.io.parameters_csv import read_joint_gains
 from calibkit.io.parameters_record import read_record
 from calibkit.kinematics.best_fit import warn_of_best_fits
 from calibkit.kinematics.closed_form import TARGET_UNITS
@@ -78,8 +77,7 @@ def joint_gains_of(robot, parameters_path: str | None) -> np.ndarray | None:
     moving (1 + k) q for the commanded q."""
     if parameters_path is None:
         return None
-    rows = read_joint_gains(parameters_path, robot.chain)
-    return None if rows is None else rows.values
+    return read_joint_gains(parameters_path, robot)  # the API's: rows lost in editing too
 
 
 @click.command("fk", cls=CalibkitCommand)

@@ -263,6 +263,20 @@ class ModelErrorIndicator:
     # ... and the orientation rows' (the orientation sigmas' warnings then say nothing the
     # estimate has not mended)
     orientation_factor_estimated: bool = False
+    # the model has the joint gains (False: the warnings name them among the errors it
+    # misses, since 0.2.26)
+    gains_modelled: bool = True
+
+    @property
+    def gain_cause(self) -> str:
+        """A joint's scale error, where the model has no joint gains ("" where it has)."""
+        return "" if self.gains_modelled else GAIN_CAUSE
+
+    @property
+    def missed_causes(self) -> str:
+        """The errors of the joints the model may miss: :attr:`gravity_cause`, then
+        :attr:`gain_cause`, "; "-joined ("" for none)."""
+        return "; ".join(c for c in (self.gravity_cause, self.gain_cause) if c)
 
     @property
     def sigmas_stated(self) -> bool:
@@ -450,6 +464,7 @@ class ModelErrorIndicator:
                 "this robot"
                 + (f": {self.gravity_cause}, which leaves hundreds of times a tracker's "
                    "noise on a heavy robot at its payload" if self.gravity_cause else "")
+                + (f"; {self.gain_cause}" if self.gain_cause else "")
                 + ", or the sigmas are far too small)"
                 + "".join(f"; {hint}" for hint in self.hints))
 
@@ -469,7 +484,7 @@ class ModelErrorIndicator:
                 f"({self.noise_position_rms_mm:.3g} mm): no noise does that; blunders (a "
                 "robust `loss`, soft_l1 or huber, resists them and names them), an error the "
                 "model cannot represent"
-                + (f" ({self.gravity_cause})" if self.gravity_cause else "")
+                + (f" ({self.missed_causes})" if self.missed_causes else "")
                 + ", or sigmas (`sigma_position_m`) far from the instrument's"
                 + "".join(f"; {hint}" for hint in self.hints))
 
@@ -661,7 +676,7 @@ class IdentificationResult:
                 f"{indicator.noise_position_rms_mm:.3g} mm; {indicator.chi_square_text}: "
                 "beyond their noise's chance): the sigmas are understated, or "
                 "the model misses an error (an outlier, a non-geometric one"
-                + (f": {indicator.gravity_cause}" if indicator.gravity_cause else "")
+                + (f": {indicator.missed_causes}" if indicator.missed_causes else "")
                 + "); understated sigmas leave the standard errors, which take them as they "
                 "are, too small by about that factor: state the instrument's sigmas, or let "
                 "the fit estimate them (`variance_factor` a-posteriori scales them by the "
@@ -694,7 +709,7 @@ class IdentificationResult:
             return None
         without = ", without the poses the robust loss resisted" \
             if indicator.left_out_lines else ""
-        causes = "; ".join(c for c in (indicator.gravity_cause, "backlash", "an outlier") if c)
+        causes = "; ".join(c for c in (indicator.missed_causes, "backlash", "an outlier") if c)
         errors = "the standard errors are scaled by the fit" if self.variance_from_fit else (
             "an understated sigma leaves the standard errors, which take the sigmas as they "
             "are, too small by about that factor: state the instrument's sigmas, or let the "
@@ -1577,7 +1592,8 @@ def _model_error(problem: CalibrationProblem, weighted_residual: np.ndarray,
                                m_to_mm(unexplained), *orientation,
                                orientation_sigmas_stated_by(m),
                                float(np.sum(weighted_residual[position] ** 2)),
-                               float(np.sum(1.0 - leverage[position])), orientation_dof)
+                               float(np.sum(1.0 - leverage[position])), orientation_dof,
+                               gains_modelled=problem.space.joint_gains)
 
 
 # a gravity stated in the measurement frame that the fit turns this far from the base
@@ -1603,6 +1619,10 @@ def _measurement_gravity_hint(space: ParameterSpace) -> tuple[str, ...]:
             "y is up takes measurement:0,-1,0)",)
 
 
+# what the model-error warnings say of a joint's scale error, where the model has no gains
+GAIN_CAUSE = "a joint's scale error (a gear ratio, a track's pitch): `joint_gains`"
+
+
 def gravity_cause(space: ParameterSpace) -> str:
     """What of the gravity deflection a fit in ``space`` may get wrong, as its warnings name
     it: without compliances, the deflection itself (an IRB 6600 under 150 kg, fitted
@@ -1610,11 +1630,9 @@ def gravity_cause(space: ParameterSpace) -> str:
     payload on the robot (its stiffnesses came out 17 to 73 times their errors off); with
     one, its mass or centre of mass, or link masses other than the URDF's (a payload 20 %
     off biased c2 and c3 by 5-15 %)."""
-    gains = "" if space.joint_gains else \
-        "; a joint's scale error (a gear ratio, a track's pitch): `joint_gains`"
     if not space.has_compliance:
         return ("joint compliance under gravity or a payload, which the model leaves out: "
-                f"`compliance`, `payload_mass_kg`{gains}")
+                "`compliance`, `payload_mass_kg`")
     if space.gravity is None or space.gravity.setup.payload_mass_kg == 0.0:
         return "a payload on the robot that `payload_mass_kg` does not state"
     return ("a payload mass or centre of mass other than `payload_mass_kg` states, or link "

@@ -136,6 +136,9 @@ class CalibrationRecord:
     # the masses (kg) of the payloads the poses stated each (identified_with's
     # payload_sessions; since 0.2.25), () where one payload was the run's
     payload_sessions_kg: tuple[float, ...] = ()
+    # the joint gains parameters.json's ``joint_gains`` records as not 0 (names; since
+    # 0.2.26), () where it records none
+    joint_gains_recorded: tuple[str, ...] = ()
 
     def unidentified(self, not_identifiable: Sequence[int]) -> tuple[int, ...]:
         """The joints whose compliance was not identified at calibration: those of
@@ -232,9 +235,11 @@ def read_record(parameters_path: str | Path | None,
         _check_against_parameters(covariance, parameters_path)
     _check_links(document.get("links"), parameters_path, path)
     registration = _registration(document, base, path)
+    gains = _recorded_gains(document.get("joint_gains"), path)
     compliance = document.get("compliance")
     if compliance is None:
-        return CalibrationRecord(base_identified=base, tip_orientation_std_rad=tip_std,
+        return CalibrationRecord(joint_gains_recorded=gains, base_identified=base,
+                                 tip_orientation_std_rad=tip_std,
                                  tip_orientation_turns=turns, joint_range=joint_range,
                                  covariance=covariance,
                                  registration_covariance=registration[0],
@@ -269,7 +274,22 @@ def read_record(parameters_path: str | Path | None,
                              identified_payload=_identified_payload(
                                  mass_kg, identified_with.get("payload_com_tip_mm")),
                              payload_sessions_kg=_session_masses(
-                                 identified_with.get("payload_sessions"), path))
+                                 identified_with.get("payload_sessions"), path),
+                             joint_gains_recorded=gains)
+
+
+def _recorded_gains(block: object, path: str | Path) -> tuple[str, ...]:
+    """The names of the gains not 0 in parameters.json's ``joint_gains`` (() for null); an
+    InputError for a block that is not {"joints": [{"name", "value"}, ...]}."""
+    if block is None:
+        return ()
+    joints = block.get("joints") if isinstance(block, dict) else None
+    entries = [(j.get("name"), _finite(j.get("value"))) if isinstance(j, dict) else (None, None)
+               for j in joints] if isinstance(joints, list) else [(None, None)]
+    if any(not isinstance(name, str) or value is None for name, value in entries):
+        raise InputError(f"'joint_gains' should be null or list its joints' name and value "
+                         f"(ppm), got {block!r}: {_WHAT}", file=str(path))
+    return tuple(str(name) for name, value in entries if value != 0.0)
 
 
 def _session_masses(sessions: object, path: str | Path) -> tuple[float, ...]:

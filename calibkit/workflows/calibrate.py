@@ -266,7 +266,9 @@ def orientation_columns_hint(robot: Robot, measured: MeasurementSet,
                         sigma_rotation=None, point_is_frame=True)
     try:
         alone = identify_prepared(prepare(robot, positions, robot_T_measurement, options.start,
-                                          gravity_model(robot, options.compliance, warn=False)),
+                                          gravity_model(robot, options.compliance, warn=False),
+                                          bool(options.gain_joint_indices(
+                                              robot.chain.n_joints))),
                                   rows, options)
     except CalibkitError:
         return None
