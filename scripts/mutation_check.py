@@ -4216,6 +4216,18 @@ MUTANTS = [
            "                               gains_modelled=problem.space.joint_gains or "
            "problem.space.has_compliance)",
            (JG + "test_a_compliance_fit_of_gained_data_names_the_gains",)),
+    Mutant("r226 M3 a tilted joint 1's compliance N again",
+           "calibkit/identification/identifiability.py",
+           "NEGLIGIBLE_TORQUE_FRACTION = 1e-4",
+           "NEGLIGIBLE_TORQUE_FRACTION = 1e-3",
+           (JG + "test_joint_1_under_a_tilt_keeps_its_compliance_beside_the_gain",)),
+    Mutant("simulate's rule of rigid joints follows the identification's",
+           "calibkit/simulation/compliance.py",
+           "    carried = ~negligible_torques(rms, robot.chain.joint_types, "
+           "RULE_RIGID_TORQUE_FRACTION)",
+           "    carried = ~negligible_torques(rms, robot.chain.joint_types)",
+           (T + "test_simulate_compliance.py::"
+            "test_the_rule_keeps_a_joint_of_a_thousandth_of_the_torque_rigid",)),
 ]
 
 

@@ -392,7 +392,7 @@ def test_marker_offsets_of_a_rigid_robot_stay_identifiable():
 def test_a_small_torque_is_compared_with_its_own_kind_of_joint():
     """TIAGo's torso (prismatic) carries 185 N; its wrist joint 0.055 Nm. Against the largest
     of all joints (185, a force) the wrist was N; a torque compares with torques: 0.055 of 20
-    Nm is 2.8e-3, above NEGLIGIBLE_TORQUE_FRACTION, so I; 0.01 Nm (5e-4 of 20) is N."""
+    Nm is 2.8e-3, above NEGLIGIBLE_TORQUE_FRACTION, so I; 0.001 Nm (5e-5 of 20) is N."""
     from calibkit.identification.identifiability import (  # noqa: PLC0415
         Identifiability,
         _compliance_without_torque_is_n,
@@ -404,7 +404,7 @@ def test_a_small_torque_is_compared_with_its_own_kind_of_joint():
     space = ParameterSpace.build(robot.chain, (1,), gravity)
     compliances = tuple(int(i) for i in space.compliance_indices)
     found = Identifiability(compliances, compliances, (), (), len(compliances))
-    torque_rms = np.array([185.0, 20.0, 12.0, 6.0, 3.0, 1.0, 0.01, 0.055])
+    torque_rms = np.array([185.0, 20.0, 12.0, 6.0, 3.0, 1.0, 0.001, 0.055])
     moved = _compliance_without_torque_is_n(found, space, torque_rms)
     statuses = [moved.status(i) for i in compliances]
     assert statuses == ["I", "I", "I", "I", "I", "I", "N", "I"]

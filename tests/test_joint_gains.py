@@ -584,3 +584,30 @@ def test_a_compliance_fit_of_gained_data_names_the_gains(robot, campaign):
     named = [str(w.message) for w in caught if "times the position RMS" in str(w.message)]
     assert named and "a joint's scale error (a gear ratio, a track's pitch): `joint_gains`" \
         in named[0]
+
+
+def test_joint_1_under_a_tilt_keeps_its_compliance_beside_the_gain(robot):
+    """Review r226 M3: under 1 mrad of tilt an IRB 6600's joint 1 carries about 1e-3 of
+    joint 2's RMS torque (computed here with Pinocchio's generalized gravity of the URDF at
+    random joints, 150 kg at 0.2 m on the tip axis), above the 1e-4 below which a
+    compliance is taken as N: c1 is identifiable beside gain1 (it had been N under 1e-3, and
+    the gain took its 40 um)."""
+    tilt = 1e-3
+    down = (0.0, np.sin(tilt), -np.cos(tilt))
+    model = pin.buildModelFromUrdf(str(robot.urdf_path))
+    frame = model.frames[model.getFrameId("L")]
+    model.appendBodyToJoint(frame.parentJoint, pin.Inertia(150.0, np.array([0.0, 0.0, 0.2]),
+                                                           np.zeros((3, 3))), frame.placement)
+    model.gravity.linear = 9.80665 * np.array(down)
+    data = model.createData()
+    lower, upper = robot.chain.joints.sampling_bounds()
+    q = np.random.default_rng(0).uniform(lower, upper, (200, 6))
+    torques = np.array([pin.computeGeneralizedGravity(model, data, row) for row in q])
+    rms = np.sqrt(np.mean(torques ** 2, axis=0))
+    assert 1e-4 < rms[0] / rms[1] < 1e-3
+    setup = ck.ComplianceSetup(payload_mass_kg=150.0, payload_com_tip_m=(0.0, 0.0, 0.2),
+                               gravity_direction_base=down)
+    space, result = ck.identifiability(robot, "complete", compliance=ck.ComplianceOptions(
+        "all", setup), joint_gains="all")
+    status = {space.table[i].name: result.status(i) for i in range(len(space.table))}
+    assert status["c1"] == "I" and status["gain1"] == "I"

@@ -320,3 +320,23 @@ def test_the_rule_compares_a_torque_with_torques():
     stiffness = rule_stiffness(robot, GravityTorques(robot))
     assert np.isinf(stiffness[1]) and np.isfinite(stiffness[0])
     assert np.isfinite(stiffness[7]) and stiffness[7] < stiffness[6]
+
+
+def test_the_rule_keeps_a_joint_of_a_thousandth_of_the_torque_rigid():
+    """The rule's rigid joints stay those below 1e-3 of the largest torque of their kind
+    (RULE_RIGID_TORQUE_FRACTION), whatever the identification's N rule (1e-4 since 0.2.26):
+    an IRB 6600 0.3 mrad off level loads joint 1 with 1e-4..1e-3 of joint 2's RMS torque
+    (measured here with the gravity model at 2,000 uniform joints), and the rule keeps it
+    rigid rather than soft enough to turn 0.5 mrad under that torque."""
+    from calibkit.dynamics.setup import ComplianceSetup
+
+    robot = load_robot("irb6600")
+    tilt = 3e-4
+    gravity = GravityTorques(robot, ComplianceSetup(
+        gravity_direction_base=(0.0, np.sin(tilt), -np.cos(tilt))))
+    lower, upper = robot.chain.joints.sampling_bounds()
+    q = np.random.default_rng(5).uniform(lower, upper, (2000, 6))
+    rms = np.sqrt(np.mean(gravity.torques(q) ** 2, axis=0))
+    assert 1e-4 < rms[0] / rms.max() < 1e-3
+    stiffness = rule_stiffness(robot, gravity)
+    assert stiffness[0] == float("inf") and np.all(np.isfinite(stiffness[1:5]))

@@ -234,22 +234,25 @@ def _mapped(local: Identifiability, candidates: list[int]) -> Identifiability:
 
 # a compliance whose joint's RMS torque over the design is below this fraction of the largest
 # of the joints of its kind (revolute: Nm, prismatic: N; a force and a torque do not compare)
-# is N (structural_identifiability)
-NEGLIGIBLE_TORQUE_FRACTION = 1e-3
+# is N (structural_identifiability). 1e-3 before 0.2.26: joint 1 of an IRB 6600 under a 1 mrad
+# tilt (7.8 Nm beside 5,800 on joint 2) was N while its 2 urad/Nm turned the tool 40 um, and
+# the joint's gain took it (review r226 M3: 244 +- 1.5 ppm for 250, held-out error 1.9 times
+# the predicted; identified: c1 1.96 for 2 urad/Nm, the gain unbiased, 0.85 times)
+NEGLIGIBLE_TORQUE_FRACTION = 1e-4
 # and below this (Nm or N) whatever the others carry: round-off of a torque that is zero
 NEGLIGIBLE_TORQUE_FLOOR = 1e-9
 
 
-def negligible_torques(torque_rms: np.ndarray, joint_types) -> np.ndarray:
+def negligible_torques(torque_rms: np.ndarray, joint_types,
+                       fraction: float = NEGLIGIBLE_TORQUE_FRACTION) -> np.ndarray:
     """Per joint, whether its RMS gravity torque (Nm, N for a prismatic joint) is negligible:
-    below NEGLIGIBLE_TORQUE_FRACTION of the largest of the joints of its kind, or below
+    below ``fraction`` of the largest of the joints of its kind, or below
     NEGLIGIBLE_TORQUE_FLOOR."""
     torque_rms = np.asarray(torque_rms, dtype=float)
     revolute = np.array([t is JointType.REVOLUTE for t in joint_types])
     largest = np.array([float(torque_rms[revolute == kind].max(initial=0.0))
                         for kind in revolute])  # of each joint's kind
-    return (torque_rms < NEGLIGIBLE_TORQUE_FRACTION * largest) \
-        | (torque_rms < NEGLIGIBLE_TORQUE_FLOOR)
+    return (torque_rms < fraction * largest) | (torque_rms < NEGLIGIBLE_TORQUE_FLOOR)
 
 
 def _compliance_without_torque_is_n(found: Identifiability, space: ParameterSpace,

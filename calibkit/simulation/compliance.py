@@ -11,7 +11,7 @@ The true stiffness of each joint (Nm/rad; N/m for a prismatic joint) is, in this
    (0.5 mrad; 0.5 mm for a prismatic joint) RMS under its gravity torques (links and payload,
    the set-up's gravity direction) over :data:`RULE_SAMPLES` configurations drawn uniformly
    inside the joint limits with seed :data:`RULE_SEED`, k_i = rms(tau_i) / 0.5e-3. A joint
-   whose RMS torque is below ``NEGLIGIBLE_TORQUE_FRACTION`` of the largest of the joints of
+   whose RMS torque is below :data:`RULE_RIGID_TORQUE_FRACTION` of the largest of the joints of
    its kind (joint 1 of a floor mount; a torque compares with torques, a force with forces)
    is rigid.
 
@@ -28,10 +28,7 @@ import numpy as np
 
 from calibkit.dynamics.gravity import GravityTorques
 from calibkit.errors import InputError, InvalidOption
-from calibkit.identification.identifiability import (
-    NEGLIGIBLE_TORQUE_FRACTION,
-    negligible_torques,
-)
+from calibkit.identification.identifiability import negligible_torques
 from calibkit.identification.problem import CalibrationProblem, ParameterSpace
 from calibkit.measurements import MeasurementSet
 from calibkit.model.parameters import PLAUSIBLE_ROTARY_COMPLIANCE_RAD_PER_NM
@@ -51,10 +48,13 @@ STATED_STIFFNESS = {
                   "irb120.STIFFNESS_NM_PER_RAD: joints 2 and 3 fitted on a real IRB 120 "
                   "(issue #12), joints 1, 4, 5, 6 assumed (docs/compliance.md)"),
 }
+# the rule's joints with an RMS torque below this fraction of the largest of their kind are
+# rigid (the rule would make them soft enough to deflect 0.5 mrad under almost no torque)
+RULE_RIGID_TORQUE_FRACTION = 1e-3
 RULE_TEXT = (f"rule: each joint deflects {RULE_DEFLECTION_RMS * 1e3:g} mrad "
              f"({RULE_DEFLECTION_RMS * 1e3:g} mm for a prismatic joint) RMS under its gravity "
              f"torques over {RULE_SAMPLES} configurations uniform in the joint limits (seed "
-             f"{RULE_SEED}); joints with an RMS torque below {NEGLIGIBLE_TORQUE_FRACTION:g} of "
+             f"{RULE_SEED}); joints with an RMS torque below {RULE_RIGID_TORQUE_FRACTION:g} of "
              "the largest of their kind (revolute, prismatic) are rigid")
 
 
@@ -108,7 +108,7 @@ def rule_stiffness(robot: Robot, gravity: GravityTorques) -> tuple[float, ...]:
     lower, upper = joint_bounds(robot.chain)
     joints = np.random.default_rng(RULE_SEED).uniform(lower, upper, (RULE_SAMPLES, len(lower)))
     rms = np.sqrt(np.mean(gravity.torques(joints) ** 2, axis=0))
-    carried = ~negligible_torques(rms, robot.chain.joint_types)
+    carried = ~negligible_torques(rms, robot.chain.joint_types, RULE_RIGID_TORQUE_FRACTION)
     return tuple(float(t / RULE_DEFLECTION_RMS) if c else float("inf")
                  for t, c in zip(rms, carried))
 
