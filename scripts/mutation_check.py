@@ -4228,6 +4228,21 @@ MUTANTS = [
            "    carried = ~negligible_torques(rms, robot.chain.joint_types)",
            (T + "test_simulate_compliance.py::"
             "test_the_rule_keeps_a_joint_of_a_thousandth_of_the_torque_rigid",)),
+    Mutant("r226c M1 a compliance unloaded at the fitted base kept",
+           "calibkit/identification/identify.py",
+           "        if unloaded:  # N, and the fit again without them",
+           "        if False:  # N, and the fit again without them",
+           (T + "test_gravity_level.py::"
+            "test_a_level_robots_joint_1_under_a_levelled_tracker_stays_n",)),
+    Mutant("r226c M1 judged where the fit did not place gravity",
+           "calibkit/identification/identify.py",
+           "    if gravity is None or not options.identify_base or \\\n"
+           "            gravity.setup.gravity_direction_measurement is None:\n        return ()",
+           "    if gravity is None or not options.identify_base or \\\n"
+           "            gravity.setup.gravity_direction_measurement is None or True:\n"
+           "        return ()",
+           (T + "test_gravity_level.py::"
+            "test_a_level_robots_joint_1_under_a_levelled_tracker_stays_n",)),
 ]
 
 

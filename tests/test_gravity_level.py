@@ -570,3 +570,36 @@ def test_the_torque_refit_ends_at_the_minimum_under_a_tilted_gravity():
     again = solve(problem, result.estimate, free, IdentifyOptions().solver)
     moved = np.abs(again.values[free] - result.estimate[free]) / fit.std_error[free]
     assert moved.max() < 1e-2, moved.max()
+
+
+@pytest.mark.filterwarnings("ignore::calibkit.CalibkitWarning")
+def test_a_level_robots_joint_1_under_a_levelled_tracker_stays_n():
+    """Review r226c M1: a robot level under a levelled tracker (the tracker turned about its
+    vertical only), measured with noise: the model's structure judges c1 under the start's
+    base, a guess some 0.1-2 mrad off level, which loads joint 1; at the fitted base (level
+    within the noise) its torque is under 1e-4 of joint 2's (checked here on the truth's
+    torques: exactly 0), so c1 is N and 0 and the fit is made without it (it had come out
+    at -212,601 +- 91,602 urad/Nm on an IRB 120); c2..c5 within 4 standard errors of the
+    truth."""
+    robot = load_robot("irb6600")
+    chain = robot.chain
+    rng = np.random.default_rng(21)
+    values, compliances = truth_of(robot, rng)
+    level_axis = [chain.table.index(n) for n in ("base_rx", "base_ry", "alpha1")]
+    values[level_axis] = chain.table.nominal()[level_axis]  # joint 1's axis vertical
+    tracker_T_robot = pin.SE3(pin.rpy.rpyToMatrix(0.0, 0.0, 0.8), np.array([2.5, -1.0, 0.4]))
+    truth = ComplianceSetup(175.0, (0.0, 0.0, 0.2))
+    torques = calibrated_urdf_torques(robot, values, truth)
+    joints = rng.uniform(0.9 * chain.lower, 0.9 * chain.upper, (60, chain.n_joints))
+    assert np.abs(torques(joints)[:, 0]).max() < 1e-9  # joint 1 carries nothing
+    deflected = np.array([fsolve(lambda x, q=q: x - q - compliances * torques(x)[0], q,
+                                 xtol=1e-12) for q in joints])
+    rigid = ck.simulate_measurements(robot, deflected, values, sigma_position_m=2e-5,
+                                     sigma_rotation_rad=1e-4, rng=np.random.default_rng(3))
+    data = transformed(dataclasses.replace(rigid, joints=joints), tracker_T_robot)
+    fit = ck.identify(robot, data, options("level"), warn=False)
+    result = fit.result
+    status = dict(zip(result.space.table.names, result.status()))
+    assert status["c1"] == "N" and fit.compliances[0] == 0.0
+    std = result.std_error[result.space.compliance_indices]
+    assert np.all(np.abs(fit.compliances[1:5] - compliances[1:5]) < 4 * std[1:5])

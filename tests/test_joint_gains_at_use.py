@@ -331,7 +331,7 @@ def test_cli_rapid_module_and_urdf_name_the_gains(setup, tmp_path, capsys):
     urdf_alone = ParametricModel(setup["robot"].chain,
                                  calibration.chain_values).fk_batch(data.joints)[0]
     gap_mm = np.linalg.norm(with_gains - urdf_alone, axis=1) * 1e3
-    shown = re.search(r"without them the URDF's tool is ([0-9.e]+) mm RMS \(([0-9.e]+) mm", note)
+    shown = re.search(r"they move the tool ([0-9.e]+) mm RMS \(([0-9.e]+) mm", note)
     assert shown is not None
     # four significant digits
     assert float(shown[1]) == pytest.approx(np.sqrt(np.mean(gap_mm ** 2)), rel=1e-3)

@@ -1172,16 +1172,15 @@ class Calibration:
         gap = self._urdf_without_gains_m
         if note is None or gap is None:
             return note
-        return (f"{note}; without them the URDF's tool is {gap[0] * 1e3:.4g} mm RMS "
-                f"({gap[1] * 1e3:.4g} mm at most) from the calibrated model's at the "
-                "identification poses")
+        return (f"{note}; they move the tool {gap[0] * 1e3:.4g} mm RMS ({gap[1] * 1e3:.4g} "
+                "mm at most) at the identification poses")
 
     @cached_property
     def _urdf_without_gains_m(self) -> tuple[float, float, float] | None:
         """(RMS, largest) distance (m) of the tool point (each marker's, for marker data)
-        between the calibrated model with and without its joint gains over the
-        identification poses, and the fit's own position RMS there (m); None without
-        non-zero gains."""
+        between the calibrated model with and without its joint gains (its compliances, if
+        any, in both: the gains' own share) over the identification poses, and the fit's own
+        position RMS there (m); None without non-zero gains."""
         gains = self.joint_gains()
         if gains is None or not np.any(gains):
             return None
@@ -1203,13 +1202,13 @@ class Calibration:
         gap = self._urdf_without_gains_m
         if gap is None or not gap[0] > URDF_GAIN_GAP_RATIO * gap[2]:
             return None
-        return (f"calibrated.urdf cannot hold the joint gains: alone it puts the tool "
-                f"{gap[0] * 1e3:.3g} mm RMS ({gap[1] * 1e3:.3g} mm at most) from the calibrated "
-                f"model at the identification poses, {gap[0] / gap[2]:.3g} times the fit's "
-                f"position RMS ({gap[2] * 1e3:.3g} mm): use the calibration through calibkit "
-                "(fk, ik, correct apply the gains) or multiply each commanded joint by "
-                "1 + gain; a calibration without `joint_gains` gives the URDF that fits best "
-                "on its own")
+        return (f"calibrated.urdf cannot hold the joint gains, which move the tool "
+                f"{gap[0] * 1e3:.3g} mm RMS ({gap[1] * 1e3:.3g} mm at most) at the "
+                f"identification poses, {gap[0] / gap[2]:.3g} times the fit's position RMS "
+                f"({gap[2] * 1e3:.3g} mm): the URDF alone is off by that much; use the "
+                "calibration through calibkit (fk, ik, correct apply the gains) or multiply "
+                "each commanded joint by 1 + gain; a calibration without `joint_gains` gives "
+                "the URDF that fits best on its own")
 
     @cached_property
     def tip_orientation_std_rad(self) -> np.ndarray | None:

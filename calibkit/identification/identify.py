@@ -39,6 +39,7 @@ from calibkit.identification.identifiability import (
     NEGLIGIBLE_INERTIAL_FRACTION,
     Identifiability,
     classify_columns,
+    negligible_torques,
     structural_identifiability,
 )
 from calibkit.identification.model_error_rule import (
@@ -1101,6 +1102,18 @@ def _identify(chain, measurements, options, initial, gravity,
     outcome = solve(problem, begin, free, options.solver, at_start)
     if gravity is not None:
         space, problem, outcome = _torques_at_fit(problem, outcome, free, options)
+        unloaded = _unloaded_at_fit(problem, free, options)
+        if unloaded:  # N, and the fit again without them (from the start, at 0)
+            free = [i for i in free if i not in unloaded]
+            structural = dataclasses.replace(
+                structural, identifiable=tuple(i for i in structural.identifiable
+                                               if i not in unloaded),
+                not_identifiable=tuple(sorted(structural.not_identifiable + unloaded)),
+                rank=structural.rank - len(unloaded))
+            again = np.array(begin, dtype=float)
+            again[list(unloaded)] = start[list(unloaded)]
+            outcome = solve(problem, again, free, options.solver)
+            space, problem, outcome = _torques_at_fit(problem, outcome, free, options)
     original = problem  # the data's own sigmas, which the model-error indicator judges
     components = None
     estimated = kinds_to_estimate(measurements, options.variance_factor, options.solver.loss)
@@ -1300,6 +1313,25 @@ def _torques_at_fit(problem: CalibrationProblem, outcome: SolverOutcome, free: l
         history += step.ssq_history
     return space, problem, dataclasses.replace(outcome, iterations=iterations,
                                                ssq_history=history)
+
+
+def _unloaded_at_fit(problem: CalibrationProblem, free: list[int],
+                     options: IdentifyOptions) -> tuple[int, ...]:
+    """The free compliances whose joint's RMS torque over the poses is negligible
+    (:func:`negligible_torques`) under the gravity the fit placed, where the fit placed it:
+    a measurement-frame gravity (a levelled tracker's) with the base identified. The model's
+    structure judged them under the start's base, a guess 0.5-2 mrad off, which loads joint 1
+    of a level robot with 5e-4..2e-3 of joint 2's torque: at the fitted, level base that
+    torque is gone, and an IRB 120's c1 came out at -212,601 +- 91,602 urad/Nm, warned of as
+    a fit absorbing another error (review r226c M1; a tilted robot's joint 1 stays loaded)."""
+    space = problem.space
+    gravity = space.gravity
+    if gravity is None or not options.identify_base or \
+            gravity.setup.gravity_direction_measurement is None:
+        return ()
+    negligible = negligible_torques(problem.torque_rms(), space.chain.joint_types)
+    return tuple(int(index) for j, index in enumerate(space.compliance_indices)
+                 if negligible[j] and int(index) in free)
 
 
 def _variance_components(problem: CalibrationProblem, outcome: SolverOutcome, free: list[int],
