@@ -539,16 +539,17 @@ def test_gain_rows_deleted_beside_a_record_of_them_are_refused(robot, fits, tmp_
 
 
 def test_simulate_refuses_a_deviations_file_with_gain_rows(robot, fits, tmp_path):
-    """Review r226 M2: simulate's true robot has no gains, and a deviations file's gain rows
-    had been dropped in silence: an InputError naming the file and the first gain row's
-    line."""
+    """Review r226 M2: without `joint_gains` simulate's true robot has no gains, and a
+    deviations file's gain rows had been dropped in silence: an InputError naming the file
+    and the first gain row's line, saying to add `joint_gains` (with it they are the true
+    gains: tests/test_simulate_joint_gains.py)."""
     fits["all"].save(tmp_path / "run")
     path = tmp_path / "run" / "parameters.csv"
     line = 1 + next(k for k, row in enumerate(path.read_text().splitlines())
                     if row.startswith("gain1,"))
     settings = ck.SimulationSettings(deviations="file", deviations_file=str(path),
                                      random_sets=0, candidates=40, select=20)
-    with pytest.raises(InputError, match="simulate does not simulate") as caught:
+    with pytest.raises(InputError, match="add `joint_gains`") as caught:
         ck.simulate(settings, robot=robot)
     assert (caught.value.file, caught.value.row) == (str(path), line)
 

@@ -16,10 +16,16 @@ import numpy as np
 from calibkit.api.argument_checks import optional_instance, progress_argument
 from calibkit.arguments import flag, instance
 from calibkit.errors import CalibkitWarning, InputError
+from calibkit.identification.compliance import NONE
 from calibkit.identification.problem import CalibrationProblem
 from calibkit.io.atomic import write_folder
 from calibkit.io.json_files import json_text
-from calibkit.io.parameters_csv import parameters_table, read_compliances, read_parameters
+from calibkit.io.parameters_csv import (
+    parameters_table,
+    read_compliances,
+    read_joint_gains,
+    read_parameters,
+)
 from calibkit.model.joint_gains import is_gain_name
 from calibkit.model.segment_change import ANOTHER_FRAME_M, ANOTHER_FRAME_RAD, set_up_change
 from calibkit.report.figures import (
@@ -33,6 +39,7 @@ from calibkit.simulation.compliance import stiffness_from_compliances
 from calibkit.simulation.deviations import DeviationSource
 from calibkit.simulation.monte_carlo import SetTask
 from calibkit.simulation.parallel import checked_jobs, resolve_jobs, start_worker_server
+from calibkit.units import PPM_PER_UNIT
 from calibkit.workflows.simulate import SimulationResult, SimulationSettings, run_simulation
 from calibkit.workflows.simulation_tables import (
     candidates_csv,
@@ -269,18 +276,29 @@ def deviations_of_file(settings: SimulationSettings, robot: Robot
                        ) -> tuple[SimulationSettings, np.ndarray]:
     """The true robot of ``settings.deviations_file``: its chain values (the deviations the
     file lists, the rest nominal) and the settings with its compliance rows as the true
-    stiffnesses (1/c; a joint without a row is rigid). An InputError where those cannot be
-    used: no `compliance` to simulate them with, or `stiffness_nm_per_rad` given as well."""
+    stiffnesses (1/c; a joint without a row is rigid) and its gain rows as the true gains
+    (``true_gains_ppm``, since 0.2.26). An InputError where those cannot be used: no
+    `compliance` (`joint_gains`) to simulate them with, or `stiffness_nm_per_rad`
+    (`true_gains_ppm`) given as well."""
     path = str(settings.deviations_file)
     values = read_parameters(path, robot.chain.table, complete=False)
     _check_set_up_deviations(robot, values, path)
     gains = [i for i, name in enumerate(parameters_table(path).column_text("name"))
              if is_gain_name(name)]
-    if gains:  # since 0.2.26 (review r226 M2: they had been dropped in silence)
-        raise InputError("the deviations file has joint-gain rows (gain1..gainN), which "
-                         "simulate does not simulate (its true robot's joints move as "
-                         "commanded): delete those rows", file=path,
-                         row=parameters_table(path).line_number(gains[0]), column="name")
+    if gains and settings.joint_gains == NONE:  # review r226 M2: they had been dropped
+        raise InputError("the deviations file has joint-gain rows (gain1..gainN): add "
+                         "`joint_gains` (the joints whose gains to identify) to simulate a "
+                         "robot whose joints move (1 + gain) q, or delete those rows",
+                         file=path, row=parameters_table(path).line_number(gains[0]),
+                         column="name")
+    if gains:  # since 0.2.26: the true gains (ppm), as the compliance rows below
+        if settings.true_gains_ppm is not None:
+            raise InputError("the true joint gains come from `true_gains_ppm` or from the "
+                             "deviations file's gain rows, not both", file=path)
+        file_gains = read_joint_gains(path, robot.chain)
+        assert file_gains is not None
+        settings = replace(settings, true_gains_ppm=tuple(
+            float(v) for v in file_gains.values * PPM_PER_UNIT))
     compliances = read_compliances(path, robot.chain, complete=False)
     if compliances is None:
         return settings, values

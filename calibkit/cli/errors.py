@@ -38,6 +38,7 @@ FLAGS = {
     "gravity_frame": "--gravity",
     "gravity_placed_by": "--gravity",
     "stiffness_nm_per_rad": "--stiffness",
+    "true_gains_ppm": "--true-gains",
     "lower": "--bounds",
     "upper": "--bounds",
     "markers_m": "--marker",

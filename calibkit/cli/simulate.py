@@ -12,7 +12,12 @@ from calibkit.api.simulation import (
     simulate,
 )
 from calibkit.cli.command import CalibkitCommand
-from calibkit.cli.compliance_options import compliance_options, parse_gravity, parse_payload
+from calibkit.cli.compliance_options import (
+    compliance_options,
+    joint_gains_option,
+    parse_gravity,
+    parse_payload,
+)
 from calibkit.cli.options import (
     check_file_or_word,
     input_files,
@@ -79,6 +84,17 @@ def parse_stiffness(text: str | None) -> tuple[float, ...] | None:
     return tuple(float(v) for v in numbers if v is not None)
 
 
+def parse_true_gains(text: str | None) -> tuple[float, ...] | None:
+    """--true-gains PPM1,...,PPMN: finite numbers (their count and range: the settings')."""
+    if text is None:
+        return None
+    numbers = [parse_number(p) for p in text.split(",")]
+    if not numbers or any(v is None for v in numbers):
+        raise InputError(f"--true-gains takes PPM1,...,PPMN (the true joint gains in ppm, one "
+                         f"number per chain joint), got '{text}'")
+    return tuple(float(v) for v in numbers if v is not None)
+
+
 def compliance_settings(compliance_text: str | None, payload_text: str | None,
                         gravity_text: str | None, stiffness_text: str | None) -> dict:
     """The compliance fields of `SimulationSettings` from --compliance, --payload, --gravity
@@ -132,6 +148,11 @@ def compliance_settings(compliance_text: str | None, payload_text: str | None,
                    "prismatic joint; inf: rigid). Default: the IRB 6600's assumed and the "
                    "IRB 120's stated values, else those that deflect each joint 0.5 mrad RMS "
                    "under gravity.")
+@joint_gains_option
+@click.option("--true-gains", "true_gains_text", default=None,
+              help="With --joint-gains: the true robot's joint gains PPM1,...,PPMN (ppm, one "
+                   "per chain joint; its joints move (1 + gain) q; each within 100000). "
+                   "Default: 0 (a deviations file's gain rows, where it has them).")
 @click.option("--no-report/--report", default=False,
               help="Do not write report.html (its figures are not drawn).")
 @click.option("--out", "out_dir", required=True, type=click.Path(file_okay=False))
@@ -139,9 +160,10 @@ def simulate_command(robot_spec, base, tip, noise, deviations, scale, n_candidat
                      random_sets, index, model, measure, marker_offsets, solver, max_iter,
                      sensor, max_incline, restarts, floor_mm, self_collision, beam_radius_mm,
                      seed, jobs, compliance_text, payload_text, gravity_text, stiffness_text,
-                     no_report, out_dir):
+                     joint_gains_text, true_gains_text, no_report, out_dir):
     """Thesis chapter 5: select, identify and validate on a simulated robot (with
-    --compliance: a robot whose joints deflect under gravity)."""
+    --compliance: a robot whose joints deflect under gravity; with --joint-gains, one whose
+    joints move (1 + gain) q)."""
     source, deviations_file = deviation_choice(deviations)
     inputs = input_files(robot_spec, deviations_file)
     check_output_folder("out", out_dir, SIMULATION_FILES, inputs)
@@ -161,7 +183,8 @@ def simulate_command(robot_spec, base, tip, noise, deviations, scale, n_candidat
         beam_radius_mm=beam_radius_mm, measure=measure,
         markers_mm=tuple(tuple(float(v) for v in parse_triple(text, "--marker"))
                          for text in marker_offsets),
-        **compliance)
+        joint_gains=compliance_joints(joint_gains_text, "joint_gains"),
+        true_gains_ppm=parse_true_gains(true_gains_text), **compliance)
     with progress_bar(f"simulate {noise}", random_sets + 1, "set") as advance:
         # a deviations file (its deviations, the rest nominal; its compliance rows the true
         # compliances) is read by simulate itself

@@ -238,12 +238,38 @@ def simulation_report(summary: dict, errors_csv: str, rms_csv: str,
                         if "orientation_mrad" in bound else "") + ".</p>")
     if "true_compliance" in summary:
         parts.append(_simulated_compliance(summary))
+    if "without_gains" in summary:
+        parts.append(_simulated_gains(summary))
     recorded = {k: summary[k] for k in ("settings", "noise") if k in summary}
     parts += ["<h2>Absolute estimation errors (Tables 5.3-5.5 layout) and Cramer-Rao bound</h2>",
               _csv_table(errors_csv), "<h2>Settings</h2>",
               f"<pre>{html.escape(json.dumps(recorded, indent=2))}</pre>"]
     return ("<!DOCTYPE html><html><head><meta charset='utf-8'><title>calibkit simulate</title>"
             f"<style>{_STYLE}</style></head><body>{''.join(parts)}</body></html>\n")
+
+
+def _simulated_gains(summary: dict) -> str:
+    """``simulate --joint-gains`` (since 0.2.26): the true gains, the gains' efficiency and
+    the fit of the same data without gains."""
+    true_ppm = summary["settings"].get("true_gains_ppm") or []
+    efficiency = {k: v for k, v in summary["efficiency_gains"].items() if k != "definition"}
+    without = summary["without_gains"]
+    ratio = without["rms_after_over_with_gains"]["position_mm"]
+    parts = ["<h2>The simulated robot's joint gains</h2>",
+             "<p>True gains (the joints move (1 + gain) q): "
+             + ", ".join(f"gain{k} {_number(v)} ppm" for k, v in enumerate(true_ppm, start=1))
+             + ".</p>"]
+    if efficiency:
+        parts.append("<p>Gains' estimation error over the random sets / Cramer-Rao bound: "
+                     + ", ".join(f"{html.escape(k)} {v:.3f}" for k, v in efficiency.items())
+                     + ".</p>")
+    parts.append(f"<p>The same selected poses identified without gains "
+                 f"({without['n_parameters']} parameters) validate at "
+                 f"{_number(without['rms_after']['position_mm'])} mm position RMS"
+                 + ("" if ratio is None else f", {_number(ratio, 3)} times the fit with them")
+                 + ": the error that the gains explain.</p>")
+    parts.append(model_error_paragraph(without.get("model_error"), "Model error without gains"))
+    return "".join(parts)
 
 
 def _simulated_compliance(summary: dict) -> str:

@@ -132,19 +132,23 @@ def true_compliance(robot: Robot, gravity: GravityTorques,
 
 def with_compliances(space: ParameterSpace, geometric: np.ndarray,
                      compliance: np.ndarray) -> np.ndarray:
-    """The parameter vector of ``space`` (chain, c1..cN, markers) from a vector of the same
-    chain without compliances (chain, markers) and the compliances ``compliance``."""
+    """The parameter vector of ``space`` (chain, c1..cN, gains, markers) from a vector of the
+    same chain without compliances (chain, gains if ``space`` has them, markers) and the
+    compliances ``compliance``."""
     values = np.empty(len(space.table))
+    gains_end = space.n_chain + space.n_gain
     values[: space.n_chain] = geometric[: space.n_chain]
     values[space.compliance_indices] = compliance
-    values[space.marker_start:] = geometric[space.n_chain:]
+    values[space.gain_indices] = geometric[space.n_chain: gains_end]
+    values[space.marker_start:] = geometric[gains_end:]
     return values
 
 
 def geometric_part(space: ParameterSpace, values: np.ndarray) -> np.ndarray:
-    """The chain's and the markers' values of ``values`` (a vector of ``space``), without
-    the compliances: a vector of the geometric space."""
-    return np.concatenate([values[: space.n_chain], values[space.marker_start:]])
+    """The chain's, the gains' and the markers' values of ``values`` (a vector of
+    ``space``), without the compliances: a vector of the geometric space."""
+    return np.concatenate([values[: space.n_chain], values[space.gain_indices],
+                           values[space.marker_start:]])
 
 
 @dataclass(frozen=True)

@@ -184,9 +184,12 @@ def _bars(axis, x: np.ndarray, heights: np.ndarray, width: float, label: str,
 def selected_random_bound(names: list[str], selected: np.ndarray, random_mean: np.ndarray,
                           bound_selected: np.ndarray, bound_random: np.ndarray,
                           units: list[str]) -> str:
-    """Estimation errors of the selected set and the random sets beside the Cramer-Rao std."""
-    figure, axes = plt.subplots(2, 1, figsize=(8, 5.5))
-    for axis, unit in zip(axes, ("um", "mrad")):
+    """Estimation errors of the selected set and the random sets beside the Cramer-Rao std:
+    one panel for the lengths (um), one for the angles (mrad) and, where identified, one for
+    the joint gains (ppm, since 0.2.26)."""
+    panels = ("um", "mrad", "ppm") if "ppm" in units else ("um", "mrad")
+    figure, axes = plt.subplots(len(panels), 1, figsize=(8, 2.75 * len(panels)))
+    for axis, unit in zip(axes, panels):
         picked = [i for i, u in enumerate(units) if u == unit]
         x = np.arange(len(picked))
         for k, (values, label) in enumerate(((selected, "selected set"),

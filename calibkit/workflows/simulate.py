@@ -68,7 +68,7 @@ from calibkit.measurements import (
     MeasurementSet,
     far_marker,
 )
-from calibkit.model.parameters import LINK_DEVIATION_TEXT, Parameter
+from calibkit.model.parameters import LINK_DEVIATION_TEXT, PLAUSIBLE_JOINT_GAIN, Parameter
 from calibkit.model.parametric import ParametricModel
 from calibkit.robots import irb6600
 from calibkit.robots.registry import Robot, is_loaded_from, load_robot, robot_spec
@@ -108,7 +108,7 @@ from calibkit.simulation.monte_carlo import (
 )
 from calibkit.simulation.parallel import Task, resolve_jobs, run_tasks, start_worker_server
 from calibkit.simulation.sensor import check_sensor_location, default_sensor_mm
-from calibkit.units import MM_PER_M, MRAD_PER_RAD, m_to_mm, mm_to_m
+from calibkit.units import MM_PER_M, MRAD_PER_RAD, PPM_PER_UNIT, m_to_mm, mm_to_m
 
 __all__ = ["NOISE_LEVELS", "GeometricOnlyFit", "SetOutcome", "SimulationResult",
            "SimulationSettings",
@@ -154,6 +154,24 @@ def parse_noise(text: str) -> tuple[str, float, float]:
                          f"are more than {MAX_NOISE_RATIO:g} times apart, which leaves the "
                          "lighter-weighted rows' parameters to round-off; bring them closer")
     return text, mm_to_m(position_mm), rotation_mrad / MRAD_PER_RAD
+
+
+# the largest true joint gain (ppm): a parameters file's and a calibration's limit (10 %)
+MAX_TRUE_GAIN_PPM = PLAUSIBLE_JOINT_GAIN * PPM_PER_UNIT
+
+
+def check_true_gains(values: object) -> tuple[float, ...]:
+    """``values`` (the true joint gains, ppm) as floats, each finite and within
+    MAX_TRUE_GAIN_PPM of 0; an InvalidOption naming ``true_gains_ppm`` otherwise."""
+    try:
+        out = tuple(float(v) for v in values)  # type: ignore[attr-defined]
+    except (TypeError, ValueError):
+        out = ()
+    if not out or not all(abs(v) <= MAX_TRUE_GAIN_PPM for v in out):  # NaN fails too
+        raise InvalidOption("true_gains_ppm", values, "one number per chain joint (ppm), "
+                            f"each from -{MAX_TRUE_GAIN_PPM:g} to {MAX_TRUE_GAIN_PPM:g} (a "
+                            "joint's scale error of at most 10 %)")
+    return out
 
 
 @dataclass(frozen=True)
@@ -207,12 +225,25 @@ class SimulationSettings:
     # default, and set to their mm,mrad text): sigma per axis, m and rad
     noise_position_m: float | None = None
     noise_rotation_rad: float | None = None
+    # joint gains (since 0.2.26): the joints whose gains every fit identifies ("none", "all"
+    # or joint numbers, as IdentifyOptions.joint_gains), and the true robot's gains (ppm, one
+    # per chain joint; None: 0 for every joint), the latter only with ``joint_gains``
+    joint_gains: str | tuple[int, ...] = NONE
+    true_gains_ppm: tuple[float, ...] | None = None
 
     def __post_init__(self) -> None:
         self._check_fields()
         self._take_si_noise()
         parse_noise(self.noise)
         object.__setattr__(self, "compliance", compliance_joints(self.compliance))
+        object.__setattr__(self, "joint_gains", compliance_joints(self.joint_gains,
+                                                                  "joint_gains"))
+        if self.true_gains_ppm is not None:
+            if self.joint_gains == NONE:  # as a stiffness without `compliance`
+                raise InputError("`true_gains_ppm` goes with `joint_gains`: without it the "
+                                 "simulated robot's joints move as commanded (give the "
+                                 "joints whose gains to identify, or all)")
+            object.__setattr__(self, "true_gains_ppm", check_true_gains(self.true_gains_ppm))
         setup = self.compliance_setup  # validates payload and gravity
         setup.refuse_measurement_frame("gravity", "a gravity", "a simulation, whose data "
                                        "are in the robot's frame")
@@ -350,6 +381,16 @@ class SimulationSettings:
         """The payload and gravity direction of the compliance model."""
         return setup_of_mm(self.payload_mass_kg, self.payload_com_tip_mm, self.gravity)
 
+    def true_gains(self, n_joints: int) -> np.ndarray:
+        """The true robot's joint gains (dimensionless; zeros unless ``true_gains_ppm``); an
+        InvalidOption unless ``true_gains_ppm`` has one value per chain joint."""
+        if self.true_gains_ppm is None:
+            return np.zeros(n_joints)
+        if len(self.true_gains_ppm) != n_joints:
+            raise InvalidOption("true_gains_ppm", self.true_gains_ppm, f"{n_joints} values "
+                                "(ppm), one per chain joint")
+        return np.array(self.true_gains_ppm) / PPM_PER_UNIT
+
     @property
     def compliance_options(self) -> ComplianceOptions:
         """The identification's compliance options (the default ones without compliance);
@@ -389,13 +430,16 @@ class SimulationResult:
     true_compliance: TrueCompliance | None = None
     compliance_effect: ComplianceEffect | None = None
     geometric_only: GeometricOnlyFit | None = None
+    # with joint gains (since 0.2.26): the selected set identified without them
+    without_gains: GeometricOnlyFit | None = None
 
 
 @dataclass(frozen=True, eq=False)
 class GeometricOnlyFit:
     """The selected set identified with the same geometric model but no compliance, on the
     data of the deflecting robot: its result and validation RMS (mm, mrad) on the true poses
-    of the other candidates, i.e. the error that compliance leaves when it is not modelled."""
+    of the other candidates, i.e. the error that compliance leaves when it is not modelled
+    (with joint gains, the same for the model without the gains: ``without_gains``)."""
 
     result: IdentificationResult
     rms_after: dict[str, float]
@@ -538,11 +582,16 @@ def _run(settings: SimulationSettings, progress: Callable[[int], None] | None, j
     chain, kind = robot.chain, settings.kind
     marker_ids = tuple(range(1, max(len(settings.markers_mm), 1) + 1)) \
         if kind is MeasurementKind.POSITION else ()
-    geometric_space = ParameterSpace.build(chain, marker_ids)
+    gains = settings.joint_gains != NONE
+    geometric_space = ParameterSpace.build(chain, marker_ids, joint_gains=gains)
     geometric_start = geometric_space.table.nominal().copy()
     if settings.markers_mm:
-        geometric_start[geometric_space.n_chain:] = mm_to_m(np.ravel(settings.markers_mm))
+        geometric_start[geometric_space.marker_start:] = mm_to_m(np.ravel(settings.markers_mm))
     geometric_truth = true_robot(geometric_space, geometric_start, settings, given_true_values)
+    if gains:  # the true robot's joints move (1 + k) q (the gains start at 0)
+        geometric_truth[geometric_space.gain_indices] = settings.true_gains(chain.n_joints)
+        if settings.true_gains_ppm is None:
+            settings = replace(settings, true_gains_ppm=(0.0,) * chain.n_joints)
     compliance = settings.compliance_options
     gravity = gravity_model(robot, compliance)
     truth = None
@@ -551,7 +600,7 @@ def _run(settings: SimulationSettings, progress: Callable[[int], None] | None, j
     else:
         truth = true_compliance(robot, gravity, settings.stiffness_nm_per_rad)
         settings = replace(settings, stiffness_nm_per_rad=truth.stiffness)
-        space = ParameterSpace.build(chain, marker_ids, gravity)
+        space = ParameterSpace.build(chain, marker_ids, gravity, joint_gains=gains)
         start = with_compliances(space, geometric_start, np.zeros(chain.n_joints))
         true_values = with_compliances(space, geometric_truth, truth.compliance)
     sensor = SensorConstraint(mm_to_m(np.array(settings.sensor_mm or default_sensor_mm(robot))),
@@ -579,7 +628,8 @@ def _run(settings: SimulationSettings, progress: Callable[[int], None] | None, j
     seconds = {"candidates_and_measurements": time.perf_counter() - started}
     options = IdentifyOptions(model=Model(settings.model), solver=SolverSettings(
         solver=Solver(settings.solver), max_iterations=settings.max_iterations, ftol=1e-10,
-        xtol=1e-10), variance_factor=VarianceFactor.A_PRIORI, compliance=compliance)
+        xtol=1e-10), variance_factor=VarianceFactor.A_PRIORI, compliance=compliance,
+        joint_gains=settings.joint_gains)
     reference = identify(chain, exact, replace(options, solver=SolverSettings(
         max_iterations=200, ftol=1e-15, xtol=1e-15)), initial=start, gravity=gravity).estimate
 
@@ -588,7 +638,8 @@ def _run(settings: SimulationSettings, progress: Callable[[int], None] | None, j
         space, candidate_set(joints, kind, sigma_position, sigma_rotation, marker_ids or (1,)),
         SelectionSettings(count=settings.select, index=Index(settings.index),
                           model=settings.model, seed=settings.seed, restarts=settings.restarts,
-                          compliance=settings.compliance), start)
+                          compliance=settings.compliance, joint_gains=settings.joint_gains),
+        start)
     seconds["selection"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
@@ -634,14 +685,20 @@ def _run(settings: SimulationSettings, progress: Callable[[int], None] | None, j
     validation = np.setdiff1d(np.arange(settings.candidates), selection.run.rows)
     rms_initial = rms_report(CalibrationProblem(space, exact.subset(validation)), start)
     names = tuple(space.table[i].name for i in selected.result.free)
-    effect = geometric_only = None
+    effect = geometric_only = without_gains = None
     if gravity is not None:
         effect = compliance_effect(true_space, true_values, exact)
         t0 = time.perf_counter()
-        geometric_only = _geometric_only(geometric_space, measured, exact, selection.run.rows,
-                                         replace(options, compliance=ComplianceOptions()),
-                                         geometric_start)
+        geometric_only = _refit(geometric_space, measured, exact, selection.run.rows,
+                                replace(options, compliance=ComplianceOptions()),
+                                geometric_start)
         seconds["geometric_only"] = time.perf_counter() - t0
+    if gains:  # the selected set without the gains: the error they leave when not modelled
+        t0 = time.perf_counter()
+        without_gains = _refit(ParameterSpace.build(chain, marker_ids, gravity), measured, exact,
+                               selection.run.rows, replace(options, joint_gains=NONE),
+                               np.delete(start, space.gain_indices))
+        seconds["without_gains"] = time.perf_counter() - t0
     seconds["total"] = time.perf_counter() - started
     return SimulationResult(
         settings=settings, robot_name=robot.name, space=space, true_values=true_values,
@@ -650,15 +707,17 @@ def _run(settings: SimulationSettings, progress: Callable[[int], None] | None, j
         selection_history=selection.run.history, selection_indices=selection.indices,
         design_bound=design_bound, seconds=seconds,
         processes=len({outcome.process_id for outcome in outcomes}),
-        true_compliance=truth, compliance_effect=effect, geometric_only=geometric_only)
+        true_compliance=truth, compliance_effect=effect, geometric_only=geometric_only,
+        without_gains=without_gains)
 
 
-def _geometric_only(space: ParameterSpace, measured: MeasurementSet, exact: MeasurementSet,
-                    rows: list[int], options: IdentifyOptions,
-                    start: np.ndarray) -> GeometricOnlyFit:
-    """The rows ``rows`` of ``measured`` identified in the geometric ``space`` (no
-    compliance), validated on the true poses of the other candidates."""
-    result = identify(space.chain, measured.subset(rows), options, initial=start)
+def _refit(space: ParameterSpace, measured: MeasurementSet, exact: MeasurementSet,
+           rows: list[int], options: IdentifyOptions, start: np.ndarray) -> GeometricOnlyFit:
+    """The rows ``rows`` of ``measured`` identified in ``space`` with ``options`` (a model
+    without the compliances or without the gains), validated on the true poses of the other
+    candidates."""
+    result = identify(space.chain, measured.subset(rows), options, initial=start,
+                      gravity=space.gravity)
     validation = np.setdiff1d(np.arange(len(exact)), rows)
     return GeometricOnlyFit(result, rms_report(CalibrationProblem(space,
                                                                   exact.subset(validation)),

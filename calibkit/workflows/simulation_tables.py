@@ -222,12 +222,46 @@ def simulation_summary(result: SimulationResult) -> dict:
     }
     if result.true_compliance is not None:
         summary.update(_compliance_blocks(result, ratios))
+    if result.without_gains is not None:
+        summary.update(_gain_blocks(result, ratios))
     return summary
+
+
+def _gain_blocks(result: SimulationResult, ratios: np.ndarray) -> dict:
+    """``efficiency_gains`` (per identified joint gain) and ``without_gains`` (the selected
+    set identified without the gains), since 0.2.26."""
+    without = result.without_gains
+    assert without is not None
+    space, free_names = result.space, list(result.free_names)
+    efficiency = {name: float(ratios[free_names.index(name)]) for name in free_names
+                  if len(ratios) and space.table[space.table.index(name)].is_joint_gain}
+    model_error = without.result.model_error
+    return {
+        "efficiency_gains": {
+            "definition": "per identified joint gain: RMS estimation error over the random "
+                          "sets / RMS of its Cramer-Rao standard deviations over the same sets",
+            **efficiency},
+        "without_gains": {
+            "definition": f"the selected set identified with the {result.settings.model} "
+                          "model and no joint gains, on the same data, validated on the true "
+                          "poses of the other candidates: the error that the true gains "
+                          "leave where the model has none",
+            "n_parameters": len(without.result.free),
+            "converged": without.result.converged,
+            "iterations": without.result.iterations,
+            "rms_after": without.rms_after,
+            "rms_after_over_with_gains": {
+                key: value / result.selected.rms_after[key] if result.selected.rms_after[key]
+                > 0 else None for key, value in without.rms_after.items()},
+            "model_error": None if model_error is None else model_error.summary(),
+        },
+    }
 
 
 SI_NOISE_SETTINGS = ("noise_position_m", "noise_rotation_rad")
 COMPLIANCE_SETTINGS = ("compliance", "payload_mass_kg", "payload_com_tip_mm", "gravity",
                        "stiffness_nm_per_rad")
+GAIN_SETTINGS = ("joint_gains", "true_gains_ppm")
 
 
 def _settings(settings: SimulationSettings) -> dict:
@@ -237,19 +271,30 @@ def _settings(settings: SimulationSettings) -> dict:
     for key in SI_NOISE_SETTINGS:  # given: recorded beside the noise text they made
         if out[key] is None:
             out.pop(key)
+    if settings.joint_gains == NONE:  # since 0.2.26: recorded where the gains are simulated
+        for key in GAIN_SETTINGS:
+            out.pop(key)
+    else:
+        out["joint_gains"] = _joints_record(settings.joint_gains)
+        out["true_gains_ppm"] = None if settings.true_gains_ppm is None \
+            else list(settings.true_gains_ppm)
     if settings.compliance == NONE:
         for key in COMPLIANCE_SETTINGS:
             out.pop(key)
         return out
     stiffness = settings.stiffness_nm_per_rad
     out.update({
-        "compliance": settings.compliance if isinstance(settings.compliance, str)
-        else [f"J{j}" for j in settings.compliance],
+        "compliance": _joints_record(settings.compliance),
         "payload_com_tip_mm": list(settings.payload_com_tip_mm),
         "gravity": settings.gravity if isinstance(settings.gravity, str)
         else list(settings.gravity),
         "stiffness_nm_per_rad": None if stiffness is None else [_finite(k) for k in stiffness]})
     return out
+
+
+def _joints_record(joints: str | tuple[int, ...]) -> str | list[str]:
+    """"all", "none" or the joints J1, J2, ... of a compliance or gain selection."""
+    return joints if isinstance(joints, str) else [f"J{j}" for j in joints]
 
 
 def _finite(value: float) -> float | None:
