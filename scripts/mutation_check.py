@@ -4044,10 +4044,12 @@ MUTANTS = [
            "        return \"\"",
            (JG + "test_the_fit_without_gains_names_them_among_the_missed_errors",)),
     Mutant("a gain row lost in editing read as 0", "calibkit/io/parameters_csv.py",
-           "    missing = [f\"gain{k}\" for k in range(1, chain.n_joints + 1) if k not in "
-           "named]\n    if missing:",
-           "    missing = [f\"gain{k}\" for k in range(1, chain.n_joints + 1) if k not in "
-           "named]\n    if False:",
+           "               if k not in {joint for _, joint in rows}]\n    if missing:\n"
+           "        raise InputError(f\"no row for {', '.join(missing)}: a parameters file with "
+           "joint \"",
+           "               if k not in {joint for _, joint in rows}]\n    if False:\n"
+           "        raise InputError(f\"no row for {', '.join(missing)}: a parameters file with "
+           "joint \"",
            (JG + "test_edited_gain_rows_are_refused_naming_the_line",)),
     Mutant("gain rows unknown to the geometry's reader", "calibkit/io/parameters_csv.py",
            "                or _GAIN.match(name)) and name not in table.names:",

@@ -313,33 +313,15 @@ def read_compliance_rows(path: str | Path, chain: KinematicChain, complete: bool
     joint without a row is rigid); a row past the chain's joints, a wrong unit (urad/Nm for a
     revolute joint, um/N for a prismatic one) or an implausible value is an
     :class:`InputError` naming the line."""
-    csv_table = parameters_table(path)
-    for column in ("name", "identified"):
-        if not csv_table.has(column):
-            raise InputError(f"missing column '{column}' (a parameters.csv needs name and "
-                             "identified)", file=csv_table.source)
-    names = csv_table.column_text("name")
-    rows = [(i, int(m[1])) for i, n in enumerate(names) if (m := _COMPLIANCE.match(n))]
-    if not rows:
+    found = _joint_rows(path, _COMPLIANCE, chain, "compliance", "compliance",
+                        "a compliance value")
+    if found is None:
         return None
-    numbers = csv_table.numbers(["identified"], what="a compliance value")[:, 0]
-    units = csv_table.column_text("unit") if csv_table.has("unit") else None
-    std_texts = csv_table.column_text("std_error") if csv_table.has("std_error") else None
-    status = csv_table.column_text("identifiable") if csv_table.has("identifiable") else None
+    csv_table, names, rows, numbers, units, std_texts, status = found
     out = np.zeros(chain.n_joints)
     std_errors = np.full(chain.n_joints, np.nan)
     unidentified = []
-    named: dict[int, str] = {}
     for i, joint in rows:
-        line = csv_table.line_number(i)
-        if joint in named:
-            raise InputError(f"{names[i]} and {named[joint]} both name the compliance of joint "
-                             f"{joint}", file=csv_table.source, row=line, column="name")
-        named[joint] = names[i]
-        if not 1 <= joint <= chain.n_joints:
-            raise InputError(f"compliance {names[i]} names joint {joint}, but the chain has "
-                             f"joints 1..{chain.n_joints}", file=csv_table.source, row=line,
-                             column="name")
         revolute = chain.joint_types[joint - 1] is JointType.REVOLUTE
         quantity = Quantity.ROTARY_COMPLIANCE if revolute else Quantity.LINEAR_COMPLIANCE
         value = _row_value(csv_table, i, names[i], numbers[i], units, quantity,
@@ -349,7 +331,8 @@ def read_compliance_rows(path: str | Path, chain: KinematicChain, complete: bool
                                            quantity.file_scale)
         if status is not None and status[i].strip() == "N":
             unidentified.append(joint - 1)
-    missing = [f"c{k}" for k in range(1, chain.n_joints + 1) if k not in named]
+    missing = [f"c{k}" for k in range(1, chain.n_joints + 1)
+               if k not in {joint for _, joint in rows}]
     if missing and flag("complete", complete):
         raise InputError(f"no row for {', '.join(missing)}: a parameters file with "
                          f"compliances lists every joint's (c1..c{chain.n_joints}; 0 where "
@@ -378,32 +361,13 @@ def read_joint_gains(path: str | Path, chain: KinematicChain) -> FileJointGains 
     would leave that joint's gain out in silence: 0.05 % of a 6 m track is 3 mm); a row past
     the chain's joints, named twice, in another unit than ppm or beyond 10 % is an
     :class:`InputError` naming the line."""
-    csv_table = parameters_table(path)
-    for column in ("name", "identified"):
-        if not csv_table.has(column):
-            raise InputError(f"missing column '{column}' (a parameters.csv needs name and "
-                             "identified)", file=csv_table.source)
-    names = csv_table.column_text("name")
-    rows = [(i, int(m[1])) for i, n in enumerate(names) if (m := _GAIN.match(n))]
-    if not rows:
+    found = _joint_rows(path, _GAIN, chain, "gain", "joint gain", "a joint gain")
+    if found is None:
         return None
-    numbers = csv_table.numbers(["identified"], what="a joint gain")[:, 0]
-    units = csv_table.column_text("unit") if csv_table.has("unit") else None
-    std_texts = csv_table.column_text("std_error") if csv_table.has("std_error") else None
-    status = csv_table.column_text("identifiable") if csv_table.has("identifiable") else None
+    csv_table, names, rows, numbers, units, std_texts, status = found
     values, std_errors = np.zeros(chain.n_joints), np.full(chain.n_joints, np.nan)
-    named: dict[int, str] = {}
     unidentified = []
     for i, joint in rows:
-        line = csv_table.line_number(i)
-        if joint in named:
-            raise InputError(f"{names[i]} and {named[joint]} both name the gain of joint "
-                             f"{joint}", file=csv_table.source, row=line, column="name")
-        named[joint] = names[i]
-        if not 1 <= joint <= chain.n_joints:
-            raise InputError(f"joint gain {names[i]} names joint {joint}, but the chain has "
-                             f"joints 1..{chain.n_joints}", file=csv_table.source, row=line,
-                             column="name")
         values[joint - 1] = _row_value(csv_table, i, names[i], numbers[i], units,
                                        Quantity.JOINT_GAIN,
                                        "is no joint's scale error (at most 10 %, 100000 ppm)")
@@ -411,13 +375,48 @@ def read_joint_gains(path: str | Path, chain: KinematicChain) -> FileJointGains 
                                            Quantity.JOINT_GAIN.file_scale)
         if status is not None and status[i].strip() in ("N", "-"):
             unidentified.append(joint - 1)
-    missing = [f"gain{k}" for k in range(1, chain.n_joints + 1) if k not in named]
+    missing = [f"gain{k}" for k in range(1, chain.n_joints + 1)
+               if k not in {joint for _, joint in rows}]
     if missing:
         raise InputError(f"no row for {', '.join(missing)}: a parameters file with joint "
                          f"gains lists every joint's (gain1..gain{chain.n_joints}; 0 where "
                          "none was identified), as calibkit writes them", file=csv_table.source)
     _check_status_column(csv_table, [i for i, _ in rows], "joint gain")
     return FileJointGains(values, std_errors, tuple(sorted(unidentified)))
+
+
+def _joint_rows(path: str | Path, pattern: re.Pattern, chain: KinematicChain, of: str,
+                named_as: str, what: str):
+    """The rows of a parameters file named by ``pattern`` (one per chain joint, its number
+    the pattern's group), read once: (table, names, [(row, joint)], identified numbers,
+    units, std_error cells, identifiable cells), None without any such row; an InputError
+    naming the line for a joint named twice (``of``: "the gain of joint 2") or past the
+    chain's (``named_as``: "joint gain gain7 names joint 7")."""
+    csv_table = parameters_table(path)
+    for column in ("name", "identified"):
+        if not csv_table.has(column):
+            raise InputError(f"missing column '{column}' (a parameters.csv needs name and "
+                             "identified)", file=csv_table.source)
+    names = csv_table.column_text("name")
+    rows = [(i, int(m[1])) for i, n in enumerate(names) if (m := pattern.match(n))]
+    if not rows:
+        return None
+    numbers = csv_table.numbers(["identified"], what=what)[:, 0]
+    named: dict[int, str] = {}
+    for i, joint in rows:
+        line = csv_table.line_number(i)
+        if joint in named:
+            raise InputError(f"{names[i]} and {named[joint]} both name the {of} of joint "
+                             f"{joint}", file=csv_table.source, row=line, column="name")
+        named[joint] = names[i]
+        if not 1 <= joint <= chain.n_joints:
+            raise InputError(f"{named_as} {names[i]} names joint {joint}, but the chain has "
+                             f"joints 1..{chain.n_joints}", file=csv_table.source, row=line,
+                             column="name")
+    units = csv_table.column_text("unit") if csv_table.has("unit") else None
+    std_texts = csv_table.column_text("std_error") if csv_table.has("std_error") else None
+    status = csv_table.column_text("identifiable") if csv_table.has("identifiable") else None
+    return csv_table, names, rows, numbers, units, std_texts, status
 
 
 def _row_value(csv_table, i: int, name: str, number: float, units: list[str] | None,
