@@ -4310,6 +4310,18 @@ MUTANTS = [
            "    if \"without_gains\" in summary:",
            "    if False:",
            (SG + "test_the_report_shows_the_gains",)),
+    Mutant("r226e H1 the base fold's angles differenced across the cut",
+           "calibkit/model/base_fold.py",
+           "        change[3:] = (change[3:] + np.pi) % (2 * np.pi) - np.pi",
+           "        change[3:] = change[3:]",
+           (T + "test_parameter_covariance.py::"
+            "test_the_base_fold_jacobian_is_smooth_across_the_angles_cut",)),
+    Mutant("r226e M1 the Cramer-Rao Jacobians at the URDF's torques",
+           "calibkit/simulation/monte_carlo.py",
+           "        return self.space if self.reference_space is None else self.reference_space",
+           "        return self.space",
+           (T + "test_simulate_compliance.py::"
+            "test_the_cramer_rao_bound_takes_the_reference_fits_torques",)),
 ]
 
 

@@ -612,3 +612,4 @@ def test_joint_1_under_a_tilt_keeps_its_compliance_beside_the_gain(robot):
         "all", setup), joint_gains="all")
     status = {space.table[i].name: result.status(i) for i in range(len(space.table))}
     assert status["c1"] == "I" and status["gain1"] == "I"
+

@@ -790,3 +790,29 @@ def test_a_record_s_links_rounded_or_a_whole_turn_apart_are_the_same_values(save
     document["links"] = None
     json_path.write_text(json.dumps(document))
     ck.read_calibration(csv_path, robot)
+
+
+def test_the_base_fold_jacobian_is_smooth_across_the_angles_cut():
+    """Review r226e H1: the folded base's Jacobian by central differences, where the folded
+    base_rz (or base_rx) lies within the 1e-7 step of pi (a tracker facing the robot, a
+    ceiling robot under an upright tracker), took the turn between arctan2's +pi and -pi as
+    a change: entries of 3e7, a base_rz standard error of 90 rad and predicted tool errors
+    of 140 m. It equals the Jacobian of a frame 2e-6 rad away (20 steps: smooth there) to
+    1e-5."""
+    from dataclasses import replace
+
+    import pinocchio as pin
+
+    from calibkit.model.base_fold import fold_base_jacobian
+
+    robot = ck.load_robot("irb6600")
+    for rpy in ((0.0, 0.0, 1.0), (1.0, 0.0, 0.0)):  # about z, about x
+        jacobians = []
+        for angle in (np.pi - 3e-8, np.pi - 2e-6):
+            frame = pin.SE3(pin.rpy.rpyToMatrix(*(angle * np.array(rpy))),
+                            np.array([2.5, -1.0, 0.4]))
+            chain = replace(robot.mdh, base_fixed=frame).to_chain()
+            jacobians.append(fold_base_jacobian(chain, chain.table.nominal(),
+                                                pin.SE3.Identity()))
+        assert np.abs(jacobians[0]).max() < 10.0
+        np.testing.assert_allclose(jacobians[0], jacobians[1], atol=1e-5)

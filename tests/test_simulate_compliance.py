@@ -340,3 +340,40 @@ def test_the_rule_keeps_a_joint_of_a_thousandth_of_the_torque_rigid():
     assert 1e-4 < rms[0] / rms.max() < 1e-3
     stiffness = rule_stiffness(robot, gravity)
     assert stiffness[0] == float("inf") and np.all(np.isfinite(stiffness[1:5]))
+
+
+def test_the_cramer_rao_bound_takes_the_reference_fits_torques(tmp_path):
+    """Review r226e M1: the Cramer-Rao Jacobians took the compliances' torques of the URDF's
+    geometry, while every fit takes those of its own (and of the gravity it places): under
+    gravity 0.5 mrad off the base's -z, joint 1's torque is all of that tilt, and c1's bound
+    came out 3.5 times the fit's own standard error. The selected set's c1 bound against the
+    standard error of an identification of the selected rows of candidates.csv (read back
+    here, the stated sigmas a-priori): within 15 %."""
+    import csv
+
+    import pinocchio as pin
+
+    import calibkit as ck
+
+    settings = SimulationSettings(noise="N1", candidates=150, select=30, random_sets=0,
+                                  compliance="all", payload_mass_kg=175.0,
+                                  payload_com_tip_mm=(0.0, 0.0, 200.0),
+                                  gravity=(0.0005, 0.0, -1.0))
+    ck.simulate(settings).save(tmp_path / "sim", report=False)
+    bound = {row["parameter"]: float(row["crb_selected"]) for row in
+             csv.DictReader(open(tmp_path / "sim" / "estimation_errors.csv"))}["c1"]
+    selected = [row for row in csv.DictReader(open(tmp_path / "sim" / "candidates.csv"))
+                if row["selected"] == "1"]
+    q = np.array([[float(row[f"q{k}"]) for k in range(1, 7)] for row in selected])
+    positions = np.array([[float(row[c]) for c in "xyz"] for row in selected]) / 1e3
+    rotations = np.array([pin.rpy.rpyToMatrix(*(float(row[c]) for c in ("gx", "gy", "gz")))
+                          for row in selected])
+    data = ck.MeasurementSet.from_arrays(q, positions, rotations, sigma_position_m=5e-5,
+                                         sigma_rotation_rad=2.5e-4)
+    setup = ck.ComplianceSetup(175.0, (0.0, 0.0, 0.2), gravity_direction_base=(
+        0.0005, 0.0, -1.0))
+    fit = ck.identify(load_robot("irb6600"), data, ck.IdentifyOptions(
+        model="thesis", variance_factor="a-priori",
+        compliance=ck.ComplianceOptions("all", setup)), base_known=True, warn=False)
+    std = fit.std_error[fit.result.space.table.index("c1")] * 1e6  # urad/Nm
+    assert bound == pytest.approx(std, rel=0.15)

@@ -72,16 +72,20 @@ def fold_base_jacobian(chain: KinematicChain, values: np.ndarray, onto: pin.SE3 
                        step: float = 1e-7) -> np.ndarray:
     """d (folded base_x..base_rz) / d (base_x..base_rz of ``chain``) at ``values``, (6, 6),
     by central differences of :func:`fold_base` (smooth away from the ry = +-90 deg
-    singularity; truncation error ~ step^2). The covariance of the folded base parameters
-    is J C J^T with C that of the chain's own."""
+    singularity; truncation error ~ step^2; the angles' differences modulo a turn). The
+    covariance of the folded base parameters is J C J^T with C that of the chain's own."""
     index = [chain.table.index(n) for n in BASE_NAMES]
     jacobian = np.empty((6, 6))
     for column, k in enumerate(index):
         plus, minus = np.array(values, dtype=float), np.array(values, dtype=float)
         plus[k] += step
         minus[k] -= step
-        jacobian[:, column] = (fold_base(chain, plus, onto)[index]
-                               - fold_base(chain, minus, onto)[index]) / (2 * step)
+        change = fold_base(chain, plus, onto)[index] - fold_base(chain, minus, onto)[index]
+        # the angles (arctan2's, in (-pi, pi]) across the cut at +-pi differ by a turn: a
+        # tracker facing the robot (base_rz near pi) had a base_rz standard error of 90 rad
+        # and a predicted tool error of 140 m (review r226e H1)
+        change[3:] = (change[3:] + np.pi) % (2 * np.pi) - np.pi
+        jacobian[:, column] = change / (2 * step)
     return jacobian
 
 

@@ -73,20 +73,28 @@ class MonteCarloContext:
     options: IdentifyOptions
     start: np.ndarray  # nominal chain parameters and marker offsets (m, rad)
     reference: np.ndarray  # the model's best fit to the true poses of all candidates
+    # that fit's space: its compliances' torques those of its own geometry and placed gravity
+    # (the Cramer-Rao Jacobians'; None: ``space``'s, the URDF's geometry, whose tilt-borne
+    # torque of joint 1 had put c1's bound 3.5 times too high: review r226e M1)
+    reference_space: ParameterSpace | None = None
 
     @cached_property
     def measured_jacobian(self) -> np.ndarray:
         """Weighted Jacobian of the measured candidates at the reference parameters, rows pose after
         pose."""
-        return CalibrationProblem(self.space, self.measured).weighted(self.reference,
-                                                                      jacobian=True)[1]
+        return CalibrationProblem(self._at_reference, self.measured).weighted(
+            self.reference, jacobian=True)[1]
 
     @cached_property
     def exact_jacobian(self) -> np.ndarray:
         """Unweighted Jacobian of the candidates' true poses at the reference parameters, rows pose
         after pose."""
-        return CalibrationProblem(self.space, self.exact).residuals(self.reference,
-                                                                    jacobian=True)[1]
+        return CalibrationProblem(self._at_reference, self.exact).residuals(
+            self.reference, jacobian=True)[1]
+
+    @property
+    def _at_reference(self) -> ParameterSpace:
+        return self.space if self.reference_space is None else self.reference_space
 
     def __getstate__(self) -> dict:
         return {k: v for k, v in self.__dict__.items()

@@ -630,8 +630,9 @@ def _run(settings: SimulationSettings, progress: Callable[[int], None] | None, j
         solver=Solver(settings.solver), max_iterations=settings.max_iterations, ftol=1e-10,
         xtol=1e-10), variance_factor=VarianceFactor.A_PRIORI, compliance=compliance,
         joint_gains=settings.joint_gains)
-    reference = identify(chain, exact, replace(options, solver=SolverSettings(
-        max_iterations=200, ftol=1e-15, xtol=1e-15)), initial=start, gravity=gravity).estimate
+    reference_fit = identify(chain, exact, replace(options, solver=SolverSettings(
+        max_iterations=200, ftol=1e-15, xtol=1e-15)), initial=start, gravity=gravity)
+    reference = reference_fit.estimate
 
     t0 = time.perf_counter()
     selection = select_poses(
@@ -643,7 +644,8 @@ def _run(settings: SimulationSettings, progress: Callable[[int], None] | None, j
     seconds["selection"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
-    context = MonteCarloContext(chain, space, measured, exact, options, start, reference)
+    context = MonteCarloContext(chain, space, measured, exact, options, start, reference,
+                                reference_fit.space)
     bounds = _bound_tasks(selection.design, kind, selection.run.rows, measured.rows_per_pose,
                           sigma_position, sigma_rotation)
     sets = [SetTask(tuple(selection.run.rows))] + [
