@@ -6,6 +6,7 @@ the random sets, and the geometric-only fit of the same data."""
 from __future__ import annotations
 
 import csv
+import dataclasses
 import io
 import json
 
@@ -95,10 +96,14 @@ def test_compliances_are_recovered_at_the_cramer_rao_bound(monte_carlo, robot):
 def test_cramer_rao_column_equals_finite_differences(monte_carlo):
     """crb_selected of the IRB 6600's selected set (urad/Nm for c2..c5, um, mrad) is
     sqrt(diag((J^T W J)^-1)) with J the central differences of the weighted residuals of
-    the selected measurements at the reference parameters."""
+    the selected measurements at the reference parameters, under the torques of the
+    reference's geometry (the links placed where it puts them, as every fit's are: review
+    r226e M1)."""
     result = monte_carlo["irb6600"]
     free = list(result.selected.result.free)
-    problem = CalibrationProblem(result.space, result.measured.subset(result.selected.rows))
+    placed = dataclasses.replace(result.space, gravity=result.space.gravity.placed_at(
+        result.space.chain_values(result.reference_values), False))
+    problem = CalibrationProblem(placed, result.measured.subset(result.selected.rows))
     columns = []
     for index in free:
         parameter = result.space.table[index]
