@@ -4322,18 +4322,6 @@ MUTANTS = [
            "        return self.space",
            (T + "test_simulate_compliance.py::"
             "test_the_cramer_rao_bound_takes_the_reference_fits_torques",)),
-    Mutant("r226d M1 an undetermined compliance kept",
-           "calibkit/identification/identify.py",
-           "        undetermined = _undetermined_compliances(result)\n        if not undetermined:",
-           "        undetermined = ()\n        if not undetermined:",
-           (T + "test_tiago_mocap.py::"
-            "test_a_calibration_with_an_undetermined_compliance_is_used_as_written",)),
-    Mutant("r226d M1 an undetermined compliance said identified",
-           "calibkit/identification/identify.py",
-           "        set(result.structural.not_identifiable) | set(indices))))",
-           "        set(result.structural.not_identifiable))))",
-           (T + "test_tiago_mocap.py::"
-            "test_a_calibration_with_an_undetermined_compliance_is_used_as_written",)),
 ]
 
 

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import json
 import os
-import re
 from pathlib import Path
 
 import pytest
@@ -62,21 +61,16 @@ def test_four_markers(tmp_path):
 
 
 def test_a_calibration_with_an_undetermined_compliance_is_used_as_written(tmp_path, capsys):
-    """identify had written c8 = -3.8e5 +- 1.06e6 urad/Nm (undetermined: the wrist's torque
-    too small to show it); since 0.2.26 a compliance whose standard error exceeds any real
-    joint's compliance (UNDETERMINED_COMPLIANCE_RAD_PER_NM, 1e3 urad/Nm) is N, 0, and the
-    fit made without it. fk reads the record it wrote, predicted standard errors included
-    (a bound on the standard errors by the bound on a compliance's value had refused it)."""
+    """identify writes c8 = -3.8e5 +- 1.06e6 urad/Nm (undetermined, and said so): fk reads
+    the record it wrote, predicted standard errors included (a bound on the standard
+    errors by the bound on a compliance's value, 1e6 urad/Nm, had refused it)."""
     out = tmp_path / "cq"
     assert main(["identify", *COMMON[:-3], "--measurements", TRAIN, "--markers", "1",
                  "--model", "complete", "--compliance", "all", "--sigma-pos", "3",
                  "--variance-factor", "a-priori", "--no-report", "--out", str(out)]) == 0
     c8 = next(line.split(",") for line in (out / "parameters.csv").read_text().splitlines()
               if line.startswith("c8,"))
-    assert c8[6] == "N" and float(c8[3]) == 0.0 and c8[5] == ""
-    stds = [float(line.split(",")[5]) for line in (out / "parameters.csv").read_text()
-            .splitlines() if re.match(r"c\d+,", line) and line.split(",")[6] == "I"]
-    assert stds and max(stds) <= 1e3  # urad/Nm: every compliance left determined
+    assert float(c8[5]) > 1e6 and c8[6] == "I"  # its standard error past 1 rad/Nm
     capsys.readouterr()
     assert main(["fk", *COMMON[:-3], "--parameters", str(out / "parameters.csv"), "--joints",
                  VALIDATE, "--out", str(tmp_path / "fk.csv")]) == 0
@@ -193,11 +187,7 @@ def test_the_torsos_constant_weight_is_not_an_unmodelled_load(tmp_path, capsys):
                      "--joints", VALIDATE, "--length-unit", "m", *options,
                      "--out", str(tmp_path / "fk.csv")]) == 0
         err = capsys.readouterr().err
-        # the compliances not identified that the load at use loads beyond the calibration's
-        # (the wrist's c6, c7 are N too: undetermined, since 0.2.26)
-        named = re.search(r"warning: ((?:c\d+, )*c\d+) (?:was|were) not identified at "
-                          "calibration", err)
-        assert ("c1" in (named[1].split(", ") if named else [])) == warned, err
+        assert ("c1 was not identified" in err) == warned, err
 
 
 def test_the_postures_beyond_the_training_data_are_named(tmp_path):

@@ -873,51 +873,7 @@ def identify(chain: KinematicChain, measurements: MeasurementSet,
                          "`compliance` states; build it from options.compliance.setup")
     refuse_markers_never_seen(measurements, "pose")
     with single_blas_thread():
-        result = _identify(chain, measurements, options, initial, gravity, candidates)
-        undetermined = _undetermined_compliances(result)
-        if not undetermined:
-            return result
-        # N, and the fit again without them (their c at the start's, 0)
-        kept = [i for i in model_structure(chain, measurements, options, initial, gravity,
-                                           candidates).model_candidates
-                if i not in undetermined]
-        again = _identify(chain, measurements, options, initial, gravity, kept)
-        return _with_compliances_n(again, undetermined)
-
-
-# a revolute joint's compliance whose standard error exceeds this (rad/Nm; ten times the
-# softest real joint's, 1e-4) is not determined by the data: its torque is too small to
-# show it (an IRB 120 whose joint 1 is tilted 0.21 mrad under a levelled tracker, 1.3e-4 of
-# joint 2's torque: c1 -2903 +- 2426 urad/Nm for 20, review r226d M1)
-UNDETERMINED_COMPLIANCE_RAD_PER_NM = 1e-3
-
-
-def _undetermined_compliances(result: IdentificationResult) -> tuple[int, ...]:
-    """The identified compliances of revolute joints whose standard error exceeds
-    UNDETERMINED_COMPLIANCE_RAD_PER_NM."""
-    space = result.space
-    if not space.has_compliance:
-        return ()
-    std = result.std_error
-    return tuple(int(index) for j, index in enumerate(space.compliance_indices)
-                 if int(index) in result.free
-                 and space.chain.joint_types[j] is JointType.REVOLUTE
-                 and std[index] > UNDETERMINED_COMPLIANCE_RAD_PER_NM)
-
-
-def _with_compliances_n(result: IdentificationResult, indices: tuple[int, ...]
-                        ) -> IdentificationResult:
-    """``result`` (a fit without the compliances ``indices`` among its candidates) with
-    them N: in the model, not determined by the data."""
-    structural = dataclasses.replace(result.structural, not_identifiable=tuple(sorted(
-        set(result.structural.not_identifiable) | set(indices))))
-    report = result.compliance
-    if report is not None:
-        names = {result.space.table[i].name for i in indices}
-        report = dataclasses.replace(report, estimates=tuple(
-            dataclasses.replace(e, status="N") if e.name in names else e
-            for e in report.estimates))
-    return dataclasses.replace(result, structural=structural, compliance=report)
+        return _identify(chain, measurements, options, initial, gravity, candidates)
 
 
 def _compliances_before_link_inertials(problem: CalibrationProblem, start: np.ndarray,
