@@ -25,14 +25,6 @@ def is_gain_name(name: str) -> bool:
     return _GAIN_NAME.fullmatch(name) is not None
 
 
-def gain_joint(name: str) -> int:
-    """The 1-based chain joint of gain ``name`` (gain3 -> 3); a ValueError for another name."""
-    match = _GAIN_NAME.fullmatch(name)
-    if match is None:
-        raise ValueError(f"{name} is not a joint gain's name (gain1, gain2, ...)")
-    return int(match[1])
-
-
 def gain_table(chain: KinematicChain) -> tuple[Parameter, ...]:
     """The gains gain1..gainN of ``chain``'s joints, nominally 0: each has its joint's motion
     (about or along z) and the joint-gain quantity."""
@@ -64,12 +56,3 @@ class JointGains:
     def moved(self, q: np.ndarray) -> np.ndarray:
         """The joints (rad, m) that commanded ``q`` (N,) or (n, N) move to, same shape."""
         return np.asarray(q, dtype=float) * self.factors
-
-    def commanded(self, q_moved: np.ndarray) -> np.ndarray:
-        """The commanded joints that move to ``q_moved`` (:meth:`moved`'s inverse)."""
-        return np.asarray(q_moved, dtype=float) / self.factors
-
-    @property
-    def any(self) -> bool:
-        """Whether some gain is not 0."""
-        return bool(np.any(self.values))
