@@ -2261,16 +2261,13 @@ MUTANTS = [
                                 "test_urdfs_pinocchio_reads_but_no_chain_can_use",)),
     Mutant("a compliance calibration's values used rigid in silence",
            "calibkit/api/compliant_values.py",
-           "    if origin is not None:\n        warnings.warn(f\"`values` are {origin}, which "
-           "identified joint compliances",
-           "    if False:\n        warnings.warn(f\"`values` are {origin}, which "
-           "identified joint compliances", (T + "test_gravity_placed.py",)),
+           "    _warn_of_use_without(_ORIGINS, values, compliance, lambda origin: (",
+           "    _warn_of_use_without(_ORIGINS, None, compliance, lambda origin: (",
+           (T + "test_gravity_placed.py",)),
     Mutant("r226 H2 a joint-gain calibration's values used without them in silence",
            "calibkit/api/compliant_values.py",
-           "    if origin is not None:\n        warnings.warn(f\"`values` are {origin}, which "
-           "identified joint gains",
-           "    if False:\n        warnings.warn(f\"`values` are {origin}, which "
-           "identified joint gains",
+           "    _warn_of_use_without(_GAINED, values, joint_gains, lambda origin: (",
+           "    _warn_of_use_without(_GAINED, None, joint_gains, lambda origin: (",
            ("tests/test_joint_gains_at_use.py::"
             "test_saved_gains_read_back_and_fk_matches_the_truth",)),
     Mutant("read_parameters forgets the file's compliances", "calibkit/api/kinematics.py",

@@ -191,3 +191,26 @@ def calibrated_urdf_torques(robot, chain_values: np.ndarray, setup, mass_scale: 
         return np.array(out)
 
     return torques
+
+
+def track_arm_urdf(length_m: float = 2.0) -> str:
+    """A 6R arm on a prismatic track along x (0..``length_m``) as URDF text: 7 joints, the
+    track q1 (review r225 M1; a 6 m one, review r225 M2)."""
+    joints = [("track", "prismatic", "0 0 0", "1 0 0", 0.0, float(length_m)),
+              ("j1", "revolute", "0 0 0.3", "0 0 1", -3.0, 3.0),
+              ("j2", "revolute", "0.1 0 0.2", "0 1 0", -2.0, 2.0),
+              ("j3", "revolute", "0 0 0.4", "0 1 0", -2.5, 2.5),
+              ("j4", "revolute", "0.35 0 0.05", "1 0 0", -3.0, 3.0),
+              ("j5", "revolute", "0 0 0", "0 1 0", -2.0, 2.0),
+              ("j6", "revolute", "0 0 0", "1 0 0", -3.0, 3.0)]
+    parts = ['<robot name="track_arm"><link name="world"/>']
+    for k, (name, kind, xyz, axis, lower, upper) in enumerate(joints):
+        parent = "world" if k == 0 else f"l{k - 1}"
+        parts.append(f'<link name="l{k}"/><joint name="{name}" type="{kind}"><parent '
+                     f'link="{parent}"/><child link="l{k}"/><origin xyz="{xyz}" rpy="0 0 0"/>'
+                     f'<axis xyz="{axis}"/><limit lower="{lower}" upper="{upper}" effort="1" '
+                     'velocity="1"/></joint>')
+    parts.append('<link name="tool"/><joint name="jt" type="fixed"><parent link="l6"/>'
+                 '<child link="tool"/><origin xyz="0.08 0.01 0.02" rpy="0 1.5707963 0"/>'
+                 '</joint></robot>')
+    return "".join(parts)

@@ -11,6 +11,7 @@ from calibkit.kinematics.closed_form import SphericalWristIk
 from calibkit.kinematics.inverse import inverse_kinematics
 from calibkit.kinematics.numerical import solve_numerical_ik
 from calibkit.model.parametric import ParametricModel
+from tests.helpers import track_arm_urdf
 
 
 def pose_error(a: pin.SE3, b: pin.SE3) -> tuple[float, float]:
@@ -407,29 +408,6 @@ def test_a_best_fit_warning_names_each_line_once():
                                     "poses.csv", "solutions", ("on line", "on lines"))
     assert message is not None and "4 of the 4 solutions (on lines 2, 3) are best fits" \
         in message and "up to 4 mrad" in message
-
-
-def track_arm_urdf() -> str:
-    """A 6R arm on a prismatic track along x (0..2 m) as URDF text: 7 joints, the track q1
-    (review r225 M1)."""
-    joints = [("track", "prismatic", "0 0 0", "1 0 0", 0.0, 2.0),
-              ("j1", "revolute", "0 0 0.3", "0 0 1", -3.0, 3.0),
-              ("j2", "revolute", "0.1 0 0.2", "0 1 0", -2.0, 2.0),
-              ("j3", "revolute", "0 0 0.4", "0 1 0", -2.5, 2.5),
-              ("j4", "revolute", "0.35 0 0.05", "1 0 0", -3.0, 3.0),
-              ("j5", "revolute", "0 0 0", "0 1 0", -2.0, 2.0),
-              ("j6", "revolute", "0 0 0", "1 0 0", -3.0, 3.0)]
-    parts = ['<robot name="track_arm"><link name="world"/>']
-    for k, (name, kind, xyz, axis, lower, upper) in enumerate(joints):
-        parent = "world" if k == 0 else f"l{k - 1}"
-        parts.append(f'<link name="l{k}"/><joint name="{name}" type="{kind}"><parent '
-                     f'link="{parent}"/><child link="l{k}"/><origin xyz="{xyz}"/><axis '
-                     f'xyz="{axis}"/><limit lower="{lower}" upper="{upper}" effort="1" '
-                     'velocity="1"/></joint>')
-    parts.append('<link name="tool"/><joint name="jt" type="fixed"><parent link="l6"/>'
-                 '<child link="tool"/><origin xyz="0.08 0.01 0.02" rpy="0 1.5707963 0"/>'
-                 '</joint></robot>')
-    return "".join(parts)
 
 
 # the track arm's reach from its j1 origin (track x, 0, 0.3): its links' lengths summed

@@ -24,6 +24,7 @@ from calibkit.identification.identify import identify
 from calibkit.identification.problem import CalibrationProblem, ParameterSpace
 from calibkit.identification.stepwise import forward_selection
 from calibkit.io.parameters_csv import read_joint_gains, read_parameters
+from tests.helpers import track_arm_urdf
 
 TRUE_GAINS = np.array([400e-6, -300e-6, 250e-6, 600e-6, -500e-6, 800e-6])
 NOISE = (2e-5, 1e-4)  # m, rad
@@ -219,34 +220,12 @@ def test_chosen_joints_only_are_candidates(robot, campaign):
         ck.identify(robot, data, ck.IdentifyOptions(joint_gains="J7"), base_known=True)
 
 
-def _track_urdf(length_m: float = 6.0) -> str:
-    """A 6R arm on a prismatic track along x (0..``length_m``) as URDF text."""
-    joints = [("track", "prismatic", "0 0 0", "1 0 0", 0.0, length_m),
-              ("j1", "revolute", "0 0 0.3", "0 0 1", -3.0, 3.0),
-              ("j2", "revolute", "0.1 0 0.2", "0 1 0", -2.0, 2.0),
-              ("j3", "revolute", "0 0 0.4", "0 1 0", -2.5, 2.5),
-              ("j4", "revolute", "0.35 0 0.05", "1 0 0", -3.0, 3.0),
-              ("j5", "revolute", "0 0 0", "0 1 0", -2.0, 2.0),
-              ("j6", "revolute", "0 0 0", "1 0 0", -3.0, 3.0)]
-    parts = ['<robot name="track_arm"><link name="world"/>']
-    for k, (name, kind, xyz, axis, lower, upper) in enumerate(joints):
-        parent = "world" if k == 0 else f"l{k - 1}"
-        parts.append(f'<link name="l{k}"/><joint name="{name}" type="{kind}"><parent '
-                     f'link="{parent}"/><child link="l{k}"/><origin xyz="{xyz}" rpy="0 0 0"/>'
-                     f'<axis xyz="{axis}"/><limit lower="{lower}" upper="{upper}" effort="1" '
-                     'velocity="1"/></joint>')
-    parts.append('<link name="tool"/><joint name="jt" type="fixed"><parent link="l6"/>'
-                 '<child link="tool"/><origin xyz="0.08 0.01 0.02" rpy="0 1.5707963 0"/>'
-                 '</joint></robot>')
-    return "".join(parts)
-
-
 def test_a_track_scale_error_is_taken_by_its_gain(tmp_path):
     """Review r225 arms M2: a 6 m track 0.05 % long (3 mm at its end) left 0.85 mm after
     the complete fit. With its gain the track's 500 ppm come back within 4 standard errors
     and the held-out positions within 0.05 mm of the truth; without, over 0.3 mm."""
     path = tmp_path / "track.urdf"
-    text = _track_urdf()
+    text = track_arm_urdf(6.0)
     path.write_text(text)
     robot = ck.load_robot(str(path), base="world", tip="tool")
     gains = np.zeros(7)

@@ -7,7 +7,6 @@ millimetres where the gains are hundreds of ppm."""
 
 from __future__ import annotations
 
-import csv
 import json
 import re
 import warnings
@@ -18,7 +17,6 @@ import pinocchio as pin
 import pytest
 
 import calibkit as ck
-from calibkit.cli import main
 from calibkit.dynamics.deflection import deflect
 from calibkit.dynamics.gravity import GravityTorques
 from calibkit.dynamics.joint_compliance import JointCompliance
@@ -27,6 +25,7 @@ from calibkit.io.columns import pose_cells
 from calibkit.kinematics.compliant import calibrated_model
 from calibkit.model.parametric import ParametricModel
 from calibkit.robots import irb6600 as irb6600_module
+from tests.test_cli_kinematics import read_rows, run, write
 
 TRUE_GAINS = np.array([400e-6, -300e-6, 250e-6, 600e-6, -500e-6, 800e-6])
 NOISE_M, NOISE_RAD = 2e-5, 1e-4
@@ -249,19 +248,6 @@ def test_predicted_std_with_gains_is_the_propagated_covariance(setup):
     assert np.abs(without - got).max() > 1e-3 * got.max()
 
 
-def write(path: Path, text: str) -> Path:
-    path.write_text(text)
-    return path
-
-
-def read_rows(path):
-    with open(path) as stream:
-        return list(csv.DictReader(stream))
-
-
-def run(args, capsys):
-    status = main([str(a) for a in args])
-    return status, capsys.readouterr().err
 
 
 def test_cli_fk_ik_and_correct_apply_the_gain_rows(setup, tmp_path, capsys):

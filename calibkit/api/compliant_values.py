@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import warnings
 from collections import OrderedDict
+from collections.abc import Callable
 
 import numpy as np
 
@@ -52,28 +53,30 @@ def warn_of_ungained_use(values: np.ndarray | None, joint_gains: np.ndarray | No
                          what: str) -> None:
     """A CalibkitWarning when ``values`` came with identified joint gains and no
     ``joint_gains`` is given: ``what`` are then those of joints that move as commanded."""
-    if joint_gains is not None or values is None:
-        return
-    origin = _GAINED.get(_key(values))
-    if origin is not None:
-        warnings.warn(f"`values` are {origin}, which identified joint gains, but no "
-                      f"`joint_gains` is given: {what} are those of joints that move as "
-                      "commanded, without their scale errors (give joint_gains="
-                      "calibration.joint_gains(), or read_joint_gains of the parameters "
-                      "file)", CalibkitWarning, stacklevel=3)
+    _warn_of_use_without(_GAINED, values, joint_gains, lambda origin: (
+        f"`values` are {origin}, which identified joint gains, but no `joint_gains` is "
+        f"given: {what} are those of joints that move as commanded, without their scale "
+        "errors (give joint_gains=calibration.joint_gains(), or read_joint_gains of the "
+        "parameters file)"))
 
 
 def warn_of_rigid_use(values: np.ndarray | None, compliance: JointCompliance | None,
                       what: str) -> None:
     """A CalibkitWarning when ``values`` came with identified compliances and no
     ``compliance`` is given: ``what`` (the poses, the joints) are then the rigid robot's."""
-    if compliance is not None or values is None:
+    _warn_of_use_without(_ORIGINS, values, compliance, lambda origin: (
+        f"`values` are {origin}, which identified joint compliances, but no `compliance` "
+        f"is given: {what} are the rigid robot's, without the deflection under gravity and "
+        "the payload (give compliance=calibration.joint_compliance(setup), or "
+        "read_compliance of the parameters file with the payload at use)"))
+
+
+def _warn_of_use_without(registry: OrderedDict[bytes, str], values: np.ndarray | None,
+                         given: object, message: Callable[[str], str]) -> None:
+    """The CalibkitWarning ``message(origin)`` when ``values`` are in ``registry`` (whose
+    they are) and what belongs with them is not ``given``; the caller's caller warned."""
+    if given is not None or values is None:
         return
-    origin = _ORIGINS.get(_key(values))
+    origin = registry.get(_key(values))
     if origin is not None:
-        warnings.warn(f"`values` are {origin}, which identified joint compliances, but no "
-                      f"`compliance` is given: {what} are the rigid robot's, without the "
-                      "deflection under gravity and the payload (give compliance="
-                      "calibration.joint_compliance(setup), or read_compliance of the "
-                      "parameters file with the payload at use)", CalibkitWarning,
-                      stacklevel=3)
+        warnings.warn(message(origin), CalibkitWarning, stacklevel=4)
