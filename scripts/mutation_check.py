@@ -4319,6 +4319,10 @@ MUTANTS = [
            "        return self.space",
            (T + "test_simulate_compliance.py::"
             "test_the_cramer_rao_bound_takes_the_reference_fits_torques",)),
+    Mutant("the commanded range of a revolute joint in mm", "calibkit/identification/summary.py",
+           "        scale = RAD_TO_DEG if revolute else MM_PER_M",
+           "        scale = MM_PER_M if revolute else RAD_TO_DEG",
+           (JG + "test_the_files_carry_the_gains_in_ppm",)),
 ]
 
 

@@ -283,6 +283,10 @@ def test_the_files_carry_the_gains_in_ppm(robot, campaign, fits, tmp_path):
     assert [e["std_error_ppm"] for e in entries] == pytest.approx(std * 1e6)
     largest = np.abs(gains) * np.abs(data.joints).max(axis=0) * 1e3
     assert [e["largest_joint_error"] for e in entries] == pytest.approx(largest)
+    # the range the gain's effect grows over, in degrees for these revolute joints
+    assert {e["commanded_range_unit"] for e in entries} == {"deg"}
+    np.testing.assert_allclose([e["commanded_range"] for e in entries], np.degrees(
+        np.stack([data.joints.min(axis=0), data.joints.max(axis=0)], axis=1)), rtol=1e-12)
     assert summary["settings"]["joint_gains"] == "all"
     read = read_joint_gains(tmp_path / "run" / "parameters.csv", robot.chain)
     assert read is not None and read.unidentified == ()
